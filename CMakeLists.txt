@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.22)
+# C is enabled because Cyclone DDS's idlc generates C sources for the data types.
+project(occ4d VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+option(OCC4D_WERROR "Treat warnings as errors (on in CI)" OFF)
+set(OCC4D_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. 'address;undefined' or 'thread'")
+option(OCC4D_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(OCC4D_BUILD_TOOLS "Build tools (simulator, evaluator, benchmarks)" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(CompilerOptions)
+include(GNUInstallDirs)
+
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(octomap REQUIRED)
+find_package(CycloneDDS REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 QUIET)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(proto)
+add_subdirectory(model)
+add_subdirectory(server)
+add_subdirectory(client)
+if(OCC4D_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(OCC4D_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+include(Occ4dPackage)

@@ -1,0 +1,1 @@
+# Installed later once the client library exists.

@@ -1,0 +1,12 @@
+# proto/: IDL for every DDS type, compiled by Cyclone DDS's idlc into one static data-types
+# library (occ4d::msgs) that server and client link. Every *.idl here is part of it.
+file(GLOB OCC4D_IDL CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.idl)
+list(SORT OCC4D_IDL)
+# idlc_generate makes an INTERFACE target whose generated .c files would be compiled into every
+# consumer (duplicate symbols when two consumers meet); wrap them into one static library.
+idlc_generate(TARGET occ4d_msgs_idl FILES ${OCC4D_IDL}
+              INCLUDES ${CMAKE_CURRENT_SOURCE_DIR} WARNINGS no-implicit-extensibility)
+add_library(occ4d_msgs STATIC)
+target_link_libraries(occ4d_msgs PRIVATE occ4d_msgs_idl PUBLIC CycloneDDS::ddsc)
+target_include_directories(occ4d_msgs PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}>)
+add_library(occ4d::msgs ALIAS occ4d_msgs)

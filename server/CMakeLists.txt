@@ -1,0 +1,1 @@
+# placeholder until the server lands in this commit series
