@@ -1,0 +1,36 @@
+#pragma once
+// occ4d::client: synchronous calls to an occ4d-server over Cyclone DDS, with timeouts.
+// Thread-safe: several threads may call one Client at once; each gets its own reply.
+
+#include <memory>
+
+#include "occ4d/client/types.hpp"
+
+namespace occ4d::client {
+
+class Client {
+ public:
+  /// Joins the DDS domain and waits (up to options.timeout) for a server to be discovered;
+  /// throws Error(kNoServer) with a hint when none answers.
+  explicit Client(Options options = {});
+  ~Client();
+  Client(const Client&) = delete;
+  Client& operator=(const Client&) = delete;
+
+  const std::string& id() const;
+
+  Status status();
+  std::vector<OccupancyAnswer> occupancy(const std::vector<Eigen::Vector3d>& points, const QueryTime& when);
+  BoxAnswer box(const Eigen::Vector3d& min_corner, const Eigen::Vector3d& max_corner, const QueryTime& when,
+                uint32_t max_voxels = 100000);
+  /// follow_dt > 0: also follow each point's object along the flow to t + follow_dt.
+  std::vector<FlowAnswer> flow(const std::vector<Eigen::Vector3d>& points, const QueryTime& when,
+                               double follow_dt = 0.0);
+
+  struct Impl;  // DDS details; defined in client/src
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace occ4d::client

@@ -1,0 +1,31 @@
+#pragma once
+// Publishes frames to occ4d-server: forecasts from a world model, or observations for the
+// server's own forecaster. Used by the simulator and by outside world models.
+
+#include <memory>
+
+#include "occ4d/client/types.hpp"
+#include "occ4d/model/frame.hpp"
+
+namespace occ4d::client {
+
+class FramePublisher {
+ public:
+  explicit FramePublisher(Options options = {});
+  ~FramePublisher();
+  FramePublisher(const FramePublisher&) = delete;
+  FramePublisher& operator=(const FramePublisher&) = delete;
+
+  /// Waits until a server's frame readers are matched; false on timeout.
+  bool waitForServer(std::chrono::milliseconds timeout);
+  /// Reliable, blocking while the server's reader is behind (keeps all frames).
+  void publish(const occ4d::ForecastFrame& frame);
+  void publish(const occ4d::ObservedFrame& frame, const std::string& source_id, uint64_t seq);
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace occ4d::client

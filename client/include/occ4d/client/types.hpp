@@ -1,0 +1,98 @@
+#pragma once
+// Plain structs of the occ4d client API. No DDS type appears here.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace occ4d::client {
+
+struct Options {
+  int domain_id = 0;
+  std::chrono::milliseconds timeout{2000};   ///< per call
+  std::string client_id;                     ///< empty = "<host>-<pid>-<random>"
+  /// Use occ4d's built-in Cyclone DDS config (loopback only, room for many participants,
+  /// large samples). Ignored when CYCLONEDDS_URI is set: then that config is used as is.
+  bool builtin_config = true;
+};
+
+/// A call that did not get its answer: timeout, no server, or the server refused the request.
+class Error : public std::runtime_error {
+ public:
+  enum class Kind { kTimeout, kNoServer, kBadRequest, kServer };
+  Error(Kind kind, const std::string& what) : std::runtime_error(what), kind_(kind) {}
+  Kind kind() const { return kind_; }
+
+ private:
+  Kind kind_;
+};
+
+enum class State : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
+const char* stateName(State s);
+
+/// When and in which frame a query's points are.
+struct QueryTime {
+  double t = 0.0;              ///< seconds after the newest fused stamp, or absolute if !relative
+  bool relative = true;
+  bool points_in_ego = false;  ///< points in the newest ego frame instead of the world frame
+};
+
+struct OccupancyAnswer {
+  State state = State::kUnknown;
+  float probability = 0.0f;
+  uint8_t cls = 0;
+};
+
+struct BoxVoxel {
+  Eigen::Vector3d center;
+  float probability = 0.0f;
+  uint8_t cls = 0;
+};
+struct BoxAnswer {
+  double t_abs = 0.0;
+  double voxel_size = 0.0;
+  bool truncated = false;
+  std::vector<BoxVoxel> voxels;
+};
+
+struct FlowAnswer {
+  State state = State::kUnknown;
+  uint8_t cls = 0;
+  float probability = 0.0f;
+  Eigen::Vector3d flow = Eigen::Vector3d::Zero();      ///< backward centripetal flow, world (m)
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  ///< world (m/s)
+  bool future_valid = false;
+  Eigen::Vector3d future_position = Eigen::Vector3d::Zero();  ///< at t + follow_dt, world
+};
+
+struct LayerInfo {
+  int64_t key = 0;
+  double t = 0.0;
+  uint64_t voxels = 0;
+  uint32_t coverages = 0;
+};
+
+struct Status {
+  std::string version;
+  double uptime_s = 0.0;
+  double newest_stamp = 0.0;
+  Eigen::Isometry3d newest_T_world_ego = Eigen::Isometry3d::Identity();
+  double layer_dt = 0.0;
+  double resolution = 0.0;
+  uint64_t frames_fused = 0;
+  uint64_t frames_rejected = 0;
+  uint64_t observations_received = 0;
+  uint64_t queries_served = 0;
+  double fuse_ms_last = 0.0;
+  double fuse_ms_mean = 0.0;
+  double forecast_ms_last = 0.0;
+  std::map<std::string, uint64_t> rejected;  ///< per reason
+  std::vector<LayerInfo> layers;
+};
+
+}  // namespace occ4d::client

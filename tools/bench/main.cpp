@@ -1,0 +1,112 @@
+// occ4d-bench: speed and memory benchmarks (Google Benchmark). Usage:
+//   occ4d-bench <suite> [--json] [--benchmark_* flags]
+// Figures are reported beside a baseline measured in the same process, as ratios, because
+// these machines are noisy.
+
+#include <cstring>
+#include <iostream>
+
+#include "bench_registry.hpp"
+
+namespace occ4d::bench {
+
+std::map<std::string, Suite>& suites() {
+  static std::map<std::string, Suite> s;
+  return s;
+}
+
+const RunResult* findRun(const std::vector<RunResult>& runs, const std::string& name) {
+  for (const auto& r : runs)
+    if (r.name == name) return &r;
+  return nullptr;
+}
+
+namespace {
+
+// Forwards to the normal display reporter and keeps the runs for the suite's summary.
+class CollectingReporter : public benchmark::BenchmarkReporter {
+ public:
+  explicit CollectingReporter(benchmark::BenchmarkReporter* display) : display_(display) {}
+  bool ReportContext(const Context& context) override { return display_->ReportContext(context); }
+  void ReportRuns(const std::vector<Run>& runs) override {
+    display_->ReportRuns(runs);
+    for (const Run& run : runs) {
+      if (run.error_occurred || run.run_type != Run::RT_Iteration) continue;
+      RunResult r;
+      r.name = run.benchmark_name();
+      const double iters = double(run.iterations);
+      const double to_ms = 1e3 / benchmark::GetTimeUnitMultiplier(benchmark::kSecond);
+      r.real_time_ms = run.real_accumulated_time / iters * 1e3;
+      r.cpu_time_ms = run.cpu_accumulated_time / iters * 1e3;
+      (void)to_ms;
+      for (const auto& [k, c] : run.counters) {
+        double v = c.value;
+        if (c.flags & benchmark::Counter::kIsRate) v /= run.real_accumulated_time;
+        if ((c.flags & benchmark::Counter::kAvgIterations) && iters > 0) v /= iters;
+        r.counters[k] = v;
+      }
+      collected.push_back(std::move(r));
+    }
+  }
+  void Finalize() override { display_->Finalize(); }
+  std::vector<RunResult> collected;
+
+ private:
+  benchmark::BenchmarkReporter* display_;
+};
+
+void usage() {
+  std::cout << "usage: occ4d-bench <suite> [--json] [--benchmark_repetitions=N ...]\n\nsuites:\n";
+  for (const auto& [name, s] : suites()) std::cout << "  " << name << "  " << s.description << "\n";
+  std::cout << "\n--json prints Google Benchmark's JSON, then the summary as JSON.\n";
+}
+
+}  // namespace
+}  // namespace occ4d::bench
+
+int main(int argc, char** argv) {
+  using namespace occ4d::bench;
+  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+    usage();
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string suite_name = argv[1];
+  auto it = suites().find(suite_name);
+  if (it == suites().end()) {
+    std::cerr << "occ4d-bench: no suite '" << suite_name << "'\n";
+    usage();
+    return 2;
+  }
+  bool json = false;
+  std::vector<std::string> args_storage = {argv[0], "--benchmark_filter=^" + suite_name + "/"};
+  for (int i = 2; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--json")) {
+      json = true;
+      args_storage.push_back("--benchmark_format=json");
+    } else {
+      args_storage.push_back(argv[i]);
+    }
+  }
+  std::vector<char*> args;
+  for (auto& s : args_storage) args.push_back(s.data());
+  int bargc = int(args.size());
+  benchmark::Initialize(&bargc, args.data());
+  if (benchmark::ReportUnrecognizedArguments(bargc, args.data())) return 2;
+
+  Suite& suite = it->second;
+  if (suite.setup && !suite.setup()) {
+    std::cerr << "occ4d-bench: setup of suite '" << suite_name << "' failed\n";
+    return 1;
+  }
+  std::unique_ptr<benchmark::BenchmarkReporter> display;
+  if (json)
+    display = std::make_unique<benchmark::JSONReporter>();
+  else
+    display = std::make_unique<benchmark::ConsoleReporter>();
+  CollectingReporter reporter(display.get());
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  if (suite.teardown) suite.teardown();
+  if (suite.summary) suite.summary(reporter.collected, json);
+  benchmark::Shutdown();
+  return 0;
+}
