@@ -1,0 +1,82 @@
+#pragma once
+// Bird's-eye-view layers the planner costs trajectories against (ST-P3 / Drive-OccWorld: one BEV
+// map per future timestep, 200 x 200 at 0.5 m over +-50 m in the reference). Everything here is in
+// the ego frame of the present timestep: x forward, y left, origin at the ego reference point.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "occ4d/model/frame.hpp"
+#include "occ4d/model/grid.hpp"
+
+namespace occ4d::planner {
+
+/// Per-cell values, indexed (ix, iy): ix along x (forward), iy along y (left).
+using BevArray = Eigen::Array<float, Eigen::Dynamic, Eigen::Dynamic>;
+
+struct BevGrid {
+  Eigen::Vector2d origin{-50.0, -50.0};  ///< min corner (m), present ego frame
+  double resolution = 0.5;               ///< cell edge (m)
+  Eigen::Vector2i dims{200, 200};        ///< cells along x, y
+
+  bool isValid(std::string* error = nullptr) const;
+  /// Cell containing p_ego (may lie outside; check with containsCell).
+  Eigen::Vector2i cellOf(const Eigen::Vector2d& p_ego) const;
+  bool containsCell(int ix, int iy) const { return ix >= 0 && iy >= 0 && ix < dims.x() && iy < dims.y(); }
+  Eigen::Vector2d centerOf(int ix, int iy) const {
+    return origin + resolution * Eigen::Vector2d(ix + 0.5, iy + 0.5);
+  }
+  bool operator==(const BevGrid& o) const {
+    return origin == o.origin && resolution == o.resolution && dims == o.dims;
+  }
+};
+
+/// One future timestep rasterised to BEV. All maps are probabilities in [0, 1].
+struct BevLayer {
+  double t = 0.0;           ///< s after the present (layer of future step j is at j * dt)
+  BevArray movable_prob;    ///< max P(occupied) of a movable (GMO) voxel in the column
+  BevArray driveable_prob;  ///< max P(occupied) of a driveable-surface voxel in the column
+  BevArray occupied_prob;   ///< volume: max P(occupied) of any obstacle (non-ground) voxel in the column
+
+  /// All three maps sized dims and zero (free, nothing driveable).
+  static BevLayer empty(const BevGrid& grid, double t);
+};
+
+/// What the planner plans on: the future layers j = 1..f in time order, on one grid.
+struct PlanningScene {
+  BevGrid grid;
+  std::vector<BevLayer> layers;
+
+  /// Sizes agree with the grid, values are finite and in [0, 1], times are > 0 and increasing.
+  bool isValid(std::string* error = nullptr) const;
+};
+
+/// A 3D occupied voxel given to the rasteriser, already in the present ego frame.
+struct BevVoxel {
+  Eigen::Vector3f p_ego = Eigen::Vector3f::Zero();  ///< voxel centre (m)
+  uint8_t cls = 0;                                  ///< semantic class 1..16
+  float probability = 1.0f;                         ///< P(occupied)
+};
+
+/// Which voxels a column collapses (height band of the ego, in the present ego frame).
+struct RasterParams {
+  float z_min = -5.0f;  ///< voxels with centre below are ignored
+  float z_max = 3.0f;   ///< and above (overhanging vegetation, bridges)
+  bool isValid(std::string* error = nullptr) const;
+};
+
+/// Height-collapse (max probability per column and per group) of voxels of xy edge `voxel_xy` (m)
+/// into a layer at time t. A voxel writes to every cell its xy square overlaps, so grids coarser or
+/// finer than the BEV cell (0.512 m vs 0.5 m) leave no holes; the cost is a dilation of at most one
+/// cell, on the safe side. Ground classes (driveable, other flat, sidewalk, terrain) are not volume.
+BevLayer rasterizeVoxels(const BevGrid& grid, double t, const std::vector<BevVoxel>& voxels, float voxel_xy,
+                         const RasterParams& params = {});
+
+/// Same for a frame's occupancy on its GridSpec, when that frame's ego frame is the present one
+/// (true for every step of a ForecastFrame).
+BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec, const OccupancyGrid& occupancy,
+                            const RasterParams& params = {});
+
+}  // namespace occ4d::planner

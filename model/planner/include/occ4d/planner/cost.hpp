@@ -1,0 +1,105 @@
+#pragma once
+// Drive-OccWorld's occupancy-based cost function (after ST-P3, stp3/cost.py), evaluated fast on
+// per-layer summed-area tables.
+//
+// Per waypoint i, against the layer of its own time (eq. 3: f_o(s_{t+1}, tau*)):
+//   safety  = w_s * ( sum_{cells in F} M  +  v_i * sum_{cells in F+margin} M )   (ST-P3 SafetyCost)
+//   headway = w_h * sum_{cells in F shifted headway_distance ahead} M * [D >= thr] (HeadwayCost)
+//   road    = w_r * #{cells in F with D < thr, or outside the grid}             (Rule)
+//   volume  = w_v * V(cell under the waypoint)                                   (Cost_Volume)
+// each clamped to [0, term_clamp]; per trajectory
+//   comfort  = w_c * sum over lat. acc., lon. acc., jerk of (max|.| - limit)_+^2  (Comfort)
+//   progress = -w_p * max_i x_i  (+ w_p * |p_f - target|^2 with a target)        (Progress)
+// and total = sum over waypoints + comfort + progress.
+// F is the ego footprint (length x width) rotated by the heading; a cell belongs to it when its
+// centre lies in the closed rectangle. M, D, V are the movable, driveable and volume maps; v_i the
+// finite-difference speed |p_i - p_{i-1}| / (t_i - t_{i-1}). Outside the grid nothing is movable or
+// volume, and nothing is driveable.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "occ4d/planner/bev.hpp"
+#include "occ4d/planner/params.hpp"
+#include "occ4d/planner/trajectory.hpp"
+
+namespace occ4d::planner {
+
+struct CostBreakdown {
+  double safety = 0.0;
+  double headway = 0.0;
+  double road = 0.0;
+  double volume = 0.0;
+  double comfort = 0.0;
+  double progress = 0.0;
+  double total() const { return safety + headway + road + volume + comfort + progress; }
+};
+
+struct WaypointEvaluation {
+  double t = 0.0;
+  double safety = 0.0, headway = 0.0, road = 0.0, volume = 0.0;  ///< this waypoint's terms
+  bool collision = false;  ///< the footprint covers a cell with movable_prob >= collision_threshold
+  double clearance = 0.0;  ///< m from the footprint to the nearest such cell centre (<= max_clearance)
+};
+
+struct TrajectoryEvaluation {
+  Trajectory trajectory;
+  CostBreakdown cost;  ///< per term, summed over waypoints
+  std::vector<WaypointEvaluation> waypoints;
+  std::optional<double> first_collision_t;  ///< time of the first colliding waypoint
+  int candidate_index = -1;                 ///< rank in the sorted sampler output (-1: client trajectory)
+};
+
+/// The per-layer tables the fast cost reads, built once per scene and reusable by many requests
+/// (they depend on the thresholds of the params, not on the weights). Immutable: safe to share
+/// between threads.
+class CostMaps {
+ public:
+  /// Validates the scene (sizes, finite values in [0, 1], times) and builds the tables.
+  static std::optional<CostMaps> build(const PlanningScene& scene, const PlannerParams& params,
+                                       std::string* error);
+
+  const BevGrid& grid() const { return grid_; }
+  size_t numLayers() const { return layers_.size(); }
+  double layerTime(size_t j) const { return layers_[j].t; }
+  std::vector<double> layerTimes() const;
+
+  /// Per-waypoint terms (weighted, clamped) of pose i on layer j, as in the file comment.
+  /// `speed` is the finite-difference speed that weights the margin term.
+  void waypointTerms(size_t j, const Waypoint& wp, double speed, const CostWeights& w, const PlannerParams& p,
+                     WaypointEvaluation* out) const;
+  /// Collision flag and clearance of pose on layer j (window search up to max_clearance).
+  void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p, WaypointEvaluation* out) const;
+
+ private:
+  struct Layer {
+    double t = 0.0;
+    // Summed-area tables, (ny + 1) x (nx + 1), row-major over iy: S(iy, ix) = sum over cells
+    // (ix' < ix, iy' < iy). Doubles, so that they agree with a direct sum to ~1e-11.
+    std::vector<double> sat_movable;
+    std::vector<double> sat_headway;  ///< M * [D >= thr]
+    std::vector<double> sat_offroad;  ///< [D < thr]
+    BevArray movable;                 ///< raw, for the collision / clearance search
+    BevArray volume;
+  };
+  double rectSum(const std::vector<double>& sat, int ix0, int ix1, int iy0, int iy1) const;
+  double footprintSum(const std::vector<double>& sat, const Eigen::Vector2d& c, double cos_h, double sin_h,
+                      double half_len, double half_wid, bool count_outside) const;
+
+  BevGrid grid_;
+  std::vector<Layer> layers_;
+};
+
+/// Comfort and progress of a whole trajectory (weighted, clamped as in ST-P3): ST-P3 takes the
+/// velocities by finite differences from the origin, in the axes of the present ego frame.
+void trajectoryTerms(const Trajectory& trajectory, const CostWeights& w, const PlannerParams& p,
+                     const std::optional<Eigen::Vector2d>& target_ego, double* comfort, double* progress);
+
+/// Full evaluation of one trajectory whose waypoint i lies on layer layer_of[i].
+TrajectoryEvaluation evaluateTrajectory(const CostMaps& maps, const Trajectory& trajectory,
+                                        const std::vector<size_t>& layer_of, const CostWeights& w,
+                                        const PlannerParams& p, const std::optional<Eigen::Vector2d>& target_ego,
+                                        bool with_clearance);
+
+}  // namespace occ4d::planner

@@ -1,0 +1,117 @@
+#pragma once
+// The occupancy-based planner (Drive-OccWorld eq. 3, after ST-P3): sample candidates, cost them
+// against the future BEV layers, take the argmin. Also: costing client trajectories ("check") and
+// continuous forecasting and planning ("rollout", eq. 2-3) around a forecaster callback.
+//
+// Thread safety: a Planner is immutable after construction; plan / check / rollout are const and
+// keep no state, so one instance serves any number of threads. CostMaps are immutable too.
+
+#include <Eigen/Geometry>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "occ4d/model/action.hpp"
+#include "occ4d/planner/bev.hpp"
+#include "occ4d/planner/cost.hpp"
+#include "occ4d/planner/params.hpp"
+#include "occ4d/planner/trajectory.hpp"
+
+namespace occ4d::planner {
+
+struct PlanRequest {
+  EgoState ego;
+  std::optional<Command> command;            ///< picks a third of the candidates; none: all of them
+  std::optional<CostWeights> weights;        ///< replaces PlannerParams::weights for this request
+  std::optional<Eigen::Vector2d> target_ego; ///< goal point (present ego frame) for the progress term
+  std::optional<uint64_t> seed;              ///< replaces PlannerParams::seed
+  std::optional<int> top_k;                  ///< replaces PlannerParams::top_k
+
+  /// Finite values, valid weights, top_k in [0, max_top_k].
+  bool isValid(const PlannerParams& params, std::string* error = nullptr) const;
+};
+
+struct PlanResult {
+  bool ok = false;
+  std::string error;                              ///< why not, when !ok
+  TrajectoryEvaluation best;                      ///< waypoints at the layers' times
+  std::vector<TrajectoryEvaluation> alternatives; ///< the next top_k by total cost, best first
+  size_t candidates_sampled = 0;
+  size_t candidates_evaluated = 0;
+};
+
+struct CheckRequest {
+  std::vector<Trajectory> trajectories;  ///< each waypoint's t must match a layer within time_tolerance
+  std::optional<CostWeights> weights;
+  std::optional<Eigen::Vector2d> target_ego;
+  /// Waypoints with a NaN heading get it from the direction of travel (fillHeadingsFromPositions).
+};
+
+struct CheckResult {
+  bool ok = false;
+  std::string error;
+  std::vector<TrajectoryEvaluation> evaluations;  ///< one per trajectory, same order
+};
+
+/// What the forecaster callback of a rollout receives: the executed step and the action condition
+/// the next forecast is conditioned on (eq. 3-4: the planned tau_{t+1} becomes a_{t+1}).
+struct RolloutAction {
+  int step = 0;                ///< 1..N: the step just executed
+  double t = 0.0;              ///< s since the rollout started
+  ActionCondition action;      ///< velocity, curvature and trajectory (dx, dy per step) of the plan
+  Eigen::Isometry2d T_prev_ego = Eigen::Isometry2d::Identity();   ///< new ego pose in the previous ego frame
+  Eigen::Isometry2d T_start_ego = Eigen::Isometry2d::Identity();  ///< new ego pose in the rollout's start frame
+  EgoState ego;                ///< the ego state the next plan starts from
+};
+
+/// Forecast for the next horizon in the new ego frame; std::nullopt (with *error) stops the rollout.
+using ForecastFn = std::function<std::optional<PlanningScene>(const RolloutAction& action, std::string* error)>;
+
+struct RolloutStep {
+  PlanResult plan;                ///< planned in the ego frame of this step
+  Eigen::Isometry2d T_start_ego;  ///< the ego pose this step planned from, in the start frame
+  double t = 0.0;                 ///< s since the start
+};
+
+struct RolloutResult {
+  bool ok = false;
+  std::string error;
+  std::vector<RolloutStep> steps;             ///< one per plan made
+  std::vector<Waypoint> executed_start;       ///< executed poses, start frame, t since start
+};
+
+class Planner {
+ public:
+  /// Throws std::invalid_argument with PlannerParams::isValid's message when params are invalid.
+  explicit Planner(PlannerParams params = {});
+  const PlannerParams& params() const { return params_; }
+
+  /// Best trajectory, its cost per term, per-waypoint collision and clearance, and alternatives.
+  PlanResult plan(const CostMaps& maps, const PlanRequest& request) const;
+  /// Builds the cost maps from the scene first (use the CostMaps overload to reuse them).
+  PlanResult plan(const PlanningScene& scene, const PlanRequest& request) const;
+
+  /// Cost, per-waypoint collision flags and clearance, first time of collision of each trajectory.
+  CheckResult check(const CostMaps& maps, const CheckRequest& request) const;
+  CheckResult check(const PlanningScene& scene, const CheckRequest& request) const;
+
+  /// Continuous forecasting and planning for `steps` steps: plan on `initial`, execute the first
+  /// waypoint, ask `forecast` for the next horizon conditioned on the plan, plan again.
+  RolloutResult rollout(const PlanningScene& initial, const PlanRequest& request, int steps,
+                        const ForecastFn& forecast) const;
+
+  /// CostMaps::build with this planner's params.
+  std::optional<CostMaps> prepare(const PlanningScene& scene, std::string* error) const {
+    return CostMaps::build(scene, params_, error);
+  }
+
+ private:
+  PlannerParams params_;
+};
+
+/// The action condition a forecaster gets from a planned trajectory (eq. 3-4): per-step (dx, dy),
+/// each in the ego frame of the step before, and the first step's velocity and curvature.
+ActionCondition actionFromTrajectory(const Trajectory& trajectory, std::optional<Command> command);
+
+}  // namespace occ4d::planner

@@ -1,0 +1,87 @@
+#include "occ4d/planner/params.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace occ4d::planner {
+namespace {
+
+// Collects "name must ..." clauses and joins them with "; " (Ceres' IsValid(std::string*) style).
+class Why {
+ public:
+  void need(bool ok, const std::string& clause) {
+    if (!ok) out_ << (first_ ? "" : "; ") << clause, first_ = false;
+  }
+  bool done(std::string* error) const {
+    if (error) *error = out_.str();
+    return first_;
+  }
+
+ private:
+  std::ostringstream out_;
+  bool first_ = true;
+};
+
+bool finite(double v) { return std::isfinite(v); }
+bool finiteNonNegative(double v) { return std::isfinite(v) && v >= 0.0; }
+bool finitePositive(double v) { return std::isfinite(v) && v > 0.0; }
+bool probability(double v) { return std::isfinite(v) && v >= 0.0 && v <= 1.0; }
+
+}  // namespace
+
+bool CostWeights::isValid(std::string* error) const {
+  Why why;
+  why.need(finiteNonNegative(safety), "weight safety must be finite and >= 0");
+  why.need(finiteNonNegative(headway), "weight headway must be finite and >= 0");
+  why.need(finiteNonNegative(road), "weight road must be finite and >= 0");
+  why.need(finiteNonNegative(volume), "weight volume must be finite and >= 0");
+  why.need(finiteNonNegative(comfort), "weight comfort must be finite and >= 0");
+  why.need(finiteNonNegative(progress), "weight progress must be finite and >= 0");
+  return why.done(error);
+}
+
+bool RasterParams::isValid(std::string* error) const {
+  Why why;
+  why.need(std::isfinite(z_min) && std::isfinite(z_max) && z_min < z_max,
+           "raster z_min must be < z_max, both finite");
+  return why.done(error);
+}
+
+bool PlannerParams::isValid(std::string* error) const {
+  Why why;
+  why.need(num_candidates >= 3 && num_candidates % 3 == 0 && num_candidates <= 100000,
+           "num_candidates must be a multiple of 3 in [3, 100000]");
+  why.need(probability(straight_fraction), "straight_fraction must be in [0, 1]");
+  why.need(probability(circle_probability), "circle_probability must be in [0, 1]");
+  why.need(probability(random_speed_probability), "random_speed_probability must be in [0, 1]");
+  why.need(finitePositive(min_circle_curvature), "min_circle_curvature must be > 0");
+  why.need(finitePositive(clothoid_alpha_min) && finite(clothoid_alpha_max) &&
+               clothoid_alpha_max >= clothoid_alpha_min,
+           "clothoid_alpha_min must be > 0 and <= clothoid_alpha_max");
+  why.need(finite(accel_min) && finite(accel_max) && accel_min <= accel_max, "accel_min must be <= accel_max");
+  why.need(finiteNonNegative(speed_max), "speed_max must be finite and >= 0");
+  why.need(finitePositive(ego_length) && finitePositive(ego_width), "ego_length and ego_width must be > 0");
+  why.need(finite(footprint_forward_offset), "footprint_forward_offset must be finite");
+  std::string werr;
+  why.need(weights.isValid(&werr), werr);
+  why.need(finiteNonNegative(safety_margin), "safety_margin must be finite and >= 0");
+  why.need(finite(headway_distance), "headway_distance must be finite");
+  why.need(probability(driveable_threshold), "driveable_threshold must be in [0, 1]");
+  why.need(probability(collision_threshold) && collision_threshold > 0.0,
+           "collision_threshold must be in (0, 1]");
+  why.need(finitePositive(term_clamp), "term_clamp must be > 0");
+  why.need(finiteNonNegative(comfort_max_lat_acc) && finiteNonNegative(comfort_max_lon_acc) &&
+               finiteNonNegative(comfort_max_jerk),
+           "comfort limits must be finite and >= 0");
+  why.need(max_top_k >= 0 && top_k >= 0 && top_k <= max_top_k, "top_k must be in [0, max_top_k]");
+  why.need(finitePositive(max_clearance) && max_clearance <= 100.0, "max_clearance must be in (0, 100] m");
+  why.need(finitePositive(time_tolerance), "time_tolerance must be > 0");
+  std::string gerr;
+  why.need(grid.isValid(&gerr), gerr);
+  std::string rerr;
+  why.need(raster.isValid(&rerr), rerr);
+  why.need(max_layers >= 1, "max_layers must be >= 1");
+  return why.done(error);
+}
+
+}  // namespace occ4d::planner
