@@ -1,1 +1,6 @@
-# placeholder until the server lands in this commit series
+# server/: the daemon.
+#   core/       time-layered OctoMap store, fusion, query engine, config (no DDS)  -> occ4d_server_core
+#   daemon/     DDS endpoints and main()                                             -> occ4d-server
+#   export/     PCL / OctoMap export and OpenCV renders                              -> occ4d_export
+#   dashboard/  HTTP dashboard and Prometheus metrics                                -> occ4d_dashboard
+occ4d_add_component_dirs()

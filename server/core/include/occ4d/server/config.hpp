@@ -1,0 +1,62 @@
+#pragma once
+// occ4d-server configuration: one struct with every default, and one table of keys from which
+// YAML loading, `--set key=value` overrides, `--print-config` and the README's config reference
+// all come (a test checks the README against the table).
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "occ4d/model/validation.hpp"
+#include "occ4d/server/time_layered_map.hpp"
+
+namespace occ4d::server {
+
+struct ServerConfig {
+  int domain_id = 0;                 ///< DDS domain
+  std::string log_level = "info";    ///< trace, debug, info, warn, error
+  int query_threads = 2;             ///< workers answering occupancy / box / flow / status
+  double status_log_period_s = 10.0; ///< how often a one-line status is logged (0 = never)
+  MapParams map;
+  FrameLimits limits;
+
+  // The server's own forecaster (observations in, forecasts fused).
+  std::string forecaster = "kinematic";  ///< kinematic, static, or none (external forecasts only)
+  int forecast_history = 3;              ///< observed frames (h + 1) the forecaster gets
+  int forecast_horizon = 4;              ///< future steps f it produces
+
+  // Planner service.
+  int plan_threads = 1;                  ///< workers for plan / check / rollout
+
+  // Export.
+  std::string export_dir = "occ4d-export";  ///< every server-side export is written below this
+  double auto_export_period_s = 0.0;        ///< 0 = off; else export all layers as PCD this often
+
+  // Dashboard.
+  bool dashboard_enabled = false;
+  std::string dashboard_bind = "127.0.0.1";
+  int dashboard_port = 8088;
+
+  bool isValid(std::string* error) const;
+};
+
+struct ConfigKey {
+  std::string name;         ///< dotted YAML path, e.g. "map.resolution"
+  std::string description;
+  std::function<std::string(const ServerConfig&)> get;
+  /// Parses `value` (YAML scalar text) into the config; false and a message on bad input.
+  std::function<bool(ServerConfig&, const std::string& value, std::string* error)> set;
+};
+
+const std::vector<ConfigKey>& configKeys();
+
+/// Loads YAML (unknown keys are errors, so typos don't pass silently).
+bool loadConfigFile(const std::string& path, ServerConfig* config, std::string* error);
+/// Applies "key=value".
+bool applyOverride(const std::string& assignment, ServerConfig* config, std::string* error);
+/// The whole config as YAML, every key with its current value.
+std::string dumpConfig(const ServerConfig& config);
+/// Markdown table of every key with its default and description.
+std::string configReferenceMarkdown();
+
+}  // namespace occ4d::server

@@ -1,0 +1,112 @@
+#pragma once
+// One time layer's octree: an OctoMap occupancy tree whose nodes also carry the fused
+// semantic class and backward flow (DESIGN.md "Time layers"), in the world frame.
+//
+// The tree is never pruned while live (every stored voxel is a leaf at full depth) because
+// class and flow make neighbouring voxels different anyway, and because the fast fusion path
+// below walks leaves directly.
+
+#include <octomap/OccupancyOcTreeBase.h>
+#include <octomap/OcTreeNode.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <functional>
+#include <vector>
+
+#include "occ4d/model/fusion.hpp"
+
+namespace occ4d::server {
+
+class LayerTree;
+
+class LayerNode : public octomap::OcTreeNode {
+  friend class LayerTree;  // walks children directly in the batched descent
+
+ public:
+  LayerNode() = default;
+  LayerNode(const LayerNode& rhs) = default;
+  LayerNode& operator=(const LayerNode& rhs) = default;
+  bool operator==(const LayerNode& rhs) const;
+  void copyData(const LayerNode& from);
+
+  VoxelBelief belief() const;
+  void setBelief(const VoxelBelief& b);
+
+  std::istream& readData(std::istream& s);
+  std::ostream& writeData(std::ostream& s) const;
+
+  uint8_t cls = 0;
+  float class_weight = 0.0f;
+  float flow[3] = {0.0f, 0.0f, 0.0f};
+  float flow_weight = 0.0f;
+};
+
+/// One occupied world voxel a frame step reports, ready for the batched descent.
+struct KeyedReport {
+  uint64_t morton = 0;       ///< interleaved key bits, z|y|x per level, most significant first
+  octomap::OcTreeKey key;
+  uint8_t cls = 0;
+  float probability = 0.0f;
+  Eigen::Vector3f flow_world = Eigen::Vector3f::Zero();
+};
+
+uint64_t mortonOf(const octomap::OcTreeKey& key);
+
+class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
+ public:
+  explicit LayerTree(double resolution);
+  LayerTree* create() const override { return new LayerTree(resolution); }
+  std::string getTreeType() const override { return "Occ4dLayerTree"; }
+
+  /// Leaf at full depth for `key`, or nullptr (never a coarser node).
+  const LayerNode* findLeaf(const octomap::OcTreeKey& key) const;
+
+  /// Applies one forecast step in a single descent of the tree (the fast path):
+  ///  - every report (sorted by morton, one per key) gets fuseReport; a new leaf starts from
+  ///    `prior_log_odds(center)` (the implicit free-space belief of earlier coverages);
+  ///  - every existing leaf not reported whose centre `covered(center)` gets fuseFree.
+  /// Subtrees whose box misses `coverage_box` and hold no report are skipped.
+  struct StepUpdate {
+    const std::vector<KeyedReport>* reports = nullptr;
+    float weight = 1.0f;
+    float free_probability = 0.1f;
+    Eigen::AlignedBox3f coverage_box;
+    std::function<bool(const Eigen::Vector3f& center_world)> covered;
+    std::function<float(const Eigen::Vector3f& center_world)> prior_log_odds;
+  };
+  void applyStep(const StepUpdate& update, const FusionParams& params);
+
+  /// Deletes every leaf whose centre lies farther than `radius` (horizontally) from `center`.
+  /// Returns the number of leaves removed.
+  size_t evictOutside(const Eigen::Vector2f& center, float radius);
+
+  /// Visits every leaf whose centre is inside `box`.
+  void forEachLeafIn(const Eigen::AlignedBox3f& box,
+                     const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const;
+  size_t numLeaves() const;
+
+  Eigen::Vector3f centerOf(const octomap::OcTreeKey& key) const {
+    return {float(keyToCoord(key[0])), float(keyToCoord(key[1])), float(keyToCoord(key[2]))};
+  }
+
+ private:
+  void applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin, size_t end,
+                   const StepUpdate& u, const FusionParams& params);
+  Eigen::AlignedBox3f boxOf(const octomap::OcTreeKey& prefix, unsigned depth) const;
+  void deleteSubtree(LayerNode* node);
+  bool evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, const Eigen::Vector2f& c,
+                   float r2, size_t* removed);
+  void leavesRecurs(const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
+                    const Eigen::AlignedBox3f& box,
+                    const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const;
+
+  /// Registers the tree type so that .ot files of it can be read back.
+  class StaticMemberInitializer {
+   public:
+    StaticMemberInitializer();
+  };
+  static StaticMemberInitializer registration_;
+};
+
+}  // namespace occ4d::server

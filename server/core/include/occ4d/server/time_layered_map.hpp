@@ -1,0 +1,131 @@
+#pragma once
+// The time-layered store: one LayerTree (OctoMap) per absolute layer key k = round(t / dt),
+// in a fixed world frame. Forecast frames are fused into it (DESIGN.md "Time layers"); queries
+// read it concurrently and always see whole frames (one writer lock per frame).
+//
+// Free space is kept implicitly: each layer remembers the coverages (grid box, pose, weight,
+// free probability) of the frames fused into it. A voxel that no frame ever reported occupied is
+// not stored; its belief is the fusion rule folded over the coverages that contain it. Voxels that
+// were reported occupied at least once are stored leaves and get every later update explicitly.
+// This gives exactly the per-voxel rule (tests compare against a naive per-voxel OctoMap loop)
+// while touching only occupied voxels and stored leaves per frame.
+
+#include <Eigen/Geometry>
+#include <map>
+#include <memory>
+#include <optional>
+#include <shared_mutex>
+#include <string>
+#include <vector>
+
+#include "occ4d/export/layer_cloud.hpp"
+#include "occ4d/model/frame.hpp"
+#include "occ4d/model/fusion.hpp"
+#include "occ4d/server/layer_tree.hpp"
+
+namespace occ4d::server {
+
+struct MapParams {
+  double resolution = 0.2;          ///< map voxel edge (m); frames of other voxel sizes are resampled
+  double layer_dt = 0.5;            ///< layer spacing Delta (s)
+  double window_radius = 80.0;      ///< rolling window: horizontal radius (m) around the newest ego
+  double history_s = 2.0;           ///< past layers older than newest stamp - history_s are dropped
+  size_t max_coverages_per_layer = 32;  ///< implicit free space remembers this many coverages per layer
+  int fusion_threads = 2;           ///< layers of one frame are fused in parallel
+  FusionParams fusion;
+
+  bool isValid(std::string* error) const;
+};
+
+enum class VoxelState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
+
+struct PointAnswer {
+  VoxelState state = VoxelState::kUnknown;
+  float probability = 0.0f;
+  uint8_t cls = 0;
+  Eigen::Vector3f flow_world = Eigen::Vector3f::Zero();
+};
+
+struct FlowFollowAnswer {
+  PointAnswer at;
+  Eigen::Vector3f velocity_world = Eigen::Vector3f::Zero();
+  bool future_valid = false;
+  Eigen::Vector3f future_position = Eigen::Vector3f::Zero();
+};
+
+struct BoxAnswerVoxel {
+  Eigen::Vector3f center_world;
+  float probability = 0.0f;
+  uint8_t cls = 0;
+};
+
+struct LayerSummary {
+  int64_t key = 0;
+  double t = 0.0;
+  size_t voxels = 0;
+  size_t coverages = 0;
+};
+
+struct FuseStats {
+  size_t layers_touched = 0;
+  size_t map_reports = 0;      ///< occupied map-voxel updates (after resampling)
+  size_t steps_skipped = 0;    ///< steps older than the history window
+  double prepare_ms = 0.0;
+  double apply_ms = 0.0;
+};
+
+class TimeLayeredMap {
+ public:
+  explicit TimeLayeredMap(MapParams params);
+  ~TimeLayeredMap();
+
+  const MapParams& params() const { return params_; }
+
+  /// Fuses a frame that passed validateFrame(). Readers see all of it or none of it.
+  FuseStats fuse(const ForecastFrame& frame);
+
+  bool empty() const;
+  double newestStamp() const;
+  Eigen::Isometry3d newestPose() const;
+
+  /// Occupancy at absolute time t (s); between two layers the probability is interpolated
+  /// linearly; unknown where either layer is unknown, beyond the layers, or outside the window.
+  std::vector<PointAnswer> query(const std::vector<Eigen::Vector3d>& p_world, double t) const;
+  /// Occupied voxels whose centres lie in the box, at most max_voxels (truncated says if cut).
+  std::vector<BoxAnswerVoxel> box(const Eigen::AlignedBox3d& box_world, double t, size_t max_voxels,
+                                  bool* truncated) const;
+  /// Flow at t, and each point's object followed along the flow to t + follow_dt.
+  std::vector<FlowFollowAnswer> flow(const std::vector<Eigen::Vector3d>& p_world, double t,
+                                     double follow_dt) const;
+
+  std::vector<LayerSummary> layers() const;
+  /// One map voxel of one layer, stored or implicit; nullopt where never covered. For tests.
+  std::optional<VoxelBelief> beliefAt(int64_t layer_key, const octomap::OcTreeKey& key) const;
+  /// Occupied voxels of one layer as points (world frame, or the newest ego frame).
+  exporter::LayerCloud layerCloud(int64_t key, bool ego_frame, float min_probability) const;
+
+  struct Layer;
+
+ private:
+  const Layer* findLayer(int64_t key) const;
+  PointAnswer answerAt(const Layer& layer, const Eigen::Vector3f& p_world) const;
+  PointAnswer answerAtTime(const Eigen::Vector3f& p_world, double t) const;
+  bool inWindow(const Eigen::Vector3f& p_world) const;
+  void evictLocked();
+
+  MapParams params_;
+  mutable std::shared_mutex mutex_;
+  std::map<int64_t, std::unique_ptr<Layer>> layers_;
+  bool has_pose_ = false;
+  double newest_stamp_ = 0.0;
+  Eigen::Isometry3d newest_T_world_ego_ = Eigen::Isometry3d::Identity();
+};
+
+/// Shared by the fast path and the naive reference so both resample identically: the frame
+/// cell whose box contains a map voxel's centre (may be outside the grid).
+inline Eigen::Vector3i frameCellOfMapCenter(const Eigen::Isometry3f& T_ego_world, const GridSpec& grid,
+                                            const Eigen::Vector3f& center_world) {
+  return grid.cellOf(T_ego_world * center_world);
+}
+
+}  // namespace occ4d::server

@@ -1,0 +1,231 @@
+#include "occ4d/server/config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <map>
+#include <sstream>
+
+namespace occ4d::server {
+
+namespace {
+
+template <typename T>
+bool parseScalar(const std::string& text, T* out, std::string* error) {
+  try {
+    *out = YAML::Load(text).as<T>();
+    if constexpr (std::is_floating_point_v<T>) {
+      if (!std::isfinite(*out)) {
+        *error = "'" + text + "' is not a finite number";
+        return false;
+      }
+    }
+    return true;
+  } catch (const std::exception&) {
+    *error = "'" + text + "' is not a valid " +
+             (std::is_same_v<T, bool> ? "boolean (true/false)"
+              : std::is_integral_v<T> ? "integer"
+              : std::is_floating_point_v<T> ? "number"
+                                            : "string");
+    return false;
+  }
+}
+
+template <typename T>
+std::string show(const T& v) {
+  std::ostringstream s;
+  if constexpr (std::is_same_v<T, bool>)
+    s << (v ? "true" : "false");
+  else
+    s << v;
+  return s.str();
+}
+
+template <typename T>
+ConfigKey key(std::string name, std::string description, T ServerConfig::*member) {
+  return {std::move(name), std::move(description), [member](const ServerConfig& c) { return show(c.*member); },
+          [member](ServerConfig& c, const std::string& v, std::string* e) { return parseScalar(v, &(c.*member), e); }};
+}
+
+template <typename T>
+ConfigKey key(std::string name, std::string description, std::function<T&(ServerConfig&)> ref) {
+  return {std::move(name), std::move(description),
+          [ref](const ServerConfig& c) { return show(ref(const_cast<ServerConfig&>(c))); },
+          [ref](ServerConfig& c, const std::string& v, std::string* e) { return parseScalar(v, &ref(c), e); }};
+}
+
+std::vector<ConfigKey> makeKeys() {
+  using F = std::function<double&(ServerConfig&)>;
+  using FF = std::function<float&(ServerConfig&)>;
+  using S = std::function<size_t&(ServerConfig&)>;
+  using I = std::function<int&(ServerConfig&)>;
+  std::vector<ConfigKey> k;
+  k.push_back(key("domain_id", "DDS domain id (clients must use the same)", &ServerConfig::domain_id));
+  k.push_back(key("log_level", "trace, debug, info, warn or error", &ServerConfig::log_level));
+  k.push_back(key("query_threads", "workers answering occupancy, box, flow and status requests",
+                  &ServerConfig::query_threads));
+  k.push_back(key("status_log_period_s", "seconds between one-line status logs (0 = never)",
+                  &ServerConfig::status_log_period_s));
+  k.push_back(key("map.resolution", "map voxel edge (m); frames of other voxel sizes are resampled",
+                  F([](ServerConfig& c) -> double& { return c.map.resolution; })));
+  k.push_back(key("map.layer_dt", "time layer spacing Delta (s); layer key k = round(t / Delta)",
+                  F([](ServerConfig& c) -> double& { return c.map.layer_dt; })));
+  k.push_back(key("map.window_radius", "rolling window: horizontal radius (m) kept around the newest ego pose",
+                  F([](ServerConfig& c) -> double& { return c.map.window_radius; })));
+  k.push_back(key("map.history_s", "past layers older than newest stamp minus this (s) are dropped",
+                  F([](ServerConfig& c) -> double& { return c.map.history_s; })));
+  k.push_back(key("map.max_coverages_per_layer", "frame coverages remembered per layer for implicit free space",
+                  S([](ServerConfig& c) -> size_t& { return c.map.max_coverages_per_layer; })));
+  k.push_back(key("map.fusion_threads", "threads fusing the layers of one frame in parallel",
+                  I([](ServerConfig& c) -> int& { return c.map.fusion_threads; })));
+  k.push_back(key("fusion.forgetting", "lambda in L <- clamp(lambda L + w_j logit p); older forecasts fade",
+                  F([](ServerConfig& c) -> double& { return c.map.fusion.forgetting; })));
+  k.push_back(key("fusion.horizon_weight", "w_0, the weight of step j = 0",
+                  F([](ServerConfig& c) -> double& { return c.map.fusion.horizon_weight; })));
+  k.push_back(key("fusion.horizon_decay", "w_j = w_0 * decay^j: further steps count less",
+                  F([](ServerConfig& c) -> double& { return c.map.fusion.horizon_decay; })));
+  k.push_back(key("fusion.clamp_min", "log-odds floor",
+                  FF([](ServerConfig& c) -> float& { return c.map.fusion.clamp_min; })));
+  k.push_back(key("fusion.clamp_max", "log-odds ceiling",
+                  FF([](ServerConfig& c) -> float& { return c.map.fusion.clamp_max; })));
+  k.push_back(key("fusion.occupied_threshold", "P(occupied) above which a voxel answers occupied",
+                  FF([](ServerConfig& c) -> float& { return c.map.fusion.occupied_threshold; })));
+  k.push_back(key("limits.max_steps", "most steps a forecast frame may carry",
+                  S([](ServerConfig& c) -> size_t& { return c.limits.max_steps; })));
+  k.push_back(key("limits.max_voxels_per_step", "most voxels one step may list",
+                  S([](ServerConfig& c) -> size_t& { return c.limits.max_voxels_per_step; })));
+  k.push_back(key("limits.max_total_voxels", "most voxels one frame may list in all",
+                  S([](ServerConfig& c) -> size_t& { return c.limits.max_total_voxels; })));
+  k.push_back(key("forecaster", "the server's own forecaster for observations: kinematic, static or none",
+                  &ServerConfig::forecaster));
+  k.push_back(key("forecast_history", "observed frames (h + 1) given to the forecaster",
+                  &ServerConfig::forecast_history));
+  k.push_back(key("forecast_horizon", "future steps f the forecaster produces", &ServerConfig::forecast_horizon));
+  k.push_back(key("plan_threads", "workers for plan, check and rollout requests", &ServerConfig::plan_threads));
+  k.push_back(key("export_dir", "server-side exports are written below this directory (no path escapes it)",
+                  &ServerConfig::export_dir));
+  k.push_back(key("auto_export_period_s", "0 = off; else every layer is exported as PCD this often (s)",
+                  &ServerConfig::auto_export_period_s));
+  k.push_back(key("dashboard.enabled", "serve the HTTP dashboard and /metrics",
+                  std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.dashboard_enabled; })));
+  k.push_back(key("dashboard.bind", "dashboard address (loopback by default)",
+                  std::function<std::string&(ServerConfig&)>(
+                      [](ServerConfig& c) -> std::string& { return c.dashboard_bind; })));
+  k.push_back(key("dashboard.port", "dashboard TCP port",
+                  I([](ServerConfig& c) -> int& { return c.dashboard_port; })));
+  return k;
+}
+
+void flatten(const YAML::Node& node, const std::string& prefix, std::map<std::string, YAML::Node>* out) {
+  if (node.IsMap()) {
+    for (const auto& kv : node) {
+      const std::string name = prefix.empty() ? kv.first.as<std::string>() : prefix + "." + kv.first.as<std::string>();
+      flatten(kv.second, name, out);
+    }
+  } else {
+    (*out)[prefix] = node;
+  }
+}
+
+const ConfigKey* findKey(const std::string& name) {
+  for (const auto& k : configKeys())
+    if (k.name == name) return &k;
+  return nullptr;
+}
+
+}  // namespace
+
+const std::vector<ConfigKey>& configKeys() {
+  static const std::vector<ConfigKey> keys = makeKeys();
+  return keys;
+}
+
+bool ServerConfig::isValid(std::string* error) const {
+  std::ostringstream why;
+  std::string e;
+  if (domain_id < 0 || domain_id > 232) why << "domain_id must be in 0..232; ";
+  if (!map.isValid(&e)) why << e << "; ";
+  if (query_threads < 1 || query_threads > 64) why << "query_threads must be in 1..64; ";
+  if (plan_threads < 1 || plan_threads > 64) why << "plan_threads must be in 1..64; ";
+  if (forecaster != "kinematic" && forecaster != "static" && forecaster != "none")
+    why << "forecaster must be kinematic, static or none (got '" << forecaster << "'); ";
+  if (forecast_history < 1 || forecast_history > 16) why << "forecast_history must be in 1..16; ";
+  if (forecast_horizon < 1 || size_t(forecast_horizon) + 1 > limits.max_steps)
+    why << "forecast_horizon must be >= 1 and < limits.max_steps; ";
+  static const char* levels[] = {"trace", "debug", "info", "warn", "error"};
+  bool level_ok = false;
+  for (const char* l : levels) level_ok |= log_level == l;
+  if (!level_ok) why << "log_level must be trace, debug, info, warn or error; ";
+  if (dashboard_port < 1 || dashboard_port > 65535) why << "dashboard.port must be in 1..65535; ";
+  if (auto_export_period_s < 0) why << "auto_export_period_s must be >= 0; ";
+  if (export_dir.empty()) why << "export_dir must not be empty; ";
+  const std::string s = why.str();
+  if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
+  return s.empty();
+}
+
+bool loadConfigFile(const std::string& path, ServerConfig* config, std::string* error) {
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const std::exception& e) {
+    *error = "cannot read config '" + path + "': " + e.what();
+    return false;
+  }
+  if (root.IsNull()) return true;
+  if (!root.IsMap()) {
+    *error = "config '" + path + "' must be a YAML map of keys";
+    return false;
+  }
+  std::map<std::string, YAML::Node> flat;
+  flatten(root, "", &flat);
+  for (const auto& [name, node] : flat) {
+    const ConfigKey* k = findKey(name);
+    if (!k) {
+      *error = "config '" + path + "': unknown key '" + name + "' (see occ4d-server --print-config for all keys)";
+      return false;
+    }
+    std::string e;
+    if (!k->set(*config, YAML::Dump(node), &e)) {
+      *error = "config '" + path + "': " + name + ": " + e;
+      return false;
+    }
+  }
+  return true;
+}
+
+bool applyOverride(const std::string& assignment, ServerConfig* config, std::string* error) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos) {
+    *error = "override '" + assignment + "' must look like key=value";
+    return false;
+  }
+  const std::string name = assignment.substr(0, eq), value = assignment.substr(eq + 1);
+  const ConfigKey* k = findKey(name);
+  if (!k) {
+    *error = "unknown config key '" + name + "' (see occ4d-server --print-config)";
+    return false;
+  }
+  std::string e;
+  if (!k->set(*config, value, &e)) {
+    *error = name + ": " + e;
+    return false;
+  }
+  return true;
+}
+
+std::string dumpConfig(const ServerConfig& config) {
+  std::ostringstream out;
+  for (const auto& k : configKeys()) out << k.name << ": " << k.get(config) << "  # " << k.description << "\n";
+  return out.str();
+}
+
+std::string configReferenceMarkdown() {
+  const ServerConfig defaults;
+  std::ostringstream out;
+  out << "| key | default | meaning |\n|---|---|---|\n";
+  for (const auto& k : configKeys()) out << "| `" << k.name << "` | `" << k.get(defaults) << "` | " << k.description << " |\n";
+  return out.str();
+}
+
+}  // namespace occ4d::server

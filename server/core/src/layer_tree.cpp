@@ -1,0 +1,259 @@
+#include "occ4d/server/layer_tree.hpp"
+
+namespace occ4d::server {
+
+namespace {
+constexpr unsigned kTreeDepth = 16;
+
+uint64_t spreadBits(uint32_t v) {
+  // Spread 16 bits so that bit b lands at 3b.
+  uint64_t x = v & 0xFFFF;
+  x = (x | (x << 16)) & 0x0000FF0000FFull;
+  x = (x | (x << 8)) & 0x00F00F00F00Full;
+  x = (x | (x << 4)) & 0x0C30C30C30C3ull;
+  x = (x | (x << 2)) & 0x249249249249ull;
+  return x;
+}
+}  // namespace
+
+uint64_t mortonOf(const octomap::OcTreeKey& key) {
+  return spreadBits(key[0]) | (spreadBits(key[1]) << 1) | (spreadBits(key[2]) << 2);
+}
+
+// ---------------------------------------------------------------- LayerNode
+
+bool LayerNode::operator==(const LayerNode& rhs) const {
+  return rhs.value == value && rhs.cls == cls && rhs.class_weight == class_weight && rhs.flow[0] == flow[0] &&
+         rhs.flow[1] == flow[1] && rhs.flow[2] == flow[2] && rhs.flow_weight == flow_weight;
+}
+
+void LayerNode::copyData(const LayerNode& from) {
+  OcTreeNode::copyData(from);
+  cls = from.cls;
+  class_weight = from.class_weight;
+  for (int i = 0; i < 3; ++i) flow[i] = from.flow[i];
+  flow_weight = from.flow_weight;
+}
+
+VoxelBelief LayerNode::belief() const {
+  VoxelBelief b;
+  b.log_odds = value;
+  b.cls = cls;
+  b.class_weight = class_weight;
+  b.flow = Eigen::Vector3f(flow[0], flow[1], flow[2]);
+  b.flow_weight = flow_weight;
+  return b;
+}
+
+void LayerNode::setBelief(const VoxelBelief& b) {
+  value = b.log_odds;
+  cls = b.cls;
+  class_weight = b.class_weight;
+  flow[0] = b.flow.x();
+  flow[1] = b.flow.y();
+  flow[2] = b.flow.z();
+  flow_weight = b.flow_weight;
+}
+
+std::istream& LayerNode::readData(std::istream& s) {
+  s.read(reinterpret_cast<char*>(&value), sizeof(value));
+  s.read(reinterpret_cast<char*>(&cls), sizeof(cls));
+  s.read(reinterpret_cast<char*>(&class_weight), sizeof(class_weight));
+  s.read(reinterpret_cast<char*>(flow), sizeof(flow));
+  s.read(reinterpret_cast<char*>(&flow_weight), sizeof(flow_weight));
+  return s;
+}
+
+std::ostream& LayerNode::writeData(std::ostream& s) const {
+  s.write(reinterpret_cast<const char*>(&value), sizeof(value));
+  s.write(reinterpret_cast<const char*>(&cls), sizeof(cls));
+  s.write(reinterpret_cast<const char*>(&class_weight), sizeof(class_weight));
+  s.write(reinterpret_cast<const char*>(flow), sizeof(flow));
+  s.write(reinterpret_cast<const char*>(&flow_weight), sizeof(flow_weight));
+  return s;
+}
+
+// ---------------------------------------------------------------- LayerTree
+
+LayerTree::StaticMemberInitializer LayerTree::registration_;
+
+LayerTree::StaticMemberInitializer::StaticMemberInitializer() {
+  LayerTree* tree = new LayerTree(0.1);
+  tree->clearKeyRays();
+  octomap::AbstractOcTree::registerTreeType(tree);
+}
+
+LayerTree::LayerTree(double resolution) : octomap::OccupancyOcTreeBase<LayerNode>(resolution) {}
+
+const LayerNode* LayerTree::findLeaf(const octomap::OcTreeKey& key) const {
+  const LayerNode* node = root;
+  for (int bit = int(kTreeDepth) - 1; node && bit >= 0; --bit) {
+    const unsigned idx = octomap::computeChildIdx(key, bit);
+    if (!node->children || !node->children[idx]) return nullptr;
+    node = static_cast<const LayerNode*>(node->children[idx]);
+  }
+  return node;
+}
+
+Eigen::AlignedBox3f LayerTree::boxOf(const octomap::OcTreeKey& prefix, unsigned depth) const {
+  const float size = float(resolution * double(1u << (kTreeDepth - depth)));
+  const int offset = static_cast<int>(tree_max_val);
+  Eigen::Vector3f lo;
+  for (int a = 0; a < 3; ++a) lo[a] = static_cast<float>((static_cast<int>(prefix[a]) - offset) * resolution);
+  return {lo, lo + Eigen::Vector3f::Constant(size)};
+}
+
+void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
+  if (!root) {
+    if (u.reports->empty()) return;  // nothing stored, nothing to fade
+    root = new LayerNode();
+    tree_size = 1;
+  }
+  applyRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), 0, u.reports->size(), u, params);
+  size_changed = true;
+}
+
+void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin,
+                            size_t end, const StepUpdate& u, const FusionParams& params) {
+  const auto& reports = *u.reports;
+  if (depth == kTreeDepth) {
+    VoxelBelief b = node->belief();
+    if (begin < end) {
+      const KeyedReport& r = reports[begin];
+      fuseReport(b, r.cls, r.probability, r.flow_world, u.weight, params);
+    } else if (u.covered(centerOf(prefix))) {
+      fuseFree(b, u.free_probability, u.weight, params);
+    } else {
+      return;
+    }
+    node->setBelief(b);
+    return;
+  }
+  const unsigned bit = kTreeDepth - 1 - depth;
+  const unsigned shift = 3 * bit;
+  size_t i = begin;
+  for (unsigned child = 0; child < 8; ++child) {
+    const size_t child_begin = i;
+    while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
+    const size_t child_end = i;
+    octomap::OcTreeKey child_prefix = prefix;
+    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
+    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
+    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
+
+    LayerNode* c = nullptr;
+    if (nodeChildExists(node, child)) {
+      c = getNodeChild(node, child);
+      if (child_begin == child_end && !boxOf(child_prefix, depth + 1).intersects(u.coverage_box)) continue;
+    } else {
+      if (child_begin == child_end) continue;
+      c = createNodeChild(node, child);
+      if (depth + 1 == kTreeDepth) {
+        c->setLogOdds(u.prior_log_odds(centerOf(child_prefix)));
+        c->cls = 0;
+        c->class_weight = 0.0f;
+        c->flow[0] = c->flow[1] = c->flow[2] = 0.0f;
+        c->flow_weight = 0.0f;
+      }
+    }
+    applyRecurs(c, depth + 1, child_prefix, child_begin, child_end, u, params);
+  }
+}
+
+void LayerTree::deleteSubtree(LayerNode* node) {
+  if (node->children) {
+    for (unsigned i = 0; i < 8; ++i)
+      if (node->children[i]) deleteSubtree(static_cast<LayerNode*>(node->children[i]));
+    delete[] node->children;
+    node->children = nullptr;
+  }
+  delete node;
+  --tree_size;
+}
+
+size_t LayerTree::evictOutside(const Eigen::Vector2f& center, float radius) {
+  if (!root) return 0;
+  size_t removed = 0;
+  if (evictRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), center, radius * radius, &removed)) {
+    deleteSubtree(root);
+    root = nullptr;
+    tree_size = 0;
+  }
+  size_changed = true;
+  return removed;
+}
+
+// Returns true when `node` should be deleted by its parent (nothing left below it).
+bool LayerTree::evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
+                            const Eigen::Vector2f& c, float r2, size_t* removed) {
+  if (depth == kTreeDepth) {
+    const Eigen::Vector3f p = centerOf(prefix);
+    if ((p.head<2>() - c).squaredNorm() > r2) {
+      ++*removed;
+      return true;
+    }
+    return false;
+  }
+  const Eigen::AlignedBox3f box = boxOf(prefix, depth);
+  const Eigen::Vector2f lo = box.min().head<2>(), hi = box.max().head<2>();
+  const Eigen::Vector2f far = (c - lo).cwiseAbs().cwiseMax((c - hi).cwiseAbs());
+  if (far.squaredNorm() <= r2) return false;  // box wholly inside the window
+  const unsigned bit = kTreeDepth - 1 - depth;
+  bool any_left = false;
+  for (unsigned child = 0; child < 8; ++child) {
+    if (!nodeChildExists(node, child)) continue;
+    octomap::OcTreeKey child_prefix = prefix;
+    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
+    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
+    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
+    LayerNode* ch = getNodeChild(node, child);
+    if (evictRecurs(ch, depth + 1, child_prefix, c, r2, removed)) {
+      if (depth + 1 < kTreeDepth) {
+        // Leaves below were counted as they were judged; drop the now-empty subtree.
+        deleteSubtree(ch);
+      } else {
+        delete ch;
+        --tree_size;
+      }
+      node->children[child] = nullptr;
+    } else {
+      any_left = true;
+    }
+  }
+  return !any_left;
+}
+
+void LayerTree::forEachLeafIn(
+    const Eigen::AlignedBox3f& box,
+    const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const {
+  if (root) leavesRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), box, fn);
+}
+
+void LayerTree::leavesRecurs(const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
+                             const Eigen::AlignedBox3f& box,
+                             const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const {
+  if (depth == kTreeDepth) {
+    if (box.contains(centerOf(prefix))) fn(prefix, *node);
+    return;
+  }
+  if (!boxOf(prefix, depth).intersects(box)) return;
+  const unsigned bit = kTreeDepth - 1 - depth;
+  for (unsigned child = 0; child < 8; ++child) {
+    if (!node->children || !node->children[child]) continue;
+    octomap::OcTreeKey child_prefix = prefix;
+    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
+    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
+    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
+    leavesRecurs(static_cast<const LayerNode*>(node->children[child]), depth + 1, child_prefix, box, fn);
+  }
+}
+
+size_t LayerTree::numLeaves() const {
+  size_t n = 0;
+  const float inf = std::numeric_limits<float>::infinity();
+  forEachLeafIn(Eigen::AlignedBox3f(Eigen::Vector3f::Constant(-inf), Eigen::Vector3f::Constant(inf)),
+                [&](const octomap::OcTreeKey&, const LayerNode&) { ++n; });
+  return n;
+}
+
+}  // namespace occ4d::server

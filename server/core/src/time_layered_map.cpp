@@ -1,0 +1,339 @@
+#include "occ4d/server/time_layered_map.hpp"
+
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+
+#include "layer_internal.hpp"
+#include "occ4d/model/classes.hpp"
+
+namespace occ4d::server {
+
+namespace {
+
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct PreparedStep {
+  uint32_t j = 0;
+  float weight = 1.0f;
+  float free_probability = 0.1f;
+  std::vector<KeyedReport> reports;  // sorted by morton
+};
+
+}  // namespace
+
+
+bool MapParams::isValid(std::string* error) const {
+  std::ostringstream why;
+  if (!(resolution >= 0.01 && resolution <= 10.0)) why << "map.resolution must be in [0.01, 10] m; ";
+  if (!(layer_dt > 0.0)) why << "map.layer_dt must be > 0 s; ";
+  if (!(window_radius > 0.0)) why << "map.window_radius must be > 0 m; ";
+  // An octree of depth 16 spans 65536 voxels; the window must fit with room for ego motion.
+  if (resolution > 0 && window_radius > 0.25 * 65536.0 * resolution)
+    why << "map.window_radius is too large for map.resolution (octree spans 65536 voxels); ";
+  if (!(history_s >= 0.0)) why << "map.history_s must be >= 0 s; ";
+  if (max_coverages_per_layer < 1) why << "map.max_coverages_per_layer must be >= 1; ";
+  if (fusion_threads < 1) why << "map.fusion_threads must be >= 1; ";
+  std::string fusion_error;
+  if (!fusion.isValid(&fusion_error)) why << fusion_error << "; ";
+  const std::string s = why.str();
+  if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
+  return s.empty();
+}
+
+TimeLayeredMap::TimeLayeredMap(MapParams params) : params_(std::move(params)) {}
+TimeLayeredMap::~TimeLayeredMap() = default;
+
+FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
+  FuseStats stats;
+  const auto t_prepare = std::chrono::steady_clock::now();
+  const Eigen::Isometry3f T_world_ego = frame.T_world_ego.cast<float>();
+  const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
+  const Eigen::AlignedBox3f frame_box = worldBoxOf(frame.grid, T_world_ego);
+  const double res = params_.resolution;
+  const Eigen::Matrix3f R_abs = T_world_ego.linear().cwiseAbs();
+  // Shrink by a hair so that an axis-aligned voxel of the map's size yields one candidate.
+  const Eigen::Vector3f half = frame.grid.voxel_size * 0.5f;
+  const Eigen::Vector3f world_half = R_abs * half - Eigen::Vector3f::Constant(float(1e-4 * res));
+  const Eigen::Matrix3f R_world_ego = T_world_ego.linear();
+
+  double oldest_allowed = -std::numeric_limits<double>::infinity();
+  {
+    std::shared_lock lock(mutex_);
+    if (has_pose_) oldest_allowed = std::max(newest_stamp_, frame.stamp) - params_.history_s;
+  }
+
+  // ---- prepare, outside the lock: resample each step's occupied voxels onto map keys.
+  std::map<int64_t, std::vector<PreparedStep>> by_layer;
+  LayerTree key_maker(res);
+  for (const ForecastStep& step : frame.steps) {
+    const double t = frame.stamp + double(step.j) * frame.dt;
+    const int64_t key = layerKey(t, params_.layer_dt);
+    if (double(key) * params_.layer_dt < oldest_allowed - 1e-9) {
+      ++stats.steps_skipped;
+      continue;
+    }
+    PreparedStep prep;
+    prep.j = step.j;
+    prep.weight = float(params_.fusion.weight(step.j));
+    prep.free_probability = step.occupancy.free_probability;
+    prep.reports.reserve(step.occupancy.voxels.size());
+    for (const VoxelReport& v : step.occupancy.voxels) {
+      const Eigen::Vector3i cell = frame.grid.cellOfIndex(v.index);
+      const Eigen::Vector3f c_world = T_world_ego * frame.grid.centerOfCell(cell);
+      octomap::OcTreeKey lo, hi;
+      if (!key_maker.coordToKeyChecked(octomap::point3d(c_world.x() - world_half.x(), c_world.y() - world_half.y(),
+                                                        c_world.z() - world_half.z()),
+                                       lo) ||
+          !key_maker.coordToKeyChecked(octomap::point3d(c_world.x() + world_half.x(), c_world.y() + world_half.y(),
+                                                        c_world.z() + world_half.z()),
+                                       hi))
+        continue;  // outside the octree's addressable range
+      const Eigen::Vector3f flow_world = R_world_ego * v.flow;
+      // Pull sampling: every map voxel whose centre falls in this frame cell takes its report,
+      // so rotated or coarser frames leave no holes and no map voxel is reported twice.
+      for (unsigned kx = lo[0]; kx <= hi[0]; ++kx)
+        for (unsigned ky = lo[1]; ky <= hi[1]; ++ky)
+          for (unsigned kz = lo[2]; kz <= hi[2]; ++kz) {
+            const octomap::OcTreeKey k{uint16_t(kx), uint16_t(ky), uint16_t(kz)};
+            const Eigen::Vector3f center = key_maker.centerOf(k);
+            if (frameCellOfMapCenter(T_ego_world, frame.grid, center) != cell) continue;
+            prep.reports.push_back({mortonOf(k), k, v.cls, v.probability, flow_world});
+          }
+    }
+    std::sort(prep.reports.begin(), prep.reports.end(),
+              [](const KeyedReport& a, const KeyedReport& b) { return a.morton < b.morton; });
+    stats.map_reports += prep.reports.size();
+    by_layer[key].push_back(std::move(prep));
+  }
+  stats.prepare_ms = msSince(t_prepare);
+
+  // ---- apply, under the writer lock: readers never see half a frame.
+  const auto t_apply = std::chrono::steady_clock::now();
+  std::unique_lock lock(mutex_);
+  std::vector<std::pair<Layer*, std::vector<PreparedStep>*>> work;
+  for (auto& [key, steps] : by_layer) {
+    auto& slot = layers_[key];
+    if (!slot) {
+      slot = std::make_unique<Layer>();
+      slot->key = key;
+      slot->t = double(key) * params_.layer_dt;
+      slot->tree = std::make_unique<LayerTree>(res);
+    }
+    work.emplace_back(slot.get(), &steps);
+  }
+  const FusionParams& fp = params_.fusion;
+  auto fuse_layer = [&](size_t i) {
+    Layer& layer = *work[i].first;
+    for (PreparedStep& prep : *work[i].second) {
+      Coverage cov{T_ego_world, frame.grid, prep.weight, prep.free_probability, frame_box};
+      LayerTree::StepUpdate u;
+      u.reports = &prep.reports;
+      u.weight = prep.weight;
+      u.free_probability = prep.free_probability;
+      u.coverage_box = frame_box;
+      u.covered = [&cov](const Eigen::Vector3f& c) { return cov.contains(c); };
+      u.prior_log_odds = [&layer, &fp](const Eigen::Vector3f& c) { return layer.implicitLogOdds(c, fp, nullptr); };
+      layer.tree->applyStep(u, fp);
+      layer.coverages.push_back(cov);
+      if (layer.coverages.size() > params_.max_coverages_per_layer)
+        layer.coverages.erase(layer.coverages.begin());
+    }
+  };
+  if (params_.fusion_threads > 1 && work.size() > 1) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(params_.fusion_threads));
+    tbb::parallel_for(size_t(0), work.size(), fuse_layer);
+  } else {
+    for (size_t i = 0; i < work.size(); ++i) fuse_layer(i);
+  }
+  stats.layers_touched = work.size();
+  if (!has_pose_ || frame.stamp >= newest_stamp_) {
+    newest_stamp_ = frame.stamp;
+    newest_T_world_ego_ = frame.T_world_ego;
+    has_pose_ = true;
+  }
+  evictLocked();
+  stats.apply_ms = msSince(t_apply);
+  return stats;
+}
+
+void TimeLayeredMap::evictLocked() {
+  const double oldest = newest_stamp_ - params_.history_s;
+  for (auto it = layers_.begin(); it != layers_.end();) {
+    if (it->second->t < oldest - 1e-9)
+      it = layers_.erase(it);
+    else
+      ++it;
+  }
+  const Eigen::Vector2f c = newest_T_world_ego_.translation().head<2>().cast<float>();
+  for (auto& [key, layer] : layers_) layer->tree->evictOutside(c, float(params_.window_radius));
+}
+
+bool TimeLayeredMap::empty() const {
+  std::shared_lock lock(mutex_);
+  return !has_pose_;
+}
+
+double TimeLayeredMap::newestStamp() const {
+  std::shared_lock lock(mutex_);
+  return newest_stamp_;
+}
+
+Eigen::Isometry3d TimeLayeredMap::newestPose() const {
+  std::shared_lock lock(mutex_);
+  return newest_T_world_ego_;
+}
+
+const TimeLayeredMap::Layer* TimeLayeredMap::findLayer(int64_t key) const {
+  auto it = layers_.find(key);
+  return it == layers_.end() ? nullptr : it->second.get();
+}
+
+bool TimeLayeredMap::inWindow(const Eigen::Vector3f& p_world) const {
+  if (!has_pose_) return false;
+  const Eigen::Vector2f c = newest_T_world_ego_.translation().head<2>().cast<float>();
+  return (p_world.head<2>() - c).squaredNorm() <= float(params_.window_radius * params_.window_radius);
+}
+
+PointAnswer TimeLayeredMap::answerAt(const Layer& layer, const Eigen::Vector3f& p_world) const {
+  PointAnswer a;
+  octomap::OcTreeKey key;
+  if (!layer.tree->coordToKeyChecked(octomap::point3d(p_world.x(), p_world.y(), p_world.z()), key)) return a;
+  const FusionParams& fp = params_.fusion;
+  if (const LayerNode* leaf = layer.tree->findLeaf(key)) {
+    a.probability = sigmoid(leaf->getLogOdds());
+    a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
+    a.cls = a.state == VoxelState::kOccupied ? leaf->cls : 0;
+    a.flow_world = Eigen::Vector3f(leaf->flow[0], leaf->flow[1], leaf->flow[2]);
+    return a;
+  }
+  bool covered = false;
+  const float L = layer.implicitLogOdds(layer.tree->centerOf(key), fp, &covered);
+  if (!covered) return a;
+  a.probability = sigmoid(L);
+  a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
+  return a;
+}
+
+PointAnswer TimeLayeredMap::answerAtTime(const Eigen::Vector3f& p_world, double t) const {
+  if (!std::isfinite(t) || !inWindow(p_world)) return {};
+  const double s = t / params_.layer_dt;
+  const double k0f = std::floor(s + 1e-9);
+  const double alpha = s - k0f;
+  const int64_t k0 = int64_t(k0f);
+  if (alpha < 1e-6 || alpha > 1.0 - 1e-6) {
+    const Layer* layer = findLayer(alpha < 0.5 ? k0 : k0 + 1);
+    return layer ? answerAt(*layer, p_world) : PointAnswer{};
+  }
+  const Layer* l0 = findLayer(k0);
+  const Layer* l1 = findLayer(k0 + 1);
+  if (!l0 || !l1) return {};
+  const PointAnswer a0 = answerAt(*l0, p_world);
+  const PointAnswer a1 = answerAt(*l1, p_world);
+  if (a0.state == VoxelState::kUnknown || a1.state == VoxelState::kUnknown) return {};
+  PointAnswer a;
+  a.probability = float((1.0 - alpha) * a0.probability + alpha * a1.probability);
+  a.state = a.probability > params_.fusion.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
+  // Class and flow come from the nearer layer that is occupied there.
+  const PointAnswer& near = alpha < 0.5 ? a0 : a1;
+  const PointAnswer& far = alpha < 0.5 ? a1 : a0;
+  const PointAnswer& src = near.state == VoxelState::kOccupied ? near : far;
+  a.cls = a.state == VoxelState::kOccupied ? src.cls : 0;
+  a.flow_world = src.flow_world;
+  return a;
+}
+
+std::vector<PointAnswer> TimeLayeredMap::query(const std::vector<Eigen::Vector3d>& p_world, double t) const {
+  std::shared_lock lock(mutex_);
+  std::vector<PointAnswer> out;
+  out.reserve(p_world.size());
+  for (const auto& p : p_world) out.push_back(answerAtTime(p.cast<float>(), t));
+  return out;
+}
+
+std::vector<BoxAnswerVoxel> TimeLayeredMap::box(const Eigen::AlignedBox3d& box_world, double t, size_t max_voxels,
+                                                bool* truncated) const {
+  std::shared_lock lock(mutex_);
+  std::vector<BoxAnswerVoxel> out;
+  if (truncated) *truncated = false;
+  const Eigen::AlignedBox3f box = box_world.cast<float>();
+  // Only stored voxels can be occupied; collect candidates from the layer(s) around t.
+  const double s = t / params_.layer_dt;
+  const int64_t k0 = int64_t(std::floor(s + 1e-9));
+  std::vector<octomap::OcTreeKey> candidates;
+  for (int64_t k : {k0, k0 + 1}) {
+    const Layer* layer = findLayer(k);
+    if (!layer) continue;
+    layer->tree->forEachLeafIn(box, [&](const octomap::OcTreeKey& key, const LayerNode&) { candidates.push_back(key); });
+  }
+  std::sort(candidates.begin(), candidates.end(),
+            [](const octomap::OcTreeKey& a, const octomap::OcTreeKey& b) { return mortonOf(a) < mortonOf(b); });
+  candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+  LayerTree key_maker(params_.resolution);
+  for (const auto& key : candidates) {
+    const Eigen::Vector3f c = key_maker.centerOf(key);
+    const PointAnswer a = answerAtTime(c, t);
+    if (a.state != VoxelState::kOccupied) continue;
+    if (out.size() >= max_voxels) {
+      if (truncated) *truncated = true;
+      break;
+    }
+    out.push_back({c, a.probability, a.cls});
+  }
+  return out;
+}
+
+std::vector<LayerSummary> TimeLayeredMap::layers() const {
+  std::shared_lock lock(mutex_);
+  std::vector<LayerSummary> out;
+  for (const auto& [key, layer] : layers_)
+    out.push_back({key, layer->t, layer->tree->numLeaves(), layer->coverages.size()});
+  return out;
+}
+
+std::optional<VoxelBelief> TimeLayeredMap::beliefAt(int64_t layer_key, const octomap::OcTreeKey& key) const {
+  std::shared_lock lock(mutex_);
+  const Layer* layer = findLayer(layer_key);
+  if (!layer) return std::nullopt;
+  if (const LayerNode* leaf = layer->tree->findLeaf(key)) return leaf->belief();
+  bool covered = false;
+  VoxelBelief b;
+  b.log_odds = layer->implicitLogOdds(layer->tree->centerOf(key), params_.fusion, &covered);
+  if (!covered) return std::nullopt;
+  return b;
+}
+
+exporter::LayerCloud TimeLayeredMap::layerCloud(int64_t key, bool ego_frame, float min_probability) const {
+  std::shared_lock lock(mutex_);
+  exporter::LayerCloud cloud;
+  cloud.resolution = params_.resolution;
+  cloud.frame = ego_frame ? "ego" : "world";
+  const Layer* layer = findLayer(key);
+  if (!layer) return cloud;
+  const Eigen::Isometry3f T_ego_world = newest_T_world_ego_.inverse().cast<float>();
+  const float inf = std::numeric_limits<float>::infinity();
+  layer->tree->forEachLeafIn(
+      Eigen::AlignedBox3f(Eigen::Vector3f::Constant(-inf), Eigen::Vector3f::Constant(inf)),
+      [&](const octomap::OcTreeKey& k, const LayerNode& n) {
+        const float p = sigmoid(n.getLogOdds());
+        if (p <= params_.fusion.occupied_threshold || p < min_probability) return;
+        Eigen::Vector3f c = layer->tree->centerOf(k);
+        Eigen::Vector3f f(n.flow[0], n.flow[1], n.flow[2]);
+        if (!inWindow(c)) return;
+        if (ego_frame) {
+          c = T_ego_world * c;
+          f = T_ego_world.linear() * f;
+        }
+        cloud.points.push_back({c.x(), c.y(), c.z(), n.cls, p, f.x(), f.y(), f.z(), float(layer->t)});
+      });
+  return cloud;
+}
+
+}  // namespace occ4d::server

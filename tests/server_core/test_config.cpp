@@ -1,0 +1,60 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "occ4d/server/config.hpp"
+
+using namespace occ4d::server;
+
+namespace {
+std::string writeTemp(const std::string& name, const std::string& text) {
+  const std::string path = ::testing::TempDir() + name;
+  std::ofstream(path) << text;
+  return path;
+}
+}  // namespace
+
+TEST(Config, DefaultsAreValid) {
+  ServerConfig c;
+  std::string why;
+  EXPECT_TRUE(c.isValid(&why)) << why;
+}
+
+TEST(Config, YamlNestedAndDottedKeysOverrideDefaults) {
+  ServerConfig c;
+  std::string why;
+  ASSERT_TRUE(loadConfigFile(writeTemp("a.yaml", "map:\n  resolution: 0.5\nfusion.forgetting: 0.9\ndomain_id: 7\n"), &c,
+                             &why))
+      << why;
+  EXPECT_DOUBLE_EQ(c.map.resolution, 0.5);
+  EXPECT_DOUBLE_EQ(c.map.fusion.forgetting, 0.9);
+  EXPECT_EQ(c.domain_id, 7);
+  EXPECT_TRUE(applyOverride("map.layer_dt=0.25", &c, &why)) << why;
+  EXPECT_DOUBLE_EQ(c.map.layer_dt, 0.25);
+}
+
+TEST(Config, UnknownKeysAndBadValuesSayWhat) {
+  ServerConfig c;
+  std::string why;
+  EXPECT_FALSE(loadConfigFile(writeTemp("b.yaml", "map:\n  resolutoin: 0.5\n"), &c, &why));
+  EXPECT_NE(why.find("map.resolutoin"), std::string::npos) << why;
+  EXPECT_FALSE(applyOverride("map.resolution=fast", &c, &why));
+  EXPECT_NE(why.find("number"), std::string::npos) << why;
+  EXPECT_FALSE(applyOverride("no_equals_sign", &c, &why));
+  c.map.fusion.forgetting = 2.0;
+  EXPECT_FALSE(c.isValid(&why));
+  EXPECT_NE(why.find("forgetting"), std::string::npos);
+}
+
+// The README's config reference must be the table the code generates (occ4d-server --config-reference).
+TEST(Config, ReadmeTableMatchesTheCode) {
+  std::ifstream in(std::string(OCC4D_SOURCE_DIR) + "/README.md");
+  ASSERT_TRUE(in) << "README.md not found";
+  std::stringstream readme;
+  readme << in.rdbuf();
+  std::istringstream table(configReferenceMarkdown());
+  std::string line;
+  while (std::getline(table, line))
+    EXPECT_NE(readme.str().find(line), std::string::npos) << "README lacks config row: " << line;
+}

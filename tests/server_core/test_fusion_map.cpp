@@ -1,0 +1,181 @@
+// The fast fusion path against the naive per-voxel OctoMap reference, and the rule's behaviour.
+
+#include <gtest/gtest.h>
+
+#include "map_test_util.hpp"
+#include "occ4d/server/naive_fusion.hpp"
+#include "occ4d/server/time_layered_map.hpp"
+
+using namespace occ4d;
+using namespace occ4d::server;
+using occ4d::testing::pose;
+using occ4d::testing::randomFrame;
+using occ4d::testing::smallGrid;
+
+namespace {
+
+struct FusionCase {
+  const char* name;
+  float frame_voxel;  // frame voxel edge; the map is at 0.2 m
+  double yaw;         // ego yaw of the frames (rad)
+};
+
+class FastVsNaive : public ::testing::TestWithParam<FusionCase> {};
+
+// Every voxel any frame covered must have the same belief in both maps (stored or implicit).
+TEST_P(FastVsNaive, SameBeliefEverywhereAfterSeveralFrames) {
+  const FusionCase c = GetParam();
+  MapParams params;
+  params.resolution = 0.2;
+  params.window_radius = 1000;
+  params.history_s = 100;
+  TimeLayeredMap fast(params);
+  NaiveLayeredMap naive(params);
+  const GridSpec grid = smallGrid(c.frame_voxel);
+  for (int i = 0; i < 4; ++i) {
+    const ForecastFrame f = randomFrame(grid, 3, 0.08, 100 + uint64_t(i), pose(0.2 * i, -0.2 * i, c.yaw * (1 + 0.1 * i)),
+                                        0.5 * i);
+    fast.fuse(f);
+    naive.fuse(f);
+  }
+  size_t compared = 0, occupied = 0;
+  for (int64_t k = 0; k <= 5; ++k) {  // stamps 0..1.5 s, steps 0..1 s
+    const LayerTree* tree = naive.tree(k);
+    ASSERT_NE(tree, nullptr) << "layer " << k;
+    for (auto it = tree->begin_leafs(), end = tree->end_leafs(); it != end; ++it) {
+      const VoxelBelief nb = it->belief();
+      const auto fb = fast.beliefAt(k, it.getKey());
+      ASSERT_TRUE(fb.has_value()) << "layer " << k << " voxel covered by naive but unknown in fast";
+      ASSERT_NEAR(fb->log_odds, nb.log_odds, 1e-5f);
+      if (nb.cls != 0) {
+        ++occupied;
+        EXPECT_EQ(fb->cls, nb.cls);
+        EXPECT_NEAR(fb->class_weight, nb.class_weight, 1e-5f);
+        EXPECT_NEAR((fb->flow - nb.flow).norm(), 0.f, 1e-5f);
+      }
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 1000u);
+  EXPECT_GT(occupied, 100u);
+}
+
+INSTANTIATE_TEST_SUITE_P(GridsAndPoses, FastVsNaive,
+                         ::testing::Values(FusionCase{"same_size_aligned", 0.2f, 0.0},
+                                           FusionCase{"same_size_rotated", 0.2f, 0.4},
+                                           FusionCase{"coarse_to_fine_rotated", 0.5f, -0.7},
+                                           FusionCase{"coarse_aligned", 0.4f, 0.0}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+ForecastFrame singleVoxelFrame(double stamp, uint32_t steps, const Eigen::Vector3f& p_ego, uint8_t cls, float prob) {
+  ForecastFrame f;
+  f.source_id = "t";
+  f.stamp = stamp;
+  f.dt = 0.5;
+  f.grid = GridSpec::coarse();
+  for (uint32_t j = 0; j < steps; ++j) {
+    ForecastStep s;
+    s.j = j;
+    s.occupancy.free_probability = 0.1f;
+    if (prob > 0) s.occupancy.voxels.push_back({*f.grid.indexOf(p_ego), cls, prob, Eigen::Vector3f(-1, 0, 0)});
+    f.steps.push_back(s);
+  }
+  return f;
+}
+
+}  // namespace
+
+TEST(TimeLayers, StepsLandInAbsoluteLayers) {
+  TimeLayeredMap map(MapParams{});
+  map.fuse(singleVoxelFrame(10.0, 5, {5, 0, 0}, 4, 0.9f));
+  const auto layers = map.layers();
+  ASSERT_EQ(layers.size(), 5u);
+  for (size_t j = 0; j < 5; ++j) {
+    EXPECT_EQ(layers[j].key, 20 + int64_t(j));
+    EXPECT_DOUBLE_EQ(layers[j].t, 10.0 + 0.5 * double(j));
+  }
+}
+
+TEST(TimeLayers, TriStateAnswers) {
+  TimeLayeredMap map(MapParams{});
+  map.fuse(singleVoxelFrame(0.0, 1, {5.1f, 0.1f, 0.1f}, 4, 0.95f));
+  const auto a = map.query({{5.1, 0.1, 0.1}, {20.0, 20.0, 0.0}, {60.0, 0.0, 0.0}}, 0.0);
+  EXPECT_EQ(a[0].state, VoxelState::kOccupied);
+  EXPECT_EQ(a[0].cls, 4);
+  EXPECT_GT(a[0].probability, 0.5f);
+  EXPECT_EQ(a[1].state, VoxelState::kFree);  // covered by the grid, not listed
+  EXPECT_LT(a[1].probability, 0.5f);
+  EXPECT_EQ(a[2].state, VoxelState::kUnknown);  // outside the grid: never covered
+  // No layer at t = 5 s: beyond the horizon is unknown.
+  EXPECT_EQ(map.query({{5.1, 0.1, 0.1}}, 5.0)[0].state, VoxelState::kUnknown);
+}
+
+TEST(TimeLayers, NewerForecastDominatesInTheMap) {
+  TimeLayeredMap map(MapParams{});
+  const Eigen::Vector3f p(5.1f, 0.1f, 0.1f);
+  // Issued at t = 0: occupied at t = 1.0 (j = 2).
+  map.fuse(singleVoxelFrame(0.0, 3, p, 4, 0.95f));
+  EXPECT_EQ(map.query({p.cast<double>()}, 1.0)[0].state, VoxelState::kOccupied);
+  // Issued at t = 0.5: free at t = 1.0 (j = 1). The newer, nearer forecast wins.
+  map.fuse(singleVoxelFrame(0.5, 2, p, 4, 0.0f));
+  EXPECT_EQ(map.query({p.cast<double>()}, 1.0)[0].state, VoxelState::kFree);
+}
+
+TEST(TimeLayers, ForgettingControlsHowFastOldBeliefFades) {
+  for (double lambda : {0.3, 0.95}) {
+    MapParams params;
+    params.fusion.forgetting = lambda;
+    TimeLayeredMap map(params);
+    const Eigen::Vector3f p(5.1f, 0.1f, 0.1f);
+    map.fuse(singleVoxelFrame(0.0, 1, p, 4, 0.95f));
+    const float before = map.query({p.cast<double>()}, 0.0)[0].probability;
+    map.fuse(singleVoxelFrame(0.0, 1, p, 4, 0.0f));
+    const float after = map.query({p.cast<double>()}, 0.0)[0].probability;
+    const float L_before = logit(before);
+    const float L_expected = float(lambda) * L_before + logit(0.1f);
+    EXPECT_NEAR(logit(after), std::max(L_expected, params.fusion.clamp_min), 1e-3f) << "lambda " << lambda;
+  }
+}
+
+TEST(TimeLayers, InterpolatesBetweenLayers) {
+  TimeLayeredMap map(MapParams{});
+  const Eigen::Vector3f p(5.1f, 0.1f, 0.1f);
+  ForecastFrame f = singleVoxelFrame(0.0, 2, p, 4, 0.95f);
+  f.steps[1].occupancy.voxels.clear();  // occupied at t = 0, free at t = 0.5
+  map.fuse(f);
+  const float p0 = map.query({p.cast<double>()}, 0.0)[0].probability;
+  const float p1 = map.query({p.cast<double>()}, 0.5)[0].probability;
+  const float pm = map.query({p.cast<double>()}, 0.125)[0].probability;
+  EXPECT_NEAR(pm, 0.75f * p0 + 0.25f * p1, 1e-5f);
+  EXPECT_EQ(map.query({p.cast<double>()}, 0.125)[0].state, VoxelState::kOccupied);
+  EXPECT_EQ(map.query({p.cast<double>()}, 0.375)[0].state, VoxelState::kFree);
+  EXPECT_EQ(map.query({p.cast<double>()}, 0.75)[0].state, VoxelState::kUnknown);  // past the last layer
+}
+
+TEST(TimeLayers, RollingWindowEvictsFarVoxelsAndRetentionDropsOldLayers) {
+  MapParams params;
+  params.window_radius = 30.0;
+  params.history_s = 1.0;
+  TimeLayeredMap map(params);
+  map.fuse(singleVoxelFrame(0.0, 1, {5.1f, 0.1f, 0.1f}, 4, 0.95f));
+  const size_t car_voxels = map.layers()[0].voxels;  // one coarse voxel resampled onto 0.2 m
+  ASSERT_GT(car_voxels, 0u);
+  // The ego drives 40 m on: the voxel at x = 5 is now 35 m behind, outside the 30 m window.
+  ForecastFrame f = singleVoxelFrame(0.5, 1, {5.1f, 0.1f, 0.1f}, 4, 0.95f);
+  f.T_world_ego = pose(40, 0, 0);
+  map.fuse(f);
+  auto layers = map.layers();
+  ASSERT_EQ(layers.size(), 2u);
+  EXPECT_EQ(layers[0].voxels, 0u);                     // evicted from layer t = 0
+  EXPECT_EQ(layers[1].voxels, car_voxels);             // the new one at x = 45 stays
+  EXPECT_EQ(map.query({{5.1, 0.1, 0.1}}, 0.0)[0].state, VoxelState::kUnknown);
+  EXPECT_EQ(map.query({{45.1, 0.1, 0.1}}, 0.5)[0].state, VoxelState::kOccupied);
+  // 1.5 s later the t = 0 layer falls out of the 1 s history.
+  ForecastFrame g = singleVoxelFrame(1.5, 1, {5.1f, 0.1f, 0.1f}, 4, 0.95f);
+  g.T_world_ego = pose(40, 0, 0);
+  map.fuse(g);
+  layers = map.layers();
+  ASSERT_EQ(layers.size(), 2u);
+  EXPECT_EQ(layers[0].key, 1);
+  EXPECT_EQ(layers[1].key, 3);
+}
