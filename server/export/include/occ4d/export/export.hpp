@@ -1,0 +1,101 @@
+#pragma once
+// Writing a LayerCloud to the file formats robotics tools open: PCD and PLY (through PCL, every
+// LayerPoint field), OctoMap .bt (occupancy) and .ot (ColorOcTree coloured by class), plus the
+// readers the tests use to prove the round trip. Every function validates its input and returns
+// false with a message instead of throwing or writing a half file.
+//
+// PCL headers stay in the .cpp files (they are slow to compile); this header is plain C++.
+
+#include <Eigen/Geometry>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "occ4d/export/layer_cloud.hpp"
+
+namespace occ4d::exporter {
+
+enum class PcdEncoding { kAscii, kBinary, kBinaryCompressed };
+enum class PlyEncoding { kAscii, kBinary };
+
+/// Every format export can write; one file per layer.
+enum class ExportFormat { kPcdAscii, kPcdBinary, kPcdBinaryCompressed, kPlyAscii, kPlyBinary, kBt, kOt };
+
+/// "pcd" (= binary), "pcd_ascii", "pcd_binary", "pcd_binary_compressed", "ply" (= binary),
+/// "ply_ascii", "ply_binary", "bt", "ot". nullopt for anything else.
+std::optional<ExportFormat> exportFormatFromName(std::string_view name);
+std::string_view exportFormatName(ExportFormat f);
+/// ".pcd", ".ply", ".bt" or ".ot".
+std::string_view exportFormatExtension(ExportFormat f);
+
+/// Checks what every writer needs: finite coordinates, probability in [0,1], label 0..16,
+/// resolution > 0. `error` says which point is wrong and why.
+bool validateCloud(const LayerCloud& cloud, std::string* error);
+
+// ---- PCL: fields x y z label probability flow_x flow_y flow_z t --------------------------------
+// In the file `label` is an unsigned 32-bit field (PCL's own convention for labels, see
+// pcl::PointXYZL), so all nine fields are 4 bytes and the record has no padding.
+
+bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding,
+              std::string* error);
+bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding,
+              std::string* error);
+/// Reads a PCD/PLY written by writePcd/writePly (or any file with those nine fields; a missing
+/// field is an error). Neither format has a place PCL fills with our frame or voxel size, so the
+/// result's `frame` is "" (the caller knows what it exported) and `resolution` is estimated as the
+/// smallest spacing between distinct x, y or z values (voxel centres), 0 for a single point.
+std::optional<LayerCloud> readPcd(const std::string& path, std::string* error);
+std::optional<LayerCloud> readPly(const std::string& path, std::string* error);
+
+/// The same bytes writePcd would put in a file, in memory: for streaming a layer back to a DDS
+/// client instead of writing it under the export directory.
+std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding,
+                                     std::string* error);
+
+// ---- OctoMap ------------------------------------------------------------------------------------
+// Both build a tree at cloud.resolution with each voxel's log-odds = logit(probability), and write
+// it without pruning (writeBinaryConst / write), so every voxel of the layer is in the file.
+// Points that fall into the same octree voxel keep the highest probability.
+// Probabilities are clamped to [kMinProbability, kMaxProbability] first: OctoMap clamps log-odds
+// on insertion, and logit(0) / logit(1) are infinite.
+inline constexpr double kMinProbability = 0.001;
+inline constexpr double kMaxProbability = 0.999;
+
+/// .bt keeps only the three states per voxel (occupied if p >= 0.5, free otherwise, unknown where
+/// there is no point): that is the format. Use .ot to keep probabilities and classes.
+bool writeBt(const LayerCloud& cloud, const std::string& path, std::string* error);
+/// .ot (ColorOcTree): full log-odds per voxel, colour = classColor(label) (nuScenes-Occupancy palette).
+bool writeOt(const LayerCloud& cloud, const std::string& path, std::string* error);
+
+/// Reads back a .bt: one point per leaf voxel (pruned inner nodes are expanded to voxels), with
+/// the tree's probability (OctoMap stores the clamping thresholds for binary trees), label 0.
+std::optional<LayerCloud> readBt(const std::string& path, std::string* error);
+/// Reads back a ColorOcTree .ot: one point per leaf voxel with its probability; label recovered
+/// from the colour (palette colours are unique), 0 if the colour is not in the palette.
+std::optional<LayerCloud> readOt(const std::string& path, std::string* error);
+
+// ---- frames and files ---------------------------------------------------------------------------
+
+/// Re-expresses a cloud in another frame: positions by the full transform, flow vectors by its
+/// rotation only (they are displacements). `T_target_source` maps points of cloud.frame into
+/// `target_frame`. Used for "export in the ego frame" with T_ego_world = T_world_ego.inverse().
+LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_target_source,
+                          const std::string& target_frame);
+
+/// Writes one layer in one format (dispatch over the writers above).
+bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format,
+                std::string* error);
+
+/// Resolves `requested` (a relative name a client sent, e.g. "run1/layer_+1.5.pcd") under
+/// `export_dir`. Refuses: empty names, absolute paths, any ".." component, NUL bytes, and any
+/// path whose existing part resolves (through symlinks) outside export_dir. Creates no files or
+/// directories. Returns the absolute, normalised path to write to.
+std::optional<std::string> resolveExportPath(const std::string& export_dir,
+                                             const std::string& requested, std::string* error);
+
+/// Conventional file name of one layer: "<prefix>layer_<key>_t<t>s.<ext>", e.g.
+/// "layer_+3_t1.500s.pcd" (key = round(t/Δ) as in DESIGN.md, signed so past layers sort apart).
+std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f);
+
+}  // namespace occ4d::exporter

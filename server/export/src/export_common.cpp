@@ -1,0 +1,152 @@
+// Format names, validation, frame changes and dispatch: the parts of export that need no PCL or
+// OctoMap headers.
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <system_error>
+
+#include "file_util.hpp"
+#include "occ4d/export/export.hpp"
+#include "occ4d/model/classes.hpp"
+
+namespace occ4d::exporter {
+
+namespace detail {
+
+bool writeAtomically(const std::string& path, std::string* error,
+                     const std::function<bool(const std::string&, std::string*)>& write) {
+  namespace fs = std::filesystem;
+  if (path.empty()) return fail(error, "empty output path");
+  const fs::path target(path);
+  std::error_code ec;
+  if (target.has_parent_path() && !fs::is_directory(target.parent_path(), ec))
+    return fail(error, "directory '" + target.parent_path().string() + "' does not exist");
+  // Same directory, so the rename cannot cross file systems; pid + counter, so two exports of
+  // the same name at once (auto-export and a DDS request) do not share a temporary.
+  static std::atomic<unsigned> counter{0};
+  const std::string tmp =
+      path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+  if (!write(tmp, error)) {
+    fs::remove(tmp, ec);
+    return false;
+  }
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    return fail(error, "cannot rename onto '" + path + "': " + ec.message());
+  }
+  return true;
+}
+
+}  // namespace detail
+
+std::optional<ExportFormat> exportFormatFromName(std::string_view name) {
+  if (name == "pcd" || name == "pcd_binary") return ExportFormat::kPcdBinary;
+  if (name == "pcd_ascii") return ExportFormat::kPcdAscii;
+  if (name == "pcd_binary_compressed") return ExportFormat::kPcdBinaryCompressed;
+  if (name == "ply" || name == "ply_binary") return ExportFormat::kPlyBinary;
+  if (name == "ply_ascii") return ExportFormat::kPlyAscii;
+  if (name == "bt") return ExportFormat::kBt;
+  if (name == "ot") return ExportFormat::kOt;
+  return std::nullopt;
+}
+
+std::string_view exportFormatName(ExportFormat f) {
+  switch (f) {
+    case ExportFormat::kPcdAscii: return "pcd_ascii";
+    case ExportFormat::kPcdBinary: return "pcd_binary";
+    case ExportFormat::kPcdBinaryCompressed: return "pcd_binary_compressed";
+    case ExportFormat::kPlyAscii: return "ply_ascii";
+    case ExportFormat::kPlyBinary: return "ply_binary";
+    case ExportFormat::kBt: return "bt";
+    case ExportFormat::kOt: return "ot";
+  }
+  return "invalid";
+}
+
+std::string_view exportFormatExtension(ExportFormat f) {
+  switch (f) {
+    case ExportFormat::kPcdAscii:
+    case ExportFormat::kPcdBinary:
+    case ExportFormat::kPcdBinaryCompressed: return ".pcd";
+    case ExportFormat::kPlyAscii:
+    case ExportFormat::kPlyBinary: return ".ply";
+    case ExportFormat::kBt: return ".bt";
+    case ExportFormat::kOt: return ".ot";
+  }
+  return "";
+}
+
+bool validateCloud(const LayerCloud& cloud, std::string* error) {
+  if (!(cloud.resolution > 0) || !std::isfinite(cloud.resolution))
+    return detail::fail(error, "resolution must be a finite number > 0, got " +
+                                   std::to_string(cloud.resolution));
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    const LayerPoint& p = cloud.points[i];
+    const auto where = [&] { return "point " + std::to_string(i) + ": "; };
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+      return detail::fail(error, where() + "non-finite position");
+    if (!std::isfinite(p.flow_x) || !std::isfinite(p.flow_y) || !std::isfinite(p.flow_z))
+      return detail::fail(error, where() + "non-finite flow");
+    if (!std::isfinite(p.t)) return detail::fail(error, where() + "non-finite time");
+    if (!(p.probability >= 0.f && p.probability <= 1.f))
+      return detail::fail(error, where() + "probability " + std::to_string(p.probability) +
+                                     " outside [0,1]");
+    if (!isKnownClass(p.label))
+      return detail::fail(error, where() + "label " + std::to_string(int(p.label)) +
+                                     " is not a nuScenes-Occupancy class (0..16)");
+  }
+  return true;
+}
+
+LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_target_source,
+                          const std::string& target_frame) {
+  LayerCloud out;
+  out.resolution = cloud.resolution;
+  out.frame = target_frame;
+  out.points.reserve(cloud.points.size());
+  const Eigen::Matrix3d R = T_target_source.linear();
+  for (const LayerPoint& p : cloud.points) {
+    LayerPoint q = p;
+    const Eigen::Vector3d pos = T_target_source * Eigen::Vector3d(p.x, p.y, p.z);
+    // Flow is a displacement, so it turns with the frame but does not move with it.
+    const Eigen::Vector3d flow = R * Eigen::Vector3d(p.flow_x, p.flow_y, p.flow_z);
+    q.x = float(pos.x());
+    q.y = float(pos.y());
+    q.z = float(pos.z());
+    q.flow_x = float(flow.x());
+    q.flow_y = float(flow.y());
+    q.flow_z = float(flow.z());
+    out.points.push_back(q);
+  }
+  return out;
+}
+
+bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format,
+                std::string* error) {
+  switch (format) {
+    case ExportFormat::kPcdAscii: return writePcd(cloud, path, PcdEncoding::kAscii, error);
+    case ExportFormat::kPcdBinary: return writePcd(cloud, path, PcdEncoding::kBinary, error);
+    case ExportFormat::kPcdBinaryCompressed:
+      return writePcd(cloud, path, PcdEncoding::kBinaryCompressed, error);
+    case ExportFormat::kPlyAscii: return writePly(cloud, path, PlyEncoding::kAscii, error);
+    case ExportFormat::kPlyBinary: return writePly(cloud, path, PlyEncoding::kBinary, error);
+    case ExportFormat::kBt: return writeBt(cloud, path, error);
+    case ExportFormat::kOt: return writeOt(cloud, path, error);
+  }
+  return detail::fail(error, "unknown export format");
+}
+
+std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "layer_%+lld_t%.3fs", layer_key, t);
+  return prefix + buf + std::string(exportFormatExtension(f));
+}
+
+}  // namespace occ4d::exporter

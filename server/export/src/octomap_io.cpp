@@ -1,0 +1,148 @@
+// OctoMap .bt (OcTree, occupancy bits) and .ot (ColorOcTree, full log-odds + class colour).
+
+#include <octomap/ColorOcTree.h>
+#include <octomap/OcTree.h>
+
+#include <cmath>
+#include <memory>
+#include <unordered_map>
+
+#include "file_util.hpp"
+#include "occ4d/export/export.hpp"
+#include "occ4d/model/classes.hpp"
+
+namespace occ4d::exporter {
+
+namespace {
+using detail::fail;
+
+float logit(double p) {
+  p = std::clamp(p, kMinProbability, kMaxProbability);
+  return float(std::log(p / (1.0 - p)));
+}
+
+// setNodeValue clamps log-odds to the tree's clamping thresholds (default 0.12..0.97), which would
+// flatten the fused probabilities; widen them to the range we clamp to ourselves.
+template <class Tree>
+void widenClamping(Tree& tree) {
+  tree.setClampingThresMin(kMinProbability);
+  tree.setClampingThresMax(kMaxProbability);
+}
+
+// One entry per octree voxel: several points in one voxel (a cloud finer than its stated
+// resolution, or re-quantised after a frame change) keep the most probable one.
+template <class Tree>
+std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> voxelsOf(
+    const Tree& tree, const LayerCloud& cloud, std::string* error, bool* ok) {
+  std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> best;
+  best.reserve(cloud.points.size());
+  *ok = true;
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    const LayerPoint& p = cloud.points[i];
+    octomap::OcTreeKey key;
+    if (!tree.coordToKeyChecked(octomap::point3d(p.x, p.y, p.z), key)) {
+      *ok = fail(error, "point " + std::to_string(i) + " lies outside the octree's range at resolution " +
+                            std::to_string(cloud.resolution));
+      return best;
+    }
+    auto [it, inserted] = best.emplace(key, i);
+    if (!inserted && cloud.points[it->second].probability < p.probability) it->second = i;
+  }
+  return best;
+}
+
+template <class Tree>
+bool fill(Tree& tree, const LayerCloud& cloud, std::string* error) {
+  widenClamping(tree);
+  bool ok = true;
+  const auto voxels = voxelsOf(tree, cloud, error, &ok);
+  if (!ok) return false;
+  for (const auto& [key, i] : voxels) {
+    const LayerPoint& p = cloud.points[i];
+    // lazy_eval: inner nodes are updated once at the end, and no pruning happens on the way
+    // (pruning would merge voxels of equal value, which is fine, but costs time per insert).
+    tree.setNodeValue(key, logit(p.probability), true);
+    if constexpr (std::is_same_v<Tree, octomap::ColorOcTree>) {
+      const auto c = classColor(p.label);
+      tree.setNodeColor(key, c[0], c[1], c[2]);
+    }
+  }
+  tree.updateInnerOccupancy();
+  return true;
+}
+
+int labelOfColor(const octomap::ColorOcTreeNode::Color& c) {
+  for (int k = 0; k < kNumClasses; ++k) {
+    const auto rgb = classColor(k);
+    if (rgb[0] == c.r && rgb[1] == c.g && rgb[2] == c.b) return k;
+  }
+  return 0;
+}
+
+template <class Tree>
+LayerCloud leavesOf(const Tree& tree) {
+  LayerCloud cloud;
+  cloud.resolution = tree.getResolution();
+  cloud.frame = "";
+  const double res = tree.getResolution();
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
+    // A pruned leaf above the finest depth stands for 2^(3·levels) voxels of the same state.
+    const double size = it.getSize();
+    const int n = std::max(1, int(std::lround(size / res)));
+    const octomap::point3d c = it.getCoordinate();
+    const double start = -0.5 * size + 0.5 * res;
+    LayerPoint p;
+    p.probability = float(it->getOccupancy());
+    if constexpr (std::is_same_v<Tree, octomap::ColorOcTree>) p.label = uint8_t(labelOfColor(it->getColor()));
+    for (int ix = 0; ix < n; ++ix)
+      for (int iy = 0; iy < n; ++iy)
+        for (int iz = 0; iz < n; ++iz) {
+          p.x = float(c.x() + start + ix * res);
+          p.y = float(c.y() + start + iy * res);
+          p.z = float(c.z() + start + iz * res);
+          cloud.points.push_back(p);
+        }
+  }
+  return cloud;
+}
+
+}  // namespace
+
+bool writeBt(const LayerCloud& cloud, const std::string& path, std::string* error) {
+  if (!validateCloud(cloud, error)) return false;
+  octomap::OcTree tree(cloud.resolution);
+  if (!fill(tree, cloud, error)) return false;
+  return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
+    // writeBinaryConst, not writeBinary: the latter prunes and converts the tree in place.
+    return tree.writeBinaryConst(tmp) || fail(err, "OctoMap could not write '" + path + "'");
+  });
+}
+
+bool writeOt(const LayerCloud& cloud, const std::string& path, std::string* error) {
+  if (!validateCloud(cloud, error)) return false;
+  octomap::ColorOcTree tree(cloud.resolution);
+  if (!fill(tree, cloud, error)) return false;
+  return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
+    return tree.write(tmp) || fail(err, "OctoMap could not write '" + path + "'");
+  });
+}
+
+std::optional<LayerCloud> readBt(const std::string& path, std::string* error) {
+  octomap::OcTree tree(0.1);
+  if (!tree.readBinary(path))
+    return fail(error, "OctoMap could not read binary tree '" + path + "'"), std::nullopt;
+  return leavesOf(tree);
+}
+
+std::optional<LayerCloud> readOt(const std::string& path, std::string* error) {
+  // The read goes through OctoMap's tree-type registry; ColorOcTree registers itself.
+  std::unique_ptr<octomap::AbstractOcTree> tree(octomap::AbstractOcTree::read(path));
+  if (!tree) return fail(error, "OctoMap could not read '" + path + "'"), std::nullopt;
+  const auto* color = dynamic_cast<const octomap::ColorOcTree*>(tree.get());
+  if (!color)
+    return fail(error, "'" + path + "' holds a " + tree->getTreeType() + ", not a ColorOcTree"),
+           std::nullopt;
+  return leavesOf(*color);
+}
+
+}  // namespace occ4d::exporter

@@ -1,0 +1,298 @@
+// Bird's-eye-view renders of a time layer.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <numeric>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "occ4d/model/classes.hpp"
+#include "occ4d/render/render.hpp"
+
+namespace occ4d::render {
+
+namespace {
+using exporter::LayerCloud;
+using exporter::LayerPoint;
+
+const cv::Scalar kBackground(28, 28, 28);
+const cv::Scalar kGridLine(52, 52, 52);
+
+bool fail(std::string* error, const std::string& message) {
+  if (error) *error = message;
+  return false;
+}
+
+cv::Scalar bgrOf(int label) {
+  const auto c = classColor(label);
+  return cv::Scalar(c[2], c[1], c[0]);
+}
+
+// Cloud frame (x, y) -> image pixel. The view's `heading_up` direction points to the top, its
+// left (+90°) to the left of the image.
+class View {
+ public:
+  View(const RenderOptions& o, int size)
+      : o_(o), half_(0.5 * size), c_(std::cos(o.heading_up)), s_(std::sin(o.heading_up)) {}
+  cv::Point2d toPixel(double x, double y) const {
+    const double dx = x - o_.center.x(), dy = y - o_.center.y();
+    const double forward = c_ * dx + s_ * dy;
+    const double left = -s_ * dx + c_ * dy;
+    return {half_ - left * o_.px_per_m, half_ - forward * o_.px_per_m};
+  }
+  Eigen::Vector2d toCloud(double u, double v) const {
+    const double left = (half_ - u) / o_.px_per_m, forward = (half_ - v) / o_.px_per_m;
+    return {o_.center.x() + c_ * forward - s_ * left, o_.center.y() + s_ * forward + c_ * left};
+  }
+  cv::Point toPoint(double x, double y) const {
+    const cv::Point2d p = toPixel(x, y);
+    return {int(std::lround(p.x)), int(std::lround(p.y))};
+  }
+
+ private:
+  const RenderOptions& o_;
+  double half_, c_, s_;
+};
+
+int imageSize(const RenderOptions& o) { return int(std::lround(2.0 * o.range_m * o.px_per_m)); }
+
+void drawGrid(cv::Mat& img, const View& view, const RenderOptions& o) {
+  // 10 m lines in the cloud frame, so the viewer can read distances.
+  const double step = 10.0;
+  const double r = o.range_m * 1.5;
+  for (double a = std::floor((o.center.x() - r) / step) * step; a <= o.center.x() + r; a += step)
+    cv::line(img, view.toPoint(a, o.center.y() - r), view.toPoint(a, o.center.y() + r), kGridLine, 1);
+  for (double a = std::floor((o.center.y() - r) / step) * step; a <= o.center.y() + r; a += step)
+    cv::line(img, view.toPoint(o.center.x() - r, a), view.toPoint(o.center.x() + r, a), kGridLine, 1);
+}
+
+void drawCostMap(cv::Mat& img, const View& view, const RenderOptions& o) {
+  const CostMap& cm = *o.cost_map;
+  double lo = cm.min_cost, hi = cm.max_cost;
+  if (std::isnan(lo) || std::isnan(hi)) {
+    lo = std::numeric_limits<double>::infinity();
+    hi = -lo;
+    for (int r = 0; r < cm.cost.rows; ++r)
+      for (int c = 0; c < cm.cost.cols; ++c) {
+        const float v = cm.cost.at<float>(r, c);
+        if (std::isfinite(v)) lo = std::min(lo, double(v)), hi = std::max(hi, double(v));
+      }
+    if (!std::isfinite(lo)) return;  // nothing finite to draw
+  }
+  const double span = hi > lo ? hi - lo : 1.0;
+  // Colour every cell once through OpenCV's colormap, then sample it per pixel.
+  cv::Mat norm(cm.cost.size(), CV_8UC1);
+  for (int r = 0; r < cm.cost.rows; ++r)
+    for (int c = 0; c < cm.cost.cols; ++c) {
+      const float v = cm.cost.at<float>(r, c);
+      norm.at<uint8_t>(r, c) =
+          std::isfinite(v) ? uint8_t(std::clamp((v - lo) / span, 0.0, 1.0) * 255.0 + 0.5) : 0;
+    }
+  cv::Mat colored;
+  cv::applyColorMap(norm, colored, cv::COLORMAP_INFERNO);
+  for (int v = 0; v < img.rows; ++v)
+    for (int u = 0; u < img.cols; ++u) {
+      const Eigen::Vector2d p = view.toCloud(u + 0.5, v + 0.5);
+      const int r = int(std::floor((p.x() - cm.origin.x()) / cm.cell_m));
+      const int c = int(std::floor((p.y() - cm.origin.y()) / cm.cell_m));
+      if (r < 0 || c < 0 || r >= cm.cost.rows || c >= cm.cost.cols) continue;
+      if (!std::isfinite(cm.cost.at<float>(r, c))) continue;
+      const cv::Vec3b col = colored.at<cv::Vec3b>(r, c);
+      cv::Vec3b& px = img.at<cv::Vec3b>(v, u);
+      for (int k = 0; k < 3; ++k)
+        px[k] = uint8_t(std::lround((1.0 - o.cost_alpha) * px[k] + o.cost_alpha * col[k]));
+    }
+}
+
+void drawVoxels(cv::Mat& img, const View& view, const LayerCloud& cloud, const RenderOptions& o) {
+  // Height collapse: paint from low to high, so each pixel ends with its top-most occupied voxel
+  // (what a camera above the car sees).
+  std::vector<size_t> order;
+  order.reserve(cloud.points.size());
+  for (size_t i = 0; i < cloud.points.size(); ++i)
+    if (cloud.points[i].probability >= o.min_probability && cloud.points[i].label != 0)
+      order.push_back(i);
+  std::sort(order.begin(), order.end(),
+            [&](size_t a, size_t b) { return cloud.points[a].z < cloud.points[b].z; });
+  const double half = 0.5 * cloud.resolution * o.px_per_m;
+  const double span = std::max(1e-6, 1.0 - o.min_probability);
+  for (size_t i : order) {
+    const LayerPoint& p = cloud.points[i];
+    const cv::Point2d c = view.toPixel(p.x, p.y);
+    const cv::Point a(int(std::floor(c.x - half)), int(std::floor(c.y - half)));
+    const cv::Point b(std::max(a.x, int(std::ceil(c.x + half)) - 1), std::max(a.y, int(std::ceil(c.y + half)) - 1));
+    cv::Scalar color = bgrOf(p.label);
+    if (o.shade_by_probability) {
+      const double w = 0.45 + 0.55 * std::clamp((p.probability - o.min_probability) / span, 0.0, 1.0);
+      color = color * w + kBackground * (1.0 - w);
+    }
+    cv::rectangle(img, a, b, color, cv::FILLED);
+  }
+}
+
+void drawFlow(cv::Mat& img, const View& view, const LayerCloud& cloud, const RenderOptions& o) {
+  struct Cell {
+    double x = 0, y = 0, fx = 0, fy = 0;
+    int n = 0;
+  };
+  std::map<std::pair<long, long>, Cell> cells;
+  for (const LayerPoint& p : cloud.points) {
+    if (p.probability < o.min_probability || !isMovableClass(p.label)) continue;
+    Cell& c = cells[{long(std::floor(p.x / o.flow_cell_m)), long(std::floor(p.y / o.flow_cell_m))}];
+    c.x += p.x, c.y += p.y, c.fx += p.flow_x, c.fy += p.flow_y, ++c.n;
+  }
+  for (const auto& [key, c] : cells) {
+    const double x = c.x / c.n, y = c.y / c.n, fx = c.fx / c.n, fy = c.fy / c.n;
+    if (std::hypot(fx, fy) < o.min_flow_m) continue;
+    // Backward flow points to where the instance was; the motion is the other way.
+    const cv::Point from = view.toPoint(x, y);
+    const cv::Point to = view.toPoint(x - o.flow_scale * fx, y - o.flow_scale * fy);
+    cv::arrowedLine(img, from, to, cv::Scalar(0, 0, 0), 3, cv::LINE_AA, 0, 0.3);
+    cv::arrowedLine(img, from, to, cv::Scalar(255, 255, 255), 1, cv::LINE_AA, 0, 0.3);
+  }
+}
+
+void drawTrajectories(cv::Mat& img, const View& view, const RenderOptions& o) {
+  auto polyline = [&](const std::vector<Eigen::Vector2d>& wps) {
+    std::vector<cv::Point> pts;
+    pts.push_back(view.toPoint(o.ego_xy.x(), o.ego_xy.y()));  // waypoints start after the ego
+    for (const auto& w : wps) pts.push_back(view.toPoint(w.x(), w.y()));
+    return pts;
+  };
+  for (size_t i = 0; i < o.trajectories.size(); ++i) {
+    if (int(i) == o.chosen) continue;
+    cv::polylines(img, polyline(o.trajectories[i]), false, cv::Scalar(200, 160, 90), 1, cv::LINE_AA);
+  }
+  if (o.chosen >= 0) {
+    const auto pts = polyline(o.trajectories[size_t(o.chosen)]);
+    cv::polylines(img, pts, false, cv::Scalar(0, 0, 0), 5, cv::LINE_AA);
+    cv::polylines(img, pts, false, cv::Scalar(60, 255, 60), 3, cv::LINE_AA);
+    for (size_t k = 1; k < pts.size(); ++k) cv::circle(img, pts[k], 3, cv::Scalar(60, 255, 60), cv::FILLED, cv::LINE_AA);
+  }
+}
+
+void drawEgo(cv::Mat& img, const View& view, const RenderOptions& o) {
+  const double c = std::cos(o.ego_yaw), s = std::sin(o.ego_yaw);
+  const double hl = 0.5 * o.ego_length_m, hw = 0.5 * o.ego_width_m;
+  std::vector<cv::Point> corners;
+  for (const auto& [f, l] : {std::pair{hl, hw}, {hl, -hw}, {-hl, -hw}, {-hl, hw}})
+    corners.push_back(view.toPoint(o.ego_xy.x() + c * f - s * l, o.ego_xy.y() + s * f + c * l));
+  cv::fillConvexPoly(img, corners, cv::Scalar(90, 90, 90), cv::LINE_AA);
+  cv::polylines(img, corners, true, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+  // Nose marker: which way the ego faces.
+  const cv::Point nose = view.toPoint(o.ego_xy.x() + c * hl, o.ego_xy.y() + s * hl);
+  cv::line(img, view.toPoint(o.ego_xy.x(), o.ego_xy.y()), nose, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+}
+
+void drawText(cv::Mat& img, const std::string& text, cv::Point at, double scale) {
+  cv::putText(img, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
+  cv::putText(img, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+}
+
+void drawLegend(cv::Mat& img, const LayerCloud& cloud, const RenderOptions& o) {
+  bool present[kNumClasses] = {};
+  for (const LayerPoint& p : cloud.points)
+    if (p.probability >= o.min_probability && isKnownClass(p.label)) present[p.label] = true;
+  int y = 10;
+  for (int k = 1; k < kNumClasses; ++k) {
+    if (!present[k]) continue;
+    const int x = img.cols - 150;
+    cv::rectangle(img, {x, y}, {x + 12, y + 12}, bgrOf(k), cv::FILLED);
+    drawText(img, std::string(className(k)), {x + 18, y + 11}, 0.4);
+    y += 17;
+  }
+}
+
+void drawScaleBar(cv::Mat& img, const RenderOptions& o) {
+  const int len = int(std::lround(10.0 * o.px_per_m));
+  const cv::Point a(12, img.rows - 14), b(12 + len, img.rows - 14);
+  cv::line(img, a, b, cv::Scalar(255, 255, 255), 2);
+  drawText(img, "10 m", {a.x, a.y - 6}, 0.45);
+}
+
+}  // namespace
+
+bool validateRenderOptions(const RenderOptions& o, std::string* error) {
+  if (!(o.range_m > 0) || !std::isfinite(o.range_m)) return fail(error, "range_m must be > 0");
+  if (!(o.px_per_m > 0) || !std::isfinite(o.px_per_m)) return fail(error, "px_per_m must be > 0");
+  const double size = 2.0 * o.range_m * o.px_per_m;
+  if (size < 16 || size > 8192)
+    return fail(error, "image would be " + std::to_string(long(size)) + " px wide; allowed 16..8192");
+  if (o.chosen < -1 || o.chosen >= int(o.trajectories.size()))
+    return fail(error, "chosen trajectory " + std::to_string(o.chosen) + " but " +
+                           std::to_string(o.trajectories.size()) + " trajectories");
+  if (o.draw_flow && !(o.flow_cell_m > 0)) return fail(error, "flow_cell_m must be > 0");
+  if (o.cost_map) {
+    if (o.cost_map->cost.empty() || o.cost_map->cost.type() != CV_32FC1)
+      return fail(error, "cost map must be a non-empty CV_32F matrix");
+    if (!(o.cost_map->cell_m > 0)) return fail(error, "cost map cell_m must be > 0");
+  }
+  return true;
+}
+
+cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& o, std::string* error) {
+  if (!validateRenderOptions(o, error)) return {};
+  if (!(cloud.resolution > 0)) return fail(error, "cloud resolution must be > 0"), cv::Mat();
+  const int size = imageSize(o);
+  cv::Mat img(size, size, CV_8UC3, kBackground);
+  const View view(o, size);
+  if (o.draw_grid) drawGrid(img, view, o);
+  if (o.cost_map) drawCostMap(img, view, o);
+  drawVoxels(img, view, cloud, o);
+  if (o.draw_flow) drawFlow(img, view, cloud, o);
+  drawTrajectories(img, view, o);
+  if (o.draw_ego) drawEgo(img, view, o);
+  std::string title = o.title;
+  if (title.empty() && !cloud.points.empty()) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "t = %.2f s  (%s)", double(cloud.points.front().t),
+                  cloud.frame.empty() ? "?" : cloud.frame.c_str());
+    title = buf;
+  }
+  if (!title.empty()) drawText(img, title, {10, 22}, 0.6);
+  if (o.draw_legend) drawLegend(img, cloud, o);
+  if (o.draw_scale_bar) drawScaleBar(img, o);
+  return img;
+}
+
+cv::Mat renderStrip(const std::vector<LayerCloud>& layers, const std::vector<RenderOptions>& options,
+                    std::string* error) {
+  if (layers.empty()) return fail(error, "no layers to render"), cv::Mat();
+  if (options.size() != 1 && options.size() != layers.size())
+    return fail(error, "need 1 or " + std::to_string(layers.size()) + " render options, got " +
+                           std::to_string(options.size())),
+           cv::Mat();
+  std::vector<cv::Mat> tiles;
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const RenderOptions& o = options.size() == 1 ? options[0] : options[i];
+    cv::Mat tile = renderBev(layers[i], o, error);
+    if (tile.empty()) return {};
+    if (!tiles.empty() && tile.rows != tiles[0].rows)
+      return fail(error, "layer " + std::to_string(i) + " renders at a different size"), cv::Mat();
+    if (!tiles.empty()) tiles.push_back(cv::Mat(tile.rows, 4, CV_8UC3, cv::Scalar(255, 255, 255)));
+    tiles.push_back(tile);
+  }
+  cv::Mat strip;
+  cv::hconcat(tiles, strip);
+  return strip;
+}
+
+std::vector<unsigned char> encodePng(const cv::Mat& image) {
+  std::vector<unsigned char> bytes;
+  if (!image.empty()) cv::imencode(".png", image, bytes);
+  return bytes;
+}
+
+bool writePng(const cv::Mat& image, const std::string& path, std::string* error) {
+  if (image.empty()) return fail(error, "empty image");
+  try {
+    if (!cv::imwrite(path, image)) return fail(error, "OpenCV could not write '" + path + "'");
+  } catch (const cv::Exception& e) {
+    return fail(error, "OpenCV could not write '" + path + "': " + e.what());
+  }
+  return true;
+}
+
+}  // namespace occ4d::render

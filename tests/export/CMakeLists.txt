@@ -1,0 +1,14 @@
+# Export round trips (PCD, PLY, .bt, .ot), PCL's own tools on our files, safe export paths;
+# renders, GIF and AVI.
+find_program(OCC4D_PCL_PCD2PLY pcl_pcd2ply)
+find_program(OCC4D_PCL_PLY2PCD pcl_ply2pcd)
+
+occ4d_add_test(test_export
+  SOURCES test_pcd_ply.cpp test_octomap.cpp test_export_path.cpp test_pcl_tools.cpp
+  LIBS occ4d::export ${OCTOMAP_LIBRARIES}
+  DEFINITIONS OCC4D_PCL_PCD2PLY="${OCC4D_PCL_PCD2PLY}" OCC4D_PCL_PLY2PCD="${OCC4D_PCL_PLY2PCD}")
+target_include_directories(test_export SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+
+occ4d_add_test(test_render
+  SOURCES test_render.cpp test_gif.cpp
+  LIBS occ4d::render)
