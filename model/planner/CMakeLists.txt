@@ -6,7 +6,8 @@ add_library(occ4d_planner
   src/fresnel.cpp
   src/sampler.cpp
   src/cost.cpp
-  src/planner.cpp)
+  src/planner.cpp
+  src/synthetic.cpp)
 add_library(occ4d::planner ALIAS occ4d_planner)
 target_include_directories(occ4d_planner PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

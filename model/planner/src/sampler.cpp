@@ -110,7 +110,7 @@ std::vector<Candidate> sampleCandidates(const EgoState& ego, const std::vector<d
       if (cand.shape == CandidateShape::kCircle) {
         const double k = circle_k;
         x = std::sin(k * s) / k;
-        y = (1.0 - std::cos(k * s)) / k;
+        y = 2.0 * std::pow(std::sin(0.5 * k * s), 2) / k;  // 1 - cos without cancellation
         theta = k * s;
       } else if (cand.shape == CandidateShape::kClothoid) {
         clothoid(kappa_abs, c, s, &x, &y, &theta);

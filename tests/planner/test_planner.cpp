@@ -1,0 +1,283 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <thread>
+
+#include "occ4d/planner/planner.hpp"
+#include "occ4d/planner/synthetic.hpp"
+
+namespace occ4d::planner {
+namespace {
+
+struct Car {
+  Eigen::Vector2d p0, v;  // start frame
+  double heading;
+};
+
+// A straight road |y| < 7 m and cars at constant velocity, all in a "start" frame; the scene is
+// rendered in the ego frame T_start_ego, with layer times measured from t0.
+PlanningScene roadScene(const std::vector<Car>& cars, const Eigen::Isometry2d& T_start_ego = Eigen::Isometry2d::Identity(),
+                        double t0 = 0.0) {
+  PlanningScene s;
+  const Eigen::Isometry2d T_ego_start = T_start_ego.inverse();
+  const double yaw = Eigen::Rotation2Dd(T_ego_start.linear()).angle();
+  for (int j = 1; j <= 6; ++j) {
+    BevLayer l = BevLayer::empty(s.grid, 0.5 * j);
+    // The road: a long rectangle along the start frame's x axis.
+    paintRectangle(l.driveable_prob, s.grid, T_ego_start * Eigen::Vector2d(0, 0), yaw, 400, 14, 1.0f);
+    for (const Car& c : cars) {
+      const Eigen::Vector2d p = T_ego_start * (c.p0 + (t0 + l.t) * c.v);
+      paintRectangle(l.movable_prob, s.grid, p, c.heading + yaw, 4.5, 1.9, 1.0f);
+      paintRectangle(l.occupied_prob, s.grid, p, c.heading + yaw, 4.5, 1.9, 1.0f);
+    }
+    s.layers.push_back(std::move(l));
+  }
+  return s;
+}
+
+Trajectory straight(double speed) {
+  Trajectory t;
+  for (int j = 1; j <= 6; ++j) t.waypoints.push_back({0.5 * j, {speed * 0.5 * j, 0.0}, 0.0, speed});
+  return t;
+}
+
+TEST(Plan, AvoidsAStoppedCarAhead) {
+  const Planner planner;
+  const PlanningScene scene = roadScene({{{14, 0}, {0, 0}, 0.0}});
+  PlanRequest req;
+  req.ego = {8.0, 0.0};
+  req.command = Command::kForward;
+  const PlanResult r = planner.plan(scene, req);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_EQ(r.candidates_sampled, 1800u);
+  EXPECT_EQ(r.candidates_evaluated, 600u);
+  ASSERT_EQ(r.best.waypoints.size(), 6u);
+  EXPECT_FALSE(r.best.first_collision_t) << "collides at " << *r.best.first_collision_t;
+  for (const auto& w : r.best.waypoints) EXPECT_GT(w.clearance, 0.0);
+  // Holding 8 m/s straight would hit it.
+  CheckRequest creq;
+  creq.trajectories = {straight(8.0)};
+  const CheckResult c = planner.check(scene, creq);
+  ASSERT_TRUE(c.ok) << c.error;
+  EXPECT_TRUE(c.evaluations[0].first_collision_t);
+  EXPECT_GT(c.evaluations[0].cost.total(), r.best.cost.total());
+  // Alternatives: top_k of them, in cost order, none better than the best.
+  ASSERT_EQ(r.alternatives.size(), size_t(planner.params().top_k));
+  double prev = r.best.cost.total();
+  for (const auto& a : r.alternatives) {
+    EXPECT_GE(a.cost.total(), prev);
+    prev = a.cost.total();
+    EXPECT_NE(a.candidate_index, r.best.candidate_index);
+  }
+  // The best's per-term costs add up to its per-waypoint terms.
+  double safety = 0, road = 0;
+  for (const auto& w : r.best.waypoints) safety += w.safety, road += w.road;
+  EXPECT_DOUBLE_EQ(safety, r.best.cost.safety);
+  EXPECT_DOUBLE_EQ(road, r.best.cost.road);
+}
+
+TEST(Plan, DeterministicAndSeedable) {
+  const Planner planner;
+  const SyntheticScene syn = makeSyntheticScene({});
+  PlanRequest req;
+  req.ego = {6.0, 0.0};
+  const PlanResult a = planner.plan(syn.scene, req), b = planner.plan(syn.scene, req);
+  ASSERT_TRUE(a.ok && b.ok);
+  EXPECT_EQ(a.best.candidate_index, b.best.candidate_index);
+  EXPECT_EQ(a.best.cost.total(), b.best.cost.total());
+  EXPECT_EQ(a.best.trajectory.waypoints.back().p_ego, b.best.trajectory.waypoints.back().p_ego);
+  req.seed = 12345;
+  const PlanResult c = planner.plan(syn.scene, req);
+  ASSERT_TRUE(c.ok);
+  EXPECT_NE(a.best.trajectory.waypoints.back().p_ego, c.best.trajectory.waypoints.back().p_ego);
+}
+
+TEST(Plan, CommandPicksTheSide) {
+  const Planner planner;
+  PlanningScene scene = roadScene({});
+  for (auto& l : scene.layers) l.driveable_prob.setOnes();  // open plaza: nothing forbids turning
+  PlanRequest req;
+  req.ego = {6.0, 0.0};
+  req.command = Command::kLeft;
+  const PlanResult left = planner.plan(scene, req);
+  req.command = Command::kRight;
+  const PlanResult right = planner.plan(scene, req);
+  ASSERT_TRUE(left.ok && right.ok);
+  EXPECT_GT(left.best.trajectory.waypoints.back().p_ego.y(), 0.0);
+  EXPECT_LT(right.best.trajectory.waypoints.back().p_ego.y(), 0.0);
+}
+
+TEST(Plan, PerRequestWeightsChangeTheChoice) {
+  const Planner planner;
+  const PlanningScene scene = roadScene({{{14, 0}, {0, 0}, 0.0}});
+  PlanRequest req;
+  req.ego = {8.0, 0.0};
+  req.command = Command::kForward;
+  // Blind to agents (safety, headway and volume off): progress drives it through the car.
+  req.weights = CostWeights{0.0, 0.0, 5.0, 0.0, 0.1, 0.5};
+  const PlanResult blind = planner.plan(scene, req);
+  ASSERT_TRUE(blind.ok) << blind.error;
+  EXPECT_TRUE(blind.best.first_collision_t);
+  EXPECT_EQ(blind.best.cost.safety, 0.0);
+}
+
+TEST(Plan, RejectsBadRequestsWithAClearMessage) {
+  const Planner planner;
+  const PlanningScene scene = roadScene({});
+  PlanRequest req;
+  req.weights = CostWeights{};
+  req.weights->road = NAN;
+  PlanResult r = planner.plan(scene, req);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("weight road must be finite and >= 0"), std::string::npos) << r.error;
+  req.weights->road = -1;
+  EXPECT_FALSE(planner.plan(scene, req).ok);
+  req.weights.reset();
+  req.ego.speed = NAN;
+  r = planner.plan(scene, req);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("ego speed"), std::string::npos) << r.error;
+  req.ego.speed = 5;
+  req.top_k = 1000;
+  r = planner.plan(scene, req);
+  EXPECT_NE(r.error.find("top_k"), std::string::npos) << r.error;
+  req.top_k.reset();
+  PlanningScene bad = scene;
+  bad.layers[2].movable_prob(5, 5) = NAN;
+  r = planner.plan(bad, req);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("layer 2 movable_prob"), std::string::npos) << r.error;
+
+  PlannerParams p;
+  p.num_candidates = 1000;  // not a multiple of 3
+  EXPECT_THROW(Planner{p}, std::invalid_argument);
+}
+
+TEST(Check, FlagsATrajectoryThroughACarAndNamesTheTime) {
+  const Planner planner;
+  // A car crossing the road (heading +y) reaches (20, 0) at t = 2.0 s, when the ego driving
+  // straight at 10 m/s is there too; at 1.5 s and 2.5 s they are apart.
+  const PlanningScene scene = roadScene({{{20, -10}, {0, 5}, M_PI / 2}});
+  CheckRequest req;
+  req.trajectories = {straight(10.0), straight(4.0)};
+  const CheckResult r = planner.check(scene, req);
+  ASSERT_TRUE(r.ok) << r.error;
+  ASSERT_EQ(r.evaluations.size(), 2u);
+  const auto& hit = r.evaluations[0];
+  ASSERT_TRUE(hit.first_collision_t);
+  EXPECT_DOUBLE_EQ(*hit.first_collision_t, 2.0);
+  const bool expected[6] = {false, false, false, true, false, false};
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(hit.waypoints[i].collision, expected[i]) << "t=" << hit.waypoints[i].t;
+  EXPECT_EQ(hit.waypoints[3].clearance, 0.0);
+  EXPECT_GT(hit.waypoints[2].clearance, 0.0);
+  EXPECT_GT(hit.cost.safety, 0.0);
+  EXPECT_EQ(hit.candidate_index, -1);
+  // The slow one never meets it.
+  EXPECT_FALSE(r.evaluations[1].first_collision_t);
+}
+
+TEST(Check, HeadingsFromPositionsAndErrors) {
+  const Planner planner;
+  const PlanningScene scene = roadScene({});
+  CheckRequest req;
+  Trajectory t;
+  for (int j = 1; j <= 6; ++j) t.waypoints.push_back({0.5 * j, {0.0, 3.0 * j}, NAN, 0.0});  // sideways
+  req.trajectories = {t};
+  CheckResult r = planner.check(scene, req);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_NEAR(r.evaluations[0].trajectory.waypoints[0].heading, M_PI / 2, 1e-12);
+  // Driving off the 14 m road sideways costs road safety.
+  EXPECT_GT(r.evaluations[0].cost.road, 0.0);
+
+  req.trajectories[0].waypoints[2].t = 1.3;
+  r = planner.check(scene, req);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("trajectory 0 waypoint 2 at t=1.3 s matches no layer"), std::string::npos) << r.error;
+  req.trajectories[0].waypoints[2].t = 1.5;
+  req.trajectories[0].waypoints[1].p_ego.x() = NAN;
+  r = planner.check(scene, req);
+  EXPECT_NE(r.error.find("waypoint 1 is not finite"), std::string::npos) << r.error;
+  req.trajectories[0].waypoints[1].p_ego.x() = 0;
+  req.weights = CostWeights{};
+  req.weights->volume = std::numeric_limits<double>::infinity();
+  r = planner.check(scene, req);
+  EXPECT_NE(r.error.find("weight volume"), std::string::npos) << r.error;
+}
+
+TEST(Rollout, PlansForecastsAndPlansAgain) {
+  const Planner planner;
+  // A car stopped 25 m ahead in the ego's lane of a two-lane road.
+  const std::vector<Car> cars = {{{25, 0}, {0, 0}, 0.0}};
+  int calls = 0;
+  std::vector<RolloutAction> seen;
+  const ForecastFn forecast = [&](const RolloutAction& a, std::string*) -> std::optional<PlanningScene> {
+    ++calls;
+    seen.push_back(a);
+    // The "forecaster" renders the world in the new ego frame, from the new present time.
+    return roadScene(cars, a.T_start_ego, a.t);
+  };
+  PlanRequest req;
+  req.ego = {8.0, 0.0};
+  req.command = Command::kForward;
+  const RolloutResult r = planner.rollout(roadScene(cars), req, 6, forecast);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_EQ(r.steps.size(), 6u);
+  EXPECT_EQ(calls, 5);
+  ASSERT_EQ(r.executed_start.size(), 6u);
+  for (size_t s = 0; s < seen.size(); ++s) {
+    EXPECT_EQ(seen[s].step, int(s) + 1);
+    EXPECT_NEAR(seen[s].t, 0.5 * (s + 1), 1e-12);
+    // Eq. 3-4: the plan's first step is the action's first (dx, dy).
+    const Waypoint& first = r.steps[s].plan.best.trajectory.waypoints.front();
+    ASSERT_EQ(seen[s].action.trajectory.size(), 6u);
+    EXPECT_NEAR((seen[s].action.trajectory[0] - first.p_ego).norm(), 0.0, 1e-12);
+    ASSERT_TRUE(seen[s].action.velocity);
+    EXPECT_NEAR((*seen[s].action.velocity - first.p_ego / first.t).norm(), 0.0, 1e-12);
+    EXPECT_EQ(seen[s].action.command, Command::kForward);
+    EXPECT_TRUE(seen[s].T_start_ego.isApprox(r.steps[s + 1].T_start_ego));
+  }
+  // Executed poses chain up in the start frame and never hit the car.
+  for (size_t s = 0; s < r.executed_start.size(); ++s) {
+    const Waypoint& w = r.executed_start[s];
+    EXPECT_NEAR(w.t, 0.5 * (s + 1), 1e-12);
+    const Eigen::Vector2d d = w.p_ego - cars[0].p0;
+    EXPECT_FALSE(std::fabs(d.x()) < (4.5 + 4.084) / 2 && std::fabs(d.y()) < (1.9 + 1.85) / 2)
+        << "executed pose " << s << " overlaps the car";
+  }
+  for (const auto& st : r.steps) EXPECT_FALSE(st.plan.best.first_collision_t);
+}
+
+TEST(Rollout, ForecastFailureStopsWithTheReason) {
+  const Planner planner;
+  const ForecastFn fail = [](const RolloutAction&, std::string* e) -> std::optional<PlanningScene> {
+    *e = "no history";
+    return std::nullopt;
+  };
+  const RolloutResult r = planner.rollout(roadScene({}), PlanRequest{}, 3, fail);
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.error, "forecast after rollout step 1 failed: no history");
+  EXPECT_EQ(r.steps.size(), 1u);
+}
+
+TEST(Plan, SharedPlannerAndMapsAcrossThreads) {
+  const Planner planner;
+  const SyntheticScene syn = makeSyntheticScene({});
+  std::string why;
+  const auto maps = planner.prepare(syn.scene, &why);
+  ASSERT_TRUE(maps) << why;
+  PlanRequest req;
+  req.ego = {7.0, 0.0};
+  const PlanResult ref = planner.plan(*maps, req);
+  std::vector<PlanResult> out(4);
+  std::vector<std::thread> th;
+  for (int k = 0; k < 4; ++k) th.emplace_back([&, k] { out[k] = planner.plan(*maps, req); });
+  for (auto& t : th) t.join();
+  for (const auto& o : out) {
+    ASSERT_TRUE(o.ok);
+    EXPECT_EQ(o.best.candidate_index, ref.best.candidate_index);
+    EXPECT_EQ(o.best.cost.total(), ref.best.cost.total());
+  }
+}
+
+}  // namespace
+}  // namespace occ4d::planner
