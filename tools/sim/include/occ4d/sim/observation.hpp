@@ -1,0 +1,60 @@
+#pragma once
+// What perception would report at a past timestep: the ground truth seen from the ego's LiDAR.
+//  - occlusion: a spherical depth buffer (azimuth x elevation bins) filled with every non-ground
+//    voxel's angular footprint; a voxel is seen when it is no farther than the nearest surface in
+//    its bin (plus one voxel). Ground (flat classes) is seen unless something stands in front,
+//    but never occludes: it is seen at grazing angles from above.
+//  - range limit (horizontal) and the sensor's elevation field of view;
+//  - dropout, rising with range; false positives near the ground in seen free space;
+//  - flow noise (Gaussian, per axis) on movable voxels; probabilities that fall with range.
+// Off (enabled = false) reports the ground truth exactly, with probability 1.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "occ4d/model/grid.hpp"
+#include "occ4d/sim/rng.hpp"
+
+namespace occ4d::sim {
+
+struct SemanticVoxel {
+  uint32_t index = 0;
+  uint8_t label = 0;
+};
+
+struct ObservedVoxel {
+  uint32_t index = 0;
+  uint8_t cls = 0;
+  float probability = 1.0f;
+  Eigen::Vector3f flow = Eigen::Vector3f::Zero();
+};
+
+struct ObservationParams {
+  bool enabled = true;
+  bool occlusion = true;
+  double max_range = 50.0;          ///< m, horizontal distance from the sensor
+  double azimuth_resolution = 0.4;  ///< deg per depth-buffer bin
+  double elevation_resolution = 0.4;
+  double elevation_min = -35.0;     ///< deg, field of view
+  double elevation_max = 15.0;
+  double dropout = 0.03;            ///< miss probability near the sensor
+  double far_dropout = 0.12;        ///< added at max_range (grows with range^2)
+  double false_positive_rate = 0.002;  ///< false voxels per seen voxel
+  double flow_noise = 0.10;         ///< m, sd per axis
+  bool isValid(std::string* error) const;
+};
+
+struct MovableFlow {
+  uint32_t index = 0;
+  Eigen::Vector3f flow = Eigen::Vector3f::Zero();
+};
+
+/// `semantics` and `flows` sorted by index; `sensor` in the grid's frame (m); `ground_z` the
+/// ground height in that frame (false positives are placed just above it).
+std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<SemanticVoxel>& semantics,
+                                   const std::vector<MovableFlow>& flows, const Eigen::Vector3f& sensor,
+                                   float ground_z, const ObservationParams& params, Rng& rng);
+
+}  // namespace occ4d::sim

@@ -1,0 +1,34 @@
+#pragma once
+// The sequence directory format (docs/SIMULATOR.md), one directory per sequence:
+//   manifest.json        grid, dt, h, f, poses, actions, command, file names
+//   frame_XX.npz         XX = 00..h+f (t = XX - h), Cam4DOcc layout, all in the present ego frame:
+//                          semantics    (N,4) int32 [x, y, z, label]  fine-grained, 17 classes
+//                          segmentation (M,4) int32 [x, y, z, label]  inflated movable (box-filled)
+//                          instance     (M,4) int32 [x, y, z, id]     same voxels
+//                          flow         (M,6) float32 [x, y, z, fx, fy, fz]  backward centripetal, m
+//                          movable_probability (M,) float32           optional (predictions)
+//   observed_XX.npz      t <= 0: what perception reports
+//                          semantics (N,4) int32, probability (N,) float32,
+//                          flow (K,6) float32 for the observed movable voxels
+// A prediction directory has the same layout; it needs frames t = 0..f, no instance arrays, and
+// may give "planned_trajectory" in its manifest.
+
+#include <string>
+#include <vector>
+
+#include "occ4d/sim/sequence.hpp"
+
+namespace occ4d::sim {
+
+bool writeSequence(const SequenceData& seq, const std::string& dir, std::string* error);
+
+struct ReadOptions {
+  bool load_observed = true;
+  bool require_instances = true;  ///< ground truth must carry instance ids; predictions need not
+};
+bool readSequence(const std::string& dir, SequenceData* out, std::string* error, const ReadOptions& options = {});
+
+/// Sub-directories of `root` holding a manifest.json, sorted by name.
+std::vector<std::string> listSequences(const std::string& root, std::string* error);
+
+}  // namespace occ4d::sim
