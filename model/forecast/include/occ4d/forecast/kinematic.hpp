@@ -1,0 +1,65 @@
+#pragma once
+// The embedded default world model (DESIGN.md "World model"): instances from flow, per-instance
+// CTRV motion from their centre history, rolled forward with an uncertainty that grows with the
+// horizon; static classes stay in the world frame; the action condition fixes the ego's poses.
+
+#include "occ4d/forecast/ego_motion.hpp"
+#include "occ4d/forecast/forecaster.hpp"
+#include "occ4d/forecast/instances.hpp"
+#include "occ4d/forecast/motion.hpp"
+
+namespace occ4d::forecast {
+
+struct KinematicParams {
+  EgoMotionParams ego;
+  InstanceParams instances;
+  MotionFitParams fit;
+  /// Association of instances across history frames: centre distance gate (m), grown by half per
+  /// missed frame, and a penalty (m) for a class change (perception flickers between classes).
+  double assoc_gate_m = 2.0;
+  double class_mismatch_penalty_m = 1.0;
+  /// A track not seen in the last frames is kept (an occlusion, not a disappearance) for this
+  /// many history frames, its probability scaled by `occluded_factor` per missed frame.
+  int max_missed_frames = 2;
+  float occluded_factor = 0.7f;
+  /// Instances with no motion evidence (one frame, no flow) stay put; their probability decays
+  /// by this factor per step because they may well be moving.
+  float unknown_motion_decay = 0.85f;
+  /// Along-track position uncertainty after tau seconds at speed s:
+  ///   sigma = hypot(speed_rel_sigma * s * tau, 0.5 * accel_sigma * tau^2).
+  double speed_rel_sigma = 0.05;
+  double accel_sigma = 0.5;  ///< m/s^2
+  /// The probability of an instance is spread over `spread_samples` positions within
+  /// +- spread_extent * sigma along its path (Gaussian weights); 1 disables the spread.
+  int max_spread_samples = 7;
+  double spread_extent = 2.0;
+  /// Per-class motion limits; defaults from defaultLimitsForClass().
+  MotionLimits limits(int cls) const { return defaultLimitsForClass(cls); }
+};
+
+class KinematicForecaster final : public Forecaster {
+ public:
+  explicit KinematicForecaster(KinematicParams params = {}) : params_(params) {}
+  std::string_view name() const override { return "kinematic"; }
+  Status forecast(const std::vector<ObservedFrame>& history, const ActionCondition& action,
+                  const Horizon& horizon, const GridSpec& grid, ForecastResult& out) const override;
+  const KinematicParams& params() const { return params_; }
+
+ private:
+  KinematicParams params_;
+};
+
+/// The baseline: the present frame repeated for every step (no motion at all), on the output grid.
+/// The ego poses still follow the action, so ego-centric windows can be compared.
+class StaticForecaster final : public Forecaster {
+ public:
+  explicit StaticForecaster(EgoMotionParams ego = {}) : ego_(ego) {}
+  std::string_view name() const override { return "static"; }
+  Status forecast(const std::vector<ObservedFrame>& history, const ActionCondition& action,
+                  const Horizon& horizon, const GridSpec& grid, ForecastResult& out) const override;
+
+ private:
+  EgoMotionParams ego_;
+};
+
+}  // namespace occ4d::forecast

@@ -1,0 +1,87 @@
+#include "occ4d/forecast/forecaster.hpp"
+
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include "occ4d/forecast/kinematic.hpp"
+#include "occ4d/model/validation.hpp"
+
+namespace occ4d::forecast {
+
+Status checkRequest(const std::vector<ObservedFrame>& history, const ActionCondition& action,
+                    const Horizon& horizon, const GridSpec& grid) {
+  if (history.empty()) return Status::error("history is empty: need at least the present frame");
+  if (horizon.steps == 0 || horizon.steps > 64)
+    return Status::error("horizon.steps must be in 1..64, got " + std::to_string(horizon.steps));
+  if (!(horizon.dt > 0.0) || !std::isfinite(horizon.dt)) return Status::error("horizon.dt must be finite and > 0");
+  std::string why;
+  if (!grid.isValid(&why)) return Status::error("output grid: " + why);
+  FrameLimits unlimited;
+  unlimited.max_voxels_per_step = size_t(-1);
+  unlimited.max_total_voxels = size_t(-1);
+  for (size_t k = 0; k < history.size(); ++k) {
+    const Validation v = validateObserved(history[k], unlimited);
+    if (!v.ok()) return Status::error("history[" + std::to_string(k) + "]: " + v.message);
+    if (k > 0 && !(history[k].stamp > history[k - 1].stamp))
+      return Status::error("history stamps must increase strictly (oldest first); history[" +
+                           std::to_string(k) + "] is not after history[" + std::to_string(k - 1) + "]");
+  }
+  if (action.velocity && !action.velocity->allFinite()) return Status::error("action velocity is not finite");
+  if (action.curvature && !std::isfinite(*action.curvature)) return Status::error("action curvature is not finite");
+  for (const auto& d : action.trajectory)
+    if (!d.allFinite()) return Status::error("action trajectory has a non-finite step");
+  return {};
+}
+
+namespace {
+
+struct Registry {
+  std::mutex mutex;
+  std::map<std::string, ForecasterFactory, std::less<>> factories;
+  Registry() {
+    // Built in explicitly (not by static registrars, which a static library's linker may drop).
+    factories["kinematic"] = [] { return std::make_unique<KinematicForecaster>(); };
+    factories["static"] = [] { return std::make_unique<StaticForecaster>(); };
+  }
+};
+
+Registry& registry() {
+  static Registry r;
+  return r;
+}
+
+}  // namespace
+
+void registerForecaster(const std::string& name, ForecasterFactory factory) {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.factories[name] = std::move(factory);
+}
+
+std::unique_ptr<Forecaster> makeForecaster(std::string_view name, std::string* error) {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  auto it = r.factories.find(name);
+  if (it == r.factories.end()) {
+    if (error) {
+      std::ostringstream s;
+      s << "no forecaster '" << name << "'; known:";
+      for (const auto& [n, f] : r.factories) s << " " << n;
+      *error = s.str();
+    }
+    return nullptr;
+  }
+  return it->second();
+}
+
+std::vector<std::string> forecasterNames() {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  std::vector<std::string> names;
+  for (const auto& [n, f] : r.factories) names.push_back(n);
+  return names;
+}
+
+}  // namespace occ4d::forecast

@@ -1,0 +1,480 @@
+#include "occ4d/forecast/kinematic.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "dense_index.hpp"
+#include "occ4d/model/classes.hpp"
+
+namespace occ4d::forecast {
+namespace {
+
+// A chain of one object's centres over the history frames (world frame).
+struct Track {
+  int cls = 0;
+  std::vector<TrackPoint> points;
+  double last_z = 0.0;
+  int last_frame = -1;
+  int last_instance = -1;
+  bool has_flow_velocity = false;
+  Eigen::Vector2d flow_velocity = Eigen::Vector2d::Zero();  // world, from the last frame's flow
+};
+
+// Velocity for association only: the last chord, else the flow of the last frame.
+bool trackVelocity(const Track& t, Eigen::Vector2d& v) {
+  if (t.points.size() >= 2) {
+    const TrackPoint& a = t.points[t.points.size() - 2];
+    const TrackPoint& b = t.points.back();
+    v = (b.centre - a.centre) / (b.t - a.t);
+    return true;
+  }
+  if (t.has_flow_velocity) {
+    v = t.flow_velocity;
+    return true;
+  }
+  return false;
+}
+
+// An instance ready to roll out: voxels and state in the present ego frame at the present time.
+struct Mover {
+  int id = 0;
+  int cls = 0;
+  uint32_t begin = 0, end = 0;  // into the source voxel buffer
+  Eigen::Vector3f src_voxel_size = Eigen::Vector3f::Ones();
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double speed = 0.0;
+  double heading = 0.0;
+  double curvature = 0.0;
+  bool moving = false;
+  bool motion_known = true;
+  bool seen_at_present = true;
+  float probability_factor = 1.0f;
+  int observed_frames = 0;
+  Eigen::Vector2d velocity = Eigen::Vector2d::Zero();
+  double yaw_rate = 0.0;
+
+  // Nominal centre after tau seconds (tau < 0: before the present).
+  Eigen::Vector3d centreAt(double tau) const {
+    if (!moving) return centre;
+    const PlanarStep s = ctrvStep(heading, curvature, speed * tau);
+    return centre + Eigen::Vector3d(s.displacement.x(), s.displacement.y(), 0.0);
+  }
+};
+
+struct Slot {
+  uint32_t cell = 0;
+  float acc = 0.0f;   // summed probability of finished (instance, sample) contributions
+  float cur = 0.0f;   // max of the current contribution (same tag)
+  int32_t tag = -1;   // (mover, sample) writing `cur`
+  int32_t mover = -1;  // strongest single contribution: its mover, class and observed flow
+  float best = 0.0f;
+  uint8_t cls = 0;
+  Eigen::Vector3f flow = Eigen::Vector3f::Zero();
+};
+
+// Accumulates the probability mass of rolled-out instances per output cell. Within one tag
+// (one instance at one sampled position) overlaps are the same object (max); across tags they
+// add up, so a cell that every sampled position covers gets the instance's full probability.
+class Splatter {
+ public:
+  explicit Splatter(detail::DenseIndex& map) : map_(map) {}
+  void add(uint32_t cell, float p, int32_t tag, int32_t mover, uint8_t cls, const Eigen::Vector3f& flow) {
+    const uint32_t s = map_.get(cell);
+    if (s == 0) {
+      Slot slot;
+      slot.cell = cell;
+      slot.cur = p;
+      slot.tag = tag;
+      slot.mover = mover;
+      slot.best = p;
+      slot.cls = cls;
+      slot.flow = flow;
+      slots_.push_back(slot);
+      map_.set(cell, uint32_t(slots_.size()));
+      return;
+    }
+    Slot& slot = slots_[s - 1];
+    if (slot.tag == tag) {
+      slot.cur = std::max(slot.cur, p);
+    } else {
+      slot.acc += slot.cur;
+      slot.cur = p;
+      slot.tag = tag;
+    }
+    if (p > slot.best) {
+      slot.best = p;
+      slot.mover = mover;
+      slot.cls = cls;
+      slot.flow = flow;
+    }
+  }
+  const std::vector<Slot>& slots() const { return slots_; }
+  void clear() {
+    slots_.clear();
+    map_.clear();
+  }
+
+ private:
+  detail::DenseIndex& map_;
+  std::vector<Slot> slots_;
+};
+
+// Gaussian-weighted along-track offsets for the position uncertainty after tau seconds.
+void spreadSamples(const KinematicParams& prm, double speed, double tau, float out_voxel_xy,
+                   std::vector<double>& offsets, std::vector<float>& weights) {
+  offsets.assign(1, 0.0);
+  weights.assign(1, 1.0f);
+  const double sigma = std::hypot(prm.speed_rel_sigma * speed * tau, 0.5 * prm.accel_sigma * tau * tau);
+  if (prm.max_spread_samples <= 1 || sigma < 1e-3) return;
+  const double half = prm.spread_extent * sigma;
+  int n = 1 + 2 * int(std::ceil(half / double(out_voxel_xy)));
+  const int cap = prm.max_spread_samples % 2 ? prm.max_spread_samples : prm.max_spread_samples - 1;
+  n = std::min(n, cap);
+  if (n <= 1) return;
+  offsets.resize(size_t(n));
+  weights.resize(size_t(n));
+  double total = 0.0;
+  for (int k = 0; k < n; ++k) {
+    const double u = -half + 2.0 * half * k / (n - 1);
+    offsets[size_t(k)] = u;
+    const double w = std::exp(-0.5 * (u / sigma) * (u / sigma));
+    weights[size_t(k)] = float(w);
+    total += w;
+  }
+  for (float& w : weights) w = float(w / total);
+}
+
+}  // namespace
+
+Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
+                                     const ActionCondition& action, const Horizon& horizon,
+                                     const GridSpec& grid, ForecastResult& out) const {
+  if (Status st = checkRequest(history, action, horizon, grid); !st.ok()) return st;
+  const KinematicParams& prm = params_;
+  const int n_frames = int(history.size());
+  const ObservedFrame& present = history.back();
+  const double t0 = present.stamp;
+  const Eigen::Isometry3d T_ego0_world = present.T_world_ego.inverse();
+
+  // ---- instances per history frame, chained into tracks (world frame) --------------------------
+  std::vector<FrameInstances> frames(history.size());
+  for (int k = 0; k < n_frames; ++k) frames[size_t(k)] = extractInstances(history[size_t(k)], prm.instances);
+
+  std::vector<Track> tracks;
+  struct Pair {
+    double d;
+    int track, inst;
+  };
+  std::vector<Pair> pairs;
+  for (int k = 0; k < n_frames; ++k) {
+    const ObservedFrame& fr = history[size_t(k)];
+    const FrameInstances& fi = frames[size_t(k)];
+    // Backward flow points at the centre one frame earlier, so centre - vote is the displacement
+    // over that frame spacing (the horizon step when there is no earlier frame).
+    const double flow_dt = k > 0 ? fr.stamp - history[size_t(k) - 1].stamp
+                                 : (n_frames > 1 ? history[1].stamp - history[0].stamp : horizon.dt);
+    const size_t n_inst = fi.instances.size();
+    std::vector<Eigen::Vector3d> c_world(n_inst);
+    std::vector<Eigen::Vector2d> v_flow(n_inst, Eigen::Vector2d::Zero());
+    for (size_t i = 0; i < n_inst; ++i) {
+      const FrameInstance& inst = fi.instances[i];
+      c_world[i] = fr.T_world_ego * inst.centre_ego;
+      if (inst.has_flow) v_flow[i] = (fr.T_world_ego.linear() * (inst.centre_ego - inst.vote_ego)).head<2>() / flow_dt;
+    }
+    pairs.clear();
+    for (size_t ti = 0; ti < tracks.size(); ++ti) {
+      const Track& tr = tracks[ti];
+      const int missed = k - tr.last_frame - 1;
+      if (missed > prm.max_missed_frames) continue;
+      const double gap = fr.stamp - tr.points.back().t;
+      const Eigen::Vector2d& last = tr.points.back().centre;
+      Eigen::Vector2d v_tr;
+      const bool tr_known = trackVelocity(tr, v_tr);
+      const double gate = prm.assoc_gate_m * (1.0 + 0.5 * missed);
+      for (size_t i = 0; i < n_inst; ++i) {
+        const Eigen::Vector2d c = c_world[i].head<2>();
+        double d = std::numeric_limits<double>::infinity();
+        if (fi.instances[i].has_flow) d = std::min(d, (c - v_flow[i] * gap - last).norm());
+        if (tr_known) d = std::min(d, (c - (last + v_tr * gap)).norm());
+        if (!fi.instances[i].has_flow && !tr_known) d = (c - last).norm();
+        if (fi.instances[i].cls != tr.cls) d += prm.class_mismatch_penalty_m;
+        if (d < gate) pairs.push_back({d, int(ti), int(i)});
+      }
+    }
+    std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) { return a.d < b.d; });
+    std::vector<char> inst_used(n_inst, 0), track_used(tracks.size(), 0);
+    auto extend = [&](Track& tr, size_t i) {
+      tr.points.push_back({fr.stamp, c_world[i].head<2>()});
+      tr.last_z = c_world[i].z();
+      tr.last_frame = k;
+      tr.last_instance = int(i);
+      tr.cls = fi.instances[i].cls;
+      tr.has_flow_velocity = fi.instances[i].has_flow;
+      tr.flow_velocity = v_flow[i];
+    };
+    for (const Pair& p : pairs) {
+      if (inst_used[size_t(p.inst)] || track_used[size_t(p.track)]) continue;
+      inst_used[size_t(p.inst)] = track_used[size_t(p.track)] = 1;
+      extend(tracks[size_t(p.track)], size_t(p.inst));
+    }
+    for (size_t i = 0; i < n_inst; ++i) {
+      if (inst_used[i]) continue;
+      tracks.emplace_back();
+      extend(tracks.back(), i);
+    }
+  }
+
+  // ---- movers: tracks alive at the present, in the present ego frame --------------------------
+  std::vector<MovableVoxel> src;  // occluded movers' voxels, carried into the present ego frame
+  std::vector<Mover> movers;
+  const Eigen::Matrix3d R_ego0_world = T_ego0_world.linear();
+  for (const Track& tr : tracks) {
+    const int missed = n_frames - 1 - tr.last_frame;
+    if (missed > prm.max_missed_frames) continue;
+    Mover m;
+    m.id = int(movers.size());
+    m.cls = tr.cls;
+    m.observed_frames = int(tr.points.size());
+    m.seen_at_present = missed == 0;
+    const MotionLimits lim = prm.limits(tr.cls);
+    Eigen::Vector2d v_world = Eigen::Vector2d::Zero();
+    double w = 0.0;
+    if (tr.points.size() >= 2) {
+      const MotionEstimate est = estimateMotion(tr.points, lim, prm.fit);
+      v_world = est.velocity;
+      w = est.yaw_rate;
+    } else if (tr.has_flow_velocity) {
+      // Newly seen: its one frame of flow is the only motion evidence.
+      v_world = tr.flow_velocity;
+      if (v_world.norm() > lim.max_speed) v_world *= lim.max_speed / v_world.norm();
+      if (v_world.norm() < prm.fit.min_speed) v_world.setZero();
+    } else {
+      m.motion_known = false;
+    }
+    m.velocity = (R_ego0_world * Eigen::Vector3d(v_world.x(), v_world.y(), 0.0)).head<2>();
+    m.yaw_rate = w;
+    m.speed = m.velocity.norm();
+    m.moving = m.speed >= prm.fit.min_speed;
+    m.heading = m.moving ? std::atan2(m.velocity.y(), m.velocity.x()) : 0.0;
+    m.curvature = m.moving ? w / m.speed : 0.0;
+
+    const FrameInstances& fi = frames[size_t(tr.last_frame)];
+    const FrameInstance& inst = fi.instances[size_t(tr.last_instance)];
+    const ObservedFrame& fr = history[size_t(tr.last_frame)];
+    m.src_voxel_size = fr.grid.voxel_size;
+    if (m.seen_at_present) {
+      m.begin = inst.begin;
+      m.end = inst.end;
+      m.centre = inst.centre_ego;
+    } else {
+      // Occluded now: move its last seen voxels from their frame into the present ego frame and
+      // on along its motion to the present; it fades with every frame it stays unseen.
+      const Eigen::Isometry3f T_ego0_egok = (T_ego0_world * fr.T_world_ego).cast<float>();
+      Eigen::Vector3d c = T_ego0_world * (fr.T_world_ego * inst.centre_ego);
+      const double gap = t0 - fr.stamp;
+      // The motion estimate holds at the last sighting; carry heading and velocity to the present.
+      PlanarStep step;
+      if (m.moving) {
+        step = ctrvStep(m.heading, m.curvature, m.speed * gap);
+        m.heading += step.yaw;
+        m.velocity = Eigen::Rotation2Dd(step.yaw) * m.velocity;
+      }
+      const Eigen::Rotation2Df R(float(step.yaw));
+      const Eigen::Vector2f d = step.displacement.cast<float>();
+      const Eigen::Vector2f c2 = c.head<2>().cast<float>();
+      m.begin = uint32_t(src.size());
+      for (uint32_t i = inst.begin; i < inst.end; ++i) {
+        MovableVoxel v = fi.voxels[i];
+        v.p_ego = T_ego0_egok * v.p_ego;
+        const Eigen::Vector2f q = c2 + d + R * (v.p_ego.head<2>() - c2);
+        v.p_ego.x() = q.x();
+        v.p_ego.y() = q.y();
+        src.push_back(v);
+      }
+      m.end = uint32_t(src.size());
+      m.centre = c + Eigen::Vector3d(d.x(), d.y(), 0.0);
+      m.probability_factor = std::pow(prm.occluded_factor, float(missed));
+    }
+    movers.push_back(m);
+  }
+  // An occluded track that lands on an object seen now is that object after a failed association:
+  // it is represented already and must not be drawn twice.
+  {
+    std::vector<Mover> kept;
+    kept.reserve(movers.size());
+    for (const Mover& m : movers) {
+      bool duplicate = false;
+      if (!m.seen_at_present)
+        for (const Mover& o : movers)
+          if (o.seen_at_present && (o.centre - m.centre).head<2>().norm() < prm.assoc_gate_m) duplicate = true;
+      if (!duplicate) kept.push_back(m);
+    }
+    movers.swap(kept);
+    for (size_t i = 0; i < movers.size(); ++i) movers[i].id = int(i);
+  }
+
+  // ---- output -----------------------------------------------------------------------------------
+  out = ForecastResult{};
+  ForecastFrame& frame = out.frame;
+  frame.source_id = std::string(name());
+  frame.stamp = t0;
+  frame.dt = horizon.dt;
+  frame.T_world_ego = present.T_world_ego;
+  frame.grid = grid;
+  out.T_world_ego_future = egoFuturePoses(history, action, horizon, prm.ego);
+  const float free_p = present.occupancy.free_probability;
+
+  detail::CellMapper mapper(grid);
+  const bool same_grid = present.grid == grid;
+
+  // Static base: the present's static classes, kept where they are in the world, i.e. where they
+  // are in the present ego frame for every step. Deduplicated when resampled to another grid.
+  detail::DenseIndex& static_pos = detail::DenseIndex::forThread(0, grid.numVoxels());
+  detail::ClearOnExit clear_static{static_pos};
+  std::vector<VoxelReport> base;
+  auto addStatic = [&](uint32_t cell, const VoxelReport& v) {
+    const uint32_t s = static_pos.get(cell);
+    if (s == 0) {
+      VoxelReport r = v;
+      r.index = cell;
+      base.push_back(r);
+      static_pos.set(cell, uint32_t(base.size()));
+    } else if (v.probability > base[s - 1].probability) {
+      base[s - 1].probability = v.probability;
+      base[s - 1].cls = v.cls;
+      base[s - 1].flow = v.flow;
+    }
+  };
+  const Eigen::Vector3i static_sub = mapper.subdivisions(present.grid.voxel_size, false);
+  for (const VoxelReport& v : present.occupancy.voxels) {
+    if (!isStaticClass(v.cls) || int64_t(v.index) >= present.grid.numVoxels()) continue;
+    if (same_grid) {
+      addStatic(v.index, v);
+      continue;
+    }
+    const Eigen::Vector3f c = present.grid.centerOfIndex(v.index);
+    for (int a = 0; a < static_sub.x(); ++a)
+      for (int b = 0; b < static_sub.y(); ++b)
+        for (int e = 0; e < static_sub.z(); ++e) {
+          const Eigen::Vector3f off((a + 0.5f) / static_sub.x() - 0.5f, (b + 0.5f) / static_sub.y() - 0.5f,
+                                    (e + 0.5f) / static_sub.z() - 0.5f);
+          uint32_t cell;
+          if (mapper.cellOf(c + off.cwiseProduct(present.grid.voxel_size), cell)) addStatic(cell, v);
+        }
+  }
+
+  detail::DenseIndex& dyn_map = detail::DenseIndex::forThread(1, grid.numVoxels());
+  detail::ClearOnExit clear_dyn{dyn_map};
+  Splatter splat(dyn_map);
+  const FrameInstances& present_instances = frames.back();
+  auto voxelsOf = [&](const Mover& m) -> const MovableVoxel* {
+    return m.seen_at_present ? present_instances.voxels.data() : src.data();
+  };
+  const float out_voxel_xy = std::min(grid.voxel_size.x(), grid.voxel_size.y());
+  std::vector<double> offsets;
+  std::vector<float> weights;
+  std::vector<std::vector<Eigen::Vector3d>> centres(movers.size());  // j = -1..f
+  for (size_t i = 0; i < movers.size(); ++i)
+    for (int j = -1; j <= int(horizon.steps); ++j) centres[i].push_back(movers[i].centreAt(j * horizon.dt));
+
+  frame.steps.resize(horizon.steps + 1);
+  for (uint32_t j = 0; j <= horizon.steps; ++j) {
+    const double tau = j * horizon.dt;
+    for (const Mover& m : movers) {
+      float factor = m.probability_factor;
+      if (!m.motion_known) factor *= std::pow(prm.unknown_motion_decay, float(j));
+      if (m.moving && j > 0) {
+        spreadSamples(prm, m.speed, tau, out_voxel_xy, offsets, weights);
+      } else {
+        offsets.assign(1, 0.0);
+        weights.assign(1, 1.0f);
+      }
+      const MovableVoxel* vox = voxelsOf(m);
+      const Eigen::Vector2f c2 = m.centre.head<2>().cast<float>();
+      for (size_t k = 0; k < offsets.size(); ++k) {
+        PlanarStep step;
+        if (m.moving && j > 0) step = ctrvStep(m.heading, m.curvature, std::max(0.0, m.speed * tau + offsets[k]));
+        const bool rotated = std::abs(step.yaw) > 0.05;
+        const Eigen::Vector3i sub = mapper.subdivisions(m.src_voxel_size, rotated);
+        const Eigen::Rotation2Df R(float(step.yaw));
+        const Eigen::Matrix2f Rm = R.toRotationMatrix();
+        const Eigen::Vector2f t = c2 + step.displacement.cast<float>() - Rm * c2;
+        const int32_t tag = int32_t(m.id) * 64 + int32_t(k);
+        const float w = weights[k] * factor;
+        for (uint32_t i = m.begin; i < m.end; ++i) {
+          const MovableVoxel& v = vox[i];
+          const float p = v.probability * w;
+          if (sub.x() == 1 && sub.y() == 1 && sub.z() == 1) {
+            Eigen::Vector3f q;
+            q.head<2>() = Rm * v.p_ego.head<2>() + t;
+            q.z() = v.p_ego.z();
+            uint32_t cell;
+            if (mapper.cellOf(q, cell)) splat.add(cell, p, tag, m.id, v.cls, v.flow);
+            continue;
+          }
+          for (int a = 0; a < sub.x(); ++a)
+            for (int b = 0; b < sub.y(); ++b)
+              for (int e = 0; e < sub.z(); ++e) {
+                const Eigen::Vector3f off((a + 0.5f) / sub.x() - 0.5f, (b + 0.5f) / sub.y() - 0.5f,
+                                          (e + 0.5f) / sub.z() - 0.5f);
+                const Eigen::Vector3f p_src = v.p_ego + off.cwiseProduct(m.src_voxel_size);
+                Eigen::Vector3f q;
+                q.head<2>() = Rm * p_src.head<2>() + t;
+                q.z() = p_src.z();
+                uint32_t cell;
+                if (mapper.cellOf(q, cell)) splat.add(cell, p, tag, m.id, v.cls, v.flow);
+              }
+        }
+      }
+    }
+
+    ForecastStep& fs = frame.steps[j];
+    fs.j = j;
+    fs.occupancy.free_probability = free_p;
+    std::vector<VoxelReport>& voxels = fs.occupancy.voxels;
+    voxels.reserve(base.size() + splat.slots().size());
+    voxels = base;
+    for (const Slot& s : splat.slots()) {
+      const float p = std::min(1.0f, s.acc + s.cur);
+      if (p <= free_p) continue;
+      VoxelReport r;
+      r.index = s.cell;
+      r.cls = s.cls;
+      r.probability = p;
+      const Mover& m = movers[size_t(s.mover)];
+      if (j == 0 && m.seen_at_present) {
+        r.flow = s.flow;  // the present observation, re-emitted
+      } else {
+        // Backward centripetal flow (DESIGN.md "Grid and classes"): from this voxel at step j to
+        // its instance's centre at step j - 1.
+        r.flow = (centres[size_t(s.mover)][j] - grid.centerOfIndex(s.cell).cast<double>()).cast<float>();
+      }
+      const uint32_t sp = static_pos.get(s.cell);
+      if (sp != 0) {
+        if (p > voxels[sp - 1].probability) voxels[sp - 1] = r;
+        continue;
+      }
+      voxels.push_back(r);
+    }
+    splat.clear();
+  }
+
+  out.instances.reserve(movers.size());
+  for (size_t i = 0; i < movers.size(); ++i) {
+    const Mover& m = movers[i];
+    InstanceForecast f;
+    f.id = m.id;
+    f.cls = m.cls;
+    f.centre_ego = m.centre;
+    f.velocity_ego = m.moving ? m.velocity : Eigen::Vector2d::Zero();
+    f.yaw_rate = m.moving ? m.yaw_rate : 0.0;
+    f.observed_frames = m.observed_frames;
+    f.seen_at_present = m.seen_at_present;
+    f.future_centres_ego.assign(centres[i].begin() + 1, centres[i].end());
+    out.instances.push_back(std::move(f));
+  }
+  return {};
+}
+
+}  // namespace occ4d::forecast
