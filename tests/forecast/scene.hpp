@@ -5,10 +5,16 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <optional>
+#include <ostream>
 #include <set>
 #include <vector>
 
 #include "occ4d/model/frame.hpp"
+
+namespace occ4d {
+// Readable parameter names in ctest ("fine"/"coarse" grids).
+inline void PrintTo(const GridSpec& g, std::ostream* os) { *os << g.dims.x() << "x" << g.dims.y() << "x" << g.dims.z(); }
+}  // namespace occ4d
 
 namespace occ4d::test {
 

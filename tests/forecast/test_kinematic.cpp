@@ -226,8 +226,10 @@ TEST_P(KinematicGrid, NewlySeenObjectMovesWithItsFlow) {
   ForecastResult r;
   ASSERT_TRUE(fc.forecast(history, {}, Horizon{4, kDt}, grid(), r).ok());
   ASSERT_EQ(r.instances.size(), 1u);
-  EXPECT_NEAR(r.instances[0].velocity_ego.x(), 8.0, 0.2);
-  EXPECT_NEAR(r.instances[0].velocity_ego.y(), 0.0, 0.2);
+  // One frame: the present centre is a voxel mean, good to about half a voxel over 0.5 s.
+  const double tol_v = 0.5 * grid().voxel_size.x() / kDt;
+  EXPECT_NEAR(r.instances[0].velocity_ego.x(), 8.0, tol_v);
+  EXPECT_NEAR(r.instances[0].velocity_ego.y(), 0.0, tol_v);
 }
 
 TEST_P(KinematicGrid, ObjectWithoutAnyMotionEvidenceStaysAndFades) {

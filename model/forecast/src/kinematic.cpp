@@ -13,8 +13,14 @@ namespace {
 // A chain of one object's centres over the history frames (world frame).
 struct Track {
   int cls = 0;
+  // Centres for the motion fit. A frame's flow votes give the exact centre one frame earlier
+  // (not quantised to voxels like the mean of the voxels); the mean of the newest frame is kept as
+  // provisional until the next frame's vote replaces it.
   std::vector<TrackPoint> points;
-  double last_z = 0.0;
+  std::vector<char> provisional;
+  Eigen::Vector2d last_mean = Eigen::Vector2d::Zero();  // voxel mean at the last sighting
+  double last_t = 0.0;
+  int frames_seen = 0;
   int last_frame = -1;
   int last_instance = -1;
   bool has_flow_velocity = false;
@@ -69,21 +75,29 @@ struct Slot {
   int32_t tag = -1;   // (mover, sample) writing `cur`
   int32_t mover = -1;  // strongest single contribution: its mover, class and observed flow
   float best = 0.0f;
+  float nominal = 0.0f;  // probability from the most likely position (see Splatter)
   uint8_t cls = 0;
   Eigen::Vector3f flow = Eigen::Vector3f::Zero();
+
+  float probability() const { return std::min(1.0f, std::max(acc + cur, nominal)); }
 };
 
 // Accumulates the probability mass of rolled-out instances per output cell. Within one tag
 // (one instance at one sampled position) overlaps are the same object (max); across tags they
-// add up, so a cell that every sampled position covers gets the instance's full probability.
+// add up, so a cell gets the probability that the instance covers it under the position
+// mixture. A small object with a wide mixture covers no cell with much probability, so the most
+// likely position also keeps a confidence of its own (`nominal`, falling with the horizon):
+// thresholded metrics then see the object at its mode instead of losing it.
 class Splatter {
  public:
   explicit Splatter(detail::DenseIndex& map) : map_(map) {}
-  void add(uint32_t cell, float p, int32_t tag, int32_t mover, uint8_t cls, const Eigen::Vector3f& flow) {
+  void add(uint32_t cell, float p, float nominal, int32_t tag, int32_t mover, uint8_t cls,
+           const Eigen::Vector3f& flow) {
     const uint32_t s = map_.get(cell);
     if (s == 0) {
       Slot slot;
       slot.cell = cell;
+      slot.nominal = nominal;
       slot.cur = p;
       slot.tag = tag;
       slot.mover = mover;
@@ -95,6 +109,7 @@ class Splatter {
       return;
     }
     Slot& slot = slots_[s - 1];
+    slot.nominal = std::max(slot.nominal, nominal);
     if (slot.tag == tag) {
       slot.cur = std::max(slot.cur, p);
     } else {
@@ -102,8 +117,8 @@ class Splatter {
       slot.cur = p;
       slot.tag = tag;
     }
-    if (p > slot.best) {
-      slot.best = p;
+    if (std::max(p, nominal) > slot.best) {
+      slot.best = std::max(p, nominal);
       slot.mover = mover;
       slot.cls = cls;
       slot.flow = flow;
@@ -187,8 +202,8 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
       const Track& tr = tracks[ti];
       const int missed = k - tr.last_frame - 1;
       if (missed > prm.max_missed_frames) continue;
-      const double gap = fr.stamp - tr.points.back().t;
-      const Eigen::Vector2d& last = tr.points.back().centre;
+      const double gap = fr.stamp - tr.last_t;
+      const Eigen::Vector2d& last = tr.last_mean;
       Eigen::Vector2d v_tr;
       const bool tr_known = trackVelocity(tr, v_tr);
       const double gate = prm.assoc_gate_m * (1.0 + 0.5 * missed);
@@ -205,8 +220,34 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) { return a.d < b.d; });
     std::vector<char> inst_used(n_inst, 0), track_used(tracks.size(), 0);
     auto extend = [&](Track& tr, size_t i) {
-      tr.points.push_back({fr.stamp, c_world[i].head<2>()});
-      tr.last_z = c_world[i].z();
+      const FrameInstance& inst = fi.instances[i];
+      const Eigen::Vector2d mean = c_world[i].head<2>();
+      const Eigen::Vector2d vote = (fr.T_world_ego * inst.vote_ego).head<2>();
+      // At an instance's first frame its flow points at its own centre (DESIGN.md), which looks
+      // like a vote within a voxel of the mean: then the vote is the centre now.
+      const double own_centre_radius = 0.5 * double(fr.grid.voxel_size.head<2>().maxCoeff()) + 0.05;
+      if (inst.has_flow && (vote - mean).norm() > own_centre_radius) {
+        const double tv = fr.stamp - flow_dt;
+        if (!tr.points.empty() && tr.provisional.back() && std::abs(tr.points.back().t - tv) < 1e-3) {
+          tr.points.pop_back();
+          tr.provisional.pop_back();
+        }
+        if (tr.points.empty() || tv > tr.points.back().t + 1e-6) {
+          tr.points.push_back({tv, vote});
+          tr.provisional.push_back(0);
+        }
+        tr.points.push_back({fr.stamp, mean});
+        tr.provisional.push_back(1);
+      } else if (inst.has_flow) {
+        tr.points.push_back({fr.stamp, vote});
+        tr.provisional.push_back(0);
+      } else {
+        tr.points.push_back({fr.stamp, mean});
+        tr.provisional.push_back(1);
+      }
+      tr.last_mean = mean;
+      tr.last_t = fr.stamp;
+      ++tr.frames_seen;
       tr.last_frame = k;
       tr.last_instance = int(i);
       tr.cls = fi.instances[i].cls;
@@ -235,17 +276,34 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     Mover m;
     m.id = int(movers.size());
     m.cls = tr.cls;
-    m.observed_frames = int(tr.points.size());
+    m.observed_frames = tr.frames_seen;
     m.seen_at_present = missed == 0;
     const MotionLimits lim = prm.limits(tr.cls);
     Eigen::Vector2d v_world = Eigen::Vector2d::Zero();
+    Eigen::Vector2d centre_world = tr.last_mean;  // at the last sighting, tr.last_t
     double w = 0.0;
-    if (tr.points.size() >= 2) {
-      const MotionEstimate est = estimateMotion(tr.points, lim, prm.fit);
-      v_world = est.velocity;
+    // With three or more exact (flow-vote) centres the quantised voxel means only add noise.
+    std::vector<TrackPoint> fit;
+    for (size_t i = 0; i < tr.points.size(); ++i)
+      if (!tr.provisional[i]) fit.push_back(tr.points[i]);
+    if (fit.size() < 3) fit = tr.points;
+    if (fit.size() >= 2) {
+      const MotionEstimate est = estimateMotion(fit, lim, prm.fit);
       w = est.yaw_rate;
+      v_world = est.velocity;
+      // The estimate holds at the last fitted point; carry it on to the last sighting, and take
+      // the exact centre there when that point was an exact one.
+      const double carry = tr.last_t - fit.back().t;
+      if (est.moving && carry > 1e-6) {
+        const double s = v_world.norm();
+        const PlanarStep step = ctrvStep(std::atan2(v_world.y(), v_world.x()), w / s, s * carry);
+        v_world = Eigen::Rotation2Dd(step.yaw) * v_world;
+        centre_world = fit.back().centre + step.displacement;  // carry > 0: fit on exact points
+      } else if (!tr.provisional.back()) {
+        centre_world = tr.points.back().centre;
+      }
     } else if (tr.has_flow_velocity) {
-      // Newly seen: its one frame of flow is the only motion evidence.
+      // Seen once, its flow pointing at (about) its own centre: that is the only evidence.
       v_world = tr.flow_velocity;
       if (v_world.norm() > lim.max_speed) v_world *= lim.max_speed / v_world.norm();
       if (v_world.norm() < prm.fit.min_speed) v_world.setZero();
@@ -263,15 +321,19 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     const FrameInstance& inst = fi.instances[size_t(tr.last_instance)];
     const ObservedFrame& fr = history[size_t(tr.last_frame)];
     m.src_voxel_size = fr.grid.voxel_size;
+    // Rotation centre and reported centre: the track's (exact where known) centre, at the height
+    // of the voxels.
+    const Eigen::Vector3d centre_sighting =
+        T_ego0_world * Eigen::Vector3d(centre_world.x(), centre_world.y(), (fr.T_world_ego * inst.centre_ego).z());
     if (m.seen_at_present) {
       m.begin = inst.begin;
       m.end = inst.end;
-      m.centre = inst.centre_ego;
+      m.centre = centre_sighting;
     } else {
       // Occluded now: move its last seen voxels from their frame into the present ego frame and
       // on along its motion to the present; it fades with every frame it stays unseen.
       const Eigen::Isometry3f T_ego0_egok = (T_ego0_world * fr.T_world_ego).cast<float>();
-      Eigen::Vector3d c = T_ego0_world * (fr.T_world_ego * inst.centre_ego);
+      const Eigen::Vector3d c = centre_sighting;
       const double gap = t0 - fr.stamp;
       // The motion estimate holds at the last sighting; carry heading and velocity to the present.
       PlanarStep step;
@@ -402,15 +464,18 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
         const Eigen::Vector2f t = c2 + step.displacement.cast<float>() - Rm * c2;
         const int32_t tag = int32_t(m.id) * 64 + int32_t(k);
         const float w = weights[k] * factor;
+        const float w_nominal =
+            offsets[k] == 0.0 ? factor * std::pow(prm.nominal_confidence, float(m.moving ? j : 0)) : 0.0f;
         for (uint32_t i = m.begin; i < m.end; ++i) {
           const MovableVoxel& v = vox[i];
           const float p = v.probability * w;
+          const float pn = v.probability * w_nominal;
           if (sub.x() == 1 && sub.y() == 1 && sub.z() == 1) {
             Eigen::Vector3f q;
             q.head<2>() = Rm * v.p_ego.head<2>() + t;
             q.z() = v.p_ego.z();
             uint32_t cell;
-            if (mapper.cellOf(q, cell)) splat.add(cell, p, tag, m.id, v.cls, v.flow);
+            if (mapper.cellOf(q, cell)) splat.add(cell, p, pn, tag, m.id, v.cls, v.flow);
             continue;
           }
           for (int a = 0; a < sub.x(); ++a)
@@ -423,7 +488,7 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
                 q.head<2>() = Rm * p_src.head<2>() + t;
                 q.z() = p_src.z();
                 uint32_t cell;
-                if (mapper.cellOf(q, cell)) splat.add(cell, p, tag, m.id, v.cls, v.flow);
+                if (mapper.cellOf(q, cell)) splat.add(cell, p, pn, tag, m.id, v.cls, v.flow);
               }
         }
       }
@@ -436,7 +501,7 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     voxels.reserve(base.size() + splat.slots().size());
     voxels = base;
     for (const Slot& s : splat.slots()) {
-      const float p = std::min(1.0f, s.acc + s.cur);
+      const float p = s.probability();
       if (p <= free_p) continue;
       VoxelReport r;
       r.index = s.cell;

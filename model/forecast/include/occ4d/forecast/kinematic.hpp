@@ -33,6 +33,9 @@ struct KinematicParams {
   /// +- spread_extent * sigma along its path (Gaussian weights); 1 disables the spread.
   int max_spread_samples = 7;
   double spread_extent = 2.0;
+  /// The most likely (nominal) position keeps at least this probability to the power j (times the
+  /// voxel's own), so that small objects under a wide spread are not lost below a threshold.
+  float nominal_confidence = 0.9f;
   /// Per-class motion limits; defaults from defaultLimitsForClass().
   MotionLimits limits(int cls) const { return defaultLimitsForClass(cls); }
 };
