@@ -3,7 +3,8 @@
 // (STYLE.md: "a slow, obvious reference beside the fast path"). Per waypoint it rasterises the
 // rotated footprint cell by cell: every cell of a box around the footprint's bounding circle,
 // its centre tested against the closed rectangle, its value summed. Clearance is the minimum over
-// every obstacle cell of the grid. No tables, no intervals, no early outs.
+// every obstacle cell of the grid. No tables, no intervals, no early outs. It quantises movable
+// probabilities as cost.hpp documents, so the two must agree to rounding (1e-9).
 
 #include <algorithm>
 #include <cmath>
@@ -49,7 +50,10 @@ inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer,
   const Eigen::Vector2d u(std::cos(wp.heading), std::sin(wp.heading));
   const Eigen::Vector2d c = wp.p_ego + p.footprint_forward_offset * u;
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, m = p.safety_margin;
-  auto movable = [&](int ix, int iy) { return g.containsCell(ix, iy) ? double(layer.movable_prob(ix, iy)) : 0.0; };
+  // Footprint sums see movable probabilities at the documented 1/65535 resolution (cost.hpp).
+  auto movable = [&](int ix, int iy) {
+    return g.containsCell(ix, iy) ? quantizeProbability(layer.movable_prob(ix, iy)) / 65535.0 : 0.0;
+  };
   auto driveable = [&](int ix, int iy) {
     return g.containsCell(ix, iy) && double(layer.driveable_prob(ix, iy)) >= double(float(p.driveable_threshold));
   };

@@ -67,7 +67,8 @@ TEST(CostTerms, MarginAloneCostsOnlyWhenMoving) {
   // Rows y = 1.25, 1.75 (outside the 0.925 m half width, inside 1.925), x = +-0.25, +-0.75: 8 cells.
   s.paint(s.layer().movable_prob, 0, 1.5, 0, 2.0, 1.0, 0.5f);
   EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 0.0, unitWeights(), rawParams()).safety, 0.0);
-  EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 4.0, unitWeights(), rawParams()).safety, 4.0 * 8 * 0.5);
+  // 0.5 enters footprint sums as round(0.5 * 65535) / 65535 (cost.hpp).
+  EXPECT_NEAR(s.terms(at(0, 0), 4.0, unitWeights(), rawParams()).safety, 4.0 * 8 * 32768.0 / 65535.0, 1e-12);
   EXPECT_FALSE(s.terms(at(0, 0), 4.0, unitWeights(), rawParams()).collision);
 }
 

@@ -1,9 +1,9 @@
 // The fast cost (summed-area tables, per-row intervals, bounding-box early outs) against the
 // brute-force reference (reference_cost.hpp) on random maps.
 //
-// Tolerance: 1e-9 absolute per waypoint term. Both sum the same cells; they differ only by the
-// rounding of the double tables (~1e-11 at 200 x 200) and by the fast path skipping boxes whose
-// sum is <= 1e-9. Collision flags must be identical; clearances agree to 1e-12 m (same formula).
+// Tolerance: 1e-9 absolute per waypoint term. Both sum the same cells of the same quantised
+// values (the fast tables are exact integers), so they differ only by the order of double
+// additions (~1e-13). Collision flags must be identical; clearances agree to 1e-12 m (same formula).
 // The maps are random but seeded, so the test is deterministic.
 
 #include <gtest/gtest.h>

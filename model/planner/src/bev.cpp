@@ -39,8 +39,11 @@ bool mapValid(const BevArray& a, const BevGrid& g, const char* name, size_t j, s
         << "x" << g.dims.y();
     return false;
   }
-  // NaN fails both comparisons, so one pass catches NaN, Inf and out-of-range values.
-  const bool in_range = ((a >= 0.0f) && (a <= 1.0f)).all();
+  // NaN fails both comparisons, so one pass catches NaN, Inf and out-of-range values; no early
+  // exit, so that the loop vectorises.
+  bool in_range = true;
+  const float* v = a.data();
+  for (Eigen::Index i = 0; i < a.size(); ++i) in_range &= (v[i] >= 0.0f) & (v[i] <= 1.0f);
   if (!in_range) {
     why << "layer " << j << " " << name << " has values that are not finite probabilities in [0, 1]";
     return false;

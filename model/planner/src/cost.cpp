@@ -1,7 +1,8 @@
 // The occupancy-based cost (Drive-OccWorld "Occupancy-based Cost Function"; ST-P3 stp3/cost.py).
-// Footprint sums are read from per-layer summed-area tables: a footprint costs one table lookup
-// for its bounding box (most candidates are nowhere near an obstacle) and, only if that box is
-// not empty, four lookups per cell row the rotated rectangle spans -- O(rows), not O(cells).
+// Footprint sums are read from per-layer summed-area tables of exact integers: a footprint costs
+// one table lookup for its bounding box (most candidates are nowhere near an obstacle) and, only
+// if that box is not empty, four lookups per cell row the rotated rectangle spans -- O(rows), not
+// O(cells).
 
 #include "occ4d/planner/cost.hpp"
 
@@ -12,11 +13,101 @@
 namespace occ4d::planner {
 namespace {
 
-// A box whose table sum is below this holds nothing: values are >= 0 and the table's rounding
-// error at 200 x 200 cells is ~1e-11, so skipping changes a sum by less than this.
-constexpr double kEmpty = 1e-9;
+constexpr double kQuantum = 1.0 / 65535.0;
+// Footprint boxes must hold fewer cells than this for the modular tables to be exact.
+constexpr int64_t kMaxBoxCells = 65535;
 
 double clampTerm(double v, double hi) { return std::min(std::max(v, 0.0), hi); }
+
+}  // namespace
+
+namespace {
+
+// Cell index ranges, in the unbounded lattice of the grid, of the centres inside a box.
+struct Box {
+  int x0, x1, y0, y1;
+  bool empty() const { return x0 > x1 || y0 > y1; }
+};
+
+struct Geometry {
+  int nx, ny;
+  double res, inv_res, ox, oy;
+  explicit Geometry(const BevGrid& g)
+      : nx(g.dims.x()), ny(g.dims.y()), res(g.resolution), inv_res(1.0 / g.resolution), ox(g.origin.x()),
+        oy(g.origin.y()) {}
+  // Cells whose centre o + (i + 0.5) res lies in [lo, hi].
+  int firstX(double x) const { return ceilInt((x - ox) * inv_res - 0.5); }
+  int lastX(double x) const { return floorInt((x - ox) * inv_res - 0.5); }
+  int firstY(double y) const { return ceilInt((y - oy) * inv_res - 0.5); }
+  int lastY(double y) const { return floorInt((y - oy) * inv_res - 0.5); }
+  // Without SSE4.1 std::floor is a libm call; these are exact for |v| < 1e9 (clamped beyond,
+  // far outside any grid).
+  static int floorInt(double v) {
+    v = std::min(std::max(v, -1e9), 1e9);
+    const int i = int(v);
+    return i - (v < double(i));
+  }
+  static int ceilInt(double v) {
+    v = std::min(std::max(v, -1e9), 1e9);
+    const int i = int(v);
+    return i + (v > double(i));
+  }
+  bool inside(const Box& b) const { return b.x0 >= 0 && b.y0 >= 0 && b.x1 < nx && b.y1 < ny; }
+  Box clip(const Box& b) const {
+    return {std::max(b.x0, 0), std::min(b.x1, nx - 1), std::max(b.y0, 0), std::min(b.y1, ny - 1)};
+  }
+};
+
+// The rotated rectangle (centre c, unit heading (ch, sh), half sizes a, b).
+struct Rect {
+  double cx, cy, ch, sh, a, b;
+  Box bounds(const Geometry& g) const {
+    const double ex = a * std::fabs(ch) + b * std::fabs(sh), ey = a * std::fabs(sh) + b * std::fabs(ch);
+    return {g.firstX(cx - ex), g.lastX(cx + ex), g.firstY(cy - ey), g.lastY(cy + ey)};
+  }
+};
+
+// Calls f(iy, ix0, ix1) for every cell row whose centre line crosses the rectangle, with the
+// (unclipped) range of cells whose centre is inside: the intersection of the two slabs
+// |(q - c).u| <= a and |(q - c).n| <= b, u = (ch, sh), n = (-sh, ch), along the row.
+template <typename F>
+void forEachRow(const Geometry& g, const Rect& r, const Box& bounds, F&& f) {
+  constexpr double kAxis = 1e-12;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  const bool slab_u = std::fabs(r.ch) > kAxis, slab_n = std::fabs(r.sh) > kAxis;
+  const double inv_u = slab_u ? 1.0 / r.ch : 0.0, inv_n = slab_n ? -1.0 / r.sh : 0.0;
+  for (int iy = bounds.y0; iy <= bounds.y1; ++iy) {
+    const double dy = g.oy + (iy + 0.5) * g.res - r.cy;
+    double lo1 = -kInf, hi1 = kInf, lo2 = -kInf, hi2 = kInf;
+    if (slab_u) {
+      lo1 = (-r.a - dy * r.sh) * inv_u;
+      hi1 = (r.a - dy * r.sh) * inv_u;
+      if (lo1 > hi1) std::swap(lo1, hi1);
+    } else if (std::fabs(dy * r.sh) > r.a) {
+      continue;
+    }
+    if (slab_n) {
+      lo2 = (-r.b - dy * r.ch) * inv_n;
+      hi2 = (r.b - dy * r.ch) * inv_n;
+      if (lo2 > hi2) std::swap(lo2, hi2);
+    } else if (std::fabs(dy * r.ch) > r.b) {
+      continue;
+    }
+    const double lo = std::max(lo1, lo2), hi = std::min(hi1, hi2);
+    if (lo > hi) continue;
+    const int ix0 = g.firstX(r.cx + lo), ix1 = g.lastX(r.cx + hi);
+    if (ix0 <= ix1) f(iy, ix0, ix1);
+  }
+}
+
+// Sum of one table channel over the cells [ix0, ix1] x [iy0, iy1] (inside the grid).
+template <typename SatT, uint32_t SatT::*channel>
+inline uint32_t boxSum(const SatT* sat, size_t W, int ix0, int ix1, int iy0, int iy1) {
+  const SatT* lo = sat + size_t(iy0) * W;
+  const SatT* hi = sat + size_t(iy1 + 1) * W;
+  // Modular arithmetic: exact whenever the true sum fits in 32 bits.
+  return hi[ix1 + 1].*channel - lo[ix1 + 1].*channel - hi[ix0].*channel + lo[ix0].*channel;
+}
 
 }  // namespace
 
@@ -27,9 +118,20 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
     if (error) *error = "invalid planner params: " + why;
     return std::nullopt;
   }
-  if (!scene.isValid(&why)) {
+  // Structure first (cheap); the values are checked in the same pass that builds the tables,
+  // and only a failure pays for PlanningScene::isValid's message.
+  auto invalid = [&]() -> std::optional<CostMaps> {
+    scene.isValid(&why);
     if (error) *error = "invalid scene: " + why;
     return std::nullopt;
+  };
+  if (!scene.grid.isValid() || scene.layers.empty()) return invalid();
+  for (size_t j = 0; j < scene.layers.size(); ++j) {
+    const BevLayer& l = scene.layers[j];
+    const Eigen::Index nx = scene.grid.dims.x(), ny = scene.grid.dims.y();
+    if (!std::isfinite(l.t) || l.t <= (j == 0 ? 0.0 : scene.layers[j - 1].t)) return invalid();
+    for (const BevArray* a : {&l.movable_prob, &l.driveable_prob, &l.occupied_prob})
+      if (a->rows() != nx || a->cols() != ny) return invalid();
   }
   if (int(scene.layers.size()) > params.max_layers) {
     if (error)
@@ -37,10 +139,23 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
                std::to_string(params.max_layers) + " are accepted";
     return std::nullopt;
   }
+  {
+    // The largest box a footprint sum reads: the inflated footprint (or the plain one, ahead).
+    const double half_diag = std::hypot(0.5 * params.ego_length + params.safety_margin,
+                                        0.5 * params.ego_width + params.safety_margin);
+    const double side = 2.0 * half_diag / scene.grid.resolution + 2.0;
+    if (side * side >= double(kMaxBoxCells)) {
+      if (error)
+        *error = "BEV resolution " + std::to_string(scene.grid.resolution) +
+                 " m is too fine for the ego footprint (a footprint box would exceed 65535 cells)";
+      return std::nullopt;
+    }
+  }
   CostMaps maps;
   maps.grid_ = scene.grid;
   const int nx = scene.grid.dims.x(), ny = scene.grid.dims.y();
   const float drive_thr = float(params.driveable_threshold);
+  const size_t W = size_t(nx) + 1;
   maps.layers_.resize(scene.layers.size());
   for (size_t j = 0; j < scene.layers.size(); ++j) {
     const BevLayer& in = scene.layers[j];
@@ -48,25 +163,35 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
     l.t = in.t;
     l.movable = in.movable_prob;
     l.volume = in.occupied_prob;
-    const size_t W = size_t(nx) + 1;
-    l.sat_movable.assign(W * (size_t(ny) + 1), 0.0);
-    l.sat_headway.assign(W * (size_t(ny) + 1), 0.0);
-    l.sat_offroad.assign(W * (size_t(ny) + 1), 0.0);
-    // One pass builds all three tables: S(iy+1, ix+1) = S(iy, ix+1) + running row sum.
+    bool ok = true;
+    const float* vol = l.volume.data();
+    for (Eigen::Index i = 0; i < l.volume.size(); ++i) ok &= (vol[i] >= 0.0f) & (vol[i] <= 1.0f);
+    Sat* sat = new Sat[W * (size_t(ny) + 1)];
+    l.sat.reset(sat);
+    std::fill(sat, sat + W, Sat{0, 0, 0});
+    // One pass builds the three tables, S(iy+1, ix+1) = S(iy, ix+1) + running row sum, and checks
+    // that M and D are probabilities (NaN fails both comparisons).
     for (int iy = 0; iy < ny; ++iy) {
-      double rm = 0.0, rh = 0.0, ro = 0.0;
-      const size_t above = size_t(iy) * W, row = above + W;
+      Sat run{0, 0, 0};
+      const Sat* above = sat + size_t(iy) * W + 1;
+      Sat* row = sat + size_t(iy + 1) * W;
+      row[0] = Sat{0, 0, 0};
+      ++row;
+      const float* m = in.movable_prob.data() + size_t(iy) * nx;
+      const float* d = in.driveable_prob.data() + size_t(iy) * nx;
       for (int ix = 0; ix < nx; ++ix) {
-        const double m = in.movable_prob(ix, iy);
-        const bool drive = in.driveable_prob(ix, iy) >= drive_thr;
-        rm += m;
-        rh += drive ? m : 0.0;
-        ro += drive ? 0.0 : 1.0;
-        l.sat_movable[row + ix + 1] = l.sat_movable[above + ix + 1] + rm;
-        l.sat_headway[row + ix + 1] = l.sat_headway[above + ix + 1] + rh;
-        l.sat_offroad[row + ix + 1] = l.sat_offroad[above + ix + 1] + ro;
+        ok &= (m[ix] >= 0.0f) & (m[ix] <= 1.0f) & (d[ix] >= 0.0f) & (d[ix] <= 1.0f);
+        const uint32_t q = quantizeProbability(m[ix] > 0.0f ? std::min(m[ix], 1.0f) : 0.0f);  // NaN -> 0
+        const bool drive = d[ix] >= drive_thr;
+        run.movable += q;
+        run.headway += drive ? q : 0u;
+        run.offroad += drive ? 0u : 1u;
+        row[ix].movable = above[ix].movable + run.movable;
+        row[ix].headway = above[ix].headway + run.headway;
+        row[ix].offroad = above[ix].offroad + run.offroad;
       }
     }
+    if (!ok) return invalid();
   }
   if (error) error->clear();
   return maps;
@@ -78,109 +203,88 @@ std::vector<double> CostMaps::layerTimes() const {
   return t;
 }
 
-double CostMaps::rectSum(const std::vector<double>& sat, int ix0, int ix1, int iy0, int iy1) const {
-  const size_t W = size_t(grid_.dims.x()) + 1;
-  return sat[size_t(iy1 + 1) * W + size_t(ix1 + 1)] - sat[size_t(iy0) * W + size_t(ix1 + 1)] -
-         sat[size_t(iy1 + 1) * W + size_t(ix0)] + sat[size_t(iy0) * W + size_t(ix0)];
-}
-
-double CostMaps::footprintSum(const std::vector<double>& sat, const Eigen::Vector2d& c, double cos_h,
-                              double sin_h, double a, double b, bool count_outside) const {
-  const int nx = grid_.dims.x(), ny = grid_.dims.y();
-  const double res = grid_.resolution, ox = grid_.origin.x(), oy = grid_.origin.y();
-  const double ac = std::fabs(cos_h), as = std::fabs(sin_h);
-  const double ext_x = a * ac + b * as, ext_y = a * as + b * ac;
-  // Cells whose centre lies in the bounding box: centre = o + (i + 0.5) res.
-  const int bx0 = int(std::ceil((c.x() - ext_x - ox) / res - 0.5));
-  const int bx1 = int(std::floor((c.x() + ext_x - ox) / res - 0.5));
-  const int by0 = int(std::ceil((c.y() - ext_y - oy) / res - 0.5));
-  const int by1 = int(std::floor((c.y() + ext_y - oy) / res - 0.5));
-  if (bx0 > bx1 || by0 > by1) return 0.0;
-  const bool inside = bx0 >= 0 && by0 >= 0 && bx1 < nx && by1 < ny;
-  if (!count_outside || inside) {
-    const int cx0 = std::max(bx0, 0), cx1 = std::min(bx1, nx - 1);
-    const int cy0 = std::max(by0, 0), cy1 = std::min(by1, ny - 1);
-    if (cx0 > cx1 || cy0 > cy1) return 0.0;  // entirely off the grid, nothing counts
-    if (rectSum(sat, cx0, cx1, cy0, cy1) <= kEmpty) return 0.0;
-  }
-  // Per cell row: the x interval where the row's centre line is inside both slabs of the
-  // rectangle, |(q - c).u| <= a and |(q - c).n| <= b with u = (cos, sin), n = (-sin, cos).
-  constexpr double kAxis = 1e-12;
-  constexpr double kInf = std::numeric_limits<double>::infinity();
-  double sum = 0.0;
-  for (int iy = by0; iy <= by1; ++iy) {
-    const double dy = oy + (iy + 0.5) * res - c.y();
-    double lo1, hi1, lo2, hi2;
-    if (ac > kAxis) {
-      lo1 = (-a - dy * sin_h) / cos_h;
-      hi1 = (a - dy * sin_h) / cos_h;
-      if (lo1 > hi1) std::swap(lo1, hi1);
-    } else if (std::fabs(dy * sin_h) <= a) {
-      lo1 = -kInf, hi1 = kInf;
-    } else {
-      continue;
-    }
-    if (as > kAxis) {
-      lo2 = (-b - dy * cos_h) / -sin_h;
-      hi2 = (b - dy * cos_h) / -sin_h;
-      if (lo2 > hi2) std::swap(lo2, hi2);
-    } else if (std::fabs(dy * cos_h) <= b) {
-      lo2 = -kInf, hi2 = kInf;
-    } else {
-      continue;
-    }
-    const double lo = std::max(lo1, lo2), hi = std::min(hi1, hi2);
-    if (lo > hi) continue;
-    const int ix0 = int(std::ceil((c.x() + lo - ox) / res - 0.5));
-    const int ix1 = int(std::floor((c.x() + hi - ox) / res - 0.5));
-    if (ix0 > ix1) continue;
-    if (iy < 0 || iy >= ny) {
-      if (count_outside) sum += double(ix1 - ix0 + 1);
-      continue;
-    }
-    const int cx0 = std::max(ix0, 0), cx1 = std::min(ix1, nx - 1);
-    const int in_grid = std::max(0, cx1 - cx0 + 1);
-    if (count_outside) sum += double(ix1 - ix0 + 1 - in_grid);
-    if (in_grid > 0) sum += rectSum(sat, cx0, cx1, iy, iy);
-  }
-  return sum;
-}
-
 void CostMaps::waypointTerms(size_t j, const Waypoint& wp, double speed, const CostWeights& w,
                              const PlannerParams& p, WaypointEvaluation* out) const {
   const Layer& l = layers_[j];
+  const Geometry g(grid_);
   const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
-  const Eigen::Vector2d u(ch, sh);
-  const Eigen::Vector2d c = wp.p_ego + p.footprint_forward_offset * u;
+  const double cx = wp.p_ego.x() + p.footprint_forward_offset * ch;
+  const double cy = wp.p_ego.y() + p.footprint_forward_offset * sh;
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, m = p.safety_margin;
   out->t = wp.t;
 
+  // The footprint F, F inflated by the margin, and F moved headway_distance ahead.
+  const Rect fp{cx, cy, ch, sh, a, b};
+  const Rect inflated{cx, cy, ch, sh, a + m, b + m};
+  const Rect ahead{cx + p.headway_distance * ch, cy + p.headway_distance * sh, ch, sh, a, b};
+  const Box fp_box = fp.bounds(g);
+
+  const Sat* sat = l.sat.get();
+  const size_t W = size_t(g.nx) + 1;
+  auto movable = [&](int x0, int x1, int y0, int y1) { return boxSum<Sat, &Sat::movable>(sat, W, x0, x1, y0, y1); };
+  auto headway = [&](int x0, int x1, int y0, int y1) { return boxSum<Sat, &Sat::headway>(sat, W, x0, x1, y0, y1); };
+  auto offroad = [&](int x0, int x1, int y0, int y1) { return boxSum<Sat, &Sat::offroad>(sat, W, x0, x1, y0, y1); };
+
   // Agent safety, ST-P3 SafetyCost: o_c(tau, t, 0) + o_c(tau, t, lambda) * v(tau, t). The
-  // inflated footprint contains the footprint, so an empty inflated sum settles both.
-  double safety = 0.0;
+  // inflated footprint contains the footprint, so an empty inflated box settles both.
+  bool need_fp_movable = false;
+  uint64_t inflated_sum = 0;
   if (w.safety > 0.0) {
-    const double inflated = footprintSum(l.sat_movable, c, ch, sh, a + m, b + m, false);
-    if (inflated > kEmpty) {
-      const double fp = footprintSum(l.sat_movable, c, ch, sh, a, b, false);
-      safety = fp + speed * inflated;
+    const Box box = inflated.bounds(g), c = g.clip(box);
+    if (!c.empty() && movable(c.x0, c.x1, c.y0, c.y1) > 0) {
+      need_fp_movable = true;
+      forEachRow(g, inflated, box, [&](int iy, int ix0, int ix1) {
+        if (iy < 0 || iy >= g.ny) return;
+        const int x0 = std::max(ix0, 0), x1 = std::min(ix1, g.nx - 1);
+        if (x0 <= x1) inflated_sum += movable(x0, x1, iy, iy);
+      });
     }
   }
-  out->safety = clampTerm(w.safety * safety, p.term_clamp);
+  // Road safety, ST-P3 Rule: footprint cells not on the driveable surface, off the grid included.
+  bool need_fp_offroad = false;
+  if (w.road > 0.0) {
+    const Box c = g.clip(fp_box);
+    need_fp_offroad = !g.inside(fp_box) || (!c.empty() && offroad(c.x0, c.x1, c.y0, c.y1) > 0);
+  }
+  // One pass over the footprint's rows serves both terms that read it.
+  uint64_t fp_movable = 0, fp_offroad = 0;
+  if (need_fp_movable || need_fp_offroad) {
+    forEachRow(g, fp, fp_box, [&](int iy, int ix0, int ix1) {
+      if (iy < 0 || iy >= g.ny) {
+        fp_offroad += uint64_t(ix1 - ix0 + 1);
+        return;
+      }
+      const int x0 = std::max(ix0, 0), x1 = std::min(ix1, g.nx - 1);
+      const int in_grid = std::max(0, x1 - x0 + 1);
+      fp_offroad += uint64_t(ix1 - ix0 + 1 - in_grid);
+      if (in_grid > 0) {
+        if (need_fp_movable) fp_movable += movable(x0, x1, iy, iy);
+        if (need_fp_offroad) fp_offroad += offroad(x0, x1, iy, iy);
+      }
+    });
+  }
+  out->safety = need_fp_movable
+                    ? clampTerm(w.safety * kQuantum * (double(fp_movable) + speed * double(inflated_sum)), p.term_clamp)
+                    : 0.0;
+  out->road = need_fp_offroad ? clampTerm(w.road * double(fp_offroad), p.term_clamp) : 0.0;
 
   // Headway, ST-P3 HeadwayCost: movable occupancy on driveable area, the footprint moved ahead.
-  out->headway = 0.0;
+  uint64_t headway_sum = 0;
   if (w.headway > 0.0) {
-    const Eigen::Vector2d ahead = c + p.headway_distance * u;
-    out->headway = clampTerm(w.headway * footprintSum(l.sat_headway, ahead, ch, sh, a, b, false), p.term_clamp);
+    const Box box = ahead.bounds(g), c = g.clip(box);
+    if (!c.empty() && headway(c.x0, c.x1, c.y0, c.y1) > 0) {
+      forEachRow(g, ahead, box, [&](int iy, int ix0, int ix1) {
+        if (iy < 0 || iy >= g.ny) return;
+        const int x0 = std::max(ix0, 0), x1 = std::min(ix1, g.nx - 1);
+        if (x0 <= x1) headway_sum += headway(x0, x1, iy, iy);
+      });
+    }
   }
-
-  // Road safety, ST-P3 Rule: footprint cells not on the driveable surface (off the grid included).
-  out->road = 0.0;
-  if (w.road > 0.0) out->road = clampTerm(w.road * footprintSum(l.sat_offroad, c, ch, sh, a, b, true), p.term_clamp);
+  out->headway = clampTerm(w.headway * kQuantum * double(headway_sum), p.term_clamp);
 
   // Volume, ST-P3 Cost_Volume: the cost map at the waypoint's cell.
-  const Eigen::Vector2i cell = grid_.cellOf(wp.p_ego);
-  const double v = grid_.containsCell(cell.x(), cell.y()) ? double(l.volume(cell.x(), cell.y())) : 0.0;
+  const int vx = int(std::floor((wp.p_ego.x() - g.ox) / g.res)), vy = int(std::floor((wp.p_ego.y() - g.oy) / g.res));
+  const double v = grid_.containsCell(vx, vy) ? double(l.volume(vx, vy)) : 0.0;
   out->volume = clampTerm(w.volume * v, p.term_clamp);
 }
 
@@ -191,19 +295,28 @@ void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const Planner
   const Eigen::Vector2d u(ch, sh), n(-sh, ch);
   const Eigen::Vector2d c = wp.p_ego + p.footprint_forward_offset * u;
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width;
-  // Only cells within max_clearance of the rectangle can matter: search its bounding disc.
+  // Only cells within max_clearance of the rectangle can matter: search its bounding square,
+  // and not at all when the table says it holds no obstacle.
   const double r = std::hypot(a, b) + p.max_clearance;
   const Eigen::Vector2i lo = grid_.cellOf(c - Eigen::Vector2d(r, r));
   const Eigen::Vector2i hi = grid_.cellOf(c + Eigen::Vector2d(r, r));
   const int ix0 = std::max(lo.x(), 0), ix1 = std::min(hi.x(), grid_.dims.x() - 1);
   const int iy0 = std::max(lo.y(), 0), iy1 = std::min(hi.y(), grid_.dims.y() - 1);
   double best = p.max_clearance;
-  for (int iy = iy0; iy <= iy1; ++iy) {
-    for (int ix = ix0; ix <= ix1; ++ix) {
-      if (double(l.movable(ix, iy)) < p.collision_threshold) continue;
-      const Eigen::Vector2d d = grid_.centerOf(ix, iy) - c;
-      const double du = std::max(std::fabs(d.dot(u)) - a, 0.0), dn = std::max(std::fabs(d.dot(n)) - b, 0.0);
-      best = std::min(best, std::hypot(du, dn));
+  // Prefilter: a window whose quantised movable sum is below q(threshold) holds no obstacle
+  // (exact while the window has fewer than 65536 cells; larger windows are always searched).
+  const bool small = int64_t(ix1 - ix0 + 1) * int64_t(iy1 - iy0 + 1) < kMaxBoxCells;
+  const bool maybe = ix0 <= ix1 && iy0 <= iy1 &&
+                     (!small || boxSum<Sat, &Sat::movable>(l.sat.get(), size_t(grid_.dims.x()) + 1, ix0, ix1,
+                                                            iy0, iy1) >= quantizeProbability(float(p.collision_threshold)));
+  if (maybe) {
+    for (int iy = iy0; iy <= iy1; ++iy) {
+      for (int ix = ix0; ix <= ix1; ++ix) {
+        if (double(l.movable(ix, iy)) < p.collision_threshold) continue;
+        const Eigen::Vector2d d = grid_.centerOf(ix, iy) - c;
+        const double du = std::max(std::fabs(d.dot(u)) - a, 0.0), dn = std::max(std::fabs(d.dot(n)) - b, 0.0);
+        best = std::min(best, std::hypot(du, dn));
+      }
     }
   }
   out->clearance = best;

@@ -73,22 +73,26 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   const std::vector<Candidate> candidates =
       sampleCandidates(request.ego, times, params_, request.seed ? *request.seed : params_.seed);
   const auto [begin, end] = commandRange(candidates.size(), request.command);
-  std::vector<double> total(end - begin);
+  // Layer-major: all candidates' waypoints on layer j before layer j + 1, so that one layer's
+  // tables stay in cache.
+  const size_t n = end - begin;
+  std::vector<double> total(n, 0.0);
+  std::vector<Eigen::Vector2d> prev(n, Eigen::Vector2d::Zero());
   WaypointEvaluation we;
-  for (size_t i = begin; i < end; ++i) {
-    const auto& wps = candidates[i].trajectory.waypoints;
-    double sum = 0.0;
-    Eigen::Vector2d prev = Eigen::Vector2d::Zero();
-    double prev_t = 0.0;
-    for (size_t j = 0; j < wps.size(); ++j) {
-      const double speed = (wps[j].p_ego - prev).norm() / (wps[j].t - prev_t);
-      maps.waypointTerms(j, wps[j], speed, w, params_, &we);
-      sum += we.safety + we.headway + we.road + we.volume;
-      prev = wps[j].p_ego, prev_t = wps[j].t;
+  for (size_t j = 0; j < times.size(); ++j) {
+    const double dt = times[j] - (j == 0 ? 0.0 : times[j - 1]);
+    for (size_t k = 0; k < n; ++k) {
+      const Waypoint& wp = candidates[begin + k].trajectory.waypoints[j];
+      const double speed = (wp.p_ego - prev[k]).norm() / dt;
+      maps.waypointTerms(j, wp, speed, w, params_, &we);
+      total[k] += we.safety + we.headway + we.road + we.volume;
+      prev[k] = wp.p_ego;
     }
+  }
+  for (size_t k = 0; k < n; ++k) {
     double comfort, progress;
-    trajectoryTerms(candidates[i].trajectory, w, params_, request.target_ego, &comfort, &progress);
-    total[i - begin] = sum + comfort + progress;
+    trajectoryTerms(candidates[begin + k].trajectory, w, params_, request.target_ego, &comfort, &progress);
+    total[k] += comfort + progress;
   }
 
   // Ties go to the lower (more left) candidate index, so results are deterministic.

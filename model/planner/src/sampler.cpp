@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <sstream>
 
@@ -44,20 +45,22 @@ void arcLength(double v, double a, double t, double* s, double* speed) {
 // Left-turning clothoid from the origin with heading 0, curvature kappa0 >= 0 at s = 0 and
 // curvature rate c > 0: theta(s) = kappa0 s + c s^2 / 2. Completing the square maps it onto the
 // standard Cornu spiral (A&S 7.3), so positions are exact at any s.
-void clothoid(double kappa0, double c, double s, double* x, double* y, double* theta) {
-  const double scale = std::sqrt(kPi / c);
-  const double w0 = kappa0 / std::sqrt(kPi * c);
-  const double w1 = std::sqrt(c / kPi) * (s + kappa0 / c);
-  const double phi0 = kappa0 * kappa0 / (2.0 * c);
-  double S0, C0, S1, C1;
-  detail::fresnel(w0, &S0, &C0);
-  detail::fresnel(w1, &S1, &C1);
-  const double dC = C1 - C0, dS = S1 - S0;
-  const double cp = std::cos(phi0), sp = std::sin(phi0);
-  *x = scale * (cp * dC + sp * dS);
-  *y = scale * (cp * dS - sp * dC);
-  *theta = kappa0 * s + 0.5 * c * s * s;
-}
+struct Clothoid {
+  double kappa0, c, scale, S0, C0, cp, sp;
+  Clothoid(double kappa0_, double c_) : kappa0(kappa0_), c(c_), scale(std::sqrt(kPi / c_)) {
+    detail::fresnel(kappa0 / std::sqrt(kPi * c), &S0, &C0);
+    const double phi0 = kappa0 * kappa0 / (2.0 * c);
+    cp = std::cos(phi0), sp = std::sin(phi0);
+  }
+  void at(double s, double* x, double* y, double* theta) const {
+    double S1, C1;
+    detail::fresnel(std::sqrt(c / kPi) * (s + kappa0 / c), &S1, &C1);
+    const double dC = C1 - C0, dS = S1 - S0;
+    *x = scale * (cp * dC + sp * dS);
+    *y = scale * (cp * dS - sp * dC);
+    *theta = kappa0 * s + 0.5 * c * s * s;
+  }
+};
 
 }  // namespace
 
@@ -101,7 +104,9 @@ std::vector<Candidate> sampleCandidates(const EgoState& ego, const std::vector<d
     cand.shape = straight ? CandidateShape::kStraight
                           : (d.circle ? CandidateShape::kCircle : CandidateShape::kClothoid);
     const double side = dir * (cand.mirrored ? -1.0 : 1.0);
-    const double c = kPi / (d.alpha * d.alpha);  // ST-P3: fresnel(L / alpha) scaled by alpha
+    // ST-P3: alpha * fresnel(L / alpha), i.e. curvature rate pi / alpha^2.
+    std::optional<Clothoid> spiral;
+    if (cand.shape == CandidateShape::kClothoid) spiral.emplace(kappa_abs, kPi / (d.alpha * d.alpha));
     cand.trajectory.waypoints.resize(times.size());
     for (size_t j = 0; j < times.size(); ++j) {
       double s, v;
@@ -113,7 +118,7 @@ std::vector<Candidate> sampleCandidates(const EgoState& ego, const std::vector<d
         y = 2.0 * std::pow(std::sin(0.5 * k * s), 2) / k;  // 1 - cos without cancellation
         theta = k * s;
       } else if (cand.shape == CandidateShape::kClothoid) {
-        clothoid(kappa_abs, c, s, &x, &y, &theta);
+        spiral->at(s, &x, &y, &theta);
       }
       Waypoint& wp = cand.trajectory.waypoints[j];
       wp.t = times[j];

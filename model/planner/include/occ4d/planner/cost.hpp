@@ -12,10 +12,13 @@
 //   progress = -w_p * max_i x_i  (+ w_p * |p_f - target|^2 with a target)        (Progress)
 // and total = sum over waypoints + comfort + progress.
 // F is the ego footprint (length x width) rotated by the heading; a cell belongs to it when its
-// centre lies in the closed rectangle. M, D, V are the movable, driveable and volume maps; v_i the
+// centre lies in the closed rectangle. Footprint sums read the movable probability quantised to
+// q(M) = round(M * 65535) / 65535 (the tables hold exact integers); everything else is unquantised. M, D, V are the movable, driveable and volume maps; v_i the
 // finite-difference speed |p_i - p_{i-1}| / (t_i - t_{i-1}). Outside the grid nothing is movable or
 // volume, and nothing is driveable.
 
+#include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -54,6 +57,9 @@ struct TrajectoryEvaluation {
 /// The per-layer tables the fast cost reads, built once per scene and reusable by many requests
 /// (they depend on the thresholds of the params, not on the weights). Immutable: safe to share
 /// between threads.
+/// The quantisation footprint sums see: round(p * 65535), as an integer.
+inline uint32_t quantizeProbability(float p) { return uint32_t(double(p) * 65535.0 + 0.5); }
+
 class CostMaps {
  public:
   /// Validates the scene (sizes, finite values in [0, 1], times) and builds the tables.
@@ -73,19 +79,21 @@ class CostMaps {
   void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p, WaypointEvaluation* out) const;
 
  private:
+  /// Summed-area table entry: sums over the cells (ix' < ix, iy' < iy) of the quantised maps.
+  /// Unsigned 32-bit and modular: a rectangle's sum is exact whenever the true sum fits, i.e. for
+  /// any rectangle of fewer than 65536 cells (build() rejects footprints that could be larger).
+  /// The three maps interleaved, so that one cache line serves every term reading a corner.
+  struct Sat {  // no initialisers: tables are allocated uninitialised and written once
+    uint32_t movable;  ///< q(M)
+    uint32_t headway;  ///< q(M) * [D >= driveable_threshold]
+    uint32_t offroad;  ///< [D < driveable_threshold]
+  };
   struct Layer {
     double t = 0.0;
-    // Summed-area tables, (ny + 1) x (nx + 1), row-major over iy: S(iy, ix) = sum over cells
-    // (ix' < ix, iy' < iy). Doubles, so that they agree with a direct sum to ~1e-11.
-    std::vector<double> sat_movable;
-    std::vector<double> sat_headway;  ///< M * [D >= thr]
-    std::vector<double> sat_offroad;  ///< [D < thr]
-    BevArray movable;                 ///< raw, for the collision / clearance search
+    std::shared_ptr<const Sat[]> sat;  ///< (ny + 1) x (nx + 1), row-major over iy; shared by copies
+    BevArray movable;      ///< raw, for the clearance search
     BevArray volume;
   };
-  double rectSum(const std::vector<double>& sat, int ix0, int ix1, int iy0, int iy1) const;
-  double footprintSum(const std::vector<double>& sat, const Eigen::Vector2d& c, double cos_h, double sin_h,
-                      double half_len, double half_wid, bool count_outside) const;
 
   BevGrid grid_;
   std::vector<Layer> layers_;
