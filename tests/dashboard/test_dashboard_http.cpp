@@ -1,0 +1,196 @@
+// The dashboard over real HTTP (cpp-httplib client): page, stats, images, Prometheus /metrics.
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <atomic>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "occ4d/dashboard/dashboard.hpp"
+#include "prometheus_check.hpp"
+
+namespace occ4d::dashboard {
+namespace {
+
+DashboardOptions testOptions() {
+  DashboardOptions o;
+  o.enabled = true;
+  o.port = 0;  // the OS picks: tests run in parallel
+  o.title = "occ4d <test>";
+  return o;
+}
+
+DashboardStats someStats() {
+  DashboardStats s;
+  s.frames_fused_total = 42;
+  s.rejected_frames_total = {{"bad_grid", 3}, {"stale", 1}, {"odd \"reason\"\\x", 2}};
+  s.queries_total = 1000;
+  s.queries_per_second = 250.5;
+  s.query_latency_p50_s = 0.0012;
+  s.query_latency_p99_s = 0.0081;
+  s.query_latency_sum_s = 1.9;
+  s.layers = {{-1, 99.5, 10}, {0, 100.0, 1200}, {3, 101.5, 900}};
+  s.uptime_s = 12;
+  return s;
+}
+
+std::vector<unsigned char> fakePng(unsigned char tag) {
+  // Content does not matter to the server; PNG signature + a tag byte to tell versions apart.
+  return {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', tag, tag, tag};
+}
+
+TEST(DashboardHttp, ServesPageStatsImagesAndMetrics) {
+  Dashboard d(testOptions());
+  std::string err;
+  ASSERT_TRUE(d.start(&err)) << err;
+  ASSERT_GT(d.port(), 0);
+  d.setStats(someStats());
+  httplib::Client cli("127.0.0.1", d.port());
+
+  auto page = cli.Get("/");
+  ASSERT_TRUE(page);
+  EXPECT_EQ(page->status, 200);
+  EXPECT_NE(page->get_header_value("Content-Type").find("text/html"), std::string::npos);
+  EXPECT_NE(page->body.find("occ4d &lt;test&gt;"), std::string::npos);  // title escaped
+  EXPECT_NE(page->body.find("/stats.json"), std::string::npos);
+
+  auto metrics = cli.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_EQ(metrics->status, 200);
+  EXPECT_NE(metrics->get_header_value("Content-Type").find("text/plain; version=0.0.4"), std::string::npos);
+  const auto prom = testing::parsePrometheus(metrics->body);
+  ASSERT_TRUE(prom.error.empty()) << prom.error << "\n" << metrics->body;
+  EXPECT_EQ(prom.types.at("occ4d_frames_fused_total"), "counter");
+  EXPECT_EQ(prom.types.at("occ4d_rejected_frames_total"), "counter");
+  EXPECT_EQ(prom.types.at("occ4d_query_latency_seconds"), "summary");
+  EXPECT_EQ(prom.samples.at("occ4d_frames_fused_total"), 42);
+  EXPECT_EQ(prom.samples.at("occ4d_rejected_frames_total{reason=\"bad_grid\"}"), 3);
+  EXPECT_EQ(prom.samples.at("occ4d_rejected_frames_total{reason=\"odd \"reason\"\\x\"}"), 2);
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_query_latency_seconds{quantile=\"0.99\"}"), 0.0081);
+  EXPECT_EQ(prom.samples.at("occ4d_query_latency_seconds_count"), 1000);
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_queries_per_second"), 250.5);
+  EXPECT_EQ(prom.samples.at("occ4d_layers"), 3);
+  EXPECT_EQ(prom.samples.at("occ4d_layer_occupied_voxels{key=\"-1\"}"), 10);
+
+  auto missing = cli.Get("/layer/3.png");
+  ASSERT_TRUE(missing);
+  EXPECT_EQ(missing->status, 404);
+  d.setLayerImage(3, 101.5, fakePng(1));
+  auto img = cli.Get("/layer/3.png?v=1");
+  ASSERT_TRUE(img);
+  EXPECT_EQ(img->status, 200);
+  EXPECT_EQ(img->get_header_value("Content-Type"), "image/png");
+  EXPECT_EQ(img->body, std::string(reinterpret_cast<const char*>(fakePng(1).data()), fakePng(1).size()));
+
+  auto stats = cli.Get("/stats.json");
+  ASSERT_TRUE(stats);
+  const auto j = nlohmann::json::parse(stats->body);
+  EXPECT_EQ(j["frames_fused_total"], 42);
+  EXPECT_EQ(j["rejected_frames_total"]["stale"], 1);
+  EXPECT_DOUBLE_EQ(j["query_latency_p50_ms"].get<double>(), 1.2);
+  ASSERT_EQ(j["images"].size(), 1u);
+  EXPECT_EQ(j["images"][0]["key"], 3);
+  const uint64_t v1 = j["images"][0]["version"];
+
+  d.setLayerImage(3, 101.5, fakePng(2));  // a new frame arrives: new version, new bytes
+  const auto j2 = nlohmann::json::parse(cli.Get("/stats.json")->body);
+  EXPECT_GT(j2["images"][0]["version"].get<uint64_t>(), v1);
+  EXPECT_EQ(cli.Get("/layer/3.png")->body[8], char(2));
+  const auto prom2 = testing::parsePrometheus(cli.Get("/metrics")->body);
+  EXPECT_EQ(prom2.samples.at("occ4d_dashboard_image_updates_total"), 2);
+
+  d.removeLayer(3);
+  EXPECT_EQ(cli.Get("/layer/3.png")->status, 404);
+  EXPECT_EQ(cli.Get("/nope")->status, 404);
+  EXPECT_EQ(cli.Get("/layer/abc.png")->status, 404);
+  d.stop();
+  EXPECT_FALSE(d.running());
+  EXPECT_FALSE(cli.Get("/"));  // nothing listens any more
+}
+
+TEST(DashboardHttp, OffByDefaultAndLoopbackByDefault) {
+  DashboardOptions defaults;
+  EXPECT_FALSE(defaults.enabled);
+  EXPECT_EQ(defaults.bind, "127.0.0.1");
+  EXPECT_TRUE(isLoopbackAddress(defaults.bind));
+  EXPECT_FALSE(isLoopbackAddress("0.0.0.0"));
+  Dashboard d(defaults);
+  std::string err;
+  EXPECT_TRUE(d.start(&err));
+  EXPECT_FALSE(d.running());
+  EXPECT_EQ(d.port(), -1);
+}
+
+TEST(DashboardHttp, BadOptionsAndBusyPortsAreErrors) {
+  std::string err;
+  DashboardOptions o = testOptions();
+  o.port = 70000;
+  EXPECT_FALSE(Dashboard(o).start(&err));
+  EXPECT_NE(err.find("port"), std::string::npos) << err;
+  o = testOptions();
+  o.refresh_ms = 1;
+  EXPECT_FALSE(Dashboard(o).start(&err));
+  Dashboard first(testOptions());
+  ASSERT_TRUE(first.start(&err)) << err;
+  o = testOptions();
+  o.port = first.port();
+  Dashboard second(o);
+  EXPECT_FALSE(second.start(&err));
+  EXPECT_NE(err.find("cannot bind"), std::string::npos) << err;
+  o = testOptions();
+  o.bind = "192.0.2.1";  // TEST-NET-1: not an address of this host
+  EXPECT_FALSE(Dashboard(o).start(&err));
+}
+
+TEST(DashboardHttp, UpdatesWhileServingAreSafe) {
+  Dashboard d(testOptions());
+  std::string err;
+  ASSERT_TRUE(d.start(&err)) << err;
+  std::atomic<bool> stop{false};
+  std::thread ingest([&] {
+    for (unsigned char k = 0; !stop; ++k) {
+      DashboardStats s = someStats();
+      s.frames_fused_total = k;
+      d.setStats(s);
+      d.setLayerImage(k % 4, k, fakePng(k));
+      if (k % 7 == 0) d.removeLayer((k + 1) % 4);
+    }
+  });
+  httplib::Client cli("127.0.0.1", d.port());
+  for (int i = 0; i < 100; ++i) {
+    auto r = cli.Get(i % 3 == 0 ? "/metrics" : i % 3 == 1 ? "/stats.json" : "/layer/1.png");
+    ASSERT_TRUE(r);
+    if (i % 3 == 0) {
+      const auto p = testing::parsePrometheus(r->body);
+      ASSERT_TRUE(p.error.empty()) << p.error;
+    }
+    if (i % 3 == 1) {
+      ASSERT_TRUE(nlohmann::json::accept(r->body)) << r->body;
+    }
+    if (i % 3 == 2) {
+      ASSERT_TRUE(r->status == 200 || r->status == 404);
+    }
+  }
+  stop = true;
+  ingest.join();
+}
+
+TEST(PrometheusCheck, RejectsMalformedText) {
+  // The checker must be able to fail, or the /metrics tests prove nothing.
+  EXPECT_TRUE(testing::parsePrometheus("# TYPE a counter\na 1\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("# TYPE a counter\na -1\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("a 1\n# TYPE a counter\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("1a 1\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("a{b=c} 1\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("a{b=\"c} 1\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("a one\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("a 1").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("# TYPE s summary\ns 1\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("# TYPE a gauge\n# TYPE a gauge\n").error.empty());
+  EXPECT_FALSE(testing::parsePrometheus("a 1\na 2\n").error.empty());
+  EXPECT_TRUE(testing::parsePrometheus("a{b=\"x\\\"y\"} +Inf 1700000000000\n").error.empty());
+}
+
+}  // namespace
+}  // namespace occ4d::dashboard
