@@ -39,6 +39,9 @@ TEST(Baselines, OracleIsTheCeiling) {
   }
   // VPQ_f goes through centre NMS, flow grouping and propagation even for the ground truth, so it
   // is reported rather than assumed: high, but not necessarily 100.
+  // The ground-truth ego seldom overlaps another agent (agents brake for it and never start on
+  // top of each other); the few overlaps are lane changes cutting in, excluded from the rate.
+  EXPECT_LE(r.planning.excluded_steps, 2);
   EXPECT_GT(r.vpq_samples, 0);
   EXPECT_GT(r.vpq, 0.6);
   EXPECT_LE(r.vpq, 1.0);

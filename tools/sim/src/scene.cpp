@@ -533,14 +533,19 @@ class SceneBuilder {
     return a;
   }
 
-  bool spotFree(const Eigen::Vector2d& p, double clearance) const {
+  /// Free if nothing is within `clearance` of `present` (where the newcomer is at t = 0) and,
+  /// for movers, of `start` (where it is at the first simulated step): both ends of the warm-up
+  /// must be clear, or two agents could start on top of each other and lock up.
+  bool spotFree(const Eigen::Vector2d& present, const Eigen::Vector2d& start, double clearance) const {
     for (const Mover& m : movers_) {
       const double sm = m.s + m.v * (0.0 - sc_.t_begin_);  // rough present position
-      if ((m.path.point(sm) - p).norm() < clearance) return false;
-      if ((m.path.point(m.s) - p).norm() < clearance) return false;
+      if ((m.path.point(sm) - present).norm() < clearance) return false;
+      if ((m.path.point(m.s) - start).norm() < clearance) return false;
     }
     for (const Agent& a : sc_.agents_)
-      if (a.kind == AgentKind::kParked && (a.track.front().position - p).norm() < clearance) return false;
+      if (a.kind == AgentKind::kParked && ((a.track.front().position - present).norm() < clearance ||
+                                           (a.track.front().position - start).norm() < clearance))
+        return false;
     return true;
   }
 
@@ -601,7 +606,7 @@ class SceneBuilder {
         m.s = s - m.v * (0.0 - sc_.t_begin_);
         if (m.s < 0.0) continue;
         if (m.stop_s > 0.0 && m.s > m.stop_s - 1.0 && m.s < m.stop_s + 2.0 * sc_.road_half_width_ + 4.0) continue;
-        if (!spotFree(q, 0.5 * m.length + 7.0)) continue;
+        if (!spotFree(q, m.path.point(m.s), 0.5 * m.length + 7.0)) continue;
         placed = true;
       }
       if (!placed) {
@@ -642,7 +647,7 @@ class SceneBuilder {
         if ((q - ego_present_).norm() > 0.8 * sc_.params_.spawn_radius) continue;
         m.v = m.v_des * rng_.uniform(0.7, 1.0);
         m.s = s - m.v * (0.0 - sc_.t_begin_);
-        if (m.s < 0.0 || !spotFree(q, 6.0)) continue;
+        if (m.s < 0.0 || !spotFree(q, m.path.point(m.s), 6.0)) continue;
         placed = true;
       }
       if (!placed) {
@@ -709,7 +714,7 @@ class SceneBuilder {
       const Eigen::Vector2d c = road.point(s) + road.normal(s) * side * off;
       const double yaw = road.heading(s) + (rng_.bernoulli(0.5) ? 0.0 : M_PI / 2.0);
       GroundBox probe{c, yaw, a.size, 0.0};
-      if (!footprintClear(probe, sc_.road_half_width_ + sc_.sidewalk_width_ + 0.5) || !spotFree(c, 5.0)) {
+      if (!footprintClear(probe, sc_.road_half_width_ + sc_.sidewalk_width_ + 0.5) || !spotFree(c, c, 5.0)) {
         --next_id_;
         continue;
       }
