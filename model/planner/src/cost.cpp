@@ -72,30 +72,27 @@ struct Rect {
 // |(q - c).u| <= a and |(q - c).n| <= b, u = (ch, sh), n = (-sh, ch), along the row.
 template <typename F>
 void forEachRow(const Geometry& g, const Rect& r, const Box& bounds, F&& f) {
+  // Along the row y = y0, with dy = y0 - cy, the slab |(q - c).u| <= a is the x interval
+  // (x - cx) in [-a / |ch|, a / |ch|] - dy sh / ch, and |(q - c).n| <= b is
+  // [-b / |sh|, b / |sh|] + dy ch / sh. Both are linear in dy, so per row they cost an addition;
+  // everything is kept in cell units.
   constexpr double kAxis = 1e-12;
   constexpr double kInf = std::numeric_limits<double>::infinity();
   const bool slab_u = std::fabs(r.ch) > kAxis, slab_n = std::fabs(r.sh) > kAxis;
-  const double inv_u = slab_u ? 1.0 / r.ch : 0.0, inv_n = slab_n ? -1.0 / r.sh : 0.0;
-  for (int iy = bounds.y0; iy <= bounds.y1; ++iy) {
-    const double dy = g.oy + (iy + 0.5) * g.res - r.cy;
-    double lo1 = -kInf, hi1 = kInf, lo2 = -kInf, hi2 = kInf;
-    if (slab_u) {
-      lo1 = (-r.a - dy * r.sh) * inv_u;
-      hi1 = (r.a - dy * r.sh) * inv_u;
-      if (lo1 > hi1) std::swap(lo1, hi1);
-    } else if (std::fabs(dy * r.sh) > r.a) {
-      continue;
-    }
-    if (slab_n) {
-      lo2 = (-r.b - dy * r.ch) * inv_n;
-      hi2 = (r.b - dy * r.ch) * inv_n;
-      if (lo2 > hi2) std::swap(lo2, hi2);
-    } else if (std::fabs(dy * r.ch) > r.b) {
-      continue;
-    }
-    const double lo = std::max(lo1, lo2), hi = std::min(hi1, hi2);
+  const double e1 = slab_u ? r.a / std::fabs(r.ch) * g.inv_res : kInf;
+  const double e2 = slab_n ? r.b / std::fabs(r.sh) * g.inv_res : kInf;
+  const double k1 = slab_u ? -r.sh / r.ch : 0.0, k2 = slab_n ? r.ch / r.sh : 0.0;
+  const double base = (r.cx - g.ox) * g.inv_res - 0.5;  // cell coordinate of the centre line
+  const double dy0 = g.oy + (bounds.y0 + 0.5) * g.res - r.cy;
+  double m1 = k1 * dy0 * g.inv_res, m2 = k2 * dy0 * g.inv_res;
+  const double step1 = k1, step2 = k2;  // d(dy) = res, in cell units: k * res / res
+  double dy = dy0;
+  for (int iy = bounds.y0; iy <= bounds.y1; ++iy, m1 += step1, m2 += step2, dy += g.res) {
+    if (!slab_u && std::fabs(dy * r.sh) > r.a) continue;
+    if (!slab_n && std::fabs(dy * r.ch) > r.b) continue;
+    const double lo = std::max(m1 - e1, m2 - e2), hi = std::min(m1 + e1, m2 + e2);
     if (lo > hi) continue;
-    const int ix0 = g.firstX(r.cx + lo), ix1 = g.lastX(r.cx + hi);
+    const int ix0 = Geometry::ceilInt(base + lo), ix1 = Geometry::floorInt(base + hi);
     if (ix0 <= ix1) f(iy, ix0, ix1);
   }
 }
@@ -205,13 +202,17 @@ std::vector<double> CostMaps::layerTimes() const {
 
 void CostMaps::waypointTerms(size_t j, const Waypoint& wp, double speed, const CostWeights& w,
                              const PlannerParams& p, WaypointEvaluation* out) const {
+  waypointTerms(j, wp.p_ego.x(), wp.p_ego.y(), std::cos(wp.heading), std::sin(wp.heading), speed, w, p, out);
+  out->t = wp.t;
+}
+
+void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh, double speed, const CostWeights& w,
+                             const PlannerParams& p, WaypointEvaluation* out) const {
   const Layer& l = layers_[j];
   const Geometry g(grid_);
-  const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
-  const double cx = wp.p_ego.x() + p.footprint_forward_offset * ch;
-  const double cy = wp.p_ego.y() + p.footprint_forward_offset * sh;
+  const double cx = x + p.footprint_forward_offset * ch;
+  const double cy = y + p.footprint_forward_offset * sh;
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, m = p.safety_margin;
-  out->t = wp.t;
 
   // The footprint F, F inflated by the margin, and F moved headway_distance ahead.
   const Rect fp{cx, cy, ch, sh, a, b};
@@ -283,7 +284,7 @@ void CostMaps::waypointTerms(size_t j, const Waypoint& wp, double speed, const C
   out->headway = clampTerm(w.headway * kQuantum * double(headway_sum), p.term_clamp);
 
   // Volume, ST-P3 Cost_Volume: the cost map at the waypoint's cell.
-  const int vx = int(std::floor((wp.p_ego.x() - g.ox) / g.res)), vy = int(std::floor((wp.p_ego.y() - g.oy) / g.res));
+  const int vx = Geometry::floorInt((x - g.ox) * g.inv_res), vy = Geometry::floorInt((y - g.oy) * g.inv_res);
   const double v = grid_.containsCell(vx, vy) ? double(l.volume(vx, vy)) : 0.0;
   out->volume = clampTerm(w.volume * v, p.term_clamp);
 }

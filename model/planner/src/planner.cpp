@@ -76,17 +76,26 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   // Layer-major: all candidates' waypoints on layer j before layer j + 1, so that one layer's
   // tables stay in cache.
   const size_t n = end - begin;
+  struct Pose {
+    double x, y, c, s, speed;
+  };
+  std::vector<Pose> poses(n);
   std::vector<double> total(n, 0.0);
-  std::vector<Eigen::Vector2d> prev(n, Eigen::Vector2d::Zero());
   WaypointEvaluation we;
   for (size_t j = 0; j < times.size(); ++j) {
     const double dt = times[j] - (j == 0 ? 0.0 : times[j - 1]);
     for (size_t k = 0; k < n; ++k) {
       const Waypoint& wp = candidates[begin + k].trajectory.waypoints[j];
-      const double speed = (wp.p_ego - prev[k]).norm() / dt;
-      maps.waypointTerms(j, wp, speed, w, params_, &we);
+      Pose& q = poses[k];
+      // ST-P3's speed for the margin term: the finite difference from the previous waypoint.
+      const double px = j == 0 ? 0.0 : q.x, py = j == 0 ? 0.0 : q.y;
+      q = {wp.p_ego.x(), wp.p_ego.y(), std::cos(wp.heading), std::sin(wp.heading), 0.0};
+      q.speed = std::sqrt((q.x - px) * (q.x - px) + (q.y - py) * (q.y - py)) / dt;
+    }
+    for (size_t k = 0; k < n; ++k) {
+      const Pose& q = poses[k];
+      maps.waypointTerms(j, q.x, q.y, q.c, q.s, q.speed, w, params_, &we);
       total[k] += we.safety + we.headway + we.road + we.volume;
-      prev[k] = wp.p_ego;
     }
   }
   for (size_t k = 0; k < n; ++k) {

@@ -132,9 +132,9 @@ std::vector<Candidate> sampleCandidates(const EgoState& ego, const std::vector<d
   std::vector<int> order(M);
   std::iota(order.begin(), order.end(), 0);
   if (!times.empty()) {
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-      return out[a].trajectory.waypoints.back().p_ego.y() > out[b].trajectory.waypoints.back().p_ego.y();
-    });
+    std::vector<double> final_y(M);
+    for (int i = 0; i < M; ++i) final_y[i] = out[i].trajectory.waypoints.back().p_ego.y();
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return final_y[a] > final_y[b]; });
   }
   std::vector<Candidate> sorted;
   sorted.reserve(M);

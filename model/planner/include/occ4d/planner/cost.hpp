@@ -75,6 +75,10 @@ class CostMaps {
   /// `speed` is the finite-difference speed that weights the margin term.
   void waypointTerms(size_t j, const Waypoint& wp, double speed, const CostWeights& w, const PlannerParams& p,
                      WaypointEvaluation* out) const;
+  /// The same for a pose given by position and the cosine / sine of its heading (the planner's
+  /// hot loop computes those once per waypoint).
+  void waypointTerms(size_t j, double x, double y, double cos_h, double sin_h, double speed, const CostWeights& w,
+                     const PlannerParams& p, WaypointEvaluation* out) const;
   /// Collision flag and clearance of pose on layer j (window search up to max_clearance).
   void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p, WaypointEvaluation* out) const;
 
