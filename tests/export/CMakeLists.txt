@@ -12,3 +12,12 @@ target_include_directories(test_export SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 occ4d_add_test(test_render
   SOURCES test_render.cpp test_gif.cpp
   LIBS occ4d::render)
+
+# The standalone tool, run as a subprocess on files we export (tools/ is configured before tests/).
+if(TARGET occ4d-render)
+  occ4d_add_test(test_render_tool
+    SOURCES test_render_tool.cpp
+    LIBS occ4d::export occ4d::render
+    DEFINITIONS OCC4D_RENDER_TOOL="$<TARGET_FILE:occ4d-render>")
+  add_dependencies(test_render_tool occ4d-render)
+endif()

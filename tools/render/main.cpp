@@ -108,6 +108,10 @@ int main(int argc, char** argv) {
       layers.push_back(occ4d::render::demo::streetLayer(single ? 2 : k));
       occ4d::render::RenderOptions ok = o;
       occ4d::render::demo::addPlanning(layers.back(), single ? 2 : k, ok);
+      if (!o.trajectories.empty()) {  // the user's trajectories replace the demo's candidates
+        ok.trajectories = o.trajectories;
+        ok.chosen = o.chosen;
+      }
       if (center.empty()) ok.center = ok.ego_xy + Eigen::Vector2d(o.range_m * 0.35, 0.0);
       options.push_back(ok);
     }
