@@ -110,9 +110,16 @@ TEST(Sequence, BackwardCentripetalFlowPointsAtThePreviousCentre) {
       // Which is the centroid of its box one frame earlier, up to the voxel rasterisation.
       Eigen::Vector3f c = Eigen::Vector3f::Zero();
       int n = 0;
+      bool at_edge = false;
       for (const MovableLabel& m : s.frames[fi - 1].movable)
-        if (m.instance == id) c += s.grid.centerOfIndex(m.index), ++n;
-      if (n < 8) continue;  // cut by the grid's edge or too small to have a meaningful centroid
+        if (m.instance == id) {
+          c += s.grid.centerOfIndex(m.index), ++n;
+          const Eigen::Vector3i cell = s.grid.cellOfIndex(m.index);
+          at_edge = at_edge || cell.x() < 2 || cell.y() < 2 || cell.x() >= s.grid.dims.x() - 2 || cell.y() >= s.grid.dims.y() - 2;
+        }
+      // Skip boxes cut by the grid's edge, too small for a meaningful centroid, or sharing voxels
+      // with another box (the lower id keeps them): their voxel centroid is not their centre.
+      if (n < 8 || at_edge || std::abs(int(t.size()) - n) > n / 5) continue;
       c /= float(n);
       EXPECT_LT((c - t.front()).head<2>().norm(), 0.8f) << "instance " << id;
       ++checked;
