@@ -85,7 +85,7 @@ inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer,
 /// Map terms of a whole trajectory whose waypoint i lies on layers[i], plus the library's comfort
 /// and progress (tested on their own against hand-computed values).
 inline double totalCost(const PlanningScene& scene, const Trajectory& traj, const CostWeights& w,
-                        const PlannerParams& p) {
+                        const PlannerParams& p, const std::optional<Eigen::Vector2d>& v0_ego = std::nullopt) {
   double sum = 0.0;
   Eigen::Vector2d prev = Eigen::Vector2d::Zero();
   double prev_t = 0.0;
@@ -97,7 +97,7 @@ inline double totalCost(const PlanningScene& scene, const Trajectory& traj, cons
     prev = wp.p_ego, prev_t = wp.t;
   }
   double comfort, progress;
-  trajectoryTerms(traj, w, p, std::nullopt, &comfort, &progress);
+  trajectoryTerms(traj, w, p, std::nullopt, &comfort, &progress, v0_ego);
   return sum + comfort + progress;
 }
 

@@ -166,6 +166,18 @@ TEST(CostTerms, ComfortPenalisesAccelerationAndJerkAboveLimits) {
   EXPECT_NEAR(comfort, 0.4, 1e-12);
 }
 
+TEST(CostTerms, ComfortStartsFromThePresentVelocityWhenKnown) {
+  const PlannerParams p;
+  double comfort, progress;
+  const Trajectory t = fromX([](double t) { return 10 * t; }, [](double) { return 0.0; });
+  // Cruising at the present speed costs nothing; jumping to 10 m/s from 4 m/s does:
+  // (10 - 4) / 0.5 = 12 m/s^2 -> (12 - 3)^2 = 81; jerk (0 - 12) / 0.5 = 24 -> (24 - 1 -> 20)^2 = 400.
+  trajectoryTerms(t, p.weights, p, std::nullopt, &comfort, &progress, Eigen::Vector2d(10, 0));
+  EXPECT_DOUBLE_EQ(comfort, 0.0);
+  trajectoryTerms(t, p.weights, p, std::nullopt, &comfort, &progress, Eigen::Vector2d(4, 0));
+  EXPECT_NEAR(comfort, 0.1 * (81 + 400), 1e-9);
+}
+
 TEST(CostTerms, ProgressRewardsReachAndPenalisesDistanceToTarget) {
   const PlannerParams p;
   double comfort, progress;

@@ -138,9 +138,10 @@ TEST(FastEqualsReference, PlannerArgminIsTheReferenceArgmin) {
     double best = std::numeric_limits<double>::infinity();
     for (size_t i = b; i < e; ++i)
       best = std::min(best, reference::totalCost(syn.scene, cands[i].trajectory, planner.params().weights,
-                                                 planner.params()));
+                                                 planner.params(), Eigen::Vector2d(req.ego.speed, 0.0)));
     EXPECT_NEAR(r.best.cost.total(), best, 1e-9) << commandName(cmd);
-    EXPECT_NEAR(reference::totalCost(syn.scene, r.best.trajectory, planner.params().weights, planner.params()),
+    EXPECT_NEAR(reference::totalCost(syn.scene, r.best.trajectory, planner.params().weights, planner.params(),
+                                     Eigen::Vector2d(req.ego.speed, 0.0)),
                 best, 1e-9);
   }
 }

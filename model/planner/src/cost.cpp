@@ -325,26 +325,29 @@ void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const Planner
 }
 
 void trajectoryTerms(const Trajectory& traj, const CostWeights& w, const PlannerParams& p,
-                     const std::optional<Eigen::Vector2d>& target_ego, double* comfort, double* progress) {
+                     const std::optional<Eigen::Vector2d>& target_ego, double* comfort, double* progress,
+                     const std::optional<Eigen::Vector2d>& present_velocity_ego) {
   const auto& wps = traj.waypoints;
   const size_t n = wps.size();
   // ST-P3 Comfort: finite-difference velocities from the origin, accelerations from i >= 1,
-  // jerk from i >= 2; the maxima above the limits are squared.
+  // jerk from i >= 2; the maxima above the limits are squared. A known present velocity acts as
+  // the velocity of a step before the first, so accelerations start at i = 0 and jerk at i = 1.
+  const bool v0 = present_velocity_ego.has_value();
   double max_lat = 0.0, max_lon = 0.0, max_jerk = 0.0;
-  Eigen::Vector2d prev_p = Eigen::Vector2d::Zero(), prev_v = Eigen::Vector2d::Zero();
-  double prev_t = 0.0, prev_dt = 0.0, prev_speed = 0.0, prev_acc = 0.0;
+  Eigen::Vector2d prev_p = Eigen::Vector2d::Zero(), prev_v = v0 ? *present_velocity_ego : Eigen::Vector2d::Zero();
+  double prev_t = 0.0, prev_dt = n > 0 ? wps[0].t : 0.0, prev_speed = prev_v.norm(), prev_acc = 0.0;
   double max_x = -std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < n; ++i) {
     const double dt = wps[i].t - prev_t;
     const Eigen::Vector2d v = (wps[i].p_ego - prev_p) / dt;
     const double speed = v.norm();
-    if (i >= 1) {
+    if (i >= 1 || v0) {
       const double dta = 0.5 * (dt + prev_dt);
       const Eigen::Vector2d acc = (v - prev_v) / dta;
       max_lon = std::max(max_lon, std::fabs(acc.x()));
       max_lat = std::max(max_lat, std::fabs(acc.y()));
       const double eacc = (speed - prev_speed) / dta;
-      if (i >= 2) max_jerk = std::max(max_jerk, std::fabs(eacc - prev_acc) / dta);
+      if (i >= (v0 ? 1u : 2u)) max_jerk = std::max(max_jerk, std::fabs(eacc - prev_acc) / dta);
       prev_acc = eacc;
     }
     max_x = std::max(max_x, wps[i].p_ego.x());
@@ -367,7 +370,7 @@ void trajectoryTerms(const Trajectory& traj, const CostWeights& w, const Planner
 TrajectoryEvaluation evaluateTrajectory(const CostMaps& maps, const Trajectory& traj,
                                         const std::vector<size_t>& layer_of, const CostWeights& w,
                                         const PlannerParams& p, const std::optional<Eigen::Vector2d>& target_ego,
-                                        bool with_clearance) {
+                                        bool with_clearance, const std::optional<Eigen::Vector2d>& present_velocity_ego) {
   TrajectoryEvaluation e;
   e.trajectory = traj;
   e.waypoints.resize(traj.waypoints.size());
@@ -388,7 +391,7 @@ TrajectoryEvaluation evaluateTrajectory(const CostMaps& maps, const Trajectory& 
     e.cost.volume += we.volume;
     prev = wp.p_ego, prev_t = wp.t;
   }
-  trajectoryTerms(traj, w, p, target_ego, &e.cost.comfort, &e.cost.progress);
+  trajectoryTerms(traj, w, p, target_ego, &e.cost.comfort, &e.cost.progress, present_velocity_ego);
   return e;
 }
 

@@ -66,6 +66,8 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   const CostWeights& w = request.weights ? *request.weights : params_.weights;
   const int top_k = request.top_k ? *request.top_k : params_.top_k;
   const std::vector<double> times = maps.layerTimes();
+  // Comfort starts from the ego's present velocity, along its present heading.
+  const std::optional<Eigen::Vector2d> v0_ego = Eigen::Vector2d(request.ego.speed, 0.0);
   std::vector<size_t> layer_of(times.size());
   std::iota(layer_of.begin(), layer_of.end(), size_t(0));
 
@@ -100,7 +102,7 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   }
   for (size_t k = 0; k < n; ++k) {
     double comfort, progress;
-    trajectoryTerms(candidates[begin + k].trajectory, w, params_, request.target_ego, &comfort, &progress);
+    trajectoryTerms(candidates[begin + k].trajectory, w, params_, request.target_ego, &comfort, &progress, v0_ego);
     total[k] += comfort + progress;
   }
 
@@ -114,7 +116,7 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   for (size_t r = 0; r < keep; ++r) {
     const size_t idx = begin + order[r];
     TrajectoryEvaluation e =
-        evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_, request.target_ego, true);
+        evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_, request.target_ego, true, v0_ego);
     e.candidate_index = int(idx);
     if (r == 0)
       result.best = std::move(e);
@@ -150,6 +152,12 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
     result.error = "target must be finite";
     return result;
   }
+  if (request.ego && !request.ego->isValid(&why)) {
+    result.error = why;
+    return result;
+  }
+  std::optional<Eigen::Vector2d> v0_ego;
+  if (request.ego) v0_ego = Eigen::Vector2d(request.ego->speed, 0.0);
   if (request.trajectories.empty()) {
     result.error = "no trajectories to check";
     return result;
@@ -190,7 +198,8 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
       return result;
     }
     fillHeadingsFromPositions(traj);
-    result.evaluations.push_back(evaluateTrajectory(maps, traj, layer_of, w, params_, request.target_ego, true));
+    result.evaluations.push_back(
+        evaluateTrajectory(maps, traj, layer_of, w, params_, request.target_ego, true, v0_ego));
   }
   result.ok = true;
   return result;

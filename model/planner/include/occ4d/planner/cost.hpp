@@ -105,13 +105,18 @@ class CostMaps {
 
 /// Comfort and progress of a whole trajectory (weighted, clamped as in ST-P3): ST-P3 takes the
 /// velocities by finite differences from the origin, in the axes of the present ego frame.
+/// With the ego's present velocity (the planner passes it; ST-P3's comfort does not know it), that
+/// velocity is the one before the first step, so that jumping from v0 to a sampled speed costs
+/// acceleration and jerk like any other change of speed.
 void trajectoryTerms(const Trajectory& trajectory, const CostWeights& w, const PlannerParams& p,
-                     const std::optional<Eigen::Vector2d>& target_ego, double* comfort, double* progress);
+                     const std::optional<Eigen::Vector2d>& target_ego, double* comfort, double* progress,
+                     const std::optional<Eigen::Vector2d>& present_velocity_ego = std::nullopt);
 
 /// Full evaluation of one trajectory whose waypoint i lies on layer layer_of[i].
 TrajectoryEvaluation evaluateTrajectory(const CostMaps& maps, const Trajectory& trajectory,
                                         const std::vector<size_t>& layer_of, const CostWeights& w,
                                         const PlannerParams& p, const std::optional<Eigen::Vector2d>& target_ego,
-                                        bool with_clearance);
+                                        bool with_clearance,
+                                        const std::optional<Eigen::Vector2d>& present_velocity_ego = std::nullopt);
 
 }  // namespace occ4d::planner

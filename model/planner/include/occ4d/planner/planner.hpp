@@ -45,6 +45,7 @@ struct CheckRequest {
   std::vector<Trajectory> trajectories;  ///< each waypoint's t must match a layer within time_tolerance
   std::optional<CostWeights> weights;
   std::optional<Eigen::Vector2d> target_ego;
+  std::optional<EgoState> ego;  ///< present speed, if known: comfort then starts from it (as plan does)
   /// Waypoints with a NaN heading get it from the direction of travel (fillHeadingsFromPositions).
 };
 
