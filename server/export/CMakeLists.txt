@@ -9,6 +9,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 add_library(occ4d_export
   src/export_common.cpp
   src/export_path.cpp
+  src/export_layers.cpp
   src/pcl_io.cpp
   src/octomap_io.cpp)
 add_library(occ4d::export ALIAS occ4d_export)

@@ -4,7 +4,7 @@ find_program(OCC4D_PCL_PCD2PLY pcl_pcd2ply)
 find_program(OCC4D_PCL_PLY2PCD pcl_ply2pcd)
 
 occ4d_add_test(test_export
-  SOURCES test_pcd_ply.cpp test_octomap.cpp test_export_path.cpp test_pcl_tools.cpp
+  SOURCES test_pcd_ply.cpp test_octomap.cpp test_export_path.cpp test_export_layers.cpp test_pcl_tools.cpp
   LIBS occ4d::export ${OCTOMAP_LIBRARIES}
   DEFINITIONS OCC4D_PCL_PCD2PLY="${OCC4D_PCL_PCD2PLY}" OCC4D_PCL_PLY2PCD="${OCC4D_PCL_PLY2PCD}")
 target_include_directories(test_export SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})

@@ -24,9 +24,10 @@ bool isWithin(const fs::path& p, const fs::path& root) {
 }
 }  // namespace
 
-std::optional<std::string> resolveExportPath(const std::string& export_dir,
-                                             const std::string& requested, std::string* error) {
-  using detail::fail;
+namespace detail {
+
+std::optional<std::string> resolveInside(const std::string& export_dir, const std::string& requested,
+                                         bool allow_directory, std::string* error) {
   if (export_dir.empty()) return fail(error, "no export directory configured"), std::nullopt;
   if (requested.empty()) return fail(error, "empty file name"), std::nullopt;
   if (requested.find('\0') != std::string::npos)
@@ -55,9 +56,16 @@ std::optional<std::string> resolveExportPath(const std::string& export_dir,
   if (ec) return fail(error, "cannot resolve '" + requested + "': " + ec.message()), std::nullopt;
   if (!isWithin(resolved, root) || resolved == root)
     return fail(error, "'" + requested + "' resolves outside the export directory"), std::nullopt;
-  if (fs::is_directory(resolved, ec))
+  if (!allow_directory && fs::is_directory(resolved, ec))
     return fail(error, "'" + requested + "' is an existing directory"), std::nullopt;
   return resolved.string();
+}
+
+}  // namespace detail
+
+std::optional<std::string> resolveExportPath(const std::string& export_dir,
+                                             const std::string& requested, std::string* error) {
+  return detail::resolveInside(export_dir, requested, false, error);
 }
 
 }  // namespace occ4d::exporter

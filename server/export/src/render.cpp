@@ -191,17 +191,26 @@ void drawText(cv::Mat& img, const std::string& text, cv::Point at, double scale)
   cv::putText(img, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
 }
 
+// Bottom-right, upwards, only the classes drawn: the title owns the top-left, the scale bar
+// the bottom-left.
 void drawLegend(cv::Mat& img, const LayerCloud& cloud, const RenderOptions& o) {
   bool present[kNumClasses] = {};
   for (const LayerPoint& p : cloud.points)
     if (p.probability >= o.min_probability && isKnownClass(p.label)) present[p.label] = true;
-  int y = 10;
-  for (int k = 1; k < kNumClasses; ++k) {
+  const double scale = 0.4;
+  int width = 0;
+  for (int k = 1; k < kNumClasses; ++k)
+    if (present[k]) {
+      int baseline = 0;
+      width = std::max(width, cv::getTextSize(std::string(className(k)), cv::FONT_HERSHEY_SIMPLEX, scale, 3, &baseline).width);
+    }
+  const int x = img.cols - width - 28;
+  int y = img.rows - 22;
+  for (int k = kNumClasses - 1; k >= 1; --k) {
     if (!present[k]) continue;
-    const int x = img.cols - 150;
-    cv::rectangle(img, {x, y}, {x + 12, y + 12}, bgrOf(k), cv::FILLED);
-    drawText(img, std::string(className(k)), {x + 18, y + 11}, 0.4);
-    y += 17;
+    cv::rectangle(img, {x, y}, {x + 11, y + 11}, bgrOf(k), cv::FILLED);
+    drawText(img, std::string(className(k)), {x + 17, y + 10}, scale);
+    y -= 16;
   }
 }
 
@@ -239,8 +248,9 @@ cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& o, std::string* 
   cv::Mat img(size, size, CV_8UC3, kBackground);
   const View view(o, size);
   if (o.draw_grid) drawGrid(img, view, o);
-  if (o.cost_map) drawCostMap(img, view, o);
   drawVoxels(img, view, cloud, o);
+  // Over the voxels: a BEV has ground almost everywhere, so a cost map underneath would be hidden.
+  if (o.cost_map) drawCostMap(img, view, o);
   if (o.draw_flow) drawFlow(img, view, cloud, o);
   drawTrajectories(img, view, o);
   if (o.draw_ego) drawEgo(img, view, o);
@@ -251,7 +261,7 @@ cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& o, std::string* 
                   cloud.frame.empty() ? "?" : cloud.frame.c_str());
     title = buf;
   }
-  if (!title.empty()) drawText(img, title, {10, 22}, 0.6);
+  if (!title.empty()) drawText(img, title, {10, 22}, size >= 400 ? 0.6 : 0.45);
   if (o.draw_legend) drawLegend(img, cloud, o);
   if (o.draw_scale_bar) drawScaleBar(img, o);
   return img;

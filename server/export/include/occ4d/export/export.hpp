@@ -98,4 +98,42 @@ std::optional<std::string> resolveExportPath(const std::string& export_dir,
 /// "layer_+3_t1.500s.pcd" (key = round(t/Δ) as in DESIGN.md, signed so past layers sort apart).
 std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f);
 
+/// One layer of a multi-layer export: its key (round(t/Δ)), time and points.
+struct KeyedLayer {
+  long long key = 0;
+  double t = 0;
+  LayerCloud cloud;
+};
+
+/// Writes every layer in every format under `export_dir`/`relative_prefix` (e.g. "" or
+/// "run7/" or "auto/20261213T130000_"), naming files with layerFileName. The prefix goes through
+/// resolveExportPath like any client-chosen name; missing sub-directories are created inside the
+/// export directory. Stops at the first failure (error says which file) and returns the paths
+/// written so far in `written`. This is the call behind `occ4d export` (one layer, several or all)
+/// and the periodic auto-export.
+bool exportLayers(const std::string& export_dir, const std::string& relative_prefix,
+                  const std::vector<KeyedLayer>& layers, const std::vector<ExportFormat>& formats,
+                  std::vector<std::string>* written, std::string* error);
+
+/// The periodic auto-export of the server config: off by default.
+struct AutoExportOptions {
+  bool enabled = false;
+  double period_s = 30.0;                        ///< seconds between exports
+  std::vector<std::string> formats = {"pcd", "ot"};  ///< exportFormatFromName names
+  std::string subdir = "auto";                   ///< under the export directory
+  std::string frame = "world";                   ///< "world" or "ego"
+  int keep_last = 10;  ///< auto-export runs kept (see pruneOldExports); 0 = keep all
+};
+/// period_s in [1, 86400], known format names (at least one), frame world|ego, keep_last >= 0,
+/// subdir a safe relative name.
+bool validateAutoExportOptions(const AutoExportOptions& options, std::string* error);
+
+/// Retention for the auto-export: the server writes each run into its own directory
+/// `<subdir>/<UTC stamp>/` (names that sort by time, e.g. 20261213T130000Z); this deletes all but
+/// the `keep_last` newest entries of export_dir/subdir (0 = delete nothing). Only entries inside
+/// the export directory are touched (subdir goes through resolveExportPath). Returns the number
+/// removed, or -1 with `error`.
+int pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last,
+                    std::string* error);
+
 }  // namespace occ4d::exporter

@@ -44,7 +44,7 @@ struct RenderOptions {
   // Flow: mean backward flow of movable voxels per flow_cell_m square, drawn as an arrow in the
   // direction of motion (the opposite of backward flow), flow_scale image metres per flow metre.
   bool draw_flow = true;
-  double flow_cell_m = 2.0;
+  double flow_cell_m = 3.0;
   double flow_scale = 2.0;
   double min_flow_m = 0.05;
 
@@ -59,6 +59,7 @@ struct RenderOptions {
   std::vector<std::vector<Eigen::Vector2d>> trajectories;
   int chosen = -1;
 
+  /// Drawn over the voxels, blended by cost_alpha; NaN cells leave the picture as it is.
   std::optional<CostMap> cost_map;
   double cost_alpha = 0.55;
 

@@ -1,0 +1,81 @@
+// Multi-layer export under the export directory, and the auto-export options' validation.
+
+#include <algorithm>
+#include <filesystem>
+#include <system_error>
+
+#include "file_util.hpp"
+#include "occ4d/export/export.hpp"
+
+namespace occ4d::exporter {
+
+bool exportLayers(const std::string& export_dir, const std::string& relative_prefix,
+                  const std::vector<KeyedLayer>& layers, const std::vector<ExportFormat>& formats,
+                  std::vector<std::string>* written, std::string* error) {
+  namespace fs = std::filesystem;
+  if (written) written->clear();
+  if (formats.empty()) return detail::fail(error, "no export format given");
+  for (const KeyedLayer& layer : layers) {
+    for (ExportFormat f : formats) {
+      const std::string name = layerFileName(relative_prefix, layer.key, layer.t, f);
+      auto path = resolveExportPath(export_dir, name, error);
+      if (!path) return false;
+      std::error_code ec;
+      fs::create_directories(fs::path(*path).parent_path(), ec);
+      if (ec) return detail::fail(error, "cannot create directory for '" + name + "': " + ec.message());
+      // Resolve again: a symlink swapped in while the directories were made must not win.
+      path = resolveExportPath(export_dir, name, error);
+      if (!path) return false;
+      std::string why;
+      if (!writeLayer(layer.cloud, *path, f, &why))
+        return detail::fail(error, "layer " + std::to_string(layer.key) + " as " +
+                                       std::string(exportFormatName(f)) + ": " + why);
+      if (written) written->push_back(*path);
+    }
+  }
+  return true;
+}
+
+bool validateAutoExportOptions(const AutoExportOptions& o, std::string* error) {
+  using detail::fail;
+  if (!(o.period_s >= 1.0 && o.period_s <= 86400.0))
+    return fail(error, "auto_export.period_s must be in [1, 86400], got " + std::to_string(o.period_s));
+  if (o.formats.empty()) return fail(error, "auto_export.formats is empty");
+  for (const std::string& f : o.formats)
+    if (!exportFormatFromName(f))
+      return fail(error, "auto_export.formats: unknown format '" + f +
+                             "' (pcd, pcd_ascii, pcd_binary, pcd_binary_compressed, ply, ply_ascii, ply_binary, bt, ot)");
+  if (o.frame != "world" && o.frame != "ego")
+    return fail(error, "auto_export.frame must be 'world' or 'ego', got '" + o.frame + "'");
+  if (o.keep_last < 0) return fail(error, "auto_export.keep_last must be >= 0");
+  const std::filesystem::path sub(o.subdir);
+  if (sub.is_absolute()) return fail(error, "auto_export.subdir must be relative to the export directory");
+  for (const auto& part : sub)
+    if (part == "..") return fail(error, "auto_export.subdir must not contain '..'");
+  return true;
+}
+
+int pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last,
+                    std::string* error) {
+  namespace fs = std::filesystem;
+  if (keep_last < 0) return detail::fail(error, "keep_last must be >= 0"), -1;
+  if (keep_last == 0) return 0;
+  const auto dir = detail::resolveInside(export_dir, subdir, true, error);
+  if (!dir) return -1;
+  std::error_code ec;
+  if (!fs::exists(*dir, ec)) return 0;  // nothing exported yet
+  std::vector<fs::path> entries;
+  for (const auto& e : fs::directory_iterator(*dir, ec)) entries.push_back(e.path());
+  if (ec) return detail::fail(error, "cannot list '" + *dir + "': " + ec.message()), -1;
+  std::sort(entries.begin(), entries.end());
+  int removed = 0;
+  for (size_t i = 0; i + size_t(keep_last) < entries.size(); ++i) {
+    // remove_all does not follow symlinks: a planted link is removed, not its target.
+    fs::remove_all(entries[i], ec);
+    if (ec) return detail::fail(error, "cannot remove '" + entries[i].string() + "': " + ec.message()), -1;
+    ++removed;
+  }
+  return removed;
+}
+
+}  // namespace occ4d::exporter

@@ -1,0 +1,109 @@
+// Multi-layer export, auto-export options and retention.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "occ4d/export/export.hpp"
+#include "synthetic_layer.hpp"
+
+namespace occ4d::exporter {
+namespace {
+namespace fs = std::filesystem;
+
+class ExportLayers : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    base_ = fs::temp_directory_path() / ("occ4d_test_layers_" + std::to_string(::getpid()));
+    fs::remove_all(base_);
+    root_ = base_ / "exports";
+    fs::create_directories(root_);
+  }
+  void TearDown() override { fs::remove_all(base_); }
+  fs::path base_, root_;
+};
+
+TEST_F(ExportLayers, EveryLayerInEveryFormatReadsBack) {
+  std::vector<KeyedLayer> layers;
+  for (int k = 0; k < 3; ++k) layers.push_back({k + 2, 0.5 * (k + 2), testing::syntheticLayer(0.5 * (k + 2), unsigned(k))});
+  std::vector<std::string> written;
+  std::string err;
+  ASSERT_TRUE(exportLayers(root_.string(), "run7/", layers, {ExportFormat::kPcdBinary, ExportFormat::kOt, ExportFormat::kBt},
+                           &written, &err))
+      << err;
+  ASSERT_EQ(written.size(), 9u);
+  EXPECT_EQ(written[0], (fs::canonical(root_) / "run7" / "layer_+2_t1.000s.pcd").string());
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const auto pcd = readPcd(written[3 * i], &err);
+    ASSERT_TRUE(pcd) << err;
+    EXPECT_EQ(pcd->points.size(), layers[i].cloud.points.size());
+    EXPECT_EQ(pcd->points.back().t, layers[i].cloud.points.back().t);
+    const auto ot = readOt(written[3 * i + 1], &err);
+    ASSERT_TRUE(ot) << err;
+    EXPECT_EQ(ot->points.size(), layers[i].cloud.points.size());
+    EXPECT_TRUE(readBt(written[3 * i + 2], &err)) << err;
+  }
+}
+
+TEST_F(ExportLayers, PrefixCannotEscapeAndFailuresSayWhich) {
+  std::vector<KeyedLayer> layers{{0, 0.0, testing::syntheticLayer(0.0)}};
+  std::vector<std::string> written;
+  std::string err;
+  EXPECT_FALSE(exportLayers(root_.string(), "../", layers, {ExportFormat::kPcdBinary}, &written, &err));
+  EXPECT_NE(err.find(".."), std::string::npos) << err;
+  EXPECT_FALSE(exportLayers(root_.string(), "/tmp/", layers, {ExportFormat::kPcdBinary}, &written, &err));
+  EXPECT_FALSE(exportLayers(root_.string(), "", layers, {}, &written, &err));
+  layers.push_back({1, 0.5, testing::syntheticLayer(0.5)});
+  layers[1].cloud.points[3].probability = 2.f;
+  EXPECT_FALSE(exportLayers(root_.string(), "", layers, {ExportFormat::kPlyBinary}, &written, &err));
+  EXPECT_NE(err.find("layer 1 as ply_binary"), std::string::npos) << err;
+  EXPECT_EQ(written.size(), 1u);  // the good layer before it was written
+  EXPECT_FALSE(fs::exists(base_ / "layer_+0_t0.000s.pcd"));  // nothing landed outside
+}
+
+TEST(AutoExportOptions, DefaultsAreValidAndOff) {
+  AutoExportOptions o;
+  std::string err;
+  EXPECT_FALSE(o.enabled);
+  EXPECT_TRUE(validateAutoExportOptions(o, &err)) << err;
+  o.period_s = 0.1;
+  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  o = {};
+  o.formats = {"pcd", "las"};
+  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  EXPECT_NE(err.find("'las'"), std::string::npos) << err;
+  o = {};
+  o.frame = "map";
+  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  o = {};
+  o.subdir = "../x";
+  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  o = {};
+  o.formats.clear();
+  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+}
+
+TEST_F(ExportLayers, PruneKeepsTheNewestRuns) {
+  for (const char* run : {"20261213T120000Z", "20261213T120030Z", "20261213T120100Z", "20261213T120130Z"}) {
+    fs::create_directories(root_ / "auto" / run);
+    std::ofstream(root_ / "auto" / run / "layer_+0_t0.000s.pcd") << "x";
+  }
+  fs::create_directories(base_ / "precious");
+  std::ofstream(base_ / "precious" / "keep.txt") << "keep";
+  fs::create_directory_symlink(base_ / "precious", root_ / "auto" / "00000000_link");  // sorts oldest
+  std::string err;
+  EXPECT_EQ(pruneOldExports(root_.string(), "auto", 2, &err), 3) << err;
+  EXPECT_FALSE(fs::exists(root_ / "auto" / "20261213T120000Z"));
+  EXPECT_FALSE(fs::exists(root_ / "auto" / "20261213T120030Z"));
+  EXPECT_TRUE(fs::exists(root_ / "auto" / "20261213T120100Z"));
+  EXPECT_TRUE(fs::exists(root_ / "auto" / "20261213T120130Z"));
+  EXPECT_TRUE(fs::exists(base_ / "precious" / "keep.txt")) << "a link's target must survive";
+  EXPECT_EQ(pruneOldExports(root_.string(), "auto", 0, &err), 0);
+  EXPECT_EQ(pruneOldExports(root_.string(), "never_written", 2, &err), 0);
+  EXPECT_EQ(pruneOldExports(root_.string(), "../", 2, &err), -1);
+}
+
+}  // namespace
+}  // namespace occ4d::exporter
