@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <chrono>
@@ -34,13 +35,26 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
+// Installed after cmake ran? Look on PATH as well, so the fix is just tools/setup-debian.sh.
+std::string findOnPath(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  for (size_t start = 0; start <= dirs.size();) {
+    const size_t end = std::min(dirs.find(':', start), dirs.size());
+    const fs::path candidate = fs::path(dirs.substr(start, end - start)) / name;
+    if (!candidate.parent_path().empty() && ::access(candidate.c_str(), X_OK) == 0) return candidate.string();
+    start = end + 1;
+  }
+  return "";
+}
+
 class Browser : public ::testing::Test {
  protected:
   void SetUp() override {
     chromium_ = OCC4D_CHROMIUM;
-    if (chromium_.empty() || chromium_.find("NOTFOUND") != std::string::npos || !fs::exists(chromium_))
-      FAIL() << "chromium not found (looked for 'chromium' on PATH at configure time): run tools/setup-debian.sh, "
-                "then re-run cmake";
+    if (chromium_.find("NOTFOUND") != std::string::npos || !fs::exists(chromium_)) chromium_ = findOnPath("chromium");
+    if (chromium_.empty())
+      FAIL() << "chromium not found (not at configure time, not on PATH now): run tools/setup-debian.sh";
     dir_ = fs::temp_directory_path() / ("occ4d_test_browser_" + std::to_string(::getpid()) + "_" +
                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
