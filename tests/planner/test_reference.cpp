@@ -146,5 +146,50 @@ TEST(FastEqualsReference, PlannerArgminIsTheReferenceArgmin) {
   }
 }
 
+TEST(FastEqualsReference, BranchAndBoundKeepsTheExhaustiveTopK) {
+  // The planner prunes candidates by a lower bound; its best + alternatives must be the k + 1
+  // smallest totals of costing every candidate of the range.
+  const Planner planner;
+  const std::vector<double> times = {0.5, 1.0, 1.5, 2.0, 2.5, 3.0};
+  const std::vector<size_t> layer_of = {0, 1, 2, 3, 4, 5};
+  size_t costed = 0, evaluated = 0;
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    SyntheticSceneSpec spec;
+    spec.seed = seed;
+    spec.num_agents = 20;
+    const SyntheticScene syn = makeSyntheticScene(spec);
+    const auto maps = planner.prepare(syn.scene, nullptr);
+    ASSERT_TRUE(maps);
+    for (double v0 : {2.0, 9.0}) {
+      for (std::optional<Command> cmd : {std::optional<Command>(), std::optional<Command>(Command::kLeft)}) {
+        for (double progress : {0.5, 0.0}) {
+          PlanRequest req;
+          req.ego = {v0, 0.0};
+          req.command = cmd;
+          req.weights = planner.params().weights;
+          req.weights->progress = progress;
+          const PlanResult r = planner.plan(*maps, req);
+          ASSERT_TRUE(r.ok) << r.error;
+          costed += r.candidates_costed;
+          evaluated += r.candidates_evaluated;
+          const auto cands = sampleCandidates(req.ego, times, planner.params(), planner.params().seed);
+          const auto [b, e] = commandRange(cands.size(), cmd);
+          std::vector<double> all;
+          for (size_t i = b; i < e; ++i)
+            all.push_back(evaluateTrajectory(*maps, cands[i].trajectory, layer_of, *req.weights, planner.params(),
+                                             std::nullopt, false, Eigen::Vector2d(v0, 0.0))
+                              .cost.total());
+          std::sort(all.begin(), all.end());
+          ASSERT_EQ(r.alternatives.size(), size_t(planner.params().top_k));
+          EXPECT_NEAR(r.best.cost.total(), all[0], 1e-9);
+          for (size_t a = 0; a < r.alternatives.size(); ++a)
+            EXPECT_NEAR(r.alternatives[a].cost.total(), all[a + 1], 1e-9) << "alternative " << a;
+        }
+      }
+    }
+  }
+  EXPECT_LT(costed, evaluated);  // the bound does prune on these scenes
+}
+
 }  // namespace
 }  // namespace occ4d::planner

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <vector>
 
 #include "bench_registry.hpp"
@@ -38,20 +39,32 @@ planner::PlanRequest requestFor(size_t i, std::optional<Command> command) {
   return r;
 }
 
-// Times every iteration so the summary can report the median, not just the mean.
+double threadCpuMs() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+
+// Times every iteration so the summary can report medians, not just means: wall time, and the
+// thread's CPU time, which is what "on one core" means when the machine is shared (wall time then
+// includes waiting for a core).
 template <typename F>
 void timed(benchmark::State& state, F&& body) {
-  std::vector<double> ms;
+  std::vector<double> wall, cpu;
   size_t i = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = threadCpuMs();
     body(i++);
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    cpu.push_back(threadCpuMs() - c0);
+    wall.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
-  std::sort(ms.begin(), ms.end());
-  if (!ms.empty()) {
-    state.counters["p50_ms"] = ms[ms.size() / 2];
-    state.counters["p90_ms"] = ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+  std::sort(wall.begin(), wall.end());
+  std::sort(cpu.begin(), cpu.end());
+  if (!wall.empty()) {
+    state.counters["p50_ms"] = wall[wall.size() / 2];
+    state.counters["p90_ms"] = wall[std::min(wall.size() - 1, wall.size() * 9 / 10)];
+    state.counters["cpu_p50_ms"] = cpu[cpu.size() / 2];
   }
 }
 
@@ -110,30 +123,34 @@ BENCHMARK(buildMaps)->Name("plan/build_cost_maps_6")->Unit(benchmark::kMilliseco
 BENCHMARK(sample)->Name("plan/sample_1800x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 void summary(const std::vector<RunResult>& runs, bool json) {
-  const RunResult* all = findRun(runs, "plan/all_1800x6");
-  if (!all) return;
-  auto p50 = [&](const char* name) {
+  auto counter = [&](const char* name, const char* key) {
     const RunResult* r = findRun(runs, name);
-    return r && r->counters.count("p50_ms") ? r->counters.at("p50_ms") : -1.0;
+    return r && r->counters.count(key) ? r->counters.at(key) : -1.0;
   };
-  const double v = p50("plan/all_1800x6");
-  const bool pass = v >= 0 && v <= kTargetP50Ms;
+  const double wall = counter("plan/all_1800x6", "p50_ms"), cpu = counter("plan/all_1800x6", "cpu_p50_ms");
+  if (wall < 0) return;
+  // The target is for one core: judged on the thread's CPU time (equal to wall time on an idle
+  // machine; on a shared one wall time adds the wait for a core).
+  const bool pass = cpu >= 0 && cpu <= kTargetP50Ms;
   if (json) {
     std::printf(
-        "{\"suite\":\"plan\",\"plan_1800x6_p50_ms\":%.4f,\"target_p50_ms\":%.1f,\"pass\":%s,"
-        "\"forward_600x6_p50_ms\":%.4f,\"prepared_1800x6_p50_ms\":%.4f,\"build_maps_p50_ms\":%.4f,"
-        "\"sample_p50_ms\":%.4f}\n",
-        v, kTargetP50Ms, pass ? "true" : "false", p50("plan/forward_600x6"), p50("plan/prepared_maps_1800x6"),
-        p50("plan/build_cost_maps_6"), p50("plan/sample_1800x6"));
+        "{\"suite\":\"plan\",\"plan_1800x6_p50_ms\":%.4f,\"plan_1800x6_cpu_p50_ms\":%.4f,\"target_p50_ms\":%.1f,"
+        "\"pass\":%s,\"forward_600x6_cpu_p50_ms\":%.4f,\"prepared_1800x6_cpu_p50_ms\":%.4f,"
+        "\"build_maps_cpu_p50_ms\":%.4f,\"sample_cpu_p50_ms\":%.4f}\n",
+        wall, cpu, kTargetP50Ms, pass ? "true" : "false", counter("plan/forward_600x6", "cpu_p50_ms"),
+        counter("plan/prepared_maps_1800x6", "cpu_p50_ms"), counter("plan/build_cost_maps_6", "cpu_p50_ms"),
+        counter("plan/sample_1800x6", "cpu_p50_ms"));
     return;
   }
-  std::printf("\nplan summary (one core, synthetic 200x200 BEV, 6 layers)\n");
-  std::printf("  plan 1800 candidates x 6 steps from BEV layers: p50 %.3f ms  (target <= %.1f ms)  %s\n", v,
-              kTargetP50Ms, pass ? "PASS" : "FAIL");
-  std::printf("    of which: cost-map build p50 %.3f ms, sampling p50 %.3f ms\n", p50("plan/build_cost_maps_6"),
-              p50("plan/sample_1800x6"));
-  std::printf("  plan on prepared cost maps (server cache): p50 %.3f ms\n", p50("plan/prepared_maps_1800x6"));
-  std::printf("  plan with a command (600 candidates): p50 %.3f ms\n", p50("plan/forward_600x6"));
+  std::printf("\nplan summary (one thread, synthetic 200x200 BEV at 0.5 m, 6 layers; p50 of per-call times)\n");
+  std::printf("  plan 1800 candidates x 6 steps from BEV layers: CPU p50 %.3f ms (wall p50 %.3f ms), target <= %.1f ms: %s\n",
+              cpu, wall, kTargetP50Ms, pass ? "PASS" : "FAIL");
+  std::printf("    of which: cost-map build CPU p50 %.3f ms, sampling CPU p50 %.3f ms\n",
+              counter("plan/build_cost_maps_6", "cpu_p50_ms"), counter("plan/sample_1800x6", "cpu_p50_ms"));
+  std::printf("  plan on prepared cost maps (server cache): CPU p50 %.3f ms (wall %.3f ms)\n",
+              counter("plan/prepared_maps_1800x6", "cpu_p50_ms"), counter("plan/prepared_maps_1800x6", "p50_ms"));
+  std::printf("  plan with a command (600 candidates costed): CPU p50 %.3f ms (wall %.3f ms)\n",
+              counter("plan/forward_600x6", "cpu_p50_ms"), counter("plan/forward_600x6", "p50_ms"));
 }
 
 const SuiteRegistrar kPlanSuite({"plan", "planner: 1800 candidates x 6 steps, p50 vs the 5 ms target", summary,

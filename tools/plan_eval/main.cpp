@@ -91,10 +91,12 @@ int main(int argc, char** argv) {
   uint64_t seed = 1;
   std::string layout;
   double max_collision_3s = 0.001;
+  bool verbose = false;
   app.add_option("-n,--sequences", n, "number of simulated sequences")->check(CLI::Range(1, 100000));
   app.add_option("--seed", seed, "simulator set seed");
   app.add_option("--layout", layout, "straight | curve | intersection (default: the simulator's mix)");
   app.add_option("--max-collision-3s", max_collision_3s, "pass bound on the planner's NoAvg collision rate at 3 s");
+  app.add_flag("-v,--verbose", verbose, "one line per sequence: ego state, command, final planned vs expert position, costs");
   CLI11_PARSE(app, argc, argv);
 
   sim::SequenceParams sp;
@@ -137,6 +139,15 @@ int main(int argc, char** argv) {
     for (const planner::Waypoint& w : r.best.trajectory.waypoints) planned.push_back(w.p_ego);
     for (int j = 1; j <= seq.future; ++j) straight.push_back({req.ego.speed * j * seq.dt, 0.0});
     const auto bev = groundTruthBev(seq);
+    if (verbose) {
+      const auto& c = r.best.cost;
+      std::printf("%s %-12s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f headway %.2f "
+                  "road %.2f volume %.2f comfort %.2f progress %.2f\n",
+                  seq.name.c_str(), seq.layout.c_str(), req.ego.speed, req.ego.curvature,
+                  std::string(commandName(seq.command)).c_str(), planned.back().x(), planned.back().y(),
+                  seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road, c.volume,
+                  c.comfort, c.progress);
+    }
     if (!ours.add(planned, seq.ego_trajectory, bev, &why) || !baseline.add(straight, seq.ego_trajectory, bev, &why) ||
         !expert.add(seq.ego_trajectory, seq.ego_trajectory, bev, &why)) {
       std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), why.c_str());

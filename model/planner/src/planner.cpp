@@ -75,46 +75,64 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   const std::vector<Candidate> candidates =
       sampleCandidates(request.ego, times, params_, request.seed ? *request.seed : params_.seed);
   const auto [begin, end] = commandRange(candidates.size(), request.command);
-  // Layer-major: all candidates' waypoints on layer j before layer j + 1, so that one layer's
-  // tables stay in cache.
   const size_t n = end - begin;
-  struct Pose {
-    double x, y, c, s, speed;
-  };
-  std::vector<Pose> poses(n);
-  std::vector<double> total(n, 0.0);
-  WaypointEvaluation we;
-  for (size_t j = 0; j < times.size(); ++j) {
-    const double dt = times[j] - (j == 0 ? 0.0 : times[j - 1]);
-    for (size_t k = 0; k < n; ++k) {
-      const Waypoint& wp = candidates[begin + k].trajectory.waypoints[j];
-      Pose& q = poses[k];
-      // ST-P3's speed for the margin term: the finite difference from the previous waypoint.
-      const double px = j == 0 ? 0.0 : q.x, py = j == 0 ? 0.0 : q.y;
-      q = {wp.p_ego.x(), wp.p_ego.y(), std::cos(wp.heading), std::sin(wp.heading), 0.0};
-      q.speed = std::sqrt((q.x - px) * (q.x - px) + (q.y - py) * (q.y - py)) / dt;
-    }
-    for (size_t k = 0; k < n; ++k) {
-      const Pose& q = poses[k];
-      maps.waypointTerms(j, q.x, q.y, q.c, q.s, q.speed, w, params_, &we);
-      total[k] += we.safety + we.headway + we.road + we.volume;
-    }
-  }
+  const size_t keep = std::min(n, size_t(top_k) + 1);
+
+  // Exact branch and bound. Map terms are >= 0, so comfort + progress (cheap, no maps) bounds a
+  // candidate's total from below: candidates are costed in order of that bound, each stops as soon
+  // as its running total exceeds the (top_k + 1)-th best total so far, and the loop stops when
+  // the bound itself does. The kept set is exactly the one exhaustive costing would keep (ties go
+  // to the lower, more left, candidate index), which test_reference checks.
+  std::vector<double> bound(n);
   for (size_t k = 0; k < n; ++k) {
     double comfort, progress;
     trajectoryTerms(candidates[begin + k].trajectory, w, params_, request.target_ego, &comfort, &progress, v0_ego);
-    total[k] += comfort + progress;
+    bound[k] = comfort + progress;
   }
-
-  // Ties go to the lower (more left) candidate index, so results are deterministic.
-  std::vector<size_t> order(total.size());
+  std::vector<size_t> order(n);
   std::iota(order.begin(), order.end(), size_t(0));
-  const size_t keep = std::min(order.size(), size_t(top_k) + 1);
-  std::partial_sort(order.begin(), order.begin() + keep, order.end(), [&](size_t a, size_t b) {
-    return total[a] < total[b] || (total[a] == total[b] && a < b);
-  });
-  for (size_t r = 0; r < keep; ++r) {
-    const size_t idx = begin + order[r];
+  std::sort(order.begin(), order.end(),
+            [&](size_t a, size_t b) { return bound[a] < bound[b] || (bound[a] == bound[b] && a < b); });
+  using Scored = std::pair<double, size_t>;  // (total, k); lexicographic order = preference order
+  std::vector<Scored> kept;                  // max-heap: the worst kept on top
+  size_t costed = 0;
+  WaypointEvaluation we;
+  for (const size_t k : order) {
+    const bool full = kept.size() == keep;
+    if (full && bound[k] > kept.front().first) break;
+    ++costed;
+    const auto& wps = candidates[begin + k].trajectory.waypoints;
+    double total = bound[k], px = 0.0, py = 0.0, prev_t = 0.0;
+    bool pruned = false;
+    for (size_t j = 0; j < wps.size(); ++j) {
+      const double x = wps[j].p_ego.x(), y = wps[j].p_ego.y();
+      // ST-P3's speed for the margin term: the finite difference from the previous waypoint.
+      const double speed = std::sqrt((x - px) * (x - px) + (y - py) * (y - py)) / (times[j] - prev_t);
+      maps.waypointTerms(j, x, y, std::cos(wps[j].heading), std::sin(wps[j].heading), speed, w, params_, &we);
+      total += we.safety + we.headway + we.road + we.volume;
+      if (full && total > kept.front().first) {
+        pruned = true;
+        break;
+      }
+      px = x, py = y, prev_t = times[j];
+    }
+    if (pruned) continue;
+    const Scored s{total, k};
+    if (!full) {
+      kept.push_back(s);
+      std::push_heap(kept.begin(), kept.end());
+    } else if (s < kept.front()) {
+      std::pop_heap(kept.begin(), kept.end());
+      kept.back() = s;
+      std::push_heap(kept.begin(), kept.end());
+    }
+  }
+  std::sort_heap(kept.begin(), kept.end());
+  std::vector<size_t> best_order;
+  for (const Scored& s : kept) best_order.push_back(s.second);
+
+  for (size_t r = 0; r < best_order.size(); ++r) {
+    const size_t idx = begin + best_order[r];
     TrajectoryEvaluation e =
         evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_, request.target_ego, true, v0_ego);
     e.candidate_index = int(idx);
@@ -125,7 +143,8 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   }
   result.candidates_sampled = candidates.size();
   result.candidates_evaluated = end - begin;
-  result.ok = keep > 0;
+  result.candidates_costed = costed;
+  result.ok = !best_order.empty();
   if (!result.ok) result.error = "no candidates to evaluate";
   return result;
 }

@@ -38,7 +38,8 @@ struct PlanResult {
   TrajectoryEvaluation best;                      ///< waypoints at the layers' times
   std::vector<TrajectoryEvaluation> alternatives; ///< the next top_k by total cost, best first
   size_t candidates_sampled = 0;
-  size_t candidates_evaluated = 0;
+  size_t candidates_evaluated = 0;  ///< the command's third (all without one): the argmin is over these
+  size_t candidates_costed = 0;     ///< of those, costed on the maps before the bound ruled the rest out
 };
 
 struct CheckRequest {
