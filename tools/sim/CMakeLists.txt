@@ -4,7 +4,8 @@
 add_library(occ4d_sim
   src/scene.cpp
   src/observation.cpp
-  src/sequence.cpp)
+  src/sequence.cpp
+  src/live_drive.cpp)
 add_library(occ4d::sim ALIAS occ4d_sim)
 target_include_directories(occ4d_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -74,6 +74,7 @@ bool SceneParams::isValid(std::string* error) const {
   if (!(ego_speed_min >= 0.0 && ego_speed_max >= ego_speed_min && ego_speed_max <= 40.0))
     why += "need 0 <= ego_speed_min <= ego_speed_max <= 40 m/s; ";
   if (!(spawn_radius > 5.0)) why += "spawn_radius must be > 5 m; ";
+  if (!(static_reach > 0.0)) why += "static_reach must be > 0 m; ";
   if (error) *error = why.empty() ? "" : why.substr(0, why.size() - 2);
   return why.empty();
 }
@@ -358,7 +359,7 @@ class SceneBuilder {
   /// Walks along each road piece on both sides, placing buildings, trees, poles, barriers, cones.
   void placeStatics() {
     const double kerb_edge = sc_.road_half_width_ + sc_.sidewalk_width_;
-    const double reach = 110.0;  // only what can enter the grid matters
+    const double reach = sc_.params_.static_reach;  // only what can enter the grid matters
     for (const RoadPiece& piece : sc_.pieces_) {
       const Path line = piecePath(piece);
       for (double side : {1.0, -1.0}) {
@@ -752,11 +753,15 @@ class SceneBuilder {
         yaw = st.yaw;
       }
       if ((q - pos).squaredNorm() > 85.0 * 85.0) continue;
-      const double corridor = 0.5 * (m.width + wid) + 0.3;
+      // Oncoming traffic keeps to its own lanes: braking for it would lock both up.
+      if (k < movers_.size() && movers_[k].reacts && std::cos(wrapAngle(yaw - m.path.heading(m.s))) < -0.5) continue;
+      const double corridor = 0.5 * (m.width + wid) + 0.2;
       for (double ahead = 1.0; ahead <= 80.0; ahead += 1.0) {
         const double s = m.s + ahead;
-        const Eigen::Vector2d c = m.path.point(s) + m.path.normal(s) * lat;
-        if ((c - q).norm() < corridor + 0.5 * std::min(len, 2.0)) {
+        const Eigen::Vector2d d = q - (m.path.point(s) + m.path.normal(s) * lat);
+        const double h = m.path.heading(s);
+        const double lon = d.x() * std::cos(h) + d.y() * std::sin(h), lat_off = -d.x() * std::sin(h) + d.y() * std::cos(h);
+        if (std::abs(lon) <= 0.5 && std::abs(lat_off) < corridor) {
           const double g = ahead - 0.5 * (m.length + len);
           if (g < *gap) {
             *gap = g;

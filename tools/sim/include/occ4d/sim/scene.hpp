@@ -35,6 +35,7 @@ struct SceneParams {
   double ego_speed_min = 3.0;   ///< m/s
   double ego_speed_max = 13.0;  ///< m/s
   double spawn_radius = 65.0;   ///< agents start within this distance (m) of the ego
+  double static_reach = 110.0;  ///< static objects are placed within this distance (m) of the ego
   bool isValid(std::string* error) const;
 };
 
