@@ -10,3 +10,7 @@ add_library(occ4d_msgs STATIC)
 target_link_libraries(occ4d_msgs PRIVATE occ4d_msgs_idl PUBLIC CycloneDDS::ddsc)
 target_include_directories(occ4d_msgs PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}>)
 add_library(occ4d::msgs ALIAS occ4d_msgs)
+
+# DDS plumbing shared by server and client: joining a domain with occ4d's config, QoS,
+# topic names, reply partitions, and conversions between model structs and DDS samples.
+add_subdirectory(transport)

@@ -6,7 +6,7 @@ add_executable(occ4d-bench main.cpp ${OCC4D_BENCH_SUITES})
 target_link_libraries(occ4d-bench PRIVATE benchmark::benchmark occ4d::model_core)
 # Each suite's libraries are linked as they exist (generator expressions: tools/sim is
 # configured after this folder).
-foreach(_lib occ4d_server_core occ4d_client occ4d_forecast occ4d_planner occ4d_metrics occ4d_export occ4d_sim)
+foreach(_lib occ4d_server_core occ4d_client occ4d_box_scene occ4d_forecast occ4d_planner occ4d_metrics occ4d_export occ4d_sim)
   target_link_libraries(occ4d-bench PRIVATE $<$<TARGET_EXISTS:${_lib}>:${_lib}>)
 endforeach()
 target_compile_definitions(occ4d-bench PRIVATE OCC4D_BIN_DIR="${CMAKE_BINARY_DIR}")

@@ -4,6 +4,7 @@
 // these machines are noisy.
 
 #include <cstring>
+#include <memory>
 #include <iostream>
 
 #include "bench_registry.hpp"
@@ -16,8 +17,9 @@ std::map<std::string, Suite>& suites() {
 }
 
 const RunResult* findRun(const std::vector<RunResult>& runs, const std::string& name) {
+  // Google Benchmark appends "/min_time:..", "/iterations:.." etc. to names; match the stem.
   for (const auto& r : runs)
-    if (r.name == name) return &r;
+    if (r.name == name || r.name.rfind(name + "/", 0) == 0) return &r;
   return nullptr;
 }
 
@@ -35,10 +37,8 @@ class CollectingReporter : public benchmark::BenchmarkReporter {
       RunResult r;
       r.name = run.benchmark_name();
       const double iters = double(run.iterations);
-      const double to_ms = 1e3 / benchmark::GetTimeUnitMultiplier(benchmark::kSecond);
       r.real_time_ms = run.real_accumulated_time / iters * 1e3;
       r.cpu_time_ms = run.cpu_accumulated_time / iters * 1e3;
-      (void)to_ms;
       for (const auto& [k, c] : run.counters) {
         double v = c.value;
         if (c.flags & benchmark::Counter::kIsRate) v /= run.real_accumulated_time;

@@ -28,11 +28,6 @@ bool GridSpec::isValid(std::string* error) const {
   return s.empty();
 }
 
-Eigen::Vector3i GridSpec::cellOf(const Eigen::Vector3f& p_ego) const {
-  const Eigen::Vector3f rel = (p_ego - origin).cwiseQuotient(voxel_size);
-  return {int(std::floor(rel.x())), int(std::floor(rel.y())), int(std::floor(rel.z()))};
-}
-
 std::optional<uint32_t> GridSpec::indexOf(const Eigen::Vector3f& p_ego) const {
   if (!p_ego.allFinite()) return std::nullopt;
   const Eigen::Vector3i c = cellOf(p_ego);

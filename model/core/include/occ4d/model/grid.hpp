@@ -31,8 +31,16 @@ struct GridSpec {
   bool containsCell(const Eigen::Vector3i& c) const {
     return (c.array() >= 0).all() && (c.array() < dims.array()).all();
   }
-  /// Cell containing p_ego (may be outside the grid; check with containsCell).
-  Eigen::Vector3i cellOf(const Eigen::Vector3f& p_ego) const;
+  /// Cell containing p_ego (may be outside the grid; check with containsCell). Inline: it is the
+  /// inner loop of fusion's resampling and of every coverage test.
+  Eigen::Vector3i cellOf(const Eigen::Vector3f& p_ego) const {
+    const Eigen::Vector3f rel = (p_ego - origin).cwiseQuotient(voxel_size);
+    return {floorToInt(rel.x()), floorToInt(rel.y()), floorToInt(rel.z())};
+  }
+  static int floorToInt(float v) {
+    const int i = static_cast<int>(v);
+    return i - (v < static_cast<float>(i));
+  }
   std::optional<uint32_t> indexOf(const Eigen::Vector3f& p_ego) const;
   bool contains(const Eigen::Vector3f& p_ego) const { return containsCell(cellOf(p_ego)); }
 

@@ -1,0 +1,253 @@
+#include "occ4d/client/client.hpp"
+
+#include <condition_variable>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "dds_util.hpp"
+#include "occ4d/transport/convert.hpp"
+#include "occ4d/transport/participant.hpp"
+#include "occ4d_query.h"
+
+namespace occ4d::client {
+
+const char* stateName(State s) {
+  switch (s) {
+    case State::kUnknown: return "unknown";
+    case State::kFree: return "free";
+    case State::kOccupied: return "occupied";
+  }
+  return "invalid";
+}
+
+namespace {
+
+struct Reply {
+  int32_t status = 0;
+  std::string error;
+  // One member per reply type (a std::variant of these trips a GCC 12 false -Wfree-nonheap-object).
+  std::vector<OccupancyAnswer> occupancy;
+  BoxAnswer box;
+  std::vector<FlowAnswer> flow;
+  Status status_payload;
+};
+
+Eigen::Vector3d vec(const occ4d_msgs_Vec3& v) { return {v.x, v.y, v.z}; }
+
+}  // namespace
+
+struct Client::Impl {
+  Options options;
+  std::string id;
+  detail::Domain domain;
+  detail::Channel occupancy, box, flow, status;
+  dds_entity_t guard = 0;
+  std::atomic<uint64_t> next_seq{1};
+  std::mutex mutex;
+  std::condition_variable cv;
+  std::map<uint64_t, Reply> replies;
+  std::thread receiver;
+  std::atomic<bool> running{true};
+
+  explicit Impl(Options o) : options(std::move(o)), id(options.client_id.empty() ? transport::makeClientId() : options.client_id),
+                             domain(options, id) {
+    occupancy = domain.channel(&occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyRequestTopic,
+                               &occ4d_msgs_OccupancyReply_desc, transport::kOccupancyReplyTopic);
+    box = domain.channel(&occ4d_msgs_BoxRequest_desc, transport::kBoxRequestTopic, &occ4d_msgs_BoxReply_desc,
+                         transport::kBoxReplyTopic);
+    flow = domain.channel(&occ4d_msgs_FlowRequest_desc, transport::kFlowRequestTopic, &occ4d_msgs_FlowReply_desc,
+                          transport::kFlowReplyTopic);
+    status = domain.channel(&occ4d_msgs_StatusRequest_desc, transport::kStatusRequestTopic,
+                            &occ4d_msgs_StatusReply_desc, transport::kStatusReplyTopic);
+    guard = dds_create_guardcondition(domain.participant);
+    for (detail::Channel* c : {&occupancy, &box, &flow, &status})
+      if (!detail::waitForMatch(c->request_writer, options.timeout))
+        throw Error(Error::Kind::kNoServer,
+                    "no occ4d-server answered on DDS domain " + std::to_string(options.domain_id) + " within " +
+                        std::to_string(options.timeout.count()) +
+                        " ms; is occ4d-server running with the same --domain?");
+    receiver = std::thread([this] { receive(); });
+  }
+
+  ~Impl() {
+    running = false;
+    dds_set_guardcondition(guard, true);
+    if (receiver.joinable()) receiver.join();
+  }
+
+  void store(uint64_t seq, Reply r) {
+    {
+      std::lock_guard lock(mutex);
+      replies[seq] = std::move(r);
+    }
+    cv.notify_all();
+  }
+
+  template <typename Msg, typename Fn>
+  void takeAll(dds_entity_t reader, Fn&& convert) {
+    void* samples[16];
+    dds_sample_info_t infos[16];
+    for (;;) {
+      samples[0] = nullptr;
+      const int n = dds_take(reader, samples, infos, 16, 16);
+      if (n <= 0) return;
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        const Msg& m = *static_cast<const Msg*>(samples[i]);
+        if (!m.header.client_id || id != m.header.client_id) continue;  // not ours (cannot happen by partition)
+        Reply r;
+        r.status = m.header.status;
+        r.error = m.header.error ? m.header.error : "";
+        convert(m, &r);
+        store(m.header.seq, std::move(r));
+      }
+      dds_return_loan(reader, samples, n);
+    }
+  }
+
+  void receive() {
+    const dds_entity_t ws = dds_create_waitset(domain.participant);
+    dds_waitset_attach(ws, occupancy.read_condition, 0);
+    dds_waitset_attach(ws, box.read_condition, 1);
+    dds_waitset_attach(ws, flow.read_condition, 2);
+    dds_waitset_attach(ws, status.read_condition, 3);
+    dds_waitset_attach(ws, guard, 4);
+    while (running) {
+      dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
+      if (!running) break;
+      takeAll<occ4d_msgs_OccupancyReply>(occupancy.reply_reader, [](const occ4d_msgs_OccupancyReply& m, Reply* r) {
+        std::vector<OccupancyAnswer> out;
+        for (uint32_t i = 0; i < m.results._length; ++i) {
+          const auto& x = m.results._buffer[i];
+          out.push_back({State(x.state), x.probability, x.cls});
+        }
+        r->occupancy = std::move(out);
+      });
+      takeAll<occ4d_msgs_BoxReply>(box.reply_reader, [](const occ4d_msgs_BoxReply& m, Reply* r) {
+        BoxAnswer b;
+        b.t_abs = m.t_abs;
+        b.voxel_size = m.voxel_size;
+        b.truncated = m.truncated;
+        for (uint32_t i = 0; i < m.voxels._length; ++i) {
+          const auto& x = m.voxels._buffer[i];
+          b.voxels.push_back({vec(x.center), x.probability, x.cls});
+        }
+        r->box = std::move(b);
+      });
+      takeAll<occ4d_msgs_FlowReply>(flow.reply_reader, [](const occ4d_msgs_FlowReply& m, Reply* r) {
+        std::vector<FlowAnswer> out;
+        for (uint32_t i = 0; i < m.results._length; ++i) {
+          const auto& x = m.results._buffer[i];
+          out.push_back({State(x.state), x.cls, x.probability, vec(x.flow), vec(x.velocity), x.future_valid,
+                         vec(x.future_position)});
+        }
+        r->flow = std::move(out);
+      });
+      takeAll<occ4d_msgs_StatusReply>(status.reply_reader, [](const occ4d_msgs_StatusReply& m, Reply* r) {
+        Status s;
+        s.version = m.version ? m.version : "";
+        s.uptime_s = m.uptime_s;
+        s.newest_stamp = m.newest_stamp;
+        s.newest_T_world_ego = transport::toModel(m.newest_T_world_ego);
+        s.layer_dt = m.layer_dt;
+        s.resolution = m.resolution;
+        s.frames_fused = m.frames_fused;
+        s.frames_rejected = m.frames_rejected;
+        s.observations_received = m.observations_received;
+        s.queries_served = m.queries_served;
+        s.fuse_ms_last = m.fuse_ms_last;
+        s.fuse_ms_mean = m.fuse_ms_mean;
+        s.forecast_ms_last = m.forecast_ms_last;
+        for (uint32_t i = 0; i < m.rejected._length; ++i)
+          s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] = m.rejected._buffer[i].count;
+        for (uint32_t i = 0; i < m.layers._length; ++i) {
+          const auto& l = m.layers._buffer[i];
+          s.layers.push_back({l.key, l.t, l.voxels, l.coverages});
+        }
+        r->status_payload = std::move(s);
+      });
+    }
+    dds_delete(ws);
+  }
+
+  template <typename Msg>
+  uint64_t send(const detail::Channel& c, Msg& msg) {
+    const uint64_t seq = next_seq++;
+    msg.header.client_id = const_cast<char*>(id.c_str());
+    msg.header.seq = seq;
+    const dds_return_t rc = dds_write(c.request_writer, &msg);
+    if (rc < 0) throw Error(Error::Kind::kServer, std::string("cannot send request: ") + dds_strretcode(rc));
+    return seq;
+  }
+
+  Reply wait(uint64_t seq, const char* what) {
+    std::unique_lock lock(mutex);
+    if (!cv.wait_for(lock, options.timeout, [&] { return replies.count(seq) > 0; }))
+      throw Error(Error::Kind::kTimeout, std::string("no ") + what + " reply from occ4d-server within " +
+                                             std::to_string(options.timeout.count()) + " ms (request " +
+                                             std::to_string(seq) + ")");
+    Reply r = std::move(replies[seq]);
+    replies.erase(seq);
+    if (r.status != 0)
+      throw Error(r.status == 1 ? Error::Kind::kBadRequest : Error::Kind::kServer,
+                  std::string(what) + " request refused: " + r.error);
+    return r;
+  }
+};
+
+Client::Client(Options options) : impl_(std::make_unique<Impl>(std::move(options))) {}
+Client::~Client() = default;
+
+const std::string& Client::id() const { return impl_->id; }
+
+namespace {
+occ4d_msgs_QueryTime toMsg(const QueryTime& w) { return {w.t, w.relative, w.points_in_ego}; }
+std::vector<occ4d_msgs_Vec3> toMsg(const std::vector<Eigen::Vector3d>& pts) {
+  std::vector<occ4d_msgs_Vec3> out;
+  out.reserve(pts.size());
+  for (const auto& p : pts) out.push_back({p.x(), p.y(), p.z()});
+  return out;
+}
+}  // namespace
+
+Status Client::status() {
+  occ4d_msgs_StatusRequest req{};
+  Reply r = impl_->wait(impl_->send(impl_->status, req), "status");
+  return std::move(r.status_payload);
+}
+
+std::vector<OccupancyAnswer> Client::occupancy(const std::vector<Eigen::Vector3d>& points, const QueryTime& when) {
+  occ4d_msgs_OccupancyRequest req{};
+  std::vector<occ4d_msgs_Vec3> pts = toMsg(points);
+  req.time = toMsg(when);
+  req.points._buffer = pts.data();
+  req.points._length = req.points._maximum = uint32_t(pts.size());
+  Reply r = impl_->wait(impl_->send(impl_->occupancy, req), "occupancy");
+  return std::move(r.occupancy);
+}
+
+BoxAnswer Client::box(const Eigen::Vector3d& min_corner, const Eigen::Vector3d& max_corner, const QueryTime& when,
+                      uint32_t max_voxels) {
+  occ4d_msgs_BoxRequest req{};
+  req.time = toMsg(when);
+  req.min_corner = {min_corner.x(), min_corner.y(), min_corner.z()};
+  req.max_corner = {max_corner.x(), max_corner.y(), max_corner.z()};
+  req.max_voxels = max_voxels;
+  Reply r = impl_->wait(impl_->send(impl_->box, req), "box");
+  return std::move(r.box);
+}
+
+std::vector<FlowAnswer> Client::flow(const std::vector<Eigen::Vector3d>& points, const QueryTime& when,
+                                     double follow_dt) {
+  occ4d_msgs_FlowRequest req{};
+  std::vector<occ4d_msgs_Vec3> pts = toMsg(points);
+  req.time = toMsg(when);
+  req.follow_dt = follow_dt;
+  req.points._buffer = pts.data();
+  req.points._length = req.points._maximum = uint32_t(pts.size());
+  Reply r = impl_->wait(impl_->send(impl_->flow, req), "flow");
+  return std::move(r.flow);
+}
+
+}  // namespace occ4d::client

@@ -1,0 +1,5 @@
+add_library(occ4d_transport src/participant.cpp src/convert.cpp)
+add_library(occ4d::transport ALIAS occ4d_transport)
+target_include_directories(occ4d_transport PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(occ4d_transport PUBLIC occ4d::msgs occ4d::model_core)
+occ4d_target_options(occ4d_transport)

@@ -1,0 +1,53 @@
+#pragma once
+// Conversions between model structs and DDS samples. Outgoing samples borrow their buffers from
+// a holder object (no copies into DDS-owned memory); incoming samples are copied into model
+// structs so the DDS loan can be returned at once.
+
+#include <string>
+#include <vector>
+
+#include "occ4d/model/frame.hpp"
+#include "occ4d_common.h"
+#include "occ4d_frames.h"
+
+namespace occ4d::transport {
+
+occ4d_msgs_Pose toMsg(const Eigen::Isometry3d& T);
+/// Normalises the quaternion; a zero or non-finite one gives a non-finite matrix, which
+/// validation then rejects with a reason.
+Eigen::Isometry3d toModel(const occ4d_msgs_Pose& p);
+occ4d_msgs_GridSpec toMsg(const GridSpec& g);
+GridSpec toModel(const occ4d_msgs_GridSpec& g);
+
+/// An outgoing ForecastFrame sample and the storage it points into.
+class ForecastFrameSample {
+ public:
+  explicit ForecastFrameSample(const ForecastFrame& frame);
+  ForecastFrameSample(const ForecastFrameSample&) = delete;
+  ForecastFrameSample& operator=(const ForecastFrameSample&) = delete;
+  const occ4d_msgs_ForecastFrame* sample() const { return &msg_; }
+
+ private:
+  std::string source_;
+  std::vector<std::vector<occ4d_msgs_Voxel>> voxels_;
+  std::vector<occ4d_msgs_ForecastStep> steps_;
+  occ4d_msgs_ForecastFrame msg_{};
+};
+
+class ObservationFrameSample {
+ public:
+  ObservationFrameSample(const ObservedFrame& frame, const std::string& source_id, uint64_t seq);
+  ObservationFrameSample(const ObservationFrameSample&) = delete;
+  ObservationFrameSample& operator=(const ObservationFrameSample&) = delete;
+  const occ4d_msgs_ObservationFrame* sample() const { return &msg_; }
+
+ private:
+  std::string source_;
+  std::vector<occ4d_msgs_Voxel> voxels_;
+  occ4d_msgs_ObservationFrame msg_{};
+};
+
+ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg);
+ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* source_id, uint64_t* seq);
+
+}  // namespace occ4d::transport

@@ -1,0 +1,44 @@
+#pragma once
+// Joining an occ4d DDS domain, and the QoS and names every occ4d endpoint agrees on.
+//
+// Cyclone DDS 0.10 has no request/reply API: requests carry (client_id, seq), and each client
+// reads replies in its own partition "occ4d.client.<client_id>", into which the server publishes
+// only that client's replies. So a reply is delivered to its sender alone, by the middleware.
+
+#include <dds/dds.h>
+
+#include <string>
+
+namespace occ4d::transport {
+
+inline constexpr const char* kForecastTopic = "occ4d_forecast";
+inline constexpr const char* kObservationTopic = "occ4d_observation";
+inline constexpr const char* kOccupancyRequestTopic = "occ4d_occupancy_request";
+inline constexpr const char* kOccupancyReplyTopic = "occ4d_occupancy_reply";
+inline constexpr const char* kBoxRequestTopic = "occ4d_box_request";
+inline constexpr const char* kBoxReplyTopic = "occ4d_box_reply";
+inline constexpr const char* kFlowRequestTopic = "occ4d_flow_request";
+inline constexpr const char* kFlowReplyTopic = "occ4d_flow_reply";
+inline constexpr const char* kStatusRequestTopic = "occ4d_status_request";
+inline constexpr const char* kStatusReplyTopic = "occ4d_status_reply";
+
+inline std::string replyPartition(const std::string& client_id) { return "occ4d.client." + client_id; }
+
+/// occ4d's built-in Cyclone DDS configuration: loopback only, unicast discovery with room for
+/// many processes on one host (the default MaxAutoParticipantIndex admits only ~9), and
+/// messages/fragments large enough for multi-megabyte frames.
+std::string builtinConfigXml();
+
+/// A participant on `domain_id`. With builtin_config (and CYCLONEDDS_URI unset) the domain is
+/// created with builtinConfigXml(); otherwise Cyclone's own configuration rules apply.
+/// Returns a negative entity and sets *error on failure.
+dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error);
+
+enum class Stream { kFrames, kRequests, kReplies };
+/// QoS for each kind of endpoint; caller owns the result (dds_delete_qos).
+dds_qos_t* makeQos(Stream stream);
+
+/// A fresh client id: "<host>-<pid>-<random hex>".
+std::string makeClientId();
+
+}  // namespace occ4d::transport

@@ -1,0 +1,123 @@
+#include "occ4d/transport/convert.hpp"
+
+#include <cmath>
+#include <limits>
+
+namespace occ4d::transport {
+
+occ4d_msgs_Pose toMsg(const Eigen::Isometry3d& T) {
+  const Eigen::Quaterniond q(T.linear());
+  const Eigen::Vector3d t = T.translation();
+  return {t.x(), t.y(), t.z(), q.w(), q.x(), q.y(), q.z()};
+}
+
+Eigen::Isometry3d toModel(const occ4d_msgs_Pose& p) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  Eigen::Quaterniond q(p.qw, p.qx, p.qy, p.qz);
+  const double n = q.norm();
+  if (!(n > 1e-9) || !std::isfinite(n)) {
+    T.matrix().setConstant(std::numeric_limits<double>::quiet_NaN());
+    return T;
+  }
+  q.coeffs() /= n;
+  T.linear() = q.toRotationMatrix();
+  T.translation() = Eigen::Vector3d(p.x, p.y, p.z);
+  return T;
+}
+
+occ4d_msgs_GridSpec toMsg(const GridSpec& g) {
+  return {g.origin.x(),     g.origin.y(),     g.origin.z(),     g.voxel_size.x(),     g.voxel_size.y(),
+          g.voxel_size.z(), uint32_t(g.dims.x()), uint32_t(g.dims.y()), uint32_t(g.dims.z())};
+}
+
+GridSpec toModel(const occ4d_msgs_GridSpec& g) {
+  GridSpec s;
+  s.origin = {g.origin_x, g.origin_y, g.origin_z};
+  s.voxel_size = {g.voxel_x, g.voxel_y, g.voxel_z};
+  // Clamp into int range; a huge count then fails GridSpec::isValid with a message.
+  auto dim = [](uint32_t v) { return int(std::min<uint32_t>(v, uint32_t(std::numeric_limits<int>::max()))); };
+  s.dims = {dim(g.nx), dim(g.ny), dim(g.nz)};
+  return s;
+}
+
+namespace {
+occ4d_msgs_Voxel toMsg(const VoxelReport& v) {
+  return {v.index, v.cls, v.probability, v.flow.x(), v.flow.y(), v.flow.z()};
+}
+VoxelReport toModel(const occ4d_msgs_Voxel& v) {
+  return {v.index, v.cls, v.probability, Eigen::Vector3f(v.flow_x, v.flow_y, v.flow_z)};
+}
+}  // namespace
+
+ForecastFrameSample::ForecastFrameSample(const ForecastFrame& frame) : source_(frame.source_id) {
+  voxels_.resize(frame.steps.size());
+  steps_.resize(frame.steps.size());
+  for (size_t s = 0; s < frame.steps.size(); ++s) {
+    const auto& in = frame.steps[s].occupancy.voxels;
+    voxels_[s].reserve(in.size());
+    for (const auto& v : in) voxels_[s].push_back(toMsg(v));
+    steps_[s].j = frame.steps[s].j;
+    steps_[s].free_probability = frame.steps[s].occupancy.free_probability;
+    steps_[s].voxels._buffer = voxels_[s].data();
+    steps_[s].voxels._length = steps_[s].voxels._maximum = uint32_t(voxels_[s].size());
+    steps_[s].voxels._release = false;
+  }
+  msg_.source_id = source_.data();
+  msg_.seq = frame.sequence;
+  msg_.stamp = frame.stamp;
+  msg_.dt = frame.dt;
+  msg_.T_world_ego = toMsg(frame.T_world_ego);
+  msg_.grid = toMsg(frame.grid);
+  msg_.steps._buffer = steps_.data();
+  msg_.steps._length = msg_.steps._maximum = uint32_t(steps_.size());
+  msg_.steps._release = false;
+}
+
+ObservationFrameSample::ObservationFrameSample(const ObservedFrame& frame, const std::string& source_id, uint64_t seq)
+    : source_(source_id) {
+  voxels_.reserve(frame.occupancy.voxels.size());
+  for (const auto& v : frame.occupancy.voxels) voxels_.push_back(toMsg(v));
+  msg_.source_id = source_.data();
+  msg_.seq = seq;
+  msg_.stamp = frame.stamp;
+  msg_.T_world_ego = toMsg(frame.T_world_ego);
+  msg_.grid = toMsg(frame.grid);
+  msg_.free_probability = frame.occupancy.free_probability;
+  msg_.voxels._buffer = voxels_.data();
+  msg_.voxels._length = msg_.voxels._maximum = uint32_t(voxels_.size());
+  msg_.voxels._release = false;
+}
+
+ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg) {
+  ForecastFrame f;
+  f.source_id = msg.source_id ? msg.source_id : "";
+  f.sequence = msg.seq;
+  f.stamp = msg.stamp;
+  f.dt = msg.dt;
+  f.T_world_ego = toModel(msg.T_world_ego);
+  f.grid = toModel(msg.grid);
+  f.steps.resize(msg.steps._length);
+  for (uint32_t s = 0; s < msg.steps._length; ++s) {
+    const occ4d_msgs_ForecastStep& in = msg.steps._buffer[s];
+    f.steps[s].j = in.j;
+    f.steps[s].occupancy.free_probability = in.free_probability;
+    f.steps[s].occupancy.voxels.reserve(in.voxels._length);
+    for (uint32_t i = 0; i < in.voxels._length; ++i) f.steps[s].occupancy.voxels.push_back(toModel(in.voxels._buffer[i]));
+  }
+  return f;
+}
+
+ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* source_id, uint64_t* seq) {
+  ObservedFrame f;
+  if (source_id) *source_id = msg.source_id ? msg.source_id : "";
+  if (seq) *seq = msg.seq;
+  f.stamp = msg.stamp;
+  f.T_world_ego = toModel(msg.T_world_ego);
+  f.grid = toModel(msg.grid);
+  f.occupancy.free_probability = msg.free_probability;
+  f.occupancy.voxels.reserve(msg.voxels._length);
+  for (uint32_t i = 0; i < msg.voxels._length; ++i) f.occupancy.voxels.push_back(toModel(msg.voxels._buffer[i]));
+  return f;
+}
+
+}  // namespace occ4d::transport

@@ -1,0 +1,75 @@
+#include "occ4d/transport/participant.hpp"
+
+#include <unistd.h>
+
+#include <cstdlib>
+#include <random>
+#include <sstream>
+
+namespace occ4d::transport {
+
+std::string builtinConfigXml() {
+  return R"(<CycloneDDS><Domain id="any">
+  <General>
+    <Interfaces><NetworkInterface name="lo"/></Interfaces>
+    <AllowMulticast>false</AllowMulticast>
+    <MaxMessageSize>65500B</MaxMessageSize>
+    <FragmentSize>62000B</FragmentSize>
+  </General>
+  <Discovery>
+    <ParticipantIndex>auto</ParticipantIndex>
+    <MaxAutoParticipantIndex>160</MaxAutoParticipantIndex>
+    <Peers><Peer address="127.0.0.1"/></Peers>
+  </Discovery>
+  <Internal>
+    <SocketReceiveBufferSize min="default"/>
+  </Internal>
+</Domain></CycloneDDS>)";
+}
+
+dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error) {
+  const char* uri = std::getenv("CYCLONEDDS_URI");
+  if (builtin_config && !(uri && *uri)) {
+    const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml().c_str());
+    // PRECONDITION_NOT_MET: this process already created the domain (server and client in one process).
+    if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
+      if (error) *error = std::string("cannot create DDS domain: ") + dds_strretcode(domain);
+      return domain;
+    }
+  }
+  const dds_entity_t participant = dds_create_participant(dds_domainid_t(domain_id), nullptr, nullptr);
+  if (participant < 0 && error)
+    *error = "cannot join DDS domain " + std::to_string(domain_id) + ": " + dds_strretcode(participant);
+  return participant;
+}
+
+dds_qos_t* makeQos(Stream stream) {
+  dds_qos_t* qos = dds_create_qos();
+  dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+  switch (stream) {
+    case Stream::kFrames:
+      dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 8);
+      break;
+    case Stream::kRequests:
+      dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 256);
+      break;
+    case Stream::kReplies:
+      // Transient-local: a reply written before the server's new per-client writer matched the
+      // client's reader still reaches it when the match completes.
+      dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
+      dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 64);
+      break;
+  }
+  return qos;
+}
+
+std::string makeClientId() {
+  char host[64] = {0};
+  gethostname(host, sizeof(host) - 1);
+  std::random_device rd;
+  std::ostringstream id;
+  id << host << "-" << getpid() << "-" << std::hex << (uint64_t(rd()) << 32 | rd());
+  return id.str();
+}
+
+}  // namespace occ4d::transport

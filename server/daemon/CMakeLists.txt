@@ -1,0 +1,11 @@
+find_package(CLI11 REQUIRED)
+add_library(occ4d_server_daemon STATIC server.cpp endpoints_query.cpp stats.cpp work_queue.cpp server_extensions.cpp)
+target_include_directories(occ4d_server_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(occ4d_server_daemon PUBLIC occ4d::server_core occ4d::transport spdlog::spdlog Threads::Threads)
+target_compile_definitions(occ4d_server_daemon PUBLIC OCC4D_VERSION="${PROJECT_VERSION}")
+occ4d_target_options(occ4d_server_daemon)
+
+add_executable(occ4d-server main.cpp)
+target_link_libraries(occ4d-server PRIVATE occ4d_server_daemon CLI11::CLI11)
+occ4d_target_options(occ4d-server)
+install(TARGETS occ4d-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

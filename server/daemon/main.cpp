@@ -1,0 +1,100 @@
+// occ4d-server: fuses forecast frames into OctoMap time layers and answers occupancy, flow and
+// planning requests over Cyclone DDS. Stops cleanly on SIGINT / SIGTERM.
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <iostream>
+
+#include "endpoints.hpp"
+#include "server.hpp"
+#include "server_extensions.hpp"
+
+int main(int argc, char** argv) {
+  using namespace occ4d::server;
+  CLI::App app{"occ4d-server: 4D occupancy forecasts in OctoMap time layers, queried over Cyclone DDS.\n"
+               "Every config key can be set in YAML (--config) and overridden with --set key=value."};
+  std::string config_path, log_level;
+  std::vector<std::string> overrides;
+  int domain = -1;
+  bool print_config = false, config_reference = false;
+  app.add_option("-c,--config", config_path, "YAML config file")->check(CLI::ExistingFile);
+  app.add_option("-d,--domain", domain, "DDS domain id (overrides domain_id)")->check(CLI::Range(0, 232));
+  app.add_option("-s,--set", overrides, "override a config key, e.g. --set map.resolution=0.5 (repeatable)");
+  app.add_option("-l,--log-level", log_level, "trace, debug, info, warn or error (overrides log_level)");
+  app.add_flag("--print-config", print_config, "print the effective config as YAML and exit");
+  app.add_flag("--config-reference", config_reference, "print every config key with its default (Markdown) and exit");
+  app.set_version_flag("--version", "occ4d-server " OCC4D_VERSION);
+  CLI11_PARSE(app, argc, argv);
+
+  if (config_reference) {
+    std::cout << configReferenceMarkdown();
+    return 0;
+  }
+  ServerConfig config;
+  std::string error;
+  if (!config_path.empty() && !loadConfigFile(config_path, &config, &error)) {
+    std::cerr << "occ4d-server: " << error << "\n";
+    return 2;
+  }
+  for (const auto& o : overrides)
+    if (!applyOverride(o, &config, &error)) {
+      std::cerr << "occ4d-server: --set " << o << ": " << error << "\n";
+      return 2;
+    }
+  if (domain >= 0) config.domain_id = domain;
+  if (!log_level.empty()) config.log_level = log_level;
+  if (!config.isValid(&error)) {
+    std::cerr << "occ4d-server: invalid config: " << error << "\n";
+    return 2;
+  }
+  if (print_config) {
+    std::cout << dumpConfig(config);
+    return 0;
+  }
+  spdlog::set_level(spdlog::level::from_str(config.log_level));
+  spdlog::set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%^%l%$] %v");
+
+  // Signals are taken synchronously by the main thread; every other thread inherits the mask.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  Occ4dServer server(config);
+  registerQueryEndpoints(server);
+  ServerExtensions extensions(server);
+  if (!server.start(&error)) {
+    spdlog::error("cannot start: {}", error);
+    return 1;
+  }
+  extensions.start();
+  std::cout << "occ4d-server ready on domain " << config.domain_id << std::endl;
+
+  const double period = config.status_log_period_s;
+  auto last_log = std::chrono::steady_clock::now();
+  for (;;) {
+    timespec timeout{0, 200 * 1000 * 1000};
+    const int sig = sigtimedwait(&stop_signals, nullptr, &timeout);
+    if (sig == SIGINT || sig == SIGTERM) {
+      spdlog::info("received {}, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
+      break;
+    }
+    extensions.tick();
+    const auto now = std::chrono::steady_clock::now();
+    if (period > 0 && std::chrono::duration<double>(now - last_log).count() >= period) {
+      last_log = now;
+      auto& st = server.stats();
+      spdlog::info("status: {} frames fused, {} rejected, {} observations, {} queries (p50 {:.3f} ms, p99 {:.3f} ms), "
+                   "newest stamp {:.2f}, {} layers",
+                   st.frames_fused.load(), st.totalRejected(), st.observations_received.load(),
+                   st.queries_served.load(), st.query_ms.percentile(0.5), st.query_ms.percentile(0.99),
+                   server.map().newestStamp(), server.map().layers().size());
+    }
+  }
+  extensions.stop();
+  server.stop();
+  return 0;
+}

@@ -1,0 +1,233 @@
+#include "server.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include "occ4d/transport/convert.hpp"
+#include "occ4d/transport/participant.hpp"
+
+namespace occ4d::server {
+
+namespace {
+constexpr size_t kMaxClientWriters = 512;  // oldest idle clients lose their writers past this
+constexpr uint32_t kTakeBatch = 16;
+}  // namespace
+
+Occ4dServer::Occ4dServer(ServerConfig config) : config_(std::move(config)), map_(config_.map) {}
+
+Occ4dServer::~Occ4dServer() { stop(); }
+
+double Occ4dServer::uptimeSeconds() const {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+}
+
+size_t Occ4dServer::addEndpoint(EndpointSpec spec) {
+  endpoints_.push_back(Endpoint{std::move(spec)});
+  return endpoints_.size() - 1;
+}
+
+bool Occ4dServer::start(std::string* error) {
+  participant_ = transport::joinDomain(config_.domain_id, true, error);
+  if (participant_ < 0) return false;
+
+  auto make_topic = [&](const dds_topic_descriptor_t* desc, const std::string& name) {
+    const dds_entity_t t = dds_create_topic(participant_, desc, name.c_str(), nullptr, nullptr);
+    if (t < 0) *error = "cannot create topic " + name + ": " + dds_strretcode(t);
+    return t;
+  };
+  dds_qos_t* frames_qos = transport::makeQos(transport::Stream::kFrames);
+  dds_qos_t* request_qos = transport::makeQos(transport::Stream::kRequests);
+  const dds_entity_t forecast_topic = make_topic(&occ4d_msgs_ForecastFrame_desc, transport::kForecastTopic);
+  const dds_entity_t observation_topic = make_topic(&occ4d_msgs_ObservationFrame_desc, transport::kObservationTopic);
+  if (forecast_topic < 0 || observation_topic < 0) return false;
+  forecast_reader_ = dds_create_reader(participant_, forecast_topic, frames_qos, nullptr);
+  observation_reader_ = dds_create_reader(participant_, observation_topic, frames_qos, nullptr);
+  for (Endpoint& ep : endpoints_) {
+    ep.request_topic = make_topic(ep.spec.request_desc, ep.spec.request_topic);
+    ep.reply_topic = make_topic(ep.spec.reply_desc, ep.spec.reply_topic);
+    if (ep.request_topic < 0 || ep.reply_topic < 0) return false;
+    ep.request_reader = dds_create_reader(participant_, ep.request_topic, request_qos, nullptr);
+    ep.read_condition = dds_create_readcondition(ep.request_reader, DDS_ANY_STATE);
+  }
+  dds_delete_qos(frames_qos);
+  dds_delete_qos(request_qos);
+
+  ingest_guard_ = dds_create_guardcondition(participant_);
+  dispatch_guard_ = dds_create_guardcondition(participant_);
+  query_pool_ = std::make_unique<WorkQueue>("query", config_.query_threads);
+  plan_pool_ = std::make_unique<WorkQueue>("plan", config_.plan_threads);
+  running_ = true;
+  ingest_thread_ = std::thread([this] { ingestLoop(); });
+  dispatch_thread_ = std::thread([this] { dispatchLoop(); });
+  spdlog::info("occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s)",
+               config_.domain_id, endpoints_.size(), config_.map.resolution, config_.map.layer_dt);
+  return true;
+}
+
+void Occ4dServer::stop() {
+  if (!running_.exchange(false)) return;
+  dds_set_guardcondition(ingest_guard_, true);
+  dds_set_guardcondition(dispatch_guard_, true);
+  if (ingest_thread_.joinable()) ingest_thread_.join();
+  if (dispatch_thread_.joinable()) dispatch_thread_.join();
+  query_pool_->stop();
+  plan_pool_->stop();
+  dds_delete(participant_);
+  spdlog::info("occ4d-server stopped: {} frames fused, {} rejected, {} queries served", stats_.frames_fused.load(),
+               stats_.totalRejected(), stats_.queries_served.load());
+}
+
+Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
+  Validation v = validateFrame(frame, config_.limits);
+  if (v.ok()) {
+    std::lock_guard lock(source_mutex_);
+    auto it = last_stamp_of_source_.find(frame.source_id);
+    if (it != last_stamp_of_source_.end() && frame.stamp < it->second) {
+      v = Validation::fail(RejectReason::kTimeBackwards,
+                           "stamp " + std::to_string(frame.stamp) + " is older than the last accepted stamp " +
+                               std::to_string(it->second) + " of source '" + frame.source_id + "'");
+    } else {
+      last_stamp_of_source_[frame.source_id] = frame.stamp;
+    }
+  }
+  if (!v.ok()) {
+    ++stats_.rejected[size_t(v.reason)];
+    spdlog::warn("rejected forecast frame {} of '{}': {} ({})", frame.sequence, frame.source_id, v.message,
+                 reasonName(v.reason));
+    return v;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const FuseStats fs = map_.fuse(frame);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  stats_.fuse_ms.add(ms);
+  ++stats_.frames_fused;
+  spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms", frame.sequence,
+                frame.source_id, frame.stamp, fs.layers_touched, fs.map_reports, ms);
+  return v;
+}
+
+Validation Occ4dServer::ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame) {
+  Validation v = validateObserved(frame, config_.limits);
+  if (!v.ok()) {
+    ++stats_.rejected[size_t(v.reason)];
+    spdlog::warn("rejected observation {} of '{}': {} ({})", seq, source, v.message, reasonName(v.reason));
+    return v;
+  }
+  ++stats_.observations_received;
+  if (observation_handler_) observation_handler_(source, seq, std::move(frame));
+  return v;
+}
+
+void Occ4dServer::ingestLoop() {
+  const dds_entity_t waitset = dds_create_waitset(participant_);
+  const dds_entity_t rc_forecast = dds_create_readcondition(forecast_reader_, DDS_ANY_STATE);
+  const dds_entity_t rc_observation = dds_create_readcondition(observation_reader_, DDS_ANY_STATE);
+  dds_waitset_attach(waitset, rc_forecast, 0);
+  dds_waitset_attach(waitset, rc_observation, 1);
+  dds_waitset_attach(waitset, ingest_guard_, 2);
+  void* samples[kTakeBatch];
+  dds_sample_info_t infos[kTakeBatch];
+  while (running_) {
+    dds_waitset_wait(waitset, nullptr, 0, DDS_SECS(1));
+    if (!running_) break;
+    for (;;) {
+      samples[0] = nullptr;
+      const int n = dds_take(forecast_reader_, samples, infos, kTakeBatch, kTakeBatch);
+      if (n <= 0) break;
+      std::vector<ForecastFrame> frames;
+      for (int i = 0; i < n; ++i)
+        if (infos[i].valid_data) frames.push_back(transport::toModel(*static_cast<occ4d_msgs_ForecastFrame*>(samples[i])));
+      dds_return_loan(forecast_reader_, samples, n);
+      for (const auto& f : frames) ingestForecast(f);
+    }
+    for (;;) {
+      samples[0] = nullptr;
+      const int n = dds_take(observation_reader_, samples, infos, kTakeBatch, kTakeBatch);
+      if (n <= 0) break;
+      struct Obs {
+        std::string source;
+        uint64_t seq;
+        ObservedFrame frame;
+      };
+      std::vector<Obs> obs;
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        Obs o;
+        o.frame = transport::toModel(*static_cast<occ4d_msgs_ObservationFrame*>(samples[i]), &o.source, &o.seq);
+        obs.push_back(std::move(o));
+      }
+      dds_return_loan(observation_reader_, samples, n);
+      for (auto& o : obs) ingestObservation(o.source, o.seq, std::move(o.frame));
+    }
+  }
+  dds_delete(waitset);
+}
+
+void Occ4dServer::dispatchLoop() {
+  const dds_entity_t waitset = dds_create_waitset(participant_);
+  for (size_t i = 0; i < endpoints_.size(); ++i) dds_waitset_attach(waitset, endpoints_[i].read_condition, dds_attach_t(i));
+  dds_waitset_attach(waitset, dispatch_guard_, dds_attach_t(endpoints_.size()));
+  std::vector<dds_attach_t> triggered(endpoints_.size() + 1);
+  void* samples[kTakeBatch];
+  dds_sample_info_t infos[kTakeBatch];
+  while (running_) {
+    const dds_return_t nt = dds_waitset_wait(waitset, triggered.data(), triggered.size(), DDS_SECS(1));
+    if (!running_) break;
+    for (dds_return_t t = 0; t < nt; ++t) {
+      const size_t e = size_t(triggered[size_t(t)]);
+      if (e >= endpoints_.size()) continue;
+      Endpoint& ep = endpoints_[e];
+      for (;;) {
+        samples[0] = nullptr;
+        const int n = dds_take(ep.request_reader, samples, infos, kTakeBatch, kTakeBatch);
+        if (n <= 0) break;
+        for (int i = 0; i < n; ++i) {
+          if (!infos[i].valid_data) continue;
+          Job job = ep.spec.prepare(samples[i]);
+          if (!job) continue;
+          (ep.spec.heavy ? plan_pool_ : query_pool_)->push(std::move(job));
+        }
+        dds_return_loan(ep.request_reader, samples, n);
+      }
+    }
+  }
+  dds_delete(waitset);
+}
+
+dds_entity_t Occ4dServer::replyWriter(size_t endpoint, const std::string& client_id) {
+  std::lock_guard lock(writers_mutex_);
+  auto it = client_writers_.find(client_id);
+  if (it == client_writers_.end()) {
+    if (client_writers_.size() >= kMaxClientWriters) {
+      auto oldest = client_writers_.begin();
+      for (auto c = client_writers_.begin(); c != client_writers_.end(); ++c)
+        if (c->second.last_use < oldest->second.last_use) oldest = c;
+      dds_delete(oldest->second.publisher);
+      client_writers_.erase(oldest);
+    }
+    ClientWriters cw;
+    dds_qos_t* pqos = dds_create_qos();
+    const std::string partition = transport::replyPartition(client_id);
+    const char* parts[] = {partition.c_str()};
+    dds_qset_partition(pqos, 1, parts);
+    cw.publisher = dds_create_publisher(participant_, pqos, nullptr);
+    dds_delete_qos(pqos);
+    cw.writers.assign(endpoints_.size(), 0);
+    it = client_writers_.emplace(client_id, std::move(cw)).first;
+  }
+  ClientWriters& cw = it->second;
+  cw.last_use = std::chrono::steady_clock::now();
+  if (cw.writers[endpoint] == 0) {
+    dds_qos_t* wqos = transport::makeQos(transport::Stream::kReplies);
+    cw.writers[endpoint] = dds_create_writer(cw.publisher, endpoints_[endpoint].reply_topic, wqos, nullptr);
+    dds_delete_qos(wqos);
+  }
+  return cw.writers[endpoint];
+}
+
+void Occ4dServer::reply(size_t endpoint, const std::string& client_id, const void* reply_sample) {
+  const dds_entity_t writer = replyWriter(endpoint, client_id);
+  const dds_return_t rc = dds_write(writer, reply_sample);
+  if (rc < 0) spdlog::warn("reply to '{}' on {} failed: {}", client_id, endpoints_[endpoint].spec.reply_topic, dds_strretcode(rc));
+}
+
+}  // namespace occ4d::server

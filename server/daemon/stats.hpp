@@ -1,0 +1,51 @@
+#pragma once
+// Counters and latency records of a running server, read by status replies and the dashboard.
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "occ4d/model/validation.hpp"
+
+namespace occ4d::server {
+
+/// Keeps the last N samples of a latency (ms) for percentiles.
+class LatencyWindow {
+ public:
+  explicit LatencyWindow(size_t capacity = 4096) : samples_(capacity, 0.0) {}
+  void add(double ms);
+  /// q in [0, 1]; 0 when empty.
+  double percentile(double q) const;
+  double last() const;
+  double mean() const;
+  uint64_t count() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<double> samples_;
+  size_t next_ = 0;
+  uint64_t count_ = 0;
+  double last_ = 0.0, sum_ = 0.0;
+};
+
+struct ServerStats {
+  std::atomic<uint64_t> frames_fused{0};
+  std::atomic<uint64_t> observations_received{0};
+  std::atomic<uint64_t> queries_served{0};
+  std::atomic<uint64_t> bad_requests{0};
+  std::array<std::atomic<uint64_t>, size_t(RejectReason::kCount)> rejected{};
+  LatencyWindow fuse_ms;
+  LatencyWindow forecast_ms;
+  LatencyWindow query_ms;  ///< server-side handling time of occupancy/box/flow requests
+
+  uint64_t totalRejected() const {
+    uint64_t n = 0;
+    for (const auto& r : rejected) n += r.load();
+    return n;
+  }
+};
+
+}  // namespace occ4d::server

@@ -1,0 +1,56 @@
+#include "work_queue.hpp"
+
+#include <spdlog/spdlog.h>
+
+namespace occ4d::server {
+
+WorkQueue::WorkQueue(std::string name, int threads) : name_(std::move(name)) {
+  for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { run(); });
+}
+
+WorkQueue::~WorkQueue() { stop(); }
+
+void WorkQueue::push(Job job) {
+  {
+    std::lock_guard lock(mutex_);
+    jobs_.push_back(std::move(job));
+  }
+  cv_.notify_one();
+}
+
+void WorkQueue::stop() {
+  {
+    std::lock_guard lock(mutex_);
+    if (stopping_ && threads_.empty()) return;
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  for (auto& t : threads_) t.join();
+  threads_.clear();
+}
+
+size_t WorkQueue::pending() const {
+  std::lock_guard lock(mutex_);
+  return jobs_.size();
+}
+
+void WorkQueue::run() {
+  for (;;) {
+    Job job;
+    {
+      std::unique_lock lock(mutex_);
+      cv_.wait(lock, [this] { return stopping_ || !jobs_.empty(); });
+      if (jobs_.empty()) return;
+      job = std::move(jobs_.front());
+      jobs_.pop_front();
+    }
+    try {
+      job();
+    } catch (const std::exception& e) {
+      // A job must never take the server down; the failure is logged and the worker goes on.
+      spdlog::error("{} worker: job failed: {}", name_, e.what());
+    }
+  }
+}
+
+}  // namespace occ4d::server

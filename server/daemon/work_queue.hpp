@@ -1,0 +1,38 @@
+#pragma once
+// A fixed pool of worker threads taking jobs from one queue. Planning gets its own pool so that
+// long plans never hold up occupancy queries.
+
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace occ4d::server {
+
+class WorkQueue {
+ public:
+  using Job = std::function<void()>;
+  WorkQueue(std::string name, int threads);
+  ~WorkQueue();
+  WorkQueue(const WorkQueue&) = delete;
+  WorkQueue& operator=(const WorkQueue&) = delete;
+
+  void push(Job job);
+  /// Finishes queued jobs, then joins the threads.
+  void stop();
+  size_t pending() const;
+
+ private:
+  void run();
+  std::string name_;
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<Job> jobs_;
+  bool stopping_ = false;
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace occ4d::server

@@ -1,0 +1,216 @@
+// occ4d-server as a process: frames in over DDS, queries from many client processes at once,
+// bad input refused without touching the map, clean shutdown on SIGINT.
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <memory>
+#include <thread>
+
+#include "occ4d/client/client.hpp"
+#include "occ4d/client/publisher.hpp"
+#include "occ4d/model/classes.hpp"
+#include "occ4d/scene/box_scene.hpp"
+#include "process.hpp"
+
+using namespace occ4d;
+using occ4d::testing::ChildProcess;
+using namespace std::chrono_literals;
+
+namespace {
+
+// Each test has its own DDS domain so that ctest -j cannot cross them.
+constexpr int kDomainBadInput = 101;
+constexpr int kDomainManyClients = 102;
+constexpr int kDomainShutdown = 103;
+constexpr int kDomainBadQuery = 104;
+
+std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {}) {
+  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn"};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  auto p = std::make_unique<ChildProcess>(argv);
+  EXPECT_TRUE(p->waitForOutput("ready", 10s)) << p->output();
+  return p;
+}
+
+client::Options options(int domain) {
+  client::Options o;
+  o.domain_id = domain;
+  o.timeout = 5000ms;
+  return o;
+}
+
+/// Publishes the demo scene's oracle forecast at t0 and waits until the server has fused it.
+void publishAndWait(client::FramePublisher& pub, client::Client& c, const ForecastFrame& f, uint64_t fused_before) {
+  pub.publish(f);
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (c.status().frames_fused <= fused_before) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "frame never fused";
+    std::this_thread::sleep_for(20ms);
+  }
+}
+
+uint64_t waitRejected(client::Client& c, const std::string& reason, uint64_t before) {
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  for (;;) {
+    const auto s = c.status();
+    const uint64_t n = s.rejected.count(reason) ? s.rejected.at(reason) : 0;
+    if (n > before || std::chrono::steady_clock::now() > deadline) return n;
+    std::this_thread::sleep_for(20ms);
+  }
+}
+
+}  // namespace
+
+TEST(ServerProcess, BadFramesAreRejectedPerReasonAndLeaveTheMapUntouched) {
+  auto server = startServer(kDomainBadInput, {"--set", "limits.max_voxels_per_step=60000"});
+  client::FramePublisher pub(options(kDomainBadInput));
+  ASSERT_TRUE(pub.waitForServer(10s));
+  client::Client c(options(kDomainBadInput));
+  const scene::BoxScene scene = scene::BoxScene::demo();
+  const GridSpec grid = GridSpec::coarse();
+  const ForecastFrame good = scene.forecast(1.0, 4, 0.5, grid, "world-model", 1);
+  publishAndWait(pub, c, good, 0);
+
+  // Probe points: the lead car now and in 1 s, free space beside it, and outside every grid.
+  const std::vector<Eigen::Vector3d> probes = {{scene.boxes[0].centerAt(1.0).x(), 0, -1},
+                                               {scene.boxes[0].centerAt(2.0).x(), 0, -1},
+                                               {scene.boxes[0].centerAt(1.0).x() + 5, 0, -1},
+                                               {300, 0, 0}};
+  auto snapshot = [&] {
+    std::vector<client::OccupancyAnswer> all;
+    for (double t : {0.0, 0.5, 1.0, 2.0}) {
+      auto a = c.occupancy(probes, {t, true, false});
+      all.insert(all.end(), a.begin(), a.end());
+    }
+    return all;
+  };
+  const auto before = snapshot();
+  ASSERT_EQ(before[0].state, client::State::kOccupied);
+  ASSERT_EQ(before[2].state, client::State::kFree);
+  ASSERT_EQ(before[3].state, client::State::kUnknown);
+
+  struct Bad {
+    std::string reason;
+    std::function<void(ForecastFrame&)> mutate;
+  };
+  const std::vector<Bad> bad = {
+      {"size_mismatch", [](ForecastFrame& f) { f.steps[2].j = 7; }},
+      {"index_out_of_grid", [](ForecastFrame& f) { f.steps[1].occupancy.voxels[3].index = 200 * 200 * 16 + 5; }},
+      {"non_finite", [](ForecastFrame& f) { f.T_world_ego.translation().y() = std::nan(""); }},
+      {"non_finite", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[0].flow.x() = INFINITY; }},
+      {"non_finite", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[0].probability = std::nanf(""); }},
+      {"probability_out_of_range", [](ForecastFrame& f) { f.steps[3].occupancy.voxels[9].probability = 1.2f; }},
+      {"unknown_class", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[2].cls = 42; }},
+      {"time_backwards", [](ForecastFrame& f) { f.stamp = 0.5; }},
+      {"oversized", [](ForecastFrame& f) { f.steps[0].occupancy.voxels.resize(60001, f.steps[0].occupancy.voxels[0]); }},
+      {"bad_grid", [](ForecastFrame& f) { f.grid.voxel_size.y() = -0.5f; }},
+  };
+  for (const Bad& b : bad) {
+    ForecastFrame f = scene.forecast(1.5, 4, 0.5, grid, "world-model", 2);
+    // The frame covers every probe, so even a partial fusion of it would move their probabilities.
+    b.mutate(f);
+    const auto st = c.status();
+    const uint64_t n_before = st.rejected.count(b.reason) ? st.rejected.at(b.reason) : 0;
+    pub.publish(f);
+    EXPECT_EQ(waitRejected(c, b.reason, n_before), n_before + 1) << b.reason;
+  }
+  const auto after = snapshot();
+  ASSERT_EQ(after.size(), before.size());
+  for (size_t i = 0; i < before.size(); ++i) {
+    EXPECT_EQ(after[i].state, before[i].state) << "probe " << i;
+    EXPECT_FLOAT_EQ(after[i].probability, before[i].probability) << "probe " << i;
+  }
+  const auto st = c.status();
+  EXPECT_EQ(st.frames_fused, 1u);
+  EXPECT_EQ(st.frames_rejected, bad.size());
+  // Still serving, and still fusing good frames.
+  publishAndWait(pub, c, scene.forecast(1.5, 4, 0.5, grid, "world-model", 3), 1);
+  server->signal(SIGINT);
+  EXPECT_EQ(server->wait(10s), 0) << server->output();
+  EXPECT_NE(server->output().find("rejected forecast frame"), std::string::npos) << "reasons are logged";
+}
+
+TEST(ServerProcess, MalformedQueriesGetAnErrorReply) {
+  auto server = startServer(kDomainBadQuery);
+  client::Client c(options(kDomainBadQuery));
+  try {
+    c.occupancy({{1, 2, std::nan("")}}, {});
+    FAIL() << "NaN point accepted";
+  } catch (const client::Error& e) {
+    EXPECT_EQ(e.kind(), client::Error::Kind::kBadRequest);
+    EXPECT_NE(std::string(e.what()).find("NaN"), std::string::npos) << e.what();
+  }
+  try {
+    c.box({0, 0, 0}, {-1, 1, 1}, {});
+    FAIL() << "inverted box accepted";
+  } catch (const client::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("min_corner"), std::string::npos) << e.what();
+  }
+  try {
+    c.flow({{0, 0, 0}}, {}, 1e9);
+    FAIL() << "absurd follow_dt accepted";
+  } catch (const client::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("follow_dt"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(c.status());  // and the server keeps serving
+}
+
+// 32 occ4d CLI processes query at once; each asks a pattern of points unique to it, so an answer
+// delivered to the wrong client would show the wrong pattern.
+TEST(ServerProcess, ThirtyTwoClientProcessesAtOnceEachGetTheirOwnCorrectAnswers) {
+  auto server = startServer(kDomainManyClients);
+  client::FramePublisher pub(options(kDomainManyClients));
+  ASSERT_TRUE(pub.waitForServer(10s));
+  client::Client c(options(kDomainManyClients));
+  const scene::BoxScene scene = scene::BoxScene::demo();
+  publishAndWait(pub, c, scene.forecast(0.0, 6, 0.5, GridSpec::coarse(), "oracle", 0), 0);
+
+  // The parked truck occupies x in [-19, -11], y in [-6.25, -3.75]; z = -1 is inside it.
+  auto point = [](int client, int bit) {
+    const bool inside = (client >> bit) & 1;
+    return Eigen::Vector3d(-18.0 + 1.5 * bit, inside ? -5.0 : 5.5, -1.0);
+  };
+  constexpr int kClients = 32, kBits = 5;
+  std::vector<std::unique_ptr<ChildProcess>> clients;
+  for (int i = 0; i < kClients; ++i) {
+    std::vector<std::string> argv = {OCC4D_CLI_EXE, "--json", "--domain", std::to_string(kDomainManyClients),
+                                     "--timeout-ms", "30000", "query"};
+    for (int b = 0; b < kBits; ++b)
+      for (int a = 0; a < 3; ++a) argv.push_back(std::to_string(point(i, b)[a]));
+    clients.push_back(std::make_unique<ChildProcess>(argv));
+  }
+  int correct = 0;
+  for (int i = 0; i < kClients; ++i) {
+    const int rc = clients[size_t(i)]->wait(60s);
+    ASSERT_EQ(rc, 0) << "client " << i << ": " << clients[size_t(i)]->output();
+    const auto j = nlohmann::json::parse(clients[size_t(i)]->output());
+    ASSERT_EQ(j.size(), size_t(kBits));
+    bool all = true;
+    for (int b = 0; b < kBits; ++b) {
+      const bool inside = (i >> b) & 1;
+      const auto& e = j[size_t(b)];
+      EXPECT_NEAR(e["point"][0].get<double>(), point(i, b).x(), 1e-9);
+      EXPECT_NEAR(e["point"][1].get<double>(), point(i, b).y(), 1e-9);
+      EXPECT_EQ(e["state"], inside ? "occupied" : "free") << "client " << i << " bit " << b;
+      if (inside) EXPECT_EQ(e["class"], "truck");
+      all = all && e["state"] == (inside ? "occupied" : "free");
+    }
+    correct += all;
+  }
+  EXPECT_EQ(correct, kClients);
+  EXPECT_GE(c.status().queries_served, uint64_t(kClients));
+}
+
+TEST(ServerProcess, StopsCleanlyOnSigintAndSigterm) {
+  for (int sig : {SIGINT, SIGTERM}) {
+    auto server = startServer(kDomainShutdown);
+    {
+      client::Client c(options(kDomainShutdown));
+      EXPECT_EQ(c.status().frames_fused, 0u);
+    }
+    server->signal(sig);
+    EXPECT_EQ(server->wait(10s), 0) << server->output();
+    EXPECT_NE(server->output().find("stopped"), std::string::npos) << server->output();
+  }
+}

@@ -1,0 +1,121 @@
+// occ4d-bench query: p50/p99 of a single-point occupancy query round trip over Cyclone DDS on
+// loopback against a real occ4d-server process, beside the same query answered by the map
+// in-process (the floor the DDS round trip adds to).
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <thread>
+
+#include "bench_registry.hpp"
+#include "occ4d/client/client.hpp"
+#include "occ4d/client/publisher.hpp"
+#include "occ4d/scene/box_scene.hpp"
+#include "occ4d/server/time_layered_map.hpp"
+
+extern char** environ;
+
+namespace occ4d::bench {
+namespace {
+
+constexpr int kDomain = 211;
+pid_t g_server = -1;
+std::unique_ptr<client::Client> g_client;
+
+bool startServer() {
+  const std::string exe = std::string(OCC4D_BIN_DIR) + "/server/daemon/occ4d-server";
+  const std::string domain = std::to_string(kDomain);
+  std::vector<char*> argv = {const_cast<char*>(exe.c_str()), const_cast<char*>("--domain"),
+                             const_cast<char*>(domain.c_str()), const_cast<char*>("--log-level"),
+                             const_cast<char*>("warn"), nullptr};
+  if (posix_spawn(&g_server, exe.c_str(), nullptr, nullptr, argv.data(), environ) != 0) {
+    std::fprintf(stderr, "cannot start %s\n", exe.c_str());
+    return false;
+  }
+  try {
+    client::Options o;
+    o.domain_id = kDomain;
+    o.timeout = std::chrono::milliseconds(10000);
+    client::FramePublisher pub(o);
+    if (!pub.waitForServer(std::chrono::seconds(10))) return false;
+    pub.publish(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "bench", 0));
+    g_client = std::make_unique<client::Client>(o);
+    while (g_client->status().frames_fused < 1) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "query suite setup: %s\n", e.what());
+    return false;
+  }
+  return true;
+}
+
+void stopServer() {
+  g_client.reset();
+  if (g_server > 0) {
+    kill(g_server, SIGINT);
+    waitpid(g_server, nullptr, 0);
+    g_server = -1;
+  }
+}
+
+void recordPercentiles(benchmark::State& state, std::vector<double>& us) {
+  std::sort(us.begin(), us.end());
+  if (us.empty()) return;
+  state.counters["p50_us"] = us[us.size() / 2];
+  state.counters["p99_us"] = us[std::min(us.size() - 1, size_t(double(us.size()) * 0.99))];
+}
+
+void BM_RoundTrip(benchmark::State& state) {
+  std::vector<double> us;
+  const std::vector<Eigen::Vector3d> point = {{28.0, 0.0, -1.0}};
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto a = g_client->occupancy(point, {1.0, true, false});
+    benchmark::DoNotOptimize(a);
+    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  recordPercentiles(state, us);
+}
+
+void BM_InProcess(benchmark::State& state) {
+  server::TimeLayeredMap map(server::MapParams{});
+  map.fuse(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "bench", 0));
+  std::vector<double> us;
+  const std::vector<Eigen::Vector3d> point = {{28.0, 0.0, -1.0}};
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto a = map.query(point, 1.0);
+    benchmark::DoNotOptimize(a);
+    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  recordPercentiles(state, us);
+}
+
+BENCHMARK(BM_RoundTrip)->Name("query/dds_round_trip")->Iterations(5000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_InProcess)->Name("query/in_process_map")->Iterations(5000)->Unit(benchmark::kMicrosecond);
+
+void summary(const std::vector<RunResult>& runs, bool json) {
+  const RunResult* rt = findRun(runs, "query/dds_round_trip");
+  const RunResult* ip = findRun(runs, "query/in_process_map");
+  if (!rt || !ip) return;
+  const double p50 = rt->counters.at("p50_us"), p99 = rt->counters.at("p99_us");
+  const double ratio = p50 / std::max(1e-3, ip->counters.at("p50_us"));
+  if (json) {
+    std::printf("{\"summary\": {\"dds_p50_us\": %.1f, \"dds_p99_us\": %.1f, \"in_process_p50_us\": %.2f, "
+                "\"target_p50_150us_met\": %s}}\n",
+                p50, p99, ip->counters.at("p50_us"), p50 <= 150 ? "true" : "false");
+    return;
+  }
+  std::printf("\nsummary (same run): single-point query over DDS p50 %.1f us, p99 %.1f us; in-process map p50 %.2f us "
+              "(DDS round trip = %.0fx); target p50 <= 150 us: %s\n",
+              p50, p99, ip->counters.at("p50_us"), ratio, p50 <= 150 ? "met" : "NOT met");
+}
+
+SuiteRegistrar reg({"query", "single-point query round trip over DDS (p50/p99) vs in-process", summary, startServer,
+                    stopServer});
+
+}  // namespace
+}  // namespace occ4d::bench
