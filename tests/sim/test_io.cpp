@@ -205,6 +205,16 @@ TEST(EvalCli, JsonOracleIsPerfectAndBadInputIsRejected) {
   const auto cj = nlohmann::json::parse(slurp(conf / "static_confusion.json"));
   EXPECT_EQ(cj["fine_semantic"]["steps"].size(), 7u);
   EXPECT_EQ(cj["fine_semantic"]["steps"][0]["matrix"].size(), 17u);
+  // A prediction directory read from disk (here the ground truth itself, under a name).
+  const std::string self = runOutput(std::string(OCC4D_EVAL_EXE) + " -q --json -p " + gt.string() + " --name self -g " +
+                                         gt.string() + " 2>/dev/null",
+                                     &rc);
+  ASSERT_EQ(rc, 0) << self;
+  const auto js = nlohmann::json::parse(self);
+  ASSERT_EQ(js["methods"].size(), 1u);
+  EXPECT_EQ(js["methods"][0]["method"], "self");
+  EXPECT_DOUBLE_EQ(js["methods"][0]["fine_gmo_gso"]["miou_f_weighted"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(js["methods"][0]["inflated_gmo"]["vpq_f"].get<double>(), oracle["inflated_gmo"]["vpq_f"].get<double>());
   // Errors: a missing ground-truth set, a prediction set that does not match.
   std::string err = runOutput(std::string(OCC4D_EVAL_EXE) + " -q -g /nonexistent", &rc);
   EXPECT_NE(rc, 0);
