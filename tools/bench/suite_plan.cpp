@@ -149,7 +149,7 @@ void summary(const std::vector<RunResult>& runs, bool json) {
               counter("plan/build_cost_maps_6", "cpu_p50_ms"), counter("plan/sample_1800x6", "cpu_p50_ms"));
   std::printf("  plan on prepared cost maps (server cache): CPU p50 %.3f ms (wall %.3f ms)\n",
               counter("plan/prepared_maps_1800x6", "cpu_p50_ms"), counter("plan/prepared_maps_1800x6", "p50_ms"));
-  std::printf("  plan with a command (600 candidates costed): CPU p50 %.3f ms (wall %.3f ms)\n",
+  std::printf("  plan with a command (the 600 of its third): CPU p50 %.3f ms (wall %.3f ms)\n",
               counter("plan/forward_600x6", "cpu_p50_ms"), counter("plan/forward_600x6", "p50_ms"));
 }
 

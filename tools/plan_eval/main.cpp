@@ -92,10 +92,14 @@ int main(int argc, char** argv) {
   std::string layout;
   double max_collision_3s = 0.001;
   bool verbose = false;
+  std::vector<double> weights;
   app.add_option("-n,--sequences", n, "number of simulated sequences")->check(CLI::Range(1, 100000));
   app.add_option("--seed", seed, "simulator set seed");
   app.add_option("--layout", layout, "straight | curve | intersection (default: the simulator's mix)");
   app.add_option("--max-collision-3s", max_collision_3s, "pass bound on the planner's NoAvg collision rate at 3 s");
+  app.add_option("--weights", weights,
+                 "per-request cost weights safety headway road volume comfort progress (default: the reference)")
+      ->expected(6);
   app.add_flag("-v,--verbose", verbose, "one line per sequence: ego state, command, final planned vs expert position, costs");
   CLI11_PARSE(app, argc, argv);
 
@@ -116,6 +120,15 @@ int main(int argc, char** argv) {
   }
 
   const planner::Planner plan;
+  std::optional<planner::CostWeights> request_weights;
+  if (!weights.empty()) {
+    request_weights = planner::CostWeights{weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]};
+    if (!request_weights->isValid(&why)) {
+      std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
+      return 2;
+    }
+  }
+  const planner::CostWeights& used = request_weights ? *request_weights : plan.params().weights;
   metrics::PlanningAccumulator ours(sp.dt), baseline(sp.dt), expert(sp.dt);
   int failed = 0, ours_collided_seqs = 0;
   double plan_ms = 0.0;
@@ -127,6 +140,7 @@ int main(int argc, char** argv) {
     planner::PlanRequest req;
     req.ego = egoState(seq);
     req.command = seq.command;
+    req.weights = request_weights;
     const auto t0 = std::chrono::steady_clock::now();
     const planner::PlanResult r = plan.plan(scene, req);
     plan_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -165,7 +179,9 @@ int main(int argc, char** argv) {
   const metrics::PlanningScores s = ours.scores(), b = baseline.scores();
   std::printf("occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s, oracle BEV layers\n",
               s.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str());
-  std::printf("  planner: %.2f ms per plan on average (1800 candidates sampled, the command's 600 costed)\n",
+  std::printf("  weights: safety %g headway %g road %g volume %g comfort %g progress %g%s\n", used.safety, used.headway,
+              used.road, used.volume, used.comfort, used.progress, request_weights ? "" : " (reference)");
+  std::printf("  planner: %.2f ms wall per plan on average (cost maps + 1800 sampled, argmin over the command's 600)\n",
               plan_ms / std::max(1, n - failed));
   std::printf("\n  %-34s %-23s | %-5s   %-19s | %s\n", "method", "L2 (m) 1s    2s    3s", "Avg.",
               "Collision (%) 1s 2s 3s", "Avg.");
