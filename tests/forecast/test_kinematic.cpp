@@ -289,8 +289,12 @@ TEST(KinematicRequest, BadRequestsSayWhy) {
   VoxelReport outside;
   outside.index = uint32_t(GridSpec::coarse().numVoxels());
   outside.cls = 4;
-  h[0].occupancy.voxels.push_back(outside);
+  // In the present (re-emitted): rejected. In an older frame: skipped, the forecast goes on.
+  h[1].occupancy.voxels.push_back(outside);
   EXPECT_FALSE(fc.forecast(h, {}, Horizon{}, GridSpec::coarse(), r).ok());
+  h[1].occupancy.voxels.pop_back();
+  h[0].occupancy.voxels.push_back(outside);
+  EXPECT_TRUE(fc.forecast(h, {}, Horizon{}, GridSpec::coarse(), r).ok());
 }
 
 INSTANTIATE_TEST_SUITE_P(Grids, KinematicGrid, ::testing::Values(GridSpec::fine(), GridSpec::coarse()),

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "occ4d/forecast/forecaster.hpp"
 #include "occ4d/model/grid.hpp"
 
 namespace occ4d::forecast::detail {
@@ -18,11 +19,14 @@ class DenseIndex {
   static DenseIndex& forThread(int slot_id, int64_t n) {
     thread_local DenseIndex maps[2];
     DenseIndex& m = maps[slot_id];
-    if (int64_t(m.slot_.size()) < n) m.slot_.assign(size_t(n), 0u);
+    if (int64_t(m.slot_.size()) < n) {
+      m.slot_.assign(size_t(n), 0u);
+      m.touched_.reserve(size_t(n) / 8);
+    }
     return m;
   }
-  uint32_t get(uint32_t cell) const { return slot_[cell]; }
-  void set(uint32_t cell, uint32_t slot_plus_one) {
+  [[gnu::always_inline]] uint32_t get(uint32_t cell) const { return slot_[cell]; }
+  [[gnu::always_inline]] void set(uint32_t cell, uint32_t slot_plus_one) {
     if (slot_[cell] == 0) touched_.push_back(cell);
     slot_[cell] = slot_plus_one;
   }
@@ -36,6 +40,20 @@ class DenseIndex {
   std::vector<uint32_t> slot_;
   std::vector<uint32_t> touched_;
 };
+
+/// Empties `out` for a forecast of `steps` + 1 steps but keeps its buffers: a caller that reuses
+/// one result across calls (the server does) then writes into memory it already owns instead of
+/// paying for fresh pages of a multi-megabyte frame on every call.
+inline void prepareResult(ForecastResult& out, uint32_t steps) {
+  out.frame.sequence = 0;
+  out.frame.steps.resize(steps + 1);
+  for (uint32_t j = 0; j <= steps; ++j) {
+    out.frame.steps[j].j = j;
+    out.frame.steps[j].occupancy.voxels.clear();
+  }
+  out.T_world_ego_future.clear();
+  out.instances.clear();
+}
 
 /// Clears the map when leaving scope, also on an exception, so the next call finds it clean.
 struct ClearOnExit {
@@ -51,11 +69,12 @@ struct CellMapper {
   explicit CellMapper(const GridSpec& g) : out(g), inv_size(g.voxel_size.cwiseInverse()) {}
 
   /// Output cell of p, or false outside the grid.
-  bool cellOf(const Eigen::Vector3f& p, uint32_t& cell) const {
+  [[gnu::always_inline]] bool cellOf(const Eigen::Vector3f& p, uint32_t& cell) const {
     const Eigen::Vector3f r = (p - out.origin).cwiseProduct(inv_size);
-    const int ix = int(std::floor(r.x())), iy = int(std::floor(r.y())), iz = int(std::floor(r.z()));
-    if (ix < 0 || iy < 0 || iz < 0 || ix >= out.dims.x() || iy >= out.dims.y() || iz >= out.dims.z())
-      return false;
+    // Truncation is floor for r >= 0; the negated test also rejects NaN.
+    if (!(r.x() >= 0.0f && r.y() >= 0.0f && r.z() >= 0.0f)) return false;
+    const int ix = int(r.x()), iy = int(r.y()), iz = int(r.z());
+    if (ix >= out.dims.x() || iy >= out.dims.y() || iz >= out.dims.z()) return false;
     cell = uint32_t((int64_t(ix) * out.dims.y() + iy) * out.dims.z() + iz);
     return true;
   }

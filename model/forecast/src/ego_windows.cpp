@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "dense_index.hpp"
+
 namespace occ4d::forecast {
 
 ObservedFrame egoWindow(const ForecastResult& result, uint32_t j, const GridSpec& grid) {
@@ -15,27 +17,39 @@ ObservedFrame egoWindow(const ForecastResult& result, uint32_t j, const GridSpec
   w.T_world_ego = T_world_egoj;
   w.occupancy.free_probability = f.steps[j].occupancy.free_probability;
   const Eigen::Isometry3f T_egoj_ego0 = (T_world_egoj.inverse() * f.T_world_ego).cast<float>();
-  const Eigen::Isometry3f T_ego0_egoj = T_egoj_ego0.inverse();
   const GridSpec& src = f.grid;
-  // Inverse mapping: a target cell takes the source voxel its centre falls into. Candidate target
-  // cells are those around each source voxel's forward image, wide enough for the size ratio.
-  Eigen::Vector3i r;
-  for (int a = 0; a < 3; ++a) r[a] = 1 + int(std::ceil(src.voxel_size[a] / grid.voxel_size[a] - 1e-3f));
+  // Forward mapping with sub-samples: a rotated source lattice sampled at half a voxel (or finer
+  // when the target grid is finer) puts a sample into every target cell it covers, so rotated
+  // windows have no holes; cells hit by several source voxels keep the most probable one.
+  const float yaw = std::atan2(T_egoj_ego0.linear()(1, 0), T_egoj_ego0.linear()(0, 0));
+  detail::CellMapper mapper(grid);
+  const Eigen::Vector3i sub = mapper.subdivisions(src.voxel_size, std::abs(yaw) > 1e-6f);
+  detail::DenseIndex& map = detail::DenseIndex::forThread(0, grid.numVoxels());
+  detail::ClearOnExit clear{map};
+  std::vector<VoxelReport>& out = w.occupancy.voxels;
+  out.reserve(f.steps[j].occupancy.voxels.size() * 11 / 10);
+  const Eigen::Matrix3f R = T_egoj_ego0.linear();
   for (const VoxelReport& v : f.steps[j].occupancy.voxels) {
-    const Eigen::Vector3f p = T_egoj_ego0 * src.centerOfIndex(v.index);
-    const Eigen::Vector3i t = grid.cellOf(p);
-    for (int dx = -r.x(); dx <= r.x(); ++dx)
-      for (int dy = -r.y(); dy <= r.y(); ++dy)
-        for (int dz = -r.z(); dz <= r.z(); ++dz) {
-          const Eigen::Vector3i c = t + Eigen::Vector3i(dx, dy, dz);
-          if (!grid.containsCell(c)) continue;
-          const Eigen::Vector3f back = T_ego0_egoj * grid.centerOfCell(c);
-          const auto s = src.indexOf(back);
-          if (!s || *s != v.index) continue;
-          VoxelReport out = v;
-          out.index = grid.linearIndex(c);
-          out.flow = T_egoj_ego0.linear() * v.flow;
-          w.occupancy.voxels.push_back(out);
+    const Eigen::Vector3f c = src.centerOfIndex(v.index);
+    const Eigen::Vector3f flow = R * v.flow;
+    for (int a = 0; a < sub.x(); ++a)
+      for (int b = 0; b < sub.y(); ++b)
+        for (int e = 0; e < sub.z(); ++e) {
+          const Eigen::Vector3f off((a + 0.5f) / sub.x() - 0.5f, (b + 0.5f) / sub.y() - 0.5f, (e + 0.5f) / sub.z() - 0.5f);
+          uint32_t cell;
+          if (!mapper.cellOf(T_egoj_ego0 * (c + off.cwiseProduct(src.voxel_size)), cell)) continue;
+          const uint32_t s = map.get(cell);
+          if (s == 0) {
+            VoxelReport r = v;
+            r.index = cell;
+            r.flow = flow;
+            out.push_back(r);
+            map.set(cell, uint32_t(out.size()));
+          } else if (v.probability > out[s - 1].probability) {
+            out[s - 1] = v;
+            out[s - 1].index = cell;
+            out[s - 1].flow = flow;
+          }
         }
   }
   return w;

@@ -22,8 +22,20 @@ Status checkRequest(const std::vector<ObservedFrame>& history, const ActionCondi
   unlimited.max_voxels_per_step = size_t(-1);
   unlimited.max_total_voxels = size_t(-1);
   for (size_t k = 0; k < history.size(); ++k) {
-    const Validation v = validateObserved(history[k], unlimited);
-    if (!v.ok()) return Status::error("history[" + std::to_string(k) + "]: " + v.message);
+    // The present is re-emitted, so all of it is checked. Older frames were the present of an
+    // earlier call (the server checks every frame it receives); here only their grid, pose and
+    // stamp are checked, and instance extraction skips voxels it cannot use.
+    const ObservedFrame& f = history[k];
+    const std::string at = "history[" + std::to_string(k) + "]: ";
+    if (k + 1 == history.size()) {
+      const Validation v = validateObserved(f, unlimited);
+      if (!v.ok()) return Status::error(at + v.message);
+    } else {
+      if (!f.grid.isValid(&why)) return Status::error(at + "grid: " + why);
+      if (!std::isfinite(f.stamp)) return Status::error(at + "stamp is not finite");
+      const Validation v = validatePose(f.T_world_ego);
+      if (!v.ok()) return Status::error(at + v.message);
+    }
     if (k > 0 && !(history[k].stamp > history[k - 1].stamp))
       return Status::error("history stamps must increase strictly (oldest first); history[" +
                            std::to_string(k) + "] is not after history[" + std::to_string(k - 1) + "]");

@@ -23,8 +23,10 @@ FrameInstances extractInstances(const ObservedFrame& frame, const InstanceParams
   FrameInstances out;
   const GridSpec& g = frame.grid;
   std::vector<MovableVoxel> movable;
+  movable.reserve(frame.occupancy.voxels.size() / 8);
   for (const VoxelReport& v : frame.occupancy.voxels) {
     if (!isMovableClass(v.cls) || int64_t(v.index) >= g.numVoxels()) continue;
+    if (!v.flow.allFinite() || !(v.probability >= 0.0f && v.probability <= 1.0f)) continue;
     MovableVoxel m;
     m.p_ego = g.centerOfIndex(v.index);
     m.flow = v.flow;

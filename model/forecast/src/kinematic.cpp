@@ -79,6 +79,8 @@ struct Slot {
   uint8_t cls = 0;
   Eigen::Vector3f flow = Eigen::Vector3f::Zero();
 
+  bool suppressed = false;  // a more probable static report holds the cell
+
   float probability() const { return std::min(1.0f, std::max(acc + cur, nominal)); }
 };
 
@@ -90,7 +92,9 @@ struct Slot {
 // thresholded metrics then see the object at its mode instead of losing it.
 class Splatter {
  public:
-  explicit Splatter(detail::DenseIndex& map) : map_(map) {}
+  Splatter(detail::DenseIndex& map, int64_t num_cells) : map_(map), bits_(size_t((num_cells + 63) / 64), 0) {}
+  bool has(uint32_t cell) const { return (bits_[cell >> 6] >> (cell & 63)) & 1u; }
+  uint32_t slotOf(uint32_t cell) const { return map_.get(cell) - 1; }
   void add(uint32_t cell, float p, float nominal, int32_t tag, int32_t mover, uint8_t cls,
            const Eigen::Vector3f& flow) {
     const uint32_t s = map_.get(cell);
@@ -106,6 +110,7 @@ class Splatter {
       slot.flow = flow;
       slots_.push_back(slot);
       map_.set(cell, uint32_t(slots_.size()));
+      bits_[cell >> 6] |= uint64_t(1) << (cell & 63);
       return;
     }
     Slot& slot = slots_[s - 1];
@@ -124,8 +129,9 @@ class Splatter {
       slot.flow = flow;
     }
   }
-  const std::vector<Slot>& slots() const { return slots_; }
+  std::vector<Slot>& slots() { return slots_; }
   void clear() {
+    for (const Slot& s : slots_) bits_[s.cell >> 6] = 0;
     slots_.clear();
     map_.clear();
   }
@@ -133,6 +139,7 @@ class Splatter {
  private:
   detail::DenseIndex& map_;
   std::vector<Slot> slots_;
+  std::vector<uint64_t> bits_;  // cells with a slot
 };
 
 // Gaussian-weighted along-track offsets for the position uncertainty after tau seconds.
@@ -377,7 +384,7 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
   }
 
   // ---- output -----------------------------------------------------------------------------------
-  out = ForecastResult{};
+  detail::prepareResult(out, horizon.steps);
   ForecastFrame& frame = out.frame;
   frame.source_id = std::string(name());
   frame.stamp = t0;
@@ -392,43 +399,45 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
 
   // Static base: the present's static classes, kept where they are in the world, i.e. where they
   // are in the present ego frame for every step. Deduplicated when resampled to another grid.
-  detail::DenseIndex& static_pos = detail::DenseIndex::forThread(0, grid.numVoxels());
-  detail::ClearOnExit clear_static{static_pos};
   std::vector<VoxelReport> base;
-  auto addStatic = [&](uint32_t cell, const VoxelReport& v) {
-    const uint32_t s = static_pos.get(cell);
-    if (s == 0) {
-      VoxelReport r = v;
-      r.index = cell;
-      base.push_back(r);
-      static_pos.set(cell, uint32_t(base.size()));
-    } else if (v.probability > base[s - 1].probability) {
-      base[s - 1].probability = v.probability;
-      base[s - 1].cls = v.cls;
-      base[s - 1].flow = v.flow;
+  base.reserve(present.occupancy.voxels.size());
+  if (same_grid) {
+    for (const VoxelReport& v : present.occupancy.voxels)
+      if (isStaticClass(v.cls)) base.push_back(v);
+  } else {
+    detail::DenseIndex& static_pos = detail::DenseIndex::forThread(0, grid.numVoxels());
+    detail::ClearOnExit clear_static{static_pos};
+    auto addStatic = [&](uint32_t cell, const VoxelReport& v) {
+      const uint32_t s = static_pos.get(cell);
+      if (s == 0) {
+        VoxelReport r = v;
+        r.index = cell;
+        base.push_back(r);
+        static_pos.set(cell, uint32_t(base.size()));
+      } else if (v.probability > base[s - 1].probability) {
+        base[s - 1].probability = v.probability;
+        base[s - 1].cls = v.cls;
+        base[s - 1].flow = v.flow;
+      }
+    };
+    const Eigen::Vector3i static_sub = mapper.subdivisions(present.grid.voxel_size, false);
+    for (const VoxelReport& v : present.occupancy.voxels) {
+      if (!isStaticClass(v.cls)) continue;
+      const Eigen::Vector3f c = present.grid.centerOfIndex(v.index);
+      for (int a = 0; a < static_sub.x(); ++a)
+        for (int b = 0; b < static_sub.y(); ++b)
+          for (int e = 0; e < static_sub.z(); ++e) {
+            const Eigen::Vector3f off((a + 0.5f) / static_sub.x() - 0.5f, (b + 0.5f) / static_sub.y() - 0.5f,
+                                      (e + 0.5f) / static_sub.z() - 0.5f);
+            uint32_t cell;
+            if (mapper.cellOf(c + off.cwiseProduct(present.grid.voxel_size), cell)) addStatic(cell, v);
+          }
     }
-  };
-  const Eigen::Vector3i static_sub = mapper.subdivisions(present.grid.voxel_size, false);
-  for (const VoxelReport& v : present.occupancy.voxels) {
-    if (!isStaticClass(v.cls) || int64_t(v.index) >= present.grid.numVoxels()) continue;
-    if (same_grid) {
-      addStatic(v.index, v);
-      continue;
-    }
-    const Eigen::Vector3f c = present.grid.centerOfIndex(v.index);
-    for (int a = 0; a < static_sub.x(); ++a)
-      for (int b = 0; b < static_sub.y(); ++b)
-        for (int e = 0; e < static_sub.z(); ++e) {
-          const Eigen::Vector3f off((a + 0.5f) / static_sub.x() - 0.5f, (b + 0.5f) / static_sub.y() - 0.5f,
-                                    (e + 0.5f) / static_sub.z() - 0.5f);
-          uint32_t cell;
-          if (mapper.cellOf(c + off.cwiseProduct(present.grid.voxel_size), cell)) addStatic(cell, v);
-        }
   }
 
   detail::DenseIndex& dyn_map = detail::DenseIndex::forThread(1, grid.numVoxels());
   detail::ClearOnExit clear_dyn{dyn_map};
-  Splatter splat(dyn_map);
+  Splatter splat(dyn_map, grid.numVoxels());
   const FrameInstances& present_instances = frames.back();
   auto voxelsOf = [&](const Mover& m) -> const MovableVoxel* {
     return m.seen_at_present ? present_instances.voxels.data() : src.data();
@@ -440,7 +449,6 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
   for (size_t i = 0; i < movers.size(); ++i)
     for (int j = -1; j <= int(horizon.steps); ++j) centres[i].push_back(movers[i].centreAt(j * horizon.dt));
 
-  frame.steps.resize(horizon.steps + 1);
   for (uint32_t j = 0; j <= horizon.steps; ++j) {
     const double tau = j * horizon.dt;
     for (const Mover& m : movers) {
@@ -499,10 +507,20 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     fs.occupancy.free_probability = free_p;
     std::vector<VoxelReport>& voxels = fs.occupancy.voxels;
     voxels.reserve(base.size() + splat.slots().size());
-    voxels = base;
-    for (const Slot& s : splat.slots()) {
+    // A cell both static and rolled-out keeps the more probable report. The bit set of this
+    // step's rolled-out cells stays in cache, so the pass over the static base is a plain copy.
+    std::vector<Slot>& slots = splat.slots();
+    for (const VoxelReport& v : base) {
+      if (splat.has(v.index)) {
+        Slot& s = slots[splat.slotOf(v.index)];
+        if (s.probability() > v.probability) continue;
+        s.suppressed = true;
+      }
+      voxels.push_back(v);
+    }
+    for (const Slot& s : slots) {
       const float p = s.probability();
-      if (p <= free_p) continue;
+      if (p <= free_p || s.suppressed) continue;
       VoxelReport r;
       r.index = s.cell;
       r.cls = s.cls;
@@ -514,11 +532,6 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
         // Backward centripetal flow (DESIGN.md "Grid and classes"): from this voxel at step j to
         // its instance's centre at step j - 1.
         r.flow = (centres[size_t(s.mover)][j] - grid.centerOfIndex(s.cell).cast<double>()).cast<float>();
-      }
-      const uint32_t sp = static_pos.get(s.cell);
-      if (sp != 0) {
-        if (p > voxels[sp - 1].probability) voxels[sp - 1] = r;
-        continue;
       }
       voxels.push_back(r);
     }

@@ -9,7 +9,7 @@ Status StaticForecaster::forecast(const std::vector<ObservedFrame>& history, con
                                   const Horizon& horizon, const GridSpec& grid, ForecastResult& out) const {
   if (Status st = checkRequest(history, action, horizon, grid); !st.ok()) return st;
   const ObservedFrame& present = history.back();
-  out = ForecastResult{};
+  detail::prepareResult(out, horizon.steps);
   out.frame.source_id = std::string(name());
   out.frame.stamp = present.stamp;
   out.frame.dt = horizon.dt;
@@ -19,9 +19,7 @@ Status StaticForecaster::forecast(const std::vector<ObservedFrame>& history, con
 
   // The present on the output grid; resampled (highest probability per cell) when grids differ.
   std::vector<VoxelReport> voxels;
-  if (present.grid == grid) {
-    voxels = present.occupancy.voxels;
-  } else {
+  if (present.grid != grid) {
     detail::DenseIndex& map = detail::DenseIndex::forThread(0, grid.numVoxels());
     detail::ClearOnExit clear{map};
     detail::CellMapper mapper(grid);
@@ -49,11 +47,10 @@ Status StaticForecaster::forecast(const std::vector<ObservedFrame>& history, con
           }
     }
   }
-  out.frame.steps.resize(horizon.steps + 1);
+  const std::vector<VoxelReport>& src = present.grid == grid ? present.occupancy.voxels : voxels;
   for (uint32_t j = 0; j <= horizon.steps; ++j) {
-    out.frame.steps[j].j = j;
     out.frame.steps[j].occupancy.free_probability = present.occupancy.free_probability;
-    out.frame.steps[j].occupancy.voxels = voxels;
+    out.frame.steps[j].occupancy.voxels.assign(src.begin(), src.end());
   }
   return {};
 }

@@ -10,8 +10,9 @@
 namespace occ4d::forecast {
 
 /// Step j of `result` as seen from T_world_ego_future[j], on `grid` (centred on the future ego):
-/// stamp = t0 + j * dt, flow rotated into that frame. Nearest-neighbour resampling by inverse
-/// mapping, so rotated windows have no holes. Cells outside the present forecast stay unlisted.
+/// stamp = t0 + j * dt, flow rotated into that frame. Resampled by forward mapping with
+/// sub-voxel samples (no holes under rotation; overlaps keep the most probable voxel). Cells
+/// outside the present forecast's grid stay unlisted (unknown to this forecast).
 std::vector<ObservedFrame> egoWindows(const ForecastResult& result, const GridSpec& grid);
 
 /// One step only.

@@ -31,7 +31,7 @@ struct KinematicParams {
   double accel_sigma = 0.5;  ///< m/s^2
   /// The probability of an instance is spread over `spread_samples` positions within
   /// +- spread_extent * sigma along its path (Gaussian weights); 1 disables the spread.
-  int max_spread_samples = 7;
+  int max_spread_samples = 5;
   double spread_extent = 2.0;
   /// The most likely (nominal) position keeps at least this probability to the power j (times the
   /// voxel's own), so that small objects under a wide spread are not lost below a threshold.

@@ -1,0 +1,227 @@
+// occ4d-forecast-eval: runs a forecaster (model/forecast) on the observed history of simulated
+// sequences and writes its predictions in the sequence format, so that occ4d-eval scores them
+// against the ground truth; with --score it also scores them here (occ4d_evaluation).
+//
+//   occ4d-sim -o /tmp/set -n 50 --seed 7
+//   occ4d-forecast-eval --gt /tmp/set -m kinematic -m static -o /tmp/pred --score
+//   occ4d-eval -g /tmp/set -p /tmp/pred/kinematic -p /tmp/pred/static
+//
+// Input per sequence: the observed frames t = -h..0 (what perception reports: occlusion, dropout,
+// flow noise) and, as the action condition, the ego's ground-truth per-step displacements (as in
+// Drive-OccWorld's action-conditioned rows). Output: frames t = 0..f in the present ego frame:
+//   semantics  = forecast voxels with P >= --threshold (fine-grained task),
+//   segmentation/flow = movable voxels with P >= --threshold, with their P (VPQ's NMS uses it).
+
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+
+#include "occ4d/forecast/forecaster.hpp"
+#include "occ4d/model/classes.hpp"
+#include "occ4d/sim/sequence.hpp"
+#include "occ4d/sim/sequence_io.hpp"
+#ifdef OCC4D_FORECAST_EVAL_SCORE
+#include "evaluation.hpp"
+#endif
+
+namespace fs = std::filesystem;
+using namespace occ4d;
+
+namespace {
+
+struct Options {
+  float threshold = 0.5f;
+  bool use_action = true;
+};
+
+sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::ForecastResult& r, const Options& opt) {
+  sim::SequenceData p;
+  p.name = gt.name;
+  p.seed = gt.seed;
+  p.index = gt.index;
+  p.layout = gt.layout;
+  p.grid = gt.grid;
+  p.dt = gt.dt;
+  p.history = gt.history;
+  p.future = gt.future;
+  p.T_world_present = gt.T_world_present;
+  p.command = gt.command;
+  p.observation = gt.observation;
+  const Eigen::Isometry3d T_present_world = gt.T_world_present.inverse();
+  for (const ForecastStep& step : r.frame.steps) {
+    sim::FrameData f;
+    f.t = int(step.j);
+    f.stamp = step.j * gt.dt;
+    f.T_world_ego = step.j < r.T_world_ego_future.size() ? r.T_world_ego_future[step.j] : gt.T_world_present;
+    f.has_instances = false;
+    std::vector<const VoxelReport*> kept;
+    for (const VoxelReport& v : step.occupancy.voxels)
+      if (v.probability >= opt.threshold) kept.push_back(&v);
+    std::sort(kept.begin(), kept.end(), [](const VoxelReport* a, const VoxelReport* b) { return a->index < b->index; });
+    for (const VoxelReport* v : kept) {
+      f.semantics.push_back({v->index, v->cls});
+      if (!isMovableClass(v->cls)) continue;
+      f.movable.push_back({v->index, v->cls, 0u, v->flow});
+      f.movable_probability.push_back(v->probability);
+    }
+    p.frames.push_back(std::move(f));
+  }
+  // The ego positions the action implies, for the file format (not a planner's output).
+  for (size_t j = 1; j < r.T_world_ego_future.size(); ++j) {
+    const Eigen::Isometry3d T = T_present_world * r.T_world_ego_future[j];
+    p.ego_trajectory.push_back(T.translation().head<2>());
+    p.ego_yaw.push_back(std::atan2(T.linear()(1, 0), T.linear()(0, 0)));
+  }
+  p.planned_trajectory = p.ego_trajectory;
+  p.actions = gt.actions;
+  return p;
+}
+
+bool runOne(const forecast::Forecaster& fc, const sim::SequenceData& gt, const Options& opt, sim::SequenceData* pred,
+            std::string* error) {
+  std::vector<ObservedFrame> history;
+  for (int t = -gt.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(gt, t));
+  ActionCondition action;
+  if (opt.use_action)
+    for (const sim::EgoAction& a : gt.actions) action.trajectory.push_back(a.delta);
+  forecast::ForecastResult r;
+  const forecast::Status st = fc.forecast(history, action, forecast::Horizon{uint32_t(gt.future), gt.dt}, gt.grid, r);
+  if (!st.ok()) {
+    *error = gt.name + ": " + st.message;
+    return false;
+  }
+  *pred = toPrediction(gt, r, opt);
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"occ4d-forecast-eval: a forecaster's predictions on a simulated set, in the sequence format"};
+  std::string gt_dir, out_dir, grid_name = "coarse";
+  std::vector<std::string> methods;
+  int generate = 0;
+  uint64_t seed = 1;
+  bool score = false, no_action = false;
+  Options opt;
+  app.add_option("-g,--gt", gt_dir, "ground-truth set written by occ4d-sim");
+  app.add_option("--generate", generate, "instead of --gt: generate this many sequences in memory (occ4d_sim)")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--seed", seed, "seed of a generated set")->capture_default_str();
+  app.add_option("--grid", grid_name, "grid of a generated set: coarse or fine")
+      ->check(CLI::IsMember({"coarse", "fine"}))
+      ->capture_default_str();
+  app.add_option("-m,--method", methods, "forecaster(s) by name (default: kinematic and static)");
+  app.add_option("-o,--out", out_dir, "write predictions to OUT/<method>/<sequence>/");
+  app.add_option("--threshold", opt.threshold, "P(occupied) at which a forecast voxel counts as occupied")
+      ->capture_default_str();
+  app.add_flag("--no-action", no_action, "forecast without the ground-truth ego displacements as action condition");
+#ifdef OCC4D_FORECAST_EVAL_SCORE
+  app.add_flag("--score", score, "score here with occ4d_evaluation (mIoU_c, mIoU_f, weighted mIoU_f, VPQ_f)");
+#endif
+  CLI11_PARSE(app, argc, argv);
+  opt.use_action = !no_action;
+  if (methods.empty()) methods = {"kinematic", "static"};
+  if (gt_dir.empty() == (generate == 0)) {
+    std::cerr << "occ4d-forecast-eval: give exactly one of --gt DIR or --generate N\n";
+    return 2;
+  }
+  if (out_dir.empty() && !score) {
+    std::cerr << "occ4d-forecast-eval: nothing to do: give --out DIR and/or --score\n";
+    return 2;
+  }
+  std::vector<std::unique_ptr<forecast::Forecaster>> forecasters;
+  for (const std::string& m : methods) {
+    std::string why;
+    auto fc = forecast::makeForecaster(m, &why);
+    if (!fc) {
+      std::cerr << "occ4d-forecast-eval: " << why << "\n";
+      return 2;
+    }
+    forecasters.push_back(std::move(fc));
+  }
+
+  std::vector<std::string> names;
+  std::string why;
+  if (!gt_dir.empty()) {
+    names = sim::listSequences(gt_dir, &why);
+    if (names.empty()) {
+      std::cerr << "occ4d-forecast-eval: no sequences in " << gt_dir << (why.empty() ? "" : ": " + why) << "\n";
+      return 1;
+    }
+  }
+  const int count = gt_dir.empty() ? generate : int(names.size());
+  sim::SequenceParams params;
+  params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
+
+#ifdef OCC4D_FORECAST_EVAL_SCORE
+  std::vector<eval::MethodEvaluation> evals;
+  for (const std::string& m : methods) evals.emplace_back(m);
+  evals.emplace_back("static(gt present)");  // occ4d-eval's built-in floor: ground truth, not observations
+  evals.emplace_back("oracle");
+#endif
+  for (int i = 0; i < count; ++i) {
+    sim::SequenceData gt;
+    if (gt_dir.empty()) {
+      gt = sim::generateSequence(params, seed, uint64_t(i));
+    } else if (!sim::readSequence((fs::path(gt_dir) / names[size_t(i)]).string(), &gt, &why)) {
+      std::cerr << "occ4d-forecast-eval: " << why << "\n";
+      return 1;
+    }
+    for (size_t k = 0; k < forecasters.size(); ++k) {
+      sim::SequenceData pred;
+      if (!runOne(*forecasters[k], gt, opt, &pred, &why)) {
+        std::cerr << "occ4d-forecast-eval: " << methods[k] << ": " << why << "\n";
+        return 1;
+      }
+      if (!out_dir.empty() && !sim::writeSequence(pred, (fs::path(out_dir) / methods[k] / gt.name).string(), &why)) {
+        std::cerr << "occ4d-forecast-eval: " << why << "\n";
+        return 1;
+      }
+#ifdef OCC4D_FORECAST_EVAL_SCORE
+      if (score && !evals[k].add(gt, pred, &why)) {
+        std::cerr << "occ4d-forecast-eval: scoring " << methods[k] << ": " << why << "\n";
+        return 1;
+      }
+#endif
+    }
+#ifdef OCC4D_FORECAST_EVAL_SCORE
+    if (score) {
+      const size_t n = forecasters.size();
+      if (!evals[n].add(gt, eval::makeBaseline(gt, eval::Baseline::kStatic), &why) ||
+          !evals[n + 1].add(gt, eval::makeBaseline(gt, eval::Baseline::kOracle), &why)) {
+        std::cerr << "occ4d-forecast-eval: scoring baselines: " << why << "\n";
+        return 1;
+      }
+    }
+#endif
+    std::fprintf(stderr, "\rocc4d-forecast-eval: %d/%d", i + 1, count);
+  }
+  std::fprintf(stderr, "\n");
+#ifdef OCC4D_FORECAST_EVAL_SCORE
+  if (score) {
+    auto pct = [](double v) { return std::isnan(v) ? std::string("-") : std::to_string(100.0 * v).substr(0, 5); };
+    std::printf("%d sequences, %s grid, f = %d\n", count, grid_name.c_str(), params.future);
+    std::printf("%-20s | %-26s | %7s | %-26s | %-26s\n", "", "inflated GMO (IoU %)", "", "fine GMO (IoU %)",
+                "fine GMO+GSO mean (IoU %)");
+    std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", "method", "mIoU_c", "mIoU_f", "~mIoU_f",
+                "VPQ_f", "IoU_c", "IoU_f", "~IoU_f", "mIoU_c", "mIoU_f", "~mIoU_f");
+    for (const auto& e : evals) {
+      const eval::MethodReport r = e.report();
+      std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", r.name.c_str(),
+                  pct(r.inflated.miou_present).c_str(), pct(r.inflated.miou_future).c_str(),
+                  pct(r.inflated.miou_future_weighted).c_str(), pct(r.vpq).c_str(),
+                  pct(r.fine_gmo_gso.iou_present[1]).c_str(), pct(r.fine_gmo_gso.iou_future[1]).c_str(),
+                  pct(r.fine_gmo_gso.iou_weighted[1]).c_str(), pct(r.fine_gmo_gso.miou_present).c_str(),
+                  pct(r.fine_gmo_gso.miou_future).c_str(), pct(r.fine_gmo_gso.miou_future_weighted).c_str());
+    }
+  }
+#endif
+  return 0;
+}
