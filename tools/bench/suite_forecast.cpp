@@ -209,32 +209,36 @@ BENCHMARK(BM_Static)->Name("forecast/static/fine")->Arg(1)->Unit(benchmark::kMil
 BENCHMARK(BM_EgoWindows)->Name("forecast/ego_windows/coarse")->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EgoWindows)->Name("forecast/ego_windows/fine")->Arg(1)->Unit(benchmark::kMillisecond);
 
+// Judged on CPU time: the targets are for one core, and the benchmark runs on one thread, so its
+// CPU time is that core's work; wall time is printed beside it because on a shared machine it
+// also counts the time the thread waited for a core (see the load average in the header).
 void summary(const std::vector<RunResult>& runs, bool json) {
   struct Target {
     const char* run;
+    const char* baseline;
     const char* label;
     double limit_ms;
   };
-  const Target targets[] = {{"forecast/kinematic/coarse/0", "200x200x16 x 4 steps", 10.0},
-                            {"forecast/kinematic/fine/1", "512x512x40 x 4 steps", 100.0}};
+  const Target targets[] = {
+      {"forecast/kinematic/coarse/0", "forecast/static/coarse/0", "200x200x16 x 4 steps", 10.0},
+      {"forecast/kinematic/fine/1", "forecast/static/fine/1", "512x512x40 x 4 steps", 100.0}};
   if (json) std::printf("{\"forecast_summary\": [");
   bool first = true;
   for (const Target& t : targets) {
     const RunResult* r = findRun(runs, t.run);
     if (!r) continue;
-    const std::string base = std::string(t.run).replace(std::string(t.run).find("kinematic"), 9, "static");
-    const RunResult* s = findRun(runs, base);
+    const RunResult* s = findRun(runs, t.baseline);
     const double occ = r->counters.count("occupied_pct") ? r->counters.at("occupied_pct") : 0.0;
-    const bool pass = r->real_time_ms <= t.limit_ms;
+    const bool pass = r->cpu_time_ms <= t.limit_ms;
     if (json) {
-      std::printf("%s{\"case\": \"%s\", \"ms\": %.3f, \"target_ms\": %.1f, \"pass\": %s, \"occupied_pct\": %.2f, "
-                  "\"static_baseline_ms\": %.3f}",
-                  first ? "" : ", ", t.label, r->real_time_ms, t.limit_ms, pass ? "true" : "false", occ,
-                  s ? s->real_time_ms : -1.0);
+      std::printf("%s{\"case\": \"%s\", \"cpu_ms\": %.3f, \"wall_ms\": %.3f, \"target_ms\": %.1f, \"pass\": %s, "
+                  "\"occupied_pct\": %.2f, \"static_baseline_cpu_ms\": %.3f}",
+                  first ? "" : ", ", t.label, r->cpu_time_ms, r->real_time_ms, t.limit_ms, pass ? "true" : "false", occ,
+                  s ? s->cpu_time_ms : -1.0);
     } else {
-      std::printf("forecast %-22s %8.2f ms  (target <= %5.1f ms: %s)  %.1f%% occupied", t.label, r->real_time_ms,
-                  t.limit_ms, pass ? "PASS" : "FAIL", occ);
-      if (s) std::printf(", static baseline %.2f ms", s->real_time_ms);
+      std::printf("forecast %-22s cpu %7.2f ms (target <= %5.1f ms: %s), wall %7.2f ms, %.1f%% occupied", t.label,
+                  r->cpu_time_ms, t.limit_ms, pass ? "PASS" : "FAIL", r->real_time_ms, occ);
+      if (s) std::printf("; static baseline cpu %.2f ms", s->cpu_time_ms);
       std::printf("\n");
     }
     first = false;

@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> methods;
   int generate = 0;
   uint64_t seed = 1;
-  bool score = false, no_action = false;
+  bool score = false, no_action = false, perfect_observation = false;
   Options opt;
   app.add_option("-g,--gt", gt_dir, "ground-truth set written by occ4d-sim");
   app.add_option("--generate", generate, "instead of --gt: generate this many sequences in memory (occ4d_sim)")
@@ -117,6 +117,8 @@ int main(int argc, char** argv) {
   app.add_option("--grid", grid_name, "grid of a generated set: coarse or fine")
       ->check(CLI::IsMember({"coarse", "fine"}))
       ->capture_default_str();
+  app.add_flag("--no-observation-noise", perfect_observation,
+               "generated set: observations are the ground truth (no occlusion, dropout, noise)");
   app.add_option("-m,--method", methods, "forecaster(s) by name (default: kinematic and static)");
   app.add_option("-o,--out", out_dir, "write predictions to OUT/<method>/<sequence>/");
   app.add_option("--threshold", opt.threshold, "P(occupied) at which a forecast voxel counts as occupied")
@@ -159,6 +161,7 @@ int main(int argc, char** argv) {
   const int count = gt_dir.empty() ? generate : int(names.size());
   sim::SequenceParams params;
   params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
+  if (perfect_observation) params.observation.enabled = false;
 
 #ifdef OCC4D_FORECAST_EVAL_SCORE
   std::vector<eval::MethodEvaluation> evals;
