@@ -28,16 +28,24 @@ Eigen::Isometry2d poseOf(const Waypoint& wp) {
 
 bool PlanRequest::isValid(const PlannerParams& params, std::string* error) const {
   std::string why;
-  if (!ego.isValid(&why)) {
-  } else if (weights && !weights->isValid(&why)) {
-    why = "request weights: " + why;
-  } else if (target_ego && !target_ego->allFinite()) {
-    why = "target must be finite";
-  } else if (top_k && (*top_k < 0 || *top_k > params.max_top_k)) {
-    why = "top_k must be in [0, " + std::to_string(params.max_top_k) + "]";
-  }
-  if (error) *error = why;
-  return why.empty();
+  const bool ok = [&] {
+    if (!ego.isValid(&why)) return false;
+    if (weights && !weights->isValid(&why)) {
+      why = "request weights: " + why;
+      return false;
+    }
+    if (target_ego && !target_ego->allFinite()) {
+      why = "target must be finite";
+      return false;
+    }
+    if (top_k && (*top_k < 0 || *top_k > params.max_top_k)) {
+      why = "top_k must be in [0, " + std::to_string(params.max_top_k) + "]";
+      return false;
+    }
+    return true;
+  }();
+  if (error) *error = ok ? std::string() : why;
+  return ok;
 }
 
 Planner::Planner(PlannerParams params) : params_(std::move(params)) {
