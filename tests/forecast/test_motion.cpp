@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
 
 #include "occ4d/forecast/instances.hpp"
 #include "occ4d/forecast/motion.hpp"
@@ -111,6 +112,40 @@ TEST_P(InstancesTest, WithoutFlowConnectedComponents) {
     total += inst.end - inst.begin;
   }
   EXPECT_EQ(total, f.occupancy.voxels.size());
+}
+
+TEST_P(InstancesTest, BoxFillingTurnsASurfaceShellIntoItsBox) {
+  // Only the outer shell of a car (as a LiDAR sees it, both long sides and the ends) is given.
+  ObservedFrame full, shell;
+  full.grid = shell.grid = GetParam();
+  test::Box car;
+  car.centre_world = {10.0, 3.0};
+  car.yaw = 0.0;
+  test::addBox(full, car, car.centre3() - Eigen::Vector3d(4.0, 0.0, 0.0));
+  std::set<uint32_t> inside;
+  for (const auto& v : full.occupancy.voxels) inside.insert(v.index);
+  for (const auto& v : full.occupancy.voxels) {
+    const Eigen::Vector3i c = full.grid.cellOfIndex(v.index);
+    bool boundary = false;
+    for (int a = 0; a < 2; ++a)
+      for (int d : {-1, 1}) {
+        Eigen::Vector3i n = c;
+        n[a] += d;
+        boundary = boundary || !inside.count(full.grid.linearIndex(n));
+      }
+    if (boundary) shell.occupancy.voxels.push_back(v);
+  }
+  ASSERT_LT(shell.occupancy.voxels.size(), full.occupancy.voxels.size());
+  const auto filled = fillInstanceBoxes(shell, {});
+  std::set<uint32_t> got;
+  for (const auto& v : filled) {
+    EXPECT_TRUE(got.insert(v.index).second);
+    EXPECT_EQ(v.cls, 4);
+    // Flow of every filled voxel points at the same centre, the car's centre one frame earlier.
+    const Eigen::Vector3d target = shell.grid.centerOfIndex(v.index).cast<double>() + v.flow.cast<double>();
+    EXPECT_LT((target - (car.centre3() - Eigen::Vector3d(4.0, 0.0, 0.0))).head<2>().norm(), 0.3);
+  }
+  EXPECT_EQ(got, inside);
 }
 
 INSTANTIATE_TEST_SUITE_P(Grids, InstancesTest, ::testing::Values(GridSpec::fine(), GridSpec::coarse()),

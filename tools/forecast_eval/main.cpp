@@ -23,6 +23,7 @@
 #include <memory>
 
 #include "occ4d/forecast/forecaster.hpp"
+#include "occ4d/forecast/instances.hpp"
 #include "occ4d/model/classes.hpp"
 #include "occ4d/sim/sequence.hpp"
 #include "occ4d/sim/sequence_io.hpp"
@@ -38,6 +39,7 @@ namespace {
 struct Options {
   float threshold = 0.5f;
   bool use_action = true;
+  bool inflate = false;
 };
 
 sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::ForecastResult& r, const Options& opt) {
@@ -66,9 +68,23 @@ sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::Fore
     std::sort(kept.begin(), kept.end(), [](const VoxelReport* a, const VoxelReport* b) { return a->index < b->index; });
     for (const VoxelReport* v : kept) {
       f.semantics.push_back({v->index, v->cls});
-      if (!isMovableClass(v->cls)) continue;
+      if (!isMovableClass(v->cls) || opt.inflate) continue;
       f.movable.push_back({v->index, v->cls, 0u, v->flow});
       f.movable_probability.push_back(v->probability);
+    }
+    if (opt.inflate) {
+      // The inflated GMO task labels every voxel inside an object's box; fill each predicted
+      // instance's oriented box (the same post-processing for every method).
+      ObservedFrame occupied;
+      occupied.grid = gt.grid;
+      for (const VoxelReport* v : kept)
+        if (isMovableClass(v->cls)) occupied.occupancy.voxels.push_back(*v);
+      std::vector<VoxelReport> boxes = forecast::fillInstanceBoxes(occupied, {});
+      std::sort(boxes.begin(), boxes.end(), [](const VoxelReport& a, const VoxelReport& b) { return a.index < b.index; });
+      for (const VoxelReport& v : boxes) {
+        f.movable.push_back({v.index, v.cls, 0u, v.flow});
+        f.movable_probability.push_back(v.probability);
+      }
     }
     p.frames.push_back(std::move(f));
   }
@@ -123,6 +139,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--out", out_dir, "write predictions to OUT/<method>/<sequence>/");
   app.add_option("--threshold", opt.threshold, "P(occupied) at which a forecast voxel counts as occupied")
       ->capture_default_str();
+  app.add_flag("--inflate", opt.inflate, "segmentation = each predicted instance's box filled (Cam4DOcc inflated GMO)");
   app.add_flag("--no-action", no_action, "forecast without the ground-truth ego displacements as action condition");
 #ifdef OCC4D_FORECAST_EVAL_SCORE
   app.add_flag("--score", score, "score here with occ4d_evaluation (mIoU_c, mIoU_f, weighted mIoU_f, VPQ_f)");

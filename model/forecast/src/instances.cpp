@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <unordered_map>
+
+#include <Eigen/Eigenvalues>
 
 #include "occ4d/model/classes.hpp"
 
@@ -107,6 +110,69 @@ FrameInstances extractInstances(const ObservedFrame& frame, const InstanceParams
     inst.vote_ego = sum_q / n;
     inst.has_flow = 2 * with_flow > inst.end - inst.begin;
     inst.cls = int(std::max_element(votes.begin(), votes.end()) - votes.begin());
+  }
+  return out;
+}
+
+std::vector<VoxelReport> fillInstanceBoxes(const ObservedFrame& frame, const InstanceParams& params) {
+  const FrameInstances fi = extractInstances(frame, params);
+  const GridSpec& g = frame.grid;
+  std::vector<VoxelReport> out;
+  std::unordered_map<uint32_t, size_t> at;  // cell -> position in out (boxes may overlap)
+  for (const FrameInstance& inst : fi.instances) {
+    const uint32_t n = inst.end - inst.begin;
+    Eigen::Vector2d mean = inst.centre_ego.head<2>();
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    float p_sum = 0.0f, z_lo = 1e9f, z_hi = -1e9f;
+    for (uint32_t i = inst.begin; i < inst.end; ++i) {
+      const MovableVoxel& m = fi.voxels[i];
+      const Eigen::Vector2d d = m.p_ego.head<2>().cast<double>() - mean;
+      cov += d * d.transpose();
+      p_sum += m.probability;
+      z_lo = std::min(z_lo, m.p_ego.z());
+      z_hi = std::max(z_hi, m.p_ego.z());
+    }
+    Eigen::Vector2d axis(1.0, 0.0);
+    if (n >= 3) {
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+      axis = es.eigenvectors().col(1);
+    }
+    const Eigen::Vector2d side(-axis.y(), axis.x());
+    double u_lo = 1e9, u_hi = -1e9, v_lo = 1e9, v_hi = -1e9;
+    for (uint32_t i = inst.begin; i < inst.end; ++i) {
+      const Eigen::Vector2d d = fi.voxels[i].p_ego.head<2>().cast<double>() - mean;
+      u_lo = std::min(u_lo, d.dot(axis)), u_hi = std::max(u_hi, d.dot(axis));
+      v_lo = std::min(v_lo, d.dot(side)), v_hi = std::max(v_hi, d.dot(side));
+    }
+    // Voxel centres span the box less half a voxel on each side.
+    const double hx = 0.5 * g.voxel_size.x(), hy = 0.5 * g.voxel_size.y();
+    u_lo -= hx, u_hi += hx, v_lo -= hy, v_hi += hy;
+    const Eigen::Vector3i lo = g.cellOf(Eigen::Vector3f(float(mean.x() - std::hypot(u_hi - u_lo, v_hi - v_lo)),
+                                                        float(mean.y() - std::hypot(u_hi - u_lo, v_hi - v_lo)), z_lo));
+    const Eigen::Vector3i hi = g.cellOf(Eigen::Vector3f(float(mean.x() + std::hypot(u_hi - u_lo, v_hi - v_lo)),
+                                                        float(mean.y() + std::hypot(u_hi - u_lo, v_hi - v_lo)), z_hi));
+    const float p = p_sum / float(n);
+    for (int ix = std::max(0, lo.x()); ix <= std::min(g.dims.x() - 1, hi.x()); ++ix)
+      for (int iy = std::max(0, lo.y()); iy <= std::min(g.dims.y() - 1, hi.y()); ++iy) {
+        const Eigen::Vector3f c = g.centerOfCell({ix, iy, 0});
+        const Eigen::Vector2d d = c.head<2>().cast<double>() - mean;
+        const double u = d.dot(axis), v = d.dot(side);
+        if (u < u_lo || u > u_hi || v < v_lo || v > v_hi) continue;
+        for (int iz = std::max(0, lo.z()); iz <= std::min(g.dims.z() - 1, hi.z()); ++iz) {
+          const uint32_t cell = g.linearIndex({ix, iy, iz});
+          VoxelReport r;
+          r.index = cell;
+          r.cls = uint8_t(inst.cls);
+          r.probability = p;
+          r.flow = (inst.vote_ego - g.centerOfCell({ix, iy, iz}).cast<double>()).cast<float>();
+          auto [it, fresh] = at.emplace(cell, out.size());
+          if (fresh) {
+            out.push_back(r);
+          } else if (p > out[it->second].probability) {
+            out[it->second] = r;
+          }
+        }
+      }
   }
   return out;
 }

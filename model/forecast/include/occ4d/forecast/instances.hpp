@@ -42,4 +42,10 @@ struct InstanceParams {
 /// Groups the movable voxels of `frame` into instances.
 FrameInstances extractInstances(const ObservedFrame& frame, const InstanceParams& params);
 
+/// Cam4DOcc's inflated GMO format from a frame's movable voxels: each instance (grouped as above)
+/// becomes every cell of its oriented bounding box (xy principal axis, z extent), with the
+/// instance's mean probability and majority class, and flow to the instance's flow centre.
+/// Static voxels are not returned. Output cells are unique.
+std::vector<VoxelReport> fillInstanceBoxes(const ObservedFrame& frame, const InstanceParams& params);
+
 }  // namespace occ4d::forecast
