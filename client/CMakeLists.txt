@@ -1,5 +1,5 @@
 # client/: occ4d::client (the C++ library that hides DDS) and the `occ4d` command line.
-add_library(occ4d_client src/client.cpp src/publisher.cpp)
+add_library(occ4d_client src/client.cpp src/publisher.cpp src/export_client.cpp)
 add_library(occ4d::client ALIAS occ4d_client)
 target_include_directories(occ4d_client PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job on its embedded default, from a fresh Debian 12 machine:
-# install dependencies, build, start occ4d-server, feed it the built-in moving-box scene,
-# ask it real questions with the occ4d CLI, print the answers, and stop it cleanly.
+# install dependencies, build, start occ4d-server (with its own kinematic forecaster), feed it
+# what perception observes of the built-in moving scene, ask it real questions with the occ4d CLI
+# (occupancy, flow, boxes, a plan, a forecast-plan rollout), print the answers, stop cleanly.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${OCC4D_BUILD_DIR:-build}
@@ -14,32 +15,35 @@ cmake --build "$BUILD" -j"$(nproc)" --target occ4d-server occ4d occ4d-scene
 SERVER="$BUILD/server/daemon/occ4d-server"
 CLI="$BUILD/client/cli/occ4d"
 SCENE="$BUILD/tools/scene/occ4d-scene"
+q() { echo "\$ occ4d $*"; "$CLI" --domain "$DOMAIN" "$@"; }
 
 "$SERVER" --domain "$DOMAIN" --set status_log_period_s=0 &
 server_pid=$!
 trap 'kill -INT $server_pid 2>/dev/null || true' EXIT
 
 echo
-echo "== the scene: a lead car (8 m/s), an oncoming car, a crossing pedestrian, a parked truck; ego at 5 m/s"
+echo "== the scene: a lead car (8 m/s), an oncoming car (-10 m/s), a crossing pedestrian, a parked truck; ego at 5 m/s"
 "$SCENE" --truth --frames 6 --horizon 3 | sed -n '6,9p'
 echo
-echo "== publishing 6 oracle forecasts (t0 = 0.0 .. 2.5 s, 6 steps of 0.5 s each)"
-"$SCENE" --domain "$DOMAIN" --frames 6 --rate 4 --horizon 6
-"$CLI" --domain "$DOMAIN" status --wait-fused 6
+echo "== perception publishes 6 observations (t = 0.0 .. 2.5 s); the server forecasts 4 steps from each and fuses"
+"$SCENE" --domain "$DOMAIN" --frames 6 --rate 2 --mode observed
+q status --wait-stamp 2.5 | head -3
 
 echo
-echo "== 'now' is t = 2.5 s. Where will the lead car be in 1.5 s (t = 4.0 s: x = 20 + 8 * 4 = 52 m)?"
-"$CLI" --domain "$DOMAIN" query 52 0 -1  57 0 -1  52 3 -1 --t 1.5
+echo "== 'now' is t = 2.5 s, the lead car is at x = 40. Where will it be in 1.5 s (truth: x = 52)?"
+q query 40 0 -1  52 0 -1  57 0 -1  52 3 -1 --t 1.5
 echo
-echo "== is the oncoming car's lane (y = 3.5) free at x = 25 now, and in 1 s (it drives -x at 10 m/s, now at x = 20)?"
-"$CLI" --domain "$DOMAIN" query 25 3.5 -1 20 3.5 -1 --t 0
-"$CLI" --domain "$DOMAIN" query 25 3.5 -1 10 3.5 -1 --t 1
-echo
-echo "== flow at the lead car now (x = 40): backward flow points back along its motion; follow it 1.5 s"
-"$CLI" --domain "$DOMAIN" flow 40 0 -1 --t 0 --follow 1.5
+echo "== flow at the lead car now: backward flow points back along its motion; follow it 1.5 s"
+q flow 40 0 -1 --t 0 --follow 1.5
 echo
 echo "== occupied voxels around the pedestrian crossing at x = 30 in 1 s"
-"$CLI" --domain "$DOMAIN" box 28 -6 -1.5 32 2 1 --t 1
+q box 28 -6 -1.5 32 2 1 --t 1
+echo
+echo "== the safest trajectory over the next 2 s, keeping the lane"
+q plan --command forward --horizon 4 --top-k 2
+echo
+echo "== continuous forecasting and planning: plan, condition the forecaster on the plan, forecast, plan again"
+q rollout --steps 3 --command forward
 
 kill -INT $server_pid
 wait $server_pid

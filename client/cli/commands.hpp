@@ -40,5 +40,7 @@ inline void withClient(GlobalOptions& g, const std::function<void(client::Client
 void registerQueryCommands(CLI::App& app, GlobalOptions& g);
 /// Commands of later components (plan, check, rollout, export, render).
 void registerExtraCommands(CLI::App& app, GlobalOptions& g);
+/// occ4d export, occ4d render (export_commands.cpp).
+void registerExportCommands(CLI::App& app, GlobalOptions& g);
 
 }  // namespace occ4d::cli

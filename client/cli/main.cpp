@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   app.add_flag("--json", g.json, "print JSON instead of text");
   registerQueryCommands(app, g);
   registerExtraCommands(app, g);
+  registerExportCommands(app, g);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -47,16 +47,19 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
   auto* status = app.add_subcommand("status", "server health: frames fused and rejected, layers, latency");
   auto wait_fused = std::make_shared<uint64_t>(0);
   auto wait_s = std::make_shared<double>(30.0);
+  auto wait_stamp = std::make_shared<double>(-1e300);
+  status->add_option("--wait-stamp", *wait_stamp, "first wait until the newest fused stamp reaches this (s)");
   status->add_option("--wait-fused", *wait_fused, "first wait until the server has fused this many frames");
   status->add_option("--wait-timeout", *wait_s, "give up waiting after this many seconds");
-  status->callback([&g, wait_fused, wait_s] {
+  status->callback([&g, wait_fused, wait_s, wait_stamp] {
     withClient(g, [&](client::Client& c) {
       client::Status s = c.status();
       const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(*wait_s);
-      while (s.frames_fused < *wait_fused) {
+      while (s.frames_fused < *wait_fused || s.newest_stamp < *wait_stamp - 1e-6) {
         if (std::chrono::steady_clock::now() > deadline)
-          throw std::runtime_error("server fused " + std::to_string(s.frames_fused) + " frames, not " +
-                                   std::to_string(*wait_fused) + ", within " + std::to_string(*wait_s) + " s");
+          throw std::runtime_error("server fused " + std::to_string(s.frames_fused) + " frames up to stamp " +
+                                   std::to_string(s.newest_stamp) + " s; not what --wait-fused/--wait-stamp asked within " +
+                                   std::to_string(*wait_s) + " s");
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
         s = c.status();
       }

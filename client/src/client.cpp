@@ -8,6 +8,7 @@
 #include "dds_util.hpp"
 #include "occ4d/transport/convert.hpp"
 #include "occ4d/transport/participant.hpp"
+#include "occ4d_plan.h"
 #include "occ4d_query.h"
 
 namespace occ4d::client {
@@ -31,9 +32,25 @@ struct Reply {
   BoxAnswer box;
   std::vector<FlowAnswer> flow;
   Status status_payload;
+  PlanAnswer plan;
+  std::vector<EvaluatedTrajectory> check;
+  RolloutAnswer rollout;
 };
 
 Eigen::Vector3d vec(const occ4d_msgs_Vec3& v) { return {v.x, v.y, v.z}; }
+
+PlanWaypoint waypoint(const occ4d_msgs_PlanWaypoint& w) {
+  return {w.t, w.x, w.y, w.heading, w.speed, w.collision, w.clearance};
+}
+
+EvaluatedTrajectory evaluated(const occ4d_msgs_EvaluatedTrajectory& m) {
+  EvaluatedTrajectory e;
+  for (uint32_t i = 0; i < m.waypoints._length; ++i) e.waypoints.push_back(waypoint(m.waypoints._buffer[i]));
+  e.cost = {m.cost.safety, m.cost.headway, m.cost.road, m.cost.volume, m.cost.comfort, m.cost.progress, m.cost.total};
+  if (m.first_collision_t >= 0) e.first_collision_t = m.first_collision_t;
+  e.candidate_index = m.candidate_index;
+  return e;
+}
 
 }  // namespace
 
@@ -41,7 +58,7 @@ struct Client::Impl {
   Options options;
   std::string id;
   detail::Domain domain;
-  detail::Channel occupancy, box, flow, status;
+  detail::Channel occupancy, box, flow, status, plan, check, rollout;
   dds_entity_t guard = 0;
   std::atomic<uint64_t> next_seq{1};
   std::mutex mutex;
@@ -60,8 +77,14 @@ struct Client::Impl {
                           transport::kFlowReplyTopic);
     status = domain.channel(&occ4d_msgs_StatusRequest_desc, transport::kStatusRequestTopic,
                             &occ4d_msgs_StatusReply_desc, transport::kStatusReplyTopic);
+    plan = domain.channel(&occ4d_msgs_PlanRequest_desc, transport::kPlanRequestTopic, &occ4d_msgs_PlanReply_desc,
+                          transport::kPlanReplyTopic);
+    check = domain.channel(&occ4d_msgs_CheckRequest_desc, transport::kCheckRequestTopic, &occ4d_msgs_CheckReply_desc,
+                           transport::kCheckReplyTopic);
+    rollout = domain.channel(&occ4d_msgs_RolloutRequest_desc, transport::kRolloutRequestTopic,
+                             &occ4d_msgs_RolloutReply_desc, transport::kRolloutReplyTopic);
     guard = dds_create_guardcondition(domain.participant);
-    for (detail::Channel* c : {&occupancy, &box, &flow, &status})
+    for (detail::Channel* c : {&occupancy, &box, &flow, &status, &plan, &check, &rollout})
       if (!detail::waitForMatch(c->request_writer, options.timeout))
         throw Error(Error::Kind::kNoServer,
                     "no occ4d-server answered on DDS domain " + std::to_string(options.domain_id) + " within " +
@@ -112,6 +135,9 @@ struct Client::Impl {
     dds_waitset_attach(ws, box.read_condition, 1);
     dds_waitset_attach(ws, flow.read_condition, 2);
     dds_waitset_attach(ws, status.read_condition, 3);
+    dds_waitset_attach(ws, plan.read_condition, 5);
+    dds_waitset_attach(ws, check.read_condition, 6);
+    dds_waitset_attach(ws, rollout.read_condition, 7);
     dds_waitset_attach(ws, guard, 4);
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
@@ -166,6 +192,27 @@ struct Client::Impl {
           s.layers.push_back({l.key, l.t, l.voxels, l.coverages});
         }
         r->status_payload = std::move(s);
+      });
+      takeAll<occ4d_msgs_PlanReply>(plan.reply_reader, [](const occ4d_msgs_PlanReply& m, Reply* r) {
+        PlanAnswer a;
+        a.t0 = m.t0;
+        a.T_world_ego = transport::toModel(m.T_world_ego);
+        a.best = evaluated(m.best);
+        for (uint32_t i = 0; i < m.alternatives._length; ++i) a.alternatives.push_back(evaluated(m.alternatives._buffer[i]));
+        a.candidates_sampled = m.candidates_sampled;
+        a.candidates_evaluated = m.candidates_evaluated;
+        a.plan_ms = m.plan_ms;
+        r->plan = std::move(a);
+      });
+      takeAll<occ4d_msgs_CheckReply>(check.reply_reader, [](const occ4d_msgs_CheckReply& m, Reply* r) {
+        for (uint32_t i = 0; i < m.results._length; ++i) r->check.push_back(evaluated(m.results._buffer[i]));
+      });
+      takeAll<occ4d_msgs_RolloutReply>(rollout.reply_reader, [](const occ4d_msgs_RolloutReply& m, Reply* r) {
+        for (uint32_t i = 0; i < m.steps._length; ++i) {
+          const auto& st = m.steps._buffer[i];
+          r->rollout.steps.push_back({st.t, st.x, st.y, st.yaw, evaluated(st.plan), st.forecast_voxels});
+        }
+        for (uint32_t i = 0; i < m.executed._length; ++i) r->rollout.executed.push_back(waypoint(m.executed._buffer[i]));
       });
     }
     dds_delete(ws);
@@ -248,6 +295,52 @@ std::vector<FlowAnswer> Client::flow(const std::vector<Eigen::Vector3d>& points,
   req.points._length = req.points._maximum = uint32_t(pts.size());
   Reply r = impl_->wait(impl_->send(impl_->flow, req), "flow");
   return std::move(r.flow);
+}
+
+namespace {
+occ4d_msgs_EgoInput toMsg(const EgoInput& e) { return {e.speed, e.curvature, e.length, e.width}; }
+}  // namespace
+
+PlanAnswer Client::plan(const PlanRequest& request) {
+  occ4d_msgs_PlanRequest req{};
+  req.ego = toMsg(request.ego);
+  req.command = int8_t(request.command);
+  req.horizon_steps = request.horizon_steps;
+  req.has_weights = request.weights.has_value();
+  if (request.weights) {
+    const auto& w = *request.weights;
+    req.weights = {w.safety, w.headway, w.road, w.volume, w.comfort, w.progress};
+  }
+  req.top_k = request.top_k;
+  Reply r = impl_->wait(impl_->send(impl_->plan, req), "plan");
+  return std::move(r.plan);
+}
+
+std::vector<EvaluatedTrajectory> Client::check(const std::vector<std::vector<PlanWaypoint>>& trajectories,
+                                               const EgoInput& ego) {
+  occ4d_msgs_CheckRequest req{};
+  req.ego = toMsg(ego);
+  std::vector<std::vector<occ4d_msgs_PlanWaypoint>> storage(trajectories.size());
+  std::vector<occ4d_msgs_TrajectoryInput> inputs(trajectories.size());
+  for (size_t i = 0; i < trajectories.size(); ++i) {
+    for (const auto& w : trajectories[i]) storage[i].push_back({w.t, w.x, w.y, w.heading, w.speed, false, 0.0});
+    inputs[i].waypoints._buffer = storage[i].data();
+    inputs[i].waypoints._length = inputs[i].waypoints._maximum = uint32_t(storage[i].size());
+  }
+  req.trajectories._buffer = inputs.data();
+  req.trajectories._length = req.trajectories._maximum = uint32_t(inputs.size());
+  Reply r = impl_->wait(impl_->send(impl_->check, req), "check");
+  return std::move(r.check);
+}
+
+RolloutAnswer Client::rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps) {
+  occ4d_msgs_RolloutRequest req{};
+  req.ego = toMsg(ego);
+  req.command = int8_t(command);
+  req.steps = steps;
+  req.horizon_steps = horizon_steps;
+  Reply r = impl_->wait(impl_->send(impl_->rollout, req), "rollout");
+  return std::move(r.rollout);
 }
 
 }  // namespace occ4d::client

@@ -11,6 +11,9 @@
 namespace occ4d::server {
 
 void registerQueryEndpoints(Occ4dServer& server);
+class ForecastRunner;
+/// plan / check / rollout; rollout needs `forecaster` (may be null: rollout then says why not).
+void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster);
 
 /// The sender of a request, kept until its reply is written.
 struct RequestMeta {

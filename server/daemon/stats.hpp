@@ -40,6 +40,7 @@ struct ServerStats {
   LatencyWindow fuse_ms;
   LatencyWindow forecast_ms;
   LatencyWindow query_ms;  ///< server-side handling time of occupancy/box/flow requests
+  LatencyWindow plan_ms;   ///< planning time of plan requests
 
   uint64_t totalRejected() const {
     uint64_t n = 0;

@@ -25,8 +25,9 @@ constexpr int kDomainManyClients = 102;
 constexpr int kDomainShutdown = 103;
 constexpr int kDomainBadQuery = 104;
 
-std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {}) {
-  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn"};
+std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
+                                         const std::string& log_level = "warn") {
+  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", log_level};
   argv.insert(argv.end(), extra.begin(), extra.end());
   auto p = std::make_unique<ChildProcess>(argv);
   EXPECT_TRUE(p->waitForOutput("ready", 10s)) << p->output();
@@ -193,7 +194,9 @@ TEST(ServerProcess, ThirtyTwoClientProcessesAtOnceEachGetTheirOwnCorrectAnswers)
       EXPECT_NEAR(e["point"][0].get<double>(), point(i, b).x(), 1e-9);
       EXPECT_NEAR(e["point"][1].get<double>(), point(i, b).y(), 1e-9);
       EXPECT_EQ(e["state"], inside ? "occupied" : "free") << "client " << i << " bit " << b;
-      if (inside) EXPECT_EQ(e["class"], "truck");
+      if (inside) {
+        EXPECT_EQ(e["class"], "truck");
+      }
       all = all && e["state"] == (inside ? "occupied" : "free");
     }
     correct += all;
@@ -204,7 +207,7 @@ TEST(ServerProcess, ThirtyTwoClientProcessesAtOnceEachGetTheirOwnCorrectAnswers)
 
 TEST(ServerProcess, StopsCleanlyOnSigintAndSigterm) {
   for (int sig : {SIGINT, SIGTERM}) {
-    auto server = startServer(kDomainShutdown);
+    auto server = startServer(kDomainShutdown, {}, "info");
     {
       client::Client c(options(kDomainShutdown));
       EXPECT_EQ(c.status().frames_fused, 0u);

@@ -197,6 +197,11 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   }
   stats.layers_touched = work.size();
   if (!has_pose_ || frame.stamp >= newest_stamp_) {
+    if (has_pose_ && frame.stamp > newest_stamp_) {
+      previous_stamp_ = newest_stamp_;
+      previous_T_world_ego_ = newest_T_world_ego_;
+      has_previous_ = true;
+    }
     newest_stamp_ = frame.stamp;
     newest_T_world_ego_ = frame.T_world_ego;
     has_pose_ = true;
@@ -231,6 +236,13 @@ double TimeLayeredMap::newestStamp() const {
 Eigen::Isometry3d TimeLayeredMap::newestPose() const {
   std::shared_lock lock(mutex_);
   return newest_T_world_ego_;
+}
+
+double TimeLayeredMap::egoSpeed() const {
+  std::shared_lock lock(mutex_);
+  if (!has_previous_ || newest_stamp_ <= previous_stamp_) return 0.0;
+  return (newest_T_world_ego_.translation() - previous_T_world_ego_.translation()).head<2>().norm() /
+         (newest_stamp_ - previous_stamp_);
 }
 
 const TimeLayeredMap::Layer* TimeLayeredMap::findLayer(int64_t key) const {

@@ -27,6 +27,15 @@ class Client {
   std::vector<FlowAnswer> flow(const std::vector<Eigen::Vector3d>& points, const QueryTime& when,
                                double follow_dt = 0.0);
 
+  /// The safest of the sampled trajectories over the fused future layers.
+  PlanAnswer plan(const PlanRequest& request);
+  /// Cost, collision flags, first collision time and clearance of each given trajectory
+  /// (waypoints in the newest ego frame, t = 0.5, 1.0, ... s).
+  std::vector<EvaluatedTrajectory> check(const std::vector<std::vector<PlanWaypoint>>& trajectories,
+                                         const EgoInput& ego = {});
+  /// Continuous forecasting and planning for `steps` steps (needs the server's forecaster).
+  RolloutAnswer rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps = 4);
+
   struct Impl;  // DDS details; defined in client/src
 
  private:

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -93,6 +94,67 @@ struct Status {
   double forecast_ms_last = 0.0;
   std::map<std::string, uint64_t> rejected;  ///< per reason
   std::vector<LayerInfo> layers;
+};
+
+/// The ego for planning requests. speed < 0: the server takes it from its newest frame poses.
+struct EgoInput {
+  double speed = -1.0;
+  double curvature = 0.0;
+  double length = 0.0;  ///< footprint (m); 0 = planner default 4.084
+  double width = 0.0;   ///< 0 = planner default 1.85
+};
+
+enum class PlanCommand : int8_t { kNone = -1, kLeft = 0, kForward = 1, kRight = 2 };
+
+struct CostWeights {
+  double safety = 1.0, headway = 1.0, road = 5.0, volume = 100.0, comfort = 0.1, progress = 0.5;
+};
+
+struct PlanRequest {
+  EgoInput ego;
+  PlanCommand command = PlanCommand::kNone;
+  uint32_t horizon_steps = 0;  ///< future layers (0 = server default 6)
+  std::optional<CostWeights> weights;
+  uint32_t top_k = 3;
+};
+
+/// In the ego frame the plan was made in (x forward, y left); t after that frame's stamp.
+struct PlanWaypoint {
+  double t = 0, x = 0, y = 0, heading = 0, speed = 0;
+  bool collision = false;
+  double clearance = 0;  ///< m to the nearest movable obstacle
+};
+
+struct CostTerms {
+  double safety = 0, headway = 0, road = 0, volume = 0, comfort = 0, progress = 0, total = 0;
+};
+
+struct EvaluatedTrajectory {
+  std::vector<PlanWaypoint> waypoints;
+  CostTerms cost;
+  std::optional<double> first_collision_t;
+  int candidate_index = -1;
+};
+
+struct PlanAnswer {
+  double t0 = 0.0;
+  Eigen::Isometry3d T_world_ego = Eigen::Isometry3d::Identity();
+  EvaluatedTrajectory best;
+  std::vector<EvaluatedTrajectory> alternatives;
+  uint32_t candidates_sampled = 0, candidates_evaluated = 0;
+  double plan_ms = 0.0;
+};
+
+struct RolloutStep {
+  double t = 0;                  ///< s after the start
+  double x = 0, y = 0, yaw = 0;  ///< pose planned from, start frame
+  EvaluatedTrajectory plan;
+  uint32_t forecast_voxels = 0;
+};
+
+struct RolloutAnswer {
+  std::vector<RolloutStep> steps;
+  std::vector<PlanWaypoint> executed;  ///< start frame
 };
 
 }  // namespace occ4d::client

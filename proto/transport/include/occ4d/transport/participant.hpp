@@ -21,6 +21,12 @@ inline constexpr const char* kFlowRequestTopic = "occ4d_flow_request";
 inline constexpr const char* kFlowReplyTopic = "occ4d_flow_reply";
 inline constexpr const char* kStatusRequestTopic = "occ4d_status_request";
 inline constexpr const char* kStatusReplyTopic = "occ4d_status_reply";
+inline constexpr const char* kPlanRequestTopic = "occ4d_plan_request";
+inline constexpr const char* kPlanReplyTopic = "occ4d_plan_reply";
+inline constexpr const char* kCheckRequestTopic = "occ4d_check_request";
+inline constexpr const char* kCheckReplyTopic = "occ4d_check_reply";
+inline constexpr const char* kRolloutRequestTopic = "occ4d_rollout_request";
+inline constexpr const char* kRolloutReplyTopic = "occ4d_rollout_reply";
 
 inline std::string replyPartition(const std::string& client_id) { return "occ4d.client." + client_id; }
 

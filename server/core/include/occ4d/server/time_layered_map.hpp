@@ -87,6 +87,8 @@ class TimeLayeredMap {
   bool empty() const;
   double newestStamp() const;
   Eigen::Isometry3d newestPose() const;
+  /// Ego speed (m/s) from the two newest frame poses; 0 until two frames were fused.
+  double egoSpeed() const;
 
   /// Occupancy at absolute time t (s); between two layers the probability is interpolated
   /// linearly; unknown where either layer is unknown, beyond the layers, or outside the window.
@@ -119,6 +121,9 @@ class TimeLayeredMap {
   bool has_pose_ = false;
   double newest_stamp_ = 0.0;
   Eigen::Isometry3d newest_T_world_ego_ = Eigen::Isometry3d::Identity();
+  double previous_stamp_ = 0.0;
+  Eigen::Isometry3d previous_T_world_ego_ = Eigen::Isometry3d::Identity();
+  bool has_previous_ = false;
 };
 
 /// Shared by the fast path and the naive reference so both resample identically: the frame

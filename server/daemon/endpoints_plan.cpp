@@ -1,0 +1,364 @@
+// plan / check / rollout requests, answered on the planning worker pool so that planning never
+// holds up occupancy queries. The planner (model/planner) costs trajectories against BEV layers
+// rasterised from the fused time layers, in the newest ego frame.
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+
+#include "endpoints.hpp"
+#include "forecast_runner.hpp"
+#include "occ4d/model/classes.hpp"
+#include "occ4d/planner/planner.hpp"
+#include "occ4d/transport/convert.hpp"
+#include "occ4d/transport/participant.hpp"
+#include "occ4d_plan.h"
+
+namespace occ4d::server {
+
+namespace {
+
+constexpr uint32_t kDefaultHorizonSteps = 6;
+constexpr uint32_t kMaxRolloutSteps = 20;
+
+template <typename Seq, typename Vec>
+void setSeq(Seq& seq, Vec& storage) {
+  seq._buffer = storage.data();
+  seq._length = seq._maximum = uint32_t(storage.size());
+  seq._release = false;
+}
+
+struct EgoCopy {
+  double speed, curvature, length, width;
+};
+
+/// Everything an EvaluatedTrajectory sample points into.
+struct TrajectoryMsg {
+  std::vector<occ4d_msgs_PlanWaypoint> waypoints;
+  occ4d_msgs_EvaluatedTrajectory msg{};
+  void fill(const planner::TrajectoryEvaluation& e) {
+    waypoints.clear();
+    for (size_t i = 0; i < e.trajectory.waypoints.size(); ++i) {
+      const auto& w = e.trajectory.waypoints[i];
+      const bool col = i < e.waypoints.size() && e.waypoints[i].collision;
+      const double clr = i < e.waypoints.size() ? e.waypoints[i].clearance : 0.0;
+      waypoints.push_back({w.t, w.p_ego.x(), w.p_ego.y(), w.heading, w.speed, col, clr});
+    }
+    setSeq(msg.waypoints, waypoints);
+    msg.cost = {e.cost.safety, e.cost.headway, e.cost.road, e.cost.volume, e.cost.comfort, e.cost.progress,
+                e.cost.total()};
+    msg.first_collision_t = e.first_collision_t ? *e.first_collision_t : -1.0;
+    msg.candidate_index = e.candidate_index;
+  }
+};
+
+std::optional<Command> commandOf(int8_t c) {
+  if (c == 0) return Command::kLeft;
+  if (c == 1) return Command::kForward;
+  if (c == 2) return Command::kRight;
+  return std::nullopt;
+}
+
+/// BEV layers j = 1..steps from the fused map, in the newest ego frame. steps = 0: every fused
+/// future layer there is, up to kDefaultHorizonSteps.
+std::optional<planner::PlanningScene> sceneFromMap(TimeLayeredMap& map, uint32_t steps, std::string* error) {
+  if (map.empty()) {
+    *error = "no forecast has been fused yet: nothing to plan on";
+    return std::nullopt;
+  }
+  const double dt = map.params().layer_dt;
+  const int64_t k_now = layerKey(map.newestStamp(), dt);
+  std::map<int64_t, bool> present;
+  for (const auto& l : map.layers()) present[l.key] = true;
+  if (steps == 0) {
+    while (steps < kDefaultHorizonSteps && present.count(k_now + int64_t(steps) + 1)) ++steps;
+    if (steps == 0) {
+      *error = "the fused forecasts have no future layer after now: nothing to plan on";
+      return std::nullopt;
+    }
+  }
+  planner::PlanningScene scene;
+  for (uint32_t j = 1; j <= steps; ++j) {
+    if (!present.count(k_now + j)) {
+      *error = "no fused layer at now + " + std::to_string(j * dt) + " s; the forecasts reach " +
+               std::to_string(j - 1) + " steps: ask for a shorter horizon";
+      return std::nullopt;
+    }
+    const exporter::LayerCloud cloud = map.layerCloud(k_now + int64_t(j), /*ego_frame=*/true, 0.0f);
+    std::vector<planner::BevVoxel> voxels;
+    voxels.reserve(cloud.points.size());
+    for (const auto& p : cloud.points) voxels.push_back({Eigen::Vector3f(p.x, p.y, p.z), p.label, p.probability});
+    scene.layers.push_back(planner::rasterizeVoxels(scene.grid, j * dt, voxels, float(cloud.resolution)));
+  }
+  return scene;
+}
+
+planner::PlannerParams paramsFor(const EgoCopy& ego) {
+  planner::PlannerParams p;
+  if (ego.length > 0) p.ego_length = ego.length;
+  if (ego.width > 0) p.ego_width = ego.width;
+  return p;
+}
+
+bool checkEgo(const EgoCopy& e, std::string* error) {
+  if (!std::isfinite(e.speed) || !std::isfinite(e.curvature) || !std::isfinite(e.length) || !std::isfinite(e.width)) {
+    *error = "ego speed, curvature and size must be finite";
+    return false;
+  }
+  if (e.length < 0 || e.width < 0 || e.length > 30 || e.width > 5) {
+    *error = "ego length must be in (0, 30] m and width in (0, 5] m (0 = default)";
+    return false;
+  }
+  return true;
+}
+
+double speedOf(const EgoCopy& e, TimeLayeredMap& map) { return e.speed >= 0 ? e.speed : map.egoSpeed(); }
+
+}  // namespace
+
+void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
+  // ---- plan
+  auto plan_ep = std::make_shared<size_t>(0);
+  *plan_ep = server.addEndpoint(
+      {transport::kPlanRequestTopic, &occ4d_msgs_PlanRequest_desc, transport::kPlanReplyTopic,
+       &occ4d_msgs_PlanReply_desc,
+       [&server, plan_ep](const void* sample) -> Occ4dServer::Job {
+         const auto& req = *static_cast<const occ4d_msgs_PlanRequest*>(sample);
+         const RequestMeta meta = requestMeta(req.header);
+         const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
+         const int8_t command = req.command;
+         const uint32_t steps = req.horizon_steps;  // 0: as far as the fused layers reach (<= 6)
+         std::optional<planner::CostWeights> weights;
+         if (req.has_weights)
+           weights = planner::CostWeights{req.weights.safety, req.weights.headway, req.weights.road,
+                                          req.weights.volume,  req.weights.comfort, req.weights.progress};
+         const uint32_t top_k = req.top_k;
+         return [&server, plan_ep, meta, ego, command, steps, weights, top_k]() {
+           std::string error;
+           occ4d_msgs_PlanReply reply{};
+           TrajectoryMsg best;
+           std::vector<TrajectoryMsg> alts;
+           std::vector<occ4d_msgs_EvaluatedTrajectory> alt_msgs;
+           const auto t0 = std::chrono::steady_clock::now();
+           planner::PlanResult result;
+           if (checkEgo(ego, &error)) {
+             if (command < -1 || command > 2) error = "command must be -1 (none), 0 left, 1 forward or 2 right";
+           }
+           if (error.empty()) {
+             if (auto scene = sceneFromMap(server.map(), steps, &error)) {
+               try {
+                 planner::Planner planner(paramsFor(ego));
+                 planner::PlanRequest pr;
+                 pr.ego = {speedOf(ego, server.map()), ego.curvature};
+                 pr.command = commandOf(command);
+                 pr.weights = weights;
+                 pr.top_k = int(top_k);
+                 result = planner.plan(*scene, pr);
+                 if (!result.ok) error = result.error;
+               } catch (const std::exception& e) {
+                 error = e.what();
+               }
+             }
+           }
+           if (error.empty()) {
+             best.fill(result.best);
+             alts.resize(result.alternatives.size());
+             for (size_t i = 0; i < alts.size(); ++i) alts[i].fill(result.alternatives[i]);
+             for (auto& a : alts) alt_msgs.push_back(a.msg);
+             reply.best = best.msg;
+             setSeq(reply.alternatives, alt_msgs);
+             reply.candidates_sampled = uint32_t(result.candidates_sampled);
+             reply.candidates_evaluated = uint32_t(result.candidates_evaluated);
+           } else {
+             ++server.stats().bad_requests;
+           }
+           reply.t0 = server.map().newestStamp();
+           reply.T_world_ego = transport::toMsg(server.map().newestPose());
+           reply.plan_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+           server.stats().plan_ms.add(reply.plan_ms);
+           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           server.reply(*plan_ep, meta.client_id, &reply);
+         };
+       },
+       /*heavy=*/true});
+
+  // ---- check
+  auto check_ep = std::make_shared<size_t>(0);
+  *check_ep = server.addEndpoint(
+      {transport::kCheckRequestTopic, &occ4d_msgs_CheckRequest_desc, transport::kCheckReplyTopic,
+       &occ4d_msgs_CheckReply_desc,
+       [&server, check_ep](const void* sample) -> Occ4dServer::Job {
+         const auto& req = *static_cast<const occ4d_msgs_CheckRequest*>(sample);
+         const RequestMeta meta = requestMeta(req.header);
+         const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
+         std::vector<planner::Trajectory> trajectories;
+         std::string pre_error;
+         double t_max = 0.0;
+         for (uint32_t i = 0; i < req.trajectories._length; ++i) {
+           planner::Trajectory tr;
+           const auto& in = req.trajectories._buffer[i].waypoints;
+           for (uint32_t k = 0; k < in._length; ++k) {
+             const auto& w = in._buffer[k];
+             if (!std::isfinite(w.t) || !std::isfinite(w.x) || !std::isfinite(w.y) || !std::isfinite(w.heading)) {
+               pre_error = "trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) + " has NaN/Inf";
+             }
+             tr.waypoints.push_back({w.t, Eigen::Vector2d(w.x, w.y), w.heading, w.speed});
+             t_max = std::max(t_max, w.t);
+           }
+           trajectories.push_back(std::move(tr));
+         }
+         if (trajectories.empty()) pre_error = "no trajectories to check";
+         return [&server, check_ep, meta, ego, trajectories, pre_error, t_max]() {
+           std::string error = pre_error;
+           occ4d_msgs_CheckReply reply{};
+           std::vector<TrajectoryMsg> results;
+           std::vector<occ4d_msgs_EvaluatedTrajectory> msgs;
+           if (error.empty()) checkEgo(ego, &error);
+           if (error.empty()) {
+             const uint32_t steps = uint32_t(std::lround(t_max / server.map().params().layer_dt));
+             if (auto scene = sceneFromMap(server.map(), std::max(1u, steps), &error)) {
+               try {
+                 planner::Planner planner(paramsFor(ego));
+                 planner::CheckRequest cr;
+                 cr.trajectories = trajectories;
+                 cr.ego = planner::EgoState{speedOf(ego, server.map()), ego.curvature};
+                 const planner::CheckResult r = planner.check(*scene, cr);
+                 if (!r.ok) {
+                   error = r.error;
+                 } else {
+                   results.resize(r.evaluations.size());
+                   for (size_t i = 0; i < results.size(); ++i) results[i].fill(r.evaluations[i]);
+                 }
+               } catch (const std::exception& e) {
+                 error = e.what();
+               }
+             }
+           }
+           if (!error.empty()) ++server.stats().bad_requests;
+           for (auto& r : results) msgs.push_back(r.msg);
+           setSeq(reply.results, msgs);
+           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           server.reply(*check_ep, meta.client_id, &reply);
+         };
+       },
+       /*heavy=*/true});
+
+  // ---- rollout
+  auto rollout_ep = std::make_shared<size_t>(0);
+  *rollout_ep = server.addEndpoint(
+      {transport::kRolloutRequestTopic, &occ4d_msgs_RolloutRequest_desc, transport::kRolloutReplyTopic,
+       &occ4d_msgs_RolloutReply_desc,
+       [&server, rollout_ep, forecaster](const void* sample) -> Occ4dServer::Job {
+         const auto& req = *static_cast<const occ4d_msgs_RolloutRequest*>(sample);
+         const RequestMeta meta = requestMeta(req.header);
+         const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
+         const int8_t command = req.command;
+         const uint32_t steps = req.steps;
+         const uint32_t horizon = req.horizon_steps ? req.horizon_steps : 4;
+         return [&server, rollout_ep, forecaster, meta, ego, command, steps, horizon]() {
+           std::string error;
+           occ4d_msgs_RolloutReply reply{};
+           std::vector<TrajectoryMsg> plans;
+           std::vector<occ4d_msgs_RolloutStepResult> step_msgs;
+           std::vector<occ4d_msgs_PlanWaypoint> executed;
+           if (checkEgo(ego, &error)) {
+             if (steps < 1 || steps > kMaxRolloutSteps)
+               error = "steps must be in 1.." + std::to_string(kMaxRolloutSteps);
+             else if (command < -1 || command > 2)
+               error = "command must be -1 (none), 0 left, 1 forward or 2 right";
+             else if (!forecaster)
+               error = "rollout needs the server's own forecaster (config forecaster is 'none')";
+           }
+           std::vector<ObservedFrame> history;
+           if (error.empty()) {
+             history = forecaster->latestHistory();
+             if (history.empty()) error = "rollout needs observations: none received yet (publish ObservationFrames)";
+           }
+           planner::RolloutResult result;
+           std::vector<uint32_t> voxels_per_step;
+           if (error.empty()) {
+             try {
+               const double dt = server.config().map.layer_dt;
+               // The executed steps so far, as (dx, dy) in the ego frame of the step before: with the
+               // plan's own next steps this is the action condition of the next forecast (eq. 3-4).
+               std::vector<Eigen::Vector2d> executed_steps;
+               auto forecast_scene = [&](const planner::RolloutAction* a, std::string* err) -> std::optional<planner::PlanningScene> {
+                 ActionCondition action;
+                 size_t done = 0;
+                 Eigen::Isometry2d T_start_ego = Eigen::Isometry2d::Identity();
+                 if (a) {
+                   executed_steps.push_back(a->T_prev_ego.translation());
+                   done = executed_steps.size();
+                   action = a->action;
+                   T_start_ego = a->T_start_ego;
+                   std::vector<Eigen::Vector2d> traj = executed_steps;
+                   traj.insert(traj.end(), a->action.trajectory.begin(), a->action.trajectory.end());
+                   action.trajectory = traj;
+                 }
+                 forecast::ForecastResult fr;
+                 const forecast::Horizon h{uint32_t(done + horizon), dt};
+                 const auto st = forecaster->forecaster().forecast(history, action, h, history.back().grid, fr);
+                 if (!st.ok()) {
+                   *err = "forecaster: " + st.message;
+                   return std::nullopt;
+                 }
+                 planner::PlanningScene scene;
+                 const Eigen::Isometry2d T_ego_start = T_start_ego.inverse();
+                 uint32_t n = 0;
+                 for (uint32_t j = 1; j <= horizon; ++j) {
+                   const ForecastStep& s = fr.frame.steps[done + j];
+                   std::vector<planner::BevVoxel> vox;
+                   vox.reserve(s.occupancy.voxels.size());
+                   for (const auto& v : s.occupancy.voxels) {
+                     const Eigen::Vector3f p = fr.frame.grid.centerOfIndex(v.index);
+                     const Eigen::Vector2d q = T_ego_start * Eigen::Vector2d(p.x(), p.y());
+                     vox.push_back({Eigen::Vector3f(float(q.x()), float(q.y()), p.z()), v.cls, v.probability});
+                   }
+                   n += uint32_t(vox.size());
+                   scene.layers.push_back(
+                       planner::rasterizeVoxels(scene.grid, j * dt, vox, fr.frame.grid.voxel_size.x()));
+                 }
+                 voxels_per_step.push_back(n);
+                 return scene;
+               };
+               std::string err;
+               auto initial = forecast_scene(nullptr, &err);
+               if (!initial) {
+                 error = err;
+               } else {
+                 planner::Planner planner(paramsFor(ego));
+                 planner::PlanRequest pr;
+                 pr.ego = {speedOf(ego, server.map()), ego.curvature};
+                 pr.command = commandOf(command);
+                 result = planner.rollout(*initial, pr, int(steps),
+                                          [&](const planner::RolloutAction& a, std::string* e) { return forecast_scene(&a, e); });
+                 if (!result.ok) error = result.error;
+               }
+             } catch (const std::exception& e) {
+               error = e.what();
+             }
+           }
+           if (error.empty()) {
+             plans.resize(result.steps.size());
+             for (size_t i = 0; i < result.steps.size(); ++i) {
+               plans[i].fill(result.steps[i].plan.best);
+               const auto& T = result.steps[i].T_start_ego;
+               step_msgs.push_back({result.steps[i].t, T.translation().x(), T.translation().y(),
+                                    std::atan2(T.linear()(1, 0), T.linear()(0, 0)), plans[i].msg,
+                                    i < voxels_per_step.size() ? voxels_per_step[i] : 0u});
+             }
+             for (const auto& w : result.executed_start)
+               executed.push_back({w.t, w.p_ego.x(), w.p_ego.y(), w.heading, w.speed, false, 0.0});
+           } else {
+             ++server.stats().bad_requests;
+           }
+           setSeq(reply.steps, step_msgs);
+           setSeq(reply.executed, executed);
+           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           server.reply(*rollout_ep, meta.client_id, &reply);
+         };
+       },
+       /*heavy=*/true});
+}
+
+}  // namespace occ4d::server

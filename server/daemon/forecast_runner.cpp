@@ -1,0 +1,86 @@
+#include "forecast_runner.hpp"
+
+#include <spdlog/spdlog.h>
+
+namespace occ4d::server {
+
+ForecastRunner::ForecastRunner(Occ4dServer& server, std::unique_ptr<forecast::Forecaster> forecaster)
+    : server_(server), forecaster_(std::move(forecaster)) {
+  server_.setObservationHandler([this](const std::string& source, uint64_t seq, ObservedFrame frame) {
+    onObservation(source, seq, std::move(frame));
+  });
+}
+
+ForecastRunner::~ForecastRunner() { stop(); }
+
+void ForecastRunner::start() { thread_ = std::thread([this] { run(); }); }
+
+void ForecastRunner::stop() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void ForecastRunner::onObservation(const std::string& source, uint64_t seq, ObservedFrame frame) {
+  {
+    std::lock_guard lock(mutex_);
+    auto& h = history_[source];
+    if (!h.empty() && frame.stamp <= h.back().stamp) {
+      // Out of order or repeated: a forecaster needs strictly increasing stamps; start over.
+      spdlog::warn("observation {} of '{}' at {:.3f} s is not newer than the last one ({:.3f} s); history restarted",
+                   seq, source, frame.stamp, h.back().stamp);
+      h.clear();
+    }
+    h.push_back(std::move(frame));
+    while (h.size() > size_t(server_.config().forecast_history)) h.pop_front();
+    pending_[source] = seq;
+    last_source_ = source;
+  }
+  cv_.notify_one();
+}
+
+std::vector<ObservedFrame> ForecastRunner::latestHistory() const {
+  std::lock_guard lock(mutex_);
+  auto it = history_.find(last_source_);
+  if (it == history_.end()) return {};
+  return {it->second.begin(), it->second.end()};
+}
+
+void ForecastRunner::run() {
+  const forecast::Horizon horizon{uint32_t(server_.config().forecast_horizon), server_.config().map.layer_dt};
+  for (;;) {
+    std::string source;
+    uint64_t seq = 0;
+    std::vector<ObservedFrame> history;
+    {
+      std::unique_lock lock(mutex_);
+      cv_.wait(lock, [this] { return stopping_ || !pending_.empty(); });
+      if (stopping_) return;
+      auto it = pending_.begin();
+      source = it->first;
+      seq = it->second;
+      pending_.erase(it);
+      const auto& h = history_[source];
+      history.assign(h.begin(), h.end());
+    }
+    forecast::ForecastResult result;
+    const auto t0 = std::chrono::steady_clock::now();
+    const forecast::Status st = forecaster_->forecast(history, ActionCondition{}, horizon, history.back().grid, result);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (!st.ok()) {
+      spdlog::warn("forecaster '{}' refused the history of '{}': {}", forecaster_->name(), source, st.message);
+      continue;
+    }
+    server_.stats().forecast_ms.add(ms);
+    result.frame.source_id = source + "/" + std::string(forecaster_->name());
+    result.frame.sequence = forecasts_made_[source]++;
+    server_.ingestForecast(result.frame);
+    spdlog::debug("forecast from observation {} of '{}' ({} frames of history) in {:.1f} ms", seq, source,
+                  history.size(), ms);
+  }
+}
+
+}  // namespace occ4d::server
