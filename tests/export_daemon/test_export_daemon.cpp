@@ -1,0 +1,385 @@
+// Export, render, dashboard and auto-export of a running occ4d-server (a separate process): the
+// demo scene's oracle forecast goes in over DDS, the layers come out as files under the server's
+// export directory, as streamed PCD bytes, as PNG/GIF renders and on the dashboard's /metrics.
+
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <random>
+#include <thread>
+
+#include "../integration/process.hpp"
+#include "occ4d/client/client.hpp"
+#include "occ4d/client/export.hpp"
+#include "occ4d/client/publisher.hpp"
+#include "occ4d/export/export.hpp"
+#include "occ4d/model/classes.hpp"
+#include "occ4d/scene/box_scene.hpp"
+// After Eigen: <resolv.h> (pulled in by httplib) defines a macro `_res` that Eigen uses as a name.
+#include <httplib.h>
+
+using namespace occ4d;
+using occ4d::testing::ChildProcess;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Each test has its own DDS domain so that ctest -j cannot cross them.
+constexpr int kDomainCli = 121;
+constexpr int kDomainRefuseStream = 122;
+constexpr int kDomainRender = 123;
+constexpr int kDomainDashboard = 124;
+constexpr int kDomainAuto = 125;
+
+/// A port the OS says is free right now.
+int freePort() {
+  const int s = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = 0;
+  if (bind(s, reinterpret_cast<sockaddr*>(&a), sizeof(a)) != 0) {
+    close(s);
+    return -1;
+  }
+  socklen_t len = sizeof(a);
+  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
+  const int port = ntohs(a.sin_port);
+  close(s);
+  return port;
+}
+
+class TempDir {
+ public:
+  TempDir() {
+    std::random_device rd;
+    path_ = fs::temp_directory_path() / ("occ4d-export-daemon-" + std::to_string(::getpid()) + "-" + std::to_string(rd()));
+    fs::create_directories(path_ / "exports");
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  fs::path root() const { return path_; }
+  fs::path exports() const { return path_ / "exports"; }
+
+ private:
+  fs::path path_;
+};
+
+client::Options options(int domain) {
+  client::Options o;
+  o.domain_id = domain;
+  o.timeout = 10000ms;
+  return o;
+}
+
+struct Running {
+  std::unique_ptr<ChildProcess> server;
+  int dashboard_port = -1;
+};
+
+/// Starts occ4d-server with its export directory under `dir` and the dashboard on a free port,
+/// then publishes the demo scene's oracle forecast issued at t = 0 (layers 0..6, t = 0..3 s) and
+/// waits until it is fused.
+Running startAndFeed(int domain, const TempDir& dir, std::vector<std::string> extra = {}) {
+  Running r;
+  r.dashboard_port = freePort();
+  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn",
+                                   "--set", "export_dir=" + dir.exports().string(),
+                                   "--set", "dashboard.enabled=true",
+                                   "--set", "dashboard.port=" + std::to_string(r.dashboard_port)};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  r.server = std::make_unique<ChildProcess>(argv);
+  EXPECT_TRUE(r.server->waitForOutput("ready", 20s)) << r.server->output();
+
+  client::FramePublisher pub(options(domain));
+  EXPECT_TRUE(pub.waitForServer(10s));
+  client::Client c(options(domain));
+  pub.publish(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "oracle", 0));
+  const auto deadline = std::chrono::steady_clock::now() + 30s;
+  while (c.status().frames_fused < 1) {
+    if (std::chrono::steady_clock::now() > deadline) {
+      ADD_FAILURE() << "frame never fused";
+      break;
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  return r;
+}
+
+/// Runs the occ4d CLI; returns its exit code and output.
+std::pair<int, std::string> runCli(int domain, std::vector<std::string> args) {
+  std::vector<std::string> argv = {OCC4D_CLI_EXE, "--domain", std::to_string(domain), "--timeout-ms", "10000"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  ChildProcess p(argv);
+  const int rc = p.wait(60s);
+  return {rc, p.output()};
+}
+
+/// Points of the lead car (class car, x = 20 + 8 t, y = 0) in a world-frame layer at time t.
+size_t leadCarPoints(const exporter::LayerCloud& cloud, double t) {
+  const double x = 20.0 + 8.0 * t;
+  size_t n = 0;
+  for (const auto& p : cloud.points)
+    if (p.label == uint8_t(SemanticClass::kCar) && std::abs(p.x - x) < 2.5 && std::abs(p.y) < 1.2 && p.probability > 0.5) ++n;
+  return n;
+}
+
+exporter::LayerCloud readPcdBytes(const std::vector<uint8_t>& bytes, const fs::path& tmp) {
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+  }
+  std::string error;
+  auto cloud = exporter::readPcd(tmp.string(), &error);
+  EXPECT_TRUE(cloud.has_value()) << error;
+  return cloud ? *cloud : exporter::LayerCloud{};
+}
+
+/// Width and height from a PNG's IHDR; {0,0} if the signature is not PNG's.
+std::pair<uint32_t, uint32_t> pngSize(const std::vector<uint8_t>& b) {
+  static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (b.size() < 24 || !std::equal(sig, sig + 8, b.begin())) return {0, 0};
+  auto be32 = [&](size_t i) { return uint32_t(b[i]) << 24 | uint32_t(b[i + 1]) << 16 | uint32_t(b[i + 2]) << 8 | b[i + 3]; };
+  return {be32(16), be32(20)};
+}
+
+}  // namespace
+
+TEST(ExportDaemon, CliExportWritesLayersUnderTheExportDirThatLoadBack) {
+  TempDir dir;
+  Running run = startAndFeed(kDomainCli, dir);
+
+  const auto [rc, out] = runCli(kDomainCli, {"--json", "export", "--layers", "all", "--format", "pcd_binary,ot,ply",
+                                             "--prefix", "run1/"});
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out.substr(out.find('{')));
+  const auto written = j.at("written").get<std::vector<std::string>>();
+  // Layers 0..6 (t = 0..3 s), three formats each.
+  ASSERT_EQ(written.size(), 7u * 3u) << out;
+  size_t pcds = 0;
+  for (const auto& w : written) {
+    EXPECT_EQ(w.rfind("run1/layer_", 0), 0u) << w;
+    const fs::path p = dir.exports() / w;
+    ASSERT_TRUE(fs::is_regular_file(p)) << p;
+    if (p.extension() != ".pcd") continue;
+    ++pcds;
+    std::string error;
+    const auto cloud = exporter::readPcd(p.string(), &error);
+    ASSERT_TRUE(cloud) << error;
+    ASSERT_FALSE(cloud->points.empty()) << p;
+    const double t = cloud->points.front().t;
+    EXPECT_GT(leadCarPoints(*cloud, t), 20u) << p << " has no lead car at x = " << 20 + 8 * t;
+  }
+  EXPECT_EQ(pcds, 7u);
+  std::string error;
+  const auto ot = exporter::readOt((dir.exports() / "run1" / "layer_+2_t1.000s.ot").string(), &error);
+  ASSERT_TRUE(ot) << error;
+  EXPECT_GT(leadCarPoints(*ot, 1.0), 20u);
+
+  // Human output names the files; one layer in the ego frame (the ego is at x = 0 at t = 0).
+  const auto [rc2, out2] = runCli(kDomainCli, {"export", "--layers", "2", "--ego", "--prefix", "ego_"});
+  ASSERT_EQ(rc2, 0) << out2;
+  EXPECT_NE(out2.find("wrote 1 file"), std::string::npos) << out2;
+  EXPECT_NE(out2.find("ego_layer_+2_t1.000s.pcd"), std::string::npos) << out2;
+  EXPECT_TRUE(fs::is_regular_file(dir.exports() / "ego_layer_+2_t1.000s.pcd"));
+
+  // Mistakes are refused with what to fix, and the server lives on.
+  const auto [rc3, out3] = runCli(kDomainCli, {"export", "--format", "xyz"});
+  EXPECT_EQ(rc3, 1);
+  EXPECT_NE(out3.find("unknown export format 'xyz'"), std::string::npos) << out3;
+  const auto [rc4, out4] = runCli(kDomainCli, {"export", "--layers", "99"});
+  EXPECT_EQ(rc4, 1);
+  EXPECT_NE(out4.find("layer key 99 is not in the map"), std::string::npos) << out4;
+  const auto [rc5, out5] = runCli(kDomainCli, {"export", "--layers", "1", "--relative", "--prefix", "rel/"});
+  ASSERT_EQ(rc5, 0) << out5;
+  EXPECT_TRUE(fs::is_regular_file(dir.exports() / "rel" / "layer_+1_t0.500s.pcd")) << out5;
+  const auto [rc6, out6] = runCli(kDomainCli, {"status"});
+  EXPECT_EQ(rc6, 0) << out6;
+}
+
+TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
+  TempDir dir;
+  Running run = startAndFeed(kDomainRefuseStream, dir);
+  client::ExportClient c(options(kDomainRefuseStream));
+
+  for (const std::string bad : {"../escape", "/tmp/abs_", "a/../../b"}) {
+    client::ExportOptions o;
+    o.prefix = bad;
+    try {
+      c.exportLayers(o);
+      ADD_FAILURE() << "prefix '" << bad << "' was accepted";
+    } catch (const client::Error& e) {
+      EXPECT_EQ(e.kind(), client::Error::Kind::kBadRequest);
+      EXPECT_NE(std::string(e.what()).find("name_prefix '" + bad + "' is refused"), std::string::npos) << e.what();
+    }
+  }
+  for (const auto& e : fs::directory_iterator(dir.root()))
+    EXPECT_EQ(e.path().filename(), "exports") << "something was written outside the export dir: " << e.path();
+  EXPECT_TRUE(fs::is_empty(dir.exports()));
+
+  // Stream: relative keys 0 and 2 = layers at t = 0 and 1 s, binary and ascii.
+  client::ExportOptions o;
+  o.keys = {0, 2};
+  o.relative = true;
+  o.formats = {"pcd_binary", "pcd_ascii"};
+  const auto layers = c.streamLayers(o);
+  ASSERT_EQ(layers.size(), 4u);
+  EXPECT_TRUE(fs::is_empty(dir.exports())) << "stream mode must not write on the server";
+  for (const auto& l : layers) {
+    EXPECT_TRUE(l.key == 0 || l.key == 2) << l.key;
+    EXPECT_DOUBLE_EQ(l.t, 0.5 * double(l.key));
+    const std::string head(l.bytes.begin(), l.bytes.begin() + std::min<size_t>(l.bytes.size(), 600));
+    EXPECT_NE(head.find("FIELDS x y z label probability flow_x flow_y flow_z t"), std::string::npos) << head;
+    EXPECT_NE(head.find(l.format == "pcd_ascii" ? "DATA ascii" : "DATA binary"), std::string::npos) << l.format;
+    const auto cloud = readPcdBytes(l.bytes, dir.root() / "streamed.pcd");
+    EXPECT_GT(leadCarPoints(cloud, l.t), 20u) << "layer " << l.key << " " << l.format;
+  }
+
+  // Stream mode refuses formats it cannot stream; the CLI writes streamed files locally.
+  o.formats = {"ot"};
+  EXPECT_THROW(c.streamLayers(o), client::Error);
+  const fs::path local = dir.root() / "local";
+  const auto [rc, out] = runCli(kDomainRefuseStream, {"--json", "export", "--layers", "3", "--stream", "--out", local.string()});
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out.substr(out.find('{')));
+  ASSERT_EQ(j.at("files").size(), 1u) << out;
+  const fs::path f = j["files"][0]["path"].get<std::string>();
+  EXPECT_EQ(f, local / "layer_+3_t1.500s.pcd");
+  std::string error;
+  const auto cloud = exporter::readPcd(f.string(), &error);
+  ASSERT_TRUE(cloud) << error;
+  EXPECT_GT(leadCarPoints(*cloud, 1.5), 20u);
+  const auto [rc2, out2] = runCli(kDomainRefuseStream, {"export", "--prefix", "../escape"});
+  EXPECT_EQ(rc2, 1);
+  EXPECT_NE(out2.find("refused"), std::string::npos) << out2;
+}
+
+TEST(ExportDaemon, RenderReturnsPngAndGifBytes) {
+  TempDir dir;
+  Running run = startAndFeed(kDomainRender, dir);
+  client::ExportClient c(options(kDomainRender));
+
+  client::RenderOptions o;
+  o.keys = {2};
+  o.mode = "bev";
+  o.range_m = 20;
+  o.px_per_m = 4;
+  const auto bev = c.renderImage(o);
+  EXPECT_EQ(bev.mime, "image/png");
+  EXPECT_EQ(pngSize(bev.bytes), std::make_pair(160u, 160u));
+
+  o.keys = {0, 1, 2};
+  o.relative = true;
+  o.mode = "strip";
+  const auto strip = c.render(o);
+  EXPECT_EQ(pngSize(strip), std::make_pair(3u * 160u + 2u * 4u, 160u));  // 4 px separators
+
+  o.mode = "gif";
+  o.keys.clear();
+  const auto gif = c.renderImage(o);
+  EXPECT_EQ(gif.mime, "image/gif");
+  ASSERT_GT(gif.bytes.size(), 13u);
+  EXPECT_EQ(std::string(gif.bytes.begin(), gif.bytes.begin() + 6), "GIF89a");
+  EXPECT_EQ(gif.bytes[6] | gif.bytes[7] << 8, 160);  // logical screen width
+
+  o.mode = "movie";
+  EXPECT_THROW(c.render(o), client::Error);
+  o.mode = "bev";
+  o.keys = {42};
+  o.relative = false;
+  try {
+    c.render(o);
+    ADD_FAILURE() << "unknown layer rendered";
+  } catch (const client::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("layer key 42 is not in the map"), std::string::npos) << e.what();
+  }
+
+  const fs::path png = dir.root() / "bev.png";
+  const auto [rc, out] = runCli(kDomainRender, {"render", "--layers", "1", "--range", "30", "--out", png.string()});
+  ASSERT_EQ(rc, 0) << out;
+  std::ifstream in(png, std::ios::binary);
+  const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(pngSize(bytes), std::make_pair(300u, 300u));
+  const auto [rc2, out2] = runCli(kDomainRender, {"render", "--mode", "gif", "--out", (dir.root() / "x.png").string()});
+  EXPECT_EQ(rc2, 1);
+  EXPECT_NE(out2.find("name the output .gif"), std::string::npos) << out2;
+}
+
+TEST(ExportDaemon, DashboardServesMetricsAndLayerImages) {
+  TempDir dir;
+  Running run = startAndFeed(kDomainDashboard, dir);
+  httplib::Client http("127.0.0.1", run.dashboard_port);
+  http.set_connection_timeout(2, 0);
+  std::string metrics;
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (auto res = http.Get("/metrics"); res && res->status == 200) {
+      metrics = res->body;
+      if (metrics.find("occ4d_frames_fused_total 1\n") != std::string::npos) break;
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  EXPECT_NE(metrics.find("occ4d_frames_fused_total 1\n"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("occ4d_rejected_frames_total{reason=\"time_backwards\"} 0"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("occ4d_layers 7"), std::string::npos) << metrics;
+
+  // Current and future layers (keys 0..6) have images; /layer/<key>.png is a PNG.
+  nlohmann::json stats;
+  const auto d2 = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < d2) {
+    if (auto res = http.Get("/stats.json"); res && res->status == 200) {
+      stats = nlohmann::json::parse(res->body);
+      if (res->body.find("\"images\"") != std::string::npos && stats["images"].size() == 7) break;
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_EQ(stats["images"].size(), 7u) << stats.dump();
+  auto img = http.Get("/layer/2.png");
+  ASSERT_TRUE(img);
+  ASSERT_EQ(img->status, 200);
+  const std::vector<uint8_t> png(img->body.begin(), img->body.end());
+  EXPECT_EQ(pngSize(png), std::make_pair(512u, 512u));
+}
+
+TEST(ExportDaemon, AutoExportWritesRunDirectories) {
+  TempDir dir;
+  Running run = startAndFeed(kDomainAuto, dir, {"--set", "auto_export_period_s=1"});
+  const fs::path autodir = dir.exports() / "auto";
+  fs::path run_dir;
+  const auto deadline = std::chrono::steady_clock::now() + 30s;
+  while (run_dir.empty() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(200ms);
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(autodir, ec)) {
+      size_t pcds = 0;
+      for (const auto& f : fs::directory_iterator(e.path(), ec)) pcds += f.path().extension() == ".pcd";
+      if (pcds == 7) run_dir = e.path();
+    }
+  }
+  ASSERT_FALSE(run_dir.empty()) << "no complete run under " << autodir << "\n" << run.server->output();
+  // Run directories are named by UTC stamp, e.g. 20261213T130000.123Z.
+  const std::string name = run_dir.filename().string();
+  EXPECT_EQ(name.size(), 20u) << name;
+  EXPECT_EQ(name[8], 'T') << name;
+  EXPECT_EQ(name.back(), 'Z') << name;
+  std::string error;
+  const auto cloud = exporter::readPcd((run_dir / "layer_+2_t1.000s.pcd").string(), &error);
+  ASSERT_TRUE(cloud) << error;
+  EXPECT_GT(leadCarPoints(*cloud, 1.0), 20u);
+  // Runs keep coming, and at most 10 are kept.
+  std::this_thread::sleep_for(2500ms);
+  size_t runs = 0;
+  for (const auto& e : fs::directory_iterator(autodir)) runs += e.is_directory();
+  EXPECT_GE(runs, 2u);
+  EXPECT_LE(runs, 10u);
+}
