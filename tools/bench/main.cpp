@@ -39,12 +39,8 @@ class CollectingReporter : public benchmark::BenchmarkReporter {
       const double iters = double(run.iterations);
       r.real_time_ms = run.real_accumulated_time / iters * 1e3;
       r.cpu_time_ms = run.cpu_accumulated_time / iters * 1e3;
-      for (const auto& [k, c] : run.counters) {
-        double v = c.value;
-        if (c.flags & benchmark::Counter::kIsRate) v /= run.real_accumulated_time;
-        if ((c.flags & benchmark::Counter::kAvgIterations) && iters > 0) v /= iters;
-        r.counters[k] = v;
-      }
+      // Counters reach reporters already finished (rates divided by time, averages taken).
+      for (const auto& [k, c] : run.counters) r.counters[k] = c.value;
       collected.push_back(std::move(r));
     }
   }

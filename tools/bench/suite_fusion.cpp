@@ -137,8 +137,9 @@ void summary(const std::vector<RunResult>& runs, bool json) {
   if (fast_fine && naive_fine) {
     const double r_fast = fast_fine->counters.at("map_voxel_updates/s");
     const double r_naive = naive_fine->counters.at("map_voxel_updates/s");
-    std::printf("  512x512x40 x 5 steps: fast %.1f ms/frame; occupied-voxel rate %.2e/s vs naive per-voxel rate %.2e/s\n",
-                fast_fine->real_time_ms, r_fast, r_naive);
+    std::printf("  512x512x40 x 5 steps: fast %.1f ms/frame (%.2e occupied map-voxel updates/s); naive, 1 step: %.1f ms "
+                "(%.2e covered-voxel updates/s)\n",
+                fast_fine->real_time_ms, r_fast, naive_fine->real_time_ms, r_naive);
   }
 }
 
