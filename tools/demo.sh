@@ -36,8 +36,8 @@ echo
 echo "== flow at the lead car now: backward flow points back along its motion; follow it 1.5 s"
 q flow 40 0 -1 --t 0 --follow 1.5
 echo
-echo "== occupied voxels around the pedestrian crossing at x = 30 in 1 s"
-q box 28 -6 -1.5 32 2 1 --t 1
+echo "== occupied voxels in a box around where the lead car will be in 1 s (truth: x = 48)"
+q box 44 -2 -1.5 52 2 1 --t 1
 echo
 echo "== the safest trajectory over the next 2 s, keeping the lane"
 q plan --command forward --horizon 4 --top-k 2
