@@ -40,6 +40,15 @@ inline occ4d_msgs_ReplyHeader replyHeader(const RequestMeta& meta, int32_t statu
   return h;
 }
 
+/// Points a DDS sequence at `storage` without handing it ownership (the sample is written before
+/// `storage` goes away).
+template <typename Seq, typename Vec>
+void setSeq(Seq& seq, Vec& storage) {
+  seq._buffer = storage.data();
+  seq._length = seq._maximum = uint32_t(storage.size());
+  seq._release = false;
+}
+
 /// Points of a request: finite and not too many, else a message for the sender.
 bool checkPoints(const occ4d_msgs_Vec3* points, uint32_t n, uint32_t max_points, std::string* error);
 

@@ -21,13 +21,6 @@ namespace {
 constexpr uint32_t kDefaultHorizonSteps = 6;
 constexpr uint32_t kMaxRolloutSteps = 20;
 
-template <typename Seq, typename Vec>
-void setSeq(Seq& seq, Vec& storage) {
-  seq._buffer = storage.data();
-  seq._length = seq._maximum = uint32_t(storage.size());
-  seq._release = false;
-}
-
 struct EgoCopy {
   double speed, curvature, length, width;
 };

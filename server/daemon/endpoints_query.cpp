@@ -50,13 +50,6 @@ std::vector<Eigen::Vector3d> copyPoints(const occ4d_msgs_Vec3* p, uint32_t n) {
 
 occ4d_msgs_Vec3 vec(const Eigen::Vector3f& v) { return {double(v.x()), double(v.y()), double(v.z())}; }
 
-template <typename Seq, typename Vec>
-void setSeq(Seq& seq, Vec& storage) {
-  seq._buffer = storage.data();
-  seq._length = seq._maximum = uint32_t(storage.size());
-  seq._release = false;
-}
-
 double elapsedMs(const RequestMeta& m) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m.received).count();
 }

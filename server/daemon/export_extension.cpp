@@ -35,13 +35,6 @@ constexpr size_t kMaxStreamBytes = size_t(64) << 20;
 constexpr size_t kMaxRequestKeys = 1024;
 constexpr size_t kMaxFormats = 16;
 
-template <typename Seq, typename Vec>
-void setSeq(Seq& seq, Vec& storage) {
-  seq._buffer = storage.data();
-  seq._length = seq._maximum = uint32_t(storage.size());
-  seq._release = false;
-}
-
 struct LayerSelection {
   std::vector<int64_t> keys;
   bool relative = false;
