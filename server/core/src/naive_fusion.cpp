@@ -23,12 +23,12 @@ size_t NaiveLayeredMap::fuse(const ForecastFrame& frame) {
       tree->setClampingThresMax(1.0 - 1e-6);
     }
     const float w = float(params_.fusion.weight(step.j));
+    octomap::OcTreeKey lo{0, 0, 0}, hi{0, 0, 0};
+    if (!tree->coordToKeyChecked(octomap::point3d(box.min().x(), box.min().y(), box.min().z()), lo) ||
+        !tree->coordToKeyChecked(octomap::point3d(box.max().x(), box.max().y(), box.max().z()), hi))
+      continue;  // a grid reaching past the octree's addressable range: the reference does not cover it
     for (size_t i = 0; i < step.occupancy.voxels.size(); ++i)
       report_of_cell[step.occupancy.voxels[i].index] = int32_t(i);
-
-    octomap::OcTreeKey lo, hi;
-    tree->coordToKeyChecked(octomap::point3d(box.min().x(), box.min().y(), box.min().z()), lo);
-    tree->coordToKeyChecked(octomap::point3d(box.max().x(), box.max().y(), box.max().z()), hi);
     for (unsigned kx = lo[0]; kx <= hi[0]; ++kx)
       for (unsigned ky = lo[1]; ky <= hi[1]; ++ky)
         for (unsigned kz = lo[2]; kz <= hi[2]; ++kz) {
