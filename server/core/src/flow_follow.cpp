@@ -28,12 +28,12 @@ std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> instanceAround(const La
                                                                       size_t max_voxels, float max_extent) {
   std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> out;  // (centre, flow)
   std::unordered_set<octomap::OcTreeKey, KeyHash> seen;
-  std::deque<octomap::OcTreeKey> todo{seed};
+  std::deque<octomap::OcTreeKey> frontier{seed};
   seen.insert(seed);
   const Eigen::Vector3f seed_c = tree.centerOf(seed);
-  while (!todo.empty() && out.size() < max_voxels) {
-    const octomap::OcTreeKey k = todo.front();
-    todo.pop_front();
+  while (!frontier.empty() && out.size() < max_voxels) {
+    const octomap::OcTreeKey k = frontier.front();
+    frontier.pop_front();
     const LayerNode* n = tree.findLeaf(k);
     if (!n || n->getLogOdds() <= threshold_log_odds || !isMovableClass(n->cls)) continue;
     const Eigen::Vector3f c = tree.centerOf(k);
@@ -44,7 +44,7 @@ std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> instanceAround(const La
         for (int dz = -1; dz <= 1; ++dz) {
           if (!dx && !dy && !dz) continue;
           const octomap::OcTreeKey nk{uint16_t(k[0] + dx), uint16_t(k[1] + dy), uint16_t(k[2] + dz)};
-          if (seen.insert(nk).second) todo.push_back(nk);
+          if (seen.insert(nk).second) frontier.push_back(nk);
         }
   }
   return out;
