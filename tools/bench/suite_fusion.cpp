@@ -88,7 +88,7 @@ void BM_Fast(benchmark::State& state) {
   server::TimeLayeredMap map(paramsFor(c.map_resolution));
   size_t i = 0, updates = 0;
   for (auto _ : state) {
-    ForecastFrame f = frames[i % frames.size()];
+    ForecastFrame& f = frames[i % frames.size()];  // in place: copying 160 k voxels is not fusion work
     f.stamp = 0.5 * double(i);
     const auto st = map.fuse(f);
     updates += st.map_reports;

@@ -1,12 +1,19 @@
 // occ4d-plan-eval: open-loop planning on simulated sequences, Drive-OccWorld Table 4 style.
 //
-//   occ4d-plan-eval -n 300 --seed 1
+//   occ4d-plan-eval -n 300 --seed 1                                   (oracle BEV only)
+//   occ4d-plan-eval -n 300 --seed 1 --forecast oracle --forecast kinematic --forecast static
 //
-// Per sequence (tools/sim, 0.5 s steps, 6 future steps = 3 s) the planner gets oracle BEV layers
-// (the ground-truth future occupancy, rasterised with rasterizeOccupancy: inflated movable boxes
-// as movable, driveable-surface voxels as road, every non-ground voxel as volume), the ego's
-// present speed and curvature (from its last two poses) and ST-P3's command (from the
-// ground-truth trajectory, as in the paper). Its trajectory is scored against the ground-truth
+// Per sequence (tools/sim, 0.5 s steps, 6 future steps = 3 s) the planner gets BEV layers from a
+// source of future occupancy, the ego's present speed and curvature (from its last two poses) and
+// ST-P3's command (from the ground-truth trajectory, as in the paper). Sources:
+//   oracle     the ground-truth future, rasterised with rasterizeOccupancy (inflated movable boxes
+//              as movable, driveable-surface voxels as road, every non-ground voxel as volume);
+//   kinematic  model/forecast's kinematic forecaster on the observed history (the simulator's
+//              observation model: occlusion, dropout, noise), with no action condition -- the
+//              planner's own future is what is being chosen, and the ground truth must not leak;
+//              each forecast instance is filled to its oriented box, like the oracle's labels;
+//   static     the present observation held for every future step (a floor for forecasting).
+// Every source plans on the same sequences in one run. Its trajectory is scored against the ground-truth
 // ego trajectory with model/metrics (L2, collision of the ego footprint with ground-truth movable
 // occupancy, not counting steps where the ground truth itself collides), beside a baseline that
 // holds the present speed straight ahead. The paper's figures are printed beside for reference:
@@ -20,6 +27,8 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/forecast/forecaster.hpp"
+#include "occ4d/forecast/instances.hpp"
 #include "occ4d/metrics/planning.hpp"
 #include "occ4d/model/classes.hpp"
 #include "occ4d/planner/planner.hpp"
@@ -49,6 +58,54 @@ planner::BevLayer oracleLayer(const planner::BevGrid& bev, const sim::SequenceDa
   return planner::rasterizeOccupancy(bev, j * seq.dt, seq.grid, occ);
 }
 
+/// A forecaster's step as the planner's layer: static voxels as they are, movable ones replaced by
+/// their instance's filled oriented box (the oracle's labels are inflated boxes too).
+planner::BevLayer forecastLayer(const planner::BevGrid& bev, const forecast::ForecastResult& r, int j, double dt) {
+  const ForecastStep& step = r.frame.steps.at(size_t(j));
+  ObservedFrame as_frame;
+  as_frame.grid = r.frame.grid;
+  as_frame.occupancy = step.occupancy;
+  OccupancyGrid occ;
+  occ.free_probability = step.occupancy.free_probability;
+  for (const VoxelReport& v : step.occupancy.voxels)
+    if (!isMovableClass(v.cls)) occ.voxels.push_back(v);
+  for (const VoxelReport& v : forecast::fillInstanceBoxes(as_frame, {})) occ.voxels.push_back(v);
+  return planner::rasterizeOccupancy(bev, j * dt, r.frame.grid, occ);
+}
+
+/// One source of future occupancy the planner is evaluated on, and its scores.
+struct Source {
+  std::string name;                                 ///< oracle | kinematic | static
+  std::unique_ptr<forecast::Forecaster> forecaster; ///< null for the oracle
+  metrics::PlanningAccumulator scores;
+  int collided_sequences = 0;
+  double plan_ms = 0.0;
+  int planned = 0;
+  explicit Source(std::string n, double dt) : name(std::move(n)), scores(dt) {}
+};
+
+/// The BEV layers j = 1..f of `seq` from `src`, or nullopt and *error.
+std::optional<planner::PlanningScene> sceneFor(const Source& src, const planner::BevGrid& bev,
+                                               const sim::SequenceData& seq, std::string* error) {
+  planner::PlanningScene scene;
+  scene.grid = bev;
+  if (!src.forecaster) {
+    for (int j = 1; j <= seq.future; ++j) scene.layers.push_back(oracleLayer(bev, seq, j));
+    return scene;
+  }
+  std::vector<ObservedFrame> history;
+  for (int t = -seq.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(seq, t));
+  forecast::ForecastResult r;
+  const forecast::Status st =
+      src.forecaster->forecast(history, ActionCondition{}, forecast::Horizon{uint32_t(seq.future), seq.dt}, seq.grid, r);
+  if (!st.ok()) {
+    *error = src.name + " forecaster: " + st.message;
+    return std::nullopt;
+  }
+  for (int j = 1; j <= seq.future; ++j) scene.layers.push_back(forecastLayer(bev, r, j, seq.dt));
+  return scene;
+}
+
 // Present speed and curvature from the poses at t = -1 and t = 0 (the ego status ST-P3's sampler
 // starts from).
 planner::EgoState egoState(const sim::SequenceData& seq) {
@@ -75,9 +132,9 @@ std::vector<metrics::BevOccupancy> groundTruthBev(const sim::SequenceData& seq) 
   return bev;
 }
 
-void printRow(const char* name, const metrics::HorizonValues& l2, const metrics::HorizonValues& col) {
-  std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", name, l2.at1, l2.at2, l2.at3,
-              l2.average(), 100 * col.at1, 100 * col.at2, 100 * col.at3, 100 * col.average());
+void printRow(const std::string& label, const metrics::HorizonValues& l2, const metrics::HorizonValues& col) {
+  std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", label.c_str(), l2.at1, l2.at2,
+              l2.at3, l2.average(), 100 * col.at1, 100 * col.at2, 100 * col.at3, 100 * col.average());
 }
 void printPaper(const char* name, double a, double b, double c, double d, double e, double f, double g, double h) {
   std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", name, a, b, c, d, e, f, g, h);
@@ -86,29 +143,38 @@ void printPaper(const char* name, double a, double b, double c, double d, double
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"occ4d-plan-eval: the planner on oracle BEV layers of simulated sequences (Table 4)"};
+  CLI::App app{"occ4d-plan-eval: the planner on simulated sequences, with oracle or forecast BEV layers (Table 4)"};
   int n = 200;
   uint64_t seed = 1;
   std::string layout;
   double max_collision_3s = 0.001;
-  bool verbose = false;
+  bool verbose = false, perfect_observation = false;
   std::vector<double> weights;
+  std::vector<std::string> sources{"oracle"};
   app.add_option("-n,--sequences", n, "number of simulated sequences")->check(CLI::Range(1, 100000));
   app.add_option("--seed", seed, "simulator set seed");
   app.add_option("--layout", layout, "straight | curve | intersection (default: the simulator's mix)");
-  app.add_option("--max-collision-3s", max_collision_3s, "pass bound on the planner's NoAvg collision rate at 3 s");
+  app.add_option("-f,--forecast", sources,
+                 "where the future layers come from: oracle (ground truth) or a forecaster by name (kinematic, "
+                 "static); repeat to compare several on the same sequences (default: oracle)");
+  app.add_flag("--no-observation-noise", perfect_observation,
+               "forecasters see the ground truth of the past instead of the observation model's output");
+  app.add_option("--max-collision-3s", max_collision_3s,
+                 "pass bound on the NoAvg collision rate at 3 s with oracle layers (when oracle is a source)");
   app.add_option("--weights", weights,
                  "per-request cost weights safety headway road volume comfort progress (default: the reference)")
       ->expected(6);
-  app.add_flag("-v,--verbose", verbose, "one line per sequence: ego state, command, final planned vs expert position, costs");
+  app.add_flag("-v,--verbose", verbose, "one line per sequence and source: ego state, command, final planned vs "
+                                        "expert position, costs");
   CLI11_PARSE(app, argc, argv);
 
   sim::SequenceParams sp;
   sp.future = 6;
+  if (perfect_observation) sp.observation.enabled = false;
   if (!layout.empty()) {
     const auto l = sim::layoutFromName(layout);
     if (!l) {
-      std::fprintf(stderr, "occ4d-plan-eval: unknown layout '%s'\n", layout.c_str());
+      std::fprintf(stderr, "occ4d-plan-eval: unknown layout '%s' (straight, curve, intersection)\n", layout.c_str());
       return 2;
     }
     sp.scene.layout = *l;
@@ -117,6 +183,24 @@ int main(int argc, char** argv) {
   if (!sp.isValid(&why)) {
     std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
     return 2;
+  }
+
+  std::vector<Source> evaluated;
+  for (const std::string& name : sources) {
+    for (const Source& s : evaluated)
+      if (s.name == name) {
+        std::fprintf(stderr, "occ4d-plan-eval: --forecast %s given twice\n", name.c_str());
+        return 2;
+      }
+    Source s(name, sp.dt);
+    if (name != "oracle") {
+      s.forecaster = forecast::makeForecaster(name, &why);
+      if (!s.forecaster) {
+        std::fprintf(stderr, "occ4d-plan-eval: --forecast %s: %s (or oracle)\n", name.c_str(), why.c_str());
+        return 2;
+      }
+    }
+    evaluated.push_back(std::move(s));
   }
 
   const planner::Planner plan;
@@ -129,80 +213,129 @@ int main(int argc, char** argv) {
     }
   }
   const planner::CostWeights& used = request_weights ? *request_weights : plan.params().weights;
-  metrics::PlanningAccumulator ours(sp.dt), baseline(sp.dt), expert(sp.dt);
-  int failed = 0, ours_collided_seqs = 0;
-  double plan_ms = 0.0;
+  metrics::PlanningAccumulator baseline(sp.dt);
+  int failed = 0, baseline_collided_seqs = 0;
+  auto collidedAnywhere = [](const metrics::Trajectory& t, const sim::SequenceData& seq,
+                             const std::vector<metrics::BevOccupancy>& bev) {
+    for (uint8_t c : metrics::collisionsPerStep(t, seq.ego_trajectory, bev).collided)
+      if (c) return true;
+    return false;
+  };
   for (int i = 0; i < n; ++i) {
     const sim::SequenceData seq = sim::generateSequence(sp, seed, uint64_t(i));
-    planner::PlanningScene scene;
-    scene.grid = plan.params().grid;
-    for (int j = 1; j <= seq.future; ++j) scene.layers.push_back(oracleLayer(scene.grid, seq, j));
-    planner::PlanRequest req;
-    req.ego = egoState(seq);
-    req.command = seq.command;
-    req.weights = request_weights;
-    const auto t0 = std::chrono::steady_clock::now();
-    const planner::PlanResult r = plan.plan(scene, req);
-    plan_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    if (!r.ok) {
-      std::fprintf(stderr, "%s: plan failed: %s\n", seq.name.c_str(), r.error.c_str());
+    const auto bev = groundTruthBev(seq);
+    const planner::EgoState ego = egoState(seq);
+    metrics::Trajectory straight;
+    for (int j = 1; j <= seq.future; ++j) straight.push_back({ego.speed * j * seq.dt, 0.0});
+    // Score every source on this sequence before any is added, so all rows count the same samples.
+    std::vector<metrics::Trajectory> planned(evaluated.size());
+    bool ok = true;
+    for (size_t k = 0; k < evaluated.size() && ok; ++k) {
+      Source& src = evaluated[k];
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto scene = sceneFor(src, plan.params().grid, seq, &why);
+      if (!scene) {
+        std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), why.c_str());
+        ok = false;
+        break;
+      }
+      planner::PlanRequest req;
+      req.ego = ego;
+      req.command = seq.command;
+      req.weights = request_weights;
+      const planner::PlanResult r = plan.plan(*scene, req);
+      src.plan_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      ++src.planned;
+      if (!r.ok) {
+        std::fprintf(stderr, "%s: %s: plan failed: %s\n", seq.name.c_str(), src.name.c_str(), r.error.c_str());
+        ok = false;
+        break;
+      }
+      for (const planner::Waypoint& w : r.best.trajectory.waypoints) planned[k].push_back(w.p_ego);
+      if (verbose) {
+        const auto& c = r.best.cost;
+        std::printf("%s %-12s %-9s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f "
+                    "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f\n",
+                    seq.name.c_str(), seq.layout.c_str(), src.name.c_str(), ego.speed, ego.curvature,
+                    std::string(commandName(seq.command)).c_str(), planned[k].back().x(), planned[k].back().y(),
+                    seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road,
+                    c.volume, c.comfort, c.progress);
+      }
+    }
+    if (!ok) {
       ++failed;
       continue;
     }
-    metrics::Trajectory planned, straight;
-    for (const planner::Waypoint& w : r.best.trajectory.waypoints) planned.push_back(w.p_ego);
-    for (int j = 1; j <= seq.future; ++j) straight.push_back({req.ego.speed * j * seq.dt, 0.0});
-    const auto bev = groundTruthBev(seq);
-    if (verbose) {
-      const auto& c = r.best.cost;
-      std::printf("%s %-12s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f headway %.2f "
-                  "road %.2f volume %.2f comfort %.2f progress %.2f\n",
-                  seq.name.c_str(), seq.layout.c_str(), req.ego.speed, req.ego.curvature,
-                  std::string(commandName(seq.command)).c_str(), planned.back().x(), planned.back().y(),
-                  seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road, c.volume,
-                  c.comfort, c.progress);
-    }
-    if (!ours.add(planned, seq.ego_trajectory, bev, &why) || !baseline.add(straight, seq.ego_trajectory, bev, &why) ||
-        !expert.add(seq.ego_trajectory, seq.ego_trajectory, bev, &why)) {
+    // Check every trajectory against the metric first so that a failure leaves all rows unchanged.
+    metrics::PlanningAccumulator probe(sp.dt);
+    bool valid = probe.add(straight, seq.ego_trajectory, bev, &why);
+    for (size_t k = 0; k < evaluated.size() && valid; ++k) valid = probe.add(planned[k], seq.ego_trajectory, bev, &why);
+    if (!valid) {
       std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), why.c_str());
       ++failed;
       continue;
     }
-    const auto coll = metrics::collisionsPerStep(planned, seq.ego_trajectory, bev);
-    for (uint8_t c : coll.collided)
-      if (c) {
-        ++ours_collided_seqs;
-        break;
-      }
+    baseline.add(straight, seq.ego_trajectory, bev, &why);
+    if (collidedAnywhere(straight, seq, bev)) ++baseline_collided_seqs;
+    for (size_t k = 0; k < evaluated.size(); ++k) {
+      evaluated[k].scores.add(planned[k], seq.ego_trajectory, bev, &why);
+      if (collidedAnywhere(planned[k], seq, bev)) ++evaluated[k].collided_sequences;
+    }
+    std::fprintf(stderr, "\rocc4d-plan-eval: %d/%d sequences", i + 1, n);
   }
+  std::fprintf(stderr, "\n");
 
-  const metrics::PlanningScores s = ours.scores(), b = baseline.scores();
-  std::printf("occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s, oracle BEV layers\n",
-              s.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str());
+  const metrics::PlanningScores b = baseline.scores();
+  std::string names;
+  for (const Source& s : evaluated) names += (names.empty() ? "" : ", ") + s.name;
+  std::printf("occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s; layers from: %s%s\n",
+              b.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str(), names.c_str(),
+              perfect_observation ? " (forecasters see the true past)" : "");
   std::printf("  weights: safety %g headway %g road %g volume %g comfort %g progress %g%s\n", used.safety, used.headway,
               used.road, used.volume, used.comfort, used.progress, request_weights ? "" : " (reference)");
-  std::printf("  planner: %.2f ms wall per plan on average (cost maps + 1800 sampled, argmin over the command's 600)\n",
-              plan_ms / std::max(1, n - failed));
+  for (const Source& s : evaluated)
+    std::printf("  %-9s %.2f ms wall per sequence on average (forecast + cost maps + 1800 sampled, argmin over the "
+                "command's 600)\n",
+                s.name.c_str(), s.plan_ms / std::max(1, s.planned));
+  auto label = [](const Source& s) {
+    return std::string("occ4d planner, ") + (s.forecaster ? s.name + " forecast" : std::string("oracle BEV"));
+  };
   std::printf("\n  %-34s %-23s | %-5s   %-19s | %s\n", "method", "L2 (m) 1s    2s    3s", "Avg.",
               "Collision (%) 1s 2s 3s", "Avg.");
   std::printf("  NoAvg (ST-P3 protocol)\n");
-  printRow("occ4d planner, oracle BEV", s.l2_noavg, s.collision_noavg);
+  for (const Source& s : evaluated) printRow(label(s), s.scores.scores().l2_noavg, s.scores.scores().collision_noavg);
   printRow("constant velocity, straight", b.l2_noavg, b.collision_noavg);
   printPaper("paper: Drive-OccWorld^P (nuScenes)", 0.32, 0.75, 1.49, 0.85, 0.05, 0.17, 0.64, 0.29);
   printPaper("paper: UniAD", 0.48, 0.96, 1.65, 1.03, 0.05, 0.17, 0.71, 0.31);
   printPaper("paper: ST-P3", 1.72, 3.26, 4.86, 3.28, 0.44, 1.08, 3.01, 1.51);
   std::printf("  TemAvg (UniAD protocol)\n");
-  printRow("occ4d planner, oracle BEV", s.l2_temavg, s.collision_temavg);
+  for (const Source& s : evaluated) printRow(label(s), s.scores.scores().l2_temavg, s.scores.scores().collision_temavg);
   printRow("constant velocity, straight", b.l2_temavg, b.collision_temavg);
   printPaper("paper: Drive-OccWorld^P (nuScenes)", 0.25, 0.44, 0.72, 0.47, 0.03, 0.08, 0.22, 0.11);
   printPaper("paper: UniAD", 0.44, 0.67, 0.96, 0.69, 0.04, 0.08, 0.23, 0.12);
   printPaper("paper: ST-P3", 1.33, 2.11, 2.90, 2.11, 0.23, 0.62, 1.27, 0.71);
-  std::printf("\n  steps not counted because the ground-truth trajectory itself collides: %d\n", s.excluded_steps);
-  std::printf("  sequences where the planner collides at some step: %d of %d; cumulative (BEV-Planner) at 3 s: %.2f %%\n",
-              ours_collided_seqs, s.samples, 100 * s.collision_cumulative.at3);
-  const bool pass = failed == 0 && s.collision_noavg.at3 <= max_collision_3s;
-  std::printf("  collision at 3 s (NoAvg) %.3f %% vs bound %.3f %%: %s\n", 100 * s.collision_noavg.at3,
-              100 * max_collision_3s, pass ? "PASS" : "FAIL");
+  std::printf("\n  steps not counted because the ground-truth trajectory itself collides: %d\n", b.excluded_steps);
+  std::printf("  sequences with a collision at some step: constant velocity %d of %d", baseline_collided_seqs, b.samples);
+  for (const Source& s : evaluated) std::printf(", %s %d", s.name.c_str(), s.collided_sequences);
+  std::printf("\n");
+  bool pass = failed == 0;
+  for (const Source& s : evaluated) {
+    const metrics::PlanningScores sc = s.scores.scores();
+    if (!s.forecaster) {
+      const bool ok = sc.collision_noavg.at3 <= max_collision_3s;
+      std::printf("  oracle: collision at 3 s (NoAvg) %.3f %% vs bound %.3f %%: %s\n", 100 * sc.collision_noavg.at3,
+                  100 * max_collision_3s, ok ? "PASS" : "FAIL");
+      pass = pass && ok;
+    } else {
+      // With a forecast the bound is relative: fewer collisions than holding speed straight ahead.
+      const bool ok = sc.collision_noavg.average() < b.collision_noavg.average() ||
+                      (b.collision_noavg.average() == 0.0 && sc.collision_noavg.average() == 0.0);
+      std::printf("  %s: average collision (NoAvg) %.2f %% vs constant velocity %.2f %%: %s\n", s.name.c_str(),
+                  100 * sc.collision_noavg.average(), 100 * b.collision_noavg.average(),
+                  ok ? "beats the baseline" : "does NOT beat the baseline");
+      pass = pass && ok;
+    }
+  }
   if (failed) std::printf("  %d sequences failed (see stderr)\n", failed);
   return pass ? 0 : 1;
 }

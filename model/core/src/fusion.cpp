@@ -46,10 +46,7 @@ void fuseReport(VoxelBelief& b, uint8_t cls, float p, const Eigen::Vector3f& flo
 }
 
 void fuseFree(VoxelBelief& b, float p_free, float w, const FusionParams& params) {
-  const float lambda = float(params.forgetting);
-  b.log_odds = fuseLogOdds(b.log_odds, p_free, w, params);
-  b.class_weight *= lambda;
-  b.flow_weight *= lambda;
+  fuseFreeIncrement(b, w * logit(p_free), params);
 }
 
 }  // namespace occ4d

@@ -3,6 +3,7 @@
 
 #include <vector>
 
+#include "occ4d/server/resample.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 
 namespace occ4d::server {
@@ -18,6 +19,21 @@ struct Coverage {
   bool contains(const Eigen::Vector3f& center_world) const {
     return world_box.contains(center_world) &&
            grid.containsCell(frameCellOfMapCenter(T_ego_world, grid, center_world));
+  }
+
+  /// Whether contains() holds for no, some or every point of a world box (conservative: kAll and
+  /// kNone only with a margin of 1e-3 cells, far above float rounding; the rest is kPartial).
+  BoxCoverage classify(const Eigen::AlignedBox3f& box) const {
+    if (!world_box.intersects(box)) return BoxCoverage::kNone;
+    const Eigen::Vector3f half = 0.5f * box.sizes();
+    const Eigen::Vector3f rel = (T_ego_world * box.center() - grid.origin).cwiseQuotient(grid.voxel_size);
+    const Eigen::Vector3f ext = (T_ego_world.linear().cwiseAbs() * half).cwiseQuotient(grid.voxel_size);
+    const Eigen::Array3f lo = (rel - ext).array(), hi = (rel + ext).array();
+    const Eigen::Array3f dims = grid.dims.cast<float>().array();
+    constexpr float kMargin = 1e-3f;
+    if ((hi < -kMargin).any() || (lo > dims + kMargin).any()) return BoxCoverage::kNone;
+    if ((lo >= kMargin).all() && (hi <= dims - kMargin).all() && world_box.contains(box)) return BoxCoverage::kAll;
+    return BoxCoverage::kPartial;
   }
 };
 

@@ -109,20 +109,21 @@ void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
     root = new LayerNode();
     tree_size = 1;
   }
-  applyRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), 0, u.reports->size(), u, params);
+  applyRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), 0, u.reports->size(), BoxCoverage::kPartial, u, params);
   size_changed = true;
 }
 
+// `coverage` says how much of this node's box the step covers (kPartial: some or unknown).
 void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin,
-                            size_t end, const StepUpdate& u, const FusionParams& params) {
+                            size_t end, BoxCoverage coverage, const StepUpdate& u, const FusionParams& params) {
   const auto& reports = *u.reports;
   if (depth == kTreeDepth) {
     VoxelBelief b = node->belief();
     if (begin < end) {
       const KeyedReport& r = reports[begin];
       fuseReport(b, r.cls, r.probability, r.flow_world, u.weight, params);
-    } else if (u.covered(centerOf(prefix))) {
-      fuseFree(b, u.free_probability, u.weight, params);
+    } else if (coverage == BoxCoverage::kAll || u.covered(centerOf(prefix))) {
+      fuseFreeIncrement(b, u.free_increment, params);
     } else {
       return;
     }
@@ -136,17 +137,24 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
     const size_t child_begin = i;
     while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
     const size_t child_end = i;
+    const bool exists = nodeChildExists(node, child);
+    if (!exists && child_begin == child_end) continue;
     octomap::OcTreeKey child_prefix = prefix;
     if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
     if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
     if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
 
+    // Leaves are tested one by one; boxes above them once, so that wholly covered or uncovered
+    // subtrees cost no per-leaf coverage test.
+    BoxCoverage child_coverage = coverage;
+    if (coverage == BoxCoverage::kPartial && depth + 1 < kTreeDepth) {
+      child_coverage = u.classify(boxOf(child_prefix, depth + 1));
+      if (child_coverage == BoxCoverage::kNone && child_begin == child_end) continue;
+    }
     LayerNode* c = nullptr;
-    if (nodeChildExists(node, child)) {
+    if (exists) {
       c = getNodeChild(node, child);
-      if (child_begin == child_end && !boxOf(child_prefix, depth + 1).intersects(u.coverage_box)) continue;
     } else {
-      if (child_begin == child_end) continue;
       c = createNodeChild(node, child);
       if (depth + 1 == kTreeDepth) {
         c->setLogOdds(u.prior_log_odds(centerOf(child_prefix)));
@@ -156,7 +164,7 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
         c->flow_weight = 0.0f;
       }
     }
-    applyRecurs(c, depth + 1, child_prefix, child_begin, child_end, u, params);
+    applyRecurs(c, depth + 1, child_prefix, child_begin, child_end, child_coverage, u, params);
   }
 }
 

@@ -58,20 +58,6 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
   const Eigen::AlignedBox3f frame_box = worldBoxOf(frame.grid, T_world_ego);
   const double res = params_.resolution;
-  const Eigen::Matrix3f R_abs = T_world_ego.linear().cwiseAbs();
-  // Shrink by a hair so that an axis-aligned voxel of the map's size yields one candidate.
-  const Eigen::Vector3f half = frame.grid.voxel_size * 0.5f;
-  const Eigen::Vector3f world_half = R_abs * half - Eigen::Vector3f::Constant(float(1e-4 * res));
-  const Eigen::Matrix3f R_world_ego = T_world_ego.linear();
-  const Eigen::Vector3f t_world_ego = T_world_ego.translation();
-  const Eigen::Matrix3f R_ego_world = T_ego_world.linear();
-  const Eigen::Vector3f t_ego_world = T_ego_world.translation();
-  // World point -> frame grid cell units: rel = cell_of_world * p_world + cell_offset.
-  const Eigen::Vector3f inv_voxel = frame.grid.voxel_size.cwiseInverse();
-  const Eigen::Matrix3f cell_of_world = inv_voxel.asDiagonal() * R_ego_world;
-  const Eigen::Vector3f cell_offset = inv_voxel.cwiseProduct(t_ego_world - frame.grid.origin);
-  const Eigen::Vector3f step_x = cell_of_world.col(0) * float(res), step_y = cell_of_world.col(1) * float(res),
-                        step_z = cell_of_world.col(2) * float(res);
 
   double oldest_allowed = -std::numeric_limits<double>::infinity();
   {
@@ -84,7 +70,11 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   LayerTree key_maker(res);
   std::vector<int64_t> step_key(frame.steps.size());
   std::vector<char> step_used(frame.steps.size(), 0);
-  std::vector<PreparedStep> prepared(frame.steps.size());
+  // Kept per calling thread so that the report buffers' capacity survives from frame to frame.
+  // (Lambdas below run on TBB workers, which would see their own thread_local: use the reference.)
+  thread_local std::vector<PreparedStep> prepared_buffers;
+  std::vector<PreparedStep>& prepared = prepared_buffers;
+  if (prepared.size() < frame.steps.size()) prepared.resize(frame.steps.size());
   auto prepare_step = [&](size_t si) {
     const ForecastStep& step = frame.steps[si];
     const double t = frame.stamp + double(step.j) * frame.dt;
@@ -96,49 +86,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     prep.j = step.j;
     prep.weight = float(params_.fusion.weight(step.j));
     prep.free_probability = step.occupancy.free_probability;
-    std::vector<uint32_t> voxel_of_key;
-    // Pull sampling: every map voxel whose centre falls in a frame cell takes that cell's report,
-    // so rotated or coarser frames leave no holes and no map voxel is reported twice.
-    std::vector<std::pair<uint64_t, uint32_t>> order;  // (morton, voxel) sorted, then gathered
-    std::vector<octomap::OcTreeKey> keys;
-    order.reserve(step.occupancy.voxels.size());
-    keys.reserve(step.occupancy.voxels.size());
-    for (uint32_t vi = 0; vi < step.occupancy.voxels.size(); ++vi) {
-      const VoxelReport& v = step.occupancy.voxels[vi];
-      const Eigen::Vector3i cell = frame.grid.cellOfIndex(v.index);
-      const Eigen::Vector3f c_world = R_world_ego * frame.grid.centerOfCell(cell) + t_world_ego;
-      const Eigen::Vector3f lo_w = c_world - world_half, hi_w = c_world + world_half;
-      octomap::OcTreeKey lo, hi;
-      if (!key_maker.coordToKeyChecked(octomap::point3d(lo_w.x(), lo_w.y(), lo_w.z()), lo) ||
-          !key_maker.coordToKeyChecked(octomap::point3d(hi_w.x(), hi_w.y(), hi_w.z()), hi))
-        continue;  // outside the octree's addressable range
-      // The candidate's position in grid-cell units is affine in its key: walk it incrementally.
-      const Eigen::Vector3f rel0 = cell_of_world * key_maker.centerOf(lo) + cell_offset;
-      const Eigen::Vector3f target = cell.cast<float>();
-      for (unsigned kx = lo[0]; kx <= hi[0]; ++kx) {
-        const Eigen::Vector3f rx = rel0 + float(kx - lo[0]) * step_x;
-        for (unsigned ky = lo[1]; ky <= hi[1]; ++ky) {
-          const Eigen::Vector3f rxy = rx + float(ky - lo[1]) * step_y;
-          for (unsigned kz = lo[2]; kz <= hi[2]; ++kz) {
-            const Eigen::Vector3f rel = rxy + float(kz - lo[2]) * step_z;
-            if (float(GridSpec::floorToInt(rel.x())) != target.x() || float(GridSpec::floorToInt(rel.y())) != target.y() ||
-                float(GridSpec::floorToInt(rel.z())) != target.z())
-              continue;
-            const octomap::OcTreeKey k{uint16_t(kx), uint16_t(ky), uint16_t(kz)};
-            order.emplace_back(mortonOf(k), uint32_t(keys.size()));
-            keys.push_back(k);
-            voxel_of_key.push_back(vi);
-          }
-        }
-      }
-    }
-    std::sort(order.begin(), order.end());
-    prep.reports.resize(order.size());
-    for (size_t r = 0; r < order.size(); ++r) {
-      const uint32_t ki = order[r].second;
-      const VoxelReport& v = step.occupancy.voxels[voxel_of_key[ki]];
-      prep.reports[r] = {order[r].first, keys[ki], v.cls, v.probability, R_world_ego * v.flow};
-    }
+    resampleStep(step, frame.grid, T_world_ego, key_maker, prep.reports);
   };
   if (params_.fusion_threads > 1 && frame.steps.size() > 1) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(params_.fusion_threads));
@@ -146,21 +94,21 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   } else {
     for (size_t si = 0; si < frame.steps.size(); ++si) prepare_step(si);
   }
-  std::map<int64_t, std::vector<PreparedStep>> by_layer;
+  std::map<int64_t, std::vector<size_t>> by_layer;  // layer key -> its steps, in frame order
   for (size_t si = 0; si < frame.steps.size(); ++si) {
     if (!step_used[si]) {
       ++stats.steps_skipped;
       continue;
     }
     stats.map_reports += prepared[si].reports.size();
-    by_layer[step_key[si]].push_back(std::move(prepared[si]));
+    by_layer[step_key[si]].push_back(si);
   }
   stats.prepare_ms = msSince(t_prepare);
 
   // ---- apply, under the writer lock: readers never see half a frame.
   const auto t_apply = std::chrono::steady_clock::now();
   std::unique_lock lock(mutex_);
-  std::vector<std::pair<Layer*, std::vector<PreparedStep>*>> work;
+  std::vector<std::pair<Layer*, const std::vector<size_t>*>> work;
   for (auto& [key, steps] : by_layer) {
     auto& slot = layers_[key];
     if (!slot) {
@@ -174,14 +122,15 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   const FusionParams& fp = params_.fusion;
   auto fuse_layer = [&](size_t i) {
     Layer& layer = *work[i].first;
-    for (PreparedStep& prep : *work[i].second) {
+    for (const size_t si : *work[i].second) {
+      const PreparedStep& prep = prepared[si];
       Coverage cov{T_ego_world, frame.grid, prep.weight, prep.free_probability, frame_box};
       LayerTree::StepUpdate u;
       u.reports = &prep.reports;
       u.weight = prep.weight;
-      u.free_probability = prep.free_probability;
-      u.coverage_box = frame_box;
+      u.free_increment = prep.weight * logit(prep.free_probability);
       u.covered = [&cov](const Eigen::Vector3f& c) { return cov.contains(c); };
+      u.classify = [&cov](const Eigen::AlignedBox3f& box) { return cov.classify(box); };
       u.prior_log_odds = [&layer, &fp](const Eigen::Vector3f& c) { return layer.implicitLogOdds(c, fp, nullptr); };
       layer.tree->applyStep(u, fp);
       layer.coverages.push_back(cov);

@@ -48,9 +48,19 @@ void fuseReport(VoxelBelief& b, uint8_t cls, float p, const Eigen::Vector3f& flo
 /// class and flow support fade by lambda.
 void fuseFree(VoxelBelief& b, float p_free, float w, const FusionParams& params);
 /// Log-odds only (used for voxels that exist only implicitly, as covered free space).
-inline float fuseLogOdds(float L, float p, float w, const FusionParams& params) {
-  const float v = float(params.forgetting) * L + w * logit(p);
+inline float fuseLogOddsIncrement(float L, float increment, const FusionParams& params) {
+  const float v = float(params.forgetting) * L + increment;
   return std::fmin(std::fmax(v, params.clamp_min), params.clamp_max);
+}
+inline float fuseLogOdds(float L, float p, float w, const FusionParams& params) {
+  return fuseLogOddsIncrement(L, w * logit(p), params);
+}
+/// fuseFree with its increment w * logit(p_free) computed once per step (bit-identical).
+inline void fuseFreeIncrement(VoxelBelief& b, float increment, const FusionParams& params) {
+  const float lambda = float(params.forgetting);
+  b.log_odds = fuseLogOddsIncrement(b.log_odds, increment, params);
+  b.class_weight *= lambda;
+  b.flow_weight *= lambda;
 }
 
 /// Layer key of absolute time t: k = round(t / dt).

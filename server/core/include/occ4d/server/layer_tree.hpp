@@ -53,6 +53,9 @@ struct KeyedReport {
 
 uint64_t mortonOf(const octomap::OcTreeKey& key);
 
+/// How much of a box a frame step covers: none of it, some, or all of it.
+enum class BoxCoverage : uint8_t { kNone, kPartial, kAll };
+
 class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
  public:
   explicit LayerTree(double resolution);
@@ -65,14 +68,16 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   /// Applies one forecast step in a single descent of the tree (the fast path):
   ///  - every report (sorted by morton, one per key) gets fuseReport; a new leaf starts from
   ///    `prior_log_odds(center)` (the implicit free-space belief of earlier coverages);
-  ///  - every existing leaf not reported whose centre `covered(center)` gets fuseFree.
-  /// Subtrees whose box misses `coverage_box` and hold no report are skipped.
+  ///  - every existing leaf not reported whose centre `covered(center)` gets the free update
+  ///    (fuseFreeIncrement with `free_increment` = w * logit(p_free)).
+  /// `classify(box)` sorts subtrees: kNone ones without reports are skipped, in kAll ones every
+  /// leaf is covered without asking `covered` leaf by leaf.
   struct StepUpdate {
     const std::vector<KeyedReport>* reports = nullptr;
     float weight = 1.0f;
-    float free_probability = 0.1f;
-    Eigen::AlignedBox3f coverage_box;
+    float free_increment = 0.0f;
     std::function<bool(const Eigen::Vector3f& center_world)> covered;
+    std::function<BoxCoverage(const Eigen::AlignedBox3f& box_world)> classify;
     std::function<float(const Eigen::Vector3f& center_world)> prior_log_odds;
   };
   void applyStep(const StepUpdate& update, const FusionParams& params);
@@ -92,7 +97,7 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
 
  private:
   void applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin, size_t end,
-                   const StepUpdate& u, const FusionParams& params);
+                   BoxCoverage coverage, const StepUpdate& u, const FusionParams& params);
   Eigen::AlignedBox3f boxOf(const octomap::OcTreeKey& prefix, unsigned depth) const;
   void deleteSubtree(LayerNode* node);
   bool evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, const Eigen::Vector2f& c,

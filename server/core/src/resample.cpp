@@ -1,0 +1,240 @@
+// Pull resampling of one forecast step onto map keys: every map voxel whose centre falls in a
+// reported frame cell takes that cell's report, so rotated or coarser frames leave no holes and
+// no map voxel is reported twice. The result is sorted in octree (morton) order for the batched
+// single-descent update in LayerTree::applyStep.
+//
+// Two ways to find the map voxels of a frame cell, with the same answer:
+//  - gravity-aligned frames (the ego grid is only yawed, as every driving stack's BEV-aligned
+//    occupancy grid is): the z test is separable from x/y, so the x/y candidates are found once
+//    per frame column and each voxel of the column only looks up its z range;
+//  - any other pose: every key in the rotated cell's bounding box is tested in 3D.
+
+#include <algorithm>
+#include <array>
+
+#include "layer_internal.hpp"
+
+namespace occ4d::server {
+
+namespace {
+
+/// Sorts reports by morton code with an LSD radix sort over a compacted code. The keys of one
+/// step span a few hundred values per axis, but may straddle a large power-of-two boundary (the
+/// world origin is the key-space midpoint, where all 16 bits flip), so sorting on the bits in
+/// which the mortons differ could still take 48 bits. Instead, with m such that every axis' key
+/// range is shorter than 2^m, each axis' high part k >> m takes at most two values, and
+///   code = top << 3m | (morton & (2^{3m} - 1))
+/// orders exactly like the morton code when the 3-bit `top` ranks the axes as the morton code
+/// would: by the highest bit in which their two high parts differ, z before y before x on ties.
+void sortByMorton(std::vector<KeyedReport>& v, std::vector<uint64_t>& order, std::vector<uint64_t>& scratch,
+                  std::vector<KeyedReport>& gathered) {
+  const size_t n = v.size();
+  if (n < 2) return;
+  std::array<unsigned, 3> lo{65535, 65535, 65535}, hi{0, 0, 0};
+  for (const KeyedReport& r : v)
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min<unsigned>(lo[a], r.key[a]);
+      hi[a] = std::max<unsigned>(hi[a], r.key[a]);
+    }
+  int m = 1;
+  for (int a = 0; a < 3; ++a)
+    while (m < 16 && (hi[a] - lo[a]) >= (1u << m)) ++m;
+  constexpr int kIndexBits = 24;
+  if (m > 12 || n >= (size_t(1) << kIndexBits)) {  // spans too large to pack: comparison sort
+    std::sort(v.begin(), v.end(), [](const KeyedReport& x, const KeyedReport& y) { return x.morton < y.morton; });
+    return;
+  }
+  // Rank the axes whose high part takes two values by their first differing bit (ties: z > y > x).
+  std::array<int, 3> split_bit{-1, -1, -1};
+  for (int a = 0; a < 3; ++a) {
+    const unsigned h0 = lo[a] >> m, h1 = hi[a] >> m;
+    if (h1 != h0) split_bit[a] = 31 - __builtin_clz(h0 ^ h1);  // h1 == h0 + 1: the carry's top bit
+  }
+  std::array<int, 3> top_shift{0, 0, 0};
+  for (int a = 0; a < 3; ++a) {
+    int rank = 0;  // axes that outrank a
+    for (int b = 0; b < 3; ++b)
+      if (b != a && (split_bit[b] > split_bit[a] || (split_bit[b] == split_bit[a] && b > a))) ++rank;
+    top_shift[a] = 2 - rank;
+  }
+  const uint64_t low_mask = (uint64_t(1) << (3 * m)) - 1;
+  order.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const KeyedReport& r = v[i];
+    uint64_t top = 0;
+    for (int a = 0; a < 3; ++a) top |= uint64_t((r.key[a] >> m) - (lo[a] >> m)) << top_shift[a];
+    const uint64_t code = (top << (3 * m)) | (r.morton & low_mask);
+    order[i] = (code << kIndexBits) | uint64_t(i);
+  }
+  const int code_bits = 3 * m + 3;
+  constexpr int kDigitBits = 11;
+  constexpr size_t kBuckets = size_t(1) << kDigitBits;
+  scratch.resize(n);
+  std::array<uint32_t, kBuckets> start{};
+  for (int shift = kIndexBits; shift < kIndexBits + code_bits; shift += kDigitBits) {
+    start.fill(0);
+    for (uint64_t e : order) ++start[(e >> shift) & (kBuckets - 1)];
+    uint32_t sum = 0;
+    for (uint32_t& s : start) {
+      const uint32_t c = s;
+      s = sum;
+      sum += c;
+    }
+    for (uint64_t e : order) scratch[start[(e >> shift) & (kBuckets - 1)]++] = e;
+    order.swap(scratch);
+  }
+  const uint64_t index_mask = (uint64_t(1) << kIndexBits) - 1;
+  gathered.resize(n);
+  for (size_t i = 0; i < n; ++i) gathered[i] = v[size_t(order[i] & index_mask)];
+  v.swap(gathered);
+}
+
+/// World -> frame-cell-unit transform shared by both strategies: rel = A * p_world + b, and the
+/// frame cell of a map voxel is floor(rel) (as frameCellOfMapCenter computes it).
+struct CellTransform {
+  Eigen::Matrix3f A;
+  Eigen::Vector3f b;
+};
+
+CellTransform cellTransformOf(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego) {
+  const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
+  const Eigen::Vector3f inv_voxel = grid.voxel_size.cwiseInverse();
+  return {inv_voxel.asDiagonal() * T_ego_world.linear(),
+          inv_voxel.cwiseProduct(T_ego_world.translation() - grid.origin)};
+}
+
+void emit(std::vector<KeyedReport>& out, const octomap::OcTreeKey& k, const VoxelReport& v,
+          const Eigen::Vector3f& flow_world) {
+  out.push_back({mortonOf(k), k, v.cls, v.probability, flow_world});
+}
+
+/// The per-column strategy for frames whose z axis is the world's (exact zeros in A's z row and
+/// column, so skipping those terms changes no bit of rel).
+/// False (nothing emitted) when the frame's z extent leaves the octree's range.
+bool resampleGravityAligned(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
+                            const CellTransform& ct, const LayerTree& keys, std::vector<KeyedReport>& out) {
+  const Eigen::Matrix3f R = T_world_ego.linear();
+  const Eigen::Vector3f t = T_world_ego.translation();
+  const int nz = grid.dims.z(), ny = grid.dims.y();
+
+  // z: the map key range of each frame z cell (contiguous, as rel.z is monotone in the key).
+  std::vector<std::pair<int, int>> kz_of_cell(size_t(nz), {1, 0});  // empty: lo > hi
+  {
+    const float z0 = R(2, 2) * grid.origin.z() + t.z();
+    const float z1 = R(2, 2) * grid.maxCorner().z() + t.z();
+    octomap::key_type lo, hi;
+    if (!keys.coordToKeyChecked(std::min(z0, z1), lo) || !keys.coordToKeyChecked(std::max(z0, z1), hi)) return false;
+    for (unsigned kz = lo; kz <= hi; ++kz) {
+      const float rel = ct.A(2, 2) * float(keys.keyToCoord(octomap::key_type(kz))) + ct.b.z();
+      const int cz = GridSpec::floorToInt(rel);
+      if (cz < 0 || cz >= nz) continue;
+      auto& r = kz_of_cell[size_t(cz)];
+      if (r.first > r.second) r = {int(kz), int(kz)};
+      r.first = std::min(r.first, int(kz));
+      r.second = std::max(r.second, int(kz));
+    }
+  }
+
+  // x/y: the map columns whose centres fall in frame column (cx, cy), found once per column.
+  const float hx = 0.5f * grid.voxel_size.x(), hy = 0.5f * grid.voxel_size.y();
+  const float ex = std::abs(R(0, 0)) * hx + std::abs(R(0, 1)) * hy, ey = std::abs(R(1, 0)) * hx + std::abs(R(1, 1)) * hy;
+  std::vector<std::pair<octomap::key_type, octomap::key_type>> columns;
+  int64_t current = -1;
+  int cx = 0, cy = 0;
+  for (const VoxelReport& v : step.occupancy.voxels) {
+    const int64_t col = int64_t(v.index) / nz;
+    if (col != current) {
+      current = col;
+      cx = int(col / ny);
+      cy = int(col % ny);
+      columns.clear();
+      const float ox = grid.origin.x() + grid.voxel_size.x() * (float(cx) + 0.5f);
+      const float oy = grid.origin.y() + grid.voxel_size.y() * (float(cy) + 0.5f);
+      const float wx = R(0, 0) * ox + R(0, 1) * oy + t.x(), wy = R(1, 0) * ox + R(1, 1) * oy + t.y();
+      octomap::key_type x0, x1, y0, y1;
+      if (keys.coordToKeyChecked(wx - ex, x0) && keys.coordToKeyChecked(wx + ex, x1) &&
+          keys.coordToKeyChecked(wy - ey, y0) && keys.coordToKeyChecked(wy + ey, y1)) {
+        for (unsigned kx = x0; kx <= x1; ++kx) {
+          const float px = float(keys.keyToCoord(octomap::key_type(kx)));
+          for (unsigned ky = y0; ky <= y1; ++ky) {
+            const float py = float(keys.keyToCoord(octomap::key_type(ky)));
+            // Same sums as A * p + b with p.z's (exactly zero) contributions dropped.
+            const float rx = ct.A(0, 0) * px + ct.A(0, 1) * py + ct.b.x();
+            const float ry = ct.A(1, 0) * px + ct.A(1, 1) * py + ct.b.y();
+            if (GridSpec::floorToInt(rx) == cx && GridSpec::floorToInt(ry) == cy)
+              columns.emplace_back(octomap::key_type(kx), octomap::key_type(ky));
+          }
+        }
+      }
+    }
+    if (columns.empty()) continue;
+    const auto [z_lo, z_hi] = kz_of_cell[size_t(int64_t(v.index) % nz)];
+    if (z_lo > z_hi) continue;
+    const Eigen::Vector3f flow_world = R * v.flow;
+    for (const auto& [kx, ky] : columns)
+      for (int kz = z_lo; kz <= z_hi; ++kz) emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, flow_world);
+  }
+  return true;
+}
+
+/// Any pose: test every key in the bounding box of each rotated frame cell.
+void resampleGeneral(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
+                     const CellTransform& ct, const LayerTree& keys, std::vector<KeyedReport>& out) {
+  const Eigen::Matrix3f R = T_world_ego.linear();
+  const Eigen::Vector3f t = T_world_ego.translation();
+  const float res = float(keys.getResolution());
+  // Shrink by a hair so that an axis-aligned voxel of the map's size yields one candidate.
+  const Eigen::Vector3f world_half = R.cwiseAbs() * (grid.voxel_size * 0.5f) - Eigen::Vector3f::Constant(1e-4f * res);
+  const Eigen::Vector3f step_x = ct.A.col(0) * res, step_y = ct.A.col(1) * res, step_z = ct.A.col(2) * res;
+  for (const VoxelReport& v : step.occupancy.voxels) {
+    const Eigen::Vector3i cell = grid.cellOfIndex(v.index);
+    const Eigen::Vector3f c_world = R * grid.centerOfCell(cell) + t;
+    const Eigen::Vector3f lo_w = c_world - world_half, hi_w = c_world + world_half;
+    octomap::OcTreeKey lo, hi;
+    if (!keys.coordToKeyChecked(octomap::point3d(lo_w.x(), lo_w.y(), lo_w.z()), lo) ||
+        !keys.coordToKeyChecked(octomap::point3d(hi_w.x(), hi_w.y(), hi_w.z()), hi))
+      continue;  // outside the octree's addressable range
+    const Eigen::Vector3f flow_world = R * v.flow;
+    // The candidate's position in cell units is affine in its key: walk it incrementally.
+    const Eigen::Vector3f rel0 = ct.A * keys.centerOf(lo) + ct.b;
+    for (unsigned kx = lo[0]; kx <= hi[0]; ++kx) {
+      const Eigen::Vector3f rx = rel0 + float(kx - lo[0]) * step_x;
+      for (unsigned ky = lo[1]; ky <= hi[1]; ++ky) {
+        const Eigen::Vector3f rxy = rx + float(ky - lo[1]) * step_y;
+        for (unsigned kz = lo[2]; kz <= hi[2]; ++kz) {
+          const Eigen::Vector3f rel = rxy + float(kz - lo[2]) * step_z;
+          if (GridSpec::floorToInt(rel.x()) != cell.x() || GridSpec::floorToInt(rel.y()) != cell.y() ||
+              GridSpec::floorToInt(rel.z()) != cell.z())
+            continue;
+          emit(out, octomap::OcTreeKey{uint16_t(kx), uint16_t(ky), uint16_t(kz)}, v, flow_world);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
+bool isGravityAligned(const Eigen::Isometry3f& T_world_ego) {
+  const Eigen::Matrix3f& R = T_world_ego.linear();
+  return R(2, 0) == 0.0f && R(2, 1) == 0.0f && R(0, 2) == 0.0f && R(1, 2) == 0.0f;
+}
+
+void resampleStep(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
+                  const LayerTree& keys, std::vector<KeyedReport>& out) {
+  out.clear();
+  out.reserve(step.occupancy.voxels.size() + step.occupancy.voxels.size() / 4);
+  const CellTransform ct = cellTransformOf(grid, T_world_ego);
+  // The separable path needs A's z row and column to be exact zeros too (inverse of R).
+  const bool separable = isGravityAligned(T_world_ego) && ct.A(2, 0) == 0.0f && ct.A(2, 1) == 0.0f &&
+                         ct.A(0, 2) == 0.0f && ct.A(1, 2) == 0.0f;
+  if (!separable || !resampleGravityAligned(step, grid, T_world_ego, ct, keys, out))
+    resampleGeneral(step, grid, T_world_ego, ct, keys, out);
+  // Sorting scratch, kept per thread: fusion runs every frame and would otherwise fetch (and
+  // page-fault) megabytes of fresh memory each time.
+  thread_local std::vector<uint64_t> order, scratch;
+  thread_local std::vector<KeyedReport> gathered;
+  sortByMorton(out, order, scratch, gathered);
+}
+
+}  // namespace occ4d::server
