@@ -67,6 +67,46 @@ INSTANTIATE_TEST_SUITE_P(GridsAndPoses, FastVsNaive,
                                            FusionCase{"coarse_aligned", 0.4f, 0.0}),
                          [](const auto& info) { return std::string(info.param.name); });
 
+// Free space is applied to stored leaves lazily; when a layer forgets its oldest coverage, every
+// leaf that still owes it an update must be brought up to date first. With room for only two
+// coverages per layer and seven frames into the same layers, the voxels the first frame reported
+// (stored from the start, so no forgotten coverage shaped their prior) must still match the eager
+// naive rule exactly.
+TEST(FastFusion, ForgettingCoveragesKeepsStoredLeavesExact) {
+  MapParams params;
+  params.resolution = 0.2;
+  params.window_radius = 1000;
+  params.history_s = 100;
+  params.max_coverages_per_layer = 2;
+  TimeLayeredMap fast(params);
+  NaiveLayeredMap naive(params), first_only(params);
+  const GridSpec grid = smallGrid(0.2f);
+  for (int i = 0; i < 7; ++i) {
+    // Same stamp every time: all frames land in layers 0..2, so each layer sees 7 coverages.
+    const ForecastFrame f = randomFrame(grid, 3, 0.08, 300 + uint64_t(i), pose(0.1 * i, 0.05 * i, 0.2 * i), 0.0);
+    fast.fuse(f);
+    naive.fuse(f);
+    if (i == 0) first_only.fuse(f);
+  }
+  size_t stored = 0;
+  for (int64_t k = 0; k <= 2; ++k) {
+    ASSERT_EQ(fast.layers()[size_t(k)].coverages, 2u);
+    const LayerTree* first = first_only.tree(k);
+    ASSERT_NE(first, nullptr);
+    for (auto it = first->begin_leafs(), end = first->end_leafs(); it != end; ++it) {
+      if (it->belief().cls == 0) continue;  // not reported by the first frame
+      const VoxelBelief nb = *naive.belief(k, it.getKey());
+      const auto fb = fast.beliefAt(k, it.getKey());
+      ASSERT_TRUE(fb.has_value());
+      ASSERT_NEAR(fb->log_odds, nb.log_odds, 1e-5f) << "layer " << k;
+      EXPECT_NEAR(fb->class_weight, nb.class_weight, 1e-5f);
+      EXPECT_NEAR(fb->flow_weight, nb.flow_weight, 1e-5f);
+      ++stored;
+    }
+  }
+  EXPECT_GT(stored, 500u);
+}
+
 ForecastFrame singleVoxelFrame(double stamp, uint32_t steps, const Eigen::Vector3f& p_ego, uint8_t cls, float prob) {
   ForecastFrame f;
   f.source_id = "t";

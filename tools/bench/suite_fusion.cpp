@@ -87,15 +87,21 @@ void BM_Fast(benchmark::State& state) {
   for (int i = 0; i < 4; ++i) frames.push_back(benchFrame(c.grid, 5, 0.05, 11 + uint64_t(i), 0.5 * i));
   server::TimeLayeredMap map(paramsFor(c.map_resolution));
   size_t i = 0, updates = 0;
+  double prepare_ms = 0.0, apply_ms = 0.0;
   for (auto _ : state) {
     ForecastFrame& f = frames[i % frames.size()];  // in place: copying 160 k voxels is not fusion work
     f.stamp = 0.5 * double(i);
     const auto st = map.fuse(f);
     updates += st.map_reports;
+    prepare_ms += st.prepare_ms;
+    apply_ms += st.apply_ms;
     ++i;
   }
   state.counters["map_voxel_updates/s"] = benchmark::Counter(double(updates), benchmark::Counter::kIsRate);
   state.counters["frame_voxels"] = double(frames[0].totalVoxels());
+  // Where a frame's time goes: resampling + sorting (outside the lock) vs the tree update (under it).
+  state.counters["prepare_ms"] = prepare_ms / double(std::max<size_t>(i, 1));
+  state.counters["apply_ms"] = apply_ms / double(std::max<size_t>(i, 1));
   state.SetLabel(c.name);
 }
 

@@ -22,10 +22,12 @@ struct KeyHash {
 };
 
 /// 26-connected occupied movable voxels around `seed` (at most max_voxels, within max_extent m).
-std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> instanceAround(const LayerTree& tree,
+std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> instanceAround(const TimeLayeredMap::Layer& layer,
+                                                                      const FusionParams& fp,
                                                                       const octomap::OcTreeKey& seed,
                                                                       float threshold_log_odds,
                                                                       size_t max_voxels, float max_extent) {
+  const LayerTree& tree = *layer.tree;
   std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> out;  // (centre, flow)
   std::unordered_set<octomap::OcTreeKey, KeyHash> seen;
   std::deque<octomap::OcTreeKey> frontier{seed};
@@ -35,8 +37,9 @@ std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> instanceAround(const La
     const octomap::OcTreeKey k = frontier.front();
     frontier.pop_front();
     const LayerNode* n = tree.findLeaf(k);
-    if (!n || n->getLogOdds() <= threshold_log_odds || !isMovableClass(n->cls)) continue;
+    if (!n || !isMovableClass(n->cls)) continue;
     const Eigen::Vector3f c = tree.centerOf(k);
+    if (layer.beliefOf(*n, c, fp).log_odds <= threshold_log_odds) continue;
     if ((c - seed_c).cwiseAbs().maxCoeff() > max_extent) continue;
     out.emplace_back(c, Eigen::Vector3f(n->flow[0], n->flow[1], n->flow[2]));
     for (int dx = -1; dx <= 1; ++dx)
@@ -85,7 +88,7 @@ std::vector<FlowFollowAnswer> TimeLayeredMap::flow(const std::vector<Eigen::Vect
       out.push_back(ans);
       continue;
     }
-    const auto inst = instanceAround(*layer->tree, seed, thr_L, kMaxInstanceVoxels, kMaxExtent);
+    const auto inst = instanceAround(*layer, params_.fusion, seed, thr_L, kMaxInstanceVoxels, kMaxExtent);
     if (inst.empty()) {
       out.push_back(ans);
       continue;
@@ -116,8 +119,9 @@ std::vector<FlowFollowAnswer> TimeLayeredMap::flow(const std::vector<Eigen::Vect
         Eigen::Vector3f sum = Eigen::Vector3f::Zero();
         size_t n = 0;
         next->tree->forEachLeafIn(search, [&](const octomap::OcTreeKey& key, const LayerNode& node) {
-          if (node.getLogOdds() <= thr_L || !isMovableClass(node.cls)) return;
+          if (!isMovableClass(node.cls)) return;
           const Eigen::Vector3f v = next->tree->centerOf(key);
+          if (next->beliefOf(node, v, params_.fusion).log_odds <= thr_L) return;
           const Eigen::Vector3f target = v + Eigen::Vector3f(node.flow[0], node.flow[1], node.flow[2]);
           if ((target - c_cur).norm() > kMatchTolerance) return;
           sum += v;

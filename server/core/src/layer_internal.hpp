@@ -12,28 +12,13 @@ namespace occ4d::server {
 struct Coverage {
   Eigen::Isometry3f T_ego_world;
   GridSpec grid;
-  float weight = 1.0f;
-  float free_probability = 0.1f;
+  float free_increment = 0.0f;  ///< w_j * logit(free probability), as fuseFree adds it
   Eigen::AlignedBox3f world_box;
+  uint32_t seq = 0;             ///< order among the layer's coverages (1, 2, ...)
 
   bool contains(const Eigen::Vector3f& center_world) const {
     return world_box.contains(center_world) &&
            grid.containsCell(frameCellOfMapCenter(T_ego_world, grid, center_world));
-  }
-
-  /// Whether contains() holds for no, some or every point of a world box (conservative: kAll and
-  /// kNone only with a margin of 1e-3 cells, far above float rounding; the rest is kPartial).
-  BoxCoverage classify(const Eigen::AlignedBox3f& box) const {
-    if (!world_box.intersects(box)) return BoxCoverage::kNone;
-    const Eigen::Vector3f half = 0.5f * box.sizes();
-    const Eigen::Vector3f rel = (T_ego_world * box.center() - grid.origin).cwiseQuotient(grid.voxel_size);
-    const Eigen::Vector3f ext = (T_ego_world.linear().cwiseAbs() * half).cwiseQuotient(grid.voxel_size);
-    const Eigen::Array3f lo = (rel - ext).array(), hi = (rel + ext).array();
-    const Eigen::Array3f dims = grid.dims.cast<float>().array();
-    constexpr float kMargin = 1e-3f;
-    if ((hi < -kMargin).any() || (lo > dims + kMargin).any()) return BoxCoverage::kNone;
-    if ((lo >= kMargin).all() && (hi <= dims - kMargin).all() && world_box.contains(box)) return BoxCoverage::kAll;
-    return BoxCoverage::kPartial;
   }
 };
 
@@ -47,11 +32,19 @@ inline Eigen::AlignedBox3f worldBoxOf(const GridSpec& grid, const Eigen::Isometr
   return box;
 }
 
+/// One time layer. Free space is applied lazily: a frame step updates only the leaves it
+/// reports; a stored leaf's belief is its last explicit update (through coverage `fused_seq`)
+/// followed by the free-space update of every later coverage that contains it, in order. That is
+/// exactly the eager per-voxel rule, at a cost per frame proportional to its reports instead of
+/// to everything the layer stores.
 struct TimeLayeredMap::Layer {
   int64_t key = 0;
   double t = 0.0;
   std::unique_ptr<LayerTree> tree;
-  std::vector<Coverage> coverages;  // oldest first
+  std::vector<Coverage> coverages;  // oldest first, increasing seq
+  uint32_t next_seq = 1;
+  /// Every stored leaf is current through at least this coverage (so it may be forgotten).
+  uint32_t all_current_through = 0;
 
   /// Implicit belief of a voxel that is not stored: the rule folded over the coverages.
   float implicitLogOdds(const Eigen::Vector3f& center_world, const FusionParams& fp, bool* covered) const {
@@ -59,11 +52,36 @@ struct TimeLayeredMap::Layer {
     bool any = false;
     for (const Coverage& c : coverages) {
       if (!c.contains(center_world)) continue;
-      L = fuseLogOdds(L, c.free_probability, c.weight, fp);
+      L = fuseLogOddsIncrement(L, c.free_increment, fp);
       any = true;
     }
     if (covered) *covered = any;
     return L;
+  }
+
+  /// The current belief of a stored leaf (see above).
+  VoxelBelief beliefOf(const LayerNode& leaf, const Eigen::Vector3f& center_world, const FusionParams& fp) const {
+    VoxelBelief b = leaf.belief();
+    for (const Coverage& c : coverages)
+      if (c.seq > leaf.fused_seq && c.contains(center_world)) fuseFreeIncrement(b, c.free_increment, fp);
+    return b;
+  }
+
+  /// Remembers a fused step's coverage, forgetting the oldest beyond `max_coverages`; before a
+  /// coverage some leaf still owes an update to is forgotten, every leaf is brought up to date.
+  void addCoverage(const Coverage& c, size_t max_coverages, const FusionParams& fp) {
+    coverages.push_back(c);
+    if (coverages.size() <= max_coverages) return;
+    if (coverages.front().seq > all_current_through) {
+      const uint32_t newest = coverages.back().seq;
+      tree->forEachLeaf([&](const octomap::OcTreeKey& key, LayerNode& leaf) {
+        if (leaf.fused_seq >= newest) return;
+        leaf.setBelief(beliefOf(leaf, tree->centerOf(key), fp));
+        leaf.fused_seq = newest;
+      });
+      all_current_through = newest;
+    }
+    coverages.erase(coverages.begin());
   }
 };
 

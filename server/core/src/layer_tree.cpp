@@ -33,6 +33,7 @@ void LayerNode::copyData(const LayerNode& from) {
   class_weight = from.class_weight;
   for (int i = 0; i < 3; ++i) flow[i] = from.flow[i];
   flow_weight = from.flow_weight;
+  fused_seq = from.fused_seq;
 }
 
 VoxelBelief LayerNode::belief() const {
@@ -104,67 +105,53 @@ Eigen::AlignedBox3f LayerTree::boxOf(const octomap::OcTreeKey& prefix, unsigned 
 }
 
 void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
+  if (u.reports->empty()) return;
   if (!root) {
-    if (u.reports->empty()) return;  // nothing stored, nothing to fade
     root = new LayerNode();
     tree_size = 1;
   }
-  applyRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), 0, u.reports->size(), BoxCoverage::kPartial, u, params);
+  applyRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), 0, u.reports->size(), u, params);
   size_changed = true;
 }
 
-// `coverage` says how much of this node's box the step covers (kPartial: some or unknown).
 void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin,
-                            size_t end, BoxCoverage coverage, const StepUpdate& u, const FusionParams& params) {
+                            size_t end, const StepUpdate& u, const FusionParams& params) {
   const auto& reports = *u.reports;
   if (depth == kTreeDepth) {
-    VoxelBelief b = node->belief();
-    if (begin < end) {
-      const KeyedReport& r = reports[begin];
-      fuseReport(b, r.cls, r.probability, r.flow_world, u.weight, params);
-    } else if (coverage == BoxCoverage::kAll || u.covered(centerOf(prefix))) {
-      fuseFreeIncrement(b, u.free_increment, params);
-    } else {
-      return;
-    }
+    const KeyedReport& r = reports[begin];
+    VoxelBelief b = u.current_belief(*node, centerOf(prefix));
+    fuseReport(b, r.cls, r.probability, r.flow_world, u.weight, params);
     node->setBelief(b);
+    node->fused_seq = u.seq;
     return;
   }
   const unsigned bit = kTreeDepth - 1 - depth;
   const unsigned shift = 3 * bit;
   size_t i = begin;
-  for (unsigned child = 0; child < 8; ++child) {
+  for (unsigned child = 0; child < 8 && i < end; ++child) {
     const size_t child_begin = i;
     while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
-    const size_t child_end = i;
-    const bool exists = nodeChildExists(node, child);
-    if (!exists && child_begin == child_end) continue;
+    if (i == child_begin) continue;
     octomap::OcTreeKey child_prefix = prefix;
     if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
     if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
     if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
-
-    // Leaves are tested one by one; boxes above them once, so that wholly covered or uncovered
-    // subtrees cost no per-leaf coverage test.
-    BoxCoverage child_coverage = coverage;
-    if (coverage == BoxCoverage::kPartial && depth + 1 < kTreeDepth) {
-      child_coverage = u.classify(boxOf(child_prefix, depth + 1));
-      if (child_coverage == BoxCoverage::kNone && child_begin == child_end) continue;
-    }
     LayerNode* c = nullptr;
-    if (exists) {
+    if (nodeChildExists(node, child)) {
       c = getNodeChild(node, child);
     } else {
       c = createNodeChild(node, child);
       if (depth + 1 == kTreeDepth) {
+        // A new leaf: its belief so far is the implicit one, current through every coverage.
         c->setLogOdds(u.prior_log_odds(centerOf(child_prefix)));
         c->cls = 0;
         c->class_weight = 0.0f;
         c->flow[0] = c->flow[1] = c->flow[2] = 0.0f;
         c->flow_weight = 0.0f;
+        c->fused_seq = u.seq;
       }
     }
-    applyRecurs(c, depth + 1, child_prefix, child_begin, child_end, child_coverage, u, params);
+    applyRecurs(c, depth + 1, child_prefix, child_begin, i, u, params);
   }
 }
 
@@ -253,6 +240,27 @@ void LayerTree::leavesRecurs(const LayerNode* node, unsigned depth, const octoma
     if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
     if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
     leavesRecurs(static_cast<const LayerNode*>(node->children[child]), depth + 1, child_prefix, box, fn);
+  }
+}
+
+void LayerTree::forEachLeaf(const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn) {
+  if (root) mutableLeavesRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), fn);
+}
+
+void LayerTree::mutableLeavesRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
+                                    const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn) {
+  if (depth == kTreeDepth) {
+    fn(prefix, *node);
+    return;
+  }
+  const unsigned bit = kTreeDepth - 1 - depth;
+  for (unsigned child = 0; child < 8; ++child) {
+    if (!node->children || !node->children[child]) continue;
+    octomap::OcTreeKey child_prefix = prefix;
+    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
+    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
+    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
+    mutableLeavesRecurs(static_cast<LayerNode*>(node->children[child]), depth + 1, child_prefix, fn);
   }
 }
 

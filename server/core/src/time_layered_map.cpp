@@ -124,18 +124,18 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     Layer& layer = *work[i].first;
     for (const size_t si : *work[i].second) {
       const PreparedStep& prep = prepared[si];
-      Coverage cov{T_ego_world, frame.grid, prep.weight, prep.free_probability, frame_box};
+      const uint32_t seq = layer.next_seq++;
       LayerTree::StepUpdate u;
       u.reports = &prep.reports;
       u.weight = prep.weight;
-      u.free_increment = prep.weight * logit(prep.free_probability);
-      u.covered = [&cov](const Eigen::Vector3f& c) { return cov.contains(c); };
-      u.classify = [&cov](const Eigen::AlignedBox3f& box) { return cov.classify(box); };
+      u.seq = seq;
+      u.current_belief = [&layer, &fp](const LayerNode& leaf, const Eigen::Vector3f& c) {
+        return layer.beliefOf(leaf, c, fp);
+      };
       u.prior_log_odds = [&layer, &fp](const Eigen::Vector3f& c) { return layer.implicitLogOdds(c, fp, nullptr); };
       layer.tree->applyStep(u, fp);
-      layer.coverages.push_back(cov);
-      if (layer.coverages.size() > params_.max_coverages_per_layer)
-        layer.coverages.erase(layer.coverages.begin());
+      layer.addCoverage({T_ego_world, frame.grid, prep.weight * logit(prep.free_probability), frame_box, seq},
+                        params_.max_coverages_per_layer, fp);
     }
   };
   if (params_.fusion_threads > 1 && work.size() > 1) {
@@ -211,10 +211,11 @@ PointAnswer TimeLayeredMap::answerAt(const Layer& layer, const Eigen::Vector3f& 
   if (!layer.tree->coordToKeyChecked(octomap::point3d(p_world.x(), p_world.y(), p_world.z()), key)) return a;
   const FusionParams& fp = params_.fusion;
   if (const LayerNode* leaf = layer.tree->findLeaf(key)) {
-    a.probability = sigmoid(leaf->getLogOdds());
+    const VoxelBelief b = layer.beliefOf(*leaf, layer.tree->centerOf(key), fp);
+    a.probability = sigmoid(b.log_odds);
     a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
-    a.cls = a.state == VoxelState::kOccupied ? leaf->cls : 0;
-    a.flow_world = Eigen::Vector3f(leaf->flow[0], leaf->flow[1], leaf->flow[2]);
+    a.cls = a.state == VoxelState::kOccupied ? b.cls : 0;
+    a.flow_world = b.flow;
     return a;
   }
   bool covered = false;
@@ -305,7 +306,8 @@ std::optional<VoxelBelief> TimeLayeredMap::beliefAt(int64_t layer_key, const oct
   std::shared_lock lock(mutex_);
   const Layer* layer = findLayer(layer_key);
   if (!layer) return std::nullopt;
-  if (const LayerNode* leaf = layer->tree->findLeaf(key)) return leaf->belief();
+  if (const LayerNode* leaf = layer->tree->findLeaf(key))
+    return layer->beliefOf(*leaf, layer->tree->centerOf(key), params_.fusion);
   bool covered = false;
   VoxelBelief b;
   b.log_odds = layer->implicitLogOdds(layer->tree->centerOf(key), params_.fusion, &covered);
@@ -325,16 +327,17 @@ exporter::LayerCloud TimeLayeredMap::layerCloud(int64_t key, bool ego_frame, flo
   layer->tree->forEachLeafIn(
       Eigen::AlignedBox3f(Eigen::Vector3f::Constant(-inf), Eigen::Vector3f::Constant(inf)),
       [&](const octomap::OcTreeKey& k, const LayerNode& n) {
-        const float p = sigmoid(n.getLogOdds());
-        if (p <= params_.fusion.occupied_threshold || p < min_probability) return;
         Eigen::Vector3f c = layer->tree->centerOf(k);
-        Eigen::Vector3f f(n.flow[0], n.flow[1], n.flow[2]);
+        const VoxelBelief b = layer->beliefOf(n, c, params_.fusion);
+        const float p = sigmoid(b.log_odds);
+        if (p <= params_.fusion.occupied_threshold || p < min_probability) return;
+        Eigen::Vector3f f = b.flow;
         if (!inWindow(c)) return;
         if (ego_frame) {
           c = T_ego_world * c;
           f = T_ego_world.linear() * f;
         }
-        cloud.points.push_back({c.x(), c.y(), c.z(), n.cls, p, f.x(), f.y(), f.z(), float(layer->t)});
+        cloud.points.push_back({c.x(), c.y(), c.z(), b.cls, p, f.x(), f.y(), f.z(), float(layer->t)});
       });
   return cloud;
 }

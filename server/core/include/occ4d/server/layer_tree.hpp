@@ -40,6 +40,10 @@ class LayerNode : public octomap::OcTreeNode {
   float class_weight = 0.0f;
   float flow[3] = {0.0f, 0.0f, 0.0f};
   float flow_weight = 0.0f;
+  /// The layer's coverage sequence number through which this belief is current; the free-space
+  /// updates of later coverages are applied when the leaf is read or next reported (see
+  /// TimeLayeredMap::Layer::beliefOf). Bookkeeping of the live map, not written to .ot files.
+  uint32_t fused_seq = 0;
 };
 
 /// One occupied world voxel a frame step reports, ready for the batched descent.
@@ -53,9 +57,6 @@ struct KeyedReport {
 
 uint64_t mortonOf(const octomap::OcTreeKey& key);
 
-/// How much of a box a frame step covers: none of it, some, or all of it.
-enum class BoxCoverage : uint8_t { kNone, kPartial, kAll };
-
 class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
  public:
   explicit LayerTree(double resolution);
@@ -65,19 +66,16 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   /// Leaf at full depth for `key`, or nullptr (never a coarser node).
   const LayerNode* findLeaf(const octomap::OcTreeKey& key) const;
 
-  /// Applies one forecast step in a single descent of the tree (the fast path):
-  ///  - every report (sorted by morton, one per key) gets fuseReport; a new leaf starts from
-  ///    `prior_log_odds(center)` (the implicit free-space belief of earlier coverages);
-  ///  - every existing leaf not reported whose centre `covered(center)` gets the free update
-  ///    (fuseFreeIncrement with `free_increment` = w * logit(p_free)).
-  /// `classify(box)` sorts subtrees: kNone ones without reports are skipped, in kAll ones every
-  /// leaf is covered without asking `covered` leaf by leaf.
+  /// Applies one forecast step's reports (sorted by morton, one per key) in a single descent of
+  /// the tree (the fast path): each reported leaf is brought up to date with `current_belief`
+  /// (a new leaf starts from `prior_log_odds(center)`, the implicit free-space belief of earlier
+  /// coverages), gets fuseReport and is marked current through `seq`. Leaves the step does not
+  /// report are not visited: their free-space update is deferred to the next read or report.
   struct StepUpdate {
     const std::vector<KeyedReport>* reports = nullptr;
     float weight = 1.0f;
-    float free_increment = 0.0f;
-    std::function<bool(const Eigen::Vector3f& center_world)> covered;
-    std::function<BoxCoverage(const Eigen::AlignedBox3f& box_world)> classify;
+    uint32_t seq = 0;
+    std::function<VoxelBelief(const LayerNode& leaf, const Eigen::Vector3f& center_world)> current_belief;
     std::function<float(const Eigen::Vector3f& center_world)> prior_log_odds;
   };
   void applyStep(const StepUpdate& update, const FusionParams& params);
@@ -89,6 +87,8 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   /// Visits every leaf whose centre is inside `box`.
   void forEachLeafIn(const Eigen::AlignedBox3f& box,
                      const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const;
+  /// Visits every leaf, mutable (for bookkeeping passes over the whole layer).
+  void forEachLeaf(const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn);
   size_t numLeaves() const;
 
   Eigen::Vector3f centerOf(const octomap::OcTreeKey& key) const {
@@ -97,11 +97,13 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
 
  private:
   void applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin, size_t end,
-                   BoxCoverage coverage, const StepUpdate& u, const FusionParams& params);
+                   const StepUpdate& u, const FusionParams& params);
   Eigen::AlignedBox3f boxOf(const octomap::OcTreeKey& prefix, unsigned depth) const;
   void deleteSubtree(LayerNode* node);
   bool evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, const Eigen::Vector2f& c,
                    float r2, size_t* removed);
+  void mutableLeavesRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
+                           const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn);
   void leavesRecurs(const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
                     const Eigen::AlignedBox3f& box,
                     const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const;
