@@ -4,7 +4,10 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
+#include <mutex>
 
 #include "endpoints.hpp"
 #include "forecast_runner.hpp"
@@ -52,6 +55,13 @@ std::optional<Command> commandOf(int8_t c) {
   return std::nullopt;
 }
 
+planner::PlannerParams paramsFor(const EgoCopy& ego) {
+  planner::PlannerParams p;
+  if (ego.length > 0) p.ego_length = ego.length;
+  if (ego.width > 0) p.ego_width = ego.width;
+  return p;
+}
+
 /// BEV layers j = 1..steps from the fused map, in the newest ego frame. steps = 0: every fused
 /// future layer there is, up to kDefaultHorizonSteps.
 std::optional<planner::PlanningScene> sceneFromMap(TimeLayeredMap& map, uint32_t steps, std::string* error) {
@@ -86,12 +96,45 @@ std::optional<planner::PlanningScene> sceneFromMap(TimeLayeredMap& map, uint32_t
   return scene;
 }
 
-planner::PlannerParams paramsFor(const EgoCopy& ego) {
-  planner::PlannerParams p;
-  if (ego.length > 0) p.ego_length = ego.length;
-  if (ego.width > 0) p.ego_width = ego.width;
-  return p;
-}
+/// Cost maps of the newest fused map, shared by every plan and check request until the next frame
+/// is fused: building them (layer clouds, rasterising, summed-area tables) costs tens of ms, a
+/// plan on them a few. Keyed by map version, horizon and ego size (the footprint shapes the maps).
+/// One build at a time: concurrent requests for a new version wait for it instead of repeating it.
+class CostMapCache {
+ public:
+  struct Entry {
+    uint64_t version = 0;
+    uint32_t steps = 0;  // as asked (0: as far as the layers reach)
+    double length = 0, width = 0;
+    std::shared_ptr<const planner::CostMaps> maps;
+  };
+
+  std::shared_ptr<const planner::CostMaps> get(TimeLayeredMap& map, uint32_t steps, const EgoCopy& ego,
+                                               const planner::Planner& planner, std::string* error) {
+    std::lock_guard lock(mutex_);
+    const uint64_t version = map.version();
+    for (const Entry& e : entries_)
+      if (e.version == version && e.steps == steps && e.length == ego.length && e.width == ego.width) {
+        return e.maps;
+      }
+    auto scene = sceneFromMap(map, steps, error);
+    if (!scene) return nullptr;
+    auto maps = planner.prepare(*scene, error);
+    if (!maps) return nullptr;
+    auto shared = std::make_shared<const planner::CostMaps>(std::move(*maps));
+    // Entries of older versions are never asked for again.
+    entries_.erase(std::remove_if(entries_.begin(), entries_.end(), [&](const Entry& e) { return e.version != version; }),
+                   entries_.end());
+    if (entries_.size() >= kMaxEntries) entries_.erase(entries_.begin());
+    entries_.push_back({version, steps, ego.length, ego.width, shared});
+    return shared;
+  }
+
+ private:
+  static constexpr size_t kMaxEntries = 8;
+  std::mutex mutex_;
+  std::vector<Entry> entries_;
+};
 
 bool checkEgo(const EgoCopy& e, std::string* error) {
   if (!std::isfinite(e.speed) || !std::isfinite(e.curvature) || !std::isfinite(e.length) || !std::isfinite(e.width)) {
@@ -110,12 +153,13 @@ double speedOf(const EgoCopy& e, TimeLayeredMap& map) { return e.speed >= 0 ? e.
 }  // namespace
 
 void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
+  auto cache = std::make_shared<CostMapCache>();
   // ---- plan
   auto plan_ep = std::make_shared<size_t>(0);
   *plan_ep = server.addEndpoint(
       {transport::kPlanRequestTopic, &occ4d_msgs_PlanRequest_desc, transport::kPlanReplyTopic,
        &occ4d_msgs_PlanReply_desc,
-       [&server, plan_ep](const void* sample) -> Occ4dServer::Job {
+       [&server, plan_ep, cache](const void* sample) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_PlanRequest*>(sample);
          const RequestMeta meta = requestMeta(req.header);
          const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
@@ -126,7 +170,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            weights = planner::CostWeights{req.weights.safety, req.weights.headway, req.weights.road,
                                           req.weights.volume,  req.weights.comfort, req.weights.progress};
          const uint32_t top_k = req.top_k;
-         return [&server, plan_ep, meta, ego, command, steps, weights, top_k]() {
+         return [&server, plan_ep, cache, meta, ego, command, steps, weights, top_k]() {
            std::string error;
            occ4d_msgs_PlanReply reply{};
            TrajectoryMsg best;
@@ -138,19 +182,19 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
              if (command < -1 || command > 2) error = "command must be -1 (none), 0 left, 1 forward or 2 right";
            }
            if (error.empty()) {
-             if (auto scene = sceneFromMap(server.map(), steps, &error)) {
-               try {
-                 planner::Planner planner(paramsFor(ego));
+             try {
+               const planner::Planner planner(paramsFor(ego));
+               if (auto maps = cache->get(server.map(), steps, ego, planner, &error)) {
                  planner::PlanRequest pr;
                  pr.ego = {speedOf(ego, server.map()), ego.curvature};
                  pr.command = commandOf(command);
                  pr.weights = weights;
                  pr.top_k = int(top_k);
-                 result = planner.plan(*scene, pr);
+                 result = planner.plan(*maps, pr);
                  if (!result.ok) error = result.error;
-               } catch (const std::exception& e) {
-                 error = e.what();
                }
+             } catch (const std::exception& e) {
+               error = e.what();
              }
            }
            if (error.empty()) {
@@ -180,7 +224,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
   *check_ep = server.addEndpoint(
       {transport::kCheckRequestTopic, &occ4d_msgs_CheckRequest_desc, transport::kCheckReplyTopic,
        &occ4d_msgs_CheckReply_desc,
-       [&server, check_ep](const void* sample) -> Occ4dServer::Job {
+       [&server, check_ep, cache](const void* sample) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_CheckRequest*>(sample);
          const RequestMeta meta = requestMeta(req.header);
          const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
@@ -201,7 +245,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            trajectories.push_back(std::move(tr));
          }
          if (trajectories.empty()) pre_error = "no trajectories to check";
-         return [&server, check_ep, meta, ego, trajectories, pre_error, t_max]() {
+         return [&server, check_ep, cache, meta, ego, trajectories, pre_error, t_max]() {
            std::string error = pre_error;
            occ4d_msgs_CheckReply reply{};
            std::vector<TrajectoryMsg> results;
@@ -209,22 +253,22 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            if (error.empty()) checkEgo(ego, &error);
            if (error.empty()) {
              const uint32_t steps = uint32_t(std::lround(t_max / server.map().params().layer_dt));
-             if (auto scene = sceneFromMap(server.map(), std::max(1u, steps), &error)) {
-               try {
-                 planner::Planner planner(paramsFor(ego));
+             try {
+               const planner::Planner planner(paramsFor(ego));
+               if (auto maps = cache->get(server.map(), std::max(1u, steps), ego, planner, &error)) {
                  planner::CheckRequest cr;
                  cr.trajectories = trajectories;
                  cr.ego = planner::EgoState{speedOf(ego, server.map()), ego.curvature};
-                 const planner::CheckResult r = planner.check(*scene, cr);
+                 const planner::CheckResult r = planner.check(*maps, cr);
                  if (!r.ok) {
                    error = r.error;
                  } else {
                    results.resize(r.evaluations.size());
                    for (size_t i = 0; i < results.size(); ++i) results[i].fill(r.evaluations[i]);
                  }
-               } catch (const std::exception& e) {
-                 error = e.what();
                }
+             } catch (const std::exception& e) {
+               error = e.what();
              }
            }
            if (!error.empty()) ++server.stats().bad_requests;

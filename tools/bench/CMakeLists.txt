@@ -2,7 +2,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB OCC4D_BENCH_SUITES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/suite_*.cpp)
 list(SORT OCC4D_BENCH_SUITES)
-add_executable(occ4d-bench main.cpp ${OCC4D_BENCH_SUITES})
+add_executable(occ4d-bench main.cpp bench_server.cpp ${OCC4D_BENCH_SUITES})
 target_link_libraries(occ4d-bench PRIVATE benchmark::benchmark occ4d::model_core)
 # Each suite's libraries are linked as they exist (generator expressions: tools/sim is
 # configured after this folder).

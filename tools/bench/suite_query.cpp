@@ -2,49 +2,27 @@
 // loopback against a real occ4d-server process, beside the same query answered by the map
 // in-process (the floor the DDS round trip adds to).
 
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-
 #include <algorithm>
 #include <chrono>
 #include <memory>
-#include <thread>
 
 #include "bench_registry.hpp"
+#include "bench_server.hpp"
 #include "occ4d/client/client.hpp"
-#include "occ4d/client/publisher.hpp"
 #include "occ4d/scene/box_scene.hpp"
 #include "occ4d/server/time_layered_map.hpp"
-
-extern char** environ;
 
 namespace occ4d::bench {
 namespace {
 
 constexpr int kDomain = 211;
-pid_t g_server = -1;
+BenchServer g_server;
 std::unique_ptr<client::Client> g_client;
 
 bool startServer() {
-  const std::string exe = std::string(OCC4D_BIN_DIR) + "/server/daemon/occ4d-server";
-  const std::string domain = std::to_string(kDomain);
-  std::vector<char*> argv = {const_cast<char*>(exe.c_str()), const_cast<char*>("--domain"),
-                             const_cast<char*>(domain.c_str()), const_cast<char*>("--log-level"),
-                             const_cast<char*>("warn"), nullptr};
-  if (posix_spawn(&g_server, exe.c_str(), nullptr, nullptr, argv.data(), environ) != 0) {
-    std::fprintf(stderr, "cannot start %s\n", exe.c_str());
-    return false;
-  }
+  if (!g_server.start(kDomain)) return false;
   try {
-    client::Options o;
-    o.domain_id = kDomain;
-    o.timeout = std::chrono::milliseconds(10000);
-    client::FramePublisher pub(o);
-    if (!pub.waitForServer(std::chrono::seconds(10))) return false;
-    pub.publish(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "bench", 0));
-    g_client = std::make_unique<client::Client>(o);
-    while (g_client->status().frames_fused < 1) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    g_client = std::make_unique<client::Client>(g_server.options());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "query suite setup: %s\n", e.what());
     return false;
@@ -54,11 +32,7 @@ bool startServer() {
 
 void stopServer() {
   g_client.reset();
-  if (g_server > 0) {
-    kill(g_server, SIGINT);
-    waitpid(g_server, nullptr, 0);
-    g_server = -1;
-  }
+  g_server.stop();
 }
 
 void recordPercentiles(benchmark::State& state, std::vector<double>& us) {

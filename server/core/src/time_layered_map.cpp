@@ -156,6 +156,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     has_pose_ = true;
   }
   evictLocked();
+  ++version_;
   stats.apply_ms = msSince(t_apply);
   return stats;
 }
@@ -175,6 +176,11 @@ void TimeLayeredMap::evictLocked() {
 bool TimeLayeredMap::empty() const {
   std::shared_lock lock(mutex_);
   return !has_pose_;
+}
+
+uint64_t TimeLayeredMap::version() const {
+  std::shared_lock lock(mutex_);
+  return version_;
 }
 
 double TimeLayeredMap::newestStamp() const {

@@ -85,6 +85,9 @@ class TimeLayeredMap {
   FuseStats fuse(const ForecastFrame& frame);
 
   bool empty() const;
+  /// Increases with every fused frame: derived data (e.g. the planner's cost maps) keyed by it
+  /// stays valid while it does not change.
+  uint64_t version() const;
   double newestStamp() const;
   Eigen::Isometry3d newestPose() const;
   /// Ego speed (m/s) from the two newest frame poses; 0 until two frames were fused.
@@ -119,6 +122,7 @@ class TimeLayeredMap {
   mutable std::shared_mutex mutex_;
   std::map<int64_t, std::unique_ptr<Layer>> layers_;
   bool has_pose_ = false;
+  uint64_t version_ = 0;
   double newest_stamp_ = 0.0;
   Eigen::Isometry3d newest_T_world_ego_ = Eigen::Isometry3d::Identity();
   double previous_stamp_ = 0.0;
