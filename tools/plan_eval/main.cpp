@@ -254,12 +254,16 @@ int main(int argc, char** argv) {
       for (const planner::Waypoint& w : r.best.trajectory.waypoints) planned[k].push_back(w.p_ego);
       if (verbose) {
         const auto& c = r.best.cost;
+        std::string hits;  // steps at which the plan overlaps ground-truth movables (and the expert does not)
+        const auto coll = metrics::collisionsPerStep(planned[k], seq.ego_trajectory, bev);
+        for (size_t j = 0; j < coll.collided.size(); ++j)
+          if (coll.collided[j]) hits += (hits.empty() ? " COLLIDES at t =" : ",") + std::to_string(0.5 * double(j + 1)).substr(0, 3);
         std::printf("%s %-12s %-9s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f "
-                    "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f\n",
+                    "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f%s\n",
                     seq.name.c_str(), seq.layout.c_str(), src.name.c_str(), ego.speed, ego.curvature,
                     std::string(commandName(seq.command)).c_str(), planned[k].back().x(), planned[k].back().y(),
                     seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road,
-                    c.volume, c.comfort, c.progress);
+                    c.volume, c.comfort, c.progress, hits.c_str());
       }
     }
     if (!ok) {
