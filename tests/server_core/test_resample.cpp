@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <map>
 
 #include "map_test_util.hpp"
@@ -73,8 +74,23 @@ TEST_P(ResampleVsDefinition, SameKeysAndReportsInMortonOrder) {
     ASSERT_EQ(got[i].morton, mortonOf(got[i].key));
     EXPECT_EQ(got[i].cls, e->second->cls);
     EXPECT_EQ(got[i].probability, e->second->probability);
+    EXPECT_EQ(got[i].logit_probability, logit(e->second->probability));
     EXPECT_LT((got[i].flow_world - T_world_ego.linear() * e->second->flow).norm(), 1e-6f);
   }
+
+  // Parts of a step (as fusion prepares them in parallel) have disjoint keys and together are the
+  // whole step.
+  const size_t n = step.occupancy.voxels.size();
+  std::vector<KeyedReport> first, second;
+  resampleStep(step, grid, T_world_ego, keys, first, 0, n / 3);
+  resampleStep(step, grid, T_world_ego, keys, second, n / 3, n);
+  std::vector<uint64_t> parts;
+  for (const auto& r : first) parts.push_back(r.morton);
+  for (const auto& r : second) parts.push_back(r.morton);
+  std::sort(parts.begin(), parts.end());
+  ASSERT_EQ(parts.size(), got.size());
+  EXPECT_TRUE(std::adjacent_find(parts.begin(), parts.end()) == parts.end()) << "a key in both parts";
+  for (size_t i = 0; i < got.size(); ++i) ASSERT_EQ(parts[i], got[i].morton);
 }
 
 INSTANTIATE_TEST_SUITE_P(

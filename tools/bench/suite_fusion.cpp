@@ -2,6 +2,7 @@
 // beside NaiveLayeredMap (OctoMap search + setNodeValue per covered voxel) on the same frames,
 // in the same run. Frames: ~5% occupied, 5 steps, ego yawed so that resampling is exercised.
 
+#include <cstdlib>
 #include <random>
 
 #include "bench_registry.hpp"
@@ -76,6 +77,7 @@ server::MapParams paramsFor(double res) {
   p.resolution = res;
   p.window_radius = 200;
   p.history_s = 1000;
+  if (const char* t = std::getenv("OCC4D_BENCH_FUSION_THREADS")) p.fusion_threads = std::atoi(t);
   return p;
 }
 

@@ -19,8 +19,13 @@ bool FusionParams::isValid(std::string* error) const {
 
 void fuseReport(VoxelBelief& b, uint8_t cls, float p, const Eigen::Vector3f& flow_world, float w,
                 const FusionParams& params) {
+  fuseReportLogit(b, cls, p, logit(p), flow_world, w, params);
+}
+
+void fuseReportLogit(VoxelBelief& b, uint8_t cls, float p, float logit_p, const Eigen::Vector3f& flow_world, float w,
+                     const FusionParams& params) {
   const float lambda = float(params.forgetting);
-  b.log_odds = fuseLogOdds(b.log_odds, p, w, params);
+  b.log_odds = fuseLogOddsIncrement(b.log_odds, w * logit_p, params);
 
   // Class: a weighted majority vote with forgetting. The support of the leading class decays by
   // lambda; a report for it adds w*p, a report for another class subtracts it and takes over

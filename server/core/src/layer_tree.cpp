@@ -120,7 +120,7 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
   if (depth == kTreeDepth) {
     const KeyedReport& r = reports[begin];
     VoxelBelief b = u.current_belief(*node, centerOf(prefix));
-    fuseReport(b, r.cls, r.probability, r.flow_world, u.weight, params);
+    fuseReportLogit(b, r.cls, r.probability, r.logit_probability, r.flow_world, u.weight, params);
     node->setBelief(b);
     node->fused_seq = u.seq;
     return;

@@ -103,15 +103,30 @@ CellTransform cellTransformOf(const GridSpec& grid, const Eigen::Isometry3f& T_w
           inv_voxel.cwiseProduct(T_ego_world.translation() - grid.origin)};
 }
 
-void emit(std::vector<KeyedReport>& out, const octomap::OcTreeKey& k, const VoxelReport& v,
+/// logit(p) once per distinct value in a row: neighbouring voxels of a forecast often share their
+/// probability (quantised network outputs, boxes), and log is the costliest part of a report.
+struct LogitMemo {
+  float p = -1.0f, value = 0.0f;
+  float operator()(float q) {
+    if (q != p) {
+      p = q;
+      value = logit(q);
+    }
+    return value;
+  }
+};
+
+void emit(std::vector<KeyedReport>& out, const octomap::OcTreeKey& k, const VoxelReport& v, float logit_p,
           const Eigen::Vector3f& flow_world) {
-  out.push_back({mortonOf(k), k, v.cls, v.probability, flow_world});
+  out.push_back({mortonOf(k), k, v.cls, v.probability, logit_p, flow_world});
 }
+
+using VoxelRange = std::pair<const VoxelReport*, const VoxelReport*>;
 
 /// The per-column strategy for frames whose z axis is the world's (exact zeros in A's z row and
 /// column, so skipping those terms changes no bit of rel).
 /// False (nothing emitted) when the frame's z extent leaves the octree's range.
-bool resampleGravityAligned(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
+bool resampleGravityAligned(VoxelRange voxels, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
                             const CellTransform& ct, const LayerTree& keys, std::vector<KeyedReport>& out) {
   const Eigen::Matrix3f R = T_world_ego.linear();
   const Eigen::Vector3f t = T_world_ego.translation();
@@ -141,7 +156,9 @@ bool resampleGravityAligned(const ForecastStep& step, const GridSpec& grid, cons
   std::vector<std::pair<octomap::key_type, octomap::key_type>> columns;
   int64_t current = -1;
   int cx = 0, cy = 0;
-  for (const VoxelReport& v : step.occupancy.voxels) {
+  LogitMemo logit_of;
+  for (const VoxelReport* vp = voxels.first; vp != voxels.second; ++vp) {
+    const VoxelReport& v = *vp;
     const int64_t col = int64_t(v.index) / nz;
     if (col != current) {
       current = col;
@@ -171,14 +188,16 @@ bool resampleGravityAligned(const ForecastStep& step, const GridSpec& grid, cons
     const auto [z_lo, z_hi] = kz_of_cell[size_t(int64_t(v.index) % nz)];
     if (z_lo > z_hi) continue;
     const Eigen::Vector3f flow_world = R * v.flow;
+    const float logit_p = logit_of(v.probability);
     for (const auto& [kx, ky] : columns)
-      for (int kz = z_lo; kz <= z_hi; ++kz) emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, flow_world);
+      for (int kz = z_lo; kz <= z_hi; ++kz)
+        emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, logit_p, flow_world);
   }
   return true;
 }
 
 /// Any pose: test every key in the bounding box of each rotated frame cell.
-void resampleGeneral(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
+void resampleGeneral(VoxelRange voxels, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
                      const CellTransform& ct, const LayerTree& keys, std::vector<KeyedReport>& out) {
   const Eigen::Matrix3f R = T_world_ego.linear();
   const Eigen::Vector3f t = T_world_ego.translation();
@@ -186,7 +205,9 @@ void resampleGeneral(const ForecastStep& step, const GridSpec& grid, const Eigen
   // Shrink by a hair so that an axis-aligned voxel of the map's size yields one candidate.
   const Eigen::Vector3f world_half = R.cwiseAbs() * (grid.voxel_size * 0.5f) - Eigen::Vector3f::Constant(1e-4f * res);
   const Eigen::Vector3f step_x = ct.A.col(0) * res, step_y = ct.A.col(1) * res, step_z = ct.A.col(2) * res;
-  for (const VoxelReport& v : step.occupancy.voxels) {
+  LogitMemo logit_of;
+  for (const VoxelReport* vp = voxels.first; vp != voxels.second; ++vp) {
+    const VoxelReport& v = *vp;
     const Eigen::Vector3i cell = grid.cellOfIndex(v.index);
     const Eigen::Vector3f c_world = R * grid.centerOfCell(cell) + t;
     const Eigen::Vector3f lo_w = c_world - world_half, hi_w = c_world + world_half;
@@ -195,6 +216,7 @@ void resampleGeneral(const ForecastStep& step, const GridSpec& grid, const Eigen
         !keys.coordToKeyChecked(octomap::point3d(hi_w.x(), hi_w.y(), hi_w.z()), hi))
       continue;  // outside the octree's addressable range
     const Eigen::Vector3f flow_world = R * v.flow;
+    const float logit_p = logit_of(v.probability);
     // The candidate's position in cell units is affine in its key: walk it incrementally.
     const Eigen::Vector3f rel0 = ct.A * keys.centerOf(lo) + ct.b;
     for (unsigned kx = lo[0]; kx <= hi[0]; ++kx) {
@@ -206,7 +228,7 @@ void resampleGeneral(const ForecastStep& step, const GridSpec& grid, const Eigen
           if (GridSpec::floorToInt(rel.x()) != cell.x() || GridSpec::floorToInt(rel.y()) != cell.y() ||
               GridSpec::floorToInt(rel.z()) != cell.z())
             continue;
-          emit(out, octomap::OcTreeKey{uint16_t(kx), uint16_t(ky), uint16_t(kz)}, v, flow_world);
+          emit(out, octomap::OcTreeKey{uint16_t(kx), uint16_t(ky), uint16_t(kz)}, v, logit_p, flow_world);
         }
       }
     }
@@ -221,15 +243,19 @@ bool isGravityAligned(const Eigen::Isometry3f& T_world_ego) {
 }
 
 void resampleStep(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
-                  const LayerTree& keys, std::vector<KeyedReport>& out) {
+                  const LayerTree& keys, std::vector<KeyedReport>& out, size_t first, size_t last) {
+  const auto& all = step.occupancy.voxels;
+  last = std::min(last, all.size());
+  first = std::min(first, last);
+  const VoxelRange voxels{all.data() + first, all.data() + last};
   out.clear();
-  out.reserve(step.occupancy.voxels.size() + step.occupancy.voxels.size() / 4);
+  out.reserve((last - first) + (last - first) / 4);
   const CellTransform ct = cellTransformOf(grid, T_world_ego);
   // The separable path needs A's z row and column to be exact zeros too (inverse of R).
   const bool separable = isGravityAligned(T_world_ego) && ct.A(2, 0) == 0.0f && ct.A(2, 1) == 0.0f &&
                          ct.A(0, 2) == 0.0f && ct.A(1, 2) == 0.0f;
-  if (!separable || !resampleGravityAligned(step, grid, T_world_ego, ct, keys, out))
-    resampleGeneral(step, grid, T_world_ego, ct, keys, out);
+  if (!separable || !resampleGravityAligned(voxels, grid, T_world_ego, ct, keys, out))
+    resampleGeneral(voxels, grid, T_world_ego, ct, keys, out);
   // Sorting scratch, kept per thread: fusion runs every frame and would otherwise fetch (and
   // page-fault) megabytes of fresh memory each time.
   thread_local std::vector<uint64_t> order, scratch;

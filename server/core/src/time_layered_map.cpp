@@ -20,11 +20,15 @@ double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+/// Each step is resampled in this many parts (voxel ranges), each sorted on its own and applied
+/// one after the other (their keys are disjoint): five steps then balance over two threads.
+constexpr size_t kPartsPerStep = 2;
+
 struct PreparedStep {
   uint32_t j = 0;
   float weight = 1.0f;
   float free_probability = 0.1f;
-  std::vector<KeyedReport> reports;  // sorted by morton
+  std::vector<KeyedReport> parts[kPartsPerStep];  // each sorted by morton
 };
 
 }  // namespace
@@ -75,24 +79,30 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   thread_local std::vector<PreparedStep> prepared_buffers;
   std::vector<PreparedStep>& prepared = prepared_buffers;
   if (prepared.size() < frame.steps.size()) prepared.resize(frame.steps.size());
-  auto prepare_step = [&](size_t si) {
+  for (size_t si = 0; si < frame.steps.size(); ++si) {
     const ForecastStep& step = frame.steps[si];
-    const double t = frame.stamp + double(step.j) * frame.dt;
-    const int64_t key = layerKey(t, params_.layer_dt);
-    step_key[si] = key;
-    if (double(key) * params_.layer_dt < oldest_allowed - 1e-9) return;
-    step_used[si] = 1;
+    step_key[si] = layerKey(frame.stamp + double(step.j) * frame.dt, params_.layer_dt);
+    step_used[si] = double(step_key[si]) * params_.layer_dt >= oldest_allowed - 1e-9;
     PreparedStep& prep = prepared[si];
     prep.j = step.j;
     prep.weight = float(params_.fusion.weight(step.j));
     prep.free_probability = step.occupancy.free_probability;
-    resampleStep(step, frame.grid, T_world_ego, key_maker, prep.reports);
+  }
+  auto prepare_part = [&](size_t task) {
+    const size_t si = task / kPartsPerStep, part = task % kPartsPerStep;
+    std::vector<KeyedReport>& out = prepared[si].parts[part];
+    out.clear();
+    if (!step_used[si]) return;
+    const size_t n = frame.steps[si].occupancy.voxels.size();
+    resampleStep(frame.steps[si], frame.grid, T_world_ego, key_maker, out, n * part / kPartsPerStep,
+                 n * (part + 1) / kPartsPerStep);
   };
-  if (params_.fusion_threads > 1 && frame.steps.size() > 1) {
+  const size_t tasks = frame.steps.size() * kPartsPerStep;
+  if (params_.fusion_threads > 1 && tasks > 1) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(params_.fusion_threads));
-    tbb::parallel_for(size_t(0), frame.steps.size(), prepare_step);
+    tbb::parallel_for(size_t(0), tasks, prepare_part);
   } else {
-    for (size_t si = 0; si < frame.steps.size(); ++si) prepare_step(si);
+    for (size_t task = 0; task < tasks; ++task) prepare_part(task);
   }
   std::map<int64_t, std::vector<size_t>> by_layer;  // layer key -> its steps, in frame order
   for (size_t si = 0; si < frame.steps.size(); ++si) {
@@ -100,7 +110,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
       ++stats.steps_skipped;
       continue;
     }
-    stats.map_reports += prepared[si].reports.size();
+    for (const auto& part : prepared[si].parts) stats.map_reports += part.size();
     by_layer[step_key[si]].push_back(si);
   }
   stats.prepare_ms = msSince(t_prepare);
@@ -126,14 +136,16 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
       const PreparedStep& prep = prepared[si];
       const uint32_t seq = layer.next_seq++;
       LayerTree::StepUpdate u;
-      u.reports = &prep.reports;
       u.weight = prep.weight;
       u.seq = seq;
       u.current_belief = [&layer, &fp](const LayerNode& leaf, const Eigen::Vector3f& c) {
         return layer.beliefOf(leaf, c, fp);
       };
       u.prior_log_odds = [&layer, &fp](const Eigen::Vector3f& c) { return layer.implicitLogOdds(c, fp, nullptr); };
-      layer.tree->applyStep(u, fp);
+      for (const auto& part : prep.parts) {  // disjoint keys: one after the other is one step
+        u.reports = &part;
+        layer.tree->applyStep(u, fp);
+      }
       layer.addCoverage({T_ego_world, frame.grid, prep.weight * logit(prep.free_probability), frame_box, seq},
                         params_.max_coverages_per_layer, fp);
     }

@@ -44,6 +44,9 @@ struct VoxelBelief {
 /// Occupied report with class `cls`, probability p, flow, at horizon weight w.
 void fuseReport(VoxelBelief& b, uint8_t cls, float p, const Eigen::Vector3f& flow_world, float w,
                 const FusionParams& params);
+/// fuseReport with logit(p) already computed (bit-identical; fusion computes it once per value).
+void fuseReportLogit(VoxelBelief& b, uint8_t cls, float p, float logit_p, const Eigen::Vector3f& flow_world, float w,
+                     const FusionParams& params);
 /// Covered but not listed: the occupancy update with the forecast's free probability;
 /// class and flow support fade by lambda.
 void fuseFree(VoxelBelief& b, float p_free, float w, const FusionParams& params);

@@ -52,6 +52,7 @@ struct KeyedReport {
   octomap::OcTreeKey key;
   uint8_t cls = 0;
   float probability = 0.0f;
+  float logit_probability = 0.0f;  ///< logit(probability), computed once in resampling
   Eigen::Vector3f flow_world = Eigen::Vector3f::Zero();
 };
 
