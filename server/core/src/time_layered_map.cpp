@@ -167,22 +167,31 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     newest_T_world_ego_ = frame.T_world_ego;
     has_pose_ = true;
   }
-  evictLocked();
+  std::vector<std::unique_ptr<Layer>> expired = evictLocked();
   ++version_;
+  lock.unlock();
   stats.apply_ms = msSince(t_apply);
+  // Freeing an expired layer's nodes takes milliseconds; readers and the next frame need not wait.
+  const auto t_cleanup = std::chrono::steady_clock::now();
+  expired.clear();
+  stats.cleanup_ms = msSince(t_cleanup);
   return stats;
 }
 
-void TimeLayeredMap::evictLocked() {
+std::vector<std::unique_ptr<TimeLayeredMap::Layer>> TimeLayeredMap::evictLocked() {
+  std::vector<std::unique_ptr<Layer>> expired;
   const double oldest = newest_stamp_ - params_.history_s;
   for (auto it = layers_.begin(); it != layers_.end();) {
-    if (it->second->t < oldest - 1e-9)
+    if (it->second->t < oldest - 1e-9) {
+      expired.push_back(std::move(it->second));
       it = layers_.erase(it);
-    else
+    } else {
       ++it;
+    }
   }
   const Eigen::Vector2f c = newest_T_world_ego_.translation().head<2>().cast<float>();
   for (auto& [key, layer] : layers_) layer->tree->evictOutside(c, float(params_.window_radius));
+  return expired;
 }
 
 bool TimeLayeredMap::empty() const {

@@ -70,8 +70,9 @@ struct FuseStats {
   size_t layers_touched = 0;
   size_t map_reports = 0;      ///< occupied map-voxel updates (after resampling)
   size_t steps_skipped = 0;    ///< steps older than the history window
-  double prepare_ms = 0.0;
-  double apply_ms = 0.0;
+  double prepare_ms = 0.0;     ///< resampling and sorting, outside the lock
+  double apply_ms = 0.0;       ///< under the writer lock; the frame is visible to queries after it
+  double cleanup_ms = 0.0;     ///< freeing the layers that expired, after the lock is released
 };
 
 class TimeLayeredMap {
@@ -116,7 +117,8 @@ class TimeLayeredMap {
   PointAnswer answerAt(const Layer& layer, const Eigen::Vector3f& p_world) const;
   PointAnswer answerAtTime(const Eigen::Vector3f& p_world, double t) const;
   bool inWindow(const Eigen::Vector3f& p_world) const;
-  void evictLocked();
+  /// Drops far voxels and moves expired layers out of the map (the caller frees them unlocked).
+  std::vector<std::unique_ptr<Layer>> evictLocked();
 
   MapParams params_;
   mutable std::shared_mutex mutex_;
