@@ -10,15 +10,28 @@ namespace occ4d::server {
 
 /// What one fused frame step left in a layer: enough to evaluate its free-space update later.
 struct Coverage {
-  Eigen::Isometry3f T_ego_world;
-  GridSpec grid;
+  /// World point -> frame cell units (rel = A p + b; the cell is floor(rel)), the same transform
+  /// resampling uses, precomputed: this test runs for every pending coverage of every report.
+  Eigen::Matrix3f A;
+  Eigen::Vector3f b;
+  Eigen::Vector3i dims;
   float free_increment = 0.0f;  ///< w_j * logit(free probability), as fuseFree adds it
   Eigen::AlignedBox3f world_box;
   uint32_t seq = 0;             ///< order among the layer's coverages (1, 2, ...)
 
+  static Coverage of(const Eigen::Isometry3f& T_world_ego, const GridSpec& grid, float free_increment,
+                     const Eigen::AlignedBox3f& world_box, uint32_t seq) {
+    const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
+    const Eigen::Vector3f inv_voxel = grid.voxel_size.cwiseInverse();
+    return {inv_voxel.asDiagonal() * T_ego_world.linear(), inv_voxel.cwiseProduct(T_ego_world.translation() - grid.origin),
+            grid.dims, free_increment, world_box, seq};
+  }
+
   bool contains(const Eigen::Vector3f& center_world) const {
-    return world_box.contains(center_world) &&
-           grid.containsCell(frameCellOfMapCenter(T_ego_world, grid, center_world));
+    if (!world_box.contains(center_world)) return false;
+    const Eigen::Vector3f rel = A * center_world + b;
+    const int x = GridSpec::floorToInt(rel.x()), y = GridSpec::floorToInt(rel.y()), z = GridSpec::floorToInt(rel.z());
+    return x >= 0 && y >= 0 && z >= 0 && x < dims.x() && y < dims.y() && z < dims.z();
   }
 };
 

@@ -59,7 +59,6 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   FuseStats stats;
   const auto t_prepare = std::chrono::steady_clock::now();
   const Eigen::Isometry3f T_world_ego = frame.T_world_ego.cast<float>();
-  const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
   const Eigen::AlignedBox3f frame_box = worldBoxOf(frame.grid, T_world_ego);
   const double res = params_.resolution;
 
@@ -146,8 +145,9 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
         u.reports = &part;
         layer.tree->applyStep(u, fp);
       }
-      layer.addCoverage({T_ego_world, frame.grid, prep.weight * logit(prep.free_probability), frame_box, seq},
-                        params_.max_coverages_per_layer, fp);
+      layer.addCoverage(
+          Coverage::of(T_world_ego, frame.grid, prep.weight * logit(prep.free_probability), frame_box, seq),
+          params_.max_coverages_per_layer, fp);
     }
   };
   if (params_.fusion_threads > 1 && work.size() > 1) {
