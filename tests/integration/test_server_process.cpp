@@ -24,6 +24,7 @@ constexpr int kDomainBadInput = 101;
 constexpr int kDomainManyClients = 102;
 constexpr int kDomainShutdown = 103;
 constexpr int kDomainBadQuery = 104;
+constexpr int kDomainPlanning = 105;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
                                          const std::string& log_level = "warn") {
@@ -217,3 +218,66 @@ TEST(ServerProcess, StopsCleanlyOnSigintAndSigterm) {
     EXPECT_NE(server->output().find("stopped"), std::string::npos) << server->output();
   }
 }
+
+// Planning over DDS: check names the time a trajectory runs through the lead car; a request the
+// planner cannot take gets a reason and the server keeps planning; the shared cost maps follow
+// the map (a trajectory that was free collides once a frame puts a car on it).
+TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
+  auto server = startServer(kDomainPlanning);
+  client::FramePublisher pub(options(kDomainPlanning));
+  ASSERT_TRUE(pub.waitForServer(10s));
+  client::Client c(options(kDomainPlanning));
+  const GridSpec grid = GridSpec::coarse();
+  scene::BoxScene demo = scene::BoxScene::demo();
+  publishAndWait(pub, c, demo.forecast(0.0, 6, 0.5, grid, "itest", 0), 0);
+
+  auto waypointsAt = [](auto position) {
+    std::vector<client::PlanWaypoint> w;
+    for (int j = 1; j <= 6; ++j) {
+      client::PlanWaypoint p;
+      p.t = 0.5 * j;
+      const Eigen::Vector2d xy = position(p.t);
+      p.x = xy.x();
+      p.y = xy.y();
+      w.push_back(p);
+    }
+    return w;
+  };
+  // Ego frame of t = 0 is the world frame. The lead car's centre: (20 + 8 t, 0).
+  const auto through_car = waypointsAt([](double t) { return Eigen::Vector2d(20.0 + 8.0 * t, 0.0); });
+  const auto beside = waypointsAt([](double) { return Eigen::Vector2d(12.5, -8.0); });
+  auto checked = c.check({through_car, beside});
+  ASSERT_EQ(checked.size(), 2u);
+  ASSERT_TRUE(checked[0].first_collision_t.has_value());
+  EXPECT_DOUBLE_EQ(*checked[0].first_collision_t, 0.5);
+  for (const auto& w : checked[0].waypoints) EXPECT_TRUE(w.collision) << "t " << w.t;
+  EXPECT_FALSE(checked[1].first_collision_t.has_value());
+
+  // A waypoint with NaN is refused with a reason; planning goes on.
+  auto bad = beside;
+  bad[2].x = std::nan("");
+  try {
+    c.check({bad});
+    ADD_FAILURE() << "a NaN waypoint was accepted";
+  } catch (const client::Error& e) {
+    EXPECT_EQ(e.kind(), client::Error::Kind::kBadRequest);
+    EXPECT_NE(std::string(e.what()).find("NaN"), std::string::npos) << e.what();
+  }
+  client::PlanRequest request;
+  request.command = client::PlanCommand::kForward;
+  request.ego.speed = 5.0;
+  const client::PlanAnswer plan = c.plan(request);
+  EXPECT_EQ(plan.best.waypoints.size(), 6u);
+  EXPECT_FALSE(plan.best.first_collision_t.has_value());
+
+  // Next frame (t = 0.5, ego at x = 2.5): a stopped car at world (15, -8), which is (12.5, -8) in
+  // the new ego frame, exactly where `beside` stays.
+  scene::BoxScene with_car = demo;
+  with_car.boxes.push_back({"stopped_car", 4, {15.0, -8.0}, {0.0, 0.0}, {4.4, 1.9, 1.6}, -1.9});
+  publishAndWait(pub, c, with_car.forecast(0.5, 6, 0.5, grid, "itest", 1), 1);
+  checked = c.check({beside});
+  ASSERT_EQ(checked.size(), 1u);
+  ASSERT_TRUE(checked[0].first_collision_t.has_value()) << "planning still sees the map before the last frame";
+  EXPECT_DOUBLE_EQ(*checked[0].first_collision_t, 0.5);
+}
+
