@@ -78,6 +78,13 @@ TEST_P(ResampleVsDefinition, SameKeysAndReportsInMortonOrder) {
     EXPECT_LT((got[i].flow_world - T_world_ego.linear() * e->second->flow).norm(), 1e-6f);
   }
 
+  // The frame-wide column table (built when a frame has many voxels, here forced) gives the same.
+  const FrameResampler with_table(grid, T_world_ego, keys, size_t(grid.numVoxels()), 2);
+  std::vector<KeyedReport> tabled;
+  with_table.resample(step, tabled);
+  ASSERT_EQ(tabled.size(), got.size());
+  for (size_t i = 0; i < got.size(); ++i) ASSERT_EQ(tabled[i].morton, got[i].morton);
+
   // Parts of a step (as fusion prepares them in parallel) have disjoint keys and together are the
   // whole step.
   const size_t n = step.occupancy.voxels.size();

@@ -9,6 +9,10 @@
 //    per frame column and each voxel of the column only looks up its z range;
 //  - any other pose: every key in the rotated cell's bounding box is tested in 3D.
 
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 
@@ -123,79 +127,6 @@ void emit(std::vector<KeyedReport>& out, const octomap::OcTreeKey& k, const Voxe
 
 using VoxelRange = std::pair<const VoxelReport*, const VoxelReport*>;
 
-/// The per-column strategy for frames whose z axis is the world's (exact zeros in A's z row and
-/// column, so skipping those terms changes no bit of rel).
-/// False (nothing emitted) when the frame's z extent leaves the octree's range.
-bool resampleGravityAligned(VoxelRange voxels, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
-                            const CellTransform& ct, const LayerTree& keys, std::vector<KeyedReport>& out) {
-  const Eigen::Matrix3f R = T_world_ego.linear();
-  const Eigen::Vector3f t = T_world_ego.translation();
-  const int nz = grid.dims.z(), ny = grid.dims.y();
-
-  // z: the map key range of each frame z cell (contiguous, as rel.z is monotone in the key).
-  std::vector<std::pair<int, int>> kz_of_cell(size_t(nz), {1, 0});  // empty: lo > hi
-  {
-    const float z0 = R(2, 2) * grid.origin.z() + t.z();
-    const float z1 = R(2, 2) * grid.maxCorner().z() + t.z();
-    octomap::key_type lo, hi;
-    if (!keys.coordToKeyChecked(std::min(z0, z1), lo) || !keys.coordToKeyChecked(std::max(z0, z1), hi)) return false;
-    for (unsigned kz = lo; kz <= hi; ++kz) {
-      const float rel = ct.A(2, 2) * float(keys.keyToCoord(octomap::key_type(kz))) + ct.b.z();
-      const int cz = GridSpec::floorToInt(rel);
-      if (cz < 0 || cz >= nz) continue;
-      auto& r = kz_of_cell[size_t(cz)];
-      if (r.first > r.second) r = {int(kz), int(kz)};
-      r.first = std::min(r.first, int(kz));
-      r.second = std::max(r.second, int(kz));
-    }
-  }
-
-  // x/y: the map columns whose centres fall in frame column (cx, cy), found once per column.
-  const float hx = 0.5f * grid.voxel_size.x(), hy = 0.5f * grid.voxel_size.y();
-  const float ex = std::abs(R(0, 0)) * hx + std::abs(R(0, 1)) * hy, ey = std::abs(R(1, 0)) * hx + std::abs(R(1, 1)) * hy;
-  std::vector<std::pair<octomap::key_type, octomap::key_type>> columns;
-  int64_t current = -1;
-  int cx = 0, cy = 0;
-  LogitMemo logit_of;
-  for (const VoxelReport* vp = voxels.first; vp != voxels.second; ++vp) {
-    const VoxelReport& v = *vp;
-    const int64_t col = int64_t(v.index) / nz;
-    if (col != current) {
-      current = col;
-      cx = int(col / ny);
-      cy = int(col % ny);
-      columns.clear();
-      const float ox = grid.origin.x() + grid.voxel_size.x() * (float(cx) + 0.5f);
-      const float oy = grid.origin.y() + grid.voxel_size.y() * (float(cy) + 0.5f);
-      const float wx = R(0, 0) * ox + R(0, 1) * oy + t.x(), wy = R(1, 0) * ox + R(1, 1) * oy + t.y();
-      octomap::key_type x0, x1, y0, y1;
-      if (keys.coordToKeyChecked(wx - ex, x0) && keys.coordToKeyChecked(wx + ex, x1) &&
-          keys.coordToKeyChecked(wy - ey, y0) && keys.coordToKeyChecked(wy + ey, y1)) {
-        for (unsigned kx = x0; kx <= x1; ++kx) {
-          const float px = float(keys.keyToCoord(octomap::key_type(kx)));
-          for (unsigned ky = y0; ky <= y1; ++ky) {
-            const float py = float(keys.keyToCoord(octomap::key_type(ky)));
-            // Same sums as A * p + b with p.z's (exactly zero) contributions dropped.
-            const float rx = ct.A(0, 0) * px + ct.A(0, 1) * py + ct.b.x();
-            const float ry = ct.A(1, 0) * px + ct.A(1, 1) * py + ct.b.y();
-            if (GridSpec::floorToInt(rx) == cx && GridSpec::floorToInt(ry) == cy)
-              columns.emplace_back(octomap::key_type(kx), octomap::key_type(ky));
-          }
-        }
-      }
-    }
-    if (columns.empty()) continue;
-    const auto [z_lo, z_hi] = kz_of_cell[size_t(int64_t(v.index) % nz)];
-    if (z_lo > z_hi) continue;
-    const Eigen::Vector3f flow_world = R * v.flow;
-    const float logit_p = logit_of(v.probability);
-    for (const auto& [kx, ky] : columns)
-      for (int kz = z_lo; kz <= z_hi; ++kz)
-        emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, logit_p, flow_world);
-  }
-  return true;
-}
-
 /// Any pose: test every key in the bounding box of each rotated frame cell.
 void resampleGeneral(VoxelRange voxels, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
                      const CellTransform& ct, const LayerTree& keys, std::vector<KeyedReport>& out) {
@@ -242,25 +173,145 @@ bool isGravityAligned(const Eigen::Isometry3f& T_world_ego) {
   return R(2, 0) == 0.0f && R(2, 1) == 0.0f && R(0, 2) == 0.0f && R(1, 2) == 0.0f;
 }
 
-void resampleStep(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
-                  const LayerTree& keys, std::vector<KeyedReport>& out, size_t first, size_t last) {
+FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego, const LayerTree& keys,
+                               size_t voxels_in_frame, int threads)
+    : grid_(grid), T_world_ego_(T_world_ego), keys_(keys) {
+  const CellTransform ct = cellTransformOf(grid, T_world_ego);
+  A_ = ct.A;
+  b_ = ct.b;
+  // The separable path needs A's z row and column to be exact zeros too (inverse of R).
+  separable_ = isGravityAligned(T_world_ego) && A_(2, 0) == 0.0f && A_(2, 1) == 0.0f && A_(0, 2) == 0.0f &&
+               A_(1, 2) == 0.0f;
+  if (!separable_) return;
+  const Eigen::Matrix3f R = T_world_ego.linear();
+  const Eigen::Vector3f t = T_world_ego.translation();
+  const int nz = grid.dims.z();
+
+  // z: the map key range of each frame z cell (contiguous, as rel.z is monotone in the key).
+  const float z0 = R(2, 2) * grid.origin.z() + t.z();
+  const float z1 = R(2, 2) * grid.maxCorner().z() + t.z();
+  octomap::key_type lo, hi;
+  if (!keys.coordToKeyChecked(std::min(z0, z1), lo) || !keys.coordToKeyChecked(std::max(z0, z1), hi)) {
+    separable_ = false;  // the frame leaves the octree's range: the general path skips what is outside
+    return;
+  }
+  kz_of_cell_.assign(size_t(nz), {1, 0});  // empty: lo > hi
+  for (unsigned kz = lo; kz <= hi; ++kz) {
+    const float rel = A_(2, 2) * float(keys.keyToCoord(octomap::key_type(kz))) + b_.z();
+    const int cz = GridSpec::floorToInt(rel);
+    if (cz < 0 || cz >= nz) continue;
+    auto& r = kz_of_cell_[size_t(cz)];
+    if (r.first > r.second) r = {int(kz), int(kz)};
+    r.first = std::min(r.first, int(kz));
+    r.second = std::max(r.second, int(kz));
+  }
+  const float hx = 0.5f * grid.voxel_size.x(), hy = 0.5f * grid.voxel_size.y();
+  ex_ = std::abs(R(0, 0)) * hx + std::abs(R(0, 1)) * hy;
+  ey_ = std::abs(R(1, 0)) * hx + std::abs(R(1, 1)) * hy;
+
+  // With at least as many voxels as columns, most columns are used (by several steps, which
+  // share the frame's pose): find every column's map columns once, in parallel.
+  const size_t columns = size_t(grid.dims.x()) * size_t(grid.dims.y());
+  if (voxels_in_frame < columns) return;
+  const double res = keys.getResolution();
+  slots_ = (int(2.0 * double(ex_) / res) + 2) * (int(2.0 * double(ey_) / res) + 2);
+  hit_count_.assign(columns, 0);
+  hits_.resize(columns * size_t(slots_));
+  auto fill = [&](size_t c0, size_t c1) {
+    std::vector<uint32_t> found;
+    for (size_t col = c0; col < c1; ++col) {
+      columnHits(int(col / size_t(grid.dims.y())), int(col % size_t(grid.dims.y())), found);
+      const size_t n = std::min(found.size(), size_t(slots_));  // the bound holds; min keeps memory safe
+      std::copy(found.begin(), found.begin() + long(n), hits_.begin() + long(col * size_t(slots_)));
+      hit_count_[col] = uint16_t(n);
+    }
+  };
+  if (threads > 1) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, columns, 1024),
+                      [&](const tbb::blocked_range<size_t>& r) { fill(r.begin(), r.end()); });
+  } else {
+    fill(0, columns);
+  }
+  table_ = true;
+}
+
+void FrameResampler::columnHits(int cx, int cy, std::vector<uint32_t>& found) const {
+  found.clear();
+  const Eigen::Matrix3f R = T_world_ego_.linear();
+  const Eigen::Vector3f t = T_world_ego_.translation();
+  const float ox = grid_.origin.x() + grid_.voxel_size.x() * (float(cx) + 0.5f);
+  const float oy = grid_.origin.y() + grid_.voxel_size.y() * (float(cy) + 0.5f);
+  const float wx = R(0, 0) * ox + R(0, 1) * oy + t.x(), wy = R(1, 0) * ox + R(1, 1) * oy + t.y();
+  octomap::key_type x0, x1, y0, y1;
+  if (!keys_.coordToKeyChecked(wx - ex_, x0) || !keys_.coordToKeyChecked(wx + ex_, x1) ||
+      !keys_.coordToKeyChecked(wy - ey_, y0) || !keys_.coordToKeyChecked(wy + ey_, y1))
+    return;
+  for (unsigned kx = x0; kx <= x1; ++kx) {
+    const float px = float(keys_.keyToCoord(octomap::key_type(kx)));
+    for (unsigned ky = y0; ky <= y1; ++ky) {
+      const float py = float(keys_.keyToCoord(octomap::key_type(ky)));
+      // Same sums as A * p + b with p.z's (exactly zero) contributions dropped.
+      const float rx = A_(0, 0) * px + A_(0, 1) * py + b_.x();
+      const float ry = A_(1, 0) * px + A_(1, 1) * py + b_.y();
+      if (GridSpec::floorToInt(rx) == cx && GridSpec::floorToInt(ry) == cy) found.push_back((kx << 16) | ky);
+    }
+  }
+}
+
+void FrameResampler::resample(const ForecastStep& step, std::vector<KeyedReport>& out, size_t first,
+                              size_t last) const {
   const auto& all = step.occupancy.voxels;
   last = std::min(last, all.size());
   first = std::min(first, last);
-  const VoxelRange voxels{all.data() + first, all.data() + last};
   out.clear();
   out.reserve((last - first) + (last - first) / 4);
-  const CellTransform ct = cellTransformOf(grid, T_world_ego);
-  // The separable path needs A's z row and column to be exact zeros too (inverse of R).
-  const bool separable = isGravityAligned(T_world_ego) && ct.A(2, 0) == 0.0f && ct.A(2, 1) == 0.0f &&
-                         ct.A(0, 2) == 0.0f && ct.A(1, 2) == 0.0f;
-  if (!separable || !resampleGravityAligned(voxels, grid, T_world_ego, ct, keys, out))
-    resampleGeneral(voxels, grid, T_world_ego, ct, keys, out);
+  const VoxelRange voxels{all.data() + first, all.data() + last};
+  if (!separable_) {
+    resampleGeneral(voxels, grid_, T_world_ego_, CellTransform{A_, b_}, keys_, out);
+  } else {
+    const Eigen::Matrix3f R = T_world_ego_.linear();
+    const int nz = grid_.dims.z(), ny = grid_.dims.y();
+    std::vector<uint32_t> found;  // the current column's map columns (per-step path)
+    const uint32_t* hits = nullptr;
+    size_t n_hits = 0;
+    int64_t current = -1;
+    LogitMemo logit_of;
+    for (const VoxelReport* vp = voxels.first; vp != voxels.second; ++vp) {
+      const VoxelReport& v = *vp;
+      const int64_t col = int64_t(v.index) / nz;
+      if (col != current) {
+        current = col;
+        if (table_) {
+          hits = hits_.data() + size_t(col) * size_t(slots_);
+          n_hits = hit_count_[size_t(col)];
+        } else {
+          columnHits(int(col / ny), int(col % ny), found);
+          hits = found.data();
+          n_hits = found.size();
+        }
+      }
+      if (n_hits == 0) continue;
+      const auto [z_lo, z_hi] = kz_of_cell_[size_t(int64_t(v.index) % nz)];
+      if (z_lo > z_hi) continue;
+      const Eigen::Vector3f flow_world = R * v.flow;
+      const float logit_p = logit_of(v.probability);
+      for (size_t h = 0; h < n_hits; ++h) {
+        const auto kx = octomap::key_type(hits[h] >> 16), ky = octomap::key_type(hits[h] & 0xFFFF);
+        for (int kz = z_lo; kz <= z_hi; ++kz) emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, logit_p, flow_world);
+      }
+    }
+  }
   // Sorting scratch, kept per thread: fusion runs every frame and would otherwise fetch (and
   // page-fault) megabytes of fresh memory each time.
   thread_local std::vector<uint64_t> order, scratch;
   thread_local std::vector<KeyedReport> gathered;
   sortByMorton(out, order, scratch, gathered);
+}
+
+void resampleStep(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
+                  const LayerTree& keys, std::vector<KeyedReport>& out, size_t first, size_t last) {
+  FrameResampler(grid, T_world_ego, keys).resample(step, out, first, last);
 }
 
 }  // namespace occ4d::server

@@ -87,14 +87,14 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     prep.weight = float(params_.fusion.weight(step.j));
     prep.free_probability = step.occupancy.free_probability;
   }
+  const FrameResampler resampler(frame.grid, T_world_ego, key_maker, frame.totalVoxels(), params_.fusion_threads);
   auto prepare_part = [&](size_t task) {
     const size_t si = task / kPartsPerStep, part = task % kPartsPerStep;
     std::vector<KeyedReport>& out = prepared[si].parts[part];
     out.clear();
     if (!step_used[si]) return;
     const size_t n = frame.steps[si].occupancy.voxels.size();
-    resampleStep(frame.steps[si], frame.grid, T_world_ego, key_maker, out, n * part / kPartsPerStep,
-                 n * (part + 1) / kPartsPerStep);
+    resampler.resample(frame.steps[si], out, n * part / kPartsPerStep, n * (part + 1) / kPartsPerStep);
   };
   const size_t tasks = frame.steps.size() * kPartsPerStep;
   if (params_.fusion_threads > 1 && tasks > 1) {
