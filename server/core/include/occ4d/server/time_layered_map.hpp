@@ -6,9 +6,10 @@
 // Free space is kept implicitly: each layer remembers the coverages (grid box, pose, weight,
 // free probability) of the frames fused into it. A voxel that no frame ever reported occupied is
 // not stored; its belief is the fusion rule folded over the coverages that contain it. Voxels that
-// were reported occupied at least once are stored leaves and get every later update explicitly.
-// This gives exactly the per-voxel rule (tests compare against a naive per-voxel OctoMap loop)
-// while touching only occupied voxels and stored leaves per frame.
+// were reported occupied at least once are stored leaves; a frame updates only the leaves it
+// reports, and a stored leaf's later free-space updates are folded in when it is read or next
+// reported (it records the coverage it is current through). This gives exactly the per-voxel rule
+// (tests compare against a naive per-voxel OctoMap loop) while a frame costs only its reports.
 
 #include <Eigen/Geometry>
 #include <map>
