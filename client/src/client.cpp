@@ -1,8 +1,5 @@
 #include "occ4d/client/client.hpp"
 
-#include <condition_variable>
-#include <map>
-#include <mutex>
 #include <thread>
 
 #include "dds_util.hpp"
@@ -60,10 +57,7 @@ struct Client::Impl {
   detail::Domain domain;
   detail::Channel occupancy, box, flow, status, plan, check, rollout;
   dds_entity_t guard = 0;
-  std::atomic<uint64_t> next_seq{1};
-  std::mutex mutex;
-  std::condition_variable cv;
-  std::map<uint64_t, Reply> replies;
+  detail::ReplyBook<Reply> book{id};
   std::thread receiver;
   std::atomic<bool> running{true};
 
@@ -84,12 +78,7 @@ struct Client::Impl {
     rollout = domain.channel(&occ4d_msgs_RolloutRequest_desc, transport::kRolloutRequestTopic,
                              &occ4d_msgs_RolloutReply_desc, transport::kRolloutReplyTopic);
     guard = dds_create_guardcondition(domain.participant);
-    for (detail::Channel* c : {&occupancy, &box, &flow, &status, &plan, &check, &rollout})
-      if (!detail::waitForMatch(c->request_writer, options.timeout))
-        throw Error(Error::Kind::kNoServer,
-                    "no occ4d-server answered on DDS domain " + std::to_string(options.domain_id) + " within " +
-                        std::to_string(options.timeout.count()) +
-                        " ms; is occ4d-server running with the same --domain?");
+    detail::requireServer({&occupancy, &box, &flow, &status, &plan, &check, &rollout}, options, "occ4d-server");
     receiver = std::thread([this] { receive(); });
   }
 
@@ -97,36 +86,6 @@ struct Client::Impl {
     running = false;
     dds_set_guardcondition(guard, true);
     if (receiver.joinable()) receiver.join();
-  }
-
-  void store(uint64_t seq, Reply r) {
-    {
-      std::lock_guard lock(mutex);
-      replies[seq] = std::move(r);
-    }
-    cv.notify_all();
-  }
-
-  template <typename Msg, typename Fn>
-  void takeAll(dds_entity_t reader, Fn&& convert) {
-    void* samples[16];
-    dds_sample_info_t infos[16];
-    for (;;) {
-      samples[0] = nullptr;
-      const int n = dds_take(reader, samples, infos, 16, 16);
-      if (n <= 0) return;
-      for (int i = 0; i < n; ++i) {
-        if (!infos[i].valid_data) continue;
-        const Msg& m = *static_cast<const Msg*>(samples[i]);
-        if (!m.header.client_id || id != m.header.client_id) continue;  // not ours (cannot happen by partition)
-        Reply r;
-        r.status = m.header.status;
-        r.error = m.header.error ? m.header.error : "";
-        convert(m, &r);
-        store(m.header.seq, std::move(r));
-      }
-      dds_return_loan(reader, samples, n);
-    }
   }
 
   void receive() {
@@ -142,7 +101,7 @@ struct Client::Impl {
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;
-      takeAll<occ4d_msgs_OccupancyReply>(occupancy.reply_reader, [](const occ4d_msgs_OccupancyReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_OccupancyReply>(occupancy.reply_reader, [](const occ4d_msgs_OccupancyReply& m, Reply* r) {
         std::vector<OccupancyAnswer> out;
         for (uint32_t i = 0; i < m.results._length; ++i) {
           const auto& x = m.results._buffer[i];
@@ -150,7 +109,7 @@ struct Client::Impl {
         }
         r->occupancy = std::move(out);
       });
-      takeAll<occ4d_msgs_BoxReply>(box.reply_reader, [](const occ4d_msgs_BoxReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_BoxReply>(box.reply_reader, [](const occ4d_msgs_BoxReply& m, Reply* r) {
         BoxAnswer b;
         b.t_abs = m.t_abs;
         b.voxel_size = m.voxel_size;
@@ -161,7 +120,7 @@ struct Client::Impl {
         }
         r->box = std::move(b);
       });
-      takeAll<occ4d_msgs_FlowReply>(flow.reply_reader, [](const occ4d_msgs_FlowReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_FlowReply>(flow.reply_reader, [](const occ4d_msgs_FlowReply& m, Reply* r) {
         std::vector<FlowAnswer> out;
         for (uint32_t i = 0; i < m.results._length; ++i) {
           const auto& x = m.results._buffer[i];
@@ -170,7 +129,7 @@ struct Client::Impl {
         }
         r->flow = std::move(out);
       });
-      takeAll<occ4d_msgs_StatusReply>(status.reply_reader, [](const occ4d_msgs_StatusReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_StatusReply>(status.reply_reader, [](const occ4d_msgs_StatusReply& m, Reply* r) {
         Status s;
         s.version = m.version ? m.version : "";
         s.uptime_s = m.uptime_s;
@@ -193,7 +152,7 @@ struct Client::Impl {
         }
         r->status_payload = std::move(s);
       });
-      takeAll<occ4d_msgs_PlanReply>(plan.reply_reader, [](const occ4d_msgs_PlanReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_PlanReply>(plan.reply_reader, [](const occ4d_msgs_PlanReply& m, Reply* r) {
         PlanAnswer a;
         a.t0 = m.t0;
         a.T_world_ego = transport::toModel(m.T_world_ego);
@@ -204,10 +163,10 @@ struct Client::Impl {
         a.plan_ms = m.plan_ms;
         r->plan = std::move(a);
       });
-      takeAll<occ4d_msgs_CheckReply>(check.reply_reader, [](const occ4d_msgs_CheckReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_CheckReply>(check.reply_reader, [](const occ4d_msgs_CheckReply& m, Reply* r) {
         for (uint32_t i = 0; i < m.results._length; ++i) r->check.push_back(evaluated(m.results._buffer[i]));
       });
-      takeAll<occ4d_msgs_RolloutReply>(rollout.reply_reader, [](const occ4d_msgs_RolloutReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_RolloutReply>(rollout.reply_reader, [](const occ4d_msgs_RolloutReply& m, Reply* r) {
         for (uint32_t i = 0; i < m.steps._length; ++i) {
           const auto& st = m.steps._buffer[i];
           r->rollout.steps.push_back({st.t, st.x, st.y, st.yaw, evaluated(st.plan), st.forecast_voxels});
@@ -220,27 +179,9 @@ struct Client::Impl {
 
   template <typename Msg>
   uint64_t send(const detail::Channel& c, Msg& msg) {
-    const uint64_t seq = next_seq++;
-    msg.header.client_id = const_cast<char*>(id.c_str());
-    msg.header.seq = seq;
-    const dds_return_t rc = dds_write(c.request_writer, &msg);
-    if (rc < 0) throw Error(Error::Kind::kServer, std::string("cannot send request: ") + dds_strretcode(rc));
-    return seq;
+    return book.send(c, msg);
   }
-
-  Reply wait(uint64_t seq, const char* what) {
-    std::unique_lock lock(mutex);
-    if (!cv.wait_for(lock, options.timeout, [&] { return replies.count(seq) > 0; }))
-      throw Error(Error::Kind::kTimeout, std::string("no ") + what + " reply from occ4d-server within " +
-                                             std::to_string(options.timeout.count()) + " ms (request " +
-                                             std::to_string(seq) + ")");
-    Reply r = std::move(replies[seq]);
-    replies.erase(seq);
-    if (r.status != 0)
-      throw Error(r.status == 1 ? Error::Kind::kBadRequest : Error::Kind::kServer,
-                  std::string(what) + " request refused: " + r.error);
-    return r;
-  }
+  Reply wait(uint64_t seq, const char* what) { return book.wait(seq, what, options.timeout); }
 };
 
 Client::Client(Options options) : impl_(std::make_unique<Impl>(std::move(options))) {}

@@ -4,9 +4,15 @@
 
 #include <dds/dds.h>
 
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <initializer_list>
+#include <map>
+#include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include "occ4d/client/types.hpp"
 #include "occ4d/transport/participant.hpp"
@@ -69,5 +75,88 @@ inline bool waitForMatch(dds_entity_t writer, std::chrono::milliseconds timeout)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
 }
+
+/// Throws Error(kNoServer) unless every channel's request writer is matched by a server within
+/// options.timeout; `what` names the server ("occ4d-server", "occ4d-server with export support").
+inline void requireServer(std::initializer_list<const Channel*> channels, const Options& options, const char* what) {
+  for (const Channel* c : channels)
+    if (!waitForMatch(c->request_writer, options.timeout))
+      throw Error(Error::Kind::kNoServer, std::string("no ") + what + " answered on DDS domain " +
+                                              std::to_string(options.domain_id) + " within " +
+                                              std::to_string(options.timeout.count()) +
+                                              " ms; is occ4d-server running with the same --domain?");
+}
+
+/// Request/reply correlation for one client (Cyclone DDS 0.10 has no RPC): each request carries
+/// this client's id and the next sequence number; the receiver thread stores the replies meant
+/// for this client by sequence number, and each caller waits for its own. `Data` is the client's
+/// converted reply, with `status` and `error` from the reply header.
+template <typename Data>
+class ReplyBook {
+ public:
+  explicit ReplyBook(std::string client_id) : id_(std::move(client_id)) {}
+  const std::string& id() const { return id_; }
+
+  template <typename Msg>
+  uint64_t send(const Channel& c, Msg& msg) {
+    const uint64_t seq = next_seq_++;
+    msg.header.client_id = const_cast<char*>(id_.c_str());
+    msg.header.seq = seq;
+    const dds_return_t rc = dds_write(c.request_writer, &msg);
+    if (rc < 0) throw Error(Error::Kind::kServer, std::string("cannot send request: ") + dds_strretcode(rc));
+    return seq;
+  }
+
+  /// Takes every sample waiting on `reader`, converts those for this client with
+  /// convert(const Msg&, Data*) and stores them. Called by the receiver thread.
+  template <typename Msg, typename Fn>
+  void takeAll(dds_entity_t reader, Fn&& convert) {
+    constexpr int kBatch = 16;
+    void* samples[kBatch];
+    dds_sample_info_t infos[kBatch];
+    for (;;) {
+      samples[0] = nullptr;
+      const int n = dds_take(reader, samples, infos, kBatch, kBatch);
+      if (n <= 0) return;
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        const Msg& m = *static_cast<const Msg*>(samples[i]);
+        if (!m.header.client_id || id_ != m.header.client_id) continue;  // not ours (cannot happen by partition)
+        Data d;
+        d.status = m.header.status;
+        d.error = m.header.error ? m.header.error : "";
+        convert(m, &d);
+        {
+          std::lock_guard lock(mutex_);
+          replies_[m.header.seq] = std::move(d);
+        }
+        cv_.notify_all();
+      }
+      dds_return_loan(reader, samples, n);
+    }
+  }
+
+  /// The reply to request `seq` (`what` names it in errors); throws Error on timeout or refusal.
+  Data wait(uint64_t seq, const char* what, std::chrono::milliseconds timeout) {
+    std::unique_lock lock(mutex_);
+    if (!cv_.wait_for(lock, timeout, [&] { return replies_.count(seq) > 0; }))
+      throw Error(Error::Kind::kTimeout, std::string("no ") + what + " reply from occ4d-server within " +
+                                             std::to_string(timeout.count()) + " ms (request " +
+                                             std::to_string(seq) + ")");
+    Data d = std::move(replies_[seq]);
+    replies_.erase(seq);
+    if (d.status != 0)
+      throw Error(d.status == 1 ? Error::Kind::kBadRequest : Error::Kind::kServer,
+                  std::string(what) + " request refused: " + d.error);
+    return d;
+  }
+
+ private:
+  std::string id_;
+  std::atomic<uint64_t> next_seq_{1};
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::map<uint64_t, Data> replies_;
+};
 
 }  // namespace occ4d::client::detail

@@ -1,9 +1,6 @@
 #include "occ4d/client/export.hpp"
 
 #include <atomic>
-#include <condition_variable>
-#include <map>
-#include <mutex>
 #include <thread>
 
 #include "dds_util.hpp"
@@ -32,10 +29,7 @@ struct ExportClient::Impl {
   detail::Domain domain;
   detail::Channel exporter, renderer;
   dds_entity_t guard = 0;
-  std::atomic<uint64_t> next_seq{1};
-  std::mutex mutex;
-  std::condition_variable cv;
-  std::map<uint64_t, ExportReplyData> replies;
+  detail::ReplyBook<ExportReplyData> book{id};
   std::thread receiver;
   std::atomic<bool> running{true};
 
@@ -47,12 +41,7 @@ struct ExportClient::Impl {
     renderer = domain.channel(&occ4d_msgs_RenderRequest_desc, transport::kRenderRequestTopic,
                               &occ4d_msgs_RenderReply_desc, transport::kRenderReplyTopic);
     guard = dds_create_guardcondition(domain.participant);
-    for (detail::Channel* c : {&exporter, &renderer})
-      if (!detail::waitForMatch(c->request_writer, options.timeout))
-        throw Error(Error::Kind::kNoServer,
-                    "no occ4d-server with export support answered on DDS domain " + std::to_string(options.domain_id) +
-                        " within " + std::to_string(options.timeout.count()) +
-                        " ms; is occ4d-server running with the same --domain?");
+    detail::requireServer({&exporter, &renderer}, options, "occ4d-server with export support");
     receiver = std::thread([this] { receive(); });
   }
 
@@ -60,32 +49,6 @@ struct ExportClient::Impl {
     running = false;
     dds_set_guardcondition(guard, true);
     if (receiver.joinable()) receiver.join();
-  }
-
-  template <typename Msg, typename Fn>
-  void takeAll(dds_entity_t reader, Fn&& convert) {
-    void* samples[4];
-    dds_sample_info_t infos[4];
-    for (;;) {
-      samples[0] = nullptr;
-      const int n = dds_take(reader, samples, infos, 4, 4);
-      if (n <= 0) return;
-      for (int i = 0; i < n; ++i) {
-        if (!infos[i].valid_data) continue;
-        const Msg& m = *static_cast<const Msg*>(samples[i]);
-        if (!m.header.client_id || id != m.header.client_id) continue;
-        ExportReplyData r;
-        r.status = m.header.status;
-        r.error = m.header.error ? m.header.error : "";
-        convert(m, &r);
-        {
-          std::lock_guard lock(mutex);
-          replies[m.header.seq] = std::move(r);
-        }
-        cv.notify_all();
-      }
-      dds_return_loan(reader, samples, n);
-    }
   }
 
   void receive() {
@@ -96,7 +59,7 @@ struct ExportClient::Impl {
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;
-      takeAll<occ4d_msgs_ExportReply>(exporter.reply_reader, [](const occ4d_msgs_ExportReply& m, ExportReplyData* r) {
+      book.takeAll<occ4d_msgs_ExportReply>(exporter.reply_reader, [](const occ4d_msgs_ExportReply& m, ExportReplyData* r) {
         for (uint32_t i = 0; i < m.written._length; ++i)
           r->written.emplace_back(m.written._buffer[i] ? m.written._buffer[i] : "");
         for (uint32_t i = 0; i < m.layers._length; ++i) {
@@ -109,7 +72,7 @@ struct ExportClient::Impl {
           r->layers.push_back(std::move(s));
         }
       });
-      takeAll<occ4d_msgs_RenderReply>(renderer.reply_reader, [](const occ4d_msgs_RenderReply& m, ExportReplyData* r) {
+      book.takeAll<occ4d_msgs_RenderReply>(renderer.reply_reader, [](const occ4d_msgs_RenderReply& m, ExportReplyData* r) {
         r->image.bytes.assign(m.data._buffer, m.data._buffer + m.data._length);
         r->image.mime = m.mime ? m.mime : "";
       });
@@ -119,27 +82,9 @@ struct ExportClient::Impl {
 
   template <typename Msg>
   uint64_t send(const detail::Channel& c, Msg& msg) {
-    const uint64_t seq = next_seq++;
-    msg.header.client_id = const_cast<char*>(id.c_str());
-    msg.header.seq = seq;
-    const dds_return_t rc = dds_write(c.request_writer, &msg);
-    if (rc < 0) throw Error(Error::Kind::kServer, std::string("cannot send request: ") + dds_strretcode(rc));
-    return seq;
+    return book.send(c, msg);
   }
-
-  ExportReplyData wait(uint64_t seq, const char* what) {
-    std::unique_lock lock(mutex);
-    if (!cv.wait_for(lock, call_timeout, [&] { return replies.count(seq) > 0; }))
-      throw Error(Error::Kind::kTimeout, std::string("no ") + what + " reply from occ4d-server within " +
-                                             std::to_string(call_timeout.count()) + " ms (request " +
-                                             std::to_string(seq) + ")");
-    ExportReplyData r = std::move(replies[seq]);
-    replies.erase(seq);
-    if (r.status != 0)
-      throw Error(r.status == 1 ? Error::Kind::kBadRequest : Error::Kind::kServer,
-                  std::string(what) + " request refused: " + r.error);
-    return r;
-  }
+  ExportReplyData wait(uint64_t seq, const char* what) { return book.wait(seq, what, call_timeout); }
 
   ExportReplyData exportCall(const ExportOptions& o, bool stream) {
     occ4d_msgs_ExportRequest req{};
