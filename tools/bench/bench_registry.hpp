@@ -5,6 +5,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <functional>
 #include <map>
 #include <string>
@@ -37,6 +38,13 @@ std::map<std::string, Suite>& suites();
 struct SuiteRegistrar {
   explicit SuiteRegistrar(Suite s) { suites()[s.name] = std::move(s); }
 };
+
+/// The q-quantile of `v` (the element at floor(q * n) once sorted); -1 when empty.
+inline double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return -1.0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, size_t(double(v.size()) * q))];
+}
 
 /// Finds a run by exact name ("" if absent).
 const RunResult* findRun(const std::vector<RunResult>& runs, const std::string& name);

@@ -132,12 +132,6 @@ void sample(benchmark::State& state) {
   });
 }
 
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return -1.0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, size_t(double(v.size()) * q))];
-}
-
 /// Single-point occupancy query round trips (us) until `stop` (or `count` of them when stop is null).
 std::vector<double> queryLatencies(client::Client& c, const std::atomic<bool>* stop, size_t count) {
   std::vector<double> us;

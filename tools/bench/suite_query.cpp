@@ -35,11 +35,10 @@ void stopServer() {
   g_server.stop();
 }
 
-void recordPercentiles(benchmark::State& state, std::vector<double>& us) {
-  std::sort(us.begin(), us.end());
+void recordPercentiles(benchmark::State& state, const std::vector<double>& us) {
   if (us.empty()) return;
-  state.counters["p50_us"] = us[us.size() / 2];
-  state.counters["p99_us"] = us[std::min(us.size() - 1, size_t(double(us.size()) * 0.99))];
+  state.counters["p50_us"] = percentile(us, 0.5);
+  state.counters["p99_us"] = percentile(us, 0.99);
 }
 
 void BM_RoundTrip(benchmark::State& state) {

@@ -24,6 +24,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <initializer_list>
 #include <string>
 #include <vector>
 
@@ -306,25 +307,37 @@ int main(int argc, char** argv) {
   };
   std::printf("\n  %-34s %-23s | %-5s   %-19s | %s\n", "method", "L2 (m) 1s    2s    3s", "Avg.",
               "Collision (%) 1s 2s 3s", "Avg.");
-  std::printf("  NoAvg (ST-P3 protocol)\n");
-  for (const Source& s : evaluated) printRow(label(s), s.scores.scores().l2_noavg, s.scores.scores().collision_noavg);
-  printRow("constant velocity, straight", b.l2_noavg, b.collision_noavg);
-  printPaper("paper: Drive-OccWorld^P (nuScenes)", 0.32, 0.75, 1.49, 0.85, 0.05, 0.17, 0.64, 0.29);
-  printPaper("paper: UniAD", 0.48, 0.96, 1.65, 1.03, 0.05, 0.17, 0.71, 0.31);
-  printPaper("paper: ST-P3", 1.72, 3.26, 4.86, 3.28, 0.44, 1.08, 3.01, 1.51);
-  std::printf("  TemAvg (UniAD protocol)\n");
-  for (const Source& s : evaluated) printRow(label(s), s.scores.scores().l2_temavg, s.scores.scores().collision_temavg);
-  printRow("constant velocity, straight", b.l2_temavg, b.collision_temavg);
-  printPaper("paper: Drive-OccWorld^P (nuScenes)", 0.25, 0.44, 0.72, 0.47, 0.03, 0.08, 0.22, 0.11);
-  printPaper("paper: UniAD", 0.44, 0.67, 0.96, 0.69, 0.04, 0.08, 0.23, 0.12);
-  printPaper("paper: ST-P3", 1.33, 2.11, 2.90, 2.11, 0.23, 0.62, 1.27, 0.71);
+  std::vector<metrics::PlanningScores> scores;
+  for (const Source& s : evaluated) scores.push_back(s.scores.scores());
+  struct PaperRow {
+    const char* name;
+    double v[8];  // L2 1 s, 2 s, 3 s, avg; collision % 1 s, 2 s, 3 s, avg
+  };
+  using Horizon = metrics::HorizonValues metrics::PlanningScores::*;
+  auto printProtocol = [&](const char* title, Horizon l2, Horizon collision, std::initializer_list<PaperRow> paper) {
+    std::printf("  %s\n", title);
+    for (size_t k = 0; k < evaluated.size(); ++k) printRow(label(evaluated[k]), scores[k].*l2, scores[k].*collision);
+    printRow("constant velocity, straight", b.*l2, b.*collision);
+    for (const PaperRow& r : paper)
+      printPaper(r.name, r.v[0], r.v[1], r.v[2], r.v[3], r.v[4], r.v[5], r.v[6], r.v[7]);
+  };
+  printProtocol("NoAvg (ST-P3 protocol)", &metrics::PlanningScores::l2_noavg, &metrics::PlanningScores::collision_noavg,
+                {{"paper: Drive-OccWorld^P (nuScenes)", {0.32, 0.75, 1.49, 0.85, 0.05, 0.17, 0.64, 0.29}},
+                 {"paper: UniAD", {0.48, 0.96, 1.65, 1.03, 0.05, 0.17, 0.71, 0.31}},
+                 {"paper: ST-P3", {1.72, 3.26, 4.86, 3.28, 0.44, 1.08, 3.01, 1.51}}});
+  printProtocol("TemAvg (UniAD protocol)", &metrics::PlanningScores::l2_temavg,
+                &metrics::PlanningScores::collision_temavg,
+                {{"paper: Drive-OccWorld^P (nuScenes)", {0.25, 0.44, 0.72, 0.47, 0.03, 0.08, 0.22, 0.11}},
+                 {"paper: UniAD", {0.44, 0.67, 0.96, 0.69, 0.04, 0.08, 0.23, 0.12}},
+                 {"paper: ST-P3", {1.33, 2.11, 2.90, 2.11, 0.23, 0.62, 1.27, 0.71}}});
   std::printf("\n  steps not counted because the ground-truth trajectory itself collides: %d\n", b.excluded_steps);
   std::printf("  sequences with a collision at some step: constant velocity %d of %d", baseline_collided_seqs, b.samples);
   for (const Source& s : evaluated) std::printf(", %s %d", s.name.c_str(), s.collided_sequences);
   std::printf("\n");
   bool pass = failed == 0;
-  for (const Source& s : evaluated) {
-    const metrics::PlanningScores sc = s.scores.scores();
+  for (size_t k = 0; k < evaluated.size(); ++k) {
+    const Source& s = evaluated[k];
+    const metrics::PlanningScores& sc = scores[k];
     if (!s.forecaster) {
       const bool ok = sc.collision_noavg.at3 <= max_collision_3s;
       std::printf("  oracle: collision at 3 s (NoAvg) %.3f %% vs bound %.3f %%: %s\n", 100 * sc.collision_noavg.at3,

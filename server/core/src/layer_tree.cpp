@@ -1,9 +1,20 @@
 #include "occ4d/server/layer_tree.hpp"
 
+#include <limits>
+
 namespace occ4d::server {
 
 namespace {
 constexpr unsigned kTreeDepth = 16;
+
+/// The key prefix of child `child` (OctoMap's child index: x | y << 1 | z << 2) of a node whose
+/// children differ in key bit `bit`.
+octomap::OcTreeKey childPrefix(octomap::OcTreeKey prefix, unsigned bit, unsigned child) {
+  if (child & 1u) prefix[0] |= uint16_t(1u << bit);
+  if (child & 2u) prefix[1] |= uint16_t(1u << bit);
+  if (child & 4u) prefix[2] |= uint16_t(1u << bit);
+  return prefix;
+}
 
 uint64_t spreadBits(uint32_t v) {
   // Spread 16 bits so that bit b lands at 3b.
@@ -132,10 +143,7 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
     const size_t child_begin = i;
     while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
     if (i == child_begin) continue;
-    octomap::OcTreeKey child_prefix = prefix;
-    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
-    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
-    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
+    const octomap::OcTreeKey child_prefix = childPrefix(prefix, bit, child);
     LayerNode* c = nullptr;
     if (nodeChildExists(node, child)) {
       c = getNodeChild(node, child);
@@ -197,10 +205,7 @@ bool LayerTree::evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
   bool any_left = false;
   for (unsigned child = 0; child < 8; ++child) {
     if (!nodeChildExists(node, child)) continue;
-    octomap::OcTreeKey child_prefix = prefix;
-    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
-    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
-    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
+    const octomap::OcTreeKey child_prefix = childPrefix(prefix, bit, child);
     LayerNode* ch = getNodeChild(node, child);
     if (evictRecurs(ch, depth + 1, child_prefix, c, r2, removed)) {
       if (depth + 1 < kTreeDepth) {
@@ -235,33 +240,16 @@ void LayerTree::leavesRecurs(const LayerNode* node, unsigned depth, const octoma
   const unsigned bit = kTreeDepth - 1 - depth;
   for (unsigned child = 0; child < 8; ++child) {
     if (!node->children || !node->children[child]) continue;
-    octomap::OcTreeKey child_prefix = prefix;
-    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
-    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
-    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
+    const octomap::OcTreeKey child_prefix = childPrefix(prefix, bit, child);
     leavesRecurs(static_cast<const LayerNode*>(node->children[child]), depth + 1, child_prefix, box, fn);
   }
 }
 
 void LayerTree::forEachLeaf(const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn) {
-  if (root) mutableLeavesRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), fn);
-}
-
-void LayerTree::mutableLeavesRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
-                                    const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn) {
-  if (depth == kTreeDepth) {
-    fn(prefix, *node);
-    return;
-  }
-  const unsigned bit = kTreeDepth - 1 - depth;
-  for (unsigned child = 0; child < 8; ++child) {
-    if (!node->children || !node->children[child]) continue;
-    octomap::OcTreeKey child_prefix = prefix;
-    if (child & 1u) child_prefix[0] |= uint16_t(1u << bit);
-    if (child & 2u) child_prefix[1] |= uint16_t(1u << bit);
-    if (child & 4u) child_prefix[2] |= uint16_t(1u << bit);
-    mutableLeavesRecurs(static_cast<LayerNode*>(node->children[child]), depth + 1, child_prefix, fn);
-  }
+  // The same walk as forEachLeafIn over all space; the nodes belong to this (non-const) tree.
+  const float inf = std::numeric_limits<float>::infinity();
+  forEachLeafIn(Eigen::AlignedBox3f(Eigen::Vector3f::Constant(-inf), Eigen::Vector3f::Constant(inf)),
+                [&](const octomap::OcTreeKey& key, const LayerNode& leaf) { fn(key, const_cast<LayerNode&>(leaf)); });
 }
 
 size_t LayerTree::numLeaves() const {

@@ -179,9 +179,8 @@ FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_
   const CellTransform ct = cellTransformOf(grid, T_world_ego);
   A_ = ct.A;
   b_ = ct.b;
-  // The separable path needs A's z row and column to be exact zeros too (inverse of R).
-  separable_ = isGravityAligned(T_world_ego) && A_(2, 0) == 0.0f && A_(2, 1) == 0.0f && A_(0, 2) == 0.0f &&
-               A_(1, 2) == 0.0f;
+  // A is the voxel scaling times R's transpose (an isometry's inverse), so R's zeros are A's.
+  separable_ = isGravityAligned(T_world_ego);
   if (!separable_) return;
   const Eigen::Matrix3f R = T_world_ego.linear();
   const Eigen::Vector3f t = T_world_ego.translation();

@@ -25,7 +25,6 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 constexpr size_t kPartsPerStep = 2;
 
 struct PreparedStep {
-  uint32_t j = 0;
   float weight = 1.0f;
   float free_probability = 0.1f;
   std::vector<KeyedReport> parts[kPartsPerStep];  // each sorted by morton
@@ -52,7 +51,7 @@ bool MapParams::isValid(std::string* error) const {
   return s.empty();
 }
 
-TimeLayeredMap::TimeLayeredMap(MapParams params) : params_(std::move(params)) {}
+TimeLayeredMap::TimeLayeredMap(MapParams params) : params_(std::move(params)), keys_(params_.resolution) {}
 TimeLayeredMap::~TimeLayeredMap() = default;
 
 FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
@@ -70,7 +69,6 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
 
   // ---- prepare, outside the lock and in parallel over steps: resample each step's occupied
   // voxels onto map keys, sorted in octree (morton) order.
-  LayerTree key_maker(res);
   std::vector<int64_t> step_key(frame.steps.size());
   std::vector<char> step_used(frame.steps.size(), 0);
   // Kept per calling thread so that the report buffers' capacity survives from frame to frame.
@@ -83,11 +81,10 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     step_key[si] = layerKey(frame.stamp + double(step.j) * frame.dt, params_.layer_dt);
     step_used[si] = double(step_key[si]) * params_.layer_dt >= oldest_allowed - 1e-9;
     PreparedStep& prep = prepared[si];
-    prep.j = step.j;
     prep.weight = float(params_.fusion.weight(step.j));
     prep.free_probability = step.occupancy.free_probability;
   }
-  const FrameResampler resampler(frame.grid, T_world_ego, key_maker, frame.totalVoxels(), params_.fusion_threads);
+  const FrameResampler resampler(frame.grid, T_world_ego, keys_, frame.totalVoxels(), params_.fusion_threads);
   auto prepare_part = [&](size_t task) {
     const size_t si = task / kPartsPerStep, part = task % kPartsPerStep;
     std::vector<KeyedReport>& out = prepared[si].parts[part];
@@ -307,9 +304,8 @@ std::vector<BoxAnswerVoxel> TimeLayeredMap::box(const Eigen::AlignedBox3d& box_w
   std::sort(candidates.begin(), candidates.end(),
             [](const octomap::OcTreeKey& a, const octomap::OcTreeKey& b) { return mortonOf(a) < mortonOf(b); });
   candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
-  LayerTree key_maker(params_.resolution);
   for (const auto& key : candidates) {
-    const Eigen::Vector3f c = key_maker.centerOf(key);
+    const Eigen::Vector3f c = keys_.centerOf(key);
     const PointAnswer a = answerAtTime(c, t);
     if (a.state != VoxelState::kOccupied) continue;
     if (out.size() >= max_voxels) {

@@ -103,8 +103,6 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   void deleteSubtree(LayerNode* node);
   bool evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, const Eigen::Vector2f& c,
                    float r2, size_t* removed);
-  void mutableLeavesRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
-                           const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn);
   void leavesRecurs(const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
                     const Eigen::AlignedBox3f& box,
                     const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const;

@@ -122,6 +122,9 @@ class TimeLayeredMap {
   std::vector<std::unique_ptr<Layer>> evictLocked();
 
   MapParams params_;
+  /// Key arithmetic of the map's resolution (coordToKey, centerOf); holds no voxels. Building an
+  /// OctoMap tree allocates, so fusion and box queries share this one (its key methods are const).
+  const LayerTree keys_;
   mutable std::shared_mutex mutex_;
   std::map<int64_t, std::unique_ptr<Layer>> layers_;
   bool has_pose_ = false;
