@@ -23,14 +23,20 @@ struct GlobalOptions {
   }
 };
 
-/// Runs `fn` with a connected client; reports errors as "occ4d: ..." with exit code 1.
+/// A token that Ctrl-C (SIGINT) and SIGTERM cancel, for the planning commands: an interrupted
+/// plan, check or rollout asks the server to drop the request instead of leaving it queued.
+/// The handlers are installed on the first call.
+client::CancelToken& interruptToken();
+
+/// Runs `fn` with a connected client; reports errors as "occ4d: ..." with exit code 1 (130 when
+/// the user interrupted a planning call).
 inline void withClient(GlobalOptions& g, const std::function<void(client::Client&)>& fn) {
   try {
     client::Client c(g.clientOptions());
     fn(c);
   } catch (const client::Error& e) {
     std::cerr << "occ4d: " << e.what() << "\n";
-    g.exit_code = 1;
+    g.exit_code = e.kind() == client::Error::Kind::kCancelled ? 130 : 1;
   } catch (const std::exception& e) {
     std::cerr << "occ4d: " << e.what() << "\n";
     g.exit_code = 1;

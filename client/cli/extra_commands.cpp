@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -87,6 +88,20 @@ void printTrajectory(const char* label, const client::EvaluatedTrajectory& e, bo
 
 }  // namespace
 
+client::CancelToken& interruptToken() {
+  static client::CancelToken token;
+  static const bool installed = [] {
+    struct sigaction sa {};
+    sa.sa_handler = [](int) { token.cancel(); };  // only an atomic store: async-signal-safe
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+    return true;
+  }();
+  (void)installed;
+  return token;
+}
+
 void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   // ---- plan
   auto* plan = app.add_subcommand("plan", "the safest of 1800 sampled trajectories over the forecast future layers");
@@ -105,7 +120,7 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
       r.horizon_steps = pf->horizon;
       r.top_k = pf->top_k;
       if (!pf->weights.empty()) r.weights = parseWeights(pf->weights);
-      const client::PlanAnswer a = c.plan(r);
+      const client::PlanAnswer a = c.plan(r, &interruptToken());
       if (g.json) {
         nlohmann::json j;
         j["t0"] = a.t0;
@@ -154,7 +169,7 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
       return;
     }
     withClient(g, [&](client::Client& c) {
-      const auto results = c.check(trajectories, egoOf(*cf));
+      const auto results = c.check(trajectories, egoOf(*cf), &interruptToken());
       if (g.json) {
         nlohmann::json j = nlohmann::json::array();
         for (const auto& r : results) j.push_back(toJson(r));
@@ -177,7 +192,7 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   rollout->callback([&g, rf] {
     if (g.timeout_ms < 30000) g.timeout_ms = 30000;  // a rollout runs the forecaster N times
     withClient(g, [&](client::Client& c) {
-      const auto a = c.rollout(egoOf(*rf), commandOf(rf->command), rf->steps, rf->horizon);
+      const auto a = c.rollout(egoOf(*rf), commandOf(rf->command), rf->steps, rf->horizon, &interruptToken());
       if (g.json) {
         nlohmann::json j;
         j["steps"] = nlohmann::json::array();

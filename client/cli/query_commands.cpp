@@ -75,6 +75,8 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
         j["frames_rejected"] = s.frames_rejected;
         j["observations_received"] = s.observations_received;
         j["queries_served"] = s.queries_served;
+        j["cancelled_queued"] = s.cancelled_queued;
+        j["cancelled_running"] = s.cancelled_running;
         j["fuse_ms_last"] = s.fuse_ms_last;
         j["fuse_ms_mean"] = s.fuse_ms_mean;
         j["forecast_ms_last"] = s.forecast_ms_last;
@@ -88,10 +90,11 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
       std::printf("newest stamp %.2f s, ego at (%.2f, %.2f, %.2f); layers every %.2f s at %.3f m\n", s.newest_stamp,
                   s.newest_T_world_ego.translation().x(), s.newest_T_world_ego.translation().y(),
                   s.newest_T_world_ego.translation().z(), s.layer_dt, s.resolution);
-      std::printf("frames fused %llu (last %.2f ms, mean %.2f ms), rejected %llu, observations %llu, queries %llu\n",
+      std::printf("frames fused %llu (last %.2f ms, mean %.2f ms), rejected %llu, observations %llu, queries %llu, "
+                  "cancelled plans %llu queued + %llu running\n",
                   (unsigned long long)s.frames_fused, s.fuse_ms_last, s.fuse_ms_mean,
                   (unsigned long long)s.frames_rejected, (unsigned long long)s.observations_received,
-                  (unsigned long long)s.queries_served);
+                  (unsigned long long)s.queries_served, (unsigned long long)s.cancelled_queued, (unsigned long long)s.cancelled_running);
       for (const auto& [reason, n] : s.rejected)
         if (n) std::printf("  rejected %-26s %llu\n", reason.c_str(), (unsigned long long)n);
       for (const auto& l : s.layers)

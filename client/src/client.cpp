@@ -32,7 +32,18 @@ struct Reply {
   PlanAnswer plan;
   std::vector<EvaluatedTrajectory> check;
   RolloutAnswer rollout;
+  int8_t cancel_outcome = -1;
 };
+
+/// CancelReply.outcome in words (proto/occ4d_plan.idl).
+std::string cancelOutcomeText(int8_t outcome) {
+  switch (outcome) {
+    case 0: return "the server dropped it before it ran";
+    case 1: return "the server stops it (it was running)";
+    case 2: return "the server had no such request waiting (already answered, or not yet received)";
+  }
+  return "the server did not confirm the cancel";
+}
 
 Eigen::Vector3d vec(const occ4d_msgs_Vec3& v) { return {v.x, v.y, v.z}; }
 
@@ -55,7 +66,7 @@ struct Client::Impl {
   Options options;
   std::string id;
   detail::Domain domain;
-  detail::Channel occupancy, box, flow, status, plan, check, rollout;
+  detail::Channel occupancy, box, flow, status, plan, check, rollout, cancel;
   dds_entity_t guard = 0;
   detail::ReplyBook<Reply> book{id};
   std::thread receiver;
@@ -77,8 +88,10 @@ struct Client::Impl {
                            transport::kCheckReplyTopic);
     rollout = domain.channel(&occ4d_msgs_RolloutRequest_desc, transport::kRolloutRequestTopic,
                              &occ4d_msgs_RolloutReply_desc, transport::kRolloutReplyTopic);
+    cancel = domain.channel(&occ4d_msgs_CancelRequest_desc, transport::kCancelRequestTopic, &occ4d_msgs_CancelReply_desc,
+                            transport::kCancelReplyTopic);
     guard = dds_create_guardcondition(domain.participant);
-    detail::requireServer({&occupancy, &box, &flow, &status, &plan, &check, &rollout}, options, "occ4d-server");
+    detail::requireServer({&occupancy, &box, &flow, &status, &plan, &check, &rollout, &cancel}, options, "occ4d-server");
     receiver = std::thread([this] { receive(); });
   }
 
@@ -97,6 +110,7 @@ struct Client::Impl {
     dds_waitset_attach(ws, plan.read_condition, 5);
     dds_waitset_attach(ws, check.read_condition, 6);
     dds_waitset_attach(ws, rollout.read_condition, 7);
+    dds_waitset_attach(ws, cancel.read_condition, 8);
     dds_waitset_attach(ws, guard, 4);
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
@@ -141,6 +155,8 @@ struct Client::Impl {
         s.frames_rejected = m.frames_rejected;
         s.observations_received = m.observations_received;
         s.queries_served = m.queries_served;
+        s.cancelled_queued = m.cancelled_queued;
+        s.cancelled_running = m.cancelled_running;
         s.fuse_ms_last = m.fuse_ms_last;
         s.fuse_ms_mean = m.fuse_ms_mean;
         s.forecast_ms_last = m.forecast_ms_last;
@@ -173,6 +189,8 @@ struct Client::Impl {
         }
         for (uint32_t i = 0; i < m.executed._length; ++i) r->rollout.executed.push_back(waypoint(m.executed._buffer[i]));
       });
+      book.takeAll<occ4d_msgs_CancelReply>(cancel.reply_reader,
+                                           [](const occ4d_msgs_CancelReply& m, Reply* r) { r->cancel_outcome = m.outcome; });
     }
     dds_delete(ws);
   }
@@ -182,6 +200,39 @@ struct Client::Impl {
     return book.send(c, msg);
   }
   Reply wait(uint64_t seq, const char* what) { return book.wait(seq, what, options.timeout); }
+
+  /// Asks the server to drop request `seq`; returns the server's outcome, or -1 if it did not
+  /// confirm within `confirm` (0: do not wait).
+  int8_t cancelRequest(uint64_t seq, std::chrono::milliseconds confirm) {
+    occ4d_msgs_CancelRequest req{};
+    req.target_seq = seq;
+    const uint64_t cseq = book.send(cancel, req);
+    if (confirm.count() == 0) {
+      book.abandon(cseq);
+      return -1;
+    }
+    Reply r;
+    if (book.waitFor(cseq, confirm, nullptr, &r) != detail::ReplyBook<Reply>::WaitEnd::kReplied) return -1;
+    return r.cancel_outcome;
+  }
+
+  /// The wait of a planning call: a cancelled or timed-out call asks the server to drop the work.
+  Reply waitPlanning(uint64_t seq, const char* what, const CancelToken* token) {
+    using End = detail::ReplyBook<Reply>::WaitEnd;
+    Reply r;
+    switch (book.waitFor(seq, options.timeout, token, &r)) {
+      case End::kReplied:
+        return detail::ReplyBook<Reply>::checked(std::move(r), what);
+      case End::kTimedOut:
+        cancelRequest(seq, std::chrono::milliseconds(0));
+        throw detail::ReplyBook<Reply>::timedOut(seq, what, options.timeout, "; asked the server to drop it");
+      case End::kCancelled:
+        break;
+    }
+    const int8_t outcome = cancelRequest(seq, std::min(options.timeout, std::chrono::milliseconds(1000)));
+    throw Error(Error::Kind::kCancelled, std::string(what) + " request " + std::to_string(seq) +
+                                             " cancelled: " + cancelOutcomeText(outcome));
+  }
 };
 
 Client::Client(Options options) : impl_(std::make_unique<Impl>(std::move(options))) {}
@@ -242,7 +293,7 @@ namespace {
 occ4d_msgs_EgoInput toMsg(const EgoInput& e) { return {e.speed, e.curvature, e.length, e.width}; }
 }  // namespace
 
-PlanAnswer Client::plan(const PlanRequest& request) {
+PlanAnswer Client::plan(const PlanRequest& request, const CancelToken* cancel) {
   occ4d_msgs_PlanRequest req{};
   req.ego = toMsg(request.ego);
   req.command = int8_t(request.command);
@@ -253,12 +304,12 @@ PlanAnswer Client::plan(const PlanRequest& request) {
     req.weights = {w.safety, w.headway, w.road, w.volume, w.comfort, w.progress};
   }
   req.top_k = request.top_k;
-  Reply r = impl_->wait(impl_->send(impl_->plan, req), "plan");
+  Reply r = impl_->waitPlanning(impl_->send(impl_->plan, req), "plan", cancel);
   return std::move(r.plan);
 }
 
 std::vector<EvaluatedTrajectory> Client::check(const std::vector<std::vector<PlanWaypoint>>& trajectories,
-                                               const EgoInput& ego) {
+                                               const EgoInput& ego, const CancelToken* cancel) {
   occ4d_msgs_CheckRequest req{};
   req.ego = toMsg(ego);
   std::vector<std::vector<occ4d_msgs_PlanWaypoint>> storage(trajectories.size());
@@ -270,17 +321,18 @@ std::vector<EvaluatedTrajectory> Client::check(const std::vector<std::vector<Pla
   }
   req.trajectories._buffer = inputs.data();
   req.trajectories._length = req.trajectories._maximum = uint32_t(inputs.size());
-  Reply r = impl_->wait(impl_->send(impl_->check, req), "check");
+  Reply r = impl_->waitPlanning(impl_->send(impl_->check, req), "check", cancel);
   return std::move(r.check);
 }
 
-RolloutAnswer Client::rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps) {
+RolloutAnswer Client::rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps,
+                              const CancelToken* cancel) {
   occ4d_msgs_RolloutRequest req{};
   req.ego = toMsg(ego);
   req.command = int8_t(command);
   req.steps = steps;
   req.horizon_steps = horizon_steps;
-  Reply r = impl_->wait(impl_->send(impl_->rollout, req), "rollout");
+  Reply r = impl_->waitPlanning(impl_->send(impl_->rollout, req), "rollout", cancel);
   return std::move(r.rollout);
 }
 

@@ -10,6 +10,7 @@
 #include <initializer_list>
 #include <map>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <utility>
@@ -89,11 +90,14 @@ inline void requireServer(std::initializer_list<const Channel*> channels, const 
 
 /// Request/reply correlation for one client (Cyclone DDS 0.10 has no RPC): each request carries
 /// this client's id and the next sequence number; the receiver thread stores the replies meant
-/// for this client by sequence number, and each caller waits for its own. `Data` is the client's
-/// converted reply, with `status` and `error` from the reply header.
+/// for this client by sequence number, and each caller waits for its own. A reply nobody waits
+/// for any more (its call timed out or was cancelled) is dropped on arrival. `Data` is the
+/// client's converted reply, with `status` and `error` from the reply header.
 template <typename Data>
 class ReplyBook {
  public:
+  enum class WaitEnd { kReplied, kTimedOut, kCancelled };
+
   explicit ReplyBook(std::string client_id) : id_(std::move(client_id)) {}
   const std::string& id() const { return id_; }
 
@@ -102,12 +106,20 @@ class ReplyBook {
     const uint64_t seq = next_seq_++;
     msg.header.client_id = const_cast<char*>(id_.c_str());
     msg.header.seq = seq;
+    {
+      std::lock_guard lock(mutex_);
+      awaited_.insert(seq);
+    }
     const dds_return_t rc = dds_write(c.request_writer, &msg);
-    if (rc < 0) throw Error(Error::Kind::kServer, std::string("cannot send request: ") + dds_strretcode(rc));
+    if (rc < 0) {
+      std::lock_guard lock(mutex_);
+      awaited_.erase(seq);
+      throw Error(Error::Kind::kServer, std::string("cannot send request: ") + dds_strretcode(rc));
+    }
     return seq;
   }
 
-  /// Takes every sample waiting on `reader`, converts those for this client with
+  /// Takes every sample waiting on `reader`, converts those awaited by this client with
   /// convert(const Msg&, Data*) and stores them. Called by the receiver thread.
   template <typename Msg, typename Fn>
   void takeAll(dds_entity_t reader, Fn&& convert) {
@@ -122,13 +134,17 @@ class ReplyBook {
         if (!infos[i].valid_data) continue;
         const Msg& m = *static_cast<const Msg*>(samples[i]);
         if (!m.header.client_id || id_ != m.header.client_id) continue;  // not ours (cannot happen by partition)
+        {
+          std::lock_guard lock(mutex_);
+          if (!awaited_.count(m.header.seq)) continue;  // a late reply to an abandoned call
+        }
         Data d;
         d.status = m.header.status;
         d.error = m.header.error ? m.header.error : "";
         convert(m, &d);
         {
           std::lock_guard lock(mutex_);
-          replies_[m.header.seq] = std::move(d);
+          if (awaited_.count(m.header.seq)) replies_[m.header.seq] = std::move(d);
         }
         cv_.notify_all();
       }
@@ -136,19 +152,59 @@ class ReplyBook {
     }
   }
 
+  /// Waits for the reply to `seq` until it comes (stored in *out), `timeout` passes, or `cancel`
+  /// (may be null) is cancelled. Either way the call stops waiting for `seq`.
+  WaitEnd waitFor(uint64_t seq, std::chrono::milliseconds timeout, const CancelToken* cancel, Data* out) {
+    // A token is polled: cancel() may come from a signal handler, which cannot notify.
+    constexpr std::chrono::milliseconds kCancelPoll{10};
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      auto it = replies_.find(seq);
+      if (it != replies_.end()) {
+        *out = std::move(it->second);
+        replies_.erase(it);
+        awaited_.erase(seq);
+        return WaitEnd::kReplied;
+      }
+      const auto now = std::chrono::steady_clock::now();
+      const bool cancelled = cancel && cancel->cancelled();
+      if (cancelled || now >= deadline) {
+        awaited_.erase(seq);
+        return cancelled ? WaitEnd::kCancelled : WaitEnd::kTimedOut;
+      }
+      cv_.wait_until(lock, cancel ? std::min(deadline, now + kCancelPoll) : deadline);
+    }
+  }
+
+  /// Stops waiting for `seq` without waiting: its reply will be dropped on arrival.
+  void abandon(uint64_t seq) {
+    std::lock_guard lock(mutex_);
+    awaited_.erase(seq);
+    replies_.erase(seq);
+  }
+
   /// The reply to request `seq` (`what` names it in errors); throws Error on timeout or refusal.
   Data wait(uint64_t seq, const char* what, std::chrono::milliseconds timeout) {
-    std::unique_lock lock(mutex_);
-    if (!cv_.wait_for(lock, timeout, [&] { return replies_.count(seq) > 0; }))
-      throw Error(Error::Kind::kTimeout, std::string("no ") + what + " reply from occ4d-server within " +
-                                             std::to_string(timeout.count()) + " ms (request " +
-                                             std::to_string(seq) + ")");
-    Data d = std::move(replies_[seq]);
-    replies_.erase(seq);
-    if (d.status != 0)
-      throw Error(d.status == 1 ? Error::Kind::kBadRequest : Error::Kind::kServer,
-                  std::string(what) + " request refused: " + d.error);
-    return d;
+    Data d;
+    if (waitFor(seq, timeout, nullptr, &d) != WaitEnd::kReplied) throw timedOut(seq, what, timeout, "");
+    return checked(std::move(d), what);
+  }
+
+  static Error timedOut(uint64_t seq, const char* what, std::chrono::milliseconds timeout, const std::string& more) {
+    return Error(Error::Kind::kTimeout, std::string("no ") + what + " reply from occ4d-server within " +
+                                            std::to_string(timeout.count()) + " ms (request " + std::to_string(seq) +
+                                            ")" + more);
+  }
+
+  /// `d` if the server answered it, else the Error its status means.
+  static Data checked(Data d, const char* what) {
+    switch (d.status) {
+      case 0: return d;
+      case 1: throw Error(Error::Kind::kBadRequest, std::string(what) + " request refused: " + d.error);
+      case 4: throw Error(Error::Kind::kCancelled, std::string(what) + " request " + d.error);
+      default: throw Error(Error::Kind::kServer, std::string(what) + " request failed: " + d.error);
+    }
   }
 
  private:
@@ -156,6 +212,7 @@ class ReplyBook {
   std::atomic<uint64_t> next_seq_{1};
   std::mutex mutex_;
   std::condition_variable cv_;
+  std::set<uint64_t> awaited_;
   std::map<uint64_t, Data> replies_;
 };
 

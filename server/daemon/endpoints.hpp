@@ -3,8 +3,10 @@
 // topics to the server before it starts.
 
 #include <chrono>
+#include <memory>
 #include <string>
 
+#include "cancel_book.hpp"
 #include "occ4d_common.h"
 #include "server.hpp"
 
@@ -20,14 +22,15 @@ struct RequestMeta {
   std::string client_id;
   uint64_t seq = 0;
   std::chrono::steady_clock::time_point received = std::chrono::steady_clock::now();
+  std::shared_ptr<RequestControl> control;  ///< planning requests: lets the client cancel
 };
 
 inline RequestMeta requestMeta(const occ4d_msgs_RequestHeader& h) {
-  return {h.client_id ? h.client_id : "", h.seq, std::chrono::steady_clock::now()};
+  return {h.client_id ? h.client_id : "", h.seq, std::chrono::steady_clock::now(), nullptr};
 }
 
 /// Reply status codes (proto/occ4d_common.idl).
-enum ReplyStatus : int32_t { kOk = 0, kBadRequest = 1, kServerError = 2, kNotReady = 3 };
+enum ReplyStatus : int32_t { kOk = 0, kBadRequest = 1, kServerError = 2, kNotReady = 3, kCancelled = 4 };
 
 /// A reply header pointing into `meta` and `error` (both must outlive the write).
 inline occ4d_msgs_ReplyHeader replyHeader(const RequestMeta& meta, int32_t status, const std::string& error) {

@@ -150,6 +150,46 @@ bool checkEgo(const EgoCopy& e, std::string* error) {
 
 double speedOf(const EgoCopy& e, TimeLayeredMap& map) { return e.speed >= 0 ? e.speed : map.egoSpeed(); }
 
+constexpr const char* kCancelledBeforeStart = "cancelled by the client before it ran";
+constexpr const char* kCancelledWhileRunning = "cancelled by the client while it ran";
+
+/// A planning request's bookkeeping: who sent it, and its entry in the server's cancel book.
+RequestMeta trackedMeta(Occ4dServer& server, const occ4d_msgs_RequestHeader& header) {
+  RequestMeta meta = requestMeta(header);
+  meta.control = server.cancels().track(meta.client_id, meta.seq);
+  return meta;
+}
+
+/// Called first by each planning job: a request cancelled while queued is answered "cancelled"
+/// (header only) and does not run. True if it was.
+template <typename ReplyMsg>
+bool answeredAsCancelled(Occ4dServer& server, size_t endpoint, const RequestMeta& meta) {
+  if (meta.control->start()) return false;
+  ReplyMsg reply{};
+  const std::string error = kCancelledBeforeStart;
+  reply.header = replyHeader(meta, kCancelled, error);
+  ++server.stats().cancelled_queued;
+  spdlog::debug("request {} of '{}' {}", meta.seq, meta.client_id, error);
+  server.reply(endpoint, meta.client_id, &reply);
+  return true;
+}
+
+/// The status a finished planning job answers with (and `error` to go with it): a request
+/// cancelled while it ran is answered as cancelled, whatever it found.
+int32_t finishedStatus(Occ4dServer& server, const RequestMeta& meta, std::string& error) {
+  if (meta.control->cancelled()) {
+    error = kCancelledWhileRunning;
+    ++server.stats().cancelled_running;
+    spdlog::debug("request {} of '{}' {}", meta.seq, meta.client_id, error);
+    return kCancelled;
+  }
+  if (!error.empty()) {
+    ++server.stats().bad_requests;
+    return kBadRequest;
+  }
+  return kOk;
+}
+
 }  // namespace
 
 void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
@@ -161,7 +201,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
        &occ4d_msgs_PlanReply_desc,
        [&server, plan_ep, cache](const void* sample) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_PlanRequest*>(sample);
-         const RequestMeta meta = requestMeta(req.header);
+         const RequestMeta meta = trackedMeta(server, req.header);
          const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
          const int8_t command = req.command;
          const uint32_t steps = req.horizon_steps;  // 0: as far as the fused layers reach (<= 6)
@@ -171,6 +211,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                                           req.weights.volume,  req.weights.comfort, req.weights.progress};
          const uint32_t top_k = req.top_k;
          return [&server, plan_ep, cache, meta, ego, command, steps, weights, top_k]() {
+           if (answeredAsCancelled<occ4d_msgs_PlanReply>(server, *plan_ep, meta)) return;
            std::string error;
            occ4d_msgs_PlanReply reply{};
            TrajectoryMsg best;
@@ -206,14 +247,13 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
              setSeq(reply.alternatives, alt_msgs);
              reply.candidates_sampled = uint32_t(result.candidates_sampled);
              reply.candidates_evaluated = uint32_t(result.candidates_evaluated);
-           } else {
-             ++server.stats().bad_requests;
            }
+           const int32_t status = finishedStatus(server, meta, error);
            reply.t0 = server.map().newestStamp();
            reply.T_world_ego = transport::toMsg(server.map().newestPose());
            reply.plan_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
            server.stats().plan_ms.add(reply.plan_ms);
-           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           reply.header = replyHeader(meta, status, error);
            server.reply(*plan_ep, meta.client_id, &reply);
          };
        },
@@ -226,7 +266,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
        &occ4d_msgs_CheckReply_desc,
        [&server, check_ep, cache](const void* sample) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_CheckRequest*>(sample);
-         const RequestMeta meta = requestMeta(req.header);
+         const RequestMeta meta = trackedMeta(server, req.header);
          const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
          std::vector<planner::Trajectory> trajectories;
          std::string pre_error;
@@ -246,6 +286,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
          }
          if (trajectories.empty()) pre_error = "no trajectories to check";
          return [&server, check_ep, cache, meta, ego, trajectories, pre_error, t_max]() {
+           if (answeredAsCancelled<occ4d_msgs_CheckReply>(server, *check_ep, meta)) return;
            std::string error = pre_error;
            occ4d_msgs_CheckReply reply{};
            std::vector<TrajectoryMsg> results;
@@ -271,10 +312,10 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                error = e.what();
              }
            }
-           if (!error.empty()) ++server.stats().bad_requests;
+           const int32_t status = finishedStatus(server, meta, error);
            for (auto& r : results) msgs.push_back(r.msg);
            setSeq(reply.results, msgs);
-           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           reply.header = replyHeader(meta, status, error);
            server.reply(*check_ep, meta.client_id, &reply);
          };
        },
@@ -287,12 +328,13 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
        &occ4d_msgs_RolloutReply_desc,
        [&server, rollout_ep, forecaster](const void* sample) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_RolloutRequest*>(sample);
-         const RequestMeta meta = requestMeta(req.header);
+         const RequestMeta meta = trackedMeta(server, req.header);
          const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
          const int8_t command = req.command;
          const uint32_t steps = req.steps;
          const uint32_t horizon = req.horizon_steps ? req.horizon_steps : 4;
          return [&server, rollout_ep, forecaster, meta, ego, command, steps, horizon]() {
+           if (answeredAsCancelled<occ4d_msgs_RolloutReply>(server, *rollout_ep, meta)) return;
            std::string error;
            occ4d_msgs_RolloutReply reply{};
            std::vector<TrajectoryMsg> plans;
@@ -320,6 +362,11 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                // plan's own next steps this is the action condition of the next forecast (eq. 3-4).
                std::vector<Eigen::Vector2d> executed_steps;
                auto forecast_scene = [&](const planner::RolloutAction* a, std::string* err) -> std::optional<planner::PlanningScene> {
+                 // A cancelled rollout stops here, before its next forecast.
+                 if (meta.control->cancelled()) {
+                   *err = kCancelledWhileRunning;
+                   return std::nullopt;
+                 }
                  ActionCondition action;
                  size_t done = 0;
                  Eigen::Isometry2d T_start_ego = Eigen::Isometry2d::Identity();
@@ -386,16 +433,34 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
              }
              for (const auto& w : result.executed_start)
                executed.push_back({w.t, w.p_ego.x(), w.p_ego.y(), w.heading, w.speed, false, 0.0});
-           } else {
-             ++server.stats().bad_requests;
            }
+           const int32_t status = finishedStatus(server, meta, error);
            setSeq(reply.steps, step_msgs);
            setSeq(reply.executed, executed);
-           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           reply.header = replyHeader(meta, status, error);
            server.reply(*rollout_ep, meta.client_id, &reply);
          };
        },
        /*heavy=*/true});
+
+  // ---- cancel: on the query pool, so that it is not queued behind the work it cancels.
+  auto cancel_ep = std::make_shared<size_t>(0);
+  *cancel_ep = server.addEndpoint(
+      {transport::kCancelRequestTopic, &occ4d_msgs_CancelRequest_desc, transport::kCancelReplyTopic,
+       &occ4d_msgs_CancelReply_desc, [&server, cancel_ep](const void* sample) -> Occ4dServer::Job {
+         const auto& req = *static_cast<const occ4d_msgs_CancelRequest*>(sample);
+         const RequestMeta meta = requestMeta(req.header);
+         const uint64_t target = req.target_seq;
+         return [&server, cancel_ep, meta, target]() {
+           const CancelOutcome outcome = server.cancels().cancel(meta.client_id, target);
+           spdlog::debug("'{}' cancels its request {}: {}", meta.client_id, target, cancelOutcomeName(outcome));
+           occ4d_msgs_CancelReply reply{};
+           const std::string error;
+           reply.header = replyHeader(meta, kOk, error);
+           reply.outcome = int8_t(outcome);
+           server.reply(*cancel_ep, meta.client_id, &reply);
+         };
+       }});
 }
 
 }  // namespace occ4d::server

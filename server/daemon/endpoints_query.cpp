@@ -224,6 +224,8 @@ void registerQueryEndpoints(Occ4dServer& server) {
            reply.frames_rejected = st.totalRejected();
            reply.observations_received = st.observations_received.load();
            reply.queries_served = st.queries_served.load();
+           reply.cancelled_queued = st.cancelled_queued.load();
+           reply.cancelled_running = st.cancelled_running.load();
            reply.fuse_ms_last = st.fuse_ms.last();
            reply.fuse_ms_mean = st.fuse_ms.mean();
            reply.forecast_ms_last = st.forecast_ms.last();

@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "cancel_book.hpp"
 #include "occ4d/model/validation.hpp"
 #include "occ4d/server/config.hpp"
 #include "occ4d/server/time_layered_map.hpp"
@@ -59,6 +60,8 @@ class Occ4dServer {
   const ServerConfig& config() const { return config_; }
   TimeLayeredMap& map() { return map_; }
   ServerStats& stats() { return stats_; }
+  /// Planning requests in flight, for cancels.
+  CancelBook& cancels() { return cancels_; }
   double uptimeSeconds() const;
   dds_entity_t participant() const { return participant_; }
 
@@ -95,6 +98,7 @@ class Occ4dServer {
   std::map<std::string, ClientWriters> client_writers_;
   std::mutex source_mutex_;
   std::map<std::string, double> last_stamp_of_source_;
+  CancelBook cancels_;  // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;
   std::thread ingest_thread_, dispatch_thread_;

@@ -36,6 +36,9 @@ struct ServerStats {
   std::atomic<uint64_t> observations_received{0};
   std::atomic<uint64_t> queries_served{0};
   std::atomic<uint64_t> bad_requests{0};
+  // Planning requests answered as cancelled: dropped before they ran, or cancelled while running.
+  std::atomic<uint64_t> cancelled_queued{0};
+  std::atomic<uint64_t> cancelled_running{0};
   std::array<std::atomic<uint64_t>, size_t(RejectReason::kCount)> rejected{};
   LatencyWindow fuse_ms;
   LatencyWindow forecast_ms;

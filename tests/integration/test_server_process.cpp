@@ -25,6 +25,7 @@ constexpr int kDomainManyClients = 102;
 constexpr int kDomainShutdown = 103;
 constexpr int kDomainBadQuery = 104;
 constexpr int kDomainPlanning = 105;
+constexpr int kDomainCancel = 106;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
                                          const std::string& log_level = "warn") {
@@ -281,3 +282,83 @@ TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
   EXPECT_DOUBLE_EQ(*checked[0].first_collision_t, 0.5);
 }
 
+// A client may cancel planning work it no longer waits for. The server has one planning worker
+// (the default): a long rollout A runs, rollout B waits behind it. Cancelling B drops it before
+// it runs; cancelling A stops it before its next step; both are answered as cancelled, counted
+// in status, and the server goes on planning.
+TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
+  auto server = startServer(kDomainCancel, {"--set", "plan_threads=1"});
+  client::FramePublisher pub(options(kDomainCancel));
+  ASSERT_TRUE(pub.waitForServer(10s));
+  client::Client a(options(kDomainCancel)), b(options(kDomainCancel));
+  const GridSpec grid = GridSpec::coarse();
+  const scene::BoxScene demo = scene::BoxScene::demo();
+  for (int i = 0; i < 6; ++i) pub.publish(demo.observe(0.5 * i, grid), "itest", uint64_t(i));
+  const auto deadline = std::chrono::steady_clock::now() + 30s;
+  while (a.status().newest_stamp < 2.5 - 1e-9) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "the server never forecast from the observations";
+    std::this_thread::sleep_for(20ms);
+  }
+  client::EgoInput ego;
+  ego.speed = 5.0;
+  // An uncancelled 20-step rollout, for the length of the cancelled ones' work.
+  const auto t_full = std::chrono::steady_clock::now();
+  const client::RolloutAnswer full = a.rollout(ego, client::PlanCommand::kForward, 20, 6);
+  ASSERT_EQ(full.steps.size(), 20u);
+  // The cancels below come 50 ms after A starts; A must still be running then.
+  const auto full_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t_full);
+  ASSERT_GT(full_ms.count(), 100) << "a 20-step rollout took " << full_ms.count() << " ms: too fast for this test's timing";
+
+  client::CancelToken cancel_a, cancel_b;
+  std::string error_a;
+  std::thread thread_a([&] {
+    try {
+      a.rollout(ego, client::PlanCommand::kForward, 20, 6, &cancel_a);
+      error_a = "rollout A was not cancelled";
+    } catch (const client::Error& e) {
+      error_a = e.kind() == client::Error::Kind::kCancelled ? e.what() : std::string("wrong error: ") + e.what();
+    }
+  });
+  std::this_thread::sleep_for(30ms);  // A is taken first and runs on the one planning worker
+  std::string error_b;
+  std::thread thread_b([&] {
+    try {
+      b.rollout(ego, client::PlanCommand::kForward, 20, 6, &cancel_b);
+      error_b = "rollout B was not cancelled";
+    } catch (const client::Error& e) {
+      error_b = e.kind() == client::Error::Kind::kCancelled ? e.what() : std::string("wrong error: ") + e.what();
+    }
+  });
+  std::this_thread::sleep_for(20ms);  // B has reached the server and waits behind A
+  cancel_b.cancel();
+  thread_b.join();
+  cancel_a.cancel();
+  thread_a.join();
+  EXPECT_NE(error_b.find("dropped it before it ran"), std::string::npos) << error_b;
+  EXPECT_NE(error_a.find("stops it (it was running)"), std::string::npos) << error_a;
+
+  // Both jobs answer as cancelled (A after the step it was in); the server plans on.
+  const auto count_deadline = std::chrono::steady_clock::now() + 20s;
+  auto cancelled = [&] {
+    const client::Status s = a.status();
+    return std::pair(s.cancelled_queued, s.cancelled_running);
+  };
+  while (cancelled().first + cancelled().second < 2) {
+    ASSERT_LT(std::chrono::steady_clock::now(), count_deadline) << "the cancelled requests were never answered";
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(cancelled(), std::pair(uint64_t(1), uint64_t(1))) << "(queued, running)";
+  const client::RolloutAnswer again = b.rollout(ego, client::PlanCommand::kForward, 20, 6);
+  EXPECT_EQ(again.steps.size(), 20u);
+  client::PlanRequest request;
+  request.command = client::PlanCommand::kForward;
+  EXPECT_EQ(a.plan(request).best.waypoints.size(), 4u);  // the server's forecasts reach 4 steps
+
+  // A cancelled token cancels at once; the request never runs, or stops.
+  try {
+    b.plan(request, &cancel_b);
+    ADD_FAILURE() << "a plan with a cancelled token was answered";
+  } catch (const client::Error& e) {
+    EXPECT_EQ(e.kind(), client::Error::Kind::kCancelled) << e.what();
+  }
+}

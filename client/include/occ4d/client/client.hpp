@@ -27,14 +27,20 @@ class Client {
   std::vector<FlowAnswer> flow(const std::vector<Eigen::Vector3d>& points, const QueryTime& when,
                                double follow_dt = 0.0);
 
+  // Planning calls run on the server's planning pool. When `cancel` is cancelled while the call
+  // waits, or the call times out, the server is asked to drop the request (a queued one never
+  // runs, a running rollout stops before its next step); the call throws Error(kCancelled) or
+  // Error(kTimeout).
+
   /// The safest of the sampled trajectories over the fused future layers.
-  PlanAnswer plan(const PlanRequest& request);
+  PlanAnswer plan(const PlanRequest& request, const CancelToken* cancel = nullptr);
   /// Cost, collision flags, first collision time and clearance of each given trajectory
   /// (waypoints in the newest ego frame, t = 0.5, 1.0, ... s).
   std::vector<EvaluatedTrajectory> check(const std::vector<std::vector<PlanWaypoint>>& trajectories,
-                                         const EgoInput& ego = {});
+                                         const EgoInput& ego = {}, const CancelToken* cancel = nullptr);
   /// Continuous forecasting and planning for `steps` steps (needs the server's forecaster).
-  RolloutAnswer rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps = 4);
+  RolloutAnswer rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps = 4,
+                        const CancelToken* cancel = nullptr);
 
   struct Impl;  // DDS details; defined in client/src
 

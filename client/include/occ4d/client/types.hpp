@@ -3,6 +3,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -22,15 +23,28 @@ struct Options {
   bool builtin_config = true;
 };
 
-/// A call that did not get its answer: timeout, no server, or the server refused the request.
+/// A call that did not get its answer: timeout, no server, the server refused the request, or
+/// the caller cancelled it.
 class Error : public std::runtime_error {
  public:
-  enum class Kind { kTimeout, kNoServer, kBadRequest, kServer };
+  enum class Kind { kTimeout, kNoServer, kBadRequest, kServer, kCancelled };
   Error(Kind kind, const std::string& what) : std::runtime_error(what), kind_(kind) {}
   Kind kind() const { return kind_; }
 
  private:
   Kind kind_;
+};
+
+/// Stops a waiting plan, check or rollout call from another thread or a signal handler
+/// (cancel() only stores an atomic flag): the call asks the server to drop the request and
+/// throws Error(kCancelled). One token may serve many calls; it stays cancelled.
+class CancelToken {
+ public:
+  void cancel() noexcept { cancelled_.store(true, std::memory_order_release); }
+  bool cancelled() const noexcept { return cancelled_.load(std::memory_order_acquire); }
+
+ private:
+  std::atomic<bool> cancelled_{false};
 };
 
 enum class State : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
@@ -89,6 +103,9 @@ struct Status {
   uint64_t frames_rejected = 0;
   uint64_t observations_received = 0;
   uint64_t queries_served = 0;
+  // Planning requests answered as cancelled: dropped before they ran, or cancelled while running.
+  uint64_t cancelled_queued = 0;
+  uint64_t cancelled_running = 0;
   double fuse_ms_last = 0.0;
   double fuse_ms_mean = 0.0;
   double forecast_ms_last = 0.0;

@@ -27,6 +27,8 @@ inline constexpr const char* kCheckRequestTopic = "occ4d_check_request";
 inline constexpr const char* kCheckReplyTopic = "occ4d_check_reply";
 inline constexpr const char* kRolloutRequestTopic = "occ4d_rollout_request";
 inline constexpr const char* kRolloutReplyTopic = "occ4d_rollout_reply";
+inline constexpr const char* kCancelRequestTopic = "occ4d_cancel_request";
+inline constexpr const char* kCancelReplyTopic = "occ4d_cancel_reply";
 
 inline std::string replyPartition(const std::string& client_id) { return "occ4d.client." + client_id; }
 

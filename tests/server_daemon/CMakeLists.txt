@@ -1,0 +1,4 @@
+# Parts of occ4d-server's DDS adapter that can be tested without DDS.
+occ4d_add_test(test_server_daemon
+  SOURCES test_cancel_book.cpp
+  LIBS occ4d_server_daemon)
