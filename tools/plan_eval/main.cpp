@@ -151,6 +151,7 @@ int main(int argc, char** argv) {
   double max_collision_3s = 0.001;
   bool verbose = false, perfect_observation = false;
   std::vector<double> weights;
+  planner::PlannerParams planner_params;
   std::vector<std::string> sources{"oracle"};
   app.add_option("-n,--sequences", n, "number of simulated sequences")->check(CLI::Range(1, 100000));
   app.add_option("--seed", seed, "simulator set seed");
@@ -165,6 +166,10 @@ int main(int argc, char** argv) {
   app.add_option("--weights", weights,
                  "per-request cost weights safety headway road volume comfort progress (default: the reference)")
       ->expected(6);
+  app.add_option("--random-speed-probability", planner_params.random_speed_probability,
+                 "sampler: share of candidates whose speed is drawn from U(0, 15) m/s instead of starting at the "
+                 "ego's speed (default 0.8, the reference)")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_flag("-v,--verbose", verbose, "one line per sequence and source: ego state, command, final planned vs "
                                         "expert position, costs");
   CLI11_PARSE(app, argc, argv);
@@ -204,7 +209,7 @@ int main(int argc, char** argv) {
     evaluated.push_back(std::move(s));
   }
 
-  const planner::Planner plan;
+  const planner::Planner plan(planner_params);
   std::optional<planner::CostWeights> request_weights;
   if (!weights.empty()) {
     request_weights = planner::CostWeights{weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]};
