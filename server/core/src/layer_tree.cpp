@@ -1,6 +1,8 @@
 #include "occ4d/server/layer_tree.hpp"
 
+#include <cstdint>
 #include <limits>
+#include <new>
 
 namespace occ4d::server {
 
@@ -26,6 +28,55 @@ uint64_t spreadBits(uint32_t v) {
   return x;
 }
 }  // namespace
+
+// ---------------------------------------------------------------- node memory
+
+namespace {
+// The arena new LayerNodes come from on this thread (set while a tree applies a step).
+thread_local NodeArena* t_node_arena = nullptr;
+
+// Every LayerNode has this in front of it: where it came from.
+struct alignas(alignof(LayerNode)) NodeTag {
+  bool from_arena;
+};
+constexpr size_t kTagBytes = sizeof(NodeTag);
+
+class ArenaScope {
+ public:
+  explicit ArenaScope(NodeArena* arena) : previous_(t_node_arena) { t_node_arena = arena; }
+  ~ArenaScope() { t_node_arena = previous_; }
+  ArenaScope(const ArenaScope&) = delete;
+  ArenaScope& operator=(const ArenaScope&) = delete;
+
+ private:
+  NodeArena* previous_;
+};
+}  // namespace
+
+void* NodeArena::allocate(size_t bytes) {
+  bytes = (bytes + alignof(LayerNode) - 1) & ~(alignof(LayerNode) - 1);
+  if (next_ == nullptr || size_t(end_ - next_) < bytes) {
+    chunks_.push_back(std::make_unique<std::byte[]>(kChunkBytes));
+    next_ = chunks_.back().get();
+    end_ = next_ + kChunkBytes;
+  }
+  void* p = next_;
+  next_ += bytes;
+  return p;
+}
+
+void* LayerNode::operator new(size_t size) {
+  NodeArena* arena = t_node_arena;
+  void* raw = arena ? arena->allocate(kTagBytes + size) : ::operator new(kTagBytes + size);
+  static_cast<NodeTag*>(raw)->from_arena = arena != nullptr;
+  return static_cast<std::byte*>(raw) + kTagBytes;
+}
+
+void LayerNode::operator delete(void* p) noexcept {
+  if (!p) return;
+  void* raw = static_cast<std::byte*>(p) - kTagBytes;
+  if (!static_cast<NodeTag*>(raw)->from_arena) ::operator delete(raw);
+}
 
 uint64_t mortonOf(const octomap::OcTreeKey& key) {
   return spreadBits(key[0]) | (spreadBits(key[1]) << 1) | (spreadBits(key[2]) << 2);
@@ -97,6 +148,8 @@ LayerTree::StaticMemberInitializer::StaticMemberInitializer() {
 
 LayerTree::LayerTree(double resolution) : octomap::OccupancyOcTreeBase<LayerNode>(resolution) {}
 
+LayerTree::~LayerTree() { clear(); }
+
 const LayerNode* LayerTree::findLeaf(const octomap::OcTreeKey& key) const {
   const LayerNode* node = root;
   for (int bit = int(kTreeDepth) - 1; node && bit >= 0; --bit) {
@@ -117,6 +170,7 @@ Eigen::AlignedBox3f LayerTree::boxOf(const octomap::OcTreeKey& prefix, unsigned 
 
 void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
   if (u.reports->empty()) return;
+  const ArenaScope scope(&arena_);
   if (!root) {
     root = new LayerNode();
     tree_size = 1;

@@ -11,7 +11,9 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstddef>
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include "occ4d/model/fusion.hpp"
@@ -20,10 +22,31 @@ namespace occ4d::server {
 
 class LayerTree;
 
+/// Bump allocator for the nodes one layer's fast fusion creates. A layer lives a few seconds and
+/// its leaves are created in octree order, so nodes from one arena sit together in memory and
+/// cost no malloc each; they are released all at once with the layer.
+class NodeArena {
+ public:
+  void* allocate(size_t bytes);
+  size_t bytesReserved() const { return chunks_.size() * kChunkBytes; }
+
+ private:
+  static constexpr size_t kChunkBytes = 256 * 1024;
+  std::vector<std::unique_ptr<std::byte[]>> chunks_;
+  std::byte* next_ = nullptr;
+  std::byte* end_ = nullptr;
+};
+
 class LayerNode : public octomap::OcTreeNode {
   friend class LayerTree;  // walks children directly in the batched descent
 
  public:
+  /// Nodes created while a LayerTree applies a step come from that tree's NodeArena; any other
+  /// (OctoMap's own paths: updateNode, reading .ot files) from the heap. A small tag in front of
+  /// each node tells delete which (deleting an arena node frees nothing: the arena does).
+  static void* operator new(size_t size);
+  static void operator delete(void* p) noexcept;
+
   LayerNode() = default;
   LayerNode(const LayerNode& rhs) = default;
   LayerNode& operator=(const LayerNode& rhs) = default;
@@ -61,6 +84,8 @@ uint64_t mortonOf(const octomap::OcTreeKey& key);
 class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
  public:
   explicit LayerTree(double resolution);
+  /// Deletes the nodes while their arena is still alive.
+  ~LayerTree() override;
   LayerTree* create() const override { return new LayerTree(resolution); }
   std::string getTreeType() const override { return "Occ4dLayerTree"; }
 
@@ -103,6 +128,8 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   void deleteSubtree(LayerNode* node);
   bool evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, const Eigen::Vector2f& c,
                    float r2, size_t* removed);
+  NodeArena arena_;  // before the nodes are deleted in ~LayerTree, after in member order
+
   void leavesRecurs(const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
                     const Eigen::AlignedBox3f& box,
                     const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const;
