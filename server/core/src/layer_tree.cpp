@@ -1,5 +1,6 @@
 #include "occ4d/server/layer_tree.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <new>
@@ -8,6 +9,7 @@ namespace occ4d::server {
 
 namespace {
 constexpr unsigned kTreeDepth = 16;
+constexpr size_t kLinearScanMax = 32;  // report ranges longer than this are split by bisection
 
 /// The key prefix of child `child` (OctoMap's child index: x | y << 1 | z << 2) of a node whose
 /// children differ in key bit `bit`.
@@ -56,7 +58,8 @@ class ArenaScope {
 void* NodeArena::allocate(size_t bytes) {
   bytes = (bytes + alignof(LayerNode) - 1) & ~(alignof(LayerNode) - 1);
   if (next_ == nullptr || size_t(end_ - next_) < bytes) {
-    chunks_.push_back(std::make_unique<std::byte[]>(kChunkBytes));
+    // Not zeroed (make_unique would): every node is constructed in place.
+    chunks_.emplace_back(new std::byte[kChunkBytes]);
     next_ = chunks_.back().get();
     end_ = next_ + kChunkBytes;
   }
@@ -195,7 +198,15 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
   size_t i = begin;
   for (unsigned child = 0; child < 8 && i < end; ++child) {
     const size_t child_begin = i;
-    while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
+    if (end - i > kLinearScanMax) {
+      // The reports are sorted, so this level's child digit rises through the range: find where
+      // `child` ends by bisection instead of reading every report at every level.
+      i = size_t(std::partition_point(reports.begin() + ptrdiff_t(i), reports.begin() + ptrdiff_t(end),
+                                      [&](const KeyedReport& r) { return ((r.morton >> shift) & 7u) <= child; }) -
+                 reports.begin());
+    } else {
+      while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
+    }
     if (i == child_begin) continue;
     const octomap::OcTreeKey child_prefix = childPrefix(prefix, bit, child);
     LayerNode* c = nullptr;
