@@ -54,7 +54,7 @@ bool Occ4dServer::start(std::string* error) {
   ingest_guard_ = dds_create_guardcondition(participant_);
   dispatch_guard_ = dds_create_guardcondition(participant_);
   query_pool_ = std::make_unique<WorkQueue>("query", config_.query_threads);
-  plan_pool_ = std::make_unique<WorkQueue>("plan", config_.plan_threads);
+  plan_pool_ = std::make_unique<WorkQueue>("plan", config_.plan_threads, config_.plan_nice);
   running_ = true;
   ingest_thread_ = std::thread([this] { ingestLoop(); });
   dispatch_thread_ = std::thread([this] { dispatchLoop(); });

@@ -1,11 +1,16 @@
 #include "work_queue.hpp"
 
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 namespace occ4d::server {
 
-WorkQueue::WorkQueue(std::string name, int threads) : name_(std::move(name)) {
-  for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { run(); });
+WorkQueue::WorkQueue(std::string name, int threads, int nice) : name_(std::move(name)) {
+  for (int i = 0; i < threads; ++i) threads_.emplace_back([this, nice] { run(nice); });
 }
 
 WorkQueue::~WorkQueue() { stop(); }
@@ -34,7 +39,10 @@ size_t WorkQueue::pending() const {
   return jobs_.size();
 }
 
-void WorkQueue::run() {
+void WorkQueue::run(int nice) {
+  // On Linux a thread is a task with its own nice value; lowering it needs no privilege.
+  if (nice > 0 && setpriority(PRIO_PROCESS, id_t(gettid()), getpriority(PRIO_PROCESS, 0) + nice) != 0)
+    spdlog::warn("{} worker: cannot lower its priority: {}", name_, std::strerror(errno));
   for (;;) {
     Job job;
     {

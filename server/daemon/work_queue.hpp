@@ -15,7 +15,8 @@ namespace occ4d::server {
 class WorkQueue {
  public:
   using Job = std::function<void()>;
-  WorkQueue(std::string name, int threads);
+  /// `nice` > 0 lowers the workers' scheduling priority by that much (Linux: per thread).
+  WorkQueue(std::string name, int threads, int nice = 0);
   ~WorkQueue();
   WorkQueue(const WorkQueue&) = delete;
   WorkQueue& operator=(const WorkQueue&) = delete;
@@ -26,7 +27,7 @@ class WorkQueue {
   size_t pending() const;
 
  private:
-  void run();
+  void run(int nice);
   std::string name_;
   mutable std::mutex mutex_;
   std::condition_variable cv_;

@@ -102,6 +102,9 @@ std::vector<ConfigKey> makeKeys() {
                   &ServerConfig::forecast_history));
   k.push_back(key("forecast_horizon", "future steps f the forecaster produces", &ServerConfig::forecast_horizon));
   k.push_back(key("plan_threads", "workers for plan, check and rollout requests", &ServerConfig::plan_threads));
+  k.push_back(key("plan_nice",
+                  "nice increment of the planning workers (0..19): queries get the CPU first when both wait",
+                  &ServerConfig::plan_nice));
   k.push_back(key("export_dir", "server-side exports are written below this directory (no path escapes it)",
                   &ServerConfig::export_dir));
   k.push_back(key("auto_export_period_s", "0 = off; else every layer is exported as PCD this often (s)",
@@ -147,6 +150,7 @@ bool ServerConfig::isValid(std::string* error) const {
   if (!map.isValid(&e)) why << e << "; ";
   if (query_threads < 1 || query_threads > 64) why << "query_threads must be in 1..64; ";
   if (plan_threads < 1 || plan_threads > 64) why << "plan_threads must be in 1..64; ";
+  if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
   if (forecaster != "kinematic" && forecaster != "static" && forecaster != "none")
     why << "forecaster must be kinematic, static or none (got '" << forecaster << "'); ";
   if (forecast_history < 1 || forecast_history > 16) why << "forecast_history must be in 1..16; ";

@@ -27,6 +27,9 @@ struct ServerConfig {
 
   // Planner service.
   int plan_threads = 1;                  ///< workers for plan / check / rollout
+  /// Nice increment of the planning workers: on a busy machine the scheduler then runs query
+  /// workers first, so planning load costs occupancy queries less latency (0 = same priority).
+  int plan_nice = 5;
 
   // Export.
   std::string export_dir = "occ4d-export";  ///< every server-side export is written below this

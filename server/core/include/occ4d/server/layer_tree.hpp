@@ -24,7 +24,8 @@ class LayerTree;
 
 /// Bump allocator for the nodes one layer's fast fusion creates. A layer lives a few seconds and
 /// its leaves are created in octree order, so nodes from one arena sit together in memory and
-/// cost no malloc each; they are released all at once with the layer.
+/// cost no malloc each; they are released all at once with the layer. Leaves deleted earlier
+/// (the rolling window) keep their memory until then.
 class NodeArena {
  public:
   void* allocate(size_t bytes);
