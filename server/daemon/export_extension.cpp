@@ -495,6 +495,8 @@ class DashboardExtension : public ServerExtension {
     s.query_latency_p50_s = st.query_ms.percentile(0.5) / 1000.0;
     s.query_latency_p99_s = st.query_ms.percentile(0.99) / 1000.0;
     s.query_latency_sum_s = st.query_ms.mean() * double(st.query_ms.count()) / 1000.0;
+    s.cancelled_queued_total = st.cancelled_queued.load();
+    s.cancelled_running_total = st.cancelled_running.load();
     s.uptime_s = server_.uptimeSeconds();
     last_tick_ = now;
     last_queries_ = s.queries_total;

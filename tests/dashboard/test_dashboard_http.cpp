@@ -30,6 +30,8 @@ DashboardStats someStats() {
   s.query_latency_p50_s = 0.0012;
   s.query_latency_p99_s = 0.0081;
   s.query_latency_sum_s = 1.9;
+  s.cancelled_queued_total = 4;
+  s.cancelled_running_total = 1;
   s.layers = {{-1, 99.5, 10}, {0, 100.0, 1200}, {3, 101.5, 900}};
   s.uptime_s = 12;
   return s;
@@ -70,6 +72,9 @@ TEST(DashboardHttp, ServesPageStatsImagesAndMetrics) {
   EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_query_latency_seconds{quantile=\"0.99\"}"), 0.0081);
   EXPECT_EQ(prom.samples.at("occ4d_query_latency_seconds_count"), 1000);
   EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_queries_per_second"), 250.5);
+  EXPECT_EQ(prom.types.at("occ4d_cancelled_requests_total"), "counter");
+  EXPECT_EQ(prom.samples.at("occ4d_cancelled_requests_total{when=\"queued\"}"), 4);
+  EXPECT_EQ(prom.samples.at("occ4d_cancelled_requests_total{when=\"running\"}"), 1);
   EXPECT_EQ(prom.samples.at("occ4d_layers"), 3);
   EXPECT_EQ(prom.samples.at("occ4d_layer_occupied_voxels{key=\"-1\"}"), 10);
 

@@ -53,6 +53,10 @@ std::string prometheusText(const DashboardStats& s, uint64_t image_updates_total
   os << "occ4d_query_latency_seconds{quantile=\"0.99\"} " << number(s.query_latency_p99_s) << '\n';
   os << "occ4d_query_latency_seconds_sum " << number(s.query_latency_sum_s) << '\n';
   os << "occ4d_query_latency_seconds_count " << s.queries_total << '\n';
+  family(os, "occ4d_cancelled_requests_total", "counter",
+         "Planning requests cancelled by their clients, by when the cancel reached them.");
+  os << "occ4d_cancelled_requests_total{when=\"queued\"} " << s.cancelled_queued_total << '\n';
+  os << "occ4d_cancelled_requests_total{when=\"running\"} " << s.cancelled_running_total << '\n';
   family(os, "occ4d_layers", "gauge", "Time layers currently in the map.");
   os << "occ4d_layers " << s.layers.size() << '\n';
   family(os, "occ4d_layer_occupied_voxels", "gauge", "Occupied voxels per time layer.");
@@ -73,6 +77,8 @@ std::string statsJson(const DashboardStats& s, const std::map<int64_t, std::pair
   j["queries_per_second"] = s.queries_per_second;
   j["query_latency_p50_ms"] = s.query_latency_p50_s * 1e3;
   j["query_latency_p99_ms"] = s.query_latency_p99_s * 1e3;
+  j["cancelled_queued_total"] = s.cancelled_queued_total;
+  j["cancelled_running_total"] = s.cancelled_running_total;
   j["uptime_s"] = s.uptime_s;
   nlohmann::json layers = nlohmann::json::array();
   for (const LayerInfo& l : s.layers)

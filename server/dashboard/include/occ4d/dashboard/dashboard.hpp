@@ -48,6 +48,9 @@ struct DashboardStats {
   double query_latency_p50_s = 0;
   double query_latency_p99_s = 0;
   double query_latency_sum_s = 0;  ///< total over queries_total, for the summary's _sum
+  /// Planning requests answered as cancelled by their clients: dropped from the queue, or while running.
+  uint64_t cancelled_queued_total = 0;
+  uint64_t cancelled_running_total = 0;
   std::vector<LayerInfo> layers;
   double uptime_s = 0;
 };
