@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <functional>
 #include <memory>
 #include <thread>
 
@@ -309,26 +310,20 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   const auto full_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t_full);
   ASSERT_GT(full_ms.count(), 100) << "a 20-step rollout took " << full_ms.count() << " ms: too fast for this test's timing";
 
+  // Runs a 20-step rollout on `c` that `token` is to cancel; leaves the cancel's message in *out.
+  auto cancelledRollout = [&](client::Client& c, const client::CancelToken& token, std::string* out) {
+    try {
+      c.rollout(ego, client::PlanCommand::kForward, 20, 6, &token);
+      *out = "the rollout was not cancelled";
+    } catch (const client::Error& e) {
+      *out = e.kind() == client::Error::Kind::kCancelled ? e.what() : std::string("wrong error: ") + e.what();
+    }
+  };
   client::CancelToken cancel_a, cancel_b;
-  std::string error_a;
-  std::thread thread_a([&] {
-    try {
-      a.rollout(ego, client::PlanCommand::kForward, 20, 6, &cancel_a);
-      error_a = "rollout A was not cancelled";
-    } catch (const client::Error& e) {
-      error_a = e.kind() == client::Error::Kind::kCancelled ? e.what() : std::string("wrong error: ") + e.what();
-    }
-  });
+  std::string error_a, error_b;
+  std::thread thread_a(cancelledRollout, std::ref(a), std::cref(cancel_a), &error_a);
   std::this_thread::sleep_for(30ms);  // A is taken first and runs on the one planning worker
-  std::string error_b;
-  std::thread thread_b([&] {
-    try {
-      b.rollout(ego, client::PlanCommand::kForward, 20, 6, &cancel_b);
-      error_b = "rollout B was not cancelled";
-    } catch (const client::Error& e) {
-      error_b = e.kind() == client::Error::Kind::kCancelled ? e.what() : std::string("wrong error: ") + e.what();
-    }
-  });
+  std::thread thread_b(cancelledRollout, std::ref(b), std::cref(cancel_b), &error_b);
   std::this_thread::sleep_for(20ms);  // B has reached the server and waits behind A
   cancel_b.cancel();
   thread_b.join();
