@@ -78,13 +78,15 @@ inline bool waitForMatch(dds_entity_t writer, std::chrono::milliseconds timeout)
 }
 
 /// Throws Error(kNoServer) unless every channel's request writer is matched by a server within
-/// options.timeout; `what` names the server ("occ4d-server", "occ4d-server with export support").
+/// options.connect_timeout (or timeout); `what` names the server ("occ4d-server", "occ4d-server
+/// with export support").
 inline void requireServer(std::initializer_list<const Channel*> channels, const Options& options, const char* what) {
+  const std::chrono::milliseconds budget = options.connect_timeout.count() > 0 ? options.connect_timeout : options.timeout;
   for (const Channel* c : channels)
-    if (!waitForMatch(c->request_writer, options.timeout))
+    if (!waitForMatch(c->request_writer, budget))
       throw Error(Error::Kind::kNoServer, std::string("no ") + what + " answered on DDS domain " +
                                               std::to_string(options.domain_id) + " within " +
-                                              std::to_string(options.timeout.count()) +
+                                              std::to_string(budget.count()) +
                                               " ms; is occ4d-server running with the same --domain?");
 }
 

@@ -286,13 +286,13 @@ TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
 // A client may cancel planning work it no longer waits for. The server has one planning worker
 // (the default): a long rollout A runs, rollout B waits behind it. Cancelling B drops it before
 // it runs; cancelling A stops it before its next step; both are answered as cancelled, counted
-// in status, and the server goes on planning.
+// in status, and the server goes on planning. A call that times out is cancelled the same way.
 TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   auto server = startServer(kDomainCancel, {"--set", "plan_threads=1"});
   client::FramePublisher pub(options(kDomainCancel));
   ASSERT_TRUE(pub.waitForServer(10s));
   client::Client a(options(kDomainCancel)), b(options(kDomainCancel));
-  const GridSpec grid = GridSpec::coarse();
+  const GridSpec grid = GridSpec::fine();  // 512x512x40: rollouts long enough to be caught running
   const scene::BoxScene demo = scene::BoxScene::demo();
   for (int i = 0; i < 6; ++i) pub.publish(demo.observe(0.5 * i, grid), "itest", uint64_t(i));
   const auto deadline = std::chrono::steady_clock::now() + 30s;
@@ -300,15 +300,33 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
     ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "the server never forecast from the observations";
     std::this_thread::sleep_for(20ms);
   }
+  auto cancelled = [&] {  // (dropped before running, cancelled while running)
+    const client::Status s = a.status();
+    return std::pair(s.cancelled_queued, s.cancelled_running);
+  };
   client::EgoInput ego;
   ego.speed = 5.0;
+
+  // Warm-up. A new client's first sample on a topic can reach the server after a later one on
+  // another topic (the server's reader may not know the writer yet; the sample then waits for a
+  // heartbeat). The timing below needs a's and b's rollout and cancel samples to arrive in the
+  // order they are sent, so each client sends both once first. The plain rollouts after them
+  // return when every earlier planning job is done, so the counts are settled.
+  client::CancelToken already_cancelled;
+  already_cancelled.cancel();
+  for (client::Client* c : {&a, &b}) {
+    EXPECT_THROW(c->rollout(ego, client::PlanCommand::kForward, 1, 6, &already_cancelled), client::Error);
+    EXPECT_EQ(c->rollout(ego, client::PlanCommand::kForward, 1, 6).steps.size(), 1u);
+  }
+  const auto before = cancelled();
+
   // An uncancelled 20-step rollout, for the length of the cancelled ones' work.
   const auto t_full = std::chrono::steady_clock::now();
   const client::RolloutAnswer full = a.rollout(ego, client::PlanCommand::kForward, 20, 6);
   ASSERT_EQ(full.steps.size(), 20u);
   // The cancels below come 50 ms after A starts; A must still be running then.
   const auto full_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t_full);
-  ASSERT_GT(full_ms.count(), 100) << "a 20-step rollout took " << full_ms.count() << " ms: too fast for this test's timing";
+  ASSERT_GT(full_ms.count(), 150) << "a 20-step rollout took " << full_ms.count() << " ms: too fast for this test's timing";
 
   // Runs a 20-step rollout on `c` that `token` is to cancel; leaves the cancel's message in *out.
   auto cancelledRollout = [&](client::Client& c, const client::CancelToken& token, std::string* out) {
@@ -332,28 +350,37 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   EXPECT_NE(error_b.find("dropped it before it ran"), std::string::npos) << error_b;
   EXPECT_NE(error_a.find("stops it (it was running)"), std::string::npos) << error_a;
 
-  // Both jobs answer as cancelled (A after the step it was in); the server plans on.
+  // Both jobs answer as cancelled (A after the step it was in).
   const auto count_deadline = std::chrono::steady_clock::now() + 20s;
-  auto cancelled = [&] {
-    const client::Status s = a.status();
-    return std::pair(s.cancelled_queued, s.cancelled_running);
+  auto waitForCancelled = [&](uint64_t total, const char* what) {
+    while (cancelled().first + cancelled().second < total) {
+      ASSERT_LT(std::chrono::steady_clock::now(), count_deadline)
+          << what << "; (queued, running) = (" << cancelled().first << ", " << cancelled().second << ")";
+      std::this_thread::sleep_for(20ms);
+    }
   };
-  while (cancelled().first + cancelled().second < 2) {
-    ASSERT_LT(std::chrono::steady_clock::now(), count_deadline) << "the cancelled requests were never answered";
-    std::this_thread::sleep_for(20ms);
+  waitForCancelled(before.first + before.second + 2, "the cancelled requests were never answered");
+  EXPECT_EQ(cancelled(), std::pair(before.first + 1, before.second + 1)) << "(queued, running)";
+
+  // A call that times out asks the server to drop its work the same way (dropped while running,
+  // or before it ran if the cancel overtakes this new client's first request).
+  client::Options hasty = options(kDomainCancel);
+  hasty.timeout = 50ms;
+  hasty.connect_timeout = 5000ms;
+  client::Client c(hasty);
+  try {
+    c.rollout(ego, client::PlanCommand::kForward, 20, 6);
+    ADD_FAILURE() << "a 20-step rollout answered within 50 ms";
+  } catch (const client::Error& e) {
+    EXPECT_EQ(e.kind(), client::Error::Kind::kTimeout) << e.what();
+    EXPECT_NE(std::string(e.what()).find("asked the server to drop it"), std::string::npos) << e.what();
   }
-  EXPECT_EQ(cancelled(), std::pair(uint64_t(1), uint64_t(1))) << "(queued, running)";
+  waitForCancelled(before.first + before.second + 3, "the timed-out rollout was never cancelled");
+
+  // The server plans on.
   const client::RolloutAnswer again = b.rollout(ego, client::PlanCommand::kForward, 20, 6);
   EXPECT_EQ(again.steps.size(), 20u);
   client::PlanRequest request;
   request.command = client::PlanCommand::kForward;
   EXPECT_EQ(a.plan(request).best.waypoints.size(), 4u);  // the server's forecasts reach 4 steps
-
-  // A cancelled token cancels at once; the request never runs, or stops.
-  try {
-    b.plan(request, &cancel_b);
-    ADD_FAILURE() << "a plan with a cancelled token was answered";
-  } catch (const client::Error& e) {
-    EXPECT_EQ(e.kind(), client::Error::Kind::kCancelled) << e.what();
-  }
 }

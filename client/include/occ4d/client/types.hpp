@@ -17,6 +17,9 @@ namespace occ4d::client {
 struct Options {
   int domain_id = 0;
   std::chrono::milliseconds timeout{2000};   ///< per call
+  /// How long the constructor waits to discover a server; 0 = `timeout`. Set it when calls have
+  /// short timeouts but discovery on a busy network takes longer.
+  std::chrono::milliseconds connect_timeout{0};
   std::string client_id;                     ///< empty = "<host>-<pid>-<random>"
   /// Use occ4d's built-in Cyclone DDS config (loopback only, room for many participants,
   /// large samples). Ignored when CYCLONEDDS_URI is set: then that config is used as is.
