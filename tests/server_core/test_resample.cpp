@@ -78,8 +78,8 @@ TEST_P(ResampleVsDefinition, SameKeysAndReportsInMortonOrder) {
     EXPECT_LT((got[i].flow_world - T_world_ego.linear() * e->second->flow).norm(), 1e-6f);
   }
 
-  // The frame-wide column table (built when a frame has many voxels, here forced) gives the same.
-  const FrameResampler with_table(grid, T_world_ego, keys, size_t(grid.numVoxels()), 2);
+  // The frame-wide column table (built for frames of several steps) gives the same.
+  const FrameResampler with_table(grid, T_world_ego, keys, {&step}, 2);
   std::vector<KeyedReport> tabled;
   with_table.resample(step, tabled);
   ASSERT_EQ(tabled.size(), got.size());

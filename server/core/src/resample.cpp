@@ -174,7 +174,7 @@ bool isGravityAligned(const Eigen::Isometry3f& T_world_ego) {
 }
 
 FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego, const LayerTree& keys,
-                               size_t voxels_in_frame, int threads)
+                               const std::vector<const ForecastStep*>& table_steps, int threads)
     : grid_(grid), T_world_ego_(T_world_ego), keys_(keys) {
   const CellTransform ct = cellTransformOf(grid, T_world_ego);
   A_ = ct.A;
@@ -208,10 +208,22 @@ FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_
   ex_ = std::abs(R(0, 0)) * hx + std::abs(R(0, 1)) * hy;
   ey_ = std::abs(R(1, 0)) * hx + std::abs(R(1, 1)) * hy;
 
-  // With at least as many voxels as columns, most columns are used (by several steps, which
-  // share the frame's pose): find every column's map columns once, in parallel.
+  // The frame columns the steps occupy (voxels of a column are adjacent in index order, so one
+  // division per column run); each one's map columns are found once, in parallel.
+  if (table_steps.empty()) return;
   const size_t columns = size_t(grid.dims.x()) * size_t(grid.dims.y());
-  if (voxels_in_frame < columns) return;
+  std::vector<uint8_t> used(columns, 0);
+  for (const ForecastStep* s : table_steps) {
+    uint64_t run_end = 0;  // voxel indices below this are in the column last marked
+    bool any = false;
+    for (const VoxelReport& v : s->occupancy.voxels) {
+      if (any && v.index < run_end && v.index >= run_end - uint64_t(nz)) continue;
+      const uint64_t col = uint64_t(v.index) / uint64_t(nz);
+      if (col < columns) used[col] = 1;
+      run_end = (col + 1) * uint64_t(nz);
+      any = true;
+    }
+  }
   const double res = keys.getResolution();
   slots_ = (int(2.0 * double(ex_) / res) + 2) * (int(2.0 * double(ey_) / res) + 2);
   hit_count_.assign(columns, 0);
@@ -219,6 +231,7 @@ FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_
   auto fill = [&](size_t c0, size_t c1) {
     std::vector<uint32_t> found;
     for (size_t col = c0; col < c1; ++col) {
+      if (!used[col]) continue;  // hit_count_ stays 0: no voxel there to resample
       columnHits(int(col / size_t(grid.dims.y())), int(col % size_t(grid.dims.y())), found);
       const size_t n = std::min(found.size(), size_t(slots_));  // the bound holds; min keeps memory safe
       std::copy(found.begin(), found.begin() + long(n), hits_.begin() + long(col * size_t(slots_)));

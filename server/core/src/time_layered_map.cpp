@@ -84,7 +84,11 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     prep.weight = float(params_.fusion.weight(step.j));
     prep.free_probability = step.occupancy.free_probability;
   }
-  const FrameResampler resampler(frame.grid, T_world_ego, keys_, frame.totalVoxels(), params_.fusion_threads);
+  // Steps of one frame share most columns, so with two or more the column table pays.
+  std::vector<const ForecastStep*> table_steps;
+  if (frame.steps.size() >= 2)
+    for (const ForecastStep& s : frame.steps) table_steps.push_back(&s);
+  const FrameResampler resampler(frame.grid, T_world_ego, keys_, table_steps, params_.fusion_threads);
   auto prepare_part = [&](size_t task) {
     const size_t si = task / kPartsPerStep, part = task % kPartsPerStep;
     std::vector<KeyedReport>& out = prepared[si].parts[part];

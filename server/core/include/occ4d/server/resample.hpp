@@ -17,13 +17,14 @@ bool isGravityAligned(const Eigen::Isometry3f& T_world_ego);
 
 /// Resamples the steps of one frame, which share its pose and grid. Gravity-aligned frames use
 /// the separable path: the map columns (kx, ky) of a frame column are found once per column -
-/// for a frame with at least as many voxels as columns, once for the whole frame before any step
-/// (in parallel over `threads`), since its steps mostly cover the same columns (ground, buildings).
+/// for the columns that `table_steps` occupy, once for the whole frame before any step (in
+/// parallel over `threads`), since a frame's steps mostly cover the same columns (ground,
+/// buildings, objects that moved a little); per step and column otherwise.
 /// resample() is const and may run on several threads at once.
 class FrameResampler {
  public:
   FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego, const LayerTree& keys,
-                 size_t voxels_in_frame = 0, int threads = 1);
+                 const std::vector<const ForecastStep*>& table_steps = {}, int threads = 1);
   /// Voxels [first, last) of `step` (see resampleStep).
   void resample(const ForecastStep& step, std::vector<KeyedReport>& out, size_t first = 0,
                 size_t last = size_t(-1)) const;
@@ -39,7 +40,7 @@ class FrameResampler {
   bool separable_ = false;
   float ex_ = 0.0f, ey_ = 0.0f;                    ///< half extent of a rotated frame column (m)
   std::vector<std::pair<int, int>> kz_of_cell_;    ///< map key range of each frame z cell
-  bool table_ = false;                             ///< every column's map columns, precomputed
+  bool table_ = false;                             ///< the used columns' map columns, precomputed
   int slots_ = 0;
   std::vector<uint16_t> hit_count_;
   std::vector<uint32_t> hits_;                     ///< kx << 16 | ky, slots_ per frame column
