@@ -21,10 +21,8 @@ struct Coverage {
 
   static Coverage of(const Eigen::Isometry3f& T_world_ego, const GridSpec& grid, float free_increment,
                      const Eigen::AlignedBox3f& world_box, uint32_t seq) {
-    const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
-    const Eigen::Vector3f inv_voxel = grid.voxel_size.cwiseInverse();
-    return {inv_voxel.asDiagonal() * T_ego_world.linear(), inv_voxel.cwiseProduct(T_ego_world.translation() - grid.origin),
-            grid.dims, free_increment, world_box, seq};
+    const CellTransform ct = cellTransformOf(grid, T_world_ego);
+    return {ct.A, ct.b, grid.dims, free_increment, world_box, seq};
   }
 
   bool contains(const Eigen::Vector3f& center_world) const {

@@ -93,19 +93,6 @@ void sortByMorton(std::vector<KeyedReport>& v, std::vector<uint64_t>& order, std
   v.swap(gathered);
 }
 
-/// World -> frame-cell-unit transform shared by both strategies: rel = A * p_world + b, and the
-/// frame cell of a map voxel is floor(rel) (as frameCellOfMapCenter computes it).
-struct CellTransform {
-  Eigen::Matrix3f A;
-  Eigen::Vector3f b;
-};
-
-CellTransform cellTransformOf(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego) {
-  const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
-  const Eigen::Vector3f inv_voxel = grid.voxel_size.cwiseInverse();
-  return {inv_voxel.asDiagonal() * T_ego_world.linear(),
-          inv_voxel.cwiseProduct(T_ego_world.translation() - grid.origin)};
-}
 
 /// logit(p) once per distinct value in a row: neighbouring voxels of a forecast often share their
 /// probability (quantised network outputs, boxes), and log is the costliest part of a report.
@@ -167,6 +154,13 @@ void resampleGeneral(VoxelRange voxels, const GridSpec& grid, const Eigen::Isome
 }
 
 }  // namespace
+
+CellTransform cellTransformOf(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego) {
+  const Eigen::Isometry3f T_ego_world = T_world_ego.inverse();
+  const Eigen::Vector3f inv_voxel = grid.voxel_size.cwiseInverse();
+  return {inv_voxel.asDiagonal() * T_ego_world.linear(),
+          inv_voxel.cwiseProduct(T_ego_world.translation() - grid.origin)};
+}
 
 bool isGravityAligned(const Eigen::Isometry3f& T_world_ego) {
   const Eigen::Matrix3f& R = T_world_ego.linear();

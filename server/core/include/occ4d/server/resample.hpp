@@ -15,6 +15,15 @@ namespace occ4d::server {
 /// frames take the faster separable path.
 bool isGravityAligned(const Eigen::Isometry3f& T_world_ego);
 
+/// World -> frame-cell-unit transform: rel = A * p_world + b, and the frame cell of a map voxel
+/// is floor(rel) (as frameCellOfMapCenter computes it). Resampling and the layers' coverage
+/// tests use this one, so that they agree to the bit on which cell a map voxel is in.
+struct CellTransform {
+  Eigen::Matrix3f A;
+  Eigen::Vector3f b;
+};
+CellTransform cellTransformOf(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego);
+
 /// Resamples the steps of one frame, which share its pose and grid. Gravity-aligned frames use
 /// the separable path: the map columns (kx, ky) of a frame column are found once per column -
 /// for the columns that `table_steps` occupy, once for the whole frame before any step (in
