@@ -208,14 +208,13 @@ FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_
   const size_t columns = size_t(grid.dims.x()) * size_t(grid.dims.y());
   std::vector<uint8_t> used(columns, 0);
   for (const ForecastStep* s : table_steps) {
-    uint64_t run_end = 0;  // voxel indices below this are in the column last marked
-    bool any = false;
+    uint64_t run_lo = 0, run_hi = 0;  // voxel indices of the column marked last: [run_lo, run_hi)
     for (const VoxelReport& v : s->occupancy.voxels) {
-      if (any && v.index < run_end && v.index >= run_end - uint64_t(nz)) continue;
+      if (v.index >= run_lo && v.index < run_hi) continue;
       const uint64_t col = uint64_t(v.index) / uint64_t(nz);
       if (col < columns) used[col] = 1;
-      run_end = (col + 1) * uint64_t(nz);
-      any = true;
+      run_lo = col * uint64_t(nz);
+      run_hi = run_lo + uint64_t(nz);
     }
   }
   const double res = keys.getResolution();

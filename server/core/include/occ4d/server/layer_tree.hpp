@@ -29,7 +29,6 @@ class LayerTree;
 class NodeArena {
  public:
   void* allocate(size_t bytes);
-  size_t bytesReserved() const { return chunks_.size() * kChunkBytes; }
 
  private:
   static constexpr size_t kChunkBytes = 256 * 1024;
