@@ -55,8 +55,12 @@ std::optional<Command> commandOf(int8_t c) {
   return std::nullopt;
 }
 
-planner::PlannerParams paramsFor(const EgoCopy& ego) {
+/// The planner's parameters for one request: the server's sampler profile (validated with the
+/// config) and the request's ego size.
+planner::PlannerParams paramsFor(const EgoCopy& ego, const ServerConfig& config) {
   planner::PlannerParams p;
+  if (const auto profile = planner::samplerProfileFromName(config.plan_sampler))
+    planner::applySamplerProfile(*profile, &p);
   if (ego.length > 0) p.ego_length = ego.length;
   if (ego.width > 0) p.ego_width = ego.width;
   return p;
@@ -224,7 +228,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            }
            if (error.empty()) {
              try {
-               const planner::Planner planner(paramsFor(ego));
+               const planner::Planner planner(paramsFor(ego, server.config()));
                if (auto maps = cache->get(server.map(), steps, ego, planner, &error)) {
                  planner::PlanRequest pr;
                  pr.ego = {speedOf(ego, server.map()), ego.curvature};
@@ -295,7 +299,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            if (error.empty()) {
              const uint32_t steps = uint32_t(std::lround(t_max / server.map().params().layer_dt));
              try {
-               const planner::Planner planner(paramsFor(ego));
+               const planner::Planner planner(paramsFor(ego, server.config()));
                if (auto maps = cache->get(server.map(), std::max(1u, steps), ego, planner, &error)) {
                  planner::CheckRequest cr;
                  cr.trajectories = trajectories;
@@ -410,7 +414,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                if (!initial) {
                  error = err;
                } else {
-                 planner::Planner planner(paramsFor(ego));
+                 planner::Planner planner(paramsFor(ego, server.config()));
                  planner::PlanRequest pr;
                  pr.ego = {speedOf(ego, server.map()), ego.curvature};
                  pr.command = commandOf(command);

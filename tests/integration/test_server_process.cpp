@@ -27,6 +27,7 @@ constexpr int kDomainShutdown = 103;
 constexpr int kDomainBadQuery = 104;
 constexpr int kDomainPlanning = 105;
 constexpr int kDomainCancel = 106;
+constexpr int kDomainSampler = 107;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
                                          const std::string& log_level = "warn") {
@@ -281,6 +282,31 @@ TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
   ASSERT_EQ(checked.size(), 1u);
   ASSERT_TRUE(checked[0].first_collision_t.has_value()) << "planning still sees the map before the last frame";
   EXPECT_DOUBLE_EQ(*checked[0].first_collision_t, 0.5);
+}
+
+// plan_sampler=ego-speed reaches the planner: every returned trajectory starts at the ego's
+// speed and changes it by a in [-3, 2] m/s^2 (the reference sampler's best plan here starts at a
+// drawn speed, up to 15 m/s, and accelerates by up to 7 m/s^2).
+TEST(ServerProcess, ConfiguredSamplerProfileShapesThePlans) {
+  auto server = startServer(kDomainSampler, {"--set", "plan_sampler=ego-speed"});
+  client::FramePublisher pub(options(kDomainSampler));
+  ASSERT_TRUE(pub.waitForServer(10s));
+  client::Client c(options(kDomainSampler));
+  publishAndWait(pub, c, scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "itest", 0), 0);
+  client::PlanRequest request;
+  request.ego.speed = 5.0;
+  request.top_k = 10;
+  const client::PlanAnswer plan = c.plan(request);
+  std::vector<const client::EvaluatedTrajectory*> all{&plan.best};
+  for (const auto& a : plan.alternatives) all.push_back(&a);
+  ASSERT_EQ(all.size(), 11u);
+  for (const client::EvaluatedTrajectory* t : all) {
+    ASSERT_EQ(t->waypoints.size(), 6u);
+    for (const auto& w : t->waypoints) {
+      EXPECT_GE(w.speed, std::max(0.0, 5.0 - 3.0 * w.t) - 1e-6) << "t " << w.t;
+      EXPECT_LE(w.speed, 5.0 + 2.0 * w.t + 1e-6) << "t " << w.t;
+    }
+  }
 }
 
 // A client may cancel planning work it no longer waits for. The server has one planning worker

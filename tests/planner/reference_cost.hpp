@@ -65,7 +65,11 @@ inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer,
   e.t = wp.t;
   const double fp = rasterSum(g, {c, wp.heading, a, b}, movable);
   const double inflated = rasterSum(g, {c, wp.heading, a + m, b + m}, movable);
-  e.safety = clamp(w.safety * (fp + speed * inflated));
+  auto obstacle = [&](int ix, int iy) {
+    return g.containsCell(ix, iy) && double(layer.movable_prob(ix, iy)) >= p.collision_threshold ? 1.0 : 0.0;
+  };
+  const bool in_obstacle = rasterSum(g, {c, wp.heading, a, b}, obstacle) > 0.0;
+  e.safety = clamp(w.safety * (fp + speed * inflated)) + (in_obstacle ? w.safety * p.collision_penalty : 0.0);
   e.headway = clamp(w.headway * rasterSum(g, {c + p.headway_distance * u, wp.heading, a, b}, headway));
   e.road = clamp(w.road * rasterSum(g, {c, wp.heading, a, b}, offroad));
   const Eigen::Vector2i cell = g.cellOf(wp.p_ego);

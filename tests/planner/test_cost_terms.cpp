@@ -33,10 +33,11 @@ struct OneLayer {
   }
 };
 
-// Unit weights and no clamp: the terms are the raw sums.
+// Unit weights, no clamp and no collision penalty: the terms are the raw sums of the reference cost.
 PlannerParams rawParams() {
   PlannerParams p;
   p.term_clamp = 1e9;
+  p.collision_penalty = 0.0;
   return p;
 }
 CostWeights unitWeights() { return {1, 1, 1, 1, 1, 1}; }
@@ -59,7 +60,45 @@ TEST(CostTerms, SafetyCountsFootprintAndSpeedWeightedMargin) {
   EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 0.0, unitWeights(), rawParams()).safety, 32.0);
   EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 2.0, unitWeights(), rawParams()).safety, 32.0 + 2.0 * 32.0);
   // Reference weights and ST-P3's clamp at 100 per waypoint: 32 + 3 * 32 = 128 -> 100.
-  EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 3.0, PlannerParams{}.weights, PlannerParams{}).safety, 100.0);
+  PlannerParams reference;
+  reference.collision_penalty = 0.0;
+  EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 3.0, reference.weights, reference).safety, 100.0);
+}
+
+TEST(CostTerms, CollisionPenaltyForAFootprintOverAnObstacleCellOutsideTheClamp) {
+  OneLayer s;
+  auto set = [&](double x, double y, float v) {
+    const Eigen::Vector2i c = s.scene.grid.cellOf({x, y});
+    s.layer().movable_prob(c.x(), c.y()) = v;
+  };
+  // A: cell (1.75, 0.25), inside the footprint, at the obstacle threshold 0.5; B: (0.25, 2.75),
+  // outside even the inflated footprint, at 1.
+  set(1.75, 0.25, 0.5f);
+  set(0.25, 2.75, 1.0f);
+  PlannerParams p;  // the default penalty, 1000, and the clamp at 100
+  const double q = 32768.0 / 65535.0, q49 = std::round(0.49 * 65535.0) / 65535.0;
+  const auto e = s.terms(at(0, 0), 2.0, unitWeights(), p);
+  EXPECT_TRUE(e.collision);
+  EXPECT_NEAR(e.safety, q + 2.0 * q + 1000.0, 1e-9);
+  // Scaled by the safety weight, and paid once per waypoint however many obstacle cells it covers.
+  set(-1.25, -0.25, 1.0f);
+  EXPECT_NEAR(s.terms(at(0, 0), 0.0, CostWeights{2, 1, 1, 1, 1, 1}, p).safety, 2.0 * (q + 1.0) + 2000.0, 1e-9);
+  // Below the threshold: no obstacle, no penalty.
+  set(1.75, 0.25, 0.49f);
+  set(-1.25, -0.25, 0.0f);
+  const auto below = s.terms(at(0, 0), 0.0, unitWeights(), p);
+  EXPECT_FALSE(below.collision);
+  EXPECT_NEAR(below.safety, q49, 1e-9);
+  // An obstacle cell in the margin only (B, from (0, 1.5)) costs the margin term, not the penalty.
+  const auto beside = s.terms(at(0.0, 1.5), 1.0, unitWeights(), p);
+  EXPECT_FALSE(beside.collision);
+  EXPECT_NEAR(beside.safety, 1.0 * (q49 + 1.0), 1e-9);
+  // Penalty 0 is the reference cost.
+  p.collision_penalty = 0.0;
+  set(1.75, 0.25, 1.0f);
+  const auto reference = s.terms(at(0, 0), 0.0, unitWeights(), p);
+  EXPECT_TRUE(reference.collision);
+  EXPECT_DOUBLE_EQ(reference.safety, 1.0);
 }
 
 TEST(CostTerms, MarginAloneCostsOnlyWhenMoving) {

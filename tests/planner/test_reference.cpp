@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include <cmath>
 #include <random>
 
@@ -60,6 +62,7 @@ TEST_P(FastEqualsReference, PerWaypointOnRandomMapsAndPoses) {
   PlannerParams p;
   p.term_clamp = 1e9;  // no clamp, so that a difference cannot hide behind it
   p.footprint_forward_offset = GetParam();
+  p.collision_penalty = 37.0;  // outside the clamp too: a footprint over an obstacle cell pays it once
   const CostWeights w{1, 1, 1, 1, 1, 1};
   std::mt19937_64 rng(99);
   std::uniform_real_distribution<double> U(0.0, 1.0);
@@ -149,14 +152,19 @@ TEST(FastEqualsReference, PlannerArgminIsTheReferenceArgmin) {
 TEST(FastEqualsReference, BranchAndBoundKeepsTheExhaustiveTopK) {
   // The planner prunes candidates by a lower bound; its best + alternatives must be the k + 1
   // smallest totals of costing every candidate of the range.
-  const Planner planner;
+  // Dense scenes (20 agents) and sparse ones (6), with and without the collision penalty: in the
+  // dense ones every good candidate passes close to an agent and the bound prunes little.
   const std::vector<double> times = {0.5, 1.0, 1.5, 2.0, 2.5, 3.0};
   const std::vector<size_t> layer_of = {0, 1, 2, 3, 4, 5};
   size_t costed = 0, evaluated = 0;
-  for (uint64_t seed : {1u, 2u, 3u}) {
+  for (auto [seed, agents, penalty] : {std::tuple{1u, 20, 0.0}, std::tuple{2u, 20, 1000.0}, std::tuple{3u, 20, 1000.0},
+                                       std::tuple{4u, 6, 1000.0}, std::tuple{5u, 6, 0.0}}) {
+    PlannerParams params;
+    params.collision_penalty = penalty;
+    const Planner planner(params);
     SyntheticSceneSpec spec;
     spec.seed = seed;
-    spec.num_agents = 20;
+    spec.num_agents = agents;
     const SyntheticScene syn = makeSyntheticScene(spec);
     const auto maps = planner.prepare(syn.scene, nullptr);
     ASSERT_TRUE(maps);

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -32,6 +33,42 @@ TEST(Sampler, DeterministicPerSeedAndDifferentAcrossSeeds) {
     differ += a[i].trajectory.waypoints.back().p_ego != c[i].trajectory.waypoints.back().p_ego;
   }
   EXPECT_GT(differ, 1700u);
+}
+
+TEST(Sampler, EgoSpeedProfileStartsEveryCandidateAtTheEgoSpeed) {
+  PlannerParams p;
+  applySamplerProfile(SamplerProfile::kEgoSpeed, &p);
+  EXPECT_EQ(p.random_speed_probability, 0.0);
+  EXPECT_EQ(p.accel_min, kEgoSpeedAccelMin);
+  EXPECT_EQ(p.accel_max, kEgoSpeedAccelMax);
+  const EgoState ego{6.0, 0.0};
+  const auto ego_speed = sampleCandidates(ego, horizon(6), p, 7);
+  // From 6 m/s with a in [-3, 2] m/s^2: after 0.5 s between 4.5 and 7 m/s.
+  double lo = 1e9, hi = -1e9;
+  for (const Candidate& c : ego_speed) {
+    const Waypoint& w = c.trajectory.waypoints[0];
+    EXPECT_GE(w.speed, 4.5 - 1e-9);
+    EXPECT_LE(w.speed, 7.0 + 1e-9);
+    lo = std::min(lo, w.speed), hi = std::max(hi, w.speed);
+  }
+  EXPECT_LT(lo, 4.7);  // the whole range is drawn
+  EXPECT_GT(hi, 6.8);
+  // The reference draws 80 % of the start speeds from U(0, 15): many are far from 6 m/s.
+  applySamplerProfile(SamplerProfile::kReference, &p);
+  EXPECT_EQ(p.accel_min, PlannerParams{}.accel_min);
+  EXPECT_EQ(p.random_speed_probability, PlannerParams{}.random_speed_probability);
+  int far = 0;
+  for (const Candidate& c : sampleCandidates(ego, horizon(6), p, 7))
+    far += c.trajectory.waypoints[0].speed > 10.0 || c.trajectory.waypoints[0].speed < 1.0;
+  EXPECT_GT(far, 400);
+}
+
+TEST(Sampler, ProfileNames) {
+  for (SamplerProfile s : {SamplerProfile::kReference, SamplerProfile::kEgoSpeed})
+    EXPECT_EQ(samplerProfileFromName(samplerProfileName(s)), s);
+  EXPECT_EQ(samplerProfileName(SamplerProfile::kEgoSpeed), "ego-speed");
+  EXPECT_FALSE(samplerProfileFromName("fast"));
+  EXPECT_FALSE(samplerProfileFromName(""));
 }
 
 TEST(Sampler, ShapesFollowTheStp3Mix) {

@@ -47,6 +47,16 @@ TEST(Config, UnknownKeysAndBadValuesSayWhat) {
   EXPECT_NE(why.find("forgetting"), std::string::npos);
 }
 
+TEST(Config, PlanSamplerIsAProfileName) {
+  ServerConfig c;
+  std::string why;
+  ASSERT_TRUE(applyOverride("plan_sampler=ego-speed", &c, &why)) << why;
+  EXPECT_TRUE(c.isValid(&why)) << why;
+  ASSERT_TRUE(applyOverride("plan_sampler=fast", &c, &why)) << why;
+  EXPECT_FALSE(c.isValid(&why));
+  EXPECT_NE(why.find("plan_sampler must be reference or ego-speed (got 'fast')"), std::string::npos) << why;
+}
+
 // The README's config reference must be the table the code generates (occ4d-server --config-reference).
 TEST(Config, ReadmeTableMatchesTheCode) {
   std::ifstream in(std::string(OCC4D_SOURCE_DIR) + "/README.md");

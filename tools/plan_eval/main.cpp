@@ -25,6 +25,7 @@
 #include <cmath>
 #include <cstdio>
 #include <initializer_list>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -133,6 +134,69 @@ std::vector<metrics::BevOccupancy> groundTruthBev(const sim::SequenceData& seq) 
   return bev;
 }
 
+/// " COLLIDES at t = 2.5,3.0" for the counted collision steps (those where the plan overlaps
+/// ground-truth movables and the expert does not), or "".
+std::string collisionTimes(const metrics::StepCollisions& coll, double dt) {
+  std::string hits;
+  for (size_t j = 0; j < coll.collided.size(); ++j)
+    if (coll.collided[j]) {
+      char t[16];
+      std::snprintf(t, sizeof t, "%.1f", dt * double(j + 1));
+      hits += (hits.empty() ? " COLLIDES at t = " : ",") + std::string(t);
+    }
+  return hits;
+}
+
+/// Why the plan collides, for -v: at its first counted collision step, which ground-truth instance
+/// it hits and where (relative to the planned pose: ahead / behind / beside), the planned and the
+/// expert speed over that step, and what the planner's own layers showed there (its collision flag
+/// and clearance): "seen" collisions are accepted cost, "unseen" ones are forecast misses.
+std::string collisionCause(const sim::SequenceData& seq, const planner::TrajectoryEvaluation& best,
+                           const metrics::Trajectory& plan, const metrics::StepCollisions& coll) {
+  size_t j = 0;
+  while (j < coll.collided.size() && !coll.collided[j]) ++j;
+  if (j == coll.collided.size()) return "";
+  const std::vector<double> yaw = metrics::trajectoryHeadings(plan);
+  const Eigen::Vector2d c = plan[j];
+  const Eigen::Vector2d fwd(std::cos(yaw[j]), std::sin(yaw[j]));
+  const metrics::EgoFootprint fp;
+  // The instance with the most label voxels inside the footprint (cell centres, as the metric).
+  std::map<uint32_t, std::pair<int, Eigen::Vector2d>> inside;  // instance -> (count, sum of centres)
+  std::map<uint32_t, uint8_t> cls_of;
+  for (const sim::MovableLabel& m : seq.frameAt(int(j) + 1)->movable) {
+    if (!isMovableClass(m.cls)) continue;
+    const Eigen::Vector3d p = seq.grid.centerOfIndex(m.index).cast<double>();
+    const Eigen::Vector2d d = p.head<2>() - c;
+    const double lon = d.dot(fwd), lat = fwd.x() * d.y() - fwd.y() * d.x();
+    if (std::abs(lon) > 0.5 * fp.length + 0.3 || std::abs(lat) > 0.5 * fp.width + 0.3) continue;
+    auto& e = inside[m.instance];
+    e.first += 1;
+    e.second += p.head<2>();
+    cls_of[m.instance] = m.cls;
+  }
+  std::string where = "?";
+  std::string what = "object";
+  int most = 0;
+  for (const auto& [id, e] : inside)
+    if (e.first > most) {
+      most = e.first;
+      const Eigen::Vector2d d = e.second / e.first - c;
+      const double lon = d.dot(fwd), lat = fwd.x() * d.y() - fwd.y() * d.x();
+      where = std::abs(lon) >= std::abs(lat) ? (lon > 0 ? "ahead" : "behind") : (lat > 0 ? "left" : "right");
+      what = std::string(className(cls_of[id]));
+    }
+  const double dt = seq.dt;
+  auto speed = [&](const std::vector<Eigen::Vector2d>& t) {
+    return (j == 0 ? t[0] : Eigen::Vector2d(t[j] - t[j - 1])).norm() / dt;
+  };
+  const auto& w = best.waypoints.at(j);
+  char buf[200];
+  std::snprintf(buf, sizeof buf, " [%s %s; speed plan %.1f expert %.1f m/s; layers: %s, clearance %.1f m]",
+                what.c_str(), where.c_str(), speed(plan), speed(seq.ego_trajectory),
+                w.collision ? "seen" : "unseen", w.clearance);
+  return buf;
+}
+
 void printRow(const std::string& label, const metrics::HorizonValues& l2, const metrics::HorizonValues& col) {
   std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", label.c_str(), l2.at1, l2.at2,
               l2.at3, l2.average(), 100 * col.at1, 100 * col.at2, 100 * col.at3, 100 * col.average());
@@ -166,14 +230,44 @@ int main(int argc, char** argv) {
   app.add_option("--weights", weights,
                  "per-request cost weights safety headway road volume comfort progress (default: the reference)")
       ->expected(6);
-  app.add_option("--random-speed-probability", planner_params.random_speed_probability,
+  std::string sampler_name = "reference";
+  app.add_option("--sampler", sampler_name,
+                 "sampler profile: reference (ST-P3: a ~ U(-3, 7) m/s^2, 80 % of start speeds ~ U(0, 15) m/s) or "
+                 "ego-speed (every candidate starts at the ego's speed, a ~ U(-3, 2) m/s^2); the two options below "
+                 "override single fields of it");
+  std::optional<double> random_speed_probability;
+  app.add_option("--random-speed-probability", random_speed_probability,
                  "sampler: share of candidates whose speed is drawn from U(0, 15) m/s instead of starting at the "
                  "ego's speed (default 0.8, the reference)")
       ->check(CLI::Range(0.0, 1.0));
+  std::vector<double> accel_range;
+  app.add_option("--accel-range", accel_range,
+                 "sampler: acceleration range MIN MAX in m/s^2 (default -3 7, the reference)")
+      ->expected(2);
+  app.add_option("--collision-penalty", planner_params.collision_penalty,
+                 "cost added per waypoint whose footprint covers a cell of forecast movable probability >= 0.5 "
+                 "(times the safety weight, outside the term clamp; default 1000, 0 = the reference cost)")
+      ->check(CLI::NonNegativeNumber);
   app.add_flag("-v,--verbose", verbose, "one line per sequence and source: ego state, command, final planned vs "
                                         "expert position, costs");
   CLI11_PARSE(app, argc, argv);
 
+  std::string why;
+  const auto sampler = planner::samplerProfileFromName(sampler_name);
+  if (!sampler) {
+    std::fprintf(stderr, "occ4d-plan-eval: unknown --sampler '%s' (reference, ego-speed)\n", sampler_name.c_str());
+    return 2;
+  }
+  planner::applySamplerProfile(*sampler, &planner_params);
+  if (random_speed_probability) planner_params.random_speed_probability = *random_speed_probability;
+  if (!accel_range.empty()) {
+    planner_params.accel_min = accel_range[0];
+    planner_params.accel_max = accel_range[1];
+  }
+  if (!planner_params.isValid(&why)) {
+    std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
+    return 2;
+  }
   sim::SequenceParams sp;
   sp.future = 6;
   if (perfect_observation) sp.observation.enabled = false;
@@ -185,7 +279,6 @@ int main(int argc, char** argv) {
     }
     sp.scene.layout = *l;
   }
-  std::string why;
   if (!sp.isValid(&why)) {
     std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
     return 2;
@@ -260,10 +353,9 @@ int main(int argc, char** argv) {
       for (const planner::Waypoint& w : r.best.trajectory.waypoints) planned[k].push_back(w.p_ego);
       if (verbose) {
         const auto& c = r.best.cost;
-        std::string hits;  // steps at which the plan overlaps ground-truth movables (and the expert does not)
         const auto coll = metrics::collisionsPerStep(planned[k], seq.ego_trajectory, bev);
-        for (size_t j = 0; j < coll.collided.size(); ++j)
-          if (coll.collided[j]) hits += (hits.empty() ? " COLLIDES at t =" : ",") + std::to_string(0.5 * double(j + 1)).substr(0, 3);
+        std::string hits = collisionTimes(coll, seq.dt);
+        if (!hits.empty()) hits += collisionCause(seq, r.best, planned[k], coll);
         std::printf("%s %-12s %-9s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f "
                     "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f%s\n",
                     seq.name.c_str(), seq.layout.c_str(), src.name.c_str(), ego.speed, ego.curvature,
@@ -271,6 +363,12 @@ int main(int argc, char** argv) {
                     seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road,
                     c.volume, c.comfort, c.progress, hits.c_str());
       }
+    }
+    if (verbose && ok) {
+      const std::string hits = collisionTimes(metrics::collisionsPerStep(straight, seq.ego_trajectory, bev), seq.dt);
+      if (!hits.empty())
+        std::printf("%s %-12s %-9s v0 %5.2f constant velocity, straight%s\n", seq.name.c_str(), seq.layout.c_str(),
+                    "baseline", ego.speed, hits.c_str());
     }
     if (!ok) {
       ++failed;
@@ -301,6 +399,10 @@ int main(int argc, char** argv) {
   std::printf("occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s; layers from: %s%s\n",
               b.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str(), names.c_str(),
               perfect_observation ? " (forecasters see the true past)" : "");
+  std::printf("  sampler: %s, a ~ U(%g, %g) m/s^2, start speed ~ U(0, %g) m/s for %g %% of the candidates, else the "
+              "ego's\n",
+              std::string(planner::samplerProfileName(*sampler)).c_str(), planner_params.accel_min,
+              planner_params.accel_max, planner_params.speed_max, 100 * planner_params.random_speed_probability);
   std::printf("  weights: safety %g headway %g road %g volume %g comfort %g progress %g%s\n", used.safety, used.headway,
               used.road, used.volume, used.comfort, used.progress, request_weights ? "" : " (reference)");
   for (const Source& s : evaluated)

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 namespace occ4d::planner {
 namespace {
@@ -98,12 +99,15 @@ void forEachRow(const Geometry& g, const Rect& r, const Box& bounds, F&& f) {
 }
 
 // Sum of one table channel over the cells [ix0, ix1] x [iy0, iy1] (inside the grid).
-template <typename SatT, uint32_t SatT::*channel>
+// Modular arithmetic in the channel's width: exact whenever the true sum fits in it.
+template <auto channel, typename SatT>
 inline uint32_t boxSum(const SatT* sat, size_t W, int ix0, int ix1, int iy0, int iy1) {
+  using T = std::remove_cv_t<std::remove_reference_t<decltype(sat->*channel)>>;
   const SatT* lo = sat + size_t(iy0) * W;
   const SatT* hi = sat + size_t(iy1 + 1) * W;
-  // Modular arithmetic: exact whenever the true sum fits in 32 bits.
-  return hi[ix1 + 1].*channel - lo[ix1 + 1].*channel - hi[ix0].*channel + lo[ix0].*channel;
+  const uint32_t v = uint32_t(hi[ix1 + 1].*channel) - uint32_t(lo[ix1 + 1].*channel) - uint32_t(hi[ix0].*channel) +
+                     uint32_t(lo[ix0].*channel);
+  return uint32_t(T(v));
 }
 
 }  // namespace
@@ -152,6 +156,11 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
   maps.grid_ = scene.grid;
   const int nx = scene.grid.dims.x(), ny = scene.grid.dims.y();
   const float drive_thr = float(params.driveable_threshold);
+  // The float threshold with the same outcome as the collision flag's double(M) >= threshold: the
+  // smallest float not below it (a float compare keeps the loop vectorisable).
+  float obstacle_thr = float(params.collision_threshold);
+  if (double(obstacle_thr) < params.collision_threshold)
+    obstacle_thr = std::nextafter(obstacle_thr, std::numeric_limits<float>::infinity());
   const size_t W = size_t(nx) + 1;
   maps.layers_.resize(scene.layers.size());
   for (size_t j = 0; j < scene.layers.size(); ++j) {
@@ -165,14 +174,14 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
     for (Eigen::Index i = 0; i < l.volume.size(); ++i) ok &= (vol[i] >= 0.0f) & (vol[i] <= 1.0f);
     Sat* sat = new Sat[W * (size_t(ny) + 1)];
     l.sat.reset(sat);
-    std::fill(sat, sat + W, Sat{0, 0, 0});
-    // One pass builds the three tables, S(iy+1, ix+1) = S(iy, ix+1) + running row sum, and checks
+    std::fill(sat, sat + W, Sat{0, 0, 0, 0});
+    // One pass builds the four tables, S(iy+1, ix+1) = S(iy, ix+1) + running row sum, and checks
     // that M and D are probabilities (NaN fails both comparisons).
     for (int iy = 0; iy < ny; ++iy) {
-      Sat run{0, 0, 0};
+      Sat run{0, 0, 0, 0};
       const Sat* above = sat + size_t(iy) * W + 1;
       Sat* row = sat + size_t(iy + 1) * W;
-      row[0] = Sat{0, 0, 0};
+      row[0] = Sat{0, 0, 0, 0};
       ++row;
       const float* m = in.movable_prob.data() + size_t(iy) * nx;
       const float* d = in.driveable_prob.data() + size_t(iy) * nx;
@@ -182,10 +191,12 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
         const bool drive = d[ix] >= drive_thr;
         run.movable += q;
         run.headway += drive ? q : 0u;
-        run.offroad += drive ? 0u : 1u;
+        run.offroad = uint16_t(run.offroad + (drive ? 0u : 1u));
+        run.obstacle = uint16_t(run.obstacle + (m[ix] >= obstacle_thr ? 1u : 0u));
         row[ix].movable = above[ix].movable + run.movable;
         row[ix].headway = above[ix].headway + run.headway;
-        row[ix].offroad = above[ix].offroad + run.offroad;
+        row[ix].offroad = uint16_t(above[ix].offroad + run.offroad);
+        row[ix].obstacle = uint16_t(above[ix].obstacle + run.obstacle);
       }
     }
     if (!ok) return invalid();
@@ -213,6 +224,7 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
   const double cx = x + p.footprint_forward_offset * ch;
   const double cy = y + p.footprint_forward_offset * sh;
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, m = p.safety_margin;
+  const bool collision_penalty = p.collision_penalty > 0.0;
 
   // The footprint F, F inflated by the margin, and F moved headway_distance ahead.
   const Rect fp{cx, cy, ch, sh, a, b};
@@ -222,9 +234,10 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
 
   const Sat* sat = l.sat.get();
   const size_t W = size_t(g.nx) + 1;
-  auto movable = [&](int x0, int x1, int y0, int y1) { return boxSum<Sat, &Sat::movable>(sat, W, x0, x1, y0, y1); };
-  auto headway = [&](int x0, int x1, int y0, int y1) { return boxSum<Sat, &Sat::headway>(sat, W, x0, x1, y0, y1); };
-  auto offroad = [&](int x0, int x1, int y0, int y1) { return boxSum<Sat, &Sat::offroad>(sat, W, x0, x1, y0, y1); };
+  auto movable = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::movable>(sat, W, x0, x1, y0, y1); };
+  auto headway = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::headway>(sat, W, x0, x1, y0, y1); };
+  auto offroad = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::offroad>(sat, W, x0, x1, y0, y1); };
+  auto obstacle = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::obstacle>(sat, W, x0, x1, y0, y1); };
 
   // Agent safety, ST-P3 SafetyCost: o_c(tau, t, 0) + o_c(tau, t, lambda) * v(tau, t). The
   // inflated footprint contains the footprint, so an empty inflated box settles both.
@@ -248,7 +261,7 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
     need_fp_offroad = !g.inside(fp_box) || (!c.empty() && offroad(c.x0, c.x1, c.y0, c.y1) > 0);
   }
   // One pass over the footprint's rows serves both terms that read it.
-  uint64_t fp_movable = 0, fp_offroad = 0;
+  uint64_t fp_movable = 0, fp_offroad = 0, fp_obstacle = 0;
   if (need_fp_movable || need_fp_offroad) {
     forEachRow(g, fp, fp_box, [&](int iy, int ix0, int ix1) {
       if (iy < 0 || iy >= g.ny) {
@@ -259,13 +272,19 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
       const int in_grid = std::max(0, x1 - x0 + 1);
       fp_offroad += uint64_t(ix1 - ix0 + 1 - in_grid);
       if (in_grid > 0) {
-        if (need_fp_movable) fp_movable += movable(x0, x1, iy, iy);
+        if (need_fp_movable) {
+          fp_movable += movable(x0, x1, iy, iy);
+          if (collision_penalty) fp_obstacle += obstacle(x0, x1, iy, iy);
+        }
         if (need_fp_offroad) fp_offroad += offroad(x0, x1, iy, iy);
       }
     });
   }
+  // The collision penalty stands outside the clamp: a waypoint in an obstacle must cost more than
+  // any number of clamped near misses.
   out->safety = need_fp_movable
-                    ? clampTerm(w.safety * kQuantum * (double(fp_movable) + speed * double(inflated_sum)), p.term_clamp)
+                    ? clampTerm(w.safety * kQuantum * (double(fp_movable) + speed * double(inflated_sum)), p.term_clamp) +
+                          (fp_obstacle > 0 ? w.safety * p.collision_penalty : 0.0)
                     : 0.0;
   out->road = need_fp_offroad ? clampTerm(w.road * double(fp_offroad), p.term_clamp) : 0.0;
 
@@ -304,12 +323,11 @@ void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const Planner
   const int ix0 = std::max(lo.x(), 0), ix1 = std::min(hi.x(), grid_.dims.x() - 1);
   const int iy0 = std::max(lo.y(), 0), iy1 = std::min(hi.y(), grid_.dims.y() - 1);
   double best = p.max_clearance;
-  // Prefilter: a window whose quantised movable sum is below q(threshold) holds no obstacle
-  // (exact while the window has fewer than 65536 cells; larger windows are always searched).
+  // Prefilter: the obstacle table counts the cells the loop below looks for (exact while the
+  // window has fewer than 65536 cells; larger windows are always searched).
   const bool small = int64_t(ix1 - ix0 + 1) * int64_t(iy1 - iy0 + 1) < kMaxBoxCells;
   const bool maybe = ix0 <= ix1 && iy0 <= iy1 &&
-                     (!small || boxSum<Sat, &Sat::movable>(l.sat.get(), size_t(grid_.dims.x()) + 1, ix0, ix1,
-                                                            iy0, iy1) >= quantizeProbability(float(p.collision_threshold)));
+                     (!small || boxSum<&Sat::obstacle>(l.sat.get(), size_t(grid_.dims.x()) + 1, ix0, ix1, iy0, iy1) > 0);
   if (maybe) {
     for (int iy = iy0; iy <= iy1; ++iy) {
       for (int ix = ix0; ix <= ix1; ++ix) {

@@ -69,6 +69,7 @@ bool PlannerParams::isValid(std::string* error) const {
   why.need(probability(driveable_threshold), "driveable_threshold must be in [0, 1]");
   why.need(probability(collision_threshold) && collision_threshold > 0.0,
            "collision_threshold must be in (0, 1]");
+  why.need(finiteNonNegative(collision_penalty), "collision_penalty must be finite and >= 0");
   why.need(finitePositive(term_clamp), "term_clamp must be > 0");
   why.need(finiteNonNegative(comfort_max_lat_acc) && finiteNonNegative(comfort_max_lon_acc) &&
                finiteNonNegative(comfort_max_jerk),
@@ -82,6 +83,36 @@ bool PlannerParams::isValid(std::string* error) const {
   why.need(raster.isValid(&rerr), rerr);
   why.need(max_layers >= 1, "max_layers must be >= 1");
   return why.done(error);
+}
+
+std::string_view samplerProfileName(SamplerProfile s) {
+  switch (s) {
+    case SamplerProfile::kReference: return "reference";
+    case SamplerProfile::kEgoSpeed: return "ego-speed";
+  }
+  return "?";
+}
+
+std::optional<SamplerProfile> samplerProfileFromName(std::string_view name) {
+  for (SamplerProfile s : {SamplerProfile::kReference, SamplerProfile::kEgoSpeed})
+    if (name == samplerProfileName(s)) return s;
+  return std::nullopt;
+}
+
+void applySamplerProfile(SamplerProfile s, PlannerParams* params) {
+  const PlannerParams reference;
+  switch (s) {
+    case SamplerProfile::kReference:
+      params->accel_min = reference.accel_min;
+      params->accel_max = reference.accel_max;
+      params->random_speed_probability = reference.random_speed_probability;
+      break;
+    case SamplerProfile::kEgoSpeed:
+      params->accel_min = kEgoSpeedAccelMin;
+      params->accel_max = kEgoSpeedAccelMax;
+      params->random_speed_probability = 0.0;
+      break;
+  }
 }
 
 }  // namespace occ4d::planner

@@ -6,6 +6,8 @@
 #include <map>
 #include <sstream>
 
+#include "occ4d/planner/params.hpp"
+
 namespace occ4d::server {
 
 namespace {
@@ -105,6 +107,10 @@ std::vector<ConfigKey> makeKeys() {
   k.push_back(key("plan_nice",
                   "nice increment of the planning workers (0..19): queries get the CPU first when both wait",
                   &ServerConfig::plan_nice));
+  k.push_back(key("plan_sampler",
+                  "planner sampler: reference (ST-P3 speeds and accelerations) or ego-speed (candidates start at "
+                  "the ego's speed, a in [-3, 2] m/s^2; fewer collisions on forecast layers)",
+                  &ServerConfig::plan_sampler));
   k.push_back(key("export_dir", "server-side exports are written below this directory (no path escapes it)",
                   &ServerConfig::export_dir));
   k.push_back(key("auto_export_period_s", "0 = off; else every layer is exported as PCD this often (s)",
@@ -151,6 +157,8 @@ bool ServerConfig::isValid(std::string* error) const {
   if (query_threads < 1 || query_threads > 64) why << "query_threads must be in 1..64; ";
   if (plan_threads < 1 || plan_threads > 64) why << "plan_threads must be in 1..64; ";
   if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
+  if (!planner::samplerProfileFromName(plan_sampler))
+    why << "plan_sampler must be reference or ego-speed (got '" << plan_sampler << "'); ";
   if (forecaster != "kinematic" && forecaster != "static" && forecaster != "none")
     why << "forecaster must be kinematic, static or none (got '" << forecaster << "'); ";
   if (forecast_history < 1 || forecast_history > 16) why << "forecast_history must be in 1..16; ";

@@ -90,7 +90,10 @@ class CostMaps {
   struct Sat {  // no initialisers: tables are allocated uninitialised and written once
     uint32_t movable;  ///< q(M)
     uint32_t headway;  ///< q(M) * [D >= driveable_threshold]
-    uint32_t offroad;  ///< [D < driveable_threshold]
+    // Counts fit 16 bits for every box of < 65536 cells (modular sums), and 12 bytes per cell keep
+    // six layers' tables small (16 bytes made glibc trim and re-fault them on every build).
+    uint16_t offroad;   ///< [D < driveable_threshold]
+    uint16_t obstacle;  ///< [M >= collision_threshold]: the cells the collision flag and penalty test
   };
   struct Layer {
     double t = 0.0;

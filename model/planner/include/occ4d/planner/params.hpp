@@ -3,7 +3,9 @@
 // sampler and Drive-OccWorld's occupancy-based cost). YAML / CLI / requests only override these.
 
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <string_view>
 
 #include "occ4d/planner/bev.hpp"
 
@@ -49,6 +51,11 @@ struct PlannerParams {
   double headway_distance = 10.0;        ///< m ahead along the heading where the footprint is tested
   double driveable_threshold = 0.5;      ///< a cell with driveable_prob below is off-road
   double collision_threshold = 0.5;      ///< a cell with movable_prob at or above is an obstacle
+  /// Added to agent safety (times its weight, outside the term clamp) for each waypoint whose
+  /// footprint covers an obstacle cell (the test of the collision flag). 0 = the reference cost,
+  /// where a collision costs its overlapping cells (~8 for a car's corner) -- less than following a
+  /// car 10 m behind costs in headway, so the planner would stop and be run into from behind.
+  double collision_penalty = 1000.0;
   double term_clamp = 100.0;             ///< each term per waypoint is clamped to [0, this] (ST-P3)
   double comfort_max_lat_acc = 3.0;      ///< m/s^2 before comfort costs anything
   double comfort_max_lon_acc = 3.0;      ///< m/s^2
@@ -67,5 +74,25 @@ struct PlannerParams {
 
   bool isValid(std::string* error = nullptr) const;
 };
+
+/// Named sampler settings (the speed and acceleration draws; shapes and count stay ST-P3's).
+///  - kReference: DESIGN.md / ST-P3: a ~ U(-3, 7) m/s^2, start speed ~ U(0, 15) m/s for 80 % of the
+///    candidates, else the ego's present speed. The defaults of PlannerParams.
+///  - kEgoSpeed: every candidate starts at the ego's present speed (a car cannot jump to another
+///    speed within the first 0.5 s) and a ~ U(kEgoSpeedAccelMin, kEgoSpeedAccelMax): the
+///    reference's braking, a moderate acceleration. With the reference weights (progress 0.5 per
+///    metre against comfort 0.1) the reference draws make the planner take the fastest candidate
+///    that looks safe, 2-3 times the distance the driver covers, into what an imperfect forecast
+///    misses; these keep it near the ego's own speed unless the cost says otherwise
+///    (docs/PLANNER.md "Sampler profiles" has the measurements).
+enum class SamplerProfile : uint8_t { kReference, kEgoSpeed };
+inline constexpr double kEgoSpeedAccelMin = -3.0;
+inline constexpr double kEgoSpeedAccelMax = 2.0;
+
+std::string_view samplerProfileName(SamplerProfile s);
+/// "reference" or "ego-speed"; nullopt for anything else.
+std::optional<SamplerProfile> samplerProfileFromName(std::string_view name);
+/// Sets the sampler fields of `params` that the profile names; the others keep their values.
+void applySamplerProfile(SamplerProfile s, PlannerParams* params);
 
 }  // namespace occ4d::planner

@@ -30,6 +30,9 @@ struct ServerConfig {
   /// Nice increment of the planning workers: on a busy machine the scheduler then runs query
   /// workers first, so planning load costs occupancy queries less latency (0 = same priority).
   int plan_nice = 5;
+  /// Sampler profile of plan / check / rollout: "reference" (DESIGN.md, ST-P3) or "ego-speed"
+  /// (every candidate starts at the ego's speed, a in [-3, 2] m/s^2; occ4d::planner::SamplerProfile).
+  std::string plan_sampler = "reference";
 
   // Export.
   std::string export_dir = "occ4d-export";  ///< every server-side export is written below this
