@@ -7,7 +7,8 @@
 //   headway = w_h * sum_{cells in F shifted headway_distance ahead} M * [D >= thr] (HeadwayCost)
 //   road    = w_r * #{cells in F with D < thr, or outside the grid}             (Rule)
 //   volume  = w_v * V(cell under the waypoint)                                   (Cost_Volume)
-// each clamped to [0, term_clamp]; per trajectory
+// each clamped to [0, term_clamp]; then safety += w_s * collision_penalty when F covers a cell with
+// M >= collision_threshold (not clamped; 0 = the reference cost); per trajectory
 //   comfort  = w_c * sum over lat. acc., lon. acc., jerk of (max|.| - limit)_+^2  (Comfort)
 //   progress = -w_p * max_i x_i  (+ w_p * |p_f - target|^2 with a target)        (Progress)
 // and total = sum over waypoints + comfort + progress.
