@@ -58,8 +58,10 @@ bool Occ4dServer::start(std::string* error) {
   running_ = true;
   ingest_thread_ = std::thread([this] { ingestLoop(); });
   dispatch_thread_ = std::thread([this] { dispatchLoop(); });
-  spdlog::info("occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s)",
-               config_.domain_id, endpoints_.size(), config_.map.resolution, config_.map.layer_dt);
+  spdlog::info(
+      "occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s, planner "
+      "sampler {})",
+      config_.domain_id, endpoints_.size(), config_.map.resolution, config_.map.layer_dt, config_.plan_sampler);
   return true;
 }
 
