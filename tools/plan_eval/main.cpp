@@ -1,7 +1,8 @@
 // occ4d-plan-eval: open-loop planning on simulated sequences, Drive-OccWorld Table 4 style.
 //
-//   occ4d-plan-eval -n 300 --seed 1                                   (oracle BEV only)
-//   occ4d-plan-eval -n 300 --seed 1 --forecast oracle --forecast kinematic --forecast static
+//   occ4d-plan-eval -n 1000 --seed 1                                  (oracle BEV only)
+//   occ4d-plan-eval -n 1000 --seed 1 --forecast oracle --forecast kinematic --forecast static
+//   occ4d-plan-eval -n 1000 --seed 1 -f oracle -f kinematic --sampler ego-speed -v   (why plans collide)
 //
 // Per sequence (tools/sim, 0.5 s steps, 6 future steps = 3 s) the planner gets BEV layers from a
 // source of future occupancy, the ego's present speed and curvature (from its last two poses) and
@@ -238,11 +239,11 @@ int main(int argc, char** argv) {
   std::optional<double> random_speed_probability;
   app.add_option("--random-speed-probability", random_speed_probability,
                  "sampler: share of candidates whose speed is drawn from U(0, 15) m/s instead of starting at the "
-                 "ego's speed (default 0.8, the reference)")
+                 "ego's speed (default: the profile's, 0.8 reference, 0 ego-speed)")
       ->check(CLI::Range(0.0, 1.0));
   std::vector<double> accel_range;
   app.add_option("--accel-range", accel_range,
-                 "sampler: acceleration range MIN MAX in m/s^2 (default -3 7, the reference)")
+                 "sampler: acceleration range MIN MAX in m/s^2 (default: the profile's, -3 7 reference, -3 2 ego-speed)")
       ->expected(2);
   app.add_option("--collision-penalty", planner_params.collision_penalty,
                  "cost added per waypoint whose footprint covers a cell of forecast movable probability >= 0.5 "
