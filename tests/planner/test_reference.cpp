@@ -8,10 +8,9 @@
 
 #include <gtest/gtest.h>
 
-#include <tuple>
-
 #include <cmath>
 #include <random>
+#include <tuple>
 
 #include "occ4d/planner/planner.hpp"
 #include "occ4d/planner/synthetic.hpp"

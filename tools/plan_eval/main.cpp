@@ -161,30 +161,38 @@ std::string collisionCause(const sim::SequenceData& seq, const planner::Trajecto
   const Eigen::Vector2d c = plan[j];
   const Eigen::Vector2d fwd(std::cos(yaw[j]), std::sin(yaw[j]));
   const metrics::EgoFootprint fp;
-  // The instance with the most label voxels inside the footprint (cell centres, as the metric).
-  std::map<uint32_t, std::pair<int, Eigen::Vector2d>> inside;  // instance -> (count, sum of centres)
-  std::map<uint32_t, uint8_t> cls_of;
+  // (along, left of) the planned heading, from the planned centre.
+  auto local = [&](const Eigen::Vector2d& p) {
+    const Eigen::Vector2d d = p - c;
+    return Eigen::Vector2d(d.dot(fwd), fwd.x() * d.y() - fwd.y() * d.x());
+  };
+  // The instance with the most label voxels in the footprint grown by 0.3 m (a little looser than
+  // the metric's cell-centre test, so that the instance touched is found).
+  struct Hit {
+    int voxels = 0;
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();  // of their centres
+    uint8_t cls = 0;
+  };
+  std::map<uint32_t, Hit> hits;  // by instance id
   for (const sim::MovableLabel& m : seq.frameAt(int(j) + 1)->movable) {
     if (!isMovableClass(m.cls)) continue;
-    const Eigen::Vector3d p = seq.grid.centerOfIndex(m.index).cast<double>();
-    const Eigen::Vector2d d = p.head<2>() - c;
-    const double lon = d.dot(fwd), lat = fwd.x() * d.y() - fwd.y() * d.x();
-    if (std::abs(lon) > 0.5 * fp.length + 0.3 || std::abs(lat) > 0.5 * fp.width + 0.3) continue;
-    auto& e = inside[m.instance];
-    e.first += 1;
-    e.second += p.head<2>();
-    cls_of[m.instance] = m.cls;
+    const Eigen::Vector2d p = seq.grid.centerOfIndex(m.index).head<2>().cast<double>();
+    const Eigen::Vector2d q = local(p);
+    if (std::abs(q.x()) > 0.5 * fp.length + 0.3 || std::abs(q.y()) > 0.5 * fp.width + 0.3) continue;
+    Hit& h = hits[m.instance];
+    h.voxels += 1;
+    h.sum += p;
+    h.cls = m.cls;
   }
   std::string where = "?";
   std::string what = "object";
   int most = 0;
-  for (const auto& [id, e] : inside)
-    if (e.first > most) {
-      most = e.first;
-      const Eigen::Vector2d d = e.second / e.first - c;
-      const double lon = d.dot(fwd), lat = fwd.x() * d.y() - fwd.y() * d.x();
-      where = std::abs(lon) >= std::abs(lat) ? (lon > 0 ? "ahead" : "behind") : (lat > 0 ? "left" : "right");
-      what = std::string(className(cls_of[id]));
+  for (const auto& [id, h] : hits)
+    if (h.voxels > most) {
+      most = h.voxels;
+      const Eigen::Vector2d q = local(h.sum / h.voxels);
+      where = std::abs(q.x()) >= std::abs(q.y()) ? (q.x() > 0 ? "ahead" : "behind") : (q.y() > 0 ? "left" : "right");
+      what = std::string(className(h.cls));
     }
   const double dt = seq.dt;
   auto speed = [&](const std::vector<Eigen::Vector2d>& t) {
