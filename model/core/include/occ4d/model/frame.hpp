@@ -1,6 +1,7 @@
 #pragma once
 // Frames of voxel occupancy: what perception observed, and what a world model forecasts.
-// Voxels are sparse: only occupied ones are listed; everything else inside the grid is free.
+// Voxels are sparse: only occupied ones are listed; every other observed cell of the grid is free,
+// and cells outside the observed mask (when a frame carries one) are unobserved, hence unknown.
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -27,6 +28,18 @@ struct OccupancyGrid {
   std::vector<VoxelReport> voxels;
   /// P(occupied) the producer assigns to covered voxels it does not list.
   float free_probability = 0.1f;
+  /// Which cells were observed, bit-packed by linear index (bit i % 8 of byte i / 8, LSB first;
+  /// ceil(voxelCount / 8) bytes). Empty: the whole grid is covered, as a world model's forecast
+  /// predicts every cell. A sensor observation covers only what its rays reached (DESIGN.md
+  /// "Time layers"): cells outside the mask are unobserved and must answer unknown. Listed
+  /// (occupied) voxels count as observed whatever the mask says.
+  std::vector<uint8_t> observed_mask;
+
+  bool coversWholeGrid() const { return observed_mask.empty(); }
+  /// Whether cell `index` was observed; callers check the mask size (validation does) first.
+  bool observed(uint32_t index) const {
+    return observed_mask.empty() || ((observed_mask[index >> 3] >> (index & 7u)) & 1u) != 0;
+  }
 };
 
 /// One observed timestep (from perception or the simulator's observation model).
