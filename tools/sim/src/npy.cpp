@@ -167,6 +167,10 @@ std::string toNpy(const std::vector<float>& values, const std::vector<size_t>& s
   return toNpy("<f4", shape, raw.data(), raw.size());
 }
 
+std::string toNpy(const std::vector<uint8_t>& values, const std::vector<size_t>& shape) {
+  return toNpy("|u1", shape, values.data(), values.size());
+}
+
 bool parseNpy(const std::string& bytes, Array* out, std::string* error) {
   auto fail = [&](const std::string& m) {
     if (error) *error = m;

@@ -272,13 +272,16 @@ Eigen::Vector3f flowAt(const std::vector<MovableLabel>& movable, uint32_t idx) {
 
 ObservedFrame toObservedFrame(const SequenceData& seq, int t) {
   ObservedFrame out;
-  out.stamp = t * seq.dt;
+  const FrameData* f = seq.frameAt(t);
+  out.stamp = f ? f->stamp : t * seq.dt;
   out.T_world_ego = seq.T_world_present;
   out.grid = seq.grid;
   out.occupancy.free_probability = seq.observation.enabled ? 0.1f : 0.02f;
   for (const ObservedData& o : seq.observed)
-    if (o.t == t)
+    if (o.t == t) {
       for (const ObservedVoxel& v : o.voxels) out.occupancy.voxels.push_back({v.index, v.cls, v.probability, v.flow});
+      out.occupancy.observed_mask = o.observed_mask;
+    }
   return out;
 }
 

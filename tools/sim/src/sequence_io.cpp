@@ -1,6 +1,7 @@
 #include "occ4d/sim/sequence_io.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -46,6 +47,8 @@ bool poseFromJson(const ordered_json& j, Eigen::Isometry3d* T) {
 ordered_json vec(const Eigen::Vector3f& v) { return {v.x(), v.y(), v.z()}; }
 ordered_json vec(const Eigen::Vector3i& v) { return {v.x(), v.y(), v.z()}; }
 ordered_json vec(const Eigen::Vector2d& v) { return {v.x(), v.y()}; }
+
+size_t observedMaskBytes(const GridSpec& g) { return size_t((g.numVoxels() + 7) / 8); }
 
 void pushCell(std::vector<int32_t>& rows, const GridSpec& g, uint32_t idx) {
   const Eigen::Vector3i c = g.cellOfIndex(idx);
@@ -100,6 +103,7 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
     fj["index"] = i;
     fj["t"] = f.t;
     fj["stamp"] = f.stamp;
+    if (f.timestamp_us) fj["timestamp_us"] = *f.timestamp_us;
     fj["file"] = frameFile("frame", i);
     fj["T_world_ego"] = poseJson(f.T_world_ego);
     fj["T_present_ego"] = poseJson(T_present_world * f.T_world_ego);
@@ -150,6 +154,15 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
     z.add("semantics", npy::toNpy(sem, {o.voxels.size(), 4}));
     z.add("probability", npy::toNpy(prob, {o.voxels.size()}));
     z.add("flow", npy::toNpy(flow, {k, 6}));
+    if (!o.observed_mask.empty()) {
+      if (o.observed_mask.size() != observedMaskBytes(g)) {
+        if (error)
+          *error = "observed mask of t = " + std::to_string(o.t) + " has " + std::to_string(o.observed_mask.size()) +
+                   " bytes, the grid needs " + std::to_string(observedMaskBytes(g));
+        return false;
+      }
+      z.add("observed_mask", npy::toNpy(o.observed_mask, {o.observed_mask.size()}));
+    }
     if (!z.write((fs::path(dir) / frameFile("observed", o.t + seq.history)).string(), error)) return false;
   }
   m["frames"] = frames;
@@ -320,10 +333,20 @@ bool readObservedFile(const std::string& path, const GridSpec& g, ObservedData* 
     return false;
   };
   std::string w;
-  size_t n, np_, nf;
+  size_t n, np_, nf, nm;
   if (!checkShape(z, "semantics", 4, &n, &w) || !checkShape(z, "probability", 0, &np_, &w) ||
-      !checkShape(z, "flow", 6, &nf, &w, false))
+      !checkShape(z, "flow", 6, &nf, &w, false) || !checkShape(z, "observed_mask", 0, &nm, &w, false))
     return fail(w);
+  if (z.count("observed_mask")) {
+    // The packed visibility mask (importer sets); absent = the whole grid is covered.
+    const npy::Array& mask = z["observed_mask"];
+    if (mask.descr != "|u1" && mask.descr != "<u1")
+      return fail("array 'observed_mask' must be uint8 (bit-packed mask), not " + mask.descr);
+    if (mask.size() != observedMaskBytes(g))
+      return fail("array 'observed_mask' has " + std::to_string(mask.size()) + " bytes; the grid's " +
+                  std::to_string(g.numVoxels()) + " cells need " + std::to_string(observedMaskBytes(g)));
+    o->observed_mask = mask.data;
+  }
   if (np_ != n) return fail("probability needs one value per semantics row");
   for (size_t r = 0; r < n; ++r) {
     uint32_t idx;
@@ -416,7 +439,17 @@ bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
     if (!fj.contains("t") || !fj["t"].is_number_integer() || !fj.contains("file") || !fj["file"].is_string())
       return fail(mpath.string() + ": every frame needs an integer 't' and a 'file'");
     f.t = fj["t"].get<int>();
-    f.stamp = fj.value("stamp", f.t * s.dt);
+    f.stamp = f.t * s.dt;
+    if (fj.contains("stamp")) {
+      if (!fj["stamp"].is_number() || !std::isfinite(fj["stamp"].get<double>()))
+        return fail(mpath.string() + ": frame t = " + std::to_string(f.t) + ": 'stamp' must be a finite number (s)");
+      f.stamp = fj["stamp"].get<double>();
+    }
+    if (fj.contains("timestamp_us")) {
+      if (!fj["timestamp_us"].is_number_integer())
+        return fail(mpath.string() + ": frame t = " + std::to_string(f.t) + ": 'timestamp_us' must be an integer");
+      f.timestamp_us = fj["timestamp_us"].get<int64_t>();
+    }
     if (fj.contains("T_world_ego")) poseFromJson(fj["T_world_ego"], &f.T_world_ego);
     if (!readFrameFile((fs::path(dir) / fj["file"].get<std::string>()).string(), s.grid, options.require_instances, &f, &why))
       return fail(why);
@@ -429,6 +462,11 @@ bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
     s.frames.push_back(std::move(f));
   }
   std::stable_sort(s.frames.begin(), s.frames.end(), [](const FrameData& a, const FrameData& b) { return a.t < b.t; });
+  for (size_t i = 1; i < s.frames.size(); ++i)
+    if (!(s.frames[i].stamp > s.frames[i - 1].stamp))
+      return fail(mpath.string() + ": frame stamps must increase with t (t = " + std::to_string(s.frames[i].t) +
+                  " has stamp " + std::to_string(s.frames[i].stamp) + " s, not after t = " +
+                  std::to_string(s.frames[i - 1].t) + ")");
   if (m.contains("ego_trajectory") && !readTrajectory(m["ego_trajectory"], &s.ego_trajectory))
     return fail(mpath.string() + ": ego_trajectory must be a list of [x, y]");
   if (m.contains("planned_trajectory")) {

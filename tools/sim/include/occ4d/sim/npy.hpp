@@ -28,6 +28,7 @@ struct Array {
 std::string toNpy(const std::string& descr, const std::vector<size_t>& shape, const void* data, size_t bytes);
 std::string toNpy(const std::vector<int32_t>& values, const std::vector<size_t>& shape);
 std::string toNpy(const std::vector<float>& values, const std::vector<size_t>& shape);
+std::string toNpy(const std::vector<uint8_t>& values, const std::vector<size_t>& shape);
 
 /// Parses .npy bytes; false and a reason on anything it cannot read.
 bool parseNpy(const std::string& bytes, Array* out, std::string* error);

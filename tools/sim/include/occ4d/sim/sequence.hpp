@@ -44,7 +44,11 @@ struct MovableLabel {
 
 struct FrameData {
   int t = 0;           ///< step relative to the present (-h..f)
-  double stamp = 0.0;  ///< s, t * dt
+  /// s relative to the present: t * dt for simulated sets, the recorded time for imported ones
+  /// (real keyframes are 0.45-0.55 s apart). Strictly increasing with t.
+  double stamp = 0.0;
+  /// Recorded absolute time (microseconds, e.g. nuScenes timestamp_us); absent for simulated sets.
+  std::optional<int64_t> timestamp_us;
   Eigen::Isometry3d T_world_ego = Eigen::Isometry3d::Identity();  ///< ego pose at this frame
   std::vector<SemanticVoxel> semantics;  ///< fine-grained, sorted by index
   std::vector<MovableLabel> movable;     ///< inflated, sorted by index
@@ -56,6 +60,10 @@ struct FrameData {
 struct ObservedData {
   int t = 0;
   std::vector<ObservedVoxel> voxels;  ///< sorted by index, present ego frame
+  /// Cells the sensor observed (OccupancyGrid::observed_mask layout: bit-packed by linear index,
+  /// LSB first, ceil(cells / 8) bytes). Empty = the whole grid is covered (simulated sets, whose
+  /// observation model reports every cell it does not list as free).
+  std::vector<uint8_t> observed_mask;
 };
 
 /// Ego action of one future step j (DESIGN.md "World model"; Drive-OccWorld action conditions).
@@ -102,7 +110,8 @@ FrameData rasteriseFrame(const Scene& scene, double t, double dt, const Eigen::I
                          const GridSpec& grid);
 
 /// The observation of past frame t as an ObservedFrame (voxels in the present ego frame, which is
-/// the frame's T_world_ego, so the pair stays consistent).
+/// the frame's T_world_ego, so the pair stays consistent). Its stamp is the frame's stamp (t * dt
+/// when the set has no frame t) and its occupancy carries the observed mask when the set has one.
 ObservedFrame toObservedFrame(const SequenceData& seq, int t);
 /// The ground truth of steps 0..f as an oracle ForecastFrame issued at the present.
 ForecastFrame toOracleForecast(const SequenceData& seq, const std::string& source_id, uint64_t sequence_number);

@@ -1,6 +1,7 @@
 #pragma once
 // The sequence directory format (docs/SIMULATOR.md), one directory per sequence:
-//   manifest.json        grid, dt, h, f, poses, actions, command, file names
+//   manifest.json        grid, dt, h, f, poses, actions, command, file names; per frame t, stamp
+//                        (s from the present, increasing) and optionally timestamp_us (recorded)
 //   frame_XX.npz         XX = 00..h+f (t = XX - h), Cam4DOcc layout, all in the present ego frame:
 //                          semantics    (N,4) int32 [x, y, z, label]  fine-grained, 17 classes
 //                          segmentation (M,4) int32 [x, y, z, label]  inflated movable (box-filled)
@@ -9,7 +10,10 @@
 //                          movable_probability (M,) float32           optional (predictions)
 //   observed_XX.npz      t <= 0: what perception reports
 //                          semantics (N,4) int32, probability (N,) float32,
-//                          flow (K,6) float32 for the observed movable voxels
+//                          flow (K,6) float32 for the observed movable voxels,
+//                          observed_mask (ceil(cells/8),) uint8, optional: cells the sensor saw,
+//                            bit-packed by linear index, LSB first (OccupancyGrid::observed_mask);
+//                            absent = the whole grid is covered (simulated sets)
 // A prediction directory has the same layout; it needs frames t = 0..f, no instance arrays, and
 // may give "planned_trajectory" in its manifest.
 
