@@ -1,0 +1,244 @@
+// occ4d-import: a real LiDAR sequence in occ4d's import format (docs/IMPORT.md) -> a sequence set
+// in the simulator's directory format (docs/SIMULATOR.md), one sequence per window of h + 1 + f
+// consecutive frames.
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "occ4d/import/importer.hpp"
+#include "occ4d/import/input.hpp"
+#include "occ4d/sim/progress.hpp"
+#include "occ4d/sim/sequence_io.hpp"
+
+namespace fs = std::filesystem;
+using namespace occ4d;
+using nlohmann::ordered_json;
+
+namespace {
+
+constexpr const char* kDescription =
+    "occ4d-import: turns a real LiDAR sequence (occ4d's import format: sequence.json + frame_NN/ with\n"
+    "points.npy, labels.npy, boxes.npy, box_class.npy, box_instance.npy; docs/IMPORT.md) into a\n"
+    "sequence set in the simulator's format (docs/SIMULATOR.md) that occ4d-eval, occ4d-forecast-eval,\n"
+    "occ4d-plan-eval and occ4d-replay read. Every window of h past + present + f future frames is one\n"
+    "sequence (11 frames, h = 2, f = 4: 5 sequences). Ground truth: the static scene aggregated over\n"
+    "the whole sequence, objects from their points aggregated in their boxes, Cam4DOcc's box-filled\n"
+    "inflated occupancy, instance ids, backward centripetal flow from the box tracks. Observations\n"
+    "(t <= 0): each frame's own sweep, with the cells its rays observed (visibility mask).\n\n"
+    "Example: occ4d-import /work/shared/data/nuscenes-lidarseg-sequence -o /tmp/real-coarse";
+
+std::string pct(size_t part, size_t whole) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(1) << (whole ? 100.0 * double(part) / double(whole) : 0.0) << " %";
+  return s.str();
+}
+
+bool addImportBlock(const fs::path& manifest, const ordered_json& block, std::string* why) {
+  std::ifstream in(manifest);
+  ordered_json m;
+  try {
+    m = ordered_json::parse(in);
+  } catch (const std::exception& e) {
+    *why = manifest.string() + ": " + e.what();
+    return false;
+  }
+  // The simulator's noise model does not apply: say what the observations are instead.
+  m["observation_model"] = {
+      {"enabled", true},
+      {"kind", "lidar-sweep"},
+      {"note",
+       "the frame's own LiDAR sweep, probability 1; observed_mask by ray casting from the LiDAR origin"}};
+  m["import"] = block;
+  std::ofstream out(manifest, std::ios::trunc);
+  out << m.dump(1) << "\n";
+  if (!out) {
+    *why = "cannot write " + manifest.string();
+    return false;
+  }
+  return true;
+}
+
+int run(int argc, char** argv) {
+  CLI::App app{kDescription};
+  std::string input, out_dir, grid_name = "coarse";
+  import::ImportParams params;
+  bool full_pose = false, quiet = false, force = false;
+  app.add_option("input", input, "directory in occ4d's import format (holds sequence.json)")->required();
+  app.add_option("-o,--out", out_dir, "output directory: one seq_NNNNN/ per window, plus dataset.json")
+      ->required();
+  app.add_option("--grid", grid_name, "coarse (200x200x16 at 0.512 m x 0.5 m) or fine (512x512x40 at 0.2 m)")
+      ->check(CLI::IsMember({"coarse", "fine"}))
+      ->capture_default_str();
+  app.add_option("--history", params.history, "past frames h per window")
+      ->check(CLI::Range(0, 20))
+      ->capture_default_str();
+  app.add_option("--future", params.future, "future frames f per window")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  app.add_flag(
+      "--full-pose", full_pose,
+      "use the ego poses as recorded (roll and pitch too) instead of gravity-aligned (yaw-only) ones");
+  app.add_flag("--observe-all", params.observe_all,
+               "write observations (single sweeps with their visibility mask) for the future frames too");
+  app.add_flag("-q,--quiet", quiet, "no progress bar");
+  app.add_flag("-f,--force", force, "write into a directory that already holds a set");
+  CLI11_PARSE(app, argc, argv);
+  params.gravity_aligned = !full_pose;
+  params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
+  std::string why;
+  if (!params.isValid(&why)) {
+    std::cerr << "occ4d-import: invalid settings: " << why << "\n";
+    return 2;
+  }
+  std::error_code ec;
+  if (fs::exists(out_dir, ec) && !fs::is_directory(out_dir, ec)) {
+    std::cerr << "occ4d-import: " << out_dir << " exists and is not a directory\n";
+    return 2;
+  }
+  if (!force && fs::exists(fs::path(out_dir) / "dataset.json", ec)) {
+    std::cerr << "occ4d-import: " << out_dir << " already holds a set; pass --force to overwrite it\n";
+    return 2;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+
+  import::InputSequence in;
+  {
+    std::unique_ptr<sim::ProgressBar> read_bar;
+    const bool ok = import::readInput(input, &in, &why, [&](size_t done, size_t total) {
+      if (quiet) return;
+      if (!read_bar) read_bar = std::make_unique<sim::ProgressBar>("occ4d-import: reading ", total);
+      read_bar->update(done);
+    });
+    if (read_bar) read_bar->finish();
+    if (!ok) {
+      std::cerr << "occ4d-import: " << why << "\n";
+      return 1;
+    }
+  }
+  const import::Importer imp(in, params);
+  const int windows = imp.windowCount();
+  if (windows == 0) {
+    std::cerr << "occ4d-import: " << input << " has " << in.frames.size()
+              << " frames; a window of h = " << params.history
+              << " past, the present and f = " << params.future << " future frames needs "
+              << params.history + params.future + 1 << " (lower --history or --future)\n";
+    return 1;
+  }
+  fs::create_directories(out_dir, ec);
+  if (ec) {
+    std::cerr << "occ4d-import: cannot create " << out_dir << ": " << ec.message() << "\n";
+    return 1;
+  }
+  sim::ProgressBar bar("occ4d-import: windows", size_t(windows), !quiet);
+  ordered_json seqs = ordered_json::array();
+  size_t present_cells = 0, present_voxels = 0;
+  for (int w = 0; w < windows; ++w) {
+    const sim::SequenceData seq = imp.window(w);
+    const fs::path dir = fs::path(out_dir) / seq.name;
+    if (!sim::writeSequence(seq, dir.string(), &why)) {
+      bar.finish();
+      std::cerr << "occ4d-import: " << why << "\n";
+      return 1;
+    }
+    const size_t present = size_t(params.history + w);
+    ordered_json frames = ordered_json::array();
+    for (int k = int(present) - params.history; k <= int(present) + params.future; ++k)
+      frames.push_back(in.frames[size_t(k)].dir);
+    ordered_json block = {
+        {"source", fs::absolute(input).lexically_normal().string()},
+        {"present_input_frame", in.frames[present].dir},
+        {"input_frames", frames},
+        {"pose", params.gravity_aligned ? "gravity-aligned" : "full"},
+        {"grid_frame", "ego axes (x forward, y left, z up), origin at the LiDAR (T_ego_lidar translation)"}};
+    if (!addImportBlock(dir / "manifest.json", block, &why)) {
+      bar.finish();
+      std::cerr << "occ4d-import: " << why << "\n";
+      return 1;
+    }
+    for (const sim::ObservedData& o : seq.observed)
+      if (o.t == 0) {
+        for (uint8_t b : o.observed_mask) present_cells += size_t(__builtin_popcount(b));
+        present_voxels += o.voxels.size();
+      }
+    seqs.push_back({{"name", seq.name}, {"present_input_frame", in.frames[present].dir}});
+    bar.update(size_t(w + 1));
+  }
+  bar.finish();
+  const import::ImportSummary& s = imp.summary();
+  ordered_json index;
+  index["format"] = "occ4d-import-dataset/1";
+  index["source"] = fs::absolute(input).lexically_normal().string();
+  index["count"] = windows;
+  index["grid"] = grid_name;
+  index["history"] = params.history;
+  index["future"] = params.future;
+  index["pose"] = params.gravity_aligned ? "gravity-aligned" : "full";
+  index["observe_all"] = params.observe_all;
+  index["summary"] = {{"frames", s.frames},
+                      {"points", s.points},
+                      {"noise_points", s.noise_points},
+                      {"points_outside_grid", s.points_outside_grid},
+                      {"movable_points_outside_boxes", s.movable_points_outside_boxes},
+                      {"static_points_in_movable_boxes", s.static_points_in_boxes},
+                      {"object_points", s.object_points},
+                      {"boxes", s.boxes},
+                      {"static_class_boxes", s.static_class_boxes},
+                      {"boxes_outside_grid", s.boxes_outside_grid},
+                      {"instances", s.instances},
+                      {"instances_without_points", s.instances_without_points}};
+  index["sequences"] = seqs;
+  std::ofstream(fs::path(out_dir) / "dataset.json") << index.dump(1) << "\n";
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  const size_t cells = size_t(params.grid.numVoxels());
+  std::cout << "occ4d-import: " << s.frames << " frames (" << std::fixed << std::setprecision(3) << s.min_dt
+            << "-" << s.max_dt << " s apart) -> " << windows << " sequences of h = " << params.history
+            << " + present + f = " << params.future << " frames (presents "
+            << in.frames[s.present_frames.front()].dir << ".." << in.frames[s.present_frames.back()].dir
+            << "; the first " << params.history << " and last " << params.future
+            << " frames serve only as history / future) in " << out_dir << ", " << grid_name << " grid, "
+            << (params.gravity_aligned ? "gravity-aligned" : "full") << " poses, " << std::setprecision(1)
+            << secs << " s\n";
+  std::cout << "  points read                      " << s.points << "\n"
+            << "  dropped: noise (class 0)         " << s.noise_points << " ("
+            << pct(s.noise_points, s.points) << "): no voxel, no ray\n"
+            << "  dropped: outside the grid        " << s.points_outside_grid << " ("
+            << pct(s.points_outside_grid, s.points)
+            << "): no voxel (their rays still clear the cells on the way)\n"
+            << "  movable points outside any box   " << s.movable_points_outside_boxes << " ("
+            << pct(s.movable_points_outside_boxes, s.points)
+            << "): left out of the ground truth; observed with flow 0\n"
+            << "  static points inside a box       " << s.static_points_in_boxes
+            << ": kept in the static scene\n"
+            << "  object points (in their box)     " << s.object_points << ", aggregated over " << s.instances
+            << " movable instances\n"
+            << "  boxes                            " << s.boxes << "; " << s.static_class_boxes
+            << " of static classes (barrier, cone: their points are static scene), " << s.boxes_outside_grid
+            << " movable ones outside the grid (left out)\n"
+            << "  instances no sweep hit           " << s.instances_without_points
+            << ": box-filled (inflated) only, no fine voxels\n"
+            << "  per present sweep                " << std::setprecision(0)
+            << double(present_voxels) / windows << " occupied voxels, " << double(present_cells) / windows
+            << " observed cells (" << std::setprecision(1)
+            << 100.0 * double(present_cells) / double(windows) / double(cells)
+            << " % of the grid; the rest is unknown)\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "occ4d-import: unexpected error: " << e.what() << "\n";
+    return 1;
+  }
+}
