@@ -39,4 +39,5 @@ if(OCC4D_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
+# find_package(occ4d): occ4d::client with its headers and libraries (cmake/Occ4dPackage.cmake).
 include(Occ4dPackage)

@@ -7,7 +7,9 @@ list(SORT OCC4D_IDL)
 idlc_generate(TARGET occ4d_msgs_idl FILES ${OCC4D_IDL}
               INCLUDES ${CMAKE_CURRENT_SOURCE_DIR} WARNINGS no-implicit-extensibility)
 add_library(occ4d_msgs STATIC)
-target_link_libraries(occ4d_msgs PRIVATE occ4d_msgs_idl PUBLIC CycloneDDS::ddsc)
+# BUILD_INTERFACE: the generated sources are compiled in here; an installed consumer must not
+# see the INTERFACE target that lists them.
+target_link_libraries(occ4d_msgs PRIVATE $<BUILD_INTERFACE:occ4d_msgs_idl> PUBLIC CycloneDDS::ddsc)
 target_include_directories(occ4d_msgs PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}>)
 add_library(occ4d::msgs ALIAS occ4d_msgs)
 
