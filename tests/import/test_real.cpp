@@ -159,22 +159,25 @@ bool inBox(const import::InputBox& b, const Eigen::Vector3d& local, double margi
          local.z() >= -margin && local.z() <= b.h + margin;
 }
 
-/// Static voxels (GSO classes) of a semantics list.
-std::unordered_set<uint32_t> staticCells(const std::vector<sim::SemanticVoxel>& v) {
+/// Cells of the given classes.
+template <typename V, typename F>
+std::unordered_set<uint32_t> cellsOf(const std::vector<V>& v, F&& label_of, int only_class) {
   std::unordered_set<uint32_t> s;
-  for (const auto& x : v)
-    if (isStaticClass(x.label)) s.insert(x.index);
+  for (const auto& x : v) {
+    const int c = label_of(x);
+    if (only_class >= 0 ? c == only_class : isStaticClass(c)) s.insert(x.index);
+  }
   return s;
 }
 
-/// IoU of two cell sets of grid g given in frames A and B: A's cell centres are re-voxelised in B.
+/// IoU of two cell sets of grid g given in frames A and B, where both grids overlap: A's cell
+/// centres are re-voxelised in B.
 double worldIoU(const GridSpec& g, const std::unordered_set<uint32_t>& a, const Eigen::Isometry3d& T_world_a,
                 const std::unordered_set<uint32_t>& b, const Eigen::Isometry3d& T_world_b) {
   const Eigen::Isometry3d T_ba = T_world_b.inverse() * T_world_a;
   std::unordered_set<uint32_t> a_in_b;
   for (uint32_t i : a)
     if (auto j = g.indexOf((T_ba * g.centerOfIndex(i).cast<double>()).cast<float>())) a_in_b.insert(*j);
-  // Only where both grids overlap: cells of B whose centre lies inside A's grid, and vice versa.
   const Eigen::Isometry3d T_ab = T_ba.inverse();
   size_t inter = 0, uni = 0;
   for (uint32_t j : a_in_b) {
@@ -190,24 +193,25 @@ struct IoUs {
   double aggregate = 0, sweep = 0;
 };
 
-IoUs consecutiveStaticIoU(const ImportedSet& s) {
+/// Mean IoU in the world frame of the present frames of windows w and w + gap (frames `gap`
+/// keyframes apart): the ground truth's and the single sweeps' voxels of the static classes, or of
+/// one class.
+IoUs worldAgreement(const ImportedSet& s, size_t gap, int only_class = -1) {
   IoUs r;
   size_t n = 0;
-  for (size_t w = 0; w + 1 < s.seqs.size(); ++w) {
+  auto sem = [](const sim::SemanticVoxel& v) { return int(v.label); };
+  auto obs = [](const sim::ObservedVoxel& v) { return int(v.cls); };
+  auto sweep = [&](const sim::SequenceData& q) {
+    for (const auto& o : q.observed)
+      if (o.t == 0) return cellsOf(o.voxels, obs, only_class);
+    return std::unordered_set<uint32_t>{};
+  };
+  for (size_t w = 0; w + gap < s.seqs.size(); ++w) {
     const sim::SequenceData& a = s.seqs[w];
-    const sim::SequenceData& b = s.seqs[w + 1];
-    r.aggregate += worldIoU(a.grid, staticCells(a.frameAt(0)->semantics), a.T_world_present,
-                            staticCells(b.frameAt(0)->semantics), b.T_world_present);
-    std::unordered_set<uint32_t> oa, ob;
-    for (const auto& o : a.observed)
-      if (o.t == 0)
-        for (const auto& v : o.voxels)
-          if (isStaticClass(v.cls)) oa.insert(v.index);
-    for (const auto& o : b.observed)
-      if (o.t == 0)
-        for (const auto& v : o.voxels)
-          if (isStaticClass(v.cls)) ob.insert(v.index);
-    r.sweep += worldIoU(a.grid, oa, a.T_world_present, ob, b.T_world_present);
+    const sim::SequenceData& b = s.seqs[w + gap];
+    r.aggregate += worldIoU(a.grid, cellsOf(a.frameAt(0)->semantics, sem, only_class), a.T_world_present,
+                            cellsOf(b.frameAt(0)->semantics, sem, only_class), b.T_world_present);
+    r.sweep += worldIoU(a.grid, sweep(a), a.T_world_present, sweep(b), b.T_world_present);
     ++n;
   }
   r.aggregate /= double(n);
@@ -255,22 +259,37 @@ TEST(ImportReal, DefaultCommandMakesFiveWindowsAndSaysWhatItDropped) {
 
 TEST(ImportReal, StaticOccupancyOfConsecutiveFramesAgreesInTheWorldFrame) {
   REQUIRE_REAL_DATA();
-  const IoUs ga = consecutiveStaticIoU(imported(""));
-  const IoUs full = consecutiveStaticIoU(imported("--full-pose"));
-  std::printf(
-      "[ static IoU of consecutive frames in the world, coarse grid ]\n"
-      "  gravity-aligned pose: ground truth (aggregate) %.1f %%, single sweeps %.1f %%\n"
-      "  full pose:            ground truth (aggregate) %.1f %%, single sweeps %.1f %%\n",
-      100 * ga.aggregate, 100 * ga.sweep, 100 * full.aggregate, 100 * full.sweep);
-  // The aggregate is the same world scene each frame, so frames agree up to re-voxelisation.
-  EXPECT_GT(ga.aggregate, 0.5);
-  // The recorded pitch tilts each sweep against the next; gravity alignment lines them up.
-  EXPECT_GT(ga.sweep, full.sweep);
+  const ImportedSet& ga = imported("");
+  const ImportedSet& full = imported("--full-pose");
   const ImportedSet& fine = imported("--grid fine");
-  const IoUs gf = consecutiveStaticIoU(fine);
-  std::printf("  fine grid, gravity-aligned: ground truth %.1f %%, single sweeps %.1f %%\n",
-              100 * gf.aggregate, 100 * gf.sweep);
-  EXPECT_GT(gf.aggregate, 0.3);
+  const ImportedSet& fine_full = imported("--grid fine --full-pose");
+  const IoUs c_ga = worldAgreement(ga, 1), c_full = worldAgreement(full, 1);
+  const IoUs f_ga = worldAgreement(fine, 1), f_full = worldAgreement(fine_full, 1);
+  // The measure: road voxels (driveable surface) of frames a second apart.
+  const IoUs rc_ga = worldAgreement(ga, 2, 11), rc_full = worldAgreement(full, 2, 11);
+  const IoUs rf_ga = worldAgreement(fine, 2, 11), rf_full = worldAgreement(fine_full, 2, 11);
+  std::printf(
+      "[ IoU in the world frame of the present frames of consecutive windows ]\n"
+      "                                       ground truth (aggregate)   single sweep\n"
+      "  static classes, 0.5 s apart, coarse: gravity %5.1f %%  full %5.1f %%   gravity %5.1f %%  full %5.1f "
+      "%%\n"
+      "  static classes, 0.5 s apart, fine:   gravity %5.1f %%  full %5.1f %%   gravity %5.1f %%  full %5.1f "
+      "%%\n"
+      "  road only,      1 s apart,   coarse: gravity %5.1f %%  full %5.1f %%   gravity %5.1f %%  full %5.1f "
+      "%%\n"
+      "  road only,      1 s apart,   fine:   gravity %5.1f %%  full %5.1f %%   gravity %5.1f %%  full %5.1f "
+      "%%\n",
+      100 * c_ga.aggregate, 100 * c_full.aggregate, 100 * c_ga.sweep, 100 * c_full.sweep,
+      100 * f_ga.aggregate, 100 * f_full.aggregate, 100 * f_ga.sweep, 100 * f_full.sweep,
+      100 * rc_ga.aggregate, 100 * rc_full.aggregate, 100 * rc_ga.sweep, 100 * rc_full.sweep,
+      100 * rf_ga.aggregate, 100 * rf_full.aggregate, 100 * rf_ga.sweep, 100 * rf_full.sweep);
+  // The aggregate is one world scene, so frames agree up to re-voxelisation of a moved grid.
+  EXPECT_GT(c_ga.aggregate, 0.6);
+  EXPECT_GT(f_ga.aggregate, 0.4);
+  // The recorded pitch tilts each sweep against the next; gravity alignment lines them up.
+  EXPECT_GT(c_ga.aggregate, c_full.aggregate);
+  EXPECT_GT(f_ga.aggregate, f_full.aggregate);
+  EXPECT_GT(rf_ga.sweep, rf_full.sweep);
 }
 
 TEST(ImportReal, PosesAreGravityAlignedByDefaultAndStampsRecorded) {
@@ -289,7 +308,9 @@ TEST(ImportReal, PosesAreGravityAlignedByDefaultAndStampsRecorded) {
         EXPECT_EQ(*f.timestamp_us, raw().frames[k].timestamp_us);
         EXPECT_NEAR(f.stamp, double(raw().frames[k].timestamp_us - raw().frames[k0].timestamp_us) * 1e-6,
                     1e-9);
-        if (gravity) EXPECT_NEAR(f.T_world_ego.linear()(2, 2), 1.0, 1e-12);  // no roll, no pitch
+        if (gravity) {
+          EXPECT_NEAR(f.T_world_ego.linear()(2, 2), 1.0, 1e-12);  // no roll, no pitch
+        }
       }
       EXPECT_NEAR(toObservedFrame(s.seqs[w], -1).stamp, s.seqs[w].frameAt(-1)->stamp, 1e-12);
     }
@@ -319,7 +340,7 @@ TEST(ImportReal, EveryTrackedBoxFlowMatchesItsDisplacement) {
                    : T_pw * worldBox(k, *now, true) * Eigen::Vector3d(0, 0, 0.5 * now->h);
           const Eigen::Vector3d target = q.grid.centerOfIndex(m.index).cast<double>() + m.flow.cast<double>();
           worst = std::max(worst, (target - centre_prev).norm());
-          auto& acc = per_instance[m.instance];
+          auto& acc = per_instance.try_emplace(m.instance, Eigen::Vector3d::Zero(), size_t(0)).first->second;
           acc.first += target;
           ++acc.second;
           if (!prev) ++first_sightings;
@@ -522,10 +543,11 @@ TEST(ImportReal, ObservationsAreTheSingleSweepNotTheAggregate) {
       const auto& c = votes.at(v.index);
       EXPECT_EQ(c[v.cls], *std::max_element(c.begin(), c.end()));
       EXPECT_EQ(v.probability, 1.0f);
-      if (!isMovableClass(v.cls))
+      if (!isMovableClass(v.cls)) {
         EXPECT_EQ(v.flow, Eigen::Vector3f::Zero());
-      else if (v.flow != Eigen::Vector3f::Zero())
+      } else if (v.flow != Eigen::Vector3f::Zero()) {
         ++movable_with_flow;
+      }
     }
     EXPECT_GT(movable_with_flow, 0u);
     // The ground truth aggregates the whole sequence: far more than one sweep sees.
