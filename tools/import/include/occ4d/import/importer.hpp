@@ -51,13 +51,11 @@ struct ImportSummary {
   size_t object_points = 0;           ///< movable points inside their box (aggregated per instance)
   size_t boxes = 0;
   size_t static_class_boxes = 0;  ///< barrier / traffic cone boxes: their points belong to the static scene
-  size_t boxes_outside_grid = 0;  ///< movable boxes with no voxel in their own frame's grid
+  size_t boxes_outside_grid = 0;  ///< movable boxes entirely outside their own frame's grid
   size_t instances = 0;           ///< movable instances
   size_t instances_without_points = 0;  ///< movable instances no sweep hit: boxes only (no fine voxels)
-  size_t object_points_clipped =
-      0;                          ///< aggregated points outside a frame's box of another size, left out there
-  double min_dt = 0, max_dt = 0;  ///< s between consecutive keyframes
-  std::vector<size_t> present_frames;  ///< input frame index of each window's present
+  double min_dt = 0, max_dt = 0;        ///< s between consecutive keyframes
+  std::vector<size_t> present_frames;   ///< input frame index of each window's present
 };
 
 class Importer {
