@@ -41,6 +41,8 @@ std::string cancelOutcomeText(int8_t outcome) {
     case 0: return "the server dropped it before it ran";
     case 1: return "the server stops it (it was running)";
     case 2: return "the server had no such request waiting (already answered, or not yet received)";
+    case 3:
+      return "the server refused the cancel (it came from another participant than the request)";
   }
   return "the server did not confirm the cancel";
 }
@@ -65,15 +67,16 @@ EvaluatedTrajectory evaluated(const occ4d_msgs_EvaluatedTrajectory& m) {
 struct Client::Impl {
   Options options;
   std::string id;
+  uint64_t session = transport::randomU64();  ///< this object's reply partition: no other process shares it
   detail::Domain domain;
   detail::Channel occupancy, box, flow, status, plan, check, rollout, cancel;
   dds_entity_t guard = 0;
-  detail::ReplyBook<Reply> book{id};
+  detail::ReplyBook<Reply> book{id, session};
   std::thread receiver;
   std::atomic<bool> running{true};
 
-  explicit Impl(Options o) : options(std::move(o)), id(options.client_id.empty() ? transport::makeClientId() : options.client_id),
-                             domain(options, id) {
+  explicit Impl(Options o)
+      : options(std::move(o)), id(detail::checkedClientId(options)), domain(options, id, session) {
     occupancy = domain.channel(&occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyRequestTopic,
                                &occ4d_msgs_OccupancyReply_desc, transport::kOccupancyReplyTopic);
     box = domain.channel(&occ4d_msgs_BoxRequest_desc, transport::kBoxRequestTopic, &occ4d_msgs_BoxReply_desc,
@@ -92,6 +95,7 @@ struct Client::Impl {
                             transport::kCancelReplyTopic);
     guard = dds_create_guardcondition(domain.participant);
     detail::requireServer({&occupancy, &box, &flow, &status, &plan, &check, &rollout, &cancel}, options, "occ4d-server");
+    book.setServerWait(options.timeout, options.domain_id);
     receiver = std::thread([this] { receive(); });
   }
 
@@ -115,7 +119,7 @@ struct Client::Impl {
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;
-      book.takeAll<occ4d_msgs_OccupancyReply>(occupancy.reply_reader, [](const occ4d_msgs_OccupancyReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_OccupancyReply>(occupancy, [](const occ4d_msgs_OccupancyReply& m, Reply* r) {
         std::vector<OccupancyAnswer> out;
         for (uint32_t i = 0; i < m.results._length; ++i) {
           const auto& x = m.results._buffer[i];
@@ -123,7 +127,7 @@ struct Client::Impl {
         }
         r->occupancy = std::move(out);
       });
-      book.takeAll<occ4d_msgs_BoxReply>(box.reply_reader, [](const occ4d_msgs_BoxReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_BoxReply>(box, [](const occ4d_msgs_BoxReply& m, Reply* r) {
         BoxAnswer b;
         b.t_abs = m.t_abs;
         b.voxel_size = m.voxel_size;
@@ -134,7 +138,7 @@ struct Client::Impl {
         }
         r->box = std::move(b);
       });
-      book.takeAll<occ4d_msgs_FlowReply>(flow.reply_reader, [](const occ4d_msgs_FlowReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_FlowReply>(flow, [](const occ4d_msgs_FlowReply& m, Reply* r) {
         std::vector<FlowAnswer> out;
         for (uint32_t i = 0; i < m.results._length; ++i) {
           const auto& x = m.results._buffer[i];
@@ -143,7 +147,7 @@ struct Client::Impl {
         }
         r->flow = std::move(out);
       });
-      book.takeAll<occ4d_msgs_StatusReply>(status.reply_reader, [](const occ4d_msgs_StatusReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_StatusReply>(status, [](const occ4d_msgs_StatusReply& m, Reply* r) {
         Status s;
         s.version = m.version ? m.version : "";
         s.uptime_s = m.uptime_s;
@@ -160,6 +164,12 @@ struct Client::Impl {
         s.fuse_ms_last = m.fuse_ms_last;
         s.fuse_ms_mean = m.fuse_ms_mean;
         s.forecast_ms_last = m.forecast_ms_last;
+        s.requests_refused = m.requests_refused;
+        s.bad_client_ids = m.bad_client_ids;
+        s.worker_failures = m.worker_failures;
+        s.cancels_refused = m.cancels_refused;
+        s.planning_queued = m.planning_queued;
+        s.planning_running = m.planning_running;
         for (uint32_t i = 0; i < m.rejected._length; ++i)
           s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] = m.rejected._buffer[i].count;
         for (uint32_t i = 0; i < m.layers._length; ++i) {
@@ -168,29 +178,31 @@ struct Client::Impl {
         }
         r->status_payload = std::move(s);
       });
-      book.takeAll<occ4d_msgs_PlanReply>(plan.reply_reader, [](const occ4d_msgs_PlanReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_PlanReply>(plan, [](const occ4d_msgs_PlanReply& m, Reply* r) {
         PlanAnswer a;
         a.t0 = m.t0;
         a.T_world_ego = transport::toModel(m.T_world_ego);
         a.best = evaluated(m.best);
-        for (uint32_t i = 0; i < m.alternatives._length; ++i) a.alternatives.push_back(evaluated(m.alternatives._buffer[i]));
+        for (uint32_t i = 0; i < m.alternatives._length; ++i)
+          a.alternatives.push_back(evaluated(m.alternatives._buffer[i]));
         a.candidates_sampled = m.candidates_sampled;
         a.candidates_evaluated = m.candidates_evaluated;
         a.plan_ms = m.plan_ms;
         r->plan = std::move(a);
       });
-      book.takeAll<occ4d_msgs_CheckReply>(check.reply_reader, [](const occ4d_msgs_CheckReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_CheckReply>(check, [](const occ4d_msgs_CheckReply& m, Reply* r) {
         for (uint32_t i = 0; i < m.results._length; ++i) r->check.push_back(evaluated(m.results._buffer[i]));
       });
-      book.takeAll<occ4d_msgs_RolloutReply>(rollout.reply_reader, [](const occ4d_msgs_RolloutReply& m, Reply* r) {
+      book.takeAll<occ4d_msgs_RolloutReply>(rollout, [](const occ4d_msgs_RolloutReply& m, Reply* r) {
         for (uint32_t i = 0; i < m.steps._length; ++i) {
           const auto& st = m.steps._buffer[i];
           r->rollout.steps.push_back({st.t, st.x, st.y, st.yaw, evaluated(st.plan), st.forecast_voxels});
         }
-        for (uint32_t i = 0; i < m.executed._length; ++i) r->rollout.executed.push_back(waypoint(m.executed._buffer[i]));
+        for (uint32_t i = 0; i < m.executed._length; ++i)
+          r->rollout.executed.push_back(waypoint(m.executed._buffer[i]));
       });
-      book.takeAll<occ4d_msgs_CancelReply>(cancel.reply_reader,
-                                           [](const occ4d_msgs_CancelReply& m, Reply* r) { r->cancel_outcome = m.outcome; });
+      book.takeAll<occ4d_msgs_CancelReply>(
+          cancel, [](const occ4d_msgs_CancelReply& m, Reply* r) { r->cancel_outcome = m.outcome; });
     }
     dds_delete(ws);
   }

@@ -1,12 +1,15 @@
 #pragma once
-// Client-side DDS plumbing: a participant whose reply subscriber sits in this client's own
-// partition, and request/reply channel pairs.
+// Client-side DDS plumbing: a participant whose reply subscriber sits in this client process's
+// own partition (client id and a random session), and request/reply channel pairs. A reply is
+// accepted only if it carries this client's id, session, an awaited seq and that request's random
+// nonce, and comes from a participant that reads this channel's requests (a server).
 
 #include <dds/dds.h>
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <cstdio>
 #include <initializer_list>
 #include <map>
 #include <mutex>
@@ -26,19 +29,34 @@ struct Channel {
   dds_entity_t read_condition = 0;
 };
 
+/// The client id of `options` (or a fresh one), refused here if the server would refuse it.
+inline std::string checkedClientId(const Options& options) {
+  if (options.client_id.empty()) return transport::makeClientId();
+  std::string why;
+  if (!transport::isValidClientId(options.client_id, &why))
+    throw Error(Error::Kind::kBadRequest, "Options.client_id is refused: " + why);
+  return options.client_id;
+}
+
 class Domain {
  public:
-  Domain(const Options& options, const std::string& client_id) {
+  Domain(const Options& options, const std::string& client_id, uint64_t session) {
     std::string error;
     participant = transport::joinDomain(options.domain_id, options.builtin_config, &error);
     if (participant < 0) throw Error(Error::Kind::kNoServer, error);
     dds_qos_t* sqos = dds_create_qos();
-    const std::string partition = transport::replyPartition(client_id);
+    const std::string partition = transport::replyPartition(client_id, session);
     const char* parts[] = {partition.c_str()};
     dds_qset_partition(sqos, 1, parts);
     reply_subscriber = dds_create_subscriber(participant, sqos, nullptr);
     dds_delete_qos(sqos);
   }
+  /// A participant that reads no replies (publishers): any session will do, and an id the server
+  /// would refuse is replaced (it only names the unused reply partition).
+  Domain(const Options& options, const std::string& client_id)
+      : Domain(options,
+               transport::isValidClientId(client_id, nullptr) ? client_id : transport::makeClientId(),
+               transport::randomU64()) {}
   ~Domain() { dds_delete(participant); }
   Domain(const Domain&) = delete;
   Domain& operator=(const Domain&) = delete;
@@ -100,17 +118,64 @@ class ReplyBook {
  public:
   enum class WaitEnd { kReplied, kTimedOut, kCancelled };
 
-  explicit ReplyBook(std::string client_id) : id_(std::move(client_id)) {}
+  ReplyBook(std::string client_id, uint64_t session) : id_(std::move(client_id)), session_(session) {}
   const std::string& id() const { return id_; }
+  uint64_t session() const { return session_; }
+  /// Replies dropped because they were not this client's (wrong session or nonce, or not from a
+  /// server): a buggy or hostile peer writing into this client's partition.
+  uint64_t foreignReplies() const { return foreign_.load(); }
+
+  /// How long send() waits for a server when none reads the channel's requests (server killed
+  /// and not yet back); 0 = send anyway.
+  void setServerWait(std::chrono::milliseconds wait, int domain_id) {
+    server_wait_ = wait;
+    domain_id_ = domain_id;
+  }
+
+  /// Notices a server that went away (its reader unmatched: lease expired) and one that came
+  /// back, says so on stderr once each time, and waits (bounded) for one to send to.
+  void ensureServer(const Channel& c) {
+    auto matched = [&] {
+      dds_publication_matched_status_t st{};
+      return dds_get_publication_matched_status(c.request_writer, &st) == DDS_RETCODE_OK &&
+             st.current_count > 0;
+    };
+    if (matched()) {
+      if (lost_.exchange(false))
+        std::fprintf(stderr, "occ4d client %s: reconnected to occ4d-server\n", id_.c_str());
+      return;
+    }
+    if (!lost_.exchange(true))
+      std::fprintf(stderr,
+                   "occ4d client %s: lost occ4d-server (no server reads requests on DDS domain %d); "
+                   "waiting for it to come back\n",
+                   id_.c_str(), domain_id_);
+    const auto deadline = std::chrono::steady_clock::now() + server_wait_;
+    while (std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      if (matched()) {
+        lost_ = false;
+        std::fprintf(stderr, "occ4d client %s: reconnected to occ4d-server\n", id_.c_str());
+        return;
+      }
+    }
+    throw Error(Error::Kind::kNoServer, "no occ4d-server on DDS domain " + std::to_string(domain_id_) +
+                                            " within " + std::to_string(server_wait_.count()) +
+                                            " ms (it went away; this client reconnects when one is back)");
+  }
 
   template <typename Msg>
   uint64_t send(const Channel& c, Msg& msg) {
+    if (server_wait_.count() > 0) ensureServer(c);
     const uint64_t seq = next_seq_++;
+    const uint64_t nonce = transport::randomU64();
     msg.header.client_id = const_cast<char*>(id_.c_str());
+    msg.header.session = session_;
     msg.header.seq = seq;
+    msg.header.nonce = nonce;
     {
       std::lock_guard lock(mutex_);
-      awaited_.insert(seq);
+      awaited_[seq] = nonce;
     }
     const dds_return_t rc = dds_write(c.request_writer, &msg);
     if (rc < 0) {
@@ -124,7 +189,8 @@ class ReplyBook {
   /// Takes every sample waiting on `reader`, converts those awaited by this client with
   /// convert(const Msg&, Data*) and stores them. Called by the receiver thread.
   template <typename Msg, typename Fn>
-  void takeAll(dds_entity_t reader, Fn&& convert) {
+  void takeAll(const Channel& channel, Fn&& convert) {
+    const dds_entity_t reader = channel.reply_reader;
     constexpr int kBatch = 16;
     void* samples[kBatch];
     dds_sample_info_t infos[kBatch];
@@ -135,10 +201,22 @@ class ReplyBook {
       for (int i = 0; i < n; ++i) {
         if (!infos[i].valid_data) continue;
         const Msg& m = *static_cast<const Msg*>(samples[i]);
-        if (!m.header.client_id || id_ != m.header.client_id) continue;  // not ours (cannot happen by partition)
+        if (!m.header.client_id || id_ != m.header.client_id || m.header.session != session_) {
+          noteForeign("another client's id or session");
+          continue;
+        }
         {
           std::lock_guard lock(mutex_);
-          if (!awaited_.count(m.header.seq)) continue;  // a late reply to an abandoned call
+          auto it = awaited_.find(m.header.seq);
+          if (it == awaited_.end()) continue;  // a late reply to an abandoned call
+          if (it->second != m.header.nonce) {
+            noteForeign("a wrong nonce for request " + std::to_string(m.header.seq));
+            continue;
+          }
+        }
+        if (!fromServer(channel, infos[i].publication_handle)) {
+          noteForeign("a writer whose participant does not read this client's requests");
+          continue;
         }
         Data d;
         d.status = m.header.status;
@@ -210,12 +288,48 @@ class ReplyBook {
   }
 
  private:
+  /// True if the writer of a reply belongs to a participant that has a reader of this channel's
+  /// requests (the server that read our request). Answers are cached per writer.
+  bool fromServer(const Channel& c, dds_instance_handle_t publication) {
+    auto known = server_writers_.find(publication);
+    if (known != server_writers_.end()) return known->second;
+    uint64_t participant = 0;
+    if (dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(c.reply_reader, publication)) {
+      participant = ep->participant_instance_handle;
+      dds_builtintopic_free_endpoint(ep);
+    }
+    bool server = false;
+    dds_instance_handle_t handles[64];
+    const dds_return_t n = dds_get_matched_subscriptions(c.request_writer, handles, 64);
+    for (dds_return_t i = 0; i < n && i < 64 && !server; ++i)
+      if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(c.request_writer, handles[i])) {
+        server = participant != 0 && ep->participant_instance_handle == participant;
+        dds_builtintopic_free_endpoint(ep);
+      }
+    if (server) server_writers_[publication] = true;  // not-yet-matched writers are asked again
+    return server;
+  }
+
+  void noteForeign(const std::string& why) {
+    if (foreign_.fetch_add(1) == 0)
+      std::fprintf(stderr,
+                   "occ4d client %s: dropped a reply with %s (another process writes into this client's "
+                   "reply partition)\n",
+                   id_.c_str(), why.c_str());
+  }
+
   std::string id_;
+  uint64_t session_;
   std::atomic<uint64_t> next_seq_{1};
+  std::atomic<uint64_t> foreign_{0};
+  std::atomic<bool> lost_{false};
+  std::chrono::milliseconds server_wait_{0};
+  int domain_id_ = 0;
   std::mutex mutex_;
   std::condition_variable cv_;
-  std::set<uint64_t> awaited_;
+  std::map<uint64_t, uint64_t> awaited_;  // seq -> nonce
   std::map<uint64_t, Data> replies_;
+  std::map<dds_instance_handle_t, bool> server_writers_;  // receiver thread only
 };
 
 }  // namespace occ4d::client::detail

@@ -26,22 +26,26 @@ struct ExportClient::Impl {
   Options options;
   std::chrono::milliseconds call_timeout;
   std::string id;
+  uint64_t session = transport::randomU64();  ///< this object's reply partition: no other process shares it
   detail::Domain domain;
   detail::Channel exporter, renderer;
   dds_entity_t guard = 0;
-  detail::ReplyBook<ExportReplyData> book{id};
+  detail::ReplyBook<ExportReplyData> book{id, session};
   std::thread receiver;
   std::atomic<bool> running{true};
 
   Impl(Options o, std::chrono::milliseconds call)
-      : options(std::move(o)), call_timeout(call),
-        id(options.client_id.empty() ? transport::makeClientId() : options.client_id), domain(options, id) {
+      : options(std::move(o)),
+        call_timeout(call),
+        id(detail::checkedClientId(options)),
+        domain(options, id, session) {
     exporter = domain.channel(&occ4d_msgs_ExportRequest_desc, transport::kExportRequestTopic,
                               &occ4d_msgs_ExportReply_desc, transport::kExportReplyTopic);
     renderer = domain.channel(&occ4d_msgs_RenderRequest_desc, transport::kRenderRequestTopic,
                               &occ4d_msgs_RenderReply_desc, transport::kRenderReplyTopic);
     guard = dds_create_guardcondition(domain.participant);
     detail::requireServer({&exporter, &renderer}, options, "occ4d-server with export support");
+    book.setServerWait(options.timeout, options.domain_id);
     receiver = std::thread([this] { receive(); });
   }
 
@@ -59,7 +63,7 @@ struct ExportClient::Impl {
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;
-      book.takeAll<occ4d_msgs_ExportReply>(exporter.reply_reader, [](const occ4d_msgs_ExportReply& m, ExportReplyData* r) {
+      book.takeAll<occ4d_msgs_ExportReply>(exporter, [](const occ4d_msgs_ExportReply& m, ExportReplyData* r) {
         for (uint32_t i = 0; i < m.written._length; ++i)
           r->written.emplace_back(m.written._buffer[i] ? m.written._buffer[i] : "");
         for (uint32_t i = 0; i < m.layers._length; ++i) {
@@ -72,7 +76,7 @@ struct ExportClient::Impl {
           r->layers.push_back(std::move(s));
         }
       });
-      book.takeAll<occ4d_msgs_RenderReply>(renderer.reply_reader, [](const occ4d_msgs_RenderReply& m, ExportReplyData* r) {
+      book.takeAll<occ4d_msgs_RenderReply>(renderer, [](const occ4d_msgs_RenderReply& m, ExportReplyData* r) {
         r->image.bytes.assign(m.data._buffer, m.data._buffer + m.data._length);
         r->image.mime = m.mime ? m.mime : "";
       });

@@ -21,7 +21,7 @@ namespace occ4d::server {
 class CancelBook;
 
 /// What a cancel did (proto/occ4d_plan.idl CancelReply.outcome).
-enum class CancelOutcome : int8_t { kDropped = 0, kStopping = 1, kNotFound = 2 };
+enum class CancelOutcome : int8_t { kDropped = 0, kStopping = 1, kNotFound = 2, kRefused = 3 };
 const char* cancelOutcomeName(CancelOutcome o);
 
 /// One tracked request, shared by its job. Leaves the book when the job lets go of it.
@@ -37,11 +37,12 @@ class RequestControl {
 
  private:
   friend class CancelBook;
-  RequestControl(CancelBook* book, std::string client_id, uint64_t seq)
-      : book_(book), client_id_(std::move(client_id)), seq_(seq) {}
+  RequestControl(CancelBook* book, std::string client_id, uint64_t seq, uint64_t participant)
+      : book_(book), client_id_(std::move(client_id)), seq_(seq), participant_(participant) {}
   CancelBook* book_;
   std::string client_id_;
   uint64_t seq_;
+  uint64_t participant_;
   std::atomic<bool> cancelled_{false};
   bool started_ = false;  // guarded by the book's mutex
 };
@@ -53,11 +54,16 @@ class CancelBook {
   static constexpr std::chrono::seconds kEarlyCancelMemory{5};
   static constexpr size_t kMaxEarlyCancels = 4096;
 
-  /// Starts tracking request `seq` of `client_id`; already cancelled if its cancel came first.
-  std::shared_ptr<RequestControl> track(const std::string& client_id, uint64_t seq);
-  /// Cancels request `seq` of `client_id` (only the sender's own requests can be reached).
-  CancelOutcome cancel(const std::string& client_id, uint64_t seq);
+  /// Starts tracking request `seq` of `client_id` (the server passes its client key: id and
+  /// session) sent by DDS participant `participant` (0 = unknown); already cancelled if its cancel
+  /// came first from the same participant.
+  std::shared_ptr<RequestControl> track(const std::string& client_id, uint64_t seq, uint64_t participant = 0);
+  /// Cancels request `seq` of `client_id` (only the sender's own requests can be reached): a cancel
+  /// from another participant than the request's is refused, whatever client id it names.
+  CancelOutcome cancel(const std::string& client_id, uint64_t seq, uint64_t participant = 0);
   size_t tracked() const;
+  /// Tracked requests still waiting in a queue, and those running (for status).
+  std::pair<size_t, size_t> queuedAndRunning() const;
 
  private:
   friend class RequestControl;
@@ -67,7 +73,11 @@ class CancelBook {
 
   mutable std::mutex mutex_;
   std::map<Key, RequestControl*> live_;
-  std::map<Key, std::chrono::steady_clock::time_point> early_;
+  struct Early {
+    std::chrono::steady_clock::time_point when;
+    uint64_t participant;
+  };
+  std::map<Key, Early> early_;
 };
 
 }  // namespace occ4d::server

@@ -22,7 +22,6 @@ namespace occ4d::server {
 namespace {
 
 constexpr uint32_t kDefaultHorizonSteps = 6;
-constexpr uint32_t kMaxRolloutSteps = 20;
 
 struct EgoCopy {
   double speed, curvature, length, width;
@@ -140,29 +139,19 @@ class CostMapCache {
   std::vector<Entry> entries_;
 };
 
-bool checkEgo(const EgoCopy& e, std::string* error) {
-  if (!std::isfinite(e.speed) || !std::isfinite(e.curvature) || !std::isfinite(e.length) || !std::isfinite(e.width)) {
-    *error = "ego speed, curvature and size must be finite";
-    return false;
-  }
-  if (e.length < 0 || e.width < 0 || e.length > 30 || e.width > 5) {
-    *error = "ego length must be in (0, 30] m and width in (0, 5] m (0 = default)";
-    return false;
-  }
-  return true;
-}
-
 double speedOf(const EgoCopy& e, TimeLayeredMap& map) { return e.speed >= 0 ? e.speed : map.egoSpeed(); }
 
 constexpr const char* kCancelledBeforeStart = "cancelled by the client before it ran";
 constexpr const char* kCancelledWhileRunning = "cancelled by the client while it ran";
 
 /// A planning request's bookkeeping: who sent it, and its entry in the server's cancel book.
-RequestMeta trackedMeta(Occ4dServer& server, const occ4d_msgs_RequestHeader& header) {
-  RequestMeta meta = requestMeta(header);
-  meta.control = server.cancels().track(meta.client_id, meta.seq);
+RequestMeta trackedMeta(Occ4dServer& server, const RequestMeta& sender) {
+  RequestMeta meta = sender;
+  meta.control = server.cancels().track(meta.clientKey(), meta.seq, meta.participant);
   return meta;
 }
+
+EgoCopy egoCopy(const EgoQuery& e) { return {e.speed, e.curvature, e.length, e.width}; }
 
 /// Called first by each planning job: a request cancelled while queued is answered "cancelled"
 /// (header only) and does not run. True if it was.
@@ -174,7 +163,7 @@ bool answeredAsCancelled(Occ4dServer& server, size_t endpoint, const RequestMeta
   reply.header = replyHeader(meta, kCancelled, error);
   ++server.stats().cancelled_queued;
   spdlog::debug("request {} of '{}' {}", meta.seq, meta.client_id, error);
-  server.reply(endpoint, meta.client_id, &reply);
+  server.reply(endpoint, meta, &reply);
   return true;
 }
 
@@ -203,29 +192,28 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
   *plan_ep = server.addEndpoint(
       {transport::kPlanRequestTopic, &occ4d_msgs_PlanRequest_desc, transport::kPlanReplyTopic,
        &occ4d_msgs_PlanReply_desc,
-       [&server, plan_ep, cache](const void* sample) -> Occ4dServer::Job {
+       [&server, plan_ep, cache](const void* sample, const RequestMeta& sender) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_PlanRequest*>(sample);
-         const RequestMeta meta = trackedMeta(server, req.header);
-         const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
-         const int8_t command = req.command;
-         const uint32_t steps = req.horizon_steps;  // 0: as far as the fused layers reach (<= 6)
+         const RequestMeta meta = trackedMeta(server, sender);
+         PlanQuery q;
+         const RequestVerdict v = decodePlan(req, server.config().requests, &q);
+         const EgoCopy ego = egoCopy(q.ego);
+         const int8_t command = q.command;
+         const uint32_t steps = q.horizon_steps;  // 0: as far as the fused layers reach (<= 6)
          std::optional<planner::CostWeights> weights;
-         if (req.has_weights)
-           weights = planner::CostWeights{req.weights.safety, req.weights.headway, req.weights.road,
-                                          req.weights.volume,  req.weights.comfort, req.weights.progress};
-         const uint32_t top_k = req.top_k;
-         return [&server, plan_ep, cache, meta, ego, command, steps, weights, top_k]() {
+         if (q.has_weights)
+           weights = planner::CostWeights{q.weights[0], q.weights[1], q.weights[2],
+                                          q.weights[3], q.weights[4], q.weights[5]};
+         const uint32_t top_k = q.top_k;
+         return [&server, plan_ep, cache, meta, ego, command, steps, weights, top_k, pre_error = v.error]() {
            if (answeredAsCancelled<occ4d_msgs_PlanReply>(server, *plan_ep, meta)) return;
-           std::string error;
+           std::string error = pre_error;
            occ4d_msgs_PlanReply reply{};
            TrajectoryMsg best;
            std::vector<TrajectoryMsg> alts;
            std::vector<occ4d_msgs_EvaluatedTrajectory> alt_msgs;
            const auto t0 = std::chrono::steady_clock::now();
            planner::PlanResult result;
-           if (checkEgo(ego, &error)) {
-             if (command < -1 || command > 2) error = "command must be -1 (none), 0 left, 1 forward or 2 right";
-           }
            if (error.empty()) {
              try {
                const planner::Planner planner(paramsFor(ego, server.config()));
@@ -258,7 +246,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            reply.plan_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
            server.stats().plan_ms.add(reply.plan_ms);
            reply.header = replyHeader(meta, status, error);
-           server.reply(*plan_ep, meta.client_id, &reply);
+           server.reply(*plan_ep, meta, &reply);
          };
        },
        /*heavy=*/true});
@@ -268,34 +256,31 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
   *check_ep = server.addEndpoint(
       {transport::kCheckRequestTopic, &occ4d_msgs_CheckRequest_desc, transport::kCheckReplyTopic,
        &occ4d_msgs_CheckReply_desc,
-       [&server, check_ep, cache](const void* sample) -> Occ4dServer::Job {
+       [&server, check_ep, cache](const void* sample, const RequestMeta& sender) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_CheckRequest*>(sample);
-         const RequestMeta meta = trackedMeta(server, req.header);
-         const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
+         const RequestMeta meta = trackedMeta(server, sender);
+         CheckQuery q;
+         const RequestVerdict v = decodeCheck(req, server.config().requests, &q);
+         const EgoCopy ego = egoCopy(q.ego);
          std::vector<planner::Trajectory> trajectories;
-         std::string pre_error;
-         double t_max = 0.0;
-         for (uint32_t i = 0; i < req.trajectories._length; ++i) {
-           planner::Trajectory tr;
-           const auto& in = req.trajectories._buffer[i].waypoints;
-           for (uint32_t k = 0; k < in._length; ++k) {
-             const auto& w = in._buffer[k];
-             if (!std::isfinite(w.t) || !std::isfinite(w.x) || !std::isfinite(w.y) || !std::isfinite(w.heading)) {
-               pre_error = "trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) + " has NaN/Inf";
-             }
-             tr.waypoints.push_back({w.t, Eigen::Vector2d(w.x, w.y), w.heading, w.speed});
-             t_max = std::max(t_max, w.t);
+         if (v) {
+           trajectories.reserve(q.trajectories.size());
+           for (const auto& in : q.trajectories) {
+             planner::Trajectory tr;
+             tr.waypoints.reserve(in.size());
+             for (const auto& w : in)
+               tr.waypoints.push_back({w.t, Eigen::Vector2d(w.x, w.y), w.heading, w.speed});
+             trajectories.push_back(std::move(tr));
            }
-           trajectories.push_back(std::move(tr));
          }
-         if (trajectories.empty()) pre_error = "no trajectories to check";
+         const std::string pre_error = v.error;
+         const double t_max = q.t_max;
          return [&server, check_ep, cache, meta, ego, trajectories, pre_error, t_max]() {
            if (answeredAsCancelled<occ4d_msgs_CheckReply>(server, *check_ep, meta)) return;
            std::string error = pre_error;
            occ4d_msgs_CheckReply reply{};
            std::vector<TrajectoryMsg> results;
            std::vector<occ4d_msgs_EvaluatedTrajectory> msgs;
-           if (error.empty()) checkEgo(ego, &error);
            if (error.empty()) {
              const uint32_t steps = uint32_t(std::lround(t_max / server.map().params().layer_dt));
              try {
@@ -320,7 +305,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            for (auto& r : results) msgs.push_back(r.msg);
            setSeq(reply.results, msgs);
            reply.header = replyHeader(meta, status, error);
-           server.reply(*check_ep, meta.client_id, &reply);
+           server.reply(*check_ep, meta, &reply);
          };
        },
        /*heavy=*/true});
@@ -330,32 +315,29 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
   *rollout_ep = server.addEndpoint(
       {transport::kRolloutRequestTopic, &occ4d_msgs_RolloutRequest_desc, transport::kRolloutReplyTopic,
        &occ4d_msgs_RolloutReply_desc,
-       [&server, rollout_ep, forecaster](const void* sample) -> Occ4dServer::Job {
+       [&server, rollout_ep, forecaster](const void* sample, const RequestMeta& sender) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_RolloutRequest*>(sample);
-         const RequestMeta meta = trackedMeta(server, req.header);
-         const EgoCopy ego{req.ego.speed, req.ego.curvature, req.ego.length, req.ego.width};
-         const int8_t command = req.command;
-         const uint32_t steps = req.steps;
-         const uint32_t horizon = req.horizon_steps ? req.horizon_steps : 4;
-         return [&server, rollout_ep, forecaster, meta, ego, command, steps, horizon]() {
+         const RequestMeta meta = trackedMeta(server, sender);
+         RolloutQuery q;
+         const RequestVerdict v = decodeRollout(req, server.config().requests, &q);
+         const EgoCopy ego = egoCopy(q.ego);
+         const int8_t command = q.command;
+         const uint32_t steps = q.steps;
+         const uint32_t horizon = q.horizon_steps ? q.horizon_steps : 4;
+         return [&server, rollout_ep, forecaster, meta, ego, command, steps, horizon, pre_error = v.error]() {
            if (answeredAsCancelled<occ4d_msgs_RolloutReply>(server, *rollout_ep, meta)) return;
-           std::string error;
+           std::string error = pre_error;
            occ4d_msgs_RolloutReply reply{};
            std::vector<TrajectoryMsg> plans;
            std::vector<occ4d_msgs_RolloutStepResult> step_msgs;
            std::vector<occ4d_msgs_PlanWaypoint> executed;
-           if (checkEgo(ego, &error)) {
-             if (steps < 1 || steps > kMaxRolloutSteps)
-               error = "steps must be in 1.." + std::to_string(kMaxRolloutSteps);
-             else if (command < -1 || command > 2)
-               error = "command must be -1 (none), 0 left, 1 forward or 2 right";
-             else if (!forecaster)
-               error = "rollout needs the server's own forecaster (config forecaster is 'none')";
-           }
+           if (error.empty() && !forecaster)
+             error = "rollout needs the server's own forecaster (config forecaster is 'none')";
            std::vector<ObservedFrame> history;
            if (error.empty()) {
              history = forecaster->latestHistory();
-             if (history.empty()) error = "rollout needs observations: none received yet (publish ObservationFrames)";
+             if (history.empty())
+               error = "rollout needs observations: none received yet (publish ObservationFrames)";
            }
            planner::RolloutResult result;
            std::vector<uint32_t> voxels_per_step;
@@ -442,7 +424,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            setSeq(reply.steps, step_msgs);
            setSeq(reply.executed, executed);
            reply.header = replyHeader(meta, status, error);
-           server.reply(*rollout_ep, meta.client_id, &reply);
+           server.reply(*rollout_ep, meta, &reply);
          };
        },
        /*heavy=*/true});
@@ -451,18 +433,32 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
   auto cancel_ep = std::make_shared<size_t>(0);
   *cancel_ep = server.addEndpoint(
       {transport::kCancelRequestTopic, &occ4d_msgs_CancelRequest_desc, transport::kCancelReplyTopic,
-       &occ4d_msgs_CancelReply_desc, [&server, cancel_ep](const void* sample) -> Occ4dServer::Job {
+       &occ4d_msgs_CancelReply_desc,
+       [&server, cancel_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_CancelRequest*>(sample);
-         const RequestMeta meta = requestMeta(req.header);
-         const uint64_t target = req.target_seq;
-         return [&server, cancel_ep, meta, target]() {
-           const CancelOutcome outcome = server.cancels().cancel(meta.client_id, target);
-           spdlog::debug("'{}' cancels its request {}: {}", meta.client_id, target, cancelOutcomeName(outcome));
+         CancelQuery q;
+         const RequestVerdict v = decodeCancel(req, &q);
+         const uint64_t target = q.target_seq;
+         return [&server, cancel_ep, meta, target, error = v.error]() {
            occ4d_msgs_CancelReply reply{};
-           const std::string error;
-           reply.header = replyHeader(meta, kOk, error);
+           CancelOutcome outcome = CancelOutcome::kNotFound;
+           if (error.empty()) {
+             outcome = server.cancels().cancel(meta.clientKey(), target, meta.participant);
+             if (outcome == CancelOutcome::kRefused) {
+               ++server.stats().cancels_refused;
+               spdlog::warn(
+                   "refused a cancel of request {} of '{}': it came from another participant than the "
+                   "request",
+                   target, meta.client_id);
+             }
+             spdlog::debug("'{}' cancels its request {}: {}", meta.client_id, target,
+                           cancelOutcomeName(outcome));
+           } else {
+             ++server.stats().bad_requests;
+           }
+           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
            reply.outcome = int8_t(outcome);
-           server.reply(*cancel_ep, meta.client_id, &reply);
+           server.reply(*cancel_ep, meta, &reply);
          };
        }});
 }

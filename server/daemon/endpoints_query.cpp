@@ -13,38 +13,11 @@ namespace occ4d::server {
 
 namespace {
 
-constexpr uint32_t kMaxPointsPerRequest = 100000;
-constexpr uint32_t kMaxBoxVoxels = 2000000;
-constexpr double kMaxFollowSeconds = 10.0;
-
-struct QueryWhen {
-  double t = 0.0;
-  bool relative = true;
-  bool points_in_ego = false;
-};
-
-QueryWhen copyTime(const occ4d_msgs_QueryTime& q) { return {q.t, q.t_relative, q.points_in_ego}; }
-
-bool checkTime(const QueryWhen& w, std::string* error) {
-  if (!std::isfinite(w.t)) {
-    *error = "query time t is NaN/Inf";
-    return false;
-  }
-  return true;
-}
-
 std::vector<Eigen::Vector3d> toWorld(const std::vector<Eigen::Vector3d>& pts, bool in_ego, const Eigen::Isometry3d& T_world_ego) {
   if (!in_ego) return pts;
   std::vector<Eigen::Vector3d> out;
   out.reserve(pts.size());
   for (const auto& p : pts) out.push_back(T_world_ego * p);
-  return out;
-}
-
-std::vector<Eigen::Vector3d> copyPoints(const occ4d_msgs_Vec3* p, uint32_t n) {
-  std::vector<Eigen::Vector3d> out;
-  out.reserve(n);
-  for (uint32_t i = 0; i < n; ++i) out.emplace_back(p[i].x, p[i].y, p[i].z);
   return out;
 }
 
@@ -56,34 +29,18 @@ double elapsedMs(const RequestMeta& m) {
 
 }  // namespace
 
-bool checkPoints(const occ4d_msgs_Vec3* points, uint32_t n, uint32_t max_points, std::string* error) {
-  if (n > max_points) {
-    *error = "request has " + std::to_string(n) + " points; at most " + std::to_string(max_points) + " per request";
-    return false;
-  }
-  for (uint32_t i = 0; i < n; ++i)
-    if (!std::isfinite(points[i].x) || !std::isfinite(points[i].y) || !std::isfinite(points[i].z)) {
-      *error = "point " + std::to_string(i) + " has a NaN/Inf coordinate";
-      return false;
-    }
-  return true;
-}
-
 void registerQueryEndpoints(Occ4dServer& server) {
   // ---- occupancy
   auto occupancy_ep = std::make_shared<size_t>(0);
   *occupancy_ep = server.addEndpoint(
       {transport::kOccupancyRequestTopic, &occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyReplyTopic,
        &occ4d_msgs_OccupancyReply_desc,
-       [&server, occupancy_ep](const void* sample) -> Occ4dServer::Job {
+       [&server, occupancy_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_OccupancyRequest*>(sample);
-         RequestMeta meta = requestMeta(req.header);
-         std::string error;
-         std::vector<Eigen::Vector3d> points;
-         const QueryWhen when = copyTime(req.time);
-         if (checkPoints(req.points._buffer, req.points._length, kMaxPointsPerRequest, &error) && checkTime(when, &error))
-           points = copyPoints(req.points._buffer, req.points._length);
-         return [&server, occupancy_ep, meta, error, points = std::move(points), when]() {
+         OccupancyQuery q;
+         const RequestVerdict v = decodeOccupancy(req, server.config().requests, &q);
+         return [&server, occupancy_ep, meta, error = v.error, points = std::move(q.points),
+                 when = q.when]() {
            occ4d_msgs_OccupancyReply reply{};
            std::vector<occ4d_msgs_OccupancyResult> results;
            const double t_abs = server.absoluteTime(when.t, when.relative);
@@ -98,7 +55,7 @@ void registerQueryEndpoints(Occ4dServer& server) {
            reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
            reply.t_abs = t_abs;
            setSeq(reply.results, results);
-           server.reply(*occupancy_ep, meta.client_id, &reply);
+           server.reply(*occupancy_ep, meta, &reply);
            ++server.stats().queries_served;
            server.stats().query_ms.add(elapsedMs(meta));
          };
@@ -107,25 +64,14 @@ void registerQueryEndpoints(Occ4dServer& server) {
   // ---- box
   auto box_ep = std::make_shared<size_t>(0);
   *box_ep = server.addEndpoint(
-      {transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic, &occ4d_msgs_BoxReply_desc,
-       [&server, box_ep](const void* sample) -> Occ4dServer::Job {
+      {transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic,
+       &occ4d_msgs_BoxReply_desc,
+       [&server, box_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_BoxRequest*>(sample);
-         RequestMeta meta = requestMeta(req.header);
-         std::string error;
-         const QueryWhen when = copyTime(req.time);
-         const occ4d_msgs_Vec3 corners[2] = {req.min_corner, req.max_corner};
-         Eigen::Vector3d lo(req.min_corner.x, req.min_corner.y, req.min_corner.z);
-         Eigen::Vector3d hi(req.max_corner.x, req.max_corner.y, req.max_corner.z);
-         if (checkPoints(corners, 2, 2, &error) && checkTime(when, &error)) {
-           if ((lo.array() > hi.array()).any())
-             error = "box min_corner must not exceed max_corner on any axis";
-           else if (req.max_voxels == 0 || req.max_voxels > kMaxBoxVoxels)
-             error = "max_voxels must be in 1.." + std::to_string(kMaxBoxVoxels);
-           else if (when.points_in_ego)
-             error = "box queries take world-frame corners (points_in_ego is not supported for boxes)";
-         }
-         const uint32_t max_voxels = req.max_voxels;
-         return [&server, box_ep, meta, error, lo, hi, when, max_voxels]() {
+         BoxQuery q;
+         const RequestVerdict v = decodeBox(req, server.config().requests, &q);
+         return [&server, box_ep, meta, error = v.error, lo = q.lo, hi = q.hi, when = q.when,
+                 max_voxels = q.max_voxels]() {
            occ4d_msgs_BoxReply reply{};
            std::vector<occ4d_msgs_BoxVoxel> voxels;
            const double t_abs = server.absoluteTime(when.t, when.relative);
@@ -141,7 +87,7 @@ void registerQueryEndpoints(Occ4dServer& server) {
            reply.voxel_size = server.config().map.resolution;
            reply.truncated = truncated;
            setSeq(reply.voxels, voxels);
-           server.reply(*box_ep, meta.client_id, &reply);
+           server.reply(*box_ep, meta, &reply);
            ++server.stats().queries_served;
            server.stats().query_ms.add(elapsedMs(meta));
          };
@@ -150,21 +96,14 @@ void registerQueryEndpoints(Occ4dServer& server) {
   // ---- flow
   auto flow_ep = std::make_shared<size_t>(0);
   *flow_ep = server.addEndpoint(
-      {transport::kFlowRequestTopic, &occ4d_msgs_FlowRequest_desc, transport::kFlowReplyTopic, &occ4d_msgs_FlowReply_desc,
-       [&server, flow_ep](const void* sample) -> Occ4dServer::Job {
+      {transport::kFlowRequestTopic, &occ4d_msgs_FlowRequest_desc, transport::kFlowReplyTopic,
+       &occ4d_msgs_FlowReply_desc,
+       [&server, flow_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_FlowRequest*>(sample);
-         RequestMeta meta = requestMeta(req.header);
-         std::string error;
-         std::vector<Eigen::Vector3d> points;
-         const QueryWhen when = copyTime(req.time);
-         const double follow_dt = req.follow_dt;
-         if (checkPoints(req.points._buffer, req.points._length, kMaxPointsPerRequest, &error) && checkTime(when, &error)) {
-           if (!std::isfinite(follow_dt) || follow_dt < 0 || follow_dt > kMaxFollowSeconds)
-             error = "follow_dt must be in [0, " + std::to_string(int(kMaxFollowSeconds)) + "] s";
-           else
-             points = copyPoints(req.points._buffer, req.points._length);
-         }
-         return [&server, flow_ep, meta, error, points = std::move(points), when, follow_dt]() {
+         FlowQuery q;
+         const RequestVerdict v = decodeFlow(req, server.config().requests, &q);
+         return [&server, flow_ep, meta, error = v.error, points = std::move(q.points), when = q.when,
+                 follow_dt = q.follow_dt]() {
            occ4d_msgs_FlowReply reply{};
            std::vector<occ4d_msgs_FlowResult> results;
            const double t_abs = server.absoluteTime(when.t, when.relative);
@@ -187,7 +126,7 @@ void registerQueryEndpoints(Occ4dServer& server) {
            reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
            reply.t_abs = t_abs;
            setSeq(reply.results, results);
-           server.reply(*flow_ep, meta.client_id, &reply);
+           server.reply(*flow_ep, meta, &reply);
            ++server.stats().queries_served;
            server.stats().query_ms.add(elapsedMs(meta));
          };
@@ -197,9 +136,8 @@ void registerQueryEndpoints(Occ4dServer& server) {
   auto status_ep = std::make_shared<size_t>(0);
   *status_ep = server.addEndpoint(
       {transport::kStatusRequestTopic, &occ4d_msgs_StatusRequest_desc, transport::kStatusReplyTopic,
-       &occ4d_msgs_StatusReply_desc, [&server, status_ep](const void* sample) -> Occ4dServer::Job {
-         const auto& req = *static_cast<const occ4d_msgs_StatusRequest*>(sample);
-         RequestMeta meta = requestMeta(req.header);
+       &occ4d_msgs_StatusReply_desc,
+       [&server, status_ep](const void*, const RequestMeta& meta) -> Occ4dServer::Job {
          return [&server, status_ep, meta]() {
            occ4d_msgs_StatusReply reply{};
            const std::string error, version = "occ4d " OCC4D_VERSION;
@@ -229,9 +167,16 @@ void registerQueryEndpoints(Occ4dServer& server) {
            reply.fuse_ms_last = st.fuse_ms.last();
            reply.fuse_ms_mean = st.fuse_ms.mean();
            reply.forecast_ms_last = st.forecast_ms.last();
+           reply.requests_refused = st.bad_requests.load();
+           reply.bad_client_ids = st.bad_client_ids.load();
+           reply.worker_failures = st.worker_failures.load();
+           reply.cancels_refused = st.cancels_refused.load();
+           const auto [queued, running] = server.cancels().queuedAndRunning();
+           reply.planning_queued = uint32_t(queued);
+           reply.planning_running = uint32_t(running);
            setSeq(reply.rejected, reasons);
            setSeq(reply.layers, layers);
-           server.reply(*status_ep, meta.client_id, &reply);
+           server.reply(*status_ep, meta, &reply);
          };
        }});
 }

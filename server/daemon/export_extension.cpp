@@ -30,21 +30,37 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// Total PCD bytes one streamed export reply may carry.
-constexpr size_t kMaxStreamBytes = size_t(64) << 20;
-constexpr size_t kMaxRequestKeys = 1024;
-constexpr size_t kMaxFormats = 16;
+/// Total bytes one streamed export or render reply may carry (config requests.max_stream_mb).
+size_t maxStreamBytes(const ServerConfig& c) { return size_t(c.requests.max_stream_mb * 1024.0 * 1024.0); }
 
 struct LayerSelection {
   std::vector<int64_t> keys;
   bool relative = false;
 };
 
-LayerSelection copyKeys(const dds_sequence_int64& seq, bool relative) {
-  LayerSelection s;
-  s.relative = relative;
-  for (uint32_t i = 0; i < seq._length && i <= kMaxRequestKeys; ++i) s.keys.push_back(seq._buffer[i]);
-  return s;
+/// Bytes under `root` (regular files, symlinks not followed).
+uint64_t directoryBytes(const fs::path& root) {
+  uint64_t total = 0;
+  std::error_code ec;
+  for (fs::recursive_directory_iterator it(root, fs::directory_options::skip_permission_denied, ec), end;
+       !ec && it != end; it.increment(ec)) {
+    std::error_code fe;
+    if (it->is_regular_file(fe)) total += it->file_size(fe);
+  }
+  return total;
+}
+
+/// Bytes one exported point may take on disk in `f` (upper estimates: ASCII PCD/PLY lines are
+/// the longest; octrees store a node per voxel and its parents).
+uint64_t bytesPerPoint(exporter::ExportFormat f) {
+  switch (f) {
+    case exporter::ExportFormat::kPcdBinary:
+    case exporter::ExportFormat::kPcdBinaryCompressed:
+    case exporter::ExportFormat::kPlyBinary:
+      return 40;
+    default:
+      return 120;
+  }
 }
 
 std::string keyList(const std::vector<LayerSummary>& layers) {
@@ -176,6 +192,36 @@ void answerExport(Occ4dServer& server, size_t endpoint, const ExportJob& job) {
   std::vector<LayerSummary> layers;
   if (status == kOk && !resolveLayers(server, job.sel, false, &layers, &error))
     status = server.map().empty() ? kNotReady : kBadRequest;
+  const size_t max_stream = maxStreamBytes(server.config());
+  if (status == kOk) {
+    // Bound before encoding: every layer's voxels in every format.
+    uint64_t points = 0;
+    for (const auto& l : layers) points += uint64_t(l.voxels);
+    uint64_t estimate = 0;
+    for (auto f : formats) estimate += points * bytesPerPoint(f);
+    const double limit_mb = server.config().requests.export_max_disk_mb;
+    if (job.stream) {
+      if (points * 13 > max_stream) {  // 13 B: the smallest PCD point (x y z label probability, binary)
+        error = "streamed export of " + std::to_string(points) + " voxels would exceed " +
+                std::to_string(max_stream >> 20) +
+                " MB (config requests.max_stream_mb); ask for fewer layers";
+        status = kBadRequest;
+      }
+    } else if (limit_mb > 0) {
+      std::string why;
+      if (auto r = exportRoot(server.config().export_dir, &why)) {
+        const uint64_t used = directoryBytes(*r);
+        const uint64_t limit = uint64_t(limit_mb * 1024.0 * 1024.0);
+        if (used + estimate > limit) {
+          error = "export refused: export_dir holds " + std::to_string(used >> 20) +
+                  " MB and this export may add " + std::to_string(estimate >> 20) +
+                  " MB, above the bound of " + std::to_string(uint64_t(limit_mb)) +
+                  " MB (config requests.export_max_disk_mb); remove old exports or raise the bound";
+          status = kBadRequest;
+        }
+      }
+    }
+  }
 
   std::optional<fs::path> root;
   if (status == kOk && !job.stream) {
@@ -205,9 +251,10 @@ void answerExport(Occ4dServer& server, size_t endpoint, const ExportJob& job) {
             break;
           }
           total += bytes->size();
-          if (total > kMaxStreamBytes) {
-            error = "streamed export would exceed " + std::to_string(kMaxStreamBytes >> 20) +
-                    " MB; ask for fewer layers (--layers) or export to files on the server instead of streaming";
+          if (total > max_stream) {
+            error =
+                "streamed export would exceed " + std::to_string(max_stream >> 20) +
+                " MB; ask for fewer layers (--layers) or export to files on the server instead of streaming";
             status = kBadRequest;
             break;
           }
@@ -245,7 +292,7 @@ void answerExport(Occ4dServer& server, size_t endpoint, const ExportJob& job) {
   reply.header = replyHeader(job.meta, status, error);
   setSeq(reply.written, written_ptrs);
   setSeq(reply.layers, layers_msg);
-  server.reply(endpoint, job.meta.client_id, &reply);
+  server.reply(endpoint, job.meta, &reply);
 }
 
 // ---- render -----------------------------------------------------------------------------------
@@ -279,6 +326,18 @@ void answerRender(Occ4dServer& server, size_t endpoint, const RenderJob& job) {
   std::vector<LayerSummary> layers;
   if (status == kOk && !resolveLayers(server, job.sel, true, &layers, &error))
     status = server.map().empty() ? kNotReady : kBadRequest;
+  if (status == kOk) {
+    // Bound the pixels of every frame before drawing any (an 8192 px strip of many layers does
+    // not fit OpenCV's limits, nor memory).
+    RenderQuery q;
+    q.mode = mode;
+    q.range_m = job.range_m;
+    q.px_per_m = job.px_per_m;
+    if (auto v = validateRenderSize(q, mode == "bev" ? 1 : layers.size(), server.config().requests); !v) {
+      error = v.error;
+      status = kBadRequest;
+    }
+  }
   if (status == kOk && mode == "bev" && layers.size() > 1 && !job.sel.keys.empty()) {
     error = "bev renders one layer; give one key, or use --mode strip / gif for several";
     status = kBadRequest;
@@ -305,9 +364,12 @@ void answerRender(Occ4dServer& server, size_t endpoint, const RenderJob& job) {
         }
       }
       if (status == kOk) {
-        const std::string tmp = (fs::temp_directory_path() / ("occ4d-render-" + std::to_string(::getpid()) + "-" +
-                                                              std::to_string(job.meta.seq) + "-" + job.meta.client_id.substr(0, 40) + ".gif"))
-                                    .string();
+        // The name holds no client text (a client id must never become part of a path).
+        static std::atomic<uint64_t> counter{0};
+        const std::string tmp =
+            (fs::temp_directory_path() / ("occ4d-render-" + std::to_string(::getpid()) + "-" +
+                                          std::to_string(counter.fetch_add(1)) + ".gif"))
+                .string();
         if (!render::writeGif(frames, tmp, 500, &error)) {
           status = kServerError;
         } else {
@@ -318,8 +380,9 @@ void answerRender(Occ4dServer& server, size_t endpoint, const RenderJob& job) {
         fs::remove(tmp, ec);
       }
     }
-    if (status == kOk && data.size() > kMaxStreamBytes) {
-      error = "rendered image is larger than 64 MB; lower px_per_m or range_m";
+    if (status == kOk && data.size() > maxStreamBytes(server.config())) {
+      error = "rendered image is larger than " + std::to_string(maxStreamBytes(server.config()) >> 20) +
+              " MB (config requests.max_stream_mb); lower px_per_m or range_m";
       status = kBadRequest;
       data.clear();
     }
@@ -332,7 +395,7 @@ void answerRender(Occ4dServer& server, size_t endpoint, const RenderJob& job) {
   reply.header = replyHeader(job.meta, status, error);
   setSeq(reply.data, data);
   reply.mime = const_cast<char*>(mime.c_str());
-  server.reply(endpoint, job.meta.client_id, &reply);
+  server.reply(endpoint, job.meta, &reply);
 }
 
 void registerExportEndpoints(Occ4dServer& server) {
@@ -340,19 +403,18 @@ void registerExportEndpoints(Occ4dServer& server) {
   *export_ep = server.addEndpoint(
       {transport::kExportRequestTopic, &occ4d_msgs_ExportRequest_desc, transport::kExportReplyTopic,
        &occ4d_msgs_ExportReply_desc,
-       [&server, export_ep](const void* sample) -> Occ4dServer::Job {
+       [&server, export_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_ExportRequest*>(sample);
          auto job = std::make_shared<ExportJob>();
-         job->meta = requestMeta(req.header);
-         job->sel = copyKeys(req.layer_keys, req.relative_keys);
-         if (req.layer_keys._length > kMaxRequestKeys)
-           job->error = "at most " + std::to_string(kMaxRequestKeys) + " layer keys per request";
-         job->ego = req.ego_frame;
-         if (req.formats._length > kMaxFormats) job->error = "at most " + std::to_string(kMaxFormats) + " formats per request";
-         for (uint32_t i = 0; i < req.formats._length && i < kMaxFormats; ++i)
-           job->formats.emplace_back(req.formats._buffer[i] ? req.formats._buffer[i] : "");
-         job->prefix = req.name_prefix ? req.name_prefix : "";
-         job->stream = req.stream;
+         job->meta = meta;
+         ExportQuery q;
+         const RequestVerdict v = decodeExport(req, server.config().requests, &q);
+         job->error = v.error;
+         job->sel = {std::move(q.layer_keys), q.relative_keys};
+         job->ego = q.ego_frame;
+         job->formats = std::move(q.formats);
+         job->prefix = std::move(q.name_prefix);
+         job->stream = q.stream;
          return [&server, export_ep, job]() { answerExport(server, *export_ep, *job); };
        },
        /*heavy=*/true});
@@ -361,16 +423,17 @@ void registerExportEndpoints(Occ4dServer& server) {
   *render_ep = server.addEndpoint(
       {transport::kRenderRequestTopic, &occ4d_msgs_RenderRequest_desc, transport::kRenderReplyTopic,
        &occ4d_msgs_RenderReply_desc,
-       [&server, render_ep](const void* sample) -> Occ4dServer::Job {
+       [&server, render_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
          const auto& req = *static_cast<const occ4d_msgs_RenderRequest*>(sample);
          auto job = std::make_shared<RenderJob>();
-         job->meta = requestMeta(req.header);
-         job->sel = copyKeys(req.layer_keys, req.relative_keys);
-         if (req.layer_keys._length > kMaxRequestKeys)
-           job->error = "at most " + std::to_string(kMaxRequestKeys) + " layer keys per request";
-         job->mode = req.mode ? req.mode : "";
-         job->range_m = req.range_m;
-         job->px_per_m = req.px_per_m;
+         job->meta = meta;
+         RenderQuery q;
+         const RequestVerdict v = decodeRender(req, server.config().requests, &q);
+         job->error = v.error;
+         job->sel = {std::move(q.layer_keys), q.relative_keys};
+         job->mode = std::move(q.mode);
+         job->range_m = q.range_m;
+         job->px_per_m = q.px_per_m;
          return [&server, render_ep, job]() { answerRender(server, *render_ep, *job); };
        },
        /*heavy=*/true});
@@ -411,7 +474,13 @@ class AutoExport : public ServerExtension {
     if (worker_.joinable()) worker_.join();
     busy_ = true;
     worker_ = std::thread([this] {
-      runOnce();
+      try {
+        runOnce();
+      } catch (const std::exception& e) {
+        // A thread's escaping exception would end the process: log, count, try again next period.
+        ++server_.stats().worker_failures;
+        spdlog::error("auto-export failed: {}", e.what());
+      }
       busy_ = false;
     });
   }

@@ -2,15 +2,31 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cstddef>
+#include <cstring>
+
 #include "occ4d/transport/convert.hpp"
 #include "occ4d/transport/participant.hpp"
+#include "occ4d_common.h"
+#include "request_validation.hpp"
 
 namespace occ4d::server {
 
 namespace {
 constexpr size_t kMaxClientWriters = 512;  // oldest idle clients lose their writers past this
 constexpr uint32_t kTakeBatch = 16;
+/// How long a first reply waits for the client's reader to match its new writer (discovery of
+/// the new writer can take seconds on a loaded host with many clients starting at once).
+constexpr auto kReaderMatchWait = std::chrono::seconds(10);
+/// Writers of a client session unused this long are deleted (the process is likely gone).
+constexpr auto kIdleClientWriters = std::chrono::minutes(10);
 }  // namespace
+
+std::string RequestMeta::clientKey() const {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(session));
+  return client_id + "." + hex;
+}
 
 Occ4dServer::Occ4dServer(ServerConfig config) : config_(std::move(config)), map_(config_.map) {}
 
@@ -184,9 +200,13 @@ void Occ4dServer::dispatchLoop() {
         if (n <= 0) break;
         for (int i = 0; i < n; ++i) {
           if (!infos[i].valid_data) continue;
-          Job job = ep.spec.prepare(samples[i]);
-          if (!job) continue;
-          (ep.spec.heavy ? plan_pool_ : query_pool_)->push(std::move(job));
+          try {
+            dispatchOne(e, samples[i], infos[i]);
+          } catch (const std::exception& ex) {
+            // Nothing may end the dispatch thread: count it and take the next request.
+            ++stats_.worker_failures;
+            spdlog::error("{}: dispatching a request failed: {}", ep.spec.request_topic, ex.what());
+          }
         }
         dds_return_loan(ep.request_reader, samples, n);
       }
@@ -195,10 +215,87 @@ void Occ4dServer::dispatchLoop() {
   dds_delete(waitset);
 }
 
-dds_entity_t Occ4dServer::replyWriter(size_t endpoint, const std::string& client_id) {
+void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_info_t& info) {
+  Endpoint& ep = endpoints_[e];
+  // Every request type starts with its RequestHeader.
+  const auto& header = *static_cast<const occ4d_msgs_RequestHeader*>(sample);
+  RequestIdentity who;
+  const RequestVerdict id_ok = decodeIdentity(header, &who);
+  if (!id_ok) {
+    // No partition can carry a reply to this id: count it and say so (rate-limited).
+    if (stats_.bad_client_ids.fetch_add(1) % 1000 == 0)
+      spdlog::warn("dropped a {} request: {} (not answered: the client id names no reply partition)",
+                   ep.spec.request_topic, id_ok.error);
+    return;
+  }
+  RequestMeta meta;
+  meta.client_id = std::move(who.client_id);
+  meta.session = who.session;
+  meta.seq = who.seq;
+  meta.nonce = who.nonce;
+  meta.participant = participantOf(ep.request_reader, info.publication_handle);
+  bool matched = false;
+  replyWriter(e, meta, &matched);  // start matching now, while the job waits in its queue
+  Job job;
+  try {
+    job = ep.spec.prepare(sample, meta);
+  } catch (const std::exception& ex) {
+    ++stats_.worker_failures;
+    spdlog::error("{} request {} of '{}' failed while decoded: {}", ep.spec.request_topic, meta.seq,
+                  meta.client_id, ex.what());
+    replyError(e, meta, 2, std::string("server error: ") + ex.what());
+    return;
+  }
+  if (!job) return;
+  // A failure that escapes the job is counted and still answered.
+  auto guarded = [this, e, meta, job = std::move(job)]() {
+    if (!running_) {
+      // SIGTERM: queued work is answered at once instead of run (the server stops promptly).
+      replyError(e, meta, 2, "server is shutting down; the request was not run");
+      return;
+    }
+    try {
+      job();
+    } catch (const std::exception& ex) {
+      ++stats_.worker_failures;
+      spdlog::error("{} request {} of '{}' failed: {}", endpoints_[e].spec.request_topic, meta.seq,
+                    meta.client_id, ex.what());
+      replyError(e, meta, 2, std::string("server error: ") + ex.what());
+    } catch (...) {
+      ++stats_.worker_failures;
+      replyError(e, meta, 2, "server error: unknown exception");
+    }
+  };
+  (ep.spec.heavy ? plan_pool_ : query_pool_)->push(std::move(guarded));
+}
+
+uint64_t Occ4dServer::participantOf(dds_entity_t reader, dds_instance_handle_t publication) {
+  auto it = participant_of_writer_.find(publication);
+  if (it != participant_of_writer_.end()) return it->second;
+  uint64_t participant = 0;
+  if (dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(reader, publication)) {
+    participant = ep->participant_instance_handle;
+    dds_builtintopic_free_endpoint(ep);
+  }
+  if (participant_of_writer_.size() > 65536) participant_of_writer_.clear();  // writers come and go
+  if (participant != 0) participant_of_writer_[publication] = participant;
+  return participant;
+}
+
+dds_entity_t Occ4dServer::replyWriter(size_t endpoint, const RequestMeta& meta, bool* matched) {
   std::lock_guard lock(writers_mutex_);
-  auto it = client_writers_.find(client_id);
+  const std::string key = meta.clientKey();
+  auto it = client_writers_.find(key);
   if (it == client_writers_.end()) {
+    const auto now = std::chrono::steady_clock::now();
+    for (auto c = client_writers_.begin(); c != client_writers_.end();) {
+      if (now - c->second.last_use > kIdleClientWriters) {
+        dds_delete(c->second.publisher);
+        c = client_writers_.erase(c);
+      } else {
+        ++c;
+      }
+    }
     if (client_writers_.size() >= kMaxClientWriters) {
       auto oldest = client_writers_.begin();
       for (auto c = client_writers_.begin(); c != client_writers_.end(); ++c)
@@ -208,28 +305,89 @@ dds_entity_t Occ4dServer::replyWriter(size_t endpoint, const std::string& client
     }
     ClientWriters cw;
     dds_qos_t* pqos = dds_create_qos();
-    const std::string partition = transport::replyPartition(client_id);
+    const std::string partition = transport::replyPartition(meta.client_id, meta.session);
     const char* parts[] = {partition.c_str()};
     dds_qset_partition(pqos, 1, parts);
     cw.publisher = dds_create_publisher(participant_, pqos, nullptr);
     dds_delete_qos(pqos);
-    cw.writers.assign(endpoints_.size(), 0);
-    it = client_writers_.emplace(client_id, std::move(cw)).first;
+    // Every endpoint's writer at once: they all match the client's readers in parallel from its
+    // first request on, so a later first request on another endpoint need not wait.
+    dds_qos_t* wqos = transport::makeQos(transport::Stream::kReplies);
+    for (const Endpoint& ep : endpoints_)
+      cw.writers.push_back(dds_create_writer(cw.publisher, ep.reply_topic, wqos, nullptr));
+    dds_delete_qos(wqos);
+    cw.matched.assign(endpoints_.size(), 0);
+    it = client_writers_.emplace(key, std::move(cw)).first;
   }
   ClientWriters& cw = it->second;
   cw.last_use = std::chrono::steady_clock::now();
-  if (cw.writers[endpoint] == 0) {
-    dds_qos_t* wqos = transport::makeQos(transport::Stream::kReplies);
-    cw.writers[endpoint] = dds_create_writer(cw.publisher, endpoints_[endpoint].reply_topic, wqos, nullptr);
-    dds_delete_qos(wqos);
-  }
+  *matched = cw.matched[endpoint] != 0;
   return cw.writers[endpoint];
 }
 
-void Occ4dServer::reply(size_t endpoint, const std::string& client_id, const void* reply_sample) {
-  const dds_entity_t writer = replyWriter(endpoint, client_id);
+bool Occ4dServer::waitForReader(dds_entity_t writer, uint64_t participant) {
+  const auto deadline = std::chrono::steady_clock::now() + kReaderMatchWait;
+  std::vector<dds_instance_handle_t> handles(64);
+  for (;;) {
+    dds_publication_matched_status_t st{};
+    if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0) {
+      if (participant == 0) return true;
+      const dds_return_t n = dds_get_matched_subscriptions(writer, handles.data(), handles.size());
+      for (dds_return_t i = 0; i < n && size_t(i) < handles.size(); ++i)
+        if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(writer, handles[size_t(i)])) {
+          const bool theirs = ep->participant_instance_handle == participant;
+          dds_builtintopic_free_endpoint(ep);
+          if (theirs) return true;
+        }
+    }
+    if (std::chrono::steady_clock::now() >= deadline || !running_) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+}
+
+void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample) {
+  bool matched = false;
+  const dds_entity_t writer = replyWriter(endpoint, meta, &matched);
+  if (writer < 0) {
+    spdlog::warn("no reply writer for '{}' on {}: {}", meta.client_id, endpoints_[endpoint].spec.reply_topic,
+                 dds_strretcode(writer));
+    return;
+  }
+  if (!matched) {
+    if (waitForReader(writer, meta.participant)) {
+      std::lock_guard lock(writers_mutex_);
+      auto it = client_writers_.find(meta.clientKey());
+      if (it != client_writers_.end()) it->second.matched[endpoint] = 1;
+    } else {
+      spdlog::warn("reply {} to '{}' on {}: the client's reader did not match within {} s (client gone?)",
+                   meta.seq, meta.client_id, endpoints_[endpoint].spec.reply_topic,
+                   std::chrono::duration_cast<std::chrono::seconds>(kReaderMatchWait).count());
+    }
+  }
   const dds_return_t rc = dds_write(writer, reply_sample);
-  if (rc < 0) spdlog::warn("reply to '{}' on {} failed: {}", client_id, endpoints_[endpoint].spec.reply_topic, dds_strretcode(rc));
+  if (rc < 0)
+    spdlog::warn("reply to '{}' on {} failed: {}", meta.client_id, endpoints_[endpoint].spec.reply_topic,
+                 dds_strretcode(rc));
+}
+
+void Occ4dServer::replyError(size_t endpoint, const RequestMeta& meta, int32_t status,
+                             const std::string& error) {
+  // Every reply type starts with its ReplyHeader; a zeroed sample is valid (null strings are
+  // written as empty ones, empty sequences have no buffer).
+  const dds_topic_descriptor_t* desc = endpoints_[endpoint].spec.reply_desc;
+  std::vector<std::max_align_t> storage(
+      (desc->m_size + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t) + 1);
+  std::memset(storage.data(), 0, storage.size() * sizeof(std::max_align_t));
+  auto* header = reinterpret_cast<occ4d_msgs_ReplyHeader*>(storage.data());
+  header->client_id = const_cast<char*>(meta.client_id.c_str());
+  header->session = meta.session;
+  header->seq = meta.seq;
+  header->nonce = meta.nonce;
+  header->status = status;
+  header->error = const_cast<char*>(error.c_str());
+  header->server_time_us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - meta.received).count();
+  reply(endpoint, meta, storage.data());
 }
 
 }  // namespace occ4d::server

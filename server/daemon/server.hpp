@@ -24,18 +24,37 @@
 
 namespace occ4d::server {
 
+/// The sender of a request, kept until its reply is written. The dispatch thread fills it from the
+/// request header (validated: requests with a bad client id are counted and dropped, they have
+/// no partition to be answered in) and the DDS sample info.
+struct RequestMeta {
+  std::string client_id;
+  uint64_t session = 0;
+  uint64_t seq = 0;
+  uint64_t nonce = 0;
+  /// DDS instance handle of the participant that wrote the request (0 = unknown): cancels are
+  /// honoured only from it, and the first reply waits until its reader matched.
+  uint64_t participant = 0;
+  std::chrono::steady_clock::time_point received = std::chrono::steady_clock::now();
+  std::shared_ptr<RequestControl> control;  ///< planning requests: lets the client cancel
+  /// "<client_id>.<session>": what reply writers and the cancel book know a client process by.
+  std::string clientKey() const;
+};
+
 class Occ4dServer {
  public:
   using Job = std::function<void()>;
 
   /// A request/reply pair of topics. `prepare` runs on the dispatch thread with the DDS sample
-  /// (valid only during the call): it copies what it needs and returns the job that answers.
+  /// (valid only during the call) and its sender: it decodes and validates the request
+  /// (request_validation.hpp), copies what it needs and returns the job that answers. The job
+  /// replies itself; if prepare or the job throws, the server answers "server error" for it.
   struct EndpointSpec {
     std::string request_topic;
     const dds_topic_descriptor_t* request_desc = nullptr;
     std::string reply_topic;
     const dds_topic_descriptor_t* reply_desc = nullptr;
-    std::function<Job(const void* request_sample)> prepare;
+    std::function<Job(const void* request_sample, const RequestMeta& meta)> prepare;
     bool heavy = false;  ///< runs on the planning pool
   };
 
@@ -47,8 +66,10 @@ class Occ4dServer {
   void stop();
 
   size_t addEndpoint(EndpointSpec spec);  ///< before start()
-  /// Publishes `reply_sample` (of the endpoint's reply type) to `client_id` only.
-  void reply(size_t endpoint, const std::string& client_id, const void* reply_sample);
+  /// Publishes `reply_sample` (of the endpoint's reply type) to the sender of `meta` only.
+  void reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample);
+  /// A reply with header only (every other field empty): for failures that escaped a job.
+  void replyError(size_t endpoint, const RequestMeta& meta, int32_t status, const std::string& error);
 
   /// Validates and fuses a frame; returns kNone or why it was refused (also counted and logged).
   Validation ingestForecast(const ForecastFrame& frame);
@@ -76,13 +97,22 @@ class Occ4dServer {
   };
   struct ClientWriters {
     dds_entity_t publisher = 0;
-    std::vector<dds_entity_t> writers;  // per endpoint, created on first use
+    std::vector<dds_entity_t> writers;  // per endpoint, created on the client's first request
+    std::vector<char> matched;          // per endpoint: its writer has matched the client's reader
     std::chrono::steady_clock::time_point last_use;
   };
 
   void ingestLoop();
   void dispatchLoop();
-  dds_entity_t replyWriter(size_t endpoint, const std::string& client_id);
+  /// Decodes one request sample and queues its job (dispatch thread).
+  void dispatchOne(size_t endpoint, const void* sample, const dds_sample_info_t& info);
+  /// The writer of `endpoint` into the sender's partition (created on first use; created early by
+  /// the dispatch thread so that matching runs while the job is queued).
+  dds_entity_t replyWriter(size_t endpoint, const RequestMeta& meta, bool* matched);
+  /// Waits (bounded) until `writer` has matched a reader of `participant` (replies are volatile:
+  /// one written before the match would be lost).
+  bool waitForReader(dds_entity_t writer, uint64_t participant);
+  uint64_t participantOf(dds_entity_t reader, dds_instance_handle_t publication);
 
   ServerConfig config_;
   TimeLayeredMap map_;
@@ -98,6 +128,7 @@ class Occ4dServer {
   std::map<std::string, ClientWriters> client_writers_;
   std::mutex source_mutex_;
   std::map<std::string, double> last_stamp_of_source_;
+  std::map<dds_instance_handle_t, uint64_t> participant_of_writer_;  // dispatch thread only
   CancelBook cancels_;  // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;

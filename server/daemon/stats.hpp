@@ -40,6 +40,12 @@ struct ServerStats {
   std::atomic<uint64_t> cancelled_queued{0};
   std::atomic<uint64_t> cancelled_running{0};
   std::array<std::atomic<uint64_t>, size_t(RejectReason::kCount)> rejected{};
+  // Request robustness (server/daemon/request_validation.hpp): requests dropped for a client id
+  // that cannot name a reply partition, jobs whose exception escaped (answered "server error"),
+  // cancels refused because they came from another participant than the request.
+  std::atomic<uint64_t> bad_client_ids{0};
+  std::atomic<uint64_t> worker_failures{0};
+  std::atomic<uint64_t> cancels_refused{0};
   LatencyWindow fuse_ms;
   LatencyWindow forecast_ms;
   LatencyWindow query_ms;  ///< server-side handling time of occupancy/box/flow requests

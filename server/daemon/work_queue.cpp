@@ -56,7 +56,11 @@ void WorkQueue::run(int nice) {
       job();
     } catch (const std::exception& e) {
       // A job must never take the server down; the failure is logged and the worker goes on.
+      ++failures_;
       spdlog::error("{} worker: job failed: {}", name_, e.what());
+    } catch (...) {
+      ++failures_;
+      spdlog::error("{} worker: job failed with an unknown exception", name_);
     }
   }
 }

@@ -2,6 +2,7 @@
 // A fixed pool of worker threads taking jobs from one queue. Planning gets its own pool so that
 // long plans never hold up occupancy queries.
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <functional>
@@ -22,9 +23,12 @@ class WorkQueue {
   WorkQueue& operator=(const WorkQueue&) = delete;
 
   void push(Job job);
-  /// Finishes queued jobs, then joins the threads.
+  /// Runs the queued jobs (the server's jobs answer "shutting down" at once when it stops), then
+  /// joins the threads.
   void stop();
   size_t pending() const;
+  /// Jobs whose exception escaped them (each is logged; the worker goes on).
+  uint64_t failures() const { return failures_.load(); }
 
  private:
   void run(int nice);
@@ -33,6 +37,7 @@ class WorkQueue {
   std::condition_variable cv_;
   std::deque<Job> jobs_;
   bool stopping_ = false;
+  std::atomic<uint64_t> failures_{0};
   std::vector<std::thread> threads_;
 };
 

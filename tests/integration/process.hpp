@@ -75,6 +75,7 @@ class ChildProcess {
   }
 
   void signal(int sig) { kill(pid_, sig); }
+  int pid() const { return int(pid_); }
   const std::string& output() const { return output_; }
 
  private:

@@ -52,3 +52,18 @@ TEST(CancelBook, CancelThatOvertakesItsRequestStillDropsIt) {
   auto again = book.track("alice", 3);
   EXPECT_FALSE(again->cancelled());
 }
+
+// A cancel naming another client's request from another DDS participant is refused: a client id
+// is not a credential (anyone can write it), the writing participant is known to the server.
+TEST(CancelBook, CancelFromAnotherParticipantIsRefused) {
+  CancelBook book;
+  auto request = book.track("alice.0000000000000001", 5, /*participant=*/11);
+  EXPECT_EQ(book.cancel("alice.0000000000000001", 5, /*participant=*/22), CancelOutcome::kRefused);
+  EXPECT_FALSE(request->cancelled());
+  EXPECT_EQ(book.cancel("alice.0000000000000001", 5, /*participant=*/11), CancelOutcome::kDropped);
+  EXPECT_TRUE(request->cancelled());
+  // An early cancel from a stranger does not pre-cancel the request when it arrives.
+  EXPECT_EQ(book.cancel("alice.0000000000000001", 6, 22), CancelOutcome::kNotFound);
+  auto late = book.track("alice.0000000000000001", 6, 11);
+  EXPECT_FALSE(late->cancelled());
+}

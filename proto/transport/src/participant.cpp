@@ -1,7 +1,12 @@
 #include "occ4d/transport/participant.hpp"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
+#include <cctype>
+#include <cstdio>
 #include <cstdlib>
 #include <random>
 #include <sstream>
@@ -18,7 +23,8 @@ std::string builtinConfigXml() {
   </General>
   <Discovery>
     <ParticipantIndex>auto</ParticipantIndex>
-    <MaxAutoParticipantIndex>160</MaxAutoParticipantIndex>
+    <MaxAutoParticipantIndex>)" +
+         std::to_string(kMaxAutoParticipantIndex) + R"(</MaxAutoParticipantIndex>
     <Peers><Peer address="127.0.0.1"/></Peers>
   </Discovery>
   <Internal>
@@ -27,13 +33,53 @@ std::string builtinConfigXml() {
 </Domain></CycloneDDS>)";
 }
 
+namespace {
+
+/// True if every participant index of the built-in config is taken on this host: each index
+/// holds the unicast discovery port 7400 + 250 * domain + 10 + 2 * index (RTPS port mapping).
+bool participantIndicesExhausted(int domain_id) {
+  for (int index = 0; index <= kMaxAutoParticipantIndex; ++index) {
+    const int port = 7400 + 250 * domain_id + 10 + 2 * index;
+    if (port > 65535) return false;
+    const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    if (fd < 0) return false;
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(uint16_t(port));
+    a.sin_addr.s_addr = htonl(INADDR_ANY);
+    const bool free_port = ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    ::close(fd);
+    if (free_port) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::string participantLimitAdvice(int domain_id) {
+  return "all " + std::to_string(kMaxAutoParticipantIndex + 1) + " DDS participant indices of domain " +
+         std::to_string(domain_id) +
+         " are taken on this host (occ4d's built-in Cyclone config admits that many participants per domain "
+         "and "
+         "host: every occ4d process, client, publisher or server, takes one). Stop idle client processes "
+         "(several Clients in one process share one index), "
+         "use another --domain, or set CYCLONEDDS_URI to a Cyclone config with a larger "
+         "Discovery/MaxAutoParticipantIndex";
+}
+
 dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (builtin_config && !(uri && *uri)) {
     const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml().c_str());
     // PRECONDITION_NOT_MET: this process already created the domain (server and client in one process).
     if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
-      if (error) *error = std::string("cannot create DDS domain: ") + dds_strretcode(domain);
+      if (error) {
+        // Cyclone logs its reason but returns only "Error": find the usual one ourselves.
+        *error = "cannot create DDS domain " + std::to_string(domain_id) + ": " +
+                 (participantIndicesExhausted(domain_id)
+                      ? participantLimitAdvice(domain_id)
+                      : std::string(dds_strretcode(domain)) + " (Cyclone's log above names the cause)");
+      }
       return domain;
     }
   }
@@ -54,21 +100,62 @@ dds_qos_t* makeQos(Stream stream) {
       dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 256);
       break;
     case Stream::kReplies:
-      // Transient-local: a reply written before the server's new per-client writer matched the
-      // client's reader still reaches it when the match completes.
-      dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
+      // Volatile: the server keeps no reply once its reader acknowledged it (no history for a
+      // later reader in the same partition, no streamed export held in memory). The server waits
+      // for the client's reader to match a new per-client writer before its first reply.
+      dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
       dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 64);
       break;
   }
   return qos;
 }
 
+std::string replyPartition(const std::string& client_id, uint64_t session) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(session));
+  return "occ4d.client." + client_id + "." + hex;
+}
+
+bool isValidClientId(std::string_view id, std::string* why) {
+  auto fail = [&](std::string w) {
+    if (why) *why = std::move(w);
+    return false;
+  };
+  if (id.empty()) return fail("client id is empty");
+  if (id.size() > kMaxClientIdLength)
+    return fail("client id is " + std::to_string(id.size()) + " characters long; at most " +
+                std::to_string(kMaxClientIdLength));
+  for (size_t i = 0; i < id.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(id[i]);
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
+                    c == '_' || c == '-';
+    if (!ok) {
+      const std::string shown =
+          (c >= 0x21 && c < 0x7f) ? std::string("'") + char(c) + "'" : "byte " + std::to_string(int(c));
+      return fail("client id has " + shown + " at position " + std::to_string(i) +
+                  "; use only letters, digits, '.', '_' and '-' (no partition wildcards * ? [ ], no path "
+                  "separators)");
+    }
+  }
+  if (id.front() == '.') return fail("client id must not start with '.'");
+  if (id.find("..") != std::string_view::npos) return fail("client id must not contain '..'");
+  return true;
+}
+
+uint64_t randomU64() {
+  static thread_local std::random_device rd;
+  return uint64_t(rd()) << 32 | rd();
+}
+
 std::string makeClientId() {
   char host[64] = {0};
   gethostname(host, sizeof(host) - 1);
-  std::random_device rd;
+  std::string h;
+  for (const char* c = host; *c && h.size() < 48; ++c)
+    h += (std::isalnum(static_cast<unsigned char>(*c)) || *c == '-' || *c == '_') ? *c : '-';
+  if (h.empty()) h = "host";
   std::ostringstream id;
-  id << host << "-" << getpid() << "-" << std::hex << (uint64_t(rd()) << 32 | rd());
+  id << h << "-" << getpid() << "-" << std::hex << randomU64();
   return id.str();
 }
 

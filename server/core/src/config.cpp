@@ -122,6 +122,32 @@ std::vector<ConfigKey> makeKeys() {
                       [](ServerConfig& c) -> std::string& { return c.dashboard_bind; })));
   k.push_back(key("dashboard.port", "dashboard TCP port",
                   I([](ServerConfig& c) -> int& { return c.dashboard_port; })));
+  // ---- request bounds (server/daemon/request_validation.hpp)
+  using U = std::function<uint32_t&(ServerConfig&)>;
+  k.push_back(key("requests.max_points", "points of one occupancy or flow request",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.max_points; })));
+  k.push_back(key("requests.max_flow_point_seconds",
+                  "flow requests: points x follow_dt at most this (following a point costs time per second)",
+                  F([](ServerConfig& c) -> double& { return c.requests.max_flow_point_seconds; })));
+  k.push_back(key("requests.max_box_voxels", "box requests: max_voxels at most this",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.max_box_voxels; })));
+  k.push_back(key("requests.max_trajectories", "check requests: trajectories per request",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.max_trajectories; })));
+  k.push_back(key("requests.max_check_waypoints", "check requests: waypoints of all trajectories together",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.max_check_waypoints; })));
+  k.push_back(key("requests.max_horizon_steps", "plan and rollout requests: horizon_steps at most this",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.max_horizon_steps; })));
+  k.push_back(key("requests.max_rollout_steps", "rollout requests: steps at most this",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.max_rollout_steps; })));
+  k.push_back(key("requests.max_top_k", "plan requests: top_k alternatives at most this",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.max_top_k; })));
+  k.push_back(key("requests.max_render_pixels", "render requests: pixels of all frames of one image",
+                  F([](ServerConfig& c) -> double& { return c.requests.max_render_pixels; })));
+  k.push_back(key("requests.export_max_disk_mb",
+                  "exports are refused when export_dir would exceed this many MB (0 = no bound)",
+                  F([](ServerConfig& c) -> double& { return c.requests.export_max_disk_mb; })));
+  k.push_back(key("requests.max_stream_mb", "streamed export and render bytes of one reply (MB)",
+                  F([](ServerConfig& c) -> double& { return c.requests.max_stream_mb; })));
   return k;
 }
 
@@ -171,6 +197,17 @@ bool ServerConfig::isValid(std::string* error) const {
   if (dashboard_port < 1 || dashboard_port > 65535) why << "dashboard.port must be in 1..65535; ";
   if (auto_export_period_s < 0) why << "auto_export_period_s must be >= 0; ";
   if (export_dir.empty()) why << "export_dir must not be empty; ";
+  if (requests.max_points < 1) why << "requests.max_points must be >= 1; ";
+  if (!(requests.max_flow_point_seconds >= 0)) why << "requests.max_flow_point_seconds must be >= 0; ";
+  if (requests.max_box_voxels < 1) why << "requests.max_box_voxels must be >= 1; ";
+  if (requests.max_trajectories < 1 || requests.max_check_waypoints < 2)
+    why << "requests.max_trajectories must be >= 1 and requests.max_check_waypoints >= 2; ";
+  if (requests.max_horizon_steps < 1 || requests.max_rollout_steps < 1)
+    why << "requests.max_horizon_steps and requests.max_rollout_steps must be >= 1; ";
+  if (!(requests.max_render_pixels >= 256)) why << "requests.max_render_pixels must be >= 256; ";
+  if (!(requests.export_max_disk_mb >= 0)) why << "requests.export_max_disk_mb must be >= 0; ";
+  if (!(requests.max_stream_mb > 0 && requests.max_stream_mb <= 1024))
+    why << "requests.max_stream_mb must be in (0, 1024]; ";
   const std::string s = why.str();
   if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
   return s.empty();

@@ -20,7 +20,9 @@ struct Options {
   /// How long the constructor waits to discover a server; 0 = `timeout`. Set it when calls have
   /// short timeouts but discovery on a busy network takes longer.
   std::chrono::milliseconds connect_timeout{0};
-  std::string client_id;                     ///< empty = "<host>-<pid>-<random>"
+  /// empty = "<host>-<pid>-<random>"; else 1..128 of [A-Za-z0-9._-] (the constructor throws
+  /// Error(kBadRequest) otherwise). Two clients may share an id: each has its own random session.
+  std::string client_id;
   /// Use occ4d's built-in Cyclone DDS config (loopback only, room for many participants,
   /// large samples). Ignored when CYCLONEDDS_URI is set: then that config is used as is.
   bool builtin_config = true;
@@ -114,6 +116,14 @@ struct Status {
   double forecast_ms_last = 0.0;
   std::map<std::string, uint64_t> rejected;  ///< per reason
   std::vector<LayerInfo> layers;
+  // Request robustness: refused with a reason, dropped for a client id that names no reply
+  // partition, failed with an exception (answered "server error"), cancels from a stranger refused.
+  uint64_t requests_refused = 0;
+  uint64_t bad_client_ids = 0;
+  uint64_t worker_failures = 0;
+  uint64_t cancels_refused = 0;
+  uint32_t planning_queued = 0;   ///< plan / check / rollout requests waiting for a worker
+  uint32_t planning_running = 0;  ///< ... and running now
 };
 
 /// The ego for planning requests. speed < 0: the server takes it from its newest frame poses.

@@ -1,13 +1,17 @@
 #pragma once
 // Joining an occ4d DDS domain, and the QoS and names every occ4d endpoint agrees on.
 //
-// Cyclone DDS 0.10 has no request/reply API: requests carry (client_id, seq), and each client
-// reads replies in its own partition "occ4d.client.<client_id>", into which the server publishes
-// only that client's replies. So a reply is delivered to its sender alone, by the middleware.
+// Cyclone DDS 0.10 has no request/reply API: requests carry (client_id, session, seq, nonce), and
+// each client reads replies in its own partition "occ4d.client.<client_id>.<session>", into which
+// the server publishes only that client's replies, on volatile writers (no reply history is kept
+// for a later reader). So a reply is delivered to its sender alone, by the middleware; the
+// client still checks session, seq, nonce and the replying participant (README "Isolation").
 
 #include <dds/dds.h>
 
+#include <cstdint>
 #include <string>
+#include <string_view>
 
 namespace occ4d::transport {
 
@@ -30,12 +34,22 @@ inline constexpr const char* kRolloutReplyTopic = "occ4d_rollout_reply";
 inline constexpr const char* kCancelRequestTopic = "occ4d_cancel_request";
 inline constexpr const char* kCancelReplyTopic = "occ4d_cancel_reply";
 
-inline std::string replyPartition(const std::string& client_id) { return "occ4d.client." + client_id; }
+/// The reply partition of one client process: its id and its random session (16 hex digits).
+std::string replyPartition(const std::string& client_id, uint64_t session);
+
+/// Client ids become part of a partition name: 1..128 of [A-Za-z0-9._-], not starting with '.',
+/// no "..". So no partition wildcards (* ? [ ]), no path separators. False and why otherwise.
+inline constexpr size_t kMaxClientIdLength = 128;
+bool isValidClientId(std::string_view id, std::string* why);
 
 /// occ4d's built-in Cyclone DDS configuration: loopback only, unicast discovery with room for
 /// many processes on one host (the default MaxAutoParticipantIndex admits only ~9), and
 /// messages/fragments large enough for multi-megabyte frames.
 std::string builtinConfigXml();
+/// Participants per domain and host the built-in config admits (indices 0..this).
+inline constexpr int kMaxAutoParticipantIndex = 160;
+/// What to change when every participant index is taken (the 162nd participant's error).
+std::string participantLimitAdvice(int domain_id);
 
 /// A participant on `domain_id`. With builtin_config (and CYCLONEDDS_URI unset) the domain is
 /// created with builtinConfigXml(); otherwise Cyclone's own configuration rules apply.
@@ -46,7 +60,9 @@ enum class Stream { kFrames, kRequests, kReplies };
 /// QoS for each kind of endpoint; caller owns the result (dds_delete_qos).
 dds_qos_t* makeQos(Stream stream);
 
-/// A fresh client id: "<host>-<pid>-<random hex>".
+/// A fresh client id: "<host>-<pid>-<random hex>" (host trimmed to valid characters).
 std::string makeClientId();
+/// 64 random bits (std::random_device), for sessions and request nonces.
+uint64_t randomU64();
 
 }  // namespace occ4d::transport

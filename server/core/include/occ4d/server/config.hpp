@@ -3,6 +3,7 @@
 // YAML loading, `--set key=value` overrides, `--print-config` and the README's config reference
 // all come (a test checks the README against the table).
 
+#include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
@@ -11,6 +12,22 @@
 #include "occ4d/server/time_layered_map.hpp"
 
 namespace occ4d::server {
+
+/// Bounds of one request, checked before any work or allocation (server/daemon/request_validation.hpp;
+/// the README's request table). Keys requests.*.
+struct RequestLimits {
+  uint32_t max_points = 100000;           ///< points of one occupancy or flow request
+  double max_flow_point_seconds = 20000;  ///< flow: points x follow_dt (each point is followed that long)
+  uint32_t max_box_voxels = 2000000;      ///< box: max_voxels
+  uint32_t max_trajectories = 64;         ///< check: trajectories
+  uint32_t max_check_waypoints = 4096;    ///< check: waypoints of all trajectories together
+  uint32_t max_horizon_steps = 12;        ///< plan, rollout: future layers a plan looks at
+  uint32_t max_rollout_steps = 20;        ///< rollout: steps
+  uint32_t max_top_k = 64;                ///< plan: alternatives returned
+  double max_render_pixels = 70e6;   ///< render: pixels of all frames of one image (one 8192 px BEV fits)
+  double export_max_disk_mb = 2048;  ///< export: total size of export_dir after a request (0 = unbounded)
+  double max_stream_mb = 64;         ///< streamed export / render bytes of one reply
+};
 
 struct ServerConfig {
   int domain_id = 0;                 ///< DDS domain
@@ -42,6 +59,9 @@ struct ServerConfig {
   bool dashboard_enabled = false;
   std::string dashboard_bind = "127.0.0.1";
   int dashboard_port = 8088;
+
+  // Request bounds (robustness; keys requests.*).
+  RequestLimits requests;
 
   bool isValid(std::string* error) const;
 };
