@@ -11,6 +11,7 @@ PACKAGES=(
   libcpp-httplib-dev
   python3-numpy
   chromium
+  python3-torch python3-onnx python3-pytest  # model/learned/: training, ONNX export, its tests
 )
 
 missing=()
