@@ -255,6 +255,22 @@ TEST(ImportCli, BadNpyIsNamed) {
   expectRefused(b, {"frame_07/boxes.npy", "box 1 has a size (w, l, h) that is not positive"});
 }
 
+TEST(ImportCli, FarAwayPointsAndHugeBoxesAreCountedNotFatal) {
+  Synthetic s("huge");
+  std::vector<float> pts(91 * 4, 1.0f);
+  pts[4 * 3] = 1e30f;       // far beyond any grid
+  pts[4 * 5 + 2] = -3e38f;  // near float's limit
+  writeNpy(s.root / "frame_03" / "points.npy", floats(pts, {91, 4}));
+  writeNpy(
+      s.root / "frame_03" / "boxes.npy",
+      floats({-5.f, 10.f, -1.84f, 1e20f, 4.6f, 1.6f, 0.f, 6.f, 3.f, -1.84f, 0.4f, 0.4f, 0.7f, 0.f}, {2, 7}));
+  int rc = 0;
+  const std::string out = s.import(&rc);
+  ASSERT_EQ(rc, 0) << out;
+  const json summary = json::parse(std::ifstream(s.root / "out" / "dataset.json"))["summary"];
+  EXPECT_GE(summary["points_outside_grid"].get<int>(), 2) << summary.dump();
+}
+
 TEST(ImportCli, TooFewFramesForTheWindowSaysWhatToChange) {
   Synthetic s("short");
   int rc = 0;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 
 #include "occ4d/import/raycast.hpp"
 #include "occ4d/model/classes.hpp"
@@ -23,6 +24,15 @@ Eigen::Vector3f toBoxLocal(const InputBox& b, const Eigen::Vector3f& p) {
   const Eigen::Vector3f d = p - b.bottom_centre;
   const float c = std::cos(b.yaw), s = std::sin(b.yaw);
   return {c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z()};
+}
+
+/// The cell holding p (grid frame), checked in double first: real inputs may hold points far
+/// outside any grid, and a float beyond int's range must never reach GridSpec::cellOf.
+std::optional<uint32_t> cellIndex(const GridSpec& g, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d lo = g.origin.cast<double>(), hi = g.maxCorner().cast<double>();
+  for (int k = 0; k < 3; ++k)
+    if (!(p[k] >= lo[k] && p[k] < hi[k])) return std::nullopt;  // also NaN
+  return g.indexOf(p.cast<float>());
 }
 
 /// Majority class of a run of (index, class) pairs; ties go to the lower class id.
@@ -125,7 +135,7 @@ Importer::Importer(const InputSequence& input, const ImportParams& params) : in_
         continue;
       }
       const Eigen::Vector3f& p = f.points[i];
-      if (!g.contains((T_gl * p.cast<double>()).cast<float>())) ++summary_.points_outside_grid;
+      if (!cellIndex(g, T_gl * p.cast<double>())) ++summary_.points_outside_grid;
       FramePoint fp{p, cls, -1};
       Eigen::Vector3f local;
       for (size_t b : order) {
@@ -193,7 +203,7 @@ std::vector<uint8_t> Importer::staticLabels(size_t ref) const {
   std::vector<std::pair<uint32_t, uint8_t>> hits;
   hits.reserve(static_world_.size());
   for (size_t i = 0; i < static_world_.size(); ++i)
-    if (auto idx = g.indexOf((T_rw * static_world_[i]).cast<float>())) hits.push_back({*idx, static_cls_[i]});
+    if (auto idx = cellIndex(g, T_rw * static_world_[i])) hits.push_back({*idx, static_cls_[i]});
   std::sort(hits.begin(), hits.end());
   std::vector<uint8_t> labels(size_t(g.numVoxels()), 0);
   for (size_t i = 0; i < hits.size();) {
@@ -228,8 +238,13 @@ sim::FrameData Importer::groundTruth(size_t k, size_t ref, const std::vector<uin
       lo = lo.cwiseMin(q);
       hi = hi.cwiseMax(q);
     }
-    const Eigen::Vector3i a = g.cellOf(lo.cast<float>()).cwiseMax(Eigen::Vector3i::Zero());
-    const Eigen::Vector3i e = g.cellOf(hi.cast<float>()).cwiseMin(g.dims - Eigen::Vector3i::Ones());
+    // The cells the box's bounding box covers, clamped to the grid in double (a huge box must not
+    // overflow a cell index).
+    const Eigen::Vector3d glo = g.origin.cast<double>(), ghi = g.maxCorner().cast<double>();
+    if ((hi.array() < glo.array()).any() || (lo.array() >= ghi.array()).any()) continue;
+    const Eigen::Vector3i a = g.cellOf(lo.cwiseMax(glo).cast<float>()).cwiseMax(Eigen::Vector3i::Zero());
+    const Eigen::Vector3i e =
+        g.cellOf(hi.cwiseMin(ghi).cast<float>()).cwiseMin(g.dims - Eigen::Vector3i::Ones());
     std::vector<uint32_t> cells;
     for (int ix = a.x(); ix <= e.x(); ++ix)
       for (int iy = a.y(); iy <= e.y(); ++iy)
@@ -240,7 +255,7 @@ sim::FrameData Importer::groundTruth(size_t k, size_t ref, const std::vector<uin
         }
     // Smaller than a voxel (a pedestrian on the coarse grid): the voxel holding its centre.
     if (cells.empty())
-      if (auto idx = g.indexOf(centre)) cells.push_back(*idx);
+      if (auto idx = cellIndex(g, centre.cast<double>())) cells.push_back(*idx);
     for (uint32_t idx : cells)
       f.movable.push_back({idx, box.cls, uint32_t(box.instance), prev - g.centerOfIndex(idx)});
     // Fine-grained: the instance's aggregated points, placed by this box.
@@ -250,7 +265,7 @@ sim::FrameData Importer::groundTruth(size_t k, size_t ref, const std::vector<uin
     std::vector<uint32_t> pts;
     for (const Eigen::Vector3f& lp : it->local_points) {
       if (!insideBox(box, lp, 1e-4f)) continue;  // aggregated from a box of another size
-      if (auto idx = g.indexOf((T_rb * lp.cast<double>()).cast<float>())) pts.push_back(*idx);
+      if (auto idx = cellIndex(g, T_rb * lp.cast<double>())) pts.push_back(*idx);
     }
     std::sort(pts.begin(), pts.end());
     pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
@@ -292,7 +307,7 @@ Importer::Observation Importer::observe(size_t k, size_t ref) const {
   for (const FramePoint& fp : frame_points_[k]) {
     const Eigen::Vector3d q = T_rl * fp.lidar.cast<double>();
     castRay(g, sensor, q, seen);
-    if (auto idx = g.indexOf(q.cast<float>())) hits.push_back({*idx, fp.cls, fp.box});
+    if (auto idx = cellIndex(g, q)) hits.push_back({*idx, fp.cls, fp.box});
   }
   std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) { return a.index < b.index; });
   const Eigen::Isometry3d T_rw = T_world_grid_[ref].inverse();
