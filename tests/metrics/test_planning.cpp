@@ -27,9 +27,9 @@ TEST(PlanningL2, NoAvgAndTemAvg) {
   ASSERT_TRUE(acc.add(straight(6, 0.1), straight(6), bev));
   ASSERT_TRUE(acc.add(straight(6, 0.2), straight(6), bev));
   const PlanningScores s = acc.scores();
-  EXPECT_NEAR(s.l2_noavg.at1, 0.30, 1e-12);   // step 2
-  EXPECT_NEAR(s.l2_noavg.at2, 0.60, 1e-12);   // step 4
-  EXPECT_NEAR(s.l2_noavg.at3, 0.90, 1e-12);   // step 6
+  EXPECT_NEAR(s.l2_noavg.at1, 0.30, 1e-12);  // step 2
+  EXPECT_NEAR(s.l2_noavg.at2, 0.60, 1e-12);  // step 4
+  EXPECT_NEAR(s.l2_noavg.at3, 0.90, 1e-12);  // step 6
   EXPECT_NEAR(s.l2_temavg.at1, (0.15 + 0.30) / 2, 1e-12);
   EXPECT_NEAR(s.l2_temavg.at2, (0.15 + 0.30 + 0.45 + 0.60) / 4, 1e-12);
   EXPECT_NEAR(s.l2_temavg.at3, 0.15 * 3.5, 1e-12);  // mean of 0.15 * (1..6)
@@ -53,11 +53,11 @@ TEST(PlanningL2, RejectsMismatchedLengths) {
 
 TEST(Footprint, RotatedByHeading) {
   BevOccupancy b = emptyBev();
-  occupy(b, 0.0, 1.5);  // 1.5 m to the left of the origin
-  const EgoFootprint fp;  // 4.084 x 1.85
-  EXPECT_FALSE(footprintCollides(b, {0.0, 0.0}, 0.0, fp));       // half width 0.925 < 1.5
-  EXPECT_TRUE(footprintCollides(b, {0.0, 0.0}, M_PI / 2, fp));   // half length 2.042 > 1.5
-  EXPECT_TRUE(footprintCollides(b, {0.0, 0.7}, 0.0, fp));        // 0.8 < 0.925
+  occupy(b, 0.0, 1.5);                                          // 1.5 m to the left of the origin
+  const EgoFootprint fp;                                        // 4.084 x 1.85
+  EXPECT_FALSE(footprintCollides(b, {0.0, 0.0}, 0.0, fp));      // half width 0.925 < 1.5
+  EXPECT_TRUE(footprintCollides(b, {0.0, 0.0}, M_PI / 2, fp));  // half length 2.042 > 1.5
+  EXPECT_TRUE(footprintCollides(b, {0.0, 0.7}, 0.0, fp));       // 0.8 < 0.925
   const auto yaw = trajectoryHeadings({{0.0, 1.0}, {0.0, 2.0}, {0.0, 2.0}});
   EXPECT_NEAR(yaw[0], M_PI / 2, 1e-12);
   EXPECT_NEAR(yaw[2], M_PI / 2, 1e-12);  // no motion keeps the heading
@@ -91,4 +91,34 @@ TEST(Collision, CountsPlannedHitsButNotStepsWhereTheGroundTruthCollides) {
   EXPECT_DOUBLE_EQ(s.collision_noavg.at2, 0.0);
   // BEV-Planner's rate: once collided, the sample stays collided.
   EXPECT_DOUBLE_EQ(s.collision_cumulative.at2, 0.5);
+}
+
+// ST-P3 / UniAD evaluate_single_coll: the box spans -H/2 + 0.5 .. H/2 + 0.5 along the heading.
+// An obstacle 2.3 m ahead of the waypoint is inside it (2.3 < 2.042 + 0.5), one 1.8 m behind is
+// not (1.8 > 2.042 - 0.5); a box centred on the waypoint gets both wrong.
+TEST(Footprint, CentreHalfAMetreAheadOfTheWaypointAlongTheHeading) {
+  const EgoFootprint fp;
+  EXPECT_DOUBLE_EQ(fp.centre_ahead, 0.5);
+  BevOccupancy ahead = emptyBev(), behind = emptyBev();
+  occupy(ahead, 2.5, 0.0);    // waypoint at (0.2, 0): 2.3 m ahead
+  occupy(behind, -1.5, 0.0);  // 1.7 m behind a waypoint at (0.2, 0)
+  EXPECT_TRUE(footprintCollides(ahead, {0.2, 0.0}, 0.0, fp));
+  EXPECT_FALSE(footprintCollides(behind, {0.2, 0.0}, 0.0, fp));
+  // Heading +90 degrees: "ahead" is +y.
+  BevOccupancy left = emptyBev();
+  occupy(left, 0.0, 2.5);
+  EXPECT_TRUE(footprintCollides(left, {0.0, 0.2}, M_PI / 2, fp));
+  EXPECT_FALSE(footprintCollides(left, {0.0, 0.2}, -M_PI / 2, fp));  // 2.3 m behind
+  const Eigen::Vector2d c = footprintCentre({1.0, 2.0}, M_PI / 2, fp);
+  EXPECT_NEAR(c.x(), 1.0, 1e-12);
+  EXPECT_NEAR(c.y(), 2.5, 1e-12);
+  // collisionsPerStep places the planned and the expert footprint the same way.
+  const Trajectory gt = {{1.0, 0.0}, {2.0, 0.0}};
+  std::vector<BevOccupancy> bev(2, emptyBev());
+  occupy(bev[1], 2.0, 5.0);
+  // Heading atan2(2.7, 1) ~ 69.7 deg: the obstacle is 2.16 m along it and 0.80 m beside it.
+  const Trajectory swerve = {{1.0, 0.0}, {2.0, 2.7}};
+  const StepCollisions coll = collisionsPerStep(swerve, gt, bev);
+  EXPECT_EQ(coll.collided[1], 1);
+  EXPECT_EQ(coll.excluded[1], 0);
 }

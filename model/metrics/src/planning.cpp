@@ -10,7 +10,8 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 }
 
-BevOccupancy BevOccupancy::empty(const Eigen::Vector2d& origin, const Eigen::Vector2d& resolution, int nx, int ny) {
+BevOccupancy BevOccupancy::empty(const Eigen::Vector2d& origin, const Eigen::Vector2d& resolution, int nx,
+                                 int ny) {
   BevOccupancy b;
   b.origin = origin;
   b.resolution = resolution;
@@ -21,8 +22,9 @@ BevOccupancy BevOccupancy::empty(const Eigen::Vector2d& origin, const Eigen::Vec
 }
 
 BevOccupancy bevFromVoxels(const GridSpec& grid, const std::vector<uint32_t>& indices) {
-  BevOccupancy b = BevOccupancy::empty(grid.origin.head<2>().cast<double>(), grid.voxel_size.head<2>().cast<double>(),
-                                       grid.dims.x(), grid.dims.y());
+  BevOccupancy b =
+      BevOccupancy::empty(grid.origin.head<2>().cast<double>(), grid.voxel_size.head<2>().cast<double>(),
+                          grid.dims.x(), grid.dims.y());
   for (uint32_t idx : indices) {
     if (int64_t(idx) >= grid.numVoxels()) continue;
     const Eigen::Vector3i c = grid.cellOfIndex(idx);
@@ -44,20 +46,29 @@ std::vector<double> trajectoryHeadings(const Trajectory& traj) {
   return yaw;
 }
 
-bool footprintCollides(const BevOccupancy& bev, const Eigen::Vector2d& centre, double yaw, const EgoFootprint& fp) {
+Eigen::Vector2d footprintCentre(const Eigen::Vector2d& waypoint, double yaw, const EgoFootprint& fp) {
+  return waypoint + fp.centre_ahead * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
+}
+
+bool footprintCollides(const BevOccupancy& bev, const Eigen::Vector2d& waypoint, double yaw,
+                       const EgoFootprint& fp) {
+  const Eigen::Vector2d centre = footprintCentre(waypoint, yaw, fp);
   const double c = std::cos(yaw), s = std::sin(yaw);
   const double hl = 0.5 * fp.length, hw = 0.5 * fp.width;
   // Bounding box of the rotated rectangle, then a cell-centre-inside test.
   const double ex = std::abs(c) * hl + std::abs(s) * hw;
   const double ey = std::abs(s) * hl + std::abs(c) * hw;
   const int x0 = std::max(0, int(std::floor((centre.x() - ex - bev.origin.x()) / bev.resolution.x())));
-  const int x1 = std::min(bev.nx - 1, int(std::floor((centre.x() + ex - bev.origin.x()) / bev.resolution.x())));
+  const int x1 =
+      std::min(bev.nx - 1, int(std::floor((centre.x() + ex - bev.origin.x()) / bev.resolution.x())));
   const int y0 = std::max(0, int(std::floor((centre.y() - ey - bev.origin.y()) / bev.resolution.y())));
-  const int y1 = std::min(bev.ny - 1, int(std::floor((centre.y() + ey - bev.origin.y()) / bev.resolution.y())));
+  const int y1 =
+      std::min(bev.ny - 1, int(std::floor((centre.y() + ey - bev.origin.y()) / bev.resolution.y())));
   for (int ix = x0; ix <= x1; ++ix)
     for (int iy = y0; iy <= y1; ++iy) {
       if (!bev.at(ix, iy)) continue;
-      const Eigen::Vector2d p = bev.origin + Eigen::Vector2d((ix + 0.5) * bev.resolution.x(), (iy + 0.5) * bev.resolution.y());
+      const Eigen::Vector2d p =
+          bev.origin + Eigen::Vector2d((ix + 0.5) * bev.resolution.x(), (iy + 0.5) * bev.resolution.y());
       const Eigen::Vector2d d = p - centre;
       const double lon = c * d.x() + s * d.y();
       const double lat = -s * d.x() + c * d.y();
@@ -72,8 +83,8 @@ std::vector<double> l2PerStep(const Trajectory& pred, const Trajectory& gt) {
   return e;
 }
 
-StepCollisions collisionsPerStep(const Trajectory& pred, const Trajectory& gt, const std::vector<BevOccupancy>& bev,
-                                 const EgoFootprint& fp) {
+StepCollisions collisionsPerStep(const Trajectory& pred, const Trajectory& gt,
+                                 const std::vector<BevOccupancy>& bev, const EgoFootprint& fp) {
   const size_t n = std::min({pred.size(), gt.size(), bev.size()});
   StepCollisions r;
   r.collided.assign(n, 0);
@@ -100,15 +111,17 @@ double HorizonValues::average() const {
   return n ? s / n : kNaN;
 }
 
-bool PlanningAccumulator::add(const Trajectory& pred, const Trajectory& gt, const std::vector<BevOccupancy>& bev,
-                              std::string* error) {
+bool PlanningAccumulator::add(const Trajectory& pred, const Trajectory& gt,
+                              const std::vector<BevOccupancy>& bev, std::string* error) {
   auto fail = [&](const std::string& m) {
     if (error) *error = m;
     return false;
   };
   if (pred.size() != gt.size() || bev.size() != gt.size())
-    return fail("planned trajectory, ground-truth trajectory and occupancy need one entry per future step (got " +
-                std::to_string(pred.size()) + ", " + std::to_string(gt.size()) + ", " + std::to_string(bev.size()) + ")");
+    return fail(
+        "planned trajectory, ground-truth trajectory and occupancy need one entry per future step (got " +
+        std::to_string(pred.size()) + ", " + std::to_string(gt.size()) + ", " + std::to_string(bev.size()) +
+        ")");
   if (gt.empty()) return fail("a trajectory needs at least one future step");
   if (samples_ == 0) {
     steps_ = gt.size();
@@ -139,7 +152,8 @@ PlanningScores PlanningAccumulator::scores() const {
   s.samples = samples_;
   s.excluded_steps = excluded_;
   if (samples_ == 0) {
-    for (HorizonValues* h : {&s.l2_noavg, &s.l2_temavg, &s.collision_noavg, &s.collision_temavg, &s.collision_cumulative})
+    for (HorizonValues* h :
+         {&s.l2_noavg, &s.l2_temavg, &s.collision_noavg, &s.collision_temavg, &s.collision_cumulative})
       *h = {kNaN, kNaN, kNaN};
     return s;
   }

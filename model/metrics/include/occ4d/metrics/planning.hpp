@@ -2,11 +2,18 @@
 // Open-loop planning metrics (Drive-OccWorld Table 4, appendix "Planning"; ST-P3 / UniAD code):
 //  - L2 (m) between planned and ground-truth waypoints at 1, 2, 3 s: NoAvg is the error at that
 //    step, TemAvg the mean of the errors of every step from 0.5 s up to that time;
-//  - collision rate: the ego footprint (4.084 m x 1.85 m, centred on the waypoint, rotated by the
-//    heading of the trajectory) overlapping ground-truth movable occupancy in BEV; a step where the
-//    ground-truth trajectory itself collides is not counted (ST-P3 evaluate_coll). The rate at a
-//    step is collisions / samples; NoAvg/TemAvg as for L2. The modified rate of BEV-Planner
-//    (appendix eq. 5: a collision at any step up to t) is reported as "cumulative".
+//  - collision rate: the ego footprint (4.084 m x 1.85 m, its centre 0.5 m ahead of the waypoint
+//    along the heading of the trajectory, rotated by that heading) overlapping ground-truth movable
+//    occupancy in BEV; a step where the ground-truth trajectory itself collides is not counted
+//    (ST-P3 evaluate_coll). The rate at a step is collisions / samples; NoAvg/TemAvg as for L2. The
+//    modified rate of BEV-Planner (appendix eq. 5: a collision at any step up to t) is reported as
+//    "cumulative".
+//
+// The 0.5 m is the public evaluation code's: ST-P3 and UniAD (planning_metrics.py,
+// evaluate_single_coll) draw the box from -H/2 + 0.5 to H/2 + 0.5 along the ego's forward axis,
+// Drive-OccWorld copies it, SparseDrive-style code shifts it 0.5 m along each waypoint's yaw. ST-P3
+// and UniAD do not rotate the box with the heading (it stays aligned with the present ego frame);
+// occ4d rotates it (as the yaw-aware code does), which is the same box for a straight trajectory.
 //
 // Trajectories are waypoints (x, y) in the ego frame of the present, one per future step.
 
@@ -38,16 +45,22 @@ struct BevOccupancy {
 BevOccupancy bevFromVoxels(const GridSpec& grid, const std::vector<uint32_t>& indices);
 
 struct EgoFootprint {
-  double length = 4.084;  ///< m, along the heading
-  double width = 1.85;    ///< m
+  double length = 4.084;      ///< m, along the heading
+  double width = 1.85;        ///< m
+  double centre_ahead = 0.5;  ///< m from the waypoint to the box centre, along the heading
 };
 
 /// Heading of each waypoint: direction from the previous waypoint (the origin for the first);
 /// a step shorter than 1 cm keeps the previous heading (0 at the start).
 std::vector<double> trajectoryHeadings(const Trajectory& traj);
 
-/// True if the footprint centred at `centre` with heading `yaw` covers an occupied cell centre.
-bool footprintCollides(const BevOccupancy& bev, const Eigen::Vector2d& centre, double yaw, const EgoFootprint& fp);
+/// Centre of the footprint of an ego at `waypoint` with heading `yaw`: centre_ahead along the heading.
+Eigen::Vector2d footprintCentre(const Eigen::Vector2d& waypoint, double yaw, const EgoFootprint& fp);
+
+/// True if the footprint of an ego at `waypoint` with heading `yaw` (its box centred at
+/// footprintCentre) covers an occupied cell centre.
+bool footprintCollides(const BevOccupancy& bev, const Eigen::Vector2d& waypoint, double yaw,
+                       const EgoFootprint& fp);
 
 /// Per-step L2 error; the trajectories must have the same length.
 std::vector<double> l2PerStep(const Trajectory& pred, const Trajectory& gt);
@@ -56,8 +69,8 @@ struct StepCollisions {
   std::vector<uint8_t> collided;  ///< the planned footprint hits occupancy (and is counted)
   std::vector<uint8_t> excluded;  ///< the ground-truth footprint itself collides: not counted
 };
-StepCollisions collisionsPerStep(const Trajectory& pred, const Trajectory& gt, const std::vector<BevOccupancy>& bev,
-                                 const EgoFootprint& fp = {});
+StepCollisions collisionsPerStep(const Trajectory& pred, const Trajectory& gt,
+                                 const std::vector<BevOccupancy>& bev, const EgoFootprint& fp = {});
 
 /// Metric at 1, 2, 3 s (NaN where the horizon is longer than the trajectories).
 struct HorizonValues {
