@@ -199,7 +199,11 @@ TEST_P(KinematicGrid, ObjectOccludedNowIsCarriedForwardNotDropped) {
   ASSERT_EQ(r.instances.size(), 1u);
   EXPECT_FALSE(r.instances[0].seen_at_present);
   const Eigen::Isometry3d T_ego0_world = history.back().T_world_ego.inverse();
-  for (uint32_t j = 0; j <= 4; ++j) {
+  // Step 0 is the present, which observed its whole grid and saw no car: no ghost there.
+  EXPECT_FALSE(test::meanOf(r.frame.steps[0].occupancy.voxels, grid(), [](const VoxelReport& v) {
+    return isMovableClass(v.cls);
+  })) << "a carried-forward object drawn where the present saw nothing";
+  for (uint32_t j = 1; j <= 4; ++j) {
     const auto mean = test::meanOf(r.frame.steps[j].occupancy.voxels, grid(), [](const VoxelReport& v) {
       return isMovableClass(v.cls) && v.probability >= 0.3f;
     });
@@ -212,6 +216,128 @@ TEST_P(KinematicGrid, ObjectOccludedNowIsCarriedForwardNotDropped) {
       if (isMovableClass(v.cls)) p_max = std::max(p_max, v.probability);
     EXPECT_LT(p_max, 0.95f) << "an unseen object is less certain";
   }
+}
+
+TEST_P(KinematicGrid, ObjectOccludedNowStaysAtThePresentWhereThePresentDidNotLook) {
+  // As above, but the present frame carries an observed-cell mask that leaves the car's cells
+  // unobserved (it is behind something): there step 0 keeps the carried-forward car.
+  auto history = test::makeHistory(grid(), 3, kDt, egoStraight, {Actor{arcCar, {2}}});
+  ObservedFrame& present = history.back();
+  const GridSpec& g = present.grid;
+  present.occupancy.observed_mask.assign(size_t((g.numVoxels() + 7) / 8), 0xff);
+  const Eigen::Vector3d c_now = present.T_world_ego.inverse() * arcCar(0.0).centre3();
+  for (int64_t i = 0; i < g.numVoxels(); ++i) {
+    const Eigen::Vector3f p = g.centerOfIndex(uint32_t(i));
+    if ((p.head<2>().cast<double>() - c_now.head<2>()).norm() < 4.0)
+      present.occupancy.observed_mask[size_t(i >> 3)] &= uint8_t(~(1u << (i & 7)));
+  }
+  KinematicForecaster fc;
+  ForecastResult r;
+  ASSERT_TRUE(fc.forecast(history, {}, Horizon{4, kDt}, grid(), r).ok());
+  const auto mean0 = test::meanOf(r.frame.steps[0].occupancy.voxels, grid(), [](const VoxelReport& v) {
+    return isMovableClass(v.cls) && v.probability >= 0.3f;
+  });
+  ASSERT_TRUE(mean0);
+  EXPECT_LT((*mean0 - c_now).head<2>().norm(), 1.0 + tol());
+}
+
+// A one-sided LiDAR view: only the voxels within `depth` m of the box face nearest the ego (the
+// face whose outward normal points most towards the ego's position).
+std::vector<VoxelReport> frontFace(const ObservedFrame& f, const Box& b, double depth) {
+  std::vector<VoxelReport> out;
+  const Eigen::Vector2d ego = f.T_world_ego.translation().head<2>();
+  const Eigen::Vector2d to_ego = Eigen::Rotation2Dd(-b.yaw) * (ego - b.centre_world);  // box frame
+  const bool along_x = std::abs(to_ego.x()) / b.size.x() >= std::abs(to_ego.y()) / b.size.y();
+  for (const VoxelReport& v : f.occupancy.voxels) {
+    if (!isMovableClass(v.cls)) {
+      out.push_back(v);
+      continue;
+    }
+    const Eigen::Vector2d p = (f.T_world_ego * f.grid.centerOfIndex(v.index).cast<double>()).head<2>();
+    const Eigen::Vector2d d = Eigen::Rotation2Dd(-b.yaw) * (p - b.centre_world);
+    const double face = along_x ? 0.5 * b.size.x() - std::copysign(1.0, to_ego.x()) * d.x()
+                                : 0.5 * b.size.y() - std::copysign(1.0, to_ego.y()) * d.y();
+    if (face <= depth) out.push_back(v);
+  }
+  return out;
+}
+
+// Issue 12: an oncoming car first seen in the history's first frame, whose flow there points at
+// its own (box) centre, seen from the front only. Its speed must come from the flow votes (box
+// centres), not from the mean of a one-sided view; the old time assignment halved it.
+TEST_P(KinematicGrid, FirstSightingOfAOneSidedOncomingCarGivesItsFullSpeed) {
+  auto oncoming = [](double t) {
+    Box b;
+    b.centre_world = {30.0 - 9.7 * t, 3.5};
+    b.yaw = M_PI;
+    return b;
+  };
+  auto history = test::makeHistory(grid(), 3, kDt, egoStraight, {});
+  for (int k = 0; k < 3; ++k) {
+    ObservedFrame& f = history[size_t(k)];
+    const double t = (k - 2) * kDt;
+    // First sighting at k = 0: flow to its own centre; later frames: to the centre a frame ago.
+    test::addBox(f, oncoming(t), k == 0 ? oncoming(t).centre3() : oncoming(t - kDt).centre3());
+    f.occupancy.voxels = frontFace(f, oncoming(t), 0.8);
+  }
+  KinematicForecaster fc;
+  ForecastResult r;
+  ASSERT_TRUE(fc.forecast(history, {}, Horizon{4, kDt}, grid(), r).ok());
+  ASSERT_EQ(r.instances.size(), 1u);
+  const Eigen::Vector2d v_true = (history.back().T_world_ego.linear().transpose() * Eigen::Vector3d(-9.7, 0, 0)).head<2>();
+  EXPECT_LT((r.instances[0].velocity_ego - v_true).norm(), 0.5) << r.instances[0].velocity_ego.transpose();
+  const Eigen::Vector3d c4 = history.back().T_world_ego.inverse() * oncoming(4 * kDt).centre3();
+  EXPECT_LT((r.instances[0].future_centres_ego[4] - c4).head<2>().norm(), 2 * tol());
+}
+
+// Issue 12: a parked truck at the grid's edge, first seen in the history's second frame (its
+// flow pointing at its own centre, which lies outside the grid), the ego driving towards it so
+// that more of it enters the grid each frame. The mean of its seen voxels moves; it does not.
+TEST_P(KinematicGrid, ParkedTruckCutOffByTheGridEdgeGetsNoMotion) {
+  const GridSpec g = grid();
+  const double edge_x = double(g.maxCorner().x());
+  auto parked = [edge_x](double) {
+    Box b;
+    b.cls = 10;  // truck
+    b.size = {10.0, 2.5, 3.0};
+    b.centre_world = {edge_x + 1.0, 6.0};  // world; the ego is at x = -2.5 and 0 when it sees it
+    return b;
+  };
+  const auto history = test::makeHistory(g, 3, kDt, egoStraight, {Actor{parked, {0}}});
+  // Seen twice, each time cut off differently.
+  size_t n1 = 0, n2 = 0;
+  for (const auto& v : history[1].occupancy.voxels) n1 += v.cls == 10;
+  for (const auto& v : history[2].occupancy.voxels) n2 += v.cls == 10;
+  ASSERT_GT(n1, 0u);
+  ASSERT_GT(n2, n1);
+  KinematicForecaster fc;
+  ForecastResult r;
+  ASSERT_TRUE(fc.forecast(history, {}, Horizon{4, kDt}, g, r).ok());
+  ASSERT_EQ(r.instances.size(), 1u);
+  EXPECT_LT(r.instances[0].velocity_ego.norm(), 0.3) << r.instances[0].velocity_ego.transpose();
+  // Its voxels stay where they are in the world: step 4's truck cells are step 0's.
+  std::vector<uint32_t> c0, c4;
+  for (const auto& v : r.frame.steps[0].occupancy.voxels) if (v.cls == 10 && v.probability >= 0.3f) c0.push_back(v.index);
+  for (const auto& v : r.frame.steps[4].occupancy.voxels) if (v.cls == 10 && v.probability >= 0.3f) c4.push_back(v.index);
+  EXPECT_GT(test::iou(c0, c4), 0.9);
+}
+
+// A parked car seen twice, first whole, then only one side (an occluder moved in), its flow
+// pointing at its box centre: the mean of its voxels moves, it does not.
+TEST_P(KinematicGrid, ParkedCarSeenTwiceFromAChangingViewGetsNoMotion) {
+  auto parked = [](double) {
+    Box b;
+    b.centre_world = {6.0, -2.5};
+    return b;
+  };
+  auto history = test::makeHistory(grid(), 3, kDt, egoStraight, {Actor{parked, {0}}});
+  history[1].occupancy.voxels = frontFace(history[1], parked(0), 2.0);  // all of it
+  history[2].occupancy.voxels = frontFace(history[2], parked(0), 0.5);  // one side
+  KinematicForecaster fc;
+  ForecastResult r;
+  ASSERT_TRUE(fc.forecast(history, {}, Horizon{4, kDt}, grid(), r).ok());
+  ASSERT_EQ(r.instances.size(), 1u);
+  EXPECT_LT(r.instances[0].velocity_ego.norm(), 0.3) << r.instances[0].velocity_ego.transpose();
 }
 
 TEST_P(KinematicGrid, NewlySeenObjectMovesWithItsFlow) {

@@ -4,15 +4,31 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Eigenvalues>
+
 #include "dense_index.hpp"
 #include "occ4d/model/classes.hpp"
 
 namespace occ4d::forecast {
 namespace {
 
+// One frame in which a track's instance was seen (world frame, planar).
+struct Sighting {
+  int frame = 0;
+  double t = 0.0;       // stamp of the frame
+  double t_prev = 0.0;  // the time its flow points to (one frame earlier)
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();  // mean of the seen voxels
+  Eigen::Vector2d vote = Eigen::Vector2d::Zero();  // mean of voxel + flow
+  bool has_flow = false;
+  uint32_t voxels = 0;
+  Eigen::Vector2f extent = Eigen::Vector2f::Zero();  // length, width of the seen voxels (m)
+  bool at_edge = false;                              // a voxel in the grid's outermost xy cells
+};
+
 // A chain of one object's centres over the history frames (world frame).
 struct Track {
   int cls = 0;
+  std::vector<Sighting> sightings;
   // Centres for the motion fit. A frame's flow votes give the exact centre one frame earlier
   // (not quantised to voxels like the mean of the voxels); the mean of the newest frame is kept as
   // provisional until the next frame's vote replaces it.
@@ -27,8 +43,35 @@ struct Track {
   Eigen::Vector2d flow_velocity = Eigen::Vector2d::Zero();  // world, from the last frame's flow
 };
 
-// Velocity for association only: the last chord, else the flow of the last frame.
-bool trackVelocity(const Track& t, Eigen::Vector2d& v) {
+// The track's exact centres, oldest first: each frame's flow vote is its instance's centre one
+// frame earlier -- except, possibly, at the track's first frame, where an object the producer saw
+// for the first time points at its own centre now. The next frame's vote (the centre at that first
+// frame) tells the two apart: when they agree the first vote adds nothing.
+std::vector<TrackPoint> exactCentres(const Track& tr, double tolerance) {
+  std::vector<TrackPoint> pts;
+  for (size_t i = 0; i < tr.sightings.size(); ++i) {
+    const Sighting& s = tr.sightings[i];
+    if (!s.has_flow) continue;
+    if (i == 0 && i + 1 < tr.sightings.size()) {
+      const Sighting& next = tr.sightings[i + 1];
+      if (next.has_flow && next.frame == s.frame + 1 && (next.vote - s.vote).norm() < tolerance) continue;
+    }
+    if (!pts.empty() && s.t_prev <= pts.back().t + 1e-6) continue;
+    pts.push_back({s.t_prev, s.vote});
+  }
+  return pts;
+}
+
+// Velocity for association only: the chord of the last two exact centres, else the last chord of
+// the track's points, else the flow of the last frame.
+bool trackVelocity(const Track& t, double tolerance, Eigen::Vector2d& v) {
+  const std::vector<TrackPoint> exact = exactCentres(t, tolerance);
+  if (exact.size() >= 2) {
+    const TrackPoint& a = exact[exact.size() - 2];
+    const TrackPoint& b = exact.back();
+    v = (b.centre - a.centre) / (b.t - a.t);
+    return true;
+  }
   if (t.points.size() >= 2) {
     const TrackPoint& a = t.points[t.points.size() - 2];
     const TrackPoint& b = t.points.back();
@@ -40,6 +83,32 @@ bool trackVelocity(const Track& t, Eigen::Vector2d& v) {
     return true;
   }
   return false;
+}
+
+// Half the typical length of a movable class (m): how far the mean of a one-sided view can lie
+// from the object's centre.
+double typicalHalfLength(int cls) {
+  switch (static_cast<SemanticClass>(cls)) {
+    case SemanticClass::kPedestrian: return 0.5;
+    case SemanticClass::kBicycle:
+    case SemanticClass::kMotorcycle: return 1.1;
+    case SemanticClass::kCar: return 2.4;
+    case SemanticClass::kConstructionVehicle: return 3.5;
+    case SemanticClass::kTruck: return 4.5;
+    case SemanticClass::kBus:
+    case SemanticClass::kTrailer: return 6.0;
+    default: return 1.0;
+  }
+}
+
+// Whether the voxel means of two sightings describe the same part of the object, so that their
+// difference is motion: neither is cut off by the grid's edge and the seen part keeps its size.
+bool comparableMeans(const Sighting& a, const Sighting& b, const KinematicParams& prm, float voxel_xy) {
+  if (a.at_edge || b.at_edge || a.voxels == 0 || b.voxels == 0) return false;
+  const double ratio = double(std::max(a.voxels, b.voxels)) / double(std::min(a.voxels, b.voxels));
+  if (ratio > prm.comparable_count_ratio) return false;
+  const Eigen::Vector2f d = (a.extent - b.extent).cwiseAbs();
+  return d.maxCoeff() <= float(prm.extent_change_voxels) * voxel_xy;
 }
 
 // An instance ready to roll out: voxels and state in the present ego frame at the present time.
@@ -212,12 +281,21 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
       const double gap = fr.stamp - tr.last_t;
       const Eigen::Vector2d& last = tr.last_mean;
       Eigen::Vector2d v_tr;
-      const bool tr_known = trackVelocity(tr, v_tr);
+      const bool tr_known = trackVelocity(tr, prm.same_centre_tolerance_m, v_tr);
       const double gate = prm.assoc_gate_m * (1.0 + 0.5 * missed);
       for (size_t i = 0; i < n_inst; ++i) {
         const Eigen::Vector2d c = c_world[i].head<2>();
         double d = std::numeric_limits<double>::infinity();
         if (fi.instances[i].has_flow) d = std::min(d, (c - v_flow[i] * gap - last).norm());
+        // Flow votes are centres whatever part of the object is seen: this frame's vote against
+        // the track's last vote, as it stands (a parked object, a first sighting) or carried on
+        // by the track's velocity (votes one frame apart differ by the motion over that frame).
+        if (fi.instances[i].has_flow && !tr.sightings.empty() && tr.sightings.back().has_flow) {
+          const Eigen::Vector2d vote = (fr.T_world_ego * fi.instances[i].vote_ego).head<2>();
+          const Eigen::Vector2d& last_vote = tr.sightings.back().vote;
+          d = std::min(d, (vote - last_vote).norm());
+          if (tr_known) d = std::min(d, (vote - (last_vote + v_tr * gap)).norm());
+        }
         if (tr_known) d = std::min(d, (c - (last + v_tr * gap)).norm());
         if (!fi.instances[i].has_flow && !tr_known) d = (c - last).norm();
         if (fi.instances[i].cls != tr.cls) d += prm.class_mismatch_penalty_m;
@@ -252,6 +330,30 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
         tr.points.push_back({fr.stamp, mean});
         tr.provisional.push_back(1);
       }
+      Sighting sg;
+      sg.frame = k;
+      sg.t = fr.stamp;
+      sg.t_prev = fr.stamp - flow_dt;
+      sg.mean = mean;
+      sg.vote = vote;
+      sg.has_flow = inst.has_flow;
+      sg.voxels = inst.end - inst.begin;
+      // Extent along the principal axes (sqrt(12) sigma: the length of a uniform bar), so that
+      // an object that turns keeps its extent.
+      Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+      const Eigen::Vector2d mean_ego = inst.centre_ego.head<2>();
+      for (uint32_t v = inst.begin; v < inst.end; ++v) {
+        const Eigen::Vector3f& p = fi.voxels[v].p_ego;
+        const Eigen::Vector2d d = p.head<2>().cast<double>() - mean_ego;
+        cov += d * d.transpose();
+        const Eigen::Vector3i c = fr.grid.cellOf(p);
+        if (c.x() <= 0 || c.y() <= 0 || c.x() >= fr.grid.dims.x() - 1 || c.y() >= fr.grid.dims.y() - 1) sg.at_edge = true;
+      }
+      cov /= double(std::max(1u, inst.end - inst.begin));
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov, Eigen::EigenvaluesOnly);
+      const Eigen::Vector2d ev = es.eigenvalues().cwiseMax(0.0);  // ascending
+      sg.extent = Eigen::Vector2f(float(std::sqrt(12.0 * ev.y())), float(std::sqrt(12.0 * ev.x())));
+      tr.sightings.push_back(sg);
       tr.last_mean = mean;
       tr.last_t = fr.stamp;
       ++tr.frames_seen;
@@ -289,33 +391,69 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     Eigen::Vector2d v_world = Eigen::Vector2d::Zero();
     Eigen::Vector2d centre_world = tr.last_mean;  // at the last sighting, tr.last_t
     double w = 0.0;
-    // With three or more exact (flow-vote) centres the quantised voxel means only add noise.
+    const std::vector<TrackPoint> exact = exactCentres(tr, prm.same_centre_tolerance_m);
+    bool any_flow = false;
+    for (const Sighting& sg : tr.sightings) any_flow = any_flow || sg.has_flow;
+    const float voxel_xy = history[size_t(tr.last_frame)].grid.voxel_size.head<2>().maxCoeff();
+    // The fit: exact centres; with fewer than three, also the voxel means of the frames that have
+    // no exact centre -- but only when every sighting shows a comparable part of the object, and
+    // shifted by the offset of that part from the exact centre where a frame has both (the front
+    // of an oncoming car is 2 m ahead of its centre in every frame). Without flow, the means.
     std::vector<TrackPoint> fit;
-    for (size_t i = 0; i < tr.points.size(); ++i)
-      if (!tr.provisional[i]) fit.push_back(tr.points[i]);
-    if (fit.size() < 3) fit = tr.points;
+    if (!any_flow) {
+      fit = tr.points;
+    } else if (exact.size() >= 3) {
+      fit = exact;
+    } else {
+      bool comparable = true;
+      for (size_t i = 0; i + 1 < tr.sightings.size() && comparable; ++i)
+        comparable = comparableMeans(tr.sightings[i], tr.sightings[i + 1], prm, voxel_xy);
+      if (comparable) {
+        Eigen::Vector2d offset = Eigen::Vector2d::Zero();
+        int n_offset = 0;
+        for (const Sighting& sg : tr.sightings)
+          for (const TrackPoint& e : exact)
+            if (std::abs(e.t - sg.t) < 1e-6) offset += sg.mean - e.centre, ++n_offset;
+        if (n_offset) offset /= n_offset;
+        fit = exact;
+        for (const Sighting& sg : tr.sightings) {
+          bool has_exact = false;
+          for (const TrackPoint& e : exact) has_exact = has_exact || std::abs(e.t - sg.t) < 1e-6;
+          if (!has_exact) fit.push_back({sg.t, sg.mean - offset});
+        }
+        std::sort(fit.begin(), fit.end(), [](const TrackPoint& x, const TrackPoint& y) { return x.t < y.t; });
+      } else {
+        fit = exact;  // the seen part changes: its mean is no evidence of motion
+      }
+    }
     if (fit.size() >= 2) {
       const MotionEstimate est = estimateMotion(fit, lim, prm.fit);
       w = est.yaw_rate;
       v_world = est.velocity;
-      // The estimate holds at the last fitted point; carry it on to the last sighting, and take
-      // the exact centre there when that point was an exact one.
+      // The estimate holds at the last fitted point; carry it on to the last sighting.
       const double carry = tr.last_t - fit.back().t;
       if (est.moving && carry > 1e-6) {
         const double s = v_world.norm();
         const PlanarStep step = ctrvStep(std::atan2(v_world.y(), v_world.x()), w / s, s * carry);
         v_world = Eigen::Rotation2Dd(step.yaw) * v_world;
-        centre_world = fit.back().centre + step.displacement;  // carry > 0: fit on exact points
-      } else if (!tr.provisional.back()) {
-        centre_world = tr.points.back().centre;
+        centre_world = fit.back().centre + step.displacement;
+      } else if (est.moving || exact.empty()) {
+        centre_world = fit.back().centre;
+      } else {
+        centre_world = exact.back().centre;  // not moving: the exact centre is the centre now
       }
-    } else if (tr.has_flow_velocity) {
-      // Seen once, its flow pointing at (about) its own centre: that is the only evidence.
+    } else if (tr.sightings.size() == 1 && tr.sightings[0].has_flow &&
+               (tr.sightings[0].mean - tr.sightings[0].vote).norm() > typicalHalfLength(tr.cls)) {
+      // Seen once, its vote further from its voxels than a one-sided view can put them: the vote
+      // is its centre one frame earlier, the mean (roughly) its centre now.
       v_world = tr.flow_velocity;
       if (v_world.norm() > lim.max_speed) v_world *= lim.max_speed / v_world.norm();
       if (v_world.norm() < prm.fit.min_speed) v_world.setZero();
     } else {
+      // Seen once with a vote a one-sided view could explain, or with a changing view and one
+      // exact centre: it may be moving, nothing says how.
       m.motion_known = false;
+      if (!exact.empty()) centre_world = exact.back().centre;
     }
     m.velocity = (R_ego0_world * Eigen::Vector3d(v_world.x(), v_world.y(), 0.0)).head<2>();
     m.yaw_rate = w;
@@ -435,6 +573,17 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     }
   }
 
+  // Whether the present frame observed the output cell (a frame without a mask observed its grid).
+  const size_t mask_bytes = size_t((present.grid.numVoxels() + 7) / 8);
+  const bool present_masked =
+      !present.occupancy.coversWholeGrid() && present.occupancy.observed_mask.size() >= mask_bytes;
+  auto observedAtPresent = [&](uint32_t cell) {
+    if (!present_masked) return true;
+    const Eigen::Vector3i c = present.grid.cellOf(grid.centerOfIndex(cell));
+    if (!present.grid.containsCell(c)) return false;
+    return present.occupancy.observed(present.grid.linearIndex(c));
+  };
+
   detail::DenseIndex& dyn_map = detail::DenseIndex::forThread(1, grid.numVoxels());
   detail::ClearOnExit clear_dyn{dyn_map};
   Splatter splat(dyn_map, grid.numVoxels());
@@ -521,11 +670,16 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     for (const Slot& s : slots) {
       const float p = s.probability();
       if (p <= free_p || s.suppressed) continue;
+      const Mover& m = movers[size_t(s.mover)];
+      // Step 0 is the present: an object carried forward from an earlier frame is not drawn
+      // where the present frame looked and saw nothing of it.
+      if (j == 0 && !m.seen_at_present && prm.carried_forward_at_present_only_unobserved &&
+          observedAtPresent(s.cell))
+        continue;
       VoxelReport r;
       r.index = s.cell;
       r.cls = s.cls;
       r.probability = p;
-      const Mover& m = movers[size_t(s.mover)];
       if (j == 0 && m.seen_at_present) {
         r.flow = s.flow;  // the present observation, re-emitted
       } else {

@@ -25,6 +25,22 @@ struct KinematicParams {
   /// Instances with no motion evidence (one frame, no flow) stay put; their probability decays
   /// by this factor per step because they may well be moving.
   float unknown_motion_decay = 0.85f;
+  /// Motion comes from flow votes: a voxel's backward flow points at its instance's centre one
+  /// frame earlier (at the instance's first frame, at its own centre), so the votes of a frame are
+  /// an exact centre, where the mean of the seen voxels is not (a one-sided LiDAR view, an object
+  /// cut off by the grid's edge). The first vote of a track that lies within this distance (m) of
+  /// the next frame's vote is the same centre (a first sighting, or no motion), not an earlier one.
+  double same_centre_tolerance_m = 0.3;
+  /// A track with fewer than two exact centres takes its velocity from the mean of its voxels in
+  /// its last two frames only when that mean is comparable: the instance touches neither frame's
+  /// grid edge, its voxel count changes by at most this factor and its xy extent by at most
+  /// `extent_change_voxels` voxels. Otherwise its motion is unknown (no phantom motion from a
+  /// view that changes).
+  double comparable_count_ratio = 1.5;
+  double extent_change_voxels = 1.5;
+  /// Emit carried-forward (occluded) instances at step 0 only in cells the present frame did not
+  /// observe: step 0 is the present, and where the present was observed it says what is there.
+  bool carried_forward_at_present_only_unobserved = true;
   /// Along-track position uncertainty after tau seconds at speed s:
   ///   sigma = hypot(speed_rel_sigma * s * tau, 0.5 * accel_sigma * tau^2).
   double speed_rel_sigma = 0.05;
