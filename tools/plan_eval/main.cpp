@@ -3,17 +3,20 @@
 //   occ4d-plan-eval -n 1000 --seed 1                                  (oracle BEV only)
 //   occ4d-plan-eval -n 1000 --seed 1 --forecast oracle --forecast kinematic --forecast static
 //   occ4d-plan-eval -n 1000 --seed 1 -f oracle -f kinematic --sampler ego-speed -v   (why plans collide)
+//   occ4d-plan-eval --gt DIR -f oracle -f kinematic -f static        (a sequence set on disk, e.g. imported)
 //
-// Per sequence (tools/sim, 0.5 s steps, 6 future steps = 3 s) the planner gets BEV layers from a
+// Per sequence (tools/sim, 0.5 s steps, 6 future steps = 3 s; or every sequence of a set directory
+// written by occ4d-sim or occ4d-import, its own h and f) the planner gets BEV layers from a
 // source of future occupancy, the ego's present speed and curvature (from its last two poses) and
 // ST-P3's command (from the ground-truth trajectory, as in the paper). Sources:
-//   oracle     the ground-truth future, rasterised with rasterizeOccupancy (inflated movable boxes
-//              as movable, driveable-surface voxels as road, every non-ground voxel as volume);
+//   oracle     the ground-truth future (inflated movable boxes as movable, driveable-surface voxels
+//              as road, every non-ground voxel as volume);
 //   kinematic  model/forecast's kinematic forecaster on the observed history (the simulator's
 //              observation model: occlusion, dropout, noise), with no action condition -- the
 //              planner's own future is what is being chosen, and the ground truth must not leak;
-//              each forecast instance is filled to its oriented box, like the oracle's labels;
 //   static     the present observation held for every future step (a floor for forecasting).
+// Every source's voxels become BEV layers through planner::planningSceneFromLayers, the same
+// function the server's plan, check and rollout use, so these figures are the server's planner.
 // Every source plans on the same sequences in one run. Its trajectory is scored against the ground-truth
 // ego trajectory with model/metrics (L2, collision of the ego footprint with ground-truth movable
 // occupancy, not counting steps where the ground truth itself collides), beside a baseline that
@@ -31,18 +34,18 @@
 #include <vector>
 
 #include "occ4d/forecast/forecaster.hpp"
-#include "occ4d/forecast/instances.hpp"
 #include "occ4d/metrics/planning.hpp"
 #include "occ4d/model/classes.hpp"
 #include "occ4d/planner/planner.hpp"
 #include "occ4d/sim/sequence.hpp"
+#include "occ4d/sim/sequence_io.hpp"
 
 using namespace occ4d;
 
 namespace {
 
 // The oracle layer j: ground-truth semantics (road, volume) and inflated movable labels.
-planner::BevLayer oracleLayer(const planner::BevGrid& bev, const sim::SequenceData& seq, int j) {
+planner::ForecastLayer oracleLayer(const sim::SequenceData& seq, int j) {
   const sim::FrameData& f = *seq.frameAt(j);
   OccupancyGrid occ;
   occ.voxels.reserve(f.semantics.size() + f.movable.size());
@@ -58,22 +61,7 @@ planner::BevLayer oracleLayer(const planner::BevGrid& bev, const sim::SequenceDa
     r.cls = m.cls;
     occ.voxels.push_back(r);
   }
-  return planner::rasterizeOccupancy(bev, j * seq.dt, seq.grid, occ);
-}
-
-/// A forecaster's step as the planner's layer: static voxels as they are, movable ones replaced by
-/// their instance's filled oriented box (the oracle's labels are inflated boxes too).
-planner::BevLayer forecastLayer(const planner::BevGrid& bev, const forecast::ForecastResult& r, int j, double dt) {
-  const ForecastStep& step = r.frame.steps.at(size_t(j));
-  ObservedFrame as_frame;
-  as_frame.grid = r.frame.grid;
-  as_frame.occupancy = step.occupancy;
-  OccupancyGrid occ;
-  occ.free_probability = step.occupancy.free_probability;
-  for (const VoxelReport& v : step.occupancy.voxels)
-    if (!isMovableClass(v.cls)) occ.voxels.push_back(v);
-  for (const VoxelReport& v : forecast::fillInstanceBoxes(as_frame, {})) occ.voxels.push_back(v);
-  return planner::rasterizeOccupancy(bev, j * dt, r.frame.grid, occ);
+  return planner::forecastLayerFromOccupancy(j * seq.dt, seq.grid, occ);
 }
 
 /// One source of future occupancy the planner is evaluated on, and its scores.
@@ -84,17 +72,17 @@ struct Source {
   int collided_sequences = 0;
   double plan_ms = 0.0;
   int planned = 0;
-  explicit Source(std::string n, double dt) : name(std::move(n)), scores(dt) {}
+  Source(std::string n, double dt, const metrics::EgoFootprint& fp) : name(std::move(n)), scores(dt, fp) {}
 };
 
-/// The BEV layers j = 1..f of `seq` from `src`, or nullopt and *error.
+/// The BEV layers j = 1..f of `seq` from `src`, or nullopt and *error. Built by
+/// planner::planningSceneFromLayers, the function the server plans on.
 std::optional<planner::PlanningScene> sceneFor(const Source& src, const planner::BevGrid& bev,
                                                const sim::SequenceData& seq, std::string* error) {
-  planner::PlanningScene scene;
-  scene.grid = bev;
+  std::vector<planner::ForecastLayer> layers;
   if (!src.forecaster) {
-    for (int j = 1; j <= seq.future; ++j) scene.layers.push_back(oracleLayer(bev, seq, j));
-    return scene;
+    for (int j = 1; j <= seq.future; ++j) layers.push_back(oracleLayer(seq, j));
+    return planner::planningSceneFromLayers(bev, layers);
   }
   std::vector<ObservedFrame> history;
   for (int t = -seq.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(seq, t));
@@ -105,8 +93,9 @@ std::optional<planner::PlanningScene> sceneFor(const Source& src, const planner:
     *error = src.name + " forecaster: " + st.message;
     return std::nullopt;
   }
-  for (int j = 1; j <= seq.future; ++j) scene.layers.push_back(forecastLayer(bev, r, j, seq.dt));
-  return scene;
+  for (int j = 1; j <= seq.future; ++j)
+    layers.push_back(planner::forecastLayerFromOccupancy(j * seq.dt, r.frame.grid, r.frame.steps.at(size_t(j)).occupancy));
+  return planner::planningSceneFromLayers(bev, layers);
 }
 
 // Present speed and curvature from the poses at t = -1 and t = 0 (the ego status ST-P3's sampler
@@ -119,7 +108,9 @@ planner::EgoState egoState(const sim::SequenceData& seq) {
   const Eigen::Isometry3d T_now_prev = now->T_world_ego.inverse() * prev->T_world_ego;
   const Eigen::Vector2d d = -T_now_prev.translation().head<2>();
   const double yaw = -std::atan2(T_now_prev.linear()(1, 0), T_now_prev.linear()(0, 0));
-  e.speed = d.norm() / seq.dt;
+  // Recorded frames are not exactly dt apart (nuScenes keyframes 0.45-0.55 s): their stamps say.
+  const double gap = now->stamp - prev->stamp > 1e-3 ? now->stamp - prev->stamp : seq.dt;
+  e.speed = d.norm() / gap;
   e.curvature = d.norm() > 1e-3 ? std::clamp(2.0 * std::sin(0.5 * yaw) / d.norm(), -1.0, 1.0) : 0.0;
   return e;
 }
@@ -153,15 +144,15 @@ std::string collisionTimes(const metrics::StepCollisions& coll, double dt) {
 /// expert speed over that step, and what the planner's own layers showed there (its collision flag
 /// and clearance): "seen" collisions are accepted cost, "unseen" ones are forecast misses.
 std::string collisionCause(const sim::SequenceData& seq, const planner::TrajectoryEvaluation& best,
-                           const metrics::Trajectory& plan, const metrics::StepCollisions& coll) {
+                           const metrics::Trajectory& plan, const metrics::StepCollisions& coll,
+                           const metrics::EgoFootprint& fp) {
   size_t j = 0;
   while (j < coll.collided.size() && !coll.collided[j]) ++j;
   if (j == coll.collided.size()) return "";
   const std::vector<double> yaw = metrics::trajectoryHeadings(plan);
-  const Eigen::Vector2d c = plan[j];
+  const Eigen::Vector2d c = metrics::footprintCentre(plan[j], yaw[j], fp);
   const Eigen::Vector2d fwd(std::cos(yaw[j]), std::sin(yaw[j]));
-  const metrics::EgoFootprint fp;
-  // (along, left of) the planned heading, from the planned centre.
+  // (along, left of) the planned heading, from the planned footprint's centre.
   auto local = [&](const Eigen::Vector2d& p) {
     const Eigen::Vector2d d = p - c;
     return Eigen::Vector2d(d.dot(fwd), fwd.x() * d.y() - fwd.y() * d.x());
@@ -226,6 +217,12 @@ int main(int argc, char** argv) {
   std::vector<double> weights;
   planner::PlannerParams planner_params;
   std::vector<std::string> sources{"oracle"};
+  std::string gt_dir;
+  app.add_option("--gt", gt_dir,
+                 "plan on every sequence of this set directory (occ4d-sim -o or occ4d-import output; the recorded ego "
+                 "trajectory is the expert) instead of generating sequences; -n, --seed, --layout and "
+                 "--no-observation-noise do not apply")
+      ->check(CLI::ExistingDirectory);
   app.add_option("-n,--sequences", n, "number of simulated sequences")->check(CLI::Range(1, 100000));
   app.add_option("--seed", seed, "simulator set seed");
   app.add_option("--layout", layout, "straight | curve | intersection (default: the simulator's mix)");
@@ -257,6 +254,13 @@ int main(int argc, char** argv) {
                  "cost added per waypoint whose footprint covers a cell of forecast movable probability >= 0.5 "
                  "(times the safety weight, outside the term clamp; default 1000, 0 = the reference cost)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--footprint-ahead", planner_params.footprint_forward_offset,
+                 "planner: its ego footprint's centre this far ahead of the waypoint along the heading (m; default the "
+                 "planner's, 0)");
+  metrics::EgoFootprint metric_footprint;
+  app.add_option("--collision-box-ahead", metric_footprint.centre_ahead,
+                 "collision metric: the ego box's centre this far ahead of the waypoint along the heading (default "
+                 "0.5 m, as ST-P3 / UniAD evaluate; 0 = centred on the waypoint, occ4d's convention before)");
   app.add_flag("-v,--verbose", verbose, "one line per sequence and source: ego state, command, final planned vs "
                                         "expert position, costs");
   CLI11_PARSE(app, argc, argv);
@@ -277,6 +281,30 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
     return 2;
   }
+  std::vector<std::string> gt_sequences;
+  if (!gt_dir.empty()) {
+    gt_sequences = sim::listSequences(gt_dir, &why);
+    if (gt_sequences.empty()) {
+      std::fprintf(stderr, "occ4d-plan-eval: --gt %s: %s\n", gt_dir.c_str(),
+                   why.empty() ? "no sequence directories (with a manifest.json) in it" : why.c_str());
+      return 2;
+    }
+    n = int(gt_sequences.size());
+  }
+  // The set's sequences are read once up front when --gt is given (a recorded set is small); the
+  // simulated ones are generated one at a time.
+  auto sequenceAt = [&](const sim::SequenceParams& params, int i, sim::SequenceData* out, std::string* error) {
+    if (gt_sequences.empty()) {
+      *out = sim::generateSequence(params, seed, uint64_t(i));
+      return true;
+    }
+    if (!sim::readSequence(gt_sequences[size_t(i)], out, error)) return false;
+    if (out->future < 1 || !out->frameAt(-1) || !out->frameAt(0) || int(out->ego_trajectory.size()) != out->future) {
+      *error = "needs frames t = -1 and 0, at least one future frame and an ego trajectory over the future";
+      return false;
+    }
+    return true;
+  };
   sim::SequenceParams sp;
   sp.future = 6;
   if (perfect_observation) sp.observation.enabled = false;
@@ -292,6 +320,16 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
     return 2;
   }
+  // The metric's step spacing: the set's own (every sequence of a set has the same).
+  double dt = sp.dt;
+  if (!gt_sequences.empty()) {
+    sim::SequenceData first;
+    if (!sequenceAt(sp, 0, &first, &why)) {
+      std::fprintf(stderr, "occ4d-plan-eval: %s: %s\n", gt_sequences[0].c_str(), why.c_str());
+      return 2;
+    }
+    dt = first.dt;
+  }
 
   std::vector<Source> evaluated;
   for (const std::string& name : sources) {
@@ -300,7 +338,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "occ4d-plan-eval: --forecast %s given twice\n", name.c_str());
         return 2;
       }
-    Source s(name, sp.dt);
+    Source s(name, dt, metric_footprint);
     if (name != "oracle") {
       s.forecaster = forecast::makeForecaster(name, &why);
       if (!s.forecaster) {
@@ -321,16 +359,21 @@ int main(int argc, char** argv) {
     }
   }
   const planner::CostWeights& used = request_weights ? *request_weights : plan.params().weights;
-  metrics::PlanningAccumulator baseline(sp.dt);
+  metrics::PlanningAccumulator baseline(dt, metric_footprint);
   int failed = 0, baseline_collided_seqs = 0;
-  auto collidedAnywhere = [](const metrics::Trajectory& t, const sim::SequenceData& seq,
+  auto collidedAnywhere = [&metric_footprint](const metrics::Trajectory& t, const sim::SequenceData& seq,
                              const std::vector<metrics::BevOccupancy>& bev) {
-    for (uint8_t c : metrics::collisionsPerStep(t, seq.ego_trajectory, bev).collided)
+    for (uint8_t c : metrics::collisionsPerStep(t, seq.ego_trajectory, bev, metric_footprint).collided)
       if (c) return true;
     return false;
   };
   for (int i = 0; i < n; ++i) {
-    const sim::SequenceData seq = sim::generateSequence(sp, seed, uint64_t(i));
+    sim::SequenceData seq;
+    if (!sequenceAt(sp, i, &seq, &why)) {
+      std::fprintf(stderr, "%s: %s\n", gt_sequences[size_t(i)].c_str(), why.c_str());
+      ++failed;
+      continue;
+    }
     const auto bev = groundTruthBev(seq);
     const planner::EgoState ego = egoState(seq);
     metrics::Trajectory straight;
@@ -362,9 +405,9 @@ int main(int argc, char** argv) {
       for (const planner::Waypoint& w : r.best.trajectory.waypoints) planned[k].push_back(w.p_ego);
       if (verbose) {
         const auto& c = r.best.cost;
-        const auto coll = metrics::collisionsPerStep(planned[k], seq.ego_trajectory, bev);
+        const auto coll = metrics::collisionsPerStep(planned[k], seq.ego_trajectory, bev, metric_footprint);
         std::string hits = collisionTimes(coll, seq.dt);
-        if (!hits.empty()) hits += collisionCause(seq, r.best, planned[k], coll);
+        if (!hits.empty()) hits += collisionCause(seq, r.best, planned[k], coll, metric_footprint);
         std::printf("%s %-12s %-9s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f "
                     "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f%s\n",
                     seq.name.c_str(), seq.layout.c_str(), src.name.c_str(), ego.speed, ego.curvature,
@@ -374,7 +417,8 @@ int main(int argc, char** argv) {
       }
     }
     if (verbose && ok) {
-      const std::string hits = collisionTimes(metrics::collisionsPerStep(straight, seq.ego_trajectory, bev), seq.dt);
+      const std::string hits =
+          collisionTimes(metrics::collisionsPerStep(straight, seq.ego_trajectory, bev, metric_footprint), seq.dt);
       if (!hits.empty())
         std::printf("%s %-12s %-9s v0 %5.2f constant velocity, straight%s\n", seq.name.c_str(), seq.layout.c_str(),
                     "baseline", ego.speed, hits.c_str());
@@ -384,7 +428,7 @@ int main(int argc, char** argv) {
       continue;
     }
     // Check every trajectory against the metric first so that a failure leaves all rows unchanged.
-    metrics::PlanningAccumulator probe(sp.dt);
+    metrics::PlanningAccumulator probe(dt, metric_footprint);
     bool valid = probe.add(straight, seq.ego_trajectory, bev, &why);
     for (size_t k = 0; k < evaluated.size() && valid; ++k) valid = probe.add(planned[k], seq.ego_trajectory, bev, &why);
     if (!valid) {
@@ -405,9 +449,16 @@ int main(int argc, char** argv) {
   const metrics::PlanningScores b = baseline.scores();
   std::string names;
   for (const Source& s : evaluated) names += (names.empty() ? "" : ", ") + s.name;
-  std::printf("occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s; layers from: %s%s\n",
-              b.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str(), names.c_str(),
-              perfect_observation ? " (forecasters see the true past)" : "");
+  if (gt_sequences.empty())
+    std::printf("occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s; layers from: %s%s\n",
+                b.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str(), names.c_str(),
+                perfect_observation ? " (forecasters see the true past)" : "");
+  else
+    std::printf("occ4d-plan-eval: %d sequences of %s, %d steps x %g s, the recorded ego trajectory as the expert; "
+                "layers from: %s\n",
+                b.samples, gt_dir.c_str(), int(b.l2_per_step.size()), dt, names.c_str());
+  std::printf("  collision metric: ego box %g x %g m, centre %g m ahead of the waypoint along its heading\n",
+              metric_footprint.length, metric_footprint.width, metric_footprint.centre_ahead);
   std::printf("  sampler: %s, a ~ U(%g, %g) m/s^2, start speed ~ U(0, %g) m/s for %g %% of the candidates, else the "
               "ego's\n",
               std::string(planner::samplerProfileName(*sampler)).c_str(), planner_params.accel_min,

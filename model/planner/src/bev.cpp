@@ -113,18 +113,41 @@ BevLayer rasterizeVoxels(const BevGrid& grid, double t, const std::vector<BevVox
   return layer;
 }
 
-BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec, const OccupancyGrid& occupancy,
-                            const RasterParams& params) {
-  std::vector<BevVoxel> voxels;
-  voxels.reserve(occupancy.voxels.size());
+ForecastLayer forecastLayerFromOccupancy(double t, const GridSpec& spec, const OccupancyGrid& occupancy,
+                                         const Eigen::Isometry2d& T_present_grid) {
+  ForecastLayer layer;
+  layer.t = t;
+  // Non-square voxels: the larger xy edge, so that no cell is left uncovered.
+  layer.voxel_xy = std::max(spec.voxel_size.x(), spec.voxel_size.y());
+  layer.voxels.reserve(occupancy.voxels.size());
+  const bool identity = T_present_grid.matrix() == Eigen::Matrix3d::Identity();
   const int64_t n = spec.numVoxels();
   for (const VoxelReport& r : occupancy.voxels) {
     if (int64_t(r.index) >= n) continue;
-    voxels.push_back({spec.centerOfIndex(r.index), r.cls, r.probability});
+    Eigen::Vector3f p = spec.centerOfIndex(r.index);
+    if (!identity) {
+      const Eigen::Vector2d q = T_present_grid * Eigen::Vector2d(p.x(), p.y());
+      p.x() = float(q.x());
+      p.y() = float(q.y());
+    }
+    layer.voxels.push_back({p, r.cls, r.probability});
   }
-  // Non-square voxels: the larger xy edge, so that no cell is left uncovered.
-  const float xy = std::max(spec.voxel_size.x(), spec.voxel_size.y());
-  return rasterizeVoxels(grid, t, voxels, xy, params);
+  return layer;
+}
+
+PlanningScene planningSceneFromLayers(const BevGrid& grid, const std::vector<ForecastLayer>& layers,
+                                      const RasterParams& params) {
+  PlanningScene scene;
+  scene.grid = grid;
+  scene.layers.reserve(layers.size());
+  for (const ForecastLayer& l : layers) scene.layers.push_back(rasterizeVoxels(grid, l.t, l.voxels, l.voxel_xy, params));
+  return scene;
+}
+
+BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec, const OccupancyGrid& occupancy,
+                            const RasterParams& params) {
+  const ForecastLayer layer = forecastLayerFromOccupancy(t, spec, occupancy);
+  return rasterizeVoxels(grid, t, layer.voxels, layer.voxel_xy, params);
 }
 
 }  // namespace occ4d::planner

@@ -4,6 +4,7 @@
 // the ego frame of the present timestep: x forward, y left, origin at the ego reference point.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -78,5 +79,29 @@ BevLayer rasterizeVoxels(const BevGrid& grid, double t, const std::vector<BevVox
 /// (true for every step of a ForecastFrame).
 BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec, const OccupancyGrid& occupancy,
                             const RasterParams& params = {});
+
+/// One future step of forecast occupancy as the planner takes it: occupied voxels with class and
+/// probability, in the present ego frame. What a fused map layer, a forecaster's step or a
+/// ground-truth future frame becomes before planning.
+struct ForecastLayer {
+  double t = 0.0;                ///< s after the present
+  std::vector<BevVoxel> voxels;  ///< occupied voxels (free space is not listed)
+  float voxel_xy = 0.5f;         ///< xy edge of the voxels (m)
+};
+
+/// A step's occupancy on its grid as a ForecastLayer. `T_present_grid` takes the grid's frame
+/// (the ego frame the step was forecast in) into the present ego frame: identity for the steps of
+/// a ForecastFrame planned from its own ego pose; a rollout planning from a later pose passes the
+/// inverse of that pose. Indices outside the grid are skipped; non-square voxels take the larger
+/// xy edge so that no BEV cell is left uncovered.
+ForecastLayer forecastLayerFromOccupancy(double t, const GridSpec& spec, const OccupancyGrid& occupancy,
+                                         const Eigen::Isometry2d& T_present_grid = Eigen::Isometry2d::Identity());
+
+/// The one way from forecast layers to the BEV layers the planner plans on, used by the server's
+/// plan, check and rollout and by occ4d-plan-eval: each layer height-collapsed onto `grid` by
+/// rasterizeVoxels, in the order given. The result is checked by PlanningScene::isValid when the
+/// planner takes it (times must be > 0 and increasing).
+PlanningScene planningSceneFromLayers(const BevGrid& grid, const std::vector<ForecastLayer>& layers,
+                                      const RasterParams& params = {});
 
 }  // namespace occ4d::planner
