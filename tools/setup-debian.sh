@@ -11,6 +11,7 @@ PACKAGES=(
   libcpp-httplib-dev
   python3-numpy
   chromium
+  pybind11-dev python3-dev python3-pytest cloudcompare octomap-tools
 )
 
 missing=()

@@ -506,7 +506,10 @@ class DashboardExtension : public ServerExtension {
     const bool map_changed = s.frames_fused_total != rendered_at_fused_;
     std::set<int64_t> shown;
     for (const auto& l : layers) {
-      dashboard::LayerInfo info{l.key, l.t, uint64_t(l.voxels)};
+      // Occupied voxels, what the layer's PCD holds: LayerSummary::voxels counts stored leaves,
+      // which include voxels a later forecast freed (issue 14). Past layers are counted once.
+      if (!occupied_.count(l.key)) occupied_[l.key] = server_.map().layerCloud(l.key, false, 0.0f).points.size();
+      dashboard::LayerInfo info{l.key, l.t, occupied_[l.key]};
       if (!server_.map().empty() && l.key >= newest) {
         shown.insert(l.key);
         if (map_changed || !images_.count(l.key)) {
@@ -535,6 +538,8 @@ class DashboardExtension : public ServerExtension {
       occupied_.erase(*it);
       it = images_.erase(it);
     }
+    while (!occupied_.empty() && (layers.empty() || occupied_.begin()->first < layers.front().key))
+      occupied_.erase(occupied_.begin());  // evicted layers
     dashboard_.setStats(s);
   }
 

@@ -9,6 +9,15 @@ occ4d_add_test(test_export
   DEFINITIONS OCC4D_PCL_PCD2PLY="${OCC4D_PCL_PCD2PLY}" OCC4D_PCL_PLY2PCD="${OCC4D_PCL_PLY2PCD}")
 target_include_directories(test_export SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 
+# The tools EXPORT.md names, run on our files: CloudCompare (PLY, all scalar fields) and
+# octomap-tools' compare_octrees (.bt and .ot), both from Debian (tools/setup-debian.sh).
+find_program(OCC4D_CLOUDCOMPARE CloudCompare)
+find_program(OCC4D_COMPARE_OCTREES compare_octrees)
+occ4d_add_test(test_export_tools
+  SOURCES test_cloudcompare.cpp test_octomap_tools.cpp
+  LIBS occ4d::export
+  DEFINITIONS OCC4D_CLOUDCOMPARE="${OCC4D_CLOUDCOMPARE}" OCC4D_COMPARE_OCTREES="${OCC4D_COMPARE_OCTREES}")
+
 occ4d_add_test(test_render
   SOURCES test_render.cpp test_gif.cpp
   LIBS occ4d::render)
@@ -21,3 +30,13 @@ if(TARGET occ4d-render)
     DEFINITIONS OCC4D_RENDER_TOOL="$<TARGET_FILE:occ4d-render>")
   add_dependencies(test_render_tool occ4d-render)
 endif()
+
+# The dashboard's layer counts of a running occ4d-server (DDS domain 194).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CPPHTTPLIB_COUNTS_TEST REQUIRED IMPORTED_TARGET cpp-httplib)
+occ4d_add_test(test_dashboard_counts
+  SOURCES test_dashboard_counts.cpp
+  LIBS occ4d::client PkgConfig::CPPHTTPLIB_COUNTS_TEST Threads::Threads
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+target_include_directories(test_dashboard_counts PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
+add_dependencies(test_dashboard_counts occ4d-server)

@@ -5,6 +5,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <set>
 
 #include "occ4d/export/export.hpp"
 #include "synthetic_layer.hpp"
@@ -45,6 +47,38 @@ TEST_F(ExportLayers, EveryLayerInEveryFormatReadsBack) {
     EXPECT_EQ(ot->points.size(), layers[i].cloud.points.size());
     EXPECT_TRUE(readBt(written[3 * i + 2], &err)) << err;
   }
+}
+
+// Issue 14 defect 1: the encodings of one format shared one file name and the last one won.
+TEST_F(ExportLayers, EveryEncodingGetsItsOwnFile) {
+  std::vector<KeyedLayer> layers{{3, 1.5, testing::syntheticLayer(1.5)}};
+  const std::vector<ExportFormat> formats{ExportFormat::kPcdAscii, ExportFormat::kPcdBinary,
+                                          ExportFormat::kPcdBinaryCompressed, ExportFormat::kPlyAscii,
+                                          ExportFormat::kPlyBinary, ExportFormat::kPcdBinary};
+  std::vector<std::string> written;
+  std::string err;
+  ASSERT_TRUE(exportLayers(root_.string(), "", layers, formats, &written, &err)) << err;
+  ASSERT_EQ(written.size(), 5u);  // the repeated pcd_binary is written once
+  const std::set<std::string> distinct(written.begin(), written.end());
+  EXPECT_EQ(distinct.size(), 5u);
+  const char* data_lines[] = {"DATA ascii", "DATA binary\n", "DATA binary_compressed"};
+  for (size_t i = 0; i < 3; ++i) {
+    ASSERT_TRUE(fs::exists(written[i])) << written[i];
+    std::ifstream in(written[i], std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(bytes.find(data_lines[i]), std::string::npos) << written[i] << " is not " << data_lines[i];
+    const auto back = readPcd(written[i], &err);
+    ASSERT_TRUE(back) << err;
+    EXPECT_EQ(back->points.size(), layers[0].cloud.points.size());
+  }
+  for (size_t i = 3; i < 5; ++i) {
+    std::ifstream in(written[i], std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(bytes.find(i == 3 ? "format ascii" : "format binary_little_endian"), std::string::npos) << written[i];
+  }
+  size_t files = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(root_)) ++files;
+  EXPECT_EQ(files, 5u);
 }
 
 TEST_F(ExportLayers, PrefixCannotEscapeAndFailuresSayWhich) {

@@ -146,3 +146,67 @@ TEST(OctomapExport, ReadersRefuseWrongFiles) {
 
 }  // namespace
 }  // namespace occ4d::exporter
+
+namespace occ4d::exporter {
+namespace {
+
+// Issue 14 defect 3: an ego-frame export whose ego position puts the voxel centres on octree
+// cell boundaries (ego at x = 12.5 m on a 0.2 m grid) merged neighbouring columns and lost about
+// a quarter of the voxels. Every voxel must keep its own cell, within half a voxel of its centre.
+TEST(OctomapExport, EgoFrameOnCellBoundariesKeepsEveryVoxel) {
+  const LayerCloud world = testing::syntheticLayer(1.0, 3);
+  Eigen::Isometry3d T_world_ego = Eigen::Isometry3d::Identity();
+  T_world_ego.translation() = Eigen::Vector3d(12.5, -3.3, 0.1);  // all three axes on boundaries
+  const LayerCloud ego = transformCloud(world, T_world_ego.inverse(), "ego");
+  const fs::path d = tempDir("egoframe");
+  std::string err;
+  ASSERT_TRUE(writeBt(ego, (d / "ego.bt").string(), &err)) << err;
+  ASSERT_TRUE(writeOt(ego, (d / "ego.ot").string(), &err)) << err;
+  const auto bt = readBt((d / "ego.bt").string(), &err);
+  ASSERT_TRUE(bt) << err;
+  const auto ot = readOt((d / "ego.ot").string(), &err);
+  ASSERT_TRUE(ot) << err;
+  EXPECT_EQ(bt->points.size(), ego.points.size());
+  ASSERT_EQ(ot->points.size(), ego.points.size());
+  // The layer moved as a whole by half a voxel per axis (up or down: the boundary's float noise
+  // decides), each ego point onto its own read-back cell, with its class.
+  const double res = ego.resolution;
+  std::map<VoxelKey, LayerPoint> cells = byVoxel(*ot);
+  size_t matched = 0;
+  for (int combo = 0; combo < 8 && matched < ego.points.size(); ++combo) {
+    const double dx = (combo & 1 ? 0.5 : -0.5) * res, dy = (combo & 2 ? 0.5 : -0.5) * res,
+                 dz = (combo & 4 ? 0.5 : -0.5) * res;
+    matched = 0;
+    for (const LayerPoint& p : ego.points) {
+      LayerPoint shifted = p;
+      shifted.x += float(dx), shifted.y += float(dy), shifted.z += float(dz);
+      // Now on a cell centre, well inside the cell keyOf floors to.
+      const auto it = cells.find(keyOf(shifted, res));
+      if (it == cells.end() || it->second.label != p.label) break;
+      ++matched;
+    }
+  }
+  EXPECT_EQ(matched, ego.points.size());
+  fs::remove_all(d);
+}
+
+// A layer on its own cells (world frame) is written where it is: no shift.
+TEST(OctomapExport, WorldFrameLayerIsNotMoved) {
+  const LayerCloud world = testing::syntheticLayer(1.0, 4);
+  const fs::path d = tempDir("worldframe");
+  std::string err;
+  ASSERT_TRUE(writeOt(world, (d / "w.ot").string(), &err)) << err;
+  const auto ot = readOt((d / "w.ot").string(), &err);
+  ASSERT_TRUE(ot) << err;
+  const auto in = byVoxel(world), out = byVoxel(*ot);
+  ASSERT_EQ(in.size(), out.size());
+  for (const auto& [key, p] : in) {
+    const auto it = out.find(key);
+    ASSERT_NE(it, out.end());
+    EXPECT_NEAR(it->second.x, p.x, 1e-4);
+  }
+  fs::remove_all(d);
+}
+
+}  // namespace
+}  // namespace occ4d::exporter

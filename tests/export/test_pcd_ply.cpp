@@ -130,9 +130,10 @@ TEST_P(PlyRoundTrip, EveryFieldSurvives) {
   std::string err;
   ASSERT_TRUE(writePly(cloud, file.string(), GetParam(), &err)) << err;
   const std::string header = headerOf(file);
-  for (const char* prop : {"property float x", "property float y", "property float z", "property uint label",
-                           "property float probability", "property float flow_x", "property float flow_y",
-                           "property float flow_z", "property float t"})
+  // scalar_<name>: the only properties CloudCompare's batch mode loads as scalar fields.
+  for (const char* prop : {"property float x\n", "property float y\n", "property float z\n", "property uint scalar_label\n",
+                           "property float scalar_probability\n", "property float scalar_flow_x\n",
+                           "property float scalar_flow_y\n", "property float scalar_flow_z\n", "property float scalar_t\n"})
     EXPECT_NE(header.find(prop), std::string::npos) << prop << " missing in\n" << header;
   EXPECT_NE(header.find("element vertex " + std::to_string(cloud.points.size())), std::string::npos);
   const auto back = readPly(file.string(), &err);
@@ -208,7 +209,11 @@ TEST(Formats, NamesRoundTrip) {
   EXPECT_EQ(exportFormatFromName("pcd"), ExportFormat::kPcdBinary);
   EXPECT_FALSE(exportFormatFromName("las"));
   EXPECT_EQ(layerFileName("run/", 3, 1.5, ExportFormat::kOt), "run/layer_+3_t1.500s.ot");
-  EXPECT_EQ(layerFileName("", -2, -1.0, ExportFormat::kPcdAscii), "layer_-2_t-1.000s.pcd");
+  EXPECT_EQ(layerFileName("", -2, -1.0, ExportFormat::kPcdBinary), "layer_-2_t-1.000s.pcd");
+  EXPECT_EQ(layerFileName("", -2, -1.0, ExportFormat::kPcdAscii), "layer_-2_t-1.000s_ascii.pcd");
+  EXPECT_EQ(layerFileName("", 1, 0.5, ExportFormat::kPcdBinaryCompressed), "layer_+1_t0.500s_binary_compressed.pcd");
+  EXPECT_EQ(layerFileName("", 1, 0.5, ExportFormat::kPlyAscii), "layer_+1_t0.500s_ascii.ply");
+  EXPECT_EQ(layerFileName("", 1, 0.5, ExportFormat::kPlyBinary), "layer_+1_t0.500s.ply");
 }
 
 TEST(TransformCloud, PositionsMoveFlowsOnlyTurn) {

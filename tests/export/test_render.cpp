@@ -227,5 +227,46 @@ TEST(RenderIo, PngAndAviRoundTrip) {
   std::filesystem::remove_all(dir);
 }
 
+// Issue 14 defect 5: backward centripetal flow points at the object's previous centre, so per
+// square its mean is the motion plus the square's offset from the centre. A parked truck (flow =
+// centre - voxel) got 6-8 m arrows both ways; it must get none, and a moving car's arrows must
+// all show its motion, wherever the square lies on it.
+LayerCloud centripetalBlock(double cx, double cy, double mx, double my, int label, int half_len, int half_wid) {
+  LayerCloud c;
+  c.resolution = 0.2;
+  c.frame = "ego";
+  for (int i = -half_len; i < half_len; ++i)
+    for (int j = -half_wid; j < half_wid; ++j)
+      for (int k = 0; k < 5; ++k) {
+        const float x = float(cx + (i + 0.5) * 0.2), y = float(cy + (j + 0.5) * 0.2);
+        // To the centre at t - dt: (cx - mx, cy - my).
+        c.points.push_back({x, y, float(-1.0 + 0.2 * k), uint8_t(label), 0.9f, float(cx - mx - x),
+                            float(cy - my - y), 0.f, 1.5f});
+      }
+  return c;
+}
+
+TEST(FlowArrows, ParkedTruckGetsNone) {
+  const LayerCloud truck = centripetalBlock(11.3, -4.1, 0, 0, 5, 40, 6);  // 16 m x 2.4 m
+  RenderOptions o;
+  ASSERT_EQ(o.flow_cell_m, 3.0);
+  const auto arrows = flowArrows(truck, o);
+  EXPECT_TRUE(arrows.empty()) << arrows.size() << " arrows, first " << arrows.front().motion.transpose();
+}
+
+TEST(FlowArrows, MovingCarArrowsAllShowItsMotion) {
+  LayerCloud cars = centripetalBlock(10, 3, 1.2, 0.3, 4, 12, 5);
+  const LayerCloud other = centripetalBlock(-15, -6, -0.8, 0, 4, 12, 5);  // another object
+  cars.points.insert(cars.points.end(), other.points.begin(), other.points.end());
+  RenderOptions o;
+  const auto arrows = flowArrows(cars, o);
+  ASSERT_GE(arrows.size(), 4u);
+  for (const FlowArrow& a : arrows) {
+    const bool first = a.from.x() > 0;
+    EXPECT_NEAR(a.motion.x(), first ? 1.2 : -0.8, 1e-4) << a.from.transpose();
+    EXPECT_NEAR(a.motion.y(), first ? 0.3 : 0.0, 1e-4) << a.from.transpose();
+  }
+}
+
 }  // namespace
 }  // namespace occ4d::render

@@ -146,7 +146,16 @@ bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat f
 std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f) {
   char buf[96];
   std::snprintf(buf, sizeof buf, "layer_%+lld_t%.3fs", layer_key, t);
-  return prefix + buf + std::string(exportFormatExtension(f));
+  // Encodings share an extension, so all but the default (binary) one name themselves: one
+  // request for pcd_ascii,pcd_binary,pcd_binary_compressed writes three files, not one thrice.
+  const char* encoding = "";
+  switch (f) {
+    case ExportFormat::kPcdAscii:
+    case ExportFormat::kPlyAscii: encoding = "_ascii"; break;
+    case ExportFormat::kPcdBinaryCompressed: encoding = "_binary_compressed"; break;
+    default: break;
+  }
+  return prefix + buf + encoding + std::string(exportFormatExtension(f));
 }
 
 }  // namespace occ4d::exporter

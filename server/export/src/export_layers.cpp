@@ -15,8 +15,12 @@ bool exportLayers(const std::string& export_dir, const std::string& relative_pre
   namespace fs = std::filesystem;
   if (written) written->clear();
   if (formats.empty()) return detail::fail(error, "no export format given");
+  // "pcd" and "pcd_binary" are one format: write (and report) its file once.
+  std::vector<ExportFormat> unique;
+  for (ExportFormat f : formats)
+    if (std::find(unique.begin(), unique.end(), f) == unique.end()) unique.push_back(f);
   for (const KeyedLayer& layer : layers) {
-    for (ExportFormat f : formats) {
+    for (ExportFormat f : unique) {
       const std::string name = layerFileName(relative_prefix, layer.key, layer.t, f);
       auto path = resolveExportPath(export_dir, name, error);
       if (!path) return false;

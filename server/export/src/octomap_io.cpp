@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <unordered_map>
 
 #include "file_util.hpp"
@@ -29,18 +30,57 @@ void widenClamping(Tree& tree) {
   tree.setClampingThresMax(kMaxProbability);
 }
 
-// One entry per octree voxel: several points in one voxel (a cloud finer than its stated
-// resolution, or re-quantised after a frame change) keep the most probable one.
+// Where the cloud's voxel centres sit in the octree's cells, per axis, as a phase in [0, 1) of
+// the resolution: 0.5 = on cell centres (a world-frame layer). A layer re-expressed in the ego
+// frame by a translation (and a yaw of a multiple of 90 deg) keeps one common phase, but not 0.5:
+// an ego at x = 12.5 m on a 0.2 m map puts every centre on a cell boundary, where float rounding
+// sends neighbours into one cell and leaves the next empty (issue 14: ~28 % of voxels lost).
+// Returns nullopt when the centres share no phase (a yawed frame: no lattice to snap to).
+std::optional<Eigen::Vector3d> latticePhase(const LayerCloud& cloud) {
+  if (cloud.points.empty()) return std::nullopt;
+  Eigen::Vector3d phase;
+  for (int axis = 0; axis < 3; ++axis) {
+    double c = 0, s = 0;
+    for (const LayerPoint& p : cloud.points) {
+      const double u = double(axis == 0 ? p.x : axis == 1 ? p.y : p.z) / cloud.resolution;
+      const double a = 2 * M_PI * (u - std::floor(u));
+      c += std::cos(a);
+      s += std::sin(a);
+    }
+    const double n = double(cloud.points.size());
+    // Resultant length near 1: all centres at one phase up to float rounding (~1e-5 of a voxel).
+    if (std::hypot(c, s) / n < 0.999) return std::nullopt;
+    double f = std::atan2(s, c) / (2 * M_PI);
+    phase[axis] = f < 0 ? f + 1 : f;
+  }
+  return phase;
+}
+
+// One entry per octree voxel. A cloud on a lattice off the octree's cells (latticePhase) is
+// moved onto the cells by less than half a voxel, each lattice point to its own cell, so no two
+// voxels merge. Otherwise several points in one octree voxel (a cloud finer than its stated
+// resolution, or a yawed frame re-quantised) keep the most probable one.
 template <class Tree>
 std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> voxelsOf(
     const Tree& tree, const LayerCloud& cloud, std::string* error, bool* ok) {
   std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> best;
   best.reserve(cloud.points.size());
   *ok = true;
+  const std::optional<Eigen::Vector3d> phase = latticePhase(cloud);
+  const double res = cloud.resolution;
   for (size_t i = 0; i < cloud.points.size(); ++i) {
     const LayerPoint& p = cloud.points[i];
+    octomap::point3d coord(p.x, p.y, p.z);
+    if (phase) {
+      // The lattice point's index (rounding, robust to the float noise either side of a
+      // boundary), then that cell's centre.
+      for (int axis = 0; axis < 3; ++axis) {
+        const double u = double(coord(axis)) / res;
+        coord(axis) = float((std::floor(u - (*phase)[axis] + 0.5) + 0.5) * res);
+      }
+    }
     octomap::OcTreeKey key;
-    if (!tree.coordToKeyChecked(octomap::point3d(p.x, p.y, p.z), key)) {
+    if (!tree.coordToKeyChecked(coord, key)) {
       *ok = fail(error, "point " + std::to_string(i) + " lies outside the octree's range at resolution " +
                             std::to_string(cloud.resolution));
       return best;

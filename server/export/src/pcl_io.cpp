@@ -58,8 +58,22 @@ double estimateResolution(const std::vector<LayerPoint>& pts) {
   return best > 0 ? std::round(best * 1000.0) / 1000.0 : 0.0;
 }
 
-std::optional<LayerCloud> fromPcl(const pcl::PCLPointCloud2& msg, const std::string& path,
+// CloudCompare's PLY reader in batch mode (-SILENT) turns only properties named scalar_<name>
+// into scalar fields (and shows them as <name>); others are dropped. So PLY files carry
+// x y z scalar_label scalar_probability ... scalar_t, and readers accept both spellings.
+constexpr const char* kPlyScalarPrefix = "scalar_";
+
+pcl::PCLPointCloud2 withPlyScalarNames(pcl::PCLPointCloud2 msg) {
+  for (pcl::PCLPointField& f : msg.fields)
+    if (f.name != "x" && f.name != "y" && f.name != "z") f.name = kPlyScalarPrefix + f.name;
+  return msg;
+}
+
+std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& path,
                                   std::string* error) {
+  const std::string prefix(kPlyScalarPrefix);
+  for (pcl::PCLPointField& f : msg.fields)
+    if (f.name.rfind(prefix, 0) == 0) f.name.erase(0, prefix.size());
   for (const char* name : detail::kPclFieldNames) {
     const auto it = std::find_if(msg.fields.begin(), msg.fields.end(),
                                  [&](const pcl::PCLPointField& f) { return f.name == name; });
@@ -140,7 +154,7 @@ std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encodi
 bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding,
               std::string* error) {
   if (!validateCloud(cloud, error)) return false;
-  const pcl::PCLPointCloud2 msg = toPcl(cloud);
+  const pcl::PCLPointCloud2 msg = withPlyScalarNames(toPcl(cloud));
   return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
     pcl::PLYWriter writer;
     // use_camera=false: PCL's camera element is PCL-only; CloudCompare and others expect plain

@@ -133,22 +133,9 @@ void drawVoxels(cv::Mat& img, const View& view, const LayerCloud& cloud, const R
 }
 
 void drawFlow(cv::Mat& img, const View& view, const LayerCloud& cloud, const RenderOptions& o) {
-  struct Cell {
-    double x = 0, y = 0, fx = 0, fy = 0;
-    int n = 0;
-  };
-  std::map<std::pair<long, long>, Cell> cells;
-  for (const LayerPoint& p : cloud.points) {
-    if (p.probability < o.min_probability || !isMovableClass(p.label)) continue;
-    Cell& c = cells[{long(std::floor(p.x / o.flow_cell_m)), long(std::floor(p.y / o.flow_cell_m))}];
-    c.x += p.x, c.y += p.y, c.fx += p.flow_x, c.fy += p.flow_y, ++c.n;
-  }
-  for (const auto& [key, c] : cells) {
-    const double x = c.x / c.n, y = c.y / c.n, fx = c.fx / c.n, fy = c.fy / c.n;
-    if (std::hypot(fx, fy) < o.min_flow_m) continue;
-    // Backward flow points to where the instance was; the motion is the other way.
-    const cv::Point from = view.toPoint(x, y);
-    const cv::Point to = view.toPoint(x - o.flow_scale * fx, y - o.flow_scale * fy);
+  for (const FlowArrow& a : flowArrows(cloud, o)) {
+    const cv::Point from = view.toPoint(a.from.x(), a.from.y());
+    const cv::Point to = view.toPoint(a.from.x() + o.flow_scale * a.motion.x(), a.from.y() + o.flow_scale * a.motion.y());
     cv::arrowedLine(img, from, to, cv::Scalar(0, 0, 0), 3, cv::LINE_AA, 0, 0.3);
     cv::arrowedLine(img, from, to, cv::Scalar(255, 255, 255), 1, cv::LINE_AA, 0, 0.3);
   }
@@ -239,6 +226,70 @@ bool validateRenderOptions(const RenderOptions& o, std::string* error) {
     if (!(o.cost_map->cell_m > 0)) return fail(error, "cost map cell_m must be > 0");
   }
   return true;
+}
+
+std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& o) {
+  using Key = std::pair<long, long>;
+  // Targets of one object agree up to fusion's averaging; 1 m squares joined with their 8
+  // neighbours hold one object's target whatever side of a square edge it falls on. Objects whose
+  // previous centres are within ~2 m join into one group: its motion is then their voxel-weighted
+  // mean motion, still without the offsets.
+  constexpr double kTargetCell = 1.0;
+  std::vector<size_t> movable;
+  std::map<Key, int> target_group;
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    const LayerPoint& p = cloud.points[i];
+    if (p.probability < o.min_probability || !isMovableClass(p.label)) continue;
+    movable.push_back(i);
+    target_group.emplace(Key{long(std::floor((p.x + p.flow_x) / kTargetCell)), long(std::floor((p.y + p.flow_y) / kTargetCell))}, -1);
+  }
+  // Connected components of the occupied target squares.
+  int groups = 0;
+  for (auto& [key, g] : target_group) {
+    if (g >= 0) continue;
+    std::vector<Key> stack{key};
+    g = groups;
+    while (!stack.empty()) {
+      const Key k = stack.back();
+      stack.pop_back();
+      for (long dx = -1; dx <= 1; ++dx)
+        for (long dy = -1; dy <= 1; ++dy) {
+          const auto it = target_group.find({k.first + dx, k.second + dy});
+          if (it == target_group.end() || it->second >= 0) continue;
+          it->second = groups;
+          stack.push_back(it->first);
+        }
+    }
+    ++groups;
+  }
+  struct Sum {
+    double x = 0, y = 0, tx = 0, ty = 0;
+    int n = 0;
+  };
+  std::vector<Sum> object(static_cast<size_t>(groups));
+  std::vector<int> group_of(movable.size());
+  for (size_t m = 0; m < movable.size(); ++m) {
+    const LayerPoint& p = cloud.points[movable[m]];
+    const int g = target_group.at({long(std::floor((p.x + p.flow_x) / kTargetCell)), long(std::floor((p.y + p.flow_y) / kTargetCell))});
+    group_of[m] = g;
+    Sum& s = object[size_t(g)];
+    s.x += p.x, s.y += p.y, s.tx += p.x + p.flow_x, s.ty += p.y + p.flow_y, ++s.n;
+  }
+  // Per square: mean position of its movable voxels and the mean of their objects' motions.
+  std::map<Key, Sum> cells;
+  for (size_t m = 0; m < movable.size(); ++m) {
+    const LayerPoint& p = cloud.points[movable[m]];
+    const Sum& ob = object[size_t(group_of[m])];
+    Sum& c = cells[{long(std::floor(p.x / o.flow_cell_m)), long(std::floor(p.y / o.flow_cell_m))}];
+    c.x += p.x, c.y += p.y, c.tx += (ob.x - ob.tx) / ob.n, c.ty += (ob.y - ob.ty) / ob.n, ++c.n;
+  }
+  std::vector<FlowArrow> arrows;
+  for (const auto& [key, c] : cells) {
+    const Eigen::Vector2d motion(c.tx / c.n, c.ty / c.n);
+    if (motion.norm() < o.min_flow_m) continue;
+    arrows.push_back({Eigen::Vector2d(c.x / c.n, c.y / c.n), motion});
+  }
+  return arrows;
 }
 
 cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& o, std::string* error) {

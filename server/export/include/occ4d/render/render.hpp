@@ -41,8 +41,8 @@ struct RenderOptions {
   /// occupancy stands out from faint forecasts.
   bool shade_by_probability = true;
 
-  // Flow: mean backward flow of movable voxels per flow_cell_m square, drawn as an arrow in the
-  // direction of motion (the opposite of backward flow), flow_scale image metres per flow metre.
+  // Flow: the motion of movable objects over the last dt, one arrow per flow_cell_m square
+  // (flowArrows), flow_scale image metres per metre of motion.
   bool draw_flow = true;
   double flow_cell_m = 3.0;
   double flow_scale = 2.0;
@@ -69,6 +69,20 @@ struct RenderOptions {
   bool draw_legend = true;
   bool draw_scale_bar = true;
 };
+
+/// One BEV flow arrow: the mean position of a cell's movable voxels and their objects' motion
+/// over the last dt (m, cloud frame).
+struct FlowArrow {
+  Eigen::Vector2d from;
+  Eigen::Vector2d motion;
+};
+/// The arrows renderBev draws. Backward centripetal flow points from a voxel to its object's
+/// centre at t - dt, so it is the object's motion plus the voxel's offset from the object's centre:
+/// averaged per square it shows that offset (metres of arrow on a parked truck). So voxels are
+/// grouped by where their flow points (voxel + flow: one object's previous centre), and each
+/// object's motion is its voxels' mean position minus that mean target; a square's arrow is the
+/// mean motion of its voxels. Squares moving less than min_flow_m get none.
+std::vector<FlowArrow> flowArrows(const exporter::LayerCloud& cloud, const RenderOptions& options);
 
 /// Checks the options (positive range/resolution, image at most 8192 px, a valid chosen index,
 /// a CV_32F cost map). renderBev returns an empty Mat and fills `error` on the same conditions.
