@@ -16,3 +16,5 @@ add_library(occ4d::msgs ALIAS occ4d_msgs)
 # DDS plumbing shared by server and client: joining a domain with occ4d's config, QoS,
 # topic names, reply partitions, and conversions between model structs and DDS samples.
 add_subdirectory(transport)
+# ROS 2 messages (sensor_msgs/PointCloud2 and what it uses) for the server/ros2 publisher.
+add_subdirectory(ros2)

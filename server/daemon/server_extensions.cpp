@@ -5,6 +5,7 @@
 #include "endpoints.hpp"
 #include "export_extension.hpp"
 #include "forecast_runner.hpp"
+#include "ros2_extension.hpp"  // server/ros2
 
 namespace occ4d::server {
 
@@ -21,6 +22,7 @@ ServerExtensions::ServerExtensions(Occ4dServer& server) {
   }
   registerPlanEndpoints(server, runner);
   addExportExtensions(server, extensions_);
+  addRos2Extension(server, extensions_);
 }
 
 }  // namespace occ4d::server

@@ -1,5 +1,5 @@
 # find_package(occ4d) from an outside project against a fresh install prefix (docs: README "Using it").
 add_test(NAME package_consumer
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_consumer.sh ${PROJECT_BINARY_DIR}
-                 ${CMAKE_CURRENT_SOURCE_DIR}/consumer $<TARGET_FILE:occ4d-server> 231)
+                 ${CMAKE_CURRENT_SOURCE_DIR}/consumer $<TARGET_FILE:occ4d-server> 191)
 set_tests_properties(package_consumer PROPERTIES TIMEOUT 900)

@@ -122,6 +122,13 @@ std::vector<ConfigKey> makeKeys() {
                       [](ServerConfig& c) -> std::string& { return c.dashboard_bind; })));
   k.push_back(key("dashboard.port", "dashboard TCP port",
                   I([](ServerConfig& c) -> int& { return c.dashboard_port; })));
+  // ROS 2 output (server/ros2, README "ROS 2").
+  k.push_back(key("ros2.enabled", "publish layers as ROS 2 sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>",
+                  std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.ros2_enabled; })));
+  k.push_back(key("ros2.layers", "layers published: step 0 = the newest, then the future ones (1..16)",
+                  I([](ServerConfig& c) -> int& { return c.ros2_layers; })));
+  k.push_back(key("ros2.frame", "frame of the published points: ego (frame_id occ4d_ego) or world (occ4d_world)",
+                  std::function<std::string&(ServerConfig&)>([](ServerConfig& c) -> std::string& { return c.ros2_frame; })));
   return k;
 }
 
@@ -169,6 +176,8 @@ bool ServerConfig::isValid(std::string* error) const {
   for (const char* l : levels) level_ok |= log_level == l;
   if (!level_ok) why << "log_level must be trace, debug, info, warn or error; ";
   if (dashboard_port < 1 || dashboard_port > 65535) why << "dashboard.port must be in 1..65535; ";
+  if (ros2_layers < 1 || ros2_layers > 16) why << "ros2.layers must be in 1..16; ";
+  if (ros2_frame != "ego" && ros2_frame != "world") why << "ros2.frame must be ego or world (got '" << ros2_frame << "'); ";
   if (auto_export_period_s < 0) why << "auto_export_period_s must be >= 0; ";
   if (export_dir.empty()) why << "export_dir must not be empty; ";
   const std::string s = why.str();

@@ -4,10 +4,9 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <thread>
-
 #include <occ4d/client/client.hpp>
 #include <occ4d/client/publisher.hpp>
+#include <thread>
 
 int main(int argc, char** argv) {
   if (argc != 2) {
@@ -51,8 +50,8 @@ int main(int argc, char** argv) {
     const auto answers = client.occupancy({{1.25, 0.25, 0.25}, {-3.0, -3.0, -1.0}}, {0.0, true, false});
     std::printf("occupied voxel: %s p=%.2f class %d; free voxel: %s\n", client::stateName(answers[0].state),
                 answers[0].probability, int(answers[0].cls), client::stateName(answers[1].state));
-    const bool ok = answers.size() == 2 && answers[0].state == client::State::kOccupied && answers[0].cls == 4 &&
-                    answers[1].state == client::State::kFree;
+    const bool ok = answers.size() == 2 && answers[0].state == client::State::kOccupied &&
+                    answers[0].cls == 4 && answers[1].state == client::State::kFree;
     return ok ? 0 : 1;
   } catch (const client::Error& e) {
     std::fprintf(stderr, "occ4d error: %s\n", e.what());

@@ -43,6 +43,11 @@ struct ServerConfig {
   std::string dashboard_bind = "127.0.0.1";
   int dashboard_port = 8088;
 
+  // ROS 2 output (server/ros2): layers as sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>.
+  bool ros2_enabled = false;
+  int ros2_layers = 6;                ///< steps published: 0 = the newest layer, 1.. future ones
+  std::string ros2_frame = "ego";     ///< "ego" (newest ego frame) or "world"
+
   bool isValid(std::string* error) const;
 };
 

@@ -1,0 +1,15 @@
+# python/: the `occ4d` Python module (pybind11) over occ4d::client. Built when pybind11 is found
+# (OCC4D_BUILD_PYTHON); `cmake --install` puts it into the interpreter's site-packages
+# (component occ4d_python). Tests: tests/python (pytest against a real occ4d-server).
+# The interpreter is chosen in the top-level CMakeLists.txt (PYTHON_EXECUTABLE).
+find_package(pybind11 CONFIG REQUIRED)
+pybind11_add_module(occ4d_python MODULE src/occ4d_module.cpp)
+set_target_properties(occ4d_python PROPERTIES OUTPUT_NAME occ4d LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(occ4d_python PRIVATE occ4d::client)
+occ4d_target_options(occ4d_python)
+
+execute_process(COMMAND ${PYTHON_EXECUTABLE} -c "import sysconfig; print(sysconfig.get_paths()['platlib'])"
+                OUTPUT_VARIABLE OCC4D_PYTHON_SITE OUTPUT_STRIP_TRAILING_WHITESPACE)
+set(OCC4D_PYTHON_INSTALL_DIR ${OCC4D_PYTHON_SITE} CACHE PATH "where cmake --install puts the occ4d module")
+install(TARGETS occ4d_python LIBRARY DESTINATION ${OCC4D_PYTHON_INSTALL_DIR} COMPONENT occ4d_python)
+set(OCC4D_PYTHON_MODULE_DIR ${CMAKE_CURRENT_BINARY_DIR} PARENT_SCOPE)

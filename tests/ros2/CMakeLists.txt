@@ -1,0 +1,11 @@
+# ROS 2 output without ROS 2: a plain Cyclone DDS subscriber built from proto/ros2's IDL reads the
+# PointCloud2 layers a real occ4d-server publishes and checks type name, fields and values.
+if(NOT TARGET occ4d_ros2)
+  return()
+endif()
+occ4d_add_test(test_ros2_pointcloud
+  SOURCES test_ros2_pointcloud.cpp
+  LIBS occ4d::client occ4d::transport occ4d::ros2
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+target_include_directories(test_ros2_pointcloud PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
+add_dependencies(test_ros2_pointcloud occ4d-server)
