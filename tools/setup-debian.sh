@@ -12,6 +12,7 @@ PACKAGES=(
   python3-numpy
   chromium
   python3-torch python3-onnx python3-pytest  # model/learned/: training, ONNX export, its tests
+  pybind11-dev python3-dev cloudcompare octomap-tools  # python/, export tool checks
 )
 
 missing=()
