@@ -11,6 +11,7 @@ PACKAGES=(
   libcpp-httplib-dev
   python3-numpy
   chromium
+  iproute2 openssl
 )
 
 missing=()

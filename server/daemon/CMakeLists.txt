@@ -6,6 +6,6 @@ target_compile_definitions(occ4d_server_daemon PUBLIC OCC4D_VERSION="${PROJECT_V
 occ4d_target_options(occ4d_server_daemon)
 
 add_executable(occ4d-server main.cpp)
-target_link_libraries(occ4d-server PRIVATE occ4d_server_daemon CLI11::CLI11)
+target_link_libraries(occ4d-server PRIVATE occ4d_server_daemon occ4d_persist CLI11::CLI11)
 occ4d_target_options(occ4d-server)
 install(TARGETS occ4d-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

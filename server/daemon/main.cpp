@@ -8,6 +8,8 @@
 #include <iostream>
 
 #include "endpoints.hpp"
+#include "occ4d/persist/failover.hpp"
+#include "occ4d/persist/persistence.hpp"
 #include "server.hpp"
 #include "server_extensions.hpp"
 
@@ -66,11 +68,14 @@ int main(int argc, char** argv) {
   Occ4dServer server(config);
   registerQueryEndpoints(server);
   ServerExtensions extensions(server);
-  if (!server.start(&error)) {
+  occ4d::persist::Persistence persistence(server);  // restores the last snapshot before serving
+  occ4d::persist::FailoverMember failover(server);   // a standby of a failover group stays silent
+  if (!server.start(&error) || !failover.start(&error)) {
     spdlog::error("cannot start: {}", error);
     return 1;
   }
   extensions.start();
+  persistence.start();
   std::cout << "occ4d-server ready on domain " << config.domain_id << std::endl;
 
   const double period = config.status_log_period_s;
@@ -94,7 +99,9 @@ int main(int argc, char** argv) {
                    server.map().newestStamp(), server.map().layers().size());
     }
   }
+  failover.stop();
   extensions.stop();
   server.stop();
+  persistence.stop();  // after ingest stopped: the last snapshot has every fused frame
   return 0;
 }

@@ -26,7 +26,13 @@ size_t Occ4dServer::addEndpoint(EndpointSpec spec) {
 }
 
 bool Occ4dServer::start(std::string* error) {
-  participant_ = transport::joinDomain(config_.domain_id, true, error);
+  dds_qos_t* participant_qos = nullptr;
+  if (config_.security_enabled)  // DDS Security: docs/OPERATIONS.md
+    participant_qos = transport::makeSecureParticipantQos(
+        {config_.security_identity_ca, config_.security_identity_certificate, config_.security_private_key,
+         config_.security_permissions_ca, config_.security_governance, config_.security_permissions});
+  participant_ = transport::joinDomain(config_.domain_id, true, error, participant_qos);
+  if (participant_qos) dds_delete_qos(participant_qos);
   if (participant_ < 0) return false;
 
   auto make_topic = [&](const dds_topic_descriptor_t* desc, const std::string& name) {
@@ -104,7 +110,14 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
   ++stats_.frames_fused;
   spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms", frame.sequence,
                 frame.source_id, frame.stamp, fs.layers_touched, fs.map_reports, ms);
+  if (fused_observer_) fused_observer_(frame);
   return v;
+}
+
+void Occ4dServer::restoreSourceStamp(const std::string& source, double stamp) {
+  std::lock_guard lock(source_mutex_);
+  auto [it, inserted] = last_stamp_of_source_.emplace(source, stamp);
+  if (!inserted && it->second < stamp) it->second = stamp;
 }
 
 Validation Occ4dServer::ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame) {
@@ -228,6 +241,8 @@ dds_entity_t Occ4dServer::replyWriter(size_t endpoint, const std::string& client
 
 void Occ4dServer::reply(size_t endpoint, const std::string& client_id, const void* reply_sample) {
   const dds_entity_t writer = replyWriter(endpoint, client_id);
+  // A standby of a failover group stays silent; its writer exists, matched, for a quick takeover.
+  if (reply_gate_ && !reply_gate_()) return;
   const dds_return_t rc = dds_write(writer, reply_sample);
   if (rc < 0) spdlog::warn("reply to '{}' on {} failed: {}", client_id, endpoints_[endpoint].spec.reply_topic, dds_strretcode(rc));
 }

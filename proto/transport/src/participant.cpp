@@ -27,7 +27,7 @@ std::string builtinConfigXml() {
 </Domain></CycloneDDS>)";
 }
 
-dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error) {
+dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error, const dds_qos_t* participant_qos) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (builtin_config && !(uri && *uri)) {
     const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml().c_str());
@@ -37,10 +37,34 @@ dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error) 
       return domain;
     }
   }
-  const dds_entity_t participant = dds_create_participant(dds_domainid_t(domain_id), nullptr, nullptr);
+  const dds_entity_t participant = dds_create_participant(dds_domainid_t(domain_id), participant_qos, nullptr);
   if (participant < 0 && error)
     *error = "cannot join DDS domain " + std::to_string(domain_id) + ": " + dds_strretcode(participant);
   return participant;
+}
+
+dds_qos_t* makeSecureParticipantQos(const SecurityFiles& files) {
+  auto uri = [](const std::string& path) {
+    return path.rfind("file:", 0) == 0 || path.rfind("data:", 0) == 0 ? path : "file:" + path;
+  };
+  dds_qos_t* qos = dds_create_qos();
+  // The plugins by their default names (Debian ships them with libddsc).
+  dds_qset_prop(qos, "dds.sec.auth.library.path", "dds_security_auth");
+  dds_qset_prop(qos, "dds.sec.auth.library.init", "init_authentication");
+  dds_qset_prop(qos, "dds.sec.auth.library.finalize", "finalize_authentication");
+  dds_qset_prop(qos, "dds.sec.access.library.path", "dds_security_ac");
+  dds_qset_prop(qos, "dds.sec.access.library.init", "init_access_control");
+  dds_qset_prop(qos, "dds.sec.access.library.finalize", "finalize_access_control");
+  dds_qset_prop(qos, "dds.sec.crypto.library.path", "dds_security_crypto");
+  dds_qset_prop(qos, "dds.sec.crypto.library.init", "init_crypto");
+  dds_qset_prop(qos, "dds.sec.crypto.library.finalize", "finalize_crypto");
+  dds_qset_prop(qos, "dds.sec.auth.identity_ca", uri(files.identity_ca).c_str());
+  dds_qset_prop(qos, "dds.sec.auth.identity_certificate", uri(files.identity_certificate).c_str());
+  dds_qset_prop(qos, "dds.sec.auth.private_key", uri(files.private_key).c_str());
+  dds_qset_prop(qos, "dds.sec.access.permissions_ca", uri(files.permissions_ca).c_str());
+  dds_qset_prop(qos, "dds.sec.access.governance", uri(files.governance).c_str());
+  dds_qset_prop(qos, "dds.sec.access.permissions", uri(files.permissions).c_str());
+  return qos;
 }
 
 dds_qos_t* makeQos(Stream stream) {

@@ -122,6 +122,33 @@ std::vector<ConfigKey> makeKeys() {
                       [](ServerConfig& c) -> std::string& { return c.dashboard_bind; })));
   k.push_back(key("dashboard.port", "dashboard TCP port",
                   I([](ServerConfig& c) -> int& { return c.dashboard_port; })));
+  // ---- operations: persistence, failover, DDS Security (server/persist, docs/OPERATIONS.md)
+  using Str = std::function<std::string&(ServerConfig&)>;
+  k.push_back(key("persist.path", "snapshot file of the map's frames, source stamps and counters; empty = nothing kept",
+                  Str([](ServerConfig& c) -> std::string& { return c.persist_path; })));
+  k.push_back(key("persist.interval_s", "seconds between snapshots (one more at shutdown): what a crash can lose",
+                  F([](ServerConfig& c) -> double& { return c.persist_interval_s; })));
+  k.push_back(key("failover.priority",
+                  "0 = answer alone; > 0 = hot-standby group member, the live one of highest priority answers",
+                  I([](ServerConfig& c) -> int& { return c.failover_priority; })));
+  k.push_back(key("failover.lease_ms", "a group member silent this long is taken for dead (takeover time)",
+                  I([](ServerConfig& c) -> int& { return c.failover_lease_ms; })));
+  k.push_back(key("failover.heartbeat_ms", "how often a group member announces itself",
+                  I([](ServerConfig& c) -> int& { return c.failover_heartbeat_ms; })));
+  k.push_back(key("security.enabled", "DDS Security: only peers with certificates the CA signed may join",
+                  std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.security_enabled; })));
+  k.push_back(key("security.identity_ca", "identity CA certificate (PEM)",
+                  Str([](ServerConfig& c) -> std::string& { return c.security_identity_ca; })));
+  k.push_back(key("security.identity_certificate", "this server's identity certificate (PEM)",
+                  Str([](ServerConfig& c) -> std::string& { return c.security_identity_certificate; })));
+  k.push_back(key("security.private_key", "this server's private key (PEM)",
+                  Str([](ServerConfig& c) -> std::string& { return c.security_private_key; })));
+  k.push_back(key("security.permissions_ca", "permissions CA certificate (PEM)",
+                  Str([](ServerConfig& c) -> std::string& { return c.security_permissions_ca; })));
+  k.push_back(key("security.governance", "signed governance document (S/MIME)",
+                  Str([](ServerConfig& c) -> std::string& { return c.security_governance; })));
+  k.push_back(key("security.permissions", "this server's signed permissions document (S/MIME)",
+                  Str([](ServerConfig& c) -> std::string& { return c.security_permissions; })));
   return k;
 }
 
@@ -171,6 +198,19 @@ bool ServerConfig::isValid(std::string* error) const {
   if (dashboard_port < 1 || dashboard_port > 65535) why << "dashboard.port must be in 1..65535; ";
   if (auto_export_period_s < 0) why << "auto_export_period_s must be >= 0; ";
   if (export_dir.empty()) why << "export_dir must not be empty; ";
+  // ---- operations
+  if (!(persist_interval_s > 0)) why << "persist.interval_s must be > 0; ";
+  if (failover_priority < 0) why << "failover.priority must be >= 0; ";
+  if (failover_heartbeat_ms < 10) why << "failover.heartbeat_ms must be >= 10; ";
+  if (failover_lease_ms < 2 * failover_heartbeat_ms) why << "failover.lease_ms must be >= 2 * failover.heartbeat_ms; ";
+  if (security_enabled)
+    for (const auto& [name, value] : {std::pair{"identity_ca", &security_identity_ca},
+                                      {"identity_certificate", &security_identity_certificate},
+                                      {"private_key", &security_private_key},
+                                      {"permissions_ca", &security_permissions_ca},
+                                      {"governance", &security_governance},
+                                      {"permissions", &security_permissions}})
+      if (value->empty()) why << "security.enabled needs security." << name << " (a file path); ";
   const std::string s = why.str();
   if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
   return s.empty();

@@ -40,7 +40,17 @@ std::string builtinConfigXml();
 /// A participant on `domain_id`. With builtin_config (and CYCLONEDDS_URI unset) the domain is
 /// created with builtinConfigXml(); otherwise Cyclone's own configuration rules apply.
 /// Returns a negative entity and sets *error on failure.
-dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error);
+/// participant_qos (may be null) is applied to the participant, e.g. makeSecureParticipantQos().
+dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error,
+                        const dds_qos_t* participant_qos = nullptr);
+
+/// DDS Security files of one participant (PEM certificates and key, S/MIME-signed XML).
+struct SecurityFiles {
+  std::string identity_ca, identity_certificate, private_key, permissions_ca, governance, permissions;
+};
+/// Participant QoS enabling DDS Security with Cyclone's built-in plugins (authentication, access
+/// control, cryptography) on these files; plain paths get the "file:" prefix. Caller owns it.
+dds_qos_t* makeSecureParticipantQos(const SecurityFiles& files);
 
 enum class Stream { kFrames, kRequests, kReplies };
 /// QoS for each kind of endpoint; caller owns the result (dds_delete_qos).

@@ -43,6 +43,16 @@ struct ServerConfig {
   std::string dashboard_bind = "127.0.0.1";
   int dashboard_port = 8088;
 
+  // Operations (server/persist, failover, DDS Security; docs/OPERATIONS.md).
+  std::string persist_path;          ///< snapshot file; empty = nothing is kept across restarts
+  double persist_interval_s = 5.0;   ///< seconds between snapshots (one more at shutdown)
+  int failover_priority = 0;         ///< 0 = answers alone; > 0 = member of a failover group
+  int failover_lease_ms = 400;       ///< a silent peer is taken for dead after this
+  int failover_heartbeat_ms = 100;   ///< how often a group member announces itself
+  bool security_enabled = false;     ///< DDS Security (authentication, access control, encryption)
+  std::string security_identity_ca, security_identity_certificate, security_private_key;
+  std::string security_permissions_ca, security_governance, security_permissions;
+
   bool isValid(std::string* error) const;
 };
 

@@ -1,0 +1,76 @@
+#pragma once
+// Persistence of a running occ4d-server: it records every fused frame, keeps those whose layers
+// are still inside retention, snapshots them with the source stamps and counters every
+// persist.interval_s on its own thread (and once more at shutdown), and restores the last
+// snapshot when it is made, before the server starts. See snapshot.hpp for why frames and not
+// layers, and docs/OPERATIONS.md for the guarantees.
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "occ4d/persist/snapshot.hpp"
+#include "server.hpp"
+
+namespace occ4d::persist {
+
+struct RestoreReport {
+  bool restored = false;
+  size_t frames_refused = 0;  ///< failed validation or time order again (config limits changed)
+  size_t frames_dropped = 0;  ///< all their layers past retention at load
+  size_t frames_fused = 0;
+  std::string message;  ///< the log line
+};
+
+class Persistence {
+ public:
+  /// Restores the snapshot at config().persist_path into `server` (which must not be started),
+  /// then records what the server fuses. Does nothing when persist_path is empty.
+  explicit Persistence(server::Occ4dServer& server);
+  ~Persistence();
+  Persistence(const Persistence&) = delete;
+  Persistence& operator=(const Persistence&) = delete;
+
+  bool enabled() const { return !path_.empty(); }
+  const RestoreReport& restoreReport() const { return restore_; }
+
+  /// Starts the snapshot thread.
+  void start();
+  /// Stops it and writes a last snapshot (call after the server stopped ingesting).
+  void stop();
+  /// Writes a snapshot now if anything changed since the last one. False and why on failure
+  /// (the previous snapshot is then still in place).
+  bool snapshotNow(std::string* error);
+
+ private:
+  void restore();
+  void record(const ForecastFrame& frame);
+  Snapshot capture(uint64_t* changes);
+  void loop();
+
+  server::Occ4dServer& server_;
+  std::string path_;
+  double interval_s_;
+  RestoreReport restore_;
+
+  std::mutex mutex_;  // guards frames_, stamps_, changes_, frames_fused_
+  std::deque<std::shared_ptr<const ForecastFrame>> frames_;
+  std::map<std::string, double> stamps_;
+  uint64_t changes_ = 1;       // the first snapshot is written even with nothing fused (counters)
+  uint64_t frames_fused_ = 0;  // the fused-frame counter as of the last recorded frame
+  std::mutex write_mutex_;     // one snapshot write at a time
+  uint64_t written_changes_ = 0;
+  size_t failures_in_a_row_ = 0;
+
+  std::mutex wake_mutex_;
+  std::condition_variable wake_;
+  bool stopping_ = false;
+  std::thread thread_;
+};
+
+}  // namespace occ4d::persist

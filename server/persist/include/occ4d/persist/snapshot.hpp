@@ -1,0 +1,55 @@
+#pragma once
+// A server snapshot: what a restarted occ4d-server needs to answer as it did before.
+//
+// The map is a deterministic function of the forecast frames fused into it, in order, and of
+// the config: a layer holds only what the frames that touched it put there. So a snapshot holds
+// the accepted frames whose layers are still inside retention (every frame from the oldest one
+// that still touches a kept layer on, in fusion order), each source's last accepted stamp (so
+// frames older than it stay refused after a restart) and the counters; a restart re-fuses the
+// frames. This keeps the file independent of the map's internal layer layout, and a frame read
+// back is validated again like any frame from the wire before it is fused.
+//
+// File layout (little-endian):
+//   header  "OCC4DSNP" | u32 format version | u32 flags (0) | u64 payload bytes | u32 payload CRC-32
+//           | u32 CRC-32 of the 28 bytes before it
+//   payload f64 written (Unix s) | counters (u32 n, then name + u64) | source stamps (u32 n, then
+//           name + f64) | frames (u32 n, then each frame: source, sequence, stamp, dt, 4x4 pose,
+//           grid, steps with free probability, observed mask and voxels)
+// Any mismatch (magic, version, sizes, either checksum, a field that runs past the end, trailing
+// bytes) makes the whole file corrupt: nothing of it is used.
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "occ4d/model/frame.hpp"
+
+namespace occ4d::persist {
+
+inline constexpr uint32_t kSnapshotFormatVersion = 1;
+
+struct Snapshot {
+  double written_unix_s = 0.0;
+  /// Named counters (frames_fused, queries_served, rejected.<reason>, ...): names, not positions,
+  /// so a server with more or fewer counters still reads the ones it knows.
+  std::vector<std::pair<std::string, uint64_t>> counters;
+  std::map<std::string, double> source_stamps;
+  /// In fusion order. Shared: the recorder and the snapshot writer hold the same frames.
+  std::vector<std::shared_ptr<const ForecastFrame>> frames;
+};
+
+/// The whole file (header and payload) for `snapshot`.
+std::string encodeSnapshot(const Snapshot& snapshot);
+/// Parses a whole file; false and why (naming the first fault) when it is not a valid snapshot.
+bool decodeSnapshot(const std::string& bytes, Snapshot* snapshot, std::string* error);
+
+/// CRC-32 (IEEE 802.3, as zlib's crc32) of `size` bytes, continuing from `crc`.
+uint32_t crc32(const void* data, size_t size, uint32_t crc = 0);
+
+/// Time of the last layer a frame's steps fall into (s): stamp + j_max * dt, to the layer grid.
+double lastLayerTime(const ForecastFrame& frame, double layer_dt);
+
+}  // namespace occ4d::persist

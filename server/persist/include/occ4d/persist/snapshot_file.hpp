@@ -1,0 +1,36 @@
+#pragma once
+// Snapshot files on disk: written atomically, read back with every fault detected.
+//
+// A write goes to "<path>.tmp", is fsynced, renamed over <path> and the directory fsynced, so at
+// any moment (a kill -9 or a power cut included) <path> is either the previous complete snapshot
+// or the new complete one. A failed write (a full disk, say) removes the temporary file and
+// leaves the previous snapshot in place.
+
+#include <string>
+
+#include "occ4d/persist/snapshot.hpp"
+
+namespace occ4d::persist {
+
+/// Writes `bytes` to `path` atomically (see above). False and why (with the OS error) on failure.
+bool writeFileAtomically(const std::string& path, const std::string& bytes, std::string* error);
+
+enum class LoadOutcome {
+  kNoFile,     ///< nothing at the path: a first start
+  kLoaded,     ///< *snapshot holds the file's content
+  kSetAside,   ///< the file was corrupt or truncated; it was renamed to *set_aside_path
+  kUnreadable  ///< the file exists but cannot be read (permissions, I/O error); left where it is
+};
+
+struct LoadResult {
+  LoadOutcome outcome = LoadOutcome::kNoFile;
+  std::string message;         ///< what happened, for the log (names the file and the fault)
+  std::string set_aside_path;  ///< for kSetAside
+};
+
+/// Reads the snapshot at `path`. A corrupt or truncated file is renamed to
+/// "<path>.corrupt-<UTC time>" so that it is kept for inspection but never loaded again.
+/// A stale "<path>.tmp" (a write cut short by a crash) is removed.
+LoadResult loadSnapshotFile(const std::string& path, Snapshot* snapshot);
+
+}  // namespace occ4d::persist

@@ -1,0 +1,207 @@
+#include "occ4d/persist/persistence.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <ctime>
+
+#include "occ4d/persist/snapshot_file.hpp"
+
+namespace occ4d::persist {
+
+namespace {
+
+double unixNow() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+std::string utcText(double unix_s) {
+  const std::time_t t = std::time_t(unix_s);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%d %H:%M:%S UTC", &tm);
+  return buf;
+}
+
+/// The counters a snapshot keeps, by name, with where they live in ServerStats.
+template <typename F>
+void forEachCounter(server::ServerStats& st, F&& f) {
+  f("frames_fused", st.frames_fused);
+  f("observations_received", st.observations_received);
+  f("queries_served", st.queries_served);
+  f("bad_requests", st.bad_requests);
+  f("cancelled_queued", st.cancelled_queued);
+  f("cancelled_running", st.cancelled_running);
+  for (size_t r = 0; r < st.rejected.size(); ++r)
+    f("rejected." + std::string(reasonName(RejectReason(r))), st.rejected[r]);
+}
+
+}  // namespace
+
+Persistence::Persistence(server::Occ4dServer& server)
+    : server_(server), path_(server.config().persist_path), interval_s_(server.config().persist_interval_s) {
+  if (!enabled()) return;
+  server_.setFusedFrameObserver([this](const ForecastFrame& f) { record(f); });
+  restore();
+}
+
+Persistence::~Persistence() { stop(); }
+
+void Persistence::restore() {
+  const auto t0 = std::chrono::steady_clock::now();
+  Snapshot snap;
+  const LoadResult load = loadSnapshotFile(path_, &snap);
+  if (load.outcome != LoadOutcome::kLoaded) {
+    restore_.message = load.message;
+    if (load.outcome == LoadOutcome::kNoFile)
+      spdlog::info("persistence: {}", load.message);
+    else
+      spdlog::error("persistence: {}", load.message);
+    return;
+  }
+  // Frames whose every layer is past retention at load are not re-fused: the map would drop
+  // them at once. Retention is the current config's (newest stamp minus map.history_s).
+  const server::MapParams& mp = server_.map().params();
+  double newest = -1e300;
+  for (const auto& f : snap.frames) newest = std::max(newest, f->stamp);
+  const double oldest_kept = newest - mp.history_s;
+  size_t first = 0;
+  while (first < snap.frames.size() && lastLayerTime(*snap.frames[first], mp.layer_dt) < oldest_kept - 1e-9)
+    ++first;
+  restore_.frames_dropped = first;
+  for (size_t i = first; i < snap.frames.size(); ++i) {
+    const Validation v = server_.ingestForecast(*snap.frames[i]);
+    if (v.ok())
+      ++restore_.frames_fused;
+    else
+      ++restore_.frames_refused;
+  }
+  for (const auto& [source, stamp] : snap.source_stamps) server_.restoreSourceStamp(source, stamp);
+  // The counters as they were; re-fusing above counted again, and refusals are not new faults.
+  std::map<std::string, uint64_t> saved(snap.counters.begin(), snap.counters.end());
+  forEachCounter(server_.stats(), [&](const std::string& name, std::atomic<uint64_t>& c) {
+    auto it = saved.find(name);
+    c = it == saved.end() ? 0 : it->second;
+  });
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& [source, stamp] : snap.source_stamps) stamps_[source] = std::max(stamps_[source], stamp);
+    frames_fused_ = server_.stats().frames_fused;
+  }
+  restore_.restored = true;
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  restore_.message =
+      load.message + "restored snapshot '" + path_ + "' written " + utcText(snap.written_unix_s) + ": " +
+      std::to_string(restore_.frames_fused) + " frames re-fused into " +
+      std::to_string(server_.map().layers().size()) + " layers (newest stamp " +
+      std::to_string(server_.map().newestStamp()) + "), " + std::to_string(snap.source_stamps.size()) +
+      " sources, " + std::to_string(restore_.frames_dropped) + " frames past retention dropped, " +
+      std::to_string(restore_.frames_refused) + " refused, in " + std::to_string(int(ms)) + " ms";
+  if (restore_.frames_refused > 0)
+    spdlog::warn("persistence: {} (refused frames fail the current limits; see the warnings above)",
+                 restore_.message);
+  else
+    spdlog::info("persistence: {}", restore_.message);
+}
+
+void Persistence::record(const ForecastFrame& frame) {
+  auto copy = std::make_shared<const ForecastFrame>(frame);
+  const server::MapParams& mp = server_.map().params();
+  const double oldest_kept = server_.map().newestStamp() - mp.history_s;
+  std::lock_guard lock(mutex_);
+  frames_.push_back(std::move(copy));
+  // Only a prefix is dropped: every frame after the oldest one still touching a kept layer is
+  // kept, so re-fusing the kept frames in order rebuilds the kept layers exactly (a later frame
+  // may have moved the window or advanced the newest stamp that shaped them).
+  while (!frames_.empty() && lastLayerTime(*frames_.front(), mp.layer_dt) < oldest_kept - 1e-9)
+    frames_.pop_front();
+  double& s = stamps_[frame.source_id];
+  s = std::max(s, frame.stamp);
+  frames_fused_ = server_.stats().frames_fused;
+  ++changes_;
+}
+
+Snapshot Persistence::capture(uint64_t* changes) {
+  Snapshot snap;
+  snap.written_unix_s = unixNow();
+  uint64_t frames_fused = 0;
+  {
+    std::lock_guard lock(mutex_);
+    snap.frames.assign(frames_.begin(), frames_.end());
+    snap.source_stamps = stamps_;
+    frames_fused = frames_fused_;
+    *changes = changes_;
+  }
+  forEachCounter(server_.stats(), [&](const std::string& name, std::atomic<uint64_t>& c) {
+    // The fused-frame counter as of the frames captured, so that it matches the map restored.
+    snap.counters.emplace_back(name, name == "frames_fused" ? frames_fused : c.load());
+  });
+  return snap;
+}
+
+bool Persistence::snapshotNow(std::string* error) {
+  if (!enabled()) return true;
+  std::lock_guard write_lock(write_mutex_);
+  uint64_t changes = 0;
+  const Snapshot snap = capture(&changes);
+  // Queries move counters all the time; only a fused frame is worth rewriting the file for.
+  if (changes == written_changes_) return true;
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string bytes = encodeSnapshot(snap);
+  if (!writeFileAtomically(path_, bytes, error)) {
+    // A full disk (or any write fault) costs the serving nothing: the previous snapshot stays,
+    // and the next interval tries again. Said loudly once, then every 10th time.
+    if (failures_in_a_row_++ % 10 == 0)
+      spdlog::error(
+          "persistence: snapshot not written ({}); the previous snapshot is kept, serving continues, "
+          "retrying every {} s ({} failures in a row)",
+          *error, interval_s_, failures_in_a_row_);
+    return false;
+  }
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  if (failures_in_a_row_ > 0 || written_changes_ == 0)
+    spdlog::info(
+        "persistence: snapshot '{}' written: {} frames, {} bytes, {:.1f} ms{}", path_, snap.frames.size(),
+        bytes.size(), ms,
+        failures_in_a_row_ > 0 ? " (after " + std::to_string(failures_in_a_row_) + " failed tries)" : "");
+  else
+    spdlog::debug("persistence: snapshot '{}' written: {} frames, {} bytes, {:.1f} ms", path_,
+                  snap.frames.size(), bytes.size(), ms);
+  failures_in_a_row_ = 0;
+  written_changes_ = changes;
+  return true;
+}
+
+void Persistence::start() {
+  if (!enabled() || thread_.joinable()) return;
+  thread_ = std::thread([this] { loop(); });
+}
+
+void Persistence::loop() {
+  std::unique_lock lock(wake_mutex_);
+  while (!stopping_) {
+    wake_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stopping_; });
+    if (stopping_) break;
+    lock.unlock();
+    std::string error;
+    snapshotNow(&error);
+    lock.lock();
+  }
+}
+
+void Persistence::stop() {
+  if (!enabled()) return;
+  {
+    std::lock_guard lock(wake_mutex_);
+    if (stopping_) return;
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  if (thread_.joinable()) thread_.join();
+  std::string error;
+  if (snapshotNow(&error)) spdlog::info("persistence: snapshot '{}' up to date at shutdown", path_);
+}
+
+}  // namespace occ4d::persist

@@ -1,0 +1,188 @@
+// The snapshot format and its files: a round trip keeps every field (the observed-cell mask
+// included); every truncation and every flipped byte is detected; a corrupt file is set aside;
+// a write that fails leaves the previous snapshot in place.
+
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "occ4d/persist/snapshot.hpp"
+#include "occ4d/persist/snapshot_file.hpp"
+#include "occ4d/scene/box_scene.hpp"
+
+using namespace occ4d;
+using namespace occ4d::persist;
+
+namespace {
+
+Snapshot sampleSnapshot() {
+  const scene::BoxScene scene = scene::BoxScene::demo();
+  Snapshot s;
+  s.written_unix_s = 1.7e9 + 0.25;
+  s.counters = {{"frames_fused", 7}, {"rejected.time_backwards", 2}};
+  s.source_stamps = {{"world-model", 3.5}, {"other", -1.0}};
+  for (int i = 0; i < 3; ++i) {
+    auto f = std::make_shared<ForecastFrame>(
+        scene.forecast(0.5 * i, 4, 0.5, GridSpec::coarse(), "world-model", i));
+    // An observed-cell mask on one step (DESIGN.md: cells outside it are unknown).
+    auto& occ = f->steps[1].occupancy;
+    occ.observed_mask.assign(size_t((f->grid.numVoxels() + 7) / 8), 0xA5);
+    occ.free_probability = 0.05f;
+    s.frames.push_back(f);
+  }
+  return s;
+}
+
+std::string tempDir() {
+  char tmpl[] = "/tmp/occ4d-snapshot-test-XXXXXX";
+  const char* d = mkdtemp(tmpl);
+  if (!d) throw std::runtime_error("mkdtemp failed");
+  return d;
+}
+
+void writeFile(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+bool exists(const std::string& path) { return ::access(path.c_str(), F_OK) == 0; }
+
+}  // namespace
+
+TEST(Crc32, MatchesTheStandardCheckValue) {
+  EXPECT_EQ(crc32("123456789", 9), 0xCBF43926u);
+  EXPECT_EQ(crc32("", 0), 0u);
+  // Continuing a checksum equals one pass over the whole.
+  const std::string a = "occupancy in four ", b = "dimensions";
+  EXPECT_EQ(crc32(b.data(), b.size(), crc32(a.data(), a.size())), crc32((a + b).data(), a.size() + b.size()));
+}
+
+TEST(Snapshot, RoundTripKeepsEveryField) {
+  const Snapshot s = sampleSnapshot();
+  Snapshot back;
+  std::string error;
+  ASSERT_TRUE(decodeSnapshot(encodeSnapshot(s), &back, &error)) << error;
+  EXPECT_EQ(back.written_unix_s, s.written_unix_s);
+  EXPECT_EQ(back.counters, s.counters);
+  EXPECT_EQ(back.source_stamps, s.source_stamps);
+  ASSERT_EQ(back.frames.size(), s.frames.size());
+  for (size_t i = 0; i < s.frames.size(); ++i) {
+    const ForecastFrame &a = *s.frames[i], &b = *back.frames[i];
+    EXPECT_EQ(a.source_id, b.source_id);
+    EXPECT_EQ(a.sequence, b.sequence);
+    EXPECT_EQ(a.stamp, b.stamp);
+    EXPECT_EQ(a.dt, b.dt);
+    EXPECT_TRUE(a.T_world_ego.matrix() == b.T_world_ego.matrix());
+    EXPECT_EQ(a.grid, b.grid);
+    ASSERT_EQ(a.steps.size(), b.steps.size());
+    for (size_t j = 0; j < a.steps.size(); ++j) {
+      const OccupancyGrid &x = a.steps[j].occupancy, &y = b.steps[j].occupancy;
+      EXPECT_EQ(a.steps[j].j, b.steps[j].j);
+      EXPECT_EQ(x.free_probability, y.free_probability);
+      EXPECT_EQ(x.observed_mask, y.observed_mask);
+      ASSERT_EQ(x.voxels.size(), y.voxels.size());
+      for (size_t v = 0; v < x.voxels.size(); ++v) {
+        EXPECT_EQ(x.voxels[v].index, y.voxels[v].index);
+        EXPECT_EQ(x.voxels[v].cls, y.voxels[v].cls);
+        EXPECT_EQ(x.voxels[v].probability, y.voxels[v].probability);
+        EXPECT_TRUE(x.voxels[v].flow == y.voxels[v].flow);
+      }
+    }
+  }
+  ASSERT_FALSE(s.frames[0]->steps[0].occupancy.voxels.empty()) << "the sample must carry voxels";
+  EXPECT_FALSE(back.frames[2]->steps[1].occupancy.observed_mask.empty());
+}
+
+TEST(Snapshot, EveryTruncationIsDetected) {
+  const std::string bytes = encodeSnapshot(sampleSnapshot());
+  // Every length short of the whole, sampled densely at the start (header) and then in strides.
+  for (size_t n = 0; n < bytes.size(); n += (n < 256 ? 1 : 997)) {
+    Snapshot out;
+    std::string error;
+    EXPECT_FALSE(decodeSnapshot(bytes.substr(0, n), &out, &error)) << "length " << n;
+    EXPECT_FALSE(error.empty());
+  }
+  Snapshot out;
+  std::string error;
+  EXPECT_FALSE(decodeSnapshot(bytes.substr(0, bytes.size() - 1), &out, &error));
+  EXPECT_NE(error.find("truncated"), std::string::npos) << error;
+  EXPECT_FALSE(decodeSnapshot(bytes + "x", &out, &error));
+  EXPECT_NE(error.find("trailing"), std::string::npos) << error;
+}
+
+TEST(Snapshot, EveryFlippedByteIsDetected) {
+  const std::string bytes = encodeSnapshot(sampleSnapshot());
+  std::mt19937 rng(11);
+  for (size_t i = 0; i < bytes.size(); i += (i < 64 ? 1 : 1 + rng() % 4000)) {
+    std::string bad = bytes;
+    bad[i] = char(bad[i] ^ (1 << (rng() % 8)));
+    Snapshot out;
+    std::string error;
+    EXPECT_FALSE(decodeSnapshot(bad, &out, &error)) << "byte " << i;
+  }
+}
+
+TEST(SnapshotFile, WriteThenLoad) {
+  const std::string dir = tempDir(), path = dir + "/snap.bin";
+  Snapshot s = sampleSnapshot(), back;
+  EXPECT_EQ(loadSnapshotFile(path, &back).outcome, LoadOutcome::kNoFile);
+  std::string error;
+  ASSERT_TRUE(writeFileAtomically(path, encodeSnapshot(s), &error)) << error;
+  EXPECT_FALSE(exists(path + ".tmp"));
+  const LoadResult r = loadSnapshotFile(path, &back);
+  ASSERT_EQ(r.outcome, LoadOutcome::kLoaded) << r.message;
+  EXPECT_EQ(back.frames.size(), 3u);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(SnapshotFile, CorruptFileIsSetAsideAndAStaleTemporaryRemoved) {
+  const std::string dir = tempDir(), path = dir + "/snap.bin";
+  std::string bytes = encodeSnapshot(sampleSnapshot());
+  bytes[bytes.size() / 2] ^= 0x10;
+  writeFile(path, bytes);
+  writeFile(path + ".tmp", "half a snapshot");  // a write cut short by a crash
+  Snapshot back;
+  const LoadResult r = loadSnapshotFile(path, &back);
+  ASSERT_EQ(r.outcome, LoadOutcome::kSetAside) << r.message;
+  EXPECT_NE(r.message.find("payload checksum mismatch"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("set aside as"), std::string::npos) << r.message;
+  EXPECT_FALSE(exists(path)) << "a corrupt snapshot must not be read again";
+  EXPECT_FALSE(exists(path + ".tmp"));
+  ASSERT_TRUE(exists(r.set_aside_path));
+  EXPECT_EQ(readFile(r.set_aside_path), bytes) << "kept as it was, for inspection";
+  EXPECT_EQ(loadSnapshotFile(path, &back).outcome, LoadOutcome::kNoFile);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(SnapshotFile, AFailedWriteKeepsThePreviousSnapshot) {
+  const std::string dir = tempDir(), path = dir + "/snap.bin";
+  std::string error;
+  const std::string first = encodeSnapshot(sampleSnapshot());
+  ASSERT_TRUE(writeFileAtomically(path, first, &error)) << error;
+  // The temporary file cannot be created where a directory of its name stands (works as root too).
+  ASSERT_EQ(::mkdir((path + ".tmp").c_str(), 0755), 0);
+  EXPECT_FALSE(writeFileAtomically(path, "other bytes", &error));
+  EXPECT_NE(error.find("cannot create"), std::string::npos) << error;
+  EXPECT_EQ(readFile(path), first);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Snapshot, LastLayerTimeIsOnTheLayerGrid) {
+  ForecastFrame f;
+  f.stamp = 1.26;
+  f.dt = 0.5;
+  f.steps.resize(3);
+  for (uint32_t j = 0; j < 3; ++j) f.steps[j].j = j;
+  EXPECT_DOUBLE_EQ(lastLayerTime(f, 0.5), 2.5);  // 1.26 + 1.0 = 2.26 -> key 5 -> 2.5
+  EXPECT_DOUBLE_EQ(lastLayerTime(f, 0.25), 2.25);
+}
