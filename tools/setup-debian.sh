@@ -13,6 +13,7 @@ PACKAGES=(
   chromium
   python3-torch python3-onnx python3-pytest  # model/learned/: training, ONNX export, its tests
   pybind11-dev python3-dev cloudcompare octomap-tools  # python/, export tool checks
+  iproute2 openssl
 )
 
 missing=()

@@ -66,6 +66,15 @@ struct ServerConfig {
   bool ros2_enabled = false;
   int ros2_layers = 6;                ///< steps published: 0 = the newest layer, 1.. future ones
   std::string ros2_frame = "ego";     ///< "ego" (newest ego frame) or "world"
+  // Operations (server/persist, failover, DDS Security; docs/OPERATIONS.md).
+  std::string persist_path;          ///< snapshot file; empty = nothing is kept across restarts
+  double persist_interval_s = 5.0;   ///< seconds between snapshots (one more at shutdown)
+  int failover_priority = 0;         ///< 0 = answers alone; > 0 = member of a failover group
+  int failover_lease_ms = 400;       ///< a silent peer is taken for dead after this
+  int failover_heartbeat_ms = 100;   ///< how often a group member announces itself
+  bool security_enabled = false;     ///< DDS Security (authentication, access control, encryption)
+  std::string security_identity_ca, security_identity_certificate, security_private_key;
+  std::string security_permissions_ca, security_governance, security_permissions;
 
   bool isValid(std::string* error) const;
 };
