@@ -15,7 +15,6 @@
 // Every window of h + 1 + f consecutive frames is one sequence.
 
 #include <cstdint>
-#include <functional>
 #include <string>
 #include <vector>
 
