@@ -76,6 +76,12 @@ dds_qos_t* makeQos(Stream stream) {
       break;
     case Stream::kRequests:
       dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 256);
+      // A client is "connected" once one server's reader matched; with a failover group (or a
+      // server restarted while the client lived) the active server's reader may match a moment
+      // later, and a volatile request would never reach it. Transient-local with a short lifespan
+      // hands the requests of the last seconds to a reader that matches late; older ones expire.
+      dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
+      dds_qset_lifespan(qos, DDS_SECS(2));
       break;
     case Stream::kReplies:
       // Transient-local: a reply written before the server's new per-client writer matched the

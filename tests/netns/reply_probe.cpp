@@ -1,0 +1,156 @@
+// occ4d-reply-probe: a raw DDS client for the multi-host tests. It sends one single-point
+// occupancy request every --period-ms and prints every reply that arrives, duplicates included
+// (the client library drops those silently, so it cannot show that a request was answered
+// twice). Lines on stdout:
+//   ready                     a server's request reader is matched
+//   S <seq> <t_us>            request seq sent at monotonic time t_us
+//   R <seq> <t_us>            a reply to seq arrived at t_us (twice for one seq: answered twice)
+//   done <sent>               at the end
+// With --sniff-frames it instead reads forecast frames for --duration-s and prints
+//   frames <n>                (the DDS Security test: an outsider must read none)
+
+#include <dds/dds.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include "occ4d/transport/participant.hpp"
+#include "occ4d_frames.h"
+#include "occ4d_query.h"
+
+namespace {
+int64_t nowUs() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "occ4d-reply-probe: sends occupancy requests at a fixed rate and prints every reply that arrives"};
+  int domain = 0, period_ms = 20;
+  double duration_s = 10, wait_server_s = 30;
+  bool sniff_frames = false;
+  app.add_flag("--sniff-frames", sniff_frames, "read forecast frames instead and print how many arrived");
+  app.add_option("--domain", domain, "DDS domain id")->required();
+  app.add_option("--period-ms", period_ms, "milliseconds between requests");
+  app.add_option("--duration-s", duration_s, "seconds of requests after a server matched");
+  app.add_option("--wait-server-s", wait_server_s, "seconds to wait for a server before giving up");
+  CLI11_PARSE(app, argc, argv);
+
+  std::string error;
+  const dds_entity_t pp = occ4d::transport::joinDomain(domain, true, &error);
+  if (pp < 0) {
+    std::cerr << "occ4d-reply-probe: " << error << "\n";
+    return 1;
+  }
+  if (sniff_frames) {
+    const dds_entity_t topic = dds_create_topic(pp, &occ4d_msgs_ForecastFrame_desc,
+                                                occ4d::transport::kForecastTopic, nullptr, nullptr);
+    dds_qos_t* q = occ4d::transport::makeQos(occ4d::transport::Stream::kFrames);
+    const dds_entity_t frames = topic < 0 ? topic : dds_create_reader(pp, topic, q, nullptr);
+    dds_delete_qos(q);
+    if (frames < 0) {
+      std::printf("frames 0 (no reader: %s)\n", dds_strretcode(frames));
+      return 3;
+    }
+    std::printf("ready\n");
+    std::fflush(stdout);
+    uint64_t n = 0;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(duration_s);
+    void* samples[4];
+    dds_sample_info_t infos[4];
+    while (std::chrono::steady_clock::now() < end) {
+      samples[0] = nullptr;
+      const int k = dds_take(frames, samples, infos, 4, 4);
+      if (k > 0) {
+        for (int i = 0; i < k; ++i) n += infos[i].valid_data;
+        dds_return_loan(frames, samples, k);
+      } else {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+    }
+    std::printf("frames %llu\n", static_cast<unsigned long long>(n));
+    dds_delete(pp);
+    return 0;
+  }
+  const std::string id = occ4d::transport::makeClientId();
+  const dds_entity_t req_topic = dds_create_topic(pp, &occ4d_msgs_OccupancyRequest_desc,
+                                                  occ4d::transport::kOccupancyRequestTopic, nullptr, nullptr);
+  const dds_entity_t rep_topic = dds_create_topic(pp, &occ4d_msgs_OccupancyReply_desc,
+                                                  occ4d::transport::kOccupancyReplyTopic, nullptr, nullptr);
+  dds_qos_t* wq = occ4d::transport::makeQos(occ4d::transport::Stream::kRequests);
+  const dds_entity_t writer = dds_create_writer(pp, req_topic, wq, nullptr);
+  dds_delete_qos(wq);
+  dds_qos_t* sq = dds_create_qos();
+  const std::string partition = occ4d::transport::replyPartition(id);
+  const char* parts[] = {partition.c_str()};
+  dds_qset_partition(sq, 1, parts);
+  const dds_entity_t sub = dds_create_subscriber(pp, sq, nullptr);
+  dds_delete_qos(sq);
+  dds_qos_t* rq = occ4d::transport::makeQos(occ4d::transport::Stream::kReplies);
+  const dds_entity_t reader = dds_create_reader(sub, rep_topic, rq, nullptr);
+  dds_delete_qos(rq);
+  if (writer < 0 || reader < 0) {
+    std::cerr << "occ4d-reply-probe: cannot create endpoints\n";
+    return 1;
+  }
+
+  const auto wait_until = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_server_s);
+  for (;;) {
+    dds_publication_matched_status_t st{};
+    dds_get_publication_matched_status(writer, &st);
+    if (st.current_count > 0) break;
+    if (std::chrono::steady_clock::now() > wait_until) {
+      std::cerr << "occ4d-reply-probe: no server matched in " << wait_server_s << " s\n";
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::printf("ready\n");
+  std::fflush(stdout);
+
+  occ4d_msgs_Vec3 point{0, 0, 0};
+  uint64_t seq = 0;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(duration_s);
+  auto next = std::chrono::steady_clock::now();
+  void* samples[16];
+  dds_sample_info_t infos[16];
+  while (std::chrono::steady_clock::now() < end) {
+    if (std::chrono::steady_clock::now() >= next) {
+      occ4d_msgs_OccupancyRequest req{};
+      req.header.client_id = const_cast<char*>(id.c_str());
+      req.header.seq = ++seq;
+      req.time.t = 0;
+      req.time.t_relative = true;
+      req.points._buffer = &point;
+      req.points._length = req.points._maximum = 1;
+      dds_write(writer, &req);
+      std::printf("S %llu %lld\n", static_cast<unsigned long long>(seq), static_cast<long long>(nowUs()));
+      next += std::chrono::milliseconds(period_ms);
+    }
+    for (;;) {
+      samples[0] = nullptr;
+      const int n = dds_take(reader, samples, infos, 16, 16);
+      if (n <= 0) break;
+      const int64_t t = nowUs();
+      for (int i = 0; i < n; ++i)
+        if (infos[i].valid_data)
+          std::printf("R %llu %lld\n",
+                      static_cast<unsigned long long>(
+                          static_cast<occ4d_msgs_OccupancyReply*>(samples[i])->header.seq),
+                      static_cast<long long>(t));
+      dds_return_loan(reader, samples, n);
+    }
+    std::fflush(stdout);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  std::printf("done %llu\n", static_cast<unsigned long long>(seq));
+  dds_delete(pp);
+  return 0;
+}

@@ -1,0 +1,139 @@
+// DDS Security on: credentials from tools/security/make-credentials.sh, occ4d-server with its
+// security.* keys, every other program with a Cyclone configuration naming its identity. The
+// world-model identity alone may publish frames; the client identity queries; a participant
+// without credentials reads nothing (no frames, no replies) and injects nothing.
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "process.hpp"
+
+using occ4d::testing::ChildProcess;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kDomain = 181;
+const std::string kDomainText = std::to_string(kDomain);
+
+class SecurityTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    char tmpl[] = "/tmp/occ4d-security-test-XXXXXX";
+    dir_ = mkdtemp(tmpl);
+    const std::string cmd =
+        std::string(OCC4D_MAKE_CREDENTIALS) + " " + dir_ + " --days 2 > " + dir_ + "/make.log 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << "make-credentials.sh failed; see " << dir_ << "/make.log";
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
+
+  /// argv run as `identity` (its Cyclone security configuration), or with no credentials at all.
+  static std::vector<std::string> as(const std::string& identity, std::vector<std::string> argv) {
+    std::vector<std::string> full = {"/usr/bin/env"};
+    if (identity.empty())
+      full.insert(full.end(), {"-u", "CYCLONEDDS_URI"});
+    else
+      full.push_back("CYCLONEDDS_URI=file://" + dir_ + "/cyclonedds-loopback.xml,file://" + dir_ +
+                     "/security-" + identity + ".xml");
+    full.insert(full.end(), argv.begin(), argv.end());
+    return full;
+  }
+  static std::string run(const std::vector<std::string>& argv, int* rc, std::chrono::seconds timeout = 60s) {
+    ChildProcess p(argv);
+    *rc = p.wait(timeout);
+    return p.output();
+  }
+  static nlohmann::json status(const std::string& identity, const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> argv = {OCC4D_CLI_EXE,  "--json", "--domain", kDomainText,
+                                     "--timeout-ms", "15000",  "status"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    int rc = 0;
+    const std::string out = run(as(identity, argv), &rc);
+    EXPECT_EQ(rc, 0) << out;
+    return rc == 0 ? nlohmann::json::parse(out) : nlohmann::json();
+  }
+  static std::string dir_;
+};
+std::string SecurityTest::dir_;
+
+}  // namespace
+
+TEST_F(SecurityTest, OnlyTheWorldModelPublishesFramesAndOutsidersReadAndInjectNothing) {
+  ChildProcess server({OCC4D_SERVER_EXE, "--config", dir_ + "/server.yaml", "--domain", kDomainText,
+                       "--log-level", "info", "--set", "forecaster=none", "--set", "map.resolution=0.5"});
+  ASSERT_TRUE(server.waitForOutput("ready on domain", 60s)) << server.output();
+
+  // An outsider listening for frames while the world model publishes them.
+  ChildProcess sniffer(
+      as("", {OCC4D_PROBE_EXE, "--domain", kDomainText, "--sniff-frames", "--duration-s", "25"}));
+  ASSERT_TRUE(sniffer.waitForOutput("ready", 30s)) << sniffer.output();
+
+  // The world-model identity publishes frames; the client identity sees them fused.
+  int rc = 0;
+  std::string out =
+      run(as("world-model", {OCC4D_SCENE_EXE, "--domain", kDomainText, "--frames", "3", "--rate", "4"}), &rc);
+  ASSERT_EQ(rc, 0) << "the world model could not publish:\n" << out << "\n" << server.output();
+  nlohmann::json st = status("client", {"--wait-fused", "3"});
+  ASSERT_EQ(st["frames_fused"].get<uint64_t>(), 3u) << st.dump();
+
+  // The client identity queries (and is answered).
+  out = run(as("client", {OCC4D_CLI_EXE, "--json", "--domain", kDomainText, "--timeout-ms", "15000", "query",
+                          "40", "0", "-1", "--t", "0"}),
+            &rc);
+  EXPECT_EQ(rc, 0) << out;
+
+  // An outsider without credentials: no server is found, so nothing is read or answered ...
+  out = run(as("", {OCC4D_CLI_EXE, "--domain", kDomainText, "--timeout-ms", "3000", "status"}), &rc);
+  EXPECT_NE(rc, 0) << "a participant without credentials was answered:\n" << out;
+  out = run(as("", {OCC4D_PROBE_EXE, "--domain", kDomainText, "--wait-server-s", "4", "--duration-s", "1"}),
+            &rc);
+  EXPECT_NE(rc, 0) << "a participant without credentials matched the server's request reader:\n" << out;
+  EXPECT_EQ(out.find("\nR "), std::string::npos) << out;
+  // ... and frames it publishes are never fused.
+  out =
+      run(as("", {OCC4D_SCENE_EXE, "--domain", kDomainText, "--frames", "2", "--start", "5", "--rate", "0"}),
+          &rc);
+  EXPECT_NE(rc, 0) << "an outsider's frames found the server:\n" << out;
+  // The client identity may query but not publish frames.
+  out = run(as("client",
+               {OCC4D_SCENE_EXE, "--domain", kDomainText, "--frames", "2", "--start", "5", "--rate", "0"}),
+            &rc);
+  EXPECT_NE(rc, 0) << "the client identity published frames:\n" << out;
+  std::this_thread::sleep_for(2s);
+  st = status("client");
+  EXPECT_EQ(st["frames_fused"].get<uint64_t>(), 3u)
+      << "frames from other identities were fused: " << st.dump();
+  EXPECT_EQ(st["newest_stamp"].get<double>(), 1.0) << st.dump();
+
+  // The outsider read none of the world model's frames.
+  ASSERT_EQ(sniffer.wait(60s), 0) << sniffer.output();
+  EXPECT_NE(sniffer.output().find("frames 0"), std::string::npos) << sniffer.output();
+  // The same sniffer with the server's identity does read frames: the check above holds for the
+  // lack of credentials, not for a broken sniffer.
+  ChildProcess insider(
+      as("server", {OCC4D_PROBE_EXE, "--domain", kDomainText, "--sniff-frames", "--duration-s", "12"}));
+  ASSERT_TRUE(insider.waitForOutput("ready", 30s)) << insider.output();
+  std::this_thread::sleep_for(3s);  // discovery and the security handshake
+  out = run(as("world-model",
+               {OCC4D_SCENE_EXE, "--domain", kDomainText, "--frames", "2", "--start", "5", "--rate", "4"}),
+            &rc);
+  EXPECT_EQ(rc, 0) << out;
+  ASSERT_EQ(insider.wait(60s), 0) << insider.output();
+  EXPECT_NE(insider.output().find("frames 2"), std::string::npos) << insider.output();
+  EXPECT_EQ(status("client", {"--wait-fused", "5"})["frames_fused"].get<uint64_t>(), 5u);
+  server.signal(SIGINT);
+  EXPECT_EQ(server.wait(30s), 0) << server.output();
+}
+
+TEST_F(SecurityTest, SecurityEnabledWithoutItsFilesIsAConfigError) {
+  int rc = 0;
+  const std::string out =
+      run({OCC4D_SERVER_EXE, "--domain", kDomainText, "--set", "security.enabled=true"}, &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("security.enabled needs security.identity_ca"), std::string::npos) << out;
+}
