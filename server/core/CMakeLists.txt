@@ -11,5 +11,5 @@ target_include_directories(occ4d_server_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/../export/include>)
 target_include_directories(occ4d_server_core SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS})
-target_link_libraries(occ4d_server_core PUBLIC occ4d::model_core occ4d::planner ${OCTOMAP_LIBRARIES} TBB::tbb yaml-cpp)
+target_link_libraries(occ4d_server_core PUBLIC occ4d::model_core occ4d::planner occ4d::forecast ${OCTOMAP_LIBRARIES} TBB::tbb yaml-cpp)
 occ4d_target_options(occ4d_server_core)

@@ -3,15 +3,20 @@
 // occupied), 3 history frames (h = 2) with backward centripetal flow, 4 future steps, one thread.
 // Targets (issue 4): 200x200x16 x 4 steps <= 10 ms, 512x512x40 x 4 steps <= 100 ms.
 // The static baseline (present repeated) runs beside it: the cost of just writing the output.
+// The learned forecaster (OpenCV dnn, one thread; its network runs on the coarse grid only)
+// runs on the same scene, beside the kinematic one: target (issue 13) 200x200x16 x 4 <= 50 ms.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <random>
+#include <string>
 
 #include "bench_registry.hpp"
 #include "occ4d/forecast/ego_windows.hpp"
 #include "occ4d/forecast/kinematic.hpp"
+#include "occ4d/forecast/learned.hpp"
 #include "occ4d/model/classes.hpp"
 
 namespace occ4d::bench {
@@ -186,6 +191,15 @@ void BM_Static(benchmark::State& state) {
   static const forecast::StaticForecaster fc;
   runForecaster(state, fc, state.range(0) != 0);
 }
+void BM_Learned(benchmark::State& state) {
+  std::string why;
+  static const std::unique_ptr<forecast::Forecaster> fc = forecast::makeBuiltInLearnedForecaster(&why);
+  if (!fc) {
+    state.SkipWithError(("learned forecaster: " + why).c_str());
+    return;
+  }
+  runForecaster(state, *fc, false);
+}
 void BM_EgoWindows(benchmark::State& state) {
   const Fixture& fx = fixture(state.range(0) != 0);
   forecast::KinematicForecaster fc;
@@ -206,6 +220,7 @@ BENCHMARK(BM_Kinematic)->Name("forecast/kinematic/coarse")->Arg(0)->Unit(benchma
 BENCHMARK(BM_Kinematic)->Name("forecast/kinematic/fine")->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Static)->Name("forecast/static/coarse")->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Static)->Name("forecast/static/fine")->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Learned)->Name("forecast/learned/coarse")->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EgoWindows)->Name("forecast/ego_windows/coarse")->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EgoWindows)->Name("forecast/ego_windows/fine")->Arg(1)->Unit(benchmark::kMillisecond);
 
@@ -221,7 +236,8 @@ void summary(const std::vector<RunResult>& runs, bool json) {
   };
   const Target targets[] = {
       {"forecast/kinematic/coarse/0", "forecast/static/coarse/0", "200x200x16 x 4 steps", 10.0},
-      {"forecast/kinematic/fine/1", "forecast/static/fine/1", "512x512x40 x 4 steps", 100.0}};
+      {"forecast/kinematic/fine/1", "forecast/static/fine/1", "512x512x40 x 4 steps", 100.0},
+      {"forecast/learned/coarse/0", "forecast/kinematic/coarse/0", "learned 200x200x16 x 4", 50.0}};
   if (json) std::printf("{\"forecast_summary\": [");
   bool first = true;
   for (const Target& t : targets) {
@@ -238,7 +254,9 @@ void summary(const std::vector<RunResult>& runs, bool json) {
     } else {
       std::printf("forecast %-22s cpu %7.2f ms (target <= %5.1f ms: %s), wall %7.2f ms, %.1f%% occupied", t.label,
                   r->cpu_time_ms, t.limit_ms, pass ? "PASS" : "FAIL", r->real_time_ms, occ);
-      if (s) std::printf("; static baseline cpu %.2f ms", s->cpu_time_ms);
+      if (s)
+        std::printf("; %s cpu %.2f ms (%.1fx)", std::string(t.baseline).find("static") != std::string::npos ? "static baseline" : "kinematic",
+                    s->cpu_time_ms, r->cpu_time_ms / std::max(s->cpu_time_ms, 1e-9));
       std::printf("\n");
     }
     first = false;
@@ -247,7 +265,7 @@ void summary(const std::vector<RunResult>& runs, bool json) {
 }
 
 const SuiteRegistrar registrar(Suite{"forecast",
-                                     "kinematic forecaster vs targets (200x200x16 <= 10 ms, 512x512x40 <= 100 ms, 4 steps)",
+                                     "kinematic forecaster vs targets (200x200x16 <= 10 ms, 512x512x40 <= 100 ms, 4 steps); learned <= 50 ms",
                                      summary, nullptr, nullptr});
 
 }  // namespace

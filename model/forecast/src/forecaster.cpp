@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "occ4d/forecast/kinematic.hpp"
+#include "occ4d/forecast/learned.hpp"
 #include "occ4d/model/validation.hpp"
 
 namespace occ4d::forecast {
@@ -56,6 +57,7 @@ struct Registry {
     // Built in explicitly (not by static registrars, which a static library's linker may drop).
     factories["kinematic"] = [] { return std::make_unique<KinematicForecaster>(); };
     factories["static"] = [] { return std::make_unique<StaticForecaster>(); };
+    factories["learned"] = [] { return makeBuiltInLearnedForecaster(); };
   }
 };
 

@@ -3,9 +3,13 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <fstream>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <sstream>
 
+#include "occ4d/forecast/learned.hpp"
 #include "occ4d/planner/params.hpp"
 
 namespace occ4d::server {
@@ -98,8 +102,13 @@ std::vector<ConfigKey> makeKeys() {
                   S([](ServerConfig& c) -> size_t& { return c.limits.max_voxels_per_step; })));
   k.push_back(key("limits.max_total_voxels", "most voxels one frame may list in all",
                   S([](ServerConfig& c) -> size_t& { return c.limits.max_total_voxels; })));
-  k.push_back(key("forecaster", "the server's own forecaster for observations: kinematic, static or none",
+  k.push_back(key("forecaster", "the server's own forecaster for observations: kinematic, static, learned or none",
                   &ServerConfig::forecaster));
+  // The learned forecaster (docs/LEARNED.md).
+  k.push_back(key("learned_model",
+                  "ONNX model file of forecaster: learned; empty = the model built into occ4d "
+                  "(model/learned/learned.onnx)",
+                  &ServerConfig::learned_model));
   k.push_back(key("forecast_history", "observed frames (h + 1) given to the forecaster",
                   &ServerConfig::forecast_history));
   k.push_back(key("forecast_horizon", "future steps f the forecaster produces", &ServerConfig::forecast_horizon));
@@ -136,6 +145,37 @@ void flatten(const YAML::Node& node, const std::string& prefix, std::map<std::st
   }
 }
 
+// model/ reads no files, so the server reads the learned forecaster's model file here, checks it
+// (cv::dnn parses it and runs it once) and registers it under "learned" for the forecast runner's
+// makeForecaster(). Done from isValid() so that a bad file stops the server at startup with a
+// message naming the file; a path already installed is not read again.
+bool installLearnedModel(const std::string& path, std::string* error) {
+  static std::mutex mutex;
+  static std::string installed;
+  if (path.empty()) return true;  // the built-in model
+  std::lock_guard<std::mutex> lock(mutex);
+  if (path == installed) return true;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    *error = "learned_model '" + path + "' cannot be read (missing file or no permission)";
+    return false;
+  }
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  std::string why;
+  auto probe = forecast::LearnedForecaster::create(bytes.str(), &why);
+  if (!probe) {
+    *error = "learned_model '" + path + "': " + why;
+    return false;
+  }
+  auto onnx = std::make_shared<const std::string>(bytes.str());
+  forecast::registerForecaster("learned", [onnx]() -> std::unique_ptr<forecast::Forecaster> {
+    return forecast::LearnedForecaster::create(*onnx, nullptr);
+  });
+  installed = path;
+  return true;
+}
+
 const ConfigKey* findKey(const std::string& name) {
   for (const auto& k : configKeys())
     if (k.name == name) return &k;
@@ -159,8 +199,9 @@ bool ServerConfig::isValid(std::string* error) const {
   if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
   if (!planner::samplerProfileFromName(plan_sampler))
     why << "plan_sampler must be reference or ego-speed (got '" << plan_sampler << "'); ";
-  if (forecaster != "kinematic" && forecaster != "static" && forecaster != "none")
-    why << "forecaster must be kinematic, static or none (got '" << forecaster << "'); ";
+  if (forecaster != "kinematic" && forecaster != "static" && forecaster != "learned" && forecaster != "none")
+    why << "forecaster must be kinematic, static, learned or none (got '" << forecaster << "'); ";
+  if (forecaster == "learned" && !installLearnedModel(learned_model, &e)) why << e << "; ";
   if (forecast_history < 1 || forecast_history > 16) why << "forecast_history must be in 1..16; ";
   if (forecast_horizon < 1 || size_t(forecast_horizon) + 1 > limits.max_steps)
     why << "forecast_horizon must be >= 1 and < limits.max_steps; ";

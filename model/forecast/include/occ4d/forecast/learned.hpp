@@ -1,0 +1,92 @@
+#pragma once
+// The learned world model (docs/LEARNED.md): a small convolutional network trained in PyTorch on
+// occ4d-sim sequences (model/learned/), exported to ONNX and run on the CPU by OpenCV's dnn
+// module. Pre-processing (observed voxels -> bird's-eye tensors aligned to the present ego frame)
+// and post-processing (tensors -> voxels with class, probability and backward centripetal flow)
+// are here; the tensor layout is model/learned/occ4d_learned_net.py's.
+//
+// Pure like the rest of model/: the network comes in as ONNX bytes. The model trained with the
+// repository is compiled into the library (learnedModelBytes()), so makeForecaster("learned")
+// needs no file; a server that is given another model file reads it and calls
+// LearnedForecaster::create (see server/core config key `learned_model`).
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "occ4d/forecast/ego_motion.hpp"
+#include "occ4d/forecast/forecaster.hpp"
+
+namespace occ4d::forecast {
+
+/// The tensor layout the network was trained with (occ4d_learned_net.py).
+struct LearnedLayout {
+  static constexpr int kNx = 200, kNy = 200, kNz = 16;  ///< GridSpec::coarse()
+  static constexpr int kFrames = 3;                     ///< h + 1 observed frames
+  static constexpr int kSteps = 4;                      ///< f future steps at kDt
+  static constexpr double kDt = 0.5;
+  static constexpr int kPerFrame = 8;         ///< mov_p, mov_top, mov_bot, flow x, flow y, 3 static bands
+  static constexpr int kAction = 2 * kSteps;  ///< ego x, y at each future step (present frame)
+  static constexpr int kInChannels = kFrames * kPerFrame + kAction;
+  static constexpr int kPerStep = 5;  ///< movable logit, flow x, flow y, movable top, bottom
+  static constexpr int kOutChannels = kSteps * kPerStep;
+  static constexpr float kFlowScale = 5.0f;     ///< m per unit of a flow channel
+  static constexpr float kActionScale = 10.0f;  ///< m per unit of an action channel
+  /// Static height bands by layer index: [0, 7), [7, 10), [10, 16).
+  static constexpr int kBandEnd[3] = {7, 10, 16};
+};
+
+struct LearnedParams {
+  EgoMotionParams ego;
+  /// A column becomes movable occupancy at a future step when the network's probability is at
+  /// least this; voxels carry that probability (consumers threshold again, e.g. at 0.5).
+  float emit_threshold = 0.3f;
+  /// Threads OpenCV may use for one forward pass (the server runs one forecast at a time).
+  int threads = 1;
+};
+
+/// The network's input for a request: (kInChannels, kNx, kNy) floats, C order. `history` as for
+/// Forecaster::forecast (older frames are aligned to the present ego frame through their poses;
+/// fewer than kFrames frames repeat the oldest); `ego_xy` the ego position at j = 1..kSteps in
+/// the present ego frame. Exposed for the parity test against the Python encoder.
+void encodeLearnedInput(const std::vector<ObservedFrame>& history, const std::vector<Eigen::Vector2d>& ego_xy,
+                        std::vector<float>& input);
+
+class LearnedForecaster final : public Forecaster {
+ public:
+  /// Parses `onnx` (the bytes of an ONNX file) and runs it once on an empty input to check its
+  /// output shape. nullptr and *error saying what is wrong for anything else.
+  static std::unique_ptr<LearnedForecaster> create(const std::string& onnx, std::string* error,
+                                                   LearnedParams params = {});
+  ~LearnedForecaster() override;
+
+  std::string_view name() const override { return "learned"; }
+  /// Needs the output grid to be GridSpec::coarse() and horizon.dt = 0.5 s (what the network was
+  /// trained on); a Status naming the mismatch otherwise. Steps past kSteps (up to 2 kSteps)
+  /// repeat step kSteps: the network does not predict them.
+  Status forecast(const std::vector<ObservedFrame>& history, const ActionCondition& action,
+                  const Horizon& horizon, const GridSpec& grid, ForecastResult& out) const override;
+
+  /// One forward pass: `input` as encodeLearnedInput's, `output` (kOutChannels, kNx, kNy).
+  /// Serialised by a mutex (cv::dnn::Net is not re-entrant).
+  void runNetwork(const std::vector<float>& input, std::vector<float>& output) const;
+
+ private:
+  struct Network;  // the cv::dnn::Net, kept out of this header
+  LearnedForecaster(std::unique_ptr<Network> net, LearnedParams params);
+  std::unique_ptr<Network> net_;
+  LearnedParams params_;
+  mutable std::mutex mutex_;
+};
+
+/// The ONNX bytes of the model trained with the repository (model/learned/learned.onnx,
+/// compiled in).
+std::string_view learnedModelBytes();
+
+/// LearnedForecaster::create(learnedModelBytes()); what the factory's "learned" builds.
+std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error = nullptr);
+
+}  // namespace occ4d::forecast

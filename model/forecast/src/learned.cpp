@@ -1,0 +1,309 @@
+#include "occ4d/forecast/learned.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <opencv2/core.hpp>
+#include <opencv2/dnn.hpp>
+
+#include "dense_index.hpp"
+#include "occ4d/model/classes.hpp"
+
+// The compiled-in model (learned_model.S, .incbin of model/learned/learned.onnx).
+extern "C" const char occ4d_learned_model_begin[];
+extern "C" const char occ4d_learned_model_end[];
+
+namespace occ4d::forecast {
+
+namespace {
+
+using L = LearnedLayout;
+
+constexpr int kCols = L::kNx * L::kNy;
+
+int bandOf(int z) {
+  for (int b = 0; b < 3; ++b)
+    if (z < L::kBandEnd[b]) return b;
+  return 2;
+}
+
+float sigmoid(float v) { return 1.0f / (1.0f + std::exp(-v)); }
+
+// Steps past the network's kSteps hold its last step (the planner asks for 6 = 3 s).
+constexpr int kMaxSteps = 2 * L::kSteps;
+
+}  // namespace
+
+void encodeLearnedInput(const std::vector<ObservedFrame>& history, const std::vector<Eigen::Vector2d>& ego_xy,
+                        std::vector<float>& input) {
+  input.assign(size_t(L::kInChannels) * kCols, 0.0f);
+  const GridSpec grid = GridSpec::coarse();
+  const ObservedFrame& present = history.back();
+  const Eigen::Isometry3d T_present_world = present.T_world_ego.inverse();
+  std::vector<int> top(kCols), bot(kCols), flow_count(kCols);
+  std::vector<float> flow_x(kCols), flow_y(kCols);
+  for (int k = 0; k < L::kFrames; ++k) {
+    // Frame k of the network is history[size - kFrames + k]; a short history repeats its oldest.
+    const int h = std::max(0, int(history.size()) - L::kFrames + k);
+    const ObservedFrame& f = history[size_t(h)];
+    const Eigen::Isometry3f T = (T_present_world * f.T_world_ego).cast<float>();
+    const bool same = f.grid == grid && T.isApprox(Eigen::Isometry3f::Identity(), 1e-6f);
+    float* ch = input.data() + size_t(k) * L::kPerFrame * kCols;
+    std::fill(top.begin(), top.end(), 0);
+    std::fill(bot.begin(), bot.end(), L::kNz);
+    std::fill(flow_count.begin(), flow_count.end(), 0);
+    std::fill(flow_x.begin(), flow_x.end(), 0.0f);
+    std::fill(flow_y.begin(), flow_y.end(), 0.0f);
+    for (const VoxelReport& v : f.occupancy.voxels) {
+      if (v.index >= f.grid.numVoxels()) continue;
+      Eigen::Vector3i c;
+      Eigen::Vector3f flow = v.flow;
+      if (same) {
+        c = grid.cellOfIndex(v.index);
+      } else {
+        c = grid.cellOf(T * f.grid.centerOfIndex(v.index));
+        if (!grid.containsCell(c)) continue;
+        flow = T.linear() * flow;
+      }
+      const int col = c.x() * L::kNy + c.y();
+      const float p = std::clamp(v.probability, 0.0f, 1.0f);
+      if (isMovableClass(v.cls)) {
+        ch[col] = std::max(ch[col], p);
+        top[size_t(col)] = std::max(top[size_t(col)], c.z() + 1);
+        bot[size_t(col)] = std::min(bot[size_t(col)], c.z());
+        if (flow.allFinite()) {
+          // The Python encoder averages the flow of every movable voxel the observation lists
+          // with a flow (the simulator lists one per movable voxel).
+          flow_x[size_t(col)] += flow.x();
+          flow_y[size_t(col)] += flow.y();
+          ++flow_count[size_t(col)];
+        }
+      } else if (isStaticClass(v.cls)) {
+        float& s = ch[size_t(5 + bandOf(c.z())) * kCols + size_t(col)];
+        s = std::max(s, p);
+      }
+    }
+    for (int col = 0; col < kCols; ++col) {
+      if (top[size_t(col)] > 0) {
+        ch[kCols + col] = float(top[size_t(col)]) / L::kNz;
+        ch[2 * kCols + col] = float(bot[size_t(col)]) / L::kNz;
+      }
+      if (flow_count[size_t(col)] > 0) {
+        ch[3 * kCols + col] = flow_x[size_t(col)] / float(flow_count[size_t(col)]) / L::kFlowScale;
+        ch[4 * kCols + col] = flow_y[size_t(col)] / float(flow_count[size_t(col)]) / L::kFlowScale;
+      }
+    }
+  }
+  float* act = input.data() + size_t(L::kFrames) * L::kPerFrame * kCols;
+  for (int j = 0; j < L::kSteps && j < int(ego_xy.size()); ++j)
+    for (int a = 0; a < 2; ++a)
+      std::fill_n(act + size_t(2 * j + a) * kCols, kCols, float(ego_xy[size_t(j)][a]) / L::kActionScale);
+}
+
+struct LearnedForecaster::Network {
+  cv::dnn::Net net;
+};
+
+LearnedForecaster::LearnedForecaster(std::unique_ptr<Network> net, LearnedParams params)
+    : net_(std::move(net)), params_(params) {}
+
+LearnedForecaster::~LearnedForecaster() = default;
+
+std::unique_ptr<LearnedForecaster> LearnedForecaster::create(const std::string& onnx, std::string* error,
+                                                             LearnedParams params) {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = m;
+    return std::unique_ptr<LearnedForecaster>();
+  };
+  if (onnx.empty()) return fail("the ONNX model is empty");
+  auto net = std::make_unique<Network>();
+  try {
+    net->net = cv::dnn::readNetFromONNX(onnx.data(), onnx.size());
+    if (net->net.empty()) return fail("OpenCV dnn could not build a network from the ONNX model");
+    net->net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+    net->net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+  } catch (const cv::Exception& e) {
+    return fail(std::string("not a usable ONNX model: ") + e.what());
+  }
+  std::unique_ptr<LearnedForecaster> fc(new LearnedForecaster(std::move(net), params));
+  // One pass on an empty scene checks that the network fits the layout (a model for another
+  // grid or horizon fails here, at startup, not at the first observation).
+  std::vector<float> in(size_t(L::kInChannels) * kCols, 0.0f), out;
+  try {
+    fc->runNetwork(in, out);
+  } catch (const std::exception& e) {
+    return fail(std::string("the ONNX model does not run on a (1, ") + std::to_string(L::kInChannels) + ", " +
+                std::to_string(L::kNx) + ", " + std::to_string(L::kNy) + ") input: " + e.what());
+  }
+  return fc;
+}
+
+void LearnedForecaster::runNetwork(const std::vector<float>& input, std::vector<float>& output) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(params_.threads);
+  const int shape[4] = {1, L::kInChannels, L::kNx, L::kNy};
+  const cv::Mat blob(4, shape, CV_32F, const_cast<float*>(input.data()));
+  net_->net.setInput(blob);
+  cv::Mat y = net_->net.forward();
+  cv::setNumThreads(threads);
+  if (y.dims != 4 || y.size[0] != 1 || y.size[1] != L::kOutChannels || y.size[2] != L::kNx ||
+      y.size[3] != L::kNy || y.type() != CV_32F)
+    throw std::runtime_error("output is not (1, " + std::to_string(L::kOutChannels) + ", " +
+                             std::to_string(L::kNx) + ", " + std::to_string(L::kNy) + ") float");
+  if (!y.isContinuous()) y = y.clone();
+  output.assign(y.ptr<float>(), y.ptr<float>() + y.total());
+}
+
+Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, const ActionCondition& action,
+                                   const Horizon& horizon, const GridSpec& grid, ForecastResult& out) const {
+  if (Status st = checkRequest(history, action, horizon, grid); !st.ok()) return st;
+  if (grid != GridSpec::coarse())
+    return Status::error(
+        "the learned forecaster runs on the grid it was trained on: 200x200x16 at 0.512 m x "
+        "0.512 m x 0.5 m from (-51.2, -51.2, -5) (GridSpec::coarse())");
+  if (horizon.steps > uint32_t(kMaxSteps))
+    return Status::error("the learned forecaster forecasts at most " + std::to_string(kMaxSteps) +
+                         " steps (its network predicts " + std::to_string(L::kSteps) + "), got " +
+                         std::to_string(horizon.steps));
+  if (std::abs(horizon.dt - L::kDt) > 1e-6)
+    return Status::error("the learned forecaster was trained at dt = 0.5 s, got " +
+                         std::to_string(horizon.dt));
+  const ObservedFrame& present = history.back();
+  detail::prepareResult(out, horizon.steps);
+  out.frame.source_id = std::string(name());
+  out.frame.stamp = present.stamp;
+  out.frame.dt = horizon.dt;
+  out.frame.T_world_ego = present.T_world_ego;
+  out.frame.grid = grid;
+  // The network was trained with f = 4; the ego positions of all four steps condition it.
+  const Horizon full{uint32_t(L::kSteps), L::kDt};
+  const std::vector<Eigen::Isometry3d> rel = egoRelativePoses(history, action, full, params_.ego);
+  std::vector<Eigen::Vector2d> ego_xy;
+  for (size_t j = 1; j < rel.size(); ++j) ego_xy.push_back(rel[j].translation().head<2>());
+  out.T_world_ego_future = egoFuturePoses(history, action, horizon, params_.ego);
+
+  thread_local std::vector<float> input, output;
+  encodeLearnedInput(history, ego_xy, input);
+  runNetwork(input, output);
+
+  // The present on the output grid (the present frame's own voxels when grids agree).
+  thread_local std::vector<VoxelReport> present_voxels;
+  present_voxels.clear();
+  if (present.grid == grid) {
+    present_voxels = present.occupancy.voxels;
+  } else {
+    detail::DenseIndex& map = detail::DenseIndex::forThread(0, grid.numVoxels());
+    detail::ClearOnExit clear{map};
+    for (const VoxelReport& v : present.occupancy.voxels) {
+      const auto cell = grid.indexOf(present.grid.centerOfIndex(v.index));
+      if (!cell) continue;
+      const uint32_t s = map.get(*cell);
+      if (s == 0) {
+        present_voxels.push_back(v);
+        present_voxels.back().index = *cell;
+        map.set(*cell, uint32_t(present_voxels.size()));
+      } else if (v.probability > present_voxels[s - 1].probability) {
+        present_voxels[s - 1] = v;
+        present_voxels[s - 1].index = *cell;
+      }
+    }
+  }
+  out.frame.steps[0].occupancy.free_probability = present.occupancy.free_probability;
+  out.frame.steps[0].occupancy.voxels = present_voxels;
+
+  // Classes of predicted movable columns: the class of the present movable column nearest to
+  // where the predicted flow, followed back step by step, says the object was now (multi-source
+  // breadth-first search over the present movable columns). Cars when nothing movable is seen.
+  thread_local std::vector<uint8_t> nearest_cls;
+  thread_local std::vector<float> best_p;
+  nearest_cls.assign(kCols, 0);
+  best_p.assign(kCols, -1.0f);
+  std::deque<int> queue;
+  for (const VoxelReport& v : present_voxels) {
+    if (!isMovableClass(v.cls)) continue;
+    const Eigen::Vector3i c = grid.cellOfIndex(v.index);
+    const int col = c.x() * L::kNy + c.y();
+    if (best_p[size_t(col)] < 0.0f) queue.push_back(col);
+    if (v.probability > best_p[size_t(col)]) {
+      best_p[size_t(col)] = v.probability;
+      nearest_cls[size_t(col)] = v.cls;
+    }
+  }
+  while (!queue.empty()) {
+    const int col = queue.front();
+    queue.pop_front();
+    const int x = col / L::kNy, y = col % L::kNy;
+    const int nb[4][2] = {{x - 1, y}, {x + 1, y}, {x, y - 1}, {x, y + 1}};
+    for (const auto& n : nb) {
+      if (n[0] < 0 || n[1] < 0 || n[0] >= L::kNx || n[1] >= L::kNy) continue;
+      const int m = n[0] * L::kNy + n[1];
+      if (nearest_cls[size_t(m)] != 0) continue;
+      nearest_cls[size_t(m)] = nearest_cls[size_t(col)];
+      queue.push_back(m);
+    }
+  }
+  const float cell_x = grid.voxel_size.x(), cell_y = grid.voxel_size.y();
+  auto channel = [&](uint32_t j, int c) {
+    j = std::min(j, uint32_t(L::kSteps));
+    return output.data() + (size_t(j - 1) * L::kPerStep + size_t(c)) * kCols;
+  };
+
+  // Cells the present's static voxels hold; a predicted mover does not overwrite them, so every
+  // step lists each cell once.
+  thread_local std::vector<uint8_t> static_cell;
+  static_cell.assign(size_t(grid.numVoxels()), 0);
+  for (const VoxelReport& v : present_voxels)
+    if (!isMovableClass(v.cls)) static_cell[v.index] = 1;
+
+  for (uint32_t j = 1; j <= horizon.steps; ++j) {
+    OccupancyGrid& occ = out.frame.steps[j].occupancy;
+    occ.free_probability = present.occupancy.free_probability;
+    // Static classes stay in the world frame: unchanged in the present ego frame.
+    for (const VoxelReport& v : present_voxels)
+      if (!isMovableClass(v.cls)) occ.voxels.push_back(v);
+    const float* logit = channel(j, 0);
+    const float* fx = channel(j, 1);
+    const float* fy = channel(j, 2);
+    const float* top = channel(j, 3);
+    const float* bot = channel(j, 4);
+    for (int col = 0; col < kCols; ++col) {
+      const float p = sigmoid(logit[col]);
+      if (!(p >= params_.emit_threshold)) continue;
+      const int x = col / L::kNy, y = col % L::kNy;
+      const int z1 = std::clamp(int(std::lround(top[col] * L::kNz)), 1, L::kNz);
+      const int z0 = std::clamp(int(std::lround(bot[col] * L::kNz)), 0, z1 - 1);
+      const Eigen::Vector3f flow(fx[col] * L::kFlowScale, fy[col] * L::kFlowScale, 0.0f);
+      // Follow the flow back to the present to pick the class.
+      float px = float(x) + 0.5f, py = float(y) + 0.5f;
+      for (uint32_t s = std::min(j, uint32_t(L::kSteps)); s >= 1; --s) {
+        const int cx = std::clamp(int(px), 0, L::kNx - 1), cy = std::clamp(int(py), 0, L::kNy - 1);
+        px += channel(s, 1)[cx * L::kNy + cy] * L::kFlowScale / cell_x;
+        py += channel(s, 2)[cx * L::kNy + cy] * L::kFlowScale / cell_y;
+      }
+      const int cx = std::clamp(int(px), 0, L::kNx - 1), cy = std::clamp(int(py), 0, L::kNy - 1);
+      uint8_t cls = nearest_cls[size_t(cx * L::kNy + cy)];
+      if (cls == 0) cls = uint8_t(SemanticClass::kCar);
+      for (int z = z0; z < z1; ++z) {
+        VoxelReport v;
+        v.index = grid.linearIndex({x, y, z});
+        if (static_cell[v.index]) continue;
+        v.cls = cls;
+        v.probability = p;
+        v.flow = flow;
+        occ.voxels.push_back(v);
+      }
+    }
+  }
+  return {};
+}
+
+std::string_view learnedModelBytes() {
+  return {occ4d_learned_model_begin, size_t(occ4d_learned_model_end - occ4d_learned_model_begin)};
+}
+
+std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error) {
+  return LearnedForecaster::create(std::string(learnedModelBytes()), error);
+}
+
+}  // namespace occ4d::forecast

@@ -1,0 +1,162 @@
+// The learned forecaster (model/forecast/src/learned.cpp) with the model compiled in from
+// model/learned/learned.onnx: a valid forecast frame, alignment of history frames through their
+// poses, clear errors for a bad model or a request the network was not trained for, concurrent
+// calls. The parity with the Python code is tests/learned/. (No test of forecast quality: the
+// shipped weights are under-trained, see model/learned/MODEL_CARD.md.)
+#include <gtest/gtest.h>
+
+#include <set>
+#include <thread>
+
+#include "occ4d/forecast/learned.hpp"
+#include "occ4d/model/classes.hpp"
+#include "occ4d/model/validation.hpp"
+#include "scene.hpp"
+
+namespace occ4d::forecast {
+namespace {
+
+using L = LearnedLayout;
+const double kDt = 0.5;
+
+test::Box straightCar(double t) {
+  test::Box b;
+  b.centre_world = {8.0 * t + 6.0, 3.5};  // 8 m/s along +x
+  return b;
+}
+
+Eigen::Isometry3d egoMoving(double t) { return test::planarPose(5.0 * t, 0.0, 0.0); }
+
+std::unique_ptr<Forecaster> learned() {
+  std::string why;
+  auto fc = makeForecaster("learned", &why);
+  EXPECT_TRUE(fc) << why;
+  return fc;
+}
+
+TEST(LearnedForecaster, IsRegisteredAndBuiltIn) {
+  const auto names = forecasterNames();
+  EXPECT_NE(std::find(names.begin(), names.end(), "learned"), names.end());
+  EXPECT_GT(learnedModelBytes().size(), 10000u);
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  EXPECT_EQ(fc->name(), "learned");
+}
+
+TEST(LearnedForecaster, MalformedModelGivesAClearError) {
+  std::string why;
+  EXPECT_FALSE(LearnedForecaster::create("", &why));
+  EXPECT_NE(why.find("empty"), std::string::npos) << why;
+  why.clear();
+  EXPECT_FALSE(LearnedForecaster::create("this is not an ONNX file", &why));
+  EXPECT_NE(why.find("ONNX"), std::string::npos) << why;
+  // A truncated model: the real bytes cut in half.
+  const std::string_view bytes = learnedModelBytes();
+  why.clear();
+  EXPECT_FALSE(LearnedForecaster::create(std::string(bytes.substr(0, bytes.size() / 2)), &why));
+  EXPECT_FALSE(why.empty());
+}
+
+TEST(LearnedForecaster, ForecastFrameIsValidWithUniqueVoxelsAndFlow) {
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult r;
+  const Status st = fc->forecast(history, {}, Horizon{4, kDt}, g, r);
+  ASSERT_TRUE(st.ok()) << st.message;
+  ASSERT_EQ(r.frame.steps.size(), 5u);
+  ASSERT_EQ(r.T_world_ego_future.size(), 5u);
+  EXPECT_EQ(r.frame.source_id, "learned");
+  EXPECT_TRUE(r.frame.T_world_ego.isApprox(history.back().T_world_ego));
+  const Validation v = validateFrame(r.frame, FrameLimits{});
+  EXPECT_TRUE(v.ok()) << v.message;
+  // j = 0 re-emits the present; static voxels stay at every step.
+  EXPECT_EQ(r.frame.steps[0].occupancy.voxels.size(), history.back().occupancy.voxels.size());
+  size_t present_static = 0;
+  for (const auto& x : history.back().occupancy.voxels) present_static += isStaticClass(x.cls);
+  for (const auto& s : r.frame.steps) {
+    std::set<uint32_t> cells;
+    size_t statics = 0;
+    for (const auto& x : s.occupancy.voxels) {
+      EXPECT_TRUE(cells.insert(x.index).second) << "voxel listed twice at step " << s.j;
+      EXPECT_GE(x.probability, 0.0f);
+      EXPECT_LE(x.probability, 1.0f);
+      EXPECT_TRUE(x.flow.allFinite());
+      statics += isStaticClass(x.cls);
+    }
+    EXPECT_EQ(statics, present_static) << "step " << s.j;
+  }
+}
+
+TEST(LearnedForecaster, RequestsOutsideItsTrainingAreRefused) {
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult r;
+  Status st = fc->forecast(history, {}, Horizon{4, kDt}, GridSpec::fine(), r);
+  EXPECT_NE(st.message.find("200x200x16"), std::string::npos) << st.message;
+  st = fc->forecast(history, {}, Horizon{9, kDt}, g, r);
+  EXPECT_NE(st.message.find("at most 8 steps"), std::string::npos) << st.message;
+  // The planner's 6 steps: steps 5 and 6 hold step 4.
+  st = fc->forecast(history, {}, Horizon{6, kDt}, g, r);
+  ASSERT_TRUE(st.ok()) << st.message;
+  ASSERT_EQ(r.frame.steps.size(), 7u);
+  EXPECT_EQ(r.frame.steps[6].occupancy.voxels.size(), r.frame.steps[4].occupancy.voxels.size());
+  st = fc->forecast(history, {}, Horizon{4, 0.25}, g, r);
+  EXPECT_NE(st.message.find("dt = 0.5"), std::string::npos) << st.message;
+  st = fc->forecast({}, {}, Horizon{4, kDt}, g, r);
+  EXPECT_FALSE(st.ok());
+  // Fewer steps and a single frame are fine.
+  st = fc->forecast({history.back()}, {}, Horizon{2, kDt}, g, r);
+  EXPECT_TRUE(st.ok()) << st.message;
+  EXPECT_EQ(r.frame.steps.size(), 3u);
+}
+
+TEST(LearnedForecaster, HistoryIsAlignedToThePresentThroughPoses) {
+  // The same world seen from a moving ego (each frame in its own ego frame) and re-expressed in
+  // the present ego frame: the movable columns of the encoded past frames agree.
+  const GridSpec g = GridSpec::coarse();
+  const auto moving = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  const auto fixed =
+      test::makeHistory(g, 3, kDt, [](double) { return egoMoving(0.0); }, {{straightCar, {}, true}});
+  std::vector<float> a, b;
+  encodeLearnedInput(moving, {}, a);
+  encodeLearnedInput(fixed, {}, b);
+  const size_t cols = size_t(L::kNx) * L::kNy;
+  for (int k = 0; k < L::kFrames; ++k) {
+    const float* pa = a.data() + size_t(k) * L::kPerFrame * cols;
+    const float* pb = b.data() + size_t(k) * L::kPerFrame * cols;
+    size_t inter = 0, uni = 0;
+    double flow_err = 0.0;
+    for (size_t c = 0; c < cols; ++c) {
+      inter += pa[c] > 0.5f && pb[c] > 0.5f;
+      uni += pa[c] > 0.5f || pb[c] > 0.5f;
+      if (pa[c] > 0.5f && pb[c] > 0.5f)
+        flow_err = std::max(flow_err, double(std::abs(pa[3 * cols + c] - pb[3 * cols + c])));
+    }
+    ASSERT_GT(uni, 20u);
+    EXPECT_GT(double(inter) / double(uni), 0.7) << "frame " << k;
+    EXPECT_LT(flow_err * L::kFlowScale, 0.6) << "frame " << k;  // metres; one voxel of rasterisation
+  }
+}
+
+TEST(LearnedForecaster, ConcurrentForecastsAgree) {
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult r1, r2, r3;
+  ASSERT_TRUE(fc->forecast(history, {}, Horizon{4, kDt}, g, r1).ok());
+  std::thread t([&] { EXPECT_TRUE(fc->forecast(history, {}, Horizon{4, kDt}, g, r2).ok()); });
+  EXPECT_TRUE(fc->forecast(history, {}, Horizon{4, kDt}, g, r3).ok());
+  t.join();
+  for (size_t j = 0; j < r1.frame.steps.size(); ++j) {
+    EXPECT_EQ(r1.frame.steps[j].occupancy.voxels.size(), r2.frame.steps[j].occupancy.voxels.size());
+    EXPECT_EQ(r1.frame.steps[j].occupancy.voxels.size(), r3.frame.steps[j].occupancy.voxels.size());
+  }
+}
+
+}  // namespace
+}  // namespace occ4d::forecast
