@@ -83,7 +83,7 @@ std::optional<planner::PlanningScene> sceneFromMap(TimeLayeredMap& map, uint32_t
       return std::nullopt;
     }
   }
-  planner::PlanningScene scene;
+  std::vector<planner::ForecastLayer> layers;
   for (uint32_t j = 1; j <= steps; ++j) {
     if (!present.count(k_now + j)) {
       *error = "no fused layer at now + " + std::to_string(j * dt) + " s; the forecasts reach " +
@@ -91,12 +91,13 @@ std::optional<planner::PlanningScene> sceneFromMap(TimeLayeredMap& map, uint32_t
       return std::nullopt;
     }
     const exporter::LayerCloud cloud = map.layerCloud(k_now + int64_t(j), /*ego_frame=*/true, 0.0f);
-    std::vector<planner::BevVoxel> voxels;
-    voxels.reserve(cloud.points.size());
-    for (const auto& p : cloud.points) voxels.push_back({Eigen::Vector3f(p.x, p.y, p.z), p.label, p.probability});
-    scene.layers.push_back(planner::rasterizeVoxels(scene.grid, j * dt, voxels, float(cloud.resolution)));
+    planner::ForecastLayer& layer = layers.emplace_back();
+    layer.t = j * dt;
+    layer.voxel_xy = float(cloud.resolution);
+    layer.voxels.reserve(cloud.points.size());
+    for (const auto& p : cloud.points) layer.voxels.push_back({Eigen::Vector3f(p.x, p.y, p.z), p.label, p.probability});
   }
-  return scene;
+  return planner::planningSceneFromLayers(planner::PlannerParams{}.grid, layers);
 }
 
 /// Cost maps of the newest fused map, shared by every plan and check request until the next frame
@@ -372,24 +373,15 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                    *err = "forecaster: " + st.message;
                    return std::nullopt;
                  }
-                 planner::PlanningScene scene;
-                 const Eigen::Isometry2d T_ego_start = T_start_ego.inverse();
+                 std::vector<planner::ForecastLayer> layers;
                  uint32_t n = 0;
                  for (uint32_t j = 1; j <= horizon; ++j) {
-                   const ForecastStep& s = fr.frame.steps[done + j];
-                   std::vector<planner::BevVoxel> vox;
-                   vox.reserve(s.occupancy.voxels.size());
-                   for (const auto& v : s.occupancy.voxels) {
-                     const Eigen::Vector3f p = fr.frame.grid.centerOfIndex(v.index);
-                     const Eigen::Vector2d q = T_ego_start * Eigen::Vector2d(p.x(), p.y());
-                     vox.push_back({Eigen::Vector3f(float(q.x()), float(q.y()), p.z()), v.cls, v.probability});
-                   }
-                   n += uint32_t(vox.size());
-                   scene.layers.push_back(
-                       planner::rasterizeVoxels(scene.grid, j * dt, vox, fr.frame.grid.voxel_size.x()));
+                   layers.push_back(planner::forecastLayerFromOccupancy(
+                       j * dt, fr.frame.grid, fr.frame.steps[done + j].occupancy, T_start_ego.inverse()));
+                   n += uint32_t(layers.back().voxels.size());
                  }
                  voxels_per_step.push_back(n);
-                 return scene;
+                 return planner::planningSceneFromLayers(planner::PlannerParams{}.grid, layers);
                };
                std::string err;
                auto initial = forecast_scene(nullptr, &err);

@@ -283,7 +283,7 @@ int main(int argc, char** argv) {
   }
   std::vector<std::string> gt_sequences;
   if (!gt_dir.empty()) {
-    gt_sequences = sim::listSequences(gt_dir, &why);
+    for (const std::string& name : sim::listSequences(gt_dir, &why)) gt_sequences.push_back(gt_dir + "/" + name);
     if (gt_sequences.empty()) {
       std::fprintf(stderr, "occ4d-plan-eval: --gt %s: %s\n", gt_dir.c_str(),
                    why.empty() ? "no sequence directories (with a manifest.json) in it" : why.c_str());
