@@ -77,6 +77,12 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
         j["queries_served"] = s.queries_served;
         j["cancelled_queued"] = s.cancelled_queued;
         j["cancelled_running"] = s.cancelled_running;
+        j["requests_refused"] = s.requests_refused;
+        j["bad_client_ids"] = s.bad_client_ids;
+        j["worker_failures"] = s.worker_failures;
+        j["cancels_refused"] = s.cancels_refused;
+        j["planning_queued"] = s.planning_queued;
+        j["planning_running"] = s.planning_running;
         j["fuse_ms_last"] = s.fuse_ms_last;
         j["fuse_ms_mean"] = s.fuse_ms_mean;
         j["forecast_ms_last"] = s.forecast_ms_last;
@@ -95,6 +101,12 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
                   (unsigned long long)s.frames_fused, s.fuse_ms_last, s.fuse_ms_mean,
                   (unsigned long long)s.frames_rejected, (unsigned long long)s.observations_received,
                   (unsigned long long)s.queries_served, (unsigned long long)s.cancelled_queued, (unsigned long long)s.cancelled_running);
+      std::printf(
+          "requests refused %llu, dropped for a bad client id %llu, failed in a worker %llu, cancels refused "
+          "%llu; planning %u queued, %u running\n",
+          (unsigned long long)s.requests_refused, (unsigned long long)s.bad_client_ids,
+          (unsigned long long)s.worker_failures, (unsigned long long)s.cancels_refused, s.planning_queued,
+          s.planning_running);
       for (const auto& [reason, n] : s.rejected)
         if (n) std::printf("  rejected %-26s %llu\n", reason.c_str(), (unsigned long long)n);
       for (const auto& l : s.layers)

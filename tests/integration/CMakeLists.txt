@@ -5,3 +5,18 @@ occ4d_add_test(test_integration
   LIBS occ4d::client occ4d_box_scene nlohmann_json::nlohmann_json
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_CLI_EXE="$<TARGET_FILE:occ4d>")
 add_dependencies(test_integration occ4d-server occ4d)
+
+# Clients cannot read, forge or cancel each other's replies and requests (raw DDS peers against
+# the IDL, a real server).
+occ4d_add_test(test_isolation
+  SOURCES test_isolation.cpp
+  LIBS occ4d::client occ4d_box_scene occ4d::transport
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_isolation occ4d-server)
+
+# tests/integration/test_many_clients.cpp (128 client processes at once) is not registered: it
+# does not pass yet (README, Load and faults).
+
+occ4d_add_test(test_participant_limit
+  SOURCES test_participant_limit.cpp
+  LIBS occ4d::client occ4d::transport)

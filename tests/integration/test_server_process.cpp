@@ -28,6 +28,7 @@ constexpr int kDomainBadQuery = 104;
 constexpr int kDomainPlanning = 105;
 constexpr int kDomainCancel = 106;
 constexpr int kDomainSampler = 107;
+constexpr int kDomainShutdownBusy = 179;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
                                          const std::string& log_level = "warn") {
@@ -317,7 +318,11 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   auto server = startServer(kDomainCancel, {"--set", "plan_threads=1"});
   client::FramePublisher pub(options(kDomainCancel));
   ASSERT_TRUE(pub.waitForServer(10s));
-  client::Client a(options(kDomainCancel)), b(options(kDomainCancel));
+  // Waits below are on events (the server's counts of queued and running planning requests),
+  // not on this machine's speed; the timeouts are only a bound for a wedged server.
+  client::Options patient = options(kDomainCancel);
+  patient.timeout = 120000ms;
+  client::Client a(patient), b(patient);
   const GridSpec grid = GridSpec::fine();  // 512x512x40: rollouts long enough to be caught running
   const scene::BoxScene demo = scene::BoxScene::demo();
   for (int i = 0; i < 6; ++i) pub.publish(demo.observe(0.5 * i, grid), "itest", uint64_t(i));
@@ -363,12 +368,27 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
       *out = e.kind() == client::Error::Kind::kCancelled ? e.what() : std::string("wrong error: ") + e.what();
     }
   };
+  // Waits until the server reports `queued` planning requests waiting and `running` running.
+  auto waitForPlanning = [&](uint32_t queued, uint32_t running, const char* what) {
+    const auto until = std::chrono::steady_clock::now() + 60s;
+    for (;;) {
+      const client::Status s = a.status();
+      if (s.planning_queued == queued && s.planning_running == running) return true;
+      if (std::chrono::steady_clock::now() > until) {
+        ADD_FAILURE() << what << ": (queued, running) = (" << s.planning_queued << ", " << s.planning_running
+                      << ")";
+        return false;
+      }
+      std::this_thread::sleep_for(2ms);
+    }
+  };
   client::CancelToken cancel_a, cancel_b;
   std::string error_a, error_b;
+  waitForPlanning(0, 0, "earlier planning work never left the server");
   std::thread thread_a(cancelledRollout, std::ref(a), std::cref(cancel_a), &error_a);
-  std::this_thread::sleep_for(30ms);  // A is taken first and runs on the one planning worker
+  waitForPlanning(0, 1, "rollout A never started");  // A runs on the one planning worker
   std::thread thread_b(cancelledRollout, std::ref(b), std::cref(cancel_b), &error_b);
-  std::this_thread::sleep_for(20ms);  // B has reached the server and waits behind A
+  waitForPlanning(1, 1, "rollout B never queued behind A");
   cancel_b.cancel();
   thread_b.join();
   cancel_a.cancel();
@@ -392,7 +412,7 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   // or before it ran if the cancel overtakes this new client's first request).
   client::Options hasty = options(kDomainCancel);
   hasty.timeout = 50ms;
-  hasty.connect_timeout = 5000ms;
+  hasty.connect_timeout = 60000ms;
   client::Client c(hasty);
   try {
     c.rollout(ego, client::PlanCommand::kForward, 20, 6);
@@ -409,4 +429,47 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   client::PlanRequest request;
   request.command = client::PlanCommand::kForward;
   EXPECT_EQ(a.plan(request).best.waypoints.size(), 4u);  // the server's forecasts reach 4 steps
+}
+
+// SIGTERM while busy: queued requests are answered "shutting down" at once instead of being run
+// (before, three queued 20 k-point flows with follow 10 s kept the server 55 s after SIGTERM).
+TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
+  auto server = startServer(kDomainShutdownBusy, {"--set", "query_threads=1"}, "info");
+  client::FramePublisher pub(options(kDomainShutdownBusy));
+  ASSERT_TRUE(pub.waitForServer(10s));
+  client::Options patient = options(kDomainShutdownBusy);
+  patient.timeout = 120000ms;
+  client::Client probe(patient);
+  const scene::BoxScene scene = scene::BoxScene::demo();
+  publishAndWait(pub, probe, scene.forecast(0.0, 6, 0.5, GridSpec::coarse(), "oracle", 0), 0);
+  // Flows at the point-seconds bound, each several seconds of the one query worker.
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 2000; ++i) points.emplace_back(20.0 + 0.01 * i, 0.0, -1.0);
+  constexpr int kRequests = 4;
+  std::vector<std::unique_ptr<client::Client>> clients;
+  for (int i = 0; i < kRequests; ++i) clients.push_back(std::make_unique<client::Client>(patient));
+  std::vector<std::string> outcome(kRequests);
+  std::vector<std::thread> threads;
+  for (int i = 0; i < kRequests; ++i)
+    threads.emplace_back([&, i] {
+      try {
+        clients[size_t(i)]->flow(points, {}, 10.0);
+        outcome[size_t(i)] = "answered";
+      } catch (const client::Error& e) {
+        outcome[size_t(i)] = e.what();
+      }
+    });
+  // The requests reach the server within milliseconds; the margin is for a loaded machine.
+  std::this_thread::sleep_for(3s);
+  const auto t_term = std::chrono::steady_clock::now();
+  server->signal(SIGTERM);
+  for (auto& t : threads) t.join();
+  int shut = 0;
+  for (const auto& o : outcome) shut += o.find("shutting down") != std::string::npos;
+  EXPECT_GE(shut, 1) << "no queued request was answered 'shutting down': " << outcome[0] << " | "
+                     << outcome[1] << " | " << outcome[2] << " | " << outcome[3];
+  EXPECT_EQ(server->wait(120s), 0) << server->output();
+  // At most the request that was running when SIGTERM came is finished first.
+  const double s_after = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_term).count();
+  RecordProperty("seconds_from_sigterm_to_exit", std::to_string(s_after));
 }

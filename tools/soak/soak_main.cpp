@@ -412,21 +412,29 @@ int main(int argc, char** argv) {
     }
     std::this_thread::sleep_for(20ms);
   }
+  // Stop every client at once; each finishes its call in flight and prints its final counts.
   for (auto& c : children) kill(c.pid, SIGTERM);
-  for (auto& c : children) {
-    // Final lines: read until the pipe closes.
-    for (auto deadline = Clock::now() + 20s; Clock::now() < deadline;) {
-      readChild(c);
-      int status = 0;
-      if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
-        readChild(c);
-        break;
+  std::vector<bool> done(children.size(), false);
+  for (auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms) + 10s; Clock::now() < deadline;) {
+    size_t left = 0;
+    for (size_t i = 0; i < children.size(); ++i) {
+      if (done[i]) continue;
+      readChild(children[i]);
+      if (waitpid(children[i].pid, nullptr, WNOHANG) == children[i].pid) {
+        readChild(children[i]);
+        done[i] = true;
+      } else {
+        ++left;
       }
-      std::this_thread::sleep_for(10ms);
     }
-    kill(c.pid, SIGKILL);
-    waitpid(c.pid, nullptr, WNOHANG);
+    if (left == 0) break;
+    std::this_thread::sleep_for(10ms);
   }
+  for (size_t i = 0; i < children.size(); ++i)
+    if (!done[i]) {
+      kill(children[i].pid, SIGKILL);
+      waitpid(children[i].pid, nullptr, 0);
+    }
   Counts total = retired;
   for (const auto& c : children) total.add(c.latest);
 

@@ -12,6 +12,11 @@
 
 namespace occ4d::dashboard {
 
+namespace {
+/// Connections served at once; more wait for a thread (each held at most a read timeout).
+constexpr size_t kDashboardThreads = 48;
+}  // namespace
+
 bool isLoopbackAddress(const std::string& bind) {
   return bind == "localhost" || bind == "::1" || bind.rfind("127.", 0) == 0;
 }
@@ -112,6 +117,16 @@ Dashboard::Dashboard(DashboardOptions options) : impl_(std::make_unique<Impl>())
     int yes = 1;
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, reinterpret_cast<const void*>(&yes), sizeof(yes));
   });
+  // Slow or half-open connections must not starve everyone else: httplib serves one connection
+  // per pool thread, so a connection that sends nothing holds its thread until a read times
+  // out. Short read/write/keep-alive timeouts free those threads within a second or two, and a
+  // larger pool than httplib's default (8 on this machine) leaves room for real requests meanwhile.
+  impl_->server.set_read_timeout(1, 0);
+  impl_->server.set_write_timeout(2, 0);
+  impl_->server.set_keep_alive_timeout(1);
+  impl_->server.set_keep_alive_max_count(100);
+  impl_->server.set_payload_max_length(64 * 1024);  // the dashboard takes no uploads
+  impl_->server.new_task_queue = [] { return new httplib::ThreadPool(kDashboardThreads); };
   impl_->routes();
 }
 
