@@ -1,13 +1,29 @@
 # One place for compiler settings; every occ4d target calls occ4d_target_options().
+#
+# OCC4D_SANITIZE ("address;undefined", "thread"): tools/test.sh builds a second and a third tree
+# with them. Undefined behaviour aborts (no recovery), so a test that hits it fails.
+# OCC4D_FUZZ=ON (clang only): every occ4d target gets libFuzzer coverage plus ASan and UBSan, and
+# tests/fuzz adds the fuzz targets.
+option(OCC4D_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang)" OFF)
+
 function(occ4d_target_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
   if(OCC4D_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
-  if(OCC4D_SANITIZE)
-    string(REPLACE ";" "," _san "${OCC4D_SANITIZE}")
+  set(_sanitizers ${OCC4D_SANITIZE})
+  if(OCC4D_FUZZ)
+    list(APPEND _sanitizers address undefined)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
+  list(REMOVE_DUPLICATES _sanitizers)
+  if(_sanitizers)
+    string(REPLACE ";" "," _san "${_sanitizers}")
     target_compile_options(${target} PRIVATE -fsanitize=${_san} -fno-omit-frame-pointer)
     target_link_options(${target} PRIVATE -fsanitize=${_san})
+    if("undefined" IN_LIST _sanitizers)
+      target_compile_options(${target} PRIVATE -fno-sanitize-recover=undefined)
+    endif()
   endif()
 endfunction()
 

@@ -11,6 +11,7 @@ PACKAGES=(
   libcpp-httplib-dev
   python3-numpy
   chromium
+  clang-14 libclang-rt-14-dev ccache
 )
 
 missing=()

@@ -24,14 +24,31 @@ void ForecastRunner::stop() {
   if (thread_.joinable()) thread_.join();
 }
 
+namespace {
+// Sources whose observation history is kept; past this the least recently observed one is
+// forgotten, so thousands of source ids cannot grow memory (each history holds whole frames).
+constexpr size_t kMaxSources = 64;
+}  // namespace
+
 void ForecastRunner::onObservation(const std::string& source, uint64_t seq, ObservedFrame frame) {
   {
     std::lock_guard lock(mutex_);
+    if (!history_.count(source) && history_.size() >= kMaxSources) {
+      auto least = last_observed_.begin();
+      for (auto c = last_observed_.begin(); c != last_observed_.end(); ++c)
+        if (c->second < least->second) least = c;
+      history_.erase(least->first);
+      pending_.erase(least->first);
+      forecasts_made_.erase(least->first);
+      if (last_source_ == least->first) last_source_.clear();
+      last_observed_.erase(least);
+    }
+    last_observed_[source] = ++observation_clock_;
     auto& h = history_[source];
     if (!h.empty() && frame.stamp <= h.back().stamp) {
       // Out of order or repeated: a forecaster needs strictly increasing stamps; start over.
       spdlog::warn("observation {} of '{}' at {:.3f} s is not newer than the last one ({:.3f} s); history restarted",
-                   seq, source, frame.stamp, h.back().stamp);
+                   seq, printableId(source), frame.stamp, h.back().stamp);
       h.clear();
     }
     h.push_back(std::move(frame));
@@ -63,23 +80,37 @@ void ForecastRunner::run() {
       source = it->first;
       seq = it->second;
       pending_.erase(it);
-      const auto& h = history_[source];
-      history.assign(h.begin(), h.end());
+      const auto h = history_.find(source);
+      if (h == history_.end() || h->second.empty()) continue;
+      history.assign(h->second.begin(), h->second.end());
     }
-    forecast::ForecastResult result;
-    const auto t0 = std::chrono::steady_clock::now();
-    const forecast::Status st = forecaster_->forecast(history, ActionCondition{}, horizon, history.back().grid, result);
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    if (!st.ok()) {
-      spdlog::warn("forecaster '{}' refused the history of '{}': {}", forecaster_->name(), source, st.message);
-      continue;
+    // Whatever escapes one forecast is counted and the runner goes on with the next one.
+    try {
+      forecast::ForecastResult result;
+      const auto t0 = std::chrono::steady_clock::now();
+      const forecast::Status st =
+          forecaster_->forecast(history, ActionCondition{}, horizon, history.back().grid, result);
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      if (!st.ok()) {
+        spdlog::warn("forecaster '{}' refused the history of '{}': {}", forecaster_->name(), printableId(source),
+                     st.message);
+        continue;
+      }
+      server_.stats().forecast_ms.add(ms);
+      result.frame.source_id = source + "/" + std::string(forecaster_->name());
+      {
+        std::lock_guard lock(mutex_);
+        result.frame.sequence = forecasts_made_[source]++;
+      }
+      server_.ingestForecast(result.frame);
+      spdlog::debug("forecast from observation {} of '{}' ({} frames of history) in {:.1f} ms", seq,
+                    printableId(source), history.size(), ms);
+    } catch (const std::exception& e) {
+      server_.countRejected(Validation::fail(RejectReason::kInternalError,
+                                             std::string("forecaster '") + std::string(forecaster_->name()) +
+                                                 "' failed: " + e.what()),
+                            "observation", source, seq);
     }
-    server_.stats().forecast_ms.add(ms);
-    result.frame.source_id = source + "/" + std::string(forecaster_->name());
-    result.frame.sequence = forecasts_made_[source]++;
-    server_.ingestForecast(result.frame);
-    spdlog::debug("forecast from observation {} of '{}' ({} frames of history) in {:.1f} ms", seq, source,
-                  history.size(), ms);
   }
 }
 

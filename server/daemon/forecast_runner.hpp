@@ -41,6 +41,8 @@ class ForecastRunner : public ServerExtension {
   std::map<std::string, std::deque<ObservedFrame>> history_;
   std::map<std::string, uint64_t> pending_;  // source -> seq of the newest unforecast observation
   std::map<std::string, uint64_t> forecasts_made_;
+  std::map<std::string, uint64_t> last_observed_;  // source -> observation_clock_ at its newest
+  uint64_t observation_clock_ = 0;
   bool stopping_ = false;
   std::thread thread_;
 };

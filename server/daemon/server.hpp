@@ -47,6 +47,9 @@ class Occ4dServer {
   void stop();
 
   size_t addEndpoint(EndpointSpec spec);  ///< before start()
+  /// The endpoints added so far (the fuzzers decode requests through their `prepare`).
+  size_t endpointCount() const { return endpoints_.size(); }
+  const EndpointSpec& endpointSpec(size_t i) const { return endpoints_.at(i).spec; }
   /// Publishes `reply_sample` (of the endpoint's reply type) to `client_id` only.
   void reply(size_t endpoint, const std::string& client_id, const void* reply_sample);
 
@@ -58,6 +61,10 @@ class Occ4dServer {
   Validation ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame);
 
   const ServerConfig& config() const { return config_; }
+  /// The frame limits in force: config_.limits with the map's resolution and reach filled in.
+  const FrameLimits& limits() const { return limits_; }
+  /// Counts (per reason) and logs a frame the server could not take; `what` names its kind.
+  void countRejected(const Validation& v, const char* what, const std::string& source, uint64_t seq);
   TimeLayeredMap& map() { return map_; }
   ServerStats& stats() { return stats_; }
   /// Planning requests in flight, for cancels.
@@ -84,7 +91,15 @@ class Occ4dServer {
   void dispatchLoop();
   dds_entity_t replyWriter(size_t endpoint, const std::string& client_id);
 
+  /// Time order per source, and whether `stamp` may move the map's newest stamp (see README
+  /// "Bad input"); remembers the stamp when it passes. Called with source_mutex_ held.
+  Validation checkTimeLocked(const ForecastFrame& frame);
+  void countLostFrames();
+  /// Counts the frames missing between a source's last sequence number and `seq` as dropped.
+  void countSequenceGapLocked(uint64_t* last_seq, uint64_t seq);
+
   ServerConfig config_;
+  FrameLimits limits_;
   TimeLayeredMap map_;
   ServerStats stats_;
   ObservationHandler observation_handler_;
@@ -96,8 +111,17 @@ class Occ4dServer {
   std::vector<Endpoint> endpoints_;
   std::mutex writers_mutex_;
   std::map<std::string, ClientWriters> client_writers_;
+  struct SourceState {
+    double last_stamp = 0.0;
+    uint64_t last_seen = 0;  // ingest counter at its last accepted frame (least recent is forgotten)
+    uint64_t last_seq = 0;   // sequence number of its last frame seen (gaps are dropped frames)
+  };
   std::mutex source_mutex_;
-  std::map<std::string, double> last_stamp_of_source_;
+  std::map<std::string, SourceState> sources_;  // at most kMaxSources
+  std::map<std::string, uint64_t> observation_seq_;  // last sequence number per observation source
+  uint64_t source_clock_ = 0;
+  std::chrono::steady_clock::time_point last_fused_;
+  uint64_t lost_counted_ = 0;  // frames the DDS reader lost or refused, already counted
   CancelBook cancels_;  // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;

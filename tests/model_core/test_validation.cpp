@@ -68,5 +68,132 @@ INSTANTIATE_TEST_SUITE_P(
                 RejectReason::kOversized},
         BadCase{"grid", [](ForecastFrame& f) { f.grid.dims.z() = 0; }, RejectReason::kBadGrid},
         BadCase{"dt", [](ForecastFrame& f) { f.dt = 0; }, RejectReason::kBadTimeStep},
-        BadCase{"pose", [](ForecastFrame& f) { f.T_world_ego.linear() *= 2.0; }, RejectReason::kBadPose}),
+        BadCase{"pose", [](ForecastFrame& f) { f.T_world_ego.linear() *= 2.0; }, RejectReason::kBadPose},
+        // Issue 15: 2^30 x 2^30 x 16 overflowed int64 to 0 cells and passed; the resampler then
+        // allocated 2^60 bytes.
+        BadCase{"grid_cells_overflow",
+                [](ForecastFrame& f) {
+                  f.grid.dims = {1 << 30, 1 << 30, 16};
+                  for (auto& s : f.steps) s.occupancy.voxels.clear();
+                },
+                RejectReason::kBadGrid},
+        // 65535 x 65535 x 1 is a valid uint32 index space, but the resampler allocates per column.
+        BadCase{"grid_columns", [](ForecastFrame& f) { f.grid.dims = {65535, 65535, 1}; }, RejectReason::kBadGrid},
+        BadCase{"grid_dim", [](ForecastFrame& f) { f.grid.dims = {1, 1, 100000}; }, RejectReason::kBadGrid},
+        BadCase{"tiny_voxel", [](ForecastFrame& f) { f.grid.voxel_size.x() = 1e-30f; }, RejectReason::kBadGrid},
+        BadCase{"far_origin", [](ForecastFrame& f) { f.grid.origin.z() = 1e30f; }, RejectReason::kBadGrid},
+        BadCase{"duplicate_voxel",
+                [](ForecastFrame& f) {
+                  for (int k = 0; k < 49; ++k) f.steps[1].occupancy.voxels.push_back(f.steps[1].occupancy.voxels[0]);
+                },
+                RejectReason::kDuplicateVoxel},
+        BadCase{"stamp_1e18", [](ForecastFrame& f) { f.stamp = 1e18; }, RejectReason::kStampOutOfRange},
+        BadCase{"stamp_1e30", [](ForecastFrame& f) { f.stamp = -1e30; }, RejectReason::kStampOutOfRange},
+        BadCase{"horizon_past_range",
+                [](ForecastFrame& f) {
+                  f.stamp = 1e10 - 1;
+                  f.dt = 9;
+                },
+                RejectReason::kStampOutOfRange},
+        BadCase{"dt_huge", [](ForecastFrame& f) { f.dt = 1e9; }, RejectReason::kBadTimeStep},
+        BadCase{"translation_1e30", [](ForecastFrame& f) { f.T_world_ego.translation().x() = 1e30; },
+                RejectReason::kBadPose},
+        BadCase{"source_id_10MB", [](ForecastFrame& f) { f.source_id.assign(10'000'000, 'a'); },
+                RejectReason::kBadSourceId}),
     [](const auto& info) { return std::string(info.param.name); });
+
+TEST(Validation, GridCellCountSaturatesInsteadOfWrapping) {
+  GridSpec g;
+  g.dims = {1 << 30, 1 << 30, 16};
+  EXPECT_EQ(g.numVoxels(), INT64_MAX);
+  std::string why;
+  EXPECT_FALSE(g.isValid(&why));
+  EXPECT_NE(why.find("uint32"), std::string::npos) << why;
+}
+
+TEST(Validation, VoxelSizeIsBoundedByTheMapResolution) {
+  // Issue 15: one 100 m voxel in a 1 x 1 x 1 grid became 1.25e8 map voxel reports.
+  ForecastFrame f = goodFrame();
+  f.grid.dims = {1, 1, 1};
+  f.grid.voxel_size = {100, 100, 100};
+  for (auto& s : f.steps) s.occupancy.voxels = {{0, 4, 0.9f, Eigen::Vector3f::Zero()}};
+  FrameLimits limits;
+  EXPECT_TRUE(validateFrame(f, limits).ok()) << "without a map resolution the voxel size is not bounded";
+  limits.map_resolution = 0.2;
+  const Validation v = validateFrame(f, limits);
+  EXPECT_EQ(v.reason, RejectReason::kBadGrid) << v.message;
+  EXPECT_NE(v.message.find("map voxels"), std::string::npos) << v.message;
+  f.grid.voxel_size = {0.8f, 0.8f, 0.8f};  // 4 map voxels: the largest accepted
+  EXPECT_TRUE(validateFrame(f, limits).ok()) << validateFrame(f, limits).message;
+}
+
+TEST(Validation, MapReportsPerFrameAreBoundedBeforeResampling) {
+  ForecastFrame f = goodFrame();  // coarse 0.512 x 0.512 x 0.5 grid: 3 x 3 x 3 map voxels at 0.2 m
+  FrameLimits limits;
+  limits.map_resolution = 0.2;
+  limits.max_map_reports = 3 * 27;
+  EXPECT_TRUE(validateFrame(f, limits).ok());
+  limits.max_map_reports = 3 * 27 - 1;
+  const Validation v = validateFrame(f, limits);
+  EXPECT_EQ(v.reason, RejectReason::kOversized) << v.message;
+  // The native fine grid costs one map report per voxel: a default-sized frame fits the default.
+  FrameLimits defaults;
+  defaults.map_resolution = 0.2;
+  f.grid = GridSpec::fine();
+  f.steps.resize(1);
+  for (uint32_t j = 0; j < 1; ++j) {
+    f.steps[j].j = j;
+    f.steps[j].occupancy.voxels.clear();
+    for (uint32_t i = 0; i < 4'000'000; i += 1) f.steps[j].occupancy.voxels.push_back({i, 4, 0.9f, Eigen::Vector3f::Zero()});
+  }
+  EXPECT_TRUE(validateFrame(f, defaults).ok()) << validateFrame(f, defaults).message;
+}
+
+TEST(Validation, NonUnitRotationIsNamedAsAQuaternionNorm) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() *= 4.0;  // what a quaternion (2, 0, 0, 0) converts to
+  const Validation v = validatePose(T);
+  EXPECT_EQ(v.reason, RejectReason::kBadPose);
+  EXPECT_NE(v.message.find("norm 2"), std::string::npos) << v.message;
+}
+
+TEST(Validation, DuplicatesAreCheckedPerStepOnly) {
+  ForecastFrame f = goodFrame();
+  for (auto& s : f.steps) s.occupancy.voxels = {{7, 4, 0.9f, Eigen::Vector3f::Zero()}, {8, 4, 0.9f, Eigen::Vector3f::Zero()}};
+  EXPECT_TRUE(validateFrame(f, {}).ok()) << "the same cell in two steps is two times, not a duplicate";
+  f.steps[2].occupancy.voxels.push_back({7, 4, 0.5f, Eigen::Vector3f::Zero()});
+  const Validation v = validateFrame(f, {});
+  EXPECT_EQ(v.reason, RejectReason::kDuplicateVoxel);
+  EXPECT_NE(v.message.find("step 2 voxel 2"), std::string::npos) << v.message;
+}
+
+TEST(Validation, ObservationsGetTheSameGridBounds) {
+  // Issue 15: an observation with a 65535^2 grid made the forecaster allocate per cell.
+  ObservedFrame o;
+  o.grid.dims = {65535, 65535, 1};
+  o.occupancy.voxels = {{0, 4, 0.9f, Eigen::Vector3f::Zero()}};
+  EXPECT_EQ(validateObserved(o, {}).reason, RejectReason::kBadGrid);
+  o.grid = GridSpec::coarse();
+  o.stamp = 1e30;
+  EXPECT_EQ(validateObserved(o, {}).reason, RejectReason::kStampOutOfRange);
+  o.stamp = 1;
+  o.occupancy.voxels.push_back(o.occupancy.voxels[0]);
+  EXPECT_EQ(validateObserved(o, {}).reason, RejectReason::kDuplicateVoxel);
+  o.occupancy.voxels.pop_back();
+  EXPECT_TRUE(validateObserved(o, {}).ok());
+}
+
+TEST(Validation, PrintableIdBoundsAndEscapes) {
+  EXPECT_EQ(printableId("lidar-1"), "lidar-1");
+  // A newline or an escape sequence in an id must not forge log lines or drive the terminal.
+  EXPECT_EQ(printableId("a\nb\x1b[2J\\"), "a\\x0ab\\x1b[2J\\x5c");
+  const std::string huge(10'000'000, 'x');
+  const std::string p = printableId(huge);
+  EXPECT_LT(p.size(), 100u);
+  EXPECT_NE(p.find("10000000 bytes"), std::string::npos) << p;
+}
+
+TEST(Validation, EveryReasonHasAName) {
+  for (size_t r = 1; r < size_t(RejectReason::kCount); ++r)
+    EXPECT_NE(reasonName(RejectReason(r)), "invalid") << r;
+}

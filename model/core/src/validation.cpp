@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <vector>
 
 #include "occ4d/model/classes.hpp"
 
@@ -20,28 +21,134 @@ std::string_view reasonName(RejectReason r) {
     case RejectReason::kOversized: return "oversized";
     case RejectReason::kBadPose: return "bad_pose";
     case RejectReason::kBadTimeStep: return "bad_time_step";
+    case RejectReason::kDuplicateVoxel: return "duplicate_voxel";
+    case RejectReason::kStampOutOfRange: return "stamp_out_of_range";
+    case RejectReason::kStampTooFarAhead: return "stamp_too_far_ahead";
+    case RejectReason::kStale: return "stale";
+    case RejectReason::kBadSourceId: return "bad_source_id";
+    case RejectReason::kInternalError: return "internal_error";
+    case RejectReason::kDropped: return "dropped";
     case RejectReason::kCount: break;
   }
   return "invalid";
 }
 
-Validation validatePose(const Eigen::Isometry3d& T_world_ego) {
+std::string printableId(std::string_view id, size_t max_bytes) {
+  std::string out;
+  const size_t n = std::min(id.size(), max_bytes);
+  for (size_t i = 0; i < n; ++i) {
+    const auto c = static_cast<unsigned char>(id[i]);
+    if (c >= 0x20 && c < 0x7f && c != '\\') {
+      out += char(c);
+    } else {
+      static const char* hex = "0123456789abcdef";
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    }
+  }
+  if (id.size() > max_bytes) out += "...(" + std::to_string(id.size()) + " bytes)";
+  return out;
+}
+
+Validation validatePose(const Eigen::Isometry3d& T_world_ego, const FrameLimits& limits) {
   if (!T_world_ego.matrix().allFinite())
     return Validation::fail(RejectReason::kNonFinite, "T_world_ego has a NaN or Inf entry");
   const Eigen::Matrix3d R = T_world_ego.linear();
-  const double orth_err = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  const Eigen::Matrix3d RtR = R.transpose() * R;
+  const double orth_err = (RtR - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   if (orth_err > 1e-3 || R.determinant() < 0.0) {
     std::ostringstream m;
-    m << "T_world_ego rotation is not a rotation (|R^T R - I| = " << orth_err
-      << ", det = " << R.determinant() << "); send a unit quaternion";
+    // The DDS conversion keeps a non-unit quaternion's |q|^2 as a uniform scale of R, so that it
+    // is named here instead of being normalised away.
+    const double scale = RtR.trace() / 3.0;
+    if ((RtR - scale * Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() <= 1e-3 * std::max(1.0, scale) &&
+        R.determinant() > 0.0)
+      m << "T_world_ego quaternion has norm " << std::sqrt(std::sqrt(scale)) << ", not 1; send a unit quaternion";
+    else
+      m << "T_world_ego rotation is not a rotation (|R^T R - I| = " << orth_err << ", det = " << R.determinant()
+        << "); send a unit quaternion";
+    return Validation::fail(RejectReason::kBadPose, m.str());
+  }
+  const double d = T_world_ego.translation().cwiseAbs().maxCoeff();
+  if (d > limits.max_abs_position) {
+    std::ostringstream m;
+    m << "T_world_ego position (" << T_world_ego.translation().transpose() << ") is more than "
+      << limits.max_abs_position << " m from the world origin, outside what the map can store";
     return Validation::fail(RejectReason::kBadPose, m.str());
   }
   return {};
 }
 
+Validation validateGrid(const GridSpec& grid, const FrameLimits& limits) {
+  std::string why;
+  if (!grid.isValid(&why)) return Validation::fail(RejectReason::kBadGrid, why);
+  std::ostringstream m;
+  m << "grid " << grid.dims.x() << "x" << grid.dims.y() << "x" << grid.dims.z() << ": ";
+  if (grid.dims.maxCoeff() > limits.max_grid_dim) {
+    m << "a dimension exceeds " << limits.max_grid_dim << " cells";
+  } else if (grid.numVoxels() > limits.max_grid_cells) {
+    m << grid.numVoxels() << " cells, more than the " << limits.max_grid_cells << " the server accepts";
+  } else if (int64_t(grid.dims.x()) * grid.dims.y() > limits.max_grid_columns) {
+    m << int64_t(grid.dims.x()) * grid.dims.y() << " columns (nx * ny), more than the " << limits.max_grid_columns
+      << " the server accepts";
+  } else if (grid.voxel_size.minCoeff() < limits.min_voxel_size) {
+    m << "voxel edge " << grid.voxel_size.minCoeff() << " m is below " << limits.min_voxel_size << " m";
+  } else if (limits.map_resolution > 0 &&
+             // (1 + 1e-6): a float edge of exactly 4 map voxels (0.8f for 0.2) is not above it
+             double(grid.voxel_size.maxCoeff()) >
+                 limits.max_voxel_to_map_ratio * limits.map_resolution * (1.0 + 1e-6)) {
+    m << "voxel edge " << grid.voxel_size.maxCoeff() << " m is more than " << limits.max_voxel_to_map_ratio
+      << " map voxels (" << limits.max_voxel_to_map_ratio * limits.map_resolution << " m at the map resolution "
+      << limits.map_resolution << " m)";
+  } else if (grid.origin.cast<double>().cwiseAbs().maxCoeff() > limits.max_abs_position) {
+    m << "origin is more than " << limits.max_abs_position << " m from the ego";
+  } else {
+    return {};
+  }
+  return Validation::fail(RejectReason::kBadGrid, m.str());
+}
+
+Validation validateSourceId(std::string_view source_id, const FrameLimits& limits) {
+  if (source_id.size() <= limits.max_source_id_bytes) return {};
+  return Validation::fail(RejectReason::kBadSourceId, "source id of " + std::to_string(source_id.size()) +
+                                                          " bytes is longer than the " +
+                                                          std::to_string(limits.max_source_id_bytes) + " allowed");
+}
+
 namespace {
 
-Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, const std::string& where) {
+/// Map voxel reports one listed voxel can turn into (per axis, map voxel centres in the cell).
+uint64_t mapReportsPerVoxel(const GridSpec& grid, double map_resolution) {
+  if (!(map_resolution > 0)) return 1;
+  uint64_t n = 1;
+  for (int a = 0; a < 3; ++a)
+    n *= uint64_t(std::max(1.0, std::ceil(double(grid.voxel_size[a]) / map_resolution - 1e-3)));
+  return n;
+}
+
+/// One bit per grid cell, reused step after step (set while a step is checked, cleared after).
+class CellMarks {
+ public:
+  explicit CellMarks(int64_t cells) : bits_(size_t((cells + 63) / 64), 0) {}
+  /// False when `index` was marked already.
+  bool mark(uint32_t index) {
+    uint64_t& w = bits_[index >> 6];
+    const uint64_t bit = uint64_t(1) << (index & 63);
+    if (w & bit) return false;
+    w |= bit;
+    return true;
+  }
+  void clear(const std::vector<VoxelReport>& voxels, size_t n) {
+    for (size_t i = 0; i < n; ++i) bits_[voxels[i].index >> 6] = 0;
+  }
+
+ private:
+  std::vector<uint64_t> bits_;
+};
+
+Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, const std::string& where,
+                             CellMarks& marks) {
   const int64_t n = grid.numVoxels();
   if (!std::isfinite(occ.free_probability))
     return Validation::fail(RejectReason::kNonFinite, where + ": free_probability is NaN/Inf");
@@ -50,7 +157,9 @@ Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, con
     m << where << ": free_probability " << occ.free_probability << " is outside [0, 1]";
     return Validation::fail(RejectReason::kProbabilityRange, m.str());
   }
-  for (size_t i = 0; i < occ.voxels.size(); ++i) {
+  Validation result;
+  size_t i = 0;
+  for (; i < occ.voxels.size(); ++i) {
     const VoxelReport& v = occ.voxels[i];
     auto at = [&] {
       std::ostringstream m;
@@ -61,39 +170,67 @@ Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, con
       std::ostringstream m;
       m << at() << "index is outside the grid of " << n << " voxels (" << grid.dims.x() << "x"
         << grid.dims.y() << "x" << grid.dims.z() << ")";
-      return Validation::fail(RejectReason::kIndexOutOfGrid, m.str());
+      result = Validation::fail(RejectReason::kIndexOutOfGrid, m.str());
+      break;
     }
-    if (!std::isfinite(v.probability) || !v.flow.allFinite())
-      return Validation::fail(RejectReason::kNonFinite, at() + "probability or flow is NaN/Inf");
+    if (!marks.mark(v.index)) {
+      result = Validation::fail(RejectReason::kDuplicateVoxel,
+                                at() + "the cell is listed more than once; list each occupied cell once");
+      break;
+    }
+    if (!std::isfinite(v.probability) || !v.flow.allFinite()) {
+      result = Validation::fail(RejectReason::kNonFinite, at() + "probability or flow is NaN/Inf");
+      break;
+    }
     if (v.probability < 0.0f || v.probability > 1.0f) {
       std::ostringstream m;
       m << at() << "probability " << v.probability << " is outside [0, 1]";
-      return Validation::fail(RejectReason::kProbabilityRange, m.str());
+      result = Validation::fail(RejectReason::kProbabilityRange, m.str());
+      break;
     }
     if (v.cls == 0 || !isKnownClass(v.cls)) {
       std::ostringstream m;
       m << at() << "class " << int(v.cls)
         << (v.cls == 0 ? " (free) must not be listed; covered voxels that are not listed are free"
                        : " is not a nuScenes-Occupancy class (1..16)");
-      return Validation::fail(RejectReason::kUnknownClass, m.str());
+      result = Validation::fail(RejectReason::kUnknownClass, m.str());
+      break;
     }
+  }
+  // Voxels 0..i-1 were marked (i itself only if it was a duplicate, whose word is cleared too).
+  marks.clear(occ.voxels, std::min(i + 1, occ.voxels.size()) - (result.reason == RejectReason::kIndexOutOfGrid));
+  return result;
+}
+
+Validation validateStamp(double stamp, const FrameLimits& limits) {
+  if (!std::isfinite(stamp)) return Validation::fail(RejectReason::kNonFinite, "stamp is NaN/Inf");
+  if (std::abs(stamp) > limits.max_abs_stamp) {
+    std::ostringstream m;
+    m << "stamp " << stamp << " s is outside +-" << limits.max_abs_stamp << " s";
+    return Validation::fail(RejectReason::kStampOutOfRange, m.str());
   }
   return {};
 }
 
-Validation validateGridAndPose(const GridSpec& grid, const Eigen::Isometry3d& T, double stamp) {
-  std::string why;
-  if (!grid.isValid(&why)) return Validation::fail(RejectReason::kBadGrid, why);
-  if (!std::isfinite(stamp)) return Validation::fail(RejectReason::kNonFinite, "stamp is NaN/Inf");
-  return validatePose(T);
+Validation validateGridAndPose(const GridSpec& grid, const Eigen::Isometry3d& T, double stamp,
+                               const FrameLimits& limits) {
+  if (auto v = validateGrid(grid, limits); !v.ok()) return v;
+  if (auto v = validateStamp(stamp, limits); !v.ok()) return v;
+  return validatePose(T, limits);
 }
 
 }  // namespace
 
 Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits) {
-  if (auto v = validateGridAndPose(frame.grid, frame.T_world_ego, frame.stamp); !v.ok()) return v;
+  if (auto v = validateSourceId(frame.source_id, limits); !v.ok()) return v;
+  if (auto v = validateGridAndPose(frame.grid, frame.T_world_ego, frame.stamp, limits); !v.ok()) return v;
   if (!std::isfinite(frame.dt)) return Validation::fail(RejectReason::kNonFinite, "dt is NaN/Inf");
   if (frame.dt <= 0.0) return Validation::fail(RejectReason::kBadTimeStep, "dt must be > 0 s");
+  if (frame.dt > limits.max_dt) {
+    std::ostringstream m;
+    m << "dt " << frame.dt << " s is longer than the " << limits.max_dt << " s the server accepts";
+    return Validation::fail(RejectReason::kBadTimeStep, m.str());
+  }
   if (frame.steps.empty())
     return Validation::fail(RejectReason::kSizeMismatch, "frame has no steps; send j = 0..f");
   if (frame.steps.size() > limits.max_steps) {
@@ -101,6 +238,8 @@ Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits) 
     m << "frame has " << frame.steps.size() << " steps; the server accepts at most " << limits.max_steps;
     return Validation::fail(RejectReason::kOversized, m.str());
   }
+  // The last step's time must be a valid stamp too (and layer keys must not overflow).
+  if (auto v = validateStamp(frame.stamp + double(frame.steps.size() - 1) * frame.dt, limits); !v.ok()) return v;
   size_t total = 0;
   for (size_t s = 0; s < frame.steps.size(); ++s) {
     const ForecastStep& step = frame.steps[s];
@@ -128,21 +267,54 @@ Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits) 
     m << "frame lists " << total << " voxels in all; the server accepts at most " << limits.max_total_voxels;
     return Validation::fail(RejectReason::kOversized, m.str());
   }
+  const uint64_t per_voxel = mapReportsPerVoxel(frame.grid, limits.map_resolution);
+  if (uint64_t(total) * per_voxel > limits.max_map_reports) {
+    std::ostringstream m;
+    m << "frame lists " << total << " voxels of up to " << per_voxel << " map voxels each ("
+      << uint64_t(total) * per_voxel << "); the server fuses at most " << limits.max_map_reports
+      << " map voxel reports per frame";
+    return Validation::fail(RejectReason::kOversized, m.str());
+  }
+  CellMarks marks(frame.grid.numVoxels());
   for (size_t s = 0; s < frame.steps.size(); ++s)
-    if (auto v = validateOccupancy(frame.steps[s].occupancy, frame.grid, "step " + std::to_string(s)); !v.ok())
+    if (auto v = validateOccupancy(frame.steps[s].occupancy, frame.grid, "step " + std::to_string(s), marks); !v.ok())
       return v;
   return {};
 }
 
 Validation validateObserved(const ObservedFrame& frame, const FrameLimits& limits) {
-  if (auto v = validateGridAndPose(frame.grid, frame.T_world_ego, frame.stamp); !v.ok()) return v;
+  if (auto v = validateGridAndPose(frame.grid, frame.T_world_ego, frame.stamp, limits); !v.ok()) return v;
   if (frame.occupancy.voxels.size() > limits.max_voxels_per_step) {
     std::ostringstream m;
     m << "observation lists " << frame.occupancy.voxels.size() << " voxels; the server accepts at most "
       << limits.max_voxels_per_step;
     return Validation::fail(RejectReason::kOversized, m.str());
   }
-  return validateOccupancy(frame.occupancy, frame.grid, "observation");
+  CellMarks marks(frame.grid.numVoxels());
+  return validateOccupancy(frame.occupancy, frame.grid, "observation", marks);
+}
+
+std::string limitsReferenceMarkdown() {
+  const FrameLimits d;
+  std::ostringstream o;
+  o << "| bound | default | refused as |\n|---|---|---|\n";
+  o << "| steps per forecast (`limits.max_steps`) | " << d.max_steps << " | `oversized` |\n";
+  o << "| voxels per step (`limits.max_voxels_per_step`) | " << d.max_voxels_per_step << " | `oversized` |\n";
+  o << "| voxels per frame (`limits.max_total_voxels`) | " << d.max_total_voxels << " | `oversized` |\n";
+  o << "| map voxel reports per frame (voxels x ceil(edge / map.resolution) per axis) | " << d.max_map_reports
+    << " | `oversized` |\n";
+  o << "| grid cells nx * ny * nz | " << d.max_grid_cells << " | `bad_grid` |\n";
+  o << "| grid columns nx * ny | " << d.max_grid_columns << " | `bad_grid` |\n";
+  o << "| cells along one axis | " << d.max_grid_dim << " | `bad_grid` |\n";
+  o << "| voxel edge (m) | >= " << d.min_voxel_size << " and <= " << d.max_voxel_to_map_ratio
+    << " x map.resolution | `bad_grid` |\n";
+  o << "| pose position, grid origin (m) | the map's octree half span, 32767 x map.resolution | `bad_pose`, "
+       "`bad_grid` |\n";
+  o << "| quaternion | norm 1 (+-5e-4) | `bad_pose` |\n";
+  o << "| stamp, and stamp + f * dt (s) | +-" << d.max_abs_stamp << " | `stamp_out_of_range` |\n";
+  o << "| dt (s) | > 0 and <= " << d.max_dt << " | `bad_time_step` |\n";
+  o << "| source id (bytes) | " << d.max_source_id_bytes << " | `bad_source_id` |\n";
+  return o.str();
 }
 
 }  // namespace occ4d

@@ -20,7 +20,9 @@ Eigen::Isometry3d toModel(const occ4d_msgs_Pose& p) {
     return T;
   }
   q.coeffs() /= n;
-  T.linear() = q.toRotationMatrix();
+  // q v q* of a quaternion of norm n rotates and scales by n^2: keep the scale, so that
+  // validatePose names a non-unit quaternion (2, 0, 0, 0) instead of it being normalised away.
+  T.linear() = q.toRotationMatrix() * (n * n);
   T.translation() = Eigen::Vector3d(p.x, p.y, p.z);
   return T;
 }

@@ -18,7 +18,10 @@ class FramePublisher {
 
   /// Waits until a server's frame readers are matched; false on timeout.
   bool waitForServer(std::chrono::milliseconds timeout);
-  /// Reliable, blocking while the server's reader is behind (keeps all frames).
+  /// Reliable, but it does not wait for the server: writer and server keep the last 8 frames not
+  /// yet taken, so a burst faster than the server fuses overwrites the oldest. The server counts
+  /// those as `dropped` in status (from the gaps in the frames' sequence numbers, so number each
+  /// source's frames 0, 1, 2, ...). Pace frames to the server's fusion rate (status fuse_ms).
   void publish(const occ4d::ForecastFrame& frame);
   void publish(const occ4d::ObservedFrame& frame, const std::string& source_id, uint64_t seq);
 

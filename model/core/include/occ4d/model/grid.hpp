@@ -22,7 +22,13 @@ struct GridSpec {
   /// World-model native coarse grid: 200 x 200 x 16 at 0.512 m x 0.512 m x 0.5 m, same extent.
   static GridSpec coarse();
 
-  int64_t numVoxels() const { return int64_t(dims.x()) * dims.y() * dims.z(); }
+  /// nx * ny * nz, saturated at INT64_MAX (2^30 x 2^30 x 16 would wrap to 0 in int64); negative
+  /// for a negative dim.
+  int64_t numVoxels() const {
+    int64_t n = 0;
+    if (__builtin_mul_overflow(int64_t(dims.x()) * dims.y(), int64_t(dims.z()), &n)) return INT64_MAX;
+    return n;
+  }
   Eigen::Vector3f maxCorner() const { return origin + voxel_size.cwiseProduct(dims.cast<float>()); }
 
   /// False (and why) for non-positive or non-finite sizes, or more voxels than a uint32 index holds.

@@ -2,8 +2,13 @@
 // Input checking for frames: every frame is checked whole before it may touch the map.
 // A rejected frame carries a reason (counted per reason by the server) and a message
 // the sender can act on.
+//
+// Checking comes before any allocation that scales with what a frame declares (grid cells,
+// columns, map voxels a report turns into): those are bounded here, so that no message can make
+// the server allocate more than its limits allow (FrameLimits).
 
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <string_view>
 
@@ -13,25 +18,61 @@ namespace occ4d {
 
 enum class RejectReason : uint8_t {
   kNone = 0,
-  kBadGrid,            ///< grid spec invalid (sizes, voxel count)
+  kBadGrid,            ///< grid spec invalid (sizes, voxel count, voxel size against the map)
   kSizeMismatch,       ///< declared sizes disagree (step count, step numbering, ...)
   kIndexOutOfGrid,     ///< a voxel index past the grid's voxel count
   kNonFinite,          ///< NaN/Inf in pose, stamp, dt, flow or probability
   kProbabilityRange,   ///< a probability outside [0, 1]
   kUnknownClass,       ///< class outside 1..16 (0 = free is never listed)
   kTimeBackwards,      ///< stamp older than the last accepted one of the same source
-  kOversized,          ///< more steps or voxels than the server accepts
-  kBadPose,            ///< rotation part is not a rotation
-  kBadTimeStep,        ///< dt not > 0
+  kOversized,          ///< more steps, voxels or map voxel reports than the server accepts
+  kBadPose,            ///< rotation part is not a rotation, or the position is outside the map
+  kBadTimeStep,        ///< dt not > 0, or longer than FrameLimits::max_dt
+  kDuplicateVoxel,     ///< one grid cell listed twice in one step (it would be fused twice)
+  kStampOutOfRange,    ///< |stamp| past FrameLimits::max_abs_stamp (1e18, 1e30, ...)
+  kStampTooFarAhead,   ///< stamp further ahead of the map's newest stamp than the server allows
+  kStale,              ///< every step is older than the map keeps: nothing of it would be fused
+  kBadSourceId,        ///< source id longer than FrameLimits::max_source_id_bytes
+  kInternalError,      ///< fusing or forecasting it threw (counted; the server goes on)
+  kDropped,            ///< lost before the server read it (DDS reader queue full; seen by Cyclone)
   kCount
 };
 
 std::string_view reasonName(RejectReason r);
 
+/// What one frame may declare. The first three are config keys (limits.*); the others are fixed
+/// bounds, set by the server from its map (map_resolution, max_abs_position) or left at their
+/// defaults. README "Bad input" lists them (a test checks it against limitsReferenceMarkdown()).
 struct FrameLimits {
   size_t max_steps = 16;
   size_t max_voxels_per_step = 4'000'000;
   size_t max_total_voxels = 16'000'000;
+
+  /// nx * ny * nz. The fine Cam4DOcc grid (512 x 512 x 40) has 10,485,760.
+  int64_t max_grid_cells = int64_t(1) << 24;
+  /// nx * ny: the resampler and the forecaster keep per-column tables. Fine grid: 262,144.
+  int64_t max_grid_columns = int64_t(1) << 19;
+  /// Each of nx, ny, nz.
+  int64_t max_grid_dim = 4096;
+  /// Smallest voxel edge (m): finer cells make the cell transform's scale overflow floats.
+  float min_voxel_size = 0.01f;
+  /// Map voxel edge (m) the frame is resampled onto; 0 = no map (the two checks below are off).
+  double map_resolution = 0.0;
+  /// Largest voxel edge as a multiple of map_resolution: one report becomes up to ratio^3 map
+  /// voxel reports (a 100 m voxel on a 0.2 m map would be 1.25e8).
+  double max_voxel_to_map_ratio = 4.0;
+  /// Bound on the map voxel reports one frame turns into, estimated before resampling as
+  /// listed voxels x prod over axes of ceil(voxel edge / map_resolution).
+  uint64_t max_map_reports = 16'000'000;
+  /// |position| bound (m) of the pose and of the grid's origin; the server sets the half span of
+  /// its octree (32768 map voxels), outside which nothing can be stored.
+  double max_abs_position = 1e6;
+  /// |stamp| bound (s): 1e10 s is past the year 2286 in Unix time.
+  double max_abs_stamp = 1e10;
+  /// Longest step spacing dt (s); with max_steps it bounds how far ahead a forecast reaches.
+  double max_dt = 10.0;
+  /// Source ids longer than this are refused (and never kept or logged whole).
+  size_t max_source_id_bytes = 256;
 };
 
 struct Validation {
@@ -42,9 +83,21 @@ struct Validation {
 };
 
 /// Checks everything that can be checked from the frame alone (not time order per source).
+/// Duplicate cells in one step are refused, not merged: a producer listing a cell twice has a bug
+/// the server should name rather than hide.
 Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits);
 Validation validateObserved(const ObservedFrame& frame, const FrameLimits& limits);
-/// Pose must be finite with an orthonormal rotation (det ~ 1).
-Validation validatePose(const Eigen::Isometry3d& T_world_ego);
+/// Grid sizes and voxel size against the limits (and the map resolution when set).
+Validation validateGrid(const GridSpec& grid, const FrameLimits& limits);
+/// Pose must be finite with an orthonormal rotation (det ~ 1) and a position within the limits.
+Validation validatePose(const Eigen::Isometry3d& T_world_ego, const FrameLimits& limits = {});
+Validation validateSourceId(std::string_view source_id, const FrameLimits& limits);
+
+/// A source id fit for a log line: at most `max_bytes` bytes (then "...(N bytes)"), control and
+/// non-ASCII bytes as \xNN, so a hostile id can neither flood the log nor forge lines in it.
+std::string printableId(std::string_view id, size_t max_bytes = 64);
+
+/// Markdown table of FrameLimits' defaults (the README "Bad input" table is checked against it).
+std::string limitsReferenceMarkdown();
 
 }  // namespace occ4d

@@ -13,8 +13,9 @@
 namespace occ4d::transport {
 
 occ4d_msgs_Pose toMsg(const Eigen::Isometry3d& T);
-/// Normalises the quaternion; a zero or non-finite one gives a non-finite matrix, which
-/// validation then rejects with a reason.
+/// The rotation of a quaternion of norm n is scaled by n^2 (not normalised), so validation
+/// refuses a non-unit quaternion by name; a zero or non-finite one gives a non-finite matrix,
+/// which validation also rejects with a reason.
 Eigen::Isometry3d toModel(const occ4d_msgs_Pose& p);
 occ4d_msgs_GridSpec toMsg(const GridSpec& g);
 GridSpec toModel(const occ4d_msgs_GridSpec& g);

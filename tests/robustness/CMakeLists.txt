@@ -1,0 +1,12 @@
+# Robustness: hostile peers written against the IDL (raw Cyclone C API, not occ4d::client) send
+# malformed frames and requests to a real occ4d-server process; each must be refused with its
+# reason, the map unchanged, the server's memory bounded. Each test file has its own DDS domains.
+#
+# Test files plug in with one occ4d_add_test each: test_hostile_frames.cpp (frames),
+# test_hostile_requests.cpp (requests, added by its owner).
+occ4d_add_test(test_robustness_frames
+  SOURCES test_hostile_frames.cpp test_frame_conversion.cpp
+  LIBS occ4d::client occ4d::transport occ4d_box_scene
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_robustness_frames occ4d-server)
+target_include_directories(test_robustness_frames PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
