@@ -3,12 +3,73 @@
 # install dependencies, build, start occ4d-server (with its own kinematic forecaster), feed it
 # what perception observes of the built-in moving scene, ask it real questions with the occ4d CLI
 # (occupancy, flow, boxes, a plan, a forecast-plan rollout), print the answers, stop cleanly.
+#
+# tools/demo.sh --real [DIR]: the same server on a real driving sequence instead (DIR in the
+# import format, default ../shared/data/nuscenes-lidarseg-sequence): occ4d-import converts it,
+# occ4d-replay publishes its sweeps (with what each one observed) at recorded time, and the
+# server is asked about points whose truth the data knows, picked from the data at run time.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${OCC4D_BUILD_DIR:-build}
 DOMAIN=${OCC4D_DEMO_DOMAIN:-17}
+REAL=""
+if [[ "${1:-}" == "--real" ]]; then
+  REAL=${2:-../shared/data/nuscenes-lidarseg-sequence}
+  [[ -d "$REAL" ]] || { echo "demo: no sequence at '$REAL' (tools/demo.sh --real DIR; the import format is in README)" >&2; exit 2; }
+elif [[ $# -gt 0 ]]; then
+  echo "usage: tools/demo.sh [--real [DIR]]" >&2
+  exit 2
+fi
 
 bash tools/setup-debian.sh
+if [[ -n "$REAL" ]]; then
+  cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release > /dev/null
+  cmake --build "$BUILD" -j"$(nproc)" --target occ4d-server occ4d occ4d-import occ4d-replay
+  SERVER="$BUILD/server/daemon/occ4d-server"
+  CLI="$BUILD/client/cli/occ4d"
+  REPLAY="$BUILD/tools/replay/occ4d-replay"
+  work=$(mktemp -d)
+  server_pid=""
+  trap '[[ -n $server_pid ]] && kill -INT $server_pid 2>/dev/null; rm -rf "$work"' EXIT
+  echo "== importing $REAL (semantic occupancy, flow, poses, what each sweep observed)"
+  "$BUILD/tools/import/occ4d-import" "$REAL" -o "$work/set" --observe-all
+  "$SERVER" --domain "$DOMAIN" --set status_log_period_s=0 &
+  server_pid=$!
+  echo
+  echo "== replaying every sweep as an observation at its recorded time; the server forecasts and fuses each"
+  "$REPLAY" "$work/set" --domain "$DOMAIN"
+  "$CLI" --domain "$DOMAIN" status | head -3
+  echo
+  echo "== points whose truth the data knows (picked from it now: occ4d-replay --probes)"
+  "$REPLAY" "$work/set" --probes | tee "$work/probes.txt"
+  wrong=0
+  ask() {  # name x y z t expected
+    echo "\$ occ4d query $2 $3 $4 --t $5"
+    "$CLI" --domain "$DOMAIN" query "$2" "$3" "$4" --t "$5"
+    local state
+    state=$("$CLI" --domain "$DOMAIN" --json query "$2" "$3" "$4" --t "$5" |
+      /usr/bin/python3 -c 'import json, sys; print(json.load(sys.stdin)[0]["state"])')
+    if [[ "$state" == "$6" ]]; then echo "   $1: truth $6, answered $state: right"
+    else echo "   $1: truth $6, answered $state: WRONG"; wrong=$((wrong + 1)); fi
+  }
+  while read -r -u 3 name x y z _; do
+    case "$name" in
+      parked_car) echo; echo "== a parked car, now"; ask "$name" "$x" "$y" "$z" 0 occupied ;;
+      moving_car) echo; echo "== the moving car, now (its flow: where it came from, how fast)"
+                  ask "$name" "$x" "$y" "$z" 0 occupied
+                  echo "\$ occ4d flow $x $y $z --t 0 --follow 1"; "$CLI" --domain "$DOMAIN" flow "$x" "$y" "$z" --t 0 --follow 1 ;;
+      unobserved) echo; echo "== a voxel no sweep observed: unknown, not free"; ask "$name" "$x" "$y" "$z" 0 unknown ;;
+      missing) echo "demo: a probe is missing (see above)"; wrong=$((wrong + 1)) ;;
+    esac
+  done 3< "$work/probes.txt"
+  kill -INT $server_pid
+  wait $server_pid
+  server_pid=""
+  echo
+  if [[ $wrong -eq 0 ]]; then echo "demo done: every answer matched the data; server stopped cleanly"
+  else echo "demo done: $wrong answer(s) did not match the data"; exit 1; fi
+  exit 0
+fi
 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release > /dev/null
 cmake --build "$BUILD" -j"$(nproc)" --target occ4d-server occ4d occ4d-scene
 

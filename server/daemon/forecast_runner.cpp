@@ -75,6 +75,11 @@ void ForecastRunner::run() {
       continue;
     }
     server_.stats().forecast_ms.add(ms);
+    // What the newest observation did not see, the forecast cannot know either: every step keeps
+    // that observation's mask, so unobserved space stays unknown in every future layer too (the
+    // voxels a step reports count as observed whatever the mask). No mask: the whole grid.
+    if (result.frame.grid == history.back().grid)
+      for (ForecastStep& step : result.frame.steps) step.occupancy.observed_mask = history.back().occupancy.observed_mask;
     result.frame.source_id = source + "/" + std::string(forecaster_->name());
     result.frame.sequence = forecasts_made_[source]++;
     server_.ingestForecast(result.frame);

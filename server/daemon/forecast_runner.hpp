@@ -2,7 +2,8 @@
 // The server's own world model: keeps the last h+1 observations per source, runs the configured
 // Forecaster (model/forecast) on each new one on its own thread, and fuses the forecast like any
 // other frame (source "<source>/<forecaster>"). Observations arriving faster than forecasts run
-// are coalesced: the newest history is always the one forecast.
+// are coalesced: the newest history is always the one forecast. A forecast from a masked
+// observation carries that observation's observed-cell mask on every step (see run()).
 
 #include <condition_variable>
 #include <deque>

@@ -2,6 +2,7 @@
 // Frames for map tests: random occupancy on either grid, with a pose.
 
 #include <random>
+#include <vector>
 
 #include "occ4d/model/frame.hpp"
 
@@ -34,6 +35,28 @@ inline ForecastFrame randomFrame(const GridSpec& grid, uint32_t steps, double oc
     f.steps.push_back(std::move(s));
   }
   return f;
+}
+
+/// An observed-cell mask (OccupancyGrid::observed_mask) with about `fraction` of the cells set:
+/// whole observed x-columns of random length from the sensor side (as rays from an ego at the
+/// grid's -x edge would leave them), and single cells flipped at random, so that the mask's edges
+/// fall everywhere in a cell's neighbourhood.
+inline std::vector<uint8_t> randomMask(const GridSpec& grid, double fraction, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<uint8_t> mask(size_t((grid.numVoxels() + 7) / 8), 0);
+  auto set = [&](uint32_t i, bool on) {
+    if (on) mask[i >> 3] = uint8_t(mask[i >> 3] | (1u << (i & 7u)));
+    else mask[i >> 3] = uint8_t(mask[i >> 3] & ~(1u << (i & 7u)));
+  };
+  for (int y = 0; y < grid.dims.y(); ++y)
+    for (int z = 0; z < grid.dims.z(); ++z) {
+      const int reach = int(2.0 * fraction * u(rng) * grid.dims.x());
+      for (int x = 0; x < grid.dims.x(); ++x) set(grid.linearIndex({x, y, z}), x < reach);
+    }
+  for (int64_t i = 0; i < grid.numVoxels(); ++i)
+    if (u(rng) < 0.1) set(uint32_t(i), u(rng) < fraction);
+  return mask;
 }
 
 /// A small grid so that exhaustive comparisons stay quick.

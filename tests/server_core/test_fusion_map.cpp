@@ -18,7 +18,21 @@ struct FusionCase {
   const char* name;
   float frame_voxel;  // frame voxel edge; the map is at 0.2 m
   double yaw;         // ego yaw of the frames (rad)
+  /// 0: every frame covers its whole grid. Else frames 0, 2, 3 carry an observed-cell mask of
+  /// about this fraction (the same on every step, as the server's forecaster sends it, except
+  /// frame 3 whose steps have masks of their own) and frame 1 none.
+  double observed_fraction = 0.0;
+  /// Frames 1 and 3 on a 0.2 m grid instead: coarse and fine frames into the same layers.
+  bool mixed = false;
 };
+
+void applyMasks(ForecastFrame& f, int frame_number, double fraction) {
+  if (fraction <= 0.0 || frame_number == 1) return;
+  const std::vector<uint8_t> shared = occ4d::testing::randomMask(f.grid, fraction, 900 + uint64_t(frame_number));
+  for (size_t s = 0; s < f.steps.size(); ++s)
+    f.steps[s].occupancy.observed_mask =
+        frame_number == 3 ? occ4d::testing::randomMask(f.grid, fraction, 950 + s) : shared;
+}
 
 class FastVsNaive : public ::testing::TestWithParam<FusionCase> {};
 
@@ -32,11 +46,14 @@ TEST_P(FastVsNaive, SameBeliefEverywhereAfterSeveralFrames) {
   TimeLayeredMap fast(params);
   NaiveLayeredMap naive(params);
   const GridSpec grid = smallGrid(c.frame_voxel);
+  std::vector<ForecastFrame> frames;
   for (int i = 0; i < 4; ++i) {
-    const ForecastFrame f = randomFrame(grid, 3, 0.08, 100 + uint64_t(i), pose(0.2 * i, -0.2 * i, c.yaw * (1 + 0.1 * i)),
-                                        0.5 * i);
+    ForecastFrame f = randomFrame(c.mixed && (i % 2) ? smallGrid(0.2f) : grid, 3, 0.08, 100 + uint64_t(i), pose(0.2 * i, -0.2 * i, c.yaw * (1 + 0.1 * i)),
+                                  0.5 * i);
+    applyMasks(f, i, c.observed_fraction);
     fast.fuse(f);
     naive.fuse(f);
+    frames.push_back(std::move(f));
   }
   size_t compared = 0, occupied = 0;
   for (int64_t k = 0; k <= 5; ++k) {  // stamps 0..1.5 s, steps 0..1 s
@@ -58,13 +75,53 @@ TEST_P(FastVsNaive, SameBeliefEverywhereAfterSeveralFrames) {
   }
   EXPECT_GT(compared, 1000u);
   EXPECT_GT(occupied, 100u);
+
+  // The other way round: every voxel the fast map knows, the naive one knows too. With masks,
+  // this is where unobserved space must stay unknown (no node in the naive map).
+  const float reach = 0.5f * grid.voxel_size.cwiseProduct(grid.dims.cast<float>()).norm() + 1.0f;  // frame 0's grid is the largest
+  const LayerTree& keys = *naive.tree(0);
+  octomap::OcTreeKey lo, hi;
+  ASSERT_TRUE(keys.coordToKeyChecked(octomap::point3d(-reach, -reach, -reach), lo));
+  ASSERT_TRUE(keys.coordToKeyChecked(octomap::point3d(reach, reach, reach), hi));
+  size_t known = 0, unknown = 0;
+  size_t in_grid0 = 0, unknown_in_grid0 = 0;  // layer 0 holds frame 0's step 0 only
+  const Eigen::Isometry3f T0_ego_world = frames[0].T_world_ego.inverse().cast<float>();
+  for (int64_t k = 0; k <= 5; ++k) {
+    const LayerTree* tree = naive.tree(k);
+    for (unsigned x = lo[0]; x <= hi[0]; ++x)
+      for (unsigned y = lo[1]; y <= hi[1]; ++y)
+        for (unsigned z = lo[2]; z <= hi[2]; ++z) {
+          const octomap::OcTreeKey key{uint16_t(x), uint16_t(y), uint16_t(z)};
+          const bool in_naive = tree->search(key) != nullptr;
+          ASSERT_EQ(fast.beliefAt(k, key).has_value(), in_naive)
+              << "layer " << k << " key (" << x << ", " << y << ", " << z << "): known in "
+              << (in_naive ? "naive only" : "fast only");
+          (in_naive ? known : unknown) += 1;
+          if (k == 0 && grid.containsCell(frameCellOfMapCenter(T0_ego_world, grid, tree->centerOf(key)))) {
+            ++in_grid0;
+            if (!in_naive) ++unknown_in_grid0;
+          }
+        }
+  }
+  EXPECT_GT(unknown, known / 10);  // the region reaches past the grids (and, masked, into them)
+  ASSERT_GT(in_grid0, 1000u);
+  if (c.observed_fraction > 0.0)
+    EXPECT_GT(double(unknown_in_grid0), 0.2 * double(in_grid0)) << "the mask left too little unobserved";
+  else
+    EXPECT_EQ(unknown_in_grid0, 0u) << "without a mask the whole grid is covered";
 }
 
 INSTANTIATE_TEST_SUITE_P(GridsAndPoses, FastVsNaive,
                          ::testing::Values(FusionCase{"same_size_aligned", 0.2f, 0.0},
                                            FusionCase{"same_size_rotated", 0.2f, 0.4},
                                            FusionCase{"coarse_to_fine_rotated", 0.5f, -0.7},
-                                           FusionCase{"coarse_aligned", 0.4f, 0.0}),
+                                           FusionCase{"coarse_aligned", 0.4f, 0.0},
+                                           FusionCase{"masked_same_size_aligned", 0.2f, 0.0, 0.5},
+                                           FusionCase{"masked_same_size_rotated", 0.2f, 0.4, 0.6},
+                                           FusionCase{"masked_coarse_to_fine_rotated", 0.5f, -0.7, 0.5},
+                                           FusionCase{"masked_coarse_aligned", 0.4f, 0.0, 0.3},
+                                           FusionCase{"mixed_coarse_and_fine_rotated", 0.5f, 0.3, 0.0, true},
+                                           FusionCase{"masked_mixed_coarse_and_fine", 0.5f, -0.2, 0.5, true}),
                          [](const auto& info) { return std::string(info.param.name); });
 
 // Free space is applied to stored leaves lazily; when a layer forgets its oldest coverage, every
@@ -72,7 +129,7 @@ INSTANTIATE_TEST_SUITE_P(GridsAndPoses, FastVsNaive,
 // coverages per layer and seven frames into the same layers, the voxels the first frame reported
 // (stored from the start, so no forgotten coverage shaped their prior) must still match the eager
 // naive rule exactly.
-TEST(FastFusion, ForgettingCoveragesKeepsStoredLeavesExact) {
+void checkForgettingKeepsStoredLeavesExact(double observed_fraction, bool mixed = false) {
   MapParams params;
   params.resolution = 0.2;
   params.window_radius = 1000;
@@ -80,10 +137,14 @@ TEST(FastFusion, ForgettingCoveragesKeepsStoredLeavesExact) {
   params.max_coverages_per_layer = 2;
   TimeLayeredMap fast(params);
   NaiveLayeredMap naive(params), first_only(params);
-  const GridSpec grid = smallGrid(0.2f);
   for (int i = 0; i < 7; ++i) {
+    // Mixed: 0.5 m frames and 0.2 m ones by turns into the same layers.
+    const GridSpec grid = smallGrid(mixed && i % 2 == 0 ? 0.5f : 0.2f);
     // Same stamp every time: all frames land in layers 0..2, so each layer sees 7 coverages.
-    const ForecastFrame f = randomFrame(grid, 3, 0.08, 300 + uint64_t(i), pose(0.1 * i, 0.05 * i, 0.2 * i), 0.0);
+    ForecastFrame f = randomFrame(grid, 3, 0.08, 300 + uint64_t(i), pose(0.1 * i, 0.05 * i, 0.2 * i), 0.0);
+    if (observed_fraction > 0.0)
+      for (auto& step : f.steps)
+        step.occupancy.observed_mask = occ4d::testing::randomMask(grid, observed_fraction, 700 + uint64_t(i));
     fast.fuse(f);
     naive.fuse(f);
     if (i == 0) first_only.fuse(f);
@@ -105,6 +166,13 @@ TEST(FastFusion, ForgettingCoveragesKeepsStoredLeavesExact) {
     }
   }
   EXPECT_GT(stored, 500u);
+}
+
+TEST(FastFusion, ForgettingCoveragesKeepsStoredLeavesExact) { checkForgettingKeepsStoredLeavesExact(0.0); }
+TEST(FastFusion, ForgettingMaskedCoveragesKeepsStoredLeavesExact) { checkForgettingKeepsStoredLeavesExact(0.5); }
+TEST(FastFusion, ForgettingCoveragesOfCoarseAndFineFramesKeepsStoredLeavesExact) {
+  checkForgettingKeepsStoredLeavesExact(0.0, true);
+  checkForgettingKeepsStoredLeavesExact(0.4, true);
 }
 
 ForecastFrame singleVoxelFrame(double stamp, uint32_t steps, const Eigen::Vector3f& p_ego, uint8_t cls, float prob) {

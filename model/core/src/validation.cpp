@@ -50,6 +50,13 @@ Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, con
     m << where << ": free_probability " << occ.free_probability << " is outside [0, 1]";
     return Validation::fail(RejectReason::kProbabilityRange, m.str());
   }
+  // Observed-cell mask: empty (whole grid covered) or one bit per cell, LSB first.
+  if (const size_t mask_bytes = size_t((n + 7) / 8); !occ.observed_mask.empty() && occ.observed_mask.size() != mask_bytes) {
+    std::ostringstream m;
+    m << where << ": observed_mask has " << occ.observed_mask.size() << " bytes; a grid of " << n
+      << " voxels needs " << mask_bytes << " (one bit per voxel, LSB first) or none (whole grid observed)";
+    return Validation::fail(RejectReason::kSizeMismatch, m.str());
+  }
   for (size_t i = 0; i < occ.voxels.size(); ++i) {
     const VoxelReport& v = occ.voxels[i];
     auto at = [&] {

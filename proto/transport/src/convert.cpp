@@ -47,10 +47,25 @@ occ4d_msgs_Voxel toMsg(const VoxelReport& v) {
 VoxelReport toModel(const occ4d_msgs_Voxel& v) {
   return {v.index, v.cls, v.probability, Eigen::Vector3f(v.flow_x, v.flow_y, v.flow_z)};
 }
+
+/// Points a DDS byte sequence at `bytes` (which the sample holder owns).
+dds_sequence_uint8 borrow(std::vector<uint8_t>& bytes) {
+  dds_sequence_uint8 seq{};
+  seq._buffer = bytes.data();
+  seq._length = seq._maximum = uint32_t(bytes.size());
+  seq._release = false;
+  return seq;
+}
+
+std::vector<uint8_t> copyOf(const dds_sequence_uint8& seq) {
+  if (seq._length == 0 || seq._buffer == nullptr) return {};
+  return {seq._buffer, seq._buffer + seq._length};
+}
 }  // namespace
 
 ForecastFrameSample::ForecastFrameSample(const ForecastFrame& frame) : source_(frame.source_id) {
   voxels_.resize(frame.steps.size());
+  masks_.resize(frame.steps.size());
   steps_.resize(frame.steps.size());
   for (size_t s = 0; s < frame.steps.size(); ++s) {
     const auto& in = frame.steps[s].occupancy.voxels;
@@ -61,6 +76,8 @@ ForecastFrameSample::ForecastFrameSample(const ForecastFrame& frame) : source_(f
     steps_[s].voxels._buffer = voxels_[s].data();
     steps_[s].voxels._length = steps_[s].voxels._maximum = uint32_t(voxels_[s].size());
     steps_[s].voxels._release = false;
+    masks_[s] = frame.steps[s].occupancy.observed_mask;
+    steps_[s].observed_mask = borrow(masks_[s]);
   }
   msg_.source_id = source_.data();
   msg_.seq = frame.sequence;
@@ -74,7 +91,7 @@ ForecastFrameSample::ForecastFrameSample(const ForecastFrame& frame) : source_(f
 }
 
 ObservationFrameSample::ObservationFrameSample(const ObservedFrame& frame, const std::string& source_id, uint64_t seq)
-    : source_(source_id) {
+    : source_(source_id), mask_(frame.occupancy.observed_mask) {
   voxels_.reserve(frame.occupancy.voxels.size());
   for (const auto& v : frame.occupancy.voxels) voxels_.push_back(toMsg(v));
   msg_.source_id = source_.data();
@@ -86,6 +103,7 @@ ObservationFrameSample::ObservationFrameSample(const ObservedFrame& frame, const
   msg_.voxels._buffer = voxels_.data();
   msg_.voxels._length = msg_.voxels._maximum = uint32_t(voxels_.size());
   msg_.voxels._release = false;
+  msg_.observed_mask = borrow(mask_);
 }
 
 ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg) {
@@ -103,6 +121,7 @@ ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg) {
     f.steps[s].occupancy.free_probability = in.free_probability;
     f.steps[s].occupancy.voxels.reserve(in.voxels._length);
     for (uint32_t i = 0; i < in.voxels._length; ++i) f.steps[s].occupancy.voxels.push_back(toModel(in.voxels._buffer[i]));
+    f.steps[s].occupancy.observed_mask = copyOf(in.observed_mask);
   }
   return f;
 }
@@ -117,6 +136,7 @@ ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* sourc
   f.occupancy.free_probability = msg.free_probability;
   f.occupancy.voxels.reserve(msg.voxels._length);
   for (uint32_t i = 0; i < msg.voxels._length; ++i) f.occupancy.voxels.push_back(toModel(msg.voxels._buffer[i]));
+  f.occupancy.observed_mask = copyOf(msg.observed_mask);
   return f;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Internals of TimeLayeredMap shared by its .cpp files.
 
+#include <memory>
 #include <vector>
 
 #include "occ4d/server/resample.hpp"
@@ -18,18 +19,27 @@ struct Coverage {
   float free_increment = 0.0f;  ///< w_j * logit(free probability), as fuseFree adds it
   Eigen::AlignedBox3f world_box;
   uint32_t seq = 0;             ///< order among the layer's coverages (1, 2, ...)
-
+  /// The step's observed-cell mask (OccupancyGrid::observed_mask, validated to one bit per cell),
+  /// shared by the steps and layers of one frame that carry the same one; null: every cell.
+  std::shared_ptr<const std::vector<uint8_t>> mask;
   static Coverage of(const Eigen::Isometry3f& T_world_ego, const GridSpec& grid, float free_increment,
-                     const Eigen::AlignedBox3f& world_box, uint32_t seq) {
+                     const Eigen::AlignedBox3f& world_box, uint32_t seq,
+                     std::shared_ptr<const std::vector<uint8_t>> mask = nullptr) {
     const CellTransform ct = cellTransformOf(grid, T_world_ego);
-    return {ct.A, ct.b, grid.dims, free_increment, world_box, seq};
+    return {ct.A, ct.b, grid.dims, free_increment, world_box, seq, std::move(mask)};
   }
 
+  /// Whether the step observed the map voxel centred at `center_world`: its frame cell is in the
+  /// grid and in the mask. (Reported cells are observed too, but their map voxels are stored
+  /// leaves marked current through this coverage, so they never ask.)
   bool contains(const Eigen::Vector3f& center_world) const {
     if (!world_box.contains(center_world)) return false;
     const Eigen::Vector3f rel = A * center_world + b;
     const int x = GridSpec::floorToInt(rel.x()), y = GridSpec::floorToInt(rel.y()), z = GridSpec::floorToInt(rel.z());
-    return x >= 0 && y >= 0 && z >= 0 && x < dims.x() && y < dims.y() && z < dims.z();
+    if (!(x >= 0 && y >= 0 && z >= 0 && x < dims.x() && y < dims.y() && z < dims.z())) return false;
+    if (!mask) return true;
+    const uint64_t i = (uint64_t(x) * uint64_t(dims.y()) + uint64_t(y)) * uint64_t(dims.z()) + uint64_t(z);
+    return (((*mask)[size_t(i >> 3)] >> (i & 7u)) & 1u) != 0;
   }
 };
 

@@ -38,12 +38,15 @@ size_t NaiveLayeredMap::fuse(const ForecastFrame& frame) {
           if (!frame.grid.containsCell(cell)) continue;
           const LayerNode* existing = tree->search(key);
           VoxelBelief b = existing ? existing->belief() : VoxelBelief{};
-          const int32_t r = report_of_cell[frame.grid.linearIndex(cell)];
+          const uint32_t index = frame.grid.linearIndex(cell);
+          const int32_t r = report_of_cell[index];
           if (r >= 0) {
             const VoxelReport& v = step.occupancy.voxels[size_t(r)];
             fuseReport(b, v.cls, v.probability, R_world_ego * v.flow, w, params_.fusion);
-          } else {
+          } else if (step.occupancy.observed(index)) {
             fuseFree(b, step.occupancy.free_probability, w, params_.fusion);
+          } else {
+            continue;  // unobserved and not reported: this step says nothing about the voxel
           }
           LayerNode* n = tree->setNodeValue(key, b.log_odds, /*lazy_eval=*/true);
           n->setBelief(b);

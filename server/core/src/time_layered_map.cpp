@@ -27,6 +27,7 @@ constexpr size_t kPartsPerStep = 2;
 struct PreparedStep {
   float weight = 1.0f;
   float free_probability = 0.1f;
+  std::shared_ptr<const std::vector<uint8_t>> mask;  // null: the step covers its whole grid
   std::vector<KeyedReport> parts[kPartsPerStep];  // each sorted by morton
 };
 
@@ -83,6 +84,15 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     PreparedStep& prep = prepared[si];
     prep.weight = float(params_.fusion.weight(step.j));
     prep.free_probability = step.occupancy.free_probability;
+    prep.mask.reset();
+    if (!step.occupancy.coversWholeGrid()) {
+      // A forecast from a masked observation carries the same mask on every step: keep one copy.
+      const PreparedStep* before = si > 0 ? &prepared[si - 1] : nullptr;
+      if (before && before->mask && *before->mask == step.occupancy.observed_mask)
+        prep.mask = before->mask;
+      else
+        prep.mask = std::make_shared<const std::vector<uint8_t>>(step.occupancy.observed_mask);
+    }
   }
   // Steps of one frame share most columns, so with two or more the column table pays.
   std::vector<const ForecastStep*> table_steps;
@@ -147,7 +157,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
         layer.tree->applyStep(u, fp);
       }
       layer.addCoverage(
-          Coverage::of(T_world_ego, frame.grid, prep.weight * logit(prep.free_probability), frame_box, seq),
+          Coverage::of(T_world_ego, frame.grid, prep.weight * logit(prep.free_probability), frame_box, seq, prep.mask),
           params_.max_coverages_per_layer, fp);
     }
   };

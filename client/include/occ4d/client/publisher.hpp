@@ -19,6 +19,10 @@ class FramePublisher {
   /// Waits until a server's frame readers are matched; false on timeout.
   bool waitForServer(std::chrono::milliseconds timeout);
   /// Reliable, blocking while the server's reader is behind (keeps all frames).
+  /// Each grid's `observed_mask` goes with it: empty means every cell was covered (a world
+  /// model's forecast); a sensor observation sets one bit per observed cell (OccupancyGrid), and
+  /// the server then answers unknown where it saw nothing. A mask of the wrong size throws
+  /// Error(kBadRequest) here instead of being sent to be rejected.
   void publish(const occ4d::ForecastFrame& frame);
   void publish(const occ4d::ObservedFrame& frame, const std::string& source_id, uint64_t seq);
 

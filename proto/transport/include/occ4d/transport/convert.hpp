@@ -30,6 +30,7 @@ class ForecastFrameSample {
  private:
   std::string source_;
   std::vector<std::vector<occ4d_msgs_Voxel>> voxels_;
+  std::vector<std::vector<uint8_t>> masks_;
   std::vector<occ4d_msgs_ForecastStep> steps_;
   occ4d_msgs_ForecastFrame msg_{};
 };
@@ -44,6 +45,7 @@ class ObservationFrameSample {
  private:
   std::string source_;
   std::vector<occ4d_msgs_Voxel> voxels_;
+  std::vector<uint8_t> mask_;
   occ4d_msgs_ObservationFrame msg_{};
 };
 

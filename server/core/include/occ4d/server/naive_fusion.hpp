@@ -1,7 +1,8 @@
 #pragma once
 // The slow, obvious reference for TimeLayeredMap::fuse: for every map voxel whose centre lies in
 // a frame's grid, look up its frame cell and apply the fusion rule with OctoMap's own
-// search()/setNodeValue(), one voxel at a time. Free space is stored explicitly.
+// search()/setNodeValue(), one voxel at a time. Free space is stored explicitly; a voxel whose
+// cell a step neither reports nor observed (its observed_mask) is not touched by that step.
 // Used by tests (equality with the fast path) and by occ4d-bench fusion (the baseline).
 
 #include <map>

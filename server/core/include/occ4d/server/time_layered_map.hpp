@@ -10,6 +10,10 @@
 // reports, and a stored leaf's later free-space updates are folded in when it is read or next
 // reported (it records the coverage it is current through). This gives exactly the per-voxel rule
 // (tests compare against a naive per-voxel OctoMap loop) while a frame costs only its reports.
+//
+// A step with an observed-cell mask (a sensor observation, or a forecast made from one) covers
+// only the cells of its mask plus the ones it reports: elsewhere it changes nothing, and a voxel
+// that no coverage of its layer observed answers unknown.
 
 #include <Eigen/Geometry>
 #include <map>

@@ -1,0 +1,301 @@
+// occ4d-replay: publishes a sequence set (the simulator's directory format, docs/SIMULATOR.md) to
+// occ4d-server over DDS, as observations for the server's own forecaster or as oracle forecasts,
+// at recorded time (scaled by --rate) or as fast as the server fuses them, and says whether the
+// server kept up: every frame fused, none rejected, each one queryable before the next was due.
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "occ4d/client/client.hpp"
+#include "occ4d/client/publisher.hpp"
+#include "occ4d/replay/probes.hpp"
+#include "occ4d/replay/schedule.hpp"
+#include "occ4d/sim/sequence_io.hpp"
+
+namespace fs = std::filesystem;
+using namespace occ4d;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+struct Settings {
+  std::string dir;
+  int domain = 0;
+  std::string mode = "observed";
+  double rate = 1.0;
+  bool as_fast_as_fused = false;
+  std::string source = "occ4d-replay";
+  int first = 0;
+  int count = 0;
+  double wait_s = 10.0;
+  double fuse_timeout_s = 30.0;
+  bool quiet = false;
+  bool json = false;
+  bool probes = false;
+};
+
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+/// Sequence directories of DIR: DIR itself when it holds a manifest.json, else its sequences.
+std::vector<std::string> sequenceDirs(const std::string& dir, std::string* error) {
+  if (fs::exists(fs::path(dir) / "manifest.json")) return {dir};
+  return sim::listSequences(dir, error);
+}
+
+/// What the server has done since `base`: frames fused and rejected, and its newest stamp.
+struct Progress {
+  uint64_t fused = 0, rejected = 0;
+  double newest_stamp = 0.0;
+};
+Progress progressSince(client::Client& c, const client::Status& base) {
+  const client::Status s = c.status();
+  return {s.frames_fused - base.frames_fused, s.frames_rejected - base.frames_rejected, s.newest_stamp};
+}
+
+void drawProgress(size_t k, size_t n, const replay::ReplayFrame& f, const Progress& p, bool tty, bool quiet) {
+  if (quiet) return;
+  // Off a terminal: a line per frame for short runs, every tenth of the run for long ones.
+  const size_t every = std::max<size_t>(1, n / 10);
+  if (!tty && n > 20 && k % every != 0 && k != n) return;
+  std::fprintf(
+      stderr,
+      "%socc4d-replay %zu/%zu  %s t=%+d  stamp %.3f s  %zu voxels%s  server: %llu fused, %llu rejected%s",
+      tty ? "\r" : "", k, n, f.sequence.c_str(), f.t, f.stamp, f.voxels(), f.masked() ? " (masked)" : "",
+      static_cast<unsigned long long>(p.fused), static_cast<unsigned long long>(p.rejected),
+      tty ? "   " : "\n");
+  std::fflush(stderr);
+}
+
+int run(const Settings& o) {
+  const replay::Mode mode = o.mode == "oracle" ? replay::Mode::kOracle : replay::Mode::kObserved;
+  std::string error;
+  std::vector<std::string> dirs = sequenceDirs(o.dir, &error);
+  if (dirs.empty()) {
+    std::cerr << "occ4d-replay: " << o.dir
+              << " holds no sequence (a set: sub-directories with a manifest.json; "
+              << "or one sequence directory)" << (error.empty() ? "" : ": " + error) << "\n";
+    return 2;
+  }
+  if (size_t(o.first) >= dirs.size()) {
+    std::cerr << "occ4d-replay: --first " << o.first << " but the set has " << dirs.size() << " sequences\n";
+    return 2;
+  }
+  dirs.erase(dirs.begin(), dirs.begin() + o.first);
+  if (o.count > 0 && size_t(o.count) < dirs.size()) dirs.resize(size_t(o.count));
+
+  replay::Schedule schedule(mode, o.source);
+  std::vector<sim::SequenceData> loaded;  // kept only for --probes
+  sim::ReadOptions ro;
+  ro.load_observed = mode == replay::Mode::kObserved || o.probes;
+  ro.require_instances = false;
+  for (const std::string& d : dirs) {
+    sim::SequenceData seq;
+    if (!sim::readSequence(d, &seq, &error, ro)) {
+      std::cerr << "occ4d-replay: cannot read " << d << ": " << error << "\n";
+      return 2;
+    }
+    schedule.add(seq);
+    if (o.probes) loaded.push_back(std::move(seq));
+  }
+  if (o.probes) {
+    const replay::Probes p = replay::pickProbes(loaded);
+    if (o.json) {
+      std::cout << replay::probesJson(p).dump(2) << "\n";
+    } else {
+      // One line per probe, "name x y z  # why", for shell scripts (tools/demo.sh --real).
+      auto line = [](const char* name, const Eigen::Vector3d& w, const std::string& why) {
+        std::printf("%s %.3f %.3f %.3f  # %s\n", name, w.x(), w.y(), w.z(), why.c_str());
+      };
+      if (p.parked_car) line("parked_car", p.parked_car->world, p.parked_car->why);
+      if (p.moving_car) line("moving_car", p.moving_car->world, p.moving_car->why);
+      if (p.moving_car && p.moving_car->world_in_1s)
+        line("moving_car_in_1s", *p.moving_car->world_in_1s,
+             "the same voxel of it 1 s later in the ground truth");
+      if (p.unobserved) line("unobserved", p.unobserved->world, p.unobserved->why);
+      for (const std::string& m : p.missing) std::printf("missing  # %s\n", m.c_str());
+    }
+    return p.complete() ? 0 : 3;
+  }
+  auto& frames = schedule.frames();
+  if (frames.empty()) {
+    std::cerr << "occ4d-replay: the set has no "
+              << (mode == replay::Mode::kOracle ? "present frames" : "observed frames") << " to publish\n";
+    return 2;
+  }
+
+  client::Options copts;
+  copts.domain_id = o.domain;
+  copts.timeout = std::chrono::milliseconds(5000);
+  copts.connect_timeout = std::chrono::milliseconds(int64_t(o.wait_s * 1000.0));
+  client::FramePublisher pub(copts);
+  if (!pub.waitForServer(std::chrono::milliseconds(int64_t(o.wait_s * 1000.0)))) {
+    std::cerr << "occ4d-replay: no occ4d-server answered on DDS domain " << o.domain << " within " << o.wait_s
+              << " s (start it, or check --domain)\n";
+    return 1;
+  }
+  client::Client cli(copts);
+  const client::Status base = cli.status();
+
+  const bool tty = isatty(fileno(stderr)) != 0;
+  const auto start = Clock::now();
+  const double first_stamp = frames.front().stamp;
+  auto due = [&](size_t k) {
+    return start + std::chrono::duration_cast<Clock::duration>(
+                       std::chrono::duration<double>((frames[k].stamp - first_stamp) / o.rate));
+  };
+  const auto fuse_timeout =
+      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.fuse_timeout_s));
+  // Frame k is fused once the map's newest stamp reaches its stamp (the server's forecast of an
+  // observation is issued at the observation's stamp). A server that already holds newer frames
+  // cannot tell: then count fused frames instead (and say so).
+  const bool by_stamp = !(base.frames_fused > 0 && base.newest_stamp >= first_stamp - 1e-6);
+  if (!by_stamp && !o.quiet)
+    std::cerr << "occ4d-replay: the server already holds frames up to t = " << base.newest_stamp
+              << " s, newer than this replay's first (" << first_stamp
+              << " s); counting fused frames instead (restart the server for a clean replay)\n";
+  size_t late = 0;  // frames not fused by the time the next one was due
+  size_t rejected = 0;
+  double slowest_ms = 0.0;  // publish -> visible in status
+  Progress p;
+  for (size_t k = 0; k < frames.size(); ++k) {
+    if (!o.as_fast_as_fused) std::this_thread::sleep_until(due(k));
+    const replay::ReplayFrame& f = frames[k];
+    const Progress before = p;
+    const auto sent = Clock::now();
+    if (f.mode == replay::Mode::kOracle)
+      pub.publish(f.forecast);
+    else
+      pub.publish(f.observed, f.source_id, f.seq);
+    // Wait for the server to fuse (or reject) it: until the next frame is due at recorded time;
+    // up to --fuse-timeout when going as fast as it fuses, and for the last frame.
+    const bool last = k + 1 == frames.size();
+    const auto until = o.as_fast_as_fused || last ? sent + fuse_timeout : due(k + 1);
+    for (;;) {
+      p = progressSince(cli, base);
+      const bool fused = by_stamp ? p.fused > 0 && p.newest_stamp >= f.stamp - 1e-6 : p.fused >= k + 1;
+      if (p.rejected > before.rejected) {
+        ++rejected;
+        break;
+      }
+      if (fused) {
+        slowest_ms = std::max(slowest_ms, msSince(sent));
+        break;
+      }
+      if (Clock::now() >= until) {
+        if (o.as_fast_as_fused || last) {
+          std::cerr << "\nocc4d-replay: frame " << k + 1 << " (" << f.sequence << " t=" << f.t
+                    << ") was neither fused nor rejected within " << o.fuse_timeout_s << " s"
+                    << (mode == replay::Mode::kObserved
+                            ? "; observations are fused through the server's forecaster (is it 'none'?)"
+                            : "")
+                    << "\n";
+          return 3;
+        }
+        ++late;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    drawProgress(k + 1, frames.size(), f, p, tty, o.quiet);
+  }
+  if (tty && !o.quiet) std::fputc('\n', stderr);
+  const double wall_s = msSince(start) / 1000.0;
+  const bool ok = rejected == 0 && late == 0;
+  const char* kind = mode == replay::Mode::kOracle ? "oracle forecast" : "observation";
+  if (o.json) {
+    nlohmann::json j = {
+        {"frames", frames.size()},
+        {"mode", o.mode},
+        {"segments", schedule.segments()},
+        {"masked", std::count_if(frames.begin(), frames.end(), [](const auto& f) { return f.masked(); })},
+        {"fused", p.fused},
+        {"rejected", rejected},
+        {"late", late},
+        {"slowest_fused_ms", slowest_ms},
+        {"recorded_time", !o.as_fast_as_fused},
+        {"rate", o.as_fast_as_fused ? 0.0 : o.rate},
+        {"wall_s", wall_s},
+        {"first_stamp", first_stamp},
+        {"last_stamp", frames.back().stamp},
+        {"ok", ok}};
+    std::cout << j.dump() << "\n";
+  }
+  if (!o.quiet) {
+    std::fprintf(
+        stderr, "occ4d-replay: %zu %s frames published in %.1f s (%s); server: %llu fused, %llu rejected",
+        frames.size(), kind, wall_s,
+        o.as_fast_as_fused ? "as fast as fused" : ("x" + std::to_string(o.rate) + " recorded time").c_str(),
+        static_cast<unsigned long long>(p.fused), static_cast<unsigned long long>(p.rejected));
+    if (!o.as_fast_as_fused)
+      std::fprintf(stderr, "; %zu/%zu queryable before the next frame was due", frames.size() - late,
+                   frames.size());
+    std::fprintf(stderr, " (slowest %.0f ms from publishing to fused)\n", slowest_ms);
+  }
+  return ok ? 0 : 3;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "occ4d-replay: publish a sequence set (occ4d-sim / occ4d-import directory format) to occ4d-server.\n"
+      "Observed mode sends every observed frame (t <= 0) as an ObservationFrame, with its observed-cell "
+      "mask\n"
+      "when the set has one, for the server's own forecaster; oracle mode sends each sequence's ground "
+      "truth\n"
+      "of steps 0..f as a forecast issued at its present. Frames go out at their recorded stamps (scaled by\n"
+      "--rate) or, with --as-fast-as-fused, each as soon as the server has fused the one before.\n"
+      "Exit status: 0 every frame fused (at recorded time: each before the next was due), 1 no server,\n"
+      "2 bad arguments or unreadable set, 3 frames rejected, not fused, or late."};
+  Settings o;
+  app.add_option("dir", o.dir, "sequence set (directories with manifest.json) or one sequence directory")
+      ->required();
+  app.add_option("-d,--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
+  app.add_option("-m,--mode", o.mode,
+                 "observed (ObservationFrames for the server's forecaster) or oracle (forecasts)")
+      ->check(CLI::IsMember({"observed", "oracle"}))
+      ->capture_default_str();
+  auto* rate = app.add_option("-r,--rate", o.rate, "playback speed, x recorded time (2 = twice as fast)")
+                   ->check(CLI::PositiveNumber)
+                   ->capture_default_str();
+  app.add_flag("--as-fast-as-fused", o.as_fast_as_fused,
+               "send each frame as soon as the server shows the previous one fused (in `occ4d status`)")
+      ->excludes(rate);
+  app.add_option("--source", o.source, "source id of the frames (later segments of a set get #1, #2, ...)")
+      ->capture_default_str();
+  app.add_option("--first", o.first, "first sequence of the set to replay")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("-n,--count", o.count, "number of sequences (0 = all)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--wait", o.wait_s, "seconds to wait for occ4d-server")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--fuse-timeout", o.fuse_timeout_s,
+                 "seconds a frame may take to be fused (--as-fast-as-fused, last frame)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_flag("-q,--quiet", o.quiet, "no progress line or summary on stderr");
+  app.add_flag("--json", o.json, "print the summary (or the probes) as JSON on stdout");
+  app.add_flag(
+      "--probes", o.probes,
+      "print world points whose answers the set knows after a replay (a parked car, a moving car, a voxel "
+      "no observation saw), one 'name x y z  # why' line each, and exit without publishing");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    return run(o);
+  } catch (const std::exception& e) {
+    std::cerr << "occ4d-replay: " << e.what() << "\n";
+    return 1;
+  }
+}
