@@ -22,6 +22,10 @@ class FramePublisher {
   /// yet taken, so a burst faster than the server fuses overwrites the oldest. The server counts
   /// those as `dropped` in status (from the gaps in the frames' sequence numbers, so number each
   /// source's frames 0, 1, 2, ...). Pace frames to the server's fusion rate (status fuse_ms).
+  /// Each grid's `observed_mask` goes with it: empty means every cell was covered (a world
+  /// model's forecast); a sensor observation sets one bit per observed cell (OccupancyGrid), and
+  /// the server then answers unknown where it saw nothing. A mask of the wrong size throws
+  /// Error(kBadRequest) here instead of being sent to be rejected.
   void publish(const occ4d::ForecastFrame& frame);
   void publish(const occ4d::ObservedFrame& frame, const std::string& source_id, uint64_t seq);
 
