@@ -1,7 +1,11 @@
 // The dashboard over real HTTP (cpp-httplib client): page, stats, images, Prometheus /metrics.
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <nlohmann/json.hpp>
@@ -179,6 +183,40 @@ TEST(DashboardHttp, UpdatesWhileServingAreSafe) {
   }
   stop = true;
   ingest.join();
+}
+
+// Half-open connections (connected, nothing sent) and slow ones (a request line, then silence)
+// hold a server thread each until a read times out. With httplib's defaults (8 threads, 5 s) 40
+// of them made /metrics unreachable; now others are still answered while they hang on.
+TEST(DashboardHttp, SlowAndHalfOpenConnectionsDoNotStarveOthers) {
+  Dashboard d(testOptions());
+  std::string err;
+  ASSERT_TRUE(d.start(&err)) << err;
+  d.setStats(someStats());
+  std::vector<int> hogs;
+  for (int i = 0; i < 80; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    ASSERT_GE(fd, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(uint16_t(d.port()));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    if (i % 4 == 0) {
+      const char partial[] = "GET /metrics HTTP/1.1\r\nHost: x\r\n";  // never finished
+      ASSERT_GT(::send(fd, partial, sizeof partial - 1, 0), 0);
+    }
+    hogs.push_back(fd);
+  }
+  httplib::Client cli("127.0.0.1", d.port());
+  cli.set_connection_timeout(20, 0);
+  cli.set_read_timeout(20, 0);
+  for (int k = 0; k < 5; ++k) {
+    auto metrics = cli.Get("/metrics");
+    ASSERT_TRUE(metrics) << "request " << k << " not answered while 80 idle connections are open";
+    EXPECT_EQ(metrics->status, 200);
+  }
+  for (int fd : hogs) ::close(fd);
 }
 
 TEST(PrometheusCheck, RejectsMalformedText) {
