@@ -284,14 +284,15 @@ RequestVerdict decodeExport(const occ4d_msgs_ExportRequest& req, const RequestLi
   if (!p.empty() && (p.front() == '/' || p.front() == '\\'))
     return RequestVerdict::refuse(
         "name_prefix '" + p +
-        "' is absolute; give a relative name inside the export directory, e.g. 'run1/'");
-  if (p.find('\\') != std::string::npos) return RequestVerdict::refuse("name_prefix must not contain '\\'");
+        "' is refused: it is absolute; give a relative name inside the export directory, e.g. 'run1/'");
+  if (p.find('\\') != std::string::npos)
+    return RequestVerdict::refuse("name_prefix '" + p + "' is refused: it must not contain '\\'");
   for (size_t start = 0; start <= p.size();) {
     const size_t end = p.find('/', start);
     const std::string part = p.substr(start, end == std::string::npos ? std::string::npos : end - start);
     if (part == "..")
-      return RequestVerdict::refuse("name_prefix '" + p +
-                                    "' contains '..'; it must stay inside the export directory");
+      return RequestVerdict::refuse(
+          "name_prefix '" + p + "' is refused: it contains '..'; it must stay inside the export directory");
     if (end == std::string::npos) break;
     start = end + 1;
   }
