@@ -35,7 +35,7 @@ if [ "${OCC4D_SANITIZERS:-1}" = 0 ]; then exit 0; fi
 # a peer, and building them twice more would double CI time.
 SAN_TESTS=(test_model_core test_server_core test_forecast test_planner test_metrics test_server_daemon
            test_integration test_robustness_frames)
-[ -f tests/robustness/test_hostile_requests.cpp ] && SAN_TESTS+=(test_robustness_requests)
+[ -f tests/robustness/test_hostile_requests.cpp ] && SAN_TESTS+=(test_hostile_requests)
 SAN_TARGETS=("${SAN_TESTS[@]}" occ4d-server occ4d)
 # Sanitized Cyclone/TBB are not available: their own threads and allocations are not checked.
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1
