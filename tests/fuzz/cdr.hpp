@@ -20,7 +20,7 @@ constexpr uint32_t kXcdr1 = 1;  // occ4d's types are final: plain (XCDR1) encodi
 class DecodedSample {
  public:
   DecodedSample(const dds_topic_descriptor_t& desc, const uint8_t* data, size_t size) : desc_(desc) {
-    if (size > UINT32_MAX) return;
+    if (size == 0 || size > UINT32_MAX) return;  // no bytes: nothing Cyclone would deliver
     bytes_.assign(data, data + size);
     uint32_t off = 0;
     if (!dds_stream_normalize_data(reinterpret_cast<char*>(bytes_.data()), &off, uint32_t(size), false,
