@@ -48,7 +48,9 @@ double msSince(Clock::time_point t0) {
 /// Sequence directories of DIR: DIR itself when it holds a manifest.json, else its sequences.
 std::vector<std::string> sequenceDirs(const std::string& dir, std::string* error) {
   if (fs::exists(fs::path(dir) / "manifest.json")) return {dir};
-  return sim::listSequences(dir, error);
+  std::vector<std::string> out;
+  for (const std::string& name : sim::listSequences(dir, error)) out.push_back((fs::path(dir) / name).string());
+  return out;
 }
 
 /// What the server has done since `base`: frames fused and rejected, and its newest stamp.
@@ -206,6 +208,12 @@ int run(const Settings& o) {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     drawProgress(k + 1, frames.size(), f, p, tty, o.quiet);
+  }
+  // The map shows a frame (newest stamp) a moment before the server counts it fused: let the
+  // count catch up before it is reported.
+  for (const auto until = Clock::now() + std::chrono::seconds(2); p.fused + rejected < frames.size() && Clock::now() < until;) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    p = progressSince(cli, base);
   }
   if (tty && !o.quiet) std::fputc('\n', stderr);
   const double wall_s = msSince(start) / 1000.0;
