@@ -308,6 +308,9 @@ std::vector<BoxAnswerVoxel> TimeLayeredMap::box(const Eigen::AlignedBox3d& box_w
   const Eigen::AlignedBox3f box = box_world.cast<float>();
   // Only stored voxels can be occupied; collect candidates from the layer(s) around t.
   const double s = t / params_.layer_dt;
+  // No layer lives that far from zero (or at NaN): answer nothing instead of overflowing the key
+  // (fuzz_requests found a box time whose key conversion was undefined behaviour).
+  if (!(std::abs(s) < 4e18)) return out;
   const int64_t k0 = int64_t(std::floor(s + 1e-9));
   std::vector<octomap::OcTreeKey> candidates;
   for (int64_t k : {k0, k0 + 1}) {
