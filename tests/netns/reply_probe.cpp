@@ -80,6 +80,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   const std::string id = occ4d::transport::makeClientId();
+  // Replies go to this process's own partition: client id plus a random session (README "Isolation").
+  const uint64_t session = occ4d::transport::randomU64();
   const dds_entity_t req_topic = dds_create_topic(pp, &occ4d_msgs_OccupancyRequest_desc,
                                                   occ4d::transport::kOccupancyRequestTopic, nullptr, nullptr);
   const dds_entity_t rep_topic = dds_create_topic(pp, &occ4d_msgs_OccupancyReply_desc,
@@ -88,7 +90,7 @@ int main(int argc, char** argv) {
   const dds_entity_t writer = dds_create_writer(pp, req_topic, wq, nullptr);
   dds_delete_qos(wq);
   dds_qos_t* sq = dds_create_qos();
-  const std::string partition = occ4d::transport::replyPartition(id);
+  const std::string partition = occ4d::transport::replyPartition(id, session);
   const char* parts[] = {partition.c_str()};
   dds_qset_partition(sq, 1, parts);
   const dds_entity_t sub = dds_create_subscriber(pp, sq, nullptr);
@@ -125,7 +127,9 @@ int main(int argc, char** argv) {
     if (std::chrono::steady_clock::now() >= next) {
       occ4d_msgs_OccupancyRequest req{};
       req.header.client_id = const_cast<char*>(id.c_str());
+      req.header.session = session;
       req.header.seq = ++seq;
+      req.header.nonce = seq;
       req.time.t = 0;
       req.time.t_relative = true;
       req.points._buffer = &point;
