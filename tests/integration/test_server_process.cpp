@@ -434,7 +434,10 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
 // SIGTERM while busy: queued requests are answered "shutting down" at once instead of being run
 // (before, three queued 20 k-point flows with follow 10 s kept the server 55 s after SIGTERM).
 TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
-  auto server = startServer(kDomainShutdownBusy, {"--set", "query_threads=1"}, "info");
+  // The point-seconds bound is raised so that each flow keeps the one worker busy for many
+  // seconds even on a fast machine: the three behind it must still be queued at SIGTERM.
+  auto server = startServer(kDomainShutdownBusy,
+                            {"--set", "query_threads=1", "--set", "requests.max_flow_point_seconds=1000000"}, "info");
   client::FramePublisher pub(options(kDomainShutdownBusy));
   ASSERT_TRUE(pub.waitForServer(10s));
   client::Options patient = options(kDomainShutdownBusy);
@@ -442,9 +445,9 @@ TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
   client::Client probe(patient);
   const scene::BoxScene scene = scene::BoxScene::demo();
   publishAndWait(pub, probe, scene.forecast(0.0, 6, 0.5, GridSpec::coarse(), "oracle", 0), 0);
-  // Flows at the point-seconds bound, each several seconds of the one query worker.
+  // Flows of 10 000 points followed 10 s, each many seconds of the one query worker.
   std::vector<Eigen::Vector3d> points;
-  for (int i = 0; i < 2000; ++i) points.emplace_back(20.0 + 0.01 * i, 0.0, -1.0);
+  for (int i = 0; i < 10000; ++i) points.emplace_back(20.0 + 0.002 * i, 0.0, -1.0);
   constexpr int kRequests = 4;
   std::vector<std::unique_ptr<client::Client>> clients;
   for (int i = 0; i < kRequests; ++i) clients.push_back(std::make_unique<client::Client>(patient));
