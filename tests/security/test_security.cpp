@@ -124,7 +124,11 @@ TEST_F(SecurityTest, OnlyTheWorldModelPublishesFramesAndOutsidersReadAndInjectNo
             &rc);
   EXPECT_EQ(rc, 0) << out;
   ASSERT_EQ(insider.wait(60s), 0) << insider.output();
-  EXPECT_NE(insider.output().find("frames 2"), std::string::npos) << insider.output();
+  // At least one of the two: the scene waits for the server's reader only, so its first frame may
+  // go out before the secure handshake with this second reader is through.
+  EXPECT_TRUE(insider.output().find("frames 1") != std::string::npos ||
+              insider.output().find("frames 2") != std::string::npos)
+      << insider.output();
   EXPECT_EQ(status("client", {"--wait-fused", "5"})["frames_fused"].get<uint64_t>(), 5u);
   server.signal(SIGINT);
   EXPECT_EQ(server.wait(30s), 0) << server.output();
