@@ -116,6 +116,9 @@ struct Client::Impl {
     dds_waitset_attach(ws, rollout.read_condition, 7);
     dds_waitset_attach(ws, cancel.read_condition, 8);
     dds_waitset_attach(ws, guard, 4);
+    // Each reply reader wakes the loop when a writer matches, too (see Domain::channel).
+    for (const detail::Channel* c : {&occupancy, &box, &flow, &status, &plan, &check, &rollout, &cancel})
+      dds_waitset_attach(ws, c->reply_reader, 9);
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;

@@ -77,6 +77,10 @@ class Domain {
     c.reply_reader = dds_create_reader(reply_subscriber, topic(rep_desc, rep_name), rq, nullptr);
     dds_delete_qos(rq);
     c.read_condition = dds_create_readcondition(c.reply_reader, DDS_ANY_STATE);
+    // The reader itself wakes the receiver's waitset when a writer matches: its participant is
+    // looked up while it is matched (ReplyBook::noteWriters), not when its reply is taken, by
+    // which time a server that wrote "shutting down" and exited is gone.
+    dds_set_status_mask(c.reply_reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
     return c;
   }
 
@@ -167,6 +171,7 @@ class ReplyBook {
   template <typename Msg>
   uint64_t send(const Channel& c, Msg& msg) {
     if (server_wait_.count() > 0) ensureServer(c);
+    noteServers(c);
     const uint64_t seq = next_seq_++;
     const uint64_t nonce = transport::randomU64();
     msg.header.client_id = const_cast<char*>(id_.c_str());
@@ -191,6 +196,7 @@ class ReplyBook {
   template <typename Msg, typename Fn>
   void takeAll(const Channel& channel, Fn&& convert) {
     const dds_entity_t reader = channel.reply_reader;
+    noteWriters(channel);
     constexpr int kBatch = 16;
     void* samples[kBatch];
     dds_sample_info_t infos[kBatch];
@@ -288,26 +294,76 @@ class ReplyBook {
   }
 
  private:
-  /// True if the writer of a reply belongs to a participant that has a reader of this channel's
-  /// requests (the server that read our request). Answers are cached per writer.
+  /// True if the writer of a reply belongs to a participant that reads (or read, when this
+  /// client sent a request) this client's requests: the server. Both halves are remembered from
+  /// when they were matched, because a server that answers and exits at once (SIGTERM answering
+  /// queued work) is unmatched by the time its last replies are taken. Cached per writer.
   bool fromServer(const Channel& c, dds_instance_handle_t publication) {
-    auto known = server_writers_.find(publication);
-    if (known != server_writers_.end()) return known->second;
+    if (server_writers_.count(publication)) return true;
     uint64_t participant = 0;
-    if (dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(c.reply_reader, publication)) {
+    if (auto w = writer_participant_.find(publication); w != writer_participant_.end()) {
+      participant = w->second;
+    } else if (dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(c.reply_reader, publication)) {
       participant = ep->participant_instance_handle;
       dds_builtintopic_free_endpoint(ep);
     }
+    if (participant == 0) return false;
     bool server = false;
+    {
+      std::lock_guard lock(mutex_);
+      server = server_participants_.count(participant) != 0;
+    }
+    if (!server) server = readersOf(c.request_writer).count(participant) != 0;  // matched since the send
+    if (server) {
+      if (server_writers_.size() > kMaxRemembered) server_writers_.clear();
+      server_writers_.insert(publication);  // writers not yet known are asked again
+    }
+    return server;
+  }
+
+  /// The participants of the readers matched with `writer` now.
+  static std::set<uint64_t> readersOf(dds_entity_t writer) {
+    std::set<uint64_t> out;
     dds_instance_handle_t handles[64];
-    const dds_return_t n = dds_get_matched_subscriptions(c.request_writer, handles, 64);
-    for (dds_return_t i = 0; i < n && i < 64 && !server; ++i)
-      if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(c.request_writer, handles[i])) {
-        server = participant != 0 && ep->participant_instance_handle == participant;
+    const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
+    for (dds_return_t i = 0; i < n && i < 64; ++i)
+      if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(writer, handles[i])) {
+        out.insert(ep->participant_instance_handle);
         dds_builtintopic_free_endpoint(ep);
       }
-    if (server) server_writers_[publication] = true;  // not-yet-matched writers are asked again
-    return server;
+    return out;
+  }
+
+  /// Remembers the participants reading `c`'s requests whenever its matches changed (send()).
+  void noteServers(const Channel& c) {
+    dds_publication_matched_status_t st{};
+    if (dds_get_publication_matched_status(c.request_writer, &st) != DDS_RETCODE_OK) return;
+    std::lock_guard lock(mutex_);
+    uint32_t& seen = request_matches_[c.request_writer];
+    if (st.total_count == seen && seen != 0) return;
+    seen = st.total_count;
+    if (server_participants_.size() > kMaxRemembered) server_participants_.clear();
+    for (uint64_t p : readersOf(c.request_writer)) server_participants_.insert(p);
+  }
+
+  /// Remembers the participant of every writer matched with `c`'s reply reader whenever its
+  /// matches changed (receiver thread, woken by the match).
+  void noteWriters(const Channel& c) {
+    dds_subscription_matched_status_t st{};
+    if (dds_get_subscription_matched_status(c.reply_reader, &st) != DDS_RETCODE_OK) return;
+    uint32_t& seen = reply_matches_[c.reply_reader];
+    if (st.total_count == seen) return;
+    seen = st.total_count;
+    if (writer_participant_.size() > kMaxRemembered) writer_participant_.clear();
+    dds_instance_handle_t handles[64];
+    const dds_return_t n = dds_get_matched_publications(c.reply_reader, handles, 64);
+    for (dds_return_t i = 0; i < n && i < 64; ++i) {
+      if (writer_participant_.count(handles[i])) continue;
+      if (dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(c.reply_reader, handles[i])) {
+        writer_participant_[handles[i]] = ep->participant_instance_handle;
+        dds_builtintopic_free_endpoint(ep);
+      }
+    }
   }
 
   void noteForeign(const std::string& why) {
@@ -329,7 +385,14 @@ class ReplyBook {
   std::condition_variable cv_;
   std::map<uint64_t, uint64_t> awaited_;  // seq -> nonce
   std::map<uint64_t, Data> replies_;
-  std::map<dds_instance_handle_t, bool> server_writers_;  // receiver thread only
+  static constexpr size_t kMaxRemembered = 4096;  // writers and servers come and go: bounded
+  // Receiver thread only:
+  std::set<dds_instance_handle_t> server_writers_;
+  std::map<dds_instance_handle_t, uint64_t> writer_participant_;
+  std::map<dds_entity_t, uint32_t> reply_matches_;  // reply reader -> total matches seen
+  // Under mutex_ (send() runs on the callers' threads):
+  std::set<uint64_t> server_participants_;
+  std::map<dds_entity_t, uint32_t> request_matches_;  // request writer -> total matches seen
 };
 
 }  // namespace occ4d::client::detail

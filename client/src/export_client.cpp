@@ -60,6 +60,8 @@ struct ExportClient::Impl {
     dds_waitset_attach(ws, exporter.read_condition, 0);
     dds_waitset_attach(ws, renderer.read_condition, 1);
     dds_waitset_attach(ws, guard, 2);
+    // Each reply reader wakes the loop when a writer matches, too (see Domain::channel).
+    for (const detail::Channel* c : {&exporter, &renderer}) dds_waitset_attach(ws, c->reply_reader, 3);
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;

@@ -18,11 +18,12 @@
 #include "process.hpp"
 // After Eigen: <resolv.h> (pulled in by httplib) defines a macro `_res` that Eigen uses as a name.
 #include <httplib.h>
+#include "../integration/test_domains.hpp"
 
 namespace occ4d {
 namespace {
 using namespace std::chrono_literals;
-constexpr int kDomainDashboardCounts = 194;
+constexpr int kDomainDashboardCounts = occ4d::testing::domains::kDashboardCounts;
 
 int freePort() {
   const int s = socket(AF_INET, SOCK_STREAM, 0);

@@ -24,6 +24,7 @@
 #include "occ4d/scene/box_scene.hpp"
 // After Eigen: <resolv.h> (pulled in by httplib) defines a macro `_res` that Eigen uses as a name.
 #include <httplib.h>
+#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;
@@ -32,12 +33,12 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Each test has its own DDS domain so that ctest -j cannot cross them.
-constexpr int kDomainCli = 121;
-constexpr int kDomainRefuseStream = 122;
-constexpr int kDomainRender = 123;
-constexpr int kDomainDashboard = 124;
-constexpr int kDomainAuto = 125;
+// Each test has its own DDS domain (tests/integration/test_domains.hpp) so that ctest -j cannot cross them.
+constexpr int kDomainCli = occ4d::testing::domains::kExportCli;
+constexpr int kDomainRefuseStream = occ4d::testing::domains::kRefuseStream;
+constexpr int kDomainRender = occ4d::testing::domains::kRender;
+constexpr int kDomainDashboard = occ4d::testing::domains::kDashboard;
+constexpr int kDomainAuto = occ4d::testing::domains::kAutoExport;
 
 /// A port the OS says is free right now.
 int freePort() {

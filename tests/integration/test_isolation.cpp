@@ -15,6 +15,7 @@
 #include "occ4d_query.h"
 #include "process.hpp"
 #include "raw_dds.hpp"
+#include "test_domains.hpp"
 
 using namespace occ4d;
 using namespace occ4d::testing;
@@ -22,10 +23,10 @@ using namespace std::chrono_literals;
 
 namespace {
 
-constexpr int kDomainSnoop = 173;
-constexpr int kDomainForge = 174;
-constexpr int kDomainCancelForge = 175;
-constexpr int kDomainReuse = 176;
+constexpr int kDomainSnoop = occ4d::testing::domains::kSnoop;
+constexpr int kDomainForge = occ4d::testing::domains::kForge;
+constexpr int kDomainCancelForge = occ4d::testing::domains::kCancelForge;
+constexpr int kDomainReuse = occ4d::testing::domains::kReuse;
 
 const RawEndpoint kOccupancy{&occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyRequestTopic,
                              &occ4d_msgs_OccupancyReply_desc, transport::kOccupancyReplyTopic};

@@ -11,13 +11,14 @@
 #include "occ4d/client/publisher.hpp"
 #include "occ4d/scene/box_scene.hpp"
 #include "process.hpp"
+#include "test_domains.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;
 
 namespace {
-constexpr int kDomainManyProcesses = 177;
+constexpr int kDomainManyProcesses = occ4d::testing::domains::kManyProcesses;
 }
 
 TEST(ManyClients, OneHundredTwentyEightClientProcessesAllGetTheirOwnAnswers) {

@@ -1,7 +1,8 @@
 // The built-in Cyclone config admits kMaxAutoParticipantIndex + 1 occ4d processes per domain and
 // host. The next one used to fail with "cannot create DDS domain: Error" (Cyclone's reason lost);
 // its error now says what is full and what to change. The test takes every participant index's
-// discovery port itself, as that many running processes would.
+// discovery port itself, as that many running processes would; its domain lies below the
+// ephemeral port range so that no unrelated socket can hold one of those ports (test_domains.hpp).
 
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
@@ -11,9 +12,10 @@
 
 #include "occ4d/client/client.hpp"
 #include "occ4d/transport/participant.hpp"
+#include "test_domains.hpp"
 
 namespace {
-constexpr int kDomainFull = 178;
+constexpr int kDomainFull = occ4d::testing::domains::kParticipantLimit;
 }
 
 TEST(ParticipantLimit, TheParticipantPastTheLimitIsToldWhatToChange) {

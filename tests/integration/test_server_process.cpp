@@ -13,6 +13,7 @@
 #include "occ4d/model/classes.hpp"
 #include "occ4d/scene/box_scene.hpp"
 #include "process.hpp"
+#include "test_domains.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;
@@ -20,15 +21,15 @@ using namespace std::chrono_literals;
 
 namespace {
 
-// Each test has its own DDS domain so that ctest -j cannot cross them.
-constexpr int kDomainBadInput = 101;
-constexpr int kDomainManyClients = 102;
-constexpr int kDomainShutdown = 103;
-constexpr int kDomainBadQuery = 104;
-constexpr int kDomainPlanning = 105;
-constexpr int kDomainCancel = 106;
-constexpr int kDomainSampler = 107;
-constexpr int kDomainShutdownBusy = 179;
+// Each test has its own DDS domain (tests/integration/test_domains.hpp) so that ctest -j cannot cross them.
+constexpr int kDomainBadInput = occ4d::testing::domains::kBadInput;
+constexpr int kDomainManyClients = occ4d::testing::domains::kManyClients;
+constexpr int kDomainShutdown = occ4d::testing::domains::kShutdown;
+constexpr int kDomainBadQuery = occ4d::testing::domains::kBadQuery;
+constexpr int kDomainPlanning = occ4d::testing::domains::kPlanning;
+constexpr int kDomainCancel = occ4d::testing::domains::kCancel;
+constexpr int kDomainSampler = occ4d::testing::domains::kSampler;
+constexpr int kDomainShutdownBusy = occ4d::testing::domains::kShutdownBusy;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
                                          const std::string& log_level = "warn") {
@@ -433,10 +434,11 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
 
 // SIGTERM while busy: queued requests are answered "shutting down" at once instead of being run
 // (before, three queued 20 k-point flows with follow 10 s kept the server 55 s after SIGTERM).
-// DISABLED until the bug it found is fixed: in a full parallel ctest run the server's "shutting
-// down" replies were dropped by the clients ("a writer whose participant does not read this
-// client's requests"), so the queued calls timed out after 120 s (README "What is not built").
-TEST(ServerProcess, DISABLED_SigtermAnswersQueuedWorkInsteadOfRunningIt) {
+// It also found a client bug: the "shutting down" replies, written just before the server
+// exits, were taken after the server's writers and readers had gone, so the client could no
+// longer see that they came from the server and dropped them (the calls timed out after 120 s).
+// The client now remembers which participants are servers while they are matched.
+TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
   // The point-seconds bound is raised so that each flow keeps the one worker busy for many
   // seconds even on a fast machine: the three behind it must still be queued at SIGTERM.
   auto server = startServer(kDomainShutdownBusy,

@@ -16,6 +16,7 @@
 
 #include "netns_hosts.hpp"
 #include "process.hpp"
+#include "../integration/test_domains.hpp"
 
 using occ4d::testing::ChildProcess;
 using occ4d::testing::NetnsHosts;
@@ -23,8 +24,8 @@ using namespace std::chrono_literals;
 
 namespace {
 
-constexpr int kDomainLinkCut = 171;
-constexpr int kDomainStandby = 172;
+constexpr int kDomainLinkCut = occ4d::testing::domains::kNetnsLinkCut;
+constexpr int kDomainStandby = occ4d::testing::domains::kNetnsStandby;
 
 int64_t nowUs() {
   return std::chrono::duration_cast<std::chrono::microseconds>(

@@ -21,6 +21,7 @@
 #include "occ4d/persist/snapshot_file.hpp"
 #include "occ4d/scene/box_scene.hpp"
 #include "process.hpp"
+#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;
@@ -29,9 +30,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr int kDomainKill = 161;
-constexpr int kDomainCorrupt = 162;
-constexpr int kDomainFullDisk = 163;
+constexpr int kDomainKill = occ4d::testing::domains::kPersistKill;
+constexpr int kDomainCorrupt = occ4d::testing::domains::kPersistCorrupt;
+constexpr int kDomainFullDisk = occ4d::testing::domains::kPersistFullDisk;
 constexpr double kInterval = 0.3;  // persist.interval_s of these tests
 
 struct TempDir {

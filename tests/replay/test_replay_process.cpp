@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "process.hpp"
+#include "../integration/test_domains.hpp"
 
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;
@@ -14,8 +15,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr int kDomainObserved = 162;
-constexpr int kDomainOracle = 163;
+constexpr int kDomainObserved = occ4d::testing::domains::kReplayObserved;
+constexpr int kDomainOracle = occ4d::testing::domains::kReplayOracle;
 
 /// Two simulated sequences (h = 2: three observations each), written once per test binary.
 /// Removed when the test binary exits.

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "process.hpp"
+#include "../integration/test_domains.hpp"
 
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;
@@ -18,7 +19,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr int kDomainReal = 164;
+constexpr int kDomainReal = occ4d::testing::domains::kReplayReal;
 
 struct TempDir {
   fs::path path;

@@ -12,6 +12,7 @@
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/publisher.hpp"
 #include "process.hpp"
+#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;
@@ -19,7 +20,7 @@ using namespace std::chrono_literals;
 
 namespace {
 
-constexpr int kDomainMask = 161;
+constexpr int kDomainMask = occ4d::testing::domains::kUnknownMask;
 
 client::Options options(int domain) {
   client::Options o;

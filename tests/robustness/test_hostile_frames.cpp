@@ -19,6 +19,7 @@
 #include "occ4d/transport/participant.hpp"
 #include "process.hpp"
 #include "raw_frames.hpp"
+#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using namespace std::chrono_literals;
@@ -26,10 +27,10 @@ using occ4d::testing::ChildProcess;
 
 namespace {
 
-// DDS domains of this file (tests/robustness: frames 121..129, requests 131..139).
-constexpr int kDomainCorpus = 121;
-constexpr int kDomainBurst = 122;
-constexpr int kDomainSources = 123;
+// DDS domains of this file: see tests/integration/test_domains.hpp.
+constexpr int kDomainCorpus = occ4d::testing::domains::kHostileFrames;
+constexpr int kDomainBurst = occ4d::testing::domains::kFrameBurst;
+constexpr int kDomainSources = occ4d::testing::domains::kManySources;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {}) {
   std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level",

@@ -22,6 +22,7 @@
 #include "occ4d_export.h"
 #include "occ4d_plan.h"
 #include "occ4d_query.h"
+#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using namespace occ4d::testing;
@@ -29,8 +30,8 @@ using namespace std::chrono_literals;
 
 namespace {
 
-constexpr int kDomainCorpus = 171;
-constexpr int kDomainClientIds = 172;
+constexpr int kDomainCorpus = occ4d::testing::domains::kHostileRequests;
+constexpr int kDomainClientIds = occ4d::testing::domains::kClientIds;
 
 const RawEndpoint kOccupancy{&occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyRequestTopic,
                              &occ4d_msgs_OccupancyReply_desc, transport::kOccupancyReplyTopic};

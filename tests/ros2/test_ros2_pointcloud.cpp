@@ -17,12 +17,13 @@
 #include "occ4d/transport/participant.hpp"
 #include "process.hpp"
 #include "sensor_msgs/msg/PointCloud2.h"
+#include "../integration/test_domains.hpp"
 
 namespace occ4d {
 namespace {
 using namespace std::chrono_literals;
 
-constexpr int kDomainRos2 = 193;
+constexpr int kDomainRos2 = occ4d::testing::domains::kRos2;
 
 struct Point {
   float x, y, z;

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "process.hpp"
+#include "../integration/test_domains.hpp"
 
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;
@@ -18,7 +19,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr int kDomain = 181;
+constexpr int kDomain = occ4d::testing::domains::kSecurity;
 const std::string kDomainText = std::to_string(kDomain);
 
 class SecurityTest : public ::testing::Test {

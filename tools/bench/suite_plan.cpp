@@ -29,7 +29,7 @@ namespace {
 
 constexpr double kTargetP50Ms = 5.0;
 constexpr double kTargetPlansPerS = 200.0;
-constexpr int kDomain = 212;
+constexpr int kDomain = 212;  // listed in tests/integration/test_domains.hpp
 constexpr int kPlanClients = 16;
 constexpr double kLoadSeconds = 6.0;
 BenchServer g_server;

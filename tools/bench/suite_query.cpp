@@ -15,7 +15,7 @@
 namespace occ4d::bench {
 namespace {
 
-constexpr int kDomain = 211;
+constexpr int kDomain = 211;  // listed in tests/integration/test_domains.hpp
 BenchServer g_server;
 std::unique_ptr<client::Client> g_client;
 

@@ -1,0 +1,87 @@
+#pragma once
+// Every DDS domain id the tests and benchmarks use, in one table. `ctest -j` runs test programs
+// side by side on one host, and two servers on one domain answer (and confuse) each other's
+// clients, so no two tests may share an id. A new test takes a free id here; the static_assert at
+// the end refuses duplicates.
+//
+// Cyclone's ports are 7400 + 250 * domain + offsets (16 bits: domain <= 232). Ids from 101 up put
+// the ports inside the kernel's ephemeral range (32768-60999), where any socket of any process may
+// already hold one; Cyclone then takes the next participant index, which only matters to the test
+// that needs every index of its domain free (ParticipantLimit, below 101).
+
+#include <array>
+#include <cstddef>
+
+namespace occ4d::testing::domains {
+
+// tests/integration
+inline constexpr int kParticipantLimit = 90;  // its ports (29910-30230) lie below 32768
+inline constexpr int kBadInput = 101;
+inline constexpr int kManyClients = 102;
+inline constexpr int kShutdown = 103;
+inline constexpr int kBadQuery = 104;
+inline constexpr int kPlanning = 105;
+inline constexpr int kCancel = 106;
+inline constexpr int kSampler = 107;
+inline constexpr int kShutdownBusy = 108;
+inline constexpr int kPlanPaths = 109;
+inline constexpr int kSnoop = 173;
+inline constexpr int kForge = 174;
+inline constexpr int kCancelForge = 175;
+inline constexpr int kReuse = 176;
+inline constexpr int kManyProcesses = 177;
+// tests/export_daemon
+inline constexpr int kExportCli = 111;
+inline constexpr int kRefuseStream = 112;
+inline constexpr int kRender = 113;
+inline constexpr int kDashboard = 114;
+inline constexpr int kAutoExport = 115;
+// tests/robustness
+inline constexpr int kHostileFrames = 121;
+inline constexpr int kFrameBurst = 122;
+inline constexpr int kManySources = 123;
+inline constexpr int kHostileRequests = 131;
+inline constexpr int kClientIds = 132;
+// tests/persist
+inline constexpr int kPersistKill = 141;
+inline constexpr int kPersistCorrupt = 142;
+inline constexpr int kPersistFullDisk = 143;
+// tests/replay
+inline constexpr int kUnknownMask = 151;
+inline constexpr int kReplayObserved = 152;
+inline constexpr int kReplayOracle = 153;
+inline constexpr int kReplayReal = 154;
+// tests/netns (inside network namespaces, but kept apart all the same)
+inline constexpr int kNetnsLinkCut = 171;
+inline constexpr int kNetnsStandby = 172;
+// tests/security
+inline constexpr int kSecurity = 181;
+// ids given on a command line in CMake (not compiled in): listed so that nothing else takes them
+inline constexpr int kPackageConsumer = 191;  // tests/package/CMakeLists.txt
+inline constexpr int kPython = 192;           // tests/python/CMakeLists.txt (OCC4D_TEST_DOMAIN)
+inline constexpr int kPythonNoServer = 195;   // tests/python/test_client.py: a domain with no server
+// tests/ros2, tests/export
+inline constexpr int kRos2 = 193;
+inline constexpr int kDashboardCounts = 194;
+// tools/bench (occ4d-bench starts its own server)
+inline constexpr int kBenchQuery = 211;
+inline constexpr int kBenchPlan = 212;
+
+inline constexpr std::array kAll = {
+    kParticipantLimit, kBadInput,    kManyClients,    kShutdown,         kBadQuery,        kPlanning,
+    kCancel,           kSampler,     kShutdownBusy,   kPlanPaths,   kSnoop,            kForge,           kCancelForge,
+    kReuse,            kManyProcesses, kExportCli,    kRefuseStream,     kRender,          kDashboard,
+    kAutoExport,       kHostileFrames, kFrameBurst,   kManySources,      kHostileRequests, kClientIds,
+    kPersistKill,      kPersistCorrupt, kPersistFullDisk, kUnknownMask,  kReplayObserved,  kReplayOracle,
+    kReplayReal,       kNetnsLinkCut, kNetnsStandby,  kSecurity,         kPackageConsumer, kPython,
+    kPythonNoServer,   kRos2,        kDashboardCounts, kBenchQuery,      kBenchPlan};
+
+constexpr bool allDistinct() {
+  for (std::size_t i = 0; i < kAll.size(); ++i)
+    for (std::size_t j = i + 1; j < kAll.size(); ++j)
+      if (kAll[i] == kAll[j]) return false;
+  return true;
+}
+static_assert(allDistinct(), "two tests share a DDS domain id: give one a free id in test_domains.hpp");
+
+}  // namespace occ4d::testing::domains
