@@ -70,7 +70,8 @@ bool Occ4dServer::start(std::string* error) {
     participant_qos = transport::makeSecureParticipantQos(
         {config_.security_identity_ca, config_.security_identity_certificate, config_.security_private_key,
          config_.security_permissions_ca, config_.security_governance, config_.security_permissions});
-  participant_ = transport::joinDomain(config_.domain_id, true, error, participant_qos);
+  participant_ = transport::joinDomain(config_.domain_id, true, error, participant_qos,
+                                     transport::ParticipantRole::kServer);
   if (participant_qos) dds_delete_qos(participant_qos);
   if (participant_ < 0) return false;
 

@@ -14,9 +14,15 @@ occ4d_add_test(test_isolation
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 add_dependencies(test_isolation occ4d-server)
 
-# tests/integration/test_many_clients.cpp (128 client processes at once) is not registered: it
-# does not pass yet (README, Load and faults).
+# 128 client processes (the occ4d CLI) at once against one server.
+occ4d_add_test(test_many_clients
+  SOURCES test_many_clients.cpp
+  LIBS occ4d::client occ4d_box_scene nlohmann_json::nlohmann_json
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_CLI_EXE="$<TARGET_FILE:occ4d>")
+add_dependencies(test_many_clients occ4d-server occ4d)
 
 occ4d_add_test(test_participant_limit
   SOURCES test_participant_limit.cpp
-  LIBS occ4d::client occ4d::transport)
+  LIBS occ4d::client occ4d::transport
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_participant_limit occ4d-server)

@@ -1,8 +1,9 @@
-// The built-in Cyclone config admits kMaxAutoParticipantIndex + 1 occ4d processes per domain and
-// host. The next one used to fail with "cannot create DDS domain: Error" (Cyclone's reason lost);
-// its error now says what is full and what to change. The test takes every participant index's
-// discovery port itself, as that many running processes would; its domain lies below the
-// ephemeral port range so that no unrelated socket can hold one of those ports (test_domains.hpp).
+// The built-in Cyclone config gives every occ4d-server a participant index, and admits
+// kMaxAutoParticipantIndex + 1 of them per domain and host; clients and publishers take none.
+// The server past the limit used to fail with "cannot create DDS domain: Error" (Cyclone's
+// reason lost); its error now says what is full and what to change. The test takes every
+// participant index's discovery port itself, as that many running servers would; its domain lies
+// below the ephemeral port range so that no unrelated socket holds one of them (test_domains.hpp).
 
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
@@ -10,15 +11,18 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
-#include "occ4d/client/client.hpp"
+#include "occ4d/client/publisher.hpp"
 #include "occ4d/transport/participant.hpp"
+#include "process.hpp"
 #include "test_domains.hpp"
+
+using namespace std::chrono_literals;
 
 namespace {
 constexpr int kDomainFull = occ4d::testing::domains::kParticipantLimit;
 }
 
-TEST(ParticipantLimit, TheParticipantPastTheLimitIsToldWhatToChange) {
+TEST(ParticipantLimit, TheServerPastTheLimitIsToldWhatToChangeAndClientsNeedNoIndex) {
   std::vector<int> taken;
   for (int index = 0; index <= occ4d::transport::kMaxAutoParticipantIndex; ++index) {
     const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
@@ -31,17 +35,16 @@ TEST(ParticipantLimit, TheParticipantPastTheLimitIsToldWhatToChange) {
         << "port of index " << index << " in use";
     taken.push_back(fd);
   }
+  occ4d::testing::ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomainFull)});
+  EXPECT_EQ(server.wait(60s), 1) << server.output();
+  const std::string& what = server.output();
+  EXPECT_NE(what.find("participant indices"), std::string::npos) << what;
+  EXPECT_NE(what.find("MaxAutoParticipantIndex"), std::string::npos) << what;
+  EXPECT_NE(what.find("--domain"), std::string::npos) << what;
+
+  // A publisher (like every client) joins on ephemeral ports: the full index range does not stop it.
   occ4d::client::Options o;
   o.domain_id = kDomainFull;
-  o.timeout = std::chrono::milliseconds(2000);
-  try {
-    occ4d::client::Client c(o);
-    ADD_FAILURE() << "a participant joined a domain with every index taken";
-  } catch (const occ4d::client::Error& e) {
-    const std::string what = e.what();
-    EXPECT_NE(what.find("participant indices"), std::string::npos) << what;
-    EXPECT_NE(what.find("MaxAutoParticipantIndex"), std::string::npos) << what;
-    EXPECT_NE(what.find("--domain"), std::string::npos) << what;
-  }
+  EXPECT_NO_THROW(occ4d::client::FramePublisher publisher(o));
   for (int fd : taken) ::close(fd);
 }

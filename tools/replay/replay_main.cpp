@@ -136,7 +136,8 @@ int run(const Settings& o) {
 
   client::Options copts;
   copts.domain_id = o.domain;
-  copts.timeout = std::chrono::milliseconds(5000);
+  // Status polls wait long: on a loaded machine a reply can take seconds (a 5 s limit failed in CI).
+  copts.timeout = std::chrono::milliseconds(30000);
   copts.connect_timeout = std::chrono::milliseconds(int64_t(o.wait_s * 1000.0));
   client::FramePublisher pub(copts);
   if (!pub.waitForServer(std::chrono::milliseconds(int64_t(o.wait_s * 1000.0)))) {

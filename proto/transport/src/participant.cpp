@@ -13,7 +13,13 @@
 
 namespace occ4d::transport {
 
-std::string builtinConfigXml() {
+std::string builtinConfigXml(ParticipantRole role) {
+  // A server takes a participant index (a fixed port pair that others send discovery to); a
+  // client takes ephemeral ports and sends its discovery to every index port, so servers find it
+  // and answer, but clients never discover each other: discovery grows with clients x servers,
+  // not clients^2 (128 client processes that all discovered each other lost millions of UDP
+  // packets to full receive buffers and most never matched the server).
+  const char* index = role == ParticipantRole::kServer ? "auto" : "none";
   return R"(<CycloneDDS><Domain id="any">
   <General>
     <Interfaces><NetworkInterface name="lo"/></Interfaces>
@@ -22,13 +28,16 @@ std::string builtinConfigXml() {
     <FragmentSize>62000B</FragmentSize>
   </General>
   <Discovery>
-    <ParticipantIndex>auto</ParticipantIndex>
+    <ParticipantIndex>)" + std::string(index) + R"(</ParticipantIndex>
     <MaxAutoParticipantIndex>)" +
          std::to_string(kMaxAutoParticipantIndex) + R"(</MaxAutoParticipantIndex>
     <Peers><Peer address="127.0.0.1"/></Peers>
   </Discovery>
   <Internal>
-    <SocketReceiveBufferSize min="default"/>
+    <!-- Up to 4 MiB, as far as net.core.rmem_max allows (Debian's default is 208 KiB): with a
+         hundred participants on one host the discovery bursts overflow smaller buffers and the
+         lost packets wait for retransmission (128 client processes: 6 M UDP receive-buffer drops). -->
+    <SocketReceiveBufferSize min="default" max="4MiB"/>
   </Internal>
 </Domain></CycloneDDS>)";
 }
@@ -59,18 +68,17 @@ bool participantIndicesExhausted(int domain_id) {
 std::string participantLimitAdvice(int domain_id) {
   return "all " + std::to_string(kMaxAutoParticipantIndex + 1) + " DDS participant indices of domain " +
          std::to_string(domain_id) +
-         " are taken on this host (occ4d's built-in Cyclone config admits that many participants per domain "
-         "and "
-         "host: every occ4d process, client, publisher or server, takes one). Stop idle client processes "
-         "(several Clients in one process share one index), "
+         " are taken on this host (occ4d's built-in Cyclone config gives one to every occ4d-server process, "
+         "primary or standby; clients and publishers take none). Stop servers you do not need, "
          "use another --domain, or set CYCLONEDDS_URI to a Cyclone config with a larger "
          "Discovery/MaxAutoParticipantIndex";
 }
 
-dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error, const dds_qos_t* participant_qos) {
+dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error, const dds_qos_t* participant_qos,
+                        ParticipantRole role) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (builtin_config && !(uri && *uri)) {
-    const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml().c_str());
+    const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml(role).c_str());
     // PRECONDITION_NOT_MET: this process already created the domain (server and client in one process).
     if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
       if (error) {

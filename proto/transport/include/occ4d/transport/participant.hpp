@@ -42,21 +42,31 @@ std::string replyPartition(const std::string& client_id, uint64_t session);
 inline constexpr size_t kMaxClientIdLength = 128;
 bool isValidClientId(std::string_view id, std::string* why);
 
+/// Who a participant is to discovery. A server takes a participant index: a fixed port pair on
+/// this host that every other participant sends its discovery to. A client (client, publisher,
+/// probe) takes ephemeral ports: it finds the servers and they find it, but clients never find
+/// each other, so discovery grows with clients x servers rather than clients squared, and the
+/// index limit below bounds only the servers.
+enum class ParticipantRole { kClient, kServer };
+
 /// occ4d's built-in Cyclone DDS configuration: loopback only, unicast discovery with room for
-/// many processes on one host (the default MaxAutoParticipantIndex admits only ~9), and
-/// messages/fragments large enough for multi-megabyte frames.
-std::string builtinConfigXml();
-/// Participants per domain and host the built-in config admits (indices 0..this).
+/// many servers on one host (Cyclone's default MaxAutoParticipantIndex admits only ~9),
+/// messages/fragments large enough for multi-megabyte frames, receive buffers up to 4 MiB.
+std::string builtinConfigXml(ParticipantRole role);
+/// Server participants per domain and host the built-in config admits (indices 0..this).
 inline constexpr int kMaxAutoParticipantIndex = 160;
-/// What to change when every participant index is taken (the 162nd participant's error).
+/// What to change when every participant index is taken (the 162nd server's error).
 std::string participantLimitAdvice(int domain_id);
 
 /// A participant on `domain_id`. With builtin_config (and CYCLONEDDS_URI unset) the domain is
-/// created with builtinConfigXml(); otherwise Cyclone's own configuration rules apply.
+/// created with builtinConfigXml(role); otherwise Cyclone's own configuration rules apply. The
+/// first participant of a process fixes its domain's config (a server and a client in one
+/// process share the server's only if the server joins first).
 /// Returns a negative entity and sets *error on failure.
 /// participant_qos (may be null) is applied to the participant, e.g. makeSecureParticipantQos().
 dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error,
-                        const dds_qos_t* participant_qos = nullptr);
+                        const dds_qos_t* participant_qos = nullptr,
+                        ParticipantRole role = ParticipantRole::kClient);
 
 /// DDS Security files of one participant (PEM certificates and key, S/MIME-signed XML).
 struct SecurityFiles {
