@@ -20,3 +20,10 @@ add_dependencies(test_isolation occ4d-server)
 occ4d_add_test(test_participant_limit
   SOURCES test_participant_limit.cpp
   LIBS occ4d::client occ4d::transport)
+
+# The server's plan against occ4d-plan-eval's BEV path on the same layers.
+occ4d_add_test(test_plan_paths
+  SOURCES test_plan_paths.cpp
+  LIBS occ4d::client occ4d::planner occ4d_box_scene
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_plan_paths occ4d-server)
