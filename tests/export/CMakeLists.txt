@@ -9,14 +9,17 @@ occ4d_add_test(test_export
   DEFINITIONS OCC4D_PCL_PCD2PLY="${OCC4D_PCL_PCD2PLY}" OCC4D_PCL_PLY2PCD="${OCC4D_PCL_PLY2PCD}")
 target_include_directories(test_export SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 
-# The tools EXPORT.md names, run on our files: CloudCompare (PLY, all scalar fields) and
-# octomap-tools' compare_octrees (.bt and .ot), both from Debian (tools/setup-debian.sh).
+# The tools EXPORT.md names, run on our files: CloudCompare (binary and ascii PLY, all scalar
+# fields), octomap-tools' convert_octree and compare_octrees (.bt and .ot) and octovis (loads the
+# .ot headless), all from Debian (tools/setup-debian.sh).
 find_program(OCC4D_CLOUDCOMPARE CloudCompare)
 find_program(OCC4D_COMPARE_OCTREES compare_octrees)
+find_program(OCC4D_OCTOVIS octovis)
 occ4d_add_test(test_export_tools
   SOURCES test_cloudcompare.cpp test_octomap_tools.cpp
   LIBS occ4d::export
-  DEFINITIONS OCC4D_CLOUDCOMPARE="${OCC4D_CLOUDCOMPARE}" OCC4D_COMPARE_OCTREES="${OCC4D_COMPARE_OCTREES}")
+  DEFINITIONS OCC4D_CLOUDCOMPARE="${OCC4D_CLOUDCOMPARE}" OCC4D_COMPARE_OCTREES="${OCC4D_COMPARE_OCTREES}"
+              OCC4D_OCTOVIS="${OCC4D_OCTOVIS}")
 
 occ4d_add_test(test_render
   SOURCES test_render.cpp test_gif.cpp

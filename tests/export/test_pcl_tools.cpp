@@ -1,10 +1,13 @@
 // PCL's own command-line tools open what we export: pcl_pcd2ply converts our PCD (every
-// encoding) into a PLY with all nine fields, and pcl_ply2pcd takes our PLY back to PCD.
+// encoding) into a PLY with all nine fields, and pcl_ply2pcd takes our PLY (binary and ascii)
+// back to PCD.
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -62,7 +65,8 @@ TEST_P(PclTools, Pcd2PlyKeepsEveryField) {
   const fs::path pcd = dir_ / "layer.pcd", ply = dir_ / "converted.ply";
   ASSERT_TRUE(writePcd(cloud, pcd.string(), GetParam(), &err)) << err;
   // -format 1: binary PLY, so values come back bit-exact (the tool's ascii output has 7 digits).
-  ASSERT_EQ(run("'" + pcd2ply + "' -format 1 -use_camera 0 '" + pcd.string() + "' '" + ply.string() + "'"), 0);
+  ASSERT_EQ(run("'" + pcd2ply + "' -format 1 -use_camera 0 '" + pcd.string() + "' '" + ply.string() + "'"),
+            0);
   const std::string h = header(ply);
   for (const char* prop : {"property float x", "property float y", "property float z", "property uint label",
                            "property float probability", "property float flow_x", "property float flow_y",
@@ -89,21 +93,35 @@ INSTANTIATE_TEST_SUITE_P(Encodings, PclTools,
                          ::testing::Values(PcdEncoding::kAscii, PcdEncoding::kBinary,
                                            PcdEncoding::kBinaryCompressed));
 
+// Both PLY encodings: binary comes back bit-exact, ascii within its 6 significant digits.
 TEST_F(PclTools, Ply2PcdReadsOurPly) {
   const std::string ply2pcd = tool(OCC4D_PCL_PLY2PCD);
   ASSERT_FALSE(HasFailure());
   const LayerCloud cloud = testing::syntheticLayer(3.0, 4);
-  std::string err;
-  const fs::path ply = dir_ / "layer.ply", pcd = dir_ / "converted.pcd";
-  ASSERT_TRUE(writePly(cloud, ply.string(), PlyEncoding::kBinary, &err)) << err;
-  ASSERT_EQ(run("'" + ply2pcd + "' -format 1 '" + ply.string() + "' '" + pcd.string() + "'"), 0);
-  const auto back = readPcd(pcd.string(), &err);
-  ASSERT_TRUE(back) << err;
-  ASSERT_EQ(back->points.size(), cloud.points.size());
-  for (size_t i = 0; i < cloud.points.size(); ++i) {
-    ASSERT_EQ(cloud.points[i].label, back->points[i].label);
-    ASSERT_EQ(cloud.points[i].flow_z, back->points[i].flow_z);
-    ASSERT_EQ(cloud.points[i].probability, back->points[i].probability);
+  for (const PlyEncoding encoding : {PlyEncoding::kBinary, PlyEncoding::kAscii}) {
+    SCOPED_TRACE(encoding == PlyEncoding::kAscii ? "ascii PLY" : "binary PLY");
+    std::string err;
+    const fs::path ply = dir_ / "layer.ply", pcd = dir_ / "converted.pcd";
+    ASSERT_TRUE(writePly(cloud, ply.string(), encoding, &err)) << err;
+    ASSERT_EQ(run("'" + ply2pcd + "' -format 1 '" + ply.string() + "' '" + pcd.string() + "'"), 0);
+    const auto back = readPcd(pcd.string(), &err);
+    ASSERT_TRUE(back) << err;
+    ASSERT_EQ(back->points.size(), cloud.points.size());
+    const auto tol = [&](float v) {
+      return encoding == PlyEncoding::kAscii ? 1e-5 * std::max(1.0f, std::abs(v)) : 0.0;
+    };
+    for (size_t i = 0; i < cloud.points.size(); ++i) {
+      const LayerPoint &p = cloud.points[i], &q = back->points[i];
+      ASSERT_EQ(p.label, q.label) << i;
+      ASSERT_NEAR(p.x, q.x, tol(p.x)) << i;
+      ASSERT_NEAR(p.y, q.y, tol(p.y)) << i;
+      ASSERT_NEAR(p.z, q.z, tol(p.z)) << i;
+      ASSERT_NEAR(p.probability, q.probability, tol(p.probability)) << i;
+      ASSERT_NEAR(p.flow_x, q.flow_x, tol(p.flow_x)) << i;
+      ASSERT_NEAR(p.flow_y, q.flow_y, tol(p.flow_y)) << i;
+      ASSERT_NEAR(p.flow_z, q.flow_z, tol(p.flow_z)) << i;
+      ASSERT_NEAR(p.t, q.t, tol(p.t)) << i;
+    }
   }
 }
 
