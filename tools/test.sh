@@ -21,6 +21,9 @@ bash tools/setup-debian.sh
 LAUNCHER=()
 if command -v ccache >/dev/null; then
   LAUNCHER=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+  # Paths relative to the checkout and no working directory in the hash: a fresh clone in
+  # another directory (CI) reuses what earlier builds on this machine compiled.
+  export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$SRC} CCACHE_NOHASHDIR=${CCACHE_NOHASHDIR:-1}
 fi
 stage() { echo "== $(date -u +%H:%M:%S) $*"; }
 

@@ -130,13 +130,17 @@ int runWorker(int index, int domain, double rate, double late_ms, int timeout_ms
     try {
       const int kind = int(rng() % 20);
       if (kind < 9) {
-        // n points, the last far outside every grid: the answer must have n entries, the last unknown.
+        // n points in the ego frame, the last far outside every grid: the answer must have n
+        // entries, the last unknown. (In the ego frame: the demo ego drives on, and a fixed world
+        // point "far away" comes inside the map after kilometres, which read as crossed.)
         const size_t n = 1 + rng() % 37;
         std::vector<Eigen::Vector3d> pts;
         for (size_t k = 0; k + 1 < n; ++k)
           pts.emplace_back(double(rng() % 60) - 20.0, double(rng() % 20) - 10.0, -1.0);
-        pts.emplace_back(5000.0 + double(i), 0.0, 0.0);
-        const auto a = client->occupancy(pts, {});
+        pts.emplace_back(5000.0 + double(i % 1000), 0.0, 0.0);
+        occ4d::client::QueryTime now_in_ego;
+        now_in_ego.points_in_ego = true;
+        const auto a = client->occupancy(pts, now_in_ego);
         right = a.size() == n && a.back().state == occ4d::client::State::kUnknown;
       } else if (kind < 13) {
         // An absolute time unique to this request: the reply must echo it.
