@@ -25,6 +25,12 @@ occ4d_add_test(test_render
   SOURCES test_render.cpp test_gif.cpp
   LIBS occ4d::render)
 
+# PNG and GIF renders opened by a decoder we did not write: Pillow (python3-pil, setup-debian.sh).
+occ4d_add_test(test_image_tools
+  SOURCES test_image_tools.cpp
+  LIBS occ4d::render occ4d::export
+  DEFINITIONS OCC4D_PYTHON="${PYTHON_EXECUTABLE}" OCC4D_PILLOW_CHECK="${CMAKE_CURRENT_SOURCE_DIR}/pillow_check.py")
+
 # The standalone tool, run as a subprocess on files we export (tools/ is configured before tests/).
 if(TARGET occ4d-render)
   occ4d_add_test(test_render_tool
