@@ -120,18 +120,32 @@ def progress(done, total, t0, extra=""):
     sys.stderr.flush()
 
 
-def build_arrays(sim_dir, out_prefix):
+def _load_f16(seq_dir):
+    x, y = load_sequence(seq_dir)
+    return x.astype(np.float16), y.astype(np.float16)
+
+
+def build_arrays(sim_dir, out_prefix, jobs=1):
     """All sequences of an occ4d-sim set -> out_prefix_x.npy (S, IN_CH, NX, NY) float16 and
-    out_prefix_y.npy (S, STEPS, 6, NX, NY) float16, memory-mapped."""
+    out_prefix_y.npy (S, STEPS, 6, NX, NY) float16, memory-mapped; jobs worker processes encode
+    (in order, so the arrays do not depend on jobs)."""
     names = sorted(d for d in os.listdir(sim_dir) if os.path.isfile(os.path.join(sim_dir, d, "manifest.json")))
     if not names:
         raise ValueError(f"no sequences (sub-directories with manifest.json) in {sim_dir}")
     X = np.lib.format.open_memmap(out_prefix + "_x.npy", "w+", np.float16, (len(names), IN_CH, NX, NY))
     Y = np.lib.format.open_memmap(out_prefix + "_y.npy", "w+", np.float16, (len(names), STEPS, 6, NX, NY))
     t0 = time.time()
-    for i, n in enumerate(names):
-        X[i], Y[i] = load_sequence(os.path.join(sim_dir, n))
-        progress(i + 1, len(names), t0, "encoding " + n)
+    paths = [os.path.join(sim_dir, n) for n in names]
+    if jobs > 1:
+        import multiprocessing
+        with multiprocessing.Pool(jobs) as pool:
+            for i, (x, y) in enumerate(pool.imap(_load_f16, paths, chunksize=4)):
+                X[i], Y[i] = x, y
+                progress(i + 1, len(names), t0, "encoding " + names[i])
+    else:
+        for i, p in enumerate(paths):
+            X[i], Y[i] = load_sequence(p)
+            progress(i + 1, len(names), t0, "encoding " + names[i])
     X.flush()
     Y.flush()
     return len(names)

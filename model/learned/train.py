@@ -3,7 +3,7 @@
 
 One command (seeded, reproducible up to floating-point summation order on one machine):
 
-  nice -n 19 /usr/bin/python3 model/learned/train.py --sim build/tools/sim/occ4d-sim
+  nice -n 10 /usr/bin/python3 model/learned/train.py --sim build/tools/sim/occ4d-sim
 
 generates the training set (seed --train-seed) and the model-selection set (--val-seed) with the
 simulator's observation model into --work, encodes them, trains for --steps on random crops with
@@ -50,12 +50,18 @@ def flip_y(x, y):
     return x, y
 
 
-def loss_fn(out, tgt):
-    """out (B, STEPS*5, H, W) logits/regressions, tgt (B, STEPS, 6, H, W)."""
+def loss_fn(out, tgt, pos_weight=3.0, iou_weight=0.0):
+    """out (B, STEPS*5, H, W) logits/regressions, tgt (B, STEPS, 6, H, W). Movable columns are
+    under 1 % of the grid, so the cross-entropy weighs them by pos_weight and, with iou_weight,
+    a soft IoU term over the batch (what the evaluation scores) is added."""
     B, _, H, W = out.shape
     o = out.view(B, STEPS, 5, H, W)
     mov, top, bot, fx, fy, fv = (tgt[:, :, k] for k in range(6))
-    bce = F.binary_cross_entropy_with_logits(o[:, :, 0], mov, pos_weight=torch.tensor(3.0))
+    bce = F.binary_cross_entropy_with_logits(o[:, :, 0], mov, pos_weight=torch.tensor(pos_weight))
+    if iou_weight > 0:
+        p = torch.sigmoid(o[:, :, 0])
+        inter = (p * mov).sum()
+        bce = bce + iou_weight * (1.0 - inter / (p.sum() + mov.sum() - inter).clamp(min=1.0))
     m = mov.sum().clamp(min=1.0)
     hgt = ((o[:, :, 3] - top).abs() * mov).sum() / m + ((o[:, :, 4] - bot).abs() * mov).sum() / m
     v = fv.sum().clamp(min=1.0)
@@ -63,21 +69,50 @@ def loss_fn(out, tgt):
     return bce + hgt + flow, (bce.item(), hgt.item(), flow.item())
 
 
+# occ4d-forecast-eval scores forecast voxels of probability >= 0.5 (its --threshold), so the
+# selection metric counts a column at p >= 0.5, logit >= 0.
+SCORE_LOGIT = 0.0
+
+
 @torch.no_grad()
 def validate(net, X, Y):
-    """Movable-column IoU (threshold 0.5) over every future step of the set, full frames."""
+    """Movable-column IoU over every future step of the set, full frames, at p >= 0.5 (what the
+    evaluation scores)."""
     net.eval()
     inter = union = 0.0
     for i in range(len(X)):
         x = torch.from_numpy(np.asarray(X[i], np.float32))[None]
         y = torch.from_numpy(np.asarray(Y[i], np.float32))[None]
         o = net(x).view(1, STEPS, 5, NX, NY)
-        p = o[:, :, 0] > 0
+        p = o[:, :, 0] >= SCORE_LOGIT
         g = y[:, :, 0] > 0.5
         inter += (p & g).sum().item()
         union += (p | g).sum().item()
     net.train()
     return inter / max(union, 1.0)
+
+
+def static_baseline(X, Y):
+    """The same IoU for repeating the present's observed movable columns (p >= 0.5) at every
+    future step: the floor a trained network must clear."""
+    inter = union = 0.0
+    for i in range(len(X)):
+        p = np.asarray(X[i, (FRAMES - 1) * PER_FRAME], np.float32) >= 0.5
+        g = np.asarray(Y[i, :, 0], np.float32) > 0.5
+        inter += (p[None] & g).sum()
+        union += (p[None] | g).sum()
+    return float(inter / max(union, 1.0))
+
+
+def crop_origin(rng, y, c, focus):
+    """Crop origin: with probability focus centred (with jitter) on a random future movable
+    column, so that the rare movers are seen often; otherwise uniform over the grid."""
+    if focus > 0 and rng.random() < focus:
+        cols = np.argwhere(np.asarray(y[STEPS - 1, 0]) > 0.5)
+        if len(cols):
+            cx, cy = cols[rng.integers(0, len(cols))] + rng.integers(-c // 4, c // 4 + 1, 2)
+            return int(np.clip(cx - c // 2, 0, NX - c)), int(np.clip(cy - c // 2, 0, NY - c))
+    return int(rng.integers(0, NX - c + 1)), int(rng.integers(0, NY - c + 1))
 
 
 def export(net, path):
@@ -93,19 +128,23 @@ def main():
     ap.add_argument("--sim", default="build/tools/sim/occ4d-sim", help="occ4d-sim binary")
     ap.add_argument("--work", default="/tmp/occ4d-learned", help="where sets and encoded arrays go (never committed)")
     ap.add_argument("--train-seed", type=int, default=101)
-    ap.add_argument("--train-count", type=int, default=400)
+    ap.add_argument("--train-count", type=int, default=600)
     ap.add_argument("--val-seed", type=int, default=102)
     ap.add_argument("--val-count", type=int, default=24)
-    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--steps", type=int, default=8000)
     ap.add_argument("--batch", type=int, default=4)
-    ap.add_argument("--crop", type=int, default=128, help="training crop (columns); 0 = whole grid")
+    ap.add_argument("--crop", type=int, default=64, help="training crop (columns); 0 = whole grid")
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--seed", type=int, default=0, help="torch / crop sampling seed")
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--val-every", type=int, default=250)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (1 leaves a core to others)")
+    ap.add_argument("--pos-weight", type=float, default=10.0, help="cross-entropy weight of movable columns")
+    ap.add_argument("--iou-weight", type=float, default=1.0, help="weight of the soft-IoU loss on movable columns")
+    ap.add_argument("--focus", type=float, default=0.5,
+                    help="fraction of crops centred on a future movable column (0 = uniform crops)")
+    ap.add_argument("--val-every", type=int, default=500)
     ap.add_argument("--max-minutes", type=float, default=0.0,
                     help="stop after this much training time (0 = no cap); the summary names the steps done")
-    ap.add_argument("--jobs", type=int, default=2, help="occ4d-sim worker threads")
+    ap.add_argument("--jobs", type=int, default=2, help="occ4d-sim worker threads and encoder processes")
     ap.add_argument("--out", default=os.path.join(here, "learned.onnx"))
     ap.add_argument("--log", default=None, help="write a JSON summary (losses, validation, time) here")
     a = ap.parse_args()
@@ -121,11 +160,13 @@ def main():
         generate(a.sim, d, seed, count, a.jobs)
         prefix = d + "_enc"
         if not (os.path.isfile(prefix + "_x.npy") and os.path.isfile(prefix + "_y.npy")):
-            build_arrays(d, prefix)
+            build_arrays(d, prefix, a.jobs)
         sets[name] = (np.load(prefix + "_x.npy", mmap_mode="r"), np.load(prefix + "_y.npy", mmap_mode="r"))
     Xt, Yt = sets["train"]
     Xv, Yv = sets["val"]
     t_data = time.time() - t_start
+    static_iou = static_baseline(Xv, Yv)
+    sys.stderr.write(f"validation movable IoU of the present repeated (static): {100 * static_iou:.2f} %\n")
 
     net = WorldNet()
     opt = torch.optim.Adam(net.parameters(), lr=a.lr)
@@ -138,13 +179,13 @@ def main():
         c = a.crop if 0 < a.crop < NX else NX
         xs, ys = [], []
         for i in idx:
-            ox, oy = rng.integers(0, NX - c + 1), rng.integers(0, NY - c + 1)
+            ox, oy = crop_origin(rng, Yt[i], c, a.focus) if c < NX else (0, 0)
             xs.append(np.asarray(Xt[i, :, ox:ox + c, oy:oy + c], np.float32))
             ys.append(np.asarray(Yt[i, :, :, ox:ox + c, oy:oy + c], np.float32))
         x, y = torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys))
         if rng.random() < 0.5:
             x, y = flip_y(x, y)
-        loss, parts = loss_fn(net(x), y)
+        loss, parts = loss_fn(net(x), y, a.pos_weight, a.iou_weight)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -152,7 +193,7 @@ def main():
         capped = a.max_minutes > 0 and time.time() - t0 > 60.0 * a.max_minutes
         ema = loss.item() if ema is None else 0.98 * ema + 0.02 * loss.item()
         if step % 10 == 0 or step == a.steps:
-            progress(step, a.steps, t0, f"loss {ema:.4f} (bce {parts[0]:.3f} height {parts[1]:.3f} flow {parts[2]:.3f})")
+            progress(step, a.steps, t0, f"loss {ema:.4f} (movable {parts[0]:.3f} height {parts[1]:.3f} flow {parts[2]:.3f})")
         if step % a.val_every == 0 or step == a.steps or capped:
             iou = validate(net, Xv, Yv)
             history.append({"step": step, "loss": ema, "val_movable_iou": iou, "s": time.time() - t0})
@@ -166,7 +207,8 @@ def main():
     steps_done = step
     summary = {"train_seed": a.train_seed, "train_count": a.train_count, "val_seed": a.val_seed,
                "val_count": a.val_count, "steps": a.steps, "steps_done": steps_done, "batch": a.batch, "crop": a.crop, "lr": a.lr,
-               "seed": a.seed, "threads": a.threads, "best_step": best_step, "best_val_movable_iou": best,
+               "seed": a.seed, "threads": a.threads, "pos_weight": a.pos_weight, "iou_weight": a.iou_weight,
+               "focus": a.focus, "val_static_movable_iou": static_iou, "best_step": best_step, "best_val_movable_iou": best,
                "data_s": t_data, "train_s": time.time() - t0, "history": history,
                "parameters": sum(p.numel() for p in net.parameters())}
     print(json.dumps(summary, indent=1))
