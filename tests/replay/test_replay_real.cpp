@@ -10,8 +10,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "process.hpp"
 #include "../integration/test_domains.hpp"
+#include "process.hpp"
 
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;
@@ -57,6 +57,21 @@ TEST(ReplayReal, EverySweepFusedInTimeAndUnobservedSpaceAnswersUnknown) {
   EXPECT_EQ(j["rejected"], 0);
   EXPECT_EQ(j["late"], 0) << "a frame was not fused before the next one was due (slowest "
                           << j["slowest_fused_ms"] << " ms)";
+  // Item 6 of issue 12 from the server's side: its status says what each frame's fusion (and the
+  // forecast before it) cost, and each must fit in the time to the next frame (at least 450 ms
+  // here). The margin is the whole period: the map's fusion of a real sweep costs ~50-100 ms of
+  // CPU (occ4d-bench fusion, real_sized_sweep_into_default), so only a machine slowed several
+  // times over fails this.
+  ASSERT_EQ(j["server_fuse_ms"].size(), 11u) << rp.output();
+  const double gap_ms = j["shortest_gap_ms"].get<double>();
+  EXPECT_GT(gap_ms, 400.0) << "the real keyframes are 0.45-0.55 s apart";
+  for (size_t k = 0; k < 11; ++k) {
+    ASSERT_FALSE(j["server_fuse_ms"][k].is_null()) << "frame " << k << ": never counted fused";
+    const double server_ms = j["server_fuse_ms"][k].get<double>() + j["server_forecast_ms"][k].get<double>();
+    EXPECT_LT(server_ms, gap_ms) << "frame " << k << ": the server took " << server_ms
+                                 << " ms to forecast and fuse it, longer than the " << gap_ms
+                                 << " ms before the next frame";
+  }
 
   // A voxel no sweep observed, picked from the data.
   ChildProcess probes({OCC4D_REPLAY_EXE, set, "--probes", "--json"});

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -49,18 +50,23 @@ double msSince(Clock::time_point t0) {
 std::vector<std::string> sequenceDirs(const std::string& dir, std::string* error) {
   if (fs::exists(fs::path(dir) / "manifest.json")) return {dir};
   std::vector<std::string> out;
-  for (const std::string& name : sim::listSequences(dir, error)) out.push_back((fs::path(dir) / name).string());
+  for (const std::string& name : sim::listSequences(dir, error))
+    out.push_back((fs::path(dir) / name).string());
   return out;
 }
 
-/// What the server has done since `base`: frames fused and rejected, and its newest stamp.
+/// What the server has done since `base`: frames fused and rejected, its newest stamp, and what
+/// the last fused frame cost it (status fuse_ms_last: the map's fusion; forecast_ms_last: the
+/// server's forecaster on an observation).
 struct Progress {
   uint64_t fused = 0, rejected = 0;
   double newest_stamp = 0.0;
+  double fuse_ms_last = 0.0, forecast_ms_last = 0.0;
 };
 Progress progressSince(client::Client& c, const client::Status& base) {
   const client::Status s = c.status();
-  return {s.frames_fused - base.frames_fused, s.frames_rejected - base.frames_rejected, s.newest_stamp};
+  return {s.frames_fused - base.frames_fused, s.frames_rejected - base.frames_rejected, s.newest_stamp,
+          s.fuse_ms_last, s.forecast_ms_last};
 }
 
 void drawProgress(size_t k, size_t n, const replay::ReplayFrame& f, const Progress& p, bool tty, bool quiet) {
@@ -167,6 +173,9 @@ int run(const Settings& o) {
   size_t late = 0;  // frames not fused by the time the next one was due
   size_t rejected = 0;
   double slowest_ms = 0.0;  // publish -> visible in status
+  // Per frame, from the server's status once it counted the frame fused: its fusion time, and
+  // for observations the forecaster's time before it (-1: not read, the frame was late or refused).
+  std::vector<double> fuse_ms(frames.size(), -1.0), forecast_ms(frames.size(), -1.0);
   Progress p;
   for (size_t k = 0; k < frames.size(); ++k) {
     if (!o.as_fast_as_fused) std::this_thread::sleep_until(due(k));
@@ -183,13 +192,18 @@ int run(const Settings& o) {
     const auto until = o.as_fast_as_fused || last ? sent + fuse_timeout : due(k + 1);
     for (;;) {
       p = progressSince(cli, base);
-      const bool fused = by_stamp ? p.fused > 0 && p.newest_stamp >= f.stamp - 1e-6 : p.fused >= k + 1;
+      // The map shows the frame's stamp a moment before the server counts it (and its fusion
+      // time): wait for the count too, so that fuse_ms_last is this frame's.
+      const bool fused =
+          by_stamp ? p.fused > before.fused && p.newest_stamp >= f.stamp - 1e-6 : p.fused >= k + 1;
       if (p.rejected > before.rejected) {
         ++rejected;
         break;
       }
       if (fused) {
         slowest_ms = std::max(slowest_ms, msSince(sent));
+        fuse_ms[k] = p.fuse_ms_last;
+        if (f.mode == replay::Mode::kObserved) forecast_ms[k] = p.forecast_ms_last;
         break;
       }
       if (Clock::now() >= until) {
@@ -211,7 +225,8 @@ int run(const Settings& o) {
   }
   // The map shows a frame (newest stamp) a moment before the server counts it fused: let the
   // count catch up before it is reported.
-  for (const auto until = Clock::now() + std::chrono::seconds(2); p.fused + rejected < frames.size() && Clock::now() < until;) {
+  for (const auto until = Clock::now() + std::chrono::seconds(2);
+       p.fused + rejected < frames.size() && Clock::now() < until;) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     p = progressSince(cli, base);
   }
@@ -219,7 +234,19 @@ int run(const Settings& o) {
   const double wall_s = msSince(start) / 1000.0;
   const bool ok = rejected == 0 && late == 0;
   const char* kind = mode == replay::Mode::kOracle ? "oracle forecast" : "observation";
+  const double slowest_fuse_ms = *std::max_element(fuse_ms.begin(), fuse_ms.end());
+  // The shortest time between two frames as published (recorded gaps / rate): what fusion must fit in.
+  double shortest_gap_ms = 0.0;
+  for (size_t k = 1; k < frames.size(); ++k) {
+    const double gap = (frames[k].stamp - frames[k - 1].stamp) / o.rate * 1000.0;
+    shortest_gap_ms = k == 1 ? gap : std::min(shortest_gap_ms, gap);
+  }
   if (o.json) {
+    auto perFrame = [](const std::vector<double>& v) {
+      nlohmann::json a = nlohmann::json::array();
+      for (double x : v) a.push_back(x < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(x));
+      return a;
+    };
     nlohmann::json j = {
         {"frames", frames.size()},
         {"mode", o.mode},
@@ -229,6 +256,10 @@ int run(const Settings& o) {
         {"rejected", rejected},
         {"late", late},
         {"slowest_fused_ms", slowest_ms},
+        {"server_fuse_ms", perFrame(fuse_ms)},
+        {"server_forecast_ms", perFrame(forecast_ms)},
+        {"slowest_server_fuse_ms", slowest_fuse_ms},
+        {"shortest_gap_ms", o.as_fast_as_fused ? nlohmann::json(nullptr) : nlohmann::json(shortest_gap_ms)},
         {"recorded_time", !o.as_fast_as_fused},
         {"rate", o.as_fast_as_fused ? 0.0 : o.rate},
         {"wall_s", wall_s},
@@ -246,7 +277,12 @@ int run(const Settings& o) {
     if (!o.as_fast_as_fused)
       std::fprintf(stderr, "; %zu/%zu queryable before the next frame was due", frames.size() - late,
                    frames.size());
-    std::fprintf(stderr, " (slowest %.0f ms from publishing to fused)\n", slowest_ms);
+    std::fprintf(
+        stderr, " (slowest %.0f ms from publishing to fused; the server's fusion of a frame: at most %.0f ms",
+        slowest_ms, slowest_fuse_ms);
+    if (!o.as_fast_as_fused && frames.size() > 1)
+      std::fprintf(stderr, ", frames at least %.0f ms apart", shortest_gap_ms);
+    std::fprintf(stderr, ")\n");
   }
   return ok ? 0 : 3;
 }

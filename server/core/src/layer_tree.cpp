@@ -1,7 +1,10 @@
 #include "occ4d/server/layer_tree.hpp"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <cstdint>
+#include <cstdlib>
 #include <limits>
 #include <new>
 
@@ -55,13 +58,44 @@ class ArenaScope {
 };
 }  // namespace
 
+NodeArena::~NodeArena() {
+  for (const Chunk& c : chunks_) {
+    if (c.mapped)
+      munmap(c.mapping, c.mapped);
+    else
+      std::free(c.mapping);
+  }
+}
+
 void* NodeArena::allocate(size_t bytes) {
   bytes = (bytes + alignof(LayerNode) - 1) & ~(alignof(LayerNode) - 1);
   if (next_ == nullptr || size_t(end_ - next_) < bytes) {
-    // Not zeroed (make_unique would): every node is constructed in place.
-    chunks_.emplace_back(new std::byte[kChunkBytes]);
-    next_ = chunks_.back().get();
-    end_ = next_ + kChunkBytes;
+    // Not zeroed: every node is constructed in place (fresh pages come zeroed anyway).
+    Chunk c;
+    std::byte* start = nullptr;
+    size_t size = kFirstChunkBytes;
+    if (!chunks_.empty()) {
+      // Over-map by one chunk so that a 2 MiB-aligned chunk fits, as a huge page needs.
+      const size_t mapped = 2 * kHugeChunkBytes;
+      void* m = mmap(nullptr, mapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+      if (m != MAP_FAILED) {
+        c.mapping = m;
+        c.mapped = mapped;
+        const uintptr_t aligned =
+            (reinterpret_cast<uintptr_t>(m) + kHugeChunkBytes - 1) & ~(kHugeChunkBytes - 1);
+        start = reinterpret_cast<std::byte*>(aligned);
+        size = kHugeChunkBytes;
+        madvise(start, size, MADV_HUGEPAGE);  // a hint: without THP it is ordinary memory
+      }
+    }
+    if (!start) {
+      c.mapping = std::malloc(size);
+      if (!c.mapping) throw std::bad_alloc();
+      start = static_cast<std::byte*>(c.mapping);
+    }
+    chunks_.push_back(c);
+    next_ = start;
+    end_ = start + size;
   }
   void* p = next_;
   next_ += bytes;
@@ -151,7 +185,12 @@ LayerTree::StaticMemberInitializer::StaticMemberInitializer() {
 
 LayerTree::LayerTree(double resolution) : octomap::OccupancyOcTreeBase<LayerNode>(resolution) {}
 
-LayerTree::~LayerTree() { clear(); }
+LayerTree::~LayerTree() {
+  // Not OctoMap's clear(): it would delete[] children arrays that came from the arena.
+  if (root) deleteSubtree(root);
+  root = nullptr;
+  tree_size = 0;
+}
 
 const LayerNode* LayerTree::findLeaf(const octomap::OcTreeKey& key) const {
   const LayerNode* node = root;
@@ -201,9 +240,10 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
     if (end - i > kLinearScanMax) {
       // The reports are sorted, so this level's child digit rises through the range: find where
       // `child` ends by bisection instead of reading every report at every level.
-      i = size_t(std::partition_point(reports.begin() + ptrdiff_t(i), reports.begin() + ptrdiff_t(end),
-                                      [&](const KeyedReport& r) { return ((r.morton >> shift) & 7u) <= child; }) -
-                 reports.begin());
+      i = size_t(
+          std::partition_point(reports.begin() + ptrdiff_t(i), reports.begin() + ptrdiff_t(end),
+                               [&](const KeyedReport& r) { return ((r.morton >> shift) & 7u) <= child; }) -
+          reports.begin());
     } else {
       while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
     }
@@ -213,7 +253,7 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
     if (nodeChildExists(node, child)) {
       c = getNodeChild(node, child);
     } else {
-      c = createNodeChild(node, child);
+      c = createChild(node, child);
       if (depth + 1 == kTreeDepth) {
         // A new leaf: its belief so far is the implicit one, current through every coverage.
         c->setLogOdds(u.prior_log_odds(centerOf(child_prefix)));
@@ -222,18 +262,35 @@ void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTr
         c->flow[0] = c->flow[1] = c->flow[2] = 0.0f;
         c->flow_weight = 0.0f;
         c->fused_seq = u.seq;
+        ++leaf_count_;
       }
     }
     applyRecurs(c, depth + 1, child_prefix, child_begin, i, u, params);
   }
 }
 
+LayerNode* LayerTree::createChild(LayerNode* node, unsigned child) {
+  if (!node->children) {
+    auto** children =
+        static_cast<octomap::AbstractOcTreeNode**>(arena_.allocate(8 * sizeof(octomap::AbstractOcTreeNode*)));
+    std::fill(children, children + 8, nullptr);
+    node->children = children;
+    node->arena_children = true;
+  }
+  auto* c = new LayerNode();  // from the arena: applyStep's ArenaScope
+  node->children[child] = c;
+  ++tree_size;
+  size_changed = true;
+  return c;
+}
+
 void LayerTree::deleteSubtree(LayerNode* node) {
   if (node->children) {
     for (unsigned i = 0; i < 8; ++i)
       if (node->children[i]) deleteSubtree(static_cast<LayerNode*>(node->children[i]));
-    delete[] node->children;
+    if (!node->arena_children) delete[] node->children;
     node->children = nullptr;
+    node->arena_children = false;
   }
   delete node;
   --tree_size;
@@ -247,6 +304,7 @@ size_t LayerTree::evictOutside(const Eigen::Vector2f& center, float radius) {
     root = nullptr;
     tree_size = 0;
   }
+  leaf_count_ -= std::min(leaf_count_, removed);
   size_changed = true;
   return removed;
 }
@@ -294,9 +352,9 @@ void LayerTree::forEachLeafIn(
   if (root) leavesRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), box, fn);
 }
 
-void LayerTree::leavesRecurs(const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
-                             const Eigen::AlignedBox3f& box,
-                             const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const {
+void LayerTree::leavesRecurs(
+    const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, const Eigen::AlignedBox3f& box,
+    const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const {
   if (depth == kTreeDepth) {
     if (box.contains(centerOf(prefix))) fn(prefix, *node);
     return;
@@ -313,8 +371,9 @@ void LayerTree::leavesRecurs(const LayerNode* node, unsigned depth, const octoma
 void LayerTree::forEachLeaf(const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn) {
   // The same walk as forEachLeafIn over all space; the nodes belong to this (non-const) tree.
   const float inf = std::numeric_limits<float>::infinity();
-  forEachLeafIn(Eigen::AlignedBox3f(Eigen::Vector3f::Constant(-inf), Eigen::Vector3f::Constant(inf)),
-                [&](const octomap::OcTreeKey& key, const LayerNode& leaf) { fn(key, const_cast<LayerNode&>(leaf)); });
+  forEachLeafIn(
+      Eigen::AlignedBox3f(Eigen::Vector3f::Constant(-inf), Eigen::Vector3f::Constant(inf)),
+      [&](const octomap::OcTreeKey& key, const LayerNode& leaf) { fn(key, const_cast<LayerNode&>(leaf)); });
 }
 
 size_t LayerTree::numLeaves() const {

@@ -338,7 +338,7 @@ std::vector<LayerSummary> TimeLayeredMap::layers() const {
   std::shared_lock lock(mutex_);
   std::vector<LayerSummary> out;
   for (const auto& [key, layer] : layers_)
-    out.push_back({key, layer->t, layer->tree->numLeaves(), layer->coverages.size()});
+    out.push_back({key, layer->t, layer->tree->leafCount(), layer->coverages.size()});
   return out;
 }
 

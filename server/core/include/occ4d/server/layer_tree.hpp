@@ -6,8 +6,8 @@
 // class and flow make neighbouring voxels different anyway, and because the fast fusion path
 // below walks leaves directly.
 
-#include <octomap/OccupancyOcTreeBase.h>
 #include <octomap/OcTreeNode.h>
+#include <octomap/OccupancyOcTreeBase.h>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -28,11 +28,24 @@ class LayerTree;
 /// (the rolling window) keep their memory until then.
 class NodeArena {
  public:
+  NodeArena() = default;
+  NodeArena(const NodeArena&) = delete;
+  NodeArena& operator=(const NodeArena&) = delete;
+  ~NodeArena();
   void* allocate(size_t bytes);
 
  private:
-  static constexpr size_t kChunkBytes = 256 * 1024;
-  std::vector<std::unique_ptr<std::byte[]>> chunks_;
+  /// The first chunk is small (a layer of a few reports, as in tests, stays small); the rest are
+  /// 2 MiB, aligned and backed by transparent huge pages where the kernel allows (madvise): a
+  /// coarse sweep fused into the 0.2 m map writes ~30 MB of new nodes, and one page fault per
+  /// 4 KiB page cost more than the fusion itself on a virtual machine.
+  static constexpr size_t kFirstChunkBytes = 256 * 1024;
+  static constexpr size_t kHugeChunkBytes = 2 * 1024 * 1024;
+  struct Chunk {
+    void* mapping = nullptr;  ///< what to release (malloc'd, or mmap'd with `mapped` bytes)
+    size_t mapped = 0;
+  };
+  std::vector<Chunk> chunks_;
   std::byte* next_ = nullptr;
   std::byte* end_ = nullptr;
 };
@@ -48,7 +61,8 @@ class LayerNode : public octomap::OcTreeNode {
   static void operator delete(void* p) noexcept;
 
   LayerNode() = default;
-  LayerNode(const LayerNode& rhs) = default;
+  /// OctoMap's deep copy (its children are new heap nodes and arrays, never the arena's).
+  LayerNode(const LayerNode& rhs) : octomap::OcTreeNode(rhs) { copyData(rhs); }
   LayerNode& operator=(const LayerNode& rhs) = default;
   bool operator==(const LayerNode& rhs) const;
   void copyData(const LayerNode& from);
@@ -60,6 +74,9 @@ class LayerNode : public octomap::OcTreeNode {
   std::ostream& writeData(std::ostream& s) const;
 
   uint8_t cls = 0;
+  /// The children array came from the tree's NodeArena (LayerTree::createChild), so it is not
+  /// delete[]d; OctoMap's own paths allocate theirs on the heap and leave this false.
+  bool arena_children = false;
   float class_weight = 0.0f;
   float flow[3] = {0.0f, 0.0f, 0.0f};
   float flow_weight = 0.0f;
@@ -71,7 +88,7 @@ class LayerNode : public octomap::OcTreeNode {
 
 /// One occupied world voxel a frame step reports, ready for the batched descent.
 struct KeyedReport {
-  uint64_t morton = 0;       ///< interleaved key bits, z|y|x per level, most significant first
+  uint64_t morton = 0;  ///< interleaved key bits, z|y|x per level, most significant first
   octomap::OcTreeKey key;
   uint8_t cls = 0;
   float probability = 0.0f;
@@ -115,20 +132,30 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
                      const std::function<void(const octomap::OcTreeKey&, const LayerNode&)>& fn) const;
   /// Visits every leaf, mutable (for bookkeeping passes over the whole layer).
   void forEachLeaf(const std::function<void(const octomap::OcTreeKey&, LayerNode&)>& fn);
+  /// Counts the leaves by walking the tree (any tree, whichever path filled it).
   size_t numLeaves() const;
+  /// The leaves applyStep created minus those evictOutside removed, kept as they change: what
+  /// status and planning read for every layer, often, under the map's reader lock, where a walk
+  /// of a 0.2 m layer (hundreds of thousands of leaves) held fusion's writer back. Leaves made
+  /// through OctoMap's own paths (updateNode, reading .ot files) are not counted: numLeaves().
+  size_t leafCount() const { return leaf_count_; }
 
   Eigen::Vector3f centerOf(const octomap::OcTreeKey& key) const {
     return {float(keyToCoord(key[0])), float(keyToCoord(key[1])), float(keyToCoord(key[2]))};
   }
 
  private:
-  void applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin, size_t end,
-                   const StepUpdate& u, const FusionParams& params);
+  void applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin,
+                   size_t end, const StepUpdate& u, const FusionParams& params);
   Eigen::AlignedBox3f boxOf(const octomap::OcTreeKey& prefix, unsigned depth) const;
+  /// createNodeChild with the children array from the arena too (one malloc per inner node
+  /// otherwise: a coarse frame in the 0.2 m map makes ~100 k of them).
+  LayerNode* createChild(LayerNode* node, unsigned child);
   void deleteSubtree(LayerNode* node);
-  bool evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, const Eigen::Vector2f& c,
-                   float r2, size_t* removed);
+  bool evictRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
+                   const Eigen::Vector2f& c, float r2, size_t* removed);
   NodeArena arena_;  // before the nodes are deleted in ~LayerTree, after in member order
+  size_t leaf_count_ = 0;
 
   void leavesRecurs(const LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix,
                     const Eigen::AlignedBox3f& box,
