@@ -32,7 +32,10 @@ if [[ -n "$REAL" ]]; then
   server_pid=""
   trap '[[ -n $server_pid ]] && kill -INT $server_pid 2>/dev/null; rm -rf "$work"' EXIT
   echo "== importing $REAL (semantic occupancy, flow, poses, what each sweep observed)"
-  "$BUILD/tools/import/occ4d-import" "$REAL" -o "$work/set" --observe-all
+  # Observations up to each window's present (not --observe-all): the newest frame is then the
+  # last present, whose parked and moving cars the probes name (with --observe-all the last frame
+  # is 2 s later, when this sequence's parked car has pulled out).
+  "$BUILD/tools/import/occ4d-import" "$REAL" -o "$work/set"
   "$SERVER" --domain "$DOMAIN" --set status_log_period_s=0 &
   server_pid=$!
   echo

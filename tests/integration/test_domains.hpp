@@ -51,6 +51,7 @@ inline constexpr int kUnknownMask = 151;
 inline constexpr int kReplayObserved = 152;
 inline constexpr int kReplayOracle = 153;
 inline constexpr int kReplayReal = 154;
+inline constexpr int kReplayRealPresent = 155;
 // tests/netns (inside network namespaces, but kept apart all the same)
 inline constexpr int kNetnsLinkCut = 171;
 inline constexpr int kNetnsStandby = 172;
@@ -73,7 +74,7 @@ inline constexpr std::array kAll = {
     kReuse,            kManyProcesses, kExportCli,    kRefuseStream,     kRender,          kDashboard,
     kAutoExport,       kHostileFrames, kFrameBurst,   kManySources,      kHostileRequests, kClientIds,
     kPersistKill,      kPersistCorrupt, kPersistFullDisk, kUnknownMask,  kReplayObserved,  kReplayOracle,
-    kReplayReal,       kNetnsLinkCut, kNetnsStandby,  kSecurity,         kPackageConsumer, kPython,
+    kReplayReal,       kReplayRealPresent, kNetnsLinkCut, kNetnsStandby,  kSecurity,         kPackageConsumer, kPython,
     kPythonNoServer,   kRos2,        kDashboardCounts, kBenchQuery,      kBenchPlan};
 
 constexpr bool allDistinct() {

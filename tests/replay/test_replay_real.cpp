@@ -88,8 +88,63 @@ TEST(ReplayReal, EverySweepFusedInTimeAndUnobservedSpaceAnswersUnknown) {
   ASSERT_EQ(cli.wait(60s), 0) << cli.output();
   const auto a = nlohmann::json::parse(cli.output());
   EXPECT_EQ(a[0]["state"], "unknown") << cli.output() << "\n" << p["unobserved"]["why"];
-  // Not checked here yet: the parked-car probe of `occ4d-replay --probes`. On the real sequence
-  // its point (picked from the ground truth's box fill) answered free p=0.12: the sweep's rays
-  // passed through it. Whether the probe picks a point no sweep returned from, or fusion loses
-  // the car, is open (README "What is not built").
+  // No parked car here: the cars are picked at the newest frame (frame_10), and the only car seen
+  // there that was parked before (instance 35) is pulling out (3 m/s). The next test asks at
+  // the last present, where it is still parked.
+  EXPECT_TRUE(p["parked_car"].is_null()) << p.dump();
+}
+
+namespace {
+
+/// `occ4d query` of one point at now + t over DDS; returns the answer's JSON object.
+nlohmann::json queryAt(const nlohmann::json& world, double t) {
+  std::vector<std::string> argv = {
+      OCC4D_CLI_EXE,  "--json", "--domain", std::to_string(occ4d::testing::domains::kReplayRealPresent),
+      "--timeout-ms", "20000",  "query"};
+  for (int i = 0; i < 3; ++i) argv.push_back(std::to_string(world[size_t(i)].get<double>()));
+  argv.insert(argv.end(), {"--t", std::to_string(t)});
+  ChildProcess cli(argv);
+  EXPECT_EQ(cli.wait(60s), 0) << cli.output();
+  return nlohmann::json::parse(cli.output())[0];
+}
+
+}  // namespace
+
+// The default import (observations up to each window's present), replayed: the newest frame is
+// the last present (frame_06), and the server answers the data's truth there - a parked car's
+// voxel that two sweeps returned from is occupied (car), as is the moving car's, and a voxel no
+// sweep observed is unknown. (Asked 2 s later, after frames 07-10 of an --observe-all set, the
+// same parked-car voxel answered free: correctly, as that car had pulled out 4 m by then.)
+TEST(ReplayReal, ParkedAndMovingCarsOccupiedAtTheLastPresent) {
+  const fs::path data = OCC4D_REAL_DATA_DIR;
+  if (!fs::exists(data / "sequence.json"))
+    GTEST_SKIP() << "the real sequence is missing: expected " << data
+                 << "/sequence.json (the nuScenes lidarseg sequence of issue 12; CI has it)";
+  const int domain = occ4d::testing::domains::kReplayRealPresent;
+  const TempDir work(fs::temp_directory_path() / ("occ4d-replay-present-" + std::to_string(getpid())));
+  const std::string set = (work.path / "set").string();
+  ChildProcess import({OCC4D_IMPORT_EXE, data.string(), "-o", set, "-q"});
+  ASSERT_EQ(import.wait(900s), 0) << import.output();
+  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn"});
+  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  ChildProcess rp(
+      {OCC4D_REPLAY_EXE, set, "--domain", std::to_string(domain), "--json", "--quiet", "--wait", "20"});
+  rp.wait(600s);
+  nlohmann::json j;
+  ASSERT_NO_THROW(j = nlohmann::json::parse(rp.output())) << rp.output();
+  EXPECT_EQ(j["frames"], 7) << "frames 00..06: each window's observations end at its present";
+  EXPECT_EQ(j["fused"], j["frames"]) << rp.output() << "\nserver:\n" << server.output();
+  EXPECT_EQ(j["rejected"], 0);
+
+  ChildProcess probes({OCC4D_REPLAY_EXE, set, "--probes", "--json"});
+  probes.wait(300s);
+  nlohmann::json p;
+  ASSERT_NO_THROW(p = nlohmann::json::parse(probes.output())) << probes.output();
+  ASSERT_TRUE(p["complete"].get<bool>()) << probes.output();
+  const nlohmann::json parked = queryAt(p["parked_car"]["world"], 0.0);
+  EXPECT_EQ(parked["state"], "occupied") << parked.dump() << "\n" << p["parked_car"]["why"];
+  EXPECT_EQ(parked["class"], "car") << parked.dump();
+  const nlohmann::json moving = queryAt(p["moving_car"]["world"], 0.0);
+  EXPECT_EQ(moving["state"], "occupied") << moving.dump() << "\n" << p["moving_car"]["why"];
+  EXPECT_EQ(queryAt(p["unobserved"]["world"], 0.0)["state"], "unknown") << p["unobserved"]["why"];
 }

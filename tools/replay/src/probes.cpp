@@ -39,17 +39,37 @@ std::set<uint32_t> reportedAs(const sim::SequenceData& seq, int t, uint8_t cls) 
   return out;
 }
 
+/// The frame a replay of `seq` publishes last: its newest observation (t > 0 in a set imported
+/// with --observe-all), which is what "now" means to the server afterwards. Picking the cars at
+/// the present instead asked the server about frame t = 0 at the time of frame t = 4: after the
+/// real sequence's replay a parked car's voxel seen at t = 0 answered free, as the last sweep's
+/// rays, from 15 m further on, passed through that part of its coarse cell.
+int newestObservedT(const sim::SequenceData& seq) {
+  int t_now = 0;
+  bool any = false;
+  for (const sim::ObservedData& o : seq.observed)
+    if (!any || o.t > t_now) {
+      t_now = o.t;
+      any = true;
+    }
+  return t_now;
+}
+
 void pickCars(const sim::SequenceData& seq, Probes& out) {
   const uint8_t car = uint8_t(SemanticClass::kCar);
-  const sim::FrameData* present = seq.frameAt(0);
+  const int t_now = newestObservedT(seq);
+  const sim::FrameData* present = seq.frameAt(t_now);
   if (!present || !present->has_instances) {
-    out.missing.push_back("the last sequence has no ground truth with instance ids at its present");
+    out.missing.push_back(
+        "the last sequence has no ground truth with instance ids at its newest observation (t = " +
+        std::to_string(t_now) + ")");
     return;
   }
   const auto now = instanceCentres(*present, seq.grid, car);
-  const std::set<uint32_t> seen_now = reportedAs(seq, 0, car), seen_before = reportedAs(seq, -1, car);
+  const std::set<uint32_t> seen_now = reportedAs(seq, t_now, car),
+                           seen_before = reportedAs(seq, t_now - 1, car);
   const int one_second = int(std::lround(1.0 / seq.dt));
-  const sim::FrameData* later = seq.frameAt(one_second);
+  const sim::FrameData* later = seq.frameAt(t_now + one_second);
   const auto in_1s = later ? instanceCentres(*later, seq.grid, car) : std::map<uint32_t, Eigen::Vector3d>{};
   const Eigen::Isometry3d& T = seq.T_world_present;
   double best_parked = std::numeric_limits<double>::infinity(), best_speed = kMovingMinSpeed;
@@ -57,7 +77,7 @@ void pickCars(const sim::SequenceData& seq, Probes& out) {
     // Displacement over the history: where the instance was at the oldest frame it is in.
     double moved = 0.0, span = 0.0;
     int frames_seen = 0;
-    for (int t = -seq.history; t < 0; ++t) {
+    for (int t = t_now - seq.history; t < t_now; ++t) {
       const sim::FrameData* f = seq.frameAt(t);
       if (!f) continue;
       const auto c = instanceCentres(*f, seq.grid, car);
@@ -94,8 +114,9 @@ void pickCars(const sim::SequenceData& seq, Probes& out) {
         p.world = T * seq.grid.centerOfIndex(idx).cast<double>();
         p.speed_mps = speed;
         p.why = "car instance " + std::to_string(id) + " moved " + std::to_string(moved) + " m in " +
-                std::to_string(span) + " s; this voxel of it is reported as car by the present observation" +
-                (reported_twice.empty() ? "" : " and the one before");
+                std::to_string(span) +
+                " s; this voxel of it is reported as car by the newest observation (t = " +
+                std::to_string(t_now) + ")" + (reported_twice.empty() ? "" : " and the one before");
         out.parked_car = p;
       }
     } else if (speed > best_speed) {
@@ -108,13 +129,14 @@ void pickCars(const sim::SequenceData& seq, Probes& out) {
       if (auto it = in_1s.find(id); it != in_1s.end())
         p.world_in_1s = T * (seq.grid.centerOfIndex(idx).cast<double>() + (it->second - c0));
       p.why = "car instance " + std::to_string(id) + " at " + std::to_string(speed) +
-              " m/s over the history; this voxel of it is reported as car by the present observation";
+              " m/s over the history; this voxel of it is reported as car by the newest observation (t = " +
+              std::to_string(t_now) + ")";
       out.moving_car = p;
     }
   }
   if (!out.parked_car)
-    out.missing.push_back("no parked car (moved < 0.5 m) reported by the present observation");
-  if (!out.moving_car) out.missing.push_back("no car faster than 2 m/s reported by the present observation");
+    out.missing.push_back("no parked car (moved < 0.5 m) reported by the newest observation");
+  if (!out.moving_car) out.missing.push_back("no car faster than 2 m/s reported by the newest observation");
 }
 
 void pickUnobserved(const std::vector<sim::SequenceData>& set, Probes& out) {

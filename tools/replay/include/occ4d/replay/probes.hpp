@@ -1,10 +1,12 @@
 #pragma once
 // Points whose answers a replayed set knows, picked from the data (never hard-coded), for the
-// demo and the tests: after a replay the newest frame is the last sequence's present, so these
-// are asked at t = 0 relative to the newest stamp (and the moving car also 1 s later).
-//  - parked car: a car instance of the last sequence that moves less than 0.3 m over its
-//    history; its voxel that the present and the previous observation both report as car;
-//  - moving car: the fastest car instance (over 2 m/s) that the present observation reports,
+// demo and the tests: after a replay the newest frame is the last sequence's newest observation
+// (its present, or its last future frame in a set imported with --observe-all), so the cars are
+// picked there and asked at t = 0 relative to the newest stamp (the moving car also 1 s later).
+//  - parked car: a car instance of the last sequence that moves less than 0.5 m over the
+//    history before that frame; its voxel that the newest and the previous observation both
+//    report as car;
+//  - moving car: the fastest car instance (over 2 m/s) that the newest observation reports,
 //    with where the voxel's instance is 1 s later in the ground truth (when the set has it);
 //  - unobserved: the cell nearest the ego, 0.5 m above the road or higher, that no observation
 //    of the set observed (its mask) or reported, nor any of its 26 neighbours (so resampling
