@@ -280,7 +280,7 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
       if (missed > prm.max_missed_frames) continue;
       const double gap = fr.stamp - tr.last_t;
       const Eigen::Vector2d& last = tr.last_mean;
-      Eigen::Vector2d v_tr;
+      Eigen::Vector2d v_tr = Eigen::Vector2d::Zero();  // set by trackVelocity when it returns true
       const bool tr_known = trackVelocity(tr, prm.same_centre_tolerance_m, v_tr);
       const double gate = prm.assoc_gate_m * (1.0 + 0.5 * missed);
       for (size_t i = 0; i < n_inst; ++i) {
