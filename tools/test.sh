@@ -55,15 +55,17 @@ cmake -S . -B "$BUILD-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOCC4D_WERROR=ON 
   "-DOCC4D_SANITIZE=address;undefined" "${LAUNCHER[@]}"
 cmake --build "$BUILD-asan" -j"$JOBS" --target "${SAN_TARGETS[@]}"
 stage "unit, integration and robustness tests under ASan + UBSan"
-# Tests of suites not built here show up as *_NOT_BUILT: left out on purpose (see above).
-(cd "$BUILD-asan" && ctest --output-on-failure -j"$JOBS" --timeout 900 -E '_NOT_BUILT')
+# Tests of suites not built here show up as *_NOT_BUILT, and the script-driven tests below need
+# programs or modules this subset does not build: left out on purpose (see above).
+SAN_EXCLUDE='_NOT_BUILT|python_pytest|package_consumer|LearnedPython'
+(cd "$BUILD-asan" && ctest --output-on-failure -j"$JOBS" --timeout 900 -E "$SAN_EXCLUDE")
 
 stage "build with TSan ($BUILD-tsan)"
 cmake -S . -B "$BUILD-tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOCC4D_WERROR=ON \
   -DOCC4D_SANITIZE=thread "${LAUNCHER[@]}"
 cmake --build "$BUILD-tsan" -j"$JOBS" --target "${SAN_TARGETS[@]}"
 stage "concurrency tests under TSan"
-(cd "$BUILD-tsan" && ctest --output-on-failure -j"$JOBS" --timeout 900 -L concurrency -E '_NOT_BUILT')
+(cd "$BUILD-tsan" && ctest --output-on-failure -j"$JOBS" --timeout 900 -L concurrency -E "$SAN_EXCLUDE")
 
 stage "fuzz targets, ${OCC4D_FUZZ_SECONDS:-30} s each ($BUILD-fuzz, clang)"
 cmake -S . -B "$BUILD-fuzz" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOCC4D_FUZZ=ON \

@@ -43,7 +43,8 @@ std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> e
 client::Options options(int domain) {
   client::Options o;
   o.domain_id = domain;
-  o.timeout = 5000ms;
+  // A margin, not a speed claim: under AddressSanitizer a plan took longer than 5 s here.
+  o.timeout = 30000ms;
   return o;
 }
 
