@@ -14,7 +14,7 @@ PACKAGES=(
   python3-torch python3-onnx python3-pytest  # model/learned/: training, ONNX export, its tests
   pybind11-dev python3-dev cloudcompare octomap-tools octovis python3-pil  # python/, export tool checks
   iproute2 openssl
-  clang-14 libclang-rt-14-dev ccache
+  clang-14 libclang-rt-14-dev clang-format clang-tidy ccache
 )
 
 missing=()

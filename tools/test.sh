@@ -27,6 +27,10 @@ if command -v ccache >/dev/null; then
 fi
 stage() { echo "== $(date -u +%H:%M:%S) $*"; }
 
+stage "format (clang-format --dry-run -Werror, .clang-format)"
+# Every C++ file the repository tracks; the fix is `tools/format.sh`.
+git ls-files '*.cpp' '*.hpp' '*.h' | xargs clang-format --dry-run -Werror
+
 stage "build ($BUILD)"
 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOCC4D_WERROR=ON "${LAUNCHER[@]}"
 cmake --build "$BUILD" -j"$JOBS"

@@ -1,11 +1,10 @@
 // occ4d export | render
 
-#include <nlohmann/json.hpp>
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "commands.hpp"
@@ -25,10 +24,11 @@ struct LayerFlags {
 
 void addLayerFlags(CLI::App* cmd, LayerFlags& f, const std::string& all_means) {
   cmd->add_option("--layers", f.layers,
-                  "layer keys k = round(t / layer_dt), comma-separated (e.g. 3,4,5 or -1,0,1), or 'all' = " + all_means +
-                      "; 'occ4d status' lists the keys")
+                  "layer keys k = round(t / layer_dt), comma-separated (e.g. 3,4,5 or -1,0,1), or 'all' = " +
+                      all_means + "; 'occ4d status' lists the keys")
       ->capture_default_str();
-  cmd->add_flag("--relative", f.relative, "--layers count steps after the newest layer (0 = now, 1 = +layer_dt, ...)");
+  cmd->add_flag("--relative", f.relative,
+                "--layers count steps after the newest layer (0 = now, 1 = +layer_dt, ...)");
   cmd->add_option("--call-timeout-s", f.call_timeout_s, "how long to wait for the server's answer (s)")
       ->capture_default_str()
       ->check(CLI::Range(0.1, 3600.0));
@@ -48,7 +48,8 @@ std::vector<int64_t> parseKeys(const std::string& text) {
       used = 0;
     }
     if (used == 0 || used != item.size())
-      throw std::runtime_error("--layers: '" + item + "' is not an integer layer key (give e.g. 3,4,5 or 'all')");
+      throw std::runtime_error("--layers: '" + item +
+                               "' is not an integer layer key (give e.g. 3,4,5 or 'all')");
     keys.push_back(k);
   }
   return keys;
@@ -107,18 +108,23 @@ void registerExportCommands(CLI::App& app, GlobalOptions& g) {
   auto ef = std::make_shared<ExportFlags>();
   auto* exp = app.add_subcommand(
       "export",
-      "export time layers as PCD/PLY (fields x y z label probability flow_x flow_y flow_z t) and OctoMap .bt/.ot. "
+      "export time layers as PCD/PLY (fields x y z label probability flow_x flow_y flow_z t) and OctoMap "
+      ".bt/.ot. "
       "The server writes them under its export_dir (config key; names cannot escape it) and prints the paths "
       "relative to it; --stream --out DIR brings PCD bytes back and writes them here instead.");
   addLayerFlags(exp, ef->layer, "every layer in the map");
-  exp->add_flag("--ego", ef->ego, "points in the newest ego frame (x forward, y left) instead of the world frame");
+  exp->add_flag("--ego", ef->ego,
+                "points in the newest ego frame (x forward, y left) instead of the world frame");
   exp->add_option("--format", ef->formats,
-                  "comma-separated: pcd (= pcd_binary), pcd_ascii, pcd_binary, pcd_binary_compressed, ply (= ply_binary), "
+                  "comma-separated: pcd (= pcd_binary), pcd_ascii, pcd_binary, pcd_binary_compressed, ply (= "
+                  "ply_binary), "
                   "ply_ascii, ply_binary, bt, ot; one file per layer and format")
       ->capture_default_str();
   exp->add_option("--prefix", ef->prefix,
-                  "file name prefix, relative to the export directory; a trailing '/' makes a sub-directory (e.g. run1/)");
-  auto* stream_flag = exp->add_flag("--stream", ef->stream, "send PCD bytes back instead of writing on the server (needs --out)");
+                  "file name prefix, relative to the export directory; a trailing '/' makes a sub-directory "
+                  "(e.g. run1/)");
+  auto* stream_flag = exp->add_flag("--stream", ef->stream,
+                                    "send PCD bytes back instead of writing on the server (needs --out)");
   exp->add_option("--out", ef->out_dir, "with --stream: local directory for the files (created if missing)")
       ->needs(stream_flag);
   exp->callback([&g, ef] {
@@ -155,13 +161,18 @@ void registerExportCommands(CLI::App& app, GlobalOptions& g) {
         const fs::path p = out / streamedName(ef->prefix, l, with_format);
         if (p.has_parent_path()) fs::create_directories(p.parent_path());
         writeBytes(p, l.bytes);
-        files.push_back({{"key", l.key}, {"t", l.t}, {"format", l.format}, {"bytes", l.bytes.size()}, {"path", p.string()}});
+        files.push_back({{"key", l.key},
+                         {"t", l.t},
+                         {"format", l.format},
+                         {"bytes", l.bytes.size()},
+                         {"path", p.string()}});
         paths.push_back(p.string());
       }
       if (g.json) {
         std::cout << nlohmann::json{{"files", files}}.dump(2) << "\n";
       } else {
-        std::cout << "streamed " << layers.size() << " layer file" << (layers.size() == 1 ? "" : "s") << ":\n";
+        std::cout << "streamed " << layers.size() << " layer file" << (layers.size() == 1 ? "" : "s")
+                  << ":\n";
         for (size_t i = 0; i < layers.size(); ++i)
           std::cout << "  " << paths[i] << "  (key " << layers[i].key << ", t = " << layers[i].t << " s, "
                     << layers[i].bytes.size() << " bytes)\n";
@@ -179,7 +190,8 @@ void registerExportCommands(CLI::App& app, GlobalOptions& g) {
   auto rf = std::make_shared<RenderFlags>();
   auto* ren = app.add_subcommand(
       "render",
-      "picture the layers in the newest ego frame (x forward = up): bev = one layer as PNG, strip = layers side by "
+      "picture the layers in the newest ego frame (x forward = up): bev = one layer as PNG, strip = layers "
+      "side by "
       "side as PNG, gif = an animation over the layers. The server renders; the image is written here.");
   addLayerFlags(ren, rf->layer, "the current and future layers (bev: the current one)");
   ren->add_option("--mode", rf->mode, "bev, strip or gif; default: gif when --out ends in .gif, else bev")
@@ -207,10 +219,15 @@ void registerExportCommands(CLI::App& app, GlobalOptions& g) {
       if (out.has_parent_path()) fs::create_directories(out.parent_path());
       writeBytes(out, img.bytes);
       if (g.json)
-        std::cout << nlohmann::json{{"out", rf->out}, {"mode", mode}, {"mime", img.mime}, {"bytes", img.bytes.size()}}.dump(2)
+        std::cout << nlohmann::json{{"out", rf->out},
+                                    {"mode", mode},
+                                    {"mime", img.mime},
+                                    {"bytes", img.bytes.size()}}
+                         .dump(2)
                   << "\n";
       else
-        std::cout << "wrote " << rf->out << " (" << mode << ", " << img.mime << ", " << img.bytes.size() << " bytes)\n";
+        std::cout << "wrote " << rf->out << " (" << mode << ", " << img.mime << ", " << img.bytes.size()
+                  << " bytes)\n";
     });
   });
 }

@@ -1,11 +1,10 @@
 // occ4d plan | check | rollout
 
-#include <nlohmann/json.hpp>
-
 #include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "commands.hpp"
@@ -44,46 +43,64 @@ client::CostWeights parseWeights(const std::string& text) {
   std::string item;
   while (std::getline(ss, item, ',')) {
     const auto eq = item.find('=');
-    if (eq == std::string::npos) throw std::runtime_error("--weights: '" + item + "' must look like term=value");
+    if (eq == std::string::npos)
+      throw std::runtime_error("--weights: '" + item + "' must look like term=value");
     const std::string k = item.substr(0, eq);
     const double v = std::stod(item.substr(eq + 1));
-    if (k == "safety") w.safety = v;
-    else if (k == "headway") w.headway = v;
-    else if (k == "road") w.road = v;
-    else if (k == "volume") w.volume = v;
-    else if (k == "comfort") w.comfort = v;
-    else if (k == "progress") w.progress = v;
-    else throw std::runtime_error("--weights: unknown term '" + k + "' (safety, headway, road, volume, comfort, progress)");
+    if (k == "safety")
+      w.safety = v;
+    else if (k == "headway")
+      w.headway = v;
+    else if (k == "road")
+      w.road = v;
+    else if (k == "volume")
+      w.volume = v;
+    else if (k == "comfort")
+      w.comfort = v;
+    else if (k == "progress")
+      w.progress = v;
+    else
+      throw std::runtime_error("--weights: unknown term '" + k +
+                               "' (safety, headway, road, volume, comfort, progress)");
   }
   return w;
 }
 
 nlohmann::json toJson(const client::EvaluatedTrajectory& e) {
   nlohmann::json j;
-  j["cost"] = {{"safety", e.cost.safety}, {"headway", e.cost.headway}, {"road", e.cost.road}, {"volume", e.cost.volume},
-               {"comfort", e.cost.comfort}, {"progress", e.cost.progress}, {"total", e.cost.total}};
-  j["first_collision_t"] = e.first_collision_t ? nlohmann::json(*e.first_collision_t) : nlohmann::json(nullptr);
+  j["cost"] = {{"safety", e.cost.safety}, {"headway", e.cost.headway}, {"road", e.cost.road},
+               {"volume", e.cost.volume}, {"comfort", e.cost.comfort}, {"progress", e.cost.progress},
+               {"total", e.cost.total}};
+  j["first_collision_t"] =
+      e.first_collision_t ? nlohmann::json(*e.first_collision_t) : nlohmann::json(nullptr);
   j["candidate_index"] = e.candidate_index;
   j["waypoints"] = nlohmann::json::array();
   for (const auto& w : e.waypoints)
-    j["waypoints"].push_back({{"t", w.t}, {"x", w.x}, {"y", w.y}, {"heading", w.heading}, {"speed", w.speed},
-                              {"collision", w.collision}, {"clearance", w.clearance}});
+    j["waypoints"].push_back({{"t", w.t},
+                              {"x", w.x},
+                              {"y", w.y},
+                              {"heading", w.heading},
+                              {"speed", w.speed},
+                              {"collision", w.collision},
+                              {"clearance", w.clearance}});
   return j;
 }
 
 void printTrajectory(const char* label, const client::EvaluatedTrajectory& e, bool waypoints) {
   double min_clear = 1e9;
   for (const auto& w : e.waypoints) min_clear = std::min(min_clear, w.clearance);
-  std::printf("%s total %.2f (safety %.2f, headway %.2f, road %.2f, volume %.2f, comfort %.2f, progress %.2f)", label,
-              e.cost.total, e.cost.safety, e.cost.headway, e.cost.road, e.cost.volume, e.cost.comfort, e.cost.progress);
+  std::printf(
+      "%s total %.2f (safety %.2f, headway %.2f, road %.2f, volume %.2f, comfort %.2f, progress %.2f)", label,
+      e.cost.total, e.cost.safety, e.cost.headway, e.cost.road, e.cost.volume, e.cost.comfort,
+      e.cost.progress);
   if (e.first_collision_t)
     std::printf("  COLLISION at t = %.1f s\n", *e.first_collision_t);
   else
     std::printf("  no collision, min clearance %.2f m\n", e.waypoints.empty() ? 0.0 : min_clear);
   if (!waypoints) return;
   for (const auto& w : e.waypoints)
-    std::printf("    t=%.1f  (%7.2f, %6.2f)  heading %+.3f  v %.1f m/s  clearance %.2f m%s\n", w.t, w.x, w.y, w.heading,
-                w.speed, w.clearance, w.collision ? "  collision" : "");
+    std::printf("    t=%.1f  (%7.2f, %6.2f)  heading %+.3f  v %.1f m/s  clearance %.2f m%s\n", w.t, w.x, w.y,
+                w.heading, w.speed, w.clearance, w.collision ? "  collision" : "");
 }
 
 }  // namespace
@@ -104,7 +121,8 @@ client::CancelToken& interruptToken() {
 
 void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   // ---- plan
-  auto* plan = app.add_subcommand("plan", "the safest of 1800 sampled trajectories over the forecast future layers");
+  auto* plan =
+      app.add_subcommand("plan", "the safest of 1800 sampled trajectories over the forecast future layers");
   auto pf = std::make_shared<PlanFlags>();
   plan->add_option("--command", pf->command, "left, forward, right, or none (all candidates)")
       ->check(CLI::IsMember({"left", "forward", "right", "none"}));
@@ -133,9 +151,10 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
         std::cout << j.dump(2) << "\n";
         return;
       }
-      std::printf("plan from t = %.2f s (ego frame at ego (%.2f, %.2f)), command %s: %u of %u candidates, %.1f ms\n", a.t0,
-                  a.T_world_ego.translation().x(), a.T_world_ego.translation().y(), pf->command.c_str(),
-                  a.candidates_evaluated, a.candidates_sampled, a.plan_ms);
+      std::printf(
+          "plan from t = %.2f s (ego frame at ego (%.2f, %.2f)), command %s: %u of %u candidates, %.1f ms\n",
+          a.t0, a.T_world_ego.translation().x(), a.T_world_ego.translation().y(), pf->command.c_str(),
+          a.candidates_evaluated, a.candidates_sampled, a.plan_ms);
       printTrajectory("best:", a.best, true);
       for (size_t i = 0; i < a.alternatives.size(); ++i)
         printTrajectory(("alt " + std::to_string(i + 1) + ":").c_str(), a.alternatives[i], false);
@@ -146,7 +165,9 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   auto* check = app.add_subcommand("check", "cost and collisions of trajectories from a JSON file");
   auto file = std::make_shared<std::string>();
   auto cf = std::make_shared<PlanFlags>();
-  check->add_option("file", *file, "JSON: [[{\"t\":0.5,\"x\":..,\"y\":..,\"heading\":..}, ...], ...] in the newest ego frame")
+  check
+      ->add_option("file", *file,
+                   "JSON: [[{\"t\":0.5,\"x\":..,\"y\":..,\"heading\":..}, ...], ...] in the newest ego frame")
       ->required()
       ->check(CLI::ExistingFile);
   addEgoFlags(check, *cf);
@@ -182,7 +203,8 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   });
 
   // ---- rollout
-  auto* rollout = app.add_subcommand("rollout", "continuous forecasting and planning: plan, forecast on the plan, plan again");
+  auto* rollout = app.add_subcommand(
+      "rollout", "continuous forecasting and planning: plan, forecast on the plan, plan again");
   auto rf = std::make_shared<PlanFlags>();
   rollout->add_option("--steps", rf->steps, "plan-forecast cycles (0.5 s each)")->check(CLI::Range(1, 20));
   rollout->add_option("--command", rf->command, "left, forward, right, or none")
@@ -197,15 +219,19 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
         nlohmann::json j;
         j["steps"] = nlohmann::json::array();
         for (const auto& s : a.steps)
-          j["steps"].push_back({{"t", s.t}, {"pose", {s.x, s.y, s.yaw}}, {"forecast_voxels", s.forecast_voxels}, {"plan", toJson(s.plan)}});
+          j["steps"].push_back({{"t", s.t},
+                                {"pose", {s.x, s.y, s.yaw}},
+                                {"forecast_voxels", s.forecast_voxels},
+                                {"plan", toJson(s.plan)}});
         j["executed"] = nlohmann::json::array();
-        for (const auto& w : a.executed) j["executed"].push_back({{"t", w.t}, {"x", w.x}, {"y", w.y}, {"heading", w.heading}});
+        for (const auto& w : a.executed)
+          j["executed"].push_back({{"t", w.t}, {"x", w.x}, {"y", w.y}, {"heading", w.heading}});
         std::cout << j.dump(2) << "\n";
         return;
       }
       for (const auto& s : a.steps) {
-        std::printf("step t=%.1f s from (%.2f, %.2f) yaw %+.3f, forecast of %u voxels: ", s.t, s.x, s.y, s.yaw,
-                    s.forecast_voxels);
+        std::printf("step t=%.1f s from (%.2f, %.2f) yaw %+.3f, forecast of %u voxels: ", s.t, s.x, s.y,
+                    s.yaw, s.forecast_voxels);
         printTrajectory("", s.plan, false);
       }
       std::printf("executed:");

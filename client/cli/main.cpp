@@ -1,10 +1,9 @@
 // occ4d: command line client of occ4d-server. Human output by default, --json for scripts.
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
-
 #include <cstdio>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 

@@ -1,9 +1,8 @@
 // occ4d status | query | box | flow
 
-#include <nlohmann/json.hpp>
-
 #include <cstdio>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "commands.hpp"
@@ -58,7 +57,8 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
       while (s.frames_fused < *wait_fused || s.newest_stamp < *wait_stamp - 1e-6) {
         if (std::chrono::steady_clock::now() > deadline)
           throw std::runtime_error("server fused " + std::to_string(s.frames_fused) + " frames up to stamp " +
-                                   std::to_string(s.newest_stamp) + " s; not what --wait-fused/--wait-stamp asked within " +
+                                   std::to_string(s.newest_stamp) +
+                                   " s; not what --wait-fused/--wait-stamp asked within " +
                                    std::to_string(*wait_s) + " s");
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
         s = c.status();
@@ -88,19 +88,24 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
         j["forecast_ms_last"] = s.forecast_ms_last;
         j["rejected"] = s.rejected;
         j["layers"] = nlohmann::json::array();
-        for (const auto& l : s.layers) j["layers"].push_back({{"key", l.key}, {"t", l.t}, {"voxels", l.voxels}, {"coverages", l.coverages}});
+        for (const auto& l : s.layers)
+          j["layers"].push_back(
+              {{"key", l.key}, {"t", l.t}, {"voxels", l.voxels}, {"coverages", l.coverages}});
         std::cout << j.dump(2) << "\n";
         return;
       }
       std::printf("%s, up %.1f s\n", s.version.c_str(), s.uptime_s);
-      std::printf("newest stamp %.2f s, ego at (%.2f, %.2f, %.2f); layers every %.2f s at %.3f m\n", s.newest_stamp,
-                  s.newest_T_world_ego.translation().x(), s.newest_T_world_ego.translation().y(),
-                  s.newest_T_world_ego.translation().z(), s.layer_dt, s.resolution);
-      std::printf("frames fused %llu (last %.2f ms, mean %.2f ms), rejected %llu, observations %llu, queries %llu, "
-                  "cancelled plans %llu queued + %llu running\n",
-                  (unsigned long long)s.frames_fused, s.fuse_ms_last, s.fuse_ms_mean,
-                  (unsigned long long)s.frames_rejected, (unsigned long long)s.observations_received,
-                  (unsigned long long)s.queries_served, (unsigned long long)s.cancelled_queued, (unsigned long long)s.cancelled_running);
+      std::printf("newest stamp %.2f s, ego at (%.2f, %.2f, %.2f); layers every %.2f s at %.3f m\n",
+                  s.newest_stamp, s.newest_T_world_ego.translation().x(),
+                  s.newest_T_world_ego.translation().y(), s.newest_T_world_ego.translation().z(), s.layer_dt,
+                  s.resolution);
+      std::printf(
+          "frames fused %llu (last %.2f ms, mean %.2f ms), rejected %llu, observations %llu, queries %llu, "
+          "cancelled plans %llu queued + %llu running\n",
+          (unsigned long long)s.frames_fused, s.fuse_ms_last, s.fuse_ms_mean,
+          (unsigned long long)s.frames_rejected, (unsigned long long)s.observations_received,
+          (unsigned long long)s.queries_served, (unsigned long long)s.cancelled_queued,
+          (unsigned long long)s.cancelled_running);
       std::printf(
           "requests refused %llu, dropped for a bad client id %llu, failed in a worker %llu, cancels refused "
           "%llu; planning %u queued, %u running\n",
@@ -116,7 +121,8 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
   });
 
   // ---- query
-  auto* query = app.add_subcommand("query", "occupancy at points: occupied (with probability and class), free or unknown");
+  auto* query = app.add_subcommand(
+      "query", "occupancy at points: occupied (with probability and class), free or unknown");
   auto qpoints = std::make_shared<std::vector<double>>();
   auto qtime = std::make_shared<TimeFlags>();
   query->add_option("xyz", *qpoints, "X Y Z [X Y Z ...] (m)")->required()->expected(3, -1);
@@ -133,8 +139,10 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
       if (g.json) {
         nlohmann::json j = nlohmann::json::array();
         for (size_t i = 0; i < pts.size(); ++i)
-          j.push_back({{"point", vec(pts[i])}, {"state", client::stateName(answers[i].state)},
-                       {"probability", answers[i].probability}, {"class", std::string(className(answers[i].cls))},
+          j.push_back({{"point", vec(pts[i])},
+                       {"state", client::stateName(answers[i].state)},
+                       {"probability", answers[i].probability},
+                       {"class", std::string(className(answers[i].cls))},
                        {"class_id", answers[i].cls}});
         std::cout << j.dump(2) << "\n";
         return;
@@ -142,7 +150,8 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
       std::printf("%s\n", timeLabel(*qtime).c_str());
       for (size_t i = 0; i < pts.size(); ++i) {
         const auto& a = answers[i];
-        std::printf("(%8.2f, %8.2f, %6.2f)  %-8s", pts[i].x(), pts[i].y(), pts[i].z(), client::stateName(a.state));
+        std::printf("(%8.2f, %8.2f, %6.2f)  %-8s", pts[i].x(), pts[i].y(), pts[i].z(),
+                    client::stateName(a.state));
         if (a.state != client::State::kUnknown) std::printf("  p=%.2f", a.probability);
         if (a.state == client::State::kOccupied) std::printf("  %s", std::string(className(a.cls)).c_str());
         std::printf("\n");
@@ -170,7 +179,9 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
         j["truncated"] = ans.truncated;
         j["voxels"] = nlohmann::json::array();
         for (const auto& x : ans.voxels)
-          j["voxels"].push_back({{"center", vec(x.center)}, {"probability", x.probability}, {"class_id", x.cls},
+          j["voxels"].push_back({{"center", vec(x.center)},
+                                 {"probability", x.probability},
+                                 {"class_id", x.cls},
                                  {"class", std::string(className(x.cls))}});
         std::cout << j.dump(2) << "\n";
         return;
@@ -179,12 +190,14 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
       for (const auto& x : ans.voxels) ++per_class[x.cls];
       std::printf("%s (abs %.2f): %zu occupied voxels of %.3f m%s\n", timeLabel(*btime).c_str(), ans.t_abs,
                   ans.voxels.size(), ans.voxel_size, ans.truncated ? " (truncated)" : "");
-      for (const auto& [cls, n] : per_class) std::printf("  %-22s %d\n", std::string(className(cls)).c_str(), n);
+      for (const auto& [cls, n] : per_class)
+        std::printf("  %-22s %d\n", std::string(className(cls)).c_str(), n);
     });
   });
 
   // ---- flow
-  auto* flow = app.add_subcommand("flow", "backward flow at points, and where each point's object will be later");
+  auto* flow =
+      app.add_subcommand("flow", "backward flow at points, and where each point's object will be later");
   auto fpoints = std::make_shared<std::vector<double>>();
   auto ftime = std::make_shared<TimeFlags>();
   auto follow = std::make_shared<double>(1.0);
@@ -204,9 +217,14 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
         nlohmann::json j = nlohmann::json::array();
         for (size_t i = 0; i < pts.size(); ++i) {
           const auto& a = answers[i];
-          nlohmann::json e = {{"point", vec(pts[i])}, {"state", client::stateName(a.state)}, {"class_id", a.cls},
-                              {"class", std::string(className(a.cls))}, {"probability", a.probability},
-                              {"flow", vec(a.flow)}, {"velocity", vec(a.velocity)}, {"future_valid", a.future_valid}};
+          nlohmann::json e = {{"point", vec(pts[i])},
+                              {"state", client::stateName(a.state)},
+                              {"class_id", a.cls},
+                              {"class", std::string(className(a.cls))},
+                              {"probability", a.probability},
+                              {"flow", vec(a.flow)},
+                              {"velocity", vec(a.velocity)},
+                              {"future_valid", a.future_valid}};
           if (a.future_valid) e["future_position"] = vec(a.future_position);
           j.push_back(e);
         }
@@ -216,14 +234,15 @@ void registerQueryCommands(CLI::App& app, GlobalOptions& g) {
       std::printf("%s\n", timeLabel(*ftime).c_str());
       for (size_t i = 0; i < pts.size(); ++i) {
         const auto& a = answers[i];
-        std::printf("(%8.2f, %8.2f, %6.2f)  %-8s", pts[i].x(), pts[i].y(), pts[i].z(), client::stateName(a.state));
+        std::printf("(%8.2f, %8.2f, %6.2f)  %-8s", pts[i].x(), pts[i].y(), pts[i].z(),
+                    client::stateName(a.state));
         if (a.state == client::State::kOccupied) {
           std::printf("  %s  flow (%.2f, %.2f, %.2f) m  velocity (%.2f, %.2f) m/s",
-                      std::string(className(a.cls)).c_str(), a.flow.x(), a.flow.y(), a.flow.z(), a.velocity.x(),
-                      a.velocity.y());
+                      std::string(className(a.cls)).c_str(), a.flow.x(), a.flow.y(), a.flow.z(),
+                      a.velocity.x(), a.velocity.y());
           if (a.future_valid && *follow > 0)
-            std::printf("\n    in %.1f s: at (%.2f, %.2f, %.2f)", *follow, a.future_position.x(), a.future_position.y(),
-                        a.future_position.z());
+            std::printf("\n    in %.1f s: at (%.2f, %.2f, %.2f)", *follow, a.future_position.x(),
+                        a.future_position.y(), a.future_position.z());
         }
         std::printf("\n");
       }

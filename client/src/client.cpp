@@ -12,9 +12,12 @@ namespace occ4d::client {
 
 const char* stateName(State s) {
   switch (s) {
-    case State::kUnknown: return "unknown";
-    case State::kFree: return "free";
-    case State::kOccupied: return "occupied";
+    case State::kUnknown:
+      return "unknown";
+    case State::kFree:
+      return "free";
+    case State::kOccupied:
+      return "occupied";
   }
   return "invalid";
 }
@@ -38,9 +41,12 @@ struct Reply {
 /// CancelReply.outcome in words (proto/occ4d_plan.idl).
 std::string cancelOutcomeText(int8_t outcome) {
   switch (outcome) {
-    case 0: return "the server dropped it before it ran";
-    case 1: return "the server stops it (it was running)";
-    case 2: return "the server had no such request waiting (already answered, or not yet received)";
+    case 0:
+      return "the server dropped it before it ran";
+    case 1:
+      return "the server stops it (it was running)";
+    case 2:
+      return "the server had no such request waiting (already answered, or not yet received)";
     case 3:
       return "the server refused the cancel (it came from another participant than the request)";
   }
@@ -56,7 +62,8 @@ PlanWaypoint waypoint(const occ4d_msgs_PlanWaypoint& w) {
 EvaluatedTrajectory evaluated(const occ4d_msgs_EvaluatedTrajectory& m) {
   EvaluatedTrajectory e;
   for (uint32_t i = 0; i < m.waypoints._length; ++i) e.waypoints.push_back(waypoint(m.waypoints._buffer[i]));
-  e.cost = {m.cost.safety, m.cost.headway, m.cost.road, m.cost.volume, m.cost.comfort, m.cost.progress, m.cost.total};
+  e.cost = {m.cost.safety,  m.cost.headway,  m.cost.road, m.cost.volume,
+            m.cost.comfort, m.cost.progress, m.cost.total};
   if (m.first_collision_t >= 0) e.first_collision_t = m.first_collision_t;
   e.candidate_index = m.candidate_index;
   return e;
@@ -81,20 +88,21 @@ struct Client::Impl {
                                &occ4d_msgs_OccupancyReply_desc, transport::kOccupancyReplyTopic);
     box = domain.channel(&occ4d_msgs_BoxRequest_desc, transport::kBoxRequestTopic, &occ4d_msgs_BoxReply_desc,
                          transport::kBoxReplyTopic);
-    flow = domain.channel(&occ4d_msgs_FlowRequest_desc, transport::kFlowRequestTopic, &occ4d_msgs_FlowReply_desc,
-                          transport::kFlowReplyTopic);
+    flow = domain.channel(&occ4d_msgs_FlowRequest_desc, transport::kFlowRequestTopic,
+                          &occ4d_msgs_FlowReply_desc, transport::kFlowReplyTopic);
     status = domain.channel(&occ4d_msgs_StatusRequest_desc, transport::kStatusRequestTopic,
                             &occ4d_msgs_StatusReply_desc, transport::kStatusReplyTopic);
-    plan = domain.channel(&occ4d_msgs_PlanRequest_desc, transport::kPlanRequestTopic, &occ4d_msgs_PlanReply_desc,
-                          transport::kPlanReplyTopic);
-    check = domain.channel(&occ4d_msgs_CheckRequest_desc, transport::kCheckRequestTopic, &occ4d_msgs_CheckReply_desc,
-                           transport::kCheckReplyTopic);
+    plan = domain.channel(&occ4d_msgs_PlanRequest_desc, transport::kPlanRequestTopic,
+                          &occ4d_msgs_PlanReply_desc, transport::kPlanReplyTopic);
+    check = domain.channel(&occ4d_msgs_CheckRequest_desc, transport::kCheckRequestTopic,
+                           &occ4d_msgs_CheckReply_desc, transport::kCheckReplyTopic);
     rollout = domain.channel(&occ4d_msgs_RolloutRequest_desc, transport::kRolloutRequestTopic,
                              &occ4d_msgs_RolloutReply_desc, transport::kRolloutReplyTopic);
-    cancel = domain.channel(&occ4d_msgs_CancelRequest_desc, transport::kCancelRequestTopic, &occ4d_msgs_CancelReply_desc,
-                            transport::kCancelReplyTopic);
+    cancel = domain.channel(&occ4d_msgs_CancelRequest_desc, transport::kCancelRequestTopic,
+                            &occ4d_msgs_CancelReply_desc, transport::kCancelReplyTopic);
     guard = dds_create_guardcondition(domain.participant);
-    detail::requireServer({&occupancy, &box, &flow, &status, &plan, &check, &rollout, &cancel}, options, "occ4d-server");
+    detail::requireServer({&occupancy, &box, &flow, &status, &plan, &check, &rollout, &cancel}, options,
+                          "occ4d-server");
     book.setServerWait(options.timeout, options.domain_id);
     receiver = std::thread([this] { receive(); });
   }
@@ -174,7 +182,8 @@ struct Client::Impl {
         s.planning_queued = m.planning_queued;
         s.planning_running = m.planning_running;
         for (uint32_t i = 0; i < m.rejected._length; ++i)
-          s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] = m.rejected._buffer[i].count;
+          s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] =
+              m.rejected._buffer[i].count;
         for (uint32_t i = 0; i < m.layers._length; ++i) {
           const auto& l = m.layers._buffer[i];
           s.layers.push_back({l.key, l.t, l.voxels, l.coverages});
@@ -271,7 +280,8 @@ Status Client::status() {
   return std::move(r.status_payload);
 }
 
-std::vector<OccupancyAnswer> Client::occupancy(const std::vector<Eigen::Vector3d>& points, const QueryTime& when) {
+std::vector<OccupancyAnswer> Client::occupancy(const std::vector<Eigen::Vector3d>& points,
+                                               const QueryTime& when) {
   occ4d_msgs_OccupancyRequest req{};
   std::vector<occ4d_msgs_Vec3> pts = toMsg(points);
   req.time = toMsg(when);
@@ -281,8 +291,8 @@ std::vector<OccupancyAnswer> Client::occupancy(const std::vector<Eigen::Vector3d
   return std::move(r.occupancy);
 }
 
-BoxAnswer Client::box(const Eigen::Vector3d& min_corner, const Eigen::Vector3d& max_corner, const QueryTime& when,
-                      uint32_t max_voxels) {
+BoxAnswer Client::box(const Eigen::Vector3d& min_corner, const Eigen::Vector3d& max_corner,
+                      const QueryTime& when, uint32_t max_voxels) {
   occ4d_msgs_BoxRequest req{};
   req.time = toMsg(when);
   req.min_corner = {min_corner.x(), min_corner.y(), min_corner.z()};
@@ -330,7 +340,8 @@ std::vector<EvaluatedTrajectory> Client::check(const std::vector<std::vector<Pla
   std::vector<std::vector<occ4d_msgs_PlanWaypoint>> storage(trajectories.size());
   std::vector<occ4d_msgs_TrajectoryInput> inputs(trajectories.size());
   for (size_t i = 0; i < trajectories.size(); ++i) {
-    for (const auto& w : trajectories[i]) storage[i].push_back({w.t, w.x, w.y, w.heading, w.speed, false, 0.0});
+    for (const auto& w : trajectories[i])
+      storage[i].push_back({w.t, w.x, w.y, w.heading, w.speed, false, 0.0});
     inputs[i].waypoints._buffer = storage[i].data();
     inputs[i].waypoints._length = inputs[i].waypoints._maximum = uint32_t(storage[i].size());
   }
@@ -340,8 +351,8 @@ std::vector<EvaluatedTrajectory> Client::check(const std::vector<std::vector<Pla
   return std::move(r.check);
 }
 
-RolloutAnswer Client::rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps,
-                              const CancelToken* cancel) {
+RolloutAnswer Client::rollout(const EgoInput& ego, PlanCommand command, uint32_t steps,
+                              uint32_t horizon_steps, const CancelToken* cancel) {
   occ4d_msgs_RolloutRequest req{};
   req.ego = toMsg(ego);
   req.command = int8_t(command);

@@ -63,12 +63,14 @@ class Domain {
 
   dds_entity_t topic(const dds_topic_descriptor_t* desc, const char* name) {
     const dds_entity_t t = dds_create_topic(participant, desc, name, nullptr, nullptr);
-    if (t < 0) throw Error(Error::Kind::kServer, std::string("cannot create topic ") + name + ": " + dds_strretcode(t));
+    if (t < 0)
+      throw Error(Error::Kind::kServer,
+                  std::string("cannot create topic ") + name + ": " + dds_strretcode(t));
     return t;
   }
 
-  Channel channel(const dds_topic_descriptor_t* req_desc, const char* req_name, const dds_topic_descriptor_t* rep_desc,
-                  const char* rep_name) {
+  Channel channel(const dds_topic_descriptor_t* req_desc, const char* req_name,
+                  const dds_topic_descriptor_t* rep_desc, const char* rep_name) {
     Channel c;
     dds_qos_t* wq = transport::makeQos(transport::Stream::kRequests);
     c.request_writer = dds_create_writer(participant, topic(req_desc, req_name), wq, nullptr);
@@ -93,7 +95,8 @@ inline bool waitForMatch(dds_entity_t writer, std::chrono::milliseconds timeout)
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   for (;;) {
     dds_publication_matched_status_t st;
-    if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0) return true;
+    if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0)
+      return true;
     if (std::chrono::steady_clock::now() >= deadline) return false;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
@@ -102,8 +105,10 @@ inline bool waitForMatch(dds_entity_t writer, std::chrono::milliseconds timeout)
 /// Throws Error(kNoServer) unless every channel's request writer is matched by a server within
 /// options.connect_timeout (or timeout); `what` names the server ("occ4d-server", "occ4d-server
 /// with export support").
-inline void requireServer(std::initializer_list<const Channel*> channels, const Options& options, const char* what) {
-  const std::chrono::milliseconds budget = options.connect_timeout.count() > 0 ? options.connect_timeout : options.timeout;
+inline void requireServer(std::initializer_list<const Channel*> channels, const Options& options,
+                          const char* what) {
+  const std::chrono::milliseconds budget =
+      options.connect_timeout.count() > 0 ? options.connect_timeout : options.timeout;
   for (const Channel* c : channels)
     if (!waitForMatch(c->request_writer, budget))
       throw Error(Error::Kind::kNoServer, std::string("no ") + what + " answered on DDS domain " +
@@ -277,19 +282,24 @@ class ReplyBook {
     return checked(std::move(d), what);
   }
 
-  static Error timedOut(uint64_t seq, const char* what, std::chrono::milliseconds timeout, const std::string& more) {
+  static Error timedOut(uint64_t seq, const char* what, std::chrono::milliseconds timeout,
+                        const std::string& more) {
     return Error(Error::Kind::kTimeout, std::string("no ") + what + " reply from occ4d-server within " +
-                                            std::to_string(timeout.count()) + " ms (request " + std::to_string(seq) +
-                                            ")" + more);
+                                            std::to_string(timeout.count()) + " ms (request " +
+                                            std::to_string(seq) + ")" + more);
   }
 
   /// `d` if the server answered it, else the Error its status means.
   static Data checked(Data d, const char* what) {
     switch (d.status) {
-      case 0: return d;
-      case 1: throw Error(Error::Kind::kBadRequest, std::string(what) + " request refused: " + d.error);
-      case 4: throw Error(Error::Kind::kCancelled, std::string(what) + " request " + d.error);
-      default: throw Error(Error::Kind::kServer, std::string(what) + " request failed: " + d.error);
+      case 0:
+        return d;
+      case 1:
+        throw Error(Error::Kind::kBadRequest, std::string(what) + " request refused: " + d.error);
+      case 4:
+        throw Error(Error::Kind::kCancelled, std::string(what) + " request " + d.error);
+      default:
+        throw Error(Error::Kind::kServer, std::string(what) + " request failed: " + d.error);
     }
   }
 
@@ -303,7 +313,8 @@ class ReplyBook {
     uint64_t participant = 0;
     if (auto w = writer_participant_.find(publication); w != writer_participant_.end()) {
       participant = w->second;
-    } else if (dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(c.reply_reader, publication)) {
+    } else if (dds_builtintopic_endpoint_t* ep =
+                   dds_get_matched_publication_data(c.reply_reader, publication)) {
       participant = ep->participant_instance_handle;
       dds_builtintopic_free_endpoint(ep);
     }

@@ -1,9 +1,8 @@
-#include "occ4d/client/export.hpp"
-
 #include <atomic>
 #include <thread>
 
 #include "dds_util.hpp"
+#include "occ4d/client/export.hpp"
 #include "occ4d/transport/export_topics.hpp"
 #include "occ4d/transport/participant.hpp"
 #include "occ4d_export.h"

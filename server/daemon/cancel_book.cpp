@@ -4,9 +4,12 @@ namespace occ4d::server {
 
 const char* cancelOutcomeName(CancelOutcome o) {
   switch (o) {
-    case CancelOutcome::kDropped: return "dropped before it ran";
-    case CancelOutcome::kStopping: return "stopping while it runs";
-    case CancelOutcome::kNotFound: return "not found (already answered, or not received yet)";
+    case CancelOutcome::kDropped:
+      return "dropped before it ran";
+    case CancelOutcome::kStopping:
+      return "stopping while it runs";
+    case CancelOutcome::kNotFound:
+      return "not found (already answered, or not received yet)";
     case CancelOutcome::kRefused:
       return "refused (the request came from another participant)";
   }

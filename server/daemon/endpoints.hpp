@@ -30,7 +30,8 @@ inline occ4d_msgs_ReplyHeader replyHeader(const RequestMeta& meta, int32_t statu
   h.nonce = meta.nonce;
   h.status = status;
   h.error = const_cast<char*>(error.c_str());
-  h.server_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - meta.received).count();
+  h.server_time_us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - meta.received).count();
   return h;
 }
 

@@ -40,8 +40,8 @@ struct TrajectoryMsg {
       waypoints.push_back({w.t, w.p_ego.x(), w.p_ego.y(), w.heading, w.speed, col, clr});
     }
     setSeq(msg.waypoints, waypoints);
-    msg.cost = {e.cost.safety, e.cost.headway, e.cost.road, e.cost.volume, e.cost.comfort, e.cost.progress,
-                e.cost.total()};
+    msg.cost = {e.cost.safety,  e.cost.headway,  e.cost.road,   e.cost.volume,
+                e.cost.comfort, e.cost.progress, e.cost.total()};
     msg.first_collision_t = e.first_collision_t ? *e.first_collision_t : -1.0;
     msg.candidate_index = e.candidate_index;
   }
@@ -95,7 +95,8 @@ std::optional<planner::PlanningScene> sceneFromMap(TimeLayeredMap& map, uint32_t
     layer.t = j * dt;
     layer.voxel_xy = float(cloud.resolution);
     layer.voxels.reserve(cloud.points.size());
-    for (const auto& p : cloud.points) layer.voxels.push_back({Eigen::Vector3f(p.x, p.y, p.z), p.label, p.probability});
+    for (const auto& p : cloud.points)
+      layer.voxels.push_back({Eigen::Vector3f(p.x, p.y, p.z), p.label, p.probability});
   }
   return planner::planningSceneFromLayers(planner::PlannerParams{}.grid, layers);
 }
@@ -127,7 +128,8 @@ class CostMapCache {
     if (!maps) return nullptr;
     auto shared = std::make_shared<const planner::CostMaps>(std::move(*maps));
     // Entries of older versions are never asked for again.
-    entries_.erase(std::remove_if(entries_.begin(), entries_.end(), [&](const Entry& e) { return e.version != version; }),
+    entries_.erase(std::remove_if(entries_.begin(), entries_.end(),
+                                  [&](const Entry& e) { return e.version != version; }),
                    entries_.end());
     if (entries_.size() >= kMaxEntries) entries_.erase(entries_.begin());
     entries_.push_back({version, steps, ego.length, ego.width, shared});
@@ -244,7 +246,8 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            const int32_t status = finishedStatus(server, meta, error);
            reply.t0 = server.map().newestStamp();
            reply.T_world_ego = transport::toMsg(server.map().newestPose());
-           reply.plan_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+           reply.plan_ms =
+               std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
            server.stats().plan_ms.add(reply.plan_ms);
            reply.header = replyHeader(meta, status, error);
            server.reply(*plan_ep, meta, &reply);
@@ -348,7 +351,8 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                // The executed steps so far, as (dx, dy) in the ego frame of the step before: with the
                // plan's own next steps this is the action condition of the next forecast (eq. 3-4).
                std::vector<Eigen::Vector2d> executed_steps;
-               auto forecast_scene = [&](const planner::RolloutAction* a, std::string* err) -> std::optional<planner::PlanningScene> {
+               auto forecast_scene = [&](const planner::RolloutAction* a,
+                                         std::string* err) -> std::optional<planner::PlanningScene> {
                  // A cancelled rollout stops here, before its next forecast.
                  if (meta.control->cancelled()) {
                    *err = kCancelledWhileRunning;
@@ -368,7 +372,8 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                  }
                  forecast::ForecastResult fr;
                  const forecast::Horizon h{uint32_t(done + horizon), dt};
-                 const auto st = forecaster->forecaster().forecast(history, action, h, history.back().grid, fr);
+                 const auto st =
+                     forecaster->forecaster().forecast(history, action, h, history.back().grid, fr);
                  if (!st.ok()) {
                    *err = "forecaster: " + st.message;
                    return std::nullopt;
@@ -392,8 +397,9 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                  planner::PlanRequest pr;
                  pr.ego = {speedOf(ego, server.map()), ego.curvature};
                  pr.command = commandOf(command);
-                 result = planner.rollout(*initial, pr, int(steps),
-                                          [&](const planner::RolloutAction& a, std::string* e) { return forecast_scene(&a, e); });
+                 result = planner.rollout(
+                     *initial, pr, int(steps),
+                     [&](const planner::RolloutAction& a, std::string* e) { return forecast_scene(&a, e); });
                  if (!result.ok) error = result.error;
                }
              } catch (const std::exception& e) {

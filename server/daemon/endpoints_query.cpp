@@ -13,7 +13,8 @@ namespace occ4d::server {
 
 namespace {
 
-std::vector<Eigen::Vector3d> toWorld(const std::vector<Eigen::Vector3d>& pts, bool in_ego, const Eigen::Isometry3d& T_world_ego) {
+std::vector<Eigen::Vector3d> toWorld(const std::vector<Eigen::Vector3d>& pts, bool in_ego,
+                                     const Eigen::Isometry3d& T_world_ego) {
   if (!in_ego) return pts;
   std::vector<Eigen::Vector3d> out;
   out.reserve(pts.size());
@@ -63,35 +64,36 @@ void registerQueryEndpoints(Occ4dServer& server) {
 
   // ---- box
   auto box_ep = std::make_shared<size_t>(0);
-  *box_ep = server.addEndpoint(
-      {transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic,
-       &occ4d_msgs_BoxReply_desc,
-       [&server, box_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
-         const auto& req = *static_cast<const occ4d_msgs_BoxRequest*>(sample);
-         BoxQuery q;
-         const RequestVerdict v = decodeBox(req, server.config().requests, &q);
-         return [&server, box_ep, meta, error = v.error, lo = q.lo, hi = q.hi, when = q.when,
-                 max_voxels = q.max_voxels]() {
-           occ4d_msgs_BoxReply reply{};
-           std::vector<occ4d_msgs_BoxVoxel> voxels;
-           const double t_abs = server.absoluteTime(when.t, when.relative);
-           bool truncated = false;
-           if (error.empty()) {
-             for (const auto& v : server.map().box(Eigen::AlignedBox3d(lo, hi), t_abs, max_voxels, &truncated))
-               voxels.push_back({vec(v.center_world), v.probability, v.cls});
-           } else {
-             ++server.stats().bad_requests;
-           }
-           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
-           reply.t_abs = t_abs;
-           reply.voxel_size = server.config().map.resolution;
-           reply.truncated = truncated;
-           setSeq(reply.voxels, voxels);
-           server.reply(*box_ep, meta, &reply);
-           ++server.stats().queries_served;
-           server.stats().query_ms.add(elapsedMs(meta));
-         };
-       }});
+  *box_ep =
+      server.addEndpoint({transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic,
+                          &occ4d_msgs_BoxReply_desc,
+                          [&server, box_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
+                            const auto& req = *static_cast<const occ4d_msgs_BoxRequest*>(sample);
+                            BoxQuery q;
+                            const RequestVerdict v = decodeBox(req, server.config().requests, &q);
+                            return [&server, box_ep, meta, error = v.error, lo = q.lo, hi = q.hi,
+                                    when = q.when, max_voxels = q.max_voxels]() {
+                              occ4d_msgs_BoxReply reply{};
+                              std::vector<occ4d_msgs_BoxVoxel> voxels;
+                              const double t_abs = server.absoluteTime(when.t, when.relative);
+                              bool truncated = false;
+                              if (error.empty()) {
+                                for (const auto& v : server.map().box(Eigen::AlignedBox3d(lo, hi), t_abs,
+                                                                      max_voxels, &truncated))
+                                  voxels.push_back({vec(v.center_world), v.probability, v.cls});
+                              } else {
+                                ++server.stats().bad_requests;
+                              }
+                              reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+                              reply.t_abs = t_abs;
+                              reply.voxel_size = server.config().map.resolution;
+                              reply.truncated = truncated;
+                              setSeq(reply.voxels, voxels);
+                              server.reply(*box_ep, meta, &reply);
+                              ++server.stats().queries_served;
+                              server.stats().query_ms.add(elapsedMs(meta));
+                            };
+                          }});
 
   // ---- flow
   auto flow_ep = std::make_shared<size_t>(0);
@@ -108,8 +110,8 @@ void registerQueryEndpoints(Occ4dServer& server) {
            std::vector<occ4d_msgs_FlowResult> results;
            const double t_abs = server.absoluteTime(when.t, when.relative);
            if (error.empty()) {
-             for (const auto& a :
-                  server.map().flow(toWorld(points, when.points_in_ego, server.map().newestPose()), t_abs, follow_dt)) {
+             for (const auto& a : server.map().flow(
+                      toWorld(points, when.points_in_ego, server.map().newestPose()), t_abs, follow_dt)) {
                occ4d_msgs_FlowResult r{};
                r.state = uint8_t(a.at.state);
                r.cls = a.at.cls;

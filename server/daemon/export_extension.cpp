@@ -102,10 +102,13 @@ bool resolveLayers(Occ4dServer& server, const LayerSelection& sel, bool current_
     const int64_t key = sel.relative ? newest + k : k;
     auto it = by_key.find(key);
     if (it == by_key.end()) {
-      *error = "layer key " + std::to_string(key) + (sel.relative ? " (newest " + std::to_string(newest) + " + " + std::to_string(k) + ")" : "") +
-               " is not in the map; its layers are " + keyList(layers) +
-               (sel.relative ? " (relative keys count steps after the newest layer " + std::to_string(newest) + ")" : "") +
-               "; 'occ4d status' lists them";
+      *error =
+          "layer key " + std::to_string(key) +
+          (sel.relative ? " (newest " + std::to_string(newest) + " + " + std::to_string(k) + ")" : "") +
+          " is not in the map; its layers are " + keyList(layers) +
+          (sel.relative ? " (relative keys count steps after the newest layer " + std::to_string(newest) + ")"
+                        : "") +
+          "; 'occ4d status' lists them";
       return false;
     }
     if (seen.insert(key).second) out->push_back(it->second);
@@ -119,10 +122,14 @@ std::string formatNames() {
 
 std::optional<exporter::PcdEncoding> pcdEncoding(exporter::ExportFormat f) {
   switch (f) {
-    case exporter::ExportFormat::kPcdAscii: return exporter::PcdEncoding::kAscii;
-    case exporter::ExportFormat::kPcdBinary: return exporter::PcdEncoding::kBinary;
-    case exporter::ExportFormat::kPcdBinaryCompressed: return exporter::PcdEncoding::kBinaryCompressed;
-    default: return std::nullopt;
+    case exporter::ExportFormat::kPcdAscii:
+      return exporter::PcdEncoding::kAscii;
+    case exporter::ExportFormat::kPcdBinary:
+      return exporter::PcdEncoding::kBinary;
+    case exporter::ExportFormat::kPcdBinaryCompressed:
+      return exporter::PcdEncoding::kBinaryCompressed;
+    default:
+      return std::nullopt;
   }
 }
 
@@ -181,7 +188,8 @@ void answerExport(Occ4dServer& server, size_t endpoint, const ExportJob& job) {
         break;
       }
       if (job.stream && !pcdEncoding(*f)) {
-        error = "stream mode sends PCD only; format '" + name + "' cannot be streamed (use pcd, pcd_ascii, "
+        error = "stream mode sends PCD only; format '" + name +
+                "' cannot be streamed (use pcd, pcd_ascii, "
                 "pcd_binary or pcd_binary_compressed, or export to files without stream)";
         status = kBadRequest;
         break;
@@ -318,7 +326,8 @@ void answerRender(Occ4dServer& server, size_t endpoint, const RenderJob& job) {
   render::RenderOptions opt;
   if (job.range_m > 0) opt.range_m = job.range_m;
   if (job.px_per_m > 0) opt.px_per_m = job.px_per_m;
-  if (status == kOk && (!std::isfinite(job.range_m) || !std::isfinite(job.px_per_m) || job.range_m < 0 || job.px_per_m < 0)) {
+  if (status == kOk &&
+      (!std::isfinite(job.range_m) || !std::isfinite(job.px_per_m) || job.range_m < 0 || job.px_per_m < 0)) {
     error = "range_m and px_per_m must be finite and >= 0 (0 = default)";
     status = kBadRequest;
   }
@@ -347,7 +356,8 @@ void answerRender(Occ4dServer& server, size_t endpoint, const RenderJob& job) {
     std::vector<exporter::LayerCloud> clouds;
     for (const auto& l : layers) clouds.push_back(server.map().layerCloud(l.key, true, 0.0f));
     if (mode == "bev" || mode == "strip") {
-      const cv::Mat img = mode == "bev" ? render::renderBev(clouds[0], opt, &error) : render::renderStrip(clouds, {opt}, &error);
+      const cv::Mat img = mode == "bev" ? render::renderBev(clouds[0], opt, &error)
+                                        : render::renderStrip(clouds, {opt}, &error);
       if (img.empty()) {
         status = kServerError;
       } else {
@@ -444,7 +454,8 @@ void registerExportEndpoints(Occ4dServer& server) {
 std::string utcStamp() {
   const auto now = std::chrono::system_clock::now();
   const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const int ms = int(std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000);
+  const int ms =
+      int(std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000);
   std::tm tm{};
   gmtime_r(&t, &tm);
   char buf[32];
@@ -464,7 +475,8 @@ class AutoExport : public ServerExtension {
 
   void start() override {
     next_ = std::chrono::steady_clock::now() + period_;
-    spdlog::info("auto-export every {} s to {}/auto/", server_.config().auto_export_period_s, server_.config().export_dir);
+    spdlog::info("auto-export every {} s to {}/auto/", server_.config().auto_export_period_s,
+                 server_.config().export_dir);
   }
 
   void tick() override {
@@ -494,7 +506,8 @@ class AutoExport : public ServerExtension {
     const auto summaries = server_.map().layers();
     if (summaries.empty()) return;
     std::vector<exporter::KeyedLayer> layers;
-    for (const auto& l : summaries) layers.push_back({l.key, l.t, server_.map().layerCloud(l.key, false, 0.0f)});
+    for (const auto& l : summaries)
+      layers.push_back({l.key, l.t, server_.map().layerCloud(l.key, false, 0.0f)});
     std::string error;
     if (!exportRoot(server_.config().export_dir, &error)) {
       spdlog::warn("auto-export: {}", error);
@@ -502,14 +515,15 @@ class AutoExport : public ServerExtension {
     }
     std::vector<std::string> written;
     const std::string prefix = "auto/" + utcStamp() + "/";
-    if (!exporter::exportLayers(server_.config().export_dir, prefix, layers, {exporter::ExportFormat::kPcdBinary},
-                                &written, &error)) {
+    if (!exporter::exportLayers(server_.config().export_dir, prefix, layers,
+                                {exporter::ExportFormat::kPcdBinary}, &written, &error)) {
       spdlog::warn("auto-export to {}: {}", prefix, error);
       return;
     }
     const int removed = exporter::pruneOldExports(server_.config().export_dir, "auto", 10, &error);
     if (removed < 0) spdlog::warn("auto-export retention: {}", error);
-    spdlog::debug("auto-export: {} files under {}{}", written.size(), server_.config().export_dir, "/" + prefix);
+    spdlog::debug("auto-export: {} files under {}{}", written.size(), server_.config().export_dir,
+                  "/" + prefix);
   }
 
   Occ4dServer& server_;
@@ -536,9 +550,10 @@ class DashboardExtension : public ServerExtension {
   void start() override {
     const ServerConfig& c = server_.config();
     if (!dashboard::isLoopbackAddress(c.dashboard_bind))
-      spdlog::warn("dashboard bound to {} (not loopback): the page has no authentication and shows the map to "
-                   "anyone who can reach port {}",
-                   c.dashboard_bind, c.dashboard_port);
+      spdlog::warn(
+          "dashboard bound to {} (not loopback): the page has no authentication and shows the map to "
+          "anyone who can reach port {}",
+          c.dashboard_bind, c.dashboard_port);
     std::string error;
     if (!dashboard_.start(&error)) {
       spdlog::error("dashboard on {}:{} not started: {}", c.dashboard_bind, c.dashboard_port, error);
@@ -577,7 +592,8 @@ class DashboardExtension : public ServerExtension {
     for (const auto& l : layers) {
       // Occupied voxels, what the layer's PCD holds: LayerSummary::voxels counts stored leaves,
       // which include voxels a later forecast freed (issue 14). Past layers are counted once.
-      if (!occupied_.count(l.key)) occupied_[l.key] = server_.map().layerCloud(l.key, false, 0.0f).points.size();
+      if (!occupied_.count(l.key))
+        occupied_[l.key] = server_.map().layerCloud(l.key, false, 0.0f).points.size();
       dashboard::LayerInfo info{l.key, l.t, occupied_[l.key]};
       if (!server_.map().empty() && l.key >= newest) {
         shown.insert(l.key);

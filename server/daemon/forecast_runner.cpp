@@ -13,7 +13,9 @@ ForecastRunner::ForecastRunner(Occ4dServer& server, std::unique_ptr<forecast::Fo
 
 ForecastRunner::~ForecastRunner() { stop(); }
 
-void ForecastRunner::start() { thread_ = std::thread([this] { run(); }); }
+void ForecastRunner::start() {
+  thread_ = std::thread([this] { run(); });
+}
 
 void ForecastRunner::stop() {
   {
@@ -47,8 +49,9 @@ void ForecastRunner::onObservation(const std::string& source, uint64_t seq, Obse
     auto& h = history_[source];
     if (!h.empty() && frame.stamp <= h.back().stamp) {
       // Out of order or repeated: a forecaster needs strictly increasing stamps; start over.
-      spdlog::warn("observation {} of '{}' at {:.3f} s is not newer than the last one ({:.3f} s); history restarted",
-                   seq, printableId(source), frame.stamp, h.back().stamp);
+      spdlog::warn(
+          "observation {} of '{}' at {:.3f} s is not newer than the last one ({:.3f} s); history restarted",
+          seq, printableId(source), frame.stamp, h.back().stamp);
       h.clear();
     }
     h.push_back(std::move(frame));
@@ -90,10 +93,11 @@ void ForecastRunner::run() {
       const auto t0 = std::chrono::steady_clock::now();
       const forecast::Status st =
           forecaster_->forecast(history, ActionCondition{}, horizon, history.back().grid, result);
-      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      const double ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       if (!st.ok()) {
-        spdlog::warn("forecaster '{}' refused the history of '{}': {}", forecaster_->name(), printableId(source),
-                     st.message);
+        spdlog::warn("forecaster '{}' refused the history of '{}': {}", forecaster_->name(),
+                     printableId(source), st.message);
         continue;
       }
       server_.stats().forecast_ms.add(ms);

@@ -1,11 +1,10 @@
 // occ4d-server: fuses forecast frames into OctoMap time layers and answers occupancy, flow and
 // planning requests over Cyclone DDS. Stops cleanly on SIGINT / SIGTERM.
 
-#include <CLI/CLI.hpp>
+#include <malloc.h>
 #include <spdlog/spdlog.h>
 
-#include <malloc.h>
-
+#include <CLI/CLI.hpp>
 #include <csignal>
 #include <iostream>
 
@@ -17,8 +16,9 @@
 
 int main(int argc, char** argv) {
   using namespace occ4d::server;
-  CLI::App app{"occ4d-server: 4D occupancy forecasts in OctoMap time layers, queried over Cyclone DDS.\n"
-               "Every config key can be set in YAML (--config) and overridden with --set key=value."};
+  CLI::App app{
+      "occ4d-server: 4D occupancy forecasts in OctoMap time layers, queried over Cyclone DDS.\n"
+      "Every config key can be set in YAML (--config) and overridden with --set key=value."};
   std::string config_path, log_level;
   std::vector<std::string> overrides;
   int domain = -1;
@@ -28,7 +28,8 @@ int main(int argc, char** argv) {
   app.add_option("-s,--set", overrides, "override a config key, e.g. --set map.resolution=0.5 (repeatable)");
   app.add_option("-l,--log-level", log_level, "trace, debug, info, warn or error (overrides log_level)");
   app.add_flag("--print-config", print_config, "print the effective config as YAML and exit");
-  app.add_flag("--config-reference", config_reference, "print every config key with its default (Markdown) and exit");
+  app.add_flag("--config-reference", config_reference,
+               "print every config key with its default (Markdown) and exit");
   app.set_version_flag("--version", "occ4d-server " OCC4D_VERSION);
   CLI11_PARSE(app, argc, argv);
 
@@ -71,7 +72,7 @@ int main(int argc, char** argv) {
   registerQueryEndpoints(server);
   ServerExtensions extensions(server);
   occ4d::persist::Persistence persistence(server);  // restores the last snapshot before serving
-  occ4d::persist::FailoverMember failover(server);   // a standby of a failover group stays silent
+  occ4d::persist::FailoverMember failover(server);  // a standby of a failover group stays silent
   if (!server.start(&error) || !failover.start(&error)) {
     spdlog::error("cannot start: {}", error);
     return 1;
@@ -98,17 +99,19 @@ int main(int argc, char** argv) {
     if (now - last_trim >= std::chrono::seconds(5)) {
       last_trim = now;
       malloc_trim(0);
-      spdlog::debug("malloc_trim took {:.2f} ms",
-                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - now).count());
+      spdlog::debug(
+          "malloc_trim took {:.2f} ms",
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - now).count());
     }
     if (period > 0 && std::chrono::duration<double>(now - last_log).count() >= period) {
       last_log = now;
       auto& st = server.stats();
-      spdlog::info("status: {} frames fused, {} rejected, {} observations, {} queries (p50 {:.3f} ms, p99 {:.3f} ms), "
-                   "newest stamp {:.2f}, {} layers",
-                   st.frames_fused.load(), st.totalRejected(), st.observations_received.load(),
-                   st.queries_served.load(), st.query_ms.percentile(0.5), st.query_ms.percentile(0.99),
-                   server.map().newestStamp(), server.map().layers().size());
+      spdlog::info(
+          "status: {} frames fused, {} rejected, {} observations, {} queries (p50 {:.3f} ms, p99 {:.3f} ms), "
+          "newest stamp {:.2f}, {} layers",
+          st.frames_fused.load(), st.totalRejected(), st.observations_received.load(),
+          st.queries_served.load(), st.query_ms.percentile(0.5), st.query_ms.percentile(0.99),
+          server.map().newestStamp(), server.map().layers().size());
     }
   }
   failover.stop();

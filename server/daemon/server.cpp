@@ -4,7 +4,6 @@
 
 #include <cstddef>
 #include <cstring>
-
 #include <sstream>
 
 #include "occ4d/model/fusion.hpp"
@@ -49,7 +48,6 @@ std::string RequestMeta::clientKey() const {
   return client_id + "." + hex;
 }
 
-
 Occ4dServer::Occ4dServer(ServerConfig config)
     : config_(std::move(config)), limits_(limitsForMap(config_.limits, config_.map)), map_(config_.map) {}
 
@@ -71,7 +69,7 @@ bool Occ4dServer::start(std::string* error) {
         {config_.security_identity_ca, config_.security_identity_certificate, config_.security_private_key,
          config_.security_permissions_ca, config_.security_governance, config_.security_permissions});
   participant_ = transport::joinDomain(config_.domain_id, true, error, participant_qos,
-                                     transport::ParticipantRole::kServer);
+                                       transport::ParticipantRole::kServer);
   if (participant_qos) dds_delete_qos(participant_qos);
   if (participant_ < 0) return false;
 
@@ -83,7 +81,8 @@ bool Occ4dServer::start(std::string* error) {
   dds_qos_t* frames_qos = transport::makeQos(transport::Stream::kFrames);
   dds_qos_t* request_qos = transport::makeQos(transport::Stream::kRequests);
   const dds_entity_t forecast_topic = make_topic(&occ4d_msgs_ForecastFrame_desc, transport::kForecastTopic);
-  const dds_entity_t observation_topic = make_topic(&occ4d_msgs_ObservationFrame_desc, transport::kObservationTopic);
+  const dds_entity_t observation_topic =
+      make_topic(&occ4d_msgs_ObservationFrame_desc, transport::kObservationTopic);
   if (forecast_topic < 0 || observation_topic < 0) return false;
   // Frames are kept last-8 on both sides: a writer faster than the ingest thread overwrites its
   // oldest unacknowledged frames. Those are counted as `dropped` from the gaps they leave in
@@ -109,9 +108,11 @@ bool Occ4dServer::start(std::string* error) {
   ingest_thread_ = std::thread([this] { ingestLoop(); });
   dispatch_thread_ = std::thread([this] { dispatchLoop(); });
   spdlog::info(
-      "occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s, planner "
+      "occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s, "
+      "planner "
       "sampler {})",
-      config_.domain_id, endpoints_.size(), config_.map.resolution, config_.map.layer_dt, config_.plan_sampler);
+      config_.domain_id, endpoints_.size(), config_.map.resolution, config_.map.layer_dt,
+      config_.plan_sampler);
   return true;
 }
 
@@ -124,13 +125,15 @@ void Occ4dServer::stop() {
   query_pool_->stop();
   plan_pool_->stop();
   dds_delete(participant_);
-  spdlog::info("occ4d-server stopped: {} frames fused, {} rejected, {} queries served", stats_.frames_fused.load(),
-               stats_.totalRejected(), stats_.queries_served.load());
+  spdlog::info("occ4d-server stopped: {} frames fused, {} rejected, {} queries served",
+               stats_.frames_fused.load(), stats_.totalRejected(), stats_.queries_served.load());
 }
 
-void Occ4dServer::countRejected(const Validation& v, const char* what, const std::string& source, uint64_t seq) {
+void Occ4dServer::countRejected(const Validation& v, const char* what, const std::string& source,
+                                uint64_t seq) {
   ++stats_.rejected[size_t(v.reason)];
-  spdlog::warn("rejected {} {} of '{}': {} ({})", what, seq, printableId(source), v.message, reasonName(v.reason));
+  spdlog::warn("rejected {} {} of '{}': {} ({})", what, seq, printableId(source), v.message,
+               reasonName(v.reason));
 }
 
 Validation Occ4dServer::checkTimeLocked(const ForecastFrame& frame) {
@@ -138,14 +141,17 @@ Validation Occ4dServer::checkTimeLocked(const ForecastFrame& frame) {
   if (it != sources_.end() && frame.stamp < it->second.last_stamp)
     return Validation::fail(RejectReason::kTimeBackwards, "stamp " + std::to_string(frame.stamp) +
                                                               " is older than the last accepted stamp " +
-                                                              std::to_string(it->second.last_stamp) + " of the source");
+                                                              std::to_string(it->second.last_stamp) +
+                                                              " of the source");
   if (last_fused_ != std::chrono::steady_clock::time_point{}) {  // the map has a newest stamp
     const double newest = map_.newestStamp();
-    const double idle_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - last_fused_).count();
+    const double idle_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - last_fused_).count();
     if (frame.stamp > newest + kMaxStampLeadS && idle_s < kJumpIdleS) {
       std::ostringstream m;
-      m << "stamp " << frame.stamp << " s is " << frame.stamp - newest << " s ahead of the map's newest stamp "
-        << newest << " s; frames may lead it by at most " << kMaxStampLeadS << " s while others are being fused";
+      m << "stamp " << frame.stamp << " s is " << frame.stamp - newest
+        << " s ahead of the map's newest stamp " << newest << " s; frames may lead it by at most "
+        << kMaxStampLeadS << " s while others are being fused";
       return Validation::fail(RejectReason::kStampTooFarAhead, m.str());
     }
     // The map keeps layers down to newest - history_s; a frame entirely older is fused nowhere.
@@ -176,8 +182,9 @@ Validation Occ4dServer::checkTimeLocked(const ForecastFrame& frame) {
 void Occ4dServer::countSequenceGapLocked(uint64_t* last_seq, uint64_t seq) {
   if (seq > *last_seq + 1 && seq - *last_seq - 1 <= kMaxCountedGap) {
     stats_.rejected[size_t(RejectReason::kDropped)] += seq - *last_seq - 1;
-    spdlog::warn("{} frames lost before the server read them (sequence {} follows {}): the producer outran ingest",
-                 seq - *last_seq - 1, seq, *last_seq);
+    spdlog::warn(
+        "{} frames lost before the server read them (sequence {} follows {}): the producer outran ingest",
+        seq - *last_seq - 1, seq, *last_seq);
   }
   *last_seq = seq;
 }
@@ -210,8 +217,9 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   stats_.fuse_ms.add(ms);
   ++stats_.frames_fused;
-  spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms", frame.sequence,
-                printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports, ms);
+  spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms",
+                frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
+                ms);
   if (fused_observer_) fused_observer_(frame);
   return v;
 }
@@ -309,7 +317,8 @@ void Occ4dServer::ingestLoop() {
           for (int i = 0; i < n; ++i) {
             if (!infos[i].valid_data) continue;
             Obs o;
-            o.frame = transport::toModel(*static_cast<occ4d_msgs_ObservationFrame*>(samples[i]), &o.source, &o.seq);
+            o.frame =
+                transport::toModel(*static_cast<occ4d_msgs_ObservationFrame*>(samples[i]), &o.source, &o.seq);
             obs.push_back(std::move(o));
           }
         } catch (...) {
@@ -330,7 +339,8 @@ void Occ4dServer::ingestLoop() {
 
 void Occ4dServer::dispatchLoop() {
   const dds_entity_t waitset = dds_create_waitset(participant_);
-  for (size_t i = 0; i < endpoints_.size(); ++i) dds_waitset_attach(waitset, endpoints_[i].read_condition, dds_attach_t(i));
+  for (size_t i = 0; i < endpoints_.size(); ++i)
+    dds_waitset_attach(waitset, endpoints_[i].read_condition, dds_attach_t(i));
   dds_waitset_attach(waitset, dispatch_guard_, dds_attach_t(endpoints_.size()));
   std::vector<dds_attach_t> triggered(endpoints_.size() + 1);
   void* samples[kTakeBatch];

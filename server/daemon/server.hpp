@@ -77,13 +77,16 @@ class Occ4dServer {
   /// Validates and fuses a frame; returns kNone or why it was refused (also counted and logged).
   Validation ingestForecast(const ForecastFrame& frame);
   /// Observation hook: the forecaster runner (if any) turns observation history into forecasts.
-  using ObservationHandler = std::function<void(const std::string& source, uint64_t seq, ObservedFrame frame)>;
+  using ObservationHandler =
+      std::function<void(const std::string& source, uint64_t seq, ObservedFrame frame)>;
   void setObservationHandler(ObservationHandler handler) { observation_handler_ = std::move(handler); }
   Validation ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame);
 
   // Operations hooks (server/persist, failover): set before start().
   /// Called on the ingesting thread after each accepted frame is fused (persistence records it).
-  void setFusedFrameObserver(std::function<void(const ForecastFrame&)> observer) { fused_observer_ = std::move(observer); }
+  void setFusedFrameObserver(std::function<void(const ForecastFrame&)> observer) {
+    fused_observer_ = std::move(observer);
+  }
   /// Raises a source's last accepted stamp (after a restart: its older frames stay refused).
   void restoreSourceStamp(const std::string& source, double stamp);
   /// While the gate returns false, replies are not published: a hot standby keeps its map and
@@ -159,12 +162,12 @@ class Occ4dServer {
   };
   std::mutex source_mutex_;
   std::map<dds_instance_handle_t, uint64_t> participant_of_writer_;  // dispatch thread only
-  std::map<std::string, SourceState> sources_;  // at most kMaxSources
+  std::map<std::string, SourceState> sources_;                       // at most kMaxSources
   std::map<std::string, uint64_t> observation_seq_;  // last sequence number per observation source
   uint64_t source_clock_ = 0;
   std::chrono::steady_clock::time_point last_fused_;
   uint64_t lost_counted_ = 0;  // frames the DDS reader lost or refused, already counted
-  CancelBook cancels_;  // before the pools: queued jobs hold its controls
+  CancelBook cancels_;         // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;
   std::thread ingest_thread_, dispatch_thread_;

@@ -72,11 +72,17 @@ inline PromParse parsePrometheus(const std::string& text) {
       bool first = true;
       while (true) {
         if (i >= line.size()) return fail("unterminated labels");
-        if (line[i] == '}') { ++i; break; }
+        if (line[i] == '}') {
+          ++i;
+          break;
+        }
         if (!first) {
           if (line[i] != ',') return fail("expected ',' between labels");
           ++i;
-          if (i < line.size() && line[i] == '}') { ++i; break; }  // trailing comma is allowed
+          if (i < line.size() && line[i] == '}') {
+            ++i;
+            break;
+          }  // trailing comma is allowed
         }
         size_t j = i;
         while (j < line.size() && line[j] != '=') ++j;
@@ -88,9 +94,12 @@ inline PromParse parsePrometheus(const std::string& text) {
         for (; k < line.size() && line[k] != '"'; ++k) {
           if (line[k] == '\\') {
             if (++k >= line.size()) return fail("dangling escape");
-            if (line[k] == 'n') value += '\n';
-            else if (line[k] == '\\' || line[k] == '"') value += line[k];
-            else return fail("bad escape");
+            if (line[k] == 'n')
+              value += '\n';
+            else if (line[k] == '\\' || line[k] == '"')
+              value += line[k];
+            else
+              return fail("bad escape");
           } else {
             value += line[k];
           }
@@ -110,9 +119,12 @@ inline PromParse parsePrometheus(const std::string& text) {
     vs >> value >> ts >> extra;
     if (!extra.empty()) return fail("trailing text");
     double v = 0;
-    if (value == "NaN") v = std::nan("");
-    else if (value == "+Inf") v = INFINITY;
-    else if (value == "-Inf") v = -INFINITY;
+    if (value == "NaN")
+      v = std::nan("");
+    else if (value == "+Inf")
+      v = INFINITY;
+    else if (value == "-Inf")
+      v = -INFINITY;
     else {
       char* end = nullptr;
       v = std::strtod(value.c_str(), &end);
@@ -125,7 +137,8 @@ inline PromParse parsePrometheus(const std::string& text) {
       const std::string s = suffix;
       if (name.size() > s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0) {
         const std::string base = name.substr(0, name.size() - s.size());
-        if (out.types.count(base) && (out.types[base] == "summary" || out.types[base] == "histogram")) family = base;
+        if (out.types.count(base) && (out.types[base] == "summary" || out.types[base] == "histogram"))
+          family = base;
       }
     }
     const auto type = out.types.find(family);

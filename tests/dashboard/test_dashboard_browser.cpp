@@ -52,7 +52,8 @@ class Browser : public ::testing::Test {
  protected:
   void SetUp() override {
     chromium_ = OCC4D_CHROMIUM;
-    if (chromium_.find("NOTFOUND") != std::string::npos || !fs::exists(chromium_)) chromium_ = findOnPath("chromium");
+    if (chromium_.find("NOTFOUND") != std::string::npos || !fs::exists(chromium_))
+      chromium_ = findOnPath("chromium");
     if (chromium_.empty())
       FAIL() << "chromium not found (not at configure time, not on PATH now): run tools/setup-debian.sh";
     dir_ = fs::temp_directory_path() / ("occ4d_test_browser_" + std::to_string(::getpid()) + "_" +
@@ -102,7 +103,9 @@ class Browser : public ::testing::Test {
     const fs::path png = dir_ / name;
     int rc = 0;
     // virtual-time-budget: let the page poll a few times before the picture is taken.
-    chromium("--window-size=" + size + " --virtual-time-budget=3000 --screenshot='" + png.string() + "' " + url_, &rc);
+    chromium(
+        "--window-size=" + size + " --virtual-time-budget=3000 --screenshot='" + png.string() + "' " + url_,
+        &rc);
     EXPECT_EQ(rc, 0) << "chromium failed; see " << (dir_ / "chromium.log");
     return cv::imread(png.string(), cv::IMREAD_COLOR);
   }
@@ -123,7 +126,8 @@ int countNear(const cv::Mat& img, cv::Vec3b bgr, int tol = 12) {
   for (int r = 0; r < img.rows; ++r)
     for (int c = 0; c < img.cols; ++c) {
       const cv::Vec3b p = img.at<cv::Vec3b>(r, c);
-      if (std::abs(p[0] - bgr[0]) <= tol && std::abs(p[1] - bgr[1]) <= tol && std::abs(p[2] - bgr[2]) <= tol) ++n;
+      if (std::abs(p[0] - bgr[0]) <= tol && std::abs(p[1] - bgr[1]) <= tol && std::abs(p[2] - bgr[2]) <= tol)
+        ++n;
     }
   return n;
 }

@@ -25,7 +25,7 @@ inline exporter::LayerCloud syntheticLayer(double t = 1.5, unsigned seed = 7, do
   const int ground = -9;  // z ≈ -1.7 m
   for (int ix = -100; ix < 100; ++ix)
     for (int iy = -40; iy < 40; ++iy) {
-      const int a = std::abs(2 * iy + 1);  // symmetric about y = 0
+      const int a = std::abs(2 * iy + 1);                // symmetric about y = 0
       const int label = a < 40 ? 11 : a < 60 ? 13 : 14;  // road ±4 m, sidewalk to ±6 m, terrain
       add(ix, iy, ground, label, 0, 0, occupied(rng));
     }
@@ -47,10 +47,10 @@ inline exporter::LayerCloud syntheticLayer(double t = 1.5, unsigned seed = 7, do
       for (int iy = 0; iy < wid; ++iy)
         for (int iz = 0; iz < hgt; ++iz) add(x0 + ix, y0 + iy, ground + 1 + iz, label, fx, fy, occupied(rng));
   };
-  car(15, -15, -1.2f, 0.f, 4, 22, 9, 7);   // ahead in our lane, driving +x (backward flow -x)
-  car(-40, 5, 1.0f, 0.f, 4, 22, 9, 7);     // oncoming in the other lane
-  car(-5, 26, 0.f, -0.4f, 7, 3, 3, 9);     // pedestrian stepping off the left sidewalk
-  for (int ix = -30; ix < 30; ++ix)        // free space seen above the road
+  car(15, -15, -1.2f, 0.f, 4, 22, 9, 7);  // ahead in our lane, driving +x (backward flow -x)
+  car(-40, 5, 1.0f, 0.f, 4, 22, 9, 7);    // oncoming in the other lane
+  car(-5, 26, 0.f, -0.4f, 7, 3, 3, 9);    // pedestrian stepping off the left sidewalk
+  for (int ix = -30; ix < 30; ++ix)       // free space seen above the road
     for (int iy = -10; iy < 10; ++iy) add(ix, iy, 6, 0, 0, 0, free_p(rng));
   return cloud;
 }

@@ -18,6 +18,7 @@
 #include "process.hpp"
 // After Eigen: <resolv.h> (pulled in by httplib) defines a macro `_res` that Eigen uses as a name.
 #include <httplib.h>
+
 #include "../integration/test_domains.hpp"
 
 namespace occ4d {

@@ -29,11 +29,12 @@ class ExportLayers : public ::testing::Test {
 
 TEST_F(ExportLayers, EveryLayerInEveryFormatReadsBack) {
   std::vector<KeyedLayer> layers;
-  for (int k = 0; k < 3; ++k) layers.push_back({k + 2, 0.5 * (k + 2), testing::syntheticLayer(0.5 * (k + 2), unsigned(k))});
+  for (int k = 0; k < 3; ++k)
+    layers.push_back({k + 2, 0.5 * (k + 2), testing::syntheticLayer(0.5 * (k + 2), unsigned(k))});
   std::vector<std::string> written;
   std::string err;
-  ASSERT_TRUE(exportLayers(root_.string(), "run7/", layers, {ExportFormat::kPcdBinary, ExportFormat::kOt, ExportFormat::kBt},
-                           &written, &err))
+  ASSERT_TRUE(exportLayers(root_.string(), "run7/", layers,
+                           {ExportFormat::kPcdBinary, ExportFormat::kOt, ExportFormat::kBt}, &written, &err))
       << err;
   ASSERT_EQ(written.size(), 9u);
   EXPECT_EQ(written[0], (fs::canonical(root_) / "run7" / "layer_+2_t1.000s.pcd").string());
@@ -52,9 +53,9 @@ TEST_F(ExportLayers, EveryLayerInEveryFormatReadsBack) {
 // Issue 14 defect 1: the encodings of one format shared one file name and the last one won.
 TEST_F(ExportLayers, EveryEncodingGetsItsOwnFile) {
   std::vector<KeyedLayer> layers{{3, 1.5, testing::syntheticLayer(1.5)}};
-  const std::vector<ExportFormat> formats{ExportFormat::kPcdAscii, ExportFormat::kPcdBinary,
-                                          ExportFormat::kPcdBinaryCompressed, ExportFormat::kPlyAscii,
-                                          ExportFormat::kPlyBinary, ExportFormat::kPcdBinary};
+  const std::vector<ExportFormat> formats{
+      ExportFormat::kPcdAscii, ExportFormat::kPcdBinary, ExportFormat::kPcdBinaryCompressed,
+      ExportFormat::kPlyAscii, ExportFormat::kPlyBinary, ExportFormat::kPcdBinary};
   std::vector<std::string> written;
   std::string err;
   ASSERT_TRUE(exportLayers(root_.string(), "", layers, formats, &written, &err)) << err;
@@ -74,7 +75,8 @@ TEST_F(ExportLayers, EveryEncodingGetsItsOwnFile) {
   for (size_t i = 3; i < 5; ++i) {
     std::ifstream in(written[i], std::ios::binary);
     const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    EXPECT_NE(bytes.find(i == 3 ? "format ascii" : "format binary_little_endian"), std::string::npos) << written[i];
+    EXPECT_NE(bytes.find(i == 3 ? "format ascii" : "format binary_little_endian"), std::string::npos)
+        << written[i];
   }
   size_t files = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(root_)) ++files;
@@ -93,7 +95,7 @@ TEST_F(ExportLayers, PrefixCannotEscapeAndFailuresSayWhich) {
   layers[1].cloud.points[3].probability = 2.f;
   EXPECT_FALSE(exportLayers(root_.string(), "", layers, {ExportFormat::kPlyBinary}, &written, &err));
   EXPECT_NE(err.find("layer 1 as ply_binary"), std::string::npos) << err;
-  EXPECT_EQ(written.size(), 1u);  // the good layer before it was written
+  EXPECT_EQ(written.size(), 1u);                             // the good layer before it was written
   EXPECT_FALSE(fs::exists(base_ / "layer_+0_t0.000s.pcd"));  // nothing landed outside
 }
 

@@ -23,7 +23,9 @@ class ExportPath : public ::testing::Test {
     fs::create_directories(outside_);
   }
   void TearDown() override { fs::remove_all(base_); }
-  std::optional<std::string> resolve(const std::string& name) { return resolveExportPath(root_.string(), name, &err_); }
+  std::optional<std::string> resolve(const std::string& name) {
+    return resolveExportPath(root_.string(), name, &err_);
+  }
   fs::path base_, root_, outside_;
   std::string err_;
 };

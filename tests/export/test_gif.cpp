@@ -16,7 +16,7 @@ namespace {
 
 struct DecodedGif {
   int width = 0, height = 0;
-  std::vector<cv::Vec3b> palette;           // RGB
+  std::vector<cv::Vec3b> palette;            // RGB
   std::vector<std::vector<uint8_t>> frames;  // palette indices
   std::vector<int> delays_cs;
   bool loops = false;
@@ -75,7 +75,10 @@ DecodedGif decode(const std::string& path) {
   std::vector<uint8_t> b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   size_t p = 0;
   auto u8 = [&] { return b.at(p++); };
-  auto u16 = [&] { const int lo = u8(); return lo | (u8() << 8); };
+  auto u16 = [&] {
+    const int lo = u8();
+    return lo | (u8() << 8);
+  };
   auto blocks = [&] {
     std::vector<uint8_t> out;
     for (int n = u8(); n; n = u8())
@@ -116,7 +119,8 @@ DecodedGif decode(const std::string& path) {
 }
 
 std::string tempGif(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("occ4d_test_" + name + std::to_string(::getpid()) + ".gif"))
+  return (std::filesystem::temp_directory_path() /
+          ("occ4d_test_" + name + std::to_string(::getpid()) + ".gif"))
       .string();
 }
 

@@ -21,7 +21,8 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("occ4d_test_octo_" + name + "_" + std::to_string(::getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("occ4d_test_octo_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -29,7 +30,8 @@ fs::path tempDir(const std::string& name) {
 
 using VoxelKey = std::tuple<long, long, long>;
 VoxelKey keyOf(const LayerPoint& p, double res) {
-  return {std::lround(std::floor(p.x / res)), std::lround(std::floor(p.y / res)), std::lround(std::floor(p.z / res))};
+  return {std::lround(std::floor(p.x / res)), std::lround(std::floor(p.y / res)),
+          std::lround(std::floor(p.z / res))};
 }
 std::map<VoxelKey, LayerPoint> byVoxel(const LayerCloud& c) {
   std::map<VoxelKey, LayerPoint> m;

@@ -3,10 +3,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <algorithm>
 #include <sstream>
 
 #include "occ4d/export/export.hpp"
@@ -17,7 +17,8 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("occ4d_test_export_" + name + "_" + std::to_string(::getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("occ4d_test_export_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -98,7 +99,8 @@ TEST_P(PcdRoundTrip, EveryFieldSurvives) {
 
   const auto back = readPcd(file.string(), &err);
   ASSERT_TRUE(back) << err;
-  expectSameCloud(cloud, *back, GetParam() == PcdEncoding::kAscii ? Precision::kAscii9Digits : Precision::kExact);
+  expectSameCloud(cloud, *back,
+                  GetParam() == PcdEncoding::kAscii ? Precision::kAscii9Digits : Precision::kExact);
   EXPECT_NEAR(back->resolution, cloud.resolution, 1e-6);
   fs::remove_all(dir);
 }
@@ -113,7 +115,8 @@ TEST_P(PcdRoundTrip, InMemoryEncodingReadsBackTheSame) {
   std::ofstream(file, std::ios::binary) << *bytes;
   const auto back = readPcd(file.string(), &err);
   ASSERT_TRUE(back) << err;
-  expectSameCloud(cloud, *back, GetParam() == PcdEncoding::kAscii ? Precision::kAscii9Digits : Precision::kExact);
+  expectSameCloud(cloud, *back,
+                  GetParam() == PcdEncoding::kAscii ? Precision::kAscii9Digits : Precision::kExact);
   fs::remove_all(dir);
 }
 
@@ -131,14 +134,16 @@ TEST_P(PlyRoundTrip, EveryFieldSurvives) {
   ASSERT_TRUE(writePly(cloud, file.string(), GetParam(), &err)) << err;
   const std::string header = headerOf(file);
   // scalar_<name>: the only properties CloudCompare's batch mode loads as scalar fields.
-  for (const char* prop : {"property float x\n", "property float y\n", "property float z\n", "property uint scalar_label\n",
-                           "property float scalar_probability\n", "property float scalar_flow_x\n",
-                           "property float scalar_flow_y\n", "property float scalar_flow_z\n", "property float scalar_t\n"})
+  for (const char* prop :
+       {"property float x\n", "property float y\n", "property float z\n", "property uint scalar_label\n",
+        "property float scalar_probability\n", "property float scalar_flow_x\n",
+        "property float scalar_flow_y\n", "property float scalar_flow_z\n", "property float scalar_t\n"})
     EXPECT_NE(header.find(prop), std::string::npos) << prop << " missing in\n" << header;
   EXPECT_NE(header.find("element vertex " + std::to_string(cloud.points.size())), std::string::npos);
   const auto back = readPly(file.string(), &err);
   ASSERT_TRUE(back) << err;
-  expectSameCloud(cloud, *back, GetParam() == PlyEncoding::kBinary ? Precision::kExact : Precision::kAscii6Digits);
+  expectSameCloud(cloud, *back,
+                  GetParam() == PlyEncoding::kBinary ? Precision::kExact : Precision::kAscii6Digits);
   fs::remove_all(dir);
 }
 
@@ -211,7 +216,8 @@ TEST(Formats, NamesRoundTrip) {
   EXPECT_EQ(layerFileName("run/", 3, 1.5, ExportFormat::kOt), "run/layer_+3_t1.500s.ot");
   EXPECT_EQ(layerFileName("", -2, -1.0, ExportFormat::kPcdBinary), "layer_-2_t-1.000s.pcd");
   EXPECT_EQ(layerFileName("", -2, -1.0, ExportFormat::kPcdAscii), "layer_-2_t-1.000s_ascii.pcd");
-  EXPECT_EQ(layerFileName("", 1, 0.5, ExportFormat::kPcdBinaryCompressed), "layer_+1_t0.500s_binary_compressed.pcd");
+  EXPECT_EQ(layerFileName("", 1, 0.5, ExportFormat::kPcdBinaryCompressed),
+            "layer_+1_t0.500s_binary_compressed.pcd");
   EXPECT_EQ(layerFileName("", 1, 0.5, ExportFormat::kPlyAscii), "layer_+1_t0.500s_ascii.ply");
   EXPECT_EQ(layerFileName("", 1, 0.5, ExportFormat::kPlyBinary), "layer_+1_t0.500s.ply");
 }

@@ -26,8 +26,8 @@ const cv::Vec3b kBg(28, 28, 28);
 void addBlock(LayerCloud& c, double cx, double cy, double z, int label, float p, float fx = 0, float fy = 0) {
   for (int i = -10; i < 10; ++i)
     for (int j = -5; j < 5; ++j)
-      c.points.push_back({float(cx + (i + 0.5) * 0.2), float(cy + (j + 0.5) * 0.2), float(z), uint8_t(label), p,
-                          fx, fy, 0.f, 1.5f});
+      c.points.push_back({float(cx + (i + 0.5) * 0.2), float(cy + (j + 0.5) * 0.2), float(z), uint8_t(label),
+                          p, fx, fy, 0.f, 1.5f});
 }
 
 // 200 × 200 px (±20 m at 5 px/m), no decorations unless a test turns them on.
@@ -65,7 +65,7 @@ TEST(RenderBev, YLeftIsImageLeftAndHeadingRotatesTheView) {
   RenderOptions o = plain();
   cv::Mat img = renderBev(c, o);
   EXPECT_EQ(img.at<cv::Vec3b>(100, 100 - 60), bgr(7));  // +y is to the left
-  o.heading_up = M_PI / 2;  // now +y points up
+  o.heading_up = M_PI / 2;                              // now +y points up
   img = renderBev(c, o);
   EXPECT_EQ(img.at<cv::Vec3b>(40, 100), bgr(7));
   EXPECT_EQ(img.at<cv::Vec3b>(100, 40), kBg);
@@ -114,11 +114,10 @@ TEST(RenderBev, FlowArrowPointsWhereTheCarGoes) {
   const cv::Mat img = renderBev(c, o);
   const int col = 100 - 50;  // y = 10 m
   auto white = [&](int r) {
-    for (int dc = -1; dc <= 1; ++dc)
-      {  // anti-aliased: near-white, not exactly white
-        const cv::Vec3b px = img.at<cv::Vec3b>(r, col + dc);
-        if (px[0] > 200 && px[1] > 200 && px[2] > 200) return true;
-      }
+    for (int dc = -1; dc <= 1; ++dc) {  // anti-aliased: near-white, not exactly white
+      const cv::Vec3b px = img.at<cv::Vec3b>(r, col + dc);
+      if (px[0] > 200 && px[1] > 200 && px[2] > 200) return true;
+    }
     return false;
   };
   EXPECT_TRUE(white(75 - 8));   // on the shaft, ahead of the car's centre (x = 5 m, row 75)
@@ -140,18 +139,18 @@ TEST(RenderBev, EgoTrajectoriesAndCostMap) {
   cm.origin = {-20, -20};
   cm.cell_m = 10;
   cm.cost = cv::Mat(4, 4, CV_32F, cv::Scalar(0));
-  cm.cost.at<float>(0, 0) = 10;                          // x ∈ [-20,-10), y ∈ [-20,-10): rear right
-  cm.cost.at<float>(3, 3) = std::nanf("");               // front left: no data
+  cm.cost.at<float>(0, 0) = 10;             // x ∈ [-20,-10), y ∈ [-20,-10): rear right
+  cm.cost.at<float>(3, 3) = std::nanf("");  // front left: no data
   o.cost_map = cm;
   std::string err;
   const cv::Mat img = renderBev(c, o, &err);
   ASSERT_FALSE(img.empty()) << err;
   EXPECT_EQ(img.at<cv::Vec3b>(100 - 37, 100), cv::Vec3b(60, 255, 60));  // chosen, 7.5 m ahead
-  const cv::Vec3b ego = img.at<cv::Vec3b>(100 + 5, 100 + 2);             // inside the footprint
+  const cv::Vec3b ego = img.at<cv::Vec3b>(100 + 5, 100 + 2);            // inside the footprint
   EXPECT_EQ(ego, cv::Vec3b(90, 90, 90));
   const cv::Vec3b high = img.at<cv::Vec3b>(190, 190), low = img.at<cv::Vec3b>(190, 110);
   EXPECT_NE(high, low);
-  EXPECT_GT(int(high[2]), int(low[2]));  // inferno: high cost is brighter red
+  EXPECT_GT(int(high[2]), int(low[2]));       // inferno: high cost is brighter red
   EXPECT_EQ(img.at<cv::Vec3b>(10, 10), kBg);  // NaN cell left as background
 }
 
@@ -231,7 +230,8 @@ TEST(RenderIo, PngAndAviRoundTrip) {
 // square its mean is the motion plus the square's offset from the centre. A parked truck (flow =
 // centre - voxel) got 6-8 m arrows both ways; it must get none, and a moving car's arrows must
 // all show its motion, wherever the square lies on it.
-LayerCloud centripetalBlock(double cx, double cy, double mx, double my, int label, int half_len, int half_wid) {
+LayerCloud centripetalBlock(double cx, double cy, double mx, double my, int label, int half_len,
+                            int half_wid) {
   LayerCloud c;
   c.resolution = 0.2;
   c.frame = "ego";

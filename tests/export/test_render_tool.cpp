@@ -29,7 +29,8 @@ class RenderTool : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
   int run(const std::string& args) {
-    const int rc = std::system(("'" OCC4D_RENDER_TOOL "' " + args + " > '" + (dir_ / "out.txt").string() + "' 2>&1").c_str());
+    const int rc = std::system(
+        ("'" OCC4D_RENDER_TOOL "' " + args + " > '" + (dir_ / "out.txt").string() + "' 2>&1").c_str());
     return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   }
   std::string output() {
@@ -63,10 +64,13 @@ TEST_F(RenderTool, StripGifAndAviFromSeveralLayers) {
   for (int k = 0; k < 3; ++k) {
     const fs::path p = dir_ / ("l" + std::to_string(k) + (k == 1 ? ".ply" : ".pcd"));
     const LayerCloud c = testing::syntheticLayer(0.5 * k, unsigned(k));
-    ASSERT_TRUE(k == 1 ? writePly(c, p.string(), PlyEncoding::kBinary, &err) : writePcd(c, p.string(), PcdEncoding::kBinary, &err)) << err;
+    ASSERT_TRUE(k == 1 ? writePly(c, p.string(), PlyEncoding::kBinary, &err)
+                       : writePcd(c, p.string(), PcdEncoding::kBinary, &err))
+        << err;
     inputs += "'" + p.string() + "' ";
   }
-  ASSERT_EQ(run(inputs + "-o '" + (dir_ / "strip.png").string() + "' --range 10 --px-per-m 5"), 0) << output();
+  ASSERT_EQ(run(inputs + "-o '" + (dir_ / "strip.png").string() + "' --range 10 --px-per-m 5"), 0)
+      << output();
   EXPECT_EQ(cv::imread((dir_ / "strip.png").string()).size(), cv::Size(3 * 100 + 2 * 4, 100));
   ASSERT_EQ(run(inputs + "-o '" + (dir_ / "seq.gif").string() + "' --range 10 --px-per-m 5"), 0) << output();
   std::ifstream gif(dir_ / "seq.gif", std::ios::binary);
@@ -92,13 +96,15 @@ TEST_F(RenderTool, BadInputIsAnErrorWithAMessage) {
 
 TEST_F(RenderTool, DemoWithTrajectoriesFile) {
   std::ofstream(dir_ / "traj.csv") << "# index,x,y\n0,5,0\n0,10,0\n1,5,2\n1,10,5\n";
-  ASSERT_EQ(run("--demo --demo-steps 1 --trajectories '" + (dir_ / "traj.csv").string() + "' --chosen 1 -o '" +
-                (dir_ / "demo.png").string() + "'"),
+  ASSERT_EQ(run("--demo --demo-steps 1 --trajectories '" + (dir_ / "traj.csv").string() +
+                "' --chosen 1 -o '" + (dir_ / "demo.png").string() + "'"),
             0)
       << output();
   EXPECT_FALSE(cv::imread((dir_ / "demo.png").string()).empty());
   std::ofstream(dir_ / "bad.csv") << "0,5\n";
-  EXPECT_NE(run("--demo --trajectories '" + (dir_ / "bad.csv").string() + "' -o '" + (dir_ / "d.png").string() + "'"), 0);
+  EXPECT_NE(run("--demo --trajectories '" + (dir_ / "bad.csv").string() + "' -o '" +
+                (dir_ / "d.png").string() + "'"),
+            0);
   EXPECT_NE(output().find("expected 'index,x,y'"), std::string::npos) << output();
 }
 

@@ -7,11 +7,10 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
 
@@ -24,6 +23,7 @@
 #include "occ4d/scene/box_scene.hpp"
 // After Eigen: <resolv.h> (pulled in by httplib) defines a macro `_res` that Eigen uses as a name.
 #include <httplib.h>
+
 #include "../integration/test_domains.hpp"
 
 using namespace occ4d;
@@ -62,7 +62,8 @@ class TempDir {
  public:
   TempDir() {
     std::random_device rd;
-    path_ = fs::temp_directory_path() / ("occ4d-export-daemon-" + std::to_string(::getpid()) + "-" + std::to_string(rd()));
+    path_ = fs::temp_directory_path() /
+            ("occ4d-export-daemon-" + std::to_string(::getpid()) + "-" + std::to_string(rd()));
     fs::create_directories(path_ / "exports");
   }
   ~TempDir() {
@@ -94,10 +95,17 @@ struct Running {
 Running startAndFeed(int domain, const TempDir& dir, std::vector<std::string> extra = {}) {
   Running r;
   r.dashboard_port = freePort();
-  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn",
-                                   "--set", "export_dir=" + dir.exports().string(),
-                                   "--set", "dashboard.enabled=true",
-                                   "--set", "dashboard.port=" + std::to_string(r.dashboard_port)};
+  std::vector<std::string> argv = {OCC4D_SERVER_EXE,
+                                   "--domain",
+                                   std::to_string(domain),
+                                   "--log-level",
+                                   "warn",
+                                   "--set",
+                                   "export_dir=" + dir.exports().string(),
+                                   "--set",
+                                   "dashboard.enabled=true",
+                                   "--set",
+                                   "dashboard.port=" + std::to_string(r.dashboard_port)};
   argv.insert(argv.end(), extra.begin(), extra.end());
   r.server = std::make_unique<ChildProcess>(argv);
   EXPECT_TRUE(r.server->waitForOutput("ready", 20s)) << r.server->output();
@@ -119,7 +127,8 @@ Running startAndFeed(int domain, const TempDir& dir, std::vector<std::string> ex
 
 /// Runs the occ4d CLI; returns its exit code and output.
 std::pair<int, std::string> runCli(int domain, std::vector<std::string> args) {
-  std::vector<std::string> argv = {OCC4D_CLI_EXE, "--domain", std::to_string(domain), "--timeout-ms", "10000"};
+  std::vector<std::string> argv = {OCC4D_CLI_EXE, "--domain", std::to_string(domain), "--timeout-ms",
+                                   "10000"};
   argv.insert(argv.end(), args.begin(), args.end());
   ChildProcess p(argv);
   const int rc = p.wait(60s);
@@ -131,7 +140,9 @@ size_t leadCarPoints(const exporter::LayerCloud& cloud, double t) {
   const double x = 20.0 + 8.0 * t;
   size_t n = 0;
   for (const auto& p : cloud.points)
-    if (p.label == uint8_t(SemanticClass::kCar) && std::abs(p.x - x) < 2.5 && std::abs(p.y) < 1.2 && p.probability > 0.5) ++n;
+    if (p.label == uint8_t(SemanticClass::kCar) && std::abs(p.x - x) < 2.5 && std::abs(p.y) < 1.2 &&
+        p.probability > 0.5)
+      ++n;
   return n;
 }
 
@@ -150,7 +161,9 @@ exporter::LayerCloud readPcdBytes(const std::vector<uint8_t>& bytes, const fs::p
 std::pair<uint32_t, uint32_t> pngSize(const std::vector<uint8_t>& b) {
   static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
   if (b.size() < 24 || !std::equal(sig, sig + 8, b.begin())) return {0, 0};
-  auto be32 = [&](size_t i) { return uint32_t(b[i]) << 24 | uint32_t(b[i + 1]) << 16 | uint32_t(b[i + 2]) << 8 | b[i + 3]; };
+  auto be32 = [&](size_t i) {
+    return uint32_t(b[i]) << 24 | uint32_t(b[i + 1]) << 16 | uint32_t(b[i + 2]) << 8 | b[i + 3];
+  };
   return {be32(16), be32(20)};
 }
 
@@ -160,8 +173,8 @@ TEST(ExportDaemon, CliExportWritesLayersUnderTheExportDirThatLoadBack) {
   TempDir dir;
   Running run = startAndFeed(kDomainCli, dir);
 
-  const auto [rc, out] = runCli(kDomainCli, {"--json", "export", "--layers", "all", "--format", "pcd_binary,ot,ply",
-                                             "--prefix", "run1/"});
+  const auto [rc, out] = runCli(kDomainCli, {"--json", "export", "--layers", "all", "--format",
+                                             "pcd_binary,ot,ply", "--prefix", "run1/"});
   ASSERT_EQ(rc, 0) << out;
   const auto j = nlohmann::json::parse(out.substr(out.find('{')));
   const auto written = j.at("written").get<std::vector<std::string>>();
@@ -221,7 +234,8 @@ TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
       ADD_FAILURE() << "prefix '" << bad << "' was accepted";
     } catch (const client::Error& e) {
       EXPECT_EQ(e.kind(), client::Error::Kind::kBadRequest);
-      EXPECT_NE(std::string(e.what()).find("name_prefix '" + bad + "' is refused"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("name_prefix '" + bad + "' is refused"), std::string::npos)
+          << e.what();
     }
   }
   for (const auto& e : fs::directory_iterator(dir.root()))
@@ -241,7 +255,8 @@ TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
     EXPECT_DOUBLE_EQ(l.t, 0.5 * double(l.key));
     const std::string head(l.bytes.begin(), l.bytes.begin() + std::min<size_t>(l.bytes.size(), 600));
     EXPECT_NE(head.find("FIELDS x y z label probability flow_x flow_y flow_z t"), std::string::npos) << head;
-    EXPECT_NE(head.find(l.format == "pcd_ascii" ? "DATA ascii" : "DATA binary"), std::string::npos) << l.format;
+    EXPECT_NE(head.find(l.format == "pcd_ascii" ? "DATA ascii" : "DATA binary"), std::string::npos)
+        << l.format;
     const auto cloud = readPcdBytes(l.bytes, dir.root() / "streamed.pcd");
     EXPECT_GT(leadCarPoints(cloud, l.t), 20u) << "layer " << l.key << " " << l.format;
   }
@@ -250,7 +265,8 @@ TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
   o.formats = {"ot"};
   EXPECT_THROW(c.streamLayers(o), client::Error);
   const fs::path local = dir.root() / "local";
-  const auto [rc, out] = runCli(kDomainRefuseStream, {"--json", "export", "--layers", "3", "--stream", "--out", local.string()});
+  const auto [rc, out] =
+      runCli(kDomainRefuseStream, {"--json", "export", "--layers", "3", "--stream", "--out", local.string()});
   ASSERT_EQ(rc, 0) << out;
   const auto j = nlohmann::json::parse(out.substr(out.find('{')));
   ASSERT_EQ(j.at("files").size(), 1u) << out;
@@ -306,12 +322,14 @@ TEST(ExportDaemon, RenderReturnsPngAndGifBytes) {
   }
 
   const fs::path png = dir.root() / "bev.png";
-  const auto [rc, out] = runCli(kDomainRender, {"render", "--layers", "1", "--range", "30", "--out", png.string()});
+  const auto [rc, out] =
+      runCli(kDomainRender, {"render", "--layers", "1", "--range", "30", "--out", png.string()});
   ASSERT_EQ(rc, 0) << out;
   std::ifstream in(png, std::ios::binary);
   const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_EQ(pngSize(bytes), std::make_pair(300u, 300u));
-  const auto [rc2, out2] = runCli(kDomainRender, {"render", "--mode", "gif", "--out", (dir.root() / "x.png").string()});
+  const auto [rc2, out2] =
+      runCli(kDomainRender, {"render", "--mode", "gif", "--out", (dir.root() / "x.png").string()});
   EXPECT_EQ(rc2, 1);
   EXPECT_NE(out2.find("name the output .gif"), std::string::npos) << out2;
 }
@@ -331,7 +349,8 @@ TEST(ExportDaemon, DashboardServesMetricsAndLayerImages) {
     std::this_thread::sleep_for(100ms);
   }
   EXPECT_NE(metrics.find("occ4d_frames_fused_total 1\n"), std::string::npos) << metrics;
-  EXPECT_NE(metrics.find("occ4d_rejected_frames_total{reason=\"time_backwards\"} 0"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("occ4d_rejected_frames_total{reason=\"time_backwards\"} 0"), std::string::npos)
+      << metrics;
   EXPECT_NE(metrics.find("occ4d_layers 7"), std::string::npos) << metrics;
 
   // Current and future layers (keys 0..6) have images; /layer/<key>.png is a PNG.

@@ -13,7 +13,9 @@
 
 namespace occ4d {
 // Readable parameter names in ctest ("fine"/"coarse" grids).
-inline void PrintTo(const GridSpec& g, std::ostream* os) { *os << g.dims.x() << "x" << g.dims.y() << "x" << g.dims.z(); }
+inline void PrintTo(const GridSpec& g, std::ostream* os) {
+  *os << g.dims.x() << "x" << g.dims.y() << "x" << g.dims.z();
+}
 }  // namespace occ4d
 
 namespace occ4d::test {
@@ -21,9 +23,9 @@ namespace occ4d::test {
 struct Box {
   int cls = 4;
   Eigen::Vector2d centre_world = Eigen::Vector2d::Zero();
-  double yaw = 0.0;                             ///< world frame
-  Eigen::Vector3d size{4.4, 1.8, 1.6};          ///< length, width, height
-  double z_min = -1.5;                          ///< world z of the bottom (ground below)
+  double yaw = 0.0;                     ///< world frame
+  Eigen::Vector3d size{4.4, 1.8, 1.6};  ///< length, width, height
+  double z_min = -1.5;                  ///< world z of the bottom (ground below)
   Eigen::Vector3d centre3() const { return {centre_world.x(), centre_world.y(), z_min + 0.5 * size.z()}; }
 };
 
@@ -56,8 +58,8 @@ inline std::vector<uint32_t> boxCells(const GridSpec& g, const Eigen::Isometry3d
 }
 
 /// Adds `b` to `f`, each voxel's flow pointing at `prev_centre_world` (its own centre if none).
-inline void addBox(ObservedFrame& f, const Box& b, std::optional<Eigen::Vector3d> prev_centre_world = std::nullopt,
-                   bool with_flow = true) {
+inline void addBox(ObservedFrame& f, const Box& b,
+                   std::optional<Eigen::Vector3d> prev_centre_world = std::nullopt, bool with_flow = true) {
   const Eigen::Vector3d target_ego = f.T_world_ego.inverse() * prev_centre_world.value_or(b.centre3());
   for (uint32_t idx : boxCells(f.grid, f.T_world_ego, b)) {
     VoxelReport v;
@@ -96,7 +98,8 @@ inline void addStatic(ObservedFrame& f, const Eigen::Vector2d& pole_world) {
 
 /// Mean position (ego frame of `grid`) of listed voxels that pass `keep`.
 template <class Pred>
-inline std::optional<Eigen::Vector3d> meanOf(const std::vector<VoxelReport>& voxels, const GridSpec& grid, Pred keep) {
+inline std::optional<Eigen::Vector3d> meanOf(const std::vector<VoxelReport>& voxels, const GridSpec& grid,
+                                             Pred keep) {
   Eigen::Vector3d s = Eigen::Vector3d::Zero();
   int n = 0;
   for (const auto& v : voxels)
@@ -120,10 +123,10 @@ struct Actor {
 
 /// History of `n` frames at times (k - n + 1) * dt (the present is t = 0), the ego at
 /// ego_at(t); each actor's flow points at its centre one frame earlier. Static ground and a pole.
-inline std::vector<ObservedFrame> makeHistory(const GridSpec& g, int n, double dt,
-                                              const std::function<Eigen::Isometry3d(double)>& ego_at,
-                                              const std::vector<Actor>& actors,
-                                              std::optional<Eigen::Vector2d> pole_world = Eigen::Vector2d(12.0, -8.0)) {
+inline std::vector<ObservedFrame> makeHistory(
+    const GridSpec& g, int n, double dt, const std::function<Eigen::Isometry3d(double)>& ego_at,
+    const std::vector<Actor>& actors,
+    std::optional<Eigen::Vector2d> pole_world = Eigen::Vector2d(12.0, -8.0)) {
   std::vector<ObservedFrame> h;
   for (int k = 0; k < n; ++k) {
     ObservedFrame f;

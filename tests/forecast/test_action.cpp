@@ -87,8 +87,8 @@ TEST(EgoMotion, VelocityCurvatureTrajectoryAndCommand) {
 }
 
 TEST(EgoMotion, TurnCommandFromStandstillStillTurns) {
-  const auto h = test::makeHistory(GridSpec::coarse(), 2, kDt, [](double) { return Eigen::Isometry3d::Identity(); },
-                                   {}, std::nullopt);
+  const auto h = test::makeHistory(
+      GridSpec::coarse(), 2, kDt, [](double) { return Eigen::Isometry3d::Identity(); }, {}, std::nullopt);
   ActionCondition a;
   a.command = Command::kLeft;
   const auto rel = egoRelativePoses(h, a, Horizon{6, kDt}, {});
@@ -123,7 +123,8 @@ TEST(ActionControl, HigherVelocityBringsTheEgoToThePedestriansSooner) {
   ASSERT_TRUE(fc.forecast(h, fast, Horizon{4, kDt}, g, rf).ok());
   auto pedAhead = [&](const ForecastResult& r, uint32_t j) {
     const ObservedFrame w = egoWindow(r, j, g);
-    return test::meanOf(w.occupancy.voxels, g, [](const VoxelReport& v) { return v.cls == 7 && v.probability >= 0.3f; });
+    return test::meanOf(w.occupancy.voxels, g,
+                        [](const VoxelReport& v) { return v.cls == 7 && v.probability >= 0.3f; });
   };
   // The present is the same for both; the future windows are not.
   EXPECT_LT((pedAhead(rs, 0).value() - pedAhead(rf, 0).value()).norm(), 1e-6);

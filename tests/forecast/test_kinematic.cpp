@@ -169,8 +169,8 @@ TEST_P(KinematicGrid, StaticPoleInEgoWindowsIsWhereTheFutureEgoSeesIt) {
   for (uint32_t j = 0; j <= 4; ++j) {
     // No action: the ego keeps its 5 m/s along +x.
     EXPECT_NEAR(r.T_world_ego_future[j].translation().x(), 5.0 * j * kDt, 1e-6);
-    const auto mean = test::meanOf(windows[j].occupancy.voxels, grid(),
-                                   [](const VoxelReport& v) { return v.cls == 15; });
+    const auto mean =
+        test::meanOf(windows[j].occupancy.voxels, grid(), [](const VoxelReport& v) { return v.cls == 15; });
     ASSERT_TRUE(mean);
     const Eigen::Vector3d expected = r.T_world_ego_future[j].inverse() * pole_world;
     EXPECT_LT((*mean - expected).head<2>().norm(), tol()) << "window " << j;
@@ -284,7 +284,8 @@ TEST_P(KinematicGrid, FirstSightingOfAOneSidedOncomingCarGivesItsFullSpeed) {
   ForecastResult r;
   ASSERT_TRUE(fc.forecast(history, {}, Horizon{4, kDt}, grid(), r).ok());
   ASSERT_EQ(r.instances.size(), 1u);
-  const Eigen::Vector2d v_true = (history.back().T_world_ego.linear().transpose() * Eigen::Vector3d(-9.7, 0, 0)).head<2>();
+  const Eigen::Vector2d v_true =
+      (history.back().T_world_ego.linear().transpose() * Eigen::Vector3d(-9.7, 0, 0)).head<2>();
   EXPECT_LT((r.instances[0].velocity_ego - v_true).norm(), 0.5) << r.instances[0].velocity_ego.transpose();
   const Eigen::Vector3d c4 = history.back().T_world_ego.inverse() * oncoming(4 * kDt).centre3();
   EXPECT_LT((r.instances[0].future_centres_ego[4] - c4).head<2>().norm(), 2 * tol());
@@ -317,8 +318,10 @@ TEST_P(KinematicGrid, ParkedTruckCutOffByTheGridEdgeGetsNoMotion) {
   EXPECT_LT(r.instances[0].velocity_ego.norm(), 0.3) << r.instances[0].velocity_ego.transpose();
   // Its voxels stay where they are in the world: step 4's truck cells are step 0's.
   std::vector<uint32_t> c0, c4;
-  for (const auto& v : r.frame.steps[0].occupancy.voxels) if (v.cls == 10 && v.probability >= 0.3f) c0.push_back(v.index);
-  for (const auto& v : r.frame.steps[4].occupancy.voxels) if (v.cls == 10 && v.probability >= 0.3f) c4.push_back(v.index);
+  for (const auto& v : r.frame.steps[0].occupancy.voxels)
+    if (v.cls == 10 && v.probability >= 0.3f) c0.push_back(v.index);
+  for (const auto& v : r.frame.steps[4].occupancy.voxels)
+    if (v.cls == 10 && v.probability >= 0.3f) c4.push_back(v.index);
   EXPECT_GT(test::iou(c0, c4), 0.9);
 }
 
@@ -364,7 +367,8 @@ TEST_P(KinematicGrid, ObjectWithoutAnyMotionEvidenceStaysAndFades) {
     b.centre_world = {15.0, 10.0};
     return b;
   };
-  const auto history = test::makeHistory(grid(), 1, kDt, egoStraight, {Actor{parked, {}, /*with_flow=*/false}});
+  const auto history =
+      test::makeHistory(grid(), 1, kDt, egoStraight, {Actor{parked, {}, /*with_flow=*/false}});
   KinematicForecaster fc;
   ForecastResult r;
   ASSERT_TRUE(fc.forecast(history, {}, Horizon{4, kDt}, grid(), r).ok());

@@ -91,7 +91,8 @@ TEST_P(InstancesTest, TouchingCarsAreSeparatedByTheirFlow) {
     EXPECT_TRUE(inst.has_flow);
     EXPECT_EQ(inst.cls, 4);
     const bool is_a = inst.centre_ego.y() < 0.9;
-    const Eigen::Vector3d expected_vote = (is_a ? a.centre3() : b.centre3()) + Eigen::Vector3d(is_a ? -4.0 : 4.0, 0, 0);
+    const Eigen::Vector3d expected_vote =
+        (is_a ? a.centre3() : b.centre3()) + Eigen::Vector3d(is_a ? -4.0 : 4.0, 0, 0);
     EXPECT_LT((inst.vote_ego - expected_vote).head<2>().norm(), 0.05);
   }
 }

@@ -68,14 +68,17 @@ inline constexpr int kDashboardCounts = 194;
 inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
 
-inline constexpr std::array kAll = {
-    kParticipantLimit, kBadInput,    kManyClients,    kShutdown,         kBadQuery,        kPlanning,
-    kCancel,           kSampler,     kShutdownBusy,   kPlanPaths,   kSnoop,            kForge,           kCancelForge,
-    kReuse,            kManyProcesses, kExportCli,    kRefuseStream,     kRender,          kDashboard,
-    kAutoExport,       kHostileFrames, kFrameBurst,   kManySources,      kHostileRequests, kClientIds,
-    kPersistKill,      kPersistCorrupt, kPersistFullDisk, kUnknownMask,  kReplayObserved,  kReplayOracle,
-    kReplayReal,       kReplayRealPresent, kNetnsLinkCut, kNetnsStandby,  kSecurity,         kPackageConsumer, kPython,
-    kPythonNoServer,   kRos2,        kDashboardCounts, kBenchQuery,      kBenchPlan};
+inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyClients,    kShutdown,
+                                    kBadQuery,          kPlanning,       kCancel,         kSampler,
+                                    kShutdownBusy,      kPlanPaths,      kSnoop,          kForge,
+                                    kCancelForge,       kReuse,          kManyProcesses,  kExportCli,
+                                    kRefuseStream,      kRender,         kDashboard,      kAutoExport,
+                                    kHostileFrames,     kFrameBurst,     kManySources,    kHostileRequests,
+                                    kClientIds,         kPersistKill,    kPersistCorrupt, kPersistFullDisk,
+                                    kUnknownMask,       kReplayObserved, kReplayOracle,   kReplayReal,
+                                    kReplayRealPresent, kNetnsLinkCut,   kNetnsStandby,   kSecurity,
+                                    kPackageConsumer,   kPython,         kPythonNoServer, kRos2,
+                                    kDashboardCounts,   kBenchQuery,     kBenchPlan};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

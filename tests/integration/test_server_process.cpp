@@ -2,10 +2,10 @@
 // bad input refused without touching the map, clean shutdown on SIGINT.
 
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "occ4d/client/client.hpp"
@@ -32,8 +32,9 @@ constexpr int kDomainSampler = occ4d::testing::domains::kSampler;
 constexpr int kDomainShutdownBusy = occ4d::testing::domains::kShutdownBusy;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
-                                         const std::string& log_level = "warn") {
-  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", log_level};
+                                          const std::string& log_level = "warn") {
+  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level",
+                                   log_level};
   argv.insert(argv.end(), extra.begin(), extra.end());
   auto p = std::make_unique<ChildProcess>(argv);
   EXPECT_TRUE(p->waitForOutput("ready", 10s)) << p->output();
@@ -49,7 +50,8 @@ client::Options options(int domain) {
 }
 
 /// Publishes the demo scene's oracle forecast at t0 and waits until the server has fused it.
-void publishAndWait(client::FramePublisher& pub, client::Client& c, const ForecastFrame& f, uint64_t fused_before) {
+void publishAndWait(client::FramePublisher& pub, client::Client& c, const ForecastFrame& f,
+                    uint64_t fused_before) {
   pub.publish(f);
   const auto deadline = std::chrono::steady_clock::now() + 20s;
   while (c.status().frames_fused <= fused_before) {
@@ -104,14 +106,17 @@ TEST(ServerProcess, BadFramesAreRejectedPerReasonAndLeaveTheMapUntouched) {
   };
   const std::vector<Bad> bad = {
       {"size_mismatch", [](ForecastFrame& f) { f.steps[2].j = 7; }},
-      {"index_out_of_grid", [](ForecastFrame& f) { f.steps[1].occupancy.voxels[3].index = 200 * 200 * 16 + 5; }},
+      {"index_out_of_grid",
+       [](ForecastFrame& f) { f.steps[1].occupancy.voxels[3].index = 200 * 200 * 16 + 5; }},
       {"non_finite", [](ForecastFrame& f) { f.T_world_ego.translation().y() = std::nan(""); }},
       {"non_finite", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[0].flow.x() = INFINITY; }},
       {"non_finite", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[0].probability = std::nanf(""); }},
-      {"probability_out_of_range", [](ForecastFrame& f) { f.steps[3].occupancy.voxels[9].probability = 1.2f; }},
+      {"probability_out_of_range",
+       [](ForecastFrame& f) { f.steps[3].occupancy.voxels[9].probability = 1.2f; }},
       {"unknown_class", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[2].cls = 42; }},
       {"time_backwards", [](ForecastFrame& f) { f.stamp = 0.5; }},
-      {"oversized", [](ForecastFrame& f) { f.steps[0].occupancy.voxels.resize(60001, f.steps[0].occupancy.voxels[0]); }},
+      {"oversized",
+       [](ForecastFrame& f) { f.steps[0].occupancy.voxels.resize(60001, f.steps[0].occupancy.voxels[0]); }},
       {"bad_grid", [](ForecastFrame& f) { f.grid.voxel_size.y() = -0.5f; }},
   };
   for (const Bad& b : bad) {
@@ -182,8 +187,8 @@ TEST(ServerProcess, ThirtyTwoClientProcessesAtOnceEachGetTheirOwnCorrectAnswers)
   constexpr int kClients = 32, kBits = 5;
   std::vector<std::unique_ptr<ChildProcess>> clients;
   for (int i = 0; i < kClients; ++i) {
-    std::vector<std::string> argv = {OCC4D_CLI_EXE, "--json", "--domain", std::to_string(kDomainManyClients),
-                                     "--timeout-ms", "30000", "query"};
+    std::vector<std::string> argv = {OCC4D_CLI_EXE,  "--json", "--domain", std::to_string(kDomainManyClients),
+                                     "--timeout-ms", "30000",  "query"};
     for (int b = 0; b < kBits; ++b)
       for (int a = 0; a < 3; ++a) argv.push_back(std::to_string(point(i, b)[a]));
     clients.push_back(std::make_unique<ChildProcess>(argv));
@@ -283,7 +288,8 @@ TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
   publishAndWait(pub, c, with_car.forecast(0.5, 6, 0.5, grid, "itest", 1), 1);
   checked = c.check({beside});
   ASSERT_EQ(checked.size(), 1u);
-  ASSERT_TRUE(checked[0].first_collision_t.has_value()) << "planning still sees the map before the last frame";
+  ASSERT_TRUE(checked[0].first_collision_t.has_value())
+      << "planning still sees the map before the last frame";
   EXPECT_DOUBLE_EQ(*checked[0].first_collision_t, 0.5);
 }
 
@@ -330,7 +336,8 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   for (int i = 0; i < 6; ++i) pub.publish(demo.observe(0.5 * i, grid), "itest", uint64_t(i));
   const auto deadline = std::chrono::steady_clock::now() + 30s;
   while (a.status().newest_stamp < 2.5 - 1e-9) {
-    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "the server never forecast from the observations";
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline)
+        << "the server never forecast from the observations";
     std::this_thread::sleep_for(20ms);
   }
   auto cancelled = [&] {  // (dropped before running, cancelled while running)
@@ -358,8 +365,10 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   const client::RolloutAnswer full = a.rollout(ego, client::PlanCommand::kForward, 20, 6);
   ASSERT_EQ(full.steps.size(), 20u);
   // The cancels below come 50 ms after A starts; A must still be running then.
-  const auto full_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t_full);
-  ASSERT_GT(full_ms.count(), 150) << "a 20-step rollout took " << full_ms.count() << " ms: too fast for this test's timing";
+  const auto full_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t_full);
+  ASSERT_GT(full_ms.count(), 150) << "a 20-step rollout took " << full_ms.count()
+                                  << " ms: too fast for this test's timing";
 
   // Runs a 20-step rollout on `c` that `token` is to cancel; leaves the cancel's message in *out.
   auto cancelledRollout = [&](client::Client& c, const client::CancelToken& token, std::string* out) {
@@ -442,8 +451,9 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
 TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
   // The point-seconds bound is raised so that each flow keeps the one worker busy for many
   // seconds even on a fast machine: the three behind it must still be queued at SIGTERM.
-  auto server = startServer(kDomainShutdownBusy,
-                            {"--set", "query_threads=1", "--set", "requests.max_flow_point_seconds=1000000"}, "info");
+  auto server =
+      startServer(kDomainShutdownBusy,
+                  {"--set", "query_threads=1", "--set", "requests.max_flow_point_seconds=1000000"}, "info");
   client::FramePublisher pub(options(kDomainShutdownBusy));
   ASSERT_TRUE(pub.waitForServer(10s));
   client::Options patient = options(kDomainShutdownBusy);

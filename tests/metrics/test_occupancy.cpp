@@ -18,7 +18,8 @@ SparseLabels L(std::initializer_list<std::pair<uint32_t, int>> v) {
 TEST(ConfusionMatrix, IoUPerClassFromOneFrame) {
   // 10 voxels. gt: 0,1,2 = class 1, 3 = class 2. pred: 1,2,3 = class 1, 4 = class 2.
   ConfusionMatrix cm(3);
-  ASSERT_TRUE(accumulateFrame(cm, L({{0, 1}, {1, 1}, {2, 1}, {3, 2}}), L({{1, 1}, {2, 1}, {3, 1}, {4, 2}}), 10));
+  ASSERT_TRUE(
+      accumulateFrame(cm, L({{0, 1}, {1, 1}, {2, 1}, {3, 2}}), L({{1, 1}, {2, 1}, {3, 1}, {4, 2}}), 10));
   EXPECT_EQ(cm.total(), 10u);
   EXPECT_EQ(cm.at(0, 0), 5u);  // voxels 5..9
   EXPECT_EQ(cm.at(1, 1), 2u);
@@ -28,7 +29,7 @@ TEST(ConfusionMatrix, IoUPerClassFromOneFrame) {
   EXPECT_DOUBLE_EQ(cm.iou(1), 2.0 / 4.0);  // TP 2, FN 1 (v0), FP 1 (v3)
   EXPECT_DOUBLE_EQ(cm.iou(2), 0.0);        // TP 0, FN 1, FP 1
   EXPECT_DOUBLE_EQ(cm.iou(0), 5.0 / 7.0);
-  EXPECT_DOUBLE_EQ(cm.meanIoU(), 0.25);    // classes 1 and 2, free excluded
+  EXPECT_DOUBLE_EQ(cm.meanIoU(), 0.25);  // classes 1 and 2, free excluded
 }
 
 TEST(ConfusionMatrix, FramesAreSummedBeforeTheIoU) {
@@ -78,8 +79,8 @@ TEST(ForecastScores, PresentPooledFutureAndWeightedFuture) {
   ASSERT_TRUE(fc.add(2, L({{0, 1}, {2, 1}}), L({{0, 1}, {3, 1}, {4, 1}}), 10));
   const OccupancyScores s = scoreForecast(fc, 2);
   EXPECT_DOUBLE_EQ(s.miou_present, 1.0);
-  EXPECT_DOUBLE_EQ(s.miou_future, 2.0 / 6.0);                       // pooled: TP 2, FP 3, FN 1
-  EXPECT_DOUBLE_EQ(s.miou_future_weighted, 0.5 * (0.5 + 0.375));    // eq. 3
+  EXPECT_DOUBLE_EQ(s.miou_future, 2.0 / 6.0);                     // pooled: TP 2, FP 3, FN 1
+  EXPECT_DOUBLE_EQ(s.miou_future_weighted, 0.5 * (0.5 + 0.375));  // eq. 3
   ASSERT_EQ(s.miou_per_step.size(), 3u);
   EXPECT_DOUBLE_EQ(s.miou_per_step[1], 0.5);
   EXPECT_DOUBLE_EQ(s.miou_per_step[2], 0.25);

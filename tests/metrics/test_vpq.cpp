@@ -149,7 +149,8 @@ TEST(VpqCentres, ThresholdNmsAndMerging) {
 namespace {
 // Voxels a..b with backward flow pointing at x = target (the instance centre one frame earlier).
 void blob(std::vector<MovableVoxel>& v, uint32_t a, uint32_t b, float target) {
-  for (uint32_t i = a; i <= b; ++i) v.push_back({i, 1.0f, Eigen::Vector3f(target - (float(i) + 0.5f), 0.f, 0.f)});
+  for (uint32_t i = a; i <= b; ++i)
+    v.push_back({i, 1.0f, Eigen::Vector3f(target - (float(i) + 0.5f), 0.f, 0.f)});
 }
 }  // namespace
 
@@ -165,8 +166,8 @@ TEST(VpqSample, FlowPropagatesIdsAndScoresAPerfectForecast) {
   ASSERT_EQ(ids.size(), 2u);
   EXPECT_NE(ids[0][0], 0u);
   EXPECT_NE(ids[0][0], ids[0][4]);
-  for (size_t i = 0; i < 4; ++i) EXPECT_EQ(ids[1][i], ids[0][0]);      // A keeps its id
-  for (size_t i = 4; i < 8; ++i) EXPECT_EQ(ids[1][i], ids[0][4]);      // B keeps its id
+  for (size_t i = 0; i < 4; ++i) EXPECT_EQ(ids[1][i], ids[0][0]);  // A keeps its id
+  for (size_t i = 4; i < 8; ++i) EXPECT_EQ(ids[1][i], ids[0][4]);  // B keeps its id
 
   std::vector<std::vector<InstanceVoxel>> gt(2);
   gt[0] = gtSpan(11, 2, 5);

@@ -30,8 +30,8 @@ TEST(Fusion, NewerForecastDominatesOlder) {
   EXPECT_LT(sigmoid(b.log_odds), 0.5f);
 
   VoxelBelief c;
-  fuseReport(c, 4, 0.9f, Eigen::Vector3f::Zero(), float(p.weight(4)), p);   // old says car
-  fuseReport(c, 7, 0.9f, Eigen::Vector3f::Zero(), float(p.weight(1)), p);   // newer says pedestrian
+  fuseReport(c, 4, 0.9f, Eigen::Vector3f::Zero(), float(p.weight(4)), p);  // old says car
+  fuseReport(c, 7, 0.9f, Eigen::Vector3f::Zero(), float(p.weight(1)), p);  // newer says pedestrian
   EXPECT_EQ(c.cls, 7);
 }
 

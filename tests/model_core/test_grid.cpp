@@ -9,7 +9,8 @@ class GridTest : public ::testing::TestWithParam<GridSpec> {};
 
 TEST_P(GridTest, IndexRoundTripsThroughCellAndCenter) {
   const GridSpec g = GetParam();
-  for (uint32_t idx : {0u, 1u, uint32_t(g.dims.z()), uint32_t(g.numVoxels() / 2), uint32_t(g.numVoxels() - 1)}) {
+  for (uint32_t idx :
+       {0u, 1u, uint32_t(g.dims.z()), uint32_t(g.numVoxels() / 2), uint32_t(g.numVoxels() - 1)}) {
     const Eigen::Vector3i c = g.cellOfIndex(idx);
     EXPECT_TRUE(g.containsCell(c));
     EXPECT_EQ(g.linearIndex(c), idx);
@@ -23,7 +24,7 @@ TEST_P(GridTest, ExtentIsCam4DOccs) {
   EXPECT_NEAR(g.maxCorner().x(), 51.2f, 1e-3f);
   EXPECT_NEAR(g.maxCorner().y(), 51.2f, 1e-3f);
   EXPECT_NEAR(g.maxCorner().z(), 3.0f, 1e-3f);
-  EXPECT_FALSE(g.indexOf({51.2f, 0.f, 0.f}).has_value());   // half-open upper bound
+  EXPECT_FALSE(g.indexOf({51.2f, 0.f, 0.f}).has_value());  // half-open upper bound
   EXPECT_TRUE(g.indexOf({-51.2f, 0.f, -5.f}).has_value());
   EXPECT_TRUE(g.isValid());
 }

@@ -64,7 +64,9 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"no_steps", [](ForecastFrame& f) { f.steps.clear(); }, RejectReason::kSizeMismatch},
         BadCase{"too_many_steps", [](ForecastFrame& f) { f.steps.resize(5); }, RejectReason::kOversized},
         BadCase{"too_many_voxels",
-                [](ForecastFrame& f) { f.steps[0].occupancy.voxels.resize(1001, f.steps[0].occupancy.voxels[0]); },
+                [](ForecastFrame& f) {
+                  f.steps[0].occupancy.voxels.resize(1001, f.steps[0].occupancy.voxels[0]);
+                },
                 RejectReason::kOversized},
         BadCase{"grid", [](ForecastFrame& f) { f.grid.dims.z() = 0; }, RejectReason::kBadGrid},
         BadCase{"dt", [](ForecastFrame& f) { f.dt = 0; }, RejectReason::kBadTimeStep},
@@ -78,13 +80,23 @@ INSTANTIATE_TEST_SUITE_P(
                 },
                 RejectReason::kBadGrid},
         // 65535 x 65535 x 1 is a valid uint32 index space, but the resampler allocates per column.
-        BadCase{"grid_columns", [](ForecastFrame& f) { f.grid.dims = {65535, 65535, 1}; }, RejectReason::kBadGrid},
-        BadCase{"grid_dim", [](ForecastFrame& f) { f.grid.dims = {1, 1, 100000}; }, RejectReason::kBadGrid},
-        BadCase{"tiny_voxel", [](ForecastFrame& f) { f.grid.voxel_size.x() = 1e-30f; }, RejectReason::kBadGrid},
+        BadCase{"grid_columns",
+                [](ForecastFrame& f) {
+                  f.grid.dims = {65535, 65535, 1};
+                },
+                RejectReason::kBadGrid},
+        BadCase{"grid_dim",
+                [](ForecastFrame& f) {
+                  f.grid.dims = {1, 1, 100000};
+                },
+                RejectReason::kBadGrid},
+        BadCase{"tiny_voxel", [](ForecastFrame& f) { f.grid.voxel_size.x() = 1e-30f; },
+                RejectReason::kBadGrid},
         BadCase{"far_origin", [](ForecastFrame& f) { f.grid.origin.z() = 1e30f; }, RejectReason::kBadGrid},
         BadCase{"duplicate_voxel",
                 [](ForecastFrame& f) {
-                  for (int k = 0; k < 49; ++k) f.steps[1].occupancy.voxels.push_back(f.steps[1].occupancy.voxels[0]);
+                  for (int k = 0; k < 49; ++k)
+                    f.steps[1].occupancy.voxels.push_back(f.steps[1].occupancy.voxels[0]);
                 },
                 RejectReason::kDuplicateVoxel},
         BadCase{"stamp_1e18", [](ForecastFrame& f) { f.stamp = 1e18; }, RejectReason::kStampOutOfRange},
@@ -144,7 +156,8 @@ TEST(Validation, MapReportsPerFrameAreBoundedBeforeResampling) {
   for (uint32_t j = 0; j < 1; ++j) {
     f.steps[j].j = j;
     f.steps[j].occupancy.voxels.clear();
-    for (uint32_t i = 0; i < 4'000'000; i += 1) f.steps[j].occupancy.voxels.push_back({i, 4, 0.9f, Eigen::Vector3f::Zero()});
+    for (uint32_t i = 0; i < 4'000'000; i += 1)
+      f.steps[j].occupancy.voxels.push_back({i, 4, 0.9f, Eigen::Vector3f::Zero()});
   }
   EXPECT_TRUE(validateFrame(f, defaults).ok()) << validateFrame(f, defaults).message;
 }
@@ -159,7 +172,8 @@ TEST(Validation, NonUnitRotationIsNamedAsAQuaternionNorm) {
 
 TEST(Validation, DuplicatesAreCheckedPerStepOnly) {
   ForecastFrame f = goodFrame();
-  for (auto& s : f.steps) s.occupancy.voxels = {{7, 4, 0.9f, Eigen::Vector3f::Zero()}, {8, 4, 0.9f, Eigen::Vector3f::Zero()}};
+  for (auto& s : f.steps)
+    s.occupancy.voxels = {{7, 4, 0.9f, Eigen::Vector3f::Zero()}, {8, 4, 0.9f, Eigen::Vector3f::Zero()}};
   EXPECT_TRUE(validateFrame(f, {}).ok()) << "the same cell in two steps is two times, not a duplicate";
   f.steps[2].occupancy.voxels.push_back({7, 4, 0.5f, Eigen::Vector3f::Zero()});
   const Validation v = validateFrame(f, {});

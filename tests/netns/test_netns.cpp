@@ -14,9 +14,9 @@
 #include <sstream>
 #include <thread>
 
+#include "../integration/test_domains.hpp"
 #include "netns_hosts.hpp"
 #include "process.hpp"
-#include "../integration/test_domains.hpp"
 
 using occ4d::testing::ChildProcess;
 using occ4d::testing::NetnsHosts;

@@ -16,12 +16,12 @@
 #include <random>
 #include <thread>
 
+#include "../integration/test_domains.hpp"
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/publisher.hpp"
 #include "occ4d/persist/snapshot_file.hpp"
 #include "occ4d/scene/box_scene.hpp"
 #include "process.hpp"
-#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;

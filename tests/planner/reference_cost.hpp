@@ -44,8 +44,8 @@ inline double rasterSum(const BevGrid& g, const Rect& r, const std::function<dou
 }
 
 /// The map terms of one waypoint on one layer, weighted and clamped as documented in cost.hpp.
-inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer, const Waypoint& wp, double speed,
-                                        const CostWeights& w, const PlannerParams& p,
+inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer, const Waypoint& wp,
+                                        double speed, const CostWeights& w, const PlannerParams& p,
                                         bool with_clearance = true) {
   const Eigen::Vector2d u(std::cos(wp.heading), std::sin(wp.heading));
   const Eigen::Vector2d c = wp.p_ego + p.footprint_forward_offset * u;
@@ -55,7 +55,8 @@ inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer,
     return g.containsCell(ix, iy) ? quantizeProbability(layer.movable_prob(ix, iy)) / 65535.0 : 0.0;
   };
   auto driveable = [&](int ix, int iy) {
-    return g.containsCell(ix, iy) && double(layer.driveable_prob(ix, iy)) >= double(float(p.driveable_threshold));
+    return g.containsCell(ix, iy) &&
+           double(layer.driveable_prob(ix, iy)) >= double(float(p.driveable_threshold));
   };
   auto headway = [&](int ix, int iy) { return driveable(ix, iy) ? movable(ix, iy) : 0.0; };
   auto offroad = [&](int ix, int iy) { return driveable(ix, iy) ? 0.0 : 1.0; };
@@ -73,7 +74,9 @@ inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer,
   e.headway = clamp(w.headway * rasterSum(g, {c + p.headway_distance * u, wp.heading, a, b}, headway));
   e.road = clamp(w.road * rasterSum(g, {c, wp.heading, a, b}, offroad));
   const Eigen::Vector2i cell = g.cellOf(wp.p_ego);
-  e.volume = clamp(w.volume * (g.containsCell(cell.x(), cell.y()) ? double(layer.occupied_prob(cell.x(), cell.y())) : 0.0));
+  e.volume =
+      clamp(w.volume *
+            (g.containsCell(cell.x(), cell.y()) ? double(layer.occupied_prob(cell.x(), cell.y())) : 0.0));
 
   if (!with_clearance) return e;
   double best = p.max_clearance;

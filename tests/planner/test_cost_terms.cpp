@@ -22,7 +22,8 @@ struct OneLayer {
   void paint(BevArray& map, double x, double y, double heading, double len, double wid, float v) {
     paintRectangle(map, scene.grid, {x, y}, heading, len, wid, v);
   }
-  WaypointEvaluation terms(const Waypoint& wp, double speed, const CostWeights& w, const PlannerParams& p) const {
+  WaypointEvaluation terms(const Waypoint& wp, double speed, const CostWeights& w,
+                           const PlannerParams& p) const {
     std::string why;
     const auto maps = CostMaps::build(scene, p, &why);
     EXPECT_TRUE(maps) << why;
@@ -82,7 +83,8 @@ TEST(CostTerms, CollisionPenaltyForAFootprintOverAnObstacleCellOutsideTheClamp) 
   EXPECT_NEAR(e.safety, q + 2.0 * q + 1000.0, 1e-9);
   // Scaled by the safety weight, and paid once per waypoint however many obstacle cells it covers.
   set(-1.25, -0.25, 1.0f);
-  EXPECT_NEAR(s.terms(at(0, 0), 0.0, CostWeights{2, 1, 1, 1, 1, 1}, p).safety, 2.0 * (q + 1.0) + 2000.0, 1e-9);
+  EXPECT_NEAR(s.terms(at(0, 0), 0.0, CostWeights{2, 1, 1, 1, 1, 1}, p).safety, 2.0 * (q + 1.0) + 2000.0,
+              1e-9);
   // Below the threshold: no obstacle, no penalty.
   set(1.75, 0.25, 0.49f);
   set(-1.25, -0.25, 0.0f);
@@ -184,8 +186,8 @@ Trajectory fromX(const std::function<double(double)>& x, const std::function<dou
 TEST(CostTerms, ComfortPenalisesAccelerationAndJerkAboveLimits) {
   const PlannerParams p;
   double comfort, progress;
-  trajectoryTerms(fromX([](double t) { return 10 * t; }, [](double) { return 0.0; }), p.weights, p, std::nullopt,
-                  &comfort, &progress);
+  trajectoryTerms(fromX([](double t) { return 10 * t; }, [](double) { return 0.0; }), p.weights, p,
+                  std::nullopt, &comfort, &progress);
   EXPECT_DOUBLE_EQ(comfort, 0.0);
   // x = 2.5 t^2: every second difference is a = 5 m/s^2 -> (5 - 3)^2 = 4; no jerk. 0.1 * 4.
   trajectoryTerms(fromX([](double t) { return 2.5 * t * t; }, [](double) { return 0.0; }), p.weights, p,

@@ -38,7 +38,8 @@ TEST(Fresnel, KnownValues) {
 }
 
 TEST(Fresnel, MatchesQuadratureAcrossTableAndAsymptoticRanges) {
-  for (double x : {0.013, 0.3, 0.999, 1.7, 2.5, 3.3, 4.9, 5.999, 6.0, 6.001, 7.5, 11.0, 19.3, 29.0, -2.2, -8.0}) {
+  for (double x :
+       {0.013, 0.3, 0.999, 1.7, 2.5, 3.3, 4.9, 5.999, 6.0, 6.001, 7.5, 11.0, 19.3, 29.0, -2.2, -8.0}) {
     double S, C;
     long double rS, rC;
     occ4d::planner::detail::fresnel(x, &S, &C);

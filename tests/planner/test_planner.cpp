@@ -16,7 +16,8 @@ struct Car {
 
 // A straight road |y| < 7 m and cars at constant velocity, all in a "start" frame; the scene is
 // rendered in the ego frame T_start_ego, with layer times measured from t0.
-PlanningScene roadScene(const std::vector<Car>& cars, const Eigen::Isometry2d& T_start_ego = Eigen::Isometry2d::Identity(),
+PlanningScene roadScene(const std::vector<Car>& cars,
+                        const Eigen::Isometry2d& T_start_ego = Eigen::Isometry2d::Identity(),
                         double t0 = 0.0) {
   PlanningScene s;
   const Eigen::Isometry2d T_ego_start = T_start_ego.inverse();
@@ -167,7 +168,8 @@ TEST(Check, FlagsATrajectoryThroughACarAndNamesTheTime) {
   ASSERT_TRUE(hit.first_collision_t);
   EXPECT_DOUBLE_EQ(*hit.first_collision_t, 2.0);
   const bool expected[6] = {false, false, false, true, false, false};
-  for (int i = 0; i < 6; ++i) EXPECT_EQ(hit.waypoints[i].collision, expected[i]) << "t=" << hit.waypoints[i].t;
+  for (int i = 0; i < 6; ++i)
+    EXPECT_EQ(hit.waypoints[i].collision, expected[i]) << "t=" << hit.waypoints[i].t;
   EXPECT_EQ(hit.waypoints[3].clearance, 0.0);
   EXPECT_GT(hit.waypoints[2].clearance, 0.0);
   EXPECT_GT(hit.cost.safety, 0.0);
@@ -192,7 +194,8 @@ TEST(Check, HeadingsFromPositionsAndErrors) {
   req.trajectories[0].waypoints[2].t = 1.3;
   r = planner.check(scene, req);
   EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.error.find("trajectory 0 waypoint 2 at t=1.3 s matches no layer"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("trajectory 0 waypoint 2 at t=1.3 s matches no layer"), std::string::npos)
+      << r.error;
   req.trajectories[0].waypoints[2].t = 1.5;
   req.trajectories[0].waypoints[1].p_ego.x() = NAN;
   r = planner.check(scene, req);

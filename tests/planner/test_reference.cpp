@@ -46,7 +46,8 @@ PlanningScene randomScene(uint64_t seed, int layers, const BevGrid& grid = {}) {
   return s;
 }
 
-void expectSameTerms(const WaypointEvaluation& fast, const WaypointEvaluation& ref, const std::string& where) {
+void expectSameTerms(const WaypointEvaluation& fast, const WaypointEvaluation& ref,
+                     const std::string& where) {
   EXPECT_NEAR(fast.safety, ref.safety, 1e-9) << where;
   EXPECT_NEAR(fast.headway, ref.headway, 1e-9) << where;
   EXPECT_NEAR(fast.road, ref.road, 1e-9) << where;
@@ -156,8 +157,9 @@ TEST(FastEqualsReference, BranchAndBoundKeepsTheExhaustiveTopK) {
   const std::vector<double> times = {0.5, 1.0, 1.5, 2.0, 2.5, 3.0};
   const std::vector<size_t> layer_of = {0, 1, 2, 3, 4, 5};
   size_t costed = 0, evaluated = 0;
-  for (auto [seed, agents, penalty] : {std::tuple{1u, 20, 0.0}, std::tuple{2u, 20, 1000.0}, std::tuple{3u, 20, 1000.0},
-                                       std::tuple{4u, 6, 1000.0}, std::tuple{5u, 6, 0.0}}) {
+  for (auto [seed, agents, penalty] :
+       {std::tuple{1u, 20, 0.0}, std::tuple{2u, 20, 1000.0}, std::tuple{3u, 20, 1000.0},
+        std::tuple{4u, 6, 1000.0}, std::tuple{5u, 6, 0.0}}) {
     PlannerParams params;
     params.collision_penalty = penalty;
     const Planner planner(params);
@@ -183,8 +185,8 @@ TEST(FastEqualsReference, BranchAndBoundKeepsTheExhaustiveTopK) {
           const auto [b, e] = commandRange(cands.size(), cmd);
           std::vector<double> all;
           for (size_t i = b; i < e; ++i)
-            all.push_back(evaluateTrajectory(*maps, cands[i].trajectory, layer_of, *req.weights, planner.params(),
-                                             std::nullopt, false, Eigen::Vector2d(v0, 0.0))
+            all.push_back(evaluateTrajectory(*maps, cands[i].trajectory, layer_of, *req.weights,
+                                             planner.params(), std::nullopt, false, Eigen::Vector2d(v0, 0.0))
                               .cost.total());
           std::sort(all.begin(), all.end());
           ASSERT_EQ(r.alternatives.size(), size_t(planner.params().top_k));

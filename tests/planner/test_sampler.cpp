@@ -101,7 +101,8 @@ TEST(Sampler, SortedByFinalLateralOffsetAndCommandThirds) {
   const PlannerParams p;
   const auto cands = sampleCandidates({5.0, 0.0}, horizon(6), p, 11);
   for (size_t i = 1; i < cands.size(); ++i)
-    EXPECT_GE(cands[i - 1].trajectory.waypoints.back().p_ego.y(), cands[i].trajectory.waypoints.back().p_ego.y());
+    EXPECT_GE(cands[i - 1].trajectory.waypoints.back().p_ego.y(),
+              cands[i].trajectory.waypoints.back().p_ego.y());
 
   const auto [l0, l1] = commandRange(cands.size(), Command::kLeft);
   const auto [f0, f1] = commandRange(cands.size(), Command::kForward);

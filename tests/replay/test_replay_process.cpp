@@ -6,8 +6,8 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
-#include "process.hpp"
 #include "../integration/test_domains.hpp"
+#include "process.hpp"
 
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;

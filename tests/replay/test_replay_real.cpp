@@ -7,9 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <iostream>
-
 #include <filesystem>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -55,7 +54,8 @@ TEST(ReplayReal, EverySweepFusedInTimeAndUnobservedSpaceAnswersUnknown) {
   ASSERT_NO_THROW(j = nlohmann::json::parse(rp.output())) << rp.output();
   // Exit 3 also means "late"; lateness is reported below, not failed on (see there).
   EXPECT_TRUE(rc == 0 || (rc == 3 && j["rejected"] == 0 && j["fused"] == j["frames"]))
-      << "exit " << rc << ": " << rp.output() << "\nserver:\n" << server.output();
+      << "exit " << rc << ": " << rp.output() << "\nserver:\n"
+      << server.output();
   EXPECT_EQ(j["frames"], 11) << "every keyframe of the sequence, once";
   EXPECT_EQ(j["masked"], j["frames"]) << "every sweep carries what it observed";
   EXPECT_EQ(j["fused"], j["frames"]);
@@ -75,12 +75,13 @@ TEST(ReplayReal, EverySweepFusedInTimeAndUnobservedSpaceAnswersUnknown) {
     RecordProperty("server_ms_frame_" + std::to_string(k), std::to_string(server_ms.back()));
   }
   RecordProperty("late_frames", std::to_string(j["late"].get<int>()));
-  std::cout << "late frames " << j["late"] << " (slowest fused " << j["slowest_fused_ms"] << " ms); first frame "
-            << server_ms.front() << " ms in the server; gap " << gap_ms << " ms\n";
+  std::cout << "late frames " << j["late"] << " (slowest fused " << j["slowest_fused_ms"]
+            << " ms); first frame " << server_ms.front() << " ms in the server; gap " << gap_ms << " ms\n";
   std::vector<double> sorted = server_ms;
   std::sort(sorted.begin(), sorted.end());
-  EXPECT_LT(sorted[sorted.size() / 2], gap_ms) << "the median frame took longer to forecast and fuse than the gap "
-                                                  "to the next one";
+  EXPECT_LT(sorted[sorted.size() / 2], gap_ms)
+      << "the median frame took longer to forecast and fuse than the gap "
+         "to the next one";
 
   // A voxel no sweep observed, picked from the data.
   ChildProcess probes({OCC4D_REPLAY_EXE, set, "--probes", "--json"});

@@ -9,10 +9,10 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "../integration/test_domains.hpp"
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/publisher.hpp"
 #include "process.hpp"
-#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;

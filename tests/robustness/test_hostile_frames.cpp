@@ -14,12 +14,12 @@
 #include <functional>
 #include <thread>
 
+#include "../integration/test_domains.hpp"
 #include "occ4d/client/client.hpp"
 #include "occ4d/scene/box_scene.hpp"
 #include "occ4d/transport/participant.hpp"
 #include "process.hpp"
 #include "raw_frames.hpp"
-#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using namespace std::chrono_literals;

@@ -15,6 +15,7 @@
 
 #include "../integration/process.hpp"
 #include "../integration/raw_dds.hpp"
+#include "../integration/test_domains.hpp"
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/publisher.hpp"
 #include "occ4d/scene/box_scene.hpp"
@@ -22,7 +23,6 @@
 #include "occ4d_export.h"
 #include "occ4d_plan.h"
 #include "occ4d_query.h"
-#include "../integration/test_domains.hpp"
 
 using namespace occ4d;
 using namespace occ4d::testing;

@@ -11,13 +11,13 @@
 #include <thread>
 #include <tuple>
 
+#include "../integration/test_domains.hpp"
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/publisher.hpp"
 #include "occ4d/ros2/point_cloud.hpp"
 #include "occ4d/transport/participant.hpp"
 #include "process.hpp"
 #include "sensor_msgs/msg/PointCloud2.h"
-#include "../integration/test_domains.hpp"
 
 namespace occ4d {
 namespace {

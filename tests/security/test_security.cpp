@@ -10,8 +10,8 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "process.hpp"
 #include "../integration/test_domains.hpp"
+#include "process.hpp"
 
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;

@@ -8,8 +8,8 @@
 
 namespace occ4d::testing {
 
-inline ForecastFrame randomFrame(const GridSpec& grid, uint32_t steps, double occupied_fraction, uint64_t seed,
-                                 const Eigen::Isometry3d& T_world_ego, double stamp) {
+inline ForecastFrame randomFrame(const GridSpec& grid, uint32_t steps, double occupied_fraction,
+                                 uint64_t seed, const Eigen::Isometry3d& T_world_ego, double stamp) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<float> u(0.f, 1.f);
   std::uniform_int_distribution<int> cls(1, 16);
@@ -30,8 +30,8 @@ inline ForecastFrame randomFrame(const GridSpec& grid, uint32_t steps, double oc
     std::sort(idx.begin(), idx.end());
     idx.erase(std::unique(idx.begin(), idx.end()), idx.end());
     for (uint32_t i : idx)
-      s.occupancy.voxels.push_back({i, uint8_t(cls(rng)), 0.5f + 0.5f * u(rng),
-                                    Eigen::Vector3f(u(rng) - 0.5f, u(rng) - 0.5f, 0.f)});
+      s.occupancy.voxels.push_back(
+          {i, uint8_t(cls(rng)), 0.5f + 0.5f * u(rng), Eigen::Vector3f(u(rng) - 0.5f, u(rng) - 0.5f, 0.f)});
     f.steps.push_back(std::move(s));
   }
   return f;
@@ -46,8 +46,10 @@ inline std::vector<uint8_t> randomMask(const GridSpec& grid, double fraction, ui
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::vector<uint8_t> mask(size_t((grid.numVoxels() + 7) / 8), 0);
   auto set = [&](uint32_t i, bool on) {
-    if (on) mask[i >> 3] = uint8_t(mask[i >> 3] | (1u << (i & 7u)));
-    else mask[i >> 3] = uint8_t(mask[i >> 3] & ~(1u << (i & 7u)));
+    if (on)
+      mask[i >> 3] = uint8_t(mask[i >> 3] | (1u << (i & 7u)));
+    else
+      mask[i >> 3] = uint8_t(mask[i >> 3] & ~(1u << (i & 7u)));
   };
   for (int y = 0; y < grid.dims.y(); ++y)
     for (int z = 0; z < grid.dims.z(); ++z) {

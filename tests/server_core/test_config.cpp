@@ -24,8 +24,8 @@ TEST(Config, DefaultsAreValid) {
 TEST(Config, YamlNestedAndDottedKeysOverrideDefaults) {
   ServerConfig c;
   std::string why;
-  ASSERT_TRUE(loadConfigFile(writeTemp("a.yaml", "map:\n  resolution: 0.5\nfusion.forgetting: 0.9\ndomain_id: 7\n"), &c,
-                             &why))
+  ASSERT_TRUE(loadConfigFile(
+      writeTemp("a.yaml", "map:\n  resolution: 0.5\nfusion.forgetting: 0.9\ndomain_id: 7\n"), &c, &why))
       << why;
   EXPECT_DOUBLE_EQ(c.map.resolution, 0.5);
   EXPECT_DOUBLE_EQ(c.map.fusion.forgetting, 0.9);

@@ -28,7 +28,8 @@ struct FusionCase {
 
 void applyMasks(ForecastFrame& f, int frame_number, double fraction) {
   if (fraction <= 0.0 || frame_number == 1) return;
-  const std::vector<uint8_t> shared = occ4d::testing::randomMask(f.grid, fraction, 900 + uint64_t(frame_number));
+  const std::vector<uint8_t> shared =
+      occ4d::testing::randomMask(f.grid, fraction, 900 + uint64_t(frame_number));
   for (size_t s = 0; s < f.steps.size(); ++s)
     f.steps[s].occupancy.observed_mask =
         frame_number == 3 ? occ4d::testing::randomMask(f.grid, fraction, 950 + s) : shared;
@@ -48,8 +49,8 @@ TEST_P(FastVsNaive, SameBeliefEverywhereAfterSeveralFrames) {
   const GridSpec grid = smallGrid(c.frame_voxel);
   std::vector<ForecastFrame> frames;
   for (int i = 0; i < 4; ++i) {
-    ForecastFrame f = randomFrame(c.mixed && (i % 2) ? smallGrid(0.2f) : grid, 3, 0.08, 100 + uint64_t(i), pose(0.2 * i, -0.2 * i, c.yaw * (1 + 0.1 * i)),
-                                  0.5 * i);
+    ForecastFrame f = randomFrame(c.mixed && (i % 2) ? smallGrid(0.2f) : grid, 3, 0.08, 100 + uint64_t(i),
+                                  pose(0.2 * i, -0.2 * i, c.yaw * (1 + 0.1 * i)), 0.5 * i);
     applyMasks(f, i, c.observed_fraction);
     fast.fuse(f);
     naive.fuse(f);
@@ -78,7 +79,8 @@ TEST_P(FastVsNaive, SameBeliefEverywhereAfterSeveralFrames) {
 
   // The other way round: every voxel the fast map knows, the naive one knows too. With masks,
   // this is where unobserved space must stay unknown (no node in the naive map).
-  const float reach = 0.5f * grid.voxel_size.cwiseProduct(grid.dims.cast<float>()).norm() + 1.0f;  // frame 0's grid is the largest
+  const float reach = 0.5f * grid.voxel_size.cwiseProduct(grid.dims.cast<float>()).norm() +
+                      1.0f;  // frame 0's grid is the largest
   const LayerTree& keys = *naive.tree(0);
   octomap::OcTreeKey lo, hi;
   ASSERT_TRUE(keys.coordToKeyChecked(octomap::point3d(-reach, -reach, -reach), lo));
@@ -169,13 +171,16 @@ void checkForgettingKeepsStoredLeavesExact(double observed_fraction, bool mixed 
 }
 
 TEST(FastFusion, ForgettingCoveragesKeepsStoredLeavesExact) { checkForgettingKeepsStoredLeavesExact(0.0); }
-TEST(FastFusion, ForgettingMaskedCoveragesKeepsStoredLeavesExact) { checkForgettingKeepsStoredLeavesExact(0.5); }
+TEST(FastFusion, ForgettingMaskedCoveragesKeepsStoredLeavesExact) {
+  checkForgettingKeepsStoredLeavesExact(0.5);
+}
 TEST(FastFusion, ForgettingCoveragesOfCoarseAndFineFramesKeepsStoredLeavesExact) {
   checkForgettingKeepsStoredLeavesExact(0.0, true);
   checkForgettingKeepsStoredLeavesExact(0.4, true);
 }
 
-ForecastFrame singleVoxelFrame(double stamp, uint32_t steps, const Eigen::Vector3f& p_ego, uint8_t cls, float prob) {
+ForecastFrame singleVoxelFrame(double stamp, uint32_t steps, const Eigen::Vector3f& p_ego, uint8_t cls,
+                               float prob) {
   ForecastFrame f;
   f.source_id = "t";
   f.stamp = stamp;
@@ -185,7 +190,8 @@ ForecastFrame singleVoxelFrame(double stamp, uint32_t steps, const Eigen::Vector
     ForecastStep s;
     s.j = j;
     s.occupancy.free_probability = 0.1f;
-    if (prob > 0) s.occupancy.voxels.push_back({*f.grid.indexOf(p_ego), cls, prob, Eigen::Vector3f(-1, 0, 0)});
+    if (prob > 0)
+      s.occupancy.voxels.push_back({*f.grid.indexOf(p_ego), cls, prob, Eigen::Vector3f(-1, 0, 0)});
     f.steps.push_back(s);
   }
   return f;
@@ -274,8 +280,8 @@ TEST(TimeLayers, RollingWindowEvictsFarVoxelsAndRetentionDropsOldLayers) {
   map.fuse(f);
   auto layers = map.layers();
   ASSERT_EQ(layers.size(), 2u);
-  EXPECT_EQ(layers[0].voxels, 0u);                     // evicted from layer t = 0
-  EXPECT_EQ(layers[1].voxels, car_voxels);             // the new one at x = 45 stays
+  EXPECT_EQ(layers[0].voxels, 0u);          // evicted from layer t = 0
+  EXPECT_EQ(layers[1].voxels, car_voxels);  // the new one at x = 45 stays
   EXPECT_EQ(map.query({{5.1, 0.1, 0.1}}, 0.0)[0].state, VoxelState::kUnknown);
   EXPECT_EQ(map.query({{45.1, 0.1, 0.1}}, 0.5)[0].state, VoxelState::kOccupied);
   // 1.5 s later the t = 0 layer falls out of the 1 s history.

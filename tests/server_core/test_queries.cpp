@@ -38,16 +38,18 @@ TEST_P(DemoSceneMap, LeadCarIsWhereItWillBe) {
 TEST_P(DemoSceneMap, BoxQueryReturnsTheCarsVoxels) {
   const Eigen::Vector2d c = scene.boxes[0].centerAt(1.0);
   bool truncated = true;
-  const auto voxels =
-      map->box(Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - 3, c.y() - 2, -1.4), Eigen::Vector3d(c.x() + 3, c.y() + 2, 0)),
-               1.0, 100000, &truncated);
+  const auto voxels = map->box(Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - 3, c.y() - 2, -1.4),
+                                                   Eigen::Vector3d(c.x() + 3, c.y() + 2, 0)),
+                               1.0, 100000, &truncated);
   EXPECT_FALSE(truncated);
   ASSERT_FALSE(voxels.empty());
   for (const auto& v : voxels) {
     EXPECT_EQ(v.cls, uint8_t(SemanticClass::kCar));
-    EXPECT_LT(std::abs(v.center_world.x() - c.x()), 2.2f + GetParam().voxel_size.x() + float(map->params().resolution));
+    EXPECT_LT(std::abs(v.center_world.x() - c.x()),
+              2.2f + GetParam().voxel_size.x() + float(map->params().resolution));
   }
-  map->box(Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - 3, c.y() - 2, -1.4), Eigen::Vector3d(c.x() + 3, c.y() + 2, 0)),
+  map->box(Eigen::AlignedBox3d(Eigen::Vector3d(c.x() - 3, c.y() - 2, -1.4),
+                               Eigen::Vector3d(c.x() + 3, c.y() + 2, 0)),
            1.0, 5, &truncated);
   EXPECT_TRUE(truncated);
 }
@@ -74,6 +76,8 @@ TEST_P(DemoSceneMap, FlowPointsBackAndFollowingItFindsTheFuture) {
 }
 
 INSTANTIATE_TEST_SUITE_P(BothGrids, DemoSceneMap, ::testing::Values(GridSpec::coarse(), GridSpec::fine()),
-                         [](const auto& info) { return info.index == 0 ? std::string("coarse") : std::string("fine"); });
+                         [](const auto& info) {
+                           return info.index == 0 ? std::string("coarse") : std::string("fine");
+                         });
 
 }  // namespace

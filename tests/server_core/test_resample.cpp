@@ -31,7 +31,8 @@ TEST_P(ResampleVsDefinition, SameKeysAndReportsInMortonOrder) {
   const ResampleCase c = GetParam();
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation() = Eigen::Vector3d(c.x, c.y, c.z);
-  T.linear() = (Eigen::AngleAxisd(c.yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(c.pitch, Eigen::Vector3d::UnitY()))
+  T.linear() = (Eigen::AngleAxisd(c.yaw, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(c.pitch, Eigen::Vector3d::UnitY()))
                    .toRotationMatrix();
   const GridSpec grid = occ4d::testing::smallGrid(c.frame_voxel);
   const ForecastFrame f = occ4d::testing::randomFrame(grid, 1, 0.2, 7, T, 0.0);
@@ -49,7 +50,8 @@ TEST_P(ResampleVsDefinition, SameKeysAndReportsInMortonOrder) {
   Eigen::AlignedBox3f box;
   for (int i = 0; i < 8; ++i) {
     const Eigen::Vector3f lo = grid.origin, hi = grid.maxCorner();
-    box.extend(T_world_ego * Eigen::Vector3f((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(), (i & 4) ? hi.z() : lo.z()));
+    box.extend(T_world_ego * Eigen::Vector3f((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(),
+                                             (i & 4) ? hi.z() : lo.z()));
   }
   octomap::OcTreeKey lo, hi;
   ASSERT_TRUE(keys.coordToKeyChecked(octomap::point3d(box.min().x(), box.min().y(), box.min().z()), lo));

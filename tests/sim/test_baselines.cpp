@@ -32,7 +32,8 @@ TEST(Baselines, OracleIsTheCeiling) {
     EXPECT_DOUBLE_EQ(s->miou_future, 1.0);
     EXPECT_DOUBLE_EQ(s->miou_future_weighted, 1.0);
   }
-  for (const auto* h : {&r.planning.l2_noavg, &r.planning.l2_temavg, &r.planning.collision_noavg, &r.planning.collision_temavg}) {
+  for (const auto* h : {&r.planning.l2_noavg, &r.planning.l2_temavg, &r.planning.collision_noavg,
+                        &r.planning.collision_temavg}) {
     EXPECT_DOUBLE_EQ(h->at1, 0.0);
     EXPECT_DOUBLE_EQ(h->at2, 0.0);
     EXPECT_DOUBLE_EQ(h->at3, 0.0);

@@ -18,7 +18,8 @@ using namespace occ4d::sim;
 namespace {
 
 fs::path tempDir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("occ4d_test_sim_" + std::to_string(::getpid()) + "_" + name);
+  const fs::path p =
+      fs::temp_directory_path() / ("occ4d_test_sim_" + std::to_string(::getpid()) + "_" + name);
   fs::remove_all(p);
   fs::create_directories(p);
   return p;
@@ -114,10 +115,12 @@ TEST(SequenceIo, WriteReadRoundTrip) {
   ASSERT_EQ(r.observed.size(), s.observed.size());
   for (size_t i = 0; i < s.observed.size(); ++i) {
     ASSERT_EQ(r.observed[i].voxels.size(), s.observed[i].voxels.size());
-    for (size_t k = 0; k < s.observed[i].voxels.size(); ++k) EXPECT_EQ(r.observed[i].voxels[k].flow, s.observed[i].voxels[k].flow);
+    for (size_t k = 0; k < s.observed[i].voxels.size(); ++k)
+      EXPECT_EQ(r.observed[i].voxels[k].flow, s.observed[i].voxels[k].flow);
   }
   ASSERT_EQ(r.ego_trajectory.size(), s.ego_trajectory.size());
-  for (size_t j = 0; j < s.ego_trajectory.size(); ++j) EXPECT_LT((r.ego_trajectory[j] - s.ego_trajectory[j]).norm(), 1e-12);
+  for (size_t j = 0; j < s.ego_trajectory.size(); ++j)
+    EXPECT_LT((r.ego_trajectory[j] - s.ego_trajectory[j]).norm(), 1e-12);
   // A missing file is an error that names it.
   fs::remove(dir / s.name / "frame_03.npz");
   EXPECT_FALSE(readSequence((dir / s.name).string(), &r, &why));
@@ -134,8 +137,8 @@ TEST(SequenceIo, NumpyLoadsOurFilesAndWeLoadNumpys) {
   ASSERT_TRUE(writeSequence(s, (dir / s.name).string(), &why)) << why;
   const fs::path written = dir / "from_numpy.npz";
   int rc = 0;
-  const std::string out = runOutput(std::string(OCC4D_PYTHON) + " " + OCC4D_CHECK_NPZ_PY + " " + (dir / s.name).string() +
-                                        " " + written.string(),
+  const std::string out = runOutput(std::string(OCC4D_PYTHON) + " " + OCC4D_CHECK_NPZ_PY + " " +
+                                        (dir / s.name).string() + " " + written.string(),
                                     &rc);
   ASSERT_EQ(rc, 0) << out;
   std::map<std::string, npy::Array> z;
@@ -190,9 +193,10 @@ TEST(EvalCli, JsonOracleIsPerfectAndBadInputIsRejected) {
   ASSERT_EQ(run(std::string(OCC4D_SIM_EXE) + " -q -f -n 2 --future 6 --seed 3 -o " + gt.string()), 0);
   int rc = 0;
   const fs::path conf = gt / "confusion";
-  const std::string out = runOutput(std::string(OCC4D_EVAL_EXE) + " -q --json -b oracle -b static --confusion-out " +
-                                        conf.string() + " -g " + gt.string() + " 2>/dev/null",
-                                    &rc);
+  const std::string out =
+      runOutput(std::string(OCC4D_EVAL_EXE) + " -q --json -b oracle -b static --confusion-out " +
+                    conf.string() + " -g " + gt.string() + " 2>/dev/null",
+                &rc);
   ASSERT_EQ(rc, 0) << out;
   const auto j = nlohmann::json::parse(out);
   ASSERT_EQ(j["methods"].size(), 2u);
@@ -206,15 +210,16 @@ TEST(EvalCli, JsonOracleIsPerfectAndBadInputIsRejected) {
   EXPECT_EQ(cj["fine_semantic"]["steps"].size(), 7u);
   EXPECT_EQ(cj["fine_semantic"]["steps"][0]["matrix"].size(), 17u);
   // A prediction directory read from disk (here the ground truth itself, under a name).
-  const std::string self = runOutput(std::string(OCC4D_EVAL_EXE) + " -q --json -p " + gt.string() + " --name self -g " +
-                                         gt.string() + " 2>/dev/null",
+  const std::string self = runOutput(std::string(OCC4D_EVAL_EXE) + " -q --json -p " + gt.string() +
+                                         " --name self -g " + gt.string() + " 2>/dev/null",
                                      &rc);
   ASSERT_EQ(rc, 0) << self;
   const auto js = nlohmann::json::parse(self);
   ASSERT_EQ(js["methods"].size(), 1u);
   EXPECT_EQ(js["methods"][0]["method"], "self");
   EXPECT_DOUBLE_EQ(js["methods"][0]["fine_gmo_gso"]["miou_f_weighted"].get<double>(), 1.0);
-  EXPECT_DOUBLE_EQ(js["methods"][0]["inflated_gmo"]["vpq_f"].get<double>(), oracle["inflated_gmo"]["vpq_f"].get<double>());
+  EXPECT_DOUBLE_EQ(js["methods"][0]["inflated_gmo"]["vpq_f"].get<double>(),
+                   oracle["inflated_gmo"]["vpq_f"].get<double>());
   // Errors: a missing ground-truth set, a prediction set that does not match.
   std::string err = runOutput(std::string(OCC4D_EVAL_EXE) + " -q -g /nonexistent", &rc);
   EXPECT_NE(rc, 0);

@@ -23,13 +23,16 @@ TEST(LiveDrive, FramesAreValidDeterministicAndFollowTheEgo) {
   EXPECT_DOUBLE_EQ(last.stamp, 10.0);
   std::string speeds;
   for (int k = 0; k < d.steps(); k += 2) speeds += std::to_string(d.scene().egoAt(k * d.dt()).speed) + " ";
-  EXPECT_GT((last.T_world_ego.translation() - first.T_world_ego.translation()).norm(), 20.0) << "ego speeds " << speeds;
+  EXPECT_GT((last.T_world_ego.translation() - first.T_world_ego.translation()).norm(), 20.0)
+      << "ego speeds " << speeds;
   // Each frame is in its own ego frame: the road is under the ego at every step.
   for (const ObservedFrame* f : {&first, &last}) {
     bool road_below = false;
     for (const auto& v : f->occupancy.voxels) {
       const Eigen::Vector3f c = f->grid.centerOfIndex(v.index);
-      if (std::abs(c.x()) < 3.f && std::abs(c.y()) < 1.f && v.cls == uint8_t(SemanticClass::kDriveableSurface)) road_below = true;
+      if (std::abs(c.x()) < 3.f && std::abs(c.y()) < 1.f &&
+          v.cls == uint8_t(SemanticClass::kDriveableSurface))
+        road_below = true;
     }
     EXPECT_TRUE(road_below);
   }
@@ -39,7 +42,8 @@ TEST(LiveDrive, FramesAreValidDeterministicAndFollowTheEgo) {
   EXPECT_TRUE(validateFrame(late, limits).ok()) << validateFrame(late, limits).message;
   bool buildings = false;
   for (const auto& v : late.steps[0].occupancy.voxels)
-    buildings = buildings || v.cls == uint8_t(SemanticClass::kManmade) || v.cls == uint8_t(SemanticClass::kVegetation);
+    buildings = buildings || v.cls == uint8_t(SemanticClass::kManmade) ||
+                v.cls == uint8_t(SemanticClass::kVegetation);
   EXPECT_TRUE(buildings);
   // Same drive, same frames.
   const LiveDrive again(p, 3, 0, 10.0);

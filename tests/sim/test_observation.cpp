@@ -9,7 +9,8 @@ using namespace occ4d::sim;
 
 namespace {
 std::vector<SemanticVoxel> sorted(std::vector<SemanticVoxel> v) {
-  std::sort(v.begin(), v.end(), [](const SemanticVoxel& a, const SemanticVoxel& b) { return a.index < b.index; });
+  std::sort(v.begin(), v.end(),
+            [](const SemanticVoxel& a, const SemanticVoxel& b) { return a.index < b.index; });
   return v;
 }
 bool has(const std::vector<ObservedVoxel>& v, uint32_t idx) {
@@ -25,7 +26,8 @@ TEST(Observation, WallHidesWhatIsBehindItButNotTheOtherSide) {
   // A wall 10 m ahead (x = 10, y in [-3, 3], z in [-1.5, 1]), a car voxel behind it at x = 20,
   // one at x = -20 (behind the ego, nothing in between), and one beyond the sensor's range.
   for (float y = -3.f; y <= 3.f; y += 0.5f)
-    for (float z = -1.5f; z <= 1.0f; z += 0.5f) truth.push_back({*g.indexOf({10.f, y, z}), uint8_t(SemanticClass::kManmade)});
+    for (float z = -1.5f; z <= 1.0f; z += 0.5f)
+      truth.push_back({*g.indexOf({10.f, y, z}), uint8_t(SemanticClass::kManmade)});
   const uint32_t hidden = *g.indexOf({20.f, 0.f, 0.f});
   const uint32_t visible = *g.indexOf({-20.f, 0.f, 0.f});
   const uint32_t far = *g.indexOf({48.f, 40.f, 0.f});
@@ -49,7 +51,8 @@ TEST(Observation, WallHidesWhatIsBehindItButNotTheOtherSide) {
 TEST(Observation, OffReportsTheTruthExactly) {
   const GridSpec g = GridSpec::coarse();
   const auto truth = sorted({{*g.indexOf({5.f, 1.f, -1.f}), 4}, {*g.indexOf({30.f, -2.f, -1.f}), 11}});
-  const std::vector<MovableFlow> flows = {{truth[0].label == 4 ? truth[0].index : truth[1].index, {1.f, 2.f, 0.f}}};
+  const std::vector<MovableFlow> flows = {
+      {truth[0].label == 4 ? truth[0].index : truth[1].index, {1.f, 2.f, 0.f}}};
   ObservationParams p;
   p.enabled = false;
   Rng rng(3, 4);
@@ -80,8 +83,9 @@ TEST(Observation, NoiseDropsAddsAndPerturbs) {
   double flow_err = 0.0;
   int movable = 0;
   for (const auto& o : obs) {
-    const bool t = std::binary_search(truth.begin(), truth.end(), SemanticVoxel{o.index, 0},
-                                      [](const SemanticVoxel& a, const SemanticVoxel& b) { return a.index < b.index; });
+    const bool t =
+        std::binary_search(truth.begin(), truth.end(), SemanticVoxel{o.index, 0},
+                           [](const SemanticVoxel& a, const SemanticVoxel& b) { return a.index < b.index; });
     (t ? in_truth : ghosts)++;
     EXPECT_GT(o.probability, 0.0f);
     EXPECT_LE(o.probability, 1.0f);

@@ -23,7 +23,8 @@ bool sameFrames(const SequenceData& a, const SequenceData& b) {
     const auto &fa = a.frames[i], &fb = b.frames[i];
     if (fa.semantics.size() != fb.semantics.size() || fa.movable.size() != fb.movable.size()) return false;
     for (size_t k = 0; k < fa.semantics.size(); ++k)
-      if (fa.semantics[k].index != fb.semantics[k].index || fa.semantics[k].label != fb.semantics[k].label) return false;
+      if (fa.semantics[k].index != fb.semantics[k].index || fa.semantics[k].label != fb.semantics[k].label)
+        return false;
     for (size_t k = 0; k < fa.movable.size(); ++k)
       if (fa.movable[k].index != fb.movable[k].index || fa.movable[k].instance != fb.movable[k].instance ||
           fa.movable[k].flow != fb.movable[k].flow)
@@ -92,8 +93,11 @@ TEST_P(SequenceLayouts, LabelsAreValidSortedAndConsistent) {
 }
 
 INSTANTIATE_TEST_SUITE_P(AllLayouts, SequenceLayouts,
-                         ::testing::Values(RoadLayout::kStraight, RoadLayout::kCurve, RoadLayout::kIntersection),
-                         [](const ::testing::TestParamInfo<RoadLayout>& info) { return layoutName(info.param); });
+                         ::testing::Values(RoadLayout::kStraight, RoadLayout::kCurve,
+                                           RoadLayout::kIntersection),
+                         [](const ::testing::TestParamInfo<RoadLayout>& info) {
+                           return layoutName(info.param);
+                         });
 
 TEST(Sequence, BackwardCentripetalFlowPointsAtThePreviousCentre) {
   SequenceParams p = smallParams();
@@ -103,7 +107,8 @@ TEST(Sequence, BackwardCentripetalFlowPointsAtThePreviousCentre) {
   for (size_t fi = 1; fi < s.frames.size(); ++fi) {
     const FrameData& f = s.frames[fi];
     std::map<uint32_t, std::vector<Eigen::Vector3f>> targets;
-    for (const MovableLabel& m : f.movable) targets[m.instance].push_back(s.grid.centerOfIndex(m.index) + m.flow);
+    for (const MovableLabel& m : f.movable)
+      targets[m.instance].push_back(s.grid.centerOfIndex(m.index) + m.flow);
     for (const auto& [id, t] : targets) {
       // Every voxel of an instance points at the same place: the instance's centre at t - dt.
       for (const auto& q : t) ASSERT_LT((q - t.front()).norm(), 1e-3f);
@@ -115,7 +120,8 @@ TEST(Sequence, BackwardCentripetalFlowPointsAtThePreviousCentre) {
         if (m.instance == id) {
           c += s.grid.centerOfIndex(m.index), ++n;
           const Eigen::Vector3i cell = s.grid.cellOfIndex(m.index);
-          at_edge = at_edge || cell.x() < 2 || cell.y() < 2 || cell.x() >= s.grid.dims.x() - 2 || cell.y() >= s.grid.dims.y() - 2;
+          at_edge = at_edge || cell.x() < 2 || cell.y() < 2 || cell.x() >= s.grid.dims.x() - 2 ||
+                    cell.y() >= s.grid.dims.y() - 2;
         }
       // Skip boxes cut by the grid's edge, too small for a meaningful centroid, or sharing voxels
       // with another box (the lower id keeps them): their voxel centroid is not their centre.
@@ -175,7 +181,8 @@ TEST(Sequence, FineGridWorks) {
   const auto road = p.grid.indexOf({1.0f, 0.1f, -1.9f});
   ASSERT_TRUE(road.has_value());
   const auto& sem = s.frameAt(0)->semantics;
-  auto it = std::lower_bound(sem.begin(), sem.end(), *road, [](const SemanticVoxel& v, uint32_t i) { return v.index < i; });
+  auto it = std::lower_bound(sem.begin(), sem.end(), *road,
+                             [](const SemanticVoxel& v, uint32_t i) { return v.index < i; });
   ASSERT_TRUE(it != sem.end() && it->index == *road);
   EXPECT_EQ(it->label, uint8_t(SemanticClass::kDriveableSurface));
 }

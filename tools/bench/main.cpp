@@ -4,8 +4,8 @@
 // these machines are noisy.
 
 #include <cstring>
-#include <memory>
 #include <iostream>
+#include <memory>
 
 #include "bench_registry.hpp"
 

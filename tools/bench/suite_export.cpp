@@ -31,15 +31,17 @@ const LayerCloud& millionPoints() {
     for (int ix = 0; ix < 250; ++ix)
       for (int iy = 0; iy < 250; ++iy)
         for (int iz = 0; iz < 16; ++iz)
-          c.points.push_back({float((ix - 125 + 0.5) * 0.2), float((iy - 125 + 0.5) * 0.2), float((iz - 8 + 0.5) * 0.2),
-                              uint8_t(label(rng)), p(rng), f(rng), f(rng), 0.1f * f(rng), 1.5f});
+          c.points.push_back({float((ix - 125 + 0.5) * 0.2), float((iy - 125 + 0.5) * 0.2),
+                              float((iz - 8 + 0.5) * 0.2), uint8_t(label(rng)), p(rng), f(rng), f(rng),
+                              0.1f * f(rng), 1.5f});
     return c;
   }();
   return cloud;
 }
 
 std::string tempPath(const char* ext) {
-  return (std::filesystem::temp_directory_path() / ("occ4d_bench_export_" + std::to_string(::getpid()) + ext)).string();
+  return (std::filesystem::temp_directory_path() / ("occ4d_bench_export_" + std::to_string(::getpid()) + ext))
+      .string();
 }
 
 void writeCase(benchmark::State& state, exporter::ExportFormat format) {
@@ -52,14 +54,17 @@ void writeCase(benchmark::State& state, exporter::ExportFormat format) {
       break;
     }
   }
-  state.counters["points_per_s"] = benchmark::Counter(double(kPoints) * double(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["points_per_s"] =
+      benchmark::Counter(double(kPoints) * double(state.iterations()), benchmark::Counter::kIsRate);
   std::error_code ec;
   state.counters["file_MB"] = double(std::filesystem::file_size(path, ec)) / 1e6;
   std::filesystem::remove(path, ec);
 }
 
 void BM_PcdBinary(benchmark::State& s) { writeCase(s, exporter::ExportFormat::kPcdBinary); }
-void BM_PcdBinaryCompressed(benchmark::State& s) { writeCase(s, exporter::ExportFormat::kPcdBinaryCompressed); }
+void BM_PcdBinaryCompressed(benchmark::State& s) {
+  writeCase(s, exporter::ExportFormat::kPcdBinaryCompressed);
+}
 void BM_PcdAscii(benchmark::State& s) { writeCase(s, exporter::ExportFormat::kPcdAscii); }
 void BM_PlyBinary(benchmark::State& s) { writeCase(s, exporter::ExportFormat::kPlyBinary); }
 void BM_Bt(benchmark::State& s) { writeCase(s, exporter::ExportFormat::kBt); }
@@ -88,11 +93,31 @@ void BM_Fwrite(benchmark::State& state) {
   std::remove(path.c_str());
 }
 
-BENCHMARK(BM_PcdBinary)->Name("export/pcd_binary_1M")->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
-BENCHMARK(BM_Fwrite)->Name("export/fwrite_same_bytes_1M")->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
-BENCHMARK(BM_PcdBinaryCompressed)->Name("export/pcd_binary_compressed_1M")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
-BENCHMARK(BM_PlyBinary)->Name("export/ply_binary_1M")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
-BENCHMARK(BM_PcdAscii)->Name("export/pcd_ascii_1M")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+BENCHMARK(BM_PcdBinary)
+    ->Name("export/pcd_binary_1M")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
+BENCHMARK(BM_Fwrite)
+    ->Name("export/fwrite_same_bytes_1M")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
+BENCHMARK(BM_PcdBinaryCompressed)
+    ->Name("export/pcd_binary_compressed_1M")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(3);
+BENCHMARK(BM_PlyBinary)
+    ->Name("export/ply_binary_1M")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(3);
+BENCHMARK(BM_PcdAscii)
+    ->Name("export/pcd_ascii_1M")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
 BENCHMARK(BM_Bt)->Name("export/bt_1M")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 BENCHMARK(BM_Ot)->Name("export/ot_1M")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 
@@ -101,30 +126,38 @@ void summary(const std::vector<RunResult>& runs, bool json) {
   const RunResult* raw = findRun(runs, "export/fwrite_same_bytes_1M/min_time:2.000/real_time");
   const RunResult* ascii = findRun(runs, "export/pcd_ascii_1M/iterations:1/real_time");
   if (!bin) {
-    std::cout << (json ? "{\"error\": \"pcd_binary_1M did not run\"}\n" : "export: pcd_binary_1M did not run\n");
+    std::cout << (json ? "{\"error\": \"pcd_binary_1M did not run\"}\n"
+                       : "export: pcd_binary_1M did not run\n");
     return;
   }
   const double target_ms = 500.0;
   const bool pass = bin->real_time_ms <= target_ms;
   if (json) {
-    std::cout << "{\"suite\": \"export\", \"pcd_binary_1M_ms\": " << bin->real_time_ms << ", \"target_ms\": " << target_ms
-              << ", \"pass\": " << (pass ? "true" : "false");
-    if (raw) std::cout << ", \"fwrite_same_bytes_ms\": " << raw->real_time_ms << ", \"vs_fwrite\": " << bin->real_time_ms / raw->real_time_ms;
-    if (ascii) std::cout << ", \"pcd_ascii_1M_ms\": " << ascii->real_time_ms << ", \"speedup_vs_ascii\": " << ascii->real_time_ms / bin->real_time_ms;
+    std::cout << "{\"suite\": \"export\", \"pcd_binary_1M_ms\": " << bin->real_time_ms
+              << ", \"target_ms\": " << target_ms << ", \"pass\": " << (pass ? "true" : "false");
+    if (raw)
+      std::cout << ", \"fwrite_same_bytes_ms\": " << raw->real_time_ms
+                << ", \"vs_fwrite\": " << bin->real_time_ms / raw->real_time_ms;
+    if (ascii)
+      std::cout << ", \"pcd_ascii_1M_ms\": " << ascii->real_time_ms
+                << ", \"speedup_vs_ascii\": " << ascii->real_time_ms / bin->real_time_ms;
     std::cout << "}\n";
     return;
   }
   std::printf("\nexport summary (1 M points, 9 fields, %.1f MB binary):\n", 36.0 * kPoints / 1e6);
-  std::printf("  binary PCD        %8.1f ms   target <= %.0f ms: %s\n", bin->real_time_ms, target_ms, pass ? "PASS" : "FAIL");
+  std::printf("  binary PCD        %8.1f ms   target <= %.0f ms: %s\n", bin->real_time_ms, target_ms,
+              pass ? "PASS" : "FAIL");
   if (raw)
     std::printf("  fwrite same bytes %8.1f ms   binary PCD costs %.2fx the bare write\n", raw->real_time_ms,
                 bin->real_time_ms / raw->real_time_ms);
   if (ascii)
-    std::printf("  PCL ascii PCD     %8.1f ms   binary is %.1fx faster\n", ascii->real_time_ms, ascii->real_time_ms / bin->real_time_ms);
+    std::printf("  PCL ascii PCD     %8.1f ms   binary is %.1fx faster\n", ascii->real_time_ms,
+                ascii->real_time_ms / bin->real_time_ms);
 }
 
-const SuiteRegistrar kRegistrar{Suite{"export", "writing a 1 M point layer: binary PCD (target <= 0.5 s) vs ascii and fwrite; PLY, .bt, .ot",
-                                      summary, nullptr, nullptr}};
+const SuiteRegistrar kRegistrar{Suite{
+    "export", "writing a 1 M point layer: binary PCD (target <= 0.5 s) vs ascii and fwrite; PLY, .bt, .ot",
+    summary, nullptr, nullptr}};
 
 }  // namespace
 }  // namespace occ4d::bench

@@ -24,18 +24,18 @@ namespace {
 
 struct SceneBox {
   int cls;
-  Eigen::Vector2d c;      // world centre at t = 0
-  double yaw;             // world heading at t = 0
-  Eigen::Vector3d size;   // l, w, h
+  Eigen::Vector2d c;     // world centre at t = 0
+  double yaw;            // world heading at t = 0
+  Eigen::Vector3d size;  // l, w, h
   double z_min;
   double speed = 0.0;     // m/s along the heading
   double yaw_rate = 0.0;  // rad/s
   // Pose at time t on its constant-turn-rate path.
   void at(double t, Eigen::Vector2d& centre, double& heading) const {
     const double a = yaw_rate * t;
-    Eigen::Vector2d local = std::abs(yaw_rate) < 1e-9
-                                ? Eigen::Vector2d(speed * t, 0.0)
-                                : Eigen::Vector2d(speed * std::sin(a) / yaw_rate, speed * (1 - std::cos(a)) / yaw_rate);
+    Eigen::Vector2d local = std::abs(yaw_rate) < 1e-9 ? Eigen::Vector2d(speed * t, 0.0)
+                                                      : Eigen::Vector2d(speed * std::sin(a) / yaw_rate,
+                                                                        speed * (1 - std::cos(a)) / yaw_rate);
     centre = c + Eigen::Rotation2Dd(yaw) * local;
     heading = yaw + a;
   }
@@ -53,15 +53,19 @@ Scene makeScene() {
   // Buildings and trees along a straight street (x axis), beyond the sidewalks (|y| > 9 m).
   for (int i = 0; i < 14; ++i) {
     const double side = i % 2 ? 1.0 : -1.0;
-    s.statics.push_back({15, {-48.0 + 7.5 * i, side * (15.0 + 4.0 * u(rng))}, 0.0,
-                         {5.0 + 2.0 * u(rng), 5.0 + 2.0 * u(rng), 4.0 + 3.0 * u(rng)}, -1.8});
+    s.statics.push_back({15,
+                         {-48.0 + 7.5 * i, side * (15.0 + 4.0 * u(rng))},
+                         0.0,
+                         {5.0 + 2.0 * u(rng), 5.0 + 2.0 * u(rng), 4.0 + 3.0 * u(rng)},
+                         -1.8});
   }
   for (int i = 0; i < 24; ++i) {
     const double side = i % 2 ? 1.0 : -1.0;
     s.statics.push_back({16, {-48.0 + 4.2 * i, side * (10.5 + u(rng))}, 0.0, {1.6, 1.6, 3.5}, -1.8});
   }
   for (int i = 0; i < 8; ++i)  // barriers / cones on the kerb
-    s.statics.push_back({i % 2 ? 1 : 8, {-40.0 + 11.0 * i, (i % 4 < 2 ? 1.0 : -1.0) * 6.3}, 0.0, {0.8, 0.4, 0.8}, -1.8});
+    s.statics.push_back(
+        {i % 2 ? 1 : 8, {-40.0 + 11.0 * i, (i % 4 < 2 ? 1.0 : -1.0) * 6.3}, 0.0, {0.8, 0.4, 0.8}, -1.8});
   // Moving objects: cars in four lanes both ways, a few trucks, one car turning off, cyclists,
   // pedestrians on the sidewalks and crossing.
   for (int i = 0; i < 20; ++i) {
@@ -69,14 +73,23 @@ Scene makeScene() {
     const double y = -4.5 + 3.0 * lane;
     const double dir = lane < 2 ? 1.0 : -1.0;
     const bool truck = i % 7 == 3;
-    s.movers.push_back({truck ? 10 : 4, {-45.0 + 4.7 * i + 2.0 * u(rng), y}, dir > 0 ? 0.0 : M_PI,
-                        truck ? Eigen::Vector3d(8.0, 2.5, 3.0) : Eigen::Vector3d(4.4, 1.8, 1.6), -1.6,
-                        6.0 + 8.0 * u(rng), 0.0});
+    s.movers.push_back({truck ? 10 : 4,
+                        {-45.0 + 4.7 * i + 2.0 * u(rng), y},
+                        dir > 0 ? 0.0 : M_PI,
+                        truck ? Eigen::Vector3d(8.0, 2.5, 3.0) : Eigen::Vector3d(4.4, 1.8, 1.6),
+                        -1.6,
+                        6.0 + 8.0 * u(rng),
+                        0.0});
   }
   s.movers.push_back({4, {12.0, -1.5}, 0.0, {4.4, 1.8, 1.6}, -1.6, 6.0, 0.3});  // turning left
   for (int i = 0; i < 4; ++i)
-    s.movers.push_back({2, {-30.0 + 17.0 * i, i % 2 ? 7.0 : -7.0}, i % 2 ? M_PI : 0.0, {1.8, 0.6, 1.6}, -1.6,
-                        4.0 + 2.0 * u(rng), 0.0});
+    s.movers.push_back({2,
+                        {-30.0 + 17.0 * i, i % 2 ? 7.0 : -7.0},
+                        i % 2 ? M_PI : 0.0,
+                        {1.8, 0.6, 1.6},
+                        -1.6,
+                        4.0 + 2.0 * u(rng),
+                        0.0});
   for (int i = 0; i < 14; ++i) {
     const bool crossing = i < 4;
     const double x = crossing ? 20.0 + 1.2 * i : -40.0 + 6.0 * i;
@@ -103,7 +116,8 @@ ObservedFrame observe(const Scene& s, const GridSpec& g, double t, double dt) {
     f.occupancy.voxels.push_back({idx, cls, 1.0f, flow});
   };
   const Eigen::Vector3d ego = f.T_world_ego.translation();
-  auto box = [&](const SceneBox& b, const Eigen::Vector2d& c, double yaw, const Eigen::Vector3f* prev_centre_ego) {
+  auto box = [&](const SceneBox& b, const Eigen::Vector2d& c, double yaw,
+                 const Eigen::Vector3f* prev_centre_ego) {
     const Eigen::Vector3d c_ego(c.x() - ego.x(), c.y() - ego.y(), b.z_min + 0.5 * b.size.z());
     const double r = 0.5 * std::hypot(b.size.x(), b.size.y());
     const Eigen::Vector3i lo = g.cellOf((c_ego - Eigen::Vector3d(r, r, 0.5 * b.size.z())).cast<float>());
@@ -116,7 +130,8 @@ ObservedFrame observe(const Scene& s, const GridSpec& g, double t, double dt) {
           const Eigen::Vector2d d = to_box * (p.head<2>().cast<double>() - c_ego.head<2>());
           if (std::abs(d.x()) > 0.5 * b.size.x() || std::abs(d.y()) > 0.5 * b.size.y()) continue;
           if (p.z() < b.z_min || p.z() > b.z_min + b.size.z()) continue;
-          put({ix, iy, iz}, uint8_t(b.cls), prev_centre_ego ? Eigen::Vector3f(*prev_centre_ego - p) : Eigen::Vector3f::Zero());
+          put({ix, iy, iz}, uint8_t(b.cls),
+              prev_centre_ego ? Eigen::Vector3f(*prev_centre_ego - p) : Eigen::Vector3f::Zero());
         }
   };
   for (const SceneBox& b : s.movers) {
@@ -124,7 +139,8 @@ ObservedFrame observe(const Scene& s, const GridSpec& g, double t, double dt) {
     double yaw, yawp;
     b.at(t, c, yaw);
     b.at(t - dt, cp, yawp);
-    const Eigen::Vector3f prev(float(cp.x() - ego.x()), float(cp.y() - ego.y()), float(b.z_min + 0.5 * b.size.z()));
+    const Eigen::Vector3f prev(float(cp.x() - ego.x()), float(cp.y() - ego.y()),
+                               float(b.z_min + 0.5 * b.size.z()));
     box(b, c, yaw, &prev);
   }
   for (const SceneBox& b : s.statics) box(b, b.c, b.yaw, nullptr);
@@ -247,16 +263,19 @@ void summary(const std::vector<RunResult>& runs, bool json) {
     const double occ = r->counters.count("occupied_pct") ? r->counters.at("occupied_pct") : 0.0;
     const bool pass = r->cpu_time_ms <= t.limit_ms;
     if (json) {
-      std::printf("%s{\"case\": \"%s\", \"cpu_ms\": %.3f, \"wall_ms\": %.3f, \"target_ms\": %.1f, \"pass\": %s, "
-                  "\"occupied_pct\": %.2f, \"static_baseline_cpu_ms\": %.3f}",
-                  first ? "" : ", ", t.label, r->cpu_time_ms, r->real_time_ms, t.limit_ms, pass ? "true" : "false", occ,
-                  s ? s->cpu_time_ms : -1.0);
+      std::printf(
+          "%s{\"case\": \"%s\", \"cpu_ms\": %.3f, \"wall_ms\": %.3f, \"target_ms\": %.1f, \"pass\": %s, "
+          "\"occupied_pct\": %.2f, \"static_baseline_cpu_ms\": %.3f}",
+          first ? "" : ", ", t.label, r->cpu_time_ms, r->real_time_ms, t.limit_ms, pass ? "true" : "false",
+          occ, s ? s->cpu_time_ms : -1.0);
     } else {
-      std::printf("forecast %-22s cpu %7.2f ms (target <= %5.1f ms: %s), wall %7.2f ms, %.1f%% occupied", t.label,
-                  r->cpu_time_ms, t.limit_ms, pass ? "PASS" : "FAIL", r->real_time_ms, occ);
+      std::printf("forecast %-22s cpu %7.2f ms (target <= %5.1f ms: %s), wall %7.2f ms, %.1f%% occupied",
+                  t.label, r->cpu_time_ms, t.limit_ms, pass ? "PASS" : "FAIL", r->real_time_ms, occ);
       if (s)
-        std::printf("; %s cpu %.2f ms (%.1fx)", std::string(t.baseline).find("static") != std::string::npos ? "static baseline" : "kinematic",
-                    s->cpu_time_ms, r->cpu_time_ms / std::max(s->cpu_time_ms, 1e-9));
+        std::printf(
+            "; %s cpu %.2f ms (%.1fx)",
+            std::string(t.baseline).find("static") != std::string::npos ? "static baseline" : "kinematic",
+            s->cpu_time_ms, r->cpu_time_ms / std::max(s->cpu_time_ms, 1e-9));
       std::printf("\n");
     }
     first = false;
@@ -264,9 +283,10 @@ void summary(const std::vector<RunResult>& runs, bool json) {
   if (json) std::printf("]}\n");
 }
 
-const SuiteRegistrar registrar(Suite{"forecast",
-                                     "kinematic forecaster vs targets (200x200x16 <= 10 ms, 512x512x40 <= 100 ms, 4 steps); learned <= 50 ms",
-                                     summary, nullptr, nullptr});
+const SuiteRegistrar registrar(Suite{
+    "forecast",
+    "kinematic forecaster vs targets (200x200x16 <= 10 ms, 512x512x40 <= 100 ms, 4 steps); learned <= 50 ms",
+    summary, nullptr, nullptr});
 
 }  // namespace
 }  // namespace occ4d::bench

@@ -9,14 +9,13 @@
 // on the idle server in the same run. Target: >= 200 plans/s.
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
-#include <vector>
-
-#include <atomic>
 #include <memory>
 #include <thread>
+#include <vector>
 
 #include "bench_registry.hpp"
 #include "bench_server.hpp"
@@ -151,7 +150,8 @@ void planOverDds(benchmark::State& state) {
     const std::vector<double> idle = queryLatencies(query_client, nullptr, 2000);
 
     std::vector<std::unique_ptr<client::Client>> planners;
-    for (int i = 0; i < kPlanClients; ++i) planners.push_back(std::make_unique<client::Client>(g_server.options()));
+    for (int i = 0; i < kPlanClients; ++i)
+      planners.push_back(std::make_unique<client::Client>(g_server.options()));
     client::PlanRequest request;
     request.ego.speed = 8.0;
     request.top_k = 3;
@@ -227,7 +227,8 @@ void summary(const std::vector<RunResult>& runs, bool json) {
   const bool pass = cpu >= 0 && cpu <= kTargetP50Ms;
   if (json) {
     std::printf(
-        "{\"suite\":\"plan\",\"plan_1800x6_p50_ms\":%.4f,\"plan_1800x6_cpu_p50_ms\":%.4f,\"target_p50_ms\":%.1f,"
+        "{\"suite\":\"plan\",\"plan_1800x6_p50_ms\":%.4f,\"plan_1800x6_cpu_p50_ms\":%.4f,\"target_p50_ms\":%."
+        "1f,"
         "\"pass\":%s,\"forward_600x6_cpu_p50_ms\":%.4f,\"prepared_1800x6_cpu_p50_ms\":%.4f,"
         "\"build_maps_cpu_p50_ms\":%.4f,\"sample_cpu_p50_ms\":%.4f,\"dds_16_clients_plans_per_s\":%.1f,"
         "\"dds_plan_rtt_p50_ms\":%.2f,\"dds_plan_rtt_p99_ms\":%.2f,\"query_idle_p99_us\":%.1f,"
@@ -235,38 +236,49 @@ void summary(const std::vector<RunResult>& runs, bool json) {
         wall, cpu, kTargetP50Ms, pass ? "true" : "false", counter("plan/forward_600x6", "cpu_p50_ms"),
         counter("plan/prepared_maps_1800x6", "cpu_p50_ms"), counter("plan/build_cost_maps_6", "cpu_p50_ms"),
         counter("plan/sample_1800x6", "cpu_p50_ms"), plans_per_s, counter(dds, "plan_rtt_p50_ms"),
-        counter(dds, "plan_rtt_p99_ms"), counter(dds, "query_idle_p99_us"), counter(dds, "query_loaded_p50_us"),
-        counter(dds, "query_loaded_p99_us"), dds_pass ? "true" : "false");
+        counter(dds, "plan_rtt_p99_ms"), counter(dds, "query_idle_p99_us"),
+        counter(dds, "query_loaded_p50_us"), counter(dds, "query_loaded_p99_us"),
+        dds_pass ? "true" : "false");
     return;
   }
-  std::printf("\nplan summary (one thread, synthetic 200x200 BEV at 0.5 m, 6 layers; p50 of per-call times)\n");
-  std::printf("  plan 1800 candidates x 6 steps from BEV layers: CPU p50 %.3f ms (wall p50 %.3f ms), target <= %.1f ms: %s\n",
-              cpu, wall, kTargetP50Ms, pass ? "PASS" : "FAIL");
+  std::printf(
+      "\nplan summary (one thread, synthetic 200x200 BEV at 0.5 m, 6 layers; p50 of per-call times)\n");
+  std::printf(
+      "  plan 1800 candidates x 6 steps from BEV layers: CPU p50 %.3f ms (wall p50 %.3f ms), target <= %.1f "
+      "ms: %s\n",
+      cpu, wall, kTargetP50Ms, pass ? "PASS" : "FAIL");
   std::printf("    of which: cost-map build CPU p50 %.3f ms, sampling CPU p50 %.3f ms\n",
               counter("plan/build_cost_maps_6", "cpu_p50_ms"), counter("plan/sample_1800x6", "cpu_p50_ms"));
   std::printf("  plan on prepared cost maps (server cache): CPU p50 %.3f ms (wall %.3f ms)\n",
-              counter("plan/prepared_maps_1800x6", "cpu_p50_ms"), counter("plan/prepared_maps_1800x6", "p50_ms"));
+              counter("plan/prepared_maps_1800x6", "cpu_p50_ms"),
+              counter("plan/prepared_maps_1800x6", "p50_ms"));
   std::printf("  plan with a command (the 600 of its third): CPU p50 %.3f ms (wall %.3f ms)\n",
               counter("plan/forward_600x6", "cpu_p50_ms"), counter("plan/forward_600x6", "p50_ms"));
   if (plans_per_s >= 0) {
-    std::printf("\nplan service (occ4d-server process, plan_threads 2, %d clients over DDS for %.0f s)\n", kPlanClients,
-                kLoadSeconds);
-    std::printf("  %.0f plans/s, target >= %.0f: %s; round trip p50 %.2f ms p99 %.2f ms (server plan p50 %.2f ms); "
-                "failures %.0f\n",
-                plans_per_s, kTargetPlansPerS, dds_pass ? "PASS" : "FAIL", counter(dds, "plan_rtt_p50_ms"),
-                counter(dds, "plan_rtt_p99_ms"), counter(dds, "server_plan_p50_ms"), counter(dds, "failures"));
-    std::printf("  single-point occupancy query while planning: p50 %.0f us p99 %.0f us; idle server (same run): "
-                "p50 %.0f us p99 %.0f us\n",
-                counter(dds, "query_loaded_p50_us"), counter(dds, "query_loaded_p99_us"), counter(dds, "query_idle_p50_us"),
-                counter(dds, "query_idle_p99_us"));
+    std::printf("\nplan service (occ4d-server process, plan_threads 2, %d clients over DDS for %.0f s)\n",
+                kPlanClients, kLoadSeconds);
+    std::printf(
+        "  %.0f plans/s, target >= %.0f: %s; round trip p50 %.2f ms p99 %.2f ms (server plan p50 %.2f ms); "
+        "failures %.0f\n",
+        plans_per_s, kTargetPlansPerS, dds_pass ? "PASS" : "FAIL", counter(dds, "plan_rtt_p50_ms"),
+        counter(dds, "plan_rtt_p99_ms"), counter(dds, "server_plan_p50_ms"), counter(dds, "failures"));
+    std::printf(
+        "  single-point occupancy query while planning: p50 %.0f us p99 %.0f us; idle server (same run): "
+        "p50 %.0f us p99 %.0f us\n",
+        counter(dds, "query_loaded_p50_us"), counter(dds, "query_loaded_p99_us"),
+        counter(dds, "query_idle_p50_us"), counter(dds, "query_idle_p99_us"));
   }
 }
 
-const SuiteRegistrar kPlanSuite({"plan",
-                                 "planner: 1800 candidates x 6 steps, p50 vs the 5 ms target; plans/s with 16 DDS "
-                                 "clients vs 200, query p99 while planning",
-                                 summary, [] { return g_server.start(kDomain, {"--set", "plan_threads=2"}); },
-                                 [] { g_server.stop(); }});
+const SuiteRegistrar kPlanSuite(
+    {"plan",
+     "planner: 1800 candidates x 6 steps, p50 vs the 5 ms target; plans/s with 16 DDS "
+     "clients vs 200, query p99 while planning",
+     summary,
+     [] {
+       return g_server.start(kDomain, {"--set", "plan_threads=2"});
+     },
+     [] { g_server.stop(); }});
 
 }  // namespace
 }  // namespace occ4d::bench

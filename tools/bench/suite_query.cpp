@@ -77,18 +77,21 @@ void summary(const std::vector<RunResult>& runs, bool json) {
   const double p50 = rt->counters.at("p50_us"), p99 = rt->counters.at("p99_us");
   const double ratio = p50 / std::max(1e-3, ip->counters.at("p50_us"));
   if (json) {
-    std::printf("{\"summary\": {\"dds_p50_us\": %.1f, \"dds_p99_us\": %.1f, \"in_process_p50_us\": %.2f, "
-                "\"target_p50_150us_met\": %s}}\n",
-                p50, p99, ip->counters.at("p50_us"), p50 <= 150 ? "true" : "false");
+    std::printf(
+        "{\"summary\": {\"dds_p50_us\": %.1f, \"dds_p99_us\": %.1f, \"in_process_p50_us\": %.2f, "
+        "\"target_p50_150us_met\": %s}}\n",
+        p50, p99, ip->counters.at("p50_us"), p50 <= 150 ? "true" : "false");
     return;
   }
-  std::printf("\nsummary (same run): single-point query over DDS p50 %.1f us, p99 %.1f us; in-process map p50 %.2f us "
-              "(DDS round trip = %.0fx); target p50 <= 150 us: %s\n",
-              p50, p99, ip->counters.at("p50_us"), ratio, p50 <= 150 ? "met" : "NOT met");
+  std::printf(
+      "\nsummary (same run): single-point query over DDS p50 %.1f us, p99 %.1f us; in-process map p50 %.2f "
+      "us "
+      "(DDS round trip = %.0fx); target p50 <= 150 us: %s\n",
+      p50, p99, ip->counters.at("p50_us"), ratio, p50 <= 150 ? "met" : "NOT met");
 }
 
-SuiteRegistrar reg({"query", "single-point query round trip over DDS (p50/p99) vs in-process", summary, startServer,
-                    stopServer});
+SuiteRegistrar reg({"query", "single-point query round trip over DDS (p50/p99) vs in-process", summary,
+                    startServer, stopServer});
 
 }  // namespace
 }  // namespace occ4d::bench

@@ -66,7 +66,10 @@ void vpqSequence(benchmark::State& state) {
 
 BENCHMARK(generateCoarse)->Name("sim/generate_coarse_h2_f4")->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(generateFine)->Name("sim/generate_fine_h2_f4")->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(confusionSequence)->Name("sim/confusion_17cls_5_frames")->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(confusionSequence)
+    ->Name("sim/confusion_17cls_5_frames")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.0);
 BENCHMARK(vpqSequence)->Name("sim/vpq_5_frames")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 void summary(const std::vector<RunResult>& runs, bool json) {

@@ -3,7 +3,6 @@
 // and Table 4 (planning L2 and collision, NoAvg and TemAvg). Built-in baselines: static, oracle.
 
 #include <CLI/CLI.hpp>
-
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -47,7 +46,8 @@ void printRow(std::ostream& os, const std::vector<std::string>& cells, const std
   for (size_t i = 0; i < cells.size(); ++i) {
     const int w = widths[std::min(i, widths.size() - 1)];
     std::string c = cells[i];
-    if (int(c.size()) < w) c = (i == 0 ? c + std::string(size_t(w) - c.size(), ' ') : std::string(size_t(w) - c.size(), ' ') + c);
+    if (int(c.size()) < w)
+      c = (i == 0 ? c + std::string(size_t(w) - c.size(), ' ') : std::string(size_t(w) - c.size(), ' ') + c);
     os << c << (i + 1 < cells.size() ? "  " : "\n");
   }
 }
@@ -66,41 +66,46 @@ void printTables(std::ostream& os, const std::vector<eval::MethodReport>& report
   const int nw = int(name_w);
 
   os << "Table 1 - Inflated GMO and flow forecasting | Fine-grained GMO forecasting (IoU %, VPQ %)\n";
-  printRow(os, {"Method", "mIoU_c", "mIoU_f(" + h + ")", "~mIoU_f", "VPQ_f", "|", "mIoU_c", "mIoU_f(" + h + ")", "~mIoU_f"},
+  printRow(os,
+           {"Method", "mIoU_c", "mIoU_f(" + h + ")", "~mIoU_f", "VPQ_f", "|", "mIoU_c", "mIoU_f(" + h + ")",
+            "~mIoU_f"},
            {nw, 7, 13, 8, 6, 1, 7, 13, 8});
   for (const auto& r : reports)
     printRow(os,
-             {r.name, pct(r.inflated.miou_present), pct(r.inflated.miou_future), pct(r.inflated.miou_future_weighted),
-              pct(r.vpq), "|", pct(r.fine_gmo_gso.iou_present[1]), pct(r.fine_gmo_gso.iou_future[1]),
-              pct(r.fine_gmo_gso.iou_weighted[1])},
+             {r.name, pct(r.inflated.miou_present), pct(r.inflated.miou_future),
+              pct(r.inflated.miou_future_weighted), pct(r.vpq), "|", pct(r.fine_gmo_gso.iou_present[1]),
+              pct(r.fine_gmo_gso.iou_future[1]), pct(r.fine_gmo_gso.iou_weighted[1])},
              {nw, 7, 13, 8, 6, 1, 7, 13, 8});
   os << "\nTable 2 - Fine-grained GMO and GSO forecasting (IoU %)\n";
   printRow(os, {"Method", "c:GMO", "c:GSO", "c:mean", "|", "f:GMO", "f:GSO", "f:mean", "|", "~f:GMO"},
            {nw, 6, 6, 6, 1, 6, 6, 6, 1, 6});
   for (const auto& r : reports)
     printRow(os,
-             {r.name, pct(r.fine_gmo_gso.iou_present[1]), pct(r.fine_gmo_gso.iou_present[2]), pct(r.fine_gmo_gso.miou_present),
-              "|", pct(r.fine_gmo_gso.iou_future[1]), pct(r.fine_gmo_gso.iou_future[2]), pct(r.fine_gmo_gso.miou_future), "|",
+             {r.name, pct(r.fine_gmo_gso.iou_present[1]), pct(r.fine_gmo_gso.iou_present[2]),
+              pct(r.fine_gmo_gso.miou_present), "|", pct(r.fine_gmo_gso.iou_future[1]),
+              pct(r.fine_gmo_gso.iou_future[2]), pct(r.fine_gmo_gso.miou_future), "|",
               pct(r.fine_gmo_gso.iou_weighted[1])},
              {nw, 6, 6, 6, 1, 6, 6, 6, 1, 6});
   os << "  (c: present t=0; f: future steps pooled up to " << h << "; ~f: weighted mIoU_f, eq. 3)\n";
   for (const char* proto : {"NoAvg", "TemAvg"}) {
     const bool tem = std::string(proto) == "TemAvg";
     os << "\nTable 4 - Planning, " << proto << " protocol (L2 m, collision %)\n";
-    printRow(os, {"Method", "L2 1s", "2s", "3s", "Avg", "|", "Col 1s", "2s", "3s", "Avg"}, {nw, 6, 5, 5, 5, 1, 6, 5, 5, 5});
+    printRow(os, {"Method", "L2 1s", "2s", "3s", "Avg", "|", "Col 1s", "2s", "3s", "Avg"},
+             {nw, 6, 5, 5, 5, 1, 6, 5, 5, 5});
     for (const auto& r : reports) {
       const auto& l2 = tem ? r.planning.l2_temavg : r.planning.l2_noavg;
       const auto& co = tem ? r.planning.collision_temavg : r.planning.collision_noavg;
       printRow(os,
-               {r.name, num(l2.at1), num(l2.at2), num(l2.at3), num(l2.average()), "|", num(100 * co.at1), num(100 * co.at2),
-                num(100 * co.at3), num(100 * co.average())},
+               {r.name, num(l2.at1), num(l2.at2), num(l2.at3), num(l2.average()), "|", num(100 * co.at1),
+                num(100 * co.at2), num(100 * co.at3), num(100 * co.average())},
                {nw, 6, 5, 5, 5, 1, 6, 5, 5, 5});
     }
   }
   os << "\n";
   for (const auto& r : reports)
     os << r.name << ": " << r.sequences << " sequences; VPQ over " << r.vpq_samples << " (" << r.vpq_skipped
-       << " without instances), TP " << r.vpq_totals.tp << " FP " << r.vpq_totals.fp << " FN " << r.vpq_totals.fn
+       << " without instances), TP " << r.vpq_totals.tp << " FP " << r.vpq_totals.fp << " FN "
+       << r.vpq_totals.fn
        << "; collision steps excluded (ground truth collides): " << r.planning.excluded_steps << "\n";
 }
 
@@ -111,7 +116,9 @@ ordered_json scoresJson(const metrics::OccupancyScores& s, const std::vector<std
   j["miou_f_weighted"] = jnum(s.miou_future_weighted);
   ordered_json per = ordered_json::object();
   for (size_t c = 1; c < names.size() && c < s.iou_present.size(); ++c)
-    per[names[c]] = {{"iou_c", jnum(s.iou_present[c])}, {"iou_f", jnum(s.iou_future[c])}, {"iou_f_weighted", jnum(s.iou_weighted[c])}};
+    per[names[c]] = {{"iou_c", jnum(s.iou_present[c])},
+                     {"iou_f", jnum(s.iou_future[c])},
+                     {"iou_f_weighted", jnum(s.iou_weighted[c])}};
   j["per_class"] = per;
   ordered_json steps = ordered_json::array();
   for (double v : s.miou_per_step) steps.push_back(jnum(v));
@@ -181,13 +188,17 @@ int main(int argc, char** argv) {
   app.add_option("-g,--gt", gt_dir, "ground-truth set (occ4d-sim output)")->required();
   app.add_option("-p,--pred", pred_dirs, "prediction set(s), same layout and sequence names as --gt");
   app.add_option("--name", pred_names, "row name for each --pred (default: its directory name)");
-  app.add_option("-b,--baseline", baselines, "built-in methods: static, oracle (default: both when no --pred)")
+  app.add_option("-b,--baseline", baselines,
+                 "built-in methods: static, oracle (default: both when no --pred)")
       ->check(CLI::IsMember({"static", "oracle"}));
   app.add_flag("--json", json, "print one JSON document instead of the tables");
-  app.add_option("--confusion-out", confusion_dir, "also write each method's per-step confusion matrices (JSON) here");
-  app.add_option("--vpq-iou", settings.vpq.iou_threshold, "IoU a VPQ match must exceed")->capture_default_str();
+  app.add_option("--confusion-out", confusion_dir,
+                 "also write each method's per-step confusion matrices (JSON) here");
+  app.add_option("--vpq-iou", settings.vpq.iou_threshold, "IoU a VPQ match must exceed")
+      ->capture_default_str();
   app.add_option("--vpq-kernel", settings.vpq.nms_kernel, "NMS kernel (voxels, odd)")->capture_default_str();
-  app.add_option("--vpq-merge", settings.vpq.merge_distance, "centres closer than this (m) are merged")->capture_default_str();
+  app.add_option("--vpq-merge", settings.vpq.merge_distance, "centres closer than this (m) are merged")
+      ->capture_default_str();
   app.add_flag("-q,--quiet", quiet, "no progress bar");
   CLI11_PARSE(app, argc, argv);
 
@@ -197,8 +208,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (!pred_names.empty() && pred_names.size() != pred_dirs.size()) {
-    std::cerr << "occ4d-eval: give one --name per --pred (" << pred_dirs.size() << " --pred, " << pred_names.size()
-              << " --name)\n";
+    std::cerr << "occ4d-eval: give one --name per --pred (" << pred_dirs.size() << " --pred, "
+              << pred_names.size() << " --name)\n";
     return 2;
   }
   std::vector<Method> methods;
@@ -210,8 +221,9 @@ int main(int argc, char** argv) {
       std::cerr << "occ4d-eval: --pred " << pred_dirs[i] << " is not a directory\n";
       return 2;
     }
-    methods.push_back({pred_names.empty() ? fs::path(pred_dirs[i]).lexically_normal().filename().string() : pred_names[i],
-                       pred_dirs[i], eval::Baseline::kStatic});
+    methods.push_back(
+        {pred_names.empty() ? fs::path(pred_dirs[i]).lexically_normal().filename().string() : pred_names[i],
+         pred_dirs[i], eval::Baseline::kStatic});
   }
   const std::vector<std::string> seqs = sim::listSequences(gt_dir, &why);
   if (seqs.empty()) {

@@ -115,8 +115,10 @@ bool MethodEvaluation::add(const SequenceData& gt, const SequenceData& pred, std
     if (j >= 1) bev.push_back(bevFromVoxels(gt.grid, occupied));
   }
   vpq_.addSample(gt.grid, gt_inst, pred_mov);
-  const std::vector<Eigen::Vector2d>& plan = pred.planned_trajectory ? *pred.planned_trajectory : pred.ego_trajectory;
-  if (int(gt.ego_trajectory.size()) != future_) return fail("ground truth needs one ego_trajectory waypoint per future step");
+  const std::vector<Eigen::Vector2d>& plan =
+      pred.planned_trajectory ? *pred.planned_trajectory : pred.ego_trajectory;
+  if (int(gt.ego_trajectory.size()) != future_)
+    return fail("ground truth needs one ego_trajectory waypoint per future step");
   if (int(plan.size()) != future_)
     return fail("the prediction's planned_trajectory (or ego_trajectory) needs " + std::to_string(future_) +
                 " waypoints, has " + std::to_string(plan.size()));

@@ -31,9 +31,9 @@ struct MethodReport {
   int sequences = 0;
   int future_steps = 0;
   double dt = 0.5;
-  metrics::OccupancyScores inflated;  ///< 2 classes: free, GMO (box-filled)
-  metrics::OccupancyScores fine_gmo_gso;  ///< 3 classes: free, GMO, GSO (fine-grained)
-  metrics::OccupancyScores fine_semantic; ///< 17 classes
+  metrics::OccupancyScores inflated;       ///< 2 classes: free, GMO (box-filled)
+  metrics::OccupancyScores fine_gmo_gso;   ///< 3 classes: free, GMO, GSO (fine-grained)
+  metrics::OccupancyScores fine_semantic;  ///< 17 classes
   double vpq = 0.0;
   int vpq_samples = 0;
   int vpq_skipped = 0;

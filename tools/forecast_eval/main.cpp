@@ -13,7 +13,6 @@
 //   segmentation/flow = movable voxels with P >= --threshold, with their P (VPQ's NMS uses it).
 
 #include <CLI/CLI.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -42,7 +41,8 @@ struct Options {
   bool inflate = false;
 };
 
-sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::ForecastResult& r, const Options& opt) {
+sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::ForecastResult& r,
+                               const Options& opt) {
   sim::SequenceData p;
   p.name = gt.name;
   p.seed = gt.seed;
@@ -65,7 +65,8 @@ sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::Fore
     std::vector<const VoxelReport*> kept;
     for (const VoxelReport& v : step.occupancy.voxels)
       if (v.probability >= opt.threshold) kept.push_back(&v);
-    std::sort(kept.begin(), kept.end(), [](const VoxelReport* a, const VoxelReport* b) { return a->index < b->index; });
+    std::sort(kept.begin(), kept.end(),
+              [](const VoxelReport* a, const VoxelReport* b) { return a->index < b->index; });
     for (const VoxelReport* v : kept) {
       f.semantics.push_back({v->index, v->cls});
       if (!isMovableClass(v->cls) || opt.inflate) continue;
@@ -80,7 +81,8 @@ sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::Fore
       for (const VoxelReport* v : kept)
         if (isMovableClass(v->cls)) occupied.occupancy.voxels.push_back(*v);
       std::vector<VoxelReport> boxes = forecast::fillInstanceBoxes(occupied, {});
-      std::sort(boxes.begin(), boxes.end(), [](const VoxelReport& a, const VoxelReport& b) { return a.index < b.index; });
+      std::sort(boxes.begin(), boxes.end(),
+                [](const VoxelReport& a, const VoxelReport& b) { return a.index < b.index; });
       for (const VoxelReport& v : boxes) {
         f.movable.push_back({v.index, v.cls, 0u, v.flow});
         f.movable_probability.push_back(v.probability);
@@ -99,15 +101,16 @@ sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::Fore
   return p;
 }
 
-bool runOne(const forecast::Forecaster& fc, const sim::SequenceData& gt, const Options& opt, sim::SequenceData* pred,
-            std::string* error) {
+bool runOne(const forecast::Forecaster& fc, const sim::SequenceData& gt, const Options& opt,
+            sim::SequenceData* pred, std::string* error) {
   std::vector<ObservedFrame> history;
   for (int t = -gt.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(gt, t));
   ActionCondition action;
   if (opt.use_action)
     for (const sim::EgoAction& a : gt.actions) action.trajectory.push_back(a.delta);
   forecast::ForecastResult r;
-  const forecast::Status st = fc.forecast(history, action, forecast::Horizon{uint32_t(gt.future), gt.dt}, gt.grid, r);
+  const forecast::Status st =
+      fc.forecast(history, action, forecast::Horizon{uint32_t(gt.future), gt.dt}, gt.grid, r);
   if (!st.ok()) {
     *error = gt.name + ": " + st.message;
     return false;
@@ -127,7 +130,8 @@ int main(int argc, char** argv) {
   bool score = false, no_action = false, perfect_observation = false;
   Options opt;
   app.add_option("-g,--gt", gt_dir, "ground-truth set written by occ4d-sim");
-  app.add_option("--generate", generate, "instead of --gt: generate this many sequences in memory (occ4d_sim)")
+  app.add_option("--generate", generate,
+                 "instead of --gt: generate this many sequences in memory (occ4d_sim)")
       ->check(CLI::Range(1, 100000));
   app.add_option("--seed", seed, "seed of a generated set")->capture_default_str();
   app.add_option("--grid", grid_name, "grid of a generated set: coarse or fine")
@@ -139,8 +143,10 @@ int main(int argc, char** argv) {
   app.add_option("-o,--out", out_dir, "write predictions to OUT/<method>/<sequence>/");
   app.add_option("--threshold", opt.threshold, "P(occupied) at which a forecast voxel counts as occupied")
       ->capture_default_str();
-  app.add_flag("--inflate", opt.inflate, "segmentation = each predicted instance's box filled (Cam4DOcc inflated GMO)");
-  app.add_flag("--no-action", no_action, "forecast without the ground-truth ego displacements as action condition");
+  app.add_flag("--inflate", opt.inflate,
+               "segmentation = each predicted instance's box filled (Cam4DOcc inflated GMO)");
+  app.add_flag("--no-action", no_action,
+               "forecast without the ground-truth ego displacements as action condition");
 #ifdef OCC4D_FORECAST_EVAL_SCORE
   app.add_flag("--score", score, "score here with occ4d_evaluation (mIoU_c, mIoU_f, weighted mIoU_f, VPQ_f)");
 #endif
@@ -171,7 +177,8 @@ int main(int argc, char** argv) {
   if (!gt_dir.empty()) {
     names = sim::listSequences(gt_dir, &why);
     if (names.empty()) {
-      std::cerr << "occ4d-forecast-eval: no sequences in " << gt_dir << (why.empty() ? "" : ": " + why) << "\n";
+      std::cerr << "occ4d-forecast-eval: no sequences in " << gt_dir << (why.empty() ? "" : ": " + why)
+                << "\n";
       return 1;
     }
   }
@@ -200,7 +207,8 @@ int main(int argc, char** argv) {
         std::cerr << "occ4d-forecast-eval: " << methods[k] << ": " << why << "\n";
         return 1;
       }
-      if (!out_dir.empty() && !sim::writeSequence(pred, (fs::path(out_dir) / methods[k] / gt.name).string(), &why)) {
+      if (!out_dir.empty() &&
+          !sim::writeSequence(pred, (fs::path(out_dir) / methods[k] / gt.name).string(), &why)) {
         std::cerr << "occ4d-forecast-eval: " << why << "\n";
         return 1;
       }
@@ -226,12 +234,14 @@ int main(int argc, char** argv) {
   std::fprintf(stderr, "\n");
 #ifdef OCC4D_FORECAST_EVAL_SCORE
   if (score) {
-    auto pct = [](double v) { return std::isnan(v) ? std::string("-") : std::to_string(100.0 * v).substr(0, 5); };
+    auto pct = [](double v) {
+      return std::isnan(v) ? std::string("-") : std::to_string(100.0 * v).substr(0, 5);
+    };
     std::printf("%d sequences, %s grid, f = %d\n", count, grid_name.c_str(), params.future);
     std::printf("%-20s | %-26s | %7s | %-26s | %-26s\n", "", "inflated GMO (IoU %)", "", "fine GMO (IoU %)",
                 "fine GMO+GSO mean (IoU %)");
-    std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", "method", "mIoU_c", "mIoU_f", "~mIoU_f",
-                "VPQ_f", "IoU_c", "IoU_f", "~IoU_f", "mIoU_c", "mIoU_f", "~mIoU_f");
+    std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", "method", "mIoU_c", "mIoU_f",
+                "~mIoU_f", "VPQ_f", "IoU_c", "IoU_f", "~IoU_f", "mIoU_c", "mIoU_f", "~mIoU_f");
     for (const auto& e : evals) {
       const eval::MethodReport r = e.report();
       std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", r.name.c_str(),

@@ -24,7 +24,6 @@
 // they are on nuScenes with learned forecasts, so they are context, not a like-for-like match.
 
 #include <CLI/CLI.hpp>
-
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -66,8 +65,8 @@ planner::ForecastLayer oracleLayer(const sim::SequenceData& seq, int j) {
 
 /// One source of future occupancy the planner is evaluated on, and its scores.
 struct Source {
-  std::string name;                                 ///< oracle | kinematic | static
-  std::unique_ptr<forecast::Forecaster> forecaster; ///< null for the oracle
+  std::string name;                                  ///< oracle | kinematic | static
+  std::unique_ptr<forecast::Forecaster> forecaster;  ///< null for the oracle
   metrics::PlanningAccumulator scores;
   int collided_sequences = 0;
   double plan_ms = 0.0;
@@ -87,14 +86,15 @@ std::optional<planner::PlanningScene> sceneFor(const Source& src, const planner:
   std::vector<ObservedFrame> history;
   for (int t = -seq.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(seq, t));
   forecast::ForecastResult r;
-  const forecast::Status st =
-      src.forecaster->forecast(history, ActionCondition{}, forecast::Horizon{uint32_t(seq.future), seq.dt}, seq.grid, r);
+  const forecast::Status st = src.forecaster->forecast(
+      history, ActionCondition{}, forecast::Horizon{uint32_t(seq.future), seq.dt}, seq.grid, r);
   if (!st.ok()) {
     *error = src.name + " forecaster: " + st.message;
     return std::nullopt;
   }
   for (int j = 1; j <= seq.future; ++j)
-    layers.push_back(planner::forecastLayerFromOccupancy(j * seq.dt, r.frame.grid, r.frame.steps.at(size_t(j)).occupancy));
+    layers.push_back(
+        planner::forecastLayerFromOccupancy(j * seq.dt, r.frame.grid, r.frame.steps.at(size_t(j)).occupancy));
   return planner::planningSceneFromLayers(bev, layers);
 }
 
@@ -182,7 +182,8 @@ std::string collisionCause(const sim::SequenceData& seq, const planner::Trajecto
     if (h.voxels > most) {
       most = h.voxels;
       const Eigen::Vector2d q = local(h.sum / h.voxels);
-      where = std::abs(q.x()) >= std::abs(q.y()) ? (q.x() > 0 ? "ahead" : "behind") : (q.y() > 0 ? "left" : "right");
+      where = std::abs(q.x()) >= std::abs(q.y()) ? (q.x() > 0 ? "ahead" : "behind")
+                                                 : (q.y() > 0 ? "left" : "right");
       what = std::string(className(h.cls));
     }
   const double dt = seq.dt;
@@ -198,17 +199,20 @@ std::string collisionCause(const sim::SequenceData& seq, const planner::Trajecto
 }
 
 void printRow(const std::string& label, const metrics::HorizonValues& l2, const metrics::HorizonValues& col) {
-  std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", label.c_str(), l2.at1, l2.at2,
-              l2.at3, l2.average(), 100 * col.at1, 100 * col.at2, 100 * col.at3, 100 * col.average());
+  std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", label.c_str(), l2.at1,
+              l2.at2, l2.at3, l2.average(), 100 * col.at1, 100 * col.at2, 100 * col.at3, 100 * col.average());
 }
-void printPaper(const char* name, double a, double b, double c, double d, double e, double f, double g, double h) {
-  std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", name, a, b, c, d, e, f, g, h);
+void printPaper(const char* name, double a, double b, double c, double d, double e, double f, double g,
+                double h) {
+  std::printf("  %-34s %5.2f %5.2f %5.2f | %5.2f   %5.2f %5.2f %5.2f | %5.2f\n", name, a, b, c, d, e, f, g,
+              h);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"occ4d-plan-eval: the planner on simulated sequences, with oracle or forecast BEV layers (Table 4)"};
+  CLI::App app{
+      "occ4d-plan-eval: the planner on simulated sequences, with oracle or forecast BEV layers (Table 4)"};
   int n = 200;
   uint64_t seed = 1;
   std::string layout;
@@ -219,56 +223,68 @@ int main(int argc, char** argv) {
   std::vector<std::string> sources{"oracle"};
   std::string gt_dir;
   app.add_option("--gt", gt_dir,
-                 "plan on every sequence of this set directory (occ4d-sim -o or occ4d-import output; the recorded ego "
+                 "plan on every sequence of this set directory (occ4d-sim -o or occ4d-import output; the "
+                 "recorded ego "
                  "trajectory is the expert) instead of generating sequences; -n, --seed, --layout and "
                  "--no-observation-noise do not apply")
       ->check(CLI::ExistingDirectory);
   app.add_option("-n,--sequences", n, "number of simulated sequences")->check(CLI::Range(1, 100000));
   app.add_option("--seed", seed, "simulator set seed");
   app.add_option("--layout", layout, "straight | curve | intersection (default: the simulator's mix)");
-  app.add_option("-f,--forecast", sources,
-                 "where the future layers come from: oracle (ground truth) or a forecaster by name (kinematic, "
-                 "static); repeat to compare several on the same sequences (default: oracle)");
+  app.add_option(
+      "-f,--forecast", sources,
+      "where the future layers come from: oracle (ground truth) or a forecaster by name (kinematic, "
+      "static); repeat to compare several on the same sequences (default: oracle)");
   app.add_flag("--no-observation-noise", perfect_observation,
                "forecasters see the ground truth of the past instead of the observation model's output");
-  app.add_option("--max-collision-3s", max_collision_3s,
-                 "pass bound on the NoAvg collision rate at 3 s with oracle layers (when oracle is a source)");
-  app.add_option("--weights", weights,
-                 "per-request cost weights safety headway road volume comfort progress (default: the reference)")
+  app.add_option(
+      "--max-collision-3s", max_collision_3s,
+      "pass bound on the NoAvg collision rate at 3 s with oracle layers (when oracle is a source)");
+  app.add_option(
+         "--weights", weights,
+         "per-request cost weights safety headway road volume comfort progress (default: the reference)")
       ->expected(6);
   std::string sampler_name = "reference";
-  app.add_option("--sampler", sampler_name,
-                 "sampler profile: reference (ST-P3: a ~ U(-3, 7) m/s^2, 80 % of start speeds ~ U(0, 15) m/s) or "
-                 "ego-speed (every candidate starts at the ego's speed, a ~ U(-3, 2) m/s^2); the two options below "
-                 "override single fields of it");
+  app.add_option(
+      "--sampler", sampler_name,
+      "sampler profile: reference (ST-P3: a ~ U(-3, 7) m/s^2, 80 % of start speeds ~ U(0, 15) m/s) or "
+      "ego-speed (every candidate starts at the ego's speed, a ~ U(-3, 2) m/s^2); the two options below "
+      "override single fields of it");
   std::optional<double> random_speed_probability;
-  app.add_option("--random-speed-probability", random_speed_probability,
-                 "sampler: share of candidates whose speed is drawn from U(0, 15) m/s instead of starting at the "
-                 "ego's speed (default: the profile's, 0.8 reference, 0 ego-speed)")
+  app.add_option(
+         "--random-speed-probability", random_speed_probability,
+         "sampler: share of candidates whose speed is drawn from U(0, 15) m/s instead of starting at the "
+         "ego's speed (default: the profile's, 0.8 reference, 0 ego-speed)")
       ->check(CLI::Range(0.0, 1.0));
   std::vector<double> accel_range;
   app.add_option("--accel-range", accel_range,
-                 "sampler: acceleration range MIN MAX in m/s^2 (default: the profile's, -3 7 reference, -3 2 ego-speed)")
+                 "sampler: acceleration range MIN MAX in m/s^2 (default: the profile's, -3 7 reference, -3 2 "
+                 "ego-speed)")
       ->expected(2);
-  app.add_option("--collision-penalty", planner_params.collision_penalty,
-                 "cost added per waypoint whose footprint covers a cell of forecast movable probability >= 0.5 "
-                 "(times the safety weight, outside the term clamp; default 1000, 0 = the reference cost)")
+  app.add_option(
+         "--collision-penalty", planner_params.collision_penalty,
+         "cost added per waypoint whose footprint covers a cell of forecast movable probability >= 0.5 "
+         "(times the safety weight, outside the term clamp; default 1000, 0 = the reference cost)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--footprint-ahead", planner_params.footprint_forward_offset,
-                 "planner: its ego footprint's centre this far ahead of the waypoint along the heading (m; default the "
-                 "planner's, 0)");
+  app.add_option(
+      "--footprint-ahead", planner_params.footprint_forward_offset,
+      "planner: its ego footprint's centre this far ahead of the waypoint along the heading (m; default the "
+      "planner's, 0)");
   metrics::EgoFootprint metric_footprint;
-  app.add_option("--collision-box-ahead", metric_footprint.centre_ahead,
-                 "collision metric: the ego box's centre this far ahead of the waypoint along the heading (default "
-                 "0.5 m, as ST-P3 / UniAD evaluate; 0 = centred on the waypoint, occ4d's convention before)");
-  app.add_flag("-v,--verbose", verbose, "one line per sequence and source: ego state, command, final planned vs "
-                                        "expert position, costs");
+  app.add_option(
+      "--collision-box-ahead", metric_footprint.centre_ahead,
+      "collision metric: the ego box's centre this far ahead of the waypoint along the heading (default "
+      "0.5 m, as ST-P3 / UniAD evaluate; 0 = centred on the waypoint, occ4d's convention before)");
+  app.add_flag("-v,--verbose", verbose,
+               "one line per sequence and source: ego state, command, final planned vs "
+               "expert position, costs");
   CLI11_PARSE(app, argc, argv);
 
   std::string why;
   const auto sampler = planner::samplerProfileFromName(sampler_name);
   if (!sampler) {
-    std::fprintf(stderr, "occ4d-plan-eval: unknown --sampler '%s' (reference, ego-speed)\n", sampler_name.c_str());
+    std::fprintf(stderr, "occ4d-plan-eval: unknown --sampler '%s' (reference, ego-speed)\n",
+                 sampler_name.c_str());
     return 2;
   }
   planner::applySamplerProfile(*sampler, &planner_params);
@@ -283,7 +299,8 @@ int main(int argc, char** argv) {
   }
   std::vector<std::string> gt_sequences;
   if (!gt_dir.empty()) {
-    for (const std::string& name : sim::listSequences(gt_dir, &why)) gt_sequences.push_back(gt_dir + "/" + name);
+    for (const std::string& name : sim::listSequences(gt_dir, &why))
+      gt_sequences.push_back(gt_dir + "/" + name);
     if (gt_sequences.empty()) {
       std::fprintf(stderr, "occ4d-plan-eval: --gt %s: %s\n", gt_dir.c_str(),
                    why.empty() ? "no sequence directories (with a manifest.json) in it" : why.c_str());
@@ -293,13 +310,15 @@ int main(int argc, char** argv) {
   }
   // The set's sequences are read once up front when --gt is given (a recorded set is small); the
   // simulated ones are generated one at a time.
-  auto sequenceAt = [&](const sim::SequenceParams& params, int i, sim::SequenceData* out, std::string* error) {
+  auto sequenceAt = [&](const sim::SequenceParams& params, int i, sim::SequenceData* out,
+                        std::string* error) {
     if (gt_sequences.empty()) {
       *out = sim::generateSequence(params, seed, uint64_t(i));
       return true;
     }
     if (!sim::readSequence(gt_sequences[size_t(i)], out, error)) return false;
-    if (out->future < 1 || !out->frameAt(-1) || !out->frameAt(0) || int(out->ego_trajectory.size()) != out->future) {
+    if (out->future < 1 || !out->frameAt(-1) || !out->frameAt(0) ||
+        int(out->ego_trajectory.size()) != out->future) {
       *error = "needs frames t = -1 and 0, at least one future frame and an ego trajectory over the future";
       return false;
     }
@@ -311,7 +330,8 @@ int main(int argc, char** argv) {
   if (!layout.empty()) {
     const auto l = sim::layoutFromName(layout);
     if (!l) {
-      std::fprintf(stderr, "occ4d-plan-eval: unknown layout '%s' (straight, curve, intersection)\n", layout.c_str());
+      std::fprintf(stderr, "occ4d-plan-eval: unknown layout '%s' (straight, curve, intersection)\n",
+                   layout.c_str());
       return 2;
     }
     sp.scene.layout = *l;
@@ -352,7 +372,8 @@ int main(int argc, char** argv) {
   const planner::Planner plan(planner_params);
   std::optional<planner::CostWeights> request_weights;
   if (!weights.empty()) {
-    request_weights = planner::CostWeights{weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]};
+    request_weights =
+        planner::CostWeights{weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]};
     if (!request_weights->isValid(&why)) {
       std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
       return 2;
@@ -362,7 +383,7 @@ int main(int argc, char** argv) {
   metrics::PlanningAccumulator baseline(dt, metric_footprint);
   int failed = 0, baseline_collided_seqs = 0;
   auto collidedAnywhere = [&metric_footprint](const metrics::Trajectory& t, const sim::SequenceData& seq,
-                             const std::vector<metrics::BevOccupancy>& bev) {
+                                              const std::vector<metrics::BevOccupancy>& bev) {
     for (uint8_t c : metrics::collisionsPerStep(t, seq.ego_trajectory, bev, metric_footprint).collided)
       if (c) return true;
     return false;
@@ -398,7 +419,8 @@ int main(int argc, char** argv) {
       src.plan_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       ++src.planned;
       if (!r.ok) {
-        std::fprintf(stderr, "%s: %s: plan failed: %s\n", seq.name.c_str(), src.name.c_str(), r.error.c_str());
+        std::fprintf(stderr, "%s: %s: plan failed: %s\n", seq.name.c_str(), src.name.c_str(),
+                     r.error.c_str());
         ok = false;
         break;
       }
@@ -408,20 +430,21 @@ int main(int argc, char** argv) {
         const auto coll = metrics::collisionsPerStep(planned[k], seq.ego_trajectory, bev, metric_footprint);
         std::string hits = collisionTimes(coll, seq.dt);
         if (!hits.empty()) hits += collisionCause(seq, r.best, planned[k], coll, metric_footprint);
-        std::printf("%s %-12s %-9s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f "
-                    "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f%s\n",
-                    seq.name.c_str(), seq.layout.c_str(), src.name.c_str(), ego.speed, ego.curvature,
-                    std::string(commandName(seq.command)).c_str(), planned[k].back().x(), planned[k].back().y(),
-                    seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road,
-                    c.volume, c.comfort, c.progress, hits.c_str());
+        std::printf(
+            "%s %-12s %-9s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f "
+            "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f%s\n",
+            seq.name.c_str(), seq.layout.c_str(), src.name.c_str(), ego.speed, ego.curvature,
+            std::string(commandName(seq.command)).c_str(), planned[k].back().x(), planned[k].back().y(),
+            seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road,
+            c.volume, c.comfort, c.progress, hits.c_str());
       }
     }
     if (verbose && ok) {
-      const std::string hits =
-          collisionTimes(metrics::collisionsPerStep(straight, seq.ego_trajectory, bev, metric_footprint), seq.dt);
+      const std::string hits = collisionTimes(
+          metrics::collisionsPerStep(straight, seq.ego_trajectory, bev, metric_footprint), seq.dt);
       if (!hits.empty())
-        std::printf("%s %-12s %-9s v0 %5.2f constant velocity, straight%s\n", seq.name.c_str(), seq.layout.c_str(),
-                    "baseline", ego.speed, hits.c_str());
+        std::printf("%s %-12s %-9s v0 %5.2f constant velocity, straight%s\n", seq.name.c_str(),
+                    seq.layout.c_str(), "baseline", ego.speed, hits.c_str());
     }
     if (!ok) {
       ++failed;
@@ -430,7 +453,8 @@ int main(int argc, char** argv) {
     // Check every trajectory against the metric first so that a failure leaves all rows unchanged.
     metrics::PlanningAccumulator probe(dt, metric_footprint);
     bool valid = probe.add(straight, seq.ego_trajectory, bev, &why);
-    for (size_t k = 0; k < evaluated.size() && valid; ++k) valid = probe.add(planned[k], seq.ego_trajectory, bev, &why);
+    for (size_t k = 0; k < evaluated.size() && valid; ++k)
+      valid = probe.add(planned[k], seq.ego_trajectory, bev, &why);
     if (!valid) {
       std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), why.c_str());
       ++failed;
@@ -450,25 +474,30 @@ int main(int argc, char** argv) {
   std::string names;
   for (const Source& s : evaluated) names += (names.empty() ? "" : ", ") + s.name;
   if (gt_sequences.empty())
-    std::printf("occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s; layers from: %s%s\n",
-                b.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str(), names.c_str(),
-                perfect_observation ? " (forecasters see the true past)" : "");
+    std::printf(
+        "occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s; layers from: %s%s\n",
+        b.samples, (unsigned long long)seed, layout.empty() ? "" : ", layout ", layout.c_str(), names.c_str(),
+        perfect_observation ? " (forecasters see the true past)" : "");
   else
-    std::printf("occ4d-plan-eval: %d sequences of %s, %d steps x %g s, the recorded ego trajectory as the expert; "
-                "layers from: %s\n",
-                b.samples, gt_dir.c_str(), int(b.l2_per_step.size()), dt, names.c_str());
+    std::printf(
+        "occ4d-plan-eval: %d sequences of %s, %d steps x %g s, the recorded ego trajectory as the expert; "
+        "layers from: %s\n",
+        b.samples, gt_dir.c_str(), int(b.l2_per_step.size()), dt, names.c_str());
   std::printf("  collision metric: ego box %g x %g m, centre %g m ahead of the waypoint along its heading\n",
               metric_footprint.length, metric_footprint.width, metric_footprint.centre_ahead);
-  std::printf("  sampler: %s, a ~ U(%g, %g) m/s^2, start speed ~ U(0, %g) m/s for %g %% of the candidates, else the "
-              "ego's\n",
-              std::string(planner::samplerProfileName(*sampler)).c_str(), planner_params.accel_min,
-              planner_params.accel_max, planner_params.speed_max, 100 * planner_params.random_speed_probability);
-  std::printf("  weights: safety %g headway %g road %g volume %g comfort %g progress %g%s\n", used.safety, used.headway,
-              used.road, used.volume, used.comfort, used.progress, request_weights ? "" : " (reference)");
+  std::printf(
+      "  sampler: %s, a ~ U(%g, %g) m/s^2, start speed ~ U(0, %g) m/s for %g %% of the candidates, else the "
+      "ego's\n",
+      std::string(planner::samplerProfileName(*sampler)).c_str(), planner_params.accel_min,
+      planner_params.accel_max, planner_params.speed_max, 100 * planner_params.random_speed_probability);
+  std::printf("  weights: safety %g headway %g road %g volume %g comfort %g progress %g%s\n", used.safety,
+              used.headway, used.road, used.volume, used.comfort, used.progress,
+              request_weights ? "" : " (reference)");
   for (const Source& s : evaluated)
-    std::printf("  %-9s %.2f ms wall per sequence on average (forecast + cost maps + 1800 sampled, argmin over the "
-                "command's 600)\n",
-                s.name.c_str(), s.plan_ms / std::max(1, s.planned));
+    std::printf(
+        "  %-9s %.2f ms wall per sequence on average (forecast + cost maps + 1800 sampled, argmin over the "
+        "command's 600)\n",
+        s.name.c_str(), s.plan_ms / std::max(1, s.planned));
   auto label = [](const Source& s) {
     return std::string("occ4d planner, ") + (s.forecaster ? s.name + " forecast" : std::string("oracle BEV"));
   };
@@ -481,14 +510,17 @@ int main(int argc, char** argv) {
     double v[8];  // L2 1 s, 2 s, 3 s, avg; collision % 1 s, 2 s, 3 s, avg
   };
   using Horizon = metrics::HorizonValues metrics::PlanningScores::*;
-  auto printProtocol = [&](const char* title, Horizon l2, Horizon collision, std::initializer_list<PaperRow> paper) {
+  auto printProtocol = [&](const char* title, Horizon l2, Horizon collision,
+                           std::initializer_list<PaperRow> paper) {
     std::printf("  %s\n", title);
-    for (size_t k = 0; k < evaluated.size(); ++k) printRow(label(evaluated[k]), scores[k].*l2, scores[k].*collision);
+    for (size_t k = 0; k < evaluated.size(); ++k)
+      printRow(label(evaluated[k]), scores[k].*l2, scores[k].*collision);
     printRow("constant velocity, straight", b.*l2, b.*collision);
     for (const PaperRow& r : paper)
       printPaper(r.name, r.v[0], r.v[1], r.v[2], r.v[3], r.v[4], r.v[5], r.v[6], r.v[7]);
   };
-  printProtocol("NoAvg (ST-P3 protocol)", &metrics::PlanningScores::l2_noavg, &metrics::PlanningScores::collision_noavg,
+  printProtocol("NoAvg (ST-P3 protocol)", &metrics::PlanningScores::l2_noavg,
+                &metrics::PlanningScores::collision_noavg,
                 {{"paper: Drive-OccWorld^P (nuScenes)", {0.32, 0.75, 1.49, 0.85, 0.05, 0.17, 0.64, 0.29}},
                  {"paper: UniAD", {0.48, 0.96, 1.65, 1.03, 0.05, 0.17, 0.71, 0.31}},
                  {"paper: ST-P3", {1.72, 3.26, 4.86, 3.28, 0.44, 1.08, 3.01, 1.51}}});
@@ -497,8 +529,10 @@ int main(int argc, char** argv) {
                 {{"paper: Drive-OccWorld^P (nuScenes)", {0.25, 0.44, 0.72, 0.47, 0.03, 0.08, 0.22, 0.11}},
                  {"paper: UniAD", {0.44, 0.67, 0.96, 0.69, 0.04, 0.08, 0.23, 0.12}},
                  {"paper: ST-P3", {1.33, 2.11, 2.90, 2.11, 0.23, 0.62, 1.27, 0.71}}});
-  std::printf("\n  steps not counted because the ground-truth trajectory itself collides: %d\n", b.excluded_steps);
-  std::printf("  sequences with a collision at some step: constant velocity %d of %d", baseline_collided_seqs, b.samples);
+  std::printf("\n  steps not counted because the ground-truth trajectory itself collides: %d\n",
+              b.excluded_steps);
+  std::printf("  sequences with a collision at some step: constant velocity %d of %d", baseline_collided_seqs,
+              b.samples);
   for (const Source& s : evaluated) std::printf(", %s %d", s.name.c_str(), s.collided_sequences);
   std::printf("\n");
   bool pass = failed == 0;
@@ -507,15 +541,15 @@ int main(int argc, char** argv) {
     const metrics::PlanningScores& sc = scores[k];
     if (!s.forecaster) {
       const bool ok = sc.collision_noavg.at3 <= max_collision_3s;
-      std::printf("  oracle: collision at 3 s (NoAvg) %.3f %% vs bound %.3f %%: %s\n", 100 * sc.collision_noavg.at3,
-                  100 * max_collision_3s, ok ? "PASS" : "FAIL");
+      std::printf("  oracle: collision at 3 s (NoAvg) %.3f %% vs bound %.3f %%: %s\n",
+                  100 * sc.collision_noavg.at3, 100 * max_collision_3s, ok ? "PASS" : "FAIL");
       pass = pass && ok;
     } else {
       // With a forecast the bound is relative: fewer collisions than holding speed straight ahead.
       const bool ok = sc.collision_noavg.average() < b.collision_noavg.average() ||
                       (b.collision_noavg.average() == 0.0 && sc.collision_noavg.average() == 0.0);
-      std::printf("  %s: average collision (NoAvg) %.2f %% vs constant velocity %.2f %%: %s\n", s.name.c_str(),
-                  100 * sc.collision_noavg.average(), 100 * b.collision_noavg.average(),
+      std::printf("  %s: average collision (NoAvg) %.2f %% vs constant velocity %.2f %%: %s\n",
+                  s.name.c_str(), 100 * sc.collision_noavg.average(), 100 * b.collision_noavg.average(),
                   ok ? "beats the baseline" : "does NOT beat the baseline");
       pass = pass && ok;
     }

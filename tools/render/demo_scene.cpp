@@ -11,7 +11,7 @@ namespace occ4d::render::demo {
 
 namespace {
 constexpr double kRes = 0.2;
-constexpr double kDt = 0.5;       // layer spacing (DESIGN.md Δ)
+constexpr double kDt = 0.5;        // layer spacing (DESIGN.md Δ)
 constexpr double kEgoSpeed = 6.0;  // m/s along +x in the right lane
 }  // namespace
 
@@ -56,11 +56,11 @@ exporter::LayerCloud streetLayer(int step) {
       for (int iy = 0; iy < wid; ++iy)
         for (int iz = 0; iz < hgt; ++iz) add(bx + ix, by + iy, ground + 1 + iz, label, p_moving(rng), fx, fy);
   };
-  mover(22.0, -3.0, -2.5f, 0.f, 4, 22, 9, 7);    // car ahead in our lane, 5 m/s
-  mover(30.0, 0.6, 4.0f, 0.f, 10, 40, 12, 14);    // oncoming truck, 8 m/s
-  mover(-20.0, 0.8, 3.5f, 0.f, 4, 22, 9, 7);      // oncoming car passing behind
-  mover(20.0, 6.5, 0.f, 0.6f, 7, 3, 3, 9);        // pedestrian stepping towards the road
-  mover(-8.0, -5.2, -2.0f, 0.f, 2, 9, 3, 7);      // cyclist on the right edge
+  mover(22.0, -3.0, -2.5f, 0.f, 4, 22, 9, 7);   // car ahead in our lane, 5 m/s
+  mover(30.0, 0.6, 4.0f, 0.f, 10, 40, 12, 14);  // oncoming truck, 8 m/s
+  mover(-20.0, 0.8, 3.5f, 0.f, 4, 22, 9, 7);    // oncoming car passing behind
+  mover(20.0, 6.5, 0.f, 0.6f, 7, 3, 3, 9);      // pedestrian stepping towards the road
+  mover(-8.0, -5.2, -2.0f, 0.f, 2, 9, 3, 7);    // cyclist on the right edge
   return c;
 }
 
@@ -79,13 +79,15 @@ void addPlanning(const exporter::LayerCloud& layer, int step, RenderOptions& o) 
     if (p.probability < 0.5f || p.label == 0 || p.z < -1.6f || p.z > 1.0f) continue;
     const int r = int(std::floor((p.x - cm.origin.x()) / cm.cell_m));
     const int cc = int(std::floor((p.y - cm.origin.y()) / cm.cell_m));
-    if (r >= 0 && cc >= 0 && r < occ.rows && cc < occ.cols) occ.at<float>(r, cc) = std::max(occ.at<float>(r, cc), p.probability);
+    if (r >= 0 && cc >= 0 && r < occ.rows && cc < occ.cols)
+      occ.at<float>(r, cc) = std::max(occ.at<float>(r, cc), p.probability);
   }
   cv::GaussianBlur(occ, cm.cost, cv::Size(0, 0), 2.0);
   // Only show cost where it matters, so the occupancy colours stay readable elsewhere.
   for (int r = 0; r < cm.cost.rows; ++r)
     for (int cc = 0; cc < cm.cost.cols; ++cc)
-      if (cm.cost.at<float>(r, cc) < 0.02f) cm.cost.at<float>(r, cc) = std::numeric_limits<float>::quiet_NaN();
+      if (cm.cost.at<float>(r, cc) < 0.02f)
+        cm.cost.at<float>(r, cc) = std::numeric_limits<float>::quiet_NaN();
   cm.min_cost = 0.0;
   cm.max_cost = 0.6;
   // Candidates: constant-curvature arcs at two speeds over 3 s (6 waypoints at Δ = 0.5 s), as
@@ -104,9 +106,10 @@ void addPlanning(const exporter::LayerCloud& layer, int step, RenderOptions& o) 
         wps.push_back(w);
         const int r = int(std::floor((w.x() - cm.origin.x()) / cm.cell_m));
         const int cc = int(std::floor((w.y() - cm.origin.y()) / cm.cell_m));
-        if (r >= 0 && cc >= 0 && r < cm.cost.rows && cc < cm.cost.cols && std::isfinite(cm.cost.at<float>(r, cc)))
+        if (r >= 0 && cc >= 0 && r < cm.cost.rows && cc < cm.cost.cols &&
+            std::isfinite(cm.cost.at<float>(r, cc)))
           cost += 30.0 * cm.cost.at<float>(r, cc);
-        cost += 3.0 * std::max(0.0, w.y() + 0.3);  // keep right: the left lane is oncoming traffic
+        cost += 3.0 * std::max(0.0, w.y() + 0.3);        // keep right: the left lane is oncoming traffic
         if (std::abs(w.y()) > 4.0 - 0.925) cost += 5.0;  // road safety (weight 5): footprint off the road
       }
       cost += 0.5 * (7.0 - v) + 2.0 * std::abs(kappa) * 10.0;  // progress and comfort terms

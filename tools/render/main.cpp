@@ -22,7 +22,8 @@ bool endsWith(const std::string& s, const std::string& suffix) {
 }
 
 // "i,x,y" per line (trajectory index, waypoint in the cloud frame); '#' starts a comment.
-bool readTrajectories(const std::string& path, std::vector<std::vector<Eigen::Vector2d>>& out, std::string* error) {
+bool readTrajectories(const std::string& path, std::vector<std::vector<Eigen::Vector2d>>& out,
+                      std::string* error) {
   std::ifstream f(path);
   if (!f) return *error = "cannot open trajectories file '" + path + "'", false;
   std::string line;
@@ -55,15 +56,18 @@ int main(int argc, char** argv) {
   int demo_steps = 4, delay_ms = 500;
   std::string trajectories_file;
   app.add_option("inputs", inputs, "PCD or PLY files written by occ4d export (one per layer)");
-  app.add_option("-o,--output", output, "output .png (one layer or a strip), .gif or .avi (animation)")->required();
+  app.add_option("-o,--output", output, "output .png (one layer or a strip), .gif or .avi (animation)")
+      ->required();
   app.add_option("--range", o.range_m, "half width of the view (m)")->capture_default_str();
   app.add_option("--px-per-m", o.px_per_m, "image scale (pixels per metre)")->capture_default_str();
   app.add_option("--center", center, "view centre x,y in the cloud frame (m)")->delimiter(',')->expected(2);
-  app.add_option("--heading-up", heading_deg, "direction (deg, cloud frame) drawn pointing up")->capture_default_str();
+  app.add_option("--heading-up", heading_deg, "direction (deg, cloud frame) drawn pointing up")
+      ->capture_default_str();
   app.add_option("--ego", ego, "ego pose x,y,yaw_deg in the cloud frame")->delimiter(',')->expected(3);
   app.add_option("--min-probability", o.min_probability, "voxels below are not drawn")->capture_default_str();
   app.add_option("--resolution", resolution, "voxel edge (m); default: estimated from the points");
-  app.add_option("--trajectories", trajectories_file, "CSV of candidate trajectories: index,x,y per waypoint");
+  app.add_option("--trajectories", trajectories_file,
+                 "CSV of candidate trajectories: index,x,y per waypoint");
   app.add_option("--chosen", o.chosen, "index of the chosen trajectory (-1: none)")->capture_default_str();
   app.add_option("--title", o.title, "caption (default: layer time and frame)");
   app.add_flag("--no-ego", no_ego, "do not draw the ego footprint");
@@ -73,7 +77,9 @@ int main(int argc, char** argv) {
   app.add_option("--delay-ms", delay_ms, "GIF frame delay (ms)")->capture_default_str();
   app.add_option("--fps", fps, "AVI frame rate")->capture_default_str();
   app.add_flag("--demo", demo, "render the built-in street scene instead of input files");
-  app.add_option("--demo-steps", demo_steps, "future layers in the demo (strip/animation); 1 = the t = 1 s layer alone")->capture_default_str();
+  app.add_option("--demo-steps", demo_steps,
+                 "future layers in the demo (strip/animation); 1 = the t = 1 s layer alone")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   if (!center.empty()) o.center = {center[0], center[1]};
@@ -121,14 +127,16 @@ int main(int argc, char** argv) {
       return 2;
     }
     for (const std::string& in : inputs) {
-      const auto cloud = endsWith(in, ".ply") ? occ4d::exporter::readPly(in, &err) : occ4d::exporter::readPcd(in, &err);
+      const auto cloud =
+          endsWith(in, ".ply") ? occ4d::exporter::readPly(in, &err) : occ4d::exporter::readPcd(in, &err);
       if (!cloud) {
         std::cerr << "occ4d-render: " << err << "\n";
         return 1;
       }
       layers.push_back(*cloud);
       if (resolution > 0) layers.back().resolution = resolution;
-      if (!(layers.back().resolution > 0)) layers.back().resolution = 0.2;  // a single point: any size shows it
+      if (!(layers.back().resolution > 0))
+        layers.back().resolution = 0.2;  // a single point: any size shows it
       options.push_back(o);
     }
   }
@@ -163,6 +171,7 @@ int main(int argc, char** argv) {
     std::cerr << "occ4d-render: output must end in .png, .gif or .avi\n";
     return 2;
   }
-  std::cout << "wrote " << output << " (" << layers.size() << " layer" << (layers.size() == 1 ? "" : "s") << ")\n";
+  std::cout << "wrote " << output << " (" << layers.size() << " layer" << (layers.size() == 1 ? "" : "s")
+            << ")\n";
   return 0;
 }

@@ -51,7 +51,8 @@ OccupancyGrid BoxScene::occupancyAt(double t, double dt, const Eigen::Isometry3d
           // Backward centripetal flow: to the instance's centre one step earlier, in the ego frame.
           const Eigen::Vector3d flow_w = center_prev_w - p_w;
           const Eigen::Vector3f flow_e = (T_ego_world.linear() * flow_w).cast<float>();
-          occ.voxels.push_back({idx, cls, isMovableClass(cls) ? 0.95f : 0.9f, isMovableClass(cls) ? flow_e : Eigen::Vector3f::Zero()});
+          occ.voxels.push_back({idx, cls, isMovableClass(cls) ? 0.95f : 0.9f,
+                                isMovableClass(cls) ? flow_e : Eigen::Vector3f::Zero()});
         }
   };
   for (size_t i = 0; i < boxes.size(); ++i) {

@@ -2,7 +2,6 @@
 // forecasts (its exact future) or as observations for the server's own forecaster.
 
 #include <CLI/CLI.hpp>
-
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -19,17 +18,20 @@ int main(int argc, char** argv) {
   std::string grid_name = "coarse", mode = "oracle", source = "occ4d-scene";
   bool truth = false;
   app.add_option("-d,--domain", domain, "DDS domain id")->check(CLI::Range(0, 232));
-  app.add_option("-n,--frames", frames, "frames to publish (one every dt of scene time)")->check(CLI::PositiveNumber);
+  app.add_option("-n,--frames", frames, "frames to publish (one every dt of scene time)")
+      ->check(CLI::PositiveNumber);
   app.add_option("-r,--rate", rate, "frames per wall-clock second (0 = as fast as the server takes them)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--dt", dt, "scene time between frames and forecast steps (s)")->check(CLI::PositiveNumber);
   app.add_option("--start", start, "scene time of the first frame (s)");
   app.add_option("-f,--horizon", horizon, "forecast steps f (oracle mode)")->check(CLI::Range(1, 15));
-  app.add_option("-g,--grid", grid_name, "coarse (200x200x16) or fine (512x512x40)")->check(CLI::IsMember({"coarse", "fine"}));
+  app.add_option("-g,--grid", grid_name, "coarse (200x200x16) or fine (512x512x40)")
+      ->check(CLI::IsMember({"coarse", "fine"}));
   app.add_option("-m,--mode", mode, "oracle: publish exact forecasts; observed: publish observations")
       ->check(CLI::IsMember({"oracle", "observed"}));
   app.add_option("--source", source, "source id of the frames");
-  app.add_flag("--truth", truth, "print where each object is at each published time and exit without publishing");
+  app.add_flag("--truth", truth,
+               "print where each object is at each published time and exit without publishing");
   CLI11_PARSE(app, argc, argv);
 
   const occ4d::scene::BoxScene scene = occ4d::scene::BoxScene::demo();
@@ -52,7 +54,8 @@ int main(int argc, char** argv) {
       std::cerr << "occ4d-scene: no occ4d-server on DDS domain " << domain << " within 10 s\n";
       return 1;
     }
-    const auto period = rate > 0 ? std::chrono::duration<double>(1.0 / rate) : std::chrono::duration<double>(0);
+    const auto period =
+        rate > 0 ? std::chrono::duration<double>(1.0 / rate) : std::chrono::duration<double>(0);
     auto next = std::chrono::steady_clock::now();
     for (int i = 0; i < frames; ++i) {
       const double t = start + i * dt;
@@ -60,7 +63,8 @@ int main(int argc, char** argv) {
         publisher.publish(scene.forecast(t, uint32_t(horizon), dt, grid, source, uint64_t(i)));
       else
         publisher.publish(scene.observe(t, grid), source, uint64_t(i));
-      std::fprintf(stderr, "\rocc4d-scene: published %s frame %d/%d (t = %.2f s)", mode.c_str(), i + 1, frames, t);
+      std::fprintf(stderr, "\rocc4d-scene: published %s frame %d/%d (t = %.2f s)", mode.c_str(), i + 1,
+                   frames, t);
       next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(period);
       std::this_thread::sleep_until(next);
     }

@@ -4,7 +4,6 @@
 // oracle forecasts (the ground truth of the next f steps), at real time or faster.
 
 #include <CLI/CLI.hpp>
-
 #include <chrono>
 #include <iostream>
 #include <thread>
@@ -26,7 +25,8 @@ struct LiveOptions {
 };
 
 inline void addLiveOptions(CLI::App& app, LiveOptions& o) {
-  app.add_flag("--publish", o.publish, "publish live over DDS instead of writing files (-n = number of drives)");
+  app.add_flag("--publish", o.publish,
+               "publish live over DDS instead of writing files (-n = number of drives)");
   app.add_option("--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
   app.add_option("--rate", o.rate, "playback speed, x real time (0 = as fast as possible)")
       ->check(CLI::NonNegativeNumber)
@@ -34,12 +34,17 @@ inline void addLiveOptions(CLI::App& app, LiveOptions& o) {
   app.add_option("--mode", o.mode, "observed (perception frames) or oracle (ground-truth forecasts)")
       ->check(CLI::IsMember({"observed", "oracle"}))
       ->capture_default_str();
-  app.add_option("--duration", o.duration, "seconds of driving per drive")->check(CLI::Range(1.0, 3600.0))->capture_default_str();
-  app.add_option("--wait", o.wait, "seconds to wait for occ4d-server")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--duration", o.duration, "seconds of driving per drive")
+      ->check(CLI::Range(1.0, 3600.0))
+      ->capture_default_str();
+  app.add_option("--wait", o.wait, "seconds to wait for occ4d-server")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--source", o.source, "source id of the published frames")->capture_default_str();
 }
 
-inline int runLive(const SequenceParams& params, uint64_t seed, uint64_t first, int count, const LiveOptions& o, bool quiet) {
+inline int runLive(const SequenceParams& params, uint64_t seed, uint64_t first, int count,
+                   const LiveOptions& o, bool quiet) {
   client::Options copts;
   copts.domain_id = o.domain;
   client::FramePublisher pub(copts);
@@ -75,7 +80,8 @@ inline int runLive(const SequenceParams& params, uint64_t seed, uint64_t first, 
     offset += drive.steps() * params.dt;
   }
   bar.finish();
-  if (!quiet) std::cerr << "occ4d-sim: published " << sent << " " << o.mode << " frames on domain " << o.domain << "\n";
+  if (!quiet)
+    std::cerr << "occ4d-sim: published " << sent << " " << o.mode << " frames on domain " << o.domain << "\n";
   return 0;
 }
 

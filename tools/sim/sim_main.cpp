@@ -2,7 +2,6 @@
 // (files, docs/SIMULATOR.md), or plays them live over DDS to occ4d-server.
 
 #include <CLI/CLI.hpp>
-
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -33,32 +32,58 @@ int main(int argc, char** argv) {
   bool quiet = false, force = false, no_observation = false, no_occlusion = false;
   SequenceParams params;
   app.add_option("-o,--out", out_dir, "output directory (one sub-directory per sequence)");
-  app.add_option("-n,--count", count, "number of sequences")->check(CLI::Range(1, 1000000))->capture_default_str();
+  app.add_option("-n,--count", count, "number of sequences")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
   app.add_option("--seed", seed, "seed of the set; sequence i uses Rng(seed, i)")->capture_default_str();
   app.add_option("--first", first, "index of the first sequence")->capture_default_str();
   app.add_option("--grid", grid_name, "coarse (200x200x16, 0.512 m) or fine (512x512x40, 0.2 m)")
       ->check(CLI::IsMember({"coarse", "fine"}))
       ->capture_default_str();
-  app.add_option("--history", params.history, "past frames h")->check(CLI::Range(0, 20))->capture_default_str();
-  app.add_option("--future", params.future, "future frames f (the paper uses 4 and 6)")->check(CLI::Range(1, 20))->capture_default_str();
-  app.add_option("--dt", params.dt, "seconds between frames")->check(CLI::Range(0.05, 5.0))->capture_default_str();
+  app.add_option("--history", params.history, "past frames h")
+      ->check(CLI::Range(0, 20))
+      ->capture_default_str();
+  app.add_option("--future", params.future, "future frames f (the paper uses 4 and 6)")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  app.add_option("--dt", params.dt, "seconds between frames")
+      ->check(CLI::Range(0.05, 5.0))
+      ->capture_default_str();
   app.add_option("--layout", layout, "random, straight, curve or intersection")
       ->check(CLI::IsMember({"random", "straight", "curve", "intersection"}))
       ->capture_default_str();
-  app.add_option("--min-vehicles", params.scene.min_vehicles)->check(CLI::Range(0, 200))->capture_default_str();
-  app.add_option("--max-vehicles", params.scene.max_vehicles)->check(CLI::Range(0, 200))->capture_default_str();
-  app.add_option("--max-pedestrians", params.scene.max_pedestrians)->check(CLI::Range(0, 200))->capture_default_str();
-  app.add_option("--max-cyclists", params.scene.max_cyclists)->check(CLI::Range(0, 200))->capture_default_str();
+  app.add_option("--min-vehicles", params.scene.min_vehicles)
+      ->check(CLI::Range(0, 200))
+      ->capture_default_str();
+  app.add_option("--max-vehicles", params.scene.max_vehicles)
+      ->check(CLI::Range(0, 200))
+      ->capture_default_str();
+  app.add_option("--max-pedestrians", params.scene.max_pedestrians)
+      ->check(CLI::Range(0, 200))
+      ->capture_default_str();
+  app.add_option("--max-cyclists", params.scene.max_cyclists)
+      ->check(CLI::Range(0, 200))
+      ->capture_default_str();
   app.add_option("--max-parked", params.scene.max_parked)->check(CLI::Range(0, 200))->capture_default_str();
-  app.add_flag("--no-observation-noise", no_observation, "observations are the ground truth (no occlusion, dropout, ...)");
+  app.add_flag("--no-observation-noise", no_observation,
+               "observations are the ground truth (no occlusion, dropout, ...)");
   app.add_flag("--no-occlusion", no_occlusion, "observation model without occlusion");
-  app.add_option("--obs-range", params.observation.max_range, "sensor range (m)")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--obs-dropout", params.observation.dropout)->check(CLI::Range(0.0, 1.0))->capture_default_str();
-  app.add_option("--obs-far-dropout", params.observation.far_dropout)->check(CLI::Range(0.0, 1.0))->capture_default_str();
-  app.add_option("--obs-false-positives", params.observation.false_positive_rate, "false voxels per seen voxel")
+  app.add_option("--obs-range", params.observation.max_range, "sensor range (m)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--obs-dropout", params.observation.dropout)
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  app.add_option("--obs-flow-noise", params.observation.flow_noise, "sd of flow noise (m)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--obs-far-dropout", params.observation.far_dropout)
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--obs-false-positives", params.observation.false_positive_rate,
+                 "false voxels per seen voxel")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--obs-flow-noise", params.observation.flow_noise, "sd of flow noise (m)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("-j,--jobs", jobs, "worker threads")->check(CLI::Range(1, 64))->capture_default_str();
   app.add_flag("-q,--quiet", quiet, "no progress bar");
   app.add_flag("-f,--force", force, "write into an output directory that already holds sequences");
@@ -140,10 +165,12 @@ int main(int argc, char** argv) {
   index["layout"] = layout;
   index["observation_model"] = params.observation.enabled;
   nlohmann::ordered_json seqs = nlohmann::ordered_json::array();
-  for (int i = 0; i < count; ++i) seqs.push_back({{"name", names[size_t(i)]}, {"layout", layouts[size_t(i)]}});
+  for (int i = 0; i < count; ++i)
+    seqs.push_back({{"name", names[size_t(i)]}, {"layout", layouts[size_t(i)]}});
   index["sequences"] = seqs;
   std::ofstream(fs::path(out_dir) / "dataset.json") << index.dump(1) << "\n";
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!quiet) std::cerr << "occ4d-sim: wrote " << count << " sequences to " << out_dir << " in " << secs << " s\n";
+  if (!quiet)
+    std::cerr << "occ4d-sim: wrote " << count << " sequences to " << out_dir << " in " << secs << " s\n";
   return 0;
 }

@@ -4,9 +4,12 @@ namespace occ4d {
 
 std::string_view commandName(Command c) {
   switch (c) {
-    case Command::kLeft: return "left";
-    case Command::kForward: return "forward";
-    case Command::kRight: return "right";
+    case Command::kLeft:
+      return "left";
+    case Command::kForward:
+      return "forward";
+    case Command::kRight:
+      return "right";
   }
   return "invalid";
 }

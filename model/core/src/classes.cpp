@@ -3,17 +3,29 @@
 namespace occ4d {
 namespace {
 constexpr std::array<std::string_view, kNumClasses> kNames = {
-    "free",       "barrier",    "bicycle",           "bus",          "car",
-    "construction_vehicle",     "motorcycle",        "pedestrian",   "traffic_cone",
-    "trailer",    "truck",      "driveable_surface", "other_flat",   "sidewalk",
-    "terrain",    "manmade",    "vegetation"};
+    "free",       "barrier",    "bicycle",      "bus",     "car",       "construction_vehicle",
+    "motorcycle", "pedestrian", "traffic_cone", "trailer", "truck",     "driveable_surface",
+    "other_flat", "sidewalk",   "terrain",      "manmade", "vegetation"};
 
 // Palette used by the nuScenes-Occupancy / OpenOccupancy visualisations.
 constexpr std::array<std::array<uint8_t, 3>, kNumClasses> kColors = {{
-    {0, 0, 0},       {255, 120, 50}, {255, 192, 203}, {255, 255, 0},  {0, 150, 245},
-    {0, 255, 255},   {200, 180, 0},  {255, 0, 0},     {255, 240, 150}, {135, 60, 0},
-    {160, 32, 240},  {255, 0, 255},  {139, 137, 137}, {75, 0, 75},    {150, 240, 80},
-    {230, 230, 250}, {0, 175, 0},
+    {0, 0, 0},
+    {255, 120, 50},
+    {255, 192, 203},
+    {255, 255, 0},
+    {0, 150, 245},
+    {0, 255, 255},
+    {200, 180, 0},
+    {255, 0, 0},
+    {255, 240, 150},
+    {135, 60, 0},
+    {160, 32, 240},
+    {255, 0, 255},
+    {139, 137, 137},
+    {75, 0, 75},
+    {150, 240, 80},
+    {230, 230, 250},
+    {0, 175, 0},
 }};
 }  // namespace
 

@@ -22,8 +22,8 @@ void fuseReport(VoxelBelief& b, uint8_t cls, float p, const Eigen::Vector3f& flo
   fuseReportLogit(b, cls, p, logit(p), flow_world, w, params);
 }
 
-void fuseReportLogit(VoxelBelief& b, uint8_t cls, float p, float logit_p, const Eigen::Vector3f& flow_world, float w,
-                     const FusionParams& params) {
+void fuseReportLogit(VoxelBelief& b, uint8_t cls, float p, float logit_p, const Eigen::Vector3f& flow_world,
+                     float w, const FusionParams& params) {
   const float lambda = float(params.forgetting);
   b.log_odds = fuseLogOddsIncrement(b.log_odds, w * logit_p, params);
 

@@ -10,25 +10,44 @@ namespace occ4d {
 
 std::string_view reasonName(RejectReason r) {
   switch (r) {
-    case RejectReason::kNone: return "none";
-    case RejectReason::kBadGrid: return "bad_grid";
-    case RejectReason::kSizeMismatch: return "size_mismatch";
-    case RejectReason::kIndexOutOfGrid: return "index_out_of_grid";
-    case RejectReason::kNonFinite: return "non_finite";
-    case RejectReason::kProbabilityRange: return "probability_out_of_range";
-    case RejectReason::kUnknownClass: return "unknown_class";
-    case RejectReason::kTimeBackwards: return "time_backwards";
-    case RejectReason::kOversized: return "oversized";
-    case RejectReason::kBadPose: return "bad_pose";
-    case RejectReason::kBadTimeStep: return "bad_time_step";
-    case RejectReason::kDuplicateVoxel: return "duplicate_voxel";
-    case RejectReason::kStampOutOfRange: return "stamp_out_of_range";
-    case RejectReason::kStampTooFarAhead: return "stamp_too_far_ahead";
-    case RejectReason::kStale: return "stale";
-    case RejectReason::kBadSourceId: return "bad_source_id";
-    case RejectReason::kInternalError: return "internal_error";
-    case RejectReason::kDropped: return "dropped";
-    case RejectReason::kCount: break;
+    case RejectReason::kNone:
+      return "none";
+    case RejectReason::kBadGrid:
+      return "bad_grid";
+    case RejectReason::kSizeMismatch:
+      return "size_mismatch";
+    case RejectReason::kIndexOutOfGrid:
+      return "index_out_of_grid";
+    case RejectReason::kNonFinite:
+      return "non_finite";
+    case RejectReason::kProbabilityRange:
+      return "probability_out_of_range";
+    case RejectReason::kUnknownClass:
+      return "unknown_class";
+    case RejectReason::kTimeBackwards:
+      return "time_backwards";
+    case RejectReason::kOversized:
+      return "oversized";
+    case RejectReason::kBadPose:
+      return "bad_pose";
+    case RejectReason::kBadTimeStep:
+      return "bad_time_step";
+    case RejectReason::kDuplicateVoxel:
+      return "duplicate_voxel";
+    case RejectReason::kStampOutOfRange:
+      return "stamp_out_of_range";
+    case RejectReason::kStampTooFarAhead:
+      return "stamp_too_far_ahead";
+    case RejectReason::kStale:
+      return "stale";
+    case RejectReason::kBadSourceId:
+      return "bad_source_id";
+    case RejectReason::kInternalError:
+      return "internal_error";
+    case RejectReason::kDropped:
+      return "dropped";
+    case RejectReason::kCount:
+      break;
   }
   return "invalid";
 }
@@ -64,10 +83,11 @@ Validation validatePose(const Eigen::Isometry3d& T_world_ego, const FrameLimits&
     const double scale = RtR.trace() / 3.0;
     if ((RtR - scale * Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() <= 1e-3 * std::max(1.0, scale) &&
         R.determinant() > 0.0)
-      m << "T_world_ego quaternion has norm " << std::sqrt(std::sqrt(scale)) << ", not 1; send a unit quaternion";
+      m << "T_world_ego quaternion has norm " << std::sqrt(std::sqrt(scale))
+        << ", not 1; send a unit quaternion";
     else
-      m << "T_world_ego rotation is not a rotation (|R^T R - I| = " << orth_err << ", det = " << R.determinant()
-        << "); send a unit quaternion";
+      m << "T_world_ego rotation is not a rotation (|R^T R - I| = " << orth_err
+        << ", det = " << R.determinant() << "); send a unit quaternion";
     return Validation::fail(RejectReason::kBadPose, m.str());
   }
   const double d = T_world_ego.translation().cwiseAbs().maxCoeff();
@@ -90,8 +110,8 @@ Validation validateGrid(const GridSpec& grid, const FrameLimits& limits) {
   } else if (grid.numVoxels() > limits.max_grid_cells) {
     m << grid.numVoxels() << " cells, more than the " << limits.max_grid_cells << " the server accepts";
   } else if (int64_t(grid.dims.x()) * grid.dims.y() > limits.max_grid_columns) {
-    m << int64_t(grid.dims.x()) * grid.dims.y() << " columns (nx * ny), more than the " << limits.max_grid_columns
-      << " the server accepts";
+    m << int64_t(grid.dims.x()) * grid.dims.y() << " columns (nx * ny), more than the "
+      << limits.max_grid_columns << " the server accepts";
   } else if (grid.voxel_size.minCoeff() < limits.min_voxel_size) {
     m << "voxel edge " << grid.voxel_size.minCoeff() << " m is below " << limits.min_voxel_size << " m";
   } else if (limits.map_resolution > 0 &&
@@ -99,8 +119,8 @@ Validation validateGrid(const GridSpec& grid, const FrameLimits& limits) {
              double(grid.voxel_size.maxCoeff()) >
                  limits.max_voxel_to_map_ratio * limits.map_resolution * (1.0 + 1e-6)) {
     m << "voxel edge " << grid.voxel_size.maxCoeff() << " m is more than " << limits.max_voxel_to_map_ratio
-      << " map voxels (" << limits.max_voxel_to_map_ratio * limits.map_resolution << " m at the map resolution "
-      << limits.map_resolution << " m)";
+      << " map voxels (" << limits.max_voxel_to_map_ratio * limits.map_resolution
+      << " m at the map resolution " << limits.map_resolution << " m)";
   } else if (grid.origin.cast<double>().cwiseAbs().maxCoeff() > limits.max_abs_position) {
     m << "origin is more than " << limits.max_abs_position << " m from the ego";
   } else {
@@ -111,9 +131,9 @@ Validation validateGrid(const GridSpec& grid, const FrameLimits& limits) {
 
 Validation validateSourceId(std::string_view source_id, const FrameLimits& limits) {
   if (source_id.size() <= limits.max_source_id_bytes) return {};
-  return Validation::fail(RejectReason::kBadSourceId, "source id of " + std::to_string(source_id.size()) +
-                                                          " bytes is longer than the " +
-                                                          std::to_string(limits.max_source_id_bytes) + " allowed");
+  return Validation::fail(RejectReason::kBadSourceId,
+                          "source id of " + std::to_string(source_id.size()) + " bytes is longer than the " +
+                              std::to_string(limits.max_source_id_bytes) + " allowed");
 }
 
 namespace {
@@ -158,7 +178,8 @@ Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, con
     return Validation::fail(RejectReason::kProbabilityRange, m.str());
   }
   // Observed-cell mask: empty (whole grid covered) or one bit per cell, LSB first.
-  if (const size_t mask_bytes = size_t((n + 7) / 8); !occ.observed_mask.empty() && occ.observed_mask.size() != mask_bytes) {
+  if (const size_t mask_bytes = size_t((n + 7) / 8);
+      !occ.observed_mask.empty() && occ.observed_mask.size() != mask_bytes) {
     std::ostringstream m;
     m << where << ": observed_mask has " << occ.observed_mask.size() << " bytes; a grid of " << n
       << " voxels needs " << mask_bytes << " (one bit per voxel, LSB first) or none (whole grid observed)";
@@ -205,7 +226,8 @@ Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, con
     }
   }
   // Voxels 0..i-1 were marked (i itself only if it was a duplicate, whose word is cleared too).
-  marks.clear(occ.voxels, std::min(i + 1, occ.voxels.size()) - (result.reason == RejectReason::kIndexOutOfGrid));
+  marks.clear(occ.voxels,
+              std::min(i + 1, occ.voxels.size()) - (result.reason == RejectReason::kIndexOutOfGrid));
   return result;
 }
 
@@ -246,7 +268,8 @@ Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits) 
     return Validation::fail(RejectReason::kOversized, m.str());
   }
   // The last step's time must be a valid stamp too (and layer keys must not overflow).
-  if (auto v = validateStamp(frame.stamp + double(frame.steps.size() - 1) * frame.dt, limits); !v.ok()) return v;
+  if (auto v = validateStamp(frame.stamp + double(frame.steps.size() - 1) * frame.dt, limits); !v.ok())
+    return v;
   size_t total = 0;
   for (size_t s = 0; s < frame.steps.size(); ++s) {
     const ForecastStep& step = frame.steps[s];
@@ -257,8 +280,8 @@ Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits) 
     }
     if (step.occupancy.voxels.size() > limits.max_voxels_per_step) {
       std::ostringstream m;
-      m << "step " << s << " lists " << step.occupancy.voxels.size()
-        << " voxels; the server accepts at most " << limits.max_voxels_per_step << " per step";
+      m << "step " << s << " lists " << step.occupancy.voxels.size() << " voxels; the server accepts at most "
+        << limits.max_voxels_per_step << " per step";
       return Validation::fail(RejectReason::kOversized, m.str());
     }
     if (int64_t(step.occupancy.voxels.size()) > frame.grid.numVoxels()) {
@@ -284,7 +307,8 @@ Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits) 
   }
   CellMarks marks(frame.grid.numVoxels());
   for (size_t s = 0; s < frame.steps.size(); ++s)
-    if (auto v = validateOccupancy(frame.steps[s].occupancy, frame.grid, "step " + std::to_string(s), marks); !v.ok())
+    if (auto v = validateOccupancy(frame.steps[s].occupancy, frame.grid, "step " + std::to_string(s), marks);
+        !v.ok())
       return v;
   return {};
 }

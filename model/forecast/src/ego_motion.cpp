@@ -40,9 +40,9 @@ EgoMotion egoMotionFromHistory(const std::vector<ObservedFrame>& history) {
   const double dyaw = yawOf(T_prev_cur.linear());
   // Chord from prev to cur, in the current ego frame. On an arc the chord runs at half the heading
   // change, so the velocity at the present is the chord turned by dyaw/2, with the arc's length.
-  const Eigen::Vector2d chord_cur =
-      (cur.T_world_ego.linear().transpose() * (cur.T_world_ego.translation() - prev.T_world_ego.translation()))
-          .head<2>();
+  const Eigen::Vector2d chord_cur = (cur.T_world_ego.linear().transpose() *
+                                     (cur.T_world_ego.translation() - prev.T_world_ego.translation()))
+                                        .head<2>();
   const double half = 0.5 * dyaw;
   const double arc_over_chord = std::abs(half) > 1e-6 ? half / std::sin(half) : 1.0;
   const Eigen::Rotation2Dd turn(half);
@@ -72,8 +72,7 @@ double commandCurvature(Command c, double speed, const EgoMotionParams& params) 
 }
 
 std::vector<Eigen::Isometry3d> egoRelativePoses(const std::vector<ObservedFrame>& history,
-                                                const ActionCondition& action,
-                                                const Horizon& horizon,
+                                                const ActionCondition& action, const Horizon& horizon,
                                                 const EgoMotionParams& params) {
   std::vector<Eigen::Isometry3d> poses;
   poses.reserve(horizon.steps + 1);
@@ -87,7 +86,8 @@ std::vector<Eigen::Isometry3d> egoRelativePoses(const std::vector<ObservedFrame>
     for (uint32_t j = 1; j <= horizon.steps; ++j) {
       const Eigen::Vector2d d = action.trajectory[std::min<size_t>(j - 1, action.trajectory.size() - 1)];
       double dyaw = 0.0;
-      if (d.norm() > 1e-3) dyaw = d.x() >= 0.0 ? 2.0 * std::atan2(d.y(), d.x()) : 2.0 * std::atan2(-d.y(), -d.x());
+      if (d.norm() > 1e-3)
+        dyaw = d.x() >= 0.0 ? 2.0 * std::atan2(d.y(), d.x()) : 2.0 * std::atan2(-d.y(), -d.x());
       dyaw = std::clamp(wrapAngle(dyaw), -M_PI / 2, M_PI / 2);
       T = T * planar(d.x(), d.y(), dyaw);
       poses.push_back(T);
@@ -118,8 +118,7 @@ std::vector<Eigen::Isometry3d> egoRelativePoses(const std::vector<ObservedFrame>
 }
 
 std::vector<Eigen::Isometry3d> egoFuturePoses(const std::vector<ObservedFrame>& history,
-                                              const ActionCondition& action,
-                                              const Horizon& horizon,
+                                              const ActionCondition& action, const Horizon& horizon,
                                               const EgoMotionParams& params) {
   std::vector<Eigen::Isometry3d> rel = egoRelativePoses(history, action, horizon, params);
   const Eigen::Isometry3d T_world_ego0 =

@@ -35,7 +35,8 @@ ObservedFrame egoWindow(const ForecastResult& result, uint32_t j, const GridSpec
     for (int a = 0; a < sub.x(); ++a)
       for (int b = 0; b < sub.y(); ++b)
         for (int e = 0; e < sub.z(); ++e) {
-          const Eigen::Vector3f off((a + 0.5f) / sub.x() - 0.5f, (b + 0.5f) / sub.y() - 0.5f, (e + 0.5f) / sub.z() - 0.5f);
+          const Eigen::Vector3f off((a + 0.5f) / sub.x() - 0.5f, (b + 0.5f) / sub.y() - 0.5f,
+                                    (e + 0.5f) / sub.z() - 0.5f);
           uint32_t cell;
           if (!mapper.cellOf(T_egoj_ego0 * (c + off.cwiseProduct(src.voxel_size)), cell)) continue;
           const uint32_t s = map.get(cell);

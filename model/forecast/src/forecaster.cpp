@@ -16,7 +16,8 @@ Status checkRequest(const std::vector<ObservedFrame>& history, const ActionCondi
   if (history.empty()) return Status::error("history is empty: need at least the present frame");
   if (horizon.steps == 0 || horizon.steps > 64)
     return Status::error("horizon.steps must be in 1..64, got " + std::to_string(horizon.steps));
-  if (!(horizon.dt > 0.0) || !std::isfinite(horizon.dt)) return Status::error("horizon.dt must be finite and > 0");
+  if (!(horizon.dt > 0.0) || !std::isfinite(horizon.dt))
+    return Status::error("horizon.dt must be finite and > 0");
   std::string why;
   if (!grid.isValid(&why)) return Status::error("output grid: " + why);
   FrameLimits unlimited;
@@ -42,7 +43,8 @@ Status checkRequest(const std::vector<ObservedFrame>& history, const ActionCondi
                            std::to_string(k) + "] is not after history[" + std::to_string(k - 1) + "]");
   }
   if (action.velocity && !action.velocity->allFinite()) return Status::error("action velocity is not finite");
-  if (action.curvature && !std::isfinite(*action.curvature)) return Status::error("action curvature is not finite");
+  if (action.curvature && !std::isfinite(*action.curvature))
+    return Status::error("action curvature is not finite");
   for (const auto& d : action.trajectory)
     if (!d.allFinite()) return Status::error("action trajectory has a non-finite step");
   return {};

@@ -1,11 +1,10 @@
 #include "occ4d/forecast/instances.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <unordered_map>
-
-#include <Eigen/Eigenvalues>
 
 #include "occ4d/model/classes.hpp"
 
@@ -41,7 +40,8 @@ FrameInstances extractInstances(const ObservedFrame& frame, const InstanceParams
 
   // Vote grid over the frame's extent plus a margin for centres just outside it (flow of an
   // object leaving the grid). Votes past the margin are clamped to the border cells.
-  const double cell = std::max(params.vote_cell_m, 1.05 * double(std::max(g.voxel_size.x(), g.voxel_size.y())));
+  const double cell =
+      std::max(params.vote_cell_m, 1.05 * double(std::max(g.voxel_size.x(), g.voxel_size.y())));
   const double margin = 8.0;
   const double x0 = g.origin.x() - margin, y0 = g.origin.y() - margin;
   const Eigen::Vector3f extent = g.maxCorner() - g.origin;
@@ -147,10 +147,12 @@ std::vector<VoxelReport> fillInstanceBoxes(const ObservedFrame& frame, const Ins
     // Voxel centres span the box less half a voxel on each side.
     const double hx = 0.5 * g.voxel_size.x(), hy = 0.5 * g.voxel_size.y();
     u_lo -= hx, u_hi += hx, v_lo -= hy, v_hi += hy;
-    const Eigen::Vector3i lo = g.cellOf(Eigen::Vector3f(float(mean.x() - std::hypot(u_hi - u_lo, v_hi - v_lo)),
-                                                        float(mean.y() - std::hypot(u_hi - u_lo, v_hi - v_lo)), z_lo));
-    const Eigen::Vector3i hi = g.cellOf(Eigen::Vector3f(float(mean.x() + std::hypot(u_hi - u_lo, v_hi - v_lo)),
-                                                        float(mean.y() + std::hypot(u_hi - u_lo, v_hi - v_lo)), z_hi));
+    const Eigen::Vector3i lo =
+        g.cellOf(Eigen::Vector3f(float(mean.x() - std::hypot(u_hi - u_lo, v_hi - v_lo)),
+                                 float(mean.y() - std::hypot(u_hi - u_lo, v_hi - v_lo)), z_lo));
+    const Eigen::Vector3i hi =
+        g.cellOf(Eigen::Vector3f(float(mean.x() + std::hypot(u_hi - u_lo, v_hi - v_lo)),
+                                 float(mean.y() + std::hypot(u_hi - u_lo, v_hi - v_lo)), z_hi));
     const float p = p_sum / float(n);
     for (int ix = std::max(0, lo.x()); ix <= std::min(g.dims.x() - 1, hi.x()); ++ix)
       for (int iy = std::max(0, lo.y()); iy <= std::min(g.dims.y() - 1, hi.y()); ++iy) {

@@ -1,10 +1,9 @@
 #include "occ4d/forecast/kinematic.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <Eigen/Eigenvalues>
 
 #include "dense_index.hpp"
 #include "occ4d/model/classes.hpp"
@@ -15,8 +14,8 @@ namespace {
 // One frame in which a track's instance was seen (world frame, planar).
 struct Sighting {
   int frame = 0;
-  double t = 0.0;       // stamp of the frame
-  double t_prev = 0.0;  // the time its flow points to (one frame earlier)
+  double t = 0.0;                                  // stamp of the frame
+  double t_prev = 0.0;                             // the time its flow points to (one frame earlier)
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();  // mean of the seen voxels
   Eigen::Vector2d vote = Eigen::Vector2d::Zero();  // mean of voxel + flow
   bool has_flow = false;
@@ -89,15 +88,22 @@ bool trackVelocity(const Track& t, double tolerance, Eigen::Vector2d& v) {
 // from the object's centre.
 double typicalHalfLength(int cls) {
   switch (static_cast<SemanticClass>(cls)) {
-    case SemanticClass::kPedestrian: return 0.5;
+    case SemanticClass::kPedestrian:
+      return 0.5;
     case SemanticClass::kBicycle:
-    case SemanticClass::kMotorcycle: return 1.1;
-    case SemanticClass::kCar: return 2.4;
-    case SemanticClass::kConstructionVehicle: return 3.5;
-    case SemanticClass::kTruck: return 4.5;
+    case SemanticClass::kMotorcycle:
+      return 1.1;
+    case SemanticClass::kCar:
+      return 2.4;
+    case SemanticClass::kConstructionVehicle:
+      return 3.5;
+    case SemanticClass::kTruck:
+      return 4.5;
     case SemanticClass::kBus:
-    case SemanticClass::kTrailer: return 6.0;
-    default: return 1.0;
+    case SemanticClass::kTrailer:
+      return 6.0;
+    default:
+      return 1.0;
   }
 }
 
@@ -139,9 +145,9 @@ struct Mover {
 
 struct Slot {
   uint32_t cell = 0;
-  float acc = 0.0f;   // summed probability of finished (instance, sample) contributions
-  float cur = 0.0f;   // max of the current contribution (same tag)
-  int32_t tag = -1;   // (mover, sample) writing `cur`
+  float acc = 0.0f;    // summed probability of finished (instance, sample) contributions
+  float cur = 0.0f;    // max of the current contribution (same tag)
+  int32_t tag = -1;    // (mover, sample) writing `cur`
   int32_t mover = -1;  // strongest single contribution: its mover, class and observed flow
   float best = 0.0f;
   float nominal = 0.0f;  // probability from the most likely position (see Splatter)
@@ -238,9 +244,9 @@ void spreadSamples(const KinematicParams& prm, double speed, double tau, float o
 
 }  // namespace
 
-Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
-                                     const ActionCondition& action, const Horizon& horizon,
-                                     const GridSpec& grid, ForecastResult& out) const {
+Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history, const ActionCondition& action,
+                                     const Horizon& horizon, const GridSpec& grid,
+                                     ForecastResult& out) const {
   if (Status st = checkRequest(history, action, horizon, grid); !st.ok()) return st;
   const KinematicParams& prm = params_;
   const int n_frames = int(history.size());
@@ -271,7 +277,8 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     for (size_t i = 0; i < n_inst; ++i) {
       const FrameInstance& inst = fi.instances[i];
       c_world[i] = fr.T_world_ego * inst.centre_ego;
-      if (inst.has_flow) v_flow[i] = (fr.T_world_ego.linear() * (inst.centre_ego - inst.vote_ego)).head<2>() / flow_dt;
+      if (inst.has_flow)
+        v_flow[i] = (fr.T_world_ego.linear() * (inst.centre_ego - inst.vote_ego)).head<2>() / flow_dt;
     }
     pairs.clear();
     for (size_t ti = 0; ti < tracks.size(); ++ti) {
@@ -347,7 +354,8 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
         const Eigen::Vector2d d = p.head<2>().cast<double>() - mean_ego;
         cov += d * d.transpose();
         const Eigen::Vector3i c = fr.grid.cellOf(p);
-        if (c.x() <= 0 || c.y() <= 0 || c.x() >= fr.grid.dims.x() - 1 || c.y() >= fr.grid.dims.y() - 1) sg.at_edge = true;
+        if (c.x() <= 0 || c.y() <= 0 || c.x() >= fr.grid.dims.x() - 1 || c.y() >= fr.grid.dims.y() - 1)
+          sg.at_edge = true;
       }
       cov /= double(std::max(1u, inst.end - inst.begin));
       const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov, Eigen::EigenvaluesOnly);
@@ -469,7 +477,8 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
     // Rotation centre and reported centre: the track's (exact where known) centre, at the height
     // of the voxels.
     const Eigen::Vector3d centre_sighting =
-        T_ego0_world * Eigen::Vector3d(centre_world.x(), centre_world.y(), (fr.T_world_ego * inst.centre_ego).z());
+        T_ego0_world *
+        Eigen::Vector3d(centre_world.x(), centre_world.y(), (fr.T_world_ego * inst.centre_ego).z());
     if (m.seen_at_present) {
       m.begin = inst.begin;
       m.end = inst.end;
@@ -514,7 +523,8 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
       bool duplicate = false;
       if (!m.seen_at_present)
         for (const Mover& o : movers)
-          if (o.seen_at_present && (o.centre - m.centre).head<2>().norm() < prm.assoc_gate_m) duplicate = true;
+          if (o.seen_at_present && (o.centre - m.centre).head<2>().norm() < prm.assoc_gate_m)
+            duplicate = true;
       if (!duplicate) kept.push_back(m);
     }
     movers.swap(kept);
@@ -613,7 +623,8 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history,
       const Eigen::Vector2f c2 = m.centre.head<2>().cast<float>();
       for (size_t k = 0; k < offsets.size(); ++k) {
         PlanarStep step;
-        if (m.moving && j > 0) step = ctrvStep(m.heading, m.curvature, std::max(0.0, m.speed * tau + offsets[k]));
+        if (m.moving && j > 0)
+          step = ctrvStep(m.heading, m.curvature, std::max(0.0, m.speed * tau + offsets[k]));
         const bool rotated = std::abs(step.yaw) > 0.05;
         const Eigen::Vector3i sub = mapper.subdivisions(m.src_voxel_size, rotated);
         const Eigen::Rotation2Df R(float(step.yaw));

@@ -9,15 +9,22 @@ namespace occ4d::forecast {
 
 MotionLimits defaultLimitsForClass(int cls) {
   switch (static_cast<SemanticClass>(cls)) {
-    case SemanticClass::kPedestrian: return {3.0, 2.0, 10.0};  // walking/running, turns on the spot
-    case SemanticClass::kBicycle: return {12.0, 1.2, 0.4};
-    case SemanticClass::kMotorcycle: return {35.0, 1.2, 0.3};
-    case SemanticClass::kCar: return {40.0, 1.0, 0.25};
+    case SemanticClass::kPedestrian:
+      return {3.0, 2.0, 10.0};  // walking/running, turns on the spot
+    case SemanticClass::kBicycle:
+      return {12.0, 1.2, 0.4};
+    case SemanticClass::kMotorcycle:
+      return {35.0, 1.2, 0.3};
+    case SemanticClass::kCar:
+      return {40.0, 1.0, 0.25};
     case SemanticClass::kBus:
     case SemanticClass::kTruck:
-    case SemanticClass::kTrailer: return {30.0, 0.6, 0.12};
-    case SemanticClass::kConstructionVehicle: return {15.0, 0.6, 0.15};
-    default: return {0.0, 0.0, 0.0};  // static classes do not move
+    case SemanticClass::kTrailer:
+      return {30.0, 0.6, 0.12};
+    case SemanticClass::kConstructionVehicle:
+      return {15.0, 0.6, 0.15};
+    default:
+      return {0.0, 0.0, 0.0};  // static classes do not move
   }
 }
 

@@ -126,8 +126,8 @@ std::vector<int> gmoBinaryMapping() {
 ForecastConfusion::ForecastConfusion(int num_classes, int num_steps)
     : steps_(size_t(num_steps), ConfusionMatrix(num_classes)) {}
 
-bool ForecastConfusion::add(int step, const SparseLabels& gt, const SparseLabels& pred,
-                            int64_t num_voxels, std::string* error) {
+bool ForecastConfusion::add(int step, const SparseLabels& gt, const SparseLabels& pred, int64_t num_voxels,
+                            std::string* error) {
   if (step < 0 || step >= numSteps()) {
     if (error) *error = "forecast step " + std::to_string(step) + " is out of range";
     return false;

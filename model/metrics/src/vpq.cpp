@@ -54,7 +54,8 @@ int findRoot(std::vector<int>& parent, int i) {
 
 }  // namespace
 
-std::vector<Eigen::Vector3f> findInstanceCentres(const GridSpec& grid, const std::vector<MovableVoxel>& present,
+std::vector<Eigen::Vector3f> findInstanceCentres(const GridSpec& grid,
+                                                 const std::vector<MovableVoxel>& present,
                                                  const VpqParams& params) {
   const int64_t n = grid.numVoxels();
   float* prob = tl_prob.acquire(n, -1.0f);
@@ -117,7 +118,8 @@ std::vector<Eigen::Vector3f> findInstanceCentres(const GridSpec& grid, const std
   {
     // Scores are needed per candidate; look them up from the input (both sorted by index).
     std::vector<MovableVoxel> sorted = present;
-    std::sort(sorted.begin(), sorted.end(), [](const MovableVoxel& a, const MovableVoxel& b) { return a.index < b.index; });
+    std::sort(sorted.begin(), sorted.end(),
+              [](const MovableVoxel& a, const MovableVoxel& b) { return a.index < b.index; });
     size_t k = 0;
     for (size_t i = 0; i < candidates.size(); ++i) {
       while (sorted[k].index < candidates[i]) ++k;
@@ -159,7 +161,8 @@ std::vector<Eigen::Vector3f> findInstanceCentres(const GridSpec& grid, const std
   }
   std::vector<size_t> order(merged.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return merged_score[a] > merged_score[b]; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return merged_score[a] > merged_score[b]; });
   if (int(order.size()) > params.max_centres) order.resize(size_t(params.max_centres));
   std::vector<Eigen::Vector3f> out;
   for (size_t i : order) out.push_back(merged[i]);
@@ -277,13 +280,15 @@ PanopticCounts matchFrame(const std::vector<InstanceVoxel>& gt, const std::vecto
   return r;
 }
 
-PanopticCounts VpqAccumulator::addSample(const GridSpec& grid, const std::vector<std::vector<InstanceVoxel>>& gt,
+PanopticCounts VpqAccumulator::addSample(const GridSpec& grid,
+                                         const std::vector<std::vector<InstanceVoxel>>& gt,
                                          const std::vector<std::vector<MovableVoxel>>& pred) {
   const std::vector<std::vector<uint32_t>> ids = predictInstances(grid, pred, params_);
   std::map<uint32_t, uint32_t> mapping;
   PanopticCounts sample;
   const size_t steps = std::min(gt.size(), pred.size());
-  for (size_t t = 0; t < steps; ++t) sample += matchFrame(gt[t], pred[t], ids[t], mapping, params_.iou_threshold);
+  for (size_t t = 0; t < steps; ++t)
+    sample += matchFrame(gt[t], pred[t], ids[t], mapping, params_.iou_threshold);
   totals_ += sample;
   if (sample.denominator() > 0.0) {
     sum_ += sample.iou_sum / sample.denominator();  // eq. 4 over t = 0..f

@@ -10,8 +10,10 @@ namespace occ4d::planner {
 
 bool BevGrid::isValid(std::string* error) const {
   std::string why;
-  if (!origin.allFinite()) why = "BEV grid origin must be finite";
-  else if (!std::isfinite(resolution) || resolution <= 0.0) why = "BEV grid resolution must be > 0";
+  if (!origin.allFinite())
+    why = "BEV grid origin must be finite";
+  else if (!std::isfinite(resolution) || resolution <= 0.0)
+    why = "BEV grid resolution must be > 0";
   else if (dims.x() <= 0 || dims.y() <= 0 || dims.x() > 4096 || dims.y() > 4096)
     why = "BEV grid dims must be in [1, 4096]";
   if (error) *error = why;
@@ -140,12 +142,13 @@ PlanningScene planningSceneFromLayers(const BevGrid& grid, const std::vector<For
   PlanningScene scene;
   scene.grid = grid;
   scene.layers.reserve(layers.size());
-  for (const ForecastLayer& l : layers) scene.layers.push_back(rasterizeVoxels(grid, l.t, l.voxels, l.voxel_xy, params));
+  for (const ForecastLayer& l : layers)
+    scene.layers.push_back(rasterizeVoxels(grid, l.t, l.voxels, l.voxel_xy, params));
   return scene;
 }
 
-BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec, const OccupancyGrid& occupancy,
-                            const RasterParams& params) {
+BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec,
+                            const OccupancyGrid& occupancy, const RasterParams& params) {
   const ForecastLayer layer = forecastLayerFromOccupancy(t, spec, occupancy);
   return rasterizeVoxels(grid, t, layer.voxels, layer.voxel_xy, params);
 }

@@ -34,7 +34,11 @@ struct Geometry {
   int nx, ny;
   double res, inv_res, ox, oy;
   explicit Geometry(const BevGrid& g)
-      : nx(g.dims.x()), ny(g.dims.y()), res(g.resolution), inv_res(1.0 / g.resolution), ox(g.origin.x()),
+      : nx(g.dims.x()),
+        ny(g.dims.y()),
+        res(g.resolution),
+        inv_res(1.0 / g.resolution),
+        ox(g.origin.x()),
         oy(g.origin.y()) {}
   // Cells whose centre o + (i + 0.5) res lies in [lo, hi].
   int firstX(double x) const { return ceilInt((x - ox) * inv_res - 0.5); }
@@ -105,8 +109,8 @@ inline uint32_t boxSum(const SatT* sat, size_t W, int ix0, int ix1, int iy0, int
   using T = std::remove_cv_t<std::remove_reference_t<decltype(sat->*channel)>>;
   const SatT* lo = sat + size_t(iy0) * W;
   const SatT* hi = sat + size_t(iy1 + 1) * W;
-  const uint32_t v = uint32_t(hi[ix1 + 1].*channel) - uint32_t(lo[ix1 + 1].*channel) - uint32_t(hi[ix0].*channel) +
-                     uint32_t(lo[ix0].*channel);
+  const uint32_t v = uint32_t(hi[ix1 + 1].*channel) - uint32_t(lo[ix1 + 1].*channel) -
+                     uint32_t(hi[ix0].*channel) + uint32_t(lo[ix0].*channel);
   return uint32_t(T(v));
 }
 
@@ -217,8 +221,8 @@ void CostMaps::waypointTerms(size_t j, const Waypoint& wp, double speed, const C
   out->t = wp.t;
 }
 
-void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh, double speed, const CostWeights& w,
-                             const PlannerParams& p, WaypointEvaluation* out) const {
+void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh, double speed,
+                             const CostWeights& w, const PlannerParams& p, WaypointEvaluation* out) const {
   const Layer& l = layers_[j];
   const Geometry g(grid_);
   const double cx = x + p.footprint_forward_offset * ch;
@@ -234,10 +238,18 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
 
   const Sat* sat = l.sat.get();
   const size_t W = size_t(g.nx) + 1;
-  auto movable = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::movable>(sat, W, x0, x1, y0, y1); };
-  auto headway = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::headway>(sat, W, x0, x1, y0, y1); };
-  auto offroad = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::offroad>(sat, W, x0, x1, y0, y1); };
-  auto obstacle = [&](int x0, int x1, int y0, int y1) { return boxSum<&Sat::obstacle>(sat, W, x0, x1, y0, y1); };
+  auto movable = [&](int x0, int x1, int y0, int y1) {
+    return boxSum<&Sat::movable>(sat, W, x0, x1, y0, y1);
+  };
+  auto headway = [&](int x0, int x1, int y0, int y1) {
+    return boxSum<&Sat::headway>(sat, W, x0, x1, y0, y1);
+  };
+  auto offroad = [&](int x0, int x1, int y0, int y1) {
+    return boxSum<&Sat::offroad>(sat, W, x0, x1, y0, y1);
+  };
+  auto obstacle = [&](int x0, int x1, int y0, int y1) {
+    return boxSum<&Sat::obstacle>(sat, W, x0, x1, y0, y1);
+  };
 
   // Agent safety, ST-P3 SafetyCost: o_c(tau, t, 0) + o_c(tau, t, lambda) * v(tau, t). The
   // inflated footprint contains the footprint, so an empty inflated box settles both.
@@ -283,7 +295,8 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
   // The collision penalty stands outside the clamp: a waypoint in an obstacle must cost more than
   // any number of clamped near misses.
   out->safety = need_fp_movable
-                    ? clampTerm(w.safety * kQuantum * (double(fp_movable) + speed * double(inflated_sum)), p.term_clamp) +
+                    ? clampTerm(w.safety * kQuantum * (double(fp_movable) + speed * double(inflated_sum)),
+                                p.term_clamp) +
                           (fp_obstacle > 0 ? w.safety * p.collision_penalty : 0.0)
                     : 0.0;
   out->road = need_fp_offroad ? clampTerm(w.road * double(fp_offroad), p.term_clamp) : 0.0;
@@ -326,8 +339,9 @@ void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const Planner
   // Prefilter: the obstacle table counts the cells the loop below looks for (exact while the
   // window has fewer than 65536 cells; larger windows are always searched).
   const bool small = int64_t(ix1 - ix0 + 1) * int64_t(iy1 - iy0 + 1) < kMaxBoxCells;
-  const bool maybe = ix0 <= ix1 && iy0 <= iy1 &&
-                     (!small || boxSum<&Sat::obstacle>(l.sat.get(), size_t(grid_.dims.x()) + 1, ix0, ix1, iy0, iy1) > 0);
+  const bool maybe =
+      ix0 <= ix1 && iy0 <= iy1 &&
+      (!small || boxSum<&Sat::obstacle>(l.sat.get(), size_t(grid_.dims.x()) + 1, ix0, ix1, iy0, iy1) > 0);
   if (maybe) {
     for (int iy = iy0; iy <= iy1; ++iy) {
       for (int ix = ix0; ix <= ix1; ++ix) {
@@ -352,7 +366,8 @@ void trajectoryTerms(const Trajectory& traj, const CostWeights& w, const Planner
   // the velocity of a step before the first, so accelerations start at i = 0 and jerk at i = 1.
   const bool v0 = present_velocity_ego.has_value();
   double max_lat = 0.0, max_lon = 0.0, max_jerk = 0.0;
-  Eigen::Vector2d prev_p = Eigen::Vector2d::Zero(), prev_v = v0 ? *present_velocity_ego : Eigen::Vector2d::Zero();
+  Eigen::Vector2d prev_p = Eigen::Vector2d::Zero(),
+                  prev_v = v0 ? *present_velocity_ego : Eigen::Vector2d::Zero();
   double prev_t = 0.0, prev_dt = n > 0 ? wps[0].t : 0.0, prev_speed = prev_v.norm(), prev_acc = 0.0;
   double max_x = -std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < n; ++i) {
@@ -387,8 +402,9 @@ void trajectoryTerms(const Trajectory& traj, const CostWeights& w, const Planner
 
 TrajectoryEvaluation evaluateTrajectory(const CostMaps& maps, const Trajectory& traj,
                                         const std::vector<size_t>& layer_of, const CostWeights& w,
-                                        const PlannerParams& p, const std::optional<Eigen::Vector2d>& target_ego,
-                                        bool with_clearance, const std::optional<Eigen::Vector2d>& present_velocity_ego) {
+                                        const PlannerParams& p,
+                                        const std::optional<Eigen::Vector2d>& target_ego, bool with_clearance,
+                                        const std::optional<Eigen::Vector2d>& present_velocity_ego) {
   TrajectoryEvaluation e;
   e.trajectory = traj;
   e.waypoints.resize(traj.waypoints.size());

@@ -58,7 +58,8 @@ bool PlannerParams::isValid(std::string* error) const {
   why.need(finitePositive(clothoid_alpha_min) && finite(clothoid_alpha_max) &&
                clothoid_alpha_max >= clothoid_alpha_min,
            "clothoid_alpha_min must be > 0 and <= clothoid_alpha_max");
-  why.need(finite(accel_min) && finite(accel_max) && accel_min <= accel_max, "accel_min must be <= accel_max");
+  why.need(finite(accel_min) && finite(accel_max) && accel_min <= accel_max,
+           "accel_min must be <= accel_max");
   why.need(finiteNonNegative(speed_max), "speed_max must be finite and >= 0");
   why.need(finitePositive(ego_length) && finitePositive(ego_width), "ego_length and ego_width must be > 0");
   why.need(finite(footprint_forward_offset), "footprint_forward_offset must be finite");
@@ -87,8 +88,10 @@ bool PlannerParams::isValid(std::string* error) const {
 
 std::string_view samplerProfileName(SamplerProfile s) {
   switch (s) {
-    case SamplerProfile::kReference: return "reference";
-    case SamplerProfile::kEgoSpeed: return "ego-speed";
+    case SamplerProfile::kReference:
+      return "reference";
+    case SamplerProfile::kEgoSpeed:
+      return "ego-speed";
   }
   return "?";
 }

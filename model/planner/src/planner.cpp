@@ -94,7 +94,8 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   std::vector<double> bound(n);
   for (size_t k = 0; k < n; ++k) {
     double comfort, progress;
-    trajectoryTerms(candidates[begin + k].trajectory, w, params_, request.target_ego, &comfort, &progress, v0_ego);
+    trajectoryTerms(candidates[begin + k].trajectory, w, params_, request.target_ego, &comfort, &progress,
+                    v0_ego);
     bound[k] = comfort + progress;
   }
   std::vector<size_t> order(n);
@@ -141,8 +142,8 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
 
   for (size_t r = 0; r < best_order.size(); ++r) {
     const size_t idx = begin + best_order[r];
-    TrajectoryEvaluation e =
-        evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_, request.target_ego, true, v0_ego);
+    TrajectoryEvaluation e = evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_,
+                                                request.target_ego, true, v0_ego);
     e.candidate_index = int(idx);
     if (r == 0)
       result.best = std::move(e);
@@ -213,8 +214,9 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
       for (size_t j = 1; j < times.size(); ++j)
         if (std::fabs(times[j] - wp.t) < std::fabs(times[nearest] - wp.t)) nearest = j;
       if (std::fabs(times[nearest] - wp.t) > params_.time_tolerance) {
-        err << "trajectory " << k << " waypoint " << i << " at t=" << wp.t << " s matches no layer (layers at "
-            << times.front() << " .. " << times.back() << " s, tolerance " << params_.time_tolerance << " s)";
+        err << "trajectory " << k << " waypoint " << i << " at t=" << wp.t
+            << " s matches no layer (layers at " << times.front() << " .. " << times.back()
+            << " s, tolerance " << params_.time_tolerance << " s)";
         break;
       }
       layer_of.push_back(nearest);

@@ -66,8 +66,10 @@ struct Clothoid {
 
 bool EgoState::isValid(std::string* error) const {
   std::string why;
-  if (!std::isfinite(speed) || speed < 0.0 || speed > 80.0) why = "ego speed must be in [0, 80] m/s";
-  else if (!std::isfinite(curvature) || std::fabs(curvature) > 1.0) why = "ego curvature must be in [-1, 1] 1/m";
+  if (!std::isfinite(speed) || speed < 0.0 || speed > 80.0)
+    why = "ego speed must be in [0, 80] m/s";
+  else if (!std::isfinite(curvature) || std::fabs(curvature) > 1.0)
+    why = "ego curvature must be in [-1, 1] 1/m";
   if (error) *error = why;
   return why.empty();
 }
@@ -146,9 +148,12 @@ std::pair<size_t, size_t> commandRange(size_t n, std::optional<Command> command)
   const size_t third = n / 3;
   if (!command) return {0, n};
   switch (*command) {
-    case Command::kLeft: return {0, third};
-    case Command::kForward: return {third, 2 * third};
-    case Command::kRight: return {2 * third, n};
+    case Command::kLeft:
+      return {0, third};
+    case Command::kForward:
+      return {third, 2 * third};
+    case Command::kRight:
+      return {2 * third, n};
   }
   return {0, n};
 }

@@ -16,7 +16,9 @@ class Uniform {
 };
 }  // namespace
 
-double SyntheticAgent::heading() const { return v_ego.norm() > 1e-9 ? std::atan2(v_ego.y(), v_ego.x()) : 0.0; }
+double SyntheticAgent::heading() const {
+  return v_ego.norm() > 1e-9 ? std::atan2(v_ego.y(), v_ego.x()) : 0.0;
+}
 
 void paintRectangle(BevArray& map, const BevGrid& g, const Eigen::Vector2d& c, double heading, double length,
                     double width, float value) {
@@ -66,7 +68,8 @@ SyntheticScene makeSyntheticScene(const SyntheticSceneSpec& spec) {
     for (int ix = 0; ix < g.dims.x(); ++ix) {
       const Eigen::Vector2d q = g.centerOf(ix, iy);
       const bool road = std::fabs(q.y()) < hw || std::fabs(q.x() - spec.cross_street_x) < 6.0;
-      const bool sidewalk = !road && (std::fabs(q.y()) < hw + 3.0 || std::fabs(q.x() - spec.cross_street_x) < 9.0);
+      const bool sidewalk =
+          !road && (std::fabs(q.y()) < hw + 3.0 || std::fabs(q.x() - spec.cross_street_x) < 9.0);
       base.driveable_prob(ix, iy) = road ? float(u(0.85, 1.0)) : float(u(0.0, 0.1));
       if (!road && !sidewalk) base.occupied_prob(ix, iy) = float(u(0.6, 1.0));  // buildings, vegetation
     }

@@ -28,7 +28,7 @@ Eigen::Isometry3d toModel(const occ4d_msgs_Pose& p) {
 }
 
 occ4d_msgs_GridSpec toMsg(const GridSpec& g) {
-  return {g.origin.x(),     g.origin.y(),     g.origin.z(),     g.voxel_size.x(),     g.voxel_size.y(),
+  return {g.origin.x(),     g.origin.y(),         g.origin.z(),         g.voxel_size.x(),    g.voxel_size.y(),
           g.voxel_size.z(), uint32_t(g.dims.x()), uint32_t(g.dims.y()), uint32_t(g.dims.z())};
 }
 
@@ -92,7 +92,8 @@ ForecastFrameSample::ForecastFrameSample(const ForecastFrame& frame) : source_(f
   msg_.steps._release = false;
 }
 
-ObservationFrameSample::ObservationFrameSample(const ObservedFrame& frame, const std::string& source_id, uint64_t seq)
+ObservationFrameSample::ObservationFrameSample(const ObservedFrame& frame, const std::string& source_id,
+                                               uint64_t seq)
     : source_(source_id), mask_(frame.occupancy.observed_mask) {
   voxels_.reserve(frame.occupancy.voxels.size());
   for (const auto& v : frame.occupancy.voxels) voxels_.push_back(toMsg(v));
@@ -122,7 +123,8 @@ ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg) {
     f.steps[s].j = in.j;
     f.steps[s].occupancy.free_probability = in.free_probability;
     f.steps[s].occupancy.voxels.reserve(in.voxels._length);
-    for (uint32_t i = 0; i < in.voxels._length; ++i) f.steps[s].occupancy.voxels.push_back(toModel(in.voxels._buffer[i]));
+    for (uint32_t i = 0; i < in.voxels._length; ++i)
+      f.steps[s].occupancy.voxels.push_back(toModel(in.voxels._buffer[i]));
     f.steps[s].occupancy.observed_mask = copyOf(in.observed_mask);
   }
   return f;
@@ -137,7 +139,8 @@ ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* sourc
   f.grid = toModel(msg.grid);
   f.occupancy.free_probability = msg.free_probability;
   f.occupancy.voxels.reserve(msg.voxels._length);
-  for (uint32_t i = 0; i < msg.voxels._length; ++i) f.occupancy.voxels.push_back(toModel(msg.voxels._buffer[i]));
+  for (uint32_t i = 0; i < msg.voxels._length; ++i)
+    f.occupancy.voxels.push_back(toModel(msg.voxels._buffer[i]));
   f.occupancy.observed_mask = copyOf(msg.observed_mask);
   return f;
 }

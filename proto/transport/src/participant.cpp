@@ -28,7 +28,8 @@ std::string builtinConfigXml(ParticipantRole role) {
     <FragmentSize>62000B</FragmentSize>
   </General>
   <Discovery>
-    <ParticipantIndex>)" + std::string(index) + R"(</ParticipantIndex>
+    <ParticipantIndex>)" +
+         std::string(index) + R"(</ParticipantIndex>
     <MaxAutoParticipantIndex>)" +
          std::to_string(kMaxAutoParticipantIndex) + R"(</MaxAutoParticipantIndex>
     <Peers><Peer address="127.0.0.1"/></Peers>
@@ -74,8 +75,8 @@ std::string participantLimitAdvice(int domain_id) {
          "Discovery/MaxAutoParticipantIndex";
 }
 
-dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error, const dds_qos_t* participant_qos,
-                        ParticipantRole role) {
+dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error,
+                        const dds_qos_t* participant_qos, ParticipantRole role) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (builtin_config && !(uri && *uri)) {
     const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml(role).c_str());
@@ -91,7 +92,8 @@ dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error, 
       return domain;
     }
   }
-  const dds_entity_t participant = dds_create_participant(dds_domainid_t(domain_id), participant_qos, nullptr);
+  const dds_entity_t participant =
+      dds_create_participant(dds_domainid_t(domain_id), participant_qos, nullptr);
   if (participant < 0 && error)
     *error = "cannot join DDS domain " + std::to_string(domain_id) + ": " + dds_strretcode(participant);
   return participant;

@@ -29,8 +29,8 @@ bool parseScalar(const std::string& text, T* out, std::string* error) {
     return true;
   } catch (const std::exception&) {
     *error = "'" + text + "' is not a valid " +
-             (std::is_same_v<T, bool> ? "boolean (true/false)"
-              : std::is_integral_v<T> ? "integer"
+             (std::is_same_v<T, bool>       ? "boolean (true/false)"
+              : std::is_integral_v<T>       ? "integer"
               : std::is_floating_point_v<T> ? "number"
                                             : "string");
     return false;
@@ -49,15 +49,19 @@ std::string show(const T& v) {
 
 template <typename T>
 ConfigKey key(std::string name, std::string description, T ServerConfig::*member) {
-  return {std::move(name), std::move(description), [member](const ServerConfig& c) { return show(c.*member); },
-          [member](ServerConfig& c, const std::string& v, std::string* e) { return parseScalar(v, &(c.*member), e); }};
+  return {std::move(name), std::move(description),
+          [member](const ServerConfig& c) { return show(c.*member); },
+          [member](ServerConfig& c, const std::string& v, std::string* e) {
+            return parseScalar(v, &(c.*member), e);
+          }};
 }
 
 template <typename T>
 ConfigKey key(std::string name, std::string description, std::function<T&(ServerConfig&)> ref) {
-  return {std::move(name), std::move(description),
-          [ref](const ServerConfig& c) { return show(ref(const_cast<ServerConfig&>(c))); },
-          [ref](ServerConfig& c, const std::string& v, std::string* e) { return parseScalar(v, &ref(c), e); }};
+  return {
+      std::move(name), std::move(description),
+      [ref](const ServerConfig& c) { return show(ref(const_cast<ServerConfig&>(c))); },
+      [ref](ServerConfig& c, const std::string& v, std::string* e) { return parseScalar(v, &ref(c), e); }};
 }
 
 std::vector<ConfigKey> makeKeys() {
@@ -76,11 +80,13 @@ std::vector<ConfigKey> makeKeys() {
                   F([](ServerConfig& c) -> double& { return c.map.resolution; })));
   k.push_back(key("map.layer_dt", "time layer spacing Delta (s); layer key k = round(t / Delta)",
                   F([](ServerConfig& c) -> double& { return c.map.layer_dt; })));
-  k.push_back(key("map.window_radius", "rolling window: horizontal radius (m) kept around the newest ego pose",
+  k.push_back(key("map.window_radius",
+                  "rolling window: horizontal radius (m) kept around the newest ego pose",
                   F([](ServerConfig& c) -> double& { return c.map.window_radius; })));
   k.push_back(key("map.history_s", "past layers older than newest stamp minus this (s) are dropped",
                   F([](ServerConfig& c) -> double& { return c.map.history_s; })));
-  k.push_back(key("map.max_coverages_per_layer", "frame coverages remembered per layer for implicit free space",
+  k.push_back(key("map.max_coverages_per_layer",
+                  "frame coverages remembered per layer for implicit free space",
                   S([](ServerConfig& c) -> size_t& { return c.map.max_coverages_per_layer; })));
   k.push_back(key("map.fusion_threads", "threads fusing the layers of one frame in parallel",
                   I([](ServerConfig& c) -> int& { return c.map.fusion_threads; })));
@@ -102,7 +108,8 @@ std::vector<ConfigKey> makeKeys() {
                   S([](ServerConfig& c) -> size_t& { return c.limits.max_voxels_per_step; })));
   k.push_back(key("limits.max_total_voxels", "most voxels one frame may list in all",
                   S([](ServerConfig& c) -> size_t& { return c.limits.max_total_voxels; })));
-  k.push_back(key("forecaster", "the server's own forecaster for observations: kinematic, static, learned or none",
+  k.push_back(key("forecaster",
+                  "the server's own forecaster for observations: kinematic, static, learned or none",
                   &ServerConfig::forecaster));
   // The learned forecaster (docs/LEARNED.md).
   k.push_back(key("learned_model",
@@ -111,21 +118,25 @@ std::vector<ConfigKey> makeKeys() {
                   &ServerConfig::learned_model));
   k.push_back(key("forecast_history", "observed frames (h + 1) given to the forecaster",
                   &ServerConfig::forecast_history));
-  k.push_back(key("forecast_horizon", "future steps f the forecaster produces", &ServerConfig::forecast_horizon));
-  k.push_back(key("plan_threads", "workers for plan, check and rollout requests", &ServerConfig::plan_threads));
+  k.push_back(
+      key("forecast_horizon", "future steps f the forecaster produces", &ServerConfig::forecast_horizon));
+  k.push_back(
+      key("plan_threads", "workers for plan, check and rollout requests", &ServerConfig::plan_threads));
   k.push_back(key("plan_nice",
                   "nice increment of the planning workers (0..19): queries get the CPU first when both wait",
                   &ServerConfig::plan_nice));
-  k.push_back(key("plan_sampler",
-                  "planner sampler: reference (ST-P3 speeds and accelerations) or ego-speed (candidates start at "
-                  "the ego's speed, a in [-3, 2] m/s^2; fewer collisions on forecast layers)",
-                  &ServerConfig::plan_sampler));
+  k.push_back(
+      key("plan_sampler",
+          "planner sampler: reference (ST-P3 speeds and accelerations) or ego-speed (candidates start at "
+          "the ego's speed, a in [-3, 2] m/s^2; fewer collisions on forecast layers)",
+          &ServerConfig::plan_sampler));
   k.push_back(key("export_dir", "server-side exports are written below this directory (no path escapes it)",
                   &ServerConfig::export_dir));
   k.push_back(key("auto_export_period_s", "0 = off; else every layer is exported as PCD this often (s)",
                   &ServerConfig::auto_export_period_s));
-  k.push_back(key("dashboard.enabled", "serve the HTTP dashboard and /metrics",
-                  std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.dashboard_enabled; })));
+  k.push_back(
+      key("dashboard.enabled", "serve the HTTP dashboard and /metrics",
+          std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.dashboard_enabled; })));
   k.push_back(key("dashboard.bind", "dashboard address (loopback by default)",
                   std::function<std::string&(ServerConfig&)>(
                       [](ServerConfig& c) -> std::string& { return c.dashboard_bind; })));
@@ -158,27 +169,34 @@ std::vector<ConfigKey> makeKeys() {
   k.push_back(key("requests.max_stream_mb", "streamed export and render bytes of one reply (MB)",
                   F([](ServerConfig& c) -> double& { return c.requests.max_stream_mb; })));
   // ROS 2 output (server/ros2, README "ROS 2").
-  k.push_back(key("ros2.enabled", "publish layers as ROS 2 sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>",
-                  std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.ros2_enabled; })));
+  k.push_back(
+      key("ros2.enabled", "publish layers as ROS 2 sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>",
+          std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.ros2_enabled; })));
   k.push_back(key("ros2.layers", "layers published: step 0 = the newest, then the future ones (1..16)",
                   I([](ServerConfig& c) -> int& { return c.ros2_layers; })));
-  k.push_back(key("ros2.frame", "frame of the published points: ego (frame_id occ4d_ego) or world (occ4d_world)",
-                  std::function<std::string&(ServerConfig&)>([](ServerConfig& c) -> std::string& { return c.ros2_frame; })));
+  k.push_back(key("ros2.frame",
+                  "frame of the published points: ego (frame_id occ4d_ego) or world (occ4d_world)",
+                  std::function<std::string&(ServerConfig&)>(
+                      [](ServerConfig& c) -> std::string& { return c.ros2_frame; })));
   // ---- operations: persistence, failover, DDS Security (server/persist, docs/OPERATIONS.md)
   using Str = std::function<std::string&(ServerConfig&)>;
-  k.push_back(key("persist.path", "snapshot file of the map's frames, source stamps and counters; empty = nothing kept",
+  k.push_back(key("persist.path",
+                  "snapshot file of the map's frames, source stamps and counters; empty = nothing kept",
                   Str([](ServerConfig& c) -> std::string& { return c.persist_path; })));
-  k.push_back(key("persist.interval_s", "seconds between snapshots (one more at shutdown): what a crash can lose",
+  k.push_back(key("persist.interval_s",
+                  "seconds between snapshots (one more at shutdown): what a crash can lose",
                   F([](ServerConfig& c) -> double& { return c.persist_interval_s; })));
-  k.push_back(key("failover.priority",
-                  "0 = answer alone; > 0 = hot-standby group member, the live one of highest priority answers",
-                  I([](ServerConfig& c) -> int& { return c.failover_priority; })));
+  k.push_back(
+      key("failover.priority",
+          "0 = answer alone; > 0 = hot-standby group member, the live one of highest priority answers",
+          I([](ServerConfig& c) -> int& { return c.failover_priority; })));
   k.push_back(key("failover.lease_ms", "a group member silent this long is taken for dead (takeover time)",
                   I([](ServerConfig& c) -> int& { return c.failover_lease_ms; })));
   k.push_back(key("failover.heartbeat_ms", "how often a group member announces itself",
                   I([](ServerConfig& c) -> int& { return c.failover_heartbeat_ms; })));
-  k.push_back(key("security.enabled", "DDS Security: only peers with certificates the CA signed may join",
-                  std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.security_enabled; })));
+  k.push_back(
+      key("security.enabled", "DDS Security: only peers with certificates the CA signed may join",
+          std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.security_enabled; })));
   k.push_back(key("security.identity_ca", "identity CA certificate (PEM)",
                   Str([](ServerConfig& c) -> std::string& { return c.security_identity_ca; })));
   k.push_back(key("security.identity_certificate", "this server's identity certificate (PEM)",
@@ -197,7 +215,8 @@ std::vector<ConfigKey> makeKeys() {
 void flatten(const YAML::Node& node, const std::string& prefix, std::map<std::string, YAML::Node>* out) {
   if (node.IsMap()) {
     for (const auto& kv : node) {
-      const std::string name = prefix.empty() ? kv.first.as<std::string>() : prefix + "." + kv.first.as<std::string>();
+      const std::string name =
+          prefix.empty() ? kv.first.as<std::string>() : prefix + "." + kv.first.as<std::string>();
       flatten(kv.second, name, out);
     }
   } else {
@@ -271,7 +290,8 @@ bool ServerConfig::isValid(std::string* error) const {
   if (!level_ok) why << "log_level must be trace, debug, info, warn or error; ";
   if (dashboard_port < 1 || dashboard_port > 65535) why << "dashboard.port must be in 1..65535; ";
   if (ros2_layers < 1 || ros2_layers > 16) why << "ros2.layers must be in 1..16; ";
-  if (ros2_frame != "ego" && ros2_frame != "world") why << "ros2.frame must be ego or world (got '" << ros2_frame << "'); ";
+  if (ros2_frame != "ego" && ros2_frame != "world")
+    why << "ros2.frame must be ego or world (got '" << ros2_frame << "'); ";
   if (auto_export_period_s < 0) why << "auto_export_period_s must be >= 0; ";
   if (export_dir.empty()) why << "export_dir must not be empty; ";
   if (requests.max_points < 1) why << "requests.max_points must be >= 1; ";
@@ -289,7 +309,8 @@ bool ServerConfig::isValid(std::string* error) const {
   if (!(persist_interval_s > 0)) why << "persist.interval_s must be > 0; ";
   if (failover_priority < 0) why << "failover.priority must be >= 0; ";
   if (failover_heartbeat_ms < 10) why << "failover.heartbeat_ms must be >= 10; ";
-  if (failover_lease_ms < 2 * failover_heartbeat_ms) why << "failover.lease_ms must be >= 2 * failover.heartbeat_ms; ";
+  if (failover_lease_ms < 2 * failover_heartbeat_ms)
+    why << "failover.lease_ms must be >= 2 * failover.heartbeat_ms; ";
   if (security_enabled)
     for (const auto& [name, value] : {std::pair{"identity_ca", &security_identity_ca},
                                       {"identity_certificate", &security_identity_certificate},
@@ -321,7 +342,8 @@ bool loadConfigFile(const std::string& path, ServerConfig* config, std::string* 
   for (const auto& [name, node] : flat) {
     const ConfigKey* k = findKey(name);
     if (!k) {
-      *error = "config '" + path + "': unknown key '" + name + "' (see occ4d-server --print-config for all keys)";
+      *error =
+          "config '" + path + "': unknown key '" + name + "' (see occ4d-server --print-config for all keys)";
       return false;
     }
     std::string e;
@@ -355,7 +377,8 @@ bool applyOverride(const std::string& assignment, ServerConfig* config, std::str
 
 std::string dumpConfig(const ServerConfig& config) {
   std::ostringstream out;
-  for (const auto& k : configKeys()) out << k.name << ": " << k.get(config) << "  # " << k.description << "\n";
+  for (const auto& k : configKeys())
+    out << k.name << ": " << k.get(config) << "  # " << k.description << "\n";
   return out.str();
 }
 
@@ -363,7 +386,8 @@ std::string configReferenceMarkdown() {
   const ServerConfig defaults;
   std::ostringstream out;
   out << "| key | default | meaning |\n|---|---|---|\n";
-  for (const auto& k : configKeys()) out << "| `" << k.name << "` | `" << k.get(defaults) << "` | " << k.description << " |\n";
+  for (const auto& k : configKeys())
+    out << "| `" << k.name << "` | `" << k.get(defaults) << "` | " << k.description << " |\n";
   return out.str();
 }
 

@@ -10,8 +10,8 @@
 #include <mutex>
 #include <unordered_set>
 
-#include "occ4d/model/classes.hpp"
 #include "layer_internal.hpp"
+#include "occ4d/model/classes.hpp"
 
 namespace occ4d::server {
 
@@ -23,10 +23,10 @@ struct KeyHash {
 
 /// 26-connected occupied movable voxels around `seed` (at most max_voxels, within max_extent m).
 std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> instanceAround(const TimeLayeredMap::Layer& layer,
-                                                                      const FusionParams& fp,
-                                                                      const octomap::OcTreeKey& seed,
-                                                                      float threshold_log_odds,
-                                                                      size_t max_voxels, float max_extent) {
+                                                                        const FusionParams& fp,
+                                                                        const octomap::OcTreeKey& seed,
+                                                                        float threshold_log_odds,
+                                                                        size_t max_voxels, float max_extent) {
   const LayerTree& tree = *layer.tree;
   std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> out;  // (centre, flow)
   std::unordered_set<octomap::OcTreeKey, KeyHash> seen;
@@ -61,7 +61,7 @@ std::vector<FlowFollowAnswer> TimeLayeredMap::flow(const std::vector<Eigen::Vect
   const double dt = params_.layer_dt;
   const float thr_L = logit(params_.fusion.occupied_threshold);
   constexpr size_t kMaxInstanceVoxels = 20000;
-  constexpr float kMaxExtent = 8.0f;     // half-size of the largest instance we follow (bus, trailer)
+  constexpr float kMaxExtent = 8.0f;       // half-size of the largest instance we follow (bus, trailer)
   constexpr float kMatchTolerance = 1.0f;  // m between a flow target and the previous centre
 
   std::vector<FlowFollowAnswer> out;
@@ -115,7 +115,8 @@ std::vector<FlowFollowAnswer> TimeLayeredMap::flow(const std::vector<Eigen::Vect
       if (next) {
         // The next layer's voxels whose flow points back at our centre are our object.
         const float r = kMaxExtent + velocity.norm() * float(dt);
-        const Eigen::AlignedBox3f search(c_next - Eigen::Vector3f::Constant(r), c_next + Eigen::Vector3f::Constant(r));
+        const Eigen::AlignedBox3f search(c_next - Eigen::Vector3f::Constant(r),
+                                         c_next + Eigen::Vector3f::Constant(r));
         Eigen::Vector3f sum = Eigen::Vector3f::Zero();
         size_t n = 0;
         next->tree->forEachLeafIn(search, [&](const octomap::OcTreeKey& key, const LayerNode& node) {

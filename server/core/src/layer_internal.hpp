@@ -18,7 +18,7 @@ struct Coverage {
   Eigen::Vector3i dims;
   float free_increment = 0.0f;  ///< w_j * logit(free probability), as fuseFree adds it
   Eigen::AlignedBox3f world_box;
-  uint32_t seq = 0;             ///< order among the layer's coverages (1, 2, ...)
+  uint32_t seq = 0;  ///< order among the layer's coverages (1, 2, ...)
   /// The step's observed-cell mask (OccupancyGrid::observed_mask, validated to one bit per cell),
   /// shared by the steps and layers of one frame that carry the same one; null: every cell.
   std::shared_ptr<const std::vector<uint8_t>> mask;
@@ -35,7 +35,8 @@ struct Coverage {
   bool contains(const Eigen::Vector3f& center_world) const {
     if (!world_box.contains(center_world)) return false;
     const Eigen::Vector3f rel = A * center_world + b;
-    const int x = GridSpec::floorToInt(rel.x()), y = GridSpec::floorToInt(rel.y()), z = GridSpec::floorToInt(rel.z());
+    const int x = GridSpec::floorToInt(rel.x()), y = GridSpec::floorToInt(rel.y()),
+              z = GridSpec::floorToInt(rel.z());
     if (!(x >= 0 && y >= 0 && z >= 0 && x < dims.x() && y < dims.y() && z < dims.z())) return false;
     if (!mask) return true;
     const uint64_t i = (uint64_t(x) * uint64_t(dims.y()) + uint64_t(y)) * uint64_t(dims.z()) + uint64_t(z);
@@ -47,7 +48,8 @@ inline Eigen::AlignedBox3f worldBoxOf(const GridSpec& grid, const Eigen::Isometr
   Eigen::AlignedBox3f box;
   const Eigen::Vector3f lo = grid.origin, hi = grid.maxCorner();
   for (int i = 0; i < 8; ++i) {
-    const Eigen::Vector3f corner((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(), (i & 4) ? hi.z() : lo.z());
+    const Eigen::Vector3f corner((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(),
+                                 (i & 4) ? hi.z() : lo.z());
     box.extend(T_world_ego * corner);
   }
   return box;
@@ -81,7 +83,8 @@ struct TimeLayeredMap::Layer {
   }
 
   /// The current belief of a stored leaf (see above).
-  VoxelBelief beliefOf(const LayerNode& leaf, const Eigen::Vector3f& center_world, const FusionParams& fp) const {
+  VoxelBelief beliefOf(const LayerNode& leaf, const Eigen::Vector3f& center_world,
+                       const FusionParams& fp) const {
     VoxelBelief b = leaf.belief();
     for (const Coverage& c : coverages)
       if (c.seq > leaf.fused_seq && c.contains(center_world)) fuseFreeIncrement(b, c.free_increment, fp);

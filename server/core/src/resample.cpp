@@ -45,7 +45,8 @@ void sortByMorton(std::vector<KeyedReport>& v, std::vector<uint64_t>& order, std
     while (m < 16 && (hi[a] - lo[a]) >= (1u << m)) ++m;
   constexpr int kIndexBits = 24;
   if (m > 12 || n >= (size_t(1) << kIndexBits)) {  // spans too large to pack: comparison sort
-    std::sort(v.begin(), v.end(), [](const KeyedReport& x, const KeyedReport& y) { return x.morton < y.morton; });
+    std::sort(v.begin(), v.end(),
+              [](const KeyedReport& x, const KeyedReport& y) { return x.morton < y.morton; });
     return;
   }
   // Rank the axes whose high part takes two values by their first differing bit (ties: z > y > x).
@@ -93,7 +94,6 @@ void sortByMorton(std::vector<KeyedReport>& v, std::vector<uint64_t>& order, std
   v.swap(gathered);
 }
 
-
 /// logit(p) once per distinct value in a row: neighbouring voxels of a forecast often share their
 /// probability (quantised network outputs, boxes), and log is the costliest part of a report.
 struct LogitMemo {
@@ -121,7 +121,8 @@ void resampleGeneral(VoxelRange voxels, const GridSpec& grid, const Eigen::Isome
   const Eigen::Vector3f t = T_world_ego.translation();
   const float res = float(keys.getResolution());
   // Shrink by a hair so that an axis-aligned voxel of the map's size yields one candidate.
-  const Eigen::Vector3f world_half = R.cwiseAbs() * (grid.voxel_size * 0.5f) - Eigen::Vector3f::Constant(1e-4f * res);
+  const Eigen::Vector3f world_half =
+      R.cwiseAbs() * (grid.voxel_size * 0.5f) - Eigen::Vector3f::Constant(1e-4f * res);
   const Eigen::Vector3f step_x = ct.A.col(0) * res, step_y = ct.A.col(1) * res, step_z = ct.A.col(2) * res;
   LogitMemo logit_of;
   for (const VoxelReport* vp = voxels.first; vp != voxels.second; ++vp) {
@@ -167,8 +168,9 @@ bool isGravityAligned(const Eigen::Isometry3f& T_world_ego) {
   return R(2, 0) == 0.0f && R(2, 1) == 0.0f && R(0, 2) == 0.0f && R(1, 2) == 0.0f;
 }
 
-FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego, const LayerTree& keys,
-                               const std::vector<const ForecastStep*>& table_steps, int threads)
+FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
+                               const LayerTree& keys, const std::vector<const ForecastStep*>& table_steps,
+                               int threads)
     : grid_(grid), T_world_ego_(T_world_ego), keys_(keys) {
   const CellTransform ct = cellTransformOf(grid, T_world_ego);
   A_ = ct.A;
@@ -303,7 +305,8 @@ void FrameResampler::resample(const ForecastStep& step, std::vector<KeyedReport>
       const float logit_p = logit_of(v.probability);
       for (size_t h = 0; h < n_hits; ++h) {
         const auto kx = octomap::key_type(hits[h] >> 16), ky = octomap::key_type(hits[h] & 0xFFFF);
-        for (int kz = z_lo; kz <= z_hi; ++kz) emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, logit_p, flow_world);
+        for (int kz = z_lo; kz <= z_hi; ++kz)
+          emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, logit_p, flow_world);
       }
     }
   }

@@ -28,11 +28,10 @@ struct PreparedStep {
   float weight = 1.0f;
   float free_probability = 0.1f;
   std::shared_ptr<const std::vector<uint8_t>> mask;  // null: the step covers its whole grid
-  std::vector<KeyedReport> parts[kPartsPerStep];  // each sorted by morton
+  std::vector<KeyedReport> parts[kPartsPerStep];     // each sorted by morton
 };
 
 }  // namespace
-
 
 bool MapParams::isValid(std::string* error) const {
   std::ostringstream why;
@@ -151,14 +150,16 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
       u.current_belief = [&layer, &fp](const LayerNode& leaf, const Eigen::Vector3f& c) {
         return layer.beliefOf(leaf, c, fp);
       };
-      u.prior_log_odds = [&layer, &fp](const Eigen::Vector3f& c) { return layer.implicitLogOdds(c, fp, nullptr); };
+      u.prior_log_odds = [&layer, &fp](const Eigen::Vector3f& c) {
+        return layer.implicitLogOdds(c, fp, nullptr);
+      };
       for (const auto& part : prep.parts) {  // disjoint keys: one after the other is one step
         u.reports = &part;
         layer.tree->applyStep(u, fp);
       }
-      layer.addCoverage(
-          Coverage::of(T_world_ego, frame.grid, prep.weight * logit(prep.free_probability), frame_box, seq, prep.mask),
-          params_.max_coverages_per_layer, fp);
+      layer.addCoverage(Coverage::of(T_world_ego, frame.grid, prep.weight * logit(prep.free_probability),
+                                     frame_box, seq, prep.mask),
+                        params_.max_coverages_per_layer, fp);
     }
   };
   if (params_.fusion_threads > 1 && work.size() > 1) {
@@ -300,8 +301,8 @@ std::vector<PointAnswer> TimeLayeredMap::query(const std::vector<Eigen::Vector3d
   return out;
 }
 
-std::vector<BoxAnswerVoxel> TimeLayeredMap::box(const Eigen::AlignedBox3d& box_world, double t, size_t max_voxels,
-                                                bool* truncated) const {
+std::vector<BoxAnswerVoxel> TimeLayeredMap::box(const Eigen::AlignedBox3d& box_world, double t,
+                                                size_t max_voxels, bool* truncated) const {
   std::shared_lock lock(mutex_);
   std::vector<BoxAnswerVoxel> out;
   if (truncated) *truncated = false;
@@ -316,10 +317,12 @@ std::vector<BoxAnswerVoxel> TimeLayeredMap::box(const Eigen::AlignedBox3d& box_w
   for (int64_t k : {k0, k0 + 1}) {
     const Layer* layer = findLayer(k);
     if (!layer) continue;
-    layer->tree->forEachLeafIn(box, [&](const octomap::OcTreeKey& key, const LayerNode&) { candidates.push_back(key); });
+    layer->tree->forEachLeafIn(
+        box, [&](const octomap::OcTreeKey& key, const LayerNode&) { candidates.push_back(key); });
   }
-  std::sort(candidates.begin(), candidates.end(),
-            [](const octomap::OcTreeKey& a, const octomap::OcTreeKey& b) { return mortonOf(a) < mortonOf(b); });
+  std::sort(
+      candidates.begin(), candidates.end(),
+      [](const octomap::OcTreeKey& a, const octomap::OcTreeKey& b) { return mortonOf(a) < mortonOf(b); });
   candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
   for (const auto& key : candidates) {
     const Eigen::Vector3f c = keys_.centerOf(key);

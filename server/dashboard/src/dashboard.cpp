@@ -1,5 +1,7 @@
 // The HTTP side of the dashboard (cpp-httplib): routes, the serving thread, shared state.
 
+#include "occ4d/dashboard/dashboard.hpp"
+
 #include <httplib.h>
 
 #include <atomic>
@@ -7,8 +9,6 @@
 #include <mutex>
 #include <regex>
 #include <thread>
-
-#include "occ4d/dashboard/dashboard.hpp"
 
 namespace occ4d::dashboard {
 
@@ -27,7 +27,8 @@ bool validateDashboardOptions(const DashboardOptions& o, std::string* error) {
     return false;
   };
   if (o.bind.empty()) return fail("dashboard bind address is empty");
-  if (o.port < 0 || o.port > 65535) return fail("dashboard port " + std::to_string(o.port) + " outside 0..65535");
+  if (o.port < 0 || o.port > 65535)
+    return fail("dashboard port " + std::to_string(o.port) + " outside 0..65535");
   if (o.refresh_ms < 50 || o.refresh_ms > 60000)
     return fail("dashboard refresh_ms " + std::to_string(o.refresh_ms) + " outside 50..60000");
   return true;
@@ -144,7 +145,9 @@ bool Dashboard::start(std::string* error) {
     bound = o.port;
   }
   if (bound <= 0) {
-    if (error) *error = "dashboard cannot bind " + o.bind + ":" + std::to_string(o.port) + " (in use, or not a local address)";
+    if (error)
+      *error = "dashboard cannot bind " + o.bind + ":" + std::to_string(o.port) +
+               " (in use, or not a local address)";
     return false;
   }
   impl_->port = bound;

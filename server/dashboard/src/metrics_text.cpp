@@ -16,10 +16,14 @@ namespace {
 std::string escapeLabel(const std::string& v) {
   std::string out;
   for (char c : v) {
-    if (c == '\\') out += "\\\\";
-    else if (c == '"') out += "\\\"";
-    else if (c == '\n') out += "\\n";
-    else out += c;
+    if (c == '\\')
+      out += "\\\\";
+    else if (c == '"')
+      out += "\\\"";
+    else if (c == '\n')
+      out += "\\n";
+    else
+      out += c;
   }
   return out;
 }
@@ -87,7 +91,9 @@ std::string statsJson(const DashboardStats& s, const std::map<int64_t, std::pair
   // Images are listed separately: a layer may have stats before its first render and vice versa.
   nlohmann::json imgs = nlohmann::json::array();
   for (const auto& [key, tv] : images)
-    imgs.push_back({{"key", key}, {"t", tv.first}, {"version", tv.second},
+    imgs.push_back({{"key", key},
+                    {"t", tv.first},
+                    {"version", tv.second},
                     {"url", "/layer/" + std::to_string(key) + ".png?v=" + std::to_string(tv.second)}});
   j["images"] = imgs;
   return j.dump();

@@ -6,8 +6,7 @@
 
 namespace occ4d::render {
 
-bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps,
-              std::string* error) {
+bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps, std::string* error) {
   auto fail = [&](const std::string& m) {
     if (error) *error = m;
     return false;

@@ -30,8 +30,7 @@ bool writeAtomically(const std::string& path, std::string* error,
   // Same directory, so the rename cannot cross file systems; pid + counter, so two exports of
   // the same name at once (auto-export and a DDS request) do not share a temporary.
   static std::atomic<unsigned> counter{0};
-  const std::string tmp =
-      path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
   if (!write(tmp, error)) {
     fs::remove(tmp, ec);
     return false;
@@ -59,13 +58,20 @@ std::optional<ExportFormat> exportFormatFromName(std::string_view name) {
 
 std::string_view exportFormatName(ExportFormat f) {
   switch (f) {
-    case ExportFormat::kPcdAscii: return "pcd_ascii";
-    case ExportFormat::kPcdBinary: return "pcd_binary";
-    case ExportFormat::kPcdBinaryCompressed: return "pcd_binary_compressed";
-    case ExportFormat::kPlyAscii: return "ply_ascii";
-    case ExportFormat::kPlyBinary: return "ply_binary";
-    case ExportFormat::kBt: return "bt";
-    case ExportFormat::kOt: return "ot";
+    case ExportFormat::kPcdAscii:
+      return "pcd_ascii";
+    case ExportFormat::kPcdBinary:
+      return "pcd_binary";
+    case ExportFormat::kPcdBinaryCompressed:
+      return "pcd_binary_compressed";
+    case ExportFormat::kPlyAscii:
+      return "ply_ascii";
+    case ExportFormat::kPlyBinary:
+      return "ply_binary";
+    case ExportFormat::kBt:
+      return "bt";
+    case ExportFormat::kOt:
+      return "ot";
   }
   return "invalid";
 }
@@ -74,19 +80,23 @@ std::string_view exportFormatExtension(ExportFormat f) {
   switch (f) {
     case ExportFormat::kPcdAscii:
     case ExportFormat::kPcdBinary:
-    case ExportFormat::kPcdBinaryCompressed: return ".pcd";
+    case ExportFormat::kPcdBinaryCompressed:
+      return ".pcd";
     case ExportFormat::kPlyAscii:
-    case ExportFormat::kPlyBinary: return ".ply";
-    case ExportFormat::kBt: return ".bt";
-    case ExportFormat::kOt: return ".ot";
+    case ExportFormat::kPlyBinary:
+      return ".ply";
+    case ExportFormat::kBt:
+      return ".bt";
+    case ExportFormat::kOt:
+      return ".ot";
   }
   return "";
 }
 
 bool validateCloud(const LayerCloud& cloud, std::string* error) {
   if (!(cloud.resolution > 0) || !std::isfinite(cloud.resolution))
-    return detail::fail(error, "resolution must be a finite number > 0, got " +
-                                   std::to_string(cloud.resolution));
+    return detail::fail(error,
+                        "resolution must be a finite number > 0, got " + std::to_string(cloud.resolution));
   for (size_t i = 0; i < cloud.points.size(); ++i) {
     const LayerPoint& p = cloud.points[i];
     const auto where = [&] { return "point " + std::to_string(i) + ": "; };
@@ -96,8 +106,7 @@ bool validateCloud(const LayerCloud& cloud, std::string* error) {
       return detail::fail(error, where() + "non-finite flow");
     if (!std::isfinite(p.t)) return detail::fail(error, where() + "non-finite time");
     if (!(p.probability >= 0.f && p.probability <= 1.f))
-      return detail::fail(error, where() + "probability " + std::to_string(p.probability) +
-                                     " outside [0,1]");
+      return detail::fail(error, where() + "probability " + std::to_string(p.probability) + " outside [0,1]");
     if (!isKnownClass(p.label))
       return detail::fail(error, where() + "label " + std::to_string(int(p.label)) +
                                      " is not a nuScenes-Occupancy class (0..16)");
@@ -128,17 +137,22 @@ LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_ta
   return out;
 }
 
-bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format,
-                std::string* error) {
+bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format, std::string* error) {
   switch (format) {
-    case ExportFormat::kPcdAscii: return writePcd(cloud, path, PcdEncoding::kAscii, error);
-    case ExportFormat::kPcdBinary: return writePcd(cloud, path, PcdEncoding::kBinary, error);
+    case ExportFormat::kPcdAscii:
+      return writePcd(cloud, path, PcdEncoding::kAscii, error);
+    case ExportFormat::kPcdBinary:
+      return writePcd(cloud, path, PcdEncoding::kBinary, error);
     case ExportFormat::kPcdBinaryCompressed:
       return writePcd(cloud, path, PcdEncoding::kBinaryCompressed, error);
-    case ExportFormat::kPlyAscii: return writePly(cloud, path, PlyEncoding::kAscii, error);
-    case ExportFormat::kPlyBinary: return writePly(cloud, path, PlyEncoding::kBinary, error);
-    case ExportFormat::kBt: return writeBt(cloud, path, error);
-    case ExportFormat::kOt: return writeOt(cloud, path, error);
+    case ExportFormat::kPlyAscii:
+      return writePly(cloud, path, PlyEncoding::kAscii, error);
+    case ExportFormat::kPlyBinary:
+      return writePly(cloud, path, PlyEncoding::kBinary, error);
+    case ExportFormat::kBt:
+      return writeBt(cloud, path, error);
+    case ExportFormat::kOt:
+      return writeOt(cloud, path, error);
   }
   return detail::fail(error, "unknown export format");
 }
@@ -151,9 +165,14 @@ std::string layerFileName(const std::string& prefix, long long layer_key, double
   const char* encoding = "";
   switch (f) {
     case ExportFormat::kPcdAscii:
-    case ExportFormat::kPlyAscii: encoding = "_ascii"; break;
-    case ExportFormat::kPcdBinaryCompressed: encoding = "_binary_compressed"; break;
-    default: break;
+    case ExportFormat::kPlyAscii:
+      encoding = "_ascii";
+      break;
+    case ExportFormat::kPcdBinaryCompressed:
+      encoding = "_binary_compressed";
+      break;
+    default:
+      break;
   }
   return prefix + buf + encoding + std::string(exportFormatExtension(f));
 }

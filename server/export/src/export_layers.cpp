@@ -47,8 +47,10 @@ bool validateAutoExportOptions(const AutoExportOptions& o, std::string* error) {
   if (o.formats.empty()) return fail(error, "auto_export.formats is empty");
   for (const std::string& f : o.formats)
     if (!exportFormatFromName(f))
-      return fail(error, "auto_export.formats: unknown format '" + f +
-                             "' (pcd, pcd_ascii, pcd_binary, pcd_binary_compressed, ply, ply_ascii, ply_binary, bt, ot)");
+      return fail(
+          error,
+          "auto_export.formats: unknown format '" + f +
+              "' (pcd, pcd_ascii, pcd_binary, pcd_binary_compressed, ply, ply_ascii, ply_binary, bt, ot)");
   if (o.frame != "world" && o.frame != "ego")
     return fail(error, "auto_export.frame must be 'world' or 'ego', got '" + o.frame + "'");
   if (o.keep_last < 0) return fail(error, "auto_export.keep_last must be >= 0");

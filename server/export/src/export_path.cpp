@@ -38,8 +38,7 @@ std::optional<std::string> resolveInside(const std::string& export_dir, const st
            std::nullopt;
   for (const fs::path& part : rel) {
     // Refused outright instead of normalised away: "a/../b" is legal but almost always a probe.
-    if (part == "..")
-      return fail(error, "'" + requested + "' contains '..'"), std::nullopt;
+    if (part == "..") return fail(error, "'" + requested + "' contains '..'"), std::nullopt;
   }
   if (rel.filename().empty() || rel.filename() == ".")
     return fail(error, "'" + requested + "' names a directory, not a file"), std::nullopt;
@@ -63,8 +62,8 @@ std::optional<std::string> resolveInside(const std::string& export_dir, const st
 
 }  // namespace detail
 
-std::optional<std::string> resolveExportPath(const std::string& export_dir,
-                                             const std::string& requested, std::string* error) {
+std::optional<std::string> resolveExportPath(const std::string& export_dir, const std::string& requested,
+                                             std::string* error) {
   return detail::resolveInside(export_dir, requested, false, error);
 }
 

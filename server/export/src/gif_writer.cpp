@@ -170,8 +170,7 @@ const std::vector<cv::Vec3b>& gifPaletteRgb() {
   return pal;
 }
 
-bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms,
-              std::string* error) {
+bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms, std::string* error) {
   if (frames.empty()) return fail(error, "no frames");
   const cv::Size size = frames[0].size();
   if (size.width <= 0 || size.height <= 0 || size.width > 65535 || size.height > 65535)
@@ -179,7 +178,8 @@ bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int d
   for (size_t i = 0; i < frames.size(); ++i) {
     if (frames[i].size() != size)
       return fail(error, "frame " + std::to_string(i) + " differs in size from frame 0");
-    if (frames[i].type() != CV_8UC3) return fail(error, "frame " + std::to_string(i) + " is not CV_8UC3 (BGR)");
+    if (frames[i].type() != CV_8UC3)
+      return fail(error, "frame " + std::to_string(i) + " is not CV_8UC3 (BGR)");
   }
   if (delay_ms < 0 || delay_ms > 655350) return fail(error, "delay_ms must be 0..655350");
   static const PaletteMap map;
@@ -193,8 +193,8 @@ bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int d
   out.push_back(0);     // pixel aspect ratio: none given
   for (const cv::Vec3b& c : gifPaletteRgb()) bytes(out, {c[0], c[1], c[2]});
   // NETSCAPE2.0 application extension: loop forever.
-  bytes(out, {0x21, 0xFF, 0x0B, 'N', 'E', 'T', 'S', 'C', 'A', 'P', 'E', '2', '.', '0', 0x03, 0x01,
-              0x00, 0x00, 0x00});
+  bytes(out, {0x21, 0xFF, 0x0B, 'N', 'E', 'T', 'S', 'C', 'A', 'P', 'E', '2', '.', '0', 0x03, 0x01, 0x00, 0x00,
+              0x00});
 
   std::vector<uint8_t> indices(size_t(size.area()));
   for (const cv::Mat& frame : frames) {

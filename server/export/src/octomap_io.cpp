@@ -61,8 +61,10 @@ std::optional<Eigen::Vector3d> latticePhase(const LayerCloud& cloud) {
 // voxels merge. Otherwise several points in one octree voxel (a cloud finer than its stated
 // resolution, or a yawed frame re-quantised) keep the most probable one.
 template <class Tree>
-std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> voxelsOf(
-    const Tree& tree, const LayerCloud& cloud, std::string* error, bool* ok) {
+std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> voxelsOf(const Tree& tree,
+                                                                                     const LayerCloud& cloud,
+                                                                                     std::string* error,
+                                                                                     bool* ok) {
   std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> best;
   best.reserve(cloud.points.size());
   *ok = true;
@@ -180,8 +182,7 @@ std::optional<LayerCloud> readOt(const std::string& path, std::string* error) {
   if (!tree) return fail(error, "OctoMap could not read '" + path + "'"), std::nullopt;
   const auto* color = dynamic_cast<const octomap::ColorOcTree*>(tree.get());
   if (!color)
-    return fail(error, "'" + path + "' holds a " + tree->getTreeType() + ", not a ColorOcTree"),
-           std::nullopt;
+    return fail(error, "'" + path + "' holds a " + tree->getTreeType() + ", not a ColorOcTree"), std::nullopt;
   return leavesOf(*color);
 }
 

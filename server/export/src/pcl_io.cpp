@@ -1,15 +1,15 @@
 // PCD and PLY through PCL, with every LayerPoint field.
 
+#include <pcl/PCLPointCloud2.h>
+#include <pcl/conversions.h>
+#include <pcl/io/pcd_io.h>
+#include <pcl/io/ply_io.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <set>
 #include <sstream>
-
-#include <pcl/PCLPointCloud2.h>
-#include <pcl/conversions.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/io/ply_io.h>
 
 #include "file_util.hpp"
 #include "occ4d/export/export.hpp"
@@ -33,8 +33,7 @@ pcl::PCLPointCloud2 toPcl(const LayerCloud& cloud) {
   msg.data.resize(size_t(msg.row_step));
   uint8_t* out = msg.data.data();
   for (const LayerPoint& p : cloud.points) {
-    const PclLayerPoint q{p.x,      p.y,      p.z,      uint32_t(p.label), p.probability,
-                          p.flow_x, p.flow_y, p.flow_z, p.t};
+    const PclLayerPoint q{p.x, p.y, p.z, uint32_t(p.label), p.probability, p.flow_x, p.flow_y, p.flow_z, p.t};
     std::memcpy(out, &q, sizeof q);  // memcpy, not a cast: the buffer is bytes
     out += sizeof q;
   }
@@ -69,8 +68,7 @@ pcl::PCLPointCloud2 withPlyScalarNames(pcl::PCLPointCloud2 msg) {
   return msg;
 }
 
-std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& path,
-                                  std::string* error) {
+std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& path, std::string* error) {
   const std::string prefix(kPlyScalarPrefix);
   for (pcl::PCLPointField& f : msg.fields)
     if (f.name.rfind(prefix, 0) == 0) f.name.erase(0, prefix.size());
@@ -91,8 +89,8 @@ std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& pa
       return fail(error, "'" + path + "' point " + std::to_string(i) + " has label " +
                              std::to_string(q.label) + " outside 0..16"),
              std::nullopt;
-    cloud.points.push_back(LayerPoint{q.x, q.y, q.z, uint8_t(q.label), q.probability, q.flow_x,
-                                      q.flow_y, q.flow_z, q.t});
+    cloud.points.push_back(
+        LayerPoint{q.x, q.y, q.z, uint8_t(q.label), q.probability, q.flow_x, q.flow_y, q.flow_z, q.t});
   }
   cloud.resolution = estimateResolution(cloud.points);
   return cloud;
@@ -100,8 +98,7 @@ std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& pa
 
 }  // namespace
 
-bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding,
-              std::string* error) {
+bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding, std::string* error) {
   if (!validateCloud(cloud, error)) return false;
   const pcl::PCLPointCloud2 msg = toPcl(cloud);
   return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
@@ -111,8 +108,12 @@ bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding enco
     int rc = -1;
     switch (encoding) {
       // 9 significant digits: enough for every float to read back bit-identical.
-      case PcdEncoding::kAscii: rc = writer.writeASCII(tmp, msg, origin, orientation, 9); break;
-      case PcdEncoding::kBinary: rc = writer.writeBinary(tmp, msg, origin, orientation); break;
+      case PcdEncoding::kAscii:
+        rc = writer.writeASCII(tmp, msg, origin, orientation, 9);
+        break;
+      case PcdEncoding::kBinary:
+        rc = writer.writeBinary(tmp, msg, origin, orientation);
+        break;
       case PcdEncoding::kBinaryCompressed:
         rc = writer.writeBinaryCompressed(tmp, msg, origin, orientation);
         break;
@@ -121,8 +122,7 @@ bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding enco
   });
 }
 
-std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding,
-                                     std::string* error) {
+std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding, std::string* error) {
   if (!validateCloud(cloud, error)) return std::nullopt;
   const pcl::PCLPointCloud2 msg = toPcl(cloud);
   const Eigen::Vector4f origin = Eigen::Vector4f::Zero();
@@ -135,8 +135,8 @@ std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encodi
       os << writer.generateHeaderASCII(msg, origin, orientation) << "DATA ascii\n";
       os.precision(9);
       for (const LayerPoint& p : cloud.points)
-        os << p.x << ' ' << p.y << ' ' << p.z << ' ' << unsigned(p.label) << ' ' << p.probability
-           << ' ' << p.flow_x << ' ' << p.flow_y << ' ' << p.flow_z << ' ' << p.t << '\n';
+        os << p.x << ' ' << p.y << ' ' << p.z << ' ' << unsigned(p.label) << ' ' << p.probability << ' '
+           << p.flow_x << ' ' << p.flow_y << ' ' << p.flow_z << ' ' << p.t << '\n';
       break;
     }
     case PcdEncoding::kBinary:
@@ -151,8 +151,7 @@ std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encodi
   return os.str();
 }
 
-bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding,
-              std::string* error) {
+bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding, std::string* error) {
   if (!validateCloud(cloud, error)) return false;
   const pcl::PCLPointCloud2 msg = withPlyScalarNames(toPcl(cloud));
   return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
@@ -173,8 +172,7 @@ bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding enco
 std::optional<LayerCloud> readPcd(const std::string& path, std::string* error) {
   pcl::PCLPointCloud2 msg;
   pcl::PCDReader reader;
-  if (reader.read(path, msg) != 0)
-    return fail(error, "PCL could not read PCD '" + path + "'"), std::nullopt;
+  if (reader.read(path, msg) != 0) return fail(error, "PCL could not read PCD '" + path + "'"), std::nullopt;
   return fromPcl(msg, path, error);
 }
 

@@ -2,10 +2,10 @@
 // The PCL point type behind PCD/PLY export. Private to occ4d_export: including PCL costs seconds
 // of compile time per file, so only the .cpp files that talk to PCL see it.
 
-#include <cstdint>
-
 #include <pcl/point_types.h>
 #include <pcl/register_point_struct.h>
+
+#include <cstdint>
 
 namespace occ4d::exporter::detail {
 
@@ -26,7 +26,7 @@ inline constexpr const char* kPclFieldNames[] = {"x",      "y",      "z",      "
 
 }  // namespace occ4d::exporter::detail
 
-POINT_CLOUD_REGISTER_POINT_STRUCT(occ4d::exporter::detail::PclLayerPoint,
-                                  (float, x, x)(float, y, y)(float, z, z)(std::uint32_t, label, label)(
-                                      float, probability, probability)(float, flow_x, flow_x)(
-                                      float, flow_y, flow_y)(float, flow_z, flow_z)(float, t, t))
+POINT_CLOUD_REGISTER_POINT_STRUCT(
+    occ4d::exporter::detail::PclLayerPoint,
+    (float, x, x)(float, y, y)(float, z, z)(std::uint32_t, label, label)(float, probability, probability)(
+        float, flow_x, flow_x)(float, flow_y, flow_y)(float, flow_z, flow_z)(float, t, t))

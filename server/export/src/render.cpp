@@ -1,5 +1,7 @@
 // Bird's-eye-view renders of a time layer.
 
+#include "occ4d/render/render.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -9,7 +11,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include "occ4d/model/classes.hpp"
-#include "occ4d/render/render.hpp"
 
 namespace occ4d::render {
 
@@ -112,8 +113,7 @@ void drawVoxels(cv::Mat& img, const View& view, const LayerCloud& cloud, const R
   std::vector<size_t> order;
   order.reserve(cloud.points.size());
   for (size_t i = 0; i < cloud.points.size(); ++i)
-    if (cloud.points[i].probability >= o.min_probability && cloud.points[i].label != 0)
-      order.push_back(i);
+    if (cloud.points[i].probability >= o.min_probability && cloud.points[i].label != 0) order.push_back(i);
   std::sort(order.begin(), order.end(),
             [&](size_t a, size_t b) { return cloud.points[a].z < cloud.points[b].z; });
   const double half = 0.5 * cloud.resolution * o.px_per_m;
@@ -122,7 +122,8 @@ void drawVoxels(cv::Mat& img, const View& view, const LayerCloud& cloud, const R
     const LayerPoint& p = cloud.points[i];
     const cv::Point2d c = view.toPixel(p.x, p.y);
     const cv::Point a(int(std::floor(c.x - half)), int(std::floor(c.y - half)));
-    const cv::Point b(std::max(a.x, int(std::ceil(c.x + half)) - 1), std::max(a.y, int(std::ceil(c.y + half)) - 1));
+    const cv::Point b(std::max(a.x, int(std::ceil(c.x + half)) - 1),
+                      std::max(a.y, int(std::ceil(c.y + half)) - 1));
     cv::Scalar color = bgrOf(p.label);
     if (o.shade_by_probability) {
       const double w = 0.45 + 0.55 * std::clamp((p.probability - o.min_probability) / span, 0.0, 1.0);
@@ -135,7 +136,8 @@ void drawVoxels(cv::Mat& img, const View& view, const LayerCloud& cloud, const R
 void drawFlow(cv::Mat& img, const View& view, const LayerCloud& cloud, const RenderOptions& o) {
   for (const FlowArrow& a : flowArrows(cloud, o)) {
     const cv::Point from = view.toPoint(a.from.x(), a.from.y());
-    const cv::Point to = view.toPoint(a.from.x() + o.flow_scale * a.motion.x(), a.from.y() + o.flow_scale * a.motion.y());
+    const cv::Point to =
+        view.toPoint(a.from.x() + o.flow_scale * a.motion.x(), a.from.y() + o.flow_scale * a.motion.y());
     cv::arrowedLine(img, from, to, cv::Scalar(0, 0, 0), 3, cv::LINE_AA, 0, 0.3);
     cv::arrowedLine(img, from, to, cv::Scalar(255, 255, 255), 1, cv::LINE_AA, 0, 0.3);
   }
@@ -156,7 +158,8 @@ void drawTrajectories(cv::Mat& img, const View& view, const RenderOptions& o) {
     const auto pts = polyline(o.trajectories[size_t(o.chosen)]);
     cv::polylines(img, pts, false, cv::Scalar(0, 0, 0), 5, cv::LINE_AA);
     cv::polylines(img, pts, false, cv::Scalar(60, 255, 60), 3, cv::LINE_AA);
-    for (size_t k = 1; k < pts.size(); ++k) cv::circle(img, pts[k], 3, cv::Scalar(60, 255, 60), cv::FILLED, cv::LINE_AA);
+    for (size_t k = 1; k < pts.size(); ++k)
+      cv::circle(img, pts[k], 3, cv::Scalar(60, 255, 60), cv::FILLED, cv::LINE_AA);
   }
 }
 
@@ -189,7 +192,9 @@ void drawLegend(cv::Mat& img, const LayerCloud& cloud, const RenderOptions& o) {
   for (int k = 1; k < kNumClasses; ++k)
     if (present[k]) {
       int baseline = 0;
-      width = std::max(width, cv::getTextSize(std::string(className(k)), cv::FONT_HERSHEY_SIMPLEX, scale, 3, &baseline).width);
+      width = std::max(
+          width,
+          cv::getTextSize(std::string(className(k)), cv::FONT_HERSHEY_SIMPLEX, scale, 3, &baseline).width);
     }
   const int x = img.cols - width - 28;
   int y = img.rows - 22;
@@ -241,7 +246,9 @@ std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& 
     const LayerPoint& p = cloud.points[i];
     if (p.probability < o.min_probability || !isMovableClass(p.label)) continue;
     movable.push_back(i);
-    target_group.emplace(Key{long(std::floor((p.x + p.flow_x) / kTargetCell)), long(std::floor((p.y + p.flow_y) / kTargetCell))}, -1);
+    target_group.emplace(Key{long(std::floor((p.x + p.flow_x) / kTargetCell)),
+                             long(std::floor((p.y + p.flow_y) / kTargetCell))},
+                         -1);
   }
   // Connected components of the occupied target squares.
   int groups = 0;
@@ -270,7 +277,8 @@ std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& 
   std::vector<int> group_of(movable.size());
   for (size_t m = 0; m < movable.size(); ++m) {
     const LayerPoint& p = cloud.points[movable[m]];
-    const int g = target_group.at({long(std::floor((p.x + p.flow_x) / kTargetCell)), long(std::floor((p.y + p.flow_y) / kTargetCell))});
+    const int g = target_group.at(
+        {long(std::floor((p.x + p.flow_x) / kTargetCell)), long(std::floor((p.y + p.flow_y) / kTargetCell))});
     group_of[m] = g;
     Sum& s = object[size_t(g)];
     s.x += p.x, s.y += p.y, s.tx += p.x + p.flow_x, s.ty += p.y + p.flow_y, ++s.n;

@@ -53,11 +53,13 @@ ObservedFrame LiveDrive::observed(int k) const {
   out.T_world_ego = T_world_ego;
   out.grid = params_.grid;
   out.occupancy.free_probability = params_.observation.enabled ? 0.1f : 0.02f;
-  for (const ObservedVoxel& v : voxels) out.occupancy.voxels.push_back({v.index, v.cls, v.probability, v.flow});
+  for (const ObservedVoxel& v : voxels)
+    out.occupancy.voxels.push_back({v.index, v.cls, v.probability, v.flow});
   return out;
 }
 
-ForecastFrame LiveDrive::oracle(int k, int future, const std::string& source_id, uint64_t sequence_number) const {
+ForecastFrame LiveDrive::oracle(int k, int future, const std::string& source_id,
+                                uint64_t sequence_number) const {
   const double t0 = k * params_.dt;
   ForecastFrame out;
   out.source_id = source_id;
@@ -67,13 +69,15 @@ ForecastFrame LiveDrive::oracle(int k, int future, const std::string& source_id,
   out.T_world_ego = scene_.egoPose(t0);
   out.grid = params_.grid;
   for (int j = 0; j <= future && k + j < steps_; ++j) {
-    const FrameData f = rasteriseFrame(scene_, t0 + j * params_.dt, params_.dt, out.T_world_ego, params_.grid);
+    const FrameData f =
+        rasteriseFrame(scene_, t0 + j * params_.dt, params_.dt, out.T_world_ego, params_.grid);
     ForecastStep step;
     step.j = uint32_t(j);
     step.occupancy.free_probability = 0.02f;
     for (const SemanticVoxel& v : f.semantics)
       step.occupancy.voxels.push_back(
-          {v.index, v.label, 1.0f, isMovableClass(v.label) ? flowAt(f.movable, v.index) : Eigen::Vector3f::Zero()});
+          {v.index, v.label, 1.0f,
+           isMovableClass(v.label) ? flowAt(f.movable, v.index) : Eigen::Vector3f::Zero()});
     out.steps.push_back(std::move(step));
   }
   return out;

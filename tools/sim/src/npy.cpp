@@ -28,7 +28,9 @@ void put32(std::string& s, uint32_t v) {
   for (int i = 0; i < 4; ++i) s.push_back(char((v >> (8 * i)) & 0xff));
 }
 uint16_t get16(const uint8_t* p) { return uint16_t(p[0] | (p[1] << 8)); }
-uint32_t get32(const uint8_t* p) { return uint32_t(p[0]) | (uint32_t(p[1]) << 8) | (uint32_t(p[2]) << 16) | (uint32_t(p[3]) << 24); }
+uint32_t get32(const uint8_t* p) {
+  return uint32_t(p[0]) | (uint32_t(p[1]) << 8) | (uint32_t(p[2]) << 16) | (uint32_t(p[3]) << 24);
+}
 uint64_t get64(const uint8_t* p) { return uint64_t(get32(p)) | (uint64_t(get32(p + 4)) << 32); }
 
 bool readFile(const std::string& path, std::string* out, std::string* error) {
@@ -97,17 +99,25 @@ int64_t Array::intAt(size_t i) const {
   const char kind = descr.size() >= 2 ? descr[1] : '?';
   if (kind == 'i') {
     switch (w) {
-      case 1: return int8_t(p[0]);
-      case 2: return int16_t(get16(p));
-      case 4: return int32_t(get32(p));
-      case 8: return int64_t(get64(p));
+      case 1:
+        return int8_t(p[0]);
+      case 2:
+        return int16_t(get16(p));
+      case 4:
+        return int32_t(get32(p));
+      case 8:
+        return int64_t(get64(p));
     }
   } else if (kind == 'u' || kind == 'b') {
     switch (w) {
-      case 1: return p[0];
-      case 2: return get16(p);
-      case 4: return get32(p);
-      case 8: return int64_t(get64(p));
+      case 1:
+        return p[0];
+      case 2:
+        return get16(p);
+      case 4:
+        return get32(p);
+      case 8:
+        return int64_t(get64(p));
     }
   } else if (kind == 'f') {
     return int64_t(floatAt(i));
@@ -136,8 +146,10 @@ double Array::floatAt(size_t i) const {
   return double(intAt(i));
 }
 
-std::string toNpy(const std::string& descr, const std::vector<size_t>& shape, const void* data, size_t bytes) {
-  std::string header = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shapeString(shape) + ", }";
+std::string toNpy(const std::string& descr, const std::vector<size_t>& shape, const void* data,
+                  size_t bytes) {
+  std::string header =
+      "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shapeString(shape) + ", }";
   // Magic (6) + version (2) + header length (2) + header, padded with spaces to a multiple of 64
   // and ended by a newline (the NPY format's alignment rule).
   const size_t unpadded = 10 + header.size() + 1;
@@ -176,7 +188,8 @@ bool parseNpy(const std::string& bytes, Array* out, std::string* error) {
     if (error) *error = m;
     return false;
   };
-  if (bytes.size() < 10 || bytes.compare(0, 6, "\x93NUMPY") != 0) return fail("not an .npy array (bad magic)");
+  if (bytes.size() < 10 || bytes.compare(0, 6, "\x93NUMPY") != 0)
+    return fail("not an .npy array (bad magic)");
   const uint8_t major = uint8_t(bytes[6]);
   const uint8_t* b = reinterpret_cast<const uint8_t*>(bytes.data());
   size_t hlen, start;
@@ -197,7 +210,8 @@ bool parseNpy(const std::string& bytes, Array* out, std::string* error) {
   if (a.descr.size() < 3 || (a.descr[0] != '<' && a.descr[0] != '|'))
     return fail("unsupported dtype '" + a.descr + "' (little-endian integers and floats only)");
   const char kind = a.descr[1];
-  if (kind != 'i' && kind != 'u' && kind != 'f' && kind != 'b') return fail("unsupported dtype '" + a.descr + "'");
+  if (kind != 'i' && kind != 'u' && kind != 'f' && kind != 'b')
+    return fail("unsupported dtype '" + a.descr + "'");
   if (headerValue(h, "fortran_order") != "False") return fail("Fortran-order arrays are not supported");
   const std::string shape = headerValue(h, "shape");
   if (shape.empty()) return fail("no shape in .npy header");
@@ -213,7 +227,8 @@ bool parseNpy(const std::string& bytes, Array* out, std::string* error) {
   const size_t need = a.size() * a.itemSize();
   const size_t data_start = start + hlen;
   if (bytes.size() - data_start < need)
-    return fail("array data truncated (" + std::to_string(bytes.size() - data_start) + " of " + std::to_string(need) + " bytes)");
+    return fail("array data truncated (" + std::to_string(bytes.size() - data_start) + " of " +
+                std::to_string(need) + " bytes)");
   a.data.assign(b + data_start, b + data_start + need);
   *out = std::move(a);
   return true;
@@ -341,12 +356,12 @@ bool readNpz(const std::string& path, std::map<std::string, Array>* out, std::st
     if (method != 0)
       return fail("member " + name + " is compressed (method " + std::to_string(method) +
                   "); save with np.savez, not np.savez_compressed");
-    if (local + 30 > z.size() || get32(b + local) != 0x04034b50) return fail("corrupt local header of " + name);
+    if (local + 30 > z.size() || get32(b + local) != 0x04034b50)
+      return fail("corrupt local header of " + name);
     const size_t data = size_t(local) + 30 + get16(b + local + 26) + get16(b + local + 28);
     if (data + csize > z.size()) return fail("member " + name + " is truncated");
     const std::string bytes = z.substr(data, size_t(csize));
-    if (crc32(bytes.data(), bytes.size()) != crc)
-      return fail("CRC mismatch in member " + name);
+    if (crc32(bytes.data(), bytes.size()) != crc) return fail("CRC mismatch in member " + name);
     Array a;
     std::string why;
     if (!parseNpy(bytes, &a, &why)) return fail(name + ": " + why);

@@ -20,7 +20,8 @@ bool isGroundClass(int c) {
 bool ObservationParams::isValid(std::string* error) const {
   std::string why;
   if (!(max_range > 0.0)) why += "max_range must be > 0; ";
-  if (!(azimuth_resolution > 0.01 && elevation_resolution > 0.01)) why += "angular resolutions must be > 0.01 deg; ";
+  if (!(azimuth_resolution > 0.01 && elevation_resolution > 0.01))
+    why += "angular resolutions must be > 0.01 deg; ";
   if (!(elevation_min < elevation_max && elevation_min >= -89.0 && elevation_max <= 89.0))
     why += "need -89 <= elevation_min < elevation_max <= 89 deg; ";
   for (double p : {dropout, far_dropout, false_positive_rate})
@@ -49,7 +50,8 @@ std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<Seman
   }
 
   const int n_az = int(std::ceil(360.0 / params.azimuth_resolution));
-  const int n_el = int(std::ceil((params.elevation_max - params.elevation_min) / params.elevation_resolution));
+  const int n_el =
+      int(std::ceil((params.elevation_max - params.elevation_min) / params.elevation_resolution));
   const double az_res = params.azimuth_resolution * kDeg, el_res = params.elevation_resolution * kDeg;
   const double el_min = params.elevation_min * kDeg;
   std::vector<float> depth(size_t(n_az) * size_t(n_el), std::numeric_limits<float>::infinity());
@@ -113,7 +115,8 @@ std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<Seman
     o.probability = float(std::clamp(0.95 - 0.3 * q, 0.5, 1.0));
     if (isMovableClass(o.cls)) {
       const Eigen::Vector3f f = flowOf(o.index);
-      o.flow = f + Eigen::Vector3f(float(rng.normal(0.0, params.flow_noise)), float(rng.normal(0.0, params.flow_noise)),
+      o.flow = f + Eigen::Vector3f(float(rng.normal(0.0, params.flow_noise)),
+                                   float(rng.normal(0.0, params.flow_noise)),
                                    float(rng.normal(0.0, params.flow_noise)));
     }
     out.push_back(o);
@@ -121,32 +124,38 @@ std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<Seman
 
   // False positives: ghost returns a little above the ground, in free space within range.
   const int n_fp = rng.poisson(params.false_positive_rate * double(seen));
-  const int z_ground = std::clamp(grid.cellOf(Eigen::Vector3f(sensor.x(), sensor.y(), ground_z - 0.01f)).z(), 0, grid.dims.z() - 1);
-  static const uint8_t kGhostClasses[] = {uint8_t(SemanticClass::kCar), uint8_t(SemanticClass::kPedestrian),
-                                          uint8_t(SemanticClass::kVegetation), uint8_t(SemanticClass::kManmade),
-                                          uint8_t(SemanticClass::kBarrier), uint8_t(SemanticClass::kTrafficCone)};
+  const int z_ground = std::clamp(grid.cellOf(Eigen::Vector3f(sensor.x(), sensor.y(), ground_z - 0.01f)).z(),
+                                  0, grid.dims.z() - 1);
+  static const uint8_t kGhostClasses[] = {
+      uint8_t(SemanticClass::kCar),        uint8_t(SemanticClass::kPedestrian),
+      uint8_t(SemanticClass::kVegetation), uint8_t(SemanticClass::kManmade),
+      uint8_t(SemanticClass::kBarrier),    uint8_t(SemanticClass::kTrafficCone)};
   std::vector<ObservedVoxel> ghosts;
   for (int k = 0; k < n_fp; ++k) {
     const double r = params.max_range * std::sqrt(rng.uniform());
     const double az = rng.uniform(-M_PI, M_PI);
-    const Eigen::Vector3f p = sensor + Eigen::Vector3f(float(r * std::cos(az)), float(r * std::sin(az)), 0.0f);
+    const Eigen::Vector3f p =
+        sensor + Eigen::Vector3f(float(r * std::cos(az)), float(r * std::sin(az)), 0.0f);
     Eigen::Vector3i c = grid.cellOf(p);
     c.z() = std::min(grid.dims.z() - 1, z_ground + rng.uniformInt(1, 3));
     const uint8_t cls = kGhostClasses[rng.uniformInt(0, 5)];
     const float prob = float(rng.uniform(0.5, 0.7));
-    const Eigen::Vector3f flow = isMovableClass(cls) ? Eigen::Vector3f(float(rng.normal(0.0, 0.3)), float(rng.normal(0.0, 0.3)), 0.0f)
-                                                     : Eigen::Vector3f::Zero();
+    const Eigen::Vector3f flow =
+        isMovableClass(cls) ? Eigen::Vector3f(float(rng.normal(0.0, 0.3)), float(rng.normal(0.0, 0.3)), 0.0f)
+                            : Eigen::Vector3f::Zero();
     if (!grid.containsCell(c)) continue;
     ghosts.push_back({grid.linearIndex(c), cls, prob, flow});
   }
   // Ghosts only where nothing is: merge into the sorted list, dropping collisions.
-  std::sort(ghosts.begin(), ghosts.end(), [](const ObservedVoxel& a, const ObservedVoxel& b) { return a.index < b.index; });
+  std::sort(ghosts.begin(), ghosts.end(),
+            [](const ObservedVoxel& a, const ObservedVoxel& b) { return a.index < b.index; });
   std::vector<ObservedVoxel> merged;
   merged.reserve(out.size() + ghosts.size());
   size_t gi = 0;
   auto occupiedInTruth = [&](uint32_t idx) {
-    return std::binary_search(semantics.begin(), semantics.end(), SemanticVoxel{idx, 0},
-                              [](const SemanticVoxel& a, const SemanticVoxel& b) { return a.index < b.index; });
+    return std::binary_search(
+        semantics.begin(), semantics.end(), SemanticVoxel{idx, 0},
+        [](const SemanticVoxel& a, const SemanticVoxel& b) { return a.index < b.index; });
   };
   for (const ObservedVoxel& o : out) {
     while (gi < ghosts.size() && ghosts[gi].index < o.index) {

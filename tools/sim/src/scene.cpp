@@ -52,9 +52,12 @@ void addWheels(std::vector<ShapePart>& parts, double l, double w, double r, doub
 
 std::string layoutName(RoadLayout l) {
   switch (l) {
-    case RoadLayout::kStraight: return "straight";
-    case RoadLayout::kCurve: return "curve";
-    case RoadLayout::kIntersection: return "intersection";
+    case RoadLayout::kStraight:
+      return "straight";
+    case RoadLayout::kCurve:
+      return "curve";
+    case RoadLayout::kIntersection:
+      return "intersection";
   }
   return "unknown";
 }
@@ -99,7 +102,8 @@ Eigen::Vector2d Path::point(double s) const {
   if (pts_.size() == 1) return pts_[0];
   const size_t i = segmentAt(s);
   const double len = s_[i + 1] - s_[i];
-  const Eigen::Vector2d d = len > 0 ? Eigen::Vector2d((pts_[i + 1] - pts_[i]) / len) : Eigen::Vector2d::UnitX();
+  const Eigen::Vector2d d =
+      len > 0 ? Eigen::Vector2d((pts_[i + 1] - pts_[i]) / len) : Eigen::Vector2d::UnitX();
   return pts_[i] + d * (s - s_[i]);
 }
 
@@ -199,12 +203,14 @@ class SceneBuilder {
       rng_.uniform();  // keep the stream aligned with the random case
     } else {
       const double u = rng_.uniform();
-      sc_.layout_ = u < 0.35 ? RoadLayout::kStraight : (u < 0.60 ? RoadLayout::kCurve : RoadLayout::kIntersection);
+      sc_.layout_ =
+          u < 0.35 ? RoadLayout::kStraight : (u < 0.60 ? RoadLayout::kCurve : RoadLayout::kIntersection);
     }
     lanes_ = rng_.uniformInt(1, 2);
     sc_.sidewalk_width_ = rng_.uniform(2.5, 4.0);
     sc_.lot_salt_ = rng_.next();
-    if (sc_.layout_ != RoadLayout::kIntersection && rng_.bernoulli(0.35)) sc_.median_half_width_ = rng_.uniform(0.5, 1.5);
+    if (sc_.layout_ != RoadLayout::kIntersection && rng_.bernoulli(0.35))
+      sc_.median_half_width_ = rng_.uniform(0.5, 1.5);
     sc_.road_half_width_ = sc_.median_half_width_ + lanes_ * kLaneWidth;
   }
 
@@ -273,7 +279,8 @@ class SceneBuilder {
       for (double u = -W + 5.0; u <= kRoadLength; u += 5.0) pts.push_back(nr * o + d * u);
       return Path(pts);
     }
-    const Eigen::Vector2d corner = turn < 0 ? Eigen::Vector2d(nr * W - d * W) : Eigen::Vector2d(-nr * W - d * W);
+    const Eigen::Vector2d corner =
+        turn < 0 ? Eigen::Vector2d(nr * W - d * W) : Eigen::Vector2d(-nr * W - d * W);
     const double r = turn < 0 ? W - o : W + o;
     const Eigen::Vector2d p0 = nr * o - d * W;
     const Eigen::Vector2d d_out = turn < 0 ? nr : Eigen::Vector2d(-nr);
@@ -314,7 +321,8 @@ class SceneBuilder {
       const LaneInfo& li = lanes_info_[size_t(lane)];  // direction 0 lanes come first
       ego.path = li.path;
       // Curves: the arc starts at centreline x = 0, 0..40 m ahead of the present position.
-      const double ahead = sc_.layout_ == RoadLayout::kCurve ? rng_.uniform(0.0, 40.0) : rng_.uniform(-200.0, 200.0);
+      const double ahead =
+          sc_.layout_ == RoadLayout::kCurve ? rng_.uniform(0.0, 40.0) : rng_.uniform(-200.0, 200.0);
       ego.s = kRoadLength - ahead - ego.v_des * 0.7 * (0.0 - sc_.t_begin_);
       if (lanes_ > 1 && rng_.bernoulli(0.3)) {
         // A lane change towards the other lane of the same direction.
@@ -376,8 +384,12 @@ class SceneBuilder {
           const double u = rng_.uniform();
           if (u < 0.6) {
             const double depth = rng_.uniform(8.0, 18.0), setback = rng_.uniform(1.5, 10.0);
-            GroundBox b{c0 + n * (kerb_edge + setback + 0.5 * depth), yaw, {len, depth, rng_.uniform(4.0, 16.0)}, 0.0};
-            if (footprintClear(b, kerb_edge + 0.5)) sc_.statics_.push_back({b, uint8_t(SemanticClass::kManmade), true});
+            GroundBox b{c0 + n * (kerb_edge + setback + 0.5 * depth),
+                        yaw,
+                        {len, depth, rng_.uniform(4.0, 16.0)},
+                        0.0};
+            if (footprintClear(b, kerb_edge + 0.5))
+              sc_.statics_.push_back({b, uint8_t(SemanticClass::kManmade), true});
           } else if (u < 0.85) {
             const int trees = rng_.uniformInt(1, 4);
             for (int k = 0; k < trees; ++k) {
@@ -387,8 +399,10 @@ class SceneBuilder {
             }
           } else {
             const double depth = rng_.uniform(1.0, 2.5);
-            GroundBox b{c0 + n * (kerb_edge + 0.8 + 0.5 * depth), yaw, {len, depth, rng_.uniform(0.8, 1.8)}, 0.0};
-            if (footprintClear(b, kerb_edge + 0.3)) sc_.statics_.push_back({b, uint8_t(SemanticClass::kVegetation), false});
+            GroundBox b{
+                c0 + n * (kerb_edge + 0.8 + 0.5 * depth), yaw, {len, depth, rng_.uniform(0.8, 1.8)}, 0.0};
+            if (footprintClear(b, kerb_edge + 0.3))
+              sc_.statics_.push_back({b, uint8_t(SemanticClass::kVegetation), false});
           }
         }
         // Street furniture on the sidewalk: poles (manmade) and street trees.
@@ -397,8 +411,10 @@ class SceneBuilder {
           if ((c0 - ego_present_).norm() > reach) continue;
           const Eigen::Vector2d n = line.normal(s) * side;
           if (rng_.bernoulli(0.5)) {
-            GroundBox b{c0 + n * (sc_.road_half_width_ + 0.5), 0.0, {0.25, 0.25, rng_.uniform(3.0, 7.0)}, kKerb};
-            if (footprintClear(b, sc_.road_half_width_ + 0.2)) sc_.statics_.push_back({b, uint8_t(SemanticClass::kManmade), false});
+            GroundBox b{
+                c0 + n * (sc_.road_half_width_ + 0.5), 0.0, {0.25, 0.25, rng_.uniform(3.0, 7.0)}, kKerb};
+            if (footprintClear(b, sc_.road_half_width_ + 0.2))
+              sc_.statics_.push_back({b, uint8_t(SemanticClass::kManmade), false});
           } else {
             addTree(c0 + n * (sc_.road_half_width_ + sc_.sidewalk_width_ - 0.8), sc_.road_half_width_ + 0.5);
           }
@@ -410,10 +426,12 @@ class SceneBuilder {
       const Path line = piecePath(sc_.pieces_[0]);
       const double s_ego = nearestS(line, ego_present_);
       const double s0 = s_ego + rng_.uniform(-40.0, 20.0), len = rng_.uniform(10.0, 40.0);
-      const double off = sc_.median_half_width_ > 0.0 ? 0.0 : (sc_.road_half_width_ - 0.4) * (rng_.bernoulli(0.5) ? 1 : -1);
+      const double off =
+          sc_.median_half_width_ > 0.0 ? 0.0 : (sc_.road_half_width_ - 0.4) * (rng_.bernoulli(0.5) ? 1 : -1);
       for (double s = s0; s < s0 + len; s += 3.0) {
         const Eigen::Vector2d c = line.point(s + 1.5) + line.normal(s + 1.5) * off;
-        sc_.statics_.push_back({GroundBox{c, line.heading(s + 1.5), {2.9, 0.5, 0.85}, 0.0}, uint8_t(SemanticClass::kBarrier), false});
+        sc_.statics_.push_back({GroundBox{c, line.heading(s + 1.5), {2.9, 0.5, 0.85}, 0.0},
+                                uint8_t(SemanticClass::kBarrier), false});
       }
     }
     // A work zone: cones along the kerb, a construction vehicle parked behind them on the shoulder.
@@ -426,12 +444,15 @@ class SceneBuilder {
       for (int k = 0; k < n; ++k) {
         const double s = s0 + 2.5 * k;
         const Eigen::Vector2d c = line.point(s) + line.normal(s) * side * (sc_.road_half_width_ - 0.35);
-        sc_.statics_.push_back({GroundBox{c, 0.0, {0.4, 0.4, 0.7}, 0.0}, uint8_t(SemanticClass::kTrafficCone), false});
+        sc_.statics_.push_back(
+            {GroundBox{c, 0.0, {0.4, 0.4, 0.7}, 0.0}, uint8_t(SemanticClass::kTrafficCone), false});
       }
       if (rng_.bernoulli(0.6)) {
         const double s = s0 + 1.25 * n;
         Agent a = makeAgent(uint8_t(SemanticClass::kConstructionVehicle), AgentKind::kParked);
-        const Eigen::Vector2d c = line.point(s) + line.normal(s) * side * (sc_.road_half_width_ + sc_.sidewalk_width_ + 0.5 * a.size.y() + 0.5);
+        const Eigen::Vector2d c =
+            line.point(s) +
+            line.normal(s) * side * (sc_.road_half_width_ + sc_.sidewalk_width_ + 0.5 * a.size.y() + 0.5);
         addParked(std::move(a), c, line.heading(s));
       }
     }
@@ -451,7 +472,8 @@ class SceneBuilder {
     if (!p.arc) return Path({p.a, p.b});
     std::vector<Eigen::Vector2d> pts;
     const int n = std::max(8, int(std::abs(p.angle1 - p.angle0) * p.radius / 2.0));
-    for (int i = 0; i <= n; ++i) pts.push_back(p.centre + p.radius * dir(p.angle0 + (p.angle1 - p.angle0) * i / n));
+    for (int i = 0; i <= n; ++i)
+      pts.push_back(p.centre + p.radius * dir(p.angle0 + (p.angle1 - p.angle0) * i / n));
     return Path(pts);
   }
 
@@ -581,9 +603,10 @@ class SceneBuilder {
     const int n = rng_.uniformInt(p.min_vehicles, p.max_vehicles);
     for (int i = 0; i < n; ++i) {
       const double u = rng_.uniform();
-      const uint8_t cls = uint8_t(u < 0.72 ? SemanticClass::kCar
-                                           : (u < 0.84 ? SemanticClass::kTruck
-                                                       : (u < 0.92 ? SemanticClass::kBus : SemanticClass::kMotorcycle)));
+      const uint8_t cls =
+          uint8_t(u < 0.72 ? SemanticClass::kCar
+                           : (u < 0.84 ? SemanticClass::kTruck
+                                       : (u < 0.92 ? SemanticClass::kBus : SemanticClass::kMotorcycle)));
       Mover m;
       double lat_step = 0.0;
       int lane = 0, dirn = 0;
@@ -592,10 +615,17 @@ class SceneBuilder {
       m.length = a.size.x();
       m.width = a.size.y();
       switch (SemanticClass(cls)) {
-        case SemanticClass::kTruck: m.v_des = rng_.uniform(6.0, 11.0), m.a_max = 1.0; break;
-        case SemanticClass::kBus: m.v_des = rng_.uniform(5.0, 10.0), m.a_max = 1.0; break;
-        case SemanticClass::kMotorcycle: m.v_des = rng_.uniform(8.0, 15.0), m.a_max = 2.5; break;
-        default: m.v_des = rng_.uniform(6.0, 14.0);
+        case SemanticClass::kTruck:
+          m.v_des = rng_.uniform(6.0, 11.0), m.a_max = 1.0;
+          break;
+        case SemanticClass::kBus:
+          m.v_des = rng_.uniform(5.0, 10.0), m.a_max = 1.0;
+          break;
+        case SemanticClass::kMotorcycle:
+          m.v_des = rng_.uniform(8.0, 15.0), m.a_max = 2.5;
+          break;
+        default:
+          m.v_des = rng_.uniform(6.0, 14.0);
       }
       bool placed = false;
       for (int attempt = 0; attempt < 40 && !placed; ++attempt) {
@@ -606,7 +636,8 @@ class SceneBuilder {
         m.v = m.v_des * rng_.uniform(0.5, 1.0);
         m.s = s - m.v * (0.0 - sc_.t_begin_);
         if (m.s < 0.0) continue;
-        if (m.stop_s > 0.0 && m.s > m.stop_s - 1.0 && m.s < m.stop_s + 2.0 * sc_.road_half_width_ + 4.0) continue;
+        if (m.stop_s > 0.0 && m.s > m.stop_s - 1.0 && m.s < m.stop_s + 2.0 * sc_.road_half_width_ + 4.0)
+          continue;
         if (!spotFree(q, m.path.point(m.s), 0.5 * m.length + 7.0)) continue;
         placed = true;
       }
@@ -683,7 +714,8 @@ class SceneBuilder {
         m.s = at_present - m.v * (0.0 - sc_.t_begin_);
       } else {
         const double side = rng_.bernoulli(0.5) ? 1.0 : -1.0;
-        Path walk = road.offset(side * (sc_.road_half_width_ + 0.5 * sc_.sidewalk_width_ + rng_.uniform(-0.6, 0.6)));
+        Path walk =
+            road.offset(side * (sc_.road_half_width_ + 0.5 * sc_.sidewalk_width_ + rng_.uniform(-0.6, 0.6)));
         if (rng_.bernoulli(0.5)) walk = walk.reversed();
         const double sw = nearestS(walk, ego_present_) + rng_.uniform(-50.0, 50.0);
         m.path = walk;
@@ -711,7 +743,8 @@ class SceneBuilder {
       const double s = std::clamp(s_ego + rng_.uniform(-50.0, 50.0), 0.0, road.length());
       const double side = rng_.bernoulli(0.5) ? 1.0 : -1.0;
       Agent a = makeAgent(uint8_t(SemanticClass::kCar), AgentKind::kParked);
-      const double off = sc_.road_half_width_ + sc_.sidewalk_width_ + rng_.uniform(1.5, 12.0) + 0.5 * a.size.y();
+      const double off =
+          sc_.road_half_width_ + sc_.sidewalk_width_ + rng_.uniform(1.5, 12.0) + 0.5 * a.size.y();
       const Eigen::Vector2d c = road.point(s) + road.normal(s) * side * off;
       const double yaw = road.heading(s) + (rng_.bernoulli(0.5) ? 0.0 : M_PI / 2.0);
       GroundBox probe{c, yaw, a.size, 0.0};
@@ -754,13 +787,15 @@ class SceneBuilder {
       }
       if ((q - pos).squaredNorm() > 85.0 * 85.0) continue;
       // Oncoming traffic keeps to its own lanes: braking for it would lock both up.
-      if (k < movers_.size() && movers_[k].reacts && std::cos(wrapAngle(yaw - m.path.heading(m.s))) < -0.5) continue;
+      if (k < movers_.size() && movers_[k].reacts && std::cos(wrapAngle(yaw - m.path.heading(m.s))) < -0.5)
+        continue;
       const double corridor = 0.5 * (m.width + wid) + 0.2;
       for (double ahead = 1.0; ahead <= 80.0; ahead += 1.0) {
         const double s = m.s + ahead;
         const Eigen::Vector2d d = q - (m.path.point(s) + m.path.normal(s) * lat);
         const double h = m.path.heading(s);
-        const double lon = d.x() * std::cos(h) + d.y() * std::sin(h), lat_off = -d.x() * std::sin(h) + d.y() * std::cos(h);
+        const double lon = d.x() * std::cos(h) + d.y() * std::sin(h),
+                     lat_off = -d.x() * std::sin(h) + d.y() * std::cos(h);
         if (std::abs(lon) <= 0.5 && std::abs(lat_off) < corridor) {
           const double g = ahead - 0.5 * (m.length + len);
           if (g < *gap) {
@@ -809,7 +844,8 @@ class SceneBuilder {
         const double s0 = 2.0, T = 1.2;
         double a = m.a_max * (1.0 - std::pow(m.v / v0, 4.0));
         if (std::isfinite(gap)) {
-          const double s_star = s0 + std::max(0.0, m.v * T + m.v * (m.v - vl) / (2.0 * std::sqrt(m.a_max * m.b_comf)));
+          const double s_star =
+              s0 + std::max(0.0, m.v * T + m.v * (m.v - vl) / (2.0 * std::sqrt(m.a_max * m.b_comf)));
           a -= m.a_max * std::pow(s_star / std::max(gap, 0.1), 2.0);
         }
         accel[i] = std::clamp(a, -8.0, m.a_max);
@@ -865,7 +901,8 @@ uint8_t Scene::groundClassAt(const Eigen::Vector2d& p) const {
   if (d < road_half_width_ + sidewalk_width_) return uint8_t(SemanticClass::kSidewalk);
   // Beyond the sidewalk: terrain, with 12 m blocks of paved lots (other flat) here and there.
   const int64_t bx = int64_t(std::floor(p.x() / 12.0)), by = int64_t(std::floor(p.y() / 12.0));
-  const uint64_t h = mixHash(uint64_t(bx) * 0x9e3779b97f4a7c15ULL ^ uint64_t(by) * 0xc2b2ae3d27d4eb4fULL ^ lot_salt_);
+  const uint64_t h =
+      mixHash(uint64_t(bx) * 0x9e3779b97f4a7c15ULL ^ uint64_t(by) * 0xc2b2ae3d27d4eb4fULL ^ lot_salt_);
   return (h % 5 == 0) ? uint8_t(SemanticClass::kOtherFlat) : uint8_t(SemanticClass::kTerrain);
 }
 

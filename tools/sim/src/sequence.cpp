@@ -85,7 +85,8 @@ bool boxMayTouchGrid(const GridSpec& g, const RefBox& b) {
 }
 
 /// Static world (ground and static objects) as a dense label grid in the frame T_world_ref.
-std::vector<uint8_t> rasteriseStatic(const Scene& scene, const Eigen::Isometry3d& T_world_ref, const GridSpec& g) {
+std::vector<uint8_t> rasteriseStatic(const Scene& scene, const Eigen::Isometry3d& T_world_ref,
+                                     const GridSpec& g) {
   std::vector<uint8_t> labels(size_t(g.numVoxels()), 0);
   const Eigen::Isometry3d T_ref_world = T_world_ref.inverse();
   const double z_ref_origin = T_world_ref.translation().z();
@@ -131,8 +132,8 @@ AgentPose agentPoseInRef(const Scene& scene, const AgentState& st, const Eigen::
   return {r.centre, r.yaw, r.z0};
 }
 
-FrameData rasterise(const Scene& scene, double t, double dt, const Eigen::Isometry3d& T_world_ref, const GridSpec& g,
-                    const std::vector<uint8_t>& static_labels) {
+FrameData rasterise(const Scene& scene, double t, double dt, const Eigen::Isometry3d& T_world_ref,
+                    const GridSpec& g, const std::vector<uint8_t>& static_labels) {
   FrameData f;
   std::vector<uint8_t> labels = static_labels;
   const Eigen::Isometry3d T_ref_world = T_world_ref.inverse();
@@ -152,7 +153,8 @@ FrameData rasterise(const Scene& scene, double t, double dt, const Eigen::Isomet
     std::vector<std::pair<uint32_t, Eigen::Vector3f>> cells;
     forCellsInBox(g, box, [&](uint32_t idx, const Eigen::Vector3f& l) { cells.push_back({idx, l}); });
     if (cells.empty()) {
-      if (auto idx = g.indexOf(centre_now)) cells.push_back({*idx, Eigen::Vector3f(0, 0, 0.5f * float(a.size.z()))});
+      if (auto idx = g.indexOf(centre_now))
+        cells.push_back({*idx, Eigen::Vector3f(0, 0, 0.5f * float(a.size.z()))});
     }
     for (const auto& [idx, l] : cells) {
       (void)l;
@@ -176,7 +178,8 @@ FrameData rasterise(const Scene& scene, double t, double dt, const Eigen::Isomet
       for (int k = 0; k < 6 && !surface; ++k) {
         Eigen::Vector3i q = c;
         q[k / 2] += (k % 2) ? 1 : -1;
-        if (!g.containsCell(q) || !std::binary_search(inside.begin(), inside.end(), g.linearIndex(q))) surface = true;
+        if (!g.containsCell(q) || !std::binary_search(inside.begin(), inside.end(), g.linearIndex(q)))
+          surface = true;
       }
       if (surface) labels[idx] = a.cls;
     }
@@ -185,9 +188,10 @@ FrameData rasterise(const Scene& scene, double t, double dt, const Eigen::Isomet
   std::sort(f.movable.begin(), f.movable.end(), [](const MovableLabel& x, const MovableLabel& y) {
     return x.index != y.index ? x.index < y.index : x.instance < y.instance;
   });
-  f.movable.erase(std::unique(f.movable.begin(), f.movable.end(),
-                              [](const MovableLabel& x, const MovableLabel& y) { return x.index == y.index; }),
-                  f.movable.end());
+  f.movable.erase(
+      std::unique(f.movable.begin(), f.movable.end(),
+                  [](const MovableLabel& x, const MovableLabel& y) { return x.index == y.index; }),
+      f.movable.end());
   for (size_t i = 0; i < labels.size(); ++i)
     if (labels[i]) f.semantics.push_back({uint32_t(i), labels[i]});
   f.stamp = t;
@@ -242,7 +246,8 @@ SequenceData generateSequence(const SequenceParams& params, uint64_t seed, uint6
     const Eigen::Vector3f sensor = (T_present_world * f.T_world_ego).translation().cast<float>();
     ObservedData o;
     o.t = f.t;
-    o.voxels = observe(params.grid, f.semantics, flows, sensor, float(-params.scene.lidar_height), params.observation, rng);
+    o.voxels = observe(params.grid, f.semantics, flows, sensor, float(-params.scene.lidar_height),
+                       params.observation, rng);
     seq.observed.push_back(std::move(o));
   }
   for (int j = 1; j <= params.future; ++j) {
@@ -279,13 +284,15 @@ ObservedFrame toObservedFrame(const SequenceData& seq, int t) {
   out.occupancy.free_probability = seq.observation.enabled ? 0.1f : 0.02f;
   for (const ObservedData& o : seq.observed)
     if (o.t == t) {
-      for (const ObservedVoxel& v : o.voxels) out.occupancy.voxels.push_back({v.index, v.cls, v.probability, v.flow});
+      for (const ObservedVoxel& v : o.voxels)
+        out.occupancy.voxels.push_back({v.index, v.cls, v.probability, v.flow});
       out.occupancy.observed_mask = o.observed_mask;
     }
   return out;
 }
 
-ForecastFrame toOracleForecast(const SequenceData& seq, const std::string& source_id, uint64_t sequence_number) {
+ForecastFrame toOracleForecast(const SequenceData& seq, const std::string& source_id,
+                               uint64_t sequence_number) {
   ForecastFrame out;
   out.source_id = source_id;
   out.sequence = sequence_number;
@@ -300,8 +307,9 @@ ForecastFrame toOracleForecast(const SequenceData& seq, const std::string& sourc
     step.j = uint32_t(j);
     step.occupancy.free_probability = 0.02f;
     for (const SemanticVoxel& v : f->semantics)
-      step.occupancy.voxels.push_back({v.index, v.label, 1.0f, isMovableClass(v.label) ? flowAt(f->movable, v.index)
-                                                                                       : Eigen::Vector3f::Zero()});
+      step.occupancy.voxels.push_back(
+          {v.index, v.label, 1.0f,
+           isMovableClass(v.label) ? flowAt(f->movable, v.index) : Eigen::Vector3f::Zero()});
     out.steps.push_back(std::move(step));
   }
   return out;

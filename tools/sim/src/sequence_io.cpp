@@ -133,7 +133,8 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
     z.add("segmentation", npy::toNpy(seg, {f.movable.size(), 4}));
     if (f.has_instances) z.add("instance", npy::toNpy(ins, {f.movable.size(), 4}));
     z.add("flow", npy::toNpy(flow, {f.movable.size(), 6}));
-    if (!f.movable_probability.empty()) z.add("movable_probability", npy::toNpy(f.movable_probability, {f.movable_probability.size()}));
+    if (!f.movable_probability.empty())
+      z.add("movable_probability", npy::toNpy(f.movable_probability, {f.movable_probability.size()}));
     if (!z.write((fs::path(dir) / frameFile("frame", i)).string(), error)) return false;
   }
   for (const ObservedData& o : seq.observed) {
@@ -146,7 +147,8 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
       prob.push_back(v.probability);
       if (isMovableClass(v.cls)) {
         const Eigen::Vector3i c = g.cellOfIndex(v.index);
-        flow.insert(flow.end(), {float(c.x()), float(c.y()), float(c.z()), v.flow.x(), v.flow.y(), v.flow.z()});
+        flow.insert(flow.end(),
+                    {float(c.x()), float(c.y()), float(c.z()), v.flow.x(), v.flow.y(), v.flow.z()});
         ++k;
       }
     }
@@ -157,8 +159,9 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
     if (!o.observed_mask.empty()) {
       if (o.observed_mask.size() != observedMaskBytes(g)) {
         if (error)
-          *error = "observed mask of t = " + std::to_string(o.t) + " has " + std::to_string(o.observed_mask.size()) +
-                   " bytes, the grid needs " + std::to_string(observedMaskBytes(g));
+          *error = "observed mask of t = " + std::to_string(o.t) + " has " +
+                   std::to_string(o.observed_mask.size()) + " bytes, the grid needs " +
+                   std::to_string(observedMaskBytes(g));
         return false;
       }
       z.add("observed_mask", npy::toNpy(o.observed_mask, {o.observed_mask.size()}));
@@ -175,7 +178,8 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
                        {"delta", vec(a.delta)}});
   }
   m["actions"] = actions;
-  m["actions_note"] = "per future step j: velocity (m/s) and delta (m) in the ego frame of step j-1, curvature 1/m (+ left)";
+  m["actions_note"] =
+      "per future step j: velocity (m/s) and delta (m) in the ego frame of step j-1, curvature 1/m (+ left)";
   ordered_json traj = ordered_json::array();
   for (const auto& p : seq.ego_trajectory) traj.push_back(vec(p));
   m["ego_trajectory"] = traj;
@@ -198,8 +202,10 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
 
 namespace {
 
-bool cellsToIndex(const npy::Array& a, size_t row, size_t cols, const GridSpec& g, uint32_t* idx, std::string* why) {
-  const Eigen::Vector3i c(int(a.intAt(row * cols)), int(a.intAt(row * cols + 1)), int(a.intAt(row * cols + 2)));
+bool cellsToIndex(const npy::Array& a, size_t row, size_t cols, const GridSpec& g, uint32_t* idx,
+                  std::string* why) {
+  const Eigen::Vector3i c(int(a.intAt(row * cols)), int(a.intAt(row * cols + 1)),
+                          int(a.intAt(row * cols + 2)));
   if (!g.containsCell(c)) {
     std::ostringstream m;
     m << "row " << row << ": cell (" << c.x() << ", " << c.y() << ", " << c.z() << ") is outside the grid";
@@ -239,7 +245,8 @@ bool sortUnique(std::vector<V>& v, std::string* why) {
   return true;
 }
 
-bool readFrameFile(const std::string& path, const GridSpec& g, bool require_instances, FrameData* f, std::string* why) {
+bool readFrameFile(const std::string& path, const GridSpec& g, bool require_instances, FrameData* f,
+                   std::string* why) {
   std::map<std::string, npy::Array> z;
   if (!npy::readNpz(path, &z, why)) return false;
   auto fail = [&](const std::string& m) {
@@ -249,7 +256,8 @@ bool readFrameFile(const std::string& path, const GridSpec& g, bool require_inst
   std::string w;
   size_t n_sem, n_seg, n_ins, n_flow, n_prob;
   if (!checkShape(z, "semantics", 4, &n_sem, &w) || !checkShape(z, "segmentation", 4, &n_seg, &w) ||
-      !checkShape(z, "instance", 4, &n_ins, &w, require_instances) || !checkShape(z, "flow", 6, &n_flow, &w, false) ||
+      !checkShape(z, "instance", 4, &n_ins, &w, require_instances) ||
+      !checkShape(z, "flow", 6, &n_flow, &w, false) ||
       !checkShape(z, "movable_probability", 0, &n_prob, &w, false))
     return fail(w);
   const npy::Array& sem = z["semantics"];
@@ -258,7 +266,9 @@ bool readFrameFile(const std::string& path, const GridSpec& g, bool require_inst
     if (!cellsToIndex(sem, r, 4, g, &idx, &w)) return fail("semantics " + w);
     const int64_t label = sem.intAt(r * 4 + 3);
     if (label == 0) continue;  // free listed explicitly: nothing to add
-    if (!isKnownClass(int(label))) return fail("semantics row " + std::to_string(r) + ": class " + std::to_string(label) + " is outside 0..16");
+    if (!isKnownClass(int(label)))
+      return fail("semantics row " + std::to_string(r) + ": class " + std::to_string(label) +
+                  " is outside 0..16");
     f->semantics.push_back({idx, uint8_t(label)});
   }
   if (!sortUnique(f->semantics, &w)) return fail("semantics: " + w);
@@ -268,7 +278,9 @@ bool readFrameFile(const std::string& path, const GridSpec& g, bool require_inst
     if (!cellsToIndex(seg, r, 4, g, &idx, &w)) return fail("segmentation " + w);
     const int64_t label = seg.intAt(r * 4 + 3);
     if (label == 0) continue;
-    if (!isKnownClass(int(label))) return fail("segmentation row " + std::to_string(r) + ": class " + std::to_string(label) + " is outside 0..16");
+    if (!isKnownClass(int(label)))
+      return fail("segmentation row " + std::to_string(r) + ": class " + std::to_string(label) +
+                  " is outside 0..16");
     MovableLabel m;
     m.index = idx;
     m.cls = uint8_t(label);
@@ -276,14 +288,16 @@ bool readFrameFile(const std::string& path, const GridSpec& g, bool require_inst
     if (n_prob) {
       if (n_prob != n_seg) return fail("movable_probability must have one value per segmentation row");
       const float p = float(z["movable_probability"].floatAt(r));
-      if (!(p >= 0.0f && p <= 1.0f)) return fail("movable_probability row " + std::to_string(r) + " is outside [0, 1]");
+      if (!(p >= 0.0f && p <= 1.0f))
+        return fail("movable_probability row " + std::to_string(r) + " is outside [0, 1]");
       f->movable_probability.push_back(p);
     }
   }
   // Keep probabilities aligned through the sort.
   std::vector<size_t> order(f->movable.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return f->movable[a].index < f->movable[b].index; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return f->movable[a].index < f->movable[b].index; });
   std::vector<MovableLabel> mv;
   std::vector<float> pr;
   for (size_t i : order) {
@@ -307,8 +321,10 @@ bool readFrameFile(const std::string& path, const GridSpec& g, bool require_inst
       if (!cellsToIndex(ins, r, 4, g, &idx, &w)) return fail("instance " + w);
       const int64_t id = ins.intAt(r * 4 + 3);
       if (id < 0) return fail("instance row " + std::to_string(r) + ": negative id");
-      if (MovableLabel* m = findMovable(idx)) m->instance = uint32_t(id);
-      else if (id > 0) return fail("instance row " + std::to_string(r) + " names a voxel missing from segmentation");
+      if (MovableLabel* m = findMovable(idx))
+        m->instance = uint32_t(id);
+      else if (id > 0)
+        return fail("instance row " + std::to_string(r) + " names a voxel missing from segmentation");
     }
   }
   if (z.count("flow")) {
@@ -317,7 +333,8 @@ bool readFrameFile(const std::string& path, const GridSpec& g, bool require_inst
       const Eigen::Vector3i c(int(std::lround(fl.floatAt(r * 6))), int(std::lround(fl.floatAt(r * 6 + 1))),
                               int(std::lround(fl.floatAt(r * 6 + 2))));
       if (!g.containsCell(c)) return fail("flow row " + std::to_string(r) + " is outside the grid");
-      const Eigen::Vector3f v(float(fl.floatAt(r * 6 + 3)), float(fl.floatAt(r * 6 + 4)), float(fl.floatAt(r * 6 + 5)));
+      const Eigen::Vector3f v(float(fl.floatAt(r * 6 + 3)), float(fl.floatAt(r * 6 + 4)),
+                              float(fl.floatAt(r * 6 + 5)));
       if (!v.allFinite()) return fail("flow row " + std::to_string(r) + " is not finite");
       if (MovableLabel* m = findMovable(g.linearIndex(c))) m->flow = v;
     }
@@ -352,7 +369,8 @@ bool readObservedFile(const std::string& path, const GridSpec& g, ObservedData* 
     uint32_t idx;
     if (!cellsToIndex(z["semantics"], r, 4, g, &idx, &w)) return fail("semantics " + w);
     const int64_t label = z["semantics"].intAt(r * 4 + 3);
-    if (!isKnownClass(int(label)) || label == 0) return fail("semantics row " + std::to_string(r) + ": class outside 1..16");
+    if (!isKnownClass(int(label)) || label == 0)
+      return fail("semantics row " + std::to_string(r) + ": class outside 1..16");
     o->voxels.push_back({idx, uint8_t(label), float(z["probability"].floatAt(r)), Eigen::Vector3f::Zero()});
   }
   if (!sortUnique(o->voxels, &w)) return fail(w);
@@ -422,15 +440,16 @@ bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
   if (m.contains("index") && m["index"].is_number_unsigned()) s.index = m["index"].get<uint64_t>();
   if (!m.contains("grid") || !m["grid"].is_object()) return fail(mpath.string() + ": 'grid' is missing");
   Eigen::Vector3f dims_f;
-  if (!readVec3(m["grid"]["origin"], &s.grid.origin) || !readVec3(m["grid"]["voxel_size"], &s.grid.voxel_size) ||
-      !readVec3(m["grid"]["dims"], &dims_f))
+  if (!readVec3(m["grid"]["origin"], &s.grid.origin) ||
+      !readVec3(m["grid"]["voxel_size"], &s.grid.voxel_size) || !readVec3(m["grid"]["dims"], &dims_f))
     return fail(mpath.string() + ": grid needs origin, voxel_size and dims as 3 numbers each");
   s.grid.dims = dims_f.cast<int>();
   if (!s.grid.isValid(&why)) return fail(mpath.string() + ": " + why);
   if (!getNumber(m, "dt", &s.dt, &why) || !getNumber(m, "history", &s.history, &why) ||
       !getNumber(m, "future", &s.future, &why))
     return fail(mpath.string() + ": " + why);
-  if (!(s.dt > 0) || s.history < 0 || s.future < 1) return fail(mpath.string() + ": need dt > 0, history >= 0, future >= 1");
+  if (!(s.dt > 0) || s.history < 0 || s.future < 1)
+    return fail(mpath.string() + ": need dt > 0, history >= 0, future >= 1");
   if (m.contains("T_world_present") && !poseFromJson(m["T_world_present"], &s.T_world_present))
     return fail(mpath.string() + ": T_world_present must be 16 numbers (row-major 4x4)");
   if (!m.contains("frames") || !m["frames"].is_array()) return fail(mpath.string() + ": 'frames' is missing");
@@ -442,36 +461,42 @@ bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
     f.stamp = f.t * s.dt;
     if (fj.contains("stamp")) {
       if (!fj["stamp"].is_number() || !std::isfinite(fj["stamp"].get<double>()))
-        return fail(mpath.string() + ": frame t = " + std::to_string(f.t) + ": 'stamp' must be a finite number (s)");
+        return fail(mpath.string() + ": frame t = " + std::to_string(f.t) +
+                    ": 'stamp' must be a finite number (s)");
       f.stamp = fj["stamp"].get<double>();
     }
     if (fj.contains("timestamp_us")) {
       if (!fj["timestamp_us"].is_number_integer())
-        return fail(mpath.string() + ": frame t = " + std::to_string(f.t) + ": 'timestamp_us' must be an integer");
+        return fail(mpath.string() + ": frame t = " + std::to_string(f.t) +
+                    ": 'timestamp_us' must be an integer");
       f.timestamp_us = fj["timestamp_us"].get<int64_t>();
     }
     if (fj.contains("T_world_ego")) poseFromJson(fj["T_world_ego"], &f.T_world_ego);
-    if (!readFrameFile((fs::path(dir) / fj["file"].get<std::string>()).string(), s.grid, options.require_instances, &f, &why))
+    if (!readFrameFile((fs::path(dir) / fj["file"].get<std::string>()).string(), s.grid,
+                       options.require_instances, &f, &why))
       return fail(why);
     if (options.load_observed && fj.contains("observed") && fj["observed"].is_string()) {
       ObservedData o;
       o.t = f.t;
-      if (!readObservedFile((fs::path(dir) / fj["observed"].get<std::string>()).string(), s.grid, &o, &why)) return fail(why);
+      if (!readObservedFile((fs::path(dir) / fj["observed"].get<std::string>()).string(), s.grid, &o, &why))
+        return fail(why);
       s.observed.push_back(std::move(o));
     }
     s.frames.push_back(std::move(f));
   }
-  std::stable_sort(s.frames.begin(), s.frames.end(), [](const FrameData& a, const FrameData& b) { return a.t < b.t; });
+  std::stable_sort(s.frames.begin(), s.frames.end(),
+                   [](const FrameData& a, const FrameData& b) { return a.t < b.t; });
   for (size_t i = 1; i < s.frames.size(); ++i)
     if (!(s.frames[i].stamp > s.frames[i - 1].stamp))
-      return fail(mpath.string() + ": frame stamps must increase with t (t = " + std::to_string(s.frames[i].t) +
-                  " has stamp " + std::to_string(s.frames[i].stamp) + " s, not after t = " +
-                  std::to_string(s.frames[i - 1].t) + ")");
+      return fail(mpath.string() + ": frame stamps must increase with t (t = " +
+                  std::to_string(s.frames[i].t) + " has stamp " + std::to_string(s.frames[i].stamp) +
+                  " s, not after t = " + std::to_string(s.frames[i - 1].t) + ")");
   if (m.contains("ego_trajectory") && !readTrajectory(m["ego_trajectory"], &s.ego_trajectory))
     return fail(mpath.string() + ": ego_trajectory must be a list of [x, y]");
   if (m.contains("planned_trajectory")) {
     std::vector<Eigen::Vector2d> p;
-    if (!readTrajectory(m["planned_trajectory"], &p)) return fail(mpath.string() + ": planned_trajectory must be a list of [x, y]");
+    if (!readTrajectory(m["planned_trajectory"], &p))
+      return fail(mpath.string() + ": planned_trajectory must be a list of [x, y]");
     s.planned_trajectory = p;
   }
   if (m.contains("ego_yaw") && m["ego_yaw"].is_array())
@@ -504,7 +529,8 @@ std::vector<std::string> listSequences(const std::string& root, std::string* err
     return out;
   }
   for (const auto& e : fs::directory_iterator(root, ec))
-    if (e.is_directory() && fs::exists(e.path() / "manifest.json")) out.push_back(e.path().filename().string());
+    if (e.is_directory() && fs::exists(e.path() / "manifest.json"))
+      out.push_back(e.path().filename().string());
   std::sort(out.begin(), out.end());
   if (out.empty() && error) *error = root + " holds no sequence (no sub-directory with a manifest.json)";
   return out;

@@ -27,7 +27,7 @@ struct ExportOptions {
 struct StreamedLayer {
   int64_t key = 0;
   double t = 0.0;
-  std::string format;  ///< pcd_ascii, pcd_binary or pcd_binary_compressed
+  std::string format;          ///< pcd_ascii, pcd_binary or pcd_binary_compressed
   std::vector<uint8_t> bytes;  ///< a complete PCD file
 };
 
@@ -48,7 +48,8 @@ class ExportClient {
  public:
   /// Joins the domain and waits up to options.timeout for a server; each call then waits up to
   /// `call_timeout` for its reply (exports and renders take longer than queries).
-  explicit ExportClient(Options options = {}, std::chrono::milliseconds call_timeout = std::chrono::seconds(60));
+  explicit ExportClient(Options options = {},
+                        std::chrono::milliseconds call_timeout = std::chrono::seconds(60));
   ~ExportClient();
   ExportClient(const ExportClient&) = delete;
   ExportClient& operator=(const ExportClient&) = delete;

@@ -16,7 +16,7 @@ namespace occ4d::client {
 
 struct Options {
   int domain_id = 0;
-  std::chrono::milliseconds timeout{2000};   ///< per call
+  std::chrono::milliseconds timeout{2000};  ///< per call
   /// How long the constructor waits to discover a server; 0 = `timeout`. Set it when calls have
   /// short timeouts but discovery on a busy network takes longer.
   std::chrono::milliseconds connect_timeout{0};
@@ -57,7 +57,7 @@ const char* stateName(State s);
 
 /// When and in which frame a query's points are.
 struct QueryTime {
-  double t = 0.0;              ///< seconds after the newest fused stamp, or absolute if !relative
+  double t = 0.0;  ///< seconds after the newest fused stamp, or absolute if !relative
   bool relative = true;
   bool points_in_ego = false;  ///< points in the newest ego frame instead of the world frame
 };

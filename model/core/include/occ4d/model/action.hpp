@@ -15,9 +15,10 @@ std::string_view commandName(Command c);
 std::optional<Command> commandFromName(std::string_view name);
 
 struct ActionCondition {
-  std::optional<Eigen::Vector2d> velocity;   ///< (vx, vy) m/s in the present ego frame
-  std::optional<double> curvature;           ///< 1/m, positive turns left
-  std::vector<Eigen::Vector2d> trajectory;   ///< (dx, dy) m per future step, each in the ego frame of the step before
+  std::optional<Eigen::Vector2d> velocity;  ///< (vx, vy) m/s in the present ego frame
+  std::optional<double> curvature;          ///< 1/m, positive turns left
+  std::vector<Eigen::Vector2d>
+      trajectory;  ///< (dx, dy) m per future step, each in the ego frame of the step before
   std::optional<Command> command;
 
   bool empty() const { return !velocity && !curvature && trajectory.empty() && !command; }

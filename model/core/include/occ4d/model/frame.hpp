@@ -58,10 +58,10 @@ struct ForecastStep {
 };
 
 struct ForecastFrame {
-  std::string source_id;   ///< who produced it; time must not go backwards per source
-  uint64_t sequence = 0;   ///< per-source counter
-  double stamp = 0.0;      ///< issue time t0 (s)
-  double dt = 0.5;         ///< step spacing (s)
+  std::string source_id;  ///< who produced it; time must not go backwards per source
+  uint64_t sequence = 0;  ///< per-source counter
+  double stamp = 0.0;     ///< issue time t0 (s)
+  double dt = 0.5;        ///< step spacing (s)
   Eigen::Isometry3d T_world_ego = Eigen::Isometry3d::Identity();
   GridSpec grid;
   std::vector<ForecastStep> steps;  ///< j = 0..f in order

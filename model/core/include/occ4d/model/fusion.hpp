@@ -14,12 +14,12 @@
 namespace occ4d {
 
 struct FusionParams {
-  double forgetting = 0.7;         ///< lambda in (0, 1]
-  double horizon_weight = 1.0;     ///< w_0
-  double horizon_decay = 0.8;      ///< w_j = w_0 * decay^j
-  float clamp_min = -2.0f;         ///< log-odds floor (OctoMap's default 0.12)
-  float clamp_max = 3.5f;          ///< log-odds ceiling (~0.97)
-  float occupied_threshold = 0.5f; ///< P above which a voxel answers "occupied"
+  double forgetting = 0.7;          ///< lambda in (0, 1]
+  double horizon_weight = 1.0;      ///< w_0
+  double horizon_decay = 0.8;       ///< w_j = w_0 * decay^j
+  float clamp_min = -2.0f;          ///< log-odds floor (OctoMap's default 0.12)
+  float clamp_max = 3.5f;           ///< log-odds ceiling (~0.97)
+  float occupied_threshold = 0.5f;  ///< P above which a voxel answers "occupied"
 
   double weight(uint32_t j) const { return horizon_weight * std::pow(horizon_decay, double(j)); }
   bool isValid(std::string* error) const;
@@ -35,8 +35,8 @@ inline float sigmoid(float l) { return 1.0f / (1.0f + std::exp(-l)); }
 /// Everything a map voxel knows about one time layer.
 struct VoxelBelief {
   float log_odds = 0.0f;
-  uint8_t cls = 0;              ///< leading class (0 until a report names one)
-  float class_weight = 0.0f;    ///< support of `cls`, decays like L
+  uint8_t cls = 0;                                 ///< leading class (0 until a report names one)
+  float class_weight = 0.0f;                       ///< support of `cls`, decays like L
   Eigen::Vector3f flow = Eigen::Vector3f::Zero();  ///< weighted mean backward flow (world frame)
   float flow_weight = 0.0f;
 };
@@ -45,8 +45,8 @@ struct VoxelBelief {
 void fuseReport(VoxelBelief& b, uint8_t cls, float p, const Eigen::Vector3f& flow_world, float w,
                 const FusionParams& params);
 /// fuseReport with logit(p) already computed (bit-identical; fusion computes it once per value).
-void fuseReportLogit(VoxelBelief& b, uint8_t cls, float p, float logit_p, const Eigen::Vector3f& flow_world, float w,
-                     const FusionParams& params);
+void fuseReportLogit(VoxelBelief& b, uint8_t cls, float p, float logit_p, const Eigen::Vector3f& flow_world,
+                     float w, const FusionParams& params);
 /// Covered but not listed: the occupancy update with the forecast's free probability;
 /// class and flow support fade by lambda.
 void fuseFree(VoxelBelief& b, float p_free, float w, const FusionParams& params);

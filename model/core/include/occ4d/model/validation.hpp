@@ -18,23 +18,23 @@ namespace occ4d {
 
 enum class RejectReason : uint8_t {
   kNone = 0,
-  kBadGrid,            ///< grid spec invalid (sizes, voxel count, voxel size against the map)
-  kSizeMismatch,       ///< declared sizes disagree (step count, step numbering, ...)
-  kIndexOutOfGrid,     ///< a voxel index past the grid's voxel count
-  kNonFinite,          ///< NaN/Inf in pose, stamp, dt, flow or probability
-  kProbabilityRange,   ///< a probability outside [0, 1]
-  kUnknownClass,       ///< class outside 1..16 (0 = free is never listed)
-  kTimeBackwards,      ///< stamp older than the last accepted one of the same source
-  kOversized,          ///< more steps, voxels or map voxel reports than the server accepts
-  kBadPose,            ///< rotation part is not a rotation, or the position is outside the map
-  kBadTimeStep,        ///< dt not > 0, or longer than FrameLimits::max_dt
-  kDuplicateVoxel,     ///< one grid cell listed twice in one step (it would be fused twice)
-  kStampOutOfRange,    ///< |stamp| past FrameLimits::max_abs_stamp (1e18, 1e30, ...)
-  kStampTooFarAhead,   ///< stamp further ahead of the map's newest stamp than the server allows
-  kStale,              ///< every step is older than the map keeps: nothing of it would be fused
-  kBadSourceId,        ///< source id longer than FrameLimits::max_source_id_bytes
-  kInternalError,      ///< fusing or forecasting it threw (counted; the server goes on)
-  kDropped,            ///< lost before the server read it (DDS reader queue full; seen by Cyclone)
+  kBadGrid,           ///< grid spec invalid (sizes, voxel count, voxel size against the map)
+  kSizeMismatch,      ///< declared sizes disagree (step count, step numbering, ...)
+  kIndexOutOfGrid,    ///< a voxel index past the grid's voxel count
+  kNonFinite,         ///< NaN/Inf in pose, stamp, dt, flow or probability
+  kProbabilityRange,  ///< a probability outside [0, 1]
+  kUnknownClass,      ///< class outside 1..16 (0 = free is never listed)
+  kTimeBackwards,     ///< stamp older than the last accepted one of the same source
+  kOversized,         ///< more steps, voxels or map voxel reports than the server accepts
+  kBadPose,           ///< rotation part is not a rotation, or the position is outside the map
+  kBadTimeStep,       ///< dt not > 0, or longer than FrameLimits::max_dt
+  kDuplicateVoxel,    ///< one grid cell listed twice in one step (it would be fused twice)
+  kStampOutOfRange,   ///< |stamp| past FrameLimits::max_abs_stamp (1e18, 1e30, ...)
+  kStampTooFarAhead,  ///< stamp further ahead of the map's newest stamp than the server allows
+  kStale,             ///< every step is older than the map keeps: nothing of it would be fused
+  kBadSourceId,       ///< source id longer than FrameLimits::max_source_id_bytes
+  kInternalError,     ///< fusing or forecasting it threw (counted; the server goes on)
+  kDropped,           ///< lost before the server read it (DDS reader queue full; seen by Cyclone)
   kCount
 };
 

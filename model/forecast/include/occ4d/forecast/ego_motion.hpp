@@ -27,7 +27,7 @@ struct EgoMotionParams {
 /// Planar ego state in the present ego frame: body-frame velocity and yaw rate, both constant.
 struct EgoMotion {
   Eigen::Vector2d velocity_body = Eigen::Vector2d::Zero();  ///< m/s, (forward, left)
-  double yaw_rate = 0.0;                                      ///< rad/s
+  double yaw_rate = 0.0;                                    ///< rad/s
 };
 
 /// Velocity and yaw rate from the last two poses of the history (zero with one frame).
@@ -40,14 +40,12 @@ double commandCurvature(Command c, double speed, const EgoMotionParams& params);
 /// Precedence: trajectory > velocity/curvature/command (velocity sets speed, curvature or
 /// command sets turning) > the ego's own motion from the history.
 std::vector<Eigen::Isometry3d> egoRelativePoses(const std::vector<ObservedFrame>& history,
-                                                const ActionCondition& action,
-                                                const Horizon& horizon,
+                                                const ActionCondition& action, const Horizon& horizon,
                                                 const EgoMotionParams& params);
 
 /// The same as world poses: T_world_ego at each step, [0] = the present pose.
 std::vector<Eigen::Isometry3d> egoFuturePoses(const std::vector<ObservedFrame>& history,
-                                              const ActionCondition& action,
-                                              const Horizon& horizon,
+                                              const ActionCondition& action, const Horizon& horizon,
                                               const EgoMotionParams& params);
 
 }  // namespace occ4d::forecast

@@ -29,9 +29,9 @@ struct InstanceForecast {
   int cls = 0;
   Eigen::Vector3d centre_ego = Eigen::Vector3d::Zero();    ///< at the present, present ego frame
   Eigen::Vector2d velocity_ego = Eigen::Vector2d::Zero();  ///< m/s, present ego frame
-  double yaw_rate = 0.0;                                    ///< rad/s, + = left
-  int observed_frames = 0;          ///< history frames in which the instance was found
-  bool seen_at_present = true;      ///< false: occluded now, carried from an earlier frame
+  double yaw_rate = 0.0;                                   ///< rad/s, + = left
+  int observed_frames = 0;                                 ///< history frames in which the instance was found
+  bool seen_at_present = true;                      ///< false: occluded now, carried from an earlier frame
   std::vector<Eigen::Vector3d> future_centres_ego;  ///< j = 0..f, present ego frame
 };
 
@@ -60,8 +60,7 @@ class Forecaster {
   /// present. Each frame may have its own grid. `grid` is the output grid (present ego frame).
   /// Must be callable concurrently from several threads on one instance.
   virtual Status forecast(const std::vector<ObservedFrame>& history, const ActionCondition& action,
-                          const Horizon& horizon, const GridSpec& grid,
-                          ForecastResult& out) const = 0;
+                          const Horizon& horizon, const GridSpec& grid, ForecastResult& out) const = 0;
 };
 
 /// Checks what every forecaster needs: a non-empty history with increasing finite stamps, valid

@@ -24,8 +24,8 @@ struct FrameInstance {
   int cls = 0;                                           ///< majority class
   Eigen::Vector3d centre_ego = Eigen::Vector3d::Zero();  ///< mean of its voxels
   Eigen::Vector3d vote_ego = Eigen::Vector3d::Zero();    ///< mean of voxel + flow: centre at t - dt
-  bool has_flow = false;     ///< most of its voxels carry a non-zero flow
-  uint32_t begin = 0, end = 0;  ///< its voxels: FrameInstances::voxels[begin, end)
+  bool has_flow = false;                                 ///< most of its voxels carry a non-zero flow
+  uint32_t begin = 0, end = 0;                           ///< its voxels: FrameInstances::voxels[begin, end)
 };
 
 struct FrameInstances {

@@ -84,11 +84,11 @@ struct OccupancyScores {
   /// IoU per class (index = class) at the present (mIoU_c, eq. 1) and over future steps pooled.
   std::vector<double> iou_present;
   std::vector<double> iou_future;
-  std::vector<double> iou_weighted;  ///< eq. 3 per class
-  double miou_present = 0.0;         ///< mIoU_c
-  double miou_future = 0.0;          ///< mIoU_f
-  double miou_future_weighted = 0.0; ///< weighted mIoU_f (eq. 3)
-  std::vector<double> miou_per_step; ///< mIoU at each step 0..future_steps
+  std::vector<double> iou_weighted;   ///< eq. 3 per class
+  double miou_present = 0.0;          ///< mIoU_c
+  double miou_future = 0.0;           ///< mIoU_f
+  double miou_future_weighted = 0.0;  ///< weighted mIoU_f (eq. 3)
+  std::vector<double> miou_per_step;  ///< mIoU at each step 0..future_steps
 };
 
 /// Scores over steps 0..future_steps. Weighted mIoU_f, eq. 3:

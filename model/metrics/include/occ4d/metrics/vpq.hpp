@@ -23,8 +23,8 @@ namespace occ4d::metrics {
 /// One predicted movable voxel of one frame.
 struct MovableVoxel {
   uint32_t index = 0;
-  float probability = 1.0f;                       ///< P(movable); 1 for hard labels
-  Eigen::Vector3f flow = Eigen::Vector3f::Zero(); ///< backward centripetal flow (m)
+  float probability = 1.0f;                        ///< P(movable); 1 for hard labels
+  Eigen::Vector3f flow = Eigen::Vector3f::Zero();  ///< backward centripetal flow (m)
 };
 /// Ground-truth instance voxel of one frame.
 struct InstanceVoxel {
@@ -38,7 +38,7 @@ struct VpqParams {
   int max_centres = 100;
   /// Centres closer than this (m) are averaged (the paper's "center clustering").
   float merge_distance = 2.0f;
-  float iou_threshold = 0.2f;     ///< a match needs IoU strictly greater than this
+  float iou_threshold = 0.2f;  ///< a match needs IoU strictly greater than this
   bool isValid(std::string* error) const;
 };
 

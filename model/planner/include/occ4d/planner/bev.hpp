@@ -77,8 +77,8 @@ BevLayer rasterizeVoxels(const BevGrid& grid, double t, const std::vector<BevVox
 
 /// Same for a frame's occupancy on its GridSpec, when that frame's ego frame is the present one
 /// (true for every step of a ForecastFrame).
-BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec, const OccupancyGrid& occupancy,
-                            const RasterParams& params = {});
+BevLayer rasterizeOccupancy(const BevGrid& grid, double t, const GridSpec& spec,
+                            const OccupancyGrid& occupancy, const RasterParams& params = {});
 
 /// One future step of forecast occupancy as the planner takes it: occupied voxels with class and
 /// probability, in the present ego frame. What a fused map layer, a forecaster's step or a
@@ -94,8 +94,9 @@ struct ForecastLayer {
 /// a ForecastFrame planned from its own ego pose; a rollout planning from a later pose passes the
 /// inverse of that pose. Indices outside the grid are skipped; non-square voxels take the larger
 /// xy edge so that no BEV cell is left uncovered.
-ForecastLayer forecastLayerFromOccupancy(double t, const GridSpec& spec, const OccupancyGrid& occupancy,
-                                         const Eigen::Isometry2d& T_present_grid = Eigen::Isometry2d::Identity());
+ForecastLayer forecastLayerFromOccupancy(
+    double t, const GridSpec& spec, const OccupancyGrid& occupancy,
+    const Eigen::Isometry2d& T_present_grid = Eigen::Isometry2d::Identity());
 
 /// The one way from forecast layers to the BEV layers the planner plans on, used by the server's
 /// plan, check and rollout and by occ4d-plan-eval: each layer height-collapsed onto `grid` by

@@ -14,9 +14,9 @@
 // and total = sum over waypoints + comfort + progress.
 // F is the ego footprint (length x width) rotated by the heading; a cell belongs to it when its
 // centre lies in the closed rectangle. Footprint sums read the movable probability quantised to
-// q(M) = round(M * 65535) / 65535 (the tables hold exact integers); everything else is unquantised. M, D, V are the movable, driveable and volume maps; v_i the
-// finite-difference speed |p_i - p_{i-1}| / (t_i - t_{i-1}). Outside the grid nothing is movable or
-// volume, and nothing is driveable.
+// q(M) = round(M * 65535) / 65535 (the tables hold exact integers); everything else is unquantised. M, D, V
+// are the movable, driveable and volume maps; v_i the finite-difference speed |p_i - p_{i-1}| / (t_i -
+// t_{i-1}). Outside the grid nothing is movable or volume, and nothing is driveable.
 
 #include <cstdint>
 #include <memory>
@@ -78,17 +78,18 @@ class CostMaps {
                      WaypointEvaluation* out) const;
   /// The same for a pose given by position and the cosine / sine of its heading (the planner's
   /// hot loop computes those once per waypoint).
-  void waypointTerms(size_t j, double x, double y, double cos_h, double sin_h, double speed, const CostWeights& w,
-                     const PlannerParams& p, WaypointEvaluation* out) const;
+  void waypointTerms(size_t j, double x, double y, double cos_h, double sin_h, double speed,
+                     const CostWeights& w, const PlannerParams& p, WaypointEvaluation* out) const;
   /// Collision flag and clearance of pose on layer j (window search up to max_clearance).
-  void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p, WaypointEvaluation* out) const;
+  void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,
+                             WaypointEvaluation* out) const;
 
  private:
   /// Summed-area table entry: sums over the cells (ix' < ix, iy' < iy) of the quantised maps.
   /// Unsigned 32-bit and modular: a rectangle's sum is exact whenever the true sum fits, i.e. for
   /// any rectangle of fewer than 65536 cells (build() rejects footprints that could be larger).
   /// The three maps interleaved, so that one cache line serves every term reading a corner.
-  struct Sat {  // no initialisers: tables are allocated uninitialised and written once
+  struct Sat {         // no initialisers: tables are allocated uninitialised and written once
     uint32_t movable;  ///< q(M)
     uint32_t headway;  ///< q(M) * [D >= driveable_threshold]
     // Counts fit 16 bits for every box of < 65536 cells (modular sums), and 12 bytes per cell keep
@@ -99,7 +100,7 @@ class CostMaps {
   struct Layer {
     double t = 0.0;
     std::shared_ptr<const Sat[]> sat;  ///< (ny + 1) x (nx + 1), row-major over iy; shared by copies
-    BevArray movable;      ///< raw, for the clearance search
+    BevArray movable;                  ///< raw, for the clearance search
     BevArray volume;
   };
 
@@ -117,10 +118,9 @@ void trajectoryTerms(const Trajectory& trajectory, const CostWeights& w, const P
                      const std::optional<Eigen::Vector2d>& present_velocity_ego = std::nullopt);
 
 /// Full evaluation of one trajectory whose waypoint i lies on layer layer_of[i].
-TrajectoryEvaluation evaluateTrajectory(const CostMaps& maps, const Trajectory& trajectory,
-                                        const std::vector<size_t>& layer_of, const CostWeights& w,
-                                        const PlannerParams& p, const std::optional<Eigen::Vector2d>& target_ego,
-                                        bool with_clearance,
-                                        const std::optional<Eigen::Vector2d>& present_velocity_ego = std::nullopt);
+TrajectoryEvaluation evaluateTrajectory(
+    const CostMaps& maps, const Trajectory& trajectory, const std::vector<size_t>& layer_of,
+    const CostWeights& w, const PlannerParams& p, const std::optional<Eigen::Vector2d>& target_ego,
+    bool with_clearance, const std::optional<Eigen::Vector2d>& present_velocity_ego = std::nullopt);
 
 }  // namespace occ4d::planner

@@ -26,51 +26,51 @@ struct CostWeights {
 
 struct PlannerParams {
   // --- Sampler (ST-P3 stp3/utils/sampler.py) ---
-  int num_candidates = 1800;             ///< divisible by 3: the command picks a third
-  double straight_fraction = 0.2;        ///< straight lines; the rest are curves, half mirrored
-  double circle_probability = 0.2;       ///< a curve is a circle with this probability, else a clothoid
-  double min_circle_curvature = 0.01;    ///< 1/m; circles of the ego's curvature, at least this
-  double clothoid_alpha_min = 6.0;       ///< clothoid scale alpha ~ U(min, max) m: curvature rate pi/alpha^2
+  int num_candidates = 1800;           ///< divisible by 3: the command picks a third
+  double straight_fraction = 0.2;      ///< straight lines; the rest are curves, half mirrored
+  double circle_probability = 0.2;     ///< a curve is a circle with this probability, else a clothoid
+  double min_circle_curvature = 0.01;  ///< 1/m; circles of the ego's curvature, at least this
+  double clothoid_alpha_min = 6.0;     ///< clothoid scale alpha ~ U(min, max) m: curvature rate pi/alpha^2
   double clothoid_alpha_max = 80.0;
-  double accel_min = -3.0;               ///< m/s^2, a ~ U(min, max)
+  double accel_min = -3.0;  ///< m/s^2, a ~ U(min, max)
   double accel_max = 7.0;
-  double speed_max = 15.0;               ///< m/s, v ~ U(0, max) with random_speed_probability, else v0
+  double speed_max = 15.0;  ///< m/s, v ~ U(0, max) with random_speed_probability, else v0
   double random_speed_probability = 0.8;
-  uint64_t seed = 20220711;              ///< sampler seed: same seed and ego state, same candidates
+  uint64_t seed = 20220711;  ///< sampler seed: same seed and ego state, same candidates
 
   // --- Ego vehicle (nuScenes ego, as in ST-P3 cfg.EGO) ---
-  double ego_length = 4.084;             ///< m, along the heading
-  double ego_width = 1.85;               ///< m
+  double ego_length = 4.084;  ///< m, along the heading
+  double ego_width = 1.85;    ///< m
   /// Footprint centre ahead of the waypoint along the heading (m). ST-P3 uses 0.5 m for the
   /// nuScenes LiDAR-to-body offset; occ4d waypoints are the body centre, hence 0.
   double footprint_forward_offset = 0.0;
 
   // --- Cost terms (ST-P3 stp3/cost.py, Drive-OccWorld "Occupancy-based Cost Function") ---
   CostWeights weights;
-  double safety_margin = 1.0;            ///< m, the footprint inflated on each side for the speed term
-  double headway_distance = 10.0;        ///< m ahead along the heading where the footprint is tested
-  double driveable_threshold = 0.5;      ///< a cell with driveable_prob below is off-road
-  double collision_threshold = 0.5;      ///< a cell with movable_prob at or above is an obstacle
+  double safety_margin = 1.0;        ///< m, the footprint inflated on each side for the speed term
+  double headway_distance = 10.0;    ///< m ahead along the heading where the footprint is tested
+  double driveable_threshold = 0.5;  ///< a cell with driveable_prob below is off-road
+  double collision_threshold = 0.5;  ///< a cell with movable_prob at or above is an obstacle
   /// Added to agent safety (times its weight, outside the term clamp) for each waypoint whose
   /// footprint covers an obstacle cell (the test of the collision flag). 0 = the reference cost,
   /// where a collision costs its overlapping cells (~8 for a car's corner) -- less than following a
   /// car 10 m behind costs in headway, so the planner would stop and be run into from behind.
   double collision_penalty = 1000.0;
-  double term_clamp = 100.0;             ///< each term per waypoint is clamped to [0, this] (ST-P3)
-  double comfort_max_lat_acc = 3.0;      ///< m/s^2 before comfort costs anything
-  double comfort_max_lon_acc = 3.0;      ///< m/s^2
-  double comfort_max_jerk = 1.0;         ///< m/s^3
+  double term_clamp = 100.0;         ///< each term per waypoint is clamped to [0, this] (ST-P3)
+  double comfort_max_lat_acc = 3.0;  ///< m/s^2 before comfort costs anything
+  double comfort_max_lon_acc = 3.0;  ///< m/s^2
+  double comfort_max_jerk = 1.0;     ///< m/s^3
 
   // --- Outputs ---
-  int top_k = 5;                         ///< alternatives returned besides the best
-  int max_top_k = 100;                   ///< requests asking more are rejected
-  double max_clearance = 10.0;           ///< m; clearances are searched (and reported) up to this
-  double time_tolerance = 0.05;          ///< s; a checked waypoint must be this close to a layer's time
+  int top_k = 5;                 ///< alternatives returned besides the best
+  int max_top_k = 100;           ///< requests asking more are rejected
+  double max_clearance = 10.0;   ///< m; clearances are searched (and reported) up to this
+  double time_tolerance = 0.05;  ///< s; a checked waypoint must be this close to a layer's time
 
   // --- Inputs ---
-  BevGrid grid;                          ///< default BEV grid the server rasterises into
+  BevGrid grid;  ///< default BEV grid the server rasterises into
   RasterParams raster;
-  int max_layers = 16;                   ///< scenes with more future layers are rejected
+  int max_layers = 16;  ///< scenes with more future layers are rejected
 
   bool isValid(std::string* error = nullptr) const;
 };

@@ -22,11 +22,11 @@ namespace occ4d::planner {
 
 struct PlanRequest {
   EgoState ego;
-  std::optional<Command> command;            ///< picks a third of the candidates; none: all of them
-  std::optional<CostWeights> weights;        ///< replaces PlannerParams::weights for this request
-  std::optional<Eigen::Vector2d> target_ego; ///< goal point (present ego frame) for the progress term
-  std::optional<uint64_t> seed;              ///< replaces PlannerParams::seed
-  std::optional<int> top_k;                  ///< replaces PlannerParams::top_k
+  std::optional<Command> command;             ///< picks a third of the candidates; none: all of them
+  std::optional<CostWeights> weights;         ///< replaces PlannerParams::weights for this request
+  std::optional<Eigen::Vector2d> target_ego;  ///< goal point (present ego frame) for the progress term
+  std::optional<uint64_t> seed;               ///< replaces PlannerParams::seed
+  std::optional<int> top_k;                   ///< replaces PlannerParams::top_k
 
   /// Finite values, valid weights, top_k in [0, max_top_k].
   bool isValid(const PlannerParams& params, std::string* error = nullptr) const;
@@ -34,9 +34,9 @@ struct PlanRequest {
 
 struct PlanResult {
   bool ok = false;
-  std::string error;                              ///< why not, when !ok
-  TrajectoryEvaluation best;                      ///< waypoints at the layers' times
-  std::vector<TrajectoryEvaluation> alternatives; ///< the next top_k by total cost, best first
+  std::string error;                               ///< why not, when !ok
+  TrajectoryEvaluation best;                       ///< waypoints at the layers' times
+  std::vector<TrajectoryEvaluation> alternatives;  ///< the next top_k by total cost, best first
   size_t candidates_sampled = 0;
   size_t candidates_evaluated = 0;  ///< the command's third (all without one): the argmin is over these
   size_t candidates_costed = 0;     ///< of those, costed on the maps before the bound ruled the rest out
@@ -59,16 +59,18 @@ struct CheckResult {
 /// What the forecaster callback of a rollout receives: the executed step and the action condition
 /// the next forecast is conditioned on (eq. 3-4: the planned tau_{t+1} becomes a_{t+1}).
 struct RolloutAction {
-  int step = 0;                ///< 1..N: the step just executed
-  double t = 0.0;              ///< s since the rollout started
-  ActionCondition action;      ///< velocity, curvature and trajectory (dx, dy per step) of the plan
-  Eigen::Isometry2d T_prev_ego = Eigen::Isometry2d::Identity();   ///< new ego pose in the previous ego frame
-  Eigen::Isometry2d T_start_ego = Eigen::Isometry2d::Identity();  ///< new ego pose in the rollout's start frame
-  EgoState ego;                ///< the ego state the next plan starts from
+  int step = 0;            ///< 1..N: the step just executed
+  double t = 0.0;          ///< s since the rollout started
+  ActionCondition action;  ///< velocity, curvature and trajectory (dx, dy per step) of the plan
+  Eigen::Isometry2d T_prev_ego = Eigen::Isometry2d::Identity();  ///< new ego pose in the previous ego frame
+  Eigen::Isometry2d T_start_ego =
+      Eigen::Isometry2d::Identity();  ///< new ego pose in the rollout's start frame
+  EgoState ego;                       ///< the ego state the next plan starts from
 };
 
 /// Forecast for the next horizon in the new ego frame; std::nullopt (with *error) stops the rollout.
-using ForecastFn = std::function<std::optional<PlanningScene>(const RolloutAction& action, std::string* error)>;
+using ForecastFn =
+    std::function<std::optional<PlanningScene>(const RolloutAction& action, std::string* error)>;
 
 struct RolloutStep {
   PlanResult plan;                ///< planned in the ego frame of this step
@@ -79,8 +81,8 @@ struct RolloutStep {
 struct RolloutResult {
   bool ok = false;
   std::string error;
-  std::vector<RolloutStep> steps;             ///< one per plan made
-  std::vector<Waypoint> executed_start;       ///< executed poses, start frame, t since start
+  std::vector<RolloutStep> steps;        ///< one per plan made
+  std::vector<Waypoint> executed_start;  ///< executed poses, start frame, t since start
 };
 
 class Planner {

@@ -22,8 +22,8 @@ struct SyntheticSceneSpec {
   int num_agents = 12;
   int num_layers = 6;
   double dt = 0.5;
-  double road_half_width = 7.0;   ///< m, road along x centred on y = 0
-  double cross_street_x = 26.0;   ///< m, centre of the crossing street (along y), 12 m wide
+  double road_half_width = 7.0;     ///< m, road along x centred on y = 0
+  double cross_street_x = 26.0;     ///< m, centre of the crossing street (along y), 12 m wide
   double noise_probability = 0.15;  ///< max movable probability of forecast noise cells
   BevGrid grid;
 };

@@ -13,10 +13,10 @@ namespace occ4d::planner {
 
 /// One future ego pose, in the present ego frame (x forward, y left).
 struct Waypoint {
-  double t = 0.0;                                 ///< s after the present
+  double t = 0.0;                                   ///< s after the present
   Eigen::Vector2d p_ego = Eigen::Vector2d::Zero();  ///< body centre (m)
-  double heading = 0.0;                           ///< rad, yaw relative to the present heading
-  double speed = 0.0;                             ///< m/s (informative; costs use finite differences)
+  double heading = 0.0;                             ///< rad, yaw relative to the present heading
+  double speed = 0.0;                               ///< m/s (informative; costs use finite differences)
 };
 
 struct Trajectory {

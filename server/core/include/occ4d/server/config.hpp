@@ -30,10 +30,10 @@ struct RequestLimits {
 };
 
 struct ServerConfig {
-  int domain_id = 0;                 ///< DDS domain
-  std::string log_level = "info";    ///< trace, debug, info, warn, error
-  int query_threads = 2;             ///< workers answering occupancy / box / flow / status
-  double status_log_period_s = 10.0; ///< how often a one-line status is logged (0 = never)
+  int domain_id = 0;                  ///< DDS domain
+  std::string log_level = "info";     ///< trace, debug, info, warn, error
+  int query_threads = 2;              ///< workers answering occupancy / box / flow / status
+  double status_log_period_s = 10.0;  ///< how often a one-line status is logged (0 = never)
   MapParams map;
   FrameLimits limits;
 
@@ -42,11 +42,11 @@ struct ServerConfig {
   /// ONNX file for `forecaster: learned`; empty = the model built into occ4d. isValid() loads it
   /// (a missing or malformed file is a config error at startup) and installs it as "learned".
   std::string learned_model;
-  int forecast_history = 3;              ///< observed frames (h + 1) the forecaster gets
-  int forecast_horizon = 4;              ///< future steps f it produces
+  int forecast_history = 3;  ///< observed frames (h + 1) the forecaster gets
+  int forecast_horizon = 4;  ///< future steps f it produces
 
   // Planner service.
-  int plan_threads = 1;                  ///< workers for plan / check / rollout
+  int plan_threads = 1;  ///< workers for plan / check / rollout
   /// Nice increment of the planning workers: on a busy machine the scheduler then runs query
   /// workers first, so planning load costs occupancy queries less latency (0 = same priority).
   int plan_nice = 5;
@@ -67,15 +67,15 @@ struct ServerConfig {
   RequestLimits requests;
   // ROS 2 output (server/ros2): layers as sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>.
   bool ros2_enabled = false;
-  int ros2_layers = 6;                ///< steps published: 0 = the newest layer, 1.. future ones
-  std::string ros2_frame = "ego";     ///< "ego" (newest ego frame) or "world"
+  int ros2_layers = 6;             ///< steps published: 0 = the newest layer, 1.. future ones
+  std::string ros2_frame = "ego";  ///< "ego" (newest ego frame) or "world"
   // Operations (server/persist, failover, DDS Security; docs/OPERATIONS.md).
-  std::string persist_path;          ///< snapshot file; empty = nothing is kept across restarts
-  double persist_interval_s = 5.0;   ///< seconds between snapshots (one more at shutdown)
-  int failover_priority = 0;         ///< 0 = answers alone; > 0 = member of a failover group
-  int failover_lease_ms = 400;       ///< a silent peer is taken for dead after this
-  int failover_heartbeat_ms = 100;   ///< how often a group member announces itself
-  bool security_enabled = false;     ///< DDS Security (authentication, access control, encryption)
+  std::string persist_path;         ///< snapshot file; empty = nothing is kept across restarts
+  double persist_interval_s = 5.0;  ///< seconds between snapshots (one more at shutdown)
+  int failover_priority = 0;        ///< 0 = answers alone; > 0 = member of a failover group
+  int failover_lease_ms = 400;      ///< a silent peer is taken for dead after this
+  int failover_heartbeat_ms = 100;  ///< how often a group member announces itself
+  bool security_enabled = false;    ///< DDS Security (authentication, access control, encryption)
   std::string security_identity_ca, security_identity_certificate, security_private_key;
   std::string security_permissions_ca, security_governance, security_permissions;
 
@@ -83,7 +83,7 @@ struct ServerConfig {
 };
 
 struct ConfigKey {
-  std::string name;         ///< dotted YAML path, e.g. "map.resolution"
+  std::string name;  ///< dotted YAML path, e.g. "map.resolution"
   std::string description;
   std::function<std::string(const ServerConfig&)> get;
   /// Parses `value` (YAML scalar text) into the config; false and a message on bad input.

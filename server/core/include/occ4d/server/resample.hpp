@@ -47,12 +47,12 @@ class FrameResampler {
   Eigen::Matrix3f A_;  ///< world -> frame cell units: rel = A p + b
   Eigen::Vector3f b_;
   bool separable_ = false;
-  float ex_ = 0.0f, ey_ = 0.0f;                    ///< half extent of a rotated frame column (m)
-  std::vector<std::pair<int, int>> kz_of_cell_;    ///< map key range of each frame z cell
-  bool table_ = false;                             ///< the used columns' map columns, precomputed
+  float ex_ = 0.0f, ey_ = 0.0f;                  ///< half extent of a rotated frame column (m)
+  std::vector<std::pair<int, int>> kz_of_cell_;  ///< map key range of each frame z cell
+  bool table_ = false;                           ///< the used columns' map columns, precomputed
   int slots_ = 0;
   std::vector<uint16_t> hit_count_;
-  std::vector<uint32_t> hits_;                     ///< kx << 16 | ky, slots_ per frame column
+  std::vector<uint32_t> hits_;  ///< kx << 16 | ky, slots_ per frame column
 };
 
 /// One step's occupied voxels pulled onto map keys (flow rotated to the world), sorted by morton

@@ -31,12 +31,12 @@
 namespace occ4d::server {
 
 struct MapParams {
-  double resolution = 0.2;          ///< map voxel edge (m); frames of other voxel sizes are resampled
-  double layer_dt = 0.5;            ///< layer spacing Delta (s)
-  double window_radius = 80.0;      ///< rolling window: horizontal radius (m) around the newest ego
-  double history_s = 2.0;           ///< past layers older than newest stamp - history_s are dropped
+  double resolution = 0.2;              ///< map voxel edge (m); frames of other voxel sizes are resampled
+  double layer_dt = 0.5;                ///< layer spacing Delta (s)
+  double window_radius = 80.0;          ///< rolling window: horizontal radius (m) around the newest ego
+  double history_s = 2.0;               ///< past layers older than newest stamp - history_s are dropped
   size_t max_coverages_per_layer = 32;  ///< implicit free space remembers this many coverages per layer
-  int fusion_threads = 2;           ///< layers of one frame are fused in parallel
+  int fusion_threads = 2;               ///< layers of one frame are fused in parallel
   FusionParams fusion;
 
   bool isValid(std::string* error) const;
@@ -73,11 +73,11 @@ struct LayerSummary {
 
 struct FuseStats {
   size_t layers_touched = 0;
-  size_t map_reports = 0;      ///< occupied map-voxel updates (after resampling)
-  size_t steps_skipped = 0;    ///< steps older than the history window
-  double prepare_ms = 0.0;     ///< resampling and sorting, outside the lock
-  double apply_ms = 0.0;       ///< under the writer lock; the frame is visible to queries after it
-  double cleanup_ms = 0.0;     ///< freeing the layers that expired, after the lock is released
+  size_t map_reports = 0;    ///< occupied map-voxel updates (after resampling)
+  size_t steps_skipped = 0;  ///< steps older than the history window
+  double prepare_ms = 0.0;   ///< resampling and sorting, outside the lock
+  double apply_ms = 0.0;     ///< under the writer lock; the frame is visible to queries after it
+  double cleanup_ms = 0.0;   ///< freeing the layers that expired, after the lock is released
 };
 
 class TimeLayeredMap {

@@ -33,8 +33,8 @@ bool validateDashboardOptions(const DashboardOptions& options, std::string* erro
 bool isLoopbackAddress(const std::string& bind);
 
 struct LayerInfo {
-  int64_t key = 0;            ///< layer key k = round(t / Δ)
-  double t = 0;               ///< layer time (s, absolute)
+  int64_t key = 0;  ///< layer key k = round(t / Δ)
+  double t = 0;     ///< layer time (s, absolute)
   uint64_t occupied_voxels = 0;
 };
 
@@ -58,7 +58,8 @@ struct DashboardStats {
 /// /metrics body for `stats` (plus the dashboard's own image counter).
 std::string prometheusText(const DashboardStats& stats, uint64_t image_updates_total);
 /// /stats.json body; `image_versions` maps layer key -> image version (for the page's polling).
-std::string statsJson(const DashboardStats& stats, const std::map<int64_t, std::pair<double, uint64_t>>& images);
+std::string statsJson(const DashboardStats& stats,
+                      const std::map<int64_t, std::pair<double, uint64_t>>& images);
 /// The page served at "/".
 std::string dashboardHtml(const DashboardOptions& options);
 

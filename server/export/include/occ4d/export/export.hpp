@@ -37,10 +37,8 @@ bool validateCloud(const LayerCloud& cloud, std::string* error);
 // In the file `label` is an unsigned 32-bit field (PCL's own convention for labels, see
 // pcl::PointXYZL), so all nine fields are 4 bytes and the record has no padding.
 
-bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding,
-              std::string* error);
-bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding,
-              std::string* error);
+bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding, std::string* error);
+bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding, std::string* error);
 /// Reads a PCD/PLY written by writePcd/writePly (or any file with those nine fields; a missing
 /// field is an error). Neither format has a place PCL fills with our frame or voxel size, so the
 /// result's `frame` is "" (the caller knows what it exported) and `resolution` is estimated as the
@@ -50,8 +48,7 @@ std::optional<LayerCloud> readPly(const std::string& path, std::string* error);
 
 /// The same bytes writePcd would put in a file, in memory: for streaming a layer back to a DDS
 /// client instead of writing it under the export directory.
-std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding,
-                                     std::string* error);
+std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding, std::string* error);
 
 // ---- OctoMap ------------------------------------------------------------------------------------
 // Both build a tree at cloud.resolution with each voxel's log-odds = logit(probability), and write
@@ -84,15 +81,14 @@ LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_ta
                           const std::string& target_frame);
 
 /// Writes one layer in one format (dispatch over the writers above).
-bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format,
-                std::string* error);
+bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format, std::string* error);
 
 /// Resolves `requested` (a relative name a client sent, e.g. "run1/layer_+1.5.pcd") under
 /// `export_dir`. Refuses: empty names, absolute paths, any ".." component, NUL bytes, and any
 /// path whose existing part resolves (through symlinks) outside export_dir. Creates no files or
 /// directories. Returns the absolute, normalised path to write to.
-std::optional<std::string> resolveExportPath(const std::string& export_dir,
-                                             const std::string& requested, std::string* error);
+std::optional<std::string> resolveExportPath(const std::string& export_dir, const std::string& requested,
+                                             std::string* error);
 
 /// Conventional file name of one layer: "<prefix>layer_<key>_t<t>s<encoding>.<ext>", e.g.
 /// "layer_+3_t1.500s.pcd" (key = round(t/Δ) as in DESIGN.md, signed so past layers sort apart).
@@ -120,10 +116,10 @@ bool exportLayers(const std::string& export_dir, const std::string& relative_pre
 /// The periodic auto-export of the server config: off by default.
 struct AutoExportOptions {
   bool enabled = false;
-  double period_s = 30.0;                        ///< seconds between exports
+  double period_s = 30.0;                            ///< seconds between exports
   std::vector<std::string> formats = {"pcd", "ot"};  ///< exportFormatFromName names
-  std::string subdir = "auto";                   ///< under the export directory
-  std::string frame = "world";                   ///< "world" or "ego"
+  std::string subdir = "auto";                       ///< under the export directory
+  std::string frame = "world";                       ///< "world" or "ego"
   int keep_last = 10;  ///< auto-export runs kept (see pruneOldExports); 0 = keep all
 };
 /// period_s in [1, 86400], known format names (at least one), frame world|ego, keep_last >= 0,

@@ -4,8 +4,8 @@
 // layers side by side; animations over time (GIF, MJPG .avi). Images are OpenCV BGR, CV_8UC3.
 
 #include <Eigen/Core>
-#include <opencv2/core.hpp>
 #include <limits>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -103,13 +103,11 @@ bool writePng(const cv::Mat& image, const std::string& path, std::string* error)
 /// Animated GIF89a, looping, `delay_ms` per frame (GIF counts in 10 ms steps). Colours are mapped
 /// to a fixed 256-colour palette (palette()) that holds the 17 class colours exactly, so class
 /// colours survive; other colours get their nearest palette entry. All frames must be the same size.
-bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms,
-              std::string* error);
+bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms, std::string* error);
 /// The GIF palette: 17 class colours (index = class), a 6×6×6 colour cube, then greys. RGB.
 const std::vector<cv::Vec3b>& gifPaletteRgb();
 
 /// Motion-JPEG .avi through OpenCV's built-in writer (no codec packages needed).
-bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps,
-              std::string* error);
+bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps, std::string* error);
 
 }  // namespace occ4d::render

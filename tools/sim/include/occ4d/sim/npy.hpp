@@ -13,11 +13,11 @@
 namespace occ4d::sim::npy {
 
 struct Array {
-  std::string descr;           ///< numpy dtype string, e.g. "<i4", "<f4"
+  std::string descr;  ///< numpy dtype string, e.g. "<i4", "<f4"
   std::vector<size_t> shape;
-  std::vector<uint8_t> data;   ///< raw, C order
+  std::vector<uint8_t> data;  ///< raw, C order
 
-  size_t size() const;         ///< number of elements
+  size_t size() const;  ///< number of elements
   size_t itemSize() const;
   /// Element i converted to int64 / double (any integer or float dtype); throws on others.
   int64_t intAt(size_t i) const;

@@ -37,12 +37,12 @@ struct ObservationParams {
   double max_range = 50.0;          ///< m, horizontal distance from the sensor
   double azimuth_resolution = 0.4;  ///< deg per depth-buffer bin
   double elevation_resolution = 0.4;
-  double elevation_min = -35.0;     ///< deg, field of view
+  double elevation_min = -35.0;  ///< deg, field of view
   double elevation_max = 15.0;
-  double dropout = 0.03;            ///< miss probability near the sensor
-  double far_dropout = 0.12;        ///< added at max_range (grows with range^2)
+  double dropout = 0.03;               ///< miss probability near the sensor
+  double far_dropout = 0.12;           ///< added at max_range (grows with range^2)
   double false_positive_rate = 0.002;  ///< false voxels per seen voxel
-  double flow_noise = 0.10;         ///< m, sd per axis
+  double flow_noise = 0.10;            ///< m, sd per axis
   bool isValid(std::string* error) const;
 };
 

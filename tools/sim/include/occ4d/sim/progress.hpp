@@ -2,18 +2,22 @@
 // A one-line progress bar on stderr for long batch jobs (generation, evaluation).
 // On a terminal it redraws in place; otherwise it prints a line every 10%, so logs stay short.
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
 #include <mutex>
 #include <string>
-#include <unistd.h>
 
 namespace occ4d::sim {
 
 class ProgressBar {
  public:
   ProgressBar(std::string label, size_t total, bool enabled = true)
-      : label_(std::move(label)), total_(total), enabled_(enabled), tty_(isatty(fileno(stderr)) != 0),
+      : label_(std::move(label)),
+        total_(total),
+        enabled_(enabled),
+        tty_(isatty(fileno(stderr)) != 0),
         start_(std::chrono::steady_clock::now()) {
     draw(0);
   }
@@ -44,8 +48,8 @@ class ProgressBar {
     std::string bar(size_t(filled), '#');
     bar.append(size_t(kWidth - filled), '.');
     const double eta = done ? secs / double(done) * double(total_ - done) : 0.0;
-    std::fprintf(stderr, "%s%s [%s] %zu/%zu  %.1f s elapsed, ~%.0f s left%s", tty_ ? "\r" : "", label_.c_str(),
-                 bar.c_str(), done, total_, secs, eta, tty_ ? "   " : "\n");
+    std::fprintf(stderr, "%s%s [%s] %zu/%zu  %.1f s elapsed, ~%.0f s left%s", tty_ ? "\r" : "",
+                 label_.c_str(), bar.c_str(), done, total_, secs, eta, tty_ ? "   " : "\n");
     std::fflush(stderr);
   }
 

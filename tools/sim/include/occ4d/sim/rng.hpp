@@ -14,7 +14,8 @@ class Rng {
  public:
   /// One independent stream per (seed, stream), e.g. (user seed, sequence index).
   Rng(uint64_t seed, uint64_t stream) {
-    std::seed_seq seq{uint32_t(seed), uint32_t(seed >> 32), uint32_t(stream), uint32_t(stream >> 32), 0x0cc4du};
+    std::seed_seq seq{uint32_t(seed), uint32_t(seed >> 32), uint32_t(stream), uint32_t(stream >> 32),
+                      0x0cc4du};
     engine_.seed(seq);
   }
   uint64_t next() { return engine_(); }

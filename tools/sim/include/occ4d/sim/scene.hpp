@@ -94,8 +94,8 @@ struct Agent {
   uint8_t cls = 0;
   AgentKind kind = AgentKind::kVehicle;
   Eigen::Vector3d size = Eigen::Vector3d::Ones();  ///< bounding box: length, width, height
-  std::vector<ShapePart> parts;                     ///< fine shape inside the box
-  std::vector<AgentState> track;                    ///< one state per simulation step
+  std::vector<ShapePart> parts;                    ///< fine shape inside the box
+  std::vector<AgentState> track;                   ///< one state per simulation step
 };
 
 /// A piece of road centreline for ground classification: a segment or a circular arc.

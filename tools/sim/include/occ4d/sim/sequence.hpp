@@ -43,15 +43,15 @@ struct MovableLabel {
 };
 
 struct FrameData {
-  int t = 0;           ///< step relative to the present (-h..f)
+  int t = 0;  ///< step relative to the present (-h..f)
   /// s relative to the present: t * dt for simulated sets, the recorded time for imported ones
   /// (real keyframes are 0.45-0.55 s apart). Strictly increasing with t.
   double stamp = 0.0;
   /// Recorded absolute time (microseconds, e.g. nuScenes timestamp_us); absent for simulated sets.
   std::optional<int64_t> timestamp_us;
   Eigen::Isometry3d T_world_ego = Eigen::Isometry3d::Identity();  ///< ego pose at this frame
-  std::vector<SemanticVoxel> semantics;  ///< fine-grained, sorted by index
-  std::vector<MovableLabel> movable;     ///< inflated, sorted by index
+  std::vector<SemanticVoxel> semantics;                           ///< fine-grained, sorted by index
+  std::vector<MovableLabel> movable;                              ///< inflated, sorted by index
   /// Optional P(movable) per `movable` entry (predictions may carry it; VPQ's NMS uses it).
   std::vector<float> movable_probability;
   bool has_instances = true;  ///< false for predictions without instance ids
@@ -83,9 +83,9 @@ struct SequenceData {
   int history = 2;
   int future = 4;
   Eigen::Isometry3d T_world_present = Eigen::Isometry3d::Identity();
-  std::vector<FrameData> frames;      ///< t = -h..f in order (a prediction may hold 0..f)
-  std::vector<ObservedData> observed; ///< t = -h..0
-  std::vector<EgoAction> actions;     ///< j = 1..f
+  std::vector<FrameData> frames;                ///< t = -h..f in order (a prediction may hold 0..f)
+  std::vector<ObservedData> observed;           ///< t = -h..0
+  std::vector<EgoAction> actions;               ///< j = 1..f
   std::vector<Eigen::Vector2d> ego_trajectory;  ///< ego at j = 1..f, present frame (m)
   std::vector<double> ego_yaw;                  ///< j = 1..f, present frame (rad)
   Command command = Command::kForward;
@@ -114,6 +114,7 @@ FrameData rasteriseFrame(const Scene& scene, double t, double dt, const Eigen::I
 /// when the set has no frame t) and its occupancy carries the observed mask when the set has one.
 ObservedFrame toObservedFrame(const SequenceData& seq, int t);
 /// The ground truth of steps 0..f as an oracle ForecastFrame issued at the present.
-ForecastFrame toOracleForecast(const SequenceData& seq, const std::string& source_id, uint64_t sequence_number);
+ForecastFrame toOracleForecast(const SequenceData& seq, const std::string& source_id,
+                               uint64_t sequence_number);
 
 }  // namespace occ4d::sim
