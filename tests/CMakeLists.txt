@@ -3,7 +3,8 @@ include(GoogleTest)
 
 # Suites whose cases exercise threads (server ingest/dispatch/worker threads, forecaster, cancels):
 # labelled `concurrency`, which tools/test.sh runs under ThreadSanitizer.
-set(OCC4D_CONCURRENCY_TESTS test_server_daemon test_integration test_robustness_frames test_robustness_requests)
+set(OCC4D_CONCURRENCY_TESTS test_server_daemon test_integration test_isolation test_robustness_frames
+                            test_hostile_requests)
 
 # occ4d_add_test(name SOURCES a.cpp ... LIBS lib ...): one GoogleTest executable, its cases
 # discovered into ctest.

@@ -24,6 +24,9 @@ if command -v ccache >/dev/null; then
   # Paths relative to the checkout and no working directory in the hash: a fresh clone in
   # another directory (CI) reuses what earlier builds on this machine compiled.
   export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$SRC} CCACHE_NOHASHDIR=${CCACHE_NOHASHDIR:-1}
+  # Four builds (plain, ASan, TSan, fuzz) of a tree that includes PCL and OpenCV overflow
+  # ccache's 5 GB default, and an evicted entry costs a cold compile under a sanitizer.
+  export CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-20G}
 fi
 stage() { echo "== $(date -u +%H:%M:%S) $*"; }
 
@@ -45,9 +48,10 @@ fi
 # The tests that run under the sanitizers, with what they need. Export, render, dashboard and
 # simulator suites (OpenCV, PCL, Chromium) stay in the plain stage: none of them takes input from
 # a peer, and building them twice more would double CI time.
+# test_many_clients (128 CLI processes) and test_participant_limit (a domain's worth of
+# participants) test the machine's limits, not occ4d's memory safety: plain stage only.
 SAN_TESTS=(test_model_core test_server_core test_forecast test_planner test_metrics test_server_daemon
-           test_integration test_robustness_frames)
-[ -f tests/robustness/test_hostile_requests.cpp ] && SAN_TESTS+=(test_hostile_requests)
+           test_integration test_isolation test_plan_paths test_robustness_frames test_hostile_requests)
 SAN_TARGETS=("${SAN_TESTS[@]}" occ4d-server occ4d)
 # Sanitized Cyclone/TBB are not available: their own threads and allocations are not checked.
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1
