@@ -13,7 +13,7 @@ set(OCC4D_FUZZ_SECONDS 30 CACHE STRING "seconds each fuzz target runs in ctest")
 # The request endpoints and what they need, without the daemon's export, render and dashboard
 # parts (PCL, OpenCV: slow to build instrumented, and their endpoints are not fuzzed).
 set(_daemon ${PROJECT_SOURCE_DIR}/server/daemon)
-add_library(occ4d_fuzz_endpoints STATIC ${_daemon}/server.cpp ${_daemon}/endpoints_query.cpp
+add_library(occ4d_fuzz_endpoints STATIC ${_daemon}/server.cpp ${_daemon}/request_validation.cpp ${_daemon}/endpoints_query.cpp
             ${_daemon}/endpoints_plan.cpp ${_daemon}/stats.cpp ${_daemon}/work_queue.cpp ${_daemon}/cancel_book.cpp
             ${_daemon}/forecast_runner.cpp)
 target_include_directories(occ4d_fuzz_endpoints PUBLIC ${_daemon})

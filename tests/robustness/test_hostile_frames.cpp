@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <thread>
@@ -404,6 +405,14 @@ TEST(HostileFrames, ABurstIsFusedOrCountedNeverLostWithoutAWord) {
 TEST(HostileFrames, ThousandsOfSourceIdsDoNotGrowMemory) {
   // Issue 15: every source id was kept for good (10 MB ids too). Sources past the bound are
   // forgotten least recently heard first; the server's RSS stays flat.
+#if defined(__SANITIZE_ADDRESS__)
+  // ASan keeps freed blocks in a quarantine (256 MB by default) before reusing them, so under it
+  // RSS grows with every allocation until the quarantine is full. The server started here gets a
+  // 4 MB one: growth then still means state kept, and use-after-free is still caught.
+  const char* asan = std::getenv("ASAN_OPTIONS");
+  const std::string asan_options = std::string(asan ? asan : "") + ":quarantine_size_mb=4";
+  ::setenv("ASAN_OPTIONS", asan_options.c_str(), 1);
+#endif
   auto server = startServer(kDomainSources);
   HostilePeer peer(kDomainSources);
   ASSERT_TRUE(peer.waitForServer(20s));
