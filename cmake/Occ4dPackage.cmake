@@ -1,10 +1,12 @@
-# The installable CMake package: `find_package(occ4d)` then `target_link_libraries(app occ4d::client)`.
+# The installable CMake package: `find_package(occ4d 0.1 REQUIRED)` then
+# `target_link_libraries(app PRIVATE occ4d::client)` (occ4dConfig.cmake.in finds Eigen, Cyclone
+# DDS and Threads for it).
 #
-# occ4d_client is a static library, so its PRIVATE dependencies (the DDS transport, the idlc
-# generated message types, the model core) are installed with it and appear in the export as
-# link-only dependencies; only the client's and the model core's headers are public (DDS stays
-# behind the client's PIMPL). Everything goes into the `occ4d_dev` component so that the package
-# test can install just this into a fresh prefix.
+# occ4d_client is a static library: its PUBLIC dependency, the model core (headers and library),
+# and its PRIVATE ones, the DDS transport and the idlc generated message types (link-only
+# dependencies in the export), are installed with it. Only the client's and the model core's
+# headers are installed (DDS stays behind the client's PIMPL). Everything goes into the
+# `occ4d_dev` component so that the package test can install just this into a fresh prefix.
 include(CMakePackageConfigHelpers)
 
 set(OCC4D_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/occ4d)

@@ -45,7 +45,7 @@ fi
 # The tests that run under the sanitizers, with what they need. Export, render, dashboard and
 # simulator suites (OpenCV, PCL, Chromium) stay in the plain stage: none of them takes input from
 # a peer, and building them twice more would double CI time.
-SAN_TESTS=(test_model_core test_server_core test_forecast test_planner test_metrics test_server_daemon
+SAN_TESTS=(test_model_core test_server_core test_server_config test_forecast test_planner test_metrics test_server_daemon
            test_integration test_robustness_frames)
 [ -f tests/robustness/test_hostile_requests.cpp ] && SAN_TESTS+=(test_hostile_requests)
 SAN_TARGETS=("${SAN_TESTS[@]}" occ4d-server occ4d)

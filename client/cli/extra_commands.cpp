@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "occ4d/model/planning_defaults.hpp"
 
 namespace occ4d::cli {
 
@@ -27,11 +28,17 @@ client::PlanCommand commandOf(const std::string& s) {
   return client::PlanCommand::kNone;
 }
 
+std::string metres(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
 void addEgoFlags(CLI::App* cmd, PlanFlags& f) {
   cmd->add_option("--speed", f.speed, "ego speed v0 (m/s); default: from the server's newest poses");
   cmd->add_option("--curvature", f.curvature, "ego curvature (1/m, + = left)");
-  cmd->add_option("--ego-length", f.length, "ego footprint length (m); default 4.084");
-  cmd->add_option("--ego-width", f.width, "ego footprint width (m); default 1.85");
+  cmd->add_option("--ego-length", f.length, "ego footprint length (m); default " + metres(kEgoLength));
+  cmd->add_option("--ego-width", f.width, "ego footprint width (m); default " + metres(kEgoWidth));
 }
 
 client::EgoInput egoOf(const PlanFlags& f) { return {f.speed, f.curvature, f.length, f.width}; }
@@ -127,7 +134,8 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   plan->add_option("--command", pf->command, "left, forward, right, or none (all candidates)")
       ->check(CLI::IsMember({"left", "forward", "right", "none"}));
   addEgoFlags(plan, *pf);
-  plan->add_option("--horizon", pf->horizon, "future layers to plan over (default 6 = 3 s)");
+  plan->add_option("--horizon", pf->horizon,
+                   "future layers to plan over (default: every fused future layer, up to 6 = 3 s)");
   plan->add_option("--top-k", pf->top_k, "alternatives to return besides the best");
   plan->add_option("--weights", pf->weights, "override cost weights, e.g. safety=2,road=5");
   plan->callback([&g, pf] {

@@ -19,9 +19,27 @@
 #include <utility>
 
 #include "occ4d/client/types.hpp"
+#include "occ4d/model/reply_status.hpp"
 #include "occ4d/transport/participant.hpp"
 
 namespace occ4d::client::detail {
+
+/// The client's Error for a reply status other than ok: the one mapping from ReplyStatus to
+/// Error::Kind and its message ("<what> request refused: ...", "... not ready: ...").
+inline Error errorOf(ReplyStatus status, const char* what, const std::string& error) {
+  switch (status) {
+    case ReplyStatus::kBadRequest:
+      return Error(Error::Kind::kBadRequest, std::string(what) + " request refused: " + error);
+    case ReplyStatus::kNotReady:
+      return Error(Error::Kind::kNotReady, std::string(what) + " request: server not ready: " + error);
+    case ReplyStatus::kCancelled:
+      return Error(Error::Kind::kCancelled, std::string(what) + " request " + error);
+    case ReplyStatus::kOk:
+    case ReplyStatus::kServerError:
+      break;
+  }
+  return Error(Error::Kind::kServer, std::string(what) + " request failed: " + error);
+}
 
 struct Channel {
   dds_entity_t request_writer = 0;
@@ -289,18 +307,11 @@ class ReplyBook {
                                             std::to_string(seq) + ")" + more);
   }
 
-  /// `d` if the server answered it, else the Error its status means.
+  /// `d` if the server answered it, else the Error its status means (errorOf).
   static Data checked(Data d, const char* what) {
-    switch (d.status) {
-      case 0:
-        return d;
-      case 1:
-        throw Error(Error::Kind::kBadRequest, std::string(what) + " request refused: " + d.error);
-      case 4:
-        throw Error(Error::Kind::kCancelled, std::string(what) + " request " + d.error);
-      default:
-        throw Error(Error::Kind::kServer, std::string(what) + " request failed: " + d.error);
-    }
+    const ReplyStatus status = replyStatusFromWire(d.status);
+    if (status == ReplyStatus::kOk) return d;
+    throw errorOf(status, what, d.error);
   }
 
  private:

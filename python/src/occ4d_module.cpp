@@ -35,6 +35,7 @@ PyObject* g_no_server = nullptr;
 PyObject* g_bad_request = nullptr;
 PyObject* g_server_error = nullptr;
 PyObject* g_cancelled = nullptr;
+PyObject* g_not_ready = nullptr;
 
 client::Options makeOptions(int domain, double timeout_s, double connect_timeout_s,
                             const std::string& client_id) {
@@ -513,8 +514,9 @@ PYBIND11_MODULE(occ4d, m) {
   static py::exception<client::Error> bad_request(m, "BadRequestError", g_error);
   static py::exception<client::Error> server_error(m, "ServerError", g_error);
   static py::exception<client::Error> cancelled(m, "CancelledError", g_error);
+  static py::exception<client::Error> not_ready(m, "NotReadyError", g_error);
   g_timeout = timeout.ptr(), g_no_server = no_server.ptr(), g_bad_request = bad_request.ptr();
-  g_server_error = server_error.ptr(), g_cancelled = cancelled.ptr();
+  g_server_error = server_error.ptr(), g_cancelled = cancelled.ptr(), g_not_ready = not_ready.ptr();
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
@@ -535,6 +537,9 @@ PYBIND11_MODULE(occ4d, m) {
           break;
         case client::Error::Kind::kCancelled:
           type = g_cancelled;
+          break;
+        case client::Error::Kind::kNotReady:
+          type = g_not_ready;
           break;
       }
       PyErr_SetString(type, e.what());

@@ -1,15 +1,15 @@
+# server/core/: the time-layered map (OctoMap layers, fusion, queries, eviction) and its
+# per-voxel reference. Depends on model/core and OctoMap (and TBB for parallel fusion) only:
+# no DDS, no export, no planner; ServerConfig is server/config.
 find_package(TBB REQUIRED)
 add_library(occ4d_server_core
   src/layer_tree.cpp
   src/time_layered_map.cpp
   src/resample.cpp
   src/flow_follow.cpp
-  src/naive_fusion.cpp
-  src/config.cpp)
+  src/naive_fusion.cpp)
 add_library(occ4d::server_core ALIAS occ4d_server_core)
-target_include_directories(occ4d_server_core PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/../export/include>)
+target_include_directories(occ4d_server_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_include_directories(occ4d_server_core SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS})
-target_link_libraries(occ4d_server_core PUBLIC occ4d::model_core occ4d::planner occ4d::forecast ${OCTOMAP_LIBRARIES} TBB::tbb yaml-cpp)
+target_link_libraries(occ4d_server_core PUBLIC occ4d::model_core ${OCTOMAP_LIBRARIES} TBB::tbb)
 occ4d_target_options(occ4d_server_core)

@@ -53,7 +53,8 @@ void registerQueryEndpoints(Occ4dServer& server) {
            } else {
              ++server.stats().bad_requests;
            }
-           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           reply.header =
+               replyHeader(meta, error.empty() ? ReplyStatus::kOk : ReplyStatus::kBadRequest, error);
            reply.t_abs = t_abs;
            setSeq(reply.results, results);
            server.reply(*occupancy_ep, meta, &reply);
@@ -64,36 +65,37 @@ void registerQueryEndpoints(Occ4dServer& server) {
 
   // ---- box
   auto box_ep = std::make_shared<size_t>(0);
-  *box_ep =
-      server.addEndpoint({transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic,
-                          &occ4d_msgs_BoxReply_desc,
-                          [&server, box_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
-                            const auto& req = *static_cast<const occ4d_msgs_BoxRequest*>(sample);
-                            BoxQuery q;
-                            const RequestVerdict v = decodeBox(req, server.config().requests, &q);
-                            return [&server, box_ep, meta, error = v.error, lo = q.lo, hi = q.hi,
-                                    when = q.when, max_voxels = q.max_voxels]() {
-                              occ4d_msgs_BoxReply reply{};
-                              std::vector<occ4d_msgs_BoxVoxel> voxels;
-                              const double t_abs = server.absoluteTime(when.t, when.relative);
-                              bool truncated = false;
-                              if (error.empty()) {
-                                for (const auto& v : server.map().box(Eigen::AlignedBox3d(lo, hi), t_abs,
-                                                                      max_voxels, &truncated))
-                                  voxels.push_back({vec(v.center_world), v.probability, v.cls});
-                              } else {
-                                ++server.stats().bad_requests;
-                              }
-                              reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
-                              reply.t_abs = t_abs;
-                              reply.voxel_size = server.config().map.resolution;
-                              reply.truncated = truncated;
-                              setSeq(reply.voxels, voxels);
-                              server.reply(*box_ep, meta, &reply);
-                              ++server.stats().queries_served;
-                              server.stats().query_ms.add(elapsedMs(meta));
-                            };
-                          }});
+  *box_ep = server.addEndpoint(
+      {transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic,
+       &occ4d_msgs_BoxReply_desc,
+       [&server, box_ep](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
+         const auto& req = *static_cast<const occ4d_msgs_BoxRequest*>(sample);
+         BoxQuery q;
+         const RequestVerdict v = decodeBox(req, server.config().requests, &q);
+         return [&server, box_ep, meta, error = v.error, lo = q.lo, hi = q.hi, when = q.when,
+                 max_voxels = q.max_voxels]() {
+           occ4d_msgs_BoxReply reply{};
+           std::vector<occ4d_msgs_BoxVoxel> voxels;
+           const double t_abs = server.absoluteTime(when.t, when.relative);
+           bool truncated = false;
+           if (error.empty()) {
+             for (const auto& v :
+                  server.map().box(Eigen::AlignedBox3d(lo, hi), t_abs, max_voxels, &truncated))
+               voxels.push_back({vec(v.center_world), v.probability, v.cls});
+           } else {
+             ++server.stats().bad_requests;
+           }
+           reply.header =
+               replyHeader(meta, error.empty() ? ReplyStatus::kOk : ReplyStatus::kBadRequest, error);
+           reply.t_abs = t_abs;
+           reply.voxel_size = server.config().map.resolution;
+           reply.truncated = truncated;
+           setSeq(reply.voxels, voxels);
+           server.reply(*box_ep, meta, &reply);
+           ++server.stats().queries_served;
+           server.stats().query_ms.add(elapsedMs(meta));
+         };
+       }});
 
   // ---- flow
   auto flow_ep = std::make_shared<size_t>(0);
@@ -125,7 +127,8 @@ void registerQueryEndpoints(Occ4dServer& server) {
            } else {
              ++server.stats().bad_requests;
            }
-           reply.header = replyHeader(meta, error.empty() ? kOk : kBadRequest, error);
+           reply.header =
+               replyHeader(meta, error.empty() ? ReplyStatus::kOk : ReplyStatus::kBadRequest, error);
            reply.t_abs = t_abs;
            setSeq(reply.results, results);
            server.reply(*flow_ep, meta, &reply);
@@ -153,7 +156,7 @@ void registerQueryEndpoints(Occ4dServer& server) {
            std::vector<occ4d_msgs_LayerInfo> layers;
            for (const auto& l : server.map().layers())
              layers.push_back({l.key, l.t, uint64_t(l.voxels), uint32_t(l.coverages)});
-           reply.header = replyHeader(meta, kOk, error);
+           reply.header = replyHeader(meta, ReplyStatus::kOk, error);
            reply.version = const_cast<char*>(version.c_str());
            reply.uptime_s = server.uptimeSeconds();
            reply.newest_stamp = server.map().newestStamp();

@@ -112,7 +112,7 @@ void ForecastRunner::run() {
         std::lock_guard lock(mutex_);
         result.frame.sequence = forecasts_made_[source]++;
       }
-      server_.ingestForecast(result.frame);
+      static_cast<void>(server_.ingestForecast(result.frame));  // a refusal is counted and logged there
       spdlog::debug("forecast from observation {} of '{}' ({} frames of history) in {:.1f} ms", seq,
                     printableId(source), history.size(), ms);
     } catch (const std::exception& e) {

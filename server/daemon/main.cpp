@@ -69,8 +69,8 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   Occ4dServer server(config);
-  registerQueryEndpoints(server);
   ServerExtensions extensions(server);
+  registerEndpoints(server, extensions.forecaster());
   occ4d::persist::Persistence persistence(server);  // restores the last snapshot before serving
   occ4d::persist::FailoverMember failover(server);  // a standby of a failover group stays silent
   if (!server.start(&error) || !failover.start(&error)) {

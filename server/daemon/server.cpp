@@ -9,6 +9,7 @@
 #include "occ4d/model/fusion.hpp"
 #include "occ4d/transport/convert.hpp"
 #include "occ4d/transport/participant.hpp"
+#include "occ4d/transport/reply_status.hpp"
 #include "occ4d_common.h"
 #include "request_validation.hpp"
 
@@ -299,8 +300,8 @@ void Occ4dServer::ingestLoop() {
         }
         dds_return_loan(forecast_reader_, samples, n);
         for (auto& f : frames) {
-          ingestForecast(f);
-          f = ForecastFrame{};  // free each frame's voxels as soon as it is done
+          static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
+          f = ForecastFrame{};                   // free each frame's voxels as soon as it is done
         }
       }
       for (;;) {
@@ -326,7 +327,8 @@ void Occ4dServer::ingestLoop() {
           throw;
         }
         dds_return_loan(observation_reader_, samples, n);
-        for (auto& o : obs) ingestObservation(o.source, o.seq, std::move(o.frame));
+        for (auto& o : obs)  // a refusal is counted and logged there
+          static_cast<void>(ingestObservation(o.source, o.seq, std::move(o.frame)));
       }
       countLostFrames();
     } catch (const std::exception& e) {
@@ -401,7 +403,7 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
     ++stats_.worker_failures;
     spdlog::error("{} request {} of '{}' failed while decoded: {}", ep.spec.request_topic, meta.seq,
                   meta.client_id, ex.what());
-    replyError(e, meta, 2, std::string("server error: ") + ex.what());
+    replyError(e, meta, ReplyStatus::kServerError, std::string("server error: ") + ex.what());
     return;
   }
   if (!job) return;
@@ -409,7 +411,7 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
   auto guarded = [this, e, meta, job = std::move(job)]() {
     if (!running_) {
       // SIGTERM: queued work is answered at once instead of run (the server stops promptly).
-      replyError(e, meta, 2, "server is shutting down; the request was not run");
+      replyError(e, meta, ReplyStatus::kServerError, "server is shutting down; the request was not run");
       return;
     }
     try {
@@ -418,10 +420,10 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
       ++stats_.worker_failures;
       spdlog::error("{} request {} of '{}' failed: {}", endpoints_[e].spec.request_topic, meta.seq,
                     meta.client_id, ex.what());
-      replyError(e, meta, 2, std::string("server error: ") + ex.what());
+      replyError(e, meta, ReplyStatus::kServerError, std::string("server error: ") + ex.what());
     } catch (...) {
       ++stats_.worker_failures;
-      replyError(e, meta, 2, "server error: unknown exception");
+      replyError(e, meta, ReplyStatus::kServerError, "server error: unknown exception");
     }
   };
   (ep.spec.heavy ? plan_pool_ : query_pool_)->push(std::move(guarded));
@@ -530,7 +532,7 @@ void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* re
                  dds_strretcode(rc));
 }
 
-void Occ4dServer::replyError(size_t endpoint, const RequestMeta& meta, int32_t status,
+void Occ4dServer::replyError(size_t endpoint, const RequestMeta& meta, ReplyStatus status,
                              const std::string& error) {
   // Every reply type starts with its ReplyHeader; a zeroed sample is valid (null strings are
   // written as empty ones, empty sequences have no buffer).
@@ -543,7 +545,7 @@ void Occ4dServer::replyError(size_t endpoint, const RequestMeta& meta, int32_t s
   header->session = meta.session;
   header->seq = meta.seq;
   header->nonce = meta.nonce;
-  header->status = status;
+  header->status = transport::toWire(status);
   header->error = const_cast<char*>(error.c_str());
   header->server_time_us =
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - meta.received).count();

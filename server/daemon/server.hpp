@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "cancel_book.hpp"
+#include "occ4d/model/reply_status.hpp"
 #include "occ4d/model/validation.hpp"
 #include "occ4d/server/config.hpp"
 #include "occ4d/server/time_layered_map.hpp"
@@ -62,7 +63,7 @@ class Occ4dServer {
   ~Occ4dServer();
 
   /// Joins the domain, creates every endpoint and starts the threads.
-  bool start(std::string* error);
+  [[nodiscard]] bool start(std::string* error);
   void stop();
 
   size_t addEndpoint(EndpointSpec spec);  ///< before start()
@@ -72,7 +73,7 @@ class Occ4dServer {
   /// Publishes `reply_sample` (of the endpoint's reply type) to the sender of `meta` only.
   void reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample);
   /// A reply with header only (every other field empty): for failures that escaped a job.
-  void replyError(size_t endpoint, const RequestMeta& meta, int32_t status, const std::string& error);
+  void replyError(size_t endpoint, const RequestMeta& meta, ReplyStatus status, const std::string& error);
 
   /// Validates and fuses a frame; returns kNone or why it was refused (also counted and logged).
   Validation ingestForecast(const ForecastFrame& frame);

@@ -2,8 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include "endpoints.hpp"
-#include "export_extension.hpp"
+#include "auto_export.hpp"
+#include "dashboard_extension.hpp"
 #include "forecast_runner.hpp"
 #include "ros2_extension.hpp"  // server/ros2
 
@@ -11,17 +11,16 @@ namespace occ4d::server {
 
 ServerExtensions::ServerExtensions(Occ4dServer& server) {
   const ServerConfig& c = server.config();
-  ForecastRunner* runner = nullptr;
   if (c.forecaster != "none") {
     std::string error;
     auto forecaster = forecast::makeForecaster(c.forecaster, &error);
     if (!forecaster) throw std::runtime_error("forecaster '" + c.forecaster + "': " + error);
     auto r = std::make_unique<ForecastRunner>(server, std::move(forecaster));
-    runner = r.get();
+    forecaster_ = r.get();
     extensions_.push_back(std::move(r));
   }
-  registerPlanEndpoints(server, runner);
-  addExportExtensions(server, extensions_);
+  if (c.auto_export_period_s > 0) extensions_.push_back(makeAutoExport(server));
+  if (c.dashboard_enabled) extensions_.push_back(makeDashboardExtension(server));
   addRos2Extension(server, extensions_);
 }
 

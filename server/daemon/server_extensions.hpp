@@ -1,6 +1,7 @@
 #pragma once
-// Parts of the daemon beyond fusion and queries (forecaster, planner, export, dashboard), each
-// added to the server before it starts and ticked by the main loop.
+// Parts of the daemon that run beside the request endpoints (the server's own forecaster,
+// auto-export, the dashboard, the ROS 2 publisher), each added to the server before it starts and
+// ticked by the main loop. The endpoints are registered by registerEndpoints (endpoints.hpp).
 
 #include <memory>
 #include <vector>
@@ -8,6 +9,8 @@
 #include "server.hpp"
 
 namespace occ4d::server {
+
+class ForecastRunner;
 
 class ServerExtension {
  public:
@@ -20,6 +23,8 @@ class ServerExtension {
 class ServerExtensions {
  public:
   explicit ServerExtensions(Occ4dServer& server);
+  /// The server's own forecaster (config forecaster), null for "none": rollout needs it.
+  ForecastRunner* forecaster() const { return forecaster_; }
   void start() {
     for (auto& e : extensions_) e->start();
   }
@@ -32,6 +37,7 @@ class ServerExtensions {
 
  private:
   std::vector<std::unique_ptr<ServerExtension>> extensions_;
+  ForecastRunner* forecaster_ = nullptr;
 };
 
 }  // namespace occ4d::server

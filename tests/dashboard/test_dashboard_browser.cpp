@@ -207,8 +207,8 @@ TEST_F(Browser, MetricsParseAsPrometheusText) {
 }
 
 // Future layers of a scene where the cars drive on: what the server would show.
-exporter::LayerCloud movingScene(int step) {
-  exporter::LayerCloud c = testing::syntheticLayer(0.5 * step, 7);
+LayerCloud movingScene(int step) {
+  LayerCloud c = testing::syntheticLayer(0.5 * step, 7);
   for (auto& p : c.points)
     if (isMovableClass(p.label)) {
       // Backward flow points to the previous position, so motion per step is -flow.

@@ -8,12 +8,12 @@
 #include <cmath>
 #include <random>
 
-#include "occ4d/export/layer_cloud.hpp"
+#include "occ4d/model/layer_cloud.hpp"
 
 namespace occ4d::testing {
 
-inline exporter::LayerCloud syntheticLayer(double t = 1.5, unsigned seed = 7, double res = 0.2) {
-  exporter::LayerCloud cloud;
+inline LayerCloud syntheticLayer(double t = 1.5, unsigned seed = 7, double res = 0.2) {
+  LayerCloud cloud;
   cloud.resolution = res;
   cloud.frame = "world";
   std::mt19937 rng(seed);

@@ -13,8 +13,6 @@
 
 namespace occ4d::render {
 namespace {
-using exporter::LayerCloud;
-using exporter::LayerPoint;
 
 cv::Vec3b bgr(int label) {
   const auto c = classColor(label);

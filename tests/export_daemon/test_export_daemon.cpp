@@ -136,7 +136,7 @@ std::pair<int, std::string> runCli(int domain, std::vector<std::string> args) {
 }
 
 /// Points of the lead car (class car, x = 20 + 8 t, y = 0) in a world-frame layer at time t.
-size_t leadCarPoints(const exporter::LayerCloud& cloud, double t) {
+size_t leadCarPoints(const LayerCloud& cloud, double t) {
   const double x = 20.0 + 8.0 * t;
   size_t n = 0;
   for (const auto& p : cloud.points)
@@ -146,7 +146,7 @@ size_t leadCarPoints(const exporter::LayerCloud& cloud, double t) {
   return n;
 }
 
-exporter::LayerCloud readPcdBytes(const std::vector<uint8_t>& bytes, const fs::path& tmp) {
+LayerCloud readPcdBytes(const std::vector<uint8_t>& bytes, const fs::path& tmp) {
   {
     std::ofstream out(tmp, std::ios::binary);
     out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
@@ -154,7 +154,7 @@ exporter::LayerCloud readPcdBytes(const std::vector<uint8_t>& bytes, const fs::p
   std::string error;
   auto cloud = exporter::readPcd(tmp.string(), &error);
   EXPECT_TRUE(cloud.has_value()) << error;
-  return cloud ? *cloud : exporter::LayerCloud{};
+  return cloud ? *cloud : LayerCloud{};
 }
 
 /// Width and height from a PNG's IHDR; {0,0} if the signature is not PNG's.

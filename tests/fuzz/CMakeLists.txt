@@ -14,10 +14,10 @@ set(OCC4D_FUZZ_SECONDS 30 CACHE STRING "seconds each fuzz target runs in ctest")
 # parts (PCL, OpenCV: slow to build instrumented, and their endpoints are not fuzzed).
 set(_daemon ${PROJECT_SOURCE_DIR}/server/daemon)
 add_library(occ4d_fuzz_endpoints STATIC ${_daemon}/server.cpp ${_daemon}/endpoints_query.cpp
-            ${_daemon}/endpoints_plan.cpp ${_daemon}/stats.cpp ${_daemon}/work_queue.cpp ${_daemon}/cancel_book.cpp
+            ${_daemon}/endpoints_plan.cpp ${_daemon}/plan_service.cpp ${_daemon}/stats.cpp ${_daemon}/work_queue.cpp ${_daemon}/cancel_book.cpp
             ${_daemon}/forecast_runner.cpp)
 target_include_directories(occ4d_fuzz_endpoints PUBLIC ${_daemon})
-target_link_libraries(occ4d_fuzz_endpoints PUBLIC occ4d::server_core occ4d::transport occ4d_forecast occ4d_planner
+target_link_libraries(occ4d_fuzz_endpoints PUBLIC occ4d::server_core occ4d::server_config occ4d::transport occ4d_forecast occ4d_planner
                       spdlog::spdlog Threads::Threads)
 target_compile_definitions(occ4d_fuzz_endpoints PUBLIC OCC4D_VERSION="${PROJECT_VERSION}")
 occ4d_target_options(occ4d_fuzz_endpoints)

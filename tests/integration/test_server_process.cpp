@@ -230,7 +230,8 @@ TEST(ServerProcess, StopsCleanlyOnSigintAndSigterm) {
   }
 }
 
-// Planning over DDS: check names the time a trajectory runs through the lead car; a request the
+// Planning over DDS: before anything is fused, plan, check and rollout answer "not ready" (as
+// export does); check names the time a trajectory runs through the lead car; a request the
 // planner cannot take gets a reason and the server keeps planning; the shared cost maps follow
 // the map (a trajectory that was free collides once a frame puts a car on it).
 TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
@@ -240,6 +241,19 @@ TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
   client::Client c(options(kDomainPlanning));
   const GridSpec grid = GridSpec::coarse();
   scene::BoxScene demo = scene::BoxScene::demo();
+
+  auto expectNotReady = [](auto&& call, const char* what) {
+    try {
+      call();
+      ADD_FAILURE() << what << " answered on an empty map";
+    } catch (const client::Error& e) {
+      EXPECT_EQ(e.kind(), client::Error::Kind::kNotReady) << what << ": " << e.what();
+      EXPECT_NE(std::string(e.what()).find("not ready"), std::string::npos) << e.what();
+    }
+  };
+  expectNotReady([&] { c.plan({}); }, "plan");
+  expectNotReady([&] { c.check({{client::PlanWaypoint{0.5, 1.0, 0.0, 0.0, 2.0, false, 0.0}}}); }, "check");
+  expectNotReady([&] { c.rollout({}, client::PlanCommand::kForward, 1); }, "rollout");
   publishAndWait(pub, c, demo.forecast(0.0, 6, 0.5, grid, "itest", 0), 0);
 
   auto waypointsAt = [](auto position) {

@@ -48,7 +48,7 @@ class MethodEvaluation {
   MethodEvaluation(std::string name, EvalSettings settings = {});
   /// Adds one sequence; false and why if the prediction does not fit the ground truth
   /// (other grid, missing frames, wrong trajectory length, ...).
-  bool add(const sim::SequenceData& gt, const sim::SequenceData& pred, std::string* error);
+  [[nodiscard]] bool add(const sim::SequenceData& gt, const sim::SequenceData& pred, std::string* error);
   MethodReport report() const;
 
  private:

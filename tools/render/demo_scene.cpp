@@ -15,8 +15,8 @@ constexpr double kDt = 0.5;        // layer spacing (DESIGN.md Δ)
 constexpr double kEgoSpeed = 6.0;  // m/s along +x in the right lane
 }  // namespace
 
-exporter::LayerCloud streetLayer(int step) {
-  exporter::LayerCloud c;
+LayerCloud streetLayer(int step) {
+  LayerCloud c;
   c.resolution = kRes;
   c.frame = "world";
   std::mt19937 rng(unsigned(11 + step));
@@ -64,7 +64,7 @@ exporter::LayerCloud streetLayer(int step) {
   return c;
 }
 
-void addPlanning(const exporter::LayerCloud& layer, int step, RenderOptions& o) {
+void addPlanning(const LayerCloud& layer, int step, RenderOptions& o) {
   o.ego_xy = {kEgoSpeed * kDt * step, -2.0};
   o.ego_yaw = 0.0;
   // A stand-in for model/planner's cost map so the overlay can be seen: obstacle occupancy

@@ -5,16 +5,16 @@
 
 #include <vector>
 
-#include "occ4d/export/layer_cloud.hpp"
+#include "occ4d/model/layer_cloud.hpp"
 #include "occ4d/render/render.hpp"
 
 namespace occ4d::render::demo {
 
 /// Future layer j (t = 0.5·j s) of the street; cars move by their flow each step.
-exporter::LayerCloud streetLayer(int step);
+LayerCloud streetLayer(int step);
 
 /// Ego pose, candidate trajectories, the chosen one and a cost map for layer `step`, written
 /// into `options` (which keeps its view settings).
-void addPlanning(const exporter::LayerCloud& layer, int step, RenderOptions& options);
+void addPlanning(const LayerCloud& layer, int step, RenderOptions& options);
 
 }  // namespace occ4d::render::demo

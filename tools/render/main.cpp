@@ -15,7 +15,7 @@
 #include "occ4d/render/render.hpp"
 
 namespace {
-using occ4d::exporter::LayerCloud;
+using occ4d::LayerCloud;
 
 bool endsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;

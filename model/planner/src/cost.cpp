@@ -126,7 +126,7 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
   // Structure first (cheap); the values are checked in the same pass that builds the tables,
   // and only a failure pays for PlanningScene::isValid's message.
   auto invalid = [&]() -> std::optional<CostMaps> {
-    scene.isValid(&why);
+    static_cast<void>(scene.isValid(&why));  // for its message only: a check here already failed
     if (error) *error = "invalid scene: " + why;
     return std::nullopt;
   };

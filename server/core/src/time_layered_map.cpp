@@ -358,9 +358,9 @@ std::optional<VoxelBelief> TimeLayeredMap::beliefAt(int64_t layer_key, const oct
   return b;
 }
 
-exporter::LayerCloud TimeLayeredMap::layerCloud(int64_t key, bool ego_frame, float min_probability) const {
+LayerCloud TimeLayeredMap::layerCloud(int64_t key, bool ego_frame, float min_probability) const {
   std::shared_lock lock(mutex_);
-  exporter::LayerCloud cloud;
+  LayerCloud cloud;
   cloud.resolution = params_.resolution;
   cloud.frame = ego_frame ? "ego" : "world";
   const Layer* layer = findLayer(key);

@@ -9,12 +9,14 @@
 namespace occ4d::exporter::detail {
 
 /// Calls write(tmp_path, error) and renames tmp_path to path on success; removes it on failure.
-bool writeAtomically(const std::string& path, std::string* error,
-                     const std::function<bool(const std::string& tmp_path, std::string* error)>& write);
+[[nodiscard]] bool writeAtomically(
+    const std::string& path, std::string* error,
+    const std::function<bool(const std::string& tmp_path, std::string* error)>& write);
 
 /// resolveExportPath, optionally accepting an existing directory (for retention clean-up).
-std::optional<std::string> resolveInside(const std::string& export_dir, const std::string& requested,
-                                         bool allow_directory, std::string* error);
+[[nodiscard]] std::optional<std::string> resolveInside(const std::string& export_dir,
+                                                       const std::string& requested, bool allow_directory,
+                                                       std::string* error);
 
 inline bool fail(std::string* error, std::string message) {
   if (error) *error = std::move(message);

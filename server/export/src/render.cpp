@@ -15,8 +15,6 @@
 namespace occ4d::render {
 
 namespace {
-using exporter::LayerCloud;
-using exporter::LayerPoint;
 
 const cv::Scalar kBackground(28, 28, 28);
 const cv::Scalar kGridLine(52, 52, 52);

@@ -186,7 +186,7 @@ void Persistence::loop() {
     if (stopping_) break;
     lock.unlock();
     std::string error;
-    snapshotNow(&error);
+    static_cast<void>(snapshotNow(&error));  // a failure is logged there; retried next period
     lock.lock();
   }
 }

@@ -22,11 +22,11 @@ const std::vector<PointFieldInfo>& layerFields() {
   return fields;
 }
 
-std::vector<uint8_t> packLayer(const exporter::LayerCloud& cloud) {
+std::vector<uint8_t> packLayer(const LayerCloud& cloud) {
   static_assert(sizeof(float) == 4, "PointCloud2 FLOAT32 fields");
   std::vector<uint8_t> data(cloud.points.size() * kPointStep);
   uint8_t* out = data.data();
-  for (const exporter::LayerPoint& p : cloud.points) {
+  for (const LayerPoint& p : cloud.points) {
     const uint32_t label = p.label;
     const float f[9] = {p.x, p.y, p.z, 0.f, p.probability, p.flow_x, p.flow_y, p.flow_z, p.t};
     std::memcpy(out, f, sizeof f);  // x86/ARM little endian, as is_bigendian = false says
@@ -76,7 +76,7 @@ bool LayerPublisher::prepare(int steps, std::string* error) {
   return true;
 }
 
-bool LayerPublisher::publish(int step, const exporter::LayerCloud& cloud, double stamp, std::string* error) {
+bool LayerPublisher::publish(int step, const LayerCloud& cloud, double stamp, std::string* error) {
   const dds_entity_t w = writerFor(step, error);
   if (w < 0) return false;
   std::vector<uint8_t> data = packLayer(cloud);

@@ -40,7 +40,7 @@ class Ros2Layers : public ServerExtension {
     for (int step = 0; step < c.ros2_layers; ++step) {
       const auto it = times.find(newest + step);
       if (it == times.end()) continue;  // beyond the forecast horizon: nothing to show
-      const exporter::LayerCloud cloud = server_.map().layerCloud(it->first, c.ros2_frame == "ego", 0.0f);
+      const LayerCloud cloud = server_.map().layerCloud(it->first, c.ros2_frame == "ego", 0.0f);
       std::string error;
       if (!publisher_->publish(step, cloud, it->second, &error)) spdlog::warn("ROS 2: {}", error);
     }

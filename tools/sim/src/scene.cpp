@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "occ4d/model/classes.hpp"
+#include "occ4d/model/planning_defaults.hpp"
 
 namespace occ4d::sim {
 
@@ -303,8 +304,8 @@ class SceneBuilder {
     const SceneParams& p = sc_.params_;
     Mover ego;
     ego.agent = SIZE_MAX;
-    ego.length = 4.084;
-    ego.width = 1.85;
+    ego.length = kEgoLength;
+    ego.width = kEgoWidth;
     ego.v_des = rng_.uniform(p.ego_speed_min, p.ego_speed_max);
     if (sc_.layout_ == RoadLayout::kIntersection) {
       const double u = rng_.uniform();

@@ -10,8 +10,8 @@ namespace occ4d::client {
 
 class Client {
  public:
-  /// Joins the DDS domain and waits (up to options.timeout) for a server to be discovered;
-  /// throws Error(kNoServer) with a hint when none answers.
+  /// Joins the DDS domain and waits up to options.connect_timeout (options.timeout when that is
+  /// 0) for a server to be discovered; throws Error(kNoServer) with a hint when none answers.
   explicit Client(Options options = {});
   ~Client();
   Client(const Client&) = delete;

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/planning_defaults.hpp"
+
 namespace occ4d::client {
 
 struct Options {
@@ -28,11 +30,13 @@ struct Options {
   bool builtin_config = true;
 };
 
-/// A call that did not get its answer: timeout, no server, the server refused the request, or
-/// the caller cancelled it.
+/// A call that did not get its answer: timeout, no server, the server refused the request, the
+/// server has nothing to answer from yet (kNotReady: no forecast fused, no observations for a
+/// rollout), the server failed, or the caller cancelled it. The server's reply statuses
+/// (occ4d::ReplyStatus) map to kBadRequest, kNotReady, kServer and kCancelled.
 class Error : public std::runtime_error {
  public:
-  enum class Kind { kTimeout, kNoServer, kBadRequest, kServer, kCancelled };
+  enum class Kind { kTimeout, kNoServer, kBadRequest, kServer, kCancelled, kNotReady };
   Error(Kind kind, const std::string& what) : std::runtime_error(what), kind_(kind) {}
   Kind kind() const { return kind_; }
 
@@ -130,20 +134,23 @@ struct Status {
 struct EgoInput {
   double speed = -1.0;
   double curvature = 0.0;
-  double length = 0.0;  ///< footprint (m); 0 = planner default 4.084
-  double width = 0.0;   ///< 0 = planner default 1.85
+  double length = 0.0;  ///< footprint (m); 0 = the planner's default occ4d::kEgoLength (4.084)
+  double width = 0.0;   ///< 0 = the planner's default occ4d::kEgoWidth (1.85)
 };
 
 enum class PlanCommand : int8_t { kNone = -1, kLeft = 0, kForward = 1, kRight = 2 };
 
+/// The planner's cost weights; the defaults are its reference weights (occ4d::ReferenceCostWeights).
 struct CostWeights {
-  double safety = 1.0, headway = 1.0, road = 5.0, volume = 100.0, comfort = 0.1, progress = 0.5;
+  double safety = ReferenceCostWeights::safety, headway = ReferenceCostWeights::headway,
+         road = ReferenceCostWeights::road, volume = ReferenceCostWeights::volume,
+         comfort = ReferenceCostWeights::comfort, progress = ReferenceCostWeights::progress;
 };
 
 struct PlanRequest {
   EgoInput ego;
   PlanCommand command = PlanCommand::kNone;
-  uint32_t horizon_steps = 0;  ///< future layers (0 = server default 6)
+  uint32_t horizon_steps = 0;  ///< future layers (0 = every fused future layer, up to 6)
   std::optional<CostWeights> weights;
   uint32_t top_k = 3;
 };

@@ -22,7 +22,7 @@ struct FusionParams {
   float occupied_threshold = 0.5f;  ///< P above which a voxel answers "occupied"
 
   double weight(uint32_t j) const { return horizon_weight * std::pow(horizon_decay, double(j)); }
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 inline float logit(float p) {

@@ -32,7 +32,7 @@ struct GridSpec {
   Eigen::Vector3f maxCorner() const { return origin + voxel_size.cwiseProduct(dims.cast<float>()); }
 
   /// False (and why) for non-positive or non-finite sizes, or more voxels than a uint32 index holds.
-  bool isValid(std::string* error = nullptr) const;
+  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
 
   bool containsCell(const Eigen::Vector3i& c) const {
     return (c.array() >= 0).all() && (c.array() < dims.array()).all();

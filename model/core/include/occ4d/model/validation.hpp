@@ -75,7 +75,7 @@ struct FrameLimits {
   size_t max_source_id_bytes = 256;
 };
 
-struct Validation {
+struct [[nodiscard]] Validation {
   RejectReason reason = RejectReason::kNone;
   std::string message;
   bool ok() const { return reason == RejectReason::kNone; }

@@ -46,7 +46,7 @@ struct ForecastResult {
 };
 
 /// Ceres-style status: ok() or a message saying what was wrong with the request.
-struct Status {
+struct [[nodiscard]] Status {
   std::string message;
   bool ok() const { return message.empty(); }
   static Status error(std::string m) { return {std::move(m)}; }

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "occ4d/model/grid.hpp"
+#include "occ4d/model/planning_defaults.hpp"
 
 namespace occ4d::metrics {
 
@@ -45,9 +46,9 @@ struct BevOccupancy {
 BevOccupancy bevFromVoxels(const GridSpec& grid, const std::vector<uint32_t>& indices);
 
 struct EgoFootprint {
-  double length = 4.084;      ///< m, along the heading
-  double width = 1.85;        ///< m
-  double centre_ahead = 0.5;  ///< m from the waypoint to the box centre, along the heading
+  double length = kEgoLength;  ///< m, along the heading
+  double width = kEgoWidth;    ///< m
+  double centre_ahead = 0.5;   ///< m from the waypoint to the box centre, along the heading
 };
 
 /// Heading of each waypoint: direction from the previous waypoint (the origin for the first);

@@ -39,7 +39,7 @@ struct VpqParams {
   /// Centres closer than this (m) are averaged (the paper's "center clustering").
   float merge_distance = 2.0f;
   float iou_threshold = 0.2f;  ///< a match needs IoU strictly greater than this
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 /// Centres (m, grid frame) of the present frame. Candidates are the voxels that are the maximum of

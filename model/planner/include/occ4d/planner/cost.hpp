@@ -55,17 +55,17 @@ struct TrajectoryEvaluation {
   int candidate_index = -1;                 ///< rank in the sorted sampler output (-1: client trajectory)
 };
 
-/// The per-layer tables the fast cost reads, built once per scene and reusable by many requests
-/// (they depend on the thresholds of the params, not on the weights). Immutable: safe to share
-/// between threads.
 /// The quantisation footprint sums see: round(p * 65535), as an integer.
 inline uint32_t quantizeProbability(float p) { return uint32_t(double(p) * 65535.0 + 0.5); }
 
+/// The per-layer tables the fast cost reads, built once per scene and reusable by many requests
+/// (they depend on the thresholds of the params, not on the weights). Immutable: safe to share
+/// between threads.
 class CostMaps {
  public:
   /// Validates the scene (sizes, finite values in [0, 1], times) and builds the tables.
-  static std::optional<CostMaps> build(const PlanningScene& scene, const PlannerParams& params,
-                                       std::string* error);
+  [[nodiscard]] static std::optional<CostMaps> build(const PlanningScene& scene, const PlannerParams& params,
+                                                     std::string* error);
 
   const BevGrid& grid() const { return grid_; }
   size_t numLayers() const { return layers_.size(); }

@@ -7,21 +7,26 @@
 #include <string>
 #include <string_view>
 
+#include "occ4d/model/planning_defaults.hpp"
 #include "occ4d/planner/bev.hpp"
 
 namespace occ4d::planner {
 
-/// Weights of the cost terms (DESIGN.md reference weights; ST-P3 cfg.COST_FUNCTION). A request may
-/// replace them; every weight must be finite and >= 0.
+/// Weights of the cost terms, by default the reference weights (occ4d::ReferenceCostWeights,
+/// model/core planning_defaults.hpp: DESIGN.md; ST-P3 cfg.COST_FUNCTION). A request may replace
+/// them; every weight must be finite and >= 0.
 struct CostWeights {
-  double safety = 1.0;    ///< agent safety: footprint and speed-weighted margin over movable occupancy
-  double headway = 1.0;   ///< movable occupancy on driveable area ahead
-  double road = 5.0;      ///< footprint cells off the driveable surface
-  double volume = 100.0;  ///< cost map of fused obstacle probability under the ego
-  double comfort = 0.1;   ///< lateral / longitudinal acceleration and jerk above their limits
-  double progress = 0.5;  ///< reward for distance travelled forward (and towards a target)
+  double safety = ReferenceCostWeights::safety;    ///< agent safety: footprint and speed-weighted margin over
+                                                   ///< movable occupancy
+  double headway = ReferenceCostWeights::headway;  ///< movable occupancy on driveable area ahead
+  double road = ReferenceCostWeights::road;        ///< footprint cells off the driveable surface
+  double volume = ReferenceCostWeights::volume;    ///< cost map of fused obstacle probability under the ego
+  double comfort =
+      ReferenceCostWeights::comfort;  ///< lateral / longitudinal acceleration and jerk above their limits
+  double progress =
+      ReferenceCostWeights::progress;  ///< reward for distance travelled forward (and towards a target)
 
-  bool isValid(std::string* error = nullptr) const;
+  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
 };
 
 struct PlannerParams {
@@ -38,9 +43,9 @@ struct PlannerParams {
   double random_speed_probability = 0.8;
   uint64_t seed = 20220711;  ///< sampler seed: same seed and ego state, same candidates
 
-  // --- Ego vehicle (nuScenes ego, as in ST-P3 cfg.EGO) ---
-  double ego_length = 4.084;  ///< m, along the heading
-  double ego_width = 1.85;    ///< m
+  // --- Ego vehicle (occ4d::kEgoLength x kEgoWidth: the nuScenes ego, as in ST-P3 cfg.EGO) ---
+  double ego_length = kEgoLength;  ///< m, along the heading
+  double ego_width = kEgoWidth;    ///< m
   /// Footprint centre ahead of the waypoint along the heading (m). ST-P3 uses 0.5 m for the
   /// nuScenes LiDAR-to-body offset; occ4d waypoints are the body centre, hence 0.
   double footprint_forward_offset = 0.0;
@@ -72,7 +77,7 @@ struct PlannerParams {
   RasterParams raster;
   int max_layers = 16;  ///< scenes with more future layers are rejected
 
-  bool isValid(std::string* error = nullptr) const;
+  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
 };
 
 /// Named sampler settings (the speed and acceleration draws; shapes and count stay ST-P3's).

@@ -29,10 +29,10 @@ struct PlanRequest {
   std::optional<int> top_k;                   ///< replaces PlannerParams::top_k
 
   /// Finite values, valid weights, top_k in [0, max_top_k].
-  bool isValid(const PlannerParams& params, std::string* error = nullptr) const;
+  [[nodiscard]] bool isValid(const PlannerParams& params, std::string* error = nullptr) const;
 };
 
-struct PlanResult {
+struct [[nodiscard]] PlanResult {
   bool ok = false;
   std::string error;                               ///< why not, when !ok
   TrajectoryEvaluation best;                       ///< waypoints at the layers' times
@@ -50,7 +50,7 @@ struct CheckRequest {
   /// Waypoints with a NaN heading get it from the direction of travel (fillHeadingsFromPositions).
 };
 
-struct CheckResult {
+struct [[nodiscard]] CheckResult {
   bool ok = false;
   std::string error;
   std::vector<TrajectoryEvaluation> evaluations;  ///< one per trajectory, same order
@@ -78,7 +78,7 @@ struct RolloutStep {
   double t = 0.0;                 ///< s since the start
 };
 
-struct RolloutResult {
+struct [[nodiscard]] RolloutResult {
   bool ok = false;
   std::string error;
   std::vector<RolloutStep> steps;        ///< one per plan made
@@ -106,7 +106,7 @@ class Planner {
                         const ForecastFn& forecast) const;
 
   /// CostMaps::build with this planner's params.
-  std::optional<CostMaps> prepare(const PlanningScene& scene, std::string* error) const {
+  [[nodiscard]] std::optional<CostMaps> prepare(const PlanningScene& scene, std::string* error) const {
     return CostMaps::build(scene, params_, error);
   }
 

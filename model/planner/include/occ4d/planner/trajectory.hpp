@@ -28,7 +28,7 @@ struct EgoState {
   double speed = 0.0;      ///< v0, m/s along the heading
   double curvature = 0.0;  ///< kappa, 1/m, positive turns left
 
-  bool isValid(std::string* error = nullptr) const;
+  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
 };
 
 /// Which kind of curve a candidate is (for tests and diagnostics).

@@ -40,7 +40,7 @@ std::string replyPartition(const std::string& client_id, uint64_t session);
 /// Client ids become part of a partition name: 1..128 of [A-Za-z0-9._-], not starting with '.',
 /// no "..". So no partition wildcards (* ? [ ]), no path separators. False and why otherwise.
 inline constexpr size_t kMaxClientIdLength = 128;
-bool isValidClientId(std::string_view id, std::string* why);
+[[nodiscard]] bool isValidClientId(std::string_view id, std::string* why);
 
 /// Who a participant is to discovery. A server takes a participant index: a fixed port pair on
 /// this host that every other participant sends its discovery to. A client (client, publisher,

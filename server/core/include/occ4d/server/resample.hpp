@@ -16,8 +16,9 @@ namespace occ4d::server {
 bool isGravityAligned(const Eigen::Isometry3f& T_world_ego);
 
 /// World -> frame-cell-unit transform: rel = A * p_world + b, and the frame cell of a map voxel
-/// is floor(rel) (as frameCellOfMapCenter computes it). Resampling and the layers' coverage
-/// tests use this one, so that they agree to the bit on which cell a map voxel is in.
+/// is floor(rel): the cell frameCellOfMapCenter defines, computed without divisions (the two can
+/// differ by float rounding on a cell face). Resampling and the layers' coverage tests both use
+/// this one, so that they agree to the bit on which cell a map voxel is in.
 struct CellTransform {
   Eigen::Matrix3f A;
   Eigen::Vector3f b;

@@ -23,9 +23,9 @@
 #include <string>
 #include <vector>
 
-#include "occ4d/export/layer_cloud.hpp"
 #include "occ4d/model/frame.hpp"
 #include "occ4d/model/fusion.hpp"
+#include "occ4d/model/layer_cloud.hpp"
 #include "occ4d/server/layer_tree.hpp"
 
 namespace occ4d::server {
@@ -39,7 +39,7 @@ struct MapParams {
   int fusion_threads = 2;               ///< layers of one frame are fused in parallel
   FusionParams fusion;
 
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 enum class VoxelState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
@@ -113,7 +113,7 @@ class TimeLayeredMap {
   /// One map voxel of one layer, stored or implicit; nullopt where never covered. For tests.
   std::optional<VoxelBelief> beliefAt(int64_t layer_key, const octomap::OcTreeKey& key) const;
   /// Occupied voxels of one layer as points (world frame, or the newest ego frame).
-  exporter::LayerCloud layerCloud(int64_t key, bool ego_frame, float min_probability) const;
+  LayerCloud layerCloud(int64_t key, bool ego_frame, float min_probability) const;
 
   struct Layer;
 
@@ -140,8 +140,8 @@ class TimeLayeredMap {
   bool has_previous_ = false;
 };
 
-/// Shared by the fast path and the naive reference so both resample identically: the frame
-/// cell whose box contains a map voxel's centre (may be outside the grid).
+/// The frame cell whose box contains a map voxel's centre (may be outside the grid), by definition: the naive
+/// reference fuses with it and tests check the fast path (cellTransformOf, resample.hpp) against it.
 inline Eigen::Vector3i frameCellOfMapCenter(const Eigen::Isometry3f& T_ego_world, const GridSpec& grid,
                                             const Eigen::Vector3f& center_world) {
   return grid.cellOf(T_ego_world * center_world);

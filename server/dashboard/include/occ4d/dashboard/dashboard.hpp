@@ -28,7 +28,7 @@ struct DashboardOptions {
 };
 
 /// Port 0..65535, bind address not empty, refresh 50..60000 ms.
-bool validateDashboardOptions(const DashboardOptions& options, std::string* error);
+[[nodiscard]] bool validateDashboardOptions(const DashboardOptions& options, std::string* error);
 /// True for 127.0.0.0/8, ::1 and "localhost".
 bool isLoopbackAddress(const std::string& bind);
 
@@ -73,7 +73,7 @@ class Dashboard {
   /// Binds and starts serving on a background thread. With enabled = false it does nothing and
   /// returns true. Returns false with a message if the options are invalid or the bind fails
   /// (port in use, address not local).
-  bool start(std::string* error);
+  [[nodiscard]] bool start(std::string* error);
   /// Stops serving and joins the thread; safe to call twice or without start().
   void stop();
   bool running() const;

@@ -12,9 +12,14 @@
 #include <string_view>
 #include <vector>
 
-#include "occ4d/export/layer_cloud.hpp"
+#include "occ4d/model/layer_cloud.hpp"
 
 namespace occ4d::exporter {
+
+/// The layer types live in model/core (occ4d::LayerCloud); these names are kept for code that
+/// still spells them exporter::LayerCloud (tools/bench/suite_export.cpp).
+using occ4d::LayerCloud;
+using occ4d::LayerPoint;
 
 enum class PcdEncoding { kAscii, kBinary, kBinaryCompressed };
 enum class PlyEncoding { kAscii, kBinary };
@@ -31,24 +36,26 @@ std::string_view exportFormatExtension(ExportFormat f);
 
 /// Checks what every writer needs: finite coordinates, probability in [0,1], label 0..16,
 /// resolution > 0. `error` says which point is wrong and why.
-bool validateCloud(const LayerCloud& cloud, std::string* error);
+[[nodiscard]] bool validateCloud(const LayerCloud& cloud, std::string* error);
 
 // ---- PCL: fields x y z label probability flow_x flow_y flow_z t --------------------------------
 // In the file `label` is an unsigned 32-bit field (PCL's own convention for labels, see
 // pcl::PointXYZL), so all nine fields are 4 bytes and the record has no padding.
 
-bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding, std::string* error);
+[[nodiscard]] bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding,
+                            std::string* error);
 bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding, std::string* error);
 /// Reads a PCD/PLY written by writePcd/writePly (or any file with those nine fields; a missing
 /// field is an error). Neither format has a place PCL fills with our frame or voxel size, so the
 /// result's `frame` is "" (the caller knows what it exported) and `resolution` is estimated as the
 /// smallest spacing between distinct x, y or z values (voxel centres), 0 for a single point.
-std::optional<LayerCloud> readPcd(const std::string& path, std::string* error);
+[[nodiscard]] std::optional<LayerCloud> readPcd(const std::string& path, std::string* error);
 std::optional<LayerCloud> readPly(const std::string& path, std::string* error);
 
 /// The same bytes writePcd would put in a file, in memory: for streaming a layer back to a DDS
 /// client instead of writing it under the export directory.
-std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding, std::string* error);
+[[nodiscard]] std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding,
+                                                   std::string* error);
 
 // ---- OctoMap ------------------------------------------------------------------------------------
 // Both build a tree at cloud.resolution with each voxel's log-odds = logit(probability), and write
@@ -61,16 +68,16 @@ inline constexpr double kMaxProbability = 0.999;
 
 /// .bt keeps only the three states per voxel (occupied if p >= 0.5, free otherwise, unknown where
 /// there is no point): that is the format. Use .ot to keep probabilities and classes.
-bool writeBt(const LayerCloud& cloud, const std::string& path, std::string* error);
+[[nodiscard]] bool writeBt(const LayerCloud& cloud, const std::string& path, std::string* error);
 /// .ot (ColorOcTree): full log-odds per voxel, colour = classColor(label) (nuScenes-Occupancy palette).
-bool writeOt(const LayerCloud& cloud, const std::string& path, std::string* error);
+[[nodiscard]] bool writeOt(const LayerCloud& cloud, const std::string& path, std::string* error);
 
 /// Reads back a .bt: one point per leaf voxel (pruned inner nodes are expanded to voxels), with
 /// the tree's probability (OctoMap stores the clamping thresholds for binary trees), label 0.
-std::optional<LayerCloud> readBt(const std::string& path, std::string* error);
+[[nodiscard]] std::optional<LayerCloud> readBt(const std::string& path, std::string* error);
 /// Reads back a ColorOcTree .ot: one point per leaf voxel with its probability; label recovered
 /// from the colour (palette colours are unique), 0 if the colour is not in the palette.
-std::optional<LayerCloud> readOt(const std::string& path, std::string* error);
+[[nodiscard]] std::optional<LayerCloud> readOt(const std::string& path, std::string* error);
 
 // ---- frames and files ---------------------------------------------------------------------------
 
@@ -81,14 +88,15 @@ LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_ta
                           const std::string& target_frame);
 
 /// Writes one layer in one format (dispatch over the writers above).
-bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format, std::string* error);
+[[nodiscard]] bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format,
+                              std::string* error);
 
 /// Resolves `requested` (a relative name a client sent, e.g. "run1/layer_+1.5.pcd") under
 /// `export_dir`. Refuses: empty names, absolute paths, any ".." component, NUL bytes, and any
 /// path whose existing part resolves (through symlinks) outside export_dir. Creates no files or
 /// directories. Returns the absolute, normalised path to write to.
-std::optional<std::string> resolveExportPath(const std::string& export_dir, const std::string& requested,
-                                             std::string* error);
+[[nodiscard]] std::optional<std::string> resolveExportPath(const std::string& export_dir,
+                                                           const std::string& requested, std::string* error);
 
 /// Conventional file name of one layer: "<prefix>layer_<key>_t<t>s<encoding>.<ext>", e.g.
 /// "layer_+3_t1.500s.pcd" (key = round(t/Δ) as in DESIGN.md, signed so past layers sort apart).
@@ -109,9 +117,10 @@ struct KeyedLayer {
 /// export directory. Stops at the first failure (error says which file) and returns the paths
 /// written so far in `written`. This is the call behind `occ4d export` (one layer, several or all)
 /// and the periodic auto-export.
-bool exportLayers(const std::string& export_dir, const std::string& relative_prefix,
-                  const std::vector<KeyedLayer>& layers, const std::vector<ExportFormat>& formats,
-                  std::vector<std::string>* written, std::string* error);
+[[nodiscard]] bool exportLayers(const std::string& export_dir, const std::string& relative_prefix,
+                                const std::vector<KeyedLayer>& layers,
+                                const std::vector<ExportFormat>& formats, std::vector<std::string>* written,
+                                std::string* error);
 
 /// The periodic auto-export of the server config: off by default.
 struct AutoExportOptions {
@@ -124,7 +133,7 @@ struct AutoExportOptions {
 };
 /// period_s in [1, 86400], known format names (at least one), frame world|ego, keep_last >= 0,
 /// subdir a safe relative name.
-bool validateAutoExportOptions(const AutoExportOptions& options, std::string* error);
+[[nodiscard]] bool validateAutoExportOptions(const AutoExportOptions& options, std::string* error);
 
 /// Retention for the auto-export: the server writes each run into its own directory
 /// `<subdir>/<UTC stamp>/` (names that sort by time, e.g. 20261213T130000Z); this deletes all but

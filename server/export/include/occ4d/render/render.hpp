@@ -10,7 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "occ4d/export/layer_cloud.hpp"
+#include "occ4d/model/layer_cloud.hpp"
+#include "occ4d/model/planning_defaults.hpp"
 
 namespace occ4d::render {
 
@@ -48,12 +49,12 @@ struct RenderOptions {
   double flow_scale = 2.0;
   double min_flow_m = 0.05;
 
-  // Ego footprint (DESIGN.md planner: 4.084 m × 1.85 m), at its pose in the cloud frame.
+  // Ego footprint (the planner's: occ4d::kEgoLength x kEgoWidth), at its pose in the cloud frame.
   bool draw_ego = true;
   Eigen::Vector2d ego_xy{0.0, 0.0};
   double ego_yaw = 0.0;
-  double ego_length_m = 4.084;
-  double ego_width_m = 1.85;
+  double ego_length_m = kEgoLength;
+  double ego_width_m = kEgoWidth;
 
   /// Candidate trajectories (waypoints in the cloud frame); `chosen` indexes the winner, -1 none.
   std::vector<std::vector<Eigen::Vector2d>> trajectories;
@@ -82,32 +83,33 @@ struct FlowArrow {
 /// grouped by where their flow points (voxel + flow: one object's previous centre), and each
 /// object's motion is its voxels' mean position minus that mean target; a square's arrow is the
 /// mean motion of its voxels. Squares moving less than min_flow_m get none.
-std::vector<FlowArrow> flowArrows(const exporter::LayerCloud& cloud, const RenderOptions& options);
+std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& options);
 
 /// Checks the options (positive range/resolution, image at most 8192 px, a valid chosen index,
 /// a CV_32F cost map). renderBev returns an empty Mat and fills `error` on the same conditions.
-bool validateRenderOptions(const RenderOptions& options, std::string* error);
+[[nodiscard]] bool validateRenderOptions(const RenderOptions& options, std::string* error);
 
-cv::Mat renderBev(const exporter::LayerCloud& cloud, const RenderOptions& options,
-                  std::string* error = nullptr);
+cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& options, std::string* error = nullptr);
 
 /// Future layers side by side, each rendered with its own options (ego pose and trajectories
 /// differ per time step); `options` has one entry (shared) or one per layer.
-cv::Mat renderStrip(const std::vector<exporter::LayerCloud>& layers,
-                    const std::vector<RenderOptions>& options, std::string* error = nullptr);
+cv::Mat renderStrip(const std::vector<LayerCloud>& layers, const std::vector<RenderOptions>& options,
+                    std::string* error = nullptr);
 
 /// PNG bytes of an image (for the dashboard and for streaming).
 std::vector<unsigned char> encodePng(const cv::Mat& image);
-bool writePng(const cv::Mat& image, const std::string& path, std::string* error);
+[[nodiscard]] bool writePng(const cv::Mat& image, const std::string& path, std::string* error);
 
 /// Animated GIF89a, looping, `delay_ms` per frame (GIF counts in 10 ms steps). Colours are mapped
 /// to a fixed 256-colour palette (palette()) that holds the 17 class colours exactly, so class
 /// colours survive; other colours get their nearest palette entry. All frames must be the same size.
-bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms, std::string* error);
+[[nodiscard]] bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms,
+                            std::string* error);
 /// The GIF palette: 17 class colours (index = class), a 6×6×6 colour cube, then greys. RGB.
 const std::vector<cv::Vec3b>& gifPaletteRgb();
 
 /// Motion-JPEG .avi through OpenCV's built-in writer (no codec packages needed).
-bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps, std::string* error);
+[[nodiscard]] bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps,
+                            std::string* error);
 
 }  // namespace occ4d::render

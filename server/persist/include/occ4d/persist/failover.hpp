@@ -42,7 +42,7 @@ class FailoverMember {
 
   /// After server.start(): creates the heartbeat topic on the server's participant and starts
   /// announcing and listening. False and why on DDS errors.
-  bool start(std::string* error);
+  [[nodiscard]] bool start(std::string* error);
   void stop();
 
  private:

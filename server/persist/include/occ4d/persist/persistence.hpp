@@ -45,7 +45,7 @@ class Persistence {
   void stop();
   /// Writes a snapshot now if anything changed since the last one. False and why on failure
   /// (the previous snapshot is then still in place).
-  bool snapshotNow(std::string* error);
+  [[nodiscard]] bool snapshotNow(std::string* error);
 
  private:
   void restore();

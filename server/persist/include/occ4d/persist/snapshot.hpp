@@ -44,7 +44,7 @@ struct Snapshot {
 /// The whole file (header and payload) for `snapshot`.
 std::string encodeSnapshot(const Snapshot& snapshot);
 /// Parses a whole file; false and why (naming the first fault) when it is not a valid snapshot.
-bool decodeSnapshot(const std::string& bytes, Snapshot* snapshot, std::string* error);
+[[nodiscard]] bool decodeSnapshot(const std::string& bytes, Snapshot* snapshot, std::string* error);
 
 /// CRC-32 (IEEE 802.3, as zlib's crc32) of `size` bytes, continuing from `crc`.
 uint32_t crc32(const void* data, size_t size, uint32_t crc = 0);

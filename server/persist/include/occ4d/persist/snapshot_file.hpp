@@ -13,7 +13,7 @@
 namespace occ4d::persist {
 
 /// Writes `bytes` to `path` atomically (see above). False and why (with the OS error) on failure.
-bool writeFileAtomically(const std::string& path, const std::string& bytes, std::string* error);
+[[nodiscard]] bool writeFileAtomically(const std::string& path, const std::string& bytes, std::string* error);
 
 enum class LoadOutcome {
   kNoFile,     ///< nothing at the path: a first start
@@ -22,7 +22,7 @@ enum class LoadOutcome {
   kUnreadable  ///< the file exists but cannot be read (permissions, I/O error); left where it is
 };
 
-struct LoadResult {
+struct [[nodiscard]] LoadResult {
   LoadOutcome outcome = LoadOutcome::kNoFile;
   std::string message;         ///< what happened, for the log (names the file and the fault)
   std::string set_aside_path;  ///< for kSetAside

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "occ4d/export/layer_cloud.hpp"
+#include "occ4d/model/layer_cloud.hpp"
 
 namespace occ4d::ros2 {
 
@@ -32,7 +32,7 @@ const std::vector<PointFieldInfo>& layerFields();
 inline constexpr uint32_t kPointStep = 36;
 
 /// The cloud's points as PointCloud2 `data` (little endian, kPointStep bytes per point).
-std::vector<uint8_t> packLayer(const exporter::LayerCloud& cloud);
+std::vector<uint8_t> packLayer(const LayerCloud& cloud);
 
 /// ROS 2 topic /occ4d/layer_<step> as a DDS topic name: "rt/occ4d/layer_<step>". step = 0 is the
 /// newest layer ("now"), 1 the next future layer, ... (ROS names allow no '-', so no past layers).
@@ -51,9 +51,9 @@ class LayerPublisher {
   LayerPublisher& operator=(const LayerPublisher&) = delete;
 
   /// Creates the writers of steps 0..steps-1 now, so subscribers match them before data flows.
-  bool prepare(int steps, std::string* error);
+  [[nodiscard]] bool prepare(int steps, std::string* error);
   /// Publishes `cloud` on layerTopic(step), stamped `stamp` (s). False with a reason on failure.
-  bool publish(int step, const exporter::LayerCloud& cloud, double stamp, std::string* error);
+  [[nodiscard]] bool publish(int step, const LayerCloud& cloud, double stamp, std::string* error);
 
  private:
   dds_entity_t writerFor(int step, std::string* error);

@@ -34,7 +34,7 @@ struct ImportParams {
   bool gravity_aligned = true;
   /// Write observations for the future frames too (for replaying every frame as a sweep).
   bool observe_all = false;
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 /// What the import dropped or set aside, and why (counts over all frames of the input).

@@ -41,7 +41,7 @@ struct InputSequence {
 /// the file and what is wrong (missing file, bad JSON, array lengths that disagree, non-finite
 /// points, class ids outside 0..16, quaternions that are not unit, timestamps not increasing, ...).
 /// `progress(done, total)` is called after each frame is read.
-bool readInput(const std::string& root, InputSequence* out, std::string* error,
-               const std::function<void(size_t, size_t)>& progress = {});
+[[nodiscard]] bool readInput(const std::string& root, InputSequence* out, std::string* error,
+                             const std::function<void(size_t, size_t)>& progress = {});
 
 }  // namespace occ4d::import

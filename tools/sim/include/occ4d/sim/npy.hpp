@@ -31,7 +31,7 @@ std::string toNpy(const std::vector<float>& values, const std::vector<size_t>& s
 std::string toNpy(const std::vector<uint8_t>& values, const std::vector<size_t>& shape);
 
 /// Parses .npy bytes; false and a reason on anything it cannot read.
-bool parseNpy(const std::string& bytes, Array* out, std::string* error);
+[[nodiscard]] bool parseNpy(const std::string& bytes, Array* out, std::string* error);
 
 /// Builds an .npz: members are written in the order added, with a fixed timestamp, so the same
 /// arrays give the same bytes.
@@ -39,13 +39,13 @@ class NpzWriter {
  public:
   void add(const std::string& name, std::string npy_bytes);  ///< name without ".npy"
   std::string bytes() const;
-  bool write(const std::string& path, std::string* error) const;
+  [[nodiscard]] bool write(const std::string& path, std::string* error) const;
 
  private:
   std::vector<std::pair<std::string, std::string>> members_;
 };
 
-bool readNpz(const std::string& path, std::map<std::string, Array>* out, std::string* error);
+[[nodiscard]] bool readNpz(const std::string& path, std::map<std::string, Array>* out, std::string* error);
 bool readNpy(const std::string& path, Array* out, std::string* error);
 
 uint32_t crc32(const void* data, size_t n);

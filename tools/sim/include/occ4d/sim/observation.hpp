@@ -43,7 +43,7 @@ struct ObservationParams {
   double far_dropout = 0.12;           ///< added at max_range (grows with range^2)
   double false_positive_rate = 0.002;  ///< false voxels per seen voxel
   double flow_noise = 0.10;            ///< m, sd per axis
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 struct MovableFlow {

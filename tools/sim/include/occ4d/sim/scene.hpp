@@ -36,7 +36,7 @@ struct SceneParams {
   double ego_speed_max = 13.0;  ///< m/s
   double spawn_radius = 65.0;   ///< agents start within this distance (m) of the ego
   double static_reach = 110.0;  ///< static objects are placed within this distance (m) of the ego
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 /// A polyline parameterised by arc length; beyond its ends it continues straight.

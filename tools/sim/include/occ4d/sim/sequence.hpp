@@ -30,7 +30,7 @@ struct SequenceParams {
   double warmup = 2.0;  ///< s simulated before the first frame, so motion is settled
   SceneParams scene;
   ObservationParams observation;
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 /// One voxel of the inflated movable occupancy.

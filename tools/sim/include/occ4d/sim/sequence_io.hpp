@@ -24,14 +24,14 @@
 
 namespace occ4d::sim {
 
-bool writeSequence(const SequenceData& seq, const std::string& dir, std::string* error);
+[[nodiscard]] bool writeSequence(const SequenceData& seq, const std::string& dir, std::string* error);
 
 struct ReadOptions {
   bool load_observed = true;
   bool require_instances = true;  ///< ground truth must carry instance ids; predictions need not
 };
-bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
-                  const ReadOptions& options = {});
+[[nodiscard]] bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
+                                const ReadOptions& options = {});
 
 /// Sub-directories of `root` holding a manifest.json, sorted by name.
 std::vector<std::string> listSequences(const std::string& root, std::string* error);

@@ -1,12 +1,14 @@
 #pragma once
-// A time layer flattened to points: what export writes (PCD/PLY/.bt/.ot) and render draws.
-// The map produces it (server/map); export and render only consume it.
+// A time layer flattened to points: the hand-off from the map (TimeLayeredMap::layerCloud in
+// server/core) to what consumes layers as points: export (PCD/PLY/.bt/.ot), render, the ROS 2
+// publisher and the planning endpoints. Plain data, so that server/core and server/export do not
+// depend on each other.
 
 #include <cstdint>
 #include <string>
 #include <vector>
 
-namespace occ4d::exporter {
+namespace occ4d {
 
 struct LayerPoint {
   float x = 0, y = 0, z = 0;                 ///< voxel centre (m) in `frame`
@@ -22,4 +24,4 @@ struct LayerCloud {
   std::string frame = "world";  ///< "world", or "ego" (the newest ego frame)
 };
 
-}  // namespace occ4d::exporter
+}  // namespace occ4d

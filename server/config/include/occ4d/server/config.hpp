@@ -79,7 +79,7 @@ struct ServerConfig {
   std::string security_identity_ca, security_identity_certificate, security_private_key;
   std::string security_permissions_ca, security_governance, security_permissions;
 
-  bool isValid(std::string* error) const;
+  [[nodiscard]] bool isValid(std::string* error) const;
 };
 
 struct ConfigKey {
@@ -93,9 +93,9 @@ struct ConfigKey {
 const std::vector<ConfigKey>& configKeys();
 
 /// Loads YAML (unknown keys are errors, so typos don't pass silently).
-bool loadConfigFile(const std::string& path, ServerConfig* config, std::string* error);
+[[nodiscard]] bool loadConfigFile(const std::string& path, ServerConfig* config, std::string* error);
 /// Applies "key=value".
-bool applyOverride(const std::string& assignment, ServerConfig* config, std::string* error);
+[[nodiscard]] bool applyOverride(const std::string& assignment, ServerConfig* config, std::string* error);
 /// The whole config as YAML, every key with its current value.
 std::string dumpConfig(const ServerConfig& config);
 /// Markdown table of every key with its default and description.
