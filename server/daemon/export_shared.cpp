@@ -22,9 +22,9 @@ std::string keyList(const std::vector<LayerSummary>& layers) {
 
 size_t maxStreamBytes(const ServerConfig& c) { return size_t(c.requests.max_stream_mb * 1024.0 * 1024.0); }
 
-bool resolveLayers(Occ4dServer& server, const LayerSelection& sel, bool current_and_future,
-                   std::vector<LayerSummary>* out, std::string* error) {
-  const auto layers = server.map().layers();
+bool resolveLayers(TimeLayeredMap& map, const ServerConfig& config, const LayerSelection& sel,
+                   bool current_and_future, std::vector<LayerSummary>* out, std::string* error) {
+  const auto layers = map.layers();
   if (layers.empty()) {
     *error = "the map has no layers yet (no forecast frame fused); publish frames first";
     return false;
@@ -33,7 +33,7 @@ bool resolveLayers(Occ4dServer& server, const LayerSelection& sel, bool current_
     *error = "at most " + std::to_string(kMaxRequestKeys) + " layer keys per request";
     return false;
   }
-  const int64_t newest = layerKey(server.map().newestStamp(), server.config().map.layer_dt);
+  const int64_t newest = layerKey(map.newestStamp(), config.map.layer_dt);
   std::map<int64_t, LayerSummary> by_key;
   for (const auto& l : layers) by_key[l.key] = l;
   out->clear();

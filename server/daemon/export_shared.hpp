@@ -8,7 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "server.hpp"
+#include "occ4d/server/config.hpp"
+#include "occ4d/server/time_layered_map.hpp"
 
 namespace occ4d::server {
 
@@ -23,8 +24,8 @@ struct LayerSelection {
 /// Resolves a request's layer keys against the map. Empty = `all` (every layer) or, with
 /// `current_and_future`, the layers at or after the newest stamp's layer. Returns false with an
 /// error the client can act on.
-[[nodiscard]] bool resolveLayers(Occ4dServer& server, const LayerSelection& sel, bool current_and_future,
-                                 std::vector<LayerSummary>* out, std::string* error);
+[[nodiscard]] bool resolveLayers(TimeLayeredMap& map, const ServerConfig& config, const LayerSelection& sel,
+                                 bool current_and_future, std::vector<LayerSummary>* out, std::string* error);
 
 /// export_dir made absolute and canonical (created if missing), for relative reply paths.
 [[nodiscard]] std::optional<std::filesystem::path> exportRoot(const std::string& export_dir,

@@ -20,6 +20,7 @@
 #include "occ4d/server/config.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 #include "requests.hpp"
+#include "service_status.hpp"
 
 namespace occ4d::server {
 
@@ -32,17 +33,6 @@ inline constexpr const char* kCancelledWhileRunning = "cancelled by the client w
 /// this), and the steps each rollout forecast covers when it says 0.
 inline constexpr uint32_t kDefaultHorizonSteps = 6;
 inline constexpr uint32_t kDefaultRolloutHorizonSteps = 4;
-
-/// The status of an answer and, unless ok, why.
-struct ServiceStatus {
-  ReplyStatus status = ReplyStatus::kOk;
-  std::string error;
-  bool ok() const { return status == ReplyStatus::kOk; }
-  void fail(ReplyStatus s, std::string why) {
-    status = s;
-    error = std::move(why);
-  }
-};
 
 struct PlanAnswer : ServiceStatus {
   planner::PlanResult result;  ///< best and alternatives, when ok
