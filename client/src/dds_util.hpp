@@ -31,7 +31,8 @@ inline Error errorOf(ReplyStatus status, const char* what, const std::string& er
     case ReplyStatus::kBadRequest:
       return Error(Error::Kind::kBadRequest, std::string(what) + " request refused: " + error);
     case ReplyStatus::kNotReady:
-      return Error(Error::Kind::kNotReady, std::string(what) + " request: server not ready: " + error);
+      return Error(Error::Kind::kNotReady, std::string(what) + " request: server " +
+                                               std::string(replyStatusName(status)) + ": " + error);
     case ReplyStatus::kCancelled:
       return Error(Error::Kind::kCancelled, std::string(what) + " request " + error);
     case ReplyStatus::kOk:

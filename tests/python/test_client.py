@@ -80,8 +80,10 @@ def test_server_errors_are_exceptions_with_the_reason(fed):
     c = fed["client"]
     with pytest.raises(occ4d.BadRequestError, match="unknown export format 'las'"):
         c.export(formats=["las"])
-    with pytest.raises(occ4d.Error, match="rollout needs observations"):
+    # Nothing to answer from yet (no observation for a rollout): NotReadyError, an occ4d.Error.
+    with pytest.raises(occ4d.NotReadyError, match="not ready: rollout needs observations"):
         c.rollout(steps=2)
+    assert issubclass(occ4d.NotReadyError, occ4d.Error)
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         c.occupancy(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="outside the grid"):
