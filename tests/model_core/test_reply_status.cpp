@@ -1,0 +1,38 @@
+// ReplyStatus: the one set of reply statuses, its text, and what an unknown wire value means.
+
+#include <gtest/gtest.h>
+
+#include <utility>
+
+#include "occ4d/model/planning_defaults.hpp"
+#include "occ4d/model/reply_status.hpp"
+
+namespace occ4d {
+namespace {
+
+TEST(ReplyStatus, EveryStatusHasItsTextAndWireValue) {
+  const std::pair<ReplyStatus, const char*> all[] = {{ReplyStatus::kOk, "ok"},
+                                                     {ReplyStatus::kBadRequest, "bad request"},
+                                                     {ReplyStatus::kServerError, "server error"},
+                                                     {ReplyStatus::kNotReady, "not ready"},
+                                                     {ReplyStatus::kCancelled, "cancelled"}};
+  int32_t wire = 0;
+  for (const auto& [status, text] : all) {
+    EXPECT_EQ(replyStatusName(status), text);
+    EXPECT_EQ(int32_t(status), wire) << text << ": the IDL's ReplyStatus order";
+    EXPECT_EQ(replyStatusFromWire(wire), status);
+    ++wire;
+  }
+  // A value no server sends (a newer or a hostile peer) is a server error, never ok.
+  EXPECT_EQ(replyStatusFromWire(5), ReplyStatus::kServerError);
+  EXPECT_EQ(replyStatusFromWire(-1), ReplyStatus::kServerError);
+}
+
+TEST(PlanningDefaults, TheNuScenesEgoAndTheReferenceWeights) {
+  EXPECT_DOUBLE_EQ(kEgoLength, 4.084);
+  EXPECT_DOUBLE_EQ(kEgoWidth, 1.85);
+  EXPECT_DOUBLE_EQ(ReferenceCostWeights::volume, 100.0);
+}
+
+}  // namespace
+}  // namespace occ4d
