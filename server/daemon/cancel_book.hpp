@@ -32,7 +32,7 @@ class RequestControl {
   RequestControl& operator=(const RequestControl&) = delete;
 
   /// Marks the request running; false if it was cancelled before (then it must not run).
-  bool start();
+  [[nodiscard]] bool start();
   bool cancelled() const { return cancelled_.load(std::memory_order_acquire); }
 
  private:
@@ -57,10 +57,11 @@ class CancelBook {
   /// Starts tracking request `seq` of `client_id` (the server passes its client key: id and
   /// session) sent by DDS participant `participant` (0 = unknown); already cancelled if its cancel
   /// came first from the same participant.
-  std::shared_ptr<RequestControl> track(const std::string& client_id, uint64_t seq, uint64_t participant = 0);
+  [[nodiscard]] std::shared_ptr<RequestControl> track(const std::string& client_id, uint64_t seq,
+                                                      uint64_t participant = 0);
   /// Cancels request `seq` of `client_id` (only the sender's own requests can be reached): a cancel
   /// from another participant than the request's is refused, whatever client id it names.
-  CancelOutcome cancel(const std::string& client_id, uint64_t seq, uint64_t participant = 0);
+  [[nodiscard]] CancelOutcome cancel(const std::string& client_id, uint64_t seq, uint64_t participant = 0);
   size_t tracked() const;
   /// Tracked requests still waiting in a queue, and those running (for status).
   std::pair<size_t, size_t> queuedAndRunning() const;
