@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
-# From a fresh Debian 12 machine: install dependencies, build everything with warnings as
-# errors, and run every test (unit, integration with real server and client processes); with
-# OCC4D_SANITIZERS=1 also the unit, integration and robustness tests under AddressSanitizer + UndefinedBehavior-
-# Sanitizer, the concurrency tests (ctest label `concurrency`) under ThreadSanitizer, and each
-# fuzz target for a short run (tests/fuzz, clang). Each build has its own directory.
+# From a fresh Debian 12 machine: install dependencies, check the formatting, build everything
+# with warnings as errors, and run every test (unit, integration with real server and client
+# processes); then the unit, integration and robustness tests again under AddressSanitizer +
+# UndefinedBehaviorSanitizer, the concurrency tests (ctest label `concurrency`) under
+# ThreadSanitizer, and each fuzz target for a short run (tests/fuzz, clang). Each build has its
+# own directory. CI (.ci/run) runs this whole script.
 #
-#   OCC4D_BUILD_DIR   main build dir (default build); the others are <dir>-asan, -tsan, -fuzz
-#   OCC4D_SANITIZERS  1 = also run the ASan/UBSan, TSan and fuzz stages (default 0: they roughly
-#                     double the run on a 2-core machine; run them before merging fuzzing or
-#                     threading changes: OCC4D_SANITIZERS=1 tools/test.sh)
+#   OCC4D_BUILD_DIR    main build dir (default build); the others are <dir>-asan, -tsan, -fuzz
+#   OCC4D_SANITIZERS   0 = skip the ASan/UBSan, TSan and fuzz stages (default 1). On a 2-core
+#                      machine they need about 80 minutes of compiling the first time (then
+#                      ccache keeps them) and about 15 minutes of tests each run.
 #   OCC4D_FUZZ_SECONDS seconds per fuzz target in the short run (default 30)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -40,8 +41,8 @@ cmake --build "$BUILD" -j"$JOBS"
 stage "every test"
 (cd "$BUILD" && ctest --output-on-failure -j"$JOBS" --timeout 900)
 
-if [ "${OCC4D_SANITIZERS:-0}" != 1 ]; then
-  stage "done (sanitizer and fuzz stages skipped; OCC4D_SANITIZERS=1 runs them)"
+if [ "${OCC4D_SANITIZERS:-1}" = 0 ]; then
+  stage "done (sanitizer and fuzz stages skipped: OCC4D_SANITIZERS=0)"
   exit 0
 fi
 
