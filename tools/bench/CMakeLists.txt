@@ -2,8 +2,9 @@
 find_package(benchmark REQUIRED)
 file(GLOB OCC4D_BENCH_SUITES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/suite_*.cpp)
 list(SORT OCC4D_BENCH_SUITES)
-add_executable(occ4d-bench main.cpp bench_server.cpp ${OCC4D_BENCH_SUITES})
-target_link_libraries(occ4d-bench PRIVATE benchmark::benchmark occ4d::model_core)
+add_executable(occ4d-bench main.cpp bench_server.cpp bench_raw_dds.cpp ${OCC4D_BENCH_SUITES})
+# occ4d_transport: the raw DDS ping-pong (bench_raw_dds.cpp) uses occ4d's config, QoS and IDL types.
+target_link_libraries(occ4d-bench PRIVATE benchmark::benchmark occ4d::model_core occ4d::transport)
 # Each suite's libraries are linked as they exist (generator expressions: tools/sim is
 # configured after this folder).
 foreach(_lib occ4d_server_core occ4d_client occ4d_box_scene occ4d_forecast occ4d_planner occ4d_metrics occ4d_export occ4d_sim)

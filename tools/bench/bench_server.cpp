@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <thread>
 
 #include "occ4d/client/publisher.hpp"
@@ -24,13 +25,23 @@ client::Options BenchServer::options() const {
 
 bool BenchServer::start(int domain, const std::vector<std::string>& extra_args) {
   domain_ = domain;
-  const std::string exe = std::string(OCC4D_BIN_DIR) + "/server/daemon/occ4d-server";
+  // OCC4D_BENCH_SERVER names another occ4d-server (e.g. a baseline build's, tools/bench/compare.sh).
+  const char* override_exe = std::getenv("OCC4D_BENCH_SERVER");
+  const std::string exe = override_exe && *override_exe
+                              ? std::string(override_exe)
+                              : std::string(OCC4D_BIN_DIR) + "/server/daemon/occ4d-server";
   std::vector<std::string> args = {exe, "--domain", std::to_string(domain), "--log-level", "warn"};
   args.insert(args.end(), extra_args.begin(), extra_args.end());
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
-  if (posix_spawn(&pid_, exe.c_str(), nullptr, nullptr, argv.data(), environ) != 0) {
+  // The server's stdout ("ready ...") goes to stderr: `occ4d-bench all --json` keeps stdout for JSON.
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, 2, 1);
+  const int spawned = posix_spawn(&pid_, exe.c_str(), &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (spawned != 0) {
     std::fprintf(stderr, "cannot start %s\n", exe.c_str());
     pid_ = -1;
     return false;

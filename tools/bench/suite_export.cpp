@@ -157,7 +157,7 @@ void summary(const std::vector<RunResult>& runs, bool json) {
 
 const SuiteRegistrar kRegistrar{Suite{
     "export", "writing a 1 M point layer: binary PCD (target <= 0.5 s) vs ascii and fwrite; PLY, .bt, .ot",
-    summary, nullptr, nullptr}};
+    summary, nullptr, nullptr, nullptr}};
 
 }  // namespace
 }  // namespace occ4d::bench

@@ -286,7 +286,7 @@ void summary(const std::vector<RunResult>& runs, bool json) {
 const SuiteRegistrar registrar(Suite{
     "forecast",
     "kinematic forecaster vs targets (200x200x16 <= 10 ms, 512x512x40 <= 100 ms, 4 steps); learned <= 50 ms",
-    summary, nullptr, nullptr});
+    summary, nullptr, nullptr, nullptr});
 
 }  // namespace
 }  // namespace occ4d::bench

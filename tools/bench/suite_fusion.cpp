@@ -36,10 +36,12 @@ ForecastFrame benchFrame(const GridSpec& grid, uint32_t steps, double fraction, 
       used[i] = 1;
       s.occupancy.voxels.push_back({i, cls, 0.9f, flow});
     };
-    // Ground: the lowest z layer in a band; then boxes until the target is reached.
+    // Ground: the lowest z layer in a band (a third of the grid's width, or narrower so that it
+    // is at most half the target: the occupancy sweep's 1 % frames); then boxes until the target.
     const int ground_z = grid.dims.z() / 4;
+    const int band = std::min<int>(grid.dims.y() / 3, int(std::max<int64_t>(1, target / 2 / grid.dims.x())));
     for (int x = 0; x < grid.dims.x(); ++x)
-      for (int y = grid.dims.y() / 3; y < 2 * grid.dims.y() / 3; ++y)
+      for (int y = grid.dims.y() / 3; y < grid.dims.y() / 3 + band; ++y)
         add({x, y, ground_z}, 11, Eigen::Vector3f::Zero());
     std::mt19937_64 boxes(seed * 31 + 7);  // same boxes every step, shifted by j
     while (int64_t(s.occupancy.voxels.size()) < target) {
@@ -87,15 +89,18 @@ server::MapParams paramsFor(double res) {
   return p;
 }
 
-// Steady state: each iteration fuses the next frame (0.5 s later) into a map that already holds
-// the previous ones, so stored leaves get their free-space updates too.
-void BM_Fast(benchmark::State& state) {
-  const Case c = caseOf(int(state.range(0)));
+/// Steady state: each iteration fuses the next frame (0.5 s later) into a map that already holds
+/// the previous ones, so stored leaves get their free-space updates too.
+/// Steady-state fusion of frames of `grid` about `fraction` occupied into a map of `resolution`;
+/// the counters of BM_Fast. fused_p50_ms is the median of the frames' prepare + apply times (the
+/// machine is shared: a median is steadier than the mean beside it).
+void steadyFusion(benchmark::State& state, const GridSpec& grid, double resolution, double fraction) {
   std::vector<ForecastFrame> frames;
-  for (int i = 0; i < 4; ++i) frames.push_back(benchFrame(c.grid, 5, 0.05, 11 + uint64_t(i), 0.5 * i));
-  server::TimeLayeredMap map(paramsFor(c.map_resolution));
+  for (int i = 0; i < 4; ++i) frames.push_back(benchFrame(grid, 5, fraction, 11 + uint64_t(i), 0.5 * i));
+  server::TimeLayeredMap map(paramsFor(resolution));
   size_t i = 0, updates = 0;
   double prepare_ms = 0.0, apply_ms = 0.0, cleanup_ms = 0.0;
+  std::vector<double> fused;
   for (auto _ : state) {
     ForecastFrame& f = frames[i % frames.size()];  // in place: copying 160 k voxels is not fusion work
     f.stamp = 0.5 * double(i);
@@ -104,8 +109,11 @@ void BM_Fast(benchmark::State& state) {
     prepare_ms += st.prepare_ms;
     apply_ms += st.apply_ms;
     cleanup_ms += st.cleanup_ms;
+    fused.push_back(st.prepare_ms + st.apply_ms);
     ++i;
   }
+  state.counters["fused_p50_ms"] = percentile(fused, 0.5);
+  state.counters["map_reports"] = double(updates) / double(std::max<size_t>(i, 1));
   state.counters["map_voxel_updates/s"] = benchmark::Counter(double(updates), benchmark::Counter::kIsRate);
   state.counters["frame_voxels"] = double(frames[0].totalVoxels());
   // Where a frame's time goes: resampling + sorting (outside the lock) vs the tree update (under it).
@@ -114,7 +122,18 @@ void BM_Fast(benchmark::State& state) {
   // Fused = visible to queries (prepare + apply); cleanup frees the layer that expired, unlocked.
   state.counters["fused_ms"] = (prepare_ms + apply_ms) / double(std::max<size_t>(i, 1));
   state.counters["cleanup_ms"] = cleanup_ms / double(std::max<size_t>(i, 1));
+}
+
+void BM_Fast(benchmark::State& state) {
+  const Case c = caseOf(int(state.range(0)));
+  steadyFusion(state, c.grid, c.map_resolution, 0.05);
   state.SetLabel(c.name);
+}
+
+// Fusion cost over occupancy: the coarse native case at 1 .. 20 % occupied (argument: percent).
+void BM_Occupancy(benchmark::State& state) {
+  steadyFusion(state, GridSpec::coarse(), 0.512, 0.01 * double(state.range(0)));
+  state.SetLabel("coarse200x200x16_native, " + std::to_string(state.range(0)) + " % occupied");
 }
 
 void BM_Naive(benchmark::State& state) {
@@ -130,6 +149,16 @@ void BM_Naive(benchmark::State& state) {
 }
 
 BENCHMARK(BM_Fast)->Name("fusion/fast")->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_Occupancy)
+    ->Name("fusion/occupancy_pct")
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(5)
+    ->Arg(10)
+    ->Arg(15)
+    ->Arg(20)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.5);
 // The naive loop touches every covered voxel: 640 k per step on the coarse grid, 10.5 M on the
 // fine one; the fine case runs one step so the baseline stays within a minute.
 BENCHMARK(BM_Naive)
@@ -248,59 +277,117 @@ BENCHMARK(BM_RealSizedSweep)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(4.0);
 
+constexpr double kTargetCoarseMs = 20.0;
+constexpr double kTargetFineMs = 100.0;  // a 10 Hz stream of fine frames keeps up
+constexpr double kTargetLinearR2 = 0.98;
+constexpr int kOccupancyPcts[] = {1, 2, 5, 10, 15, 20};
+
+Figures figures(const std::vector<RunResult>& runs) {
+  auto c = [&](const std::string& name, const char* key) { return counterOf(runs, name, key); };
+  auto wall = [&](const char* name) {
+    const RunResult* r = findRun(runs, name);
+    return r ? r->real_time_ms : -1.0;
+  };
+  const double coarse = c("fusion/fast/0", "fused_p50_ms"), fine = c("fusion/fast/2", "fused_p50_ms");
+  const double naive = wall("fusion/naive/0/5"), coarse_wall = wall("fusion/fast/0");
+  // Cost over occupancy: fused time against the frame's occupied voxels (5 steps).
+  const double grid_voxels = double(GridSpec::coarse().numVoxels()) * 5.0;
+  std::vector<double> pct, voxels, ms;
+  for (int p : kOccupancyPcts) {
+    const std::string name = "fusion/occupancy_pct/" + std::to_string(p);
+    const double v = c(name, "frame_voxels"), t = c(name, "fused_p50_ms");
+    if (v < 0 || t < 0) continue;
+    voxels.push_back(v);
+    pct.push_back(100.0 * v / grid_voxels);
+    ms.push_back(t);
+  }
+  const LineFit by_pct = fitLine(pct, ms);
+  const LineFit by_voxels = fitLine(voxels, ms);
+  Figures f = {
+      {"coarse_ms", coarse},
+      {"coarse_mean_ms", c("fusion/fast/0", "fused_ms")},
+      {"coarse_cleanup_ms", c("fusion/fast/0", "cleanup_ms")},
+      {"coarse_wall_ms", coarse_wall},
+      {"coarse_naive_ms", naive},
+      {"ratio_vs_naive", naive > 0 && coarse_wall > 0 ? naive / coarse_wall : -1.0},
+      {"coarse_into_0.2m_ms", c("fusion/fast/1", "fused_p50_ms")},
+      {"fine_ms", fine},
+      {"fine_mean_ms", c("fusion/fast/2", "fused_ms")},
+      {"fine_prepare_ms", c("fusion/fast/2", "prepare_ms")},
+      {"fine_apply_ms", c("fusion/fast/2", "apply_ms")},
+      {"fine_wall_ms", wall("fusion/fast/2")},
+      {"fine_map_reports", c("fusion/fast/2", "map_reports")},
+      {"fine_naive_1step_ms", wall("fusion/naive/2/1")},
+      {"sweep_into_default_ms", c("fusion/real_sized_sweep_into_default", "fused_ms")},
+      {"slope_ms_per_1pct", by_pct.slope},
+      {"intercept_ms", by_pct.intercept},
+      {"slope_ms_per_100k_voxels", by_voxels.slope * 1e5},
+      {"linear_r2", by_pct.r2},
+      {"occupancy_points", double(ms.size())},
+      {"target_coarse_20ms_met", double(coarse > 0 && coarse <= kTargetCoarseMs), true},
+      {"target_fine_100ms_met", double(fine > 0 && fine <= kTargetFineMs), true},
+      {"target_linear_r2_0.98_met", double(ms.size() >= 3 && by_pct.r2 >= kTargetLinearR2), true},
+  };
+  for (size_t k = 0; k < ms.size(); ++k) {
+    char key[64];
+    std::snprintf(key, sizeof key, "occupancy_%.1fpct_ms", pct[k]);
+    f.push_back({key, ms[k]});
+  }
+  return f;
+}
+
 void summary(const std::vector<RunResult>& runs, bool json) {
-  const RunResult* fast = findRun(runs, "fusion/fast/0");
-  const RunResult* naive = findRun(runs, "fusion/naive/0/5");
-  const RunResult* fast_fine = findRun(runs, "fusion/fast/2");
-  const RunResult* naive_fine = findRun(runs, "fusion/naive/2/1");
-  if (!fast || !naive) return;
-  const double speedup = naive->real_time_ms / fast->real_time_ms;
-  // The target is for the frame to be fused: visible to queries. Freeing the layer that expired
-  // happens after the lock is released and is reported beside it (it is in the wall time).
-  const double fused = fast->counters.count("fused_ms") ? fast->counters.at("fused_ms") : fast->real_time_ms;
-  const double cleanup = fast->counters.count("cleanup_ms") ? fast->counters.at("cleanup_ms") : 0.0;
-  const bool target = fused <= 20.0;
-  const RunResult* sweep = findRun(runs, "fusion/real_sized_sweep_into_default");
-  const double sweep_fused = !sweep                              ? 0.0
-                             : sweep->counters.count("fused_ms") ? sweep->counters.at("fused_ms")
-                                                                 : sweep->real_time_ms;
+  const Figures f = figures(runs);
   if (json) {
-    std::printf(
-        "{\"summary\": {\"coarse_fused_ms\": %.3f, \"coarse_cleanup_ms\": %.3f, \"coarse_wall_ms\": %.3f, "
-        "\"coarse_naive_ms\": %.3f, \"speedup\": %.1f, \"target_20ms_met\": %s, "
-        "\"sweep_into_default_fused_ms\": %.3f, \"sweep_over_coarse_native\": %.2f}}\n",
-        fused, cleanup, fast->real_time_ms, naive->real_time_ms, speedup, target ? "true" : "false",
-        sweep_fused, sweep ? sweep_fused / fused : 0.0);
+    printFiguresJson(f);
     return;
   }
-  std::printf("\nsummary (same process):\n");
+  auto v = [&](const std::string& key) {
+    for (const Figure& x : f)
+      if (x.key == key) return x.value;
+    return -1.0;
+  };
+  auto met = [&](const std::string& key) { return v(key) != 0.0 ? "met" : "NOT met"; };
   std::printf(
-      "  200x200x16 x 5 steps, native 0.512 m map: fused (visible to queries) in %.2f ms, then %.2f ms "
-      "freeing "
-      "the expired layer; %.2f ms/frame wall vs naive %.1f ms/frame -> %.0fx; target <= 20 ms: %s\n",
-      fused, cleanup, fast->real_time_ms, naive->real_time_ms, speedup, target ? "met" : "NOT met");
-  if (sweep) {
-    // The period of a 2 Hz stream is 500 ms; the baseline case is the native 0.512 m frame above.
+      "\nsummary (same process; fused = prepare + apply, visible to queries; p50 over the run's frames):\n");
+  if (v("coarse_ms") > 0 && v("coarse_naive_ms") > 0)
     std::printf(
-        "  real-sized coarse sweep (%.0f voxels, %.1f %% observed) x 5 steps into the default 0.2 m map: "
-        "fused "
-        "in %.1f ms = %.2fx the native-map baseline's %.2f ms; %.1f %% of the 500 ms between 2 Hz frames\n",
-        sweep->counters.at("sweep_voxels"), sweep->counters.at("observed_pct"), sweep_fused,
-        sweep_fused / fused, fused, 100.0 * sweep_fused / 500.0);
-  }
-  if (fast_fine && naive_fine) {
-    const double r_fast = fast_fine->counters.at("map_voxel_updates/s");
-    const double r_naive = naive_fine->counters.at("map_voxel_updates/s");
+        "  200x200x16 x 5 steps, native 0.512 m map: fused p50 %.2f ms (mean %.2f), then %.2f ms freeing the "
+        "expired layer; %.2f ms/frame wall vs naive %.1f ms/frame -> %.0fx; target <= %.0f ms: %s\n",
+        v("coarse_ms"), v("coarse_mean_ms"), v("coarse_cleanup_ms"), v("coarse_wall_ms"),
+        v("coarse_naive_ms"), v("ratio_vs_naive"), kTargetCoarseMs, met("target_coarse_20ms_met"));
+  if (v("sweep_into_default_ms") > 0 && v("coarse_ms") > 0)
     std::printf(
-        "  512x512x40 x 5 steps: fast %.1f ms/frame (%.2e occupied map-voxel updates/s); naive, 1 step: %.1f "
-        "ms "
-        "(%.2e covered-voxel updates/s)\n",
-        fast_fine->real_time_ms, r_fast, naive_fine->real_time_ms, r_naive);
+        "  real-sized coarse sweep x 5 steps into the default 0.2 m map: fused in %.1f ms = %.2fx the native "
+        "coarse case; %.1f %% of the 500 ms between 2 Hz frames\n",
+        v("sweep_into_default_ms"), v("sweep_into_default_ms") / v("coarse_ms"),
+        100.0 * v("sweep_into_default_ms") / 500.0);
+  if (v("fine_ms") > 0)
+    std::printf(
+        "  512x512x40 x 5 steps (%.2g map reports): fused p50 %.1f ms (prepare %.1f + apply %.1f, wall "
+        "%.1f); "
+        "naive, 1 step: %.0f ms; target <= %.0f ms: %s\n",
+        v("fine_map_reports"), v("fine_ms"), v("fine_prepare_ms"), v("fine_apply_ms"), v("fine_wall_ms"),
+        v("fine_naive_1step_ms"), kTargetFineMs, met("target_fine_100ms_met"));
+  if (v("occupancy_points") >= 2) {
+    std::printf("  cost over occupancy (coarse native):");
+    for (const Figure& x : f)
+      if (x.key.rfind("occupancy_", 0) == 0 && x.key != "occupancy_points")
+        std::printf(" %s %.2f;", x.key.c_str() + 10, x.value);
+    std::printf(
+        "\n    fit: %.3f ms per 1 %% occupied (%.3f ms per 100 k voxels) + %.2f ms, R^2 %.4f; linear "
+        "(R^2 >= %.2f): %s\n",
+        v("slope_ms_per_1pct"), v("slope_ms_per_100k_voxels"), v("intercept_ms"), v("linear_r2"),
+        kTargetLinearR2, met("target_linear_r2_0.98_met"));
   }
 }
 
-SuiteRegistrar reg(
-    {"fusion", "ms per frame of the fast fusion path vs a naive per-voxel OctoMap loop", summary, {}, {}});
+SuiteRegistrar reg({"fusion",
+                    "ms per frame of the fast fusion path vs a naive per-voxel OctoMap loop",
+                    summary,
+                    {},
+                    {},
+                    figures});
 
 }  // namespace
 }  // namespace occ4d::bench

@@ -212,6 +212,27 @@ BENCHMARK(planPrepared)->Name("plan/prepared_maps_1800x6")->Unit(benchmark::kMil
 BENCHMARK(buildMaps)->Name("plan/build_cost_maps_6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(sample)->Name("plan/sample_1800x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
+Figures figures(const std::vector<RunResult>& runs) {
+  auto c = [&](const char* name, const char* key) { return counterOf(runs, name, key); };
+  const char* dds = "plan/dds_16_clients";
+  const double cpu = c("plan/all_1800x6", "cpu_p50_ms"), per_s = c(dds, "plans_per_s");
+  return {
+      {"p50_ms", cpu},  // CPU time of one thread: "on one core" on a shared machine
+      {"wall_p50_ms", c("plan/all_1800x6", "p50_ms")},
+      {"prepared_p50_ms", c("plan/prepared_maps_1800x6", "cpu_p50_ms")},
+      {"build_cost_maps_p50_ms", c("plan/build_cost_maps_6", "cpu_p50_ms")},
+      {"per_s_16_clients", per_s},
+      {"dds_rtt_p50_ms", c(dds, "plan_rtt_p50_ms")},
+      {"dds_rtt_p99_ms", c(dds, "plan_rtt_p99_ms")},
+      {"server_plan_p50_ms", c(dds, "server_plan_p50_ms")},
+      {"query_idle_p99_us", c(dds, "query_idle_p99_us")},
+      {"query_while_planning_p99_us", c(dds, "query_loaded_p99_us")},
+      {"failures", c(dds, "failures")},
+      {"target_p50_5ms_met", double(cpu >= 0 && cpu <= kTargetP50Ms), true},
+      {"target_200_per_s_met", double(per_s >= kTargetPlansPerS && c(dds, "failures") == 0), true},
+  };
+}
+
 void summary(const std::vector<RunResult>& runs, bool json) {
   auto counter = [&](const char* name, const char* key) {
     const RunResult* r = findRun(runs, name);
@@ -278,7 +299,7 @@ const SuiteRegistrar kPlanSuite(
      [] {
        return g_server.start(kDomain, {"--set", "plan_threads=2"});
      },
-     [] { g_server.stop(); }});
+     [] { g_server.stop(); }, figures});
 
 }  // namespace
 }  // namespace occ4d::bench

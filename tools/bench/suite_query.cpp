@@ -1,11 +1,14 @@
-// occ4d-bench query: p50/p99 of a single-point occupancy query round trip over Cyclone DDS on
-// loopback against a real occ4d-server process, beside the same query answered by the map
-// in-process (the floor the DDS round trip adds to).
+// occ4d-bench query: occupancy query round trips over Cyclone DDS on loopback against a real
+// occ4d-server process (one point; 10 000 points), each beside its baseline in the same run:
+// a raw Cyclone ping-pong of the same payload with occ4d's transport config and QoS
+// (bench_raw_dds.hpp), alternated with the queries call by call so that both see the same load;
+// and the same queries answered by the map in-process (the floor of the server's own work).
 
 #include <algorithm>
 #include <chrono>
 #include <memory>
 
+#include "bench_raw_dds.hpp"
 #include "bench_registry.hpp"
 #include "bench_server.hpp"
 #include "occ4d/client/client.hpp"
@@ -15,83 +18,162 @@
 namespace occ4d::bench {
 namespace {
 
-constexpr int kDomain = 211;  // listed in tests/integration/test_domains.hpp
+constexpr int kDomain = 211;     // listed in tests/integration/test_domains.hpp
+constexpr int kRawDomain = 213;  // the raw ping-pong's, listed there too
+constexpr size_t kBatch = 10000;
+constexpr double kTargetRatio = 1.5;    // single-point p50 <= 1.5x the raw round trip
+constexpr double kTargetBatchMs = 2.0;  // a 10 000-point query <= 2 ms
 BenchServer g_server;
 std::unique_ptr<client::Client> g_client;
+RawPingPong g_raw;
+
+const std::vector<Eigen::Vector3d>& singlePoint() {
+  static const std::vector<Eigen::Vector3d> p = {{28.0, 0.0, -1.0}};
+  return p;
+}
+
+/// 100 x 100 points 0.8 m apart over the demo scene (its cars, ground and free space), world frame.
+const std::vector<Eigen::Vector3d>& batchPoints() {
+  static const std::vector<Eigen::Vector3d> p = [] {
+    std::vector<Eigen::Vector3d> v;
+    for (int i = 0; i < 100; ++i)
+      for (int j = 0; j < 100; ++j) v.emplace_back(-40.0 + 0.8 * i, -40.0 + 0.8 * j, -1.0);
+    return v;
+  }();
+  return p;
+}
+
+const client::QueryTime kWhen{1.0, true, false};
+
+double queryUs(const std::vector<Eigen::Vector3d>& points) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto a = g_client->occupancy(points, kWhen);
+  benchmark::DoNotOptimize(a);
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+}
 
 bool startServer() {
   if (!g_server.start(kDomain)) return false;
   try {
     g_client = std::make_unique<client::Client>(g_server.options());
+    // The first replies wait for the server's new writer to match this client's reader.
+    for (int i = 0; i < 50; ++i) queryUs(singlePoint());
+    for (int i = 0; i < 3; ++i) queryUs(batchPoints());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "query suite setup: %s\n", e.what());
     return false;
   }
-  return true;
+  return g_raw.start(kRawDomain);
 }
 
 void stopServer() {
+  g_raw.stop();
   g_client.reset();
   g_server.stop();
 }
 
-void recordPercentiles(benchmark::State& state, const std::vector<double>& us) {
-  if (us.empty()) return;
+/// Each iteration: one occ4d query and one raw ping-pong of the same size, in alternating order.
+void alternate(benchmark::State& state, const std::vector<Eigen::Vector3d>& points) {
+  std::vector<double> occ, raw;
+  size_t i = 0, lost = 0;
+  for (auto _ : state) {
+    const bool raw_first = (i++ & 1u) != 0;
+    if (raw_first) raw.push_back(g_raw.roundTripUs(points.size()));
+    occ.push_back(queryUs(points));
+    if (!raw_first) raw.push_back(g_raw.roundTripUs(points.size()));
+    if (raw.back() < 0) {
+      raw.pop_back();
+      ++lost;
+    }
+  }
+  state.counters["p50_us"] = percentile(occ, 0.5);
+  state.counters["p99_us"] = percentile(occ, 0.99);
+  state.counters["raw_p50_us"] = percentile(raw, 0.5);
+  state.counters["raw_p99_us"] = percentile(raw, 0.99);
+  state.counters["ratio_p50"] = percentile(occ, 0.5) / std::max(1e-3, percentile(raw, 0.5));
+  state.counters["raw_lost"] = double(lost);
+}
+
+void BM_SingleVsRaw(benchmark::State& state) { alternate(state, singlePoint()); }
+void BM_BatchVsRaw(benchmark::State& state) { alternate(state, batchPoints()); }
+
+void inProcess(benchmark::State& state, const std::vector<Eigen::Vector3d>& points) {
+  server::TimeLayeredMap map(server::MapParams{});
+  map.fuse(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "bench", 0));
+  std::vector<double> us;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto a = map.query(points, map.newestStamp() + kWhen.t);
+    benchmark::DoNotOptimize(a);
+    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
   state.counters["p50_us"] = percentile(us, 0.5);
   state.counters["p99_us"] = percentile(us, 0.99);
 }
 
-void BM_RoundTrip(benchmark::State& state) {
-  std::vector<double> us;
-  const std::vector<Eigen::Vector3d> point = {{28.0, 0.0, -1.0}};
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    auto a = g_client->occupancy(point, {1.0, true, false});
-    benchmark::DoNotOptimize(a);
-    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-  }
-  recordPercentiles(state, us);
-}
+void BM_InProcess(benchmark::State& state) { inProcess(state, singlePoint()); }
+void BM_InProcess10k(benchmark::State& state) { inProcess(state, batchPoints()); }
 
-void BM_InProcess(benchmark::State& state) {
-  server::TimeLayeredMap map(server::MapParams{});
-  map.fuse(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "bench", 0));
-  std::vector<double> us;
-  const std::vector<Eigen::Vector3d> point = {{28.0, 0.0, -1.0}};
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    auto a = map.query(point, 1.0);
-    benchmark::DoNotOptimize(a);
-    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-  }
-  recordPercentiles(state, us);
-}
-
-BENCHMARK(BM_RoundTrip)->Name("query/dds_round_trip")->Iterations(5000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SingleVsRaw)->Name("query/single_vs_raw")->Iterations(5000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BatchVsRaw)->Name("query/batch10k_vs_raw")->Iterations(300)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_InProcess)->Name("query/in_process_map")->Iterations(5000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_InProcess10k)->Name("query/in_process_10k")->Iterations(300)->Unit(benchmark::kMicrosecond);
+
+Figures figures(const std::vector<RunResult>& runs) {
+  auto c = [&](const char* name, const char* key) { return counterOf(runs, name, key); };
+  const char* single = "query/single_vs_raw";
+  const char* batch = "query/batch10k_vs_raw";
+  const double p50 = c(single, "p50_us"), raw = c(single, "raw_p50_us");
+  const double batch_ms = c(batch, "p50_us") * 1e-3;
+  Figures f = {
+      {"p50_us", p50},
+      {"p99_us", c(single, "p99_us")},
+      {"ddsperf_rtt_us", raw},
+      {"ddsperf_rtt_p99_us", c(single, "raw_p99_us")},
+      {"ratio_vs_ddsperf", c(single, "ratio_p50")},
+      {"batch10k_ms", batch_ms},
+      {"batch10k_p99_ms", c(batch, "p99_us") * 1e-3},
+      {"batch10k_ddsperf_rtt_ms", c(batch, "raw_p50_us") * 1e-3},
+      {"batch10k_ratio_vs_ddsperf", c(batch, "ratio_p50")},
+      {"in_process_p50_us", c("query/in_process_map", "p50_us")},
+      {"in_process_10k_ms", c("query/in_process_10k", "p50_us") * 1e-3},
+      {"target_p50_1.5x_ddsperf_met", double(p50 > 0 && raw > 0 && p50 <= kTargetRatio * raw), true},
+      {"target_batch10k_2ms_met", double(batch_ms > 0 && batch_ms <= kTargetBatchMs), true},
+  };
+  return f;
+}
 
 void summary(const std::vector<RunResult>& runs, bool json) {
-  const RunResult* rt = findRun(runs, "query/dds_round_trip");
-  const RunResult* ip = findRun(runs, "query/in_process_map");
-  if (!rt || !ip) return;
-  const double p50 = rt->counters.at("p50_us"), p99 = rt->counters.at("p99_us");
-  const double ratio = p50 / std::max(1e-3, ip->counters.at("p50_us"));
+  const Figures f = figures(runs);
+  auto v = [&](const char* key) {
+    for (const Figure& x : f)
+      if (x.key == key) return x.value;
+    return -1.0;
+  };
+  if (v("p50_us") < 0) return;
   if (json) {
-    std::printf(
-        "{\"summary\": {\"dds_p50_us\": %.1f, \"dds_p99_us\": %.1f, \"in_process_p50_us\": %.2f, "
-        "\"target_p50_150us_met\": %s}}\n",
-        p50, p99, ip->counters.at("p50_us"), p50 <= 150 ? "true" : "false");
+    printFiguresJson(f);
     return;
   }
   std::printf(
-      "\nsummary (same run): single-point query over DDS p50 %.1f us, p99 %.1f us; in-process map p50 %.2f "
-      "us "
-      "(DDS round trip = %.0fx); target p50 <= 150 us: %s\n",
-      p50, p99, ip->counters.at("p50_us"), ratio, p50 <= 150 ? "met" : "NOT met");
+      "\nsummary (same run, occ4d queries alternated call by call with a raw Cyclone ping-pong of\n"
+      "the same payload, occ4d's transport config and QoS):\n");
+  std::printf(
+      "  1 point: occ4d p50 %.1f us (p99 %.1f) vs raw DDS p50 %.1f us (p99 %.1f): %.2fx; "
+      "target <= %.1fx: %s\n",
+      v("p50_us"), v("p99_us"), v("ddsperf_rtt_us"), v("ddsperf_rtt_p99_us"), v("ratio_vs_ddsperf"),
+      kTargetRatio, v("target_p50_1.5x_ddsperf_met") != 0 ? "met" : "NOT met");
+  std::printf(
+      "  10 000 points: occ4d p50 %.2f ms (p99 %.2f) vs raw DDS p50 %.2f ms: %.2fx; target <= %.1f ms: %s\n",
+      v("batch10k_ms"), v("batch10k_p99_ms"), v("batch10k_ddsperf_rtt_ms"), v("batch10k_ratio_vs_ddsperf"),
+      kTargetBatchMs, v("target_batch10k_2ms_met") != 0 ? "met" : "NOT met");
+  std::printf("  in-process map: 1 point p50 %.2f us, 10 000 points p50 %.2f ms\n", v("in_process_p50_us"),
+              v("in_process_10k_ms"));
 }
 
-SuiteRegistrar reg({"query", "single-point query round trip over DDS (p50/p99) vs in-process", summary,
-                    startServer, stopServer});
+SuiteRegistrar reg({"query",
+                    "occupancy query round trips over DDS (1 and 10 000 points) vs raw DDS ping-pong",
+                    summary, startServer, stopServer, figures});
 
 }  // namespace
 }  // namespace occ4d::bench

@@ -85,8 +85,8 @@ void summary(const std::vector<RunResult>& runs, bool json) {
                 kTargetSecondsFor100, est <= kTargetSecondsFor100 ? "met" : "NOT met");
 }
 
-const SuiteRegistrar kRegistrar{
-    {"sim", "occ4d-sim scene/sequence generation and occ4d-eval metric costs", summary, nullptr, nullptr}};
+const SuiteRegistrar kRegistrar{{"sim", "occ4d-sim scene/sequence generation and occ4d-eval metric costs",
+                                 summary, nullptr, nullptr, nullptr}};
 
 }  // namespace
 }  // namespace occ4d::bench
