@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <limits>
+#include <mutex>
 #include <new>
 
 namespace occ4d::server {
@@ -58,12 +59,52 @@ class ArenaScope {
 };
 }  // namespace
 
+namespace {
+/// Freed arenas' 2 MiB chunks, for the next arenas (see NodeArena). At most kMaxChunks (256 MiB
+/// resident: more than a fine 0.2 m layer's nodes) are kept; the rest are unmapped.
+class ChunkPool {
+ public:
+  static constexpr size_t kMaxChunks = 128;
+  bool take(void** mapping, size_t* mapped, std::byte** start) {
+    std::lock_guard lock(mutex_);
+    if (free_.empty()) return false;
+    *mapping = free_.back().mapping;
+    *mapped = free_.back().mapped;
+    *start = free_.back().start;
+    free_.pop_back();
+    return true;
+  }
+  /// False when the pool is full (the caller unmaps the chunk).
+  bool give(void* mapping, size_t mapped, std::byte* start) {
+    std::lock_guard lock(mutex_);
+    if (free_.size() >= kMaxChunks) return false;
+    free_.push_back({mapping, mapped, start});
+    return true;
+  }
+
+ private:
+  struct Entry {
+    void* mapping;
+    size_t mapped;
+    std::byte* start;
+  };
+  std::mutex mutex_;
+  std::vector<Entry> free_;
+};
+
+ChunkPool& chunkPool() {
+  static ChunkPool* pool = new ChunkPool();  // never destroyed: arenas may be freed at exit
+  return *pool;
+}
+}  // namespace
+
 NodeArena::~NodeArena() {
   for (const Chunk& c : chunks_) {
-    if (c.mapped)
-      munmap(c.mapping, c.mapped);
-    else
+    if (c.mapped) {
+      if (!chunkPool().give(c.mapping, c.mapped, c.start)) munmap(c.mapping, c.mapped);
+    } else {
       std::free(c.mapping);
+    }
   }
 }
 
@@ -74,7 +115,9 @@ void* NodeArena::allocate(size_t bytes) {
     Chunk c;
     std::byte* start = nullptr;
     size_t size = kFirstChunkBytes;
-    if (!chunks_.empty()) {
+    if (!chunks_.empty() && chunkPool().take(&c.mapping, &c.mapped, &start)) {
+      size = kHugeChunkBytes;  // a freed arena's chunk, its pages already faulted in
+    } else if (!chunks_.empty()) {
       // Over-map by one chunk so that a 2 MiB-aligned chunk fits, as a huge page needs.
       const size_t mapped = 2 * kHugeChunkBytes;
       void* m = mmap(nullptr, mapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
@@ -93,6 +136,7 @@ void* NodeArena::allocate(size_t bytes) {
       if (!c.mapping) throw std::bad_alloc();
       start = static_cast<std::byte*>(c.mapping);
     }
+    c.start = start;
     chunks_.push_back(c);
     next_ = start;
     end_ = start + size;

@@ -72,7 +72,7 @@ void sortByMorton(std::vector<KeyedReport>& v, std::vector<uint64_t>& order, std
     order[i] = (code << kIndexBits) | uint64_t(i);
   }
   const int code_bits = 3 * m + 3;
-  constexpr int kDigitBits = 14;
+  constexpr int kDigitBits = 11;  // 2048 buckets: the scatter stays within L1 (14 bits missed it)
   constexpr size_t kBuckets = size_t(1) << kDigitBits;
   scratch.resize(n);
   std::array<uint32_t, kBuckets> start{};

@@ -38,12 +38,17 @@ class NodeArena {
   /// The first chunk is small (a layer of a few reports, as in tests, stays small); the rest are
   /// 2 MiB, aligned and backed by transparent huge pages where the kernel allows (madvise): a
   /// coarse sweep fused into the 0.2 m map writes ~30 MB of new nodes, and one page fault per
-  /// 4 KiB page cost more than the fusion itself on a virtual machine.
+  /// 4 KiB page cost more than the fusion itself on a virtual machine. The 2 MiB chunks of a
+  /// freed arena go to a process-wide pool (bounded, ChunkPool in layer_tree.cpp) that the next
+  /// arenas take from first: in a steady stream one layer expires per frame and its chunks hold
+  /// the next frame's new nodes, already faulted in (the kernel zeroing fresh huge pages was a
+  /// fifth of a fine frame's fusion time).
   static constexpr size_t kFirstChunkBytes = 256 * 1024;
   static constexpr size_t kHugeChunkBytes = 2 * 1024 * 1024;
   struct Chunk {
     void* mapping = nullptr;  ///< what to release (malloc'd, or mmap'd with `mapped` bytes)
     size_t mapped = 0;
+    std::byte* start = nullptr;  ///< the usable (for mapped chunks: 2 MiB-aligned) bytes
   };
   std::vector<Chunk> chunks_;
   std::byte* next_ = nullptr;
