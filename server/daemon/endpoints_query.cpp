@@ -24,6 +24,9 @@ std::vector<Eigen::Vector3d> toWorld(const std::vector<Eigen::Vector3d>& pts, bo
 
 occ4d_msgs_Vec3 vec(const Eigen::Vector3f& v) { return {double(v.x()), double(v.y()), double(v.z())}; }
 
+/// Occupancy queries of at most this many points are answered on the dispatch thread (~0.1 us a point).
+constexpr uint32_t kInlinePoints = 64;
+
 double elapsedMs(const RequestMeta& m) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m.received).count();
 }
@@ -60,6 +63,11 @@ void registerQueryEndpoints(Occ4dServer& server) {
            ++server.stats().queries_served;
            server.stats().query_ms.add(elapsedMs(meta));
          };
+       },
+       false,
+       // A few points are answered on the dispatch thread (see EndpointSpec::answer_inline).
+       [](const void* sample) {
+         return static_cast<const occ4d_msgs_OccupancyRequest*>(sample)->points._length <= kInlinePoints;
        }});
 
   // ---- box

@@ -424,6 +424,13 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
       replyError(e, meta, 2, "server error: unknown exception");
     }
   };
+  // A cheap query whose reply can go out at once (writer matched, no frame holding the map's
+  // writer lock) is answered here: the hop to a worker was a third of a single-point round trip.
+  if (!ep.spec.heavy && matched && ep.spec.answer_inline && ep.spec.answer_inline(sample) &&
+      !map_.applying()) {
+    guarded();
+    return;
+  }
   (ep.spec.heavy ? plan_pool_ : query_pool_)->push(std::move(guarded));
 }
 

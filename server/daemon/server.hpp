@@ -56,6 +56,10 @@ class Occ4dServer {
     const dds_topic_descriptor_t* reply_desc = nullptr;
     std::function<Job(const void* request_sample, const RequestMeta& meta)> prepare;
     bool heavy = false;  ///< runs on the planning pool
+    /// Says whether this request is cheap enough to be answered on the dispatch thread itself
+    /// (null: never), which saves a single-point query the hop to a worker thread. Only done when
+    /// the client's reply writer already matched and no frame is being applied.
+    std::function<bool(const void* request_sample)> answer_inline = nullptr;
   };
 
   explicit Occ4dServer(ServerConfig config);

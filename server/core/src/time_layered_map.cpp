@@ -126,6 +126,15 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
 
   // ---- apply, under the writer lock: readers never see half a frame.
   const auto t_apply = std::chrono::steady_clock::now();
+  // Set from before the lock is waited for until after it is released, also if fusion throws.
+  struct ApplyingFlag {
+    std::atomic<bool>& flag;
+    explicit ApplyingFlag(std::atomic<bool>& f) : flag(f) { flag.store(true, std::memory_order_relaxed); }
+    ~ApplyingFlag() { flag.store(false, std::memory_order_relaxed); }
+    ApplyingFlag(const ApplyingFlag&) = delete;
+    ApplyingFlag& operator=(const ApplyingFlag&) = delete;
+  };
+  std::optional<ApplyingFlag> applying(std::in_place, applying_);
   std::unique_lock lock(mutex_);
   std::vector<std::pair<Layer*, const std::vector<size_t>*>> work;
   for (auto& [key, steps] : by_layer) {
@@ -182,6 +191,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   std::vector<std::unique_ptr<Layer>> expired = evictLocked();
   ++version_;
   lock.unlock();
+  applying.reset();
   stats.apply_ms = msSince(t_apply);
   // Freeing an expired layer's nodes takes milliseconds; readers and the next frame need not wait.
   const auto t_cleanup = std::chrono::steady_clock::now();

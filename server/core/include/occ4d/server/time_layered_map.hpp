@@ -16,6 +16,7 @@
 // that no coverage of its layer observed answers unknown.
 
 #include <Eigen/Geometry>
+#include <atomic>
 #include <map>
 #include <memory>
 #include <optional>
@@ -98,6 +99,10 @@ class TimeLayeredMap {
   Eigen::Isometry3d newestPose() const;
   /// Ego speed (m/s) from the two newest frame poses; 0 until two frames were fused.
   double egoSpeed() const;
+  /// True while a frame is being applied under the writer lock (a reader would wait for it): a
+  /// hint for callers that can do something else meanwhile (the server's dispatch thread answers
+  /// small queries itself only when this is false). Racy by nature: a frame may start right after.
+  bool applying() const { return applying_.load(std::memory_order_relaxed); }
 
   /// Occupancy at absolute time t (s); between two layers the probability is interpolated
   /// linearly; unknown where either layer is unknown, beyond the layers, or outside the window.
@@ -130,6 +135,7 @@ class TimeLayeredMap {
   /// OctoMap tree allocates, so fusion and box queries share this one (its key methods are const).
   const LayerTree keys_;
   mutable std::shared_mutex mutex_;
+  std::atomic<bool> applying_{false};
   std::map<int64_t, std::unique_ptr<Layer>> layers_;
   bool has_pose_ = false;
   uint64_t version_ = 0;
