@@ -89,6 +89,8 @@ server::MapParams paramsFor(double res) {
   return p;
 }
 
+constexpr size_t kWarmupFrames = 12;
+
 /// Steady state: each iteration fuses the next frame (0.5 s later) into a map that already holds
 /// the previous ones, so stored leaves get their free-space updates too.
 /// Steady-state fusion of frames of `grid` about `fraction` occupied into a map of `resolution`;
@@ -99,6 +101,13 @@ void steadyFusion(benchmark::State& state, const GridSpec& grid, double resoluti
   for (int i = 0; i < 4; ++i) frames.push_back(benchFrame(grid, 5, fraction, 11 + uint64_t(i), 0.5 * i));
   server::TimeLayeredMap map(paramsFor(resolution));
   size_t i = 0, updates = 0;
+  // Untimed, until the map holds its steady-state layers (history and future: nine) and one
+  // expires per frame, as in a server that has been streaming for a second or more.
+  for (; i < kWarmupFrames; ++i) {
+    frames[i % frames.size()].stamp = 0.5 * double(i);
+    map.fuse(frames[i % frames.size()]);
+  }
+  const size_t first = i;
   double prepare_ms = 0.0, apply_ms = 0.0, cleanup_ms = 0.0;
   std::vector<double> fused;
   for (auto _ : state) {
@@ -112,6 +121,7 @@ void steadyFusion(benchmark::State& state, const GridSpec& grid, double resoluti
     fused.push_back(st.prepare_ms + st.apply_ms);
     ++i;
   }
+  i -= first;  // timed frames
   state.counters["fused_p50_ms"] = percentile(fused, 0.5);
   state.counters["map_reports"] = double(updates) / double(std::max<size_t>(i, 1));
   state.counters["map_voxel_updates/s"] = benchmark::Counter(double(updates), benchmark::Counter::kIsRate);

@@ -13,7 +13,6 @@ namespace occ4d::server {
 
 namespace {
 constexpr unsigned kTreeDepth = 16;
-constexpr size_t kLinearScanMax = 32;  // report ranges longer than this are split by bisection
 
 /// The key prefix of child `child` (OctoMap's child index: x | y << 1 | z << 2) of a node whose
 /// children differ in key bit `bit`.
@@ -60,11 +59,12 @@ class ArenaScope {
 }  // namespace
 
 namespace {
-/// Freed arenas' 2 MiB chunks, for the next arenas (see NodeArena). At most kMaxChunks (256 MiB
-/// resident: more than a fine 0.2 m layer's nodes) are kept; the rest are unmapped.
+/// Freed arenas' 2 MiB chunks, for the next arenas (see NodeArena). It holds at most as many as
+/// the arena being freed had, or kMinChunks (256 MiB) if that is more: never more than one layer's
+/// worth beside the map's own layers; the rest are unmapped.
 class ChunkPool {
  public:
-  static constexpr size_t kMaxChunks = 128;
+  static constexpr size_t kMinChunks = 128;
   bool take(void** mapping, size_t* mapped, std::byte** start) {
     std::lock_guard lock(mutex_);
     if (free_.empty()) return false;
@@ -74,10 +74,11 @@ class ChunkPool {
     free_.pop_back();
     return true;
   }
-  /// False when the pool is full (the caller unmaps the chunk).
-  bool give(void* mapping, size_t mapped, std::byte* start) {
+  /// False when the pool is full (the caller unmaps the chunk); `arena_chunks`: how many the
+  /// arena that gives it had.
+  bool give(void* mapping, size_t mapped, std::byte* start, size_t arena_chunks) {
     std::lock_guard lock(mutex_);
-    if (free_.size() >= kMaxChunks) return false;
+    if (free_.size() >= std::max(kMinChunks, arena_chunks)) return false;
     free_.push_back({mapping, mapped, start});
     return true;
   }
@@ -101,7 +102,7 @@ ChunkPool& chunkPool() {
 NodeArena::~NodeArena() {
   for (const Chunk& c : chunks_) {
     if (c.mapped) {
-      if (!chunkPool().give(c.mapping, c.mapped, c.start)) munmap(c.mapping, c.mapped);
+      if (!chunkPool().give(c.mapping, c.mapped, c.start, chunks_.size())) munmap(c.mapping, c.mapped);
     } else {
       std::free(c.mapping);
     }
@@ -255,62 +256,56 @@ Eigen::AlignedBox3f LayerTree::boxOf(const octomap::OcTreeKey& prefix, unsigned 
 }
 
 void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
-  if (u.reports->empty()) return;
+  const std::vector<KeyedReport>& reports = *u.reports;
+  if (reports.empty()) return;
   const ArenaScope scope(&arena_);
   if (!root) {
     root = new LayerNode();
     tree_size = 1;
   }
-  applyRecurs(root, 0, octomap::OcTreeKey(0, 0, 0), 0, u.reports->size(), u, params);
-  size_changed = true;
-}
-
-void LayerTree::applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin,
-                            size_t end, const StepUpdate& u, const FusionParams& params) {
-  const auto& reports = *u.reports;
-  if (depth == kTreeDepth) {
-    const KeyedReport& r = reports[begin];
-    VoxelBelief b = u.current_belief(*node, centerOf(prefix));
+  // One pass over the reports in morton order, keeping the path from the root to the previous
+  // report's leaf: a report shares the path down to the level where its morton code first
+  // differs from the previous one's, and descends from there (mostly one or two levels).
+  LayerNode* path[kTreeDepth + 1];
+  path[0] = root;
+  uint64_t previous = 0;
+  for (size_t i = 0; i < reports.size(); ++i) {
+    const KeyedReport& r = reports[i];
+    unsigned depth = 0;
+    if (i > 0) {
+      const uint64_t diff = r.morton ^ previous;
+      if (diff == 0) continue;  // one report per key: a repeated key is ignored
+      depth = kTreeDepth - 1 - unsigned(63 - __builtin_clzll(diff)) / 3;
+    }
+    previous = r.morton;
+    LayerNode* node = path[depth];
+    for (; depth < kTreeDepth; ++depth) {
+      const unsigned child = unsigned(r.morton >> (3 * (kTreeDepth - 1 - depth))) & 7u;
+      LayerNode* c = nullptr;
+      if (nodeChildExists(node, child)) {
+        c = getNodeChild(node, child);
+      } else {
+        c = createChild(node, child);
+        if (depth + 1 == kTreeDepth) {
+          // A new leaf: its belief so far is the implicit one, current through every coverage.
+          c->setLogOdds(u.prior_log_odds(centerOf(r.key)));
+          c->cls = 0;
+          c->class_weight = 0.0f;
+          c->flow[0] = c->flow[1] = c->flow[2] = 0.0f;
+          c->flow_weight = 0.0f;
+          c->fused_seq = u.seq;
+          ++leaf_count_;
+        }
+      }
+      path[depth + 1] = c;
+      node = c;
+    }
+    VoxelBelief b = u.current_belief(*node, centerOf(r.key));
     fuseReportLogit(b, r.cls, r.probability, r.logit_probability, r.flow_world, u.weight, params);
     node->setBelief(b);
     node->fused_seq = u.seq;
-    return;
   }
-  const unsigned bit = kTreeDepth - 1 - depth;
-  const unsigned shift = 3 * bit;
-  size_t i = begin;
-  for (unsigned child = 0; child < 8 && i < end; ++child) {
-    const size_t child_begin = i;
-    if (end - i > kLinearScanMax) {
-      // The reports are sorted, so this level's child digit rises through the range: find where
-      // `child` ends by bisection instead of reading every report at every level.
-      i = size_t(
-          std::partition_point(reports.begin() + ptrdiff_t(i), reports.begin() + ptrdiff_t(end),
-                               [&](const KeyedReport& r) { return ((r.morton >> shift) & 7u) <= child; }) -
-          reports.begin());
-    } else {
-      while (i < end && ((reports[i].morton >> shift) & 7u) == child) ++i;
-    }
-    if (i == child_begin) continue;
-    const octomap::OcTreeKey child_prefix = childPrefix(prefix, bit, child);
-    LayerNode* c = nullptr;
-    if (nodeChildExists(node, child)) {
-      c = getNodeChild(node, child);
-    } else {
-      c = createChild(node, child);
-      if (depth + 1 == kTreeDepth) {
-        // A new leaf: its belief so far is the implicit one, current through every coverage.
-        c->setLogOdds(u.prior_log_odds(centerOf(child_prefix)));
-        c->cls = 0;
-        c->class_weight = 0.0f;
-        c->flow[0] = c->flow[1] = c->flow[2] = 0.0f;
-        c->flow_weight = 0.0f;
-        c->fused_seq = u.seq;
-        ++leaf_count_;
-      }
-    }
-    applyRecurs(c, depth + 1, child_prefix, child_begin, i, u, params);
-  }
+  size_changed = true;
 }
 
 LayerNode* LayerTree::createChild(LayerNode* node, unsigned child) {

@@ -150,8 +150,6 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   }
 
  private:
-  void applyRecurs(LayerNode* node, unsigned depth, const octomap::OcTreeKey& prefix, size_t begin,
-                   size_t end, const StepUpdate& u, const FusionParams& params);
   Eigen::AlignedBox3f boxOf(const octomap::OcTreeKey& prefix, unsigned depth) const;
   /// createNodeChild with the children array from the arena too (one malloc per inner node
   /// otherwise: a coarse frame in the 0.2 m map makes ~100 k of them).
