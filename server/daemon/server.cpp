@@ -426,8 +426,10 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
   };
   // A cheap query whose reply can go out at once (writer matched, no frame holding the map's
   // writer lock) is answered here: the hop to a worker was a third of a single-point round trip.
+  // Not while planning work is queued or running: back-to-back queries answered here then took
+  // the CPU from the planners (occ4d-bench plan: plans/s halved); they wait in the pool instead.
   if (!ep.spec.heavy && matched && ep.spec.answer_inline && ep.spec.answer_inline(sample) &&
-      !map_.applying()) {
+      !map_.applying() && cancels_.queuedAndRunning() == std::pair<size_t, size_t>{0, 0}) {
     guarded();
     return;
   }
