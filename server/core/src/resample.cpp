@@ -9,14 +9,11 @@
 //    per frame column and each voxel of the column only looks up its z range;
 //  - any other pose: every key in the rotated cell's bounding box is tested in 3D.
 
-#include <tbb/blocked_range.h>
-#include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <array>
 
 #include "layer_internal.hpp"
+#include "parallel.hpp"
 
 namespace occ4d::server {
 
@@ -233,13 +230,7 @@ FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_
       hit_count_[col] = uint16_t(n);
     }
   };
-  if (threads > 1) {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, columns, 1024),
-                      [&](const tbb::blocked_range<size_t>& r) { fill(r.begin(), r.end()); });
-  } else {
-    fill(0, columns);
-  }
+  detail::parallelRanges(columns, 1024, threads, fill);
   table_ = true;
 }
 

@@ -1,8 +1,5 @@
 #include "occ4d/server/time_layered_map.hpp"
 
-#include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -11,6 +8,7 @@
 
 #include "layer_internal.hpp"
 #include "occ4d/model/classes.hpp"
+#include "parallel.hpp"
 
 namespace occ4d::server {
 
@@ -107,12 +105,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     resampler.resample(frame.steps[si], out, n * part / kPartsPerStep, n * (part + 1) / kPartsPerStep);
   };
   const size_t tasks = frame.steps.size() * kPartsPerStep;
-  if (params_.fusion_threads > 1 && tasks > 1) {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(params_.fusion_threads));
-    tbb::parallel_for(size_t(0), tasks, prepare_part);
-  } else {
-    for (size_t task = 0; task < tasks; ++task) prepare_part(task);
-  }
+  detail::parallelFor(tasks, params_.fusion_threads, prepare_part);
   std::map<int64_t, std::vector<size_t>> by_layer;  // layer key -> its steps, in frame order
   for (size_t si = 0; si < frame.steps.size(); ++si) {
     if (!step_used[si]) {
@@ -171,12 +164,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
                         params_.max_coverages_per_layer, fp);
     }
   };
-  if (params_.fusion_threads > 1 && work.size() > 1) {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(params_.fusion_threads));
-    tbb::parallel_for(size_t(0), work.size(), fuse_layer);
-  } else {
-    for (size_t i = 0; i < work.size(); ++i) fuse_layer(i);
-  }
+  detail::parallelFor(work.size(), params_.fusion_threads, fuse_layer);
   stats.layers_touched = work.size();
   if (!has_pose_ || frame.stamp >= newest_stamp_) {
     if (has_pose_ && frame.stamp > newest_stamp_) {
