@@ -9,7 +9,7 @@
 #   OCC4D_BUILD_DIR    main build dir (default build); the others are <dir>-asan, -tsan, -fuzz
 #   OCC4D_SANITIZERS   0 = skip the ASan/UBSan, TSan and fuzz stages (default 1). On a 2-core
 #                      machine they need about 80 minutes of compiling the first time (then
-#                      ccache keeps them) and about 15 minutes of tests each run.
+#                      ccache keeps them) and about 10 minutes of tests each run.
 #   OCC4D_FUZZ_SECONDS seconds per fuzz target in the short run (default 30)
 set -euo pipefail
 cd "$(dirname "$0")/.."
