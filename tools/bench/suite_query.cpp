@@ -20,7 +20,8 @@ namespace {
 
 constexpr int kDomain = 211;     // listed in tests/integration/test_domains.hpp
 constexpr int kRawDomain = 213;  // the raw ping-pong's, listed there too
-constexpr size_t kBatch = 10000;
+constexpr int kBatchSide = 100;  // the batch query: a 100 x 100 grid of points
+constexpr size_t kBatch = size_t(kBatchSide) * kBatchSide;
 constexpr double kTargetRatio = 1.5;    // single-point p50 <= 1.5x the raw round trip
 constexpr double kTargetBatchMs = 2.0;  // a 10 000-point query <= 2 ms
 BenchServer g_server;
@@ -36,8 +37,9 @@ const std::vector<Eigen::Vector3d>& singlePoint() {
 const std::vector<Eigen::Vector3d>& batchPoints() {
   static const std::vector<Eigen::Vector3d> p = [] {
     std::vector<Eigen::Vector3d> v;
-    for (int i = 0; i < 100; ++i)
-      for (int j = 0; j < 100; ++j) v.emplace_back(-40.0 + 0.8 * i, -40.0 + 0.8 * j, -1.0);
+    v.reserve(kBatch);
+    for (int i = 0; i < kBatchSide; ++i)
+      for (int j = 0; j < kBatchSide; ++j) v.emplace_back(-40.0 + 0.8 * i, -40.0 + 0.8 * j, -1.0);
     return v;
   }();
   return p;
