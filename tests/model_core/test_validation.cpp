@@ -201,7 +201,8 @@ TEST(Validation, PrintableIdBoundsAndEscapes) {
   EXPECT_EQ(printableId("lidar-1"), "lidar-1");
   // A newline or an escape sequence in an id must not forge log lines or drive the terminal.
   EXPECT_EQ(printableId("a\nb\x1b[2J\\"), "a\\x0ab\\x1b[2J\\x5c");
-  const std::string huge(10'000'000, 'x');
+  // A 10 MB id on purpose: what a hostile sender may write.
+  const std::string huge(10'000'000, 'x');  // NOLINT(bugprone-string-constructor)
   const std::string p = printableId(huge);
   EXPECT_LT(p.size(), 100u);
   EXPECT_NE(p.find("10000000 bytes"), std::string::npos) << p;
