@@ -110,9 +110,6 @@ class Occ4dServer {
   double uptimeSeconds() const;
   dds_entity_t participant() const { return participant_; }
 
-  /// Converts a query's time to absolute: relative times are after the newest fused stamp.
-  double absoluteTime(double t, bool relative) const { return relative ? map_.newestStamp() + t : t; }
-
  private:
   struct Endpoint {
     EndpointSpec spec;

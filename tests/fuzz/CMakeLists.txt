@@ -15,7 +15,7 @@ set(OCC4D_FUZZ_SECONDS 30 CACHE STRING "seconds each fuzz target runs in ctest")
 set(_daemon ${PROJECT_SOURCE_DIR}/server/daemon)
 # Keep in step with server/daemon/CMakeLists.txt (tools/test.sh builds these in its fuzz stage).
 add_library(occ4d_fuzz_endpoints STATIC ${_daemon}/server.cpp ${_daemon}/request_validation.cpp
-            ${_daemon}/endpoints_query.cpp ${_daemon}/endpoints_plan.cpp ${_daemon}/plan_service.cpp
+            ${_daemon}/endpoints_query.cpp ${_daemon}/query_service.cpp ${_daemon}/endpoints_plan.cpp ${_daemon}/plan_service.cpp
             ${_daemon}/stats.cpp ${_daemon}/work_queue.cpp ${_daemon}/cancel_book.cpp
             ${_daemon}/forecast_runner.cpp)
 target_include_directories(occ4d_fuzz_endpoints PUBLIC ${_daemon})

@@ -1,0 +1,108 @@
+#include "query_service.hpp"
+
+#include "cancel_book.hpp"
+#include "stats.hpp"
+
+namespace occ4d::server {
+
+namespace {
+
+/// The points in the world frame: `points` itself unless they are in the newest ego frame (a
+/// world-frame query is not copied).
+const std::vector<Eigen::Vector3d>& worldPoints(const TimeLayeredMap& map,
+                                                const std::vector<Eigen::Vector3d>& points, bool in_ego,
+                                                std::vector<Eigen::Vector3d>* storage) {
+  if (!in_ego) return points;
+  const Eigen::Isometry3d T_world_ego = map.newestPose();
+  storage->reserve(points.size());
+  for (const auto& p : points) storage->push_back(T_world_ego * p);
+  return *storage;
+}
+
+template <typename Answer>
+Answer refusedAt(double t_abs, std::string why) {
+  Answer a;
+  a.t_abs = t_abs;
+  a.fail(ReplyStatus::kBadRequest, std::move(why));
+  return a;
+}
+
+}  // namespace
+
+QueryService::QueryService(TimeLayeredMap& map, const ServerConfig& config, const ServerStats& stats,
+                           const CancelBook& cancels)
+    : map_(map), config_(config), stats_(stats), cancels_(cancels) {}
+
+double QueryService::absoluteTime(const QueryWhen& when) const {
+  return when.relative ? map_.newestStamp() + when.t : when.t;
+}
+
+OccupancyAnswer QueryService::occupancy(const OccupancyQuery& q) const {
+  OccupancyAnswer a;
+  a.t_abs = absoluteTime(q.when);
+  std::vector<Eigen::Vector3d> in_world;
+  a.results = map_.query(worldPoints(map_, q.points, q.when.points_in_ego, &in_world), a.t_abs);
+  return a;
+}
+
+BoxAnswer QueryService::box(const BoxQuery& q) const {
+  BoxAnswer a;
+  a.t_abs = absoluteTime(q.when);
+  a.voxel_size = config_.map.resolution;
+  a.voxels = map_.box(Eigen::AlignedBox3d(q.lo, q.hi), a.t_abs, q.max_voxels, &a.truncated);
+  return a;
+}
+
+FlowAnswer QueryService::flow(const FlowQuery& q) const {
+  FlowAnswer a;
+  a.t_abs = absoluteTime(q.when);
+  std::vector<Eigen::Vector3d> in_world;
+  a.results = map_.flow(worldPoints(map_, q.points, q.when.points_in_ego, &in_world), a.t_abs, q.follow_dt);
+  return a;
+}
+
+OccupancyAnswer QueryService::refused(const OccupancyQuery& q, std::string why) const {
+  return refusedAt<OccupancyAnswer>(absoluteTime(q.when), std::move(why));
+}
+
+BoxAnswer QueryService::refused(const BoxQuery& q, std::string why) const {
+  BoxAnswer a = refusedAt<BoxAnswer>(absoluteTime(q.when), std::move(why));
+  a.voxel_size = config_.map.resolution;
+  return a;
+}
+
+FlowAnswer QueryService::refused(const FlowQuery& q, std::string why) const {
+  return refusedAt<FlowAnswer>(absoluteTime(q.when), std::move(why));
+}
+
+StatusAnswer QueryService::status(double uptime_s) const {
+  StatusAnswer a;
+  a.version = "occ4d " OCC4D_VERSION;
+  a.uptime_s = uptime_s;
+  a.newest_stamp = map_.newestStamp();
+  a.newest_T_world_ego = map_.newestPose();
+  a.layer_dt = config_.map.layer_dt;
+  a.resolution = config_.map.resolution;
+  a.layers = map_.layers();
+  for (size_t r = 1; r < size_t(RejectReason::kCount); ++r)
+    a.rejected.push_back({std::string(reasonName(RejectReason(r))), stats_.rejected[r].load()});
+  a.frames_fused = stats_.frames_fused.load();
+  a.frames_rejected = stats_.totalRejected();
+  a.observations_received = stats_.observations_received.load();
+  a.queries_served = stats_.queries_served.load();
+  a.cancelled_queued = stats_.cancelled_queued.load();
+  a.cancelled_running = stats_.cancelled_running.load();
+  a.requests_refused = stats_.bad_requests.load();
+  a.bad_client_ids = stats_.bad_client_ids.load();
+  a.worker_failures = stats_.worker_failures.load();
+  a.cancels_refused = stats_.cancels_refused.load();
+  a.fuse_ms_last = stats_.fuse_ms.last();
+  a.fuse_ms_mean = stats_.fuse_ms.mean();
+  a.forecast_ms_last = stats_.forecast_ms.last();
+  const auto [queued, running] = cancels_.queuedAndRunning();
+  a.planning_queued = uint32_t(queued);
+  a.planning_running = uint32_t(running);
+  return a;
+}
+
+}  // namespace occ4d::server
