@@ -5,28 +5,15 @@
 #include <filesystem>
 
 #include "export_service.hpp"
-#include "occ4d/scene/box_scene.hpp"
+#include "service_fixture.hpp"
 
 namespace occ4d::server {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Fixture {
-  ServerConfig config = [] {
-    ServerConfig c;
-    // One directory per test: ctest runs the cases of this file in parallel processes.
-    c.export_dir = ::testing::TempDir() + "occ4d_export_service_" +
-                   ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    fs::remove_all(c.export_dir);
-    return c;
-  }();
-  TimeLayeredMap map{config.map};
-
-  /// The demo's oracle forecast at t = 0: layers now and 6 steps of 0.5 s after it.
-  void fuseDemo() {
-    static_cast<void>(map.fuse(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "test", 0)));
-  }
+struct Fixture : ServiceFixture {
+  Fixture() : ServiceFixture(withOwnExportDir("occ4d_export_service_")) {}
 };
 
 TEST(ExportService, AnEmptyMapIsNotReady) {

@@ -3,21 +3,13 @@
 #include <gtest/gtest.h>
 
 #include "cancel_book.hpp"
-#include "occ4d/scene/box_scene.hpp"
 #include "plan_service.hpp"
+#include "service_fixture.hpp"
 
 namespace occ4d::server {
 namespace {
 
-struct Fixture {
-  ServerConfig config;
-  TimeLayeredMap map{config.map};
-  const GridSpec grid = GridSpec::coarse();
-  const scene::BoxScene demo = scene::BoxScene::demo();
-
-  /// The demo's oracle forecast at t = 0 (6 future steps, 0.5 s apart): its ego frame is the world.
-  void fuseDemo() { static_cast<void>(map.fuse(demo.forecast(0.0, 6, 0.5, grid, "test", 0))); }
-};
+using Fixture = ServiceFixture;
 
 CheckQuery checkOf(const std::vector<Eigen::Vector2d>& positions) {
   CheckQuery q;

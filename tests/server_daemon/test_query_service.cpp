@@ -4,25 +4,18 @@
 #include <gtest/gtest.h>
 
 #include "cancel_book.hpp"
-#include "occ4d/scene/box_scene.hpp"
 #include "query_service.hpp"
 #include "request_validation.hpp"
+#include "service_fixture.hpp"
 #include "stats.hpp"
 
 namespace occ4d::server {
 namespace {
 
-struct Fixture {
-  ServerConfig config;
-  TimeLayeredMap map{config.map};
+struct Fixture : ServiceFixture {
   ServerStats stats;
   CancelBook cancels;
   const QueryService service{map, config, stats, cancels};
-
-  /// The demo's oracle forecast at t = 0 (6 future steps, 0.5 s apart): its ego frame is the world.
-  void fuseDemo() {
-    static_cast<void>(map.fuse(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "test", 0)));
-  }
 };
 
 const Eigen::Vector3d kLeadCar{20.0, 0.0, -1.1};  // the demo's lead car at t = 0 (moves +8 m/s in x)
