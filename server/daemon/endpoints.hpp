@@ -3,15 +3,19 @@
 // one place, before the server starts; each register* function below adds one family of
 // request/reply topics (endpoints_<family>.cpp).
 
+#include <spdlog/spdlog.h>
+
 #include <chrono>
 #include <memory>
 #include <string>
+#include <utility>
 
 #include "cancel_book.hpp"
 #include "occ4d/transport/reply_status.hpp"
 #include "occ4d_common.h"
 #include "request_validation.hpp"
 #include "server.hpp"
+#include "service_status.hpp"
 
 namespace occ4d::server {
 
@@ -53,6 +57,53 @@ void setSeq(Seq& seq, Vec& storage) {
   seq._buffer = storage.data();
   seq._length = seq._maximum = uint32_t(storage.size());
   seq._release = false;
+}
+
+/// The answer of type Answer (a ServiceStatus) to a request its decoder refused: kBadRequest, why.
+template <typename Answer>
+Answer refusedAnswer(std::string why) {
+  Answer a;
+  a.fail(ReplyStatus::kBadRequest, std::move(why));
+  return a;
+}
+
+/// Adds an endpoint answered by a plain service, in the shape the export, render, occupancy, box
+/// and flow endpoints share: on the dispatch thread `decode` (request_validation.hpp) reads the
+/// DDS sample into its plain Query; the job answers it with `call(q)`, or `refuse(q, why)` when
+/// the decoder refused it, counts a refused answer (!ok) in bad_requests (and logs it when `what`
+/// names the request), then `convert(answer, meta, send)` (answer non-const: the reply may point into it)
+/// fills the reply and calls send(&reply) while what the reply points into is alive. `spec` gives the topics,
+/// pool and inline test; its `prepare` is set here. Returns the endpoint's index.
+template <typename Request, typename Query, typename Call, typename Refuse, typename Convert>
+size_t addServiceEndpoint(Occ4dServer& server, Occ4dServer::EndpointSpec spec,
+                          RequestVerdict (*decode)(const Request&, const RequestLimits&, Query*), Call call,
+                          Refuse refuse, Convert convert, const char* what = nullptr) {
+  struct Parts {
+    Occ4dServer& server;
+    size_t endpoint = 0;
+    Call call;
+    Refuse refuse;
+    Convert convert;
+    const char* what;
+  };
+  // One shared_ptr per job, whatever the three callables hold.
+  auto parts =
+      std::make_shared<Parts>(Parts{server, 0, std::move(call), std::move(refuse), std::move(convert), what});
+  spec.prepare = [parts, decode](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
+    Query q;
+    RequestVerdict v = decode(*static_cast<const Request*>(sample), parts->server.config().requests, &q);
+    return [parts = std::shared_ptr<const Parts>(parts), meta, q = std::move(q), v = std::move(v)]() {
+      auto a = v ? parts->call(q) : parts->refuse(q, v.error);  // convert may point the reply into it
+      if (!a.ok()) {
+        ++parts->server.stats().bad_requests;
+        if (parts->what)
+          spdlog::info("{} request from '{}' refused: {}", parts->what, meta.client_id, a.error);
+      }
+      parts->convert(a, meta, [&](const void* reply) { parts->server.reply(parts->endpoint, meta, reply); });
+    };
+  };
+  parts->endpoint = server.addEndpoint(std::move(spec));
+  return parts->endpoint;
 }
 
 }  // namespace occ4d::server

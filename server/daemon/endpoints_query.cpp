@@ -1,7 +1,8 @@
 // occupancy / box / flow / status requests, on the query pool (an occupancy query of a few points
 // on the dispatch thread itself: server.cpp). The DDS side only: each request is decoded
 // (request_validation.hpp), answered by QueryService (query_service.hpp: the map's answers, no
-// DDS) and its answer converted into the reply.
+// DDS) and its answer converted into the reply (addServiceEndpoint, endpoints.hpp; status has no
+// request to decode and is written out here).
 
 #include <memory>
 
@@ -20,11 +21,6 @@ occ4d_msgs_Vec3 vec(const Eigen::Vector3f& v) { return {double(v.x()), double(v.
 /// Occupancy queries of at most this many points are answered on the dispatch thread (~0.1 us a point).
 constexpr uint32_t kInlinePoints = 64;
 
-/// Counts a refused query (before its reply goes out, as every endpoint does).
-void countRefused(Occ4dServer& server, const ServiceStatus& a) {
-  if (!a.ok()) ++server.stats().bad_requests;
-}
-
 /// Counts an answered occupancy / box / flow query (refused ones too) and its handling time.
 void countServed(Occ4dServer& server, const RequestMeta& meta) {
   ++server.stats().queries_served;
@@ -39,93 +35,77 @@ void registerQueryEndpoints(Occ4dServer& server) {
       std::make_shared<const QueryService>(server.map(), server.config(), server.stats(), server.cancels());
 
   // ---- occupancy
-  auto occupancy_ep = std::make_shared<size_t>(0);
-  *occupancy_ep = server.addEndpoint(
+  addServiceEndpoint(
+      server,
       {transport::kOccupancyRequestTopic, &occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyReplyTopic,
-       &occ4d_msgs_OccupancyReply_desc,
-       [&server, occupancy_ep, service](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
-         OccupancyQuery q;
-         RequestVerdict v = decodeOccupancy(*static_cast<const occ4d_msgs_OccupancyRequest*>(sample),
-                                            server.config().requests, &q);
-         return [&server, occupancy_ep, service, meta, q = std::move(q), v = std::move(v)]() {
-           const OccupancyAnswer a = v ? service->occupancy(q) : service->refused(q, v.error);
-           std::vector<occ4d_msgs_OccupancyResult> results;
-           results.reserve(a.results.size());
-           for (const auto& r : a.results) results.push_back({uint8_t(r.state), r.cls, r.probability});
-           occ4d_msgs_OccupancyReply reply{};
-           countRefused(server, a);
-           reply.header = replyHeader(meta, a.status, a.error);
-           reply.t_abs = a.t_abs;
-           setSeq(reply.results, results);
-           server.reply(*occupancy_ep, meta, &reply);
-           countServed(server, meta);
-         };
-       },
-       false,
+       &occ4d_msgs_OccupancyReply_desc, nullptr, /*heavy=*/false,
        // A few points are answered on the dispatch thread (see EndpointSpec::answer_inline).
        [](const void* sample) {
          return static_cast<const occ4d_msgs_OccupancyRequest*>(sample)->points._length <= kInlinePoints;
-       }});
+       }},
+      decodeOccupancy, [service](const OccupancyQuery& q) { return service->occupancy(q); },
+      [service](const OccupancyQuery& q, std::string why) { return service->refused(q, std::move(why)); },
+      [&server](const OccupancyAnswer& a, const RequestMeta& meta, const auto& send) {
+        std::vector<occ4d_msgs_OccupancyResult> results;
+        results.reserve(a.results.size());
+        for (const auto& r : a.results) results.push_back({uint8_t(r.state), r.cls, r.probability});
+        occ4d_msgs_OccupancyReply reply{};
+        reply.header = replyHeader(meta, a.status, a.error);
+        reply.t_abs = a.t_abs;
+        setSeq(reply.results, results);
+        send(&reply);
+        countServed(server, meta);
+      });
 
   // ---- box
-  auto box_ep = std::make_shared<size_t>(0);
-  *box_ep = server.addEndpoint(
+  addServiceEndpoint(
+      server,
       {transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic,
-       &occ4d_msgs_BoxReply_desc,
-       [&server, box_ep, service](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
-         BoxQuery q;
-         RequestVerdict v =
-             decodeBox(*static_cast<const occ4d_msgs_BoxRequest*>(sample), server.config().requests, &q);
-         return [&server, box_ep, service, meta, q, v = std::move(v)]() {
-           const BoxAnswer a = v ? service->box(q) : service->refused(q, v.error);
-           std::vector<occ4d_msgs_BoxVoxel> voxels;
-           voxels.reserve(a.voxels.size());
-           for (const auto& x : a.voxels) voxels.push_back({vec(x.center_world), x.probability, x.cls});
-           occ4d_msgs_BoxReply reply{};
-           countRefused(server, a);
-           reply.header = replyHeader(meta, a.status, a.error);
-           reply.t_abs = a.t_abs;
-           reply.voxel_size = a.voxel_size;
-           reply.truncated = a.truncated;
-           setSeq(reply.voxels, voxels);
-           server.reply(*box_ep, meta, &reply);
-           countServed(server, meta);
-         };
-       }});
+       &occ4d_msgs_BoxReply_desc, nullptr},
+      decodeBox, [service](const BoxQuery& q) { return service->box(q); },
+      [service](const BoxQuery& q, std::string why) { return service->refused(q, std::move(why)); },
+      [&server](const BoxAnswer& a, const RequestMeta& meta, const auto& send) {
+        std::vector<occ4d_msgs_BoxVoxel> voxels;
+        voxels.reserve(a.voxels.size());
+        for (const auto& x : a.voxels) voxels.push_back({vec(x.center_world), x.probability, x.cls});
+        occ4d_msgs_BoxReply reply{};
+        reply.header = replyHeader(meta, a.status, a.error);
+        reply.t_abs = a.t_abs;
+        reply.voxel_size = a.voxel_size;
+        reply.truncated = a.truncated;
+        setSeq(reply.voxels, voxels);
+        send(&reply);
+        countServed(server, meta);
+      });
 
   // ---- flow
-  auto flow_ep = std::make_shared<size_t>(0);
-  *flow_ep = server.addEndpoint(
+  addServiceEndpoint(
+      server,
       {transport::kFlowRequestTopic, &occ4d_msgs_FlowRequest_desc, transport::kFlowReplyTopic,
-       &occ4d_msgs_FlowReply_desc,
-       [&server, flow_ep, service](const void* sample, const RequestMeta& meta) -> Occ4dServer::Job {
-         FlowQuery q;
-         RequestVerdict v =
-             decodeFlow(*static_cast<const occ4d_msgs_FlowRequest*>(sample), server.config().requests, &q);
-         return [&server, flow_ep, service, meta, q = std::move(q), v = std::move(v)]() {
-           const FlowAnswer a = v ? service->flow(q) : service->refused(q, v.error);
-           std::vector<occ4d_msgs_FlowResult> results;
-           results.reserve(a.results.size());
-           for (const auto& f : a.results) {
-             occ4d_msgs_FlowResult r{};
-             r.state = uint8_t(f.at.state);
-             r.cls = f.at.cls;
-             r.probability = f.at.probability;
-             r.flow = vec(f.at.flow_world);
-             r.velocity = vec(f.velocity_world);
-             r.future_valid = f.future_valid;
-             r.future_position = vec(f.future_position);
-             results.push_back(r);
-           }
-           occ4d_msgs_FlowReply reply{};
-           countRefused(server, a);
-           reply.header = replyHeader(meta, a.status, a.error);
-           reply.t_abs = a.t_abs;
-           setSeq(reply.results, results);
-           server.reply(*flow_ep, meta, &reply);
-           countServed(server, meta);
-         };
-       }});
+       &occ4d_msgs_FlowReply_desc, nullptr},
+      decodeFlow, [service](const FlowQuery& q) { return service->flow(q); },
+      [service](const FlowQuery& q, std::string why) { return service->refused(q, std::move(why)); },
+      [&server](const FlowAnswer& a, const RequestMeta& meta, const auto& send) {
+        std::vector<occ4d_msgs_FlowResult> results;
+        results.reserve(a.results.size());
+        for (const auto& f : a.results) {
+          occ4d_msgs_FlowResult r{};
+          r.state = uint8_t(f.at.state);
+          r.cls = f.at.cls;
+          r.probability = f.at.probability;
+          r.flow = vec(f.at.flow_world);
+          r.velocity = vec(f.velocity_world);
+          r.future_valid = f.future_valid;
+          r.future_position = vec(f.future_position);
+          results.push_back(r);
+        }
+        occ4d_msgs_FlowReply reply{};
+        reply.header = replyHeader(meta, a.status, a.error);
+        reply.t_abs = a.t_abs;
+        setSeq(reply.results, results);
+        send(&reply);
+        countServed(server, meta);
+      });
 
   // ---- status
   auto status_ep = std::make_shared<size_t>(0);
