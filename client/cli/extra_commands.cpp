@@ -53,22 +53,8 @@ client::CostWeights parseWeights(const std::string& text) {
     if (eq == std::string::npos)
       throw std::runtime_error("--weights: '" + item + "' must look like term=value");
     const std::string k = item.substr(0, eq);
-    const double v = std::stod(item.substr(eq + 1));
-    if (k == "safety")
-      w.safety = v;
-    else if (k == "headway")
-      w.headway = v;
-    else if (k == "road")
-      w.road = v;
-    else if (k == "volume")
-      w.volume = v;
-    else if (k == "comfort")
-      w.comfort = v;
-    else if (k == "progress")
-      w.progress = v;
-    else
-      throw std::runtime_error("--weights: unknown term '" + k +
-                               "' (safety, headway, road, volume, comfort, progress)");
+    if (!client::setCostWeight(w, k, std::stod(item.substr(eq + 1))))
+      throw std::runtime_error("--weights: unknown term '" + k + "' (" + client::costWeightNameList() + ")");
   }
   return w;
 }

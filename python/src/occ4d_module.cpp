@@ -257,23 +257,9 @@ class PyClient {
     r.top_k = top_k;
     if (weights) {
       client::CostWeights w;
-      for (const auto& [k, v] : *weights) {
-        if (k == "safety")
-          w.safety = v;
-        else if (k == "headway")
-          w.headway = v;
-        else if (k == "road")
-          w.road = v;
-        else if (k == "volume")
-          w.volume = v;
-        else if (k == "comfort")
-          w.comfort = v;
-        else if (k == "progress")
-          w.progress = v;
-        else
-          throw py::value_error("unknown cost weight '" + k +
-                                "' (safety, headway, road, volume, comfort, progress)");
-      }
+      for (const auto& [k, v] : *weights)
+        if (!client::setCostWeight(w, k, v))
+          throw py::value_error("unknown cost weight '" + k + "' (" + client::costWeightNameList() + ")");
       r.weights = w;
     }
     const client::PlanAnswer a = withoutGil([&] { return client_->plan(r); });

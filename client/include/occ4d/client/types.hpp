@@ -10,6 +10,8 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "occ4d/model/planning_defaults.hpp"
@@ -146,6 +148,31 @@ struct CostWeights {
          road = ReferenceCostWeights::road, volume = ReferenceCostWeights::volume,
          comfort = ReferenceCostWeights::comfort, progress = ReferenceCostWeights::progress;
 };
+
+/// The weights by name, in the planner's order: the names the CLI's --weights and Python's
+/// plan(weights=...) take.
+inline constexpr std::pair<std::string_view, double CostWeights::*> kCostWeightNames[] = {
+    {"safety", &CostWeights::safety},   {"headway", &CostWeights::headway},
+    {"road", &CostWeights::road},       {"volume", &CostWeights::volume},
+    {"comfort", &CostWeights::comfort}, {"progress", &CostWeights::progress}};
+
+/// Sets the weight called `name` (kCostWeightNames) to `value`; false, `w` untouched, for any other
+/// name (each caller says so in its own error type, with costWeightNameList()).
+[[nodiscard]] inline bool setCostWeight(CostWeights& w, std::string_view name, double value) {
+  for (const auto& [n, field] : kCostWeightNames)
+    if (n == name) {
+      w.*field = value;
+      return true;
+    }
+  return false;
+}
+
+/// "safety, headway, road, volume, comfort, progress", for error messages.
+inline std::string costWeightNameList() {
+  std::string s;
+  for (const auto& [n, field] : kCostWeightNames) s += (s.empty() ? "" : ", ") + std::string(n);
+  return s;
+}
 
 struct PlanRequest {
   EgoInput ego;

@@ -1,0 +1,4 @@
+# Unit tests of the client library's plain parts (no server): the cost weights by name.
+occ4d_add_test(test_client_types
+  SOURCES test_cost_weights.cpp
+  LIBS occ4d::client)
