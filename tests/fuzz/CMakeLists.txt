@@ -11,21 +11,10 @@ endif()
 set(OCC4D_FUZZ_SECONDS 30 CACHE STRING "seconds each fuzz target runs in ctest")
 
 # The request endpoints and what they need, without the daemon's export, render and dashboard
-# parts (PCL, OpenCV: slow to build instrumented, and their endpoints are not fuzzed).
-set(_daemon ${PROJECT_SOURCE_DIR}/server/daemon)
-# Keep in step with server/daemon/CMakeLists.txt (tools/test.sh builds these in its fuzz stage).
-add_library(occ4d_fuzz_endpoints STATIC ${_daemon}/server.cpp ${_daemon}/request_validation.cpp
-            ${_daemon}/endpoints_query.cpp ${_daemon}/query_service.cpp ${_daemon}/endpoints_plan.cpp ${_daemon}/plan_service.cpp
-            ${_daemon}/stats.cpp ${_daemon}/work_queue.cpp ${_daemon}/cancel_book.cpp
-            ${_daemon}/forecast_runner.cpp)
-target_include_directories(occ4d_fuzz_endpoints PUBLIC ${_daemon})
-target_link_libraries(occ4d_fuzz_endpoints PUBLIC occ4d::server_core occ4d::server_config occ4d::transport occ4d_forecast occ4d_planner
-                      spdlog::spdlog Threads::Threads)
-target_compile_definitions(occ4d_fuzz_endpoints PUBLIC OCC4D_VERSION="${PROJECT_VERSION}")
-occ4d_target_options(occ4d_fuzz_endpoints)
-
+# parts (PCL, OpenCV: slow to build instrumented, and their endpoints are not fuzzed):
+# occ4d_server_endpoints (server/daemon/CMakeLists.txt), the library occ4d-server builds on.
 add_executable(occ4d_fuzz_seeds make_seeds.cpp)
-target_link_libraries(occ4d_fuzz_seeds PRIVATE occ4d_fuzz_endpoints)
+target_link_libraries(occ4d_fuzz_seeds PRIVATE occ4d_server_endpoints)
 occ4d_target_options(occ4d_fuzz_seeds)
 set(_seeds ${CMAKE_CURRENT_BINARY_DIR}/seeds)
 add_test(NAME fuzz_seeds COMMAND occ4d_fuzz_seeds ${_seeds})
@@ -34,7 +23,7 @@ set_tests_properties(fuzz_seeds PROPERTIES FIXTURES_SETUP fuzz_seeds LABELS fuzz
 foreach(_name frames requests)
   add_executable(fuzz_${_name} fuzz_${_name}.cpp)
   occ4d_target_options(fuzz_${_name})
-  target_link_libraries(fuzz_${_name} PRIVATE occ4d_fuzz_endpoints)
+  target_link_libraries(fuzz_${_name} PRIVATE occ4d_server_endpoints)
   target_link_options(fuzz_${_name} PRIVATE -fsanitize=fuzzer)
   # The corpus grows in the build dir (seeds stay as generated); -timeout: one input taking 10 s
   # is a finding (work per message must be bounded).
