@@ -59,7 +59,8 @@ inline std::string checkedClientId(const Options& options) {
 
 class Domain {
  public:
-  Domain(const Options& options, const std::string& client_id, uint64_t session) {
+  Domain(const Options& options, const std::string& client_id, uint64_t session)
+      : request_lifespan(options.timeout) {
     std::string error;
     participant = transport::joinDomain(options.domain_id, options.builtin_config, &error);
     if (participant < 0) throw Error(Error::Kind::kNoServer, error);
@@ -91,7 +92,9 @@ class Domain {
   Channel channel(const dds_topic_descriptor_t* req_desc, const char* req_name,
                   const dds_topic_descriptor_t* rep_desc, const char* rep_name) {
     Channel c;
-    dds_qos_t* wq = transport::makeQos(transport::Stream::kRequests);
+    // A request waits in the writer's history as long as its caller waits for the answer, for a
+    // server whose reader matches late (discovery on a busy host, a restarted server).
+    dds_qos_t* wq = transport::makeRequestQos(request_lifespan);
     c.request_writer = dds_create_writer(participant, topic(req_desc, req_name), wq, nullptr);
     dds_delete_qos(wq);
     dds_qos_t* rq = transport::makeQos(transport::Stream::kReplies);
@@ -107,6 +110,8 @@ class Domain {
 
   dds_entity_t participant = 0;
   dds_entity_t reply_subscriber = 0;
+  /// The lifespan of the requests of channels created from now on: the calls' timeout.
+  std::chrono::milliseconds request_lifespan;
 };
 
 /// Waits until `writer` is matched by at least one reader (a server), up to `timeout`.

@@ -38,6 +38,7 @@ struct ExportClient::Impl {
         call_timeout(call),
         id(detail::checkedClientId(options)),
         domain(options, id, session) {
+    domain.request_lifespan = call_timeout;  // an export waits call_timeout for its answer
     exporter = domain.channel(&occ4d_msgs_ExportRequest_desc, transport::kExportRequestTopic,
                               &occ4d_msgs_ExportReply_desc, transport::kExportReplyTopic);
     renderer = domain.channel(&occ4d_msgs_RenderRequest_desc, transport::kRenderRequestTopic,

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <future>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -30,6 +31,7 @@ constexpr int kDomainPlanning = occ4d::testing::domains::kPlanning;
 constexpr int kDomainCancel = occ4d::testing::domains::kCancel;
 constexpr int kDomainSampler = occ4d::testing::domains::kSampler;
 constexpr int kDomainShutdownBusy = occ4d::testing::domains::kShutdownBusy;
+constexpr int kDomainRestartInFlight = occ4d::testing::domains::kRestartInFlight;
 
 std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {},
                                           const std::string& log_level = "warn") {
@@ -228,6 +230,34 @@ TEST(ServerProcess, StopsCleanlyOnSigintAndSigterm) {
     EXPECT_EQ(server->wait(10s), 0) << server->output();
     EXPECT_NE(server->output().find("stopped"), std::string::npos) << server->output();
   }
+}
+
+// A call sent after its server was SIGKILLed (its reader still matched until the lease ends) is
+// answered by the server started in its place while the caller waits: the request stays in the
+// client's writer history as long as the call's timeout. With the fixed 2 s lifespan of before,
+// the request expired before the successor was up and the call waited out its 30 s.
+TEST(ServerProcess, ACallInFlightWhenItsServerIsKilledIsAnsweredByTheRestartedServer) {
+  auto first = startServer(kDomainRestartInFlight);
+  client::Client c(options(kDomainRestartInFlight));
+  EXPECT_EQ(c.status().frames_fused, 0u);
+  first->signal(SIGKILL);
+  ASSERT_EQ(first->wait(10s), -SIGKILL);
+  const auto t_call = std::chrono::steady_clock::now();
+  auto call = std::async(std::launch::async, [&c] { return c.status(); });
+  // Longer than the shortest lifespan, so that only a request kept for its caller can be answered.
+  std::this_thread::sleep_for(3s);
+  ASSERT_EQ(call.wait_for(0s), std::future_status::timeout) << "answered with no server running";
+  auto successor = startServer(kDomainRestartInFlight);
+  try {
+    const auto status = call.get();
+    EXPECT_EQ(status.frames_fused, 0u);
+  } catch (const client::Error& e) {
+    ADD_FAILURE() << "the call in flight was not answered by the restarted server: " << e.what() << "\n"
+                  << successor->output();
+  }
+  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_call).count();
+  EXPECT_LT(waited, 30.0);
+  RecordProperty("seconds_from_call_to_answer", std::to_string(waited));
 }
 
 // Planning over DDS: before anything is fused, plan, check and rollout answer "not ready" (as

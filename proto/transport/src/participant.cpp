@@ -5,6 +5,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
@@ -134,10 +135,11 @@ dds_qos_t* makeQos(Stream stream) {
       dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 256);
       // A client is "connected" once one server's reader matched; with a failover group (or a
       // server restarted while the client lived) the active server's reader may match a moment
-      // later, and a volatile request would never reach it. Transient-local with a short lifespan
+      // later, and a volatile request would never reach it. Transient-local with a lifespan
       // hands the requests of the last seconds to a reader that matches late; older ones expire.
+      // Clients set the lifespan to their calls' timeout (makeRequestQos); this is the shortest.
       dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
-      dds_qset_lifespan(qos, DDS_SECS(2));
+      dds_qset_lifespan(qos, DDS_MSECS(kMinRequestLifespan.count()));
       break;
     case Stream::kReplies:
       // Volatile: the server keeps no reply once its reader acknowledged it (no history for a
@@ -147,6 +149,15 @@ dds_qos_t* makeQos(Stream stream) {
       dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 64);
       break;
   }
+  return qos;
+}
+
+dds_qos_t* makeRequestQos(std::chrono::milliseconds caller_wait) {
+  dds_qos_t* qos = makeQos(Stream::kRequests);
+  // A lifespan of 2 s lost the requests of CLI clients (240 s timeout) when 128 of them started
+  // at once on a loaded host: the server matched their writers more than 2 s after they wrote.
+  const auto lifespan = std::clamp(caller_wait, kMinRequestLifespan, kMaxRequestLifespan);
+  dds_qset_lifespan(qos, DDS_MSECS(lifespan.count()));
   return qos;
 }
 

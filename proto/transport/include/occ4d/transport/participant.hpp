@@ -9,6 +9,7 @@
 
 #include <dds/dds.h>
 
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -79,6 +80,15 @@ dds_qos_t* makeSecureParticipantQos(const SecurityFiles& files);
 enum class Stream { kFrames, kRequests, kReplies };
 /// QoS for each kind of endpoint; caller owns the result (dds_delete_qos).
 dds_qos_t* makeQos(Stream stream);
+
+/// How long a request stays in its writer's history for a server whose reader matches late (a
+/// failover standby, a server restarted while the client waits, discovery that lags on a busy
+/// host): as long as its caller waits for the answer, within these bounds.
+inline constexpr std::chrono::milliseconds kMinRequestLifespan{2000};
+inline constexpr std::chrono::milliseconds kMaxRequestLifespan{60000};
+/// Request-writer QoS whose requests live as long as a caller waiting `caller_wait` for each
+/// answer (clamped to the bounds above); caller owns the result.
+dds_qos_t* makeRequestQos(std::chrono::milliseconds caller_wait);
 
 /// A fresh client id: "<host>-<pid>-<random hex>" (host trimmed to valid characters).
 std::string makeClientId();
