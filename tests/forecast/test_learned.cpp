@@ -99,11 +99,10 @@ TEST(LearnedForecaster, RequestsOutsideItsTrainingAreRefused) {
   EXPECT_NE(st.message.find("200x200x16"), std::string::npos) << st.message;
   st = fc->forecast(history, {}, Horizon{9, kDt}, g, r);
   EXPECT_NE(st.message.find("at most 8 steps"), std::string::npos) << st.message;
-  // The planner's 6 steps: steps 5 and 6 hold step 4.
+  // The planner's 6 steps (past the network's 4: TEST PastTheNetworksHorizonObjectsMoveOn).
   st = fc->forecast(history, {}, Horizon{6, kDt}, g, r);
   ASSERT_TRUE(st.ok()) << st.message;
   ASSERT_EQ(r.frame.steps.size(), 7u);
-  EXPECT_EQ(r.frame.steps[6].occupancy.voxels.size(), r.frame.steps[4].occupancy.voxels.size());
   st = fc->forecast(history, {}, Horizon{4, 0.25}, g, r);
   EXPECT_NE(st.message.find("dt = 0.5"), std::string::npos) << st.message;
   st = fc->forecast({}, {}, Horizon{4, kDt}, g, r);
@@ -112,6 +111,70 @@ TEST(LearnedForecaster, RequestsOutsideItsTrainingAreRefused) {
   st = fc->forecast({history.back()}, {}, Horizon{2, kDt}, g, r);
   EXPECT_TRUE(st.ok()) << st.message;
   EXPECT_EQ(r.frame.steps.size(), 3u);
+}
+
+// Mean x, y of the movable voxels of a step (present ego frame) and how many there are.
+std::pair<Eigen::Vector2d, size_t> movableCentre(const GridSpec& g, const ForecastStep& s) {
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  size_t n = 0;
+  for (const auto& v : s.occupancy.voxels)
+    if (isMovableClass(v.cls)) {
+      sum += g.centerOfIndex(v.index).head<2>().cast<double>();
+      ++n;
+    }
+  return {n ? Eigen::Vector2d(sum / double(n)) : sum, n};
+}
+
+TEST(LearnedForecaster, PastTheNetworksHorizonObjectsMoveOn) {
+  // A car at 8 m/s along +x: steps 5 and 6 (the network predicts 4) move step 4's columns on by
+  // the velocity of their mean flow, about 4 m per step, instead of repeating step 4.
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult r;
+  ASSERT_TRUE(fc->forecast(history, {}, Horizon{6, kDt}, g, r).ok());
+  const auto [c3, n3] = movableCentre(g, r.frame.steps[3]);
+  const auto [c4, n4] = movableCentre(g, r.frame.steps[4]);
+  const auto [c5, n5] = movableCentre(g, r.frame.steps[5]);
+  const auto [c6, n6] = movableCentre(g, r.frame.steps[6]);
+  ASSERT_GT(n4, 10u);
+  EXPECT_GT(n5, n4 / 2);
+  EXPECT_GT(n6, n4 / 2);
+  const double v = c4.x() - c3.x();  // the network's own last step
+  EXPECT_GT(c5.x() - c4.x(), 2.0) << "network step 3 -> 4: " << v << " m";
+  EXPECT_LT(c5.x() - c4.x(), 6.0);
+  EXPECT_GT(c6.x() - c5.x(), 2.0);
+  EXPECT_NEAR(c5.y(), c4.y(), 0.5);
+}
+
+TEST(LearnedForecaster, FlowLeadsToTheVoxelsOfThePreviousStep) {
+  // Instances of a forecast are formed from its flow: a future voxel takes the id of the voxel
+  // one step earlier at its position + flow (occ4d::metrics::predictInstances). With
+  // link_radius, (nearly) every future movable voxel's flow lands on a movable voxel of the step
+  // before.
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult r;
+  ASSERT_TRUE(fc->forecast(history, {}, Horizon{6, kDt}, g, r).ok());
+  for (size_t j = 1; j < r.frame.steps.size(); ++j) {
+    std::set<uint32_t> prev;
+    for (const auto& v : r.frame.steps[j - 1].occupancy.voxels)
+      if (isMovableClass(v.cls)) prev.insert(v.index);
+    size_t n = 0, hit = 0;
+    for (const auto& v : r.frame.steps[j].occupancy.voxels) {
+      if (!isMovableClass(v.cls)) continue;
+      ++n;
+      const auto to = g.indexOf(g.centerOfIndex(v.index) + v.flow);
+      hit += to && prev.count(*to);
+    }
+    ASSERT_GT(n, 10u) << "step " << j;
+    // Step 1 points at the observed present, which sees the car's near side only (the network
+    // completes it, and columns more than the radius from any observed one keep their flow).
+    EXPECT_GT(double(hit) / double(n), j == 1 ? 0.75 : 0.95) << "step " << j << ": " << hit << " of " << n;
+  }
 }
 
 TEST(LearnedForecaster, HistoryIsAlignedToThePresentThroughPoses) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>
 
@@ -31,6 +32,57 @@ float sigmoid(float v) { return 1.0f / (1.0f + std::exp(-v)); }
 
 // Steps past the network's kSteps hold its last step (the planner asks for 6 = 3 s).
 constexpr int kMaxSteps = 2 * L::kSteps;
+
+// Flow that the instance grouping can follow. occ4d::metrics::predictInstances (VPQ_f) and the
+// server give a future voxel the id of the voxel one step earlier at its position + flow, and a
+// cell empty there gives none; the network regresses each column's flow on its own, so its
+// targets often land beside the previous step's voxels. Each movable column of `cur` points
+// instead at the previous step's movable column nearest its own target (within `radius`
+// columns; the nearest listed layer to the voxel's own), or keeps its flow if there is none.
+void linkFlow(const GridSpec& grid, const std::vector<VoxelReport>& prev, std::vector<VoxelReport>& cur,
+              int radius) {
+  thread_local std::vector<uint16_t> layers_prev;  // per column: bit z set = movable voxel at t-1
+  thread_local std::vector<int> target;            // per column of cur: column to point at, -1 = keep
+  layers_prev.assign(kCols, 0);
+  target.assign(kCols, -2);
+  for (const VoxelReport& v : prev)
+    if (isMovableClass(v.cls)) {
+      const Eigen::Vector3i c = grid.cellOfIndex(v.index);
+      layers_prev[size_t(c.x() * L::kNy + c.y())] |= uint16_t(1u << c.z());
+    }
+  const float sx = grid.voxel_size.x(), sy = grid.voxel_size.y();
+  for (VoxelReport& v : cur) {
+    if (!isMovableClass(v.cls) || !v.flow.allFinite()) continue;
+    const Eigen::Vector3i c = grid.cellOfIndex(v.index);
+    const int col = c.x() * L::kNy + c.y();
+    if (target[size_t(col)] == -2) {
+      // The columns of one step share their flow in x, y: one search per column.
+      const float x = float(c.x()) + 0.5f + v.flow.x() / sx, y = float(c.y()) + 0.5f + v.flow.y() / sy;
+      const int cx = int(std::floor(x)), cy = int(std::floor(y));
+      int best = -1;
+      float best_d = std::numeric_limits<float>::max();
+      for (int dx = -radius; dx <= radius; ++dx)
+        for (int dy = -radius; dy <= radius; ++dy) {
+          const int nx = cx + dx, ny = cy + dy;
+          if (nx < 0 || ny < 0 || nx >= L::kNx || ny >= L::kNy || !layers_prev[size_t(nx * L::kNy + ny)])
+            continue;
+          const float ex = float(nx) + 0.5f - x, ey = float(ny) + 0.5f - y;
+          if (ex * ex + ey * ey < best_d) {
+            best_d = ex * ex + ey * ey;
+            best = nx * L::kNy + ny;
+          }
+        }
+      target[size_t(col)] = best;
+    }
+    const int t = target[size_t(col)];
+    if (t < 0) continue;
+    const unsigned bits = layers_prev[size_t(t)];
+    int z = -1;
+    for (int k = 0; k < L::kNz; ++k)
+      if (((bits >> k) & 1u) && (z < 0 || std::abs(k - c.z()) < std::abs(z - c.z()))) z = k;
+    v.flow = grid.centerOfIndex(grid.linearIndex({t / L::kNy, t % L::kNy, z})) - grid.centerOfIndex(v.index);
+  }
+}
 
 }  // namespace
 
@@ -256,37 +308,102 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
   for (const VoxelReport& v : present_voxels)
     if (!isMovableClass(v.cls)) static_cell[v.index] = 1;
 
+  // Steps past the network's horizon: step kSteps's movable columns move on at constant velocity.
+  // The flow is backward centripetal (from a voxel to its instance's centre one step earlier), so
+  // one column's flow also holds its offset from the centre; the mean over an object's columns is
+  // minus the object's motion per step. Objects are the 8-connected groups of emitted columns.
+  thread_local std::vector<int> group;               // per column of step kSteps: group id, -1 = not emitted
+  thread_local std::vector<Eigen::Vector2f> motion;  // per group: columns per step (x, y)
+  group.assign(kCols, -1);
+  motion.clear();
+  if (horizon.steps > uint32_t(L::kSteps)) {
+    const float* logit = channel(L::kSteps, 0);
+    const float* fx = channel(L::kSteps, 1);
+    const float* fy = channel(L::kSteps, 2);
+    std::vector<int> stack;
+    for (int col = 0; col < kCols; ++col) {
+      if (group[size_t(col)] >= 0 || !(sigmoid(logit[col]) >= params_.emit_threshold)) continue;
+      const int id = int(motion.size());
+      Eigen::Vector2d sum(0.0, 0.0);
+      int n = 0;
+      group[size_t(col)] = id;
+      stack.assign(1, col);
+      while (!stack.empty()) {
+        const int c = stack.back();
+        stack.pop_back();
+        sum += Eigen::Vector2d(fx[c], fy[c]);
+        ++n;
+        const int x = c / L::kNy, y = c % L::kNy;
+        for (int dx = -1; dx <= 1; ++dx)
+          for (int dy = -1; dy <= 1; ++dy) {
+            const int nx = x + dx, ny = y + dy;
+            if (nx < 0 || ny < 0 || nx >= L::kNx || ny >= L::kNy) continue;
+            const int m = nx * L::kNy + ny;
+            if (group[size_t(m)] >= 0 || !(sigmoid(logit[m]) >= params_.emit_threshold)) continue;
+            group[size_t(m)] = id;
+            stack.push_back(m);
+          }
+      }
+      const Eigen::Vector2d mean = sum / double(n) * double(L::kFlowScale);
+      motion.emplace_back(float(-mean.x() / cell_x), float(-mean.y() / cell_y));
+    }
+  }
+
+  thread_local std::vector<int> source;  // per target column: source column at step s, -1 = none
+  thread_local std::vector<float> source_p;
   for (uint32_t j = 1; j <= horizon.steps; ++j) {
     OccupancyGrid& occ = out.frame.steps[j].occupancy;
     occ.free_probability = present.occupancy.free_probability;
     // Static classes stay in the world frame: unchanged in the present ego frame.
     for (const VoxelReport& v : present_voxels)
       if (!isMovableClass(v.cls)) occ.voxels.push_back(v);
-    const float* logit = channel(j, 0);
-    const float* fx = channel(j, 1);
-    const float* fy = channel(j, 2);
-    const float* top = channel(j, 3);
-    const float* bot = channel(j, 4);
+    const uint32_t s = std::min(j, uint32_t(L::kSteps));  // the network step this one comes from
+    const float k = float(j - s);                         // steps moved on past it
+    const float* logit = channel(s, 0);
+    const float* fx = channel(s, 1);
+    const float* fy = channel(s, 2);
+    const float* top = channel(s, 3);
+    const float* bot = channel(s, 4);
+    source.assign(kCols, -1);
+    source_p.assign(kCols, -1.0f);
     for (int col = 0; col < kCols; ++col) {
       const float p = sigmoid(logit[col]);
       if (!(p >= params_.emit_threshold)) continue;
+      int target = col;
+      if (j > s) {
+        const Eigen::Vector2f& m = motion[size_t(group[size_t(col)])];
+        const int tx = col / L::kNy + int(std::lround(k * m.x())),
+                  ty = col % L::kNy + int(std::lround(k * m.y()));
+        if (tx < 0 || ty < 0 || tx >= L::kNx || ty >= L::kNy) continue;
+        target = tx * L::kNy + ty;
+      }
+      if (p > source_p[size_t(target)]) {
+        source_p[size_t(target)] = p;
+        source[size_t(target)] = col;
+      }
+    }
+    for (int target = 0; target < kCols; ++target) {
+      const int col = source[size_t(target)];
+      if (col < 0) continue;
+      const float p = source_p[size_t(target)];
       const int x = col / L::kNy, y = col % L::kNy;
       const int z1 = std::clamp(int(std::lround(top[col] * L::kNz)), 1, L::kNz);
       const int z0 = std::clamp(int(std::lround(bot[col] * L::kNz)), 0, z1 - 1);
       const Eigen::Vector3f flow(fx[col] * L::kFlowScale, fy[col] * L::kFlowScale, 0.0f);
       // Follow the flow back to the present to pick the class.
       float px = float(x) + 0.5f, py = float(y) + 0.5f;
-      for (uint32_t s = std::min(j, uint32_t(L::kSteps)); s >= 1; --s) {
+      for (uint32_t t = s; t >= 1; --t) {
         const int cx = std::clamp(int(px), 0, L::kNx - 1), cy = std::clamp(int(py), 0, L::kNy - 1);
-        px += channel(s, 1)[cx * L::kNy + cy] * L::kFlowScale / cell_x;
-        py += channel(s, 2)[cx * L::kNy + cy] * L::kFlowScale / cell_y;
+        px += channel(t, 1)[cx * L::kNy + cy] * L::kFlowScale / cell_x;
+        py += channel(t, 2)[cx * L::kNy + cy] * L::kFlowScale / cell_y;
       }
       const int cx = std::clamp(int(px), 0, L::kNx - 1), cy = std::clamp(int(py), 0, L::kNy - 1);
       uint8_t cls = nearest_cls[size_t(cx * L::kNy + cy)];
       if (cls == 0) cls = uint8_t(SemanticClass::kCar);
+      const int tx = target / L::kNy, ty = target % L::kNy;
       for (int z = z0; z < z1; ++z) {
         VoxelReport v;
-        v.index = grid.linearIndex({x, y, z});
+        v.index = grid.linearIndex({tx, ty, z});
         if (static_cell[v.index]) continue;
         v.cls = cls;
         v.probability = p;
@@ -295,6 +412,10 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
       }
     }
   }
+  if (params_.link_radius > 0)
+    for (uint32_t j = 1; j <= horizon.steps; ++j)
+      linkFlow(grid, out.frame.steps[j - 1].occupancy.voxels, out.frame.steps[j].occupancy.voxels,
+               params_.link_radius);
   return {};
 }
 

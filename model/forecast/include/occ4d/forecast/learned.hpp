@@ -44,6 +44,10 @@ struct LearnedParams {
   /// A column becomes movable occupancy at a future step when the network's probability is at
   /// least this; voxels carry that probability (consumers threshold again, e.g. at 0.5).
   float emit_threshold = 0.3f;
+  /// Each future movable column's flow is pointed at the previous step's movable column nearest
+  /// where the network's flow points, within this many columns (0 = the network's flow as it is),
+  /// so that instances formed from the flow keep their id from step to step (VPQ_f).
+  int link_radius = 2;
   /// Threads OpenCV may use for one forward pass (the server runs one forecast at a time).
   int threads = 1;
 };
@@ -66,7 +70,8 @@ class LearnedForecaster final : public Forecaster {
   std::string_view name() const override { return "learned"; }
   /// Needs the output grid to be GridSpec::coarse() and horizon.dt = 0.5 s (what the network was
   /// trained on); a Status naming the mismatch otherwise. Steps past kSteps (up to 2 kSteps)
-  /// repeat step kSteps: the network does not predict them.
+  /// move step kSteps's objects on at the velocity their mean flow says (the network does not
+  /// predict them).
   Status forecast(const std::vector<ObservedFrame>& history, const ActionCondition& action,
                   const Horizon& horizon, const GridSpec& grid, ForecastResult& out) const override;
 
