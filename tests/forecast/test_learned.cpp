@@ -152,8 +152,8 @@ TEST(LearnedForecaster, FlowLeadsToTheVoxelsOfThePreviousStep) {
   // Instances of a forecast are formed from its flow: a future voxel takes the id of the voxel
   // one step earlier at its position + flow (occ4d::metrics::predictInstances). With
   // link_radius, (nearly) every future movable voxel's flow lands on a movable voxel of the step
-  // before.
-  auto fc = learned();
+  // before. (The network's voxels: `learned-net`, without the kinematic fallback's own.)
+  auto fc = makeForecaster("learned-net");
   ASSERT_TRUE(fc);
   const GridSpec g = GridSpec::coarse();
   const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
@@ -174,6 +174,54 @@ TEST(LearnedForecaster, FlowLeadsToTheVoxelsOfThePreviousStep) {
     // Step 1 points at the observed present, which sees the car's near side only (the network
     // completes it, and columns more than the radius from any observed one keep their flow).
     EXPECT_GT(double(hit) / double(n), j == 1 ? 0.75 : 0.95) << "step " << j << ": " << hit << " of " << n;
+  }
+}
+
+TEST(LearnedForecaster, KinematicFallbackAddsMoversOnlyAwayFromTheNetworks) {
+  // `learned` = `learned-net` + the kinematic forecaster's movable voxels more than
+  // fallback_radius columns from every movable column the network emits at that step.
+  const auto net = makeForecaster("learned-net");
+  const auto both = learned();
+  const auto kin = makeForecaster("kinematic");
+  ASSERT_TRUE(net && both && kin);
+  EXPECT_EQ(net->name(), "learned-net");
+  const GridSpec g = GridSpec::coarse();
+  // A second car the network may or may not pick up, far from the first.
+  auto farCar = [](double t) {
+    test::Box b;
+    b.centre_world = {-20.0 - 6.0 * t, -15.0};
+    return b;
+  };
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
+  ForecastResult rn, rb, rk;
+  ASSERT_TRUE(net->forecast(history, {}, Horizon{6, kDt}, g, rn).ok());
+  ASSERT_TRUE(both->forecast(history, {}, Horizon{6, kDt}, g, rb).ok());
+  ASSERT_TRUE(kin->forecast(history, {}, Horizon{6, kDt}, g, rk).ok());
+  const int r = LearnedParams{}.fallback_radius;
+  for (size_t j = 1; j < rb.frame.steps.size(); ++j) {
+    std::set<uint32_t> net_cells, kin_cells, net_cols;
+    for (const auto& v : rn.frame.steps[j].occupancy.voxels) {
+      net_cells.insert(v.index);
+      if (isMovableClass(v.cls)) {
+        const auto c = g.cellOfIndex(v.index);
+        net_cols.insert(uint32_t(c.x() * L::kNy + c.y()));
+      }
+    }
+    for (const auto& v : rk.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls)) kin_cells.insert(v.index);
+    size_t added = 0;
+    for (const auto& v : rb.frame.steps[j].occupancy.voxels) {
+      if (net_cells.count(v.index)) continue;
+      ++added;
+      EXPECT_TRUE(isMovableClass(v.cls));
+      EXPECT_TRUE(kin_cells.count(v.index))
+          << "step " << j << ": an added voxel the kinematic forecaster has not";
+      const auto c = g.cellOfIndex(v.index);
+      for (int dx = -r; dx <= r; ++dx)
+        for (int dy = -r; dy <= r; ++dy)
+          EXPECT_FALSE(net_cols.count(uint32_t((c.x() + dx) * L::kNy + c.y() + dy))) << "step " << j;
+    }
+    EXPECT_EQ(rb.frame.steps[j].occupancy.voxels.size(), rn.frame.steps[j].occupancy.voxels.size() + added);
   }
 }
 

@@ -60,6 +60,11 @@ struct Registry {
     factories["kinematic"] = [] { return std::make_unique<KinematicForecaster>(); };
     factories["static"] = [] { return std::make_unique<StaticForecaster>(); };
     factories["learned"] = [] { return makeBuiltInLearnedForecaster(); };
+    factories["learned-net"] = [] {
+      LearnedParams p;
+      p.fallback_radius = 0;  // the network alone, without the kinematic fallback
+      return makeBuiltInLearnedForecaster(nullptr, p);
+    };
   }
 };
 

@@ -416,6 +416,39 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
     for (uint32_t j = 1; j <= horizon.steps; ++j)
       linkFlow(grid, out.frame.steps[j - 1].occupancy.voxels, out.frame.steps[j].occupancy.voxels,
                params_.link_radius);
+  // The kinematic forecaster's movers where the network emits none: every movable voxel of its
+  // step j whose column is more than fallback_radius columns from all movable columns emitted
+  // at step j is added, with its probability, class and flow. The network drops objects it
+  // does not recognise (and its probabilities fade with the horizon); the planner needs them.
+  if (params_.fallback_radius > 0) {
+    ForecastResult kin;
+    if (fallback_.forecast(history, action, horizon, grid, kin).ok()) {
+      const int r = params_.fallback_radius;
+      thread_local std::vector<uint8_t> near_net;
+      detail::DenseIndex& cells = detail::DenseIndex::forThread(0, grid.numVoxels());  // cells listed
+      detail::ClearOnExit clear{cells};
+      for (uint32_t j = 1; j <= horizon.steps && j < kin.frame.steps.size(); ++j) {
+        std::vector<VoxelReport>& vox = out.frame.steps[j].occupancy.voxels;
+        near_net.assign(kCols, 0);
+        for (const VoxelReport& v : vox) {
+          cells.set(v.index, 1);
+          if (!isMovableClass(v.cls)) continue;
+          const Eigen::Vector3i c = grid.cellOfIndex(v.index);
+          for (int x = std::max(0, c.x() - r); x <= std::min(L::kNx - 1, c.x() + r); ++x)
+            for (int y = std::max(0, c.y() - r); y <= std::min(L::kNy - 1, c.y() + r); ++y)
+              near_net[size_t(x * L::kNy + y)] = 1;
+        }
+        for (const VoxelReport& v : kin.frame.steps[j].occupancy.voxels) {
+          if (!isMovableClass(v.cls) || v.index >= grid.numVoxels() || cells.get(v.index)) continue;
+          const Eigen::Vector3i c = grid.cellOfIndex(v.index);
+          if (near_net[size_t(c.x() * L::kNy + c.y())]) continue;
+          vox.push_back(v);
+          cells.set(v.index, 1);
+        }
+        cells.clear();
+      }
+    }
+  }
   return {};
 }
 
@@ -423,8 +456,8 @@ std::string_view learnedModelBytes() {
   return {occ4d_learned_model_begin, size_t(occ4d_learned_model_end - occ4d_learned_model_begin)};
 }
 
-std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error) {
-  return LearnedForecaster::create(std::string(learnedModelBytes()), error);
+std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error, LearnedParams params) {
+  return LearnedForecaster::create(std::string(learnedModelBytes()), error, params);
 }
 
 }  // namespace occ4d::forecast

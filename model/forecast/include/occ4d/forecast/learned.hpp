@@ -19,6 +19,7 @@
 
 #include "occ4d/forecast/ego_motion.hpp"
 #include "occ4d/forecast/forecaster.hpp"
+#include "occ4d/forecast/kinematic.hpp"
 
 namespace occ4d::forecast {
 
@@ -48,6 +49,10 @@ struct LearnedParams {
   /// where the network's flow points, within this many columns (0 = the network's flow as it is),
   /// so that instances formed from the flow keep their id from step to step (VPQ_f).
   int link_radius = 2;
+  /// Kinematic fallback: the kinematic forecaster's movable voxels are added at step j where the
+  /// network emits no movable column within this many columns (0 = the network alone, the
+  /// forecaster registered as `learned-net`).
+  int fallback_radius = 3;
   /// Threads OpenCV may use for one forward pass (the server runs one forecast at a time).
   int threads = 1;
 };
@@ -67,7 +72,8 @@ class LearnedForecaster final : public Forecaster {
                                                    LearnedParams params = {});
   ~LearnedForecaster() override;
 
-  std::string_view name() const override { return "learned"; }
+  /// "learned", or "learned-net" without the kinematic fallback.
+  std::string_view name() const override { return params_.fallback_radius > 0 ? "learned" : "learned-net"; }
   /// Needs the output grid to be GridSpec::coarse() and horizon.dt = 0.5 s (what the network was
   /// trained on); a Status naming the mismatch otherwise. Steps past kSteps (up to 2 kSteps)
   /// move step kSteps's objects on at the velocity their mean flow says (the network does not
@@ -84,6 +90,7 @@ class LearnedForecaster final : public Forecaster {
   LearnedForecaster(std::unique_ptr<Network> net, LearnedParams params);
   std::unique_ptr<Network> net_;
   LearnedParams params_;
+  KinematicForecaster fallback_;
   mutable std::mutex mutex_;
 };
 
@@ -91,7 +98,9 @@ class LearnedForecaster final : public Forecaster {
 /// compiled in).
 std::string_view learnedModelBytes();
 
-/// LearnedForecaster::create(learnedModelBytes()); what the factory's "learned" builds.
-std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error = nullptr);
+/// LearnedForecaster::create(learnedModelBytes(), error, params); what the factory's "learned"
+/// (default params) and "learned-net" (fallback_radius 0) build.
+std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error = nullptr,
+                                                         LearnedParams params = {});
 
 }  // namespace occ4d::forecast
