@@ -50,6 +50,50 @@ def flip_y(x, y):
     return x, y
 
 
+def widen_target(y):
+    """--target inflated: a column is movable where the fine or the inflated (box-filled, Cam4DOcc)
+    ground truth has movable voxels (channel 5, where the inflated flow is). y (..., STEPS, 6, H, W)."""
+    y[..., 0, :, :] = np.maximum(y[..., 0, :, :], y[..., 5, :, :]) if isinstance(y, np.ndarray) else \
+        torch.maximum(y[..., 0, :, :], y[..., 5, :, :])
+    return y
+
+
+def sparsify(x, rng, ox, oy, keep_lo, keep_hi, range_p):
+    """Input-density augmentation, in place on one sample (IN_CH, c, c) whose crop starts at
+    column (ox, oy): every observed frame keeps its own random fraction U(keep_lo, keep_hi) of the
+    columns (all eight channels of a dropped column are zeroed), and with probability range_p the
+    columns farther than U(20, 50) m from the ego are dropped in every frame. A real LiDAR sweep
+    holds about a tenth of the voxels of a simulated frame (MODEL_CARD.md); the action planes are
+    untouched."""
+    c = x.shape[-1]
+    keep = rng.uniform(keep_lo, keep_hi)
+    far = None
+    if rng.random() < range_p:
+        r = rng.uniform(20.0, 50.0)
+        ix = (np.arange(ox, ox + c) + 0.5 - NX / 2) * 0.512
+        iy = (np.arange(oy, oy + c) + 0.5 - NY / 2) * 0.512
+        far = torch.from_numpy(ix[:, None] ** 2 + iy[None, :] ** 2 > r * r)
+    for k in range(FRAMES):
+        drop = torch.from_numpy(rng.random((c, c)) >= keep)
+        if far is not None:
+            drop |= far
+        x[k * PER_FRAME:(k + 1) * PER_FRAME, drop] = 0.0
+
+
+PROB_CHANNELS = [k * PER_FRAME + c for k in range(FRAMES) for c in (0, 5, 6, 7)]
+
+
+def saturate(x):
+    """Probability augmentation, in place on (..., IN_CH, H, W): every observed voxel's probability
+    becomes 1 (the movable and static probability channels of every frame; 0 stays 0). The
+    simulator's observation model gives voxels probabilities of about 0.65-0.9; a real LiDAR sweep
+    imported by occ4d-import lists its returns with probability 1."""
+    for ch in PROB_CHANNELS:
+        x[..., ch, :, :] = (x[..., ch, :, :] > 0).to(x.dtype) if torch.is_tensor(x) else \
+            (x[..., ch, :, :] > 0).astype(x.dtype)
+    return x
+
+
 def loss_fn(out, tgt, pos_weight=3.0, iou_weight=0.0):
     """out (B, STEPS*5, H, W) logits/regressions, tgt (B, STEPS, 6, H, W). Movable columns are
     under 1 % of the grid, so the cross-entropy weighs them by pos_weight and, with iou_weight,
@@ -62,8 +106,11 @@ def loss_fn(out, tgt, pos_weight=3.0, iou_weight=0.0):
         p = torch.sigmoid(o[:, :, 0])
         inter = (p * mov).sum()
         bce = bce + iou_weight * (1.0 - inter / (p.sum() + mov.sum() - inter).clamp(min=1.0))
-    m = mov.sum().clamp(min=1.0)
-    hgt = ((o[:, :, 3] - top).abs() * mov).sum() / m + ((o[:, :, 4] - bot).abs() * mov).sum() / m
+    # heights where the fine ground truth has movable voxels (top > 0; the same columns as mov
+    # unless --target inflated widened mov)
+    hm = (top > 0).float()
+    m = hm.sum().clamp(min=1.0)
+    hgt = ((o[:, :, 3] - top).abs() * hm).sum() / m + ((o[:, :, 4] - bot).abs() * hm).sum() / m
     v = fv.sum().clamp(min=1.0)
     flow = (((o[:, :, 1] - fx).abs() + (o[:, :, 2] - fy).abs()) * fv).sum() / v
     return bce + hgt + flow, (bce.item(), hgt.item(), flow.item())
@@ -141,6 +188,16 @@ def main():
     ap.add_argument("--iou-weight", type=float, default=1.0, help="weight of the soft-IoU loss on movable columns")
     ap.add_argument("--focus", type=float, default=0.5,
                     help="fraction of crops centred on a future movable column (0 = uniform crops)")
+    ap.add_argument("--sparse", type=float, default=0.0,
+                    help="fraction of training samples whose observed columns are thinned (sparsify(); 0 = off)")
+    ap.add_argument("--sparse-keep", type=float, nargs=2, default=(0.08, 0.6), metavar=("LO", "HI"),
+                    help="a thinned frame keeps a fraction U(LO, HI) of its columns")
+    ap.add_argument("--sparse-range", type=float, default=0.5,
+                    help="probability that a thinned sample also loses the columns beyond U(20, 50) m")
+    ap.add_argument("--prob-one", type=float, default=0.0,
+                    help="fraction of training samples whose observed probabilities are all set to 1 (saturate())")
+    ap.add_argument("--target", choices=("fine", "inflated"), default="fine",
+                    help="movable-column target: the fine voxels, or fine + inflated (box-filled) ones")
     ap.add_argument("--val-every", type=int, default=500)
     ap.add_argument("--max-minutes", type=float, default=0.0,
                     help="stop after this much training time (0 = no cap); the summary names the steps done")
@@ -164,9 +221,24 @@ def main():
         sets[name] = (np.load(prefix + "_x.npy", mmap_mode="r"), np.load(prefix + "_y.npy", mmap_mode="r"))
     Xt, Yt = sets["train"]
     Xv, Yv = sets["val"]
+    if a.target == "inflated":
+        Yv = widen_target(np.asarray(Yv, np.float32).copy())
     t_data = time.time() - t_start
     static_iou = static_baseline(Xv, Yv)
     sys.stderr.write(f"validation movable IoU of the present repeated (static): {100 * static_iou:.2f} %\n")
+
+    # The same thinning on a fixed copy of the validation set (seed --seed + 1): logged beside the
+    # validation IoU, a model-selection-side proxy for sparse real sweeps (never the real data).
+    Xv_sparse = None
+    if a.sparse > 0:
+        vr = np.random.default_rng(a.seed + 1)
+        Xv_sparse = np.asarray(Xv, np.float32).copy()
+        for i in range(len(Xv_sparse)):
+            xi = torch.from_numpy(Xv_sparse[i])
+            sparsify(xi, vr, 0, 0, *a.sparse_keep, a.sparse_range)
+        sys.stderr.write(f"sparse validation: static {100 * static_baseline(Xv_sparse, Yv):.2f} %\n")
+
+    Xv_one = saturate(np.asarray(Xv, np.float32).copy()) if a.prob_one > 0 else None
 
     net = WorldNet()
     opt = torch.optim.Adam(net.parameters(), lr=a.lr)
@@ -177,12 +249,23 @@ def main():
     for step in range(1, a.steps + 1):
         idx = rng.integers(0, len(Xt), a.batch)
         c = a.crop if 0 < a.crop < NX else NX
-        xs, ys = [], []
+        xs, ys, origins = [], [], []
         for i in idx:
             ox, oy = crop_origin(rng, Yt[i], c, a.focus) if c < NX else (0, 0)
+            origins.append((ox, oy))
             xs.append(np.asarray(Xt[i, :, ox:ox + c, oy:oy + c], np.float32))
             ys.append(np.asarray(Yt[i, :, :, ox:ox + c, oy:oy + c], np.float32))
         x, y = torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys))
+        if a.target == "inflated":
+            y = widen_target(y)
+        if a.prob_one > 0:
+            for b in range(len(x)):
+                if rng.random() < a.prob_one:
+                    saturate(x[b])
+        if a.sparse > 0:
+            for b, (ox, oy) in enumerate(origins):
+                if rng.random() < a.sparse:
+                    sparsify(x[b], rng, ox, oy, *a.sparse_keep, a.sparse_range)
         if rng.random() < 0.5:
             x, y = flip_y(x, y)
         loss, parts = loss_fn(net(x), y, a.pos_weight, a.iou_weight)
@@ -197,7 +280,14 @@ def main():
         if step % a.val_every == 0 or step == a.steps or capped:
             iou = validate(net, Xv, Yv)
             history.append({"step": step, "loss": ema, "val_movable_iou": iou, "s": time.time() - t0})
-            sys.stderr.write(f"\nstep {step}: validation movable IoU {100 * iou:.2f} %\n")
+            msg = f"\nstep {step}: validation movable IoU {100 * iou:.2f} %"
+            if Xv_sparse is not None:
+                history[-1]["val_sparse_movable_iou"] = validate(net, Xv_sparse, Yv)
+                msg += f", thinned {100 * history[-1]['val_sparse_movable_iou']:.2f} %"
+            if Xv_one is not None:
+                history[-1]["val_prob_one_movable_iou"] = validate(net, Xv_one, Yv)
+                msg += f", probabilities 1: {100 * history[-1]['val_prob_one_movable_iou']:.2f} %"
+            sys.stderr.write(msg + "\n")
             if iou > best:
                 best, best_step = iou, step
                 export(net, a.out)
@@ -208,7 +298,8 @@ def main():
     summary = {"train_seed": a.train_seed, "train_count": a.train_count, "val_seed": a.val_seed,
                "val_count": a.val_count, "steps": a.steps, "steps_done": steps_done, "batch": a.batch, "crop": a.crop, "lr": a.lr,
                "seed": a.seed, "threads": a.threads, "pos_weight": a.pos_weight, "iou_weight": a.iou_weight,
-               "focus": a.focus, "val_static_movable_iou": static_iou, "best_step": best_step, "best_val_movable_iou": best,
+               "focus": a.focus, "target": a.target, "prob_one": a.prob_one, "sparse": a.sparse, "sparse_keep": list(a.sparse_keep), "sparse_range": a.sparse_range,
+               "val_static_movable_iou": static_iou, "best_step": best_step, "best_val_movable_iou": best,
                "data_s": t_data, "train_s": time.time() - t0, "history": history,
                "parameters": sum(p.numel() for p in net.parameters())}
     print(json.dumps(summary, indent=1))
