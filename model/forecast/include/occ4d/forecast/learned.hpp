@@ -49,9 +49,9 @@ struct LearnedParams {
   /// where the network's flow points, within this many columns (0 = the network's flow as it is),
   /// so that instances formed from the flow keep their id from step to step (VPQ_f).
   int link_radius = 2;
-  /// Kinematic fallback: the kinematic forecaster's movable voxels are added at step j where the
-  /// network emits no movable column within this many columns (0 = the network alone, the
-  /// forecaster registered as `learned-net`).
+  /// Kinematic fallback: the kinematic forecaster's (default KinematicParams) movable voxels are
+  /// added at step j where the network emits no movable column within this many columns (0 = the
+  /// network alone, the forecaster registered as `learned-net`).
   int fallback_radius = 3;
   /// Threads OpenCV may use for one forward pass (the server runs one forecast at a time).
   int threads = 1;
