@@ -1,8 +1,9 @@
 // The learned forecaster (model/forecast/src/learned.cpp) with the model compiled in from
 // model/learned/learned.onnx: a valid forecast frame, alignment of history frames through their
 // poses, clear errors for a bad model or a request the network was not trained for, concurrent
-// calls. The parity with the Python code is tests/learned/. (No test of forecast quality: the
-// shipped weights are under-trained, see model/learned/MODEL_CARD.md.)
+// calls, and the post-processing (steps past the network's 4, flow linked to the step before,
+// the kinematic fallback). The parity with the Python code is tests/learned/. Forecast quality
+// is measured by the evaluation tools (model/learned/MODEL_CARD.md), not here.
 #include <gtest/gtest.h>
 
 #include <set>
