@@ -1,8 +1,9 @@
 // The learned forecaster (model/forecast/src/learned.cpp) with the model compiled in from
 // model/learned/learned.onnx: a valid forecast frame, alignment of history frames through their
 // poses, clear errors for a bad model or a request the network was not trained for, concurrent
-// calls. The parity with the Python code is tests/learned/. (No test of forecast quality: the
-// shipped weights are under-trained, see model/learned/MODEL_CARD.md.)
+// calls, and the post-processing (steps past the network's 4, flow linked to the step before,
+// the kinematic fallback). The parity with the Python code is tests/learned/. Forecast quality
+// is measured by the evaluation tools (model/learned/MODEL_CARD.md), not here.
 #include <gtest/gtest.h>
 
 #include <set>
@@ -99,11 +100,10 @@ TEST(LearnedForecaster, RequestsOutsideItsTrainingAreRefused) {
   EXPECT_NE(st.message.find("200x200x16"), std::string::npos) << st.message;
   st = fc->forecast(history, {}, Horizon{9, kDt}, g, r);
   EXPECT_NE(st.message.find("at most 8 steps"), std::string::npos) << st.message;
-  // The planner's 6 steps: steps 5 and 6 hold step 4.
+  // The planner's 6 steps (past the network's 4: TEST PastTheNetworksHorizonObjectsMoveOn).
   st = fc->forecast(history, {}, Horizon{6, kDt}, g, r);
   ASSERT_TRUE(st.ok()) << st.message;
   ASSERT_EQ(r.frame.steps.size(), 7u);
-  EXPECT_EQ(r.frame.steps[6].occupancy.voxels.size(), r.frame.steps[4].occupancy.voxels.size());
   st = fc->forecast(history, {}, Horizon{4, 0.25}, g, r);
   EXPECT_NE(st.message.find("dt = 0.5"), std::string::npos) << st.message;
   st = fc->forecast({}, {}, Horizon{4, kDt}, g, r);
@@ -112,6 +112,118 @@ TEST(LearnedForecaster, RequestsOutsideItsTrainingAreRefused) {
   st = fc->forecast({history.back()}, {}, Horizon{2, kDt}, g, r);
   EXPECT_TRUE(st.ok()) << st.message;
   EXPECT_EQ(r.frame.steps.size(), 3u);
+}
+
+// Mean x, y of the movable voxels of a step (present ego frame) and how many there are.
+std::pair<Eigen::Vector2d, size_t> movableCentre(const GridSpec& g, const ForecastStep& s) {
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  size_t n = 0;
+  for (const auto& v : s.occupancy.voxels)
+    if (isMovableClass(v.cls)) {
+      sum += g.centerOfIndex(v.index).head<2>().cast<double>();
+      ++n;
+    }
+  return {n ? Eigen::Vector2d(sum / double(n)) : sum, n};
+}
+
+TEST(LearnedForecaster, PastTheNetworksHorizonObjectsMoveOn) {
+  // A car at 8 m/s along +x: steps 5 and 6 (the network predicts 4) move step 4's columns on by
+  // the velocity of their mean flow, about 4 m per step, instead of repeating step 4.
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult r;
+  ASSERT_TRUE(fc->forecast(history, {}, Horizon{6, kDt}, g, r).ok());
+  const auto [c3, n3] = movableCentre(g, r.frame.steps[3]);
+  const auto [c4, n4] = movableCentre(g, r.frame.steps[4]);
+  const auto [c5, n5] = movableCentre(g, r.frame.steps[5]);
+  const auto [c6, n6] = movableCentre(g, r.frame.steps[6]);
+  ASSERT_GT(n4, 10u);
+  EXPECT_GT(n5, n4 / 2);
+  EXPECT_GT(n6, n4 / 2);
+  const double v = c4.x() - c3.x();  // the network's own last step
+  EXPECT_GT(c5.x() - c4.x(), 2.0) << "network step 3 -> 4: " << v << " m";
+  EXPECT_LT(c5.x() - c4.x(), 6.0);
+  EXPECT_GT(c6.x() - c5.x(), 2.0);
+  EXPECT_NEAR(c5.y(), c4.y(), 0.5);
+}
+
+TEST(LearnedForecaster, FlowLeadsToTheVoxelsOfThePreviousStep) {
+  // Instances of a forecast are formed from its flow: a future voxel takes the id of the voxel
+  // one step earlier at its position + flow (occ4d::metrics::predictInstances). With
+  // link_radius, (nearly) every future movable voxel's flow lands on a movable voxel of the step
+  // before. (The network's voxels: `learned-net`, without the kinematic fallback's own.)
+  auto fc = makeForecaster("learned-net");
+  ASSERT_TRUE(fc);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult r;
+  ASSERT_TRUE(fc->forecast(history, {}, Horizon{6, kDt}, g, r).ok());
+  for (size_t j = 1; j < r.frame.steps.size(); ++j) {
+    std::set<uint32_t> prev;
+    for (const auto& v : r.frame.steps[j - 1].occupancy.voxels)
+      if (isMovableClass(v.cls)) prev.insert(v.index);
+    size_t n = 0, hit = 0;
+    for (const auto& v : r.frame.steps[j].occupancy.voxels) {
+      if (!isMovableClass(v.cls)) continue;
+      ++n;
+      const auto to = g.indexOf(g.centerOfIndex(v.index) + v.flow);
+      hit += to && prev.count(*to);
+    }
+    ASSERT_GT(n, 10u) << "step " << j;
+    // Step 1 points at the observed present, which sees the car's near side only (the network
+    // completes it, and columns more than the radius from any observed one keep their flow).
+    EXPECT_GT(double(hit) / double(n), j == 1 ? 0.75 : 0.95) << "step " << j << ": " << hit << " of " << n;
+  }
+}
+
+TEST(LearnedForecaster, KinematicFallbackAddsMoversOnlyAwayFromTheNetworks) {
+  // `learned` = `learned-net` + the kinematic forecaster's movable voxels more than
+  // fallback_radius columns from every movable column the network emits at that step.
+  const auto net = makeForecaster("learned-net");
+  const auto both = learned();
+  const auto kin = makeForecaster("kinematic");
+  ASSERT_TRUE(net && both && kin);
+  EXPECT_EQ(net->name(), "learned-net");
+  const GridSpec g = GridSpec::coarse();
+  // A second car the network may or may not pick up, far from the first.
+  auto farCar = [](double t) {
+    test::Box b;
+    b.centre_world = {-20.0 - 6.0 * t, -15.0};
+    return b;
+  };
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
+  ForecastResult rn, rb, rk;
+  ASSERT_TRUE(net->forecast(history, {}, Horizon{6, kDt}, g, rn).ok());
+  ASSERT_TRUE(both->forecast(history, {}, Horizon{6, kDt}, g, rb).ok());
+  ASSERT_TRUE(kin->forecast(history, {}, Horizon{6, kDt}, g, rk).ok());
+  const int r = LearnedParams{}.fallback_radius;
+  for (size_t j = 1; j < rb.frame.steps.size(); ++j) {
+    std::set<uint32_t> net_cells, kin_cells, net_cols;
+    for (const auto& v : rn.frame.steps[j].occupancy.voxels) {
+      net_cells.insert(v.index);
+      if (isMovableClass(v.cls)) {
+        const auto c = g.cellOfIndex(v.index);
+        net_cols.insert(uint32_t(c.x() * L::kNy + c.y()));
+      }
+    }
+    for (const auto& v : rk.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls)) kin_cells.insert(v.index);
+    size_t added = 0;
+    for (const auto& v : rb.frame.steps[j].occupancy.voxels) {
+      if (net_cells.count(v.index)) continue;
+      ++added;
+      EXPECT_TRUE(isMovableClass(v.cls));
+      EXPECT_TRUE(kin_cells.count(v.index))
+          << "step " << j << ": an added voxel the kinematic forecaster has not";
+      const auto c = g.cellOfIndex(v.index);
+      for (int dx = -r; dx <= r; ++dx)
+        for (int dy = -r; dy <= r; ++dy)
+          EXPECT_FALSE(net_cols.count(uint32_t((c.x() + dx) * L::kNy + c.y() + dy))) << "step " << j;
+    }
+    EXPECT_EQ(rb.frame.steps[j].occupancy.voxels.size(), rn.frame.steps[j].occupancy.voxels.size() + added);
+  }
 }
 
 TEST(LearnedForecaster, HistoryIsAlignedToThePresentThroughPoses) {
