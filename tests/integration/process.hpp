@@ -75,6 +75,15 @@ class ChildProcess {
     }
   }
 
+  /// What a still running child has written so far (for a failure message): reads until it has
+  /// been silent for `quiet`, for at most 5 s.
+  const std::string& outputSoFar(std::chrono::milliseconds quiet = std::chrono::milliseconds(200)) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    while (std::chrono::steady_clock::now() < deadline && readSome(int(quiet.count()))) {
+    }
+    return output_;
+  }
+
   void signal(int sig) { kill(pid_, sig); }
   pid_t pid() const { return pid_; }
   const std::string& output() const { return output_; }

@@ -76,7 +76,8 @@ TEST(ManyClients, OneHundredTwentyEightClientProcessesAllGetTheirOwnAnswers) {
     }
     crossed += !mine;
   }
-  EXPECT_EQ(answered, kClients);
+  // The server's warnings say why a reply did not go out (e.g. a client reader that never matched).
+  EXPECT_EQ(answered, kClients) << "server log:\n" << server.outputSoFar();
   EXPECT_EQ(crossed, 0);
   EXPECT_GE(c.status().queries_served, uint64_t(kClients));
 }

@@ -57,6 +57,22 @@ TEST(Config, PlanSamplerIsAProfileName) {
   EXPECT_NE(why.find("plan_sampler must be reference or ego-speed (got 'fast')"), std::string::npos) << why;
 }
 
+TEST(Config, ForecasterIsANameTheServerKnows) {
+  for (const char* name : {"kinematic", "static", "learned", "learned-net", "none"}) {
+    ServerConfig c;
+    std::string why;
+    ASSERT_TRUE(applyOverride(std::string("forecaster=") + name, &c, &why)) << why;
+    EXPECT_TRUE(c.isValid(&why)) << name << ": " << why;
+  }
+  ServerConfig c;
+  std::string why;
+  ASSERT_TRUE(applyOverride("forecaster=learnt", &c, &why)) << why;
+  EXPECT_FALSE(c.isValid(&why));
+  EXPECT_NE(why.find("forecaster must be kinematic, static, learned, learned-net or none (got 'learnt')"),
+            std::string::npos)
+      << why;
+}
+
 // The README's config reference must be the table the code generates (occ4d-server --config-reference).
 TEST(Config, ReadmeTableMatchesTheCode) {
   std::ifstream in(std::string(OCC4D_SOURCE_DIR) + "/README.md");

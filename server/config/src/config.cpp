@@ -109,11 +109,12 @@ std::vector<ConfigKey> makeKeys() {
   k.push_back(key("limits.max_total_voxels", "most voxels one frame may list in all",
                   S([](ServerConfig& c) -> size_t& { return c.limits.max_total_voxels; })));
   k.push_back(key("forecaster",
-                  "the server's own forecaster for observations: kinematic, static, learned or none",
+                  "the server's own forecaster for observations: kinematic, static, learned (the network "
+                  "with a kinematic fallback), learned-net (the network alone) or none",
                   &ServerConfig::forecaster));
   // The learned forecaster (docs/LEARNED.md).
   k.push_back(key("learned_model",
-                  "ONNX model file of forecaster: learned; empty = the model built into occ4d "
+                  "ONNX model file of forecaster: learned or learned-net; empty = the model built into occ4d "
                   "(model/learned/learned.onnx)",
                   &ServerConfig::learned_model));
   k.push_back(key("forecast_history", "observed frames (h + 1) given to the forecaster",
@@ -225,7 +226,8 @@ void flatten(const YAML::Node& node, const std::string& prefix, std::map<std::st
 }
 
 // model/ reads no files, so the server reads the learned forecaster's model file here, checks it
-// (cv::dnn parses it and runs it once) and registers it under "learned" for the forecast runner's
+// (cv::dnn parses it and runs it once) and registers it under "learned" and "learned-net" (the
+// network alone, without the kinematic fallback) for the forecast runner's
 // makeForecaster(). Done from isValid() so that a bad file stops the server at startup with a
 // message naming the file; a path already installed is not read again.
 bool installLearnedModel(const std::string& path, std::string* error) {
@@ -250,6 +252,11 @@ bool installLearnedModel(const std::string& path, std::string* error) {
   auto onnx = std::make_shared<const std::string>(bytes.str());
   forecast::registerForecaster("learned", [onnx]() -> std::unique_ptr<forecast::Forecaster> {
     return forecast::LearnedForecaster::create(*onnx, nullptr);
+  });
+  forecast::registerForecaster("learned-net", [onnx]() -> std::unique_ptr<forecast::Forecaster> {
+    forecast::LearnedParams network_alone;
+    network_alone.fallback_radius = 0;
+    return forecast::LearnedForecaster::create(*onnx, nullptr, network_alone);
   });
   installed = path;
   return true;
@@ -278,9 +285,11 @@ bool ServerConfig::isValid(std::string* error) const {
   if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
   if (!planner::samplerProfileFromName(plan_sampler))
     why << "plan_sampler must be reference or ego-speed (got '" << plan_sampler << "'); ";
-  if (forecaster != "kinematic" && forecaster != "static" && forecaster != "learned" && forecaster != "none")
-    why << "forecaster must be kinematic, static, learned or none (got '" << forecaster << "'); ";
-  if (forecaster == "learned" && !installLearnedModel(learned_model, &e)) why << e << "; ";
+  const bool learned = forecaster == "learned" || forecaster == "learned-net";
+  if (forecaster != "kinematic" && forecaster != "static" && !learned && forecaster != "none")
+    why << "forecaster must be kinematic, static, learned, learned-net or none (got '" << forecaster
+        << "'); ";
+  if (learned && !installLearnedModel(learned_model, &e)) why << e << "; ";
   if (forecast_history < 1 || forecast_history > 16) why << "forecast_history must be in 1..16; ";
   if (forecast_horizon < 1 || size_t(forecast_horizon) + 1 > limits.max_steps)
     why << "forecast_horizon must be >= 1 and < limits.max_steps; ";
