@@ -33,3 +33,10 @@ occ4d_add_test(test_plan_paths
   LIBS occ4d::client occ4d::planner occ4d_box_scene
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 add_dependencies(test_plan_paths occ4d-server)
+
+# occ4d-soak (the tool behind the README's load and fault figures) against a real server.
+occ4d_add_test(test_soak_tool
+  SOURCES test_soak_tool.cpp
+  LIBS nlohmann_json::nlohmann_json
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_SOAK_EXE="$<TARGET_FILE:occ4d-soak>")
+add_dependencies(test_soak_tool occ4d-server occ4d-soak)

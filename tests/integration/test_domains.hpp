@@ -26,6 +26,9 @@ inline constexpr int kSampler = 107;
 inline constexpr int kShutdownBusy = 108;
 inline constexpr int kPlanPaths = 109;
 inline constexpr int kRestartInFlight = 110;
+// tests/integration/test_soak_tool.cpp (occ4d-soak takes domains up to 200)
+inline constexpr int kSoakTool = 196;
+inline constexpr int kSoakFaults = 197;
 inline constexpr int kSnoop = 173;
 inline constexpr int kForge = 174;
 inline constexpr int kCancelForge = 175;
@@ -81,6 +84,8 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kShutdownBusy,
                                     kPlanPaths,
                                     kRestartInFlight,
+                                    kSoakTool,
+                                    kSoakFaults,
                                     kSnoop,
                                     kForge,
                                     kCancelForge,

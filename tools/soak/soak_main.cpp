@@ -1,8 +1,9 @@
 // occ4d-soak: N client PROCESSES mixing occupancy, box, flow, plan and check requests against one
 // occ4d-server while frames arrive at 2 Hz, for a set time. Reports lost (no reply in time),
-// crossed (a reply that answers another request), late (slower than --late-ms) and failed
-// replies, latency percentiles, and the server's RSS over time. Optional faults: clients
-// SIGKILLed mid-request and restarted, the server SIGKILLed and restarted while clients wait.
+// crossed (a reply that answers another request), late (slower than --late-ms), not ready (a
+// plan or check before the server's first frame, e.g. after a restart) and failed replies, latency
+// percentiles, and the server's RSS over time. Optional faults: clients SIGKILLed mid-request and restarted,
+// the server SIGKILLed and restarted while clients wait.
 //
 // Each client is this program again with --worker (one process per client, as a user runs
 // them); it prints a cumulative progress line every second that the parent sums up.
@@ -53,7 +54,7 @@ int bucketOf(double ms) {
 }
 
 struct Counts {
-  uint64_t ok = 0, lost = 0, crossed = 0, late = 0, failed = 0, no_server = 0;
+  uint64_t ok = 0, lost = 0, crossed = 0, late = 0, failed = 0, no_server = 0, not_ready = 0;
   std::array<uint64_t, kBuckets> hist{};
   void add(const Counts& o) {
     ok += o.ok;
@@ -62,9 +63,10 @@ struct Counts {
     late += o.late;
     failed += o.failed;
     no_server += o.no_server;
+    not_ready += o.not_ready;
     for (int i = 0; i < kBuckets; ++i) hist[size_t(i)] += o.hist[size_t(i)];
   }
-  uint64_t requests() const { return ok + lost + crossed + failed + no_server; }
+  uint64_t requests() const { return ok + lost + crossed + failed + no_server + not_ready; }
   double percentile(double q) const {
     uint64_t n = 0;
     for (auto h : hist) n += h;
@@ -79,7 +81,8 @@ struct Counts {
   }
   std::string line() const {
     std::ostringstream s;
-    s << "P " << ok << " " << lost << " " << crossed << " " << late << " " << failed << " " << no_server;
+    s << "P " << ok << " " << lost << " " << crossed << " " << late << " " << failed << " " << no_server
+      << " " << not_ready;
     for (auto h : hist) s << " " << h;
     return s.str();
   }
@@ -89,7 +92,7 @@ struct Counts {
     s >> tag;
     if (tag != "P") return false;
     Counts c;
-    s >> c.ok >> c.lost >> c.crossed >> c.late >> c.failed >> c.no_server;
+    s >> c.ok >> c.lost >> c.crossed >> c.late >> c.failed >> c.no_server >> c.not_ready;
     for (auto& h : c.hist) s >> h;
     if (!s) return false;
     *out = c;
@@ -182,6 +185,8 @@ int runWorker(int index, int domain, double rate, double late_ms, int timeout_ms
         ++c.lost;
       else if (e.kind() == K::kNoServer)
         ++c.no_server;
+      else if (e.kind() == K::kNotReady)
+        ++c.not_ready;
       else
         ++c.failed;
     }
@@ -406,12 +411,13 @@ int main(int argc, char** argv) {
       for (const auto& c : children) total.add(c.latest);
       std::fprintf(stderr,
                    "occ4d-soak: [%6.0f/%.0f s] %llu requests: %llu ok, %llu lost, %llu crossed, %llu late, "
-                   "%llu failed, "
+                   "%llu not ready, %llu failed, "
                    "%llu no-server; p50 %.2f ms p99 %.2f ms; server RSS %.1f MB\n",
                    now, duration, (unsigned long long)total.requests(), (unsigned long long)total.ok,
                    (unsigned long long)total.lost, (unsigned long long)total.crossed,
-                   (unsigned long long)total.late, (unsigned long long)total.failed,
-                   (unsigned long long)total.no_server, total.percentile(0.5), total.percentile(0.99),
+                   (unsigned long long)total.late, (unsigned long long)total.not_ready,
+                   (unsigned long long)total.failed, (unsigned long long)total.no_server,
+                   total.percentile(0.5), total.percentile(0.99),
                    rss.empty() ? 0.0 : double(rss.back().second) / 1024.0);
     }
     std::this_thread::sleep_for(20ms);
@@ -457,10 +463,13 @@ int main(int argc, char** argv) {
               clients, end_t, (unsigned long long)frames, (unsigned long long)kills,
               (unsigned long long)restarts);
   std::printf(
-      "requests %llu: ok %llu, lost %llu, crossed %llu, late %llu (> %.0f ms), failed %llu, no server %llu\n",
+      "requests %llu: ok %llu, lost %llu, crossed %llu, late %llu (> %.0f ms), not ready %llu, failed %llu, "
+      "no "
+      "server %llu\n",
       (unsigned long long)total.requests(), (unsigned long long)total.ok, (unsigned long long)total.lost,
       (unsigned long long)total.crossed, (unsigned long long)total.late, late_ms,
-      (unsigned long long)total.failed, (unsigned long long)total.no_server);
+      (unsigned long long)total.not_ready, (unsigned long long)total.failed,
+      (unsigned long long)total.no_server);
   std::printf("latency p50 %.2f ms, p90 %.2f ms, p99 %.2f ms, p99.9 %.2f ms\n", total.percentile(0.5),
               total.percentile(0.9), total.percentile(0.99), total.percentile(0.999));
   if (!rss.empty())
@@ -473,9 +482,10 @@ int main(int argc, char** argv) {
         << ", \"client_kills\": " << kills << ", \"server_restarts\": " << restarts
         << ", \"requests\": " << total.requests() << ", \"ok\": " << total.ok << ", \"lost\": " << total.lost
         << ", \"crossed\": " << total.crossed << ", \"late\": " << total.late
-        << ", \"failed\": " << total.failed << ", \"no_server\": " << total.no_server
-        << ", \"p50_ms\": " << total.percentile(0.5) << ", \"p99_ms\": " << total.percentile(0.99)
-        << ", \"rss_growth_percent\": " << growth << ", \"rss_kb\": [";
+        << ", \"not_ready\": " << total.not_ready << ", \"failed\": " << total.failed
+        << ", \"no_server\": " << total.no_server << ", \"p50_ms\": " << total.percentile(0.5)
+        << ", \"p99_ms\": " << total.percentile(0.99) << ", \"rss_growth_percent\": " << growth
+        << ", \"rss_kb\": [";
     for (size_t i = 0; i < rss.size(); ++i)
       out << (i ? ", " : "") << "[" << rss[i].first << ", " << rss[i].second << "]";
     out << "]}\n";
