@@ -20,8 +20,8 @@ namespace {
 nlohmann::json runSoak(int domain, std::vector<std::string> args, const std::string& name) {
   const std::string report = ::testing::TempDir() + name + ".json";
   std::filesystem::remove(report);
-  std::vector<std::string> argv = {OCC4D_SOAK_EXE, "--server", OCC4D_SERVER_EXE, "--domain",
-                                   std::to_string(domain), "--report", report};
+  std::vector<std::string> argv = {
+      OCC4D_SOAK_EXE, "--server", OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--report", report};
   argv.insert(argv.end(), args.begin(), args.end());
   ChildProcess soak(argv);
   const int rc = soak.wait(300s);
@@ -39,8 +39,9 @@ uint64_t n(const nlohmann::json& j, const char* key) { return j.value(key, uint6
 }  // namespace
 
 TEST(SoakTool, AShortRunAnswersEveryRequestAndSaysSoInItsReport) {
-  const auto j = runSoak(occ4d::testing::domains::kSoakTool,
-                         {"--clients", "2", "--rate", "5", "--duration", "6", "--timeout-ms", "30000"}, "soak_short");
+  const auto j =
+      runSoak(occ4d::testing::domains::kSoakTool,
+              {"--clients", "2", "--rate", "5", "--duration", "6", "--timeout-ms", "30000"}, "soak_short");
   ASSERT_TRUE(j.is_object());
   EXPECT_EQ(n(j, "clients"), 2u);
   EXPECT_GE(n(j, "requests"), 20u);  // 2 clients x 5/s x 6 s, with a margin for a slow start
