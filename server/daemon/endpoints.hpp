@@ -59,14 +59,6 @@ void setSeq(Seq& seq, Vec& storage) {
   seq._release = false;
 }
 
-/// The answer of type Answer (a ServiceStatus) to a request its decoder refused: kBadRequest, why.
-template <typename Answer>
-Answer refusedAnswer(std::string why) {
-  Answer a;
-  a.fail(ReplyStatus::kBadRequest, std::move(why));
-  return a;
-}
-
 /// Adds an endpoint answered by a plain service, in the shape the export, render, occupancy, box
 /// and flow endpoints share: on the dispatch thread `decode` (request_validation.hpp) reads the
 /// DDS sample into its plain Query; the job answers it with `call(q)`, or `refuse(q, why)` when

@@ -19,11 +19,11 @@ const std::vector<Eigen::Vector3d>& worldPoints(const TimeLayeredMap& map,
   return *storage;
 }
 
+/// refusedAnswer, at the time the request asked about (the reply echoes it).
 template <typename Answer>
 Answer refusedAt(double t_abs, std::string why) {
-  Answer a;
+  Answer a = refusedAnswer<Answer>(std::move(why));
   a.t_abs = t_abs;
-  a.fail(ReplyStatus::kBadRequest, std::move(why));
   return a;
 }
 

@@ -19,4 +19,12 @@ struct ServiceStatus {
   }
 };
 
+/// An answer of type Answer (a ServiceStatus) to a request its decoder refused: kBadRequest, why.
+template <typename Answer>
+Answer refusedAnswer(std::string why) {
+  Answer a;
+  a.fail(ReplyStatus::kBadRequest, std::move(why));
+  return a;
+}
+
 }  // namespace occ4d::server
