@@ -263,9 +263,9 @@ void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
     root = new LayerNode();
     tree_size = 1;
   }
-  // One pass over the reports in morton order, keeping the path from the root to the previous
-  // report's leaf: a report shares the path down to the level where its morton code first
-  // differs from the previous one's, and descends from there (mostly one or two levels).
+  // One pass over the reports, keeping the path from the root to the previous report's leaf: a
+  // report shares the path down to the level where its morton code first differs from the
+  // previous one's, and descends from there (in octree order mostly one or two levels).
   LayerNode* path[kTreeDepth + 1];
   path[0] = root;
   uint64_t previous = 0;
@@ -274,7 +274,7 @@ void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
     unsigned depth = 0;
     if (i > 0) {
       const uint64_t diff = r.morton ^ previous;
-      if (diff == 0) continue;  // one report per key: a repeated key is ignored
+      if (diff == 0) continue;  // one report per key: a repeated key (if adjacent) is ignored
       depth = kTreeDepth - 1 - unsigned(63 - __builtin_clzll(diff)) / 3;
     }
     previous = r.morton;
@@ -300,7 +300,8 @@ void LayerTree::applyStep(const StepUpdate& u, const FusionParams& params) {
       path[depth + 1] = c;
       node = c;
     }
-    VoxelBelief b = u.current_belief(*node, centerOf(r.key));
+    VoxelBelief b =
+        node->fused_seq >= u.owed_after ? node->belief() : u.current_belief(*node, centerOf(r.key));
     fuseReportLogit(b, r.cls, r.probability, r.logit_probability, r.flow_world, u.weight, params);
     node->setBelief(b);
     node->fused_seq = u.seq;

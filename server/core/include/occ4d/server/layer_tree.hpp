@@ -114,8 +114,9 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   /// Leaf at full depth for `key`, or nullptr (never a coarser node).
   const LayerNode* findLeaf(const octomap::OcTreeKey& key) const;
 
-  /// Applies one forecast step's reports (sorted by morton, one per key) in a single descent of
-  /// the tree (the fast path): each reported leaf is brought up to date with `current_belief`
+  /// Applies one forecast step's reports (one per key, in any order; an order that keeps octree
+  /// neighbours together, as FrameResampler's does, keeps each descent short) in one pass (the
+  /// fast path): each reported leaf is brought up to date with `current_belief`
   /// (a new leaf starts from `prior_log_odds(center)`, the implicit free-space belief of earlier
   /// coverages), gets fuseReport and is marked current through `seq`. Leaves the step does not
   /// report are not visited: their free-space update is deferred to the next read or report.
@@ -123,6 +124,10 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
     const std::vector<KeyedReport>* reports = nullptr;
     float weight = 1.0f;
     uint32_t seq = 0;
+    /// A leaf current through this coverage (fused_seq >= it) owes no free-space update, so its
+    /// stored belief is current and `current_belief` is not called for it: the common case of a
+    /// leaf every frame reports, which spares a call through std::function per report.
+    uint32_t owed_after = 0;
     std::function<VoxelBelief(const LayerNode& leaf, const Eigen::Vector3f& center_world)> current_belief;
     std::function<float(const Eigen::Vector3f& center_world)> prior_log_odds;
   };
