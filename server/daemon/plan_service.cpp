@@ -153,7 +153,7 @@ PlanAnswer PlanService::plan(const PlanQuery& q, const RequestControl* control) 
                                           q.weights[3], q.weights[4], q.weights[5]};
       pr.top_k = int(q.top_k);
       a.result = planner.plan(*maps, pr);
-      if (!a.result.ok) a.fail(ReplyStatus::kBadRequest, a.result.error);
+      if (!a.result.status.ok()) a.fail(ReplyStatus::kBadRequest, a.result.status.message);
     }
   } catch (const std::exception& e) {
     a.fail(ReplyStatus::kBadRequest, e.what());
@@ -183,8 +183,8 @@ CheckAnswer PlanService::check(const CheckQuery& q, const RequestControl* contro
       cr.trajectories = std::move(trajectories);
       cr.ego = planner::EgoState{speedOf(q.ego), q.ego.curvature};
       planner::CheckResult r = planner.check(*maps, cr);
-      if (!r.ok)
-        a.fail(ReplyStatus::kBadRequest, r.error);
+      if (!r.status.ok())
+        a.fail(ReplyStatus::kBadRequest, r.status.message);
       else
         a.evaluations = std::move(r.evaluations);
     }
@@ -264,7 +264,7 @@ RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* 
         a.result = planner.rollout(
             *initial, pr, int(q.steps),
             [&](const planner::RolloutAction& act, std::string* e) { return forecast_scene(&act, e); });
-        if (!a.result.ok) a.fail(ReplyStatus::kBadRequest, a.result.error);
+        if (!a.result.status.ok()) a.fail(ReplyStatus::kBadRequest, a.result.status.message);
       }
     } catch (const std::exception& e) {
       a.fail(ReplyStatus::kBadRequest, e.what());

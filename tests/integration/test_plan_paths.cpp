@@ -65,7 +65,7 @@ TEST(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
   pr.ego = {5.0, 0.0};
   pr.command = Command::kForward;
   const planner::PlanResult local = planner.plan(scene, pr);
-  ASSERT_TRUE(local.ok) << local.error;
+  ASSERT_TRUE(local.status.ok()) << local.status.message;
 
   EXPECT_EQ(served.best.candidate_index, local.best.candidate_index);
   EXPECT_NEAR(served.best.cost.total, local.best.cost.total(),
@@ -89,6 +89,6 @@ TEST(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
     cr.trajectories.push_back(t);
     return cr;
   }());
-  ASSERT_TRUE(through.ok) << through.error;
+  ASSERT_TRUE(through.status.ok()) << through.status.message;
   EXPECT_TRUE(through.evaluations[0].first_collision_t.has_value());
 }

@@ -49,7 +49,7 @@ TEST(Plan, AvoidsAStoppedCarAhead) {
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   const PlanResult r = planner.plan(scene, req);
-  ASSERT_TRUE(r.ok) << r.error;
+  ASSERT_TRUE(r.status.ok()) << r.status.message;
   EXPECT_EQ(r.candidates_sampled, 1800u);
   EXPECT_EQ(r.candidates_evaluated, 600u);
   ASSERT_EQ(r.best.waypoints.size(), 6u);
@@ -59,7 +59,7 @@ TEST(Plan, AvoidsAStoppedCarAhead) {
   CheckRequest creq;
   creq.trajectories = {straight(8.0)};
   const CheckResult c = planner.check(scene, creq);
-  ASSERT_TRUE(c.ok) << c.error;
+  ASSERT_TRUE(c.status.ok()) << c.status.message;
   EXPECT_TRUE(c.evaluations[0].first_collision_t);
   EXPECT_GT(c.evaluations[0].cost.total(), r.best.cost.total());
   // Alternatives: top_k of them, in cost order, none better than the best.
@@ -83,13 +83,13 @@ TEST(Plan, DeterministicAndSeedable) {
   PlanRequest req;
   req.ego = {6.0, 0.0};
   const PlanResult a = planner.plan(syn.scene, req), b = planner.plan(syn.scene, req);
-  ASSERT_TRUE(a.ok && b.ok);
+  ASSERT_TRUE(a.status.ok() && b.status.ok());
   EXPECT_EQ(a.best.candidate_index, b.best.candidate_index);
   EXPECT_EQ(a.best.cost.total(), b.best.cost.total());
   EXPECT_EQ(a.best.trajectory.waypoints.back().p_ego, b.best.trajectory.waypoints.back().p_ego);
   req.seed = 12345;
   const PlanResult c = planner.plan(syn.scene, req);
-  ASSERT_TRUE(c.ok);
+  ASSERT_TRUE(c.status.ok());
   EXPECT_NE(a.best.trajectory.waypoints.back().p_ego, c.best.trajectory.waypoints.back().p_ego);
 }
 
@@ -103,7 +103,7 @@ TEST(Plan, CommandPicksTheSide) {
   const PlanResult left = planner.plan(scene, req);
   req.command = Command::kRight;
   const PlanResult right = planner.plan(scene, req);
-  ASSERT_TRUE(left.ok && right.ok);
+  ASSERT_TRUE(left.status.ok() && right.status.ok());
   EXPECT_GT(left.best.trajectory.waypoints.back().p_ego.y(), 0.0);
   EXPECT_LT(right.best.trajectory.waypoints.back().p_ego.y(), 0.0);
 }
@@ -117,7 +117,7 @@ TEST(Plan, PerRequestWeightsChangeTheChoice) {
   // Blind to agents (safety, headway and volume off): progress drives it through the car.
   req.weights = CostWeights{0.0, 0.0, 5.0, 0.0, 0.1, 0.5};
   const PlanResult blind = planner.plan(scene, req);
-  ASSERT_TRUE(blind.ok) << blind.error;
+  ASSERT_TRUE(blind.status.ok()) << blind.status.message;
   EXPECT_TRUE(blind.best.first_collision_t);
   EXPECT_EQ(blind.best.cost.safety, 0.0);
 }
@@ -129,25 +129,26 @@ TEST(Plan, RejectsBadRequestsWithAClearMessage) {
   req.weights = CostWeights{};
   req.weights->road = NAN;
   PlanResult r = planner.plan(scene, req);
-  EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.error.find("weight road must be finite and >= 0"), std::string::npos) << r.error;
+  EXPECT_FALSE(r.status.ok());
+  EXPECT_NE(r.status.message.find("weight road must be finite and >= 0"), std::string::npos)
+      << r.status.message;
   req.weights->road = -1;
-  EXPECT_FALSE(planner.plan(scene, req).ok);
+  EXPECT_FALSE(planner.plan(scene, req).status.ok());
   req.weights.reset();
   req.ego.speed = NAN;
   r = planner.plan(scene, req);
-  EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.error.find("ego speed"), std::string::npos) << r.error;
+  EXPECT_FALSE(r.status.ok());
+  EXPECT_NE(r.status.message.find("ego speed"), std::string::npos) << r.status.message;
   req.ego.speed = 5;
   req.top_k = 1000;
   r = planner.plan(scene, req);
-  EXPECT_NE(r.error.find("top_k"), std::string::npos) << r.error;
+  EXPECT_NE(r.status.message.find("top_k"), std::string::npos) << r.status.message;
   req.top_k.reset();
   PlanningScene bad = scene;
   bad.layers[2].movable_prob(5, 5) = NAN;
   r = planner.plan(bad, req);
-  EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.error.find("layer 2 movable_prob"), std::string::npos) << r.error;
+  EXPECT_FALSE(r.status.ok());
+  EXPECT_NE(r.status.message.find("layer 2 movable_prob"), std::string::npos) << r.status.message;
 
   PlannerParams p;
   p.num_candidates = 1000;  // not a multiple of 3
@@ -162,7 +163,7 @@ TEST(Check, FlagsATrajectoryThroughACarAndNamesTheTime) {
   CheckRequest req;
   req.trajectories = {straight(10.0), straight(4.0)};
   const CheckResult r = planner.check(scene, req);
-  ASSERT_TRUE(r.ok) << r.error;
+  ASSERT_TRUE(r.status.ok()) << r.status.message;
   ASSERT_EQ(r.evaluations.size(), 2u);
   const auto& hit = r.evaluations[0];
   ASSERT_TRUE(hit.first_collision_t);
@@ -186,25 +187,25 @@ TEST(Check, HeadingsFromPositionsAndErrors) {
   for (int j = 1; j <= 6; ++j) t.waypoints.push_back({0.5 * j, {0.0, 3.0 * j}, NAN, 0.0});  // sideways
   req.trajectories = {t};
   CheckResult r = planner.check(scene, req);
-  ASSERT_TRUE(r.ok) << r.error;
+  ASSERT_TRUE(r.status.ok()) << r.status.message;
   EXPECT_NEAR(r.evaluations[0].trajectory.waypoints[0].heading, M_PI / 2, 1e-12);
   // Driving off the 14 m road sideways costs road safety.
   EXPECT_GT(r.evaluations[0].cost.road, 0.0);
 
   req.trajectories[0].waypoints[2].t = 1.3;
   r = planner.check(scene, req);
-  EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.error.find("trajectory 0 waypoint 2 at t=1.3 s matches no layer"), std::string::npos)
-      << r.error;
+  EXPECT_FALSE(r.status.ok());
+  EXPECT_NE(r.status.message.find("trajectory 0 waypoint 2 at t=1.3 s matches no layer"), std::string::npos)
+      << r.status.message;
   req.trajectories[0].waypoints[2].t = 1.5;
   req.trajectories[0].waypoints[1].p_ego.x() = NAN;
   r = planner.check(scene, req);
-  EXPECT_NE(r.error.find("waypoint 1 is not finite"), std::string::npos) << r.error;
+  EXPECT_NE(r.status.message.find("waypoint 1 is not finite"), std::string::npos) << r.status.message;
   req.trajectories[0].waypoints[1].p_ego.x() = 0;
   req.weights = CostWeights{};
   req.weights->volume = std::numeric_limits<double>::infinity();
   r = planner.check(scene, req);
-  EXPECT_NE(r.error.find("weight volume"), std::string::npos) << r.error;
+  EXPECT_NE(r.status.message.find("weight volume"), std::string::npos) << r.status.message;
 }
 
 TEST(Rollout, PlansForecastsAndPlansAgain) {
@@ -223,7 +224,7 @@ TEST(Rollout, PlansForecastsAndPlansAgain) {
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   const RolloutResult r = planner.rollout(roadScene(cars), req, 6, forecast);
-  ASSERT_TRUE(r.ok) << r.error;
+  ASSERT_TRUE(r.status.ok()) << r.status.message;
   EXPECT_EQ(r.steps.size(), 6u);
   EXPECT_EQ(calls, 5);
   ASSERT_EQ(r.executed_start.size(), 6u);
@@ -257,8 +258,8 @@ TEST(Rollout, ForecastFailureStopsWithTheReason) {
     return std::nullopt;
   };
   const RolloutResult r = planner.rollout(roadScene({}), PlanRequest{}, 3, fail);
-  EXPECT_FALSE(r.ok);
-  EXPECT_EQ(r.error, "forecast after rollout step 1 failed: no history");
+  EXPECT_FALSE(r.status.ok());
+  EXPECT_EQ(r.status.message, "forecast after rollout step 1 failed: no history");
   EXPECT_EQ(r.steps.size(), 1u);
 }
 
@@ -276,7 +277,7 @@ TEST(Plan, SharedPlannerAndMapsAcrossThreads) {
   for (int k = 0; k < 4; ++k) th.emplace_back([&, k] { out[k] = planner.plan(*maps, req); });
   for (auto& t : th) t.join();
   for (const auto& o : out) {
-    ASSERT_TRUE(o.ok);
+    ASSERT_TRUE(o.status.ok());
     EXPECT_EQ(o.best.candidate_index, ref.best.candidate_index);
     EXPECT_EQ(o.best.cost.total(), ref.best.cost.total());
   }

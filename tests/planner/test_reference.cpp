@@ -134,7 +134,7 @@ TEST(FastEqualsReference, PlannerArgminIsTheReferenceArgmin) {
     req.ego = {8.0, 0.0};
     req.command = cmd;
     const PlanResult r = planner.plan(syn.scene, req);
-    ASSERT_TRUE(r.ok) << r.error;
+    ASSERT_TRUE(r.status.ok()) << r.status.message;
     const auto cands =
         sampleCandidates(req.ego, {0.5, 1.0, 1.5, 2.0, 2.5, 3.0}, planner.params(), planner.params().seed);
     const auto [b, e] = commandRange(cands.size(), cmd);
@@ -178,7 +178,7 @@ TEST(FastEqualsReference, BranchAndBoundKeepsTheExhaustiveTopK) {
           req.weights = planner.params().weights;
           req.weights->progress = progress;
           const PlanResult r = planner.plan(*maps, req);
-          ASSERT_TRUE(r.ok) << r.error;
+          ASSERT_TRUE(r.status.ok()) << r.status.message;
           costed += r.candidates_costed;
           evaluated += r.candidates_evaluated;
           const auto cands = sampleCandidates(req.ego, times, planner.params(), planner.params().seed);

@@ -88,7 +88,7 @@ void planAll(benchmark::State& state) {
   size_t evaluated = 0;
   timed(state, [&](size_t i) {
     const auto r = p.plan(scenes()[i % scenes().size()].scene, requestFor(i, std::nullopt));
-    if (!r.ok) state.SkipWithError(r.error.c_str());
+    if (!r.status.ok()) state.SkipWithError(r.status.message.c_str());
     evaluated = r.candidates_evaluated;
     benchmark::DoNotOptimize(r.best.cost);
   });
@@ -99,7 +99,7 @@ void planForward(benchmark::State& state) {
   const planner::Planner p;
   timed(state, [&](size_t i) {
     const auto r = p.plan(scenes()[i % scenes().size()].scene, requestFor(i, Command::kForward));
-    if (!r.ok) state.SkipWithError(r.error.c_str());
+    if (!r.status.ok()) state.SkipWithError(r.status.message.c_str());
     benchmark::DoNotOptimize(r.best.cost);
   });
 }

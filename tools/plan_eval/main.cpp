@@ -418,9 +418,9 @@ int main(int argc, char** argv) {
       const planner::PlanResult r = plan.plan(*scene, req);
       src.plan_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       ++src.planned;
-      if (!r.ok) {
+      if (!r.status.ok()) {
         std::fprintf(stderr, "%s: %s: plan failed: %s\n", seq.name.c_str(), src.name.c_str(),
-                     r.error.c_str());
+                     r.status.message.c_str());
         ok = false;
         break;
       }

@@ -58,7 +58,7 @@ PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request)
   const std::optional<CostMaps> maps = CostMaps::build(scene, params_, &why);
   if (!maps) {
     PlanResult r;
-    r.error = why;
+    r.status = Status::error(why);
     return r;
   }
   return plan(*maps, request);
@@ -66,9 +66,13 @@ PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request)
 
 PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const {
   PlanResult result;
-  if (!request.isValid(params_, &result.error)) return result;
+  std::string why;
+  if (!request.isValid(params_, &why)) {
+    result.status = Status::error(why);
+    return result;
+  }
   if (maps.numLayers() == 0) {
-    result.error = "cost maps have no layers";
+    result.status = Status::error("cost maps have no layers");
     return result;
   }
   const CostWeights& w = request.weights ? *request.weights : params_.weights;
@@ -153,8 +157,7 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   result.candidates_sampled = candidates.size();
   result.candidates_evaluated = end - begin;
   result.candidates_costed = costed;
-  result.ok = !best_order.empty();
-  if (!result.ok) result.error = "no candidates to evaluate";
+  result.status = best_order.empty() ? Status::error("no candidates to evaluate") : Status::success();
   return result;
 }
 
@@ -163,7 +166,7 @@ CheckResult Planner::check(const PlanningScene& scene, const CheckRequest& reque
   const std::optional<CostMaps> maps = CostMaps::build(scene, params_, &why);
   if (!maps) {
     CheckResult r;
-    r.error = why;
+    r.status = Status::error(why);
     return r;
   }
   return check(*maps, request);
@@ -173,21 +176,21 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
   CheckResult result;
   std::string why;
   if (request.weights && !request.weights->isValid(&why)) {
-    result.error = "request weights: " + why;
+    result.status = Status::error("request weights: " + why);
     return result;
   }
   if (request.target_ego && !request.target_ego->allFinite()) {
-    result.error = "target must be finite";
+    result.status = Status::error("target must be finite");
     return result;
   }
   if (request.ego && !request.ego->isValid(&why)) {
-    result.error = why;
+    result.status = Status::error(why);
     return result;
   }
   std::optional<Eigen::Vector2d> v0_ego;
   if (request.ego) v0_ego = Eigen::Vector2d(request.ego->speed, 0.0);
   if (request.trajectories.empty()) {
-    result.error = "no trajectories to check";
+    result.status = Status::error("no trajectories to check");
     return result;
   }
   const CostWeights& w = request.weights ? *request.weights : params_.weights;
@@ -222,7 +225,7 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
       layer_of.push_back(nearest);
     }
     if (err.tellp() != 0) {
-      result.error = err.str();
+      result.status = Status::error(err.str());
       result.evaluations.clear();
       return result;
     }
@@ -230,7 +233,7 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
     result.evaluations.push_back(
         evaluateTrajectory(maps, traj, layer_of, w, params_, request.target_ego, true, v0_ego));
   }
-  result.ok = true;
+  result.status = Status::success();
   return result;
 }
 
@@ -255,11 +258,11 @@ RolloutResult Planner::rollout(const PlanningScene& initial, const PlanRequest& 
                                const ForecastFn& forecast) const {
   RolloutResult result;
   if (steps < 1 || steps > 1000) {
-    result.error = "rollout steps must be in [1, 1000]";
+    result.status = Status::error("rollout steps must be in [1, 1000]");
     return result;
   }
   if (!forecast) {
-    result.error = "rollout needs a forecast callback";
+    result.status = Status::error("rollout needs a forecast callback");
     return result;
   }
   PlanningScene scene = initial;
@@ -271,8 +274,9 @@ RolloutResult Planner::rollout(const PlanningScene& initial, const PlanRequest& 
     step.T_start_ego = T_start_ego;
     step.t = t;
     step.plan = plan(scene, req);
-    if (!step.plan.ok) {
-      result.error = "plan at rollout step " + std::to_string(s) + ": " + step.plan.error;
+    if (!step.plan.status.ok()) {
+      result.status =
+          Status::error("plan at rollout step " + std::to_string(s) + ": " + step.plan.status.message);
       return result;
     }
     // Execute the first planned step (eq. 3: tau_{t+1}).
@@ -302,12 +306,12 @@ RolloutResult Planner::rollout(const PlanningScene& initial, const PlanRequest& 
     std::string why;
     std::optional<PlanningScene> next = forecast(action, &why);  // eq. 2: s_{t+2} from W(..., a_{t+1})
     if (!next) {
-      result.error = "forecast after rollout step " + std::to_string(s) + " failed: " + why;
+      result.status = Status::error("forecast after rollout step " + std::to_string(s) + " failed: " + why);
       return result;
     }
     scene = std::move(*next);
   }
-  result.ok = true;
+  result.status = Status::success();
   return result;
 }
 

@@ -14,6 +14,7 @@
 #include "occ4d/model/action.hpp"
 #include "occ4d/model/frame.hpp"
 #include "occ4d/model/grid.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::forecast {
 
@@ -45,12 +46,8 @@ struct ForecastResult {
   std::vector<InstanceForecast> instances;  ///< empty for forecasters without instances
 };
 
-/// Ceres-style status: ok() or a message saying what was wrong with the request.
-struct [[nodiscard]] Status {
-  std::string message;
-  bool ok() const { return message.empty(); }
-  static Status error(std::string m) { return {std::move(m)}; }
-};
+/// ok() or a message saying what was wrong with the request (occ4d::Status).
+using Status = occ4d::Status;
 
 class Forecaster {
  public:

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "occ4d/model/action.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/planner/bev.hpp"
 #include "occ4d/planner/cost.hpp"
 #include "occ4d/planner/params.hpp"
@@ -33,8 +34,7 @@ struct PlanRequest {
 };
 
 struct [[nodiscard]] PlanResult {
-  bool ok = false;
-  std::string error;                               ///< why not, when !ok
+  Status status = Status::error("not planned");    ///< ok, or why there is no plan
   TrajectoryEvaluation best;                       ///< waypoints at the layers' times
   std::vector<TrajectoryEvaluation> alternatives;  ///< the next top_k by total cost, best first
   size_t candidates_sampled = 0;
@@ -51,8 +51,7 @@ struct CheckRequest {
 };
 
 struct [[nodiscard]] CheckResult {
-  bool ok = false;
-  std::string error;
+  Status status = Status::error("not checked");
   std::vector<TrajectoryEvaluation> evaluations;  ///< one per trajectory, same order
 };
 
@@ -79,8 +78,7 @@ struct RolloutStep {
 };
 
 struct [[nodiscard]] RolloutResult {
-  bool ok = false;
-  std::string error;
+  Status status = Status::error("not rolled out");
   std::vector<RolloutStep> steps;        ///< one per plan made
   std::vector<Waypoint> executed_start;  ///< executed poses, start frame, t since start
 };
