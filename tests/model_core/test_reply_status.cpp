@@ -1,4 +1,5 @@
-// ReplyStatus: the one set of reply statuses, its text, and what an unknown wire value means.
+// ReplyStatus: the one set of reply statuses, its text, and what an unknown wire value means;
+// Status, the result that says ok or why not.
 
 #include <gtest/gtest.h>
 
@@ -6,6 +7,7 @@
 
 #include "occ4d/model/planning_defaults.hpp"
 #include "occ4d/model/reply_status.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d {
 namespace {
@@ -36,3 +38,13 @@ TEST(PlanningDefaults, TheNuScenesEgoAndTheReferenceWeights) {
 
 }  // namespace
 }  // namespace occ4d
+
+TEST(Status, OkOnlyWithoutAMessageAndAnEmptyReasonStillFails) {
+  EXPECT_TRUE(occ4d::Status().ok());
+  EXPECT_TRUE(occ4d::Status::success().ok());
+  const occ4d::Status failed = occ4d::Status::error("layer 2 has no cells");
+  EXPECT_FALSE(failed.ok());
+  EXPECT_EQ(failed.message, "layer 2 has no cells");
+  // A caller that builds its reason and ends up with none must not report success.
+  EXPECT_FALSE(occ4d::Status::error("").ok());
+}
