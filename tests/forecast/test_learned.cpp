@@ -6,6 +6,7 @@
 // is measured by the evaluation tools (model/learned/MODEL_CARD.md), not here.
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 #include <thread>
 
@@ -224,6 +225,61 @@ TEST(LearnedForecaster, KinematicFallbackAddsMoversOnlyAwayFromTheNetworks) {
     }
     EXPECT_EQ(rb.frame.steps[j].occupancy.voxels.size(), rn.frame.steps[j].occupancy.voxels.size() + added);
   }
+}
+
+TEST(LearnedForecaster, PredictedColumnsTakeTheLayersOfTheObservedObject) {
+  // A parked object whose body is raised off the ground (layers 10-13, like the arm of a
+  // construction vehicle; the simulator's objects all start at layer 6-7, and the network's
+  // top / bottom outputs say so). With object_heights (the default) every predicted movable
+  // column near it spans the layers observed over that object, not the network's guess.
+  const GridSpec g = GridSpec::coarse();
+  auto raised = [](double) {
+    test::Box b;
+    b.cls = 5;  // construction vehicle
+    b.centre_world = {10.0, 6.0};
+    b.size = {5.0, 2.4, 1.9};
+    b.z_min = 0.05;
+    return b;
+  };
+  const auto history =
+      test::makeHistory(g, 3, kDt, [](double) { return test::planarPose(0, 0, 0); }, {{raised, {}, true}});
+  int lo = L::kNz, hi = -1;
+  for (const auto& v : history.back().occupancy.voxels)
+    if (isMovableClass(v.cls))
+      lo = std::min(lo, g.cellOfIndex(v.index).z()), hi = std::max(hi, g.cellOfIndex(v.index).z());
+  ASSERT_EQ(lo, 10);
+  ASSERT_EQ(hi, 13);
+  std::string why;
+  LearnedParams net_heights;
+  net_heights.fallback_radius = 0;
+  net_heights.object_heights = false;
+  LearnedParams obj_heights;
+  obj_heights.fallback_radius = 0;
+  const auto with_net = makeBuiltInLearnedForecaster(&why, net_heights);
+  const auto with_obj = makeBuiltInLearnedForecaster(&why, obj_heights);
+  ASSERT_TRUE(with_net && with_obj) << why;
+  ForecastResult rn, ro;
+  ASSERT_TRUE(with_net->forecast(history, {}, Horizon{4, kDt}, g, rn).ok());
+  ASSERT_TRUE(with_obj->forecast(history, {}, Horizon{4, kDt}, g, ro).ok());
+  int net_lowest = L::kNz;
+  for (size_t j = 1; j <= 4; ++j) {
+    std::map<int, std::set<int>> layers;  // column -> layers
+    for (const auto& v : ro.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls)) {
+        const auto c = g.cellOfIndex(v.index);
+        layers[c.x() * L::kNy + c.y()].insert(c.z());
+      }
+    ASSERT_GT(layers.size(), 5u) << "step " << j;
+    for (const auto& [col, zs] : layers) {
+      EXPECT_EQ(*zs.begin(), lo) << "step " << j << " column " << col;
+      EXPECT_EQ(*zs.rbegin(), hi) << "step " << j << " column " << col;
+      EXPECT_EQ(zs.size(), size_t(hi - lo + 1)) << "step " << j << " column " << col;
+    }
+    for (const auto& v : rn.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls)) net_lowest = std::min(net_lowest, g.cellOfIndex(v.index).z());
+  }
+  // The network's own layers reach below the raised body (what the option is for).
+  EXPECT_LT(net_lowest, lo);
 }
 
 TEST(LearnedForecaster, HistoryIsAlignedToThePresentThroughPoses) {

@@ -267,19 +267,67 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
   // Classes of predicted movable columns: the class of the present movable column nearest to
   // where the predicted flow, followed back step by step, says the object was now (multi-source
   // breadth-first search over the present movable columns). Cars when nothing movable is seen.
+  // The same search names that present column (nearest_src, at nearest_d columns), whose
+  // object's observed height range gives the predicted column its layers (object_heights).
   thread_local std::vector<uint8_t> nearest_cls;
   thread_local std::vector<float> best_p;
+  thread_local std::vector<int> nearest_src, nearest_d;
   nearest_cls.assign(kCols, 0);
   best_p.assign(kCols, -1.0f);
+  nearest_src.assign(kCols, -1);
+  nearest_d.assign(kCols, std::numeric_limits<int>::max());
+  // Per present movable column: lowest and highest observed movable layer.
+  thread_local std::vector<int8_t> col_lo, col_hi;
+  col_lo.assign(kCols, int8_t(L::kNz));
+  col_hi.assign(kCols, int8_t(-1));
   std::deque<int> queue;
   for (const VoxelReport& v : present_voxels) {
     if (!isMovableClass(v.cls)) continue;
     const Eigen::Vector3i c = grid.cellOfIndex(v.index);
     const int col = c.x() * L::kNy + c.y();
-    if (best_p[size_t(col)] < 0.0f) queue.push_back(col);
+    if (best_p[size_t(col)] < 0.0f) {
+      queue.push_back(col);
+      nearest_src[size_t(col)] = col;
+      nearest_d[size_t(col)] = 0;
+    }
     if (v.probability > best_p[size_t(col)]) {
       best_p[size_t(col)] = v.probability;
       nearest_cls[size_t(col)] = v.cls;
+    }
+    col_lo[size_t(col)] = int8_t(std::min(int(col_lo[size_t(col)]), c.z()));
+    col_hi[size_t(col)] = int8_t(std::max(int(col_hi[size_t(col)]), c.z()));
+  }
+  // Present objects: 8-connected groups of present movable columns, each with the lowest and
+  // highest layer observed over the group.
+  thread_local std::vector<int> obj_of;
+  thread_local std::vector<std::pair<int, int>> obj_range;
+  obj_of.assign(kCols, -1);
+  obj_range.clear();
+  if (params_.object_heights) {
+    std::vector<int> stack;
+    for (const int start : queue) {
+      if (obj_of[size_t(start)] >= 0) continue;
+      const int id = int(obj_range.size());
+      std::pair<int, int> range(L::kNz, -1);
+      obj_of[size_t(start)] = id;
+      stack.assign(1, start);
+      while (!stack.empty()) {
+        const int c = stack.back();
+        stack.pop_back();
+        range.first = std::min(range.first, int(col_lo[size_t(c)]));
+        range.second = std::max(range.second, int(col_hi[size_t(c)]));
+        const int x = c / L::kNy, y = c % L::kNy;
+        for (int dx = -1; dx <= 1; ++dx)
+          for (int dy = -1; dy <= 1; ++dy) {
+            const int nx = x + dx, ny = y + dy;
+            if (nx < 0 || ny < 0 || nx >= L::kNx || ny >= L::kNy) continue;
+            const int m = nx * L::kNy + ny;
+            if (obj_of[size_t(m)] >= 0 || col_hi[size_t(m)] < 0) continue;
+            obj_of[size_t(m)] = id;
+            stack.push_back(m);
+          }
+      }
+      obj_range.push_back(range);
     }
   }
   while (!queue.empty()) {
@@ -292,6 +340,8 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
       const int m = n[0] * L::kNy + n[1];
       if (nearest_cls[size_t(m)] != 0) continue;
       nearest_cls[size_t(m)] = nearest_cls[size_t(col)];
+      nearest_src[size_t(m)] = nearest_src[size_t(col)];
+      nearest_d[size_t(m)] = nearest_d[size_t(col)] + 1;
       queue.push_back(m);
     }
   }
@@ -387,8 +437,6 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
       if (col < 0) continue;
       const float p = source_p[size_t(target)];
       const int x = col / L::kNy, y = col % L::kNy;
-      const int z1 = std::clamp(int(std::lround(top[col] * L::kNz)), 1, L::kNz);
-      const int z0 = std::clamp(int(std::lround(bot[col] * L::kNz)), 0, z1 - 1);
       const Eigen::Vector3f flow(fx[col] * L::kFlowScale, fy[col] * L::kFlowScale, 0.0f);
       // Follow the flow back to the present to pick the class.
       float px = float(x) + 0.5f, py = float(y) + 0.5f;
@@ -400,6 +448,16 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
       const int cx = std::clamp(int(px), 0, L::kNx - 1), cy = std::clamp(int(py), 0, L::kNy - 1);
       uint8_t cls = nearest_cls[size_t(cx * L::kNy + cy)];
       if (cls == 0) cls = uint8_t(SemanticClass::kCar);
+      // Layers [z0, z1): the present object's it came from (object_heights), else the network's.
+      int z1 = std::clamp(int(std::lround(top[col] * L::kNz)), 1, L::kNz);
+      int z0 = std::clamp(int(std::lround(bot[col] * L::kNz)), 0, z1 - 1);
+      const int src = nearest_src[size_t(cx * L::kNy + cy)];
+      if (params_.object_heights && src >= 0 &&
+          nearest_d[size_t(cx * L::kNy + cy)] <= params_.height_radius) {
+        const std::pair<int, int>& r = obj_range[size_t(obj_of[size_t(src)])];
+        z0 = r.first;
+        z1 = r.second + 1;
+      }
       const int tx = target / L::kNy, ty = target % L::kNy;
       for (int z = z0; z < z1; ++z) {
         VoxelReport v;

@@ -53,6 +53,14 @@ struct LearnedParams {
   /// added at step j where the network emits no movable column within this many columns (0 = the
   /// network alone, the forecaster registered as `learned-net`).
   int fallback_radius = 3;
+  /// Layers of a predicted movable column: those of the present object it comes from (the
+  /// lowest to the highest layer observed over the 8-connected group of present movable columns
+  /// nearest to where its flow, followed back, says it was), where that object's nearest column
+  /// is within height_radius columns (4-connected steps); the network's top / bottom outputs
+  /// elsewhere, or everywhere when object_heights is false. The network learned the simulator's
+  /// objects, which all stand on one ground plane; real ones do not (MODEL_CARD.md).
+  bool object_heights = true;
+  int height_radius = 6;
   /// Threads OpenCV may use for one forward pass (the server runs one forecast at a time).
   int threads = 1;
 };
