@@ -6,6 +6,7 @@
 // is measured by the evaluation tools (model/learned/MODEL_CARD.md), not here.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <map>
 #include <set>
 #include <thread>
@@ -280,6 +281,43 @@ TEST(LearnedForecaster, PredictedColumnsTakeTheLayersOfTheObservedObject) {
   }
   // The network's own layers reach below the raised body (what the option is for).
   EXPECT_LT(net_lowest, lo);
+}
+
+TEST(LearnedForecaster, ProbabilitiesUndoThePositiveWeightOfTraining) {
+  // The training's cross-entropy weighs movable columns by 10, which moves its optimum to the
+  // calibrated logit + ln 10; the voxels carry sigmoid(logit - logit_offset). The same network
+  // with logit_offset 0 gives the raw probability: each voxel both list has p' = p / (p + 10 (1 - p)),
+  // and the corrected forecast lists no column the raw one does not.
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  std::string why;
+  LearnedParams raw, cal;
+  raw.fallback_radius = cal.fallback_radius = 0;
+  raw.logit_offset = 0.0f;
+  EXPECT_NEAR(cal.logit_offset, std::log(10.0f), 1e-5f);
+  const auto fr = makeBuiltInLearnedForecaster(&why, raw);
+  const auto fcal = makeBuiltInLearnedForecaster(&why, cal);
+  ASSERT_TRUE(fr && fcal) << why;
+  ForecastResult rr, rc;
+  ASSERT_TRUE(fr->forecast(history, {}, Horizon{4, kDt}, g, rr).ok());
+  ASSERT_TRUE(fcal->forecast(history, {}, Horizon{4, kDt}, g, rc).ok());
+  for (size_t j = 1; j <= 4; ++j) {
+    std::map<int, float> raw_p;  // column -> probability
+    for (const auto& v : rr.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls))
+        raw_p[g.cellOfIndex(v.index).x() * L::kNy + g.cellOfIndex(v.index).y()] = v.probability;
+    size_t n = 0;
+    for (const auto& v : rc.frame.steps[j].occupancy.voxels) {
+      if (!isMovableClass(v.cls)) continue;
+      const auto it = raw_p.find(g.cellOfIndex(v.index).x() * L::kNy + g.cellOfIndex(v.index).y());
+      ASSERT_NE(it, raw_p.end()) << "step " << j;
+      const float p = it->second;
+      EXPECT_NEAR(v.probability, p / (p + 10.0f * (1.0f - p)), 1e-4f) << "step " << j;
+      ++n;
+    }
+    EXPECT_GT(n, 0u) << "step " << j;
+    EXPECT_LE(n, rr.frame.steps[j].occupancy.voxels.size());
+  }
 }
 
 TEST(LearnedForecaster, HistoryIsAlignedToThePresentThroughPoses) {

@@ -372,7 +372,8 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
     const float* fy = channel(L::kSteps, 2);
     std::vector<int> stack;
     for (int col = 0; col < kCols; ++col) {
-      if (group[size_t(col)] >= 0 || !(sigmoid(logit[col]) >= params_.emit_threshold)) continue;
+      if (group[size_t(col)] >= 0 || !(sigmoid(logit[col] - params_.logit_offset) >= params_.emit_threshold))
+        continue;
       const int id = int(motion.size());
       Eigen::Vector2d sum(0.0, 0.0);
       int n = 0;
@@ -389,7 +390,9 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
             const int nx = x + dx, ny = y + dy;
             if (nx < 0 || ny < 0 || nx >= L::kNx || ny >= L::kNy) continue;
             const int m = nx * L::kNy + ny;
-            if (group[size_t(m)] >= 0 || !(sigmoid(logit[m]) >= params_.emit_threshold)) continue;
+            if (group[size_t(m)] >= 0 ||
+                !(sigmoid(logit[m] - params_.logit_offset) >= params_.emit_threshold))
+              continue;
             group[size_t(m)] = id;
             stack.push_back(m);
           }
@@ -417,7 +420,7 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
     source.assign(kCols, -1);
     source_p.assign(kCols, -1.0f);
     for (int col = 0; col < kCols; ++col) {
-      const float p = sigmoid(logit[col]);
+      const float p = sigmoid(logit[col] - params_.logit_offset);
       if (!(p >= params_.emit_threshold)) continue;
       int target = col;
       if (j > s) {

@@ -42,7 +42,12 @@ struct LearnedLayout {
 
 struct LearnedParams {
   EgoMotionParams ego;
-  /// A column becomes movable occupancy at a future step when the network's probability is at
+  /// The network's movable logit minus this is the logit of the probability voxels carry. The
+  /// training weighs movable columns by pos_weight 10 in the cross-entropy, whose minimum sits at
+  /// the calibrated logit + ln 10: without the correction a column the network gives 1 chance in
+  /// 11 scores as p = 0.5 and the forecast over-predicts (MODEL_CARD.md). 0 = the raw output.
+  float logit_offset = 2.302585f;  // ln 10
+  /// A column becomes movable occupancy at a future step when its (corrected) probability is at
   /// least this; voxels carry that probability (consumers threshold again, e.g. at 0.5).
   float emit_threshold = 0.3f;
   /// Each future movable column's flow is pointed at the previous step's movable column nearest
