@@ -320,6 +320,33 @@ TEST(LearnedForecaster, ProbabilitiesUndoThePositiveWeightOfTraining) {
   }
 }
 
+TEST(LearnedForecaster, ParkedObjectsPersist) {
+  // persist_stationary: what the kinematic forecaster keeps in place (a parked car) stays, at
+  // every step, with at least its probability, in `learned`; `learned-net` is the network alone.
+  const GridSpec g = GridSpec::coarse();
+  auto parked = [](double) {
+    test::Box b;
+    b.centre_world = {12.0, -6.0};
+    return b;
+  };
+  const auto history =
+      test::makeHistory(g, 3, kDt, [](double) { return test::planarPose(0, 0, 0); }, {{parked, {}, true}});
+  std::set<uint32_t> present;
+  for (const auto& v : history.back().occupancy.voxels)
+    if (isMovableClass(v.cls)) present.insert(v.index);
+  ASSERT_GT(present.size(), 20u);
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  ForecastResult r;
+  ASSERT_TRUE(fc->forecast(history, {}, Horizon{6, kDt}, g, r).ok());
+  for (size_t j = 1; j < r.frame.steps.size(); ++j) {
+    size_t kept = 0;
+    for (const auto& v : r.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls) && present.count(v.index) && v.probability >= 0.5f) ++kept;
+    EXPECT_EQ(kept, present.size()) << "step " << j;
+  }
+}
+
 TEST(LearnedForecaster, HistoryIsAlignedToThePresentThroughPoses) {
   // The same world seen from a moving ego (each frame in its own ego frame) and re-expressed in
   // the present ego frame: the movable columns of the encoded past frames agree.

@@ -481,18 +481,26 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
   // step j whose column is more than fallback_radius columns from all movable columns emitted
   // at step j is added, with its probability, class and flow. The network drops objects it
   // does not recognise (and its probabilities fade with the horizon); the planner needs them.
+  // With persist_stationary its voxels that stay in a cell the present observes movable (objects
+  // it finds stationary) are added wherever the network has none, and raise the probability
+  // of a movable voxel the network lists there to theirs: parked objects persist.
   if (params_.fallback_radius > 0) {
     ForecastResult kin;
     if (fallback_.forecast(history, action, horizon, grid, kin).ok()) {
       const int r = params_.fallback_radius;
+      thread_local std::vector<uint8_t> present_mov;
+      present_mov.assign(size_t(grid.numVoxels()), 0);
+      for (const VoxelReport& v : present_voxels)
+        if (isMovableClass(v.cls)) present_mov[v.index] = 1;
       thread_local std::vector<uint8_t> near_net;
       detail::DenseIndex& cells = detail::DenseIndex::forThread(0, grid.numVoxels());  // cells listed
       detail::ClearOnExit clear{cells};
       for (uint32_t j = 1; j <= horizon.steps && j < kin.frame.steps.size(); ++j) {
         std::vector<VoxelReport>& vox = out.frame.steps[j].occupancy.voxels;
         near_net.assign(kCols, 0);
-        for (const VoxelReport& v : vox) {
-          cells.set(v.index, 1);
+        for (size_t i = 0; i < vox.size(); ++i) {
+          const VoxelReport& v = vox[i];
+          cells.set(v.index, uint32_t(i + 2));
           if (!isMovableClass(v.cls)) continue;
           const Eigen::Vector3i c = grid.cellOfIndex(v.index);
           for (int x = std::max(0, c.x() - r); x <= std::min(L::kNx - 1, c.x() + r); ++x)
@@ -500,11 +508,19 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
               near_net[size_t(x * L::kNy + y)] = 1;
         }
         for (const VoxelReport& v : kin.frame.steps[j].occupancy.voxels) {
-          if (!isMovableClass(v.cls) || v.index >= grid.numVoxels() || cells.get(v.index)) continue;
+          if (!isMovableClass(v.cls) || v.index >= grid.numVoxels()) continue;
+          // The kinematic forecaster keeps this voxel where it is now: a stationary object.
+          const bool stays = params_.persist_stationary && present_mov[v.index];
+          if (const uint32_t k = cells.get(v.index)) {
+            VoxelReport& listed = vox[k - 2];
+            if (stays && isMovableClass(listed.cls))
+              listed.probability = std::max(listed.probability, v.probability);
+            continue;
+          }
           const Eigen::Vector3i c = grid.cellOfIndex(v.index);
-          if (near_net[size_t(c.x() * L::kNy + c.y())]) continue;
+          if (near_net[size_t(c.x() * L::kNy + c.y())] && !stays) continue;
           vox.push_back(v);
-          cells.set(v.index, 1);
+          cells.set(v.index, uint32_t(vox.size() + 1));
         }
         cells.clear();
       }

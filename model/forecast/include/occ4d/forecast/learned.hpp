@@ -58,6 +58,12 @@ struct LearnedParams {
   /// added at step j where the network emits no movable column within this many columns (0 = the
   /// network alone, the forecaster registered as `learned-net`).
   int fallback_radius = 3;
+  /// With the fallback: the kinematic forecaster's movable voxels that stay in a cell observed
+  /// movable at the present (stationary objects: parked cars) are added even near the network's
+  /// columns, and a movable voxel the network lists there gets at least their probability. The
+  /// network's (calibrated) probability of a parked object fades with the horizon; the
+  /// kinematic forecaster's does not.
+  bool persist_stationary = true;
   /// Layers of a predicted movable column: those of the present object it comes from (the
   /// lowest to the highest layer observed over the 8-connected group of present movable columns
   /// nearest to where its flow, followed back, says it was), where that object's nearest column
