@@ -6,6 +6,8 @@
 // is measured by the evaluation tools (model/learned/MODEL_CARD.md), not here.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <map>
 #include <set>
 #include <thread>
 
@@ -223,6 +225,125 @@ TEST(LearnedForecaster, KinematicFallbackAddsMoversOnlyAwayFromTheNetworks) {
           EXPECT_FALSE(net_cols.count(uint32_t((c.x() + dx) * L::kNy + c.y() + dy))) << "step " << j;
     }
     EXPECT_EQ(rb.frame.steps[j].occupancy.voxels.size(), rn.frame.steps[j].occupancy.voxels.size() + added);
+  }
+}
+
+TEST(LearnedForecaster, PredictedColumnsTakeTheLayersOfTheObservedObject) {
+  // A parked object whose body is raised off the ground (layers 10-13, like the arm of a
+  // construction vehicle; the simulator's objects all start at layer 6-7, and the network's
+  // top / bottom outputs say so). With object_heights (the default) every predicted movable
+  // column near it spans the layers observed over that object, not the network's guess.
+  const GridSpec g = GridSpec::coarse();
+  auto raised = [](double) {
+    test::Box b;
+    b.cls = 5;  // construction vehicle
+    b.centre_world = {10.0, 6.0};
+    b.size = {5.0, 2.4, 1.9};
+    b.z_min = 0.05;
+    return b;
+  };
+  const auto history =
+      test::makeHistory(g, 3, kDt, [](double) { return test::planarPose(0, 0, 0); }, {{raised, {}, true}});
+  int lo = L::kNz, hi = -1;
+  for (const auto& v : history.back().occupancy.voxels)
+    if (isMovableClass(v.cls))
+      lo = std::min(lo, g.cellOfIndex(v.index).z()), hi = std::max(hi, g.cellOfIndex(v.index).z());
+  ASSERT_EQ(lo, 10);
+  ASSERT_EQ(hi, 13);
+  std::string why;
+  LearnedParams net_heights;
+  net_heights.fallback_radius = 0;
+  net_heights.object_heights = false;
+  LearnedParams obj_heights;
+  obj_heights.fallback_radius = 0;
+  const auto with_net = makeBuiltInLearnedForecaster(&why, net_heights);
+  const auto with_obj = makeBuiltInLearnedForecaster(&why, obj_heights);
+  ASSERT_TRUE(with_net && with_obj) << why;
+  ForecastResult rn, ro;
+  ASSERT_TRUE(with_net->forecast(history, {}, Horizon{4, kDt}, g, rn).ok());
+  ASSERT_TRUE(with_obj->forecast(history, {}, Horizon{4, kDt}, g, ro).ok());
+  int net_lowest = L::kNz;
+  for (size_t j = 1; j <= 4; ++j) {
+    std::map<int, std::set<int>> layers;  // column -> layers
+    for (const auto& v : ro.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls)) {
+        const auto c = g.cellOfIndex(v.index);
+        layers[c.x() * L::kNy + c.y()].insert(c.z());
+      }
+    ASSERT_GT(layers.size(), 5u) << "step " << j;
+    for (const auto& [col, zs] : layers) {
+      EXPECT_EQ(*zs.begin(), lo) << "step " << j << " column " << col;
+      EXPECT_EQ(*zs.rbegin(), hi) << "step " << j << " column " << col;
+      EXPECT_EQ(zs.size(), size_t(hi - lo + 1)) << "step " << j << " column " << col;
+    }
+    for (const auto& v : rn.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls)) net_lowest = std::min(net_lowest, g.cellOfIndex(v.index).z());
+  }
+  // The network's own layers reach below the raised body (what the option is for).
+  EXPECT_LT(net_lowest, lo);
+}
+
+TEST(LearnedForecaster, ProbabilitiesUndoThePositiveWeightOfTraining) {
+  // The training's cross-entropy weighs movable columns by 10, which moves its optimum to the
+  // calibrated logit + ln 10; the voxels carry sigmoid(logit - logit_offset). The same network
+  // with logit_offset 0 gives the raw probability: each voxel both list has p' = p / (p + 10 (1 - p)),
+  // and the corrected forecast lists no column the raw one does not.
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  std::string why;
+  LearnedParams raw, cal;
+  raw.fallback_radius = cal.fallback_radius = 0;
+  raw.logit_offset = 0.0f;
+  EXPECT_NEAR(cal.logit_offset, std::log(10.0f), 1e-5f);
+  const auto fr = makeBuiltInLearnedForecaster(&why, raw);
+  const auto fcal = makeBuiltInLearnedForecaster(&why, cal);
+  ASSERT_TRUE(fr && fcal) << why;
+  ForecastResult rr, rc;
+  ASSERT_TRUE(fr->forecast(history, {}, Horizon{4, kDt}, g, rr).ok());
+  ASSERT_TRUE(fcal->forecast(history, {}, Horizon{4, kDt}, g, rc).ok());
+  for (size_t j = 1; j <= 4; ++j) {
+    std::map<int, float> raw_p;  // column -> probability
+    for (const auto& v : rr.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls))
+        raw_p[g.cellOfIndex(v.index).x() * L::kNy + g.cellOfIndex(v.index).y()] = v.probability;
+    size_t n = 0;
+    for (const auto& v : rc.frame.steps[j].occupancy.voxels) {
+      if (!isMovableClass(v.cls)) continue;
+      const auto it = raw_p.find(g.cellOfIndex(v.index).x() * L::kNy + g.cellOfIndex(v.index).y());
+      ASSERT_NE(it, raw_p.end()) << "step " << j;
+      const float p = it->second;
+      EXPECT_NEAR(v.probability, p / (p + 10.0f * (1.0f - p)), 1e-4f) << "step " << j;
+      ++n;
+    }
+    EXPECT_GT(n, 0u) << "step " << j;
+    EXPECT_LE(n, rr.frame.steps[j].occupancy.voxels.size());
+  }
+}
+
+TEST(LearnedForecaster, ParkedObjectsPersist) {
+  // persist_stationary: what the kinematic forecaster keeps in place (a parked car) stays, at
+  // every step, with at least its probability, in `learned`; `learned-net` is the network alone.
+  const GridSpec g = GridSpec::coarse();
+  auto parked = [](double) {
+    test::Box b;
+    b.centre_world = {12.0, -6.0};
+    return b;
+  };
+  const auto history =
+      test::makeHistory(g, 3, kDt, [](double) { return test::planarPose(0, 0, 0); }, {{parked, {}, true}});
+  std::set<uint32_t> present;
+  for (const auto& v : history.back().occupancy.voxels)
+    if (isMovableClass(v.cls)) present.insert(v.index);
+  ASSERT_GT(present.size(), 20u);
+  auto fc = learned();
+  ASSERT_TRUE(fc);
+  ForecastResult r;
+  ASSERT_TRUE(fc->forecast(history, {}, Horizon{6, kDt}, g, r).ok());
+  for (size_t j = 1; j < r.frame.steps.size(); ++j) {
+    size_t kept = 0;
+    for (const auto& v : r.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls) && present.count(v.index) && v.probability >= 0.5f) ++kept;
+    EXPECT_EQ(kept, present.size()) << "step " << j;
   }
 }
 

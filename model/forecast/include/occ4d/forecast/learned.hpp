@@ -42,7 +42,12 @@ struct LearnedLayout {
 
 struct LearnedParams {
   EgoMotionParams ego;
-  /// A column becomes movable occupancy at a future step when the network's probability is at
+  /// The network's movable logit minus this is the logit of the probability voxels carry. The
+  /// training weighs movable columns by pos_weight 10 in the cross-entropy, whose minimum sits at
+  /// the calibrated logit + ln 10: without the correction a column the network gives 1 chance in
+  /// 11 scores as p = 0.5 and the forecast over-predicts (MODEL_CARD.md). 0 = the raw output.
+  float logit_offset = 2.302585f;  // ln 10
+  /// A column becomes movable occupancy at a future step when its (corrected) probability is at
   /// least this; voxels carry that probability (consumers threshold again, e.g. at 0.5).
   float emit_threshold = 0.3f;
   /// Each future movable column's flow is pointed at the previous step's movable column nearest
@@ -53,6 +58,20 @@ struct LearnedParams {
   /// added at step j where the network emits no movable column within this many columns (0 = the
   /// network alone, the forecaster registered as `learned-net`).
   int fallback_radius = 3;
+  /// With the fallback: the kinematic forecaster's movable voxels that stay in a cell observed
+  /// movable at the present (stationary objects: parked cars) are added even near the network's
+  /// columns, and a movable voxel the network lists there gets at least their probability. The
+  /// network's (calibrated) probability of a parked object fades with the horizon; the
+  /// kinematic forecaster's does not.
+  bool persist_stationary = true;
+  /// Layers of a predicted movable column: those of the present object it comes from (the
+  /// lowest to the highest layer observed over the 8-connected group of present movable columns
+  /// nearest to where its flow, followed back, says it was), where that object's nearest column
+  /// is within height_radius columns (4-connected steps); the network's top / bottom outputs
+  /// elsewhere, or everywhere when object_heights is false. The network learned the simulator's
+  /// objects, which all stand on one ground plane; real ones do not (MODEL_CARD.md).
+  bool object_heights = true;
+  int height_radius = 6;
   /// Threads OpenCV may use for one forward pass (the server runs one forecast at a time).
   int threads = 1;
 };
