@@ -3,6 +3,7 @@
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdint>
 #include <cstdlib>
 #include <limits>
@@ -147,9 +148,21 @@ void* NodeArena::allocate(size_t bytes) {
   return p;
 }
 
+namespace {
+/// LayerNodes alive on the heap, in every tree. While there are none, a tree holds arena nodes
+/// and arena children arrays only, and freeing it needs no walk over its nodes (~LayerTree).
+std::atomic<size_t> g_heap_nodes{0};
+}  // namespace
+
 void* LayerNode::operator new(size_t size) {
   NodeArena* arena = t_node_arena;
-  void* raw = arena ? arena->allocate(kTagBytes + size) : ::operator new(kTagBytes + size);
+  void* raw = nullptr;
+  if (arena) {
+    raw = arena->allocate(kTagBytes + size);
+  } else {
+    raw = ::operator new(kTagBytes + size);
+    g_heap_nodes.fetch_add(1, std::memory_order_relaxed);
+  }
   static_cast<NodeTag*>(raw)->from_arena = arena != nullptr;
   return static_cast<std::byte*>(raw) + kTagBytes;
 }
@@ -157,7 +170,10 @@ void* LayerNode::operator new(size_t size) {
 void LayerNode::operator delete(void* p) noexcept {
   if (!p) return;
   void* raw = static_cast<std::byte*>(p) - kTagBytes;
-  if (!static_cast<NodeTag*>(raw)->from_arena) ::operator delete(raw);
+  if (!static_cast<NodeTag*>(raw)->from_arena) {
+    ::operator delete(raw);
+    g_heap_nodes.fetch_sub(1, std::memory_order_relaxed);
+  }
 }
 
 uint64_t mortonOf(const octomap::OcTreeKey& key) {
@@ -231,8 +247,13 @@ LayerTree::StaticMemberInitializer::StaticMemberInitializer() {
 LayerTree::LayerTree(double resolution) : octomap::OccupancyOcTreeBase<LayerNode>(resolution) {}
 
 LayerTree::~LayerTree() {
-  // Not OctoMap's clear(): it would delete[] children arrays that came from the arena.
-  if (root) deleteSubtree(root);
+  // Not OctoMap's clear(): it would delete[] children arrays that came from the arena. When no
+  // LayerNode lives on the heap, this tree's nodes and children arrays are all its arena's, which
+  // frees them at once below: deleting them one by one would free nothing and cost a walk over
+  // every node (a tenth of a fine frame's fusion time, for the layer that expires). Nodes that
+  // live on the heap (made through OctoMap's own paths) are counted while they live, so if this
+  // tree had one the count is not zero now.
+  if (root && g_heap_nodes.load(std::memory_order_relaxed) > 0) deleteSubtree(root);
   root = nullptr;
   tree_size = 0;
 }
