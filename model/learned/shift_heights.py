@@ -5,7 +5,7 @@ The simulator's objects all stand on one ground plane: their lowest voxel is in 
 at most) and the learned network's height outputs (movable top / bottom layer per column) learned
 that. Real objects do not keep to it: on the nuScenes sequence the movable columns' lowest voxels
 spread over layers 4-10 (wheels at ground level, the raised bodies and arms of construction
-vehicles) and their tops up to 16 (MODEL_CARD.md, "Real data: the cause"). This copy moves each
+vehicles) and their tops up to 16 (MODEL_CARD.md, "Real data: what was wrong"). This copy moves each
 instance (the ground truth's instance id, the same at every frame) up or down by its own shift
 of U{lo..hi} layers, in the ground truth (semantics, segmentation, instance, flow) and in the
 observations (the observed movable voxels of a column that an instance holds in the ground truth

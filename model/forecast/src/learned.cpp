@@ -30,7 +30,8 @@ int bandOf(int z) {
 
 float sigmoid(float v) { return 1.0f / (1.0f + std::exp(-v)); }
 
-// Steps past the network's kSteps hold its last step (the planner asks for 6 = 3 s).
+// Steps past the network's kSteps (up to twice as many; the planner asks for 6 = 3 s) move its last
+// step's objects on by their mean flow.
 constexpr int kMaxSteps = 2 * L::kSteps;
 
 // Flow that the instance grouping can follow. occ4d::metrics::predictInstances (VPQ_f) and the
