@@ -131,11 +131,17 @@ struct Client::Impl {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;
       book.takeAll<occ4d_msgs_OccupancyReply>(occupancy, [](const occ4d_msgs_OccupancyReply& m, Reply* r) {
-        std::vector<OccupancyAnswer> out;
-        for (uint32_t i = 0; i < m.results._length; ++i) {
-          const auto& x = m.results._buffer[i];
-          out.push_back({State(x.state), x.probability, x.cls});
+        const uint32_t n = m.state._length;
+        if (m.cls._length != n || m.probability._length != n) {
+          r->status = int32_t(ReplyStatus::kServerError);
+          r->error = "malformed occupancy reply: " + std::to_string(n) + " states, " +
+                     std::to_string(m.cls._length) + " classes, " + std::to_string(m.probability._length) +
+                     " probabilities";
+          return;
         }
+        std::vector<OccupancyAnswer> out(n);
+        for (uint32_t i = 0; i < n; ++i)
+          out[i] = {State(m.state._buffer[i]), m.probability._buffer[i], m.cls._buffer[i]};
         r->occupancy = std::move(out);
       });
       book.takeAll<occ4d_msgs_BoxReply>(box, [](const occ4d_msgs_BoxReply& m, Reply* r) {
@@ -272,6 +278,27 @@ std::vector<occ4d_msgs_Vec3> toMsg(const std::vector<Eigen::Vector3d>& pts) {
   for (const auto& p : pts) out.push_back({p.x(), p.y(), p.z()});
   return out;
 }
+
+/// PackedPoints (occ4d_query.idl): the origin is the points' bounding-box centre rounded to a
+/// multiple of 1024 m, so points within 512 m of their frame's origin go as their own float32
+/// values (what the map computes with) and farther ones as float32 offsets of at most the box's
+/// half extent plus 512 m (60 um steps at 1 km). A non-finite point stays non-finite and the
+/// server refuses it by its index, as before.
+occ4d_msgs_Vec3 packPoints(const std::vector<Eigen::Vector3d>& pts, std::vector<float>* xyz) {
+  Eigen::AlignedBox3d box;
+  for (const auto& p : pts)
+    if (p.allFinite()) box.extend(p);
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  if (!box.isEmpty()) origin = (box.center() / 1024.0).array().round() * 1024.0;
+  xyz->resize(3 * pts.size());
+  float* out = xyz->data();
+  for (const auto& p : pts) {
+    *out++ = float(p.x() - origin.x());
+    *out++ = float(p.y() - origin.y());
+    *out++ = float(p.z() - origin.z());
+  }
+  return {origin.x(), origin.y(), origin.z()};
+}
 }  // namespace
 
 Status Client::status() {
@@ -283,10 +310,11 @@ Status Client::status() {
 std::vector<OccupancyAnswer> Client::occupancy(const std::vector<Eigen::Vector3d>& points,
                                                const QueryTime& when) {
   occ4d_msgs_OccupancyRequest req{};
-  std::vector<occ4d_msgs_Vec3> pts = toMsg(points);
+  std::vector<float> xyz;
+  req.points.origin = packPoints(points, &xyz);
   req.time = toMsg(when);
-  req.points._buffer = pts.data();
-  req.points._length = req.points._maximum = uint32_t(pts.size());
+  req.points.xyz._buffer = xyz.data();
+  req.points.xyz._length = req.points.xyz._maximum = uint32_t(xyz.size());
   Reply r = impl_->wait(impl_->send(impl_->occupancy, req), "occupancy");
   return std::move(r.occupancy);
 }

@@ -41,18 +41,26 @@ void registerQueryEndpoints(Occ4dServer& server) {
        &occ4d_msgs_OccupancyReply_desc, nullptr, /*heavy=*/false,
        // A few points are answered on the dispatch thread (see EndpointSpec::answer_inline).
        [](const void* sample) {
-         return static_cast<const occ4d_msgs_OccupancyRequest*>(sample)->points._length <= kInlinePoints;
+         return static_cast<const occ4d_msgs_OccupancyRequest*>(sample)->points.xyz._length <=
+                3 * kInlinePoints;
        }},
       decodeOccupancy, [service](const OccupancyQuery& q) { return service->occupancy(q); },
       [service](const OccupancyQuery& q, std::string why) { return service->refused(q, std::move(why)); },
       [&server](const OccupancyAnswer& a, const RequestMeta& meta, const auto& send) {
-        std::vector<occ4d_msgs_OccupancyResult> results;
-        results.reserve(a.results.size());
-        for (const auto& r : a.results) results.push_back({uint8_t(r.state), r.cls, r.probability});
+        const size_t n = a.results.size();
+        std::vector<uint8_t> states(n), classes(n);
+        std::vector<float> probabilities(n);
+        for (size_t i = 0; i < n; ++i) {
+          states[i] = uint8_t(a.results[i].state);
+          classes[i] = a.results[i].cls;
+          probabilities[i] = a.results[i].probability;
+        }
         occ4d_msgs_OccupancyReply reply{};
         reply.header = replyHeader(meta, a.status, a.error);
         reply.t_abs = a.t_abs;
-        setSeq(reply.results, results);
+        setSeq(reply.state, states);
+        setSeq(reply.cls, classes);
+        setSeq(reply.probability, probabilities);
         send(&reply);
         countServed(server, meta);
       });

@@ -61,6 +61,38 @@ RequestVerdict decodePoints(const occ4d_msgs_Vec3* p, uint32_t n, uint32_t max_p
   return RequestVerdict::pass();
 }
 
+/// The same checks and messages for packed points (PackedPoints, occ4d_query.idl): point i is
+/// origin + (xyz[3i], xyz[3i+1], xyz[3i+2]).
+RequestVerdict decodePackedPoints(const occ4d_msgs_PackedPoints& p, uint32_t max_points,
+                                  std::vector<Eigen::Vector3d>* out) {
+  if (p.xyz._length % 3 != 0)
+    return RequestVerdict::refuse("points.xyz has " + std::to_string(p.xyz._length) +
+                                  " values; it needs 3 per point");
+  const uint32_t n = p.xyz._length / 3;
+  if (n > max_points)
+    return RequestVerdict::refuse("request has " + std::to_string(n) + " points; at most " +
+                                  std::to_string(max_points) + " per request (config requests.max_points)");
+  const float* xyz = p.xyz._buffer;
+  if (n > 0 && !xyz) return RequestVerdict::refuse("points sequence has a length but no data");
+  if (!finite3(p.origin)) return RequestVerdict::refuse("points origin has a NaN/Inf coordinate");
+  // A float is finite iff its exponent bits are not all ones: one pass without branches per value.
+  uint32_t bad = 0;
+  for (uint32_t i = 0; i < 3 * n; ++i) {
+    uint32_t bits;
+    std::memcpy(&bits, &xyz[i], sizeof bits);
+    bad |= uint32_t((bits & 0x7f800000u) == 0x7f800000u);
+  }
+  if (bad)
+    for (uint32_t i = 0; i < n; ++i)
+      if (!std::isfinite(xyz[3 * i]) || !std::isfinite(xyz[3 * i + 1]) || !std::isfinite(xyz[3 * i + 2]))
+        return RequestVerdict::refuse("point " + std::to_string(i) + " has a NaN/Inf coordinate");
+  out->resize(n);
+  const Eigen::Vector3d o(p.origin.x, p.origin.y, p.origin.z);
+  for (uint32_t i = 0; i < n; ++i)
+    (*out)[i] = o + Eigen::Vector3d(double(xyz[3 * i]), double(xyz[3 * i + 1]), double(xyz[3 * i + 2]));
+  return RequestVerdict::pass();
+}
+
 EgoQuery egoOf(const occ4d_msgs_EgoInput& e) { return {e.speed, e.curvature, e.length, e.width}; }
 
 RequestVerdict checkCommand(int8_t c) {
@@ -108,7 +140,7 @@ RequestVerdict decodeIdentity(const occ4d_msgs_RequestHeader& header, RequestIde
 RequestVerdict decodeOccupancy(const occ4d_msgs_OccupancyRequest& req, const RequestLimits& limits,
                                OccupancyQuery* out) {
   if (auto v = decodeWhen(req.time, &out->when); !v) return v;
-  return decodePoints(req.points._buffer, req.points._length, limits.max_points, &out->points);
+  return decodePackedPoints(req.points, limits.max_points, &out->points);
 }
 
 RequestVerdict decodeBox(const occ4d_msgs_BoxRequest& req, const RequestLimits& limits, BoxQuery* out) {

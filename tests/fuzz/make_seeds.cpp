@@ -96,14 +96,18 @@ int main(int argc, char** argv) {
           fuzz::encode(*ep.request_desc, storage.data()));
   }
   std::vector<occ4d_msgs_Vec3> points = {{40, 0, -1}, {52, 0, -1}, {0, 0, 0}};
+  std::vector<float> packed;  // the same points as an occupancy request packs them (PackedPoints)
+  for (const auto& p : points) packed.insert(packed.end(), {float(p.x), float(p.y), float(p.z)});
   for (size_t i = 0; i < srv.endpointCount(); ++i) {
     const auto& ep = srv.endpointSpec(i);
     if (ep.request_desc == &occ4d_msgs_OccupancyRequest_desc) {
       occ4d_msgs_OccupancyRequest r{};
       r.header = {client_id, /*session=*/1, /*seq=*/2, /*nonce=*/0};
       r.time = {1.5, true, false};
-      r.points = {uint32_t(points.size()), uint32_t(points.size()), points.data(), false};
+      r.points.xyz = {uint32_t(packed.size()), uint32_t(packed.size()), packed.data(), false};
       write(dir / "requests" / "occupancy_points", uint8_t(i), fuzz::encode(*ep.request_desc, &r));
+      r.points.origin = {1024, -2048, 0};  // far from the world origin: offsets from it
+      write(dir / "requests" / "occupancy_origin", uint8_t(i), fuzz::encode(*ep.request_desc, &r));
     } else if (ep.request_desc == &occ4d_msgs_FlowRequest_desc) {
       occ4d_msgs_FlowRequest r{};
       r.header = {client_id, /*session=*/1, /*seq=*/3, /*nonce=*/0};

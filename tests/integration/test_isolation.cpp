@@ -102,7 +102,8 @@ TEST(Isolation, ForgedRepliesAreNotAccepted) {
   const dds_entity_t w = forger.replyWriter(kOccupancy);
   std::atomic<bool> stop{false};
   std::thread flood([&] {
-    occ4d_msgs_OccupancyResult lie{1, 0, 0.0f};  // "free" at the occupied car
+    uint8_t lie_state = 1, lie_cls = 0;  // "free" at the occupied car
+    float lie_probability = 0.0f;
     std::string id = "victim";
     while (!stop) {
       for (uint64_t seq = 1; seq <= 400 && !stop; ++seq) {
@@ -111,8 +112,11 @@ TEST(Isolation, ForgedRepliesAreNotAccepted) {
         r.header.session = session;
         r.header.seq = seq;
         r.header.nonce = seq;  // guessed
-        r.results._buffer = &lie;
-        r.results._length = r.results._maximum = 1;
+        r.state._buffer = &lie_state;
+        r.cls._buffer = &lie_cls;
+        r.probability._buffer = &lie_probability;
+        r.state._length = r.state._maximum = r.cls._length = r.cls._maximum = 1;
+        r.probability._length = r.probability._maximum = 1;
         dds_write(w, &r);
         // Paced: a flood faster than the victim takes samples would evict real replies from its
         // reader history (a denial of service no check can stop without DDS Security).

@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
   std::printf("ready\n");
   std::fflush(stdout);
 
-  occ4d_msgs_Vec3 point{0, 0, 0};
+  float point[3] = {0, 0, 0};
   uint64_t seq = 0;
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(duration_s);
   auto next = std::chrono::steady_clock::now();
@@ -132,8 +132,8 @@ int main(int argc, char** argv) {
       req.header.nonce = seq;
       req.time.t = 0;
       req.time.t_relative = true;
-      req.points._buffer = &point;
-      req.points._length = req.points._maximum = 1;
+      req.points.xyz._buffer = point;
+      req.points.xyz._length = req.points.xyz._maximum = 3;
       dds_write(writer, &req);
       std::printf("S %llu %lld\n", static_cast<unsigned long long>(seq), static_cast<long long>(nowUs()));
       next += std::chrono::milliseconds(period_ms);

@@ -99,13 +99,15 @@ std::vector<HostileCase> corpus() {
   auto points = [](size_t n, double v) {
     return std::vector<occ4d_msgs_Vec3>(n, occ4d_msgs_Vec3{v, v, 0.0});
   };
-  auto occupancy = [points](std::string name, std::string expected, size_t n, double v, double t) {
+  // Occupancy requests carry PackedPoints (occ4d_query.idl): n points of (v, v, 0) as float32.
+  auto occupancy = [](std::string name, std::string expected, size_t n, double v, double t) {
     return HostileCase{name, expected, [=](RawPeer& p, uint64_t seq) {
-                         auto pts = points(n, v);
+                         std::vector<float> xyz;
+                         for (size_t i = 0; i < n; ++i) xyz.insert(xyz.end(), {float(v), float(v), 0.0f});
                          occ4d_msgs_OccupancyRequest r{};
                          r.time = {t, true, false};
-                         r.points._buffer = pts.data();
-                         r.points._length = r.points._maximum = uint32_t(pts.size());
+                         r.points.xyz._buffer = xyz.data();
+                         r.points.xyz._length = r.points.xyz._maximum = uint32_t(xyz.size());
                          return sendWith(p, kOccupancy, r, seq);
                        }};
   };
@@ -115,6 +117,21 @@ std::vector<HostileCase> corpus() {
   c.push_back(occupancy("occupancy 100001 points", "at most 100000", 100001, 1.0, 0.0));
   c.push_back(occupancy("occupancy time NaN", "NaN/Inf", 1, 1.0, nan));
   c.push_back(occupancy("occupancy time 1e300", "out of range", 1, 1.0, 1e300));
+  c.push_back(HostileCase{"occupancy 4 coordinates", "3 per point", [](RawPeer& p, uint64_t seq) {
+                            float xyz[4] = {1, 2, 3, 4};
+                            occ4d_msgs_OccupancyRequest r{};
+                            r.points.xyz._buffer = xyz;
+                            r.points.xyz._length = r.points.xyz._maximum = 4;
+                            return sendWith(p, kOccupancy, r, seq);
+                          }});
+  c.push_back(HostileCase{"occupancy origin NaN", "origin has a NaN/Inf", [nan](RawPeer& p, uint64_t seq) {
+                            float xyz[3] = {1, 2, 3};
+                            occ4d_msgs_OccupancyRequest r{};
+                            r.points.origin = {nan, 0.0, 0.0};
+                            r.points.xyz._buffer = xyz;
+                            r.points.xyz._length = r.points.xyz._maximum = 3;
+                            return sendWith(p, kOccupancy, r, seq);
+                          }});
 
   auto box = [](std::string name, std::string expected, occ4d_msgs_Vec3 lo, occ4d_msgs_Vec3 hi,
                 uint32_t max_voxels) {

@@ -123,12 +123,12 @@ TEST(QueryService, RefusedRequestsAreBadRequestsWithTheDecodersReason) {
   f.fuseDemo();
   RequestLimits limits;
   limits.max_points = 2;
-  std::vector<occ4d_msgs_Vec3> pts(3, occ4d_msgs_Vec3{20, 0, -1.1});
+  std::vector<float> xyz = {20, 0, -1.1f, 20, 0, -1.1f, 20, 0, -1.1f};
   occ4d_msgs_OccupancyRequest req{};
   req.time.t = 0.5;
   req.time.t_relative = true;
-  req.points._buffer = pts.data();
-  req.points._length = req.points._maximum = uint32_t(pts.size());
+  req.points.xyz._buffer = xyz.data();
+  req.points.xyz._length = req.points.xyz._maximum = uint32_t(xyz.size());
   OccupancyQuery q;
   const RequestVerdict too_many = decodeOccupancy(req, limits, &q);
   ASSERT_FALSE(too_many.ok);

@@ -76,23 +76,44 @@ TEST(RequestValidation, FlowBoundsPointsTimesFollowTimeBeforeCopying) {
 }
 
 TEST(RequestValidation, OccupancyRefusesTooManyOrNonFinitePoints) {
-  std::vector<occ4d_msgs_Vec3> pts(kLimits.max_points + 1, occ4d_msgs_Vec3{0, 0, 0});
+  std::vector<float> xyz(3 * (kLimits.max_points + 1), 0.0f);
   occ4d_msgs_OccupancyRequest r{};
-  r.points._buffer = pts.data();
-  r.points._length = uint32_t(pts.size());
+  r.points.xyz._buffer = xyz.data();
+  r.points.xyz._length = uint32_t(xyz.size());
   OccupancyQuery q;
   EXPECT_TRUE(refusedWith(decodeOccupancy(r, kLimits, &q), "requests.max_points"));
-  r.points._length = 3;
-  pts[1].y = kNan;
+  r.points.xyz._length = 9;
+  xyz[4] = std::numeric_limits<float>::quiet_NaN();  // point 1's y
   EXPECT_TRUE(refusedWith(decodeOccupancy(r, kLimits, &q), "point 1"));
-  pts[1].y = 0;
+  xyz[4] = std::numeric_limits<float>::infinity();
+  EXPECT_TRUE(refusedWith(decodeOccupancy(r, kLimits, &q), "point 1 has a NaN/Inf"));
+  xyz[4] = 0;
+  r.points.xyz._length = 8;  // not 3 values a point
+  EXPECT_TRUE(refusedWith(decodeOccupancy(r, kLimits, &q), "3 per point"));
+  r.points.xyz._length = 9;
+  r.points.origin.z = kNan;
+  EXPECT_TRUE(refusedWith(decodeOccupancy(r, kLimits, &q), "origin has a NaN/Inf"));
+  r.points.origin.z = 0;
   r.time.t = std::numeric_limits<double>::infinity();
   EXPECT_TRUE(refusedWith(decodeOccupancy(r, kLimits, &q), "NaN/Inf"));
   r.time.t = 1.5;
   ASSERT_TRUE(decodeOccupancy(r, kLimits, &q).ok);
   EXPECT_EQ(q.points.size(), 3u);
-  r.points._buffer = nullptr;  // a length with no data (hand-made sample)
+  r.points.xyz._buffer = nullptr;  // a length with no data (hand-made sample)
   EXPECT_FALSE(decodeOccupancy(r, kLimits, &q).ok);
+}
+
+TEST(RequestValidation, OccupancyPointsAreTheOriginPlusTheirOffsets) {
+  std::vector<float> xyz = {0.5f, -1.25f, 2.0f, 28.0f, 0.0f, -1.0f};
+  occ4d_msgs_OccupancyRequest r{};
+  r.points.origin = {1024.0, -2048.0, 0.0};
+  r.points.xyz._buffer = xyz.data();
+  r.points.xyz._length = uint32_t(xyz.size());
+  OccupancyQuery q;
+  ASSERT_TRUE(decodeOccupancy(r, kLimits, &q).ok);
+  ASSERT_EQ(q.points.size(), 2u);
+  EXPECT_EQ(q.points[0], Eigen::Vector3d(1024.5, -2049.25, 2.0));
+  EXPECT_EQ(q.points[1], Eigen::Vector3d(1052.0, -2048.0, -1.0));
 }
 
 TEST(RequestValidation, CheckCountsWaypointsBeforeCopyingAny) {

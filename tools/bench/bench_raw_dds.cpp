@@ -80,7 +80,8 @@ int runPong(int domain) {
   dds_delete_qos(wq);
   const dds_entity_t ws = dds_create_waitset(participant);
   dds_waitset_attach(ws, dds_create_readcondition(reader, DDS_ANY_STATE), 0);
-  std::vector<occ4d_msgs_OccupancyResult> results;
+  std::vector<uint8_t> states, classes;
+  std::vector<float> probabilities;
   constexpr int kBatch = 16;
   void* samples[kBatch];
   dds_sample_info_t infos[kBatch];
@@ -100,8 +101,13 @@ int runPong(int domain) {
         reply.header.nonce = req.header.nonce;
         reply.header.error = const_cast<char*>("");
         reply.t_abs = req.time.t;
-        results.assign(req.points._length, occ4d_msgs_OccupancyResult{1, 0, 0.1f});
-        setSeq(reply.results, results);
+        const size_t points = req.points.xyz._length / 3;
+        states.assign(points, 1);
+        classes.assign(points, 0);
+        probabilities.assign(points, 0.1f);
+        setSeq(reply.state, states);
+        setSeq(reply.cls, classes);
+        setSeq(reply.probability, probabilities);
         dds_write(writer, &reply);
       }
       dds_return_loan(reader, samples, n);
@@ -158,16 +164,22 @@ bool RawPingPong::start(int domain) {
 }
 
 double RawPingPong::roundTripUs(size_t points) {
-  thread_local std::vector<occ4d_msgs_Vec3> pts;
-  pts.resize(points);
-  for (size_t i = 0; i < points; ++i) pts[i] = {28.0 + 0.01 * double(i % 100), 0.01 * double(i / 100), -1.0};
+  // The occ4d client's packing (PackedPoints): float32 offsets from a double origin.
+  thread_local std::vector<float> xyz;
+  xyz.resize(3 * points);
+  for (size_t i = 0; i < points; ++i) {
+    xyz[3 * i] = float(28.0 + 0.01 * double(i % 100));
+    xyz[3 * i + 1] = float(0.01 * double(i / 100));
+    xyz[3 * i + 2] = -1.0f;
+  }
   occ4d_msgs_OccupancyRequest req{};
   req.header.client_id = const_cast<char*>(kClientId);
   req.header.session = 1;
   req.header.seq = ++seq_;
   req.header.nonce = seq_ * 7919;
   req.time = {1.0, true, false};
-  setSeq(req.points, pts);
+  req.points.origin = {0.0, 0.0, 0.0};
+  setSeq(req.points.xyz, xyz);
   const auto t0 = std::chrono::steady_clock::now();
   if (dds_write(writer_, &req) < 0) return -1.0;
   constexpr int kBatch = 4;
@@ -181,7 +193,8 @@ double RawPingPong::roundTripUs(size_t points) {
     for (int i = 0; i < n; ++i)
       if (infos[i].valid_data &&
           static_cast<const occ4d_msgs_OccupancyReply*>(samples[i])->header.seq == seq_ &&
-          static_cast<const occ4d_msgs_OccupancyReply*>(samples[i])->results._length == points)
+          static_cast<const occ4d_msgs_OccupancyReply*>(samples[i])->state._length == points &&
+          static_cast<const occ4d_msgs_OccupancyReply*>(samples[i])->probability._length == points)
         got = true;
     if (n > 0) dds_return_loan(reader_, samples, n);
     if (got) return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
