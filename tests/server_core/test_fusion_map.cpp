@@ -2,6 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
 #include "map_test_util.hpp"
 #include "occ4d/server/naive_fusion.hpp"
 #include "occ4d/server/time_layered_map.hpp"
@@ -125,6 +130,78 @@ INSTANTIATE_TEST_SUITE_P(GridsAndPoses, FastVsNaive,
                                            FusionCase{"mixed_coarse_and_fine_rotated", 0.5f, 0.3, 0.0, true},
                                            FusionCase{"masked_mixed_coarse_and_fine", 0.5f, -0.2, 0.5, true}),
                          [](const auto& info) { return std::string(info.param.name); });
+
+// A query of many points resolves its time once and descends each layer from where the previous
+// point's path left it (TimeLayeredMap::query); a query of one point goes through answerAtTime.
+// Both must give the same answers bit for bit, in any point order, on layers and between them,
+// and on layer times the naive map's: unknown where it holds no voxel, its probability elsewhere.
+TEST_P(FastVsNaive, ManyPointQueriesAnswerAsOnePointAtATimeAndAsTheNaiveMap) {
+  const FusionCase c = GetParam();
+  MapParams params;
+  params.resolution = 0.2;
+  // Some points outside the window; frames 0 and 1 evicted leaves around their own ego poses,
+  // so the naive map (which keeps them) is compared only well inside.
+  params.window_radius = 6.0;
+  params.history_s = 100;
+  TimeLayeredMap fast(params);
+  NaiveLayeredMap naive(params);
+  const GridSpec grid = smallGrid(c.frame_voxel);
+  for (int i = 0; i < 3; ++i) {
+    ForecastFrame f = randomFrame(c.mixed && (i % 2) ? smallGrid(0.2f) : grid, 3, 0.08, 300 + uint64_t(i),
+                                  pose(0.2 * i, -0.2 * i, c.yaw * (1 + 0.1 * i)), 0.5 * i);
+    applyMasks(f, i, c.observed_fraction);
+    fast.fuse(f);
+    naive.fuse(f);
+  }
+  // Voxel centres and points off-centre in grid order over and past the frames, then shuffled.
+  std::vector<Eigen::Vector3d> points;
+  for (double x = -8.0; x <= 8.0; x += 0.2)
+    for (double y = -8.0; y <= 8.0; y += 0.6)
+      for (double z = -1.5; z <= 1.5; z += 0.5) points.emplace_back(x + 0.1, y + 0.1, z + 0.1);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-7.0, 7.0);
+  for (int i = 0; i < 3000; ++i) points.emplace_back(u(rng), u(rng), 0.3 * u(rng));
+  points.emplace_back(std::numeric_limits<double>::quiet_NaN(), 0.0, 0.0);
+  points.emplace_back(1e9, 0.0, 0.0);
+  std::vector<Eigen::Vector3d> shuffled = points;
+  std::shuffle(shuffled.begin(), shuffled.end(), rng);
+  const Eigen::Vector3d ego = fast.newestPose().translation();
+  size_t occupied = 0, free = 0, unknown = 0, naive_compared = 0;
+  for (const double t : {0.0, 0.5, 1.0, 1.5, 2.0, 0.125, 0.7, 1.25, 0.5 + 1e-8, 1.0 - 1e-8, 3.0, -1.0}) {
+    for (const auto* pts : {&points, &shuffled}) {
+      const std::vector<PointAnswer> batch = fast.query(*pts, t);
+      ASSERT_EQ(batch.size(), pts->size());
+      for (size_t i = 0; i < pts->size(); ++i) {
+        const PointAnswer one = fast.query({(*pts)[i]}, t)[0];
+        const PointAnswer& a = batch[i];
+        ASSERT_EQ(a.state, one.state) << "t " << t << " point " << (*pts)[i].transpose();
+        ASSERT_EQ(a.probability, one.probability) << "t " << t << " point " << (*pts)[i].transpose();
+        ASSERT_EQ(a.cls, one.cls);
+        ASSERT_EQ(a.flow_world, one.flow_world);
+        (a.state == VoxelState::kOccupied ? occupied : a.state == VoxelState::kFree ? free : unknown) += 1;
+        const double k = t / params.layer_dt;
+        if (k != std::floor(k) || !(*pts)[i].allFinite() || ((*pts)[i] - ego).head<2>().norm() > 5.4)
+          continue;
+        const LayerTree* tree = naive.tree(int64_t(k));
+        octomap::OcTreeKey key;
+        if (!tree ||
+            !tree->coordToKeyChecked(
+                octomap::point3d(float((*pts)[i].x()), float((*pts)[i].y()), float((*pts)[i].z())), key))
+          continue;
+        const LayerNode* n = tree->search(key);
+        ASSERT_EQ(a.state == VoxelState::kUnknown, n == nullptr) << "t " << t;
+        if (n) {
+          ASSERT_NEAR(a.probability, sigmoid(n->belief().log_odds), 1e-5f);
+        }
+        ++naive_compared;
+      }
+    }
+  }
+  EXPECT_GT(occupied, 100u);
+  EXPECT_GT(free, 1000u);
+  EXPECT_GT(unknown, 1000u);
+  EXPECT_GT(naive_compared, 10000u);
+}
 
 // Free space is applied to stored leaves lazily; when a layer forgets its oldest coverage, every
 // leaf that still owes it an update must be brought up to date first. With room for only two

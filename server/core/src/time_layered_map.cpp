@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "layer_internal.hpp"
@@ -27,6 +28,54 @@ struct PreparedStep {
   float free_probability = 0.1f;
   std::shared_ptr<const std::vector<uint8_t>> mask;  // null: the step covers its whole grid
   std::vector<KeyedReport> parts[kPartsPerStep];     // each sorted by morton
+};
+
+/// Finds the leaves of one layer's tree for a run of keys, each descent starting from the deepest
+/// node its path shares with the previous key's (LayerTree::findLeaf starts every key at the
+/// root). The points of one query are usually near each other in order (a grid, a path, a
+/// footprint), so most descents take a few steps instead of 16; any order gives the same leaves.
+class LeafFinder {
+ public:
+  explicit LeafFinder(const LayerTree& tree) : tree_(tree) { path_[0] = tree.getRoot(); }
+
+  /// The leaf at full depth for `key`, or nullptr: what LayerTree::findLeaf returns.
+  const LayerNode* find(const octomap::OcTreeKey& key) {
+    if (!path_[0]) return nullptr;
+    unsigned depth = 0;  // path_[depth] is the new key's node at that depth
+    if (have_previous_) {
+      const unsigned diff =
+          unsigned(key[0] ^ previous_[0]) | unsigned(key[1] ^ previous_[1]) | unsigned(key[2] ^ previous_[2]);
+      // Keys equal in their `shared` top bits have the same nodes down to depth `shared`.
+      const unsigned shared = diff == 0 ? kDepth : unsigned(__builtin_clz(diff)) - (32u - kDepth);
+      if (shared > reached_) {  // the same missing child as the previous key's
+        previous_ = key;
+        return nullptr;
+      }
+      depth = shared;
+    }
+    previous_ = key;
+    have_previous_ = true;
+    const LayerNode* node = path_[depth];
+    for (; depth < kDepth; ++depth) {
+      const unsigned idx = octomap::computeChildIdx(key, int(kDepth - 1 - depth));
+      if (!tree_.nodeChildExists(node, idx)) {
+        reached_ = depth;
+        return nullptr;
+      }
+      node = tree_.getNodeChild(node, idx);
+      path_[depth + 1] = node;
+    }
+    reached_ = kDepth;
+    return node;
+  }
+
+ private:
+  static constexpr unsigned kDepth = 16;  // LayerTree's depth (OctoMap's default)
+  const LayerTree& tree_;
+  const LayerNode* path_[kDepth + 1];  // [0] is the root; [d] for d <= reached_ are set
+  octomap::OcTreeKey previous_;
+  bool have_previous_ = false;
+  unsigned reached_ = 0;  ///< the previous key's path exists down to this depth
 };
 
 }  // namespace
@@ -293,9 +342,72 @@ PointAnswer TimeLayeredMap::answerAtTime(const Eigen::Vector3f& p_world, double 
 
 std::vector<PointAnswer> TimeLayeredMap::query(const std::vector<Eigen::Vector3d>& p_world, double t) const {
   std::shared_lock lock(mutex_);
-  std::vector<PointAnswer> out;
-  out.reserve(p_world.size());
-  for (const auto& p : p_world) out.push_back(answerAtTime(p.cast<float>(), t));
+  // A few points: answerAtTime each (the set-up below costs more than it saves: a single point
+  // took 0.13 us that way instead of 0.11).
+  constexpr size_t kResolvedOnceFrom = 8;
+  if (p_world.size() < kResolvedOnceFrom) {
+    std::vector<PointAnswer> few;
+    few.reserve(p_world.size());
+    for (const auto& p : p_world) few.push_back(answerAtTime(p.cast<float>(), t));
+    return few;
+  }
+  std::vector<PointAnswer> out(p_world.size());
+  // What answerAtTime resolves for every point, once: the layer(s) around t and the weight
+  // between them, the window. The answers are answerAtTime's, point for point.
+  const double s = t / params_.layer_dt;
+  if (!has_pose_ || !std::isfinite(t) || !(std::abs(s) < 4e18)) return out;  // no layer that far
+  const double k0f = std::floor(s + 1e-9);
+  const double alpha = s - k0f;
+  const int64_t k0 = int64_t(k0f);
+  const bool single = alpha < 1e-6 || alpha > 1.0 - 1e-6;
+  const Layer* l0 = single ? findLayer(alpha < 0.5 ? k0 : k0 + 1) : findLayer(k0);
+  const Layer* l1 = single ? nullptr : findLayer(k0 + 1);
+  if (!l0 || (!single && !l1)) return out;
+  const Eigen::Vector2f c = newest_T_world_ego_.translation().head<2>().cast<float>();
+  const float r2 = float(params_.window_radius * params_.window_radius);
+  const FusionParams& fp = params_.fusion;
+  LeafFinder f0(*l0->tree);
+  std::optional<LeafFinder> f1;
+  if (l1) f1.emplace(*l1->tree);
+  // answerAt, with the key computed once for both layers (they share the map's resolution).
+  auto answer = [&](const Layer& layer, LeafFinder& finder, const octomap::OcTreeKey& key) {
+    PointAnswer a;
+    if (const LayerNode* leaf = finder.find(key)) {
+      const VoxelBelief b = layer.beliefOf(*leaf, keys_.centerOf(key), fp);
+      a.probability = sigmoid(b.log_odds);
+      a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
+      a.cls = a.state == VoxelState::kOccupied ? b.cls : 0;
+      a.flow_world = b.flow;
+      return a;
+    }
+    bool covered = false;
+    const float L = layer.implicitLogOdds(keys_.centerOf(key), fp, &covered);
+    if (!covered) return a;
+    a.probability = sigmoid(L);
+    a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
+    return a;
+  };
+  for (size_t i = 0; i < p_world.size(); ++i) {
+    const Eigen::Vector3f p = p_world[i].cast<float>();
+    if (!((p.head<2>() - c).squaredNorm() <= r2)) continue;
+    octomap::OcTreeKey key;
+    if (!keys_.coordToKeyChecked(octomap::point3d(p.x(), p.y(), p.z()), key)) continue;
+    if (single) {
+      out[i] = answer(*l0, f0, key);
+      continue;
+    }
+    const PointAnswer a0 = answer(*l0, f0, key);
+    const PointAnswer a1 = answer(*l1, *f1, key);
+    if (a0.state == VoxelState::kUnknown || a1.state == VoxelState::kUnknown) continue;
+    PointAnswer& a = out[i];
+    a.probability = float((1.0 - alpha) * a0.probability + alpha * a1.probability);
+    a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
+    const PointAnswer& near = alpha < 0.5 ? a0 : a1;
+    const PointAnswer& far = alpha < 0.5 ? a1 : a0;
+    const PointAnswer& src = near.state == VoxelState::kOccupied ? near : far;
+    a.cls = a.state == VoxelState::kOccupied ? src.cls : 0;
+    a.flow_world = src.flow_world;
+  }
   return out;
 }
 
