@@ -85,7 +85,7 @@ size_t addServiceEndpoint(Occ4dServer& server, Occ4dServer::EndpointSpec spec,
     Query q;
     RequestVerdict v = decode(*static_cast<const Request*>(sample), parts->server.config().requests, &q);
     return [parts = std::shared_ptr<const Parts>(parts), meta, q = std::move(q), v = std::move(v)]() {
-      auto a = v ? parts->call(q) : parts->refuse(q, v.error);  // convert may point the reply into it
+      auto a = v.ok() ? parts->call(q) : parts->refuse(q, v.message);  // convert may point the reply into it
       if (!a.ok()) {
         ++parts->server.stats().bad_requests;
         if (parts->what)

@@ -93,8 +93,8 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
              decodePlan(*static_cast<const occ4d_msgs_PlanRequest*>(sample), server.config().requests, &q);
          return [&server, plan_ep, service, meta, q, v]() {
            if (answeredAsCancelled<occ4d_msgs_PlanReply>(server, *plan_ep, meta)) return;
-           const PlanAnswer a =
-               v ? service->plan(q, meta.control.get()) : service->refusedPlan(v.error, meta.control.get());
+           const PlanAnswer a = v.ok() ? service->plan(q, meta.control.get())
+                                       : service->refusedPlan(v.message, meta.control.get());
            count(server, meta, a);
            server.stats().plan_ms.add(a.plan_ms);
            occ4d_msgs_PlanReply reply{};
@@ -132,8 +132,8 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                                         server.config().requests, q.get());
          return [&server, check_ep, service, meta, q, v]() {
            if (answeredAsCancelled<occ4d_msgs_CheckReply>(server, *check_ep, meta)) return;
-           const CheckAnswer a = v ? service->check(*q, meta.control.get())
-                                   : PlanService::refused<CheckAnswer>(v.error, meta.control.get());
+           const CheckAnswer a = v.ok() ? service->check(*q, meta.control.get())
+                                        : PlanService::refused<CheckAnswer>(v.message, meta.control.get());
            count(server, meta, a);
            occ4d_msgs_CheckReply reply{};
            std::vector<TrajectoryMsg> results(a.evaluations.size());
@@ -161,8 +161,9 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
                                           server.config().requests, &q);
          return [&server, rollout_ep, service, meta, q, v]() {
            if (answeredAsCancelled<occ4d_msgs_RolloutReply>(server, *rollout_ep, meta)) return;
-           const RolloutAnswer a = v ? service->rollout(q, meta.control.get())
-                                     : PlanService::refused<RolloutAnswer>(v.error, meta.control.get());
+           const RolloutAnswer a = v.ok()
+                                       ? service->rollout(q, meta.control.get())
+                                       : PlanService::refused<RolloutAnswer>(v.message, meta.control.get());
            count(server, meta, a);
            occ4d_msgs_RolloutReply reply{};
            std::vector<TrajectoryMsg> plans;
@@ -199,7 +200,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
          CancelQuery q;
          const RequestVerdict v = decodeCancel(req, &q);
          const uint64_t target = q.target_seq;
-         return [&server, cancel_ep, meta, target, error = v.error]() {
+         return [&server, cancel_ep, meta, target, error = v.message]() {
            occ4d_msgs_CancelReply reply{};
            CancelOutcome outcome = CancelOutcome::kNotFound;
            if (error.empty()) {

@@ -214,8 +214,8 @@ RenderAnswer ExportService::render(const RenderQuery& q) const {
     // not fit OpenCV's limits, nor memory).
     RenderQuery sized = q;
     sized.mode = mode;
-    if (auto v = validateRenderSize(sized, mode == "bev" ? 1 : layers.size(), config_.requests); !v) {
-      error = v.error;
+    if (auto v = validateRenderSize(sized, mode == "bev" ? 1 : layers.size(), config_.requests); !v.ok()) {
+      error = v.message;
       status = ReplyStatus::kBadRequest;
     }
   }

@@ -26,39 +26,37 @@ size_t boundedLength(const char* s, size_t cap) { return s ? strnlen(s, cap + 1)
 RequestVerdict copyString(const char* s, const char* what, std::string* out) {
   const size_t n = boundedLength(s, kMaxRequestString);
   if (n > kMaxRequestString)
-    return RequestVerdict::refuse(std::string(what) + " is longer than " + std::to_string(kMaxRequestString) +
-                                  " characters");
+    return Status::error(std::string(what) + " is longer than " + std::to_string(kMaxRequestString) +
+                         " characters");
   out->assign(s ? s : "", n);
   for (unsigned char c : *out)
-    if (c < 0x20 || c == 0x7f)
-      return RequestVerdict::refuse(std::string(what) + " contains a control character");
-  return RequestVerdict::pass();
+    if (c < 0x20 || c == 0x7f) return Status::error(std::string(what) + " contains a control character");
+  return Status::success();
 }
 
 RequestVerdict decodeWhen(const occ4d_msgs_QueryTime& q, QueryWhen* out) {
   *out = {q.t, q.t_relative, q.points_in_ego};
-  if (!std::isfinite(q.t)) return RequestVerdict::refuse("query time t is NaN/Inf");
+  if (!std::isfinite(q.t)) return Status::error("query time t is NaN/Inf");
   // Absolute stamps are seconds; relative ones are "in t seconds". Anything beyond a year either
   // way cannot name a layer and would overflow the layer key arithmetic.
   if (std::abs(q.t) > 1e12)
-    return RequestVerdict::refuse("query time t = " + num(q.t) + " is out of range (|t| <= 1e12 s)");
-  return RequestVerdict::pass();
+    return Status::error("query time t = " + num(q.t) + " is out of range (|t| <= 1e12 s)");
+  return Status::success();
 }
 
 /// Checks count and finiteness before copying the points.
 RequestVerdict decodePoints(const occ4d_msgs_Vec3* p, uint32_t n, uint32_t max_points,
                             std::vector<Eigen::Vector3d>* out) {
   if (n > max_points)
-    return RequestVerdict::refuse("request has " + std::to_string(n) + " points; at most " +
-                                  std::to_string(max_points) + " per request (config requests.max_points)");
-  if (n > 0 && !p) return RequestVerdict::refuse("points sequence has a length but no data");
+    return Status::error("request has " + std::to_string(n) + " points; at most " +
+                         std::to_string(max_points) + " per request (config requests.max_points)");
+  if (n > 0 && !p) return Status::error("points sequence has a length but no data");
   for (uint32_t i = 0; i < n; ++i)
-    if (!finite3(p[i]))
-      return RequestVerdict::refuse("point " + std::to_string(i) + " has a NaN/Inf coordinate");
+    if (!finite3(p[i])) return Status::error("point " + std::to_string(i) + " has a NaN/Inf coordinate");
   out->clear();
   out->reserve(n);
   for (uint32_t i = 0; i < n; ++i) out->emplace_back(p[i].x, p[i].y, p[i].z);
-  return RequestVerdict::pass();
+  return Status::success();
 }
 
 /// The same checks and messages for packed points (PackedPoints, occ4d_query.idl): point i is
@@ -66,15 +64,14 @@ RequestVerdict decodePoints(const occ4d_msgs_Vec3* p, uint32_t n, uint32_t max_p
 RequestVerdict decodePackedPoints(const occ4d_msgs_PackedPoints& p, uint32_t max_points,
                                   std::vector<Eigen::Vector3d>* out) {
   if (p.xyz._length % 3 != 0)
-    return RequestVerdict::refuse("points.xyz has " + std::to_string(p.xyz._length) +
-                                  " values; it needs 3 per point");
+    return Status::error("points.xyz has " + std::to_string(p.xyz._length) + " values; it needs 3 per point");
   const uint32_t n = p.xyz._length / 3;
   if (n > max_points)
-    return RequestVerdict::refuse("request has " + std::to_string(n) + " points; at most " +
-                                  std::to_string(max_points) + " per request (config requests.max_points)");
+    return Status::error("request has " + std::to_string(n) + " points; at most " +
+                         std::to_string(max_points) + " per request (config requests.max_points)");
   const float* xyz = p.xyz._buffer;
-  if (n > 0 && !xyz) return RequestVerdict::refuse("points sequence has a length but no data");
-  if (!finite3(p.origin)) return RequestVerdict::refuse("points origin has a NaN/Inf coordinate");
+  if (n > 0 && !xyz) return Status::error("points sequence has a length but no data");
+  if (!finite3(p.origin)) return Status::error("points origin has a NaN/Inf coordinate");
   // A float is finite iff its exponent bits are not all ones: one pass without branches per value.
   uint32_t bad = 0;
   for (uint32_t i = 0; i < 3 * n; ++i) {
@@ -85,40 +82,40 @@ RequestVerdict decodePackedPoints(const occ4d_msgs_PackedPoints& p, uint32_t max
   if (bad)
     for (uint32_t i = 0; i < n; ++i)
       if (!std::isfinite(xyz[3 * i]) || !std::isfinite(xyz[3 * i + 1]) || !std::isfinite(xyz[3 * i + 2]))
-        return RequestVerdict::refuse("point " + std::to_string(i) + " has a NaN/Inf coordinate");
+        return Status::error("point " + std::to_string(i) + " has a NaN/Inf coordinate");
   out->resize(n);
   const Eigen::Vector3d o(p.origin.x, p.origin.y, p.origin.z);
   for (uint32_t i = 0; i < n; ++i)
     (*out)[i] = o + Eigen::Vector3d(double(xyz[3 * i]), double(xyz[3 * i + 1]), double(xyz[3 * i + 2]));
-  return RequestVerdict::pass();
+  return Status::success();
 }
 
 EgoQuery egoOf(const occ4d_msgs_EgoInput& e) { return {e.speed, e.curvature, e.length, e.width}; }
 
 RequestVerdict checkCommand(int8_t c) {
   if (c < -1 || c > 2)
-    return RequestVerdict::refuse("command " + std::to_string(int(c)) +
-                                  " is unknown: use -1 (none), 0 left, 1 forward or 2 right");
-  return RequestVerdict::pass();
+    return Status::error("command " + std::to_string(int(c)) +
+                         " is unknown: use -1 (none), 0 left, 1 forward or 2 right");
+  return Status::success();
 }
 
 RequestVerdict copyKeys(const dds_sequence_int64& seq, std::vector<int64_t>* out) {
   if (seq._length > kMaxRequestKeys)
-    return RequestVerdict::refuse("request lists " + std::to_string(seq._length) + " layer keys; at most " +
-                                  std::to_string(kMaxRequestKeys));
-  if (seq._length > 0 && !seq._buffer) return RequestVerdict::refuse("layer_keys has a length but no data");
+    return Status::error("request lists " + std::to_string(seq._length) + " layer keys; at most " +
+                         std::to_string(kMaxRequestKeys));
+  if (seq._length > 0 && !seq._buffer) return Status::error("layer_keys has a length but no data");
   out->assign(seq._buffer, seq._buffer + seq._length);
   for (int64_t k : *out)
     if (k > (int64_t(1) << 52) || k < -(int64_t(1) << 52))
-      return RequestVerdict::refuse("layer key " + std::to_string(k) + " is out of range");
-  return RequestVerdict::pass();
+      return Status::error("layer key " + std::to_string(k) + " is out of range");
+  return Status::success();
 }
 
 }  // namespace
 
 RequestVerdict validateClientId(std::string_view id) {
   std::string why;
-  return transport::isValidClientId(id, &why) ? RequestVerdict::pass() : RequestVerdict::refuse(why);
+  return transport::isValidClientId(id, &why) ? Status::success() : Status::error(why);
 }
 
 RequestVerdict decodeIdentity(const occ4d_msgs_RequestHeader& header, RequestIdentity* out) {
@@ -128,70 +125,66 @@ RequestVerdict decodeIdentity(const occ4d_msgs_RequestHeader& header, RequestIde
   out->nonce = header.nonce;
   if (n > kMaxClientIdLength) {
     out->client_id.clear();
-    return RequestVerdict::refuse("client id is longer than " + std::to_string(kMaxClientIdLength) +
-                                  " characters");
+    return Status::error("client id is longer than " + std::to_string(kMaxClientIdLength) + " characters");
   }
   out->client_id.assign(header.client_id ? header.client_id : "", n);
   RequestVerdict v = validateClientId(out->client_id);
-  if (!v) out->client_id.clear();
+  if (!v.ok()) out->client_id.clear();
   return v;
 }
 
 RequestVerdict decodeOccupancy(const occ4d_msgs_OccupancyRequest& req, const RequestLimits& limits,
                                OccupancyQuery* out) {
-  if (auto v = decodeWhen(req.time, &out->when); !v) return v;
+  if (auto v = decodeWhen(req.time, &out->when); !v.ok()) return v;
   return decodePackedPoints(req.points, limits.max_points, &out->points);
 }
 
 RequestVerdict decodeBox(const occ4d_msgs_BoxRequest& req, const RequestLimits& limits, BoxQuery* out) {
-  if (auto v = decodeWhen(req.time, &out->when); !v) return v;
+  if (auto v = decodeWhen(req.time, &out->when); !v.ok()) return v;
   if (!finite3(req.min_corner) || !finite3(req.max_corner))
-    return RequestVerdict::refuse("box corner has a NaN/Inf coordinate");
+    return Status::error("box corner has a NaN/Inf coordinate");
   out->lo = {req.min_corner.x, req.min_corner.y, req.min_corner.z};
   out->hi = {req.max_corner.x, req.max_corner.y, req.max_corner.z};
   out->max_voxels = req.max_voxels;
   if ((out->lo.array() > out->hi.array()).any())
-    return RequestVerdict::refuse("box min_corner must not exceed max_corner on any axis");
-  if (((out->hi - out->lo).array() > 1e5).any())
-    return RequestVerdict::refuse("box is larger than 100 km on an axis");
+    return Status::error("box min_corner must not exceed max_corner on any axis");
+  if (((out->hi - out->lo).array() > 1e5).any()) return Status::error("box is larger than 100 km on an axis");
   if (req.max_voxels == 0 || req.max_voxels > limits.max_box_voxels)
-    return RequestVerdict::refuse("max_voxels must be in 1.." + std::to_string(limits.max_box_voxels) +
-                                  " (config requests.max_box_voxels)");
+    return Status::error("max_voxels must be in 1.." + std::to_string(limits.max_box_voxels) +
+                         " (config requests.max_box_voxels)");
   if (out->when.points_in_ego)
-    return RequestVerdict::refuse(
-        "box queries take world-frame corners (points_in_ego is not supported for boxes)");
-  return RequestVerdict::pass();
+    return Status::error("box queries take world-frame corners (points_in_ego is not supported for boxes)");
+  return Status::success();
 }
 
 RequestVerdict decodeFlow(const occ4d_msgs_FlowRequest& req, const RequestLimits& limits, FlowQuery* out) {
-  if (auto v = decodeWhen(req.time, &out->when); !v) return v;
+  if (auto v = decodeWhen(req.time, &out->when); !v.ok()) return v;
   out->follow_dt = req.follow_dt;
   if (!std::isfinite(req.follow_dt) || req.follow_dt < 0 || req.follow_dt > 10.0)
-    return RequestVerdict::refuse("follow_dt must be in [0, 10] s");
+    return Status::error("follow_dt must be in [0, 10] s");
   if (req.points._length > limits.max_points)
     return decodePoints(req.points._buffer, req.points._length, limits.max_points, &out->points);
   // Following a point costs time per second followed: bound points x follow_dt before any work.
   const double point_seconds = double(req.points._length) * req.follow_dt;
   if (point_seconds > limits.max_flow_point_seconds)
-    return RequestVerdict::refuse(
-        std::to_string(req.points._length) + " points followed for " + num(req.follow_dt) + " s is " +
-        num(point_seconds) + " point-seconds; at most " + num(limits.max_flow_point_seconds) +
-        " per request (config requests.max_flow_point_seconds): send fewer points or "
-        "a shorter follow_dt, or split the request");
+    return Status::error(std::to_string(req.points._length) + " points followed for " + num(req.follow_dt) +
+                         " s is " + num(point_seconds) + " point-seconds; at most " +
+                         num(limits.max_flow_point_seconds) +
+                         " per request (config requests.max_flow_point_seconds): send fewer points or "
+                         "a shorter follow_dt, or split the request");
   return decodePoints(req.points._buffer, req.points._length, limits.max_points, &out->points);
 }
 
 RequestVerdict validateEgo(const EgoQuery& e) {
   if (!std::isfinite(e.speed) || !std::isfinite(e.curvature) || !std::isfinite(e.length) ||
       !std::isfinite(e.width))
-    return RequestVerdict::refuse("ego speed, curvature and size must be finite");
+    return Status::error("ego speed, curvature and size must be finite");
   if (e.length < 0 || e.width < 0 || e.length > 30 || e.width > 5)
-    return RequestVerdict::refuse("ego length must be in (0, 30] m and width in (0, 5] m (0 = default)");
+    return Status::error("ego length must be in (0, 30] m and width in (0, 5] m (0 = default)");
   if (e.speed > 80)
-    return RequestVerdict::refuse("ego speed " + num(e.speed) +
-                                  " m/s is above 80 m/s (< 0 = from the poses)");
-  if (std::abs(e.curvature) > 1.0) return RequestVerdict::refuse("ego curvature must be in [-1, 1] 1/m");
-  return RequestVerdict::pass();
+    return Status::error("ego speed " + num(e.speed) + " m/s is above 80 m/s (< 0 = from the poses)");
+  if (std::abs(e.curvature) > 1.0) return Status::error("ego curvature must be in [-1, 1] 1/m");
+  return Status::success();
 }
 
 RequestVerdict decodePlan(const occ4d_msgs_PlanRequest& req, const RequestLimits& limits, PlanQuery* out) {
@@ -203,70 +196,65 @@ RequestVerdict decodePlan(const occ4d_msgs_PlanRequest& req, const RequestLimits
                        req.weights.volume, req.weights.comfort, req.weights.progress};
   std::copy(w, w + 6, out->weights);
   out->top_k = req.top_k;
-  if (auto v = validateEgo(out->ego); !v) return v;
-  if (auto v = checkCommand(req.command); !v) return v;
+  if (auto v = validateEgo(out->ego); !v.ok()) return v;
+  if (auto v = checkCommand(req.command); !v.ok()) return v;
   if (req.horizon_steps > limits.max_horizon_steps)
-    return RequestVerdict::refuse("horizon_steps " + std::to_string(req.horizon_steps) + " is above " +
-                                  std::to_string(limits.max_horizon_steps) +
-                                  " (0 = as far as the layers reach)");
+    return Status::error("horizon_steps " + std::to_string(req.horizon_steps) + " is above " +
+                         std::to_string(limits.max_horizon_steps) + " (0 = as far as the layers reach)");
   if (req.top_k > limits.max_top_k)
-    return RequestVerdict::refuse("top_k " + std::to_string(req.top_k) + " is above " +
-                                  std::to_string(limits.max_top_k));
+    return Status::error("top_k " + std::to_string(req.top_k) + " is above " +
+                         std::to_string(limits.max_top_k));
   if (req.has_weights)
     for (double x : w)
       if (!std::isfinite(x) || x < 0 || x > 1e6)
-        return RequestVerdict::refuse("cost weights must be finite and in [0, 1e6]");
-  return RequestVerdict::pass();
+        return Status::error("cost weights must be finite and in [0, 1e6]");
+  return Status::success();
 }
 
 RequestVerdict decodeCheck(const occ4d_msgs_CheckRequest& req, const RequestLimits& limits, CheckQuery* out) {
   out->ego = egoOf(req.ego);
   out->trajectories.clear();
   out->t_max = 0.0;
-  if (req.trajectories._length == 0) return RequestVerdict::refuse("no trajectories to check");
+  if (req.trajectories._length == 0) return Status::error("no trajectories to check");
   if (req.trajectories._length > limits.max_trajectories)
-    return RequestVerdict::refuse(std::to_string(req.trajectories._length) + " trajectories; at most " +
-                                  std::to_string(limits.max_trajectories) +
-                                  " per check (config requests.max_trajectories)");
-  if (!req.trajectories._buffer)
-    return RequestVerdict::refuse("trajectories sequence has a length but no data");
+    return Status::error(std::to_string(req.trajectories._length) + " trajectories; at most " +
+                         std::to_string(limits.max_trajectories) +
+                         " per check (config requests.max_trajectories)");
+  if (!req.trajectories._buffer) return Status::error("trajectories sequence has a length but no data");
   // Count first, copy after: a million waypoints are refused without being touched.
   uint64_t total = 0;
   for (uint32_t i = 0; i < req.trajectories._length; ++i)
     total += req.trajectories._buffer[i].waypoints._length;
   if (total > limits.max_check_waypoints)
-    return RequestVerdict::refuse(std::to_string(total) + " waypoints; at most " +
-                                  std::to_string(limits.max_check_waypoints) +
-                                  " per check over all trajectories (config requests.max_check_waypoints)");
-  if (auto v = validateEgo(out->ego); !v) return v;
+    return Status::error(std::to_string(total) + " waypoints; at most " +
+                         std::to_string(limits.max_check_waypoints) +
+                         " per check over all trajectories (config requests.max_check_waypoints)");
+  if (auto v = validateEgo(out->ego); !v.ok()) return v;
   const double horizon_s = 30.0;  // no forecast reaches further; the check needs layers up to t_max
   for (uint32_t i = 0; i < req.trajectories._length; ++i) {
     const auto& in = req.trajectories._buffer[i].waypoints;
-    if (in._length > 0 && !in._buffer)
-      return RequestVerdict::refuse("waypoints sequence has a length but no data");
-    if (in._length == 0)
-      return RequestVerdict::refuse("trajectory " + std::to_string(i) + " has no waypoints");
+    if (in._length > 0 && !in._buffer) return Status::error("waypoints sequence has a length but no data");
+    if (in._length == 0) return Status::error("trajectory " + std::to_string(i) + " has no waypoints");
     std::vector<CheckWaypoint> tr;
     tr.reserve(in._length);
     for (uint32_t k = 0; k < in._length; ++k) {
       const auto& w = in._buffer[k];
       if (!std::isfinite(w.t) || !std::isfinite(w.x) || !std::isfinite(w.y) || !std::isfinite(w.heading) ||
           !std::isfinite(w.speed))
-        return RequestVerdict::refuse("trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) +
-                                      " has NaN/Inf");
+        return Status::error("trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) +
+                             " has NaN/Inf");
       if (w.t < 0 || w.t > horizon_s)
-        return RequestVerdict::refuse("trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) +
-                                      " t = " + num(w.t) +
-                                      " s; waypoint times must be in [0, 30] s after now");
+        return Status::error("trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) +
+                             " t = " + num(w.t) + " s; waypoint times must be in [0, 30] s after now");
       if (std::abs(w.x) > 1e4 || std::abs(w.y) > 1e4)
-        return RequestVerdict::refuse("trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) +
-                                      " is more than 10 km from the ego");
+        return Status::error("trajectory " + std::to_string(i) + " waypoint " + std::to_string(k) +
+                             " is more than 10 km from the ego");
       tr.push_back({w.t, w.x, w.y, w.heading, w.speed});
       out->t_max = std::max(out->t_max, w.t);
     }
     out->trajectories.push_back(std::move(tr));
   }
-  return RequestVerdict::pass();
+  return Status::success();
 }
 
 RequestVerdict decodeRollout(const occ4d_msgs_RolloutRequest& req, const RequestLimits& limits,
@@ -275,73 +263,73 @@ RequestVerdict decodeRollout(const occ4d_msgs_RolloutRequest& req, const Request
   out->command = req.command;
   out->steps = req.steps;
   out->horizon_steps = req.horizon_steps;
-  if (auto v = validateEgo(out->ego); !v) return v;
-  if (auto v = checkCommand(req.command); !v) return v;
+  if (auto v = validateEgo(out->ego); !v.ok()) return v;
+  if (auto v = checkCommand(req.command); !v.ok()) return v;
   if (req.steps < 1 || req.steps > limits.max_rollout_steps)
-    return RequestVerdict::refuse("steps must be in 1.." + std::to_string(limits.max_rollout_steps) +
-                                  " (config requests.max_rollout_steps)");
+    return Status::error("steps must be in 1.." + std::to_string(limits.max_rollout_steps) +
+                         " (config requests.max_rollout_steps)");
   if (req.horizon_steps > limits.max_horizon_steps)
-    return RequestVerdict::refuse("horizon_steps " + std::to_string(req.horizon_steps) + " is above " +
-                                  std::to_string(limits.max_horizon_steps) + " (0 = default 4)");
-  return RequestVerdict::pass();
+    return Status::error("horizon_steps " + std::to_string(req.horizon_steps) + " is above " +
+                         std::to_string(limits.max_horizon_steps) + " (0 = default 4)");
+  return Status::success();
 }
 
 RequestVerdict decodeCancel(const occ4d_msgs_CancelRequest& req, CancelQuery* out) {
   out->target_seq = req.target_seq;
   if (req.target_seq == 0)
-    return RequestVerdict::refuse("target_seq 0 names no request (sequence numbers start at 1)");
-  return RequestVerdict::pass();
+    return Status::error("target_seq 0 names no request (sequence numbers start at 1)");
+  return Status::success();
 }
 
 RequestVerdict decodeExport(const occ4d_msgs_ExportRequest& req, const RequestLimits& /*limits*/,
                             ExportQuery* out) {
-  if (auto v = copyKeys(req.layer_keys, &out->layer_keys); !v) return v;
+  if (auto v = copyKeys(req.layer_keys, &out->layer_keys); !v.ok()) return v;
   out->relative_keys = req.relative_keys;
   out->ego_frame = req.ego_frame;
   out->stream = req.stream;
   if (req.formats._length > kMaxRequestFormats)
-    return RequestVerdict::refuse("at most " + std::to_string(kMaxRequestFormats) + " formats per request");
+    return Status::error("at most " + std::to_string(kMaxRequestFormats) + " formats per request");
   if (req.formats._length > 0 && !req.formats._buffer)
-    return RequestVerdict::refuse("formats has a length but no data");
+    return Status::error("formats has a length but no data");
   out->formats.clear();
   for (uint32_t i = 0; i < req.formats._length; ++i) {
     std::string f;
-    if (auto v = copyString(req.formats._buffer[i], "format name", &f); !v) return v;
+    if (auto v = copyString(req.formats._buffer[i], "format name", &f); !v.ok()) return v;
     out->formats.push_back(std::move(f));
   }
-  if (auto v = copyString(req.name_prefix, "name_prefix", &out->name_prefix); !v) return v;
+  if (auto v = copyString(req.name_prefix, "name_prefix", &out->name_prefix); !v.ok()) return v;
   // The export library resolves the prefix inside export_dir again (symlinks); these are the
   // plain refusals that need no file system.
   const std::string& p = out->name_prefix;
   if (!p.empty() && (p.front() == '/' || p.front() == '\\'))
-    return RequestVerdict::refuse(
+    return Status::error(
         "name_prefix '" + p +
         "' is refused: it is absolute; give a relative name inside the export directory, e.g. 'run1/'");
   if (p.find('\\') != std::string::npos)
-    return RequestVerdict::refuse("name_prefix '" + p + "' is refused: it must not contain '\\'");
+    return Status::error("name_prefix '" + p + "' is refused: it must not contain '\\'");
   for (size_t start = 0; start <= p.size();) {
     const size_t end = p.find('/', start);
     const std::string part = p.substr(start, end == std::string::npos ? std::string::npos : end - start);
     if (part == "..")
-      return RequestVerdict::refuse(
-          "name_prefix '" + p + "' is refused: it contains '..'; it must stay inside the export directory");
+      return Status::error("name_prefix '" + p +
+                           "' is refused: it contains '..'; it must stay inside the export directory");
     if (end == std::string::npos) break;
     start = end + 1;
   }
-  return RequestVerdict::pass();
+  return Status::success();
 }
 
 RequestVerdict decodeRender(const occ4d_msgs_RenderRequest& req, const RequestLimits& limits,
                             RenderQuery* out) {
-  if (auto v = copyKeys(req.layer_keys, &out->layer_keys); !v) return v;
+  if (auto v = copyKeys(req.layer_keys, &out->layer_keys); !v.ok()) return v;
   out->relative_keys = req.relative_keys;
-  if (auto v = copyString(req.mode, "render mode", &out->mode); !v) return v;
+  if (auto v = copyString(req.mode, "render mode", &out->mode); !v.ok()) return v;
   out->range_m = req.range_m;
   out->px_per_m = req.px_per_m;
   if (!out->mode.empty() && out->mode != "bev" && out->mode != "strip" && out->mode != "gif")
-    return RequestVerdict::refuse("unknown render mode '" + out->mode + "'; use bev, strip or gif");
+    return Status::error("unknown render mode '" + out->mode + "'; use bev, strip or gif");
   if (!std::isfinite(req.range_m) || !std::isfinite(req.px_per_m) || req.range_m < 0 || req.px_per_m < 0)
-    return RequestVerdict::refuse("range_m and px_per_m must be finite and >= 0 (0 = default)");
+    return Status::error("range_m and px_per_m must be finite and >= 0 (0 = default)");
   // One layer at least is drawn: refuse a single frame that is already too big.
   return validateRenderSize(*out, 1, limits);
 }
@@ -351,16 +339,16 @@ RequestVerdict validateRenderSize(const RenderQuery& q, size_t layers, const Req
   const double ppm = q.px_per_m > 0 ? q.px_per_m : 5.0;
   const double side = 2.0 * range * ppm;
   if (!(side >= 16 && side <= 8192))
-    return RequestVerdict::refuse("image would be " + num(side) +
-                                  " px wide; allowed 16..8192 (2 x range_m x px_per_m)");
+    return Status::error("image would be " + num(side) +
+                         " px wide; allowed 16..8192 (2 x range_m x px_per_m)");
   const double frames = (q.mode == "strip" || q.mode == "gif") ? double(std::max<size_t>(layers, 1)) : 1.0;
   const double pixels = side * side * frames;
   if (pixels > limits.max_render_pixels)
-    return RequestVerdict::refuse(
+    return Status::error(
         "render of " + num(frames) + " layer(s) at " + num(side) + " px would draw " + num(pixels) +
         " pixels; at most " + num(limits.max_render_pixels) +
         " (config requests.max_render_pixels): lower px_per_m or range_m, or ask for fewer layers");
-  return RequestVerdict::pass();
+  return Status::success();
 }
 
 }  // namespace occ4d::server

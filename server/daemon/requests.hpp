@@ -1,7 +1,7 @@
 #pragma once
 // What each request of occ4d-server asks, as plain structs (no DDS type): the decoders of
 // request_validation.hpp fill them from DDS samples, and the endpoint services (plan_service.hpp)
-// take them. RequestVerdict is the "ok or why not" of request decoding and validation.
+// take them. RequestVerdict (an occ4d::Status) is the "ok or why not" of request decoding and validation.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -9,18 +9,14 @@
 #include <string_view>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/server/config.hpp"
 
 namespace occ4d::server {
 
-/// The result of decoding or validating one request: ok, or why it is refused.
-struct [[nodiscard]] RequestVerdict {
-  bool ok = true;
-  std::string error;  ///< what is wrong and what to change; empty when ok
-  static RequestVerdict pass() { return {}; }
-  static RequestVerdict refuse(std::string why) { return {false, std::move(why)}; }
-  explicit operator bool() const { return ok; }
-};
+/// The result of decoding or validating one request: ok, or why it is refused (the one result
+/// shape, occ4d::Status; the name says what it judges).
+using RequestVerdict = occ4d::Status;
 
 // ---- client identity ---------------------------------------------------------------------------
 

@@ -381,11 +381,11 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
   const auto& header = *static_cast<const occ4d_msgs_RequestHeader*>(sample);
   RequestIdentity who;
   const RequestVerdict id_ok = decodeIdentity(header, &who);
-  if (!id_ok) {
+  if (!id_ok.ok()) {
     // No partition can carry a reply to this id: count it and say so (rate-limited).
     if (stats_.bad_client_ids.fetch_add(1) % 1000 == 0)
       spdlog::warn("dropped a {} request: {} (not answered: the client id names no reply partition)",
-                   ep.spec.request_topic, id_ok.error);
+                   ep.spec.request_topic, id_ok.message);
     return;
   }
   RequestMeta meta;

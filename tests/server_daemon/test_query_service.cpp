@@ -131,8 +131,8 @@ TEST(QueryService, RefusedRequestsAreBadRequestsWithTheDecodersReason) {
   req.points.xyz._length = req.points.xyz._maximum = uint32_t(xyz.size());
   OccupancyQuery q;
   const RequestVerdict too_many = decodeOccupancy(req, limits, &q);
-  ASSERT_FALSE(too_many.ok);
-  const OccupancyAnswer a = f.service.refused(q, too_many.error);
+  ASSERT_FALSE(too_many.ok());
+  const OccupancyAnswer a = f.service.refused(q, too_many.message);
   EXPECT_EQ(a.status, ReplyStatus::kBadRequest);
   EXPECT_NE(a.error.find("at most 2 per request"), std::string::npos) << a.error;
   EXPECT_TRUE(a.results.empty());
@@ -144,8 +144,8 @@ TEST(QueryService, RefusedRequestsAreBadRequestsWithTheDecodersReason) {
   box.max_voxels = 10;
   BoxQuery bq;
   const RequestVerdict bad_bounds = decodeBox(box, limits, &bq);
-  ASSERT_FALSE(bad_bounds.ok);
-  const BoxAnswer b = f.service.refused(bq, bad_bounds.error);
+  ASSERT_FALSE(bad_bounds.ok());
+  const BoxAnswer b = f.service.refused(bq, bad_bounds.message);
   EXPECT_EQ(b.status, ReplyStatus::kBadRequest);
   EXPECT_NE(b.error.find("must not exceed max_corner"), std::string::npos) << b.error;
   EXPECT_DOUBLE_EQ(b.voxel_size, f.config.map.resolution);
@@ -154,8 +154,8 @@ TEST(QueryService, RefusedRequestsAreBadRequestsWithTheDecodersReason) {
   flow.follow_dt = 11.0;
   FlowQuery fq;
   const RequestVerdict long_follow = decodeFlow(flow, limits, &fq);
-  ASSERT_FALSE(long_follow.ok);
-  const FlowAnswer fa = f.service.refused(fq, long_follow.error);
+  ASSERT_FALSE(long_follow.ok());
+  const FlowAnswer fa = f.service.refused(fq, long_follow.message);
   EXPECT_EQ(fa.status, ReplyStatus::kBadRequest);
   EXPECT_NE(fa.error.find("follow_dt must be in [0, 10] s"), std::string::npos) << fa.error;
 }

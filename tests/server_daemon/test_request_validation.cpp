@@ -17,19 +17,19 @@ const RequestLimits kLimits{};
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 
 bool refusedWith(const RequestVerdict& v, const std::string& piece) {
-  return !v.ok && v.error.find(piece) != std::string::npos;
+  return !v.ok() && v.message.find(piece) != std::string::npos;
 }
 
 }  // namespace
 
 TEST(RequestValidation, ClientIdsThatCannotNameAPartitionAreRefused) {
-  EXPECT_TRUE(validateClientId("host-123-abcdef").ok);
-  EXPECT_TRUE(validateClientId("a.b_c-D9").ok);
+  EXPECT_TRUE(validateClientId("host-123-abcdef").ok());
+  EXPECT_TRUE(validateClientId("a.b_c-D9").ok());
   for (const std::string bad : {"", "*", "occ4d?", "a[b]", "../x", "x/y", "a\\b", ".hidden", "a..b", "tab\t",
                                 "sp ace", "caf\xc3\xa9"})
-    EXPECT_FALSE(validateClientId(bad).ok) << "accepted '" << bad << "'";
+    EXPECT_FALSE(validateClientId(bad).ok()) << "accepted '" << bad << "'";
   EXPECT_TRUE(refusedWith(validateClientId(std::string(129, 'a')), "at most 128"));
-  EXPECT_TRUE(validateClientId(std::string(128, 'a')).ok);
+  EXPECT_TRUE(validateClientId(std::string(128, 'a')).ok());
   EXPECT_TRUE(refusedWith(validateClientId("a*"), "wildcards"));
 }
 
@@ -45,11 +45,11 @@ TEST(RequestValidation, HugeClientIdIsRefusedWithoutCopyingIt) {
   EXPECT_TRUE(refusedWith(v, "longer than 128"));
   EXPECT_TRUE(who.client_id.empty());
   h.client_id = nullptr;
-  EXPECT_FALSE(decodeIdentity(h, &who).ok) << "a null id must be refused";
+  EXPECT_FALSE(decodeIdentity(h, &who).ok()) << "a null id must be refused";
   std::string ok = "client-1";
   h.client_id = ok.data();
   h.nonce = 99;
-  ASSERT_TRUE(decodeIdentity(h, &who).ok);
+  ASSERT_TRUE(decodeIdentity(h, &who).ok());
   EXPECT_EQ(who.client_id, "client-1");
   EXPECT_EQ(who.session, 7u);
   EXPECT_EQ(who.seq, 3u);
@@ -66,11 +66,11 @@ TEST(RequestValidation, FlowBoundsPointsTimesFollowTimeBeforeCopying) {
   EXPECT_TRUE(refusedWith(decodeFlow(r, kLimits, &q), "point-seconds"));
   EXPECT_TRUE(q.points.empty()) << "points were copied before the bound was checked";
   r.follow_dt = 0.0;  // not followed: only the point count bounds it
-  EXPECT_TRUE(decodeFlow(r, kLimits, &q).ok);
+  EXPECT_TRUE(decodeFlow(r, kLimits, &q).ok());
   EXPECT_EQ(q.points.size(), pts.size());
   r.points._length = 2000;
   r.follow_dt = 10.0;  // 20000 point-seconds: at the bound
-  EXPECT_TRUE(decodeFlow(r, kLimits, &q).ok);
+  EXPECT_TRUE(decodeFlow(r, kLimits, &q).ok());
   r.follow_dt = kNan;
   EXPECT_TRUE(refusedWith(decodeFlow(r, kLimits, &q), "follow_dt"));
 }
@@ -97,10 +97,10 @@ TEST(RequestValidation, OccupancyRefusesTooManyOrNonFinitePoints) {
   r.time.t = std::numeric_limits<double>::infinity();
   EXPECT_TRUE(refusedWith(decodeOccupancy(r, kLimits, &q), "NaN/Inf"));
   r.time.t = 1.5;
-  ASSERT_TRUE(decodeOccupancy(r, kLimits, &q).ok);
+  ASSERT_TRUE(decodeOccupancy(r, kLimits, &q).ok());
   EXPECT_EQ(q.points.size(), 3u);
   r.points.xyz._buffer = nullptr;  // a length with no data (hand-made sample)
-  EXPECT_FALSE(decodeOccupancy(r, kLimits, &q).ok);
+  EXPECT_FALSE(decodeOccupancy(r, kLimits, &q).ok());
 }
 
 TEST(RequestValidation, OccupancyPointsAreTheOriginPlusTheirOffsets) {
@@ -110,7 +110,7 @@ TEST(RequestValidation, OccupancyPointsAreTheOriginPlusTheirOffsets) {
   r.points.xyz._buffer = xyz.data();
   r.points.xyz._length = uint32_t(xyz.size());
   OccupancyQuery q;
-  ASSERT_TRUE(decodeOccupancy(r, kLimits, &q).ok);
+  ASSERT_TRUE(decodeOccupancy(r, kLimits, &q).ok());
   ASSERT_EQ(q.points.size(), 2u);
   EXPECT_EQ(q.points[0], Eigen::Vector3d(1024.5, -2049.25, 2.0));
   EXPECT_EQ(q.points[1], Eigen::Vector3d(1052.0, -2048.0, -1.0));
@@ -132,7 +132,7 @@ TEST(RequestValidation, CheckCountsWaypointsBeforeCopyingAny) {
   wps[2].t = 1e300;
   EXPECT_TRUE(refusedWith(decodeCheck(r, kLimits, &q), "waypoint times"));
   wps[2].t = 1.5;
-  ASSERT_TRUE(decodeCheck(r, kLimits, &q).ok);
+  ASSERT_TRUE(decodeCheck(r, kLimits, &q).ok());
   EXPECT_DOUBLE_EQ(q.t_max, 1.5);
   r.trajectories._length = 0;
   EXPECT_TRUE(refusedWith(decodeCheck(r, kLimits, &q), "no trajectories"));
@@ -143,7 +143,7 @@ TEST(RequestValidation, PlanAndRolloutBoundHorizonsCandidatesAndEnums) {
   p.ego = {-1, 0, 0, 0};
   p.command = 1;
   PlanQuery pq;
-  EXPECT_TRUE(decodePlan(p, kLimits, &pq).ok);
+  EXPECT_TRUE(decodePlan(p, kLimits, &pq).ok());
   p.command = 9;
   EXPECT_TRUE(refusedWith(decodePlan(p, kLimits, &pq), "unknown"));
   p.command = -1;
@@ -162,7 +162,7 @@ TEST(RequestValidation, PlanAndRolloutBoundHorizonsCandidatesAndEnums) {
   r.command = 1;
   r.steps = 3;
   RolloutQuery rq;
-  EXPECT_TRUE(decodeRollout(r, kLimits, &rq).ok);
+  EXPECT_TRUE(decodeRollout(r, kLimits, &rq).ok());
   r.steps = 1000000;
   EXPECT_TRUE(refusedWith(decodeRollout(r, kLimits, &rq), "steps must be in"));
   r.steps = 3;
@@ -175,7 +175,7 @@ TEST(RequestValidation, RenderSizeCountsEveryFrame) {
   q.mode = "strip";
   q.range_m = 51.2;
   q.px_per_m = 80;  // 8192 px a layer: one fits, a strip of five does not
-  EXPECT_TRUE(validateRenderSize(q, 1, kLimits).ok);
+  EXPECT_TRUE(validateRenderSize(q, 1, kLimits).ok());
   EXPECT_TRUE(refusedWith(validateRenderSize(q, 5, kLimits), "requests.max_render_pixels"));
   q.px_per_m = 1e9;
   EXPECT_TRUE(refusedWith(validateRenderSize(q, 1, kLimits), "px wide"));
@@ -192,11 +192,11 @@ TEST(RequestValidation, ExportPrefixesMustStayInsideTheExportDirectory) {
   for (const std::string bad : {"../x/", "a/../../b", "/abs/", "..", "a\\b"}) {
     std::string p = bad;
     r.name_prefix = p.data();
-    EXPECT_FALSE(decodeExport(r, kLimits, &q).ok) << "accepted prefix '" << bad << "'";
+    EXPECT_FALSE(decodeExport(r, kLimits, &q).ok()) << "accepted prefix '" << bad << "'";
   }
   std::string fine = "run1/a..b/";  // ".." inside a name is not a parent reference
   r.name_prefix = fine.data();
-  EXPECT_TRUE(decodeExport(r, kLimits, &q).ok);
+  EXPECT_TRUE(decodeExport(r, kLimits, &q).ok());
   std::string huge(10000, 'a');
   r.name_prefix = huge.data();
   EXPECT_TRUE(refusedWith(decodeExport(r, kLimits, &q), "longer than 256"));
