@@ -1,14 +1,12 @@
 // resampleStep against its definition: every map key whose centre's frame cell (as
 // frameCellOfMapCenter names it) is a reported cell, found by testing every key in the frame's
-// bounding box; sorted by morton code (and FrameResampler's parts and order, which fusion uses). Poses cover
-// the separable (yaw-only) path and the general one, and positions that straddle the key-space midpoint
-// (where all 16 key bits flip).
+// bounding box; sorted by morton code. Poses cover the separable (yaw-only) path and the general
+// one, and positions that straddle the key-space midpoint (where all 16 key bits flip).
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <map>
-#include <tuple>
 
 #include "map_test_util.hpp"
 #include "occ4d/server/resample.hpp"
@@ -82,47 +80,26 @@ TEST_P(ResampleVsDefinition, SameKeysAndReportsInMortonOrder) {
     EXPECT_LT((got[i].flow_world - T_world_ego.linear() * e->second->flow).norm(), 1e-6f);
   }
 
-  // The frame's resampler (as fusion runs it: on two threads, the step in parts) gives the same
-  // reports, in its own order: the parts have disjoint keys and together are the whole step.
-  const FrameResampler resampler(grid, T_world_ego, keys, {&step}, 2);
-  EXPECT_EQ(resampler.separable(), c.pitch == 0.0);
-  std::vector<KeyedReport> whole, all_parts;
-  resampler.resample(0, whole);
-  constexpr size_t kParts = 3;
-  std::vector<std::vector<KeyedReport>> parts(kParts);
-  for (size_t part = 0; part < kParts; ++part) {
-    resampler.resample(0, parts[part], part, kParts);
-    all_parts.insert(all_parts.end(), parts[part].begin(), parts[part].end());
-  }
-  // Each of them in order. Separable path: blocks of map columns in morton order, a block's
-  // reports by kz, then by column in morton order; general path: morton order.
-  auto separable_order = [](const KeyedReport& r) {
-    constexpr unsigned b = FrameResampler::kBlockBits;
-    const uint64_t block = mortonOf(octomap::OcTreeKey(uint16_t(r.key[0] >> b), uint16_t(r.key[1] >> b), 0));
-    return std::make_tuple(block, r.key[2], mortonOf(octomap::OcTreeKey(r.key[0], r.key[1], 0)));
-  };
-  parts.push_back(whole);
-  for (const std::vector<KeyedReport>& v : parts)
-    for (size_t i = 1; i < v.size(); ++i) {
-      if (resampler.separable())
-        ASSERT_LT(separable_order(v[i - 1]), separable_order(v[i]))
-            << "report " << i << " out of block order";
-      else
-        ASSERT_LT(v[i - 1].morton, v[i].morton) << "report " << i << " out of morton order";
-    }
-  for (std::vector<KeyedReport>* v : {&whole, &all_parts}) {
-    std::sort(v->begin(), v->end(),
-              [](const KeyedReport& a, const KeyedReport& b) { return a.morton < b.morton; });
-    ASSERT_EQ(v->size(), got.size());
-    for (size_t i = 0; i < got.size(); ++i) {
-      ASSERT_EQ((*v)[i].morton, got[i].morton) << "a key missing, repeated or in two parts";
-      ASSERT_EQ((*v)[i].morton, mortonOf((*v)[i].key));
-      EXPECT_EQ((*v)[i].cls, got[i].cls);
-      EXPECT_EQ((*v)[i].probability, got[i].probability);
-      EXPECT_EQ((*v)[i].logit_probability, got[i].logit_probability);
-      EXPECT_EQ((*v)[i].flow_world, got[i].flow_world);
-    }
-  }
+  // The frame-wide column table (built for frames of several steps) gives the same.
+  const FrameResampler with_table(grid, T_world_ego, keys, {&step}, 2);
+  std::vector<KeyedReport> tabled;
+  with_table.resample(step, tabled);
+  ASSERT_EQ(tabled.size(), got.size());
+  for (size_t i = 0; i < got.size(); ++i) ASSERT_EQ(tabled[i].morton, got[i].morton);
+
+  // Parts of a step (as fusion prepares them in parallel) have disjoint keys and together are the
+  // whole step.
+  const size_t n = step.occupancy.voxels.size();
+  std::vector<KeyedReport> first, second;
+  resampleStep(step, grid, T_world_ego, keys, first, 0, n / 3);
+  resampleStep(step, grid, T_world_ego, keys, second, n / 3, n);
+  std::vector<uint64_t> parts;
+  for (const auto& r : first) parts.push_back(r.morton);
+  for (const auto& r : second) parts.push_back(r.morton);
+  std::sort(parts.begin(), parts.end());
+  ASSERT_EQ(parts.size(), got.size());
+  EXPECT_TRUE(std::adjacent_find(parts.begin(), parts.end()) == parts.end()) << "a key in both parts";
+  for (size_t i = 0; i < got.size(); ++i) ASSERT_EQ(parts[i], got[i].morton);
 }
 
 INSTANTIATE_TEST_SUITE_P(

@@ -19,32 +19,33 @@ namespace occ4d::server {
 
 namespace {
 
-/// The permutation that orders n items by the morton codes of their keys, with an LSD radix sort
-/// over a compacted code: `order` gets code << kOrderIndexBits | i, ascending. The keys of one
-/// frame span a few hundred values per axis, but may straddle a large power-of-two boundary (the
+/// Sorts reports by morton code with an LSD radix sort over a compacted code. The keys of one
+/// step span a few hundred values per axis, but may straddle a large power-of-two boundary (the
 /// world origin is the key-space midpoint, where all 16 bits flip), so sorting on the bits in
 /// which the mortons differ could still take 48 bits. Instead, with m such that every axis' key
 /// range is shorter than 2^m, each axis' high part k >> m takes at most two values, and
 ///   code = top << 3m | (morton & (2^{3m} - 1))
 /// orders exactly like the morton code when the 3-bit `top` ranks the axes as the morton code
 /// would: by the highest bit in which their two high parts differ, z before y before x on ties.
-/// False (nothing done) when the spans are too wide to pack: the caller sorts by comparison.
-constexpr int kOrderIndexBits = 24;
-template <typename KeyOf, typename MortonOf>
-bool mortonOrder(size_t n, const KeyOf& key_of, const MortonOf& morton_of, std::vector<uint64_t>& order,
-                 std::vector<uint64_t>& scratch) {
+void sortByMorton(std::vector<KeyedReport>& v, std::vector<uint64_t>& order, std::vector<uint64_t>& scratch,
+                  std::vector<KeyedReport>& gathered) {
+  const size_t n = v.size();
+  if (n < 2) return;
   std::array<unsigned, 3> lo{65535, 65535, 65535}, hi{0, 0, 0};
-  for (size_t i = 0; i < n; ++i) {
-    const octomap::OcTreeKey k = key_of(i);
+  for (const KeyedReport& r : v)
     for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min<unsigned>(lo[a], k[a]);
-      hi[a] = std::max<unsigned>(hi[a], k[a]);
+      lo[a] = std::min<unsigned>(lo[a], r.key[a]);
+      hi[a] = std::max<unsigned>(hi[a], r.key[a]);
     }
-  }
   int m = 1;
   for (int a = 0; a < 3; ++a)
     while (m < 16 && (hi[a] - lo[a]) >= (1u << m)) ++m;
-  if (m > 12 || n >= (size_t(1) << kOrderIndexBits)) return false;
+  constexpr int kIndexBits = 24;
+  if (m > 12 || n >= (size_t(1) << kIndexBits)) {  // spans too large to pack: comparison sort
+    std::sort(v.begin(), v.end(),
+              [](const KeyedReport& x, const KeyedReport& y) { return x.morton < y.morton; });
+    return;
+  }
   // Rank the axes whose high part takes two values by their first differing bit (ties: z > y > x).
   std::array<int, 3> split_bit{-1, -1, -1};
   for (int a = 0; a < 3; ++a) {
@@ -61,18 +62,18 @@ bool mortonOrder(size_t n, const KeyOf& key_of, const MortonOf& morton_of, std::
   const uint64_t low_mask = (uint64_t(1) << (3 * m)) - 1;
   order.resize(n);
   for (size_t i = 0; i < n; ++i) {
-    const octomap::OcTreeKey k = key_of(i);
+    const KeyedReport& r = v[i];
     uint64_t top = 0;
-    for (int a = 0; a < 3; ++a) top |= uint64_t((k[a] >> m) - (lo[a] >> m)) << top_shift[a];
-    const uint64_t code = (top << (3 * m)) | (morton_of(i) & low_mask);
-    order[i] = (code << kOrderIndexBits) | uint64_t(i);
+    for (int a = 0; a < 3; ++a) top |= uint64_t((r.key[a] >> m) - (lo[a] >> m)) << top_shift[a];
+    const uint64_t code = (top << (3 * m)) | (r.morton & low_mask);
+    order[i] = (code << kIndexBits) | uint64_t(i);
   }
   const int code_bits = 3 * m + 3;
   constexpr int kDigitBits = 11;  // 2048 buckets: the scatter stays within L1 (14 bits missed it)
   constexpr size_t kBuckets = size_t(1) << kDigitBits;
   scratch.resize(n);
   std::array<uint32_t, kBuckets> start{};
-  for (int shift = kOrderIndexBits; shift < kOrderIndexBits + code_bits; shift += kDigitBits) {
+  for (int shift = kIndexBits; shift < kIndexBits + code_bits; shift += kDigitBits) {
     start.fill(0);
     for (uint64_t e : order) ++start[(e >> shift) & (kBuckets - 1)];
     uint32_t sum = 0;
@@ -84,24 +85,7 @@ bool mortonOrder(size_t n, const KeyOf& key_of, const MortonOf& morton_of, std::
     for (uint64_t e : order) scratch[start[(e >> shift) & (kBuckets - 1)]++] = e;
     order.swap(scratch);
   }
-  return true;
-}
-
-/// Sorts reports by morton code (mortonOrder, then one gather).
-void sortByMorton(std::vector<KeyedReport>& v) {
-  const size_t n = v.size();
-  if (n < 2) return;
-  // Scratch kept per thread: fusion runs every frame and would otherwise fetch (and page-fault)
-  // megabytes of fresh memory each time.
-  thread_local std::vector<uint64_t> order, scratch;
-  thread_local std::vector<KeyedReport> gathered;
-  if (!mortonOrder(
-          n, [&](size_t i) { return v[i].key; }, [&](size_t i) { return v[i].morton; }, order, scratch)) {
-    std::sort(v.begin(), v.end(),
-              [](const KeyedReport& x, const KeyedReport& y) { return x.morton < y.morton; });
-    return;
-  }
-  const uint64_t index_mask = (uint64_t(1) << kOrderIndexBits) - 1;
+  const uint64_t index_mask = (uint64_t(1) << kIndexBits) - 1;
   gathered.resize(n);
   for (size_t i = 0; i < n; ++i) gathered[i] = v[size_t(order[i] & index_mask)];
   v.swap(gathered);
@@ -182,8 +166,9 @@ bool isGravityAligned(const Eigen::Isometry3f& T_world_ego) {
 }
 
 FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
-                               const LayerTree& keys, std::vector<const ForecastStep*> steps, int threads)
-    : grid_(grid), T_world_ego_(T_world_ego), keys_(keys), steps_(std::move(steps)) {
+                               const LayerTree& keys, const std::vector<const ForecastStep*>& table_steps,
+                               int threads)
+    : grid_(grid), T_world_ego_(T_world_ego), keys_(keys) {
   const CellTransform ct = cellTransformOf(grid, T_world_ego);
   A_ = ct.A;
   b_ = ct.b;
@@ -212,72 +197,41 @@ FrameResampler::FrameResampler(const GridSpec& grid, const Eigen::Isometry3f& T_
     r.first = std::min(r.first, int(kz));
     r.second = std::max(r.second, int(kz));
   }
-  kz_first_ = int(lo);
-  for (unsigned kz = lo; kz <= hi; ++kz)
-    spread_z_.push_back(mortonOf(octomap::OcTreeKey(0, 0, uint16_t(kz))));
   const float hx = 0.5f * grid.voxel_size.x(), hy = 0.5f * grid.voxel_size.y();
   ex_ = std::abs(R(0, 0)) * hx + std::abs(R(0, 1)) * hy;
   ey_ = std::abs(R(1, 0)) * hx + std::abs(R(1, 1)) * hy;
 
-  // Each step's voxels by frame column (a counting sort; validation guarantees indices in the
-  // grid, but this path must not trust that), in parallel over steps.
+  // The frame columns the steps occupy (voxels of a column are adjacent in index order, so one
+  // division per column run); each one's map columns are found once, in parallel.
+  if (table_steps.empty()) return;
   const size_t columns = size_t(grid.dims.x()) * size_t(grid.dims.y());
-  column_start_.resize(steps_.size());
-  voxels_of_column_.resize(steps_.size());
-  detail::parallelFor(steps_.size(), threads, [&](size_t si) {
-    const auto& voxels = steps_[si]->occupancy.voxels;
-    std::vector<uint32_t>& start = column_start_[si];
-    std::vector<uint32_t>& of = voxels_of_column_[si];
-    start.assign(columns + 1, 0);
-    for (const VoxelReport& v : voxels) {
+  std::vector<uint8_t> used(columns, 0);
+  for (const ForecastStep* s : table_steps) {
+    uint64_t run_lo = 0, run_hi = 0;  // voxel indices of the column marked last: [run_lo, run_hi)
+    for (const VoxelReport& v : s->occupancy.voxels) {
+      if (v.index >= run_lo && v.index < run_hi) continue;
       const uint64_t col = uint64_t(v.index) / uint64_t(nz);
-      if (col < columns) ++start[col + 1];
+      if (col < columns) used[col] = 1;
+      run_lo = col * uint64_t(nz);
+      run_hi = run_lo + uint64_t(nz);
     }
-    for (size_t c = 0; c < columns; ++c) start[c + 1] += start[c];
-    of.resize(start[columns]);
-    std::vector<uint32_t> next(start.begin(), start.end() - 1);
-    for (size_t i = 0; i < voxels.size(); ++i) {
-      const uint64_t col = uint64_t(voxels[i].index) / uint64_t(nz);
-      if (col < columns) of[next[col]++] = uint32_t(i);
-    }
-  });
-
-  // The map columns of every frame column some step occupies, found once, in parallel over
-  // chunks of frame columns (each chunk's own list, joined in column order).
-  constexpr size_t kChunk = 4096;
-  std::vector<std::vector<uint64_t>> chunk_columns((columns + kChunk - 1) / kChunk);
-  detail::parallelFor(chunk_columns.size(), threads, [&](size_t chunk) {
-    std::vector<uint32_t> found;
-    std::vector<uint64_t>& mine = chunk_columns[chunk];
-    for (size_t col = chunk * kChunk; col < std::min(columns, (chunk + 1) * kChunk); ++col) {
-      bool used = false;
-      for (const auto& start : column_start_) used = used || start[col + 1] > start[col];
-      if (!used) continue;  // no voxel there to resample
-      columnHits(int(col / size_t(grid.dims.y())), int(col % size_t(grid.dims.y())), found);
-      for (const uint32_t hit : found) mine.push_back(uint64_t(hit) << 32 | col);
-    }
-  });
-
-  // ... and put in the octree's order: morton order of (kx, ky) (z fixed), so that consecutive
-  // columns share most of their path from the root.
-  std::vector<uint64_t> unordered;
-  for (const std::vector<uint64_t>& c : chunk_columns) unordered.insert(unordered.end(), c.begin(), c.end());
-  auto key_of = [&](size_t i) {
-    return octomap::OcTreeKey(uint16_t(unordered[i] >> 48), uint16_t(unordered[i] >> 32), 0);
-  };
-  std::vector<uint64_t> order, scratch;
-  map_columns_.resize(unordered.size());
-  if (mortonOrder(
-          unordered.size(), key_of, [&](size_t i) { return mortonOf(key_of(i)); }, order, scratch)) {
-    const uint64_t index_mask = (uint64_t(1) << kOrderIndexBits) - 1;
-    for (size_t i = 0; i < order.size(); ++i) map_columns_[i] = unordered[size_t(order[i] & index_mask)];
-  } else {
-    map_columns_ = unordered;
-    std::sort(map_columns_.begin(), map_columns_.end(), [&](uint64_t x, uint64_t y) {
-      return mortonOf(octomap::OcTreeKey(uint16_t(x >> 48), uint16_t(x >> 32), 0)) <
-             mortonOf(octomap::OcTreeKey(uint16_t(y >> 48), uint16_t(y >> 32), 0));
-    });
   }
+  const double res = keys.getResolution();
+  slots_ = (int(2.0 * double(ex_) / res) + 2) * (int(2.0 * double(ey_) / res) + 2);
+  hit_count_.assign(columns, 0);
+  hits_.resize(columns * size_t(slots_));
+  auto fill = [&](size_t c0, size_t c1) {
+    std::vector<uint32_t> found;
+    for (size_t col = c0; col < c1; ++col) {
+      if (!used[col]) continue;  // hit_count_ stays 0: no voxel there to resample
+      columnHits(int(col / size_t(grid.dims.y())), int(col % size_t(grid.dims.y())), found);
+      const size_t n = std::min(found.size(), size_t(slots_));  // the bound holds; min keeps memory safe
+      std::copy(found.begin(), found.begin() + long(n), hits_.begin() + long(col * size_t(slots_)));
+      hit_count_[col] = uint16_t(n);
+    }
+  };
+  detail::parallelRanges(columns, 1024, threads, fill);
+  table_ = true;
 }
 
 void FrameResampler::columnHits(int cx, int cy, std::vector<uint32_t>& found) const {
@@ -303,89 +257,60 @@ void FrameResampler::columnHits(int cx, int cy, std::vector<uint32_t>& found) co
   }
 }
 
-void FrameResampler::resample(size_t si, std::vector<KeyedReport>& out, size_t part, size_t parts) const {
+void FrameResampler::resample(const ForecastStep& step, std::vector<KeyedReport>& out, size_t first,
+                              size_t last) const {
+  const auto& all = step.occupancy.voxels;
+  last = std::min(last, all.size());
+  first = std::min(first, last);
   out.clear();
-  if (si >= steps_.size() || parts == 0 || part >= parts) return;
-  if (separable_) {
-    resampleColumns(si, out, part, parts);
-    return;
-  }
-  const auto& all = steps_[si]->occupancy.voxels;
-  const size_t first = all.size() * part / parts, last = all.size() * (part + 1) / parts;
   out.reserve((last - first) + (last - first) / 4);
-  resampleGeneral({all.data() + first, all.data() + last}, grid_, T_world_ego_, CellTransform{A_, b_}, keys_,
-                  out);
-  sortByMorton(out);
-}
-
-void FrameResampler::resampleColumns(size_t si, std::vector<KeyedReport>& out, size_t part,
-                                     size_t parts) const {
-  const auto& voxels = steps_[si]->occupancy.voxels;
-  const std::vector<uint32_t>& start = column_start_[si];
-  const std::vector<uint32_t>& of = voxels_of_column_[si];
-  const size_t m = map_columns_.size();
-  // Columns go in blocks of 2^kBlockBits x 2^kBlockBits map columns (one octree node's,
-  // consecutive in the morton order of map_columns_), and a block's reports by kz: so every
-  // subtree 2^kBlockBits leaves a side is visited (and its new nodes created, next to each other
-  // in the layer's arena) in one stretch, as a full morton sort would, for a counting sort of a
-  // few hundred reports instead of a radix sort of all of them. (In column order alone, apply
-  // and the freeing of expired layers were slower by more than the sort.)
-  auto block_of = [&](size_t c) {
-    const uint64_t kx = map_columns_[c] >> 48, ky = (map_columns_[c] >> 32) & 0xFFFF;
-    return (kx >> kBlockBits) << 16 | (ky >> kBlockBits);
-  };
-  auto part_start = [&](size_t p) {  // the first block that starts at or after m * p / parts
-    size_t c = m * p / parts;
-    while (c > 0 && c < m && block_of(c) == block_of(c - 1)) ++c;
-    return c;
-  };
-  const size_t c0 = part_start(part), c1 = part_start(part + 1);
-  out.reserve(voxels.size() / parts + voxels.size() / (4 * parts));
-  const Eigen::Matrix3f R = T_world_ego_.linear();
-  const int nz = grid_.dims.z();
-  LogitMemo logit_of;
-  thread_local std::vector<KeyedReport> block;
-  thread_local std::vector<uint32_t> at_kz, permutation;
-  at_kz.assign(spread_z_.size() + 1, 0);
-  for (size_t c = c0; c < c1;) {
-    const uint64_t this_block = block_of(c);
-    block.clear();
-    for (; c < c1 && block_of(c) == this_block; ++c) {
-      const uint64_t entry = map_columns_[c];
-      const size_t col = size_t(entry & 0xFFFFFFFFu);
-      const uint32_t b = start[col], e = start[col + 1];
-      const auto kx = octomap::key_type(entry >> 48), ky = octomap::key_type(entry >> 32);
-      const uint64_t xy_morton = mortonOf(octomap::OcTreeKey(kx, ky, 0));
-      for (uint32_t j = b; j < e; ++j) {
-        const VoxelReport& v = voxels[of[j]];
-        const auto [z_lo, z_hi] = kz_of_cell_[size_t(v.index % uint32_t(nz))];
-        if (z_lo > z_hi) continue;
-        const Eigen::Vector3f flow_world = R * v.flow;
-        const float logit_p = logit_of(v.probability);
-        for (int kz = z_lo; kz <= z_hi; ++kz) {
-          block.push_back({xy_morton | spread_z_[size_t(kz - kz_first_)],
-                           octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v.cls, v.probability, logit_p,
-                           flow_world});
-          ++at_kz[size_t(kz - kz_first_) + 1];
+  const VoxelRange voxels{all.data() + first, all.data() + last};
+  if (!separable_) {
+    resampleGeneral(voxels, grid_, T_world_ego_, CellTransform{A_, b_}, keys_, out);
+  } else {
+    const Eigen::Matrix3f R = T_world_ego_.linear();
+    const int nz = grid_.dims.z(), ny = grid_.dims.y();
+    std::vector<uint32_t> found;  // the current column's map columns (per-step path)
+    const uint32_t* hits = nullptr;
+    size_t n_hits = 0;
+    int64_t current = -1;
+    LogitMemo logit_of;
+    for (const VoxelReport* vp = voxels.first; vp != voxels.second; ++vp) {
+      const VoxelReport& v = *vp;
+      const int64_t col = int64_t(v.index) / nz;
+      if (col != current) {
+        current = col;
+        if (table_) {
+          hits = hits_.data() + size_t(col) * size_t(slots_);
+          n_hits = hit_count_[size_t(col)];
+        } else {
+          columnHits(int(col / ny), int(col % ny), found);
+          hits = found.data();
+          n_hits = found.size();
         }
       }
+      if (n_hits == 0) continue;
+      const auto [z_lo, z_hi] = kz_of_cell_[size_t(int64_t(v.index) % nz)];
+      if (z_lo > z_hi) continue;
+      const Eigen::Vector3f flow_world = R * v.flow;
+      const float logit_p = logit_of(v.probability);
+      for (size_t h = 0; h < n_hits; ++h) {
+        const auto kx = octomap::key_type(hits[h] >> 16), ky = octomap::key_type(hits[h] & 0xFFFF);
+        for (int kz = z_lo; kz <= z_hi; ++kz)
+          emit(out, octomap::OcTreeKey{kx, ky, octomap::key_type(kz)}, v, logit_p, flow_world);
+      }
     }
-    if (block.empty()) continue;
-    // Stable counting sort by kz (columns stay in morton order within a kz), appended to `out`
-    // (through a permutation: resizing `out` first would zero every report before it is written).
-    for (size_t z = 1; z < at_kz.size(); ++z) at_kz[z] += at_kz[z - 1];
-    permutation.resize(block.size());
-    for (size_t i = 0; i < block.size(); ++i)
-      permutation[at_kz[size_t(block[i].key[2]) - size_t(kz_first_)]++] = uint32_t(i);
-    for (const uint32_t i : permutation) out.push_back(block[i]);
-    std::fill(at_kz.begin(), at_kz.end(), 0);
   }
+  // Sorting scratch, kept per thread: fusion runs every frame and would otherwise fetch (and
+  // page-fault) megabytes of fresh memory each time.
+  thread_local std::vector<uint64_t> order, scratch;
+  thread_local std::vector<KeyedReport> gathered;
+  sortByMorton(out, order, scratch, gathered);
 }
 
 void resampleStep(const ForecastStep& step, const GridSpec& grid, const Eigen::Isometry3f& T_world_ego,
-                  const LayerTree& keys, std::vector<KeyedReport>& out) {
-  FrameResampler(grid, T_world_ego, keys, {&step}).resample(0, out);
-  sortByMorton(out);
+                  const LayerTree& keys, std::vector<KeyedReport>& out, size_t first, size_t last) {
+  FrameResampler(grid, T_world_ego, keys).resample(step, out, first, last);
 }
 
 }  // namespace occ4d::server

@@ -19,15 +19,15 @@ double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-/// Each step is resampled in this many parts (FrameResampler::resample), applied one after the
-/// other (their keys are disjoint): five steps then balance over two threads.
+/// Each step is resampled in this many parts (voxel ranges), each sorted on its own and applied
+/// one after the other (their keys are disjoint): five steps then balance over two threads.
 constexpr size_t kPartsPerStep = 2;
 
 struct PreparedStep {
   float weight = 1.0f;
   float free_probability = 0.1f;
   std::shared_ptr<const std::vector<uint8_t>> mask;  // null: the step covers its whole grid
-  std::vector<KeyedReport> parts[kPartsPerStep];     // in octree order (FrameResampler)
+  std::vector<KeyedReport> parts[kPartsPerStep];     // each sorted by morton
 };
 
 /// Finds the leaves of one layer's tree for a run of keys, each descent starting from the deepest
@@ -115,7 +115,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   }
 
   // ---- prepare, outside the lock and in parallel over steps: resample each step's occupied
-  // voxels onto map keys, in octree order.
+  // voxels onto map keys, sorted in octree (morton) order.
   std::vector<int64_t> step_key(frame.steps.size());
   std::vector<char> step_used(frame.steps.size(), 0);
   // Kept per calling thread so that the report buffers' capacity survives from frame to frame.
@@ -140,19 +140,18 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
         prep.mask = std::make_shared<const std::vector<uint8_t>>(step.occupancy.observed_mask);
     }
   }
-  std::vector<const ForecastStep*> steps;
-  for (size_t si = 0; si < frame.steps.size(); ++si)
-    if (step_used[si]) steps.push_back(&frame.steps[si]);
-  const FrameResampler resampler(frame.grid, T_world_ego, keys_, steps, params_.fusion_threads);
-  std::vector<size_t> resampler_index(frame.steps.size(), 0);  // frame step -> resampler step
-  for (size_t si = 0, r = 0; si < frame.steps.size(); ++si)
-    if (step_used[si]) resampler_index[si] = r++;
+  // Steps of one frame share most columns, so with two or more the column table pays.
+  std::vector<const ForecastStep*> table_steps;
+  if (frame.steps.size() >= 2)
+    for (const ForecastStep& s : frame.steps) table_steps.push_back(&s);
+  const FrameResampler resampler(frame.grid, T_world_ego, keys_, table_steps, params_.fusion_threads);
   auto prepare_part = [&](size_t task) {
     const size_t si = task / kPartsPerStep, part = task % kPartsPerStep;
     std::vector<KeyedReport>& out = prepared[si].parts[part];
     out.clear();
     if (!step_used[si]) return;
-    resampler.resample(resampler_index[si], out, part, kPartsPerStep);
+    const size_t n = frame.steps[si].occupancy.voxels.size();
+    resampler.resample(frame.steps[si], out, n * part / kPartsPerStep, n * (part + 1) / kPartsPerStep);
   };
   const size_t tasks = frame.steps.size() * kPartsPerStep;
   detail::parallelFor(tasks, params_.fusion_threads, prepare_part);
