@@ -85,6 +85,31 @@ void linkFlow(const GridSpec& grid, const std::vector<VoxelReport>& prev, std::v
   }
 }
 
+/// Labels with `id` the 8-connected group of BEV columns that `start` belongs to: the columns
+/// `member` accepts that `label` has not labelled yet (`label` < 0), calling visit(column) once
+/// for each (`stack`: the caller's scratch).
+template <typename Member, typename Visit>
+void labelGroup(int start, int id, std::vector<int>& label, std::vector<int>& stack, const Member& member,
+                const Visit& visit) {
+  label[size_t(start)] = id;
+  stack.assign(1, start);
+  while (!stack.empty()) {
+    const int c = stack.back();
+    stack.pop_back();
+    visit(c);
+    const int x = c / L::kNy, y = c % L::kNy;
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx < 0 || ny < 0 || nx >= L::kNx || ny >= L::kNy) continue;
+        const int m = nx * L::kNy + ny;
+        if (label[size_t(m)] >= 0 || !member(m)) continue;
+        label[size_t(m)] = id;
+        stack.push_back(m);
+      }
+  }
+}
+
 }  // namespace
 
 void encodeLearnedInput(const std::vector<ObservedFrame>& history, const std::vector<Eigen::Vector2d>& ego_xy,
@@ -310,24 +335,12 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
       if (obj_of[size_t(start)] >= 0) continue;
       const int id = int(obj_range.size());
       std::pair<int, int> range(L::kNz, -1);
-      obj_of[size_t(start)] = id;
-      stack.assign(1, start);
-      while (!stack.empty()) {
-        const int c = stack.back();
-        stack.pop_back();
-        range.first = std::min(range.first, int(col_lo[size_t(c)]));
-        range.second = std::max(range.second, int(col_hi[size_t(c)]));
-        const int x = c / L::kNy, y = c % L::kNy;
-        for (int dx = -1; dx <= 1; ++dx)
-          for (int dy = -1; dy <= 1; ++dy) {
-            const int nx = x + dx, ny = y + dy;
-            if (nx < 0 || ny < 0 || nx >= L::kNx || ny >= L::kNy) continue;
-            const int m = nx * L::kNy + ny;
-            if (obj_of[size_t(m)] >= 0 || col_hi[size_t(m)] < 0) continue;
-            obj_of[size_t(m)] = id;
-            stack.push_back(m);
-          }
-      }
+      labelGroup(
+          start, id, obj_of, stack, [&](int m) { return col_hi[size_t(m)] >= 0; },
+          [&](int c) {
+            range.first = std::min(range.first, int(col_lo[size_t(c)]));
+            range.second = std::max(range.second, int(col_hi[size_t(c)]));
+          });
       obj_range.push_back(range);
     }
   }
@@ -378,26 +391,13 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
       const int id = int(motion.size());
       Eigen::Vector2d sum(0.0, 0.0);
       int n = 0;
-      group[size_t(col)] = id;
-      stack.assign(1, col);
-      while (!stack.empty()) {
-        const int c = stack.back();
-        stack.pop_back();
-        sum += Eigen::Vector2d(fx[c], fy[c]);
-        ++n;
-        const int x = c / L::kNy, y = c % L::kNy;
-        for (int dx = -1; dx <= 1; ++dx)
-          for (int dy = -1; dy <= 1; ++dy) {
-            const int nx = x + dx, ny = y + dy;
-            if (nx < 0 || ny < 0 || nx >= L::kNx || ny >= L::kNy) continue;
-            const int m = nx * L::kNy + ny;
-            if (group[size_t(m)] >= 0 ||
-                !(sigmoid(logit[m] - params_.logit_offset) >= params_.emit_threshold))
-              continue;
-            group[size_t(m)] = id;
-            stack.push_back(m);
-          }
-      }
+      labelGroup(
+          col, id, group, stack,
+          [&](int m) { return sigmoid(logit[m] - params_.logit_offset) >= params_.emit_threshold; },
+          [&](int c) {
+            sum += Eigen::Vector2d(fx[c], fy[c]);
+            ++n;
+          });
       const Eigen::Vector2d mean = sum / double(n) * double(L::kFlowScale);
       motion.emplace_back(float(-mean.x() / cell_x), float(-mean.y() / cell_y));
     }

@@ -292,13 +292,14 @@ bool TimeLayeredMap::inWindow(const Eigen::Vector3f& p_world) const {
   return (p_world.head<2>() - c).squaredNorm() <= float(params_.window_radius * params_.window_radius);
 }
 
-PointAnswer TimeLayeredMap::answerAt(const Layer& layer, const Eigen::Vector3f& p_world) const {
+namespace {
+/// One layer's answer for the map voxel centred at `center_world`: its stored leaf's belief, or
+/// the implicit one (unknown where no coverage saw it). Shared by the one-point and batched paths.
+PointAnswer answerOfVoxel(const TimeLayeredMap::Layer& layer, const LayerNode* leaf,
+                          const Eigen::Vector3f& center_world, const FusionParams& fp) {
   PointAnswer a;
-  octomap::OcTreeKey key;
-  if (!layer.tree->coordToKeyChecked(octomap::point3d(p_world.x(), p_world.y(), p_world.z()), key)) return a;
-  const FusionParams& fp = params_.fusion;
-  if (const LayerNode* leaf = layer.tree->findLeaf(key)) {
-    const VoxelBelief b = layer.beliefOf(*leaf, layer.tree->centerOf(key), fp);
+  if (leaf) {
+    const VoxelBelief b = layer.beliefOf(*leaf, center_world, fp);
     a.probability = sigmoid(b.log_odds);
     a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
     a.cls = a.state == VoxelState::kOccupied ? b.cls : 0;
@@ -306,11 +307,18 @@ PointAnswer TimeLayeredMap::answerAt(const Layer& layer, const Eigen::Vector3f& 
     return a;
   }
   bool covered = false;
-  const float L = layer.implicitLogOdds(layer.tree->centerOf(key), fp, &covered);
+  const float L = layer.implicitLogOdds(center_world, fp, &covered);
   if (!covered) return a;
   a.probability = sigmoid(L);
   a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
   return a;
+}
+}  // namespace
+
+PointAnswer TimeLayeredMap::answerAt(const Layer& layer, const Eigen::Vector3f& p_world) const {
+  octomap::OcTreeKey key;
+  if (!layer.tree->coordToKeyChecked(octomap::point3d(p_world.x(), p_world.y(), p_world.z()), key)) return {};
+  return answerOfVoxel(layer, layer.tree->findLeaf(key), layer.tree->centerOf(key), params_.fusion);
 }
 
 PointAnswer TimeLayeredMap::answerAtTime(const Eigen::Vector3f& p_world, double t) const {
@@ -372,21 +380,7 @@ std::vector<PointAnswer> TimeLayeredMap::query(const std::vector<Eigen::Vector3d
   if (l1) f1.emplace(*l1->tree);
   // answerAt, with the key computed once for both layers (they share the map's resolution).
   auto answer = [&](const Layer& layer, LeafFinder& finder, const octomap::OcTreeKey& key) {
-    PointAnswer a;
-    if (const LayerNode* leaf = finder.find(key)) {
-      const VoxelBelief b = layer.beliefOf(*leaf, keys_.centerOf(key), fp);
-      a.probability = sigmoid(b.log_odds);
-      a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
-      a.cls = a.state == VoxelState::kOccupied ? b.cls : 0;
-      a.flow_world = b.flow;
-      return a;
-    }
-    bool covered = false;
-    const float L = layer.implicitLogOdds(keys_.centerOf(key), fp, &covered);
-    if (!covered) return a;
-    a.probability = sigmoid(L);
-    a.state = a.probability > fp.occupied_threshold ? VoxelState::kOccupied : VoxelState::kFree;
-    return a;
+    return answerOfVoxel(layer, finder.find(key), keys_.centerOf(key), fp);
   };
   for (size_t i = 0; i < p_world.size(); ++i) {
     const Eigen::Vector3f p = p_world[i].cast<float>();
