@@ -73,7 +73,8 @@ class LeafFinder {
   static constexpr unsigned kDepth = 16;  // LayerTree's depth (OctoMap's default)
   const LayerTree& tree_;
   const LayerNode* path_[kDepth + 1];  // [0] is the root; [d] for d <= reached_ are set
-  octomap::OcTreeKey previous_;
+  // Read only once have_previous_ is set; zeroed so that -O3 sees no uninitialised read.
+  octomap::OcTreeKey previous_{0, 0, 0};
   bool have_previous_ = false;
   unsigned reached_ = 0;  ///< the previous key's path exists down to this depth
 };
