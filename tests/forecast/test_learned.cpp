@@ -180,21 +180,27 @@ TEST(LearnedForecaster, FlowLeadsToTheVoxelsOfThePreviousStep) {
   }
 }
 
-TEST(LearnedForecaster, KinematicFallbackAddsMoversOnlyAwayFromTheNetworks) {
-  // `learned` = `learned-net` + the kinematic forecaster's movable voxels more than
-  // fallback_radius columns from every movable column the network emits at that step.
+// A second car the network may or may not pick up, far from straightCar.
+test::Box farCar(double t) {
+  test::Box b;
+  b.centre_world = {-20.0 - 6.0 * t, -15.0};
+  return b;
+}
+
+TEST(LearnedForecaster, KinematicFallbackAwayAddsMoversOnlyAwayFromTheNetworks) {
+  // Without union_kinematic (and without persist_stationary): `learned-net` + the kinematic
+  // forecaster's movable voxels more than fallback_radius columns from every movable column the
+  // network emits at that step.
+  LearnedParams away;
+  away.union_kinematic = false;
+  away.persist_stationary = false;
+  std::string why;
   const auto net = makeForecaster("learned-net");
-  const auto both = learned();
+  const auto both = makeBuiltInLearnedForecaster(&why, away);
   const auto kin = makeForecaster("kinematic");
-  ASSERT_TRUE(net && both && kin);
+  ASSERT_TRUE(net && both && kin) << why;
   EXPECT_EQ(net->name(), "learned-net");
   const GridSpec g = GridSpec::coarse();
-  // A second car the network may or may not pick up, far from the first.
-  auto farCar = [](double t) {
-    test::Box b;
-    b.centre_world = {-20.0 - 6.0 * t, -15.0};
-    return b;
-  };
   const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
   ForecastResult rn, rb, rk;
   ASSERT_TRUE(net->forecast(history, {}, Horizon{6, kDt}, g, rn).ok());
@@ -226,6 +232,82 @@ TEST(LearnedForecaster, KinematicFallbackAddsMoversOnlyAwayFromTheNetworks) {
     }
     EXPECT_EQ(rb.frame.steps[j].occupancy.voxels.size(), rn.frame.steps[j].occupancy.voxels.size() + added);
   }
+}
+
+TEST(LearnedForecaster, KinematicUnionHoldsEveryMoverOfBoth) {
+  // `learned` (union_kinematic): at every future step each cell of `learned-net` is listed with
+  // its class, each movable cell of the kinematic forecaster is listed too (unless the network
+  // holds it static), a movable voxel both hold has at least either probability, and nothing
+  // else is added.
+  const auto net = makeForecaster("learned-net");
+  const auto both = learned();
+  const auto kin = makeForecaster("kinematic");
+  ASSERT_TRUE(net && both && kin);
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
+  ForecastResult rn, rb, rk;
+  ASSERT_TRUE(net->forecast(history, {}, Horizon{6, kDt}, g, rn).ok());
+  ASSERT_TRUE(both->forecast(history, {}, Horizon{6, kDt}, g, rb).ok());
+  ASSERT_TRUE(kin->forecast(history, {}, Horizon{6, kDt}, g, rk).ok());
+  size_t shared = 0, kin_only = 0;
+  for (size_t j = 1; j < rb.frame.steps.size(); ++j) {
+    std::map<uint32_t, VoxelReport> out;
+    for (const auto& v : rb.frame.steps[j].occupancy.voxels) out[v.index] = v;
+    std::map<uint32_t, const VoxelReport*> from_net, from_kin;
+    for (const auto& v : rn.frame.steps[j].occupancy.voxels) from_net[v.index] = &v;
+    for (const auto& v : rk.frame.steps[j].occupancy.voxels)
+      if (isMovableClass(v.cls)) from_kin[v.index] = &v;
+    for (const auto& [index, v] : from_net) {
+      ASSERT_TRUE(out.count(index)) << "step " << j << ": a voxel of the network is missing";
+      EXPECT_EQ(out[index].cls, v->cls);
+      EXPECT_GE(out[index].probability, v->probability);
+    }
+    for (const auto& [index, v] : from_kin) {
+      const auto n = from_net.find(index);
+      if (n != from_net.end() && !isMovableClass(n->second->cls)) continue;  // static wins the cell
+      ASSERT_TRUE(out.count(index)) << "step " << j << ": a kinematic mover is missing";
+      EXPECT_GE(out[index].probability, v->probability) << "step " << j;
+      (n != from_net.end() ? shared : kin_only) += 1;
+    }
+    for (const auto& [index, v] : out)
+      EXPECT_TRUE(from_net.count(index) || from_kin.count(index)) << "step " << j << ": a voxel neither has";
+  }
+  // The scene exercises both cases: movers both forecasts hold, and movers only kinematic holds.
+  EXPECT_GT(shared, 0u);
+  EXPECT_GT(kin_only, 0u);
+}
+
+TEST(LearnedForecaster, PresentIsTheKinematicForecastersPresent) {
+  // present_from_kinematic: `learned` starts from the same present as the kinematic forecaster
+  // (which carries a tracked mover through a frame that missed it); `learned-net` repeats the
+  // observation.
+  // The far car is behind something now: hidden in the present frame, whose observed-cell mask
+  // leaves its cells unobserved; the kinematic forecaster keeps it there at step 0.
+  const GridSpec g = GridSpec::coarse();
+  auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {2}, true}});
+  ObservedFrame& present = history.back();
+  present.occupancy.observed_mask.assign(size_t((g.numVoxels() + 7) / 8), 0xff);
+  const Eigen::Vector3d far_now = present.T_world_ego.inverse() * farCar(0.0).centre3();
+  for (int64_t i = 0; i < g.numVoxels(); ++i)
+    if ((g.centerOfIndex(uint32_t(i)).head<2>().cast<double>() - far_now.head<2>()).norm() < 4.0)
+      present.occupancy.observed_mask[size_t(i >> 3)] &= uint8_t(~(1u << (i & 7)));
+  const auto net = makeForecaster("learned-net");
+  const auto both = learned();
+  const auto kin = makeForecaster("kinematic");
+  ASSERT_TRUE(net && both && kin);
+  auto cells = [](const OccupancyGrid& o) {
+    std::map<uint32_t, uint8_t> m;
+    for (const auto& v : o.voxels) m[v.index] = v.cls;
+    return m;
+  };
+  ForecastResult rn, rb, rk;
+  ASSERT_TRUE(net->forecast(history, {}, Horizon{4, kDt}, g, rn).ok());
+  ASSERT_TRUE(both->forecast(history, {}, Horizon{4, kDt}, g, rb).ok());
+  ASSERT_TRUE(kin->forecast(history, {}, Horizon{4, kDt}, g, rk).ok());
+  EXPECT_EQ(cells(rb.frame.steps[0].occupancy), cells(rk.frame.steps[0].occupancy));
+  EXPECT_EQ(cells(rn.frame.steps[0].occupancy), cells(present.occupancy));
+  // ...and the two presents differ by the car carried through the frame that missed it.
+  EXPECT_GT(cells(rb.frame.steps[0].occupancy).size(), cells(present.occupancy).size());
 }
 
 TEST(LearnedForecaster, PredictedColumnsTakeTheLayersOfTheObservedObject) {

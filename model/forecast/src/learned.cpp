@@ -484,10 +484,13 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
   // does not recognise (and its probabilities fade with the horizon); the planner needs them.
   // With persist_stationary its voxels that stay in a cell the present observes movable (objects
   // it finds stationary) are added wherever the network has none, and raise the probability
-  // of a movable voxel the network lists there to theirs: parked objects persist.
+  // of a movable voxel the network lists there to theirs: parked objects persist. With
+  // union_kinematic every one of its movable voxels is treated so: the union of both forecasts.
   if (params_.fallback_radius > 0) {
     ForecastResult kin;
     if (fallback_.forecast(history, action, horizon, grid, kin).ok()) {
+      if (params_.present_from_kinematic && !kin.frame.steps.empty())
+        out.frame.steps[0].occupancy = kin.frame.steps[0].occupancy;
       const int r = params_.fallback_radius;
       thread_local std::vector<uint8_t> present_mov;
       present_mov.assign(size_t(grid.numVoxels()), 0);
@@ -502,7 +505,7 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
         for (size_t i = 0; i < vox.size(); ++i) {
           const VoxelReport& v = vox[i];
           cells.set(v.index, uint32_t(i + 2));
-          if (!isMovableClass(v.cls)) continue;
+          if (params_.union_kinematic || !isMovableClass(v.cls)) continue;  // the union needs no distance
           const Eigen::Vector3i c = grid.cellOfIndex(v.index);
           for (int x = std::max(0, c.x() - r); x <= std::min(L::kNx - 1, c.x() + r); ++x)
             for (int y = std::max(0, c.y() - r); y <= std::min(L::kNy - 1, c.y() + r); ++y)
@@ -510,16 +513,18 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
         }
         for (const VoxelReport& v : kin.frame.steps[j].occupancy.voxels) {
           if (!isMovableClass(v.cls) || v.index >= grid.numVoxels()) continue;
-          // The kinematic forecaster keeps this voxel where it is now: a stationary object.
-          const bool stays = params_.persist_stationary && present_mov[v.index];
+          // The kinematic forecaster keeps this voxel where it is now (a stationary object), or
+          // every mover of it joins the network's.
+          const bool everywhere =
+              params_.union_kinematic || (params_.persist_stationary && present_mov[v.index]);
           if (const uint32_t k = cells.get(v.index)) {
             VoxelReport& listed = vox[k - 2];
-            if (stays && isMovableClass(listed.cls))
+            if (everywhere && isMovableClass(listed.cls))
               listed.probability = std::max(listed.probability, v.probability);
             continue;
           }
           const Eigen::Vector3i c = grid.cellOfIndex(v.index);
-          if (near_net[size_t(c.x() * L::kNy + c.y())] && !stays) continue;
+          if (near_net[size_t(c.x() * L::kNy + c.y())] && !everywhere) continue;
           vox.push_back(v);
           cells.set(v.index, uint32_t(vox.size() + 1));
         }

@@ -64,6 +64,19 @@ struct LearnedParams {
   /// network's (calibrated) probability of a parked object fades with the horizon; the
   /// kinematic forecaster's does not.
   bool persist_stationary = true;
+  /// With the fallback: the union of both forecasts' movers. The kinematic forecaster's movable
+  /// voxels are added in every cell the step does not list yet, also near the network's columns,
+  /// and a movable voxel the network lists where it has one gets at least its probability. The
+  /// network places a mover it recognises a little off where its observed flow moves it (on the
+  /// real sequence it covered 43 / 36 % of the moving objects' true columns at steps 1 / 2, the
+  /// kinematic forecaster 49 / 46 %) and completes what the kinematic forecaster cannot see:
+  /// together they beat either (MODEL_CARD.md, "Fourth pass"). false: only away from the network's
+  /// columns (and the stationary voxels, with persist_stationary), as before 2026-12-24.
+  bool union_kinematic = true;
+  /// With the fallback: step 0 is the kinematic forecaster's present (what is observed now plus
+  /// the tracked movers it carries through a frame that missed them) instead of the observation
+  /// repeated, so that both forecasters start from the same present.
+  bool present_from_kinematic = true;
   /// Layers of a predicted movable column: those of the present object it comes from (the
   /// lowest to the highest layer observed over the 8-connected group of present movable columns
   /// nearest to where its flow, followed back, says it was), where that object's nearest column
