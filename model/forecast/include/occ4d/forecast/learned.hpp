@@ -52,8 +52,10 @@ struct LearnedParams {
   float emit_threshold = 0.3f;
   /// Each future movable column's flow is pointed at the previous step's movable column nearest
   /// where the network's flow points, within this many columns (0 = the network's flow as it is),
-  /// so that instances formed from the flow keep their id from step to step (VPQ_f).
-  int link_radius = 2;
+  /// so that instances formed from the flow keep their id from step to step (VPQ_f). 3 since
+  /// 2026-12-24 (2 before): VPQ_f up on the selection seed and both its copies, for `learned`
+  /// and `learned-net`, the IoUs level or up; larger radii trade inflated IoU for VPQ_f.
+  int link_radius = 3;
   /// Kinematic fallback: the kinematic forecaster's (default KinematicParams) movable voxels are
   /// added at step j where the network emits no movable column within this many columns (0 = the
   /// network alone, the forecaster registered as `learned-net`).
