@@ -218,7 +218,7 @@ class SceneBuilder {
   void buildRoads() {
     std::vector<Eigen::Vector2d> centre;
     if (sc_.layout_ == RoadLayout::kStraight) {
-      sc_.pieces_.push_back({false, {-kRoadLength, 0}, {kRoadLength, 0}, {}, 0, 0, 0});
+      sc_.pieces_.push_back({false, {-kRoadLength, 0}, {kRoadLength, 0}, Eigen::Vector2d::Zero(), 0, 0, 0});
       for (double x = -kRoadLength; x <= kRoadLength; x += 5.0) centre.push_back({x, 0.0});
       addDirectedLanes(Path(centre));
     } else if (sc_.layout_ == RoadLayout::kCurve) {
@@ -228,7 +228,7 @@ class SceneBuilder {
       const double side = sweep > 0 ? 1.0 : -1.0;
       const Eigen::Vector2d c(0.0, side * R);
       const double a0 = -side * M_PI / 2.0, a1 = a0 + sweep;
-      sc_.pieces_.push_back({false, {-kRoadLength, 0}, {0, 0}, {}, 0, 0, 0});
+      sc_.pieces_.push_back({false, {-kRoadLength, 0}, {0, 0}, Eigen::Vector2d::Zero(), 0, 0, 0});
       RoadPiece arc;
       arc.arc = true;
       arc.centre = c;
@@ -238,15 +238,16 @@ class SceneBuilder {
       sc_.pieces_.push_back(arc);
       const Eigen::Vector2d end = c + R * dir(a1);
       const double exit_yaw = sweep;
-      sc_.pieces_.push_back({false, end, end + kRoadLength * dir(exit_yaw), {}, 0, 0, 0});
+      sc_.pieces_.push_back(
+          {false, end, end + kRoadLength * dir(exit_yaw), Eigen::Vector2d::Zero(), 0, 0, 0});
       for (double x = -kRoadLength; x < 0.0; x += 5.0) centre.push_back({x, 0.0});
       const int n = std::max(8, int(std::abs(sweep) * R / 2.0));
       for (int i = 0; i <= n; ++i) centre.push_back(c + R * dir(a0 + sweep * i / n));
       for (double u = 5.0; u <= kRoadLength; u += 5.0) centre.push_back(end + u * dir(exit_yaw));
       addDirectedLanes(Path(centre));
     } else {
-      sc_.pieces_.push_back({false, {-kRoadLength, 0}, {kRoadLength, 0}, {}, 0, 0, 0});
-      sc_.pieces_.push_back({false, {0, -kRoadLength}, {0, kRoadLength}, {}, 0, 0, 0});
+      sc_.pieces_.push_back({false, {-kRoadLength, 0}, {kRoadLength, 0}, Eigen::Vector2d::Zero(), 0, 0, 0});
+      sc_.pieces_.push_back({false, {0, -kRoadLength}, {0, kRoadLength}, Eigen::Vector2d::Zero(), 0, 0, 0});
       // Which road has green: the ego's (east-west) in most scenes.
       ew_green_ = rng_.bernoulli(0.8);
     }
