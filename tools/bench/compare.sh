@@ -25,7 +25,10 @@ while [ "$r" -le "$rounds" ]; do
   for side in base new; do
     if [ "$side" = base ]; then dir=$base; else dir=$new; fi
     echo "round $r/$rounds: $side ($dir)" >&2
-    "$dir/tools/bench/occ4d-bench" all --json "$@" >"$out/$side-$r.json" 2>"$out/$side-$r.log"
+    # Each side's bench starts that side's server (not the one its build dir was configured with,
+    # which a copied or moved baseline would no longer match).
+    OCC4D_BENCH_SERVER="$dir/server/daemon/occ4d-server" \
+      "$dir/tools/bench/occ4d-bench" all --json "$@" >"$out/$side-$r.json" 2>"$out/$side-$r.log"
   done
   r=$((r + 1))
 done
