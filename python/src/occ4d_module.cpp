@@ -424,8 +424,7 @@ GridSpec gridSpecOf(const py::dict& grid) {
   const auto dims = grid["dims"].cast<std::vector<int>>();
   if (dims.size() != 3) throw py::value_error("grid 'dims' needs 3 values");
   g.dims = Eigen::Vector3i(dims[0], dims[1], dims[2]);
-  std::string why;
-  if (!g.isValid(&why)) throw py::value_error("grid: " + why);
+  if (const Status st = g.isValid(); !st.ok()) throw py::value_error("grid: " + st.message);
   return g;
 }
 

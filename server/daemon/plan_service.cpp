@@ -85,10 +85,9 @@ class PlanService::CostMapCache {
       }
     auto scene = sceneFromMap(map, steps, why);
     if (!scene) return nullptr;
-    std::string error;
-    auto maps = planner.prepare(*scene, &error);
-    if (!maps) {
-      why->fail(ReplyStatus::kBadRequest, error);
+    auto maps = planner.prepare(*scene);
+    if (!maps.ok()) {
+      why->fail(ReplyStatus::kBadRequest, maps.status().message);
       return nullptr;
     }
     auto shared = std::make_shared<const planner::CostMaps>(std::move(*maps));
@@ -215,13 +214,9 @@ RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* 
       // The executed steps so far, as (dx, dy) in the ego frame of the step before: with the
       // plan's own next steps this is the action condition of the next forecast (eq. 3-4).
       std::vector<Eigen::Vector2d> executed_steps;
-      auto forecast_scene = [&](const planner::RolloutAction* act,
-                                std::string* err) -> std::optional<planner::PlanningScene> {
+      auto forecast_scene = [&](const planner::RolloutAction* act) -> StatusOr<planner::PlanningScene> {
         // A cancelled rollout stops here, before its next forecast.
-        if (control && control->cancelled()) {
-          *err = kCancelledWhileRunning;
-          return std::nullopt;
-        }
+        if (control && control->cancelled()) return Status::error(kCancelledWhileRunning);
         ActionCondition action;
         size_t done = 0;
         Eigen::Isometry2d T_start_ego = Eigen::Isometry2d::Identity();
@@ -238,10 +233,7 @@ RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* 
         const forecast::Horizon h{uint32_t(done + horizon), dt};
         const forecast::Status st =
             forecasting_.forecaster->forecast(history, action, h, history.back().grid, fr);
-        if (!st.ok()) {
-          *err = "forecaster: " + st.message;
-          return std::nullopt;
-        }
+        if (!st.ok()) return Status::error("forecaster: " + st.message);
         std::vector<planner::ForecastLayer> layers;
         uint32_t n = 0;
         for (uint32_t j = 1; j <= horizon; ++j) {
@@ -252,18 +244,16 @@ RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* 
         a.forecast_voxels.push_back(n);
         return planner::planningSceneFromLayers(planner::PlannerParams{}.grid, layers);
       };
-      std::string err;
-      auto initial = forecast_scene(nullptr, &err);
-      if (!initial) {
-        a.fail(ReplyStatus::kBadRequest, err);
+      auto initial = forecast_scene(nullptr);
+      if (!initial.ok()) {
+        a.fail(ReplyStatus::kBadRequest, initial.status().message);
       } else {
         const planner::Planner planner(paramsFor(q.ego));
         planner::PlanRequest pr;
         pr.ego = {speedOf(q.ego), q.ego.curvature};
         pr.command = commandOf(q.command);
-        a.result = planner.rollout(
-            *initial, pr, int(q.steps),
-            [&](const planner::RolloutAction& act, std::string* e) { return forecast_scene(&act, e); });
+        a.result = planner.rollout(*initial, pr, int(q.steps),
+                                   [&](const planner::RolloutAction& act) { return forecast_scene(&act); });
         if (!a.result.status.ok()) a.fail(ReplyStatus::kBadRequest, a.result.status.message);
       }
     } catch (const std::exception& e) {

@@ -24,8 +24,8 @@ TEST(PlanningL2, NoAvgAndTemAvg) {
   PlanningAccumulator acc(0.5);
   const std::vector<BevOccupancy> bev(6, emptyBev());
   // Errors 0.1, 0.2, ..., 0.6 m at steps 1..6, then 0.2 .. 1.2 m: means 0.15 k.
-  ASSERT_TRUE(acc.add(straight(6, 0.1), straight(6), bev));
-  ASSERT_TRUE(acc.add(straight(6, 0.2), straight(6), bev));
+  ASSERT_TRUE(acc.add(straight(6, 0.1), straight(6), bev).ok());
+  ASSERT_TRUE(acc.add(straight(6, 0.2), straight(6), bev).ok());
   const PlanningScores s = acc.scores();
   EXPECT_NEAR(s.l2_noavg.at1, 0.30, 1e-12);  // step 2
   EXPECT_NEAR(s.l2_noavg.at2, 0.60, 1e-12);  // step 4
@@ -38,7 +38,7 @@ TEST(PlanningL2, NoAvgAndTemAvg) {
 
 TEST(PlanningL2, ShortHorizonLeavesThreeSecondsUndefined) {
   PlanningAccumulator acc(0.5);
-  ASSERT_TRUE(acc.add(straight(4, 0.1), straight(4), std::vector<BevOccupancy>(4, emptyBev())));
+  ASSERT_TRUE(acc.add(straight(4, 0.1), straight(4), std::vector<BevOccupancy>(4, emptyBev())).ok());
   const PlanningScores s = acc.scores();
   EXPECT_TRUE(std::isnan(s.l2_noavg.at3));
   EXPECT_NEAR(s.l2_noavg.average(), (0.2 + 0.4) / 2, 1e-12);
@@ -47,7 +47,8 @@ TEST(PlanningL2, ShortHorizonLeavesThreeSecondsUndefined) {
 TEST(PlanningL2, RejectsMismatchedLengths) {
   PlanningAccumulator acc(0.5);
   std::string why;
-  EXPECT_FALSE(acc.add(straight(3), straight(4), std::vector<BevOccupancy>(4, emptyBev()), &why));
+  why = acc.add(straight(3), straight(4), std::vector<BevOccupancy>(4, emptyBev())).message;
+  EXPECT_FALSE(why.empty());
   EXPECT_FALSE(why.empty());
 }
 
@@ -75,8 +76,8 @@ TEST(Collision, CountsPlannedHitsButNotStepsWhereTheGroundTruthCollides) {
   // is excluded (the ground truth collides).
   std::vector<BevOccupancy> b2(4, emptyBev());
   occupy(b2[1], 2.0, 0.0);
-  ASSERT_TRUE(acc.add(p1, gt, b1));
-  ASSERT_TRUE(acc.add(gt, gt, b2));
+  ASSERT_TRUE(acc.add(p1, gt, b1).ok());
+  ASSERT_TRUE(acc.add(gt, gt, b2).ok());
   const StepCollisions c2 = collisionsPerStep(gt, gt, b2);
   EXPECT_EQ(c2.excluded[1], 1);
   EXPECT_EQ(c2.collided[1], 0);

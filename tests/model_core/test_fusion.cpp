@@ -49,9 +49,11 @@ TEST(Fusion, FlowIsWeightedMeanWithForgetting) {
 TEST(Fusion, ParamsValidateWithMessages) {
   FusionParams p;
   std::string why;
-  EXPECT_TRUE(p.isValid(&why));
+  why = p.isValid().message;
+  EXPECT_TRUE(why.empty());
   p.forgetting = 1.5;
-  EXPECT_FALSE(p.isValid(&why));
+  why = p.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("forgetting"), std::string::npos);
 }
 

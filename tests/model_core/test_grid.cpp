@@ -26,7 +26,7 @@ TEST_P(GridTest, ExtentIsCam4DOccs) {
   EXPECT_NEAR(g.maxCorner().z(), 3.0f, 1e-3f);
   EXPECT_FALSE(g.indexOf({51.2f, 0.f, 0.f}).has_value());  // half-open upper bound
   EXPECT_TRUE(g.indexOf({-51.2f, 0.f, -5.f}).has_value());
-  EXPECT_TRUE(g.isValid());
+  EXPECT_TRUE(g.isValid().ok());
 }
 
 INSTANTIATE_TEST_SUITE_P(BothGrids, GridTest, ::testing::Values(GridSpec::coarse(), GridSpec::fine()));
@@ -41,11 +41,13 @@ TEST(Grid, RejectsBadSpecsWithReason) {
   GridSpec g;
   g.voxel_size.x() = 0;
   std::string why;
-  EXPECT_FALSE(g.isValid(&why));
+  why = g.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("voxel_size"), std::string::npos);
   g = GridSpec{};
   g.dims = {100000, 100000, 100};
-  EXPECT_FALSE(g.isValid(&why));
+  why = g.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("uint32"), std::string::npos);
 }
 

@@ -119,7 +119,8 @@ TEST(Validation, GridCellCountSaturatesInsteadOfWrapping) {
   g.dims = {1 << 30, 1 << 30, 16};
   EXPECT_EQ(g.numVoxels(), INT64_MAX);
   std::string why;
-  EXPECT_FALSE(g.isValid(&why));
+  why = g.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("uint32"), std::string::npos) << why;
 }
 

@@ -64,20 +64,25 @@ TEST(Rasterize, FineVoxelCoversOnlyItsCells) {
 TEST(Scene, ValidationNamesTheProblem) {
   PlanningScene s;
   std::string why;
-  EXPECT_FALSE(s.isValid(&why));
+  why = s.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("no future layers"), std::string::npos);
   s.layers.push_back(BevLayer::empty(s.grid, 0.5));
-  EXPECT_TRUE(s.isValid(&why)) << why;
+  why = s.isValid().message;
+  EXPECT_TRUE(why.empty()) << why;
   s.layers.push_back(BevLayer::empty(s.grid, 0.5));
-  EXPECT_FALSE(s.isValid(&why));
+  why = s.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("after the previous layer"), std::string::npos);
   s.layers[1].t = 1.0;
   s.layers[1].movable_prob(3, 4) = NAN;
-  EXPECT_FALSE(s.isValid(&why));
+  why = s.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("layer 1 movable_prob"), std::string::npos) << why;
   s.layers[1].movable_prob(3, 4) = 0.0f;
   s.layers[1].driveable_prob = BevArray::Zero(10, 10);
-  EXPECT_FALSE(s.isValid(&why));
+  why = s.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("driveable_prob is 10x10"), std::string::npos) << why;
 }
 
@@ -85,7 +90,8 @@ TEST(Synthetic, SceneIsValidAndCarsMove) {
   SyntheticSceneSpec spec;
   const SyntheticScene s = makeSyntheticScene(spec);
   std::string why;
-  ASSERT_TRUE(s.scene.isValid(&why)) << why;
+  why = s.scene.isValid().message;
+  ASSERT_TRUE(why.empty()) << why;
   ASSERT_EQ(s.scene.layers.size(), 6u);
   EXPECT_GT(s.scene.layers[0].movable_prob.sum(), 100.0f);
   EXPECT_GT((s.scene.layers[0].movable_prob != s.scene.layers[5].movable_prob).count(), 100);

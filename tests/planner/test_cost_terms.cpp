@@ -24,9 +24,8 @@ struct OneLayer {
   }
   WaypointEvaluation terms(const Waypoint& wp, double speed, const CostWeights& w,
                            const PlannerParams& p) const {
-    std::string why;
-    const auto maps = CostMaps::build(scene, p, &why);
-    EXPECT_TRUE(maps) << why;
+    const auto maps = CostMaps::build(scene, p);
+    EXPECT_TRUE(maps.ok()) << maps.status().message;
     WaypointEvaluation e;
     maps->waypointTerms(0, wp, speed, w, p, &e);
     maps->collisionAndClearance(0, wp, p, &e);
@@ -234,16 +233,19 @@ TEST(CostMaps, RejectsBadParamsAndScenes) {
   std::string why;
   PlannerParams bad;
   bad.collision_threshold = NAN;
-  EXPECT_FALSE(CostMaps::build(s.scene, bad, &why));
+  why = CostMaps::build(s.scene, bad).status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("collision_threshold"), std::string::npos) << why;
   PlannerParams few;
   few.max_layers = 1;
   PlanningScene two = s.scene;
   two.layers.push_back(BevLayer::empty(two.grid, 1.0));
-  EXPECT_FALSE(CostMaps::build(two, few, &why));
+  why = CostMaps::build(two, few).status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("at most 1"), std::string::npos) << why;
   s.layer().occupied_prob(0, 0) = 1.5f;
-  EXPECT_FALSE(CostMaps::build(s.scene, PlannerParams{}, &why));
+  why = CostMaps::build(s.scene, PlannerParams{}).status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("occupied_prob"), std::string::npos) << why;
 }
 

@@ -214,7 +214,7 @@ TEST(Rollout, PlansForecastsAndPlansAgain) {
   const std::vector<Car> cars = {{{25, 0}, {0, 0}, 0.0}};
   int calls = 0;
   std::vector<RolloutAction> seen;
-  const ForecastFn forecast = [&](const RolloutAction& a, std::string*) -> std::optional<PlanningScene> {
+  const ForecastFn forecast = [&](const RolloutAction& a) -> StatusOr<PlanningScene> {
     ++calls;
     seen.push_back(a);
     // The "forecaster" renders the world in the new ego frame, from the new present time.
@@ -253,9 +253,8 @@ TEST(Rollout, PlansForecastsAndPlansAgain) {
 
 TEST(Rollout, ForecastFailureStopsWithTheReason) {
   const Planner planner;
-  const ForecastFn fail = [](const RolloutAction&, std::string* e) -> std::optional<PlanningScene> {
-    *e = "no history";
-    return std::nullopt;
+  const ForecastFn fail = [](const RolloutAction&) -> StatusOr<PlanningScene> {
+    return Status::error("no history");
   };
   const RolloutResult r = planner.rollout(roadScene({}), PlanRequest{}, 3, fail);
   EXPECT_FALSE(r.status.ok());
@@ -266,9 +265,8 @@ TEST(Rollout, ForecastFailureStopsWithTheReason) {
 TEST(Plan, SharedPlannerAndMapsAcrossThreads) {
   const Planner planner;
   const SyntheticScene syn = makeSyntheticScene({});
-  std::string why;
-  const auto maps = planner.prepare(syn.scene, &why);
-  ASSERT_TRUE(maps) << why;
+  const auto maps = planner.prepare(syn.scene);
+  ASSERT_TRUE(maps.ok()) << maps.status().message;
   PlanRequest req;
   req.ego = {7.0, 0.0};
   const PlanResult ref = planner.plan(*maps, req);

@@ -69,9 +69,8 @@ TEST_P(FastEqualsReference, PerWaypointOnRandomMapsAndPoses) {
   int nonzero_safety = 0, nonzero_road = 0, nonzero_headway = 0, collisions = 0;
   for (uint64_t seed = 1; seed <= 4; ++seed) {
     const PlanningScene scene = randomScene(seed, 3);
-    std::string why;
-    const auto maps = CostMaps::build(scene, p, &why);
-    ASSERT_TRUE(maps) << why;
+    const auto maps = CostMaps::build(scene, p);
+    ASSERT_TRUE(maps.ok()) << maps.status().message;
     for (int k = 0; k < 400; ++k) {
       // Poses across and beyond the grid (+-60 m), every heading, incl. exact axis headings.
       const double heading = k % 10 == 0 ? (k / 10 % 4) * M_PI / 2 : (U(rng) * 2 - 1) * M_PI;
@@ -108,9 +107,8 @@ TEST(FastEqualsReference, OddGridAndResolution) {
   PlannerParams p;
   p.term_clamp = 1e9;
   const CostWeights w{1, 1, 1, 1, 1, 1};
-  std::string why;
-  const auto maps = CostMaps::build(scene, p, &why);
-  ASSERT_TRUE(maps) << why;
+  const auto maps = CostMaps::build(scene, p);
+  ASSERT_TRUE(maps.ok()) << maps.status().message;
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> U(0.0, 1.0);
   for (int k = 0; k < 300; ++k) {
@@ -167,8 +165,8 @@ TEST(FastEqualsReference, BranchAndBoundKeepsTheExhaustiveTopK) {
     spec.seed = seed;
     spec.num_agents = agents;
     const SyntheticScene syn = makeSyntheticScene(spec);
-    const auto maps = planner.prepare(syn.scene, nullptr);
-    ASSERT_TRUE(maps);
+    const auto maps = planner.prepare(syn.scene);
+    ASSERT_TRUE(maps.ok());
     for (double v0 : {2.0, 9.0}) {
       for (std::optional<Command> cmd : {std::optional<Command>(), std::optional<Command>(Command::kLeft)}) {
         for (double progress : {0.5, 0.0}) {

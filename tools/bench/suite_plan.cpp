@@ -107,7 +107,7 @@ void planForward(benchmark::State& state) {
 void planPrepared(benchmark::State& state) {
   const planner::Planner p;
   std::vector<planner::CostMaps> maps;
-  for (const auto& s : scenes()) maps.push_back(*p.prepare(s.scene, nullptr));
+  for (const auto& s : scenes()) maps.push_back(*p.prepare(s.scene));
   timed(state, [&](size_t i) {
     const auto r = p.plan(maps[i % maps.size()], requestFor(i, std::nullopt));
     benchmark::DoNotOptimize(r.best.cost);
@@ -117,7 +117,7 @@ void planPrepared(benchmark::State& state) {
 void buildMaps(benchmark::State& state) {
   const planner::Planner p;
   timed(state, [&](size_t i) {
-    auto m = p.prepare(scenes()[i % scenes().size()].scene, nullptr);
+    auto m = p.prepare(scenes()[i % scenes().size()].scene);
     benchmark::DoNotOptimize(m);
   });
 }

@@ -40,7 +40,7 @@ void confusionSequence(benchmark::State& state) {
     for (int j = 0; j <= s.future; ++j) {
       metrics::SparseLabels l;
       for (const auto& v : s.frameAt(j)->semantics) l.push_back({v.index, v.label});
-      fc.add(j, l, l, s.grid.numVoxels());
+      static_cast<void>(fc.add(j, l, l, s.grid.numVoxels()));  // the labels are the sequence's own
     }
     benchmark::DoNotOptimize(fc);
   }

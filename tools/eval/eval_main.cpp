@@ -202,9 +202,8 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "no progress bar");
   CLI11_PARSE(app, argc, argv);
 
-  std::string why;
-  if (!settings.vpq.isValid(&why)) {
-    std::cerr << "occ4d-eval: " << why << "\n";
+  if (const Status st = settings.vpq.isValid(); !st.ok()) {
+    std::cerr << "occ4d-eval: " << st.message << "\n";
     return 2;
   }
   if (!pred_names.empty() && pred_names.size() != pred_dirs.size()) {
@@ -225,6 +224,7 @@ int main(int argc, char** argv) {
         {pred_names.empty() ? fs::path(pred_dirs[i]).lexically_normal().filename().string() : pred_names[i],
          pred_dirs[i], eval::Baseline::kStatic});
   }
+  std::string why;
   const std::vector<std::string> seqs = sim::listSequences(gt_dir, &why);
   if (seqs.empty()) {
     std::cerr << "occ4d-eval: " << why << "\n";

@@ -90,14 +90,14 @@ bool MethodEvaluation::add(const SequenceData& gt, const SequenceData& pred, std
   std::vector<std::vector<InstanceVoxel>> gt_inst;
   std::vector<std::vector<MovableVoxel>> pred_mov;
   std::vector<BevOccupancy> bev;
-  std::string why;
   for (int j = 0; j <= future_; ++j) {
     const FrameData* g = gt.frameAt(j);
     const FrameData* p = pred.frameAt(j);
     if (!g) return fail("ground truth has no frame t = " + std::to_string(j));
     if (!p) return fail("prediction has no frame t = " + std::to_string(j));
-    if (!fine_.add(j, fineLabels(*g), fineLabels(*p), n, &why)) return fail(why);
-    if (!inflated_.add(j, inflatedLabels(*g), inflatedLabels(*p), n, &why)) return fail(why);
+    if (Status st = fine_.add(j, fineLabels(*g), fineLabels(*p), n); !st.ok()) return fail(st.message);
+    if (Status st = inflated_.add(j, inflatedLabels(*g), inflatedLabels(*p), n); !st.ok())
+      return fail(st.message);
     std::vector<InstanceVoxel> gi;
     std::vector<uint32_t> occupied;
     for (const sim::MovableLabel& m : g->movable) {
@@ -122,7 +122,7 @@ bool MethodEvaluation::add(const SequenceData& gt, const SequenceData& pred, std
   if (int(plan.size()) != future_)
     return fail("the prediction's planned_trajectory (or ego_trajectory) needs " + std::to_string(future_) +
                 " waypoints, has " + std::to_string(plan.size()));
-  if (!planning_.add(plan, gt.ego_trajectory, bev, &why)) return fail(why);
+  if (Status st = planning_.add(plan, gt.ego_trajectory, bev); !st.ok()) return fail(st.message);
   ++sequences_;
   return true;
 }

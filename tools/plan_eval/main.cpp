@@ -293,8 +293,8 @@ int main(int argc, char** argv) {
     planner_params.accel_min = accel_range[0];
     planner_params.accel_max = accel_range[1];
   }
-  if (!planner_params.isValid(&why)) {
-    std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
+  if (const Status st = planner_params.isValid(); !st.ok()) {
+    std::fprintf(stderr, "occ4d-plan-eval: %s\n", st.message.c_str());
     return 2;
   }
   std::vector<std::string> gt_sequences;
@@ -374,8 +374,8 @@ int main(int argc, char** argv) {
   if (!weights.empty()) {
     request_weights =
         planner::CostWeights{weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]};
-    if (!request_weights->isValid(&why)) {
-      std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
+    if (const Status st = request_weights->isValid(); !st.ok()) {
+      std::fprintf(stderr, "occ4d-plan-eval: %s\n", st.message.c_str());
       return 2;
     }
   }
@@ -452,18 +452,19 @@ int main(int argc, char** argv) {
     }
     // Check every trajectory against the metric first so that a failure leaves all rows unchanged.
     metrics::PlanningAccumulator probe(dt, metric_footprint);
-    bool valid = probe.add(straight, seq.ego_trajectory, bev, &why);
-    for (size_t k = 0; k < evaluated.size() && valid; ++k)
-      valid = probe.add(planned[k], seq.ego_trajectory, bev, &why);
-    if (!valid) {
-      std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), why.c_str());
+    Status valid = probe.add(straight, seq.ego_trajectory, bev);
+    for (size_t k = 0; k < evaluated.size() && valid.ok(); ++k)
+      valid = probe.add(planned[k], seq.ego_trajectory, bev);
+    if (!valid.ok()) {
+      std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), valid.message.c_str());
       ++failed;
       continue;
     }
-    baseline.add(straight, seq.ego_trajectory, bev, &why);
+    // The probe above accepted every trajectory of this sequence.
+    static_cast<void>(baseline.add(straight, seq.ego_trajectory, bev));
     if (collidedAnywhere(straight, seq, bev)) ++baseline_collided_seqs;
     for (size_t k = 0; k < evaluated.size(); ++k) {
-      evaluated[k].scores.add(planned[k], seq.ego_trajectory, bev, &why);
+      static_cast<void>(evaluated[k].scores.add(planned[k], seq.ego_trajectory, bev));
       if (collidedAnywhere(planned[k], seq, bev)) ++evaluated[k].collided_sequences;
     }
     std::fprintf(stderr, "\rocc4d-plan-eval: %d/%d sequences", i + 1, n);

@@ -4,7 +4,7 @@
 
 namespace occ4d {
 
-bool FusionParams::isValid(std::string* error) const {
+Status FusionParams::isValid() const {
   std::ostringstream why;
   if (!(forgetting > 0.0 && forgetting <= 1.0)) why << "fusion.forgetting must be in (0, 1]; ";
   if (!(horizon_weight > 0.0)) why << "fusion.horizon_weight must be > 0; ";
@@ -13,8 +13,8 @@ bool FusionParams::isValid(std::string* error) const {
   if (!(occupied_threshold > 0.0f && occupied_threshold < 1.0f))
     why << "fusion.occupied_threshold must be in (0, 1); ";
   const std::string s = why.str();
-  if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
-  return s.empty();
+  if (s.empty()) return Status::success();
+  return Status::error(s.substr(0, s.size() - 2));
 }
 
 void fuseReport(VoxelBelief& b, uint8_t cls, float p, const Eigen::Vector3f& flow_world, float w,

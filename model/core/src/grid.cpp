@@ -15,7 +15,7 @@ GridSpec GridSpec::coarse() {
   return g;
 }
 
-bool GridSpec::isValid(std::string* error) const {
+Status GridSpec::isValid() const {
   std::ostringstream why;
   if (!origin.allFinite()) why << "grid origin is not finite; ";
   if (!voxel_size.allFinite() || (voxel_size.array() <= 0.0f).any())
@@ -24,8 +24,8 @@ bool GridSpec::isValid(std::string* error) const {
   if ((dims.array() > 0).all() && numVoxels() > int64_t(std::numeric_limits<uint32_t>::max()))
     why << "grid has " << numVoxels() << " voxels, more than a uint32 index can address; ";
   const std::string s = why.str();
-  if (error) *error = s.empty() ? std::string() : s.substr(0, s.size() - 2);
-  return s.empty();
+  if (s.empty()) return Status::success();
+  return Status::error(s.substr(0, s.size() - 2));
 }
 
 std::optional<uint32_t> GridSpec::indexOf(const Eigen::Vector3f& p_ego) const {

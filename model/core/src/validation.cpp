@@ -101,8 +101,8 @@ Validation validatePose(const Eigen::Isometry3d& T_world_ego, const FrameLimits&
 }
 
 Validation validateGrid(const GridSpec& grid, const FrameLimits& limits) {
-  std::string why;
-  if (!grid.isValid(&why)) return Validation::fail(RejectReason::kBadGrid, why);
+  if (Status st = grid.isValid(); !st.ok())
+    return Validation::fail(RejectReason::kBadGrid, std::move(st.message));
   std::ostringstream m;
   m << "grid " << grid.dims.x() << "x" << grid.dims.y() << "x" << grid.dims.z() << ": ";
   if (grid.dims.maxCoeff() > limits.max_grid_dim) {

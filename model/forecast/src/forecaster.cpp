@@ -18,8 +18,7 @@ Status checkRequest(const std::vector<ObservedFrame>& history, const ActionCondi
     return Status::error("horizon.steps must be in 1..64, got " + std::to_string(horizon.steps));
   if (!(horizon.dt > 0.0) || !std::isfinite(horizon.dt))
     return Status::error("horizon.dt must be finite and > 0");
-  std::string why;
-  if (!grid.isValid(&why)) return Status::error("output grid: " + why);
+  if (const Status st = grid.isValid(); !st.ok()) return Status::error("output grid: " + st.message);
   FrameLimits unlimited;
   unlimited.max_voxels_per_step = size_t(-1);
   unlimited.max_total_voxels = size_t(-1);
@@ -33,7 +32,7 @@ Status checkRequest(const std::vector<ObservedFrame>& history, const ActionCondi
       const Validation v = validateObserved(f, unlimited);
       if (!v.ok()) return Status::error(at + v.message);
     } else {
-      if (!f.grid.isValid(&why)) return Status::error(at + "grid: " + why);
+      if (const Status st = f.grid.isValid(); !st.ok()) return Status::error(at + "grid: " + st.message);
       if (!std::isfinite(f.stamp)) return Status::error(at + "stamp is not finite");
       const Validation v = validatePose(f.T_world_ego);
       if (!v.ok()) return Status::error(at + v.message);

@@ -59,13 +59,10 @@ ConfusionMatrix ConfusionMatrix::remapped(const std::vector<int>& mapping, int n
   return out;
 }
 
-bool accumulateFrame(ConfusionMatrix& cm, const SparseLabels& gt, const SparseLabels& pred,
-                     int64_t num_voxels, std::string* error) {
+Status accumulateFrame(ConfusionMatrix& cm, const SparseLabels& gt, const SparseLabels& pred,
+                       int64_t num_voxels) {
   const int n = cm.numClasses();
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+  auto fail = [](std::string m) { return Status::error(std::move(m)); };
   // A merge of the two sorted lists: each index listed in either gets one count.
   ConfusionMatrix frame(n);
   uint64_t listed = 0;
@@ -108,7 +105,7 @@ bool accumulateFrame(ConfusionMatrix& cm, const SparseLabels& gt, const SparseLa
   }
   frame.add(0, 0, uint64_t(num_voxels) - listed);
   cm += frame;
-  return true;
+  return Status::success();
 }
 
 std::vector<int> gmoGsoMapping() {
@@ -126,13 +123,11 @@ std::vector<int> gmoBinaryMapping() {
 ForecastConfusion::ForecastConfusion(int num_classes, int num_steps)
     : steps_(size_t(num_steps), ConfusionMatrix(num_classes)) {}
 
-bool ForecastConfusion::add(int step, const SparseLabels& gt, const SparseLabels& pred, int64_t num_voxels,
-                            std::string* error) {
-  if (step < 0 || step >= numSteps()) {
-    if (error) *error = "forecast step " + std::to_string(step) + " is out of range";
-    return false;
-  }
-  return accumulateFrame(steps_[size_t(step)], gt, pred, num_voxels, error);
+Status ForecastConfusion::add(int step, const SparseLabels& gt, const SparseLabels& pred,
+                              int64_t num_voxels) {
+  if (step < 0 || step >= numSteps())
+    return Status::error("forecast step " + std::to_string(step) + " is out of range");
+  return accumulateFrame(steps_[size_t(step)], gt, pred, num_voxels);
 }
 
 ConfusionMatrix ForecastConfusion::pooledFuture(int last) const {

@@ -111,12 +111,9 @@ double HorizonValues::average() const {
   return n ? s / n : kNaN;
 }
 
-bool PlanningAccumulator::add(const Trajectory& pred, const Trajectory& gt,
-                              const std::vector<BevOccupancy>& bev, std::string* error) {
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+Status PlanningAccumulator::add(const Trajectory& pred, const Trajectory& gt,
+                                const std::vector<BevOccupancy>& bev) {
+  auto fail = [](std::string m) { return Status::error(std::move(m)); };
   if (pred.size() != gt.size() || bev.size() != gt.size())
     return fail(
         "planned trajectory, ground-truth trajectory and occupancy need one entry per future step (got " +
@@ -144,7 +141,7 @@ bool PlanningAccumulator::add(const Trajectory& pred, const Trajectory& gt,
     cumulative_sum_[i] += any ? 1.0 : 0.0;
   }
   ++samples_;
-  return true;
+  return Status::success();
 }
 
 PlanningScores PlanningAccumulator::scores() const {

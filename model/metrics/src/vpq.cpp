@@ -8,15 +8,15 @@
 
 namespace occ4d::metrics {
 
-bool VpqParams::isValid(std::string* error) const {
+Status VpqParams::isValid() const {
   std::string why;
   if (!(centre_threshold >= 0.0f && centre_threshold < 1.0f)) why += "centre_threshold must be in [0,1); ";
   if (nms_kernel < 1 || nms_kernel % 2 == 0) why += "nms_kernel must be odd and >= 1; ";
   if (max_centres < 1) why += "max_centres must be >= 1; ";
   if (!(merge_distance >= 0.0f)) why += "merge_distance must be >= 0; ";
   if (!(iou_threshold >= 0.0f && iou_threshold < 1.0f)) why += "iou_threshold must be in [0,1); ";
-  if (error) *error = why.empty() ? "" : why.substr(0, why.size() - 2);
-  return why.empty();
+  if (why.empty()) return Status::success();
+  return Status::error(why.substr(0, why.size() - 2));
 }
 
 namespace {

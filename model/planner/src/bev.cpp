@@ -8,7 +8,7 @@
 
 namespace occ4d::planner {
 
-bool BevGrid::isValid(std::string* error) const {
+Status BevGrid::isValid() const {
   std::string why;
   if (!origin.allFinite())
     why = "BEV grid origin must be finite";
@@ -16,8 +16,8 @@ bool BevGrid::isValid(std::string* error) const {
     why = "BEV grid resolution must be > 0";
   else if (dims.x() <= 0 || dims.y() <= 0 || dims.x() > 4096 || dims.y() > 4096)
     why = "BEV grid dims must be in [1, 4096]";
-  if (error) *error = why;
-  return why.empty();
+  if (why.empty()) return Status::success();
+  return Status::error(why);
 }
 
 Eigen::Vector2i BevGrid::cellOf(const Eigen::Vector2d& p_ego) const {
@@ -54,11 +54,11 @@ bool mapValid(const BevArray& a, const BevGrid& g, const char* name, size_t j, s
 }
 }  // namespace
 
-bool PlanningScene::isValid(std::string* error) const {
+Status PlanningScene::isValid() const {
   std::ostringstream why;
-  std::string gerr;
-  bool ok = grid.isValid(&gerr);
-  if (!ok) why << gerr;
+  const Status grid_status = grid.isValid();
+  bool ok = grid_status.ok();
+  if (!ok) why << grid_status.message;
   if (ok && layers.empty()) why << "scene has no future layers", ok = false;
   double prev_t = 0.0;
   for (size_t j = 0; ok && j < layers.size(); ++j) {
@@ -74,8 +74,8 @@ bool PlanningScene::isValid(std::string* error) const {
          mapValid(l.driveable_prob, grid, "driveable_prob", j, why) &&
          mapValid(l.occupied_prob, grid, "occupied_prob", j, why);
   }
-  if (error) *error = why.str();
-  return ok;
+  if (ok) return Status::success();
+  return Status::error(why.str());
 }
 
 namespace {

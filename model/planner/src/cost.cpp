@@ -116,21 +116,16 @@ inline uint32_t boxSum(const SatT* sat, size_t W, int ix0, int ix1, int iy0, int
 
 }  // namespace
 
-std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerParams& params,
-                                        std::string* error) {
-  std::string why;
-  if (!params.isValid(&why)) {
-    if (error) *error = "invalid planner params: " + why;
-    return std::nullopt;
-  }
+StatusOr<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerParams& params) {
+  if (const Status st = params.isValid(); !st.ok())
+    return Status::error("invalid planner params: " + st.message);
   // Structure first (cheap); the values are checked in the same pass that builds the tables,
   // and only a failure pays for PlanningScene::isValid's message.
-  auto invalid = [&]() -> std::optional<CostMaps> {
-    static_cast<void>(scene.isValid(&why));  // for its message only: a check here already failed
-    if (error) *error = "invalid scene: " + why;
-    return std::nullopt;
+  auto invalid = [&]() -> StatusOr<CostMaps> {
+    // For its message only: a check here already failed.
+    return Status::error("invalid scene: " + scene.isValid().message);
   };
-  if (!scene.grid.isValid() || scene.layers.empty()) return invalid();
+  if (!scene.grid.isValid().ok() || scene.layers.empty()) return invalid();
   for (size_t j = 0; j < scene.layers.size(); ++j) {
     const BevLayer& l = scene.layers[j];
     const Eigen::Index nx = scene.grid.dims.x(), ny = scene.grid.dims.y();
@@ -139,10 +134,8 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
       if (a->rows() != nx || a->cols() != ny) return invalid();
   }
   if (int(scene.layers.size()) > params.max_layers) {
-    if (error)
-      *error = "scene has " + std::to_string(scene.layers.size()) + " layers, at most " +
-               std::to_string(params.max_layers) + " are accepted";
-    return std::nullopt;
+    return Status::error("scene has " + std::to_string(scene.layers.size()) + " layers, at most " +
+                         std::to_string(params.max_layers) + " are accepted");
   }
   {
     // The largest box a footprint sum reads: the inflated footprint (or the plain one, ahead).
@@ -150,10 +143,8 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
                                         0.5 * params.ego_width + params.safety_margin);
     const double side = 2.0 * half_diag / scene.grid.resolution + 2.0;
     if (side * side >= double(kMaxBoxCells)) {
-      if (error)
-        *error = "BEV resolution " + std::to_string(scene.grid.resolution) +
-                 " m is too fine for the ego footprint (a footprint box would exceed 65535 cells)";
-      return std::nullopt;
+      return Status::error("BEV resolution " + std::to_string(scene.grid.resolution) +
+                           " m is too fine for the ego footprint (a footprint box would exceed 65535 cells)");
     }
   }
   CostMaps maps;
@@ -205,7 +196,6 @@ std::optional<CostMaps> CostMaps::build(const PlanningScene& scene, const Planne
     }
     if (!ok) return invalid();
   }
-  if (error) error->clear();
   return maps;
 }
 

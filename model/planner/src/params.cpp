@@ -6,16 +6,14 @@
 namespace occ4d::planner {
 namespace {
 
-// Collects "name must ..." clauses and joins them with "; " (Ceres' IsValid(std::string*) style).
+// Collects "name must ..." clauses and joins them with "; " (in the manner of Ceres' IsValid).
 class Why {
  public:
   void need(bool ok, const std::string& clause) {
     if (!ok) out_ << (first_ ? "" : "; ") << clause, first_ = false;
   }
-  bool done(std::string* error) const {
-    if (error) *error = out_.str();
-    return first_;
-  }
+  void need(const Status& status) { need(status.ok(), status.message); }
+  Status done() const { return first_ ? Status::success() : Status::error(out_.str()); }
 
  private:
   std::ostringstream out_;
@@ -29,7 +27,7 @@ bool probability(double v) { return std::isfinite(v) && v >= 0.0 && v <= 1.0; }
 
 }  // namespace
 
-bool CostWeights::isValid(std::string* error) const {
+Status CostWeights::isValid() const {
   Why why;
   why.need(finiteNonNegative(safety), "weight safety must be finite and >= 0");
   why.need(finiteNonNegative(headway), "weight headway must be finite and >= 0");
@@ -37,17 +35,17 @@ bool CostWeights::isValid(std::string* error) const {
   why.need(finiteNonNegative(volume), "weight volume must be finite and >= 0");
   why.need(finiteNonNegative(comfort), "weight comfort must be finite and >= 0");
   why.need(finiteNonNegative(progress), "weight progress must be finite and >= 0");
-  return why.done(error);
+  return why.done();
 }
 
-bool RasterParams::isValid(std::string* error) const {
+Status RasterParams::isValid() const {
   Why why;
   why.need(std::isfinite(z_min) && std::isfinite(z_max) && z_min < z_max,
            "raster z_min must be < z_max, both finite");
-  return why.done(error);
+  return why.done();
 }
 
-bool PlannerParams::isValid(std::string* error) const {
+Status PlannerParams::isValid() const {
   Why why;
   why.need(num_candidates >= 3 && num_candidates % 3 == 0 && num_candidates <= 100000,
            "num_candidates must be a multiple of 3 in [3, 100000]");
@@ -63,8 +61,7 @@ bool PlannerParams::isValid(std::string* error) const {
   why.need(finiteNonNegative(speed_max), "speed_max must be finite and >= 0");
   why.need(finitePositive(ego_length) && finitePositive(ego_width), "ego_length and ego_width must be > 0");
   why.need(finite(footprint_forward_offset), "footprint_forward_offset must be finite");
-  std::string werr;
-  why.need(weights.isValid(&werr), werr);
+  why.need(weights.isValid());
   why.need(finiteNonNegative(safety_margin), "safety_margin must be finite and >= 0");
   why.need(finite(headway_distance), "headway_distance must be finite");
   why.need(probability(driveable_threshold), "driveable_threshold must be in [0, 1]");
@@ -78,12 +75,10 @@ bool PlannerParams::isValid(std::string* error) const {
   why.need(max_top_k >= 0 && top_k >= 0 && top_k <= max_top_k, "top_k must be in [0, max_top_k]");
   why.need(finitePositive(max_clearance) && max_clearance <= 100.0, "max_clearance must be in (0, 100] m");
   why.need(finitePositive(time_tolerance), "time_tolerance must be > 0");
-  std::string gerr;
-  why.need(grid.isValid(&gerr), gerr);
-  std::string rerr;
-  why.need(raster.isValid(&rerr), rerr);
+  why.need(grid.isValid());
+  why.need(raster.isValid());
   why.need(max_layers >= 1, "max_layers must be >= 1");
-  return why.done(error);
+  return why.done();
 }
 
 std::string_view samplerProfileName(SamplerProfile s) {

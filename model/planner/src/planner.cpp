@@ -26,39 +26,28 @@ Eigen::Isometry2d poseOf(const Waypoint& wp) {
 
 }  // namespace
 
-bool PlanRequest::isValid(const PlannerParams& params, std::string* error) const {
-  std::string why;
-  const bool ok = [&] {
-    if (!ego.isValid(&why)) return false;
-    if (weights && !weights->isValid(&why)) {
-      why = "request weights: " + why;
-      return false;
-    }
-    if (target_ego && !target_ego->allFinite()) {
-      why = "target must be finite";
-      return false;
-    }
-    if (top_k && (*top_k < 0 || *top_k > params.max_top_k)) {
-      why = "top_k must be in [0, " + std::to_string(params.max_top_k) + "]";
-      return false;
-    }
-    return true;
-  }();
-  if (error) *error = ok ? std::string() : why;
-  return ok;
+Status PlanRequest::isValid(const PlannerParams& params) const {
+  if (Status st = ego.isValid(); !st.ok()) return st;
+  if (weights) {
+    if (const Status st = weights->isValid(); !st.ok())
+      return Status::error("request weights: " + st.message);
+  }
+  if (target_ego && !target_ego->allFinite()) return Status::error("target must be finite");
+  if (top_k && (*top_k < 0 || *top_k > params.max_top_k))
+    return Status::error("top_k must be in [0, " + std::to_string(params.max_top_k) + "]");
+  return Status::success();
 }
 
 Planner::Planner(PlannerParams params) : params_(std::move(params)) {
-  std::string why;
-  if (!params_.isValid(&why)) throw std::invalid_argument("invalid planner params: " + why);
+  if (const Status st = params_.isValid(); !st.ok())
+    throw std::invalid_argument("invalid planner params: " + st.message);
 }
 
 PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request) const {
-  std::string why;
-  const std::optional<CostMaps> maps = CostMaps::build(scene, params_, &why);
-  if (!maps) {
+  const StatusOr<CostMaps> maps = CostMaps::build(scene, params_);
+  if (!maps.ok()) {
     PlanResult r;
-    r.status = Status::error(why);
+    r.status = maps.status();
     return r;
   }
   return plan(*maps, request);
@@ -66,9 +55,8 @@ PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request)
 
 PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const {
   PlanResult result;
-  std::string why;
-  if (!request.isValid(params_, &why)) {
-    result.status = Status::error(why);
+  if (Status st = request.isValid(params_); !st.ok()) {
+    result.status = std::move(st);
     return result;
   }
   if (maps.numLayers() == 0) {
@@ -162,11 +150,10 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
 }
 
 CheckResult Planner::check(const PlanningScene& scene, const CheckRequest& request) const {
-  std::string why;
-  const std::optional<CostMaps> maps = CostMaps::build(scene, params_, &why);
-  if (!maps) {
+  const StatusOr<CostMaps> maps = CostMaps::build(scene, params_);
+  if (!maps.ok()) {
     CheckResult r;
-    r.status = Status::error(why);
+    r.status = maps.status();
     return r;
   }
   return check(*maps, request);
@@ -174,18 +161,21 @@ CheckResult Planner::check(const PlanningScene& scene, const CheckRequest& reque
 
 CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) const {
   CheckResult result;
-  std::string why;
-  if (request.weights && !request.weights->isValid(&why)) {
-    result.status = Status::error("request weights: " + why);
-    return result;
+  if (request.weights) {
+    if (const Status st = request.weights->isValid(); !st.ok()) {
+      result.status = Status::error("request weights: " + st.message);
+      return result;
+    }
   }
   if (request.target_ego && !request.target_ego->allFinite()) {
     result.status = Status::error("target must be finite");
     return result;
   }
-  if (request.ego && !request.ego->isValid(&why)) {
-    result.status = Status::error(why);
-    return result;
+  if (request.ego) {
+    if (Status st = request.ego->isValid(); !st.ok()) {
+      result.status = std::move(st);
+      return result;
+    }
   }
   std::optional<Eigen::Vector2d> v0_ego;
   if (request.ego) v0_ego = Eigen::Vector2d(request.ego->speed, 0.0);
@@ -303,13 +293,13 @@ RolloutResult Planner::rollout(const PlanningScene& initial, const PlanRequest& 
     action.ego.speed = std::max(0.0, first.speed);
     action.ego.curvature = std::clamp(stepCurvature(first), -1.0, 1.0);
     req.ego = action.ego;
-    std::string why;
-    std::optional<PlanningScene> next = forecast(action, &why);  // eq. 2: s_{t+2} from W(..., a_{t+1})
-    if (!next) {
-      result.status = Status::error("forecast after rollout step " + std::to_string(s) + " failed: " + why);
+    StatusOr<PlanningScene> next = forecast(action);  // eq. 2: s_{t+2} from W(..., a_{t+1})
+    if (!next.ok()) {
+      result.status = Status::error("forecast after rollout step " + std::to_string(s) +
+                                    " failed: " + next.status().message);
       return result;
     }
-    scene = std::move(*next);
+    scene = *std::move(next);
   }
   result.status = Status::success();
   return result;

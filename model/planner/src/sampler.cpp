@@ -64,14 +64,14 @@ struct Clothoid {
 
 }  // namespace
 
-bool EgoState::isValid(std::string* error) const {
+Status EgoState::isValid() const {
   std::string why;
   if (!std::isfinite(speed) || speed < 0.0 || speed > 80.0)
     why = "ego speed must be in [0, 80] m/s";
   else if (!std::isfinite(curvature) || std::fabs(curvature) > 1.0)
     why = "ego curvature must be in [-1, 1] 1/m";
-  if (error) *error = why;
-  return why.empty();
+  if (why.empty()) return Status::success();
+  return Status::error(why);
 }
 
 std::vector<Candidate> sampleCandidates(const EgoState& ego, const std::vector<double>& times,

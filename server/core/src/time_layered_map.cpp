@@ -92,8 +92,7 @@ bool MapParams::isValid(std::string* error) const {
   if (!(history_s >= 0.0)) why << "map.history_s must be >= 0 s; ";
   if (max_coverages_per_layer < 1) why << "map.max_coverages_per_layer must be >= 1; ";
   if (fusion_threads < 1) why << "map.fusion_threads must be >= 1; ";
-  std::string fusion_error;
-  if (!fusion.isValid(&fusion_error)) why << fusion_error << "; ";
+  if (const Status st = fusion.isValid(); !st.ok()) why << st.message << "; ";
   const std::string s = why.str();
   if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
   return s.empty();

@@ -48,7 +48,7 @@ uint8_t majority(const std::array<uint32_t, kNumClasses>& counts) {
 bool ImportParams::isValid(std::string* error) const {
   std::string why;
   std::string sub;
-  if (!grid.isValid(&sub)) why += sub + "; ";
+  if (const Status st = grid.isValid(); !st.ok()) why += st.message + "; ";
   if (history < 0 || history > 20) why += "history must be in 0..20; ";
   if (future < 1 || future > 20) why += "future must be in 1..20; ";
   if (error) *error = why.empty() ? "" : why.substr(0, why.size() - 2);

@@ -10,7 +10,7 @@ namespace occ4d::sim {
 
 bool SequenceParams::isValid(std::string* error) const {
   std::string why, sub;
-  if (!grid.isValid(&sub)) why += sub + "; ";
+  if (const Status st = grid.isValid(); !st.ok()) why += st.message + "; ";
   if (!(dt > 0.0 && dt <= 5.0)) why += "dt must be in (0, 5] s; ";
   if (history < 0 || history > 20) why += "history must be in 0..20; ";
   if (future < 1 || future > 20) why += "future must be in 1..20; ";

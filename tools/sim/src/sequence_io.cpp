@@ -444,7 +444,7 @@ bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
       !readVec3(m["grid"]["voxel_size"], &s.grid.voxel_size) || !readVec3(m["grid"]["dims"], &dims_f))
     return fail(mpath.string() + ": grid needs origin, voxel_size and dims as 3 numbers each");
   s.grid.dims = dims_f.cast<int>();
-  if (!s.grid.isValid(&why)) return fail(mpath.string() + ": " + why);
+  if (const Status st = s.grid.isValid(); !st.ok()) return fail(mpath.string() + ": " + st.message);
   if (!getNumber(m, "dt", &s.dt, &why) || !getNumber(m, "history", &s.history, &why) ||
       !getNumber(m, "future", &s.future, &why))
     return fail(mpath.string() + ": " + why);

@@ -11,6 +11,8 @@
 #include <cstdint>
 #include <string>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d {
 
 struct FusionParams {
@@ -22,7 +24,7 @@ struct FusionParams {
   float occupied_threshold = 0.5f;  ///< P above which a voxel answers "occupied"
 
   double weight(uint32_t j) const { return horizon_weight * std::pow(horizon_decay, double(j)); }
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 inline float logit(float p) {

@@ -10,6 +10,8 @@
 #include <optional>
 #include <string>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d {
 
 struct GridSpec {
@@ -31,8 +33,8 @@ struct GridSpec {
   }
   Eigen::Vector3f maxCorner() const { return origin + voxel_size.cwiseProduct(dims.cast<float>()); }
 
-  /// False (and why) for non-positive or non-finite sizes, or more voxels than a uint32 index holds.
-  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
+  /// Why not, for non-positive or non-finite sizes, or more voxels than a uint32 index holds.
+  Status isValid() const;
 
   bool containsCell(const Eigen::Vector3i& c) const {
     return (c.array() >= 0).all() && (c.array() < dims.array()).all();

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d::metrics {
 
 /// One occupied voxel: linear index in the frame's GridSpec and its label (> 0).
@@ -48,10 +50,10 @@ class ConfusionMatrix {
   std::vector<uint64_t> counts_;
 };
 
-/// Adds one frame: `gt` and `pred` sorted by index; labels >= matrix size are an error (false, why).
+/// Adds one frame: `gt` and `pred` sorted by index; labels >= matrix size are an error (why not).
 /// `num_voxels` is the grid's voxel count (for the free-free cell).
-bool accumulateFrame(ConfusionMatrix& cm, const SparseLabels& gt, const SparseLabels& pred,
-                     int64_t num_voxels, std::string* error = nullptr);
+Status accumulateFrame(ConfusionMatrix& cm, const SparseLabels& gt, const SparseLabels& pred,
+                       int64_t num_voxels);
 
 /// Label maps for the paper's tasks (over the 17 nuScenes-Occupancy classes).
 /// 17 -> {0 free, 1 GMO, 2 GSO}: Table 2 "Fine-grained GMO and GSO"; its GMO IoU is also
@@ -67,8 +69,7 @@ class ForecastConfusion {
 
   int numSteps() const { return int(steps_.size()); }
   int numClasses() const { return steps_.empty() ? 0 : steps_[0].numClasses(); }
-  bool add(int step, const SparseLabels& gt, const SparseLabels& pred, int64_t num_voxels,
-           std::string* error = nullptr);
+  Status add(int step, const SparseLabels& gt, const SparseLabels& pred, int64_t num_voxels);
   const ConfusionMatrix& step(int j) const { return steps_.at(size_t(j)); }
   /// Steps 1..last pooled into one matrix (DESIGN.md: "mIoU_f: future frames pooled").
   ConfusionMatrix pooledFuture(int last) const;

@@ -24,6 +24,7 @@
 
 #include "occ4d/model/grid.hpp"
 #include "occ4d/model/planning_defaults.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::metrics {
 
@@ -92,10 +93,9 @@ class PlanningAccumulator {
  public:
   /// `dt` is the waypoint spacing (0.5 s in nuScenes).
   explicit PlanningAccumulator(double dt = 0.5, EgoFootprint fp = {}) : dt_(dt), fp_(fp) {}
-  /// Adds one sample; false (and why) if the lengths disagree or the step count differs from
-  /// earlier samples.
-  bool add(const Trajectory& pred, const Trajectory& gt, const std::vector<BevOccupancy>& bev,
-           std::string* error = nullptr);
+  /// Adds one sample; why not if the lengths disagree or the step count differs from earlier
+  /// samples.
+  Status add(const Trajectory& pred, const Trajectory& gt, const std::vector<BevOccupancy>& bev);
   PlanningScores scores() const;
 
  private:

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "occ4d/model/grid.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::metrics {
 
@@ -39,7 +40,7 @@ struct VpqParams {
   /// Centres closer than this (m) are averaged (the paper's "center clustering").
   float merge_distance = 2.0f;
   float iou_threshold = 0.2f;  ///< a match needs IoU strictly greater than this
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 /// Centres (m, grid frame) of the present frame. Candidates are the voxels that are the maximum of

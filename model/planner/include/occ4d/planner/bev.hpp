@@ -11,6 +11,7 @@
 
 #include "occ4d/model/frame.hpp"
 #include "occ4d/model/grid.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::planner {
 
@@ -22,7 +23,7 @@ struct BevGrid {
   double resolution = 0.5;               ///< cell edge (m)
   Eigen::Vector2i dims{200, 200};        ///< cells along x, y
 
-  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
+  Status isValid() const;
   /// Cell containing p_ego (may lie outside; check with containsCell).
   Eigen::Vector2i cellOf(const Eigen::Vector2d& p_ego) const;
   bool containsCell(int ix, int iy) const { return ix >= 0 && iy >= 0 && ix < dims.x() && iy < dims.y(); }
@@ -51,7 +52,7 @@ struct PlanningScene {
   std::vector<BevLayer> layers;
 
   /// Sizes agree with the grid, values are finite and in [0, 1], times are > 0 and increasing.
-  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
+  Status isValid() const;
 };
 
 /// A 3D occupied voxel given to the rasteriser, already in the present ego frame.
@@ -65,7 +66,7 @@ struct BevVoxel {
 struct RasterParams {
   float z_min = -5.0f;  ///< voxels with centre below are ignored
   float z_max = 3.0f;   ///< and above (overhanging vegetation, bridges)
-  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
+  Status isValid() const;
 };
 
 /// Height-collapse (max probability per column and per group) of voxels of xy edge `voxel_xy` (m)

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/planner/bev.hpp"
 #include "occ4d/planner/params.hpp"
 #include "occ4d/planner/trajectory.hpp"
@@ -64,8 +65,7 @@ inline uint32_t quantizeProbability(float p) { return uint32_t(double(p) * 65535
 class CostMaps {
  public:
   /// Validates the scene (sizes, finite values in [0, 1], times) and builds the tables.
-  [[nodiscard]] static std::optional<CostMaps> build(const PlanningScene& scene, const PlannerParams& params,
-                                                     std::string* error);
+  static StatusOr<CostMaps> build(const PlanningScene& scene, const PlannerParams& params);
 
   const BevGrid& grid() const { return grid_; }
   size_t numLayers() const { return layers_.size(); }

@@ -8,6 +8,7 @@
 #include <string_view>
 
 #include "occ4d/model/planning_defaults.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/planner/bev.hpp"
 
 namespace occ4d::planner {
@@ -26,7 +27,7 @@ struct CostWeights {
   double progress =
       ReferenceCostWeights::progress;  ///< reward for distance travelled forward (and towards a target)
 
-  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
+  Status isValid() const;
 };
 
 struct PlannerParams {
@@ -77,7 +78,7 @@ struct PlannerParams {
   RasterParams raster;
   int max_layers = 16;  ///< scenes with more future layers are rejected
 
-  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
+  Status isValid() const;
 };
 
 /// Named sampler settings (the speed and acceleration draws; shapes and count stay ST-P3's).

@@ -30,7 +30,7 @@ struct PlanRequest {
   std::optional<int> top_k;                   ///< replaces PlannerParams::top_k
 
   /// Finite values, valid weights, top_k in [0, max_top_k].
-  [[nodiscard]] bool isValid(const PlannerParams& params, std::string* error = nullptr) const;
+  Status isValid(const PlannerParams& params) const;
 };
 
 struct [[nodiscard]] PlanResult {
@@ -67,9 +67,8 @@ struct RolloutAction {
   EgoState ego;                       ///< the ego state the next plan starts from
 };
 
-/// Forecast for the next horizon in the new ego frame; std::nullopt (with *error) stops the rollout.
-using ForecastFn =
-    std::function<std::optional<PlanningScene>(const RolloutAction& action, std::string* error)>;
+/// Forecast for the next horizon in the new ego frame; a failed Status stops the rollout.
+using ForecastFn = std::function<StatusOr<PlanningScene>(const RolloutAction& action)>;
 
 struct RolloutStep {
   PlanResult plan;                ///< planned in the ego frame of this step
@@ -104,9 +103,7 @@ class Planner {
                         const ForecastFn& forecast) const;
 
   /// CostMaps::build with this planner's params.
-  [[nodiscard]] std::optional<CostMaps> prepare(const PlanningScene& scene, std::string* error) const {
-    return CostMaps::build(scene, params_, error);
-  }
+  StatusOr<CostMaps> prepare(const PlanningScene& scene) const { return CostMaps::build(scene, params_); }
 
  private:
   PlannerParams params_;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "occ4d/model/action.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/planner/params.hpp"
 
 namespace occ4d::planner {
@@ -28,7 +29,7 @@ struct EgoState {
   double speed = 0.0;      ///< v0, m/s along the heading
   double curvature = 0.0;  ///< kappa, 1/m, positive turns left
 
-  [[nodiscard]] bool isValid(std::string* error = nullptr) const;
+  Status isValid() const;
 };
 
 /// Which kind of curve a candidate is (for tests and diagnostics).
