@@ -72,20 +72,20 @@ class AutoExport : public ServerExtension {
     std::vector<exporter::KeyedLayer> layers;
     for (const auto& l : summaries)
       layers.push_back({l.key, l.t, server_.map().layerCloud(l.key, false, 0.0f)});
-    std::string error;
-    if (!exportRoot(server_.config().export_dir, &error)) {
-      spdlog::warn("auto-export: {}", error);
+    if (const auto root = exportRoot(server_.config().export_dir); !root.ok()) {
+      spdlog::warn("auto-export: {}", root.status().message);
       return;
     }
     std::vector<std::string> written;
     const std::string prefix = "auto/" + utcStamp() + "/";
-    if (!exporter::exportLayers(server_.config().export_dir, prefix, layers,
-                                {exporter::ExportFormat::kPcdBinary}, &written, &error)) {
-      spdlog::warn("auto-export to {}: {}", prefix, error);
+    if (const Status st = exporter::exportLayers(server_.config().export_dir, prefix, layers,
+                                                 {exporter::ExportFormat::kPcdBinary}, &written);
+        !st.ok()) {
+      spdlog::warn("auto-export to {}: {}", prefix, st.message);
       return;
     }
-    const int removed = exporter::pruneOldExports(server_.config().export_dir, "auto", 10, &error);
-    if (removed < 0) spdlog::warn("auto-export retention: {}", error);
+    const StatusOr<int> removed = exporter::pruneOldExports(server_.config().export_dir, "auto", 10);
+    if (!removed.ok()) spdlog::warn("auto-export retention: {}", removed.status().message);
     spdlog::debug("auto-export: {} files under {}{}", written.size(), server_.config().export_dir,
                   "/" + prefix);
   }

@@ -34,9 +34,8 @@ class DashboardExtension : public ServerExtension {
           "dashboard bound to {} (not loopback): the page has no authentication and shows the map to "
           "anyone who can reach port {}",
           c.dashboard_bind, c.dashboard_port);
-    std::string error;
-    if (!dashboard_.start(&error)) {
-      spdlog::error("dashboard on {}:{} not started: {}", c.dashboard_bind, c.dashboard_port, error);
+    if (const Status st = dashboard_.start(); !st.ok()) {
+      spdlog::error("dashboard on {}:{} not started: {}", c.dashboard_bind, c.dashboard_port, st.message);
       return;
     }
     spdlog::info("dashboard on http://{}:{}/ (metrics at /metrics)", c.dashboard_bind, dashboard_.port());
@@ -80,12 +79,11 @@ class DashboardExtension : public ServerExtension {
         if (map_changed || !images_.count(l.key)) {
           const LayerCloud cloud = server_.map().layerCloud(l.key, true, 0.0f);
           occupied_[l.key] = cloud.points.size();
-          std::string error;
-          const cv::Mat img = render::renderBev(cloud, render_options_, &error);
-          if (img.empty()) {
-            spdlog::warn("dashboard: layer {} not rendered: {}", l.key, error);
+          const StatusOr<cv::Mat> img = render::renderBev(cloud, render_options_);
+          if (!img.ok()) {
+            spdlog::warn("dashboard: layer {} not rendered: {}", l.key, img.status().message);
           } else {
-            dashboard_.setLayerImage(l.key, l.t, render::encodePng(img));
+            dashboard_.setLayerImage(l.key, l.t, render::encodePng(*img));
             images_.insert(l.key);
           }
         }

@@ -98,8 +98,14 @@ ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
     }
   }
   std::vector<LayerSummary> layers;
-  if (status == ReplyStatus::kOk && !resolveLayers(map_, config_, sel, false, &layers, &error))
-    status = map_.empty() ? ReplyStatus::kNotReady : ReplyStatus::kBadRequest;
+  if (status == ReplyStatus::kOk) {
+    if (auto resolved = resolveLayers(map_, config_, sel, false); resolved.ok()) {
+      layers = *std::move(resolved);
+    } else {
+      error = resolved.status().message;
+      status = map_.empty() ? ReplyStatus::kNotReady : ReplyStatus::kBadRequest;
+    }
+  }
   const size_t max_stream = maxStreamBytes(config_);
   if (status == ReplyStatus::kOk) {
     // Bound before encoding: every layer's voxels in every format.
@@ -116,8 +122,7 @@ ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
         status = ReplyStatus::kBadRequest;
       }
     } else if (limit_mb > 0) {
-      std::string why;
-      if (auto r = exportRoot(config_.export_dir, &why)) {
+      if (const auto r = exportRoot(config_.export_dir); r.ok()) {
         const uint64_t used = directoryBytes(*r);
         const uint64_t limit = uint64_t(limit_mb * 1024.0 * 1024.0);
         if (used + estimate > limit) {
@@ -133,14 +138,19 @@ ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
 
   std::optional<fs::path> root;
   if (status == ReplyStatus::kOk && !q.stream) {
-    std::string why;
-    if (!(root = exportRoot(config_.export_dir, &error))) {
+    if (auto r = exportRoot(config_.export_dir); !r.ok()) {
+      error = r.status().message;
       status = ReplyStatus::kServerError;
-    } else if (!q.name_prefix.empty() &&
-               !exporter::resolveExportPath(config_.export_dir, q.name_prefix + "layer", &why)) {
-      error = "name_prefix '" + q.name_prefix + "' is refused: " + why +
-              "; give a relative name inside the export directory, e.g. 'run1/'";
-      status = ReplyStatus::kBadRequest;
+    } else {
+      root = *std::move(r);
+      if (!q.name_prefix.empty()) {
+        if (const auto p = exporter::resolveExportPath(config_.export_dir, q.name_prefix + "layer");
+            !p.ok()) {
+          error = "name_prefix '" + q.name_prefix + "' is refused: " + p.status().message +
+                  "; give a relative name inside the export directory, e.g. 'run1/'";
+          status = ReplyStatus::kBadRequest;
+        }
+      }
     }
   }
 
@@ -151,10 +161,9 @@ ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
       size_t total = 0;
       for (const auto& kl : keyed) {
         for (auto f : formats) {
-          std::string why;
-          auto bytes = exporter::encodePcd(kl.cloud, *pcdEncoding(f), &why);
-          if (!bytes) {
-            error = "layer " + std::to_string(kl.key) + ": " + why;
+          auto bytes = exporter::encodePcd(kl.cloud, *pcdEncoding(f));
+          if (!bytes.ok()) {
+            error = "layer " + std::to_string(kl.key) + ": " + bytes.status().message;
             status = ReplyStatus::kServerError;
             break;
           }
@@ -173,8 +182,11 @@ ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
       if (status != ReplyStatus::kOk) streamed.clear();
     } else {
       std::vector<std::string> abs;
-      if (!exporter::exportLayers(config_.export_dir, q.name_prefix, keyed, formats, &abs, &error))
+      if (Status st = exporter::exportLayers(config_.export_dir, q.name_prefix, keyed, formats, &abs);
+          !st.ok()) {
+        error = std::move(st.message);
         status = ReplyStatus::kServerError;
+      }
       for (const auto& p : abs) written.push_back(fs::path(p).lexically_relative(*root).string());
     }
   }
@@ -204,11 +216,21 @@ RenderAnswer ExportService::render(const RenderQuery& q) const {
     error = "range_m and px_per_m must be finite and >= 0 (0 = default)";
     status = ReplyStatus::kBadRequest;
   }
-  if (status == ReplyStatus::kOk && !render::validateRenderOptions(opt, &error))
-    status = ReplyStatus::kBadRequest;
+  if (status == ReplyStatus::kOk) {
+    if (Status st = render::validateRenderOptions(opt); !st.ok()) {
+      error = std::move(st.message);
+      status = ReplyStatus::kBadRequest;
+    }
+  }
   std::vector<LayerSummary> layers;
-  if (status == ReplyStatus::kOk && !resolveLayers(map_, config_, sel, true, &layers, &error))
-    status = map_.empty() ? ReplyStatus::kNotReady : ReplyStatus::kBadRequest;
+  if (status == ReplyStatus::kOk) {
+    if (auto resolved = resolveLayers(map_, config_, sel, true); resolved.ok()) {
+      layers = *std::move(resolved);
+    } else {
+      error = resolved.status().message;
+      status = map_.empty() ? ReplyStatus::kNotReady : ReplyStatus::kBadRequest;
+    }
+  }
   if (status == ReplyStatus::kOk) {
     // Bound the pixels of every frame before drawing any (an 8192 px strip of many layers does
     // not fit OpenCV's limits, nor memory).
@@ -228,22 +250,25 @@ RenderAnswer ExportService::render(const RenderQuery& q) const {
     std::vector<LayerCloud> clouds;
     for (const auto& l : layers) clouds.push_back(map_.layerCloud(l.key, true, 0.0f));
     if (mode == "bev" || mode == "strip") {
-      const cv::Mat img = mode == "bev" ? render::renderBev(clouds[0], opt, &error)
-                                        : render::renderStrip(clouds, {opt}, &error);
-      if (img.empty()) {
+      const StatusOr<cv::Mat> img =
+          mode == "bev" ? render::renderBev(clouds[0], opt) : render::renderStrip(clouds, {opt});
+      if (!img.ok()) {
+        error = img.status().message;
         status = ReplyStatus::kServerError;
       } else {
-        data = render::encodePng(img);
+        data = render::encodePng(*img);
         mime = "image/png";
       }
     } else {
       std::vector<cv::Mat> frames;
       for (const auto& c : clouds) {
-        frames.push_back(render::renderBev(c, opt, &error));
-        if (frames.back().empty()) {
+        StatusOr<cv::Mat> frame = render::renderBev(c, opt);
+        if (!frame.ok()) {
+          error = frame.status().message;
           status = ReplyStatus::kServerError;
           break;
         }
+        frames.push_back(*std::move(frame));
       }
       if (status == ReplyStatus::kOk) {
         // The name holds no client text (a client id must never become part of a path).
@@ -252,7 +277,8 @@ RenderAnswer ExportService::render(const RenderQuery& q) const {
             (fs::temp_directory_path() / ("occ4d-render-" + std::to_string(::getpid()) + "-" +
                                           std::to_string(counter.fetch_add(1)) + ".gif"))
                 .string();
-        if (!render::writeGif(frames, tmp, 500, &error)) {
+        if (Status st = render::writeGif(frames, tmp, 500); !st.ok()) {
+          error = std::move(st.message);
           status = ReplyStatus::kServerError;
         } else {
           data = readFileBytes(tmp);

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/server/config.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 
@@ -22,13 +23,12 @@ struct LayerSelection {
 };
 
 /// Resolves a request's layer keys against the map. Empty = `all` (every layer) or, with
-/// `current_and_future`, the layers at or after the newest stamp's layer. Returns false with an
-/// error the client can act on.
-[[nodiscard]] bool resolveLayers(TimeLayeredMap& map, const ServerConfig& config, const LayerSelection& sel,
-                                 bool current_and_future, std::vector<LayerSummary>* out, std::string* error);
+/// `current_and_future`, the layers at or after the newest stamp's layer. Else why not, in words
+/// the client can act on.
+StatusOr<std::vector<LayerSummary>> resolveLayers(TimeLayeredMap& map, const ServerConfig& config,
+                                                  const LayerSelection& sel, bool current_and_future);
 
 /// export_dir made absolute and canonical (created if missing), for relative reply paths.
-[[nodiscard]] std::optional<std::filesystem::path> exportRoot(const std::string& export_dir,
-                                                              std::string* error);
+StatusOr<std::filesystem::path> exportRoot(const std::string& export_dir);
 
 }  // namespace occ4d::server

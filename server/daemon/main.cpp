@@ -38,20 +38,21 @@ int main(int argc, char** argv) {
     return 0;
   }
   ServerConfig config;
-  std::string error;
-  if (!config_path.empty() && !loadConfigFile(config_path, &config, &error)) {
-    std::cerr << "occ4d-server: " << error << "\n";
-    return 2;
+  if (!config_path.empty()) {
+    if (const occ4d::Status st = loadConfigFile(config_path, &config); !st.ok()) {
+      std::cerr << "occ4d-server: " << st.message << "\n";
+      return 2;
+    }
   }
   for (const auto& o : overrides)
-    if (!applyOverride(o, &config, &error)) {
-      std::cerr << "occ4d-server: --set " << o << ": " << error << "\n";
+    if (const occ4d::Status st = applyOverride(o, &config); !st.ok()) {
+      std::cerr << "occ4d-server: --set " << o << ": " << st.message << "\n";
       return 2;
     }
   if (domain >= 0) config.domain_id = domain;
   if (!log_level.empty()) config.log_level = log_level;
-  if (!config.isValid(&error)) {
-    std::cerr << "occ4d-server: invalid config: " << error << "\n";
+  if (const occ4d::Status st = config.isValid(); !st.ok()) {
+    std::cerr << "occ4d-server: invalid config: " << st.message << "\n";
     return 2;
   }
   if (print_config) {
@@ -73,8 +74,10 @@ int main(int argc, char** argv) {
   registerEndpoints(server, extensions.forecaster());
   occ4d::persist::Persistence persistence(server);  // restores the last snapshot before serving
   occ4d::persist::FailoverMember failover(server);  // a standby of a failover group stays silent
-  if (!server.start(&error) || !failover.start(&error)) {
-    spdlog::error("cannot start: {}", error);
+  occ4d::Status started = server.start();
+  if (started.ok()) started = failover.start();
+  if (!started.ok()) {
+    spdlog::error("cannot start: {}", started.message);
     return 1;
   }
   extensions.start();

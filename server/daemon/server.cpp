@@ -63,20 +63,22 @@ size_t Occ4dServer::addEndpoint(EndpointSpec spec) {
   return endpoints_.size() - 1;
 }
 
-bool Occ4dServer::start(std::string* error) {
+Status Occ4dServer::start() {
   dds_qos_t* participant_qos = nullptr;
   if (config_.security_enabled)  // DDS Security: docs/OPERATIONS.md
     participant_qos = transport::makeSecureParticipantQos(
         {config_.security_identity_ca, config_.security_identity_certificate, config_.security_private_key,
          config_.security_permissions_ca, config_.security_governance, config_.security_permissions});
-  participant_ = transport::joinDomain(config_.domain_id, true, error, participant_qos,
+  std::string join_error;
+  participant_ = transport::joinDomain(config_.domain_id, true, &join_error, participant_qos,
                                        transport::ParticipantRole::kServer);
   if (participant_qos) dds_delete_qos(participant_qos);
-  if (participant_ < 0) return false;
+  if (participant_ < 0) return Status::error(join_error);
 
+  std::string topic_error;
   auto make_topic = [&](const dds_topic_descriptor_t* desc, const std::string& name) {
     const dds_entity_t t = dds_create_topic(participant_, desc, name.c_str(), nullptr, nullptr);
-    if (t < 0) *error = "cannot create topic " + name + ": " + dds_strretcode(t);
+    if (t < 0) topic_error = "cannot create topic " + name + ": " + dds_strretcode(t);
     return t;
   };
   dds_qos_t* frames_qos = transport::makeQos(transport::Stream::kFrames);
@@ -84,7 +86,7 @@ bool Occ4dServer::start(std::string* error) {
   const dds_entity_t forecast_topic = make_topic(&occ4d_msgs_ForecastFrame_desc, transport::kForecastTopic);
   const dds_entity_t observation_topic =
       make_topic(&occ4d_msgs_ObservationFrame_desc, transport::kObservationTopic);
-  if (forecast_topic < 0 || observation_topic < 0) return false;
+  if (forecast_topic < 0 || observation_topic < 0) return Status::error(topic_error);
   // Frames are kept last-8 on both sides: a writer faster than the ingest thread overwrites its
   // oldest unacknowledged frames. Those are counted as `dropped` from the gaps they leave in
   // their source's sequence numbers (countSequenceGapLocked) and from Cyclone's lost-sample
@@ -94,7 +96,7 @@ bool Occ4dServer::start(std::string* error) {
   for (Endpoint& ep : endpoints_) {
     ep.request_topic = make_topic(ep.spec.request_desc, ep.spec.request_topic);
     ep.reply_topic = make_topic(ep.spec.reply_desc, ep.spec.reply_topic);
-    if (ep.request_topic < 0 || ep.reply_topic < 0) return false;
+    if (ep.request_topic < 0 || ep.reply_topic < 0) return Status::error(topic_error);
     ep.request_reader = dds_create_reader(participant_, ep.request_topic, request_qos, nullptr);
     ep.read_condition = dds_create_readcondition(ep.request_reader, DDS_ANY_STATE);
   }
@@ -114,7 +116,7 @@ bool Occ4dServer::start(std::string* error) {
       "sampler {})",
       config_.domain_id, endpoints_.size(), config_.map.resolution, config_.map.layer_dt,
       config_.plan_sampler);
-  return true;
+  return Status::success();
 }
 
 void Occ4dServer::stop() {

@@ -17,6 +17,7 @@
 
 #include "cancel_book.hpp"
 #include "occ4d/model/reply_status.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/model/validation.hpp"
 #include "occ4d/server/config.hpp"
 #include "occ4d/server/time_layered_map.hpp"
@@ -67,7 +68,7 @@ class Occ4dServer {
   ~Occ4dServer();
 
   /// Joins the domain, creates every endpoint and starts the threads.
-  [[nodiscard]] bool start(std::string* error);
+  Status start();
   void stop();
 
   size_t addEndpoint(EndpointSpec spec);  ///< before start()

@@ -12,6 +12,8 @@ add_library(occ4d::dashboard ALIAS occ4d_dashboard)
 target_include_directories(occ4d_dashboard PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# PUBLIC model_core: the API returns occ4d::Status (occ4d/model/status.hpp).
 target_link_libraries(occ4d_dashboard
+  PUBLIC occ4d::model_core
   PRIVATE PkgConfig::CPPHTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
 occ4d_target_options(occ4d_dashboard)

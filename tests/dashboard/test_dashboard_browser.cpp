@@ -67,7 +67,8 @@ class Browser : public ::testing::Test {
     o.title = "occ4d";
     dashboard_ = std::make_unique<Dashboard>(o);
     std::string err;
-    ASSERT_TRUE(dashboard_->start(&err)) << err;
+    err = dashboard_->start().message;
+    ASSERT_TRUE(err.empty()) << err;
     url_ = "http://127.0.0.1:" + std::to_string(dashboard_->port());
   }
   void TearDown() override {
@@ -234,7 +235,7 @@ TEST_F(Browser, DocsScreenshot) {
     o.px_per_m = 10;
     o.flow_scale = 1.5;
     s.layers.push_back({k, 0.5 * k, layer.points.size()});
-    dashboard_->setLayerImage(k, 0.5 * k, render::encodePng(render::renderBev(layer, o)));
+    dashboard_->setLayerImage(k, 0.5 * k, render::encodePng(render::renderBev(layer, o).value()));
   }
   dashboard_->setStats(s);
   const cv::Mat shot = screenshot("dashboard.png", "1400,640");

@@ -49,7 +49,8 @@ std::vector<unsigned char> fakePng(unsigned char tag) {
 TEST(DashboardHttp, ServesPageStatsImagesAndMetrics) {
   Dashboard d(testOptions());
   std::string err;
-  ASSERT_TRUE(d.start(&err)) << err;
+  err = d.start().message;
+  ASSERT_TRUE(err.empty()) << err;
   ASSERT_GT(d.port(), 0);
   d.setStats(someStats());
   httplib::Client cli("127.0.0.1", d.port());
@@ -126,7 +127,8 @@ TEST(DashboardHttp, OffByDefaultAndLoopbackByDefault) {
   EXPECT_FALSE(isLoopbackAddress("0.0.0.0"));
   Dashboard d(defaults);
   std::string err;
-  EXPECT_TRUE(d.start(&err));
+  err = d.start().message;
+  EXPECT_TRUE(err.empty());
   EXPECT_FALSE(d.running());
   EXPECT_EQ(d.port(), -1);
 }
@@ -135,27 +137,33 @@ TEST(DashboardHttp, BadOptionsAndBusyPortsAreErrors) {
   std::string err;
   DashboardOptions o = testOptions();
   o.port = 70000;
-  EXPECT_FALSE(Dashboard(o).start(&err));
+  err = Dashboard(o).start().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("port"), std::string::npos) << err;
   o = testOptions();
   o.refresh_ms = 1;
-  EXPECT_FALSE(Dashboard(o).start(&err));
+  err = Dashboard(o).start().message;
+  EXPECT_FALSE(err.empty());
   Dashboard first(testOptions());
-  ASSERT_TRUE(first.start(&err)) << err;
+  err = first.start().message;
+  ASSERT_TRUE(err.empty()) << err;
   o = testOptions();
   o.port = first.port();
   Dashboard second(o);
-  EXPECT_FALSE(second.start(&err));
+  err = second.start().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("cannot bind"), std::string::npos) << err;
   o = testOptions();
   o.bind = "192.0.2.1";  // TEST-NET-1: not an address of this host
-  EXPECT_FALSE(Dashboard(o).start(&err));
+  err = Dashboard(o).start().message;
+  EXPECT_FALSE(err.empty());
 }
 
 TEST(DashboardHttp, UpdatesWhileServingAreSafe) {
   Dashboard d(testOptions());
   std::string err;
-  ASSERT_TRUE(d.start(&err)) << err;
+  err = d.start().message;
+  ASSERT_TRUE(err.empty()) << err;
   std::atomic<bool> stop{false};
   std::thread ingest([&] {
     for (unsigned char k = 0; !stop; ++k) {
@@ -191,7 +199,8 @@ TEST(DashboardHttp, UpdatesWhileServingAreSafe) {
 TEST(DashboardHttp, SlowAndHalfOpenConnectionsDoNotStarveOthers) {
   Dashboard d(testOptions());
   std::string err;
-  ASSERT_TRUE(d.start(&err)) << err;
+  err = d.start().message;
+  ASSERT_TRUE(err.empty()) << err;
   d.setStats(someStats());
   std::vector<int> hogs;
   for (int i = 0; i < 80; ++i) {

@@ -46,7 +46,8 @@ TEST_P(CloudCompare, LoadsEveryPlyFieldAsScalarField) {
   cloud.points.resize(2000);  // enough to see every field vary; CloudCompare is quick on it
   std::string err;
   const fs::path ply = dir / "layer.ply";
-  ASSERT_TRUE(writePly(cloud, ply.string(), GetParam(), &err)) << err;
+  err = writePly(cloud, ply.string(), GetParam()).message;
+  ASSERT_TRUE(err.empty()) << err;
   // -NO_TIMESTAMP: the output is layer.asc; -ADD_HEADER names the columns. HOME inside the test
   // directory: CloudCompare writes its settings there.
   const std::string cmd =

@@ -33,20 +33,22 @@ TEST_F(ExportLayers, EveryLayerInEveryFormatReadsBack) {
     layers.push_back({k + 2, 0.5 * (k + 2), testing::syntheticLayer(0.5 * (k + 2), unsigned(k))});
   std::vector<std::string> written;
   std::string err;
-  ASSERT_TRUE(exportLayers(root_.string(), "run7/", layers,
-                           {ExportFormat::kPcdBinary, ExportFormat::kOt, ExportFormat::kBt}, &written, &err))
-      << err;
+  err = exportLayers(root_.string(), "run7/", layers,
+                     {ExportFormat::kPcdBinary, ExportFormat::kOt, ExportFormat::kBt}, &written)
+            .message;
+  ASSERT_TRUE(err.empty()) << err;
   ASSERT_EQ(written.size(), 9u);
   EXPECT_EQ(written[0], (fs::canonical(root_) / "run7" / "layer_+2_t1.000s.pcd").string());
   for (size_t i = 0; i < layers.size(); ++i) {
-    const auto pcd = readPcd(written[3 * i], &err);
-    ASSERT_TRUE(pcd) << err;
+    const auto pcd = readPcd(written[3 * i]);
+    ASSERT_TRUE(pcd.ok()) << pcd.status().message;
     EXPECT_EQ(pcd->points.size(), layers[i].cloud.points.size());
     EXPECT_EQ(pcd->points.back().t, layers[i].cloud.points.back().t);
-    const auto ot = readOt(written[3 * i + 1], &err);
-    ASSERT_TRUE(ot) << err;
+    const auto ot = readOt(written[3 * i + 1]);
+    ASSERT_TRUE(ot.ok()) << ot.status().message;
     EXPECT_EQ(ot->points.size(), layers[i].cloud.points.size());
-    EXPECT_TRUE(readBt(written[3 * i + 2], &err)) << err;
+    err = readBt(written[3 * i + 2]).status().message;
+    EXPECT_TRUE(err.empty()) << err;
   }
 }
 
@@ -58,7 +60,8 @@ TEST_F(ExportLayers, EveryEncodingGetsItsOwnFile) {
       ExportFormat::kPlyAscii, ExportFormat::kPlyBinary, ExportFormat::kPcdBinary};
   std::vector<std::string> written;
   std::string err;
-  ASSERT_TRUE(exportLayers(root_.string(), "", layers, formats, &written, &err)) << err;
+  err = exportLayers(root_.string(), "", layers, formats, &written).message;
+  ASSERT_TRUE(err.empty()) << err;
   ASSERT_EQ(written.size(), 5u);  // the repeated pcd_binary is written once
   const std::set<std::string> distinct(written.begin(), written.end());
   EXPECT_EQ(distinct.size(), 5u);
@@ -68,8 +71,8 @@ TEST_F(ExportLayers, EveryEncodingGetsItsOwnFile) {
     std::ifstream in(written[i], std::ios::binary);
     const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     EXPECT_NE(bytes.find(data_lines[i]), std::string::npos) << written[i] << " is not " << data_lines[i];
-    const auto back = readPcd(written[i], &err);
-    ASSERT_TRUE(back) << err;
+    const auto back = readPcd(written[i]);
+    ASSERT_TRUE(back.ok()) << back.status().message;
     EXPECT_EQ(back->points.size(), layers[0].cloud.points.size());
   }
   for (size_t i = 3; i < 5; ++i) {
@@ -87,13 +90,17 @@ TEST_F(ExportLayers, PrefixCannotEscapeAndFailuresSayWhich) {
   std::vector<KeyedLayer> layers{{0, 0.0, testing::syntheticLayer(0.0)}};
   std::vector<std::string> written;
   std::string err;
-  EXPECT_FALSE(exportLayers(root_.string(), "../", layers, {ExportFormat::kPcdBinary}, &written, &err));
+  err = exportLayers(root_.string(), "../", layers, {ExportFormat::kPcdBinary}, &written).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find(".."), std::string::npos) << err;
-  EXPECT_FALSE(exportLayers(root_.string(), "/tmp/", layers, {ExportFormat::kPcdBinary}, &written, &err));
-  EXPECT_FALSE(exportLayers(root_.string(), "", layers, {}, &written, &err));
+  err = exportLayers(root_.string(), "/tmp/", layers, {ExportFormat::kPcdBinary}, &written).message;
+  EXPECT_FALSE(err.empty());
+  err = exportLayers(root_.string(), "", layers, {}, &written).message;
+  EXPECT_FALSE(err.empty());
   layers.push_back({1, 0.5, testing::syntheticLayer(0.5)});
   layers[1].cloud.points[3].probability = 2.f;
-  EXPECT_FALSE(exportLayers(root_.string(), "", layers, {ExportFormat::kPlyBinary}, &written, &err));
+  err = exportLayers(root_.string(), "", layers, {ExportFormat::kPlyBinary}, &written).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("layer 1 as ply_binary"), std::string::npos) << err;
   EXPECT_EQ(written.size(), 1u);                             // the good layer before it was written
   EXPECT_FALSE(fs::exists(base_ / "layer_+0_t0.000s.pcd"));  // nothing landed outside
@@ -103,22 +110,28 @@ TEST(AutoExportOptions, DefaultsAreValidAndOff) {
   AutoExportOptions o;
   std::string err;
   EXPECT_FALSE(o.enabled);
-  EXPECT_TRUE(validateAutoExportOptions(o, &err)) << err;
+  err = validateAutoExportOptions(o).message;
+  EXPECT_TRUE(err.empty()) << err;
   o.period_s = 0.1;
-  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  err = validateAutoExportOptions(o).message;
+  EXPECT_FALSE(err.empty());
   o = {};
   o.formats = {"pcd", "las"};
-  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  err = validateAutoExportOptions(o).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("'las'"), std::string::npos) << err;
   o = {};
   o.frame = "map";
-  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  err = validateAutoExportOptions(o).message;
+  EXPECT_FALSE(err.empty());
   o = {};
   o.subdir = "../x";
-  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  err = validateAutoExportOptions(o).message;
+  EXPECT_FALSE(err.empty());
   o = {};
   o.formats.clear();
-  EXPECT_FALSE(validateAutoExportOptions(o, &err));
+  err = validateAutoExportOptions(o).message;
+  EXPECT_FALSE(err.empty());
 }
 
 TEST_F(ExportLayers, PruneKeepsTheNewestRuns) {
@@ -129,16 +142,17 @@ TEST_F(ExportLayers, PruneKeepsTheNewestRuns) {
   fs::create_directories(base_ / "precious");
   std::ofstream(base_ / "precious" / "keep.txt") << "keep";
   fs::create_directory_symlink(base_ / "precious", root_ / "auto" / "00000000_link");  // sorts oldest
-  std::string err;
-  EXPECT_EQ(pruneOldExports(root_.string(), "auto", 2, &err), 3) << err;
+  const StatusOr<int> removed = pruneOldExports(root_.string(), "auto", 2);
+  ASSERT_TRUE(removed.ok()) << removed.status().message;
+  EXPECT_EQ(*removed, 3);
   EXPECT_FALSE(fs::exists(root_ / "auto" / "20261213T120000Z"));
   EXPECT_FALSE(fs::exists(root_ / "auto" / "20261213T120030Z"));
   EXPECT_TRUE(fs::exists(root_ / "auto" / "20261213T120100Z"));
   EXPECT_TRUE(fs::exists(root_ / "auto" / "20261213T120130Z"));
   EXPECT_TRUE(fs::exists(base_ / "precious" / "keep.txt")) << "a link's target must survive";
-  EXPECT_EQ(pruneOldExports(root_.string(), "auto", 0, &err), 0);
-  EXPECT_EQ(pruneOldExports(root_.string(), "never_written", 2, &err), 0);
-  EXPECT_EQ(pruneOldExports(root_.string(), "../", 2, &err), -1);
+  EXPECT_EQ(pruneOldExports(root_.string(), "auto", 0).value(), 0);
+  EXPECT_EQ(pruneOldExports(root_.string(), "never_written", 2).value(), 0);
+  EXPECT_FALSE(pruneOldExports(root_.string(), "../", 2).ok());
 }
 
 }  // namespace

@@ -23,8 +23,10 @@ class ExportPath : public ::testing::Test {
     fs::create_directories(outside_);
   }
   void TearDown() override { fs::remove_all(base_); }
-  std::optional<std::string> resolve(const std::string& name) {
-    return resolveExportPath(root_.string(), name, &err_);
+  StatusOr<std::string> resolve(const std::string& name) {
+    StatusOr<std::string> r = resolveExportPath(root_.string(), name);
+    if (!r.ok()) err_ = r.status().message;
+    return r;
   }
   fs::path base_, root_, outside_;
   std::string err_;
@@ -32,56 +34,58 @@ class ExportPath : public ::testing::Test {
 
 TEST_F(ExportPath, AcceptsPlainAndNestedNames) {
   auto p = resolve("layer.pcd");
-  ASSERT_TRUE(p) << err_;
+  ASSERT_TRUE(p.ok()) << err_;
   EXPECT_EQ(*p, (fs::canonical(root_) / "layer.pcd").string());
   p = resolve("run1/layer_+3.ot");
-  ASSERT_TRUE(p) << err_;
+  ASSERT_TRUE(p.ok()) << err_;
   EXPECT_EQ(*p, (fs::canonical(root_) / "run1" / "layer_+3.ot").string());
   p = resolve("./run1/./x.bt");
-  ASSERT_TRUE(p) << err_;
+  ASSERT_TRUE(p.ok()) << err_;
   EXPECT_EQ(*p, (fs::canonical(root_) / "run1" / "x.bt").string());
   // A directory that does not exist yet is fine: nothing on disk can redirect it.
-  EXPECT_TRUE(resolve("new/sub/x.pcd")) << err_;
+  EXPECT_TRUE(resolve("new/sub/x.pcd").ok()) << err_;
 }
 
 TEST_F(ExportPath, RefusesAbsoluteAndDotDot) {
-  EXPECT_FALSE(resolve("/etc/passwd"));
+  EXPECT_FALSE(resolve("/etc/passwd").ok());
   EXPECT_NE(err_.find("absolute"), std::string::npos) << err_;
-  EXPECT_FALSE(resolve((root_ / "x.pcd").string()));  // absolute even if inside
-  EXPECT_FALSE(resolve("../outside/x.pcd"));
+  EXPECT_FALSE(resolve((root_ / "x.pcd").string()).ok());  // absolute even if inside
+  EXPECT_FALSE(resolve("../outside/x.pcd").ok());
   EXPECT_NE(err_.find(".."), std::string::npos) << err_;
-  EXPECT_FALSE(resolve("run1/../../outside/x.pcd"));
-  EXPECT_FALSE(resolve("run1/.."));
-  EXPECT_FALSE(resolve(""));
-  EXPECT_FALSE(resolve("."));
-  EXPECT_FALSE(resolve("run1"));  // an existing directory is not a file
-  EXPECT_FALSE(resolve(std::string("a\0b", 3)));
+  EXPECT_FALSE(resolve("run1/../../outside/x.pcd").ok());
+  EXPECT_FALSE(resolve("run1/..").ok());
+  EXPECT_FALSE(resolve("").ok());
+  EXPECT_FALSE(resolve(".").ok());
+  EXPECT_FALSE(resolve("run1").ok());  // an existing directory is not a file
+  EXPECT_FALSE(resolve(std::string("a\0b", 3)).ok());
 }
 
 TEST_F(ExportPath, RefusesSymlinkEscapes) {
   fs::create_directory_symlink(outside_, root_ / "link_dir");
-  EXPECT_FALSE(resolve("link_dir/x.pcd"));
+  EXPECT_FALSE(resolve("link_dir/x.pcd").ok());
   EXPECT_NE(err_.find("outside"), std::string::npos) << err_;
   std::ofstream(outside_ / "victim.txt") << "keep";
   fs::create_symlink(outside_ / "victim.txt", root_ / "run1" / "innocent.pcd");
-  EXPECT_FALSE(resolve("run1/innocent.pcd"));
+  EXPECT_FALSE(resolve("run1/innocent.pcd").ok());
   // A link that stays inside is fine.
   fs::create_directory_symlink(root_ / "run1", root_ / "latest");
   auto p = resolve("latest/x.pcd");
-  ASSERT_TRUE(p) << err_;
+  ASSERT_TRUE(p.ok()) << err_;
   EXPECT_EQ(*p, (fs::canonical(root_) / "run1" / "x.pcd").string());
 }
 
 TEST_F(ExportPath, ExportDirectoryMustExist) {
-  EXPECT_FALSE(resolveExportPath((base_ / "nope").string(), "x.pcd", &err_));
+  err_ = resolveExportPath((base_ / "nope").string(), "x.pcd").status().message;
+  EXPECT_FALSE(err_.empty());
   EXPECT_NE(err_.find("does not exist"), std::string::npos) << err_;
-  EXPECT_FALSE(resolveExportPath("", "x.pcd", &err_));
+  err_ = resolveExportPath("", "x.pcd").status().message;
+  EXPECT_FALSE(err_.empty());
 }
 
 TEST_F(ExportPath, ExportDirectoryGivenThroughASymlinkStillWorks) {
   fs::create_directory_symlink(root_, base_ / "exports_link");
-  auto p = resolveExportPath((base_ / "exports_link").string(), "x.pcd", &err_);
-  ASSERT_TRUE(p) << err_;
+  auto p = resolveExportPath((base_ / "exports_link").string(), "x.pcd");
+  ASSERT_TRUE(p.ok()) << p.status().message;
   EXPECT_EQ(*p, (fs::canonical(root_) / "x.pcd").string());
 }
 

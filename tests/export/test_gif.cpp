@@ -137,7 +137,8 @@ TEST(Gif, ClassColoursComeBackExactly) {
   }
   const std::string path = tempGif("classes");
   std::string err;
-  ASSERT_TRUE(writeGif(frames, path, 250, &err)) << err;
+  err = writeGif(frames, path, 250).message;
+  ASSERT_TRUE(err.empty()) << err;
   const DecodedGif g = decode(path);
   EXPECT_EQ(g.width, 85);
   EXPECT_EQ(g.height, 60);
@@ -165,7 +166,8 @@ TEST(Gif, NoiseExercisesTableResetsAndStaysClose) {
   const cv::Mat flat(200, 300, CV_8UC3, cv::Scalar(28, 28, 28));  // long runs: long strings
   const std::string path = tempGif("noise");
   std::string err;
-  ASSERT_TRUE(writeGif({noise, flat}, path, 100, &err)) << err;
+  err = writeGif({noise, flat}, path, 100).message;
+  ASSERT_TRUE(err.empty()) << err;
   const DecodedGif g = decode(path);
   ASSERT_EQ(g.frames.size(), 2u);
   // The documented mapping, brute force: exact class colours stay, anything else gets the
@@ -199,10 +201,13 @@ TEST(Gif, NoiseExercisesTableResetsAndStaysClose) {
 TEST(Gif, BadInputIsRefused) {
   std::string err;
   const std::string path = tempGif("bad");
-  EXPECT_FALSE(writeGif({}, path, 100, &err));
-  EXPECT_FALSE(writeGif({cv::Mat(10, 10, CV_8UC3), cv::Mat(10, 11, CV_8UC3)}, path, 100, &err));
+  err = writeGif({}, path, 100).message;
+  EXPECT_FALSE(err.empty());
+  err = writeGif({cv::Mat(10, 10, CV_8UC3), cv::Mat(10, 11, CV_8UC3)}, path, 100).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("size"), std::string::npos) << err;
-  EXPECT_FALSE(writeGif({cv::Mat(10, 10, CV_8UC1)}, path, 100, &err));
+  err = writeGif({cv::Mat(10, 10, CV_8UC1)}, path, 100).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 

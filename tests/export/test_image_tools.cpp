@@ -66,9 +66,8 @@ class PillowOpens : public ::testing::Test {
     RenderOptions o;
     o.range_m = 25;
     o.px_per_m = 6;
-    std::string err;
-    const cv::Mat img = renderBev(testing::syntheticLayer(t, unsigned(10 * t) + 1), o, &err);
-    EXPECT_FALSE(img.empty()) << err;
+    const cv::Mat img = renderBev(testing::syntheticLayer(t, unsigned(10 * t) + 1), o).value();
+    EXPECT_FALSE(img.empty());
     return img;
   }
 
@@ -79,7 +78,8 @@ TEST_F(PillowOpens, PngRenderPixelForPixel) {
   const cv::Mat img = renderAt(1.5);
   ASSERT_FALSE(img.empty());
   std::string err, out;
-  ASSERT_TRUE(writePng(img, (dir_ / "bev.png").string(), &err)) << err;
+  err = writePng(img, (dir_ / "bev.png").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
   EXPECT_EQ(check(dir_ / "bev.png", img.cols, img.rows, 1, {img}, &out), 0) << out;
   EXPECT_NE(out.find("OK PNG 1"), std::string::npos) << out;
 }
@@ -96,7 +96,8 @@ TEST_F(PillowOpens, GifOfClassColoursEveryFrameExact) {
     frames.push_back(f);
   }
   std::string err, out;
-  ASSERT_TRUE(writeGif(frames, (dir_ / "classes.gif").string(), 200, &err)) << err;
+  err = writeGif(frames, (dir_ / "classes.gif").string(), 200).message;
+  ASSERT_TRUE(err.empty()) << err;
   EXPECT_EQ(check(dir_ / "classes.gif", 70, 48, frames.size(), frames, &out), 0) << out;
   EXPECT_NE(out.find("OK GIF 4"), std::string::npos) << out;
 }
@@ -106,7 +107,8 @@ TEST_F(PillowOpens, GifOfRendersHasEveryFrame) {
   for (double t : {0.5, 1.0, 1.5}) frames.push_back(renderAt(t));
   ASSERT_FALSE(HasFailure());
   std::string err, out;
-  ASSERT_TRUE(writeGif(frames, (dir_ / "seq.gif").string(), 500, &err)) << err;
+  err = writeGif(frames, (dir_ / "seq.gif").string(), 500).message;
+  ASSERT_TRUE(err.empty()) << err;
   EXPECT_EQ(check(dir_ / "seq.gif", frames[0].cols, frames[0].rows, frames.size(), {}, &out), 0) << out;
   EXPECT_NE(out.find("OK GIF 3"), std::string::npos) << out;
 }

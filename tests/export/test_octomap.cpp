@@ -45,10 +45,11 @@ TEST(BtExport, OccupancyOfEveryVoxelRoundTrips) {
   const fs::path dir = tempDir("bt");
   const std::string file = (dir / "layer.bt").string();
   std::string err;
-  ASSERT_TRUE(writeBt(cloud, file, &err)) << err;
+  err = writeBt(cloud, file).message;
+  ASSERT_TRUE(err.empty()) << err;
 
-  const auto back = readBt(file, &err);
-  ASSERT_TRUE(back) << err;
+  const auto back = readBt(file);
+  ASSERT_TRUE(back.ok()) << back.status().message;
   EXPECT_NEAR(back->resolution, cloud.resolution, 1e-9);
   const auto want = byVoxel(cloud), got = byVoxel(*back);
   ASSERT_EQ(got.size(), want.size());
@@ -81,10 +82,11 @@ TEST(OtExport, ProbabilityAndClassOfEveryVoxelRoundTrip) {
   const fs::path dir = tempDir("ot");
   const std::string file = (dir / "layer.ot").string();
   std::string err;
-  ASSERT_TRUE(writeOt(cloud, file, &err)) << err;
+  err = writeOt(cloud, file).message;
+  ASSERT_TRUE(err.empty()) << err;
 
-  const auto back = readOt(file, &err);
-  ASSERT_TRUE(back) << err;
+  const auto back = readOt(file);
+  ASSERT_TRUE(back.ok()) << back.status().message;
   const auto want = byVoxel(cloud), got = byVoxel(*back);
   ASSERT_EQ(got.size(), want.size());
   for (const auto& [key, p] : want) {
@@ -117,9 +119,10 @@ TEST(OctomapExport, PointsSharingAVoxelKeepTheMostProbable) {
   c.points.push_back({0.13f, 0.19f, 0.12f, 1, 0.6f, 0, 0, 0, 0});
   const fs::path dir = tempDir("dup");
   std::string err;
-  ASSERT_TRUE(writeOt(c, (dir / "d.ot").string(), &err)) << err;
-  const auto back = readOt((dir / "d.ot").string(), &err);
-  ASSERT_TRUE(back) << err;
+  err = writeOt(c, (dir / "d.ot").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+  const auto back = readOt((dir / "d.ot").string());
+  ASSERT_TRUE(back.ok()) << back.status().message;
   ASSERT_EQ(back->points.size(), 1u);
   EXPECT_NEAR(back->points[0].probability, 0.8f, 1e-5);
   EXPECT_EQ(back->points[0].label, 7);
@@ -135,13 +138,16 @@ TEST(OctomapExport, ReadersRefuseWrongFiles) {
   octomap::OcTree plain(0.2);
   plain.updateNode(0.1, 0.1, 0.1, true);
   ASSERT_TRUE(plain.write((dir / "plain.ot").string()));
-  EXPECT_FALSE(readOt((dir / "plain.ot").string(), &err));
+  err = readOt((dir / "plain.ot").string()).status().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("not a ColorOcTree"), std::string::npos) << err;
-  EXPECT_FALSE(readBt((dir / "missing.bt").string(), &err));
+  err = readBt((dir / "missing.bt").string()).status().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_FALSE(err.empty());
   LayerCloud far = cloud;
   far.points[0].x = 1e6f;  // beyond the 16-bit key range at 0.2 m (±6.5 km)
-  EXPECT_FALSE(writeBt(far, (dir / "far.bt").string(), &err));
+  err = writeBt(far, (dir / "far.bt").string()).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("outside the octree"), std::string::npos) << err;
   fs::remove_all(dir);
 }
@@ -162,12 +168,14 @@ TEST(OctomapExport, EgoFrameOnCellBoundariesKeepsEveryVoxel) {
   const LayerCloud ego = transformCloud(world, T_world_ego.inverse(), "ego");
   const fs::path d = tempDir("egoframe");
   std::string err;
-  ASSERT_TRUE(writeBt(ego, (d / "ego.bt").string(), &err)) << err;
-  ASSERT_TRUE(writeOt(ego, (d / "ego.ot").string(), &err)) << err;
-  const auto bt = readBt((d / "ego.bt").string(), &err);
-  ASSERT_TRUE(bt) << err;
-  const auto ot = readOt((d / "ego.ot").string(), &err);
-  ASSERT_TRUE(ot) << err;
+  err = writeBt(ego, (d / "ego.bt").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+  err = writeOt(ego, (d / "ego.ot").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+  const auto bt = readBt((d / "ego.bt").string());
+  ASSERT_TRUE(bt.ok()) << bt.status().message;
+  const auto ot = readOt((d / "ego.ot").string());
+  ASSERT_TRUE(ot.ok()) << bt.status().message;
   EXPECT_EQ(bt->points.size(), ego.points.size());
   ASSERT_EQ(ot->points.size(), ego.points.size());
   // The layer moved as a whole by half a voxel per axis (up or down: the boundary's float noise
@@ -197,9 +205,10 @@ TEST(OctomapExport, WorldFrameLayerIsNotMoved) {
   const LayerCloud world = testing::syntheticLayer(1.0, 4);
   const fs::path d = tempDir("worldframe");
   std::string err;
-  ASSERT_TRUE(writeOt(world, (d / "w.ot").string(), &err)) << err;
-  const auto ot = readOt((d / "w.ot").string(), &err);
-  ASSERT_TRUE(ot) << err;
+  err = writeOt(world, (d / "w.ot").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+  const auto ot = readOt((d / "w.ot").string());
+  ASSERT_TRUE(ot.ok()) << ot.status().message;
   const auto in = byVoxel(world), out = byVoxel(*ot);
   ASSERT_EQ(in.size(), out.size());
   for (const auto& [key, p] : in) {

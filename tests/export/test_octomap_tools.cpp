@@ -59,8 +59,10 @@ TEST(OctomapTools, CompareOctreesOnConvertedBt) {
   LayerCloud a = testing::syntheticLayer(1.0, 1);
   LayerCloud b = a;
   for (size_t i = 0; i < b.points.size(); i += 7) b.points[i].probability = 0.2f;  // some cells turn free
-  ASSERT_TRUE(writeBt(a, (d / "a.bt").string(), &err)) << err;
-  ASSERT_TRUE(writeBt(b, (d / "b.bt").string(), &err)) << err;
+  err = writeBt(a, (d / "a.bt").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+  err = writeBt(b, (d / "b.bt").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
   for (const char* n : {"a", "b"}) {
     const std::string bt = (d / (std::string(n) + ".bt")).string(),
                       ot = (d / (std::string(n) + "_octree.ot")).string();
@@ -118,15 +120,16 @@ TEST(OctomapTools, ConvertOctreeReadsOurOtWhole) {
   const fs::path d = freshDir("occ4d_test_octotools_ot");
   const LayerCloud layer = testing::syntheticLayer(1.0, 2);
   std::string err, out;
-  ASSERT_TRUE(writeOt(layer, (d / "layer.ot").string(), &err)) << err;
+  err = writeOt(layer, (d / "layer.ot").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
   ASSERT_EQ(
       run("'" + convert + "' '" + (d / "layer.ot").string() + "' '" + (d / "converted.ot").string() + "'",
           &out),
       0)
       << out;
   EXPECT_NE(out.find("Reading octree type ColorOcTree"), std::string::npos) << out;
-  const auto back = readOt((d / "converted.ot").string(), &err);
-  ASSERT_TRUE(back) << err;
+  const auto back = readOt((d / "converted.ot").string());
+  ASSERT_TRUE(back.ok()) << back.status().message;
   const auto in = byVoxel(layer), got = byVoxel(*back);
   ASSERT_EQ(got.size(), in.size());
   size_t mismatched = 0;
@@ -148,8 +151,10 @@ TEST(OctomapTools, CompareOctreesCannotReadOurFilesDirectly) {
   const fs::path d = freshDir("occ4d_test_octotools_direct");
   const LayerCloud layer = testing::syntheticLayer(1.0, 3);
   std::string err, out;
-  ASSERT_TRUE(writeBt(layer, (d / "layer.bt").string(), &err)) << err;
-  ASSERT_TRUE(writeOt(layer, (d / "layer.ot").string(), &err)) << err;
+  err = writeBt(layer, (d / "layer.bt").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+  err = writeOt(layer, (d / "layer.ot").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
   for (const char* name : {"layer.bt", "layer.ot"}) {
     const std::string f = (d / name).string();
     const int rc = run("'" + compare + "' '" + f + "' '" + f + "'", &out);
@@ -170,7 +175,8 @@ TEST(Octovis, LoadsOurOtWhole) {
   const fs::path d = freshDir("occ4d_test_octovis");
   const LayerCloud layer = testing::syntheticLayer(1.0, 4);
   std::string err;
-  ASSERT_TRUE(writeOt(layer, (d / "layer.ot").string(), &err)) << err;
+  err = writeOt(layer, (d / "layer.ot").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
   const long nodes = headerSize(d / "layer.ot");
   ASSERT_GT(nodes, long(layer.points.size()));  // leaves plus inner nodes
   // The child inherits the environment: no display, settings and runtime files in the test dir.

@@ -87,7 +87,8 @@ TEST_P(PcdRoundTrip, EveryFieldSurvives) {
   const fs::path dir = tempDir("pcd");
   const fs::path file = dir / "layer.pcd";
   std::string err;
-  ASSERT_TRUE(writePcd(cloud, file.string(), GetParam(), &err)) << err;
+  err = writePcd(cloud, file.string(), GetParam()).message;
+  ASSERT_TRUE(err.empty()) << err;
   const std::string header = headerOf(file);
   EXPECT_NE(header.find("FIELDS x y z label probability flow_x flow_y flow_z t"), std::string::npos)
       << header;
@@ -97,8 +98,8 @@ TEST_P(PcdRoundTrip, EveryFieldSurvives) {
                                                           : "DATA binary_compressed";
   EXPECT_NE(header.find(data), std::string::npos) << header;
 
-  const auto back = readPcd(file.string(), &err);
-  ASSERT_TRUE(back) << err;
+  const auto back = readPcd(file.string());
+  ASSERT_TRUE(back.ok()) << back.status().message;
   expectSameCloud(cloud, *back,
                   GetParam() == PcdEncoding::kAscii ? Precision::kAscii9Digits : Precision::kExact);
   EXPECT_NEAR(back->resolution, cloud.resolution, 1e-6);
@@ -108,13 +109,12 @@ TEST_P(PcdRoundTrip, EveryFieldSurvives) {
 TEST_P(PcdRoundTrip, InMemoryEncodingReadsBackTheSame) {
   const LayerCloud cloud = testing::syntheticLayer(2.0, 3);
   const fs::path dir = tempDir("pcdmem");
-  std::string err;
-  const auto bytes = encodePcd(cloud, GetParam(), &err);
-  ASSERT_TRUE(bytes) << err;
+  const auto bytes = encodePcd(cloud, GetParam());
+  ASSERT_TRUE(bytes.ok()) << bytes.status().message;
   const fs::path file = dir / "mem.pcd";
   std::ofstream(file, std::ios::binary) << *bytes;
-  const auto back = readPcd(file.string(), &err);
-  ASSERT_TRUE(back) << err;
+  const auto back = readPcd(file.string());
+  ASSERT_TRUE(back.ok()) << back.status().message;
   expectSameCloud(cloud, *back,
                   GetParam() == PcdEncoding::kAscii ? Precision::kAscii9Digits : Precision::kExact);
   fs::remove_all(dir);
@@ -131,7 +131,8 @@ TEST_P(PlyRoundTrip, EveryFieldSurvives) {
   const fs::path dir = tempDir("ply");
   const fs::path file = dir / "layer.ply";
   std::string err;
-  ASSERT_TRUE(writePly(cloud, file.string(), GetParam(), &err)) << err;
+  err = writePly(cloud, file.string(), GetParam()).message;
+  ASSERT_TRUE(err.empty()) << err;
   const std::string header = headerOf(file);
   // scalar_<name>: the only properties CloudCompare's batch mode loads as scalar fields.
   for (const char* prop :
@@ -140,8 +141,8 @@ TEST_P(PlyRoundTrip, EveryFieldSurvives) {
         "property float scalar_flow_y\n", "property float scalar_flow_z\n", "property float scalar_t\n"})
     EXPECT_NE(header.find(prop), std::string::npos) << prop << " missing in\n" << header;
   EXPECT_NE(header.find("element vertex " + std::to_string(cloud.points.size())), std::string::npos);
-  const auto back = readPly(file.string(), &err);
-  ASSERT_TRUE(back) << err;
+  const auto back = readPly(file.string());
+  ASSERT_TRUE(back.ok()) << back.status().message;
   expectSameCloud(cloud, *back,
                   GetParam() == PlyEncoding::kBinary ? Precision::kExact : Precision::kAscii6Digits);
   fs::remove_all(dir);
@@ -156,9 +157,10 @@ TEST(PcdExport, EmptyLayerRoundTrips) {
   std::string err;
   for (auto enc : {PcdEncoding::kAscii, PcdEncoding::kBinary, PcdEncoding::kBinaryCompressed}) {
     const fs::path file = dir / ("e" + std::to_string(int(enc)) + ".pcd");
-    ASSERT_TRUE(writePcd(empty, file.string(), enc, &err)) << err;
-    const auto back = readPcd(file.string(), &err);
-    ASSERT_TRUE(back) << err;
+    err = writePcd(empty, file.string(), enc).message;
+    ASSERT_TRUE(err.empty()) << err;
+    const auto back = readPcd(file.string());
+    ASSERT_TRUE(back.ok()) << back.status().message;
     EXPECT_TRUE(back->points.empty());
   }
   fs::remove_all(dir);
@@ -170,25 +172,31 @@ TEST(PcdExport, BadInputIsRefusedWithAReasonAndNoFile) {
   std::string err;
   LayerCloud c = testing::syntheticLayer();
   c.points[5].x = std::nanf("");
-  EXPECT_FALSE(writePcd(c, file.string(), PcdEncoding::kBinary, &err));
+  err = writePcd(c, file.string(), PcdEncoding::kBinary).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("point 5"), std::string::npos) << err;
   c = testing::syntheticLayer();
   c.points[2].probability = 1.5f;
-  EXPECT_FALSE(writePly(c, (dir / "bad.ply").string(), PlyEncoding::kBinary, &err));
+  err = writePly(c, (dir / "bad.ply").string(), PlyEncoding::kBinary).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("probability"), std::string::npos) << err;
   c = testing::syntheticLayer();
   c.points[0].label = 17;
-  EXPECT_FALSE(writePcd(c, file.string(), PcdEncoding::kAscii, &err));
+  err = writePcd(c, file.string(), PcdEncoding::kAscii).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("label 17"), std::string::npos) << err;
   c = testing::syntheticLayer();
   c.resolution = 0;
-  EXPECT_FALSE(writePcd(c, file.string(), PcdEncoding::kAscii, &err));
+  err = writePcd(c, file.string(), PcdEncoding::kAscii).message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("resolution"), std::string::npos) << err;
-  EXPECT_FALSE(writePcd(testing::syntheticLayer(), (dir / "no_such_dir" / "x.pcd").string(),
-                        PcdEncoding::kBinary, &err));
+  err = writePcd(testing::syntheticLayer(), (dir / "no_such_dir" / "x.pcd").string(), PcdEncoding::kBinary)
+            .message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("does not exist"), std::string::npos) << err;
   EXPECT_TRUE(fs::is_empty(dir)) << "a refused export must leave no file behind";
-  EXPECT_FALSE(readPcd((dir / "missing.pcd").string(), &err));
+  err = readPcd((dir / "missing.pcd").string()).status().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_FALSE(err.empty());
   fs::remove_all(dir);
 }
@@ -199,7 +207,8 @@ TEST(PcdExport, FileWithoutOurFieldsIsRefused) {
   std::ofstream(file) << "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\n"
                          "HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 1\nDATA ascii\n1 2 3\n";
   std::string err;
-  EXPECT_FALSE(readPcd(file.string(), &err));
+  err = readPcd(file.string()).status().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("no field 'label'"), std::string::npos) << err;
   fs::remove_all(dir);
 }

@@ -63,7 +63,8 @@ TEST_P(PclTools, Pcd2PlyKeepsEveryField) {
   const LayerCloud cloud = testing::syntheticLayer(1.0, 21);
   std::string err;
   const fs::path pcd = dir_ / "layer.pcd", ply = dir_ / "converted.ply";
-  ASSERT_TRUE(writePcd(cloud, pcd.string(), GetParam(), &err)) << err;
+  err = writePcd(cloud, pcd.string(), GetParam()).message;
+  ASSERT_TRUE(err.empty()) << err;
   // -format 1: binary PLY, so values come back bit-exact (the tool's ascii output has 7 digits).
   ASSERT_EQ(run("'" + pcd2ply + "' -format 1 -use_camera 0 '" + pcd.string() + "' '" + ply.string() + "'"),
             0);
@@ -72,8 +73,8 @@ TEST_P(PclTools, Pcd2PlyKeepsEveryField) {
                            "property float probability", "property float flow_x", "property float flow_y",
                            "property float flow_z", "property float t"})
     EXPECT_NE(h.find(prop), std::string::npos) << prop << " missing in\n" << h;
-  const auto back = readPly(ply.string(), &err);
-  ASSERT_TRUE(back) << err;
+  const auto back = readPly(ply.string());
+  ASSERT_TRUE(back.ok()) << back.status().message;
   ASSERT_EQ(back->points.size(), cloud.points.size());
   for (size_t i = 0; i < cloud.points.size(); ++i) {
     const LayerPoint &p = cloud.points[i], &q = back->points[i];
@@ -102,10 +103,11 @@ TEST_F(PclTools, Ply2PcdReadsOurPly) {
     SCOPED_TRACE(encoding == PlyEncoding::kAscii ? "ascii PLY" : "binary PLY");
     std::string err;
     const fs::path ply = dir_ / "layer.ply", pcd = dir_ / "converted.pcd";
-    ASSERT_TRUE(writePly(cloud, ply.string(), encoding, &err)) << err;
+    err = writePly(cloud, ply.string(), encoding).message;
+    ASSERT_TRUE(err.empty()) << err;
     ASSERT_EQ(run("'" + ply2pcd + "' -format 1 '" + ply.string() + "' '" + pcd.string() + "'"), 0);
-    const auto back = readPcd(pcd.string(), &err);
-    ASSERT_TRUE(back) << err;
+    const auto back = readPcd(pcd.string());
+    ASSERT_TRUE(back.ok()) << back.status().message;
     ASSERT_EQ(back->points.size(), cloud.points.size());
     const auto tol = [&](float v) {
       return encoding == PlyEncoding::kAscii ? 1e-5 * std::max(1.0f, std::abs(v)) : 0.0;

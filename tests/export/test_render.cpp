@@ -47,9 +47,8 @@ TEST(RenderBev, ClassColourAtTheVoxelsPlace) {
   LayerCloud c;
   c.frame = "ego";
   addBlock(c, 12, 0, 0, 4, 1.f);
-  std::string err;
-  const cv::Mat img = renderBev(c, plain(), &err);
-  ASSERT_FALSE(img.empty()) << err;
+  const cv::Mat img = renderBev(c, plain()).value();
+  ASSERT_FALSE(img.empty());
   ASSERT_EQ(img.size(), cv::Size(200, 200));
   // x forward is up: (12, 0) -> column 100, row 100 - 12·5 = 40.
   EXPECT_EQ(img.at<cv::Vec3b>(40, 100), bgr(4));
@@ -61,15 +60,15 @@ TEST(RenderBev, YLeftIsImageLeftAndHeadingRotatesTheView) {
   LayerCloud c;
   addBlock(c, 0, 12, 0, 7, 1.f);
   RenderOptions o = plain();
-  cv::Mat img = renderBev(c, o);
+  cv::Mat img = renderBev(c, o).value();
   EXPECT_EQ(img.at<cv::Vec3b>(100, 100 - 60), bgr(7));  // +y is to the left
   o.heading_up = M_PI / 2;                              // now +y points up
-  img = renderBev(c, o);
+  img = renderBev(c, o).value();
   EXPECT_EQ(img.at<cv::Vec3b>(40, 100), bgr(7));
   EXPECT_EQ(img.at<cv::Vec3b>(100, 40), kBg);
   o.heading_up = 0;
   o.center = {0, 12};  // centring on the block
-  img = renderBev(c, o);
+  img = renderBev(c, o).value();
   EXPECT_EQ(img.at<cv::Vec3b>(100, 100), bgr(7));
 }
 
@@ -79,7 +78,7 @@ TEST(RenderBev, TopMostVoxelWinsWhateverTheOrder) {
     if (high_first) addBlock(c, 5, 0, 1.0, 4, 1.f);
     addBlock(c, 5, 0, -1.5, 11, 1.f);
     if (!high_first) addBlock(c, 5, 0, 1.0, 4, 1.f);
-    const cv::Mat img = renderBev(c, plain());
+    const cv::Mat img = renderBev(c, plain()).value();
     EXPECT_EQ(img.at<cv::Vec3b>(75, 100), bgr(4)) << "high_first=" << high_first;
   }
 }
@@ -90,11 +89,11 @@ TEST(RenderBev, ProbabilityThresholdAndShading) {
   addBlock(c, -10, 0, 0, 4, 0.6f);
   addBlock(c, 0, 10, 0, 4, 1.0f);
   RenderOptions o = plain();
-  cv::Mat img = renderBev(c, o);
+  cv::Mat img = renderBev(c, o).value();
   EXPECT_EQ(img.at<cv::Vec3b>(50, 100), kBg);  // p = 0.3 < 0.5: not drawn
   EXPECT_EQ(img.at<cv::Vec3b>(150, 100), bgr(4));
   o.shade_by_probability = true;
-  img = renderBev(c, o);
+  img = renderBev(c, o).value();
   const cv::Vec3b faint = img.at<cv::Vec3b>(150, 100), strong = img.at<cv::Vec3b>(100, 50);
   EXPECT_EQ(strong, bgr(4));
   EXPECT_NE(faint, bgr(4));
@@ -109,7 +108,7 @@ TEST(RenderBev, FlowArrowPointsWhereTheCarGoes) {
   o.draw_flow = true;
   o.flow_cell_m = 20;  // one cell (x, y ∈ [0, 20)) holds the whole block: one arrow
   o.flow_scale = 3;    // 3 m = 15 px long
-  const cv::Mat img = renderBev(c, o);
+  const cv::Mat img = renderBev(c, o).value();
   const int col = 100 - 50;  // y = 10 m
   auto white = [&](int r) {
     for (int dc = -1; dc <= 1; ++dc) {  // anti-aliased: near-white, not exactly white
@@ -123,7 +122,7 @@ TEST(RenderBev, FlowArrowPointsWhereTheCarGoes) {
   // Static classes get no arrow even with flow.
   LayerCloud s;
   addBlock(s, 5, 10, 0, 15, 1.f, -1.f, 0.f);
-  const cv::Mat simg = renderBev(s, o);
+  const cv::Mat simg = renderBev(s, o).value();
   EXPECT_EQ(simg.at<cv::Vec3b>(75 - 8, col), bgr(15));
 }
 
@@ -140,9 +139,8 @@ TEST(RenderBev, EgoTrajectoriesAndCostMap) {
   cm.cost.at<float>(0, 0) = 10;             // x ∈ [-20,-10), y ∈ [-20,-10): rear right
   cm.cost.at<float>(3, 3) = std::nanf("");  // front left: no data
   o.cost_map = cm;
-  std::string err;
-  const cv::Mat img = renderBev(c, o, &err);
-  ASSERT_FALSE(img.empty()) << err;
+  const cv::Mat img = renderBev(c, o).value();
+  ASSERT_FALSE(img.empty());
   EXPECT_EQ(img.at<cv::Vec3b>(100 - 37, 100), cv::Vec3b(60, 255, 60));  // chosen, 7.5 m ahead
   const cv::Vec3b ego = img.at<cv::Vec3b>(100 + 5, 100 + 2);            // inside the footprint
   EXPECT_EQ(ego, cv::Vec3b(90, 90, 90));
@@ -158,19 +156,23 @@ TEST(RenderBev, BadOptionsAreRefused) {
   std::string err;
   o.chosen = 2;
   o.trajectories = {{{1, 1}}};
-  EXPECT_TRUE(renderBev(c, o, &err).empty());
+  err = renderBev(c, o).status().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("chosen"), std::string::npos) << err;
   o = plain();
   o.range_m = 0;
-  EXPECT_TRUE(renderBev(c, o, &err).empty());
+  err = renderBev(c, o).status().message;
+  EXPECT_FALSE(err.empty());
   o = plain();
   o.px_per_m = 1000;
-  EXPECT_TRUE(renderBev(c, o, &err).empty());
+  err = renderBev(c, o).status().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("px"), std::string::npos) << err;
   o = plain();
   o.cost_map = CostMap{};
   o.cost_map->cost = cv::Mat(2, 2, CV_8U);
-  EXPECT_TRUE(renderBev(c, o, &err).empty());
+  err = renderBev(c, o).status().message;
+  EXPECT_FALSE(err.empty());
   EXPECT_NE(err.find("CV_32F"), std::string::npos) << err;
 }
 
@@ -178,19 +180,19 @@ TEST(RenderStrip, LayersSideBySide) {
   std::vector<LayerCloud> layers(3);
   for (int k = 0; k < 3; ++k) addBlock(layers[size_t(k)], 5.0 * k, 0, 0, 4, 1.f);
   std::string err;
-  const cv::Mat strip = renderStrip(layers, {plain()}, &err);
-  ASSERT_FALSE(strip.empty()) << err;
+  const cv::Mat strip = renderStrip(layers, {plain()}).value();
+  ASSERT_FALSE(strip.empty());
   EXPECT_EQ(strip.size(), cv::Size(3 * 200 + 2 * 4, 200));
   EXPECT_EQ(strip.at<cv::Vec3b>(100 - 25 * 2, 2 * 204 + 100), bgr(4));  // third tile, x = 10 m
   EXPECT_EQ(strip.at<cv::Vec3b>(100 - 25 * 2, 100), kBg);               // first tile has it at x = 0
-  EXPECT_TRUE(renderStrip(layers, {plain(), plain()}, &err).empty());
-  EXPECT_TRUE(renderStrip({}, {plain()}, &err).empty());
+  EXPECT_FALSE(renderStrip(layers, {plain(), plain()}).ok());
+  EXPECT_FALSE(renderStrip({}, {plain()}).ok());
 }
 
 TEST(RenderIo, PngAndAviRoundTrip) {
   LayerCloud c;
   addBlock(c, 5, 0, 0, 3, 1.f);
-  const cv::Mat img = renderBev(c, plain());
+  const cv::Mat img = renderBev(c, plain()).value();
   const auto png = encodePng(img);
   ASSERT_FALSE(png.empty());
   const cv::Mat back = cv::imdecode(png, cv::IMREAD_COLOR);
@@ -203,11 +205,12 @@ TEST(RenderIo, PngAndAviRoundTrip) {
   for (int k = 0; k < 6; ++k) {
     LayerCloud f;
     addBlock(f, 2.0 * k, 0, 0, 4, 1.f);
-    frames.push_back(renderBev(f, plain()));
+    frames.push_back(renderBev(f, plain()).value());
   }
   std::string err;
   const std::string avi = (dir / "seq.avi").string();
-  ASSERT_TRUE(writeAvi(frames, avi, 4, &err)) << err;
+  err = writeAvi(frames, avi, 4).message;
+  ASSERT_TRUE(err.empty()) << err;
   cv::VideoCapture cap(avi, cv::CAP_OPENCV_MJPEG);
   ASSERT_TRUE(cap.isOpened());
   int n = 0;
@@ -219,8 +222,10 @@ TEST(RenderIo, PngAndAviRoundTrip) {
     ++n;
   }
   EXPECT_EQ(n, 6);
-  EXPECT_FALSE(writeAvi({}, avi, 4, &err));
-  EXPECT_FALSE(writeAvi(frames, avi, 0, &err));
+  err = writeAvi({}, avi, 4).message;
+  EXPECT_FALSE(err.empty());
+  err = writeAvi(frames, avi, 0).message;
+  EXPECT_FALSE(err.empty());
   std::filesystem::remove_all(dir);
 }
 

@@ -43,7 +43,8 @@ class RenderTool : public ::testing::Test {
 TEST_F(RenderTool, RendersAnExportedPcd) {
   std::string err;
   const fs::path pcd = dir_ / "layer.pcd";
-  ASSERT_TRUE(writePcd(testing::syntheticLayer(), pcd.string(), PcdEncoding::kBinaryCompressed, &err)) << err;
+  err = writePcd(testing::syntheticLayer(), pcd.string(), PcdEncoding::kBinaryCompressed).message;
+  ASSERT_TRUE(err.empty()) << err;
   const fs::path png = dir_ / "bev.png";
   ASSERT_EQ(run("'" + pcd.string() + "' -o '" + png.string() + "' --range 20 --px-per-m 8"), 0) << output();
   const cv::Mat img = cv::imread(png.string());
@@ -64,9 +65,9 @@ TEST_F(RenderTool, StripGifAndAviFromSeveralLayers) {
   for (int k = 0; k < 3; ++k) {
     const fs::path p = dir_ / ("l" + std::to_string(k) + (k == 1 ? ".ply" : ".pcd"));
     const LayerCloud c = testing::syntheticLayer(0.5 * k, unsigned(k));
-    ASSERT_TRUE(k == 1 ? writePly(c, p.string(), PlyEncoding::kBinary, &err)
-                       : writePcd(c, p.string(), PcdEncoding::kBinary, &err))
-        << err;
+    const Status written = k == 1 ? writePly(c, p.string(), PlyEncoding::kBinary)
+                                  : writePcd(c, p.string(), PcdEncoding::kBinary);
+    ASSERT_TRUE(written.ok()) << written.message;
     inputs += "'" + p.string() + "' ";
   }
   ASSERT_EQ(run(inputs + "-o '" + (dir_ / "strip.png").string() + "' --range 10 --px-per-m 5"), 0)

@@ -151,10 +151,9 @@ LayerCloud readPcdBytes(const std::vector<uint8_t>& bytes, const fs::path& tmp) 
     std::ofstream out(tmp, std::ios::binary);
     out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
   }
-  std::string error;
-  auto cloud = exporter::readPcd(tmp.string(), &error);
-  EXPECT_TRUE(cloud.has_value()) << error;
-  return cloud ? *cloud : LayerCloud{};
+  auto cloud = exporter::readPcd(tmp.string());
+  EXPECT_TRUE(cloud.ok()) << cloud.status().message;
+  return cloud.ok() ? *cloud : LayerCloud{};
 }
 
 /// Width and height from a PNG's IHDR; {0,0} if the signature is not PNG's.
@@ -188,16 +187,15 @@ TEST(ExportDaemon, CliExportWritesLayersUnderTheExportDirThatLoadBack) {
     if (p.extension() != ".pcd") continue;
     ++pcds;
     std::string error;
-    const auto cloud = exporter::readPcd(p.string(), &error);
-    ASSERT_TRUE(cloud) << error;
+    const auto cloud = exporter::readPcd(p.string());
+    ASSERT_TRUE(cloud.ok()) << cloud.status().message;
     ASSERT_FALSE(cloud->points.empty()) << p;
     const double t = cloud->points.front().t;
     EXPECT_GT(leadCarPoints(*cloud, t), 20u) << p << " has no lead car at x = " << 20 + 8 * t;
   }
   EXPECT_EQ(pcds, 7u);
-  std::string error;
-  const auto ot = exporter::readOt((dir.exports() / "run1" / "layer_+2_t1.000s.ot").string(), &error);
-  ASSERT_TRUE(ot) << error;
+  const auto ot = exporter::readOt((dir.exports() / "run1" / "layer_+2_t1.000s.ot").string());
+  ASSERT_TRUE(ot.ok()) << ot.status().message;
   EXPECT_GT(leadCarPoints(*ot, 1.0), 20u);
 
   // Human output names the files; one layer in the ego frame (the ego is at x = 0 at t = 0).
@@ -272,9 +270,8 @@ TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
   ASSERT_EQ(j.at("files").size(), 1u) << out;
   const fs::path f = j["files"][0]["path"].get<std::string>();
   EXPECT_EQ(f, local / "layer_+3_t1.500s.pcd");
-  std::string error;
-  const auto cloud = exporter::readPcd(f.string(), &error);
-  ASSERT_TRUE(cloud) << error;
+  const auto cloud = exporter::readPcd(f.string());
+  ASSERT_TRUE(cloud.ok()) << cloud.status().message;
   EXPECT_GT(leadCarPoints(*cloud, 1.5), 20u);
   const auto [rc2, out2] = runCli(kDomainRefuseStream, {"export", "--prefix", "../escape"});
   EXPECT_EQ(rc2, 1);
@@ -392,9 +389,8 @@ TEST(ExportDaemon, AutoExportWritesRunDirectories) {
   EXPECT_EQ(name.size(), 20u) << name;
   EXPECT_EQ(name[8], 'T') << name;
   EXPECT_EQ(name.back(), 'Z') << name;
-  std::string error;
-  const auto cloud = exporter::readPcd((run_dir / "layer_+2_t1.000s.pcd").string(), &error);
-  ASSERT_TRUE(cloud) << error;
+  const auto cloud = exporter::readPcd((run_dir / "layer_+2_t1.000s.pcd").string());
+  ASSERT_TRUE(cloud.ok()) << cloud.status().message;
   EXPECT_GT(leadCarPoints(*cloud, 1.0), 20u);
   // Runs keep coming, and at most 10 are kept.
   std::this_thread::sleep_for(2500ms);

@@ -136,11 +136,12 @@ TEST(ImportCli, ValidSyntheticInputImports) {
   ASSERT_EQ(rc, 0) << out;
   EXPECT_NE(out.find("8 frames"), std::string::npos) << out;
   EXPECT_NE(out.find("2 sequences"), std::string::npos) << out;  // 8 - 2 - 4
-  std::string why;
-  const auto names = sim::listSequences((s.root / "out").string(), &why);
-  ASSERT_EQ(names.size(), 2u) << why;
+  const auto listed = sim::listSequences((s.root / "out").string());
+  ASSERT_TRUE(listed.ok()) << listed.status().message;
+  const std::vector<std::string>& names = *listed;
+  ASSERT_EQ(names.size(), 2u);
   sim::SequenceData q;
-  ASSERT_TRUE(sim::readSequence((s.root / "out" / names[0]).string(), &q, &why)) << why;
+  q = sim::readSequence((s.root / "out" / names[0]).string()).value();
   // The car drives 2 m per frame along the LiDAR's +y (the ego's forward) in the LiDAR frame,
   // and the ego 4 m along the world's x: 6 m per frame in the world, so in the present frame its
   // backward flow averages 6 m backwards.
@@ -164,7 +165,7 @@ TEST(ImportCli, ValidSyntheticInputImports) {
   // --observe-all: observations for the future frames too.
   const std::string out2 = s.import(&rc, "--force --observe-all --history 1 --future 1");
   ASSERT_EQ(rc, 0) << out2;
-  ASSERT_TRUE(sim::readSequence((s.root / "out" / "seq_00000").string(), &q, &why)) << why;
+  q = sim::readSequence((s.root / "out" / "seq_00000").string()).value();
   EXPECT_EQ(q.observed.size(), 3u);
   // An existing set is not overwritten without --force.
   const std::string out3 = s.import(&rc);

@@ -51,9 +51,10 @@ TEST(ImportFormat, ObservedMaskAndTimestampsRoundTripIntoObservedFrames) {
   }
   const fs::path dir = tempDir("mask");
   std::string why;
-  ASSERT_TRUE(writeSequence(s, (dir / s.name).string(), &why)) << why;
+  why = writeSequence(s, (dir / s.name).string()).message;
+  ASSERT_TRUE(why.empty()) << why;
   SequenceData r;
-  ASSERT_TRUE(readSequence((dir / s.name).string(), &r, &why)) << why;
+  r = readSequence((dir / s.name).string()).value();
   ASSERT_EQ(r.observed.size(), s.observed.size());
   for (size_t i = 0; i < s.observed.size(); ++i)
     EXPECT_EQ(r.observed[i].observed_mask, s.observed[i].observed_mask);
@@ -78,14 +79,15 @@ TEST(ImportFormat, SetsWithoutMaskOrTimestampsKeepTodaysMeaning) {
   const SequenceData s = smallSequence();
   const fs::path dir = tempDir("old");
   std::string why;
-  ASSERT_TRUE(writeSequence(s, (dir / s.name).string(), &why)) << why;
+  why = writeSequence(s, (dir / s.name).string()).message;
+  ASSERT_TRUE(why.empty()) << why;
   // An older manifest: no stamps at all.
   const fs::path m = dir / s.name / "manifest.json";
   nlohmann::json j = nlohmann::json::parse(std::ifstream(m));
   for (auto& f : j["frames"]) f.erase("stamp");
   std::ofstream(m) << j.dump(1);
   SequenceData r;
-  ASSERT_TRUE(readSequence((dir / s.name).string(), &r, &why)) << why;
+  r = readSequence((dir / s.name).string()).value();
   for (const FrameData& f : r.frames) {
     EXPECT_DOUBLE_EQ(f.stamp, f.t * r.dt);
     EXPECT_FALSE(f.timestamp_us.has_value());
@@ -104,31 +106,37 @@ TEST(ImportFormat, BadMaskSizeOrStampsAreRefusedWithTheFileNamed) {
   std::string why;
   // The writer refuses a mask of the wrong size.
   s.observed[0].observed_mask.assign(5, 0xff);
-  EXPECT_FALSE(writeSequence(s, (dir / "w").string(), &why));
+  why = writeSequence(s, (dir / "w").string()).message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("observed mask"), std::string::npos) << why;
   s.observed[0].observed_mask.clear();
-  ASSERT_TRUE(writeSequence(s, (dir / s.name).string(), &why)) << why;
+  why = writeSequence(s, (dir / s.name).string()).message;
+  ASSERT_TRUE(why.empty()) << why;
   // A hand-made observation file with a short mask.
   const fs::path obs = dir / s.name / "observed_00.npz";
   {
     std::map<std::string, npy::Array> z;
-    ASSERT_TRUE(npy::readNpz(obs.string(), &z, &why)) << why;
+    z = npy::readNpz(obs.string()).value();
     npy::NpzWriter w;
     for (const auto& [k, a] : z) w.add(k, npy::toNpy(a.descr, a.shape, a.data.data(), a.data.size()));
     w.add("observed_mask", npy::toNpy(std::vector<uint8_t>(7, 0xff), {7}));
-    ASSERT_TRUE(w.write(obs.string(), &why)) << why;
+    why = w.write(obs.string()).message;
+    ASSERT_TRUE(why.empty()) << why;
   }
   SequenceData r;
-  EXPECT_FALSE(readSequence((dir / s.name).string(), &r, &why));
+  why = readSequence((dir / s.name).string()).status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("observed_00.npz"), std::string::npos) << why;
   EXPECT_NE(why.find("observed_mask"), std::string::npos) << why;
   // Stamps that go backwards.
-  ASSERT_TRUE(writeSequence(s, (dir / s.name).string(), &why)) << why;
+  why = writeSequence(s, (dir / s.name).string()).message;
+  ASSERT_TRUE(why.empty()) << why;
   const fs::path m = dir / s.name / "manifest.json";
   nlohmann::json j = nlohmann::json::parse(std::ifstream(m));
   j["frames"][1]["stamp"] = -5.0;
   std::ofstream(m) << j.dump(1);
-  EXPECT_FALSE(readSequence((dir / s.name).string(), &r, &why));
+  why = readSequence((dir / s.name).string()).status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("stamps must increase"), std::string::npos) << why;
   EXPECT_NE(why.find("manifest.json"), std::string::npos) << why;
   fs::remove_all(dir);

@@ -83,10 +83,10 @@ const ImportedSet& imported(const std::string& flags) {
   s.output = runOutput(
       std::string(OCC4D_IMPORT_EXE) + " " + kData.string() + " -o " + s.dir.string() + " -q " + flags, &rc);
   EXPECT_EQ(rc, 0) << s.output;
-  std::string why;
-  for (const std::string& name : sim::listSequences(s.dir.string(), &why)) {
+  const auto listed = sim::listSequences(s.dir.string());
+  for (const std::string& name : listed.ok() ? *listed : std::vector<std::string>{}) {
     sim::SequenceData seq;
-    EXPECT_TRUE(sim::readSequence((s.dir / name).string(), &seq, &why)) << why;
+    seq = sim::readSequence((s.dir / name).string()).value();
     s.seqs.push_back(std::move(seq));
     s.manifests.push_back(nlohmann::json::parse(std::ifstream(s.dir / name / "manifest.json")));
   }
@@ -98,7 +98,7 @@ const import::InputSequence& raw() {
   static bool loaded = false;
   if (!loaded) {
     std::string why;
-    EXPECT_TRUE(import::readInput(kData.string(), &in, &why)) << why;
+    in = import::readInput(kData.string()).value();
     loaded = true;
   }
   return in;

@@ -22,12 +22,13 @@ int main(int argc, char** argv) {
     std::cerr << "usage: occ4d-learned-dump SEQUENCE_DIR OUT_DIR [MODEL.onnx]\n";
     return 2;
   }
-  std::string why;
-  sim::SequenceData seq;
-  if (!sim::readSequence(argv[1], &seq, &why)) {
-    std::cerr << "occ4d-learned-dump: " << why << "\n";
+  StatusOr<sim::SequenceData> read = sim::readSequence(argv[1]);
+  if (!read.ok()) {
+    std::cerr << "occ4d-learned-dump: " << read.status().message << "\n";
     return 1;
   }
+  const sim::SequenceData seq = *std::move(read);
+  std::string why;
   std::string onnx(forecast::learnedModelBytes());
   if (argc == 4) {
     std::ifstream f(argv[3], std::ios::binary);

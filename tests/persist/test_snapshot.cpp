@@ -69,9 +69,9 @@ TEST(Crc32, MatchesTheStandardCheckValue) {
 
 TEST(Snapshot, RoundTripKeepsEveryField) {
   const Snapshot s = sampleSnapshot();
-  Snapshot back;
-  std::string error;
-  ASSERT_TRUE(decodeSnapshot(encodeSnapshot(s), &back, &error)) << error;
+  const StatusOr<Snapshot> decoded = decodeSnapshot(encodeSnapshot(s));
+  ASSERT_TRUE(decoded.ok()) << decoded.status().message;
+  const Snapshot& back = *decoded;
   EXPECT_EQ(back.written_unix_s, s.written_unix_s);
   EXPECT_EQ(back.counters, s.counters);
   EXPECT_EQ(back.source_stamps, s.source_stamps);
@@ -107,16 +107,15 @@ TEST(Snapshot, EveryTruncationIsDetected) {
   const std::string bytes = encodeSnapshot(sampleSnapshot());
   // Every length short of the whole, sampled densely at the start (header) and then in strides.
   for (size_t n = 0; n < bytes.size(); n += (n < 256 ? 1 : 997)) {
-    Snapshot out;
-    std::string error;
-    EXPECT_FALSE(decodeSnapshot(bytes.substr(0, n), &out, &error)) << "length " << n;
-    EXPECT_FALSE(error.empty());
+    const StatusOr<Snapshot> out = decodeSnapshot(bytes.substr(0, n));
+    EXPECT_FALSE(out.ok()) << "length " << n;
+    EXPECT_FALSE(out.status().message.empty());
   }
-  Snapshot out;
-  std::string error;
-  EXPECT_FALSE(decodeSnapshot(bytes.substr(0, bytes.size() - 1), &out, &error));
+  std::string error = decodeSnapshot(bytes.substr(0, bytes.size() - 1)).status().message;
+  EXPECT_FALSE(error.empty());
   EXPECT_NE(error.find("truncated"), std::string::npos) << error;
-  EXPECT_FALSE(decodeSnapshot(bytes + "x", &out, &error));
+  error = decodeSnapshot(bytes + "x").status().message;
+  EXPECT_FALSE(error.empty());
   EXPECT_NE(error.find("trailing"), std::string::npos) << error;
 }
 
@@ -126,9 +125,7 @@ TEST(Snapshot, EveryFlippedByteIsDetected) {
   for (size_t i = 0; i < bytes.size(); i += (i < 64 ? 1 : 1 + rng() % 4000)) {
     std::string bad = bytes;
     bad[i] = char(bad[i] ^ (1 << (rng() % 8)));
-    Snapshot out;
-    std::string error;
-    EXPECT_FALSE(decodeSnapshot(bad, &out, &error)) << "byte " << i;
+    EXPECT_FALSE(decodeSnapshot(bad).ok()) << "byte " << i;
   }
 }
 
@@ -137,7 +134,8 @@ TEST(SnapshotFile, WriteThenLoad) {
   Snapshot s = sampleSnapshot(), back;
   EXPECT_EQ(loadSnapshotFile(path, &back).outcome, LoadOutcome::kNoFile);
   std::string error;
-  ASSERT_TRUE(writeFileAtomically(path, encodeSnapshot(s), &error)) << error;
+  error = writeFileAtomically(path, encodeSnapshot(s)).message;
+  ASSERT_TRUE(error.empty()) << error;
   EXPECT_FALSE(exists(path + ".tmp"));
   const LoadResult r = loadSnapshotFile(path, &back);
   ASSERT_EQ(r.outcome, LoadOutcome::kLoaded) << r.message;
@@ -168,10 +166,12 @@ TEST(SnapshotFile, AFailedWriteKeepsThePreviousSnapshot) {
   const std::string dir = tempDir(), path = dir + "/snap.bin";
   std::string error;
   const std::string first = encodeSnapshot(sampleSnapshot());
-  ASSERT_TRUE(writeFileAtomically(path, first, &error)) << error;
+  error = writeFileAtomically(path, first).message;
+  ASSERT_TRUE(error.empty()) << error;
   // The temporary file cannot be created where a directory of its name stands (works as root too).
   ASSERT_EQ(::mkdir((path + ".tmp").c_str(), 0755), 0);
-  EXPECT_FALSE(writeFileAtomically(path, "other bytes", &error));
+  error = writeFileAtomically(path, "other bytes").message;
+  EXPECT_FALSE(error.empty());
   EXPECT_NE(error.find("cannot create"), std::string::npos) << error;
   EXPECT_EQ(readFile(path), first);
   std::filesystem::remove_all(dir);

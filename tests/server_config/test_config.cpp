@@ -18,42 +18,53 @@ std::string writeTemp(const std::string& name, const std::string& text) {
 TEST(Config, DefaultsAreValid) {
   ServerConfig c;
   std::string why;
-  EXPECT_TRUE(c.isValid(&why)) << why;
+  why = c.isValid().message;
+  EXPECT_TRUE(why.empty()) << why;
 }
 
 TEST(Config, YamlNestedAndDottedKeysOverrideDefaults) {
   ServerConfig c;
   std::string why;
-  ASSERT_TRUE(loadConfigFile(
-      writeTemp("a.yaml", "map:\n  resolution: 0.5\nfusion.forgetting: 0.9\ndomain_id: 7\n"), &c, &why))
-      << why;
+  why = loadConfigFile(writeTemp("a.yaml", "map:\n  resolution: 0.5\nfusion.forgetting: 0.9\ndomain_id: 7\n"),
+                       &c)
+            .message;
+  ASSERT_TRUE(why.empty()) << why;
   EXPECT_DOUBLE_EQ(c.map.resolution, 0.5);
   EXPECT_DOUBLE_EQ(c.map.fusion.forgetting, 0.9);
   EXPECT_EQ(c.domain_id, 7);
-  EXPECT_TRUE(applyOverride("map.layer_dt=0.25", &c, &why)) << why;
+  why = applyOverride("map.layer_dt=0.25", &c).message;
+  EXPECT_TRUE(why.empty()) << why;
   EXPECT_DOUBLE_EQ(c.map.layer_dt, 0.25);
 }
 
 TEST(Config, UnknownKeysAndBadValuesSayWhat) {
   ServerConfig c;
   std::string why;
-  EXPECT_FALSE(loadConfigFile(writeTemp("b.yaml", "map:\n  resolutoin: 0.5\n"), &c, &why));
+  why = loadConfigFile(writeTemp("b.yaml", "map:\n  resolutoin: 0.5\n"), &c).message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("map.resolutoin"), std::string::npos) << why;
-  EXPECT_FALSE(applyOverride("map.resolution=fast", &c, &why));
+  why = applyOverride("map.resolution=fast", &c).message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("number"), std::string::npos) << why;
-  EXPECT_FALSE(applyOverride("no_equals_sign", &c, &why));
+  why = applyOverride("no_equals_sign", &c).message;
+  EXPECT_FALSE(why.empty());
   c.map.fusion.forgetting = 2.0;
-  EXPECT_FALSE(c.isValid(&why));
+  why = c.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("forgetting"), std::string::npos);
 }
 
 TEST(Config, PlanSamplerIsAProfileName) {
   ServerConfig c;
   std::string why;
-  ASSERT_TRUE(applyOverride("plan_sampler=ego-speed", &c, &why)) << why;
-  EXPECT_TRUE(c.isValid(&why)) << why;
-  ASSERT_TRUE(applyOverride("plan_sampler=fast", &c, &why)) << why;
-  EXPECT_FALSE(c.isValid(&why));
+  why = applyOverride("plan_sampler=ego-speed", &c).message;
+  ASSERT_TRUE(why.empty()) << why;
+  why = c.isValid().message;
+  EXPECT_TRUE(why.empty()) << why;
+  why = applyOverride("plan_sampler=fast", &c).message;
+  ASSERT_TRUE(why.empty()) << why;
+  why = c.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("plan_sampler must be reference or ego-speed (got 'fast')"), std::string::npos) << why;
 }
 
@@ -61,13 +72,17 @@ TEST(Config, ForecasterIsANameTheServerKnows) {
   for (const char* name : {"kinematic", "static", "learned", "learned-net", "none"}) {
     ServerConfig c;
     std::string why;
-    ASSERT_TRUE(applyOverride(std::string("forecaster=") + name, &c, &why)) << why;
-    EXPECT_TRUE(c.isValid(&why)) << name << ": " << why;
+    why = applyOverride(std::string("forecaster=") + name, &c).message;
+    ASSERT_TRUE(why.empty()) << why;
+    why = c.isValid().message;
+    EXPECT_TRUE(why.empty()) << name << ": " << why;
   }
   ServerConfig c;
   std::string why;
-  ASSERT_TRUE(applyOverride("forecaster=learnt", &c, &why)) << why;
-  EXPECT_FALSE(c.isValid(&why));
+  why = applyOverride("forecaster=learnt", &c).message;
+  ASSERT_TRUE(why.empty()) << why;
+  why = c.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("forecaster must be kinematic, static, learned, learned-net or none (got 'learnt')"),
             std::string::npos)
       << why;

@@ -18,7 +18,8 @@ eval::MethodReport evaluate(eval::Baseline b, int future, int n) {
   for (int i = 0; i < n; ++i) {
     const SequenceData gt = generateSequence(p, 123, uint64_t(i));
     std::string why;
-    EXPECT_TRUE(e.add(gt, eval::makeBaseline(gt, b), &why)) << why;
+    why = e.add(gt, eval::makeBaseline(gt, b)).message;
+    EXPECT_TRUE(why.empty()) << why;
   }
   return e.report();
 }

@@ -56,15 +56,16 @@ TEST(Npy, HeaderIsAlignedAndRoundTrips) {
   EXPECT_EQ(header % 64, 0u);  // the format's alignment
   npy::Array a;
   std::string why;
-  ASSERT_TRUE(npy::parseNpy(bytes, &a, &why)) << why;
+  a = npy::parseNpy(bytes).value();
   EXPECT_EQ(a.descr, "<i4");
   EXPECT_EQ(a.shape, (std::vector<size_t>{3, 2}));
   for (size_t i = 0; i < v.size(); ++i) EXPECT_EQ(a.intAt(i), v[i]);
   const std::string f = npy::toNpy(std::vector<float>{0.5f, -1.25f}, {2});
-  ASSERT_TRUE(npy::parseNpy(f, &a, &why));
+  a = npy::parseNpy(f).value();
   EXPECT_EQ(a.shape, (std::vector<size_t>{2}));
   EXPECT_DOUBLE_EQ(a.floatAt(1), -1.25);
-  EXPECT_FALSE(npy::parseNpy("garbage", &a, &why));
+  why = npy::parseNpy("garbage").status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("magic"), std::string::npos);
 }
 
@@ -74,9 +75,10 @@ TEST(Npz, StoredZipRoundTripsAndDetectsCorruption) {
   w.add("a", npy::toNpy(std::vector<int32_t>{7, 8, 9}, {3}));
   w.add("b", npy::toNpy(std::vector<float>{1.5f}, {1, 1}));
   std::string why;
-  ASSERT_TRUE(w.write((dir / "x.npz").string(), &why)) << why;
+  why = w.write((dir / "x.npz").string()).message;
+  ASSERT_TRUE(why.empty()) << why;
   std::map<std::string, npy::Array> z;
-  ASSERT_TRUE(npy::readNpz((dir / "x.npz").string(), &z, &why)) << why;
+  z = npy::readNpz((dir / "x.npz").string()).value();
   ASSERT_EQ(z.size(), 2u);
   EXPECT_EQ(z["a"].intAt(2), 9);
   EXPECT_DOUBLE_EQ(z["b"].floatAt(0), 1.5);
@@ -85,7 +87,8 @@ TEST(Npz, StoredZipRoundTripsAndDetectsCorruption) {
   bytes[100] ^= 0x55;  // inside member a's data
   std::ofstream(dir / "bad.npz", std::ios::binary) << bytes;
   z.clear();
-  EXPECT_FALSE(npy::readNpz((dir / "bad.npz").string(), &z, &why));
+  why = npy::readNpz((dir / "bad.npz").string()).status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("CRC"), std::string::npos) << why;
   fs::remove_all(dir);
 }
@@ -95,9 +98,10 @@ TEST(SequenceIo, WriteReadRoundTrip) {
   const SequenceData s = generateSequence(p, 9, 1);
   const fs::path dir = tempDir("roundtrip");
   std::string why;
-  ASSERT_TRUE(writeSequence(s, (dir / s.name).string(), &why)) << why;
+  why = writeSequence(s, (dir / s.name).string()).message;
+  ASSERT_TRUE(why.empty()) << why;
   SequenceData r;
-  ASSERT_TRUE(readSequence((dir / s.name).string(), &r, &why)) << why;
+  r = readSequence((dir / s.name).string()).value();
   EXPECT_EQ(r.grid, s.grid);
   EXPECT_EQ(r.future, s.future);
   EXPECT_EQ(r.command, s.command);
@@ -123,7 +127,8 @@ TEST(SequenceIo, WriteReadRoundTrip) {
     EXPECT_LT((r.ego_trajectory[j] - s.ego_trajectory[j]).norm(), 1e-12);
   // A missing file is an error that names it.
   fs::remove(dir / s.name / "frame_03.npz");
-  EXPECT_FALSE(readSequence((dir / s.name).string(), &r, &why));
+  why = readSequence((dir / s.name).string()).status().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("frame_03.npz"), std::string::npos) << why;
   fs::remove_all(dir);
 }
@@ -134,7 +139,8 @@ TEST(SequenceIo, NumpyLoadsOurFilesAndWeLoadNumpys) {
   const SequenceData s = generateSequence(p, 2, 0);
   const fs::path dir = tempDir("numpy");
   std::string why;
-  ASSERT_TRUE(writeSequence(s, (dir / s.name).string(), &why)) << why;
+  why = writeSequence(s, (dir / s.name).string()).message;
+  ASSERT_TRUE(why.empty()) << why;
   const fs::path written = dir / "from_numpy.npz";
   int rc = 0;
   const std::string out = runOutput(std::string(OCC4D_PYTHON) + " " + OCC4D_CHECK_NPZ_PY + " " +
@@ -142,7 +148,7 @@ TEST(SequenceIo, NumpyLoadsOurFilesAndWeLoadNumpys) {
                                     &rc);
   ASSERT_EQ(rc, 0) << out;
   std::map<std::string, npy::Array> z;
-  ASSERT_TRUE(npy::readNpz(written.string(), &z, &why)) << why;
+  z = npy::readNpz(written.string()).value();
   EXPECT_EQ(z["semantics"].descr, "<i8");
   EXPECT_EQ(z["semantics"].intAt(7), 11);
   EXPECT_DOUBLE_EQ(z["probability"].floatAt(1), 0.75);

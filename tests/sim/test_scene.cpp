@@ -190,10 +190,12 @@ TEST(Sequence, FineGridWorks) {
 TEST(SequenceParams, RejectsBadSettings) {
   SequenceParams p;
   std::string why;
-  EXPECT_TRUE(p.isValid(&why)) << why;
+  why = p.isValid().message;
+  EXPECT_TRUE(why.empty()) << why;
   p.future = 0;
   p.scene.max_vehicles = -1;
-  EXPECT_FALSE(p.isValid(&why));
+  why = p.isValid().message;
+  EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("future"), std::string::npos);
   EXPECT_NE(why.find("vehicles"), std::string::npos);
 }

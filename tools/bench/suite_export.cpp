@@ -47,10 +47,9 @@ std::string tempPath(const char* ext) {
 void writeCase(benchmark::State& state, exporter::ExportFormat format) {
   const LayerCloud& cloud = millionPoints();
   const std::string path = tempPath(std::string(exporter::exportFormatExtension(format)).c_str());
-  std::string err;
   for (auto _ : state) {
-    if (!exporter::writeLayer(cloud, path, format, &err)) {
-      state.SkipWithError(err.c_str());
+    if (const Status st = exporter::writeLayer(cloud, path, format); !st.ok()) {
+      state.SkipWithError(st.message.c_str());
       break;
     }
   }
@@ -73,10 +72,9 @@ void BM_Ot(benchmark::State& s) { writeCase(s, exporter::ExportFormat::kOt); }
 // The floor: the same bytes binary PCD holds (encodePcd builds them outside the timed loop),
 // written with one fwrite and closed.
 void BM_Fwrite(benchmark::State& state) {
-  std::string err;
-  const auto bytes = exporter::encodePcd(millionPoints(), exporter::PcdEncoding::kBinary, &err);
-  if (!bytes) {
-    state.SkipWithError(err.c_str());
+  const auto bytes = exporter::encodePcd(millionPoints(), exporter::PcdEncoding::kBinary);
+  if (!bytes.ok()) {
+    state.SkipWithError(bytes.status().message.c_str());
     return;
   }
   const std::string path = tempPath(".raw");

@@ -224,12 +224,12 @@ int main(int argc, char** argv) {
         {pred_names.empty() ? fs::path(pred_dirs[i]).lexically_normal().filename().string() : pred_names[i],
          pred_dirs[i], eval::Baseline::kStatic});
   }
-  std::string why;
-  const std::vector<std::string> seqs = sim::listSequences(gt_dir, &why);
-  if (seqs.empty()) {
-    std::cerr << "occ4d-eval: " << why << "\n";
+  const StatusOr<std::vector<std::string>> listed = sim::listSequences(gt_dir);
+  if (!listed.ok()) {
+    std::cerr << "occ4d-eval: " << listed.status().message << "\n";
     return 2;
   }
+  const std::vector<std::string>& seqs = *listed;
   std::vector<eval::MethodEvaluation> evals;
   for (const Method& m : methods) evals.emplace_back(m.name, settings);
 
@@ -239,24 +239,30 @@ int main(int argc, char** argv) {
   sim::ReadOptions pred_opts = gt_opts;
   pred_opts.require_instances = false;
   for (size_t i = 0; i < seqs.size(); ++i) {
-    sim::SequenceData gt;
-    if (!sim::readSequence((fs::path(gt_dir) / seqs[i]).string(), &gt, &why, gt_opts)) {
+    StatusOr<sim::SequenceData> read_gt = sim::readSequence((fs::path(gt_dir) / seqs[i]).string(), gt_opts);
+    if (!read_gt.ok()) {
       bar.finish();
-      std::cerr << "occ4d-eval: ground truth: " << why << "\n";
+      std::cerr << "occ4d-eval: ground truth: " << read_gt.status().message << "\n";
       return 1;
     }
+    const sim::SequenceData gt = *std::move(read_gt);
     for (size_t k = 0; k < methods.size(); ++k) {
       sim::SequenceData pred;
       if (methods[k].dir.empty()) {
         pred = eval::makeBaseline(gt, methods[k].baseline);
-      } else if (!sim::readSequence((fs::path(methods[k].dir) / seqs[i]).string(), &pred, &why, pred_opts)) {
-        bar.finish();
-        std::cerr << "occ4d-eval: prediction " << methods[k].name << ": " << why << "\n";
-        return 1;
+      } else {
+        StatusOr<sim::SequenceData> read =
+            sim::readSequence((fs::path(methods[k].dir) / seqs[i]).string(), pred_opts);
+        if (!read.ok()) {
+          bar.finish();
+          std::cerr << "occ4d-eval: prediction " << methods[k].name << ": " << read.status().message << "\n";
+          return 1;
+        }
+        pred = *std::move(read);
       }
-      if (!evals[k].add(gt, pred, &why)) {
+      if (const Status st = evals[k].add(gt, pred); !st.ok()) {
         bar.finish();
-        std::cerr << "occ4d-eval: " << methods[k].name << ": " << why << "\n";
+        std::cerr << "occ4d-eval: " << methods[k].name << ": " << st.message << "\n";
         return 1;
       }
     }

@@ -71,11 +71,8 @@ SparseLabels inflatedLabels(const FrameData& f) {
 
 }  // namespace
 
-bool MethodEvaluation::add(const SequenceData& gt, const SequenceData& pred, std::string* error) {
-  auto fail = [&](const std::string& m) {
-    if (error) *error = gt.name + ": " + m;
-    return false;
-  };
+Status MethodEvaluation::add(const SequenceData& gt, const SequenceData& pred) {
+  auto fail = [&](const std::string& m) { return Status::error(gt.name + ": " + m); };
   if (pred.grid != gt.grid) return fail("the prediction's grid differs from the ground truth's");
   if (future_ < 0) {
     future_ = gt.future;
@@ -124,7 +121,8 @@ bool MethodEvaluation::add(const SequenceData& gt, const SequenceData& pred, std
                 " waypoints, has " + std::to_string(plan.size()));
   if (Status st = planning_.add(plan, gt.ego_trajectory, bev); !st.ok()) return fail(st.message);
   ++sequences_;
-  return true;
+  return Status::success();
+  ;
 }
 
 MethodReport MethodEvaluation::report() const {

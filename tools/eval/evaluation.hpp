@@ -9,6 +9,7 @@
 #include "occ4d/metrics/occupancy.hpp"
 #include "occ4d/metrics/planning.hpp"
 #include "occ4d/metrics/vpq.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/sim/sequence.hpp"
 
 namespace occ4d::eval {
@@ -46,9 +47,9 @@ struct MethodReport {
 class MethodEvaluation {
  public:
   MethodEvaluation(std::string name, EvalSettings settings = {});
-  /// Adds one sequence; false and why if the prediction does not fit the ground truth
-  /// (other grid, missing frames, wrong trajectory length, ...).
-  [[nodiscard]] bool add(const sim::SequenceData& gt, const sim::SequenceData& pred, std::string* error);
+  /// Adds one sequence; why not if the prediction does not fit the ground truth (other grid,
+  /// missing frames, wrong trajectory length, ...).
+  Status add(const sim::SequenceData& gt, const sim::SequenceData& pred);
   MethodReport report() const;
 
  private:

@@ -101,8 +101,8 @@ sim::SequenceData toPrediction(const sim::SequenceData& gt, const forecast::Fore
   return p;
 }
 
-bool runOne(const forecast::Forecaster& fc, const sim::SequenceData& gt, const Options& opt,
-            sim::SequenceData* pred, std::string* error) {
+StatusOr<sim::SequenceData> runOne(const forecast::Forecaster& fc, const sim::SequenceData& gt,
+                                   const Options& opt) {
   std::vector<ObservedFrame> history;
   for (int t = -gt.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(gt, t));
   ActionCondition action;
@@ -111,12 +111,8 @@ bool runOne(const forecast::Forecaster& fc, const sim::SequenceData& gt, const O
   forecast::ForecastResult r;
   const forecast::Status st =
       fc.forecast(history, action, forecast::Horizon{uint32_t(gt.future), gt.dt}, gt.grid, r);
-  if (!st.ok()) {
-    *error = gt.name + ": " + st.message;
-    return false;
-  }
-  *pred = toPrediction(gt, r, opt);
-  return true;
+  if (!st.ok()) return Status::error(gt.name + ": " + st.message);
+  return toPrediction(gt, r, opt);
 }
 
 }  // namespace
@@ -173,14 +169,14 @@ int main(int argc, char** argv) {
   }
 
   std::vector<std::string> names;
-  std::string why;
   if (!gt_dir.empty()) {
-    names = sim::listSequences(gt_dir, &why);
-    if (names.empty()) {
-      std::cerr << "occ4d-forecast-eval: no sequences in " << gt_dir << (why.empty() ? "" : ": " + why)
+    StatusOr<std::vector<std::string>> listed = sim::listSequences(gt_dir);
+    if (!listed.ok()) {
+      std::cerr << "occ4d-forecast-eval: no sequences in " << gt_dir << ": " << listed.status().message
                 << "\n";
       return 1;
     }
+    names = *std::move(listed);
   }
   const int count = gt_dir.empty() ? generate : int(names.size());
   sim::SequenceParams params;
@@ -197,34 +193,44 @@ int main(int argc, char** argv) {
     sim::SequenceData gt;
     if (gt_dir.empty()) {
       gt = sim::generateSequence(params, seed, uint64_t(i));
-    } else if (!sim::readSequence((fs::path(gt_dir) / names[size_t(i)]).string(), &gt, &why)) {
-      std::cerr << "occ4d-forecast-eval: " << why << "\n";
-      return 1;
+    } else {
+      StatusOr<sim::SequenceData> read = sim::readSequence((fs::path(gt_dir) / names[size_t(i)]).string());
+      if (!read.ok()) {
+        std::cerr << "occ4d-forecast-eval: " << read.status().message << "\n";
+        return 1;
+      }
+      gt = *std::move(read);
     }
     for (size_t k = 0; k < forecasters.size(); ++k) {
-      sim::SequenceData pred;
-      if (!runOne(*forecasters[k], gt, opt, &pred, &why)) {
-        std::cerr << "occ4d-forecast-eval: " << methods[k] << ": " << why << "\n";
+      StatusOr<sim::SequenceData> predicted = runOne(*forecasters[k], gt, opt);
+      if (!predicted.ok()) {
+        std::cerr << "occ4d-forecast-eval: " << methods[k] << ": " << predicted.status().message << "\n";
         return 1;
       }
-      if (!out_dir.empty() &&
-          !sim::writeSequence(pred, (fs::path(out_dir) / methods[k] / gt.name).string(), &why)) {
-        std::cerr << "occ4d-forecast-eval: " << why << "\n";
-        return 1;
+      const sim::SequenceData pred = *std::move(predicted);
+      if (!out_dir.empty()) {
+        if (const Status st = sim::writeSequence(pred, (fs::path(out_dir) / methods[k] / gt.name).string());
+            !st.ok()) {
+          std::cerr << "occ4d-forecast-eval: " << st.message << "\n";
+          return 1;
+        }
       }
 #ifdef OCC4D_FORECAST_EVAL_SCORE
-      if (score && !evals[k].add(gt, pred, &why)) {
-        std::cerr << "occ4d-forecast-eval: scoring " << methods[k] << ": " << why << "\n";
-        return 1;
+      if (score) {
+        if (const Status st = evals[k].add(gt, pred); !st.ok()) {
+          std::cerr << "occ4d-forecast-eval: scoring " << methods[k] << ": " << st.message << "\n";
+          return 1;
+        }
       }
 #endif
     }
 #ifdef OCC4D_FORECAST_EVAL_SCORE
     if (score) {
       const size_t n = forecasters.size();
-      if (!evals[n].add(gt, eval::makeBaseline(gt, eval::Baseline::kStatic), &why) ||
-          !evals[n + 1].add(gt, eval::makeBaseline(gt, eval::Baseline::kOracle), &why)) {
-        std::cerr << "occ4d-forecast-eval: scoring baselines: " << why << "\n";
+      Status st = evals[n].add(gt, eval::makeBaseline(gt, eval::Baseline::kStatic));
+      if (st.ok()) st = evals[n + 1].add(gt, eval::makeBaseline(gt, eval::Baseline::kOracle));
+      if (!st.ok()) {
+        std::cerr << "occ4d-forecast-eval: scoring baselines: " << st.message << "\n";
         return 1;
       }
     }

@@ -40,14 +40,13 @@ std::string pct(size_t part, size_t whole) {
   return s.str();
 }
 
-bool addImportBlock(const fs::path& manifest, const ordered_json& block, std::string* why) {
+Status addImportBlock(const fs::path& manifest, const ordered_json& block) {
   std::ifstream in(manifest);
   ordered_json m;
   try {
     m = ordered_json::parse(in);
   } catch (const std::exception& e) {
-    *why = manifest.string() + ": " + e.what();
-    return false;
+    return Status::error(manifest.string() + ": " + e.what());
   }
   // The simulator's noise model does not apply: say what the observations are instead.
   m["observation_model"] = {
@@ -58,11 +57,8 @@ bool addImportBlock(const fs::path& manifest, const ordered_json& block, std::st
   m["import"] = block;
   std::ofstream out(manifest, std::ios::trunc);
   out << m.dump(1) << "\n";
-  if (!out) {
-    *why = "cannot write " + manifest.string();
-    return false;
-  }
-  return true;
+  if (!out) return Status::error("cannot write " + manifest.string());
+  return Status::success();
 }
 
 int run(int argc, char** argv) {
@@ -92,9 +88,8 @@ int run(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   params.gravity_aligned = !full_pose;
   params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
-  std::string why;
-  if (!params.isValid(&why)) {
-    std::cerr << "occ4d-import: invalid settings: " << why << "\n";
+  if (const Status st = params.isValid(); !st.ok()) {
+    std::cerr << "occ4d-import: invalid settings: " << st.message << "\n";
     return 2;
   }
   std::error_code ec;
@@ -111,16 +106,17 @@ int run(int argc, char** argv) {
   import::InputSequence in;
   {
     std::unique_ptr<sim::ProgressBar> read_bar;
-    const bool ok = import::readInput(input, &in, &why, [&](size_t done, size_t total) {
+    StatusOr<import::InputSequence> read = import::readInput(input, [&](size_t done, size_t total) {
       if (quiet) return;
       if (!read_bar) read_bar = std::make_unique<sim::ProgressBar>("occ4d-import: reading ", total);
       read_bar->update(done);
     });
     if (read_bar) read_bar->finish();
-    if (!ok) {
-      std::cerr << "occ4d-import: " << why << "\n";
+    if (!read.ok()) {
+      std::cerr << "occ4d-import: " << read.status().message << "\n";
       return 1;
     }
+    in = *std::move(read);
   }
   const import::Importer imp(in, params);
   const int windows = imp.windowCount();
@@ -142,9 +138,9 @@ int run(int argc, char** argv) {
   for (int w = 0; w < windows; ++w) {
     const sim::SequenceData seq = imp.window(w);
     const fs::path dir = fs::path(out_dir) / seq.name;
-    if (!sim::writeSequence(seq, dir.string(), &why)) {
+    if (const Status st = sim::writeSequence(seq, dir.string()); !st.ok()) {
       bar.finish();
-      std::cerr << "occ4d-import: " << why << "\n";
+      std::cerr << "occ4d-import: " << st.message << "\n";
       return 1;
     }
     const size_t present = size_t(params.history + w);
@@ -157,9 +153,9 @@ int run(int argc, char** argv) {
         {"input_frames", frames},
         {"pose", params.gravity_aligned ? "gravity-aligned" : "full"},
         {"grid_frame", "ego axes (x forward, y left, z up), origin at the LiDAR (T_ego_lidar translation)"}};
-    if (!addImportBlock(dir / "manifest.json", block, &why)) {
+    if (const Status st = addImportBlock(dir / "manifest.json", block); !st.ok()) {
       bar.finish();
-      std::cerr << "occ4d-import: " << why << "\n";
+      std::cerr << "occ4d-import: " << st.message << "\n";
       return 1;
     }
     for (const sim::ObservedData& o : seq.observed)

@@ -74,10 +74,10 @@ struct Source {
   Source(std::string n, double dt, const metrics::EgoFootprint& fp) : name(std::move(n)), scores(dt, fp) {}
 };
 
-/// The BEV layers j = 1..f of `seq` from `src`, or nullopt and *error. Built by
+/// The BEV layers j = 1..f of `seq` from `src`, or why not. Built by
 /// planner::planningSceneFromLayers, the function the server plans on.
-std::optional<planner::PlanningScene> sceneFor(const Source& src, const planner::BevGrid& bev,
-                                               const sim::SequenceData& seq, std::string* error) {
+StatusOr<planner::PlanningScene> sceneFor(const Source& src, const planner::BevGrid& bev,
+                                          const sim::SequenceData& seq) {
   std::vector<planner::ForecastLayer> layers;
   if (!src.forecaster) {
     for (int j = 1; j <= seq.future; ++j) layers.push_back(oracleLayer(seq, j));
@@ -88,10 +88,7 @@ std::optional<planner::PlanningScene> sceneFor(const Source& src, const planner:
   forecast::ForecastResult r;
   const forecast::Status st = src.forecaster->forecast(
       history, ActionCondition{}, forecast::Horizon{uint32_t(seq.future), seq.dt}, seq.grid, r);
-  if (!st.ok()) {
-    *error = src.name + " forecaster: " + st.message;
-    return std::nullopt;
-  }
+  if (!st.ok()) return Status::error(src.name + " forecaster: " + st.message);
   for (int j = 1; j <= seq.future; ++j)
     layers.push_back(
         planner::forecastLayerFromOccupancy(j * seq.dt, r.frame.grid, r.frame.steps.at(size_t(j)).occupancy));
@@ -299,30 +296,25 @@ int main(int argc, char** argv) {
   }
   std::vector<std::string> gt_sequences;
   if (!gt_dir.empty()) {
-    for (const std::string& name : sim::listSequences(gt_dir, &why))
-      gt_sequences.push_back(gt_dir + "/" + name);
-    if (gt_sequences.empty()) {
-      std::fprintf(stderr, "occ4d-plan-eval: --gt %s: %s\n", gt_dir.c_str(),
-                   why.empty() ? "no sequence directories (with a manifest.json) in it" : why.c_str());
+    const StatusOr<std::vector<std::string>> listed = sim::listSequences(gt_dir);
+    if (!listed.ok()) {
+      std::fprintf(stderr, "occ4d-plan-eval: --gt %s: %s\n", gt_dir.c_str(), listed.status().message.c_str());
       return 2;
     }
+    for (const std::string& name : *listed) gt_sequences.push_back(gt_dir + "/" + name);
     n = int(gt_sequences.size());
   }
   // The set's sequences are read once up front when --gt is given (a recorded set is small); the
   // simulated ones are generated one at a time.
-  auto sequenceAt = [&](const sim::SequenceParams& params, int i, sim::SequenceData* out,
-                        std::string* error) {
-    if (gt_sequences.empty()) {
-      *out = sim::generateSequence(params, seed, uint64_t(i));
-      return true;
-    }
-    if (!sim::readSequence(gt_sequences[size_t(i)], out, error)) return false;
-    if (out->future < 1 || !out->frameAt(-1) || !out->frameAt(0) ||
-        int(out->ego_trajectory.size()) != out->future) {
-      *error = "needs frames t = -1 and 0, at least one future frame and an ego trajectory over the future";
-      return false;
-    }
-    return true;
+  auto sequenceAt = [&](const sim::SequenceParams& params, int i) -> StatusOr<sim::SequenceData> {
+    if (gt_sequences.empty()) return sim::generateSequence(params, seed, uint64_t(i));
+    StatusOr<sim::SequenceData> read = sim::readSequence(gt_sequences[size_t(i)]);
+    if (!read.ok()) return read;
+    if (read->future < 1 || !read->frameAt(-1) || !read->frameAt(0) ||
+        int(read->ego_trajectory.size()) != read->future)
+      return Status::error(
+          "needs frames t = -1 and 0, at least one future frame and an ego trajectory over the future");
+    return read;
   };
   sim::SequenceParams sp;
   sp.future = 6;
@@ -336,19 +328,20 @@ int main(int argc, char** argv) {
     }
     sp.scene.layout = *l;
   }
-  if (!sp.isValid(&why)) {
-    std::fprintf(stderr, "occ4d-plan-eval: %s\n", why.c_str());
+  if (const Status st = sp.isValid(); !st.ok()) {
+    std::fprintf(stderr, "occ4d-plan-eval: %s\n", st.message.c_str());
     return 2;
   }
   // The metric's step spacing: the set's own (every sequence of a set has the same).
   double dt = sp.dt;
   if (!gt_sequences.empty()) {
-    sim::SequenceData first;
-    if (!sequenceAt(sp, 0, &first, &why)) {
-      std::fprintf(stderr, "occ4d-plan-eval: %s: %s\n", gt_sequences[0].c_str(), why.c_str());
+    const StatusOr<sim::SequenceData> first = sequenceAt(sp, 0);
+    if (!first.ok()) {
+      std::fprintf(stderr, "occ4d-plan-eval: %s: %s\n", gt_sequences[0].c_str(),
+                   first.status().message.c_str());
       return 2;
     }
-    dt = first.dt;
+    dt = first->dt;
   }
 
   std::vector<Source> evaluated;
@@ -389,12 +382,13 @@ int main(int argc, char** argv) {
     return false;
   };
   for (int i = 0; i < n; ++i) {
-    sim::SequenceData seq;
-    if (!sequenceAt(sp, i, &seq, &why)) {
-      std::fprintf(stderr, "%s: %s\n", gt_sequences[size_t(i)].c_str(), why.c_str());
+    StatusOr<sim::SequenceData> next = sequenceAt(sp, i);
+    if (!next.ok()) {
+      std::fprintf(stderr, "%s: %s\n", gt_sequences[size_t(i)].c_str(), next.status().message.c_str());
       ++failed;
       continue;
     }
+    const sim::SequenceData seq = *std::move(next);
     const auto bev = groundTruthBev(seq);
     const planner::EgoState ego = egoState(seq);
     metrics::Trajectory straight;
@@ -405,9 +399,9 @@ int main(int argc, char** argv) {
     for (size_t k = 0; k < evaluated.size() && ok; ++k) {
       Source& src = evaluated[k];
       const auto t0 = std::chrono::steady_clock::now();
-      const auto scene = sceneFor(src, plan.params().grid, seq, &why);
-      if (!scene) {
-        std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), why.c_str());
+      const auto scene = sceneFor(src, plan.params().grid, seq);
+      if (!scene.ok()) {
+        std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), scene.status().message.c_str());
         ok = false;
         break;
       }

@@ -22,10 +22,9 @@ bool endsWith(const std::string& s, const std::string& suffix) {
 }
 
 // "i,x,y" per line (trajectory index, waypoint in the cloud frame); '#' starts a comment.
-bool readTrajectories(const std::string& path, std::vector<std::vector<Eigen::Vector2d>>& out,
-                      std::string* error) {
+occ4d::Status readTrajectories(const std::string& path, std::vector<std::vector<Eigen::Vector2d>>& out) {
   std::ifstream f(path);
-  if (!f) return *error = "cannot open trajectories file '" + path + "'", false;
+  if (!f) return occ4d::Status::error("cannot open trajectories file '" + path + "'");
   std::string line;
   int n = 0;
   while (std::getline(f, line)) {
@@ -36,11 +35,11 @@ bool readTrajectories(const std::string& path, std::vector<std::vector<Eigen::Ve
     int i = -1;
     double x = NAN, y = NAN;
     if (!(ls >> i >> x >> y) || i < 0 || i > 100000 || !std::isfinite(x) || !std::isfinite(y))
-      return *error = path + ":" + std::to_string(n) + ": expected 'index,x,y'", false;
+      return occ4d::Status::error(path + ":" + std::to_string(n) + ": expected 'index,x,y'");
     if (out.size() <= size_t(i)) out.resize(size_t(i) + 1);
     out[size_t(i)].emplace_back(x, y);
   }
-  return true;
+  return occ4d::Status::success();
 }
 
 }  // namespace
@@ -91,10 +90,11 @@ int main(int argc, char** argv) {
   o.draw_ego = !no_ego;
   o.draw_flow = !no_flow;
   o.draw_legend = !no_legend;
-  std::string err;
-  if (!trajectories_file.empty() && !readTrajectories(trajectories_file, o.trajectories, &err)) {
-    std::cerr << "occ4d-render: " << err << "\n";
-    return 2;
+  if (!trajectories_file.empty()) {
+    if (const occ4d::Status st = readTrajectories(trajectories_file, o.trajectories); !st.ok()) {
+      std::cerr << "occ4d-render: " << st.message << "\n";
+      return 2;
+    }
   }
 
   // One (layer, options) pair per frame or tile.
@@ -127,10 +127,9 @@ int main(int argc, char** argv) {
       return 2;
     }
     for (const std::string& in : inputs) {
-      const auto cloud =
-          endsWith(in, ".ply") ? occ4d::exporter::readPly(in, &err) : occ4d::exporter::readPcd(in, &err);
-      if (!cloud) {
-        std::cerr << "occ4d-render: " << err << "\n";
+      const auto cloud = endsWith(in, ".ply") ? occ4d::exporter::readPly(in) : occ4d::exporter::readPcd(in);
+      if (!cloud.ok()) {
+        std::cerr << "occ4d-render: " << cloud.status().message << "\n";
         return 1;
       }
       layers.push_back(*cloud);
@@ -144,27 +143,28 @@ int main(int argc, char** argv) {
   if (endsWith(output, ".gif") || endsWith(output, ".avi")) {
     std::vector<cv::Mat> frames;
     for (size_t i = 0; i < layers.size(); ++i) {
-      frames.push_back(occ4d::render::renderBev(layers[i], options[i], &err));
-      if (frames.back().empty()) {
-        std::cerr << "occ4d-render: " << err << "\n";
+      auto frame = occ4d::render::renderBev(layers[i], options[i]);
+      if (!frame.ok()) {
+        std::cerr << "occ4d-render: " << frame.status().message << "\n";
         return 2;
       }
+      frames.push_back(*std::move(frame));
     }
-    const bool ok = endsWith(output, ".gif") ? occ4d::render::writeGif(frames, output, delay_ms, &err)
-                                             : occ4d::render::writeAvi(frames, output, fps, &err);
-    if (!ok) {
-      std::cerr << "occ4d-render: " << err << "\n";
+    const occ4d::Status written = endsWith(output, ".gif") ? occ4d::render::writeGif(frames, output, delay_ms)
+                                                           : occ4d::render::writeAvi(frames, output, fps);
+    if (!written.ok()) {
+      std::cerr << "occ4d-render: " << written.message << "\n";
       return 1;
     }
   } else if (endsWith(output, ".png")) {
-    const cv::Mat img = layers.size() == 1 ? occ4d::render::renderBev(layers[0], options[0], &err)
-                                           : occ4d::render::renderStrip(layers, options, &err);
-    if (img.empty()) {
-      std::cerr << "occ4d-render: " << err << "\n";
+    const auto img = layers.size() == 1 ? occ4d::render::renderBev(layers[0], options[0])
+                                        : occ4d::render::renderStrip(layers, options);
+    if (!img.ok()) {
+      std::cerr << "occ4d-render: " << img.status().message << "\n";
       return 2;
     }
-    if (!occ4d::render::writePng(img, output, &err)) {
-      std::cerr << "occ4d-render: " << err << "\n";
+    if (const occ4d::Status st = occ4d::render::writePng(*img, output); !st.ok()) {
+      std::cerr << "occ4d-render: " << st.message << "\n";
       return 1;
     }
   } else {

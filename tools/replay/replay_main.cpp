@@ -47,11 +47,12 @@ double msSince(Clock::time_point t0) {
 }
 
 /// Sequence directories of DIR: DIR itself when it holds a manifest.json, else its sequences.
-std::vector<std::string> sequenceDirs(const std::string& dir, std::string* error) {
-  if (fs::exists(fs::path(dir) / "manifest.json")) return {dir};
+StatusOr<std::vector<std::string>> sequenceDirs(const std::string& dir) {
+  if (fs::exists(fs::path(dir) / "manifest.json")) return std::vector<std::string>{dir};
+  const StatusOr<std::vector<std::string>> names = sim::listSequences(dir);
+  if (!names.ok()) return names.status();
   std::vector<std::string> out;
-  for (const std::string& name : sim::listSequences(dir, error))
-    out.push_back((fs::path(dir) / name).string());
+  for (const std::string& name : *names) out.push_back((fs::path(dir) / name).string());
   return out;
 }
 
@@ -85,14 +86,14 @@ void drawProgress(size_t k, size_t n, const replay::ReplayFrame& f, const Progre
 
 int run(const Settings& o) {
   const replay::Mode mode = o.mode == "oracle" ? replay::Mode::kOracle : replay::Mode::kObserved;
-  std::string error;
-  std::vector<std::string> dirs = sequenceDirs(o.dir, &error);
-  if (dirs.empty()) {
+  StatusOr<std::vector<std::string>> found = sequenceDirs(o.dir);
+  if (!found.ok()) {
     std::cerr << "occ4d-replay: " << o.dir
               << " holds no sequence (a set: sub-directories with a manifest.json; "
-              << "or one sequence directory)" << (error.empty() ? "" : ": " + error) << "\n";
+              << "or one sequence directory): " << found.status().message << "\n";
     return 2;
   }
+  std::vector<std::string> dirs = *std::move(found);
   if (size_t(o.first) >= dirs.size()) {
     std::cerr << "occ4d-replay: --first " << o.first << " but the set has " << dirs.size() << " sequences\n";
     return 2;
@@ -106,11 +107,12 @@ int run(const Settings& o) {
   ro.load_observed = mode == replay::Mode::kObserved || o.probes;
   ro.require_instances = false;
   for (const std::string& d : dirs) {
-    sim::SequenceData seq;
-    if (!sim::readSequence(d, &seq, &error, ro)) {
-      std::cerr << "occ4d-replay: cannot read " << d << ": " << error << "\n";
+    StatusOr<sim::SequenceData> read = sim::readSequence(d, ro);
+    if (!read.ok()) {
+      std::cerr << "occ4d-replay: cannot read " << d << ": " << read.status().message << "\n";
       return 2;
     }
+    sim::SequenceData seq = *std::move(read);
     schedule.add(seq);
     if (o.probes) loaded.push_back(std::move(seq));
   }

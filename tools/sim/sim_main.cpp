@@ -97,9 +97,8 @@ int main(int argc, char** argv) {
   if (layout != "random") params.scene.layout = layoutFromName(layout);
   if (no_observation) params.observation.enabled = false;
   if (no_occlusion) params.observation.occlusion = false;
-  std::string why;
-  if (!params.isValid(&why)) {
-    std::cerr << "occ4d-sim: invalid settings: " << why << "\n";
+  if (const Status st = params.isValid(); !st.ok()) {
+    std::cerr << "occ4d-sim: invalid settings: " << st.message << "\n";
     return 2;
   }
 #ifdef OCC4D_SIM_WITH_CLIENT
@@ -134,10 +133,9 @@ int main(int argc, char** argv) {
   auto worker = [&] {
     for (int i = next++; i < count; i = next++) {
       const SequenceData seq = generateSequence(params, seed, first + uint64_t(i));
-      std::string e;
-      if (!writeSequence(seq, (fs::path(out_dir) / seq.name).string(), &e)) {
+      if (Status st = writeSequence(seq, (fs::path(out_dir) / seq.name).string()); !st.ok()) {
         std::lock_guard<std::mutex> lock(err_mutex);
-        if (first_error.empty()) first_error = e;
+        if (first_error.empty()) first_error = std::move(st.message);
         next = count;
       }
       names[size_t(i)] = seq.name;

@@ -17,23 +17,19 @@ namespace occ4d::server {
 namespace {
 
 template <typename T>
-bool parseScalar(const std::string& text, T* out, std::string* error) {
+Status parseScalar(const std::string& text, T* out) {
   try {
     *out = YAML::Load(text).as<T>();
     if constexpr (std::is_floating_point_v<T>) {
-      if (!std::isfinite(*out)) {
-        *error = "'" + text + "' is not a finite number";
-        return false;
-      }
+      if (!std::isfinite(*out)) return Status::error("'" + text + "' is not a finite number");
     }
-    return true;
+    return Status::success();
   } catch (const std::exception&) {
-    *error = "'" + text + "' is not a valid " +
-             (std::is_same_v<T, bool>       ? "boolean (true/false)"
-              : std::is_integral_v<T>       ? "integer"
-              : std::is_floating_point_v<T> ? "number"
-                                            : "string");
-    return false;
+    return Status::error("'" + text + "' is not a valid " +
+                         (std::is_same_v<T, bool>       ? "boolean (true/false)"
+                          : std::is_integral_v<T>       ? "integer"
+                          : std::is_floating_point_v<T> ? "number"
+                                                        : "string"));
   }
 }
 
@@ -51,17 +47,14 @@ template <typename T>
 ConfigKey key(std::string name, std::string description, T ServerConfig::*member) {
   return {std::move(name), std::move(description),
           [member](const ServerConfig& c) { return show(c.*member); },
-          [member](ServerConfig& c, const std::string& v, std::string* e) {
-            return parseScalar(v, &(c.*member), e);
-          }};
+          [member](ServerConfig& c, const std::string& v) { return parseScalar(v, &(c.*member)); }};
 }
 
 template <typename T>
 ConfigKey key(std::string name, std::string description, std::function<T&(ServerConfig&)> ref) {
-  return {
-      std::move(name), std::move(description),
-      [ref](const ServerConfig& c) { return show(ref(const_cast<ServerConfig&>(c))); },
-      [ref](ServerConfig& c, const std::string& v, std::string* e) { return parseScalar(v, &ref(c), e); }};
+  return {std::move(name), std::move(description),
+          [ref](const ServerConfig& c) { return show(ref(const_cast<ServerConfig&>(c))); },
+          [ref](ServerConfig& c, const std::string& v) { return parseScalar(v, &ref(c)); }};
 }
 
 std::vector<ConfigKey> makeKeys() {
@@ -230,25 +223,20 @@ void flatten(const YAML::Node& node, const std::string& prefix, std::map<std::st
 // network alone, without the kinematic fallback) for the forecast runner's
 // makeForecaster(). Done from isValid() so that a bad file stops the server at startup with a
 // message naming the file; a path already installed is not read again.
-bool installLearnedModel(const std::string& path, std::string* error) {
+Status installLearnedModel(const std::string& path) {
   static std::mutex mutex;
   static std::string installed;
-  if (path.empty()) return true;  // the built-in model
+  if (path.empty()) return Status::success();  // the built-in model
   std::lock_guard<std::mutex> lock(mutex);
-  if (path == installed) return true;
+  if (path == installed) return Status::success();
   std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    *error = "learned_model '" + path + "' cannot be read (missing file or no permission)";
-    return false;
-  }
+  if (!in)
+    return Status::error("learned_model '" + path + "' cannot be read (missing file or no permission)");
   std::ostringstream bytes;
   bytes << in.rdbuf();
   std::string why;
   auto probe = forecast::LearnedForecaster::create(bytes.str(), &why);
-  if (!probe) {
-    *error = "learned_model '" + path + "': " + why;
-    return false;
-  }
+  if (!probe) return Status::error("learned_model '" + path + "': " + why);
   auto onnx = std::make_shared<const std::string>(bytes.str());
   forecast::registerForecaster("learned", [onnx]() -> std::unique_ptr<forecast::Forecaster> {
     return forecast::LearnedForecaster::create(*onnx, nullptr);
@@ -259,7 +247,7 @@ bool installLearnedModel(const std::string& path, std::string* error) {
     return forecast::LearnedForecaster::create(*onnx, nullptr, network_alone);
   });
   installed = path;
-  return true;
+  return Status::success();
 }
 
 const ConfigKey* findKey(const std::string& name) {
@@ -275,11 +263,10 @@ const std::vector<ConfigKey>& configKeys() {
   return keys;
 }
 
-bool ServerConfig::isValid(std::string* error) const {
+Status ServerConfig::isValid() const {
   std::ostringstream why;
-  std::string e;
   if (domain_id < 0 || domain_id > 232) why << "domain_id must be in 0..232; ";
-  if (!map.isValid(&e)) why << e << "; ";
+  if (const Status st = map.isValid(); !st.ok()) why << st.message << "; ";
   if (query_threads < 1 || query_threads > 64) why << "query_threads must be in 1..64; ";
   if (plan_threads < 1 || plan_threads > 64) why << "plan_threads must be in 1..64; ";
   if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
@@ -289,7 +276,9 @@ bool ServerConfig::isValid(std::string* error) const {
   if (forecaster != "kinematic" && forecaster != "static" && !learned && forecaster != "none")
     why << "forecaster must be kinematic, static, learned, learned-net or none (got '" << forecaster
         << "'); ";
-  if (learned && !installLearnedModel(learned_model, &e)) why << e << "; ";
+  if (learned) {
+    if (const Status st = installLearnedModel(learned_model); !st.ok()) why << st.message << "; ";
+  }
   if (forecast_history < 1 || forecast_history > 16) why << "forecast_history must be in 1..16; ";
   if (forecast_horizon < 1 || size_t(forecast_horizon) + 1 > limits.max_steps)
     why << "forecast_horizon must be >= 1 and < limits.max_steps; ";
@@ -329,59 +318,40 @@ bool ServerConfig::isValid(std::string* error) const {
                                       {"permissions", &security_permissions}})
       if (value->empty()) why << "security.enabled needs security." << name << " (a file path); ";
   const std::string s = why.str();
-  if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
-  return s.empty();
+  if (s.empty()) return Status::success();
+  return Status::error(s.substr(0, s.size() - 2));
 }
 
-bool loadConfigFile(const std::string& path, ServerConfig* config, std::string* error) {
+Status loadConfigFile(const std::string& path, ServerConfig* config) {
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
   } catch (const std::exception& e) {
-    *error = "cannot read config '" + path + "': " + e.what();
-    return false;
+    return Status::error("cannot read config '" + path + "': " + e.what());
   }
-  if (root.IsNull()) return true;
-  if (!root.IsMap()) {
-    *error = "config '" + path + "' must be a YAML map of keys";
-    return false;
-  }
+  if (root.IsNull()) return Status::success();
+  if (!root.IsMap()) return Status::error("config '" + path + "' must be a YAML map of keys");
   std::map<std::string, YAML::Node> flat;
   flatten(root, "", &flat);
   for (const auto& [name, node] : flat) {
     const ConfigKey* k = findKey(name);
-    if (!k) {
-      *error =
-          "config '" + path + "': unknown key '" + name + "' (see occ4d-server --print-config for all keys)";
-      return false;
-    }
-    std::string e;
-    if (!k->set(*config, YAML::Dump(node), &e)) {
-      *error = "config '" + path + "': " + name + ": " + e;
-      return false;
-    }
+    if (!k)
+      return Status::error("config '" + path + "': unknown key '" + name +
+                           "' (see occ4d-server --print-config for all keys)");
+    if (const Status st = k->set(*config, YAML::Dump(node)); !st.ok())
+      return Status::error("config '" + path + "': " + name + ": " + st.message);
   }
-  return true;
+  return Status::success();
 }
 
-bool applyOverride(const std::string& assignment, ServerConfig* config, std::string* error) {
+Status applyOverride(const std::string& assignment, ServerConfig* config) {
   const auto eq = assignment.find('=');
-  if (eq == std::string::npos) {
-    *error = "override '" + assignment + "' must look like key=value";
-    return false;
-  }
+  if (eq == std::string::npos) return Status::error("override '" + assignment + "' must look like key=value");
   const std::string name = assignment.substr(0, eq), value = assignment.substr(eq + 1);
   const ConfigKey* k = findKey(name);
-  if (!k) {
-    *error = "unknown config key '" + name + "' (see occ4d-server --print-config)";
-    return false;
-  }
-  std::string e;
-  if (!k->set(*config, value, &e)) {
-    *error = name + ": " + e;
-    return false;
-  }
-  return true;
+  if (!k) return Status::error("unknown config key '" + name + "' (see occ4d-server --print-config)");
+  if (const Status st = k->set(*config, value); !st.ok()) return Status::error(name + ": " + st.message);
+  return Status::success();
 }
 
 std::string dumpConfig(const ServerConfig& config) {

@@ -81,7 +81,7 @@ class LeafFinder {
 
 }  // namespace
 
-bool MapParams::isValid(std::string* error) const {
+Status MapParams::isValid() const {
   std::ostringstream why;
   if (!(resolution >= 0.01 && resolution <= 10.0)) why << "map.resolution must be in [0.01, 10] m; ";
   if (!(layer_dt > 0.0)) why << "map.layer_dt must be > 0 s; ";
@@ -94,8 +94,8 @@ bool MapParams::isValid(std::string* error) const {
   if (fusion_threads < 1) why << "map.fusion_threads must be >= 1; ";
   if (const Status st = fusion.isValid(); !st.ok()) why << st.message << "; ";
   const std::string s = why.str();
-  if (error) *error = s.empty() ? s : s.substr(0, s.size() - 2);
-  return s.empty();
+  if (s.empty()) return Status::success();
+  return Status::error(s.substr(0, s.size() - 2));
 }
 
 TimeLayeredMap::TimeLayeredMap(MapParams params) : params_(std::move(params)), keys_(params_.resolution) {}

@@ -21,17 +21,14 @@ bool isLoopbackAddress(const std::string& bind) {
   return bind == "localhost" || bind == "::1" || bind.rfind("127.", 0) == 0;
 }
 
-bool validateDashboardOptions(const DashboardOptions& o, std::string* error) {
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+Status validateDashboardOptions(const DashboardOptions& o) {
+  auto fail = [](std::string m) { return Status::error(std::move(m)); };
   if (o.bind.empty()) return fail("dashboard bind address is empty");
   if (o.port < 0 || o.port > 65535)
     return fail("dashboard port " + std::to_string(o.port) + " outside 0..65535");
   if (o.refresh_ms < 50 || o.refresh_ms > 60000)
     return fail("dashboard refresh_ms " + std::to_string(o.refresh_ms) + " outside 50..60000");
-  return true;
+  return Status::success();
 }
 
 struct Dashboard::Impl {
@@ -133,10 +130,10 @@ Dashboard::Dashboard(DashboardOptions options) : impl_(std::make_unique<Impl>())
 
 Dashboard::~Dashboard() { stop(); }
 
-bool Dashboard::start(std::string* error) {
-  if (!impl_->options.enabled) return true;
-  if (impl_->running) return true;
-  if (!validateDashboardOptions(impl_->options, error)) return false;
+Status Dashboard::start() {
+  if (!impl_->options.enabled) return Status::success();
+  if (impl_->running) return Status::success();
+  if (Status st = validateDashboardOptions(impl_->options); !st.ok()) return st;
   const DashboardOptions& o = impl_->options;
   int bound = -1;
   if (o.port == 0) {
@@ -144,12 +141,9 @@ bool Dashboard::start(std::string* error) {
   } else if (impl_->server.bind_to_port(o.bind, o.port)) {
     bound = o.port;
   }
-  if (bound <= 0) {
-    if (error)
-      *error = "dashboard cannot bind " + o.bind + ":" + std::to_string(o.port) +
-               " (in use, or not a local address)";
-    return false;
-  }
+  if (bound <= 0)
+    return Status::error("dashboard cannot bind " + o.bind + ":" + std::to_string(o.port) +
+                         " (in use, or not a local address)");
   impl_->port = bound;
   impl_->running = true;
   impl_->listen_returned = false;
@@ -164,10 +158,9 @@ bool Dashboard::start(std::string* error) {
   if (impl_->listen_returned) {
     impl_->thread.join();
     impl_->running = false;
-    if (error) *error = "dashboard listen loop on " + o.bind + ":" + std::to_string(bound) + " failed";
-    return false;
+    return Status::error("dashboard listen loop on " + o.bind + ":" + std::to_string(bound) + " failed");
   }
-  return true;
+  return Status::success();
 }
 
 void Dashboard::stop() {

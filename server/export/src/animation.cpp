@@ -6,11 +6,8 @@
 
 namespace occ4d::render {
 
-bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps, std::string* error) {
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+Status writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps) {
+  auto fail = [](std::string m) { return Status::error(std::move(m)); };
   if (frames.empty()) return fail("no frames");
   if (!(fps > 0 && fps <= 120)) return fail("fps must be in (0, 120]");
   const cv::Size size = frames[0].size();
@@ -23,7 +20,7 @@ bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, doubl
     return fail("OpenCV could not open '" + path + "' for MJPG video");
   for (const cv::Mat& f : frames) writer.write(f);
   writer.release();
-  return true;
+  return Status::success();
 }
 
 }  // namespace occ4d::render

@@ -19,28 +19,27 @@ namespace occ4d::exporter {
 
 namespace detail {
 
-bool writeAtomically(const std::string& path, std::string* error,
-                     const std::function<bool(const std::string&, std::string*)>& write) {
+Status writeAtomically(const std::string& path, const std::function<Status(const std::string&)>& write) {
   namespace fs = std::filesystem;
-  if (path.empty()) return fail(error, "empty output path");
+  if (path.empty()) return Status::error("empty output path");
   const fs::path target(path);
   std::error_code ec;
   if (target.has_parent_path() && !fs::is_directory(target.parent_path(), ec))
-    return fail(error, "directory '" + target.parent_path().string() + "' does not exist");
+    return Status::error("directory '" + target.parent_path().string() + "' does not exist");
   // Same directory, so the rename cannot cross file systems; pid + counter, so two exports of
   // the same name at once (auto-export and a DDS request) do not share a temporary.
   static std::atomic<unsigned> counter{0};
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
-  if (!write(tmp, error)) {
+  if (Status written = write(tmp); !written.ok()) {
     fs::remove(tmp, ec);
-    return false;
+    return written;
   }
   fs::rename(tmp, target, ec);
   if (ec) {
     fs::remove(tmp, ec);
-    return fail(error, "cannot rename onto '" + path + "': " + ec.message());
+    return Status::error("cannot rename onto '" + path + "': " + ec.message());
   }
-  return true;
+  return Status::success();
 }
 
 }  // namespace detail
@@ -93,25 +92,24 @@ std::string_view exportFormatExtension(ExportFormat f) {
   return "";
 }
 
-bool validateCloud(const LayerCloud& cloud, std::string* error) {
+Status validateCloud(const LayerCloud& cloud) {
   if (!(cloud.resolution > 0) || !std::isfinite(cloud.resolution))
-    return detail::fail(error,
-                        "resolution must be a finite number > 0, got " + std::to_string(cloud.resolution));
+    return Status::error("resolution must be a finite number > 0, got " + std::to_string(cloud.resolution));
   for (size_t i = 0; i < cloud.points.size(); ++i) {
     const LayerPoint& p = cloud.points[i];
     const auto where = [&] { return "point " + std::to_string(i) + ": "; };
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-      return detail::fail(error, where() + "non-finite position");
+      return Status::error(where() + "non-finite position");
     if (!std::isfinite(p.flow_x) || !std::isfinite(p.flow_y) || !std::isfinite(p.flow_z))
-      return detail::fail(error, where() + "non-finite flow");
-    if (!std::isfinite(p.t)) return detail::fail(error, where() + "non-finite time");
+      return Status::error(where() + "non-finite flow");
+    if (!std::isfinite(p.t)) return Status::error(where() + "non-finite time");
     if (!(p.probability >= 0.f && p.probability <= 1.f))
-      return detail::fail(error, where() + "probability " + std::to_string(p.probability) + " outside [0,1]");
+      return Status::error(where() + "probability " + std::to_string(p.probability) + " outside [0,1]");
     if (!isKnownClass(p.label))
-      return detail::fail(error, where() + "label " + std::to_string(int(p.label)) +
-                                     " is not a nuScenes-Occupancy class (0..16)");
+      return Status::error(where() + "label " + std::to_string(int(p.label)) +
+                           " is not a nuScenes-Occupancy class (0..16)");
   }
-  return true;
+  return Status::success();
 }
 
 LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_target_source,
@@ -137,24 +135,24 @@ LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_ta
   return out;
 }
 
-bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format, std::string* error) {
+Status writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format) {
   switch (format) {
     case ExportFormat::kPcdAscii:
-      return writePcd(cloud, path, PcdEncoding::kAscii, error);
+      return writePcd(cloud, path, PcdEncoding::kAscii);
     case ExportFormat::kPcdBinary:
-      return writePcd(cloud, path, PcdEncoding::kBinary, error);
+      return writePcd(cloud, path, PcdEncoding::kBinary);
     case ExportFormat::kPcdBinaryCompressed:
-      return writePcd(cloud, path, PcdEncoding::kBinaryCompressed, error);
+      return writePcd(cloud, path, PcdEncoding::kBinaryCompressed);
     case ExportFormat::kPlyAscii:
-      return writePly(cloud, path, PlyEncoding::kAscii, error);
+      return writePly(cloud, path, PlyEncoding::kAscii);
     case ExportFormat::kPlyBinary:
-      return writePly(cloud, path, PlyEncoding::kBinary, error);
+      return writePly(cloud, path, PlyEncoding::kBinary);
     case ExportFormat::kBt:
-      return writeBt(cloud, path, error);
+      return writeBt(cloud, path);
     case ExportFormat::kOt:
-      return writeOt(cloud, path, error);
+      return writeOt(cloud, path);
   }
-  return detail::fail(error, "unknown export format");
+  return Status::error("unknown export format");
 }
 
 std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f) {

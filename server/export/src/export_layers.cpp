@@ -9,12 +9,12 @@
 
 namespace occ4d::exporter {
 
-bool exportLayers(const std::string& export_dir, const std::string& relative_prefix,
-                  const std::vector<KeyedLayer>& layers, const std::vector<ExportFormat>& formats,
-                  std::vector<std::string>* written, std::string* error) {
+Status exportLayers(const std::string& export_dir, const std::string& relative_prefix,
+                    const std::vector<KeyedLayer>& layers, const std::vector<ExportFormat>& formats,
+                    std::vector<std::string>* written) {
   namespace fs = std::filesystem;
   if (written) written->clear();
-  if (formats.empty()) return detail::fail(error, "no export format given");
+  if (formats.empty()) return Status::error("no export format given");
   // "pcd" and "pcd_binary" are one format: write (and report) its file once.
   std::vector<ExportFormat> unique;
   for (ExportFormat f : formats)
@@ -22,63 +22,59 @@ bool exportLayers(const std::string& export_dir, const std::string& relative_pre
   for (const KeyedLayer& layer : layers) {
     for (ExportFormat f : unique) {
       const std::string name = layerFileName(relative_prefix, layer.key, layer.t, f);
-      auto path = resolveExportPath(export_dir, name, error);
-      if (!path) return false;
+      auto path = resolveExportPath(export_dir, name);
+      if (!path.ok()) return path.status();
       std::error_code ec;
       fs::create_directories(fs::path(*path).parent_path(), ec);
-      if (ec) return detail::fail(error, "cannot create directory for '" + name + "': " + ec.message());
+      if (ec) return Status::error("cannot create directory for '" + name + "': " + ec.message());
       // Resolve again: a symlink swapped in while the directories were made must not win.
-      path = resolveExportPath(export_dir, name, error);
-      if (!path) return false;
-      std::string why;
-      if (!writeLayer(layer.cloud, *path, f, &why))
-        return detail::fail(error, "layer " + std::to_string(layer.key) + " as " +
-                                       std::string(exportFormatName(f)) + ": " + why);
+      path = resolveExportPath(export_dir, name);
+      if (!path.ok()) return path.status();
+      if (const Status st = writeLayer(layer.cloud, *path, f); !st.ok())
+        return Status::error("layer " + std::to_string(layer.key) + " as " +
+                             std::string(exportFormatName(f)) + ": " + st.message);
       if (written) written->push_back(*path);
     }
   }
-  return true;
+  return Status::success();
 }
 
-bool validateAutoExportOptions(const AutoExportOptions& o, std::string* error) {
-  using detail::fail;
+Status validateAutoExportOptions(const AutoExportOptions& o) {
   if (!(o.period_s >= 1.0 && o.period_s <= 86400.0))
-    return fail(error, "auto_export.period_s must be in [1, 86400], got " + std::to_string(o.period_s));
-  if (o.formats.empty()) return fail(error, "auto_export.formats is empty");
+    return Status::error("auto_export.period_s must be in [1, 86400], got " + std::to_string(o.period_s));
+  if (o.formats.empty()) return Status::error("auto_export.formats is empty");
   for (const std::string& f : o.formats)
     if (!exportFormatFromName(f))
-      return fail(
-          error,
+      return Status::error(
           "auto_export.formats: unknown format '" + f +
-              "' (pcd, pcd_ascii, pcd_binary, pcd_binary_compressed, ply, ply_ascii, ply_binary, bt, ot)");
+          "' (pcd, pcd_ascii, pcd_binary, pcd_binary_compressed, ply, ply_ascii, ply_binary, bt, ot)");
   if (o.frame != "world" && o.frame != "ego")
-    return fail(error, "auto_export.frame must be 'world' or 'ego', got '" + o.frame + "'");
-  if (o.keep_last < 0) return fail(error, "auto_export.keep_last must be >= 0");
+    return Status::error("auto_export.frame must be 'world' or 'ego', got '" + o.frame + "'");
+  if (o.keep_last < 0) return Status::error("auto_export.keep_last must be >= 0");
   const std::filesystem::path sub(o.subdir);
-  if (sub.is_absolute()) return fail(error, "auto_export.subdir must be relative to the export directory");
+  if (sub.is_absolute()) return Status::error("auto_export.subdir must be relative to the export directory");
   for (const auto& part : sub)
-    if (part == "..") return fail(error, "auto_export.subdir must not contain '..'");
-  return true;
+    if (part == "..") return Status::error("auto_export.subdir must not contain '..'");
+  return Status::success();
 }
 
-int pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last,
-                    std::string* error) {
+StatusOr<int> pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last) {
   namespace fs = std::filesystem;
-  if (keep_last < 0) return detail::fail(error, "keep_last must be >= 0"), -1;
+  if (keep_last < 0) return Status::error("keep_last must be >= 0");
   if (keep_last == 0) return 0;
-  const auto dir = detail::resolveInside(export_dir, subdir, true, error);
-  if (!dir) return -1;
+  const auto dir = detail::resolveInside(export_dir, subdir, true);
+  if (!dir.ok()) return dir.status();
   std::error_code ec;
   if (!fs::exists(*dir, ec)) return 0;  // nothing exported yet
   std::vector<fs::path> entries;
   for (const auto& e : fs::directory_iterator(*dir, ec)) entries.push_back(e.path());
-  if (ec) return detail::fail(error, "cannot list '" + *dir + "': " + ec.message()), -1;
+  if (ec) return Status::error("cannot list '" + *dir + "': " + ec.message());
   std::sort(entries.begin(), entries.end());
   int removed = 0;
   for (size_t i = 0; i + size_t(keep_last) < entries.size(); ++i) {
     // remove_all does not follow symlinks: a planted link is removed, not its target.
     fs::remove_all(entries[i], ec);
-    if (ec) return detail::fail(error, "cannot remove '" + entries[i].string() + "': " + ec.message()), -1;
+    if (ec) return Status::error("cannot remove '" + entries[i].string() + "': " + ec.message());
     ++removed;
   }
   return removed;

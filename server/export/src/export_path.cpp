@@ -26,45 +26,41 @@ bool isWithin(const fs::path& p, const fs::path& root) {
 
 namespace detail {
 
-std::optional<std::string> resolveInside(const std::string& export_dir, const std::string& requested,
-                                         bool allow_directory, std::string* error) {
-  if (export_dir.empty()) return fail(error, "no export directory configured"), std::nullopt;
-  if (requested.empty()) return fail(error, "empty file name"), std::nullopt;
-  if (requested.find('\0') != std::string::npos)
-    return fail(error, "file name contains a NUL byte"), std::nullopt;
+StatusOr<std::string> resolveInside(const std::string& export_dir, const std::string& requested,
+                                    bool allow_directory) {
+  if (export_dir.empty()) return Status::error("no export directory configured");
+  if (requested.empty()) return Status::error("empty file name");
+  if (requested.find('\0') != std::string::npos) return Status::error("file name contains a NUL byte");
   const fs::path rel(requested);
   if (rel.is_absolute() || rel.has_root_name() || rel.has_root_directory())
-    return fail(error, "'" + requested + "' is absolute; give a name relative to the export directory"),
-           std::nullopt;
+    return Status::error("'" + requested + "' is absolute; give a name relative to the export directory");
   for (const fs::path& part : rel) {
     // Refused outright instead of normalised away: "a/../b" is legal but almost always a probe.
-    if (part == "..") return fail(error, "'" + requested + "' contains '..'"), std::nullopt;
+    if (part == "..") return Status::error("'" + requested + "' contains '..'");
   }
   if (rel.filename().empty() || rel.filename() == ".")
-    return fail(error, "'" + requested + "' names a directory, not a file"), std::nullopt;
+    return Status::error("'" + requested + "' names a directory, not a file");
 
   std::error_code ec;
   const fs::path root = fs::canonical(export_dir, ec);
   if (ec || !fs::is_directory(root))
-    return fail(error, "export directory '" + export_dir + "' does not exist or is not a directory"),
-           std::nullopt;
+    return Status::error("export directory '" + export_dir + "' does not exist or is not a directory");
   const fs::path target = (root / rel).lexically_normal();
   // weakly_canonical resolves every symlink in the part that exists, so a link inside the export
   // directory pointing elsewhere (or the file itself being such a link) shows up here.
   const fs::path resolved = fs::weakly_canonical(target, ec);
-  if (ec) return fail(error, "cannot resolve '" + requested + "': " + ec.message()), std::nullopt;
+  if (ec) return Status::error("cannot resolve '" + requested + "': " + ec.message());
   if (!isWithin(resolved, root) || resolved == root)
-    return fail(error, "'" + requested + "' resolves outside the export directory"), std::nullopt;
+    return Status::error("'" + requested + "' resolves outside the export directory");
   if (!allow_directory && fs::is_directory(resolved, ec))
-    return fail(error, "'" + requested + "' is an existing directory"), std::nullopt;
+    return Status::error("'" + requested + "' is an existing directory");
   return resolved.string();
 }
 
 }  // namespace detail
 
-std::optional<std::string> resolveExportPath(const std::string& export_dir, const std::string& requested,
-                                             std::string* error) {
-  return detail::resolveInside(export_dir, requested, false, error);
+StatusOr<std::string> resolveExportPath(const std::string& export_dir, const std::string& requested) {
+  return detail::resolveInside(export_dir, requested, false);
 }
 
 }  // namespace occ4d::exporter

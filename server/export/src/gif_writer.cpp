@@ -14,11 +14,6 @@ namespace occ4d::render {
 
 namespace {
 
-bool fail(std::string* error, const std::string& message) {
-  if (error) *error = message;
-  return false;
-}
-
 std::vector<cv::Vec3b> makePalette() {
   std::vector<cv::Vec3b> pal;
   for (int k = 0; k < kNumClasses; ++k) {
@@ -170,18 +165,18 @@ const std::vector<cv::Vec3b>& gifPaletteRgb() {
   return pal;
 }
 
-bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms, std::string* error) {
-  if (frames.empty()) return fail(error, "no frames");
+Status writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms) {
+  if (frames.empty()) return Status::error("no frames");
   const cv::Size size = frames[0].size();
   if (size.width <= 0 || size.height <= 0 || size.width > 65535 || size.height > 65535)
-    return fail(error, "frame size must be 1..65535 px");
+    return Status::error("frame size must be 1..65535 px");
   for (size_t i = 0; i < frames.size(); ++i) {
     if (frames[i].size() != size)
-      return fail(error, "frame " + std::to_string(i) + " differs in size from frame 0");
+      return Status::error("frame " + std::to_string(i) + " differs in size from frame 0");
     if (frames[i].type() != CV_8UC3)
-      return fail(error, "frame " + std::to_string(i) + " is not CV_8UC3 (BGR)");
+      return Status::error("frame " + std::to_string(i) + " is not CV_8UC3 (BGR)");
   }
-  if (delay_ms < 0 || delay_ms > 655350) return fail(error, "delay_ms must be 0..655350");
+  if (delay_ms < 0 || delay_ms > 655350) return Status::error("delay_ms must be 0..655350");
   static const PaletteMap map;
 
   std::vector<uint8_t> out;
@@ -218,10 +213,10 @@ bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int d
   out.push_back(0x3B);  // trailer
 
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) return fail(error, "cannot open '" + path + "' for writing");
+  if (!f) return Status::error("cannot open '" + path + "' for writing");
   f.write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size()));
-  if (!f) return fail(error, "write to '" + path + "' failed");
-  return true;
+  if (!f) return Status::error("write to '" + path + "' failed");
+  return Status::success();
 }
 
 }  // namespace occ4d::render

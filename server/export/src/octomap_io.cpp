@@ -15,7 +15,6 @@
 namespace occ4d::exporter {
 
 namespace {
-using detail::fail;
 
 float logit(double p) {
   p = std::clamp(p, kMinProbability, kMaxProbability);
@@ -60,14 +59,12 @@ std::optional<Eigen::Vector3d> latticePhase(const LayerCloud& cloud) {
 // moved onto the cells by less than half a voxel, each lattice point to its own cell, so no two
 // voxels merge. Otherwise several points in one octree voxel (a cloud finer than its stated
 // resolution, or a yawed frame re-quantised) keep the most probable one.
+using VoxelMap = std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash>;
+
 template <class Tree>
-std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> voxelsOf(const Tree& tree,
-                                                                                     const LayerCloud& cloud,
-                                                                                     std::string* error,
-                                                                                     bool* ok) {
-  std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> best;
+StatusOr<VoxelMap> voxelsOf(const Tree& tree, const LayerCloud& cloud) {
+  VoxelMap best;
   best.reserve(cloud.points.size());
-  *ok = true;
   const std::optional<Eigen::Vector3d> phase = latticePhase(cloud);
   const double res = cloud.resolution;
   for (size_t i = 0; i < cloud.points.size(); ++i) {
@@ -82,11 +79,9 @@ std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> voxe
       }
     }
     octomap::OcTreeKey key;
-    if (!tree.coordToKeyChecked(coord, key)) {
-      *ok = fail(error, "point " + std::to_string(i) + " lies outside the octree's range at resolution " +
-                            std::to_string(cloud.resolution));
-      return best;
-    }
+    if (!tree.coordToKeyChecked(coord, key))
+      return Status::error("point " + std::to_string(i) + " lies outside the octree's range at resolution " +
+                           std::to_string(cloud.resolution));
     auto [it, inserted] = best.emplace(key, i);
     if (!inserted && cloud.points[it->second].probability < p.probability) it->second = i;
   }
@@ -94,12 +89,11 @@ std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash> voxe
 }
 
 template <class Tree>
-bool fill(Tree& tree, const LayerCloud& cloud, std::string* error) {
+Status fill(Tree& tree, const LayerCloud& cloud) {
   widenClamping(tree);
-  bool ok = true;
-  const auto voxels = voxelsOf(tree, cloud, error, &ok);
-  if (!ok) return false;
-  for (const auto& [key, i] : voxels) {
+  const StatusOr<VoxelMap> voxels = voxelsOf(tree, cloud);
+  if (!voxels.ok()) return voxels.status();
+  for (const auto& [key, i] : *voxels) {
     const LayerPoint& p = cloud.points[i];
     // lazy_eval: inner nodes are updated once at the end, and no pruning happens on the way
     // (pruning would merge voxels of equal value, which is fine, but costs time per insert).
@@ -110,7 +104,7 @@ bool fill(Tree& tree, const LayerCloud& cloud, std::string* error) {
     }
   }
   tree.updateInnerOccupancy();
-  return true;
+  return Status::success();
 }
 
 int labelOfColor(const octomap::ColorOcTreeNode::Color& c) {
@@ -150,39 +144,39 @@ LayerCloud leavesOf(const Tree& tree) {
 
 }  // namespace
 
-bool writeBt(const LayerCloud& cloud, const std::string& path, std::string* error) {
-  if (!validateCloud(cloud, error)) return false;
+Status writeBt(const LayerCloud& cloud, const std::string& path) {
+  if (Status st = validateCloud(cloud); !st.ok()) return st;
   octomap::OcTree tree(cloud.resolution);
-  if (!fill(tree, cloud, error)) return false;
-  return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
+  if (Status st = fill(tree, cloud); !st.ok()) return st;
+  return detail::writeAtomically(path, [&](const std::string& tmp) {
     // writeBinaryConst, not writeBinary: the latter prunes and converts the tree in place.
-    return tree.writeBinaryConst(tmp) || fail(err, "OctoMap could not write '" + path + "'");
+    if (tree.writeBinaryConst(tmp)) return Status::success();
+    return Status::error("OctoMap could not write '" + path + "'");
   });
 }
 
-bool writeOt(const LayerCloud& cloud, const std::string& path, std::string* error) {
-  if (!validateCloud(cloud, error)) return false;
+Status writeOt(const LayerCloud& cloud, const std::string& path) {
+  if (Status st = validateCloud(cloud); !st.ok()) return st;
   octomap::ColorOcTree tree(cloud.resolution);
-  if (!fill(tree, cloud, error)) return false;
-  return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
-    return tree.write(tmp) || fail(err, "OctoMap could not write '" + path + "'");
+  if (Status st = fill(tree, cloud); !st.ok()) return st;
+  return detail::writeAtomically(path, [&](const std::string& tmp) {
+    if (tree.write(tmp)) return Status::success();
+    return Status::error("OctoMap could not write '" + path + "'");
   });
 }
 
-std::optional<LayerCloud> readBt(const std::string& path, std::string* error) {
+StatusOr<LayerCloud> readBt(const std::string& path) {
   octomap::OcTree tree(0.1);
-  if (!tree.readBinary(path))
-    return fail(error, "OctoMap could not read binary tree '" + path + "'"), std::nullopt;
+  if (!tree.readBinary(path)) return Status::error("OctoMap could not read binary tree '" + path + "'");
   return leavesOf(tree);
 }
 
-std::optional<LayerCloud> readOt(const std::string& path, std::string* error) {
+StatusOr<LayerCloud> readOt(const std::string& path) {
   // The read goes through OctoMap's tree-type registry; ColorOcTree registers itself.
   std::unique_ptr<octomap::AbstractOcTree> tree(octomap::AbstractOcTree::read(path));
-  if (!tree) return fail(error, "OctoMap could not read '" + path + "'"), std::nullopt;
+  if (!tree) return Status::error("OctoMap could not read '" + path + "'");
   const auto* color = dynamic_cast<const octomap::ColorOcTree*>(tree.get());
-  if (!color)
-    return fail(error, "'" + path + "' holds a " + tree->getTreeType() + ", not a ColorOcTree"), std::nullopt;
+  if (!color) return Status::error("'" + path + "' holds a " + tree->getTreeType() + ", not a ColorOcTree");
   return leavesOf(*color);
 }
 

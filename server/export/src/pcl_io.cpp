@@ -18,7 +18,6 @@
 namespace occ4d::exporter {
 
 namespace {
-using detail::fail;
 using detail::PclLayerPoint;
 
 // Fills a PCLPointCloud2 straight from the LayerPoints: one pass, no intermediate
@@ -68,15 +67,14 @@ pcl::PCLPointCloud2 withPlyScalarNames(pcl::PCLPointCloud2 msg) {
   return msg;
 }
 
-std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& path, std::string* error) {
+StatusOr<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& path) {
   const std::string prefix(kPlyScalarPrefix);
   for (pcl::PCLPointField& f : msg.fields)
     if (f.name.rfind(prefix, 0) == 0) f.name.erase(0, prefix.size());
   for (const char* name : detail::kPclFieldNames) {
     const auto it = std::find_if(msg.fields.begin(), msg.fields.end(),
                                  [&](const pcl::PCLPointField& f) { return f.name == name; });
-    if (it == msg.fields.end())
-      return fail(error, "'" + path + "' has no field '" + name + "'"), std::nullopt;
+    if (it == msg.fields.end()) return Status::error("'" + path + "' has no field '" + name + "'");
   }
   pcl::PointCloud<PclLayerPoint> pc;
   pcl::fromPCLPointCloud2(msg, pc);
@@ -86,9 +84,8 @@ std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& pa
   for (size_t i = 0; i < pc.size(); ++i) {
     const PclLayerPoint& q = pc[i];
     if (q.label > 16)
-      return fail(error, "'" + path + "' point " + std::to_string(i) + " has label " +
-                             std::to_string(q.label) + " outside 0..16"),
-             std::nullopt;
+      return Status::error("'" + path + "' point " + std::to_string(i) + " has label " +
+                           std::to_string(q.label) + " outside 0..16");
     cloud.points.push_back(
         LayerPoint{q.x, q.y, q.z, uint8_t(q.label), q.probability, q.flow_x, q.flow_y, q.flow_z, q.t});
   }
@@ -98,10 +95,10 @@ std::optional<LayerCloud> fromPcl(pcl::PCLPointCloud2 msg, const std::string& pa
 
 }  // namespace
 
-bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding, std::string* error) {
-  if (!validateCloud(cloud, error)) return false;
+Status writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding) {
+  if (Status st = validateCloud(cloud); !st.ok()) return st;
   const pcl::PCLPointCloud2 msg = toPcl(cloud);
-  return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
+  return detail::writeAtomically(path, [&](const std::string& tmp) {
     pcl::PCDWriter writer;
     const Eigen::Vector4f origin = Eigen::Vector4f::Zero();
     const Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
@@ -118,12 +115,13 @@ bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding enco
         rc = writer.writeBinaryCompressed(tmp, msg, origin, orientation);
         break;
     }
-    return rc == 0 || fail(err, "PCL could not write PCD '" + path + "' (rc " + std::to_string(rc) + ")");
+    if (rc == 0) return Status::success();
+    return Status::error("PCL could not write PCD '" + path + "' (rc " + std::to_string(rc) + ")");
   });
 }
 
-std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding, std::string* error) {
-  if (!validateCloud(cloud, error)) return std::nullopt;
+StatusOr<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding) {
+  if (Status st = validateCloud(cloud); !st.ok()) return st;
   const pcl::PCLPointCloud2 msg = toPcl(cloud);
   const Eigen::Vector4f origin = Eigen::Vector4f::Zero();
   const Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
@@ -145,16 +143,16 @@ std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encodi
       break;
     case PcdEncoding::kBinaryCompressed:
       if (writer.writeBinaryCompressed(os, msg, origin, orientation) != 0)
-        return fail(error, "PCL could not compress the cloud"), std::nullopt;
+        return Status::error("PCL could not compress the cloud");
       break;
   }
   return os.str();
 }
 
-bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding, std::string* error) {
-  if (!validateCloud(cloud, error)) return false;
+Status writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding) {
+  if (Status st = validateCloud(cloud); !st.ok()) return st;
   const pcl::PCLPointCloud2 msg = withPlyScalarNames(toPcl(cloud));
-  return detail::writeAtomically(path, error, [&](const std::string& tmp, std::string* err) {
+  return detail::writeAtomically(path, [&](const std::string& tmp) {
     pcl::PLYWriter writer;
     // use_camera=false: PCL's camera element is PCL-only; CloudCompare and others expect plain
     // vertex elements.
@@ -165,22 +163,22 @@ bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding enco
     const int rc = encoding == PlyEncoding::kBinary
                        ? writer.writeBinary(tmp, msg, origin, orientation, false)
                        : writer.writeASCII(tmp, msg, origin, orientation, 9, false);
-    return rc == 0 || fail(err, "PCL could not write PLY '" + path + "' (rc " + std::to_string(rc) + ")");
+    if (rc == 0) return Status::success();
+    return Status::error("PCL could not write PLY '" + path + "' (rc " + std::to_string(rc) + ")");
   });
 }
 
-std::optional<LayerCloud> readPcd(const std::string& path, std::string* error) {
+StatusOr<LayerCloud> readPcd(const std::string& path) {
   pcl::PCLPointCloud2 msg;
   pcl::PCDReader reader;
-  if (reader.read(path, msg) != 0) return fail(error, "PCL could not read PCD '" + path + "'"), std::nullopt;
-  return fromPcl(msg, path, error);
+  if (reader.read(path, msg) != 0) return Status::error("PCL could not read PCD '" + path + "'");
+  return fromPcl(msg, path);
 }
 
-std::optional<LayerCloud> readPly(const std::string& path, std::string* error) {
+StatusOr<LayerCloud> readPly(const std::string& path) {
   pcl::PCLPointCloud2 msg;
-  if (pcl::io::loadPLYFile(path, msg) != 0)
-    return fail(error, "PCL could not read PLY '" + path + "'"), std::nullopt;
-  return fromPcl(msg, path, error);
+  if (pcl::io::loadPLYFile(path, msg) != 0) return Status::error("PCL could not read PLY '" + path + "'");
+  return fromPcl(msg, path);
 }
 
 }  // namespace occ4d::exporter

@@ -19,11 +19,6 @@ namespace {
 const cv::Scalar kBackground(28, 28, 28);
 const cv::Scalar kGridLine(52, 52, 52);
 
-bool fail(std::string* error, const std::string& message) {
-  if (error) *error = message;
-  return false;
-}
-
 cv::Scalar bgrOf(int label) {
   const auto c = classColor(label);
   return cv::Scalar(c[2], c[1], c[0]);
@@ -213,22 +208,22 @@ void drawScaleBar(cv::Mat& img, const RenderOptions& o) {
 
 }  // namespace
 
-bool validateRenderOptions(const RenderOptions& o, std::string* error) {
-  if (!(o.range_m > 0) || !std::isfinite(o.range_m)) return fail(error, "range_m must be > 0");
-  if (!(o.px_per_m > 0) || !std::isfinite(o.px_per_m)) return fail(error, "px_per_m must be > 0");
+Status validateRenderOptions(const RenderOptions& o) {
+  if (!(o.range_m > 0) || !std::isfinite(o.range_m)) return Status::error("range_m must be > 0");
+  if (!(o.px_per_m > 0) || !std::isfinite(o.px_per_m)) return Status::error("px_per_m must be > 0");
   const double size = 2.0 * o.range_m * o.px_per_m;
   if (size < 16 || size > 8192)
-    return fail(error, "image would be " + std::to_string(long(size)) + " px wide; allowed 16..8192");
+    return Status::error("image would be " + std::to_string(long(size)) + " px wide; allowed 16..8192");
   if (o.chosen < -1 || o.chosen >= int(o.trajectories.size()))
-    return fail(error, "chosen trajectory " + std::to_string(o.chosen) + " but " +
-                           std::to_string(o.trajectories.size()) + " trajectories");
-  if (o.draw_flow && !(o.flow_cell_m > 0)) return fail(error, "flow_cell_m must be > 0");
+    return Status::error("chosen trajectory " + std::to_string(o.chosen) + " but " +
+                         std::to_string(o.trajectories.size()) + " trajectories");
+  if (o.draw_flow && !(o.flow_cell_m > 0)) return Status::error("flow_cell_m must be > 0");
   if (o.cost_map) {
     if (o.cost_map->cost.empty() || o.cost_map->cost.type() != CV_32FC1)
-      return fail(error, "cost map must be a non-empty CV_32F matrix");
-    if (!(o.cost_map->cell_m > 0)) return fail(error, "cost map cell_m must be > 0");
+      return Status::error("cost map must be a non-empty CV_32F matrix");
+    if (!(o.cost_map->cell_m > 0)) return Status::error("cost map cell_m must be > 0");
   }
-  return true;
+  return Status::success();
 }
 
 std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& o) {
@@ -298,9 +293,9 @@ std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& 
   return arrows;
 }
 
-cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& o, std::string* error) {
-  if (!validateRenderOptions(o, error)) return {};
-  if (!(cloud.resolution > 0)) return fail(error, "cloud resolution must be > 0"), cv::Mat();
+StatusOr<cv::Mat> renderBev(const LayerCloud& cloud, const RenderOptions& o) {
+  if (Status st = validateRenderOptions(o); !st.ok()) return st;
+  if (!(cloud.resolution > 0)) return Status::error("cloud resolution must be > 0");
   const int size = imageSize(o);
   cv::Mat img(size, size, CV_8UC3, kBackground);
   const View view(o, size);
@@ -324,20 +319,20 @@ cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& o, std::string* 
   return img;
 }
 
-cv::Mat renderStrip(const std::vector<LayerCloud>& layers, const std::vector<RenderOptions>& options,
-                    std::string* error) {
-  if (layers.empty()) return fail(error, "no layers to render"), cv::Mat();
+StatusOr<cv::Mat> renderStrip(const std::vector<LayerCloud>& layers,
+                              const std::vector<RenderOptions>& options) {
+  if (layers.empty()) return Status::error("no layers to render");
   if (options.size() != 1 && options.size() != layers.size())
-    return fail(error, "need 1 or " + std::to_string(layers.size()) + " render options, got " +
-                           std::to_string(options.size())),
-           cv::Mat();
+    return Status::error("need 1 or " + std::to_string(layers.size()) + " render options, got " +
+                         std::to_string(options.size()));
   std::vector<cv::Mat> tiles;
   for (size_t i = 0; i < layers.size(); ++i) {
     const RenderOptions& o = options.size() == 1 ? options[0] : options[i];
-    cv::Mat tile = renderBev(layers[i], o, error);
-    if (tile.empty()) return {};
+    StatusOr<cv::Mat> rendered = renderBev(layers[i], o);
+    if (!rendered.ok()) return rendered.status();
+    cv::Mat tile = *std::move(rendered);
     if (!tiles.empty() && tile.rows != tiles[0].rows)
-      return fail(error, "layer " + std::to_string(i) + " renders at a different size"), cv::Mat();
+      return Status::error("layer " + std::to_string(i) + " renders at a different size");
     if (!tiles.empty()) tiles.push_back(cv::Mat(tile.rows, 4, CV_8UC3, cv::Scalar(255, 255, 255)));
     tiles.push_back(tile);
   }
@@ -352,14 +347,14 @@ std::vector<unsigned char> encodePng(const cv::Mat& image) {
   return bytes;
 }
 
-bool writePng(const cv::Mat& image, const std::string& path, std::string* error) {
-  if (image.empty()) return fail(error, "empty image");
+Status writePng(const cv::Mat& image, const std::string& path) {
+  if (image.empty()) return Status::error("empty image");
   try {
-    if (!cv::imwrite(path, image)) return fail(error, "OpenCV could not write '" + path + "'");
+    if (!cv::imwrite(path, image)) return Status::error("OpenCV could not write '" + path + "'");
   } catch (const cv::Exception& e) {
-    return fail(error, "OpenCV could not write '" + path + "': " + e.what());
+    return Status::error("OpenCV could not write '" + path + "': " + e.what());
   }
-  return true;
+  return Status::success();
 }
 
 }  // namespace occ4d::render

@@ -26,15 +26,14 @@ FailoverMember::FailoverMember(server::Occ4dServer& server)
 
 FailoverMember::~FailoverMember() { stop(); }
 
-bool FailoverMember::start(std::string* error) {
-  if (!enabled()) return true;
+Status FailoverMember::start() {
+  if (!enabled()) return Status::success();
   const dds_entity_t participant = server_.participant();
   const dds_entity_t topic =
       dds_create_topic(participant, &occ4d_msgs_ServerHeartbeat_desc, kHeartbeatTopic, nullptr, nullptr);
-  if (topic < 0) {
-    *error = std::string("cannot create topic ") + kHeartbeatTopic + ": " + dds_strretcode(topic);
-    return false;
-  }
+  if (topic < 0)
+    return Status::error(std::string("cannot create topic ") + kHeartbeatTopic + ": " +
+                         dds_strretcode(topic));
   // Best effort, newest only: a late heartbeat is worth nothing, a lost one is replaced by the next.
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_BEST_EFFORT, 0);
@@ -42,17 +41,14 @@ bool FailoverMember::start(std::string* error) {
   writer_ = dds_create_writer(participant, topic, qos, nullptr);
   reader_ = dds_create_reader(participant, topic, qos, nullptr);
   dds_delete_qos(qos);
-  if (writer_ < 0 || reader_ < 0) {
-    *error = "cannot create the failover heartbeat endpoints";
-    return false;
-  }
+  if (writer_ < 0 || reader_ < 0) return Status::error("cannot create the failover heartbeat endpoints");
   running_ = true;
   thread_ = std::thread([this] { loop(); });
   spdlog::info(
       "failover: member '{}' with priority {}, lease {} ms, heartbeat {} ms: listening one lease before "
       "answering",
       id_, priority_, lease_.count(), heartbeat_.count());
-  return true;
+  return Status::success();
 }
 
 void FailoverMember::stop() {

@@ -141,24 +141,24 @@ Snapshot Persistence::capture(uint64_t* changes) {
   return snap;
 }
 
-bool Persistence::snapshotNow(std::string* error) {
-  if (!enabled()) return true;
+Status Persistence::snapshotNow() {
+  if (!enabled()) return Status::success();
   std::lock_guard write_lock(write_mutex_);
   uint64_t changes = 0;
   const Snapshot snap = capture(&changes);
   // Queries move counters all the time; only a fused frame is worth rewriting the file for.
-  if (changes == written_changes_) return true;
+  if (changes == written_changes_) return Status::success();
   const auto t0 = std::chrono::steady_clock::now();
   const std::string bytes = encodeSnapshot(snap);
-  if (!writeFileAtomically(path_, bytes, error)) {
+  if (Status written = writeFileAtomically(path_, bytes); !written.ok()) {
     // A full disk (or any write fault) costs the serving nothing: the previous snapshot stays,
     // and the next interval tries again. Said loudly once, then every 10th time.
     if (failures_in_a_row_++ % 10 == 0)
       spdlog::error(
           "persistence: snapshot not written ({}); the previous snapshot is kept, serving continues, "
           "retrying every {} s ({} failures in a row)",
-          *error, interval_s_, failures_in_a_row_);
-    return false;
+          written.message, interval_s_, failures_in_a_row_);
+    return written;
   }
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (failures_in_a_row_ > 0 || written_changes_ == 0)
@@ -171,7 +171,7 @@ bool Persistence::snapshotNow(std::string* error) {
                   snap.frames.size(), bytes.size(), ms);
   failures_in_a_row_ = 0;
   written_changes_ = changes;
-  return true;
+  return Status::success();
 }
 
 void Persistence::start() {
@@ -185,8 +185,7 @@ void Persistence::loop() {
     wake_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stopping_; });
     if (stopping_) break;
     lock.unlock();
-    std::string error;
-    static_cast<void>(snapshotNow(&error));  // a failure is logged there; retried next period
+    static_cast<void>(snapshotNow());  // a failure is logged there; retried next period
     lock.lock();
   }
 }
@@ -200,8 +199,7 @@ void Persistence::stop() {
   }
   wake_.notify_all();
   if (thread_.joinable()) thread_.join();
-  std::string error;
-  if (snapshotNow(&error)) spdlog::info("persistence: snapshot '{}' up to date at shutdown", path_);
+  if (snapshotNow().ok()) spdlog::info("persistence: snapshot '{}' up to date at shutdown", path_);
 }
 
 }  // namespace occ4d::persist

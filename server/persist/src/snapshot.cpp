@@ -192,11 +192,8 @@ std::string encodeSnapshot(const Snapshot& snapshot) {
   return out;
 }
 
-bool decodeSnapshot(const std::string& bytes, Snapshot* snapshot, std::string* error) {
-  auto fault = [&](const std::string& why) {
-    *error = why;
-    return false;
-  };
+StatusOr<Snapshot> decodeSnapshot(const std::string& bytes) {
+  auto fault = [](std::string why) { return Status::error(std::move(why)); };
   if (bytes.size() < kHeaderBytes)
     return fault("truncated: " + std::to_string(bytes.size()) + " bytes, shorter than the " +
                  std::to_string(kHeaderBytes) + "-byte header");
@@ -244,8 +241,7 @@ bool decodeSnapshot(const std::string& bytes, Snapshot* snapshot, std::string* e
     s.frames.push_back(std::move(f));
   }
   if (!r.atEnd()) return fault("bytes left after the last frame");
-  *snapshot = std::move(s);
-  return true;
+  return s;
 }
 
 }  // namespace occ4d::persist

@@ -48,32 +48,28 @@ std::string utcStamp() {
 
 }  // namespace
 
-bool writeFileAtomically(const std::string& path, const std::string& bytes, std::string* error) {
+Status writeFileAtomically(const std::string& path, const std::string& bytes) {
   const std::string tmp = path + ".tmp";
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) {
-    *error = osError("cannot create", tmp);
-    return false;
-  }
+  if (fd < 0) return Status::error(osError("cannot create", tmp));
   auto abandon = [&](const std::string& why) {
     const int saved = errno;
     ::close(fd);
     ::unlink(tmp.c_str());  // a half-written file must not fill the disk or be taken for a snapshot
     errno = saved;
-    *error = osError(why, tmp);
-    return false;
+    return Status::error(osError(why, tmp));
   };
   if (!writeAll(fd, bytes.data(), bytes.size())) return abandon("cannot write");
   if (::fsync(fd) != 0) return abandon("cannot fsync");
   if (::close(fd) != 0) {
-    *error = osError("cannot close", tmp);
+    Status closed = Status::error(osError("cannot close", tmp));
     ::unlink(tmp.c_str());
-    return false;
+    return closed;
   }
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    *error = osError("cannot rename to '" + path + "'", tmp);
+    Status renamed = Status::error(osError("cannot rename to '" + path + "'", tmp));
     ::unlink(tmp.c_str());
-    return false;
+    return renamed;
   }
   // The rename is durable only once the directory entry is on disk.
   const std::string dir = directoryOf(path);
@@ -81,12 +77,9 @@ bool writeFileAtomically(const std::string& path, const std::string& bytes, std:
   if (dfd >= 0) {
     const bool ok = ::fsync(dfd) == 0;
     ::close(dfd);
-    if (!ok) {
-      *error = osError("cannot fsync directory", dir);
-      return false;
-    }
+    if (!ok) return Status::error(osError("cannot fsync directory", dir));
   }
-  return true;
+  return Status::success();
 }
 
 LoadResult loadSnapshotFile(const std::string& path, Snapshot* snapshot) {
@@ -122,11 +115,13 @@ LoadResult loadSnapshotFile(const std::string& path, Snapshot* snapshot) {
   }
   ::close(fd);
 
-  std::string why;
-  if (decodeSnapshot(bytes, snapshot, &why)) {
+  StatusOr<Snapshot> decoded = decodeSnapshot(bytes);
+  if (decoded.ok()) {
+    *snapshot = *std::move(decoded);
     result.outcome = LoadOutcome::kLoaded;
     return result;
   }
+  const std::string& why = decoded.status().message;
   result.outcome = LoadOutcome::kSetAside;
   result.set_aside_path = path + ".corrupt-" + utcStamp();
   for (int i = 1; ::access(result.set_aside_path.c_str(), F_OK) == 0; ++i)

@@ -46,39 +46,35 @@ LayerPublisher::~LayerPublisher() {
   for (const auto& [step, w] : writers_) dds_delete(w);
 }
 
-dds_entity_t LayerPublisher::writerFor(int step, std::string* error) {
+StatusOr<dds_entity_t> LayerPublisher::writerFor(int step) {
   const auto it = writers_.find(step);
   if (it != writers_.end()) return it->second;
   const std::string name = layerTopic(step);
   const dds_entity_t topic =
       dds_create_topic(participant_, &sensor_msgs_msg_dds__PointCloud2__desc, name.c_str(), nullptr, nullptr);
-  if (topic < 0) {
-    if (error) *error = "cannot create topic " + name + ": " + dds_strretcode(topic);
-    return topic;
-  }
+  if (topic < 0) return Status::error("cannot create topic " + name + ": " + dds_strretcode(topic));
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
   dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 1);
   dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
   const dds_entity_t w = dds_create_writer(participant_, topic, qos, nullptr);
   dds_delete_qos(qos);
-  if (w < 0) {
-    if (error) *error = "cannot create writer on " + name + ": " + dds_strretcode(w);
-    return w;
-  }
+  if (w < 0) return Status::error("cannot create writer on " + name + ": " + dds_strretcode(w));
   writers_[step] = w;
   return w;
 }
 
-bool LayerPublisher::prepare(int steps, std::string* error) {
-  for (int step = 0; step < steps; ++step)
-    if (writerFor(step, error) < 0) return false;
-  return true;
+Status LayerPublisher::prepare(int steps) {
+  for (int step = 0; step < steps; ++step) {
+    if (const StatusOr<dds_entity_t> w = writerFor(step); !w.ok()) return w.status();
+  }
+  return Status::success();
 }
 
-bool LayerPublisher::publish(int step, const LayerCloud& cloud, double stamp, std::string* error) {
-  const dds_entity_t w = writerFor(step, error);
-  if (w < 0) return false;
+Status LayerPublisher::publish(int step, const LayerCloud& cloud, double stamp) {
+  const StatusOr<dds_entity_t> writer = writerFor(step);
+  if (!writer.ok()) return writer.status();
+  const dds_entity_t w = *writer;
   std::vector<uint8_t> data = packLayer(cloud);
   std::string frame_id = frameIdOf(cloud.frame);
   std::vector<std::string> names;
@@ -106,11 +102,8 @@ bool LayerPublisher::publish(int step, const LayerCloud& cloud, double stamp, st
   msg.data._release = false;
   msg.is_dense = true;
   const dds_return_t rc = dds_write(w, &msg);
-  if (rc < 0) {
-    if (error) *error = "cannot publish on " + layerTopic(step) + ": " + dds_strretcode(rc);
-    return false;
-  }
-  return true;
+  if (rc < 0) return Status::error("cannot publish on " + layerTopic(step) + ": " + dds_strretcode(rc));
+  return Status::success();
 }
 
 }  // namespace occ4d::ros2

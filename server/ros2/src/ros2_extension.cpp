@@ -20,8 +20,8 @@ class Ros2Layers : public ServerExtension {
     // The server's participant exists once the server has started (after construction).
     publisher_ = std::make_unique<ros2::LayerPublisher>(server_.participant());
     const ServerConfig& c = server_.config();
-    std::string error;
-    if (!publisher_->prepare(c.ros2_layers, &error)) spdlog::error("ROS 2: {}", error);
+    if (const Status st = publisher_->prepare(c.ros2_layers); !st.ok())
+      spdlog::error("ROS 2: {}", st.message);
     spdlog::info("ROS 2: layers now..+{} as sensor_msgs/PointCloud2 on {}..{} ({} frame, frame_id {})",
                  c.ros2_layers - 1, ros2::layerTopic(0), ros2::layerTopic(c.ros2_layers - 1), c.ros2_frame,
                  ros2::frameIdOf(c.ros2_frame));
@@ -41,8 +41,8 @@ class Ros2Layers : public ServerExtension {
       const auto it = times.find(newest + step);
       if (it == times.end()) continue;  // beyond the forecast horizon: nothing to show
       const LayerCloud cloud = server_.map().layerCloud(it->first, c.ros2_frame == "ego", 0.0f);
-      std::string error;
-      if (!publisher_->publish(step, cloud, it->second, &error)) spdlog::warn("ROS 2: {}", error);
+      if (const Status st = publisher_->publish(step, cloud, it->second); !st.ok())
+        spdlog::warn("ROS 2: {}", st.message);
     }
   }
 

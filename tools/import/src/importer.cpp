@@ -45,14 +45,13 @@ uint8_t majority(const std::array<uint32_t, kNumClasses>& counts) {
 
 }  // namespace
 
-bool ImportParams::isValid(std::string* error) const {
+Status ImportParams::isValid() const {
   std::string why;
-  std::string sub;
   if (const Status st = grid.isValid(); !st.ok()) why += st.message + "; ";
   if (history < 0 || history > 20) why += "history must be in 0..20; ";
   if (future < 1 || future > 20) why += "future must be in 1..20; ";
-  if (error) *error = why.empty() ? "" : why.substr(0, why.size() - 2);
-  return why.empty();
+  if (why.empty()) return Status::success();
+  return Status::error(why.substr(0, why.size() - 2));
 }
 
 Eigen::Isometry3d gravityAligned(const Eigen::Isometry3d& T) {

@@ -64,7 +64,13 @@ bool loadNpy(const fs::path& p, sim::npy::Array* a, std::string* why) {
     *why = p.string() + ": missing";
     return false;
   }
-  return sim::npy::readNpy(p.string(), a, why);
+  StatusOr<sim::npy::Array> read = sim::npy::readNpy(p.string());
+  if (!read.ok()) {
+    *why = read.status().message;
+    return false;
+  }
+  *a = *std::move(read);
+  return true;
 }
 
 bool isInt(const sim::npy::Array& a) {
@@ -163,13 +169,10 @@ bool readFrameArrays(const fs::path& dir, InputFrame* f, std::string* why) {
 
 }  // namespace
 
-bool readInput(const std::string& root, InputSequence* out, std::string* error,
-               const std::function<void(size_t, size_t)>& progress) {
+StatusOr<InputSequence> readInput(const std::string& root,
+                                  const std::function<void(size_t, size_t)>& progress) {
   std::string why;
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+  auto fail = [](std::string m) { return Status::error(std::move(m)); };
   const fs::path rp(root);
   std::error_code ec;
   if (!fs::is_directory(rp, ec))
@@ -234,8 +237,7 @@ bool readInput(const std::string& root, InputSequence* out, std::string* error,
     s.frames.push_back(std::move(f));
     if (progress) progress(i + 1, total);
   }
-  *out = std::move(s);
-  return true;
+  return s;
 }
 
 }  // namespace occ4d::import

@@ -33,16 +33,12 @@ uint32_t get32(const uint8_t* p) {
 }
 uint64_t get64(const uint8_t* p) { return uint64_t(get32(p)) | (uint64_t(get32(p + 4)) << 32); }
 
-bool readFile(const std::string& path, std::string* out, std::string* error) {
+StatusOr<std::string> readFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    if (error) *error = "cannot open " + path;
-    return false;
-  }
+  if (!in) return Status::error("cannot open " + path);
   std::ostringstream ss;
   ss << in.rdbuf();
-  *out = ss.str();
-  return true;
+  return ss.str();
 }
 
 // Value of `key` in the header dict, e.g. 'descr': '<i4' -> <i4.
@@ -183,11 +179,8 @@ std::string toNpy(const std::vector<uint8_t>& values, const std::vector<size_t>&
   return toNpy("|u1", shape, values.data(), values.size());
 }
 
-bool parseNpy(const std::string& bytes, Array* out, std::string* error) {
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+StatusOr<Array> parseNpy(const std::string& bytes) {
+  auto fail = [](std::string m) { return Status::error(std::move(m)); };
   if (bytes.size() < 10 || bytes.compare(0, 6, "\x93NUMPY") != 0)
     return fail("not an .npy array (bad magic)");
   const uint8_t major = uint8_t(bytes[6]);
@@ -230,8 +223,7 @@ bool parseNpy(const std::string& bytes, Array* out, std::string* error) {
     return fail("array data truncated (" + std::to_string(bytes.size() - data_start) + " of " +
                 std::to_string(need) + " bytes)");
   a.data.assign(b + data_start, b + data_start + need);
-  *out = std::move(a);
-  return true;
+  return a;
 }
 
 void NpzWriter::add(const std::string& name, std::string npy_bytes) {
@@ -292,24 +284,20 @@ std::string NpzWriter::bytes() const {
   return out;
 }
 
-bool NpzWriter::write(const std::string& path, std::string* error) const {
+Status NpzWriter::write(const std::string& path) const {
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
   const std::string b = bytes();
   f.write(b.data(), std::streamsize(b.size()));
-  if (!f) {
-    if (error) *error = "cannot write " + path;
-    return false;
-  }
-  return true;
+  if (!f) return Status::error("cannot write " + path);
+  return Status::success();
 }
 
-bool readNpz(const std::string& path, std::map<std::string, Array>* out, std::string* error) {
-  std::string z;
-  if (!readFile(path, &z, error)) return false;
-  auto fail = [&](const std::string& m) {
-    if (error) *error = path + ": " + m;
-    return false;
-  };
+StatusOr<std::map<std::string, Array>> readNpz(const std::string& path) {
+  const StatusOr<std::string> file = readFile(path);
+  if (!file.ok()) return file.status();
+  const std::string& z = *file;
+  auto fail = [&](const std::string& m) { return Status::error(path + ": " + m); };
+  std::map<std::string, Array> out;
   const uint8_t* b = reinterpret_cast<const uint8_t*>(z.data());
   if (z.size() < 22) return fail("not a ZIP (.npz) file");
   // End of central directory: the last 0x06054b50 within the final 64 KiB.
@@ -362,25 +350,21 @@ bool readNpz(const std::string& path, std::map<std::string, Array>* out, std::st
     if (data + csize > z.size()) return fail("member " + name + " is truncated");
     const std::string bytes = z.substr(data, size_t(csize));
     if (crc32(bytes.data(), bytes.size()) != crc) return fail("CRC mismatch in member " + name);
-    Array a;
-    std::string why;
-    if (!parseNpy(bytes, &a, &why)) return fail(name + ": " + why);
+    StatusOr<Array> a = parseNpy(bytes);
+    if (!a.ok()) return fail(name + ": " + a.status().message);
     std::string key = name;
     if (key.size() > 4 && key.compare(key.size() - 4, 4, ".npy") == 0) key.resize(key.size() - 4);
-    (*out)[key] = std::move(a);
+    out[key] = *std::move(a);
   }
-  return true;
+  return out;
 }
 
-bool readNpy(const std::string& path, Array* out, std::string* error) {
-  std::string bytes;
-  if (!readFile(path, &bytes, error)) return false;
-  std::string why;
-  if (!parseNpy(bytes, out, &why)) {
-    if (error) *error = path + ": " + why;
-    return false;
-  }
-  return true;
+StatusOr<Array> readNpy(const std::string& path) {
+  const StatusOr<std::string> bytes = readFile(path);
+  if (!bytes.ok()) return bytes.status();
+  StatusOr<Array> a = parseNpy(*bytes);
+  if (!a.ok()) return Status::error(path + ": " + a.status().message);
+  return a;
 }
 
 }  // namespace occ4d::sim::npy

@@ -17,7 +17,7 @@ bool isGroundClass(int c) {
 }
 }  // namespace
 
-bool ObservationParams::isValid(std::string* error) const {
+Status ObservationParams::isValid() const {
   std::string why;
   if (!(max_range > 0.0)) why += "max_range must be > 0; ";
   if (!(azimuth_resolution > 0.01 && elevation_resolution > 0.01))
@@ -30,8 +30,8 @@ bool ObservationParams::isValid(std::string* error) const {
       break;
     }
   if (!(flow_noise >= 0.0)) why += "flow_noise must be >= 0; ";
-  if (error) *error = why.empty() ? "" : why.substr(0, why.size() - 2);
-  return why.empty();
+  if (why.empty()) return Status::success();
+  return Status::error(why.substr(0, why.size() - 2));
 }
 
 std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<SemanticVoxel>& semantics,

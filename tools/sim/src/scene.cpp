@@ -70,7 +70,7 @@ std::optional<RoadLayout> layoutFromName(const std::string& name) {
   return std::nullopt;
 }
 
-bool SceneParams::isValid(std::string* error) const {
+Status SceneParams::isValid() const {
   std::string why;
   if (min_vehicles < 0 || max_vehicles < min_vehicles) why += "need 0 <= min_vehicles <= max_vehicles; ";
   if (max_pedestrians < 0 || max_cyclists < 0 || max_parked < 0) why += "agent counts must be >= 0; ";
@@ -79,8 +79,8 @@ bool SceneParams::isValid(std::string* error) const {
     why += "need 0 <= ego_speed_min <= ego_speed_max <= 40 m/s; ";
   if (!(spawn_radius > 5.0)) why += "spawn_radius must be > 5 m; ";
   if (!(static_reach > 0.0)) why += "static_reach must be > 0 m; ";
-  if (error) *error = why.empty() ? "" : why.substr(0, why.size() - 2);
-  return why.empty();
+  if (why.empty()) return Status::success();
+  return Status::error(why.substr(0, why.size() - 2));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -8,17 +8,17 @@
 
 namespace occ4d::sim {
 
-bool SequenceParams::isValid(std::string* error) const {
-  std::string why, sub;
+Status SequenceParams::isValid() const {
+  std::string why;
   if (const Status st = grid.isValid(); !st.ok()) why += st.message + "; ";
   if (!(dt > 0.0 && dt <= 5.0)) why += "dt must be in (0, 5] s; ";
   if (history < 0 || history > 20) why += "history must be in 0..20; ";
   if (future < 1 || future > 20) why += "future must be in 1..20; ";
   if (!(warmup >= 0.0)) why += "warmup must be >= 0; ";
-  if (!scene.isValid(&sub)) why += sub + "; ";
-  if (!observation.isValid(&sub)) why += sub + "; ";
-  if (error) *error = why.empty() ? "" : why.substr(0, why.size() - 2);
-  return why.empty();
+  if (const Status st = scene.isValid(); !st.ok()) why += st.message + "; ";
+  if (const Status st = observation.isValid(); !st.ok()) why += st.message + "; ";
+  if (why.empty()) return Status::success();
+  return Status::error(why.substr(0, why.size() - 2));
 }
 
 const FrameData* SequenceData::frameAt(int t) const {

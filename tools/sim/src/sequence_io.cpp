@@ -73,13 +73,10 @@ ordered_json observationJson(const ObservationParams& o) {
 
 }  // namespace
 
-bool writeSequence(const SequenceData& seq, const std::string& dir, std::string* error) {
+Status writeSequence(const SequenceData& seq, const std::string& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec) {
-    if (error) *error = "cannot create " + dir + ": " + ec.message();
-    return false;
-  }
+  if (ec) return Status::error("cannot create " + dir + ": " + ec.message());
   const GridSpec& g = seq.grid;
   ordered_json m;
   m["format"] = "occ4d-sim-sequence/1";
@@ -135,7 +132,7 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
     z.add("flow", npy::toNpy(flow, {f.movable.size(), 6}));
     if (!f.movable_probability.empty())
       z.add("movable_probability", npy::toNpy(f.movable_probability, {f.movable_probability.size()}));
-    if (!z.write((fs::path(dir) / frameFile("frame", i)).string(), error)) return false;
+    if (Status st = z.write((fs::path(dir) / frameFile("frame", i)).string()); !st.ok()) return st;
   }
   for (const ObservedData& o : seq.observed) {
     std::vector<int32_t> sem;
@@ -157,16 +154,14 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
     z.add("probability", npy::toNpy(prob, {o.voxels.size()}));
     z.add("flow", npy::toNpy(flow, {k, 6}));
     if (!o.observed_mask.empty()) {
-      if (o.observed_mask.size() != observedMaskBytes(g)) {
-        if (error)
-          *error = "observed mask of t = " + std::to_string(o.t) + " has " +
-                   std::to_string(o.observed_mask.size()) + " bytes, the grid needs " +
-                   std::to_string(observedMaskBytes(g));
-        return false;
-      }
+      if (o.observed_mask.size() != observedMaskBytes(g))
+        return Status::error("observed mask of t = " + std::to_string(o.t) + " has " +
+                             std::to_string(o.observed_mask.size()) + " bytes, the grid needs " +
+                             std::to_string(observedMaskBytes(g)));
       z.add("observed_mask", npy::toNpy(o.observed_mask, {o.observed_mask.size()}));
     }
-    if (!z.write((fs::path(dir) / frameFile("observed", o.t + seq.history)).string(), error)) return false;
+    if (Status st = z.write((fs::path(dir) / frameFile("observed", o.t + seq.history)).string()); !st.ok())
+      return st;
   }
   m["frames"] = frames;
   ordered_json actions = ordered_json::array();
@@ -193,11 +188,8 @@ bool writeSequence(const SequenceData& seq, const std::string& dir, std::string*
   m["observation_model"] = observationJson(seq.observation);
   std::ofstream out(fs::path(dir) / "manifest.json", std::ios::trunc);
   out << m.dump(1) << "\n";
-  if (!out) {
-    if (error) *error = "cannot write " + (fs::path(dir) / "manifest.json").string();
-    return false;
-  }
-  return true;
+  if (!out) return Status::error("cannot write " + (fs::path(dir) / "manifest.json").string());
+  return Status::success();
 }
 
 namespace {
@@ -245,14 +237,11 @@ bool sortUnique(std::vector<V>& v, std::string* why) {
   return true;
 }
 
-bool readFrameFile(const std::string& path, const GridSpec& g, bool require_instances, FrameData* f,
-                   std::string* why) {
-  std::map<std::string, npy::Array> z;
-  if (!npy::readNpz(path, &z, why)) return false;
-  auto fail = [&](const std::string& m) {
-    *why = path + ": " + m;
-    return false;
-  };
+Status readFrameFile(const std::string& path, const GridSpec& g, bool require_instances, FrameData* f) {
+  StatusOr<std::map<std::string, npy::Array>> arrays = npy::readNpz(path);
+  if (!arrays.ok()) return arrays.status();
+  std::map<std::string, npy::Array>& z = *arrays;
+  auto fail = [&](const std::string& m) { return Status::error(path + ": " + m); };
   std::string w;
   size_t n_sem, n_seg, n_ins, n_flow, n_prob;
   if (!checkShape(z, "semantics", 4, &n_sem, &w) || !checkShape(z, "segmentation", 4, &n_seg, &w) ||
@@ -339,16 +328,14 @@ bool readFrameFile(const std::string& path, const GridSpec& g, bool require_inst
       if (MovableLabel* m = findMovable(g.linearIndex(c))) m->flow = v;
     }
   }
-  return true;
+  return Status::success();
 }
 
-bool readObservedFile(const std::string& path, const GridSpec& g, ObservedData* o, std::string* why) {
-  std::map<std::string, npy::Array> z;
-  if (!npy::readNpz(path, &z, why)) return false;
-  auto fail = [&](const std::string& m) {
-    *why = path + ": " + m;
-    return false;
-  };
+Status readObservedFile(const std::string& path, const GridSpec& g, ObservedData* o) {
+  StatusOr<std::map<std::string, npy::Array>> arrays = npy::readNpz(path);
+  if (!arrays.ok()) return arrays.status();
+  std::map<std::string, npy::Array>& z = *arrays;
+  auto fail = [&](const std::string& m) { return Status::error(path + ": " + m); };
   std::string w;
   size_t n, np_, nf, nm;
   if (!checkShape(z, "semantics", 4, &n, &w) || !checkShape(z, "probability", 0, &np_, &w) ||
@@ -385,7 +372,7 @@ bool readObservedFile(const std::string& path, const GridSpec& g, ObservedData* 
     if (it != o->voxels.end() && it->index == idx)
       it->flow = {float(fl.floatAt(r * 6 + 3)), float(fl.floatAt(r * 6 + 4)), float(fl.floatAt(r * 6 + 5))};
   }
-  return true;
+  return Status::success();
 }
 
 template <typename T>
@@ -418,12 +405,9 @@ bool readTrajectory(const ordered_json& j, std::vector<Eigen::Vector2d>* out) {
 
 }  // namespace
 
-bool readSequence(const std::string& dir, SequenceData* out, std::string* error, const ReadOptions& options) {
+StatusOr<SequenceData> readSequence(const std::string& dir, const ReadOptions& options) {
   std::string why;
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+  auto fail = [](std::string m) { return Status::error(std::move(m)); };
   const fs::path mpath = fs::path(dir) / "manifest.json";
   std::ifstream in(mpath);
   if (!in) return fail("cannot open " + mpath.string());
@@ -472,14 +456,17 @@ bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
       f.timestamp_us = fj["timestamp_us"].get<int64_t>();
     }
     if (fj.contains("T_world_ego")) poseFromJson(fj["T_world_ego"], &f.T_world_ego);
-    if (!readFrameFile((fs::path(dir) / fj["file"].get<std::string>()).string(), s.grid,
-                       options.require_instances, &f, &why))
-      return fail(why);
+    if (Status st = readFrameFile((fs::path(dir) / fj["file"].get<std::string>()).string(), s.grid,
+                                  options.require_instances, &f);
+        !st.ok())
+      return st;
     if (options.load_observed && fj.contains("observed") && fj["observed"].is_string()) {
       ObservedData o;
       o.t = f.t;
-      if (!readObservedFile((fs::path(dir) / fj["observed"].get<std::string>()).string(), s.grid, &o, &why))
-        return fail(why);
+      if (Status st =
+              readObservedFile((fs::path(dir) / fj["observed"].get<std::string>()).string(), s.grid, &o);
+          !st.ok())
+        return st;
       s.observed.push_back(std::move(o));
     }
     s.frames.push_back(std::move(f));
@@ -517,22 +504,18 @@ bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
     if (!c) return fail(mpath.string() + ": command must be left, forward or right");
     s.command = *c;
   }
-  *out = std::move(s);
-  return true;
+  return s;
 }
 
-std::vector<std::string> listSequences(const std::string& root, std::string* error) {
+StatusOr<std::vector<std::string>> listSequences(const std::string& root) {
   std::vector<std::string> out;
   std::error_code ec;
-  if (!fs::is_directory(root, ec)) {
-    if (error) *error = root + " is not a directory";
-    return out;
-  }
+  if (!fs::is_directory(root, ec)) return Status::error(root + " is not a directory");
   for (const auto& e : fs::directory_iterator(root, ec))
     if (e.is_directory() && fs::exists(e.path() / "manifest.json"))
       out.push_back(e.path().filename().string());
   std::sort(out.begin(), out.end());
-  if (out.empty() && error) *error = root + " holds no sequence (no sub-directory with a manifest.json)";
+  if (out.empty()) return Status::error(root + " holds no sequence (no sub-directory with a manifest.json)");
   return out;
 }
 

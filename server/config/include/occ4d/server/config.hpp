@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/model/validation.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 
@@ -79,23 +80,23 @@ struct ServerConfig {
   std::string security_identity_ca, security_identity_certificate, security_private_key;
   std::string security_permissions_ca, security_governance, security_permissions;
 
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 struct ConfigKey {
   std::string name;  ///< dotted YAML path, e.g. "map.resolution"
   std::string description;
   std::function<std::string(const ServerConfig&)> get;
-  /// Parses `value` (YAML scalar text) into the config; false and a message on bad input.
-  std::function<bool(ServerConfig&, const std::string& value, std::string* error)> set;
+  /// Parses `value` (YAML scalar text) into the config; why not on bad input.
+  std::function<Status(ServerConfig&, const std::string& value)> set;
 };
 
 const std::vector<ConfigKey>& configKeys();
 
 /// Loads YAML (unknown keys are errors, so typos don't pass silently).
-[[nodiscard]] bool loadConfigFile(const std::string& path, ServerConfig* config, std::string* error);
+Status loadConfigFile(const std::string& path, ServerConfig* config);
 /// Applies "key=value".
-[[nodiscard]] bool applyOverride(const std::string& assignment, ServerConfig* config, std::string* error);
+Status applyOverride(const std::string& assignment, ServerConfig* config);
 /// The whole config as YAML, every key with its current value.
 std::string dumpConfig(const ServerConfig& config);
 /// Markdown table of every key with its default and description.

@@ -27,6 +27,7 @@
 #include "occ4d/model/frame.hpp"
 #include "occ4d/model/fusion.hpp"
 #include "occ4d/model/layer_cloud.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/server/layer_tree.hpp"
 
 namespace occ4d::server {
@@ -40,7 +41,7 @@ struct MapParams {
   int fusion_threads = 2;               ///< layers of one frame are fused in parallel
   FusionParams fusion;
 
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 enum class VoxelState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };

@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d::dashboard {
 
 struct DashboardOptions {
@@ -28,7 +30,7 @@ struct DashboardOptions {
 };
 
 /// Port 0..65535, bind address not empty, refresh 50..60000 ms.
-[[nodiscard]] bool validateDashboardOptions(const DashboardOptions& options, std::string* error);
+Status validateDashboardOptions(const DashboardOptions& options);
 /// True for 127.0.0.0/8, ::1 and "localhost".
 bool isLoopbackAddress(const std::string& bind);
 
@@ -71,9 +73,9 @@ class Dashboard {
   Dashboard& operator=(const Dashboard&) = delete;
 
   /// Binds and starts serving on a background thread. With enabled = false it does nothing and
-  /// returns true. Returns false with a message if the options are invalid or the bind fails
-  /// (port in use, address not local).
-  [[nodiscard]] bool start(std::string* error);
+  /// succeeds. Fails with a message if the options are invalid or the bind fails (port in use,
+  /// address not local).
+  Status start();
   /// Stops serving and joins the thread; safe to call twice or without start().
   void stop();
   bool running() const;

@@ -2,7 +2,7 @@
 // Writing a LayerCloud to the file formats robotics tools open: PCD and PLY (through PCL, every
 // LayerPoint field), OctoMap .bt (occupancy) and .ot (ColorOcTree coloured by class), plus the
 // readers the tests use to prove the round trip. Every function validates its input and returns
-// false with a message instead of throwing or writing a half file.
+// a failed Status (or StatusOr) with a message instead of throwing or writing a half file.
 //
 // PCL headers stay in the .cpp files (they are slow to compile); this header is plain C++.
 
@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "occ4d/model/layer_cloud.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::exporter {
 
@@ -35,27 +36,25 @@ std::string_view exportFormatName(ExportFormat f);
 std::string_view exportFormatExtension(ExportFormat f);
 
 /// Checks what every writer needs: finite coordinates, probability in [0,1], label 0..16,
-/// resolution > 0. `error` says which point is wrong and why.
-[[nodiscard]] bool validateCloud(const LayerCloud& cloud, std::string* error);
+/// resolution > 0. The Status says which point is wrong and why.
+Status validateCloud(const LayerCloud& cloud);
 
 // ---- PCL: fields x y z label probability flow_x flow_y flow_z t --------------------------------
 // In the file `label` is an unsigned 32-bit field (PCL's own convention for labels, see
 // pcl::PointXYZL), so all nine fields are 4 bytes and the record has no padding.
 
-[[nodiscard]] bool writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding,
-                            std::string* error);
-bool writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding, std::string* error);
+Status writePcd(const LayerCloud& cloud, const std::string& path, PcdEncoding encoding);
+Status writePly(const LayerCloud& cloud, const std::string& path, PlyEncoding encoding);
 /// Reads a PCD/PLY written by writePcd/writePly (or any file with those nine fields; a missing
 /// field is an error). Neither format has a place PCL fills with our frame or voxel size, so the
 /// result's `frame` is "" (the caller knows what it exported) and `resolution` is estimated as the
 /// smallest spacing between distinct x, y or z values (voxel centres), 0 for a single point.
-[[nodiscard]] std::optional<LayerCloud> readPcd(const std::string& path, std::string* error);
-std::optional<LayerCloud> readPly(const std::string& path, std::string* error);
+StatusOr<LayerCloud> readPcd(const std::string& path);
+StatusOr<LayerCloud> readPly(const std::string& path);
 
 /// The same bytes writePcd would put in a file, in memory: for streaming a layer back to a DDS
 /// client instead of writing it under the export directory.
-[[nodiscard]] std::optional<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding,
-                                                   std::string* error);
+StatusOr<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding);
 
 // ---- OctoMap ------------------------------------------------------------------------------------
 // Both build a tree at cloud.resolution with each voxel's log-odds = logit(probability), and write
@@ -68,16 +67,16 @@ inline constexpr double kMaxProbability = 0.999;
 
 /// .bt keeps only the three states per voxel (occupied if p >= 0.5, free otherwise, unknown where
 /// there is no point): that is the format. Use .ot to keep probabilities and classes.
-[[nodiscard]] bool writeBt(const LayerCloud& cloud, const std::string& path, std::string* error);
+Status writeBt(const LayerCloud& cloud, const std::string& path);
 /// .ot (ColorOcTree): full log-odds per voxel, colour = classColor(label) (nuScenes-Occupancy palette).
-[[nodiscard]] bool writeOt(const LayerCloud& cloud, const std::string& path, std::string* error);
+Status writeOt(const LayerCloud& cloud, const std::string& path);
 
 /// Reads back a .bt: one point per leaf voxel (pruned inner nodes are expanded to voxels), with
 /// the tree's probability (OctoMap stores the clamping thresholds for binary trees), label 0.
-[[nodiscard]] std::optional<LayerCloud> readBt(const std::string& path, std::string* error);
+StatusOr<LayerCloud> readBt(const std::string& path);
 /// Reads back a ColorOcTree .ot: one point per leaf voxel with its probability; label recovered
 /// from the colour (palette colours are unique), 0 if the colour is not in the palette.
-[[nodiscard]] std::optional<LayerCloud> readOt(const std::string& path, std::string* error);
+StatusOr<LayerCloud> readOt(const std::string& path);
 
 // ---- frames and files ---------------------------------------------------------------------------
 
@@ -88,15 +87,13 @@ LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_ta
                           const std::string& target_frame);
 
 /// Writes one layer in one format (dispatch over the writers above).
-[[nodiscard]] bool writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format,
-                              std::string* error);
+Status writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format);
 
 /// Resolves `requested` (a relative name a client sent, e.g. "run1/layer_+1.5.pcd") under
 /// `export_dir`. Refuses: empty names, absolute paths, any ".." component, NUL bytes, and any
 /// path whose existing part resolves (through symlinks) outside export_dir. Creates no files or
 /// directories. Returns the absolute, normalised path to write to.
-[[nodiscard]] std::optional<std::string> resolveExportPath(const std::string& export_dir,
-                                                           const std::string& requested, std::string* error);
+StatusOr<std::string> resolveExportPath(const std::string& export_dir, const std::string& requested);
 
 /// Conventional file name of one layer: "<prefix>layer_<key>_t<t>s<encoding>.<ext>", e.g.
 /// "layer_+3_t1.500s.pcd" (key = round(t/Δ) as in DESIGN.md, signed so past layers sort apart).
@@ -114,13 +111,12 @@ struct KeyedLayer {
 /// Writes every layer in every format under `export_dir`/`relative_prefix` (e.g. "" or
 /// "run7/" or "auto/20261213T130000_"), naming files with layerFileName. The prefix goes through
 /// resolveExportPath like any client-chosen name; missing sub-directories are created inside the
-/// export directory. Stops at the first failure (error says which file) and returns the paths
-/// written so far in `written`. This is the call behind `occ4d export` (one layer, several or all)
-/// and the periodic auto-export.
-[[nodiscard]] bool exportLayers(const std::string& export_dir, const std::string& relative_prefix,
-                                const std::vector<KeyedLayer>& layers,
-                                const std::vector<ExportFormat>& formats, std::vector<std::string>* written,
-                                std::string* error);
+/// export directory. Stops at the first failure (the Status says which file) and returns the
+/// paths written so far in `written` (also on failure). This is the call behind `occ4d export`
+/// (one layer, several or all) and the periodic auto-export.
+Status exportLayers(const std::string& export_dir, const std::string& relative_prefix,
+                    const std::vector<KeyedLayer>& layers, const std::vector<ExportFormat>& formats,
+                    std::vector<std::string>* written);
 
 /// The periodic auto-export of the server config: off by default.
 struct AutoExportOptions {
@@ -133,14 +129,13 @@ struct AutoExportOptions {
 };
 /// period_s in [1, 86400], known format names (at least one), frame world|ego, keep_last >= 0,
 /// subdir a safe relative name.
-[[nodiscard]] bool validateAutoExportOptions(const AutoExportOptions& options, std::string* error);
+Status validateAutoExportOptions(const AutoExportOptions& options);
 
 /// Retention for the auto-export: the server writes each run into its own directory
 /// `<subdir>/<UTC stamp>/` (names that sort by time, e.g. 20261213T130000Z); this deletes all but
 /// the `keep_last` newest entries of export_dir/subdir (0 = delete nothing). Only entries inside
 /// the export directory are touched (subdir goes through resolveExportPath). Returns the number
-/// removed, or -1 with `error`.
-int pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last,
-                    std::string* error);
+/// removed, or why not.
+StatusOr<int> pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last);
 
 }  // namespace occ4d::exporter

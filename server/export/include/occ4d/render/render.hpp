@@ -12,6 +12,7 @@
 
 #include "occ4d/model/layer_cloud.hpp"
 #include "occ4d/model/planning_defaults.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::render {
 
@@ -86,30 +87,28 @@ struct FlowArrow {
 std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& options);
 
 /// Checks the options (positive range/resolution, image at most 8192 px, a valid chosen index,
-/// a CV_32F cost map). renderBev returns an empty Mat and fills `error` on the same conditions.
-[[nodiscard]] bool validateRenderOptions(const RenderOptions& options, std::string* error);
+/// a CV_32F cost map). renderBev fails with the same message on the same conditions.
+Status validateRenderOptions(const RenderOptions& options);
 
-cv::Mat renderBev(const LayerCloud& cloud, const RenderOptions& options, std::string* error = nullptr);
+StatusOr<cv::Mat> renderBev(const LayerCloud& cloud, const RenderOptions& options);
 
 /// Future layers side by side, each rendered with its own options (ego pose and trajectories
 /// differ per time step); `options` has one entry (shared) or one per layer.
-cv::Mat renderStrip(const std::vector<LayerCloud>& layers, const std::vector<RenderOptions>& options,
-                    std::string* error = nullptr);
+StatusOr<cv::Mat> renderStrip(const std::vector<LayerCloud>& layers,
+                              const std::vector<RenderOptions>& options);
 
 /// PNG bytes of an image (for the dashboard and for streaming).
 std::vector<unsigned char> encodePng(const cv::Mat& image);
-[[nodiscard]] bool writePng(const cv::Mat& image, const std::string& path, std::string* error);
+Status writePng(const cv::Mat& image, const std::string& path);
 
 /// Animated GIF89a, looping, `delay_ms` per frame (GIF counts in 10 ms steps). Colours are mapped
 /// to a fixed 256-colour palette (palette()) that holds the 17 class colours exactly, so class
 /// colours survive; other colours get their nearest palette entry. All frames must be the same size.
-[[nodiscard]] bool writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms,
-                            std::string* error);
+Status writeGif(const std::vector<cv::Mat>& frames, const std::string& path, int delay_ms);
 /// The GIF palette: 17 class colours (index = class), a 6×6×6 colour cube, then greys. RGB.
 const std::vector<cv::Vec3b>& gifPaletteRgb();
 
 /// Motion-JPEG .avi through OpenCV's built-in writer (no codec packages needed).
-[[nodiscard]] bool writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps,
-                            std::string* error);
+Status writeAvi(const std::vector<cv::Mat>& frames, const std::string& path, double fps);
 
 }  // namespace occ4d::render

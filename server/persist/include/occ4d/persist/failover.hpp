@@ -24,6 +24,7 @@
 #include <string>
 #include <thread>
 
+#include "occ4d/model/status.hpp"
 #include "server.hpp"
 
 namespace occ4d::persist {
@@ -41,8 +42,8 @@ class FailoverMember {
   bool active() const { return active_.load(); }
 
   /// After server.start(): creates the heartbeat topic on the server's participant and starts
-  /// announcing and listening. False and why on DDS errors.
-  [[nodiscard]] bool start(std::string* error);
+  /// announcing and listening. Why not on DDS errors.
+  Status start();
   void stop();
 
  private:

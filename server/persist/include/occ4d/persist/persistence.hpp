@@ -14,6 +14,7 @@
 #include <string>
 #include <thread>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/persist/snapshot.hpp"
 #include "server.hpp"
 
@@ -43,9 +44,9 @@ class Persistence {
   void start();
   /// Stops it and writes a last snapshot (call after the server stopped ingesting).
   void stop();
-  /// Writes a snapshot now if anything changed since the last one. False and why on failure
+  /// Writes a snapshot now if anything changed since the last one. Why not on failure
   /// (the previous snapshot is then still in place).
-  [[nodiscard]] bool snapshotNow(std::string* error);
+  Status snapshotNow();
 
  private:
   void restore();

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "occ4d/model/frame.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::persist {
 
@@ -43,8 +44,8 @@ struct Snapshot {
 
 /// The whole file (header and payload) for `snapshot`.
 std::string encodeSnapshot(const Snapshot& snapshot);
-/// Parses a whole file; false and why (naming the first fault) when it is not a valid snapshot.
-[[nodiscard]] bool decodeSnapshot(const std::string& bytes, Snapshot* snapshot, std::string* error);
+/// Parses a whole file; why not (naming the first fault) when it is not a valid snapshot.
+StatusOr<Snapshot> decodeSnapshot(const std::string& bytes);
 
 /// CRC-32 (IEEE 802.3, as zlib's crc32) of `size` bytes, continuing from `crc`.
 uint32_t crc32(const void* data, size_t size, uint32_t crc = 0);

@@ -8,12 +8,13 @@
 
 #include <string>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/persist/snapshot.hpp"
 
 namespace occ4d::persist {
 
-/// Writes `bytes` to `path` atomically (see above). False and why (with the OS error) on failure.
-[[nodiscard]] bool writeFileAtomically(const std::string& path, const std::string& bytes, std::string* error);
+/// Writes `bytes` to `path` atomically (see above). Why not (with the OS error) on failure.
+Status writeFileAtomically(const std::string& path, const std::string& bytes);
 
 enum class LoadOutcome {
   kNoFile,     ///< nothing at the path: a first start

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "occ4d/model/layer_cloud.hpp"
+#include "occ4d/model/status.hpp"
 
 namespace occ4d::ros2 {
 
@@ -51,12 +52,12 @@ class LayerPublisher {
   LayerPublisher& operator=(const LayerPublisher&) = delete;
 
   /// Creates the writers of steps 0..steps-1 now, so subscribers match them before data flows.
-  [[nodiscard]] bool prepare(int steps, std::string* error);
-  /// Publishes `cloud` on layerTopic(step), stamped `stamp` (s). False with a reason on failure.
-  [[nodiscard]] bool publish(int step, const LayerCloud& cloud, double stamp, std::string* error);
+  Status prepare(int steps);
+  /// Publishes `cloud` on layerTopic(step), stamped `stamp` (s). Why not on failure.
+  Status publish(int step, const LayerCloud& cloud, double stamp);
 
  private:
-  dds_entity_t writerFor(int step, std::string* error);
+  StatusOr<dds_entity_t> writerFor(int step);
   dds_entity_t participant_;
   std::map<int, dds_entity_t> writers_;
 };

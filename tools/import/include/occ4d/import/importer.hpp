@@ -20,6 +20,7 @@
 
 #include "occ4d/import/input.hpp"
 #include "occ4d/model/grid.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/sim/sequence.hpp"
 
 namespace occ4d::import {
@@ -34,7 +35,7 @@ struct ImportParams {
   bool gravity_aligned = true;
   /// Write observations for the future frames too (for replaying every frame as a sweep).
   bool observe_all = false;
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 /// What the import dropped or set aside, and why (counts over all frames of the input).

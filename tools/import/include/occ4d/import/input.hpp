@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d::import {
 
 /// One annotated 3D box in the LiDAR frame: bottom centre, extents along its own x (w) and y (l)
@@ -37,11 +39,11 @@ struct InputSequence {
   std::vector<InputFrame> frames;  ///< in time order
 };
 
-/// Reads and checks `root` (sequence.json + frame dirs). On a fault: false and a message naming
+/// Reads and checks `root` (sequence.json + frame dirs). On a fault: why not, a message naming
 /// the file and what is wrong (missing file, bad JSON, array lengths that disagree, non-finite
 /// points, class ids outside 0..16, quaternions that are not unit, timestamps not increasing, ...).
 /// `progress(done, total)` is called after each frame is read.
-[[nodiscard]] bool readInput(const std::string& root, InputSequence* out, std::string* error,
-                             const std::function<void(size_t, size_t)>& progress = {});
+StatusOr<InputSequence> readInput(const std::string& root,
+                                  const std::function<void(size_t, size_t)>& progress = {});
 
 }  // namespace occ4d::import

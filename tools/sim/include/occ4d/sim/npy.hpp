@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d::sim::npy {
 
 struct Array {
@@ -30,8 +32,8 @@ std::string toNpy(const std::vector<int32_t>& values, const std::vector<size_t>&
 std::string toNpy(const std::vector<float>& values, const std::vector<size_t>& shape);
 std::string toNpy(const std::vector<uint8_t>& values, const std::vector<size_t>& shape);
 
-/// Parses .npy bytes; false and a reason on anything it cannot read.
-[[nodiscard]] bool parseNpy(const std::string& bytes, Array* out, std::string* error);
+/// Parses .npy bytes; why not on anything it cannot read.
+StatusOr<Array> parseNpy(const std::string& bytes);
 
 /// Builds an .npz: members are written in the order added, with a fixed timestamp, so the same
 /// arrays give the same bytes.
@@ -39,14 +41,15 @@ class NpzWriter {
  public:
   void add(const std::string& name, std::string npy_bytes);  ///< name without ".npy"
   std::string bytes() const;
-  [[nodiscard]] bool write(const std::string& path, std::string* error) const;
+  Status write(const std::string& path) const;
 
  private:
   std::vector<std::pair<std::string, std::string>> members_;
 };
 
-[[nodiscard]] bool readNpz(const std::string& path, std::map<std::string, Array>* out, std::string* error);
-bool readNpy(const std::string& path, Array* out, std::string* error);
+/// The arrays of an .npz, by member name without ".npy".
+StatusOr<std::map<std::string, Array>> readNpz(const std::string& path);
+StatusOr<Array> readNpy(const std::string& path);
 
 uint32_t crc32(const void* data, size_t n);
 

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "occ4d/model/grid.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/sim/rng.hpp"
 
 namespace occ4d::sim {
@@ -43,7 +44,7 @@ struct ObservationParams {
   double far_dropout = 0.12;           ///< added at max_range (grows with range^2)
   double false_positive_rate = 0.002;  ///< false voxels per seen voxel
   double flow_noise = 0.10;            ///< m, sd per axis
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 struct MovableFlow {

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/sim/rng.hpp"
 
 namespace occ4d::sim {
@@ -36,7 +37,7 @@ struct SceneParams {
   double ego_speed_max = 13.0;  ///< m/s
   double spawn_radius = 65.0;   ///< agents start within this distance (m) of the ego
   double static_reach = 110.0;  ///< static objects are placed within this distance (m) of the ego
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 /// A polyline parameterised by arc length; beyond its ends it continues straight.

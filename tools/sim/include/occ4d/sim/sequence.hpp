@@ -17,6 +17,7 @@
 #include "occ4d/model/action.hpp"
 #include "occ4d/model/frame.hpp"
 #include "occ4d/model/grid.hpp"
+#include "occ4d/model/status.hpp"
 #include "occ4d/sim/observation.hpp"
 #include "occ4d/sim/scene.hpp"
 
@@ -30,7 +31,7 @@ struct SequenceParams {
   double warmup = 2.0;  ///< s simulated before the first frame, so motion is settled
   SceneParams scene;
   ObservationParams observation;
-  [[nodiscard]] bool isValid(std::string* error) const;
+  Status isValid() const;
 };
 
 /// One voxel of the inflated movable occupancy.

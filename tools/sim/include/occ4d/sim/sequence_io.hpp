@@ -20,20 +20,21 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
 #include "occ4d/sim/sequence.hpp"
 
 namespace occ4d::sim {
 
-[[nodiscard]] bool writeSequence(const SequenceData& seq, const std::string& dir, std::string* error);
+Status writeSequence(const SequenceData& seq, const std::string& dir);
 
 struct ReadOptions {
   bool load_observed = true;
   bool require_instances = true;  ///< ground truth must carry instance ids; predictions need not
 };
-[[nodiscard]] bool readSequence(const std::string& dir, SequenceData* out, std::string* error,
-                                const ReadOptions& options = {});
+StatusOr<SequenceData> readSequence(const std::string& dir, const ReadOptions& options = {});
 
-/// Sub-directories of `root` holding a manifest.json, sorted by name.
-std::vector<std::string> listSequences(const std::string& root, std::string* error);
+/// Sub-directories of `root` holding a manifest.json, sorted by name; why not when `root` is not a
+/// directory or holds none.
+StatusOr<std::vector<std::string>> listSequences(const std::string& root);
 
 }  // namespace occ4d::sim
