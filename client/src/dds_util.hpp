@@ -51,9 +51,8 @@ struct Channel {
 /// The client id of `options` (or a fresh one), refused here if the server would refuse it.
 inline std::string checkedClientId(const Options& options) {
   if (options.client_id.empty()) return transport::makeClientId();
-  std::string why;
-  if (!transport::isValidClientId(options.client_id, &why))
-    throw Error(Error::Kind::kBadRequest, "Options.client_id is refused: " + why);
+  if (const occ4d::Status st = transport::isValidClientId(options.client_id); !st.ok())
+    throw Error(Error::Kind::kBadRequest, "Options.client_id is refused: " + st.message);
   return options.client_id;
 }
 
@@ -61,9 +60,10 @@ class Domain {
  public:
   Domain(const Options& options, const std::string& client_id, uint64_t session)
       : request_lifespan(options.timeout) {
-    std::string error;
-    participant = transport::joinDomain(options.domain_id, options.builtin_config, &error);
-    if (participant < 0) throw Error(Error::Kind::kNoServer, error);
+    const occ4d::StatusOr<dds_entity_t> joined =
+        transport::joinDomain(options.domain_id, options.builtin_config);
+    if (!joined.ok()) throw Error(Error::Kind::kNoServer, joined.status().message);
+    participant = *joined;
     dds_qos_t* sqos = dds_create_qos();
     const std::string partition = transport::replyPartition(client_id, session);
     const char* parts[] = {partition.c_str()};
@@ -74,8 +74,7 @@ class Domain {
   /// A participant that reads no replies (publishers): any session will do, and an id the server
   /// would refuse is replaced (it only names the unused reply partition).
   Domain(const Options& options, const std::string& client_id)
-      : Domain(options,
-               transport::isValidClientId(client_id, nullptr) ? client_id : transport::makeClientId(),
+      : Domain(options, transport::isValidClientId(client_id).ok() ? client_id : transport::makeClientId(),
                transport::randomU64()) {}
   ~Domain() { dds_delete(participant); }
   Domain(const Domain&) = delete;

@@ -113,10 +113,7 @@ RequestVerdict copyKeys(const dds_sequence_int64& seq, std::vector<int64_t>* out
 
 }  // namespace
 
-RequestVerdict validateClientId(std::string_view id) {
-  std::string why;
-  return transport::isValidClientId(id, &why) ? Status::success() : Status::error(why);
-}
+RequestVerdict validateClientId(std::string_view id) { return transport::isValidClientId(id); }
 
 RequestVerdict decodeIdentity(const occ4d_msgs_RequestHeader& header, RequestIdentity* out) {
   const size_t n = boundedLength(header.client_id, kMaxClientIdLength);

@@ -69,11 +69,11 @@ Status Occ4dServer::start() {
     participant_qos = transport::makeSecureParticipantQos(
         {config_.security_identity_ca, config_.security_identity_certificate, config_.security_private_key,
          config_.security_permissions_ca, config_.security_governance, config_.security_permissions});
-  std::string join_error;
-  participant_ = transport::joinDomain(config_.domain_id, true, &join_error, participant_qos,
-                                       transport::ParticipantRole::kServer);
+  const StatusOr<dds_entity_t> joined =
+      transport::joinDomain(config_.domain_id, true, participant_qos, transport::ParticipantRole::kServer);
   if (participant_qos) dds_delete_qos(participant_qos);
-  if (participant_ < 0) return Status::error(join_error);
+  if (!joined.ok()) return joined.status();
+  participant_ = *joined;
 
   std::string topic_error;
   auto make_topic = [&](const dds_topic_descriptor_t* desc, const std::string& name) {

@@ -39,9 +39,9 @@ class RawPeer {
   /// Joins `domain` with occ4d's built-in config; replies are read in `reply_partition`
   /// (a hostile peer may pass a wildcard such as "occ4d.client.*").
   RawPeer(int domain, std::string reply_partition) : partition_(std::move(reply_partition)) {
-    std::string error;
-    participant_ = transport::joinDomain(domain, true, &error);
-    if (participant_ < 0) throw std::runtime_error(error);
+    const StatusOr<dds_entity_t> joined = transport::joinDomain(domain, true);
+    if (!joined.ok()) throw std::runtime_error(joined.status().message);
+    participant_ = *joined;
     dds_qos_t* q = dds_create_qos();
     const char* parts[] = {partition_.c_str()};
     dds_qset_partition(q, 1, parts);

@@ -43,12 +43,12 @@ int main(int argc, char** argv) {
   app.add_option("--wait-server-s", wait_server_s, "seconds to wait for a server before giving up");
   CLI11_PARSE(app, argc, argv);
 
-  std::string error;
-  const dds_entity_t pp = occ4d::transport::joinDomain(domain, true, &error);
-  if (pp < 0) {
-    std::cerr << "occ4d-reply-probe: " << error << "\n";
+  const occ4d::StatusOr<dds_entity_t> joined = occ4d::transport::joinDomain(domain, true);
+  if (!joined.ok()) {
+    std::cerr << "occ4d-reply-probe: " << joined.status().message << "\n";
     return 1;
   }
+  const dds_entity_t pp = *joined;
   if (sniff_frames) {
     const dds_entity_t topic = dds_create_topic(pp, &occ4d_msgs_ForecastFrame_desc,
                                                 occ4d::transport::kForecastTopic, nullptr, nullptr);

@@ -56,9 +56,9 @@ long rssKb(pid_t pid) {
 class HostilePeer {
  public:
   explicit HostilePeer(int domain) {
-    std::string error;
-    participant_ = transport::joinDomain(domain, true, &error);
-    EXPECT_GT(participant_, 0) << error;
+    const StatusOr<dds_entity_t> joined = transport::joinDomain(domain, true);
+    EXPECT_TRUE(joined.ok()) << joined.status().message;
+    participant_ = joined.ok() ? *joined : dds_entity_t(-1);
     dds_qos_t* q = dds_create_qos();
     dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
     dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 8);

@@ -74,9 +74,10 @@ TEST(Ros2PointCloud, LayersArriveAsRos2PointCloud2) {
                                 "forecaster=none"});
   ASSERT_TRUE(server.waitForOutput("ROS 2: layers", 60s)) << server.output();
 
-  std::string error;
-  const dds_entity_t participant = transport::joinDomain(kDomainRos2, true, &error);
-  ASSERT_GT(participant, 0) << error;
+  const StatusOr<dds_entity_t> joined = transport::joinDomain(kDomainRos2, true);
+  ASSERT_TRUE(joined.ok()) << joined.status().message;
+  const dds_entity_t participant = *joined;
+  ASSERT_GT(participant, 0);
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
   dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 1);

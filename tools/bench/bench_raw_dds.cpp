@@ -61,13 +61,13 @@ bool waitMatched(dds_entity_t writer, dds_entity_t reader, std::chrono::seconds 
 int runPong(int domain) {
   prctl(PR_SET_PDEATHSIG, SIGKILL);  // never outlives the bench
   const pid_t parent = getppid();
-  std::string error;
-  const dds_entity_t participant =
-      transport::joinDomain(domain, true, &error, nullptr, transport::ParticipantRole::kServer);
-  if (participant < 0) {
-    std::fprintf(stderr, "pong: %s\n", error.c_str());
+  const StatusOr<dds_entity_t> joined =
+      transport::joinDomain(domain, true, nullptr, transport::ParticipantRole::kServer);
+  if (!joined.ok()) {
+    std::fprintf(stderr, "pong: %s\n", joined.status().message.c_str());
     return 1;
   }
+  const dds_entity_t participant = *joined;
   const dds_entity_t req_topic =
       dds_create_topic(participant, &occ4d_msgs_OccupancyRequest_desc, kRequestTopic, nullptr, nullptr);
   const dds_entity_t rep_topic =
@@ -133,12 +133,13 @@ bool RawPingPong::start(int domain) {
     pid_ = -1;
     return false;
   }
-  std::string error;
-  participant_ = transport::joinDomain(domain, true, &error, nullptr, transport::ParticipantRole::kClient);
-  if (participant_ < 0) {
-    std::fprintf(stderr, "raw ping-pong: %s\n", error.c_str());
+  const StatusOr<dds_entity_t> joined =
+      transport::joinDomain(domain, true, nullptr, transport::ParticipantRole::kClient);
+  if (!joined.ok()) {
+    std::fprintf(stderr, "raw ping-pong: %s\n", joined.status().message.c_str());
     return false;
   }
+  participant_ = *joined;
   const dds_entity_t req_topic =
       dds_create_topic(participant_, &occ4d_msgs_OccupancyRequest_desc, kRequestTopic, nullptr, nullptr);
   const dds_entity_t rep_topic =

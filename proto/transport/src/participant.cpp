@@ -76,27 +76,26 @@ std::string participantLimitAdvice(int domain_id) {
          "Discovery/MaxAutoParticipantIndex";
 }
 
-dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error,
-                        const dds_qos_t* participant_qos, ParticipantRole role) {
+StatusOr<dds_entity_t> joinDomain(int domain_id, bool builtin_config, const dds_qos_t* participant_qos,
+                                  ParticipantRole role) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (builtin_config && !(uri && *uri)) {
     const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml(role).c_str());
     // PRECONDITION_NOT_MET: this process already created the domain (server and client in one process).
     if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
-      if (error) {
-        // Cyclone logs its reason but returns only "Error": find the usual one ourselves.
-        *error = "cannot create DDS domain " + std::to_string(domain_id) + ": " +
-                 (participantIndicesExhausted(domain_id)
-                      ? participantLimitAdvice(domain_id)
-                      : std::string(dds_strretcode(domain)) + " (Cyclone's log above names the cause)");
-      }
-      return domain;
+      // Cyclone logs its reason but returns only "Error": find the usual one ourselves.
+      return Status::error(
+          "cannot create DDS domain " + std::to_string(domain_id) + ": " +
+          (participantIndicesExhausted(domain_id)
+               ? participantLimitAdvice(domain_id)
+               : std::string(dds_strretcode(domain)) + " (Cyclone's log above names the cause)"));
     }
   }
   const dds_entity_t participant =
       dds_create_participant(dds_domainid_t(domain_id), participant_qos, nullptr);
-  if (participant < 0 && error)
-    *error = "cannot join DDS domain " + std::to_string(domain_id) + ": " + dds_strretcode(participant);
+  if (participant < 0)
+    return Status::error("cannot join DDS domain " + std::to_string(domain_id) + ": " +
+                         dds_strretcode(participant));
   return participant;
 }
 
@@ -167,11 +166,8 @@ std::string replyPartition(const std::string& client_id, uint64_t session) {
   return "occ4d.client." + client_id + "." + hex;
 }
 
-bool isValidClientId(std::string_view id, std::string* why) {
-  auto fail = [&](std::string w) {
-    if (why) *why = std::move(w);
-    return false;
-  };
+Status isValidClientId(std::string_view id) {
+  auto fail = [](std::string w) { return Status::error(std::move(w)); };
   if (id.empty()) return fail("client id is empty");
   if (id.size() > kMaxClientIdLength)
     return fail("client id is " + std::to_string(id.size()) + " characters long; at most " +
@@ -190,7 +186,7 @@ bool isValidClientId(std::string_view id, std::string* why) {
   }
   if (id.front() == '.') return fail("client id must not start with '.'");
   if (id.find("..") != std::string_view::npos) return fail("client id must not contain '..'");
-  return true;
+  return Status::success();
 }
 
 uint64_t randomU64() {

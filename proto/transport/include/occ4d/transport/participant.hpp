@@ -14,6 +14,8 @@
 #include <string>
 #include <string_view>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d::transport {
 
 inline constexpr const char* kForecastTopic = "occ4d_forecast";
@@ -39,9 +41,9 @@ inline constexpr const char* kCancelReplyTopic = "occ4d_cancel_reply";
 std::string replyPartition(const std::string& client_id, uint64_t session);
 
 /// Client ids become part of a partition name: 1..128 of [A-Za-z0-9._-], not starting with '.',
-/// no "..". So no partition wildcards (* ? [ ]), no path separators. False and why otherwise.
+/// no "..". So no partition wildcards (* ? [ ]), no path separators. Why not otherwise.
 inline constexpr size_t kMaxClientIdLength = 128;
-[[nodiscard]] bool isValidClientId(std::string_view id, std::string* why);
+Status isValidClientId(std::string_view id);
 
 /// Who a participant is to discovery. A server takes a participant index: a fixed port pair on
 /// this host that every other participant sends its discovery to. A client (client, publisher,
@@ -63,11 +65,11 @@ std::string participantLimitAdvice(int domain_id);
 /// created with builtinConfigXml(role); otherwise Cyclone's own configuration rules apply. The
 /// first participant of a process fixes its domain's config (a server and a client in one
 /// process share the server's only if the server joins first).
-/// Returns a negative entity and sets *error on failure.
+/// The participant (a positive entity), or why not.
 /// participant_qos (may be null) is applied to the participant, e.g. makeSecureParticipantQos().
-dds_entity_t joinDomain(int domain_id, bool builtin_config, std::string* error,
-                        const dds_qos_t* participant_qos = nullptr,
-                        ParticipantRole role = ParticipantRole::kClient);
+StatusOr<dds_entity_t> joinDomain(int domain_id, bool builtin_config,
+                                  const dds_qos_t* participant_qos = nullptr,
+                                  ParticipantRole role = ParticipantRole::kClient);
 
 /// DDS Security files of one participant (PEM certificates and key, S/MIME-signed XML).
 struct SecurityFiles {
