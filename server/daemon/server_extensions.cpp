@@ -12,10 +12,10 @@ namespace occ4d::server {
 ServerExtensions::ServerExtensions(Occ4dServer& server) {
   const ServerConfig& c = server.config();
   if (c.forecaster != "none") {
-    std::string error;
-    auto forecaster = forecast::makeForecaster(c.forecaster, &error);
-    if (!forecaster) throw std::runtime_error("forecaster '" + c.forecaster + "': " + error);
-    auto r = std::make_unique<ForecastRunner>(server, std::move(forecaster));
+    auto forecaster = forecast::makeForecaster(c.forecaster);
+    if (!forecaster.ok())
+      throw std::runtime_error("forecaster '" + c.forecaster + "': " + forecaster.status().message);
+    auto r = std::make_unique<ForecastRunner>(server, std::move(forecaster).value());
     forecaster_ = r.get();
     extensions_.push_back(std::move(r));
   }

@@ -163,16 +163,16 @@ TEST(Factory, BuiltInsByName) {
   const auto names = forecasterNames();
   EXPECT_NE(std::find(names.begin(), names.end(), "kinematic"), names.end());
   EXPECT_NE(std::find(names.begin(), names.end(), "static"), names.end());
-  EXPECT_EQ(makeForecaster("kinematic")->name(), "kinematic");
-  EXPECT_EQ(makeForecaster("static")->name(), "static");
-  std::string err;
-  EXPECT_EQ(makeForecaster("onnx", &err), nullptr);
-  EXPECT_NE(err.find("kinematic"), std::string::npos) << err;
+  EXPECT_EQ(makeForecaster("kinematic").value()->name(), "kinematic");
+  EXPECT_EQ(makeForecaster("static").value()->name(), "static");
+  const auto unknown = makeForecaster("onnx");
+  EXPECT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.status().message.find("kinematic"), std::string::npos) << unknown.status().message;
 }
 
 TEST(StaticBaseline, RepeatsThePresentOnEveryStep) {
   const auto h = test::makeHistory(GridSpec::fine(), 3, kDt, egoAt5, crossingPedestrians());
-  const auto fc = makeForecaster("static");
+  const auto fc = makeForecaster("static").value();
   ForecastResult r;
   ASSERT_TRUE(fc->forecast(h, {}, Horizon{4, kDt}, GridSpec::fine(), r).ok());
   ASSERT_EQ(r.frame.steps.size(), 5u);

@@ -30,12 +30,13 @@ test::Box straightCar(double t) {
 
 Eigen::Isometry3d egoMoving(double t) { return test::planarPose(5.0 * t, 0.0, 0.0); }
 
-std::unique_ptr<Forecaster> learned() {
-  std::string why;
-  auto fc = makeForecaster("learned", &why);
-  EXPECT_TRUE(fc) << why;
-  return fc;
+// The forecaster, or nullptr with a test failure saying why it was not made.
+std::unique_ptr<Forecaster> made(StatusOr<std::unique_ptr<Forecaster>> fc) {
+  EXPECT_TRUE(fc.ok()) << fc.status().message;
+  return fc.ok() ? std::move(fc).value() : nullptr;
 }
+
+std::unique_ptr<Forecaster> learned() { return made(makeForecaster("learned")); }
 
 TEST(LearnedForecaster, IsRegisteredAndBuiltIn) {
   const auto names = forecasterNames();
@@ -47,17 +48,17 @@ TEST(LearnedForecaster, IsRegisteredAndBuiltIn) {
 }
 
 TEST(LearnedForecaster, MalformedModelGivesAClearError) {
-  std::string why;
-  EXPECT_FALSE(LearnedForecaster::create("", &why));
-  EXPECT_NE(why.find("empty"), std::string::npos) << why;
-  why.clear();
-  EXPECT_FALSE(LearnedForecaster::create("this is not an ONNX file", &why));
-  EXPECT_NE(why.find("ONNX"), std::string::npos) << why;
+  const auto empty = LearnedForecaster::create("");
+  EXPECT_FALSE(empty.ok());
+  EXPECT_NE(empty.status().message.find("empty"), std::string::npos) << empty.status().message;
+  const auto text = LearnedForecaster::create("this is not an ONNX file");
+  EXPECT_FALSE(text.ok());
+  EXPECT_NE(text.status().message.find("ONNX"), std::string::npos) << text.status().message;
   // A truncated model: the real bytes cut in half.
   const std::string_view bytes = learnedModelBytes();
-  why.clear();
-  EXPECT_FALSE(LearnedForecaster::create(std::string(bytes.substr(0, bytes.size() / 2)), &why));
-  EXPECT_FALSE(why.empty());
+  const auto truncated = LearnedForecaster::create(std::string(bytes.substr(0, bytes.size() / 2)));
+  EXPECT_FALSE(truncated.ok());
+  EXPECT_FALSE(truncated.status().message.empty());
 }
 
 TEST(LearnedForecaster, ForecastFrameIsValidWithUniqueVoxelsAndFlow) {
@@ -156,7 +157,7 @@ TEST(LearnedForecaster, FlowLeadsToTheVoxelsOfThePreviousStep) {
   // one step earlier at its position + flow (occ4d::metrics::predictInstances). With
   // link_radius, (nearly) every future movable voxel's flow lands on a movable voxel of the step
   // before. (The network's voxels: `learned-net`, without the kinematic fallback's own.)
-  auto fc = makeForecaster("learned-net");
+  auto fc = made(makeForecaster("learned-net"));
   ASSERT_TRUE(fc);
   const GridSpec g = GridSpec::coarse();
   const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
@@ -194,11 +195,10 @@ TEST(LearnedForecaster, KinematicFallbackAwayAddsMoversOnlyAwayFromTheNetworks) 
   LearnedParams away;
   away.union_kinematic = false;
   away.persist_stationary = false;
-  std::string why;
-  const auto net = makeForecaster("learned-net");
-  const auto both = makeBuiltInLearnedForecaster(&why, away);
-  const auto kin = makeForecaster("kinematic");
-  ASSERT_TRUE(net && both && kin) << why;
+  const auto net = made(makeForecaster("learned-net"));
+  const auto both = made(makeBuiltInLearnedForecaster(away));
+  const auto kin = made(makeForecaster("kinematic"));
+  ASSERT_TRUE(net && both && kin);
   EXPECT_EQ(net->name(), "learned-net");
   const GridSpec g = GridSpec::coarse();
   const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
@@ -239,9 +239,9 @@ TEST(LearnedForecaster, KinematicUnionHoldsEveryMoverOfBoth) {
   // its class, each movable cell of the kinematic forecaster is listed too (unless the network
   // holds it static), a movable voxel both hold has at least either probability, and nothing
   // else is added.
-  const auto net = makeForecaster("learned-net");
+  const auto net = made(makeForecaster("learned-net"));
   const auto both = learned();
-  const auto kin = makeForecaster("kinematic");
+  const auto kin = made(makeForecaster("kinematic"));
   ASSERT_TRUE(net && both && kin);
   const GridSpec g = GridSpec::coarse();
   const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
@@ -291,9 +291,9 @@ TEST(LearnedForecaster, PresentIsTheKinematicForecastersPresent) {
   for (int64_t i = 0; i < g.numVoxels(); ++i)
     if ((g.centerOfIndex(uint32_t(i)).head<2>().cast<double>() - far_now.head<2>()).norm() < 4.0)
       present.occupancy.observed_mask[size_t(i >> 3)] &= uint8_t(~(1u << (i & 7)));
-  const auto net = makeForecaster("learned-net");
+  const auto net = made(makeForecaster("learned-net"));
   const auto both = learned();
-  const auto kin = makeForecaster("kinematic");
+  const auto kin = made(makeForecaster("kinematic"));
   ASSERT_TRUE(net && both && kin);
   auto cells = [](const OccupancyGrid& o) {
     std::map<uint32_t, uint8_t> m;
@@ -332,15 +332,14 @@ TEST(LearnedForecaster, PredictedColumnsTakeTheLayersOfTheObservedObject) {
       lo = std::min(lo, g.cellOfIndex(v.index).z()), hi = std::max(hi, g.cellOfIndex(v.index).z());
   ASSERT_EQ(lo, 10);
   ASSERT_EQ(hi, 13);
-  std::string why;
   LearnedParams net_heights;
   net_heights.fallback_radius = 0;
   net_heights.object_heights = false;
   LearnedParams obj_heights;
   obj_heights.fallback_radius = 0;
-  const auto with_net = makeBuiltInLearnedForecaster(&why, net_heights);
-  const auto with_obj = makeBuiltInLearnedForecaster(&why, obj_heights);
-  ASSERT_TRUE(with_net && with_obj) << why;
+  const auto with_net = made(makeBuiltInLearnedForecaster(net_heights));
+  const auto with_obj = made(makeBuiltInLearnedForecaster(obj_heights));
+  ASSERT_TRUE(with_net && with_obj);
   ForecastResult rn, ro;
   ASSERT_TRUE(with_net->forecast(history, {}, Horizon{4, kDt}, g, rn).ok());
   ASSERT_TRUE(with_obj->forecast(history, {}, Horizon{4, kDt}, g, ro).ok());
@@ -372,14 +371,13 @@ TEST(LearnedForecaster, ProbabilitiesUndoThePositiveWeightOfTraining) {
   // and the corrected forecast lists no column the raw one does not.
   const GridSpec g = GridSpec::coarse();
   const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
-  std::string why;
   LearnedParams raw, cal;
   raw.fallback_radius = cal.fallback_radius = 0;
   raw.logit_offset = 0.0f;
   EXPECT_NEAR(cal.logit_offset, std::log(10.0f), 1e-5f);
-  const auto fr = makeBuiltInLearnedForecaster(&why, raw);
-  const auto fcal = makeBuiltInLearnedForecaster(&why, cal);
-  ASSERT_TRUE(fr && fcal) << why;
+  const auto fr = made(makeBuiltInLearnedForecaster(raw));
+  const auto fcal = made(makeBuiltInLearnedForecaster(cal));
+  ASSERT_TRUE(fr && fcal);
   ForecastResult rr, rc;
   ASSERT_TRUE(fr->forecast(history, {}, Horizon{4, kDt}, g, rr).ok());
   ASSERT_TRUE(fcal->forecast(history, {}, Horizon{4, kDt}, g, rc).ok());

@@ -28,7 +28,6 @@ int main(int argc, char** argv) {
     return 1;
   }
   const sim::SequenceData seq = *std::move(read);
-  std::string why;
   std::string onnx(forecast::learnedModelBytes());
   if (argc == 4) {
     std::ifstream f(argv[3], std::ios::binary);
@@ -40,11 +39,12 @@ int main(int argc, char** argv) {
     s << f.rdbuf();
     onnx = s.str();
   }
-  auto fc = forecast::LearnedForecaster::create(onnx, &why);
-  if (!fc) {
-    std::cerr << "occ4d-learned-dump: " << why << "\n";
+  auto made = forecast::LearnedForecaster::create(onnx);
+  if (!made.ok()) {
+    std::cerr << "occ4d-learned-dump: " << made.status().message << "\n";
     return 1;
   }
+  const std::unique_ptr<forecast::LearnedForecaster> fc = std::move(made).value();
   std::vector<ObservedFrame> history;
   for (int t = -seq.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(seq, t));
   std::vector<float> input, output;

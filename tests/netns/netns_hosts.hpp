@@ -11,22 +11,21 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/status.hpp"
+
 namespace occ4d::testing {
 
 class NetnsHosts {
  public:
-  static bool available(std::string* why) {
-    if (geteuid() != 0) {
-      *why =
+  /// Success, or why these tests cannot run here.
+  static Status available() {
+    if (geteuid() != 0)
+      return Status::error(
           "these tests make network namespaces (ip netns, veth pairs) and need root; run them as root (CI "
-          "does)";
-      return false;
-    }
-    if (::access("/usr/sbin/ip", X_OK) != 0 && ::access("/sbin/ip", X_OK) != 0) {
-      *why = "iproute2 ('ip') is not installed: run tools/setup-debian.sh";
-      return false;
-    }
-    return true;
+          "does)");
+    if (::access("/usr/sbin/ip", X_OK) != 0 && ::access("/sbin/ip", X_OK) != 0)
+      return Status::error("iproute2 ('ip') is not installed: run tools/setup-debian.sh");
+    return Status::success();
   }
 
   explicit NetnsHosts(int hosts) : tag_("o4d" + std::to_string(getpid() % 100000)), hosts_(hosts) {

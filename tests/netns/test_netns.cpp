@@ -76,8 +76,8 @@ struct ProbeLog {
 class NetnsTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    std::string why;
-    ASSERT_TRUE(NetnsHosts::available(&why)) << why;
+    const occ4d::Status here = NetnsHosts::available();
+    ASSERT_TRUE(here.ok()) << here.message;
     // Every process below takes occ4d's multi-host Cyclone configuration from the environment.
     setenv("CYCLONEDDS_URI", "file://" OCC4D_NETNS_CYCLONE_XML, 1);
   }

@@ -105,7 +105,7 @@ TEST(PlanService, RolloutNeedsAForecasterAndObservations) {
     EXPECT_EQ(a.status, ReplyStatus::kBadRequest);
     EXPECT_NE(a.error.find("config forecaster is 'none'"), std::string::npos) << a.error;
   }
-  const auto kinematic = forecast::makeForecaster("kinematic");
+  const auto kinematic = forecast::makeForecaster("kinematic").value();
   ASSERT_TRUE(kinematic);
   std::vector<ObservedFrame> history;
   const PlanService service(f.map, f.config, {kinematic.get(), [&] { return history; }});

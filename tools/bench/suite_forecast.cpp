@@ -208,13 +208,12 @@ void BM_Static(benchmark::State& state) {
   runForecaster(state, fc, state.range(0) != 0);
 }
 void BM_Learned(benchmark::State& state) {
-  std::string why;
-  static const std::unique_ptr<forecast::Forecaster> fc = forecast::makeBuiltInLearnedForecaster(&why);
-  if (!fc) {
-    state.SkipWithError(("learned forecaster: " + why).c_str());
+  static const StatusOr<std::unique_ptr<forecast::Forecaster>> fc = forecast::makeBuiltInLearnedForecaster();
+  if (!fc.ok()) {
+    state.SkipWithError(("learned forecaster: " + fc.status().message).c_str());
     return;
   }
-  runForecaster(state, *fc, false);
+  runForecaster(state, **fc, false);
 }
 void BM_EgoWindows(benchmark::State& state) {
   const Fixture& fx = fixture(state.range(0) != 0);

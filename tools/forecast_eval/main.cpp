@@ -159,13 +159,12 @@ int main(int argc, char** argv) {
   }
   std::vector<std::unique_ptr<forecast::Forecaster>> forecasters;
   for (const std::string& m : methods) {
-    std::string why;
-    auto fc = forecast::makeForecaster(m, &why);
-    if (!fc) {
-      std::cerr << "occ4d-forecast-eval: " << why << "\n";
+    auto fc = forecast::makeForecaster(m);
+    if (!fc.ok()) {
+      std::cerr << "occ4d-forecast-eval: " << fc.status().message << "\n";
       return 2;
     }
-    forecasters.push_back(std::move(fc));
+    forecasters.push_back(std::move(fc).value());
   }
 
   std::vector<std::string> names;

@@ -277,7 +277,6 @@ int main(int argc, char** argv) {
                "expert position, costs");
   CLI11_PARSE(app, argc, argv);
 
-  std::string why;
   const auto sampler = planner::samplerProfileFromName(sampler_name);
   if (!sampler) {
     std::fprintf(stderr, "occ4d-plan-eval: unknown --sampler '%s' (reference, ego-speed)\n",
@@ -353,11 +352,13 @@ int main(int argc, char** argv) {
       }
     Source s(name, dt, metric_footprint);
     if (name != "oracle") {
-      s.forecaster = forecast::makeForecaster(name, &why);
-      if (!s.forecaster) {
-        std::fprintf(stderr, "occ4d-plan-eval: --forecast %s: %s (or oracle)\n", name.c_str(), why.c_str());
+      auto fc = forecast::makeForecaster(name);
+      if (!fc.ok()) {
+        std::fprintf(stderr, "occ4d-plan-eval: --forecast %s: %s (or oracle)\n", name.c_str(),
+                     fc.status().message.c_str());
         return 2;
       }
+      s.forecaster = std::move(fc).value();
     }
     evaluated.push_back(std::move(s));
   }

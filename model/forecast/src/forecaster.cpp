@@ -56,13 +56,17 @@ struct Registry {
   std::map<std::string, ForecasterFactory, std::less<>> factories;
   Registry() {
     // Built in explicitly (not by static registrars, which a static library's linker may drop).
-    factories["kinematic"] = [] { return std::make_unique<KinematicForecaster>(); };
-    factories["static"] = [] { return std::make_unique<StaticForecaster>(); };
+    factories["kinematic"] = []() -> StatusOr<std::unique_ptr<Forecaster>> {
+      return std::unique_ptr<Forecaster>(std::make_unique<KinematicForecaster>());
+    };
+    factories["static"] = []() -> StatusOr<std::unique_ptr<Forecaster>> {
+      return std::unique_ptr<Forecaster>(std::make_unique<StaticForecaster>());
+    };
     factories["learned"] = [] { return makeBuiltInLearnedForecaster(); };
     factories["learned-net"] = [] {
       LearnedParams p;
       p.fallback_radius = 0;  // the network alone, without the kinematic fallback
-      return makeBuiltInLearnedForecaster(nullptr, p);
+      return makeBuiltInLearnedForecaster(p);
     };
   }
 };
@@ -80,20 +84,20 @@ void registerForecaster(const std::string& name, ForecasterFactory factory) {
   r.factories[name] = std::move(factory);
 }
 
-std::unique_ptr<Forecaster> makeForecaster(std::string_view name, std::string* error) {
+StatusOr<std::unique_ptr<Forecaster>> makeForecaster(std::string_view name) {
   Registry& r = registry();
   std::lock_guard<std::mutex> lock(r.mutex);
   auto it = r.factories.find(name);
   if (it == r.factories.end()) {
-    if (error) {
-      std::ostringstream s;
-      s << "no forecaster '" << name << "'; known:";
-      for (const auto& [n, f] : r.factories) s << " " << n;
-      *error = s.str();
-    }
-    return nullptr;
+    std::ostringstream s;
+    s << "no forecaster '" << name << "'; known:";
+    for (const auto& [n, f] : r.factories) s << " " << n;
+    return Status::error(s.str());
   }
-  return it->second();
+  auto made = it->second();
+  if (made.ok() && !*made)
+    return Status::error("the factory of forecaster '" + std::string(name) + "' made none");
+  return made;
 }
 
 std::vector<std::string> forecasterNames() {

@@ -187,12 +187,9 @@ LearnedForecaster::LearnedForecaster(std::unique_ptr<Network> net, LearnedParams
 
 LearnedForecaster::~LearnedForecaster() = default;
 
-std::unique_ptr<LearnedForecaster> LearnedForecaster::create(const std::string& onnx, std::string* error,
-                                                             LearnedParams params) {
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
-    return std::unique_ptr<LearnedForecaster>();
-  };
+StatusOr<std::unique_ptr<LearnedForecaster>> LearnedForecaster::create(const std::string& onnx,
+                                                                       LearnedParams params) {
+  auto fail = [](const std::string& m) { return Status::error(m); };
   if (onnx.empty()) return fail("the ONNX model is empty");
   auto net = std::make_unique<Network>();
   try {
@@ -539,8 +536,10 @@ std::string_view learnedModelBytes() {
   return {occ4d_learned_model_begin, size_t(occ4d_learned_model_end - occ4d_learned_model_begin)};
 }
 
-std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error, LearnedParams params) {
-  return LearnedForecaster::create(std::string(learnedModelBytes()), error, params);
+StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params) {
+  auto fc = LearnedForecaster::create(std::string(learnedModelBytes()), params);
+  if (!fc.ok()) return std::move(fc).status();
+  return std::unique_ptr<Forecaster>(std::move(fc).value());
 }
 
 }  // namespace occ4d::forecast

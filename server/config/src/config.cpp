@@ -234,18 +234,20 @@ Status installLearnedModel(const std::string& path) {
     return Status::error("learned_model '" + path + "' cannot be read (missing file or no permission)");
   std::ostringstream bytes;
   bytes << in.rdbuf();
-  std::string why;
-  auto probe = forecast::LearnedForecaster::create(bytes.str(), &why);
-  if (!probe) return Status::error("learned_model '" + path + "': " + why);
+  auto probe = forecast::LearnedForecaster::create(bytes.str());
+  if (!probe.ok()) return Status::error("learned_model '" + path + "': " + probe.status().message);
   auto onnx = std::make_shared<const std::string>(bytes.str());
-  forecast::registerForecaster("learned", [onnx]() -> std::unique_ptr<forecast::Forecaster> {
-    return forecast::LearnedForecaster::create(*onnx, nullptr);
-  });
-  forecast::registerForecaster("learned-net", [onnx]() -> std::unique_ptr<forecast::Forecaster> {
-    forecast::LearnedParams network_alone;
-    network_alone.fallback_radius = 0;
-    return forecast::LearnedForecaster::create(*onnx, nullptr, network_alone);
-  });
+  auto factory = [onnx](const forecast::LearnedParams& params) {
+    return [onnx, params]() -> StatusOr<std::unique_ptr<forecast::Forecaster>> {
+      auto fc = forecast::LearnedForecaster::create(*onnx, params);
+      if (!fc.ok()) return std::move(fc).status();
+      return std::unique_ptr<forecast::Forecaster>(std::move(fc).value());
+    };
+  };
+  forecast::LearnedParams network_alone;
+  network_alone.fallback_radius = 0;
+  forecast::registerForecaster("learned", factory(forecast::LearnedParams{}));
+  forecast::registerForecaster("learned-net", factory(network_alone));
   installed = path;
   return Status::success();
 }

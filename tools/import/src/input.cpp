@@ -25,52 +25,36 @@ bool classNameMatches(int i, const std::string& name) {
   return name == className(i);
 }
 
-bool readPose(const json& j, const std::string& where, Eigen::Isometry3d* T, std::string* why) {
-  if (!j.is_object() || !j.contains("rotation_wxyz") || !j.contains("translation")) {
-    *why = where + " needs rotation_wxyz (4 numbers) and translation (3 numbers)";
-    return false;
-  }
+/// A pose from {rotation_wxyz, translation}, or why not (`where` names it in the message).
+StatusOr<Eigen::Isometry3d> readPose(const json& j, const std::string& where) {
+  if (!j.is_object() || !j.contains("rotation_wxyz") || !j.contains("translation"))
+    return Status::error(where + " needs rotation_wxyz (4 numbers) and translation (3 numbers)");
   const json& q = j["rotation_wxyz"];
   const json& t = j["translation"];
-  if (!q.is_array() || q.size() != 4 || !t.is_array() || t.size() != 3) {
-    *why = where + ": rotation_wxyz must be 4 numbers and translation 3";
-    return false;
-  }
+  if (!q.is_array() || q.size() != 4 || !t.is_array() || t.size() != 3)
+    return Status::error(where + ": rotation_wxyz must be 4 numbers and translation 3");
   double v[7];
   for (size_t i = 0; i < 7; ++i) {
     const json& e = i < 4 ? q[i] : t[i - 4];
-    if (!e.is_number() || !std::isfinite(e.get<double>())) {
-      *why = where + ": " + (i < 4 ? "rotation_wxyz" : "translation") +
-             " holds a value that is not a finite number";
-      return false;
-    }
+    if (!e.is_number() || !std::isfinite(e.get<double>()))
+      return Status::error(where + ": " + (i < 4 ? "rotation_wxyz" : "translation") +
+                           " holds a value that is not a finite number");
     v[i] = e.get<double>();
   }
   const Eigen::Quaterniond quat(v[0], v[1], v[2], v[3]);
   const double n = quat.norm();
-  if (std::abs(n - 1.0) > kQuaternionTolerance) {
-    *why = where + ": rotation_wxyz is not a unit quaternion (norm " + std::to_string(n) + ")";
-    return false;
-  }
-  T->setIdentity();
-  T->linear() = quat.normalized().toRotationMatrix();
-  T->translation() = Eigen::Vector3d(v[4], v[5], v[6]);
-  return true;
+  if (std::abs(n - 1.0) > kQuaternionTolerance)
+    return Status::error(where + ": rotation_wxyz is not a unit quaternion (norm " + std::to_string(n) + ")");
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = quat.normalized().toRotationMatrix();
+  T.translation() = Eigen::Vector3d(v[4], v[5], v[6]);
+  return T;
 }
 
-bool loadNpy(const fs::path& p, sim::npy::Array* a, std::string* why) {
+StatusOr<sim::npy::Array> loadNpy(const fs::path& p) {
   std::error_code ec;
-  if (!fs::exists(p, ec)) {
-    *why = p.string() + ": missing";
-    return false;
-  }
-  StatusOr<sim::npy::Array> read = sim::npy::readNpy(p.string());
-  if (!read.ok()) {
-    *why = read.status().message;
-    return false;
-  }
-  *a = *std::move(read);
-  return true;
+  if (!fs::exists(p, ec)) return Status::error(p.string() + ": missing");
+  return sim::npy::readNpy(p.string());
 }
 
 bool isInt(const sim::npy::Array& a) {
@@ -84,16 +68,18 @@ std::string shapeOf(const sim::npy::Array& a) {
   return s + (a.shape.size() == 1 ? ",)" : ")");
 }
 
-bool readFrameArrays(const fs::path& dir, InputFrame* f, std::string* why) {
+Status readFrameArrays(const fs::path& dir, InputFrame* f) {
   using sim::npy::Array;
   Array pts, lab, box, bcls, bins;
-  if (!loadNpy(dir / "points.npy", &pts, why) || !loadNpy(dir / "labels.npy", &lab, why) ||
-      !loadNpy(dir / "boxes.npy", &box, why) || !loadNpy(dir / "box_class.npy", &bcls, why) ||
-      !loadNpy(dir / "box_instance.npy", &bins, why))
-    return false;
+  for (auto [name, array] :
+       {std::pair{"points.npy", &pts}, std::pair{"labels.npy", &lab}, std::pair{"boxes.npy", &box},
+        std::pair{"box_class.npy", &bcls}, std::pair{"box_instance.npy", &bins}}) {
+    StatusOr<Array> read = loadNpy(dir / name);
+    if (!read.ok()) return read.status();
+    *array = *std::move(read);
+  }
   auto bad = [&](const char* file, const std::string& m) {
-    *why = (dir / file).string() + ": " + m;
-    return false;
+    return Status::error((dir / file).string() + ": " + m);
   };
   // Points: float (N, >= 3); x, y, z in the LiDAR frame, further columns (intensity) ignored.
   if (!isFloat(pts) || pts.shape.size() != 2 || pts.shape[1] < 3)
@@ -164,14 +150,13 @@ bool readFrameArrays(const fs::path& dir, InputFrame* f, std::string* why) {
     b.instance = int32_t(id);
     f->boxes.push_back(b);
   }
-  return true;
+  return Status::success();
 }
 
 }  // namespace
 
 StatusOr<InputSequence> readInput(const std::string& root,
                                   const std::function<void(size_t, size_t)>& progress) {
-  std::string why;
   auto fail = [](std::string m) { return Status::error(std::move(m)); };
   const fs::path rp(root);
   std::error_code ec;
@@ -222,10 +207,15 @@ StatusOr<InputSequence> readInput(const std::string& root,
                   " (frames must be in time order, timestamps strictly increasing)");
     if (!fj.contains("T_world_ego")) return fail(where + " (" + f.dir + "): 'T_world_ego' is missing");
     if (!fj.contains("T_ego_lidar")) return fail(where + " (" + f.dir + "): 'T_ego_lidar' is missing");
-    if (!readPose(fj["T_world_ego"], where + " (" + f.dir + ") T_world_ego", &f.T_world_ego, &why) ||
-        !readPose(fj["T_ego_lidar"], where + " (" + f.dir + ") T_ego_lidar", &f.T_ego_lidar, &why))
-      return fail(why);
-    if (!readFrameArrays(rp / f.dir, &f, &why)) return fail(why);
+    const StatusOr<Eigen::Isometry3d> T_world_ego =
+        readPose(fj["T_world_ego"], where + " (" + f.dir + ") T_world_ego");
+    if (!T_world_ego.ok()) return T_world_ego.status();
+    const StatusOr<Eigen::Isometry3d> T_ego_lidar =
+        readPose(fj["T_ego_lidar"], where + " (" + f.dir + ") T_ego_lidar");
+    if (!T_ego_lidar.ok()) return T_ego_lidar.status();
+    f.T_world_ego = *T_world_ego;
+    f.T_ego_lidar = *T_ego_lidar;
+    if (const Status st = readFrameArrays(rp / f.dir, &f); !st.ok()) return st;
     // Optional counts in the manifest must agree with the arrays.
     for (const char* key : {"points", "boxes"}) {
       if (!fj.contains(key)) continue;

@@ -194,47 +194,49 @@ Status writeSequence(const SequenceData& seq, const std::string& dir) {
 
 namespace {
 
-bool cellsToIndex(const npy::Array& a, size_t row, size_t cols, const GridSpec& g, uint32_t* idx,
-                  std::string* why) {
+/// The grid index of the cell in columns 0..2 of `row`, or why not.
+StatusOr<uint32_t> cellIndexOfRow(const npy::Array& a, size_t row, size_t cols, const GridSpec& g) {
   const Eigen::Vector3i c(int(a.intAt(row * cols)), int(a.intAt(row * cols + 1)),
                           int(a.intAt(row * cols + 2)));
   if (!g.containsCell(c)) {
     std::ostringstream m;
     m << "row " << row << ": cell (" << c.x() << ", " << c.y() << ", " << c.z() << ") is outside the grid";
-    *why = m.str();
-    return false;
+    return Status::error(m.str());
   }
-  *idx = g.linearIndex(c);
-  return true;
+  return g.linearIndex(c);
 }
 
-bool checkShape(const std::map<std::string, npy::Array>& z, const std::string& key, size_t cols, size_t* rows,
-                std::string* why, bool required = true) {
+/// Rows of z[key], which must have shape (N, cols) ((N,) for cols 0; an empty array any shape);
+/// an absent array has 0 rows unless it is required.
+StatusOr<size_t> rowsOf(const std::map<std::string, npy::Array>& z, const std::string& key, size_t cols,
+                        bool required = true) {
   const auto it = z.find(key);
   if (it == z.end()) {
-    if (required) *why = "array '" + key + "' is missing";
-    *rows = 0;
-    return !required;
+    if (required) return Status::error("array '" + key + "' is missing");
+    return size_t(0);
   }
   const npy::Array& a = it->second;
   const bool ok = cols == 0 ? a.shape.size() == 1 : (a.shape.size() == 2 && a.shape[1] == cols);
-  if (!ok && !(a.size() == 0)) {
-    *why = "array '" + key + "' must have shape (N," + std::to_string(cols) + ")";
-    return false;
-  }
-  *rows = a.shape.empty() ? 0 : a.shape[0];
-  return true;
+  if (!ok && !(a.size() == 0))
+    return Status::error("array '" + key + "' must have shape (N," + std::to_string(cols) + ")");
+  return a.shape.empty() ? size_t(0) : a.shape[0];
+}
+
+/// The first of several StatusOr's failures, in order; success if none failed.
+Status firstFailure(std::initializer_list<const StatusOr<size_t>*> results) {
+  for (const StatusOr<size_t>* r : results)
+    if (!r->ok()) return r->status();
+  return Status::success();
 }
 
 template <typename V>
-bool sortUnique(std::vector<V>& v, std::string* why) {
+Status sortUnique(std::vector<V>& v) {
   std::stable_sort(v.begin(), v.end(), [](const V& a, const V& b) { return a.index < b.index; });
   for (size_t i = 1; i < v.size(); ++i)
-    if (v[i].index == v[i - 1].index) {
-      *why = "the same voxel is listed twice (linear index " + std::to_string(v[i].index) + ")";
-      return false;
-    }
-  return true;
+    if (v[i].index == v[i - 1].index)
+      return Status::error("the same voxel is listed twice (linear index " + std::to_string(v[i].index) +
+                           ")");
+  return Status::success();
 }
 
 Status readFrameFile(const std::string& path, const GridSpec& g, bool require_instances, FrameData* f) {
@@ -242,17 +244,19 @@ Status readFrameFile(const std::string& path, const GridSpec& g, bool require_in
   if (!arrays.ok()) return arrays.status();
   std::map<std::string, npy::Array>& z = *arrays;
   auto fail = [&](const std::string& m) { return Status::error(path + ": " + m); };
-  std::string w;
-  size_t n_sem, n_seg, n_ins, n_flow, n_prob;
-  if (!checkShape(z, "semantics", 4, &n_sem, &w) || !checkShape(z, "segmentation", 4, &n_seg, &w) ||
-      !checkShape(z, "instance", 4, &n_ins, &w, require_instances) ||
-      !checkShape(z, "flow", 6, &n_flow, &w, false) ||
-      !checkShape(z, "movable_probability", 0, &n_prob, &w, false))
-    return fail(w);
+  const StatusOr<size_t> sem_rows = rowsOf(z, "semantics", 4), seg_rows = rowsOf(z, "segmentation", 4),
+                         ins_rows = rowsOf(z, "instance", 4, require_instances),
+                         flow_rows = rowsOf(z, "flow", 6, false),
+                         prob_rows = rowsOf(z, "movable_probability", 0, false);
+  if (const Status st = firstFailure({&sem_rows, &seg_rows, &ins_rows, &flow_rows, &prob_rows}); !st.ok())
+    return fail(st.message);
+  const size_t n_sem = *sem_rows, n_seg = *seg_rows, n_ins = *ins_rows, n_flow = *flow_rows,
+               n_prob = *prob_rows;
   const npy::Array& sem = z["semantics"];
   for (size_t r = 0; r < n_sem; ++r) {
-    uint32_t idx;
-    if (!cellsToIndex(sem, r, 4, g, &idx, &w)) return fail("semantics " + w);
+    const StatusOr<uint32_t> cell = cellIndexOfRow(sem, r, 4, g);
+    if (!cell.ok()) return fail("semantics " + cell.status().message);
+    const uint32_t idx = *cell;
     const int64_t label = sem.intAt(r * 4 + 3);
     if (label == 0) continue;  // free listed explicitly: nothing to add
     if (!isKnownClass(int(label)))
@@ -260,11 +264,12 @@ Status readFrameFile(const std::string& path, const GridSpec& g, bool require_in
                   " is outside 0..16");
     f->semantics.push_back({idx, uint8_t(label)});
   }
-  if (!sortUnique(f->semantics, &w)) return fail("semantics: " + w);
+  if (const Status st = sortUnique(f->semantics); !st.ok()) return fail("semantics: " + st.message);
   const npy::Array& seg = z["segmentation"];
   for (size_t r = 0; r < n_seg; ++r) {
-    uint32_t idx;
-    if (!cellsToIndex(seg, r, 4, g, &idx, &w)) return fail("segmentation " + w);
+    const StatusOr<uint32_t> cell = cellIndexOfRow(seg, r, 4, g);
+    if (!cell.ok()) return fail("segmentation " + cell.status().message);
+    const uint32_t idx = *cell;
     const int64_t label = seg.intAt(r * 4 + 3);
     if (label == 0) continue;
     if (!isKnownClass(int(label)))
@@ -306,8 +311,9 @@ Status readFrameFile(const std::string& path, const GridSpec& g, bool require_in
   if (z.count("instance")) {
     const npy::Array& ins = z["instance"];
     for (size_t r = 0; r < n_ins; ++r) {
-      uint32_t idx;
-      if (!cellsToIndex(ins, r, 4, g, &idx, &w)) return fail("instance " + w);
+      const StatusOr<uint32_t> cell = cellIndexOfRow(ins, r, 4, g);
+      if (!cell.ok()) return fail("instance " + cell.status().message);
+      const uint32_t idx = *cell;
       const int64_t id = ins.intAt(r * 4 + 3);
       if (id < 0) return fail("instance row " + std::to_string(r) + ": negative id");
       if (MovableLabel* m = findMovable(idx))
@@ -336,11 +342,12 @@ Status readObservedFile(const std::string& path, const GridSpec& g, ObservedData
   if (!arrays.ok()) return arrays.status();
   std::map<std::string, npy::Array>& z = *arrays;
   auto fail = [&](const std::string& m) { return Status::error(path + ": " + m); };
-  std::string w;
-  size_t n, np_, nf, nm;
-  if (!checkShape(z, "semantics", 4, &n, &w) || !checkShape(z, "probability", 0, &np_, &w) ||
-      !checkShape(z, "flow", 6, &nf, &w, false) || !checkShape(z, "observed_mask", 0, &nm, &w, false))
-    return fail(w);
+  const StatusOr<size_t> sem_rows = rowsOf(z, "semantics", 4), prob_rows = rowsOf(z, "probability", 0),
+                         flow_rows = rowsOf(z, "flow", 6, false),
+                         mask_rows = rowsOf(z, "observed_mask", 0, false);
+  if (const Status st = firstFailure({&sem_rows, &prob_rows, &flow_rows, &mask_rows}); !st.ok())
+    return fail(st.message);
+  const size_t n = *sem_rows, np_ = *prob_rows, nf = *flow_rows;
   if (z.count("observed_mask")) {
     // The packed visibility mask (importer sets); absent = the whole grid is covered.
     const npy::Array& mask = z["observed_mask"];
@@ -353,14 +360,15 @@ Status readObservedFile(const std::string& path, const GridSpec& g, ObservedData
   }
   if (np_ != n) return fail("probability needs one value per semantics row");
   for (size_t r = 0; r < n; ++r) {
-    uint32_t idx;
-    if (!cellsToIndex(z["semantics"], r, 4, g, &idx, &w)) return fail("semantics " + w);
+    const StatusOr<uint32_t> cell = cellIndexOfRow(z["semantics"], r, 4, g);
+    if (!cell.ok()) return fail("semantics " + cell.status().message);
+    const uint32_t idx = *cell;
     const int64_t label = z["semantics"].intAt(r * 4 + 3);
     if (!isKnownClass(int(label)) || label == 0)
       return fail("semantics row " + std::to_string(r) + ": class outside 1..16");
     o->voxels.push_back({idx, uint8_t(label), float(z["probability"].floatAt(r)), Eigen::Vector3f::Zero()});
   }
-  if (!sortUnique(o->voxels, &w)) return fail(w);
+  if (const Status st = sortUnique(o->voxels); !st.ok()) return fail(st.message);
   for (size_t r = 0; r < nf; ++r) {
     const npy::Array& fl = z["flow"];
     const Eigen::Vector3i c(int(std::lround(fl.floatAt(r * 6))), int(std::lround(fl.floatAt(r * 6 + 1))),
@@ -376,13 +384,10 @@ Status readObservedFile(const std::string& path, const GridSpec& g, ObservedData
 }
 
 template <typename T>
-bool getNumber(const ordered_json& j, const char* key, T* out, std::string* why) {
-  if (!j.contains(key) || !j[key].is_number()) {
-    *why = std::string("manifest: '") + key + "' must be a number";
-    return false;
-  }
-  *out = j[key].get<T>();
-  return true;
+StatusOr<T> numberAt(const ordered_json& j, const char* key) {
+  if (!j.contains(key) || !j[key].is_number())
+    return Status::error(std::string("manifest: '") + key + "' must be a number");
+  return j[key].get<T>();
 }
 
 bool readVec3(const ordered_json& j, Eigen::Vector3f* v) {
@@ -406,7 +411,6 @@ bool readTrajectory(const ordered_json& j, std::vector<Eigen::Vector2d>* out) {
 }  // namespace
 
 StatusOr<SequenceData> readSequence(const std::string& dir, const ReadOptions& options) {
-  std::string why;
   auto fail = [](std::string m) { return Status::error(std::move(m)); };
   const fs::path mpath = fs::path(dir) / "manifest.json";
   std::ifstream in(mpath);
@@ -429,9 +433,13 @@ StatusOr<SequenceData> readSequence(const std::string& dir, const ReadOptions& o
     return fail(mpath.string() + ": grid needs origin, voxel_size and dims as 3 numbers each");
   s.grid.dims = dims_f.cast<int>();
   if (const Status st = s.grid.isValid(); !st.ok()) return fail(mpath.string() + ": " + st.message);
-  if (!getNumber(m, "dt", &s.dt, &why) || !getNumber(m, "history", &s.history, &why) ||
-      !getNumber(m, "future", &s.future, &why))
-    return fail(mpath.string() + ": " + why);
+  const StatusOr<double> dt = numberAt<double>(m, "dt");
+  const StatusOr<int> history = numberAt<int>(m, "history"), future = numberAt<int>(m, "future");
+  for (const Status& st : {dt.status(), history.status(), future.status()})
+    if (!st.ok()) return fail(mpath.string() + ": " + st.message);
+  s.dt = *dt;
+  s.history = *history;
+  s.future = *future;
   if (!(s.dt > 0) || s.history < 0 || s.future < 1)
     return fail(mpath.string() + ": need dt > 0, history >= 0, future >= 1");
   if (m.contains("T_world_present") && !poseFromJson(m["T_world_present"], &s.T_world_present))

@@ -67,12 +67,14 @@ Status checkRequest(const std::vector<ObservedFrame>& history, const ActionCondi
 
 // ---- factory ---------------------------------------------------------------------------------
 
-using ForecasterFactory = std::function<std::unique_ptr<Forecaster>()>;
+/// Makes a forecaster, or says why it cannot (e.g. a model that does not load).
+using ForecasterFactory = std::function<StatusOr<std::unique_ptr<Forecaster>>()>;
 
 /// Registers (or replaces) a factory under `name`. "kinematic" and "static" are built in.
 void registerForecaster(const std::string& name, ForecasterFactory factory);
-/// A new forecaster with default parameters, or nullptr and *error naming the known ones.
-std::unique_ptr<Forecaster> makeForecaster(std::string_view name, std::string* error = nullptr);
+/// A new forecaster with default parameters (never null), or why not: an unknown name (the
+/// message names the known ones) or its factory's failure.
+StatusOr<std::unique_ptr<Forecaster>> makeForecaster(std::string_view name);
 /// Registered names, sorted.
 std::vector<std::string> forecasterNames();
 

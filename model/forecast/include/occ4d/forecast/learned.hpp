@@ -101,9 +101,9 @@ void encodeLearnedInput(const std::vector<ObservedFrame>& history, const std::ve
 class LearnedForecaster final : public Forecaster {
  public:
   /// Parses `onnx` (the bytes of an ONNX file) and runs it once on an empty input to check its
-  /// output shape. nullptr and *error saying what is wrong for anything else.
-  static std::unique_ptr<LearnedForecaster> create(const std::string& onnx, std::string* error,
-                                                   LearnedParams params = {});
+  /// output shape. The forecaster, or why the bytes are not a model it can run.
+  static StatusOr<std::unique_ptr<LearnedForecaster>> create(const std::string& onnx,
+                                                             LearnedParams params = {});
   ~LearnedForecaster() override;
 
   /// "learned", or "learned-net" without the kinematic fallback.
@@ -132,9 +132,8 @@ class LearnedForecaster final : public Forecaster {
 /// compiled in).
 std::string_view learnedModelBytes();
 
-/// LearnedForecaster::create(learnedModelBytes(), error, params); what the factory's "learned"
+/// LearnedForecaster::create(learnedModelBytes(), params); what the factory's "learned"
 /// (default params) and "learned-net" (fallback_radius 0) build.
-std::unique_ptr<Forecaster> makeBuiltInLearnedForecaster(std::string* error = nullptr,
-                                                         LearnedParams params = {});
+StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params = {});
 
 }  // namespace occ4d::forecast
