@@ -11,5 +11,7 @@ add_library(occ4d_server_core
 add_library(occ4d::server_core ALIAS occ4d_server_core)
 target_include_directories(occ4d_server_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_include_directories(occ4d_server_core SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS})
-target_link_libraries(occ4d_server_core PUBLIC occ4d::model_core ${OCTOMAP_LIBRARIES} TBB::tbb)
+target_link_libraries(occ4d_server_core PUBLIC occ4d::model_core ${OCTOMAP_LIBRARIES})
+# Fusion's parallel-for is behind a private header (src/parallel.hpp): users need not see TBB.
+target_link_libraries(occ4d_server_core PRIVATE TBB::tbb)
 occ4d_target_options(occ4d_server_core)

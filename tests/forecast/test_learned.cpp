@@ -188,6 +188,26 @@ test::Box farCar(double t) {
   return b;
 }
 
+// Both cars forecast 6 steps by `learned-net`, by a forecaster that merges the kinematic
+// forecaster's movers into the network's (`merged`) and by `kinematic`: what the merge tests
+// compare, cell by cell.
+struct MergeScene {
+  GridSpec grid = GridSpec::coarse();
+  ForecastResult net, merged, kin;
+};
+
+void forecastMergeScene(const std::unique_ptr<Forecaster>& merged, MergeScene& m) {
+  const auto net = made(makeForecaster("learned-net"));
+  const auto kin = made(makeForecaster("kinematic"));
+  ASSERT_TRUE(net && merged && kin);
+  EXPECT_EQ(net->name(), "learned-net");
+  const auto history =
+      test::makeHistory(m.grid, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
+  ASSERT_TRUE(net->forecast(history, {}, Horizon{6, kDt}, m.grid, m.net).ok());
+  ASSERT_TRUE(merged->forecast(history, {}, Horizon{6, kDt}, m.grid, m.merged).ok());
+  ASSERT_TRUE(kin->forecast(history, {}, Horizon{6, kDt}, m.grid, m.kin).ok());
+}
+
 TEST(LearnedForecaster, KinematicFallbackAwayAddsMoversOnlyAwayFromTheNetworks) {
   // Without union_kinematic (and without persist_stationary): `learned-net` + the kinematic
   // forecaster's movable voxels more than fallback_radius columns from every movable column the
@@ -195,17 +215,10 @@ TEST(LearnedForecaster, KinematicFallbackAwayAddsMoversOnlyAwayFromTheNetworks) 
   LearnedParams away;
   away.union_kinematic = false;
   away.persist_stationary = false;
-  const auto net = made(makeForecaster("learned-net"));
-  const auto both = made(makeBuiltInLearnedForecaster(away));
-  const auto kin = made(makeForecaster("kinematic"));
-  ASSERT_TRUE(net && both && kin);
-  EXPECT_EQ(net->name(), "learned-net");
-  const GridSpec g = GridSpec::coarse();
-  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
-  ForecastResult rn, rb, rk;
-  ASSERT_TRUE(net->forecast(history, {}, Horizon{6, kDt}, g, rn).ok());
-  ASSERT_TRUE(both->forecast(history, {}, Horizon{6, kDt}, g, rb).ok());
-  ASSERT_TRUE(kin->forecast(history, {}, Horizon{6, kDt}, g, rk).ok());
+  MergeScene m;
+  ASSERT_NO_FATAL_FAILURE(forecastMergeScene(made(makeBuiltInLearnedForecaster(away)), m));
+  const GridSpec& g = m.grid;
+  const ForecastResult &rn = m.net, &rb = m.merged, &rk = m.kin;
   const int r = LearnedParams{}.fallback_radius;
   for (size_t j = 1; j < rb.frame.steps.size(); ++j) {
     std::set<uint32_t> net_cells, kin_cells, net_cols;
@@ -239,16 +252,9 @@ TEST(LearnedForecaster, KinematicUnionHoldsEveryMoverOfBoth) {
   // its class, each movable cell of the kinematic forecaster is listed too (unless the network
   // holds it static), a movable voxel both hold has at least either probability, and nothing
   // else is added.
-  const auto net = made(makeForecaster("learned-net"));
-  const auto both = learned();
-  const auto kin = made(makeForecaster("kinematic"));
-  ASSERT_TRUE(net && both && kin);
-  const GridSpec g = GridSpec::coarse();
-  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}, {farCar, {}, true}});
-  ForecastResult rn, rb, rk;
-  ASSERT_TRUE(net->forecast(history, {}, Horizon{6, kDt}, g, rn).ok());
-  ASSERT_TRUE(both->forecast(history, {}, Horizon{6, kDt}, g, rb).ok());
-  ASSERT_TRUE(kin->forecast(history, {}, Horizon{6, kDt}, g, rk).ok());
+  MergeScene m;
+  ASSERT_NO_FATAL_FAILURE(forecastMergeScene(learned(), m));
+  const ForecastResult &rn = m.net, &rb = m.merged, &rk = m.kin;
   size_t shared = 0, kin_only = 0;
   for (size_t j = 1; j < rb.frame.steps.size(); ++j) {
     std::map<uint32_t, VoxelReport> out;

@@ -489,20 +489,24 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
       if (params_.present_from_kinematic && !kin.frame.steps.empty())
         out.frame.steps[0].occupancy = kin.frame.steps[0].occupancy;
       const int r = params_.fallback_radius;
-      thread_local std::vector<uint8_t> present_mov;
-      present_mov.assign(size_t(grid.numVoxels()), 0);
-      for (const VoxelReport& v : present_voxels)
-        if (isMovableClass(v.cls)) present_mov[v.index] = 1;
-      thread_local std::vector<uint8_t> near_net;
+      // Without the union: which cells the present observes movable (persist_stationary) and,
+      // per step, which columns lie within r of the network's (near_net). The union reads neither.
+      const bool by_distance = !params_.union_kinematic;
+      thread_local std::vector<uint8_t> present_mov, near_net;
+      if (by_distance) {
+        present_mov.assign(size_t(grid.numVoxels()), 0);
+        for (const VoxelReport& v : present_voxels)
+          if (isMovableClass(v.cls)) present_mov[v.index] = 1;
+      }
       detail::DenseIndex& cells = detail::DenseIndex::forThread(0, grid.numVoxels());  // cells listed
       detail::ClearOnExit clear{cells};
       for (uint32_t j = 1; j <= horizon.steps && j < kin.frame.steps.size(); ++j) {
         std::vector<VoxelReport>& vox = out.frame.steps[j].occupancy.voxels;
-        near_net.assign(kCols, 0);
+        if (by_distance) near_net.assign(kCols, 0);
         for (size_t i = 0; i < vox.size(); ++i) {
           const VoxelReport& v = vox[i];
           cells.set(v.index, uint32_t(i + 2));
-          if (params_.union_kinematic || !isMovableClass(v.cls)) continue;  // the union needs no distance
+          if (!by_distance || !isMovableClass(v.cls)) continue;
           const Eigen::Vector3i c = grid.cellOfIndex(v.index);
           for (int x = std::max(0, c.x() - r); x <= std::min(L::kNx - 1, c.x() + r); ++x)
             for (int y = std::max(0, c.y() - r); y <= std::min(L::kNy - 1, c.y() + r); ++y)
@@ -512,8 +516,7 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
           if (!isMovableClass(v.cls) || v.index >= grid.numVoxels()) continue;
           // The kinematic forecaster keeps this voxel where it is now (a stationary object), or
           // every mover of it joins the network's.
-          const bool everywhere =
-              params_.union_kinematic || (params_.persist_stationary && present_mov[v.index]);
+          const bool everywhere = !by_distance || (params_.persist_stationary && present_mov[v.index]);
           if (const uint32_t k = cells.get(v.index)) {
             VoxelReport& listed = vox[k - 2];
             if (everywhere && isMovableClass(listed.cls))
@@ -521,7 +524,7 @@ Status LearnedForecaster::forecast(const std::vector<ObservedFrame>& history, co
             continue;
           }
           const Eigen::Vector3i c = grid.cellOfIndex(v.index);
-          if (near_net[size_t(c.x() * L::kNy + c.y())] && !everywhere) continue;
+          if (!everywhere && near_net[size_t(c.x() * L::kNy + c.y())]) continue;
           vox.push_back(v);
           cells.set(v.index, uint32_t(vox.size() + 1));
         }
@@ -536,10 +539,14 @@ std::string_view learnedModelBytes() {
   return {occ4d_learned_model_begin, size_t(occ4d_learned_model_end - occ4d_learned_model_begin)};
 }
 
-StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params) {
-  auto fc = LearnedForecaster::create(std::string(learnedModelBytes()), params);
+StatusOr<std::unique_ptr<Forecaster>> makeLearnedForecaster(const std::string& onnx, LearnedParams params) {
+  auto fc = LearnedForecaster::create(onnx, params);
   if (!fc.ok()) return std::move(fc).status();
   return std::unique_ptr<Forecaster>(std::move(fc).value());
+}
+
+StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params) {
+  return makeLearnedForecaster(std::string(learnedModelBytes()), params);
 }
 
 }  // namespace occ4d::forecast

@@ -238,11 +238,7 @@ Status installLearnedModel(const std::string& path) {
   if (!probe.ok()) return Status::error("learned_model '" + path + "': " + probe.status().message);
   auto onnx = std::make_shared<const std::string>(bytes.str());
   auto factory = [onnx](const forecast::LearnedParams& params) {
-    return [onnx, params]() -> StatusOr<std::unique_ptr<forecast::Forecaster>> {
-      auto fc = forecast::LearnedForecaster::create(*onnx, params);
-      if (!fc.ok()) return std::move(fc).status();
-      return std::unique_ptr<forecast::Forecaster>(std::move(fc).value());
-    };
+    return [onnx, params] { return forecast::makeLearnedForecaster(*onnx, params); };
   };
   forecast::LearnedParams network_alone;
   network_alone.fallback_radius = 0;

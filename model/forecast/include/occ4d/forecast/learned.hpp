@@ -132,7 +132,12 @@ class LearnedForecaster final : public Forecaster {
 /// compiled in).
 std::string_view learnedModelBytes();
 
-/// LearnedForecaster::create(learnedModelBytes(), params); what the factory's "learned"
+/// LearnedForecaster::create(onnx, params), handed out as a Forecaster (what a forecaster
+/// registry's factory returns).
+StatusOr<std::unique_ptr<Forecaster>> makeLearnedForecaster(const std::string& onnx,
+                                                            LearnedParams params = {});
+
+/// makeLearnedForecaster(learnedModelBytes(), params); what the factory's "learned"
 /// (default params) and "learned-net" (fallback_radius 0) build.
 StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params = {});
 
