@@ -5,6 +5,8 @@
 #include <set>
 
 #include "occ4d/model/classes.hpp"
+#include "occ4d/sim/rng.hpp"
+#include "occ4d/sim/scene.hpp"
 #include "occ4d/sim/sequence.hpp"
 
 using namespace occ4d;
@@ -198,4 +200,49 @@ TEST(SequenceParams, RejectsBadSettings) {
   EXPECT_FALSE(why.empty());
   EXPECT_NE(why.find("future"), std::string::npos);
   EXPECT_NE(why.find("vehicles"), std::string::npos);
+}
+
+TEST(SceneParams, TrafficSpeedScaleSlowsVehiclesAndCyclistsOnly) {
+  // The same seed with traffic at 0.2x: the vehicles' and cyclists' mean speed over the scene
+  // falls to about a fifth (they brake for each other, so not exactly), pedestrians keep theirs,
+  // and scale 1 is the default scene drawn identically.
+  auto meanSpeeds = [](double scale, double* traffic, double* walkers) {
+    SceneParams p;
+    p.traffic_speed_scale = scale;
+    double sum_t = 0.0, sum_w = 0.0;
+    int n_t = 0, n_w = 0;
+    for (uint64_t stream = 0; stream < 6; ++stream) {
+      Rng rng(11, stream);
+      const Scene s = Scene::generate(p, rng, -1.0, 2.0, 0.1);
+      for (size_t i = 0; i < s.agents().size(); ++i) {
+        const AgentKind k = s.agents()[i].kind;
+        if (k == AgentKind::kParked) continue;
+        for (double t = -1.0; t <= 2.0; t += 0.5) {
+          const double v = s.agentAt(i, t).speed;
+          if (k == AgentKind::kPedestrian) {
+            sum_w += v, ++n_w;
+          } else {
+            sum_t += v, ++n_t;
+          }
+        }
+      }
+    }
+    ASSERT_GT(n_t, 0);
+    ASSERT_GT(n_w, 0);
+    *traffic = sum_t / n_t;
+    *walkers = sum_w / n_w;
+  };
+  double traffic_1 = 0.0, walkers_1 = 0.0, traffic_02 = 0.0, walkers_02 = 0.0;
+  ASSERT_NO_FATAL_FAILURE(meanSpeeds(1.0, &traffic_1, &walkers_1));
+  ASSERT_NO_FATAL_FAILURE(meanSpeeds(0.2, &traffic_02, &walkers_02));
+  EXPECT_GT(traffic_1, 3.0);
+  EXPECT_LT(traffic_02, 0.3 * traffic_1);
+  EXPECT_GT(traffic_02, 0.1 * traffic_1);
+  EXPECT_NEAR(walkers_02, walkers_1, 0.05 * walkers_1);
+
+  SequenceParams def = smallParams(), one = smallParams();
+  one.scene.traffic_speed_scale = 1.0;
+  EXPECT_TRUE(sameFrames(generateSequence(def, 5, 1), generateSequence(one, 5, 1)));
+  one.scene.traffic_speed_scale = 0.01;
+  EXPECT_NE(one.isValid().message.find("traffic_speed_scale"), std::string::npos);
 }

@@ -65,6 +65,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 200))
       ->capture_default_str();
   app.add_option("--max-parked", params.scene.max_parked)->check(CLI::Range(0, 200))->capture_default_str();
+  app.add_option("--traffic-speed-scale", params.scene.traffic_speed_scale,
+                 "desired speeds of vehicles and cyclists x this (< 1: slow, queueing traffic)")
+      ->check(CLI::Range(0.05, 2.0))
+      ->capture_default_str();
   app.add_flag("--no-observation-noise", no_observation,
                "observations are the ground truth (no occlusion, dropout, ...)");
   app.add_flag("--no-occlusion", no_occlusion, "observation model without occlusion");

@@ -77,6 +77,8 @@ Status SceneParams::isValid() const {
   if (!(lidar_height > 0.0 && lidar_height < 5.0)) why += "lidar_height must be in (0, 5) m; ";
   if (!(ego_speed_min >= 0.0 && ego_speed_max >= ego_speed_min && ego_speed_max <= 40.0))
     why += "need 0 <= ego_speed_min <= ego_speed_max <= 40 m/s; ";
+  if (!(traffic_speed_scale >= 0.05 && traffic_speed_scale <= 2.0))
+    why += "traffic_speed_scale must be in [0.05, 2]; ";
   if (!(spawn_radius > 5.0)) why += "spawn_radius must be > 5 m; ";
   if (!(static_reach > 0.0)) why += "static_reach must be > 0 m; ";
   if (why.empty()) return Status::success();
@@ -629,6 +631,7 @@ class SceneBuilder {
         default:
           m.v_des = rng_.uniform(6.0, 14.0);
       }
+      m.v_des *= p.traffic_speed_scale;
       bool placed = false;
       for (int attempt = 0; attempt < 40 && !placed; ++attempt) {
         const double s = rng_.uniform(0.0, m.path.length());
@@ -672,7 +675,7 @@ class SceneBuilder {
       Agent a = makeAgent(uint8_t(SemanticClass::kBicycle), AgentKind::kCyclist);
       m.length = a.size.x();
       m.width = a.size.y();
-      m.v_des = rng_.uniform(3.0, 6.0);
+      m.v_des = rng_.uniform(3.0, 6.0) * sc_.params_.traffic_speed_scale;
       m.a_max = 1.0;
       bool placed = false;
       for (int attempt = 0; attempt < 40 && !placed; ++attempt) {

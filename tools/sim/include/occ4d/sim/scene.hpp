@@ -35,6 +35,10 @@ struct SceneParams {
   double lidar_height = 1.84;   ///< ego LiDAR above ground (m): the ground is at z_ego = -1.84
   double ego_speed_min = 3.0;   ///< m/s
   double ego_speed_max = 13.0;  ///< m/s
+  /// Desired speeds of the vehicles and cyclists (not the ego's, not the pedestrians') are scaled
+  /// by this: < 1 gives slow or queueing traffic, where most objects barely move (as on the
+  /// real nuScenes sequence: docs/SIMULATOR.md). 1 = the default mix, drawn identically.
+  double traffic_speed_scale = 1.0;
   double spawn_radius = 65.0;   ///< agents start within this distance (m) of the ego
   double static_reach = 110.0;  ///< static objects are placed within this distance (m) of the ego
   Status isValid() const;
