@@ -27,13 +27,22 @@ from occ4d_learned_data import build_arrays, progress  # noqa: E402
 from occ4d_learned_net import FRAMES, IN_CH, NX, NY, PER_FRAME, STEPS, WorldNet  # noqa: E402
 
 
-def generate(sim, out, seed, count, jobs):
+# The slow-traffic training set (--slow-count): vehicles and cyclists at a fraction of their
+# speeds, fewer of them, more parked cars and pedestrians -- mostly still scenes like the real
+# nuScenes sequence, which the default mix (6-14 m/s traffic) does not contain.
+def slow_args(scale):
+    return ["--traffic-speed-scale", str(scale), "--min-vehicles", "2", "--max-vehicles", "8",
+            "--max-parked", "12", "--max-pedestrians", "12"]
+
+
+def generate(sim, out, seed, count, jobs, extra=()):
     if os.path.isfile(os.path.join(out, "dataset.json")):
         d = json.load(open(os.path.join(out, "dataset.json")))
         if d.get("seed") == seed and d.get("count") == count:
             print(f"reusing {out} (seed {seed}, {count} sequences)", file=sys.stderr)
             return
-    subprocess.run([sim, "-o", out, "-n", str(count), "--seed", str(seed), "-j", str(jobs), "-f"], check=True)
+    subprocess.run([sim, "-o", out, "-n", str(count), "--seed", str(seed), "-j", str(jobs), "-f", *extra],
+                   check=True)
 
 
 def flip_y(x, y):
@@ -198,6 +207,11 @@ def main():
                     help="fraction of training samples whose observed probabilities are all set to 1 (saturate())")
     ap.add_argument("--target", choices=("fine", "inflated"), default="fine",
                     help="movable-column target: the fine voxels, or fine + inflated (box-filled) ones")
+    ap.add_argument("--slow-count", type=int, default=0,
+                    help="also train on this many sequences of slow, queueing traffic (seed --slow-seed)")
+    ap.add_argument("--slow-seed", type=int, default=103)
+    ap.add_argument("--slow-scale", type=float, default=0.15,
+                    help="occ4d-sim --traffic-speed-scale of the slow-traffic set")
     ap.add_argument("--val-every", type=int, default=500)
     ap.add_argument("--max-minutes", type=float, default=0.0,
                     help="stop after this much training time (0 = no cap); the summary names the steps done")
@@ -212,14 +226,21 @@ def main():
     os.makedirs(a.work, exist_ok=True)
     t_start = time.time()
     sets = {}
-    for name, seed, count in (("train", a.train_seed, a.train_count), ("val", a.val_seed, a.val_count)):
+    plan = [("train", a.train_seed, a.train_count, ()), ("val", a.val_seed, a.val_count, ())]
+    if a.slow_count > 0:
+        plan.append((f"slow{a.slow_scale:g}", a.slow_seed, a.slow_count, slow_args(a.slow_scale)))
+    for name, seed, count, extra in plan:
         d = os.path.join(a.work, f"{name}_seed{seed}_n{count}")
-        generate(a.sim, d, seed, count, a.jobs)
+        generate(a.sim, d, seed, count, a.jobs, extra)
         prefix = d + "_enc"
         if not (os.path.isfile(prefix + "_x.npy") and os.path.isfile(prefix + "_y.npy")):
             build_arrays(d, prefix, a.jobs)
         sets[name] = (np.load(prefix + "_x.npy", mmap_mode="r"), np.load(prefix + "_y.npy", mmap_mode="r"))
     Xt, Yt = sets["train"]
+    if a.slow_count > 0:
+        # One array for the sampler: the slow set is drawn from in proportion to its size.
+        Xs, Ys = sets[f"slow{a.slow_scale:g}"]
+        Xt, Yt = np.concatenate([Xt, Xs]), np.concatenate([Yt, Ys])
     Xv, Yv = sets["val"]
     if a.target == "inflated":
         Yv = widen_target(np.asarray(Yv, np.float32).copy())
@@ -298,7 +319,8 @@ def main():
     summary = {"train_seed": a.train_seed, "train_count": a.train_count, "val_seed": a.val_seed,
                "val_count": a.val_count, "steps": a.steps, "steps_done": steps_done, "batch": a.batch, "crop": a.crop, "lr": a.lr,
                "seed": a.seed, "threads": a.threads, "pos_weight": a.pos_weight, "iou_weight": a.iou_weight,
-               "focus": a.focus, "target": a.target, "prob_one": a.prob_one, "sparse": a.sparse, "sparse_keep": list(a.sparse_keep), "sparse_range": a.sparse_range,
+               "focus": a.focus, "target": a.target, "prob_one": a.prob_one,
+               "slow_count": a.slow_count, "slow_seed": a.slow_seed, "slow_scale": a.slow_scale, "sparse": a.sparse, "sparse_keep": list(a.sparse_keep), "sparse_range": a.sparse_range,
                "val_static_movable_iou": static_iou, "best_step": best_step, "best_val_movable_iou": best,
                "data_s": t_data, "train_s": time.time() - t0, "history": history,
                "parameters": sum(p.numel() for p in net.parameters())}

@@ -61,6 +61,30 @@ TEST(LearnedForecaster, MalformedModelGivesAClearError) {
   EXPECT_FALSE(truncated.status().message.empty());
 }
 
+TEST(LearnedForecaster, RegisteringAModelChecksItFirst) {
+  // Bytes that are no model change nothing: "learned" still makes the built-in forecaster.
+  const Status bad = registerLearnedModel("this is not an ONNX file");
+  EXPECT_FALSE(bad.ok());
+  EXPECT_NE(bad.message.find("ONNX"), std::string::npos) << bad.message;
+  ASSERT_TRUE(learned());
+  // A model that loads becomes the model of both names, with their parameters.
+  ASSERT_TRUE(registerLearnedModel(std::string(learnedModelBytes())).ok());
+  const auto with = learned();
+  const auto alone = made(makeForecaster("learned-net"));
+  const auto built_in = made(makeBuiltInLearnedForecaster());
+  ASSERT_TRUE(with && alone && built_in);
+  EXPECT_EQ(with->name(), "learned");
+  EXPECT_EQ(alone->name(), "learned-net");
+  const GridSpec g = GridSpec::coarse();
+  const auto history = test::makeHistory(g, 3, kDt, egoMoving, {{straightCar, {}, true}});
+  ForecastResult a, b;
+  ASSERT_TRUE(with->forecast(history, {}, Horizon{4, kDt}, g, a).ok());
+  ASSERT_TRUE(built_in->forecast(history, {}, Horizon{4, kDt}, g, b).ok());
+  for (size_t j = 0; j < a.frame.steps.size(); ++j)
+    EXPECT_EQ(a.frame.steps[j].occupancy.voxels.size(), b.frame.steps[j].occupancy.voxels.size())
+        << "step " << j;
+}
+
 TEST(LearnedForecaster, ForecastFrameIsValidWithUniqueVoxelsAndFlow) {
   auto fc = learned();
   ASSERT_TRUE(fc);

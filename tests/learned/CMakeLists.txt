@@ -10,6 +10,6 @@ foreach(case Parity TrainingSmoke ServerModelFile)
     COMMAND /usr/bin/python3 -m unittest -v test_learned.LearnedPython.test_${case}
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(LearnedPython.${case} PROPERTIES TIMEOUT 1200 ENVIRONMENT
-    "OCC4D_SIM=$<TARGET_FILE:occ4d-sim>;OCC4D_LEARNED_DUMP=$<TARGET_FILE:occ4d-learned-dump>;OCC4D_SERVER=$<TARGET_FILE:occ4d-server>;OCC4D_LEARNED_DIR=${PROJECT_SOURCE_DIR}/model/learned;PYTHONDONTWRITEBYTECODE=1")
+    "OCC4D_SIM=$<TARGET_FILE:occ4d-sim>;OCC4D_LEARNED_DUMP=$<TARGET_FILE:occ4d-learned-dump>;OCC4D_SERVER=$<TARGET_FILE:occ4d-server>;OCC4D_FORECAST_EVAL=$<TARGET_FILE:occ4d-forecast-eval>;OCC4D_LEARNED_DIR=${PROJECT_SOURCE_DIR}/model/learned;PYTHONDONTWRITEBYTECODE=1")
 endforeach()
-add_dependencies(occ4d-learned-dump occ4d-sim occ4d-server)
+add_dependencies(occ4d-learned-dump occ4d-sim occ4d-server occ4d-forecast-eval)

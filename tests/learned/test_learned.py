@@ -4,7 +4,8 @@ CMakeLists.txt, which sets OCC4D_SIM, OCC4D_LEARNED_DUMP and OCC4D_LEARNED_DIR).
 Parity: one simulated sequence (seed 9001, never used for training) is encoded by the Python
 encoder and by the C++ encoder (occ4d-learned-dump); the committed weights run in PyTorch
 (learned.pt) and in OpenCV dnn (learned.onnx, compiled in). The largest differences are printed.
-TrainingSmoke: train.py for a few steps on two sequences; its ONNX export runs in OpenCV.
+TrainingSmoke: train.py for a few steps on two sequences and one of slow traffic; its ONNX export
+runs in OpenCV, and occ4d-forecast-eval scores it with --learned-model (a missing file: exit 2).
 ServerModelFile: occ4d-server with `forecaster: learned` and a missing, malformed or valid
 `learned_model` file: a clear startup error naming the file, or a config that validates."""
 
@@ -21,6 +22,7 @@ LEARNED_DIR = os.environ.get("OCC4D_LEARNED_DIR", "")
 SIM = os.environ.get("OCC4D_SIM", "")
 DUMP = os.environ.get("OCC4D_LEARNED_DUMP", "")
 SERVER = os.environ.get("OCC4D_SERVER", "")
+FORECAST_EVAL = os.environ.get("OCC4D_FORECAST_EVAL", "")
 
 
 def need_env():
@@ -68,10 +70,13 @@ class LearnedPython(unittest.TestCase):
             log = os.path.join(tmp, "summary.json")
             subprocess.run([sys.executable, os.path.join(LEARNED_DIR, "train.py"), "--sim", SIM, "--work", tmp,
                             "--train-count", "2", "--val-count", "1", "--steps", "4", "--batch", "2", "--crop", "32",
-                            "--val-every", "2", "--threads", "1", "--jobs", "1", "--out", out, "--log", log],
+                            "--val-every", "2", "--threads", "1", "--jobs", "1", "--slow-count", "1",
+                            "--out", out, "--log", log],
                            check=True)
             summary = json.load(open(log))
             self.assertEqual(summary["steps_done"], 4)
+            self.assertEqual(summary["slow_count"], 1)
+            self.assertTrue(os.path.isdir(os.path.join(tmp, "slow0.15_seed103_n1", "seq_00000")))
             self.assertTrue(all(np.isfinite(h["loss"]) for h in summary["history"]))
             self.assertTrue(os.path.isfile(out) and os.path.isfile(os.path.splitext(out)[0] + ".pt"))
             seq = os.path.join(tmp, "val_seed102_n1", "seq_00000")
@@ -79,6 +84,20 @@ class LearnedPython(unittest.TestCase):
             subprocess.run([DUMP, seq, os.path.join(tmp, "cpp"), out], check=True)
             y = np.load(os.path.join(tmp, "cpp", "output.npy"))
             self.assertTrue(np.isfinite(y).all())
+            if not FORECAST_EVAL:
+                raise RuntimeError("OCC4D_FORECAST_EVAL not set: run through ctest")
+            # The eval tool runs the fresh model in place of the built-in one.
+            val = os.path.join(tmp, "val_seed102_n1")
+            r = subprocess.run([FORECAST_EVAL, "--gt", val, "--score", "-m", "learned-net", "--learned-model", out],
+                               capture_output=True, text=True, timeout=600)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertIn("learned-net", r.stdout)
+            r = subprocess.run([FORECAST_EVAL, "--gt", val, "--score", "-m", "learned",
+                                "--learned-model", os.path.join(tmp, "missing.onnx")],
+                               capture_output=True, text=True, timeout=600)
+            self.assertEqual(r.returncode, 2)
+            self.assertIn("--learned-model", r.stderr)
+            self.assertIn("cannot be read", r.stderr)
 
     def test_ServerModelFile(self):
         need_env()

@@ -4,7 +4,7 @@
 # generate time) once its folder is known to exist.
 if(TARGET occ4d_forecast AND TARGET CLI11::CLI11 AND EXISTS ${PROJECT_SOURCE_DIR}/tools/sim/CMakeLists.txt)
   add_executable(occ4d-forecast-eval main.cpp)
-  target_link_libraries(occ4d-forecast-eval PRIVATE occ4d::forecast occ4d_sim occ4d_simio CLI11::CLI11)
+  target_link_libraries(occ4d-forecast-eval PRIVATE occ4d::forecast occ4d_tool_common occ4d_sim occ4d_simio CLI11::CLI11)
   if(TARGET occ4d_evaluation)
     target_link_libraries(occ4d-forecast-eval PRIVATE occ4d_evaluation)
     target_compile_definitions(occ4d-forecast-eval PRIVATE OCC4D_FORECAST_EVAL_SCORE)

@@ -26,6 +26,7 @@
 #include "occ4d/model/classes.hpp"
 #include "occ4d/sim/sequence.hpp"
 #include "occ4d/sim/sequence_io.hpp"
+#include "occ4d/tools/learned_model_file.hpp"
 #ifdef OCC4D_FORECAST_EVAL_SCORE
 #include "evaluation.hpp"
 #endif
@@ -136,6 +137,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-observation-noise", perfect_observation,
                "generated set: observations are the ground truth (no occlusion, dropout, noise)");
   app.add_option("-m,--method", methods, "forecaster(s) by name (default: kinematic and static)");
+  std::string learned_model;
+  app.add_option("--learned-model", learned_model,
+                 "ONNX model (e.g. one model/learned/train.py wrote) for -m learned / learned-net, "
+                 "instead of the built-in one");
   app.add_option("-o,--out", out_dir, "write predictions to OUT/<method>/<sequence>/");
   app.add_option("--threshold", opt.threshold, "P(occupied) at which a forecast voxel counts as occupied")
       ->capture_default_str();
@@ -156,6 +161,12 @@ int main(int argc, char** argv) {
   if (out_dir.empty() && !score) {
     std::cerr << "occ4d-forecast-eval: nothing to do: give --out DIR and/or --score\n";
     return 2;
+  }
+  if (!learned_model.empty()) {
+    if (const Status st = tools::installLearnedModelFile(learned_model); !st.ok()) {
+      std::cerr << "occ4d-forecast-eval: --learned-model " << learned_model << ": " << st.message << "\n";
+      return 2;
+    }
   }
   std::vector<std::unique_ptr<forecast::Forecaster>> forecasters;
   for (const std::string& m : methods) {

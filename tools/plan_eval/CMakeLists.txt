@@ -4,7 +4,7 @@
 # folder, so it is linked by name (resolved at generation), not tested with if(TARGET).
 if(TARGET CLI11::CLI11)
   add_executable(occ4d-plan-eval main.cpp)
-  target_link_libraries(occ4d-plan-eval PRIVATE occ4d::planner occ4d::forecast occ4d_metrics occ4d_sim occ4d_simio CLI11::CLI11)
+  target_link_libraries(occ4d-plan-eval PRIVATE occ4d::planner occ4d::forecast occ4d_tool_common occ4d_metrics occ4d_sim occ4d_simio CLI11::CLI11)
   occ4d_target_options(occ4d-plan-eval)
   install(TARGETS occ4d-plan-eval RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 else()

@@ -38,6 +38,7 @@
 #include "occ4d/planner/planner.hpp"
 #include "occ4d/sim/sequence.hpp"
 #include "occ4d/sim/sequence_io.hpp"
+#include "occ4d/tools/learned_model_file.hpp"
 
 using namespace occ4d;
 
@@ -231,9 +232,13 @@ int main(int argc, char** argv) {
   app.add_option(
       "-f,--forecast", sources,
       "where the future layers come from: oracle (ground truth) or a forecaster by name (kinematic, "
-      "static); repeat to compare several on the same sequences (default: oracle)");
+      "static, learned, learned-net); repeat to compare several on the same sequences (default: oracle)");
   app.add_flag("--no-observation-noise", perfect_observation,
                "forecasters see the ground truth of the past instead of the observation model's output");
+  std::string learned_model;
+  app.add_option("--learned-model", learned_model,
+                 "ONNX model (e.g. one model/learned/train.py wrote) for -f learned / learned-net, "
+                 "instead of the built-in one");
   app.add_option(
       "--max-collision-3s", max_collision_3s,
       "pass bound on the NoAvg collision rate at 3 s with oracle layers (when oracle is a source)");
@@ -343,6 +348,13 @@ int main(int argc, char** argv) {
     dt = first->dt;
   }
 
+  if (!learned_model.empty()) {
+    if (const Status st = tools::installLearnedModelFile(learned_model); !st.ok()) {
+      std::fprintf(stderr, "occ4d-plan-eval: --learned-model %s: %s\n", learned_model.c_str(),
+                   st.message.c_str());
+      return 2;
+    }
+  }
   std::vector<Source> evaluated;
   for (const std::string& name : sources) {
     for (const Source& s : evaluated)

@@ -545,6 +545,19 @@ StatusOr<std::unique_ptr<Forecaster>> makeLearnedForecaster(const std::string& o
   return std::unique_ptr<Forecaster>(std::move(fc).value());
 }
 
+Status registerLearnedModel(std::string onnx) {
+  if (auto probe = LearnedForecaster::create(onnx); !probe.ok()) return probe.status();
+  auto bytes = std::make_shared<const std::string>(std::move(onnx));
+  auto factory = [bytes](const LearnedParams& params) -> ForecasterFactory {
+    return [bytes, params] { return makeLearnedForecaster(*bytes, params); };
+  };
+  LearnedParams network_alone;
+  network_alone.fallback_radius = 0;  // as the built-in "learned-net"
+  registerForecaster("learned", factory(LearnedParams{}));
+  registerForecaster("learned-net", factory(network_alone));
+  return {};
+}
+
 StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params) {
   return makeLearnedForecaster(std::string(learnedModelBytes()), params);
 }

@@ -218,11 +218,11 @@ void flatten(const YAML::Node& node, const std::string& prefix, std::map<std::st
   }
 }
 
-// model/ reads no files, so the server reads the learned forecaster's model file here, checks it
-// (cv::dnn parses it and runs it once) and registers it under "learned" and "learned-net" (the
-// network alone, without the kinematic fallback) for the forecast runner's
-// makeForecaster(). Done from isValid() so that a bad file stops the server at startup with a
-// message naming the file; a path already installed is not read again.
+// model/ reads no files, so the server reads the learned forecaster's model file here;
+// forecast::registerLearnedModel checks it (cv::dnn parses it and runs it once) and makes it the
+// model of "learned" and "learned-net" (the network alone, without the kinematic fallback) for
+// the forecast runner's makeForecaster(). Done from isValid() so that a bad file stops the server at startup
+// with a message naming the file; a path already installed is not read again.
 Status installLearnedModel(const std::string& path) {
   static std::mutex mutex;
   static std::string installed;
@@ -234,16 +234,8 @@ Status installLearnedModel(const std::string& path) {
     return Status::error("learned_model '" + path + "' cannot be read (missing file or no permission)");
   std::ostringstream bytes;
   bytes << in.rdbuf();
-  auto probe = forecast::LearnedForecaster::create(bytes.str());
-  if (!probe.ok()) return Status::error("learned_model '" + path + "': " + probe.status().message);
-  auto onnx = std::make_shared<const std::string>(bytes.str());
-  auto factory = [onnx](const forecast::LearnedParams& params) {
-    return [onnx, params] { return forecast::makeLearnedForecaster(*onnx, params); };
-  };
-  forecast::LearnedParams network_alone;
-  network_alone.fallback_radius = 0;
-  forecast::registerForecaster("learned", factory(forecast::LearnedParams{}));
-  forecast::registerForecaster("learned-net", factory(network_alone));
+  if (Status st = forecast::registerLearnedModel(bytes.str()); !st.ok())
+    return Status::error("learned_model '" + path + "': " + st.message);
   installed = path;
   return Status::success();
 }

@@ -137,6 +137,13 @@ std::string_view learnedModelBytes();
 StatusOr<std::unique_ptr<Forecaster>> makeLearnedForecaster(const std::string& onnx,
                                                             LearnedParams params = {});
 
+/// Makes `onnx` (the bytes of a model with LearnedLayout's tensors, e.g. one train.py wrote) the
+/// model of the forecasters "learned" and "learned-net" (makeForecaster) in place of the
+/// built-in one, once LearnedForecaster::create has parsed and run it; otherwise why not, and
+/// nothing changes. model/ reads no files: the server's `learned_model` key and the eval tools'
+/// --learned-model read the file and hand its bytes here.
+Status registerLearnedModel(std::string onnx);
+
 /// makeLearnedForecaster(learnedModelBytes(), params); what the factory's "learned"
 /// (default params) and "learned-net" (fallback_radius 0) build.
 StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params = {});
