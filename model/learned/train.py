@@ -5,8 +5,9 @@ One command (seeded, reproducible up to floating-point summation order on one ma
 
   nice -n 10 /usr/bin/python3 model/learned/train.py --sim build/tools/sim/occ4d-sim
 
-generates the training set (seed --train-seed) and the model-selection set (--val-seed) with the
-simulator's observation model into --work, encodes them, trains for --steps on random crops with
+generates the training sets (seed --train-seed, the default traffic mix, and seed --slow-seed, slow
+queueing traffic) and the model-selection set (--val-seed) with the simulator's observation model
+into --work, encodes them, trains for --steps on random crops with
 a progress bar, keeps the step with the best validation movable IoU and writes --out (ONNX) and
 the same weights as a PyTorch state dict next to it (.pt). Held-out evaluation seeds are not used
 here (MODEL_CARD.md names them)."""
@@ -187,7 +188,7 @@ def main():
     ap.add_argument("--train-count", type=int, default=600)
     ap.add_argument("--val-seed", type=int, default=102)
     ap.add_argument("--val-count", type=int, default=24)
-    ap.add_argument("--steps", type=int, default=8000)
+    ap.add_argument("--steps", type=int, default=12000)
     ap.add_argument("--batch", type=int, default=4)
     ap.add_argument("--crop", type=int, default=64, help="training crop (columns); 0 = whole grid")
     ap.add_argument("--lr", type=float, default=2e-3)
@@ -207,7 +208,7 @@ def main():
                     help="fraction of training samples whose observed probabilities are all set to 1 (saturate())")
     ap.add_argument("--target", choices=("fine", "inflated"), default="fine",
                     help="movable-column target: the fine voxels, or fine + inflated (box-filled) ones")
-    ap.add_argument("--slow-count", type=int, default=0,
+    ap.add_argument("--slow-count", type=int, default=200,
                     help="also train on this many sequences of slow, queueing traffic (seed --slow-seed)")
     ap.add_argument("--slow-seed", type=int, default=103)
     ap.add_argument("--slow-scale", type=float, default=0.15,
