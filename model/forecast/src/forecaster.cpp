@@ -63,11 +63,7 @@ struct Registry {
       return std::unique_ptr<Forecaster>(std::make_unique<StaticForecaster>());
     };
     factories["learned"] = [] { return makeBuiltInLearnedForecaster(); };
-    factories["learned-net"] = [] {
-      LearnedParams p;
-      p.fallback_radius = 0;  // the network alone, without the kinematic fallback
-      return makeBuiltInLearnedForecaster(p);
-    };
+    factories["learned-net"] = [] { return makeBuiltInLearnedForecaster(learnedNetParams()); };
   }
 };
 

@@ -539,6 +539,12 @@ std::string_view learnedModelBytes() {
   return {occ4d_learned_model_begin, size_t(occ4d_learned_model_end - occ4d_learned_model_begin)};
 }
 
+LearnedParams learnedNetParams() {
+  LearnedParams p;
+  p.fallback_radius = 0;  // no kinematic fallback: name() is then "learned-net"
+  return p;
+}
+
 StatusOr<std::unique_ptr<Forecaster>> makeLearnedForecaster(const std::string& onnx, LearnedParams params) {
   auto fc = LearnedForecaster::create(onnx, params);
   if (!fc.ok()) return std::move(fc).status();
@@ -551,10 +557,8 @@ Status registerLearnedModel(std::string onnx) {
   auto factory = [bytes](const LearnedParams& params) -> ForecasterFactory {
     return [bytes, params] { return makeLearnedForecaster(*bytes, params); };
   };
-  LearnedParams network_alone;
-  network_alone.fallback_radius = 0;  // as the built-in "learned-net"
   registerForecaster("learned", factory(LearnedParams{}));
-  registerForecaster("learned-net", factory(network_alone));
+  registerForecaster("learned-net", factory(learnedNetParams()));
   return {};
 }
 

@@ -91,6 +91,10 @@ struct LearnedParams {
   int threads = 1;
 };
 
+/// What `learned-net` runs: the default parameters without the kinematic fallback (the network
+/// alone). The one definition the built-in registry and registerLearnedModel share.
+LearnedParams learnedNetParams();
+
 /// The network's input for a request: (kInChannels, kNx, kNy) floats, C order. `history` as for
 /// Forecaster::forecast (older frames are aligned to the present ego frame through their poses;
 /// fewer than kFrames frames repeat the oldest); `ego_xy` the ego position at j = 1..kSteps in
@@ -145,7 +149,7 @@ StatusOr<std::unique_ptr<Forecaster>> makeLearnedForecaster(const std::string& o
 Status registerLearnedModel(std::string onnx);
 
 /// makeLearnedForecaster(learnedModelBytes(), params); what the factory's "learned"
-/// (default params) and "learned-net" (fallback_radius 0) build.
+/// (default params) and "learned-net" (learnedNetParams()) build.
 StatusOr<std::unique_ptr<Forecaster>> makeBuiltInLearnedForecaster(LearnedParams params = {});
 
 }  // namespace occ4d::forecast
