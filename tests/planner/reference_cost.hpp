@@ -59,7 +59,16 @@ inline WaypointEvaluation waypointTerms(const BevGrid& g, const BevLayer& layer,
            double(layer.driveable_prob(ix, iy)) >= double(float(p.driveable_threshold));
   };
   auto headway = [&](int ix, int iy) { return driveable(ix, iy) ? movable(ix, iy) : 0.0; };
-  auto offroad = [&](int ix, int iy) { return driveable(ix, iy) ? 0.0 : 1.0; };
+  // Off the grid is off-road; on it, a cell without road costs 1 where its ground is known and
+  // unknown_road_cost where it is not (BevLayer::known_prob; empty = all known).
+  auto known = [&](int ix, int iy) {
+    return layer.known_prob.size() == 0 ||
+           double(layer.known_prob(ix, iy)) >= double(float(p.driveable_threshold));
+  };
+  auto offroad = [&](int ix, int iy) {
+    if (!g.containsCell(ix, iy)) return 1.0;
+    return driveable(ix, iy) ? 0.0 : known(ix, iy) ? 1.0 : p.unknown_road_cost;
+  };
   auto clamp = [&](double v) { return std::min(std::max(v, 0.0), p.term_clamp); };
 
   WaypointEvaluation e;

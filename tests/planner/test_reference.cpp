@@ -41,6 +41,13 @@ PlanningScene randomScene(uint64_t seed, int layers, const BevGrid& grid = {}) {
       l.movable_prob(ix, iy) = float(U(rng));
       l.occupied_prob(ix, iy) = float(U(rng));
     }
+    // Every other layer has patches of known ground (tri-state road term); the rest are all known.
+    if (j % 2 == 0) {
+      l.known_prob = BevArray::Zero(grid.dims.x(), grid.dims.y());
+      for (int k = 0; k < 30; ++k)
+        paintRectangle(l.known_prob, grid, anywhere(), U(rng) * M_PI, 5 + 40 * U(rng), 3 + 20 * U(rng),
+                       float(U(rng)));
+    }
     s.layers.push_back(std::move(l));
   }
   return s;

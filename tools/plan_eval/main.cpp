@@ -39,90 +39,24 @@
 #include "occ4d/sim/sequence.hpp"
 #include "occ4d/sim/sequence_io.hpp"
 #include "occ4d/tools/learned_model_file.hpp"
+#include "plan_sources.hpp"
 
 using namespace occ4d;
 
 namespace {
 
-// The oracle layer j: ground-truth semantics (road, volume) and inflated movable labels.
-planner::ForecastLayer oracleLayer(const sim::SequenceData& seq, int j) {
-  const sim::FrameData& f = *seq.frameAt(j);
-  OccupancyGrid occ;
-  occ.voxels.reserve(f.semantics.size() + f.movable.size());
-  for (const sim::SemanticVoxel& v : f.semantics) {
-    VoxelReport r;
-    r.index = v.index;
-    r.cls = v.label;
-    occ.voxels.push_back(r);
-  }
-  for (const sim::MovableLabel& m : f.movable) {
-    VoxelReport r;
-    r.index = m.index;
-    r.cls = m.cls;
-    occ.voxels.push_back(r);
-  }
-  return planner::forecastLayerFromOccupancy(j * seq.dt, seq.grid, occ);
-}
-
 /// One source of future occupancy the planner is evaluated on, and its scores.
 struct Source {
-  std::string name;                                  ///< oracle | kinematic | static
-  std::unique_ptr<forecast::Forecaster> forecaster;  ///< null for the oracle
+  tools::LayerSource layers;
   metrics::PlanningAccumulator scores;
   int collided_sequences = 0;
   double plan_ms = 0.0;
   int planned = 0;
-  Source(std::string n, double dt, const metrics::EgoFootprint& fp) : name(std::move(n)), scores(dt, fp) {}
+  Source(tools::LayerSource l, double dt, const metrics::EgoFootprint& fp)
+      : layers(std::move(l)), scores(dt, fp) {}
+  const std::string& name() const { return layers.name; }
+  bool isOracle() const { return !layers.forecaster; }
 };
-
-/// The BEV layers j = 1..f of `seq` from `src`, or why not. Built by
-/// planner::planningSceneFromLayers, the function the server plans on.
-StatusOr<planner::PlanningScene> sceneFor(const Source& src, const planner::BevGrid& bev,
-                                          const sim::SequenceData& seq) {
-  std::vector<planner::ForecastLayer> layers;
-  if (!src.forecaster) {
-    for (int j = 1; j <= seq.future; ++j) layers.push_back(oracleLayer(seq, j));
-    return planner::planningSceneFromLayers(bev, layers);
-  }
-  std::vector<ObservedFrame> history;
-  for (int t = -seq.history; t <= 0; ++t) history.push_back(sim::toObservedFrame(seq, t));
-  forecast::ForecastResult r;
-  const forecast::Status st = src.forecaster->forecast(
-      history, ActionCondition{}, forecast::Horizon{uint32_t(seq.future), seq.dt}, seq.grid, r);
-  if (!st.ok()) return Status::error(src.name + " forecaster: " + st.message);
-  for (int j = 1; j <= seq.future; ++j)
-    layers.push_back(
-        planner::forecastLayerFromOccupancy(j * seq.dt, r.frame.grid, r.frame.steps.at(size_t(j)).occupancy));
-  return planner::planningSceneFromLayers(bev, layers);
-}
-
-// Present speed and curvature from the poses at t = -1 and t = 0 (the ego status ST-P3's sampler
-// starts from).
-planner::EgoState egoState(const sim::SequenceData& seq) {
-  const sim::FrameData* prev = seq.frameAt(-1);
-  const sim::FrameData* now = seq.frameAt(0);
-  planner::EgoState e;
-  if (!prev || !now) return e;
-  const Eigen::Isometry3d T_now_prev = now->T_world_ego.inverse() * prev->T_world_ego;
-  const Eigen::Vector2d d = -T_now_prev.translation().head<2>();
-  const double yaw = -std::atan2(T_now_prev.linear()(1, 0), T_now_prev.linear()(0, 0));
-  // Recorded frames are not exactly dt apart (nuScenes keyframes 0.45-0.55 s): their stamps say.
-  const double gap = now->stamp - prev->stamp > 1e-3 ? now->stamp - prev->stamp : seq.dt;
-  e.speed = d.norm() / gap;
-  e.curvature = d.norm() > 1e-3 ? std::clamp(2.0 * std::sin(0.5 * yaw) / d.norm(), -1.0, 1.0) : 0.0;
-  return e;
-}
-
-std::vector<metrics::BevOccupancy> groundTruthBev(const sim::SequenceData& seq) {
-  std::vector<metrics::BevOccupancy> bev;
-  for (int j = 1; j <= seq.future; ++j) {
-    std::vector<uint32_t> occupied;
-    for (const sim::MovableLabel& m : seq.frameAt(j)->movable)
-      if (isMovableClass(m.cls)) occupied.push_back(m.index);
-    bev.push_back(metrics::bevFromVoxels(seq.grid, occupied));
-  }
-  return bev;
-}
 
 /// " COLLIDES at t = 2.5,3.0" for the counted collision steps (those where the plan overlaps
 /// ground-truth movables and the expert does not), or "".
@@ -246,12 +180,23 @@ int main(int argc, char** argv) {
          "--weights", weights,
          "per-request cost weights safety headway road volume comfort progress (default: the reference)")
       ->expected(6);
-  std::string sampler_name = "reference";
+  std::string planner_name(planner::plannerProfileName(planner::kDefaultPlannerProfile));
+  app.add_option("--planner", planner_name,
+                 "planner: learned (ego-speed sampler, the learned scorer among the candidates that pass the "
+                 "hard safety test), ego-speed or reference (cost argmin with that sampler); default the "
+                 "server's default, " +
+                     planner_name);
+  std::string learned_planner_model;
+  app.add_option(
+      "--learned-planner-model", learned_planner_model,
+      "ONNX scorer (e.g. one model/learned_planner/train.py wrote) for --planner learned, instead of "
+      "the built-in one");
+  std::string sampler_name;
   app.add_option(
       "--sampler", sampler_name,
-      "sampler profile: reference (ST-P3: a ~ U(-3, 7) m/s^2, 80 % of start speeds ~ U(0, 15) m/s) or "
-      "ego-speed (every candidate starts at the ego's speed, a ~ U(-3, 2) m/s^2); the two options below "
-      "override single fields of it");
+      "sampler profile, replacing the planner's: reference (ST-P3: a ~ U(-3, 7) m/s^2, 80 % of start speeds "
+      "~ U(0, 15) m/s) or ego-speed (every candidate starts at the ego's speed, a ~ U(-3, 2) m/s^2); the two "
+      "options below override single fields of it");
   std::optional<double> random_speed_probability;
   app.add_option(
          "--random-speed-probability", random_speed_probability,
@@ -269,6 +214,12 @@ int main(int argc, char** argv) {
          "(times the safety weight, outside the term clamp; default 1000, 0 = the reference cost)")
       ->check(CLI::NonNegativeNumber);
   app.add_option(
+         "--unknown-road-cost", planner_params.unknown_road_cost,
+         "road term of a footprint cell whose ground is unknown (never observed), as a fraction of an "
+         "off-road cell's (default the planner's, " +
+             std::to_string(planner_params.unknown_road_cost) + "; 1 = unknown counts as off-road)")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option(
       "--footprint-ahead", planner_params.footprint_forward_offset,
       "planner: its ego footprint's centre this far ahead of the waypoint along the heading (m; default the "
       "planner's, 0)");
@@ -282,13 +233,22 @@ int main(int argc, char** argv) {
                "expert position, costs");
   CLI11_PARSE(app, argc, argv);
 
-  const auto sampler = planner::samplerProfileFromName(sampler_name);
-  if (!sampler) {
-    std::fprintf(stderr, "occ4d-plan-eval: unknown --sampler '%s' (reference, ego-speed)\n",
-                 sampler_name.c_str());
+  const auto profile = planner::plannerProfileFromName(planner_name);
+  if (!profile) {
+    std::fprintf(stderr, "occ4d-plan-eval: unknown --planner '%s' (learned, ego-speed, reference)\n",
+                 planner_name.c_str());
     return 2;
   }
-  planner::applySamplerProfile(*sampler, &planner_params);
+  planner::applyPlannerProfile(*profile, &planner_params);
+  if (!sampler_name.empty()) {
+    const auto sampler = planner::samplerProfileFromName(sampler_name);
+    if (!sampler) {
+      std::fprintf(stderr, "occ4d-plan-eval: unknown --sampler '%s' (reference, ego-speed)\n",
+                   sampler_name.c_str());
+      return 2;
+    }
+    planner::applySamplerProfile(*sampler, &planner_params);
+  }
   if (random_speed_probability) planner_params.random_speed_probability = *random_speed_probability;
   if (!accel_range.empty()) {
     planner_params.accel_min = accel_range[0];
@@ -358,24 +318,33 @@ int main(int argc, char** argv) {
   std::vector<Source> evaluated;
   for (const std::string& name : sources) {
     for (const Source& s : evaluated)
-      if (s.name == name) {
+      if (s.name() == name) {
         std::fprintf(stderr, "occ4d-plan-eval: --forecast %s given twice\n", name.c_str());
         return 2;
       }
-    Source s(name, dt, metric_footprint);
-    if (name != "oracle") {
-      auto fc = forecast::makeForecaster(name);
-      if (!fc.ok()) {
-        std::fprintf(stderr, "occ4d-plan-eval: --forecast %s: %s (or oracle)\n", name.c_str(),
-                     fc.status().message.c_str());
-        return 2;
-      }
-      s.forecaster = std::move(fc).value();
+    StatusOr<tools::LayerSource> layers = tools::makeLayerSource(name);
+    if (!layers.ok()) {
+      std::fprintf(stderr, "occ4d-plan-eval: --forecast %s: %s\n", name.c_str(),
+                   layers.status().message.c_str());
+      return 2;
     }
-    evaluated.push_back(std::move(s));
+    evaluated.emplace_back(std::move(layers).value(), dt, metric_footprint);
   }
 
-  const planner::Planner plan(planner_params);
+  std::shared_ptr<const planner::LearnedScorer> scorer;
+  if (!learned_planner_model.empty()) {
+    StatusOr<std::string> bytes = tools::readModelFile(learned_planner_model);
+    StatusOr<std::shared_ptr<const planner::LearnedScorer>> made =
+        bytes.ok() ? planner::LearnedScorer::create(*bytes)
+                   : StatusOr<std::shared_ptr<const planner::LearnedScorer>>(bytes.status());
+    if (!made.ok()) {
+      std::fprintf(stderr, "occ4d-plan-eval: --learned-planner-model %s: %s\n", learned_planner_model.c_str(),
+                   made.status().message.c_str());
+      return 2;
+    }
+    scorer = *std::move(made);
+  }
+  const planner::Planner plan(planner_params, scorer);
   std::optional<planner::CostWeights> request_weights;
   if (!weights.empty()) {
     request_weights =
@@ -402,8 +371,8 @@ int main(int argc, char** argv) {
       continue;
     }
     const sim::SequenceData seq = *std::move(next);
-    const auto bev = groundTruthBev(seq);
-    const planner::EgoState ego = egoState(seq);
+    const auto bev = tools::groundTruthBev(seq);
+    const planner::EgoState ego = tools::egoState(seq);
     metrics::Trajectory straight;
     for (int j = 1; j <= seq.future; ++j) straight.push_back({ego.speed * j * seq.dt, 0.0});
     // Score every source on this sequence before any is added, so all rows count the same samples.
@@ -412,7 +381,7 @@ int main(int argc, char** argv) {
     for (size_t k = 0; k < evaluated.size() && ok; ++k) {
       Source& src = evaluated[k];
       const auto t0 = std::chrono::steady_clock::now();
-      const auto scene = sceneFor(src, plan.params().grid, seq);
+      const auto scene = tools::sceneFor(src.layers, plan.params().grid, seq);
       if (!scene.ok()) {
         std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), scene.status().message.c_str());
         ok = false;
@@ -426,7 +395,7 @@ int main(int argc, char** argv) {
       src.plan_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       ++src.planned;
       if (!r.status.ok()) {
-        std::fprintf(stderr, "%s: %s: plan failed: %s\n", seq.name.c_str(), src.name.c_str(),
+        std::fprintf(stderr, "%s: %s: plan failed: %s\n", seq.name.c_str(), src.name().c_str(),
                      r.status.message.c_str());
         ok = false;
         break;
@@ -440,7 +409,7 @@ int main(int argc, char** argv) {
         std::printf(
             "%s %-12s %-9s v0 %5.2f k %+.3f %-7s plan (%6.2f %+6.2f) expert (%6.2f %+6.2f)  safety %.2f "
             "headway %.2f road %.2f volume %.2f comfort %.2f progress %.2f%s\n",
-            seq.name.c_str(), seq.layout.c_str(), src.name.c_str(), ego.speed, ego.curvature,
+            seq.name.c_str(), seq.layout.c_str(), src.name().c_str(), ego.speed, ego.curvature,
             std::string(commandName(seq.command)).c_str(), planned[k].back().x(), planned[k].back().y(),
             seq.ego_trajectory.back().x(), seq.ego_trajectory.back().y(), c.safety, c.headway, c.road,
             c.volume, c.comfort, c.progress, hits.c_str());
@@ -480,7 +449,7 @@ int main(int argc, char** argv) {
 
   const metrics::PlanningScores b = baseline.scores();
   std::string names;
-  for (const Source& s : evaluated) names += (names.empty() ? "" : ", ") + s.name;
+  for (const Source& s : evaluated) names += (names.empty() ? "" : ", ") + s.name();
   if (gt_sequences.empty())
     std::printf(
         "occ4d-plan-eval: %d simulated sequences (seed %llu%s%s), 6 steps x 0.5 s; layers from: %s%s\n",
@@ -494,10 +463,13 @@ int main(int argc, char** argv) {
   std::printf("  collision metric: ego box %g x %g m, centre %g m ahead of the waypoint along its heading\n",
               metric_footprint.length, metric_footprint.width, metric_footprint.centre_ahead);
   std::printf(
-      "  sampler: %s, a ~ U(%g, %g) m/s^2, start speed ~ U(0, %g) m/s for %g %% of the candidates, else the "
+      "  planner: %s; sampler a ~ U(%g, %g) m/s^2, start speed ~ U(0, %g) m/s for %g %% of the candidates, "
+      "else the "
       "ego's\n",
-      std::string(planner::samplerProfileName(*sampler)).c_str(), planner_params.accel_min,
-      planner_params.accel_max, planner_params.speed_max, 100 * planner_params.random_speed_probability);
+      (planner_name + " planner (scorer: " + std::string(planner::scorerName(planner_params.scorer)) + ")")
+          .c_str(),
+      planner_params.accel_min, planner_params.accel_max, planner_params.speed_max,
+      100 * planner_params.random_speed_probability);
   std::printf("  weights: safety %g headway %g road %g volume %g comfort %g progress %g%s\n", used.safety,
               used.headway, used.road, used.volume, used.comfort, used.progress,
               request_weights ? "" : " (reference)");
@@ -505,9 +477,10 @@ int main(int argc, char** argv) {
     std::printf(
         "  %-9s %.2f ms wall per sequence on average (forecast + cost maps + 1800 sampled, argmin over the "
         "command's 600)\n",
-        s.name.c_str(), s.plan_ms / std::max(1, s.planned));
+        s.name().c_str(), s.plan_ms / std::max(1, s.planned));
   auto label = [](const Source& s) {
-    return std::string("occ4d planner, ") + (s.forecaster ? s.name + " forecast" : std::string("oracle BEV"));
+    return std::string("occ4d planner, ") +
+           (s.isOracle() ? std::string("oracle BEV") : s.name() + " forecast");
   };
   std::printf("\n  %-34s %-23s | %-5s   %-19s | %s\n", "method", "L2 (m) 1s    2s    3s", "Avg.",
               "Collision (%) 1s 2s 3s", "Avg.");
@@ -541,13 +514,13 @@ int main(int argc, char** argv) {
               b.excluded_steps);
   std::printf("  sequences with a collision at some step: constant velocity %d of %d", baseline_collided_seqs,
               b.samples);
-  for (const Source& s : evaluated) std::printf(", %s %d", s.name.c_str(), s.collided_sequences);
+  for (const Source& s : evaluated) std::printf(", %s %d", s.name().c_str(), s.collided_sequences);
   std::printf("\n");
   bool pass = failed == 0;
   for (size_t k = 0; k < evaluated.size(); ++k) {
     const Source& s = evaluated[k];
     const metrics::PlanningScores& sc = scores[k];
-    if (!s.forecaster) {
+    if (s.isOracle()) {
       const bool ok = sc.collision_noavg.at3 <= max_collision_3s;
       std::printf("  oracle: collision at 3 s (NoAvg) %.3f %% vs bound %.3f %%: %s\n",
                   100 * sc.collision_noavg.at3, 100 * max_collision_3s, ok ? "PASS" : "FAIL");
@@ -557,7 +530,7 @@ int main(int argc, char** argv) {
       const bool ok = sc.collision_noavg.average() < b.collision_noavg.average() ||
                       (b.collision_noavg.average() == 0.0 && sc.collision_noavg.average() == 0.0);
       std::printf("  %s: average collision (NoAvg) %.2f %% vs constant velocity %.2f %%: %s\n",
-                  s.name.c_str(), 100 * sc.collision_noavg.average(), 100 * b.collision_noavg.average(),
+                  s.name().c_str(), 100 * sc.collision_noavg.average(), 100 * b.collision_noavg.average(),
                   ok ? "beats the baseline" : "does NOT beat the baseline");
       pass = pass && ok;
     }

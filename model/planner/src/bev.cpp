@@ -72,7 +72,8 @@ Status PlanningScene::isValid() const {
     prev_t = l.t;
     ok = mapValid(l.movable_prob, grid, "movable_prob", j, why) &&
          mapValid(l.driveable_prob, grid, "driveable_prob", j, why) &&
-         mapValid(l.occupied_prob, grid, "occupied_prob", j, why);
+         mapValid(l.occupied_prob, grid, "occupied_prob", j, why) &&
+         (l.known_prob.size() == 0 || mapValid(l.known_prob, grid, "known_prob", j, why));
   }
   if (ok) return Status::success();
   return Status::error(why.str());
@@ -86,6 +87,8 @@ bool isGroundClass(int c) { return c == 11 || c == 12 || c == 13 || c == 14; }
 BevLayer rasterizeVoxels(const BevGrid& grid, double t, const std::vector<BevVoxel>& voxels, float voxel_xy,
                          const RasterParams& params) {
   BevLayer layer = BevLayer::empty(grid, t);
+  // Voxels say what the ground is where they are; a column none of them claims is unknown.
+  layer.known_prob = BevArray::Zero(grid.dims.x(), grid.dims.y());
   const double half = 0.5 * double(voxel_xy);
   // A square that merely touches a cell edge (within 1 mm) does not cover the cell.
   constexpr double kTouch = 1e-3;
@@ -104,11 +107,13 @@ BevLayer rasterizeVoxels(const BevGrid& grid, double t, const std::vector<BevVox
     const bool movable = isMovableClass(v.cls);
     const bool driveable = v.cls == uint8_t(SemanticClass::kDriveableSurface);
     const bool volume = !isGroundClass(v.cls);
+    const bool known = !movable;
     for (int iy = iy0; iy <= iy1; ++iy) {
       for (int ix = ix0; ix <= ix1; ++ix) {
         if (movable) layer.movable_prob(ix, iy) = std::max(layer.movable_prob(ix, iy), p);
         if (driveable) layer.driveable_prob(ix, iy) = std::max(layer.driveable_prob(ix, iy), p);
         if (volume) layer.occupied_prob(ix, iy) = std::max(layer.occupied_prob(ix, iy), p);
+        if (known) layer.known_prob(ix, iy) = std::max(layer.known_prob(ix, iy), p);
       }
     }
   }

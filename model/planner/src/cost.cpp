@@ -132,6 +132,8 @@ StatusOr<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerPara
     if (!std::isfinite(l.t) || l.t <= (j == 0 ? 0.0 : scene.layers[j - 1].t)) return invalid();
     for (const BevArray* a : {&l.movable_prob, &l.driveable_prob, &l.occupied_prob})
       if (a->rows() != nx || a->cols() != ny) return invalid();
+    if (l.known_prob.size() != 0 && (l.known_prob.rows() != nx || l.known_prob.cols() != ny))
+      return invalid();
   }
   if (int(scene.layers.size()) > params.max_layers) {
     return Status::error("scene has " + std::to_string(scene.layers.size()) + " layers, at most " +
@@ -169,28 +171,34 @@ StatusOr<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerPara
     for (Eigen::Index i = 0; i < l.volume.size(); ++i) ok &= (vol[i] >= 0.0f) & (vol[i] <= 1.0f);
     Sat* sat = new Sat[W * (size_t(ny) + 1)];
     l.sat.reset(sat);
-    std::fill(sat, sat + W, Sat{0, 0, 0, 0});
+    std::fill(sat, sat + W, Sat{0, 0, 0, 0, 0});
+    const bool all_known = in.known_prob.size() == 0;
     // One pass builds the four tables, S(iy+1, ix+1) = S(iy, ix+1) + running row sum, and checks
     // that M and D are probabilities (NaN fails both comparisons).
     for (int iy = 0; iy < ny; ++iy) {
-      Sat run{0, 0, 0, 0};
+      Sat run{0, 0, 0, 0, 0};
       const Sat* above = sat + size_t(iy) * W + 1;
       Sat* row = sat + size_t(iy + 1) * W;
-      row[0] = Sat{0, 0, 0, 0};
+      row[0] = Sat{0, 0, 0, 0, 0};
       ++row;
       const float* m = in.movable_prob.data() + size_t(iy) * nx;
       const float* d = in.driveable_prob.data() + size_t(iy) * nx;
+      const float* k = all_known ? nullptr : in.known_prob.data() + size_t(iy) * nx;
       for (int ix = 0; ix < nx; ++ix) {
         ok &= (m[ix] >= 0.0f) & (m[ix] <= 1.0f) & (d[ix] >= 0.0f) & (d[ix] <= 1.0f);
+        if (k) ok &= (k[ix] >= 0.0f) & (k[ix] <= 1.0f);
         const uint32_t q = quantizeProbability(m[ix] > 0.0f ? std::min(m[ix], 1.0f) : 0.0f);  // NaN -> 0
         const bool drive = d[ix] >= drive_thr;
+        const bool known = !k || k[ix] >= drive_thr;
         run.movable += q;
         run.headway += drive ? q : 0u;
-        run.offroad = uint16_t(run.offroad + (drive ? 0u : 1u));
+        run.offroad = uint16_t(run.offroad + (!drive && known ? 1u : 0u));
+        run.unknown = uint16_t(run.unknown + (!drive && !known ? 1u : 0u));
         run.obstacle = uint16_t(run.obstacle + (m[ix] >= obstacle_thr ? 1u : 0u));
         row[ix].movable = above[ix].movable + run.movable;
         row[ix].headway = above[ix].headway + run.headway;
         row[ix].offroad = uint16_t(above[ix].offroad + run.offroad);
+        row[ix].unknown = uint16_t(above[ix].unknown + run.unknown);
         row[ix].obstacle = uint16_t(above[ix].obstacle + run.obstacle);
       }
     }
@@ -211,18 +219,43 @@ void CostMaps::waypointTerms(size_t j, const Waypoint& wp, double speed, const C
   out->t = wp.t;
 }
 
+WaypointMeasures CostMaps::waypointMeasures(size_t j, double x, double y, double ch, double sh,
+                                            const PlannerParams& p) const {
+  return measure(j, x, y, ch, sh, p, Needs{});
+}
+
 void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh, double speed,
                              const CostWeights& w, const PlannerParams& p, WaypointEvaluation* out) const {
+  Needs need;
+  need.safety = w.safety > 0.0;
+  need.road = w.road > 0.0;
+  need.headway = w.headway > 0.0;
+  need.obstacle = need.safety && p.collision_penalty > 0.0;
+  const WaypointMeasures m = measure(j, x, y, ch, sh, p, need);
+  // The collision penalty stands outside the clamp: a waypoint in an obstacle must cost more than
+  // any number of clamped near misses.
+  out->safety = need.safety ? clampTerm(w.safety * (m.movable + speed * m.margin), p.term_clamp) +
+                                  (m.obstacle > 0 && need.obstacle ? w.safety * p.collision_penalty : 0.0)
+                            : 0.0;
+  out->road =
+      need.road ? clampTerm(w.road * (m.offroad + p.unknown_road_cost * m.unknown), p.term_clamp) : 0.0;
+  out->headway = clampTerm(w.headway * m.headway, p.term_clamp);
+  out->volume = clampTerm(w.volume * m.volume, p.term_clamp);
+}
+
+// The footprint F, F inflated by the margin and F moved headway_distance ahead, read from the
+// tables of layer j. Every sum starts from its bounding box: an empty box settles it in 4 lookups.
+WaypointMeasures CostMaps::measure(size_t j, double x, double y, double ch, double sh, const PlannerParams& p,
+                                   const Needs& need) const {
   const Layer& l = layers_[j];
-  const Geometry g(grid_);
+  const BevGrid& grid = grid_;
+  const Geometry g(grid);
   const double cx = x + p.footprint_forward_offset * ch;
   const double cy = y + p.footprint_forward_offset * sh;
-  const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, m = p.safety_margin;
-  const bool collision_penalty = p.collision_penalty > 0.0;
+  const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, mg = p.safety_margin;
 
-  // The footprint F, F inflated by the margin, and F moved headway_distance ahead.
   const Rect fp{cx, cy, ch, sh, a, b};
-  const Rect inflated{cx, cy, ch, sh, a + m, b + m};
+  const Rect inflated{cx, cy, ch, sh, a + mg, b + mg};
   const Rect ahead{cx + p.headway_distance * ch, cy + p.headway_distance * sh, ch, sh, a, b};
   const Box fp_box = fp.bounds(g);
 
@@ -237,6 +270,9 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
   auto offroad = [&](int x0, int x1, int y0, int y1) {
     return boxSum<&Sat::offroad>(sat, W, x0, x1, y0, y1);
   };
+  auto unknown = [&](int x0, int x1, int y0, int y1) {
+    return boxSum<&Sat::unknown>(sat, W, x0, x1, y0, y1);
+  };
   auto obstacle = [&](int x0, int x1, int y0, int y1) {
     return boxSum<&Sat::obstacle>(sat, W, x0, x1, y0, y1);
   };
@@ -245,7 +281,7 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
   // inflated footprint contains the footprint, so an empty inflated box settles both.
   bool need_fp_movable = false;
   uint64_t inflated_sum = 0;
-  if (w.safety > 0.0) {
+  if (need.safety) {
     const Box box = inflated.bounds(g), c = g.clip(box);
     if (!c.empty() && movable(c.x0, c.x1, c.y0, c.y1) > 0) {
       need_fp_movable = true;
@@ -256,15 +292,18 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
       });
     }
   }
-  // Road safety, ST-P3 Rule: footprint cells not on the driveable surface, off the grid included.
-  bool need_fp_offroad = false;
-  if (w.road > 0.0) {
+  // Road safety, ST-P3 Rule: footprint cells not on the driveable surface (off the grid
+  // included), split into known off-road ground and unknown ground.
+  bool need_fp_road = false;
+  if (need.road) {
     const Box c = g.clip(fp_box);
-    need_fp_offroad = !g.inside(fp_box) || (!c.empty() && offroad(c.x0, c.x1, c.y0, c.y1) > 0);
+    need_fp_road =
+        !g.inside(fp_box) ||
+        (!c.empty() && (offroad(c.x0, c.x1, c.y0, c.y1) > 0 || unknown(c.x0, c.x1, c.y0, c.y1) > 0));
   }
-  // One pass over the footprint's rows serves both terms that read it.
-  uint64_t fp_movable = 0, fp_offroad = 0, fp_obstacle = 0;
-  if (need_fp_movable || need_fp_offroad) {
+  // One pass over the footprint's rows serves every term that reads it.
+  uint64_t fp_movable = 0, fp_offroad = 0, fp_unknown = 0, fp_obstacle = 0;
+  if (need_fp_movable || need_fp_road) {
     forEachRow(g, fp, fp_box, [&](int iy, int ix0, int ix1) {
       if (iy < 0 || iy >= g.ny) {
         fp_offroad += uint64_t(ix1 - ix0 + 1);
@@ -276,24 +315,25 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
       if (in_grid > 0) {
         if (need_fp_movable) {
           fp_movable += movable(x0, x1, iy, iy);
-          if (collision_penalty) fp_obstacle += obstacle(x0, x1, iy, iy);
+          if (need.obstacle) fp_obstacle += obstacle(x0, x1, iy, iy);
         }
-        if (need_fp_offroad) fp_offroad += offroad(x0, x1, iy, iy);
+        if (need_fp_road) {
+          fp_offroad += offroad(x0, x1, iy, iy);
+          fp_unknown += unknown(x0, x1, iy, iy);
+        }
       }
     });
   }
-  // The collision penalty stands outside the clamp: a waypoint in an obstacle must cost more than
-  // any number of clamped near misses.
-  out->safety = need_fp_movable
-                    ? clampTerm(w.safety * kQuantum * (double(fp_movable) + speed * double(inflated_sum)),
-                                p.term_clamp) +
-                          (fp_obstacle > 0 ? w.safety * p.collision_penalty : 0.0)
-                    : 0.0;
-  out->road = need_fp_offroad ? clampTerm(w.road * double(fp_offroad), p.term_clamp) : 0.0;
+  WaypointMeasures m;
+  m.movable = kQuantum * double(fp_movable);
+  m.margin = kQuantum * double(inflated_sum);
+  m.offroad = double(fp_offroad);
+  m.unknown = double(fp_unknown);
+  m.obstacle = double(fp_obstacle);
 
   // Headway, ST-P3 HeadwayCost: movable occupancy on driveable area, the footprint moved ahead.
   uint64_t headway_sum = 0;
-  if (w.headway > 0.0) {
+  if (need.headway) {
     const Box box = ahead.bounds(g), c = g.clip(box);
     if (!c.empty() && headway(c.x0, c.x1, c.y0, c.y1) > 0) {
       forEachRow(g, ahead, box, [&](int iy, int ix0, int ix1) {
@@ -303,12 +343,12 @@ void CostMaps::waypointTerms(size_t j, double x, double y, double ch, double sh,
       });
     }
   }
-  out->headway = clampTerm(w.headway * kQuantum * double(headway_sum), p.term_clamp);
+  m.headway = kQuantum * double(headway_sum);
 
   // Volume, ST-P3 Cost_Volume: the cost map at the waypoint's cell.
   const int vx = Geometry::floorInt((x - g.ox) * g.inv_res), vy = Geometry::floorInt((y - g.oy) * g.inv_res);
-  const double v = grid_.containsCell(vx, vy) ? double(l.volume(vx, vy)) : 0.0;
-  out->volume = clampTerm(w.volume * v, p.term_clamp);
+  m.volume = grid.containsCell(vx, vy) ? double(l.volume(vx, vy)) : 0.0;
+  return m;
 }
 
 void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,

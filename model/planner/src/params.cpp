@@ -65,6 +65,7 @@ Status PlannerParams::isValid() const {
   why.need(finiteNonNegative(safety_margin), "safety_margin must be finite and >= 0");
   why.need(finite(headway_distance), "headway_distance must be finite");
   why.need(probability(driveable_threshold), "driveable_threshold must be in [0, 1]");
+  why.need(probability(unknown_road_cost), "unknown_road_cost must be in [0, 1]");
   why.need(probability(collision_threshold) && collision_threshold > 0.0,
            "collision_threshold must be in (0, 1]");
   why.need(finiteNonNegative(collision_penalty), "collision_penalty must be finite and >= 0");
@@ -112,5 +113,42 @@ void applySamplerProfile(SamplerProfile s, PlannerParams* params) {
       break;
   }
 }
+
+std::string_view plannerProfileName(PlannerProfile p) {
+  switch (p) {
+    case PlannerProfile::kReference:
+      return "reference";
+    case PlannerProfile::kEgoSpeed:
+      return "ego-speed";
+    case PlannerProfile::kLearned:
+      return "learned";
+  }
+  return "?";
+}
+
+std::optional<PlannerProfile> plannerProfileFromName(std::string_view name) {
+  for (PlannerProfile p : {PlannerProfile::kReference, PlannerProfile::kEgoSpeed, PlannerProfile::kLearned})
+    if (name == plannerProfileName(p)) return p;
+  return std::nullopt;
+}
+
+void applyPlannerProfile(PlannerProfile profile, PlannerParams* params) {
+  switch (profile) {
+    case PlannerProfile::kReference:
+      applySamplerProfile(SamplerProfile::kReference, params);
+      params->scorer = Scorer::kCost;
+      break;
+    case PlannerProfile::kEgoSpeed:
+      applySamplerProfile(SamplerProfile::kEgoSpeed, params);
+      params->scorer = Scorer::kCost;
+      break;
+    case PlannerProfile::kLearned:
+      applySamplerProfile(SamplerProfile::kEgoSpeed, params);
+      params->scorer = Scorer::kLearned;
+      break;
+  }
+}
+
+std::string_view scorerName(Scorer s) { return s == Scorer::kLearned ? "learned" : "cost"; }
 
 }  // namespace occ4d::planner

@@ -38,9 +38,17 @@ Status PlanRequest::isValid(const PlannerParams& params) const {
   return Status::success();
 }
 
-Planner::Planner(PlannerParams params) : params_(std::move(params)) {
+Planner::Planner(PlannerParams params, std::shared_ptr<const LearnedScorer> scorer)
+    : params_(std::move(params)), scorer_(std::move(scorer)) {
   if (const Status st = params_.isValid(); !st.ok())
     throw std::invalid_argument("invalid planner params: " + st.message);
+  if (params_.scorer == Scorer::kLearned && !scorer_) {
+    StatusOr<std::shared_ptr<const LearnedScorer>> builtin = LearnedScorer::builtin();
+    if (!builtin.ok())
+      throw std::invalid_argument("the built-in learned planner model does not load: " +
+                                  builtin.status().message);
+    scorer_ = *std::move(builtin);
+  }
 }
 
 PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request) const {
@@ -63,6 +71,75 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
     result.status = Status::error("cost maps have no layers");
     return result;
   }
+  // Eq. 3: tau_{t+1} = argmin over the sampled proposals tau* of f_o(s_{t+1}, tau*).
+  const std::vector<Candidate> candidates =
+      sampleCandidates(request.ego, maps.layerTimes(), params_, request.seed ? *request.seed : params_.seed);
+  const auto [begin, end] = commandRange(candidates.size(), request.command);
+  std::string note;
+  if (params_.scorer == Scorer::kLearned) {
+    const Status accepts = learnedScorerAccepts(maps.layerTimes());
+    if (accepts.ok()) return planLearned(maps, request, candidates, begin, end);
+    note = accepts.message + ": ranked by cost";
+  }
+  result = planByCost(maps, request, candidates, begin, end);
+  result.scorer_note = std::move(note);
+  return result;
+}
+
+PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request,
+                                const std::vector<Candidate>& candidates, size_t begin, size_t end) const {
+  PlanResult result;
+  result.scorer = Scorer::kLearned;
+  const CostWeights& w = request.weights ? *request.weights : params_.weights;
+  const int top_k = request.top_k ? *request.top_k : params_.top_k;
+  const std::optional<Eigen::Vector2d> v0_ego = Eigen::Vector2d(request.ego.speed, 0.0);
+  const size_t n = end - begin;
+  std::vector<float> features;
+  std::vector<int> colliding;
+  learnedScorerFeatures(maps, candidates, begin, end, request.ego, request.command, params_, &features,
+                        &colliding);
+  const StatusOr<std::vector<float>> scores = scorer_->score(features);
+  if (!scores.ok()) {
+    result.status = Status::error("learned scorer: " + scores.status().message);
+    return result;
+  }
+  // Hard safety first: a candidate whose footprint covers a forecast obstacle cell at any waypoint
+  // is never preferred over one that does not; among those that do, fewer such waypoints first.
+  // The network ranks within each group (ties to the lower, more left, index).
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), size_t(0));
+  const std::vector<float>& sc = *scores;
+  const size_t keep = std::min(n, size_t(top_k) + 1);
+  std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(keep), order.end(),
+                    [&](size_t a, size_t b) {
+                      if (colliding[a] != colliding[b]) return colliding[a] < colliding[b];
+                      if (sc[a] != sc[b]) return sc[a] > sc[b];
+                      return a < b;
+                    });
+  std::vector<size_t> layer_of(maps.numLayers());
+  std::iota(layer_of.begin(), layer_of.end(), size_t(0));
+  for (size_t r = 0; r < keep; ++r) {
+    const size_t idx = begin + order[r];
+    TrajectoryEvaluation e = evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_,
+                                                request.target_ego, true, v0_ego);
+    e.candidate_index = int(idx);
+    if (r == 0)
+      result.best = std::move(e);
+    else
+      result.alternatives.push_back(std::move(e));
+  }
+  result.candidates_sampled = candidates.size();
+  result.candidates_evaluated = n;
+  result.candidates_costed = n;
+  result.candidates_colliding =
+      size_t(std::count_if(colliding.begin(), colliding.end(), [](int c) { return c > 0; }));
+  result.status = keep == 0 ? Status::error("no candidates to evaluate") : Status::success();
+  return result;
+}
+
+PlanResult Planner::planByCost(const CostMaps& maps, const PlanRequest& request,
+                               const std::vector<Candidate>& candidates, size_t begin, size_t end) const {
+  PlanResult result;
   const CostWeights& w = request.weights ? *request.weights : params_.weights;
   const int top_k = request.top_k ? *request.top_k : params_.top_k;
   const std::vector<double> times = maps.layerTimes();
@@ -70,11 +147,6 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   const std::optional<Eigen::Vector2d> v0_ego = Eigen::Vector2d(request.ego.speed, 0.0);
   std::vector<size_t> layer_of(times.size());
   std::iota(layer_of.begin(), layer_of.end(), size_t(0));
-
-  // Eq. 3: tau_{t+1} = argmin over the sampled proposals tau* of f_o(s_{t+1}, tau*).
-  const std::vector<Candidate> candidates =
-      sampleCandidates(request.ego, times, params_, request.seed ? *request.seed : params_.seed);
-  const auto [begin, end] = commandRange(candidates.size(), request.command);
   const size_t n = end - begin;
   const size_t keep = std::min(n, size_t(top_k) + 1);
 
@@ -185,6 +257,9 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
   }
   const CostWeights& w = request.weights ? *request.weights : params_.weights;
   const std::vector<double> times = maps.layerTimes();
+  // The learned scorer scores trajectories with one waypoint on each layer it was trained on.
+  std::vector<Trajectory> filled;
+  bool learned_fits = params_.scorer == Scorer::kLearned;
   for (size_t k = 0; k < request.trajectories.size(); ++k) {
     Trajectory traj = request.trajectories[k];
     std::ostringstream err;
@@ -222,6 +297,33 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
     fillHeadingsFromPositions(traj);
     result.evaluations.push_back(
         evaluateTrajectory(maps, traj, layer_of, w, params_, request.target_ego, true, v0_ego));
+    for (size_t i = 0; i < layer_of.size(); ++i) learned_fits = learned_fits && layer_of[i] == i;
+    learned_fits = learned_fits && layer_of.size() == maps.numLayers();
+    filled.push_back(std::move(traj));
+  }
+  if (params_.scorer == Scorer::kLearned) {
+    const Status accepts = learnedScorerAccepts(times);
+    if (!accepts.ok()) {
+      result.scorer_note = accepts.message + ": not scored";
+    } else if (!learned_fits) {
+      result.scorer_note =
+          "the learned scorer scores trajectories with one waypoint on every layer: not scored";
+    } else {
+      std::vector<const Trajectory*> ptrs;
+      for (const Trajectory& t : filled) ptrs.push_back(&t);
+      std::vector<float> features;
+      std::vector<int> colliding;
+      learnedScorerFeatures(maps, ptrs, request.ego ? *request.ego : EgoState{}, std::nullopt, params_,
+                            &features, &colliding);
+      const StatusOr<std::vector<float>> scores = scorer_->score(features);
+      if (!scores.ok()) {
+        result.status = Status::error("learned scorer: " + scores.status().message);
+        result.evaluations.clear();
+        return result;
+      }
+      result.learned_scores.assign(scores->begin(), scores->end());
+      result.scorer = Scorer::kLearned;
+    }
   }
   result.status = Status::success();
   return result;

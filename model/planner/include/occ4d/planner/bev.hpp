@@ -41,8 +41,15 @@ struct BevLayer {
   BevArray movable_prob;    ///< max P(occupied) of a movable (GMO) voxel in the column
   BevArray driveable_prob;  ///< max P(occupied) of a driveable-surface voxel in the column
   BevArray occupied_prob;   ///< volume: max P(occupied) of any obstacle (non-ground) voxel in the column
+  /// What the ground of the column is known to be: max P(occupied) of a voxel of a static class
+  /// (ground or static obstacle; movables hide the ground, they do not show it). A cell with
+  /// driveable_prob below the threshold is off-road only where this is at or above it; elsewhere
+  /// the ground is unknown (never observed, or only free space above it: free space says nothing
+  /// about whether the ground is road) and costs PlannerParams::unknown_road_cost of an off-road
+  /// cell. Empty: every cell is known (hand-made scenes, and scenes before the tri-state).
+  BevArray known_prob;
 
-  /// All three maps sized dims and zero (free, nothing driveable).
+  /// All three maps sized dims and zero (free, nothing driveable); known_prob empty (all known).
   static BevLayer empty(const BevGrid& grid, double t);
 };
 

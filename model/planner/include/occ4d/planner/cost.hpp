@@ -48,6 +48,15 @@ struct WaypointEvaluation {
   double clearance = 0.0;  ///< m from the footprint to the nearest such cell centre (<= max_clearance)
 };
 
+/// The unweighted measurements behind one waypoint's terms (the learned scorer's inputs): sums
+/// of the movable probability over the footprint and over its inflation, of movable probability on
+/// road over the footprint moved ahead, footprint cells off-road / of unknown ground / off the grid,
+/// cells with movable_prob >= collision_threshold, and the volume under the waypoint.
+struct WaypointMeasures {
+  double movable = 0.0, margin = 0.0, headway = 0.0;
+  double offroad = 0.0, unknown = 0.0, obstacle = 0.0, volume = 0.0;
+};
+
 struct TrajectoryEvaluation {
   Trajectory trajectory;
   CostBreakdown cost;  ///< per term, summed over waypoints
@@ -80,22 +89,35 @@ class CostMaps {
   /// hot loop computes those once per waypoint).
   void waypointTerms(size_t j, double x, double y, double cos_h, double sin_h, double speed,
                      const CostWeights& w, const PlannerParams& p, WaypointEvaluation* out) const;
+  /// Every measurement of pose (x, y, heading) on layer j, whatever the weights: what the
+  /// weighted terms are made of (road = offroad + unknown_road_cost * unknown).
+  WaypointMeasures waypointMeasures(size_t j, double x, double y, double cos_h, double sin_h,
+                                    const PlannerParams& p) const;
   /// Collision flag and clearance of pose on layer j (window search up to max_clearance).
   void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,
                              WaypointEvaluation* out) const;
 
  private:
+  /// Which sums a caller reads: the weighted cost skips those its zero weights do not need.
+  struct Needs {
+    bool safety = true, road = true, headway = true, obstacle = true;
+  };
+  WaypointMeasures measure(size_t j, double x, double y, double ch, double sh, const PlannerParams& p,
+                           const Needs& need) const;
+
   /// Summed-area table entry: sums over the cells (ix' < ix, iy' < iy) of the quantised maps.
   /// Unsigned 32-bit and modular: a rectangle's sum is exact whenever the true sum fits, i.e. for
   /// any rectangle of fewer than 65536 cells (build() rejects footprints that could be larger).
   /// The three maps interleaved, so that one cache line serves every term reading a corner.
-  struct Sat {         // no initialisers: tables are allocated uninitialised and written once
-    uint32_t movable;  ///< q(M)
-    uint32_t headway;  ///< q(M) * [D >= driveable_threshold]
-    // Counts fit 16 bits for every box of < 65536 cells (modular sums), and 12 bytes per cell keep
-    // six layers' tables small (16 bytes made glibc trim and re-fault them on every build).
-    uint16_t offroad;   ///< [D < driveable_threshold]
-    uint16_t obstacle;  ///< [M >= collision_threshold]: the cells the collision flag and penalty test
+  // Packed to 14 bytes: counts fit 16 bits for every box of < 65536 cells (modular sums), and
+  // small cells keep six layers' tables small (16 bytes made glibc trim and re-fault them on
+  // every build); x86 reads the unaligned words at full speed.
+  struct __attribute__((packed)) Sat {  // no initialisers: allocated uninitialised, written once
+    uint32_t movable;                   ///< q(M)
+    uint32_t headway;                   ///< q(M) * [D >= driveable_threshold]
+    uint16_t offroad;                   ///< [D < driveable_threshold and the ground known]
+    uint16_t unknown;                   ///< [D < driveable_threshold and the ground unknown]
+    uint16_t obstacle;                  ///< [M >= collision_threshold]: what the collision flag tests
   };
   struct Layer {
     double t = 0.0;

@@ -30,7 +30,14 @@ struct CostWeights {
   Status isValid() const;
 };
 
+/// What ranks the sampled candidates: the occupancy-based cost (argmin, ST-P3 / Drive-OccWorld's
+/// hand-set weights) or the learned scorer (learned_scorer.hpp) among the candidates that pass the
+/// hard safety test.
+enum class Scorer : uint8_t { kCost, kLearned };
+
 struct PlannerParams {
+  Scorer scorer = Scorer::kCost;
+
   // --- Sampler (ST-P3 stp3/utils/sampler.py) ---
   int num_candidates = 1800;           ///< divisible by 3: the command picks a third
   double straight_fraction = 0.2;      ///< straight lines; the rest are curves, half mirrored
@@ -55,7 +62,12 @@ struct PlannerParams {
   CostWeights weights;
   double safety_margin = 1.0;        ///< m, the footprint inflated on each side for the speed term
   double headway_distance = 10.0;    ///< m ahead along the heading where the footprint is tested
-  double driveable_threshold = 0.5;  ///< a cell with driveable_prob below is off-road
+  double driveable_threshold = 0.5;  ///< a cell with driveable_prob below is off-road (where known)
+  /// Road safety of a footprint cell whose ground is unknown (BevLayer::known_prob below
+  /// driveable_threshold: never observed, or only free space above it), as a fraction of an
+  /// off-road cell's: unobserved road is neither road nor off-road. 1 = today's rule before the
+  /// tri-state (unknown counts as off-road); 0 = unknown is free to drive.
+  double unknown_road_cost = 0.25;
   double collision_threshold = 0.5;  ///< a cell with movable_prob at or above is an obstacle
   /// Added to agent safety (times its weight, outside the term clamp) for each waypoint whose
   /// footprint covers an obstacle cell (the test of the collision flag). 0 = the reference cost,
@@ -94,6 +106,20 @@ struct PlannerParams {
 enum class SamplerProfile : uint8_t { kReference, kEgoSpeed };
 inline constexpr double kEgoSpeedAccelMin = -3.0;
 inline constexpr double kEgoSpeedAccelMax = 2.0;
+
+/// The planners a user picks by name (server key `planner`, occ4d-plan-eval --planner): a sampler
+/// profile and a scorer.
+///  - kReference: reference sampler, cost argmin (ST-P3 / DESIGN.md as written).
+///  - kEgoSpeed: ego-speed sampler, cost argmin.
+///  - kLearned: ego-speed sampler, learned scorer; the default (docs/PLANNER.md has the figures).
+enum class PlannerProfile : uint8_t { kReference, kEgoSpeed, kLearned };
+inline constexpr PlannerProfile kDefaultPlannerProfile = PlannerProfile::kEgoSpeed;
+std::string_view plannerProfileName(PlannerProfile p);
+/// "reference", "ego-speed" or "learned"; nullopt for anything else.
+std::optional<PlannerProfile> plannerProfileFromName(std::string_view name);
+/// Sets the sampler fields and the scorer the profile names; the others keep their values.
+void applyPlannerProfile(PlannerProfile profile, PlannerParams* params);
+std::string_view scorerName(Scorer s);
 
 std::string_view samplerProfileName(SamplerProfile s);
 /// "reference" or "ego-speed"; nullopt for anything else.

@@ -16,6 +16,7 @@
 #include "occ4d/model/status.hpp"
 #include "occ4d/planner/bev.hpp"
 #include "occ4d/planner/cost.hpp"
+#include "occ4d/planner/learned_scorer.hpp"
 #include "occ4d/planner/params.hpp"
 #include "occ4d/planner/trajectory.hpp"
 
@@ -40,6 +41,10 @@ struct [[nodiscard]] PlanResult {
   size_t candidates_sampled = 0;
   size_t candidates_evaluated = 0;  ///< the command's third (all without one): the argmin is over these
   size_t candidates_costed = 0;     ///< of those, costed on the maps before the bound ruled the rest out
+  Scorer scorer = Scorer::kCost;    ///< what ranked the candidates
+  /// Why a learned planner ranked by cost this time (layers it was not trained on), else empty.
+  std::string scorer_note;
+  size_t candidates_colliding = 0;  ///< learned: candidates that failed the hard safety test
 };
 
 struct CheckRequest {
@@ -53,6 +58,11 @@ struct CheckRequest {
 struct [[nodiscard]] CheckResult {
   Status status = Status::error("not checked");
   std::vector<TrajectoryEvaluation> evaluations;  ///< one per trajectory, same order
+  /// With the learned scorer (and layers it accepts): its score per trajectory, the same number
+  /// plan ranks candidates by (higher = preferred); empty otherwise.
+  std::vector<double> learned_scores;
+  Scorer scorer = Scorer::kCost;
+  std::string scorer_note;
 };
 
 /// What the forecaster callback of a rollout receives: the executed step and the action condition
@@ -84,8 +94,9 @@ struct [[nodiscard]] RolloutResult {
 
 class Planner {
  public:
-  /// Throws std::invalid_argument with PlannerParams::isValid's message when params are invalid.
-  explicit Planner(PlannerParams params = {});
+  /// Throws std::invalid_argument with PlannerParams::isValid's message when params are invalid,
+  /// or when params.scorer is kLearned and `scorer` is null and the built-in model cannot load.
+  explicit Planner(PlannerParams params = {}, std::shared_ptr<const LearnedScorer> scorer = nullptr);
   const PlannerParams& params() const { return params_; }
 
   /// Best trajectory, its cost per term, per-waypoint collision and clearance, and alternatives.
@@ -106,7 +117,13 @@ class Planner {
   StatusOr<CostMaps> prepare(const PlanningScene& scene) const { return CostMaps::build(scene, params_); }
 
  private:
+  PlanResult planByCost(const CostMaps& maps, const PlanRequest& request,
+                        const std::vector<Candidate>& candidates, size_t begin, size_t end) const;
+  PlanResult planLearned(const CostMaps& maps, const PlanRequest& request,
+                         const std::vector<Candidate>& candidates, size_t begin, size_t end) const;
+
   PlannerParams params_;
+  std::shared_ptr<const LearnedScorer> scorer_;  ///< set when params_.scorer is kLearned
 };
 
 /// The action condition a forecaster gets from a planned trajectory (eq. 3-4): per-step (dx, dy),

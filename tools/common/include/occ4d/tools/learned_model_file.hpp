@@ -11,12 +11,19 @@
 
 namespace occ4d::tools {
 
-inline Status installLearnedModelFile(const std::string& path) {
+/// A model file's bytes, or why it cannot be read.
+inline StatusOr<std::string> readModelFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status::error("cannot be read (missing file or no permission)");
   std::ostringstream bytes;
   bytes << in.rdbuf();
-  return forecast::registerLearnedModel(bytes.str());
+  return bytes.str();
+}
+
+inline Status installLearnedModelFile(const std::string& path) {
+  StatusOr<std::string> bytes = readModelFile(path);
+  if (!bytes.ok()) return bytes.status();
+  return forecast::registerLearnedModel(*bytes);
 }
 
 }  // namespace occ4d::tools

@@ -1,0 +1,37 @@
+"""The learned planner's scorer network (model/planner learned_scorer.hpp): one score per sampled
+candidate from its feature row. The feature layout is defined in C++ (learnedScorerFeatures) and
+written by occ4d-plan-data; this file only has to agree on its width."""
+
+import torch
+import torch.nn as nn
+
+FEATURES = 71  # LearnedScorerLayout::kFeatures: 6 steps x 10 + 11
+STEPS = 6
+PER_STEP = 10
+
+
+class ScorerNet(nn.Module):
+    """Standardise, then a small MLP: rows of FEATURES -> one score each (higher = preferred).
+
+    The standardisation (training-set mean and spread per feature) is part of the network, so the
+    ONNX model takes the raw rows the C++ side computes."""
+
+    def __init__(self, hidden=64, mean=None, std=None):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(FEATURES) if mean is None else torch.as_tensor(mean).float())
+        self.register_buffer("inv_std", torch.ones(FEATURES) if std is None else 1.0 / torch.as_tensor(std).float())
+        self.body = nn.Sequential(
+            nn.Linear(FEATURES, hidden), nn.ReLU(),
+            nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(hidden, 1))
+
+    def forward(self, x):
+        return self.body((x - self.mean) * self.inv_std)
+
+
+def export_onnx(net, path):
+    net = net.eval()
+    dummy = torch.zeros(600, FEATURES)
+    torch.onnx.export(net, dummy, path, input_names=["features"], output_names=["score"],
+                      dynamic_axes={"features": {0: "candidates"}, "score": {0: "candidates"}},
+                      opset_version=11, do_constant_folding=True)

@@ -1,0 +1,192 @@
+#include "occ4d/planner/learned_scorer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <opencv2/core.hpp>
+#include <opencv2/dnn.hpp>
+
+extern "C" const char occ4d_learned_planner_model_begin[];
+extern "C" const char occ4d_learned_planner_model_end[];
+
+namespace occ4d::planner {
+namespace {
+
+using L = LearnedScorerLayout;
+
+// Maximum of |lateral acc|, |longitudinal acc| and |jerk| by finite differences, starting from the
+// present velocity (v0 along x), as the comfort term measures them.
+void comfortMeasures(const Trajectory& traj, double v0, double* lat, double* lon, double* jerk) {
+  Eigen::Vector2d prev_p = Eigen::Vector2d::Zero(), prev_v(v0, 0.0);
+  double prev_t = 0.0, prev_speed = v0, prev_acc = 0.0;
+  *lat = *lon = *jerk = 0.0;
+  for (size_t i = 0; i < traj.waypoints.size(); ++i) {
+    const Waypoint& wp = traj.waypoints[i];
+    const double dt = wp.t - prev_t;
+    const Eigen::Vector2d v = (wp.p_ego - prev_p) / dt;
+    const Eigen::Vector2d acc = (v - prev_v) / dt;
+    *lon = std::max(*lon, std::fabs(acc.x()));
+    *lat = std::max(*lat, std::fabs(acc.y()));
+    const double speed = v.norm(), eacc = (speed - prev_speed) / dt;
+    if (i >= 1) *jerk = std::max(*jerk, std::fabs(eacc - prev_acc) / dt);
+    prev_p = wp.p_ego, prev_v = v, prev_t = wp.t, prev_speed = speed, prev_acc = eacc;
+  }
+}
+
+}  // namespace
+
+Status learnedScorerAccepts(const std::vector<double>& times) {
+  if (times.size() != size_t(L::kSteps))
+    return Status::error("the learned scorer plans on " + std::to_string(L::kSteps) + " layers " +
+                         std::to_string(L::kDt) + " s apart; these layers are " +
+                         std::to_string(times.size()));
+  for (size_t j = 0; j < times.size(); ++j)
+    if (std::fabs(times[j] - double(j + 1) * L::kDt) > 0.05)
+      return Status::error("the learned scorer plans on layers 0.5 s apart; layer " + std::to_string(j) +
+                           " is at " + std::to_string(times[j]) + " s");
+  return Status::success();
+}
+
+void learnedScorerFeatures(const CostMaps& maps, const std::vector<Candidate>& candidates, size_t begin,
+                           size_t end, const EgoState& ego, std::optional<Command> command,
+                           const PlannerParams& params, std::vector<float>* features,
+                           std::vector<int>* colliding) {
+  std::vector<const Trajectory*> trajectories;
+  trajectories.reserve(end - begin);
+  for (size_t k = begin; k < end; ++k) trajectories.push_back(&candidates[k].trajectory);
+  learnedScorerFeatures(maps, trajectories, ego, command, params, features, colliding);
+}
+
+void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Trajectory*>& trajectories,
+                           const EgoState& ego, std::optional<Command> command, const PlannerParams& params,
+                           std::vector<float>* features, std::vector<int>* colliding) {
+  const size_t n = trajectories.size();
+  features->assign(n * size_t(L::kFeatures), 0.0f);
+  colliding->assign(n, 0);
+  for (size_t k = 0; k < n; ++k) {
+    const Trajectory& traj = *trajectories[k];
+    float* f = features->data() + k * size_t(L::kFeatures);
+    const size_t steps = std::min(traj.waypoints.size(), size_t(L::kSteps));
+    for (size_t j = 0; j < steps; ++j) {
+      const Waypoint& wp = traj.waypoints[j];
+      const WaypointMeasures m = maps.waypointMeasures(j, wp.p_ego.x(), wp.p_ego.y(), std::cos(wp.heading),
+                                                       std::sin(wp.heading), params);
+      float* s = f + j * size_t(L::kPerStep);
+      s[0] = float(std::log1p(m.movable));
+      s[1] = float(std::log1p(m.margin));
+      s[2] = float(std::log1p(m.headway));
+      s[3] = float(m.offroad / 20.0);
+      s[4] = float(m.unknown / 20.0);
+      s[5] = m.obstacle > 0 ? 1.0f : 0.0f;
+      s[6] = float(m.volume);
+      s[7] = float(wp.p_ego.x() / 30.0);
+      s[8] = float(wp.p_ego.y() / 10.0);
+      s[9] = float(wp.heading);
+      if (m.obstacle > 0) ++(*colliding)[k];
+    }
+    float* g = f + L::kSteps * L::kPerStep;
+    // The final speed by finite difference (client trajectories to check carry no speeds).
+    double v_end = ego.speed;
+    if (const size_t w = traj.waypoints.size(); w >= 1) {
+      const Waypoint& last = traj.waypoints[w - 1];
+      const Eigen::Vector2d prev_p = w >= 2 ? traj.waypoints[w - 2].p_ego : Eigen::Vector2d::Zero();
+      const double prev_t = w >= 2 ? traj.waypoints[w - 2].t : 0.0;
+      v_end = (last.p_ego - prev_p).norm() / std::max(last.t - prev_t, 1e-6);
+    }
+    double lat, lon, jerk;
+    comfortMeasures(traj, ego.speed, &lat, &lon, &jerk);
+    g[0] = float(v_end / 15.0);
+    g[1] = float((v_end - ego.speed) / 5.0);
+    g[2] = float(lat / 5.0);
+    g[3] = float(lon / 5.0);
+    g[4] = float(std::min(jerk, 50.0) / 5.0);
+    g[5] = float(ego.speed / 15.0);
+    g[6] = float(ego.curvature * 10.0);
+    if (command) g[7 + int(*command)] = 1.0f;
+    // g[10]: spare, always 0 (kept so that the layout has room for a flag without a new model).
+  }
+}
+
+struct LearnedScorer::Pool {
+  std::string onnx;
+  std::mutex mutex;
+  std::vector<std::unique_ptr<cv::dnn::Net>> idle;
+
+  StatusOr<std::unique_ptr<cv::dnn::Net>> take() {
+    {
+      std::lock_guard lock(mutex);
+      if (!idle.empty()) {
+        std::unique_ptr<cv::dnn::Net> net = std::move(idle.back());
+        idle.pop_back();
+        return net;
+      }
+    }
+    try {
+      auto net = std::make_unique<cv::dnn::Net>(cv::dnn::readNetFromONNX(onnx.data(), onnx.size()));
+      if (net->empty()) return Status::error("OpenCV dnn could not build a network from the ONNX model");
+      net->setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+      net->setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+      return net;
+    } catch (const cv::Exception& e) {
+      return Status::error(std::string("not a usable ONNX model: ") + e.what());
+    }
+  }
+  void give(std::unique_ptr<cv::dnn::Net> net) {
+    std::lock_guard lock(mutex);
+    idle.push_back(std::move(net));
+  }
+};
+
+LearnedScorer::LearnedScorer(std::unique_ptr<Pool> pool) : pool_(std::move(pool)) {}
+LearnedScorer::~LearnedScorer() = default;
+
+StatusOr<std::shared_ptr<const LearnedScorer>> LearnedScorer::create(const std::string& onnx) {
+  if (onnx.empty()) return Status::error("the ONNX model is empty");
+  auto pool = std::make_unique<Pool>();
+  pool->onnx = onnx;
+  std::shared_ptr<const LearnedScorer> scorer(new LearnedScorer(std::move(pool)));
+  const StatusOr<std::vector<float>> probe = scorer->score(std::vector<float>(size_t(L::kFeatures), 0.0f));
+  if (!probe.ok()) return probe.status();
+  return scorer;
+}
+
+StatusOr<std::shared_ptr<const LearnedScorer>> LearnedScorer::builtin() {
+  static const StatusOr<std::shared_ptr<const LearnedScorer>> model =
+      create(std::string(occ4d_learned_planner_model_begin,
+                         size_t(occ4d_learned_planner_model_end - occ4d_learned_planner_model_begin)));
+  return model;
+}
+
+StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& features) const {
+  const size_t rows = features.size() / size_t(L::kFeatures);
+  if (rows == 0 || rows * size_t(L::kFeatures) != features.size())
+    return Status::error("learned scorer input must be rows of " + std::to_string(L::kFeatures) + " values");
+  StatusOr<std::unique_ptr<cv::dnn::Net>> taken = pool_->take();
+  if (!taken.ok()) return taken.status();
+  std::unique_ptr<cv::dnn::Net> net = std::move(taken).value();
+  std::vector<float> out;
+  Status status = Status::success();
+  try {
+    // The planner's threads are the parallelism: one thread per forward pass.
+    const int shape[2] = {int(rows), L::kFeatures};
+    const cv::Mat blob(2, shape, CV_32F, const_cast<float*>(features.data()));
+    net->setInput(blob);
+    cv::Mat y = net->forward();
+    if (y.total() != rows || y.type() != CV_32F) {
+      status = Status::error("the ONNX model does not give one score per candidate (" + std::to_string(rows) +
+                             " rows of " + std::to_string(L::kFeatures) + " in, " +
+                             std::to_string(y.total()) + " values out)");
+    } else {
+      if (!y.isContinuous()) y = y.clone();
+      out.assign(y.ptr<float>(), y.ptr<float>() + rows);
+    }
+  } catch (const cv::Exception& e) {
+    status = Status::error(std::string("the ONNX model does not run on (N, ") + std::to_string(L::kFeatures) +
+                           ") candidate features: " + e.what());
+  }
+  pool_->give(std::move(net));
+  if (!status.ok()) return status;
+  return out;
+}
+
+}  // namespace occ4d::planner
