@@ -27,6 +27,26 @@ TEST(Rasterize, MaxPerColumnPerGroup) {
   EXPECT_FLOAT_EQ(l.movable_prob.sum(), 0.7f);
 }
 
+TEST(Rasterize, GroundIsKnownWhereAStaticVoxelSaysWhatItIs) {
+  const BevGrid g;
+  // Sidewalk and a wall say what the ground is; a car alone hides it; an empty column is unknown.
+  std::vector<BevVoxel> v = {{{5.25f, 5.25f, -1.75f}, 13, 0.9f},
+                             {{6.25f, 5.25f, 0.25f}, 15, 0.8f},
+                             {{7.25f, 5.25f, 0.25f}, 4, 1.0f}};
+  const BevLayer l = rasterizeVoxels(g, 0.5, v, 0.5f);
+  ASSERT_EQ(l.known_prob.rows(), g.dims.x());
+  auto known = [&](double x, double y) {
+    const Eigen::Vector2i c = g.cellOf({x, y});
+    return l.known_prob(c.x(), c.y());
+  };
+  EXPECT_FLOAT_EQ(known(5.25, 5.25), 0.9f);
+  EXPECT_FLOAT_EQ(known(6.25, 5.25), 0.8f);
+  EXPECT_FLOAT_EQ(known(7.25, 5.25), 0.0f);
+  EXPECT_FLOAT_EQ(known(20.25, -3.25), 0.0f);
+  // A hand-made layer knows every cell (known_prob empty), as before the tri-state.
+  EXPECT_EQ(BevLayer::empty(g, 0.5).known_prob.size(), 0);
+}
+
 TEST(Rasterize, HeightBandDropsOverhangs) {
   const BevGrid g;
   RasterParams rp;

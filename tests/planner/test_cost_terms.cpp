@@ -146,6 +146,31 @@ TEST(CostTerms, RoadCountsCellsOffTheDriveableSurfaceAndOffTheGrid) {
   EXPECT_DOUBLE_EQ(edge.terms(at(49.5, 0), 0.0, unitWeights(), rawParams()).road, 12.0);
 }
 
+TEST(CostTerms, UnknownGroundCostsAFractionOfOffRoad) {
+  OneLayer s;
+  s.layer().driveable_prob.setZero();
+  s.paint(s.layer().driveable_prob, 0, -25, 0, 200, 50, 1.0f);  // y < 0 road
+  s.layer().known_prob = BevArray::Zero(s.scene.grid.dims.x(), s.scene.grid.dims.y());
+  s.paint(s.layer().known_prob, 0, -25, 0, 200, 50, 1.0f);    // the road is known ...
+  s.paint(s.layer().known_prob, 0, 0.25, 0, 200, 0.5, 1.0f);  // ... and the row y = 0.25 (sidewalk)
+  PlannerParams p = rawParams();
+  // Of the 16 footprint cells at y > 0: 8 known off-road (y = 0.25), 8 unknown (y = 0.75).
+  p.unknown_road_cost = 0.25;
+  EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 0.0, unitWeights(), p).road, 8.0 + 0.25 * 8.0);
+  p.unknown_road_cost = 1.0;  // unknown counted as off-road: the rule before the tri-state
+  EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 0.0, unitWeights(), p).road, 16.0);
+  p.unknown_road_cost = 0.0;
+  EXPECT_DOUBLE_EQ(s.terms(at(0, 0), 0.0, unitWeights(), p).road, 8.0);
+  const auto maps = CostMaps::build(s.scene, p);
+  ASSERT_TRUE(maps.ok());
+  const WaypointMeasures m = maps->waypointMeasures(0, 0.0, 0.0, 1.0, 0.0, p);
+  EXPECT_EQ(m.offroad, 8.0);
+  EXPECT_EQ(m.unknown, 8.0);
+  p.unknown_road_cost = 1.5;
+  EXPECT_FALSE(p.isValid().ok());
+  EXPECT_NE(p.isValid().message.find("unknown_road_cost"), std::string::npos);
+}
+
 TEST(CostTerms, VolumeReadsTheCellUnderTheWaypoint) {
   OneLayer s;
   const Eigen::Vector2i c = s.scene.grid.cellOf({3.1, -2.2});

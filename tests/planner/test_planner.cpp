@@ -262,22 +262,104 @@ TEST(Rollout, ForecastFailureStopsWithTheReason) {
   EXPECT_EQ(r.steps.size(), 1u);
 }
 
-TEST(Plan, SharedPlannerAndMapsAcrossThreads) {
-  const Planner planner;
-  const SyntheticScene syn = makeSyntheticScene({});
-  const auto maps = planner.prepare(syn.scene);
-  ASSERT_TRUE(maps.ok()) << maps.status().message;
+PlannerParams learnedParams() {
+  PlannerParams p;
+  applyPlannerProfile(PlannerProfile::kLearned, &p);
+  return p;
+}
+
+TEST(LearnedPlan, NeverPrefersACandidateThroughAForecastObstacle) {
+  const Planner planner(learnedParams());
+  // A stopped car 25 m ahead and a car alongside: many candidates cover one of them, not all.
+  const PlanningScene scene = roadScene({{{25, 0}, {0, 0}, 0.0}, {{2, 3.5}, {8, 0}, 0.0}});
   PlanRequest req;
-  req.ego = {7.0, 0.0};
-  const PlanResult ref = planner.plan(*maps, req);
-  std::vector<PlanResult> out(4);
-  std::vector<std::thread> th;
-  for (int k = 0; k < 4; ++k) th.emplace_back([&, k] { out[k] = planner.plan(*maps, req); });
-  for (auto& t : th) t.join();
-  for (const auto& o : out) {
-    ASSERT_TRUE(o.status.ok());
-    EXPECT_EQ(o.best.candidate_index, ref.best.candidate_index);
-    EXPECT_EQ(o.best.cost.total(), ref.best.cost.total());
+  req.ego = {8.0, 0.0};
+  req.command = Command::kForward;
+  req.top_k = 20;
+  const PlanResult r = planner.plan(scene, req);
+  ASSERT_TRUE(r.status.ok()) << r.status.message;
+  EXPECT_EQ(r.scorer, Scorer::kLearned);
+  EXPECT_TRUE(r.scorer_note.empty());
+  EXPECT_EQ(r.candidates_costed, 600u);
+  ASSERT_GT(r.candidates_colliding, 0u);
+  ASSERT_LT(r.candidates_colliding, 600u);
+  EXPECT_FALSE(r.best.first_collision_t) << "collides at " << *r.best.first_collision_t;
+  // The alternatives come in the planner's order: every safe one before any colliding one.
+  bool seen_colliding = false;
+  for (const TrajectoryEvaluation& e : r.alternatives) {
+    if (e.first_collision_t) seen_colliding = true;
+    if (seen_colliding) {
+      EXPECT_TRUE(e.first_collision_t.has_value());
+    }
+  }
+}
+
+TEST(LearnedPlan, ChecksScoreAsPlansDoAndOtherHorizonsFallBackToTheCost) {
+  const Planner planner(learnedParams());
+  const PlanningScene scene = roadScene({});
+  PlanRequest req;
+  req.ego = {8.0, 0.0};
+  req.command = Command::kForward;
+  const PlanResult r = planner.plan(scene, req);
+  ASSERT_TRUE(r.status.ok()) << r.status.message;
+  // check scores the plan's own best with the same number plan ranked it by.
+  CheckRequest creq;
+  creq.trajectories = {r.best.trajectory, straight(8.0)};
+  creq.ego = req.ego;
+  const CheckResult c = planner.check(scene, creq);
+  ASSERT_TRUE(c.status.ok()) << c.status.message;
+  EXPECT_EQ(c.scorer, Scorer::kLearned);
+  ASSERT_EQ(c.learned_scores.size(), 2u);
+  for (double v : c.learned_scores) EXPECT_TRUE(std::isfinite(v));
+  // Four layers: not the horizon the network was trained on; ranked by cost, and said so.
+  PlanningScene short_scene = scene;
+  short_scene.layers.resize(4);
+  const PlanResult s = planner.plan(short_scene, req);
+  ASSERT_TRUE(s.status.ok()) << s.status.message;
+  EXPECT_EQ(s.scorer, Scorer::kCost);
+  EXPECT_NE(s.scorer_note.find("6 layers"), std::string::npos) << s.scorer_note;
+  // A model that is not one is refused with the reason.
+  const auto bad = LearnedScorer::create("not an onnx model");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message.find("ONNX"), std::string::npos) << bad.status().message;
+}
+
+TEST(LearnedPlan, ProfilesByName) {
+  for (const char* name : {"reference", "ego-speed", "learned"}) {
+    const auto p = plannerProfileFromName(name);
+    ASSERT_TRUE(p) << name;
+    EXPECT_EQ(plannerProfileName(*p), name);
+  }
+  EXPECT_FALSE(plannerProfileFromName("fast"));
+  PlannerParams p;
+  applyPlannerProfile(PlannerProfile::kLearned, &p);
+  EXPECT_EQ(p.scorer, Scorer::kLearned);
+  EXPECT_EQ(p.random_speed_probability, 0.0);
+  applyPlannerProfile(PlannerProfile::kReference, &p);
+  EXPECT_EQ(p.scorer, Scorer::kCost);
+  EXPECT_EQ(p.accel_max, PlannerParams{}.accel_max);
+}
+
+TEST(Plan, SharedPlannerAndMapsAcrossThreads) {
+  // The cost planner and the learned one (whose scorer hands each thread its own network).
+  for (const PlannerParams& params : {PlannerParams{}, learnedParams()}) {
+    const Planner planner(params);
+    const SyntheticScene syn = makeSyntheticScene({});
+    const auto maps = planner.prepare(syn.scene);
+    ASSERT_TRUE(maps.ok()) << maps.status().message;
+    PlanRequest req;
+    req.ego = {7.0, 0.0};
+    const PlanResult ref = planner.plan(*maps, req);
+    std::vector<PlanResult> out(4);
+    std::vector<std::thread> th;
+    for (int k = 0; k < 4; ++k) th.emplace_back([&, k] { out[k] = planner.plan(*maps, req); });
+    for (auto& t : th) t.join();
+    for (const auto& o : out) {
+      ASSERT_TRUE(o.status.ok());
+      EXPECT_EQ(o.scorer, params.scorer);
+      EXPECT_EQ(o.best.candidate_index, ref.best.candidate_index);
+      EXPECT_EQ(o.best.cost.total(), ref.best.cost.total());
+    }
   }
 }
 
