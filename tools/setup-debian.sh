@@ -9,7 +9,7 @@ PACKAGES=(
   libyaml-cpp-dev libcli11-dev libspdlog-dev nlohmann-json3-dev libtbb-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcpp-httplib-dev
-  python3-numpy
+  python3-numpy python3-pandas  # python3-pandas: PandaSet input (tools/import/pandaset_to_occ4d.py)
   chromium
   python3-torch python3-onnx python3-pytest  # model/learned/: training, ONNX export, its tests
   pybind11-dev python3-dev cloudcompare octomap-tools octovis python3-pil  # python/, export tool checks
