@@ -50,6 +50,8 @@ Status ImportParams::isValid() const {
   if (const Status st = grid.isValid(); !st.ok()) why += st.message + "; ";
   if (history < 0 || history > 20) why += "history must be in 0..20; ";
   if (future < 1 || future > 20) why += "future must be in 1..20; ";
+  if (sensor_height && !(*sensor_height > 0.0 && *sensor_height <= 10.0))
+    why += "sensor height must be in (0, 10] m; ";
   if (why.empty()) return Status::success();
   return Status::error(why.substr(0, why.size() - 2));
 }
@@ -73,9 +75,11 @@ Importer::Importer(const InputSequence& input, const ImportParams& params) : in_
     const InputFrame& f = in_.frames[k];
     const Eigen::Isometry3d T_we = p_.gravity_aligned ? gravityAligned(f.T_world_ego) : f.T_world_ego;
     // The grid frame: ego axes (x forward, y left, z up) with its origin at the LiDAR, as the
-    // simulator's "ego (LiDAR) frame" (the road is the layer at z ~ -1.84 m).
+    // simulator's "ego (LiDAR) frame" (the road is the layer at z ~ -1.84 m); with
+    // sensor_height, that far above the ego origin (the road) instead of at the LiDAR's height.
     Eigen::Isometry3d T_eg = Eigen::Isometry3d::Identity();
     T_eg.translation() = f.T_ego_lidar.translation();
+    if (p_.sensor_height) T_eg.translation().z() = *p_.sensor_height;
     T_world_ego_.push_back(T_we);
     T_world_grid_.push_back(T_we * T_eg);
     T_world_lidar_.push_back(T_we * f.T_ego_lidar);

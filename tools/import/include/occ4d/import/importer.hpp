@@ -15,6 +15,7 @@
 // Every window of h + 1 + f consecutive frames is one sequence.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,11 @@ struct ImportParams {
   bool gravity_aligned = true;
   /// Write observations for the future frames too (for replaying every frame as a sweep).
   bool observe_all = false;
+  /// Height of the grid frame's origin above the ego origin (the road), m. Unset: the LiDAR's
+  /// own height (T_ego_lidar's z; nuScenes 1.84 m). The grid's z range and the simulator assume
+  /// the road at z ~ -1.84 m; a sensor mounted otherwise (PandaSet: 0.28 m) sets this to 1.84.
+  /// The origin keeps the LiDAR's x and y; rays are still cast from the LiDAR itself.
+  std::optional<double> sensor_height;
   Status isValid() const;
 };
 
@@ -71,7 +77,8 @@ class Importer {
   /// Counts over all input frames (complete after construction).
   const ImportSummary& summary() const { return summary_; }
 
-  /// Pose of input frame k's grid frame (ego axes, origin at the LiDAR) in the world.
+  /// Pose of input frame k's grid frame (ego axes, origin at the LiDAR, or sensor_height above
+  /// the ego origin) in the world.
   const Eigen::Isometry3d& T_world_grid(size_t k) const { return T_world_grid_[k]; }
   /// Pose of the ego (the one used: gravity-aligned or full) in the world.
   const Eigen::Isometry3d& T_world_ego(size_t k) const { return T_world_ego_[k]; }
