@@ -14,6 +14,7 @@
 
 #include "occ4d/import/importer.hpp"
 #include "occ4d/import/input.hpp"
+#include "occ4d/import/pandaset.hpp"
 #include "occ4d/sim/progress.hpp"
 #include "occ4d/sim/sequence_io.hpp"
 
@@ -31,8 +32,15 @@ constexpr const char* kDescription =
     "sequence (11 frames, h = 2, f = 4: 5 sequences). Ground truth: the static scene aggregated over\n"
     "the whole sequence, objects from their points aggregated in their boxes, Cam4DOcc's box-filled\n"
     "inflated occupancy, instance ids, backward centripetal flow from the box tracks. Observations\n"
-    "(t <= 0): each frame's own sweep, with the cells its rays observed (visibility mask).\n\n"
-    "Example: occ4d-import /work/shared/data/nuscenes-lidarseg-sequence -o /tmp/real-coarse";
+    "(t <= 0): each frame's own sweep, with the cells its rays observed (visibility mask).\n"
+    "A PandaSet scene in its devkit layout (lidar/, annotations/) is read too (--format; it needs\n"
+    "python3-pandas): converted into the import format in a temporary directory, then imported.\n\n"
+    "Examples: occ4d-import /work/shared/data/nuscenes-lidarseg-sequence -o /tmp/real-coarse\n"
+    "          occ4d-import /work/shared/data/pandaset-002 -o /tmp/pandaset-coarse";
+
+/// PandaSet's grid origin: this far above the road, where the grids and the simulator expect a
+/// LiDAR (nuScenes' 1.84 m), whatever the real sensor's height (PandaSet's pose: 0.28 m).
+constexpr double kPandaSetSensorHeight = 1.84;
 
 std::string pct(size_t part, size_t whole) {
   std::ostringstream s;
@@ -63,10 +71,15 @@ Status addImportBlock(const fs::path& manifest, const ordered_json& block) {
 
 int run(int argc, char** argv) {
   CLI::App app{kDescription};
-  std::string input, out_dir, grid_name = "coarse";
+  std::string input, out_dir, grid_name = "coarse", format = "auto";
   import::ImportParams params;
   bool full_pose = false, quiet = false, force = false;
-  app.add_option("input", input, "directory in occ4d's import format (holds sequence.json)")->required();
+  double sensor_height = 0;
+  int keyframe_step = 1, pandaset_sensor = 0;
+  app.add_option("input", input,
+                 "directory in occ4d's import format (holds sequence.json) or a PandaSet scene (lidar/, "
+                 "annotations/)")
+      ->required();
   app.add_option("-o,--out", out_dir, "output directory: one seq_NNNNN/ per window, plus dataset.json")
       ->required();
   app.add_option("--grid", grid_name, "coarse (200x200x16 at 0.512 m x 0.5 m) or fine (512x512x40 at 0.2 m)")
@@ -83,11 +96,45 @@ int run(int argc, char** argv) {
       "use the ego poses as recorded (roll and pitch too) instead of gravity-aligned (yaw-only) ones");
   app.add_flag("--observe-all", params.observe_all,
                "write observations (single sweeps with their visibility mask) for the future frames too");
+  app.add_option(
+         "--format", format,
+         "input layout: auto (sequence.json: occ4d; lidar/ + annotations/: PandaSet), occ4d or pandaset")
+      ->check(CLI::IsMember({"auto", "occ4d", "pandaset"}))
+      ->capture_default_str();
+  CLI::Option* height_opt =
+      app.add_option("--sensor-height", sensor_height,
+                     "put the grid frame's origin M m above the road (the ego origin); default: the LiDAR's "
+                     "own height for occ4d's format (nuScenes 1.84 m), 1.84 m for PandaSet (its LiDAR pose "
+                     "is 0.28 m above the road)")
+          ->check(CLI::Range(0.01, 10.0));
+  app.add_option("--keyframe-step", keyframe_step,
+                 "use every N-th input frame (PandaSet: of its 2 Hz keyframes, so 2 gives 1 Hz)")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  app.add_option("--pandaset-sensor", pandaset_sensor,
+                 "PandaSet LiDAR: 0 = the 360 deg Pandar64, 1 = the forward PandarGT")
+      ->check(CLI::IsMember({0, 1}))
+      ->capture_default_str();
   app.add_flag("-q,--quiet", quiet, "no progress bar");
   app.add_flag("-f,--force", force, "write into a directory that already holds a set");
   CLI11_PARSE(app, argc, argv);
   params.gravity_aligned = !full_pose;
   params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
+  import::InputFormat fmt =
+      format == "pandaset" ? import::InputFormat::kPandaSet : import::InputFormat::kOcc4d;
+  if (format == "auto") {
+    const StatusOr<import::InputFormat> detected = import::detectFormat(input);
+    if (!detected.ok()) {
+      std::cerr << "occ4d-import: " << detected.status().message << "\n";
+      return 1;
+    }
+    fmt = *detected;
+  }
+  const bool pandaset = fmt == import::InputFormat::kPandaSet;
+  if (*height_opt)
+    params.sensor_height = sensor_height;
+  else if (pandaset)
+    params.sensor_height = kPandaSetSensorHeight;
   if (const Status st = params.isValid(); !st.ok()) {
     std::cerr << "occ4d-import: invalid settings: " << st.message << "\n";
     return 2;
@@ -103,10 +150,36 @@ int run(int argc, char** argv) {
   }
   const auto t0 = std::chrono::steady_clock::now();
 
+  // PandaSet: converted into the import format in a temporary directory (removed on return).
+  std::unique_ptr<import::TempDir> converted;
+  std::string read_root = input;
+  nlohmann::json source_info;
+  if (pandaset) {
+    converted = std::make_unique<import::TempDir>("occ4d-import-pandaset-");
+    if (converted->path().empty()) {
+      std::cerr << "occ4d-import: cannot make a temporary directory in " << fs::temp_directory_path() << "\n";
+      return 1;
+    }
+    import::PandaSetOptions opt;
+    opt.sensor = pandaset_sensor;
+    opt.quiet = quiet;
+    if (const Status st = import::convertPandaSet(input, converted->path(), opt); !st.ok()) {
+      std::cerr << "occ4d-import: " << st.message << "\n";
+      return 1;
+    }
+    read_root = converted->path();
+    try {
+      source_info = nlohmann::json::parse(std::ifstream(fs::path(read_root) / "sequence.json"))
+                        .value("source", nlohmann::json::object());
+    } catch (const std::exception&) {
+      // readInput below says what is wrong with it
+    }
+  }
+
   import::InputSequence in;
   {
     std::unique_ptr<sim::ProgressBar> read_bar;
-    StatusOr<import::InputSequence> read = import::readInput(input, [&](size_t done, size_t total) {
+    StatusOr<import::InputSequence> read = import::readInput(read_root, [&](size_t done, size_t total) {
       if (quiet) return;
       if (!read_bar) read_bar = std::make_unique<sim::ProgressBar>("occ4d-import: reading ", total);
       read_bar->update(done);
@@ -117,6 +190,22 @@ int run(int argc, char** argv) {
       return 1;
     }
     in = *std::move(read);
+  }
+  if (keyframe_step > 1) {
+    std::vector<import::InputFrame> kept;
+    for (size_t k = 0; k < in.frames.size(); k += size_t(keyframe_step))
+      kept.push_back(std::move(in.frames[k]));
+    in.frames = std::move(kept);
+  }
+  // Where the grid frame's origin is, for the manifests (only when it is not the LiDAR itself, so
+  // sets imported with the defaults stay as they were).
+  std::string grid_frame =
+      "ego axes (x forward, y left, z up), origin at the LiDAR (T_ego_lidar translation)";
+  if (params.sensor_height) {
+    std::ostringstream g;
+    g << "ego axes (x forward, y left, z up), origin at the LiDAR's x and y, " << *params.sensor_height
+      << " m above the ego origin (the road)";
+    grid_frame = g.str();
   }
   const import::Importer imp(in, params);
   const int windows = imp.windowCount();
@@ -147,12 +236,14 @@ int run(int argc, char** argv) {
     ordered_json frames = ordered_json::array();
     for (int k = int(present) - params.history; k <= int(present) + params.future; ++k)
       frames.push_back(in.frames[size_t(k)].dir);
-    ordered_json block = {
-        {"source", fs::absolute(input).lexically_normal().string()},
-        {"present_input_frame", in.frames[present].dir},
-        {"input_frames", frames},
-        {"pose", params.gravity_aligned ? "gravity-aligned" : "full"},
-        {"grid_frame", "ego axes (x forward, y left, z up), origin at the LiDAR (T_ego_lidar translation)"}};
+    ordered_json block = {{"source", fs::absolute(input).lexically_normal().string()},
+                          {"present_input_frame", in.frames[present].dir},
+                          {"input_frames", frames},
+                          {"pose", params.gravity_aligned ? "gravity-aligned" : "full"},
+                          {"grid_frame", grid_frame}};
+    if (pandaset) block["format"] = "pandaset";
+    if (params.sensor_height) block["sensor_height_m"] = *params.sensor_height;
+    if (keyframe_step > 1) block["keyframe_step"] = keyframe_step;
     if (const Status st = addImportBlock(dir / "manifest.json", block); !st.ok()) {
       bar.finish();
       std::cerr << "occ4d-import: " << st.message << "\n";
@@ -177,6 +268,12 @@ int run(int argc, char** argv) {
   index["future"] = params.future;
   index["pose"] = params.gravity_aligned ? "gravity-aligned" : "full";
   index["observe_all"] = params.observe_all;
+  if (pandaset) {
+    index["format"] = "pandaset";
+    index["pandaset"] = source_info;
+  }
+  if (params.sensor_height) index["sensor_height_m"] = *params.sensor_height;
+  if (keyframe_step > 1) index["keyframe_step"] = keyframe_step;
   index["summary"] = {{"frames", s.frames},
                       {"points", s.points},
                       {"noise_points", s.noise_points},
@@ -200,8 +297,11 @@ int run(int argc, char** argv) {
             << in.frames[s.present_frames.front()].dir << ".." << in.frames[s.present_frames.back()].dir
             << "; the first " << params.history << " and last " << params.future
             << " frames serve only as history / future) in " << out_dir << ", " << grid_name << " grid, "
-            << (params.gravity_aligned ? "gravity-aligned" : "full") << " poses, " << std::setprecision(1)
-            << secs << " s\n";
+            << (params.gravity_aligned ? "gravity-aligned" : "full") << " poses, ";
+  if (keyframe_step > 1) std::cout << "keyframe step " << keyframe_step << ", ";
+  if (params.sensor_height)
+    std::cout << "grid origin " << std::setprecision(2) << *params.sensor_height << " m above the road, ";
+  std::cout << std::setprecision(1) << secs << " s\n";
   std::cout << "  points read                      " << s.points << "\n"
             << "  dropped: noise (class 0)         " << s.noise_points << " ("
             << pct(s.noise_points, s.points) << "): no voxel, no ray\n"
