@@ -161,8 +161,7 @@ int run(int argc, char** argv) {
       return 1;
     }
     import::PandaSetOptions opt;
-    opt.sensor = pandaset_sensor;
-    opt.quiet = quiet;
+    opt.sensor = pandaset_sensor;  // its summary line is printed even with -q, as the one below
     if (const Status st = import::convertPandaSet(input, converted->path(), opt); !st.ok()) {
       std::cerr << "occ4d-import: " << st.message << "\n";
       return 1;

@@ -259,7 +259,7 @@ def convert(root, out, sensor=0, quiet=False):
     manifest = {
         "classes": CLASSES,
         "source": {"format": "pandaset", "root": root, "sensor": sensor,
-                   "lidar_height_above_road_m": round(height, 4),
+                   "lidar_height_above_road_m": height,
                    "lidar_height_measured_from": "median height of %d Road points %g..%g m from the LiDAR" %
                                                  (heights.size, *HEIGHT_RING),
                    "lidar_tilt_deg_max": round(tilt, 3)},
