@@ -5,7 +5,8 @@
 # (occupancy, flow, boxes, a plan, a forecast-plan rollout), print the answers, stop cleanly.
 #
 # tools/demo.sh --real [DIR]: the same server on a real driving sequence instead (DIR in the
-# import format, default ../shared/data/nuscenes-lidarseg-sequence): occ4d-import converts it,
+# import format, default ../shared/data/nuscenes-lidarseg-sequence, or a PandaSet scene such as
+# ../shared/data/pandaset-002, auto-detected; it needs python3-pandas): occ4d-import converts it,
 # occ4d-replay publishes its sweeps (with what each one observed) at recorded time, and the
 # server is asked about points whose truth the data knows, picked from the data at run time.
 set -euo pipefail
@@ -15,7 +16,7 @@ DOMAIN=${OCC4D_DEMO_DOMAIN:-17}
 REAL=""
 if [[ "${1:-}" == "--real" ]]; then
   REAL=${2:-../shared/data/nuscenes-lidarseg-sequence}
-  [[ -d "$REAL" ]] || { echo "demo: no sequence at '$REAL' (tools/demo.sh --real DIR; the import format is in README)" >&2; exit 2; }
+  [[ -d "$REAL" ]] || { echo "demo: no sequence at '$REAL' (tools/demo.sh --real DIR: the import format or a PandaSet scene, docs/IMPORT.md)" >&2; exit 2; }
 elif [[ $# -gt 0 ]]; then
   echo "usage: tools/demo.sh [--real [DIR]]" >&2
   exit 2
