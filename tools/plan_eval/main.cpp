@@ -50,6 +50,7 @@ struct Source {
   tools::LayerSource layers;
   metrics::PlanningAccumulator scores;
   int collided_sequences = 0;
+  double distance_2s = 0.0;  ///< summed path length of the plans over their first 2 s
   double plan_ms = 0.0;
   int planned = 0;
   Source(tools::LayerSource l, double dt, const metrics::EgoFootprint& fp)
@@ -128,6 +129,17 @@ std::string collisionCause(const sim::SequenceData& seq, const planner::Trajecto
                 what.c_str(), where.c_str(), speed(plan), speed(seq.ego_trajectory),
                 w.collision ? "seen" : "unseen", w.clearance);
   return buf;
+}
+
+/// Length of the polyline origin -> waypoints[0] -> ... over its first `steps` waypoints.
+double pathLength(const metrics::Trajectory& t, double steps) {
+  double len = 0.0;
+  Eigen::Vector2d prev = Eigen::Vector2d::Zero();
+  for (size_t j = 0; j < t.size() && double(j) < steps - 1e-9; ++j) {
+    len += (t[j] - prev).norm();
+    prev = t[j];
+  }
+  return len;
 }
 
 void printRow(const std::string& label, const metrics::HorizonValues& l2, const metrics::HorizonValues& col) {
@@ -357,6 +369,7 @@ int main(int argc, char** argv) {
   const planner::CostWeights& used = request_weights ? *request_weights : plan.params().weights;
   metrics::PlanningAccumulator baseline(dt, metric_footprint);
   int failed = 0, baseline_collided_seqs = 0;
+  double expert_distance_2s = 0.0;
   auto collidedAnywhere = [&metric_footprint](const metrics::Trajectory& t, const sim::SequenceData& seq,
                                               const std::vector<metrics::BevOccupancy>& bev) {
     for (uint8_t c : metrics::collisionsPerStep(t, seq.ego_trajectory, bev, metric_footprint).collided)
@@ -439,9 +452,11 @@ int main(int argc, char** argv) {
     // The probe above accepted every trajectory of this sequence.
     static_cast<void>(baseline.add(straight, seq.ego_trajectory, bev));
     if (collidedAnywhere(straight, seq, bev)) ++baseline_collided_seqs;
+    expert_distance_2s += pathLength(seq.ego_trajectory, 2.0 / seq.dt);
     for (size_t k = 0; k < evaluated.size(); ++k) {
       static_cast<void>(evaluated[k].scores.add(planned[k], seq.ego_trajectory, bev));
       if (collidedAnywhere(planned[k], seq, bev)) ++evaluated[k].collided_sequences;
+      evaluated[k].distance_2s += pathLength(planned[k], 2.0 / seq.dt);
     }
     std::fprintf(stderr, "\rocc4d-plan-eval: %d/%d sequences", i + 1, n);
   }
@@ -516,6 +531,14 @@ int main(int argc, char** argv) {
               b.samples);
   for (const Source& s : evaluated) std::printf(", %s %d", s.name().c_str(), s.collided_sequences);
   std::printf("\n");
+  // How far the plans go against the driver (a planner that slows for unobserved road plans short).
+  if (b.samples > 0) {
+    std::printf("  distance over the first 2 s, mean: expert %.2f m", expert_distance_2s / b.samples);
+    for (const Source& s : evaluated)
+      std::printf(", %s %.2f m (%+.0f %%)", s.name().c_str(), s.distance_2s / b.samples,
+                  expert_distance_2s > 0 ? 100.0 * (s.distance_2s / expert_distance_2s - 1.0) : 0.0);
+    std::printf("\n");
+  }
   bool pass = failed == 0;
   for (size_t k = 0; k < evaluated.size(); ++k) {
     const Source& s = evaluated[k];

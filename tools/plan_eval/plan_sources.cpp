@@ -76,6 +76,14 @@ planner::EgoState egoState(const sim::SequenceData& seq) {
   const double gap = now->stamp - prev->stamp > 1e-3 ? now->stamp - prev->stamp : seq.dt;
   e.speed = d.norm() / gap;
   e.curvature = d.norm() > 1e-3 ? std::clamp(2.0 * std::sin(0.5 * yaw) / d.norm(), -1.0, 1.0) : 0.0;
+  // Acceleration from the speeds of the last two steps (-2 -> -1 and -1 -> 0), over the time
+  // between their midpoints; 0 without a frame at t = -2.
+  if (const sim::FrameData* before = seq.frameAt(-2)) {
+    const double gap0 = prev->stamp - before->stamp > 1e-3 ? prev->stamp - before->stamp : seq.dt;
+    const double v_before =
+        (prev->T_world_ego.translation() - before->T_world_ego.translation()).head<2>().norm() / gap0;
+    e.acceleration = std::clamp((e.speed - v_before) / (0.5 * (gap + gap0)), -20.0, 20.0);
+  }
   return e;
 }
 

@@ -31,7 +31,7 @@ StatusOr<planner::PlanningScene> sceneFor(const LayerSource& src, const planner:
                                           const sim::SequenceData& seq);
 
 /// Present speed and curvature from the poses at t = -1 and t = 0 over their recorded stamps (the
-/// ego status ST-P3's sampler starts from).
+/// ego status ST-P3's sampler starts from), and the acceleration from t = -2, -1, 0.
 planner::EgoState egoState(const sim::SequenceData& seq);
 
 /// Ground-truth movable occupancy of the future frames j = 1..f, for the collision metric.

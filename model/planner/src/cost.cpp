@@ -166,6 +166,14 @@ StatusOr<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerPara
     l.t = in.t;
     l.movable = in.movable_prob;
     l.volume = in.occupied_prob;
+    // Road for the learned scorer's probes: 1 driveable, 0 known other ground, 0.5 unknown.
+    {
+      BevArray known_ground = BevArray::Zero(nx, ny);
+      if (in.known_prob.size() != 0)
+        known_ground =
+            (in.known_prob >= drive_thr).select(BevArray::Zero(nx, ny), BevArray::Constant(nx, ny, 0.5f));
+      l.road = (in.driveable_prob >= drive_thr).select(BevArray::Ones(nx, ny), known_ground);
+    }
     bool ok = true;
     const float* vol = l.volume.data();
     for (Eigen::Index i = 0; i < l.volume.size(); ++i) ok &= (vol[i] >= 0.0f) & (vol[i] <= 1.0f);
@@ -349,6 +357,11 @@ WaypointMeasures CostMaps::measure(size_t j, double x, double y, double ch, doub
   const int vx = Geometry::floorInt((x - g.ox) * g.inv_res), vy = Geometry::floorInt((y - g.oy) * g.inv_res);
   m.volume = grid.containsCell(vx, vy) ? double(l.volume(vx, vy)) : 0.0;
   return m;
+}
+
+float CostMaps::roadAt(size_t j, double x, double y) const {
+  const Eigen::Vector2i c = grid_.cellOf({x, y});
+  return grid_.containsCell(c.x(), c.y()) ? layers_[j].road(c.x(), c.y()) : 0.0f;
 }
 
 void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,

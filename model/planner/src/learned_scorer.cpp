@@ -1,6 +1,7 @@
 #include "occ4d/planner/learned_scorer.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <mutex>
 #include <opencv2/core.hpp>
@@ -63,6 +64,8 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
   const size_t n = trajectories.size();
   features->assign(n * size_t(L::kFeatures), 0.0f);
   colliding->assign(n, 0);
+  std::array<float, 6> present_probes{};
+  for (int q = 0; q < 6; ++q) present_probes[size_t(q)] = maps.roadAt(0, 0.0, L::kProbes[q]);
   for (size_t k = 0; k < n; ++k) {
     const Trajectory& traj = *trajectories[k];
     float* f = features->data() + k * size_t(L::kFeatures);
@@ -82,6 +85,9 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
       s[7] = float(wp.p_ego.x() / 30.0);
       s[8] = float(wp.p_ego.y() / 10.0);
       s[9] = float(wp.heading);
+      const double nx = -std::sin(wp.heading), ny = std::cos(wp.heading);
+      for (int q = 0; q < 6; ++q)
+        s[10 + q] = maps.roadAt(j, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
       if (m.obstacle > 0) ++(*colliding)[k];
     }
     float* g = f + L::kSteps * L::kPerStep;
@@ -103,7 +109,8 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
     g[5] = float(ego.speed / 15.0);
     g[6] = float(ego.curvature * 10.0);
     if (command) g[7 + int(*command)] = 1.0f;
-    // g[10]: spare, always 0 (kept so that the layout has room for a flag without a new model).
+    g[10] = float(std::clamp(ego.acceleration, -10.0, 10.0) / 3.0);
+    for (int q = 0; q < 6; ++q) g[11 + q] = present_probes[size_t(q)];
   }
 }
 

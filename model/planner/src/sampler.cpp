@@ -70,6 +70,8 @@ Status EgoState::isValid() const {
     why = "ego speed must be in [0, 80] m/s";
   else if (!std::isfinite(curvature) || std::fabs(curvature) > 1.0)
     why = "ego curvature must be in [-1, 1] 1/m";
+  else if (!std::isfinite(acceleration) || std::fabs(acceleration) > 20.0)
+    why = "ego acceleration must be in [-20, 20] m/s^2";
   if (why.empty()) return Status::success();
   return Status::error(why);
 }

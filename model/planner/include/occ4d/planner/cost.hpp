@@ -93,6 +93,10 @@ class CostMaps {
   /// weighted terms are made of (road = offroad + unknown_road_cost * unknown).
   WaypointMeasures waypointMeasures(size_t j, double x, double y, double cos_h, double sin_h,
                                     const PlannerParams& p) const;
+  /// Tri-state road at a point of layer j: 1 on the driveable surface, 0 on ground known to be
+  /// something else (and off the grid), 0.5 where the ground is unknown. The learned scorer probes
+  /// it beside each waypoint to see where in the road a candidate is.
+  float roadAt(size_t j, double x, double y) const;
   /// Collision flag and clearance of pose on layer j (window search up to max_clearance).
   void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,
                              WaypointEvaluation* out) const;
@@ -124,6 +128,7 @@ class CostMaps {
     std::shared_ptr<const Sat[]> sat;  ///< (ny + 1) x (nx + 1), row-major over iy; shared by copies
     BevArray movable;                  ///< raw, for the clearance search
     BevArray volume;
+    BevArray road;  ///< 1 road, 0 known off-road, 0.5 unknown ground (roadAt)
   };
 
   BevGrid grid_;

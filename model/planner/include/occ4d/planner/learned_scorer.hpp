@@ -25,14 +25,16 @@
 
 namespace occ4d::planner {
 
-/// The layout the network was trained on: six waypoints at 0.5 s (3 s), ten values per
+/// The layout the network was trained on: six waypoints at 0.5 s (3 s), sixteen values per
 /// waypoint, then the trajectory's and the ego's.
 struct LearnedScorerLayout {
   static constexpr int kSteps = 6;
   static constexpr double kDt = 0.5;
-  static constexpr int kPerStep = 10;
-  static constexpr int kGlobal = 11;
-  static constexpr int kFeatures = kSteps * kPerStep + kGlobal;  // 71
+  static constexpr int kPerStep = 16;
+  static constexpr int kGlobal = 17;
+  static constexpr int kFeatures = kSteps * kPerStep + kGlobal;  // 113
+  /// Lateral offsets (m, left positive) of the road probes beside each waypoint and the ego.
+  static constexpr double kProbes[6] = {5.25, 3.5, 1.75, -1.75, -3.5, -5.25};
 };
 
 /// The network's input for candidates [begin, end) of `candidates`, row-major

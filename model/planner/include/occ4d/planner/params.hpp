@@ -67,7 +67,7 @@ struct PlannerParams {
   /// driveable_threshold: never observed, or only free space above it), as a fraction of an
   /// off-road cell's: unobserved road is neither road nor off-road. 1 = today's rule before the
   /// tri-state (unknown counts as off-road); 0 = unknown is free to drive.
-  double unknown_road_cost = 0.25;
+  double unknown_road_cost = 0.5;
   double collision_threshold = 0.5;  ///< a cell with movable_prob at or above is an obstacle
   /// Added to agent safety (times its weight, outside the term clamp) for each waypoint whose
   /// footprint covers an obstacle cell (the test of the collision flag). 0 = the reference cost,

@@ -28,6 +28,9 @@ struct Trajectory {
 struct EgoState {
   double speed = 0.0;      ///< v0, m/s along the heading
   double curvature = 0.0;  ///< kappa, 1/m, positive turns left
+  /// Longitudinal acceleration over the last two steps (m/s^2; 0 when unknown). The sampler does
+  /// not use it; the learned scorer does (where the driver's speed is heading).
+  double acceleration = 0.0;
 
   Status isValid() const;
 };
