@@ -106,11 +106,30 @@ class PlanService::CostMapCache {
   std::vector<Entry> entries_;
 };
 
+std::string plannerLabel(const std::string& name, planner::Scorer configured, planner::Scorer used,
+                         const std::string& note, const char* fallback) {
+  if (configured != planner::Scorer::kLearned || used == planner::Scorer::kLearned) return name;
+  std::string why = note;
+  for (const char* tail : {": ranked by cost", ": not scored"}) {
+    const std::string t = tail;
+    if (why.size() >= t.size() && why.compare(why.size() - t.size(), t.size(), t) == 0)
+      why.erase(why.size() - t.size());
+  }
+  return name + " (" + fallback + (why.empty() ? "" : ": " + why) + ")";
+}
+
 PlanService::PlanService(TimeLayeredMap& map, const ServerConfig& config, Forecasting forecasting)
     : map_(map),
       config_(config),
       forecasting_(std::move(forecasting)),
-      cache_(std::make_unique<CostMapCache>()) {}
+      cache_(std::make_unique<CostMapCache>()),
+      planner_name_(plannerDescription(config)) {
+  if (paramsFor({}).scorer == planner::Scorer::kLearned) {
+    auto scorer = planner::LearnedScorer::builtin();
+    // Planner's constructor reports a model that does not load, per request, as a bad request.
+    if (scorer.ok()) scorer_ = *std::move(scorer);
+  }
+}
 
 PlanService::~PlanService() = default;
 
@@ -120,11 +139,18 @@ void PlanService::settle(ServiceStatus& s, const RequestControl* control) {
 
 planner::PlannerParams PlanService::paramsFor(const EgoQuery& ego) const {
   planner::PlannerParams p;
-  if (const auto profile = planner::samplerProfileFromName(config_.plan_sampler))
-    planner::applySamplerProfile(*profile, &p);
+  if (const auto profile = planner::plannerProfileFromName(config_.planner))
+    planner::applyPlannerProfile(*profile, &p);
+  if (const auto sampler = planner::samplerProfileFromName(config_.plan_sampler))
+    planner::applySamplerProfile(*sampler, &p);
+  p.unknown_road_cost = config_.plan_unknown_road_cost;
   if (ego.length > 0) p.ego_length = ego.length;
   if (ego.width > 0) p.ego_width = ego.width;
   return p;
+}
+
+planner::Planner PlanService::plannerFor(const EgoQuery& ego) const {
+  return planner::Planner(paramsFor(ego), scorer_);
 }
 
 double PlanService::speedOf(const EgoQuery& ego) const {
@@ -142,7 +168,7 @@ PlanAnswer PlanService::plan(const PlanQuery& q, const RequestControl* control) 
   const auto t0 = std::chrono::steady_clock::now();
   PlanAnswer a;
   try {
-    const planner::Planner planner(paramsFor(q.ego));
+    const planner::Planner planner = plannerFor(q.ego);
     if (auto maps = cache_->get(map_, q.horizon_steps, q.ego, planner, &a)) {
       planner::PlanRequest pr;
       pr.ego = {speedOf(q.ego), q.ego.curvature};
@@ -153,6 +179,7 @@ PlanAnswer PlanService::plan(const PlanQuery& q, const RequestControl* control) 
       pr.top_k = int(q.top_k);
       a.result = planner.plan(*maps, pr);
       if (!a.result.status.ok()) a.fail(ReplyStatus::kBadRequest, a.result.status.message);
+      a.planner = plannerLabel(planner_name_, planner.params().scorer, a.result.scorer, a.result.scorer_note);
     }
   } catch (const std::exception& e) {
     a.fail(ReplyStatus::kBadRequest, e.what());
@@ -176,22 +203,29 @@ CheckAnswer PlanService::check(const CheckQuery& q, const RequestControl* contro
   }
   const uint32_t steps = uint32_t(std::lround(q.t_max / map_.params().layer_dt));
   try {
-    const planner::Planner planner(paramsFor(q.ego));
+    const planner::Planner planner = plannerFor(q.ego);
     if (auto maps = cache_->get(map_, std::max(1u, steps), q.ego, planner, &a)) {
       planner::CheckRequest cr;
       cr.trajectories = std::move(trajectories);
       cr.ego = planner::EgoState{speedOf(q.ego), q.ego.curvature};
       planner::CheckResult r = planner.check(*maps, cr);
-      if (!r.status.ok())
+      if (!r.status.ok()) {
         a.fail(ReplyStatus::kBadRequest, r.status.message);
-      else
+      } else {
         a.evaluations = std::move(r.evaluations);
+        a.learned_scores = std::move(r.learned_scores);
+        a.planner =
+            plannerLabel(planner_name_, planner.params().scorer, r.scorer, r.scorer_note, "not scored");
+      }
     }
   } catch (const std::exception& e) {
     a.fail(ReplyStatus::kBadRequest, e.what());
   }
   settle(a, control);
-  if (!a.ok()) a.evaluations.clear();
+  if (!a.ok()) {
+    a.evaluations.clear();
+    a.learned_scores.clear();
+  }
   return a;
 }
 
@@ -248,13 +282,20 @@ RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* 
       if (!initial.ok()) {
         a.fail(ReplyStatus::kBadRequest, initial.status().message);
       } else {
-        const planner::Planner planner(paramsFor(q.ego));
+        const planner::Planner planner = plannerFor(q.ego);
         planner::PlanRequest pr;
         pr.ego = {speedOf(q.ego), q.ego.curvature};
         pr.command = commandOf(q.command);
         a.result = planner.rollout(*initial, pr, int(q.steps),
                                    [&](const planner::RolloutAction& act) { return forecast_scene(&act); });
         if (!a.result.status.ok()) a.fail(ReplyStatus::kBadRequest, a.result.status.message);
+        a.planner = planner_name_;
+        for (const planner::RolloutStep& s : a.result.steps)
+          if (s.plan.scorer != planner.params().scorer) {
+            a.planner =
+                plannerLabel(planner_name_, planner.params().scorer, s.plan.scorer, s.plan.scorer_note);
+            break;
+          }
       }
     } catch (const std::exception& e) {
       a.fail(ReplyStatus::kBadRequest, e.what());

@@ -39,16 +39,26 @@ struct PlanAnswer : ServiceStatus {
   double t0 = 0.0;             ///< the map's newest stamp, which the plan starts at
   Eigen::Isometry3d T_world_ego = Eigen::Isometry3d::Identity();  ///< the frame of the waypoints
   double plan_ms = 0.0;
+  std::string planner;  ///< plannerLabel: which planner ranked the candidates
 };
 
 struct CheckAnswer : ServiceStatus {
   std::vector<planner::TrajectoryEvaluation> evaluations;  ///< one per trajectory, when ok
+  std::vector<double> learned_scores;  ///< per trajectory when the learned scorer scored them, else empty
+  std::string planner;                 ///< plannerLabel: which planner scored them
 };
 
 struct RolloutAnswer : ServiceStatus {
   planner::RolloutResult result;          ///< when ok
   std::vector<uint32_t> forecast_voxels;  ///< per step: occupied voxels of the forecast it planned on
+  std::string planner;                    ///< plannerLabel of the first step that fell back, else the name
 };
+
+/// What a reply says ranked its trajectories: `name` (plannerDescription of the config), or, when
+/// the planner's scorer is learned but `used` is the cost, "<name> (<fallback>: <note>)" with the
+/// note's own trailing ": ranked by cost" / ": not scored" dropped.
+std::string plannerLabel(const std::string& name, planner::Scorer configured, planner::Scorer used,
+                         const std::string& note, const char* fallback = "ranked by cost");
 
 /// What rollout forecasts with: the server's forecaster (null: config forecaster is 'none') and
 /// the newest observation history.
@@ -82,20 +92,27 @@ class PlanService {
     return a;
   }
 
-  /// The planner's parameters for one request: the server's sampler profile (config
-  /// plan_sampler, validated with the config) and the request's ego size.
+  /// The planner's parameters for one request: the server's planner profile (config planner,
+  /// then the plan_sampler override and plan_unknown_road_cost, validated with the config) and
+  /// the request's ego size.
   [[nodiscard]] planner::PlannerParams paramsFor(const EgoQuery& ego) const;
+  /// The configured planner as replies name it (plannerDescription).
+  [[nodiscard]] const std::string& plannerName() const { return planner_name_; }
 
  private:
   class CostMapCache;
   /// A request cancelled while it ran is answered as cancelled, whatever it found.
   static void settle(ServiceStatus& s, const RequestControl* control);
   [[nodiscard]] double speedOf(const EgoQuery& ego) const;
+  [[nodiscard]] planner::Planner plannerFor(const EgoQuery& ego) const;
 
   TimeLayeredMap& map_;
   const ServerConfig& config_;
   Forecasting forecasting_;
   std::unique_ptr<CostMapCache> cache_;
+  std::string planner_name_;
+  /// The learned scorer, loaded once when the planner is learned (shared by every request).
+  std::shared_ptr<const planner::LearnedScorer> scorer_;
 };
 
 }  // namespace occ4d::server

@@ -112,10 +112,9 @@ Status Occ4dServer::start() {
   dispatch_thread_ = std::thread([this] { dispatchLoop(); });
   spdlog::info(
       "occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s, "
-      "planner "
-      "sampler {})",
+      "planner {})",
       config_.domain_id, endpoints_.size(), config_.map.resolution, config_.map.layer_dt,
-      config_.plan_sampler);
+      plannerDescription(config_));
   return Status::success();
 }
 

@@ -3,6 +3,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "occ4d/planner/params.hpp"
 #include "occ4d/server/config.hpp"
 
 using namespace occ4d::server;
@@ -54,18 +55,62 @@ TEST(Config, UnknownKeysAndBadValuesSayWhat) {
   EXPECT_NE(why.find("forgetting"), std::string::npos);
 }
 
-TEST(Config, PlanSamplerIsAProfileName) {
+TEST(Config, PlanSamplerIsAProfileNameOrEmpty) {
   ServerConfig c;
+  EXPECT_EQ(c.plan_sampler, "") << "by default the planner's own sampler";
   std::string why;
-  why = applyOverride("plan_sampler=ego-speed", &c).message;
-  ASSERT_TRUE(why.empty()) << why;
-  why = c.isValid().message;
-  EXPECT_TRUE(why.empty()) << why;
+  for (const char* name : {"ego-speed", "reference", ""}) {
+    why = applyOverride(std::string("plan_sampler=") + name, &c).message;
+    ASSERT_TRUE(why.empty()) << why;
+    why = c.isValid().message;
+    EXPECT_TRUE(why.empty()) << name << ": " << why;
+  }
   why = applyOverride("plan_sampler=fast", &c).message;
   ASSERT_TRUE(why.empty()) << why;
   why = c.isValid().message;
   EXPECT_FALSE(why.empty());
-  EXPECT_NE(why.find("plan_sampler must be reference or ego-speed (got 'fast')"), std::string::npos) << why;
+  EXPECT_NE(why.find("plan_sampler must be reference, ego-speed or empty for the planner's own (got 'fast')"),
+            std::string::npos)
+      << why;
+}
+
+TEST(Config, PlannerIsAProfileNameDefaultingToThePlannerLibrarys) {
+  EXPECT_EQ(ServerConfig{}.planner,
+            std::string(occ4d::planner::plannerProfileName(occ4d::planner::kDefaultPlannerProfile)));
+  for (const char* name : {"learned", "ego-speed", "reference"}) {
+    ServerConfig c;
+    std::string why = applyOverride(std::string("planner=") + name, &c).message;
+    ASSERT_TRUE(why.empty()) << why;
+    why = c.isValid().message;
+    EXPECT_TRUE(why.empty()) << name << ": " << why;
+    EXPECT_EQ(plannerDescription(c), name);
+  }
+  ServerConfig c;
+  std::string why = applyOverride("planner=learnt", &c).message;
+  ASSERT_TRUE(why.empty()) << why;
+  why = c.isValid().message;
+  EXPECT_NE(why.find("planner must be learned, ego-speed or reference (got 'learnt')"), std::string::npos)
+      << why;
+  // The sampler override is named only when it changes the planner's sampler.
+  c.planner = "learned";
+  c.plan_sampler = "ego-speed";
+  EXPECT_EQ(plannerDescription(c), "learned");
+  c.plan_sampler = "reference";
+  EXPECT_EQ(plannerDescription(c), "learned, reference sampler");
+  c.planner = "reference";
+  EXPECT_EQ(plannerDescription(c), "reference");
+}
+
+TEST(Config, PlanUnknownRoadCostIsAFraction) {
+  ServerConfig c;
+  EXPECT_DOUBLE_EQ(c.plan_unknown_road_cost, occ4d::planner::PlannerParams{}.unknown_road_cost);
+  std::string why = applyOverride("plan_unknown_road_cost=1", &c).message;
+  ASSERT_TRUE(why.empty()) << why;
+  EXPECT_TRUE(c.isValid().ok());
+  why = applyOverride("plan_unknown_road_cost=1.5", &c).message;
+  ASSERT_TRUE(why.empty()) << why;
+  why = c.isValid().message;
+  EXPECT_NE(why.find("plan_unknown_road_cost must be in [0, 1] (got 1.5)"), std::string::npos) << why;
 }
 
 TEST(Config, ForecasterIsANameTheServerKnows) {

@@ -11,6 +11,12 @@ namespace {
 
 using Fixture = ServiceFixture;
 
+ServerConfig withPlanner(const std::string& name) {
+  ServerConfig c;
+  c.planner = name;
+  return c;
+}
+
 CheckQuery checkOf(const std::vector<Eigen::Vector2d>& positions) {
   CheckQuery q;
   std::vector<CheckWaypoint> w;
@@ -121,6 +127,92 @@ TEST(PlanService, RolloutNeedsAForecasterAndObservations) {
   ASSERT_TRUE(a.ok()) << a.error;
   EXPECT_EQ(a.result.steps.size(), 2u);
   EXPECT_GE(a.forecast_voxels.size(), a.result.steps.size()) << "one forecast per step planned";
+  EXPECT_EQ(a.planner.rfind(service.plannerName(), 0), 0u) << a.planner;
+
+  // A learned planner's rollout on 4-step forecasts (not the 6 layers it was trained on) ranks
+  // by the cost and says so.
+  const ServerConfig learned_config = withPlanner("learned");  // PlanService keeps a reference
+  const PlanService learned(f.map, learned_config, {kinematic.get(), [&] { return history; }});
+  const RolloutAnswer l = learned.rollout(q);
+  ASSERT_TRUE(l.ok()) << l.error;
+  EXPECT_EQ(l.planner.rfind("learned (ranked by cost: ", 0), 0u) << l.planner;
+}
+
+// The answers say which planner ranked them (the replies' `planner`): the configured one, or the
+// learned one's fallback to the cost on layers it was not trained on.
+TEST(PlanService, AnswersNameThePlannerThatScoredThem) {
+  std::vector<Eigen::Vector2d> through_car, beside;
+  for (int j = 1; j <= 6; ++j) {
+    through_car.emplace_back(20.0 + 8.0 * 0.5 * j, 0.0);
+    beside.emplace_back(12.5, -8.0);
+  }
+  CheckQuery check = checkOf(through_car);
+  check.trajectories.push_back(checkOf(beside).trajectories[0]);
+  PlanQuery q;
+  q.command = 1;
+  q.ego.speed = 5.0;
+  q.top_k = 2;
+
+  Fixture learned(withPlanner("learned"));
+  learned.fuseDemo();
+  const PlanService learned_service(learned.map, learned.config);
+  EXPECT_EQ(learned_service.plannerName(), "learned");
+  EXPECT_EQ(learned_service.paramsFor({}).scorer, planner::Scorer::kLearned);
+  const PlanAnswer lp = learned_service.plan(q);
+  ASSERT_TRUE(lp.ok()) << lp.error;
+  EXPECT_EQ(lp.result.scorer, planner::Scorer::kLearned) << lp.result.scorer_note;
+  EXPECT_EQ(lp.planner, "learned");
+  EXPECT_FALSE(lp.result.best.first_collision_t.has_value()) << "hard safety keeps the lead car out";
+  const CheckAnswer lc = learned_service.check(check);
+  ASSERT_TRUE(lc.ok()) << lc.error;
+  EXPECT_EQ(lc.planner, "learned");
+  ASSERT_EQ(lc.learned_scores.size(), 2u) << "six waypoints on the six layers: scored";
+  // Three layers are not what the learned scorer was trained on: ranked by the cost, and said so.
+  q.horizon_steps = 3;
+  const PlanAnswer short_plan = learned_service.plan(q);
+  ASSERT_TRUE(short_plan.ok()) << short_plan.error;
+  EXPECT_EQ(short_plan.result.scorer, planner::Scorer::kCost);
+  EXPECT_EQ(short_plan.planner.rfind("learned (ranked by cost: the learned scorer plans on 6 layers", 0), 0u)
+      << short_plan.planner;
+  EXPECT_EQ(short_plan.planner.find(": ranked by cost)"), std::string::npos) << short_plan.planner;
+  const CheckAnswer short_check = learned_service.check(checkOf({{1, 0}, {2, 0}}));
+  ASSERT_TRUE(short_check.ok()) << short_check.error;
+  EXPECT_TRUE(short_check.learned_scores.empty());
+  EXPECT_EQ(short_check.planner.rfind("learned (not scored: ", 0), 0u) << short_check.planner;
+  q.horizon_steps = 0;
+
+  Fixture ego(withPlanner("ego-speed"));
+  ego.fuseDemo();
+  const PlanService ego_service(ego.map, ego.config);
+  EXPECT_EQ(ego_service.paramsFor({}).scorer, planner::Scorer::kCost);
+  const PlanAnswer ep = ego_service.plan(q);
+  ASSERT_TRUE(ep.ok()) << ep.error;
+  EXPECT_EQ(ep.planner, "ego-speed");
+  EXPECT_EQ(ep.result.scorer, planner::Scorer::kCost);
+  const CheckAnswer ec = ego_service.check(check);
+  ASSERT_TRUE(ec.ok()) << ec.error;
+  EXPECT_EQ(ec.planner, "ego-speed");
+  EXPECT_TRUE(ec.learned_scores.empty());
+
+  // plan_sampler overrides the planner's sampler, and the name says so.
+  ServerConfig overridden = withPlanner("ego-speed");
+  overridden.plan_sampler = "reference";
+  overridden.plan_unknown_road_cost = 1.0;
+  Fixture o(overridden);
+  const PlanService o_service(o.map, o.config);
+  EXPECT_EQ(o_service.plannerName(), "ego-speed, reference sampler");
+  EXPECT_DOUBLE_EQ(o_service.paramsFor({}).accel_max, planner::PlannerParams{}.accel_max);
+  EXPECT_DOUBLE_EQ(o_service.paramsFor({}).unknown_road_cost, 1.0);
+}
+
+TEST(PlanService, PlannerLabelDropsTheNotesOwnTail) {
+  using planner::Scorer;
+  EXPECT_EQ(plannerLabel("ego-speed", Scorer::kCost, Scorer::kCost, ""), "ego-speed");
+  EXPECT_EQ(plannerLabel("learned", Scorer::kLearned, Scorer::kLearned, ""), "learned");
+  EXPECT_EQ(plannerLabel("learned", Scorer::kLearned, Scorer::kCost, "why: ranked by cost"),
+            "learned (ranked by cost: why)");
+  EXPECT_EQ(plannerLabel("learned", Scorer::kLearned, Scorer::kCost, "why: not scored", "not scored"),
+            "learned (not scored: why)");
 }
 
 }  // namespace

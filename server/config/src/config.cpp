@@ -4,12 +4,15 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "occ4d/forecast/learned.hpp"
+#include "occ4d/planner/learned_scorer.hpp"
 #include "occ4d/planner/params.hpp"
 
 namespace occ4d::server {
@@ -19,7 +22,16 @@ namespace {
 template <typename T>
 Status parseScalar(const std::string& text, T* out) {
   try {
-    *out = YAML::Load(text).as<T>();
+    const YAML::Node node = YAML::Load(text);
+    if constexpr (std::is_same_v<T, std::string>) {
+      // `--set key=` and `key:` (YAML null) mean the empty string: "none" / "the default" for the
+      // keys that take one (plan_sampler, learned_model, persist.path, ...).
+      if (node.IsNull()) {
+        out->clear();
+        return Status::success();
+      }
+    }
+    *out = node.as<T>();
     if constexpr (std::is_floating_point_v<T>) {
       if (!std::isfinite(*out)) return Status::error("'" + text + "' is not a finite number");
     }
@@ -55,6 +67,37 @@ ConfigKey key(std::string name, std::string description, std::function<T&(Server
   return {std::move(name), std::move(description),
           [ref](const ServerConfig& c) { return show(ref(const_cast<ServerConfig&>(c))); },
           [ref](ServerConfig& c, const std::string& v) { return parseScalar(v, &ref(c)); }};
+}
+
+constexpr planner::PlannerProfile kPlannerProfiles[] = {planner::PlannerProfile::kLearned,
+                                                        planner::PlannerProfile::kEgoSpeed,
+                                                        planner::PlannerProfile::kReference};
+
+/// "learned, ego-speed or reference".
+std::string plannerNameList() {
+  std::string s;
+  const size_t n = std::size(kPlannerProfiles);
+  for (size_t i = 0; i < n; ++i)
+    s += std::string(i == 0       ? ""
+                     : i + 1 == n ? " or "
+                                  : ", ") +
+         std::string(planner::plannerProfileName(kPlannerProfiles[i]));
+  return s;
+}
+
+/// The sampler a planner profile sets (compared field by field, so that it follows params.cpp).
+std::optional<planner::SamplerProfile> samplerOfProfile(planner::PlannerProfile profile) {
+  planner::PlannerParams p;
+  planner::applyPlannerProfile(profile, &p);
+  for (planner::SamplerProfile s :
+       {planner::SamplerProfile::kReference, planner::SamplerProfile::kEgoSpeed}) {
+    planner::PlannerParams q = p;
+    planner::applySamplerProfile(s, &q);
+    if (q.accel_min == p.accel_min && q.accel_max == p.accel_max &&
+        q.random_speed_probability == p.random_speed_probability)
+      return s;
+  }
+  return std::nullopt;
 }
 
 std::vector<ConfigKey> makeKeys() {
@@ -119,11 +162,20 @@ std::vector<ConfigKey> makeKeys() {
   k.push_back(key("plan_nice",
                   "nice increment of the planning workers (0..19): queries get the CPU first when both wait",
                   &ServerConfig::plan_nice));
+  k.push_back(key("planner",
+                  "planner of plan, check and rollout: " + plannerNameList() +
+                      " (learned: ego-speed sampler, candidates ranked by the learned scorer after hard "
+                      "safety; ego-speed and reference: cost argmin with that sampler)",
+                  &ServerConfig::planner));
   k.push_back(
       key("plan_sampler",
-          "planner sampler: reference (ST-P3 speeds and accelerations) or ego-speed (candidates start at "
-          "the ego's speed, a in [-3, 2] m/s^2; fewer collisions on forecast layers)",
+          "overrides the sampler of the chosen planner: reference (ST-P3 speeds and accelerations) or "
+          "ego-speed (candidates start at the ego's speed, a in [-3, 2] m/s^2); empty = the planner's",
           &ServerConfig::plan_sampler));
+  k.push_back(key("plan_unknown_road_cost",
+                  "road cost of a footprint cell of unknown ground, as a fraction of an off-road cell's "
+                  "(0..1; 1 = unknown counts as off-road, 0 = free to drive)",
+                  &ServerConfig::plan_unknown_road_cost));
   k.push_back(key("export_dir", "server-side exports are written below this directory (no path escapes it)",
                   &ServerConfig::export_dir));
   k.push_back(key("auto_export_period_s", "0 = off; else every layer is exported as PCD this often (s)",
@@ -260,8 +312,20 @@ Status ServerConfig::isValid() const {
   if (query_threads < 1 || query_threads > 64) why << "query_threads must be in 1..64; ";
   if (plan_threads < 1 || plan_threads > 64) why << "plan_threads must be in 1..64; ";
   if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
-  if (!planner::samplerProfileFromName(plan_sampler))
-    why << "plan_sampler must be reference or ego-speed (got '" << plan_sampler << "'); ";
+  if (const auto profile = planner::plannerProfileFromName(planner); !profile) {
+    why << "planner must be " << plannerNameList() << " (got '" << planner << "'); ";
+  } else if (*profile == planner::PlannerProfile::kLearned) {
+    // Loaded once and kept (LearnedScorer::builtin): a model that does not load stops the server
+    // at startup, not each plan request.
+    if (const auto scorer = planner::LearnedScorer::builtin(); !scorer.ok())
+      why << "planner learned: the built-in learned planner model does not load (" << scorer.status().message
+          << "); pick another planner; ";
+  }
+  if (!plan_sampler.empty() && !planner::samplerProfileFromName(plan_sampler))
+    why << "plan_sampler must be reference, ego-speed or empty for the planner's own (got '" << plan_sampler
+        << "'); ";
+  if (!(plan_unknown_road_cost >= 0.0 && plan_unknown_road_cost <= 1.0))
+    why << "plan_unknown_road_cost must be in [0, 1] (got " << plan_unknown_road_cost << "); ";
   const bool learned = forecaster == "learned" || forecaster == "learned-net";
   if (forecaster != "kinematic" && forecaster != "static" && !learned && forecaster != "none")
     why << "forecaster must be kinematic, static, learned, learned-net or none (got '" << forecaster
@@ -310,6 +374,20 @@ Status ServerConfig::isValid() const {
   const std::string s = why.str();
   if (s.empty()) return Status::success();
   return Status::error(s.substr(0, s.size() - 2));
+}
+
+std::string ServerConfig::defaultPlannerName() {
+  return std::string(planner::plannerProfileName(planner::kDefaultPlannerProfile));
+}
+
+double ServerConfig::defaultUnknownRoadCost() { return planner::PlannerParams{}.unknown_road_cost; }
+
+std::string plannerDescription(const ServerConfig& config) {
+  const auto profile = planner::plannerProfileFromName(config.planner);
+  const auto sampler = planner::samplerProfileFromName(config.plan_sampler);
+  if (profile && sampler && samplerOfProfile(*profile) != sampler)
+    return config.planner + ", " + config.plan_sampler + " sampler";
+  return config.planner;
 }
 
 Status loadConfigFile(const std::string& path, ServerConfig* config) {

@@ -51,9 +51,17 @@ struct ServerConfig {
   /// Nice increment of the planning workers: on a busy machine the scheduler then runs query
   /// workers first, so planning load costs occupancy queries less latency (0 = same priority).
   int plan_nice = 5;
-  /// Sampler profile of plan / check / rollout: "reference" (DESIGN.md, ST-P3) or "ego-speed"
+  /// The planner of plan / check / rollout (occ4d::planner::PlannerProfile: a sampler and a
+  /// scorer): "learned" (ego-speed sampler, learned scorer), "ego-speed" or "reference" (cost
+  /// argmin). The default is the planner library's kDefaultPlannerProfile.
+  std::string planner = defaultPlannerName();
+  /// Overrides the sampler of the chosen planner: "reference" (DESIGN.md, ST-P3) or "ego-speed"
   /// (every candidate starts at the ego's speed, a in [-3, 2] m/s^2; occ4d::planner::SamplerProfile).
-  std::string plan_sampler = "reference";
+  /// Empty = the planner's own sampler.
+  std::string plan_sampler;
+  /// Road safety of a footprint cell whose ground is unknown, as a fraction of an off-road cell's
+  /// (occ4d::planner::PlannerParams::unknown_road_cost).
+  double plan_unknown_road_cost = defaultUnknownRoadCost();
 
   // Export.
   std::string export_dir = "occ4d-export";  ///< every server-side export is written below this
@@ -81,7 +89,17 @@ struct ServerConfig {
   std::string security_permissions_ca, security_governance, security_permissions;
 
   Status isValid() const;
+
+  /// planner::plannerProfileName(planner::kDefaultPlannerProfile).
+  static std::string defaultPlannerName();
+  /// planner::PlannerParams{}.unknown_road_cost.
+  static double defaultUnknownRoadCost();
 };
+
+/// What the configured planner is called in replies and logs: the `planner` name, and the
+/// plan_sampler override when it names another sampler than the planner's own, e.g.
+/// "learned, reference sampler".
+std::string plannerDescription(const ServerConfig& config);
 
 struct ConfigKey {
   std::string name;  ///< dotted YAML path, e.g. "map.resolution"
