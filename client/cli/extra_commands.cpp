@@ -96,6 +96,11 @@ void printTrajectory(const char* label, const client::EvaluatedTrajectory& e, bo
                 w.heading, w.speed, w.clearance, w.collision ? "  collision" : "");
 }
 
+/// The reply's planner name; a server older than the field sends none.
+std::string plannerText(const std::string& planner) {
+  return planner.empty() ? "(not named by the server)" : planner;
+}
+
 }  // namespace
 
 client::CancelToken& interruptToken() {
@@ -142,13 +147,15 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
         j["candidates_sampled"] = a.candidates_sampled;
         j["candidates_evaluated"] = a.candidates_evaluated;
         j["plan_ms"] = a.plan_ms;
+        j["planner"] = a.planner;
         std::cout << j.dump(2) << "\n";
         return;
       }
       std::printf(
-          "plan from t = %.2f s (ego frame at ego (%.2f, %.2f)), command %s: %u of %u candidates, %.1f ms\n",
+          "plan from t = %.2f s (ego frame at ego (%.2f, %.2f)), command %s: %u of %u candidates, %.1f ms, "
+          "planner %s\n",
           a.t0, a.T_world_ego.translation().x(), a.T_world_ego.translation().y(), pf->command.c_str(),
-          a.candidates_evaluated, a.candidates_sampled, a.plan_ms);
+          a.candidates_evaluated, a.candidates_sampled, a.plan_ms, plannerText(a.planner).c_str());
       printTrajectory("best:", a.best, true);
       for (size_t i = 0; i < a.alternatives.size(); ++i)
         printTrajectory(("alt " + std::to_string(i + 1) + ":").c_str(), a.alternatives[i], false);
@@ -184,15 +191,32 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
       return;
     }
     withClient(g, [&](client::Client& c) {
-      const auto results = c.check(trajectories, egoOf(*cf), &interruptToken());
+      const client::CheckAnswer a = c.check(trajectories, egoOf(*cf), &interruptToken());
+      const auto& results = a.results;
+      const bool scored = a.learned_scores.size() == results.size();
       if (g.json) {
+        // Still an array, one object per trajectory (as before), each with the planner and its
+        // learned score (null when the learned scorer did not score it).
         nlohmann::json j = nlohmann::json::array();
-        for (const auto& r : results) j.push_back(toJson(r));
+        for (size_t i = 0; i < results.size(); ++i) {
+          nlohmann::json r = toJson(results[i]);
+          r["planner"] = a.planner;
+          r["learned_score"] = scored ? nlohmann::json(a.learned_scores[i]) : nlohmann::json(nullptr);
+          j.push_back(std::move(r));
+        }
         std::cout << j.dump(2) << "\n";
         return;
       }
-      for (size_t i = 0; i < results.size(); ++i)
-        printTrajectory(("trajectory " + std::to_string(i) + ":").c_str(), results[i], true);
+      std::printf("checked %zu trajectories, planner %s\n", results.size(), plannerText(a.planner).c_str());
+      for (size_t i = 0; i < results.size(); ++i) {
+        std::string label = "trajectory " + std::to_string(i);
+        if (scored) {
+          char score[48];
+          std::snprintf(score, sizeof score, " (learned score %.3f)", a.learned_scores[i]);
+          label += score;
+        }
+        printTrajectory((label + ":").c_str(), results[i], true);
+      }
     });
   });
 
@@ -220,9 +244,11 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
         j["executed"] = nlohmann::json::array();
         for (const auto& w : a.executed)
           j["executed"].push_back({{"t", w.t}, {"x", w.x}, {"y", w.y}, {"heading", w.heading}});
+        j["planner"] = a.planner;
         std::cout << j.dump(2) << "\n";
         return;
       }
+      std::printf("rollout of %zu steps, planner %s\n", a.steps.size(), plannerText(a.planner).c_str());
       for (const auto& s : a.steps) {
         std::printf("step t=%.1f s from (%.2f, %.2f) yaw %+.3f, forecast of %u voxels: ", s.t, s.x, s.y,
                     s.yaw, s.forecast_voxels);

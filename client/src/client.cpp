@@ -33,7 +33,7 @@ struct Reply {
   std::vector<FlowAnswer> flow;
   Status status_payload;
   PlanAnswer plan;
-  std::vector<EvaluatedTrajectory> check;
+  CheckAnswer check;
   RolloutAnswer rollout;
   int8_t cancel_outcome = -1;
 };
@@ -206,10 +206,15 @@ struct Client::Impl {
         a.candidates_sampled = m.candidates_sampled;
         a.candidates_evaluated = m.candidates_evaluated;
         a.plan_ms = m.plan_ms;
+        a.planner = m.planner ? m.planner : "";
         r->plan = std::move(a);
       });
       book.takeAll<occ4d_msgs_CheckReply>(check, [](const occ4d_msgs_CheckReply& m, Reply* r) {
-        for (uint32_t i = 0; i < m.results._length; ++i) r->check.push_back(evaluated(m.results._buffer[i]));
+        for (uint32_t i = 0; i < m.results._length; ++i)
+          r->check.results.push_back(evaluated(m.results._buffer[i]));
+        r->check.planner = m.planner ? m.planner : "";
+        r->check.learned_scores.assign(m.learned_scores._buffer,
+                                       m.learned_scores._buffer + m.learned_scores._length);
       });
       book.takeAll<occ4d_msgs_RolloutReply>(rollout, [](const occ4d_msgs_RolloutReply& m, Reply* r) {
         for (uint32_t i = 0; i < m.steps._length; ++i) {
@@ -218,6 +223,7 @@ struct Client::Impl {
         }
         for (uint32_t i = 0; i < m.executed._length; ++i)
           r->rollout.executed.push_back(waypoint(m.executed._buffer[i]));
+        r->rollout.planner = m.planner ? m.planner : "";
       });
       book.takeAll<occ4d_msgs_CancelReply>(
           cancel, [](const occ4d_msgs_CancelReply& m, Reply* r) { r->cancel_outcome = m.outcome; });
@@ -361,8 +367,8 @@ PlanAnswer Client::plan(const PlanRequest& request, const CancelToken* cancel) {
   return std::move(r.plan);
 }
 
-std::vector<EvaluatedTrajectory> Client::check(const std::vector<std::vector<PlanWaypoint>>& trajectories,
-                                               const EgoInput& ego, const CancelToken* cancel) {
+CheckAnswer Client::check(const std::vector<std::vector<PlanWaypoint>>& trajectories, const EgoInput& ego,
+                          const CancelToken* cancel) {
   occ4d_msgs_CheckRequest req{};
   req.ego = toMsg(ego);
   std::vector<std::vector<occ4d_msgs_PlanWaypoint>> storage(trajectories.size());

@@ -36,6 +36,9 @@ PyObject* g_bad_request = nullptr;
 PyObject* g_server_error = nullptr;
 PyObject* g_cancelled = nullptr;
 PyObject* g_not_ready = nullptr;
+// occ4d.CheckResult: what check returns, a list of the trajectories' dicts (as before) with the
+// attributes planner and learned_scores. Created at import (see PYBIND11_MODULE).
+PyObject* g_check_result = nullptr;
 
 client::Options makeOptions(int domain, double timeout_s, double connect_timeout_s,
                             const std::string& client_id) {
@@ -273,11 +276,13 @@ class PyClient {
     d["candidates_sampled"] = a.candidates_sampled;
     d["candidates_evaluated"] = a.candidates_evaluated;
     d["plan_ms"] = a.plan_ms;
+    d["planner"] = a.planner;
     return d;
   }
 
   // trajectories: (T, K, 3) [t, x, y] or (T, K, 5) [t, x, y, heading, speed], newest ego frame.
-  py::list check(const F64Array& trajectories, double speed, double curvature, double length, double width) {
+  py::object check(const F64Array& trajectories, double speed, double curvature, double length,
+                   double width) {
     if (trajectories.ndim() != 3 || (trajectories.shape(2) != 3 && trajectories.shape(2) != 5))
       throw py::value_error(
           "trajectories must be a (T, K, 3) array of t, x, y or (T, K, 5) with heading, speed");
@@ -292,10 +297,15 @@ class PyClient {
         if (C == 5) w.heading = p[3], w.speed = p[4];
       }
     const auto ego = egoOf(speed, curvature, length, width);
-    const auto out = withoutGil([&] { return client_->check(trajs, ego); });
+    const client::CheckAnswer out = withoutGil([&] { return client_->check(trajs, ego); });
     py::list l;
-    for (const auto& t : out) l.append(trajectoryDict(t));
-    return l;
+    for (const auto& t : out.results) l.append(trajectoryDict(t));
+    py::object result = py::reinterpret_borrow<py::object>(g_check_result)(l);
+    result.attr("planner") = out.planner;
+    auto scores = empty<double>({py::ssize_t(out.learned_scores.size())});
+    std::copy(out.learned_scores.begin(), out.learned_scores.end(), scores.mutable_data());
+    result.attr("learned_scores") = scores;
+    return result;
   }
 
   py::dict rollout(uint32_t steps, const std::string& command, uint32_t horizon, double speed,
@@ -314,6 +324,7 @@ class PyClient {
     py::dict d;
     d["steps"] = st;
     d["executed"] = waypointArray(a.executed);
+    d["planner"] = a.planner;
     return d;
   }
 
@@ -502,6 +513,20 @@ PYBIND11_MODULE(occ4d, m) {
   static py::exception<client::Error> not_ready(m, "NotReadyError", g_error);
   g_timeout = timeout.ptr(), g_no_server = no_server.ptr(), g_bad_request = bad_request.ptr();
   g_server_error = server_error.ptr(), g_cancelled = cancelled.ptr(), g_not_ready = not_ready.ptr();
+
+  {
+    py::dict attrs;
+    attrs["__module__"] = "occ4d";
+    attrs["__doc__"] =
+        "What Client.check returns: a list with one dict per trajectory, and the attributes planner (the "
+        "server's planner that scored them, e.g. 'learned' or 'ego-speed') and learned_scores (float64 "
+        "array, one per trajectory when the learned scorer scored them, else empty).";
+    py::object type = py::module_::import("builtins").attr("type");
+    py::object list_type = py::reinterpret_borrow<py::object>(reinterpret_cast<PyObject*>(&PyList_Type));
+    py::object cls = type("CheckResult", py::make_tuple(list_type), attrs);
+    m.attr("CheckResult") = cls;
+    g_check_result = cls.release().ptr();  // kept for the life of the interpreter
+  }
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
@@ -560,7 +585,8 @@ PYBIND11_MODULE(occ4d, m) {
            "clearance].")
       .def("check", &PyClient::check, py::arg("trajectories"), py::arg("speed") = -1.0,
            py::arg("curvature") = 0.0, py::arg("length") = 0.0, py::arg("width") = 0.0,
-           "Cost and collisions of trajectories (T, K, 3|5) in the newest ego frame.")
+           "Cost and collisions of trajectories (T, K, 3|5) in the newest ego frame: a CheckResult (a list "
+           "of one dict per trajectory) with .planner and .learned_scores.")
       .def("rollout", &PyClient::rollout, py::arg("steps") = 3, py::arg("command") = "none",
            py::arg("horizon") = 4, py::arg("speed") = -1.0, py::arg("curvature") = 0.0,
            py::arg("length") = 0.0, py::arg("width") = 0.0)

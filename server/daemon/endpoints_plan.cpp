@@ -114,6 +114,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            reply.t0 = a.t0;
            reply.T_world_ego = transport::toMsg(a.T_world_ego);
            reply.plan_ms = a.plan_ms;
+           reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*plan_ep, meta, &reply);
          };
@@ -143,6 +144,9 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
              msgs.push_back(results[i].msg);
            }
            setSeq(reply.results, msgs);
+           std::vector<double> scores = a.learned_scores;
+           setSeq(reply.learned_scores, scores);
+           reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*check_ep, meta, &reply);
          };
@@ -184,6 +188,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            }
            setSeq(reply.steps, step_msgs);
            setSeq(reply.executed, executed);
+           reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*rollout_ep, meta, &reply);
          };

@@ -301,7 +301,7 @@ TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
   // Ego frame of t = 0 is the world frame. The lead car's centre: (20 + 8 t, 0).
   const auto through_car = waypointsAt([](double t) { return Eigen::Vector2d(20.0 + 8.0 * t, 0.0); });
   const auto beside = waypointsAt([](double) { return Eigen::Vector2d(12.5, -8.0); });
-  auto checked = c.check({through_car, beside});
+  auto checked = c.check({through_car, beside}).results;
   ASSERT_EQ(checked.size(), 2u);
   ASSERT_TRUE(checked[0].first_collision_t.has_value());
   EXPECT_DOUBLE_EQ(*checked[0].first_collision_t, 0.5);
@@ -330,7 +330,7 @@ TEST(ServerProcess, PlanAndCheckFollowTheFusedMap) {
   scene::BoxScene with_car = demo;
   with_car.boxes.push_back({"stopped_car", 4, {15.0, -8.0}, {0.0, 0.0}, {4.4, 1.9, 1.6}, -1.9});
   publishAndWait(pub, c, with_car.forecast(0.5, 6, 0.5, grid, "itest", 1), 1);
-  checked = c.check({beside});
+  checked = c.check({beside}).results;
   ASSERT_EQ(checked.size(), 1u);
   ASSERT_TRUE(checked[0].first_collision_t.has_value())
       << "planning still sees the map before the last frame";

@@ -67,6 +67,12 @@ def test_plan_and_check(fed):
     assert len(out) == 2
     assert out[0]["waypoints"][:, 5].any() and out[0]["first_collision_t"] is not None
     assert not out[1]["waypoints"][:, 5].any()
+    # Both name the server's planner (a learned one on 3 layers says it fell back to the cost).
+    name = p["planner"].split(" (")[0]
+    assert name in ("learned", "ego-speed", "reference"), p["planner"]
+    assert isinstance(out, occ4d.CheckResult) and isinstance(out, list)
+    assert out.planner.split(" (")[0] == name
+    assert out.learned_scores.dtype == np.float64 and out.learned_scores.shape in ((0,), (2,))
 
 
 def test_export_writes_files(fed):

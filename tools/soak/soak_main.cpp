@@ -164,7 +164,7 @@ int runWorker(int index, int domain, double rate, double late_ms, int timeout_ms
           for (int j = 1; j <= 4; ++j)
             trs[k].push_back({0.5 * j, 2.5 * j, double(k) - 1.5, 0.0, 5.0, false, 0.0});
         const auto r = client->check(trs, {});
-        right = r.size() == m;
+        right = r.results.size() == m;
       } else {
         occ4d::client::PlanRequest pr;
         pr.command = occ4d::client::PlanCommand::kForward;

@@ -35,9 +35,10 @@ class Client {
   /// The safest of the sampled trajectories over the fused future layers.
   PlanAnswer plan(const PlanRequest& request, const CancelToken* cancel = nullptr);
   /// Cost, collision flags, first collision time and clearance of each given trajectory
-  /// (waypoints in the newest ego frame, t = 0.5, 1.0, ... s).
-  std::vector<EvaluatedTrajectory> check(const std::vector<std::vector<PlanWaypoint>>& trajectories,
-                                         const EgoInput& ego = {}, const CancelToken* cancel = nullptr);
+  /// (waypoints in the newest ego frame, t = 0.5, 1.0, ... s), which planner scored them, and the
+  /// learned scorer's scores when it did.
+  CheckAnswer check(const std::vector<std::vector<PlanWaypoint>>& trajectories, const EgoInput& ego = {},
+                    const CancelToken* cancel = nullptr);
   /// Continuous forecasting and planning for `steps` steps (needs the server's forecaster).
   RolloutAnswer rollout(const EgoInput& ego, PlanCommand command, uint32_t steps, uint32_t horizon_steps = 4,
                         const CancelToken* cancel = nullptr);

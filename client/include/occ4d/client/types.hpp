@@ -207,6 +207,19 @@ struct PlanAnswer {
   std::vector<EvaluatedTrajectory> alternatives;
   uint32_t candidates_sampled = 0, candidates_evaluated = 0;
   double plan_ms = 0.0;
+  /// The planner that ranked the candidates (server key `planner`): "learned", "ego-speed",
+  /// "reference"; "learned (ranked by cost: <why>)" when the learned scorer could not rank them.
+  /// Empty from a server older than the field.
+  std::string planner;
+};
+
+/// The answer of check: one evaluation per trajectory, in order.
+struct CheckAnswer {
+  std::vector<EvaluatedTrajectory> results;
+  std::string planner;  ///< as PlanAnswer::planner ("learned (not scored: <why>)" when not scored)
+  /// Per trajectory when the server's learned scorer scored them (higher = preferred, the number
+  /// plan ranks its candidates by); empty otherwise.
+  std::vector<double> learned_scores;
 };
 
 struct RolloutStep {
@@ -219,6 +232,7 @@ struct RolloutStep {
 struct RolloutAnswer {
   std::vector<RolloutStep> steps;
   std::vector<PlanWaypoint> executed;  ///< start frame
+  std::string planner;                 ///< as PlanAnswer::planner (the first step that fell back, if any)
 };
 
 }  // namespace occ4d::client
