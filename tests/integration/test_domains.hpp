@@ -26,6 +26,7 @@ inline constexpr int kSampler = 107;
 inline constexpr int kShutdownBusy = 108;
 inline constexpr int kPlanPaths = 109;
 inline constexpr int kRestartInFlight = 110;
+inline constexpr int kPlanPathsLearned = 116;
 // tests/integration/test_soak_tool.cpp (occ4d-soak takes domains up to 200)
 inline constexpr int kSoakTool = 196;
 inline constexpr int kSoakFaults = 197;
@@ -73,53 +74,18 @@ inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
 inline constexpr int kBenchRawDds = 213;  // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
 
-inline constexpr std::array kAll = {kParticipantLimit,
-                                    kBadInput,
-                                    kManyClients,
-                                    kShutdown,
-                                    kBadQuery,
-                                    kPlanning,
-                                    kCancel,
-                                    kSampler,
-                                    kShutdownBusy,
-                                    kPlanPaths,
-                                    kRestartInFlight,
-                                    kSoakTool,
-                                    kSoakFaults,
-                                    kSnoop,
-                                    kForge,
-                                    kCancelForge,
-                                    kReuse,
-                                    kManyProcesses,
-                                    kExportCli,
-                                    kRefuseStream,
-                                    kRender,
-                                    kDashboard,
-                                    kAutoExport,
-                                    kHostileFrames,
-                                    kFrameBurst,
-                                    kManySources,
-                                    kHostileRequests,
-                                    kClientIds,
-                                    kPersistKill,
-                                    kPersistCorrupt,
-                                    kPersistFullDisk,
-                                    kUnknownMask,
-                                    kReplayObserved,
-                                    kReplayOracle,
-                                    kReplayReal,
-                                    kReplayRealPresent,
-                                    kNetnsLinkCut,
-                                    kNetnsStandby,
-                                    kSecurity,
-                                    kPackageConsumer,
-                                    kPython,
-                                    kPythonNoServer,
-                                    kRos2,
-                                    kDashboardCounts,
-                                    kBenchQuery,
-                                    kBenchPlan,
-                                    kBenchRawDds};
+inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyClients,     kShutdown,
+                                    kBadQuery,          kPlanning,       kCancel,          kSampler,
+                                    kShutdownBusy,      kPlanPaths,      kRestartInFlight, kPlanPathsLearned,
+                                    kSoakTool,          kSoakFaults,     kSnoop,           kForge,
+                                    kCancelForge,       kReuse,          kManyProcesses,   kExportCli,
+                                    kRefuseStream,      kRender,         kDashboard,       kAutoExport,
+                                    kHostileFrames,     kFrameBurst,     kManySources,     kHostileRequests,
+                                    kClientIds,         kPersistKill,    kPersistCorrupt,  kPersistFullDisk,
+                                    kUnknownMask,       kReplayObserved, kReplayOracle,    kReplayReal,
+                                    kReplayRealPresent, kNetnsLinkCut,   kNetnsStandby,    kSecurity,
+                                    kPackageConsumer,   kPython,         kPythonNoServer,  kRos2,
+                                    kDashboardCounts,   kBenchQuery,     kBenchPlan,       kBenchRawDds};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <ostream>
+#include <string>
 #include <thread>
 
 #include "occ4d/client/client.hpp"
@@ -21,16 +23,34 @@ using namespace std::chrono_literals;
 
 namespace {
 constexpr int kDomainPlanPaths = occ4d::testing::domains::kPlanPaths;
+constexpr int kDomainPlanPathsLearned = occ4d::testing::domains::kPlanPathsLearned;
 }  // namespace
 
-TEST(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
+// Each planner on its own server and domain (ctest runs the cases side by side); the server is
+// given its planner explicitly and the local path applies the same profile, as occ4d-plan-eval
+// --planner does.
+struct PlannerCase {
+  const char* name;
+  int domain;
+};
+
+// ctest names carry the printed parameter: the name, not the struct's bytes.
+void PrintTo(const PlannerCase& c, std::ostream* os) { *os << c.name; }
+
+class PlanPaths : public ::testing::TestWithParam<PlannerCase> {};
+
+TEST_P(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
+  const PlannerCase param = GetParam();
+  const int domain = param.domain;
+  const auto profile = planner::plannerProfileFromName(param.name);
+  ASSERT_TRUE(profile) << param.name;
   const GridSpec grid = GridSpec::coarse();
-  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomainPlanPaths), "--log-level", "warn",
-                       "--set", "map.resolution=" + std::to_string(grid.voxel_size.x()), "--set",
-                       "fusion.horizon_decay=1"});
+  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn", "--set",
+                       "map.resolution=" + std::to_string(grid.voxel_size.x()), "--set",
+                       "fusion.horizon_decay=1", "--set", std::string("planner=") + param.name});
   ASSERT_TRUE(server.waitForOutput("ready", 10s)) << server.output();
   client::Options o;
-  o.domain_id = kDomainPlanPaths;
+  o.domain_id = domain;
   o.timeout = 5000ms;
   client::FramePublisher pub(o);
   ASSERT_TRUE(pub.waitForServer(10s));
@@ -59,13 +79,17 @@ TEST(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
   std::vector<planner::ForecastLayer> layers;
   for (uint32_t j = 1; j <= 6; ++j)
     layers.push_back(planner::forecastLayerFromOccupancy(j * frame.dt, frame.grid, frame.steps[j].occupancy));
-  const planner::Planner planner;  // the server's default profile (reference) and ego size
+  planner::PlannerParams params;  // the server's planner and the default ego size
+  planner::applyPlannerProfile(*profile, &params);
+  const planner::Planner planner(params);
   const planner::PlanningScene scene = planner::planningSceneFromLayers(planner.params().grid, layers);
   planner::PlanRequest pr;
   pr.ego = {5.0, 0.0};
   pr.command = Command::kForward;
   const planner::PlanResult local = planner.plan(scene, pr);
   ASSERT_TRUE(local.status.ok()) << local.status.message;
+  EXPECT_EQ(local.scorer, params.scorer) << local.scorer_note;
+  EXPECT_EQ(served.planner, param.name) << "the reply names the planner that ranked the candidates";
 
   EXPECT_EQ(served.best.candidate_index, local.best.candidate_index);
   EXPECT_NEAR(served.best.cost.total, local.best.cost.total(),
@@ -92,3 +116,11 @@ TEST(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
   ASSERT_TRUE(through.status.ok()) << through.status.message;
   EXPECT_TRUE(through.evaluations[0].first_collision_t.has_value());
 }
+
+INSTANTIATE_TEST_SUITE_P(Planners, PlanPaths,
+                         ::testing::Values(PlannerCase{"ego-speed", kDomainPlanPaths},
+                                           PlannerCase{"learned", kDomainPlanPathsLearned}),
+                         [](const ::testing::TestParamInfo<PlannerCase>& info) {
+                           return info.param.domain == kDomainPlanPaths ? std::string("EgoSpeed")
+                                                                        : std::string("Learned");
+                         });
