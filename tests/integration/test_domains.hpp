@@ -72,7 +72,8 @@ inline constexpr int kDashboardCounts = 194;
 // tools/bench (occ4d-bench starts its own server)
 inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
-inline constexpr int kBenchRawDds = 213;  // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
+inline constexpr int kBenchRawDds = 213;       // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
+inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server (planner=learned)
 
 inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyClients,     kShutdown,
                                     kBadQuery,          kPlanning,       kCancel,          kSampler,
@@ -85,7 +86,8 @@ inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyCl
                                     kUnknownMask,       kReplayObserved, kReplayOracle,    kReplayReal,
                                     kReplayRealPresent, kNetnsLinkCut,   kNetnsStandby,    kSecurity,
                                     kPackageConsumer,   kPython,         kPythonNoServer,  kRos2,
-                                    kDashboardCounts,   kBenchQuery,     kBenchPlan,       kBenchRawDds};
+                                    kDashboardCounts,   kBenchQuery,     kBenchPlan,       kBenchRawDds,
+                                    kBenchPlanLearned};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

@@ -7,6 +7,12 @@
 // demo scene fused, 16 client threads each with its own DDS participant planning back to back,
 // and one more client timing single-point occupancy queries meanwhile, beside the same queries
 // on the idle server in the same run. Target: >= 200 plans/s.
+//
+// The learned planner (planner profile `learned`: ego-speed sampler, every candidate scored by the
+// learned scorer after the hard safety test, no branch and bound) beside the cost planners in the
+// same run: model-level p50 (full and on prepared maps) against the reference and the ego-speed
+// cost planner, and the same 16-client service case on a second server with planner=learned.
+// Targets (issue 25): learned plan p50 <= 5 ms, >= 1000 plans/s with 16 clients.
 
 #include <algorithm>
 #include <atomic>
@@ -14,6 +20,7 @@
 #include <cstdio>
 #include <ctime>
 #include <memory>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -28,10 +35,20 @@ namespace {
 
 constexpr double kTargetP50Ms = 5.0;
 constexpr double kTargetPlansPerS = 200.0;
-constexpr int kDomain = 212;  // listed in tests/integration/test_domains.hpp
+constexpr double kTargetLearnedP50Ms = 5.0;
+constexpr double kTargetLearnedPlansPerS = 1000.0;
+constexpr int kDomain = 212;         // listed in tests/integration/test_domains.hpp
+constexpr int kDomainLearned = 214;  // the planner=learned server, listed there too
 constexpr int kPlanClients = 16;
 constexpr double kLoadSeconds = 6.0;
-BenchServer g_server;
+BenchServer g_server;          // planner=reference: the cost planner the service case always measured
+BenchServer g_learned_server;  // planner=learned
+
+planner::PlannerParams paramsOf(planner::PlannerProfile profile) {
+  planner::PlannerParams p;
+  planner::applyPlannerProfile(profile, &p);
+  return p;
+}
 
 const std::vector<planner::SyntheticScene>& scenes() {
   static const std::vector<planner::SyntheticScene> s = [] {
@@ -114,6 +131,32 @@ void planPrepared(benchmark::State& state) {
   });
 }
 
+// The same two cases for another planner profile (learned, or the ego-speed cost planner whose
+// sampler the learned one shares). A learned plan that fell back to the cost is an error here.
+void planAllWith(benchmark::State& state, planner::PlannerProfile profile) {
+  const planner::Planner p(paramsOf(profile));
+  size_t evaluated = 0;
+  timed(state, [&](size_t i) {
+    const auto r = p.plan(scenes()[i % scenes().size()].scene, requestFor(i, std::nullopt));
+    if (!r.status.ok()) state.SkipWithError(r.status.message.c_str());
+    if (r.scorer != p.params().scorer) state.SkipWithError(("not scored as asked: " + r.scorer_note).c_str());
+    evaluated = r.candidates_evaluated;
+    benchmark::DoNotOptimize(r.best.cost);
+  });
+  state.counters["candidates"] = double(evaluated);
+}
+
+void planPreparedWith(benchmark::State& state, planner::PlannerProfile profile) {
+  const planner::Planner p(paramsOf(profile));
+  std::vector<planner::CostMaps> maps;
+  for (const auto& s : scenes()) maps.push_back(*p.prepare(s.scene));
+  timed(state, [&](size_t i) {
+    const auto r = p.plan(maps[i % maps.size()], requestFor(i, std::nullopt));
+    if (r.scorer != p.params().scorer) state.SkipWithError(("not scored as asked: " + r.scorer_note).c_str());
+    benchmark::DoNotOptimize(r.best.cost);
+  });
+}
+
 void buildMaps(benchmark::State& state) {
   const planner::Planner p;
   timed(state, [&](size_t i) {
@@ -144,21 +187,27 @@ std::vector<double> queryLatencies(client::Client& c, const std::atomic<bool>* s
   return us;
 }
 
-void planOverDds(benchmark::State& state) {
+/// 16 clients planning back to back on `server` for kLoadSeconds, a 17th timing queries. Replies
+/// whose planner is not `expect_planner` are counted (counter "other_planner").
+void planOverDds(benchmark::State& state, const BenchServer& server, const std::string& expect_planner) {
   for (auto _ : state) {
-    client::Client query_client(g_server.options());
+    client::Client query_client(server.options());
     const std::vector<double> idle = queryLatencies(query_client, nullptr, 2000);
 
     std::vector<std::unique_ptr<client::Client>> planners;
     for (int i = 0; i < kPlanClients; ++i)
-      planners.push_back(std::make_unique<client::Client>(g_server.options()));
+      planners.push_back(std::make_unique<client::Client>(server.options()));
     client::PlanRequest request;
     request.ego.speed = 8.0;
     request.top_k = 3;
-    planners[0]->plan(request);  // the first plan builds the server's cost maps for this map version
+    // The first plan builds the server's cost maps for this map version.
+    const std::string first_planner = planners[0]->plan(request).planner;
+    if (first_planner != expect_planner)
+      std::fprintf(stderr, "occ4d-bench: the server's planner is '%s', not '%s'\n", first_planner.c_str(),
+                   expect_planner.c_str());
 
     std::atomic<bool> stop{false};
-    std::atomic<size_t> failures{0};
+    std::atomic<size_t> failures{0}, other_planner{0};
     std::vector<std::vector<double>> rtt_ms(kPlanClients), server_ms(kPlanClients);
     std::vector<std::thread> threads;
     const auto t0 = std::chrono::steady_clock::now();
@@ -174,6 +223,7 @@ void planOverDds(benchmark::State& state) {
             rtt_ms[size_t(i)].push_back(
                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
             server_ms[size_t(i)].push_back(a.plan_ms);
+            if (a.planner != expect_planner) ++other_planner;
           } catch (const std::exception&) {
             ++failures;
           }
@@ -201,20 +251,80 @@ void planOverDds(benchmark::State& state) {
     state.counters["query_loaded_p50_us"] = percentile(loaded, 0.5);
     state.counters["query_loaded_p99_us"] = percentile(loaded, 0.99);
     state.counters["failures"] = double(failures.load());
+    state.counters["other_planner"] = double(other_planner.load());
   }
 }
 
-BENCHMARK(planOverDds)->Name("plan/dds_16_clients")->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+void planOverDdsCost(benchmark::State& state) { planOverDds(state, g_server, "reference"); }
+void planOverDdsLearned(benchmark::State& state) { planOverDds(state, g_learned_server, "learned"); }
+void planAllLearned(benchmark::State& state) { planAllWith(state, planner::PlannerProfile::kLearned); }
+void planPreparedLearned(benchmark::State& state) {
+  planPreparedWith(state, planner::PlannerProfile::kLearned);
+}
+void planAllEgoSpeed(benchmark::State& state) { planAllWith(state, planner::PlannerProfile::kEgoSpeed); }
+void planPreparedEgoSpeed(benchmark::State& state) {
+  planPreparedWith(state, planner::PlannerProfile::kEgoSpeed);
+}
+
+BENCHMARK(planOverDdsCost)
+    ->Name("plan/dds_16_clients")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK(planOverDdsLearned)
+    ->Name("plan/dds_16_clients_learned")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 BENCHMARK(planAll)->Name("plan/all_1800x6")->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(planForward)->Name("plan/forward_600x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(planPrepared)->Name("plan/prepared_maps_1800x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(planAllLearned)->Name("plan/learned_all_1800x6")->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(planPreparedLearned)
+    ->Name("plan/learned_prepared_maps_1800x6")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.0);
+BENCHMARK(planAllEgoSpeed)->Name("plan/ego_speed_all_1800x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(planPreparedEgoSpeed)
+    ->Name("plan/ego_speed_prepared_maps_1800x6")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.0);
 BENCHMARK(buildMaps)->Name("plan/build_cost_maps_6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(sample)->Name("plan/sample_1800x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
+
+/// The learned planner's figures and their ratios to the cost planners of the same run (-1 where
+/// a run is missing).
+struct LearnedFigures {
+  double cpu = -1, prepared = -1, per_s = -1;
+  double vs_reference = -1, vs_ego_speed = -1, prepared_vs_reference = -1, prepared_vs_ego_speed = -1;
+  double per_s_vs_reference = -1;
+  bool p50_pass = false, dds_pass = false;
+};
+
+LearnedFigures learnedFigures(const std::vector<RunResult>& runs) {
+  auto c = [&](const char* name, const char* key) { return counterOf(runs, name, key); };
+  auto ratio = [](double a, double b) { return a > 0 && b > 0 ? a / b : -1.0; };
+  LearnedFigures f;
+  f.cpu = c("plan/learned_all_1800x6", "cpu_p50_ms");
+  f.prepared = c("plan/learned_prepared_maps_1800x6", "cpu_p50_ms");
+  f.per_s = c("plan/dds_16_clients_learned", "plans_per_s");
+  f.vs_reference = ratio(f.cpu, c("plan/all_1800x6", "cpu_p50_ms"));
+  f.vs_ego_speed = ratio(f.cpu, c("plan/ego_speed_all_1800x6", "cpu_p50_ms"));
+  f.prepared_vs_reference = ratio(f.prepared, c("plan/prepared_maps_1800x6", "cpu_p50_ms"));
+  f.prepared_vs_ego_speed = ratio(f.prepared, c("plan/ego_speed_prepared_maps_1800x6", "cpu_p50_ms"));
+  f.per_s_vs_reference = ratio(f.per_s, c("plan/dds_16_clients", "plans_per_s"));
+  f.p50_pass = f.cpu >= 0 && f.cpu <= kTargetLearnedP50Ms;
+  f.dds_pass = f.per_s >= kTargetLearnedPlansPerS && c("plan/dds_16_clients_learned", "failures") == 0 &&
+               c("plan/dds_16_clients_learned", "other_planner") == 0;
+  return f;
+}
 
 Figures figures(const std::vector<RunResult>& runs) {
   auto c = [&](const char* name, const char* key) { return counterOf(runs, name, key); };
   const char* dds = "plan/dds_16_clients";
+  const char* ldds = "plan/dds_16_clients_learned";
+  const LearnedFigures l = learnedFigures(runs);
   const double cpu = c("plan/all_1800x6", "cpu_p50_ms"), per_s = c(dds, "plans_per_s");
   return {
       {"p50_ms", cpu},  // CPU time of one thread: "on one core" on a shared machine
@@ -230,6 +340,26 @@ Figures figures(const std::vector<RunResult>& runs) {
       {"failures", c(dds, "failures")},
       {"target_p50_5ms_met", double(cpu >= 0 && cpu <= kTargetP50Ms), true},
       {"target_200_per_s_met", double(per_s >= kTargetPlansPerS && c(dds, "failures") == 0), true},
+      // The learned planner, beside the cost planners of the same run.
+      {"ego_speed_p50_ms", c("plan/ego_speed_all_1800x6", "cpu_p50_ms")},
+      {"ego_speed_prepared_p50_ms", c("plan/ego_speed_prepared_maps_1800x6", "cpu_p50_ms")},
+      {"learned_p50_ms", l.cpu},
+      {"learned_wall_p50_ms", c("plan/learned_all_1800x6", "p50_ms")},
+      {"learned_prepared_p50_ms", l.prepared},
+      {"learned_p50_vs_reference", l.vs_reference},
+      {"learned_p50_vs_ego_speed", l.vs_ego_speed},
+      {"learned_prepared_vs_reference", l.prepared_vs_reference},
+      {"learned_prepared_vs_ego_speed", l.prepared_vs_ego_speed},
+      {"learned_per_s_16_clients", l.per_s},
+      {"learned_per_s_vs_reference", l.per_s_vs_reference},
+      {"learned_dds_rtt_p50_ms", c(ldds, "plan_rtt_p50_ms")},
+      {"learned_dds_rtt_p99_ms", c(ldds, "plan_rtt_p99_ms")},
+      {"learned_server_plan_p50_ms", c(ldds, "server_plan_p50_ms")},
+      {"learned_query_while_planning_p99_us", c(ldds, "query_loaded_p99_us")},
+      {"learned_failures", c(ldds, "failures")},
+      {"learned_other_planner_replies", c(ldds, "other_planner")},
+      {"target_learned_p50_5ms_met", double(l.p50_pass), true},
+      {"target_learned_1000_per_s_met", double(l.dds_pass), true},
   };
 }
 
@@ -246,6 +376,7 @@ void summary(const std::vector<RunResult>& runs, bool json) {
   // The target is for one core: judged on the thread's CPU time (equal to wall time on an idle
   // machine; on a shared one wall time adds the wait for a core).
   const bool pass = cpu >= 0 && cpu <= kTargetP50Ms;
+  const LearnedFigures l = learnedFigures(runs);
   if (json) {
     std::printf(
         "{\"suite\":\"plan\",\"plan_1800x6_p50_ms\":%.4f,\"plan_1800x6_cpu_p50_ms\":%.4f,\"target_p50_ms\":%."
@@ -253,13 +384,30 @@ void summary(const std::vector<RunResult>& runs, bool json) {
         "\"pass\":%s,\"forward_600x6_cpu_p50_ms\":%.4f,\"prepared_1800x6_cpu_p50_ms\":%.4f,"
         "\"build_maps_cpu_p50_ms\":%.4f,\"sample_cpu_p50_ms\":%.4f,\"dds_16_clients_plans_per_s\":%.1f,"
         "\"dds_plan_rtt_p50_ms\":%.2f,\"dds_plan_rtt_p99_ms\":%.2f,\"query_idle_p99_us\":%.1f,"
-        "\"query_while_planning_p50_us\":%.1f,\"query_while_planning_p99_us\":%.1f,\"dds_target_met\":%s}\n",
+        "\"query_while_planning_p50_us\":%.1f,\"query_while_planning_p99_us\":%.1f,\"dds_target_met\":%s,",
         wall, cpu, kTargetP50Ms, pass ? "true" : "false", counter("plan/forward_600x6", "cpu_p50_ms"),
         counter("plan/prepared_maps_1800x6", "cpu_p50_ms"), counter("plan/build_cost_maps_6", "cpu_p50_ms"),
         counter("plan/sample_1800x6", "cpu_p50_ms"), plans_per_s, counter(dds, "plan_rtt_p50_ms"),
         counter(dds, "plan_rtt_p99_ms"), counter(dds, "query_idle_p99_us"),
         counter(dds, "query_loaded_p50_us"), counter(dds, "query_loaded_p99_us"),
         dds_pass ? "true" : "false");
+    const char* ldds = "plan/dds_16_clients_learned";
+    std::printf(
+        // The same object goes on: the learned planner (learned_*) and the ego-speed cost planner
+        // (ego_speed_*) of the same run, and the learned planner's ratios to the cost planners.
+        "\"learned_1800x6_cpu_p50_ms\":%.4f,"
+        "\"learned_prepared_1800x6_cpu_p50_ms\":%.4f,\"ego_speed_1800x6_cpu_p50_ms\":%.4f,"
+        "\"ego_speed_prepared_1800x6_cpu_p50_ms\":%.4f,\"learned_vs_reference_p50\":%.3f,"
+        "\"learned_vs_ego_speed_p50\":%.3f,\"learned_prepared_vs_reference\":%.3f,"
+        "\"learned_prepared_vs_ego_speed\":%.3f,\"learned_target_p50_ms\":%.1f,\"learned_pass\":%s,"
+        "\"dds_16_clients_learned_plans_per_s\":%.1f,\"learned_vs_reference_plans_per_s\":%.3f,"
+        "\"learned_dds_plan_rtt_p50_ms\":%.2f,\"learned_dds_plan_rtt_p99_ms\":%.2f,"
+        "\"learned_dds_target_plans_per_s\":%.0f,\"learned_dds_target_met\":%s}\n",
+        l.cpu, l.prepared, counter("plan/ego_speed_all_1800x6", "cpu_p50_ms"),
+        counter("plan/ego_speed_prepared_maps_1800x6", "cpu_p50_ms"), l.vs_reference, l.vs_ego_speed,
+        l.prepared_vs_reference, l.prepared_vs_ego_speed, kTargetLearnedP50Ms, l.p50_pass ? "true" : "false",
+        l.per_s, l.per_s_vs_reference, counter(ldds, "plan_rtt_p50_ms"), counter(ldds, "plan_rtt_p99_ms"),
+        kTargetLearnedPlansPerS, l.dds_pass ? "true" : "false");
     return;
   }
   std::printf(
@@ -275,6 +423,18 @@ void summary(const std::vector<RunResult>& runs, bool json) {
               counter("plan/prepared_maps_1800x6", "p50_ms"));
   std::printf("  plan with a command (the 600 of its third): CPU p50 %.3f ms (wall %.3f ms)\n",
               counter("plan/forward_600x6", "cpu_p50_ms"), counter("plan/forward_600x6", "p50_ms"));
+  if (l.cpu >= 0) {
+    std::printf(
+        "  learned planner (ego-speed sampler, learned scorer on all 1800): CPU p50 %.3f ms (wall %.3f ms), "
+        "target <= %.1f ms: %s\n",
+        l.cpu, counter("plan/learned_all_1800x6", "p50_ms"), kTargetLearnedP50Ms,
+        l.p50_pass ? "PASS" : "FAIL");
+    std::printf("    %.2fx the reference cost planner, %.2fx the ego-speed cost planner (CPU p50 %.3f ms)\n",
+                l.vs_reference, l.vs_ego_speed, counter("plan/ego_speed_all_1800x6", "cpu_p50_ms"));
+    std::printf("    on prepared maps: CPU p50 %.3f ms, %.2fx reference, %.2fx ego-speed (CPU p50 %.3f ms)\n",
+                l.prepared, l.prepared_vs_reference, l.prepared_vs_ego_speed,
+                counter("plan/ego_speed_prepared_maps_1800x6", "cpu_p50_ms"));
+  }
   if (plans_per_s >= 0) {
     std::printf("\nplan service (occ4d-server process, plan_threads 2, %d clients over DDS for %.0f s)\n",
                 kPlanClients, kLoadSeconds);
@@ -289,17 +449,34 @@ void summary(const std::vector<RunResult>& runs, bool json) {
         counter(dds, "query_loaded_p50_us"), counter(dds, "query_loaded_p99_us"),
         counter(dds, "query_idle_p50_us"), counter(dds, "query_idle_p99_us"));
   }
+  const char* ldds = "plan/dds_16_clients_learned";
+  if (l.per_s >= 0) {
+    std::printf("\nplan service, planner=learned (a second occ4d-server, same settings and clients)\n");
+    std::printf(
+        "  %.0f plans/s (%.2fx the reference server), target >= %.0f: %s; round trip p50 %.2f ms p99 %.2f "
+        "ms (server plan p50 %.2f ms); failures %.0f, replies not by the learned planner %.0f\n",
+        l.per_s, l.per_s_vs_reference, kTargetLearnedPlansPerS, l.dds_pass ? "PASS" : "FAIL",
+        counter(ldds, "plan_rtt_p50_ms"), counter(ldds, "plan_rtt_p99_ms"),
+        counter(ldds, "server_plan_p50_ms"), counter(ldds, "failures"), counter(ldds, "other_planner"));
+    std::printf("  single-point occupancy query while planning: p50 %.0f us p99 %.0f us\n",
+                counter(ldds, "query_loaded_p50_us"), counter(ldds, "query_loaded_p99_us"));
+  }
 }
 
 const SuiteRegistrar kPlanSuite(
     {"plan",
      "planner: 1800 candidates x 6 steps, p50 vs the 5 ms target; plans/s with 16 DDS "
-     "clients vs 200, query p99 while planning",
+     "clients vs 200, query p99 while planning; the learned planner beside it (5 ms, 1000 plans/s)",
      summary,
      [] {
-       return g_server.start(kDomain, {"--set", "plan_threads=2"});
+       return g_server.start(kDomain, {"--set", "plan_threads=2", "--set", "planner=reference"}) &&
+              g_learned_server.start(kDomainLearned, {"--set", "plan_threads=2", "--set", "planner=learned"});
      },
-     [] { g_server.stop(); }, figures});
+     [] {
+       g_server.stop();
+       g_learned_server.stop();
+     },
+     figures});
 
 }  // namespace
 }  // namespace occ4d::bench
