@@ -5,9 +5,9 @@ written by occ4d-plan-data; this file only has to agree on its width."""
 import torch
 import torch.nn as nn
 
-FEATURES = 71  # LearnedScorerLayout::kFeatures: 6 steps x 10 + 11
+FEATURES = 113  # LearnedScorerLayout::kFeatures: 6 steps x 16 + 17
 STEPS = 6
-PER_STEP = 10
+PER_STEP = 16
 
 
 class ScorerNet(nn.Module):

@@ -139,8 +139,11 @@ def main():
     ap.add_argument("--val-count", type=int, default=500, help="simulated selection sequences")
     ap.add_argument("--sources", default="kinematic,oracle,learned", help="layer sources of the samples")
     ap.add_argument("--chunk", type=int, default=1000, help="sequences per generated file")
-    ap.add_argument("--epochs", type=int, default=12)
-    ap.add_argument("--batch", type=int, default=16, help="samples (x 600 candidates) per step")
+    ap.add_argument("--epochs", type=int, default=8)
+    ap.add_argument("--batch", type=int, default=32, help="samples (x 600 candidates) per step")
+    ap.add_argument("--sub", type=int, default=128,
+                    help="candidates per sample in a training step: the 16 nearest the expert and random others "
+                         "(0 = all 600)")
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--hidden", type=int, default=64)
     ap.add_argument("--tau", type=float, default=0.3, help="m: softness of the imitation target")
@@ -190,7 +193,15 @@ def main():
         run = 0.0
         for b in range(steps_per_epoch):
             idx = perm[b * a.batch:(b + 1) * a.batch]
-            loss = loss_of(net, X[idx], L2[idx], GT[idx], FC[idx], a.tau, a.margin, a.margin_weight)
+            x, l2, gt, fc = X[idx], L2[idx], GT[idx], FC[idx]
+            if 0 < a.sub < x.shape[1]:
+                # The softmax over a subset: always the candidates nearest the expert, then random ones.
+                key = torch.rand(l2.shape)
+                key.scatter_(1, l2.topk(16, largest=False).indices, -1.0)
+                sel = key.topk(a.sub, largest=False).indices
+                x = x.gather(1, sel[..., None].expand(-1, -1, x.shape[2]))
+                l2, gt, fc = l2.gather(1, sel), gt.gather(1, sel), fc.gather(1, sel)
+            loss = loss_of(net, x, l2, gt, fc, a.tau, a.margin, a.margin_weight)
             opt.zero_grad()
             loss.backward()
             opt.step()
