@@ -27,6 +27,7 @@
 #include "bench_registry.hpp"
 #include "bench_server.hpp"
 #include "occ4d/client/client.hpp"
+#include "occ4d/planner/learned_scorer.hpp"
 #include "occ4d/planner/planner.hpp"
 #include "occ4d/planner/synthetic.hpp"
 
@@ -154,6 +155,38 @@ void planPreparedWith(benchmark::State& state, planner::PlannerProfile profile) 
     const auto r = p.plan(maps[i % maps.size()], requestFor(i, std::nullopt));
     if (r.scorer != p.params().scorer) state.SkipWithError(("not scored as asked: " + r.scorer_note).c_str());
     benchmark::DoNotOptimize(r.best.cost);
+  });
+}
+
+// Where the learned plan's time goes: the candidate rows (cost measures of every candidate) and
+// the network on them, 1800 candidates x 6 steps on prepared maps.
+void learnedFeatures(benchmark::State& state) {
+  const planner::PlannerParams params = paramsOf(planner::PlannerProfile::kLearned);
+  const planner::Planner p(params);
+  std::vector<planner::CostMaps> maps;
+  for (const auto& s : scenes()) maps.push_back(*p.prepare(s.scene));
+  const std::vector<double> times = maps.front().layerTimes();
+  std::vector<float> rows;
+  std::vector<int> colliding;
+  timed(state, [&](size_t i) {
+    const planner::EgoState ego = requestFor(i, std::nullopt).ego;
+    const auto c = planner::sampleCandidates(ego, times, params, params.seed);
+    planner::learnedScorerFeatures(maps[i % maps.size()], c, 0, c.size(), ego, std::nullopt, params, &rows,
+                                   &colliding);
+    benchmark::DoNotOptimize(rows.data());
+  });
+}
+
+void learnedNetwork(benchmark::State& state) {
+  const auto scorer = planner::LearnedScorer::builtin();
+  if (!scorer.ok()) {
+    state.SkipWithError(scorer.status().message.c_str());
+    return;
+  }
+  const std::vector<float> rows(1800 * size_t(planner::LearnedScorerLayout::kFeatures), 0.1f);
+  timed(state, [&](size_t) {
+    const auto s = (*scorer)->score(rows);
+    benchmark::DoNotOptimize(s);
   });
 }
 
@@ -290,6 +323,8 @@ BENCHMARK(planPreparedEgoSpeed)
     ->Name("plan/ego_speed_prepared_maps_1800x6")
     ->Unit(benchmark::kMillisecond)
     ->MinTime(1.0);
+BENCHMARK(learnedFeatures)->Name("plan/learned_rows_1800x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(learnedNetwork)->Name("plan/learned_network_1800")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(buildMaps)->Name("plan/build_cost_maps_6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(sample)->Name("plan/sample_1800x6")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 

@@ -359,9 +359,29 @@ WaypointMeasures CostMaps::measure(size_t j, double x, double y, double ch, doub
   return m;
 }
 
+bool CostMaps::coversObstacle(size_t j, double cx, double cy, double ch, double sh, double half_length,
+                              double half_width) const {
+  const Geometry g(grid_);
+  const Rect r{cx, cy, ch, sh, half_length, half_width};
+  const Box box = r.bounds(g), c = g.clip(box);
+  const Sat* sat = layers_[j].sat.get();
+  const size_t W = size_t(g.nx) + 1;
+  if (c.empty() || boxSum<&Sat::obstacle>(sat, W, c.x0, c.x1, c.y0, c.y1) == 0) return false;
+  bool hit = false;
+  forEachRow(g, r, box, [&](int iy, int ix0, int ix1) {
+    if (hit || iy < 0 || iy >= g.ny) return;
+    const int x0 = std::max(ix0, 0), x1 = std::min(ix1, g.nx - 1);
+    if (x0 <= x1 && boxSum<&Sat::obstacle>(sat, W, x0, x1, iy, iy) > 0) hit = true;
+  });
+  return hit;
+}
+
 float CostMaps::roadAt(size_t j, double x, double y) const {
-  const Eigen::Vector2i c = grid_.cellOf({x, y});
-  return grid_.containsCell(c.x(), c.y()) ? layers_[j].road(c.x(), c.y()) : 0.0f;
+  // Geometry's floor (no libm call): the learned scorer probes six points per waypoint.
+  const double inv = 1.0 / grid_.resolution;
+  const int ix = Geometry::floorInt((x - grid_.origin.x()) * inv),
+            iy = Geometry::floorInt((y - grid_.origin.y()) * inv);
+  return grid_.containsCell(ix, iy) ? layers_[j].road(ix, iy) : 0.0f;
 }
 
 void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,

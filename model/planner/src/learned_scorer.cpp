@@ -72,12 +72,13 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
     const size_t steps = std::min(traj.waypoints.size(), size_t(L::kSteps));
     for (size_t j = 0; j < steps; ++j) {
       const Waypoint& wp = traj.waypoints[j];
-      const WaypointMeasures m = maps.waypointMeasures(j, wp.p_ego.x(), wp.p_ego.y(), std::cos(wp.heading),
-                                                       std::sin(wp.heading), params);
+      const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
+      const WaypointMeasures m = maps.waypointMeasures(j, wp.p_ego.x(), wp.p_ego.y(), ch, sh, params);
       float* s = f + j * size_t(L::kPerStep);
-      s[0] = float(std::log1p(m.movable));
-      s[1] = float(std::log1p(m.margin));
-      s[2] = float(std::log1p(m.headway));
+      auto log1pOrZero = [](double v) { return v > 0.0 ? float(std::log1p(v)) : 0.0f; };  // most sums are 0
+      s[0] = log1pOrZero(m.movable);
+      s[1] = log1pOrZero(m.margin);
+      s[2] = log1pOrZero(m.headway);
       s[3] = float(m.offroad / 20.0);
       s[4] = float(m.unknown / 20.0);
       s[5] = m.obstacle > 0 ? 1.0f : 0.0f;
@@ -85,10 +86,16 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
       s[7] = float(wp.p_ego.x() / 30.0);
       s[8] = float(wp.p_ego.y() / 10.0);
       s[9] = float(wp.heading);
-      const double nx = -std::sin(wp.heading), ny = std::cos(wp.heading);
+      const double nx = -sh, ny = ch;
       for (int q = 0; q < 6; ++q)
         s[10 + q] = maps.roadAt(j, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
-      if (m.obstacle > 0) ++(*colliding)[k];
+      // Hard safety: the footprint lengthened forward by safety_extend_ahead.
+      const double ahead = 0.5 * params.safety_extend_ahead + params.footprint_forward_offset;
+      if (m.obstacle > 0 || (params.safety_extend_ahead > 0.0 &&
+                             maps.coversObstacle(j, wp.p_ego.x() + ahead * ch, wp.p_ego.y() + ahead * sh, ch,
+                                                 sh, 0.5 * (params.ego_length + params.safety_extend_ahead),
+                                                 0.5 * params.ego_width)))
+        ++(*colliding)[k];
     }
     float* g = f + L::kSteps * L::kPerStep;
     // The final speed by finite difference (client trajectories to check carry no speeds).

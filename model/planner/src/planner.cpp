@@ -38,8 +38,42 @@ Status PlanRequest::isValid(const PlannerParams& params) const {
   return Status::success();
 }
 
+struct Planner::SampleCache {
+  struct Entry {
+    double speed, curvature;
+    std::vector<double> times;
+    uint64_t seed;
+    std::shared_ptr<const std::vector<Candidate>> candidates;
+  };
+  static constexpr size_t kEntries = 16;
+  std::mutex mutex;
+  std::vector<Entry> entries;  // most recent last
+};
+
+std::shared_ptr<const std::vector<Candidate>> Planner::candidatesFor(const EgoState& ego,
+                                                                     const std::vector<double>& times,
+                                                                     uint64_t seed) const {
+  {
+    std::lock_guard lock(samples_->mutex);
+    auto& e = samples_->entries;
+    for (size_t i = e.size(); i-- > 0;) {
+      if (e[i].speed == ego.speed && e[i].curvature == ego.curvature && e[i].seed == seed &&
+          e[i].times == times) {
+        std::rotate(e.begin() + std::ptrdiff_t(i), e.begin() + std::ptrdiff_t(i) + 1, e.end());
+        return e.back().candidates;
+      }
+    }
+  }
+  auto made = std::make_shared<const std::vector<Candidate>>(sampleCandidates(ego, times, params_, seed));
+  std::lock_guard lock(samples_->mutex);
+  auto& e = samples_->entries;
+  if (e.size() == SampleCache::kEntries) e.erase(e.begin());
+  e.push_back({ego.speed, ego.curvature, times, seed, made});
+  return made;
+}
+
 Planner::Planner(PlannerParams params, std::shared_ptr<const LearnedScorer> scorer)
-    : params_(std::move(params)), scorer_(std::move(scorer)) {
+    : params_(std::move(params)), scorer_(std::move(scorer)), samples_(std::make_shared<SampleCache>()) {
   if (const Status st = params_.isValid(); !st.ok())
     throw std::invalid_argument("invalid planner params: " + st.message);
   if (params_.scorer == Scorer::kLearned && !scorer_) {
@@ -72,8 +106,9 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
     return result;
   }
   // Eq. 3: tau_{t+1} = argmin over the sampled proposals tau* of f_o(s_{t+1}, tau*).
-  const std::vector<Candidate> candidates =
-      sampleCandidates(request.ego, maps.layerTimes(), params_, request.seed ? *request.seed : params_.seed);
+  const std::shared_ptr<const std::vector<Candidate>> sampled =
+      candidatesFor(request.ego, maps.layerTimes(), request.seed ? *request.seed : params_.seed);
+  const std::vector<Candidate>& candidates = *sampled;
   const auto [begin, end] = commandRange(candidates.size(), request.command);
   std::string note;
   if (params_.scorer == Scorer::kLearned) {
@@ -394,6 +429,7 @@ RolloutResult Planner::rollout(const PlanningScene& initial, const PlanRequest& 
     action.T_start_ego = T_start_ego;
     action.ego.speed = std::max(0.0, first.speed);
     action.ego.curvature = std::clamp(stepCurvature(first), -1.0, 1.0);
+    action.ego.acceleration = std::clamp((action.ego.speed - req.ego.speed) / first.t, -20.0, 20.0);
     req.ego = action.ego;
     StatusOr<PlanningScene> next = forecast(action);  // eq. 2: s_{t+2} from W(..., a_{t+1})
     if (!next.ok()) {

@@ -93,6 +93,10 @@ class CostMaps {
   /// weighted terms are made of (road = offroad + unknown_road_cost * unknown).
   WaypointMeasures waypointMeasures(size_t j, double x, double y, double cos_h, double sin_h,
                                     const PlannerParams& p) const;
+  /// Whether the rectangle (centre, unit heading (ch, sh), half sizes) covers a cell of layer j
+  /// with movable_prob >= collision_threshold (the obstacle table: the bounding box first).
+  bool coversObstacle(size_t j, double cx, double cy, double ch, double sh, double half_length,
+                      double half_width) const;
   /// Tri-state road at a point of layer j: 1 on the driveable surface, 0 on ground known to be
   /// something else (and off the grid), 0.5 where the ground is unknown. The learned scorer probes
   /// it beside each waypoint to see where in the road a candidate is.

@@ -74,6 +74,10 @@ struct PlannerParams {
   /// where a collision costs its overlapping cells (~8 for a car's corner) -- less than following a
   /// car 10 m behind costs in headway, so the planner would stop and be run into from behind.
   double collision_penalty = 1000.0;
+  /// The learned planner's hard safety test uses the footprint lengthened this far forward (m):
+  /// the planner's waypoint-centred box and the box 0.5 m ahead that ST-P3 / UniAD (and
+  /// occ4d-plan-eval) score collisions with, both at once.
+  double safety_extend_ahead = 0.5;
   double term_clamp = 100.0;         ///< each term per waypoint is clamped to [0, this] (ST-P3)
   double comfort_max_lat_acc = 3.0;  ///< m/s^2 before comfort costs anything
   double comfort_max_lon_acc = 3.0;  ///< m/s^2

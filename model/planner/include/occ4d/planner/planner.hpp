@@ -8,6 +8,8 @@
 
 #include <Eigen/Geometry>
 #include <functional>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -122,8 +124,17 @@ class Planner {
   PlanResult planLearned(const CostMaps& maps, const PlanRequest& request,
                          const std::vector<Candidate>& candidates, size_t begin, size_t end) const;
 
+  /// The sampler's output is a pure function of (ego state, layer times, seed): the last few are
+  /// kept, so that requests from one ego state (every module of a car asks about the same ego)
+  /// sample once. Shared by the planner's threads behind a mutex; the candidates are immutable.
+  std::shared_ptr<const std::vector<Candidate>> candidatesFor(const EgoState& ego,
+                                                              const std::vector<double>& times,
+                                                              uint64_t seed) const;
+
   PlannerParams params_;
   std::shared_ptr<const LearnedScorer> scorer_;  ///< set when params_.scorer is kLearned
+  struct SampleCache;
+  std::shared_ptr<SampleCache> samples_;  ///< shared by copies of the planner (same params)
 };
 
 /// The action condition a forecaster gets from a planned trajectory (eq. 3-4): per-step (dx, dy),
