@@ -171,7 +171,7 @@ PlanAnswer PlanService::plan(const PlanQuery& q, const RequestControl* control) 
     const planner::Planner planner = plannerFor(q.ego);
     if (auto maps = cache_->get(map_, q.horizon_steps, q.ego, planner, &a)) {
       planner::PlanRequest pr;
-      pr.ego = {speedOf(q.ego), q.ego.curvature};
+      pr.ego = {speedOf(q.ego), q.ego.curvature, map_.egoAcceleration()};
       pr.command = commandOf(q.command);
       if (q.has_weights)
         pr.weights = planner::CostWeights{q.weights[0], q.weights[1], q.weights[2],
@@ -207,7 +207,7 @@ CheckAnswer PlanService::check(const CheckQuery& q, const RequestControl* contro
     if (auto maps = cache_->get(map_, std::max(1u, steps), q.ego, planner, &a)) {
       planner::CheckRequest cr;
       cr.trajectories = std::move(trajectories);
-      cr.ego = planner::EgoState{speedOf(q.ego), q.ego.curvature};
+      cr.ego = planner::EgoState{speedOf(q.ego), q.ego.curvature, map_.egoAcceleration()};
       planner::CheckResult r = planner.check(*maps, cr);
       if (!r.status.ok()) {
         a.fail(ReplyStatus::kBadRequest, r.status.message);
@@ -284,7 +284,7 @@ RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* 
       } else {
         const planner::Planner planner = plannerFor(q.ego);
         planner::PlanRequest pr;
-        pr.ego = {speedOf(q.ego), q.ego.curvature};
+        pr.ego = {speedOf(q.ego), q.ego.curvature, map_.egoAcceleration()};
         pr.command = commandOf(q.command);
         a.result = planner.rollout(*initial, pr, int(q.steps),
                                    [&](const planner::RolloutAction& act) { return forecast_scene(&act); });

@@ -70,6 +70,7 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
     const Trajectory& traj = *trajectories[k];
     float* f = features->data() + k * size_t(L::kFeatures);
     const size_t steps = std::min(traj.waypoints.size(), size_t(L::kSteps));
+    Eigen::Vector2d prev_p = Eigen::Vector2d::Zero(), chord(1.0, 0.0);
     for (size_t j = 0; j < steps; ++j) {
       const Waypoint& wp = traj.waypoints[j];
       const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
@@ -89,13 +90,19 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
       const double nx = -sh, ny = ch;
       for (int q = 0; q < 6; ++q)
         s[10 + q] = maps.roadAt(j, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
-      // Hard safety: the footprint lengthened forward by safety_extend_ahead.
-      const double ahead = 0.5 * params.safety_extend_ahead + params.footprint_forward_offset;
-      if (m.obstacle > 0 || (params.safety_extend_ahead > 0.0 &&
-                             maps.coversObstacle(j, wp.p_ego.x() + ahead * ch, wp.p_ego.y() + ahead * sh, ch,
-                                                 sh, 0.5 * (params.ego_length + params.safety_extend_ahead),
-                                                 0.5 * params.ego_width)))
-        ++(*colliding)[k];
+      // Hard safety: the footprint the cost reads (heading of the curve, centred on the waypoint),
+      // and the box the collision metric scores (ST-P3 / UniAD: heading from the previous
+      // waypoint, centre safety_extend_ahead along it), widened by safety_extend_side.
+      bool hit = m.obstacle > 0;
+      if (!hit) {
+        const Eigen::Vector2d step = wp.p_ego - prev_p;
+        if (step.norm() > 0.01) chord = step.normalized();
+        const Eigen::Vector2d c = wp.p_ego + params.safety_extend_ahead * chord;
+        hit = maps.coversObstacle(j, c.x(), c.y(), chord.x(), chord.y(), 0.5 * params.ego_length,
+                                  0.5 * params.ego_width + params.safety_extend_side);
+      }
+      prev_p = wp.p_ego;
+      if (hit) ++(*colliding)[k];
     }
     float* g = f + L::kSteps * L::kPerStep;
     // The final speed by finite difference (client trajectories to check carry no speeds).

@@ -218,6 +218,11 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   stats.layers_touched = work.size();
   if (!has_pose_ || frame.stamp >= newest_stamp_) {
     if (has_pose_ && frame.stamp > newest_stamp_) {
+      if (has_previous_) {
+        before_previous_stamp_ = previous_stamp_;
+        before_previous_T_world_ego_ = previous_T_world_ego_;
+        has_before_previous_ = true;
+      }
       previous_stamp_ = newest_stamp_;
       previous_T_world_ego_ = newest_T_world_ego_;
       has_previous_ = true;
@@ -279,6 +284,18 @@ double TimeLayeredMap::egoSpeed() const {
   if (!has_previous_ || newest_stamp_ <= previous_stamp_) return 0.0;
   return (newest_T_world_ego_.translation() - previous_T_world_ego_.translation()).head<2>().norm() /
          (newest_stamp_ - previous_stamp_);
+}
+
+double TimeLayeredMap::egoAcceleration() const {
+  std::shared_lock lock(mutex_);
+  if (!has_before_previous_ || newest_stamp_ <= previous_stamp_ || previous_stamp_ <= before_previous_stamp_)
+    return 0.0;
+  const double v1 = (newest_T_world_ego_.translation() - previous_T_world_ego_.translation()).head<2>().norm() /
+                    (newest_stamp_ - previous_stamp_);
+  const double v0 =
+      (previous_T_world_ego_.translation() - before_previous_T_world_ego_.translation()).head<2>().norm() /
+      (previous_stamp_ - before_previous_stamp_);
+  return std::clamp((v1 - v0) / (0.5 * (newest_stamp_ - before_previous_stamp_)), -20.0, 20.0);
 }
 
 const TimeLayeredMap::Layer* TimeLayeredMap::findLayer(int64_t key) const {

@@ -74,10 +74,12 @@ struct PlannerParams {
   /// where a collision costs its overlapping cells (~8 for a car's corner) -- less than following a
   /// car 10 m behind costs in headway, so the planner would stop and be run into from behind.
   double collision_penalty = 1000.0;
-  /// The learned planner's hard safety test uses the footprint lengthened this far forward (m):
-  /// the planner's waypoint-centred box and the box 0.5 m ahead that ST-P3 / UniAD (and
-  /// occ4d-plan-eval) score collisions with, both at once.
+  /// The learned planner's hard safety test also checks the box the collision metric scores
+  /// (ST-P3 / UniAD, occ4d-plan-eval): heading from the previous waypoint, centre this far ahead
+  /// along it (m); on a tight turn it parts from the curve's own heading by tens of degrees.
   double safety_extend_ahead = 0.5;
+  /// ... widened by this on each side (m), a margin for the discretisation of the two grids.
+  double safety_extend_side = 0.2;
   double term_clamp = 100.0;         ///< each term per waypoint is clamped to [0, this] (ST-P3)
   double comfort_max_lat_acc = 3.0;  ///< m/s^2 before comfort costs anything
   double comfort_max_lon_acc = 3.0;  ///< m/s^2
@@ -117,7 +119,7 @@ inline constexpr double kEgoSpeedAccelMax = 2.0;
 ///  - kEgoSpeed: ego-speed sampler, cost argmin.
 ///  - kLearned: ego-speed sampler, learned scorer; the default (docs/PLANNER.md has the figures).
 enum class PlannerProfile : uint8_t { kReference, kEgoSpeed, kLearned };
-inline constexpr PlannerProfile kDefaultPlannerProfile = PlannerProfile::kEgoSpeed;
+inline constexpr PlannerProfile kDefaultPlannerProfile = PlannerProfile::kLearned;
 std::string_view plannerProfileName(PlannerProfile p);
 /// "reference", "ego-speed" or "learned"; nullopt for anything else.
 std::optional<PlannerProfile> plannerProfileFromName(std::string_view name);

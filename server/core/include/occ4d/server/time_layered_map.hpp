@@ -100,6 +100,9 @@ class TimeLayeredMap {
   Eigen::Isometry3d newestPose() const;
   /// Ego speed (m/s) from the two newest frame poses; 0 until two frames were fused.
   double egoSpeed() const;
+  /// Ego acceleration (m/s^2) from the speeds between the three newest frame poses; 0 until three
+  /// frames were fused (the learned planner reads it as ego status).
+  double egoAcceleration() const;
   /// True while a frame is being applied under the writer lock (a reader would wait for it): a
   /// hint for callers that can do something else meanwhile (the server's dispatch thread answers
   /// small queries itself only when this is false). Racy by nature: a frame may start right after.
@@ -145,6 +148,9 @@ class TimeLayeredMap {
   double previous_stamp_ = 0.0;
   Eigen::Isometry3d previous_T_world_ego_ = Eigen::Isometry3d::Identity();
   bool has_previous_ = false;
+  double before_previous_stamp_ = 0.0;
+  Eigen::Isometry3d before_previous_T_world_ego_ = Eigen::Isometry3d::Identity();
+  bool has_before_previous_ = false;
 };
 
 /// The frame cell whose box contains a map voxel's centre (may be outside the grid), by definition: the naive
