@@ -16,7 +16,7 @@ class ScorerNet(nn.Module):
     The standardisation (training-set mean and spread per feature) is part of the network, so the
     ONNX model takes the raw rows the C++ side computes."""
 
-    def __init__(self, hidden=64, mean=None, std=None):
+    def __init__(self, hidden=32, mean=None, std=None):
         super().__init__()
         self.register_buffer("mean", torch.zeros(FEATURES) if mean is None else torch.as_tensor(mean).float())
         self.register_buffer("inv_std", torch.ones(FEATURES) if std is None else 1.0 / torch.as_tensor(std).float())

@@ -144,8 +144,8 @@ def main():
     ap.add_argument("--sub", type=int, default=128,
                     help="candidates per sample in a training step: the 16 nearest the expert and random others "
                          "(0 = all 600)")
-    ap.add_argument("--lr", type=float, default=2e-3)
-    ap.add_argument("--hidden", type=int, default=64)
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--hidden", type=int, default=32)
     ap.add_argument("--tau", type=float, default=0.3, help="m: softness of the imitation target")
     ap.add_argument("--margin", type=float, default=2.0)
     ap.add_argument("--margin-weight", type=float, default=0.5)

@@ -370,3 +370,32 @@ TEST(TimeLayers, RollingWindowEvictsFarVoxelsAndRetentionDropsOldLayers) {
   EXPECT_EQ(layers[0].key, 1);
   EXPECT_EQ(layers[1].key, 3);
 }
+
+namespace occ4d::server {
+namespace {
+
+// Ego status the planner reads from the map: speed from the two newest frame poses, acceleration
+// from the speeds between the three newest (0 until they exist).
+TEST(EgoStatus, SpeedAndAccelerationFromTheNewestPoses) {
+  MapParams params;
+  params.window_radius = 1000;
+  TimeLayeredMap map(params);
+  const GridSpec grid = occ4d::testing::smallGrid(0.4f);
+  auto frameAt = [&](double x, double stamp) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation().x() = x;
+    return occ4d::testing::randomFrame(grid, 2, 0.01, 7, T, stamp);
+  };
+  map.fuse(frameAt(0.0, 10.0));
+  EXPECT_EQ(map.egoSpeed(), 0.0);
+  EXPECT_EQ(map.egoAcceleration(), 0.0);
+  map.fuse(frameAt(4.0, 10.5));  // 8 m/s
+  EXPECT_NEAR(map.egoSpeed(), 8.0, 1e-9);
+  EXPECT_EQ(map.egoAcceleration(), 0.0);
+  map.fuse(frameAt(9.0, 11.0));  // 10 m/s: +2 m/s over 0.5 s
+  EXPECT_NEAR(map.egoSpeed(), 10.0, 1e-9);
+  EXPECT_NEAR(map.egoAcceleration(), 4.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace occ4d::server
