@@ -17,6 +17,26 @@ double stepCurvature(const Waypoint& wp) {
   return 2.0 * std::sin(0.5 * wp.heading) / chord;
 }
 
+// The full evaluation (every term, collision and clearance) of the ranked candidates begin + k for
+// k in `ranked`: the first is the plan, the rest its alternatives.
+void fillRanked(const CostMaps& maps, const std::vector<Candidate>& candidates, size_t begin,
+                const std::vector<size_t>& ranked, const CostWeights& w, const PlannerParams& params,
+                const std::optional<Eigen::Vector2d>& target_ego,
+                const std::optional<Eigen::Vector2d>& v0_ego, PlanResult* result) {
+  std::vector<size_t> layer_of(maps.numLayers());
+  std::iota(layer_of.begin(), layer_of.end(), size_t(0));
+  for (size_t r = 0; r < ranked.size(); ++r) {
+    const size_t idx = begin + ranked[r];
+    TrajectoryEvaluation e =
+        evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params, target_ego, true, v0_ego);
+    e.candidate_index = int(idx);
+    if (r == 0)
+      result->best = std::move(e);
+    else
+      result->alternatives.push_back(std::move(e));
+  }
+}
+
 Eigen::Isometry2d poseOf(const Waypoint& wp) {
   Eigen::Isometry2d T = Eigen::Isometry2d::Identity();
   T.translation() = wp.p_ego;
@@ -151,18 +171,8 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
                       if (sc[a] != sc[b]) return sc[a] > sc[b];
                       return a < b;
                     });
-  std::vector<size_t> layer_of(maps.numLayers());
-  std::iota(layer_of.begin(), layer_of.end(), size_t(0));
-  for (size_t r = 0; r < keep; ++r) {
-    const size_t idx = begin + order[r];
-    TrajectoryEvaluation e = evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_,
-                                                request.target_ego, true, v0_ego);
-    e.candidate_index = int(idx);
-    if (r == 0)
-      result.best = std::move(e);
-    else
-      result.alternatives.push_back(std::move(e));
-  }
+  order.resize(keep);
+  fillRanked(maps, candidates, begin, order, w, params_, request.target_ego, v0_ego, &result);
   result.candidates_sampled = candidates.size();
   result.candidates_evaluated = n;
   result.candidates_costed = n;
@@ -180,8 +190,6 @@ PlanResult Planner::planByCost(const CostMaps& maps, const PlanRequest& request,
   const std::vector<double> times = maps.layerTimes();
   // Comfort starts from the ego's present velocity, along its present heading.
   const std::optional<Eigen::Vector2d> v0_ego = Eigen::Vector2d(request.ego.speed, 0.0);
-  std::vector<size_t> layer_of(times.size());
-  std::iota(layer_of.begin(), layer_of.end(), size_t(0));
   const size_t n = end - begin;
   const size_t keep = std::min(n, size_t(top_k) + 1);
 
@@ -239,16 +247,7 @@ PlanResult Planner::planByCost(const CostMaps& maps, const PlanRequest& request,
   std::vector<size_t> best_order;
   for (const Scored& s : kept) best_order.push_back(s.second);
 
-  for (size_t r = 0; r < best_order.size(); ++r) {
-    const size_t idx = begin + best_order[r];
-    TrajectoryEvaluation e = evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params_,
-                                                request.target_ego, true, v0_ego);
-    e.candidate_index = int(idx);
-    if (r == 0)
-      result.best = std::move(e);
-    else
-      result.alternatives.push_back(std::move(e));
-  }
+  fillRanked(maps, candidates, begin, best_order, w, params_, request.target_ego, v0_ego, &result);
   result.candidates_sampled = candidates.size();
   result.candidates_evaluated = end - begin;
   result.candidates_costed = costed;

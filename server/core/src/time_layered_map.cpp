@@ -290,8 +290,9 @@ double TimeLayeredMap::egoAcceleration() const {
   std::shared_lock lock(mutex_);
   if (!has_before_previous_ || newest_stamp_ <= previous_stamp_ || previous_stamp_ <= before_previous_stamp_)
     return 0.0;
-  const double v1 = (newest_T_world_ego_.translation() - previous_T_world_ego_.translation()).head<2>().norm() /
-                    (newest_stamp_ - previous_stamp_);
+  const double v1 =
+      (newest_T_world_ego_.translation() - previous_T_world_ego_.translation()).head<2>().norm() /
+      (newest_stamp_ - previous_stamp_);
   const double v0 =
       (previous_T_world_ego_.translation() - before_previous_T_world_ego_.translation()).head<2>().norm() /
       (previous_stamp_ - before_previous_stamp_);
