@@ -294,7 +294,7 @@ TEST(LearnedPlan, NeverPrefersACandidateThroughAForecastObstacle) {
   }
 }
 
-TEST(LearnedPlan, ChecksScoreAsPlansDoAndOtherHorizonsFallBackToTheCost) {
+TEST(LearnedPlan, ChecksScoreAsPlansDoShortForecastsHoldTheLastLayer) {
   const Planner planner(learnedParams());
   const PlanningScene scene = roadScene({});
   PlanRequest req;
@@ -311,13 +311,30 @@ TEST(LearnedPlan, ChecksScoreAsPlansDoAndOtherHorizonsFallBackToTheCost) {
   EXPECT_EQ(c.scorer, Scorer::kLearned);
   ASSERT_EQ(c.learned_scores.size(), 2u);
   for (double v : c.learned_scores) EXPECT_TRUE(std::isfinite(v));
-  // Four layers: not the horizon the network was trained on; ranked by cost, and said so.
+  // Four layers (a 2 s forecast): the candidates are ranked over 3 s with the last layer held and
+  // the plan keeps the four waypoints the layers cover; its first waypoints are the 3 s plan's.
   PlanningScene short_scene = scene;
   short_scene.layers.resize(4);
   const PlanResult s = planner.plan(short_scene, req);
   ASSERT_TRUE(s.status.ok()) << s.status.message;
-  EXPECT_EQ(s.scorer, Scorer::kCost);
-  EXPECT_NE(s.scorer_note.find("6 layers"), std::string::npos) << s.scorer_note;
+  EXPECT_EQ(s.scorer, Scorer::kLearned);
+  ASSERT_EQ(s.best.waypoints.size(), 4u);
+  ASSERT_EQ(s.best.trajectory.waypoints.size(), 4u);
+  EXPECT_EQ(s.best.trajectory.waypoints.back().t, 2.0);
+  // Checks are scored over the 6 layers only (a client trajectory cannot be extended): said so.
+  CheckRequest short_check;
+  short_check.trajectories = {s.best.trajectory};
+  const CheckResult sc = planner.check(short_scene, short_check);
+  ASSERT_TRUE(sc.status.ok()) << sc.status.message;
+  EXPECT_TRUE(sc.learned_scores.empty());
+  EXPECT_NE(sc.scorer_note.find("6 layers"), std::string::npos) << sc.scorer_note;
+  // Layers that are not 0.5 s apart: ranked by cost, and said so.
+  PlanningScene odd = scene;
+  for (size_t j = 0; j < odd.layers.size(); ++j) odd.layers[j].t = 0.4 * double(j + 1);
+  const PlanResult o = planner.plan(odd, req);
+  ASSERT_TRUE(o.status.ok()) << o.status.message;
+  EXPECT_EQ(o.scorer, Scorer::kCost);
+  EXPECT_NE(o.scorer_note.find("0.5 s apart"), std::string::npos) << o.scorer_note;
   // A model that is not one is refused with the reason.
   const auto bad = LearnedScorer::create("not an onnx model");
   ASSERT_FALSE(bad.ok());

@@ -129,13 +129,13 @@ TEST(PlanService, RolloutNeedsAForecasterAndObservations) {
   EXPECT_GE(a.forecast_voxels.size(), a.result.steps.size()) << "one forecast per step planned";
   EXPECT_EQ(a.planner.rfind(service.plannerName(), 0), 0u) << a.planner;
 
-  // A learned planner's rollout on 4-step forecasts (not the 6 layers it was trained on) ranks
-  // by the cost and says so.
+  // A learned planner's rollout on 4-step forecasts ranks 3 s candidates with the last layer
+  // held (learned_scorer.hpp) and plans the 4 steps the forecast covers.
   const ServerConfig learned_config = withPlanner("learned");  // PlanService keeps a reference
   const PlanService learned(f.map, learned_config, {kinematic.get(), [&] { return history; }});
   const RolloutAnswer l = learned.rollout(q);
   ASSERT_TRUE(l.ok()) << l.error;
-  EXPECT_EQ(l.planner.rfind("learned (ranked by cost: ", 0), 0u) << l.planner;
+  EXPECT_EQ(l.planner, "learned");
 }
 
 // The answers say which planner ranked them (the replies' `planner`): the configured one, or the
@@ -167,14 +167,14 @@ TEST(PlanService, AnswersNameThePlannerThatScoredThem) {
   ASSERT_TRUE(lc.ok()) << lc.error;
   EXPECT_EQ(lc.planner, "learned");
   ASSERT_EQ(lc.learned_scores.size(), 2u) << "six waypoints on the six layers: scored";
-  // Three layers are not what the learned scorer was trained on: ranked by the cost, and said so.
+  // Three layers: ranked by the network over 3 s with the last layer held; the plan keeps the
+  // three waypoints the layers cover.
   q.horizon_steps = 3;
   const PlanAnswer short_plan = learned_service.plan(q);
   ASSERT_TRUE(short_plan.ok()) << short_plan.error;
-  EXPECT_EQ(short_plan.result.scorer, planner::Scorer::kCost);
-  EXPECT_EQ(short_plan.planner.rfind("learned (ranked by cost: the learned scorer plans on 6 layers", 0), 0u)
-      << short_plan.planner;
-  EXPECT_EQ(short_plan.planner.find(": ranked by cost)"), std::string::npos) << short_plan.planner;
+  EXPECT_EQ(short_plan.result.scorer, planner::Scorer::kLearned);
+  EXPECT_EQ(short_plan.planner, "learned");
+  EXPECT_EQ(short_plan.result.best.trajectory.waypoints.size(), 3u);
   const CheckAnswer short_check = learned_service.check(checkOf({{1, 0}, {2, 0}}));
   ASSERT_TRUE(short_check.ok()) << short_check.error;
   EXPECT_TRUE(short_check.learned_scores.empty());

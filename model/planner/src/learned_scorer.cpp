@@ -37,8 +37,8 @@ void comfortMeasures(const Trajectory& traj, double v0, double* lat, double* lon
 }  // namespace
 
 Status learnedScorerAccepts(const std::vector<double>& times) {
-  if (times.size() != size_t(L::kSteps))
-    return Status::error("the learned scorer plans on " + std::to_string(L::kSteps) + " layers " +
+  if (times.empty() || times.size() > size_t(L::kSteps))
+    return Status::error("the learned scorer plans on 1 to " + std::to_string(L::kSteps) + " layers " +
                          std::to_string(L::kDt) + " s apart; these layers are " +
                          std::to_string(times.size()));
   for (size_t j = 0; j < times.size(); ++j)
@@ -74,7 +74,9 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
     for (size_t j = 0; j < steps; ++j) {
       const Waypoint& wp = traj.waypoints[j];
       const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
-      const WaypointMeasures m = maps.waypointMeasures(j, wp.p_ego.x(), wp.p_ego.y(), ch, sh, params);
+      // Beyond the last layer (a forecast shorter than 3 s) the last layer holds.
+      const size_t layer = std::min(j, maps.numLayers() - 1);
+      const WaypointMeasures m = maps.waypointMeasures(layer, wp.p_ego.x(), wp.p_ego.y(), ch, sh, params);
       float* s = f + j * size_t(L::kPerStep);
       auto log1pOrZero = [](double v) { return v > 0.0 ? float(std::log1p(v)) : 0.0f; };  // most sums are 0
       s[0] = log1pOrZero(m.movable);
@@ -89,7 +91,7 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
       s[9] = float(wp.heading);
       const double nx = -sh, ny = ch;
       for (int q = 0; q < 6; ++q)
-        s[10 + q] = maps.roadAt(j, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
+        s[10 + q] = maps.roadAt(layer, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
       // Hard safety: the footprint the cost reads (heading of the curve, centred on the waypoint),
       // and the box the collision metric scores (ST-P3 / UniAD: heading from the previous
       // waypoint, centre safety_extend_ahead along it), widened by safety_extend_side.
@@ -98,7 +100,7 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
         const Eigen::Vector2d step = wp.p_ego - prev_p;
         if (step.norm() > 0.01) chord = step.normalized();
         const Eigen::Vector2d c = wp.p_ego + params.safety_extend_ahead * chord;
-        hit = maps.coversObstacle(j, c.x(), c.y(), chord.x(), chord.y(), 0.5 * params.ego_length,
+        hit = maps.coversObstacle(layer, c.x(), c.y(), chord.x(), chord.y(), 0.5 * params.ego_length,
                                   0.5 * params.ego_width + params.safety_extend_side);
       }
       prev_p = wp.p_ego;

@@ -27,8 +27,10 @@ void fillRanked(const CostMaps& maps, const std::vector<Candidate>& candidates, 
   std::iota(layer_of.begin(), layer_of.end(), size_t(0));
   for (size_t r = 0; r < ranked.size(); ++r) {
     const size_t idx = begin + ranked[r];
-    TrajectoryEvaluation e =
-        evaluateTrajectory(maps, candidates[idx].trajectory, layer_of, w, params, target_ego, true, v0_ego);
+    // Candidates ranked over a longer horizon than the layers (learned scorer) keep their first.
+    Trajectory t = candidates[idx].trajectory;
+    if (t.waypoints.size() > layer_of.size()) t.waypoints.resize(layer_of.size());
+    TrajectoryEvaluation e = evaluateTrajectory(maps, t, layer_of, w, params, target_ego, true, v0_ego);
     e.candidate_index = int(idx);
     if (r == 0)
       result->best = std::move(e);
@@ -133,7 +135,16 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   std::string note;
   if (params_.scorer == Scorer::kLearned) {
     const Status accepts = learnedScorerAccepts(maps.layerTimes());
-    if (accepts.ok()) return planLearned(maps, request, candidates, begin, end);
+    if (accepts.ok()) {
+      // The network ranks 3 s candidates; on a shorter forecast they are sampled over 3 s (the
+      // draws do not depend on the horizon, so their first waypoints are these candidates') and the
+      // plan keeps the waypoints the layers cover.
+      std::vector<double> times;
+      for (int j = 1; j <= LearnedScorerLayout::kSteps; ++j) times.push_back(j * LearnedScorerLayout::kDt);
+      if (maps.numLayers() == times.size()) return planLearned(maps, request, candidates, begin, end);
+      const auto full = candidatesFor(request.ego, times, request.seed ? *request.seed : params_.seed);
+      return planLearned(maps, request, *full, begin, end);
+    }
     note = accepts.message + ": ranked by cost";
   }
   result = planByCost(maps, request, candidates, begin, end);
@@ -336,7 +347,12 @@ CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) co
     filled.push_back(std::move(traj));
   }
   if (params_.scorer == Scorer::kLearned) {
-    const Status accepts = learnedScorerAccepts(times);
+    // A client trajectory cannot be extended past the layers as a sampled candidate can.
+    const Status accepts = times.size() == size_t(LearnedScorerLayout::kSteps)
+                               ? learnedScorerAccepts(times)
+                               : Status::error("the learned scorer scores trajectories over " +
+                                               std::to_string(LearnedScorerLayout::kSteps) +
+                                               " layers; these are " + std::to_string(times.size()));
     if (!accepts.ok()) {
       result.scorer_note = accepts.message + ": not scored";
     } else if (!learned_fits) {

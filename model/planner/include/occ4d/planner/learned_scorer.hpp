@@ -55,8 +55,8 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
                            const EgoState& ego, std::optional<Command> command, const PlannerParams& params,
                            std::vector<float>* features, std::vector<int>* colliding);
 
-/// Whether the learned scorer can score plans on these layer times (kSteps layers, kDt apart),
-/// or why not (the planner then falls back to the cost and says so).
+/// Whether the learned scorer can score plans on these layer times (1 to kSteps layers, kDt
+/// apart), or why not (the planner then falls back to the cost and says so).
 Status learnedScorerAccepts(const std::vector<double>& layer_times);
 
 class LearnedScorer {
