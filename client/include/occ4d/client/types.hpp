@@ -208,8 +208,8 @@ struct PlanAnswer {
   uint32_t candidates_sampled = 0, candidates_evaluated = 0;
   double plan_ms = 0.0;
   /// The planner that ranked the candidates (server key `planner`): "learned", "ego-speed",
-  /// "reference"; "learned (ranked by cost: <why>)" when the learned scorer could not rank them (layers not 0.5 s apart).
-  /// Empty from a server older than the field.
+  /// "reference"; "learned (ranked by cost: <why>)" when the learned scorer could not rank them (layers not
+  /// 0.5 s apart). Empty from a server older than the field.
   std::string planner;
 };
 
