@@ -215,13 +215,14 @@ StatusOr<std::unique_ptr<LearnedForecaster>> LearnedForecaster::create(const std
 
 void LearnedForecaster::runNetwork(const std::vector<float>& input, std::vector<float>& output) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  const int threads = cv::getNumThreads();
+  // OpenCV's thread count is process-wide; it is set for this pass and not restored (the learned
+  // planner's scorer sets 1 the same way): a restore by one caller could re-enable OpenCV's pool
+  // under another caller's pass.
   cv::setNumThreads(params_.threads);
   const int shape[4] = {1, L::kInChannels, L::kNx, L::kNy};
   const cv::Mat blob(4, shape, CV_32F, const_cast<float*>(input.data()));
   net_->net.setInput(blob);
   cv::Mat y = net_->net.forward();
-  cv::setNumThreads(threads);
   if (y.dims != 4 || y.size[0] != 1 || y.size[1] != L::kOutChannels || y.size[2] != L::kNx ||
       y.size[3] != L::kNy || y.type() != CV_32F)
     throw std::runtime_error("output is not (1, " + std::to_string(L::kOutChannels) + ", " +

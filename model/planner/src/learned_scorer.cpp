@@ -190,7 +190,12 @@ StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& feat
   std::vector<float> out;
   Status status = Status::success();
   try {
-    // The planner's threads are the parallelism: one thread per forward pass.
+    // The network runs on the calling thread: the planner's workers are the parallelism, and
+    // OpenCV's own pool synchronises through atomics ThreadSanitizer cannot see. OpenCV's thread
+    // count is process-wide and is not restored afterwards (the learned forecaster sets its own,
+    // 1 by default, the same way): a restore by one caller could re-enable the pool under
+    // another's pass.
+    cv::setNumThreads(1);
     const int shape[2] = {int(rows), L::kFeatures};
     const cv::Mat blob(2, shape, CV_32F, const_cast<float*>(features.data()));
     net->setInput(blob);
