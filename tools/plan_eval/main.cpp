@@ -344,6 +344,11 @@ int main(int argc, char** argv) {
   }
 
   std::shared_ptr<const planner::LearnedScorer> scorer;
+  if (!learned_planner_model.empty() && planner_params.scorer != planner::Scorer::kLearned) {
+    std::fprintf(stderr, "occ4d-plan-eval: --learned-planner-model needs --planner learned (got %s)\n",
+                 planner_name.c_str());
+    return 2;
+  }
   if (!learned_planner_model.empty()) {
     StatusOr<std::string> bytes = tools::readModelFile(learned_planner_model);
     StatusOr<std::shared_ptr<const planner::LearnedScorer>> made =
