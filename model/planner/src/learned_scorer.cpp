@@ -14,6 +14,7 @@ namespace occ4d::planner {
 namespace {
 
 using L = LearnedScorerLayout;
+static_assert(L::kDt == 0.5, "the messages below say 0.5 s");
 
 // Maximum of |lateral acc|, |longitudinal acc| and |jerk| by finite differences, starting from the
 // present velocity (v0 along x), as the comfort term measures them.
@@ -38,13 +39,12 @@ void comfortMeasures(const Trajectory& traj, double v0, double* lat, double* lon
 
 Status learnedScorerAccepts(const std::vector<double>& times) {
   if (times.empty() || times.size() > size_t(L::kSteps))
-    return Status::error("the learned scorer plans on 1 to " + std::to_string(L::kSteps) + " layers " +
-                         std::to_string(L::kDt) + " s apart; these layers are " +
-                         std::to_string(times.size()));
+    return Status::error("the learned scorer plans on 1 to " + std::to_string(L::kSteps) +
+                         " layers 0.5 s apart; these layers are " + std::to_string(times.size()));
   for (size_t j = 0; j < times.size(); ++j)
     if (std::fabs(times[j] - double(j + 1) * L::kDt) > 0.05)
       return Status::error("the learned scorer plans on layers 0.5 s apart; layer " + std::to_string(j) +
-                           " is at " + std::to_string(times[j]) + " s");
+                           " is at " + std::to_string(std::lround(times[j] * 1000.0)) + " ms");
   return Status::success();
 }
 
