@@ -179,16 +179,24 @@ StatusOr<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerPara
     for (Eigen::Index i = 0; i < l.volume.size(); ++i) ok &= (vol[i] >= 0.0f) & (vol[i] <= 1.0f);
     Sat* sat = new Sat[W * (size_t(ny) + 1)];
     l.sat.reset(sat);
-    std::fill(sat, sat + W, Sat{0, 0, 0, 0, 0});
+    std::fill(sat, sat + W, Sat{0, 0, 0, 0});
+    ObstacleSat* obs = new ObstacleSat[W * (size_t(ny) + 1)];
+    l.obstacles.reset(obs);
+    std::fill(obs, obs + W, ObstacleSat{0});
     const bool all_known = in.known_prob.size() == 0;
     // One pass builds the four tables, S(iy+1, ix+1) = S(iy, ix+1) + running row sum, and checks
     // that M and D are probabilities (NaN fails both comparisons).
     for (int iy = 0; iy < ny; ++iy) {
-      Sat run{0, 0, 0, 0, 0};
+      Sat run{0, 0, 0, 0};
+      uint16_t run_obstacle = 0;
       const Sat* above = sat + size_t(iy) * W + 1;
       Sat* row = sat + size_t(iy + 1) * W;
-      row[0] = Sat{0, 0, 0, 0, 0};
+      row[0] = Sat{0, 0, 0, 0};
       ++row;
+      const ObstacleSat* obs_above = obs + size_t(iy) * W + 1;
+      ObstacleSat* obs_row = obs + size_t(iy + 1) * W;
+      obs_row[0] = ObstacleSat{0};
+      ++obs_row;
       const float* m = in.movable_prob.data() + size_t(iy) * nx;
       const float* d = in.driveable_prob.data() + size_t(iy) * nx;
       const float* k = all_known ? nullptr : in.known_prob.data() + size_t(iy) * nx;
@@ -202,12 +210,12 @@ StatusOr<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerPara
         run.headway += drive ? q : 0u;
         run.offroad = uint16_t(run.offroad + (!drive && known ? 1u : 0u));
         run.unknown = uint16_t(run.unknown + (!drive && !known ? 1u : 0u));
-        run.obstacle = uint16_t(run.obstacle + (m[ix] >= obstacle_thr ? 1u : 0u));
+        run_obstacle = uint16_t(run_obstacle + (m[ix] >= obstacle_thr ? 1u : 0u));
         row[ix].movable = above[ix].movable + run.movable;
         row[ix].headway = above[ix].headway + run.headway;
         row[ix].offroad = uint16_t(above[ix].offroad + run.offroad);
         row[ix].unknown = uint16_t(above[ix].unknown + run.unknown);
-        row[ix].obstacle = uint16_t(above[ix].obstacle + run.obstacle);
+        obs_row[ix].count = uint16_t(obs_above[ix].count + run_obstacle);
       }
     }
     if (!ok) return invalid();
@@ -281,8 +289,9 @@ WaypointMeasures CostMaps::measure(size_t j, double x, double y, double ch, doub
   auto unknown = [&](int x0, int x1, int y0, int y1) {
     return boxSum<&Sat::unknown>(sat, W, x0, x1, y0, y1);
   };
+  const ObstacleSat* obs = l.obstacles.get();
   auto obstacle = [&](int x0, int x1, int y0, int y1) {
-    return boxSum<&Sat::obstacle>(sat, W, x0, x1, y0, y1);
+    return boxSum<&ObstacleSat::count>(obs, W, x0, x1, y0, y1);
   };
 
   // Agent safety, ST-P3 SafetyCost: o_c(tau, t, 0) + o_c(tau, t, lambda) * v(tau, t). The
@@ -364,14 +373,14 @@ bool CostMaps::coversObstacle(size_t j, double cx, double cy, double ch, double 
   const Geometry g(grid_);
   const Rect r{cx, cy, ch, sh, half_length, half_width};
   const Box box = r.bounds(g), c = g.clip(box);
-  const Sat* sat = layers_[j].sat.get();
+  const ObstacleSat* obs = layers_[j].obstacles.get();
   const size_t W = size_t(g.nx) + 1;
-  if (c.empty() || boxSum<&Sat::obstacle>(sat, W, c.x0, c.x1, c.y0, c.y1) == 0) return false;
+  if (c.empty() || boxSum<&ObstacleSat::count>(obs, W, c.x0, c.x1, c.y0, c.y1) == 0) return false;
   bool hit = false;
   forEachRow(g, r, box, [&](int iy, int ix0, int ix1) {
     if (hit || iy < 0 || iy >= g.ny) return;
     const int x0 = std::max(ix0, 0), x1 = std::min(ix1, g.nx - 1);
-    if (x0 <= x1 && boxSum<&Sat::obstacle>(sat, W, x0, x1, iy, iy) > 0) hit = true;
+    if (x0 <= x1 && boxSum<&ObstacleSat::count>(obs, W, x0, x1, iy, iy) > 0) hit = true;
   });
   return hit;
 }
@@ -402,9 +411,9 @@ void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const Planner
   // Prefilter: the obstacle table counts the cells the loop below looks for (exact while the
   // window has fewer than 65536 cells; larger windows are always searched).
   const bool small = int64_t(ix1 - ix0 + 1) * int64_t(iy1 - iy0 + 1) < kMaxBoxCells;
-  const bool maybe =
-      ix0 <= ix1 && iy0 <= iy1 &&
-      (!small || boxSum<&Sat::obstacle>(l.sat.get(), size_t(grid_.dims.x()) + 1, ix0, ix1, iy0, iy1) > 0);
+  const bool maybe = ix0 <= ix1 && iy0 <= iy1 &&
+                     (!small || boxSum<&ObstacleSat::count>(l.obstacles.get(), size_t(grid_.dims.x()) + 1,
+                                                            ix0, ix1, iy0, iy1) > 0);
   if (maybe) {
     for (int iy = iy0; iy <= iy1; ++iy) {
       for (int ix = ix0; ix <= ix1; ++ix) {

@@ -117,20 +117,24 @@ class CostMaps {
   /// Unsigned 32-bit and modular: a rectangle's sum is exact whenever the true sum fits, i.e. for
   /// any rectangle of fewer than 65536 cells (build() rejects footprints that could be larger).
   /// The three maps interleaved, so that one cache line serves every term reading a corner.
-  // Packed to 14 bytes: counts fit 16 bits for every box of < 65536 cells (modular sums), and
-  // small cells keep six layers' tables small (16 bytes made glibc trim and re-fault them on
-  // every build); x86 reads the unaligned words at full speed.
-  struct __attribute__((packed)) Sat {  // no initialisers: allocated uninitialised, written once
-    uint32_t movable;                   ///< q(M)
-    uint32_t headway;                   ///< q(M) * [D >= driveable_threshold]
-    uint16_t offroad;                   ///< [D < driveable_threshold and the ground known]
-    uint16_t unknown;                   ///< [D < driveable_threshold and the ground unknown]
-    uint16_t obstacle;                  ///< [M >= collision_threshold]: what the collision flag tests
+  // 12 bytes, naturally aligned: counts fit 16 bits for every box of < 65536 cells (modular
+  // sums), and small cells keep six layers' tables small (16 bytes made glibc trim and re-fault
+  // them on every build). The obstacle count has a table of its own (ObstacleSat), so that no
+  // field is misaligned (a packed 14-byte cell is undefined behaviour to read through uint32_t).
+  struct Sat {         // no initialisers: allocated uninitialised, written once
+    uint32_t movable;  ///< q(M)
+    uint32_t headway;  ///< q(M) * [D >= driveable_threshold]
+    uint16_t offroad;  ///< [D < driveable_threshold and the ground known]
+    uint16_t unknown;  ///< [D < driveable_threshold and the ground unknown]
+  };
+  struct ObstacleSat {
+    uint16_t count;  ///< [M >= collision_threshold]: what the collision flag tests
   };
   struct Layer {
     double t = 0.0;
     std::shared_ptr<const Sat[]> sat;  ///< (ny + 1) x (nx + 1), row-major over iy; shared by copies
-    BevArray movable;                  ///< raw, for the clearance search
+    std::shared_ptr<const ObstacleSat[]> obstacles;  ///< the same layout
+    BevArray movable;                                ///< raw, for the clearance search
     BevArray volume;
     BevArray road;  ///< 1 road, 0 known off-road, 0.5 unknown ground (roadAt)
   };
