@@ -94,6 +94,17 @@ fs::path tempPath(const std::string& tag) {
   return fs::temp_directory_path() / ("occ4d_test_pandaset_" + std::to_string(::getpid()) + "_" + tag);
 }
 
+/// This process's own TMPDIR for the importer: its converter's temporary directory goes there, so
+/// that the check that it is removed sees no other test process's (ctest runs them in parallel).
+const fs::path& importerTmp() {
+  static const fs::path dir = [] {
+    const fs::path d = tempPath("importer_tmp");
+    fs::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
 const ImportedSet& imported(const std::string& flags) {
   auto it = cache().find(flags);
   if (it != cache().end()) return it->second;
@@ -104,8 +115,9 @@ const ImportedSet& imported(const std::string& flags) {
   s.dir = tempPath("set" + tag);
   fs::remove_all(s.dir);
   int rc = 0;
-  s.output = runOutput(
-      std::string(OCC4D_IMPORT_EXE) + " " + kData.string() + " -o " + s.dir.string() + " -q " + flags, &rc);
+  s.output = runOutput("TMPDIR=" + importerTmp().string() + " " + std::string(OCC4D_IMPORT_EXE) + " " +
+                           kData.string() + " -o " + s.dir.string() + " -q " + flags,
+                       &rc);
   EXPECT_EQ(rc, 0) << s.output;
   const auto listed = sim::listSequences(s.dir.string());
   for (const std::string& name : listed.ok() ? *listed : std::vector<std::string>{}) {
@@ -146,6 +158,7 @@ class CleanUp : public ::testing::Environment {
  public:
   void TearDown() override {
     for (auto& [k, s] : cache()) fs::remove_all(s.dir);
+    fs::remove_all(importerTmp());
   }
 };
 const auto* const kCleanUp = ::testing::AddGlobalTestEnvironment(new CleanUp);
@@ -257,8 +270,8 @@ TEST(ImportPandaSet, DefaultCommandMakesTenWindowsAndSaysWhatItDid) {
   ASSERT_EQ(k2.seqs.size(), 2u) << k2.output;
   EXPECT_NEAR(k2.seqs[0].dt, 1.0, 1e-9);
   EXPECT_EQ(k2.manifests[0]["import"]["input_frames"][1], "frame_10");
-  // The converter's temp dir is gone.
-  for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
+  // The converter's temp dir is gone (from this process's importer TMPDIR).
+  for (const auto& e : fs::directory_iterator(importerTmp()))
     if (e.path().filename().string().rfind("occ4d-import-pandaset-", 0) == 0)
       ADD_FAILURE() << "temp dir left behind: " << e.path();
 }
