@@ -11,8 +11,8 @@ namespace {
 TEST(Rasterize, MaxPerColumnPerGroup) {
   const BevGrid g;  // 200 x 200 at 0.5 m from -50
   // Two car voxels in one column, a road voxel below, a barrier next to it.
-  std::vector<BevVoxel> v = {{{10.25f, 3.25f, 0.5f}, 4, 0.4f},
-                             {{10.25f, 3.25f, 1.0f}, 4, 0.7f},
+  std::vector<BevVoxel> v = {{{10.25f, 3.25f, -0.5f}, 4, 0.4f},
+                             {{10.25f, 3.25f, 0.0f}, 4, 0.7f},
                              {{10.25f, 3.25f, -1.5f}, 11, 0.9f},
                              {{11.25f, 3.25f, 0.0f}, 1, 0.6f}};
   const BevLayer l = rasterizeVoxels(g, 0.5, v, 0.5f);
@@ -53,6 +53,27 @@ TEST(Rasterize, HeightBandDropsOverhangs) {
   rp.z_max = 2.0f;
   const BevLayer l = rasterizeVoxels(g, 1.0, {{{5.25f, 0.25f, 2.5f}, 16, 1.0f}}, 0.5f, rp);
   EXPECT_EQ(l.occupied_prob.sum(), 0.0f);
+}
+
+TEST(Rasterize, TheEgoDrivesUnderATreeCrown) {
+  // Default band: a crown 2.6 m above the road (ego z 0.75) over a road the LiDAR did not see is
+  // neither volume nor known ground; a truck's voxel 2.1 m up (ego z 0.25) and a car's roof are.
+  const BevGrid g;
+  const BevLayer l = rasterizeVoxels(g, 1.0,
+                                     {{{5.25f, 0.25f, 0.75f}, 16, 1.0f},
+                                      {{5.25f, 3.25f, 0.25f}, 5, 1.0f},
+                                      {{5.25f, -3.25f, -0.35f}, 15, 1.0f}},
+                                     0.5f);
+  const auto at = [&](const BevArray& a, double x, double y) {
+    const Eigen::Vector2i c = g.cellOf({x, y});
+    return a(c.x(), c.y());
+  };
+  EXPECT_EQ(at(l.occupied_prob, 5.25, 0.25), 0.0f);
+  EXPECT_EQ(at(l.known_prob, 5.25, 0.25), 0.0f);
+  EXPECT_EQ(at(l.occupied_prob, 5.25, 3.25), 1.0f);
+  EXPECT_EQ(at(l.movable_prob, 5.25, 3.25), 1.0f);
+  EXPECT_EQ(at(l.occupied_prob, 5.25, -3.25), 1.0f);
+  EXPECT_EQ(at(l.known_prob, 5.25, -3.25), 1.0f);
 }
 
 TEST(Rasterize, CoarseGridLeavesNoHoles) {

@@ -69,10 +69,16 @@ struct BevVoxel {
   float probability = 1.0f;                         ///< P(occupied)
 };
 
-/// Which voxels a column collapses (height band of the ego, in the present ego frame).
+/// Which voxels a column collapses: the height band the ego's body sweeps, in the present ego
+/// frame (origin at the LiDAR, 1.84 m above the road; docs/PLANNER.md "Overhead clearance").
 struct RasterParams {
   float z_min = -5.0f;  ///< voxels with centre below are ignored
-  float z_max = 3.0f;   ///< and above (overhanging vegetation, bridges)
+  /// And above: overhead structure the ego drives under (tree crowns over the road, bridges,
+  /// signs). 0.5 m above the LiDAR is 2.34 m above the road, about 0.7 m over a car's roof (a
+  /// nuScenes Renault Zoe is 1.56 m tall); an obstacle reaching lower than that still has voxels
+  /// inside the band. A crown that alone said "occupied, not road" over a road the LiDAR did not
+  /// see made the planner brake for it.
+  float z_max = 0.5f;
   Status isValid() const;
 };
 
