@@ -29,8 +29,23 @@ class ScorerNet(nn.Module):
         return self.body((x - self.mean) * self.inv_std)
 
 
-def export_onnx(net, path):
+def folded(net):
+    """The same function as `net` with the standardisation folded into the first layer:
+    W (x - mean) * inv_std + b = (W * inv_std) x + (b - (W * inv_std) mean). OpenCV dnn runs the
+    broadcast Sub and Mul as layers of their own, which cost more than the three Gemms."""
     net = net.eval()
+    first = net.body[0]
+    with torch.no_grad():
+        w = first.weight * net.inv_std.unsqueeze(0)
+        b = first.bias - w @ net.mean
+        layer = nn.Linear(first.in_features, first.out_features)
+        layer.weight.copy_(w)
+        layer.bias.copy_(b)
+    return nn.Sequential(layer, *list(net.body)[1:]).eval()
+
+
+def export_onnx(net, path):
+    net = folded(net)
     dummy = torch.zeros(600, FEATURES)
     torch.onnx.export(net, dummy, path, input_names=["features"], output_names=["score"],
                       dynamic_axes={"features": {0: "candidates"}, "score": {0: "candidates"}},
