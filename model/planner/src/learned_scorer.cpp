@@ -95,10 +95,12 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
       // Hard safety: the footprint the cost reads (heading of the curve, centred on the waypoint),
       // and the box the collision metric scores (ST-P3 / UniAD: heading from the previous
       // waypoint, centre safety_extend_ahead along it), widened by safety_extend_side.
+      // The direction of travel carries over from the previous waypoint when a step is too
+      // short to tell.
+      const Eigen::Vector2d step = wp.p_ego - prev_p;
+      if (step.norm() > 0.01) chord = step.normalized();
       bool hit = m.obstacle > 0;
       if (!hit) {
-        const Eigen::Vector2d step = wp.p_ego - prev_p;
-        if (step.norm() > 0.01) chord = step.normalized();
         const Eigen::Vector2d c = wp.p_ego + params.safety_extend_ahead * chord;
         hit = maps.coversObstacle(layer, c.x(), c.y(), chord.x(), chord.y(), 0.5 * params.ego_length,
                                   0.5 * params.ego_width + params.safety_extend_side);

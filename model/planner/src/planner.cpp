@@ -160,8 +160,10 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
   const int top_k = request.top_k ? *request.top_k : params_.top_k;
   const std::optional<Eigen::Vector2d> v0_ego = Eigen::Vector2d(request.ego.speed, 0.0);
   const size_t n = end - begin;
-  std::vector<float> features;
-  std::vector<int> colliding;
+  // Reused per worker thread: 1800 rows are 0.8 MB, which malloc maps fresh (and the kernel
+  // faults in page by page) on every plan.
+  thread_local std::vector<float> features;
+  thread_local std::vector<int> colliding;
   learnedScorerFeatures(maps, candidates, begin, end, request.ego, request.command, params_, &features,
                         &colliding);
   const StatusOr<std::vector<float>> scores = scorer_->score(features);
