@@ -133,14 +133,15 @@ TEST(Config, ForecasterIsANameTheServerKnows) {
       << why;
 }
 
-// The README's config reference must be the table the code generates (occ4d-server --config-reference).
-TEST(Config, ReadmeTableMatchesTheCode) {
-  std::ifstream in(std::string(OCC4D_SOURCE_DIR) + "/README.md");
-  ASSERT_TRUE(in) << "README.md not found";
+// docs/CONFIGURATION.md must hold the table the code generates (occ4d-server --config-reference).
+TEST(Config, ConfigurationDocTableMatchesTheCode) {
+  std::ifstream in(std::string(OCC4D_SOURCE_DIR) + "/docs/CONFIGURATION.md");
+  ASSERT_TRUE(in) << "docs/CONFIGURATION.md not found";
   std::stringstream readme;
   readme << in.rdbuf();
   std::istringstream table(configReferenceMarkdown());
   std::string line;
   while (std::getline(table, line))
-    EXPECT_NE(readme.str().find(line), std::string::npos) << "README lacks config row: " << line;
+    EXPECT_NE(readme.str().find(line), std::string::npos)
+        << "docs/CONFIGURATION.md lacks config row: " << line;
 }

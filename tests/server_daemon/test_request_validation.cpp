@@ -202,20 +202,21 @@ TEST(RequestValidation, ExportPrefixesMustStayInsideTheExportDirectory) {
   EXPECT_TRUE(refusedWith(decodeExport(r, kLimits, &q), "longer than 256"));
 }
 
-// The README's table of request bounds names every bound's config key (so the table cannot
+// docs/PROTOCOL.md's table of request bounds names every bound's config key (so the table cannot
 // silently fall behind the code's keys).
-TEST(RequestValidation, ReadmeTableNamesEveryRequestBound) {
-  std::ifstream in(std::string(OCC4D_SOURCE_DIR) + "/README.md");
-  ASSERT_TRUE(in) << "README.md not found";
+TEST(RequestValidation, ProtocolDocTableNamesEveryRequestBound) {
+  std::ifstream in(std::string(OCC4D_SOURCE_DIR) + "/docs/PROTOCOL.md");
+  ASSERT_TRUE(in) << "docs/PROTOCOL.md not found";
   std::stringstream readme;
   readme << in.rdbuf();
   for (const auto& key : configKeys()) {
     if (key.name.rfind("requests.", 0) == 0) {
-      EXPECT_NE(readme.str().find("`" + key.name + "`"), std::string::npos) << "README lacks " << key.name;
+      EXPECT_NE(readme.str().find("`" + key.name + "`"), std::string::npos)
+          << "docs/PROTOCOL.md lacks " << key.name;
     }
   }
   for (const char* request :
        {"occupancy", "box", "flow", "plan", "check", "rollout", "cancel", "export", "render", "client id"})
     EXPECT_NE(readme.str().find("| " + std::string(request) + " |"), std::string::npos)
-        << "README's request bounds table lacks a row for " << request;
+        << "docs/PROTOCOL.md's request bounds table lacks a row for " << request;
 }
