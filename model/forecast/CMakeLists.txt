@@ -1,4 +1,4 @@
-# Action-conditioned forecasters (DESIGN.md "World model"): the kinematic default, the static
+# Action-conditioned forecasters (docs/DESIGN.md "World model"): the kinematic default, the static
 # baseline, the learned forecaster (OpenCV dnn), the ego motion an action implies and ego-centric
 # future windows. Pure: no DDS, no files (the learned model's ONNX bytes are compiled in).
 enable_language(ASM)

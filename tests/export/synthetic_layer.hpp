@@ -3,7 +3,7 @@
 // surface) with sidewalks and terrain, a building front, trees, traffic cones, two cars and a
 // pedestrian with backward flow, probabilities spread over [0.6, 1] for occupied voxels, and a
 // slab of free voxels (p < 0.5) so both OctoMap states are exercised. Voxel centres on the
-// 0.2 m grid of DESIGN.md, ego (LiDAR) height convention: ground at z ≈ -1.8 m.
+// 0.2 m grid of docs/DESIGN.md, ego (LiDAR) height convention: ground at z ≈ -1.8 m.
 
 #include <cmath>
 #include <random>

@@ -30,7 +30,7 @@ Snapshot sampleSnapshot() {
   for (int i = 0; i < 3; ++i) {
     auto f = std::make_shared<ForecastFrame>(
         scene.forecast(0.5 * i, 4, 0.5, GridSpec::coarse(), "world-model", i));
-    // An observed-cell mask on one step (DESIGN.md: cells outside it are unknown).
+    // An observed-cell mask on one step (docs/DESIGN.md: cells outside it are unknown).
     auto& occ = f->steps[1].occupancy;
     occ.observed_mask.assign(size_t((f->grid.numVoxels() + 7) / 8), 0xA5);
     occ.free_probability = 0.05f;

@@ -1,6 +1,6 @@
 #pragma once
 // The slow, obvious planner cost the fast one (occ4d/planner/cost.hpp) is tested against
-// (STYLE.md: "a slow, obvious reference beside the fast path"). Per waypoint it rasterises the
+// (docs/STYLE.md: "a slow, obvious reference beside the fast path"). Per waypoint it rasterises the
 // rotated footprint cell by cell: every cell of a box around the footprint's bounding circle,
 // its centre tested against the closed rectangle, its value summed. Clearance is the minimum over
 // every obstacle cell of the grid. No tables, no intervals, no early outs. It quantises movable

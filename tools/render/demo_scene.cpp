@@ -11,7 +11,7 @@ namespace occ4d::render::demo {
 
 namespace {
 constexpr double kRes = 0.2;
-constexpr double kDt = 0.5;        // layer spacing (DESIGN.md Δ)
+constexpr double kDt = 0.5;        // layer spacing (docs/DESIGN.md Δ)
 constexpr double kEgoSpeed = 6.0;  // m/s along +x in the right lane
 }  // namespace
 
@@ -20,7 +20,7 @@ LayerCloud streetLayer(int step) {
   c.resolution = kRes;
   c.frame = "world";
   std::mt19937 rng(unsigned(11 + step));
-  // Later layers are less certain: the forecast spreads (DESIGN.md: w_j falls with j).
+  // Later layers are less certain: the forecast spreads (docs/DESIGN.md: w_j falls with j).
   std::uniform_real_distribution<float> p_static(0.75f, 1.0f), p_moving(0.9f - 0.08f * step, 1.0f);
   const float t = float(kDt * step);
   auto at = [&](int i) { return float((i + 0.5) * kRes); };
@@ -91,7 +91,7 @@ void addPlanning(const LayerCloud& layer, int step, RenderOptions& o) {
   cm.min_cost = 0.0;
   cm.max_cost = 0.6;
   // Candidates: constant-curvature arcs at two speeds over 3 s (6 waypoints at Δ = 0.5 s), as
-  // the sampler's circles (DESIGN.md planner) would give; the lowest summed cost wins.
+  // the sampler's circles (docs/DESIGN.md planner) would give; the lowest summed cost wins.
   o.trajectories.clear();
   double best = std::numeric_limits<double>::infinity();
   for (double v : {4.0, 7.0})

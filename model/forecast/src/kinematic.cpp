@@ -315,7 +315,7 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history, 
       const FrameInstance& inst = fi.instances[i];
       const Eigen::Vector2d mean = c_world[i].head<2>();
       const Eigen::Vector2d vote = (fr.T_world_ego * inst.vote_ego).head<2>();
-      // At an instance's first frame its flow points at its own centre (DESIGN.md), which looks
+      // At an instance's first frame its flow points at its own centre (docs/DESIGN.md), which looks
       // like a vote within a voxel of the mean: then the vote is the centre now.
       const double own_centre_radius = 0.5 * double(fr.grid.voxel_size.head<2>().maxCoeff()) + 0.05;
       if (inst.has_flow && (vote - mean).norm() > own_centre_radius) {
@@ -694,7 +694,7 @@ Status KinematicForecaster::forecast(const std::vector<ObservedFrame>& history, 
       if (j == 0 && m.seen_at_present) {
         r.flow = s.flow;  // the present observation, re-emitted
       } else {
-        // Backward centripetal flow (DESIGN.md "Grid and classes"): from this voxel at step j to
+        // Backward centripetal flow (docs/DESIGN.md "Grid and classes"): from this voxel at step j to
         // its instance's centre at step j - 1.
         r.flow = (centres[size_t(s.mover)][j] - grid.centerOfIndex(s.cell).cast<double>()).cast<float>();
       }

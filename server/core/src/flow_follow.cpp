@@ -1,6 +1,6 @@
 // Flow queries: the flow at a point, and where its object will be later.
 //
-// Backward centripetal flow (DESIGN.md "Grid and classes") points from a voxel at t to its
+// Backward centripetal flow (docs/DESIGN.md "Grid and classes") points from a voxel at t to its
 // instance's centre at t - dt. So for the instance around a point, mean(v) is its centre c_t and
 // mean(v + flow(v)) is c_{t-dt}; their difference is its motion over the last step. To follow it
 // forward, the object in the next layer is the set of voxels whose flow points back at c_t.

@@ -30,7 +30,7 @@ struct OccupancyGrid {
   float free_probability = 0.1f;
   /// Which cells were observed, bit-packed by linear index (bit i % 8 of byte i / 8, LSB first;
   /// ceil(voxelCount / 8) bytes). Empty: the whole grid is covered, as a world model's forecast
-  /// predicts every cell. A sensor observation covers only what its rays reached (DESIGN.md
+  /// predicts every cell. A sensor observation covers only what its rays reached (docs/DESIGN.md
   /// "Time layers"): cells outside the mask are unobserved and must answer unknown. Listed
   /// (occupied) voxels count as observed whatever the mask says.
   std::vector<uint8_t> observed_mask;

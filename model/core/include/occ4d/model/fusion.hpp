@@ -1,5 +1,5 @@
 #pragma once
-// The fusion rule of DESIGN.md "Time layers": per voxel and per forecast step j
+// The fusion rule of docs/DESIGN.md "Time layers": per voxel and per forecast step j
 //     L <- clamp(lambda * L + w_j * logit(p))
 // with forgetting factor lambda and a horizon weight w_j that falls with j, so that the newest
 // forecast for an absolute time dominates (it has the smallest j) and older ones fade.

@@ -5,11 +5,11 @@
 
 namespace occ4d {
 
-/// The ego footprint: the nuScenes ego, as in ST-P3 cfg.EGO (DESIGN.md "Planner").
+/// The ego footprint: the nuScenes ego, as in ST-P3 cfg.EGO (docs/DESIGN.md "Planner").
 inline constexpr double kEgoLength = 4.084;  ///< m, along the heading
 inline constexpr double kEgoWidth = 1.85;    ///< m
 
-/// Reference weights of the planner's cost terms (DESIGN.md; ST-P3 cfg.COST_FUNCTION), in the
+/// Reference weights of the planner's cost terms (docs/DESIGN.md; ST-P3 cfg.COST_FUNCTION), in the
 /// order of the IDL's CostWeights.
 struct ReferenceCostWeights {
   static constexpr double safety = 1.0;

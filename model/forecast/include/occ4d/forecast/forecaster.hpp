@@ -1,5 +1,5 @@
 #pragma once
-// The world-model interface (DESIGN.md "World model"): history of observed frames + an action
+// The world-model interface (docs/DESIGN.md "World model"): history of observed frames + an action
 // condition -> future occupancy, class and backward centripetal flow, plus the ego's future poses
 // that the action implies. Implementations are registered by name ("kinematic", "static") so a
 // server config can pick one; a learned forecaster plugs in behind the same interface.

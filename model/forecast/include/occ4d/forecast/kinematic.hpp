@@ -1,5 +1,5 @@
 #pragma once
-// The embedded default world model (DESIGN.md "World model"): instances from flow, per-instance
+// The embedded default world model (docs/DESIGN.md "World model"): instances from flow, per-instance
 // CTRV motion from their centre history, rolled forward with an uncertainty that grows with the
 // horizon; static classes stay in the world frame; the action condition fixes the ego's poses.
 

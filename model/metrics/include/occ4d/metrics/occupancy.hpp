@@ -71,7 +71,7 @@ class ForecastConfusion {
   int numClasses() const { return steps_.empty() ? 0 : steps_[0].numClasses(); }
   Status add(int step, const SparseLabels& gt, const SparseLabels& pred, int64_t num_voxels);
   const ConfusionMatrix& step(int j) const { return steps_.at(size_t(j)); }
-  /// Steps 1..last pooled into one matrix (DESIGN.md: "mIoU_f: future frames pooled").
+  /// Steps 1..last pooled into one matrix (docs/DESIGN.md: "mIoU_f: future frames pooled").
   ConfusionMatrix pooledFuture(int last) const;
   ForecastConfusion remapped(const std::vector<int>& mapping, int num_out) const;
   ForecastConfusion& operator+=(const ForecastConfusion& o);

@@ -1,5 +1,5 @@
 #pragma once
-// Every tunable of the planner, with its defaults in one place (DESIGN.md "Planner": ST-P3's
+// Every tunable of the planner, with its defaults in one place (docs/DESIGN.md "Planner": ST-P3's
 // sampler and Drive-OccWorld's occupancy-based cost). YAML / CLI / requests only override these.
 
 #include <cstdint>
@@ -14,7 +14,7 @@
 namespace occ4d::planner {
 
 /// Weights of the cost terms, by default the reference weights (occ4d::ReferenceCostWeights,
-/// model/core planning_defaults.hpp: DESIGN.md; ST-P3 cfg.COST_FUNCTION). A request may replace
+/// model/core planning_defaults.hpp: docs/DESIGN.md; ST-P3 cfg.COST_FUNCTION). A request may replace
 /// them; every weight must be finite and >= 0.
 struct CostWeights {
   double safety = ReferenceCostWeights::safety;    ///< agent safety: footprint and speed-weighted margin over
@@ -100,7 +100,7 @@ struct PlannerParams {
 };
 
 /// Named sampler settings (the speed and acceleration draws; shapes and count stay ST-P3's).
-///  - kReference: DESIGN.md / ST-P3: a ~ U(-3, 7) m/s^2, start speed ~ U(0, 15) m/s for 80 % of the
+///  - kReference: docs/DESIGN.md / ST-P3: a ~ U(-3, 7) m/s^2, start speed ~ U(0, 15) m/s for 80 % of the
 ///    candidates, else the ego's present speed. The defaults of PlannerParams.
 ///  - kEgoSpeed: every candidate starts at the ego's present speed (a car cannot jump to another
 ///    speed within the first 0.5 s) and a ~ U(kEgoSpeedAccelMin, kEgoSpeedAccelMax): the
@@ -115,7 +115,7 @@ inline constexpr double kEgoSpeedAccelMax = 2.0;
 
 /// The planners a user picks by name (server key `planner`, occ4d-plan-eval --planner): a sampler
 /// profile and a scorer.
-///  - kReference: reference sampler, cost argmin (ST-P3 / DESIGN.md as written).
+///  - kReference: reference sampler, cost argmin (ST-P3 / docs/DESIGN.md as written).
 ///  - kEgoSpeed: ego-speed sampler, cost argmin.
 ///  - kLearned: ego-speed sampler, learned scorer; the default (docs/PLANNER.md has the figures).
 enum class PlannerProfile : uint8_t { kReference, kEgoSpeed, kLearned };

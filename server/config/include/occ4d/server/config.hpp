@@ -55,7 +55,7 @@ struct ServerConfig {
   /// scorer): "learned" (ego-speed sampler, learned scorer), "ego-speed" or "reference" (cost
   /// argmin). The default is the planner library's kDefaultPlannerProfile.
   std::string planner = defaultPlannerName();
-  /// Overrides the sampler of the chosen planner: "reference" (DESIGN.md, ST-P3) or "ego-speed"
+  /// Overrides the sampler of the chosen planner: "reference" (docs/DESIGN.md, ST-P3) or "ego-speed"
   /// (every candidate starts at the ego's speed, a in [-3, 2] m/s^2; occ4d::planner::SamplerProfile).
   /// Empty = the planner's own sampler.
   std::string plan_sampler;

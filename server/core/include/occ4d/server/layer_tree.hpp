@@ -1,6 +1,6 @@
 #pragma once
 // One time layer's octree: an OctoMap occupancy tree whose nodes also carry the fused
-// semantic class and backward flow (DESIGN.md "Time layers"), in the world frame.
+// semantic class and backward flow (docs/DESIGN.md "Time layers"), in the world frame.
 //
 // The tree is never pruned while live (every stored voxel is a leaf at full depth) because
 // class and flow make neighbouring voxels different anyway, and because the fast fusion path

@@ -1,6 +1,6 @@
 #pragma once
 // The time-layered store: one LayerTree (OctoMap) per absolute layer key k = round(t / dt),
-// in a fixed world frame. Forecast frames are fused into it (DESIGN.md "Time layers"); queries
+// in a fixed world frame. Forecast frames are fused into it (docs/DESIGN.md "Time layers"); queries
 // read it concurrently and always see whole frames (one writer lock per frame).
 //
 // Free space is kept implicitly: each layer remembers the coverages (grid box, pose, weight,

@@ -96,7 +96,7 @@ Status writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat
 StatusOr<std::string> resolveExportPath(const std::string& export_dir, const std::string& requested);
 
 /// Conventional file name of one layer: "<prefix>layer_<key>_t<t>s<encoding>.<ext>", e.g.
-/// "layer_+3_t1.500s.pcd" (key = round(t/Δ) as in DESIGN.md, signed so past layers sort apart).
+/// "layer_+3_t1.500s.pcd" (key = round(t/Δ) as in docs/DESIGN.md, signed so past layers sort apart).
 /// <encoding> is empty for binary PCD/PLY and the octrees, "_ascii" for ascii PCD/PLY and
 /// "_binary_compressed" for compressed PCD, so every format of one layer has its own file.
 std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f);

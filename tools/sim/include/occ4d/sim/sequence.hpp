@@ -67,7 +67,7 @@ struct ObservedData {
   std::vector<uint8_t> observed_mask;
 };
 
-/// Ego action of one future step j (DESIGN.md "World model"; Drive-OccWorld action conditions).
+/// Ego action of one future step j (docs/DESIGN.md "World model"; Drive-OccWorld action conditions).
 struct EgoAction {
   Eigen::Vector2d velocity = Eigen::Vector2d::Zero();  ///< m/s in the ego frame of step j
   double curvature = 0.0;                              ///< 1/m, + = left
