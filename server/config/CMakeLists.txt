@@ -1,5 +1,5 @@
 # server/config/: ServerConfig (every key of occ4d-server's YAML and --set, with its defaults,
-# checks and the README table) -> occ4d::server_config. Apart from server/core because checking
+# checks and the docs/CONFIGURATION.md table) -> occ4d::server_config. Apart from server/core because checking
 # it needs the planner (plan_sampler) and the forecaster (learned_model); no DDS.
 add_library(occ4d_server_config src/config.cpp)
 add_library(occ4d::server_config ALIAS occ4d_server_config)

@@ -136,7 +136,7 @@ class Occ4dServer {
   bool waitForReader(dds_entity_t writer, uint64_t participant);
   uint64_t participantOf(dds_entity_t reader, dds_instance_handle_t publication);
 
-  /// Time order per source, and whether `stamp` may move the map's newest stamp (see README
+  /// Time order per source, and whether `stamp` may move the map's newest stamp (see docs/PROTOCOL.md
   /// "Bad input"); remembers the stamp when it passes. Called with source_mutex_ held.
   Validation checkTimeLocked(const ForecastFrame& frame);
   void countLostFrames();

@@ -261,7 +261,7 @@ TEST(ImportPandaSet, DefaultCommandMakesTenWindowsAndSaysWhatItDid) {
     EXPECT_EQ(q.observed.size(), 3u);
     EXPECT_NEAR(q.dt, 0.5, 1e-9);
   }
-  // The README: frame 00 holds 91 objects once the second LiDAR's copies are dropped.
+  // docs/IMPORT.md: frame 00 holds 91 objects once the second LiDAR's copies are dropped.
   EXPECT_EQ(raw().frames[0].boxes.size(), 91u);
   EXPECT_EQ(raw().frames.size(), 16u);
   // A 3 s future: 16 - 2 - 6 = 8 windows; every 2nd keyframe (1 Hz): 8 frames, 2 windows.

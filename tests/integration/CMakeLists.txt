@@ -34,7 +34,7 @@ occ4d_add_test(test_plan_paths
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 add_dependencies(test_plan_paths occ4d-server)
 
-# occ4d-soak (the tool behind the README's load and fault figures) against a real server.
+# occ4d-soak (the tool behind docs/ROBUSTNESS.md's load and fault figures) against a real server.
 occ4d_add_test(test_soak_tool
   SOURCES test_soak_tool.cpp
   LIBS nlohmann_json::nlohmann_json

@@ -1,7 +1,7 @@
 // Isolation between clients, tried as a careless or hostile peer would (raw Cyclone C API against
 // occ4d's IDL, a real occ4d-server process): reading other clients' old replies, forging replies,
 // cancelling another client's plans, reusing a client id in a new process. Without DDS Security
-// a peer that reads discovery and the request topic can still do more (README "Isolation").
+// a peer that reads discovery and the request topic can still do more (docs/PROTOCOL.md "Isolation").
 
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
 // occ4d-soak as a user runs it: a short load run and a short fault run against a real server,
-// checked through the report it writes. The tool is how the README's load and fault figures are
+// checked through the report it writes. The tool is how docs/ROBUSTNESS.md's load and fault figures are
 // measured, so it must count what it claims to.
 
 #include <gtest/gtest.h>

@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   const std::string id = occ4d::transport::makeClientId();
-  // Replies go to this process's own partition: client id plus a random session (README "Isolation").
+  // Replies go to this process's own partition: client id plus a random session (docs/PROTOCOL.md).
   const uint64_t session = occ4d::transport::randomU64();
   const dds_entity_t req_topic = dds_create_topic(pp, &occ4d_msgs_OccupancyRequest_desc,
                                                   occ4d::transport::kOccupancyRequestTopic, nullptr, nullptr);

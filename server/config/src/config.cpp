@@ -214,7 +214,7 @@ std::vector<ConfigKey> makeKeys() {
                   F([](ServerConfig& c) -> double& { return c.requests.export_max_disk_mb; })));
   k.push_back(key("requests.max_stream_mb", "streamed export and render bytes of one reply (MB)",
                   F([](ServerConfig& c) -> double& { return c.requests.max_stream_mb; })));
-  // ROS 2 output (server/ros2, README "ROS 2").
+  // ROS 2 output (server/ros2, docs/PROTOCOL.md "ROS 2 output").
   k.push_back(
       key("ros2.enabled", "publish layers as ROS 2 sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>",
           std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.ros2_enabled; })));

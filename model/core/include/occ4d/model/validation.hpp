@@ -42,7 +42,7 @@ std::string_view reasonName(RejectReason r);
 
 /// What one frame may declare. The first three are config keys (limits.*); the others are fixed
 /// bounds, set by the server from its map (map_resolution, max_abs_position) or left at their
-/// defaults. README "Bad input" lists them (a test checks it against limitsReferenceMarkdown()).
+/// defaults. docs/PROTOCOL.md "Bad input" lists them (a test checks it against limitsReferenceMarkdown()).
 struct FrameLimits {
   size_t max_steps = 16;
   size_t max_voxels_per_step = 4'000'000;
@@ -97,7 +97,7 @@ Validation validateSourceId(std::string_view source_id, const FrameLimits& limit
 /// non-ASCII bytes as \xNN, so a hostile id can neither flood the log nor forge lines in it.
 std::string printableId(std::string_view id, size_t max_bytes = 64);
 
-/// Markdown table of FrameLimits' defaults (the README "Bad input" table is checked against it).
+/// Markdown table of FrameLimits' defaults (docs/PROTOCOL.md's "Bad input" table is checked against it).
 std::string limitsReferenceMarkdown();
 
 }  // namespace occ4d

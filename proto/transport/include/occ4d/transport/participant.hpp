@@ -5,7 +5,7 @@
 // each client reads replies in its own partition "occ4d.client.<client_id>.<session>", into which
 // the server publishes only that client's replies, on volatile writers (no reply history is kept
 // for a later reader). So a reply is delivered to its sender alone, by the middleware; the
-// client still checks session, seq, nonce and the replying participant (README "Isolation").
+// client still checks session, seq, nonce and the replying participant (docs/PROTOCOL.md "Isolation").
 
 #include <dds/dds.h>
 

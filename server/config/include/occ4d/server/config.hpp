@@ -1,7 +1,7 @@
 #pragma once
 // occ4d-server configuration: one struct with every default, and one table of keys from which
-// YAML loading, `--set key=value` overrides, `--print-config` and the README's config reference
-// all come (a test checks the README against the table).
+// YAML loading, `--set key=value` overrides, `--print-config` and docs/CONFIGURATION.md's table
+// all come (a test checks docs/CONFIGURATION.md against the table).
 
 #include <cstdint>
 #include <functional>
@@ -15,7 +15,7 @@
 namespace occ4d::server {
 
 /// Bounds of one request, checked before any work or allocation (server/daemon/request_validation.hpp;
-/// the README's request table). Keys requests.*.
+/// docs/PROTOCOL.md's request table). Keys requests.*.
 struct RequestLimits {
   uint32_t max_points = 100000;           ///< points of one occupancy or flow request
   double max_flow_point_seconds = 20000;  ///< flow: points x follow_dt (each point is followed that long)
