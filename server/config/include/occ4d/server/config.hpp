@@ -1,7 +1,7 @@
 #pragma once
 // occ4d-server configuration: one struct with every default, and one table of keys from which
-// YAML loading, `--set key=value` overrides, `--print-config` and the README's config reference
-// all come (a test checks the README against the table).
+// YAML loading, `--set key=value` overrides, `--print-config` and docs/CONFIGURATION.md's table
+// all come (a test checks docs/CONFIGURATION.md against the table).
 
 #include <cstdint>
 #include <functional>
@@ -15,7 +15,7 @@
 namespace occ4d::server {
 
 /// Bounds of one request, checked before any work or allocation (server/daemon/request_validation.hpp;
-/// the README's request table). Keys requests.*.
+/// docs/PROTOCOL.md's request table). Keys requests.*.
 struct RequestLimits {
   uint32_t max_points = 100000;           ///< points of one occupancy or flow request
   double max_flow_point_seconds = 20000;  ///< flow: points x follow_dt (each point is followed that long)
@@ -55,7 +55,7 @@ struct ServerConfig {
   /// scorer): "learned" (ego-speed sampler, learned scorer), "ego-speed" or "reference" (cost
   /// argmin). The default is the planner library's kDefaultPlannerProfile.
   std::string planner = defaultPlannerName();
-  /// Overrides the sampler of the chosen planner: "reference" (DESIGN.md, ST-P3) or "ego-speed"
+  /// Overrides the sampler of the chosen planner: "reference" (docs/DESIGN.md, ST-P3) or "ego-speed"
   /// (every candidate starts at the ego's speed, a in [-3, 2] m/s^2; occ4d::planner::SamplerProfile).
   /// Empty = the planner's own sampler.
   std::string plan_sampler;
