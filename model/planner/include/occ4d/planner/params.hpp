@@ -108,7 +108,7 @@ struct PlannerParams {
 ///    metre against comfort 0.1) the reference draws make the planner take the fastest candidate
 ///    that looks safe, 2-3 times the distance the driver covers, into what an imperfect forecast
 ///    misses; these keep it near the ego's own speed unless the cost says otherwise
-///    (docs/PLANNER.md "Sampler profiles" has the measurements).
+///    (docs/PLANNER.md "Planning on simulated sequences" has the measurements).
 enum class SamplerProfile : uint8_t { kReference, kEgoSpeed };
 inline constexpr double kEgoSpeedAccelMin = -3.0;
 inline constexpr double kEgoSpeedAccelMax = 2.0;
