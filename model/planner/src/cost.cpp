@@ -66,7 +66,7 @@ struct Geometry {
 // The rotated rectangle (centre c, unit heading (ch, sh), half sizes a, b).
 struct Rect {
   double cx, cy, ch, sh, a, b;
-  Box bounds(const Geometry& g) const {
+  [[gnu::always_inline]] Box bounds(const Geometry& g) const {
     const double ex = a * std::fabs(ch) + b * std::fabs(sh), ey = a * std::fabs(sh) + b * std::fabs(ch);
     return {g.firstX(cx - ex), g.lastX(cx + ex), g.firstY(cy - ey), g.lastY(cy + ey)};
   }
