@@ -1,6 +1,7 @@
 #include "occ4d/client/publisher.hpp"
 
 #include "dds_util.hpp"
+#include "occ4d/model/validation.hpp"
 #include "occ4d/transport/convert.hpp"
 
 namespace occ4d::client {
@@ -21,16 +22,16 @@ struct FramePublisher::Impl {
 };
 
 namespace {
-void checkMask(const occ4d::OccupancyGrid& occ, const occ4d::GridSpec& grid, const std::string& where) {
-  const size_t want = size_t((grid.numVoxels() + 7) / 8);
-  if (occ.observed_mask.empty() || occ.observed_mask.size() == want) return;
-  throw Error(Error::Kind::kBadRequest,
-              where + ": observed_mask has " + std::to_string(occ.observed_mask.size()) +
-                  " bytes; the grid needs " + std::to_string(want) + " (one bit per voxel) or none");
+/// The server's own frame checks (occ4d/model/validation.hpp), as a producer can make them.
+void requireValid(const Validation& v, const std::string& what) {
+  if (v.ok()) return;
+  throw Error(Error::Kind::kBadRequest, what + " not sent: the server would refuse it as " +
+                                            std::string(reasonName(v.reason)) + ": " + v.message);
 }
 }  // namespace
 
-FramePublisher::FramePublisher(Options options) : impl_(std::make_unique<Impl>(options)) {}
+FramePublisher::FramePublisher(Options options)
+    : impl_(std::make_unique<Impl>(options)), options_(std::move(options)) {}
 FramePublisher::~FramePublisher() = default;
 
 bool FramePublisher::waitForServer(std::chrono::milliseconds timeout) {
@@ -38,9 +39,21 @@ bool FramePublisher::waitForServer(std::chrono::milliseconds timeout) {
          detail::waitForMatch(impl_->observation_writer, timeout);
 }
 
+void FramePublisher::requireReader(bool forecasts, const std::string& what) {
+  const dds_entity_t writer = forecasts ? impl_->forecast_writer : impl_->observation_writer;
+  const std::chrono::milliseconds budget =
+      options_.connect_timeout.count() > 0 ? options_.connect_timeout : options_.timeout;
+  if (detail::waitForMatch(writer, budget)) return;
+  throw Error(Error::Kind::kNoServer,
+              what + " not sent: no occ4d-server reads " + (forecasts ? "forecasts" : "observations") +
+                  " on DDS domain " + std::to_string(options_.domain_id) + " (waited " +
+                  std::to_string(budget.count()) + " ms); is occ4d-server running with the same --domain?");
+}
+
 void FramePublisher::publish(const occ4d::ForecastFrame& frame) {
-  for (const auto& step : frame.steps)
-    checkMask(step.occupancy, frame.grid, "step " + std::to_string(step.j));
+  const std::string what = "forecast frame " + std::to_string(frame.sequence);
+  requireValid(validateFrame(frame, FrameLimits::forProducers()), what);
+  requireReader(true, what);
   transport::ForecastFrameSample sample(frame);
   const dds_return_t rc = dds_write(impl_->forecast_writer, sample.sample());
   if (rc < 0)
@@ -48,7 +61,11 @@ void FramePublisher::publish(const occ4d::ForecastFrame& frame) {
 }
 
 void FramePublisher::publish(const occ4d::ObservedFrame& frame, const std::string& source_id, uint64_t seq) {
-  checkMask(frame.occupancy, frame.grid, "observation");
+  const std::string what = "observation " + std::to_string(seq);
+  const FrameLimits limits = FrameLimits::forProducers();
+  requireValid(validateSourceId(source_id, limits), what);
+  requireValid(validateObserved(frame, limits), what);
+  requireReader(false, what);
   transport::ObservationFrameSample sample(frame, source_id, seq);
   const dds_return_t rc = dds_write(impl_->observation_writer, sample.sample());
   if (rc < 0)

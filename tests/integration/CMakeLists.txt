@@ -2,9 +2,17 @@
 # loopback, each test on its own domain id.
 occ4d_add_test(test_integration
   SOURCES test_server_process.cpp
-  LIBS occ4d::client occ4d_box_scene nlohmann_json::nlohmann_json
+  LIBS occ4d::client occ4d::transport occ4d_box_scene nlohmann_json::nlohmann_json
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_CLI_EXE="$<TARGET_FILE:occ4d>")
 add_dependencies(test_integration occ4d-server occ4d)
+
+# FramePublisher: a frame published before discovery is delivered, one the server would refuse
+# is refused in the publisher with the server's reason, and without a server publish throws.
+occ4d_add_test(test_publisher
+  SOURCES test_publisher.cpp
+  LIBS occ4d::client occ4d_box_scene
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_publisher occ4d-server)
 
 # Clients cannot read, forge or cancel each other's replies and requests (raw DDS peers against
 # the IDL, a real server).

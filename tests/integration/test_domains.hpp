@@ -27,6 +27,8 @@ inline constexpr int kShutdownBusy = 108;
 inline constexpr int kPlanPaths = 109;
 inline constexpr int kRestartInFlight = 110;
 inline constexpr int kPlanPathsLearned = 116;
+inline constexpr int kPublisher = 161;          // test_publisher.cpp
+inline constexpr int kPublisherNoServer = 162;  // test_publisher.cpp: a domain with no server
 // tests/integration/test_soak_tool.cpp (occ4d-soak takes domains up to 200)
 inline constexpr int kSoakTool = 196;
 inline constexpr int kSoakFaults = 197;
@@ -66,6 +68,7 @@ inline constexpr int kSecurity = 181;
 inline constexpr int kPackageConsumer = 191;  // tests/package/CMakeLists.txt
 inline constexpr int kPython = 192;           // tests/python/CMakeLists.txt (OCC4D_TEST_DOMAIN)
 inline constexpr int kPythonNoServer = 195;   // tests/python/test_client.py: a domain with no server
+inline constexpr int kPythonPip = 198;        // tests/python/CMakeLists.txt (python_pip_venv)
 // tests/ros2, tests/export
 inline constexpr int kRos2 = 193;
 inline constexpr int kDashboardCounts = 194;
@@ -75,19 +78,58 @@ inline constexpr int kBenchPlan = 212;
 inline constexpr int kBenchRawDds = 213;       // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
 inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server (planner=learned)
 
-inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyClients,     kShutdown,
-                                    kBadQuery,          kPlanning,       kCancel,          kSampler,
-                                    kShutdownBusy,      kPlanPaths,      kRestartInFlight, kPlanPathsLearned,
-                                    kSoakTool,          kSoakFaults,     kSnoop,           kForge,
-                                    kCancelForge,       kReuse,          kManyProcesses,   kExportCli,
-                                    kRefuseStream,      kRender,         kDashboard,       kAutoExport,
-                                    kHostileFrames,     kFrameBurst,     kManySources,     kHostileRequests,
-                                    kClientIds,         kPersistKill,    kPersistCorrupt,  kPersistFullDisk,
-                                    kUnknownMask,       kReplayObserved, kReplayOracle,    kReplayReal,
-                                    kReplayRealPresent, kNetnsLinkCut,   kNetnsStandby,    kSecurity,
-                                    kPackageConsumer,   kPython,         kPythonNoServer,  kRos2,
-                                    kDashboardCounts,   kBenchQuery,     kBenchPlan,       kBenchRawDds,
-                                    kBenchPlanLearned};
+inline constexpr std::array kAll = {kParticipantLimit,
+                                    kBadInput,
+                                    kManyClients,
+                                    kShutdown,
+                                    kBadQuery,
+                                    kPlanning,
+                                    kCancel,
+                                    kSampler,
+                                    kShutdownBusy,
+                                    kPlanPaths,
+                                    kRestartInFlight,
+                                    kPlanPathsLearned,
+                                    kSoakTool,
+                                    kSoakFaults,
+                                    kSnoop,
+                                    kForge,
+                                    kCancelForge,
+                                    kReuse,
+                                    kManyProcesses,
+                                    kExportCli,
+                                    kRefuseStream,
+                                    kRender,
+                                    kDashboard,
+                                    kAutoExport,
+                                    kHostileFrames,
+                                    kFrameBurst,
+                                    kManySources,
+                                    kHostileRequests,
+                                    kClientIds,
+                                    kPersistKill,
+                                    kPersistCorrupt,
+                                    kPersistFullDisk,
+                                    kUnknownMask,
+                                    kReplayObserved,
+                                    kReplayOracle,
+                                    kReplayReal,
+                                    kReplayRealPresent,
+                                    kNetnsLinkCut,
+                                    kNetnsStandby,
+                                    kSecurity,
+                                    kPackageConsumer,
+                                    kPython,
+                                    kPythonNoServer,
+                                    kRos2,
+                                    kDashboardCounts,
+                                    kBenchQuery,
+                                    kBenchPlan,
+                                    kBenchRawDds,
+                                    kBenchPlanLearned,
+                                    kPublisher,
+                                    kPublisherNoServer,
+                                    kPythonPip};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

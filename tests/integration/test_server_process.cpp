@@ -15,6 +15,7 @@
 #include "occ4d/scene/box_scene.hpp"
 #include "process.hpp"
 #include "test_domains.hpp"
+#include "unchecked_frames.hpp"
 
 using namespace occ4d;
 using occ4d::testing::ChildProcess;
@@ -52,8 +53,8 @@ client::Options options(int domain) {
 }
 
 /// Publishes the demo scene's oracle forecast at t0 and waits until the server has fused it.
-void publishAndWait(client::FramePublisher& pub, client::Client& c, const ForecastFrame& f,
-                    uint64_t fused_before) {
+template <class Publisher>
+void publishAndWait(Publisher& pub, client::Client& c, const ForecastFrame& f, uint64_t fused_before) {
   pub.publish(f);
   const auto deadline = std::chrono::steady_clock::now() + 20s;
   while (c.status().frames_fused <= fused_before) {
@@ -76,7 +77,8 @@ uint64_t waitRejected(client::Client& c, const std::string& reason, uint64_t bef
 
 TEST(ServerProcess, BadFramesAreRejectedPerReasonAndLeaveTheMapUntouched) {
   auto server = startServer(kDomainBadInput, {"--set", "limits.max_voxels_per_step=60000"});
-  client::FramePublisher pub(options(kDomainBadInput));
+  // Not client::FramePublisher: it refuses these frames itself (tests/integration/test_publisher.cpp).
+  occ4d::testing::UncheckedFrameWriter pub(kDomainBadInput);
   ASSERT_TRUE(pub.waitForServer(10s));
   client::Client c(options(kDomainBadInput));
   const scene::BoxScene scene = scene::BoxScene::demo();

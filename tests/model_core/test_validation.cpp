@@ -213,3 +213,43 @@ TEST(Validation, EveryReasonHasAName) {
   for (size_t r = 1; r < size_t(RejectReason::kCount); ++r)
     EXPECT_NE(reasonName(RejectReason(r)), "invalid") << r;
 }
+
+// Issue 28: a message quotes the class the producer sent, not what it became on the wire.
+TEST(Validation, ClassMessagesQuoteTheValueSent) {
+  EXPECT_EQ(classLabelProblem(4), "");
+  EXPECT_EQ(classLabelProblem(16), "");
+  EXPECT_NE(classLabelProblem(0).find("class 0 (free)"), std::string::npos);
+  EXPECT_NE(classLabelProblem(17).find("class 17 is not"), std::string::npos);
+  EXPECT_NE(classLabelProblem(260).find("class 260 is not"), std::string::npos) << classLabelProblem(260);
+  const std::string neg = classLabelProblem(-1);
+  EXPECT_NE(neg.find("class -1 is not"), std::string::npos) << neg;
+  EXPECT_EQ(neg.find("free"), std::string::npos) << neg;
+  EXPECT_NE(classLabelProblem(int64_t(1) << 40).find("class 1099511627776"), std::string::npos);
+  // The frame check says the same for a voxel's class.
+  ForecastFrame f = goodFrame();
+  f.steps[1].occupancy.voxels[0].cls = 17;
+  const Validation v = validateFrame(f, {});
+  EXPECT_EQ(v.reason, RejectReason::kUnknownClass);
+  EXPECT_NE(v.message.find("step 1 voxel 0 (index 101): class 17 is not"), std::string::npos) << v.message;
+}
+
+// What a publisher checks: every content rule, none of the sizes the server's config decides.
+TEST(Validation, ProducerLimitsLeaveConfiguredSizesToTheServer) {
+  ForecastFrame f = goodFrame();
+  while (f.steps.size() < 20) {
+    ForecastStep s;
+    s.j = uint32_t(f.steps.size());
+    f.steps.push_back(s);
+  }
+  EXPECT_EQ(validateFrame(f, FrameLimits{}).reason, RejectReason::kOversized);  // the server's default
+  EXPECT_TRUE(validateFrame(f, FrameLimits::forProducers()).ok());
+  f.steps[3].occupancy.voxels.push_back({7, 4, 1.5f, Eigen::Vector3f::Zero()});
+  EXPECT_EQ(validateFrame(f, FrameLimits::forProducers()).reason, RejectReason::kProbabilityRange);
+  // A voxel of 20 map voxels is the server's to refuse (it knows its resolution).
+  ForecastFrame coarse = goodFrame();
+  coarse.grid.voxel_size = Eigen::Vector3f(4.0f, 4.0f, 4.0f);
+  FrameLimits server;
+  server.map_resolution = 0.2;
+  EXPECT_EQ(validateFrame(coarse, server).reason, RejectReason::kBadGrid);
+  EXPECT_TRUE(validateFrame(coarse, FrameLimits::forProducers()).ok());
+}

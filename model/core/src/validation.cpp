@@ -1,6 +1,7 @@
 #include "occ4d/model/validation.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <vector>
 
@@ -136,6 +137,24 @@ Validation validateSourceId(std::string_view source_id, const FrameLimits& limit
                               std::to_string(limits.max_source_id_bytes) + " allowed");
 }
 
+FrameLimits FrameLimits::forProducers() {
+  FrameLimits l;
+  l.max_steps = std::numeric_limits<size_t>::max();
+  l.max_voxels_per_step = std::numeric_limits<size_t>::max();
+  l.max_total_voxels = std::numeric_limits<size_t>::max();
+  l.map_resolution = 0.0;  // the ratio check is off; max_map_reports still bounds the frame
+  return l;
+}
+
+std::string classLabelProblem(int64_t cls) {
+  if (cls != 0 && cls >= 0 && cls <= std::numeric_limits<int>::max() && isKnownClass(int(cls))) return {};
+  std::ostringstream m;
+  m << "class " << cls
+    << (cls == 0 ? " (free) must not be listed; covered voxels that are not listed are free"
+                 : " is not a nuScenes-Occupancy class (1..16)");
+  return m.str();
+}
+
 namespace {
 
 /// Map voxel reports one listed voxel can turn into (per axis, map voxel centres in the cell).
@@ -216,12 +235,8 @@ Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, con
       result = Validation::fail(RejectReason::kProbabilityRange, m.str());
       break;
     }
-    if (v.cls == 0 || !isKnownClass(v.cls)) {
-      std::ostringstream m;
-      m << at() << "class " << int(v.cls)
-        << (v.cls == 0 ? " (free) must not be listed; covered voxels that are not listed are free"
-                       : " is not a nuScenes-Occupancy class (1..16)");
-      result = Validation::fail(RejectReason::kUnknownClass, m.str());
+    if (std::string why = classLabelProblem(v.cls); !why.empty()) {
+      result = Validation::fail(RejectReason::kUnknownClass, at() + why);
       break;
     }
   }

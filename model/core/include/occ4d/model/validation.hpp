@@ -73,6 +73,12 @@ struct FrameLimits {
   double max_dt = 10.0;
   /// Source ids longer than this are refused (and never kept or logged whole).
   size_t max_source_id_bytes = 256;
+
+  /// What a producer (client::FramePublisher, the Python module) checks a frame against before
+  /// sending it: the fixed bounds as the server has them by default, and no bound where the
+  /// server's configuration decides (the limits.* keys, and the map's resolution and span), so
+  /// that the producer never refuses a frame the server would take; the server checks those.
+  static FrameLimits forProducers();
 };
 
 struct [[nodiscard]] Validation {
@@ -92,6 +98,10 @@ Validation validateGrid(const GridSpec& grid, const FrameLimits& limits);
 /// Pose must be finite with an orthonormal rotation (det ~ 1) and a position within the limits.
 Validation validatePose(const Eigen::Isometry3d& T_world_ego, const FrameLimits& limits = {});
 Validation validateSourceId(std::string_view source_id, const FrameLimits& limits);
+/// The class check every listed voxel gets, on the label as the producer has it: empty when
+/// `cls` is a class a voxel may carry (1..16), else why not, quoting `cls` as given (a Python
+/// label of 260 or -1 is checked before it is narrowed to the wire's uint8).
+std::string classLabelProblem(int64_t cls);
 
 /// A source id fit for a log line: at most `max_bytes` bytes (then "...(N bytes)"), control and
 /// non-ASCII bytes as \xNN, so a hostile id can neither flood the log nor forge lines in it.
