@@ -6,6 +6,7 @@ find_package(pybind11 CONFIG REQUIRED)
 pybind11_add_module(occ4d_python MODULE src/occ4d_module.cpp)
 set_target_properties(occ4d_python PROPERTIES OUTPUT_NAME occ4d LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(occ4d_python PRIVATE occ4d::client)
+target_compile_definitions(occ4d_python PRIVATE OCC4D_VERSION="${PROJECT_VERSION}")
 occ4d_target_options(occ4d_python)
 
 # Relative to the install prefix, where Debian's python3 looks for /usr/local (and /opt/... with
@@ -15,3 +16,6 @@ execute_process(COMMAND ${PYTHON_EXECUTABLE} -c "import sys; print('lib/python%d
 set(OCC4D_PYTHON_INSTALL_DIR ${OCC4D_PYTHON_SITE} CACHE PATH "where cmake --install puts the occ4d module (relative = under the prefix)")
 install(TARGETS occ4d_python LIBRARY DESTINATION ${OCC4D_PYTHON_INSTALL_DIR} COMPONENT occ4d_python)
 set(OCC4D_PYTHON_MODULE_DIR ${CMAKE_CURRENT_BINARY_DIR} PARENT_SCOPE)
+# The type stubs go beside the module, in the build tree (PYTHONPATH=build/python) and installed.
+configure_file(occ4d.pyi ${CMAKE_CURRENT_BINARY_DIR}/occ4d.pyi COPYONLY)
+install(FILES occ4d.pyi DESTINATION ${OCC4D_PYTHON_INSTALL_DIR} COMPONENT occ4d_python)

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -18,6 +19,7 @@
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/export.hpp"
 #include "occ4d/client/publisher.hpp"
+#include "occ4d/model/validation.hpp"
 
 namespace py = pybind11;
 using namespace occ4d;
@@ -83,9 +85,15 @@ py::array_t<double> matrix4(const Eigen::Isometry3d& T) {
   return m;
 }
 
+std::string shapeOf(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
 Eigen::Isometry3d isometryOf(const F64Array& a) {
   if (!(a.ndim() == 2 && a.shape(0) == 4 && a.shape(1) == 4))
-    throw py::value_error("T_world_ego must be a 4x4 matrix");
+    throw py::value_error("T_world_ego must be a 4x4 matrix, got shape " + shapeOf(a));
   Eigen::Matrix4d m;
   for (int i = 0; i < 4; ++i)
     for (int j = 0; j < 4; ++j) m(i, j) = a.at(i, j);
@@ -166,9 +174,18 @@ class PyClient {
     d["frames_rejected"] = s.frames_rejected;
     d["observations_received"] = s.observations_received;
     d["queries_served"] = s.queries_served;
+    d["cancelled_queued"] = s.cancelled_queued;
+    d["cancelled_running"] = s.cancelled_running;
     d["fuse_ms_last"] = s.fuse_ms_last;
     d["fuse_ms_mean"] = s.fuse_ms_mean;
+    d["forecast_ms_last"] = s.forecast_ms_last;
     d["rejected"] = s.rejected;
+    d["requests_refused"] = s.requests_refused;
+    d["bad_client_ids"] = s.bad_client_ids;
+    d["worker_failures"] = s.worker_failures;
+    d["cancels_refused"] = s.cancels_refused;
+    d["planning_queued"] = s.planning_queued;
+    d["planning_running"] = s.planning_running;
     py::list layers;
     for (const auto& l : s.layers) {
       py::dict ld;
@@ -368,82 +385,242 @@ class PyClient {
   std::unique_ptr<client::Client> client_;
 };
 
-// Sparse step arrays of the sequence format -> one OccupancyGrid.
-OccupancyGrid gridOf(const GridSpec& grid, const py::handle& step, size_t j) {
-  const auto where = [&] { return "step " + std::to_string(j) + ": "; };
-  py::dict d = py::reinterpret_borrow<py::dict>(step);
-  if (!d.contains("semantics"))
-    throw py::value_error(where() + "needs 'semantics' ((N, 4) int [x, y, z, label])");
-  const I64Array sem = d["semantics"].cast<I64Array>();
+// ---- Frames from Python: every argument checked for type and shape here (TypeError /
+// ValueError naming it), the frame's content then by the server's own validation in
+// client::FramePublisher::publish (occ4d.BadRequestError with the server's reason).
+
+std::string typeName(const py::handle& o) { return py::str(py::type::handle_of(o).attr("__name__")); }
+
+// numpy.asarray(obj), or TypeError naming `what` and what it should be.
+py::array arrayOf(const py::handle& obj, const std::string& what, const std::string& expected) {
+  if (obj.is_none() || py::isinstance<py::str>(obj) || py::isinstance<py::dict>(obj))
+    throw py::type_error(what + " must be " + expected + ", got " + typeName(obj));
+  try {
+    return py::module_::import("numpy").attr("asarray")(obj);
+  } catch (py::error_already_set& e) {
+    throw py::type_error(what + " must be " + expected +
+                         " (numpy cannot make an array of it: " + std::string(py::str(e.value())) + ")");
+  }
+}
+
+// Numbers of any real dtype as float64 (bools, strings and objects refused by name).
+F64Array realsOf(const py::handle& obj, const std::string& what, const std::string& expected) {
+  py::array a = arrayOf(obj, what, expected);
+  const char k = a.dtype().kind();
+  if (k != 'f' && k != 'i' && k != 'u')
+    throw py::type_error(what + " must be " + expected + ", got dtype " + std::string(py::str(a.dtype())) +
+                         " (not numbers)");
+  return F64Array::ensure(a);
+}
+
+// Integer values as int64: integer dtypes as they are, floats only when whole (a fractional cell
+// index is refused, not truncated), uint64 and Python ints beyond int64 refused (not wrapped).
+I64Array integersOf(const py::handle& obj, const std::string& what, const std::string& expected) {
+  py::array a = arrayOf(obj, what, expected);
+  const char k = a.dtype().kind();
+  if (k == 'i') return I64Array::ensure(a);
+  if (k == 'u') {
+    const auto u = py::array_t<uint64_t, py::array::c_style | py::array::forcecast>::ensure(a);
+    for (py::ssize_t i = 0; i < u.size(); ++i)
+      if (u.data()[i] > uint64_t(std::numeric_limits<int64_t>::max()))
+        throw py::value_error(what + " holds " + std::to_string(u.data()[i]) + ", beyond any index");
+    return I64Array::ensure(a);
+  }
+  if (k == 'f') {
+    const F64Array f = F64Array::ensure(a);
+    for (py::ssize_t i = 0; i < f.size(); ++i) {
+      const double v = f.data()[i];
+      if (!std::isfinite(v) || v != std::floor(v) || std::abs(v) > 9.0e15)
+        throw py::value_error(what + " must hold whole numbers (" + expected + "); element " +
+                              std::to_string(i) + " is " + std::string(py::str(py::float_(v))));
+    }
+    return I64Array::ensure(a);
+  }
+  if (k == 'O') {  // Python ints beyond int64, or mixed objects
+    try {
+      return I64Array::ensure(a.attr("astype")("int64"));
+    } catch (py::error_already_set& e) {
+      throw py::value_error(what + " must be " + expected +
+                            " within int64: " + std::string(py::str(e.value())));
+    }
+  }
+  throw py::type_error(what + " must be " + expected + ", got dtype " + std::string(py::str(a.dtype())) +
+                       " (not integers)");
+}
+
+// A step's keys (a typo such as 'observed-mask' would otherwise be ignored without a word).
+constexpr const char* kStepKeys[] = {"semantics", "probability", "flow", "free_probability", "observed_mask"};
+
+std::string stepKeyList() {
+  std::string s;
+  for (const char* k : kStepKeys) s += (s.empty() ? "" : ", ") + std::string(k);
+  return s;
+}
+
+// "row i cell (x, y, z)" of a cell, refused unless inside the grid (checked on the values given,
+// before any narrowing: a cell at 2^32 + 10 is not cell 10).
+Eigen::Vector3i cellOf(const GridSpec& grid, const int64_t* c, const std::string& where) {
+  for (int a = 0; a < 3; ++a)
+    if (c[a] < 0 || c[a] >= grid.dims[a])
+      throw py::value_error(where + " cell (" + std::to_string(c[0]) + ", " + std::to_string(c[1]) + ", " +
+                            std::to_string(c[2]) + ") is outside the grid " + std::to_string(grid.dims.x()) +
+                            "x" + std::to_string(grid.dims.y()) + "x" + std::to_string(grid.dims.z()));
+  return {int(c[0]), int(c[1]), int(c[2])};
+}
+
+// Sparse step arrays of the sequence format -> one OccupancyGrid. `where` names the step
+// ("steps[2]", "arrays") in every error.
+OccupancyGrid gridOf(const GridSpec& grid, const py::handle& step, const std::string& where) {
+  if (!py::isinstance<py::dict>(step))
+    throw py::type_error(where +
+                         " must be a dict with 'semantics' ((N, 4) int [x, y, z, label]) and optional " +
+                         "'probability', 'flow', 'free_probability', 'observed_mask'; got " + typeName(step));
+  const auto d = py::reinterpret_borrow<py::dict>(step);
+  for (const auto& kv : d) {
+    const std::string key = py::isinstance<py::str>(kv.first) ? kv.first.cast<std::string>() : "";
+    if (std::find_if(std::begin(kStepKeys), std::end(kStepKeys), [&](const char* k) { return key == k; }) ==
+        std::end(kStepKeys))
+      throw py::value_error(where + ": unknown key " + std::string(py::repr(kv.first)) +
+                            " (keys: " + stepKeyList() + ")");
+  }
+  const auto has = [&](const char* k) { return d.contains(k) && !d[k].is_none(); };
+  if (!has("semantics")) throw py::value_error(where + " needs 'semantics' ((N, 4) int [x, y, z, label])");
+  const std::string sem_what = where + "['semantics']";
+  const I64Array sem = integersOf(d["semantics"], sem_what, "an (N, 4) array [x, y, z, label]");
   if (sem.ndim() != 2 || sem.shape(1) != 4)
-    throw py::value_error(where() + "'semantics' must have shape (N, 4) [x, y, z, label]");
+    throw py::value_error(sem_what + " must have shape (N, 4) [x, y, z, label], got " + shapeOf(sem));
   const auto n = size_t(sem.shape(0));
   OccupancyGrid g;
   g.voxels.resize(n);
   const int64_t* s = sem.data();
   std::unordered_map<uint32_t, size_t> row_of;
-  const bool has_flow = d.contains("flow") && !d["flow"].is_none();
+  const bool has_flow = has("flow");
   if (has_flow) row_of.reserve(n);
   for (size_t i = 0; i < n; ++i, s += 4) {
-    const Eigen::Vector3i c{static_cast<int>(s[0]), static_cast<int>(s[1]), static_cast<int>(s[2])};
-    // Out-of-grid cells and bad labels are the server's to refuse (with its reason), but a
-    // negative or huge cell cannot be put into a linear index at all.
-    if (!grid.containsCell(c))
-      throw py::value_error(where() + "semantics row " + std::to_string(i) + " cell (" +
-                            std::to_string(c.x()) + ", " + std::to_string(c.y()) + ", " +
-                            std::to_string(c.z()) + ") is outside the grid");
+    const std::string row = sem_what + " row " + std::to_string(i);
     VoxelReport& v = g.voxels[i];
-    v.index = grid.linearIndex(c);
-    v.cls = uint8_t(std::clamp<int64_t>(s[3], 0, 255));
+    v.index = grid.linearIndex(cellOf(grid, s, row));
+    // The class is the server's check (classLabelProblem, as validateFrame makes it), made here on
+    // the label as given: 260 and -1 do not fit the wire's uint8 and must not become 255 or 0.
+    if (std::string why = classLabelProblem(s[3]); !why.empty())
+      throw client::Error(client::Error::Kind::kBadRequest,
+                          "frame not sent: the server would refuse it as unknown_class: " + row + ": " + why);
+    v.cls = uint8_t(s[3]);
     if (has_flow) row_of.emplace(v.index, i);
   }
-  if (d.contains("probability") && !d["probability"].is_none()) {
-    const F32Array p = d["probability"].cast<F32Array>();
-    if (size_t(p.size()) != n)
-      throw py::value_error(where() + "'probability' needs one value per semantics row");
-    for (size_t i = 0; i < n; ++i) g.voxels[i].probability = p.data()[i];
+  if (has("probability")) {
+    const std::string what = where + "['probability']";
+    const F64Array p = realsOf(d["probability"], what, "an (N,) array, one per semantics row");
+    if (p.ndim() != 1 || size_t(p.shape(0)) != n)
+      throw py::value_error(what + " must have shape (" + std::to_string(n) +
+                            ",), one per semantics row, got " + shapeOf(p));
+    for (size_t i = 0; i < n; ++i) g.voxels[i].probability = float(p.data()[i]);
   }
   if (has_flow) {
-    const F32Array f = d["flow"].cast<F32Array>();
+    const std::string what = where + "['flow']";
+    const F64Array f = realsOf(d["flow"], what, "a (K, 6) array [x, y, z, fx, fy, fz]");
     if (f.ndim() != 2 || f.shape(1) != 6)
-      throw py::value_error(where() + "'flow' must have shape (K, 6) [x, y, z, fx, fy, fz]");
-    const float* r = f.data();
+      throw py::value_error(what + " must have shape (K, 6) [x, y, z, fx, fy, fz], got " + shapeOf(f));
+    const double* r = f.data();
     for (py::ssize_t k = 0; k < f.shape(0); ++k, r += 6) {
-      const Eigen::Vector3i c{static_cast<int>(r[0]), static_cast<int>(r[1]), static_cast<int>(r[2])};
-      const auto it = grid.containsCell(c) ? row_of.find(grid.linearIndex(c)) : row_of.end();
-      if (it == row_of.end())
-        throw py::value_error(where() + "flow row " + std::to_string(k) +
-                              " is for a cell not in 'semantics'");
-      g.voxels[it->second].flow = Eigen::Vector3f(r[3], r[4], r[5]);
+      const std::string row = what + " row " + std::to_string(k);
+      int64_t c[3];
+      for (int a = 0; a < 3; ++a) {
+        if (!std::isfinite(r[a]) || r[a] != std::floor(r[a]) || std::abs(r[a]) > 9.0e15)
+          throw py::value_error(row + ": cell index " + std::string(py::str(py::float_(r[a]))) +
+                                " is not a whole number");
+        c[a] = int64_t(r[a]);
+      }
+      const auto it = row_of.find(grid.linearIndex(cellOf(grid, c, row)));
+      if (it == row_of.end()) throw py::value_error(row + " is for a cell not in 'semantics'");
+      g.voxels[it->second].flow = Eigen::Vector3d(r[3], r[4], r[5]).cast<float>();
     }
   }
-  if (d.contains("free_probability")) g.free_probability = d["free_probability"].cast<float>();
+  if (has("free_probability")) {
+    const py::object fp = d["free_probability"];
+    try {
+      g.free_probability = float(py::float_(fp).cast<double>());
+    } catch (py::error_already_set&) {
+      throw py::type_error(where + "['free_probability'] must be a number, got " + typeName(fp));
+    }
+  }
+  if (has("observed_mask")) {
+    // Packed like OccupancyGrid::observed_mask (bit i % 8 of byte i / 8, LSB first: what
+    // numpy.packbits(cells, bitorder="little") gives), or one bool per cell (numvoxels of them,
+    // e.g. shape dims, C order = linear index order), packed here.
+    const std::string what = where + "['observed_mask']";
+    const py::object m = d["observed_mask"];
+    const bool raw = py::isinstance<py::bytes>(m) || py::isinstance<py::bytearray>(m);
+    py::array a = raw ? py::array(py::module_::import("numpy").attr("frombuffer")(m, "uint8"))
+                      : arrayOf(m, what, "packed uint8 bytes (ceil(cells / 8)) or one bool per cell");
+    const std::string packed_or_bool = "packed uint8 bytes (ceil(cells / 8)) or one bool per cell";
+    if (a.dtype().kind() == 'b') {
+      if (a.size() != grid.numVoxels())
+        throw py::value_error(what + " of bools needs one per cell (" + std::to_string(grid.numVoxels()) +
+                              "), got " + std::to_string(a.size()) + " of shape " + shapeOf(a));
+      const auto b = py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(a);
+      g.observed_mask.assign(size_t((grid.numVoxels() + 7) / 8), 0);
+      for (py::ssize_t i = 0; i < b.size(); ++i)
+        if (b.data()[i]) g.observed_mask[size_t(i) >> 3] |= uint8_t(1u << (i & 7));
+    } else if (a.dtype().kind() == 'u' && a.dtype().itemsize() == 1 && a.ndim() == 1) {
+      // Its length is the server's check (validateFrame: size_mismatch naming observed_mask).
+      const auto u = py::array_t<uint8_t, py::array::c_style | py::array::forcecast>::ensure(a);
+      g.observed_mask.assign(u.data(), u.data() + u.size());
+    } else {
+      throw py::type_error(what + " must be " + packed_or_bool + ", got dtype " +
+                           std::string(py::str(a.dtype())) + " of shape " + shapeOf(a));
+    }
+  }
   return g;
 }
 
 GridSpec gridSpecOf(const py::dict& grid) {
   GridSpec g;
-  const auto get3f = [&](const char* k, Eigen::Vector3f* v) {
-    if (!grid.contains(k)) throw py::value_error(std::string("grid needs '") + k + "'");
-    const auto a = grid[k].cast<std::vector<double>>();
-    if (a.size() != 3) throw py::value_error(std::string("grid '") + k + "' needs 3 values");
-    *v = Eigen::Vector3f(float(a[0]), float(a[1]), float(a[2]));
+  const auto need = [&](const char* k) {
+    if (!grid.contains(k) || grid[k].is_none())
+      throw py::value_error(std::string("grid needs '") + k + "' (grid: dict(origin, voxel_size, dims))");
+    return py::object(grid[k]);
   };
-  get3f("origin", &g.origin);
-  get3f("voxel_size", &g.voxel_size);
-  if (!grid.contains("dims")) throw py::value_error("grid needs 'dims'");
-  const auto dims = grid["dims"].cast<std::vector<int>>();
-  if (dims.size() != 3) throw py::value_error("grid 'dims' needs 3 values");
-  g.dims = Eigen::Vector3i(dims[0], dims[1], dims[2]);
-  if (const Status st = g.isValid(); !st.ok()) throw py::value_error("grid: " + st.message);
+  for (const auto& kv : grid) {
+    const std::string key = py::isinstance<py::str>(kv.first) ? kv.first.cast<std::string>() : "";
+    if (key != "origin" && key != "voxel_size" && key != "dims")
+      throw py::value_error("grid: unknown key " + std::string(py::repr(kv.first)) +
+                            " (keys: origin, voxel_size, dims)");
+  }
+  const auto get3f = [&](const char* k, const char* expected, Eigen::Vector3f* v) {
+    const std::string what = std::string("grid['") + k + "']";
+    const F64Array a = realsOf(need(k), what, expected);
+    if (a.size() != 3) throw py::value_error(what + " must be " + expected + ", got shape " + shapeOf(a));
+    *v = Eigen::Vector3d(a.data()[0], a.data()[1], a.data()[2]).cast<float>();
+  };
+  get3f("origin", "3 numbers [x, y, z] (m, ego frame)", &g.origin);
+  get3f("voxel_size", "3 numbers [dx, dy, dz] (m)", &g.voxel_size);
+  const py::object dims_obj = need("dims");
+  const py::array dims_arr = arrayOf(dims_obj, "grid['dims']", "3 integers [nx, ny, nz]");
+  if (dims_arr.dtype().kind() != 'i' && dims_arr.dtype().kind() != 'u')
+    throw py::type_error("grid['dims'] must be 3 integers [nx, ny, nz], got " +
+                         std::string(py::str(dims_obj)) + " (dtype " +
+                         std::string(py::str(dims_arr.dtype())) + ")");
+  const I64Array dims = integersOf(dims_arr, "grid['dims']", "3 integers [nx, ny, nz]");
+  if (dims.size() != 3)
+    throw py::value_error("grid['dims'] must be 3 integers [nx, ny, nz], got shape " + shapeOf(dims));
+  for (int a = 0; a < 3; ++a)
+    if (dims.data()[a] < 1 || dims.data()[a] > std::numeric_limits<int>::max())
+      throw py::value_error("grid['dims'] must be 3 integers >= 1, got " + std::string(py::str(dims_obj)));
+  g.dims = Eigen::Vector3i(int(dims.data()[0]), int(dims.data()[1]), int(dims.data()[2]));
+  if (const Validation v = validateGrid(g, FrameLimits::forProducers()); !v.ok())
+    throw client::Error(client::Error::Kind::kBadRequest, "frame not sent: the server would refuse it as " +
+                                                              std::string(reasonName(v.reason)) + ": " +
+                                                              v.message);
   return g;
 }
 
 class PyFramePublisher {
  public:
-  PyFramePublisher(int domain, double timeout_s, const std::string& source_id)
+  PyFramePublisher(int domain, double timeout_s, const std::string& source_id, double connect_timeout_s)
       : source_id_(source_id), pub_(withoutGil([&] {
-          return std::make_unique<client::FramePublisher>(makeOptions(domain, timeout_s, 0.0, ""));
+          return std::make_unique<client::FramePublisher>(
+              makeOptions(domain, timeout_s, connect_timeout_s, ""));
         })) {}
 
   bool waitForServer(double timeout_s) {
@@ -451,46 +628,53 @@ class PyFramePublisher {
         [&] { return pub_->waitForServer(std::chrono::milliseconds(std::llround(timeout_s * 1000))); });
   }
 
-  // One forecast: steps[j] holds the arrays of time stamp + j * dt.
+  // One forecast: steps[j] holds the arrays of time stamp + j * dt. The sequence number is used
+  // up only by a frame that was sent.
   uint64_t publishForecast(double stamp, const F64Array& T_world_ego, const py::dict& grid,
-                           const py::list& steps, double dt, std::optional<uint64_t> sequence) {
+                           const py::object& steps, double dt, std::optional<uint64_t> sequence) {
+    if (!py::isinstance<py::list>(steps) && !py::isinstance<py::tuple>(steps))
+      throw py::type_error("steps must be a list of dicts, one per future step j, got " + typeName(steps));
+    const auto seq = py::reinterpret_borrow<py::sequence>(steps);
     ForecastFrame f;
     f.source_id = source_id_;
     f.sequence = sequence ? *sequence : next_sequence_;
-    next_sequence_ = f.sequence + 1;
     f.stamp = stamp;
     f.dt = dt;
     f.T_world_ego = isometryOf(T_world_ego);
     f.grid = gridSpecOf(grid);
-    for (size_t j = 0; j < steps.size(); ++j) {
+    for (size_t j = 0; j < seq.size(); ++j) {
       ForecastStep s;
       s.j = uint32_t(j);
-      s.occupancy = gridOf(f.grid, steps[j], j);
+      s.occupancy = gridOf(f.grid, seq[j], "steps[" + std::to_string(j) + "]");
       f.steps.push_back(std::move(s));
     }
     withoutGil([&] {
       pub_->publish(f);
       return 0;
     });
+    next_sequence_ = f.sequence + 1;
     return f.sequence;
   }
 
   // One observed timestep (for the server's own forecaster; plan rollouts need them).
   uint64_t publishObservation(double stamp, const F64Array& T_world_ego, const py::dict& grid,
-                              const py::dict& arrays, std::optional<uint64_t> sequence) {
+                              const py::object& arrays, std::optional<uint64_t> sequence) {
     ObservedFrame f;
     f.stamp = stamp;
     f.T_world_ego = isometryOf(T_world_ego);
     f.grid = gridSpecOf(grid);
-    f.occupancy = gridOf(f.grid, arrays, 0);
+    f.occupancy = gridOf(f.grid, arrays, "arrays");
     const uint64_t seq = sequence ? *sequence : next_observation_;
-    next_observation_ = seq + 1;
     withoutGil([&] {
       pub_->publish(f, source_id_, seq);
       return 0;
     });
+    next_observation_ = seq + 1;
     return seq;
   }
+
+  const std::string& sourceId() const { return source_id_; }
+  uint64_t nextSequence() const { return next_sequence_; }
 
  private:
   std::string source_id_;
@@ -560,53 +744,88 @@ PYBIND11_MODULE(occ4d, m) {
   m.attr("FREE") = 1;
   m.attr("OCCUPIED") = 2;
 
+  m.attr("__version__") = OCC4D_VERSION;
+
   py::class_<PyClient>(m, "Client", "Synchronous calls to an occ4d-server over Cyclone DDS.")
       .def(py::init<int, double, double, const std::string&>(), py::arg("domain") = 0,
            py::arg("timeout") = 2.0, py::arg("connect_timeout") = 0.0, py::arg("client_id") = "",
-           "Joins the DDS domain and waits for a server (raises NoServerError). Timeouts in seconds.")
-      .def_property_readonly("id", &PyClient::id)
+           "Joins DDS domain `domain` and waits up to connect_timeout (timeout when 0) seconds for a server "
+           "(raises NoServerError). timeout: seconds per call. client_id: 1..128 of [A-Za-z0-9._-], empty = "
+           "generated.")
+      .def_property_readonly("id", &PyClient::id, "This client's id (the reply partition it reads).")
       .def("_time_cpp_occupancy", &PyClient::timeCppOccupancy, py::arg("point"), py::arg("n"),
            "Bench helper: seconds per single-point occupancy call, n calls timed in C++.")
-      .def("status", &PyClient::status, "Server health as a dict (frames fused/rejected, layers, ...).")
+      .def("status", &PyClient::status,
+           "Server health as a dict with every field of the C++ client::Status: version, uptime_s, "
+           "newest_stamp, "
+           "T_world_ego (4x4), layer_dt, resolution, frames_fused, frames_rejected, observations_received, "
+           "queries_served, cancelled_queued, cancelled_running, fuse_ms_last, fuse_ms_mean, "
+           "forecast_ms_last, "
+           "rejected (dict reason -> count), layers (list of dict key, t, voxels, coverages), "
+           "requests_refused, "
+           "bad_client_ids, worker_failures, cancels_refused, planning_queued, planning_running.")
       .def("occupancy", &PyClient::occupancy, py::arg("points"), py::arg("t") = 0.0,
            py::arg("relative") = true, py::arg("ego") = false,
-           "points (N, 3): dict of state (uint8: UNKNOWN/FREE/OCCUPIED), probability (float32), cls (uint8).")
+           "points (N, 3): dict of state (uint8: UNKNOWN/FREE/OCCUPIED), probability (float32), cls (uint8). "
+           "t: seconds after the newest stamp (relative) or absolute; ego: points in the newest ego frame.")
       .def(
           "box", &PyClient::box, py::arg("min_corner"), py::arg("max_corner"), py::arg("t") = 0.0,
           py::arg("relative") = true, py::arg("ego") = false, py::arg("max_voxels") = 100000,
           "Occupied voxels in a box: dict of centers (M, 3), probability, cls, t_abs, voxel_size, truncated.")
       .def("flow", &PyClient::flow, py::arg("points"), py::arg("t") = 0.0, py::arg("relative") = true,
            py::arg("ego") = false, py::arg("follow") = 0.0,
-           "Backward flow, velocity and (follow > 0) the future position of each point's object.")
+           "Backward flow, velocity and (follow > 0) the future position of each point's object: dict of "
+           "state, "
+           "cls, probability, flow (N, 3), velocity (N, 3), future_valid (N,), future_position (N, 3).")
       .def("plan", &PyClient::plan, py::arg("command") = "none", py::arg("horizon") = 0, py::arg("top_k") = 3,
            py::arg("speed") = -1.0, py::arg("curvature") = 0.0, py::arg("length") = 0.0,
            py::arg("width") = 0.0, py::arg("weights") = py::none(),
            "The safest sampled trajectory; waypoints as (K, 7) arrays [t, x, y, heading, speed, collision, "
-           "clearance].")
+           "clearance]. command: 'left', 'forward', 'right' or 'none'; speed < 0: from the server's poses; "
+           "weights: dict of cost weights by name (safety, headway, road, volume, comfort, progress).")
       .def("check", &PyClient::check, py::arg("trajectories"), py::arg("speed") = -1.0,
            py::arg("curvature") = 0.0, py::arg("length") = 0.0, py::arg("width") = 0.0,
            "Cost and collisions of trajectories (T, K, 3|5) in the newest ego frame: a CheckResult (a list "
            "of one dict per trajectory) with .planner and .learned_scores.")
       .def("rollout", &PyClient::rollout, py::arg("steps") = 3, py::arg("command") = "none",
            py::arg("horizon") = 4, py::arg("speed") = -1.0, py::arg("curvature") = 0.0,
-           py::arg("length") = 0.0, py::arg("width") = 0.0)
+           py::arg("length") = 0.0, py::arg("width") = 0.0,
+           "Continuous forecasting and planning on the server for `steps` steps of its forecaster (needs "
+           "observations: raises NotReadyError without them), planning `horizon` future layers each step: "
+           "dict "
+           "of steps (list of dict t, x, y, yaw, plan, forecast_voxels), executed ((K, 7) waypoints in the "
+           "start "
+           "frame) and planner.")
       .def("export", &PyClient::exportLayers, py::arg("layers") = py::none(), py::arg("relative") = false,
            py::arg("ego") = false, py::arg("formats") = std::vector<std::string>{"pcd"},
            py::arg("prefix") = "", py::arg("timeout") = 60.0,
            "Writes layers under the server's export_dir; returns the files written.");
 
-  py::class_<PyFramePublisher>(m, "FramePublisher",
-                               "Publishes forecasts to occ4d-server (a world model's output).")
-      .def(py::init<int, double, const std::string&>(), py::arg("domain") = 0, py::arg("timeout") = 2.0,
-           py::arg("source_id") = "python")
-      .def("wait_for_server", &PyFramePublisher::waitForServer, py::arg("timeout") = 5.0)
-      .def(
-          "publish_forecast", &PyFramePublisher::publishForecast, py::arg("stamp"), py::arg("T_world_ego"),
-          py::arg("grid"), py::arg("steps"), py::arg("dt") = 0.5, py::arg("sequence") = py::none(),
-          "steps: one dict per future step j with the sequence format's arrays: semantics (N, 4) "
-          "[x, y, z, label], optional probability (N,), flow (K, 6) [x, y, z, fx, fy, fz], free_probability. "
-          "grid: dict(origin, voxel_size, dims). Returns the sequence number sent.")
+  py::class_<PyFramePublisher>(
+      m, "FramePublisher", "Publishes forecasts and observations to occ4d-server (a world model's output).")
+      .def(py::init<int, double, const std::string&, double>(), py::arg("domain") = 0,
+           py::arg("timeout") = 2.0, py::arg("source_id") = "python", py::arg("connect_timeout") = 0.0,
+           "Joins DDS domain `domain`. Each publish waits up to connect_timeout (timeout when 0) seconds for "
+           "a "
+           "server's frame reader and raises NoServerError without one, so a frame published right after "
+           "construction is delivered, not lost.")
+      .def_property_readonly("source_id", &PyFramePublisher::sourceId, "The source id frames are sent with.")
+      .def_property_readonly("next_sequence", &PyFramePublisher::nextSequence,
+                             "The sequence number the next publish_forecast without `sequence` uses.")
+      .def("wait_for_server", &PyFramePublisher::waitForServer, py::arg("timeout") = 5.0,
+           "True once a server reads this publisher's forecasts and observations, False after `timeout` "
+           "seconds. Optional: each publish waits itself.")
+      .def("publish_forecast", &PyFramePublisher::publishForecast, py::arg("stamp"), py::arg("T_world_ego"),
+           py::arg("grid"), py::arg("steps"), py::arg("dt") = 0.5, py::arg("sequence") = py::none(),
+           "steps: a list of one dict per future step j with the sequence format's arrays: semantics (N, 4) "
+           "int [x, y, z, label], optional probability (N,), flow (K, 6) [x, y, z, fx, fy, fz], "
+           "free_probability, observed_mask (packed uint8, ceil(cells / 8) bytes LSB first, or one bool per "
+           "cell; absent = every cell covered). grid: dict(origin, voxel_size, dims). Returns the sequence "
+           "number sent. Raises TypeError / ValueError for a wrong type or shape (naming the argument), "
+           "BadRequestError when the server would refuse the frame (its own checks, with its reason), "
+           "NoServerError when no server reads frames; nothing is sent then and no sequence number is used.")
       .def("publish_observation", &PyFramePublisher::publishObservation, py::arg("stamp"),
            py::arg("T_world_ego"), py::arg("grid"), py::arg("arrays"), py::arg("sequence") = py::none(),
-           "One observed timestep for the server's forecaster: arrays as one forecast step's.");
+           "One observed timestep for the server's forecaster: arrays as one forecast step's (observed_mask: "
+           "what the sensor saw). Returns the observation's sequence number; raises as publish_forecast.");
 }

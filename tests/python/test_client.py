@@ -97,18 +97,18 @@ def test_server_errors_are_exceptions_with_the_reason(fed):
                                     steps=[{"semantics": np.array([[99, 0, 0, 4]])}])
 
 
-def test_rejected_forecast_is_counted_with_its_reason(fed):
+def test_a_frame_the_server_would_refuse_is_refused_before_sending(fed):
     c = fed["client"]
     before = c.status()["frames_rejected"]
     bad = car_step(10)
-    bad["probability"][0] = 1.5  # outside [0, 1]: the server refuses the whole frame
-    fed["pub"].publish_forecast(stamp=12.0, T_world_ego=np.eye(4), grid=GRID, steps=[bad])
-    import time
-    deadline = time.monotonic() + 30
-    while c.status()["frames_rejected"] == before:
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    assert sum(c.status()["rejected"].values()) >= 1
+    bad["probability"][0] = 1.5  # outside [0, 1]: the server would refuse the whole frame
+    with pytest.raises(occ4d.BadRequestError, match="probability_out_of_range"):
+        fed["pub"].publish_forecast(stamp=12.0, T_world_ego=np.eye(4), grid=GRID, steps=[bad])
+    # Nothing was sent: the next frame is fused, and the server refused nothing.
+    n = c.status()["frames_fused"]
+    fed["pub"].publish_forecast(stamp=12.0, T_world_ego=np.eye(4), grid=GRID, steps=[car_step(10)])
+    wait_fused(c, n + 1)
+    assert c.status()["frames_rejected"] == before
 
 
 def test_no_server_raises(server):

@@ -1,0 +1,118 @@
+# The occ4d module's surface (issue 28 "Python on par"): every field of the C++ client::Status in
+# status(), a docstring on every call, __version__ from the project, and type stubs that name
+# every class, call and parameter the module has.
+import ast
+import os
+import re
+
+import numpy as np
+import pytest
+
+import occ4d
+from conftest import GRID, car_step, wait_fused
+
+ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", ".."))
+
+
+def cpp_struct_fields(name):
+    """The data members of `struct name` in client/include/occ4d/client/types.hpp."""
+    text = open(os.path.join(ROOT, "client", "include", "occ4d", "client", "types.hpp")).read()
+    body = re.search(r"\nstruct %s \{\n(.*?)\n\};" % name, text, re.S).group(1)
+    fields = []
+    for line in body.split("\n"):
+        line = line.split("//")[0].strip()
+        m = re.match(r"^[\w:<>, ]+?\s+(\w+)(\s*=\s*[^;]+|\{[^}]*\})?;$", line)
+        if m:
+            fields.append(m.group(1))
+    return fields
+
+
+def test_status_has_every_field_of_the_cpp_status(server):
+    pub = occ4d.FramePublisher(domain=server["domain"], timeout=30.0, source_id="api")
+    pub.publish_forecast(stamp=10.0, T_world_ego=np.eye(4), grid=GRID, steps=[car_step(24), car_step(28)])
+    c = occ4d.Client(domain=server["domain"], timeout=20.0)
+    wait_fused(c, 1)
+    s = c.status()
+    fields = cpp_struct_fields("Status")
+    assert len(fields) >= 23 and fields[0] == "version" and "planning_running" in fields, fields
+    python_name = {"newest_T_world_ego": "T_world_ego"}
+    missing = [f for f in fields if python_name.get(f, f) not in s]
+    assert not missing, "status() lacks C++ client::Status fields %s" % missing
+    layer_fields = cpp_struct_fields("LayerInfo")
+    assert layer_fields == ["key", "t", "voxels", "coverages"]
+    assert s["layers"] and all(set(layer_fields) <= set(l) for l in s["layers"])
+    for k in ("requests_refused", "planning_queued", "cancelled_queued", "forecast_ms_last"):
+        assert isinstance(s[k], (int, float)), k
+
+
+def public_calls():
+    for cls in (occ4d.Client, occ4d.FramePublisher):
+        for name, member in vars(cls).items():
+            if name == "__init__" or not name.startswith("_"):
+                yield cls.__name__, name, getattr(cls, name)
+
+
+def test_every_call_has_a_docstring():
+    undocumented = []
+    for cls, name, member in public_calls():
+        doc = (member.__doc__ or "").strip()
+        # pybind11 puts the signature first; a call without a docstring has nothing after it.
+        lines = doc.split("\n")
+        text = "\n".join(lines[1:]).strip() if lines and lines[0].startswith(name + "(") else doc
+        if len(text) < 20:
+            undocumented.append("%s.%s" % (cls, name))
+    assert not undocumented, undocumented
+    assert len(occ4d.Client.rollout.__doc__) > 200
+
+
+def test_version_is_the_projects():
+    text = open(os.path.join(ROOT, "CMakeLists.txt")).read()
+    assert occ4d.__version__ == re.search(r"project\(occ4d VERSION ([0-9.]+)", text).group(1)
+
+
+def signature_of(member):
+    """Parameter names and default texts from the pybind11 signature line."""
+    first = member.__doc__.split("\n")[0]
+    inner = first[first.index("(") + 1:first.rindex(") ->")]
+    params, depth, cur = [], 0, ""
+    for ch in inner:
+        depth += ch in "([{"
+        depth -= ch in ")]}"
+        if ch == "," and depth == 0:
+            params.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    params.append(cur.strip())
+    out = []
+    for p in params[1:]:  # self
+        name = p.split(":")[0].strip()
+        default = p.split("=", 1)[1].strip() if "=" in p else None
+        out.append((name, default))
+    return out
+
+
+def test_stubs_match_the_module():
+    stub_path = os.path.join(os.path.dirname(occ4d.__file__), "occ4d.pyi")
+    assert os.path.exists(stub_path), "no occ4d.pyi beside the module"
+    tree = ast.parse(open(stub_path).read())
+    stub_classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
+    stub_names = set(stub_classes)
+    for n in tree.body:
+        if isinstance(n, ast.AnnAssign):
+            stub_names.add(n.target.id)
+    module_names = {n for n in dir(occ4d) if not n.startswith("__") or n == "__version__"}
+    assert module_names <= stub_names, "not in occ4d.pyi: %s" % sorted(module_names - stub_names)
+    for cls, name, member in public_calls():
+        stub_fns = {f.name: f for f in stub_classes[cls].body if isinstance(f, ast.FunctionDef)}
+        assert name in stub_fns, "occ4d.pyi lacks %s.%s" % (cls, name)
+        if isinstance(member, property):
+            continue
+        fn = stub_fns[name]
+        stub_args = [a.arg for a in fn.args.args[1:]]
+        stub_defaults = [None] * (len(stub_args) - len(fn.args.defaults)) + [ast.literal_eval(d) for d in fn.args.defaults]
+        module_sig = signature_of(member)
+        assert stub_args == [p for p, _ in module_sig], "%s.%s: stub %s, module %s" % (cls, name, stub_args, module_sig)
+        for (p, d), sd in zip(module_sig, stub_defaults):
+            if d is not None:
+                assert ast.literal_eval(d) == sd, "%s.%s(%s): default %s in the module, %s in the stub" % (cls, name, p, d, sd)
