@@ -67,7 +67,7 @@ cmake --build "$BUILD-asan" -j"$JOBS" --target "${SAN_TARGETS[@]}"
 stage "unit, integration and robustness tests under ASan + UBSan"
 # Tests of suites not built here show up as *_NOT_BUILT, and the script-driven tests below need
 # programs or modules this subset does not build: left out on purpose (see above).
-SAN_EXCLUDE='_NOT_BUILT|python_pytest|package_consumer|LearnedPython'
+SAN_EXCLUDE='_NOT_BUILT|python_pytest|python_pip_venv|package_consumer|LearnedPython'
 (cd "$BUILD-asan" && ctest --output-on-failure -j"$JOBS" --timeout 900 -E "$SAN_EXCLUDE")
 
 stage "build with TSan ($BUILD-tsan)"

@@ -7,3 +7,15 @@ add_test(NAME python_pytest
          COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(python_pytest PROPERTIES TIMEOUT 600
   ENVIRONMENT "PYTHONPATH=${OCC4D_PYTHON_MODULE_DIR};OCC4D_SERVER_EXE=$<TARGET_FILE:occ4d-server>;OCC4D_TEST_DOMAIN=192;OCC4D_EXAMPLES_DIR=${PROJECT_SOURCE_DIR}/python/examples")
+
+# pip install --no-build-isolation ./python in a fresh venv, offline, then a round trip from it.
+# The module is built again (in the venv's CMake build dir); the compiler launcher of this build
+# (ccache) is handed on. Domain 198 (tests/integration/test_domains.hpp kPythonPip).
+set(_pip_cmake_args "-DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE}")
+if(CMAKE_CXX_COMPILER_LAUNCHER)
+  string(APPEND _pip_cmake_args " -DCMAKE_CXX_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER} -DCMAKE_C_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}")
+endif()
+add_test(NAME python_pip_venv
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_pip_venv.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}
+                 $<TARGET_FILE:occ4d-server> 198 ${PYTHON_EXECUTABLE} "${_pip_cmake_args}")
+set_tests_properties(python_pip_venv PROPERTIES TIMEOUT 1800)
