@@ -399,3 +399,47 @@ TEST(ExportDaemon, AutoExportWritesRunDirectories) {
   EXPECT_GE(runs, 2u);
   EXPECT_LE(runs, 10u);
 }
+
+// Issue 30 C1 (hostile corpus): an all-free forecast (legal: every covered cell free, none
+// listed) makes layers with no occupied voxel; `export --format ot` of them crashed the server
+// (SIGSEGV in ColorOcTree::updateInnerOccupancyRecurs on an empty tree).
+TEST(ExportDaemon, AllFreeFrameExportsEmptyLayersInEveryFormat) {
+  constexpr int kDomain = occ4d::testing::domains::kEmptyExport;
+  TempDir dir;
+  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomain), "--log-level", "warn", "--set",
+                       "export_dir=" + dir.exports().string()});
+  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  {
+    client::FramePublisher pub(options(kDomain));
+    ASSERT_TRUE(pub.waitForServer(10s));
+    ForecastFrame frame;
+    frame.source_id = "all-free";
+    frame.stamp = 0.0;
+    frame.dt = 0.5;
+    frame.grid = GridSpec::coarse();
+    for (uint32_t j = 0; j < 3; ++j) frame.steps.push_back({j, {}});
+    pub.publish(frame);
+    client::Client c(options(kDomain));
+    const auto deadline = std::chrono::steady_clock::now() + 30s;
+    while (c.status().frames_fused < 1) {
+      ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "frame never fused\n" << server.output();
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  const auto [rc, out] =
+      runCli(kDomain, {"--json", "export", "--layers", "all", "--format", "ot,bt,pcd", "--prefix", "free/"});
+  // wait(0): the server's exit status (-11 = SIGSEGV) if it died, -1000 while it runs.
+  ASSERT_EQ(rc, 0) << out << "\nserver exit: " << server.wait(0ms) << "\n" << server.output();
+  const auto j = nlohmann::json::parse(out.substr(out.find('{')));
+  const auto written = j.at("written").get<std::vector<std::string>>();
+  ASSERT_EQ(written.size(), 3u * 3u) << out;
+  const auto ot = exporter::readOt((dir.exports() / "free" / "layer_+1_t0.500s.ot").string());
+  ASSERT_TRUE(ot.ok()) << ot.status().message;
+  EXPECT_TRUE(ot->points.empty());
+  const auto bt = exporter::readBt((dir.exports() / "free" / "layer_+1_t0.500s.bt").string());
+  ASSERT_TRUE(bt.ok()) << bt.status().message;
+  EXPECT_TRUE(bt->points.empty());
+  // The server is still there to answer.
+  const auto [rc2, out2] = runCli(kDomain, {"status"});
+  EXPECT_EQ(rc2, 0) << out2 << "\nserver:\n" << server.outputSoFar();
+}

@@ -103,7 +103,10 @@ Status fill(Tree& tree, const LayerCloud& cloud) {
       tree.setNodeColor(key, c[0], c[1], c[2]);
     }
   }
-  tree.updateInnerOccupancy();
+  // An empty cloud (a layer with no occupied voxel, e.g. from an all-free forecast) leaves the
+  // tree without a root: ColorOcTree::updateInnerOccupancy, unlike OcTree's, does not check
+  // for one and dereferences null (issue 30 C1). An empty tree needs no inner update.
+  if (tree.size() > 0) tree.updateInnerOccupancy();
   return Status::success();
 }
 
