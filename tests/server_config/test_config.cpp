@@ -144,3 +144,34 @@ TEST(Config, ReadmeTableMatchesTheCode) {
   while (std::getline(table, line))
     EXPECT_NE(readme.str().find(line), std::string::npos) << "README lacks config row: " << line;
 }
+
+// Issue 30 C3 (hostile corpus): a YAML alias that refers to the map holding it made the key
+// walk recurse without end (a stack overflow in `--config y.yaml --print-config`). Aliases,
+// nesting and the number of values a file expands to are bounded, with the key path named.
+TEST(Config, SelfReferencingAliasesAndDeepNestingAreRefused) {
+  ServerConfig c;
+  std::string why = loadConfigFile(writeTemp("alias.yaml", "a: &x\n  b: *x\n"), &c).message;
+  EXPECT_NE(why.find("nested deeper than"), std::string::npos) << why;
+  EXPECT_NE(why.find("a.b.b"), std::string::npos) << why;
+  // A self-referencing sequence is a value no key takes (each key takes one scalar).
+  why = loadConfigFile(writeTemp("alias_seq.yaml", "domain_id: &y [1, *y]\n"), &c).message;
+  EXPECT_NE(why.find("domain_id: expected one value, got a sequence"), std::string::npos) << why;
+  // Exponential expansion ("billion laughs"): five levels of ten aliases, 11 111 values.
+  std::string laughs = "l0: &l0 {v: 1}\n";
+  for (int i = 1; i <= 4; ++i) {
+    laughs += "l" + std::to_string(i) + ": &l" + std::to_string(i) + " {";
+    for (int k = 0; k < 10; ++k)
+      laughs += (k ? ", " : "") + std::string("k") + std::to_string(k) + ": *l" + std::to_string(i - 1);
+    laughs += "}\n";
+  }
+  why = loadConfigFile(writeTemp("laughs.yaml", laughs), &c).message;
+  EXPECT_NE(why.find("more than 4096 values"), std::string::npos) << why;
+  // A key that is not a plain name.
+  why = loadConfigFile(writeTemp("mapkey.yaml", "? {a: 1}\n: 2\n"), &c).message;
+  EXPECT_NE(why.find("not a plain name"), std::string::npos) << why;
+  // An alias to a plain value is fine.
+  why = loadConfigFile(writeTemp("alias_ok.yaml", "query_threads: &n 3\nplan_threads: *n\n"), &c).message;
+  EXPECT_TRUE(why.empty()) << why;
+  EXPECT_EQ(c.query_threads, 3);
+  EXPECT_EQ(c.plan_threads, 3);
+}

@@ -258,16 +258,46 @@ std::vector<ConfigKey> makeKeys() {
   return k;
 }
 
-void flatten(const YAML::Node& node, const std::string& prefix, std::map<std::string, YAML::Node>* out) {
-  if (node.IsMap()) {
-    for (const auto& kv : node) {
-      const std::string name =
-          prefix.empty() ? kv.first.as<std::string>() : prefix + "." + kv.first.as<std::string>();
-      flatten(kv.second, name, out);
-    }
-  } else {
-    (*out)[prefix] = node;
+// A config file's keys are at most a few levels deep ("map.resolution"): anything deeper is a
+// mistake, or a YAML alias that refers to the map holding it (`a: &x {b: *x}`), which would
+// otherwise be walked without end (issue 30 C3). Aliases are references, so a small file can
+// also expand to very many values ("billion laughs"): the walk stops at kMaxConfigValues.
+constexpr int kMaxConfigDepth = 8;
+constexpr size_t kMaxConfigValues = 4096;
+
+std::string yamlKind(const YAML::Node& node) {
+  switch (node.Type()) {
+    case YAML::NodeType::Sequence:
+      return "a sequence";
+    case YAML::NodeType::Map:
+      return "a map";
+    default:
+      return "a value";
   }
+}
+
+Status flatten(const YAML::Node& node, const std::string& prefix, int depth,
+               std::map<std::string, YAML::Node>* out) {
+  if (!node.IsMap()) {
+    if (out->size() >= kMaxConfigValues)
+      return Status::error("more than " + std::to_string(kMaxConfigValues) +
+                           " values (YAML aliases expanding?); give each key once");
+    (*out)[prefix] = node;
+    return Status::success();
+  }
+  if (depth >= kMaxConfigDepth)
+    return Status::error("'" + prefix.substr(0, 200) + (prefix.size() > 200 ? "..." : "") +
+                         "' is nested deeper than " + std::to_string(kMaxConfigDepth) +
+                         " levels (a YAML alias that refers to the map holding it?); keys are at most "
+                         "two levels deep, e.g. map.resolution");
+  for (const auto& kv : node) {
+    if (!kv.first.IsScalar())
+      return Status::error("a key " + (prefix.empty() ? std::string() : "under '" + prefix + "' ") + "is " +
+                           yamlKind(kv.first) + ", not a plain name");
+    const std::string name = prefix.empty() ? kv.first.Scalar() : prefix + "." + kv.first.Scalar();
+    if (Status st = flatten(kv.second, name, depth + 1, out); !st.ok()) return st;
+  }
+  return Status::success();
 }
 
 // model/ reads no files, so the server reads the learned forecaster's model file here;
@@ -400,12 +430,17 @@ Status loadConfigFile(const std::string& path, ServerConfig* config) {
   if (root.IsNull()) return Status::success();
   if (!root.IsMap()) return Status::error("config '" + path + "' must be a YAML map of keys");
   std::map<std::string, YAML::Node> flat;
-  flatten(root, "", &flat);
+  if (Status st = flatten(root, "", 0, &flat); !st.ok())
+    return Status::error("config '" + path + "': " + st.message);
   for (const auto& [name, node] : flat) {
     const ConfigKey* k = findKey(name);
     if (!k)
       return Status::error("config '" + path + "': unknown key '" + name +
                            "' (see occ4d-server --print-config for all keys)");
+    // Every key takes one scalar (or nothing); a sequence could even hold itself (`&y [*y]`),
+    // which YAML::Dump below would write out without end.
+    if (!node.IsScalar() && !node.IsNull())
+      return Status::error("config '" + path + "': " + name + ": expected one value, got " + yamlKind(node));
     if (const Status st = k->set(*config, YAML::Dump(node)); !st.ok())
       return Status::error("config '" + path + "': " + name + ": " + st.message);
   }
