@@ -83,7 +83,9 @@ struct Client::Impl {
   std::atomic<bool> running{true};
 
   explicit Impl(Options o)
-      : options(std::move(o)), id(detail::checkedClientId(options)), domain(options, id, session) {
+      : options(detail::checkedOptions(std::move(o))),
+        id(detail::checkedClientId(options)),
+        domain(options, id, session) {
     occupancy = domain.channel(&occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyRequestTopic,
                                &occ4d_msgs_OccupancyReply_desc, transport::kOccupancyReplyTopic);
     box = domain.channel(&occ4d_msgs_BoxRequest_desc, transport::kBoxRequestTopic, &occ4d_msgs_BoxReply_desc,

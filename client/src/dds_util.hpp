@@ -6,6 +6,7 @@
 
 #include <dds/dds.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -47,6 +48,32 @@ struct Channel {
   dds_entity_t reply_reader = 0;
   dds_entity_t read_condition = 0;
 };
+
+/// The longest call or connect timeout: one day. A longer one (milliseconds::max() meant as
+/// "forever", or a float infinity converted to INT64_MIN) overflows the steady_clock deadline
+/// and every call failed at once "within -9223372036854775808 ms" (issue 30).
+inline constexpr std::chrono::milliseconds kMaxTimeout = std::chrono::hours(24);
+
+/// Throws Error(kBadRequest) unless `value` is in 1 ms..kMaxTimeout (or 0 when `zero_means`
+/// names what 0 stands for).
+inline void checkTimeout(const char* name, std::chrono::milliseconds value,
+                         const char* zero_means = nullptr) {
+  if (value.count() > 0 && value <= kMaxTimeout) return;
+  if (value.count() == 0 && zero_means) return;
+  throw Error(Error::Kind::kBadRequest,
+              std::string(name) + " must be in " + (zero_means ? "0" : "1") + ".." +
+                  std::to_string(kMaxTimeout.count()) + " ms (24 h" +
+                  (zero_means ? std::string("; 0 = ") + zero_means : std::string()) + "), got " +
+                  std::to_string(value.count()) +
+                  " ms; give a finite wait, and retry the call to wait longer");
+}
+
+/// `options`, its timeouts checked (checkTimeout).
+inline Options checkedOptions(Options options) {
+  checkTimeout("Options.timeout", options.timeout);
+  checkTimeout("Options.connect_timeout", options.connect_timeout, "Options.timeout");
+  return options;
+}
 
 /// The client id of `options` (or a fresh one), refused here if the server would refuse it.
 inline std::string checkedClientId(const Options& options) {
@@ -114,8 +141,9 @@ class Domain {
 };
 
 /// Waits until `writer` is matched by at least one reader (a server), up to `timeout`.
+/// A timeout above kMaxTimeout waits kMaxTimeout (a larger one would overflow the deadline).
 inline bool waitForMatch(dds_entity_t writer, std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + std::min(timeout, kMaxTimeout);
   for (;;) {
     dds_publication_matched_status_t st;
     if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0)

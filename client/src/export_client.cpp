@@ -34,8 +34,8 @@ struct ExportClient::Impl {
   std::atomic<bool> running{true};
 
   Impl(Options o, std::chrono::milliseconds call)
-      : options(std::move(o)),
-        call_timeout(call),
+      : options(detail::checkedOptions(std::move(o))),
+        call_timeout((detail::checkTimeout("ExportClient call_timeout", call), call)),
         id(detail::checkedClientId(options)),
         domain(options, id, session) {
     domain.request_lifespan = call_timeout;  // an export waits call_timeout for its answer

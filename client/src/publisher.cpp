@@ -6,7 +6,8 @@
 namespace occ4d::client {
 
 struct FramePublisher::Impl {
-  explicit Impl(const Options& o) : domain(o, o.client_id.empty() ? transport::makeClientId() : o.client_id) {
+  explicit Impl(const Options& o)
+      : domain(detail::checkedOptions(o), o.client_id.empty() ? transport::makeClientId() : o.client_id) {
     dds_qos_t* q = transport::makeQos(transport::Stream::kFrames);
     forecast_writer = dds_create_writer(
         domain.participant, domain.topic(&occ4d_msgs_ForecastFrame_desc, transport::kForecastTopic), q,

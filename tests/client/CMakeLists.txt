@@ -1,4 +1,5 @@
-# Unit tests of the client library's plain parts (no server): the cost weights by name.
+# Unit tests of the client library's plain parts (no server): the cost weights by name, Options
+# checks.
 occ4d_add_test(test_client_types
-  SOURCES test_cost_weights.cpp
+  SOURCES test_cost_weights.cpp test_options.cpp
   LIBS occ4d::client)

@@ -74,8 +74,9 @@ inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
 inline constexpr int kBenchRawDds = 213;       // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
 inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server (planner=learned)
-// issue 30 hardening (tests/export_daemon, tests/persist)
+// issue 30 hardening (tests/export_daemon, tests/persist, tests/client)
 inline constexpr int kEmptyExport = 117;
+inline constexpr int kClientOptions = 118;  // tests/client: no server on it
 
 inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyClients,     kShutdown,
                                     kBadQuery,          kPlanning,       kCancel,          kSampler,
@@ -89,7 +90,7 @@ inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyCl
                                     kReplayRealPresent, kNetnsLinkCut,   kNetnsStandby,    kSecurity,
                                     kPackageConsumer,   kPython,         kPythonNoServer,  kRos2,
                                     kDashboardCounts,   kBenchQuery,     kBenchPlan,       kBenchRawDds,
-                                    kBenchPlanLearned,  kEmptyExport};
+                                    kBenchPlanLearned,  kEmptyExport,    kClientOptions};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

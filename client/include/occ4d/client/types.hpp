@@ -20,9 +20,11 @@ namespace occ4d::client {
 
 struct Options {
   int domain_id = 0;
-  std::chrono::milliseconds timeout{2000};  ///< per call
+  /// Per call: 1 ms .. 24 h (the constructors throw Error(kBadRequest) otherwise; retry a call
+  /// to wait longer).
+  std::chrono::milliseconds timeout{2000};
   /// How long the constructor waits to discover a server; 0 = `timeout`. Set it when calls have
-  /// short timeouts but discovery on a busy network takes longer.
+  /// short timeouts but discovery on a busy network takes longer. 0 .. 24 h.
   std::chrono::milliseconds connect_timeout{0};
   /// empty = "<host>-<pid>-<random>"; else 1..128 of [A-Za-z0-9._-] (the constructor throws
   /// Error(kBadRequest) otherwise). Two clients may share an id: each has its own random session.
