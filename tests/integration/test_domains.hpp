@@ -77,6 +77,7 @@ inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server
 // issue 30 hardening (tests/export_daemon, tests/persist, tests/client)
 inline constexpr int kEmptyExport = 117;
 inline constexpr int kClientOptions = 118;  // tests/client: no server on it
+inline constexpr int kPersistFiles = 144;
 
 inline constexpr std::array kAll = {kParticipantLimit,  kBadInput,       kManyClients,     kShutdown,
                                     kBadQuery,          kPlanning,       kCancel,          kSampler,

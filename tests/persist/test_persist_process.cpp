@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <sys/mount.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -33,6 +34,7 @@ namespace {
 constexpr int kDomainKill = occ4d::testing::domains::kPersistKill;
 constexpr int kDomainCorrupt = occ4d::testing::domains::kPersistCorrupt;
 constexpr int kDomainFullDisk = occ4d::testing::domains::kPersistFullDisk;
+constexpr int kDomainFiles = occ4d::testing::domains::kPersistFiles;
 constexpr double kInterval = 0.3;  // persist.interval_s of these tests
 
 struct TempDir {
@@ -372,4 +374,70 @@ TEST(PersistProcess, FullDiskIsReportedAndServingContinues) {
   EXPECT_GE(s.frames.size(), 1u);
   server->signal(SIGINT);
   EXPECT_EQ(server->wait(20s), 0) << server->output();
+}
+
+// Issue 30 C4/H1 (hostile corpus): a snapshot path that is a FIFO blocked startup in open()
+// with no log line; /dev/zero (or any endless file) was read until bad_alloc; a huge sparse file
+// was read whole before it was refused. Each is now refused before reading, with the path and
+// the reason (the bound, for a large file), and the server starts empty and serves.
+TEST(PersistProcess, SnapshotPathsThatAreNotSmallRegularFilesAreRefusedAtStartup) {
+  TempDir dir;
+  struct Case {
+    std::string name, path;
+    std::vector<std::string> extra;
+    std::string expected;
+  };
+  const std::string fifo = dir.path + "/fifo.snapshot", zero = dir.path + "/zero.snapshot",
+                    large = dir.path + "/large.snapshot";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  // A link, so that even a wrong rename() could replace only the link, never /dev/zero itself.
+  ASSERT_EQ(::symlink("/dev/zero", zero.c_str()), 0);
+  {
+    std::ofstream(large, std::ios::binary).put('x');
+    fs::resize_file(large, 3u << 20);  // sparse: 3 MiB that occupy no disk
+  }
+  const std::vector<Case> cases = {
+      {"a FIFO", fifo, {}, "snapshot '" + fifo + "' is a FIFO, not a regular file"},
+      {"/dev/zero", zero, {}, "snapshot '" + zero + "' is a character device, not a regular file"},
+      {"larger than the bound",
+       large,
+       {"--set", "persist.max_snapshot_mb=1"},
+       "snapshot '" + large + "' is 3145728 bytes, above persist.max_snapshot_mb = 1 MB"},
+  };
+  for (const Case& k : cases) {
+    SCOPED_TRACE(k.name);
+    auto args = serverArgs(kDomainFiles, k.path);
+    args.insert(args.end(), k.extra.begin(), k.extra.end());
+    auto server = startServer(args);
+    const std::string& out = server->output();
+    EXPECT_NE(out.find(k.expected), std::string::npos) << out;
+    EXPECT_NE(out.find("starting with an empty map"), std::string::npos) << out;
+    client::Client c(options(kDomainFiles));
+    EXPECT_EQ(statusWhenAnswered(c).frames_fused, 0u);
+    client::FramePublisher pub(options(kDomainFiles));
+    ASSERT_TRUE(pub.waitForServer(10s));
+    pub.publish(frameAt(1));
+    waitFused(c, 1);
+    server->signal(SIGTERM);
+    EXPECT_EQ(server->wait(20s), 0) << server->output();
+  }
+  struct stat st {};
+  ASSERT_EQ(::lstat(fifo.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISFIFO(st.st_mode)) << "the FIFO was replaced by a snapshot";
+  ASSERT_EQ(::lstat(zero.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISLNK(st.st_mode)) << "the link to /dev/zero was replaced by a snapshot";
+  ASSERT_EQ(::stat("/dev/zero", &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode));
+  // The large file is kept for inspection (set aside), and the shutdown snapshot took its place.
+  size_t set_aside = 0;
+  for (const auto& e : fs::directory_iterator(dir.path))
+    if (e.path().filename().string().rfind("large.snapshot.too-large-", 0) == 0) {
+      ++set_aside;
+      EXPECT_EQ(fs::file_size(e.path()), 3u << 20);
+    }
+  EXPECT_EQ(set_aside, 1u);
+  persist::Snapshot s;
+  const auto loaded = persist::loadSnapshotFile(large, &s);
+  EXPECT_EQ(loaded.outcome, persist::LoadOutcome::kLoaded) << loaded.message;
+  EXPECT_EQ(s.frames.size(), 1u);
 }

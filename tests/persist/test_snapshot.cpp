@@ -2,6 +2,7 @@
 // included); every truncation and every flipped byte is detected; a corrupt file is set aside;
 // a write that fails leaves the previous snapshot in place.
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -10,7 +11,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <memory>
 #include <random>
+#include <thread>
 
 #include "occ4d/persist/snapshot.hpp"
 #include "occ4d/persist/snapshot_file.hpp"
@@ -174,6 +178,74 @@ TEST(SnapshotFile, AFailedWriteKeepsThePreviousSnapshot) {
   EXPECT_FALSE(error.empty());
   EXPECT_NE(error.find("cannot create"), std::string::npos) << error;
   EXPECT_EQ(readFile(path), first);
+  std::filesystem::remove_all(dir);
+}
+
+// Issue 30 S1 (hostile corpus): a symlink planted at "<path>.tmp" (the server runs as root in
+// deployments that get this wrong) was followed, and the snapshot overwrote its target.
+TEST(SnapshotFile, ASymlinkAtTheTemporaryIsNotWrittenThrough) {
+  const std::string dir = tempDir(), path = dir + "/snap.bin", victim = dir + "/victim";
+  writeFile(victim, "precious");
+  ASSERT_EQ(::symlink(victim.c_str(), (path + ".tmp").c_str()), 0);
+  const std::string bytes = encodeSnapshot(sampleSnapshot());
+  const std::string error = writeFileAtomically(path, bytes).message;
+  EXPECT_TRUE(error.empty()) << error;
+  EXPECT_TRUE(readFile(victim) == "precious") << "the snapshot was written through the planted symlink";
+  EXPECT_TRUE(readFile(path) == bytes) << "the snapshot is not at its path";
+  struct stat st {};
+  EXPECT_EQ(::lstat((path + ".tmp").c_str(), &st), -1) << "the temporary is not left behind";
+  std::filesystem::remove_all(dir);
+}
+
+// Issue 30 C4/H1: a snapshot path that is not a regular file is neither read (a FIFO blocked
+// startup in open(); /dev/zero was read until bad_alloc) nor replaced by the next snapshot
+// (as root, rename() would put a regular file where /dev/zero was).
+TEST(SnapshotFile, AFifoAtThePathIsRefusedWithoutBlockingOrReplacingIt) {
+  const std::string dir = tempDir(), path = dir + "/snap.fifo";
+  ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0);
+  auto done = std::make_shared<std::promise<LoadResult>>();
+  std::future<LoadResult> result = done->get_future();
+  std::thread([done, path] {
+    Snapshot back;
+    done->set_value(loadSnapshotFile(path, &back));
+  }).detach();
+  if (result.wait_for(std::chrono::seconds(10)) != std::future_status::ready) {
+    ADD_FAILURE() << "loadSnapshotFile blocked on a FIFO for 10 s";
+    // Unblock it: a writer end opened and closed lets the blocked open() return and read EOF.
+    const int w = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);
+    if (w >= 0) ::close(w);
+  }
+  const LoadResult r = result.get();
+  EXPECT_EQ(r.outcome, LoadOutcome::kUnreadable) << r.message;
+  EXPECT_NE(r.message.find("snapshot '" + path + "' is a FIFO, not a regular file"), std::string::npos)
+      << r.message;
+  const std::string error = writeFileAtomically(path, "bytes").message;
+  EXPECT_NE(error.find("'" + path + "' is a FIFO, not a regular file"), std::string::npos) << error;
+  struct stat st {};
+  ASSERT_EQ(::lstat(path.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISFIFO(st.st_mode)) << "the FIFO was replaced";
+  EXPECT_EQ(::lstat((path + ".tmp").c_str(), &st), -1) << "no temporary left behind";
+  std::filesystem::remove_all(dir);
+}
+
+// Issue 30 C4: a 2 GB sparse snapshot was read whole (2.17 GB RSS, 6 s) before it was refused.
+TEST(SnapshotFile, AFileAboveTheBoundIsSetAsideUnread) {
+  const std::string dir = tempDir(), path = dir + "/snap.bin";
+  writeFile(path, "x");
+  std::filesystem::resize_file(path, (uint64_t(2) << 20) + 1);  // sparse
+  Snapshot back;
+  const LoadResult r = loadSnapshotFile(path, &back, uint64_t(2) << 20);
+  ASSERT_EQ(r.outcome, LoadOutcome::kSetAside) << r.message;
+  EXPECT_NE(r.message.find("snapshot '" + path +
+                           "' is 2097153 bytes, above persist.max_snapshot_mb = 2 MB; not read"),
+            std::string::npos)
+      << r.message;
+  EXPECT_FALSE(exists(path));
+  EXPECT_EQ(std::filesystem::file_size(r.set_aside_path), (uint64_t(2) << 20) + 1);
+  // At the bound it is read (and here found corrupt: its bytes are no snapshot).
+  writeFile(path, std::string(1024, 'x'));
+  EXPECT_EQ(loadSnapshotFile(path, &back, 1024).outcome, LoadOutcome::kSetAside);
+  EXPECT_NE(loadSnapshotFile(path + ".absent", &back, 1024).message.find("no snapshot"), std::string::npos);
   std::filesystem::remove_all(dir);
 }
 

@@ -232,6 +232,9 @@ std::vector<ConfigKey> makeKeys() {
   k.push_back(key("persist.interval_s",
                   "seconds between snapshots (one more at shutdown): what a crash can lose",
                   F([](ServerConfig& c) -> double& { return c.persist_interval_s; })));
+  k.push_back(key("persist.max_snapshot_mb",
+                  "largest snapshot written or read (MB); a larger file at persist.path is set aside unread",
+                  F([](ServerConfig& c) -> double& { return c.persist_max_snapshot_mb; })));
   k.push_back(
       key("failover.priority",
           "0 = answer alone; > 0 = hot-standby group member, the live one of highest priority answers",

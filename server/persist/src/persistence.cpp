@@ -41,7 +41,10 @@ void forEachCounter(server::ServerStats& st, F&& f) {
 }  // namespace
 
 Persistence::Persistence(server::Occ4dServer& server)
-    : server_(server), path_(server.config().persist_path), interval_s_(server.config().persist_interval_s) {
+    : server_(server),
+      path_(server.config().persist_path),
+      interval_s_(server.config().persist_interval_s),
+      max_bytes_(uint64_t(server.config().persist_max_snapshot_mb * 1024.0 * 1024.0)) {
   if (!enabled()) return;
   server_.setFusedFrameObserver([this](const ForecastFrame& f) { record(f); });
   restore();
@@ -52,7 +55,7 @@ Persistence::~Persistence() { stop(); }
 void Persistence::restore() {
   const auto t0 = std::chrono::steady_clock::now();
   Snapshot snap;
-  const LoadResult load = loadSnapshotFile(path_, &snap);
+  const LoadResult load = loadSnapshotFile(path_, &snap, max_bytes_);
   if (load.outcome != LoadOutcome::kLoaded) {
     restore_.message = load.message;
     if (load.outcome == LoadOutcome::kNoFile)
@@ -150,7 +153,15 @@ Status Persistence::snapshotNow() {
   if (changes == written_changes_) return Status::success();
   const auto t0 = std::chrono::steady_clock::now();
   const std::string bytes = encodeSnapshot(snap);
-  if (Status written = writeFileAtomically(path_, bytes); !written.ok()) {
+  // What is written must read back at the next start (loadSnapshotFile refuses larger files).
+  Status written =
+      bytes.size() > max_bytes_
+          ? Status::error("the snapshot of " + std::to_string(snap.frames.size()) + " frames is " +
+                          std::to_string(bytes.size()) +
+                          " bytes, above persist.max_snapshot_mb = " + std::to_string(max_bytes_ >> 20) +
+                          " MB; raise persist.max_snapshot_mb or lower map.history_s")
+          : writeFileAtomically(path_, bytes);
+  if (!written.ok()) {
     // A full disk (or any write fault) costs the serving nothing: the previous snapshot stays,
     // and the next interval tries again. Said loudly once, then every 10th time.
     if (failures_in_a_row_++ % 10 == 0)

@@ -81,6 +81,9 @@ struct ServerConfig {
   // Operations (server/persist, failover, DDS Security; docs/OPERATIONS.md).
   std::string persist_path;         ///< snapshot file; empty = nothing is kept across restarts
   double persist_interval_s = 5.0;  ///< seconds between snapshots (one more at shutdown)
+  /// Largest snapshot file written or read (MB): a larger one is refused unread at startup
+  /// (a huge or endless file at persist.path), and not written.
+  double persist_max_snapshot_mb = 1024;
   int failover_priority = 0;        ///< 0 = answers alone; > 0 = member of a failover group
   int failover_lease_ms = 400;      ///< a silent peer is taken for dead after this
   int failover_heartbeat_ms = 100;  ///< how often a group member announces itself

@@ -57,6 +57,7 @@ class Persistence {
   server::Occ4dServer& server_;
   std::string path_;
   double interval_s_;
+  uint64_t max_bytes_;  // persist.max_snapshot_mb
   RestoreReport restore_;
 
   std::mutex mutex_;  // guards frames_, stamps_, changes_, frames_fused_

@@ -6,6 +6,7 @@
 // or the new complete one. A failed write (a full disk, say) removes the temporary file and
 // leaves the previous snapshot in place.
 
+#include <cstdint>
 #include <string>
 
 #include "occ4d/model/status.hpp"
@@ -14,7 +15,13 @@
 namespace occ4d::persist {
 
 /// Writes `bytes` to `path` atomically (see above). Why not (with the OS error) on failure.
+/// The temporary is created with O_EXCL | O_NOFOLLOW (an entry planted at its name, a symlink
+/// say, is removed, never written through); a path that exists and is not a regular file (a
+/// device, a FIFO, a directory) is refused, not replaced.
 Status writeFileAtomically(const std::string& path, const std::string& bytes);
+
+/// The default of persist.max_snapshot_mb, in bytes.
+inline constexpr uint64_t kDefaultMaxSnapshotBytes = uint64_t(1024) << 20;
 
 enum class LoadOutcome {
   kNoFile,     ///< nothing at the path: a first start
@@ -30,8 +37,11 @@ struct [[nodiscard]] LoadResult {
 };
 
 /// Reads the snapshot at `path`. A corrupt or truncated file is renamed to
-/// "<path>.corrupt-<UTC time>" so that it is kept for inspection but never loaded again.
+/// "<path>.corrupt-<UTC time>" so that it is kept for inspection but never loaded again; one
+/// larger than `max_bytes` is renamed to "<path>.too-large-<UTC time>" unread. A path that is
+/// not a regular file (a FIFO, /dev/zero) is neither opened for long nor read (kUnreadable).
 /// A stale "<path>.tmp" (a write cut short by a crash) is removed.
-LoadResult loadSnapshotFile(const std::string& path, Snapshot* snapshot);
+LoadResult loadSnapshotFile(const std::string& path, Snapshot* snapshot,
+                            uint64_t max_bytes = kDefaultMaxSnapshotBytes);
 
 }  // namespace occ4d::persist
