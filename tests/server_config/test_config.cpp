@@ -175,3 +175,73 @@ TEST(Config, SelfReferencingAliasesAndDeepNestingAreRefused) {
   EXPECT_EQ(c.query_threads, 3);
   EXPECT_EQ(c.plan_threads, 3);
 }
+
+// Issue 30 H2 (hostile corpus): values accepted at startup that then hung or spun the server:
+// a lease of INT_MAX with a heartbeat of 2e9 (2 * heartbeat overflowed int, so the lease check
+// passed; SIGTERM hung), persist.interval_s=1e300 (a core busy forever: the wait overflowed),
+// auto_export_period_s=1e300 (exports without pause). Every duration, period and size key is
+// checked against its range at startup; the message names the key, the range and the value.
+TEST(Config, DurationsPeriodsAndSizesOutsideTheirRangeAreRefusedWithTheRange) {
+  struct Case {
+    std::vector<std::string> set;
+    std::string expected;
+  };
+  const std::vector<Case> cases = {
+      {{"failover.heartbeat_ms=2000000000", "failover.lease_ms=2147483647"},
+       "failover.heartbeat_ms must be in [10, 60000] ms (got 2000000000)"},
+      {{"failover.lease_ms=2147483647"},
+       "failover.lease_ms must be in [200, 600000] ms (at least 2 * failover.heartbeat_ms) (got 2147483647)"},
+      {{"failover.lease_ms=150"},
+       "failover.lease_ms must be in [200, 600000] ms (at least 2 * failover.heartbeat_ms) (got 150)"},
+      {{"persist.interval_s=1e300"}, "persist.interval_s must be in [0.1, 86400] s (got 1e+300)"},
+      {{"persist.interval_s=0"}, "persist.interval_s must be in [0.1, 86400] s (got 0)"},
+      {{"auto_export_period_s=1e300"},
+       "auto_export_period_s must be 0 (off) or in [0.5, 86400] s (got 1e+300)"},
+      {{"auto_export_period_s=0.001"},
+       "auto_export_period_s must be 0 (off) or in [0.5, 86400] s (got 0.001)"},
+      {{"status_log_period_s=1e300"},
+       "status_log_period_s must be 0 (never) or in [0.1, 86400] s (got 1e+300)"},
+      {{"status_log_period_s=-1"}, "status_log_period_s must be 0 (never) or in [0.1, 86400] s (got -1)"},
+      {{"persist.max_snapshot_mb=0"}, "persist.max_snapshot_mb must be in [1, 1048576] MB (got 0)"},
+      {{"map.layer_dt=1e-300"}, "map.layer_dt must be in [0.001, 3600] s (got 1e-300)"},
+      {{"map.history_s=1e300"}, "map.history_s must be in [0, 86400] s (got 1e+300)"},
+      {{"map.max_coverages_per_layer=100000000"},
+       "map.max_coverages_per_layer must be in [1, 4096] (got 100000000)"},
+      {{"map.fusion_threads=1000"}, "map.fusion_threads must be in [1, 64] (got 1000)"},
+      {{"limits.max_steps=1000000"}, "limits.max_steps must be in [2, 64] (got 1000000)"},
+      {{"limits.max_voxels_per_step=0"}, "limits.max_voxels_per_step must be in [1, 16777216] (got 0)"},
+      {{"limits.max_total_voxels=99999999999"},
+       "limits.max_total_voxels must be in [1, 268435456] (got 99999999999)"},
+      {{"requests.max_points=0"}, "requests.max_points must be in [1, 10000000] (got 0)"},
+      {{"requests.max_flow_point_seconds=1e300"},
+       "requests.max_flow_point_seconds must be in [0, 1000000000] s (got 1e+300)"},
+      {{"requests.max_box_voxels=4000000000"},
+       "requests.max_box_voxels must be in [1, 100000000] (got 4000000000)"},
+      {{"requests.max_trajectories=100000"}, "requests.max_trajectories must be in [1, 4096] (got 100000)"},
+      {{"requests.max_check_waypoints=1"}, "requests.max_check_waypoints must be in [2, 1000000] (got 1)"},
+      {{"requests.max_horizon_steps=0"}, "requests.max_horizon_steps must be in [1, 64] (got 0)"},
+      {{"requests.max_rollout_steps=100000"}, "requests.max_rollout_steps must be in [1, 1000] (got 100000)"},
+      {{"requests.max_top_k=0"}, "requests.max_top_k must be in [1, 1024] (got 0)"},
+      {{"requests.max_render_pixels=1e300"},
+       "requests.max_render_pixels must be in [256, 268435456] (got 1e+300)"},
+      {{"requests.export_max_disk_mb=1e300"},
+       "requests.export_max_disk_mb must be in [0, 16777216] MB (0 = no bound) (got 1e+300)"},
+  };
+  for (const Case& k : cases) {
+    ServerConfig c;
+    for (const std::string& s : k.set) {
+      const std::string why = applyOverride(s, &c).message;
+      ASSERT_TRUE(why.empty()) << s << ": " << why;
+    }
+    const std::string why = c.isValid().message;
+    EXPECT_NE(why.find(k.expected), std::string::npos) << k.set[0] << "\n  got: " << why;
+  }
+  // The bounds themselves are accepted.
+  ServerConfig c;
+  for (const char* s : {"failover.heartbeat_ms=60000", "failover.lease_ms=600000", "persist.interval_s=86400",
+                        "auto_export_period_s=0.5", "status_log_period_s=0", "map.history_s=0",
+                        "limits.max_steps=64", "requests.export_max_disk_mb=0"})
+    ASSERT_TRUE(applyOverride(s, &c).ok()) << s;
+  const std::string why = c.isValid().message;
+  EXPECT_TRUE(why.empty()) << why;
+}

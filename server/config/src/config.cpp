@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iterator>
@@ -331,6 +332,33 @@ const ConfigKey* findKey(const std::string& name) {
   return nullptr;
 }
 
+/// A bound or a value as users write it: integers in full (268435456, not 2.68435e+08).
+template <typename T>
+std::string rangeText(T v) {
+  if constexpr (std::is_floating_point_v<T>) {
+    if (std::isfinite(v) && std::abs(v) < 1e15 && v == std::floor(v)) return std::to_string(int64_t(v));
+    std::ostringstream s;
+    s << v;
+    return s.str();
+  } else {
+    return std::to_string(v);
+  }
+}
+
+/// Appends "<key> must be in [lo, hi]<unit> (got v); " unless lo <= value <= hi (NaN fails).
+/// `zero_means` (e.g. "off"): 0 is allowed too and the message says what it means.
+template <typename T>
+void checkRange(std::ostream& why, const char* key, T value, T lo, T hi, const char* unit = "",
+                const char* zero_means = nullptr, const char* note = nullptr) {
+  if (value >= lo && value <= hi) return;
+  if (zero_means && value == T(0)) return;
+  why << key << " must be ";
+  if (zero_means) why << "0 (" << zero_means << ") or ";
+  why << "in [" << rangeText(lo) << ", " << rangeText(hi) << "]" << unit;
+  if (note) why << " (" << note << ")";
+  why << " (got " << rangeText(value) << "); ";
+}
+
 }  // namespace
 
 const std::vector<ConfigKey>& configKeys() {
@@ -342,6 +370,12 @@ Status ServerConfig::isValid() const {
   std::ostringstream why;
   if (domain_id < 0 || domain_id > 232) why << "domain_id must be in 0..232; ";
   if (const Status st = map.isValid(); !st.ok()) why << st.message << "; ";
+  // Every duration, period and size, against a range (issue 30 H2: 1e300 s overflowed the
+  // waits into spinning or continuous work, and 2 * INT_MAX-ish milliseconds wrapped).
+  checkRange(why, "status_log_period_s", status_log_period_s, 0.1, 86400.0, " s", "never");
+  checkRange(why, "limits.max_steps", limits.max_steps, size_t(2), size_t(64));
+  checkRange(why, "limits.max_voxels_per_step", limits.max_voxels_per_step, size_t(1), size_t(1) << 24);
+  checkRange(why, "limits.max_total_voxels", limits.max_total_voxels, size_t(1), size_t(1) << 28);
   if (query_threads < 1 || query_threads > 64) why << "query_threads must be in 1..64; ";
   if (plan_threads < 1 || plan_threads > 64) why << "plan_threads must be in 1..64; ";
   if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
@@ -377,25 +411,31 @@ Status ServerConfig::isValid() const {
   if (ros2_layers < 1 || ros2_layers > 16) why << "ros2.layers must be in 1..16; ";
   if (ros2_frame != "ego" && ros2_frame != "world")
     why << "ros2.frame must be ego or world (got '" << ros2_frame << "'); ";
-  if (auto_export_period_s < 0) why << "auto_export_period_s must be >= 0; ";
+  checkRange(why, "auto_export_period_s", auto_export_period_s, 0.5, 86400.0, " s", "off");
   if (export_dir.empty()) why << "export_dir must not be empty; ";
-  if (requests.max_points < 1) why << "requests.max_points must be >= 1; ";
-  if (!(requests.max_flow_point_seconds >= 0)) why << "requests.max_flow_point_seconds must be >= 0; ";
-  if (requests.max_box_voxels < 1) why << "requests.max_box_voxels must be >= 1; ";
-  if (requests.max_trajectories < 1 || requests.max_check_waypoints < 2)
-    why << "requests.max_trajectories must be >= 1 and requests.max_check_waypoints >= 2; ";
-  if (requests.max_horizon_steps < 1 || requests.max_rollout_steps < 1)
-    why << "requests.max_horizon_steps and requests.max_rollout_steps must be >= 1; ";
-  if (!(requests.max_render_pixels >= 256)) why << "requests.max_render_pixels must be >= 256; ";
-  if (!(requests.export_max_disk_mb >= 0)) why << "requests.export_max_disk_mb must be >= 0; ";
+  const RequestLimits& r = requests;
+  checkRange(why, "requests.max_points", r.max_points, 1u, 10'000'000u);
+  checkRange(why, "requests.max_flow_point_seconds", r.max_flow_point_seconds, 0.0, 1e9, " s");
+  checkRange(why, "requests.max_box_voxels", r.max_box_voxels, 1u, 100'000'000u);
+  checkRange(why, "requests.max_trajectories", r.max_trajectories, 1u, 4096u);
+  checkRange(why, "requests.max_check_waypoints", r.max_check_waypoints, 2u, 1'000'000u);
+  checkRange(why, "requests.max_horizon_steps", r.max_horizon_steps, 1u, 64u);
+  checkRange(why, "requests.max_rollout_steps", r.max_rollout_steps, 1u, 1000u);
+  checkRange(why, "requests.max_top_k", r.max_top_k, 1u, 1024u);
+  checkRange(why, "requests.max_render_pixels", r.max_render_pixels, 256.0, double(1 << 28));
+  checkRange(why, "requests.export_max_disk_mb", r.export_max_disk_mb, 0.0, double(1 << 24), " MB", nullptr,
+             "0 = no bound");
   if (!(requests.max_stream_mb > 0 && requests.max_stream_mb <= 1024))
-    why << "requests.max_stream_mb must be in (0, 1024]; ";
+    why << "requests.max_stream_mb must be in (0, 1024] MB (got " << requests.max_stream_mb << "); ";
   // ---- operations
-  if (!(persist_interval_s > 0)) why << "persist.interval_s must be > 0; ";
-  if (failover_priority < 0) why << "failover.priority must be >= 0; ";
-  if (failover_heartbeat_ms < 10) why << "failover.heartbeat_ms must be >= 10; ";
-  if (failover_lease_ms < 2 * failover_heartbeat_ms)
-    why << "failover.lease_ms must be >= 2 * failover.heartbeat_ms; ";
+  checkRange(why, "persist.interval_s", persist_interval_s, 0.1, 86400.0, " s");
+  checkRange(why, "persist.max_snapshot_mb", persist_max_snapshot_mb, 1.0, double(1 << 20), " MB");
+  if (failover_priority < 0) why << "failover.priority must be >= 0 (got " << failover_priority << "); ";
+  checkRange(why, "failover.heartbeat_ms", failover_heartbeat_ms, 10, 60'000, " ms");
+  // In 64 bits: 2 * a heartbeat near INT_MAX wrapped negative and let any lease pass.
+  checkRange(why, "failover.lease_ms", int64_t(failover_lease_ms),
+             2 * int64_t(std::clamp(failover_heartbeat_ms, 10, 60'000)), int64_t(600'000), " ms", nullptr,
+             "at least 2 * failover.heartbeat_ms");
   if (security_enabled)
     for (const auto& [name, value] : {std::pair{"identity_ca", &security_identity_ca},
                                       {"identity_certificate", &security_identity_certificate},

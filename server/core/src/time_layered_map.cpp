@@ -84,14 +84,18 @@ class LeafFinder {
 Status MapParams::isValid() const {
   std::ostringstream why;
   if (!(resolution >= 0.01 && resolution <= 10.0)) why << "map.resolution must be in [0.01, 10] m; ";
-  if (!(layer_dt > 0.0)) why << "map.layer_dt must be > 0 s; ";
+  if (!(layer_dt >= 0.001 && layer_dt <= 3600.0))
+    why << "map.layer_dt must be in [0.001, 3600] s (got " << layer_dt << "); ";
   if (!(window_radius > 0.0)) why << "map.window_radius must be > 0 m; ";
   // An octree of depth 16 spans 65536 voxels; the window must fit with room for ego motion.
   if (resolution > 0 && window_radius > 0.25 * 65536.0 * resolution)
     why << "map.window_radius is too large for map.resolution (octree spans 65536 voxels); ";
-  if (!(history_s >= 0.0)) why << "map.history_s must be >= 0 s; ";
-  if (max_coverages_per_layer < 1) why << "map.max_coverages_per_layer must be >= 1; ";
-  if (fusion_threads < 1) why << "map.fusion_threads must be >= 1; ";
+  if (!(history_s >= 0.0 && history_s <= 86400.0))
+    why << "map.history_s must be in [0, 86400] s (got " << history_s << "); ";
+  if (max_coverages_per_layer < 1 || max_coverages_per_layer > 4096)
+    why << "map.max_coverages_per_layer must be in [1, 4096] (got " << max_coverages_per_layer << "); ";
+  if (fusion_threads < 1 || fusion_threads > 64)
+    why << "map.fusion_threads must be in [1, 64] (got " << fusion_threads << "); ";
   if (const Status st = fusion.isValid(); !st.ok()) why << st.message << "; ";
   const std::string s = why.str();
   if (s.empty()) return Status::success();
