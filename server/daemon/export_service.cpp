@@ -1,9 +1,12 @@
 #include "export_service.hpp"
 
+#include <stdlib.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -271,21 +274,27 @@ RenderAnswer ExportService::render(const RenderQuery& q) const {
         frames.push_back(*std::move(frame));
       }
       if (status == ReplyStatus::kOk) {
+        // The GIF writer opens its file by name. In the shared temp directory a predictable name
+        // ("occ4d-render-<pid>-<n>.gif" before) lets anyone plant a link that is written through
+        // (issue 30 S2): the file goes into a fresh mode-0700 directory with a random name.
         // The name holds no client text (a client id must never become part of a path).
-        static std::atomic<uint64_t> counter{0};
-        const std::string tmp =
-            (fs::temp_directory_path() / ("occ4d-render-" + std::to_string(::getpid()) + "-" +
-                                          std::to_string(counter.fetch_add(1)) + ".gif"))
-                .string();
-        if (Status st = render::writeGif(frames, tmp, 500); !st.ok()) {
-          error = std::move(st.message);
+        std::string dir_template = (fs::temp_directory_path() / "occ4d-render-XXXXXX").string();
+        if (::mkdtemp(dir_template.data()) == nullptr) {
+          error = "cannot create a temporary directory for the GIF in " + fs::temp_directory_path().string() +
+                  ": " + std::strerror(errno);
           status = ReplyStatus::kServerError;
         } else {
-          data = readFileBytes(tmp);
-          mime = "image/gif";
+          const std::string tmp = (fs::path(dir_template) / "render.gif").string();
+          if (Status st = render::writeGif(frames, tmp, 500); !st.ok()) {
+            error = std::move(st.message);
+            status = ReplyStatus::kServerError;
+          } else {
+            data = readFileBytes(tmp);
+            mime = "image/gif";
+          }
+          std::error_code ec;
+          fs::remove_all(dir_template, ec);
         }
-        std::error_code ec;
-        fs::remove(tmp, ec);
       }
     }
     if (status == ReplyStatus::kOk && data.size() > maxStreamBytes(config_)) {

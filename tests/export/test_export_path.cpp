@@ -91,3 +91,50 @@ TEST_F(ExportPath, ExportDirectoryGivenThroughASymlinkStillWorks) {
 
 }  // namespace
 }  // namespace occ4d::exporter
+
+namespace occ4d::exporter {
+namespace {
+
+// Issue 30 S2 (hostile corpus): export temporaries were named "<file>.tmp.<pid>.<n>", which
+// anyone who can write the export directory can predict, and a symlink planted there was
+// followed: the export overwrote its target (and the rename then put the link in the file's
+// place). Links planted at every name of that scheme must leave the target untouched.
+TEST(ExportTemporaries, LinksPlantedAtPredictableNamesAreNotWrittenThrough) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("occ4d_test_tmp_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path victim = dir / "victim";
+  std::ofstream(victim) << "precious";
+  LayerCloud cloud;
+  cloud.resolution = 0.2;
+  cloud.points.push_back(LayerPoint{1.1f, 2.1f, 0.1f, 1, 0.9f, 0, 0, 0, 0.5f});
+  for (const ExportFormat f : {ExportFormat::kPcdBinary, ExportFormat::kPcdAscii, ExportFormat::kPlyBinary,
+                               ExportFormat::kBt, ExportFormat::kOt}) {
+    const fs::path target =
+        dir / ("layer_" + std::string(exportFormatName(f)) + std::string(exportFormatExtension(f)));
+    for (int n = 0; n < 64; ++n)
+      fs::create_symlink(victim,
+                         target.string() + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(n));
+    const Status st = writeLayer(cloud, target.string(), f);
+    EXPECT_TRUE(st.ok()) << exportFormatName(f) << ": " << st.message;
+    std::ifstream in(victim);
+    const std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(content.substr(0, 16), "precious") << exportFormatName(f) << " wrote through a planted link";
+    EXPECT_FALSE(fs::is_symlink(target)) << exportFormatName(f) << ": the target is a planted link";
+    EXPECT_TRUE(fs::is_regular_file(target)) << exportFormatName(f);
+    std::ofstream(victim, std::ios::trunc) << "precious";
+  }
+  // Nothing but the layers, the victim and the planted links is left behind (no temporaries).
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    EXPECT_TRUE(name == "victim" || name.rfind("layer_", 0) == 0) << "left behind: " << name;
+    if (name.rfind("layer_", 0) == 0 && name.find(".tmp.") == std::string::npos) {
+      EXPECT_TRUE(e.is_regular_file() && !e.is_symlink()) << name;
+    }
+  }
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace occ4d::exporter

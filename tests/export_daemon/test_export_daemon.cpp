@@ -300,7 +300,23 @@ TEST(ExportDaemon, RenderReturnsPngAndGifBytes) {
 
   o.mode = "gif";
   o.keys.clear();
+  // Issue 30 S2: the GIF's temporary had a predictable name in the shared temp directory; links
+  // planted at those names were written through.
+  const fs::path victim = dir.root() / "victim";
+  std::ofstream(victim) << "precious";
+  std::vector<fs::path> planted;
+  for (int n = 0; n < 8; ++n) {
+    planted.push_back(fs::temp_directory_path() / ("occ4d-render-" + std::to_string(run.server->pid()) + "-" +
+                                                   std::to_string(n) + ".gif"));
+    fs::create_symlink(victim, planted.back());
+  }
   const auto gif = c.renderImage(o);
+  {
+    std::ifstream in(victim);
+    const std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(content.substr(0, 16), "precious") << "the GIF was written through a planted link";
+  }
+  for (const auto& p : planted) fs::remove(p);
   EXPECT_EQ(gif.mime, "image/gif");
   ASSERT_GT(gif.bytes.size(), 13u);
   EXPECT_EQ(std::string(gif.bytes.begin(), gif.bytes.begin() + 6), "GIF89a");

@@ -1,9 +1,9 @@
 // Format names, validation, frame changes and dispatch: the parts of export that need no PCL or
 // OctoMap headers.
 
+#include <stdlib.h>
 #include <unistd.h>
 
-#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -26,19 +26,33 @@ Status writeAtomically(const std::string& path, const std::function<Status(const
   std::error_code ec;
   if (target.has_parent_path() && !fs::is_directory(target.parent_path(), ec))
     return Status::error("directory '" + target.parent_path().string() + "' does not exist");
-  // Same directory, so the rename cannot cross file systems; pid + counter, so two exports of
-  // the same name at once (auto-export and a DDS request) do not share a temporary.
-  static std::atomic<unsigned> counter{0};
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+  // PCL and OctoMap open the file by name (following links, no O_EXCL), so the temporary is
+  // not made beside the target under a name others can predict (issue 30 S2: ".tmp.<pid>.<n>"
+  // and a link planted there was written through). It goes into a fresh directory of its own
+  // that mkdtemp creates with a random name and mode 0700: nobody else can put anything into
+  // it. Same parent, so the rename cannot cross file systems; one directory per call, so two
+  // exports of the same name at once (auto-export and a DDS request) do not share it.
+  const fs::path parent = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  std::string tmpl = (parent / ("." + target.filename().string() + ".tmp-XXXXXX")).string();
+  if (::mkdtemp(tmpl.data()) == nullptr)
+    return Status::error("cannot create a temporary directory beside '" + path +
+                         "': " + std::strerror(errno));
+  const fs::path private_dir(tmpl);
+  const std::string tmp = (private_dir / target.filename()).string();
+  auto cleanUp = [&] {
+    std::error_code ignored;
+    fs::remove_all(private_dir, ignored);
+  };
   if (Status written = write(tmp); !written.ok()) {
-    fs::remove(tmp, ec);
+    cleanUp();
     return written;
   }
   fs::rename(tmp, target, ec);
   if (ec) {
-    fs::remove(tmp, ec);
+    cleanUp();
     return Status::error("cannot rename onto '" + path + "': " + ec.message());
   }
+  cleanUp();
   return Status::success();
 }
 

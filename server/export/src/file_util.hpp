@@ -10,6 +10,8 @@
 namespace occ4d::exporter::detail {
 
 /// Calls write(tmp_path) and renames tmp_path to path on success; removes it on failure.
+/// tmp_path lies in a fresh mode-0700 directory with a random name beside `path` (mkdtemp),
+/// so no one else can predict it or plant a link there; the directory is removed afterwards.
 Status writeAtomically(const std::string& path,
                        const std::function<Status(const std::string& tmp_path)>& write);
 
