@@ -300,7 +300,23 @@ TEST(ExportDaemon, RenderReturnsPngAndGifBytes) {
 
   o.mode = "gif";
   o.keys.clear();
+  // Issue 30 S2: the GIF's temporary had a predictable name in the shared temp directory; links
+  // planted at those names were written through.
+  const fs::path victim = dir.root() / "victim";
+  std::ofstream(victim) << "precious";
+  std::vector<fs::path> planted;
+  for (int n = 0; n < 8; ++n) {
+    planted.push_back(fs::temp_directory_path() / ("occ4d-render-" + std::to_string(run.server->pid()) + "-" +
+                                                   std::to_string(n) + ".gif"));
+    fs::create_symlink(victim, planted.back());
+  }
   const auto gif = c.renderImage(o);
+  {
+    std::ifstream in(victim);
+    const std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(content.substr(0, 16), "precious") << "the GIF was written through a planted link";
+  }
+  for (const auto& p : planted) fs::remove(p);
   EXPECT_EQ(gif.mime, "image/gif");
   ASSERT_GT(gif.bytes.size(), 13u);
   EXPECT_EQ(std::string(gif.bytes.begin(), gif.bytes.begin() + 6), "GIF89a");
@@ -398,4 +414,48 @@ TEST(ExportDaemon, AutoExportWritesRunDirectories) {
   for (const auto& e : fs::directory_iterator(autodir)) runs += e.is_directory();
   EXPECT_GE(runs, 2u);
   EXPECT_LE(runs, 10u);
+}
+
+// Issue 30 C1 (hostile corpus): an all-free forecast (legal: every covered cell free, none
+// listed) makes layers with no occupied voxel; `export --format ot` of them crashed the server
+// (SIGSEGV in ColorOcTree::updateInnerOccupancyRecurs on an empty tree).
+TEST(ExportDaemon, AllFreeFrameExportsEmptyLayersInEveryFormat) {
+  constexpr int kDomain = occ4d::testing::domains::kEmptyExport;
+  TempDir dir;
+  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomain), "--log-level", "warn", "--set",
+                       "export_dir=" + dir.exports().string()});
+  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  {
+    client::FramePublisher pub(options(kDomain));
+    ASSERT_TRUE(pub.waitForServer(10s));
+    ForecastFrame frame;
+    frame.source_id = "all-free";
+    frame.stamp = 0.0;
+    frame.dt = 0.5;
+    frame.grid = GridSpec::coarse();
+    for (uint32_t j = 0; j < 3; ++j) frame.steps.push_back({j, {}});
+    pub.publish(frame);
+    client::Client c(options(kDomain));
+    const auto deadline = std::chrono::steady_clock::now() + 30s;
+    while (c.status().frames_fused < 1) {
+      ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "frame never fused\n" << server.output();
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  const auto [rc, out] =
+      runCli(kDomain, {"--json", "export", "--layers", "all", "--format", "ot,bt,pcd", "--prefix", "free/"});
+  // wait(0): the server's exit status (-11 = SIGSEGV) if it died, -1000 while it runs.
+  ASSERT_EQ(rc, 0) << out << "\nserver exit: " << server.wait(0ms) << "\n" << server.output();
+  const auto j = nlohmann::json::parse(out.substr(out.find('{')));
+  const auto written = j.at("written").get<std::vector<std::string>>();
+  ASSERT_EQ(written.size(), 3u * 3u) << out;
+  const auto ot = exporter::readOt((dir.exports() / "free" / "layer_+1_t0.500s.ot").string());
+  ASSERT_TRUE(ot.ok()) << ot.status().message;
+  EXPECT_TRUE(ot->points.empty());
+  const auto bt = exporter::readBt((dir.exports() / "free" / "layer_+1_t0.500s.bt").string());
+  ASSERT_TRUE(bt.ok()) << bt.status().message;
+  EXPECT_TRUE(bt->points.empty());
+  // The server is still there to answer.
+  const auto [rc2, out2] = runCli(kDomain, {"status"});
+  EXPECT_EQ(rc2, 0) << out2 << "\nserver:\n" << server.outputSoFar();
 }

@@ -77,6 +77,10 @@ inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
 inline constexpr int kBenchRawDds = 213;       // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
 inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server (planner=learned)
+// issue 30 hardening (tests/export_daemon, tests/persist, tests/client)
+inline constexpr int kEmptyExport = 117;
+inline constexpr int kClientOptions = 118;  // tests/client: no server on it
+inline constexpr int kPersistFiles = 144;
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -129,7 +133,9 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kBenchPlanLearned,
                                     kPublisher,
                                     kPublisherNoServer,
-                                    kPythonPip};
+                                    kPythonPip,
+                                    kEmptyExport,
+                                    kClientOptions};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)
