@@ -49,13 +49,15 @@ def progress(i, n, start, extra=""):
         sys.stderr.write("\n")
 
 
-def generate(tool, out, seed, count, first, sources):
+def generate(tool, out, seed, count, first, sources, sensors):
     if os.path.isfile(out):
         print(f"reusing {out}", file=sys.stderr)
         return
     cmd = [tool, "-n", str(count), "--first", str(first), "--seed", str(seed), "-o", out]
     for s in sources:
         cmd += ["-f", s]
+    for s in sensors:
+        cmd += ["--sensor", s]
     subprocess.run(cmd, check=True)
 
 
@@ -138,6 +140,8 @@ def main():
     ap.add_argument("--val-seed", type=int, default=202)
     ap.add_argument("--val-count", type=int, default=500, help="simulated selection sequences")
     ap.add_argument("--sources", default="kinematic,oracle,learned", help="layer sources of the samples")
+    ap.add_argument("--sensors", default="voxel,nuscenes32,pandar64",
+                    help="the simulator's ground sampling per sequence, in turn (occ4d-plan-data --sensor)")
     ap.add_argument("--chunk", type=int, default=1000, help="sequences per generated file")
     ap.add_argument("--epochs", type=int, default=8)
     ap.add_argument("--batch", type=int, default=32, help="samples (x 600 candidates) per step")
@@ -159,14 +163,17 @@ def main():
     torch.set_num_threads(a.threads)
     os.makedirs(a.work, exist_ok=True)
     sources = a.sources.split(",")
+    sensors = a.sensors.split(",")
+    tag = "-".join(sources) + "_" + "-".join(sensors)  # a set made with other settings is not reused
     t0 = time.time()
     train_files = []
     for first in range(0, a.train_count, a.chunk):
-        p = os.path.join(a.work, f"train_{a.train_seed}_{first}_{min(a.chunk, a.train_count - first)}.npz")
-        generate(a.plan_data, p, a.train_seed, min(a.chunk, a.train_count - first), first, sources)
+        count = min(a.chunk, a.train_count - first)
+        p = os.path.join(a.work, f"train_{a.train_seed}_{first}_{count}_{tag}.npz")
+        generate(a.plan_data, p, a.train_seed, count, first, sources, sensors)
         train_files.append(p)
-    val_file = os.path.join(a.work, f"val_{a.val_seed}_0_{a.val_count}.npz")
-    generate(a.plan_data, val_file, a.val_seed, a.val_count, 0, sources)
+    val_file = os.path.join(a.work, f"val_{a.val_seed}_0_{a.val_count}_{tag}.npz")
+    generate(a.plan_data, val_file, a.val_seed, a.val_count, 0, sources, sensors)
     train, val = load(train_files), load([val_file])
     data_s = time.time() - t0
     print(f"data: {len(train['features'])} training samples, {len(val['features'])} selection samples "

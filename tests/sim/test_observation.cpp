@@ -102,3 +102,42 @@ TEST(Observation, NoiseDropsAddsAndPerturbs) {
   EXPECT_LT(flow_err / movable, 0.5);
   for (size_t i = 1; i < obs.size(); ++i) ASSERT_LT(obs[i - 1].index, obs[i].index);
 }
+
+TEST(Observation, ANamedLidarSeesTheGroundInRingsThatThinWithRange) {
+  // A lane of road ahead (x 2..40 m, y -1..1 m): the voxel model sees all of it; nuScenes'
+  // HDL-32E (beams 1.33 deg apart, 1.84 m up) sees only the cells its rings cross, so that
+  // beyond ~12 m most of the lane is unseen, and more of it is seen near than far; the Pandar64's
+  // fine beams near the horizon see more of the far road than the HDL-32E does.
+  const GridSpec g = GridSpec::coarse();
+  std::vector<SemanticVoxel> truth;
+  for (float x = 2.f; x < 40.f; x += 0.512f)
+    for (float y = -1.f; y <= 1.f; y += 0.512f) truth.push_back({*g.indexOf({x, y, -1.9f}), 11});
+  truth = sorted(truth);
+  ObservationParams p;
+  p.dropout = p.far_dropout = p.false_positive_rate = 0.0;
+  const auto seenIn = [&](SensorModel s, float x0, float x1) {
+    p.sensor = s;
+    Rng rng(7, 8);
+    int n = 0;
+    for (const auto& o : observe(g, truth, {}, Eigen::Vector3f::Zero(), -1.84f, p, rng)) {
+      const float x = g.centerOfIndex(o.index).x();
+      n += x >= x0 && x < x1;
+    }
+    return n;
+  };
+  int all_far = 0;
+  for (const auto& v : truth) {
+    const float x = g.centerOfIndex(v.index).x();
+    all_far += x >= 16.f && x < 40.f;
+  }
+  EXPECT_EQ(seenIn(SensorModel::kVoxel, 16.f, 40.f), all_far);
+  const int hdl_far = seenIn(SensorModel::kNuScenes32, 16.f, 40.f);
+  EXPECT_GT(hdl_far, 0);
+  EXPECT_LT(hdl_far, all_far / 3);
+  EXPECT_GT(seenIn(SensorModel::kNuScenes32, 4.f, 10.f), seenIn(SensorModel::kNuScenes32, 10.f, 16.f));
+  EXPECT_GT(seenIn(SensorModel::kPandar64, 16.f, 40.f), hdl_far);
+  EXPECT_EQ(sensorFromName("nuscenes32"), SensorModel::kNuScenes32);
+  EXPECT_FALSE(sensorFromName("hdl64").has_value());
+  EXPECT_EQ(sensorBeamElevations(SensorModel::kNuScenes32).size(), 32u);
+  EXPECT_EQ(sensorBeamElevations(SensorModel::kPandar64).size(), 64u);
+}

@@ -179,6 +179,12 @@ int main(int argc, char** argv) {
       "-f,--forecast", sources,
       "where the future layers come from: oracle (ground truth) or a forecaster by name (kinematic, "
       "static, learned, learned-net); repeat to compare several on the same sequences (default: oracle)");
+  std::string sensor = "voxel";
+  app.add_option("--sensor", sensor,
+                 "whose scan rings the simulated observations sample the ground with: voxel (all ground "
+                 "seen), nuscenes32 (HDL-32E) or pandar64")
+      ->check(CLI::IsMember({"voxel", "nuscenes32", "pandar64"}))
+      ->capture_default_str();
   app.add_flag("--no-observation-noise", perfect_observation,
                "forecasters see the ground truth of the past instead of the observation model's output");
   std::string learned_model;
@@ -295,6 +301,7 @@ int main(int argc, char** argv) {
   sim::SequenceParams sp;
   sp.future = 6;
   if (perfect_observation) sp.observation.enabled = false;
+  sp.observation.sensor = *sim::sensorFromName(sensor);
   if (!layout.empty()) {
     const auto l = sim::layoutFromName(layout);
     if (!l) {

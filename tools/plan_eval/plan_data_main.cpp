@@ -40,6 +40,11 @@ int main(int argc, char** argv) {
   app.add_option("-f,--forecast", sources,
                  "where the layers come from (oracle or a forecaster: kinematic, learned, ...); repeat for "
                  "several: each sequence gives one sample per source (default kinematic)");
+  std::vector<std::string> sensors{"voxel"};
+  app.add_option("--sensor", sensors,
+                 "whose scan rings the simulated observations sample the ground with (voxel, nuscenes32, "
+                 "pandar64); repeat for a mix: sequence i uses the (i mod count)-th (default voxel)")
+      ->check(CLI::IsMember({"voxel", "nuscenes32", "pandar64"}));
   app.add_option("-o,--out", out, "output .npz")->required();
   app.add_flag("-q,--quiet", quiet, "no progress line");
   CLI11_PARSE(app, argc, argv);
@@ -68,6 +73,7 @@ int main(int argc, char** argv) {
   size_t per_sample = 0;
   int samples = 0, skipped = 0;
   for (int i = 0; i < n; ++i) {
+    sp.observation.sensor = *sim::sensorFromName(sensors[size_t(first + i) % sensors.size()]);
     const sim::SequenceData seq = sim::generateSequence(sp, seed, uint64_t(first + i));
     const planner::EgoState ego = tools::egoState(seq);
     const std::vector<metrics::BevOccupancy> bev = tools::groundTruthBev(seq);

@@ -72,6 +72,12 @@ int main(int argc, char** argv) {
   app.add_flag("--no-observation-noise", no_observation,
                "observations are the ground truth (no occlusion, dropout, ...)");
   app.add_flag("--no-occlusion", no_occlusion, "observation model without occlusion");
+  std::string sensor = "voxel";
+  app.add_option("--sensor", sensor,
+                 "whose scan rings sample the ground: voxel (all ground seen), nuscenes32 (HDL-32E) or "
+                 "pandar64")
+      ->check(CLI::IsMember({"voxel", "nuscenes32", "pandar64"}))
+      ->capture_default_str();
   app.add_option("--obs-range", params.observation.max_range, "sensor range (m)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -101,6 +107,7 @@ int main(int argc, char** argv) {
   if (layout != "random") params.scene.layout = layoutFromName(layout);
   if (no_observation) params.observation.enabled = false;
   if (no_occlusion) params.observation.occlusion = false;
+  params.observation.sensor = *sensorFromName(sensor);
   if (const Status st = params.isValid(); !st.ok()) {
     std::cerr << "occ4d-sim: invalid settings: " << st.message << "\n";
     return 2;

@@ -17,6 +17,42 @@ bool isGroundClass(int c) {
 }
 }  // namespace
 
+std::optional<SensorModel> sensorFromName(const std::string& name) {
+  if (name == "voxel") return SensorModel::kVoxel;
+  if (name == "nuscenes32") return SensorModel::kNuScenes32;
+  if (name == "pandar64") return SensorModel::kPandar64;
+  return std::nullopt;
+}
+
+const char* sensorName(SensorModel s) {
+  switch (s) {
+    case SensorModel::kNuScenes32:
+      return "nuscenes32";
+    case SensorModel::kPandar64:
+      return "pandar64";
+    case SensorModel::kVoxel:
+      break;
+  }
+  return "voxel";
+}
+
+std::vector<double> sensorBeamElevations(SensorModel s) {
+  std::vector<double> el;
+  if (s == SensorModel::kNuScenes32) {
+    // HDL-32E: 32 beams evenly from +10.67 to -30.67 deg.
+    for (int k = 0; k < 32; ++k) el.push_back(10.67 - k * (41.34 / 31.0));
+  } else if (s == SensorModel::kPandar64) {
+    // Pandar64 (Hesai's manual, rounded): six wide beams above +2 deg, 0.167 deg steps from
+    // +2 to -6 deg (the road ahead), 1 deg steps to -14, then -19 and -25.
+    for (const double e : {15.0, 11.0, 8.0, 5.0, 3.0, 2.0}) el.push_back(e);
+    for (int k = 1; k <= 48; ++k) el.push_back(2.0 - k * (8.0 / 48.0));
+    for (int k = 1; k <= 8; ++k) el.push_back(-6.0 - k);
+    el.push_back(-19.0);
+    el.push_back(-25.0);
+  }
+  return el;
+}
+
 Status ObservationParams::isValid() const {
   std::string why;
   if (!(max_range > 0.0)) why += "max_range must be > 0; ";
@@ -95,6 +131,21 @@ std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<Seman
     }
   }
 
+  // Scan rings: the horizontal radii at which the sensor's downward beams meet the ground plane.
+  std::vector<double> rings;
+  const double sensor_height = double(sensor.z()) - double(ground_z);
+  if (sensor_height > 0.1)
+    for (const double el : sensorBeamElevations(params.sensor))
+      if (el < -0.05) rings.push_back(sensor_height / std::tan(-el * kDeg));
+  std::sort(rings.begin(), rings.end());
+  const double half_x = 0.5 * double(grid.voxel_size.x()), half_y = 0.5 * double(grid.voxel_size.y());
+  auto onARing = [&](const Polar& p) {
+    // The voxel's radial extent seen from the sensor: its square's half-width along the ray.
+    const double half = half_x * std::fabs(std::cos(p.az)) + half_y * std::fabs(std::sin(p.az));
+    const auto it = std::lower_bound(rings.begin(), rings.end(), p.horizontal - half);
+    return it != rings.end() && *it <= p.horizontal + half;
+  };
+
   const float tolerance = float(2.0 * half_edge * 1.5);
   size_t seen = 0;
   for (size_t i = 0; i < semantics.size(); ++i) {
@@ -102,6 +153,7 @@ std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<Seman
     if (p.horizontal > params.max_range) continue;
     const int e = elBin(p.el);
     if (e < 0 || e >= n_el) continue;  // outside the field of view
+    if (!rings.empty() && isGroundClass(semantics[i].label) && !onARing(p)) continue;
     if (params.occlusion) {
       const float d = depth[size_t(azBin(p.az)) * size_t(n_el) + size_t(e)];
       if (float(p.range) > d + tolerance) continue;

@@ -60,6 +60,7 @@ void pushCell(std::vector<int32_t>& rows, const GridSpec& g, uint32_t idx) {
 ordered_json observationJson(const ObservationParams& o) {
   return {{"enabled", o.enabled},
           {"occlusion", o.occlusion},
+          {"sensor", sensorName(o.sensor)},
           {"max_range", o.max_range},
           {"azimuth_resolution_deg", o.azimuth_resolution},
           {"elevation_resolution_deg", o.elevation_resolution},

@@ -7,10 +7,15 @@
 //  - range limit (horizontal) and the sensor's elevation field of view;
 //  - dropout, rising with range; false positives near the ground in seen free space;
 //  - flow noise (Gaussian, per axis) on movable voxels; probabilities that fall with range.
+//  - the sensor's scan rings on the ground (`sensor`): with a named LiDAR, a ground voxel is seen
+//    only where one of its beams meets the ground plane inside the voxel (ring radius
+//    h / tan(-elevation) for the sensor's height h above the ground), as a real sweep samples
+//    the road in rings that thin out with range; `voxel` (the default) sees all of the ground.
 // Off (enabled = false) reports the ground truth exactly, with probability 1.
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,8 +37,21 @@ struct ObservedVoxel {
   Eigen::Vector3f flow = Eigen::Vector3f::Zero();
 };
 
+/// The sensors the observation model knows (sensorPreset): their beam elevations (deg).
+enum class SensorModel : uint8_t {
+  kVoxel,       ///< today's model: the whole ground is seen (no scan rings)
+  kNuScenes32,  ///< nuScenes' LIDAR_TOP (Velodyne HDL-32E): 32 beams, +10.67 .. -30.67 deg, 1.33 deg apart
+  kPandar64,    ///< PandaSet's Hesai Pandar64: 64 beams, +15 .. -25 deg, 0.167 deg apart near the horizon
+};
+/// "voxel", "nuscenes32", "pandar64" (or nullopt).
+std::optional<SensorModel> sensorFromName(const std::string& name);
+const char* sensorName(SensorModel s);
+/// The elevations (deg, descending) of the sensor's beams; empty for kVoxel.
+std::vector<double> sensorBeamElevations(SensorModel s);
+
 struct ObservationParams {
   bool enabled = true;
+  SensorModel sensor = SensorModel::kVoxel;  ///< whose scan rings sample the ground
   bool occlusion = true;
   double max_range = 50.0;          ///< m, horizontal distance from the sensor
   double azimuth_resolution = 0.4;  ///< deg per depth-buffer bin
