@@ -18,6 +18,18 @@
 
 namespace occ4d::testing {
 
+/// Whether a reader matched `writer` within `timeout` (polled every 5 ms).
+inline bool waitPublicationMatched(dds_entity_t writer, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    dds_publication_matched_status_t st{};
+    if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0)
+      return true;
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
 /// One request/reply endpoint pair of occ4d.
 struct RawEndpoint {
   const dds_topic_descriptor_t* request_desc;
@@ -116,14 +128,7 @@ class RawPeer {
   }
 
   static bool waitMatched(dds_entity_t writer, std::chrono::milliseconds timeout) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    for (;;) {
-      dds_publication_matched_status_t st{};
-      if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0)
-        return true;
-      if (std::chrono::steady_clock::now() >= deadline) return false;
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
+    return waitPublicationMatched(writer, timeout);
   }
 
  private:

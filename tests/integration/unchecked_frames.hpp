@@ -14,6 +14,7 @@
 #include "occ4d/model/frame.hpp"
 #include "occ4d/transport/convert.hpp"
 #include "occ4d/transport/participant.hpp"
+#include "raw_dds.hpp"
 
 namespace occ4d::testing {
 
@@ -41,7 +42,7 @@ class UncheckedFrameWriter {
 
   /// Both writers matched by a server's readers.
   bool waitForServer(std::chrono::milliseconds timeout) const {
-    return matched(forecasts_, timeout) && matched(observations_, timeout);
+    return waitPublicationMatched(forecasts_, timeout) && waitPublicationMatched(observations_, timeout);
   }
   void publish(const ForecastFrame& frame) const {
     const transport::ForecastFrameSample sample(frame);
@@ -53,16 +54,6 @@ class UncheckedFrameWriter {
   }
 
  private:
-  static bool matched(dds_entity_t writer, std::chrono::milliseconds timeout) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    for (;;) {
-      dds_publication_matched_status_t st{};
-      if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0)
-        return true;
-      if (std::chrono::steady_clock::now() >= deadline) return false;
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-  }
   dds_entity_t participant_ = 0, forecasts_ = 0, observations_ = 0;
 };
 
