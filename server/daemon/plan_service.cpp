@@ -6,6 +6,7 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <stdexcept>
 
 #include "cancel_book.hpp"
 #include "occ4d/model/layer_cloud.hpp"
@@ -129,6 +130,11 @@ PlanService::PlanService(TimeLayeredMap& map, const ServerConfig& config, Foreca
     // Planner's constructor reports a model that does not load, per request, as a bad request.
     if (scorer.ok()) scorer_ = *std::move(scorer);
   }
+  try {
+    planner_.emplace(paramsFor({}), scorer_);
+  } catch (const std::exception& e) {
+    planner_error_ = e.what();
+  }
 }
 
 PlanService::~PlanService() = default;
@@ -150,7 +156,10 @@ planner::PlannerParams PlanService::paramsFor(const EgoQuery& ego) const {
 }
 
 planner::Planner PlanService::plannerFor(const EgoQuery& ego) const {
-  return planner::Planner(paramsFor(ego), scorer_);
+  if (!planner_) throw std::invalid_argument(planner_error_);
+  if (ego.length <= 0 && ego.width <= 0) return *planner_;
+  const planner::PlannerParams p = paramsFor(ego);
+  return planner_->withEgoSize(p.ego_length, p.ego_width);
 }
 
 double PlanService::speedOf(const EgoQuery& ego) const {

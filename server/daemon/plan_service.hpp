@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -113,6 +114,11 @@ class PlanService {
   std::string planner_name_;
   /// The learned scorer, loaded once when the planner is learned (shared by every request).
   std::shared_ptr<const planner::LearnedScorer> scorer_;
+  /// The planner for the configured ego, made once so that every request shares its sample
+  /// cache (a planner per request sampled 1800 candidates each time); empty, with the reason
+  /// in planner_error_, when the configuration cannot make one (each request is then refused).
+  std::optional<planner::Planner> planner_;
+  std::string planner_error_;
 };
 
 }  // namespace occ4d::server

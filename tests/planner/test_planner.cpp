@@ -294,6 +294,29 @@ TEST(LearnedPlan, NeverPrefersACandidateThroughAForecastObstacle) {
   }
 }
 
+TEST(LearnedPlan, AnotherEgoSizeSharesTheSamplesAndPlansAsAFreshPlanner) {
+  // The server keeps one planner and derives one per ego size: it must plan exactly as a planner
+  // made from scratch with that size, before and after the shared cache holds the candidates.
+  const Planner base(learnedParams());
+  const PlanningScene scene = roadScene({{{25, 0}, {0, 0}, 0.0}, {{2, 3.5}, {8, 0}, 0.0}});
+  PlanRequest req;
+  req.ego = {8.0, 0.0};
+  req.command = Command::kForward;
+  const PlanResult warm = base.plan(scene, req);  // fills the shared sample cache
+  ASSERT_TRUE(warm.status.ok()) << warm.status.message;
+  PlannerParams big = learnedParams();
+  big.ego_length = 6.0;
+  big.ego_width = 2.5;
+  const PlanResult derived = base.withEgoSize(6.0, 2.5).plan(scene, req);
+  const PlanResult fresh = Planner(big).plan(scene, req);
+  ASSERT_TRUE(derived.status.ok() && fresh.status.ok());
+  EXPECT_EQ(derived.best.candidate_index, fresh.best.candidate_index);
+  EXPECT_EQ(derived.best.cost.total(), fresh.best.cost.total());
+  EXPECT_EQ(derived.candidates_colliding, fresh.candidates_colliding);
+  EXPECT_NE(derived.candidates_colliding, warm.candidates_colliding);  // the size did reach the test
+  EXPECT_THROW(base.withEgoSize(-1.0, 2.0), std::invalid_argument);
+}
+
 TEST(LearnedPlan, ChecksScoreAsPlansDoShortForecastsHoldTheLastLayer) {
   const Planner planner(learnedParams());
   const PlanningScene scene = roadScene({});

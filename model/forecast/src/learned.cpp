@@ -218,7 +218,9 @@ void LearnedForecaster::runNetwork(const std::vector<float>& input, std::vector<
   // OpenCV's thread count is process-wide; it is set for this pass and not restored (the learned
   // planner's scorer sets 1 the same way): a restore by one caller could re-enable OpenCV's pool
   // under another caller's pass.
-  cv::setNumThreads(params_.threads);
+  // Only when it differs: with Debian's TBB backend each cv::setNumThreads call rebuilds
+  // OpenCV's task arena (the learned planner's scorer does the same check).
+  if (cv::getNumThreads() != params_.threads) cv::setNumThreads(params_.threads);
   const int shape[4] = {1, L::kInChannels, L::kNx, L::kNy};
   const cv::Mat blob(4, shape, CV_32F, const_cast<float*>(input.data()));
   net_->net.setInput(blob);

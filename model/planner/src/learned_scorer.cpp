@@ -135,14 +135,23 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
 struct LearnedScorer::Pool {
   std::string onnx;
   std::mutex mutex;
-  std::vector<std::unique_ptr<cv::dnn::Net>> idle;
+  /// Idle networks with the row count of their last pass: OpenCV sets a network up again (shapes,
+  /// buffers, fusion) whenever its input shape changes, and requests alternate between 600
+  /// candidates (a command's third) and 1800, so a caller takes a network of its own count.
+  struct Idle {
+    size_t rows;
+    std::unique_ptr<cv::dnn::Net> net;
+  };
+  std::vector<Idle> idle;
 
-  StatusOr<std::unique_ptr<cv::dnn::Net>> take() {
+  StatusOr<std::unique_ptr<cv::dnn::Net>> take(size_t rows) {
     {
       std::lock_guard lock(mutex);
-      if (!idle.empty()) {
-        std::unique_ptr<cv::dnn::Net> net = std::move(idle.back());
-        idle.pop_back();
+      // Otherwise a new one (a 20 kB model, made once per concurrent caller and row count).
+      const auto it = std::find_if(idle.begin(), idle.end(), [&](const Idle& i) { return i.rows == rows; });
+      if (it != idle.end()) {
+        std::unique_ptr<cv::dnn::Net> net = std::move(it->net);
+        idle.erase(it);
         return net;
       }
     }
@@ -156,9 +165,9 @@ struct LearnedScorer::Pool {
       return Status::error(std::string("not a usable ONNX model: ") + e.what());
     }
   }
-  void give(std::unique_ptr<cv::dnn::Net> net) {
+  void give(size_t rows, std::unique_ptr<cv::dnn::Net> net) {
     std::lock_guard lock(mutex);
-    idle.push_back(std::move(net));
+    idle.push_back({rows, std::move(net)});
   }
 };
 
@@ -186,7 +195,7 @@ StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& feat
   const size_t rows = features.size() / size_t(L::kFeatures);
   if (rows == 0 || rows * size_t(L::kFeatures) != features.size())
     return Status::error("learned scorer input must be rows of " + std::to_string(L::kFeatures) + " values");
-  StatusOr<std::unique_ptr<cv::dnn::Net>> taken = pool_->take();
+  StatusOr<std::unique_ptr<cv::dnn::Net>> taken = pool_->take(rows);
   if (!taken.ok()) return taken.status();
   std::unique_ptr<cv::dnn::Net> net = std::move(taken).value();
   std::vector<float> out;
@@ -196,8 +205,15 @@ StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& feat
     // OpenCV's own pool synchronises through atomics ThreadSanitizer cannot see. OpenCV's thread
     // count is process-wide and is not restored afterwards (the learned forecaster sets its own,
     // 1 by default, the same way): a restore by one caller could re-enable the pool under
-    // another's pass.
-    cv::setNumThreads(1);
+    // another's pass. Set only when it differs: with Debian's TBB backend every
+    // cv::setNumThreads call terminates and rebuilds OpenCV's task arena, which blocks the
+    // caller (two planning workers spent 60 % of their plan time waiting there) and is not safe
+    // from two threads at once.
+    if (cv::getNumThreads() != 1) {
+      static std::mutex set_threads;
+      std::lock_guard set_lock(set_threads);
+      if (cv::getNumThreads() != 1) cv::setNumThreads(1);
+    }
     const int shape[2] = {int(rows), L::kFeatures};
     const cv::Mat blob(2, shape, CV_32F, const_cast<float*>(features.data()));
     net->setInput(blob);
@@ -214,7 +230,7 @@ StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& feat
     status = Status::error(std::string("the ONNX model does not run on (N, ") + std::to_string(L::kFeatures) +
                            ") candidate features: " + e.what());
   }
-  pool_->give(std::move(net));
+  pool_->give(rows, std::move(net));
   if (!status.ok()) return status;
   return out;
 }

@@ -107,6 +107,15 @@ Planner::Planner(PlannerParams params, std::shared_ptr<const LearnedScorer> scor
   }
 }
 
+Planner Planner::withEgoSize(double length, double width) const {
+  Planner copy = *this;
+  copy.params_.ego_length = length;
+  copy.params_.ego_width = width;
+  if (const Status st = copy.params_.isValid(); !st.ok())
+    throw std::invalid_argument("invalid planner params: " + st.message);
+  return copy;
+}
+
 PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request) const {
   const StatusOr<CostMaps> maps = CostMaps::build(scene, params_);
   if (!maps.ok()) {
@@ -127,26 +136,27 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
     result.status = Status::error("cost maps have no layers");
     return result;
   }
-  // Eq. 3: tau_{t+1} = argmin over the sampled proposals tau* of f_o(s_{t+1}, tau*).
-  const std::shared_ptr<const std::vector<Candidate>> sampled =
-      candidatesFor(request.ego, maps.layerTimes(), request.seed ? *request.seed : params_.seed);
-  const std::vector<Candidate>& candidates = *sampled;
-  const auto [begin, end] = commandRange(candidates.size(), request.command);
+  const uint64_t seed = request.seed ? *request.seed : params_.seed;
   std::string note;
   if (params_.scorer == Scorer::kLearned) {
     const Status accepts = learnedScorerAccepts(maps.layerTimes());
     if (accepts.ok()) {
       // The network ranks 3 s candidates; on a shorter forecast they are sampled over 3 s (the
-      // draws do not depend on the horizon, so their first waypoints are these candidates') and the
-      // plan keeps the waypoints the layers cover.
+      // draws do not depend on the horizon, so their first waypoints are the short candidates')
+      // and the plan keeps the waypoints the layers cover.
       std::vector<double> times;
       for (int j = 1; j <= LearnedScorerLayout::kSteps; ++j) times.push_back(j * LearnedScorerLayout::kDt);
-      if (maps.numLayers() == times.size()) return planLearned(maps, request, candidates, begin, end);
-      const auto full = candidatesFor(request.ego, times, request.seed ? *request.seed : params_.seed);
+      const auto full = candidatesFor(request.ego, times, seed);
+      const auto [begin, end] = commandRange(full->size(), request.command);
       return planLearned(maps, request, *full, begin, end);
     }
     note = accepts.message + ": ranked by cost";
   }
+  // Eq. 3: tau_{t+1} = argmin over the sampled proposals tau* of f_o(s_{t+1}, tau*).
+  const std::shared_ptr<const std::vector<Candidate>> sampled =
+      candidatesFor(request.ego, maps.layerTimes(), seed);
+  const std::vector<Candidate>& candidates = *sampled;
+  const auto [begin, end] = commandRange(candidates.size(), request.command);
   result = planByCost(maps, request, candidates, begin, end);
   result.scorer_note = std::move(note);
   return result;

@@ -100,6 +100,10 @@ class Planner {
   /// or when params.scorer is kLearned and `scorer` is null and the built-in model cannot load.
   explicit Planner(PlannerParams params = {}, std::shared_ptr<const LearnedScorer> scorer = nullptr);
   const PlannerParams& params() const { return params_; }
+  /// The same planner for an ego of another size (length and width in m, > 0), sharing this one's
+  /// sample cache and scorer: the candidates do not depend on the ego's size. Throws as the
+  /// constructor does when the size is invalid.
+  Planner withEgoSize(double length, double width) const;
 
   /// Best trajectory, its cost per term, per-waypoint collision and clearance, and alternatives.
   PlanResult plan(const CostMaps& maps, const PlanRequest& request) const;
