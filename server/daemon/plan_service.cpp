@@ -125,13 +125,14 @@ PlanService::PlanService(TimeLayeredMap& map, const ServerConfig& config, Foreca
       forecasting_(std::move(forecasting)),
       cache_(std::make_unique<CostMapCache>()),
       planner_name_(plannerDescription(config)) {
-  if (paramsFor({}).scorer == planner::Scorer::kLearned) {
+  const planner::PlannerParams params = configuredParams();
+  if (params.scorer == planner::Scorer::kLearned) {
     auto scorer = planner::LearnedScorer::builtin();
     // Planner's constructor reports a model that does not load, per request, as a bad request.
     if (scorer.ok()) scorer_ = *std::move(scorer);
   }
   try {
-    planner_.emplace(paramsFor({}), scorer_);
+    planner_.emplace(params, scorer_);
   } catch (const std::exception& e) {
     planner_error_ = e.what();
   }
@@ -143,23 +144,22 @@ void PlanService::settle(ServiceStatus& s, const RequestControl* control) {
   if (control && control->cancelled()) s.fail(ReplyStatus::kCancelled, kCancelledWhileRunning);
 }
 
-planner::PlannerParams PlanService::paramsFor(const EgoQuery& ego) const {
+planner::PlannerParams PlanService::configuredParams() const {
   planner::PlannerParams p;
   if (const auto profile = planner::plannerProfileFromName(config_.planner))
     planner::applyPlannerProfile(*profile, &p);
   if (const auto sampler = planner::samplerProfileFromName(config_.plan_sampler))
     planner::applySamplerProfile(*sampler, &p);
   p.unknown_road_cost = config_.plan_unknown_road_cost;
-  if (ego.length > 0) p.ego_length = ego.length;
-  if (ego.width > 0) p.ego_width = ego.width;
   return p;
 }
 
 planner::Planner PlanService::plannerFor(const EgoQuery& ego) const {
   if (!planner_) throw std::invalid_argument(planner_error_);
   if (ego.length <= 0 && ego.width <= 0) return *planner_;
-  const planner::PlannerParams p = paramsFor(ego);
-  return planner_->withEgoSize(p.ego_length, p.ego_width);
+  const planner::PlannerParams& p = planner_->params();
+  return planner_->withEgoSize(ego.length > 0 ? ego.length : p.ego_length,
+                               ego.width > 0 ? ego.width : p.ego_width);
 }
 
 double PlanService::speedOf(const EgoQuery& ego) const {

@@ -93,10 +93,10 @@ class PlanService {
     return a;
   }
 
-  /// The planner's parameters for one request: the server's planner profile (config planner,
-  /// then the plan_sampler override and plan_unknown_road_cost, validated with the config) and
-  /// the request's ego size.
-  [[nodiscard]] planner::PlannerParams paramsFor(const EgoQuery& ego) const;
+  /// The configured planner's parameters: the server's planner profile (config planner, then the
+  /// plan_sampler override and plan_unknown_road_cost, validated with the config). A request's
+  /// ego size is applied per request (plannerFor).
+  [[nodiscard]] planner::PlannerParams configuredParams() const;
   /// The configured planner as replies name it (plannerDescription).
   [[nodiscard]] const std::string& plannerName() const { return planner_name_; }
 

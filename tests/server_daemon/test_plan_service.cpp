@@ -157,7 +157,7 @@ TEST(PlanService, AnswersNameThePlannerThatScoredThem) {
   learned.fuseDemo();
   const PlanService learned_service(learned.map, learned.config);
   EXPECT_EQ(learned_service.plannerName(), "learned");
-  EXPECT_EQ(learned_service.paramsFor({}).scorer, planner::Scorer::kLearned);
+  EXPECT_EQ(learned_service.configuredParams().scorer, planner::Scorer::kLearned);
   const PlanAnswer lp = learned_service.plan(q);
   ASSERT_TRUE(lp.ok()) << lp.error;
   EXPECT_EQ(lp.result.scorer, planner::Scorer::kLearned) << lp.result.scorer_note;
@@ -184,7 +184,7 @@ TEST(PlanService, AnswersNameThePlannerThatScoredThem) {
   Fixture ego(withPlanner("ego-speed"));
   ego.fuseDemo();
   const PlanService ego_service(ego.map, ego.config);
-  EXPECT_EQ(ego_service.paramsFor({}).scorer, planner::Scorer::kCost);
+  EXPECT_EQ(ego_service.configuredParams().scorer, planner::Scorer::kCost);
   const PlanAnswer ep = ego_service.plan(q);
   ASSERT_TRUE(ep.ok()) << ep.error;
   EXPECT_EQ(ep.planner, "ego-speed");
@@ -201,8 +201,8 @@ TEST(PlanService, AnswersNameThePlannerThatScoredThem) {
   Fixture o(overridden);
   const PlanService o_service(o.map, o.config);
   EXPECT_EQ(o_service.plannerName(), "ego-speed, reference sampler");
-  EXPECT_DOUBLE_EQ(o_service.paramsFor({}).accel_max, planner::PlannerParams{}.accel_max);
-  EXPECT_DOUBLE_EQ(o_service.paramsFor({}).unknown_road_cost, 1.0);
+  EXPECT_DOUBLE_EQ(o_service.configuredParams().accel_max, planner::PlannerParams{}.accel_max);
+  EXPECT_DOUBLE_EQ(o_service.configuredParams().unknown_road_cost, 1.0);
 }
 
 TEST(PlanService, PlannerLabelDropsTheNotesOwnTail) {

@@ -183,7 +183,7 @@ int main(int argc, char** argv) {
   app.add_option("--sensor", sensor,
                  "whose scan rings the simulated observations sample the ground with: voxel (all ground "
                  "seen), nuscenes32 (HDL-32E) or pandar64")
-      ->check(CLI::IsMember({"voxel", "nuscenes32", "pandar64"}))
+      ->check(CLI::IsMember(sim::sensorNames()))
       ->capture_default_str();
   app.add_flag("--no-observation-noise", perfect_observation,
                "forecasters see the ground truth of the past instead of the observation model's output");

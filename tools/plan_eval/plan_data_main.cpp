@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
   app.add_option("--sensor", sensors,
                  "whose scan rings the simulated observations sample the ground with (voxel, nuscenes32, "
                  "pandar64); repeat for a mix: sequence i uses the (i mod count)-th (default voxel)")
-      ->check(CLI::IsMember({"voxel", "nuscenes32", "pandar64"}));
+      ->check(CLI::IsMember(sim::sensorNames()));
   app.add_option("-o,--out", out, "output .npz")->required();
   app.add_flag("-q,--quiet", quiet, "no progress line");
   CLI11_PARSE(app, argc, argv);

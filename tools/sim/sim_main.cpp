@@ -76,7 +76,7 @@ int main(int argc, char** argv) {
   app.add_option("--sensor", sensor,
                  "whose scan rings sample the ground: voxel (all ground seen), nuscenes32 (HDL-32E) or "
                  "pandar64")
-      ->check(CLI::IsMember({"voxel", "nuscenes32", "pandar64"}))
+      ->check(CLI::IsMember(sensorNames()))
       ->capture_default_str();
   app.add_option("--obs-range", params.observation.max_range, "sensor range (m)")
       ->check(CLI::PositiveNumber)

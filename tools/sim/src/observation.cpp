@@ -17,11 +17,20 @@ bool isGroundClass(int c) {
 }
 }  // namespace
 
+namespace {
+constexpr SensorModel kSensors[] = {SensorModel::kVoxel, SensorModel::kNuScenes32, SensorModel::kPandar64};
+}  // namespace
+
 std::optional<SensorModel> sensorFromName(const std::string& name) {
-  if (name == "voxel") return SensorModel::kVoxel;
-  if (name == "nuscenes32") return SensorModel::kNuScenes32;
-  if (name == "pandar64") return SensorModel::kPandar64;
+  for (const SensorModel s : kSensors)
+    if (name == sensorName(s)) return s;
   return std::nullopt;
+}
+
+std::vector<std::string> sensorNames() {
+  std::vector<std::string> names;
+  for (const SensorModel s : kSensors) names.emplace_back(sensorName(s));
+  return names;
 }
 
 const char* sensorName(SensorModel s) {

@@ -46,6 +46,8 @@ enum class SensorModel : uint8_t {
 /// "voxel", "nuscenes32", "pandar64" (or nullopt).
 std::optional<SensorModel> sensorFromName(const std::string& name);
 const char* sensorName(SensorModel s);
+/// Every sensor's name, in enum order (for command-line checks).
+std::vector<std::string> sensorNames();
 /// The elevations (deg, descending) of the sensor's beams; empty for kVoxel.
 std::vector<double> sensorBeamElevations(SensorModel s);
 
