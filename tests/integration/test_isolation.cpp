@@ -160,7 +160,8 @@ TEST(Isolation, CancelsInAnotherClientsNameAreRefused) {
     const std::string id = "planner-victim";
     uint64_t cseq = 100000;
     while (!stop) {
-      for (uint64_t target = 1; target <= 64 && !stop; ++target) {
+      // Every seq the victim can have used in the rounds below (about 12 per round).
+      for (uint64_t target = 1; target <= 512 && !stop; ++target) {
         occ4d_msgs_CancelRequest r{};
         setHeader(r.header, id, session, cseq++);
         r.target_seq = target;
@@ -171,26 +172,32 @@ TEST(Isolation, CancelsInAnotherClientsNameAreRefused) {
       std::this_thread::sleep_for(50ms);
     }
   });
+  // Rounds of 10 concurrent plans until a forged cancel has met a live request: how many rounds
+  // that takes depends on the machine's speed, so the test waits for the event, not for a time.
   std::atomic<int> ok{0}, cancelled{0};
-  std::vector<std::thread> planners;
-  for (int i = 0; i < 10; ++i)
-    planners.emplace_back([&] {
-      try {
-        client::PlanRequest pr;
-        pr.command = client::PlanCommand::kForward;
-        victim.plan(pr);
-        ++ok;
-      } catch (const client::Error& e) {
-        if (e.kind() == client::Error::Kind::kCancelled) ++cancelled;
-      }
-    });
-  for (auto& t : planners) t.join();
+  int sent = 0;
+  uint64_t refused = 0;
+  for (int round = 0; round < 40 && refused == 0; ++round) {
+    std::vector<std::thread> planners;
+    for (int i = 0; i < 10; ++i)
+      planners.emplace_back([&] {
+        try {
+          client::PlanRequest pr;
+          pr.command = client::PlanCommand::kForward;
+          victim.plan(pr);
+          ++ok;
+        } catch (const client::Error& e) {
+          if (e.kind() == client::Error::Kind::kCancelled) ++cancelled;
+        }
+      });
+    for (auto& t : planners) t.join();
+    sent += 10;
+    refused = victim.status().cancels_refused;
+  }
   stop = true;
   canceller.join();
-  EXPECT_EQ(ok.load(), 10) << cancelled.load() << " plans cancelled by a stranger";
-  EXPECT_GT(victim.status().cancels_refused, 0u)
-      << "no forged cancel reached a live request (timing); the plans "
-         "still all completed";
+  EXPECT_EQ(ok.load(), sent) << cancelled.load() << " plans cancelled by a stranger";
+  EXPECT_GT(refused, 0u) << "no forged cancel reached a live request in " << sent << " plans";
 }
 
 // Two processes (here: two clients, each its own DDS participant) using the same client id, one
