@@ -294,6 +294,39 @@ TEST(LearnedPlan, NeverPrefersACandidateThroughAForecastObstacle) {
   }
 }
 
+TEST(LearnedPlan, HardSafetyLengthensTheMetricBoxByHalfACell) {
+  // One obstacle cell whose centre lies 0.1 m beyond the front of the box the collision metric
+  // scores at the first waypoint: the object's own edge can reach into that box (the cell marks
+  // only where its centre is), so the hard safety test lengthens the box by half a cell.
+  PlannerParams params = learnedParams();
+  const PlanningScene base = roadScene({});
+  PlanningScene scene = base;
+  const Eigen::Vector2d cell =
+      scene.grid.centerOf(scene.grid.cellOf({10.0, 0.1}).x(), scene.grid.cellOf({10.0, 0.1}).y());
+  scene.layers[0].movable_prob(scene.grid.cellOf(cell).x(), scene.grid.cellOf(cell).y()) = 1.0f;
+  // Straight at 8 m/s, the first waypoint placed so that the metric box (centre
+  // safety_extend_ahead ahead) ends 0.1 m short of the cell's centre.
+  const double x1 = cell.x() - 0.1 - params.safety_extend_ahead - 0.5 * params.ego_length;
+  Trajectory t;
+  for (int j = 1; j <= 6; ++j) t.waypoints.push_back({0.5 * j, {x1 + 4.0 * (j - 1), 0.0}, 0.0, 8.0});
+  const std::vector<const Trajectory*> trajectories = {&t};
+  EgoState ego;
+  ego.speed = 8.0;
+  auto flaggedWaypoints = [&](const PlannerParams& p) {
+    const StatusOr<CostMaps> maps = CostMaps::build(scene, p);
+    EXPECT_TRUE(maps.ok());
+    std::vector<float> rows;
+    std::vector<int> colliding;
+    learnedScorerFeatures(*maps, trajectories, ego, Command::kForward, p, &rows, &colliding);
+    return colliding.at(0);
+  };
+  EXPECT_EQ(flaggedWaypoints(params), 1) << "the lengthened box covers the cell";
+  params.safety_extend_length = 0.0;
+  EXPECT_EQ(flaggedWaypoints(params), 0) << "the metric's own box does not";
+  params.safety_extend_length = -0.1;
+  EXPECT_NE(params.isValid().message.find("safety_extend_length"), std::string::npos);
+}
+
 TEST(LearnedPlan, AnotherEgoSizeSharesTheSamplesAndPlansAsAFreshPlanner) {
   // The server keeps one planner and derives one per ego size: it must plan exactly as a planner
   // made from scratch with that size, before and after the shared cache holds the candidates.

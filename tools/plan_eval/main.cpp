@@ -241,6 +241,11 @@ int main(int argc, char** argv) {
       "--footprint-ahead", planner_params.footprint_forward_offset,
       "planner: its ego footprint's centre this far ahead of the waypoint along the heading (m; default the "
       "planner's, 0)");
+  app.add_option("--safety-extend-length", planner_params.safety_extend_length,
+                 "learned planner's hard safety test: the collision metric's box lengthened by this at each "
+                 "end (m; default the planner's, " +
+                     std::to_string(planner_params.safety_extend_length) + ")")
+      ->check(CLI::Range(0.0, 2.0));
   metrics::EgoFootprint metric_footprint;
   app.add_option(
       "--collision-box-ahead", metric_footprint.centre_ahead,

@@ -92,12 +92,25 @@ void forEachRow(const Geometry& g, const Rect& r, const Box& bounds, F&& f) {
   double m1 = k1 * dy0 * g.inv_res, m2 = k2 * dy0 * g.inv_res;
   const double step1 = k1, step2 = k2;  // d(dy) = res, in cell units: k * res / res
   double dy = dy0;
+  // A non-empty row range lies inside the rectangle, within about its size of the centre: with
+  // the centre inside +-1e8 cells, base + lo and base + hi convert to int without the clamps of
+  // Geometry's floor and ceil (a third of this loop's instructions). Farther centres take them.
+  const bool near = std::fabs(base) < 1e8 && r.a + r.b < 1e6 * g.res;
   for (int iy = bounds.y0; iy <= bounds.y1; ++iy, m1 += step1, m2 += step2, dy += g.res) {
     if (!slab_u && std::fabs(dy * r.sh) > r.a) continue;
     if (!slab_n && std::fabs(dy * r.ch) > r.b) continue;
     const double lo = std::max(m1 - e1, m2 - e2), hi = std::min(m1 + e1, m2 + e2);
     if (lo > hi) continue;
-    const int ix0 = Geometry::ceilInt(base + lo), ix1 = Geometry::floorInt(base + hi);
+    int ix0, ix1;
+    if (near) {
+      const double vlo = base + lo, vhi = base + hi;
+      const int i0 = int(vlo), i1 = int(vhi);
+      ix0 = i0 + (vlo > double(i0));
+      ix1 = i1 - (vhi < double(i1));
+    } else {
+      ix0 = Geometry::ceilInt(base + lo);
+      ix1 = Geometry::floorInt(base + hi);
+    }
     if (ix0 <= ix1) f(iy, ix0, ix1);
   }
 }
@@ -151,6 +164,7 @@ StatusOr<CostMaps> CostMaps::build(const PlanningScene& scene, const PlannerPara
   }
   CostMaps maps;
   maps.grid_ = scene.grid;
+  maps.inv_resolution_ = 1.0 / scene.grid.resolution;
   const int nx = scene.grid.dims.x(), ny = scene.grid.dims.y();
   const float drive_thr = float(params.driveable_threshold);
   // The float threshold with the same outcome as the collision flag's double(M) >= threshold: the
@@ -383,14 +397,6 @@ bool CostMaps::coversObstacle(size_t j, double cx, double cy, double ch, double 
     if (x0 <= x1 && boxSum<&ObstacleSat::count>(obs, W, x0, x1, iy, iy) > 0) hit = true;
   });
   return hit;
-}
-
-float CostMaps::roadAt(size_t j, double x, double y) const {
-  // Geometry's floor (no libm call): the learned scorer probes six points per waypoint.
-  const double inv = 1.0 / grid_.resolution;
-  const int ix = Geometry::floorInt((x - grid_.origin.x()) * inv),
-            iy = Geometry::floorInt((y - grid_.origin.y()) * inv);
-  return grid_.containsCell(ix, iy) ? layers_[j].road(ix, iy) : 0.0f;
 }
 
 void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,

@@ -94,7 +94,8 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
         s[10 + q] = maps.roadAt(layer, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
       // Hard safety: the footprint the cost reads (heading of the curve, centred on the waypoint),
       // and the box the collision metric scores (ST-P3 / UniAD: heading from the previous
-      // waypoint, centre safety_extend_ahead along it), widened by safety_extend_side.
+      // waypoint, centre safety_extend_ahead along it), widened by safety_extend_side and
+      // lengthened by safety_extend_length.
       // The direction of travel carries over from the previous waypoint when a step is too
       // short to tell.
       const Eigen::Vector2d step = wp.p_ego - prev_p;
@@ -102,7 +103,8 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
       bool hit = m.obstacle > 0;
       if (!hit) {
         const Eigen::Vector2d c = wp.p_ego + params.safety_extend_ahead * chord;
-        hit = maps.coversObstacle(layer, c.x(), c.y(), chord.x(), chord.y(), 0.5 * params.ego_length,
+        hit = maps.coversObstacle(layer, c.x(), c.y(), chord.x(), chord.y(),
+                                  0.5 * params.ego_length + params.safety_extend_length,
                                   0.5 * params.ego_width + params.safety_extend_side);
       }
       prev_p = wp.p_ego;

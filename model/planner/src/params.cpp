@@ -73,6 +73,8 @@ Status PlannerParams::isValid() const {
            "safety_extend_ahead must be in [0, 5] m");
   why.need(finiteNonNegative(safety_extend_side) && safety_extend_side <= 2.0,
            "safety_extend_side must be in [0, 2] m");
+  why.need(finiteNonNegative(safety_extend_length) && safety_extend_length <= 2.0,
+           "safety_extend_length must be in [0, 2] m");
   why.need(finitePositive(term_clamp), "term_clamp must be > 0");
   why.need(finiteNonNegative(comfort_max_lat_acc) && finiteNonNegative(comfort_max_lon_acc) &&
                finiteNonNegative(comfort_max_jerk),

@@ -100,7 +100,18 @@ class CostMaps {
   /// Tri-state road at a point of layer j: 1 on the driveable surface, 0 on ground known to be
   /// something else (and off the grid), 0.5 where the ground is unknown. The learned scorer probes
   /// it beside each waypoint to see where in the road a candidate is.
-  float roadAt(size_t j, double x, double y) const;
+  /// Inline: the learned scorer probes six points per waypoint, 36 per candidate.
+  float roadAt(size_t j, double x, double y) const {
+    // A floor without a libm call (as Geometry's): exact in the grid and for |v| < 2^31.
+    auto floorInt = [](double v) {
+      v = v < -1e9 ? -1e9 : (v > 1e9 ? 1e9 : v);
+      const int i = int(v);
+      return i - (v < double(i));
+    };
+    const int ix = floorInt((x - grid_.origin.x()) * inv_resolution_),
+              iy = floorInt((y - grid_.origin.y()) * inv_resolution_);
+    return grid_.containsCell(ix, iy) ? layers_[j].road(ix, iy) : 0.0f;
+  }
   /// Collision flag and clearance of pose on layer j (window search up to max_clearance).
   void collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,
                              WaypointEvaluation* out) const;
@@ -140,6 +151,7 @@ class CostMaps {
   };
 
   BevGrid grid_;
+  double inv_resolution_ = 1.0;  ///< 1 / grid_.resolution
   std::vector<Layer> layers_;
 };
 

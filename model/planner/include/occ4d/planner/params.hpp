@@ -80,6 +80,9 @@ struct PlannerParams {
   double safety_extend_ahead = 0.5;
   /// ... widened by this on each side (m), a margin for the discretisation of the two grids.
   double safety_extend_side = 0.2;
+  /// ... and lengthened by this at each end (m): half a BEV cell (0.25 m). An object's edge can lie
+  /// up to half a cell beyond the cells it marks, and the metric tests the objects' own voxels.
+  double safety_extend_length = 0.25;
   double term_clamp = 100.0;         ///< each term per waypoint is clamped to [0, this] (ST-P3)
   double comfort_max_lat_acc = 3.0;  ///< m/s^2 before comfort costs anything
   double comfort_max_lon_acc = 3.0;  ///< m/s^2
