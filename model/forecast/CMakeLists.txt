@@ -13,9 +13,13 @@ add_library(occ4d_forecast
   src/motion.cpp
   src/instances.cpp
   src/kinematic.cpp
+  src/kinematic_tracking.cpp
+  src/kinematic_movers.cpp
+  src/kinematic_raster.cpp
   src/static_forecaster.cpp
   src/ego_windows.cpp
   src/learned.cpp
+  src/learned_decode.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/learned_model.S")
 add_library(occ4d::forecast ALIAS occ4d_forecast)
 target_include_directories(occ4d_forecast PUBLIC
