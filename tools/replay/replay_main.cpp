@@ -84,8 +84,10 @@ void drawProgress(size_t k, size_t n, const replay::ReplayFrame& f, const Progre
   std::fflush(stderr);
 }
 
-int run(const Settings& o) {
-  const replay::Mode mode = o.mode == "oracle" ? replay::Mode::kOracle : replay::Mode::kObserved;
+// Reads the sequences the settings select into `schedule` (and `loaded`, for --probes); 0, or
+// the exit status after saying why not.
+int loadSchedule(const Settings& o, replay::Mode mode, replay::Schedule& schedule,
+                 std::vector<sim::SequenceData>& loaded) {
   StatusOr<std::vector<std::string>> found = sequenceDirs(o.dir);
   if (!found.ok()) {
     std::cerr << "occ4d-replay: " << o.dir
@@ -100,9 +102,6 @@ int run(const Settings& o) {
   }
   dirs.erase(dirs.begin(), dirs.begin() + o.first);
   if (o.count > 0 && size_t(o.count) < dirs.size()) dirs.resize(size_t(o.count));
-
-  replay::Schedule schedule(mode, o.source);
-  std::vector<sim::SequenceData> loaded;  // kept only for --probes
   sim::ReadOptions ro;
   ro.load_observed = mode == replay::Mode::kObserved || o.probes;
   ro.require_instances = false;
@@ -116,25 +115,214 @@ int run(const Settings& o) {
     schedule.add(seq);
     if (o.probes) loaded.push_back(std::move(seq));
   }
-  if (o.probes) {
-    const replay::Probes p = replay::pickProbes(loaded);
-    if (o.json) {
-      std::cout << replay::probesJson(p).dump(2) << "\n";
-    } else {
-      // One line per probe, "name x y z  # why", for shell scripts (tools/demo.sh --real).
-      auto line = [](const char* name, const Eigen::Vector3d& w, const std::string& why) {
-        std::printf("%s %.3f %.3f %.3f  # %s\n", name, w.x(), w.y(), w.z(), why.c_str());
-      };
-      if (p.parked_car) line("parked_car", p.parked_car->world, p.parked_car->why);
-      if (p.moving_car) line("moving_car", p.moving_car->world, p.moving_car->why);
-      if (p.moving_car && p.moving_car->world_in_1s)
-        line("moving_car_in_1s", *p.moving_car->world_in_1s,
-             "the same voxel of it 1 s later in the ground truth");
-      if (p.unobserved) line("unobserved", p.unobserved->world, p.unobserved->why);
-      for (const std::string& m : p.missing) std::printf("missing  # %s\n", m.c_str());
-    }
-    return p.complete() ? 0 : 3;
+  return 0;
+}
+
+// --probes: the points whose answers the set knows, as JSON or one line each.
+int printProbes(const Settings& o, const std::vector<sim::SequenceData>& loaded) {
+  const replay::Probes p = replay::pickProbes(loaded);
+  if (o.json) {
+    std::cout << replay::probesJson(p).dump(2) << "\n";
+  } else {
+    // One line per probe, "name x y z  # why", for shell scripts (tools/demo.sh --real).
+    auto line = [](const char* name, const Eigen::Vector3d& w, const std::string& why) {
+      std::printf("%s %.3f %.3f %.3f  # %s\n", name, w.x(), w.y(), w.z(), why.c_str());
+    };
+    if (p.parked_car) line("parked_car", p.parked_car->world, p.parked_car->why);
+    if (p.moving_car) line("moving_car", p.moving_car->world, p.moving_car->why);
+    if (p.moving_car && p.moving_car->world_in_1s)
+      line("moving_car_in_1s", *p.moving_car->world_in_1s,
+           "the same voxel of it 1 s later in the ground truth");
+    if (p.unobserved) line("unobserved", p.unobserved->world, p.unobserved->why);
+    for (const std::string& m : p.missing) std::printf("missing  # %s\n", m.c_str());
   }
+  return p.complete() ? 0 : 3;
+}
+
+// What a replay saw, for its summary.
+struct Outcome {
+  size_t late = 0;  // frames not fused by the time the next one was due
+  size_t rejected = 0;
+  double slowest_ms = 0.0;  // publish -> visible in status
+  // Per frame, from the server's status once it counted the frame fused: its fusion time, and
+  // for observations the forecaster's time before it (-1: not read, the frame was late or refused).
+  std::vector<double> fuse_ms, forecast_ms;
+  Progress p;
+  double wall_s = 0.0;
+  double shortest_gap_ms = 0.0;
+  bool ok() const { return rejected == 0 && late == 0; }
+};
+
+// Publishes the schedule's frames to the server and follows their fusion in its status.
+class Replayer {
+ public:
+  Replayer(const Settings& o, replay::Mode mode, const std::vector<replay::ReplayFrame>& frames,
+           client::FramePublisher& pub, client::Client& cli)
+      : o_(o),
+        mode_(mode),
+        frames_(frames),
+        pub_(pub),
+        cli_(cli),
+        base_(cli.status()),
+        first_stamp_(frames.front().stamp),
+        // Frame k is fused once the map's newest stamp reaches its stamp (the server's forecast
+        // of an observation is issued at the observation's stamp). A server that already holds
+        // newer frames cannot tell: then count fused frames instead (and say so).
+        by_stamp_(!(base_.frames_fused > 0 && base_.newest_stamp >= first_stamp_ - 1e-6)) {}
+
+  // Every frame in turn; 3 when one was neither fused nor rejected in time (said on stderr).
+  int run(Outcome& r) {
+    if (!by_stamp_ && !o_.quiet)
+      std::cerr << "occ4d-replay: the server already holds frames up to t = " << base_.newest_stamp
+                << " s, newer than this replay's first (" << first_stamp_
+                << " s); counting fused frames instead (restart the server for a clean replay)\n";
+    const bool tty = isatty(fileno(stderr)) != 0;
+    start_ = Clock::now();
+    r.fuse_ms.assign(frames_.size(), -1.0);
+    r.forecast_ms.assign(frames_.size(), -1.0);
+    for (size_t k = 0; k < frames_.size(); ++k) {
+      if (!o_.as_fast_as_fused) std::this_thread::sleep_until(due(k));
+      if (!publishAndWait(k, r)) return 3;
+      drawProgress(k + 1, frames_.size(), frames_[k], r.p, tty, o_.quiet);
+    }
+    // The map shows a frame (newest stamp) a moment before the server counts it fused: let the
+    // count catch up before it is reported.
+    for (const auto until = Clock::now() + std::chrono::seconds(2);
+         r.p.fused + r.rejected < frames_.size() && Clock::now() < until;) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      r.p = progressSince(cli_, base_);
+    }
+    if (tty && !o_.quiet) std::fputc('\n', stderr);
+    r.wall_s = msSince(start_) / 1000.0;
+    // The shortest time between two frames as published (recorded gaps / rate): what fusion must fit in.
+    for (size_t k = 1; k < frames_.size(); ++k) {
+      const double gap = (frames_[k].stamp - frames_[k - 1].stamp) / o_.rate * 1000.0;
+      r.shortest_gap_ms = k == 1 ? gap : std::min(r.shortest_gap_ms, gap);
+    }
+    return 0;
+  }
+  double firstStamp() const { return first_stamp_; }
+
+ private:
+  Clock::time_point due(size_t k) const {
+    return start_ + std::chrono::duration_cast<Clock::duration>(
+                        std::chrono::duration<double>((frames_[k].stamp - first_stamp_) / o_.rate));
+  }
+
+  // Publishes frame k and waits for the server to fuse (or reject) it: until the next frame is
+  // due at recorded time; up to --fuse-timeout when going as fast as it fuses, and for the last
+  // frame. False when that timeout passed.
+  bool publishAndWait(size_t k, Outcome& r) {
+    const auto fuse_timeout =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o_.fuse_timeout_s));
+    const replay::ReplayFrame& f = frames_[k];
+    const Progress before = r.p;
+    const auto sent = Clock::now();
+    if (f.mode == replay::Mode::kOracle)
+      pub_.publish(f.forecast);
+    else
+      pub_.publish(f.observed, f.source_id, f.seq);
+    const bool last = k + 1 == frames_.size();
+    const auto until = o_.as_fast_as_fused || last ? sent + fuse_timeout : due(k + 1);
+    for (;;) {
+      r.p = progressSince(cli_, base_);
+      // The map shows the frame's stamp a moment before the server counts it (and its fusion
+      // time): wait for the count too, so that fuse_ms_last is this frame's.
+      const bool fused =
+          by_stamp_ ? r.p.fused > before.fused && r.p.newest_stamp >= f.stamp - 1e-6 : r.p.fused >= k + 1;
+      if (r.p.rejected > before.rejected) {
+        ++r.rejected;
+        return true;
+      }
+      if (fused) {
+        r.slowest_ms = std::max(r.slowest_ms, msSince(sent));
+        r.fuse_ms[k] = r.p.fuse_ms_last;
+        if (f.mode == replay::Mode::kObserved) r.forecast_ms[k] = r.p.forecast_ms_last;
+        return true;
+      }
+      if (Clock::now() >= until) {
+        if (o_.as_fast_as_fused || last) {
+          std::cerr << "\nocc4d-replay: frame " << k + 1 << " (" << f.sequence << " t=" << f.t
+                    << ") was neither fused nor rejected within " << o_.fuse_timeout_s << " s"
+                    << (mode_ == replay::Mode::kObserved
+                            ? "; observations are fused through the server's forecaster (is it 'none'?)"
+                            : "")
+                    << "\n";
+          return false;
+        }
+        ++r.late;
+        return true;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  }
+
+  const Settings& o_;
+  replay::Mode mode_;
+  const std::vector<replay::ReplayFrame>& frames_;
+  client::FramePublisher& pub_;
+  client::Client& cli_;
+  const client::Status base_;
+  const double first_stamp_;
+  const bool by_stamp_;
+  Clock::time_point start_ = Clock::now();
+};
+
+void printJson(const Settings& o, const replay::Schedule& schedule,
+               const std::vector<replay::ReplayFrame>& frames, const Outcome& r, double first_stamp) {
+  auto perFrame = [](const std::vector<double>& v) {
+    nlohmann::json a = nlohmann::json::array();
+    for (double x : v) a.push_back(x < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(x));
+    return a;
+  };
+  nlohmann::json j = {
+      {"frames", frames.size()},
+      {"mode", o.mode},
+      {"segments", schedule.segments()},
+      {"masked", std::count_if(frames.begin(), frames.end(), [](const auto& f) { return f.masked(); })},
+      {"fused", r.p.fused},
+      {"rejected", r.rejected},
+      {"late", r.late},
+      {"slowest_fused_ms", r.slowest_ms},
+      {"server_fuse_ms", perFrame(r.fuse_ms)},
+      {"server_forecast_ms", perFrame(r.forecast_ms)},
+      {"slowest_server_fuse_ms", *std::max_element(r.fuse_ms.begin(), r.fuse_ms.end())},
+      {"shortest_gap_ms", o.as_fast_as_fused ? nlohmann::json(nullptr) : nlohmann::json(r.shortest_gap_ms)},
+      {"recorded_time", !o.as_fast_as_fused},
+      {"rate", o.as_fast_as_fused ? 0.0 : o.rate},
+      {"wall_s", r.wall_s},
+      {"first_stamp", first_stamp},
+      {"last_stamp", frames.back().stamp},
+      {"ok", r.ok()}};
+  std::cout << j.dump() << "\n";
+}
+
+void printSummary(const Settings& o, replay::Mode mode, const std::vector<replay::ReplayFrame>& frames,
+                  const Outcome& r) {
+  const char* kind = mode == replay::Mode::kOracle ? "oracle forecast" : "observation";
+  const double slowest_fuse_ms = *std::max_element(r.fuse_ms.begin(), r.fuse_ms.end());
+  std::fprintf(
+      stderr, "occ4d-replay: %zu %s frames published in %.1f s (%s); server: %llu fused, %llu rejected",
+      frames.size(), kind, r.wall_s,
+      o.as_fast_as_fused ? "as fast as fused" : ("x" + std::to_string(o.rate) + " recorded time").c_str(),
+      static_cast<unsigned long long>(r.p.fused), static_cast<unsigned long long>(r.p.rejected));
+  if (!o.as_fast_as_fused)
+    std::fprintf(stderr, "; %zu/%zu queryable before the next frame was due", frames.size() - r.late,
+                 frames.size());
+  std::fprintf(stderr,
+               " (slowest %.0f ms from publishing to fused; the server's fusion of a frame: at most %.0f ms",
+               r.slowest_ms, slowest_fuse_ms);
+  if (!o.as_fast_as_fused && frames.size() > 1)
+    std::fprintf(stderr, ", frames at least %.0f ms apart", r.shortest_gap_ms);
+  std::fprintf(stderr, ")\n");
+}
+
+int run(const Settings& o) {
+  const replay::Mode mode = o.mode == "oracle" ? replay::Mode::kOracle : replay::Mode::kObserved;
+  replay::Schedule schedule(mode, o.source);
+  std::vector<sim::SequenceData> loaded;  // kept only for --probes
+  if (const int code = loadSchedule(o, mode, schedule, loaded); code != 0) return code;
+  if (o.probes) return printProbes(o, loaded);
   auto& frames = schedule.frames();
   if (frames.empty()) {
     std::cerr << "occ4d-replay: the set has no "
@@ -154,140 +342,12 @@ int run(const Settings& o) {
     return 1;
   }
   client::Client cli(copts);
-  const client::Status base = cli.status();
-
-  const bool tty = isatty(fileno(stderr)) != 0;
-  const auto start = Clock::now();
-  const double first_stamp = frames.front().stamp;
-  auto due = [&](size_t k) {
-    return start + std::chrono::duration_cast<Clock::duration>(
-                       std::chrono::duration<double>((frames[k].stamp - first_stamp) / o.rate));
-  };
-  const auto fuse_timeout =
-      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.fuse_timeout_s));
-  // Frame k is fused once the map's newest stamp reaches its stamp (the server's forecast of an
-  // observation is issued at the observation's stamp). A server that already holds newer frames
-  // cannot tell: then count fused frames instead (and say so).
-  const bool by_stamp = !(base.frames_fused > 0 && base.newest_stamp >= first_stamp - 1e-6);
-  if (!by_stamp && !o.quiet)
-    std::cerr << "occ4d-replay: the server already holds frames up to t = " << base.newest_stamp
-              << " s, newer than this replay's first (" << first_stamp
-              << " s); counting fused frames instead (restart the server for a clean replay)\n";
-  size_t late = 0;  // frames not fused by the time the next one was due
-  size_t rejected = 0;
-  double slowest_ms = 0.0;  // publish -> visible in status
-  // Per frame, from the server's status once it counted the frame fused: its fusion time, and
-  // for observations the forecaster's time before it (-1: not read, the frame was late or refused).
-  std::vector<double> fuse_ms(frames.size(), -1.0), forecast_ms(frames.size(), -1.0);
-  Progress p;
-  for (size_t k = 0; k < frames.size(); ++k) {
-    if (!o.as_fast_as_fused) std::this_thread::sleep_until(due(k));
-    const replay::ReplayFrame& f = frames[k];
-    const Progress before = p;
-    const auto sent = Clock::now();
-    if (f.mode == replay::Mode::kOracle)
-      pub.publish(f.forecast);
-    else
-      pub.publish(f.observed, f.source_id, f.seq);
-    // Wait for the server to fuse (or reject) it: until the next frame is due at recorded time;
-    // up to --fuse-timeout when going as fast as it fuses, and for the last frame.
-    const bool last = k + 1 == frames.size();
-    const auto until = o.as_fast_as_fused || last ? sent + fuse_timeout : due(k + 1);
-    for (;;) {
-      p = progressSince(cli, base);
-      // The map shows the frame's stamp a moment before the server counts it (and its fusion
-      // time): wait for the count too, so that fuse_ms_last is this frame's.
-      const bool fused =
-          by_stamp ? p.fused > before.fused && p.newest_stamp >= f.stamp - 1e-6 : p.fused >= k + 1;
-      if (p.rejected > before.rejected) {
-        ++rejected;
-        break;
-      }
-      if (fused) {
-        slowest_ms = std::max(slowest_ms, msSince(sent));
-        fuse_ms[k] = p.fuse_ms_last;
-        if (f.mode == replay::Mode::kObserved) forecast_ms[k] = p.forecast_ms_last;
-        break;
-      }
-      if (Clock::now() >= until) {
-        if (o.as_fast_as_fused || last) {
-          std::cerr << "\nocc4d-replay: frame " << k + 1 << " (" << f.sequence << " t=" << f.t
-                    << ") was neither fused nor rejected within " << o.fuse_timeout_s << " s"
-                    << (mode == replay::Mode::kObserved
-                            ? "; observations are fused through the server's forecaster (is it 'none'?)"
-                            : "")
-                    << "\n";
-          return 3;
-        }
-        ++late;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-    drawProgress(k + 1, frames.size(), f, p, tty, o.quiet);
-  }
-  // The map shows a frame (newest stamp) a moment before the server counts it fused: let the
-  // count catch up before it is reported.
-  for (const auto until = Clock::now() + std::chrono::seconds(2);
-       p.fused + rejected < frames.size() && Clock::now() < until;) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    p = progressSince(cli, base);
-  }
-  if (tty && !o.quiet) std::fputc('\n', stderr);
-  const double wall_s = msSince(start) / 1000.0;
-  const bool ok = rejected == 0 && late == 0;
-  const char* kind = mode == replay::Mode::kOracle ? "oracle forecast" : "observation";
-  const double slowest_fuse_ms = *std::max_element(fuse_ms.begin(), fuse_ms.end());
-  // The shortest time between two frames as published (recorded gaps / rate): what fusion must fit in.
-  double shortest_gap_ms = 0.0;
-  for (size_t k = 1; k < frames.size(); ++k) {
-    const double gap = (frames[k].stamp - frames[k - 1].stamp) / o.rate * 1000.0;
-    shortest_gap_ms = k == 1 ? gap : std::min(shortest_gap_ms, gap);
-  }
-  if (o.json) {
-    auto perFrame = [](const std::vector<double>& v) {
-      nlohmann::json a = nlohmann::json::array();
-      for (double x : v) a.push_back(x < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(x));
-      return a;
-    };
-    nlohmann::json j = {
-        {"frames", frames.size()},
-        {"mode", o.mode},
-        {"segments", schedule.segments()},
-        {"masked", std::count_if(frames.begin(), frames.end(), [](const auto& f) { return f.masked(); })},
-        {"fused", p.fused},
-        {"rejected", rejected},
-        {"late", late},
-        {"slowest_fused_ms", slowest_ms},
-        {"server_fuse_ms", perFrame(fuse_ms)},
-        {"server_forecast_ms", perFrame(forecast_ms)},
-        {"slowest_server_fuse_ms", slowest_fuse_ms},
-        {"shortest_gap_ms", o.as_fast_as_fused ? nlohmann::json(nullptr) : nlohmann::json(shortest_gap_ms)},
-        {"recorded_time", !o.as_fast_as_fused},
-        {"rate", o.as_fast_as_fused ? 0.0 : o.rate},
-        {"wall_s", wall_s},
-        {"first_stamp", first_stamp},
-        {"last_stamp", frames.back().stamp},
-        {"ok", ok}};
-    std::cout << j.dump() << "\n";
-  }
-  if (!o.quiet) {
-    std::fprintf(
-        stderr, "occ4d-replay: %zu %s frames published in %.1f s (%s); server: %llu fused, %llu rejected",
-        frames.size(), kind, wall_s,
-        o.as_fast_as_fused ? "as fast as fused" : ("x" + std::to_string(o.rate) + " recorded time").c_str(),
-        static_cast<unsigned long long>(p.fused), static_cast<unsigned long long>(p.rejected));
-    if (!o.as_fast_as_fused)
-      std::fprintf(stderr, "; %zu/%zu queryable before the next frame was due", frames.size() - late,
-                   frames.size());
-    std::fprintf(
-        stderr, " (slowest %.0f ms from publishing to fused; the server's fusion of a frame: at most %.0f ms",
-        slowest_ms, slowest_fuse_ms);
-    if (!o.as_fast_as_fused && frames.size() > 1)
-      std::fprintf(stderr, ", frames at least %.0f ms apart", shortest_gap_ms);
-    std::fprintf(stderr, ")\n");
-  }
-  return ok ? 0 : 3;
+  Replayer replayer(o, mode, frames, pub, cli);
+  Outcome r;
+  if (const int code = replayer.run(r); code != 0) return code;
+  if (o.json) printJson(o, schedule, frames, r, replayer.firstStamp());
+  if (!o.quiet) printSummary(o, mode, frames, r);
+  return r.ok() ? 0 : 3;
 }
 
 }  // namespace

@@ -270,6 +270,261 @@ void readChild(Child& c) {
   }
 }
 
+struct SoakOptions {
+  int clients = 8, domain = 150, worker = -1, timeout_ms = 5000;
+  double duration = 60, rate = 20, frame_hz = 2, late_ms = 1000, kill_every = 0, restart_every = 0,
+         warmup = 60;
+  std::string server_exe, report_path, server_log = "occ4d-soak-server.log";
+  int attach_pid = 0;
+  std::vector<std::string> server_sets;
+};
+
+void addOptions(CLI::App& app, SoakOptions& o) {
+  app.add_option("-n,--clients", o.clients, "client processes")->check(CLI::Range(1, 512));
+  app.add_option("-t,--duration", o.duration, "seconds to run")->check(CLI::PositiveNumber);
+  app.add_option("-d,--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 200));
+  app.add_option("-r,--rate", o.rate, "requests per second per client (0 = back to back)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--frame-hz", o.frame_hz, "forecast frames per second (the demo scene)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--server", o.server_exe,
+                 "start this occ4d-server (then its RSS is sampled and it can be restarted)");
+  app.add_option("--server-set", o.server_sets, "--set key=value passed to the started server (repeatable)");
+  app.add_option("--server-log", o.server_log, "where the started server's output goes");
+  app.add_option("--attach-pid", o.attach_pid, "sample the RSS of this already running server instead");
+  app.add_option("--late-ms", o.late_ms, "replies slower than this count as late")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--timeout-ms", o.timeout_ms, "per-call timeout of the clients (a reply after it is lost)")
+      ->check(CLI::Range(100, 600000));
+  app.add_option("--kill-client-every", o.kill_every,
+                 "SIGKILL a random client (mid-request) this often, then restart it (s; 0 = never)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--restart-server-every", o.restart_every,
+                 "SIGKILL the started server this often and restart it (s; 0 = never)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--warmup", o.warmup, "RSS growth is measured from this many seconds on")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--report", o.report_path, "write the figures as JSON here");
+  app.add_option("--worker", o.worker, "(internal) run as client process number N")->group("");
+}
+
+pid_t startServer(const SoakOptions& o) {
+  std::vector<std::string> a = {o.server_exe, "--domain", std::to_string(o.domain), "--log-level", "warn"};
+  for (const auto& s : o.server_sets) {
+    a.push_back("--set");
+    a.push_back(s);
+  }
+  return spawn(a, nullptr, o.server_log);
+}
+
+// SIGTERM, then SIGKILL after 20 s.
+void stopServer(pid_t server_pid) {
+  kill(server_pid, SIGTERM);
+  for (auto deadline = Clock::now() + 20s; Clock::now() < deadline;) {
+    if (waitpid(server_pid, nullptr, WNOHANG) == server_pid) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  kill(server_pid, SIGKILL);
+}
+
+// The client processes: this program again with --worker.
+class Clients {
+ public:
+  explicit Clients(const SoakOptions& o) : o_(o), exe_(selfExe()), children_(static_cast<size_t>(o.clients)) {
+    for (int i = 0; i < o.clients; ++i) children_[size_t(i)].pid = spawn(args(i), &children_[size_t(i)].out);
+  }
+  // SIGKILLs a client mid-request, keeps its counts so far and starts it again.
+  void killAndRestart(Child& c) {
+    kill(c.pid, SIGKILL);
+    waitpid(c.pid, nullptr, 0);
+    readChild(c);
+    retired_.add(c.latest);
+    close(c.out);
+    const int idx = int(&c - children_.data());
+    c = Child{};
+    c.pid = spawn(args(idx), &c.out);
+  }
+  Child& pick(std::mt19937& rng) { return children_[rng() % children_.size()]; }
+  void readAll() {
+    for (auto& c : children_) readChild(c);
+  }
+  Counts total() const {
+    Counts total = retired_;
+    for (const auto& c : children_) total.add(c.latest);
+    return total;
+  }
+  // Stops every client at once; each finishes its call in flight and prints its final counts.
+  void stopAll() {
+    for (auto& c : children_) kill(c.pid, SIGTERM);
+    std::vector<bool> done(children_.size(), false);
+    for (auto deadline = Clock::now() + std::chrono::milliseconds(o_.timeout_ms) + 10s;
+         Clock::now() < deadline;) {
+      size_t left = 0;
+      for (size_t i = 0; i < children_.size(); ++i) {
+        if (done[i]) continue;
+        readChild(children_[i]);
+        if (waitpid(children_[i].pid, nullptr, WNOHANG) == children_[i].pid) {
+          readChild(children_[i]);
+          done[i] = true;
+        } else {
+          ++left;
+        }
+      }
+      if (left == 0) break;
+      std::this_thread::sleep_for(10ms);
+    }
+    for (size_t i = 0; i < children_.size(); ++i)
+      if (!done[i]) {
+        kill(children_[i].pid, SIGKILL);
+        waitpid(children_[i].pid, nullptr, 0);
+      }
+  }
+
+ private:
+  std::vector<std::string> args(int i) const {
+    return {exe_,
+            "--worker",
+            std::to_string(i),
+            "--domain",
+            std::to_string(o_.domain),
+            "--rate",
+            std::to_string(o_.rate),
+            "--late-ms",
+            std::to_string(o_.late_ms),
+            "--timeout-ms",
+            std::to_string(o_.timeout_ms)};
+  }
+  const SoakOptions& o_;
+  std::string exe_;
+  std::vector<Child> children_;
+  Counts retired_;  // counts of killed incarnations
+};
+
+struct SoakResult {
+  Counts total;
+  std::vector<std::pair<double, long>> rss;  // (s, kB) of the server
+  uint64_t frames = 0, kills = 0, restarts = 0;
+  double seconds = 0;
+  double rss_warm = 0, rss_end = 0, growth = 0;
+};
+
+void printProgress(double now, const SoakOptions& o, const Counts& total,
+                   const std::vector<std::pair<double, long>>& rss) {
+  std::fprintf(stderr,
+               "occ4d-soak: [%6.0f/%.0f s] %llu requests: %llu ok, %llu lost, %llu crossed, %llu late, "
+               "%llu not ready, %llu failed, "
+               "%llu no-server; p50 %.2f ms p99 %.2f ms; server RSS %.1f MB\n",
+               now, o.duration, (unsigned long long)total.requests(), (unsigned long long)total.ok,
+               (unsigned long long)total.lost, (unsigned long long)total.crossed,
+               (unsigned long long)total.late, (unsigned long long)total.not_ready,
+               (unsigned long long)total.failed, (unsigned long long)total.no_server, total.percentile(0.5),
+               total.percentile(0.99), rss.empty() ? 0.0 : double(rss.back().second) / 1024.0);
+}
+
+// RSS growth after warm-up: mean of the first 60 s after warm-up against the last 60 s.
+void measureGrowth(SoakResult& r, double warmup) {
+  auto meanRss = [&](double from, double to) {
+    double sum = 0;
+    int n = 0;
+    for (const auto& [t, kb] : r.rss)
+      if (t >= from && t < to) sum += double(kb), ++n;
+    return n ? sum / n : 0.0;
+  };
+  r.rss_warm = meanRss(warmup, warmup + 60);
+  r.rss_end = meanRss(r.seconds - 60, r.seconds + 1);
+  r.growth = r.rss_warm > 0 && r.restarts == 0 ? 100.0 * (r.rss_end - r.rss_warm) / r.rss_warm : 0.0;
+}
+
+// Frames, RSS samples, client kills and server restarts until the duration is over (or a signal).
+SoakResult runSoak(const SoakOptions& o, pid_t& server_pid, occ4d::client::FramePublisher& publisher) {
+  const occ4d::scene::BoxScene scene = occ4d::scene::BoxScene::demo();
+  const occ4d::GridSpec grid = occ4d::GridSpec::coarse();
+  Clients clients(o);
+  const auto start = Clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  SoakResult r;
+  double next_frame = 0, next_rss = 0, next_progress = 5, next_kill = o.kill_every,
+         next_restart = o.restart_every;
+  std::mt19937 rng(12345);
+  std::fprintf(
+      stderr,
+      "occ4d-soak: %d client processes for %.0f s on domain %d (%.0f req/s each), frames at %.1f Hz\n",
+      o.clients, o.duration, o.domain, o.rate, o.frame_hz);
+  while (!g_stop && elapsed() < o.duration) {
+    const double now = elapsed();
+    if (o.frame_hz > 0 && now >= next_frame) {
+      next_frame += 1.0 / o.frame_hz;
+      publisher.publish(scene.forecast(1.0 + now, 4, 0.5, grid, "soak", ++r.frames));
+    }
+    if (server_pid > 0 && now >= next_rss) {
+      next_rss += 1.0;
+      const long kb = rssKb(server_pid);
+      if (kb > 0) r.rss.emplace_back(now, kb);
+    }
+    if (o.kill_every > 0 && now >= next_kill) {
+      next_kill += o.kill_every;
+      clients.killAndRestart(clients.pick(rng));
+      ++r.kills;
+    }
+    if (o.restart_every > 0 && now >= next_restart) {
+      next_restart += o.restart_every;
+      kill(server_pid, SIGKILL);
+      waitpid(server_pid, nullptr, 0);
+      std::fprintf(stderr, "occ4d-soak: [%6.0f s] SIGKILLed the server; restarting it\n", now);
+      server_pid = startServer(o);
+      ++r.restarts;
+    }
+    clients.readAll();
+    if (now >= next_progress) {
+      next_progress += 5;
+      printProgress(now, o, clients.total(), r.rss);
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  clients.stopAll();
+  r.total = clients.total();
+  r.seconds = elapsed();
+  measureGrowth(r, o.warmup);
+  return r;
+}
+
+void printSummary(const SoakOptions& o, const SoakResult& r) {
+  const Counts& total = r.total;
+  std::printf("occ4d-soak: %d clients, %.0f s, %llu frames, %llu client kills, %llu server restarts\n",
+              o.clients, r.seconds, (unsigned long long)r.frames, (unsigned long long)r.kills,
+              (unsigned long long)r.restarts);
+  std::printf(
+      "requests %llu: ok %llu, lost %llu, crossed %llu, late %llu (> %.0f ms), not ready %llu, failed %llu, "
+      "no "
+      "server %llu\n",
+      (unsigned long long)total.requests(), (unsigned long long)total.ok, (unsigned long long)total.lost,
+      (unsigned long long)total.crossed, (unsigned long long)total.late, o.late_ms,
+      (unsigned long long)total.not_ready, (unsigned long long)total.failed,
+      (unsigned long long)total.no_server);
+  std::printf("latency p50 %.2f ms, p90 %.2f ms, p99 %.2f ms, p99.9 %.2f ms\n", total.percentile(0.5),
+              total.percentile(0.9), total.percentile(0.99), total.percentile(0.999));
+  if (!r.rss.empty())
+    std::printf("server RSS: start %.1f MB, after warm-up (%.0f s) %.1f MB, end %.1f MB, growth %.2f %%%s\n",
+                double(r.rss.front().second) / 1024.0, o.warmup, r.rss_warm / 1024.0, r.rss_end / 1024.0,
+                r.growth, r.restarts ? " (restarted: growth not measured)" : "");
+}
+
+void writeReport(const std::string& path, const SoakOptions& o, const SoakResult& r) {
+  const Counts& total = r.total;
+  std::ofstream out(path);
+  out << "{\"clients\": " << o.clients << ", \"seconds\": " << r.seconds << ", \"frames\": " << r.frames
+      << ", \"client_kills\": " << r.kills << ", \"server_restarts\": " << r.restarts
+      << ", \"requests\": " << total.requests() << ", \"ok\": " << total.ok << ", \"lost\": " << total.lost
+      << ", \"crossed\": " << total.crossed << ", \"late\": " << total.late
+      << ", \"not_ready\": " << total.not_ready << ", \"failed\": " << total.failed
+      << ", \"no_server\": " << total.no_server << ", \"p50_ms\": " << total.percentile(0.5)
+      << ", \"p99_ms\": " << total.percentile(0.99) << ", \"rss_growth_percent\": " << r.growth
+      << ", \"rss_kb\": [";
+  for (size_t i = 0; i < r.rss.size(); ++i)
+    out << (i ? ", " : "") << "[" << r.rss[i].first << ", " << r.rss[i].second << "]";
+  out << "]}\n";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -277,41 +532,12 @@ int main(int argc, char** argv) {
       "occ4d-soak: N client processes mix occupancy, box, flow, check and plan requests against "
       "occ4d-server while frames arrive, for a set time; reports lost, crossed and late replies, latency "
       "percentiles and the server's RSS over time."};
-  int clients = 8, domain = 150, worker = -1, timeout_ms = 5000;
-  double duration = 60, rate = 20, frame_hz = 2, late_ms = 1000, kill_every = 0, restart_every = 0,
-         warmup = 60;
-  std::string server_exe, report_path, server_log = "occ4d-soak-server.log";
-  int attach_pid = 0;
-  std::vector<std::string> server_sets;
-  app.add_option("-n,--clients", clients, "client processes")->check(CLI::Range(1, 512));
-  app.add_option("-t,--duration", duration, "seconds to run")->check(CLI::PositiveNumber);
-  app.add_option("-d,--domain", domain, "DDS domain id")->check(CLI::Range(0, 200));
-  app.add_option("-r,--rate", rate, "requests per second per client (0 = back to back)")
-      ->check(CLI::NonNegativeNumber);
-  app.add_option("--frame-hz", frame_hz, "forecast frames per second (the demo scene)")
-      ->check(CLI::NonNegativeNumber);
-  app.add_option("--server", server_exe,
-                 "start this occ4d-server (then its RSS is sampled and it can be restarted)");
-  app.add_option("--server-set", server_sets, "--set key=value passed to the started server (repeatable)");
-  app.add_option("--server-log", server_log, "where the started server's output goes");
-  app.add_option("--attach-pid", attach_pid, "sample the RSS of this already running server instead");
-  app.add_option("--late-ms", late_ms, "replies slower than this count as late")->check(CLI::PositiveNumber);
-  app.add_option("--timeout-ms", timeout_ms, "per-call timeout of the clients (a reply after it is lost)")
-      ->check(CLI::Range(100, 600000));
-  app.add_option("--kill-client-every", kill_every,
-                 "SIGKILL a random client (mid-request) this often, then restart it (s; 0 = never)")
-      ->check(CLI::NonNegativeNumber);
-  app.add_option("--restart-server-every", restart_every,
-                 "SIGKILL the started server this often and restart it (s; 0 = never)")
-      ->check(CLI::NonNegativeNumber);
-  app.add_option("--warmup", warmup, "RSS growth is measured from this many seconds on")
-      ->check(CLI::NonNegativeNumber);
-  app.add_option("--report", report_path, "write the figures as JSON here");
-  app.add_option("--worker", worker, "(internal) run as client process number N")->group("");
+  SoakOptions o;
+  addOptions(app, o);
   CLI11_PARSE(app, argc, argv);
 
-  if (worker >= 0) return runWorker(worker, domain, rate, late_ms, timeout_ms);
-  if (restart_every > 0 && server_exe.empty()) {
+  if (o.worker >= 0) return runWorker(o.worker, o.domain, o.rate, o.late_ms, o.timeout_ms);
+  if (o.restart_every > 0 && o.server_exe.empty()) {
     std::cerr << "occ4d-soak: --restart-server-every needs --server (the soak must start the server to "
                  "restart it)\n";
     return 2;
@@ -320,184 +546,21 @@ int main(int argc, char** argv) {
   signal(SIGTERM, onSignal);
   signal(SIGPIPE, SIG_IGN);
 
-  pid_t server_pid = attach_pid;
-  auto startServer = [&]() -> pid_t {
-    std::vector<std::string> a = {server_exe, "--domain", std::to_string(domain), "--log-level", "warn"};
-    for (const auto& s : server_sets) {
-      a.push_back("--set");
-      a.push_back(s);
-    }
-    return spawn(a, nullptr, server_log);
-  };
-  if (!server_exe.empty()) server_pid = startServer();
-
+  pid_t server_pid = o.attach_pid;
+  if (!o.server_exe.empty()) server_pid = startServer(o);
   occ4d::client::Options po;
-  po.domain_id = domain;
+  po.domain_id = o.domain;
   po.timeout = 5000ms;
   occ4d::client::FramePublisher publisher(po);
   if (!publisher.waitForServer(60s)) {
-    std::cerr << "occ4d-soak: no occ4d-server on domain " << domain << " within 60 s\n";
-    if (!server_exe.empty()) kill(server_pid, SIGKILL);
+    std::cerr << "occ4d-soak: no occ4d-server on domain " << o.domain << " within 60 s\n";
+    if (!o.server_exe.empty()) kill(server_pid, SIGKILL);
     return 1;
   }
-  const occ4d::scene::BoxScene scene = occ4d::scene::BoxScene::demo();
-  const occ4d::GridSpec grid = occ4d::GridSpec::coarse();
-
-  const std::string exe = selfExe();
-  auto workerArgs = [&](int i) {
-    return std::vector<std::string>{exe,
-                                    "--worker",
-                                    std::to_string(i),
-                                    "--domain",
-                                    std::to_string(domain),
-                                    "--rate",
-                                    std::to_string(rate),
-                                    "--late-ms",
-                                    std::to_string(late_ms),
-                                    "--timeout-ms",
-                                    std::to_string(timeout_ms)};
-  };
-  std::vector<Child> children(static_cast<size_t>(clients));
-  Counts retired;  // counts of killed incarnations
-  for (int i = 0; i < clients; ++i) children[size_t(i)].pid = spawn(workerArgs(i), &children[size_t(i)].out);
-
-  const auto start = Clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
-  std::vector<std::pair<double, long>> rss;
-  uint64_t frames = 0, kills = 0, restarts = 0;
-  double next_frame = 0, next_rss = 0, next_progress = 5, next_kill = kill_every,
-         next_restart = restart_every;
-  std::mt19937 rng(12345);
-  std::fprintf(
-      stderr,
-      "occ4d-soak: %d client processes for %.0f s on domain %d (%.0f req/s each), frames at %.1f Hz\n",
-      clients, duration, domain, rate, frame_hz);
-  while (!g_stop && elapsed() < duration) {
-    const double now = elapsed();
-    if (frame_hz > 0 && now >= next_frame) {
-      next_frame += 1.0 / frame_hz;
-      publisher.publish(scene.forecast(1.0 + now, 4, 0.5, grid, "soak", ++frames));
-    }
-    if (server_pid > 0 && now >= next_rss) {
-      next_rss += 1.0;
-      const long kb = rssKb(server_pid);
-      if (kb > 0) rss.emplace_back(now, kb);
-    }
-    if (kill_every > 0 && now >= next_kill) {
-      next_kill += kill_every;
-      Child& c = children[rng() % children.size()];
-      kill(c.pid, SIGKILL);
-      waitpid(c.pid, nullptr, 0);
-      readChild(c);
-      retired.add(c.latest);
-      close(c.out);
-      const int idx = int(&c - children.data());
-      c = Child{};
-      c.pid = spawn(workerArgs(idx), &c.out);
-      ++kills;
-    }
-    if (restart_every > 0 && now >= next_restart) {
-      next_restart += restart_every;
-      kill(server_pid, SIGKILL);
-      waitpid(server_pid, nullptr, 0);
-      std::fprintf(stderr, "occ4d-soak: [%6.0f s] SIGKILLed the server; restarting it\n", now);
-      server_pid = startServer();
-      ++restarts;
-    }
-    for (auto& c : children) readChild(c);
-    if (now >= next_progress) {
-      next_progress += 5;
-      Counts total = retired;
-      for (const auto& c : children) total.add(c.latest);
-      std::fprintf(stderr,
-                   "occ4d-soak: [%6.0f/%.0f s] %llu requests: %llu ok, %llu lost, %llu crossed, %llu late, "
-                   "%llu not ready, %llu failed, "
-                   "%llu no-server; p50 %.2f ms p99 %.2f ms; server RSS %.1f MB\n",
-                   now, duration, (unsigned long long)total.requests(), (unsigned long long)total.ok,
-                   (unsigned long long)total.lost, (unsigned long long)total.crossed,
-                   (unsigned long long)total.late, (unsigned long long)total.not_ready,
-                   (unsigned long long)total.failed, (unsigned long long)total.no_server,
-                   total.percentile(0.5), total.percentile(0.99),
-                   rss.empty() ? 0.0 : double(rss.back().second) / 1024.0);
-    }
-    std::this_thread::sleep_for(20ms);
-  }
-  // Stop every client at once; each finishes its call in flight and prints its final counts.
-  for (auto& c : children) kill(c.pid, SIGTERM);
-  std::vector<bool> done(children.size(), false);
-  for (auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms) + 10s; Clock::now() < deadline;) {
-    size_t left = 0;
-    for (size_t i = 0; i < children.size(); ++i) {
-      if (done[i]) continue;
-      readChild(children[i]);
-      if (waitpid(children[i].pid, nullptr, WNOHANG) == children[i].pid) {
-        readChild(children[i]);
-        done[i] = true;
-      } else {
-        ++left;
-      }
-    }
-    if (left == 0) break;
-    std::this_thread::sleep_for(10ms);
-  }
-  for (size_t i = 0; i < children.size(); ++i)
-    if (!done[i]) {
-      kill(children[i].pid, SIGKILL);
-      waitpid(children[i].pid, nullptr, 0);
-    }
-  Counts total = retired;
-  for (const auto& c : children) total.add(c.latest);
-
-  // RSS growth after warm-up: mean of the first 60 s after warm-up against the last 60 s.
-  auto meanRss = [&](double from, double to) {
-    double sum = 0;
-    int n = 0;
-    for (const auto& [t, kb] : rss)
-      if (t >= from && t < to) sum += double(kb), ++n;
-    return n ? sum / n : 0.0;
-  };
-  const double end_t = elapsed();
-  const double rss_warm = meanRss(warmup, warmup + 60), rss_end = meanRss(end_t - 60, end_t + 1);
-  const double growth = rss_warm > 0 && restarts == 0 ? 100.0 * (rss_end - rss_warm) / rss_warm : 0.0;
-  std::printf("occ4d-soak: %d clients, %.0f s, %llu frames, %llu client kills, %llu server restarts\n",
-              clients, end_t, (unsigned long long)frames, (unsigned long long)kills,
-              (unsigned long long)restarts);
-  std::printf(
-      "requests %llu: ok %llu, lost %llu, crossed %llu, late %llu (> %.0f ms), not ready %llu, failed %llu, "
-      "no "
-      "server %llu\n",
-      (unsigned long long)total.requests(), (unsigned long long)total.ok, (unsigned long long)total.lost,
-      (unsigned long long)total.crossed, (unsigned long long)total.late, late_ms,
-      (unsigned long long)total.not_ready, (unsigned long long)total.failed,
-      (unsigned long long)total.no_server);
-  std::printf("latency p50 %.2f ms, p90 %.2f ms, p99 %.2f ms, p99.9 %.2f ms\n", total.percentile(0.5),
-              total.percentile(0.9), total.percentile(0.99), total.percentile(0.999));
-  if (!rss.empty())
-    std::printf("server RSS: start %.1f MB, after warm-up (%.0f s) %.1f MB, end %.1f MB, growth %.2f %%%s\n",
-                double(rss.front().second) / 1024.0, warmup, rss_warm / 1024.0, rss_end / 1024.0, growth,
-                restarts ? " (restarted: growth not measured)" : "");
-  if (!report_path.empty()) {
-    std::ofstream out(report_path);
-    out << "{\"clients\": " << clients << ", \"seconds\": " << end_t << ", \"frames\": " << frames
-        << ", \"client_kills\": " << kills << ", \"server_restarts\": " << restarts
-        << ", \"requests\": " << total.requests() << ", \"ok\": " << total.ok << ", \"lost\": " << total.lost
-        << ", \"crossed\": " << total.crossed << ", \"late\": " << total.late
-        << ", \"not_ready\": " << total.not_ready << ", \"failed\": " << total.failed
-        << ", \"no_server\": " << total.no_server << ", \"p50_ms\": " << total.percentile(0.5)
-        << ", \"p99_ms\": " << total.percentile(0.99) << ", \"rss_growth_percent\": " << growth
-        << ", \"rss_kb\": [";
-    for (size_t i = 0; i < rss.size(); ++i)
-      out << (i ? ", " : "") << "[" << rss[i].first << ", " << rss[i].second << "]";
-    out << "]}\n";
-  }
-  if (!server_exe.empty()) {
-    kill(server_pid, SIGTERM);
-    for (auto deadline = Clock::now() + 20s; Clock::now() < deadline;) {
-      if (waitpid(server_pid, nullptr, WNOHANG) == server_pid) break;
-      std::this_thread::sleep_for(20ms);
-    }
-    kill(server_pid, SIGKILL);
-  }
-  const bool faults = kills > 0 || restarts > 0;
-  return total.crossed > 0 || (!faults && total.lost > 0) ? 1 : 0;
+  const SoakResult r = runSoak(o, server_pid, publisher);
+  printSummary(o, r);
+  if (!o.report_path.empty()) writeReport(o.report_path, o, r);
+  if (!o.server_exe.empty()) stopServer(server_pid);
+  const bool faults = r.kills > 0 || r.restarts > 0;
+  return r.total.crossed > 0 || (!faults && r.total.lost > 0) ? 1 : 0;
 }
