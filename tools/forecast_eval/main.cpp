@@ -116,6 +116,50 @@ StatusOr<sim::SequenceData> runOne(const forecast::Forecaster& fc, const sim::Se
   return toPrediction(gt, r, opt);
 }
 
+// The forecasters named by `methods` (after --learned-model, if given); empty after saying why not.
+std::vector<std::unique_ptr<forecast::Forecaster>> makeForecasters(const std::vector<std::string>& methods,
+                                                                   const std::string& learned_model) {
+  if (!learned_model.empty()) {
+    if (const Status st = tools::installLearnedModelFile(learned_model); !st.ok()) {
+      std::cerr << "occ4d-forecast-eval: --learned-model " << learned_model << ": " << st.message << "\n";
+      return {};
+    }
+  }
+  std::vector<std::unique_ptr<forecast::Forecaster>> forecasters;
+  for (const std::string& m : methods) {
+    auto fc = forecast::makeForecaster(m);
+    if (!fc.ok()) {
+      std::cerr << "occ4d-forecast-eval: " << fc.status().message << "\n";
+      return {};
+    }
+    forecasters.push_back(std::move(fc).value());
+  }
+  return forecasters;
+}
+
+#ifdef OCC4D_FORECAST_EVAL_SCORE
+void printScores(const std::vector<eval::MethodEvaluation>& evals, int count, const std::string& grid_name,
+                 int future) {
+  auto pct = [](double v) {
+    return std::isnan(v) ? std::string("-") : std::to_string(100.0 * v).substr(0, 5);
+  };
+  std::printf("%d sequences, %s grid, f = %d\n", count, grid_name.c_str(), future);
+  std::printf("%-20s | %-26s | %7s | %-26s | %-26s\n", "", "inflated GMO (IoU %)", "", "fine GMO (IoU %)",
+              "fine GMO+GSO mean (IoU %)");
+  std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", "method", "mIoU_c", "mIoU_f",
+              "~mIoU_f", "VPQ_f", "IoU_c", "IoU_f", "~IoU_f", "mIoU_c", "mIoU_f", "~mIoU_f");
+  for (const auto& e : evals) {
+    const eval::MethodReport r = e.report();
+    std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", r.name.c_str(),
+                pct(r.inflated.miou_present).c_str(), pct(r.inflated.miou_future).c_str(),
+                pct(r.inflated.miou_future_weighted).c_str(), pct(r.vpq).c_str(),
+                pct(r.fine_gmo_gso.iou_present[1]).c_str(), pct(r.fine_gmo_gso.iou_future[1]).c_str(),
+                pct(r.fine_gmo_gso.iou_weighted[1]).c_str(), pct(r.fine_gmo_gso.miou_present).c_str(),
+                pct(r.fine_gmo_gso.miou_future).c_str(), pct(r.fine_gmo_gso.miou_future_weighted).c_str());
+  }
+}
+#endif
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -162,21 +206,9 @@ int main(int argc, char** argv) {
     std::cerr << "occ4d-forecast-eval: nothing to do: give --out DIR and/or --score\n";
     return 2;
   }
-  if (!learned_model.empty()) {
-    if (const Status st = tools::installLearnedModelFile(learned_model); !st.ok()) {
-      std::cerr << "occ4d-forecast-eval: --learned-model " << learned_model << ": " << st.message << "\n";
-      return 2;
-    }
-  }
-  std::vector<std::unique_ptr<forecast::Forecaster>> forecasters;
-  for (const std::string& m : methods) {
-    auto fc = forecast::makeForecaster(m);
-    if (!fc.ok()) {
-      std::cerr << "occ4d-forecast-eval: " << fc.status().message << "\n";
-      return 2;
-    }
-    forecasters.push_back(std::move(fc).value());
-  }
+  const std::vector<std::unique_ptr<forecast::Forecaster>> forecasters =
+      makeForecasters(methods, learned_model);
+  if (forecasters.empty()) return 2;
 
   std::vector<std::string> names;
   if (!gt_dir.empty()) {
@@ -249,25 +281,7 @@ int main(int argc, char** argv) {
   }
   std::fprintf(stderr, "\n");
 #ifdef OCC4D_FORECAST_EVAL_SCORE
-  if (score) {
-    auto pct = [](double v) {
-      return std::isnan(v) ? std::string("-") : std::to_string(100.0 * v).substr(0, 5);
-    };
-    std::printf("%d sequences, %s grid, f = %d\n", count, grid_name.c_str(), params.future);
-    std::printf("%-20s | %-26s | %7s | %-26s | %-26s\n", "", "inflated GMO (IoU %)", "", "fine GMO (IoU %)",
-                "fine GMO+GSO mean (IoU %)");
-    std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", "method", "mIoU_c", "mIoU_f",
-                "~mIoU_f", "VPQ_f", "IoU_c", "IoU_f", "~IoU_f", "mIoU_c", "mIoU_f", "~mIoU_f");
-    for (const auto& e : evals) {
-      const eval::MethodReport r = e.report();
-      std::printf("%-20s | %8s %8s %8s | %7s | %8s %8s %8s | %8s %8s %8s\n", r.name.c_str(),
-                  pct(r.inflated.miou_present).c_str(), pct(r.inflated.miou_future).c_str(),
-                  pct(r.inflated.miou_future_weighted).c_str(), pct(r.vpq).c_str(),
-                  pct(r.fine_gmo_gso.iou_present[1]).c_str(), pct(r.fine_gmo_gso.iou_future[1]).c_str(),
-                  pct(r.fine_gmo_gso.iou_weighted[1]).c_str(), pct(r.fine_gmo_gso.miou_present).c_str(),
-                  pct(r.fine_gmo_gso.miou_future).c_str(), pct(r.fine_gmo_gso.miou_future_weighted).c_str());
-    }
-  }
+  if (score) printScores(evals, count, grid_name, params.future);
 #endif
   return 0;
 }
