@@ -32,9 +32,17 @@ add_subdirectory(model)
 add_subdirectory(server)
 add_subdirectory(client)
 # Python bindings (python/): on by default when pybind11 is installed (Debian pybind11-dev).
-# The interpreter: Debian's /usr/bin/python3 (it has python3-numpy) unless PYTHON_EXECUTABLE says.
-if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
-  set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python the occ4d module is built for")
+# One interpreter for everything Python here (the module, the tests, training, PandaSet's pickles):
+# the python3 that has Debian's python3-numpy, -torch and -pandas (tools/setup-debian.sh), found
+# in /usr/bin before PATH, unless PYTHON_EXECUTABLE says otherwise.
+if(NOT DEFINED PYTHON_EXECUTABLE)
+  find_program(OCC4D_FOUND_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(NOT OCC4D_FOUND_PYTHON3)
+    find_program(OCC4D_FOUND_PYTHON3 NAMES python3)
+  endif()
+  if(OCC4D_FOUND_PYTHON3)
+    set(PYTHON_EXECUTABLE ${OCC4D_FOUND_PYTHON3} CACHE FILEPATH "Python the occ4d module, tests and tools use")
+  endif()
 endif()
 find_package(pybind11 CONFIG QUIET)
 option(OCC4D_BUILD_PYTHON "Build the occ4d Python module (pybind11)" ${pybind11_FOUND})

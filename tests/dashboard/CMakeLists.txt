@@ -10,5 +10,6 @@ occ4d_add_test(test_dashboard_http
 # Chromium needs a few seconds per run on a loaded machine; the cases run one browser each.
 occ4d_add_test(test_dashboard_browser
   SOURCES test_dashboard_browser.cpp
+  LABELS tools
   LIBS occ4d::dashboard occ4d::render Threads::Threads
   DEFINITIONS OCC4D_CHROMIUM="${OCC4D_CHROMIUM}")

@@ -17,6 +17,7 @@ find_program(OCC4D_COMPARE_OCTREES compare_octrees)
 find_program(OCC4D_OCTOVIS octovis)
 occ4d_add_test(test_export_tools
   SOURCES test_cloudcompare.cpp test_octomap_tools.cpp
+  LABELS tools
   LIBS occ4d::export
   DEFINITIONS OCC4D_CLOUDCOMPARE="${OCC4D_CLOUDCOMPARE}" OCC4D_COMPARE_OCTREES="${OCC4D_COMPARE_OCTREES}"
               OCC4D_OCTOVIS="${OCC4D_OCTOVIS}")
@@ -28,6 +29,7 @@ occ4d_add_test(test_render
 # PNG and GIF renders opened by a decoder we did not write: Pillow (python3-pil, setup-debian.sh).
 occ4d_add_test(test_image_tools
   SOURCES test_image_tools.cpp
+  LABELS tools
   LIBS occ4d::render occ4d::export
   DEFINITIONS OCC4D_PYTHON="${PYTHON_EXECUTABLE}" OCC4D_PILLOW_CHECK="${CMAKE_CURRENT_SOURCE_DIR}/pillow_check.py")
 

@@ -17,6 +17,7 @@ if(TARGET occ4d-import)
   endif()
   occ4d_add_test(test_import_real
     SOURCES test_real.cpp
+    LABELS data
     LIBS occ4d::import occ4d::sim occ4d::simio nlohmann_json::nlohmann_json
     DEFINITIONS ${_defs})
   add_dependencies(test_import_real ${_deps})
@@ -39,6 +40,7 @@ if(TARGET occ4d-import)
   endif()
   occ4d_add_test(test_import_pandaset
     SOURCES test_pandaset.cpp
+    LABELS data
     LIBS occ4d::import occ4d::sim occ4d::simio nlohmann_json::nlohmann_json
     DEFINITIONS ${_ps_defs})
   add_dependencies(test_import_pandaset ${_ps_deps})

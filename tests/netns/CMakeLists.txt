@@ -6,6 +6,7 @@ occ4d_target_options(occ4d-reply-probe)
 
 occ4d_add_test(test_netns
   SOURCES test_netns.cpp
+  LABELS root
   LIBS nlohmann_json::nlohmann_json occ4d::model_core
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_CLI_EXE="$<TARGET_FILE:occ4d>"
               OCC4D_SCENE_EXE="$<TARGET_FILE:occ4d-scene>" OCC4D_PROBE_EXE="$<TARGET_FILE:occ4d-reply-probe>"

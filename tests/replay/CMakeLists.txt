@@ -12,6 +12,7 @@ add_dependencies(test_replay occ4d-server occ4d occ4d-replay occ4d-sim)
 if(TARGET occ4d-import)
   occ4d_add_test(test_replay_real
     SOURCES test_replay_real.cpp
+    LABELS data
     LIBS nlohmann_json::nlohmann_json
     DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_CLI_EXE="$<TARGET_FILE:occ4d>"
                 OCC4D_REPLAY_EXE="$<TARGET_FILE:occ4d-replay>" OCC4D_IMPORT_EXE="$<TARGET_FILE:occ4d-import>"

@@ -5,5 +5,5 @@ occ4d_add_test(test_sim
     OCC4D_SIM_EXE="$<TARGET_FILE:occ4d-sim>"
     OCC4D_EVAL_EXE="$<TARGET_FILE:occ4d-eval>"
     OCC4D_CHECK_NPZ_PY="${CMAKE_CURRENT_SOURCE_DIR}/check_npz.py"
-    OCC4D_PYTHON="/usr/bin/python3")
+    OCC4D_PYTHON="${PYTHON_EXECUTABLE}")
 add_dependencies(test_sim occ4d-sim occ4d-eval)

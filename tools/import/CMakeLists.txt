@@ -14,11 +14,12 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/tools/sim/CMakeLists.txt)
   add_library(occ4d::import ALIAS occ4d_import)
   # PandaSet's pickles need Debian's python3 with python3-pandas (tools/setup-debian.sh), not
   # whatever python3 comes first on PATH.
-  find_program(OCC4D_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH
-               DOC "Python 3 with pandas, for reading PandaSet (occ4d-import --format pandaset)")
+  # The project's interpreter (top-level CMakeLists.txt); OCC4D_PYTHON3 overrides it for this tool.
+  set(OCC4D_PYTHON3 "${PYTHON_EXECUTABLE}" CACHE FILEPATH
+      "Python 3 with pandas, for reading PandaSet (occ4d-import --format pandaset)")
   if(NOT OCC4D_PYTHON3)
-    set(OCC4D_PYTHON3 /usr/bin/python3)
-    message(STATUS "occ4d-import: /usr/bin/python3 not found; PandaSet input will ask for python3-pandas")
+    set(OCC4D_PYTHON3 python3)
+    message(STATUS "occ4d-import: no python3 found; PandaSet input will ask for python3 with python3-pandas")
   endif()
   set(OCC4D_PANDASET_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/pandaset_to_occ4d.py
       CACHE INTERNAL "the PandaSet converter (tests/import)")
