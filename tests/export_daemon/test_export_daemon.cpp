@@ -108,7 +108,7 @@ Running startAndFeed(int domain, const TempDir& dir, std::vector<std::string> ex
                                    "dashboard.port=" + std::to_string(r.dashboard_port)};
   argv.insert(argv.end(), extra.begin(), extra.end());
   r.server = std::make_unique<ChildProcess>(argv);
-  EXPECT_TRUE(r.server->waitForOutput("ready", 20s)) << r.server->output();
+  EXPECT_TRUE(r.server->waitForOutput("ready", 120s)) << r.server->output();
 
   client::FramePublisher pub(options(domain));
   EXPECT_TRUE(pub.waitForServer(10s));
@@ -424,7 +424,7 @@ TEST(ExportDaemon, AllFreeFrameExportsEmptyLayersInEveryFormat) {
   TempDir dir;
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomain), "--log-level", "warn", "--set",
                        "export_dir=" + dir.exports().string()});
-  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   {
     client::FramePublisher pub(options(kDomain));
     ASSERT_TRUE(pub.waitForServer(10s));

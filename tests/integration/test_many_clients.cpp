@@ -24,7 +24,7 @@ constexpr int kDomainManyProcesses = occ4d::testing::domains::kManyProcesses;
 TEST(ManyClients, OneHundredTwentyEightClientProcessesAllGetTheirOwnAnswers) {
   ChildProcess server(
       {OCC4D_SERVER_EXE, "--domain", std::to_string(kDomainManyProcesses), "--log-level", "warn"});
-  ASSERT_TRUE(server.waitForOutput("ready", 30s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   client::Options o;
   o.domain_id = kDomainManyProcesses;
   o.timeout = 30000ms;

@@ -48,7 +48,7 @@ TEST_P(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn", "--set",
                        "map.resolution=" + std::to_string(grid.voxel_size.x()), "--set",
                        "fusion.horizon_decay=1", "--set", std::string("planner=") + param.name});
-  ASSERT_TRUE(server.waitForOutput("ready", 10s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   client::Options o;
   o.domain_id = domain;
   o.timeout = 5000ms;

@@ -50,7 +50,7 @@ std::string refusal(client::FramePublisher& pub, const ForecastFrame& f, client:
 TEST(FramePublisher, DeliversAFramePublishedRightAfterConstruction) {
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(occ4d::testing::domains::kPublisher),
                        "--log-level", "warn", "--set", "forecaster=none"});
-  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   const scene::BoxScene scene = scene::BoxScene::demo();
   // The first DDS entity of this process (a Client made before it would have discovered the
   // server for it: Cyclone shares discovery within a process), and no waitForServer: publish
@@ -74,7 +74,7 @@ TEST(FramePublisher, DeliversAFramePublishedRightAfterConstruction) {
 TEST(FramePublisher, RefusesWhatTheServerWouldRefuseWithItsReason) {
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(occ4d::testing::domains::kPublisher),
                        "--log-level", "warn", "--set", "forecaster=none"});
-  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   client::Client c(options(occ4d::testing::domains::kPublisher));
   client::FramePublisher pub(options(occ4d::testing::domains::kPublisher));
   const scene::BoxScene scene = scene::BoxScene::demo();

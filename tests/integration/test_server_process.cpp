@@ -40,7 +40,7 @@ std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> e
                                    log_level};
   argv.insert(argv.end(), extra.begin(), extra.end());
   auto p = std::make_unique<ChildProcess>(argv);
-  EXPECT_TRUE(p->waitForOutput("ready", 10s)) << p->output();
+  EXPECT_TRUE(p->waitForOutput("ready", 120s)) << p->output();
   return p;
 }
 

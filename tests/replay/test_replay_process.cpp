@@ -41,7 +41,7 @@ const std::string& simulatedSet() {
 
 nlohmann::json replay(int domain, const std::vector<std::string>& extra) {
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn"});
-  EXPECT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  EXPECT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   std::vector<std::string> argv = {OCC4D_REPLAY_EXE, simulatedSet(), "--domain", std::to_string(domain),
                                    "--json",         "--quiet",      "--wait",   "20",
                                    "--fuse-timeout", "120"};

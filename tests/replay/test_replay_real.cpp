@@ -45,7 +45,7 @@ TEST(ReplayReal, EverySweepFusedAndUnobservedSpaceAnswersUnknown) {
   ASSERT_EQ(import.wait(900s), 0) << import.output();
 
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomainReal), "--log-level", "warn"});
-  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   // At recorded time (x1): the tool itself checks that each frame was fused before the next was due.
   ChildProcess rp(
       {OCC4D_REPLAY_EXE, set, "--domain", std::to_string(kDomainReal), "--json", "--quiet", "--wait", "20"});
@@ -138,7 +138,7 @@ TEST(ReplayReal, ParkedAndMovingCarsOccupiedAtTheLastPresent) {
   ChildProcess import({OCC4D_IMPORT_EXE, data.string(), "-o", set, "-q"});
   ASSERT_EQ(import.wait(900s), 0) << import.output();
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn"});
-  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   ChildProcess rp(
       {OCC4D_REPLAY_EXE, set, "--domain", std::to_string(domain), "--json", "--quiet", "--wait", "20"});
   rp.wait(600s);

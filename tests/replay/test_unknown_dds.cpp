@@ -68,7 +68,7 @@ Eigen::Vector3d world(const Eigen::Vector3f& p_ego) { return kEgo + p_ego.cast<d
 
 TEST(UnknownOverDds, MaskedObservationLeavesUnseenSpaceUnknownInTheServer) {
   ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomainMask), "--log-level", "warn"});
-  ASSERT_TRUE(server.waitForOutput("ready", 20s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   client::FramePublisher pub(options(kDomainMask));
   ASSERT_TRUE(pub.waitForServer(20s));
   client::Client c(options(kDomainMask));

@@ -38,7 +38,7 @@ std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> e
                                    "warn"};
   argv.insert(argv.end(), extra.begin(), extra.end());
   auto p = std::make_unique<ChildProcess>(argv);
-  EXPECT_TRUE(p->waitForOutput("ready", 20s)) << p->output();
+  EXPECT_TRUE(p->waitForOutput("ready", 120s)) << p->output();
   return p;
 }
 

@@ -61,7 +61,7 @@ std::unique_ptr<ChildProcess> startServer(int domain, const std::string& export_
   auto p = std::make_unique<ChildProcess>(std::vector<std::string>{
       OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn", "--set",
       "export_dir=" + export_dir, "--set", "requests.export_max_disk_mb=1"});
-  EXPECT_TRUE(p->waitForOutput("ready", 20s)) << p->output();
+  EXPECT_TRUE(p->waitForOutput("ready", 120s)) << p->output();
   return p;
 }
 

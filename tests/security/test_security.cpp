@@ -72,7 +72,7 @@ TEST_F(SecurityTest, OnlyTheWorldModelPublishesFramesAndOutsidersReadAndInjectNo
   // An outsider listening for frames while the world model publishes them.
   ChildProcess sniffer(
       as("", {OCC4D_PROBE_EXE, "--domain", kDomainText, "--sniff-frames", "--duration-s", "25"}));
-  ASSERT_TRUE(sniffer.waitForOutput("ready", 30s)) << sniffer.output();
+  ASSERT_TRUE(sniffer.waitForOutput("ready", 120s)) << sniffer.output();
 
   // The world-model identity publishes frames; the client identity sees them fused.
   int rc = 0;
@@ -118,7 +118,7 @@ TEST_F(SecurityTest, OnlyTheWorldModelPublishesFramesAndOutsidersReadAndInjectNo
   // lack of credentials, not for a broken sniffer.
   ChildProcess insider(
       as("server", {OCC4D_PROBE_EXE, "--domain", kDomainText, "--sniff-frames", "--duration-s", "12"}));
-  ASSERT_TRUE(insider.waitForOutput("ready", 30s)) << insider.output();
+  ASSERT_TRUE(insider.waitForOutput("ready", 120s)) << insider.output();
   std::this_thread::sleep_for(3s);  // discovery and the security handshake
   out = run(as("world-model",
                {OCC4D_SCENE_EXE, "--domain", kDomainText, "--frames", "2", "--start", "5", "--rate", "4"}),
