@@ -1,7 +1,8 @@
 # Type stubs of the occ4d extension module (python/src/occ4d_module.cpp). Installed next to the
 # module by `pip install ./python`; tests/python/test_stubs.py checks that every class, function
 # and parameter of the module is here, with the module's names and defaults.
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -11,6 +12,10 @@ __version__: str
 UNKNOWN: int
 FREE: int
 OCCUPIED: int
+# The keys of Client.plan(weights=...), in the planner's order.
+COST_WEIGHT_NAMES: Tuple[str, ...]
+
+def state_name(state: int) -> str: ...
 
 class Error(Exception): ...
 class TimeoutError(Error): ...
@@ -24,6 +29,12 @@ class CheckResult(List[Dict[str, Any]]):
     planner: str
     learned_scores: npt.NDArray[np.float64]
 
+class CancelToken:
+    def __init__(self) -> None: ...
+    def cancel(self) -> None: ...
+    def cancelled(self) -> bool: ...
+
+_Path = Union[str, "os.PathLike[str]"]
 _Points = npt.ArrayLike
 _Grid = Mapping[str, Sequence[float]]
 # One step of the sequence format: semantics (N, 4) int [x, y, z, label]; optional probability
@@ -33,7 +44,7 @@ _Step = Mapping[str, Any]
 
 class Client:
     def __init__(self, domain: int = 0, timeout: float = 2.0, connect_timeout: float = 0.0,
-                 client_id: str = "") -> None: ...
+                 client_id: str = "", builtin_config: bool = True) -> None: ...
     @property
     def id(self) -> str: ...
     def _time_cpp_occupancy(self, point: _Points, n: int) -> npt.NDArray[np.float64]: ...
@@ -46,17 +57,31 @@ class Client:
              follow: float = 0.0) -> Dict[str, npt.NDArray[Any]]: ...
     def plan(self, command: str = "none", horizon: int = 0, top_k: int = 3, speed: float = -1.0,
              curvature: float = 0.0, length: float = 0.0, width: float = 0.0,
-             weights: Optional[Dict[str, float]] = None) -> Dict[str, Any]: ...
+             weights: Optional[Dict[str, float]] = None,
+             cancel: Optional[CancelToken] = None) -> Dict[str, Any]: ...
     def check(self, trajectories: _Points, speed: float = -1.0, curvature: float = 0.0,
-              length: float = 0.0, width: float = 0.0) -> CheckResult: ...
+              length: float = 0.0, width: float = 0.0,
+              cancel: Optional[CancelToken] = None) -> CheckResult: ...
     def rollout(self, steps: int = 3, command: str = "none", horizon: int = 4, speed: float = -1.0,
-                curvature: float = 0.0, length: float = 0.0, width: float = 0.0) -> Dict[str, Any]: ...
+                curvature: float = 0.0, length: float = 0.0, width: float = 0.0,
+                cancel: Optional[CancelToken] = None) -> Dict[str, Any]: ...
+    # stream=False: the files written under the server's export_dir; stream=True: one dict per
+    # layer and format (key, t, format, bytes, and path with out=DIR).
     def export(self, layers: Optional[List[int]] = None, relative: bool = False, ego: bool = False,
-               formats: List[str] = ["pcd"], prefix: str = "", timeout: float = 60.0) -> List[str]: ...
+               formats: List[str] = ["pcd"], prefix: str = "", timeout: float = 60.0,
+               stream: bool = False,
+               out: Optional[_Path] = None) -> Union[List[str], List[Dict[str, Any]]]: ...
+    def render(self, layers: Optional[List[int]] = None, relative: bool = False,
+               mode: Optional[str] = None, range_m: float = 0.0, px_per_m: float = 0.0,
+               out: Optional[_Path] = None, timeout: float = 60.0) -> bytes: ...
+    # {"bytes": bytes, "mime": "image/png" | "image/gif"}
+    def render_image(self, layers: Optional[List[int]] = None, relative: bool = False,
+                     mode: Optional[str] = None, range_m: float = 0.0, px_per_m: float = 0.0,
+                     out: Optional[_Path] = None, timeout: float = 60.0) -> Dict[str, Any]: ...
 
 class FramePublisher:
     def __init__(self, domain: int = 0, timeout: float = 2.0, source_id: str = "python",
-                 connect_timeout: float = 0.0) -> None: ...
+                 connect_timeout: float = 0.0, builtin_config: bool = True) -> None: ...
     @property
     def source_id(self) -> str: ...
     @property

@@ -1,7 +1,8 @@
-// Python bindings of occ4d::client (pybind11): `occ4d.Client` for queries and planning, and
-// `occ4d.FramePublisher` for world models publishing forecasts. Arrays go in and out as NumPy
-// arrays, copied once in C++ (no per-point Python work); the GIL is released while a call waits
-// for the server. Client errors become occ4d.Error subclasses carrying the server's reason.
+// Python bindings of occ4d::client (pybind11): `occ4d.Client` for queries, planning, export and
+// render (client::Client and client::ExportClient in one object), `occ4d.CancelToken` to stop
+// planning calls, and `occ4d.FramePublisher` for world models publishing forecasts. Arrays go in and out as
+// NumPy arrays, copied once in C++ (no per-point Python work); the GIL is released while a call waits for the
+// server. Client errors become occ4d.Error subclasses carrying the server's reason.
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -11,7 +12,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <future>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -42,15 +46,20 @@ PyObject* g_not_ready = nullptr;
 // attributes planner and learned_scores. Created at import (see PYBIND11_MODULE).
 PyObject* g_check_result = nullptr;
 
+std::chrono::milliseconds millisecondsOf(double seconds) {
+  return std::chrono::milliseconds(std::llround(seconds * 1000));
+}
+
 client::Options makeOptions(int domain, double timeout_s, double connect_timeout_s,
-                            const std::string& client_id) {
+                            const std::string& client_id, bool builtin_config) {
   if (!(timeout_s > 0))
     throw py::value_error("timeout must be > 0 seconds, got " + std::to_string(timeout_s));
   client::Options o;
   o.domain_id = domain;
-  o.timeout = std::chrono::milliseconds(std::llround(timeout_s * 1000));
-  o.connect_timeout = std::chrono::milliseconds(std::llround(connect_timeout_s * 1000));
+  o.timeout = millisecondsOf(timeout_s);
+  o.connect_timeout = millisecondsOf(connect_timeout_s);
   o.client_id = client_id;
+  o.builtin_config = builtin_config;
   return o;
 }
 
@@ -155,10 +164,67 @@ auto withoutGil(F&& f) {
   return f();
 }
 
+// A planning call (plan, check, rollout) that can be stopped while it waits: by `cancel` (an
+// occ4d.CancelToken, cancelled from another Python thread) and by Ctrl-C. The C++ call runs on a
+// worker thread with a token of its own, which this thread cancels when `cancel` is or when a
+// signal handler raises (Python runs signal handlers only in the main thread, and only when it
+// gets the GIL back: a call blocked in C++ for its whole length would sit through Ctrl-C). The
+// server is then asked to drop the request, as the C++ client does for a cancelled call; the
+// KeyboardInterrupt is raised once the call has ended.
+template <class F>
+auto cancellable(const client::CancelToken* cancel, F&& call) {
+  client::CancelToken own;
+  if (cancel && cancel->cancelled()) own.cancel();
+  auto result = std::async(std::launch::async, [&] { return call(&own); });
+  constexpr auto kPoll = std::chrono::milliseconds(20);
+  for (;;) {
+    if (withoutGil([&] { return result.wait_for(kPoll) == std::future_status::ready; })) return result.get();
+    if (cancel && cancel->cancelled()) own.cancel();
+    if (PyErr_CheckSignals() != 0) {
+      own.cancel();
+      withoutGil([&] {
+        result.wait();
+        return 0;
+      });
+      throw py::error_already_set();
+    }
+  }
+}
+
+// One layer selection (export, render): None = the server's default; else integer keys.
+std::vector<int64_t> layerKeysOf(const std::optional<std::vector<int64_t>>& layers) {
+  return layers ? *layers : std::vector<int64_t>{};
+}
+
+// Writes `bytes` to the path `out` (str or os.PathLike), making its parent directories, with
+// Python's own file errors (PermissionError, IsADirectoryError, ...).
+void writeFile(const py::object& out, const py::bytes& bytes) {
+  const py::object path = py::module_::import("pathlib").attr("Path")(out);
+  path.attr("parent").attr("mkdir")(py::arg("parents") = true, py::arg("exist_ok") = true);
+  path.attr("write_bytes")(bytes);
+}
+
+py::bytes bytesOf(const std::vector<uint8_t>& v) {
+  return py::bytes(reinterpret_cast<const char*>(v.data()), v.size());
+}
+
+// The name `occ4d export --stream --out DIR` gives a streamed layer (the server's file names):
+// "<prefix>layer_+3_t1.500s[_<format>].pcd", the format only when several were asked for.
+std::string streamedName(const std::string& prefix, const client::StreamedLayer& l, bool with_format) {
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), "layer_%+lld_t%.3fs", static_cast<long long>(l.key), l.t);
+  return prefix + buf + (with_format ? "_" + l.format : "") + ".pcd";
+}
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
 class PyClient {
  public:
-  PyClient(int domain, double timeout_s, double connect_timeout_s, const std::string& client_id)
-      : options_(makeOptions(domain, timeout_s, connect_timeout_s, client_id)),
+  PyClient(int domain, double timeout_s, double connect_timeout_s, const std::string& client_id,
+           bool builtin_config)
+      : options_(makeOptions(domain, timeout_s, connect_timeout_s, client_id, builtin_config)),
         client_(withoutGil([&] { return std::make_unique<client::Client>(options_); })) {}
 
   py::dict status() {
@@ -269,7 +335,8 @@ class PyClient {
   }
 
   py::dict plan(const std::string& command, uint32_t horizon, uint32_t top_k, double speed, double curvature,
-                double length, double width, const std::optional<std::map<std::string, double>>& weights) {
+                double length, double width, const std::optional<std::map<std::string, double>>& weights,
+                const client::CancelToken* cancel) {
     client::PlanRequest r;
     r.ego = egoOf(speed, curvature, length, width);
     r.command = commandOf(command);
@@ -282,7 +349,8 @@ class PyClient {
           throw py::value_error("unknown cost weight '" + k + "' (" + client::costWeightNameList() + ")");
       r.weights = w;
     }
-    const client::PlanAnswer a = withoutGil([&] { return client_->plan(r); });
+    const client::PlanAnswer a =
+        cancellable(cancel, [&](const client::CancelToken* c) { return client_->plan(r, c); });
     py::dict d;
     d["t0"] = a.t0;
     d["T_world_ego"] = matrix4(a.T_world_ego);
@@ -298,8 +366,8 @@ class PyClient {
   }
 
   // trajectories: (T, K, 3) [t, x, y] or (T, K, 5) [t, x, y, heading, speed], newest ego frame.
-  py::object check(const F64Array& trajectories, double speed, double curvature, double length,
-                   double width) {
+  py::object check(const F64Array& trajectories, double speed, double curvature, double length, double width,
+                   const client::CancelToken* cancel) {
     if (trajectories.ndim() != 3 || (trajectories.shape(2) != 3 && trajectories.shape(2) != 5))
       throw py::value_error(
           "trajectories must be a (T, K, 3) array of t, x, y or (T, K, 5) with heading, speed");
@@ -314,7 +382,8 @@ class PyClient {
         if (C == 5) w.heading = p[3], w.speed = p[4];
       }
     const auto ego = egoOf(speed, curvature, length, width);
-    const client::CheckAnswer out = withoutGil([&] { return client_->check(trajs, ego); });
+    const client::CheckAnswer out =
+        cancellable(cancel, [&](const client::CancelToken* c) { return client_->check(trajs, ego, c); });
     py::list l;
     for (const auto& t : out.results) l.append(trajectoryDict(t));
     py::object result = py::reinterpret_borrow<py::object>(g_check_result)(l);
@@ -326,10 +395,11 @@ class PyClient {
   }
 
   py::dict rollout(uint32_t steps, const std::string& command, uint32_t horizon, double speed,
-                   double curvature, double length, double width) {
+                   double curvature, double length, double width, const client::CancelToken* cancel) {
     const auto ego = egoOf(speed, curvature, length, width);
     const auto cmd = commandOf(command);
-    const client::RolloutAnswer a = withoutGil([&] { return client_->rollout(ego, cmd, steps, horizon); });
+    const client::RolloutAnswer a = cancellable(
+        cancel, [&](const client::CancelToken* c) { return client_->rollout(ego, cmd, steps, horizon, c); });
     py::list st;
     for (const auto& s : a.steps) {
       py::dict d;
@@ -345,19 +415,74 @@ class PyClient {
     return d;
   }
 
-  std::vector<std::string> exportLayers(const std::optional<std::vector<int64_t>>& layers, bool relative,
-                                        bool ego, const std::vector<std::string>& formats,
-                                        const std::string& prefix, double timeout_s) {
+  // Files the server wrote (a list of str), or with `stream` the layers' PCD bytes (a list of
+  // dict key, t, format, bytes; with `out` also written there as `occ4d export --stream --out`
+  // names them, and "path" added).
+  py::list exportLayers(const std::optional<std::vector<int64_t>>& layers, bool relative, bool ego,
+                        const std::vector<std::string>& formats, const std::string& prefix, double timeout_s,
+                        bool stream, const py::object& out) {
+    if (!stream && !out.is_none())
+      throw py::value_error(
+          "export: out is where stream=True writes the streamed files; without stream the "
+          "server writes them under its export_dir");
     client::ExportOptions o;
-    if (layers) o.keys = *layers;
+    o.keys = layerKeysOf(layers);
     o.relative = relative;
     o.ego_frame = ego;
     o.formats = formats;
     o.prefix = prefix;
-    return withoutGil([&] {
-      client::ExportClient ec(options_, std::chrono::milliseconds(std::llround(timeout_s * 1000)));
-      return ec.exportLayers(o);
-    });
+    const auto exporter = exportClient(timeout_s);
+    py::list result;
+    if (!stream) {
+      for (const auto& f : withoutGil([&] { return exporter->exportLayers(o); })) result.append(f);
+      return result;
+    }
+    const std::vector<client::StreamedLayer> streamed = withoutGil([&] { return exporter->streamLayers(o); });
+    const py::object dir = out.is_none() ? out : py::module_::import("pathlib").attr("Path")(out);
+    for (const auto& l : streamed) {
+      py::dict d;
+      const py::bytes bytes = bytesOf(l.bytes);
+      d["key"] = l.key, d["t"] = l.t, d["format"] = l.format, d["bytes"] = bytes;
+      if (!dir.is_none()) {
+        const py::object path = dir.attr("__truediv__")(streamedName(prefix, l, formats.size() > 1));
+        writeFile(path, bytes);
+        d["path"] = py::str(path);
+      }
+      result.append(d);
+    }
+    return result;
+  }
+
+  // The image as a dict of bytes and mime; with `out` also written there. mode None: "gif" when
+  // `out` ends in .gif, else "bev" (as `occ4d render`).
+  py::dict renderImage(const std::optional<std::vector<int64_t>>& layers, bool relative,
+                       const std::optional<std::string>& mode, double range_m, double px_per_m,
+                       const py::object& out, double timeout_s) {
+    const std::string out_name = out.is_none() ? "" : std::string(py::str(out));
+    const bool gif_name = endsWith(out_name, ".gif");
+    client::RenderOptions o;
+    o.keys = layerKeysOf(layers);
+    o.relative = relative;
+    o.mode = mode ? *mode : (gif_name ? "gif" : "bev");
+    o.range_m = range_m;
+    o.px_per_m = px_per_m;
+    if (!out.is_none() && (o.mode == "gif") != gif_name)
+      throw py::value_error("render mode '" + o.mode + "' makes a " + (o.mode == "gif" ? "GIF" : "PNG") +
+                            "; name the output ." + (o.mode == "gif" ? "gif" : "png") + " (got '" + out_name +
+                            "')");
+    const auto exporter = exportClient(timeout_s);
+    const client::RenderedImage img = withoutGil([&] { return exporter->renderImage(o); });
+    const py::bytes bytes = bytesOf(img.bytes);
+    if (!out.is_none()) writeFile(out, bytes);
+    py::dict d;
+    d["bytes"] = bytes, d["mime"] = img.mime;
+    return d;
+  }
+
+  py::bytes render(const std::optional<std::vector<int64_t>>& layers, bool relative,
+                   const std::optional<std::string>& mode, double range_m, double px_per_m,
+                   const py::object& out, double timeout_s) {
+    return renderImage(layers, relative, mode, range_m, px_per_m, out, timeout_s)["bytes"].cast<py::bytes>();
   }
 
   const std::string& id() const { return client_->id(); }
@@ -381,8 +506,28 @@ class PyClient {
   }
 
  private:
+  // The export and render calls' client, made at the first such call (most scripts never make
+  // one) and again when a call asks for another timeout. Shared: a call in another thread keeps
+  // the one it uses.
+  // The GIL is let go before the lock is taken: a thread holding the lock while it waits for
+  // discovery must get the GIL back afterwards.
+  std::shared_ptr<client::ExportClient> exportClient(double timeout_s) {
+    const auto call_timeout = millisecondsOf(timeout_s);
+    return withoutGil([&] {
+      const std::lock_guard<std::mutex> lock(export_mutex_);
+      if (!exporter_ || exporter_timeout_ != call_timeout) {
+        exporter_ = std::make_shared<client::ExportClient>(options_, call_timeout);
+        exporter_timeout_ = call_timeout;
+      }
+      return exporter_;
+    });
+  }
+
   client::Options options_;
   std::unique_ptr<client::Client> client_;
+  std::mutex export_mutex_;
+  std::shared_ptr<client::ExportClient> exporter_;
+  std::chrono::milliseconds exporter_timeout_{0};
 };
 
 // ---- Frames from Python: every argument checked for type and shape here (TypeError /
@@ -617,15 +762,15 @@ GridSpec gridSpecOf(const py::dict& grid) {
 
 class PyFramePublisher {
  public:
-  PyFramePublisher(int domain, double timeout_s, const std::string& source_id, double connect_timeout_s)
+  PyFramePublisher(int domain, double timeout_s, const std::string& source_id, double connect_timeout_s,
+                   bool builtin_config)
       : source_id_(source_id), pub_(withoutGil([&] {
           return std::make_unique<client::FramePublisher>(
-              makeOptions(domain, timeout_s, connect_timeout_s, ""));
+              makeOptions(domain, timeout_s, connect_timeout_s, "", builtin_config));
         })) {}
 
   bool waitForServer(double timeout_s) {
-    return withoutGil(
-        [&] { return pub_->waitForServer(std::chrono::milliseconds(std::llround(timeout_s * 1000))); });
+    return withoutGil([&] { return pub_->waitForServer(millisecondsOf(timeout_s)); });
   }
 
   // One forecast: steps[j] holds the arrays of time stamp + j * dt. The sequence number is used
@@ -746,12 +891,36 @@ PYBIND11_MODULE(occ4d, m) {
 
   m.attr("__version__") = OCC4D_VERSION;
 
+  m.def(
+      "state_name", [](int state) { return client::stateName(client::State(uint8_t(state))); },
+      py::arg("state"),
+      "The name of an occupancy state: 'unknown', 'free' or 'occupied' (UNKNOWN, FREE, OCCUPIED; "
+      "'invalid' for any other number).");
+  {
+    py::list names;
+    for (const auto& [name, field] : client::kCostWeightNames) names.append(std::string(name));
+    m.attr("COST_WEIGHT_NAMES") = py::tuple(names);  // the keys plan(weights=...) takes
+  }
+
+  py::class_<client::CancelToken>(
+      m, "CancelToken",
+      "Stops a waiting plan, check or rollout (pass it as cancel=...) from another thread: the call asks "
+      "the server to drop the request (a queued one never runs, a running rollout stops before its next "
+      "step) and raises CancelledError. One token may serve many calls; it stays cancelled. Ctrl-C stops "
+      "a planning call the same way and raises KeyboardInterrupt.")
+      .def(py::init<>(), "A token not cancelled yet.")
+      .def("cancel", &client::CancelToken::cancel,
+           "Cancels every call waiting with this token, and any later call given it. Safe from any thread.")
+      .def("cancelled", &client::CancelToken::cancelled, "True once cancel() was called.");
+
   py::class_<PyClient>(m, "Client", "Synchronous calls to an occ4d-server over Cyclone DDS.")
-      .def(py::init<int, double, double, const std::string&>(), py::arg("domain") = 0,
+      .def(py::init<int, double, double, const std::string&, bool>(), py::arg("domain") = 0,
            py::arg("timeout") = 2.0, py::arg("connect_timeout") = 0.0, py::arg("client_id") = "",
+           py::arg("builtin_config") = true,
            "Joins DDS domain `domain` and waits up to connect_timeout (timeout when 0) seconds for a server "
            "(raises NoServerError). timeout: seconds per call. client_id: 1..128 of [A-Za-z0-9._-], empty = "
-           "generated.")
+           "generated. builtin_config: occ4d's own Cyclone DDS config (loopback only); False = Cyclone's "
+           "default (all interfaces, multicast). Either is ignored when CYCLONEDDS_URI is set.")
       .def_property_readonly("id", &PyClient::id, "This client's id (the reply partition it reads).")
       .def("_time_cpp_occupancy", &PyClient::timeCppOccupancy, py::arg("point"), py::arg("n"),
            "Bench helper: seconds per single-point occupancy call, n calls timed in C++.")
@@ -768,47 +937,85 @@ PYBIND11_MODULE(occ4d, m) {
            py::arg("relative") = true, py::arg("ego") = false,
            "points (N, 3): dict of state (uint8: UNKNOWN/FREE/OCCUPIED), probability (float32), cls (uint8). "
            "t: seconds after the newest stamp (relative) or absolute; ego: points in the newest ego frame.")
-      .def(
-          "box", &PyClient::box, py::arg("min_corner"), py::arg("max_corner"), py::arg("t") = 0.0,
-          py::arg("relative") = true, py::arg("ego") = false, py::arg("max_voxels") = 100000,
-          "Occupied voxels in a box: dict of centers (M, 3), probability, cls, t_abs, voxel_size, truncated.")
+      .def("box", &PyClient::box, py::arg("min_corner"), py::arg("max_corner"), py::arg("t") = 0.0,
+           py::arg("relative") = true, py::arg("ego") = false, py::arg("max_voxels") = 100000,
+           "Occupied voxels in a box (world-frame corners): dict of centers (M, 3), probability, cls, t_abs, "
+           "voxel_size, truncated (more than max_voxels). t, relative as occupancy; ego=True is refused by "
+           "the "
+           "server (boxes take world-frame corners).")
       .def("flow", &PyClient::flow, py::arg("points"), py::arg("t") = 0.0, py::arg("relative") = true,
            py::arg("ego") = false, py::arg("follow") = 0.0,
            "Backward flow, velocity and (follow > 0) the future position of each point's object: dict of "
            "state, "
            "cls, probability, flow (N, 3), velocity (N, 3), future_valid (N,), future_position (N, 3).")
-      .def("plan", &PyClient::plan, py::arg("command") = "none", py::arg("horizon") = 0, py::arg("top_k") = 3,
-           py::arg("speed") = -1.0, py::arg("curvature") = 0.0, py::arg("length") = 0.0,
-           py::arg("width") = 0.0, py::arg("weights") = py::none(),
-           "The safest sampled trajectory; waypoints as (K, 7) arrays [t, x, y, heading, speed, collision, "
-           "clearance]. command: 'left', 'forward', 'right' or 'none'; speed < 0: from the server's poses; "
-           "weights: dict of cost weights by name (safety, headway, road, volume, comfort, progress).")
+      .def(
+          "plan", &PyClient::plan, py::arg("command") = "none", py::arg("horizon") = 0, py::arg("top_k") = 3,
+          py::arg("speed") = -1.0, py::arg("curvature") = 0.0, py::arg("length") = 0.0,
+          py::arg("width") = 0.0, py::arg("weights") = py::none(), py::arg("cancel") = nullptr,
+          "The safest of the sampled trajectories over the fused future layers: dict of t0, T_world_ego "
+          "(4x4), "
+          "best and alternatives (dicts of waypoints, cost, first_collision_t, candidate_index), "
+          "candidates_sampled, candidates_evaluated, plan_ms, planner. Waypoints are (K, 7) arrays [t, x, y, "
+          "heading, speed, collision, clearance] in the newest ego frame. command: 'left', 'forward', "
+          "'right' "
+          "or 'none'; horizon: future layers (0 = every fused one, up to 6); top_k: alternatives; speed < 0: "
+          "from the server's poses; length, width: ego footprint (m, 0 = the planner's default); weights: "
+          "dict of cost weights by name (COST_WEIGHT_NAMES; unnamed ones keep the reference weight); "
+          "cancel: a CancelToken that stops the call (CancelledError).")
       .def("check", &PyClient::check, py::arg("trajectories"), py::arg("speed") = -1.0,
            py::arg("curvature") = 0.0, py::arg("length") = 0.0, py::arg("width") = 0.0,
-           "Cost and collisions of trajectories (T, K, 3|5) in the newest ego frame: a CheckResult (a list "
-           "of one dict per trajectory) with .planner and .learned_scores.")
+           py::arg("cancel") = nullptr,
+           "Cost and collisions of trajectories (T, K, 3|5) [t, x, y(, heading, speed)] in the newest ego "
+           "frame: a CheckResult (a list of one dict per trajectory) with .planner and .learned_scores. Ego "
+           "arguments as plan; cancel: a CancelToken that stops the call (CancelledError).")
       .def("rollout", &PyClient::rollout, py::arg("steps") = 3, py::arg("command") = "none",
            py::arg("horizon") = 4, py::arg("speed") = -1.0, py::arg("curvature") = 0.0,
-           py::arg("length") = 0.0, py::arg("width") = 0.0,
+           py::arg("length") = 0.0, py::arg("width") = 0.0, py::arg("cancel") = nullptr,
            "Continuous forecasting and planning on the server for `steps` steps of its forecaster (needs "
            "observations: raises NotReadyError without them), planning `horizon` future layers each step: "
            "dict "
            "of steps (list of dict t, x, y, yaw, plan, forecast_voxels), executed ((K, 7) waypoints in the "
            "start "
-           "frame) and planner.")
-      .def("export", &PyClient::exportLayers, py::arg("layers") = py::none(), py::arg("relative") = false,
-           py::arg("ego") = false, py::arg("formats") = std::vector<std::string>{"pcd"},
-           py::arg("prefix") = "", py::arg("timeout") = 60.0,
-           "Writes layers under the server's export_dir; returns the files written.");
+           "frame) and planner. Ego arguments as plan; cancel: a CancelToken that stops the call before its "
+           "next step (CancelledError).")
+      .def(
+          "export", &PyClient::exportLayers, py::arg("layers") = py::none(), py::arg("relative") = false,
+          py::arg("ego") = false, py::arg("formats") = std::vector<std::string>{"pcd"},
+          py::arg("prefix") = "", py::arg("timeout") = 60.0, py::arg("stream") = false,
+          py::arg("out") = py::none(),
+          "Exports time layers. layers: keys k = round(t / layer_dt) (status()['layers']), None = all; "
+          "relative: keys count steps after the newest layer (0 = now); ego: points in the newest ego frame; "
+          "formats: pcd (= pcd_binary), pcd_ascii, pcd_binary_compressed, ply (= ply_binary), ply_ascii, bt, "
+          "ot (one file per layer and format, docs/EXPORT.md); prefix: file name prefix under the export "
+          "directory ('run1/' = a sub-directory); timeout: seconds to wait for the answer. Returns the files "
+          "the server wrote under its export_dir (list of str). stream=True: nothing is written on the "
+          "server; returns the layers' PCD bytes as a list of dict key, t, format, bytes (formats: PCD "
+          "encodings only), and with out=DIR also writes them there as `occ4d export --stream --out DIR` "
+          "names them (each dict then has 'path'). Raises BadRequestError with the server's reason.")
+      .def("render", &PyClient::render, py::arg("layers") = py::none(), py::arg("relative") = false,
+           py::arg("mode") = py::none(), py::arg("range_m") = 0.0, py::arg("px_per_m") = 0.0,
+           py::arg("out") = py::none(), py::arg("timeout") = 60.0,
+           "A picture of the layers in the newest ego frame (x forward = up), rendered by the server, as "
+           "bytes: mode 'bev' = one layer as PNG, 'strip' = layers side by side as PNG, 'gif' = an animation "
+           "over the layers; None = 'gif' when out ends in .gif, else 'bev'. layers: keys as export, None = "
+           "the current and future layers (bev: the current one); range_m: half-width of the view (m, 0 = "
+           "51.2); px_per_m: resolution (0 = 5); out: also write the image to this path (.png or .gif, as "
+           "the mode makes); timeout: seconds to wait for the answer.")
+      .def("render_image", &PyClient::renderImage, py::arg("layers") = py::none(),
+           py::arg("relative") = false, py::arg("mode") = py::none(), py::arg("range_m") = 0.0,
+           py::arg("px_per_m") = 0.0, py::arg("out") = py::none(), py::arg("timeout") = 60.0,
+           "As render, returning a dict of bytes and mime ('image/png' or 'image/gif').");
 
   py::class_<PyFramePublisher>(
       m, "FramePublisher", "Publishes forecasts and observations to occ4d-server (a world model's output).")
-      .def(py::init<int, double, const std::string&, double>(), py::arg("domain") = 0,
+      .def(py::init<int, double, const std::string&, double, bool>(), py::arg("domain") = 0,
            py::arg("timeout") = 2.0, py::arg("source_id") = "python", py::arg("connect_timeout") = 0.0,
+           py::arg("builtin_config") = true,
            "Joins DDS domain `domain`. Each publish waits up to connect_timeout (timeout when 0) seconds for "
            "a "
            "server's frame reader and raises NoServerError without one, so a frame published right after "
-           "construction is delivered, not lost.")
+           "construction is delivered, not lost. source_id: the source every frame is sent as (time must "
+           "not go backwards per source). builtin_config: as Client's.")
       .def_property_readonly("source_id", &PyFramePublisher::sourceId, "The source id frames are sent with.")
       .def_property_readonly("next_sequence", &PyFramePublisher::nextSequence,
                              "The sequence number the next publish_forecast without `sequence` uses.")

@@ -9,23 +9,7 @@ import numpy as np
 import pytest
 
 import occ4d
-from conftest import GRID, car_step, wait_fused
-
-ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", ".."))
-
-
-def cpp_struct_fields(name):
-    """The data members of `struct name` in client/include/occ4d/client/types.hpp."""
-    text = open(os.path.join(ROOT, "client", "include", "occ4d", "client", "types.hpp")).read()
-    body = re.search(r"\nstruct %s \{\n(.*?)\n\};" % name, text, re.S).group(1)
-    fields = []
-    for line in body.split("\n"):
-        line = line.split("//")[0].strip()
-        m = re.match(r"^[\w:<>, ]+?\s+(\w+)(\s*=\s*[^;]+|\{[^}]*\})?;$", line)
-        if m:
-            fields.append(m.group(1))
-    return fields
-
+from conftest import GRID, ROOT, car_step, cpp_struct_fields, signature_of, wait_fused
 
 def test_status_has_every_field_of_the_cpp_status(server):
     pub = occ4d.FramePublisher(domain=server["domain"], timeout=30.0, source_id="api")
@@ -45,11 +29,23 @@ def test_status_has_every_field_of_the_cpp_status(server):
         assert isinstance(s[k], (int, float)), k
 
 
+CLASSES = (occ4d.Client, occ4d.FramePublisher, occ4d.CancelToken)
+
+
 def public_calls():
-    for cls in (occ4d.Client, occ4d.FramePublisher):
+    """(class name or None for the module, name, member) of every public call and property."""
+    for cls in CLASSES:
         for name, member in vars(cls).items():
             if name == "__init__" or not name.startswith("_"):
                 yield cls.__name__, name, getattr(cls, name)
+    for name in dir(occ4d):
+        if not name.startswith("_") and callable(getattr(occ4d, name)) and not isinstance(getattr(occ4d, name), type):
+            yield None, name, getattr(occ4d, name)
+
+
+def test_the_bound_classes_are_all_listed():
+    bound = {n for n in dir(occ4d) if isinstance(getattr(occ4d, n), type) and not issubclass(getattr(occ4d, n), (Exception, list))}
+    assert bound == {c.__name__ for c in CLASSES}
 
 
 def test_every_call_has_a_docstring():
@@ -60,7 +56,7 @@ def test_every_call_has_a_docstring():
         lines = doc.split("\n")
         text = "\n".join(lines[1:]).strip() if lines and lines[0].startswith(name + "(") else doc
         if len(text) < 20:
-            undocumented.append("%s.%s" % (cls, name))
+            undocumented.append("%s.%s" % (cls or "occ4d", name))
     assert not undocumented, undocumented
     assert len(occ4d.Client.rollout.__doc__) > 200
 
@@ -70,48 +66,28 @@ def test_version_is_the_projects():
     assert occ4d.__version__ == re.search(r"project\(occ4d VERSION ([0-9.]+)", text).group(1)
 
 
-def signature_of(member):
-    """Parameter names and default texts from the pybind11 signature line."""
-    first = member.__doc__.split("\n")[0]
-    inner = first[first.index("(") + 1:first.rindex(") ->")]
-    params, depth, cur = [], 0, ""
-    for ch in inner:
-        depth += ch in "([{"
-        depth -= ch in ")]}"
-        if ch == "," and depth == 0:
-            params.append(cur.strip())
-            cur = ""
-        else:
-            cur += ch
-    params.append(cur.strip())
-    out = []
-    for p in params[1:]:  # self
-        name = p.split(":")[0].strip()
-        default = p.split("=", 1)[1].strip() if "=" in p else None
-        out.append((name, default))
-    return out
-
-
 def test_stubs_match_the_module():
     stub_path = os.path.join(os.path.dirname(occ4d.__file__), "occ4d.pyi")
     assert os.path.exists(stub_path), "no occ4d.pyi beside the module"
     tree = ast.parse(open(stub_path).read())
     stub_classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
     stub_names = set(stub_classes)
+    stub_functions = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
+    stub_names |= set(stub_functions)
     for n in tree.body:
         if isinstance(n, ast.AnnAssign):
             stub_names.add(n.target.id)
     module_names = {n for n in dir(occ4d) if not n.startswith("__") or n == "__version__"}
     assert module_names <= stub_names, "not in occ4d.pyi: %s" % sorted(module_names - stub_names)
     for cls, name, member in public_calls():
-        stub_fns = {f.name: f for f in stub_classes[cls].body if isinstance(f, ast.FunctionDef)}
-        assert name in stub_fns, "occ4d.pyi lacks %s.%s" % (cls, name)
+        stub_fns = stub_functions if cls is None else {f.name: f for f in stub_classes[cls].body if isinstance(f, ast.FunctionDef)}
+        assert name in stub_fns, "occ4d.pyi lacks %s.%s" % (cls or "occ4d", name)
         if isinstance(member, property):
             continue
         fn = stub_fns[name]
-        stub_args = [a.arg for a in fn.args.args[1:]]
+        stub_args = [a.arg for a in fn.args.args[0 if cls is None else 1:]]
         stub_defaults = [None] * (len(stub_args) - len(fn.args.defaults)) + [ast.literal_eval(d) for d in fn.args.defaults]
-        module_sig = signature_of(member)
+        module_sig = signature_of(member, method=cls is not None)
         assert stub_args == [p for p, _ in module_sig], "%s.%s: stub %s, module %s" % (cls, name, stub_args, module_sig)
         for (p, d), sd in zip(module_sig, stub_defaults):
             if d is not None:
