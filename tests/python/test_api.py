@@ -6,7 +6,6 @@ import os
 import re
 
 import numpy as np
-import pytest
 
 import occ4d
 from conftest import GRID, ROOT, car_step, cpp_struct_fields, signature_of, wait_fused

@@ -14,7 +14,7 @@ EGO_X = 100.0  # the ego's world x: ego-frame points are world points minus this
 @pytest.fixture(scope="module")
 def client():
     """A car 2..4 m ahead of an ego at world x = 100 m, 2 m further each 0.5 s step (t = 10 s)."""
-    with running_server(DOMAIN) as s:
+    with running_server(DOMAIN):
         pub = occ4d.FramePublisher(domain=DOMAIN, timeout=30.0, source_id="options")
         pose = np.eye(4)
         pose[0, 3] = EGO_X
