@@ -65,10 +65,14 @@ inline constexpr int kNetnsStandby = 172;
 // tests/security
 inline constexpr int kSecurity = 181;
 // ids given on a command line in CMake (not compiled in): listed so that nothing else takes them
-inline constexpr int kPackageConsumer = 191;  // tests/package/CMakeLists.txt
-inline constexpr int kPython = 192;           // tests/python/CMakeLists.txt (OCC4D_TEST_DOMAIN)
-inline constexpr int kPythonNoServer = 195;   // tests/python/test_client.py: a domain with no server
-inline constexpr int kPythonPip = 198;        // tests/python/CMakeLists.txt (python_pip_venv)
+inline constexpr int kPackageConsumer = 191;      // tests/package/CMakeLists.txt
+inline constexpr int kPython = 192;               // tests/python/CMakeLists.txt (OCC4D_TEST_DOMAIN)
+inline constexpr int kPythonNoServer = 195;       // tests/python/test_client.py: a domain with no server
+inline constexpr int kPythonPip = 198;            // tests/python/CMakeLists.txt (python_pip_venv)
+inline constexpr int kPythonCancel = 156;         // tests/python/test_cancel.py
+inline constexpr int kPythonExportRender = 157;   // tests/python/test_export_render.py
+inline constexpr int kPythonOptions = 158;        // tests/python/test_options.py
+inline constexpr int kPythonBuiltinConfig = 160;  // tests/python/test_parity.py: no server on it
 // tests/ros2, tests/export
 inline constexpr int kRos2 = 193;
 inline constexpr int kDashboardCounts = 194;
@@ -134,6 +138,10 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kPublisher,
                                     kPublisherNoServer,
                                     kPythonPip,
+                                    kPythonCancel,
+                                    kPythonExportRender,
+                                    kPythonOptions,
+                                    kPythonBuiltinConfig,
                                     kEmptyExport,
                                     kClientOptions};
 
