@@ -5,6 +5,7 @@ find_package(TBB REQUIRED)
 add_library(occ4d_server_core
   src/layer_tree.cpp
   src/time_layered_map.cpp
+  src/map_clock.cpp
   src/resample.cpp
   src/flow_follow.cpp
   src/naive_fusion.cpp)

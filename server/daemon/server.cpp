@@ -21,14 +21,18 @@ constexpr uint32_t kTakeBatch = 16;
 // Sources whose time order is remembered; past this the least recently heard one is forgotten
 // (its next frame starts its order anew), so thousands of source ids cannot grow memory.
 constexpr size_t kMaxSources = 1024;
-// A frame may move the map's newest stamp at most this far ahead (s) while the map is being fed:
-// one source's wild clock must not evict every layer. After kJumpIdleS of wall time with nothing
-// fused (a producer restarted with a new clock), a jump is accepted.
-constexpr double kMaxStampLeadS = 10.0;
-constexpr double kJumpIdleS = 60.0;
 // A gap in a source's sequence numbers up to this long counts as dropped frames; a longer jump
 // is a producer restart or a wild counter, not a count of frames.
 constexpr uint64_t kMaxCountedGap = 1000;
+
+/// The time rule (docs/PROTOCOL.md "Time rule"); the bounds other than the map's are fixed.
+ClockRules clockRulesFor(const MapParams& map) {
+  ClockRules rules;
+  rules.history_s = map.history_s;
+  rules.layer_dt = map.layer_dt;
+  rules.max_sources = kMaxSources;
+  return rules;
+}
 
 FrameLimits limitsForMap(FrameLimits limits, const MapParams& map) {
   limits.map_resolution = map.resolution;
@@ -50,7 +54,10 @@ std::string RequestMeta::clientKey() const {
 }
 
 Occ4dServer::Occ4dServer(ServerConfig config)
-    : config_(std::move(config)), limits_(limitsForMap(config_.limits, config_.map)), map_(config_.map) {}
+    : config_(std::move(config)),
+      limits_(limitsForMap(config_.limits, config_.map)),
+      map_(config_.map),
+      clock_(clockRulesFor(config_.map)) {}
 
 Occ4dServer::~Occ4dServer() { stop(); }
 
@@ -138,49 +145,6 @@ void Occ4dServer::countRejected(const Validation& v, const char* what, const std
                reasonName(v.reason));
 }
 
-Validation Occ4dServer::checkTimeLocked(const ForecastFrame& frame) {
-  auto it = sources_.find(frame.source_id);
-  if (it != sources_.end() && frame.stamp < it->second.last_stamp)
-    return Validation::fail(RejectReason::kTimeBackwards, "stamp " + std::to_string(frame.stamp) +
-                                                              " is older than the last accepted stamp " +
-                                                              std::to_string(it->second.last_stamp) +
-                                                              " of the source");
-  if (last_fused_ != std::chrono::steady_clock::time_point{}) {  // the map has a newest stamp
-    const double newest = map_.newestStamp();
-    const double idle_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - last_fused_).count();
-    if (frame.stamp > newest + kMaxStampLeadS && idle_s < kJumpIdleS) {
-      std::ostringstream m;
-      m << "stamp " << frame.stamp << " s is " << frame.stamp - newest
-        << " s ahead of the map's newest stamp " << newest << " s; frames may lead it by at most "
-        << kMaxStampLeadS << " s while others are being fused";
-      return Validation::fail(RejectReason::kStampTooFarAhead, m.str());
-    }
-    // The map keeps layers down to newest - history_s; a frame entirely older is fused nowhere.
-    const double oldest = newest - config_.map.history_s - 1e-9;
-    const double last_step_t = frame.stamp + double(frame.steps.size() - 1) * frame.dt;
-    if (double(layerKey(last_step_t, config_.map.layer_dt)) * config_.map.layer_dt < oldest) {
-      std::ostringstream m;
-      m << "every step (up to t = " << last_step_t << " s) is older than the oldest time the map keeps ("
-        << oldest << " s = newest stamp - map.history_s)";
-      return Validation::fail(RejectReason::kStale, m.str());
-    }
-  }
-  if (it == sources_.end()) {
-    if (sources_.size() >= kMaxSources) {
-      auto least = sources_.begin();
-      for (auto c = sources_.begin(); c != sources_.end(); ++c)
-        if (c->second.last_seen < least->second.last_seen) least = c;
-      sources_.erase(least);
-    }
-    it = sources_.emplace(frame.source_id, SourceState{}).first;
-    it->second.last_seq = frame.sequence;
-  }
-  it->second.last_stamp = frame.stamp;
-  it->second.last_seen = ++source_clock_;
-  return {};
-}
-
 void Occ4dServer::countSequenceGapLocked(uint64_t* last_seq, uint64_t seq) {
   if (seq > *last_seq + 1 && seq - *last_seq - 1 <= kMaxCountedGap) {
     stats_.rejected[size_t(RejectReason::kDropped)] += seq - *last_seq - 1;
@@ -191,12 +155,17 @@ void Occ4dServer::countSequenceGapLocked(uint64_t* last_seq, uint64_t seq) {
   *last_seq = seq;
 }
 
-Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
+Validation Occ4dServer::ingestForecast(const ForecastFrame& frame, std::optional<FrameClock> role) {
   Validation v = validateFrame(frame, limits_);
   std::unique_lock lock(source_mutex_);  // held through fusion: the time checks see the map they guard
-  if (auto it = sources_.find(frame.source_id); it != sources_.end())
-    countSequenceGapLocked(&it->second.last_seq, frame.sequence);
-  if (v.ok()) v = checkTimeLocked(frame);
+  if (uint64_t* last_seq = clock_.lastSequence(frame.source_id))
+    countSequenceGapLocked(last_seq, frame.sequence);
+  TimeVerdict time;
+  if (v.ok()) {
+    const auto present = map_.empty() ? std::nullopt : std::optional<double>(map_.newestStamp());
+    time = clock_.admit(frame, present, std::chrono::steady_clock::now(), role);
+    v = time.verdict;
+  }
   if (!v.ok()) {
     lock.unlock();
     countRejected(v, "forecast frame", frame.source_id, frame.sequence);
@@ -205,7 +174,7 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
   const auto t0 = std::chrono::steady_clock::now();
   FuseStats fs;
   try {
-    fs = map_.fuse(frame);
+    fs = map_.fuse(frame, time.clock);
   } catch (const std::exception& e) {
     // Validation bounds what a frame may allocate; should fusion still throw (bad_alloc on a
     // starved machine), the frame is counted and the server goes on.
@@ -214,7 +183,7 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
     countRejected(v, "forecast frame", frame.source_id, frame.sequence);
     return v;
   }
-  last_fused_ = std::chrono::steady_clock::now();
+  clock_.markFused(std::chrono::steady_clock::now());
   lock.unlock();
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   stats_.fuse_ms.add(ms);
@@ -228,8 +197,7 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
 
 void Occ4dServer::restoreSourceStamp(const std::string& source, double stamp) {
   std::lock_guard lock(source_mutex_);
-  SourceState& state = sources_[source];
-  if (state.last_stamp < stamp) state.last_stamp = stamp;
+  clock_.restoreSourceStamp(source, stamp);
 }
 
 Validation Occ4dServer::ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame) {

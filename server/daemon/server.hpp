@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -20,6 +21,7 @@
 #include "occ4d/model/status.hpp"
 #include "occ4d/model/validation.hpp"
 #include "occ4d/server/config.hpp"
+#include "occ4d/server/map_clock.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 #include "stats.hpp"
 #include "work_queue.hpp"
@@ -81,7 +83,9 @@ class Occ4dServer {
   void replyError(size_t endpoint, const RequestMeta& meta, ReplyStatus status, const std::string& error);
 
   /// Validates and fuses a frame; returns kNone or why it was refused (also counted and logged).
-  Validation ingestForecast(const ForecastFrame& frame);
+  /// The time rule (MapClock) decides whether it moves the map's present; `role` overrides that
+  /// decision only (a snapshot's frames are restored as they were fused), never the stamp checks.
+  Validation ingestForecast(const ForecastFrame& frame, std::optional<FrameClock> role = std::nullopt);
   /// Observation hook: the forecaster runner (if any) turns observation history into forecasts.
   using ObservationHandler =
       std::function<void(const std::string& source, uint64_t seq, ObservedFrame frame)>;
@@ -136,9 +140,6 @@ class Occ4dServer {
   bool waitForReader(dds_entity_t writer, uint64_t participant);
   uint64_t participantOf(dds_entity_t reader, dds_instance_handle_t publication);
 
-  /// Time order per source, and whether `stamp` may move the map's newest stamp (see docs/PROTOCOL.md
-  /// "Bad input"); remembers the stamp when it passes. Called with source_mutex_ held.
-  Validation checkTimeLocked(const ForecastFrame& frame);
   void countLostFrames();
   /// Counts the frames missing between a source's last sequence number and `seq` as dropped.
   void countSequenceGapLocked(uint64_t* last_seq, uint64_t seq);
@@ -158,19 +159,12 @@ class Occ4dServer {
   std::vector<Endpoint> endpoints_;
   std::mutex writers_mutex_;
   std::map<std::string, ClientWriters> client_writers_;
-  struct SourceState {
-    double last_stamp = 0.0;
-    uint64_t last_seen = 0;  // ingest counter at its last accepted frame (least recent is forgotten)
-    uint64_t last_seq = 0;   // sequence number of its last frame seen (gaps are dropped frames)
-  };
-  std::mutex source_mutex_;
+  std::mutex source_mutex_;                                          // guards clock_ and observation_seq_
   std::map<dds_instance_handle_t, uint64_t> participant_of_writer_;  // dispatch thread only
-  std::map<std::string, SourceState> sources_;                       // at most kMaxSources
+  MapClock clock_;  // time order per source and the map's present (docs/PROTOCOL.md "Time rule")
   std::map<std::string, uint64_t> observation_seq_;  // last sequence number per observation source
-  uint64_t source_clock_ = 0;
-  std::chrono::steady_clock::time_point last_fused_;
-  uint64_t lost_counted_ = 0;  // frames the DDS reader lost or refused, already counted
-  CancelBook cancels_;         // before the pools: queued jobs hold its controls
+  uint64_t lost_counted_ = 0;                        // frames the DDS reader lost or refused, already counted
+  CancelBook cancels_;                               // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;
   std::thread ingest_thread_, dispatch_thread_;

@@ -81,6 +81,12 @@ inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server
 inline constexpr int kEmptyExport = 117;
 inline constexpr int kClientOptions = 118;  // tests/client: no server on it
 inline constexpr int kPersistFiles = 144;
+// issue 30: time with several sources, bursts from many sources, restore checks
+inline constexpr int kClockSources = 124;      // tests/robustness/test_time_sources.cpp
+inline constexpr int kClockHandover = 125;     // tests/robustness/test_time_sources.cpp
+inline constexpr int kManySourcesBurst = 126;  // tests/robustness/test_time_sources.cpp
+inline constexpr int kPersistConfig = 127;     // tests/persist
+inline constexpr int kPersistStamps = 128;     // tests/persist
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -135,7 +141,13 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kPublisherNoServer,
                                     kPythonPip,
                                     kEmptyExport,
-                                    kClientOptions};
+                                    kClientOptions,
+                                    kPersistFiles,
+                                    kClockSources,
+                                    kClockHandover,
+                                    kManySourcesBurst,
+                                    kPersistConfig,
+                                    kPersistStamps};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

@@ -5,7 +5,7 @@
 # Test files plug in with one occ4d_add_test each: test_hostile_frames.cpp (frames),
 # test_hostile_requests.cpp (requests, added by its owner).
 occ4d_add_test(test_robustness_frames
-  SOURCES test_hostile_frames.cpp test_frame_conversion.cpp
+  SOURCES test_hostile_frames.cpp test_frame_conversion.cpp test_time_sources.cpp
   LIBS occ4d::client occ4d::transport occ4d_box_scene
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 add_dependencies(test_robustness_frames occ4d-server)

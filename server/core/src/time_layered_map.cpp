@@ -105,34 +105,21 @@ Status MapParams::isValid() const {
 TimeLayeredMap::TimeLayeredMap(MapParams params) : params_(std::move(params)), keys_(params_.resolution) {}
 TimeLayeredMap::~TimeLayeredMap() = default;
 
-FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
-  FuseStats stats;
-  const auto t_prepare = std::chrono::steady_clock::now();
-  const Eigen::Isometry3f T_world_ego = frame.T_world_ego.cast<float>();
-  const Eigen::AlignedBox3f frame_box = worldBoxOf(frame.grid, T_world_ego);
-  const double res = params_.resolution;
+namespace {
 
-  double oldest_allowed = -std::numeric_limits<double>::infinity();
-  {
-    std::shared_lock lock(mutex_);
-    if (has_pose_) oldest_allowed = std::max(newest_stamp_, frame.stamp) - params_.history_s;
-  }
+using LayerMap = std::map<int64_t, std::unique_ptr<TimeLayeredMap::Layer>>;
 
-  // ---- prepare, outside the lock and in parallel over steps: resample each step's occupied
-  // voxels onto map keys, sorted in octree (morton) order.
-  std::vector<int64_t> step_key(frame.steps.size());
-  std::vector<char> step_used(frame.steps.size(), 0);
-  // Kept per calling thread so that the report buffers' capacity survives from frame to frame.
-  // (Lambdas below run on TBB workers, which would see their own thread_local: use the reference.)
-  thread_local std::vector<PreparedStep> prepared_buffers;
-  std::vector<PreparedStep>& prepared = prepared_buffers;
-  if (prepared.size() < frame.steps.size()) prepared.resize(frame.steps.size());
+/// Each step's layer key, weight, free probability and mask; a step whose layer is older than
+/// `oldest_allowed` is marked unused (it would be evicted at once).
+void planSteps(const ForecastFrame& frame, const MapParams& params, double oldest_allowed,
+               std::vector<PreparedStep>& prepared, std::vector<int64_t>& step_key,
+               std::vector<char>& step_used) {
   for (size_t si = 0; si < frame.steps.size(); ++si) {
     const ForecastStep& step = frame.steps[si];
-    step_key[si] = layerKey(frame.stamp + double(step.j) * frame.dt, params_.layer_dt);
-    step_used[si] = double(step_key[si]) * params_.layer_dt >= oldest_allowed - 1e-9;
+    step_key[si] = layerKey(frame.stamp + double(step.j) * frame.dt, params.layer_dt);
+    step_used[si] = double(step_key[si]) * params.layer_dt >= oldest_allowed - 1e-9;
     PreparedStep& prep = prepared[si];
-    prep.weight = float(params_.fusion.weight(step.j));
+    prep.weight = float(params.fusion.weight(step.j));
     prep.free_probability = step.occupancy.free_probability;
     prep.mask.reset();
     if (!step.occupancy.coversWholeGrid()) {
@@ -144,11 +131,17 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
         prep.mask = std::make_shared<const std::vector<uint8_t>>(step.occupancy.observed_mask);
     }
   }
+}
+
+/// Resamples the used steps' occupied voxels onto map keys, sorted in octree (morton) order, in
+/// parallel over steps and parts.
+void resampleSteps(const ForecastFrame& frame, const Eigen::Isometry3f& T_world_ego, const LayerTree& keys,
+                   int threads, const std::vector<char>& step_used, std::vector<PreparedStep>& prepared) {
   // Steps of one frame share most columns, so with two or more the column table pays.
   std::vector<const ForecastStep*> table_steps;
   if (frame.steps.size() >= 2)
     for (const ForecastStep& s : frame.steps) table_steps.push_back(&s);
-  const FrameResampler resampler(frame.grid, T_world_ego, keys_, table_steps, params_.fusion_threads);
+  const FrameResampler resampler(frame.grid, T_world_ego, keys, table_steps, threads);
   auto prepare_part = [&](size_t task) {
     const size_t si = task / kPartsPerStep, part = task % kPartsPerStep;
     std::vector<KeyedReport>& out = prepared[si].parts[part];
@@ -157,45 +150,29 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
     const size_t n = frame.steps[si].occupancy.voxels.size();
     resampler.resample(frame.steps[si], out, n * part / kPartsPerStep, n * (part + 1) / kPartsPerStep);
   };
-  const size_t tasks = frame.steps.size() * kPartsPerStep;
-  detail::parallelFor(tasks, params_.fusion_threads, prepare_part);
-  std::map<int64_t, std::vector<size_t>> by_layer;  // layer key -> its steps, in frame order
-  for (size_t si = 0; si < frame.steps.size(); ++si) {
-    if (!step_used[si]) {
-      ++stats.steps_skipped;
-      continue;
-    }
-    for (const auto& part : prepared[si].parts) stats.map_reports += part.size();
-    by_layer[step_key[si]].push_back(si);
-  }
-  stats.prepare_ms = msSince(t_prepare);
+  detail::parallelFor(frame.steps.size() * kPartsPerStep, threads, prepare_part);
+}
 
-  // ---- apply, under the writer lock: readers never see half a frame.
-  const auto t_apply = std::chrono::steady_clock::now();
-  // Set from before the lock is waited for until after it is released, also if fusion throws.
-  struct ApplyingFlag {
-    std::atomic<bool>& flag;
-    explicit ApplyingFlag(std::atomic<bool>& f) : flag(f) { flag.store(true, std::memory_order_relaxed); }
-    ~ApplyingFlag() { flag.store(false, std::memory_order_relaxed); }
-    ApplyingFlag(const ApplyingFlag&) = delete;
-    ApplyingFlag& operator=(const ApplyingFlag&) = delete;
-  };
-  std::optional<ApplyingFlag> applying(std::in_place, applying_);
-  std::unique_lock lock(mutex_);
-  std::vector<std::pair<Layer*, const std::vector<size_t>*>> work;
+/// Applies the prepared steps to their layers (created as needed), layers in parallel, each
+/// layer's steps in frame order. Called under the writer lock; returns the layers touched.
+size_t applySteps(const ForecastFrame& frame, const Eigen::Isometry3f& T_world_ego,
+                  const std::map<int64_t, std::vector<size_t>>& by_layer,
+                  const std::vector<PreparedStep>& prepared, const MapParams& params, LayerMap& layers) {
+  const Eigen::AlignedBox3f frame_box = worldBoxOf(frame.grid, T_world_ego);
+  std::vector<std::pair<TimeLayeredMap::Layer*, const std::vector<size_t>*>> work;
   for (auto& [key, steps] : by_layer) {
-    auto& slot = layers_[key];
+    auto& slot = layers[key];
     if (!slot) {
-      slot = std::make_unique<Layer>();
+      slot = std::make_unique<TimeLayeredMap::Layer>();
       slot->key = key;
-      slot->t = double(key) * params_.layer_dt;
-      slot->tree = std::make_unique<LayerTree>(res);
+      slot->t = double(key) * params.layer_dt;
+      slot->tree = std::make_unique<LayerTree>(params.resolution);
     }
     work.emplace_back(slot.get(), &steps);
   }
-  const FusionParams& fp = params_.fusion;
+  const FusionParams& fp = params.fusion;
   auto fuse_layer = [&](size_t i) {
-    Layer& layer = *work[i].first;
+    TimeLayeredMap::Layer& layer = *work[i].first;
     for (const size_t si : *work[i].second) {
       const PreparedStep& prep = prepared[si];
       const uint32_t seq = layer.next_seq++;
@@ -215,26 +192,66 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
       }
       layer.addCoverage(Coverage::of(T_world_ego, frame.grid, prep.weight * logit(prep.free_probability),
                                      frame_box, seq, prep.mask),
-                        params_.max_coverages_per_layer, fp);
+                        params.max_coverages_per_layer, fp);
     }
   };
-  detail::parallelFor(work.size(), params_.fusion_threads, fuse_layer);
-  stats.layers_touched = work.size();
-  if (!has_pose_ || frame.stamp >= newest_stamp_) {
-    if (has_pose_ && frame.stamp > newest_stamp_) {
-      if (has_previous_) {
-        before_previous_stamp_ = previous_stamp_;
-        before_previous_T_world_ego_ = previous_T_world_ego_;
-        has_before_previous_ = true;
-      }
-      previous_stamp_ = newest_stamp_;
-      previous_T_world_ego_ = newest_T_world_ego_;
-      has_previous_ = true;
-    }
-    newest_stamp_ = frame.stamp;
-    newest_T_world_ego_ = frame.T_world_ego;
-    has_pose_ = true;
+  detail::parallelFor(work.size(), params.fusion_threads, fuse_layer);
+  return work.size();
+}
+
+/// Set from before the writer lock is waited for until after it is released, also if fusion throws.
+struct ApplyingFlag {
+  std::atomic<bool>& flag;
+  explicit ApplyingFlag(std::atomic<bool>& f) : flag(f) { flag.store(true, std::memory_order_relaxed); }
+  ~ApplyingFlag() { flag.store(false, std::memory_order_relaxed); }
+  ApplyingFlag(const ApplyingFlag&) = delete;
+  ApplyingFlag& operator=(const ApplyingFlag&) = delete;
+};
+
+}  // namespace
+
+FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame, FrameClock clock) {
+  FuseStats stats;
+  const auto t_prepare = std::chrono::steady_clock::now();
+  const Eigen::Isometry3f T_world_ego = frame.T_world_ego.cast<float>();
+  const bool moves_present = clock == FrameClock::kMovesPresent;
+
+  double oldest_allowed = -std::numeric_limits<double>::infinity();
+  {
+    std::shared_lock lock(mutex_);
+    // A frame that follows the present cannot move it, so its steps are kept against the present.
+    if (has_pose_)
+      oldest_allowed =
+          (moves_present ? std::max(newest_stamp_, frame.stamp) : newest_stamp_) - params_.history_s;
   }
+
+  // ---- prepare, outside the lock and in parallel over steps.
+  std::vector<int64_t> step_key(frame.steps.size());
+  std::vector<char> step_used(frame.steps.size(), 0);
+  // Kept per calling thread so that the report buffers' capacity survives from frame to frame.
+  // (Lambdas run on TBB workers, which would see their own thread_local: pass the reference.)
+  thread_local std::vector<PreparedStep> prepared_buffers;
+  std::vector<PreparedStep>& prepared = prepared_buffers;
+  if (prepared.size() < frame.steps.size()) prepared.resize(frame.steps.size());
+  planSteps(frame, params_, oldest_allowed, prepared, step_key, step_used);
+  resampleSteps(frame, T_world_ego, keys_, params_.fusion_threads, step_used, prepared);
+  std::map<int64_t, std::vector<size_t>> by_layer;  // layer key -> its steps, in frame order
+  for (size_t si = 0; si < frame.steps.size(); ++si) {
+    if (!step_used[si]) {
+      ++stats.steps_skipped;
+      continue;
+    }
+    for (const auto& part : prepared[si].parts) stats.map_reports += part.size();
+    by_layer[step_key[si]].push_back(si);
+  }
+  stats.prepare_ms = msSince(t_prepare);
+
+  // ---- apply, under the writer lock: readers never see half a frame.
+  const auto t_apply = std::chrono::steady_clock::now();
+  std::optional<ApplyingFlag> applying(std::in_place, applying_);
+  std::unique_lock lock(mutex_);
+  stats.layers_touched = applySteps(frame, T_world_ego, by_layer, prepared, params_, layers_);
+  if (moves_present) advancePresentLocked(frame);
   std::vector<std::unique_ptr<Layer>> expired = evictLocked();
   ++version_;
   lock.unlock();
@@ -245,6 +262,23 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame) {
   expired.clear();
   stats.cleanup_ms = msSince(t_cleanup);
   return stats;
+}
+
+void TimeLayeredMap::advancePresentLocked(const ForecastFrame& frame) {
+  if (has_pose_ && frame.stamp < newest_stamp_) return;  // an older frame of the clock source
+  if (has_pose_ && frame.stamp > newest_stamp_) {
+    if (has_previous_) {
+      before_previous_stamp_ = previous_stamp_;
+      before_previous_T_world_ego_ = previous_T_world_ego_;
+      has_before_previous_ = true;
+    }
+    previous_stamp_ = newest_stamp_;
+    previous_T_world_ego_ = newest_T_world_ego_;
+    has_previous_ = true;
+  }
+  newest_stamp_ = frame.stamp;
+  newest_T_world_ego_ = frame.T_world_ego;
+  has_pose_ = true;
 }
 
 std::vector<std::unique_ptr<TimeLayeredMap::Layer>> TimeLayeredMap::evictLocked() {

@@ -82,6 +82,12 @@ struct FuseStats {
   double cleanup_ms = 0.0;   ///< freeing the layers that expired, after the lock is released
 };
 
+/// How a frame stands to the map's present (docs/PROTOCOL.md "Time rule"). The present is the
+/// newest stamp of the frames that move it (the clock source's, chosen by the server's MapClock):
+/// it decides which layers expire, where the rolling window is centred and the ego's motion. A
+/// frame that follows the present is fused into the layers around it and moves none of that.
+enum class FrameClock { kMovesPresent, kFollowsPresent };
+
 class TimeLayeredMap {
  public:
   explicit TimeLayeredMap(MapParams params);
@@ -90,12 +96,13 @@ class TimeLayeredMap {
   const MapParams& params() const { return params_; }
 
   /// Fuses a frame that passed validateFrame(). Readers see all of it or none of it.
-  FuseStats fuse(const ForecastFrame& frame);
+  FuseStats fuse(const ForecastFrame& frame, FrameClock clock = FrameClock::kMovesPresent);
 
   bool empty() const;
   /// Increases with every fused frame: derived data (e.g. the planner's cost maps) keyed by it
   /// stays valid while it does not change.
   uint64_t version() const;
+  /// The map's present: the newest stamp of the frames that moved it (FrameClock).
   double newestStamp() const;
   Eigen::Isometry3d newestPose() const;
   /// Ego speed (m/s) from the two newest frame poses; 0 until two frames were fused.
@@ -131,6 +138,8 @@ class TimeLayeredMap {
   PointAnswer answerAt(const Layer& layer, const Eigen::Vector3f& p_world) const;
   PointAnswer answerAtTime(const Eigen::Vector3f& p_world, double t) const;
   bool inWindow(const Eigen::Vector3f& p_world) const;
+  /// A frame that moves the present: newest stamp and pose (and the two before, for the ego's motion).
+  void advancePresentLocked(const ForecastFrame& frame);
   /// Drops far voxels and moves expired layers out of the map (the caller frees them unlocked).
   std::vector<std::unique_ptr<Layer>> evictLocked();
 
