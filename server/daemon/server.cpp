@@ -94,12 +94,17 @@ Status Occ4dServer::start() {
   const dds_entity_t observation_topic =
       make_topic(&occ4d_msgs_ObservationFrame_desc, transport::kObservationTopic);
   if (forecast_topic < 0 || observation_topic < 0) return Status::error(topic_error);
-  // Frames are kept last-8 on both sides: a writer faster than the ingest thread overwrites its
-  // oldest unacknowledged frames. Those are counted as `dropped` from the gaps they leave in
-  // their source's sequence numbers (countSequenceGapLocked) and from Cyclone's lost-sample
-  // status (countLostFrames).
+  // Frames are kept last-8 on both sides. The server's readers never overwrite one: each sample
+  // is taken into an inbox as it arrives (frame_inbox.hpp), which drops the oldest when full and
+  // counts it. A writer faster than its reader's acknowledgements overwrites its oldest
+  // unacknowledged frames: those are counted as `dropped` from the gaps they leave in their
+  // source's sequence numbers (countSequenceGapLocked) and from Cyclone's lost-sample status
+  // (countLostFrames).
+  ingest_guard_ = dds_create_guardcondition(participant_);
   forecast_reader_ = dds_create_reader(participant_, forecast_topic, frames_qos, nullptr);
   observation_reader_ = dds_create_reader(participant_, observation_topic, frames_qos, nullptr);
+  forecast_inbox_.attach(forecast_reader_, ingest_guard_);
+  observation_inbox_.attach(observation_reader_, ingest_guard_);
   for (Endpoint& ep : endpoints_) {
     ep.request_topic = make_topic(ep.spec.request_desc, ep.spec.request_topic);
     ep.reply_topic = make_topic(ep.spec.reply_desc, ep.spec.reply_topic);
@@ -110,7 +115,6 @@ Status Occ4dServer::start() {
   dds_delete_qos(frames_qos);
   dds_delete_qos(request_qos);
 
-  ingest_guard_ = dds_create_guardcondition(participant_);
   dispatch_guard_ = dds_create_guardcondition(participant_);
   query_pool_ = std::make_unique<WorkQueue>("query", config_.query_threads);
   plan_pool_ = std::make_unique<WorkQueue>("plan", config_.plan_threads, config_.plan_nice);
@@ -237,68 +241,55 @@ void Occ4dServer::countLostFrames() {
                  lost - lost_counted_);
     lost_counted_ = lost;
   }
+  // Frames the inboxes dropped when full: one line per burst (per ingest round).
+  const uint64_t dropped = forecast_inbox_.dropped() + observation_inbox_.dropped();
+  if (dropped > inbox_dropped_counted_) {
+    stats_.rejected[size_t(RejectReason::kDropped)] += dropped - inbox_dropped_counted_;
+    spdlog::warn(
+        "{} frames were dropped, oldest first, before they could be fused: more than {} frames or {} MiB "
+        "waited (the producers outran fusion; {} dropped since the start)",
+        dropped - inbox_dropped_counted_, kInboxFrames, kInboxBytes >> 20, dropped);
+    inbox_dropped_counted_ = dropped;
+  }
 }
 
 void Occ4dServer::ingestLoop() {
   const dds_entity_t waitset = dds_create_waitset(participant_);
-  const dds_entity_t rc_forecast = dds_create_readcondition(forecast_reader_, DDS_ANY_STATE);
-  const dds_entity_t rc_observation = dds_create_readcondition(observation_reader_, DDS_ANY_STATE);
-  dds_waitset_attach(waitset, rc_forecast, 0);
-  dds_waitset_attach(waitset, rc_observation, 1);
-  dds_waitset_attach(waitset, ingest_guard_, 2);
-  void* samples[kTakeBatch];
-  dds_sample_info_t infos[kTakeBatch];
+  dds_waitset_attach(waitset, ingest_guard_, 0);  // set by the frame inboxes and by stop()
   while (running_) {
     dds_waitset_wait(waitset, nullptr, 0, DDS_SECS(1));
+    dds_set_guardcondition(ingest_guard_, false);  // what arrives from here on sets it again
     if (!running_) break;
     // Whatever escapes a frame's handling is counted and the loop goes on: one message must not
     // end ingestion for everyone.
     try {
-      for (;;) {
-        samples[0] = nullptr;
-        const int n = dds_take(forecast_reader_, samples, infos, kTakeBatch, kTakeBatch);
-        if (n <= 0) break;
-        std::vector<ForecastFrame> frames;
-        try {
-          for (int i = 0; i < n; ++i)
-            if (infos[i].valid_data)
-              frames.push_back(transport::toModel(*static_cast<occ4d_msgs_ForecastFrame*>(samples[i])));
-        } catch (...) {
-          dds_return_loan(forecast_reader_, samples, n);
-          throw;
-        }
-        dds_return_loan(forecast_reader_, samples, n);
-        for (auto& f : frames) {
-          static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
-          f = ForecastFrame{};                   // free each frame's voxels as soon as it is done
-        }
-      }
-      for (;;) {
-        samples[0] = nullptr;
-        const int n = dds_take(observation_reader_, samples, infos, kTakeBatch, kTakeBatch);
-        if (n <= 0) break;
-        struct Obs {
-          std::string source;
-          uint64_t seq;
-          ObservedFrame frame;
-        };
-        std::vector<Obs> obs;
-        try {
-          for (int i = 0; i < n; ++i) {
-            if (!infos[i].valid_data) continue;
-            Obs o;
-            o.frame =
-                transport::toModel(*static_cast<occ4d_msgs_ObservationFrame*>(samples[i]), &o.source, &o.seq);
-            obs.push_back(std::move(o));
+      for (auto batch = forecast_inbox_.take(kTakeBatch); !batch.empty();
+           batch = forecast_inbox_.take(kTakeBatch))
+        for (FrameInbox::Entry& e : batch) {
+          if (!e.data) {
+            traceDropped(e, false);
+            continue;
           }
-        } catch (...) {
-          dds_return_loan(observation_reader_, samples, n);
-          throw;
+          ForecastFrame f;
+          decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc,
+                                                 [&](const auto& msg) { f = transport::toModel(msg); });
+          static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
         }
-        dds_return_loan(observation_reader_, samples, n);
-        for (auto& o : obs)  // a refusal is counted and logged there
-          static_cast<void>(ingestObservation(o.source, o.seq, std::move(o.frame)));
-      }
+      for (auto batch = observation_inbox_.take(kTakeBatch); !batch.empty();
+           batch = observation_inbox_.take(kTakeBatch))
+        for (FrameInbox::Entry& e : batch) {
+          if (!e.data) {
+            traceDropped(e, true);
+            continue;
+          }
+          std::string source;
+          uint64_t seq = 0;
+          ObservedFrame o;
+          decodeSample<occ4d_msgs_ObservationFrame>(
+              e.data, &occ4d_msgs_ObservationFrame_desc,
+              [&](const auto& msg) { o = transport::toModel(msg, &source, &seq); });
+          static_cast<void>(ingestObservation(source, seq, std::move(o)));  // refusals counted there
+        }
       countLostFrames();
     } catch (const std::exception& e) {
       ++stats_.rejected[size_t(RejectReason::kInternalError)];
@@ -306,6 +297,19 @@ void Occ4dServer::ingestLoop() {
     }
   }
   dds_delete(waitset);
+}
+
+void Occ4dServer::traceDropped(const FrameInbox::Entry& trace, bool observation) {
+  if (!trace.identified) return;
+  // The frame is counted as dropped by countLostFrames (from the inbox); here its sequence
+  // number only moves its source on, so that the gap it leaves is not counted a second time.
+  std::lock_guard lock(source_mutex_);
+  if (observation) {
+    if (auto it = observation_seq_.find(trace.source); it != observation_seq_.end())
+      countSequenceGapLocked(&it->second, trace.seq);
+  } else if (uint64_t* last_seq = clock_.lastSequence(trace.source)) {
+    countSequenceGapLocked(last_seq, trace.seq);
+  }
 }
 
 void Occ4dServer::dispatchLoop() {

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "cancel_book.hpp"
+#include "frame_inbox.hpp"
 #include "occ4d/model/reply_status.hpp"
 #include "occ4d/model/status.hpp"
 #include "occ4d/model/validation.hpp"
@@ -141,6 +142,8 @@ class Occ4dServer {
   uint64_t participantOf(dds_entity_t reader, dds_instance_handle_t publication);
 
   void countLostFrames();
+  /// A frame the inbox dropped: moves its source's sequence number on (it is counted once, there).
+  void traceDropped(const FrameInbox::Entry& trace, bool observation);
   /// Counts the frames missing between a source's last sequence number and `seq` as dropped.
   void countSequenceGapLocked(uint64_t* last_seq, uint64_t seq);
 
@@ -164,7 +167,12 @@ class Occ4dServer {
   MapClock clock_;  // time order per source and the map's present (docs/PROTOCOL.md "Time rule")
   std::map<std::string, uint64_t> observation_seq_;  // last sequence number per observation source
   uint64_t lost_counted_ = 0;                        // frames the DDS reader lost or refused, already counted
-  CancelBook cancels_;                               // before the pools: queued jobs hold its controls
+  // Frames wait here between their DDS reader and the ingest thread (frame_inbox.hpp).
+  static constexpr size_t kInboxFrames = 256;
+  static constexpr uint64_t kInboxBytes = uint64_t(512) << 20;
+  FrameInbox forecast_inbox_{kInboxFrames, kInboxBytes}, observation_inbox_{kInboxFrames, kInboxBytes};
+  uint64_t inbox_dropped_counted_ = 0;  // inbox drops already counted
+  CancelBook cancels_;                  // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;
   std::thread ingest_thread_, dispatch_thread_;

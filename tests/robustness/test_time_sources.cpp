@@ -142,3 +142,67 @@ TEST(TimeSources, WhenTheClockSourceFallsSilentAnotherTakesThePresentOver) {
   server->signal(SIGINT);
   EXPECT_EQ(server->wait(20s), 0) << server->output();
 }
+
+TEST(ManySources, ABurstFromManySourcesIsFusedOrCountedNeverLostWithoutAWord) {
+  // Issue 30 W4: 400 frames from 400 sources at once: 19 fused, 381 lost, the drop counter
+  // unchanged (each source sent one frame, so no sequence number showed a gap).
+  auto server = startServer(occ4d::testing::domains::kManySourcesBurst, {"--set", "forecaster=none"});
+  HostilePeer peer(occ4d::testing::domains::kManySourcesBurst);
+  ASSERT_TRUE(peer.waitForServer(20s));
+  client::Client c(options(occ4d::testing::domains::kManySourcesBurst));
+  constexpr int kSources = 400;
+  for (int i = 0; i < kSources; ++i) {
+    RawForecast f;
+    f.source_id = "burst-" + std::to_string(i);
+    f.seq = 0;
+    f.stamp = 1.0;
+    f.grid = {-2, -2, -1, 0.5f, 0.5f, 0.5f, 8, 8, 4};
+    f.steps = {RawStep{0, 0.1f, {voxel(uint32_t(i % 256))}}};
+    ASSERT_EQ(peer.send(f), DDS_RETCODE_OK);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  client::Status st;
+  for (;;) {
+    st = c.status();
+    if (st.frames_fused + st.frames_rejected >= uint64_t(kSources) ||
+        std::chrono::steady_clock::now() > deadline)
+      break;
+    std::this_thread::sleep_for(50ms);
+  }
+  std::printf("burst from %d sources: %llu fused, %llu counted as dropped\n", kSources,
+              (unsigned long long)st.frames_fused, (unsigned long long)rejectedFor(st, "dropped"));
+  EXPECT_EQ(st.frames_fused + st.frames_rejected, uint64_t(kSources));
+  EXPECT_EQ(st.frames_rejected, rejectedFor(st, "dropped"));
+
+  // One source's burst past the inbox: a frame dropped there is counted once, not a second time
+  // as the gap it leaves in the source's sequence numbers.
+  constexpr int kOneSource = 1000;
+  const uint64_t handled_before = st.frames_fused + st.frames_rejected;
+  for (int i = 1; i <= kOneSource; ++i) {
+    RawForecast f;
+    f.source_id = "burst-one";
+    f.seq = uint64_t(i);
+    f.stamp = 1.0;
+    f.grid = {-2, -2, -1, 0.5f, 0.5f, 0.5f, 8, 8, 4};
+    f.steps = {RawStep{0, 0.1f, {voxel(uint32_t(i % 256))}}};
+    ASSERT_EQ(peer.send(f), DDS_RETCODE_OK);
+  }
+  const auto deadline_one = std::chrono::steady_clock::now() + 60s;
+  for (;;) {
+    st = c.status();
+    if (st.frames_fused + st.frames_rejected >= handled_before + kOneSource ||
+        std::chrono::steady_clock::now() > deadline_one)
+      break;
+    std::this_thread::sleep_for(50ms);
+  }
+  std::printf("then %d frames from one source: %llu fused, %llu counted as dropped in all\n", kOneSource,
+              (unsigned long long)st.frames_fused, (unsigned long long)rejectedFor(st, "dropped"));
+  EXPECT_EQ(st.frames_fused + st.frames_rejected, handled_before + kOneSource);
+  EXPECT_EQ(st.frames_rejected, rejectedFor(st, "dropped"));
+  server->signal(SIGINT);
+  EXPECT_EQ(server->wait(20s), 0) << server->output();
+  // Said once per burst, not once per frame.
+  size_t lines = 0;
+  for (size_t at = 0; (at = server->output().find("lost before", at)) != std::string::npos; ++at) ++lines;
+  EXPECT_LE(lines, 10u) << server->output();
+}
