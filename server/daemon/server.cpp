@@ -195,13 +195,14 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame, std::optional
   spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms",
                 frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
                 ms);
-  if (fused_observer_) fused_observer_(frame);
+  if (fused_observer_) fused_observer_(frame, time.clock);
   return v;
 }
 
-void Occ4dServer::restoreSourceStamp(const std::string& source, double stamp) {
+Validation Occ4dServer::restoreSourceStamp(const std::string& source, double stamp) {
   std::lock_guard lock(source_mutex_);
-  clock_.restoreSourceStamp(source, stamp);
+  return clock_.restoreSourceStamp(source, stamp,
+                                   map_.empty() ? std::nullopt : std::optional<double>(map_.newestStamp()));
 }
 
 Validation Occ4dServer::ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame) {

@@ -94,12 +94,14 @@ class Occ4dServer {
   Validation ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame);
 
   // Operations hooks (server/persist, failover): set before start().
-  /// Called on the ingesting thread after each accepted frame is fused (persistence records it).
-  void setFusedFrameObserver(std::function<void(const ForecastFrame&)> observer) {
+  /// Called on the ingesting thread after each accepted frame is fused, with whether it moved the
+  /// map's present (persistence records both).
+  void setFusedFrameObserver(std::function<void(const ForecastFrame&, FrameClock)> observer) {
     fused_observer_ = std::move(observer);
   }
-  /// Raises a source's last accepted stamp (after a restart: its older frames stay refused).
-  void restoreSourceStamp(const std::string& source, double stamp);
+  /// Raises a source's last accepted stamp (after a restart: its older frames stay refused), if
+  /// live ingest could have accepted it (MapClock::restoreSourceStamp); else why not.
+  Validation restoreSourceStamp(const std::string& source, double stamp);
   /// While the gate returns false, replies are not published: a hot standby keeps its map and
   /// computes, but only the active server of a failover group answers.
   void setReplyGate(std::function<bool()> gate) { reply_gate_ = std::move(gate); }
@@ -152,7 +154,7 @@ class Occ4dServer {
   TimeLayeredMap map_;
   ServerStats stats_;
   ObservationHandler observation_handler_;
-  std::function<void(const ForecastFrame&)> fused_observer_;
+  std::function<void(const ForecastFrame&, FrameClock)> fused_observer_;
   std::function<bool()> reply_gate_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 

@@ -441,3 +441,70 @@ TEST(PersistProcess, SnapshotPathsThatAreNotSmallRegularFilesAreRefusedAtStartup
   EXPECT_EQ(loaded.outcome, persist::LoadOutcome::kLoaded) << loaded.message;
   EXPECT_EQ(s.frames.size(), 1u);
 }
+
+TEST(PersistProcess, ASnapshotOfAnotherMapConfigurationIsSetAsideWithItsReason) {
+  // Issue 30: a snapshot restored under another map configuration reported "frames_fused 6"
+  // with 0 layers (a finer map refused every frame it re-fused, the counters said otherwise).
+  constexpr int kDomain = occ4d::testing::domains::kPersistConfig;
+  TempDir dir;
+  const std::string snap = dir.path + "/occ4d.snapshot";
+  {
+    auto server = startServer(serverArgs(kDomain, snap));
+    client::FramePublisher pub(options(kDomain));
+    ASSERT_TRUE(pub.waitForServer(10s));
+    client::Client c(options(kDomain));
+    for (int i = 1; i <= 3; ++i) pub.publish(frameAt(i));
+    waitFused(c, 3);
+    server->signal(SIGINT);
+    ASSERT_EQ(server->wait(20s), 0) << server->output();
+  }
+  auto args = serverArgs(kDomain, snap);
+  args.insert(args.end(), {"--set", "map.resolution=0.1"});
+  auto server = startServer(args);
+  const std::string& out = server->output();
+  EXPECT_NE(out.find("was written with map.resolution = 0.5 m"), std::string::npos) << out;
+  EXPECT_NE(out.find("this server has 0.1 m"), std::string::npos) << out;
+  EXPECT_NE(out.find("starting with an empty map"), std::string::npos) << out;
+  size_t set_aside = 0;
+  for (const auto& e : fs::directory_iterator(dir.path))
+    if (e.path().filename().string().rfind("occ4d.snapshot.other-config-", 0) == 0) ++set_aside;
+  EXPECT_EQ(set_aside, 1u) << "the snapshot is kept for a server with its settings";
+  client::Client c(options(kDomain));
+  const client::Status st = statusWhenAnswered(c);
+  EXPECT_EQ(st.frames_fused, 0u);
+  EXPECT_TRUE(st.layers.empty());
+  server->signal(SIGINT);
+  EXPECT_EQ(server->wait(20s), 0) << server->output();
+}
+
+TEST(PersistProcess, ASnapshotStampFarAheadDoesNotRefuseItsProducerAcrossRestarts) {
+  // Issue 30: a snapshot is trusted on its CRC alone, so one holding a producer's last stamp of
+  // 9e9 made every later frame of that producer "time_backwards", restart after restart.
+  constexpr int kDomain = occ4d::testing::domains::kPersistStamps;
+  TempDir dir;
+  const std::string snap = dir.path + "/occ4d.snapshot";
+  persist::Snapshot s;
+  s.map_resolution = 0.5;  // serverArgs' map
+  s.map_layer_dt = 0.5;
+  for (int i = 1; i <= 3; ++i) s.frames.push_back(std::make_shared<const ForecastFrame>(frameAt(i)));
+  s.source_stamps = {{"world-model", 9e9}};
+  s.counters = {{"frames_fused", 3}};
+  ASSERT_TRUE(persist::writeFileAtomically(snap, persist::encodeSnapshot(s)).ok());
+  for (int restart = 0; restart < 2; ++restart) {
+    SCOPED_TRACE("start " + std::to_string(restart + 1));
+    auto server = startServer(serverArgs(kDomain, snap));
+    if (restart == 0) {
+      EXPECT_NE(server->output().find("source stamp not restored"), std::string::npos) << server->output();
+    }
+    client::Client c(options(kDomain));
+    const uint64_t fused = statusWhenAnswered(c).frames_fused;
+    EXPECT_EQ(fused, uint64_t(3 + restart));
+    client::FramePublisher pub(options(kDomain));
+    ASSERT_TRUE(pub.waitForServer(10s));
+    pub.publish(frameAt(4 + restart));
+    waitFused(c, fused + 1);
+    EXPECT_EQ(c.status().frames_rejected, 0u);
+    server->signal(SIGINT);
+    ASSERT_EQ(server->wait(20s), 0) << server->output();
+  }
+}

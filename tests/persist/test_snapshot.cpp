@@ -31,6 +31,8 @@ Snapshot sampleSnapshot() {
   s.written_unix_s = 1.7e9 + 0.25;
   s.counters = {{"frames_fused", 7}, {"rejected.time_backwards", 2}};
   s.source_stamps = {{"world-model", 3.5}, {"other", -1.0}};
+  s.map_resolution = 0.25;
+  s.map_layer_dt = 0.5;
   for (int i = 0; i < 3; ++i) {
     auto f = std::make_shared<ForecastFrame>(
         scene.forecast(0.5 * i, 4, 0.5, GridSpec::coarse(), "world-model", i));
@@ -39,6 +41,7 @@ Snapshot sampleSnapshot() {
     occ.observed_mask.assign(size_t((f->grid.numVoxels() + 7) / 8), 0xA5);
     occ.free_probability = 0.05f;
     s.frames.push_back(f);
+    s.moved_present.push_back(i == 1 ? 0 : 1);  // the middle one followed the present
   }
   return s;
 }
@@ -79,6 +82,9 @@ TEST(Snapshot, RoundTripKeepsEveryField) {
   EXPECT_EQ(back.written_unix_s, s.written_unix_s);
   EXPECT_EQ(back.counters, s.counters);
   EXPECT_EQ(back.source_stamps, s.source_stamps);
+  EXPECT_EQ(back.map_resolution, s.map_resolution);
+  EXPECT_EQ(back.map_layer_dt, s.map_layer_dt);
+  EXPECT_EQ(back.moved_present, s.moved_present);
   ASSERT_EQ(back.frames.size(), s.frames.size());
   for (size_t i = 0; i < s.frames.size(); ++i) {
     const ForecastFrame &a = *s.frames[i], &b = *back.frames[i];

@@ -1,5 +1,6 @@
 #include "occ4d/server/map_clock.hpp"
 
+#include <cmath>
 #include <sstream>
 
 namespace occ4d::server {
@@ -89,9 +90,20 @@ uint64_t* MapClock::lastSequence(const std::string& source) {
   return it == sources_.end() ? nullptr : &it->second.last_seq;
 }
 
-void MapClock::restoreSourceStamp(const std::string& source, double stamp) {
+Validation MapClock::restoreSourceStamp(const std::string& source, double stamp,
+                                        std::optional<double> present) {
+  std::ostringstream m;
+  if (!present)
+    m << "the last stamp " << stamp << " s of '" << printableId(source)
+      << "' has no present to be checked against (no frame was restored)";
+  else if (!(std::isfinite(stamp) && stamp <= *present + rules_.max_lead_s))
+    m << "the last stamp " << stamp << " s of '" << printableId(source) << "' is more than "
+      << rules_.max_lead_s << " s ahead of the restored present " << *present
+      << " s: live ingest accepts no frame there";
+  if (!m.str().empty()) return Validation::fail(RejectReason::kStampTooFarAhead, m.str());
   SourceState& state = remember(source, 0);
   if (state.last_stamp < stamp) state.last_stamp = stamp;
+  return {};
 }
 
 }  // namespace occ4d::server

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <ctime>
+#include <sstream>
 
 #include "occ4d/persist/snapshot_file.hpp"
 
@@ -46,7 +47,8 @@ Persistence::Persistence(server::Occ4dServer& server)
       interval_s_(server.config().persist_interval_s),
       max_bytes_(uint64_t(server.config().persist_max_snapshot_mb * 1024.0 * 1024.0)) {
   if (!enabled()) return;
-  server_.setFusedFrameObserver([this](const ForecastFrame& f) { record(f); });
+  server_.setFusedFrameObserver(
+      [this](const ForecastFrame& f, server::FrameClock clock) { record(f, clock); });
   restore();
 }
 
@@ -64,24 +66,22 @@ void Persistence::restore() {
       spdlog::error("persistence: {}", load.message);
     return;
   }
-  // Frames whose every layer is past retention at load are not re-fused: the map would drop
-  // them at once. Retention is the current config's (newest stamp minus map.history_s).
   const server::MapParams& mp = server_.map().params();
-  double newest = -1e300;
-  for (const auto& f : snap.frames) newest = std::max(newest, f->stamp);
-  const double oldest_kept = newest - mp.history_s;
-  size_t first = 0;
-  while (first < snap.frames.size() && lastLayerTime(*snap.frames[first], mp.layer_dt) < oldest_kept - 1e-9)
-    ++first;
-  restore_.frames_dropped = first;
-  for (size_t i = first; i < snap.frames.size(); ++i) {
-    const Validation v = server_.ingestForecast(*snap.frames[i]);
-    if (v.ok())
-      ++restore_.frames_fused;
-    else
-      ++restore_.frames_refused;
+  if (snap.map_resolution != 0.0 &&
+      (snap.map_resolution != mp.resolution || snap.map_layer_dt != mp.layer_dt)) {
+    // Re-fused under other settings the frames would build other layers (or none: a finer map
+    // refuses their voxels), and the counters would describe a map that is not there.
+    std::ostringstream what;
+    what << "was written with map.resolution = " << snap.map_resolution
+         << " m and map.layer_dt = " << snap.map_layer_dt << " s; this server has " << mp.resolution
+         << " m and " << mp.layer_dt
+         << " s, so its layers cannot be rebuilt from its frames (start with the snapshot's settings and "
+            "rename it back to restore it)";
+    restore_.message = load.message + setSnapshotAside(path_, "other-config", what.str());
+    spdlog::error("persistence: {}", restore_.message);
+    return;
   }
-  for (const auto& [source, stamp] : snap.source_stamps) server_.restoreSourceStamp(source, stamp);
+  restoreFramesAndStamps(snap);
   // The counters as they were; re-fusing above counted again, and refusals are not new faults.
   std::map<std::string, uint64_t> saved(snap.counters.begin(), snap.counters.end());
   forEachCounter(server_.stats(), [&](const std::string& name, std::atomic<uint64_t>& c) {
@@ -90,7 +90,6 @@ void Persistence::restore() {
   });
   {
     std::lock_guard lock(mutex_);
-    for (const auto& [source, stamp] : snap.source_stamps) stamps_[source] = std::max(stamps_[source], stamp);
     frames_fused_ = server_.stats().frames_fused;
   }
   restore_.restored = true;
@@ -101,24 +100,60 @@ void Persistence::restore() {
       std::to_string(server_.map().layers().size()) + " layers (newest stamp " +
       std::to_string(server_.map().newestStamp()) + "), " + std::to_string(snap.source_stamps.size()) +
       " sources, " + std::to_string(restore_.frames_dropped) + " frames past retention dropped, " +
-      std::to_string(restore_.frames_refused) + " refused, in " + std::to_string(int(ms)) + " ms";
-  if (restore_.frames_refused > 0)
-    spdlog::warn("persistence: {} (refused frames fail the current limits; see the warnings above)",
+      std::to_string(restore_.frames_refused) + " refused, " + std::to_string(restore_.stamps_refused) +
+      " source stamps refused, in " + std::to_string(int(ms)) + " ms";
+  if (restore_.frames_refused > 0 || restore_.stamps_refused > 0)
+    spdlog::warn("persistence: {} (refused frames and stamps fail the live checks; see the warnings above)",
                  restore_.message);
   else
     spdlog::info("persistence: {}", restore_.message);
 }
 
-void Persistence::record(const ForecastFrame& frame) {
+void Persistence::restoreFramesAndStamps(const Snapshot& snap) {
+  // Frames whose every layer is past retention at load are not re-fused: the map would drop
+  // them at once. Retention is the current config's (the present minus map.history_s); the
+  // present is the newest stamp of the frames that moved it.
+  const server::MapParams& mp = server_.map().params();
+  auto moved = [&](size_t i) { return snap.moved_present.empty() || snap.moved_present[i] != 0; };
+  double newest = -1e300;
+  for (size_t i = 0; i < snap.frames.size(); ++i)
+    if (moved(i)) newest = std::max(newest, snap.frames[i]->stamp);
+  const double oldest_kept = newest - mp.history_s;
+  size_t first = 0;
+  while (first < snap.frames.size() && lastLayerTime(*snap.frames[first], mp.layer_dt) < oldest_kept - 1e-9)
+    ++first;
+  restore_.frames_dropped = first;
+  for (size_t i = first; i < snap.frames.size(); ++i) {
+    // The same checks as a frame from the wire; only its role (moved the present or not) is kept.
+    const Validation v = server_.ingestForecast(
+        *snap.frames[i], moved(i) ? server::FrameClock::kMovesPresent : server::FrameClock::kFollowsPresent);
+    if (v.ok())
+      ++restore_.frames_fused;
+    else
+      ++restore_.frames_refused;
+  }
+  for (const auto& [source, stamp] : snap.source_stamps) {
+    const Validation v = server_.restoreSourceStamp(source, stamp);
+    if (!v.ok()) {
+      ++restore_.stamps_refused;
+      spdlog::warn("persistence: source stamp not restored: {}", v.message);
+      continue;
+    }
+    std::lock_guard lock(mutex_);
+    stamps_[source] = std::max(stamps_[source], stamp);
+  }
+}
+
+void Persistence::record(const ForecastFrame& frame, server::FrameClock clock) {
   auto copy = std::make_shared<const ForecastFrame>(frame);
   const server::MapParams& mp = server_.map().params();
   const double oldest_kept = server_.map().newestStamp() - mp.history_s;
   std::lock_guard lock(mutex_);
-  frames_.push_back(std::move(copy));
+  frames_.push_back({std::move(copy), clock == server::FrameClock::kMovesPresent});
   // Only a prefix is dropped: every frame after the oldest one still touching a kept layer is
   // kept, so re-fusing the kept frames in order rebuilds the kept layers exactly (a later frame
   // may have moved the window or advanced the newest stamp that shaped them).
-  while (!frames_.empty() && lastLayerTime(*frames_.front(), mp.layer_dt) < oldest_kept - 1e-9)
+  while (!frames_.empty() && lastLayerTime(*frames_.front().frame, mp.layer_dt) < oldest_kept - 1e-9)
     frames_.pop_front();
   double& s = stamps_[frame.source_id];
   s = std::max(s, frame.stamp);
@@ -129,10 +164,15 @@ void Persistence::record(const ForecastFrame& frame) {
 Snapshot Persistence::capture(uint64_t* changes) {
   Snapshot snap;
   snap.written_unix_s = unixNow();
+  snap.map_resolution = server_.map().params().resolution;
+  snap.map_layer_dt = server_.map().params().layer_dt;
   uint64_t frames_fused = 0;
   {
     std::lock_guard lock(mutex_);
-    snap.frames.assign(frames_.begin(), frames_.end());
+    for (const Recorded& r : frames_) {
+      snap.frames.push_back(r.frame);
+      snap.moved_present.push_back(r.moved_present ? 1 : 0);
+    }
     snap.source_stamps = stamps_;
     frames_fused = frames_fused_;
     *changes = changes_;

@@ -165,6 +165,8 @@ std::string encodeSnapshot(const Snapshot& snapshot) {
   out.resize(kHeaderBytes);  // filled once the payload's size and checksum are known
   Writer w(&out);
   w.put<double>(snapshot.written_unix_s);
+  w.put<double>(snapshot.map_resolution);
+  w.put<double>(snapshot.map_layer_dt);
   w.put<uint32_t>(uint32_t(snapshot.counters.size()));
   for (const auto& [name, value] : snapshot.counters) {
     w.putString(name);
@@ -176,7 +178,10 @@ std::string encodeSnapshot(const Snapshot& snapshot) {
     w.put<double>(stamp);
   }
   w.put<uint32_t>(uint32_t(snapshot.frames.size()));
-  for (const auto& f : snapshot.frames) putFrame(w, *f);
+  for (size_t i = 0; i < snapshot.frames.size(); ++i) {
+    w.put<uint8_t>(i < snapshot.moved_present.size() ? snapshot.moved_present[i] : uint8_t(1));
+    putFrame(w, *snapshot.frames[i]);
+  }
 
   const uint64_t payload_bytes = out.size() - kHeaderBytes;
   const uint32_t payload_crc = crc32(out.data() + kHeaderBytes, payload_bytes);
@@ -208,8 +213,8 @@ StatusOr<Snapshot> decodeSnapshot(const std::string& bytes) {
   h.get(&payload_crc);
   h.get(&header_crc);
   if (crc32(bytes.data(), kHeaderBytes - 4) != header_crc) return fault("header checksum mismatch");
-  if (version != kSnapshotFormatVersion)
-    return fault("format version " + std::to_string(version) + ", this server reads version " +
+  if (version != kSnapshotFormatVersion && version != 1)
+    return fault("format version " + std::to_string(version) + ", this server reads versions 1 to " +
                  std::to_string(kSnapshotFormatVersion));
   if (bytes.size() - kHeaderBytes != payload_bytes)
     return fault((bytes.size() - kHeaderBytes < payload_bytes ? "truncated: " : "trailing bytes: ") +
@@ -221,7 +226,10 @@ StatusOr<Snapshot> decodeSnapshot(const std::string& bytes) {
   Reader r(bytes.data() + kHeaderBytes, payload_bytes);
   Snapshot s;
   uint32_t n = 0;
-  if (!r.get(&s.written_unix_s) || !r.getCount(&n, 12)) return fault("payload: " + r.error());
+  if (!r.get(&s.written_unix_s)) return fault("payload: " + r.error());
+  if (version >= 2 && !(r.get(&s.map_resolution) && r.get(&s.map_layer_dt)))
+    return fault("map settings: " + r.error());
+  if (!r.getCount(&n, 12)) return fault("payload: " + r.error());
   for (uint32_t i = 0; i < n; ++i) {
     std::pair<std::string, uint64_t> c;
     if (!r.getString(&c.first) || !r.get(&c.second)) return fault("counters: " + r.error());
@@ -237,6 +245,11 @@ StatusOr<Snapshot> decodeSnapshot(const std::string& bytes) {
   if (!r.getCount(&n, 100)) return fault("frames: " + r.error());
   for (uint32_t i = 0; i < n; ++i) {
     auto f = std::make_shared<ForecastFrame>();
+    uint8_t moved = 1;
+    if (version >= 2 && !r.get(&moved)) return fault("frame " + std::to_string(i) + ": " + r.error());
+    if (moved > 1)
+      return fault("frame " + std::to_string(i) + ": its present byte is " + std::to_string(moved));
+    if (version >= 2) s.moved_present.push_back(moved);
     if (!getFrame(r, f.get())) return fault("frame " + std::to_string(i) + ": " + r.error());
     s.frames.push_back(std::move(f));
   }

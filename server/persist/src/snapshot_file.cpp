@@ -221,4 +221,12 @@ LoadResult loadSnapshotFile(const std::string& path, Snapshot* snapshot, uint64_
   return result;
 }
 
+std::string setSnapshotAside(const std::string& path, const std::string& why, const std::string& what) {
+  const std::string aside = setAsidePath(path, why);
+  if (::rename(path.c_str(), aside.c_str()) == 0)
+    return "snapshot '" + path + "' " + what + "; set aside as '" + aside + "'; starting with an empty map";
+  return "snapshot '" + path + "' " + what + " and " + osError("cannot be set aside as", aside) +
+         "; starting with an empty map (the next snapshot replaces it)";
+}
+
 }  // namespace occ4d::persist

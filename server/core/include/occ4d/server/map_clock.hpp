@@ -60,8 +60,10 @@ class MapClock {
   void markFused(WallTime now) { last_fused_ = now; }
   /// The last sequence number seen from `source`, to count gaps; null for a source not known.
   uint64_t* lastSequence(const std::string& source);
-  /// Raises a source's last accepted stamp (a snapshot's, after a restart).
-  void restoreSourceStamp(const std::string& source, double stamp);
+  /// Raises a source's last accepted stamp (a snapshot's, after a restart), if live ingest could
+  /// have accepted a frame there: finite and at most max_lead_s ahead of the map's `present`
+  /// (none: nothing restored to order it against). Else why not, and nothing changes.
+  Validation restoreSourceStamp(const std::string& source, double stamp, std::optional<double> present);
 
   /// The source whose frames move the present (empty before the first frame).
   const std::string& clockSource() const { return clock_source_; }

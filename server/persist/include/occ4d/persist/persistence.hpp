@@ -23,6 +23,7 @@ namespace occ4d::persist {
 struct RestoreReport {
   bool restored = false;
   size_t frames_refused = 0;  ///< failed validation or time order again (config limits changed)
+  size_t stamps_refused = 0;  ///< source stamps live ingest could not have accepted (too far ahead)
   size_t frames_dropped = 0;  ///< all their layers past retention at load
   size_t frames_fused = 0;
   std::string message;  ///< the log line
@@ -50,7 +51,9 @@ class Persistence {
 
  private:
   void restore();
-  void record(const ForecastFrame& frame);
+  void record(const ForecastFrame& frame, server::FrameClock clock);
+  /// Re-fuses the snapshot's frames and restores its source stamps, with the live ingest checks.
+  void restoreFramesAndStamps(const Snapshot& snap);
   Snapshot capture(uint64_t* changes);
   void loop();
 
@@ -61,7 +64,11 @@ class Persistence {
   RestoreReport restore_;
 
   std::mutex mutex_;  // guards frames_, stamps_, changes_, frames_fused_
-  std::deque<std::shared_ptr<const ForecastFrame>> frames_;
+  struct Recorded {
+    std::shared_ptr<const ForecastFrame> frame;
+    bool moved_present = true;
+  };
+  std::deque<Recorded> frames_;
   std::map<std::string, double> stamps_;
   uint64_t changes_ = 1;       // the first snapshot is written even with nothing fused (counters)
   uint64_t frames_fused_ = 0;  // the fused-frame counter as of the last recorded frame

@@ -12,9 +12,11 @@
 // File layout (little-endian):
 //   header  "OCC4DSNP" | u32 format version | u32 flags (0) | u64 payload bytes | u32 payload CRC-32
 //           | u32 CRC-32 of the 28 bytes before it
-//   payload f64 written (Unix s) | counters (u32 n, then name + u64) | source stamps (u32 n, then
-//           name + f64) | frames (u32 n, then each frame: source, sequence, stamp, dt, 4x4 pose,
-//           grid, steps with free probability, observed mask and voxels)
+//   payload f64 written (Unix s) | f64 map.resolution | f64 map.layer_dt | counters (u32 n, then
+//           name + u64) | source stamps (u32 n, then name + f64) | frames (u32 n, then each frame:
+//           u8 1 if it moved the map's present, source, sequence, stamp, dt, 4x4 pose, grid, steps
+//           with free probability, observed mask and voxels)
+// Version 1 (still read) had neither the map's settings nor the per-frame byte.
 // Any mismatch (magic, version, sizes, either checksum, a field that runs past the end, trailing
 // bytes) makes the whole file corrupt: nothing of it is used.
 
@@ -30,16 +32,23 @@
 
 namespace occ4d::persist {
 
-inline constexpr uint32_t kSnapshotFormatVersion = 1;
+inline constexpr uint32_t kSnapshotFormatVersion = 2;
 
 struct Snapshot {
   double written_unix_s = 0.0;
+  /// The map settings the layers were built with (a map of other settings cannot be rebuilt
+  /// from the frames the same); 0 in a version-1 file, which did not say.
+  double map_resolution = 0.0;
+  double map_layer_dt = 0.0;
   /// Named counters (frames_fused, queries_served, rejected.<reason>, ...): names, not positions,
   /// so a server with more or fewer counters still reads the ones it knows.
   std::vector<std::pair<std::string, uint64_t>> counters;
   std::map<std::string, double> source_stamps;
   /// In fusion order. Shared: the recorder and the snapshot writer hold the same frames.
   std::vector<std::shared_ptr<const ForecastFrame>> frames;
+  /// Per frame: 1 if it moved the map's present (the clock source's, server::FrameClock), 0 if it
+  /// followed it. Empty (a version-1 file, or no frames): every frame moved it.
+  std::vector<uint8_t> moved_present;
 };
 
 /// The whole file (header and payload) for `snapshot`.

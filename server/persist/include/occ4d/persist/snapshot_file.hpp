@@ -44,4 +44,8 @@ struct [[nodiscard]] LoadResult {
 LoadResult loadSnapshotFile(const std::string& path, Snapshot* snapshot,
                             uint64_t max_bytes = kDefaultMaxSnapshotBytes);
 
+/// Renames a loaded snapshot that cannot be restored to "<path>.<why>-<UTC time>" (kept, never
+/// loaded again); returns the log line: the snapshot `what` (the reason), and where it went.
+std::string setSnapshotAside(const std::string& path, const std::string& why, const std::string& what);
+
 }  // namespace occ4d::persist
