@@ -107,6 +107,8 @@ class Occ4dServer {
   void setReplyGate(std::function<bool()> gate) { reply_gate_ = std::move(gate); }
 
   const ServerConfig& config() const { return config_; }
+  /// The time rule's bounds (docs/PROTOCOL.md "Time rule"), fixed at construction.
+  const ClockRules& clockRules() const { return clock_.rules(); }
   /// The frame limits in force: config_.limits with the map's resolution and reach filled in.
   const FrameLimits& limits() const { return limits_; }
   /// Counts (per reason) and logs a frame the server could not take; `what` names its kind.

@@ -82,11 +82,12 @@ inline constexpr int kEmptyExport = 117;
 inline constexpr int kClientOptions = 118;  // tests/client: no server on it
 inline constexpr int kPersistFiles = 144;
 // issue 30: time with several sources, bursts from many sources, restore checks
-inline constexpr int kClockSources = 124;      // tests/robustness/test_time_sources.cpp
-inline constexpr int kClockHandover = 125;     // tests/robustness/test_time_sources.cpp
-inline constexpr int kManySourcesBurst = 126;  // tests/robustness/test_time_sources.cpp
-inline constexpr int kPersistConfig = 127;     // tests/persist
-inline constexpr int kPersistStamps = 128;     // tests/persist
+inline constexpr int kClockSources = 124;        // tests/robustness/test_time_sources.cpp
+inline constexpr int kClockHandover = 125;       // tests/robustness/test_time_sources.cpp
+inline constexpr int kManySourcesBurst = 126;    // tests/robustness/test_time_sources.cpp
+inline constexpr int kPersistConfig = 127;       // tests/persist
+inline constexpr int kPersistStamps = 128;       // tests/persist
+inline constexpr int kPersistManySources = 129;  // tests/persist
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -147,7 +148,8 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kClockHandover,
                                     kManySourcesBurst,
                                     kPersistConfig,
-                                    kPersistStamps};
+                                    kPersistStamps,
+                                    kPersistManySources};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

@@ -508,3 +508,31 @@ TEST(PersistProcess, ASnapshotStampFarAheadDoesNotRefuseItsProducerAcrossRestart
     ASSERT_EQ(server->wait(20s), 0) << server->output();
   }
 }
+
+TEST(PersistProcess, SnapshotsKeepTheStampsOfAtMostTheSourcesTheServerRemembers) {
+  // Issue 30 D3: 11 619 source stamps were stored against the documented 1 024.
+  constexpr int kDomain = occ4d::testing::domains::kPersistManySources;
+  constexpr int kSources = 1100;
+  TempDir dir;
+  const std::string snap = dir.path + "/occ4d.snapshot";
+  auto server = startServer(serverArgs(kDomain, snap));
+  client::FramePublisher pub(options(kDomain));
+  ASSERT_TRUE(pub.waitForServer(10s));
+  client::Client c(options(kDomain));
+  GridSpec small = GridSpec::coarse();
+  small.dims = {8, 8, 4};
+  // Paced in batches of 6 (a publisher keeps 8 unacknowledged frames), so that every one is fused.
+  for (int b = 0; b < kSources; b += 6) {
+    for (int i = b; i < std::min(b + 6, kSources); ++i)
+      pub.publish(demoScene().forecast(1.0, 0, 0.5, small, "source-" + std::to_string(i), 0));
+    waitFused(c, uint64_t(std::min(b + 6, kSources)));
+  }
+  server->signal(SIGINT);
+  ASSERT_EQ(server->wait(20s), 0) << server->output();
+  persist::Snapshot s;
+  const persist::LoadResult load = persist::loadSnapshotFile(snap, &s);
+  ASSERT_EQ(load.outcome, persist::LoadOutcome::kLoaded) << load.message;
+  EXPECT_EQ(s.source_stamps.size(), 1024u);
+  EXPECT_EQ(s.source_stamps.count("source-" + std::to_string(kSources - 1)), 1u) << "the newest is kept";
+  EXPECT_EQ(s.source_stamps.count("source-0"), 0u) << "the least recently heard is forgotten";
+}

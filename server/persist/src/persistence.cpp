@@ -140,7 +140,7 @@ void Persistence::restoreFramesAndStamps(const Snapshot& snap) {
       continue;
     }
     std::lock_guard lock(mutex_);
-    stamps_[source] = std::max(stamps_[source], stamp);
+    recordStampLocked(source, stamp);
   }
 }
 
@@ -155,10 +155,24 @@ void Persistence::record(const ForecastFrame& frame, server::FrameClock clock) {
   // may have moved the window or advanced the newest stamp that shaped them).
   while (!frames_.empty() && lastLayerTime(*frames_.front().frame, mp.layer_dt) < oldest_kept - 1e-9)
     frames_.pop_front();
-  double& s = stamps_[frame.source_id];
-  s = std::max(s, frame.stamp);
+  recordStampLocked(frame.source_id, frame.stamp);
   frames_fused_ = server_.stats().frames_fused;
   ++changes_;
+}
+
+void Persistence::recordStampLocked(const std::string& source, double stamp) {
+  auto it = stamps_.find(source);
+  if (it == stamps_.end()) {
+    if (stamps_.size() >= server_.clockRules().max_sources) {
+      auto least = stamps_.begin();
+      for (auto c = stamps_.begin(); c != stamps_.end(); ++c)
+        if (c->second.heard < least->second.heard) least = c;
+      stamps_.erase(least);
+    }
+    it = stamps_.emplace(source, SourceStamp{stamp, 0}).first;
+  }
+  it->second.stamp = std::max(it->second.stamp, stamp);
+  it->second.heard = ++stamps_heard_;
 }
 
 Snapshot Persistence::capture(uint64_t* changes) {
@@ -173,7 +187,7 @@ Snapshot Persistence::capture(uint64_t* changes) {
       snap.frames.push_back(r.frame);
       snap.moved_present.push_back(r.moved_present ? 1 : 0);
     }
-    snap.source_stamps = stamps_;
+    for (const auto& [source, s] : stamps_) snap.source_stamps[source] = s.stamp;
     frames_fused = frames_fused_;
     *changes = changes_;
   }

@@ -52,6 +52,7 @@ class Persistence {
  private:
   void restore();
   void record(const ForecastFrame& frame, server::FrameClock clock);
+  void recordStampLocked(const std::string& source, double stamp);
   /// Re-fuses the snapshot's frames and restores its source stamps, with the live ingest checks.
   void restoreFramesAndStamps(const Snapshot& snap);
   Snapshot capture(uint64_t* changes);
@@ -69,7 +70,14 @@ class Persistence {
     bool moved_present = true;
   };
   std::deque<Recorded> frames_;
-  std::map<std::string, double> stamps_;
+  struct SourceStamp {
+    double stamp = 0.0;
+    uint64_t heard = 0;  // recordStampLocked counter at its last frame (least recent is forgotten)
+  };
+  /// Each source's last accepted stamp, for as many sources as the server remembers (1024): a
+  /// source forgotten here would be forgotten by a server restarted from the snapshot anyway.
+  std::map<std::string, SourceStamp> stamps_;
+  uint64_t stamps_heard_ = 0;
   uint64_t changes_ = 1;       // the first snapshot is written even with nothing fused (counters)
   uint64_t frames_fused_ = 0;  // the fused-frame counter as of the last recorded frame
   std::mutex write_mutex_;     // one snapshot write at a time
