@@ -257,45 +257,44 @@ void Occ4dServer::countLostFrames() {
 void Occ4dServer::ingestLoop() {
   const dds_entity_t waitset = dds_create_waitset(participant_);
   dds_waitset_attach(waitset, ingest_guard_, 0);  // set by the frame inboxes and by stop()
-  while (running_) {
-    dds_waitset_wait(waitset, nullptr, 0, DDS_SECS(1));
-    dds_set_guardcondition(ingest_guard_, false);  // what arrives from here on sets it again
-    if (!running_) break;
-    // Whatever escapes a frame's handling is counted and the loop goes on: one message must not
-    // end ingestion for everyone.
+  // Whatever escapes a frame's handling is counted and the loop goes on with the next frame: one
+  // message must not end ingestion for everyone (nor take the rest of its batch with it).
+  auto guarded = [this](auto&& handle) {
     try {
-      for (auto batch = forecast_inbox_.take(kTakeBatch); !batch.empty();
-           batch = forecast_inbox_.take(kTakeBatch))
-        for (FrameInbox::Entry& e : batch) {
-          if (!e.data) {
-            traceDropped(e, false);
-            continue;
-          }
-          ForecastFrame f;
-          decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc,
-                                                 [&](const auto& msg) { f = transport::toModel(msg); });
-          static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
-        }
-      for (auto batch = observation_inbox_.take(kTakeBatch); !batch.empty();
-           batch = observation_inbox_.take(kTakeBatch))
-        for (FrameInbox::Entry& e : batch) {
-          if (!e.data) {
-            traceDropped(e, true);
-            continue;
-          }
-          std::string source;
-          uint64_t seq = 0;
-          ObservedFrame o;
-          decodeSample<occ4d_msgs_ObservationFrame>(
-              e.data, &occ4d_msgs_ObservationFrame_desc,
-              [&](const auto& msg) { o = transport::toModel(msg, &source, &seq); });
-          static_cast<void>(ingestObservation(source, seq, std::move(o)));  // refusals counted there
-        }
-      countLostFrames();
+      handle();
     } catch (const std::exception& e) {
       ++stats_.rejected[size_t(RejectReason::kInternalError)];
       spdlog::error("ingest: a frame could not be handled: {}; going on", e.what());
     }
+  };
+  auto forecast = [this](FrameInbox::Entry& e) {
+    if (!e.data) return traceDropped(e, false);
+    ForecastFrame f;
+    decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc,
+                                           [&](const auto& msg) { f = transport::toModel(msg); });
+    static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
+  };
+  auto observation = [this](FrameInbox::Entry& e) {
+    if (!e.data) return traceDropped(e, true);
+    std::string source;
+    uint64_t seq = 0;
+    ObservedFrame o;
+    decodeSample<occ4d_msgs_ObservationFrame>(
+        e.data, &occ4d_msgs_ObservationFrame_desc,
+        [&](const auto& msg) { o = transport::toModel(msg, &source, &seq); });
+    static_cast<void>(ingestObservation(source, seq, std::move(o)));  // a refusal is counted there
+  };
+  while (running_) {
+    dds_waitset_wait(waitset, nullptr, 0, DDS_SECS(1));
+    dds_set_guardcondition(ingest_guard_, false);  // what arrives from here on sets it again
+    if (!running_) break;
+    for (auto batch = forecast_inbox_.take(kTakeBatch); !batch.empty();
+         batch = forecast_inbox_.take(kTakeBatch))
+      for (FrameInbox::Entry& e : batch) guarded([&] { forecast(e); });
+    for (auto batch = observation_inbox_.take(kTakeBatch); !batch.empty();
+         batch = observation_inbox_.take(kTakeBatch))
+      for (FrameInbox::Entry& e : batch) guarded([&] { observation(e); });
+    guarded([this] { countLostFrames(); });
   }
   dds_delete(waitset);
 }
