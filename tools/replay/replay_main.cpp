@@ -195,10 +195,10 @@ int run(const Settings& o) {
     const auto until = o.as_fast_as_fused || last ? sent + fuse_timeout : due(k + 1);
     for (;;) {
       p = progressSince(cli, base);
-      // The map shows the frame's stamp a moment before the server counts it (and its fusion
-      // time): wait for the count too, so that fuse_ms_last is this frame's.
-      const bool fused =
-          by_stamp ? p.fused > before.fused && p.newest_stamp >= f.stamp - 1e-6 : p.fused >= k + 1;
+      // Counted fused, so that fuse_ms_last is this frame's. (Not by the map's newest stamp: a new
+      // segment's source follows the map's present until the previous segment's source has been
+      // silent for the handover time, docs/PROTOCOL.md "Time rule", so its frames do not move it.)
+      const bool fused = by_stamp ? p.fused > before.fused : p.fused >= k + 1;
       if (p.rejected > before.rejected) {
         ++rejected;
         break;
