@@ -21,14 +21,18 @@ constexpr uint32_t kTakeBatch = 16;
 // Sources whose time order is remembered; past this the least recently heard one is forgotten
 // (its next frame starts its order anew), so thousands of source ids cannot grow memory.
 constexpr size_t kMaxSources = 1024;
-// A frame may move the map's newest stamp at most this far ahead (s) while the map is being fed:
-// one source's wild clock must not evict every layer. After kJumpIdleS of wall time with nothing
-// fused (a producer restarted with a new clock), a jump is accepted.
-constexpr double kMaxStampLeadS = 10.0;
-constexpr double kJumpIdleS = 60.0;
 // A gap in a source's sequence numbers up to this long counts as dropped frames; a longer jump
 // is a producer restart or a wild counter, not a count of frames.
 constexpr uint64_t kMaxCountedGap = 1000;
+
+/// The time rule (docs/PROTOCOL.md "Time rule"); the bounds other than the map's are fixed.
+ClockRules clockRulesFor(const MapParams& map) {
+  ClockRules rules;
+  rules.history_s = map.history_s;
+  rules.layer_dt = map.layer_dt;
+  rules.max_sources = kMaxSources;
+  return rules;
+}
 
 FrameLimits limitsForMap(FrameLimits limits, const MapParams& map) {
   limits.map_resolution = map.resolution;
@@ -50,7 +54,10 @@ std::string RequestMeta::clientKey() const {
 }
 
 Occ4dServer::Occ4dServer(ServerConfig config)
-    : config_(std::move(config)), limits_(limitsForMap(config_.limits, config_.map)), map_(config_.map) {}
+    : config_(std::move(config)),
+      limits_(limitsForMap(config_.limits, config_.map)),
+      map_(config_.map),
+      clock_(clockRulesFor(config_.map)) {}
 
 Occ4dServer::~Occ4dServer() { stop(); }
 
@@ -87,12 +94,17 @@ Status Occ4dServer::start() {
   const dds_entity_t observation_topic =
       make_topic(&occ4d_msgs_ObservationFrame_desc, transport::kObservationTopic);
   if (forecast_topic < 0 || observation_topic < 0) return Status::error(topic_error);
-  // Frames are kept last-8 on both sides: a writer faster than the ingest thread overwrites its
-  // oldest unacknowledged frames. Those are counted as `dropped` from the gaps they leave in
-  // their source's sequence numbers (countSequenceGapLocked) and from Cyclone's lost-sample
-  // status (countLostFrames).
+  // Frames are kept last-8 on both sides. The server's readers never overwrite one: each sample
+  // is taken into an inbox as it arrives (frame_inbox.hpp), which drops the oldest when full and
+  // counts it. A writer faster than its reader's acknowledgements overwrites its oldest
+  // unacknowledged frames: those are counted as `dropped` from the gaps they leave in their
+  // source's sequence numbers (countSequenceGapLocked) and from Cyclone's lost-sample status
+  // (countLostFrames).
+  ingest_guard_ = dds_create_guardcondition(participant_);
   forecast_reader_ = dds_create_reader(participant_, forecast_topic, frames_qos, nullptr);
   observation_reader_ = dds_create_reader(participant_, observation_topic, frames_qos, nullptr);
+  forecast_inbox_.attach(forecast_reader_, ingest_guard_);
+  observation_inbox_.attach(observation_reader_, ingest_guard_);
   for (Endpoint& ep : endpoints_) {
     ep.request_topic = make_topic(ep.spec.request_desc, ep.spec.request_topic);
     ep.reply_topic = make_topic(ep.spec.reply_desc, ep.spec.reply_topic);
@@ -103,7 +115,6 @@ Status Occ4dServer::start() {
   dds_delete_qos(frames_qos);
   dds_delete_qos(request_qos);
 
-  ingest_guard_ = dds_create_guardcondition(participant_);
   dispatch_guard_ = dds_create_guardcondition(participant_);
   query_pool_ = std::make_unique<WorkQueue>("query", config_.query_threads);
   plan_pool_ = std::make_unique<WorkQueue>("plan", config_.plan_threads, config_.plan_nice);
@@ -138,49 +149,6 @@ void Occ4dServer::countRejected(const Validation& v, const char* what, const std
                reasonName(v.reason));
 }
 
-Validation Occ4dServer::checkTimeLocked(const ForecastFrame& frame) {
-  auto it = sources_.find(frame.source_id);
-  if (it != sources_.end() && frame.stamp < it->second.last_stamp)
-    return Validation::fail(RejectReason::kTimeBackwards, "stamp " + std::to_string(frame.stamp) +
-                                                              " is older than the last accepted stamp " +
-                                                              std::to_string(it->second.last_stamp) +
-                                                              " of the source");
-  if (last_fused_ != std::chrono::steady_clock::time_point{}) {  // the map has a newest stamp
-    const double newest = map_.newestStamp();
-    const double idle_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - last_fused_).count();
-    if (frame.stamp > newest + kMaxStampLeadS && idle_s < kJumpIdleS) {
-      std::ostringstream m;
-      m << "stamp " << frame.stamp << " s is " << frame.stamp - newest
-        << " s ahead of the map's newest stamp " << newest << " s; frames may lead it by at most "
-        << kMaxStampLeadS << " s while others are being fused";
-      return Validation::fail(RejectReason::kStampTooFarAhead, m.str());
-    }
-    // The map keeps layers down to newest - history_s; a frame entirely older is fused nowhere.
-    const double oldest = newest - config_.map.history_s - 1e-9;
-    const double last_step_t = frame.stamp + double(frame.steps.size() - 1) * frame.dt;
-    if (double(layerKey(last_step_t, config_.map.layer_dt)) * config_.map.layer_dt < oldest) {
-      std::ostringstream m;
-      m << "every step (up to t = " << last_step_t << " s) is older than the oldest time the map keeps ("
-        << oldest << " s = newest stamp - map.history_s)";
-      return Validation::fail(RejectReason::kStale, m.str());
-    }
-  }
-  if (it == sources_.end()) {
-    if (sources_.size() >= kMaxSources) {
-      auto least = sources_.begin();
-      for (auto c = sources_.begin(); c != sources_.end(); ++c)
-        if (c->second.last_seen < least->second.last_seen) least = c;
-      sources_.erase(least);
-    }
-    it = sources_.emplace(frame.source_id, SourceState{}).first;
-    it->second.last_seq = frame.sequence;
-  }
-  it->second.last_stamp = frame.stamp;
-  it->second.last_seen = ++source_clock_;
-  return {};
-}
-
 void Occ4dServer::countSequenceGapLocked(uint64_t* last_seq, uint64_t seq) {
   if (seq > *last_seq + 1 && seq - *last_seq - 1 <= kMaxCountedGap) {
     stats_.rejected[size_t(RejectReason::kDropped)] += seq - *last_seq - 1;
@@ -191,12 +159,17 @@ void Occ4dServer::countSequenceGapLocked(uint64_t* last_seq, uint64_t seq) {
   *last_seq = seq;
 }
 
-Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
+Validation Occ4dServer::ingestForecast(const ForecastFrame& frame, std::optional<FrameClock> role) {
   Validation v = validateFrame(frame, limits_);
   std::unique_lock lock(source_mutex_);  // held through fusion: the time checks see the map they guard
-  if (auto it = sources_.find(frame.source_id); it != sources_.end())
-    countSequenceGapLocked(&it->second.last_seq, frame.sequence);
-  if (v.ok()) v = checkTimeLocked(frame);
+  if (uint64_t* last_seq = clock_.lastSequence(frame.source_id))
+    countSequenceGapLocked(last_seq, frame.sequence);
+  TimeVerdict time;
+  if (v.ok()) {
+    const auto present = map_.empty() ? std::nullopt : std::optional<double>(map_.newestStamp());
+    time = clock_.admit(frame, present, std::chrono::steady_clock::now(), role);
+    v = time.verdict;
+  }
   if (!v.ok()) {
     lock.unlock();
     countRejected(v, "forecast frame", frame.source_id, frame.sequence);
@@ -205,7 +178,7 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
   const auto t0 = std::chrono::steady_clock::now();
   FuseStats fs;
   try {
-    fs = map_.fuse(frame);
+    fs = map_.fuse(frame, time.clock);
   } catch (const std::exception& e) {
     // Validation bounds what a frame may allocate; should fusion still throw (bad_alloc on a
     // starved machine), the frame is counted and the server goes on.
@@ -214,7 +187,7 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
     countRejected(v, "forecast frame", frame.source_id, frame.sequence);
     return v;
   }
-  last_fused_ = std::chrono::steady_clock::now();
+  clock_.markFused(std::chrono::steady_clock::now());
   lock.unlock();
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   stats_.fuse_ms.add(ms);
@@ -222,14 +195,14 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame) {
   spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms",
                 frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
                 ms);
-  if (fused_observer_) fused_observer_(frame);
+  if (fused_observer_) fused_observer_(frame, time.clock);
   return v;
 }
 
-void Occ4dServer::restoreSourceStamp(const std::string& source, double stamp) {
+Validation Occ4dServer::restoreSourceStamp(const std::string& source, double stamp) {
   std::lock_guard lock(source_mutex_);
-  SourceState& state = sources_[source];
-  if (state.last_stamp < stamp) state.last_stamp = stamp;
+  return clock_.restoreSourceStamp(source, stamp,
+                                   map_.empty() ? std::nullopt : std::optional<double>(map_.newestStamp()));
 }
 
 Validation Occ4dServer::ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame) {
@@ -269,75 +242,74 @@ void Occ4dServer::countLostFrames() {
                  lost - lost_counted_);
     lost_counted_ = lost;
   }
+  // Frames the inboxes dropped when full: one line per burst (per ingest round).
+  const uint64_t dropped = forecast_inbox_.dropped() + observation_inbox_.dropped();
+  if (dropped > inbox_dropped_counted_) {
+    stats_.rejected[size_t(RejectReason::kDropped)] += dropped - inbox_dropped_counted_;
+    spdlog::warn(
+        "{} frames were dropped, oldest first, before they could be fused: more than {} frames or {} MiB "
+        "waited (the producers outran fusion; {} dropped since the start)",
+        dropped - inbox_dropped_counted_, kInboxFrames, kInboxBytes >> 20, dropped);
+    inbox_dropped_counted_ = dropped;
+  }
 }
 
 void Occ4dServer::ingestLoop() {
   const dds_entity_t waitset = dds_create_waitset(participant_);
-  const dds_entity_t rc_forecast = dds_create_readcondition(forecast_reader_, DDS_ANY_STATE);
-  const dds_entity_t rc_observation = dds_create_readcondition(observation_reader_, DDS_ANY_STATE);
-  dds_waitset_attach(waitset, rc_forecast, 0);
-  dds_waitset_attach(waitset, rc_observation, 1);
-  dds_waitset_attach(waitset, ingest_guard_, 2);
-  void* samples[kTakeBatch];
-  dds_sample_info_t infos[kTakeBatch];
-  while (running_) {
-    dds_waitset_wait(waitset, nullptr, 0, DDS_SECS(1));
-    if (!running_) break;
-    // Whatever escapes a frame's handling is counted and the loop goes on: one message must not
-    // end ingestion for everyone.
+  dds_waitset_attach(waitset, ingest_guard_, 0);  // set by the frame inboxes and by stop()
+  // Whatever escapes a frame's handling is counted and the loop goes on with the next frame: one
+  // message must not end ingestion for everyone (nor take the rest of its batch with it).
+  auto guarded = [this](auto&& handle) {
     try {
-      for (;;) {
-        samples[0] = nullptr;
-        const int n = dds_take(forecast_reader_, samples, infos, kTakeBatch, kTakeBatch);
-        if (n <= 0) break;
-        std::vector<ForecastFrame> frames;
-        try {
-          for (int i = 0; i < n; ++i)
-            if (infos[i].valid_data)
-              frames.push_back(transport::toModel(*static_cast<occ4d_msgs_ForecastFrame*>(samples[i])));
-        } catch (...) {
-          dds_return_loan(forecast_reader_, samples, n);
-          throw;
-        }
-        dds_return_loan(forecast_reader_, samples, n);
-        for (auto& f : frames) {
-          static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
-          f = ForecastFrame{};                   // free each frame's voxels as soon as it is done
-        }
-      }
-      for (;;) {
-        samples[0] = nullptr;
-        const int n = dds_take(observation_reader_, samples, infos, kTakeBatch, kTakeBatch);
-        if (n <= 0) break;
-        struct Obs {
-          std::string source;
-          uint64_t seq;
-          ObservedFrame frame;
-        };
-        std::vector<Obs> obs;
-        try {
-          for (int i = 0; i < n; ++i) {
-            if (!infos[i].valid_data) continue;
-            Obs o;
-            o.frame =
-                transport::toModel(*static_cast<occ4d_msgs_ObservationFrame*>(samples[i]), &o.source, &o.seq);
-            obs.push_back(std::move(o));
-          }
-        } catch (...) {
-          dds_return_loan(observation_reader_, samples, n);
-          throw;
-        }
-        dds_return_loan(observation_reader_, samples, n);
-        for (auto& o : obs)  // a refusal is counted and logged there
-          static_cast<void>(ingestObservation(o.source, o.seq, std::move(o.frame)));
-      }
-      countLostFrames();
+      handle();
     } catch (const std::exception& e) {
       ++stats_.rejected[size_t(RejectReason::kInternalError)];
       spdlog::error("ingest: a frame could not be handled: {}; going on", e.what());
     }
+  };
+  auto forecast = [this](FrameInbox::Entry& e) {
+    if (!e.data) return traceDropped(e, false);
+    ForecastFrame f;
+    decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc,
+                                           [&](const auto& msg) { f = transport::toModel(msg); });
+    static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
+  };
+  auto observation = [this](FrameInbox::Entry& e) {
+    if (!e.data) return traceDropped(e, true);
+    std::string source;
+    uint64_t seq = 0;
+    ObservedFrame o;
+    decodeSample<occ4d_msgs_ObservationFrame>(
+        e.data, &occ4d_msgs_ObservationFrame_desc,
+        [&](const auto& msg) { o = transport::toModel(msg, &source, &seq); });
+    static_cast<void>(ingestObservation(source, seq, std::move(o)));  // a refusal is counted there
+  };
+  while (running_) {
+    dds_waitset_wait(waitset, nullptr, 0, DDS_SECS(1));
+    dds_set_guardcondition(ingest_guard_, false);  // what arrives from here on sets it again
+    if (!running_) break;
+    for (auto batch = forecast_inbox_.take(kTakeBatch); !batch.empty();
+         batch = forecast_inbox_.take(kTakeBatch))
+      for (FrameInbox::Entry& e : batch) guarded([&] { forecast(e); });
+    for (auto batch = observation_inbox_.take(kTakeBatch); !batch.empty();
+         batch = observation_inbox_.take(kTakeBatch))
+      for (FrameInbox::Entry& e : batch) guarded([&] { observation(e); });
+    guarded([this] { countLostFrames(); });
   }
   dds_delete(waitset);
+}
+
+void Occ4dServer::traceDropped(const FrameInbox::Entry& trace, bool observation) {
+  if (!trace.identified) return;
+  // The frame is counted as dropped by countLostFrames (from the inbox); here its sequence
+  // number only moves its source on, so that the gap it leaves is not counted a second time.
+  std::lock_guard lock(source_mutex_);
+  if (observation) {
+    if (auto it = observation_seq_.find(trace.source); it != observation_seq_.end())
+      countSequenceGapLocked(&it->second, trace.seq);
+  } else if (uint64_t* last_seq = clock_.lastSequence(trace.source)) {
+    countSequenceGapLocked(last_seq, trace.seq);
+  }
 }
 
 void Occ4dServer::dispatchLoop() {

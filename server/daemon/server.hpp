@@ -11,15 +11,18 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "cancel_book.hpp"
+#include "frame_inbox.hpp"
 #include "occ4d/model/reply_status.hpp"
 #include "occ4d/model/status.hpp"
 #include "occ4d/model/validation.hpp"
 #include "occ4d/server/config.hpp"
+#include "occ4d/server/map_clock.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 #include "stats.hpp"
 #include "work_queue.hpp"
@@ -81,7 +84,9 @@ class Occ4dServer {
   void replyError(size_t endpoint, const RequestMeta& meta, ReplyStatus status, const std::string& error);
 
   /// Validates and fuses a frame; returns kNone or why it was refused (also counted and logged).
-  Validation ingestForecast(const ForecastFrame& frame);
+  /// The time rule (MapClock) decides whether it moves the map's present; `role` overrides that
+  /// decision only (a snapshot's frames are restored as they were fused), never the stamp checks.
+  Validation ingestForecast(const ForecastFrame& frame, std::optional<FrameClock> role = std::nullopt);
   /// Observation hook: the forecaster runner (if any) turns observation history into forecasts.
   using ObservationHandler =
       std::function<void(const std::string& source, uint64_t seq, ObservedFrame frame)>;
@@ -89,17 +94,21 @@ class Occ4dServer {
   Validation ingestObservation(const std::string& source, uint64_t seq, ObservedFrame frame);
 
   // Operations hooks (server/persist, failover): set before start().
-  /// Called on the ingesting thread after each accepted frame is fused (persistence records it).
-  void setFusedFrameObserver(std::function<void(const ForecastFrame&)> observer) {
+  /// Called on the ingesting thread after each accepted frame is fused, with whether it moved the
+  /// map's present (persistence records both).
+  void setFusedFrameObserver(std::function<void(const ForecastFrame&, FrameClock)> observer) {
     fused_observer_ = std::move(observer);
   }
-  /// Raises a source's last accepted stamp (after a restart: its older frames stay refused).
-  void restoreSourceStamp(const std::string& source, double stamp);
+  /// Raises a source's last accepted stamp (after a restart: its older frames stay refused), if
+  /// live ingest could have accepted it (MapClock::restoreSourceStamp); else why not.
+  Validation restoreSourceStamp(const std::string& source, double stamp);
   /// While the gate returns false, replies are not published: a hot standby keeps its map and
   /// computes, but only the active server of a failover group answers.
   void setReplyGate(std::function<bool()> gate) { reply_gate_ = std::move(gate); }
 
   const ServerConfig& config() const { return config_; }
+  /// The time rule's bounds (docs/PROTOCOL.md "Time rule"), fixed at construction.
+  const ClockRules& clockRules() const { return clock_.rules(); }
   /// The frame limits in force: config_.limits with the map's resolution and reach filled in.
   const FrameLimits& limits() const { return limits_; }
   /// Counts (per reason) and logs a frame the server could not take; `what` names its kind.
@@ -136,10 +145,9 @@ class Occ4dServer {
   bool waitForReader(dds_entity_t writer, uint64_t participant);
   uint64_t participantOf(dds_entity_t reader, dds_instance_handle_t publication);
 
-  /// Time order per source, and whether `stamp` may move the map's newest stamp (see docs/PROTOCOL.md
-  /// "Bad input"); remembers the stamp when it passes. Called with source_mutex_ held.
-  Validation checkTimeLocked(const ForecastFrame& frame);
   void countLostFrames();
+  /// A frame the inbox dropped: moves its source's sequence number on (it is counted once, there).
+  void traceDropped(const FrameInbox::Entry& trace, bool observation);
   /// Counts the frames missing between a source's last sequence number and `seq` as dropped.
   void countSequenceGapLocked(uint64_t* last_seq, uint64_t seq);
 
@@ -148,7 +156,7 @@ class Occ4dServer {
   TimeLayeredMap map_;
   ServerStats stats_;
   ObservationHandler observation_handler_;
-  std::function<void(const ForecastFrame&)> fused_observer_;
+  std::function<void(const ForecastFrame&, FrameClock)> fused_observer_;
   std::function<bool()> reply_gate_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 
@@ -158,19 +166,17 @@ class Occ4dServer {
   std::vector<Endpoint> endpoints_;
   std::mutex writers_mutex_;
   std::map<std::string, ClientWriters> client_writers_;
-  struct SourceState {
-    double last_stamp = 0.0;
-    uint64_t last_seen = 0;  // ingest counter at its last accepted frame (least recent is forgotten)
-    uint64_t last_seq = 0;   // sequence number of its last frame seen (gaps are dropped frames)
-  };
-  std::mutex source_mutex_;
+  std::mutex source_mutex_;                                          // guards clock_ and observation_seq_
   std::map<dds_instance_handle_t, uint64_t> participant_of_writer_;  // dispatch thread only
-  std::map<std::string, SourceState> sources_;                       // at most kMaxSources
+  MapClock clock_;  // time order per source and the map's present (docs/PROTOCOL.md "Time rule")
   std::map<std::string, uint64_t> observation_seq_;  // last sequence number per observation source
-  uint64_t source_clock_ = 0;
-  std::chrono::steady_clock::time_point last_fused_;
-  uint64_t lost_counted_ = 0;  // frames the DDS reader lost or refused, already counted
-  CancelBook cancels_;         // before the pools: queued jobs hold its controls
+  uint64_t lost_counted_ = 0;                        // frames the DDS reader lost or refused, already counted
+  // Frames wait here between their DDS reader and the ingest thread (frame_inbox.hpp).
+  static constexpr size_t kInboxFrames = 256;
+  static constexpr uint64_t kInboxBytes = uint64_t(512) << 20;
+  FrameInbox forecast_inbox_{kInboxFrames, kInboxBytes}, observation_inbox_{kInboxFrames, kInboxBytes};
+  uint64_t inbox_dropped_counted_ = 0;  // inbox drops already counted
+  CancelBook cancels_;                  // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;
   std::thread ingest_thread_, dispatch_thread_;
