@@ -117,8 +117,34 @@ client::CancelToken& interruptToken() {
   return token;
 }
 
-void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
-  // ---- plan
+namespace {
+
+void printPlanAnswer(const client::PlanAnswer& a, const std::string& command, bool json) {
+  if (json) {
+    nlohmann::json j;
+    j["t0"] = a.t0;
+    j["best"] = toJson(a.best);
+    j["alternatives"] = nlohmann::json::array();
+    for (const auto& alt : a.alternatives) j["alternatives"].push_back(toJson(alt));
+    j["candidates_sampled"] = a.candidates_sampled;
+    j["candidates_evaluated"] = a.candidates_evaluated;
+    j["plan_ms"] = a.plan_ms;
+    j["planner"] = a.planner;
+    std::cout << j.dump(2) << "\n";
+    return;
+  }
+  std::printf(
+      "plan from t = %.2f s (ego frame at ego (%.2f, %.2f)), command %s: %u of %u candidates, %.1f ms, "
+      "planner %s\n",
+      a.t0, a.T_world_ego.translation().x(), a.T_world_ego.translation().y(), command.c_str(),
+      a.candidates_evaluated, a.candidates_sampled, a.plan_ms, plannerText(a.planner).c_str());
+  printTrajectory("best:", a.best, true);
+  for (size_t i = 0; i < a.alternatives.size(); ++i)
+    printTrajectory(("alt " + std::to_string(i + 1) + ":").c_str(), a.alternatives[i], false);
+}
+
+/// occ4d plan: the best trajectory over the forecast layers and the next --top-k.
+void addPlanCommand(CLI::App& app, GlobalOptions& g) {
   auto* plan =
       app.add_subcommand("plan", "the safest of 1800 sampled trajectories over the forecast future layers");
   auto pf = std::make_shared<PlanFlags>();
@@ -137,32 +163,58 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
       r.horizon_steps = pf->horizon;
       r.top_k = pf->top_k;
       if (!pf->weights.empty()) r.weights = parseWeights(pf->weights);
-      const client::PlanAnswer a = c.plan(r, &interruptToken());
-      if (g.json) {
-        nlohmann::json j;
-        j["t0"] = a.t0;
-        j["best"] = toJson(a.best);
-        j["alternatives"] = nlohmann::json::array();
-        for (const auto& alt : a.alternatives) j["alternatives"].push_back(toJson(alt));
-        j["candidates_sampled"] = a.candidates_sampled;
-        j["candidates_evaluated"] = a.candidates_evaluated;
-        j["plan_ms"] = a.plan_ms;
-        j["planner"] = a.planner;
-        std::cout << j.dump(2) << "\n";
-        return;
-      }
-      std::printf(
-          "plan from t = %.2f s (ego frame at ego (%.2f, %.2f)), command %s: %u of %u candidates, %.1f ms, "
-          "planner %s\n",
-          a.t0, a.T_world_ego.translation().x(), a.T_world_ego.translation().y(), pf->command.c_str(),
-          a.candidates_evaluated, a.candidates_sampled, a.plan_ms, plannerText(a.planner).c_str());
-      printTrajectory("best:", a.best, true);
-      for (size_t i = 0; i < a.alternatives.size(); ++i)
-        printTrajectory(("alt " + std::to_string(i + 1) + ":").c_str(), a.alternatives[i], false);
+      printPlanAnswer(c.plan(r, &interruptToken()), pf->command, g.json);
     });
   });
+}
 
-  // ---- check
+/// The trajectories of a check file: an array of trajectories (or {"trajectories": [...]}), each
+/// an array of waypoints with t, x, y and optional heading and speed. Throws on a bad file.
+std::vector<std::vector<client::PlanWaypoint>> readTrajectories(const std::string& file) {
+  std::vector<std::vector<client::PlanWaypoint>> trajectories;
+  std::ifstream in(file);
+  const auto j = nlohmann::json::parse(in);
+  const auto& list = j.is_object() ? j.at("trajectories") : j;
+  for (const auto& t : list) {
+    std::vector<client::PlanWaypoint> w;
+    for (const auto& p : t)
+      w.push_back({p.at("t").get<double>(), p.at("x").get<double>(), p.at("y").get<double>(),
+                   p.value("heading", 0.0), p.value("speed", 0.0), false, 0.0});
+    trajectories.push_back(std::move(w));
+  }
+  return trajectories;
+}
+
+void printCheckAnswer(const client::CheckAnswer& a, bool json) {
+  const auto& results = a.results;
+  const bool scored = a.learned_scores.size() == results.size();
+  if (json) {
+    // Still an array, one object per trajectory (as before), each with the planner and its
+    // learned score (null when the learned scorer did not score it).
+    nlohmann::json j = nlohmann::json::array();
+    for (size_t i = 0; i < results.size(); ++i) {
+      nlohmann::json r = toJson(results[i]);
+      r["planner"] = a.planner;
+      r["learned_score"] = scored ? nlohmann::json(a.learned_scores[i]) : nlohmann::json(nullptr);
+      j.push_back(std::move(r));
+    }
+    std::cout << j.dump(2) << "\n";
+    return;
+  }
+  std::printf("checked %zu trajectories, planner %s\n", results.size(), plannerText(a.planner).c_str());
+  for (size_t i = 0; i < results.size(); ++i) {
+    std::string label = "trajectory " + std::to_string(i);
+    if (scored) {
+      char score[48];
+      std::snprintf(score, sizeof score, " (learned score %.3f)", a.learned_scores[i]);
+      label += score;
+    }
+    printTrajectory((label + ":").c_str(), results[i], true);
+  }
+}
+
+/// occ4d check FILE: the cost and collisions of given trajectories.
+void addCheckCommand(CLI::App& app, GlobalOptions& g) {
   auto* check = app.add_subcommand("check", "cost and collisions of trajectories from a JSON file");
   auto file = std::make_shared<std::string>();
   auto cf = std::make_shared<PlanFlags>();
@@ -175,52 +227,47 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   check->callback([&g, file, cf] {
     std::vector<std::vector<client::PlanWaypoint>> trajectories;
     try {
-      std::ifstream in(*file);
-      const auto j = nlohmann::json::parse(in);
-      const auto& list = j.is_object() ? j.at("trajectories") : j;
-      for (const auto& t : list) {
-        std::vector<client::PlanWaypoint> w;
-        for (const auto& p : t)
-          w.push_back({p.at("t").get<double>(), p.at("x").get<double>(), p.at("y").get<double>(),
-                       p.value("heading", 0.0), p.value("speed", 0.0), false, 0.0});
-        trajectories.push_back(std::move(w));
-      }
+      trajectories = readTrajectories(*file);
     } catch (const std::exception& e) {
       std::cerr << "occ4d check: cannot read " << *file << ": " << e.what() << "\n";
       g.exit_code = 2;
       return;
     }
     withClient(g, [&](client::Client& c) {
-      const client::CheckAnswer a = c.check(trajectories, egoOf(*cf), &interruptToken());
-      const auto& results = a.results;
-      const bool scored = a.learned_scores.size() == results.size();
-      if (g.json) {
-        // Still an array, one object per trajectory (as before), each with the planner and its
-        // learned score (null when the learned scorer did not score it).
-        nlohmann::json j = nlohmann::json::array();
-        for (size_t i = 0; i < results.size(); ++i) {
-          nlohmann::json r = toJson(results[i]);
-          r["planner"] = a.planner;
-          r["learned_score"] = scored ? nlohmann::json(a.learned_scores[i]) : nlohmann::json(nullptr);
-          j.push_back(std::move(r));
-        }
-        std::cout << j.dump(2) << "\n";
-        return;
-      }
-      std::printf("checked %zu trajectories, planner %s\n", results.size(), plannerText(a.planner).c_str());
-      for (size_t i = 0; i < results.size(); ++i) {
-        std::string label = "trajectory " + std::to_string(i);
-        if (scored) {
-          char score[48];
-          std::snprintf(score, sizeof score, " (learned score %.3f)", a.learned_scores[i]);
-          label += score;
-        }
-        printTrajectory((label + ":").c_str(), results[i], true);
-      }
+      printCheckAnswer(c.check(trajectories, egoOf(*cf), &interruptToken()), g.json);
     });
   });
+}
 
-  // ---- rollout
+void printRolloutAnswer(const client::RolloutAnswer& a, bool json) {
+  if (json) {
+    nlohmann::json j;
+    j["steps"] = nlohmann::json::array();
+    for (const auto& s : a.steps)
+      j["steps"].push_back({{"t", s.t},
+                            {"pose", {s.x, s.y, s.yaw}},
+                            {"forecast_voxels", s.forecast_voxels},
+                            {"plan", toJson(s.plan)}});
+    j["executed"] = nlohmann::json::array();
+    for (const auto& w : a.executed)
+      j["executed"].push_back({{"t", w.t}, {"x", w.x}, {"y", w.y}, {"heading", w.heading}});
+    j["planner"] = a.planner;
+    std::cout << j.dump(2) << "\n";
+    return;
+  }
+  std::printf("rollout of %zu steps, planner %s\n", a.steps.size(), plannerText(a.planner).c_str());
+  for (const auto& s : a.steps) {
+    std::printf("step t=%.1f s from (%.2f, %.2f) yaw %+.3f, forecast of %u voxels: ", s.t, s.x, s.y, s.yaw,
+                s.forecast_voxels);
+    printTrajectory("", s.plan, false);
+  }
+  std::printf("executed:");
+  for (const auto& w : a.executed) std::printf(" (%.1f s: %.2f, %.2f)", w.t, w.x, w.y);
+  std::printf("\n");
+}
+
+/// occ4d rollout: plan, forecast on the plan, plan again, --steps times.
+void addRolloutCommand(CLI::App& app, GlobalOptions& g) {
   auto* rollout = app.add_subcommand(
       "rollout", "continuous forecasting and planning: plan, forecast on the plan, plan again");
   auto rf = std::make_shared<PlanFlags>();
@@ -232,33 +279,18 @@ void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
   rollout->callback([&g, rf] {
     if (g.timeout_ms < 30000) g.timeout_ms = 30000;  // a rollout runs the forecaster N times
     withClient(g, [&](client::Client& c) {
-      const auto a = c.rollout(egoOf(*rf), commandOf(rf->command), rf->steps, rf->horizon, &interruptToken());
-      if (g.json) {
-        nlohmann::json j;
-        j["steps"] = nlohmann::json::array();
-        for (const auto& s : a.steps)
-          j["steps"].push_back({{"t", s.t},
-                                {"pose", {s.x, s.y, s.yaw}},
-                                {"forecast_voxels", s.forecast_voxels},
-                                {"plan", toJson(s.plan)}});
-        j["executed"] = nlohmann::json::array();
-        for (const auto& w : a.executed)
-          j["executed"].push_back({{"t", w.t}, {"x", w.x}, {"y", w.y}, {"heading", w.heading}});
-        j["planner"] = a.planner;
-        std::cout << j.dump(2) << "\n";
-        return;
-      }
-      std::printf("rollout of %zu steps, planner %s\n", a.steps.size(), plannerText(a.planner).c_str());
-      for (const auto& s : a.steps) {
-        std::printf("step t=%.1f s from (%.2f, %.2f) yaw %+.3f, forecast of %u voxels: ", s.t, s.x, s.y,
-                    s.yaw, s.forecast_voxels);
-        printTrajectory("", s.plan, false);
-      }
-      std::printf("executed:");
-      for (const auto& w : a.executed) std::printf(" (%.1f s: %.2f, %.2f)", w.t, w.x, w.y);
-      std::printf("\n");
+      printRolloutAnswer(
+          c.rollout(egoOf(*rf), commandOf(rf->command), rf->steps, rf->horizon, &interruptToken()), g.json);
     });
   });
+}
+
+}  // namespace
+
+void registerExtraCommands(CLI::App& app, GlobalOptions& g) {
+  addPlanCommand(app, g);
+  addCheckCommand(app, g);
+  addRolloutCommand(app, g);
 }
 
 }  // namespace occ4d::cli
