@@ -93,18 +93,56 @@ bool endsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
-}  // namespace
+struct ExportFlags {
+  LayerFlags layer;
+  bool ego = false;
+  std::string formats = "pcd";
+  std::string prefix;
+  bool stream = false;
+  std::string out_dir;
+};
 
-void registerExportCommands(CLI::App& app, GlobalOptions& g) {
-  // ---- export
-  struct ExportFlags {
-    LayerFlags layer;
-    bool ego = false;
-    std::string formats = "pcd";
-    std::string prefix;
-    bool stream = false;
-    std::string out_dir;
-  };
+/// export (not --stream): the server writes the files under its export directory.
+void exportOnServer(client::ExportClient& c, const client::ExportOptions& o, bool json) {
+  const auto written = c.exportLayers(o);
+  if (json) {
+    std::cout << nlohmann::json{{"written", written}}.dump(2) << "\n";
+  } else {
+    std::cout << "wrote " << written.size() << " file" << (written.size() == 1 ? "" : "s")
+              << " under the server's export directory:\n";
+    for (const auto& w : written) std::cout << "  " << w << "\n";
+  }
+}
+
+/// export --stream --out DIR: the server sends the PCD bytes back and they are written under DIR.
+void exportStreamed(client::ExportClient& c, const client::ExportOptions& o, const ExportFlags& f,
+                    bool json) {
+  const auto layers = c.streamLayers(o);
+  const fs::path out(f.out_dir);
+  fs::create_directories(out);
+  const bool with_format = o.formats.size() > 1;
+  nlohmann::json files = nlohmann::json::array();
+  std::vector<std::string> paths;
+  for (const auto& l : layers) {
+    const fs::path p = out / streamedName(f.prefix, l, with_format);
+    if (p.has_parent_path()) fs::create_directories(p.parent_path());
+    writeBytes(p, l.bytes);
+    files.push_back(
+        {{"key", l.key}, {"t", l.t}, {"format", l.format}, {"bytes", l.bytes.size()}, {"path", p.string()}});
+    paths.push_back(p.string());
+  }
+  if (json) {
+    std::cout << nlohmann::json{{"files", files}}.dump(2) << "\n";
+  } else {
+    std::cout << "streamed " << layers.size() << " layer file" << (layers.size() == 1 ? "" : "s") << ":\n";
+    for (size_t i = 0; i < layers.size(); ++i)
+      std::cout << "  " << paths[i] << "  (key " << layers[i].key << ", t = " << layers[i].t << " s, "
+                << layers[i].bytes.size() << " bytes)\n";
+  }
+}
+
+/// occ4d export: time layers as files, written by the server or streamed back.
+void addExportCommand(CLI::App& app, GlobalOptions& g) {
   auto ef = std::make_shared<ExportFlags>();
   auto* exp = app.add_subcommand(
       "export",
@@ -140,53 +178,47 @@ void registerExportCommands(CLI::App& app, GlobalOptions& g) {
       o.ego_frame = ef->ego;
       o.formats = splitList(ef->formats);
       o.prefix = ef->prefix;
-      if (!ef->stream) {
-        const auto written = c.exportLayers(o);
-        if (g.json) {
-          std::cout << nlohmann::json{{"written", written}}.dump(2) << "\n";
-        } else {
-          std::cout << "wrote " << written.size() << " file" << (written.size() == 1 ? "" : "s")
-                    << " under the server's export directory:\n";
-          for (const auto& w : written) std::cout << "  " << w << "\n";
-        }
-        return;
-      }
-      const auto layers = c.streamLayers(o);
-      const fs::path out(ef->out_dir);
-      fs::create_directories(out);
-      const bool with_format = o.formats.size() > 1;
-      nlohmann::json files = nlohmann::json::array();
-      std::vector<std::string> paths;
-      for (const auto& l : layers) {
-        const fs::path p = out / streamedName(ef->prefix, l, with_format);
-        if (p.has_parent_path()) fs::create_directories(p.parent_path());
-        writeBytes(p, l.bytes);
-        files.push_back({{"key", l.key},
-                         {"t", l.t},
-                         {"format", l.format},
-                         {"bytes", l.bytes.size()},
-                         {"path", p.string()}});
-        paths.push_back(p.string());
-      }
-      if (g.json) {
-        std::cout << nlohmann::json{{"files", files}}.dump(2) << "\n";
-      } else {
-        std::cout << "streamed " << layers.size() << " layer file" << (layers.size() == 1 ? "" : "s")
-                  << ":\n";
-        for (size_t i = 0; i < layers.size(); ++i)
-          std::cout << "  " << paths[i] << "  (key " << layers[i].key << ", t = " << layers[i].t << " s, "
-                    << layers[i].bytes.size() << " bytes)\n";
-      }
+      if (ef->stream)
+        exportStreamed(c, o, *ef, g.json);
+      else
+        exportOnServer(c, o, g.json);
     });
   });
+}
 
-  // ---- render
-  struct RenderFlags {
-    LayerFlags layer;
-    std::string mode;
-    std::string out;
-    double range_m = 0.0, px_per_m = 0.0;
-  };
+struct RenderFlags {
+  LayerFlags layer;
+  std::string mode;
+  std::string out;
+  double range_m = 0.0, px_per_m = 0.0;
+};
+
+/// render: the server's image of the layers, written to --out.
+void renderToFile(client::ExportClient& c, const RenderFlags& f, const std::string& mode, bool json) {
+  client::RenderOptions o;
+  o.keys = parseKeys(f.layer.layers);
+  o.relative = f.layer.relative;
+  o.mode = mode;
+  o.range_m = f.range_m;
+  o.px_per_m = f.px_per_m;
+  const client::RenderedImage img = c.renderImage(o);
+  const fs::path out(f.out);
+  if (out.has_parent_path()) fs::create_directories(out.parent_path());
+  writeBytes(out, img.bytes);
+  if (json)
+    std::cout << nlohmann::json{{"out", f.out},
+                                {"mode", mode},
+                                {"mime", img.mime},
+                                {"bytes", img.bytes.size()}}
+                     .dump(2)
+              << "\n";
+  else
+    std::cout << "wrote " << f.out << " (" << mode << ", " << img.mime << ", " << img.bytes.size()
+              << " bytes)\n";
+}
+
+/// occ4d render: a PNG or GIF of the layers in the newest ego frame.
+void addRenderCommand(CLI::App& app, GlobalOptions& g) {
   auto rf = std::make_shared<RenderFlags>();
   auto* ren = app.add_subcommand(
       "render",
@@ -207,29 +239,15 @@ void registerExportCommands(CLI::App& app, GlobalOptions& g) {
       g.exit_code = 1;
       return;
     }
-    withExportClient(g, rf->layer, [&](client::ExportClient& c) {
-      client::RenderOptions o;
-      o.keys = parseKeys(rf->layer.layers);
-      o.relative = rf->layer.relative;
-      o.mode = mode;
-      o.range_m = rf->range_m;
-      o.px_per_m = rf->px_per_m;
-      const client::RenderedImage img = c.renderImage(o);
-      const fs::path out(rf->out);
-      if (out.has_parent_path()) fs::create_directories(out.parent_path());
-      writeBytes(out, img.bytes);
-      if (g.json)
-        std::cout << nlohmann::json{{"out", rf->out},
-                                    {"mode", mode},
-                                    {"mime", img.mime},
-                                    {"bytes", img.bytes.size()}}
-                         .dump(2)
-                  << "\n";
-      else
-        std::cout << "wrote " << rf->out << " (" << mode << ", " << img.mime << ", " << img.bytes.size()
-                  << " bytes)\n";
-    });
+    withExportClient(g, rf->layer, [&](client::ExportClient& c) { renderToFile(c, *rf, mode, g.json); });
   });
+}
+
+}  // namespace
+
+void registerExportCommands(CLI::App& app, GlobalOptions& g) {
+  addExportCommand(app, g);
+  addRenderCommand(app, g);
 }
 
 }  // namespace occ4d::cli
