@@ -49,7 +49,7 @@ FrameInbox::~FrameInbox() {
 }
 
 void FrameInbox::attach(dds_entity_t reader, dds_entity_t wake) {
-  wake_ = wake;
+  wake_.store(wake, std::memory_order_release);
   dds_listener_t* listener = dds_create_listener(this);
   dds_lset_data_available(listener, &FrameInbox::onDataAvailable);
   dds_set_listener(reader, listener);
@@ -58,6 +58,7 @@ void FrameInbox::attach(dds_entity_t reader, dds_entity_t wake) {
 
 void FrameInbox::onDataAvailable(dds_entity_t reader, void* arg) {
   auto* inbox = static_cast<FrameInbox*>(arg);
+  const dds_entity_t wake = inbox->wake_.load(std::memory_order_acquire);
   constexpr uint32_t kBatch = 16;
   ddsi_serdata* samples[kBatch];
   dds_sample_info_t infos[kBatch];
@@ -71,7 +72,7 @@ void FrameInbox::onDataAvailable(dds_entity_t reader, void* arg) {
         ddsi_serdata_unref(samples[i]);
     }
   }
-  dds_set_guardcondition(inbox->wake_, true);
+  dds_set_guardcondition(wake, true);
 }
 
 void FrameInbox::push(ddsi_serdata* data) {

@@ -10,6 +10,7 @@
 
 #include <dds/dds.h>
 
+#include <atomic>
 #include <cstdint>
 #include <deque>
 #include <mutex>
@@ -58,7 +59,10 @@ class FrameInbox {
 
   const size_t max_frames_;
   const uint64_t max_bytes_;
-  dds_entity_t wake_ = 0;
+  /// Set by attach() before the listener is installed and read first by every callback: the
+  /// release/acquire pair orders everything the constructor and attach() wrote before the DDS
+  /// thread's first read (Cyclone's own synchronisation is invisible to ThreadSanitizer).
+  std::atomic<dds_entity_t> wake_{0};
   mutable std::mutex mutex_;
   std::deque<Entry> entries_;
   size_t frames_ = 0;  // entries holding data
