@@ -27,21 +27,24 @@ function(occ4d_target_options target)
   endif()
 endfunction()
 
-# Adds every sub-folder of the current source dir that has a CMakeLists.txt, so that
-# components (model/planner, tools/sim, tests/metrics ...) plug in without editing a shared list.
-function(occ4d_add_component_dirs)
-  file(GLOB _children RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
-  list(SORT _children)
-  file(RELATIVE_PATH _here ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
-  foreach(_child ${_children})
-    # OCC4D_SKIP_COMPONENTS (e.g. "tools/sim;model/metrics") leaves components out of a build:
-    # handy while one is half-written.
-    if("${_here}/${_child}" IN_LIST OCC4D_SKIP_COMPONENTS)
-      message(STATUS "occ4d: skipping ${_here}/${_child}")
-      continue()
+# Adds the named sub-folders of the current source dir, in the order given (a folder's targets
+# exist for the folders after it), and stops the configure when a sub-folder with a
+# CMakeLists.txt is not named: a new component is listed where its parent says what it holds,
+# and is never left out of a build unnoticed.
+function(occ4d_add_subdirectories)
+  foreach(_child ${ARGN})
+    if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_child}/CMakeLists.txt)
+      message(FATAL_ERROR "occ4d: ${CMAKE_CURRENT_SOURCE_DIR}/${_child} has no CMakeLists.txt")
     endif()
-    if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${_child} AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_child}/CMakeLists.txt)
-      add_subdirectory(${_child})
+    add_subdirectory(${_child})
+  endforeach()
+  file(GLOB _present RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*/CMakeLists.txt)
+  foreach(_file ${_present})
+    get_filename_component(_dir ${_file} DIRECTORY)
+    if(NOT _dir IN_LIST ARGN)
+      file(RELATIVE_PATH _here ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+      message(FATAL_ERROR "occ4d: ${_here}/${_dir} has a CMakeLists.txt but is not listed in "
+                          "${_here}/CMakeLists.txt (occ4d_add_subdirectories): add it there")
     endif()
   endforeach()
 endfunction()

@@ -3,4 +3,4 @@
 #   metrics/   mIoU, VPQ, planning L2 / collision             -> occ4d::metrics
 #   forecast/  action-conditioned forecasters                  -> occ4d::forecast
 #   planner/   trajectory sampler and occupancy costs          -> occ4d::planner
-occ4d_add_component_dirs()
+occ4d_add_subdirectories(core metrics forecast planner)

@@ -4,4 +4,4 @@
 #   daemon/     DDS endpoints and main()                                             -> occ4d-server
 #   export/     PCL / OctoMap export and OpenCV renders                              -> occ4d_export
 #   dashboard/  HTTP dashboard and Prometheus metrics                                -> occ4d_dashboard
-occ4d_add_component_dirs()
+occ4d_add_subdirectories(config core daemon dashboard export persist ros2)

@@ -42,4 +42,7 @@ function(occ4d_add_test name)
   endif()
 endfunction()
 
-occ4d_add_component_dirs()
+occ4d_add_subdirectories(client dashboard export export_daemon forecast fuzz import integration
+                         learned learned_planner metrics model_core netns package persist planner
+                         python readme replay robustness ros2 security server_config server_core
+                         server_daemon sim)

@@ -10,7 +10,10 @@ add_library(occ4d_server_core
   src/flow_follow.cpp
   src/naive_fusion.cpp)
 add_library(occ4d::server_core ALIAS occ4d_server_core)
-target_include_directories(occ4d_server_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+add_library(occ4d::map ALIAS occ4d_server_core)  # its name in the installed package
+target_include_directories(occ4d_server_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_include_directories(occ4d_server_core SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS})
 target_link_libraries(occ4d_server_core PUBLIC occ4d::model_core ${OCTOMAP_LIBRARIES})
 # Fusion's parallel-for is behind a private header (src/parallel.hpp): users need not see TBB.

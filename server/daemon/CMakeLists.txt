@@ -1,4 +1,3 @@
-find_package(CLI11 REQUIRED)
 # The server and its request endpoints without export, render and the dashboard (PCL, OpenCV):
 # what occ4d_server_daemon builds on, and what the fuzz targets link (tests/fuzz), so this list
 # exists once.

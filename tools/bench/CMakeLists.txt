@@ -12,4 +12,7 @@ foreach(_lib occ4d_server_core occ4d_client occ4d_box_scene occ4d_forecast occ4d
 endforeach()
 target_compile_definitions(occ4d-bench PRIVATE OCC4D_BIN_DIR="${CMAKE_BINARY_DIR}")
 occ4d_target_options(occ4d-bench)
-install(TARGETS occ4d-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The benchmarks are for developers: installed only on request.
+if(OCC4D_INSTALL_DEVELOPER_TOOLS)
+  install(TARGETS occ4d-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -21,15 +21,13 @@
 #include <map>
 #include <memory>
 
+#include "evaluation.hpp"
 #include "occ4d/forecast/forecaster.hpp"
 #include "occ4d/forecast/instances.hpp"
 #include "occ4d/model/classes.hpp"
 #include "occ4d/sim/sequence.hpp"
 #include "occ4d/sim/sequence_io.hpp"
 #include "occ4d/tools/learned_model_file.hpp"
-#ifdef OCC4D_FORECAST_EVAL_SCORE
-#include "evaluation.hpp"
-#endif
 
 namespace fs = std::filesystem;
 using namespace occ4d;
@@ -137,7 +135,6 @@ std::vector<std::unique_ptr<forecast::Forecaster>> makeForecasters(const std::ve
   return forecasters;
 }
 
-#ifdef OCC4D_FORECAST_EVAL_SCORE
 void printScores(const std::vector<eval::MethodEvaluation>& evals, int count, const std::string& grid_name,
                  int future) {
   auto pct = [](double v) {
@@ -158,7 +155,6 @@ void printScores(const std::vector<eval::MethodEvaluation>& evals, int count, co
                 pct(r.fine_gmo_gso.miou_future).c_str(), pct(r.fine_gmo_gso.miou_future_weighted).c_str());
   }
 }
-#endif
 
 }  // namespace
 
@@ -192,9 +188,7 @@ int main(int argc, char** argv) {
                "segmentation = each predicted instance's box filled (Cam4DOcc inflated GMO)");
   app.add_flag("--no-action", no_action,
                "forecast without the ground-truth ego displacements as action condition");
-#ifdef OCC4D_FORECAST_EVAL_SCORE
   app.add_flag("--score", score, "score here with occ4d_evaluation (mIoU_c, mIoU_f, weighted mIoU_f, VPQ_f)");
-#endif
   CLI11_PARSE(app, argc, argv);
   opt.use_action = !no_action;
   if (methods.empty()) methods = {"kinematic", "static"};
@@ -225,12 +219,10 @@ int main(int argc, char** argv) {
   params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
   if (perfect_observation) params.observation.enabled = false;
 
-#ifdef OCC4D_FORECAST_EVAL_SCORE
   std::vector<eval::MethodEvaluation> evals;
   for (const std::string& m : methods) evals.emplace_back(m);
   evals.emplace_back("static(gt present)");  // occ4d-eval's built-in floor: ground truth, not observations
   evals.emplace_back("oracle");
-#endif
   for (int i = 0; i < count; ++i) {
     sim::SequenceData gt;
     if (gt_dir.empty()) {
@@ -257,16 +249,13 @@ int main(int argc, char** argv) {
           return 1;
         }
       }
-#ifdef OCC4D_FORECAST_EVAL_SCORE
       if (score) {
         if (const Status st = evals[k].add(gt, pred); !st.ok()) {
           std::cerr << "occ4d-forecast-eval: scoring " << methods[k] << ": " << st.message << "\n";
           return 1;
         }
       }
-#endif
     }
-#ifdef OCC4D_FORECAST_EVAL_SCORE
     if (score) {
       const size_t n = forecasters.size();
       Status st = evals[n].add(gt, eval::makeBaseline(gt, eval::Baseline::kStatic));
@@ -276,12 +265,9 @@ int main(int argc, char** argv) {
         return 1;
       }
     }
-#endif
     std::fprintf(stderr, "\rocc4d-forecast-eval: %d/%d", i + 1, count);
   }
   std::fprintf(stderr, "\n");
-#ifdef OCC4D_FORECAST_EVAL_SCORE
   if (score) printScores(evals, count, grid_name, params.future);
-#endif
   return 0;
 }

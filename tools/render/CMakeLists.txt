@@ -1,7 +1,4 @@
 # occ4d-render: renders exported layers (PCD/PLY) without a server; --demo for a built-in scene.
-if(NOT TARGET CLI11::CLI11)
-  message(FATAL_ERROR "occ4d-render needs CLI11 (libcli11-dev, see tools/setup-debian.sh)")
-endif()
 add_executable(occ4d-render main.cpp demo_scene.cpp)
 target_link_libraries(occ4d-render PRIVATE occ4d::render occ4d::export CLI11::CLI11)
 occ4d_target_options(occ4d-render)

@@ -5,7 +5,6 @@ target_include_directories(occ4d_replay PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT
 target_link_libraries(occ4d_replay PUBLIC occ4d_sim occ4d_simio)
 occ4d_target_options(occ4d_replay)
 
-find_package(CLI11 REQUIRED)
 add_executable(occ4d-replay replay_main.cpp)
 target_link_libraries(occ4d-replay PRIVATE occ4d_replay occ4d::client CLI11::CLI11 nlohmann_json::nlohmann_json)
 occ4d_target_options(occ4d-replay)

@@ -3,7 +3,6 @@ target_include_directories(occ4d_box_scene PUBLIC $<BUILD_INTERFACE:${CMAKE_CURR
 target_link_libraries(occ4d_box_scene PUBLIC occ4d::model_core)
 occ4d_target_options(occ4d_box_scene)
 
-find_package(CLI11 REQUIRED)
 add_executable(occ4d-scene scene_main.cpp)
 target_link_libraries(occ4d-scene PRIVATE occ4d_box_scene occ4d::client CLI11::CLI11)
 occ4d_target_options(occ4d-scene)
