@@ -19,6 +19,6 @@ target_link_libraries(occ4d_server_daemon PUBLIC occ4d_server_endpoints occ4d_ex
 occ4d_target_options(occ4d_server_daemon)
 
 add_executable(occ4d-server main.cpp)
-target_link_libraries(occ4d-server PRIVATE occ4d_server_daemon occ4d_persist CLI11::CLI11)
+target_link_libraries(occ4d-server PRIVATE occ4d_server_daemon occ4d_persist occ4d_ros2_extension CLI11::CLI11)
 occ4d_target_options(occ4d-server)
 install(TARGETS occ4d-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -37,10 +37,11 @@ class AutoExport : public ServerExtension {
             std::chrono::duration<double>(server.config().auto_export_period_s))) {}
   ~AutoExport() override { stop(); }
 
-  void start() override {
+  Status start() override {
     next_ = std::chrono::steady_clock::now() + period_;
     spdlog::info("auto-export every {} s to {}/auto/", server_.config().auto_export_period_s,
                  server_.config().export_dir);
+    return Status::success();
   }
 
   void tick() override {
@@ -99,8 +100,9 @@ class AutoExport : public ServerExtension {
 
 }  // namespace
 
-std::unique_ptr<ServerExtension> makeAutoExport(Occ4dServer& server) {
-  return std::make_unique<AutoExport>(server);
+StatusOr<std::unique_ptr<ServerExtension>> makeAutoExport(Occ4dServer& server) {
+  if (server.config().auto_export_period_s <= 0) return std::unique_ptr<ServerExtension>();
+  return std::unique_ptr<ServerExtension>(std::make_unique<AutoExport>(server));
 }
 
 }  // namespace occ4d::server

@@ -9,6 +9,7 @@
 
 namespace occ4d::server {
 
-std::unique_ptr<ServerExtension> makeAutoExport(Occ4dServer& server);
+/// Nothing when auto_export_period_s is 0.
+StatusOr<std::unique_ptr<ServerExtension>> makeAutoExport(Occ4dServer& server);
 
 }  // namespace occ4d::server

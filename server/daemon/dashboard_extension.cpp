@@ -27,20 +27,20 @@ class DashboardExtension : public ServerExtension {
     return o;
   }
 
-  void start() override {
+  Status start() override {
     const ServerConfig& c = server_.config();
     if (!dashboard::isLoopbackAddress(c.dashboard_bind))
       spdlog::warn(
           "dashboard bound to {} (not loopback): the page has no authentication and shows the map to "
           "anyone who can reach port {}",
           c.dashboard_bind, c.dashboard_port);
-    if (const Status st = dashboard_.start(); !st.ok()) {
-      spdlog::error("dashboard on {}:{} not started: {}", c.dashboard_bind, c.dashboard_port, st.message);
-      return;
-    }
+    if (const Status st = dashboard_.start(); !st.ok())
+      return Status::error("cannot serve on " + c.dashboard_bind + ":" + std::to_string(c.dashboard_port) +
+                           ": " + st.message);
     spdlog::info("dashboard on http://{}:{}/ (metrics at /metrics)", c.dashboard_bind, dashboard_.port());
     last_tick_ = std::chrono::steady_clock::now();
     last_queries_ = server_.stats().queries_served.load();
+    return Status::success();
   }
 
   void tick() override {
@@ -121,8 +121,9 @@ class DashboardExtension : public ServerExtension {
 
 }  // namespace
 
-std::unique_ptr<ServerExtension> makeDashboardExtension(Occ4dServer& server) {
-  return std::make_unique<DashboardExtension>(server);
+StatusOr<std::unique_ptr<ServerExtension>> makeDashboardExtension(Occ4dServer& server) {
+  if (!server.config().dashboard_enabled) return std::unique_ptr<ServerExtension>();
+  return std::unique_ptr<ServerExtension>(std::make_unique<DashboardExtension>(server));
 }
 
 }  // namespace occ4d::server

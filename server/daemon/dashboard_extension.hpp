@@ -10,6 +10,7 @@
 
 namespace occ4d::server {
 
-std::unique_ptr<ServerExtension> makeDashboardExtension(Occ4dServer& server);
+/// Nothing unless dashboard.enabled. Its start fails (and stops the daemon) when it cannot listen.
+StatusOr<std::unique_ptr<ServerExtension>> makeDashboardExtension(Occ4dServer& server);
 
 }  // namespace occ4d::server

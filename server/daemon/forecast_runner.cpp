@@ -13,8 +13,9 @@ ForecastRunner::ForecastRunner(Occ4dServer& server, std::unique_ptr<forecast::Fo
 
 ForecastRunner::~ForecastRunner() { stop(); }
 
-void ForecastRunner::start() {
+Status ForecastRunner::start() {
   thread_ = std::thread([this] { run(); });
+  return Status::success();
 }
 
 void ForecastRunner::stop() {

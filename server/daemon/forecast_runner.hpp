@@ -21,7 +21,7 @@ class ForecastRunner : public ServerExtension {
  public:
   ForecastRunner(Occ4dServer& server, std::unique_ptr<forecast::Forecaster> forecaster);
   ~ForecastRunner() override;
-  void start() override;
+  Status start() override;
   void stop() override;
 
   /// The newest observation history (of the source observed last); empty before any.

@@ -8,11 +8,33 @@
 #include <csignal>
 #include <iostream>
 
+#include "auto_export.hpp"
+#include "dashboard_extension.hpp"
 #include "endpoints.hpp"
-#include "occ4d/persist/failover.hpp"
-#include "occ4d/persist/persistence.hpp"
+#include "forecast_runner.hpp"
+#include "occ4d/persist/extensions.hpp"
+#include "ros2_extension.hpp"
 #include "server.hpp"
 #include "server_extensions.hpp"
+
+namespace {
+
+// The optional parts, in start order (stopped in reverse): persistence restores the map before
+// anything serves; failover comes last, so that it leaves its group before the others stop.
+const std::vector<occ4d::server::NamedExtensionFactory>& serverParts() {
+  using namespace occ4d::server;
+  static const std::vector<NamedExtensionFactory> parts = {
+      {"persistence", occ4d::persist::makePersistenceExtension},
+      {"forecaster", makeForecastExtension},
+      {"auto-export", makeAutoExport},
+      {"dashboard", makeDashboardExtension},
+      {"ros2", makeRos2Extension},
+      {"failover", occ4d::persist::makeFailoverExtension},
+  };
+  return parts;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace occ4d::server;
@@ -70,18 +92,20 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   Occ4dServer server(config);
-  ServerExtensions extensions(server);
-  registerEndpoints(server, extensions.forecaster());
-  occ4d::persist::Persistence persistence(server);  // restores the last snapshot before serving
-  occ4d::persist::FailoverMember failover(server);  // a standby of a failover group stays silent
+  auto made = ServerExtensions::create(server, serverParts());
+  if (!made.ok()) {
+    std::cerr << "occ4d-server: " << made.status().message << "\n";
+    return 2;
+  }
+  ServerExtensions& extensions = **made;
+  registerEndpoints(server, extensions.find<ForecastRunner>());
+  extensions.prepare();
   occ4d::Status started = server.start();
-  if (started.ok()) started = failover.start();
+  if (started.ok()) started = extensions.start();
   if (!started.ok()) {
     spdlog::error("cannot start: {}", started.message);
     return 1;
   }
-  extensions.start();
-  persistence.start();
   std::cout << "occ4d-server ready on domain " << config.domain_id << std::endl;
 
   const double period = config.status_log_period_s;
@@ -117,9 +141,8 @@ int main(int argc, char** argv) {
           server.map().newestStamp(), server.map().layers().size());
     }
   }
-  failover.stop();
   extensions.stop();
   server.stop();
-  persistence.stop();  // after ingest stopped: the last snapshot has every fused frame
+  extensions.finish();  // after ingest stopped: persistence's last snapshot has every fused frame
   return 0;
 }

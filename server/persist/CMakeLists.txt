@@ -8,6 +8,6 @@ target_include_directories(occ4d_snapshot PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRE
 target_link_libraries(occ4d_snapshot PUBLIC occ4d::model_core)
 occ4d_target_options(occ4d_snapshot)
 
-add_library(occ4d_persist STATIC src/persistence.cpp src/failover.cpp)
+add_library(occ4d_persist STATIC src/persistence.cpp src/failover.cpp src/extensions.cpp)
 target_link_libraries(occ4d_persist PUBLIC occ4d_snapshot occ4d_server_daemon spdlog::spdlog Threads::Threads)
 occ4d_target_options(occ4d_persist)

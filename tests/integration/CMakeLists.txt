@@ -22,6 +22,13 @@ occ4d_add_test(test_isolation
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 add_dependencies(test_isolation occ4d-server)
 
+# The server's optional parts (server_extensions.hpp): one that cannot run stops the server with
+# its reason.
+occ4d_add_test(test_server_parts
+  SOURCES test_server_parts.cpp
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_server_parts occ4d-server)
+
 # 128 client processes (the occ4d CLI) at once against one server.
 occ4d_add_test(test_many_clients
   SOURCES test_many_clients.cpp

@@ -92,6 +92,7 @@ inline constexpr int kManySourcesBurst = 126;    // tests/robustness/test_time_s
 inline constexpr int kPersistConfig = 127;       // tests/persist
 inline constexpr int kPersistStamps = 128;       // tests/persist
 inline constexpr int kPersistManySources = 129;  // tests/persist
+inline constexpr int kServerParts = 199;         // tests/integration/test_server_parts.cpp
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -157,7 +158,8 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kManySourcesBurst,
                                     kPersistConfig,
                                     kPersistStamps,
-                                    kPersistManySources};
+                                    kPersistManySources,
+                                    kServerParts};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

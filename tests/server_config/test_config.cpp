@@ -3,6 +3,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "occ4d/forecast/forecaster.hpp"
+#include "occ4d/forecast/kinematic.hpp"
 #include "occ4d/planner/params.hpp"
 #include "occ4d/server/config.hpp"
 
@@ -128,9 +130,23 @@ TEST(Config, ForecasterIsANameTheServerKnows) {
   ASSERT_TRUE(why.empty()) << why;
   why = c.isValid().message;
   EXPECT_FALSE(why.empty());
-  EXPECT_NE(why.find("forecaster must be kinematic, static, learned, learned-net or none (got 'learnt')"),
+  EXPECT_NE(why.find("forecaster must be kinematic, learned, learned-net, static or none (got 'learnt')"),
             std::string::npos)
       << why;
+}
+
+// The config takes any forecaster registered with forecast::registerForecaster, not a fixed list
+// (issue 27 item 4: a registered forecaster was refused as "forecaster must be kinematic, ...").
+TEST(Config, AnyRegisteredForecasterIsAccepted) {
+  ServerConfig c;
+  c.forecaster = "my-world-model";
+  EXPECT_NE(c.isValid().message.find("forecaster must be"), std::string::npos);
+  occ4d::forecast::registerForecaster("my-world-model",
+                                      []() -> occ4d::StatusOr<std::unique_ptr<occ4d::forecast::Forecaster>> {
+                                        return std::unique_ptr<occ4d::forecast::Forecaster>(
+                                            std::make_unique<occ4d::forecast::KinematicForecaster>());
+                                      });
+  EXPECT_TRUE(c.isValid().ok()) << c.isValid().message;
 }
 
 // docs/CONFIGURATION.md must hold the table the code generates (occ4d-server --config-reference).

@@ -8,7 +8,6 @@
 #include <iterator>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <sstream>
 
@@ -101,18 +100,26 @@ std::optional<planner::SamplerProfile> samplerOfProfile(planner::PlannerProfile 
   return std::nullopt;
 }
 
-std::vector<ConfigKey> makeKeys() {
-  using F = std::function<double&(ServerConfig&)>;
-  using FF = std::function<float&(ServerConfig&)>;
-  using S = std::function<size_t&(ServerConfig&)>;
-  using I = std::function<int&(ServerConfig&)>;
-  std::vector<ConfigKey> k;
+using F = std::function<double&(ServerConfig&)>;
+using FF = std::function<float&(ServerConfig&)>;
+using S = std::function<size_t&(ServerConfig&)>;
+using I = std::function<int&(ServerConfig&)>;
+using U = std::function<uint32_t&(ServerConfig&)>;
+using B = std::function<bool&(ServerConfig&)>;
+using Str = std::function<std::string&(ServerConfig&)>;
+
+// The process: DDS domain, logging, query workers.
+void addServerKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("domain_id", "DDS domain id (clients must use the same)", &ServerConfig::domain_id));
   k.push_back(key("log_level", "trace, debug, info, warn or error", &ServerConfig::log_level));
   k.push_back(key("query_threads", "workers answering occupancy, box, flow and status requests",
                   &ServerConfig::query_threads));
   k.push_back(key("status_log_period_s", "seconds between one-line status logs (0 = never)",
                   &ServerConfig::status_log_period_s));
+}
+
+// The map and the fusion rule (server/core).
+void addMapKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("map.resolution", "map voxel edge (m); frames of other voxel sizes are resampled",
                   F([](ServerConfig& c) -> double& { return c.map.resolution; })));
   k.push_back(key("map.layer_dt", "time layer spacing Delta (s); layer key k = round(t / Delta)",
@@ -145,9 +152,14 @@ std::vector<ConfigKey> makeKeys() {
                   S([](ServerConfig& c) -> size_t& { return c.limits.max_voxels_per_step; })));
   k.push_back(key("limits.max_total_voxels", "most voxels one frame may list in all",
                   S([](ServerConfig& c) -> size_t& { return c.limits.max_total_voxels; })));
+}
+
+// The server's own forecaster and the planner.
+void addForecastAndPlanKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("forecaster",
-                  "the server's own forecaster for observations: kinematic, static, learned (the network "
-                  "with a kinematic fallback), learned-net (the network alone) or none",
+                  "the server's own forecaster for observations, any registered one (built in: kinematic, "
+                  "static, learned (the network with a kinematic fallback), learned-net (the network alone)) "
+                  "or none",
                   &ServerConfig::forecaster));
   // The learned forecaster (docs/LEARNED.md).
   k.push_back(key("learned_model",
@@ -177,20 +189,24 @@ std::vector<ConfigKey> makeKeys() {
                   "road cost of a footprint cell of unknown ground, as a fraction of an off-road cell's "
                   "(0..1; 1 = unknown counts as off-road, 0 = free to drive)",
                   &ServerConfig::plan_unknown_road_cost));
+}
+
+// Exports and the dashboard.
+void addOutputKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("export_dir", "server-side exports are written below this directory (no path escapes it)",
                   &ServerConfig::export_dir));
   k.push_back(key("auto_export_period_s", "0 = off; else every layer is exported as PCD this often (s)",
                   &ServerConfig::auto_export_period_s));
-  k.push_back(
-      key("dashboard.enabled", "serve the HTTP dashboard and /metrics",
-          std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.dashboard_enabled; })));
+  k.push_back(key("dashboard.enabled", "serve the HTTP dashboard and /metrics",
+                  B([](ServerConfig& c) -> bool& { return c.dashboard_enabled; })));
   k.push_back(key("dashboard.bind", "dashboard address (loopback by default)",
-                  std::function<std::string&(ServerConfig&)>(
-                      [](ServerConfig& c) -> std::string& { return c.dashboard_bind; })));
+                  Str([](ServerConfig& c) -> std::string& { return c.dashboard_bind; })));
   k.push_back(key("dashboard.port", "dashboard TCP port",
                   I([](ServerConfig& c) -> int& { return c.dashboard_port; })));
-  // ---- request bounds (server/daemon/request_validation.hpp)
-  using U = std::function<uint32_t&(ServerConfig&)>;
+}
+
+// Request bounds (server/daemon/request_validation.hpp).
+void addRequestKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("requests.max_points", "points of one occupancy or flow request",
                   U([](ServerConfig& c) -> uint32_t& { return c.requests.max_points; })));
   k.push_back(key("requests.max_flow_point_seconds",
@@ -215,18 +231,21 @@ std::vector<ConfigKey> makeKeys() {
                   F([](ServerConfig& c) -> double& { return c.requests.export_max_disk_mb; })));
   k.push_back(key("requests.max_stream_mb", "streamed export and render bytes of one reply (MB)",
                   F([](ServerConfig& c) -> double& { return c.requests.max_stream_mb; })));
-  // ROS 2 output (server/ros2, docs/PROTOCOL.md "ROS 2 output").
-  k.push_back(
-      key("ros2.enabled", "publish layers as ROS 2 sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>",
-          std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.ros2_enabled; })));
+}
+
+// ROS 2 output (server/ros2, docs/PROTOCOL.md "ROS 2 output").
+void addRos2Keys(std::vector<ConfigKey>& k) {
+  k.push_back(key("ros2.enabled", "publish layers as ROS 2 sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>",
+                  B([](ServerConfig& c) -> bool& { return c.ros2_enabled; })));
   k.push_back(key("ros2.layers", "layers published: step 0 = the newest, then the future ones (1..16)",
                   I([](ServerConfig& c) -> int& { return c.ros2_layers; })));
   k.push_back(key("ros2.frame",
                   "frame of the published points: ego (frame_id occ4d_ego) or world (occ4d_world)",
-                  std::function<std::string&(ServerConfig&)>(
-                      [](ServerConfig& c) -> std::string& { return c.ros2_frame; })));
-  // ---- operations: persistence, failover, DDS Security (server/persist, docs/OPERATIONS.md)
-  using Str = std::function<std::string&(ServerConfig&)>;
+                  Str([](ServerConfig& c) -> std::string& { return c.ros2_frame; })));
+}
+
+// Operations: persistence, failover, DDS Security (server/persist, docs/OPERATIONS.md).
+void addOperationsKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("persist.path",
                   "snapshot file of the map's frames, source stamps and counters; empty = nothing kept",
                   Str([](ServerConfig& c) -> std::string& { return c.persist_path; })));
@@ -244,9 +263,8 @@ std::vector<ConfigKey> makeKeys() {
                   I([](ServerConfig& c) -> int& { return c.failover_lease_ms; })));
   k.push_back(key("failover.heartbeat_ms", "how often a group member announces itself",
                   I([](ServerConfig& c) -> int& { return c.failover_heartbeat_ms; })));
-  k.push_back(
-      key("security.enabled", "DDS Security: only peers with certificates the CA signed may join",
-          std::function<bool&(ServerConfig&)>([](ServerConfig& c) -> bool& { return c.security_enabled; })));
+  k.push_back(key("security.enabled", "DDS Security: only peers with certificates the CA signed may join",
+                  B([](ServerConfig& c) -> bool& { return c.security_enabled; })));
   k.push_back(key("security.identity_ca", "identity CA certificate (PEM)",
                   Str([](ServerConfig& c) -> std::string& { return c.security_identity_ca; })));
   k.push_back(key("security.identity_certificate", "this server's identity certificate (PEM)",
@@ -259,6 +277,17 @@ std::vector<ConfigKey> makeKeys() {
                   Str([](ServerConfig& c) -> std::string& { return c.security_governance; })));
   k.push_back(key("security.permissions", "this server's signed permissions document (S/MIME)",
                   Str([](ServerConfig& c) -> std::string& { return c.security_permissions; })));
+}
+
+std::vector<ConfigKey> makeKeys() {
+  std::vector<ConfigKey> k;
+  addServerKeys(k);
+  addMapKeys(k);
+  addForecastAndPlanKeys(k);
+  addOutputKeys(k);
+  addRequestKeys(k);
+  addRos2Keys(k);
+  addOperationsKeys(k);
   return k;
 }
 
@@ -304,26 +333,27 @@ Status flatten(const YAML::Node& node, const std::string& prefix, int depth,
   return Status::success();
 }
 
-// model/ reads no files, so the server reads the learned forecaster's model file here;
-// forecast::registerLearnedModel checks it (cv::dnn parses it and runs it once) and makes it the
-// model of "learned" and "learned-net" (the network alone, without the kinematic fallback) for
-// the forecast runner's makeForecaster(). Done from isValid() so that a bad file stops the server at startup
-// with a message naming the file; a path already installed is not read again.
-Status installLearnedModel(const std::string& path) {
-  static std::mutex mutex;
-  static std::string installed;
+// A learned_model file must be a model the learned forecaster can run: read and tried here (cv::dnn
+// parses it and runs it once), so that `--print-config` and startup name a bad file. Only a
+// check: the server builds its forecaster from the file itself (makeForecastExtension), and
+// nothing is registered process-wide.
+Status checkLearnedModel(const std::string& path) {
   if (path.empty()) return Status::success();  // the built-in model
-  std::lock_guard<std::mutex> lock(mutex);
-  if (path == installed) return Status::success();
   std::ifstream in(path, std::ios::binary);
   if (!in)
     return Status::error("learned_model '" + path + "' cannot be read (missing file or no permission)");
   std::ostringstream bytes;
   bytes << in.rdbuf();
-  if (Status st = forecast::registerLearnedModel(bytes.str()); !st.ok())
-    return Status::error("learned_model '" + path + "': " + st.message);
-  installed = path;
+  if (auto probe = forecast::LearnedForecaster::create(bytes.str()); !probe.ok())
+    return Status::error("learned_model '" + path + "': " + probe.status().message);
   return Status::success();
+}
+
+/// "kinematic, learned, learned-net, static or none": the registered forecasters.
+std::string forecasterNameList() {
+  std::string s;
+  for (const std::string& n : forecast::forecasterNames()) s += n + ", ";
+  return s.substr(0, s.size() - 2) + " or none";
 }
 
 const ConfigKey* findKey(const std::string& name) {
@@ -393,12 +423,12 @@ Status ServerConfig::isValid() const {
         << "'); ";
   if (!(plan_unknown_road_cost >= 0.0 && plan_unknown_road_cost <= 1.0))
     why << "plan_unknown_road_cost must be in [0, 1] (got " << plan_unknown_road_cost << "); ";
-  const bool learned = forecaster == "learned" || forecaster == "learned-net";
-  if (forecaster != "kinematic" && forecaster != "static" && !learned && forecaster != "none")
-    why << "forecaster must be kinematic, static, learned, learned-net or none (got '" << forecaster
-        << "'); ";
-  if (learned) {
-    if (const Status st = installLearnedModel(learned_model); !st.ok()) why << st.message << "; ";
+  const std::vector<std::string> forecasters = forecast::forecasterNames();
+  if (forecaster != "none" &&
+      std::find(forecasters.begin(), forecasters.end(), forecaster) == forecasters.end())
+    why << "forecaster must be " << forecasterNameList() << " (got '" << forecaster << "'); ";
+  if (forecaster == "learned" || forecaster == "learned-net") {
+    if (const Status st = checkLearnedModel(learned_model); !st.ok()) why << st.message << "; ";
   }
   if (forecast_history < 1 || forecast_history > 16) why << "forecast_history must be in 1..16; ";
   if (forecast_horizon < 1 || size_t(forecast_horizon) + 1 > limits.max_steps)

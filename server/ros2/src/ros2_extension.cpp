@@ -16,15 +16,15 @@ class Ros2Layers : public ServerExtension {
  public:
   explicit Ros2Layers(Occ4dServer& server) : server_(server) {}
 
-  void start() override {
+  Status start() override {
     // The server's participant exists once the server has started (after construction).
     publisher_ = std::make_unique<ros2::LayerPublisher>(server_.participant());
     const ServerConfig& c = server_.config();
-    if (const Status st = publisher_->prepare(c.ros2_layers); !st.ok())
-      spdlog::error("ROS 2: {}", st.message);
+    if (const Status st = publisher_->prepare(c.ros2_layers); !st.ok()) return st;
     spdlog::info("ROS 2: layers now..+{} as sensor_msgs/PointCloud2 on {}..{} ({} frame, frame_id {})",
                  c.ros2_layers - 1, ros2::layerTopic(0), ros2::layerTopic(c.ros2_layers - 1), c.ros2_frame,
                  ros2::frameIdOf(c.ros2_frame));
+    return Status::success();
   }
 
   void tick() override {
@@ -54,8 +54,9 @@ class Ros2Layers : public ServerExtension {
 
 }  // namespace
 
-void addRos2Extension(Occ4dServer& server, std::vector<std::unique_ptr<ServerExtension>>& extensions) {
-  if (server.config().ros2_enabled) extensions.push_back(std::make_unique<Ros2Layers>(server));
+StatusOr<std::unique_ptr<ServerExtension>> makeRos2Extension(Occ4dServer& server) {
+  if (!server.config().ros2_enabled) return std::unique_ptr<ServerExtension>();
+  return std::unique_ptr<ServerExtension>(std::make_unique<Ros2Layers>(server));
 }
 
 }  // namespace occ4d::server

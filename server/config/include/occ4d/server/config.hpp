@@ -39,9 +39,12 @@ struct ServerConfig {
   FrameLimits limits;
 
   // The server's own forecaster (observations in, forecasts fused).
-  std::string forecaster = "kinematic";  ///< kinematic, static, learned, or none (external forecasts only)
-  /// ONNX file for `forecaster: learned`; empty = the model built into occ4d. isValid() loads it
-  /// (a missing or malformed file is a config error at startup) and installs it as "learned".
+  /// A registered forecaster (forecast::forecasterNames(): kinematic, static, learned,
+  /// learned-net, ...), or none (external forecasts only).
+  std::string forecaster = "kinematic";
+  /// ONNX file for `forecaster: learned` / `learned-net`; empty = the model built into occ4d.
+  /// isValid() tries it (a missing or malformed file is a config error); the server builds its
+  /// forecaster from it.
   std::string learned_model;
   int forecast_history = 3;  ///< observed frames (h + 1) the forecaster gets
   int forecast_horizon = 4;  ///< future steps f it produces
