@@ -180,6 +180,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-observation-noise", perfect_observation,
                "generated set: observations are the ground truth (no occlusion, dropout, noise)");
+  std::string sensor = "voxel";
+  app.add_option(
+         "--sensor", sensor,
+         "generated set: the observation's sensor, as occ4d-sim --sensor (voxel, nuscenes32, pandar64, "
+         "nuscenes32-rays, pandar64-rays)")
+      ->check(CLI::IsMember(sim::sensorNames()))
+      ->capture_default_str();
   app.add_option("-m,--method", methods, "forecaster(s) by name (default: kinematic and static)");
   std::string learned_model;
   app.add_option("--learned-model", learned_model,
@@ -224,6 +231,7 @@ int main(int argc, char** argv) {
   sim::SequenceParams params;
   params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
   if (perfect_observation) params.observation.enabled = false;
+  params.observation.sensor = *sim::sensorFromName(sensor);
 
 #ifdef OCC4D_FORECAST_EVAL_SCORE
   std::vector<eval::MethodEvaluation> evals;

@@ -190,9 +190,10 @@ void addOptions(CLI::App& app, EvalOptions& o) {
       "-f,--forecast", o.sources,
       "where the future layers come from: oracle (ground truth) or a forecaster by name (kinematic, "
       "static, learned, learned-net); repeat to compare several on the same sequences (default: oracle)");
-  app.add_option("--sensor", o.sensor,
-                 "whose scan rings the simulated observations sample the ground with: voxel (all ground "
-                 "seen), nuscenes32 (HDL-32E) or pandar64")
+  app.add_option(
+         "--sensor", o.sensor,
+         "the simulated observations' sensor, as occ4d-sim --sensor: voxel (all ground seen), "
+         "nuscenes32 or pandar64 (scan rings on the ground), nuscenes32-rays or pandar64-rays (ray cast)")
       ->check(CLI::IsMember(sim::sensorNames()))
       ->capture_default_str();
   app.add_flag("--no-observation-noise", o.perfect_observation,

@@ -42,8 +42,9 @@ int main(int argc, char** argv) {
                  "several: each sequence gives one sample per source (default kinematic)");
   std::vector<std::string> sensors{"voxel"};
   app.add_option("--sensor", sensors,
-                 "whose scan rings the simulated observations sample the ground with (voxel, nuscenes32, "
-                 "pandar64); repeat for a mix: sequence i uses the (i mod count)-th (default voxel)")
+                 "the simulated observations' sensor, as occ4d-sim --sensor (voxel, nuscenes32, pandar64, "
+                 "nuscenes32-rays, pandar64-rays); repeat for a mix: sequence i uses the (i mod count)-th "
+                 "(default voxel)")
       ->check(CLI::IsMember(sim::sensorNames()));
   app.add_option("-o,--out", out, "output .npz")->required();
   app.add_flag("-q,--quiet", quiet, "no progress line");

@@ -1,9 +1,11 @@
 # occ4d::sim    scene generator, Cam4DOcc-style sequences, observation model (pure: no files)
 # occ4d::simio  the sequence directory format: .npy/.npz writer and reader, JSON manifest
 # occ4d-sim     thin CLI over both
+# occ4d-sim-stats  observation and traffic statistics of sets, simulated and real, side by side
 add_library(occ4d_sim
   src/scene.cpp
   src/observation.cpp
+  src/raycast.cpp
   src/sequence.cpp
   src/live_drive.cpp)
 add_library(occ4d::sim ALIAS occ4d_sim)
@@ -33,6 +35,10 @@ if(TARGET CLI11::CLI11)
     message(STATUS "occ4d-sim: occ4d_client not found, building without --publish")
   endif()
   install(TARGETS occ4d-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  add_executable(occ4d-sim-stats stats_main.cpp)
+  target_link_libraries(occ4d-sim-stats PRIVATE occ4d_sim occ4d_simio CLI11::CLI11)
+  occ4d_target_options(occ4d-sim-stats)
+  install(TARGETS occ4d-sim-stats RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 else()
   message(WARNING "CLI11 not found: occ4d-sim is not built (apt-get install libcli11-dev)")
 endif()

@@ -92,8 +92,8 @@ void addObservationAndRunOptions(CLI::App& app, SimOptions& o) {
                "observations are the ground truth (no occlusion, dropout, ...)");
   app.add_flag("--no-occlusion", o.no_occlusion, "observation model without occlusion");
   app.add_option("--sensor", o.sensor,
-                 "whose scan rings sample the ground: voxel (all ground seen), nuscenes32 (HDL-32E) or "
-                 "pandar64")
+                 "voxel (all ground seen), nuscenes32 or pandar64 (whose scan rings sample the ground), "
+                 "nuscenes32-rays or pandar64-rays (the sensor's rays cast against the scene)")
       ->check(CLI::IsMember(sensorNames()))
       ->capture_default_str();
   app.add_option("--obs-range", obs.max_range, "sensor range (m)")
@@ -106,6 +106,9 @@ void addObservationAndRunOptions(CLI::App& app, SimOptions& o) {
       ->capture_default_str();
   app.add_option("--obs-flow-noise", obs.flow_noise, "sd of flow noise (m)")
       ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--obs-range-noise", obs.range_noise, "sd of the range of a return (m; -rays sensors)")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app.add_option("-j,--jobs", o.jobs, "worker threads")->check(CLI::Range(1, 64))->capture_default_str();
   app.add_flag("-q,--quiet", o.quiet, "no progress bar");

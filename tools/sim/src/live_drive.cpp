@@ -46,15 +46,16 @@ ObservedFrame LiveDrive::observed(int k) const {
   for (const MovableLabel& m : f.movable) flows.push_back({m.index, m.flow});
   // The noise of frame k has its own stream, so frames can be produced in any order.
   Rng rng(seed_ ^ 0x6c69766564726976ULL, (index_ << 20) + uint64_t(k));
-  const auto voxels = observe(params_.grid, f.semantics, flows, Eigen::Vector3f::Zero(),
-                              float(-params_.scene.lidar_height), params_.observation, rng);
+  Sweep sweep = observeSweep(params_.grid, f.semantics, flows, Eigen::Vector3f::Zero(),
+                             float(-params_.scene.lidar_height), params_.observation, rng);
   ObservedFrame out;
   out.stamp = t;
   out.T_world_ego = T_world_ego;
   out.grid = params_.grid;
   out.occupancy.free_probability = params_.observation.enabled ? 0.1f : 0.02f;
-  for (const ObservedVoxel& v : voxels)
+  for (const ObservedVoxel& v : sweep.voxels)
     out.occupancy.voxels.push_back({v.index, v.cls, v.probability, v.flow});
+  out.occupancy.observed_mask = std::move(sweep.observed_mask);
   return out;
 }
 

@@ -4,22 +4,24 @@
 #include <cmath>
 #include <limits>
 
+#include "observation_internal.hpp"
 #include "occ4d/model/classes.hpp"
+#include "occ4d/sim/scene.hpp"
 
 namespace occ4d::sim {
 
 namespace {
 constexpr double kDeg = M_PI / 180.0;
+constexpr SensorModel kSensors[] = {SensorModel::kVoxel, SensorModel::kNuScenes32, SensorModel::kPandar64,
+                                    SensorModel::kNuScenes32Rays, SensorModel::kPandar64Rays};
+}  // namespace
 
 bool isGroundClass(int c) {
   return c == int(SemanticClass::kDriveableSurface) || c == int(SemanticClass::kOtherFlat) ||
          c == int(SemanticClass::kSidewalk) || c == int(SemanticClass::kTerrain);
 }
-}  // namespace
 
-namespace {
-constexpr SensorModel kSensors[] = {SensorModel::kVoxel, SensorModel::kNuScenes32, SensorModel::kPandar64};
-}  // namespace
+double groundSurfaceOffset(int c) { return c == int(SemanticClass::kSidewalk) ? kSidewalkKerb : 0.0; }
 
 std::optional<SensorModel> sensorFromName(const std::string& name) {
   for (const SensorModel s : kSensors)
@@ -39,18 +41,24 @@ const char* sensorName(SensorModel s) {
       return "nuscenes32";
     case SensorModel::kPandar64:
       return "pandar64";
+    case SensorModel::kNuScenes32Rays:
+      return "nuscenes32-rays";
+    case SensorModel::kPandar64Rays:
+      return "pandar64-rays";
     case SensorModel::kVoxel:
       break;
   }
   return "voxel";
 }
 
+bool castsRays(SensorModel s) { return s == SensorModel::kNuScenes32Rays || s == SensorModel::kPandar64Rays; }
+
 std::vector<double> sensorBeamElevations(SensorModel s) {
   std::vector<double> el;
-  if (s == SensorModel::kNuScenes32) {
+  if (s == SensorModel::kNuScenes32 || s == SensorModel::kNuScenes32Rays) {
     // HDL-32E: 32 beams evenly from +10.67 to -30.67 deg.
     for (int k = 0; k < 32; ++k) el.push_back(10.67 - k * (41.34 / 31.0));
-  } else if (s == SensorModel::kPandar64) {
+  } else if (s == SensorModel::kPandar64 || s == SensorModel::kPandar64Rays) {
     // Pandar64 (Hesai's manual, rounded): six wide beams above +2 deg, 0.167 deg steps from
     // +2 to -6 deg (the road ahead), 1 deg steps to -14, then -19 and -25.
     for (const double e : {15.0, 11.0, 8.0, 5.0, 3.0, 2.0}) el.push_back(e);
@@ -60,6 +68,26 @@ std::vector<double> sensorBeamElevations(SensorModel s) {
     el.push_back(-25.0);
   }
   return el;
+}
+
+LidarPreset lidarPreset(SensorModel s) {
+  LidarPreset p;
+  p.elevations_deg = sensorBeamElevations(s);
+  if (s == SensorModel::kNuScenes32 || s == SensorModel::kNuScenes32Rays) {
+    // nuScenes runs its HDL-32E at 20 Hz: 1080 (+-10) points per ring (the nuScenes paper),
+    // i.e. 360 / 1080 = 0.333 deg; "up to 70 m" range; Velodyne's blind zone is about 1 m.
+    p.azimuth_step_deg = 1.0 / 3.0;
+    p.rate_hz = 20.0;
+    p.min_range = 1.0;
+    p.max_range = 70.0;
+  } else if (s == SensorModel::kPandar64 || s == SensorModel::kPandar64Rays) {
+    // PandaSet's Pandar64 at 10 Hz: 0.2 deg (1800 firings per ring); 0.3-200 m (Hesai's manual).
+    p.azimuth_step_deg = 0.2;
+    p.rate_hz = 10.0;
+    p.min_range = 0.3;
+    p.max_range = 200.0;
+  }
+  return p;
 }
 
 Status ObservationParams::isValid() const {
@@ -75,18 +103,24 @@ Status ObservationParams::isValid() const {
       break;
     }
   if (!(flow_noise >= 0.0)) why += "flow_noise must be >= 0; ";
+  if (!(range_noise >= 0.0 && range_noise <= 1.0)) why += "range_noise must be in [0, 1] m; ";
   if (why.empty()) return Status::success();
   return Status::error(why.substr(0, why.size() - 2));
 }
 
-namespace {
-
-/// The flow of voxel `idx` (`flows` sorted by index); zero for a voxel without one.
 Eigen::Vector3f flowOf(const std::vector<MovableFlow>& flows, uint32_t idx) {
   const auto it = std::lower_bound(flows.begin(), flows.end(), idx,
                                    [](const MovableFlow& f, uint32_t i) { return f.index < i; });
   return (it != flows.end() && it->index == idx) ? it->flow : Eigen::Vector3f::Zero();
 }
+
+Eigen::Vector3f flowNoise(double sd, Rng& rng) {
+  if (sd <= 0.0) return Eigen::Vector3f::Zero();
+  const float x = float(rng.normal(0.0, sd)), y = float(rng.normal(0.0, sd)), z = float(rng.normal(0.0, sd));
+  return {x, y, z};
+}
+
+namespace {
 
 /// With the observation model off: every ground-truth voxel, certain, with its true flow.
 std::vector<ObservedVoxel> perfectObservation(const std::vector<SemanticVoxel>& semantics,
@@ -241,14 +275,17 @@ std::vector<ObservedVoxel> trueReturns(const GridSpec& grid, const std::vector<S
   return out;
 }
 
+}  // namespace
+
+namespace {
 constexpr uint8_t kGhostClasses[] = {
     uint8_t(SemanticClass::kCar),        uint8_t(SemanticClass::kPedestrian),
     uint8_t(SemanticClass::kVegetation), uint8_t(SemanticClass::kManmade),
     uint8_t(SemanticClass::kBarrier),    uint8_t(SemanticClass::kTrafficCone)};
 
-/// False positives: about false_positive_rate ghost returns per `seen` voxel, a little above the
-/// ground within range, of a random class; sorted by index. A ghost that lands outside the grid is
-/// dropped after its draws.
+}  // namespace
+
+// A ghost that lands outside the grid is dropped after its draws.
 std::vector<ObservedVoxel> ghostReturns(const GridSpec& grid, const Eigen::Vector3f& sensor, float ground_z,
                                         const ObservationParams& params, size_t seen, Rng& rng) {
   const int n_fp = rng.poisson(params.false_positive_rate * double(seen));
@@ -275,8 +312,7 @@ std::vector<ObservedVoxel> ghostReturns(const GridSpec& grid, const Eigen::Vecto
   return ghosts;
 }
 
-/// `returns` and `ghosts` (both sorted by index) merged by index: ghosts only where nothing is, so
-/// a ghost on a true voxel, on a return or on another ghost is dropped.
+// A ghost on a true voxel, on a return or on another ghost is dropped.
 std::vector<ObservedVoxel> mergeGhosts(const std::vector<ObservedVoxel>& returns,
                                        const std::vector<ObservedVoxel>& ghosts,
                                        const std::vector<SemanticVoxel>& semantics) {
@@ -303,17 +339,25 @@ std::vector<ObservedVoxel> mergeGhosts(const std::vector<ObservedVoxel>& returns
   return merged;
 }
 
-}  // namespace
-
 std::vector<ObservedVoxel> observe(const GridSpec& grid, const std::vector<SemanticVoxel>& semantics,
                                    const std::vector<MovableFlow>& flows, const Eigen::Vector3f& sensor,
                                    float ground_z, const ObservationParams& params, Rng& rng) {
   if (!params.enabled) return perfectObservation(semantics, flows);
+  if (castsRays(params.sensor))
+    return rayCastSweep(grid, semantics, flows, sensor, ground_z, params, rng).voxels;
   const SensorView view = viewFrom(grid, semantics, sensor, ground_z, params);
   size_t seen = 0;
   const std::vector<ObservedVoxel> returns = trueReturns(grid, semantics, flows, view, params, rng, &seen);
   const std::vector<ObservedVoxel> ghosts = ghostReturns(grid, sensor, ground_z, params, seen, rng);
   return mergeGhosts(returns, ghosts, semantics);
+}
+
+Sweep observeSweep(const GridSpec& grid, const std::vector<SemanticVoxel>& semantics,
+                   const std::vector<MovableFlow>& flows, const Eigen::Vector3f& sensor, float ground_z,
+                   const ObservationParams& params, Rng& rng) {
+  if (params.enabled && castsRays(params.sensor))
+    return rayCastSweep(grid, semantics, flows, sensor, ground_z, params, rng);
+  return Sweep{observe(grid, semantics, flows, sensor, ground_z, params, rng), {}};
 }
 
 }  // namespace occ4d::sim

@@ -13,7 +13,7 @@ namespace {
 
 constexpr double kLaneWidth = 3.5;
 constexpr double kRoadLength = 600.0;  // each road reaches this far from the origin
-constexpr double kKerb = 0.15;         // sidewalk height above the road (m)
+constexpr double kKerb = kSidewalkKerb;
 
 double wrapAngle(double a) {
   while (a > M_PI) a -= 2.0 * M_PI;

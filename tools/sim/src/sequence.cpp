@@ -246,8 +246,10 @@ SequenceData generateSequence(const SequenceParams& params, uint64_t seed, uint6
     const Eigen::Vector3f sensor = (T_present_world * f.T_world_ego).translation().cast<float>();
     ObservedData o;
     o.t = f.t;
-    o.voxels = observe(params.grid, f.semantics, flows, sensor, float(-params.scene.lidar_height),
-                       params.observation, rng);
+    Sweep sweep = observeSweep(params.grid, f.semantics, flows, sensor, float(-params.scene.lidar_height),
+                               params.observation, rng);
+    o.voxels = std::move(sweep.voxels);
+    o.observed_mask = std::move(sweep.observed_mask);
     seq.observed.push_back(std::move(o));
   }
   for (int j = 1; j <= params.future; ++j) {

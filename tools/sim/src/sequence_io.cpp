@@ -58,18 +58,27 @@ void pushCell(std::vector<int32_t>& rows, const GridSpec& g, uint32_t idx) {
 }
 
 ordered_json observationJson(const ObservationParams& o) {
-  return {{"enabled", o.enabled},
-          {"occlusion", o.occlusion},
-          {"sensor", sensorName(o.sensor)},
-          {"max_range", o.max_range},
-          {"azimuth_resolution_deg", o.azimuth_resolution},
-          {"elevation_resolution_deg", o.elevation_resolution},
-          {"elevation_min_deg", o.elevation_min},
-          {"elevation_max_deg", o.elevation_max},
-          {"dropout", o.dropout},
-          {"far_dropout", o.far_dropout},
-          {"false_positive_rate", o.false_positive_rate},
-          {"flow_noise", o.flow_noise}};
+  ordered_json j = {{"enabled", o.enabled},
+                    {"occlusion", o.occlusion},
+                    {"sensor", sensorName(o.sensor)},
+                    {"max_range", o.max_range},
+                    {"azimuth_resolution_deg", o.azimuth_resolution},
+                    {"elevation_resolution_deg", o.elevation_resolution},
+                    {"elevation_min_deg", o.elevation_min},
+                    {"elevation_max_deg", o.elevation_max},
+                    {"dropout", o.dropout},
+                    {"far_dropout", o.far_dropout},
+                    {"false_positive_rate", o.false_positive_rate},
+                    {"flow_noise", o.flow_noise}};
+  if (castsRays(o.sensor)) {
+    // Only ray-cast sets say so: the other sets' manifests stay as they were.
+    const LidarPreset preset = lidarPreset(o.sensor);
+    j["range_noise"] = o.range_noise;
+    j["beams"] = preset.elevations_deg.size();
+    j["azimuth_step_deg"] = preset.azimuth_step_deg;
+    j["sensor_max_range"] = preset.max_range;
+  }
+  return j;
 }
 
 }  // namespace

@@ -21,6 +21,9 @@
 
 namespace occ4d::sim {
 
+/// Sidewalks are raised above the road by this kerb (m).
+constexpr double kSidewalkKerb = 0.15;
+
 enum class RoadLayout : uint8_t { kStraight = 0, kCurve = 1, kIntersection = 2 };
 std::string layoutName(RoadLayout l);
 std::optional<RoadLayout> layoutFromName(const std::string& name);
