@@ -187,6 +187,11 @@ int main(int argc, char** argv) {
          "nuscenes32-rays, pandar64-rays)")
       ->check(CLI::IsMember(sim::sensorNames()))
       ->capture_default_str();
+  std::string traffic = "default";
+  app.add_option("--traffic", traffic,
+                 "generated set: traffic mix, as occ4d-sim --traffic (default, real-span)")
+      ->check(CLI::IsMember({"default", "real-span"}))
+      ->capture_default_str();
   app.add_option("-m,--method", methods, "forecaster(s) by name (default: kinematic and static)");
   std::string learned_model;
   app.add_option("--learned-model", learned_model,
@@ -232,6 +237,7 @@ int main(int argc, char** argv) {
   params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
   if (perfect_observation) params.observation.enabled = false;
   params.observation.sensor = *sim::sensorFromName(sensor);
+  params.scene.traffic = *sim::trafficFromName(traffic);
 
 #ifdef OCC4D_FORECAST_EVAL_SCORE
   std::vector<eval::MethodEvaluation> evals;

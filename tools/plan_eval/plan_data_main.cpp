@@ -46,6 +46,10 @@ int main(int argc, char** argv) {
                  "nuscenes32-rays, pandar64-rays); repeat for a mix: sequence i uses the (i mod count)-th "
                  "(default voxel)")
       ->check(CLI::IsMember(sim::sensorNames()));
+  std::string traffic = "default";
+  app.add_option("--traffic", traffic,
+                 "the simulated traffic mix, as occ4d-sim --traffic (default, real-span)")
+      ->check(CLI::IsMember({"default", "real-span"}));
   app.add_option("-o,--out", out, "output .npz")->required();
   app.add_flag("-q,--quiet", quiet, "no progress line");
   CLI11_PARSE(app, argc, argv);
@@ -64,6 +68,7 @@ int main(int argc, char** argv) {
   }
   sim::SequenceParams sp;
   sp.future = L::kSteps;
+  sp.scene.traffic = *sim::trafficFromName(traffic);
   const metrics::EgoFootprint metric_footprint;
 
   std::vector<float> features, l2;

@@ -39,6 +39,7 @@ struct SimOptions {
   bool no_observation = false;
   bool no_occlusion = false;
   std::string sensor = "voxel";
+  std::string traffic = "default";
   SequenceParams params;
 };
 
@@ -83,6 +84,11 @@ void addSceneOptions(CLI::App& app, SimOptions& o) {
                  "desired speeds of vehicles and cyclists x this (< 1: slow, queueing traffic)")
       ->check(CLI::Range(0.05, 2.0))
       ->capture_default_str();
+  app.add_option("--traffic", o.traffic,
+                 "default, or real-span: per scene slower or faster traffic, more parked cars and standing "
+                 "pedestrians, spanning the real nuScenes and PandaSet sequences")
+      ->check(CLI::IsMember({"default", "real-span"}))
+      ->capture_default_str();
 }
 
 /// The observation model's options, and how the set is written.
@@ -124,6 +130,7 @@ Status applyOptions(SimOptions& o) {
   if (o.no_observation) params.observation.enabled = false;
   if (o.no_occlusion) params.observation.occlusion = false;
   params.observation.sensor = *sensorFromName(o.sensor);
+  params.scene.traffic = *trafficFromName(o.traffic);
   return params.isValid();
 }
 
@@ -202,6 +209,9 @@ void writeDatasetIndex(const SimOptions& o, const WrittenSequences& written) {
   index["future"] = o.params.future;
   index["layout"] = o.layout;
   index["observation_model"] = o.params.observation.enabled;
+  // Only sets that differ from the defaults say so: the default sets' index stays as it was.
+  if (castsRays(o.params.observation.sensor)) index["sensor"] = o.sensor;
+  if (o.params.scene.traffic != TrafficMix::kDefault) index["traffic"] = o.traffic;
   nlohmann::ordered_json seqs = nlohmann::ordered_json::array();
   for (int i = 0; i < o.count; ++i)
     seqs.push_back({{"name", written.names[size_t(i)]}, {"layout", written.layouts[size_t(i)]}});

@@ -36,6 +36,8 @@ struct SetStats {
   bool has_mask = false;
   double points[kBins] = {}, objects_in_bin[kBins] = {};
   std::vector<double> vehicle_speeds, pedestrian_speeds;
+  /// Per sequence (with any): the share of vehicles standing still, the moving ones' median speed.
+  std::vector<double> still_per_sequence, moving_p50_per_sequence;
 };
 
 /// One instance of a frame's ground truth: its cells' centres summed, the same displaced by their
@@ -66,8 +68,12 @@ bool isVehicle(uint8_t cls) {
          cls != uint8_t(SemanticClass::kBicycle);
 }
 
+double quantile(std::vector<double> v, double q);
+double stillShare(const std::vector<double>& v);
+
 /// Speeds of every instance of every frame but the first (whose flow may point to itself).
 void addTraffic(const SequenceData& seq, SetStats& s) {
+  const size_t first_vehicle = s.vehicle_speeds.size();
   for (size_t k = 1; k < seq.frames.size(); ++k)
     for (const auto& [id, in] : instancesOf(seq.grid, seq.frames[k])) {
       (void)id;
@@ -77,6 +83,13 @@ void addTraffic(const SequenceData& seq, SetStats& s) {
       else if (isVehicle(in.cls))
         s.vehicle_speeds.push_back(v);
     }
+  const std::vector<double> mine(s.vehicle_speeds.begin() + long(first_vehicle), s.vehicle_speeds.end());
+  if (mine.empty()) return;
+  s.still_per_sequence.push_back(stillShare(mine));
+  std::vector<double> moving;
+  for (const double v : mine)
+    if (v >= kStillSpeed) moving.push_back(v);
+  if (!moving.empty()) s.moving_p50_per_sequence.push_back(quantile(moving, 0.5));
 }
 
 size_t popcount(const std::vector<uint8_t>& mask) {
@@ -168,17 +181,21 @@ void printSensorTable(const std::vector<SetStats>& sets) {
 
 void printTrafficTable(const std::vector<SetStats>& sets) {
   std::printf(
-      "\n| set | vehicle-frames | still (< %.1f m/s) | moving vehicles' speed p50 / p90 / max (m/s) | "
-      "pedestrian-frames | still | speed p50 |\n|---|---|---|---|---|---|---|\n",
+      "\n| set | vehicle-frames | still (< %.1f m/s) | per sequence: min-max | moving vehicles' speed p50 / "
+      "p90 / max (m/s) | per sequence p50: min-max | pedestrian-frames | still | speed p50 |\n"
+      "|---|---|---|---|---|---|---|---|---|\n",
       kStillSpeed);
   for (const SetStats& s : sets) {
     std::vector<double> moving;
     for (const double v : s.vehicle_speeds)
       if (v >= kStillSpeed) moving.push_back(v);
-    std::printf("| %s | %zu | %.0f %% | %.1f / %.1f / %.1f | %zu | %.0f %% | %.1f |\n", s.label.c_str(),
-                s.vehicle_speeds.size(), stillShare(s.vehicle_speeds), quantile(moving, 0.5),
-                quantile(moving, 0.9), quantile(moving, 1.0), s.pedestrian_speeds.size(),
-                stillShare(s.pedestrian_speeds), quantile(s.pedestrian_speeds, 0.5));
+    std::printf(
+        "| %s | %zu | %.0f %% | %.0f-%.0f %% | %.1f / %.1f / %.1f | %.1f-%.1f | %zu | %.0f %% | %.1f |\n",
+        s.label.c_str(), s.vehicle_speeds.size(), stillShare(s.vehicle_speeds),
+        quantile(s.still_per_sequence, 0.0), quantile(s.still_per_sequence, 1.0), quantile(moving, 0.5),
+        quantile(moving, 0.9), quantile(moving, 1.0), quantile(s.moving_p50_per_sequence, 0.0),
+        quantile(s.moving_p50_per_sequence, 1.0), s.pedestrian_speeds.size(), stillShare(s.pedestrian_speeds),
+        quantile(s.pedestrian_speeds, 0.5));
   }
 }
 

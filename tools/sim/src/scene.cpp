@@ -70,6 +70,14 @@ std::optional<RoadLayout> layoutFromName(const std::string& name) {
   return std::nullopt;
 }
 
+std::string trafficName(TrafficMix t) { return t == TrafficMix::kRealSpan ? "real-span" : "default"; }
+
+std::optional<TrafficMix> trafficFromName(const std::string& name) {
+  if (name == "default") return TrafficMix::kDefault;
+  if (name == "real-span") return TrafficMix::kRealSpan;
+  return std::nullopt;
+}
+
 Status SceneParams::isValid() const {
   std::string why;
   if (min_vehicles < 0 || max_vehicles < min_vehicles) why += "need 0 <= min_vehicles <= max_vehicles; ";
@@ -190,6 +198,7 @@ class SceneBuilder {
     buildRoads();
     placeEgo();
     placeStatics();
+    drawTrafficMix();
     placeVehicles();
     placeCyclists();
     placePedestrians();
@@ -631,7 +640,7 @@ class SceneBuilder {
         default:
           m.v_des = rng_.uniform(6.0, 14.0);
       }
-      m.v_des *= p.traffic_speed_scale;
+      m.v_des *= speed_scale_;
       bool placed = false;
       for (int attempt = 0; attempt < 40 && !placed; ++attempt) {
         const double s = rng_.uniform(0.0, m.path.length());
@@ -675,7 +684,7 @@ class SceneBuilder {
       Agent a = makeAgent(uint8_t(SemanticClass::kBicycle), AgentKind::kCyclist);
       m.length = a.size.x();
       m.width = a.size.y();
-      m.v_des = rng_.uniform(3.0, 6.0) * sc_.params_.traffic_speed_scale;
+      m.v_des = rng_.uniform(3.0, 6.0) * speed_scale_;
       m.a_max = 1.0;
       bool placed = false;
       for (int attempt = 0; attempt < 40 && !placed; ++attempt) {
@@ -695,6 +704,18 @@ class SceneBuilder {
       sc_.agents_.push_back(std::move(a));
       movers_.push_back(std::move(m));
     }
+  }
+
+  /// The scene's traffic knobs: the default mix takes the parameters as they are (and draws
+  /// nothing); kRealSpan draws a slower or faster, more or less parked scene.
+  void drawTrafficMix() {
+    const SceneParams& p = sc_.params_;
+    speed_scale_ = p.traffic_speed_scale;
+    max_parked_ = p.max_parked;
+    if (p.traffic != TrafficMix::kRealSpan) return;
+    speed_scale_ *= rng_.uniform(0.25, 1.3);
+    max_parked_ = 5 * p.max_parked;
+    standing_share_ = rng_.uniform(0.0, 0.9);
   }
 
   void placePedestrians() {
@@ -724,6 +745,7 @@ class SceneBuilder {
         if (rng_.bernoulli(0.5)) walk = walk.reversed();
         const double sw = nearestS(walk, ego_present_) + rng_.uniform(-50.0, 50.0);
         m.path = walk;
+        if (standing_share_ > 0.0 && rng_.bernoulli(standing_share_)) m.v = m.v_des = 0.0;  // waiting
         m.s = sw - m.v * (0.0 - sc_.t_begin_);
       }
       Agent a = makeAgent(uint8_t(SemanticClass::kPedestrian), AgentKind::kPedestrian);
@@ -741,7 +763,7 @@ class SceneBuilder {
 
   /// Parked cars in the lots (other flat) beside the road.
   void placeParked() {
-    const int n = rng_.uniformInt(0, sc_.params_.max_parked);
+    const int n = rng_.uniformInt(0, max_parked_);
     const Path road = piecePath(sc_.pieces_[0]);
     const double s_ego = nearestS(road, ego_present_);
     for (int i = 0; i < n; ++i) {
@@ -884,6 +906,10 @@ class SceneBuilder {
   Rng& rng_;
   int lanes_ = 1;
   bool ew_green_ = true;
+  double speed_scale_ = 1.0;     // desired speeds of vehicles and cyclists x this (drawTrafficMix)
+  int max_parked_ = 0;           // parked cars: 0..this
+  double standing_share_ = 0.0;  // sidewalk pedestrians standing still
+
   uint32_t next_id_ = 1;
   Eigen::Vector2d ego_present_ = Eigen::Vector2d::Zero();
   std::vector<LaneInfo> lanes_info_;

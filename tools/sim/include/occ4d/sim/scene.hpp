@@ -28,6 +28,14 @@ enum class RoadLayout : uint8_t { kStraight = 0, kCurve = 1, kIntersection = 2 }
 std::string layoutName(RoadLayout l);
 std::optional<RoadLayout> layoutFromName(const std::string& name);
 
+/// How the scene's traffic is drawn. kRealSpan widens the default mix to cover both real
+/// sequences (docs/SIMULATOR.md, measured with occ4d-sim-stats): per scene, the vehicles' and
+/// cyclists' desired speeds x U(0.25, 1.3), up to 5x max_parked parked cars, and a share
+/// U(0, 0.9) of the sidewalk pedestrians standing still.
+enum class TrafficMix : uint8_t { kDefault = 0, kRealSpan = 1 };
+std::string trafficName(TrafficMix t);
+std::optional<TrafficMix> trafficFromName(const std::string& name);
+
 struct SceneParams {
   std::optional<RoadLayout> layout;  ///< unset: straight 35%, curve 25%, intersection 40%
   int min_vehicles = 6;
@@ -42,7 +50,8 @@ struct SceneParams {
   /// by this: < 1 gives slow or queueing traffic, where most objects barely move (as on the
   /// real nuScenes sequence: docs/SIMULATOR.md). 1 = the default mix, drawn identically.
   double traffic_speed_scale = 1.0;
-  double spawn_radius = 65.0;   ///< agents start within this distance (m) of the ego
+  TrafficMix traffic = TrafficMix::kDefault;  ///< kDefault draws the default scenes identically
+  double spawn_radius = 65.0;                 ///< agents start within this distance (m) of the ego
   double static_reach = 110.0;  ///< static objects are placed within this distance (m) of the ego
   Status isValid() const;
 };
