@@ -176,6 +176,18 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-observation-noise", perfect_observation,
                "generated set: observations are the ground truth (no occlusion, dropout, noise)");
+  std::string sensor = "voxel";
+  app.add_option(
+         "--sensor", sensor,
+         "generated set: the observation's sensor, as occ4d-sim --sensor (voxel, nuscenes32, pandar64, "
+         "nuscenes32-rays, pandar64-rays)")
+      ->check(CLI::IsMember(sim::sensorNames()))
+      ->capture_default_str();
+  std::string traffic = "default";
+  app.add_option("--traffic", traffic,
+                 "generated set: traffic mix, as occ4d-sim --traffic (default, real-span)")
+      ->check(CLI::IsMember({"default", "real-span"}))
+      ->capture_default_str();
   app.add_option("-m,--method", methods, "forecaster(s) by name (default: kinematic and static)");
   std::string learned_model;
   app.add_option("--learned-model", learned_model,
@@ -218,6 +230,8 @@ int main(int argc, char** argv) {
   sim::SequenceParams params;
   params.grid = grid_name == "fine" ? GridSpec::fine() : GridSpec::coarse();
   if (perfect_observation) params.observation.enabled = false;
+  params.observation.sensor = *sim::sensorFromName(sensor);
+  params.scene.traffic = *sim::trafficFromName(traffic);
 
   std::vector<eval::MethodEvaluation> evals;
   for (const std::string& m : methods) evals.emplace_back(m);
