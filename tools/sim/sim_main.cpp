@@ -15,9 +15,7 @@
 #include "occ4d/sim/sequence.hpp"
 #include "occ4d/sim/sequence_io.hpp"
 
-#ifdef OCC4D_SIM_WITH_CLIENT
 #include "live.hpp"
-#endif
 
 namespace fs = std::filesystem;
 using namespace occ4d;
@@ -226,19 +224,15 @@ int main(int argc, char** argv) {
   SimOptions o;
   addSceneOptions(app, o);
   addObservationAndRunOptions(app, o);
-#ifdef OCC4D_SIM_WITH_CLIENT
   LiveOptions live;
   addLiveOptions(app, live);
-#endif
   CLI11_PARSE(app, argc, argv);
 
   if (const Status st = applyOptions(o); !st.ok()) {
     std::cerr << "occ4d-sim: invalid settings: " << st.message << "\n";
     return 2;
   }
-#ifdef OCC4D_SIM_WITH_CLIENT
   if (live.publish) return runLive(o.params, o.seed, o.first, o.count, live, o.quiet);
-#endif
   if (const int rc = prepareOutputDirectory(o); rc != 0) return rc;
   const auto t0 = std::chrono::steady_clock::now();
   const StatusOr<WrittenSequences> written = writeSequences(o);
