@@ -153,6 +153,18 @@ inline bool waitForMatch(dds_entity_t writer, std::chrono::milliseconds timeout)
   }
 }
 
+/// The same for a reader: true once a writer is matched.
+inline bool waitForReaderMatch(dds_entity_t reader, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + std::min(timeout, kMaxTimeout);
+  for (;;) {
+    dds_subscription_matched_status_t st;
+    if (dds_get_subscription_matched_status(reader, &st) == DDS_RETCODE_OK && st.current_count > 0)
+      return true;
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
 /// Throws Error(kNoServer) unless every channel's request writer is matched by a server within
 /// options.connect_timeout (or timeout); `what` names the server ("occ4d-server", "occ4d-server
 /// with export support").

@@ -818,6 +818,28 @@ class PyFramePublisher {
     return seq;
   }
 
+  // The server's verdict on this publisher's frame `sequence` (an observation when
+  // `observation`), or None when none came within `timeout` seconds.
+  py::object verdict(uint64_t sequence, double timeout_s, bool observation) {
+    const auto v = withoutGil(
+        [&] { return pub_->verdict(source_id_, sequence, millisecondsOf(timeout_s), observation); });
+    if (!v) return py::none();
+    py::dict d;
+    d["accepted"] = v->accepted;
+    d["reason"] = v->reason;
+    d["message"] = v->message;
+    return std::move(d);
+  }
+
+  py::dict verdicts() const {
+    const client::FramePublisher::Verdicts v = pub_->verdicts();
+    py::dict d;
+    d["accepted"] = v.accepted;
+    d["refused"] = v.refused;
+    d["last_refusal"] = v.last_refusal;
+    return d;
+  }
+
   const std::string& sourceId() const { return source_id_; }
   uint64_t nextSequence() const { return next_sequence_; }
 
@@ -1034,5 +1056,14 @@ PYBIND11_MODULE(occ4d, m) {
       .def("publish_observation", &PyFramePublisher::publishObservation, py::arg("stamp"),
            py::arg("T_world_ego"), py::arg("grid"), py::arg("arrays"), py::arg("sequence") = py::none(),
            "One observed timestep for the server's forecaster: arrays as one forecast step's (observed_mask: "
-           "what the sensor saw). Returns the observation's sequence number; raises as publish_forecast.");
+           "what the sensor saw). Returns the observation's sequence number; raises as publish_forecast.")
+      .def(
+          "verdict", &PyFramePublisher::verdict, py::arg("sequence"), py::arg("timeout") = 5.0,
+          py::arg("observation") = false,
+          "The server's verdict on this publisher's frame `sequence` (an observation when observation=True): "
+          "dict(accepted, reason, message), reason e.g. 'time_backwards' and message quoting the value sent "
+          "when refused; None when none came within `timeout` seconds (the frame was lost before the server "
+          "read it: status counts it as dropped). The last 4096 frames' verdicts are kept.")
+      .def("verdicts", &PyFramePublisher::verdicts,
+           "Verdicts received so far for this publisher's frames: dict(accepted, refused, last_refusal).");
 }

@@ -101,6 +101,15 @@ Status Occ4dServer::start() {
   // source's sequence numbers (countSequenceGapLocked) and from Cyclone's lost-sample status
   // (countLostFrames).
   ingest_guard_ = dds_create_guardcondition(participant_);
+  {
+    const dds_entity_t ack_topic = make_topic(&occ4d_msgs_FrameAck_desc, transport::kFrameAckTopic);
+    if (ack_topic < 0) return Status::error(topic_error);
+    dds_qos_t* ack_qos = transport::makeQos(transport::Stream::kFrameAcks);
+    ack_writer_ = dds_create_writer(participant_, ack_topic, ack_qos, nullptr);
+    dds_delete_qos(ack_qos);
+    if (ack_writer_ < 0)
+      return Status::error(std::string("cannot create the frame ack writer: ") + dds_strretcode(ack_writer_));
+  }
   forecast_reader_ = dds_create_reader(participant_, forecast_topic, frames_qos, nullptr);
   observation_reader_ = dds_create_reader(participant_, observation_topic, frames_qos, nullptr);
   forecast_inbox_.attach(forecast_reader_, ingest_guard_);
@@ -147,6 +156,22 @@ void Occ4dServer::countRejected(const Validation& v, const char* what, const std
   ++stats_.rejected[size_t(v.reason)];
   spdlog::warn("rejected {} {} of '{}': {} ({})", what, seq, printableId(source), v.message,
                reasonName(v.reason));
+}
+
+void Occ4dServer::sendAck(const std::string& source, uint64_t seq, bool observation, const Validation& v) {
+  const std::string reason = v.ok() ? std::string() : std::string(reasonName(v.reason));
+  // Bounded like the server's other echoes of what a producer sent: an oversized id or message
+  // costs the ack stream nothing (the id is checked by then; the cut is for refused ids).
+  const std::string id = source.substr(0, 256), message = v.message.substr(0, 1024);
+  occ4d_msgs_FrameAck ack{};
+  ack.source_id = const_cast<char*>(id.c_str());
+  ack.seq = seq;
+  ack.observation = observation;
+  ack.accepted = v.ok();
+  ack.reason = const_cast<char*>(reason.c_str());
+  ack.message = const_cast<char*>(message.c_str());
+  if (const dds_return_t rc = dds_write(ack_writer_, &ack); rc < 0)
+    spdlog::debug("frame ack for {} of '{}' not sent: {}", seq, printableId(id), dds_strretcode(rc));
 }
 
 void Occ4dServer::countSequenceGapLocked(uint64_t* last_seq, uint64_t seq) {
@@ -272,7 +297,7 @@ void Occ4dServer::ingestLoop() {
     ForecastFrame f;
     decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc,
                                            [&](const auto& msg) { f = transport::toModel(msg); });
-    static_cast<void>(ingestForecast(f));  // a refusal is counted and logged there
+    sendAck(f.source_id, f.sequence, false, ingestForecast(f));  // a refusal is counted and logged there
   };
   auto observation = [this](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, true);
@@ -282,7 +307,7 @@ void Occ4dServer::ingestLoop() {
     decodeSample<occ4d_msgs_ObservationFrame>(
         e.data, &occ4d_msgs_ObservationFrame_desc,
         [&](const auto& msg) { o = transport::toModel(msg, &source, &seq); });
-    static_cast<void>(ingestObservation(source, seq, std::move(o)));  // a refusal is counted there
+    sendAck(source, seq, true, ingestObservation(source, seq, std::move(o)));  // a refusal is counted there
   };
   while (running_) {
     dds_waitset_wait(waitset, nullptr, 0, DDS_SECS(1));

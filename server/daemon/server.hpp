@@ -113,6 +113,8 @@ class Occ4dServer {
   const FrameLimits& limits() const { return limits_; }
   /// Counts (per reason) and logs a frame the server could not take; `what` names its kind.
   void countRejected(const Validation& v, const char* what, const std::string& source, uint64_t seq);
+  /// Tells the producer of a frame read from DDS what became of it (occ4d_frame_ack).
+  void sendAck(const std::string& source, uint64_t seq, bool observation, const Validation& v);
   TimeLayeredMap& map() { return map_; }
   ServerStats& stats() { return stats_; }
   /// Planning requests in flight, for cancels.
@@ -162,6 +164,7 @@ class Occ4dServer {
 
   dds_entity_t participant_ = 0;
   dds_entity_t forecast_reader_ = 0, observation_reader_ = 0;
+  dds_entity_t ack_writer_ = 0;  // the verdict on each frame read, for its producer (occ4d_frame_ack)
   dds_entity_t ingest_guard_ = 0, dispatch_guard_ = 0;
   std::vector<Endpoint> endpoints_;
   std::mutex writers_mutex_;

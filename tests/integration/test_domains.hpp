@@ -93,6 +93,7 @@ inline constexpr int kPersistConfig = 127;       // tests/persist
 inline constexpr int kPersistStamps = 128;       // tests/persist
 inline constexpr int kPersistManySources = 129;  // tests/persist
 inline constexpr int kServerParts = 199;         // tests/integration/test_server_parts.cpp
+inline constexpr int kPublisherVerdicts = 200;   // tests/integration/test_publisher.cpp
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -159,7 +160,8 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kPersistConfig,
                                     kPersistStamps,
                                     kPersistManySources,
-                                    kServerParts};
+                                    kServerParts,
+                                    kPublisherVerdicts};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

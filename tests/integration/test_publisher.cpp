@@ -140,3 +140,39 @@ TEST(FramePublisher, WithoutAServerPublishThrowsNoServer) {
             std::string::npos)
       << why;
 }
+
+// What only the server can refuse (time order per source, a stamp too far ahead) reaches the
+// producer as a verdict with the reason and the value sent, and the publisher counts it
+// (issue 28 item 1: such a refusal showed only in the server's log and status).
+TEST(FramePublisher, TheServersRefusalsReachTheProducerWithTheirReason) {
+  const int domain = occ4d::testing::domains::kPublisherVerdicts;
+  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "warn", "--set",
+                       "forecaster=none"});
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
+  const scene::BoxScene scene = scene::BoxScene::demo();
+  client::FramePublisher pub(options(domain));
+  pub.publish(scene.forecast(5.0, 4, 0.5, GridSpec::coarse(), "world-model", 0));
+  pub.publish(scene.forecast(4.0, 4, 0.5, GridSpec::coarse(), "world-model", 1));  // time goes back
+  pub.publish(scene.observe(6.0, GridSpec::coarse()), "eyes", 7);
+
+  const auto first = pub.verdict("world-model", 0, 60s);
+  ASSERT_TRUE(first) << "no verdict on the first frame\n" << server.output();
+  EXPECT_TRUE(first->accepted) << first->reason << ": " << first->message;
+  const auto second = pub.verdict("world-model", 1, 60s);
+  ASSERT_TRUE(second) << "no verdict on the second frame\n" << server.output();
+  EXPECT_FALSE(second->accepted);
+  EXPECT_EQ(second->reason, "time_backwards");
+  EXPECT_NE(second->message.find("4"), std::string::npos) << second->message;  // the stamp sent
+  const auto seen = pub.verdict("eyes", 7, 60s, true);
+  ASSERT_TRUE(seen) << "no verdict on the observation";
+  EXPECT_TRUE(seen->accepted) << seen->reason << ": " << seen->message;
+  // A frame never sent has no verdict, and another kind with the same number is another frame.
+  EXPECT_FALSE(pub.verdict("world-model", 2, 200ms));
+  EXPECT_FALSE(pub.verdict("world-model", 0, 200ms, true));
+
+  const client::FramePublisher::Verdicts counts = pub.verdicts();
+  EXPECT_EQ(counts.accepted, 2u);
+  EXPECT_EQ(counts.refused, 1u);
+  EXPECT_NE(counts.last_refusal.find("forecast frame 1 of 'world-model': time_backwards"), std::string::npos)
+      << counts.last_refusal;
+}

@@ -35,6 +35,8 @@ CALLS = {
     ("FramePublisher", "waitForServer", "milliseconds"): ("FramePublisher", "wait_for_server"),
     ("FramePublisher", "publish", "ForecastFrame"): ("FramePublisher", "publish_forecast"),
     ("FramePublisher", "publish", "ObservedFrame"): ("FramePublisher", "publish_observation"),
+    ("FramePublisher", "verdict", "string"): ("FramePublisher", "verdict"),
+    ("FramePublisher", "verdicts", None): ("FramePublisher", "verdicts"),
 }
 # C++ parameter or field name -> Python parameter name, where Python says it otherwise.
 RENAMED = {
@@ -56,6 +58,7 @@ ELSEWHERE = {
     # A Python FramePublisher sends every frame as its source_id.
     (("FramePublisher", "publish", "ForecastFrame"), "source_id"): [("FramePublisher", "__init__", "source_id")],
     (("FramePublisher", "publish", "ObservedFrame"), "source_id"): [("FramePublisher", "__init__", "source_id")],
+    (("FramePublisher", "verdict", "string"), "source_id"): [("FramePublisher", "__init__", "source_id")],
 }
 # (C++ call, C++ option) Python does not take, and why.
 NOT_TAKEN = {

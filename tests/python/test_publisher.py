@@ -187,3 +187,21 @@ def test_a_step_of_the_wrong_type_raises_instead_of_crashing(fed, steps):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, (r.returncode, r.stdout, r.stderr)
     assert "steps[0]" in r.stdout, r.stdout
+
+
+def test_the_servers_refusal_reaches_the_producer_with_its_reason(fed):
+    # Time order per source is the server's to judge: the publisher cannot refuse it, the server's
+    # verdict tells the producer (issue 28 item 1).
+    pub = occ4d.FramePublisher(domain=fed["domain"], timeout=20.0, source_id="verdicts")
+    present = fed["client"].status()["newest_stamp"]  # stamps near it: neither stale nor too far ahead
+    ok = pub.publish_forecast(stamp=present + 1.0, T_world_ego=np.eye(4), grid=GRID, steps=[car_step(4)])
+    back = pub.publish_forecast(stamp=present + 0.5, T_world_ego=np.eye(4), grid=GRID, steps=[car_step(4)])
+    assert pub.verdict(ok, timeout=60.0) == {"accepted": True, "reason": "", "message": ""}
+    refused = pub.verdict(back, timeout=60.0)
+    assert refused is not None and refused["accepted"] is False
+    assert refused["reason"] == "time_backwards"
+    assert "%.2f" % (present + 0.5) in refused["message"], refused["message"]
+    assert pub.verdict(back + 1, timeout=0.2) is None  # never sent
+    counts = pub.verdicts()
+    assert (counts["accepted"], counts["refused"]) == (1, 1)
+    assert "forecast frame 1 of 'verdicts': time_backwards" in counts["last_refusal"]

@@ -11,11 +11,10 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "live.hpp"
 #include "occ4d/sim/progress.hpp"
 #include "occ4d/sim/sequence.hpp"
 #include "occ4d/sim/sequence_io.hpp"
-
-#include "live.hpp"
 
 namespace fs = std::filesystem;
 using namespace occ4d;

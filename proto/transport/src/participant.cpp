@@ -127,6 +127,11 @@ dds_qos_t* makeQos(Stream stream) {
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
   switch (stream) {
+    case Stream::kFrameAcks:
+      // Volatile, a deep history: a producer's burst of frames gets a verdict for each.
+      dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
+      dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 1024);
+      break;
     case Stream::kFrames:
       dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 8);
       break;

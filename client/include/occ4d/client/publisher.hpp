@@ -2,7 +2,11 @@
 // Publishes frames to occ4d-server: forecasts from a world model, or observations for the
 // server's own forecaster. Used by the simulator and by outside world models.
 
+#include <chrono>
+#include <cstdint>
 #include <memory>
+#include <optional>
+#include <string>
 
 #include "occ4d/client/types.hpp"
 #include "occ4d/model/frame.hpp"
@@ -38,6 +42,28 @@ class FramePublisher {
   /// the server then answers unknown where it saw nothing.
   void publish(const occ4d::ForecastFrame& frame);
   void publish(const occ4d::ObservedFrame& frame, const std::string& source_id, uint64_t seq);
+
+  /// What the server did with one frame: fused (a forecast) or handed to its forecaster (an
+  /// observation), or refused with the reason's name (e.g. "time_backwards", "stale") and a
+  /// message that quotes the value sent.
+  struct Verdict {
+    bool accepted = false;
+    std::string reason;   ///< empty when accepted
+    std::string message;  ///< empty when accepted
+  };
+  /// The server's verdict on this publisher's frame `seq` of `source_id` (an observation when
+  /// `observation`), waiting up to `timeout` for it. nullopt when none came: the frame was lost
+  /// or dropped before the server read it (status counts those as `dropped`), or the server is
+  /// slower than `timeout`. Verdicts of the last 4096 frames are kept.
+  std::optional<Verdict> verdict(const std::string& source_id, uint64_t seq,
+                                 std::chrono::milliseconds timeout, bool observation = false) const;
+  /// Verdicts received so far for the frames this publisher sent.
+  struct Verdicts {
+    uint64_t accepted = 0;
+    uint64_t refused = 0;
+    std::string last_refusal;  ///< "<kind> <seq> of '<source>': <reason>: <message>" of the newest refusal
+  };
+  Verdicts verdicts() const;
 
   struct Impl;
 

@@ -20,6 +20,7 @@ namespace occ4d::transport {
 
 inline constexpr const char* kForecastTopic = "occ4d_forecast";
 inline constexpr const char* kObservationTopic = "occ4d_observation";
+inline constexpr const char* kFrameAckTopic = "occ4d_frame_ack";
 inline constexpr const char* kOccupancyRequestTopic = "occ4d_occupancy_request";
 inline constexpr const char* kOccupancyReplyTopic = "occ4d_occupancy_reply";
 inline constexpr const char* kBoxRequestTopic = "occ4d_box_request";
@@ -79,7 +80,7 @@ struct SecurityFiles {
 /// control, cryptography) on these files; plain paths get the "file:" prefix. Caller owns it.
 dds_qos_t* makeSecureParticipantQos(const SecurityFiles& files);
 
-enum class Stream { kFrames, kRequests, kReplies };
+enum class Stream { kFrames, kRequests, kReplies, kFrameAcks };
 /// QoS for each kind of endpoint; caller owns the result (dds_delete_qos).
 dds_qos_t* makeQos(Stream stream);
 
