@@ -64,13 +64,6 @@ std::vector<std::string> splitList(const std::string& text) {
   return out;
 }
 
-/// Same convention as the server's files: "<prefix>layer_+3_t1.500s.pcd".
-std::string streamedName(const std::string& prefix, const client::StreamedLayer& l, bool with_format) {
-  char buf[96];
-  std::snprintf(buf, sizeof(buf), "layer_%+lld_t%.3fs", static_cast<long long>(l.key), l.t);
-  return prefix + buf + (with_format ? "_" + l.format : "") + ".pcd";
-}
-
 void writeBytes(const fs::path& path, const std::vector<uint8_t>& bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) throw std::runtime_error("cannot write " + path.string());
@@ -114,7 +107,7 @@ void exportOnServer(client::ExportClient& c, const client::ExportOptions& o, boo
   }
 }
 
-/// export --stream --out DIR: the server sends the PCD bytes back and they are written under DIR.
+/// export --stream --out DIR: the server sends the files' bytes back and they are written under DIR.
 void exportStreamed(client::ExportClient& c, const client::ExportOptions& o, const ExportFlags& f,
                     bool json) {
   const auto layers = c.streamLayers(o);
@@ -124,7 +117,7 @@ void exportStreamed(client::ExportClient& c, const client::ExportOptions& o, con
   nlohmann::json files = nlohmann::json::array();
   std::vector<std::string> paths;
   for (const auto& l : layers) {
-    const fs::path p = out / streamedName(f.prefix, l, with_format);
+    const fs::path p = out / client::streamedFileName(f.prefix, l, with_format);
     if (p.has_parent_path()) fs::create_directories(p.parent_path());
     writeBytes(p, l.bytes);
     files.push_back(
@@ -149,7 +142,8 @@ void addExportCommand(CLI::App& app, GlobalOptions& g) {
       "export time layers as PCD/PLY (fields x y z label probability flow_x flow_y flow_z t) and OctoMap "
       ".bt/.ot. "
       "The server writes them under its export_dir (config key; names cannot escape it) and prints the paths "
-      "relative to it; --stream --out DIR brings PCD bytes back and writes them here instead.");
+      "relative to it; --stream --out DIR brings the files' bytes back and writes them here instead. With "
+      "--relative, files are named by the layers' offsets from the present (layer_+0_... is now).");
   addLayerFlags(exp, ef->layer, "every layer in the map");
   exp->add_flag("--ego", ef->ego,
                 "points in the newest ego frame (x forward, y left) instead of the world frame");
@@ -161,13 +155,13 @@ void addExportCommand(CLI::App& app, GlobalOptions& g) {
   exp->add_option("--prefix", ef->prefix,
                   "file name prefix, relative to the export directory; a trailing '/' makes a sub-directory "
                   "(e.g. run1/)");
-  auto* stream_flag = exp->add_flag("--stream", ef->stream,
-                                    "send PCD bytes back instead of writing on the server (needs --out)");
+  auto* stream_flag = exp->add_flag(
+      "--stream", ef->stream, "send the files' bytes back instead of writing on the server (needs --out)");
   exp->add_option("--out", ef->out_dir, "with --stream: local directory for the files (created if missing)")
       ->needs(stream_flag);
   exp->callback([&g, ef] {
     if (ef->stream && ef->out_dir.empty()) {
-      std::cerr << "occ4d: export --stream needs --out DIR (where to write the streamed PCD files)\n";
+      std::cerr << "occ4d: export --stream needs --out DIR (where to write the streamed files)\n";
       g.exit_code = 1;
       return;
     }

@@ -1,4 +1,5 @@
 #include <atomic>
+#include <cstdio>
 #include <thread>
 
 #include "dds_util.hpp"
@@ -108,6 +109,14 @@ struct ExportClient::Impl {
     return wait(send(exporter, req), "export");
   }
 };
+
+std::string streamedFileName(const std::string& prefix, const StreamedLayer& l, bool with_format) {
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), "layer_%+lld_t%.3fs", static_cast<long long>(l.key), l.t);
+  // The format names start with their file's extension: pcd_binary -> pcd, ply_ascii -> ply, bt, ot.
+  const std::string extension = l.format.substr(0, l.format.find('_'));
+  return prefix + buf + (with_format ? "_" + l.format : "") + "." + extension;
+}
 
 ExportClient::ExportClient(Options options, std::chrono::milliseconds call_timeout)
     : impl_(std::make_unique<Impl>(std::move(options), call_timeout)) {}

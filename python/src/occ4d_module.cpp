@@ -208,14 +208,6 @@ py::bytes bytesOf(const std::vector<uint8_t>& v) {
   return py::bytes(reinterpret_cast<const char*>(v.data()), v.size());
 }
 
-// The name `occ4d export --stream --out DIR` gives a streamed layer (the server's file names):
-// "<prefix>layer_+3_t1.500s[_<format>].pcd", the format only when several were asked for.
-std::string streamedName(const std::string& prefix, const client::StreamedLayer& l, bool with_format) {
-  char buf[96];
-  std::snprintf(buf, sizeof(buf), "layer_%+lld_t%.3fs", static_cast<long long>(l.key), l.t);
-  return prefix + buf + (with_format ? "_" + l.format : "") + ".pcd";
-}
-
 bool endsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
@@ -415,7 +407,7 @@ class PyClient {
     return d;
   }
 
-  // Files the server wrote (a list of str), or with `stream` the layers' PCD bytes (a list of
+  // Files the server wrote (a list of str), or with `stream` the layers' file bytes (a list of
   // dict key, t, format, bytes; with `out` also written there as `occ4d export --stream --out`
   // names them, and "path" added).
   py::list exportLayers(const std::optional<std::vector<int64_t>>& layers, bool relative, bool ego,
@@ -444,7 +436,8 @@ class PyClient {
       const py::bytes bytes = bytesOf(l.bytes);
       d["key"] = l.key, d["t"] = l.t, d["format"] = l.format, d["bytes"] = bytes;
       if (!dir.is_none()) {
-        const py::object path = dir.attr("__truediv__")(streamedName(prefix, l, formats.size() > 1));
+        const py::object path =
+            dir.attr("__truediv__")(client::streamedFileName(prefix, l, formats.size() > 1));
         writeFile(path, bytes);
         d["path"] = py::str(path);
       }
@@ -989,8 +982,9 @@ PYBIND11_MODULE(occ4d, m) {
           "ot (one file per layer and format, docs/EXPORT.md); prefix: file name prefix under the export "
           "directory ('run1/' = a sub-directory); timeout: seconds to wait for the answer. Returns the files "
           "the server wrote under its export_dir (list of str). stream=True: nothing is written on the "
-          "server; returns the layers' PCD bytes as a list of dict key, t, format, bytes (formats: PCD "
-          "encodings only), and with out=DIR also writes them there as `occ4d export --stream --out DIR` "
+          "server; returns the layers' files as a list of dict key, t, format, bytes (any format; with "
+          "relative, key is the offset from the present), and with out=DIR also writes them there as `occ4d "
+          "export --stream --out DIR` "
           "names them (each dict then has 'path'). Raises BadRequestError with the server's reason.")
       .def("render", &PyClient::render, py::arg("layers") = py::none(), py::arg("relative") = false,
            py::arg("mode") = py::none(), py::arg("range_m") = 0.0, py::arg("px_per_m") = 0.0,

@@ -3,6 +3,7 @@
 #include <stdlib.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cmath>
@@ -14,6 +15,7 @@
 
 #include "export_shared.hpp"
 #include "occ4d/export/export.hpp"
+#include "occ4d/model/fusion.hpp"
 #include "occ4d/render/render.hpp"
 #include "requests.hpp"
 
@@ -52,151 +54,178 @@ std::string formatNames() {
   return "pcd, pcd_ascii, pcd_binary, pcd_binary_compressed, ply, ply_ascii, ply_binary, bt, ot";
 }
 
-std::optional<exporter::PcdEncoding> pcdEncoding(exporter::ExportFormat f) {
-  switch (f) {
-    case exporter::ExportFormat::kPcdAscii:
-      return exporter::PcdEncoding::kAscii;
-    case exporter::ExportFormat::kPcdBinary:
-      return exporter::PcdEncoding::kBinary;
-    case exporter::ExportFormat::kPcdBinaryCompressed:
-      return exporter::PcdEncoding::kBinaryCompressed;
-    default:
-      return std::nullopt;
-  }
-}
-
 std::vector<unsigned char> readFileBytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::vector<unsigned char>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+bool isOctree(exporter::ExportFormat f) {
+  return f == exporter::ExportFormat::kBt || f == exporter::ExportFormat::kOt;
+}
+
+/// The request's formats (none = binary PCD), or a refusal naming the known ones.
+std::vector<exporter::ExportFormat> requestedFormats(const ExportQuery& q, ExportAnswer& a) {
+  std::vector<exporter::ExportFormat> formats;
+  for (const auto& name : q.formats.empty() ? std::vector<std::string>{"pcd"} : q.formats) {
+    const auto f = exporter::exportFormatFromName(name);
+    if (!f) {
+      a.fail(ReplyStatus::kBadRequest, "unknown export format '" + name + "'; use one of " + formatNames());
+      return {};
+    }
+    formats.push_back(*f);
+  }
+  return formats;
+}
+
+/// Refuses an export whose voxels would not fit: streamed, the reply bound; to files, the
+/// export directory's disk bound (what it holds plus an upper estimate of what this adds).
+void checkExportSize(const std::vector<LayerSummary>& layers,
+                     const std::vector<exporter::ExportFormat>& formats, bool stream,
+                     const ServerConfig& config, ExportAnswer& a) {
+  uint64_t points = 0;
+  for (const auto& l : layers) points += uint64_t(l.voxels);
+  if (stream) {
+    const size_t max_stream = maxStreamBytes(config);
+    if (points * 13 > max_stream)  // 13 B: the smallest PCD point (x y z label probability, binary)
+      a.fail(ReplyStatus::kBadRequest, "streamed export of " + std::to_string(points) +
+                                           " voxels would exceed " + std::to_string(max_stream >> 20) +
+                                           " MB (config requests.max_stream_mb); ask for fewer layers");
+    return;
+  }
+  const double limit_mb = config.requests.export_max_disk_mb;
+  if (!(limit_mb > 0)) return;
+  const auto root = exportRoot(config.export_dir);
+  if (!root.ok()) return;  // exportTarget reports it
+  uint64_t estimate = 0;
+  for (auto f : formats) estimate += points * bytesPerPoint(f);
+  const uint64_t used = directoryBytes(*root);
+  const uint64_t limit = uint64_t(limit_mb * 1024.0 * 1024.0);
+  if (used + estimate > limit)
+    a.fail(ReplyStatus::kBadRequest,
+           "export refused: export_dir holds " + std::to_string(used >> 20) + " MB and this export may add " +
+               std::to_string(estimate >> 20) + " MB, above the bound of " +
+               std::to_string(uint64_t(limit_mb)) +
+               " MB (config requests.export_max_disk_mb); remove old exports or raise the bound");
+}
+
+/// The export directory (made if missing) for reply paths relative to it, the prefix checked.
+std::optional<fs::path> exportTarget(const ExportQuery& q, const ServerConfig& config, ExportAnswer& a) {
+  auto root = exportRoot(config.export_dir);
+  if (!root.ok()) {
+    a.fail(ReplyStatus::kServerError, root.status().message);
+    return std::nullopt;
+  }
+  if (!q.name_prefix.empty()) {
+    if (const auto p = exporter::resolveExportPath(config.export_dir, q.name_prefix + "layer"); !p.ok()) {
+      a.fail(ReplyStatus::kBadRequest,
+             "name_prefix '" + q.name_prefix + "' is refused: " + p.status().message +
+                 "; give a relative name inside the export directory, e.g. 'run1/'");
+      return std::nullopt;
+    }
+  }
+  return *std::move(root);
+}
+
+/// The key each layer is named and reported by: its own, or for a relative request its offset
+/// from the present (the newest stamp's layer), as the request counted (`--relative --layers 0`
+/// names the present's files layer_+0_...). `newest` is the present's key when the layers were
+/// resolved; requested keys are their own offsets (exact even if the present moved since).
+std::vector<int64_t> reportedKeys(const ExportQuery& q, const std::vector<LayerSummary>& layers,
+                                  int64_t newest) {
+  std::vector<int64_t> keys;
+  for (const auto& l : layers) keys.push_back(q.relative_keys ? l.key - newest : l.key);
+  if (q.relative_keys && !q.layer_keys.empty()) {
+    // resolveLayers keeps the requested order, each key once.
+    keys.clear();
+    for (int64_t k : q.layer_keys)
+      if (std::find(keys.begin(), keys.end(), k) == keys.end()) keys.push_back(k);
+  }
+  return keys;
 }
 
 }  // namespace
 
 ExportService::ExportService(TimeLayeredMap& map, const ServerConfig& config) : map_(map), config_(config) {}
 
-ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
-  std::string error;
-  ReplyStatus status = ReplyStatus::kOk;
-  std::vector<std::string> written;
-  std::vector<ExportAnswer::Streamed> streamed;
-  const LayerSelection sel{q.layer_keys, q.relative_keys};
+exporter::KeyedLayer ExportService::keyedLayer(const LayerSummary& l, int64_t reported_key, bool ego_frame,
+                                               bool with_free) const {
+  if (!with_free) return {reported_key, l.t, map_.layerCloud(l.key, ego_frame, 0.0f), {}, false};
+  // .bt / .ot hold the three states the map answers: occupied (stored and, rarely, implicit) and free.
+  ObservedLayer seen = map_.observedLayer(l.key, ego_frame);
+  exporter::KeyedLayer keyed{reported_key, l.t, std::move(seen.occupied), std::move(seen.free), true};
+  if (!seen.implicit_occupied.points.empty()) {
+    // PCD / PLY keep the stored occupied voxels (what layerCloud gives); the octrees all of them.
+    keyed.cloud.points.insert(keyed.cloud.points.end(), seen.implicit_occupied.points.begin(),
+                              seen.implicit_occupied.points.end());
+  }
+  return keyed;
+}
 
-  std::vector<exporter::ExportFormat> formats;
-  if (status == ReplyStatus::kOk) {
-    for (const auto& name : q.formats.empty() ? std::vector<std::string>{"pcd"} : q.formats) {
-      const auto f = exporter::exportFormatFromName(name);
-      if (!f) {
-        error = "unknown export format '" + name + "'; use one of " + formatNames();
-        status = ReplyStatus::kBadRequest;
-        break;
-      }
-      if (q.stream && !pcdEncoding(*f)) {
-        error = "stream mode sends PCD only; format '" + name +
-                "' cannot be streamed (use pcd, pcd_ascii, "
-                "pcd_binary or pcd_binary_compressed, or export to files without stream)";
-        status = ReplyStatus::kBadRequest;
-        break;
-      }
-      formats.push_back(*f);
-    }
-  }
-  std::vector<LayerSummary> layers;
-  if (status == ReplyStatus::kOk) {
-    if (auto resolved = resolveLayers(map_, config_, sel, false); resolved.ok()) {
-      layers = *std::move(resolved);
-    } else {
-      error = resolved.status().message;
-      status = map_.empty() ? ReplyStatus::kNotReady : ReplyStatus::kBadRequest;
-    }
-  }
+void ExportService::streamLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
+                                 const std::vector<int64_t>& reported,
+                                 const std::vector<exporter::ExportFormat>& formats, ExportAnswer& a) const {
   const size_t max_stream = maxStreamBytes(config_);
-  if (status == ReplyStatus::kOk) {
-    // Bound before encoding: every layer's voxels in every format.
-    uint64_t points = 0;
-    for (const auto& l : layers) points += uint64_t(l.voxels);
-    uint64_t estimate = 0;
-    for (auto f : formats) estimate += points * bytesPerPoint(f);
-    const double limit_mb = config_.requests.export_max_disk_mb;
-    if (q.stream) {
-      if (points * 13 > max_stream) {  // 13 B: the smallest PCD point (x y z label probability, binary)
-        error = "streamed export of " + std::to_string(points) + " voxels would exceed " +
-                std::to_string(max_stream >> 20) +
-                " MB (config requests.max_stream_mb); ask for fewer layers";
-        status = ReplyStatus::kBadRequest;
+  const bool with_free = std::any_of(formats.begin(), formats.end(), isOctree);
+  size_t total = 0;
+  for (size_t i = 0; i < layers.size() && a.ok(); ++i) {
+    const exporter::KeyedLayer kl = keyedLayer(layers[i], reported[i], q.ego_frame, with_free);
+    for (auto f : formats) {
+      auto bytes = exporter::encodeLayer(kl.cloud, kl.with_free_space ? &kl.free : nullptr, f);
+      if (!bytes.ok()) {
+        a.fail(ReplyStatus::kServerError, "layer " + std::to_string(kl.key) + ": " + bytes.status().message);
+        break;
       }
-    } else if (limit_mb > 0) {
-      if (const auto r = exportRoot(config_.export_dir); r.ok()) {
-        const uint64_t used = directoryBytes(*r);
-        const uint64_t limit = uint64_t(limit_mb * 1024.0 * 1024.0);
-        if (used + estimate > limit) {
-          error = "export refused: export_dir holds " + std::to_string(used >> 20) +
-                  " MB and this export may add " + std::to_string(estimate >> 20) +
-                  " MB, above the bound of " + std::to_string(uint64_t(limit_mb)) +
-                  " MB (config requests.export_max_disk_mb); remove old exports or raise the bound";
-          status = ReplyStatus::kBadRequest;
-        }
+      total += bytes->size();
+      if (total > max_stream) {
+        a.fail(
+            ReplyStatus::kBadRequest,
+            "streamed export would exceed " + std::to_string(max_stream >> 20) +
+                " MB; ask for fewer layers (--layers) or export to files on the server instead of streaming");
+        break;
       }
+      a.streamed.push_back({kl.key, kl.t, std::string(exporter::exportFormatName(f)), std::move(*bytes)});
     }
   }
+  if (!a.ok()) a.streamed.clear();
+}
 
-  std::optional<fs::path> root;
-  if (status == ReplyStatus::kOk && !q.stream) {
-    if (auto r = exportRoot(config_.export_dir); !r.ok()) {
-      error = r.status().message;
-      status = ReplyStatus::kServerError;
-    } else {
-      root = *std::move(r);
-      if (!q.name_prefix.empty()) {
-        if (const auto p = exporter::resolveExportPath(config_.export_dir, q.name_prefix + "layer");
-            !p.ok()) {
-          error = "name_prefix '" + q.name_prefix + "' is refused: " + p.status().message +
-                  "; give a relative name inside the export directory, e.g. 'run1/'";
-          status = ReplyStatus::kBadRequest;
-        }
-      }
-    }
+void ExportService::writeLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
+                                const std::vector<int64_t>& reported,
+                                const std::vector<exporter::ExportFormat>& formats, const fs::path& root,
+                                ExportAnswer& a) const {
+  // One layer at a time: a layer's free space can be millions of voxels, so the layers are not
+  // all held at once.
+  const bool with_free = std::any_of(formats.begin(), formats.end(), isOctree);
+  for (size_t i = 0; i < layers.size() && a.ok(); ++i) {
+    std::vector<std::string> abs;
+    const Status st =
+        exporter::exportLayers(config_.export_dir, q.name_prefix,
+                               {keyedLayer(layers[i], reported[i], q.ego_frame, with_free)}, formats, &abs);
+    // Files written before a failure are still reported.
+    for (const auto& p : abs) a.written.push_back(fs::path(p).lexically_relative(root).string());
+    if (!st.ok()) a.fail(ReplyStatus::kServerError, st.message);
   }
+}
 
-  if (status == ReplyStatus::kOk) {
-    std::vector<exporter::KeyedLayer> keyed;
-    for (const auto& l : layers) keyed.push_back({l.key, l.t, map_.layerCloud(l.key, q.ego_frame, 0.0f)});
-    if (q.stream) {
-      size_t total = 0;
-      for (const auto& kl : keyed) {
-        for (auto f : formats) {
-          auto bytes = exporter::encodePcd(kl.cloud, *pcdEncoding(f));
-          if (!bytes.ok()) {
-            error = "layer " + std::to_string(kl.key) + ": " + bytes.status().message;
-            status = ReplyStatus::kServerError;
-            break;
-          }
-          total += bytes->size();
-          if (total > max_stream) {
-            error =
-                "streamed export would exceed " + std::to_string(max_stream >> 20) +
-                " MB; ask for fewer layers (--layers) or export to files on the server instead of streaming";
-            status = ReplyStatus::kBadRequest;
-            break;
-          }
-          streamed.push_back({kl.key, kl.t, std::string(exporter::exportFormatName(f)), std::move(*bytes)});
-        }
-        if (status != ReplyStatus::kOk) break;
-      }
-      if (status != ReplyStatus::kOk) streamed.clear();
-    } else {
-      std::vector<std::string> abs;
-      if (Status st = exporter::exportLayers(config_.export_dir, q.name_prefix, keyed, formats, &abs);
-          !st.ok()) {
-        error = std::move(st.message);
-        status = ReplyStatus::kServerError;
-      }
-      for (const auto& p : abs) written.push_back(fs::path(p).lexically_relative(*root).string());
-    }
-  }
+ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
   ExportAnswer a;
-  if (status != ReplyStatus::kOk) a.fail(status, error);
-  a.written = std::move(written);
-  a.streamed = std::move(streamed);
+  const std::vector<exporter::ExportFormat> formats = requestedFormats(q, a);
+  if (!a.ok()) return a;
+  const int64_t newest = layerKey(map_.newestStamp(), config_.map.layer_dt);
+  auto resolved = resolveLayers(map_, config_, LayerSelection{q.layer_keys, q.relative_keys}, false);
+  if (!resolved.ok()) {
+    a.fail(map_.empty() ? ReplyStatus::kNotReady : ReplyStatus::kBadRequest, resolved.status().message);
+    return a;
+  }
+  const std::vector<LayerSummary> layers = *std::move(resolved);
+  checkExportSize(layers, formats, q.stream, config_, a);
+  if (!a.ok()) return a;
+  const std::vector<int64_t> reported = reportedKeys(q, layers, newest);
+  if (q.stream) {
+    streamLayers(q, layers, reported, formats, a);
+  } else if (const std::optional<fs::path> root = exportTarget(q, config_, a)) {
+    writeLayers(q, layers, reported, formats, *root, a);
+  }
   return a;
 }
 

@@ -6,9 +6,11 @@
 // what to change), a failure to write or encode kServerError.
 
 #include <cstdint>
+#include <filesystem>
 #include <string>
 #include <vector>
 
+#include "occ4d/export/export.hpp"
 #include "occ4d/server/config.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 #include "requests.hpp"
@@ -22,9 +24,11 @@ struct ExportAnswer : ServiceStatus {
     int64_t key = 0;
     double t = 0.0;
     std::string format;
-    std::string bytes;  ///< the PCD file's bytes
+    std::string bytes;  ///< the file's bytes (PCD, PLY, .bt or .ot, as written to a file)
   };
-  std::vector<Streamed> streamed;  ///< stream mode: each layer in each format
+  /// stream mode: each layer in each format. Keys (and file names) are the layers' own, or with
+  /// relative keys their offsets from the present.
+  std::vector<Streamed> streamed;
 };
 
 struct RenderAnswer : ServiceStatus {
@@ -36,12 +40,23 @@ class ExportService {
  public:
   ExportService(TimeLayeredMap& map, const ServerConfig& config);
 
-  /// Layers written under config.export_dir as PCD / PLY / .bt / .ot, or PCD bytes (q.stream).
+  /// Layers written under config.export_dir as PCD / PLY / .bt / .ot, or those files' bytes
+  /// (q.stream). The octrees hold the observed free voxels too (TimeLayeredMap::observedLayer).
   [[nodiscard]] ExportAnswer exportLayers(const ExportQuery& q) const;
   /// A BEV PNG of one layer, a strip PNG or a GIF of several, in the newest ego frame.
   [[nodiscard]] RenderAnswer render(const RenderQuery& q) const;
 
  private:
+  /// One layer as export writes it, named by `reported_key`; with its free voxels for octrees.
+  exporter::KeyedLayer keyedLayer(const LayerSummary& l, int64_t reported_key, bool ego_frame,
+                                  bool with_free) const;
+  void streamLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
+                    const std::vector<int64_t>& reported, const std::vector<exporter::ExportFormat>& formats,
+                    ExportAnswer& a) const;
+  void writeLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
+                   const std::vector<int64_t>& reported, const std::vector<exporter::ExportFormat>& formats,
+                   const std::filesystem::path& root, ExportAnswer& a) const;
+
   TimeLayeredMap& map_;
   const ServerConfig& config_;
 };

@@ -219,5 +219,63 @@ TEST(OctomapExport, WorldFrameLayerIsNotMoved) {
   fs::remove_all(d);
 }
 
+// Three states as the map answers them, counted by liboctomap itself (OcTree::isNodeOccupied on
+// the leaves): every point of `occupied` occupied, of `free` free, nothing else in the tree. The
+// probabilities either side of OctoMap's fixed 0.5 rule are the map's own threshold at work
+// (fusion.occupied_threshold 0.3 or 0.7: occupied above it), and p = 0.5 is free for the map.
+struct StateCounts {
+  size_t occupied = 0, free = 0;
+};
+/// Voxels per state: a pruned leaf counts as the voxels it stands for.
+template <class Tree>
+StateCounts countLeaves(const Tree& tree) {
+  StateCounts n;
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
+    const size_t side = size_t(1) << (tree.getTreeDepth() - it.getDepth());
+    (tree.isNodeOccupied(*it) ? n.occupied : n.free) += side * side * side;
+  }
+  return n;
+}
+
+TEST(OctomapExport, FreeSpaceIsWrittenFreeAndOccupiedOccupied) {
+  LayerCloud occupied, free;
+  occupied.resolution = free.resolution = 0.2;
+  auto at = [](int i, float p) {
+    return LayerPoint{float((i + 0.5) * 0.2), 0.1f, 0.1f, 4, p, 0, 0, 0, 2.0f};
+  };
+  for (int i = 0; i < 10; ++i) occupied.points.push_back(at(i, i < 5 ? 0.9f : 0.4f));  // 0.4: threshold 0.3
+  for (int i = 10; i < 40; ++i)
+    free.points.push_back(at(i, i < 20 ? 0.1f : i < 30 ? 0.5f : 0.6f));  // 0.6: 0.7
+  free.points.push_back(at(3, 0.05f));  // the same voxel as an occupied one: occupied wins
+  const fs::path dir = tempDir("free_space");
+  std::string err = writeBt(occupied, free, (dir / "layer.bt").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+  err = writeOt(occupied, free, (dir / "layer.ot").string()).message;
+  ASSERT_TRUE(err.empty()) << err;
+
+  octomap::OcTree bt(0.1);
+  ASSERT_TRUE(bt.readBinary((dir / "layer.bt").string()));
+  const StateCounts b = countLeaves(bt);
+  EXPECT_EQ(b.occupied, 10u);
+  EXPECT_EQ(b.free, 30u);
+  std::unique_ptr<octomap::AbstractOcTree> read(octomap::AbstractOcTree::read((dir / "layer.ot").string()));
+  const auto* ot = dynamic_cast<const octomap::ColorOcTree*>(read.get());
+  ASSERT_NE(ot, nullptr);
+  const StateCounts o = countLeaves(*ot);
+  EXPECT_EQ(o.occupied, 10u);
+  EXPECT_EQ(o.free, 30u);
+  // Probabilities on the right side of 0.5 are kept; the others moved just across it.
+  const auto back = byVoxel(*readOt((dir / "layer.ot").string()));
+  EXPECT_NEAR(back.at(keyOf(at(0, 0), 0.2)).probability, 0.9f, 1e-5);
+  EXPECT_NEAR(back.at(keyOf(at(3, 0), 0.2)).probability, 0.9f, 1e-5);
+  EXPECT_EQ(back.at(keyOf(at(3, 0), 0.2)).label, 4);
+  EXPECT_NEAR(back.at(keyOf(at(7, 0), 0.2)).probability, 0.5f, 1e-6);
+  EXPECT_NEAR(back.at(keyOf(at(12, 0), 0.2)).probability, 0.1f, 1e-5);
+  EXPECT_LT(back.at(keyOf(at(25, 0), 0.2)).probability, 0.5f);
+  EXPECT_NEAR(back.at(keyOf(at(25, 0), 0.2)).probability, 0.5f, 1e-6);
+  EXPECT_LT(back.at(keyOf(at(35, 0), 0.2)).probability, 0.5f);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace occ4d::exporter

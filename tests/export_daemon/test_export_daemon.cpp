@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <octomap/ColorOcTree.h>
+#include <octomap/OcTree.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -39,6 +41,8 @@ constexpr int kDomainRefuseStream = occ4d::testing::domains::kRefuseStream;
 constexpr int kDomainRender = occ4d::testing::domains::kRender;
 constexpr int kDomainDashboard = occ4d::testing::domains::kDashboard;
 constexpr int kDomainAuto = occ4d::testing::domains::kAutoExport;
+constexpr int kDomainOctomapTools = occ4d::testing::domains::kOctomapToolsFreeSpace;
+constexpr int kDomainRelativeStream = occ4d::testing::domains::kRelativeStreamedExport;
 
 /// A port the OS says is free right now.
 int freePort() {
@@ -458,4 +462,198 @@ TEST(ExportDaemon, AllFreeFrameExportsEmptyLayersInEveryFormat) {
   // The server is still there to answer.
   const auto [rc2, out2] = runCli(kDomain, {"status"});
   EXPECT_EQ(rc2, 0) << out2 << "\nserver:\n" << server.outputSoFar();
+}
+
+namespace {
+
+/// An octomap-tools program next to compare_octrees (one Debian package, tools/setup-debian.sh).
+std::string octomapTool(const char* name) {
+  const std::string compare = OCC4D_COMPARE_OCTREES;
+  const fs::path p = fs::path(compare).parent_path() / name;
+  if (compare.empty() || compare.find("NOTFOUND") != std::string::npos || !fs::exists(p))
+    ADD_FAILURE() << name << " not found: install Debian's octomap-tools (tools/setup-debian.sh does)";
+  return p.string();
+}
+
+/// Runs a program; its exit code and output.
+std::pair<int, std::string> runTool(std::vector<std::string> argv) {
+  ChildProcess p(std::move(argv));
+  const int rc = p.wait(300s);
+  return {rc, p.output()};
+}
+
+struct ThreeWay {
+  size_t occupied = 0, free = 0, unknown = 0;
+  bool operator==(const ThreeWay& o) const {
+    return occupied == o.occupied && free == o.free && unknown == o.unknown;
+  }
+};
+std::ostream& operator<<(std::ostream& os, const ThreeWay& n) {
+  return os << n.occupied << " occupied / " << n.free << " free / " << n.unknown << " unknown";
+}
+
+/// A tree's state at each point as liboctomap reads it: no node = unknown.
+template <class Tree>
+ThreeWay countStates(const Tree& tree, const std::vector<Eigen::Vector3d>& points) {
+  ThreeWay n;
+  for (const auto& p : points) {
+    const auto* node = tree.search(p.x(), p.y(), p.z());
+    (!node ? n.unknown : tree.isNodeOccupied(node) ? n.occupied : n.free)++;
+  }
+  return n;
+}
+
+/// A text .ot (convert_octree's output) read back through octomap's tree factory.
+template <class Tree>
+std::unique_ptr<octomap::AbstractOcTree> readTextTree(const fs::path& p, const Tree** tree) {
+  std::unique_ptr<octomap::AbstractOcTree> t(octomap::AbstractOcTree::read(p.string()));
+  *tree = dynamic_cast<const Tree*>(t.get());
+  EXPECT_NE(*tree, nullptr) << p << " holds " << (t ? t->getTreeType() : "nothing readable");
+  return t;
+}
+
+/// bt2vrml's boxes (one per occupied leaf; a pruned leaf is a bigger box), as map voxels inside
+/// the half-open box [lo, hi).
+size_t vrmlVoxelsIn(const fs::path& wrl, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double res) {
+  std::ifstream in(wrl);
+  std::string word;
+  size_t n = 0;
+  while (in >> word) {
+    if (word != "translation") continue;
+    double x, y, z, sx, sy, sz;
+    in >> x >> y >> z;
+    while (in >> word && word != "size") {
+    }
+    in >> sx >> sy >> sz;
+    const int k = int(std::lround(sx / res));
+    for (int i = 0; i < k; ++i)
+      for (int j = 0; j < k; ++j)
+        for (int l = 0; l < k; ++l) {
+          const Eigen::Vector3d c(x - sx / 2 + (i + 0.5) * res, y - sy / 2 + (j + 0.5) * res,
+                                  z - sz / 2 + (l + 0.5) * res);
+          if ((c.array() >= lo.array()).all() && (c.array() < hi.array()).all()) ++n;
+        }
+  }
+  return n;
+}
+
+}  // namespace
+
+// Issue 28 item 4: a running server's .bt / .ot carry its free space, and octomap-tools read them
+// with the server's three states. Over a box of map voxels around the lead car that reaches above
+// the grid (unknown there), the server's occupancy answers are counted and compared with the
+// counts liboctomap reads from convert_octree's conversions of both files and with bt2vrml's
+// occupied boxes. bt2vrml reads binary trees only (it builds an OcTree from the file name, which
+// calls readBinary): on a .ot it writes 0 voxels whoever wrote the file, and compare_octrees casts
+// whatever it reads to OcTree, so it crashes on a ColorOcTree .ot (docs/EXPORT.md): both checked
+// here so that the page is corrected when Debian's tools change.
+TEST(ExportDaemon, OctomapToolsReadTheServersOccupiedFreeAndUnknownVoxels) {
+  const std::string convert = octomapTool("convert_octree"), bt2vrml = octomapTool("bt2vrml"),
+                    compare = octomapTool("compare_octrees");
+  ASSERT_FALSE(HasFailure());
+  TempDir dir;
+  Running run = startAndFeed(kDomainOctomapTools, dir);
+  client::ExportClient exporter(options(kDomainOctomapTools), 300s);
+  client::ExportOptions o;
+  o.keys = {1};
+  o.formats = {"bt", "ot"};
+  const auto written = exporter.exportLayers(o);
+  ASSERT_EQ(written, (std::vector<std::string>{"layer_+1_t0.500s.bt", "layer_+1_t0.500s.ot"}));
+  const fs::path bt = dir.exports() / written[0], ot = dir.exports() / written[1];
+
+  // The lead car at t = 0.5 s is at x = 24 m; the grid ends at z = 3 m.
+  const double res = 0.2;
+  const Eigen::Vector3d lo(21.0, -3.0, -2.0), hi(27.0, 3.0, 5.0);
+  std::vector<Eigen::Vector3d> points;
+  for (double x = lo.x() + res / 2; x < hi.x(); x += res)
+    for (double y = lo.y() + res / 2; y < hi.y(); y += res)
+      for (double z = lo.z() + res / 2; z < hi.z(); z += res) points.push_back({x, y, z});
+  client::Client c(options(kDomainOctomapTools));
+  ThreeWay server;
+  for (const auto& a : c.occupancy(points, client::QueryTime{0.5, false, false}))
+    (a.state == client::State::kOccupied ? server.occupied
+     : a.state == client::State::kFree   ? server.free
+                                         : server.unknown)++;
+  EXPECT_GT(server.occupied, 100u);
+  EXPECT_GT(server.free, 1000u);
+  EXPECT_GT(server.unknown, 1000u);
+
+  // convert_octree: our .bt into an OcTree .ot, our .ot into a ColorOcTree .ot.
+  auto [rc, out] = runTool({convert, bt.string(), (dir.root() / "from_bt.ot").string()});
+  ASSERT_EQ(rc, 0) << out;
+  std::tie(rc, out) = runTool({convert, ot.string(), (dir.root() / "from_ot.ot").string()});
+  ASSERT_EQ(rc, 0) << out;
+  const octomap::OcTree* from_bt = nullptr;
+  const octomap::ColorOcTree* from_ot = nullptr;
+  const auto keep_bt = readTextTree(dir.root() / "from_bt.ot", &from_bt);
+  const auto keep_ot = readTextTree(dir.root() / "from_ot.ot", &from_ot);
+  ASSERT_TRUE(from_bt && from_ot);
+  const ThreeWay via_bt = countStates(*from_bt, points), via_ot = countStates(*from_ot, points);
+  EXPECT_EQ(via_bt, server) << "convert_octree of the .bt, read by liboctomap";
+  EXPECT_EQ(via_ot, server) << "convert_octree of the .ot, read by liboctomap";
+  // liboctomap on the files themselves.
+  octomap::OcTree direct(0.1);
+  ASSERT_TRUE(direct.readBinary(bt.string()));
+  EXPECT_EQ(countStates(direct, points), server) << "the .bt read by liboctomap";
+
+  // bt2vrml: every occupied voxel of the box is in one of its boxes.
+  std::tie(rc, out) = runTool({bt2vrml, bt.string()});
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("Finished writing "), std::string::npos) << out;
+  EXPECT_EQ(out.find("Finished writing 0 voxels"), std::string::npos) << out;
+  EXPECT_EQ(vrmlVoxelsIn(fs::path(bt.string() + ".wrl"), lo, hi, res), server.occupied) << out;
+  std::tie(rc, out) = runTool({bt2vrml, ot.string()});
+  EXPECT_NE(out.find("Finished writing 0 voxels"), std::string::npos)
+      << "bt2vrml now reads text .ot files: update docs/EXPORT.md\n"
+      << out;
+
+  // compare_octrees: the OcTree that convert_octree made from our .bt against itself.
+  std::tie(rc, out) =
+      runTool({compare, (dir.root() / "from_bt.ot").string(), (dir.root() / "from_bt.ot").string()});
+  EXPECT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("KLD: 0\n"), std::string::npos) << out;
+  std::tie(rc, out) = runTool({compare, ot.string(), ot.string()});
+  EXPECT_TRUE(rc != 0 && out.find("KLD: ") == std::string::npos)
+      << "compare_octrees now reads a ColorOcTree .ot: update docs/EXPORT.md\n"
+      << out;
+  std::cout << "server " << server << "; convert_octree(.bt) " << via_bt << "; convert_octree(.ot) " << via_ot
+            << "\n";
+}
+
+// Issue 28 item 6, through the CLI: with the present at 4.5 s (layer 9), `--relative --layers 0`
+// names the present's files layer_+0_t4.500s (on the server and streamed), and --stream sends PLY.
+TEST(ExportDaemon, RelativeExportsAreNamedByOffsetAndPlyStreams) {
+  TempDir dir;
+  Running run = startAndFeed(kDomainRelativeStream, dir);
+  {
+    client::FramePublisher pub(options(kDomainRelativeStream));
+    ASSERT_TRUE(pub.waitForServer(10s));
+    client::Client c(options(kDomainRelativeStream));
+    pub.publish(scene::BoxScene::demo().forecast(4.5, 6, 0.5, GridSpec::coarse(), "oracle", 1));
+    const auto deadline = std::chrono::steady_clock::now() + 30s;
+    while (c.status().frames_fused < 2) {
+      ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "second frame never fused";
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  auto [rc, out] = runCli(kDomainRelativeStream, {"export", "--relative", "--layers", "0,1"});
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(fs::is_regular_file(dir.exports() / "layer_+0_t4.500s.pcd")) << out;
+  EXPECT_TRUE(fs::is_regular_file(dir.exports() / "layer_+1_t5.000s.pcd")) << out;
+  EXPECT_FALSE(fs::exists(dir.exports() / "layer_+9_t4.500s.pcd")) << out;
+
+  const fs::path local = dir.root() / "streamed";
+  std::tie(rc, out) = runCli(kDomainRelativeStream, {"export", "--relative", "--layers", "0", "--format",
+                                                     "ply", "--stream", "--out", local.string()});
+  ASSERT_EQ(rc, 0) << out;
+  const fs::path ply = local / "layer_+0_t4.500s.ply";
+  ASSERT_TRUE(fs::is_regular_file(ply)) << out;
+  const auto cloud = exporter::readPly(ply.string());
+  ASSERT_TRUE(cloud.ok()) << cloud.status().message;
+  EXPECT_GT(leadCarPoints(*cloud, 4.5), 20u);
+  std::tie(rc, out) = runCli(kDomainRelativeStream, {"export", "--layers", "9", "--format", "ply,bt",
+                                                     "--stream", "--out", local.string()});
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(fs::is_regular_file(local / "layer_+9_t4.500s_ply_binary.ply")) << out;
+  EXPECT_TRUE(fs::is_regular_file(local / "layer_+9_t4.500s_bt.bt")) << out;
 }

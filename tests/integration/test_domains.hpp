@@ -93,6 +93,10 @@ inline constexpr int kPersistConfig = 127;       // tests/persist
 inline constexpr int kPersistStamps = 128;       // tests/persist
 inline constexpr int kPersistManySources = 129;  // tests/persist
 
+inline constexpr int kOctomapToolsFreeSpace =
+    163;  // tests/export_daemon: octomap-tools on the server's octrees
+inline constexpr int kRelativeStreamedExport = 164;  // tests/export_daemon: relative names, streamed PLY
+
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
                                     kManyClients,
@@ -157,7 +161,9 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kManySourcesBurst,
                                     kPersistConfig,
                                     kPersistStamps,
-                                    kPersistManySources};
+                                    kPersistManySources,
+                                    kOctomapToolsFreeSpace,
+                                    kRelativeStreamedExport};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

@@ -2,5 +2,6 @@
 # endpoint services (plan, export and query; service_fixture.hpp is their shared map and demo frame).
 occ4d_add_test(test_server_daemon
   SOURCES test_cancel_book.cpp test_request_validation.cpp test_plan_service.cpp test_export_service.cpp test_query_service.cpp
-  LIBS occ4d_server_daemon occ4d_box_scene
+  LIBS occ4d_server_daemon occ4d_box_scene ${OCTOMAP_LIBRARIES}
   DEFINITIONS OCC4D_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_include_directories(test_server_daemon SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})

@@ -521,29 +521,85 @@ std::optional<VoxelBelief> TimeLayeredMap::beliefAt(int64_t layer_key, const oct
 
 LayerCloud TimeLayeredMap::layerCloud(int64_t key, bool ego_frame, float min_probability) const {
   std::shared_lock lock(mutex_);
-  LayerCloud cloud;
-  cloud.resolution = params_.resolution;
-  cloud.frame = ego_frame ? "ego" : "world";
+  return observedLocked(key, ego_frame, min_probability, false).occupied;
+}
+
+ObservedLayer TimeLayeredMap::observedLayer(int64_t key, bool ego_frame) const {
+  std::shared_lock lock(mutex_);
+  return observedLocked(key, ego_frame, 0.0f, true);
+}
+
+namespace {
+/// The map voxels whose centres may lie in a layer's coverages and in the rolling window (a disc
+/// of `radius` around `centre`): the union of the coverages' world boxes, cut to the disc's
+/// square, as an inclusive key range. False when there is none.
+bool coveredKeyRange(const std::vector<Coverage>& coverages, const LayerTree& keys,
+                     const Eigen::Vector2f& centre, float radius, octomap::OcTreeKey* lo,
+                     octomap::OcTreeKey* hi) {
+  Eigen::AlignedBox3f seen;
+  for (const Coverage& c : coverages) seen.extend(c.world_box);
+  if (seen.isEmpty()) return false;
+  seen.min().head<2>() = seen.min().head<2>().cwiseMax(centre - Eigen::Vector2f::Constant(radius));
+  seen.max().head<2>() = seen.max().head<2>().cwiseMin(centre + Eigen::Vector2f::Constant(radius));
+  if (seen.isEmpty()) return false;
+  const Eigen::Vector3f a = seen.min(), b = seen.max();
+  return keys.coordToKeyChecked(octomap::point3d(a.x(), a.y(), a.z()), *lo) &&
+         keys.coordToKeyChecked(octomap::point3d(b.x(), b.y(), b.z()), *hi);
+}
+}  // namespace
+
+ObservedLayer TimeLayeredMap::observedLocked(int64_t key, bool ego_frame, float min_probability,
+                                             bool with_unstored) const {
+  ObservedLayer out;
+  for (LayerCloud* cloud : {&out.occupied, &out.implicit_occupied, &out.free}) {
+    cloud->resolution = params_.resolution;
+    cloud->frame = ego_frame ? "ego" : "world";
+  }
   const Layer* layer = findLayer(key);
-  if (!layer) return cloud;
+  if (!layer) return out;
   const Eigen::Isometry3f T_ego_world = newest_T_world_ego_.inverse().cast<float>();
+  const FusionParams& fp = params_.fusion;
+  auto add = [&](LayerCloud& cloud, Eigen::Vector3f c, const PointAnswer& a) {
+    Eigen::Vector3f f = a.flow_world;
+    if (ego_frame) {
+      c = T_ego_world * c;
+      f = T_ego_world.linear() * f;
+    }
+    cloud.points.push_back({c.x(), c.y(), c.z(), a.cls, a.probability, f.x(), f.y(), f.z(), float(layer->t)});
+  };
   const float inf = std::numeric_limits<float>::infinity();
   layer->tree->forEachLeafIn(
       Eigen::AlignedBox3f(Eigen::Vector3f::Constant(-inf), Eigen::Vector3f::Constant(inf)),
       [&](const octomap::OcTreeKey& k, const LayerNode& n) {
-        Eigen::Vector3f c = layer->tree->centerOf(k);
-        const VoxelBelief b = layer->beliefOf(n, c, params_.fusion);
-        const float p = sigmoid(b.log_odds);
-        if (p <= params_.fusion.occupied_threshold || p < min_probability) return;
-        Eigen::Vector3f f = b.flow;
+        const Eigen::Vector3f c = layer->tree->centerOf(k);
         if (!inWindow(c)) return;
-        if (ego_frame) {
-          c = T_ego_world * c;
-          f = T_ego_world.linear() * f;
+        PointAnswer a = answerOfVoxel(*layer, &n, c, fp);
+        if (a.state == VoxelState::kOccupied) {
+          if (a.probability >= min_probability) add(out.occupied, c, a);
+        } else if (with_unstored) {
+          a.flow_world.setZero();
+          add(out.free, c, a);
         }
-        cloud.points.push_back({c.x(), c.y(), c.z(), b.cls, p, f.x(), f.y(), f.z(), float(layer->t)});
       });
-  return cloud;
+  if (!with_unstored || !has_pose_) return out;
+  // The voxels no frame reported: every one of the coverages' boxes that a coverage observed. The
+  // key loop runs z fastest, so consecutive keys share most of their path for the LeafFinder.
+  octomap::OcTreeKey lo, hi;
+  const Eigen::Vector2f centre = newest_T_world_ego_.translation().head<2>().cast<float>();
+  if (!coveredKeyRange(layer->coverages, keys_, centre, float(params_.window_radius), &lo, &hi)) return out;
+  LeafFinder stored(*layer->tree);
+  octomap::OcTreeKey k;
+  for (unsigned x = lo[0]; x <= hi[0]; ++x)
+    for (unsigned y = lo[1]; y <= hi[1]; ++y)
+      for (unsigned z = lo[2]; z <= hi[2]; ++z) {
+        k[0] = octomap::key_type(x), k[1] = octomap::key_type(y), k[2] = octomap::key_type(z);
+        const Eigen::Vector3f c = keys_.centerOf(k);
+        if (!inWindow(c) || stored.find(k)) continue;
+        const PointAnswer a = answerOfVoxel(*layer, nullptr, c, fp);
+        if (a.state != VoxelState::kUnknown)
+          add(a.state == VoxelState::kOccupied ? out.implicit_occupied : out.free, c, a);
+      }
+  return out;
 }
 
 }  // namespace occ4d::server

@@ -9,6 +9,8 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <system_error>
 
 #include "file_util.hpp"
@@ -150,6 +152,11 @@ LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_ta
 }
 
 Status writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format) {
+  return writeLayer(cloud, nullptr, path, format);
+}
+
+Status writeLayer(const LayerCloud& cloud, const LayerCloud* free, const std::string& path,
+                  ExportFormat format) {
   switch (format) {
     case ExportFormat::kPcdAscii:
       return writePcd(cloud, path, PcdEncoding::kAscii);
@@ -162,11 +169,42 @@ Status writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat
     case ExportFormat::kPlyBinary:
       return writePly(cloud, path, PlyEncoding::kBinary);
     case ExportFormat::kBt:
-      return writeBt(cloud, path);
+      return free ? writeBt(cloud, *free, path) : writeBt(cloud, path);
     case ExportFormat::kOt:
-      return writeOt(cloud, path);
+      return free ? writeOt(cloud, *free, path) : writeOt(cloud, path);
   }
   return Status::error("unknown export format");
+}
+
+StatusOr<std::string> encodeLayer(const LayerCloud& cloud, const LayerCloud* free, ExportFormat format) {
+  namespace fs = std::filesystem;
+  switch (format) {
+    case ExportFormat::kPcdAscii:
+      return encodePcd(cloud, PcdEncoding::kAscii);
+    case ExportFormat::kPcdBinary:
+      return encodePcd(cloud, PcdEncoding::kBinary);
+    case ExportFormat::kPcdBinaryCompressed:
+      return encodePcd(cloud, PcdEncoding::kBinaryCompressed);
+    default:
+      break;
+  }
+  // PCL's PLY writer and OctoMap's writers write files only: the file is written in a fresh
+  // private directory (mkdtemp, mode 0700: nobody can plant a link there) and read back, so the
+  // bytes are exactly what an export to a file holds.
+  std::string dir = (fs::temp_directory_path() / "occ4d-encode-XXXXXX").string();
+  if (::mkdtemp(dir.data()) == nullptr)
+    return Status::error("cannot create a temporary directory in " + fs::temp_directory_path().string() +
+                         ": " + std::strerror(errno));
+  const std::string path = (fs::path(dir) / ("layer" + std::string(exportFormatExtension(format)))).string();
+  StatusOr<std::string> bytes = Status::error("cannot read back the encoded layer");
+  if (Status st = writeLayer(cloud, free, path, format); !st.ok()) {
+    bytes = st;
+  } else if (std::ifstream in(path, std::ios::binary); in) {
+    bytes = std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  return bytes;
 }
 
 std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f) {

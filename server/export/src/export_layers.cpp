@@ -30,7 +30,8 @@ Status exportLayers(const std::string& export_dir, const std::string& relative_p
       // Resolve again: a symlink swapped in while the directories were made must not win.
       path = resolveExportPath(export_dir, name);
       if (!path.ok()) return path.status();
-      if (const Status st = writeLayer(layer.cloud, *path, f); !st.ok())
+      if (const Status st = writeLayer(layer.cloud, layer.with_free_space ? &layer.free : nullptr, *path, f);
+          !st.ok())
         return Status::error("layer " + std::to_string(layer.key) + " as " +
                              std::string(exportFormatName(f)) + ": " + st.message);
       if (written) written->push_back(*path);

@@ -4,9 +4,10 @@
 #include <octomap/OcTree.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <optional>
-#include <unordered_map>
+#include <vector>
 
 #include "file_util.hpp"
 #include "occ4d/export/export.hpp"
@@ -29,80 +30,118 @@ void widenClamping(Tree& tree) {
   tree.setClampingThresMax(kMaxProbability);
 }
 
-// Where the cloud's voxel centres sit in the octree's cells, per axis, as a phase in [0, 1) of
+// How a point's log-odds is written. kAsProbability: logit(p), so OctoMap's fixed rule (occupied
+// iff p >= 0.5) gives its state. kOccupied / kFree: the point's state is known (the map answered it
+// with its own, configurable threshold, `fusion.occupied_threshold`, and "occupied" means p above
+// it): logit(p) is moved just onto that side of OctoMap's rule when it is not there already, so
+// octomap tools see the state the server answers (with the default threshold 0.5 only a free
+// voxel of p = 0.5 exactly moves, to 0.49999975).
+enum class Side { kAsProbability, kOccupied, kFree };
+constexpr float kFreeLogOddsBound = -1e-6f;
+
+float logOddsOf(float probability, Side side) {
+  const float L = logit(probability);
+  switch (side) {
+    case Side::kOccupied:
+      return std::max(L, 0.0f);  // OcTree::isNodeOccupied: log-odds >= logit(0.5) = 0
+    case Side::kFree:
+      return std::min(L, kFreeLogOddsBound);
+    case Side::kAsProbability:
+      break;
+  }
+  return L;
+}
+
+/// Points written into one tree: a cloud and how its points' log-odds are written.
+struct TreePart {
+  const LayerCloud* cloud;
+  Side side;
+};
+
+template <class Fn>
+void forEachPoint(const std::vector<TreePart>& parts, Fn&& fn) {
+  for (const TreePart& part : parts)
+    for (const LayerPoint& p : part.cloud->points) fn(p, part.side);
+}
+
+// Where the points' voxel centres sit in the octree's cells, per axis, as a phase in [0, 1) of
 // the resolution: 0.5 = on cell centres (a world-frame layer). A layer re-expressed in the ego
 // frame by a translation (and a yaw of a multiple of 90 deg) keeps one common phase, but not 0.5:
 // an ego at x = 12.5 m on a 0.2 m map puts every centre on a cell boundary, where float rounding
 // sends neighbours into one cell and leaves the next empty (issue 14: ~28 % of voxels lost).
 // Returns nullopt when the centres share no phase (a yawed frame: no lattice to snap to).
-std::optional<Eigen::Vector3d> latticePhase(const LayerCloud& cloud) {
-  if (cloud.points.empty()) return std::nullopt;
+std::optional<Eigen::Vector3d> latticePhase(const std::vector<TreePart>& parts, double resolution) {
+  size_t n = 0;
+  for (const TreePart& part : parts) n += part.cloud->points.size();
+  if (n == 0) return std::nullopt;
   Eigen::Vector3d phase;
   for (int axis = 0; axis < 3; ++axis) {
     double c = 0, s = 0;
-    for (const LayerPoint& p : cloud.points) {
-      const double u = double(axis == 0 ? p.x : axis == 1 ? p.y : p.z) / cloud.resolution;
+    forEachPoint(parts, [&](const LayerPoint& p, Side) {
+      const double u = double(axis == 0 ? p.x : axis == 1 ? p.y : p.z) / resolution;
       const double a = 2 * M_PI * (u - std::floor(u));
       c += std::cos(a);
       s += std::sin(a);
-    }
-    const double n = double(cloud.points.size());
+    });
     // Resultant length near 1: all centres at one phase up to float rounding (~1e-5 of a voxel).
-    if (std::hypot(c, s) / n < 0.999) return std::nullopt;
+    if (std::hypot(c, s) / double(n) < 0.999) return std::nullopt;
     double f = std::atan2(s, c) / (2 * M_PI);
     phase[axis] = f < 0 ? f + 1 : f;
   }
   return phase;
 }
 
-// One entry per octree voxel. A cloud on a lattice off the octree's cells (latticePhase) is
-// moved onto the cells by less than half a voxel, each lattice point to its own cell, so no two
-// voxels merge. Otherwise several points in one octree voxel (a cloud finer than its stated
-// resolution, or a yawed frame re-quantised) keep the most probable one.
-using VoxelMap = std::unordered_map<octomap::OcTreeKey, size_t, octomap::OcTreeKey::KeyHash>;
+// Every point into its octree voxel. Points on a lattice off the octree's cells (latticePhase)
+// are moved onto the cells by less than half a voxel, each lattice point to its own cell, so no
+// two voxels merge. Otherwise several points in one octree voxel (a cloud finer than its stated
+// resolution, or a yawed frame re-quantised) keep the highest log-odds (the first of equal ones):
+// an occupied voxel wins over a free one. The tree itself tells whether a voxel is set already,
+// so a layer's millions of free voxels need no second index beside it.
+// A layer's free space is millions of voxels, most of them with the log-odds of their neighbours
+// (the same coverages saw them). A tree of them all unpruned would hold ~50 bytes per voxel, so a
+// tree with free space is pruned every kPruneEvery voxels as it fills: eight equal siblings become
+// one leaf (lossless: ColorOcTree compares colours too), and the file is pruned the same way.
+constexpr size_t kPruneEvery = size_t(1) << 20;
 
 template <class Tree>
-StatusOr<VoxelMap> voxelsOf(const Tree& tree, const LayerCloud& cloud) {
-  VoxelMap best;
-  best.reserve(cloud.points.size());
-  const std::optional<Eigen::Vector3d> phase = latticePhase(cloud);
-  const double res = cloud.resolution;
-  for (size_t i = 0; i < cloud.points.size(); ++i) {
-    const LayerPoint& p = cloud.points[i];
+Status fill(Tree& tree, const std::vector<TreePart>& parts, double resolution) {
+  widenClamping(tree);
+  const std::optional<Eigen::Vector3d> phase = latticePhase(parts, resolution);
+  const bool prune = std::any_of(parts.begin(), parts.end(),
+                                 [](const TreePart& p) { return p.side != Side::kAsProbability; });
+  size_t index = 0;
+  Status failed = Status::success();
+  forEachPoint(parts, [&](const LayerPoint& p, Side side) {
+    if (!failed.ok()) return;
     octomap::point3d coord(p.x, p.y, p.z);
     if (phase) {
       // The lattice point's index (rounding, robust to the float noise either side of a
       // boundary), then that cell's centre.
       for (int axis = 0; axis < 3; ++axis) {
-        const double u = double(coord(axis)) / res;
-        coord(axis) = float((std::floor(u - (*phase)[axis] + 0.5) + 0.5) * res);
+        const double u = double(coord(axis)) / resolution;
+        coord(axis) = float((std::floor(u - (*phase)[axis] + 0.5) + 0.5) * resolution);
       }
     }
     octomap::OcTreeKey key;
-    if (!tree.coordToKeyChecked(coord, key))
-      return Status::error("point " + std::to_string(i) + " lies outside the octree's range at resolution " +
-                           std::to_string(cloud.resolution));
-    auto [it, inserted] = best.emplace(key, i);
-    if (!inserted && cloud.points[it->second].probability < p.probability) it->second = i;
-  }
-  return best;
-}
-
-template <class Tree>
-Status fill(Tree& tree, const LayerCloud& cloud) {
-  widenClamping(tree);
-  const StatusOr<VoxelMap> voxels = voxelsOf(tree, cloud);
-  if (!voxels.ok()) return voxels.status();
-  for (const auto& [key, i] : *voxels) {
-    const LayerPoint& p = cloud.points[i];
-    // lazy_eval: inner nodes are updated once at the end, and no pruning happens on the way
-    // (pruning would merge voxels of equal value, which is fine, but costs time per insert).
-    tree.setNodeValue(key, logit(p.probability), true);
+    if (!tree.coordToKeyChecked(coord, key)) {
+      failed = Status::error("point " + std::to_string(index) +
+                             " lies outside the octree's range at resolution " + std::to_string(resolution));
+      return;
+    }
+    ++index;
+    const float L = logOddsOf(p.probability, side);
+    // A voxel set already (or inside a pruned leaf) keeps the higher log-odds.
+    if (const auto* set = tree.search(key); set && set->getLogOdds() >= L) return;
+    // lazy_eval: inner nodes are updated once at the end (pruning on every insert costs time).
+    tree.setNodeValue(key, L, true);
     if constexpr (std::is_same_v<Tree, octomap::ColorOcTree>) {
       const auto c = classColor(p.label);
       tree.setNodeColor(key, c[0], c[1], c[2]);
     }
-  }
+    if (prune && index % kPruneEvery == 0) tree.prune();
+  });
+  if (prune) tree.prune();
+  if (!failed.ok()) return failed;
   // An empty cloud (a layer with no occupied voxel, e.g. from an all-free forecast) leaves the
   // tree without a root: ColorOcTree::updateInnerOccupancy, unlike OcTree's, does not check
   // for one and dereferences null (issue 30 C1). An empty tree needs no inner update.
@@ -145,27 +184,56 @@ LayerCloud leavesOf(const Tree& tree) {
   return cloud;
 }
 
-}  // namespace
+/// The clouds of one tree, checked: valid points and one resolution.
+StatusOr<double> treeResolution(const std::vector<TreePart>& parts) {
+  for (const TreePart& part : parts)
+    if (Status st = validateCloud(*part.cloud); !st.ok()) return st;
+  const double res = parts.front().cloud->resolution;
+  for (const TreePart& part : parts)
+    if (!part.cloud->points.empty() && part.cloud->resolution != res)
+      return Status::error("the free voxels' resolution " + std::to_string(part.cloud->resolution) +
+                           " differs from the occupied ones' " + std::to_string(res));
+  return res;
+}
 
-Status writeBt(const LayerCloud& cloud, const std::string& path) {
-  if (Status st = validateCloud(cloud); !st.ok()) return st;
-  octomap::OcTree tree(cloud.resolution);
-  if (Status st = fill(tree, cloud); !st.ok()) return st;
+template <class Tree>
+Status writeTree(const std::vector<TreePart>& parts, const std::string& path) {
+  const StatusOr<double> res = treeResolution(parts);
+  if (!res.ok()) return res.status();
+  Tree tree(*res);
+  if (Status st = fill(tree, parts, *res); !st.ok()) return st;
   return detail::writeAtomically(path, [&](const std::string& tmp) {
-    // writeBinaryConst, not writeBinary: the latter prunes and converts the tree in place.
-    if (tree.writeBinaryConst(tmp)) return Status::success();
+    // .bt: writeBinaryConst, not writeBinary: the latter prunes and converts the tree in place.
+    bool written = false;
+    if constexpr (std::is_same_v<Tree, octomap::OcTree>)
+      written = tree.writeBinaryConst(tmp);
+    else
+      written = tree.write(tmp);
+    if (written) return Status::success();
     return Status::error("OctoMap could not write '" + path + "'");
   });
 }
 
+std::vector<TreePart> partsOf(const LayerCloud& occupied, const LayerCloud& free) {
+  return {{&occupied, Side::kOccupied}, {&free, Side::kFree}};
+}
+
+}  // namespace
+
+Status writeBt(const LayerCloud& cloud, const std::string& path) {
+  return writeTree<octomap::OcTree>({{&cloud, Side::kAsProbability}}, path);
+}
+
 Status writeOt(const LayerCloud& cloud, const std::string& path) {
-  if (Status st = validateCloud(cloud); !st.ok()) return st;
-  octomap::ColorOcTree tree(cloud.resolution);
-  if (Status st = fill(tree, cloud); !st.ok()) return st;
-  return detail::writeAtomically(path, [&](const std::string& tmp) {
-    if (tree.write(tmp)) return Status::success();
-    return Status::error("OctoMap could not write '" + path + "'");
-  });
+  return writeTree<octomap::ColorOcTree>({{&cloud, Side::kAsProbability}}, path);
+}
+
+Status writeBt(const LayerCloud& occupied, const LayerCloud& free, const std::string& path) {
+  return writeTree<octomap::OcTree>(partsOf(occupied, free), path);
+}
+
+Status writeOt(const LayerCloud& occupied, const LayerCloud& free, const std::string& path) {
+  return writeTree<octomap::ColorOcTree>(partsOf(occupied, free), path);
 }
 
 StatusOr<LayerCloud> readBt(const std::string& path) {

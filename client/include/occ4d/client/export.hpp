@@ -1,6 +1,6 @@
 #pragma once
 // occ4d::client::ExportClient: asks an occ4d-server to export its time layers (PCD / PLY / .bt /
-// .ot written under the server's export directory, or PCD bytes streamed back) and to render them
+// .ot written under the server's export directory, or those files' bytes streamed back) and to render them
 // (BEV PNG, a strip of future layers, an animated GIF). Synchronous calls with timeouts; DDS stays
 // inside (PIMPL). Thread-safe like Client.
 
@@ -15,7 +15,8 @@
 namespace occ4d::client {
 
 /// Which layers: `keys` empty = all (export) or the current and future layers (render). Keys are
-/// k = round(t / layer_dt); with `relative` they count steps after the newest layer (0 = now).
+/// k = round(t / layer_dt); with `relative` they count steps after the newest layer (0 = now), and
+/// an export names its files (and reports streamed layers) by that offset: layer_+0_... is now.
 struct ExportOptions {
   std::vector<int64_t> keys;
   bool relative = false;
@@ -25,11 +26,16 @@ struct ExportOptions {
 };
 
 struct StreamedLayer {
-  int64_t key = 0;
-  double t = 0.0;
-  std::string format;          ///< pcd_ascii, pcd_binary or pcd_binary_compressed
-  std::vector<uint8_t> bytes;  ///< a complete PCD file
+  int64_t key = 0;     ///< the layer's key, or its offset from the present (relative)
+  double t = 0.0;      ///< the layer's absolute time (s)
+  std::string format;  ///< pcd_ascii, pcd_binary, pcd_binary_compressed, ply_ascii, ply_binary, bt, ot
+  std::vector<uint8_t> bytes;  ///< the complete file, as the server would have written it
 };
+
+/// The name `occ4d export --stream --out DIR` and the Python module's export(stream=True, out=DIR)
+/// give a streamed layer: "<prefix>layer_+3_t1.500s[_<format>].<ext>", the format only when
+/// several were asked for, the extension of the format's file (pcd, ply, bt, ot).
+std::string streamedFileName(const std::string& prefix, const StreamedLayer& layer, bool with_format);
 
 struct RenderOptions {
   std::vector<int64_t> keys;
@@ -57,7 +63,7 @@ class ExportClient {
   /// Files the server wrote, relative to its export directory. Throws Error(kBadRequest) with the
   /// server's reason for an unknown format, a prefix escaping the directory or an unknown key.
   std::vector<std::string> exportLayers(const ExportOptions& options);
-  /// The layers as PCD bytes (formats must be PCD encodings; empty = binary), nothing written.
+  /// The layers' files as bytes, in any export format (empty = binary PCD), nothing written.
   std::vector<StreamedLayer> streamLayers(const ExportOptions& options);
   /// A PNG (bev, strip) or GIF (gif) of the layers, rendered by the server in the ego frame.
   std::vector<uint8_t> render(const RenderOptions& options);

@@ -73,6 +73,15 @@ struct LayerSummary {
   size_t coverages = 0;
 };
 
+/// Every voxel of one layer that a query at the layer's time answers known, as points in the world
+/// frame or the newest ego frame (see TimeLayeredMap::observedLayer).
+struct ObservedLayer {
+  LayerCloud occupied;           ///< the stored leaves that answer occupied: layerCloud's points
+  LayerCloud implicit_occupied;  ///< unstored voxels that answer occupied (a step's free_probability
+                                 ///< above the threshold), label 0, no flow; usually empty
+  LayerCloud free;               ///< observed voxels that answer free, stored or not, label 0, no flow
+};
+
 struct FuseStats {
   size_t layers_touched = 0;
   size_t map_reports = 0;    ///< occupied map-voxel updates (after resampling)
@@ -130,6 +139,12 @@ class TimeLayeredMap {
   std::optional<VoxelBelief> beliefAt(int64_t layer_key, const octomap::OcTreeKey& key) const;
   /// Occupied voxels of one layer as points (world frame, or the newest ego frame).
   LayerCloud layerCloud(int64_t key, bool ego_frame, float min_probability) const;
+  /// Occupied, implicitly occupied and free voxels of one layer, read under one lock: what an
+  /// occupancy query at the layer's time answers for each voxel (unknown ones are left out; the
+  /// rolling window applies). The free voxels are the layer's stored free leaves and the voxels of
+  /// its coverages' boxes that a coverage observed; this walks every voxel of those boxes, so it
+  /// costs time and memory per observed voxel (what .bt / .ot export needs, not PCD).
+  ObservedLayer observedLayer(int64_t key, bool ego_frame) const;
 
   struct Layer;
 
@@ -138,6 +153,8 @@ class TimeLayeredMap {
   PointAnswer answerAt(const Layer& layer, const Eigen::Vector3f& p_world) const;
   PointAnswer answerAtTime(const Eigen::Vector3f& p_world, double t) const;
   bool inWindow(const Eigen::Vector3f& p_world) const;
+  /// observedLayer (with_unstored: also the voxels that are not stored) or layerCloud; under the lock.
+  ObservedLayer observedLocked(int64_t key, bool ego_frame, float min_probability, bool with_unstored) const;
   /// A frame that moves the present: newest stamp and pose (and the two before, for the ego's motion).
   void advancePresentLocked(const ForecastFrame& frame);
   /// Drops far voxels and moves expired layers out of the map (the caller frees them unlocked).

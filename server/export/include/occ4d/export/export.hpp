@@ -58,7 +58,8 @@ StatusOr<std::string> encodePcd(const LayerCloud& cloud, PcdEncoding encoding);
 
 // ---- OctoMap ------------------------------------------------------------------------------------
 // Both build a tree at cloud.resolution with each voxel's log-odds = logit(probability), and write
-// it without pruning (writeBinaryConst / write), so every voxel of the layer is in the file.
+// it as built (writeBinaryConst / write; writeBinary would convert it to maximum likelihood). The
+// one-cloud writers do not prune, so every voxel of the layer is its own leaf in the file.
 // Points that fall into the same octree voxel keep the highest probability.
 // Probabilities are clamped to [kMinProbability, kMaxProbability] first: OctoMap clamps log-odds
 // on insertion, and logit(0) / logit(1) are infinite.
@@ -70,6 +71,18 @@ inline constexpr double kMaxProbability = 0.999;
 Status writeBt(const LayerCloud& cloud, const std::string& path);
 /// .ot (ColorOcTree): full log-odds per voxel, colour = classColor(label) (nuScenes-Occupancy palette).
 Status writeOt(const LayerCloud& cloud, const std::string& path);
+
+/// .bt / .ot of a layer with its observed free space, as the map answers it: every point of
+/// `occupied` is written occupied and every point of `free` free. Each keeps logit(p) unless
+/// that lies on the other side of OctoMap's fixed rule (occupied iff p >= 0.5; the map's own
+/// threshold is `fusion.occupied_threshold`, above which it answers occupied): then it is moved
+/// just across (0.5 for occupied, 0.49999975 for free), so octomap tools count the states the
+/// server answers. Voxels absent from both are unknown. An occupied and a free point in one
+/// octree voxel (a yawed ego frame re-quantised) leave it occupied. These trees are pruned
+/// (losslessly: eight equal siblings become one leaf, the same colour for .ot), since a layer's
+/// free space is millions of mostly equal voxels; readers expand a pruned leaf to its voxels.
+Status writeBt(const LayerCloud& occupied, const LayerCloud& free, const std::string& path);
+Status writeOt(const LayerCloud& occupied, const LayerCloud& free, const std::string& path);
 
 /// Reads back a .bt: one point per leaf voxel (pruned inner nodes are expanded to voxels), with
 /// the tree's probability (OctoMap stores the clamping thresholds for binary trees), label 0.
@@ -88,6 +101,14 @@ LayerCloud transformCloud(const LayerCloud& cloud, const Eigen::Isometry3d& T_ta
 
 /// Writes one layer in one format (dispatch over the writers above).
 Status writeLayer(const LayerCloud& cloud, const std::string& path, ExportFormat format);
+/// With `free` (not null): the layer with its observed free voxels, writeBt / writeOt with free
+/// space (every point of `cloud` occupied, of `free` free); PCD and PLY hold `cloud` only.
+Status writeLayer(const LayerCloud& cloud, const LayerCloud* free, const std::string& path,
+                  ExportFormat format);
+
+/// The bytes writeLayer would put in a file, in memory: for streaming a layer back to a DDS client
+/// in any format (PCD through encodePcd, the others written to a private temporary file and read).
+StatusOr<std::string> encodeLayer(const LayerCloud& cloud, const LayerCloud* free, ExportFormat format);
 
 /// Resolves `requested` (a relative name a client sent, e.g. "run1/layer_+1.5.pcd") under
 /// `export_dir`. Refuses: empty names, absolute paths, any ".." component, NUL bytes, and any
@@ -101,11 +122,17 @@ StatusOr<std::string> resolveExportPath(const std::string& export_dir, const std
 /// "_binary_compressed" for compressed PCD, so every format of one layer has its own file.
 std::string layerFileName(const std::string& prefix, long long layer_key, double t, ExportFormat f);
 
-/// One layer of a multi-layer export: its key (round(t/Δ)), time and points.
+/// One layer of a multi-layer export: the key its files are named by (round(t/Δ), or its offset
+/// from the present for a relative export), time and points. With `with_free_space`, `cloud`
+/// holds the voxels that answer occupied and `free` those that answer free, and .bt / .ot write
+/// each in its state (writeBt / writeOt with free space); without, .bt / .ot take each point's
+/// state from its probability (writeBt(cloud)). PCD and PLY hold `cloud` only.
 struct KeyedLayer {
   long long key = 0;
   double t = 0;
   LayerCloud cloud;
+  LayerCloud free{};  // a default initialiser: callers may brace-initialise key, t and cloud only
+  bool with_free_space = false;
 };
 
 /// Writes every layer in every format under `export_dir`/`relative_prefix` (e.g. "" or
