@@ -91,24 +91,12 @@ std::optional<Eigen::Vector3d> latticePhase(const std::vector<TreePart>& parts, 
   return phase;
 }
 
-// Every point into its octree voxel. Points on a lattice off the octree's cells (latticePhase)
-// are moved onto the cells by less than half a voxel, each lattice point to its own cell, so no
-// two voxels merge. Otherwise several points in one octree voxel (a cloud finer than its stated
-// resolution, or a yawed frame re-quantised) keep the highest log-odds (the first of equal ones):
-// an occupied voxel wins over a free one. The tree itself tells whether a voxel is set already,
-// so a layer's millions of free voxels need no second index beside it.
-// A layer's free space is millions of voxels, most of them with the log-odds of their neighbours
-// (the same coverages saw them). A tree of them all unpruned would hold ~50 bytes per voxel, so a
-// tree with free space is pruned every kPruneEvery voxels as it fills: eight equal siblings become
-// one leaf (lossless: ColorOcTree compares colours too), and the file is pruned the same way.
-constexpr size_t kPruneEvery = size_t(1) << 20;
-
-template <class Tree>
-Status fill(Tree& tree, const std::vector<TreePart>& parts, double resolution) {
-  widenClamping(tree);
+// Every point into its octree voxel: fn(key, log-odds, label), or why a point has none. Points on
+// a lattice off the octree's cells (latticePhase) are moved onto the cells by less than half a
+// voxel, each lattice point to its own cell, so no two voxels merge.
+template <class Tree, class Fn>
+Status forEachVoxel(const Tree& tree, const std::vector<TreePart>& parts, double resolution, Fn&& fn) {
   const std::optional<Eigen::Vector3d> phase = latticePhase(parts, resolution);
-  const bool prune = std::any_of(parts.begin(), parts.end(),
-                                 [](const TreePart& p) { return p.side != Side::kAsProbability; });
   size_t index = 0;
   Status failed = Status::success();
   forEachPoint(parts, [&](const LayerPoint& p, Side side) {
@@ -129,19 +117,119 @@ Status fill(Tree& tree, const std::vector<TreePart>& parts, double resolution) {
       return;
     }
     ++index;
-    const float L = logOddsOf(p.probability, side);
-    // A voxel set already (or inside a pruned leaf) keeps the higher log-odds.
-    if (const auto* set = tree.search(key); set && set->getLogOdds() >= L) return;
-    // lazy_eval: inner nodes are updated once at the end (pruning on every insert costs time).
-    tree.setNodeValue(key, L, true);
-    if constexpr (std::is_same_v<Tree, octomap::ColorOcTree>) {
-      const auto c = classColor(p.label);
-      tree.setNodeColor(key, c[0], c[1], c[2]);
-    }
-    if (prune && index % kPruneEvery == 0) tree.prune();
+    fn(key, logOddsOf(p.probability, side), p.label);
   });
-  if (prune) tree.prune();
-  if (!failed.ok()) return failed;
+  return failed;
+}
+
+template <class Tree>
+void setColor(const Tree&, typename Tree::NodeType* node, uint8_t label) {
+  if constexpr (std::is_base_of_v<octomap::ColorOcTree, Tree>) {
+    const auto c = classColor(label);
+    node->setColor(c[0], c[1], c[2]);
+  }
+}
+
+// One point per voxel, unpruned (the one-cloud writers): several points in one octree voxel (a
+// cloud finer than its stated resolution, or a yawed frame re-quantised) keep the highest
+// log-odds (the first of equal ones).
+template <class Tree>
+Status fillEach(Tree& tree, const std::vector<TreePart>& parts, double resolution) {
+  return forEachVoxel(tree, parts, resolution, [&](const octomap::OcTreeKey& key, float L, uint8_t label) {
+    if (const auto* set = tree.search(key); set && set->getLogOdds() >= L) return;
+    // lazy_eval: inner nodes are updated once at the end, and no pruning happens on the way.
+    setColor(tree, tree.setNodeValue(key, L, true), label);
+  });
+}
+
+// The octree built at once from its voxels (the writers with free space). A layer's free space is
+// millions of voxels, mostly with the log-odds of their neighbours (the same coverages saw them):
+// inserted one by one, each costs a descent and a node allocation (~1.5 us, ~50 bytes), and
+// pruning afterwards visits them all again. Sorted in octree (Morton) order, each node's voxels are
+// a contiguous run: a node whose run is all of its voxels with one value (and, for .ot, one colour)
+// becomes one leaf, as OctoMap's lossless prune would make it, without its children ever existing.
+struct TreeVoxel {
+  uint64_t morton = 0;  ///< key bits interleaved x, y, z from the root down: OctoMap's child order
+  float log_odds = 0;
+  uint8_t label = 0;
+};
+
+uint64_t mortonOf(const octomap::OcTreeKey& k, unsigned depth) {
+  uint64_t m = 0;
+  for (int b = int(depth) - 1; b >= 0; --b)
+    m = (m << 3) | uint64_t((k[0] >> b) & 1u) | uint64_t((k[1] >> b) & 1u) << 1 |
+        uint64_t((k[2] >> b) & 1u) << 2;
+  return m;
+}
+
+/// OctoMap's tree with its root reachable, for building it node by node (createNodeChild is
+/// public, the root is not); written and read as the plain tree type.
+template <class Tree>
+struct BuiltTree : Tree {
+  using Tree::Tree;
+  typename Tree::NodeType* makeRoot() {
+    this->root = new typename Tree::NodeType();
+    ++this->tree_size;
+    return this->root;
+  }
+};
+
+template <class Tree>
+void buildNode(BuiltTree<Tree>& tree, typename Tree::NodeType* node, unsigned level, const TreeVoxel* begin,
+               const TreeVoxel* end) {
+  const unsigned depth = tree.getTreeDepth();
+  const bool uniform = std::all_of(begin, end, [&](const TreeVoxel& v) {
+    return v.log_odds == begin->log_odds &&
+           (!std::is_same_v<Tree, octomap::ColorOcTree> || v.label == begin->label);
+  });
+  if (level == depth || (uniform && uint64_t(end - begin) == uint64_t(1) << (3 * (depth - level)))) {
+    node->setLogOdds(begin->log_odds);
+    setColor(tree, node, begin->label);
+    return;
+  }
+  const unsigned shift = 3 * (depth - level - 1);
+  for (const TreeVoxel* run = begin; run != end;) {
+    const unsigned child = unsigned(run->morton >> shift) & 7u;
+    const TreeVoxel* next = std::find_if(
+        run, end, [&](const TreeVoxel& v) { return (unsigned(v.morton >> shift) & 7u) != child; });
+    buildNode(tree, tree.createNodeChild(node, child), level + 1, run, next);
+    run = next;
+  }
+}
+
+template <class Tree>
+Status fillAtOnce(BuiltTree<Tree>& tree, const std::vector<TreePart>& parts, double resolution) {
+  std::vector<TreeVoxel> voxels;
+  size_t n = 0;
+  for (const TreePart& part : parts) n += part.cloud->points.size();
+  voxels.reserve(n);
+  const unsigned depth = tree.getTreeDepth();
+  const Status st =
+      forEachVoxel(tree, parts, resolution, [&](const octomap::OcTreeKey& key, float L, uint8_t label) {
+        voxels.push_back({mortonOf(key, depth), L, label});
+      });
+  if (!st.ok()) return st;
+  // Points sharing a voxel keep the highest log-odds, the first of equal ones (stable sort): an
+  // occupied one wins over a free one.
+  std::stable_sort(voxels.begin(), voxels.end(), [](const TreeVoxel& a, const TreeVoxel& b) {
+    return a.morton < b.morton || (a.morton == b.morton && a.log_odds > b.log_odds);
+  });
+  voxels.erase(std::unique(voxels.begin(), voxels.end(),
+                           [](const TreeVoxel& a, const TreeVoxel& b) { return a.morton == b.morton; }),
+               voxels.end());
+  if (voxels.empty()) return Status::success();
+  buildNode(tree, tree.makeRoot(), 0, voxels.data(), voxels.data() + voxels.size());
+  return Status::success();
+}
+
+template <class Tree>
+Status fill(BuiltTree<Tree>& tree, const std::vector<TreePart>& parts, double resolution) {
+  widenClamping(tree);
+  const bool states_known = std::any_of(parts.begin(), parts.end(),
+                                        [](const TreePart& p) { return p.side != Side::kAsProbability; });
+  if (Status st = states_known ? fillAtOnce(tree, parts, resolution) : fillEach(tree, parts, resolution);
+      !st.ok())
+    return st;
   // An empty cloud (a layer with no occupied voxel, e.g. from an all-free forecast) leaves the
   // tree without a root: ColorOcTree::updateInnerOccupancy, unlike OcTree's, does not check
   // for one and dereferences null (issue 30 C1). An empty tree needs no inner update.
@@ -200,7 +288,7 @@ template <class Tree>
 Status writeTree(const std::vector<TreePart>& parts, const std::string& path) {
   const StatusOr<double> res = treeResolution(parts);
   if (!res.ok()) return res.status();
-  Tree tree(*res);
+  BuiltTree<Tree> tree(*res);
   if (Status st = fill(tree, parts, *res); !st.ok()) return st;
   return detail::writeAtomically(path, [&](const std::string& tmp) {
     // .bt: writeBinaryConst, not writeBinary: the latter prunes and converts the tree in place.
