@@ -263,9 +263,12 @@ TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
     EXPECT_GT(leadCarPoints(cloud, l.t), 20u) << "layer " << l.key << " " << l.format;
   }
 
-  // Stream mode refuses formats it cannot stream; the CLI writes streamed files locally.
+  // Stream mode sends the octrees too (issue 28 item 6); the CLI writes streamed files locally.
   o.formats = {"ot"};
-  EXPECT_THROW(c.streamLayers(o), client::Error);
+  const auto octrees = c.streamLayers(o);
+  ASSERT_FALSE(octrees.empty());
+  const std::string head(octrees[0].bytes.begin(), octrees[0].bytes.begin() + 21);
+  EXPECT_EQ(head, "# Octomap OcTree file") << octrees[0].format;
   const fs::path local = dir.root() / "local";
   const auto [rc, out] =
       runCli(kDomainRefuseStream, {"--json", "export", "--layers", "3", "--stream", "--out", local.string()});
@@ -453,12 +456,22 @@ TEST(ExportDaemon, AllFreeFrameExportsEmptyLayersInEveryFormat) {
   const auto j = nlohmann::json::parse(out.substr(out.find('{')));
   const auto written = j.at("written").get<std::vector<std::string>>();
   ASSERT_EQ(written.size(), 3u * 3u) << out;
+  // No voxel is occupied; the octrees hold the observed free space (issue 28 item 4), the PCD nothing.
+  auto noneOccupied = [](const LayerCloud& c) {
+    return std::none_of(c.points.begin(), c.points.end(),
+                        [](const LayerPoint& p) { return p.probability >= 0.5f; });
+  };
   const auto ot = exporter::readOt((dir.exports() / "free" / "layer_+1_t0.500s.ot").string());
   ASSERT_TRUE(ot.ok()) << ot.status().message;
-  EXPECT_TRUE(ot->points.empty());
+  EXPECT_FALSE(ot->points.empty());
+  EXPECT_TRUE(noneOccupied(*ot));
   const auto bt = exporter::readBt((dir.exports() / "free" / "layer_+1_t0.500s.bt").string());
   ASSERT_TRUE(bt.ok()) << bt.status().message;
-  EXPECT_TRUE(bt->points.empty());
+  EXPECT_EQ(bt->points.size(), ot->points.size());
+  EXPECT_TRUE(noneOccupied(*bt));
+  const auto pcd = exporter::readPcd((dir.exports() / "free" / "layer_+1_t0.500s.pcd").string());
+  ASSERT_TRUE(pcd.ok()) << pcd.status().message;
+  EXPECT_TRUE(pcd->points.empty());
   // The server is still there to answer.
   const auto [rc2, out2] = runCli(kDomain, {"status"});
   EXPECT_EQ(rc2, 0) << out2 << "\nserver:\n" << server.outputSoFar();

@@ -83,24 +83,28 @@ def test_streamed_export_returns_pcd_bytes_per_layer(fed):
     c, keys = fed["client"], fed["keys"]
     layers = c.export(layers=[0, 2], relative=True, formats=["pcd_binary", "pcd_ascii"], stream=True)
     assert os.listdir(fed["export_dir"]) == [], "stream mode must not write on the server"
+    # relative=True: the keys are the layers' offsets from the present (issue 28 item 6).
     assert sorted((l["key"], l["format"]) for l in layers) == [
-        (keys[0], "pcd_ascii"), (keys[0], "pcd_binary"), (keys[2], "pcd_ascii"), (keys[2], "pcd_binary")]
+        (0, "pcd_ascii"), (0, "pcd_binary"), (2, "pcd_ascii"), (2, "pcd_binary")]
     for l in layers:
-        assert l["t"] == pytest.approx(10.0 + 0.5 * (l["key"] - keys[0]))
+        assert l["t"] == pytest.approx(10.0 + 0.5 * l["key"])
         assert isinstance(l["bytes"], bytes) and "path" not in l
         head = l["bytes"][:600]
         assert b"FIELDS x y z label probability flow_x flow_y flow_z t" in head
         assert (b"DATA ascii" if l["format"] == "pcd_ascii" else b"DATA binary") in head
     # The car, 16 cells, 4 m further at relative key 2 (two steps later), in the world frame.
     ascii_layers = {l["key"]: ascii_points(l["bytes"]) for l in layers if l["format"] == "pcd_ascii"}
-    assert len(ascii_layers[keys[0]]) == 16
-    assert np.allclose(sorted(set(ascii_layers[keys[0]][:, 0])), EGO_X + np.array([2.25, 2.75, 3.25, 3.75]))
-    assert np.allclose(sorted(set(ascii_layers[keys[2]][:, 0])), EGO_X + np.array([6.25, 6.75, 7.25, 7.75]))
+    assert len(ascii_layers[0]) == 16
+    assert np.allclose(sorted(set(ascii_layers[0][:, 0])), EGO_X + np.array([2.25, 2.75, 3.25, 3.75]))
+    assert np.allclose(sorted(set(ascii_layers[2][:, 0])), EGO_X + np.array([6.25, 6.75, 7.25, 7.75]))
     # ego=True: the same points in the newest ego frame.
     ego = c.export(layers=[0], relative=True, ego=True, formats=["pcd_ascii"], stream=True)
-    assert np.allclose(ascii_points(ego[0]["bytes"]), ascii_layers[keys[0]] - [EGO_X, 0.0, 0.0])
-    with pytest.raises(occ4d.BadRequestError, match="ot"):
-        c.export(formats=["ot"], stream=True)
+    assert np.allclose(ascii_points(ego[0]["bytes"]), ascii_layers[0] - [EGO_X, 0.0, 0.0])
+    # Every format streams (PLY and the octrees too), keyed absolutely without relative.
+    other = c.export(layers=[keys[0]], formats=["ply", "ot"], stream=True)
+    assert [(l["key"], l["format"]) for l in other] == [(keys[0], "ply_binary"), (keys[0], "ot")]
+    assert other[0]["bytes"].startswith(b"ply\nformat binary_little_endian")
+    assert other[1]["bytes"].startswith(b"# Octomap OcTree file")
     with pytest.raises(ValueError, match="out is where stream=True writes"):
         c.export(out=tempfile.mkdtemp())
 
