@@ -95,6 +95,10 @@ inline constexpr int kPersistManySources = 129;  // tests/persist
 inline constexpr int kServerParts = 199;         // tests/integration/test_server_parts.cpp
 inline constexpr int kPublisherVerdicts = 200;   // tests/integration/test_publisher.cpp
 
+inline constexpr int kOctomapToolsFreeSpace =
+    163;  // tests/export_daemon: octomap-tools on the server's octrees
+inline constexpr int kRelativeStreamedExport = 164;  // tests/export_daemon: relative names, streamed PLY
+
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
                                     kManyClients,
@@ -161,7 +165,9 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kPersistStamps,
                                     kPersistManySources,
                                     kServerParts,
-                                    kPublisherVerdicts};
+                                    kPublisherVerdicts,
+                                    kOctomapToolsFreeSpace,
+                                    kRelativeStreamedExport};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)
