@@ -81,6 +81,8 @@ inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
 inline constexpr int kBenchRawDds = 213;       // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
 inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server (planner=learned)
+inline constexpr int kBenchDdsperf =
+    138;  // the query suite's Cyclone ddsperf ping and pong (bench_ddsperf.hpp)
 // issue 30 hardening (tests/export_daemon, tests/persist, tests/client)
 inline constexpr int kEmptyExport = 117;
 inline constexpr int kClientOptions = 118;  // tests/client: no server on it
@@ -147,6 +149,7 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kBenchQuery,
                                     kBenchPlan,
                                     kBenchRawDds,
+                                    kBenchDdsperf,
                                     kBenchPlanLearned,
                                     kPublisher,
                                     kPublisherNoServer,

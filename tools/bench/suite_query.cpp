@@ -1,13 +1,17 @@
 // occ4d-bench query: occupancy query round trips over Cyclone DDS on loopback against a real
-// occ4d-server process (one point; 10 000 points), each beside its baseline in the same run:
-// a raw Cyclone ping-pong of the same payload with occ4d's transport config and QoS
-// (bench_raw_dds.hpp), alternated with the queries call by call so that both see the same load;
-// and the same queries answered by the map in-process (the floor of the server's own work).
+// occ4d-server process (one point; 10 000 points), each beside its baselines in the same run:
+// - a raw Cyclone ping-pong of the same payload with occ4d's transport config and QoS
+//   (bench_raw_dds.hpp, keys raw_pingpong_*), alternated with the queries call by call so that
+//   both see the same load;
+// - Cyclone's own ddsperf ping/pong (bench_ddsperf.hpp, keys ddsperf_*: its printed half round
+//   trip and the true one, twice that), in slices interleaved with slices of single-point queries;
+// - the same queries answered by the map in-process (the floor of the server's own work).
 
 #include <algorithm>
 #include <chrono>
 #include <memory>
 
+#include "bench_ddsperf.hpp"
 #include "bench_raw_dds.hpp"
 #include "bench_registry.hpp"
 #include "bench_server.hpp"
@@ -18,15 +22,20 @@
 namespace occ4d::bench {
 namespace {
 
-constexpr int kDomain = 211;     // listed in tests/integration/test_domains.hpp
-constexpr int kRawDomain = 213;  // the raw ping-pong's, listed there too
-constexpr int kBatchSide = 100;  // the batch query: a 100 x 100 grid of points
+constexpr int kDomain = 211;         // listed in tests/integration/test_domains.hpp
+constexpr int kRawDomain = 213;      // the raw ping-pong's, listed there too
+constexpr int kDdsperfDomain = 138;  // ddsperf's ping and pong, listed there too
+constexpr int kBatchSide = 100;      // the batch query: a 100 x 100 grid of points
 constexpr size_t kBatch = size_t(kBatchSide) * kBatchSide;
-constexpr double kTargetRatio = 1.5;    // single-point p50 <= 1.5x the raw round trip
-constexpr double kTargetBatchMs = 2.0;  // a 10 000-point query <= 2 ms
+constexpr double kTargetRatio = 1.5;    // single-point p50 <= 1.5x the baseline's round trip
+constexpr double kTargetBatchMs = 1.0;  // a 10 000-point query <= 1 ms (issue 29)
+constexpr int kDdsperfRounds = 4;       // slices of ddsperf ping, each followed by queries
+constexpr double kDdsperfSeconds = 3.0;
+constexpr int kQueriesPerRound = 1000;
 BenchServer g_server;
 std::unique_ptr<client::Client> g_client;
 RawPingPong g_raw;
+Ddsperf g_ddsperf;
 
 const std::vector<Eigen::Vector3d>& singlePoint() {
   static const std::vector<Eigen::Vector3d> p = {{28.0, 0.0, -1.0}};
@@ -65,10 +74,15 @@ bool startServer() {
     std::fprintf(stderr, "query suite setup: %s\n", e.what());
     return false;
   }
-  return g_raw.start(kRawDomain);
+  if (!g_raw.start(kRawDomain)) return false;
+  // Not a failure: the suite reports its other figures, ddsperf's as absent (-1).
+  if (!g_ddsperf.start(kDdsperfDomain))
+    std::fprintf(stderr, "occ4d-bench query: %s\n", g_ddsperf.why().c_str());
+  return true;
 }
 
 void stopServer() {
+  g_ddsperf.stop();
   g_raw.stop();
   g_client.reset();
   g_server.stop();
@@ -96,6 +110,31 @@ void alternate(benchmark::State& state, const std::vector<Eigen::Vector3d>& poin
   state.counters["raw_lost"] = double(lost);
 }
 
+/// Rounds of one ddsperf ping slice and then kQueriesPerRound single-point queries: both see the
+/// same load without sharing the CPU.
+void BM_SingleVsDdsperf(benchmark::State& state) {
+  std::vector<double> occ, half_p50, rtt_p50, rtt_p99;
+  double pings = 0;
+  for (auto _ : state) {
+    for (int round = 0; round < kDdsperfRounds; ++round) {
+      if (const auto d = g_ddsperf.ping(kDdsperfSeconds)) {
+        half_p50.push_back(d->half_rtt_p50_us);
+        rtt_p50.push_back(d->rtt_p50_us);
+        rtt_p99.push_back(d->rtt_p99_us);
+        pings += double(d->pings);
+      }
+      for (int i = 0; i < kQueriesPerRound; ++i) occ.push_back(queryUs(singlePoint()));
+    }
+  }
+  if (rtt_p50.empty())
+    std::fprintf(stderr, "occ4d-bench query: no ddsperf figures: %s\n", g_ddsperf.why().c_str());
+  state.counters["p50_us"] = percentile(occ, 0.5);
+  state.counters["ddsperf_half_rtt_p50_us"] = percentile(half_p50, 0.5);
+  state.counters["ddsperf_rtt_p50_us"] = percentile(rtt_p50, 0.5);
+  state.counters["ddsperf_rtt_p99_us"] = percentile(rtt_p99, 0.5);
+  state.counters["ddsperf_pings"] = pings;
+}
+
 void BM_SingleVsRaw(benchmark::State& state) { alternate(state, singlePoint()); }
 void BM_BatchVsRaw(benchmark::State& state) { alternate(state, batchPoints()); }
 
@@ -118,29 +157,45 @@ void BM_InProcess10k(benchmark::State& state) { inProcess(state, batchPoints());
 
 BENCHMARK(BM_SingleVsRaw)->Name("query/single_vs_raw")->Iterations(5000)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BatchVsRaw)->Name("query/batch10k_vs_raw")->Iterations(300)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SingleVsDdsperf)->Name("query/single_vs_ddsperf")->Iterations(1)->Unit(benchmark::kSecond);
 BENCHMARK(BM_InProcess)->Name("query/in_process_map")->Iterations(5000)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_InProcess10k)->Name("query/in_process_10k")->Iterations(300)->Unit(benchmark::kMicrosecond);
+
+/// a / b, or -1 when either is absent.
+double ratioOf(double a, double b) { return a > 0 && b > 0 ? a / b : -1.0; }
 
 Figures figures(const std::vector<RunResult>& runs) {
   auto c = [&](const char* name, const char* key) { return counterOf(runs, name, key); };
   const char* single = "query/single_vs_raw";
   const char* batch = "query/batch10k_vs_raw";
+  const char* perf = "query/single_vs_ddsperf";
   const double p50 = c(single, "p50_us"), raw = c(single, "raw_p50_us");
+  const double beside_ddsperf = c(perf, "p50_us"), ddsperf_rtt = c(perf, "ddsperf_rtt_p50_us");
   const double batch_ms = c(batch, "p50_us") * 1e-3;
+  const double vs_ddsperf = ratioOf(beside_ddsperf, ddsperf_rtt);
   Figures f = {
       {"p50_us", p50},
       {"p99_us", c(single, "p99_us")},
-      {"ddsperf_rtt_us", raw},
-      {"ddsperf_rtt_p99_us", c(single, "raw_p99_us")},
-      {"ratio_vs_ddsperf", c(single, "ratio_p50")},
+      // occ4d's own raw Cyclone ping-pong of the query's payload (bench_raw_dds.hpp)
+      {"raw_pingpong_rtt_us", raw},
+      {"raw_pingpong_rtt_p99_us", c(single, "raw_p99_us")},
+      {"ratio_vs_raw_pingpong", c(single, "ratio_p50")},
+      // Cyclone's ddsperf: what it prints (half the round trip) and the round trip
+      {"ddsperf_printed_half_rtt_us", c(perf, "ddsperf_half_rtt_p50_us")},
+      {"ddsperf_rtt_us", ddsperf_rtt},
+      {"ddsperf_rtt_p99_us", c(perf, "ddsperf_rtt_p99_us")},
+      {"query_p50_beside_ddsperf_us", beside_ddsperf},
+      {"ratio_vs_ddsperf_rtt", vs_ddsperf},
+      {"raw_pingpong_vs_ddsperf_rtt", ratioOf(raw, ddsperf_rtt)},
       {"batch10k_ms", batch_ms},
       {"batch10k_p99_ms", c(batch, "p99_us") * 1e-3},
-      {"batch10k_ddsperf_rtt_ms", c(batch, "raw_p50_us") * 1e-3},
-      {"batch10k_ratio_vs_ddsperf", c(batch, "ratio_p50")},
+      {"batch10k_raw_pingpong_rtt_ms", c(batch, "raw_p50_us") * 1e-3},
+      {"batch10k_ratio_vs_raw_pingpong", c(batch, "ratio_p50")},
       {"in_process_p50_us", c("query/in_process_map", "p50_us")},
       {"in_process_10k_ms", c("query/in_process_10k", "p50_us") * 1e-3},
-      {"target_p50_1.5x_ddsperf_met", double(p50 > 0 && raw > 0 && p50 <= kTargetRatio * raw), true},
-      {"target_batch10k_2ms_met", double(batch_ms > 0 && batch_ms <= kTargetBatchMs), true},
+      {"target_p50_1.5x_ddsperf_rtt_met", double(vs_ddsperf > 0 && vs_ddsperf <= kTargetRatio), true},
+      {"target_p50_1.5x_raw_pingpong_met", double(p50 > 0 && raw > 0 && p50 <= kTargetRatio * raw), true},
+      {"target_batch10k_1ms_met", double(batch_ms > 0 && batch_ms <= kTargetBatchMs), true},
   };
   return f;
 }
@@ -158,17 +213,30 @@ void summary(const std::vector<RunResult>& runs, bool json) {
     return;
   }
   std::printf(
-      "\nsummary (same run, occ4d queries alternated call by call with a raw Cyclone ping-pong of\n"
-      "the same payload, occ4d's transport config and QoS):\n");
+      "\nsummary (same run; occ4d queries alternated call by call with occ4d's raw Cyclone ping-pong of\n"
+      "the same payload, occ4d's transport config and QoS, and in slices with Cyclone's ddsperf ping):\n");
   std::printf(
-      "  1 point: occ4d p50 %.1f us (p99 %.1f) vs raw DDS p50 %.1f us (p99 %.1f): %.2fx; "
+      "  1 point: occ4d p50 %.1f us (p99 %.1f) vs raw ping-pong p50 %.1f us (p99 %.1f): %.2fx; "
       "target <= %.1fx: %s\n",
-      v("p50_us"), v("p99_us"), v("ddsperf_rtt_us"), v("ddsperf_rtt_p99_us"), v("ratio_vs_ddsperf"),
-      kTargetRatio, v("target_p50_1.5x_ddsperf_met") != 0 ? "met" : "NOT met");
+      v("p50_us"), v("p99_us"), v("raw_pingpong_rtt_us"), v("raw_pingpong_rtt_p99_us"),
+      v("ratio_vs_raw_pingpong"), kTargetRatio,
+      v("target_p50_1.5x_raw_pingpong_met") != 0 ? "met" : "NOT met");
+  if (v("ddsperf_rtt_us") > 0)
+    std::printf(
+        "  1 point beside ddsperf: occ4d p50 %.1f us vs ddsperf round trip p50 %.1f us (it prints %.1f us, "
+        "half "
+        "the round trip; p99 %.1f us): %.2fx; target <= %.1fx: %s\n",
+        v("query_p50_beside_ddsperf_us"), v("ddsperf_rtt_us"), v("ddsperf_printed_half_rtt_us"),
+        v("ddsperf_rtt_p99_us"), v("ratio_vs_ddsperf_rtt"), kTargetRatio,
+        v("target_p50_1.5x_ddsperf_rtt_met") != 0 ? "met" : "NOT met");
+  else
+    std::printf("  ddsperf: no figures (%s)\n", g_ddsperf.why().c_str());
   std::printf(
-      "  10 000 points: occ4d p50 %.2f ms (p99 %.2f) vs raw DDS p50 %.2f ms: %.2fx; target <= %.1f ms: %s\n",
-      v("batch10k_ms"), v("batch10k_p99_ms"), v("batch10k_ddsperf_rtt_ms"), v("batch10k_ratio_vs_ddsperf"),
-      kTargetBatchMs, v("target_batch10k_2ms_met") != 0 ? "met" : "NOT met");
+      "  10 000 points: occ4d p50 %.2f ms (p99 %.2f) vs raw ping-pong p50 %.2f ms: %.2fx; target <= %.1f ms: "
+      "%s\n",
+      v("batch10k_ms"), v("batch10k_p99_ms"), v("batch10k_raw_pingpong_rtt_ms"),
+      v("batch10k_ratio_vs_raw_pingpong"), kTargetBatchMs,
+      v("target_batch10k_1ms_met") != 0 ? "met" : "NOT met");
   std::printf("  in-process map: 1 point p50 %.2f us, 10 000 points p50 %.2f ms\n", v("in_process_p50_us"),
               v("in_process_10k_ms"));
 }
