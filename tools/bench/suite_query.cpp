@@ -241,9 +241,10 @@ void summary(const std::vector<RunResult>& runs, bool json) {
               v("in_process_10k_ms"));
 }
 
-SuiteRegistrar reg({"query",
-                    "occupancy query round trips over DDS (1 and 10 000 points) vs raw DDS ping-pong",
-                    summary, startServer, stopServer, figures});
+SuiteRegistrar reg(
+    {"query",
+     "occupancy query round trips over DDS (1 and 10 000 points) vs ddsperf's round trip, raw ping-pong",
+     summary, startServer, stopServer, figures});
 
 }  // namespace
 }  // namespace occ4d::bench
