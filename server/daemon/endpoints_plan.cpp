@@ -71,17 +71,9 @@ void count(Occ4dServer& server, const RequestMeta& meta, const ServiceStatus& a)
   }
 }
 
-}  // namespace
-
-void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
-  PlanService::Forecasting forecasting;
-  if (forecaster) {
-    forecasting.forecaster = &forecaster->forecaster();
-    forecasting.history = [forecaster] { return forecaster->latestHistory(); };
-  }
-  auto service = std::make_shared<const PlanService>(server.map(), server.config(), std::move(forecasting));
-
-  // ---- plan
+/// plan: the best of the sampled candidates on the fused map (and its alternatives), on the
+/// planning pool.
+void addPlanEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanService>& service) {
   auto plan_ep = std::make_shared<size_t>(0);
   *plan_ep = server.addEndpoint(
       {transport::kPlanRequestTopic, &occ4d_msgs_PlanRequest_desc, transport::kPlanReplyTopic,
@@ -120,8 +112,10 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
          };
        },
        /*heavy=*/true});
+}
 
-  // ---- check
+/// check: client trajectories scored against the fused map, on the planning pool.
+void addCheckEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanService>& service) {
   auto check_ep = std::make_shared<size_t>(0);
   *check_ep = server.addEndpoint(
       {transport::kCheckRequestTopic, &occ4d_msgs_CheckRequest_desc, transport::kCheckReplyTopic,
@@ -152,8 +146,10 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
          };
        },
        /*heavy=*/true});
+}
 
-  // ---- rollout
+/// rollout: plan, forecast for the planned action and plan again, step by step, on the planning pool.
+void addRolloutEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanService>& service) {
   auto rollout_ep = std::make_shared<size_t>(0);
   *rollout_ep = server.addEndpoint(
       {transport::kRolloutRequestTopic, &occ4d_msgs_RolloutRequest_desc, transport::kRolloutReplyTopic,
@@ -194,8 +190,10 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
          };
        },
        /*heavy=*/true});
+}
 
-  // ---- cancel: on the query pool, so that it is not queued behind the work it cancels.
+/// cancel: on the query pool, so that it is not queued behind the work it cancels.
+void addCancelEndpoint(Occ4dServer& server) {
   auto cancel_ep = std::make_shared<size_t>(0);
   *cancel_ep = server.addEndpoint(
       {transport::kCancelRequestTopic, &occ4d_msgs_CancelRequest_desc, transport::kCancelReplyTopic,
@@ -228,6 +226,21 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            server.reply(*cancel_ep, meta, &reply);
          };
        }});
+}
+
+}  // namespace
+
+void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
+  PlanService::Forecasting forecasting;
+  if (forecaster) {
+    forecasting.forecaster = &forecaster->forecaster();
+    forecasting.history = [forecaster] { return forecaster->latestHistory(); };
+  }
+  auto service = std::make_shared<const PlanService>(server.map(), server.config(), std::move(forecasting));
+  addPlanEndpoint(server, service);
+  addCheckEndpoint(server, service);
+  addRolloutEndpoint(server, service);
+  addCancelEndpoint(server);
 }
 
 }  // namespace occ4d::server

@@ -28,13 +28,9 @@ void countServed(Occ4dServer& server, const RequestMeta& meta) {
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - meta.received).count());
 }
 
-}  // namespace
-
-void registerQueryEndpoints(Occ4dServer& server) {
-  auto service =
-      std::make_shared<const QueryService>(server.map(), server.config(), server.stats(), server.cancels());
-
-  // ---- occupancy
+/// occupancy: state, class and probability per point at one time (a few points on the dispatch
+/// thread itself).
+void addOccupancyEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryService>& service) {
   addServiceEndpoint(
       server,
       {transport::kOccupancyRequestTopic, &occ4d_msgs_OccupancyRequest_desc, transport::kOccupancyReplyTopic,
@@ -64,8 +60,10 @@ void registerQueryEndpoints(Occ4dServer& server) {
         send(&reply);
         countServed(server, meta);
       });
+}
 
-  // ---- box
+/// box: the occupied voxels inside an axis-aligned box at one time.
+void addBoxEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryService>& service) {
   addServiceEndpoint(
       server,
       {transport::kBoxRequestTopic, &occ4d_msgs_BoxRequest_desc, transport::kBoxReplyTopic,
@@ -85,8 +83,10 @@ void registerQueryEndpoints(Occ4dServer& server) {
         send(&reply);
         countServed(server, meta);
       });
+}
 
-  // ---- flow
+/// flow: each point's flow, optionally followed over time.
+void addFlowEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryService>& service) {
   addServiceEndpoint(
       server,
       {transport::kFlowRequestTopic, &occ4d_msgs_FlowRequest_desc, transport::kFlowReplyTopic,
@@ -114,8 +114,10 @@ void registerQueryEndpoints(Occ4dServer& server) {
         send(&reply);
         countServed(server, meta);
       });
+}
 
-  // ---- status
+/// status: the server's counters, map and layers (no request to decode).
+void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryService>& service) {
   auto status_ep = std::make_shared<size_t>(0);
   *status_ep = server.addEndpoint(
       {transport::kStatusRequestTopic, &occ4d_msgs_StatusRequest_desc, transport::kStatusReplyTopic,
@@ -156,6 +158,17 @@ void registerQueryEndpoints(Occ4dServer& server) {
            server.reply(*status_ep, meta, &reply);
          };
        }});
+}
+
+}  // namespace
+
+void registerQueryEndpoints(Occ4dServer& server) {
+  auto service =
+      std::make_shared<const QueryService>(server.map(), server.config(), server.stats(), server.cancels());
+  addOccupancyEndpoint(server, service);
+  addBoxEndpoint(server, service);
+  addFlowEndpoint(server, service);
+  addStatusEndpoint(server, service);
 }
 
 }  // namespace occ4d::server
