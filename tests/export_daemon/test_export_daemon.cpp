@@ -393,7 +393,8 @@ TEST(ExportDaemon, DashboardServesMetricsAndLayerImages) {
 
 TEST(ExportDaemon, AutoExportWritesRunDirectories) {
   TempDir dir;
-  Running run = startAndFeed(kDomainAuto, dir, {"--set", "auto_export_period_s=1"});
+  // The shortest period (0.5 s), so that the retention of 10 runs is reached within seconds.
+  Running run = startAndFeed(kDomainAuto, dir, {"--set", "auto_export_period_s=0.5"});
   const fs::path autodir = dir.exports() / "auto";
   fs::path run_dir;
   const auto deadline = std::chrono::steady_clock::now() + 30s;
@@ -415,12 +416,19 @@ TEST(ExportDaemon, AutoExportWritesRunDirectories) {
   const auto cloud = exporter::readPcd((run_dir / "layer_+2_t1.000s.pcd").string());
   ASSERT_TRUE(cloud.ok()) << cloud.status().message;
   EXPECT_GT(leadCarPoints(*cloud, 1.0), 20u);
-  // Runs keep coming, and at most 10 are kept.
-  std::this_thread::sleep_for(2500ms);
+  // Runs keep coming, and at most the newest 10 are kept: once the first run found is pruned, at
+  // least ten newer ones were written. The server is then stopped, so that no run is half
+  // written (a run's directory exists before the prune that follows it), and exactly 10 remain.
+  for (const auto until = std::chrono::steady_clock::now() + 180s; fs::exists(run_dir);) {
+    ASSERT_LT(std::chrono::steady_clock::now(), until) << "the first run was never pruned\n"
+                                                       << run.server->output();
+    std::this_thread::sleep_for(100ms);
+  }
+  run.server->signal(SIGTERM);
+  ASSERT_EQ(run.server->wait(120s), 0) << run.server->output();
   size_t runs = 0;
   for (const auto& e : fs::directory_iterator(autodir)) runs += e.is_directory();
-  EXPECT_GE(runs, 2u);
-  EXPECT_LE(runs, 10u);
+  EXPECT_EQ(runs, 10u);
 }
 
 // Issue 30 C1 (hostile corpus): an all-free forecast (legal: every covered cell free, none

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <set>
 #include <thread>
 
 #include "occ4d/client/client.hpp"
@@ -73,16 +74,42 @@ std::pair<Eigen::Vector3d, Eigen::Vector3d> fuseDemo(int domain, client::Client&
 
 // Replies are volatile: a reader that joins the wildcard partition "occ4d.client.*" after other
 // clients were answered reads none of their replies (the kept reply history used to give it all).
+// The positive control comes first: the snooper must read new replies from every client's reply
+// writer (three sessions), which proves it matched all of them; a kept history would have been
+// delivered at each match, before the new replies, so every reply it read must be a new one.
 TEST(Isolation, LateWildcardReaderGetsNoOldReplies) {
   auto server = startServer(kDomainSnoop);
+  constexpr uint64_t kEarlier = 5;  // each client's first requests: seq 1..5 on its occupancy book
   std::vector<std::unique_ptr<client::Client>> clients;
   for (int i = 0; i < 3; ++i) clients.push_back(std::make_unique<client::Client>(options(kDomainSnoop)));
   for (auto& c : clients)
-    for (int k = 0; k < 5; ++k) ASSERT_EQ(c->occupancy({Eigen::Vector3d(k, 0, 0)}, {}).size(), 1u);
+    for (uint64_t k = 0; k < kEarlier; ++k)
+      ASSERT_EQ(c->occupancy({Eigen::Vector3d(double(k), 0, 0)}, {}).size(), 1u);
   RawPeer snooper(kDomainSnoop, "occ4d.client.*");
   snooper.listen(kOccupancy);
-  std::this_thread::sleep_for(3s);  // ample time for the match and any kept history to arrive
-  EXPECT_TRUE(snooper.takeAll(kOccupancy).empty()) << "a late wildcard reader got earlier replies";
+  std::vector<RawReply> read;
+  std::set<uint64_t> new_sessions;
+  for (const auto deadline = std::chrono::steady_clock::now() + 60s; new_sessions.size() < clients.size();) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline)
+        << "the snooper read new replies from " << new_sessions.size()
+        << " of 3 clients: it never matched, so the check below could not fail";
+    // One client at a time: the snooper keys what it reads by seq, and the clients' seqs agree.
+    for (auto& c : clients) {
+      ASSERT_EQ(c->occupancy({Eigen::Vector3d(1, 0, 0)}, {}).size(), 1u);
+      bool got = false;
+      for (const auto until = std::chrono::steady_clock::now() + 200ms;
+           !got && std::chrono::steady_clock::now() < until;) {
+        for (const RawReply& r : snooper.takeAll(kOccupancy)) {
+          read.push_back(r);
+          got = true;
+          if (r.seq > kEarlier) new_sessions.insert(r.session);
+        }
+        if (!got) std::this_thread::sleep_for(5ms);
+      }
+    }
+  }
+  for (const RawReply& r : read)
+    EXPECT_GT(r.seq, kEarlier) << "a late wildcard reader got an earlier reply (seq " << r.seq << ")";
 }
 
 // A forger that learns the victim's reply partition (and so its session) from discovery and
