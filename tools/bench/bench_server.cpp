@@ -23,7 +23,7 @@ client::Options BenchServer::options() const {
   return o;
 }
 
-bool BenchServer::start(int domain, const std::vector<std::string>& extra_args) {
+bool BenchServer::start(int domain, const std::vector<std::string>& extra_args, bool feed_demo) {
   domain_ = domain;
   // OCC4D_BENCH_SERVER names another occ4d-server (e.g. a baseline build's, tools/bench/compare.sh).
   const char* override_exe = std::getenv("OCC4D_BENCH_SERVER");
@@ -52,6 +52,7 @@ bool BenchServer::start(int domain, const std::vector<std::string>& extra_args) 
       std::fprintf(stderr, "occ4d-server on domain %d did not appear within 10 s\n", domain);
       return false;
     }
+    if (!feed_demo) return true;
     pub.publish(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "bench", 0));
     client::Client c(options());
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);

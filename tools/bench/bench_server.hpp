@@ -15,8 +15,9 @@ namespace occ4d::bench {
 class BenchServer {
  public:
   /// Starts occ4d-server on `domain` with extra arguments (e.g. {"--set", "plan_threads=2"}) and
-  /// waits until it has fused the demo forecast. False (and a message on stderr) on failure.
-  bool start(int domain, const std::vector<std::string>& extra_args = {});
+  /// waits until it has fused the demo forecast (with `feed_demo`; without, until a publisher
+  /// matched it, its map still empty). False (and a message on stderr) on failure.
+  bool start(int domain, const std::vector<std::string>& extra_args = {}, bool feed_demo = true);
   void stop();
   ~BenchServer() { stop(); }
 

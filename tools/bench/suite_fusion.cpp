@@ -2,10 +2,16 @@
 // beside NaiveLayeredMap (OctoMap search + setNodeValue per covered voxel) on the same frames,
 // in the same run. Frames: ~5% occupied, 5 steps, ego yawed so that resampling is exercised.
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <random>
+#include <thread>
 
 #include "bench_registry.hpp"
+#include "bench_server.hpp"
+#include "occ4d/client/client.hpp"
+#include "occ4d/client/publisher.hpp"
 #include "occ4d/server/naive_fusion.hpp"
 #include "occ4d/server/time_layered_map.hpp"
 
@@ -287,8 +293,84 @@ BENCHMARK(BM_RealSizedSweep)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(4.0);
 
+// ---- The first frame into a fresh server (issue 29 item 3): a real occ4d-server process with its
+// default configuration (0.2 m map), its map empty, fed the real-sized sweeps above one after
+// another as a 2 Hz drive would; the server's own fuse time of each (status: fuse_ms_last).
+// Every layer of the first frame is new and its memory has never been touched; the later frames
+// (one new layer each) are the baseline, in the same process and run.
+constexpr int kFirstFrameDomain = 139;  // listed in tests/integration/test_domains.hpp
+constexpr int kFirstFrameServers = 3;   // fresh processes: the first frame happens once in each
+constexpr int kFramesPerServer = 6;
+
+/// Publishes `frame` and waits until the server has fused `fused` frames; its fuse_ms_last, or
+/// -1 on a timeout.
+double fuseOne(client::FramePublisher& pub, client::Client& c, const ForecastFrame& frame, uint64_t fused) {
+  pub.publish(frame);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  for (;;) {
+    const client::Status s = c.status();
+    if (s.frames_fused >= fused) return s.fuse_ms_last;
+    if (std::chrono::steady_clock::now() > deadline) return -1.0;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+void BM_FirstFrameIntoFreshServer(benchmark::State& state) {
+  const GridSpec grid = GridSpec::coarse();
+  constexpr float kMetresPerFrame = 4.0f;
+  std::vector<ForecastFrame> frames;
+  for (int i = 0; i < int(kStreetPeriod / kMetresPerFrame); ++i)
+    frames.push_back(sweepFrame(grid, kMetresPerFrame * float(i)));
+  std::vector<double> first, later;
+  bool failed = false;
+  for (auto _ : state) {
+    for (int s = 0; s < kFirstFrameServers && !failed; ++s) {
+      BenchServer server;
+      if (!server.start(kFirstFrameDomain, {}, /*feed_demo=*/false)) {
+        failed = true;
+        break;
+      }
+      client::FramePublisher pub(server.options());
+      client::Client c(server.options());
+      if (!pub.waitForServer(std::chrono::seconds(10))) {
+        failed = true;
+        break;
+      }
+      const double yaw = 0.3;
+      for (int i = 0; i < kFramesPerServer; ++i) {
+        ForecastFrame f = frames[size_t(i) % frames.size()];
+        f.stamp = 0.5 * double(i);
+        f.T_world_ego.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+        f.T_world_ego.translation() =
+            double(kMetresPerFrame) * double(i) * Eigen::Vector3d(std::cos(yaw), std::sin(yaw), 0.0);
+        const double ms = fuseOne(pub, c, f, uint64_t(i + 1));
+        if (ms < 0) {
+          std::fprintf(stderr, "occ4d-bench fusion: frame %d was not fused within 60 s\n", i);
+          failed = true;
+          break;
+        }
+        (i == 0 ? first : later).push_back(ms);
+      }
+    }
+  }
+  if (failed) {
+    state.SkipWithError("the fresh server did not start or fuse");
+    return;
+  }
+  state.counters["first_p50_ms"] = percentile(first, 0.5);
+  state.counters["first_max_ms"] = *std::max_element(first.begin(), first.end());
+  state.counters["later_p50_ms"] = percentile(later, 0.5);
+  state.SetLabel("real-sized sweeps into fresh default servers: the first frame vs the later ones");
+}
+BENCHMARK(BM_FirstFrameIntoFreshServer)
+    ->Name("fusion/first_frame_into_fresh_server")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+
 constexpr double kTargetCoarseMs = 20.0;
-constexpr double kTargetFineMs = 100.0;  // a 10 Hz stream of fine frames keeps up
+constexpr double kTargetFineMs = 100.0;        // a 10 Hz stream of fine frames keeps up
+constexpr double kTargetFirstFrameMs = 100.0;  // issue 29: the first real-sized frame, empty map
 constexpr double kTargetLinearR2 = 0.98;
 constexpr int kOccupancyPcts[] = {1, 2, 5, 10, 15, 20};
 
@@ -299,6 +381,8 @@ Figures figures(const std::vector<RunResult>& runs) {
     return r ? r->real_time_ms : -1.0;
   };
   const double coarse = c("fusion/fast/0", "fused_p50_ms"), fine = c("fusion/fast/2", "fused_p50_ms");
+  const double first = c("fusion/first_frame_into_fresh_server", "first_p50_ms");
+  const double later = c("fusion/first_frame_into_fresh_server", "later_p50_ms");
   const double naive = wall("fusion/naive/0/5"), coarse_wall = wall("fusion/fast/0");
   // Cost over occupancy: fused time against the frame's occupied voxels (5 steps).
   const double grid_voxels = double(GridSpec::coarse().numVoxels()) * 5.0;
@@ -329,6 +413,10 @@ Figures figures(const std::vector<RunResult>& runs) {
       {"fine_map_reports", c("fusion/fast/2", "map_reports")},
       {"fine_naive_1step_ms", wall("fusion/naive/2/1")},
       {"sweep_into_default_ms", c("fusion/real_sized_sweep_into_default", "fused_ms")},
+      {"first_frame_ms", first},
+      {"first_frame_max_ms", c("fusion/first_frame_into_fresh_server", "first_max_ms")},
+      {"first_frame_later_ms", later},
+      {"first_frame_ratio_vs_later", first > 0 && later > 0 ? first / later : -1.0},
       {"slope_ms_per_1pct", by_pct.slope},
       {"intercept_ms", by_pct.intercept},
       {"slope_ms_per_100k_voxels", by_voxels.slope * 1e5},
@@ -336,6 +424,7 @@ Figures figures(const std::vector<RunResult>& runs) {
       {"occupancy_points", double(ms.size())},
       {"target_coarse_20ms_met", double(coarse > 0 && coarse <= kTargetCoarseMs), true},
       {"target_fine_100ms_met", double(fine > 0 && fine <= kTargetFineMs), true},
+      {"target_first_frame_100ms_met", double(first > 0 && first <= kTargetFirstFrameMs), true},
       {"target_linear_r2_0.98_met", double(ms.size() >= 3 && by_pct.r2 >= kTargetLinearR2), true},
   };
   for (size_t k = 0; k < ms.size(); ++k) {
@@ -372,6 +461,12 @@ void summary(const std::vector<RunResult>& runs, bool json) {
         "coarse case; %.1f %% of the 500 ms between 2 Hz frames\n",
         v("sweep_into_default_ms"), v("sweep_into_default_ms") / v("coarse_ms"),
         100.0 * v("sweep_into_default_ms") / 500.0);
+  if (v("first_frame_ms") > 0)
+    std::printf(
+        "  the first real-sized sweep into a fresh default server: fused in %.1f ms (p50 of %d servers, max "
+        "%.1f) vs %.1f ms for its later frames: %.2fx; target <= %.0f ms: %s\n",
+        v("first_frame_ms"), kFirstFrameServers, v("first_frame_max_ms"), v("first_frame_later_ms"),
+        v("first_frame_ratio_vs_later"), kTargetFirstFrameMs, met("target_first_frame_100ms_met"));
   if (v("fine_ms") > 0)
     std::printf(
         "  512x512x40 x 5 steps (%.2g map reports): fused p50 %.1f ms (prepare %.1f + apply %.1f, wall "
