@@ -100,6 +100,10 @@ inline constexpr int kPublisherVerdicts = 200;   // tests/integration/test_publi
 inline constexpr int kOctomapToolsFreeSpace =
     163;  // tests/export_daemon: octomap-tools on the server's octrees
 inline constexpr int kRelativeStreamedExport = 164;  // tests/export_daemon: relative names, streamed PLY
+// issue 28 item 6: occ4d-scene's verdicts, a running server's /metrics, the dashboard's layers
+inline constexpr int kSceneVerdicts = 201;       // tests/integration/test_scene_tool.cpp
+inline constexpr int kServerMetrics = 202;       // tests/export/test_dashboard_counts.cpp
+inline constexpr int kDashboardAllLayers = 203;  // tests/export/test_dashboard_counts.cpp
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -170,7 +174,10 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kServerParts,
                                     kPublisherVerdicts,
                                     kOctomapToolsFreeSpace,
-                                    kRelativeStreamedExport};
+                                    kRelativeStreamedExport,
+                                    kSceneVerdicts,
+                                    kServerMetrics,
+                                    kDashboardAllLayers};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)
