@@ -5,6 +5,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
 #include <cmath>
 #include <memory>
 
@@ -71,6 +72,12 @@ void count(Occ4dServer& server, const RequestMeta& meta, const ServiceStatus& a)
   }
 }
 
+/// Records a planning request's latency, receipt to reply written (its wait in the queue included).
+void timed(LatencyWindow& window, const RequestMeta& meta) {
+  window.add(
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - meta.received).count());
+}
+
 }  // namespace
 
 void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
@@ -117,6 +124,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*plan_ep, meta, &reply);
+           timed(server.stats().plan_request_ms, meta);
          };
        },
        /*heavy=*/true});
@@ -149,6 +157,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*check_ep, meta, &reply);
+           timed(server.stats().check_request_ms, meta);
          };
        },
        /*heavy=*/true});
@@ -191,6 +200,7 @@ void registerPlanEndpoints(Occ4dServer& server, ForecastRunner* forecaster) {
            reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*rollout_ep, meta, &reply);
+           timed(server.stats().rollout_request_ms, meta);
          };
        },
        /*heavy=*/true});

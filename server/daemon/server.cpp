@@ -216,6 +216,9 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame, std::optional
   lock.unlock();
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   stats_.fuse_ms.add(ms);
+  stats_.newest_fused_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                               std::chrono::steady_clock::now().time_since_epoch())
+                               .count();
   ++stats_.frames_fused;
   spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms",
                 frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
@@ -533,6 +536,9 @@ void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* re
                    std::chrono::duration_cast<std::chrono::seconds>(kReaderMatchWait).count());
     }
   }
+  // Every reply type starts with its ReplyHeader: count the reply by its status (refusals by reason).
+  const int32_t wire = static_cast<const occ4d_msgs_ReplyHeader*>(reply_sample)->status;
+  ++stats_.replies[size_t(replyStatusFromWire(wire))];
   const dds_return_t rc = dds_write(writer, reply_sample);
   if (rc < 0)
     spdlog::warn("reply to '{}' on {} failed: {}", meta.client_id, endpoints_[endpoint].spec.reply_topic,

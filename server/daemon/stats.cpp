@@ -36,6 +36,11 @@ double LatencyWindow::mean() const {
   return count_ ? sum_ / double(count_) : 0.0;
 }
 
+double LatencyWindow::sum() const {
+  std::lock_guard lock(mutex_);
+  return sum_;
+}
+
 uint64_t LatencyWindow::count() const {
   std::lock_guard lock(mutex_);
   return count_;

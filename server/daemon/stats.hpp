@@ -8,9 +8,13 @@
 #include <string>
 #include <vector>
 
+#include "occ4d/model/reply_status.hpp"
 #include "occ4d/model/validation.hpp"
 
 namespace occ4d::server {
+
+/// ReplyStatus values 0 (ok) .. 4 (cancelled).
+inline constexpr size_t kReplyStatusCount = 5;
 
 /// Keeps the last N samples of a latency (ms) for percentiles.
 class LatencyWindow {
@@ -21,6 +25,8 @@ class LatencyWindow {
   double percentile(double q) const;
   double last() const;
   double mean() const;
+  /// Sum of every sample added (ms), for a Prometheus summary's _sum.
+  double sum() const;
   uint64_t count() const;
 
  private:
@@ -50,6 +56,15 @@ struct ServerStats {
   LatencyWindow forecast_ms;
   LatencyWindow query_ms;  ///< server-side handling time of occupancy/box/flow requests
   LatencyWindow plan_ms;   ///< planning time of plan requests
+  // Planning requests, receipt to reply (queue wait included), by request type.
+  LatencyWindow plan_request_ms;
+  LatencyWindow check_request_ms;
+  LatencyWindow rollout_request_ms;
+  /// Replies sent, by their status (index: occ4d::ReplyStatus): every refusal of every endpoint,
+  /// counted where the reply is written.
+  std::array<std::atomic<uint64_t>, kReplyStatusCount> replies{};
+  /// When the newest forecast frame was fused (steady clock, ns since its epoch); -1 before the first.
+  std::atomic<int64_t> newest_fused_ns{-1};
 
   uint64_t totalRejected() const {
     uint64_t n = 0;
