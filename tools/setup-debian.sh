@@ -14,6 +14,7 @@ PACKAGES=(
   python3-torch python3-onnx python3-pytest  # model/learned/: training, ONNX export, its tests
   python3-venv python3-pip python3-setuptools python3-wheel  # python/pyproject.toml: pip install in a venv
   pybind11-dev python3-dev cloudcompare octomap-tools octovis python3-pil  # python/, export tool checks
+  python3-prometheus-client  # tests/export: /metrics read by the Prometheus project's parser
   iproute2 openssl
   clang-14 libclang-rt-14-dev clang-format clang-tidy ccache
 )

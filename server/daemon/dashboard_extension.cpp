@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <set>
@@ -14,6 +15,10 @@
 namespace occ4d::server {
 
 namespace {
+
+dashboard::LatencySummary summary(const LatencyWindow& w) {
+  return {w.percentile(0.5) / 1000.0, w.percentile(0.99) / 1000.0, w.sum() / 1000.0, w.count()};
+}
 
 class DashboardExtension : public ServerExtension {
  public:
@@ -58,6 +63,19 @@ class DashboardExtension : public ServerExtension {
     s.query_latency_p50_s = st.query_ms.percentile(0.5) / 1000.0;
     s.query_latency_p99_s = st.query_ms.percentile(0.99) / 1000.0;
     s.query_latency_sum_s = st.query_ms.mean() * double(st.query_ms.count()) / 1000.0;
+    s.fusion_latency = summary(st.fuse_ms);
+    s.plan_latency["plan"] = summary(st.plan_request_ms);
+    s.plan_latency["check"] = summary(st.check_request_ms);
+    s.plan_latency["rollout"] = summary(st.rollout_request_ms);
+    for (const ReplyStatus r :
+         {ReplyStatus::kBadRequest, ReplyStatus::kNotReady, ReplyStatus::kServerError}) {
+      std::string name(replyStatusName(r));
+      std::replace(name.begin(), name.end(), ' ', '_');  // "bad request" -> "bad_request"
+      s.refused_requests_total[name] = st.replies[size_t(r)].load();
+    }
+    s.refused_requests_total["bad_client_id"] = st.bad_client_ids.load();
+    if (const int64_t ns = st.newest_fused_ns.load(); ns >= 0)
+      s.newest_fused_at = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(ns));
     s.cancelled_queued_total = st.cancelled_queued.load();
     s.cancelled_running_total = st.cancelled_running.load();
     s.uptime_s = server_.uptimeSeconds();
@@ -73,7 +91,7 @@ class DashboardExtension : public ServerExtension {
       // which include voxels a later forecast freed (issue 14). Past layers are counted once.
       if (!occupied_.count(l.key))
         occupied_[l.key] = server_.map().layerCloud(l.key, false, 0.0f).points.size();
-      dashboard::LayerInfo info{l.key, l.t, occupied_[l.key]};
+      dashboard::LayerInfo info{l.key, l.t, occupied_[l.key], l.key - newest};
       if (!server_.map().empty() && l.key >= newest) {
         shown.insert(l.key);
         if (map_changed || !images_.count(l.key)) {

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -36,8 +37,15 @@ DashboardStats someStats() {
   s.query_latency_sum_s = 1.9;
   s.cancelled_queued_total = 4;
   s.cancelled_running_total = 1;
-  s.layers = {{-1, 99.5, 10}, {0, 100.0, 1200}, {3, 101.5, 900}};
+  // Absolute keys 199..203 with the present at 200: /metrics labels them by offset -1, +0, +3.
+  s.layers = {{199, 99.5, 10, -1}, {200, 100.0, 1200, 0}, {203, 101.5, 900, 3}};
   s.uptime_s = 12;
+  s.fusion_latency = {0.004, 0.02, 0.5, 60};
+  s.plan_latency["plan"] = {0.03, 0.2, 4.5, 100};
+  s.plan_latency["check"] = {0.01, 0.05, 0.25, 20};
+  s.plan_latency["rollout"] = {0.5, 1.5, 6.0, 8};
+  s.refused_requests_total = {
+      {"bad_request", 7}, {"not_ready", 3}, {"server_error", 0}, {"bad_client_id", 2}};
   return s;
 }
 
@@ -76,12 +84,17 @@ TEST(DashboardHttp, ServesPageStatsImagesAndMetrics) {
   EXPECT_EQ(prom.samples.at("occ4d_rejected_frames_total{reason=\"odd \"reason\"\\x\"}"), 2);
   EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_query_latency_seconds{quantile=\"0.99\"}"), 0.0081);
   EXPECT_EQ(prom.samples.at("occ4d_query_latency_seconds_count"), 1000);
-  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_queries_per_second"), 250.5);
+  // Queries are a counter (Prometheus takes the rate): the server's own rate gauge is gone.
+  EXPECT_EQ(prom.types.at("occ4d_queries_total"), "counter");
+  EXPECT_EQ(prom.samples.at("occ4d_queries_total"), 1000);
+  EXPECT_EQ(prom.types.count("occ4d_queries_per_second"), 0u);
   EXPECT_EQ(prom.types.at("occ4d_cancelled_requests_total"), "counter");
   EXPECT_EQ(prom.samples.at("occ4d_cancelled_requests_total{when=\"queued\"}"), 4);
   EXPECT_EQ(prom.samples.at("occ4d_cancelled_requests_total{when=\"running\"}"), 1);
   EXPECT_EQ(prom.samples.at("occ4d_layers"), 3);
-  EXPECT_EQ(prom.samples.at("occ4d_layer_occupied_voxels{key=\"-1\"}"), 10);
+  EXPECT_EQ(prom.samples.at("occ4d_layer_occupied_voxels{offset=\"-1\",key=\"199\"}"), 10);
+  EXPECT_EQ(prom.samples.at("occ4d_layer_occupied_voxels{offset=\"+0\",key=\"200\"}"), 1200);
+  EXPECT_EQ(prom.samples.at("occ4d_layer_occupied_voxels{offset=\"+3\",key=\"203\"}"), 900);
 
   auto missing = cli.Get("/layer/3.png");
   ASSERT_TRUE(missing);
@@ -117,6 +130,62 @@ TEST(DashboardHttp, ServesPageStatsImagesAndMetrics) {
   d.stop();
   EXPECT_FALSE(d.running());
   EXPECT_FALSE(cli.Get("/"));  // nothing listens any more
+}
+
+// issue 28: fusion and plan latency, refusals by reason, data age, offsets as layer labels.
+TEST(DashboardMetrics, LatenciesRefusalsDataAgeAndLayerOffsets) {
+  DashboardStats s = someStats();
+  const auto now = std::chrono::steady_clock::now();
+  s.newest_fused_at = now - std::chrono::milliseconds(2500);
+  const std::string text = prometheusText(s, 0, now);
+  const auto prom = testing::parsePrometheus(text);
+  ASSERT_TRUE(prom.error.empty()) << prom.error << "\n" << text;
+
+  EXPECT_EQ(prom.types.at("occ4d_fusion_latency_seconds"), "summary");
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_fusion_latency_seconds{quantile=\"0.5\"}"), 0.004);
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_fusion_latency_seconds{quantile=\"0.99\"}"), 0.02);
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_fusion_latency_seconds_sum"), 0.5);
+  EXPECT_EQ(prom.samples.at("occ4d_fusion_latency_seconds_count"), 60);
+
+  EXPECT_EQ(prom.types.at("occ4d_plan_latency_seconds"), "summary");
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_plan_latency_seconds{request=\"plan\",quantile=\"0.99\"}"), 0.2);
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_plan_latency_seconds_sum{request=\"plan\"}"), 4.5);
+  EXPECT_EQ(prom.samples.at("occ4d_plan_latency_seconds_count{request=\"plan\"}"), 100);
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_plan_latency_seconds{request=\"check\",quantile=\"0.5\"}"), 0.01);
+  EXPECT_EQ(prom.samples.at("occ4d_plan_latency_seconds_count{request=\"check\"}"), 20);
+  EXPECT_DOUBLE_EQ(prom.samples.at("occ4d_plan_latency_seconds_sum{request=\"rollout\"}"), 6.0);
+  EXPECT_EQ(prom.samples.at("occ4d_plan_latency_seconds_count{request=\"rollout\"}"), 8);
+
+  EXPECT_EQ(prom.types.at("occ4d_refused_requests_total"), "counter");
+  EXPECT_EQ(prom.samples.at("occ4d_refused_requests_total{reason=\"bad_request\"}"), 7);
+  EXPECT_EQ(prom.samples.at("occ4d_refused_requests_total{reason=\"not_ready\"}"), 3);
+  EXPECT_EQ(prom.samples.at("occ4d_refused_requests_total{reason=\"server_error\"}"), 0);
+  EXPECT_EQ(prom.samples.at("occ4d_refused_requests_total{reason=\"bad_client_id\"}"), 2);
+
+  EXPECT_EQ(prom.types.at("occ4d_data_age_seconds"), "gauge");
+  EXPECT_NEAR(prom.samples.at("occ4d_data_age_seconds"), 2.5, 1e-6);
+  // Measured at the scrape, not when the snapshot was taken.
+  const auto later = testing::parsePrometheus(prometheusText(s, 0, now + std::chrono::seconds(10)));
+  EXPECT_NEAR(later.samples.at("occ4d_data_age_seconds"), 12.5, 1e-6);
+  // Before the first frame there is no age to give: the family is declared, without a sample.
+  s.newest_fused_at.reset();
+  const auto none = testing::parsePrometheus(prometheusText(s, 0, now));
+  ASSERT_TRUE(none.error.empty()) << none.error;
+  EXPECT_EQ(none.types.at("occ4d_data_age_seconds"), "gauge");
+  EXPECT_EQ(none.samples.count("occ4d_data_age_seconds"), 0u);
+}
+
+// The series of "three layers ahead" keeps its name while time advances; only its key label moves.
+TEST(DashboardMetrics, LayerSeriesKeepTheirOffsetAsThePresentAdvances) {
+  DashboardStats s;
+  s.layers = {{10, 5.0, 1, 0}, {13, 6.5, 2, 3}};
+  const auto before = testing::parsePrometheus(prometheusText(s, 0));
+  s.layers = {{11, 5.5, 4, 0}, {14, 7.0, 5, 3}};
+  const auto after = testing::parsePrometheus(prometheusText(s, 0));
+  ASSERT_TRUE(before.error.empty() && after.error.empty()) << before.error << after.error;
+  EXPECT_EQ(before.samples.at("occ4d_layer_occupied_voxels{offset=\"+3\",key=\"13\"}"), 2);
+  EXPECT_EQ(after.samples.at("occ4d_layer_occupied_voxels{offset=\"+3\",key=\"14\"}"), 5);
+  EXPECT_EQ(after.samples.at("occ4d_layer_occupied_voxels{offset=\"+0\",key=\"11\"}"), 4);
 }
 
 TEST(DashboardHttp, OffByDefaultAndLoopbackByDefault) {

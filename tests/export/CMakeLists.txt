@@ -42,12 +42,15 @@ if(TARGET occ4d-render)
   add_dependencies(test_render_tool occ4d-render)
 endif()
 
-# The dashboard's layer counts of a running occ4d-server (DDS domain 194).
+# The dashboard of a running occ4d-server: layer counts (DDS domain 194), every layer drawn (203),
+# /metrics latencies, refusals, data age and offsets (202), also read by prometheus_client
+# (python3-prometheus-client, tools/setup-debian.sh).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPPHTTPLIB_COUNTS_TEST REQUIRED IMPORTED_TARGET cpp-httplib)
 occ4d_add_test(test_dashboard_counts
   SOURCES test_dashboard_counts.cpp
-  LIBS occ4d::client PkgConfig::CPPHTTPLIB_COUNTS_TEST Threads::Threads
-  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+  LIBS occ4d::client PkgConfig::CPPHTTPLIB_COUNTS_TEST Threads::Threads nlohmann_json::nlohmann_json
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_PYTHON="${PYTHON_EXECUTABLE}"
+              OCC4D_PROMETHEUS_CLIENT_CHECK="${CMAKE_CURRENT_SOURCE_DIR}/prometheus_client_check.py")
 target_include_directories(test_dashboard_counts PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
 add_dependencies(test_dashboard_counts occ4d-server)

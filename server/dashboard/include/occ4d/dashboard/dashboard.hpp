@@ -9,9 +9,11 @@
 // Thread-safe: the server's ingest thread calls setStats / setLayerImage while the HTTP threads
 // serve; images are shared immutable buffers, so a slow client never blocks the ingest thread.
 
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +40,18 @@ struct LayerInfo {
   int64_t key = 0;  ///< layer key k = round(t / Δ)
   double t = 0;     ///< layer time (s, absolute)
   uint64_t occupied_voxels = 0;
+  /// key minus the present layer's key: +3 is three layers ahead of the present, -1 the layer
+  /// before it. Stable while time advances (the key of "the present" grows), so /metrics labels by it.
+  int64_t offset = 0;
+};
+
+/// A latency summary the server computed: quantiles over its recent samples, sum and count over
+/// all of them (a Prometheus summary).
+struct LatencySummary {
+  double p50_s = 0;
+  double p99_s = 0;
+  double sum_s = 0;
+  uint64_t count = 0;
 };
 
 /// A snapshot of the server's statistics; the server fills it, the dashboard only shows it.
@@ -55,10 +69,21 @@ struct DashboardStats {
   uint64_t cancelled_running_total = 0;
   std::vector<LayerInfo> layers;
   double uptime_s = 0;
+  /// Time to fuse one forecast frame into the map (the fusion itself, not its wait in the inbox).
+  LatencySummary fusion_latency;
+  /// Planning requests, receipt to reply, by request type ("plan", "check", "rollout").
+  std::map<std::string, LatencySummary> plan_latency;
+  /// Requests answered with a refusal, by reason ("bad_request", "not_ready", "server_error"),
+  /// and requests dropped unanswered ("bad_client_id": no reply partition can carry an answer).
+  std::map<std::string, uint64_t> refused_requests_total;
+  /// When the server last fused a forecast frame (its steady clock); empty before the first.
+  std::optional<std::chrono::steady_clock::time_point> newest_fused_at;
 };
 
-/// /metrics body for `stats` (plus the dashboard's own image counter).
-std::string prometheusText(const DashboardStats& stats, uint64_t image_updates_total);
+/// /metrics body for `stats` (plus the dashboard's own image counter); `now` is the scrape time
+/// occ4d_data_age_seconds is measured at.
+std::string prometheusText(const DashboardStats& stats, uint64_t image_updates_total,
+                           std::chrono::steady_clock::time_point now = std::chrono::steady_clock::now());
 /// /stats.json body; `image_versions` maps layer key -> image version (for the page's polling).
 std::string statsJson(const DashboardStats& stats,
                       const std::map<int64_t, std::pair<double, uint64_t>>& images);
