@@ -92,11 +92,16 @@ class DashboardExtension : public ServerExtension {
       if (!occupied_.count(l.key))
         occupied_[l.key] = server_.map().layerCloud(l.key, false, 0.0f).points.size();
       dashboard::LayerInfo info{l.key, l.t, occupied_[l.key], l.key - newest};
-      if (!server_.map().empty() && l.key >= newest) {
+      // Every layer counted is drawn (issue 28): the present and future ones again whenever the
+      // map changed, past ones once more after they became past (fusion writes from a frame's
+      // stamp on, so a past layer is settled; its last image may predate the frame that made it past).
+      if (!server_.map().empty()) {
         shown.insert(l.key);
-        if (map_changed || !images_.count(l.key)) {
+        const bool past = l.key < newest;
+        if (!images_.count(l.key) || (map_changed && !(past && settled_.count(l.key)))) {
           const LayerCloud cloud = server_.map().layerCloud(l.key, true, 0.0f);
           occupied_[l.key] = cloud.points.size();
+          if (past) settled_.insert(l.key);
           const StatusOr<cv::Mat> img = render::renderBev(cloud, render_options_);
           if (!img.ok()) {
             spdlog::warn("dashboard: layer {} not rendered: {}", l.key, img.status().message);
@@ -117,6 +122,7 @@ class DashboardExtension : public ServerExtension {
       }
       dashboard_.removeLayer(*it);
       occupied_.erase(*it);
+      settled_.erase(*it);
       it = images_.erase(it);
     }
     while (!occupied_.empty() && (layers.empty() || occupied_.begin()->first < layers.front().key))
@@ -134,6 +140,7 @@ class DashboardExtension : public ServerExtension {
   uint64_t last_queries_ = 0;
   uint64_t rendered_at_fused_ = ~uint64_t(0);
   std::set<int64_t> images_;
+  std::set<int64_t> settled_;  ///< past layers rendered since they became past
   std::map<int64_t, uint64_t> occupied_;
 };
 

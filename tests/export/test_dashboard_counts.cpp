@@ -282,5 +282,47 @@ TEST(ServerMetrics, LatenciesRefusalsDataAgeAndOffsetsOfARunningServer) {
   EXPECT_EQ(sample(p, "occ4d_layer_occupied_voxels{offset=\"-2\",key=\"0\"}"), 20) << body;
 }
 
+// issue 28: the dashboard said 11 layers and drew 7 (no past layers). Every layer /stats.json
+// counts has an image, past ones included, and each is served.
+TEST(DashboardCounts, DrawsEveryLayerItCounts) {
+  constexpr int kDomain = occ4d::testing::domains::kDashboardAllLayers;
+  DashboardServer server(kDomain);
+  ASSERT_GT(server.port, 0);
+  ASSERT_TRUE(server.process->waitForOutput("dashboard on", 120s)) << server.process->output();
+  client::FramePublisher pub(clientOptions(kDomain));
+  ASSERT_TRUE(pub.waitForServer(60s));
+  for (int i = 0; i < 4; ++i) {
+    pub.publish(frame(0.5 * i, 3, true, "drawn"));
+    const auto v = pub.verdict("drawn", uint64_t(i), 60s);
+    ASSERT_TRUE(v && v->accepted) << (v ? v->reason + ": " + v->message : "no verdict");
+  }
+  httplib::Client http("127.0.0.1", server.port);
+  nlohmann::json j;
+  std::set<int64_t> counted, drawn;
+  const auto deadline = std::chrono::steady_clock::now() + 120s;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (auto s = http.Get("/stats.json"); s && s->status == 200) {
+      j = nlohmann::json::parse(s->body);
+      counted.clear();
+      drawn.clear();
+      for (const auto& l : j["layers"]) counted.insert(l["key"].get<int64_t>());
+      for (const auto& i : j["images"]) drawn.insert(i["key"].get<int64_t>());
+      if (j["frames_fused_total"] == 4 && counted == drawn) break;
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  // Frames at t = 0 .. 1.5 with 3 steps each: layers 0..5, the present is 3, so 0..2 are past.
+  EXPECT_EQ(counted, (std::set<int64_t>{0, 1, 2, 3, 4, 5})) << j.dump();
+  EXPECT_EQ(drawn, counted) << j.dump();
+  for (const auto& l : j["layers"])
+    EXPECT_EQ(l["offset"].get<int64_t>(), l["key"].get<int64_t>() - 3) << j.dump();
+  for (const int64_t key : drawn) {
+    auto img = http.Get("/layer/" + std::to_string(key) + ".png");
+    ASSERT_TRUE(img);
+    EXPECT_EQ(img->status, 200) << "layer " << key;
+    EXPECT_EQ(img->body.substr(1, 3), "PNG") << "layer " << key;
+  }
+}
+
 }  // namespace
 }  // namespace occ4d
