@@ -91,9 +91,11 @@ permissions_for() {  # name role subject
   case "$role" in
     server)
       rules="$(rule subscribe '*' occ4d_forecast occ4d_observation 'occ4d_*_request' occ4d_failover_heartbeat)
-$(rule publish '*' 'occ4d_*_reply' occ4d_failover_heartbeat)" ;;
+$(rule publish '*' 'occ4d_*_reply' occ4d_failover_heartbeat occ4d_frame_ack)" ;;
     world-model)
-      rules="$(rule publish '*' occ4d_forecast occ4d_observation)" ;;
+      # Producers read the server's verdicts on their frames (occ4d-scene waits for them).
+      rules="$(rule publish '*' occ4d_forecast occ4d_observation)
+$(rule subscribe '*' occ4d_frame_ack)" ;;
     client)
       rules="$(rule publish '*' 'occ4d_*_request')
 $(rule subscribe 'occ4d.client.*' 'occ4d_*_reply')" ;;
