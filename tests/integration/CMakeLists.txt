@@ -55,3 +55,10 @@ occ4d_add_test(test_soak_tool
   LIBS nlohmann_json::nlohmann_json
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_SOAK_EXE="$<TARGET_FILE:occ4d-soak>")
 add_dependencies(test_soak_tool occ4d-server occ4d-soak)
+
+# occ4d-scene against a real server: it reports the server's verdicts and exits non-zero with the
+# server's reason when its frames are refused (run twice: time_backwards).
+occ4d_add_test(test_scene_tool
+  SOURCES test_scene_tool.cpp
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_SCENE_EXE="$<TARGET_FILE:occ4d-scene>")
+add_dependencies(test_scene_tool occ4d-server occ4d-scene)
