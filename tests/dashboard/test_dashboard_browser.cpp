@@ -147,7 +147,7 @@ TEST_F(Browser, PageSeesTheImageChangeAsFramesArrive) {
     for (int k = 1; !stop; ++k) {
       DashboardStats s;
       s.frames_fused_total = uint64_t(k);
-      s.layers = {{7, 3.5, 100}};
+      s.layers = {{7, 3.5, 100, 0}};
       dashboard_->setStats(s);
       dashboard_->setLayerImage(7, 3.5, solid(k % 2 ? cv::Scalar(255, 0, 0) : cv::Scalar(0, 0, 255)));
       std::this_thread::sleep_for(40ms);
@@ -234,7 +234,7 @@ TEST_F(Browser, DocsScreenshot) {
     o.range_m = 16;
     o.px_per_m = 10;
     o.flow_scale = 1.5;
-    s.layers.push_back({k, 0.5 * k, layer.points.size()});
+    s.layers.push_back({k, 0.5 * k, layer.points.size(), k});  // layer 0 is the present
     dashboard_->setLayerImage(k, 0.5 * k, render::encodePng(render::renderBev(layer, o).value()));
   }
   dashboard_->setStats(s);
