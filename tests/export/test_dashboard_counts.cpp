@@ -198,6 +198,7 @@ double sample(const testing::PromParse& p, const std::string& key) {
 // refused requests by reason, the age of its data, queries as a counter and layers by offset.
 TEST(ServerMetrics, LatenciesRefusalsDataAgeAndOffsetsOfARunningServer) {
   constexpr int kDomain = occ4d::testing::domains::kServerMetrics;
+  const auto launched = std::chrono::steady_clock::now();
   DashboardServer server(kDomain);
   ASSERT_GT(server.port, 0);
   ASSERT_TRUE(server.process->waitForOutput("dashboard on", 120s)) << server.process->output();
@@ -255,7 +256,8 @@ TEST(ServerMetrics, LatenciesRefusalsDataAgeAndOffsetsOfARunningServer) {
   // Data age: present once a frame is fused, and measured at each scrape (it grows).
   const double age = sample(p, "occ4d_data_age_seconds");
   ASSERT_GE(age, 0) << body;
-  EXPECT_LT(age, sample(p, "occ4d_uptime_seconds") + 1) << body;
+  // No older than the server (the same monotonic clock on one host).
+  EXPECT_LE(age, std::chrono::duration<double>(std::chrono::steady_clock::now() - launched).count()) << body;
   const auto older = scrapeUntil(
       http, [age](const testing::PromParse& q) { return sample(q, "occ4d_data_age_seconds") > age; }, 60s,
       &body);
