@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <set>
@@ -14,6 +15,10 @@
 namespace occ4d::server {
 
 namespace {
+
+dashboard::LatencySummary summary(const LatencyWindow& w) {
+  return {w.percentile(0.5) / 1000.0, w.percentile(0.99) / 1000.0, w.sum() / 1000.0, w.count()};
+}
 
 class DashboardExtension : public ServerExtension {
  public:
@@ -58,6 +63,19 @@ class DashboardExtension : public ServerExtension {
     s.query_latency_p50_s = st.query_ms.percentile(0.5) / 1000.0;
     s.query_latency_p99_s = st.query_ms.percentile(0.99) / 1000.0;
     s.query_latency_sum_s = st.query_ms.mean() * double(st.query_ms.count()) / 1000.0;
+    s.fusion_latency = summary(st.fuse_ms);
+    s.plan_latency["plan"] = summary(st.plan_request_ms);
+    s.plan_latency["check"] = summary(st.check_request_ms);
+    s.plan_latency["rollout"] = summary(st.rollout_request_ms);
+    for (const ReplyStatus r :
+         {ReplyStatus::kBadRequest, ReplyStatus::kNotReady, ReplyStatus::kServerError}) {
+      std::string name(replyStatusName(r));
+      std::replace(name.begin(), name.end(), ' ', '_');  // "bad request" -> "bad_request"
+      s.refused_requests_total[name] = st.replies[size_t(r)].load();
+    }
+    s.refused_requests_total["bad_client_id"] = st.bad_client_ids.load();
+    if (const int64_t ns = st.newest_fused_ns.load(); ns >= 0)
+      s.newest_fused_at = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(ns));
     s.cancelled_queued_total = st.cancelled_queued.load();
     s.cancelled_running_total = st.cancelled_running.load();
     s.uptime_s = server_.uptimeSeconds();
@@ -73,12 +91,17 @@ class DashboardExtension : public ServerExtension {
       // which include voxels a later forecast freed (issue 14). Past layers are counted once.
       if (!occupied_.count(l.key))
         occupied_[l.key] = server_.map().layerCloud(l.key, false, 0.0f).points.size();
-      dashboard::LayerInfo info{l.key, l.t, occupied_[l.key]};
-      if (!server_.map().empty() && l.key >= newest) {
+      dashboard::LayerInfo info{l.key, l.t, occupied_[l.key], l.key - newest};
+      // Every layer counted is drawn (issue 28): the present and future ones again whenever the
+      // map changed, past ones once more after they became past (fusion writes from a frame's
+      // stamp on, so a past layer is settled; its last image may predate the frame that made it past).
+      if (!server_.map().empty()) {
         shown.insert(l.key);
-        if (map_changed || !images_.count(l.key)) {
+        const bool past = l.key < newest;
+        if (!images_.count(l.key) || (map_changed && !(past && settled_.count(l.key)))) {
           const LayerCloud cloud = server_.map().layerCloud(l.key, true, 0.0f);
           occupied_[l.key] = cloud.points.size();
+          if (past) settled_.insert(l.key);
           const StatusOr<cv::Mat> img = render::renderBev(cloud, render_options_);
           if (!img.ok()) {
             spdlog::warn("dashboard: layer {} not rendered: {}", l.key, img.status().message);
@@ -99,6 +122,7 @@ class DashboardExtension : public ServerExtension {
       }
       dashboard_.removeLayer(*it);
       occupied_.erase(*it);
+      settled_.erase(*it);
       it = images_.erase(it);
     }
     while (!occupied_.empty() && (layers.empty() || occupied_.begin()->first < layers.front().key))
@@ -116,6 +140,7 @@ class DashboardExtension : public ServerExtension {
   uint64_t last_queries_ = 0;
   uint64_t rendered_at_fused_ = ~uint64_t(0);
   std::set<int64_t> images_;
+  std::set<int64_t> settled_;  ///< past layers rendered since they became past
   std::map<int64_t, uint64_t> occupied_;
 };
 

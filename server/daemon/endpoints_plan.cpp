@@ -5,6 +5,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
 #include <cmath>
 #include <memory>
 
@@ -71,6 +72,12 @@ void count(Occ4dServer& server, const RequestMeta& meta, const ServiceStatus& a)
   }
 }
 
+/// Records a planning request's latency, receipt to reply written (its wait in the queue included).
+void timed(LatencyWindow& window, const RequestMeta& meta) {
+  window.add(
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - meta.received).count());
+}
+
 /// plan: the best of the sampled candidates on the fused map (and its alternatives), on the
 /// planning pool.
 void addPlanEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanService>& service) {
@@ -109,6 +116,7 @@ void addPlanEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanServic
            reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*plan_ep, meta, &reply);
+           timed(server.stats().plan_request_ms, meta);
          };
        },
        /*heavy=*/true});
@@ -143,6 +151,7 @@ void addCheckEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanServi
            reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*check_ep, meta, &reply);
+           timed(server.stats().check_request_ms, meta);
          };
        },
        /*heavy=*/true});
@@ -187,6 +196,7 @@ void addRolloutEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanSer
            reply.planner = const_cast<char*>(a.planner.c_str());
            reply.header = replyHeader(meta, a.status, a.error);
            server.reply(*rollout_ep, meta, &reply);
+           timed(server.stats().rollout_request_ms, meta);
          };
        },
        /*heavy=*/true});
