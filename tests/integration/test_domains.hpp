@@ -81,6 +81,7 @@ inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
 inline constexpr int kBenchRawDds = 213;       // the query suite's raw Cyclone ping-pong (bench_raw_dds.hpp)
 inline constexpr int kBenchPlanLearned = 214;  // the plan suite's second server (planner=learned)
+inline constexpr int kBenchFirstFrame = 139;   // the fusion suite's fresh servers (bench_server.hpp)
 inline constexpr int kBenchDdsperf =
     138;  // the query suite's Cyclone ddsperf ping and pong (bench_ddsperf.hpp)
 // issue 30 hardening (tests/export_daemon, tests/persist, tests/client)
