@@ -19,7 +19,7 @@ namespace fs = std::filesystem;
 struct LayerFlags {
   std::string layers = "all";
   bool relative = false;
-  double call_timeout_s = 60.0;
+  double call_timeout_s = 300.0;  // octrees with free space take seconds per layer
 };
 
 void addLayerFlags(CLI::App* cmd, LayerFlags& f, const std::string& all_means) {

@@ -135,7 +135,7 @@ std::pair<int, std::string> runCli(int domain, std::vector<std::string> args) {
                                    "10000"};
   argv.insert(argv.end(), args.begin(), args.end());
   ChildProcess p(argv);
-  const int rc = p.wait(60s);
+  const int rc = p.wait(420s);
   return {rc, p.output()};
 }
 
@@ -226,7 +226,7 @@ TEST(ExportDaemon, CliExportWritesLayersUnderTheExportDirThatLoadBack) {
 TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
   TempDir dir;
   Running run = startAndFeed(kDomainRefuseStream, dir);
-  client::ExportClient c(options(kDomainRefuseStream));
+  client::ExportClient c(options(kDomainRefuseStream), 300s);
 
   for (const std::string bad : {"../escape", "/tmp/abs_", "a/../../b"}) {
     client::ExportOptions o;
@@ -288,7 +288,7 @@ TEST(ExportDaemon, EscapingPrefixIsRefusedAndStreamModeReturnsPcdBytes) {
 TEST(ExportDaemon, RenderReturnsPngAndGifBytes) {
   TempDir dir;
   Running run = startAndFeed(kDomainRender, dir);
-  client::ExportClient c(options(kDomainRender));
+  client::ExportClient c(options(kDomainRender), 300s);
 
   client::RenderOptions o;
   o.keys = {2};
