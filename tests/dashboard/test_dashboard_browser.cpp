@@ -167,6 +167,8 @@ TEST_F(Browser, PageSeesTheImageChangeAsFramesArrive) {
   ASSERT_FALSE(version.empty()) << dom.substr(0, 2000);
   EXPECT_GT(std::stoi(version), 1) << "the page still shows the first version";
   EXPECT_NE(dom.find("frames fused"), std::string::npos);
+  // The caption names the layer by its offset from the present, as /metrics does.
+  EXPECT_NE(dom.find("layer +0 (key 7)"), std::string::npos) << dom.substr(0, 2000);
 }
 
 TEST_F(Browser, ScreenshotShowsTheCurrentImage) {

@@ -81,7 +81,10 @@ async function poll() {
         };
         box.appendChild(fig);
       }
-      fig.querySelector('figcaption').textContent = 'layer ' + key + '  t = ' + fmt(img.t, 2) + ' s  (v' + img.version + ')';
+      // Named by offset from the present (as /metrics labels them), the absolute key beside it.
+      const layer = s.layers.find(l => String(l.key) === key);
+      const name = layer ? 'layer ' + (layer.offset >= 0 ? '+' : '') + layer.offset + ' (key ' + key + ')' : 'layer ' + key;
+      fig.querySelector('figcaption').textContent = name + '  t = ' + fmt(img.t, 2) + ' s  (v' + img.version + ')';
       if (shown.get(key) !== img.version) {
         fig.querySelector('img').src = img.url;
         fig.dataset.version = img.version;
