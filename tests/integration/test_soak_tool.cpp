@@ -3,6 +3,7 @@
 // measured, so it must count what it claims to.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -18,7 +19,9 @@ namespace {
 
 /// Runs occ4d-soak with `args` (plus its own server and a report) and returns the report.
 nlohmann::json runSoak(int domain, std::vector<std::string> args, const std::string& name) {
-  const std::string report = ::testing::TempDir() + name + ".json";
+  // Per process: gtest's TempDir() is /tmp/ for every user, and another user's stale report there
+  // cannot be removed (found running the suite as a non-root user).
+  const std::string report = ::testing::TempDir() + name + "_" + std::to_string(::getpid()) + ".json";
   std::filesystem::remove(report);
   std::vector<std::string> argv = {
       OCC4D_SOAK_EXE, "--server", OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--report", report};
@@ -30,6 +33,8 @@ nlohmann::json runSoak(int domain, std::vector<std::string> args, const std::str
   EXPECT_TRUE(in) << "no report written\n" << soak.output();
   auto j = nlohmann::json::parse(in, nullptr, false);
   EXPECT_FALSE(j.is_discarded()) << soak.output();
+  in.close();
+  std::filesystem::remove(report);
   std::cout << soak.output();
   return j;
 }

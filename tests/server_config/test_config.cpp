@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <fstream>
 #include <sstream>
@@ -12,7 +13,8 @@ using namespace occ4d::server;
 
 namespace {
 std::string writeTemp(const std::string& name, const std::string& text) {
-  const std::string path = ::testing::TempDir() + name;
+  // Per process: /tmp/ is every user's, and another user's file of the same name stays unwritable.
+  const std::string path = ::testing::TempDir() + "occ4d_" + std::to_string(::getpid()) + "_" + name;
   std::ofstream(path) << text;
   return path;
 }

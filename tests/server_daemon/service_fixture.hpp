@@ -3,6 +3,7 @@
 // share: a server config, a map on it, and the demo scene's oracle forecast to fuse into it.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <string>
@@ -21,6 +22,15 @@ struct ServiceFixture {
   const scene::BoxScene demo = scene::BoxScene::demo();
 
   explicit ServiceFixture(ServerConfig c = {}) : config(std::move(c)) {}
+  /// Removes a test's own export directory (withOwnExportDir), nothing else.
+  ~ServiceFixture() {
+    if (config.export_dir.rfind(::testing::TempDir(), 0) == 0) {
+      std::error_code ec;
+      std::filesystem::remove_all(config.export_dir, ec);
+    }
+  }
+  ServiceFixture(const ServiceFixture&) = delete;
+  ServiceFixture& operator=(const ServiceFixture&) = delete;
 
   /// The demo's oracle forecast at t = 0 (now and 6 future steps, 0.5 s apart): its ego frame is
   /// the world, so ego-frame and world-frame points are the same.
@@ -30,8 +40,11 @@ struct ServiceFixture {
   /// in parallel processes.
   static ServerConfig withOwnExportDir(const std::string& prefix) {
     ServerConfig c;
-    c.export_dir =
-        ::testing::TempDir() + prefix + ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    // Per process (gtest's TempDir() is /tmp/ for every user: another user's directory of the
+    // same name cannot be removed).
+    c.export_dir = ::testing::TempDir() + prefix +
+                   ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
+                   std::to_string(::getpid());
     std::filesystem::remove_all(c.export_dir);
     return c;
   }
