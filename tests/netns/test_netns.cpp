@@ -171,9 +171,12 @@ TEST_F(NetnsTest, ServerAndClientsOnThreeHostsLinkCutAndRestoredAnswersResume) {
 TEST_F(NetnsTest, HotStandbyOnAnotherHostTakesOverWithinOneSecondAndNoRequestIsAnsweredTwice) {
   NetnsHosts hosts(3);
   const std::string domain = std::to_string(kDomainStandby);
-  ChildProcess primary(hosts.on(1, server(kDomainStandby, {"--set", "failover.priority=2"})));
+  const std::string members = "failover.members=primary=2,standby=1";
+  ChildProcess primary(
+      hosts.on(1, server(kDomainStandby, {"--set", members, "--set", "failover.id=primary"})));
   ASSERT_TRUE(primary.waitForOutput("failover: active", 60s)) << primary.output();
-  ChildProcess standby(hosts.on(2, server(kDomainStandby, {"--set", "failover.priority=1"})));
+  ChildProcess standby(
+      hosts.on(2, server(kDomainStandby, {"--set", members, "--set", "failover.id=standby"})));
   ASSERT_TRUE(standby.waitForOutput("failover: standing by", 60s)) << standby.output();
 
   // Both fuse the world model's frames (host 3): the standby is hot.

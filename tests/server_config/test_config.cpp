@@ -262,3 +262,41 @@ TEST(Config, DurationsPeriodsAndSizesOutsideTheirRangeAreRefusedWithTheRange) {
   const std::string why = c.isValid().message;
   EXPECT_TRUE(why.empty()) << why;
 }
+
+// Issue 30 F1-F3: the failover group's members are fixed by configuration (failover.members,
+// alike on every member); this member is failover.id. A list that does not parse, an id outside
+// the list, and ids that could carry control characters into logs are config errors.
+TEST(Config, FailoverMembersAreAFixedListThatNamesThisMember) {
+  const auto members = parseFailoverMembers("primary=2, standby-1.b_x=1");
+  ASSERT_TRUE(members.ok()) << members.status().message;
+  EXPECT_EQ(*members, (std::map<std::string, int>{{"primary", 2}, {"standby-1.b_x", 1}}));
+  for (const char* bad : {"", "a", "a=", "a=0", "a=-1", "a=1000001", "a=1,a=2", "=1", "a b=1", "a=1,,b=2",
+                          "a=1x", "a=2147483648", "a\x1b[31m=1", "a\n=1"})
+    EXPECT_FALSE(parseFailoverMembers(bad).ok()) << bad;
+  EXPECT_FALSE(parseFailoverMembers(std::string(kMaxFailoverIdLength + 1, 'a') + "=1").ok());
+  EXPECT_TRUE(parseFailoverMembers(std::string(kMaxFailoverIdLength, 'a') + "=1").ok());
+
+  ServerConfig c;
+  EXPECT_TRUE(c.isValid().ok()) << "no group by default";
+  ASSERT_TRUE(applyOverride("failover.members=a=2,b=1", &c).ok());
+  EXPECT_NE(c.isValid().message.find("failover.id must name one of failover.members (got '')"),
+            std::string::npos)
+      << c.isValid().message;
+  ASSERT_TRUE(applyOverride("failover.id=c", &c).ok());
+  EXPECT_NE(c.isValid().message.find("failover.id must name one of failover.members (got 'c')"),
+            std::string::npos)
+      << c.isValid().message;
+  ASSERT_TRUE(applyOverride("failover.id=b", &c).ok());
+  EXPECT_TRUE(c.isValid().ok()) << c.isValid().message;
+  ServerConfig no_list;
+  ASSERT_TRUE(applyOverride("failover.id=a", &no_list).ok());
+  EXPECT_NE(no_list.isValid().message.find("failover.members must be id=priority"), std::string::npos)
+      << no_list.isValid().message;
+  // The old key is gone (a group needs its list now): refused, not silently ignored.
+  EXPECT_FALSE(applyOverride("failover.priority=2", &c).ok());
+
+  // What goes into a log line: printable, escaped, bounded.
+  EXPECT_EQ(printableFailoverId("a\nb\x1b[31m'\\"), "a\\x0ab\\x1b[31m\\x27\\x5c");
+  const std::string shown = printableFailoverId(std::string(4096, 'x'));
+  EXPECT_EQ(shown, std::string(kMaxFailoverIdLength, 'x') + "...");
+}

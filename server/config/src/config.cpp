@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <iterator>
@@ -255,10 +256,12 @@ void addOperationsKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("persist.max_snapshot_mb",
                   "largest snapshot written or read (MB); a larger file at persist.path is set aside unread",
                   F([](ServerConfig& c) -> double& { return c.persist_max_snapshot_mb; })));
-  k.push_back(
-      key("failover.priority",
-          "0 = answer alone; > 0 = hot-standby group member, the live one of highest priority answers",
-          I([](ServerConfig& c) -> int& { return c.failover_priority; })));
+  k.push_back(key("failover.id", "this server's id in failover.members; empty = answer alone (no group)",
+                  Str([](ServerConfig& c) -> std::string& { return c.failover_id; })));
+  k.push_back(key("failover.members",
+                  "the hot-standby group, id=priority[,id=priority...], alike on every member; the live "
+                  "one of highest priority answers",
+                  Str([](ServerConfig& c) -> std::string& { return c.failover_members; })));
   k.push_back(key("failover.lease_ms", "a group member silent this long is taken for dead (takeover time)",
                   I([](ServerConfig& c) -> int& { return c.failover_lease_ms; })));
   k.push_back(key("failover.heartbeat_ms", "how often a group member announces itself",
@@ -460,7 +463,14 @@ Status ServerConfig::isValid() const {
   // ---- operations
   checkRange(why, "persist.interval_s", persist_interval_s, 0.1, 86400.0, " s");
   checkRange(why, "persist.max_snapshot_mb", persist_max_snapshot_mb, 1.0, double(1 << 20), " MB");
-  if (failover_priority < 0) why << "failover.priority must be >= 0 (got " << failover_priority << "); ";
+  if (!failover_id.empty() || !failover_members.empty()) {
+    const StatusOr<std::map<std::string, int>> members = parseFailoverMembers(failover_members);
+    if (!members.ok())
+      why << members.status().message << "; ";
+    else if (!members->count(failover_id))
+      why << "failover.id must name one of failover.members (got '" << printableFailoverId(failover_id)
+          << "'); ";
+  }
   checkRange(why, "failover.heartbeat_ms", failover_heartbeat_ms, 10, 60'000, " ms");
   // In 64 bits: 2 * a heartbeat near INT_MAX wrapped negative and let any lease pass.
   checkRange(why, "failover.lease_ms", int64_t(failover_lease_ms),
@@ -518,6 +528,66 @@ Status loadConfigFile(const std::string& path, ServerConfig* config) {
       return Status::error("config '" + path + "': " + name + ": " + st.message);
   }
   return Status::success();
+}
+
+/// A failover id as it may be shown in a message: non-printable bytes as \xNN, at most
+/// kMaxFailoverIdLength characters and "..." (an id comes from the config or from a peer).
+std::string printableFailoverId(const std::string& id) {
+  std::string out;
+  for (size_t i = 0; i < id.size(); ++i) {
+    if (i == kMaxFailoverIdLength) {
+      out += "...";
+      break;
+    }
+    const unsigned char c = static_cast<unsigned char>(id[i]);
+    if (c >= 0x20 && c < 0x7f && c != '\\' && c != '\'') {
+      out += char(c);
+    } else {
+      static const char* hex = "0123456789abcdef";
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    }
+  }
+  return out;
+}
+
+bool isValidFailoverId(const std::string& id) {
+  if (id.empty() || id.size() > kMaxFailoverIdLength) return false;
+  for (const char c : id)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) return false;
+  return true;
+}
+
+StatusOr<std::map<std::string, int>> parseFailoverMembers(const std::string& members) {
+  const auto bad = [&](const std::string& why) {
+    return Status::error(
+        "failover.members must be id=priority[,id=priority...] (ids of letters, digits, "
+        "'.', '_', '-', at most " +
+        std::to_string(kMaxFailoverIdLength) + " characters; priorities 1..1000000): " + why);
+  };
+  std::map<std::string, int> out;
+  if (members.empty()) return bad("empty");
+  size_t begin = 0;
+  for (;;) {
+    const size_t end = std::min(members.find(',', begin), members.size());
+    std::string item = members.substr(begin, end - begin);
+    item.erase(0, std::min(item.find_first_not_of(' '), item.size()));  // "a=2, b=1" too
+    item.erase(item.find_last_not_of(' ') + 1);
+    const size_t eq = item.find('=');
+    if (eq == std::string::npos) return bad("'" + printableFailoverId(item) + "' has no '='");
+    const std::string id = item.substr(0, eq), prio = item.substr(eq + 1);
+    if (!isValidFailoverId(id)) return bad("bad id '" + printableFailoverId(id) + "'");
+    if (prio.empty() || prio.size() > 7 ||
+        !std::all_of(prio.begin(), prio.end(), [](char c) { return c >= '0' && c <= '9'; }))
+      return bad("bad priority '" + printableFailoverId(prio) + "' of " + id);
+    const int p = std::stoi(prio);
+    if (p < 1 || p > 1'000'000) return bad("priority " + prio + " of " + id + " out of range");
+    if (!out.emplace(id, p).second) return bad(id + " given twice");
+    if (end == members.size()) break;
+    begin = end + 1;
+  }
+  return out;
 }
 
 Status applyOverride(const std::string& assignment, ServerConfig* config) {

@@ -41,7 +41,7 @@ StatusOr<std::unique_ptr<server::ServerExtension>> makePersistenceExtension(serv
 }
 
 StatusOr<std::unique_ptr<server::ServerExtension>> makeFailoverExtension(server::Occ4dServer& server) {
-  if (server.config().failover_priority <= 0) return std::unique_ptr<server::ServerExtension>();
+  if (server.config().failover_id.empty()) return std::unique_ptr<server::ServerExtension>();
   return std::unique_ptr<server::ServerExtension>(std::make_unique<FailoverPart>(server));
 }
 

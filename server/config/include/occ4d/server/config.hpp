@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -87,7 +88,11 @@ struct ServerConfig {
   /// Largest snapshot file written or read (MB): a larger one is refused unread at startup
   /// (a huge or endless file at persist.path), and not written.
   double persist_max_snapshot_mb = 1024;
-  int failover_priority = 0;        ///< 0 = answers alone; > 0 = member of a failover group
+  /// This server's id in failover.members; empty = not a failover group member (answers alone).
+  std::string failover_id;
+  /// Every member of the failover group, "id=priority[,id=priority...]", configured alike on all
+  /// of them (parseFailoverMembers): heartbeats of other ids or other priorities are ignored.
+  std::string failover_members;
   int failover_lease_ms = 400;      ///< a silent peer is taken for dead after this
   int failover_heartbeat_ms = 100;  ///< how often a group member announces itself
   bool security_enabled = false;    ///< DDS Security (authentication, access control, encryption)
@@ -106,6 +111,17 @@ struct ServerConfig {
 /// plan_sampler override when it names another sampler than the planner's own, e.g.
 /// "learned, reference sampler".
 std::string plannerDescription(const ServerConfig& config);
+
+/// The longest failover member id, and the characters an id may have (letters, digits, '.', '_', '-').
+inline constexpr size_t kMaxFailoverIdLength = 64;
+bool isValidFailoverId(const std::string& id);
+/// Any text (a failover id from the config or a peer) as it may go into a log line or message:
+/// bytes other than printable ASCII, '\\' and '\'' as \xNN, at most kMaxFailoverIdLength
+/// characters of it and then "...".
+std::string printableFailoverId(const std::string& id);
+/// failover.members ("a=2,b=1": ids as isValidFailoverId, priorities 1..1000000, each id once) as a
+/// map id -> priority; why not otherwise.
+StatusOr<std::map<std::string, int>> parseFailoverMembers(const std::string& members);
 
 struct ConfigKey {
   std::string name;  ///< dotted YAML path, e.g. "map.resolution"
