@@ -55,3 +55,11 @@ occ4d_add_test(test_soak_tool
   LIBS nlohmann_json::nlohmann_json
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_SOAK_EXE="$<TARGET_FILE:occ4d-soak>")
 add_dependencies(test_soak_tool occ4d-server occ4d-soak)
+
+# The failover group against forged and duplicate heartbeats (issue 30 F1-F3), and the client
+# library answered twice per request: real servers, a raw heartbeat writer, occ4d-reply-probe.
+occ4d_add_test(test_failover
+  SOURCES test_failover.cpp
+  LIBS occ4d::client occ4d::transport occ4d_box_scene
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_PROBE_EXE="$<TARGET_FILE:occ4d-reply-probe>")
+add_dependencies(test_failover occ4d-server occ4d-reply-probe)

@@ -97,6 +97,14 @@ inline constexpr int kPersistManySources = 129;  // tests/persist
 inline constexpr int kServerParts = 199;         // tests/integration/test_server_parts.cpp
 inline constexpr int kPublisherVerdicts = 200;   // tests/integration/test_publisher.cpp
 
+// issue 30 failover (tests/integration/test_failover.cpp) and DDS Security with ROS 2 output
+inline constexpr int kFailoverForgedActive = 205;
+inline constexpr int kFailoverReplayedId = 206;
+inline constexpr int kFailoverDuplicateId = 207;
+inline constexpr int kFailoverFakeMembers = 208;
+inline constexpr int kClientSecondReply = 209;
+inline constexpr int kSecurityRos2 = 210;  // tests/security
+
 inline constexpr int kOctomapToolsFreeSpace =
     163;  // tests/export_daemon: octomap-tools on the server's octrees
 inline constexpr int kRelativeStreamedExport = 164;  // tests/export_daemon: relative names, streamed PLY
@@ -170,7 +178,13 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kServerParts,
                                     kPublisherVerdicts,
                                     kOctomapToolsFreeSpace,
-                                    kRelativeStreamedExport};
+                                    kRelativeStreamedExport,
+                                    kFailoverForgedActive,
+                                    kFailoverReplayedId,
+                                    kFailoverDuplicateId,
+                                    kFailoverFakeMembers,
+                                    kClientSecondReply,
+                                    kSecurityRos2};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

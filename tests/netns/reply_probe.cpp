@@ -5,7 +5,7 @@
 //   ready                     a server's request reader is matched
 //   S <seq> <t_us>            request seq sent at monotonic time t_us
 //   R <seq> <t_us>            a reply to seq arrived at t_us (twice for one seq: answered twice)
-//   done <sent>               at the end
+//   done <sent>               at the end (after --drain-s more seconds of reading replies)
 // With --sniff-frames it instead reads forecast frames for --duration-s and prints
 //   frames <n>                (the DDS Security test: an outsider must read none)
 
@@ -34,13 +34,14 @@ int main(int argc, char** argv) {
   CLI::App app{
       "occ4d-reply-probe: sends occupancy requests at a fixed rate and prints every reply that arrives"};
   int domain = 0, period_ms = 20;
-  double duration_s = 10, wait_server_s = 30;
+  double duration_s = 10, wait_server_s = 30, drain_s = 0;
   bool sniff_frames = false;
   app.add_flag("--sniff-frames", sniff_frames, "read forecast frames instead and print how many arrived");
   app.add_option("--domain", domain, "DDS domain id")->required();
   app.add_option("--period-ms", period_ms, "milliseconds between requests");
   app.add_option("--duration-s", duration_s, "seconds of requests after a server matched");
   app.add_option("--wait-server-s", wait_server_s, "seconds to wait for a server before giving up");
+  app.add_option("--drain-s", drain_s, "seconds to go on reading replies after the last request");
   CLI11_PARSE(app, argc, argv);
 
   const occ4d::StatusOr<dds_entity_t> joined = occ4d::transport::joinDomain(domain, true);
@@ -123,8 +124,10 @@ int main(int argc, char** argv) {
   auto next = std::chrono::steady_clock::now();
   void* samples[16];
   dds_sample_info_t infos[16];
-  while (std::chrono::steady_clock::now() < end) {
-    if (std::chrono::steady_clock::now() >= next) {
+  const auto drained = end + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                 std::chrono::duration<double>(drain_s));
+  while (std::chrono::steady_clock::now() < drained) {
+    if (std::chrono::steady_clock::now() < end && std::chrono::steady_clock::now() >= next) {
       occ4d_msgs_OccupancyRequest req{};
       req.header.client_id = const_cast<char*>(id.c_str());
       req.header.session = session;
