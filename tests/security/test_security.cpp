@@ -1,7 +1,8 @@
 // DDS Security on: credentials from tools/security/make-credentials.sh, occ4d-server with its
 // security.* keys, every other program with a Cyclone configuration naming its identity. The
 // world-model identity alone may publish frames; the client identity queries; a participant
-// without credentials reads nothing (no frames, no replies) and injects nothing.
+// without credentials reads nothing (no frames, no replies) and injects nothing. The ROS 2 output
+// works with Security on: a reader with the ros2 identity gets the server's PointCloud2 layers.
 
 #include <gtest/gtest.h>
 
@@ -11,7 +12,10 @@
 #include <thread>
 
 #include "../integration/test_domains.hpp"
+#include "occ4d/ros2/point_cloud.hpp"
+#include "occ4d/transport/participant.hpp"
 #include "process.hpp"
+#include "sensor_msgs/msg/PointCloud2.h"
 
 using occ4d::testing::ChildProcess;
 using namespace std::chrono_literals;
@@ -141,4 +145,77 @@ TEST_F(SecurityTest, SecurityEnabledWithoutItsFilesIsAConfigError) {
       run({OCC4D_SERVER_EXE, "--domain", kDomainText, "--set", "security.enabled=true"}, &rc);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("security.enabled needs security.identity_ca"), std::string::npos) << out;
+}
+
+// Issue 30: with Security on, the ROS 2 output never worked ("cannot create topic
+// rt/occ4d/layer_N: Not Allowed By Security" for every layer, every frame): the server's grant
+// lacked the rt/ topics. Now the server publishes rt/occ4d/layer_* and the ros2 identity (a ROS 2
+// node) subscribes them; the governance's rule covers every topic. A secured reader with the
+// ros2 identity gets a cloud of the world model's frames.
+TEST_F(SecurityTest, Ros2LayersArriveAtASecuredRos2Reader) {
+  const int domain = occ4d::testing::domains::kSecurityRos2;
+  const std::string domain_text = std::to_string(domain);
+  ChildProcess server({OCC4D_SERVER_EXE, "--config", dir_ + "/server.yaml", "--domain", domain_text,
+                       "--log-level", "info", "--set", "forecaster=none", "--set", "ros2.enabled=true",
+                       "--set", "ros2.layers=2"});
+  ASSERT_TRUE(server.waitForOutput("ROS 2: layers", 60s)) << server.output();
+
+  const occ4d::transport::SecurityFiles files{dir_ + "/identity_ca.pem", dir_ + "/ros2.pem",
+                                              dir_ + "/ros2_key.pem",    dir_ + "/permissions_ca.pem",
+                                              dir_ + "/governance.p7s",  dir_ + "/permissions_ros2.p7s"};
+  dds_qos_t* pq = occ4d::transport::makeSecureParticipantQos(files);
+  const occ4d::StatusOr<dds_entity_t> joined = occ4d::transport::joinDomain(domain, true, pq);
+  dds_delete_qos(pq);
+  ASSERT_TRUE(joined.ok()) << joined.status().message;
+  const dds_entity_t participant = *joined;
+  const dds_entity_t topic = dds_create_topic(participant, &sensor_msgs_msg_dds__PointCloud2__desc,
+                                              occ4d::ros2::layerTopic(0).c_str(), nullptr, nullptr);
+  ASSERT_GT(topic, 0) << "the ros2 identity may not read " << occ4d::ros2::layerTopic(0) << ": "
+                      << dds_strretcode(topic);
+  dds_qos_t* rq = dds_create_qos();
+  dds_qset_reliability(rq, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
+  dds_qset_history(rq, DDS_HISTORY_KEEP_LAST, 1);
+  const dds_entity_t reader = dds_create_reader(participant, topic, rq, nullptr);
+  dds_delete_qos(rq);
+  ASSERT_GT(reader, 0) << dds_strretcode(reader);
+  // The server's layer writer matched (after the security handshake), so the frames below reach it.
+  bool matched = false;
+  for (auto deadline = std::chrono::steady_clock::now() + 60s;
+       !matched && std::chrono::steady_clock::now() < deadline;) {
+    dds_subscription_matched_status_t st{};
+    matched = dds_get_subscription_matched_status(reader, &st) == DDS_RETCODE_OK && st.current_count > 0;
+    if (!matched) std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(matched) << "no layer writer of the server matched the ros2 identity's reader\n"
+                       << server.outputSoFar();
+
+  int rc = 0;
+  const std::string out =
+      run(as("world-model", {OCC4D_SCENE_EXE, "--domain", domain_text, "--frames", "3", "--rate", "4"}), &rc);
+  ASSERT_EQ(rc, 0) << "the world model could not publish:\n" << out << "\n" << server.outputSoFar();
+  uint32_t width = 0;
+  std::string frame_id;
+  for (auto deadline = std::chrono::steady_clock::now() + 60s;
+       width == 0 && std::chrono::steady_clock::now() < deadline;) {
+    void* samples[1] = {nullptr};
+    dds_sample_info_t info[1];
+    const int n = dds_take(reader, samples, info, 1, 1);
+    if (n > 0) {
+      if (info[0].valid_data) {
+        const auto* m = static_cast<const sensor_msgs_msg_dds__PointCloud2_*>(samples[0]);
+        width = m->width;
+        frame_id = m->header.frame_id;
+      }
+      dds_return_loan(reader, samples, n);
+    } else {
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  EXPECT_GT(width, 0u) << "no PointCloud2 with points on " << occ4d::ros2::layerTopic(0) << "\n"
+                       << server.outputSoFar();
+  EXPECT_EQ(frame_id, "occ4d_ego");
+  dds_delete(participant);
+  server.signal(SIGINT);
+  EXPECT_EQ(server.wait(30s), 0) << server.output();
+  EXPECT_EQ(server.output().find("Not Allowed By Security"), std::string::npos) << server.output();
 }

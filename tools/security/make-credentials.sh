@@ -4,22 +4,25 @@
 # one permissions document per identity, both S/MIME-signed by the permissions CA, plus Cyclone
 # DDS configuration fragments for clients. See docs/OPERATIONS.md ("DDS Security").
 #
-#   tools/security/make-credentials.sh OUT_DIR [--days N] [--identities "server world-model client"]
+#   tools/security/make-credentials.sh OUT_DIR [--days N] [--identities "server world-model client ros2"]
 #
 # Roles (what the permissions allow; everything else is denied):
-#   server       subscribes frames and requests, publishes replies and failover heartbeats
+#   server       subscribes frames and requests, publishes replies, failover heartbeats and the
+#                ROS 2 output (rt/occ4d/layer_<step>)
 #   world-model  publishes forecast and observation frames (nothing else)
 #   client       publishes requests and reads replies in its own partitions (no frames)
-# An identity name that starts with "server", "world-model" or "client" gets that role
-# (e.g. server-standby, client-planner).
+#   ros2         a ROS 2 node reading the layers: subscribes rt/occ4d/layer_<step>, plus the
+#                topics every ROS 2 node has (ros_discovery_info, rosout, parameter events)
+# An identity name that starts with "server", "world-model", "client" or "ros2" gets that role
+# (e.g. server-standby, client-planner, ros2-rviz).
 set -euo pipefail
 
-usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
+usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
 [ $# -ge 1 ] || usage 2
 case "$1" in -h|--help) usage 0 ;; esac
 OUT="$1"; shift
 DAYS=3650
-IDENTITIES="server world-model client"
+IDENTITIES="server world-model client ros2"
 while [ $# -gt 0 ]; do
   case "$1" in
     --days) DAYS="$2"; shift 2 ;;
@@ -60,6 +63,8 @@ cat > governance.xml <<GOV
       <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
       <rtps_protection_kind>NONE</rtps_protection_kind>
       <topic_access_rules>
+        <!-- Every topic: occ4d's own and the ROS 2 output's (rt/occ4d/layer_<step>), whose
+             readers are ROS 2 nodes with the ros2 role. -->
         <topic_rule>
           <topic_expression>*</topic_expression>
           <enable_discovery_protection>true</enable_discovery_protection>
@@ -91,7 +96,7 @@ permissions_for() {  # name role subject
   case "$role" in
     server)
       rules="$(rule subscribe '*' occ4d_forecast occ4d_observation 'occ4d_*_request' occ4d_failover_heartbeat)
-$(rule publish '*' 'occ4d_*_reply' occ4d_failover_heartbeat occ4d_frame_ack)" ;;
+$(rule publish '*' 'occ4d_*_reply' occ4d_failover_heartbeat occ4d_frame_ack 'rt/occ4d/layer_*')" ;;
     world-model)
       # It reads the server's verdict on each of its frames (occ4d_frame_ack).
       rules="$(rule publish '*' occ4d_forecast occ4d_observation)
@@ -99,6 +104,10 @@ $(rule subscribe '*' occ4d_frame_ack)" ;;
     client)
       rules="$(rule publish '*' 'occ4d_*_request')
 $(rule subscribe 'occ4d.client.*' 'occ4d_*_reply')" ;;
+    ros2)
+      # The layers, and what rmw_cyclonedds makes for every node (its graph, log and parameters).
+      rules="$(rule subscribe '*' 'rt/occ4d/layer_*' ros_discovery_info rt/parameter_events)
+$(rule publish '*' ros_discovery_info rt/rosout rt/parameter_events)" ;;
   esac
   cat > "permissions_${name}.xml" <<PERM
 <?xml version="1.0" encoding="UTF-8"?>
@@ -126,7 +135,8 @@ for name in $IDENTITIES; do
     server*) role=server ;;
     world-model*) role=world-model ;;
     client*) role=client ;;
-    *) echo "make-credentials: identity '$name' must start with server, world-model or client" >&2; exit 2 ;;
+    ros2*) role=ros2 ;;
+    *) echo "make-credentials: identity '$name' must start with server, world-model, client or ros2" >&2; exit 2 ;;
   esac
   openssl ecparam -name prime256v1 -genkey -noout -out "${name}_key.pem"
   openssl req -new -key "${name}_key.pem" -subj "/C=${COUNTRY}/O=${ORG}/CN=${name}" -out "${name}.csr" 2>/dev/null
