@@ -8,6 +8,12 @@
 //   done <sent>               at the end (after --drain-s more seconds of reading replies)
 // With --sniff-frames it instead reads forecast frames for --duration-s and prints
 //   frames <n>                (the DDS Security test: an outsider must read none)
+// With --forge-heartbeat id,priority,active (repeatable) it instead writes those failover
+// heartbeats every 20 ms for --duration-s once a member's heartbeat reader matched, and prints
+//   ready                     a heartbeat reader (a failover member) is matched
+//   forged <n>                at the end
+//   refused: <why>            the writer could not be made (exit 3; DDS Security's permissions)
+// (exit 1 when no member matched within --wait-server-s).
 
 #include <dds/dds.h>
 
@@ -17,8 +23,10 @@
 #include <iostream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "occ4d/transport/participant.hpp"
+#include "occ4d_failover.h"
 #include "occ4d_frames.h"
 #include "occ4d_query.h"
 
@@ -28,6 +36,55 @@ int64_t nowUs() {
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
+
+struct Beat {
+  std::string id;
+  int32_t priority = 0;
+  bool active = false;
+};
+
+/// --forge-heartbeat: writes `beats` every 20 ms for `duration_s` after a member matched.
+int forgeHeartbeats(dds_entity_t pp, const std::vector<Beat>& beats, double duration_s,
+                    double wait_server_s) {
+  const dds_entity_t topic =
+      dds_create_topic(pp, &occ4d_msgs_ServerHeartbeat_desc, "occ4d_failover_heartbeat", nullptr, nullptr);
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+  const dds_entity_t writer = topic < 0 ? topic : dds_create_writer(pp, topic, q, nullptr);
+  dds_delete_qos(q);
+  if (writer < 0) {
+    std::printf("refused: %s\n", dds_strretcode(writer));
+    return 3;
+  }
+  const auto wait_until = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_server_s);
+  for (;;) {
+    dds_publication_matched_status_t st{};
+    dds_get_publication_matched_status(writer, &st);
+    if (st.current_count > 0) break;
+    if (std::chrono::steady_clock::now() > wait_until) {
+      std::printf("forged 0 (no failover member matched in %g s)\n", wait_server_s);
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::printf("ready\n");
+  std::fflush(stdout);
+  uint64_t n = 0;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(duration_s);
+  while (std::chrono::steady_clock::now() < end) {
+    for (const Beat& b : beats) {
+      occ4d_msgs_ServerHeartbeat hb{};
+      hb.server_id = const_cast<char*>(b.id.c_str());
+      hb.priority = b.priority;
+      hb.active = b.active;
+      hb.seq = ++n;
+      dds_write(writer, &hb);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::printf("forged %llu\n", static_cast<unsigned long long>(n));
+  return 0;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -36,13 +93,27 @@ int main(int argc, char** argv) {
   int domain = 0, period_ms = 20;
   double duration_s = 10, wait_server_s = 30, drain_s = 0;
   bool sniff_frames = false;
+  std::vector<std::string> forge;
   app.add_flag("--sniff-frames", sniff_frames, "read forecast frames instead and print how many arrived");
   app.add_option("--domain", domain, "DDS domain id")->required();
   app.add_option("--period-ms", period_ms, "milliseconds between requests");
   app.add_option("--duration-s", duration_s, "seconds of requests after a server matched");
   app.add_option("--wait-server-s", wait_server_s, "seconds to wait for a server before giving up");
   app.add_option("--drain-s", drain_s, "seconds to go on reading replies after the last request");
+  app.add_option(
+      "--forge-heartbeat", forge,
+      "write this failover heartbeat (id,priority,active: e.g. x,2147483647,1) instead; repeatable");
   CLI11_PARSE(app, argc, argv);
+  std::vector<Beat> beats;
+  for (const std::string& f : forge) {
+    const size_t c1 = f.find(','), c2 = f.rfind(',');
+    if (c1 == std::string::npos || c2 == c1) {
+      std::cerr << "occ4d-reply-probe: --forge-heartbeat wants id,priority,active\n";
+      return 2;
+    }
+    beats.push_back({f.substr(0, c1), static_cast<int32_t>(std::stoll(f.substr(c1 + 1, c2 - c1 - 1))),
+                     f.substr(c2 + 1) == "1"});
+  }
 
   const occ4d::StatusOr<dds_entity_t> joined = occ4d::transport::joinDomain(domain, true);
   if (!joined.ok()) {
@@ -50,6 +121,11 @@ int main(int argc, char** argv) {
     return 1;
   }
   const dds_entity_t pp = *joined;
+  if (!beats.empty()) {
+    const int rc = forgeHeartbeats(pp, beats, duration_s, wait_server_s);
+    dds_delete(pp);
+    return rc;
+  }
   if (sniff_frames) {
     const dds_entity_t topic = dds_create_topic(pp, &occ4d_msgs_ForecastFrame_desc,
                                                 occ4d::transport::kForecastTopic, nullptr, nullptr);

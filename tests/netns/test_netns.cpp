@@ -2,7 +2,7 @@
 // (veth pairs on a bridge), configured by tests/netns/cyclonedds-netns.xml. The link of the
 // server's host is cut and restored: answers resume, nothing restarted. A hot standby on a
 // second host takes over answering within 1 s of the primary's kill -9, and no request is
-// answered twice.
+// answered twice, while a third host sends forged heartbeats all along.
 
 #include <gtest/gtest.h>
 
@@ -186,6 +186,19 @@ TEST_F(NetnsTest, HotStandbyOnAnotherHostTakesOverWithinOneSecondAndNoRequestIsA
                                           "0",           "-1",     "--t",      "1.5"};
   runOn(hosts, 3, {OCC4D_CLI_EXE, "--json", "--domain", domain, "status", "--wait-fused", "4"});
   const auto answer_before = nlohmann::json::parse(runOn(hosts, 3, query));
+
+  // A third peer (host 3) sends heartbeats of a misconfigured or hostile member all along (issue
+  // 30 F1-F3): an unlisted id of top priority claiming to answer, the primary's id replayed with
+  // priority 0, the standby's id with top priority. None of them may silence the primary, make
+  // the standby answer beside it, or hold the takeover back.
+  ChildProcess forger(hosts.on(3, {OCC4D_PROBE_EXE, "--domain", domain, "--forge-heartbeat",
+                                   "intruder,2147483647,1", "--forge-heartbeat", "primary,0,0",
+                                   "--forge-heartbeat", "standby,2147483647,0", "--duration-s", "120"}));
+  ASSERT_TRUE(forger.waitForOutput("ready", 60s)) << forger.output();
+  ASSERT_TRUE(standby.waitForOutput("failover: ignored", 30s))
+      << "the forged heartbeats must reach the standby\n"
+      << standby.output();
+  ASSERT_TRUE(primary.waitForOutput("failover: ignored", 30s)) << primary.output();
 
   ChildProcess pr(hosts.on(3, probe(kDomainStandby, 8)));
   ASSERT_TRUE(pr.waitForOutput("ready", 60s)) << pr.output();

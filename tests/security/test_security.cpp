@@ -53,8 +53,9 @@ class SecurityTest : public ::testing::Test {
     *rc = p.wait(timeout);
     return p.output();
   }
-  static nlohmann::json status(const std::string& identity, const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> argv = {OCC4D_CLI_EXE,  "--json", "--domain", kDomainText,
+  static nlohmann::json status(const std::string& identity, const std::vector<std::string>& extra = {},
+                               const std::string& domain = kDomainText) {
+    std::vector<std::string> argv = {OCC4D_CLI_EXE,  "--json", "--domain", domain,
                                      "--timeout-ms", "15000",  "status"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     int rc = 0;
@@ -151,14 +152,19 @@ TEST_F(SecurityTest, SecurityEnabledWithoutItsFilesIsAConfigError) {
 // rt/occ4d/layer_N: Not Allowed By Security" for every layer, every frame): the server's grant
 // lacked the rt/ topics. Now the server publishes rt/occ4d/layer_* and the ros2 identity (a ROS 2
 // node) subscribes them; the governance's rule covers every topic. A secured reader with the
-// ros2 identity gets a cloud of the world model's frames.
-TEST_F(SecurityTest, Ros2LayersArriveAtASecuredRos2Reader) {
+// ros2 identity gets a cloud of the world model's frames. The server is a failover group member
+// too (Security, ROS 2 output and failover together): heartbeats forged by the client identity
+// are refused at the writer, an outsider's never match; the positive control is that the same
+// forger with the server identity does reach the member (its heartbeats logged as ignored), and
+// the member keeps answering.
+TEST_F(SecurityTest, Ros2LayersArriveAndOnlyServerIdentitiesReachTheFailoverGroup) {
   const int domain = occ4d::testing::domains::kSecurityRos2;
   const std::string domain_text = std::to_string(domain);
   ChildProcess server({OCC4D_SERVER_EXE, "--config", dir_ + "/server.yaml", "--domain", domain_text,
                        "--log-level", "info", "--set", "forecaster=none", "--set", "ros2.enabled=true",
-                       "--set", "ros2.layers=2"});
+                       "--set", "ros2.layers=2", "--set", "failover.members=a=1", "--set", "failover.id=a"});
   ASSERT_TRUE(server.waitForOutput("ROS 2: layers", 60s)) << server.output();
+  ASSERT_TRUE(server.waitForOutput("failover: active", 60s)) << server.output();
 
   const occ4d::transport::SecurityFiles files{dir_ + "/identity_ca.pem", dir_ + "/ros2.pem",
                                               dir_ + "/ros2_key.pem",    dir_ + "/permissions_ca.pem",
@@ -215,6 +221,24 @@ TEST_F(SecurityTest, Ros2LayersArriveAtASecuredRos2Reader) {
                        << server.outputSoFar();
   EXPECT_EQ(frame_id, "occ4d_ego");
   dds_delete(participant);
+
+  const auto forge = [&](const std::string& identity, const std::string& wait_s) {
+    return as(identity,
+              {OCC4D_PROBE_EXE, "--domain", domain_text, "--forge-heartbeat", "intruder,2147483647,1",
+               "--forge-heartbeat", "a,2147483647,1", "--duration-s", "3", "--wait-server-s", wait_s});
+  };
+  std::string forged = run(forge("client", "10"), &rc);
+  EXPECT_EQ(rc, 3) << "the client identity wrote heartbeats:\n" << forged;
+  EXPECT_NE(forged.find("refused: Not Allowed By Security"), std::string::npos) << forged;
+  forged = run(forge("", "8"), &rc);
+  EXPECT_EQ(rc, 1) << "an outsider's heartbeat writer matched the member:\n" << forged;
+  EXPECT_EQ(server.outputSoFar().find("failover: ignored"), std::string::npos) << server.output();
+  forged = run(forge("server", "60"), &rc);
+  EXPECT_EQ(rc, 0) << forged;
+  EXPECT_TRUE(server.waitForOutput("failover: ignored", 30s)) << "positive control\n" << server.output();
+  EXPECT_EQ(status("client", {}, domain_text)["frames_fused"].get<uint64_t>(), 3u)
+      << "the member must still answer";
+  EXPECT_EQ(server.outputSoFar().find("standing by"), std::string::npos) << server.output();
   server.signal(SIGINT);
   EXPECT_EQ(server.wait(30s), 0) << server.output();
   EXPECT_EQ(server.output().find("Not Allowed By Security"), std::string::npos) << server.output();
