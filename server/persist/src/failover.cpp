@@ -13,6 +13,9 @@ namespace occ4d::persist {
 namespace {
 constexpr const char* kHeartbeatTopic = "occ4d_failover_heartbeat";
 constexpr uint32_t kTakeBatch = 32;
+// Batches read per heartbeat period at most: a flood of heartbeats cannot keep the loop from
+// announcing this member (the reader keeps 64 samples; the rest waits for the next period).
+constexpr int kMaxTakeBatches = 8;
 constexpr std::chrono::seconds kIgnoredLogPeriod{10};
 
 std::string hexGuid(const std::array<uint8_t, 16>& g) {
@@ -110,7 +113,7 @@ void FailoverMember::ignore(const std::string& why, Clock::time_point now) {
 void FailoverMember::takeHeartbeats(Clock::time_point now) {
   void* samples[kTakeBatch];
   dds_sample_info_t infos[kTakeBatch];
-  for (;;) {
+  for (int batch = 0; batch < kMaxTakeBatches; ++batch) {
     samples[0] = nullptr;
     const int n = dds_take(reader_, samples, infos, kTakeBatch, kTakeBatch);
     if (n <= 0) break;
