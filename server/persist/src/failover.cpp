@@ -150,7 +150,7 @@ void FailoverMember::takeHeartbeats(Clock::time_point now) {
       p.priority = s->priority;
       p.active = s->active;
       p.last_heard = now;
-      if (is_new && duplicates_logged_.insert(guid).second) {
+      if (is_new) {  // once per writer while it lives: is it a second participant with this id?
         if (id == id_) {
           spdlog::error(
               "failover: another participant (heartbeat writer {}) announces this member's id '{}': two "
@@ -195,7 +195,6 @@ void FailoverMember::loop() {
       if (now - it->second.last_heard > lease_) {
         spdlog::warn("failover: member '{}' (priority {}{}) silent for {} ms: taken for dead", it->second.id,
                      it->second.priority, it->second.active ? ", active" : "", lease_.count());
-        duplicates_logged_.erase(it->first);
         it = peers_.erase(it);
       } else {
         ++it;

@@ -34,7 +34,6 @@
 #include <atomic>
 #include <chrono>
 #include <map>
-#include <set>
 #include <string>
 #include <thread>
 
@@ -92,7 +91,6 @@ class FailoverMember {
   Guid own_guid_{};
   std::map<Guid, Peer> peers_;  // by heartbeat writer
   std::map<dds_instance_handle_t, Guid> writer_guids_;
-  std::set<Guid> duplicates_logged_;
   Clock::time_point untrusted_active_heard_{};  // last untrusted "active" claim with a configured id
   bool untrusted_active_ever_ = false;
   // Ignored heartbeats: the first is logged at once, then one summary per kIgnoredLogPeriod.
