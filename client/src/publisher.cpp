@@ -28,6 +28,10 @@ struct FramePublisher::Impl {
     // The server's verdicts, taken as they arrive (a listener): the reader's history is shared
     // with every other producer's verdicts and would overwrite ours if left to the caller's pace.
     dds_qos_t* aq = transport::makeQos(transport::Stream::kFrameAcks);
+    // Published before the listener exists and read first by every callback: Cyclone's own
+    // synchronisation is invisible to ThreadSanitizer (as FrameInbox::wake_ in the server), so
+    // without it the members' construction here and a callback's use of them look like a race.
+    constructed.store(true, std::memory_order_release);
     dds_listener_t* listener = dds_create_listener(this);
     dds_lset_data_available(
         listener, [](dds_entity_t reader, void* self) { static_cast<Impl*>(self)->takeAcks(reader); });
@@ -36,7 +40,11 @@ struct FramePublisher::Impl {
     dds_delete_listener(listener);
     dds_delete_qos(aq);
   }
-  ~Impl() { dds_delete(ack_reader); }  // first: no callback runs into a half-destroyed Impl
+  ~Impl() {
+    dds_delete(ack_reader);  // first: no callback runs into a half-destroyed Impl
+    // Cyclone has waited for every callback; this makes that visible to ThreadSanitizer.
+    static_cast<void>(callbacks_done.load(std::memory_order_acquire));
+  }
 
   using Key = std::tuple<bool, std::string, uint64_t>;  // (observation, source, seq)
   void sent(const Key& key) {
@@ -44,6 +52,7 @@ struct FramePublisher::Impl {
     sources.insert(std::get<1>(key));
   }
   void takeAcks(dds_entity_t reader) {
+    if (!constructed.load(std::memory_order_acquire)) return;  // never: set before the reader exists
     constexpr int kBatch = 32;
     void* samples[kBatch] = {};
     dds_sample_info_t infos[kBatch];
@@ -74,10 +83,13 @@ struct FramePublisher::Impl {
       dds_return_loan(reader, samples, n);
       arrived.notify_all();
     }
+    callbacks_done.fetch_add(1, std::memory_order_release);
   }
 
   static constexpr size_t kKept = 4096;
   std::atomic<bool> ack_match_waited{false};
+  std::atomic<bool> constructed{false};     // see the constructor
+  std::atomic<uint64_t> callbacks_done{0};  // see the destructor
   detail::Domain domain;
   dds_entity_t forecast_writer = 0, observation_writer = 0, ack_reader = 0;
   mutable std::mutex mutex;
