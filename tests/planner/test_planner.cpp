@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <thread>
 
+#include "occ4d/planner/learned_scorer.hpp"
 #include "occ4d/planner/planner.hpp"
 #include "occ4d/planner/synthetic.hpp"
 
@@ -280,9 +283,11 @@ TEST(LearnedPlan, NeverPrefersACandidateThroughAForecastObstacle) {
   ASSERT_TRUE(r.status.ok()) << r.status.message;
   EXPECT_EQ(r.scorer, Scorer::kLearned);
   EXPECT_TRUE(r.scorer_note.empty());
-  EXPECT_EQ(r.candidates_costed, 600u);
   ASSERT_GT(r.candidates_colliding, 0u);
   ASSERT_LT(r.candidates_colliding, 600u);
+  // More than top_k + 1 safe candidates: only those are measured and scored.
+  ASSERT_GT(600u - r.candidates_colliding, 21u);
+  EXPECT_EQ(r.candidates_costed, 600u - r.candidates_colliding);
   EXPECT_FALSE(r.best.first_collision_t) << "collides at " << *r.best.first_collision_t;
   // The alternatives come in the planner's order: every safe one before any colliding one.
   bool seen_colliding = false;
@@ -291,6 +296,93 @@ TEST(LearnedPlan, NeverPrefersACandidateThroughAForecastObstacle) {
     if (seen_colliding) {
       EXPECT_TRUE(e.first_collision_t.has_value());
     }
+  }
+}
+
+TEST(LearnedPlan, ScoresOnlyTheSafestGroupsAsIfAllWereScored) {
+  // The planner measures and scores only the candidates of the fewest colliding waypoints that can
+  // fill the top_k + 1 places. Its answer must be the one of scoring every candidate: the same
+  // candidates in the same order, on scenes with traffic (synthetic scenes: 12 cars with forecast
+  // halos) and top_k from 0 to more than the safe candidates.
+  const PlannerParams params = learnedParams();
+  const Planner planner(params);
+  const StatusOr<std::shared_ptr<const LearnedScorer>> scorer = LearnedScorer::builtin();
+  ASSERT_TRUE(scorer.ok()) << scorer.status().message;
+  size_t cases = 0, cases_past_the_safe_group = 0;
+  for (uint64_t seed = 1; seed <= 6; ++seed) {
+    SyntheticSceneSpec spec;
+    spec.seed = seed;
+    const PlanningScene scene = makeSyntheticScene(spec).scene;
+    const StatusOr<CostMaps> maps = CostMaps::build(scene, params);
+    ASSERT_TRUE(maps.ok()) << maps.status().message;
+    for (const std::optional<Command> command :
+         {std::optional<Command>{}, std::optional<Command>{Command::kForward}}) {
+      PlanRequest req;
+      req.ego = {4.0 + 3.0 * double(seed), 0.0};
+      req.command = command;
+      const auto candidates = sampleCandidates(req.ego, maps->layerTimes(), params, params.seed);
+      const auto [begin, end] = commandRange(candidates.size(), command);
+      std::vector<float> rows;
+      std::vector<int> colliding, fast;
+      learnedScorerFeatures(*maps, candidates, begin, end, req.ego, command, params, &rows, &colliding);
+      std::vector<const Trajectory*> trajectories;
+      for (size_t k = begin; k < end; ++k) trajectories.push_back(&candidates[k].trajectory);
+      learnedScorerCollisions(*maps, trajectories, params, &fast);
+      ASSERT_EQ(fast, colliding) << "the hard safety pass counts as the measures do";
+      const StatusOr<std::vector<float>> scores = (*scorer)->score(rows);
+      ASSERT_TRUE(scores.ok());
+      std::vector<size_t> all(end - begin);
+      std::iota(all.begin(), all.end(), size_t(0));
+      std::sort(all.begin(), all.end(), [&](size_t a, size_t b) {
+        if (colliding[a] != colliding[b]) return colliding[a] < colliding[b];
+        if ((*scores)[a] != (*scores)[b]) return (*scores)[a] > (*scores)[b];
+        return a < b;
+      });
+      const size_t safe = size_t(std::count(colliding.begin(), colliding.end(), 0));
+      for (const int top_k : {0, 3, 20, 100}) {
+        req.top_k = top_k;
+        const PlanResult r = planner.plan(*maps, req);
+        ASSERT_TRUE(r.status.ok()) << r.status.message;
+        ASSERT_EQ(r.alternatives.size(), size_t(top_k));
+        EXPECT_EQ(r.best.candidate_index, int(begin + all[0])) << "seed " << seed << " top_k " << top_k;
+        for (size_t i = 0; i < r.alternatives.size(); ++i)
+          EXPECT_EQ(r.alternatives[i].candidate_index, int(begin + all[i + 1]))
+              << "seed " << seed << " top_k " << top_k << " place " << i + 1;
+        EXPECT_LE(r.candidates_costed, end - begin);
+        ++cases;
+        if (size_t(top_k) + 1 > safe) ++cases_past_the_safe_group;
+      }
+    }
+  }
+  EXPECT_EQ(cases, 48u);
+  EXPECT_GE(cases_past_the_safe_group, 8u) << "some cases must need the colliding groups too";
+}
+
+TEST(LearnedPlan, FootprintObstacleTestIsTheMeasuresObstacleCount) {
+  // footprintCoversObstacle stands in for waypointMeasures(...).obstacle > 0 in the hard safety
+  // pass: equal on poses all over a scene with traffic, whatever the collision threshold.
+  for (const double threshold : {0.5, 1e-6}) {
+    PlannerParams params = learnedParams();
+    params.collision_threshold = threshold;
+    SyntheticSceneSpec spec;
+    spec.seed = 2;
+    const StatusOr<CostMaps> maps = CostMaps::build(makeSyntheticScene(spec).scene, params);
+    ASSERT_TRUE(maps.ok()) << maps.status().message;
+    size_t hits = 0, poses = 0;
+    for (double x = -30.0; x <= 40.0; x += 0.37)
+      for (double y = -20.0; y <= 20.0; y += 0.41) {
+        const double heading = 0.3 * std::sin(x * 0.7 + y);
+        const double ch = std::cos(heading), sh = std::sin(heading);
+        for (size_t j = 0; j < maps->numLayers(); j += 2) {
+          const bool m = maps->waypointMeasures(j, x, y, ch, sh, params).obstacle > 0;
+          ASSERT_EQ(maps->footprintCoversObstacle(j, x, y, ch, sh, params), m)
+              << x << " " << y << " layer " << j;
+          hits += m;
+          ++poses;
+        }
+      }
+    EXPECT_GT(hits, 100u) << "the scene must have obstacles under some poses";
+    EXPECT_LT(hits, poses / 2);
   }
 }
 

@@ -399,6 +399,23 @@ bool CostMaps::coversObstacle(size_t j, double cx, double cy, double ch, double 
   return hit;
 }
 
+bool CostMaps::footprintCoversObstacle(size_t j, double x, double y, double ch, double sh,
+                                       const PlannerParams& p) const {
+  // measure() counts the footprint's obstacle cells only when the inflated footprint's box holds
+  // movable probability (an obstacle cell whose q(M) rounds to 0 is not counted there); the same
+  // gate here keeps the two equal for any collision_threshold.
+  const Layer& l = layers_[j];
+  const Geometry g(grid_);
+  const double cx = x + p.footprint_forward_offset * ch, cy = y + p.footprint_forward_offset * sh;
+  const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, mg = p.safety_margin;
+  const size_t W = size_t(g.nx) + 1;
+  {
+    const Box c = g.clip(Rect{cx, cy, ch, sh, a + mg, b + mg}.bounds(g));
+    if (c.empty() || boxSum<&Sat::movable>(l.sat.get(), W, c.x0, c.x1, c.y0, c.y1) == 0) return false;
+  }
+  return coversObstacle(j, cx, cy, ch, sh, a, b);
+}
+
 void CostMaps::collisionAndClearance(size_t j, const Waypoint& wp, const PlannerParams& p,
                                      WaypointEvaluation* out) const {
   const Layer& l = layers_[j];

@@ -35,7 +35,48 @@ void comfortMeasures(const Trajectory& traj, double v0, double* lat, double* lon
   }
 }
 
+// The direction of travel at a waypoint: the step from the previous one, or the previous
+// direction when a step is too short to tell (`chord` and `prev_p` carry over between waypoints).
+void advanceChord(const Waypoint& wp, Eigen::Vector2d* prev_p, Eigen::Vector2d* chord) {
+  const Eigen::Vector2d step = wp.p_ego - *prev_p;
+  if (step.norm() > 0.01) *chord = step.normalized();
+  *prev_p = wp.p_ego;
+}
+
+// Hard safety at one waypoint, beyond the footprint the cost reads: the box the collision metric
+// scores (ST-P3 / UniAD: heading from the previous waypoint, centre safety_extend_ahead along
+// it), widened by safety_extend_side and lengthened by safety_extend_length.
+bool metricBoxCoversObstacle(const CostMaps& maps, size_t layer, const Waypoint& wp,
+                             const Eigen::Vector2d& chord, const PlannerParams& params) {
+  const Eigen::Vector2d c = wp.p_ego + params.safety_extend_ahead * chord;
+  return maps.coversObstacle(layer, c.x(), c.y(), chord.x(), chord.y(),
+                             0.5 * params.ego_length + params.safety_extend_length,
+                             0.5 * params.ego_width + params.safety_extend_side);
+}
+
 }  // namespace
+
+void learnedScorerCollisions(const CostMaps& maps, const std::vector<const Trajectory*>& trajectories,
+                             const PlannerParams& params, std::vector<int>* colliding) {
+  colliding->assign(trajectories.size(), 0);
+  for (size_t k = 0; k < trajectories.size(); ++k) {
+    const Trajectory& traj = *trajectories[k];
+    const size_t steps = std::min(traj.waypoints.size(), size_t(L::kSteps));
+    Eigen::Vector2d prev_p = Eigen::Vector2d::Zero(), chord(1.0, 0.0);
+    int hits = 0;
+    for (size_t j = 0; j < steps; ++j) {
+      const Waypoint& wp = traj.waypoints[j];
+      const size_t layer = std::min(j, maps.numLayers() - 1);
+      const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
+      advanceChord(wp, &prev_p, &chord);
+      // The footprint (as measured by learnedScorerFeatures) or the metric's box.
+      if (maps.footprintCoversObstacle(layer, wp.p_ego.x(), wp.p_ego.y(), ch, sh, params) ||
+          metricBoxCoversObstacle(maps, layer, wp, chord, params))
+        ++hits;
+    }
+    (*colliding)[k] = hits;
+  }
+}
 
 Status learnedScorerAccepts(const std::vector<double>& times) {
   if (times.empty() || times.size() > size_t(L::kSteps))
@@ -93,21 +134,9 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
       for (int q = 0; q < 6; ++q)
         s[10 + q] = maps.roadAt(layer, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
       // Hard safety: the footprint the cost reads (heading of the curve, centred on the waypoint),
-      // and the box the collision metric scores (ST-P3 / UniAD: heading from the previous
-      // waypoint, centre safety_extend_ahead along it), widened by safety_extend_side and
-      // lengthened by safety_extend_length.
-      // The direction of travel carries over from the previous waypoint when a step is too
-      // short to tell.
-      const Eigen::Vector2d step = wp.p_ego - prev_p;
-      if (step.norm() > 0.01) chord = step.normalized();
-      bool hit = m.obstacle > 0;
-      if (!hit) {
-        const Eigen::Vector2d c = wp.p_ego + params.safety_extend_ahead * chord;
-        hit = maps.coversObstacle(layer, c.x(), c.y(), chord.x(), chord.y(),
-                                  0.5 * params.ego_length + params.safety_extend_length,
-                                  0.5 * params.ego_width + params.safety_extend_side);
-      }
-      prev_p = wp.p_ego;
+      // or the metric's box.
+      advanceChord(wp, &prev_p, &chord);
+      const bool hit = m.obstacle > 0 || metricBoxCoversObstacle(maps, layer, wp, chord, params);
       if (hit) ++(*colliding)[k];
     }
     float* g = f + L::kSteps * L::kPerStep;

@@ -1,6 +1,7 @@
 #include "occ4d/planner/planner.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numeric>
 #include <sstream>
@@ -170,35 +171,54 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
   const int top_k = request.top_k ? *request.top_k : params_.top_k;
   const std::optional<Eigen::Vector2d> v0_ego = Eigen::Vector2d(request.ego.speed, 0.0);
   const size_t n = end - begin;
+  const size_t keep = std::min(n, size_t(top_k) + 1);
+  // Hard safety first: a candidate whose footprint covers a forecast obstacle cell at any waypoint
+  // is never preferred over one that does not; among those that do, fewer such waypoints first.
+  // The network ranks within each group (ties to the lower, more left, index). So only the
+  // groups that can fill the `keep` first places need the network: the hard safety test runs on
+  // every candidate, the measures and the network on the fewest waypoint counts that hold `keep`
+  // candidates (with traffic ahead, a third to a half of the candidates collide somewhere). The ranking is
+  // the one of scoring them all (LearnedPlan.ScoresOnlyTheSafestGroupsAsIfAllWereScored).
+  thread_local std::vector<const Trajectory*> all, chosen;
+  thread_local std::vector<int> colliding, chosen_colliding;
+  thread_local std::vector<size_t> chosen_index;
+  all.clear();
+  for (size_t k = begin; k < end; ++k) all.push_back(&candidates[k].trajectory);
+  learnedScorerCollisions(maps, all, params_, &colliding);
+  std::array<size_t, LearnedScorerLayout::kSteps + 1> per_count{};
+  for (const int c : colliding) ++per_count[size_t(c)];
+  int worst_needed = 0;  // the largest waypoint count the first `keep` places can hold
+  size_t reached = per_count[0];
+  while (reached < keep) reached += per_count[size_t(++worst_needed)];
+  chosen.clear();
+  chosen_index.clear();
+  for (size_t k = 0; k < n; ++k)
+    if (colliding[k] <= worst_needed) chosen.push_back(all[k]), chosen_index.push_back(k);
   // Reused per worker thread: 1800 rows are 0.8 MB, which malloc maps fresh (and the kernel
   // faults in page by page) on every plan.
   thread_local std::vector<float> features;
-  thread_local std::vector<int> colliding;
-  learnedScorerFeatures(maps, candidates, begin, end, request.ego, request.command, params_, &features,
-                        &colliding);
+  learnedScorerFeatures(maps, chosen, request.ego, request.command, params_, &features, &chosen_colliding);
   const StatusOr<std::vector<float>> scores = scorer_->score(features);
   if (!scores.ok()) {
     result.status = Status::error("learned scorer: " + scores.status().message);
     return result;
   }
-  // Hard safety first: a candidate whose footprint covers a forecast obstacle cell at any waypoint
-  // is never preferred over one that does not; among those that do, fewer such waypoints first.
-  // The network ranks within each group (ties to the lower, more left, index).
-  std::vector<size_t> order(n);
-  std::iota(order.begin(), order.end(), size_t(0));
-  const std::vector<float>& sc = *scores;
-  const size_t keep = std::min(n, size_t(top_k) + 1);
-  std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(keep), order.end(),
+  const std::vector<float>& sc = *scores;  // by position in `chosen`
+  std::vector<size_t> ranked(chosen.size());
+  std::iota(ranked.begin(), ranked.end(), size_t(0));
+  std::partial_sort(ranked.begin(), ranked.begin() + std::ptrdiff_t(keep), ranked.end(),
                     [&](size_t a, size_t b) {
-                      if (colliding[a] != colliding[b]) return colliding[a] < colliding[b];
+                      const int ca = chosen_colliding[a], cb = chosen_colliding[b];
+                      if (ca != cb) return ca < cb;
                       if (sc[a] != sc[b]) return sc[a] > sc[b];
-                      return a < b;
+                      return a < b;  // `chosen` keeps the candidates' order
                     });
-  order.resize(keep);
+  std::vector<size_t> order(keep);
+  for (size_t r = 0; r < keep; ++r) order[r] = chosen_index[ranked[r]];
   fillRanked(maps, candidates, begin, order, w, params_, request.target_ego, v0_ego, &result);
   result.candidates_sampled = candidates.size();
   result.candidates_evaluated = n;
-  result.candidates_costed = n;
+  result.candidates_costed = chosen.size();
   result.candidates_colliding =
       size_t(std::count_if(colliding.begin(), colliding.end(), [](int c) { return c > 0; }));
   result.status = keep == 0 ? Status::error("no candidates to evaluate") : Status::success();

@@ -93,6 +93,11 @@ class CostMaps {
   /// weighted terms are made of (road = offroad + unknown_road_cost * unknown).
   WaypointMeasures waypointMeasures(size_t j, double x, double y, double cos_h, double sin_h,
                                     const PlannerParams& p) const;
+  /// Exactly waypointMeasures(j, x, y, cos_h, sin_h, p).obstacle > 0 (the footprint covers a cell
+  /// with movable_prob >= collision_threshold), without the other sums: the learned planner's
+  /// hard safety pass runs it on every candidate before it measures the few that can win.
+  bool footprintCoversObstacle(size_t j, double x, double y, double cos_h, double sin_h,
+                               const PlannerParams& p) const;
   /// Whether the rectangle (centre, unit heading (ch, sh), half sizes) covers a cell of layer j
   /// with movable_prob >= collision_threshold (the obstacle table: the bounding box first).
   bool coversObstacle(size_t j, double cx, double cy, double ch, double sh, double half_length,

@@ -55,6 +55,11 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
                            const EgoState& ego, std::optional<Command> command, const PlannerParams& params,
                            std::vector<float>* features, std::vector<int>* colliding);
 
+/// `colliding` alone, exactly as learnedScorerFeatures counts it, at a fraction of the cost: the
+/// planner tests every candidate's hard safety first and measures only those that can be chosen.
+void learnedScorerCollisions(const CostMaps& maps, const std::vector<const Trajectory*>& trajectories,
+                             const PlannerParams& params, std::vector<int>* colliding);
+
 /// Whether the learned scorer can score plans on these layer times (1 to kSteps layers, kDt
 /// apart), or why not (the planner then falls back to the cost and says so).
 Status learnedScorerAccepts(const std::vector<double>& layer_times);

@@ -43,6 +43,7 @@ struct [[nodiscard]] PlanResult {
   size_t candidates_sampled = 0;
   size_t candidates_evaluated = 0;  ///< the command's third (all without one): the argmin is over these
   size_t candidates_costed = 0;     ///< of those, costed on the maps before the bound ruled the rest out
+                                    ///< (learned: measured and scored, the hard safety groups that can win)
   Scorer scorer = Scorer::kCost;    ///< what ranked the candidates
   /// Why a learned planner ranked by cost this time (layers it was not trained on), else empty.
   std::string scorer_note;
