@@ -403,13 +403,14 @@ bool CostMaps::footprintCoversObstacle(size_t j, double x, double y, double ch, 
                                        const PlannerParams& p) const {
   // measure() counts the footprint's obstacle cells only when the inflated footprint's box holds
   // movable probability (an obstacle cell whose q(M) rounds to 0 is not counted there); the same
-  // gate here keeps the two equal for any collision_threshold.
-  const Layer& l = layers_[j];
-  const Geometry g(grid_);
+  // gate here keeps the two equal for any collision_threshold. From 1 / 65535 on, an obstacle
+  // cell has q(M) >= 1 and opens the gate itself, so the gate cannot change the answer.
   const double cx = x + p.footprint_forward_offset * ch, cy = y + p.footprint_forward_offset * sh;
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, mg = p.safety_margin;
-  const size_t W = size_t(g.nx) + 1;
-  {
+  if (p.collision_threshold < 1.0 / 65535.0) {
+    const Layer& l = layers_[j];
+    const Geometry g(grid_);
+    const size_t W = size_t(g.nx) + 1;
     const Box c = g.clip(Rect{cx, cy, ch, sh, a + mg, b + mg}.bounds(g));
     if (c.empty() || boxSum<&Sat::movable>(l.sat.get(), W, c.x0, c.x1, c.y0, c.y1) == 0) return false;
   }
