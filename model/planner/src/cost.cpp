@@ -399,6 +399,14 @@ bool CostMaps::coversObstacle(size_t j, double cx, double cy, double ch, double 
   return hit;
 }
 
+bool CostMaps::obstacleInSquare(size_t j, double x, double y, double half_side) const {
+  const Geometry g(grid_);
+  const Box c = g.clip(
+      {g.firstX(x - half_side), g.lastX(x + half_side), g.firstY(y - half_side), g.lastY(y + half_side)});
+  return !c.empty() && boxSum<&ObstacleSat::count>(layers_[j].obstacles.get(), size_t(g.nx) + 1, c.x0, c.x1,
+                                                   c.y0, c.y1) > 0;
+}
+
 bool CostMaps::footprintCoversObstacle(size_t j, double x, double y, double ch, double sh,
                                        const PlannerParams& p) const {
   // measure() counts the footprint's obstacle cells only when the inflated footprint's box holds

@@ -59,6 +59,15 @@ bool metricBoxCoversObstacle(const CostMaps& maps, size_t layer, const Waypoint&
 void learnedScorerCollisions(const CostMaps& maps, const std::vector<const Trajectory*>& trajectories,
                              const PlannerParams& params, std::vector<int>* colliding) {
   colliding->assign(trajectories.size(), 0);
+  // Both boxes lie inside a square around the waypoint whatever the headings: the footprint
+  // within its half diagonal of its centre, the metric's box within safety_extend_ahead plus its
+  // half diagonal. Most waypoints have no obstacle cell in that square: one lookup, no sine.
+  const double footprint_reach = std::fabs(params.footprint_forward_offset) +
+                                 std::hypot(0.5 * params.ego_length, 0.5 * params.ego_width);
+  const double metric_reach = std::fabs(params.safety_extend_ahead) +
+                              std::hypot(0.5 * params.ego_length + params.safety_extend_length,
+                                         0.5 * params.ego_width + params.safety_extend_side);
+  const double reach = std::max(footprint_reach, metric_reach) + 1e-9;
   for (size_t k = 0; k < trajectories.size(); ++k) {
     const Trajectory& traj = *trajectories[k];
     const size_t steps = std::min(traj.waypoints.size(), size_t(L::kSteps));
@@ -67,8 +76,9 @@ void learnedScorerCollisions(const CostMaps& maps, const std::vector<const Traje
     for (size_t j = 0; j < steps; ++j) {
       const Waypoint& wp = traj.waypoints[j];
       const size_t layer = std::min(j, maps.numLayers() - 1);
-      const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
       advanceChord(wp, &prev_p, &chord);
+      if (!maps.obstacleInSquare(layer, wp.p_ego.x(), wp.p_ego.y(), reach)) continue;
+      const double ch = std::cos(wp.heading), sh = std::sin(wp.heading);
       // The footprint (as measured by learnedScorerFeatures) or the metric's box.
       if (maps.footprintCoversObstacle(layer, wp.p_ego.x(), wp.p_ego.y(), ch, sh, params) ||
           metricBoxCoversObstacle(maps, layer, wp, chord, params))
@@ -104,7 +114,7 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
                            std::vector<float>* features, std::vector<int>* colliding) {
   const size_t n = trajectories.size();
   features->assign(n * size_t(L::kFeatures), 0.0f);
-  colliding->assign(n, 0);
+  if (colliding) colliding->assign(n, 0);
   std::array<float, 6> present_probes{};
   for (int q = 0; q < 6; ++q) present_probes[size_t(q)] = maps.roadAt(0, 0.0, L::kProbes[q]);
   for (size_t k = 0; k < n; ++k) {
@@ -135,9 +145,10 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
         s[10 + q] = maps.roadAt(layer, wp.p_ego.x() + L::kProbes[q] * nx, wp.p_ego.y() + L::kProbes[q] * ny);
       // Hard safety: the footprint the cost reads (heading of the curve, centred on the waypoint),
       // or the metric's box.
-      advanceChord(wp, &prev_p, &chord);
-      const bool hit = m.obstacle > 0 || metricBoxCoversObstacle(maps, layer, wp, chord, params);
-      if (hit) ++(*colliding)[k];
+      if (colliding) {
+        advanceChord(wp, &prev_p, &chord);
+        if (m.obstacle > 0 || metricBoxCoversObstacle(maps, layer, wp, chord, params)) ++(*colliding)[k];
+      }
     }
     float* g = f + L::kSteps * L::kPerStep;
     // The final speed by finite difference (client trajectories to check carry no speeds).

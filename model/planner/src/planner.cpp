@@ -180,7 +180,7 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
   // candidates (with traffic ahead, a third to a half of the candidates collide somewhere). The ranking is
   // the one of scoring them all (LearnedPlan.ScoresOnlyTheSafestGroupsAsIfAllWereScored).
   thread_local std::vector<const Trajectory*> all, chosen;
-  thread_local std::vector<int> colliding, chosen_colliding;
+  thread_local std::vector<int> colliding;
   thread_local std::vector<size_t> chosen_index;
   all.clear();
   for (size_t k = begin; k < end; ++k) all.push_back(&candidates[k].trajectory);
@@ -197,7 +197,7 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
   // Reused per worker thread: 1800 rows are 0.8 MB, which malloc maps fresh (and the kernel
   // faults in page by page) on every plan.
   thread_local std::vector<float> features;
-  learnedScorerFeatures(maps, chosen, request.ego, request.command, params_, &features, &chosen_colliding);
+  learnedScorerFeatures(maps, chosen, request.ego, request.command, params_, &features, nullptr);
   const StatusOr<std::vector<float>> scores = scorer_->score(features);
   if (!scores.ok()) {
     result.status = Status::error("learned scorer: " + scores.status().message);
@@ -208,7 +208,7 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
   std::iota(ranked.begin(), ranked.end(), size_t(0));
   std::partial_sort(ranked.begin(), ranked.begin() + std::ptrdiff_t(keep), ranked.end(),
                     [&](size_t a, size_t b) {
-                      const int ca = chosen_colliding[a], cb = chosen_colliding[b];
+                      const int ca = colliding[chosen_index[a]], cb = colliding[chosen_index[b]];
                       if (ca != cb) return ca < cb;
                       if (sc[a] != sc[b]) return sc[a] > sc[b];
                       return a < b;  // `chosen` keeps the candidates' order

@@ -93,6 +93,10 @@ class CostMaps {
   /// weighted terms are made of (road = offroad + unknown_road_cost * unknown).
   WaypointMeasures waypointMeasures(size_t j, double x, double y, double cos_h, double sin_h,
                                     const PlannerParams& p) const;
+  /// Whether any cell of layer j with movable_prob >= collision_threshold has its centre in the
+  /// square of half side `half_side` around (x, y): one table lookup that clears every box inside
+  /// the square at once (whatever its heading).
+  bool obstacleInSquare(size_t j, double x, double y, double half_side) const;
   /// Exactly waypointMeasures(j, x, y, cos_h, sin_h, p).obstacle > 0 (the footprint covers a cell
   /// with movable_prob >= collision_threshold), without the other sums: the learned planner's
   /// hard safety pass runs it on every candidate before it measures the few that can win.

@@ -44,7 +44,8 @@ struct LearnedScorerLayout {
 /// [obstacle cells > 0]; volume; x / 30, y / 10 and the heading. Then: the final speed (finite difference) /
 /// 15, its change from v0 / 5, max lateral and longitudinal acceleration and jerk / 5, v0 / 15, curvature *
 /// 10 and the command one-hot (left, forward, right; all 0 without one). `colliding[k]` gets the number of
-/// waypoints whose footprint covers an obstacle cell (the hard safety test). The maps must have kSteps
+/// waypoints whose footprint covers an obstacle cell (the hard safety test); with `colliding` null
+/// the test is not run (the planner has it from learnedScorerCollisions). The maps must have kSteps
 /// layers.
 void learnedScorerFeatures(const CostMaps& maps, const std::vector<Candidate>& candidates, size_t begin,
                            size_t end, const EgoState& ego, std::optional<Command> command,
