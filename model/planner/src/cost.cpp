@@ -33,11 +33,13 @@ struct Box {
 struct Geometry {
   int nx, ny;
   double res, inv_res, ox, oy;
-  explicit Geometry(const BevGrid& g)
+  explicit Geometry(const BevGrid& g) : Geometry(g, 1.0 / g.resolution) {}
+  // With the inverse resolution at hand (CostMaps keeps it): no division per call.
+  Geometry(const BevGrid& g, double inverse_resolution)
       : nx(g.dims.x()),
         ny(g.dims.y()),
         res(g.resolution),
-        inv_res(1.0 / g.resolution),
+        inv_res(inverse_resolution),
         ox(g.origin.x()),
         oy(g.origin.y()) {}
   // Cells whose centre o + (i + 0.5) res lies in [lo, hi].
@@ -279,7 +281,7 @@ WaypointMeasures CostMaps::measure(size_t j, double x, double y, double ch, doub
                                    const Needs& need) const {
   const Layer& l = layers_[j];
   const BevGrid& grid = grid_;
-  const Geometry g(grid);
+  const Geometry g(grid, inv_resolution_);
   const double cx = x + p.footprint_forward_offset * ch;
   const double cy = y + p.footprint_forward_offset * sh;
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, mg = p.safety_margin;
@@ -384,7 +386,7 @@ WaypointMeasures CostMaps::measure(size_t j, double x, double y, double ch, doub
 
 bool CostMaps::coversObstacle(size_t j, double cx, double cy, double ch, double sh, double half_length,
                               double half_width) const {
-  const Geometry g(grid_);
+  const Geometry g(grid_, inv_resolution_);
   const Rect r{cx, cy, ch, sh, half_length, half_width};
   const Box box = r.bounds(g), c = g.clip(box);
   const ObstacleSat* obs = layers_[j].obstacles.get();
@@ -400,7 +402,7 @@ bool CostMaps::coversObstacle(size_t j, double cx, double cy, double ch, double 
 }
 
 bool CostMaps::obstacleInSquare(size_t j, double x, double y, double half_side) const {
-  const Geometry g(grid_);
+  const Geometry g(grid_, inv_resolution_);
   const Box c = g.clip(
       {g.firstX(x - half_side), g.lastX(x + half_side), g.firstY(y - half_side), g.lastY(y + half_side)});
   return !c.empty() && boxSum<&ObstacleSat::count>(layers_[j].obstacles.get(), size_t(g.nx) + 1, c.x0, c.x1,
@@ -417,7 +419,7 @@ bool CostMaps::footprintCoversObstacle(size_t j, double x, double y, double ch, 
   const double a = 0.5 * p.ego_length, b = 0.5 * p.ego_width, mg = p.safety_margin;
   if (p.collision_threshold < 1.0 / 65535.0) {
     const Layer& l = layers_[j];
-    const Geometry g(grid_);
+    const Geometry g(grid_, inv_resolution_);
     const size_t W = size_t(g.nx) + 1;
     const Box c = g.clip(Rect{cx, cy, ch, sh, a + mg, b + mg}.bounds(g));
     if (c.empty() || boxSum<&Sat::movable>(l.sat.get(), W, c.x0, c.x1, c.y0, c.y1) == 0) return false;

@@ -113,7 +113,8 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
                            const EgoState& ego, std::optional<Command> command, const PlannerParams& params,
                            std::vector<float>* features, std::vector<int>* colliding) {
   const size_t n = trajectories.size();
-  features->assign(n * size_t(L::kFeatures), 0.0f);
+  // Every value below is written (zeros included): a worker's buffer is reused without clearing.
+  features->resize(n * size_t(L::kFeatures));
   if (colliding) colliding->assign(n, 0);
   std::array<float, 6> present_probes{};
   for (int q = 0; q < 6; ++q) present_probes[size_t(q)] = maps.roadAt(0, 0.0, L::kProbes[q]);
@@ -150,6 +151,8 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
         if (m.obstacle > 0 || metricBoxCoversObstacle(maps, layer, wp, chord, params)) ++(*colliding)[k];
       }
     }
+    // Waypoints beyond a short trajectory read as zeros.
+    std::fill(f + steps * size_t(L::kPerStep), f + size_t(L::kSteps * L::kPerStep), 0.0f);
     float* g = f + L::kSteps * L::kPerStep;
     // The final speed by finite difference (client trajectories to check carry no speeds).
     double v_end = ego.speed;
@@ -168,6 +171,7 @@ void learnedScorerFeatures(const CostMaps& maps, const std::vector<const Traject
     g[4] = float(std::min(jerk, 50.0) / 5.0);
     g[5] = float(ego.speed / 15.0);
     g[6] = float(ego.curvature * 10.0);
+    g[7] = g[8] = g[9] = 0.0f;
     if (command) g[7 + int(*command)] = 1.0f;
     g[10] = float(std::clamp(ego.acceleration, -10.0, 10.0) / 3.0);
     for (int q = 0; q < 6; ++q) g[11 + q] = present_probes[size_t(q)];
