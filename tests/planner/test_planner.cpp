@@ -358,6 +358,29 @@ TEST(LearnedPlan, ScoresOnlyTheSafestGroupsAsIfAllWereScored) {
   EXPECT_GE(cases_past_the_safe_group, 8u) << "some cases must need the colliding groups too";
 }
 
+TEST(LearnedPlan, ScoresDoNotDependOnHowManyRowsPassTogether) {
+  // The scorer pads every pass to a bucket of rows; a row's score must not depend on the rows it
+  // passes with, or on the padding: one row alone, the same row among 300 and among 1800.
+  const StatusOr<std::shared_ptr<const LearnedScorer>> scorer = LearnedScorer::builtin();
+  ASSERT_TRUE(scorer.ok()) << scorer.status().message;
+  const size_t F = size_t(LearnedScorerLayout::kFeatures);
+  std::vector<float> rows(1800 * F);
+  for (size_t i = 0; i < rows.size(); ++i) rows[i] = float(std::sin(0.37 * double(i)));
+  const StatusOr<std::vector<float>> all = (*scorer)->score(rows);
+  ASSERT_TRUE(all.ok()) << all.status().message;
+  ASSERT_EQ(all->size(), 1800u);
+  for (const size_t n : {size_t(1), size_t(127), size_t(128), size_t(300)}) {
+    const std::vector<float> head(rows.begin(), rows.begin() + std::ptrdiff_t(n * F));
+    const StatusOr<std::vector<float>> some = (*scorer)->score(head);
+    ASSERT_TRUE(some.ok()) << some.status().message;
+    ASSERT_EQ(some->size(), n) << "one score per row given, none for the padding";
+    for (size_t k = 0; k < n; ++k) EXPECT_FLOAT_EQ((*some)[k], (*all)[k]) << n << " rows, row " << k;
+  }
+  EXPECT_EQ(LearnedScorer::passRows(1), 128u);
+  EXPECT_EQ(LearnedScorer::passRows(600), 640u);
+  EXPECT_EQ(LearnedScorer::passRows(1800), 1920u);
+}
+
 TEST(LearnedPlan, FootprintObstacleTestIsTheMeasuresObstacleCount) {
   // footprintCoversObstacle stands in for waypointMeasures(...).obstacle > 0 in the hard safety
   // pass: equal on poses all over a scene with traffic, whatever the collision threshold.

@@ -182,8 +182,10 @@ struct LearnedScorer::Pool {
   std::string onnx;
   std::mutex mutex;
   /// Idle networks with the row count of their last pass: OpenCV sets a network up again (shapes,
-  /// buffers, fusion) whenever its input shape changes, and requests alternate between 600
-  /// candidates (a command's third) and 1800, so a caller takes a network of its own count.
+  /// buffers, fusion) whenever its input shape changes, and the planner scores as many rows as
+  /// its safest candidate groups hold, so passes run on row counts rounded up to a bucket
+  /// (LearnedScorer::passRows) and a caller takes a network of its bucket. At most kMaxIdle wait.
+  static constexpr size_t kMaxIdle = 32;
   struct Idle {
     size_t rows;
     std::unique_ptr<cv::dnn::Net> net;
@@ -213,6 +215,7 @@ struct LearnedScorer::Pool {
   }
   void give(size_t rows, std::unique_ptr<cv::dnn::Net> net) {
     std::lock_guard lock(mutex);
+    if (idle.size() == kMaxIdle) idle.erase(idle.begin());  // the longest idle
     idle.push_back({rows, std::move(net)});
   }
 };
@@ -237,10 +240,26 @@ StatusOr<std::shared_ptr<const LearnedScorer>> LearnedScorer::builtin() {
   return model;
 }
 
+size_t LearnedScorer::passRows(size_t rows) {
+  // Multiples of 128 (600 and 1800 rows pass as 640 and 1920): at most 7 % more rows for the
+  // network's 0.3 ms, and 15 buckets up to the sampler's 1800.
+  constexpr size_t kBucket = 128;
+  return (rows + kBucket - 1) / kBucket * kBucket;
+}
+
 StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& features) const {
-  const size_t rows = features.size() / size_t(L::kFeatures);
-  if (rows == 0 || rows * size_t(L::kFeatures) != features.size())
+  const size_t given = features.size() / size_t(L::kFeatures);
+  if (given == 0 || given * size_t(L::kFeatures) != features.size())
     return Status::error("learned scorer input must be rows of " + std::to_string(L::kFeatures) + " values");
+  // Rows of zeros up to the pass's bucket (each row's score is its own: the network is per row).
+  const size_t rows = passRows(given);
+  thread_local std::vector<float> padded;
+  const float* input = features.data();
+  if (rows != given) {
+    padded.assign(rows * size_t(L::kFeatures), 0.0f);
+    std::copy(features.begin(), features.end(), padded.begin());
+    input = padded.data();
+  }
   StatusOr<std::unique_ptr<cv::dnn::Net>> taken = pool_->take(rows);
   if (!taken.ok()) return taken.status();
   std::unique_ptr<cv::dnn::Net> net = std::move(taken).value();
@@ -261,7 +280,7 @@ StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& feat
       if (cv::getNumThreads() != 1) cv::setNumThreads(1);
     }
     const int shape[2] = {int(rows), L::kFeatures};
-    const cv::Mat blob(2, shape, CV_32F, const_cast<float*>(features.data()));
+    const cv::Mat blob(2, shape, CV_32F, const_cast<float*>(input));
     net->setInput(blob);
     cv::Mat y = net->forward();
     if (y.total() != rows || y.type() != CV_32F) {
@@ -270,7 +289,7 @@ StatusOr<std::vector<float>> LearnedScorer::score(const std::vector<float>& feat
                              std::to_string(y.total()) + " values out)");
     } else {
       if (!y.isContinuous()) y = y.clone();
-      out.assign(y.ptr<float>(), y.ptr<float>() + rows);
+      out.assign(y.ptr<float>(), y.ptr<float>() + given);
     }
   } catch (const cv::Exception& e) {
     status = Status::error(std::string("the ONNX model does not run on (N, ") + std::to_string(L::kFeatures) +

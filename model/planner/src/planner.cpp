@@ -198,6 +198,9 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
   // faults in page by page) on every plan.
   thread_local std::vector<float> features;
   learnedScorerFeatures(maps, chosen, request.ego, request.command, params_, &features, nullptr);
+  // Zero rows up to the network's pass size here, where the buffer is reused (score would copy).
+  if (!chosen.empty())
+    features.resize(LearnedScorer::passRows(chosen.size()) * size_t(LearnedScorerLayout::kFeatures), 0.0f);
   const StatusOr<std::vector<float>> scores = scorer_->score(features);
   if (!scores.ok()) {
     result.status = Status::error("learned scorer: " + scores.status().message);

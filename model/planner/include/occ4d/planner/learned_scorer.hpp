@@ -79,6 +79,10 @@ class LearnedScorer {
   /// One score per feature row (higher = preferred). Thread-safe: OpenCV nets are not, so each
   /// concurrent call takes its own network from a small pool (made on first need from the bytes).
   StatusOr<std::vector<float>> score(const std::vector<float>& features) const;
+  /// The row count a pass over `rows` rows runs on (score pads with rows of zeros): a few buckets,
+  /// so that the pool's networks keep their shapes. A caller with its rows already padded to it
+  /// saves score the copy; the scores beyond its own rows are then the padding's.
+  static size_t passRows(size_t rows);
 
  private:
   struct Pool;
