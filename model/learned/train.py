@@ -6,8 +6,11 @@ One command (seeded, reproducible up to floating-point summation order on one ma
   nice -n 10 /usr/bin/python3 model/learned/train.py --sim build/tools/sim/occ4d-sim
 
 generates the training sets (seed --train-seed, the default traffic mix, and seed --slow-seed, slow
-queueing traffic) and the model-selection set (--val-seed) with the simulator's observation model
-into --work, encodes them, trains for --steps on random crops with
+queueing traffic; optionally seed --real-span-seed, occ4d-sim --traffic real-span) and the
+model-selection set (--val-seed) with the simulator's observation model into --work (--sensors:
+sequence i of a set observed by the (i mod n)-th sensor, e.g. voxel,nuscenes32-rays,pandar64-rays
+for the ray-cast LiDAR sweeps; --val-sensors likewise), encodes them, trains for --steps on random
+crops with
 a progress bar, keeps the step with the best validation movable IoU and writes --out (ONNX) and
 the same weights as a PyTorch state dict next to it (.pt). Held-out evaluation seeds are not used
 here (MODEL_CARD.md names them)."""
@@ -36,14 +39,50 @@ def slow_args(scale):
             "--max-parked", "12", "--max-pedestrians", "12"]
 
 
-def generate(sim, out, seed, count, jobs, extra=()):
-    if os.path.isfile(os.path.join(out, "dataset.json")):
-        d = json.load(open(os.path.join(out, "dataset.json")))
-        if d.get("seed") == seed and d.get("count") == count:
-            print(f"reusing {out} (seed {seed}, {count} sequences)", file=sys.stderr)
+def generate(sim, out, seed, count, jobs, extra=(), sensors=("voxel",)):
+    """occ4d-sim set of count sequences of seed into out. With one sensor, one occ4d-sim run (the
+    voxel default passes no --sensor, so the sets are those of before); with several, sequence i is
+    drawn with sensors[i % len(sensors)] (the way occ4d-plan-data's --sensor does it): one
+    occ4d-sim run per sequence (--first i -n 1, jobs at a time), so sequence i is still drawn from
+    Rng(seed, i) only and the set does not depend on jobs."""
+    sensors = list(sensors)
+    meta = os.path.join(out, "dataset.json")
+    if os.path.isfile(meta):
+        d = json.load(open(meta))
+        if d.get("seed") == seed and d.get("count") == count and d.get("sensors", ["voxel"]) == sensors \
+                and d.get("extra", list(extra)) == list(extra):
+            print(f"reusing {out} (seed {seed}, {count} sequences, sensors {','.join(sensors)})", file=sys.stderr)
             return
-    subprocess.run([sim, "-o", out, "-n", str(count), "--seed", str(seed), "-j", str(jobs), "-f", *extra],
-                   check=True)
+    if len(sensors) == 1:
+        sensor = [] if sensors[0] == "voxel" else ["--sensor", sensors[0]]
+        subprocess.run([sim, "-o", out, "-n", str(count), "--seed", str(seed), "-j", str(jobs), "-f", *sensor,
+                        *extra], check=True)
+        if sensors[0] != "voxel":
+            d = json.load(open(meta))
+            d.update(sensors=sensors, extra=list(extra))
+            json.dump(d, open(meta, "w"), indent=1)
+        return
+    import shutil
+    from concurrent.futures import ThreadPoolExecutor
+    os.makedirs(out, exist_ok=True)
+
+    def one(i):
+        part = os.path.join(out, f".part_{i:05d}")
+        subprocess.run([sim, "-o", part, "-n", "1", "--first", str(i), "--seed", str(seed), "-j", "1", "-q", "-f",
+                        "--sensor", sensors[i % len(sensors)], *extra], check=True)
+        dst = os.path.join(out, f"seq_{i:05d}")
+        if os.path.isdir(dst):
+            shutil.rmtree(dst)
+        os.rename(os.path.join(part, f"seq_{i:05d}"), dst)
+        shutil.rmtree(part)
+
+    t0 = time.time()
+    with ThreadPoolExecutor(max(1, jobs)) as pool:
+        for k, _ in enumerate(pool.map(one, range(count))):
+            progress(k + 1, count, t0, f"occ4d-sim seed {seed} ({','.join(sensors)})")
+    json.dump({"format": "occ4d-sim-dataset/1", "seed": seed, "count": count, "sensors": sensors,
+               "extra": list(extra), "sequences": [{"name": f"seq_{i:05d}", "sensor": sensors[i % len(sensors)]}
+                                                   for i in range(count)]}, open(meta, "w"), indent=1)
 
 
 def flip_y(x, y):
@@ -213,6 +252,13 @@ def main():
     ap.add_argument("--slow-seed", type=int, default=103)
     ap.add_argument("--slow-scale", type=float, default=0.15,
                     help="occ4d-sim --traffic-speed-scale of the slow-traffic set")
+    ap.add_argument("--sensors", default="voxel",
+                    help="occ4d-sim --sensor of the training sets' sequences, comma-separated: sequence i of each "
+                         "set uses the (i mod n)-th (e.g. voxel,nuscenes32-rays,pandar64-rays)")
+    ap.add_argument("--val-sensors", default=None, help="the same for the validation set (default: --sensors)")
+    ap.add_argument("--real-span-count", type=int, default=0,
+                    help="also train on this many sequences of occ4d-sim --traffic real-span (seed --real-span-seed)")
+    ap.add_argument("--real-span-seed", type=int, default=104)
     ap.add_argument("--val-every", type=int, default=500)
     ap.add_argument("--max-minutes", type=float, default=0.0,
                     help="stop after this much training time (0 = no cap); the summary names the steps done")
@@ -227,12 +273,17 @@ def main():
     os.makedirs(a.work, exist_ok=True)
     t_start = time.time()
     sets = {}
-    plan = [("train", a.train_seed, a.train_count, ()), ("val", a.val_seed, a.val_count, ())]
+    sensors = a.sensors.split(",")
+    val_sensors = (a.val_sensors or a.sensors).split(",")
+    plan = [("train", a.train_seed, a.train_count, (), sensors), ("val", a.val_seed, a.val_count, (), val_sensors)]
     if a.slow_count > 0:
-        plan.append((f"slow{a.slow_scale:g}", a.slow_seed, a.slow_count, slow_args(a.slow_scale)))
-    for name, seed, count, extra in plan:
+        plan.append((f"slow{a.slow_scale:g}", a.slow_seed, a.slow_count, slow_args(a.slow_scale), sensors))
+    if a.real_span_count > 0:
+        plan.append(("realspan", a.real_span_seed, a.real_span_count, ("--traffic", "real-span"), sensors))
+    for name, seed, count, extra, sens in plan:
+        # dataset.json records the sensors: a set drawn with other sensors is not reused (it is redrawn)
         d = os.path.join(a.work, f"{name}_seed{seed}_n{count}")
-        generate(a.sim, d, seed, count, a.jobs, extra)
+        generate(a.sim, d, seed, count, a.jobs, extra, sens)
         prefix = d + "_enc"
         if not (os.path.isfile(prefix + "_x.npy") and os.path.isfile(prefix + "_y.npy")):
             build_arrays(d, prefix, a.jobs)
@@ -242,6 +293,9 @@ def main():
         # One array for the sampler: the slow set is drawn from in proportion to its size.
         Xs, Ys = sets[f"slow{a.slow_scale:g}"]
         Xt, Yt = np.concatenate([Xt, Xs]), np.concatenate([Yt, Ys])
+    if a.real_span_count > 0:
+        Xr, Yr = sets["realspan"]
+        Xt, Yt = np.concatenate([Xt, Xr]), np.concatenate([Yt, Yr])
     Xv, Yv = sets["val"]
     if a.target == "inflated":
         Yv = widen_target(np.asarray(Yv, np.float32).copy())
@@ -321,7 +375,8 @@ def main():
                "val_count": a.val_count, "steps": a.steps, "steps_done": steps_done, "batch": a.batch, "crop": a.crop, "lr": a.lr,
                "seed": a.seed, "threads": a.threads, "pos_weight": a.pos_weight, "iou_weight": a.iou_weight,
                "focus": a.focus, "target": a.target, "prob_one": a.prob_one,
-               "slow_count": a.slow_count, "slow_seed": a.slow_seed, "slow_scale": a.slow_scale, "sparse": a.sparse, "sparse_keep": list(a.sparse_keep), "sparse_range": a.sparse_range,
+               "sensors": sensors, "val_sensors": val_sensors,
+               "real_span_count": a.real_span_count, "real_span_seed": a.real_span_seed, "slow_count": a.slow_count, "slow_seed": a.slow_seed, "slow_scale": a.slow_scale, "sparse": a.sparse, "sparse_keep": list(a.sparse_keep), "sparse_range": a.sparse_range,
                "val_static_movable_iou": static_iou, "best_step": best_step, "best_val_movable_iou": best,
                "data_s": t_data, "train_s": time.time() - t0, "history": history,
                "parameters": sum(p.numel() for p in net.parameters())}
