@@ -209,6 +209,25 @@ TEST(Validation, PrintableIdBoundsAndEscapes) {
   EXPECT_NE(p.find("10000000 bytes"), std::string::npos) << p;
 }
 
+// One escaper, two styles: a source id in a log line (the default) and a failover id shown
+// between '...' in a message (server/config's printableFailoverId); both outputs pinned here.
+TEST(Validation, PrintableIdStyles) {
+  const std::string hostile = "a\nb\x1b[31m'\\";
+  EXPECT_EQ(printableId(hostile), "a\\x0ab\\x1b[31m'\\x5c");
+  const PrintableIdStyle quoted{64, '\'', false};
+  EXPECT_EQ(printableId(hostile, quoted), "a\\x0ab\\x1b[31m\\x27\\x5c");
+  EXPECT_EQ(printableId("lidar-1", quoted), "lidar-1");
+  // The cut: with the whole size by default, a bare "..." in the quoted style; none at the limit.
+  const std::string long_id(100, 'x');
+  EXPECT_EQ(printableId(long_id), std::string(64, 'x') + "...(100 bytes)");
+  EXPECT_EQ(printableId(long_id, quoted), std::string(64, 'x') + "...");
+  EXPECT_EQ(printableId(std::string(64, 'x'), quoted), std::string(64, 'x'));
+  EXPECT_EQ(printableId(std::string(64, 'x')), std::string(64, 'x'));
+  // Another quote character is escaped only when it is the one asked for.
+  EXPECT_EQ(printableId("say \"hi\"", PrintableIdStyle{64, '"', true}), "say \\x22hi\\x22");
+  EXPECT_EQ(printableId("say \"hi\""), "say \"hi\"");
+}
+
 TEST(Validation, EveryReasonHasAName) {
   for (size_t r = 1; r < size_t(RejectReason::kCount); ++r)
     EXPECT_NE(reasonName(RejectReason(r)), "invalid") << r;

@@ -53,12 +53,13 @@ std::string_view reasonName(RejectReason r) {
   return "invalid";
 }
 
-std::string printableId(std::string_view id, size_t max_bytes) {
+std::string printableId(std::string_view id, const PrintableIdStyle& style) {
   std::string out;
-  const size_t n = std::min(id.size(), max_bytes);
+  const size_t n = std::min(id.size(), style.max_bytes);
   for (size_t i = 0; i < n; ++i) {
     const auto c = static_cast<unsigned char>(id[i]);
-    if (c >= 0x20 && c < 0x7f && c != '\\') {
+    if (c >= 0x20 && c < 0x7f && c != '\\' &&
+        (style.quote == '\0' || c != static_cast<unsigned char>(style.quote))) {
       out += char(c);
     } else {
       static const char* hex = "0123456789abcdef";
@@ -67,7 +68,8 @@ std::string printableId(std::string_view id, size_t max_bytes) {
       out += hex[c & 15];
     }
   }
-  if (id.size() > max_bytes) out += "...(" + std::to_string(id.size()) + " bytes)";
+  if (id.size() > style.max_bytes)
+    out += style.cut_with_size ? "...(" + std::to_string(id.size()) + " bytes)" : std::string("...");
   return out;
 }
 

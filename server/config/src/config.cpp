@@ -530,26 +530,10 @@ Status loadConfigFile(const std::string& path, ServerConfig* config) {
   return Status::success();
 }
 
-/// A failover id as it may be shown in a message: non-printable bytes as \xNN, at most
-/// kMaxFailoverIdLength characters and "..." (an id comes from the config or from a peer).
+/// A failover id as it may be shown in a message (an id comes from the config or from a peer),
+/// between '...': so the quote is escaped too, and a cut shows a bare "...".
 std::string printableFailoverId(const std::string& id) {
-  std::string out;
-  for (size_t i = 0; i < id.size(); ++i) {
-    if (i == kMaxFailoverIdLength) {
-      out += "...";
-      break;
-    }
-    const unsigned char c = static_cast<unsigned char>(id[i]);
-    if (c >= 0x20 && c < 0x7f && c != '\\' && c != '\'') {
-      out += char(c);
-    } else {
-      static const char* hex = "0123456789abcdef";
-      out += "\\x";
-      out += hex[c >> 4];
-      out += hex[c & 15];
-    }
-  }
-  return out;
+  return printableId(id, PrintableIdStyle{kMaxFailoverIdLength, '\'', false});
 }
 
 bool isValidFailoverId(const std::string& id) {

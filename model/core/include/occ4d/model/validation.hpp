@@ -103,9 +103,23 @@ Validation validateSourceId(std::string_view source_id, const FrameLimits& limit
 /// label of 260 or -1 is checked before it is narrowed to the wire's uint8).
 std::string classLabelProblem(int64_t cls);
 
-/// A source id fit for a log line: at most `max_bytes` bytes (then "...(N bytes)"), control and
-/// non-ASCII bytes as \xNN, so a hostile id can neither flood the log nor forge lines in it.
-std::string printableId(std::string_view id, size_t max_bytes = 64);
+/// How printableId shows an id: how much of it, what marks the cut, and one quote character that
+/// is escaped too (for an id shown between that quote in a message).
+struct PrintableIdStyle {
+  size_t max_bytes = 64;
+  /// Escaped as \xNN besides the control, non-ASCII bytes and '\\'; '\0' for none.
+  char quote = '\0';
+  /// After a cut: "...(N bytes)" (N the id's whole size) when true, a bare "..." when false.
+  bool cut_with_size = true;
+};
+
+/// A source id (or any text from outside) fit for a log line: at most `max_bytes` bytes (then
+/// "...(N bytes)"), control and non-ASCII bytes and '\\' as \xNN, so a hostile id can neither
+/// flood the log nor forge lines in it.
+std::string printableId(std::string_view id, const PrintableIdStyle& style);
+inline std::string printableId(std::string_view id, size_t max_bytes = 64) {
+  return printableId(id, PrintableIdStyle{max_bytes});
+}
 
 /// Markdown table of FrameLimits' defaults (docs/PROTOCOL.md's "Bad input" table is checked against it).
 std::string limitsReferenceMarkdown();
