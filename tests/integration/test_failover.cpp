@@ -14,6 +14,7 @@
 #include <sstream>
 #include <thread>
 
+#include "../netns/probe_log.hpp"
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/publisher.hpp"
 #include "occ4d/scene/box_scene.hpp"
@@ -120,43 +121,6 @@ std::vector<std::string> member(int domain, const std::string& members, const st
   argv.insert(argv.end(), extra.begin(), extra.end());
   return argv;
 }
-
-/// What occ4d-reply-probe printed: the send time of each request and its replies' arrival times.
-struct ProbeLog {
-  std::map<uint64_t, int64_t> sent_us;
-  std::map<uint64_t, int> replies;
-
-  static ProbeLog parse(const std::string& out) {
-    ProbeLog log;
-    std::istringstream in(out);
-    std::string kind;
-    while (in >> kind) {
-      if (kind == "S" || kind == "R") {
-        uint64_t seq = 0;
-        int64_t t = 0;
-        in >> seq >> t;
-        if (kind == "S")
-          log.sent_us[seq] = t;
-        else
-          ++log.replies[seq];
-      } else {
-        std::string rest;
-        std::getline(in, rest);
-      }
-    }
-    return log;
-  }
-  size_t answeredTwice() const {
-    size_t n = 0;
-    for (const auto& [seq, k] : replies) n += k > 1;
-    return n;
-  }
-  size_t unanswered() const {
-    size_t n = 0;
-    for (const auto& [seq, t] : sent_us) n += replies.count(seq) == 0;
-    return n;
-  }
-};
 
 /// Runs the probe for `seconds` of requests every 20 ms, reading replies 5 s longer.
 ProbeLog probe(int domain, int seconds) {

@@ -16,10 +16,12 @@
 
 #include "../integration/test_domains.hpp"
 #include "netns_hosts.hpp"
+#include "probe_log.hpp"
 #include "process.hpp"
 
 using occ4d::testing::ChildProcess;
 using occ4d::testing::NetnsHosts;
+using occ4d::testing::ProbeLog;
 using namespace std::chrono_literals;
 
 namespace {
@@ -32,46 +34,6 @@ int64_t nowUs() {
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
-
-/// What occ4d-reply-probe printed: sends and reply arrivals per sequence number.
-struct ProbeLog {
-  std::map<uint64_t, int64_t> sent_us;
-  std::map<uint64_t, std::vector<int64_t>> replies_us;
-  std::vector<int64_t> arrivals_us;  // every reply arrival, in order
-
-  static ProbeLog parse(const std::string& out) {
-    ProbeLog log;
-    std::istringstream in(out);
-    std::string kind;
-    while (in >> kind) {
-      if (kind == "S" || kind == "R") {
-        uint64_t seq = 0;
-        int64_t t = 0;
-        in >> seq >> t;
-        if (kind == "S") {
-          log.sent_us[seq] = t;
-        } else {
-          log.replies_us[seq].push_back(t);
-          log.arrivals_us.push_back(t);
-        }
-      } else {
-        std::string rest;
-        std::getline(in, rest);
-      }
-    }
-    return log;
-  }
-  size_t answeredTwice() const {
-    size_t n = 0;
-    for (const auto& [seq, r] : replies_us) n += r.size() > 1;
-    return n;
-  }
-  size_t arrivalsBetween(int64_t a, int64_t b) const {
-    size_t n = 0;
-    for (int64_t t : arrivals_us) n += t >= a && t < b;
-    return n;
-  }
-};
 
 class NetnsTest : public ::testing::Test {
  protected:
