@@ -75,6 +75,7 @@ nlohmann::json statusJson(const client::Status& s) {
   j["cancels_refused"] = s.cancels_refused;
   j["planning_queued"] = s.planning_queued;
   j["planning_running"] = s.planning_running;
+  j["heartbeats_ignored"] = s.heartbeats_ignored;
   j["fuse_ms_last"] = s.fuse_ms_last;
   j["fuse_ms_mean"] = s.fuse_ms_mean;
   j["forecast_ms_last"] = s.forecast_ms_last;
@@ -105,6 +106,8 @@ void printStatus(const client::Status& s) {
       s.planning_running);
   for (const auto& [reason, n] : s.rejected)
     if (n) std::printf("  rejected %-26s %llu\n", reason.c_str(), (unsigned long long)n);
+  for (const auto& [reason, n] : s.heartbeats_ignored)
+    if (n) std::printf("  failover heartbeats ignored, %-14s %llu\n", reason.c_str(), (unsigned long long)n);
   for (const auto& l : s.layers)
     std::printf("  layer %6lld  t = %8.2f s  %8llu voxels  %u coverages\n", (long long)l.key, l.t,
                 (unsigned long long)l.voxels, l.coverages);

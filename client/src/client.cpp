@@ -192,6 +192,10 @@ struct Client::Impl {
         for (uint32_t i = 0; i < m.rejected._length; ++i)
           s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] =
               m.rejected._buffer[i].count;
+        for (uint32_t i = 0; i < m.heartbeats_ignored._length; ++i)
+          s.heartbeats_ignored[m.heartbeats_ignored._buffer[i].reason ? m.heartbeats_ignored._buffer[i].reason
+                                                                      : "?"] =
+              m.heartbeats_ignored._buffer[i].count;
         for (uint32_t i = 0; i < m.layers._length; ++i) {
           const auto& l = m.layers._buffer[i];
           s.layers.push_back({l.key, l.t, l.voxels, l.coverages});

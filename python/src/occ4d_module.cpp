@@ -244,6 +244,7 @@ class PyClient {
     d["cancels_refused"] = s.cancels_refused;
     d["planning_queued"] = s.planning_queued;
     d["planning_running"] = s.planning_running;
+    d["heartbeats_ignored"] = s.heartbeats_ignored;
     py::list layers;
     for (const auto& l : s.layers) {
       py::dict ld;
@@ -947,7 +948,8 @@ PYBIND11_MODULE(occ4d, m) {
            "forecast_ms_last, "
            "rejected (dict reason -> count), layers (list of dict key, t, voxels, coverages), "
            "requests_refused, "
-           "bad_client_ids, worker_failures, cancels_refused, planning_queued, planning_running.")
+           "bad_client_ids, worker_failures, cancels_refused, planning_queued, planning_running, "
+           "heartbeats_ignored (dict reason -> count).")
       .def("occupancy", &PyClient::occupancy, py::arg("points"), py::arg("t") = 0.0,
            py::arg("relative") = true, py::arg("ego") = false,
            "points (N, 3): dict of state (uint8: UNKNOWN/FREE/OCCUPIED), probability (float32), cls (uint8). "

@@ -74,6 +74,9 @@ class DashboardExtension : public ServerExtension {
       s.refused_requests_total[name] = st.replies[size_t(r)].load();
     }
     s.refused_requests_total["bad_client_id"] = st.bad_client_ids.load();
+    for (size_t r = 0; r < size_t(IgnoredHeartbeat::kCount); ++r)
+      s.failover_heartbeats_ignored_total[ignoredHeartbeatName(IgnoredHeartbeat(r))] =
+          st.heartbeats_ignored[r].load();
     if (const int64_t ns = st.newest_fused_ns.load(); ns >= 0)
       s.newest_fused_at = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(ns));
     s.cancelled_queued_total = st.cancelled_queued.load();

@@ -127,6 +127,9 @@ void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QuerySer
            const StatusAnswer a = service->status(server.uptimeSeconds());
            std::vector<occ4d_msgs_ReasonCount> reasons;
            for (const auto& r : a.rejected) reasons.push_back({const_cast<char*>(r.reason.c_str()), r.count});
+           std::vector<occ4d_msgs_ReasonCount> ignored;
+           for (const auto& r : a.heartbeats_ignored)
+             ignored.push_back({const_cast<char*>(r.reason.c_str()), r.count});
            std::vector<occ4d_msgs_LayerInfo> layers;
            for (const auto& l : a.layers)
              layers.push_back({l.key, l.t, uint64_t(l.voxels), uint32_t(l.coverages)});
@@ -155,6 +158,7 @@ void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QuerySer
            reply.planning_running = a.planning_running;
            setSeq(reply.rejected, reasons);
            setSeq(reply.layers, layers);
+           setSeq(reply.heartbeats_ignored, ignored);
            server.reply(*status_ep, meta, &reply);
          };
        }});

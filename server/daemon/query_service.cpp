@@ -102,6 +102,9 @@ StatusAnswer QueryService::status(double uptime_s) const {
   const auto [queued, running] = cancels_.queuedAndRunning();
   a.planning_queued = uint32_t(queued);
   a.planning_running = uint32_t(running);
+  for (size_t r = 0; r < size_t(IgnoredHeartbeat::kCount); ++r)
+    a.heartbeats_ignored.push_back(
+        {ignoredHeartbeatName(IgnoredHeartbeat(r)), stats_.heartbeats_ignored[r].load()});
   return a;
 }
 

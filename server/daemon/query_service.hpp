@@ -57,6 +57,8 @@ struct StatusAnswer : ServiceStatus {
   uint64_t requests_refused = 0, bad_client_ids = 0, worker_failures = 0, cancels_refused = 0;
   double fuse_ms_last = 0.0, fuse_ms_mean = 0.0, forecast_ms_last = 0.0;
   uint32_t planning_queued = 0, planning_running = 0;
+  /// Failover heartbeats ignored, per ignoredHeartbeatName (every reason, in order; 0 without failover).
+  std::vector<ReasonCount> heartbeats_ignored;
 };
 
 class QueryService {

@@ -37,6 +37,14 @@ class LatencyWindow {
   double last_ = 0.0, sum_ = 0.0;
 };
 
+/// Why a failover heartbeat was ignored (server/persist failover.cpp): its id is not one of
+/// failover.members, or it claims another priority than failover.members gives that id.
+enum class IgnoredHeartbeat : size_t { kNotMember, kWrongPriority, kCount };
+/// "not_member", "wrong_priority": the status reply's and /metrics' reason names.
+constexpr const char* ignoredHeartbeatName(IgnoredHeartbeat r) {
+  return r == IgnoredHeartbeat::kNotMember ? "not_member" : "wrong_priority";
+}
+
 struct ServerStats {
   std::atomic<uint64_t> frames_fused{0};
   std::atomic<uint64_t> observations_received{0};
@@ -52,6 +60,8 @@ struct ServerStats {
   std::atomic<uint64_t> bad_client_ids{0};
   std::atomic<uint64_t> worker_failures{0};
   std::atomic<uint64_t> cancels_refused{0};
+  /// Failover heartbeats ignored, by IgnoredHeartbeat (all 0 when failover is off).
+  std::array<std::atomic<uint64_t>, size_t(IgnoredHeartbeat::kCount)> heartbeats_ignored{};
   LatencyWindow fuse_ms;
   LatencyWindow forecast_ms;
   LatencyWindow query_ms;  ///< server-side handling time of occupancy/box/flow requests

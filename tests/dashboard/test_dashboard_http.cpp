@@ -46,6 +46,7 @@ DashboardStats someStats() {
   s.plan_latency["rollout"] = {0.5, 1.5, 6.0, 8};
   s.refused_requests_total = {
       {"bad_request", 7}, {"not_ready", 3}, {"server_error", 0}, {"bad_client_id", 2}};
+  s.failover_heartbeats_ignored_total = {{"not_member", 250}, {"wrong_priority", 0}};
   return s;
 }
 
@@ -161,6 +162,10 @@ TEST(DashboardMetrics, LatenciesRefusalsDataAgeAndLayerOffsets) {
   EXPECT_EQ(prom.samples.at("occ4d_refused_requests_total{reason=\"not_ready\"}"), 3);
   EXPECT_EQ(prom.samples.at("occ4d_refused_requests_total{reason=\"server_error\"}"), 0);
   EXPECT_EQ(prom.samples.at("occ4d_refused_requests_total{reason=\"bad_client_id\"}"), 2);
+
+  EXPECT_EQ(prom.types.at("occ4d_failover_heartbeats_ignored_total"), "counter");
+  EXPECT_EQ(prom.samples.at("occ4d_failover_heartbeats_ignored_total{reason=\"not_member\"}"), 250);
+  EXPECT_EQ(prom.samples.at("occ4d_failover_heartbeats_ignored_total{reason=\"wrong_priority\"}"), 0);
 
   EXPECT_EQ(prom.types.at("occ4d_data_age_seconds"), "gauge");
   EXPECT_NEAR(prom.samples.at("occ4d_data_age_seconds"), 2.5, 1e-6);

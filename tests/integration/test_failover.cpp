@@ -148,11 +148,28 @@ TEST(Failover, ForgedActiveHeartbeatOfTopPriorityDoesNotSilenceTheActiveMember) 
   ASSERT_TRUE(forger.matched(1, 60s));
   forger.set({{"intruder", INT_MAX, true}, {"b", INT_MAX, true}, {"a", INT_MAX, true}});
   ASSERT_TRUE(a.waitForOutput("failover: ignored", 30s)) << a.output();
+  // Counted by reason in the status reply (and /metrics): "intruder" is not a member, "a" and "b"
+  // claim another priority than failover.members gives them.
+  client::Options o;
+  o.domain_id = domain;
+  o.timeout = 20s;
+  client::Client c(o);
+  const auto ignored = [&c](const std::string& reason) {
+    const client::Status s = c.status();
+    const auto it = s.heartbeats_ignored.find(reason);
+    return it == s.heartbeats_ignored.end() ? uint64_t(0) : it->second;
+  };
+  const uint64_t not_member = ignored("not_member"), wrong_priority = ignored("wrong_priority");
+  EXPECT_GT(not_member, 0u);
+  EXPECT_GT(wrong_priority, 0u);
 
   const ProbeLog log = probe(domain, 5);
   EXPECT_EQ(log.unanswered(), 0u) << "requests went unanswered while forged heartbeats arrived\n"
                                   << a.outputSoFar();
   EXPECT_EQ(log.answeredTwice(), 0u);
+  // The counts rose while the forger went on (a heartbeat every 20 ms each, for 5 s and more).
+  EXPECT_GT(ignored("not_member"), not_member);
+  EXPECT_GT(ignored("wrong_priority"), wrong_priority);
   EXPECT_EQ(a.outputSoFar().find("standing by"), std::string::npos) << a.output();
 
   forger.set({{"b", 2, true}});

@@ -56,6 +56,11 @@ std::string prometheusText(const DashboardStats& s, uint64_t image_updates_total
          "unanswered (bad_client_id).");
   for (const auto& [reason, n] : s.refused_requests_total)
     os << "occ4d_refused_requests_total{reason=\"" << escapeLabel(reason) << "\"} " << n << '\n';
+  family(os, "occ4d_failover_heartbeats_ignored_total", "counter",
+         "Failover heartbeats ignored, by reason: not_member (an id not in failover.members) or "
+         "wrong_priority (another priority than failover.members gives the id).");
+  for (const auto& [reason, n] : s.failover_heartbeats_ignored_total)
+    os << "occ4d_failover_heartbeats_ignored_total{reason=\"" << escapeLabel(reason) << "\"} " << n << '\n';
   family(os, "occ4d_queries_total", "counter",
          "Occupancy, box and flow queries answered (refused ones too).");
   os << "occ4d_queries_total " << s.queries_total << '\n';

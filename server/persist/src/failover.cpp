@@ -98,7 +98,8 @@ bool FailoverMember::writerGuid(dds_instance_handle_t publication, Guid* out) {
   return true;
 }
 
-void FailoverMember::ignore(const std::string& why, Clock::time_point now) {
+void FailoverMember::ignore(server::IgnoredHeartbeat reason, const std::string& why, Clock::time_point now) {
+  ++server_.stats().heartbeats_ignored[size_t(reason)];
   ++ignored_total_;
   ++ignored_unlogged_;
   ignored_last_why_ = why;
@@ -125,13 +126,15 @@ void FailoverMember::takeHeartbeats(Clock::time_point now) {
       const std::string id = s->server_id ? s->server_id : "";
       const auto member = members_.find(id);
       if (member == members_.end()) {
-        ignore("from '" + printable(id) + "' (priority " + std::to_string(s->priority) +
+        ignore(server::IgnoredHeartbeat::kNotMember,
+               "from '" + printable(id) + "' (priority " + std::to_string(s->priority) +
                    "): not in failover.members",
                now);
         continue;
       }
       if (s->priority != member->second) {
-        ignore("from '" + printable(id) + "' with priority " + std::to_string(s->priority) +
+        ignore(server::IgnoredHeartbeat::kWrongPriority,
+               "from '" + printable(id) + "' with priority " + std::to_string(s->priority) +
                    ": failover.members gives it " + std::to_string(member->second),
                now);
         // A member configured unlike this one that answers: no takeover beside it.

@@ -132,6 +132,9 @@ struct Status {
   uint64_t cancels_refused = 0;
   uint32_t planning_queued = 0;   ///< plan / check / rollout requests waiting for a worker
   uint32_t planning_running = 0;  ///< ... and running now
+  /// Failover heartbeats the server ignored, by reason ("not_member", "wrong_priority"); empty from
+  /// a server older than the field.
+  std::map<std::string, uint64_t> heartbeats_ignored;
 };
 
 /// The ego for planning requests. speed < 0: the server takes it from its newest frame poses.

@@ -76,6 +76,8 @@ struct DashboardStats {
   /// Requests answered with a refusal, by reason ("bad_request", "not_ready", "server_error"),
   /// and requests dropped unanswered ("bad_client_id": no reply partition can carry an answer).
   std::map<std::string, uint64_t> refused_requests_total;
+  /// Failover heartbeats ignored, by reason ("not_member", "wrong_priority").
+  std::map<std::string, uint64_t> failover_heartbeats_ignored_total;
   /// When the server last fused a forecast frame (its steady clock); empty before the first.
   std::optional<std::chrono::steady_clock::time_point> newest_fused_at;
 };

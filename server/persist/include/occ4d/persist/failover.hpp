@@ -57,7 +57,9 @@ class FailoverMember {
 
   bool enabled() const { return !id_.empty(); }
   bool active() const { return active_.load(); }
-  /// Heartbeats ignored so far: from ids not in failover.members, or with another priority.
+  /// Heartbeats ignored so far: from ids not in failover.members, or with another priority (by
+  /// reason in the server's stats: status `heartbeats_ignored`, /metrics
+  /// occ4d_failover_heartbeats_ignored_total).
   uint64_t ignoredHeartbeats() const { return ignored_total_.load(); }
 
   /// After server.start(): creates the heartbeat topic on the server's participant and starts
@@ -77,7 +79,7 @@ class FailoverMember {
   void loop();
   /// Reads every heartbeat waiting into peers_ (trusted ones) and the ignored counts.
   void takeHeartbeats(Clock::time_point now);
-  void ignore(const std::string& why, Clock::time_point now);
+  void ignore(server::IgnoredHeartbeat reason, const std::string& why, Clock::time_point now);
   bool writerGuid(dds_instance_handle_t publication, Guid* out);
 
   server::Occ4dServer& server_;
