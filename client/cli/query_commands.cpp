@@ -76,6 +76,8 @@ nlohmann::json statusJson(const client::Status& s) {
   j["planning_queued"] = s.planning_queued;
   j["planning_running"] = s.planning_running;
   j["heartbeats_ignored"] = s.heartbeats_ignored;
+  j["queries_queued"] = s.queries_queued;
+  j["queries_running"] = s.queries_running;
   j["fuse_ms_last"] = s.fuse_ms_last;
   j["fuse_ms_mean"] = s.fuse_ms_mean;
   j["forecast_ms_last"] = s.forecast_ms_last;
@@ -100,10 +102,10 @@ void printStatus(const client::Status& s) {
       (unsigned long long)s.cancelled_running);
   std::printf(
       "requests refused %llu, dropped for a bad client id %llu, failed in a worker %llu, cancels refused "
-      "%llu; planning %u queued, %u running\n",
+      "%llu; planning %u queued, %u running; queries %u queued, %u running\n",
       (unsigned long long)s.requests_refused, (unsigned long long)s.bad_client_ids,
       (unsigned long long)s.worker_failures, (unsigned long long)s.cancels_refused, s.planning_queued,
-      s.planning_running);
+      s.planning_running, s.queries_queued, s.queries_running);
   for (const auto& [reason, n] : s.rejected)
     if (n) std::printf("  rejected %-26s %llu\n", reason.c_str(), (unsigned long long)n);
   for (const auto& [reason, n] : s.heartbeats_ignored)

@@ -189,6 +189,8 @@ struct Client::Impl {
         s.cancels_refused = m.cancels_refused;
         s.planning_queued = m.planning_queued;
         s.planning_running = m.planning_running;
+        s.queries_queued = m.queries_queued;
+        s.queries_running = m.queries_running;
         for (uint32_t i = 0; i < m.rejected._length; ++i)
           s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] =
               m.rejected._buffer[i].count;

@@ -245,6 +245,8 @@ class PyClient {
     d["planning_queued"] = s.planning_queued;
     d["planning_running"] = s.planning_running;
     d["heartbeats_ignored"] = s.heartbeats_ignored;
+    d["queries_queued"] = s.queries_queued;
+    d["queries_running"] = s.queries_running;
     py::list layers;
     for (const auto& l : s.layers) {
       py::dict ld;
@@ -949,7 +951,7 @@ PYBIND11_MODULE(occ4d, m) {
            "rejected (dict reason -> count), layers (list of dict key, t, voxels, coverages), "
            "requests_refused, "
            "bad_client_ids, worker_failures, cancels_refused, planning_queued, planning_running, "
-           "heartbeats_ignored (dict reason -> count).")
+           "heartbeats_ignored (dict reason -> count), queries_queued, queries_running.")
       .def("occupancy", &PyClient::occupancy, py::arg("points"), py::arg("t") = 0.0,
            py::arg("relative") = true, py::arg("ego") = false,
            "points (N, 3): dict of state (uint8: UNKNOWN/FREE/OCCUPIED), probability (float32), cls (uint8). "

@@ -116,7 +116,10 @@ void addFlowEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryServi
       });
 }
 
-/// status: the server's counters, map and layers (no request to decode).
+/// status: the server's counters, map and layers (no request to decode). Answered on the dispatch
+/// thread whenever the server answers inline at all (EndpointSpec::answer_inline: reply writer
+/// matched, no frame being applied, no planning in flight), so that status still answers while
+/// every query worker is busy and can say how many queries wait (queries_queued / _running).
 void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryService>& service) {
   auto status_ep = std::make_shared<size_t>(0);
   *status_ep = server.addEndpoint(
@@ -124,7 +127,7 @@ void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QuerySer
        &occ4d_msgs_StatusReply_desc,
        [&server, status_ep, service](const void*, const RequestMeta& meta) -> Occ4dServer::Job {
          return [&server, status_ep, service, meta]() {
-           const StatusAnswer a = service->status(server.uptimeSeconds());
+           const StatusAnswer a = service->status(server.uptimeSeconds(), server.queryLoad());
            std::vector<occ4d_msgs_ReasonCount> reasons;
            for (const auto& r : a.rejected) reasons.push_back({const_cast<char*>(r.reason.c_str()), r.count});
            std::vector<occ4d_msgs_ReasonCount> ignored;
@@ -156,12 +159,15 @@ void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QuerySer
            reply.cancels_refused = a.cancels_refused;
            reply.planning_queued = a.planning_queued;
            reply.planning_running = a.planning_running;
+           reply.queries_queued = a.queries_queued;
+           reply.queries_running = a.queries_running;
            setSeq(reply.rejected, reasons);
            setSeq(reply.layers, layers);
            setSeq(reply.heartbeats_ignored, ignored);
            server.reply(*status_ep, meta, &reply);
          };
-       }});
+       },
+       /*heavy=*/false, /*answer_inline=*/[](const void*) { return true; }});
 }
 
 }  // namespace

@@ -75,7 +75,7 @@ FlowAnswer QueryService::refused(const FlowQuery& q, std::string why) const {
   return refusedAt<FlowAnswer>(absoluteTime(q.when), std::move(why));
 }
 
-StatusAnswer QueryService::status(double uptime_s) const {
+StatusAnswer QueryService::status(double uptime_s, QueueLoad queries) const {
   StatusAnswer a;
   a.version = "occ4d " OCC4D_VERSION;
   a.uptime_s = uptime_s;
@@ -102,6 +102,8 @@ StatusAnswer QueryService::status(double uptime_s) const {
   const auto [queued, running] = cancels_.queuedAndRunning();
   a.planning_queued = uint32_t(queued);
   a.planning_running = uint32_t(running);
+  a.queries_queued = queries.queued;
+  a.queries_running = queries.running;
   for (size_t r = 0; r < size_t(IgnoredHeartbeat::kCount); ++r)
     a.heartbeats_ignored.push_back(
         {ignoredHeartbeatName(IgnoredHeartbeat(r)), stats_.heartbeats_ignored[r].load()});

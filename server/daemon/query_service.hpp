@@ -17,6 +17,7 @@
 #include "occ4d/server/time_layered_map.hpp"
 #include "requests.hpp"
 #include "service_status.hpp"
+#include "work_queue.hpp"
 
 namespace occ4d::server {
 
@@ -59,6 +60,8 @@ struct StatusAnswer : ServiceStatus {
   uint32_t planning_queued = 0, planning_running = 0;
   /// Failover heartbeats ignored, per ignoredHeartbeatName (every reason, in order; 0 without failover).
   std::vector<ReasonCount> heartbeats_ignored;
+  /// Occupancy / box / flow requests waiting for a query worker, and running on one now.
+  uint32_t queries_queued = 0, queries_running = 0;
 };
 
 class QueryService {
@@ -71,8 +74,9 @@ class QueryService {
   [[nodiscard]] OccupancyAnswer occupancy(const OccupancyQuery& q) const;
   [[nodiscard]] BoxAnswer box(const BoxQuery& q) const;
   [[nodiscard]] FlowAnswer flow(const FlowQuery& q) const;
-  /// The server's counters, the map's layers and its newest pose; `uptime_s` from the server.
-  [[nodiscard]] StatusAnswer status(double uptime_s) const;
+  /// The server's counters, the map's layers and its newest pose; `uptime_s` and the query pool's
+  /// load from the server.
+  [[nodiscard]] StatusAnswer status(double uptime_s, QueueLoad queries = {}) const;
 
   /// The answers to requests their decoder refused (`why`): kBadRequest, with t_abs of q.when.
   [[nodiscard]] OccupancyAnswer refused(const OccupancyQuery& q, std::string why) const;

@@ -65,6 +65,11 @@ double Occ4dServer::uptimeSeconds() const {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
 }
 
+QueueLoad Occ4dServer::queryLoad() const {
+  if (!query_pool_) return {};
+  return {uint32_t(query_pool_->pending()), uint32_t(query_pool_->running())};
+}
+
 size_t Occ4dServer::addEndpoint(EndpointSpec spec) {
   endpoints_.push_back(Endpoint{std::move(spec)});
   return endpoints_.size() - 1;

@@ -120,6 +120,8 @@ class Occ4dServer {
   /// Planning requests in flight, for cancels.
   CancelBook& cancels() { return cancels_; }
   double uptimeSeconds() const;
+  /// Occupancy / box / flow requests waiting for a query worker, and being answered by one now.
+  QueueLoad queryLoad() const;
   dds_entity_t participant() const { return participant_; }
 
  private:

@@ -51,6 +51,7 @@ void WorkQueue::run(int nice) {
       if (jobs_.empty()) return;
       job = std::move(jobs_.front());
       jobs_.pop_front();
+      ++running_;  // under the lock: pending() + running() never misses a job between the two
     }
     try {
       job();
@@ -62,6 +63,7 @@ void WorkQueue::run(int nice) {
       ++failures_;
       spdlog::error("{} worker: job failed with an unknown exception", name_);
     }
+    --running_;
   }
 }
 

@@ -13,6 +13,11 @@
 
 namespace occ4d::server {
 
+/// Requests waiting in a worker pool's queue, and running on its workers now (status replies).
+struct QueueLoad {
+  uint32_t queued = 0, running = 0;
+};
+
 class WorkQueue {
  public:
   using Job = std::function<void()>;
@@ -26,7 +31,10 @@ class WorkQueue {
   /// Runs the queued jobs (the server's jobs answer "shutting down" at once when it stops), then
   /// joins the threads.
   void stop();
+  /// Jobs waiting for a worker.
   size_t pending() const;
+  /// Jobs a worker is running now.
+  size_t running() const { return running_.load(); }
   /// Jobs whose exception escaped them (each is logged; the worker goes on).
   uint64_t failures() const { return failures_.load(); }
 
@@ -38,6 +46,7 @@ class WorkQueue {
   std::deque<Job> jobs_;
   bool stopping_ = false;
   std::atomic<uint64_t> failures_{0};
+  std::atomic<size_t> running_{0};
   std::vector<std::thread> threads_;
 };
 

@@ -514,6 +514,7 @@ TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
   std::vector<std::unique_ptr<client::Client>> clients;
   for (int i = 0; i < kRequests; ++i) clients.push_back(std::make_unique<client::Client>(patient));
   std::vector<std::string> outcome(kRequests);
+  const uint64_t served_before = probe.status().queries_served;
   std::vector<std::thread> threads;
   for (int i = 0; i < kRequests; ++i)
     threads.emplace_back([&, i] {
@@ -524,8 +525,26 @@ TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
         outcome[size_t(i)] = e.what();
       }
     });
-  // The requests reach the server within milliseconds; the margin is for a loaded machine.
-  std::this_thread::sleep_for(3s);
+  // SIGTERM once the server says one flow runs and the other three wait for the worker (status is
+  // answered on the dispatch thread, beside the busy worker: `probe`'s reply writer matched while
+  // it waited for the frame). Before, a fixed 3 s sleep hoped for that on a loaded machine.
+  // (No ASSERT here: the flow threads must be joined whatever happens.)
+  const auto deadline = std::chrono::steady_clock::now() + 120s;
+  client::Status load;
+  while (std::chrono::steady_clock::now() < deadline) {
+    try {
+      load = probe.status();
+    } catch (const client::Error& e) {
+      ADD_FAILURE() << "status while the flows wait: " << e.what();
+      break;
+    }
+    if (load.queries_running == 1 && load.queries_queued == uint32_t(kRequests - 1)) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(load.queries_running, 1u) << server->outputSoFar();
+  EXPECT_EQ(load.queries_queued, uint32_t(kRequests - 1)) << "the flows were never all seen at the server";
+  // Answered beside the busy worker, not after the first flow (status queued behind it said so).
+  EXPECT_EQ(load.queries_served, served_before) << "status waited for a query worker";
   const auto t_term = std::chrono::steady_clock::now();
   server->signal(SIGTERM);
   for (auto& t : threads) t.join();

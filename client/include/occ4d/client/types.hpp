@@ -135,6 +135,8 @@ struct Status {
   /// Failover heartbeats the server ignored, by reason ("not_member", "wrong_priority"); empty from
   /// a server older than the field.
   std::map<std::string, uint64_t> heartbeats_ignored;
+  uint32_t queries_queued = 0;   ///< occupancy / box / flow requests waiting for a query worker
+  uint32_t queries_running = 0;  ///< ... and being answered by one now
 };
 
 /// The ego for planning requests. speed < 0: the server takes it from its newest frame poses.
