@@ -16,6 +16,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <sstream>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -46,18 +47,30 @@ PyObject* g_not_ready = nullptr;
 // attributes planner and learned_scores. Created at import (see PYBIND11_MODULE).
 PyObject* g_check_result = nullptr;
 
-std::chrono::milliseconds millisecondsOf(double seconds) {
+/// The longest wait any call takes (the C++ client's bound: client::Options).
+constexpr double kMaxTimeoutSeconds = 24 * 3600;
+
+/// A timeout argument named `name` in seconds, as milliseconds: a finite number in 0 .. 24 h (above
+/// 0 unless `zero_ok`), else ValueError naming it. Before, inf, NaN or 1e300 went through
+/// llround unchecked (undefined: "within -9223372036854775808 ms"), and a negative value as is.
+std::chrono::milliseconds millisecondsOf(double seconds, const char* name, bool zero_ok = true) {
+  const auto shown = [&] {
+    std::ostringstream s;
+    s << seconds;
+    return s.str();
+  };
+  if (!std::isfinite(seconds) || seconds < 0 || (!zero_ok && seconds == 0) || seconds > kMaxTimeoutSeconds)
+    throw py::value_error(std::string(name) + " must be a finite number of seconds, " +
+                          (zero_ok ? "0" : "above 0") + " to 86400 (24 h), got " + shown());
   return std::chrono::milliseconds(std::llround(seconds * 1000));
 }
 
 client::Options makeOptions(int domain, double timeout_s, double connect_timeout_s,
                             const std::string& client_id, bool builtin_config) {
-  if (!(timeout_s > 0))
-    throw py::value_error("timeout must be > 0 seconds, got " + std::to_string(timeout_s));
   client::Options o;
   o.domain_id = domain;
-  o.timeout = millisecondsOf(timeout_s);
-  o.connect_timeout = millisecondsOf(connect_timeout_s);
+  o.timeout = millisecondsOf(timeout_s, "timeout", false);
+  o.connect_timeout = millisecondsOf(connect_timeout_s, "connect_timeout");
   o.client_id = client_id;
   o.builtin_config = builtin_config;
   return o;
@@ -508,7 +521,7 @@ class PyClient {
   // The GIL is let go before the lock is taken: a thread holding the lock while it waits for
   // discovery must get the GIL back afterwards.
   std::shared_ptr<client::ExportClient> exportClient(double timeout_s) {
-    const auto call_timeout = millisecondsOf(timeout_s);
+    const auto call_timeout = millisecondsOf(timeout_s, "timeout", false);
     return withoutGil([&] {
       const std::lock_guard<std::mutex> lock(export_mutex_);
       if (!exporter_ || exporter_timeout_ != call_timeout) {
@@ -766,7 +779,7 @@ class PyFramePublisher {
         })) {}
 
   bool waitForServer(double timeout_s) {
-    return withoutGil([&] { return pub_->waitForServer(millisecondsOf(timeout_s)); });
+    return withoutGil([&] { return pub_->waitForServer(millisecondsOf(timeout_s, "timeout")); });
   }
 
   // One forecast: steps[j] holds the arrays of time stamp + j * dt. The sequence number is used
@@ -817,8 +830,9 @@ class PyFramePublisher {
   // The server's verdict on this publisher's frame `sequence` (an observation when
   // `observation`), or None when none came within `timeout` seconds.
   py::object verdict(uint64_t sequence, double timeout_s, bool observation) {
-    const auto v = withoutGil(
-        [&] { return pub_->verdict(source_id_, sequence, millisecondsOf(timeout_s), observation); });
+    const auto v = withoutGil([&] {
+      return pub_->verdict(source_id_, sequence, millisecondsOf(timeout_s, "timeout"), observation);
+    });
     if (!v) return py::none();
     py::dict d;
     d["accepted"] = v->accepted;

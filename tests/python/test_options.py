@@ -95,3 +95,25 @@ def test_client_and_source_ids(client):
 def test_state_names():
     assert [occ4d.state_name(s) for s in (occ4d.UNKNOWN, occ4d.FREE, occ4d.OCCUPIED, 7)] == [
         "unknown", "free", "occupied", "invalid"]
+
+
+# issue 30 "Smaller": Client(timeout=inf) failed "within -9223372036854775808 ms" (inf went through
+# llround unchecked). Every timeout argument is a finite number of seconds up to 24 h, refused at
+# once with a ValueError that names the argument and the range (no server needed).
+@pytest.mark.parametrize("bad", [float("inf"), float("-inf"), float("nan"), -1.0, 0.0, 1e300, 86400.5])
+def test_timeouts_that_are_not_finite_or_out_of_range_are_refused(bad):
+    with pytest.raises(ValueError, match=r"^timeout must be a finite number of seconds, above 0 to 86400 \(24 h\), got "):
+        occ4d.Client(domain=DOMAIN, timeout=bad)
+    with pytest.raises(ValueError, match=r"^timeout must be a finite number of seconds"):
+        occ4d.FramePublisher(domain=DOMAIN, timeout=bad)
+
+
+@pytest.mark.parametrize("bad", [float("inf"), float("nan"), -0.5, 1e300])
+def test_connect_and_wait_timeouts_are_checked_too(bad):
+    with pytest.raises(ValueError, match=r"^connect_timeout must be a finite number of seconds, 0 to 86400"):
+        occ4d.Client(domain=DOMAIN, timeout=1.0, connect_timeout=bad)
+    pub = occ4d.FramePublisher(domain=DOMAIN, timeout=1.0, source_id="timeouts")
+    with pytest.raises(ValueError, match=r"^timeout must be a finite number of seconds, 0 to 86400"):
+        pub.wait_for_server(timeout=bad)
+    with pytest.raises(ValueError, match=r"^timeout must be a finite number of seconds, 0 to 86400"):
+        pub.verdict(1, timeout=bad)
