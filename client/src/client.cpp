@@ -189,9 +189,15 @@ struct Client::Impl {
         s.cancels_refused = m.cancels_refused;
         s.planning_queued = m.planning_queued;
         s.planning_running = m.planning_running;
+        s.queries_queued = m.queries_queued;
+        s.queries_running = m.queries_running;
         for (uint32_t i = 0; i < m.rejected._length; ++i)
           s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] =
               m.rejected._buffer[i].count;
+        for (uint32_t i = 0; i < m.heartbeats_ignored._length; ++i)
+          s.heartbeats_ignored[m.heartbeats_ignored._buffer[i].reason ? m.heartbeats_ignored._buffer[i].reason
+                                                                      : "?"] =
+              m.heartbeats_ignored._buffer[i].count;
         for (uint32_t i = 0; i < m.layers._length; ++i) {
           const auto& l = m.layers._buffer[i];
           s.layers.push_back({l.key, l.t, l.voxels, l.coverages});

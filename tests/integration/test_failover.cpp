@@ -14,6 +14,7 @@
 #include <sstream>
 #include <thread>
 
+#include "../netns/probe_log.hpp"
 #include "occ4d/client/client.hpp"
 #include "occ4d/client/publisher.hpp"
 #include "occ4d/scene/box_scene.hpp"
@@ -121,43 +122,6 @@ std::vector<std::string> member(int domain, const std::string& members, const st
   return argv;
 }
 
-/// What occ4d-reply-probe printed: the send time of each request and its replies' arrival times.
-struct ProbeLog {
-  std::map<uint64_t, int64_t> sent_us;
-  std::map<uint64_t, int> replies;
-
-  static ProbeLog parse(const std::string& out) {
-    ProbeLog log;
-    std::istringstream in(out);
-    std::string kind;
-    while (in >> kind) {
-      if (kind == "S" || kind == "R") {
-        uint64_t seq = 0;
-        int64_t t = 0;
-        in >> seq >> t;
-        if (kind == "S")
-          log.sent_us[seq] = t;
-        else
-          ++log.replies[seq];
-      } else {
-        std::string rest;
-        std::getline(in, rest);
-      }
-    }
-    return log;
-  }
-  size_t answeredTwice() const {
-    size_t n = 0;
-    for (const auto& [seq, k] : replies) n += k > 1;
-    return n;
-  }
-  size_t unanswered() const {
-    size_t n = 0;
-    for (const auto& [seq, t] : sent_us) n += replies.count(seq) == 0;
-    return n;
-  }
-};
-
 /// Runs the probe for `seconds` of requests every 20 ms, reading replies 5 s longer.
 ProbeLog probe(int domain, int seconds) {
   ChildProcess p({OCC4D_PROBE_EXE, "--domain", std::to_string(domain), "--period-ms", "20", "--duration-s",
@@ -184,11 +148,28 @@ TEST(Failover, ForgedActiveHeartbeatOfTopPriorityDoesNotSilenceTheActiveMember) 
   ASSERT_TRUE(forger.matched(1, 60s));
   forger.set({{"intruder", INT_MAX, true}, {"b", INT_MAX, true}, {"a", INT_MAX, true}});
   ASSERT_TRUE(a.waitForOutput("failover: ignored", 30s)) << a.output();
+  // Counted by reason in the status reply (and /metrics): "intruder" is not a member, "a" and "b"
+  // claim another priority than failover.members gives them.
+  client::Options o;
+  o.domain_id = domain;
+  o.timeout = 20s;
+  client::Client c(o);
+  const auto ignored = [&c](const std::string& reason) {
+    const client::Status s = c.status();
+    const auto it = s.heartbeats_ignored.find(reason);
+    return it == s.heartbeats_ignored.end() ? uint64_t(0) : it->second;
+  };
+  const uint64_t not_member = ignored("not_member"), wrong_priority = ignored("wrong_priority");
+  EXPECT_GT(not_member, 0u);
+  EXPECT_GT(wrong_priority, 0u);
 
   const ProbeLog log = probe(domain, 5);
   EXPECT_EQ(log.unanswered(), 0u) << "requests went unanswered while forged heartbeats arrived\n"
                                   << a.outputSoFar();
   EXPECT_EQ(log.answeredTwice(), 0u);
+  // The counts rose while the forger went on (a heartbeat every 20 ms each, for 5 s and more).
+  EXPECT_GT(ignored("not_member"), not_member);
+  EXPECT_GT(ignored("wrong_priority"), wrong_priority);
   EXPECT_EQ(a.outputSoFar().find("standing by"), std::string::npos) << a.output();
 
   forger.set({{"b", 2, true}});
