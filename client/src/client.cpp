@@ -191,13 +191,15 @@ struct Client::Impl {
         s.planning_running = m.planning_running;
         s.queries_queued = m.queries_queued;
         s.queries_running = m.queries_running;
-        for (uint32_t i = 0; i < m.rejected._length; ++i)
-          s.rejected[m.rejected._buffer[i].reason ? m.rejected._buffer[i].reason : "?"] =
-              m.rejected._buffer[i].count;
-        for (uint32_t i = 0; i < m.heartbeats_ignored._length; ++i)
-          s.heartbeats_ignored[m.heartbeats_ignored._buffer[i].reason ? m.heartbeats_ignored._buffer[i].reason
-                                                                      : "?"] =
-              m.heartbeats_ignored._buffer[i].count;
+        // A wire sequence of per-reason counts as a map (a missing reason reads "?").
+        auto byReason = [](const auto& seq) {
+          std::map<std::string, uint64_t> out;
+          for (uint32_t i = 0; i < seq._length; ++i)
+            out[seq._buffer[i].reason ? seq._buffer[i].reason : "?"] = seq._buffer[i].count;
+          return out;
+        };
+        s.rejected = byReason(m.rejected);
+        s.heartbeats_ignored = byReason(m.heartbeats_ignored);
         for (uint32_t i = 0; i < m.layers._length; ++i) {
           const auto& l = m.layers._buffer[i];
           s.layers.push_back({l.key, l.t, l.voxels, l.coverages});

@@ -128,11 +128,14 @@ void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QuerySer
        [&server, status_ep, service](const void*, const RequestMeta& meta) -> Occ4dServer::Job {
          return [&server, status_ep, service, meta]() {
            const StatusAnswer a = service->status(server.uptimeSeconds(), server.queryLoad());
-           std::vector<occ4d_msgs_ReasonCount> reasons;
-           for (const auto& r : a.rejected) reasons.push_back({const_cast<char*>(r.reason.c_str()), r.count});
-           std::vector<occ4d_msgs_ReasonCount> ignored;
-           for (const auto& r : a.heartbeats_ignored)
-             ignored.push_back({const_cast<char*>(r.reason.c_str()), r.count});
+           // Per-reason counts as the wire's sequences (they borrow the answer's strings).
+           auto onWire = [](const std::vector<StatusAnswer::ReasonCount>& counts) {
+             std::vector<occ4d_msgs_ReasonCount> out;
+             for (const auto& r : counts) out.push_back({const_cast<char*>(r.reason.c_str()), r.count});
+             return out;
+           };
+           std::vector<occ4d_msgs_ReasonCount> reasons = onWire(a.rejected);
+           std::vector<occ4d_msgs_ReasonCount> ignored = onWire(a.heartbeats_ignored);
            std::vector<occ4d_msgs_LayerInfo> layers;
            for (const auto& l : a.layers)
              layers.push_back({l.key, l.t, uint64_t(l.voxels), uint32_t(l.coverages)});
