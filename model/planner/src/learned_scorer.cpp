@@ -241,8 +241,8 @@ StatusOr<std::shared_ptr<const LearnedScorer>> LearnedScorer::builtin() {
 }
 
 size_t LearnedScorer::passRows(size_t rows) {
-  // Multiples of 128 (600 and 1800 rows pass as 640 and 1920): at most 7 % more rows for the
-  // network's 0.3 ms, and 15 buckets up to the sampler's 1800.
+  // Multiples of 128: the sampler's 600 and 1800 rows pass as 640 and 1920 (7 % more rows for
+  // the network's 0.3 ms), and 15 buckets cover everything up to 1800.
   constexpr size_t kBucket = 128;
   return (rows + kBucket - 1) / kBucket * kBucket;
 }
