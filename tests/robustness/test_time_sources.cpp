@@ -198,7 +198,9 @@ TEST(ManySources, ABurstFromManySourcesIsFusedOrCountedNeverLostWithoutAWord) {
   std::printf("then %d frames from one source: %llu fused, %llu counted as dropped in all\n", kOneSource,
               (unsigned long long)st.frames_fused, (unsigned long long)rejectedFor(st, "dropped"));
   EXPECT_EQ(st.frames_fused + st.frames_rejected, handled_before + kOneSource);
-  EXPECT_EQ(st.frames_rejected, rejectedFor(st, "dropped"));
+  std::string reasons;  // which reasons, when it is not "dropped" alone
+  for (const auto& [reason, count] : st.rejected) reasons += reason + "=" + std::to_string(count) + " ";
+  EXPECT_EQ(st.frames_rejected, rejectedFor(st, "dropped")) << "rejected by reason: " << reasons;
   server->signal(SIGINT);
   EXPECT_EQ(server->wait(20s), 0) << server->output();
   // Said once per burst, not once per frame.
