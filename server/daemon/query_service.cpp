@@ -84,10 +84,15 @@ StatusAnswer QueryService::status(double uptime_s, QueueLoad queries) const {
   a.layer_dt = config_.map.layer_dt;
   a.resolution = config_.map.resolution;
   a.layers = map_.layers();
-  for (size_t r = 1; r < size_t(RejectReason::kCount); ++r)
+  // The total is the sum of the counts reported beside it, not a second read of the counters:
+  // ingest may count a burst of drops between two reads, and a status whose total disagrees
+  // with its own reasons would say frames were refused for no reason.
+  a.frames_rejected = 0;
+  for (size_t r = 1; r < size_t(RejectReason::kCount); ++r) {
     a.rejected.push_back({std::string(reasonName(RejectReason(r))), stats_.rejected[r].load()});
+    a.frames_rejected += a.rejected.back().count;
+  }
   a.frames_fused = stats_.frames_fused.load();
-  a.frames_rejected = stats_.totalRejected();
   a.observations_received = stats_.observations_received.load();
   a.queries_served = stats_.queries_served.load();
   a.cancelled_queued = stats_.cancelled_queued.load();

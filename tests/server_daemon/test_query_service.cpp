@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <thread>
+
 #include "cancel_book.hpp"
 #include "query_service.hpp"
 #include "request_validation.hpp"
@@ -114,6 +117,30 @@ TEST(QueryService, StatusSaysWhatTheMapAndCountersHold) {
   EXPECT_EQ(s.rejected[size_t(RejectReason::kStale) - 1].reason, reasonName(RejectReason::kStale));
   EXPECT_EQ(s.planning_queued, 1u);
   EXPECT_DOUBLE_EQ(s.resolution, f.config.map.resolution);
+}
+
+TEST(QueryService, StatusTotalIsTheSumOfItsReasonsWhileIngestCounts) {
+  // Ingest counts a burst of inbox drops in one step while status is being answered: the total
+  // must be the sum of the per-reason counts in the same answer (it once was a second read, and
+  // a loaded machine saw 806 refused of which 75 had a reason).
+  Fixture f;
+  std::atomic<bool> stop{false};
+  std::thread ingest([&] {
+    while (!stop) {
+      f.stats.rejected[size_t(RejectReason::kDropped)] += 700;
+      f.stats.rejected[size_t(RejectReason::kStale)] += 1;
+    }
+  });
+  size_t torn = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const StatusAnswer s = f.service.status(0.0);
+    uint64_t sum = 0;
+    for (const auto& r : s.rejected) sum += r.count;
+    torn += sum != s.frames_rejected;
+  }
+  stop = true;
+  ingest.join();
+  EXPECT_EQ(torn, 0u) << "status answers whose total was not the sum of their reasons";
 }
 
 // The endpoints answer a request their decoder refused with refused(): kBadRequest, the decoder's
