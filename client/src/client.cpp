@@ -69,6 +69,123 @@ EvaluatedTrajectory evaluated(const occ4d_msgs_EvaluatedTrajectory& m) {
   return e;
 }
 
+// One reader per reply type: the wire message's payload into the caller's Reply (the header's
+// status and error are the ReplyBook's).
+
+void readOccupancy(const occ4d_msgs_OccupancyReply& m, Reply* r) {
+  const uint32_t n = m.state._length;
+  if (m.cls._length != n || m.probability._length != n) {
+    r->status = int32_t(ReplyStatus::kServerError);
+    r->error = "malformed occupancy reply: " + std::to_string(n) + " states, " +
+               std::to_string(m.cls._length) + " classes, " + std::to_string(m.probability._length) +
+               " probabilities";
+    return;
+  }
+  std::vector<OccupancyAnswer> out(n);
+  for (uint32_t i = 0; i < n; ++i)
+    out[i] = {State(m.state._buffer[i]), m.probability._buffer[i], m.cls._buffer[i]};
+  r->occupancy = std::move(out);
+}
+
+void readBox(const occ4d_msgs_BoxReply& m, Reply* r) {
+  BoxAnswer b;
+  b.t_abs = m.t_abs;
+  b.voxel_size = m.voxel_size;
+  b.truncated = m.truncated;
+  for (uint32_t i = 0; i < m.voxels._length; ++i) {
+    const auto& x = m.voxels._buffer[i];
+    b.voxels.push_back({vec(x.center), x.probability, x.cls});
+  }
+  r->box = std::move(b);
+}
+
+void readFlow(const occ4d_msgs_FlowReply& m, Reply* r) {
+  std::vector<FlowAnswer> out;
+  for (uint32_t i = 0; i < m.results._length; ++i) {
+    const auto& x = m.results._buffer[i];
+    out.push_back({State(x.state), x.cls, x.probability, vec(x.flow), vec(x.velocity), x.future_valid,
+                   vec(x.future_position)});
+  }
+  r->flow = std::move(out);
+}
+
+/// A wire sequence of per-reason counts as a map (a missing reason reads "?").
+template <typename Seq>
+std::map<std::string, uint64_t> byReason(const Seq& seq) {
+  std::map<std::string, uint64_t> out;
+  for (uint32_t i = 0; i < seq._length; ++i)
+    out[seq._buffer[i].reason ? seq._buffer[i].reason : "?"] = seq._buffer[i].count;
+  return out;
+}
+
+void readStatus(const occ4d_msgs_StatusReply& m, Reply* r) {
+  Status s;
+  s.version = m.version ? m.version : "";
+  s.uptime_s = m.uptime_s;
+  s.newest_stamp = m.newest_stamp;
+  s.newest_T_world_ego = transport::toModel(m.newest_T_world_ego);
+  s.layer_dt = m.layer_dt;
+  s.resolution = m.resolution;
+  s.frames_fused = m.frames_fused;
+  s.frames_rejected = m.frames_rejected;
+  s.observations_received = m.observations_received;
+  s.queries_served = m.queries_served;
+  s.cancelled_queued = m.cancelled_queued;
+  s.cancelled_running = m.cancelled_running;
+  s.fuse_ms_last = m.fuse_ms_last;
+  s.fuse_ms_mean = m.fuse_ms_mean;
+  s.forecast_ms_last = m.forecast_ms_last;
+  s.requests_refused = m.requests_refused;
+  s.bad_client_ids = m.bad_client_ids;
+  s.worker_failures = m.worker_failures;
+  s.cancels_refused = m.cancels_refused;
+  s.planning_queued = m.planning_queued;
+  s.planning_running = m.planning_running;
+  s.queries_queued = m.queries_queued;
+  s.queries_running = m.queries_running;
+  s.rejected = byReason(m.rejected);
+  s.heartbeats_ignored = byReason(m.heartbeats_ignored);
+  for (uint32_t i = 0; i < m.layers._length; ++i) {
+    const auto& l = m.layers._buffer[i];
+    s.layers.push_back({l.key, l.t, l.voxels, l.coverages});
+  }
+  r->status_payload = std::move(s);
+}
+
+void readPlan(const occ4d_msgs_PlanReply& m, Reply* r) {
+  PlanAnswer a;
+  a.t0 = m.t0;
+  a.T_world_ego = transport::toModel(m.T_world_ego);
+  a.best = evaluated(m.best);
+  for (uint32_t i = 0; i < m.alternatives._length; ++i)
+    a.alternatives.push_back(evaluated(m.alternatives._buffer[i]));
+  a.candidates_sampled = m.candidates_sampled;
+  a.candidates_evaluated = m.candidates_evaluated;
+  a.plan_ms = m.plan_ms;
+  a.planner = m.planner ? m.planner : "";
+  r->plan = std::move(a);
+}
+
+void readCheck(const occ4d_msgs_CheckReply& m, Reply* r) {
+  for (uint32_t i = 0; i < m.results._length; ++i)
+    r->check.results.push_back(evaluated(m.results._buffer[i]));
+  r->check.planner = m.planner ? m.planner : "";
+  r->check.learned_scores.assign(m.learned_scores._buffer,
+                                 m.learned_scores._buffer + m.learned_scores._length);
+}
+
+void readRollout(const occ4d_msgs_RolloutReply& m, Reply* r) {
+  for (uint32_t i = 0; i < m.steps._length; ++i) {
+    const auto& st = m.steps._buffer[i];
+    r->rollout.steps.push_back({st.t, st.x, st.y, st.yaw, evaluated(st.plan), st.forecast_voxels});
+  }
+  for (uint32_t i = 0; i < m.executed._length; ++i)
+    r->rollout.executed.push_back(waypoint(m.executed._buffer[i]));
+  r->rollout.planner = m.planner ? m.planner : "";
+}
+
+void readCancel(const occ4d_msgs_CancelReply& m, Reply* r) { r->cancel_outcome = m.outcome; }
+
 }  // namespace
 
 struct Client::Impl {
@@ -132,111 +249,14 @@ struct Client::Impl {
     while (running) {
       dds_waitset_wait(ws, nullptr, 0, DDS_MSECS(500));
       if (!running) break;
-      book.takeAll<occ4d_msgs_OccupancyReply>(occupancy, [](const occ4d_msgs_OccupancyReply& m, Reply* r) {
-        const uint32_t n = m.state._length;
-        if (m.cls._length != n || m.probability._length != n) {
-          r->status = int32_t(ReplyStatus::kServerError);
-          r->error = "malformed occupancy reply: " + std::to_string(n) + " states, " +
-                     std::to_string(m.cls._length) + " classes, " + std::to_string(m.probability._length) +
-                     " probabilities";
-          return;
-        }
-        std::vector<OccupancyAnswer> out(n);
-        for (uint32_t i = 0; i < n; ++i)
-          out[i] = {State(m.state._buffer[i]), m.probability._buffer[i], m.cls._buffer[i]};
-        r->occupancy = std::move(out);
-      });
-      book.takeAll<occ4d_msgs_BoxReply>(box, [](const occ4d_msgs_BoxReply& m, Reply* r) {
-        BoxAnswer b;
-        b.t_abs = m.t_abs;
-        b.voxel_size = m.voxel_size;
-        b.truncated = m.truncated;
-        for (uint32_t i = 0; i < m.voxels._length; ++i) {
-          const auto& x = m.voxels._buffer[i];
-          b.voxels.push_back({vec(x.center), x.probability, x.cls});
-        }
-        r->box = std::move(b);
-      });
-      book.takeAll<occ4d_msgs_FlowReply>(flow, [](const occ4d_msgs_FlowReply& m, Reply* r) {
-        std::vector<FlowAnswer> out;
-        for (uint32_t i = 0; i < m.results._length; ++i) {
-          const auto& x = m.results._buffer[i];
-          out.push_back({State(x.state), x.cls, x.probability, vec(x.flow), vec(x.velocity), x.future_valid,
-                         vec(x.future_position)});
-        }
-        r->flow = std::move(out);
-      });
-      book.takeAll<occ4d_msgs_StatusReply>(status, [](const occ4d_msgs_StatusReply& m, Reply* r) {
-        Status s;
-        s.version = m.version ? m.version : "";
-        s.uptime_s = m.uptime_s;
-        s.newest_stamp = m.newest_stamp;
-        s.newest_T_world_ego = transport::toModel(m.newest_T_world_ego);
-        s.layer_dt = m.layer_dt;
-        s.resolution = m.resolution;
-        s.frames_fused = m.frames_fused;
-        s.frames_rejected = m.frames_rejected;
-        s.observations_received = m.observations_received;
-        s.queries_served = m.queries_served;
-        s.cancelled_queued = m.cancelled_queued;
-        s.cancelled_running = m.cancelled_running;
-        s.fuse_ms_last = m.fuse_ms_last;
-        s.fuse_ms_mean = m.fuse_ms_mean;
-        s.forecast_ms_last = m.forecast_ms_last;
-        s.requests_refused = m.requests_refused;
-        s.bad_client_ids = m.bad_client_ids;
-        s.worker_failures = m.worker_failures;
-        s.cancels_refused = m.cancels_refused;
-        s.planning_queued = m.planning_queued;
-        s.planning_running = m.planning_running;
-        s.queries_queued = m.queries_queued;
-        s.queries_running = m.queries_running;
-        // A wire sequence of per-reason counts as a map (a missing reason reads "?").
-        auto byReason = [](const auto& seq) {
-          std::map<std::string, uint64_t> out;
-          for (uint32_t i = 0; i < seq._length; ++i)
-            out[seq._buffer[i].reason ? seq._buffer[i].reason : "?"] = seq._buffer[i].count;
-          return out;
-        };
-        s.rejected = byReason(m.rejected);
-        s.heartbeats_ignored = byReason(m.heartbeats_ignored);
-        for (uint32_t i = 0; i < m.layers._length; ++i) {
-          const auto& l = m.layers._buffer[i];
-          s.layers.push_back({l.key, l.t, l.voxels, l.coverages});
-        }
-        r->status_payload = std::move(s);
-      });
-      book.takeAll<occ4d_msgs_PlanReply>(plan, [](const occ4d_msgs_PlanReply& m, Reply* r) {
-        PlanAnswer a;
-        a.t0 = m.t0;
-        a.T_world_ego = transport::toModel(m.T_world_ego);
-        a.best = evaluated(m.best);
-        for (uint32_t i = 0; i < m.alternatives._length; ++i)
-          a.alternatives.push_back(evaluated(m.alternatives._buffer[i]));
-        a.candidates_sampled = m.candidates_sampled;
-        a.candidates_evaluated = m.candidates_evaluated;
-        a.plan_ms = m.plan_ms;
-        a.planner = m.planner ? m.planner : "";
-        r->plan = std::move(a);
-      });
-      book.takeAll<occ4d_msgs_CheckReply>(check, [](const occ4d_msgs_CheckReply& m, Reply* r) {
-        for (uint32_t i = 0; i < m.results._length; ++i)
-          r->check.results.push_back(evaluated(m.results._buffer[i]));
-        r->check.planner = m.planner ? m.planner : "";
-        r->check.learned_scores.assign(m.learned_scores._buffer,
-                                       m.learned_scores._buffer + m.learned_scores._length);
-      });
-      book.takeAll<occ4d_msgs_RolloutReply>(rollout, [](const occ4d_msgs_RolloutReply& m, Reply* r) {
-        for (uint32_t i = 0; i < m.steps._length; ++i) {
-          const auto& st = m.steps._buffer[i];
-          r->rollout.steps.push_back({st.t, st.x, st.y, st.yaw, evaluated(st.plan), st.forecast_voxels});
-        }
-        for (uint32_t i = 0; i < m.executed._length; ++i)
-          r->rollout.executed.push_back(waypoint(m.executed._buffer[i]));
-        r->rollout.planner = m.planner ? m.planner : "";
-      });
-      book.takeAll<occ4d_msgs_CancelReply>(
-          cancel, [](const occ4d_msgs_CancelReply& m, Reply* r) { r->cancel_outcome = m.outcome; });
+      book.takeAll<occ4d_msgs_OccupancyReply>(occupancy, readOccupancy);
+      book.takeAll<occ4d_msgs_BoxReply>(box, readBox);
+      book.takeAll<occ4d_msgs_FlowReply>(flow, readFlow);
+      book.takeAll<occ4d_msgs_StatusReply>(status, readStatus);
+      book.takeAll<occ4d_msgs_PlanReply>(plan, readPlan);
+      book.takeAll<occ4d_msgs_CheckReply>(check, readCheck);
+      book.takeAll<occ4d_msgs_RolloutReply>(rollout, readRollout);
+      book.takeAll<occ4d_msgs_CancelReply>(cancel, readCancel);
     }
     dds_delete(ws);
   }
