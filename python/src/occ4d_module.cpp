@@ -859,11 +859,11 @@ class PyFramePublisher {
   std::unique_ptr<client::FramePublisher> pub_;
 };
 
-}  // namespace
+// The module's parts, one function each, in the order PYBIND11_MODULE adds them.
 
-PYBIND11_MODULE(occ4d, m) {
-  m.doc() = "occ4d: 4D occupancy server client (queries, planning, export) and forecast publisher";
-
+/// occ4d.Error and its subclasses, one per client::Error kind, and the translator between them;
+/// the CheckResult list type.
+void bindErrors(py::module_& m) {
   static py::exception<client::Error> base(m, "Error");
   g_error = base.ptr();
   static py::exception<client::Error> timeout(m, "TimeoutError", g_error);
@@ -916,7 +916,10 @@ PYBIND11_MODULE(occ4d, m) {
       PyErr_SetString(type, e.what());
     }
   });
+}
 
+/// State numbers, the version and the cost-weight names.
+void bindConstants(py::module_& m) {
   m.attr("UNKNOWN") = 0;
   m.attr("FREE") = 1;
   m.attr("OCCUPIED") = 2;
@@ -933,7 +936,9 @@ PYBIND11_MODULE(occ4d, m) {
     for (const auto& [name, field] : client::kCostWeightNames) names.append(std::string(name));
     m.attr("COST_WEIGHT_NAMES") = py::tuple(names);  // the keys plan(weights=...) takes
   }
+}
 
+void bindCancelToken(py::module_& m) {
   py::class_<client::CancelToken>(
       m, "CancelToken",
       "Stops a waiting plan, check or rollout (pass it as cancel=...) from another thread: the call asks "
@@ -944,15 +949,18 @@ PYBIND11_MODULE(occ4d, m) {
       .def("cancel", &client::CancelToken::cancel,
            "Cancels every call waiting with this token, and any later call given it. Safe from any thread.")
       .def("cancelled", &client::CancelToken::cancelled, "True once cancel() was called.");
+}
 
-  py::class_<PyClient>(m, "Client", "Synchronous calls to an occ4d-server over Cyclone DDS.")
-      .def(py::init<int, double, double, const std::string&, bool>(), py::arg("domain") = 0,
-           py::arg("timeout") = 2.0, py::arg("connect_timeout") = 0.0, py::arg("client_id") = "",
-           py::arg("builtin_config") = true,
-           "Joins DDS domain `domain` and waits up to connect_timeout (timeout when 0) seconds for a server "
-           "(raises NoServerError). timeout: seconds per call. client_id: 1..128 of [A-Za-z0-9._-], empty = "
-           "generated. builtin_config: occ4d's own Cyclone DDS config (loopback only); False = Cyclone's "
-           "default (all interfaces, multicast). Either is ignored when CYCLONEDDS_URI is set.")
+/// Client: construction, status and the map queries (occupancy, box, flow).
+py::class_<PyClient> bindClientQueries(py::module_& m) {
+  py::class_<PyClient> cls(m, "Client", "Synchronous calls to an occ4d-server over Cyclone DDS.");
+  cls.def(py::init<int, double, double, const std::string&, bool>(), py::arg("domain") = 0,
+          py::arg("timeout") = 2.0, py::arg("connect_timeout") = 0.0, py::arg("client_id") = "",
+          py::arg("builtin_config") = true,
+          "Joins DDS domain `domain` and waits up to connect_timeout (timeout when 0) seconds for a server "
+          "(raises NoServerError). timeout: seconds per call. client_id: 1..128 of [A-Za-z0-9._-], empty = "
+          "generated. builtin_config: occ4d's own Cyclone DDS config (loopback only); False = Cyclone's "
+          "default (all interfaces, multicast). Either is ignored when CYCLONEDDS_URI is set.")
       .def_property_readonly("id", &PyClient::id, "This client's id (the reply partition it reads).")
       .def("_time_cpp_occupancy", &PyClient::timeCppOccupancy, py::arg("point"), py::arg("n"),
            "Bench helper: seconds per single-point occupancy call, n calls timed in C++.")
@@ -980,9 +988,13 @@ PYBIND11_MODULE(occ4d, m) {
            py::arg("ego") = false, py::arg("follow") = 0.0,
            "Backward flow, velocity and (follow > 0) the future position of each point's object: dict of "
            "state, "
-           "cls, probability, flow (N, 3), velocity (N, 3), future_valid (N,), future_position (N, 3).")
-      .def(
-          "plan", &PyClient::plan, py::arg("command") = "none", py::arg("horizon") = 0, py::arg("top_k") = 3,
+           "cls, probability, flow (N, 3), velocity (N, 3), future_valid (N,), future_position (N, 3).");
+  return cls;
+}
+
+/// Client: the planning calls (plan, check, rollout).
+void bindClientPlanning(py::class_<PyClient>& cls) {
+  cls.def("plan", &PyClient::plan, py::arg("command") = "none", py::arg("horizon") = 0, py::arg("top_k") = 3,
           py::arg("speed") = -1.0, py::arg("curvature") = 0.0, py::arg("length") = 0.0,
           py::arg("width") = 0.0, py::arg("weights") = py::none(), py::arg("cancel") = nullptr,
           "The safest of the sampled trajectories over the fused future layers: dict of t0, T_world_ego "
@@ -1010,9 +1022,12 @@ PYBIND11_MODULE(occ4d, m) {
            "of steps (list of dict t, x, y, yaw, plan, forecast_voxels), executed ((K, 7) waypoints in the "
            "start "
            "frame) and planner. Ego arguments as plan; cancel: a CancelToken that stops the call before its "
-           "next step (CancelledError).")
-      .def(
-          "export", &PyClient::exportLayers, py::arg("layers") = py::none(), py::arg("relative") = false,
+           "next step (CancelledError).");
+}
+
+/// Client: export and render.
+void bindClientExport(py::class_<PyClient>& cls) {
+  cls.def("export", &PyClient::exportLayers, py::arg("layers") = py::none(), py::arg("relative") = false,
           py::arg("ego") = false, py::arg("formats") = std::vector<std::string>{"pcd"},
           py::arg("prefix") = "", py::arg("timeout") = 60.0, py::arg("stream") = false,
           py::arg("out") = py::none(),
@@ -1039,7 +1054,9 @@ PYBIND11_MODULE(occ4d, m) {
            py::arg("relative") = false, py::arg("mode") = py::none(), py::arg("range_m") = 0.0,
            py::arg("px_per_m") = 0.0, py::arg("out") = py::none(), py::arg("timeout") = 60.0,
            "As render, returning a dict of bytes and mime ('image/png' or 'image/gif').");
+}
 
+void bindFramePublisher(py::module_& m) {
   py::class_<PyFramePublisher>(
       m, "FramePublisher", "Publishes forecasts and observations to occ4d-server (a world model's output).")
       .def(py::init<int, double, const std::string&, double, bool>(), py::arg("domain") = 0,
@@ -1078,4 +1095,17 @@ PYBIND11_MODULE(occ4d, m) {
           "read it: status counts it as dropped). The last 4096 frames' verdicts are kept.")
       .def("verdicts", &PyFramePublisher::verdicts,
            "Verdicts received so far for this publisher's frames: dict(accepted, refused, last_refusal).");
+}
+
+}  // namespace
+
+PYBIND11_MODULE(occ4d, m) {
+  m.doc() = "occ4d: 4D occupancy server client (queries, planning, export) and forecast publisher";
+  bindErrors(m);
+  bindConstants(m);
+  bindCancelToken(m);
+  py::class_<PyClient> client_class = bindClientQueries(m);
+  bindClientPlanning(client_class);
+  bindClientExport(client_class);
+  bindFramePublisher(m);
 }
