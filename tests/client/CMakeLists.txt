@@ -2,4 +2,4 @@
 # checks.
 occ4d_add_test(test_client_types
   SOURCES test_cost_weights.cpp test_options.cpp
-  LIBS occ4d::client)
+  LIBS occ4d::client occ4d::planner)

@@ -2,10 +2,28 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+#include <type_traits>
+
 #include "occ4d/client/types.hpp"
+#include "occ4d/planner/params.hpp"
 
 namespace occ4d::client {
 namespace {
+
+// One definition of the weights: what the client sends is what the planner scores with, so a
+// weight added to one is in the other (or this fails to compile).
+static_assert(std::is_same_v<CostWeights, planner::CostWeights>);
+static_assert(std::is_same_v<CostWeights, occ4d::CostWeights>);
+
+TEST(CostWeights, ValidationNamesEveryBadWeight) {
+  CostWeights w;
+  EXPECT_TRUE(w.isValid().ok());
+  w.road = -1.0;
+  w.progress = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(w.isValid().message,
+            "weight road must be finite and >= 0; weight progress must be finite and >= 0");
+}
 
 TEST(CostWeights, EveryNameSetsItsOwnWeightOnly) {
   const CostWeights reference;

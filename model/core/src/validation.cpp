@@ -6,8 +6,17 @@
 #include <vector>
 
 #include "occ4d/model/classes.hpp"
+#include "occ4d/model/planning_defaults.hpp"
 
 namespace occ4d {
+
+Status CostWeights::isValid() const {
+  std::string why;
+  for (const auto& [name, field] : kCostWeightNames)
+    if (!(std::isfinite(this->*field) && this->*field >= 0.0))
+      why += (why.empty() ? "weight " : "; weight ") + std::string(name) + " must be finite and >= 0";
+  return why.empty() ? Status::success() : Status::error(why);
+}
 
 std::string_view reasonName(RejectReason r) {
   switch (r) {

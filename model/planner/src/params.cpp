@@ -27,17 +27,6 @@ bool probability(double v) { return std::isfinite(v) && v >= 0.0 && v <= 1.0; }
 
 }  // namespace
 
-Status CostWeights::isValid() const {
-  Why why;
-  why.need(finiteNonNegative(safety), "weight safety must be finite and >= 0");
-  why.need(finiteNonNegative(headway), "weight headway must be finite and >= 0");
-  why.need(finiteNonNegative(road), "weight road must be finite and >= 0");
-  why.need(finiteNonNegative(volume), "weight volume must be finite and >= 0");
-  why.need(finiteNonNegative(comfort), "weight comfort must be finite and >= 0");
-  why.need(finiteNonNegative(progress), "weight progress must be finite and >= 0");
-  return why.done();
-}
-
 Status RasterParams::isValid() const {
   Why why;
   why.need(std::isfinite(z_min) && std::isfinite(z_max) && z_min < z_max,

@@ -149,37 +149,12 @@ struct EgoInput {
 
 enum class PlanCommand : int8_t { kNone = -1, kLeft = 0, kForward = 1, kRight = 2 };
 
-/// The planner's cost weights; the defaults are its reference weights (occ4d::ReferenceCostWeights).
-struct CostWeights {
-  double safety = ReferenceCostWeights::safety, headway = ReferenceCostWeights::headway,
-         road = ReferenceCostWeights::road, volume = ReferenceCostWeights::volume,
-         comfort = ReferenceCostWeights::comfort, progress = ReferenceCostWeights::progress;
-};
-
-/// The weights by name, in the planner's order: the names the CLI's --weights and Python's
-/// plan(weights=...) take.
-inline constexpr std::pair<std::string_view, double CostWeights::*> kCostWeightNames[] = {
-    {"safety", &CostWeights::safety},   {"headway", &CostWeights::headway},
-    {"road", &CostWeights::road},       {"volume", &CostWeights::volume},
-    {"comfort", &CostWeights::comfort}, {"progress", &CostWeights::progress}};
-
-/// Sets the weight called `name` (kCostWeightNames) to `value`; false, `w` untouched, for any other
-/// name (each caller says so in its own error type, with costWeightNameList()).
-[[nodiscard]] inline bool setCostWeight(CostWeights& w, std::string_view name, double value) {
-  for (const auto& [n, field] : kCostWeightNames)
-    if (n == name) {
-      w.*field = value;
-      return true;
-    }
-  return false;
-}
-
-/// "safety, headway, road, volume, comfort, progress", for error messages.
-inline std::string costWeightNameList() {
-  std::string s;
-  for (const auto& [n, field] : kCostWeightNames) s += (s.empty() ? "" : ", ") + std::string(n);
-  return s;
-}
+/// The planner's cost weights, their names and setCostWeight: one definition for planner, server
+/// and client (occ4d/model/planning_defaults.hpp); the defaults are the reference weights.
+using occ4d::costWeightNameList;
+using occ4d::CostWeights;
+using occ4d::kCostWeightNames;
+using occ4d::setCostWeight;
 
 struct PlanRequest {
   EgoInput ego;

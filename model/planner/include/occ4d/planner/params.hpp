@@ -13,22 +13,9 @@
 
 namespace occ4d::planner {
 
-/// Weights of the cost terms, by default the reference weights (occ4d::ReferenceCostWeights,
-/// model/core planning_defaults.hpp: docs/DESIGN.md; ST-P3 cfg.COST_FUNCTION). A request may replace
-/// them; every weight must be finite and >= 0.
-struct CostWeights {
-  double safety = ReferenceCostWeights::safety;    ///< agent safety: footprint and speed-weighted margin over
-                                                   ///< movable occupancy
-  double headway = ReferenceCostWeights::headway;  ///< movable occupancy on driveable area ahead
-  double road = ReferenceCostWeights::road;        ///< footprint cells off the driveable surface
-  double volume = ReferenceCostWeights::volume;    ///< cost map of fused obstacle probability under the ego
-  double comfort =
-      ReferenceCostWeights::comfort;  ///< lateral / longitudinal acceleration and jerk above their limits
-  double progress =
-      ReferenceCostWeights::progress;  ///< reward for distance travelled forward (and towards a target)
-
-  Status isValid() const;
-};
+/// The cost weights (model/core planning_defaults.hpp: one definition for planner, server and
+/// client; docs/DESIGN.md; ST-P3 cfg.COST_FUNCTION).
+using occ4d::CostWeights;
 
 /// What ranks the sampled candidates: the occupancy-based cost (argmin, ST-P3 / Drive-OccWorld's
 /// hand-set weights) or the learned scorer (learned_scorer.hpp) among the candidates that pass the
