@@ -40,8 +40,9 @@ std::string timeLabel(const TimeFlags& tf) {
 }
 
 // Waits until the server fused `wait_fused` frames and reached `wait_stamp`, within `wait_s`.
-client::Status statusWhenReady(client::Client& c, uint64_t wait_fused, double wait_stamp, double wait_s) {
-  client::Status s = c.status();
+client::ServerStatus statusWhenReady(client::Client& c, uint64_t wait_fused, double wait_stamp,
+                                     double wait_s) {
+  client::ServerStatus s = c.status();
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_s);
   while (s.frames_fused < wait_fused || s.newest_stamp < wait_stamp - 1e-6) {
     if (std::chrono::steady_clock::now() > deadline)
@@ -55,7 +56,7 @@ client::Status statusWhenReady(client::Client& c, uint64_t wait_fused, double wa
   return s;
 }
 
-nlohmann::json statusJson(const client::Status& s) {
+nlohmann::json statusJson(const client::ServerStatus& s) {
   nlohmann::json j;
   j["version"] = s.version;
   j["uptime_s"] = s.uptime_s;
@@ -88,7 +89,7 @@ nlohmann::json statusJson(const client::Status& s) {
   return j;
 }
 
-void printStatus(const client::Status& s) {
+void printStatus(const client::ServerStatus& s) {
   std::printf("%s, up %.1f s\n", s.version.c_str(), s.uptime_s);
   std::printf("newest stamp %.2f s, ego at (%.2f, %.2f, %.2f); layers every %.2f s at %.3f m\n",
               s.newest_stamp, s.newest_T_world_ego.translation().x(), s.newest_T_world_ego.translation().y(),
@@ -125,7 +126,7 @@ void registerStatus(CLI::App& app, GlobalOptions& g) {
   status->add_option("--wait-timeout", *wait_s, "give up waiting after this many seconds");
   status->callback([&g, wait_fused, wait_s, wait_stamp] {
     withClient(g, [&](client::Client& c) {
-      const client::Status s = statusWhenReady(c, *wait_fused, *wait_stamp, *wait_s);
+      const client::ServerStatus s = statusWhenReady(c, *wait_fused, *wait_stamp, *wait_s);
       if (g.json)
         std::cout << statusJson(s).dump(2) << "\n";
       else

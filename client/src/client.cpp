@@ -31,7 +31,7 @@ struct Reply {
   std::vector<OccupancyAnswer> occupancy;
   BoxAnswer box;
   std::vector<FlowAnswer> flow;
-  Status status_payload;
+  ServerStatus status_payload;
   PlanAnswer plan;
   CheckAnswer check;
   RolloutAnswer rollout;
@@ -119,7 +119,7 @@ std::map<std::string, uint64_t> byReason(const Seq& seq) {
 }
 
 void readStatus(const occ4d_msgs_StatusReply& m, Reply* r) {
-  Status s;
+  ServerStatus s;
   s.version = m.version ? m.version : "";
   s.uptime_s = m.uptime_s;
   s.newest_stamp = m.newest_stamp;
@@ -337,7 +337,7 @@ occ4d_msgs_Vec3 packPoints(const std::vector<Eigen::Vector3d>& pts, std::vector<
 }
 }  // namespace
 
-Status Client::status() {
+ServerStatus Client::status() {
   occ4d_msgs_StatusRequest req{};
   Reply r = impl_->wait(impl_->send(impl_->status, req), "status");
   return std::move(r.status_payload);

@@ -233,7 +233,7 @@ class PyClient {
         client_(withoutGil([&] { return std::make_unique<client::Client>(options_); })) {}
 
   py::dict status() {
-    const client::Status s = withoutGil([&] { return client_->status(); });
+    const client::ServerStatus s = withoutGil([&] { return client_->status(); });
     py::dict d;
     d["version"] = s.version;
     d["uptime_s"] = s.uptime_s;
@@ -965,7 +965,7 @@ py::class_<PyClient> bindClientQueries(py::module_& m) {
       .def("_time_cpp_occupancy", &PyClient::timeCppOccupancy, py::arg("point"), py::arg("n"),
            "Bench helper: seconds per single-point occupancy call, n calls timed in C++.")
       .def("status", &PyClient::status,
-           "Server health as a dict with every field of the C++ client::Status: version, uptime_s, "
+           "Server health as a dict with every field of the C++ client::ServerStatus: version, uptime_s, "
            "newest_stamp, "
            "T_world_ego (4x4), layer_dt, resolution, frames_fused, frames_rejected, observations_received, "
            "queries_served, cancelled_queued, cancelled_running, fuse_ms_last, fuse_ms_mean, "

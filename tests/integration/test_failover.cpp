@@ -155,7 +155,7 @@ TEST(Failover, ForgedActiveHeartbeatOfTopPriorityDoesNotSilenceTheActiveMember) 
   o.timeout = 20s;
   client::Client c(o);
   const auto ignored = [&c](const std::string& reason) {
-    const client::Status s = c.status();
+    const client::ServerStatus s = c.status();
     const auto it = s.heartbeats_ignored.find(reason);
     return it == s.heartbeats_ignored.end() ? uint64_t(0) : it->second;
   };

@@ -114,7 +114,7 @@ TEST(FramePublisher, RefusesWhatTheServerWouldRefuseWithItsReason) {
   // the server refused nothing.
   pub.publish(good);
   waitFused(c, 1);
-  const client::Status st = c.status();
+  const client::ServerStatus st = c.status();
   EXPECT_EQ(st.frames_rejected, 0u);
   EXPECT_EQ(st.frames_fused, 1u);
   // A 20-step frame is the server's to judge (limits.max_steps is its config): sent, and refused

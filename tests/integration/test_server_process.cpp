@@ -387,7 +387,7 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
     std::this_thread::sleep_for(20ms);
   }
   auto cancelled = [&] {  // (dropped before running, cancelled while running)
-    const client::Status s = a.status();
+    const client::ServerStatus s = a.status();
     return std::pair(s.cancelled_queued, s.cancelled_running);
   };
   client::EgoInput ego;
@@ -429,7 +429,7 @@ TEST(ServerProcess, PlanningRequestsCanBeCancelledQueuedOrRunning) {
   auto waitForPlanning = [&](uint32_t queued, uint32_t running, const char* what) {
     const auto until = std::chrono::steady_clock::now() + 60s;
     for (;;) {
-      const client::Status s = a.status();
+      const client::ServerStatus s = a.status();
       if (s.planning_queued == queued && s.planning_running == running) return true;
       if (std::chrono::steady_clock::now() > until) {
         ADD_FAILURE() << what << ": (queued, running) = (" << s.planning_queued << ", " << s.planning_running
@@ -530,7 +530,7 @@ TEST(ServerProcess, SigtermAnswersQueuedWorkInsteadOfRunningIt) {
   // it waited for the frame). Before, a fixed 3 s sleep hoped for that on a loaded machine.
   // (No ASSERT here: the flow threads must be joined whatever happens.)
   const auto deadline = std::chrono::steady_clock::now() + 120s;
-  client::Status load;
+  client::ServerStatus load;
   while (std::chrono::steady_clock::now() < deadline) {
     try {
       load = probe.status();

@@ -115,7 +115,7 @@ std::vector<client::OccupancyAnswer> probe(client::Client& c, int i) {
 
 /// status(), retried: a client process that lived through a server's kill -9 still sees the dead
 /// server's endpoints until their lease expires, so its first request may reach only those.
-client::Status statusWhenAnswered(client::Client& c) {
+client::ServerStatus statusWhenAnswered(client::Client& c) {
   const auto deadline = std::chrono::steady_clock::now() + 40s;
   for (;;) {
     try {
@@ -202,7 +202,7 @@ void checkRestart(ChildProcess& server_process,
                   std::chrono::steady_clock::time_point killed_at, int frames, unsigned seed) {
   ChildProcess* server = &server_process;
   client::Client c(options(kDomainKill));
-  const client::Status st = statusWhenAnswered(c);
+  const client::ServerStatus st = statusWhenAnswered(c);
   const int restored = int(std::lround(st.newest_stamp / 0.5));
   std::cout << "killed after " << frames << " frames; restored up to frame " << restored << " (seed " << seed
             << ")\n";
@@ -470,7 +470,7 @@ TEST(PersistProcess, ASnapshotOfAnotherMapConfigurationIsSetAsideWithItsReason) 
     if (e.path().filename().string().rfind("occ4d.snapshot.other-config-", 0) == 0) ++set_aside;
   EXPECT_EQ(set_aside, 1u) << "the snapshot is kept for a server with its settings";
   client::Client c(options(kDomain));
-  const client::Status st = statusWhenAnswered(c);
+  const client::ServerStatus st = statusWhenAnswered(c);
   EXPECT_EQ(st.frames_fused, 0u);
   EXPECT_TRUE(st.layers.empty());
   server->signal(SIGINT);

@@ -1,4 +1,4 @@
-# The occ4d module's surface (issue 28 "Python on par"): every field of the C++ client::Status in
+# The occ4d module's surface (issue 28 "Python on par"): every field of the C++ client::ServerStatus in
 # status(), a docstring on every call, __version__ from the project, and type stubs that name
 # every class, call and parameter the module has.
 import ast
@@ -16,11 +16,11 @@ def test_status_has_every_field_of_the_cpp_status(server):
     c = occ4d.Client(domain=server["domain"], timeout=20.0)
     wait_fused(c, 1)
     s = c.status()
-    fields = cpp_struct_fields("Status")
+    fields = cpp_struct_fields("ServerStatus")
     assert len(fields) >= 23 and fields[0] == "version" and "planning_running" in fields, fields
     python_name = {"newest_T_world_ego": "T_world_ego"}
     missing = [f for f in fields if python_name.get(f, f) not in s]
-    assert not missing, "status() lacks C++ client::Status fields %s" % missing
+    assert not missing, "status() lacks C++ client::ServerStatus fields %s" % missing
     layer_fields = cpp_struct_fields("LayerInfo")
     assert layer_fields == ["key", "t", "voxels", "coverages"]
     assert s["layers"] and all(set(layer_fields) <= set(l) for l in s["layers"])

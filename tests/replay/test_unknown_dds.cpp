@@ -91,7 +91,7 @@ TEST(UnknownOverDds, MaskedObservationLeavesUnseenSpaceUnknownInTheServer) {
                                                           << server.output();
     std::this_thread::sleep_for(20ms);
   }
-  const client::Status st = c.status();
+  const client::ServerStatus st = c.status();
   EXPECT_EQ(st.frames_rejected, 0u);
   EXPECT_GE(st.layers.size(), 2u) << "the forecast has future layers";
 

@@ -87,7 +87,7 @@ inline client::Options options(int domain) {
   return o;
 }
 
-inline uint64_t rejectedFor(const client::Status& s, const std::string& reason) {
+inline uint64_t rejectedFor(const client::ServerStatus& s, const std::string& reason) {
   return s.rejected.count(reason) ? s.rejected.at(reason) : 0;
 }
 

@@ -302,7 +302,7 @@ TEST(HostileFrames, ABurstIsFusedOrCountedNeverLostWithoutAWord) {
     ASSERT_EQ(peer.send(f), DDS_RETCODE_OK);
   }
   const auto deadline = std::chrono::steady_clock::now() + 120s;
-  client::Status st;
+  client::ServerStatus st;
   for (;;) {
     st = c.status();
     if (st.frames_fused + rejectedFor(st, "dropped") >= uint64_t(kFrames) ||

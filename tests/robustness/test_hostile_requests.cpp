@@ -293,7 +293,7 @@ TEST(HostileRequests, EachIsRefusedWithItsReasonAndTheServerKeepsServing) {
     ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "frame never fused";
     std::this_thread::sleep_for(20ms);
   }
-  const client::Status before = c.status();
+  const client::ServerStatus before = c.status();
   const long rss_before = rssKb(server->pid());
 
   RawPeer peer(kDomainCorpus, transport::replyPartition(kId, kSession));
@@ -315,7 +315,7 @@ TEST(HostileRequests, EachIsRefusedWithItsReasonAndTheServerKeepsServing) {
     ++seq;
   }
   // Still serving, map untouched, nothing escaped a worker.
-  const client::Status after = c.status();
+  const client::ServerStatus after = c.status();
   EXPECT_EQ(after.frames_fused, before.frames_fused);
   ASSERT_EQ(after.layers.size(), before.layers.size());
   for (size_t i = 0; i < after.layers.size(); ++i) EXPECT_EQ(after.layers[i].voxels, before.layers[i].voxels);

@@ -40,7 +40,7 @@ RawForecast emptyFrame(const scene::BoxScene& scene, double t, uint64_t seq, con
 void waitHandled(client::Client& c, uint64_t n) {
   const auto deadline = std::chrono::steady_clock::now() + 30s;
   for (;;) {
-    const client::Status st = c.status();
+    const client::ServerStatus st = c.status();
     if (st.frames_fused + st.frames_rejected >= n) return;
     ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "frames never handled";
     std::this_thread::sleep_for(20ms);
@@ -80,7 +80,7 @@ TEST(TimeSources, ASourceStampedAheadCannotMoveThePresentOrMakeHonestFramesStale
     ASSERT_EQ(attacker.send(f), DDS_RETCODE_OK);
   }
   waitHandled(c, seq + 5);
-  client::Status st = c.status();
+  client::ServerStatus st = c.status();
   EXPECT_DOUBLE_EQ(st.newest_stamp, 1.5) << "another source's clock moved the present";
   EXPECT_EQ(stateAtPresent(c, truck), client::State::kOccupied);
 
@@ -124,7 +124,7 @@ TEST(TimeSources, WhenTheClockSourceFallsSilentAnotherTakesThePresentOver) {
   // The first stays silent; the second keeps sending (0.5 s of its clock per 0.5 s of wall time)
   // until its frames move the present.
   const auto deadline = std::chrono::steady_clock::now() + 60s;
-  client::Status st;
+  client::ServerStatus st;
   for (;;) {
     st = c.status();
     if (st.newest_stamp > 1.0) break;
@@ -161,7 +161,7 @@ TEST(ManySources, ABurstFromManySourcesIsFusedOrCountedNeverLostWithoutAWord) {
     ASSERT_EQ(peer.send(f), DDS_RETCODE_OK);
   }
   const auto deadline = std::chrono::steady_clock::now() + 60s;
-  client::Status st;
+  client::ServerStatus st;
   for (;;) {
     st = c.status();
     if (st.frames_fused + st.frames_rejected >= uint64_t(kSources) ||

@@ -308,7 +308,7 @@ double fuseOne(client::FramePublisher& pub, client::Client& c, const ForecastFra
   pub.publish(frame);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   for (;;) {
-    const client::Status s = c.status();
+    const client::ServerStatus s = c.status();
     if (s.frames_fused >= fused) return s.fuse_ms_last;
     if (std::chrono::steady_clock::now() > deadline) return -1.0;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));

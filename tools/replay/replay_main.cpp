@@ -64,8 +64,8 @@ struct Progress {
   double newest_stamp = 0.0;
   double fuse_ms_last = 0.0, forecast_ms_last = 0.0;
 };
-Progress progressSince(client::Client& c, const client::Status& base) {
-  const client::Status s = c.status();
+Progress progressSince(client::Client& c, const client::ServerStatus& base) {
+  const client::ServerStatus s = c.status();
   return {s.frames_fused - base.frames_fused, s.frames_rejected - base.frames_rejected, s.newest_stamp,
           s.fuse_ms_last, s.forecast_ms_last};
 }
@@ -262,7 +262,7 @@ class Replayer {
   const std::vector<replay::ReplayFrame>& frames_;
   client::FramePublisher& pub_;
   client::Client& cli_;
-  const client::Status base_;
+  const client::ServerStatus base_;
   const double first_stamp_;
   const bool by_stamp_;
   Clock::time_point start_ = Clock::now();

@@ -19,7 +19,7 @@ class Client {
 
   const std::string& id() const;
 
-  Status status();
+  ServerStatus status();
   std::vector<OccupancyAnswer> occupancy(const std::vector<Eigen::Vector3d>& points, const QueryTime& when);
   BoxAnswer box(const Eigen::Vector3d& min_corner, const Eigen::Vector3d& max_corner, const QueryTime& when,
                 uint32_t max_voxels = 100000);

@@ -105,7 +105,7 @@ struct LayerInfo {
   uint32_t coverages = 0;
 };
 
-struct Status {
+struct ServerStatus {
   std::string version;
   double uptime_s = 0.0;
   double newest_stamp = 0.0;
