@@ -179,7 +179,7 @@ PlanAnswer PlanService::plan(const PlanQuery& q, const RequestControl* control) 
   try {
     const planner::Planner planner = plannerFor(q.ego);
     if (auto maps = cache_->get(map_, q.horizon_steps, q.ego, planner, &a)) {
-      planner::PlanRequest pr;
+      planner::PlanInput pr;
       pr.ego = {speedOf(q.ego), q.ego.curvature, map_.egoAcceleration()};
       pr.command = commandOf(q.command);
       if (q.has_weights)
@@ -214,7 +214,7 @@ CheckAnswer PlanService::check(const CheckQuery& q, const RequestControl* contro
   try {
     const planner::Planner planner = plannerFor(q.ego);
     if (auto maps = cache_->get(map_, std::max(1u, steps), q.ego, planner, &a)) {
-      planner::CheckRequest cr;
+      planner::CheckInput cr;
       cr.trajectories = std::move(trajectories);
       cr.ego = planner::EgoState{speedOf(q.ego), q.ego.curvature, map_.egoAcceleration()};
       planner::CheckResult r = planner.check(*maps, cr);
@@ -292,7 +292,7 @@ RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* 
         a.fail(ReplyStatus::kBadRequest, initial.status().message);
       } else {
         const planner::Planner planner = plannerFor(q.ego);
-        planner::PlanRequest pr;
+        planner::PlanInput pr;
         pr.ego = {speedOf(q.ego), q.ego.curvature, map_.egoAcceleration()};
         pr.command = commandOf(q.command);
         a.result = planner.rollout(*initial, pr, int(q.steps),

@@ -83,7 +83,7 @@ TEST_P(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
   planner::applyPlannerProfile(*profile, &params);
   const planner::Planner planner(params);
   const planner::PlanningScene scene = planner::planningSceneFromLayers(planner.params().grid, layers);
-  planner::PlanRequest pr;
+  planner::PlanInput pr;
   pr.ego = {5.0, 0.0};
   pr.command = Command::kForward;
   const planner::PlanResult local = planner.plan(scene, pr);
@@ -106,7 +106,7 @@ TEST_P(PlanPaths, ServerPlanEqualsPlanEvalOnTheSameLayers) {
   }
   // The scene is not trivial: the lead car is on some candidates' way.
   const planner::CheckResult through = planner.check(scene, [&] {
-    planner::CheckRequest cr;
+    planner::CheckInput cr;
     planner::Trajectory t;
     for (int j = 1; j <= 6; ++j)
       t.waypoints.push_back({0.5 * j, Eigen::Vector2d(20.0 + 4.0 * j, 0.0), 0.0, 8.0});

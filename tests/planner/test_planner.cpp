@@ -48,7 +48,7 @@ Trajectory straight(double speed) {
 TEST(Plan, AvoidsAStoppedCarAhead) {
   const Planner planner;
   const PlanningScene scene = roadScene({{{14, 0}, {0, 0}, 0.0}});
-  PlanRequest req;
+  PlanInput req;
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   const PlanResult r = planner.plan(scene, req);
@@ -59,7 +59,7 @@ TEST(Plan, AvoidsAStoppedCarAhead) {
   EXPECT_FALSE(r.best.first_collision_t) << "collides at " << *r.best.first_collision_t;
   for (const auto& w : r.best.waypoints) EXPECT_GT(w.clearance, 0.0);
   // Holding 8 m/s straight would hit it.
-  CheckRequest creq;
+  CheckInput creq;
   creq.trajectories = {straight(8.0)};
   const CheckResult c = planner.check(scene, creq);
   ASSERT_TRUE(c.status.ok()) << c.status.message;
@@ -83,7 +83,7 @@ TEST(Plan, AvoidsAStoppedCarAhead) {
 TEST(Plan, DeterministicAndSeedable) {
   const Planner planner;
   const SyntheticScene syn = makeSyntheticScene({});
-  PlanRequest req;
+  PlanInput req;
   req.ego = {6.0, 0.0};
   const PlanResult a = planner.plan(syn.scene, req), b = planner.plan(syn.scene, req);
   ASSERT_TRUE(a.status.ok() && b.status.ok());
@@ -100,7 +100,7 @@ TEST(Plan, CommandPicksTheSide) {
   const Planner planner;
   PlanningScene scene = roadScene({});
   for (auto& l : scene.layers) l.driveable_prob.setOnes();  // open plaza: nothing forbids turning
-  PlanRequest req;
+  PlanInput req;
   req.ego = {6.0, 0.0};
   req.command = Command::kLeft;
   const PlanResult left = planner.plan(scene, req);
@@ -114,7 +114,7 @@ TEST(Plan, CommandPicksTheSide) {
 TEST(Plan, PerRequestWeightsChangeTheChoice) {
   const Planner planner;
   const PlanningScene scene = roadScene({{{14, 0}, {0, 0}, 0.0}});
-  PlanRequest req;
+  PlanInput req;
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   // Blind to agents (safety, headway and volume off): progress drives it through the car.
@@ -128,7 +128,7 @@ TEST(Plan, PerRequestWeightsChangeTheChoice) {
 TEST(Plan, RejectsBadRequestsWithAClearMessage) {
   const Planner planner;
   const PlanningScene scene = roadScene({});
-  PlanRequest req;
+  PlanInput req;
   req.weights = CostWeights{};
   req.weights->road = NAN;
   PlanResult r = planner.plan(scene, req);
@@ -163,7 +163,7 @@ TEST(Check, FlagsATrajectoryThroughACarAndNamesTheTime) {
   // A car crossing the road (heading +y) reaches (20, 0) at t = 2.0 s, when the ego driving
   // straight at 10 m/s is there too; at 1.5 s and 2.5 s they are apart.
   const PlanningScene scene = roadScene({{{20, -10}, {0, 5}, M_PI / 2}});
-  CheckRequest req;
+  CheckInput req;
   req.trajectories = {straight(10.0), straight(4.0)};
   const CheckResult r = planner.check(scene, req);
   ASSERT_TRUE(r.status.ok()) << r.status.message;
@@ -185,7 +185,7 @@ TEST(Check, FlagsATrajectoryThroughACarAndNamesTheTime) {
 TEST(Check, HeadingsFromPositionsAndErrors) {
   const Planner planner;
   const PlanningScene scene = roadScene({});
-  CheckRequest req;
+  CheckInput req;
   Trajectory t;
   for (int j = 1; j <= 6; ++j) t.waypoints.push_back({0.5 * j, {0.0, 3.0 * j}, NAN, 0.0});  // sideways
   req.trajectories = {t};
@@ -223,7 +223,7 @@ TEST(Rollout, PlansForecastsAndPlansAgain) {
     // The "forecaster" renders the world in the new ego frame, from the new present time.
     return roadScene(cars, a.T_start_ego, a.t);
   };
-  PlanRequest req;
+  PlanInput req;
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   const RolloutResult r = planner.rollout(roadScene(cars), req, 6, forecast);
@@ -259,7 +259,7 @@ TEST(Rollout, ForecastFailureStopsWithTheReason) {
   const ForecastFn fail = [](const RolloutAction&) -> StatusOr<PlanningScene> {
     return Status::error("no history");
   };
-  const RolloutResult r = planner.rollout(roadScene({}), PlanRequest{}, 3, fail);
+  const RolloutResult r = planner.rollout(roadScene({}), PlanInput{}, 3, fail);
   EXPECT_FALSE(r.status.ok());
   EXPECT_EQ(r.status.message, "forecast after rollout step 1 failed: no history");
   EXPECT_EQ(r.steps.size(), 1u);
@@ -275,7 +275,7 @@ TEST(LearnedPlan, NeverPrefersACandidateThroughAForecastObstacle) {
   const Planner planner(learnedParams());
   // A stopped car 25 m ahead and a car alongside: many candidates cover one of them, not all.
   const PlanningScene scene = roadScene({{{25, 0}, {0, 0}, 0.0}, {{2, 3.5}, {8, 0}, 0.0}});
-  PlanRequest req;
+  PlanInput req;
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   req.top_k = 20;
@@ -317,7 +317,7 @@ TEST(LearnedPlan, ScoresOnlyTheSafestGroupsAsIfAllWereScored) {
     ASSERT_TRUE(maps.ok()) << maps.status().message;
     for (const std::optional<Command> command :
          {std::optional<Command>{}, std::optional<Command>{Command::kForward}}) {
-      PlanRequest req;
+      PlanInput req;
       req.ego = {4.0 + 3.0 * double(seed), 0.0};
       req.command = command;
       const auto candidates = sampleCandidates(req.ego, maps->layerTimes(), params, params.seed);
@@ -447,7 +447,7 @@ TEST(LearnedPlan, AnotherEgoSizeSharesTheSamplesAndPlansAsAFreshPlanner) {
   // made from scratch with that size, before and after the shared cache holds the candidates.
   const Planner base(learnedParams());
   const PlanningScene scene = roadScene({{{25, 0}, {0, 0}, 0.0}, {{2, 3.5}, {8, 0}, 0.0}});
-  PlanRequest req;
+  PlanInput req;
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   const PlanResult warm = base.plan(scene, req);  // fills the shared sample cache
@@ -468,13 +468,13 @@ TEST(LearnedPlan, AnotherEgoSizeSharesTheSamplesAndPlansAsAFreshPlanner) {
 TEST(LearnedPlan, ChecksScoreAsPlansDoShortForecastsHoldTheLastLayer) {
   const Planner planner(learnedParams());
   const PlanningScene scene = roadScene({});
-  PlanRequest req;
+  PlanInput req;
   req.ego = {8.0, 0.0};
   req.command = Command::kForward;
   const PlanResult r = planner.plan(scene, req);
   ASSERT_TRUE(r.status.ok()) << r.status.message;
   // check scores the plan's own best with the same number plan ranked it by.
-  CheckRequest creq;
+  CheckInput creq;
   creq.trajectories = {r.best.trajectory, straight(8.0)};
   creq.ego = req.ego;
   const CheckResult c = planner.check(scene, creq);
@@ -493,7 +493,7 @@ TEST(LearnedPlan, ChecksScoreAsPlansDoShortForecastsHoldTheLastLayer) {
   ASSERT_EQ(s.best.trajectory.waypoints.size(), 4u);
   EXPECT_EQ(s.best.trajectory.waypoints.back().t, 2.0);
   // Checks are scored over the 6 layers only (a client trajectory cannot be extended): said so.
-  CheckRequest short_check;
+  CheckInput short_check;
   short_check.trajectories = {s.best.trajectory};
   const CheckResult sc = planner.check(short_scene, short_check);
   ASSERT_TRUE(sc.status.ok()) << sc.status.message;
@@ -535,7 +535,7 @@ TEST(Plan, SharedPlannerAndMapsAcrossThreads) {
     const SyntheticScene syn = makeSyntheticScene({});
     const auto maps = planner.prepare(syn.scene);
     ASSERT_TRUE(maps.ok()) << maps.status().message;
-    PlanRequest req;
+    PlanInput req;
     req.ego = {7.0, 0.0};
     const PlanResult ref = planner.plan(*maps, req);
     std::vector<PlanResult> out(4);

@@ -135,7 +135,7 @@ TEST(FastEqualsReference, PlannerArgminIsTheReferenceArgmin) {
   const Planner planner;
   const SyntheticScene syn = makeSyntheticScene({});
   for (Command cmd : {Command::kLeft, Command::kForward, Command::kRight}) {
-    PlanRequest req;
+    PlanInput req;
     req.ego = {8.0, 0.0};
     req.command = cmd;
     const PlanResult r = planner.plan(syn.scene, req);
@@ -177,7 +177,7 @@ TEST(FastEqualsReference, BranchAndBoundKeepsTheExhaustiveTopK) {
     for (double v0 : {2.0, 9.0}) {
       for (std::optional<Command> cmd : {std::optional<Command>(), std::optional<Command>(Command::kLeft)}) {
         for (double progress : {0.5, 0.0}) {
-          PlanRequest req;
+          PlanInput req;
           req.ego = {v0, 0.0};
           req.command = cmd;
           req.weights = planner.params().weights;

@@ -64,8 +64,8 @@ const std::vector<planner::SyntheticScene>& scenes() {
   return s;
 }
 
-planner::PlanRequest requestFor(size_t i, std::optional<Command> command) {
-  planner::PlanRequest r;
+planner::PlanInput requestFor(size_t i, std::optional<Command> command) {
+  planner::PlanInput r;
   r.ego.speed = 3.0 + double(i % 5) * 2.5;  // 3 .. 13 m/s
   r.ego.curvature = (double(i % 3) - 1.0) * 0.01;
   r.command = command;

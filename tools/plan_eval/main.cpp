@@ -454,7 +454,7 @@ std::optional<metrics::Trajectory> planWithSource(Source& src, const EvalSetup& 
     std::fprintf(stderr, "%s: %s\n", seq.name.c_str(), scene.status().message.c_str());
     return std::nullopt;
   }
-  planner::PlanRequest req;
+  planner::PlanInput req;
   req.ego = ego;
   req.command = seq.command;
   req.weights = setup.request_weights;

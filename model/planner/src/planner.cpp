@@ -49,7 +49,7 @@ Eigen::Isometry2d poseOf(const Waypoint& wp) {
 
 }  // namespace
 
-Status PlanRequest::isValid(const PlannerParams& params) const {
+Status PlanInput::isValid(const PlannerParams& params) const {
   if (Status st = ego.isValid(); !st.ok()) return st;
   if (weights) {
     if (const Status st = weights->isValid(); !st.ok())
@@ -117,7 +117,7 @@ Planner Planner::withEgoSize(double length, double width) const {
   return copy;
 }
 
-PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request) const {
+PlanResult Planner::plan(const PlanningScene& scene, const PlanInput& request) const {
   const StatusOr<CostMaps> maps = CostMaps::build(scene, params_);
   if (!maps.ok()) {
     PlanResult r;
@@ -127,7 +127,7 @@ PlanResult Planner::plan(const PlanningScene& scene, const PlanRequest& request)
   return plan(*maps, request);
 }
 
-PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const {
+PlanResult Planner::plan(const CostMaps& maps, const PlanInput& request) const {
   PlanResult result;
   if (Status st = request.isValid(params_); !st.ok()) {
     result.status = std::move(st);
@@ -163,7 +163,7 @@ PlanResult Planner::plan(const CostMaps& maps, const PlanRequest& request) const
   return result;
 }
 
-PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request,
+PlanResult Planner::planLearned(const CostMaps& maps, const PlanInput& request,
                                 const std::vector<Candidate>& candidates, size_t begin, size_t end) const {
   PlanResult result;
   result.scorer = Scorer::kLearned;
@@ -228,7 +228,7 @@ PlanResult Planner::planLearned(const CostMaps& maps, const PlanRequest& request
   return result;
 }
 
-PlanResult Planner::planByCost(const CostMaps& maps, const PlanRequest& request,
+PlanResult Planner::planByCost(const CostMaps& maps, const PlanInput& request,
                                const std::vector<Candidate>& candidates, size_t begin, size_t end) const {
   PlanResult result;
   const CostWeights& w = request.weights ? *request.weights : params_.weights;
@@ -301,7 +301,7 @@ PlanResult Planner::planByCost(const CostMaps& maps, const PlanRequest& request,
   return result;
 }
 
-CheckResult Planner::check(const PlanningScene& scene, const CheckRequest& request) const {
+CheckResult Planner::check(const PlanningScene& scene, const CheckInput& request) const {
   const StatusOr<CostMaps> maps = CostMaps::build(scene, params_);
   if (!maps.ok()) {
     CheckResult r;
@@ -311,7 +311,7 @@ CheckResult Planner::check(const PlanningScene& scene, const CheckRequest& reque
   return check(*maps, request);
 }
 
-CheckResult Planner::check(const CostMaps& maps, const CheckRequest& request) const {
+CheckResult Planner::check(const CostMaps& maps, const CheckInput& request) const {
   CheckResult result;
   if (request.weights) {
     if (const Status st = request.weights->isValid(); !st.ok()) {
@@ -431,7 +431,7 @@ ActionCondition actionFromTrajectory(const Trajectory& trajectory, std::optional
   return a;
 }
 
-RolloutResult Planner::rollout(const PlanningScene& initial, const PlanRequest& request, int steps,
+RolloutResult Planner::rollout(const PlanningScene& initial, const PlanInput& request, int steps,
                                const ForecastFn& forecast) const {
   RolloutResult result;
   if (steps < 1 || steps > 1000) {
@@ -443,7 +443,7 @@ RolloutResult Planner::rollout(const PlanningScene& initial, const PlanRequest& 
     return result;
   }
   PlanningScene scene = initial;
-  PlanRequest req = request;
+  PlanInput req = request;
   Eigen::Isometry2d T_start_ego = Eigen::Isometry2d::Identity();
   double t = 0.0;
   for (int s = 1; s <= steps; ++s) {

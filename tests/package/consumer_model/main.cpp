@@ -67,7 +67,7 @@ int main() {
   if (first < 9.0 || last > 11.0) return fail("at +2 s the car is not 10 m (+-1 m) ahead of where it is now");
 
   const occ4d::planner::SyntheticScene scene = occ4d::planner::makeSyntheticScene({});
-  occ4d::planner::PlanRequest request;
+  occ4d::planner::PlanInput request;
   request.ego.speed = 8.0;
   const occ4d::planner::Planner planner;
   const occ4d::planner::PlanResult plan = planner.plan(scene.scene, request);

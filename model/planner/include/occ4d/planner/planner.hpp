@@ -24,7 +24,7 @@
 
 namespace occ4d::planner {
 
-struct PlanRequest {
+struct PlanInput {
   EgoState ego;
   std::optional<Command> command;             ///< picks a third of the candidates; none: all of them
   std::optional<CostWeights> weights;         ///< replaces PlannerParams::weights for this request
@@ -50,7 +50,7 @@ struct [[nodiscard]] PlanResult {
   size_t candidates_colliding = 0;  ///< learned: candidates that failed the hard safety test
 };
 
-struct CheckRequest {
+struct CheckInput {
   std::vector<Trajectory> trajectories;  ///< each waypoint's t must match a layer within time_tolerance
   std::optional<CostWeights> weights;
   std::optional<Eigen::Vector2d> target_ego;
@@ -107,26 +107,26 @@ class Planner {
   Planner withEgoSize(double length, double width) const;
 
   /// Best trajectory, its cost per term, per-waypoint collision and clearance, and alternatives.
-  PlanResult plan(const CostMaps& maps, const PlanRequest& request) const;
+  PlanResult plan(const CostMaps& maps, const PlanInput& request) const;
   /// Builds the cost maps from the scene first (use the CostMaps overload to reuse them).
-  PlanResult plan(const PlanningScene& scene, const PlanRequest& request) const;
+  PlanResult plan(const PlanningScene& scene, const PlanInput& request) const;
 
   /// Cost, per-waypoint collision flags and clearance, first time of collision of each trajectory.
-  CheckResult check(const CostMaps& maps, const CheckRequest& request) const;
-  CheckResult check(const PlanningScene& scene, const CheckRequest& request) const;
+  CheckResult check(const CostMaps& maps, const CheckInput& request) const;
+  CheckResult check(const PlanningScene& scene, const CheckInput& request) const;
 
   /// Continuous forecasting and planning for `steps` steps: plan on `initial`, execute the first
   /// waypoint, ask `forecast` for the next horizon conditioned on the plan, plan again.
-  RolloutResult rollout(const PlanningScene& initial, const PlanRequest& request, int steps,
+  RolloutResult rollout(const PlanningScene& initial, const PlanInput& request, int steps,
                         const ForecastFn& forecast) const;
 
   /// CostMaps::build with this planner's params.
   StatusOr<CostMaps> prepare(const PlanningScene& scene) const { return CostMaps::build(scene, params_); }
 
  private:
-  PlanResult planByCost(const CostMaps& maps, const PlanRequest& request,
+  PlanResult planByCost(const CostMaps& maps, const PlanInput& request,
                         const std::vector<Candidate>& candidates, size_t begin, size_t end) const;
-  PlanResult planLearned(const CostMaps& maps, const PlanRequest& request,
+  PlanResult planLearned(const CostMaps& maps, const PlanInput& request,
                          const std::vector<Candidate>& candidates, size_t begin, size_t end) const;
 
   /// The sampler's output is a pure function of (ego state, layer times, seed): the last few are
