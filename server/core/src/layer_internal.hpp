@@ -68,6 +68,8 @@ struct TimeLayeredMap::Layer {
   uint32_t next_seq = 1;
   /// Every stored leaf is current through at least this coverage (so it may be forgotten).
   uint32_t all_current_through = 0;
+  /// The map version (TimeLayeredMap::version) of the last frame that changed this layer.
+  uint64_t changed_at = 0;
 
   /// Implicit belief of a voxel that is not stored: the rule folded over the coverages.
   float implicitLogOdds(const Eigen::Vector3f& center_world, const FusionParams& fp, bool* covered) const {

@@ -251,6 +251,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame, FrameClock clock) {
   std::optional<ApplyingFlag> applying(std::in_place, applying_);
   std::unique_lock lock(mutex_);
   stats.layers_touched = applySteps(frame, T_world_ego, by_layer, prepared, params_, layers_);
+  for (const auto& [key, steps] : by_layer) layers_[key]->changed_at = version_ + 1;
   if (moves_present) advancePresentLocked(frame);
   std::vector<std::unique_ptr<Layer>> expired = evictLocked();
   ++version_;
@@ -293,7 +294,8 @@ std::vector<std::unique_ptr<TimeLayeredMap::Layer>> TimeLayeredMap::evictLocked(
     }
   }
   const Eigen::Vector2f c = newest_T_world_ego_.translation().head<2>().cast<float>();
-  for (auto& [key, layer] : layers_) layer->tree->evictOutside(c, float(params_.window_radius));
+  for (auto& [key, layer] : layers_)
+    if (layer->tree->evictOutside(c, float(params_.window_radius)) > 0) layer->changed_at = version_ + 1;
   return expired;
 }
 
@@ -502,7 +504,7 @@ std::vector<LayerSummary> TimeLayeredMap::layers() const {
   std::shared_lock lock(mutex_);
   std::vector<LayerSummary> out;
   for (const auto& [key, layer] : layers_)
-    out.push_back({key, layer->t, layer->tree->leafCount(), layer->coverages.size()});
+    out.push_back({key, layer->t, layer->tree->leafCount(), layer->coverages.size(), layer->changed_at});
   return out;
 }
 

@@ -71,6 +71,9 @@ struct LayerSummary {
   double t = 0.0;
   size_t voxels = 0;
   size_t coverages = 0;
+  /// version() after the last frame that changed this layer's stored voxels or coverages (the
+  /// rolling window moving with the present changes what it answers too: see newestPose()).
+  uint64_t changed_at = 0;
 };
 
 /// Every voxel of one layer that a query at the layer's time answers known, as points in the world
