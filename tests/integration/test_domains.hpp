@@ -76,6 +76,9 @@ inline constexpr int kPythonBuiltinConfig = 160;  // tests/python/test_parity.py
 // tests/ros2, tests/export
 inline constexpr int kRos2 = 193;
 inline constexpr int kDashboardCounts = 194;
+// issue 28 item 3: ROS 2 output that RViz2 and octomap users can consume (tests/ros2)
+inline constexpr int kRos2LateReaders = 215;  // TF, issue stamps, late volatile readers, changed layers
+inline constexpr int kRos2GridOctomap = 216;  // OccupancyGrid and Octomap against the server's answers
 // tools/bench (occ4d-bench starts its own server)
 inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
@@ -159,6 +162,8 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kPythonNoServer,
                                     kRos2,
                                     kDashboardCounts,
+                                    kRos2LateReaders,
+                                    kRos2GridOctomap,
                                     kBenchQuery,
                                     kBenchPlan,
                                     kBenchRawDds,

@@ -9,3 +9,17 @@ occ4d_add_test(test_ros2_pointcloud
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 target_include_directories(test_ros2_pointcloud PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
 add_dependencies(test_ros2_pointcloud occ4d-server)
+
+# The pure parts: grid projection, downsampling, the binary Octomap read back by liboctomap.
+occ4d_add_test(test_ros2_layer_views
+  SOURCES test_ros2_layer_views.cpp
+  LIBS occ4d::ros2 ${OCTOMAP_LIBRARIES})
+target_include_directories(test_ros2_layer_views SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+
+# TF, issue-time stamps, late RViz2- and echo-style readers, only changed layers republished.
+occ4d_add_test(test_ros2_late_readers
+  SOURCES test_ros2_late_readers.cpp
+  LIBS occ4d::client occ4d::transport occ4d::ros2
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+target_include_directories(test_ros2_late_readers PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
+add_dependencies(test_ros2_late_readers occ4d-server)

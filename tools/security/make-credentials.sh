@@ -8,10 +8,10 @@
 #
 # Roles (what the permissions allow; everything else is denied):
 #   server       subscribes frames and requests, publishes replies, failover heartbeats and the
-#                ROS 2 output (rt/occ4d/layer_<step>)
+#                ROS 2 output (rt/occ4d/*: layers, grids, Octomaps; rt/tf, rt/tf_static)
 #   world-model  publishes forecast and observation frames (nothing else)
 #   client       publishes requests and reads replies in its own partitions (no frames)
-#   ros2         a ROS 2 node reading the layers: subscribes rt/occ4d/layer_<step>, plus the
+#   ros2         a ROS 2 node reading the layers: subscribes rt/occ4d/*, rt/tf, rt/tf_static, plus the
 #                topics every ROS 2 node has (ros_discovery_info, rosout, parameter events)
 # An identity name that starts with "server", "world-model", "client" or "ros2" gets that role
 # (e.g. server-standby, client-planner, ros2-rviz).
@@ -63,7 +63,7 @@ cat > governance.xml <<GOV
       <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
       <rtps_protection_kind>NONE</rtps_protection_kind>
       <topic_access_rules>
-        <!-- Every topic: occ4d's own and the ROS 2 output's (rt/occ4d/layer_<step>), whose
+        <!-- Every topic: occ4d's own and the ROS 2 output's (rt/occ4d/*, rt/tf*), whose
              readers are ROS 2 nodes with the ros2 role. -->
         <topic_rule>
           <topic_expression>*</topic_expression>
@@ -96,7 +96,7 @@ permissions_for() {  # name role subject
   case "$role" in
     server)
       rules="$(rule subscribe '*' occ4d_forecast occ4d_observation 'occ4d_*_request' occ4d_failover_heartbeat)
-$(rule publish '*' 'occ4d_*_reply' occ4d_failover_heartbeat occ4d_frame_ack 'rt/occ4d/layer_*')" ;;
+$(rule publish '*' 'occ4d_*_reply' occ4d_failover_heartbeat occ4d_frame_ack 'rt/occ4d/*' rt/tf rt/tf_static)" ;;
     world-model)
       # It reads the server's verdict on each of its frames (occ4d_frame_ack).
       rules="$(rule publish '*' occ4d_forecast occ4d_observation)
@@ -105,8 +105,9 @@ $(rule subscribe '*' occ4d_frame_ack)" ;;
       rules="$(rule publish '*' 'occ4d_*_request')
 $(rule subscribe 'occ4d.client.*' 'occ4d_*_reply')" ;;
     ros2)
-      # The layers, and what rmw_cyclonedds makes for every node (its graph, log and parameters).
-      rules="$(rule subscribe '*' 'rt/occ4d/layer_*' ros_discovery_info rt/parameter_events)
+      # The ROS 2 output with its TF, and what rmw_cyclonedds makes for every node (its graph,
+      # log and parameters).
+      rules="$(rule subscribe '*' 'rt/occ4d/*' rt/tf rt/tf_static ros_discovery_info rt/parameter_events)
 $(rule publish '*' ros_discovery_info rt/rosout rt/parameter_events)" ;;
   esac
   cat > "permissions_${name}.xml" <<PERM

@@ -243,6 +243,30 @@ void addRos2Keys(std::vector<ConfigKey>& k) {
   k.push_back(key("ros2.frame",
                   "frame of the published points: ego (frame_id occ4d_ego) or world (occ4d_world)",
                   Str([](ServerConfig& c) -> std::string& { return c.ros2_frame; })));
+  k.push_back(key("ros2.rate_hz",
+                  "checks per second for changed layers to publish and late readers to serve (0.1..5)",
+                  F([](ServerConfig& c) -> double& { return c.ros2_rate_hz; })));
+  k.push_back(key("ros2.stamp",
+                  "header.stamp: valid (each layer's own time) or issue (the present; future frames "
+                  "occ4d_<frame>_plus_<ms>ms)",
+                  Str([](ServerConfig& c) -> std::string& { return c.ros2_stamp; })));
+  k.push_back(key("ros2.voxel_stride",
+                  "PointCloud2: one point (the most probable) per stride^3 voxels; 1 = all (1..16)",
+                  I([](ServerConfig& c) -> int& { return c.ros2_voxel_stride; })));
+  k.push_back(key("ros2.grid",
+                  "publish nav_msgs/OccupancyGrid on rt/occ4d/grid (present) and rt/occ4d/grid_future",
+                  B([](ServerConfig& c) -> bool& { return c.ros2_grid; })));
+  k.push_back(key("ros2.grid_t", "the future grid's time: seconds after the present, rounded to a layer",
+                  F([](ServerConfig& c) -> double& { return c.ros2_grid_t; })));
+  k.push_back(key("ros2.grid_size_m", "side of the square grids (m), centred on the ego",
+                  F([](ServerConfig& c) -> double& { return c.ros2_grid_size_m; })));
+  k.push_back(key("ros2.grid_z_min", "grids: lowest voxel centre z that counts (m, published frame)",
+                  F([](ServerConfig& c) -> double& { return c.ros2_grid_z_min; })));
+  k.push_back(key("ros2.grid_z_max", "grids: highest voxel centre z that counts (m, published frame)",
+                  F([](ServerConfig& c) -> double& { return c.ros2_grid_z_max; })));
+  k.push_back(key("ros2.octomap",
+                  "publish octomap_msgs/Octomap (binary, with free space) on rt/occ4d/octomap_<step>",
+                  B([](ServerConfig& c) -> bool& { return c.ros2_octomap; })));
 }
 
 // Operations: persistence, failover, DDS Security (server/persist, docs/OPERATIONS.md).
@@ -444,6 +468,13 @@ Status ServerConfig::isValid() const {
   if (ros2_layers < 1 || ros2_layers > 16) why << "ros2.layers must be in 1..16; ";
   if (ros2_frame != "ego" && ros2_frame != "world")
     why << "ros2.frame must be ego or world (got '" << ros2_frame << "'); ";
+  checkRange(why, "ros2.rate_hz", ros2_rate_hz, 0.1, 5.0, " Hz");
+  if (ros2_stamp != "valid" && ros2_stamp != "issue")
+    why << "ros2.stamp must be valid or issue (got '" << ros2_stamp << "'); ";
+  checkRange(why, "ros2.voxel_stride", ros2_voxel_stride, 1, 16);
+  checkRange(why, "ros2.grid_t", ros2_grid_t, 0.0, 3600.0, " s");
+  checkRange(why, "ros2.grid_size_m", ros2_grid_size_m, 1.0, 2000.0, " m");
+  if (!(ros2_grid_z_min < ros2_grid_z_max)) why << "ros2.grid_z_min must be below ros2.grid_z_max; ";
   checkRange(why, "auto_export_period_s", auto_export_period_s, 0.5, 86400.0, " s", "off");
   if (export_dir.empty()) why << "export_dir must not be empty; ";
   const RequestLimits& r = requests;

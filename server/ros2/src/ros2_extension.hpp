@@ -1,8 +1,13 @@
 #pragma once
-// The daemon side of ROS 2 output: with `ros2.enabled`, after each fused frame (checked on the
-// main loop's tick, ~5 Hz; frames fused in between are covered by the newest state) the newest
-// layer and the next `ros2.layers - 1` future layers go out as PointCloud2 (point_cloud.hpp).
-// A server part like the others (server_extensions.hpp), in its own library (occ4d_ros2_extension).
+// The daemon side of ROS 2 output (docs/PROTOCOL.md "ROS 2 output"): with `ros2.enabled`, every
+// 1 / ros2.rate_hz seconds (checked on the main loop's tick, ~5 Hz) the layers that changed since
+// they were last sent -- the newest layer and the next `ros2.layers - 1` future ones as
+// PointCloud2 (optionally downsampled), their Octomaps (`ros2.octomap`), the OccupancyGrid of the
+// present and of `ros2.grid_t` (`ros2.grid`) -- go out, with TF occ4d_world -> occ4d_ego on rt/tf
+// when the present moved. A topic on which a reader matched since the last check gets its
+// current sample again then and at the next check, so volatile readers that join late (RViz2's
+// default) get the current layers within about one period. A server part like the others
+// (server_extensions.hpp), in its own library (occ4d_ros2_extension).
 
 #include <memory>
 

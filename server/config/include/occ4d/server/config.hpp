@@ -80,8 +80,17 @@ struct ServerConfig {
   RequestLimits requests;
   // ROS 2 output (server/ros2): layers as sensor_msgs/PointCloud2 on rt/occ4d/layer_<step>.
   bool ros2_enabled = false;
-  int ros2_layers = 6;             ///< steps published: 0 = the newest layer, 1.. future ones
-  std::string ros2_frame = "ego";  ///< "ego" (newest ego frame) or "world"
+  int ros2_layers = 6;               ///< steps published: 0 = the newest layer, 1.. future ones
+  std::string ros2_frame = "ego";    ///< "ego" (newest ego frame) or "world"
+  double ros2_rate_hz = 2.0;         ///< how often changed layers go out (and late readers are served)
+  std::string ros2_stamp = "valid";  ///< "valid" (each layer's own time) or "issue" (the present)
+  int ros2_voxel_stride = 1;         ///< PointCloud2: one point per stride^3 voxels (1 = every voxel)
+  bool ros2_grid = false;            ///< nav_msgs/OccupancyGrid of the present and of ros2.grid_t
+  double ros2_grid_t = 1.0;          ///< the future grid's time: seconds after the present
+  double ros2_grid_size_m = 40.0;    ///< the grids' side (m), centred on the ego
+  double ros2_grid_z_min = -2.0;     ///< height band of the projection, in the published frame (m)
+  double ros2_grid_z_max = 3.0;
+  bool ros2_octomap = false;  ///< octomap_msgs/Octomap (binary, with free space) per published layer
   // Operations (server/persist, failover, DDS Security; docs/OPERATIONS.md).
   std::string persist_path;         ///< snapshot file; empty = nothing is kept across restarts
   double persist_interval_s = 5.0;  ///< seconds between snapshots (one more at shutdown)

@@ -4,15 +4,11 @@
 // from proto/ros2 (ROS 2's own type names, e.g. sensor_msgs::msg::dds_::PointCloud2_); topics
 // follow ROS 2's mapping of /occ4d/layer_<step> to the DDS topic "rt/occ4d/layer_<step>".
 
-#include <dds/dds.h>
-
 #include <cstdint>
-#include <map>
 #include <string>
 #include <vector>
 
 #include "occ4d/model/layer_cloud.hpp"
-#include "occ4d/model/status.hpp"
 
 namespace occ4d::ros2 {
 
@@ -41,25 +37,10 @@ std::string layerTopic(int step);
 /// The frame_id the clouds carry: "occ4d_ego" (newest ego frame) or "occ4d_world".
 std::string frameIdOf(const std::string& frame);
 
-/// One DataWriter per layer topic on a participant the caller owns. Reliable, keep-last 1,
-/// transient-local: RViz2's default PointCloud2 subscription (reliable, volatile) and best-effort
-/// ones both match, and a subscriber that joins late gets the current layer at once.
-class LayerPublisher {
- public:
-  explicit LayerPublisher(dds_entity_t participant);
-  ~LayerPublisher();
-  LayerPublisher(const LayerPublisher&) = delete;
-  LayerPublisher& operator=(const LayerPublisher&) = delete;
-
-  /// Creates the writers of steps 0..steps-1 now, so subscribers match them before data flows.
-  Status prepare(int steps);
-  /// Publishes `cloud` on layerTopic(step), stamped `stamp` (s). Why not on failure.
-  Status publish(int step, const LayerCloud& cloud, double stamp);
-
- private:
-  StatusOr<dds_entity_t> writerFor(int step);
-  dds_entity_t participant_;
-  std::map<int, dds_entity_t> writers_;
-};
+/// The frame_id of step `step`'s messages with ros2.stamp=issue: the base frame for step 0,
+/// "<base>_plus_<ms>ms" for a future step (ms = step x layer_dt, rounded), a frame that rt/tf_static
+/// ties to the base frame with the identity (the points are in the base frame; the name carries
+/// the offset, since the stamp is the present).
+std::string stepFrameId(const std::string& base, int step, double layer_dt);
 
 }  // namespace occ4d::ros2
