@@ -23,3 +23,12 @@ occ4d_add_test(test_ros2_late_readers
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 target_include_directories(test_ros2_late_readers PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
 add_dependencies(test_ros2_late_readers occ4d-server)
+
+# OccupancyGrid and Octomap (decoded by liboctomap) against the server's own occupancy answers.
+occ4d_add_test(test_ros2_grid_octomap
+  SOURCES test_ros2_grid_octomap.cpp
+  LIBS occ4d::client occ4d::transport occ4d::ros2 ${OCTOMAP_LIBRARIES}
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+target_include_directories(test_ros2_grid_octomap PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
+target_include_directories(test_ros2_grid_octomap SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+add_dependencies(test_ros2_grid_octomap occ4d-server)
