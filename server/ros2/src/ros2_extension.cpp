@@ -141,13 +141,15 @@ class Ros2Layers : public ServerExtension {
     return int(std::lround(c.ros2_grid_t / c.map.layer_dt));
   }
 
-  /// Writes `sample` on `t` when `src` differs from what its last sample was made from.
+  /// Writes make()'s sample on `t` when `src` differs from what its last sample was made from.
   template <class Make>
   void update(Topic& t, const Source& src, Make make) {
     if (t.sent && *t.sent == src) return;
     t.sent = src;
-    t.resend = 0;  // this write reaches the readers that joined too
-    if (const Status st = t.writer->write(make()); !st.ok()) spdlog::warn("ROS 2: {}", st.message);
+    TopicWriter::Sample sample = make();
+    if (!sample) return;  // nothing to send for this source (an Octomap of a layer with no known voxel)
+    t.resend = 0;         // this write reaches the readers that joined too
+    if (const Status st = t.writer->write(std::move(sample)); !st.ok()) spdlog::warn("ROS 2: {}", st.message);
   }
 
   void publishChanged() {
@@ -196,6 +198,7 @@ class Ros2Layers : public ServerExtension {
           occupied.points.insert(occupied.points.end(), o.implicit_occupied.points.begin(),
                                  o.implicit_occupied.points.end());
           ros2::BinaryOctomap tree = ros2::binaryOctomap(occupied, o.free, map.params().resolution);
+          if (tree.data.empty()) return TopicWriter::Sample();
           return ros2::octomapSample(std::move(tree.data), map.params().resolution, stampOf(l),
                                      frameOf(step));
         });
