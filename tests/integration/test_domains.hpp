@@ -79,6 +79,7 @@ inline constexpr int kDashboardCounts = 194;
 // issue 28 item 3: ROS 2 output that RViz2 and octomap users can consume (tests/ros2)
 inline constexpr int kRos2LateReaders = 215;  // TF, issue stamps, late volatile readers, changed layers
 inline constexpr int kRos2GridOctomap = 216;  // OccupancyGrid and Octomap against the server's answers
+inline constexpr int kRos2Downsample = 217;   // ros2.voxel_stride
 // tools/bench (occ4d-bench starts its own server)
 inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
@@ -164,6 +165,7 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kDashboardCounts,
                                     kRos2LateReaders,
                                     kRos2GridOctomap,
+                                    kRos2Downsample,
                                     kBenchQuery,
                                     kBenchPlan,
                                     kBenchRawDds,

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <map>
 #include <set>
@@ -17,6 +18,7 @@
 #include "occ4d/ros2/point_cloud.hpp"
 #include "occ4d/transport/participant.hpp"
 #include "process.hpp"
+#include "ros2_test_util.hpp"
 #include "sensor_msgs/msg/PointCloud2.h"
 
 namespace occ4d {
@@ -185,6 +187,47 @@ TEST(Ros2PointCloud, LayersArriveAsRos2PointCloud2) {
     if (!found) std::this_thread::sleep_for(50ms);
   }
   EXPECT_TRUE(found) << "no publication of rt/occ4d/layer_0 discovered";
+  dds_delete(participant);
+}
+
+// ros2.voxel_stride = 2: one point per 2 x 2 x 2 block of voxels (blocks aligned to the frame's
+// origin), the block's most probable voxel at its own centre. The car's 4 x 2 x 2 voxels at ego
+// x 1.1..1.7, y 0.1..0.3, z 0.1..0.3 fall into three 0.4 m blocks along x (x / 0.4 = 2, 3, 3, 4).
+TEST(Ros2PointCloud, VoxelStrideDownsamplesTheCloud) {
+  const int domain = occ4d::testing::domains::kRos2Downsample;
+  testing::ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level", "info",
+                                "--set", "ros2.enabled=true", "--set", "ros2.layers=1", "--set",
+                                "ros2.voxel_stride=2", "--set", "forecaster=none"});
+  ASSERT_TRUE(server.waitForOutput("ROS 2: layers", 60s)) << server.output();
+  const StatusOr<dds_entity_t> joined = transport::joinDomain(domain, true);
+  ASSERT_TRUE(joined.ok()) << joined.status().message;
+  const dds_entity_t participant = *joined;
+  const dds_entity_t reader = testing::makeReader(participant, &sensor_msgs_msg_dds__PointCloud2__desc,
+                                                  ros2::layerTopic(0), testing::Subscriber::kLatched);
+  client::Options o;
+  o.domain_id = domain;
+  o.timeout = 20s;
+  client::FramePublisher pub(o);
+  ASSERT_TRUE(pub.waitForServer(20s));
+  const ForecastFrame f = testing::carFrame("ros2-stride", 2.0, 5.0, 0.0);
+  pub.publish(f);
+  std::vector<Point> pts;
+  std::string frame_id;
+  std::vector<ros2::PointFieldInfo> fields;
+  uint32_t point_step = 0;
+  double stamp = 0;
+  ASSERT_TRUE(takeCloud(reader, &pts, &frame_id, &fields, &point_step, &stamp, 60s)) << server.output();
+  ASSERT_EQ(pts.size(), 3u) << "16 voxels in 3 blocks of 2 x 2 x 2";
+  std::set<int> blocks;
+  for (const Point& p : pts) {
+    const Eigen::Vector3i c = f.grid.cellOf(Eigen::Vector3f(p.x, p.y, p.z));
+    EXPECT_NEAR(p.x, f.grid.centerOfCell(c).x(), 1e-4) << "a voxel's own centre";
+    EXPECT_GE(c.x(), 25);
+    EXPECT_LE(c.x(), 28);
+    EXPECT_EQ(p.label, 4u);
+    blocks.insert(int(std::floor(p.x / 0.4f)));
+  }
+  EXPECT_EQ(blocks, (std::set<int>{2, 3, 4}));
   dds_delete(participant);
 }
 
