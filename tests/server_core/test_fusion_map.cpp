@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <random>
 
 #include "map_test_util.hpp"
@@ -399,3 +400,32 @@ TEST(EgoStatus, SpeedAndAccelerationFromTheNewestPoses) {
 
 }  // namespace
 }  // namespace occ4d::server
+
+// LayerSummary::changed_at (what the ROS 2 output republishes by): a frame marks the layers it
+// fused into with the map's new version, and only those; a frame that follows the present into
+// one layer leaves the others as they were.
+TEST(FastFusion, LayersRecordTheVersionThatLastChangedThem) {
+  GridSpec grid;
+  grid.origin = {-2.f, -2.f, -1.f};
+  grid.voxel_size = {0.2f, 0.2f, 0.2f};
+  grid.dims = {20, 20, 10};
+  MapParams params;
+  params.history_s = 10.0;
+  TimeLayeredMap map(params);
+  auto changedAt = [&map] {
+    std::map<int64_t, uint64_t> out;
+    for (const LayerSummary& l : map.layers()) out[l.key] = l.changed_at;
+    return out;
+  };
+  map.fuse(occ4d::testing::randomFrame(grid, 2, 0.01, 1, Eigen::Isometry3d::Identity(), 2.0));
+  EXPECT_EQ(map.version(), 1u);
+  EXPECT_EQ(changedAt(), (std::map<int64_t, uint64_t>{{4, 1}, {5, 1}}));
+  // A follower's frame stamped 2.5: step 0 into layer 5, step 1 into a new layer 6; layer 4 stays.
+  map.fuse(occ4d::testing::randomFrame(grid, 2, 0.01, 2, Eigen::Isometry3d::Identity(), 2.5),
+           FrameClock::kFollowsPresent);
+  EXPECT_EQ(changedAt(), (std::map<int64_t, uint64_t>{{4, 1}, {5, 2}, {6, 2}}));
+  // Moving the present far enough evicts leaves of the old layers from the rolling window: changed too.
+  map.fuse(
+      occ4d::testing::randomFrame(grid, 1, 0.01, 3, Eigen::Isometry3d(Eigen::Translation3d(500, 0, 0)), 3.0));
+  for (const auto& [key, at] : changedAt()) EXPECT_EQ(at, 3u) << "layer " << key;
+}
