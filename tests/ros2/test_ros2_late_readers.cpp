@@ -1,8 +1,8 @@
 // issue 28 item 3, with a plain Cyclone subscriber built from proto/ros2 (the IDL written from the
 // official ROS 2 definitions): TF on rt/tf and rt/tf_static; issue-time stamps with the offset in
-// the frame id; readers with RViz2's and `ros2 topic echo`'s QoS that join after the layers went
-// out get them within about one period (ros2.rate_hz); a frame that changes one layer republishes
-// that layer only.
+// the frame id; readers with RViz2's and `ros2 topic echo`'s QoS that join after the layers (and
+// the future OccupancyGrid) went out get them within about one period (ros2.rate_hz); a frame that
+// changes one layer republishes that layer only.
 
 #include <gtest/gtest.h>
 
@@ -13,6 +13,7 @@
 #include <map>
 
 #include "../integration/test_domains.hpp"
+#include "nav_msgs/msg/OccupancyGrid.h"
 #include "occ4d/client/publisher.hpp"
 #include "occ4d/ros2/point_cloud.hpp"
 #include "occ4d/transport/participant.hpp"
@@ -27,6 +28,7 @@ using namespace std::chrono_literals;
 using testing::Subscriber;
 using Cloud = sensor_msgs_msg_dds__PointCloud2_;
 using Tf = tf2_msgs_msg_dds__TFMessage_;
+using Grid = nav_msgs_msg_dds__OccupancyGrid_;
 
 constexpr int kDomain = testing::domains::kRos2LateReaders;
 constexpr double kYaw = 0.3;
@@ -55,7 +57,8 @@ TEST(Ros2LateReaders, TfIssueStampsLateReadersAndOnlyChangedLayers) {
   const double rate_hz = 1.0;
   testing::ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kDomain), "--log-level", "info",
                                 "--set", "ros2.enabled=true", "--set", "ros2.layers=2", "--set",
-                                "ros2.rate_hz=1", "--set", "ros2.stamp=issue", "--set", "forecaster=none"});
+                                "ros2.rate_hz=1", "--set", "ros2.stamp=issue", "--set", "ros2.grid=true",
+                                "--set", "ros2.grid_t=0.5", "--set", "forecaster=none"});
   ASSERT_TRUE(server.waitForOutput("ROS 2: layers", 60s)) << server.output();
   const StatusOr<dds_entity_t> joined = transport::joinDomain(kDomain, true);
   ASSERT_TRUE(joined.ok()) << joined.status().message;
@@ -81,6 +84,8 @@ TEST(Ros2LateReaders, TfIssueStampsLateReadersAndOnlyChangedLayers) {
       layer[{step, s}] =
           testing::makeReader(p, &sensor_msgs_msg_dds__PointCloud2__desc, ros2::layerTopic(step), s);
   std::map<int, uint32_t> width;  // step -> points the late readers got
+  const dds_entity_t grid_future = testing::makeReader(p, &nav_msgs_msg_dds__OccupancyGrid__desc,
+                                                       "rt/occ4d/grid_future", Subscriber::kRviz);
   const dds_entity_t tf =
       testing::makeReader(p, &tf2_msgs_msg_dds__TFMessage__desc, "rt/tf", Subscriber::kTfListener);
   const dds_entity_t tf_static =
@@ -106,6 +111,18 @@ TEST(Ros2LateReaders, TfIssueStampsLateReadersAndOnlyChangedLayers) {
     width[which.first] = seen.width;
     EXPECT_NEAR(seen.first_t, 2.0 + 0.5 * which.first, 1e-5);
   }
+  // The future grid likewise: stamped at the present, its offset in the frame id, its own time in
+  // info.map_load_time.
+  ASSERT_TRUE(testing::takeUntil<Grid>(
+      grid_future,
+      [&](const Grid& m) {
+        EXPECT_STREQ(m.header.frame_id, "occ4d_ego_plus_500ms");
+        EXPECT_NEAR(testing::secondsOf(m.header.stamp.sec, m.header.stamp.nanosec), 2.0, 1e-6);
+        EXPECT_NEAR(testing::secondsOf(m.info.map_load_time.sec, m.info.map_load_time.nanosec), 2.5, 1e-6);
+        return true;
+      },
+      bound))
+      << "late RViz2-style reader of rt/occ4d/grid_future got nothing";
   // TF: occ4d_world -> occ4d_ego at the present, the frame's pose.
   ASSERT_TRUE(testing::takeUntil<Tf>(
       tf,
@@ -150,6 +167,7 @@ TEST(Ros2LateReaders, TfIssueStampsLateReadersAndOnlyChangedLayers) {
     int got = 0;
     for (auto& [which, r] : layer) got += testing::countFor<Cloud>(r, 100ms);
     got += testing::countFor<Tf>(tf, 100ms);
+    got += testing::countFor<Grid>(grid_future, 100ms);
     got += testing::countFor<Cloud>(layer[{0, Subscriber::kRviz}], 2500ms);
     if (got == 0) break;
   }
@@ -174,6 +192,7 @@ TEST(Ros2LateReaders, TfIssueStampsLateReadersAndOnlyChangedLayers) {
   EXPECT_EQ(testing::countFor<Cloud>(layer[{1, Subscriber::kRviz}], window), 0)
       << "unchanged layer republished";
   EXPECT_EQ(testing::countFor<Cloud>(layer[{1, Subscriber::kEcho}], 1ms), 0) << "unchanged layer republished";
+  EXPECT_EQ(testing::countFor<Grid>(grid_future, 1ms), 0) << "unchanged future grid republished";
   EXPECT_EQ(testing::countFor<Tf>(tf, 1ms), 0) << "TF republished although the present did not move";
   dds_delete(p);
 }
