@@ -91,8 +91,9 @@ TEST(Ros2LateReaders, TfIssueStampsLateReadersAndOnlyChangedLayers) {
   const dds_entity_t tf_static =
       testing::makeReader(p, &tf2_msgs_msg_dds__TFMessage__desc, "rt/tf_static", Subscriber::kTfStatic);
 
-  // Discovery on a loaded 2-core machine takes its time: the bound is one period plus slack.
-  const auto bound = std::chrono::milliseconds(int(1000 / rate_hz)) + 4s;
+  // Readers that joined are served on the ~5 Hz tick that notices them (0.2 s here); discovery on
+  // a loaded 2-core machine takes its time, so the bound is one period plus slack.
+  const auto bound = std::chrono::milliseconds(int(1000 / rate_hz)) + 2s;
   for (auto& [which, r] : layer) {
     CloudSeen seen;
     ASSERT_TRUE(takeCloud(r, &seen, 60s)) << "late reader of step " << which.first << " got nothing";

@@ -244,7 +244,7 @@ void addRos2Keys(std::vector<ConfigKey>& k) {
                   "frame of the published points: ego (frame_id occ4d_ego) or world (occ4d_world)",
                   Str([](ServerConfig& c) -> std::string& { return c.ros2_frame; })));
   k.push_back(key("ros2.rate_hz",
-                  "checks per second for changed layers to publish and late readers to serve (0.1..5)",
+                  "how often (Hz) the layers are checked and the changed ones published (0.1..5)",
                   F([](ServerConfig& c) -> double& { return c.ros2_rate_hz; })));
   k.push_back(key("ros2.stamp",
                   "header.stamp: valid (each layer's own time) or issue (the present; future frames "

@@ -37,12 +37,12 @@ struct Source {
   }
 };
 
-/// One topic: its writer, what its last sample was made from, and how many more checks it is
-/// resent at because a reader joined.
+/// One topic: its writer, what its last sample was made from, and when it is sent again because
+/// a reader joined.
 struct Topic {
   std::unique_ptr<TopicWriter> writer;
   std::optional<Source> sent;
-  int resend = 0;
+  std::optional<std::chrono::steady_clock::time_point> resend_at;
 };
 
 class Ros2Layers : public ServerExtension {
@@ -105,21 +105,29 @@ class Ros2Layers : public ServerExtension {
 
   void tick() override {
     const auto now = std::chrono::steady_clock::now();
+    const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double>(1.0 / server_.config().ros2_rate_hz));
+    // A reader that matched is sent the current sample on the tick that notices it (~5 Hz), and
+    // once more a period later, for when the reader's side of discovery finished after ours.
+    forEachTopic([&](Topic& t) {
+      if (t.writer->readersJoined()) {
+        resend(t);
+        t.resend_at = now + period;
+      } else if (t.resend_at && now >= *t.resend_at) {
+        resend(t);
+        t.resend_at.reset();
+      }
+    });
     if (now < next_check_) return;
-    next_check_ = now + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                            std::chrono::duration<double>(1.0 / server_.config().ros2_rate_hz));
-    forEachTopic([](Topic& t) {
-      if (t.writer->readersJoined()) t.resend = 2;  // now, and once more for the reader's side of discovery
-    });
+    next_check_ = now + period;
     if (!server_.map().empty()) publishChanged();
-    forEachTopic([](Topic& t) {
-      if (t.resend <= 0) return;
-      --t.resend;
-      if (const Status st = t.writer->resend(); !st.ok()) spdlog::warn("ROS 2: {}", st.message);
-    });
   }
 
  private:
+  static void resend(Topic& t) {
+    if (const Status st = t.writer->resend(); !st.ok()) spdlog::warn("ROS 2: {}", st.message);
+  }
+
   Status add(Topic* t, dds_entity_t p, const dds_topic_descriptor_t* type, const std::string& name) {
     auto w = TopicWriter::create(p, type, name, Durability::kTransientLocal, 1);
     if (!w.ok()) return w.status();
@@ -148,7 +156,7 @@ class Ros2Layers : public ServerExtension {
     t.sent = src;
     TopicWriter::Sample sample = make();
     if (!sample) return;  // nothing to send for this source (an Octomap of a layer with no known voxel)
-    t.resend = 0;         // this write reaches the readers that joined too
+    t.resend_at.reset();  // this write reaches the readers that joined too
     if (const Status st = t.writer->write(std::move(sample)); !st.ok()) spdlog::warn("ROS 2: {}", st.message);
   }
 

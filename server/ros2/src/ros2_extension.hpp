@@ -4,9 +4,9 @@
 // they were last sent -- the newest layer and the next `ros2.layers - 1` future ones as
 // PointCloud2 (optionally downsampled), their Octomaps (`ros2.octomap`), the OccupancyGrid of the
 // present and of `ros2.grid_t` (`ros2.grid`) -- go out, with TF occ4d_world -> occ4d_ego on rt/tf
-// when the present moved. A topic on which a reader matched since the last check gets its
-// current sample again then and at the next check, so volatile readers that join late (RViz2's
-// default) get the current layers within about one period. A server part like the others
+// when the present moved. A topic on which a reader matched gets its current sample again on the
+// tick that notices it and once more a period later, so volatile readers that join late (RViz2's
+// default) get the current layers within one period. A server part like the others
 // (server_extensions.hpp), in its own library (occ4d_ros2_extension).
 
 #include <memory>

@@ -82,7 +82,7 @@ struct ServerConfig {
   bool ros2_enabled = false;
   int ros2_layers = 6;               ///< steps published: 0 = the newest layer, 1.. future ones
   std::string ros2_frame = "ego";    ///< "ego" (newest ego frame) or "world"
-  double ros2_rate_hz = 2.0;         ///< how often changed layers go out (and late readers are served)
+  double ros2_rate_hz = 2.0;         ///< how often the layers are checked and changed ones go out
   std::string ros2_stamp = "valid";  ///< "valid" (each layer's own time) or "issue" (the present)
   int ros2_voxel_stride = 1;         ///< PointCloud2: one point per stride^3 voxels (1 = every voxel)
   bool ros2_grid = false;            ///< nav_msgs/OccupancyGrid of the present and of ros2.grid_t
