@@ -77,9 +77,10 @@ inline constexpr int kPythonBuiltinConfig = 160;  // tests/python/test_parity.py
 inline constexpr int kRos2 = 193;
 inline constexpr int kDashboardCounts = 194;
 // issue 28 item 3: ROS 2 output that RViz2 and octomap users can consume (tests/ros2)
-inline constexpr int kRos2LateReaders = 215;  // TF, issue stamps, late volatile readers, changed layers
-inline constexpr int kRos2GridOctomap = 216;  // OccupancyGrid and Octomap against the server's answers
-inline constexpr int kRos2Downsample = 217;   // ros2.voxel_stride
+inline constexpr int kRos2LateReaders = 215;       // TF, issue stamps, late volatile readers, changed layers
+inline constexpr int kRos2GridOctomap = 216;       // OccupancyGrid and Octomap against the server's answers
+inline constexpr int kRos2Downsample = 217;        // ros2.voxel_stride
+inline constexpr int kRos2GridOctomapWorld = 218;  // the same with ros2.frame=world
 // tools/bench (occ4d-bench starts its own server)
 inline constexpr int kBenchQuery = 211;
 inline constexpr int kBenchPlan = 212;
@@ -166,6 +167,7 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kRos2LateReaders,
                                     kRos2GridOctomap,
                                     kRos2Downsample,
+                                    kRos2GridOctomapWorld,
                                     kBenchQuery,
                                     kBenchPlan,
                                     kBenchRawDds,

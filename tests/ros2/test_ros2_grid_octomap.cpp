@@ -27,8 +27,6 @@ using testing::Subscriber;
 using Grid = nav_msgs_msg_dds__OccupancyGrid_;
 using Octomap = octomap_msgs_msg_dds__Octomap_;
 
-constexpr int kDomain = testing::domains::kRos2GridOctomap;
-
 struct GridSeen {
   std::string frame_id;
   double stamp = 0, valid = 0, origin_x = 0, origin_y = 0;
@@ -44,30 +42,39 @@ struct OctomapSeen {
   std::string data;
 };
 
-TEST(Ros2GridOctomap, GridAndOctomapAreWhatTheServerAnswers) {
-  testing::ChildProcess server({OCC4D_SERVER_EXE,
-                                "--domain",
-                                std::to_string(kDomain),
-                                "--log-level",
-                                "info",
-                                "--set",
-                                "ros2.enabled=true",
-                                "--set",
-                                "ros2.layers=2",
-                                "--set",
-                                "ros2.grid=true",
-                                "--set",
-                                "ros2.octomap=true",
-                                "--set",
-                                "ros2.grid_t=0.5",
-                                "--set",
-                                "ros2.grid_size_m=8",
-                                "--set",
-                                "ros2.grid_z_min=-2",
-                                "--set",
-                                "ros2.grid_z_max=2",
-                                "--set",
-                                "forecaster=none"});
+// ros2.frame = ego (grids centred on the ego origin) or world (centred on the ego's position,
+// here world (5, 0): the frame's box either way).
+class Ros2GridOctomap : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(Ros2GridOctomap, GridAndOctomapAreWhatTheServerAnswers) {
+  const bool world = GetParam() == "world";
+  const int kDomain = world ? testing::domains::kRos2GridOctomapWorld : testing::domains::kRos2GridOctomap;
+  const std::vector<std::string> args = {OCC4D_SERVER_EXE,
+                                         "--domain",
+                                         std::to_string(kDomain),
+                                         "--log-level",
+                                         "info",
+                                         "--set",
+                                         "ros2.enabled=true",
+                                         "--set",
+                                         "ros2.frame=" + GetParam(),
+                                         "--set",
+                                         "ros2.layers=2",
+                                         "--set",
+                                         "ros2.grid=true",
+                                         "--set",
+                                         "ros2.octomap=true",
+                                         "--set",
+                                         "ros2.grid_t=0.5",
+                                         "--set",
+                                         "ros2.grid_size_m=8",
+                                         "--set",
+                                         "ros2.grid_z_min=-2",
+                                         "--set",
+                                         "ros2.grid_z_max=2",
+                                         "--set",
+                                         "forecaster=none"};
+  testing::ChildProcess server(args);
   ASSERT_TRUE(server.waitForOutput("ROS 2: layers", 60s)) << server.output();
   const StatusOr<dds_entity_t> joined = transport::joinDomain(kDomain, true);
   ASSERT_TRUE(joined.ok()) << joined.status().message;
@@ -89,13 +96,15 @@ TEST(Ros2GridOctomap, GridAndOctomapAreWhatTheServerAnswers) {
   const ForecastFrame f = testing::carFrame("ros2-grid", 2.0, 5.0, 0.0);
   pub.publish(f);
 
-  // The server's answers at every cell centre of the frame's grid (ego frame), now and at +0.5 s.
+  // The server's answers at every cell centre of the frame's grid (in the published frame), now
+  // and at +0.5 s.
   client::Client c(o);
   std::vector<Eigen::Vector3d> centres;
   for (int z = 0; z < 20; ++z)
     for (int y = 0; y < 40; ++y)
       for (int x = 0; x < 40; ++x)
-        centres.push_back(f.grid.centerOfCell(Eigen::Vector3i(x, y, z)).cast<double>());
+        centres.push_back((world ? f.T_world_ego : Eigen::Isometry3d::Identity()) *
+                          f.grid.centerOfCell(Eigen::Vector3i(x, y, z)).cast<double>());
 
   for (int step : {0, 1}) {
     SCOPED_TRACE("step " + std::to_string(step));
@@ -137,7 +146,7 @@ TEST(Ros2GridOctomap, GridAndOctomapAreWhatTheServerAnswers) {
     client::QueryTime when;
     when.t = 0.5 * step;
     when.relative = true;
-    when.points_in_ego = true;
+    when.points_in_ego = !world;
     const std::vector<client::OccupancyAnswer> answers = c.occupancy(centres, when);
     ASSERT_EQ(answers.size(), centres.size());
     size_t server_occupied = 0, server_free = 0;
@@ -152,7 +161,7 @@ TEST(Ros2GridOctomap, GridAndOctomapAreWhatTheServerAnswers) {
     EXPECT_TRUE(om.binary);
     EXPECT_EQ(om.id, "OcTree");
     EXPECT_DOUBLE_EQ(om.resolution, 0.2);
-    EXPECT_EQ(om.frame_id, "occ4d_ego");
+    EXPECT_EQ(om.frame_id, world ? "occ4d_world" : "occ4d_ego");
     EXPECT_NEAR(om.stamp, 2.0 + 0.5 * step, 1e-6);
     ASSERT_FALSE(om.data.empty());
     octomap::OcTree tree(om.resolution);
@@ -174,15 +183,15 @@ TEST(Ros2GridOctomap, GridAndOctomapAreWhatTheServerAnswers) {
     }
     EXPECT_EQ(disagree, 0u) << "voxels where the decoded Octomap and the server's answer differ";
 
-    // OccupancyGrid: 8 m x 8 m around the ego at 0.2 m; a column is occupied if the server answers
-    // any of its voxels occupied, free if it answers any free.
-    EXPECT_EQ(g.frame_id, "occ4d_ego");
+    // OccupancyGrid: 8 m x 8 m around the ego at 0.2 m (the frame's box); a column is occupied if the server
+    // answers any of its voxels occupied, free if it answers any free.
+    EXPECT_EQ(g.frame_id, world ? "occ4d_world" : "occ4d_ego");
     EXPECT_NEAR(g.stamp, 2.0 + 0.5 * step, 1e-6);
     EXPECT_NEAR(g.valid, 2.0 + 0.5 * step, 1e-6);
     EXPECT_FLOAT_EQ(g.resolution, 0.2f);
     ASSERT_EQ(g.width, 40u);
     ASSERT_EQ(g.height, 40u);
-    EXPECT_NEAR(g.origin_x, -4.0, 1e-9);
+    EXPECT_NEAR(g.origin_x, world ? 1.0 : -4.0, 1e-9);
     EXPECT_NEAR(g.origin_y, -4.0, 1e-9);
     ASSERT_EQ(g.data.size(), 1600u);
     std::vector<int8_t> want(1600, -1);
@@ -201,6 +210,8 @@ TEST(Ros2GridOctomap, GridAndOctomapAreWhatTheServerAnswers) {
   }
   dds_delete(p);
 }
+
+INSTANTIATE_TEST_SUITE_P(Frames, Ros2GridOctomap, ::testing::Values("ego", "world"));
 
 }  // namespace
 }  // namespace occ4d
