@@ -93,9 +93,8 @@ class Ros2Layers : public ServerExtension {
         if (Status st = tf_static_->write(ros2::tfSample(std::move(statics))); !st.ok()) return st;
     }
     spdlog::info(
-        "ROS 2: layers now..+{} as sensor_msgs/PointCloud2 on {}..{} ({} frame, frame_id {}, stamps {}, {} "
-        "Hz{}{}), "
-        "TF on rt/tf",
+        "ROS 2: layers now..+{} as sensor_msgs/PointCloud2 on {}..{} ({} frame, frame_id {}, stamps {}, "
+        "{} Hz{}{}), TF on rt/tf",
         c.ros2_layers - 1, ros2::layerTopic(0), ros2::layerTopic(c.ros2_layers - 1), c.ros2_frame,
         base_frame_, c.ros2_stamp, c.ros2_rate_hz,
         c.ros2_octomap ? ", Octomap on rt/occ4d/octomap_<step>" : "",
