@@ -103,31 +103,13 @@ TEST(Ros2PointCloud, LayersArriveAsRos2PointCloud2) {
   o.timeout = 20s;
   client::FramePublisher pub(o);
   ASSERT_TRUE(pub.waitForServer(20s));
-  ForecastFrame f;
-  f.source_id = "ros2-test";
-  f.stamp = 2.0;
-  f.T_world_ego.translation() = Eigen::Vector3d(5, 0, 0);
-  f.grid.origin = {-4.f, -4.f, -2.f};
-  f.grid.voxel_size = {0.2f, 0.2f, 0.2f};
-  f.grid.dims = {40, 40, 20};
+  const ForecastFrame f = testing::carFrame("ros2-test", 2.0, /*ego_x=*/5.0, /*yaw=*/0.0);
   std::map<int, std::set<std::tuple<int, int, int>>> expected;  // step -> cells
-  for (uint32_t j = 0; j < 2; ++j) {
-    ForecastStep s;
-    s.j = j;
-    for (int x = 0; x < 4; ++x)
-      for (int y = 0; y < 2; ++y)
-        for (int z = 0; z < 2; ++z) {
-          const Eigen::Vector3i c(25 + x + 2 * int(j), 20 + y, 10 + z);
-          VoxelReport v;
-          v.index = f.grid.linearIndex(c);
-          v.cls = 4;
-          v.probability = 0.95f;
-          v.flow = Eigen::Vector3f(-1.f, 0.f, 0.f);
-          s.occupancy.voxels.push_back(v);
-          expected[int(j)].insert({c.x(), c.y(), c.z()});
-        }
-    f.steps.push_back(s);
-  }
+  for (const ForecastStep& s : f.steps)
+    for (const VoxelReport& v : s.occupancy.voxels) {
+      const Eigen::Vector3i c = f.grid.cellOfIndex(v.index);
+      expected[int(s.j)].insert({c.x(), c.y(), c.z()});
+    }
   pub.publish(f);
 
   for (int step : {0, 1}) {
