@@ -74,6 +74,7 @@ class DashboardExtension : public ServerExtension {
       s.refused_requests_total[name] = st.replies[size_t(r)].load();
     }
     s.refused_requests_total["bad_client_id"] = st.bad_client_ids.load();
+    s.refused_requests_total["no_reader"] = st.no_reader.load();
     for (size_t r = 0; r < size_t(IgnoredHeartbeat::kCount); ++r)
       s.failover_heartbeats_ignored_total[ignoredHeartbeatName(IgnoredHeartbeat(r))] =
           st.heartbeats_ignored[r].load();

@@ -43,6 +43,12 @@ FrameLimits limitsForMap(FrameLimits limits, const MapParams& map) {
 /// How long a first reply waits for the client's reader to match its new writer (discovery of
 /// the new writer can take seconds on a loaded host with many clients starting at once).
 constexpr auto kReaderMatchWait = std::chrono::seconds(10);
+/// Requests waiting for their sender's reader to match, at most (the oldest are dropped past
+/// this), and per session: a flood of sessions that never read cannot hold the memory.
+constexpr size_t kMaxParked = 256;
+constexpr size_t kMaxParkedPerSession = 16;
+/// How often parked requests are checked for their reader.
+constexpr auto kMatchPoll = std::chrono::milliseconds(2);
 /// Writers of a client session unused this long are deleted (the process is likely gone).
 constexpr auto kIdleClientWriters = std::chrono::minutes(10);
 }  // namespace
@@ -135,6 +141,7 @@ Status Occ4dServer::start() {
   running_ = true;
   ingest_thread_ = std::thread([this] { ingestLoop(); });
   dispatch_thread_ = std::thread([this] { dispatchLoop(); });
+  match_thread_ = std::thread([this] { matchLoop(); });
   spdlog::info(
       "occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s, "
       "planner {})",
@@ -149,6 +156,8 @@ void Occ4dServer::stop() {
   dds_set_guardcondition(dispatch_guard_, true);
   if (ingest_thread_.joinable()) ingest_thread_.join();
   if (dispatch_thread_.joinable()) dispatch_thread_.join();
+  park_cv_.notify_all();
+  if (match_thread_.joinable()) match_thread_.join();
   query_pool_->stop();
   plan_pool_->stop();
   dds_delete(participant_);
@@ -401,7 +410,7 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
   meta.nonce = who.nonce;
   meta.participant = participantOf(ep.request_reader, info.publication_handle);
   bool matched = false;
-  replyWriter(e, meta, &matched);  // start matching now, while the job waits in its queue
+  const dds_entity_t writer = replyWriter(e, meta, &matched);  // start matching now
   Job job;
   try {
     job = ep.spec.prepare(sample, meta);
@@ -409,8 +418,8 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
     ++stats_.worker_failures;
     spdlog::error("{} request {} of '{}' failed while decoded: {}", ep.spec.request_topic, meta.seq,
                   meta.client_id, ex.what());
-    replyError(e, meta, ReplyStatus::kServerError, std::string("server error: ") + ex.what());
-    return;
+    const std::string why = std::string("server error: ") + ex.what();
+    job = [this, e, meta, why] { replyError(e, meta, ReplyStatus::kServerError, why); };
   }
   if (!job) return;
   // A failure that escapes the job is counted and still answered.
@@ -432,16 +441,130 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
       replyError(e, meta, ReplyStatus::kServerError, "server error: unknown exception");
     }
   };
+  if (!matched && writer >= 0) {
+    // The sender's reply reader has not matched this writer yet (a new session, or one that never
+    // reads): the request waits beside the workers, not on one (matchLoop). A reply written
+    // before the match would be lost (replies are volatile).
+    park(e, meta, writer, std::move(guarded));
+    return;
+  }
   // A cheap query whose reply can go out at once (writer matched, no frame holding the map's
   // writer lock) is answered here: the hop to a worker was a third of a single-point round trip.
   // Not while planning work is queued or running: back-to-back queries answered here then took
   // the CPU from the planners (occ4d-bench plan: plans/s halved); they wait in the pool instead.
-  if (!ep.spec.heavy && matched && ep.spec.answer_inline && ep.spec.answer_inline(sample) &&
-      !map_.applying() && cancels_.queuedAndRunning() == std::pair<size_t, size_t>{0, 0}) {
+  if (!ep.spec.heavy && ep.spec.answer_inline && ep.spec.answer_inline(sample) && !map_.applying() &&
+      cancels_.queuedAndRunning() == std::pair<size_t, size_t>{0, 0}) {
     guarded();
     return;
   }
-  (ep.spec.heavy ? plan_pool_ : query_pool_)->push(std::move(guarded));
+  submit(e, meta, std::move(guarded));
+}
+
+void Occ4dServer::submit(size_t e, const RequestMeta& meta, Job job) {
+  const bool heavy = endpoints_[e].spec.heavy;
+  WorkQueue& pool = heavy ? *plan_pool_ : *query_pool_;
+  const size_t max_pending = heavy ? config_.requests.plan_queue_max : config_.requests.query_queue_max;
+  if (pool.tryPush(std::move(job), max_pending)) return;
+  if (stats_.queue_full.fetch_add(1) % 100 == 0)
+    spdlog::warn("refused {} request {} of '{}': {} requests wait for a {} worker (requests.{}_queue_max)",
+                 endpoints_[e].spec.request_topic, meta.seq, meta.client_id, max_pending,
+                 heavy ? "planning" : "query", heavy ? "plan" : "query");
+  replyError(e, meta, ReplyStatus::kServerError,
+             "server busy: " + std::to_string(max_pending) + " requests already wait for a " +
+                 (heavy ? "planning" : "query") + " worker (requests." + (heavy ? "plan" : "query") +
+                 "_queue_max); try again later");
+}
+
+void Occ4dServer::park(size_t e, const RequestMeta& meta, dds_entity_t writer, Job job) {
+  const std::string key = meta.clientKey();
+  std::vector<Parked> dropped;  // destroyed outside the lock
+  {
+    std::lock_guard lock(park_mutex_);
+    size_t of_session = 0;
+    for (const Parked& p : parked_) of_session += p.meta.clientKey() == key;
+    if (of_session >= kMaxParkedPerSession || parked_.size() >= kMaxParked) {
+      // The oldest of the session (or of all): nearest to giving up on its reader anyway.
+      auto victim = parked_.begin();
+      if (of_session >= kMaxParkedPerSession)
+        while (victim->meta.clientKey() != key) ++victim;
+      dropped.push_back(std::move(*victim));
+      parked_.erase(victim);
+    }
+    Parked p;
+    p.endpoint = e;
+    p.meta = meta;
+    p.job = std::move(job);
+    p.writer = writer;
+    p.deadline = std::chrono::steady_clock::now() + kReaderMatchWait;
+    parked_.push_back(std::move(p));
+  }
+  park_cv_.notify_one();
+  for (const Parked& d : dropped)
+    if (stats_.no_reader.fetch_add(1) % 100 == 0)
+      spdlog::warn("dropped {} request {} of '{}': too many requests wait for their client's reader to match",
+                   endpoints_[d.endpoint].spec.request_topic, d.meta.seq, d.meta.client_id);
+}
+
+void Occ4dServer::matchLoop() {
+  std::vector<Parked> ready, expired;
+  while (running_) {
+    {
+      std::unique_lock lock(park_mutex_);
+      if (parked_.empty())
+        park_cv_.wait_for(lock, std::chrono::seconds(1));
+      else
+        park_cv_.wait_for(lock, kMatchPoll);
+      if (!running_) break;
+      const auto now = std::chrono::steady_clock::now();
+      for (auto it = parked_.begin(); it != parked_.end();) {
+        if (readerMatched(it->writer, it->meta.participant, &it->seen_total)) {
+          ready.push_back(std::move(*it));
+          it = parked_.erase(it);
+        } else if (now >= it->deadline) {
+          expired.push_back(std::move(*it));
+          it = parked_.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    }
+    for (Parked& p : ready) {
+      {
+        std::lock_guard lock(writers_mutex_);
+        auto it = client_writers_.find(p.meta.clientKey());
+        if (it != client_writers_.end() && it->second.writers[p.endpoint] == p.writer)
+          it->second.matched[p.endpoint] = 1;
+      }
+      submit(p.endpoint, p.meta, std::move(p.job));
+    }
+    ready.clear();
+    for (const Parked& p : expired) {
+      if (stats_.no_reader.fetch_add(1) % 100 == 0)
+        spdlog::warn(
+            "request {} of '{}' on {} not answered: the client's reply reader did not match within {} s "
+            "(client gone, or it never reads; {} such requests so far)",
+            p.meta.seq, p.meta.client_id, endpoints_[p.endpoint].spec.request_topic,
+            std::chrono::duration_cast<std::chrono::seconds>(kReaderMatchWait).count(),
+            stats_.no_reader.load());
+      bool more = false;
+      {
+        std::lock_guard lock(park_mutex_);
+        for (const Parked& q : parked_) more = more || q.meta.clientKey() == p.meta.clientKey();
+      }
+      if (!more) forgetUnmatchedSession(p.meta.clientKey());
+    }
+    expired.clear();
+  }
+}
+
+void Occ4dServer::forgetUnmatchedSession(const std::string& key) {
+  std::lock_guard lock(writers_mutex_);
+  auto it = client_writers_.find(key);
+  if (it == client_writers_.end()) return;
+  for (char m : it->second.matched)
+    if (m) return;  // it did read once: its writers stay (idle ones go after kIdleClientWriters)
+  dds_delete(it->second.publisher);
+  client_writers_.erase(it);
 }
 
 uint64_t Occ4dServer::participantOf(dds_entity_t reader, dds_instance_handle_t publication) {
@@ -500,24 +623,22 @@ dds_entity_t Occ4dServer::replyWriter(size_t endpoint, const RequestMeta& meta, 
   return cw.writers[endpoint];
 }
 
-bool Occ4dServer::waitForReader(dds_entity_t writer, uint64_t participant) {
-  const auto deadline = std::chrono::steady_clock::now() + kReaderMatchWait;
+bool Occ4dServer::readerMatched(dds_entity_t writer, uint64_t participant, uint32_t* seen_total) {
+  dds_publication_matched_status_t st{};
+  if (dds_get_publication_matched_status(writer, &st) != DDS_RETCODE_OK || st.current_count == 0)
+    return false;
+  if (participant == 0) return true;
+  if (st.total_count == *seen_total) return false;  // no reader matched since the last look
   std::vector<dds_instance_handle_t> handles(64);
-  for (;;) {
-    dds_publication_matched_status_t st{};
-    if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0) {
-      if (participant == 0) return true;
-      const dds_return_t n = dds_get_matched_subscriptions(writer, handles.data(), handles.size());
-      for (dds_return_t i = 0; i < n && size_t(i) < handles.size(); ++i)
-        if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(writer, handles[size_t(i)])) {
-          const bool theirs = ep->participant_instance_handle == participant;
-          dds_builtintopic_free_endpoint(ep);
-          if (theirs) return true;
-        }
+  const dds_return_t n = dds_get_matched_subscriptions(writer, handles.data(), handles.size());
+  for (dds_return_t i = 0; i < n && size_t(i) < handles.size(); ++i)
+    if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(writer, handles[size_t(i)])) {
+      const bool theirs = ep->participant_instance_handle == participant;
+      dds_builtintopic_free_endpoint(ep);
+      if (theirs) return true;
     }
-    if (std::chrono::steady_clock::now() >= deadline || !running_) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
+  *seen_total = st.total_count;
+  return false;
 }
 
 void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample) {
@@ -530,17 +651,10 @@ void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* re
                  dds_strretcode(writer));
     return;
   }
-  if (!matched) {
-    if (waitForReader(writer, meta.participant)) {
-      std::lock_guard lock(writers_mutex_);
-      auto it = client_writers_.find(meta.clientKey());
-      if (it != client_writers_.end()) it->second.matched[endpoint] = 1;
-    } else {
-      spdlog::warn("reply {} to '{}' on {}: the client's reader did not match within {} s (client gone?)",
-                   meta.seq, meta.client_id, endpoints_[endpoint].spec.reply_topic,
-                   std::chrono::duration_cast<std::chrono::seconds>(kReaderMatchWait).count());
-    }
-  }
+  // Requests are run once their sender's reader matched (dispatchOne, matchLoop); a reply never
+  // waits here for a reader. Unmatched now, the reader went (or its writer was recycled): the
+  // reply is written all the same and reaches no one.
+  (void)matched;
   // Every reply type starts with its ReplyHeader: count the reply by its status (refusals by reason).
   const int32_t wire = static_cast<const occ4d_msgs_ReplyHeader*>(reply_sample)->status;
   ++stats_.replies[size_t(replyStatusFromWire(wire))];

@@ -7,6 +7,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <deque>
 #include <functional>
 #include <map>
 #include <memory>
@@ -137,16 +139,36 @@ class Occ4dServer {
     std::chrono::steady_clock::time_point last_use;
   };
 
+  /// A request whose sender's reply reader has not matched yet: it waits here, costing no
+  /// worker, until it matched (then it is queued for a worker) or kReaderMatchWait passed.
+  struct Parked {
+    size_t endpoint = 0;
+    RequestMeta meta;
+    Job job;
+    dds_entity_t writer = 0;
+    std::chrono::steady_clock::time_point deadline;
+    uint32_t seen_total = UINT32_MAX;  // readers ever matched when last checked (skips re-checks)
+  };
+
   void ingestLoop();
   void dispatchLoop();
+  /// Moves parked requests on: to a worker once their reader matched, dropped when it never did.
+  void matchLoop();
+  /// Queues a request's job on its pool, or refuses it when the pool's queue is full.
+  void submit(size_t endpoint, const RequestMeta& meta, Job job);
+  /// Parks a request until `writer` matched its sender's reader (bounded: kMaxParked).
+  void park(size_t endpoint, const RequestMeta& meta, dds_entity_t writer, Job job);
+  /// Whether `writer` has matched a reader of `participant` now (never waits); `seen_total`
+  /// caches the matched-reader count of the last negative check.
+  bool readerMatched(dds_entity_t writer, uint64_t participant, uint32_t* seen_total);
+  /// Deletes the writers of a session none of whose readers ever matched (its parked requests
+  /// expired): a flood of sessions that never read costs no writers once it stops.
+  void forgetUnmatchedSession(const std::string& key);
   /// Decodes one request sample and queues its job (dispatch thread).
   void dispatchOne(size_t endpoint, const void* sample, const dds_sample_info_t& info);
   /// The writer of `endpoint` into the sender's partition (created on first use; created early by
   /// the dispatch thread so that matching runs while the job is queued).
   dds_entity_t replyWriter(size_t endpoint, const RequestMeta& meta, bool* matched);
-  /// Waits (bounded) until `writer` has matched a reader of `participant` (replies are volatile:
-  /// one written before the match would be lost).
-  bool waitForReader(dds_entity_t writer, uint64_t participant);
   uint64_t participantOf(dds_entity_t reader, dds_instance_handle_t publication);
 
   void countLostFrames();
@@ -184,7 +206,10 @@ class Occ4dServer {
   CancelBook cancels_;                  // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;
-  std::thread ingest_thread_, dispatch_thread_;
+  std::mutex park_mutex_;
+  std::condition_variable park_cv_;
+  std::deque<Parked> parked_;  // oldest first
+  std::thread ingest_thread_, dispatch_thread_, match_thread_;
   std::atomic<bool> running_{false};
 };
 

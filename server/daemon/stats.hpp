@@ -60,6 +60,11 @@ struct ServerStats {
   std::atomic<uint64_t> bad_client_ids{0};
   std::atomic<uint64_t> worker_failures{0};
   std::atomic<uint64_t> cancels_refused{0};
+  // Requests not answered because no reply reader of their sender matched within the match wait
+  // (sessions that never read), or because too many such requests waited (the oldest went).
+  std::atomic<uint64_t> no_reader{0};
+  // Requests refused because their worker pool's queue was full (answered "server error").
+  std::atomic<uint64_t> queue_full{0};
   /// Failover heartbeats ignored, by IgnoredHeartbeat (all 0 when failover is off).
   std::array<std::atomic<uint64_t>, size_t(IgnoredHeartbeat::kCount)> heartbeats_ignored{};
   LatencyWindow fuse_ms;

@@ -23,6 +23,16 @@ void WorkQueue::push(Job job) {
   cv_.notify_one();
 }
 
+bool WorkQueue::tryPush(Job job, size_t max_pending) {
+  {
+    std::lock_guard lock(mutex_);
+    if (jobs_.size() >= max_pending) return false;
+    jobs_.push_back(std::move(job));
+  }
+  cv_.notify_one();
+  return true;
+}
+
 void WorkQueue::stop() {
   {
     std::lock_guard lock(mutex_);

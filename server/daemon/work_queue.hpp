@@ -28,6 +28,9 @@ class WorkQueue {
   WorkQueue& operator=(const WorkQueue&) = delete;
 
   void push(Job job);
+  /// Queues `job` unless `max_pending` jobs already wait for a worker (then false: the caller
+  /// refuses the request; a queue without bound let a flood hold honest requests for minutes).
+  bool tryPush(Job job, size_t max_pending);
   /// Runs the queued jobs (the server's jobs answer "shutting down" at once when it stops), then
   /// joins the threads.
   void stop();

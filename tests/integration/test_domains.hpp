@@ -114,6 +114,10 @@ inline constexpr int kSceneVerdicts = 201;       // tests/integration/test_scene
 inline constexpr int kServerMetrics = 202;       // tests/export/test_dashboard_counts.cpp
 inline constexpr int kDashboardAllLayers = 203;  // tests/export/test_dashboard_counts.cpp
 
+// issue 30 bounds under legal load (tests/robustness/test_session_bounds.cpp): 223-230
+inline constexpr int kNeverReadingSessions = 223;
+inline constexpr int kUnreadStreams = 224;
+
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
                                     kManyClients,
@@ -193,7 +197,9 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kFailoverDuplicateId,
                                     kFailoverFakeMembers,
                                     kClientSecondReply,
-                                    kSecurityRos2};
+                                    kSecurityRos2,
+                                    kNeverReadingSessions,
+                                    kUnreadStreams};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

@@ -16,3 +16,10 @@ occ4d_add_test(test_hostile_requests
   LIBS occ4d::client occ4d_box_scene occ4d::transport
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 add_dependencies(test_hostile_requests occ4d-server)
+
+# Issue 30 D1/D2: sessions that never read their replies, streamed replies nobody takes.
+occ4d_add_test(test_session_bounds
+  SOURCES test_session_bounds.cpp
+  LIBS occ4d::client occ4d_box_scene occ4d::transport
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_session_bounds occ4d-server)

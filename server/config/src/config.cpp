@@ -232,6 +232,12 @@ void addRequestKeys(std::vector<ConfigKey>& k) {
                   F([](ServerConfig& c) -> double& { return c.requests.export_max_disk_mb; })));
   k.push_back(key("requests.max_stream_mb", "streamed export and render bytes of one reply (MB)",
                   F([](ServerConfig& c) -> double& { return c.requests.max_stream_mb; })));
+  k.push_back(key("requests.query_queue_max",
+                  "occupancy, box, flow and status requests waiting for a query worker; more are refused",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.query_queue_max; })));
+  k.push_back(key("requests.plan_queue_max",
+                  "plan, check, rollout, export and render requests waiting for a worker; more are refused",
+                  U([](ServerConfig& c) -> uint32_t& { return c.requests.plan_queue_max; })));
 }
 
 // ROS 2 output (server/ros2, docs/PROTOCOL.md "ROS 2 output").
@@ -458,6 +464,8 @@ Status ServerConfig::isValid() const {
   checkRange(why, "requests.max_render_pixels", r.max_render_pixels, 256.0, double(1 << 28));
   checkRange(why, "requests.export_max_disk_mb", r.export_max_disk_mb, 0.0, double(1 << 24), " MB", nullptr,
              "0 = no bound");
+  checkRange(why, "requests.query_queue_max", r.query_queue_max, 1u, 100'000u);
+  checkRange(why, "requests.plan_queue_max", r.plan_queue_max, 1u, 100'000u);
   if (!(requests.max_stream_mb > 0 && requests.max_stream_mb <= 1024))
     why << "requests.max_stream_mb must be in (0, 1024] MB (got " << requests.max_stream_mb << "); ";
   // ---- operations
