@@ -64,8 +64,9 @@ void setSeq(Seq& seq, Vec& storage) {
 /// DDS sample into its plain Query; the job answers it with `call(q)`, or `refuse(q, why)` when
 /// the decoder refused it, counts a refused answer (!ok) in bad_requests (and logs it when `what`
 /// names the request), then `convert(answer, meta, send)` (answer non-const: the reply may point into it)
-/// fills the reply and calls send(&reply) while what the reply points into is alive. `spec` gives the topics,
-/// pool and inline test; its `prepare` is set here. Returns the endpoint's index.
+/// fills the reply and calls send(&reply) while what the reply points into is alive (send(&reply, bytes)
+/// for a streamed reply of that many bytes: the per-session bound of Occ4dServer::reply applies). `spec`
+/// gives the topics, pool and inline test; its `prepare` is set here. Returns the endpoint's index.
 template <typename Request, typename Query, typename Call, typename Refuse, typename Convert>
 size_t addServiceEndpoint(Occ4dServer& server, Occ4dServer::EndpointSpec spec,
                           RequestVerdict (*decode)(const Request&, const RequestLimits&, Query*), Call call,
@@ -91,7 +92,9 @@ size_t addServiceEndpoint(Occ4dServer& server, Occ4dServer::EndpointSpec spec,
         if (parts->what)
           spdlog::info("{} request from '{}' refused: {}", parts->what, meta.client_id, a.error);
       }
-      parts->convert(a, meta, [&](const void* reply) { parts->server.reply(parts->endpoint, meta, reply); });
+      parts->convert(a, meta, [&](const void* reply, size_t stream_bytes = 0) {
+        parts->server.reply(parts->endpoint, meta, reply, stream_bytes);
+      });
     };
   };
   parts->endpoint = server.addEndpoint(std::move(spec));

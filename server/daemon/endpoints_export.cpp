@@ -24,7 +24,9 @@ void registerExportEndpoint(Occ4dServer& server) {
         std::vector<char*> written_ptrs;
         for (auto& w : a.written) written_ptrs.push_back(w.data());
         std::vector<occ4d_msgs_StreamedLayer> layers_msg;
+        size_t stream_bytes = 0;
         for (auto& s : a.streamed) {
+          stream_bytes += s.bytes.size();
           occ4d_msgs_StreamedLayer m{};
           m.key = s.key;
           m.t = s.t;
@@ -38,7 +40,7 @@ void registerExportEndpoint(Occ4dServer& server) {
         reply.header = replyHeader(meta, a.status, a.error);
         setSeq(reply.written, written_ptrs);
         setSeq(reply.layers, layers_msg);
-        send(&reply);
+        send(&reply, stream_bytes);
       },
       "export");
 }

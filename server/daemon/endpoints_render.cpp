@@ -25,7 +25,7 @@ void registerRenderEndpoint(Occ4dServer& server) {
         reply.header = replyHeader(meta, a.status, a.error);
         setSeq(reply.data, a.data);
         reply.mime = a.mime.data();
-        send(&reply);
+        send(&reply, a.data.size());
       },
       "render");
 }

@@ -47,6 +47,12 @@ constexpr auto kReaderMatchWait = std::chrono::seconds(10);
 /// this), and per session: a flood of sessions that never read cannot hold the memory.
 constexpr size_t kMaxParked = 256;
 constexpr size_t kMaxParkedPerSession = 16;
+/// How long a streamed reply waits for the session's previous one to be acknowledged before it is
+/// refused (a 64 MB reply crosses loopback in well under a second; a client that takes its
+/// replies acknowledges by then).
+constexpr auto kStreamAckWait = std::chrono::seconds(2);
+/// How often the match thread forgets acknowledged streamed replies.
+constexpr auto kStreamSweep = std::chrono::milliseconds(100);
 /// How often parked requests are checked for their reader.
 constexpr auto kMatchPoll = std::chrono::milliseconds(2);
 /// Writers of a client session unused this long are deleted (the process is likely gone).
@@ -507,11 +513,16 @@ void Occ4dServer::park(size_t e, const RequestMeta& meta, dds_entity_t writer, J
 
 void Occ4dServer::matchLoop() {
   std::vector<Parked> ready, expired;
+  auto last_sweep = std::chrono::steady_clock::now();
   while (running_) {
+    if (std::chrono::steady_clock::now() - last_sweep >= kStreamSweep) {
+      sweepStreams();
+      last_sweep = std::chrono::steady_clock::now();
+    }
     {
       std::unique_lock lock(park_mutex_);
       if (parked_.empty())
-        park_cv_.wait_for(lock, std::chrono::seconds(1));
+        park_cv_.wait_for(lock, kStreamSweep);
       else
         park_cv_.wait_for(lock, kMatchPoll);
       if (!running_) break;
@@ -555,6 +566,87 @@ void Occ4dServer::matchLoop() {
     }
     expired.clear();
   }
+}
+
+void Occ4dServer::sweepStreams() {
+  std::lock_guard lock(writers_mutex_);
+  for (auto it = client_writers_.begin(); it != client_writers_.end();) {
+    ClientWriters& cw = it->second;
+    if (cw.stream_writer != 0 && dds_wait_for_acks(cw.stream_writer, 0) == DDS_RETCODE_OK) {
+      cw.stream_writer = 0;
+      cw.stream_bytes = 0;
+    }
+    dds_publication_matched_status_t st{};
+    if (cw.stream_writer != 0 &&
+        (dds_get_publication_matched_status(cw.stream_writer, &st) != DDS_RETCODE_OK ||
+         st.current_count == 0)) {
+      // Its reader left (or the writer is gone) with a streamed reply unacknowledged: the
+      // session's writers go now, not after kIdleClientWriters, and what they held with them.
+      spdlog::info("client '{}' left with a streamed reply of {} MB unacknowledged; its writers are deleted",
+                   it->first, cw.stream_bytes >> 20);
+      dds_delete(cw.publisher);
+      it = client_writers_.erase(it);
+      continue;
+    }
+    ++it;
+  }
+}
+
+bool Occ4dServer::admitStream(size_t endpoint, const RequestMeta& meta, size_t bytes) {
+  const std::string key = meta.clientKey();
+  dds_entity_t previous = 0;
+  size_t previous_bytes = 0;
+  std::chrono::steady_clock::time_point written;
+  {
+    std::lock_guard lock(writers_mutex_);
+    auto it = client_writers_.find(key);
+    if (it == client_writers_.end()) return true;
+    previous = it->second.stream_writer;
+    previous_bytes = it->second.stream_bytes;
+    written = it->second.stream_written;
+  }
+  std::string why;
+  if (previous != 0) {
+    // Waits for the previous streamed reply's acknowledgement, up to kStreamAckWait after it was
+    // written: a client that takes its replies costs nothing here, one that does not costs a
+    // worker this wait once (later ones find it expired at once).
+    const auto left = kStreamAckWait - (std::chrono::steady_clock::now() - written);
+    const dds_duration_t wait =
+        left.count() > 0 ? dds_duration_t(std::chrono::duration_cast<std::chrono::nanoseconds>(left).count())
+                         : 0;
+    if (dds_wait_for_acks(previous, wait) == DDS_RETCODE_OK) {
+      std::lock_guard lock(writers_mutex_);
+      auto it = client_writers_.find(key);
+      if (it != client_writers_.end() && it->second.stream_writer == previous) {
+        it->second.stream_writer = 0;
+        it->second.stream_bytes = 0;
+      }
+    } else {
+      why = "streamed reply not sent: this session's previous streamed reply (" +
+            std::to_string(previous_bytes >> 20) + " MB) is still not acknowledged by its reader after " +
+            std::to_string(std::chrono::duration_cast<std::chrono::seconds>(kStreamAckWait).count()) +
+            " s; take your replies (the server keeps at most one unacknowledged streamed reply per session)";
+    }
+  }
+  if (why.empty()) {
+    const size_t bound = size_t(config_.requests.max_unacked_stream_mb * double(1 << 20));
+    size_t held = 0;
+    {
+      std::lock_guard lock(writers_mutex_);
+      for (const auto& [k, cw] : client_writers_) held += k == key ? 0 : cw.stream_bytes;
+    }
+    if (held + bytes > bound)
+      why =
+          "server busy: " + std::to_string(held >> 20) +
+          " MB of streamed replies wait for their clients' acknowledgement (requests.max_unacked_stream_mb " +
+          std::to_string(bound >> 20) + "); try again later";
+  }
+  if (why.empty()) return true;
+  if (stats_.unread_streams.fetch_add(1) % 100 == 0)
+    spdlog::warn("reply {} to '{}' on {}: {}", meta.seq, meta.client_id,
+                 endpoints_[endpoint].spec.reply_topic, why);
+  replyError(endpoint, meta, ReplyStatus::kServerError, why);
+  return false;
 }
 
 void Occ4dServer::forgetUnmatchedSession(const std::string& key) {
@@ -641,7 +733,8 @@ bool Occ4dServer::readerMatched(dds_entity_t writer, uint64_t participant, uint3
   return false;
 }
 
-void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample) {
+void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample,
+                        size_t stream_bytes) {
   // A standby of a failover group stays silent; its writer exists, matched, for a quick takeover.
   if (reply_gate_ && !reply_gate_()) return;
   bool matched = false;
@@ -655,10 +748,27 @@ void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* re
   // waits here for a reader. Unmatched now, the reader went (or its writer was recycled): the
   // reply is written all the same and reaches no one.
   (void)matched;
+  if (stream_bytes > 0 && !admitStream(endpoint, meta, stream_bytes)) return;
   // Every reply type starts with its ReplyHeader: count the reply by its status (refusals by reason).
   const int32_t wire = static_cast<const occ4d_msgs_ReplyHeader*>(reply_sample)->status;
   ++stats_.replies[size_t(replyStatusFromWire(wire))];
+  const auto write_start = std::chrono::steady_clock::now();
   const dds_return_t rc = dds_write(writer, reply_sample);
+  const auto write_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - write_start)
+          .count();
+  if (write_ms > 500)
+    spdlog::warn("reply {} to '{}' on {}: writing it took {} ms ({})", meta.seq, meta.client_id,
+                 endpoints_[endpoint].spec.reply_topic, write_ms, rc < 0 ? dds_strretcode(rc) : "written");
+  if (stream_bytes > 0 && rc >= 0) {
+    std::lock_guard lock(writers_mutex_);
+    auto it = client_writers_.find(meta.clientKey());
+    if (it != client_writers_.end()) {
+      it->second.stream_writer = writer;
+      it->second.stream_bytes = stream_bytes;
+      it->second.stream_written = std::chrono::steady_clock::now();
+    }
+  }
   if (rc < 0)
     spdlog::warn("reply to '{}' on {} failed: {}", meta.client_id, endpoints_[endpoint].spec.reply_topic,
                  dds_strretcode(rc));

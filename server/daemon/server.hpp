@@ -81,7 +81,11 @@ class Occ4dServer {
   size_t endpointCount() const { return endpoints_.size(); }
   const EndpointSpec& endpointSpec(size_t i) const { return endpoints_.at(i).spec; }
   /// Publishes `reply_sample` (of the endpoint's reply type) to the sender of `meta` only.
-  void reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample);
+  /// `stream_bytes` > 0: a streamed export or render of that many bytes. A session holds at most
+  /// one such reply its reader has not acknowledged (a second one waits up to kStreamAckWait for
+  /// the first's acknowledgement, then is refused), all sessions together at most
+  /// requests.max_unacked_stream_mb.
+  void reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample, size_t stream_bytes = 0);
   /// A reply with header only (every other field empty): for failures that escaped a job.
   void replyError(size_t endpoint, const RequestMeta& meta, ReplyStatus status, const std::string& error);
 
@@ -137,6 +141,10 @@ class Occ4dServer {
     std::vector<dds_entity_t> writers;  // per endpoint, created on the client's first request
     std::vector<char> matched;          // per endpoint: its writer has matched the client's reader
     std::chrono::steady_clock::time_point last_use;
+    // The last streamed reply, while its reader has not acknowledged it (stream_writer 0: none).
+    dds_entity_t stream_writer = 0;
+    size_t stream_bytes = 0;
+    std::chrono::steady_clock::time_point stream_written;
   };
 
   /// A request whose sender's reply reader has not matched yet: it waits here, costing no
@@ -164,6 +172,12 @@ class Occ4dServer {
   /// Deletes the writers of a session none of whose readers ever matched (its parked requests
   /// expired): a flood of sessions that never read costs no writers once it stops.
   void forgetUnmatchedSession(const std::string& key);
+  /// Whether a streamed reply of `bytes` may be written to `meta`'s session now; if not, refuses
+  /// it (answered with the reason) and returns false.
+  bool admitStream(size_t endpoint, const RequestMeta& meta, size_t bytes);
+  /// Forgets streamed replies their readers acknowledged since; deletes the writers of a session
+  /// whose reader left with one unacknowledged (what they hold goes with them). Match thread.
+  void sweepStreams();
   /// Decodes one request sample and queues its job (dispatch thread).
   void dispatchOne(size_t endpoint, const void* sample, const dds_sample_info_t& info);
   /// The writer of `endpoint` into the sender's partition (created on first use; created early by

@@ -65,6 +65,9 @@ struct ServerStats {
   std::atomic<uint64_t> no_reader{0};
   // Requests refused because their worker pool's queue was full (answered "server error").
   std::atomic<uint64_t> queue_full{0};
+  // Streamed replies refused: their session's previous one was not acknowledged (a client that
+  // does not take its replies), or all sessions' unacknowledged ones reached their bound.
+  std::atomic<uint64_t> unread_streams{0};
   /// Failover heartbeats ignored, by IgnoredHeartbeat (all 0 when failover is off).
   std::array<std::atomic<uint64_t>, size_t(IgnoredHeartbeat::kCount)> heartbeats_ignored{};
   LatencyWindow fuse_ms;

@@ -273,3 +273,147 @@ TEST(SessionBounds, SessionsThatNeverReadCostHonestClientsNothing) {
   // The flood did reach the server: its requests were given up on, not answered.
   EXPECT_TRUE(server.waitForOutput("did not match within", 15s)) << server.output();
 }
+
+namespace {
+
+/// A client that asks for streamed exports and never takes them: its reply reader keeps every
+/// reply it has not taken (KEEP_ALL) and room for one, so it acknowledges nothing more.
+class NeverTakes {
+ public:
+  NeverTakes(int domain, const std::string& id, uint64_t session) : id_(id), session_(session) {
+    const StatusOr<dds_entity_t> joined = transport::joinDomain(domain, true);
+    if (!joined.ok()) throw std::runtime_error(joined.status().message);
+    participant_ = *joined;
+    const std::string partition = transport::replyPartition(id, session);
+    const char* parts[] = {partition.c_str()};
+    dds_qos_t* pq = dds_create_qos();
+    dds_qset_partition(pq, 1, parts);
+    const dds_entity_t subscriber = dds_create_subscriber(participant_, pq, nullptr);
+    dds_delete_qos(pq);
+    const dds_entity_t reply_topic = dds_create_topic(participant_, &occ4d_msgs_ExportReply_desc,
+                                                      transport::kExportReplyTopic, nullptr, nullptr);
+    dds_qos_t* rq = dds_create_qos();
+    dds_qset_reliability(rq, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+    dds_qset_history(rq, DDS_HISTORY_KEEP_ALL, 0);
+    dds_qset_resource_limits(rq, 1, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+    reader_ = dds_create_reader(subscriber, reply_topic, rq, nullptr);
+    dds_delete_qos(rq);
+    dds_qos_t* wq = transport::makeQos(transport::Stream::kRequests);
+    writer_ = dds_create_writer(participant_,
+                                dds_create_topic(participant_, &occ4d_msgs_ExportRequest_desc,
+                                                 transport::kExportRequestTopic, nullptr, nullptr),
+                                wq, nullptr);
+    dds_delete_qos(wq);
+  }
+  ~NeverTakes() { leave(); }
+  void leave() {
+    if (participant_ > 0) dds_delete(participant_);
+    participant_ = 0;
+  }
+  bool waitForServer(std::chrono::milliseconds timeout) { return waitPublicationMatched(writer_, timeout); }
+  void requestStream(uint64_t seq) {
+    char* formats[] = {const_cast<char*>("pcd_ascii")};
+    occ4d_msgs_ExportRequest r{};
+    setHeader(r.header, id_, session_, seq);
+    r.formats._buffer = formats;
+    r.formats._length = r.formats._maximum = 1;
+    r.name_prefix = const_cast<char*>("");
+    r.stream = true;
+    dds_write(writer_, &r);
+  }
+
+ private:
+  std::string id_;
+  uint64_t session_;
+  dds_entity_t participant_ = 0, reader_ = 0, writer_ = 0;
+};
+
+long rssKb(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+  return -1;
+}
+
+/// A frame of `n` occupied voxels (one step) on the fine grid (one map voxel each): a streamed export of it
+/// is tens of MB.
+ForecastFrame denseFrame(uint32_t n) {
+  ForecastFrame f;
+  f.source_id = "dense";
+  f.sequence = 1;
+  f.stamp = 1.0;
+  f.dt = 0.5;
+  f.grid = GridSpec::fine();
+  f.steps.resize(1);
+  f.steps[0].j = 0;
+  for (uint32_t i = 0; i < n; ++i)
+    f.steps[0].occupancy.voxels.push_back({i, 4, 0.9f, Eigen::Vector3f::Zero()});
+  return f;
+}
+
+}  // namespace
+
+// Issue 30 D2: a client that never takes its streamed exports held up to 64 replies of the stream
+// bound (64 MB) in the server's memory, and they stayed after it left. Now a session holds at most
+// one streamed reply its reader has not acknowledged (its further exports are refused unrun), and
+// its writers go when its reader does.
+TEST(SessionBounds, StreamedRepliesNobodyTakesAreBoundedAndFreed) {
+  constexpr int kStreams = occ4d::testing::domains::kUnreadStreams;
+  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kStreams), "--log-level", "warn"});
+  ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
+  client::FramePublisher pub(options(kStreams));
+  ASSERT_TRUE(pub.waitForServer(20s));
+  client::Client c(options(kStreams));
+  pub.publish(denseFrame(600000));
+  const auto verdict = pub.verdict("dense", 1, 60s);
+  ASSERT_TRUE(verdict && verdict->accepted)
+      << (verdict ? verdict->reason + ": " + verdict->message : "no verdict");
+  for (auto deadline = std::chrono::steady_clock::now() + 60s; c.status().frames_fused < 1;) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "frame never fused";
+    std::this_thread::sleep_for(50ms);
+  }
+  // An honest streamed export first: its size is what one unread reply costs. The planning pool
+  // (one worker) runs requests in order: an honest export answered after the hostile ones also
+  // says that those have been handled.
+  client::ExportClient honest(options(kStreams), 120s);
+  auto honestExport = [&] {
+    client::ExportOptions o;
+    o.formats = {"pcd_ascii"};
+    size_t bytes = 0;
+    for (const auto& l : honest.streamLayers(o)) bytes += l.bytes.size();
+    return bytes;
+  };
+  const size_t reply_bytes = honestExport();
+  ASSERT_GT(reply_bytes, size_t(10) << 20) << "the export is too small to measure";
+  const long rss_before = rssKb(server.pid());
+
+  NeverTakes hostile(kStreams, "never-takes", 0xD2);
+  ASSERT_TRUE(hostile.waitForServer(20s));
+  constexpr int kRequests = 20;
+  for (int i = 1; i <= kRequests; ++i) {
+    hostile.requestStream(uint64_t(i));
+    std::this_thread::sleep_for(200ms);
+  }
+  EXPECT_EQ(honestExport(), reply_bytes);
+  const long rss_held = rssKb(server.pid());
+  hostile.leave();
+  // Gone: its writers (and what they hold) go with its reader, within the discovery of its leave.
+  long rss_after = rss_held;
+  for (auto deadline = std::chrono::steady_clock::now() + 30s; std::chrono::steady_clock::now() < deadline;) {
+    rss_after = rssKb(server.pid());
+    if (rss_after < rss_before + long(reply_bytes >> 10)) break;
+    std::this_thread::sleep_for(200ms);
+  }
+  const double mb = double(reply_bytes) / (1 << 20);
+  std::printf(
+      "one streamed reply %.1f MB; server RSS %ld MB before, %ld MB with %d unread requests, %ld MB after "
+      "the client left (held: %.1f replies, left behind: %.1f replies)\n",
+      mb, rss_before >> 10, rss_held >> 10, kRequests, rss_after >> 10,
+      double(rss_held - rss_before) / 1024.0 / mb, double(rss_after - rss_before) / 1024.0 / mb);
+  EXPECT_LT(rss_held - rss_before, long(3 * reply_bytes >> 10)) << "more than a few unread replies held";
+  EXPECT_LT(rss_after - rss_before, long(reply_bytes >> 10))
+      << "the unread replies stayed after the client left";
+  // Still serving.
+  EXPECT_GE(c.status().frames_fused, 1u);
+}

@@ -232,6 +232,10 @@ void addRequestKeys(std::vector<ConfigKey>& k) {
                   F([](ServerConfig& c) -> double& { return c.requests.export_max_disk_mb; })));
   k.push_back(key("requests.max_stream_mb", "streamed export and render bytes of one reply (MB)",
                   F([](ServerConfig& c) -> double& { return c.requests.max_stream_mb; })));
+  k.push_back(
+      key("requests.max_unacked_stream_mb",
+          "streamed replies of all clients not yet acknowledged by their readers (MB); more are refused",
+          F([](ServerConfig& c) -> double& { return c.requests.max_unacked_stream_mb; })));
   k.push_back(key("requests.query_queue_max",
                   "occupancy, box, flow and status requests waiting for a query worker; more are refused",
                   U([](ServerConfig& c) -> uint32_t& { return c.requests.query_queue_max; })));
@@ -464,6 +468,9 @@ Status ServerConfig::isValid() const {
   checkRange(why, "requests.max_render_pixels", r.max_render_pixels, 256.0, double(1 << 28));
   checkRange(why, "requests.export_max_disk_mb", r.export_max_disk_mb, 0.0, double(1 << 24), " MB", nullptr,
              "0 = no bound");
+  if (!(r.max_unacked_stream_mb >= r.max_stream_mb && r.max_unacked_stream_mb <= double(1 << 20)))
+    why << "requests.max_unacked_stream_mb must be in [requests.max_stream_mb, 1048576] MB (got "
+        << r.max_unacked_stream_mb << "); ";
   checkRange(why, "requests.query_queue_max", r.query_queue_max, 1u, 100'000u);
   checkRange(why, "requests.plan_queue_max", r.plan_queue_max, 1u, 100'000u);
   if (!(requests.max_stream_mb > 0 && requests.max_stream_mb <= 1024))

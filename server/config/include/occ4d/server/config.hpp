@@ -29,8 +29,10 @@ struct RequestLimits {
   double max_render_pixels = 70e6;   ///< render: pixels of all frames of one image (one 8192 px BEV fits)
   double export_max_disk_mb = 2048;  ///< export: total size of export_dir after a request (0 = unbounded)
   double max_stream_mb = 64;         ///< streamed export / render bytes of one reply
-  uint32_t query_queue_max = 256;    ///< occupancy / box / flow / status requests waiting for a worker
-  uint32_t plan_queue_max = 64;      ///< plan / check / rollout / export / render requests waiting
+  /// streamed export / render bytes of all sessions whose readers have not acknowledged them yet
+  double max_unacked_stream_mb = 256;
+  uint32_t query_queue_max = 256;  ///< occupancy / box / flow / status requests waiting for a worker
+  uint32_t plan_queue_max = 64;    ///< plan / check / rollout / export / render requests waiting
 };
 
 struct ServerConfig {
