@@ -3,10 +3,14 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <set>
+#include <thread>
 
 #include "occ4d/export/export.hpp"
 #include "synthetic_layer.hpp"
@@ -153,6 +157,66 @@ TEST_F(ExportLayers, PruneKeepsTheNewestRuns) {
   EXPECT_EQ(pruneOldExports(root_.string(), "auto", 0).value(), 0);
   EXPECT_EQ(pruneOldExports(root_.string(), "never_written", 2).value(), 0);
   EXPECT_FALSE(pruneOldExports(root_.string(), "../", 2).ok());
+}
+
+// Issue 30 S3: the export directory (and a sub-directory of a prefix) swapped for a symlink to a
+// directory outside while exports run. Names were resolved by path and then opened by path again,
+// so a swap between the two (or a link in place when the root was resolved) let a file out of
+// export_dir. Now the root is opened with O_NOFOLLOW and every step below it goes through a
+// directory descriptor: an export may be refused while the link is in place, but no file lands
+// outside.
+TEST_F(ExportLayers, SwappingDirectoriesForSymlinksLetsNoFileOut) {
+  const fs::path outside = base_ / "outside";
+  fs::create_directories(outside);
+  fs::create_directories(root_ / "run");
+  const fs::path real_root = base_ / "exports.real", real_run = root_ / "run.real";
+  std::atomic<bool> stop{false};
+  std::atomic<uint64_t> swaps{0};
+  std::thread swapper([&] {
+    std::error_code ec;
+    while (!stop) {
+      // The export directory itself, then the prefix's sub-directory, each for a moment a link.
+      fs::rename(root_, real_root, ec);
+      fs::create_directory_symlink(outside, root_, ec);
+      std::this_thread::yield();
+      fs::remove(root_, ec);
+      fs::rename(real_root, root_, ec);
+      fs::rename(root_ / "run", real_run, ec);
+      fs::create_directory_symlink(outside, root_ / "run", ec);
+      std::this_thread::yield();
+      fs::remove(root_ / "run", ec);
+      fs::rename(real_run, root_ / "run", ec);
+      ++swaps;
+      std::this_thread::sleep_for(std::chrono::microseconds(300));  // exports get through meanwhile
+    }
+  });
+  const std::vector<KeyedLayer> layers = {{1, 0.5, testing::syntheticLayer(0.5, 1u)}};
+  int written_ok = 0, refused = 0;
+  std::string thrown;
+  try {
+    // Until many exports got through between many swaps (the old code let files out within a
+    // few hundred tries), or 60 s.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    for (int i = 0; (written_ok < 300 || swaps < 300) && std::chrono::steady_clock::now() < deadline; ++i) {
+      std::vector<std::string> written;
+      const Status st =
+          exportLayers(root_.string(), i % 2 ? "run/" : "", layers, {ExportFormat::kPcdBinary}, &written);
+      (st.ok() ? written_ok : refused)++;
+    }
+  } catch (const std::exception& e) {
+    thrown = e.what();
+  }
+  stop = true;
+  swapper.join();
+  std::vector<std::string> escaped;
+  std::error_code ec;
+  for (const auto& e : fs::recursive_directory_iterator(outside, ec)) escaped.push_back(e.path().string());
+  std::printf("exports during %llu swaps: %d written, %d refused, %zu files outside\n",
+              static_cast<unsigned long long>(swaps.load()), written_ok, refused, escaped.size());
+  EXPECT_TRUE(escaped.empty()) << escaped.size() << " files escaped the export directory, e.g. "
+                               << escaped.front();
+  EXPECT_GT(written_ok, 0) << "no export got through between the swaps";
+  EXPECT_EQ(thrown, "") << "an export threw instead of refusing";
 }
 
 }  // namespace

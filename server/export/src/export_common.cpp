@@ -1,10 +1,15 @@
 // Format names, validation, frame changes and dispatch: the parts of export that need no PCL or
 // OctoMap headers.
 
+#include <dirent.h>
+#include <fcntl.h>
 #include <stdlib.h>
+#include <sys/random.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -21,41 +26,96 @@ namespace occ4d::exporter {
 
 namespace detail {
 
+std::string descriptorPath(int fd) { return "/proc/self/fd/" + std::to_string(fd); }
+
+int openDirectoryBelow(int dirfd, const std::string& name, bool create, std::string* why) {
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    const int fd = ::openat(dirfd, name.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd >= 0) return fd;
+    if (errno == ENOENT && create && attempt == 0) {
+      if (::mkdirat(dirfd, name.c_str(), 0755) == 0 || errno == EEXIST) continue;
+    }
+    if (errno == ELOOP || errno == ENOTDIR)
+      *why =
+          "'" + name + "' is a symbolic link or not a directory (refused: nothing is written through links)";
+    else
+      *why = "cannot open directory '" + name + "': " + std::strerror(errno);
+    return -1;
+  }
+  *why = "cannot open directory '" + name + "': " + std::strerror(errno);
+  return -1;
+}
+
+namespace {
+/// 16 random hex digits (getrandom): a temporary name nobody can predict.
+std::string randomHex() {
+  unsigned char bytes[8];
+  if (::getrandom(bytes, sizeof bytes, 0) != ssize_t(sizeof bytes)) {
+    const auto t = std::chrono::steady_clock::now().time_since_epoch().count();
+    std::memcpy(bytes, &t, sizeof bytes);
+  }
+  char hex[17];
+  for (size_t i = 0; i < sizeof bytes; ++i) std::snprintf(hex + 2 * i, 3, "%02x", bytes[i]);
+  return hex;
+}
+
+/// Removes every entry of the directory `dirfd` (the writers leave files only), then the
+/// directory `name` below `parentfd`.
+void removePrivateDirectory(int parentfd, int dirfd, const std::string& name) {
+  if (DIR* d = ::fdopendir(::dup(dirfd))) {
+    while (const dirent* e = ::readdir(d))
+      if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0)
+        ::unlinkat(dirfd, e->d_name, 0);
+    ::closedir(d);
+  }
+  ::unlinkat(parentfd, name.c_str(), AT_REMOVEDIR);
+}
+}  // namespace
+
 Status writeAtomically(const std::string& path, const std::function<Status(const std::string&)>& write) {
   namespace fs = std::filesystem;
   if (path.empty()) return Status::error("empty output path");
   const fs::path target(path);
-  std::error_code ec;
-  if (target.has_parent_path() && !fs::is_directory(target.parent_path(), ec))
-    return Status::error("directory '" + target.parent_path().string() + "' does not exist");
+  const std::string file = target.filename().string();
+  if (file.empty() || file == "." || file == "..") return Status::error("'" + path + "' names no file");
   // PCL and OctoMap open the file by name (following links, no O_EXCL), so the temporary is
   // not made beside the target under a name others can predict (issue 30 S2: ".tmp.<pid>.<n>"
-  // and a link planted there was written through). It goes into a fresh directory of its own
-  // that mkdtemp creates with a random name and mode 0700: nobody else can put anything into
-  // it. Same parent, so the rename cannot cross file systems; one directory per call, so two
-  // exports of the same name at once (auto-export and a DDS request) do not share it.
+  // and a link planted there was written through). It goes into a fresh directory of its own,
+  // with a random name and mode 0700, made and opened through the parent's descriptor (opened
+  // once here); the writer is given the path through that directory's descriptor
+  // (/proc/self/fd/N/<file>), and the rename goes from descriptor to descriptor. A directory
+  // swapped for a symlink meanwhile (issue 30 S3) changes none of them. Same parent, so the
+  // rename cannot cross file systems; one directory per call, so two exports of the same name
+  // at once (auto-export and a DDS request) do not share it.
   const fs::path parent = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  std::string tmpl = (parent / ("." + target.filename().string() + ".tmp-XXXXXX")).string();
-  if (::mkdtemp(tmpl.data()) == nullptr)
-    return Status::error("cannot create a temporary directory beside '" + path +
-                         "': " + std::strerror(errno));
-  const fs::path private_dir(tmpl);
-  const std::string tmp = (private_dir / target.filename()).string();
-  auto cleanUp = [&] {
-    std::error_code ignored;
-    fs::remove_all(private_dir, ignored);
-  };
-  if (Status written = write(tmp); !written.ok()) {
-    cleanUp();
-    return written;
+  const int parentfd = ::open(parent.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (parentfd < 0) return Status::error("directory '" + parent.string() + "' does not exist");
+  std::string name;
+  int made = -1;
+  for (int attempt = 0; attempt < 8 && made != 0; ++attempt) {
+    name = "." + file + ".tmp-" + randomHex();
+    made = ::mkdirat(parentfd, name.c_str(), 0700);
+    if (made != 0 && errno != EEXIST) break;
   }
-  fs::rename(tmp, target, ec);
-  if (ec) {
-    cleanUp();
-    return Status::error("cannot rename onto '" + path + "': " + ec.message());
+  if (made != 0) {
+    const std::string why = std::strerror(errno);
+    ::close(parentfd);
+    return Status::error("cannot create a temporary directory beside '" + path + "': " + why);
   }
-  cleanUp();
-  return Status::success();
+  const int dirfd = ::openat(parentfd, name.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (dirfd < 0) {
+    const std::string why = std::strerror(errno);
+    ::unlinkat(parentfd, name.c_str(), AT_REMOVEDIR);
+    ::close(parentfd);
+    return Status::error("cannot open the temporary directory beside '" + path + "': " + why);
+  }
+  Status result = write(descriptorPath(dirfd) + "/" + file);
+  if (result.ok() && ::renameat(dirfd, file.c_str(), parentfd, file.c_str()) != 0)
+    result = Status::error("cannot rename onto '" + path + "': " + std::strerror(errno));
+  removePrivateDirectory(parentfd, dirfd, name);
+  ::close(dirfd);
+  ::close(parentfd);
+  return result;
 }
 
 }  // namespace detail

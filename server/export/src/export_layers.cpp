@@ -1,6 +1,11 @@
 // Multi-layer export under the export directory, and the auto-export options' validation.
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <system_error>
 
@@ -15,6 +20,27 @@ Status exportLayers(const std::string& export_dir, const std::string& relative_p
   namespace fs = std::filesystem;
   if (written) written->clear();
   if (formats.empty()) return Status::error("no export format given");
+  // The export directory is opened once, refusing a symlink in its place, and every directory
+  // below it is opened through its parent's descriptor with O_NOFOLLOW: a directory swapped for
+  // a link while the export runs (issue 30 S3) is refused, never written through. Files are
+  // written through those descriptors (writeAtomically).
+  if (export_dir.empty()) return Status::error("no export directory configured");
+  const int rootfd = ::open(export_dir.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (rootfd < 0)
+    return Status::error("export directory '" + export_dir + "' " +
+                         (errno == ELOOP || errno == ENOTDIR
+                              ? std::string("is a symbolic link or not a directory")
+                              : "cannot be opened: " + std::string(std::strerror(errno))));
+  struct Closer {
+    std::vector<int> fds;
+    ~Closer() {
+      for (int fd : fds) ::close(fd);
+    }
+  } open_fds{{rootfd}};
+  // What the descriptor names now: the reported paths are those of the directory written into.
+  std::error_code ec;
+  const fs::path root = fs::read_symlink(detail::descriptorPath(rootfd), ec);
+  if (ec) return Status::error("cannot name the export directory '" + export_dir + "': " + ec.message());
   // "pcd" and "pcd_binary" are one format: write (and report) its file once.
   std::vector<ExportFormat> unique;
   for (ExportFormat f : formats)
@@ -22,19 +48,23 @@ Status exportLayers(const std::string& export_dir, const std::string& relative_p
   for (const KeyedLayer& layer : layers) {
     for (ExportFormat f : unique) {
       const std::string name = layerFileName(relative_prefix, layer.key, layer.t, f);
-      auto path = resolveExportPath(export_dir, name);
-      if (!path.ok()) return path.status();
-      std::error_code ec;
-      fs::create_directories(fs::path(*path).parent_path(), ec);
-      if (ec) return Status::error("cannot create directory for '" + name + "': " + ec.message());
-      // Resolve again: a symlink swapped in while the directories were made must not win.
-      path = resolveExportPath(export_dir, name);
-      if (!path.ok()) return path.status();
-      if (const Status st = writeLayer(layer.cloud, layer.with_free_space ? &layer.free : nullptr, *path, f);
+      // The name's own checks (absolute, "..", NUL, a link inside pointing out) with their reasons.
+      if (auto checked = resolveExportPath(export_dir, name); !checked.ok()) return checked.status();
+      const fs::path rel = fs::path(name).lexically_normal();
+      int dirfd = rootfd;
+      for (const fs::path& part : rel.parent_path()) {
+        if (part.empty() || part == ".") continue;
+        std::string why;
+        dirfd = detail::openDirectoryBelow(dirfd, part.string(), true, &why);
+        if (dirfd < 0) return Status::error("cannot export '" + name + "': " + why);
+        open_fds.fds.push_back(dirfd);
+      }
+      const std::string path = detail::descriptorPath(dirfd) + "/" + rel.filename().string();
+      if (const Status st = writeLayer(layer.cloud, layer.with_free_space ? &layer.free : nullptr, path, f);
           !st.ok())
         return Status::error("layer " + std::to_string(layer.key) + " as " +
                              std::string(exportFormatName(f)) + ": " + st.message);
-      if (written) written->push_back(*path);
+      if (written) written->push_back((root / rel).string());
     }
   }
   return Status::success();

@@ -10,10 +10,20 @@
 namespace occ4d::exporter::detail {
 
 /// Calls write(tmp_path) and renames tmp_path to path on success; removes it on failure.
-/// tmp_path lies in a fresh mode-0700 directory with a random name beside `path` (mkdtemp),
-/// so no one else can predict it or plant a link there; the directory is removed afterwards.
+/// tmp_path lies in a fresh mode-0700 directory with a random name beside `path`, made and
+/// opened through the descriptor of path's parent (opened once) and named to the writer through
+/// its own descriptor, so no one can predict it, plant a link there, or redirect it by swapping
+/// a directory for a link; the directory is removed afterwards.
 Status writeAtomically(const std::string& path,
                        const std::function<Status(const std::string& tmp_path)>& write);
+
+/// "/proc/self/fd/<fd>": a path that names the directory `fd` was opened on, whatever is at its
+/// old path now.
+std::string descriptorPath(int fd);
+
+/// openat(dirfd, name, O_DIRECTORY | O_NOFOLLOW), made first (0755) if missing and `create`;
+/// -1 and `why` when it is a symlink, not a directory, or cannot be opened.
+int openDirectoryBelow(int dirfd, const std::string& name, bool create, std::string* why);
 
 /// resolveExportPath, optionally accepting an existing directory (for retention clean-up).
 StatusOr<std::string> resolveInside(const std::string& export_dir, const std::string& requested,
