@@ -1,5 +1,6 @@
 // Multi-layer export under the export directory, and the auto-export options' validation.
 
+#include <dirent.h>
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -89,23 +90,80 @@ Status validateAutoExportOptions(const AutoExportOptions& o) {
   return Status::success();
 }
 
+namespace {
+/// Removes entry `name` of directory `dirfd`, a directory with everything in it, never following
+/// a symlink (a link is removed itself). False with errno set on failure.
+bool removeBelow(int dirfd, const char* name, int depth = 0) {
+  if (::unlinkat(dirfd, name, 0) == 0) return true;
+  if (errno != EISDIR && errno != EPERM) return errno == ENOENT;
+  if (depth > 64) return false;
+  const int sub = ::openat(dirfd, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (sub < 0) return false;
+  if (DIR* d = ::fdopendir(sub)) {  // owns `sub` from here
+    std::vector<std::string> names;
+    while (const dirent* e = ::readdir(d))
+      if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0) names.push_back(e->d_name);
+    bool ok = true;
+    for (const std::string& n : names) ok = removeBelow(::dirfd(d), n.c_str(), depth + 1) && ok;
+    ::closedir(d);
+    if (!ok) return false;
+  } else {
+    ::close(sub);
+    return false;
+  }
+  return ::unlinkat(dirfd, name, AT_REMOVEDIR) == 0 || errno == ENOENT;
+}
+}  // namespace
+
 StatusOr<int> pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last) {
   namespace fs = std::filesystem;
   if (keep_last < 0) return Status::error("keep_last must be >= 0");
   if (keep_last == 0) return 0;
   const auto dir = detail::resolveInside(export_dir, subdir, true);
   if (!dir.ok()) return dir.status();
-  std::error_code ec;
-  if (!fs::exists(*dir, ec)) return 0;  // nothing exported yet
-  std::vector<fs::path> entries;
-  for (const auto& e : fs::directory_iterator(*dir, ec)) entries.push_back(e.path());
-  if (ec) return Status::error("cannot list '" + *dir + "': " + ec.message());
+  // Listed and removed through descriptors opened with O_NOFOLLOW from the export directory
+  // down (as exportLayers writes): a directory swapped for a link meanwhile is refused, never
+  // listed or emptied through the link.
+  const int rootfd = ::open(export_dir.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (rootfd < 0)
+    return Status::error("export directory '" + export_dir + "' cannot be opened without following a link");
+  std::vector<int> fds{rootfd};
+  struct Closer {
+    std::vector<int>& fds;
+    ~Closer() {
+      for (int fd : fds) ::close(fd);
+    }
+  } closer{fds};
+  int dirfd = rootfd;
+  for (const fs::path& part : fs::path(subdir).lexically_normal()) {
+    if (part.empty() || part == ".") continue;
+    std::string why;
+    const int next = ::openat(dirfd, part.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (next < 0) {
+      if (errno == ENOENT) return 0;  // nothing exported yet
+      return Status::error("cannot open '" + subdir +
+                           "' below the export directory without following a link: " + std::strerror(errno));
+    }
+    fds.push_back(next);
+    dirfd = next;
+  }
+  std::vector<std::string> entries;
+  const int listfd = ::dup(dirfd);
+  DIR* d = listfd >= 0 ? ::fdopendir(listfd) : nullptr;
+  if (!d) {
+    if (listfd >= 0) ::close(listfd);
+    return Status::error("cannot list '" + *dir + "': " + std::strerror(errno));
+  }
+  while (const dirent* e = ::readdir(d))
+    if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0) entries.push_back(e->d_name);
+  ::closedir(d);
   std::sort(entries.begin(), entries.end());
   int removed = 0;
   for (size_t i = 0; i + size_t(keep_last) < entries.size(); ++i) {
-    // remove_all does not follow symlinks: a planted link is removed, not its target.
-    fs::remove_all(entries[i], ec);
-    if (ec) return Status::error("cannot remove '" + entries[i].string() + "': " + ec.message());
+    // A planted link is removed, not its target.
+    if (!removeBelow(dirfd, entries[i].c_str()))
+      return Status::error("cannot remove '" + (fs::path(*dir) / entries[i]).string() +
+                           "': " + std::strerror(errno));
     ++removed;
   }
   return removed;
