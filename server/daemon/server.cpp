@@ -417,6 +417,7 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
   meta.participant = participantOf(ep.request_reader, info.publication_handle);
   bool matched = false;
   const dds_entity_t writer = replyWriter(e, meta, &matched);  // start matching now
+  if (matched && streamStalled(e, meta)) return;               // refused there, before it costs a worker
   Job job;
   try {
     job = ep.spec.prepare(sample, meta);
@@ -590,6 +591,34 @@ void Occ4dServer::sweepStreams() {
     }
     ++it;
   }
+}
+
+bool Occ4dServer::streamStalled(size_t endpoint, const RequestMeta& meta) {
+  dds_entity_t previous = 0;
+  size_t previous_bytes = 0;
+  {
+    std::lock_guard lock(writers_mutex_);
+    auto it = client_writers_.find(meta.clientKey());
+    if (it == client_writers_.end()) return false;
+    const ClientWriters& cw = it->second;
+    // Only a request of the endpoint whose streamed reply is unacknowledged, once the wait for
+    // its acknowledgement is over.
+    if (cw.stream_writer == 0 || cw.stream_writer != cw.writers[endpoint] ||
+        std::chrono::steady_clock::now() - cw.stream_written < kStreamAckWait)
+      return false;
+    previous = cw.stream_writer;
+    previous_bytes = cw.stream_bytes;
+  }
+  if (dds_wait_for_acks(previous, 0) == DDS_RETCODE_OK) return false;  // the sweep forgets it
+  const std::string why =
+      "request not run: this session's previous streamed reply (" + std::to_string(previous_bytes >> 20) +
+      " MB) is still not acknowledged by its reader; take your replies (the server keeps at most one "
+      "unacknowledged streamed reply per session)";
+  if (stats_.unread_streams.fetch_add(1) % 100 == 0)
+    spdlog::warn("{} request {} of '{}': {}", endpoints_[endpoint].spec.request_topic, meta.seq,
+                 meta.client_id, why);
+  replyError(endpoint, meta, ReplyStatus::kServerError, why);
+  return true;
 }
 
 bool Occ4dServer::admitStream(size_t endpoint, const RequestMeta& meta, size_t bytes) {

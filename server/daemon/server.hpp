@@ -175,6 +175,9 @@ class Occ4dServer {
   /// Whether a streamed reply of `bytes` may be written to `meta`'s session now; if not, refuses
   /// it (answered with the reason) and returns false.
   bool admitStream(size_t endpoint, const RequestMeta& meta, size_t bytes);
+  /// Whether `meta`'s session still has a streamed reply of this endpoint unacknowledged past
+  /// kStreamAckWait; if so, refuses the request before it is run (dispatch thread).
+  bool streamStalled(size_t endpoint, const RequestMeta& meta);
   /// Forgets streamed replies their readers acknowledged since; deletes the writers of a session
   /// whose reader left with one unacknowledged (what they hold goes with them). Match thread.
   void sweepStreams();
