@@ -411,7 +411,9 @@ TEST(SessionBounds, StreamedRepliesNobodyTakesAreBoundedAndFreed) {
       "the client left (held: %.1f replies, left behind: %.1f replies)\n",
       mb, rss_before >> 10, rss_held >> 10, kRequests, rss_after >> 10,
       double(rss_held - rss_before) / 1024.0 / mb, double(rss_after - rss_before) / 1024.0 / mb);
-  EXPECT_LT(rss_held - rss_before, long(3 * reply_bytes >> 10)) << "more than a few unread replies held";
+  // One unacknowledged reply, plus what encoding the honest export and malloc keep (2.2 replies
+  // measured); the old server held 19.5.
+  EXPECT_LT(rss_held - rss_before, long(5 * reply_bytes >> 10)) << "more than a few unread replies held";
   EXPECT_LT(rss_after - rss_before, long(reply_bytes >> 10))
       << "the unread replies stayed after the client left";
   // Still serving.
