@@ -43,6 +43,18 @@ FrameLimits limitsForMap(FrameLimits limits, const MapParams& map) {
 /// How long a first reply waits for the client's reader to match its new writer (discovery of
 /// the new writer can take seconds on a loaded host with many clients starting at once).
 constexpr auto kReaderMatchWait = std::chrono::seconds(10);
+/// Requests waiting for their sender's reader to match, at most (the oldest are dropped past
+/// this), and per session: a flood of sessions that never read cannot hold the memory.
+constexpr size_t kMaxParked = 256;
+constexpr size_t kMaxParkedPerSession = 16;
+/// How long a streamed reply waits for the session's previous one to be acknowledged before it is
+/// refused (a 64 MB reply crosses loopback in well under a second; a client that takes its
+/// replies acknowledges by then).
+constexpr auto kStreamAckWait = std::chrono::seconds(2);
+/// How often the match thread forgets acknowledged streamed replies.
+constexpr auto kStreamSweep = std::chrono::milliseconds(100);
+/// How often parked requests are checked for their reader.
+constexpr auto kMatchPoll = std::chrono::milliseconds(2);
 /// Writers of a client session unused this long are deleted (the process is likely gone).
 constexpr auto kIdleClientWriters = std::chrono::minutes(10);
 }  // namespace
@@ -135,6 +147,7 @@ Status Occ4dServer::start() {
   running_ = true;
   ingest_thread_ = std::thread([this] { ingestLoop(); });
   dispatch_thread_ = std::thread([this] { dispatchLoop(); });
+  match_thread_ = std::thread([this] { matchLoop(); });
   spdlog::info(
       "occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s, "
       "planner {})",
@@ -149,6 +162,8 @@ void Occ4dServer::stop() {
   dds_set_guardcondition(dispatch_guard_, true);
   if (ingest_thread_.joinable()) ingest_thread_.join();
   if (dispatch_thread_.joinable()) dispatch_thread_.join();
+  park_cv_.notify_all();
+  if (match_thread_.joinable()) match_thread_.join();
   query_pool_->stop();
   plan_pool_->stop();
   dds_delete(participant_);
@@ -401,7 +416,8 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
   meta.nonce = who.nonce;
   meta.participant = participantOf(ep.request_reader, info.publication_handle);
   bool matched = false;
-  replyWriter(e, meta, &matched);  // start matching now, while the job waits in its queue
+  const dds_entity_t writer = replyWriter(e, meta, &matched);  // start matching now
+  if (matched && streamStalled(e, meta)) return;               // refused there, before it costs a worker
   Job job;
   try {
     job = ep.spec.prepare(sample, meta);
@@ -409,8 +425,8 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
     ++stats_.worker_failures;
     spdlog::error("{} request {} of '{}' failed while decoded: {}", ep.spec.request_topic, meta.seq,
                   meta.client_id, ex.what());
-    replyError(e, meta, ReplyStatus::kServerError, std::string("server error: ") + ex.what());
-    return;
+    const std::string why = std::string("server error: ") + ex.what();
+    job = [this, e, meta, why] { replyError(e, meta, ReplyStatus::kServerError, why); };
   }
   if (!job) return;
   // A failure that escapes the job is counted and still answered.
@@ -432,16 +448,244 @@ void Occ4dServer::dispatchOne(size_t e, const void* sample, const dds_sample_inf
       replyError(e, meta, ReplyStatus::kServerError, "server error: unknown exception");
     }
   };
+  if (!matched && writer >= 0) {
+    // The sender's reply reader has not matched this writer yet (a new session, or one that never
+    // reads): the request waits beside the workers, not on one (matchLoop). A reply written
+    // before the match would be lost (replies are volatile).
+    park(e, meta, writer, std::move(guarded));
+    return;
+  }
   // A cheap query whose reply can go out at once (writer matched, no frame holding the map's
   // writer lock) is answered here: the hop to a worker was a third of a single-point round trip.
   // Not while planning work is queued or running: back-to-back queries answered here then took
   // the CPU from the planners (occ4d-bench plan: plans/s halved); they wait in the pool instead.
-  if (!ep.spec.heavy && matched && ep.spec.answer_inline && ep.spec.answer_inline(sample) &&
-      !map_.applying() && cancels_.queuedAndRunning() == std::pair<size_t, size_t>{0, 0}) {
+  if (!ep.spec.heavy && ep.spec.answer_inline && ep.spec.answer_inline(sample) && !map_.applying() &&
+      cancels_.queuedAndRunning() == std::pair<size_t, size_t>{0, 0}) {
     guarded();
     return;
   }
-  (ep.spec.heavy ? plan_pool_ : query_pool_)->push(std::move(guarded));
+  submit(e, meta, std::move(guarded));
+}
+
+void Occ4dServer::submit(size_t e, const RequestMeta& meta, Job job) {
+  const bool heavy = endpoints_[e].spec.heavy;
+  WorkQueue& pool = heavy ? *plan_pool_ : *query_pool_;
+  const size_t max_pending = heavy ? config_.requests.plan_queue_max : config_.requests.query_queue_max;
+  if (pool.tryPush(std::move(job), max_pending)) return;
+  if (stats_.queue_full.fetch_add(1) % 100 == 0)
+    spdlog::warn("refused {} request {} of '{}': {} requests wait for a {} worker (requests.{}_queue_max)",
+                 endpoints_[e].spec.request_topic, meta.seq, meta.client_id, max_pending,
+                 heavy ? "planning" : "query", heavy ? "plan" : "query");
+  replyError(e, meta, ReplyStatus::kServerError,
+             "server busy: " + std::to_string(max_pending) + " requests already wait for a " +
+                 (heavy ? "planning" : "query") + " worker (requests." + (heavy ? "plan" : "query") +
+                 "_queue_max); try again later");
+}
+
+void Occ4dServer::park(size_t e, const RequestMeta& meta, dds_entity_t writer, Job job) {
+  const std::string key = meta.clientKey();
+  std::vector<Parked> dropped;  // destroyed outside the lock
+  {
+    std::lock_guard lock(park_mutex_);
+    size_t of_session = 0;
+    for (const Parked& p : parked_) of_session += p.meta.clientKey() == key;
+    if (of_session >= kMaxParkedPerSession || parked_.size() >= kMaxParked) {
+      // The oldest of the session (or of all): nearest to giving up on its reader anyway.
+      auto victim = parked_.begin();
+      if (of_session >= kMaxParkedPerSession)
+        while (victim->meta.clientKey() != key) ++victim;
+      dropped.push_back(std::move(*victim));
+      parked_.erase(victim);
+    }
+    Parked p;
+    p.endpoint = e;
+    p.meta = meta;
+    p.job = std::move(job);
+    p.writer = writer;
+    p.deadline = std::chrono::steady_clock::now() + kReaderMatchWait;
+    parked_.push_back(std::move(p));
+  }
+  park_cv_.notify_one();
+  for (const Parked& d : dropped)
+    if (stats_.no_reader.fetch_add(1) % 100 == 0)
+      spdlog::warn("dropped {} request {} of '{}': too many requests wait for their client's reader to match",
+                   endpoints_[d.endpoint].spec.request_topic, d.meta.seq, d.meta.client_id);
+}
+
+void Occ4dServer::matchLoop() {
+  std::vector<Parked> ready, expired;
+  auto last_sweep = std::chrono::steady_clock::now();
+  while (running_) {
+    if (std::chrono::steady_clock::now() - last_sweep >= kStreamSweep) {
+      sweepStreams();
+      last_sweep = std::chrono::steady_clock::now();
+    }
+    {
+      std::unique_lock lock(park_mutex_);
+      if (parked_.empty())
+        park_cv_.wait_for(lock, kStreamSweep);
+      else
+        park_cv_.wait_for(lock, kMatchPoll);
+      if (!running_) break;
+      const auto now = std::chrono::steady_clock::now();
+      for (auto it = parked_.begin(); it != parked_.end();) {
+        if (readerMatched(it->writer, it->meta.participant, &it->seen_total)) {
+          ready.push_back(std::move(*it));
+          it = parked_.erase(it);
+        } else if (now >= it->deadline) {
+          expired.push_back(std::move(*it));
+          it = parked_.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    }
+    for (Parked& p : ready) {
+      {
+        std::lock_guard lock(writers_mutex_);
+        auto it = client_writers_.find(p.meta.clientKey());
+        if (it != client_writers_.end() && it->second.writers[p.endpoint] == p.writer)
+          it->second.matched[p.endpoint] = 1;
+      }
+      submit(p.endpoint, p.meta, std::move(p.job));
+    }
+    ready.clear();
+    for (const Parked& p : expired) {
+      if (stats_.no_reader.fetch_add(1) % 100 == 0)
+        spdlog::warn(
+            "request {} of '{}' on {} not answered: the client's reply reader did not match within {} s "
+            "(client gone, or it never reads; {} such requests so far)",
+            p.meta.seq, p.meta.client_id, endpoints_[p.endpoint].spec.request_topic,
+            std::chrono::duration_cast<std::chrono::seconds>(kReaderMatchWait).count(),
+            stats_.no_reader.load());
+      bool more = false;
+      {
+        std::lock_guard lock(park_mutex_);
+        for (const Parked& q : parked_) more = more || q.meta.clientKey() == p.meta.clientKey();
+      }
+      if (!more) forgetUnmatchedSession(p.meta.clientKey());
+    }
+    expired.clear();
+  }
+}
+
+void Occ4dServer::sweepStreams() {
+  std::lock_guard lock(writers_mutex_);
+  for (auto it = client_writers_.begin(); it != client_writers_.end();) {
+    ClientWriters& cw = it->second;
+    if (cw.stream_writer != 0 && dds_wait_for_acks(cw.stream_writer, 0) == DDS_RETCODE_OK) {
+      cw.stream_writer = 0;
+      cw.stream_bytes = 0;
+    }
+    dds_publication_matched_status_t st{};
+    if (cw.stream_writer != 0 &&
+        (dds_get_publication_matched_status(cw.stream_writer, &st) != DDS_RETCODE_OK ||
+         st.current_count == 0)) {
+      // Its reader left (or the writer is gone) with a streamed reply unacknowledged: the
+      // session's writers go now, not after kIdleClientWriters, and what they held with them.
+      spdlog::info("client '{}' left with a streamed reply of {} MB unacknowledged; its writers are deleted",
+                   it->first, cw.stream_bytes >> 20);
+      dds_delete(cw.publisher);
+      it = client_writers_.erase(it);
+      continue;
+    }
+    ++it;
+  }
+}
+
+bool Occ4dServer::streamStalled(size_t endpoint, const RequestMeta& meta) {
+  dds_entity_t previous = 0;
+  size_t previous_bytes = 0;
+  {
+    std::lock_guard lock(writers_mutex_);
+    auto it = client_writers_.find(meta.clientKey());
+    if (it == client_writers_.end()) return false;
+    const ClientWriters& cw = it->second;
+    // Only a request of the endpoint whose streamed reply is unacknowledged, once the wait for
+    // its acknowledgement is over.
+    if (cw.stream_writer == 0 || cw.stream_writer != cw.writers[endpoint] ||
+        std::chrono::steady_clock::now() - cw.stream_written < kStreamAckWait)
+      return false;
+    previous = cw.stream_writer;
+    previous_bytes = cw.stream_bytes;
+  }
+  if (dds_wait_for_acks(previous, 0) == DDS_RETCODE_OK) return false;  // the sweep forgets it
+  const std::string why =
+      "request not run: this session's previous streamed reply (" + std::to_string(previous_bytes >> 20) +
+      " MB) is still not acknowledged by its reader; take your replies (the server keeps at most one "
+      "unacknowledged streamed reply per session)";
+  if (stats_.unread_streams.fetch_add(1) % 100 == 0)
+    spdlog::warn("{} request {} of '{}': {}", endpoints_[endpoint].spec.request_topic, meta.seq,
+                 meta.client_id, why);
+  replyError(endpoint, meta, ReplyStatus::kServerError, why);
+  return true;
+}
+
+bool Occ4dServer::admitStream(size_t endpoint, const RequestMeta& meta, size_t bytes) {
+  const std::string key = meta.clientKey();
+  dds_entity_t previous = 0;
+  size_t previous_bytes = 0;
+  std::chrono::steady_clock::time_point written;
+  {
+    std::lock_guard lock(writers_mutex_);
+    auto it = client_writers_.find(key);
+    if (it == client_writers_.end()) return true;
+    previous = it->second.stream_writer;
+    previous_bytes = it->second.stream_bytes;
+    written = it->second.stream_written;
+  }
+  std::string why;
+  if (previous != 0) {
+    // Waits for the previous streamed reply's acknowledgement, up to kStreamAckWait after it was
+    // written: a client that takes its replies costs nothing here, one that does not costs a
+    // worker this wait once (later ones find it expired at once).
+    const auto left = kStreamAckWait - (std::chrono::steady_clock::now() - written);
+    const dds_duration_t wait =
+        left.count() > 0 ? dds_duration_t(std::chrono::duration_cast<std::chrono::nanoseconds>(left).count())
+                         : 0;
+    if (dds_wait_for_acks(previous, wait) == DDS_RETCODE_OK) {
+      std::lock_guard lock(writers_mutex_);
+      auto it = client_writers_.find(key);
+      if (it != client_writers_.end() && it->second.stream_writer == previous) {
+        it->second.stream_writer = 0;
+        it->second.stream_bytes = 0;
+      }
+    } else {
+      why = "streamed reply not sent: this session's previous streamed reply (" +
+            std::to_string(previous_bytes >> 20) + " MB) is still not acknowledged by its reader after " +
+            std::to_string(std::chrono::duration_cast<std::chrono::seconds>(kStreamAckWait).count()) +
+            " s; take your replies (the server keeps at most one unacknowledged streamed reply per session)";
+    }
+  }
+  if (why.empty()) {
+    const size_t bound = size_t(config_.requests.max_unacked_stream_mb * double(1 << 20));
+    size_t held = 0;
+    {
+      std::lock_guard lock(writers_mutex_);
+      for (const auto& [k, cw] : client_writers_) held += k == key ? 0 : cw.stream_bytes;
+    }
+    if (held + bytes > bound)
+      why =
+          "server busy: " + std::to_string(held >> 20) +
+          " MB of streamed replies wait for their clients' acknowledgement (requests.max_unacked_stream_mb " +
+          std::to_string(bound >> 20) + "); try again later";
+  }
+  if (why.empty()) return true;
+  if (stats_.unread_streams.fetch_add(1) % 100 == 0)
+    spdlog::warn("reply {} to '{}' on {}: {}", meta.seq, meta.client_id,
+                 endpoints_[endpoint].spec.reply_topic, why);
+  replyError(endpoint, meta, ReplyStatus::kServerError, why);
+  return false;
+}
+
+void Occ4dServer::forgetUnmatchedSession(const std::string& key) {
+  std::lock_guard lock(writers_mutex_);
+  auto it = client_writers_.find(key);
+  if (it == client_writers_.end()) return;
+  for (char m : it->second.matched)
+    if (m) return;  // it did read once: its writers stay (idle ones go after kIdleClientWriters)
+  dds_delete(it->second.publisher);
+  client_writers_.erase(it);
 }
 
 uint64_t Occ4dServer::participantOf(dds_entity_t reader, dds_instance_handle_t publication) {
@@ -500,27 +744,26 @@ dds_entity_t Occ4dServer::replyWriter(size_t endpoint, const RequestMeta& meta, 
   return cw.writers[endpoint];
 }
 
-bool Occ4dServer::waitForReader(dds_entity_t writer, uint64_t participant) {
-  const auto deadline = std::chrono::steady_clock::now() + kReaderMatchWait;
+bool Occ4dServer::readerMatched(dds_entity_t writer, uint64_t participant, uint32_t* seen_total) {
+  dds_publication_matched_status_t st{};
+  if (dds_get_publication_matched_status(writer, &st) != DDS_RETCODE_OK || st.current_count == 0)
+    return false;
+  if (participant == 0) return true;
+  if (st.total_count == *seen_total) return false;  // no reader matched since the last look
   std::vector<dds_instance_handle_t> handles(64);
-  for (;;) {
-    dds_publication_matched_status_t st{};
-    if (dds_get_publication_matched_status(writer, &st) == DDS_RETCODE_OK && st.current_count > 0) {
-      if (participant == 0) return true;
-      const dds_return_t n = dds_get_matched_subscriptions(writer, handles.data(), handles.size());
-      for (dds_return_t i = 0; i < n && size_t(i) < handles.size(); ++i)
-        if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(writer, handles[size_t(i)])) {
-          const bool theirs = ep->participant_instance_handle == participant;
-          dds_builtintopic_free_endpoint(ep);
-          if (theirs) return true;
-        }
+  const dds_return_t n = dds_get_matched_subscriptions(writer, handles.data(), handles.size());
+  for (dds_return_t i = 0; i < n && size_t(i) < handles.size(); ++i)
+    if (dds_builtintopic_endpoint_t* ep = dds_get_matched_subscription_data(writer, handles[size_t(i)])) {
+      const bool theirs = ep->participant_instance_handle == participant;
+      dds_builtintopic_free_endpoint(ep);
+      if (theirs) return true;
     }
-    if (std::chrono::steady_clock::now() >= deadline || !running_) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
+  *seen_total = st.total_count;
+  return false;
 }
 
-void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample) {
+void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample,
+                        size_t stream_bytes) {
   // A standby of a failover group stays silent; its writer exists, matched, for a quick takeover.
   if (reply_gate_ && !reply_gate_()) return;
   bool matched = false;
@@ -530,21 +773,31 @@ void Occ4dServer::reply(size_t endpoint, const RequestMeta& meta, const void* re
                  dds_strretcode(writer));
     return;
   }
-  if (!matched) {
-    if (waitForReader(writer, meta.participant)) {
-      std::lock_guard lock(writers_mutex_);
-      auto it = client_writers_.find(meta.clientKey());
-      if (it != client_writers_.end()) it->second.matched[endpoint] = 1;
-    } else {
-      spdlog::warn("reply {} to '{}' on {}: the client's reader did not match within {} s (client gone?)",
-                   meta.seq, meta.client_id, endpoints_[endpoint].spec.reply_topic,
-                   std::chrono::duration_cast<std::chrono::seconds>(kReaderMatchWait).count());
-    }
-  }
+  // Requests are run once their sender's reader matched (dispatchOne, matchLoop); a reply never
+  // waits here for a reader. Unmatched now, the reader went (or its writer was recycled): the
+  // reply is written all the same and reaches no one.
+  (void)matched;
+  if (stream_bytes > 0 && !admitStream(endpoint, meta, stream_bytes)) return;
   // Every reply type starts with its ReplyHeader: count the reply by its status (refusals by reason).
   const int32_t wire = static_cast<const occ4d_msgs_ReplyHeader*>(reply_sample)->status;
   ++stats_.replies[size_t(replyStatusFromWire(wire))];
+  const auto write_start = std::chrono::steady_clock::now();
   const dds_return_t rc = dds_write(writer, reply_sample);
+  const auto write_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - write_start)
+          .count();
+  if (write_ms > 500)
+    spdlog::warn("reply {} to '{}' on {}: writing it took {} ms ({})", meta.seq, meta.client_id,
+                 endpoints_[endpoint].spec.reply_topic, write_ms, rc < 0 ? dds_strretcode(rc) : "written");
+  if (stream_bytes > 0 && rc >= 0) {
+    std::lock_guard lock(writers_mutex_);
+    auto it = client_writers_.find(meta.clientKey());
+    if (it != client_writers_.end()) {
+      it->second.stream_writer = writer;
+      it->second.stream_bytes = stream_bytes;
+      it->second.stream_written = std::chrono::steady_clock::now();
+    }
+  }
   if (rc < 0)
     spdlog::warn("reply to '{}' on {} failed: {}", meta.client_id, endpoints_[endpoint].spec.reply_topic,
                  dds_strretcode(rc));

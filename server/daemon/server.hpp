@@ -7,6 +7,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <deque>
 #include <functional>
 #include <map>
 #include <memory>
@@ -79,7 +81,11 @@ class Occ4dServer {
   size_t endpointCount() const { return endpoints_.size(); }
   const EndpointSpec& endpointSpec(size_t i) const { return endpoints_.at(i).spec; }
   /// Publishes `reply_sample` (of the endpoint's reply type) to the sender of `meta` only.
-  void reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample);
+  /// `stream_bytes` > 0: a streamed export or render of that many bytes. A session holds at most
+  /// one such reply its reader has not acknowledged (a second one waits up to kStreamAckWait for
+  /// the first's acknowledgement, then is refused), all sessions together at most
+  /// requests.max_unacked_stream_mb.
+  void reply(size_t endpoint, const RequestMeta& meta, const void* reply_sample, size_t stream_bytes = 0);
   /// A reply with header only (every other field empty): for failures that escaped a job.
   void replyError(size_t endpoint, const RequestMeta& meta, ReplyStatus status, const std::string& error);
 
@@ -135,18 +141,51 @@ class Occ4dServer {
     std::vector<dds_entity_t> writers;  // per endpoint, created on the client's first request
     std::vector<char> matched;          // per endpoint: its writer has matched the client's reader
     std::chrono::steady_clock::time_point last_use;
+    // The last streamed reply, while its reader has not acknowledged it (stream_writer 0: none).
+    dds_entity_t stream_writer = 0;
+    size_t stream_bytes = 0;
+    std::chrono::steady_clock::time_point stream_written;
+  };
+
+  /// A request whose sender's reply reader has not matched yet: it waits here, costing no
+  /// worker, until it matched (then it is queued for a worker) or kReaderMatchWait passed.
+  struct Parked {
+    size_t endpoint = 0;
+    RequestMeta meta;
+    Job job;
+    dds_entity_t writer = 0;
+    std::chrono::steady_clock::time_point deadline;
+    uint32_t seen_total = UINT32_MAX;  // readers ever matched when last checked (skips re-checks)
   };
 
   void ingestLoop();
   void dispatchLoop();
+  /// Moves parked requests on: to a worker once their reader matched, dropped when it never did.
+  void matchLoop();
+  /// Queues a request's job on its pool, or refuses it when the pool's queue is full.
+  void submit(size_t endpoint, const RequestMeta& meta, Job job);
+  /// Parks a request until `writer` matched its sender's reader (bounded: kMaxParked).
+  void park(size_t endpoint, const RequestMeta& meta, dds_entity_t writer, Job job);
+  /// Whether `writer` has matched a reader of `participant` now (never waits); `seen_total`
+  /// caches the matched-reader count of the last negative check.
+  bool readerMatched(dds_entity_t writer, uint64_t participant, uint32_t* seen_total);
+  /// Deletes the writers of a session none of whose readers ever matched (its parked requests
+  /// expired): a flood of sessions that never read costs no writers once it stops.
+  void forgetUnmatchedSession(const std::string& key);
+  /// Whether a streamed reply of `bytes` may be written to `meta`'s session now; if not, refuses
+  /// it (answered with the reason) and returns false.
+  bool admitStream(size_t endpoint, const RequestMeta& meta, size_t bytes);
+  /// Whether `meta`'s session still has a streamed reply of this endpoint unacknowledged past
+  /// kStreamAckWait; if so, refuses the request before it is run (dispatch thread).
+  bool streamStalled(size_t endpoint, const RequestMeta& meta);
+  /// Forgets streamed replies their readers acknowledged since; deletes the writers of a session
+  /// whose reader left with one unacknowledged (what they hold goes with them). Match thread.
+  void sweepStreams();
   /// Decodes one request sample and queues its job (dispatch thread).
   void dispatchOne(size_t endpoint, const void* sample, const dds_sample_info_t& info);
   /// The writer of `endpoint` into the sender's partition (created on first use; created early by
   /// the dispatch thread so that matching runs while the job is queued).
   dds_entity_t replyWriter(size_t endpoint, const RequestMeta& meta, bool* matched);
-  /// Waits (bounded) until `writer` has matched a reader of `participant` (replies are volatile:
-  /// one written before the match would be lost).
-  bool waitForReader(dds_entity_t writer, uint64_t participant);
   uint64_t participantOf(dds_entity_t reader, dds_instance_handle_t publication);
 
   void countLostFrames();
@@ -184,7 +223,10 @@ class Occ4dServer {
   CancelBook cancels_;                  // before the pools: queued jobs hold its controls
 
   std::unique_ptr<WorkQueue> query_pool_, plan_pool_;
-  std::thread ingest_thread_, dispatch_thread_;
+  std::mutex park_mutex_;
+  std::condition_variable park_cv_;
+  std::deque<Parked> parked_;  // oldest first
+  std::thread ingest_thread_, dispatch_thread_, match_thread_;
   std::atomic<bool> running_{false};
 };
 
