@@ -19,8 +19,8 @@ void registerExportEndpoint(Occ4dServer& server) {
       {transport::kExportRequestTopic, &occ4d_msgs_ExportRequest_desc, transport::kExportReplyTopic,
        &occ4d_msgs_ExportReply_desc, nullptr, /*heavy=*/true},
       decodeExport, [service](const ExportQuery& q) { return service->exportLayers(q); },
-      [](const ExportQuery&, std::string why) { return refusedAnswer<ExportAnswer>(std::move(why)); },
-      [](ExportAnswer& a, const RequestMeta& meta, const auto& send) {
+      [](const ExportQuery&, std::string why) { return refusedAnswer<ExportOutcome>(std::move(why)); },
+      [](ExportOutcome& a, const RequestMeta& meta, const auto& send) {
         std::vector<char*> written_ptrs;
         for (auto& w : a.written) written_ptrs.push_back(w.data());
         std::vector<occ4d_msgs_StreamedLayer> layers_msg;

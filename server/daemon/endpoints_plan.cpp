@@ -92,8 +92,8 @@ void addPlanEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanServic
              decodePlan(*static_cast<const occ4d_msgs_PlanRequest*>(sample), server.config().requests, &q);
          return [&server, plan_ep, service, meta, q, v]() {
            if (answeredAsCancelled<occ4d_msgs_PlanReply>(server, *plan_ep, meta)) return;
-           const PlanAnswer a = v.ok() ? service->plan(q, meta.control.get())
-                                       : service->refusedPlan(v.message, meta.control.get());
+           const PlanOutcome a = v.ok() ? service->plan(q, meta.control.get())
+                                        : service->refusedPlan(v.message, meta.control.get());
            count(server, meta, a);
            server.stats().plan_ms.add(a.plan_ms);
            occ4d_msgs_PlanReply reply{};
@@ -135,8 +135,8 @@ void addCheckEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanServi
                                         server.config().requests, q.get());
          return [&server, check_ep, service, meta, q, v]() {
            if (answeredAsCancelled<occ4d_msgs_CheckReply>(server, *check_ep, meta)) return;
-           const CheckAnswer a = v.ok() ? service->check(*q, meta.control.get())
-                                        : PlanService::refused<CheckAnswer>(v.message, meta.control.get());
+           const CheckOutcome a = v.ok() ? service->check(*q, meta.control.get())
+                                         : PlanService::refused<CheckOutcome>(v.message, meta.control.get());
            count(server, meta, a);
            occ4d_msgs_CheckReply reply{};
            std::vector<TrajectoryMsg> results(a.evaluations.size());
@@ -170,9 +170,9 @@ void addRolloutEndpoint(Occ4dServer& server, const std::shared_ptr<const PlanSer
                                           server.config().requests, &q);
          return [&server, rollout_ep, service, meta, q, v]() {
            if (answeredAsCancelled<occ4d_msgs_RolloutReply>(server, *rollout_ep, meta)) return;
-           const RolloutAnswer a = v.ok()
-                                       ? service->rollout(q, meta.control.get())
-                                       : PlanService::refused<RolloutAnswer>(v.message, meta.control.get());
+           const RolloutOutcome a = v.ok()
+                                        ? service->rollout(q, meta.control.get())
+                                        : PlanService::refused<RolloutOutcome>(v.message, meta.control.get());
            count(server, meta, a);
            occ4d_msgs_RolloutReply reply{};
            std::vector<TrajectoryMsg> plans;

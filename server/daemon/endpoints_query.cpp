@@ -42,7 +42,7 @@ void addOccupancyEndpoint(Occ4dServer& server, const std::shared_ptr<const Query
        }},
       decodeOccupancy, [service](const OccupancyQuery& q) { return service->occupancy(q); },
       [service](const OccupancyQuery& q, std::string why) { return service->refused(q, std::move(why)); },
-      [&server](const OccupancyAnswer& a, const RequestMeta& meta, const auto& send) {
+      [&server](const OccupancyOutcome& a, const RequestMeta& meta, const auto& send) {
         const size_t n = a.results.size();
         std::vector<uint8_t> states(n), classes(n);
         std::vector<float> probabilities(n);
@@ -70,7 +70,7 @@ void addBoxEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryServic
        &occ4d_msgs_BoxReply_desc, nullptr},
       decodeBox, [service](const BoxQuery& q) { return service->box(q); },
       [service](const BoxQuery& q, std::string why) { return service->refused(q, std::move(why)); },
-      [&server](const BoxAnswer& a, const RequestMeta& meta, const auto& send) {
+      [&server](const BoxOutcome& a, const RequestMeta& meta, const auto& send) {
         std::vector<occ4d_msgs_BoxVoxel> voxels;
         voxels.reserve(a.voxels.size());
         for (const auto& x : a.voxels) voxels.push_back({vec(x.center_world), x.probability, x.cls});
@@ -93,7 +93,7 @@ void addFlowEndpoint(Occ4dServer& server, const std::shared_ptr<const QueryServi
        &occ4d_msgs_FlowReply_desc, nullptr},
       decodeFlow, [service](const FlowQuery& q) { return service->flow(q); },
       [service](const FlowQuery& q, std::string why) { return service->refused(q, std::move(why)); },
-      [&server](const FlowAnswer& a, const RequestMeta& meta, const auto& send) {
+      [&server](const FlowOutcome& a, const RequestMeta& meta, const auto& send) {
         std::vector<occ4d_msgs_FlowResult> results;
         results.reserve(a.results.size());
         for (const auto& f : a.results) {
@@ -127,9 +127,9 @@ void addStatusEndpoint(Occ4dServer& server, const std::shared_ptr<const QuerySer
        &occ4d_msgs_StatusReply_desc,
        [&server, status_ep, service](const void*, const RequestMeta& meta) -> Occ4dServer::Job {
          return [&server, status_ep, service, meta]() {
-           const StatusAnswer a = service->status(server.uptimeSeconds(), server.queryLoad());
+           const StatusOutcome a = service->status(server.uptimeSeconds(), server.queryLoad());
            // Per-reason counts as the wire's sequences (they borrow the answer's strings).
-           auto onWire = [](const std::vector<StatusAnswer::ReasonCount>& counts) {
+           auto onWire = [](const std::vector<StatusOutcome::ReasonCount>& counts) {
              std::vector<occ4d_msgs_ReasonCount> out;
              for (const auto& r : counts) out.push_back({const_cast<char*>(r.reason.c_str()), r.count});
              return out;

@@ -19,8 +19,8 @@ void registerRenderEndpoint(Occ4dServer& server) {
       {transport::kRenderRequestTopic, &occ4d_msgs_RenderRequest_desc, transport::kRenderReplyTopic,
        &occ4d_msgs_RenderReply_desc, nullptr, /*heavy=*/true},
       decodeRender, [service](const RenderQuery& q) { return service->render(q); },
-      [](const RenderQuery&, std::string why) { return refusedAnswer<RenderAnswer>(std::move(why)); },
-      [](RenderAnswer& a, const RequestMeta& meta, const auto& send) {
+      [](const RenderQuery&, std::string why) { return refusedAnswer<RenderOutcome>(std::move(why)); },
+      [](RenderOutcome& a, const RequestMeta& meta, const auto& send) {
         occ4d_msgs_RenderReply reply{};
         reply.header = replyHeader(meta, a.status, a.error);
         setSeq(reply.data, a.data);

@@ -64,7 +64,7 @@ bool isOctree(exporter::ExportFormat f) {
 }
 
 /// The request's formats (none = binary PCD), or a refusal naming the known ones.
-std::vector<exporter::ExportFormat> requestedFormats(const ExportQuery& q, ExportAnswer& a) {
+std::vector<exporter::ExportFormat> requestedFormats(const ExportQuery& q, ExportOutcome& a) {
   std::vector<exporter::ExportFormat> formats;
   for (const auto& name : q.formats.empty() ? std::vector<std::string>{"pcd"} : q.formats) {
     const auto f = exporter::exportFormatFromName(name);
@@ -81,7 +81,7 @@ std::vector<exporter::ExportFormat> requestedFormats(const ExportQuery& q, Expor
 /// export directory's disk bound (what it holds plus an upper estimate of what this adds).
 void checkExportSize(const std::vector<LayerSummary>& layers,
                      const std::vector<exporter::ExportFormat>& formats, bool stream,
-                     const ServerConfig& config, ExportAnswer& a) {
+                     const ServerConfig& config, ExportOutcome& a) {
   uint64_t points = 0;
   for (const auto& l : layers) points += uint64_t(l.voxels);
   if (stream) {
@@ -109,7 +109,7 @@ void checkExportSize(const std::vector<LayerSummary>& layers,
 }
 
 /// The export directory (made if missing) for reply paths relative to it, the prefix checked.
-std::optional<fs::path> exportTarget(const ExportQuery& q, const ServerConfig& config, ExportAnswer& a) {
+std::optional<fs::path> exportTarget(const ExportQuery& q, const ServerConfig& config, ExportOutcome& a) {
   auto root = exportRoot(config.export_dir);
   if (!root.ok()) {
     a.fail(ReplyStatus::kServerError, root.status().message);
@@ -163,7 +163,7 @@ exporter::KeyedLayer ExportService::keyedLayer(const LayerSummary& l, int64_t re
 
 void ExportService::streamLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
                                  const std::vector<int64_t>& reported,
-                                 const std::vector<exporter::ExportFormat>& formats, ExportAnswer& a) const {
+                                 const std::vector<exporter::ExportFormat>& formats, ExportOutcome& a) const {
   const size_t max_stream = maxStreamBytes(config_);
   const bool with_free = std::any_of(formats.begin(), formats.end(), isOctree);
   size_t total = 0;
@@ -192,7 +192,7 @@ void ExportService::streamLayers(const ExportQuery& q, const std::vector<LayerSu
 void ExportService::writeLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
                                 const std::vector<int64_t>& reported,
                                 const std::vector<exporter::ExportFormat>& formats, const fs::path& root,
-                                ExportAnswer& a) const {
+                                ExportOutcome& a) const {
   // One layer at a time: a layer's free space can be millions of voxels, so the layers are not
   // all held at once.
   const bool with_free = std::any_of(formats.begin(), formats.end(), isOctree);
@@ -207,8 +207,8 @@ void ExportService::writeLayers(const ExportQuery& q, const std::vector<LayerSum
   }
 }
 
-ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
-  ExportAnswer a;
+ExportOutcome ExportService::exportLayers(const ExportQuery& q) const {
+  ExportOutcome a;
   const std::vector<exporter::ExportFormat> formats = requestedFormats(q, a);
   if (!a.ok()) return a;
   const int64_t newest = layerKey(map_.newestStamp(), config_.map.layer_dt);
@@ -229,7 +229,7 @@ ExportAnswer ExportService::exportLayers(const ExportQuery& q) const {
   return a;
 }
 
-RenderAnswer ExportService::render(const RenderQuery& q) const {
+RenderOutcome ExportService::render(const RenderQuery& q) const {
   std::string error;
   ReplyStatus status = ReplyStatus::kOk;
   const LayerSelection sel{q.layer_keys, q.relative_keys};
@@ -333,7 +333,7 @@ RenderAnswer ExportService::render(const RenderQuery& q) const {
       data.clear();
     }
   }
-  RenderAnswer a;
+  RenderOutcome a;
   if (status != ReplyStatus::kOk) a.fail(status, error);
   a.data = std::move(data);
   a.mime = std::move(mime);

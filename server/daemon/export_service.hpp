@@ -18,7 +18,7 @@
 
 namespace occ4d::server {
 
-struct ExportAnswer : ServiceStatus {
+struct ExportOutcome : ServiceStatus {
   std::vector<std::string> written;  ///< files written, relative to export_dir (not streamed)
   struct Streamed {
     int64_t key = 0;
@@ -31,7 +31,7 @@ struct ExportAnswer : ServiceStatus {
   std::vector<Streamed> streamed;
 };
 
-struct RenderAnswer : ServiceStatus {
+struct RenderOutcome : ServiceStatus {
   std::vector<unsigned char> data;  ///< the encoded image
   std::string mime;                 ///< image/png or image/gif
 };
@@ -42,9 +42,9 @@ class ExportService {
 
   /// Layers written under config.export_dir as PCD / PLY / .bt / .ot, or those files' bytes
   /// (q.stream). The octrees hold the observed free voxels too (TimeLayeredMap::observedLayer).
-  [[nodiscard]] ExportAnswer exportLayers(const ExportQuery& q) const;
+  [[nodiscard]] ExportOutcome exportLayers(const ExportQuery& q) const;
   /// A BEV PNG of one layer, a strip PNG or a GIF of several, in the newest ego frame.
-  [[nodiscard]] RenderAnswer render(const RenderQuery& q) const;
+  [[nodiscard]] RenderOutcome render(const RenderQuery& q) const;
 
  private:
   /// One layer as export writes it, named by `reported_key`; with its free voxels for octrees.
@@ -52,10 +52,10 @@ class ExportService {
                                   bool with_free) const;
   void streamLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
                     const std::vector<int64_t>& reported, const std::vector<exporter::ExportFormat>& formats,
-                    ExportAnswer& a) const;
+                    ExportOutcome& a) const;
   void writeLayers(const ExportQuery& q, const std::vector<LayerSummary>& layers,
                    const std::vector<int64_t>& reported, const std::vector<exporter::ExportFormat>& formats,
-                   const std::filesystem::path& root, ExportAnswer& a) const;
+                   const std::filesystem::path& root, ExportOutcome& a) const;
 
   TimeLayeredMap& map_;
   const ServerConfig& config_;

@@ -166,16 +166,16 @@ double PlanService::speedOf(const EgoQuery& ego) const {
   return ego.speed >= 0 ? ego.speed : map_.egoSpeed();
 }
 
-PlanAnswer PlanService::refusedPlan(std::string why, const RequestControl* control) const {
-  PlanAnswer a = refused<PlanAnswer>(std::move(why), control);
+PlanOutcome PlanService::refusedPlan(std::string why, const RequestControl* control) const {
+  PlanOutcome a = refused<PlanOutcome>(std::move(why), control);
   a.t0 = map_.newestStamp();
   a.T_world_ego = map_.newestPose();
   return a;
 }
 
-PlanAnswer PlanService::plan(const PlanQuery& q, const RequestControl* control) const {
+PlanOutcome PlanService::plan(const PlanQuery& q, const RequestControl* control) const {
   const auto t0 = std::chrono::steady_clock::now();
-  PlanAnswer a;
+  PlanOutcome a;
   try {
     const planner::Planner planner = plannerFor(q.ego);
     if (auto maps = cache_->get(map_, q.horizon_steps, q.ego, planner, &a)) {
@@ -200,8 +200,8 @@ PlanAnswer PlanService::plan(const PlanQuery& q, const RequestControl* control) 
   return a;
 }
 
-CheckAnswer PlanService::check(const CheckQuery& q, const RequestControl* control) const {
-  CheckAnswer a;
+CheckOutcome PlanService::check(const CheckQuery& q, const RequestControl* control) const {
+  CheckOutcome a;
   std::vector<planner::Trajectory> trajectories;
   trajectories.reserve(q.trajectories.size());
   for (const auto& in : q.trajectories) {
@@ -238,8 +238,8 @@ CheckAnswer PlanService::check(const CheckQuery& q, const RequestControl* contro
   return a;
 }
 
-RolloutAnswer PlanService::rollout(const RolloutQuery& q, const RequestControl* control) const {
-  RolloutAnswer a;
+RolloutOutcome PlanService::rollout(const RolloutQuery& q, const RequestControl* control) const {
+  RolloutOutcome a;
   const uint32_t horizon = q.horizon_steps ? q.horizon_steps : kDefaultRolloutHorizonSteps;
   std::vector<ObservedFrame> history;
   if (!forecasting_.forecaster) {

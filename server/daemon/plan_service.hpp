@@ -35,7 +35,7 @@ inline constexpr const char* kCancelledWhileRunning = "cancelled by the client w
 inline constexpr uint32_t kDefaultHorizonSteps = 6;
 inline constexpr uint32_t kDefaultRolloutHorizonSteps = 4;
 
-struct PlanAnswer : ServiceStatus {
+struct PlanOutcome : ServiceStatus {
   planner::PlanResult result;  ///< best and alternatives, when ok
   double t0 = 0.0;             ///< the map's newest stamp, which the plan starts at
   Eigen::Isometry3d T_world_ego = Eigen::Isometry3d::Identity();  ///< the frame of the waypoints
@@ -43,13 +43,13 @@ struct PlanAnswer : ServiceStatus {
   std::string planner;  ///< plannerLabel: which planner ranked the candidates
 };
 
-struct CheckAnswer : ServiceStatus {
+struct CheckOutcome : ServiceStatus {
   std::vector<planner::TrajectoryEvaluation> evaluations;  ///< one per trajectory, when ok
   std::vector<double> learned_scores;  ///< per trajectory when the learned scorer scored them, else empty
   std::string planner;                 ///< plannerLabel: which planner scored them
 };
 
-struct RolloutAnswer : ServiceStatus {
+struct RolloutOutcome : ServiceStatus {
   planner::RolloutResult result;          ///< when ok
   std::vector<uint32_t> forecast_voxels;  ///< per step: occupied voxels of the forecast it planned on
   std::string planner;                    ///< plannerLabel of the first step that fell back, else the name
@@ -79,12 +79,12 @@ class PlanService {
 
   // Each may be called from several threads at once. `control` (may be null): a request
   // cancelled while it runs is answered kCancelled (a rollout stops before its next step).
-  [[nodiscard]] PlanAnswer plan(const PlanQuery& q, const RequestControl* control = nullptr) const;
-  [[nodiscard]] CheckAnswer check(const CheckQuery& q, const RequestControl* control = nullptr) const;
-  [[nodiscard]] RolloutAnswer rollout(const RolloutQuery& q, const RequestControl* control = nullptr) const;
+  [[nodiscard]] PlanOutcome plan(const PlanQuery& q, const RequestControl* control = nullptr) const;
+  [[nodiscard]] CheckOutcome check(const CheckQuery& q, const RequestControl* control = nullptr) const;
+  [[nodiscard]] RolloutOutcome rollout(const RolloutQuery& q, const RequestControl* control = nullptr) const;
 
   /// The answer to a request its decoder refused (`why`), as plan / check / rollout give it.
-  [[nodiscard]] PlanAnswer refusedPlan(std::string why, const RequestControl* control = nullptr) const;
+  [[nodiscard]] PlanOutcome refusedPlan(std::string why, const RequestControl* control = nullptr) const;
   template <typename Answer>
   [[nodiscard]] static Answer refused(std::string why, const RequestControl* control = nullptr) {
     Answer a;

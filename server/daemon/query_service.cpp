@@ -37,46 +37,46 @@ double QueryService::absoluteTime(const QueryWhen& when) const {
   return when.relative ? map_.newestStamp() + when.t : when.t;
 }
 
-OccupancyAnswer QueryService::occupancy(const OccupancyQuery& q) const {
-  OccupancyAnswer a;
+OccupancyOutcome QueryService::occupancy(const OccupancyQuery& q) const {
+  OccupancyOutcome a;
   a.t_abs = absoluteTime(q.when);
   std::vector<Eigen::Vector3d> in_world;
   a.results = map_.query(worldPoints(map_, q.points, q.when.points_in_ego, &in_world), a.t_abs);
   return a;
 }
 
-BoxAnswer QueryService::box(const BoxQuery& q) const {
-  BoxAnswer a;
+BoxOutcome QueryService::box(const BoxQuery& q) const {
+  BoxOutcome a;
   a.t_abs = absoluteTime(q.when);
   a.voxel_size = config_.map.resolution;
   a.voxels = map_.box(Eigen::AlignedBox3d(q.lo, q.hi), a.t_abs, q.max_voxels, &a.truncated);
   return a;
 }
 
-FlowAnswer QueryService::flow(const FlowQuery& q) const {
-  FlowAnswer a;
+FlowOutcome QueryService::flow(const FlowQuery& q) const {
+  FlowOutcome a;
   a.t_abs = absoluteTime(q.when);
   std::vector<Eigen::Vector3d> in_world;
   a.results = map_.flow(worldPoints(map_, q.points, q.when.points_in_ego, &in_world), a.t_abs, q.follow_dt);
   return a;
 }
 
-OccupancyAnswer QueryService::refused(const OccupancyQuery& q, std::string why) const {
-  return refusedAt<OccupancyAnswer>(absoluteTime(q.when), std::move(why));
+OccupancyOutcome QueryService::refused(const OccupancyQuery& q, std::string why) const {
+  return refusedAt<OccupancyOutcome>(absoluteTime(q.when), std::move(why));
 }
 
-BoxAnswer QueryService::refused(const BoxQuery& q, std::string why) const {
-  BoxAnswer a = refusedAt<BoxAnswer>(absoluteTime(q.when), std::move(why));
+BoxOutcome QueryService::refused(const BoxQuery& q, std::string why) const {
+  BoxOutcome a = refusedAt<BoxOutcome>(absoluteTime(q.when), std::move(why));
   a.voxel_size = config_.map.resolution;
   return a;
 }
 
-FlowAnswer QueryService::refused(const FlowQuery& q, std::string why) const {
-  return refusedAt<FlowAnswer>(absoluteTime(q.when), std::move(why));
+FlowOutcome QueryService::refused(const FlowQuery& q, std::string why) const {
+  return refusedAt<FlowOutcome>(absoluteTime(q.when), std::move(why));
 }
 
-StatusAnswer QueryService::status(double uptime_s, QueueLoad queries) const {
-  StatusAnswer a;
+StatusOutcome QueryService::status(double uptime_s, QueueLoad queries) const {
+  StatusOutcome a;
   a.version = "occ4d " OCC4D_VERSION;
   a.uptime_s = uptime_s;
   a.newest_stamp = map_.newestStamp();

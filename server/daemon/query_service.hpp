@@ -1,8 +1,10 @@
 #pragma once
-// occupancy / box / flow / status as plain calls: a decoded request (requests.hpp) in, an answer
-// out, no DDS. endpoints_query.cpp only converts DDS samples into these calls and their answers
-// into replies (on the query pool, or on the dispatch thread for a few points: server.cpp);
-// tests/server_daemon/test_query_service.cpp calls them on a map directly.
+// occupancy / box / flow / status as plain calls: a decoded request (requests.hpp, *Query) in, an
+// outcome (*Outcome: ok with the answer, or refused with why) out, no DDS. The client's own types
+// of the same replies are client::*Answer (client/types.hpp). endpoints_query.cpp only converts
+// DDS samples into these calls and their outcomes into replies (on the query pool, or on the
+// dispatch thread for a few points: server.cpp); tests/server_daemon/test_query_service.cpp calls
+// them on a map directly.
 //
 // Queries never wait for data: before any frame is fused every point is unknown and the answer is
 // ok (the reply's t_abs says which time was asked). A request its decoder refused is kBadRequest
@@ -24,24 +26,24 @@ namespace occ4d::server {
 class CancelBook;    // cancel_book.hpp
 struct ServerStats;  // stats.hpp
 
-struct OccupancyAnswer : ServiceStatus {
+struct OccupancyOutcome : ServiceStatus {
   double t_abs = 0.0;                ///< the absolute time answered
   std::vector<PointAnswer> results;  ///< one per point, in order, when ok
 };
 
-struct BoxAnswer : ServiceStatus {
+struct BoxOutcome : ServiceStatus {
   double t_abs = 0.0;
   double voxel_size = 0.0;  ///< the map's resolution (every answer, refused or not)
   bool truncated = false;   ///< more occupied voxels than max_voxels were in the box
   std::vector<BoxAnswerVoxel> voxels;
 };
 
-struct FlowAnswer : ServiceStatus {
+struct FlowOutcome : ServiceStatus {
   double t_abs = 0.0;
   std::vector<FlowFollowAnswer> results;  ///< one per point, in order, when ok
 };
 
-struct StatusAnswer : ServiceStatus {
+struct StatusOutcome : ServiceStatus {
   std::string version;  ///< "occ4d <version>"
   double uptime_s = 0.0;
   double newest_stamp = 0.0;
@@ -71,17 +73,17 @@ class QueryService {
                const CancelBook& cancels);
 
   // Each may be called from several threads at once (the map takes its reader lock).
-  [[nodiscard]] OccupancyAnswer occupancy(const OccupancyQuery& q) const;
-  [[nodiscard]] BoxAnswer box(const BoxQuery& q) const;
-  [[nodiscard]] FlowAnswer flow(const FlowQuery& q) const;
+  [[nodiscard]] OccupancyOutcome occupancy(const OccupancyQuery& q) const;
+  [[nodiscard]] BoxOutcome box(const BoxQuery& q) const;
+  [[nodiscard]] FlowOutcome flow(const FlowQuery& q) const;
   /// The server's counters, the map's layers and its newest pose; `uptime_s` and the query pool's
   /// load from the server.
-  [[nodiscard]] StatusAnswer status(double uptime_s, QueueLoad queries = {}) const;
+  [[nodiscard]] StatusOutcome status(double uptime_s, QueueLoad queries = {}) const;
 
   /// The answers to requests their decoder refused (`why`): kBadRequest, with t_abs of q.when.
-  [[nodiscard]] OccupancyAnswer refused(const OccupancyQuery& q, std::string why) const;
-  [[nodiscard]] BoxAnswer refused(const BoxQuery& q, std::string why) const;
-  [[nodiscard]] FlowAnswer refused(const FlowQuery& q, std::string why) const;
+  [[nodiscard]] OccupancyOutcome refused(const OccupancyQuery& q, std::string why) const;
+  [[nodiscard]] BoxOutcome refused(const BoxQuery& q, std::string why) const;
+  [[nodiscard]] FlowOutcome refused(const FlowQuery& q, std::string why) const;
 
   /// A query's time made absolute: relative times are after the newest fused stamp.
   [[nodiscard]] double absoluteTime(const QueryWhen& when) const;

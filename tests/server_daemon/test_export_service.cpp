@@ -24,10 +24,10 @@ struct Fixture : ServiceFixture {
 TEST(ExportService, AnEmptyMapIsNotReady) {
   Fixture f;
   const ExportService service(f.map, f.config);
-  const ExportAnswer e = service.exportLayers(ExportQuery{});
+  const ExportOutcome e = service.exportLayers(ExportQuery{});
   EXPECT_EQ(e.status, ReplyStatus::kNotReady) << e.error;
   EXPECT_NE(e.error.find("no layers yet"), std::string::npos) << e.error;
-  const RenderAnswer r = service.render(RenderQuery{});
+  const RenderOutcome r = service.render(RenderQuery{});
   EXPECT_EQ(r.status, ReplyStatus::kNotReady) << r.error;
   EXPECT_TRUE(r.data.empty());
 }
@@ -39,7 +39,7 @@ TEST(ExportService, StreamsPcdAndWritesFilesUnderTheExportDir) {
   ExportQuery stream;
   stream.stream = true;
   stream.layer_keys = {0, 1};
-  const ExportAnswer s = service.exportLayers(stream);
+  const ExportOutcome s = service.exportLayers(stream);
   ASSERT_TRUE(s.ok()) << s.error;
   ASSERT_EQ(s.streamed.size(), 2u);
   EXPECT_EQ(s.streamed[0].key, 0);
@@ -51,7 +51,7 @@ TEST(ExportService, StreamsPcdAndWritesFilesUnderTheExportDir) {
   files.layer_keys = {1};
   files.formats = {"ply", "bt"};
   files.name_prefix = "run1/";
-  const ExportAnswer w = service.exportLayers(files);
+  const ExportOutcome w = service.exportLayers(files);
   ASSERT_TRUE(w.ok()) << w.error;
   ASSERT_EQ(w.written.size(), 2u);
   for (const auto& rel : w.written) {
@@ -66,7 +66,7 @@ TEST(ExportService, RefusesWhatItCannotDoAndSaysWhat) {
   const ExportService service(f.map, f.config);
   ExportQuery q;
   q.formats = {"las"};
-  ExportAnswer a = service.exportLayers(q);
+  ExportOutcome a = service.exportLayers(q);
   EXPECT_EQ(a.status, ReplyStatus::kBadRequest);
   EXPECT_NE(a.error.find("unknown export format 'las'"), std::string::npos) << a.error;
 
@@ -89,7 +89,7 @@ TEST(ExportService, RendersPngAndGifAndRefusesBadModes) {
   const ExportService service(f.map, f.config);
   RenderQuery q;
   q.layer_keys = {1};
-  const RenderAnswer png = service.render(q);
+  const RenderOutcome png = service.render(q);
   ASSERT_TRUE(png.ok()) << png.error;
   EXPECT_EQ(png.mime, "image/png");
   ASSERT_GT(png.data.size(), 8u);
@@ -97,7 +97,7 @@ TEST(ExportService, RendersPngAndGifAndRefusesBadModes) {
   EXPECT_EQ(png.data[2], 'N');
 
   q.layer_keys = {1, 2};
-  RenderAnswer r = service.render(q);
+  RenderOutcome r = service.render(q);
   EXPECT_EQ(r.status, ReplyStatus::kBadRequest);
   EXPECT_NE(r.error.find("bev renders one layer"), std::string::npos) << r.error;
 
@@ -165,7 +165,7 @@ TEST(ExportService, OctreesHoldTheOccupiedFreeAndUnknownVoxelsTheMapAnswers) {
   ExportQuery q;
   q.layer_keys = {1};
   q.formats = {"bt", "ot"};
-  const ExportAnswer a = service.exportLayers(q);
+  const ExportOutcome a = service.exportLayers(q);
   ASSERT_TRUE(a.ok()) << a.error;
   ASSERT_EQ(a.written.size(), 2u);
   const LayerCloud occupied = f.map.layerCloud(1, false, 0.0f);
@@ -211,11 +211,11 @@ TEST(ExportService, RelativeExportsAreNamedByTheirOffsetFromThePresent) {
   ExportQuery q;
   q.relative_keys = true;
   q.layer_keys = {0, 2};
-  const ExportAnswer w = service.exportLayers(q);
+  const ExportOutcome w = service.exportLayers(q);
   ASSERT_TRUE(w.ok()) << w.error;
   EXPECT_EQ(w.written, (std::vector<std::string>{"layer_+0_t4.500s.pcd", "layer_+2_t5.500s.pcd"}));
   q.stream = true;
-  const ExportAnswer s = service.exportLayers(q);
+  const ExportOutcome s = service.exportLayers(q);
   ASSERT_TRUE(s.ok()) << s.error;
   ASSERT_EQ(s.streamed.size(), 2u);
   EXPECT_EQ(s.streamed[0].key, 0);
@@ -224,14 +224,14 @@ TEST(ExportService, RelativeExportsAreNamedByTheirOffsetFromThePresent) {
   // All layers, relative: past ones negative.
   q = {};
   q.relative_keys = true;
-  const ExportAnswer all = service.exportLayers(q);
+  const ExportOutcome all = service.exportLayers(q);
   ASSERT_TRUE(all.ok()) << all.error;
   EXPECT_EQ(all.written.front(), "layer_+0_t4.500s.pcd");
   EXPECT_EQ(all.written.back(), "layer_+6_t7.500s.pcd");
   // Absolute keys name files by the layer's key, as before.
   q = {};
   q.layer_keys = {9};
-  const ExportAnswer abs = service.exportLayers(q);
+  const ExportOutcome abs = service.exportLayers(q);
   ASSERT_TRUE(abs.ok()) << abs.error;
   EXPECT_EQ(abs.written, (std::vector<std::string>{"layer_+9_t4.500s.pcd"}));
 }
@@ -245,10 +245,10 @@ TEST(ExportService, StreamsEveryFormatWithTheBytesOfItsFile) {
   ExportQuery q;
   q.layer_keys = {2};
   q.formats = {"ply", "ply_ascii", "bt", "ot"};
-  const ExportAnswer w = service.exportLayers(q);
+  const ExportOutcome w = service.exportLayers(q);
   ASSERT_TRUE(w.ok()) << w.error;
   q.stream = true;
-  const ExportAnswer s = service.exportLayers(q);
+  const ExportOutcome s = service.exportLayers(q);
   ASSERT_TRUE(s.ok()) << s.error;
   ASSERT_EQ(s.streamed.size(), 4u);
   ASSERT_EQ(w.written.size(), 4u);

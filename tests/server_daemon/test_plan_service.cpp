@@ -35,10 +35,10 @@ CheckQuery checkOf(const std::vector<Eigen::Vector2d>& positions) {
 TEST(PlanService, AnEmptyMapIsNotReadyForPlanAndCheck) {
   Fixture f;
   const PlanService service(f.map, f.config);
-  const PlanAnswer plan = service.plan(PlanQuery{});
+  const PlanOutcome plan = service.plan(PlanQuery{});
   EXPECT_EQ(plan.status, ReplyStatus::kNotReady);
   EXPECT_NE(plan.error.find("no forecast has been fused yet"), std::string::npos) << plan.error;
-  const CheckAnswer check = service.check(checkOf({{1, 0}}));
+  const CheckOutcome check = service.check(checkOf({{1, 0}}));
   EXPECT_EQ(check.status, ReplyStatus::kNotReady) << check.error;
   EXPECT_TRUE(check.evaluations.empty());
 }
@@ -51,7 +51,7 @@ TEST(PlanService, PlansOnTheFusedLayersAndSaysWhereThePlanIs) {
   q.command = 1;  // forward
   q.ego.speed = 5.0;
   q.top_k = 2;
-  const PlanAnswer a = service.plan(q);
+  const PlanOutcome a = service.plan(q);
   ASSERT_TRUE(a.ok()) << a.error;
   EXPECT_EQ(a.result.best.trajectory.waypoints.size(), 6u) << "every fused future layer, up to 6";
   EXPECT_FALSE(a.result.best.first_collision_t.has_value());
@@ -62,7 +62,7 @@ TEST(PlanService, PlansOnTheFusedLayersAndSaysWhereThePlanIs) {
 
   // A horizon past the fused layers is refused with a reason.
   q.horizon_steps = 7;
-  const PlanAnswer far = service.plan(q);
+  const PlanOutcome far = service.plan(q);
   EXPECT_EQ(far.status, ReplyStatus::kBadRequest);
   EXPECT_NE(far.error.find("ask for a shorter horizon"), std::string::npos) << far.error;
 }
@@ -78,7 +78,7 @@ TEST(PlanService, CheckNamesTheFirstCollisionWithTheLeadCar) {
   }
   CheckQuery q = checkOf(through_car);
   q.trajectories.push_back(checkOf(beside).trajectories[0]);
-  const CheckAnswer a = service.check(q);
+  const CheckOutcome a = service.check(q);
   ASSERT_TRUE(a.ok()) << a.error;
   ASSERT_EQ(a.evaluations.size(), 2u);
   ASSERT_TRUE(a.evaluations[0].first_collision_t.has_value());
@@ -94,12 +94,12 @@ TEST(PlanService, ARequestCancelledWhileRunningIsAnsweredAsCancelled) {
   auto control = book.track("alice", 1);
   ASSERT_TRUE(control->start());
   ASSERT_EQ(book.cancel("alice", 1), CancelOutcome::kStopping);
-  const PlanAnswer a = service.plan(PlanQuery{}, control.get());
+  const PlanOutcome a = service.plan(PlanQuery{}, control.get());
   EXPECT_EQ(a.status, ReplyStatus::kCancelled);
   EXPECT_EQ(a.error, kCancelledWhileRunning);
   // A refused request that was cancelled too is answered as cancelled.
-  EXPECT_EQ(PlanService::refused<CheckAnswer>("bad", control.get()).status, ReplyStatus::kCancelled);
-  EXPECT_EQ(PlanService::refused<CheckAnswer>("bad").status, ReplyStatus::kBadRequest);
+  EXPECT_EQ(PlanService::refused<CheckOutcome>("bad", control.get()).status, ReplyStatus::kCancelled);
+  EXPECT_EQ(PlanService::refused<CheckOutcome>("bad").status, ReplyStatus::kBadRequest);
 }
 
 TEST(PlanService, RolloutNeedsAForecasterAndObservations) {
@@ -107,7 +107,7 @@ TEST(PlanService, RolloutNeedsAForecasterAndObservations) {
   f.fuseDemo();
   {
     const PlanService none(f.map, f.config);
-    const RolloutAnswer a = none.rollout(RolloutQuery{});
+    const RolloutOutcome a = none.rollout(RolloutQuery{});
     EXPECT_EQ(a.status, ReplyStatus::kBadRequest);
     EXPECT_NE(a.error.find("config forecaster is 'none'"), std::string::npos) << a.error;
   }
@@ -119,11 +119,11 @@ TEST(PlanService, RolloutNeedsAForecasterAndObservations) {
   q.command = 1;
   q.steps = 2;
   q.ego.speed = 5.0;
-  const RolloutAnswer early = service.rollout(q);
+  const RolloutOutcome early = service.rollout(q);
   EXPECT_EQ(early.status, ReplyStatus::kNotReady) << early.error;
 
   for (int i = 0; i < 3; ++i) history.push_back(f.demo.observe(0.5 * i, f.grid));
-  const RolloutAnswer a = service.rollout(q);
+  const RolloutOutcome a = service.rollout(q);
   ASSERT_TRUE(a.ok()) << a.error;
   EXPECT_EQ(a.result.steps.size(), 2u);
   EXPECT_GE(a.forecast_voxels.size(), a.result.steps.size()) << "one forecast per step planned";
@@ -133,7 +133,7 @@ TEST(PlanService, RolloutNeedsAForecasterAndObservations) {
   // held (learned_scorer.hpp) and plans the 4 steps the forecast covers.
   const ServerConfig learned_config = withPlanner("learned");  // PlanService keeps a reference
   const PlanService learned(f.map, learned_config, {kinematic.get(), [&] { return history; }});
-  const RolloutAnswer l = learned.rollout(q);
+  const RolloutOutcome l = learned.rollout(q);
   ASSERT_TRUE(l.ok()) << l.error;
   EXPECT_EQ(l.planner, "learned");
 }
@@ -158,24 +158,24 @@ TEST(PlanService, AnswersNameThePlannerThatScoredThem) {
   const PlanService learned_service(learned.map, learned.config);
   EXPECT_EQ(learned_service.plannerName(), "learned");
   EXPECT_EQ(learned_service.configuredParams().scorer, planner::Scorer::kLearned);
-  const PlanAnswer lp = learned_service.plan(q);
+  const PlanOutcome lp = learned_service.plan(q);
   ASSERT_TRUE(lp.ok()) << lp.error;
   EXPECT_EQ(lp.result.scorer, planner::Scorer::kLearned) << lp.result.scorer_note;
   EXPECT_EQ(lp.planner, "learned");
   EXPECT_FALSE(lp.result.best.first_collision_t.has_value()) << "hard safety keeps the lead car out";
-  const CheckAnswer lc = learned_service.check(check);
+  const CheckOutcome lc = learned_service.check(check);
   ASSERT_TRUE(lc.ok()) << lc.error;
   EXPECT_EQ(lc.planner, "learned");
   ASSERT_EQ(lc.learned_scores.size(), 2u) << "six waypoints on the six layers: scored";
   // Three layers: ranked by the network over 3 s with the last layer held; the plan keeps the
   // three waypoints the layers cover.
   q.horizon_steps = 3;
-  const PlanAnswer short_plan = learned_service.plan(q);
+  const PlanOutcome short_plan = learned_service.plan(q);
   ASSERT_TRUE(short_plan.ok()) << short_plan.error;
   EXPECT_EQ(short_plan.result.scorer, planner::Scorer::kLearned);
   EXPECT_EQ(short_plan.planner, "learned");
   EXPECT_EQ(short_plan.result.best.trajectory.waypoints.size(), 3u);
-  const CheckAnswer short_check = learned_service.check(checkOf({{1, 0}, {2, 0}}));
+  const CheckOutcome short_check = learned_service.check(checkOf({{1, 0}, {2, 0}}));
   ASSERT_TRUE(short_check.ok()) << short_check.error;
   EXPECT_TRUE(short_check.learned_scores.empty());
   EXPECT_EQ(short_check.planner.rfind("learned (not scored: ", 0), 0u) << short_check.planner;
@@ -185,11 +185,11 @@ TEST(PlanService, AnswersNameThePlannerThatScoredThem) {
   ego.fuseDemo();
   const PlanService ego_service(ego.map, ego.config);
   EXPECT_EQ(ego_service.configuredParams().scorer, planner::Scorer::kCost);
-  const PlanAnswer ep = ego_service.plan(q);
+  const PlanOutcome ep = ego_service.plan(q);
   ASSERT_TRUE(ep.ok()) << ep.error;
   EXPECT_EQ(ep.planner, "ego-speed");
   EXPECT_EQ(ep.result.scorer, planner::Scorer::kCost);
-  const CheckAnswer ec = ego_service.check(check);
+  const CheckOutcome ec = ego_service.check(check);
   ASSERT_TRUE(ec.ok()) << ec.error;
   EXPECT_EQ(ec.planner, "ego-speed");
   EXPECT_TRUE(ec.learned_scores.empty());

@@ -33,7 +33,7 @@ OccupancyQuery at(std::vector<Eigen::Vector3d> points, double t = 0.0) {
 
 TEST(QueryService, AnEmptyMapAnswersUnknownNotAnError) {
   Fixture f;
-  const OccupancyAnswer a = f.service.occupancy(at({kLeadCar}, 1.0));
+  const OccupancyOutcome a = f.service.occupancy(at({kLeadCar}, 1.0));
   ASSERT_TRUE(a.ok()) << a.error;
   ASSERT_EQ(a.results.size(), 1u);
   EXPECT_EQ(a.results[0].state, VoxelState::kUnknown);
@@ -42,11 +42,11 @@ TEST(QueryService, AnEmptyMapAnswersUnknownNotAnError) {
   b.lo = kLeadCar.array() - 3.0;
   b.hi = kLeadCar.array() + 3.0;
   b.max_voxels = 10;
-  const BoxAnswer box = f.service.box(b);
+  const BoxOutcome box = f.service.box(b);
   ASSERT_TRUE(box.ok()) << box.error;
   EXPECT_TRUE(box.voxels.empty());
   EXPECT_DOUBLE_EQ(box.voxel_size, f.config.map.resolution);
-  const StatusAnswer s = f.service.status(2.5);
+  const StatusOutcome s = f.service.status(2.5);
   EXPECT_TRUE(s.ok());
   EXPECT_TRUE(s.layers.empty());
   EXPECT_DOUBLE_EQ(s.uptime_s, 2.5);
@@ -55,7 +55,7 @@ TEST(QueryService, AnEmptyMapAnswersUnknownNotAnError) {
 TEST(QueryService, AnswersOccupancyBoxAndFlowOnAFusedFrame) {
   Fixture f;
   f.fuseDemo();
-  const OccupancyAnswer a = f.service.occupancy(at({kLeadCar, kTruck, {0.0, 300.0, 0.0}}));
+  const OccupancyOutcome a = f.service.occupancy(at({kLeadCar, kTruck, {0.0, 300.0, 0.0}}));
   ASSERT_TRUE(a.ok()) << a.error;
   ASSERT_EQ(a.results.size(), 3u);
   EXPECT_EQ(a.results[0].state, VoxelState::kOccupied);
@@ -64,7 +64,8 @@ TEST(QueryService, AnswersOccupancyBoxAndFlowOnAFusedFrame) {
   EXPECT_EQ(a.results[1].cls, 10);
   EXPECT_EQ(a.results[2].state, VoxelState::kUnknown) << "300 m away: outside every layer";
   // 1 s later the lead car has moved 8 m on: its old place is no longer occupied, its new one is.
-  const OccupancyAnswer later = f.service.occupancy(at({kLeadCar, kLeadCar + Eigen::Vector3d(8, 0, 0)}, 1.0));
+  const OccupancyOutcome later =
+      f.service.occupancy(at({kLeadCar, kLeadCar + Eigen::Vector3d(8, 0, 0)}, 1.0));
   ASSERT_TRUE(later.ok()) << later.error;
   EXPECT_NE(later.results[0].state, VoxelState::kOccupied);
   EXPECT_EQ(later.results[1].state, VoxelState::kOccupied);
@@ -77,20 +78,20 @@ TEST(QueryService, AnswersOccupancyBoxAndFlowOnAFusedFrame) {
   b.lo = kLeadCar - Eigen::Vector3d(3, 2, 0.5);  // above the ground (class 11)
   b.hi = kLeadCar + Eigen::Vector3d(3, 2, 0.5);
   b.max_voxels = 100000;
-  const BoxAnswer box = f.service.box(b);
+  const BoxOutcome box = f.service.box(b);
   ASSERT_TRUE(box.ok()) << box.error;
   ASSERT_FALSE(box.voxels.empty());
   EXPECT_FALSE(box.truncated);
   for (const auto& v : box.voxels) EXPECT_EQ(v.cls, 4);
   b.max_voxels = 1;
-  const BoxAnswer cut = f.service.box(b);
+  const BoxOutcome cut = f.service.box(b);
   EXPECT_EQ(cut.voxels.size(), 1u);
   EXPECT_TRUE(cut.truncated);
 
   FlowQuery fq;
   fq.points = {kLeadCar};
   fq.follow_dt = 1.0;
-  const FlowAnswer flow = f.service.flow(fq);
+  const FlowOutcome flow = f.service.flow(fq);
   ASSERT_TRUE(flow.ok()) << flow.error;
   ASSERT_EQ(flow.results.size(), 1u);
   EXPECT_EQ(flow.results[0].at.state, VoxelState::kOccupied);
@@ -105,7 +106,7 @@ TEST(QueryService, StatusSaysWhatTheMapAndCountersHold) {
   f.stats.frames_fused = 1;
   f.stats.rejected[size_t(RejectReason::kStale)] = 2;
   auto control = f.cancels.track("alice.1", 5);
-  const StatusAnswer s = f.service.status(0.0);
+  const StatusOutcome s = f.service.status(0.0);
   ASSERT_TRUE(s.ok());
   EXPECT_EQ(s.version.rfind("occ4d ", 0), 0u) << s.version;
   EXPECT_EQ(s.layers.size(), f.map.layers().size());
@@ -133,7 +134,7 @@ TEST(QueryService, StatusTotalIsTheSumOfItsReasonsWhileIngestCounts) {
   });
   size_t torn = 0;
   for (int i = 0; i < 20000; ++i) {
-    const StatusAnswer s = f.service.status(0.0);
+    const StatusOutcome s = f.service.status(0.0);
     uint64_t sum = 0;
     for (const auto& r : s.rejected) sum += r.count;
     torn += sum != s.frames_rejected;
@@ -159,7 +160,7 @@ TEST(QueryService, RefusedRequestsAreBadRequestsWithTheDecodersReason) {
   OccupancyQuery q;
   const RequestVerdict too_many = decodeOccupancy(req, limits, &q);
   ASSERT_FALSE(too_many.ok());
-  const OccupancyAnswer a = f.service.refused(q, too_many.message);
+  const OccupancyOutcome a = f.service.refused(q, too_many.message);
   EXPECT_EQ(a.status, ReplyStatus::kBadRequest);
   EXPECT_NE(a.error.find("at most 2 per request"), std::string::npos) << a.error;
   EXPECT_TRUE(a.results.empty());
@@ -172,7 +173,7 @@ TEST(QueryService, RefusedRequestsAreBadRequestsWithTheDecodersReason) {
   BoxQuery bq;
   const RequestVerdict bad_bounds = decodeBox(box, limits, &bq);
   ASSERT_FALSE(bad_bounds.ok());
-  const BoxAnswer b = f.service.refused(bq, bad_bounds.message);
+  const BoxOutcome b = f.service.refused(bq, bad_bounds.message);
   EXPECT_EQ(b.status, ReplyStatus::kBadRequest);
   EXPECT_NE(b.error.find("must not exceed max_corner"), std::string::npos) << b.error;
   EXPECT_DOUBLE_EQ(b.voxel_size, f.config.map.resolution);
@@ -182,7 +183,7 @@ TEST(QueryService, RefusedRequestsAreBadRequestsWithTheDecodersReason) {
   FlowQuery fq;
   const RequestVerdict long_follow = decodeFlow(flow, limits, &fq);
   ASSERT_FALSE(long_follow.ok());
-  const FlowAnswer fa = f.service.refused(fq, long_follow.message);
+  const FlowOutcome fa = f.service.refused(fq, long_follow.message);
   EXPECT_EQ(fa.status, ReplyStatus::kBadRequest);
   EXPECT_NE(fa.error.find("follow_dt must be in [0, 10] s"), std::string::npos) << fa.error;
 }
