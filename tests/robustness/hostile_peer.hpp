@@ -7,7 +7,6 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
-#include <fstream>
 #include <memory>
 #include <string>
 #include <thread>
@@ -32,14 +31,7 @@ inline std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::st
   return p;
 }
 
-/// Resident set of a process (kB), from /proc.
-inline long rssKb(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
-  return -1;
-}
+using occ4d::testing::rssKb;  // process.hpp
 
 /// The hostile peer: its own participant, topics by name, writers with the QoS a producer would
 /// pick (reliable, keep last 8), samples straight from the IDL's C structs.

@@ -8,7 +8,6 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <fstream>
 #include <functional>
 #include <limits>
 #include <thread>
@@ -63,14 +62,6 @@ std::unique_ptr<ChildProcess> startServer(int domain, const std::string& export_
       "export_dir=" + export_dir, "--set", "requests.export_max_disk_mb=1"});
   EXPECT_TRUE(p->waitForOutput("ready", 120s)) << p->output();
   return p;
-}
-
-long rssKb(int pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
-  return -1;
 }
 
 client::Options options(int domain) {

@@ -10,7 +10,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
-#include <fstream>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -327,14 +326,6 @@ class NeverTakes {
   uint64_t session_;
   dds_entity_t participant_ = 0, reader_ = 0, writer_ = 0;
 };
-
-long rssKb(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
-  return -1;
-}
 
 /// A frame of `n` occupied voxels (one step) on the fine grid (one map voxel each): a streamed export of it
 /// is tens of MB.
