@@ -429,3 +429,27 @@ TEST(FastFusion, LayersRecordTheVersionThatLastChangedThem) {
       occ4d::testing::randomFrame(grid, 1, 0.01, 3, Eigen::Isometry3d(Eigen::Translation3d(500, 0, 0)), 3.0));
   for (const auto& [key, at] : changedAt()) EXPECT_EQ(at, 3u) << "layer " << key;
 }
+
+// Issue 30 D4: the node memory of a frame's new leaves is faulted in before the writer lock
+// (NodeArena::prepare, sized from what earlier frames measured). What fuse reports of it: the
+// leaves it created, and that preparing happened outside the lock.
+TEST(FastFusion, FramesReportTheLeavesTheyCreatedAndPrepareTheirMemoryFirst) {
+  MapParams p;
+  p.resolution = 0.512;  // the coarse grid's native resolution: one map voxel per frame voxel
+  TimeLayeredMap map(p);
+  const ForecastFrame first =
+      occ4d::testing::randomFrame(GridSpec::coarse(), 1, 0.05, 7, Eigen::Isometry3d::Identity(), 0.0);
+  const FuseStats a = map.fuse(first);
+  EXPECT_GT(a.map_reports, 20000u);
+  EXPECT_EQ(a.new_leaves, a.map_reports) << "an empty layer: every report is a new leaf";
+  EXPECT_GE(a.memory_ms, 0.0);
+  ForecastFrame again = first;
+  again.sequence = 1;
+  const FuseStats b = map.fuse(again);  // the same stamp and voxels: the same layer and leaves
+  EXPECT_EQ(b.map_reports, a.map_reports);
+  EXPECT_EQ(b.new_leaves, 0u);
+  // What prepare faulted in waits in the pool for the next arena: asking again maps nothing new.
+  const size_t ready = NodeArena::prepare(8u << 20);
+  EXPECT_GE(ready, size_t(8u << 20));
+  EXPECT_EQ(NodeArena::prepare(8u << 20), ready);
+}

@@ -79,9 +79,19 @@ class ChunkPool {
   /// arena that gives it had.
   bool give(void* mapping, size_t mapped, std::byte* start, size_t arena_chunks) {
     std::lock_guard lock(mutex_);
-    if (free_.size() >= std::max(kMinChunks, arena_chunks)) return false;
+    if (free_.size() >= std::max({kMinChunks, arena_chunks, prepared_floor_})) return false;
     free_.push_back({mapping, mapped, start});
     return true;
+  }
+  /// Chunks held now; from now on the pool keeps up to `floor` of them (see NodeArena::prepare).
+  size_t holdAtLeast(size_t floor) {
+    std::lock_guard lock(mutex_);
+    prepared_floor_ = floor;
+    return free_.size();
+  }
+  void add(void* mapping, size_t mapped, std::byte* start) {
+    std::lock_guard lock(mutex_);
+    free_.push_back({mapping, mapped, start});
   }
 
  private:
@@ -92,6 +102,7 @@ class ChunkPool {
   };
   std::mutex mutex_;
   std::vector<Entry> free_;
+  size_t prepared_floor_ = 0;
 };
 
 ChunkPool& chunkPool() {
@@ -110,6 +121,52 @@ NodeArena::~NodeArena() {
   }
 }
 
+namespace {
+constexpr size_t kHugeChunk = 2 * 1024 * 1024;
+
+/// A fresh 2 MiB chunk, 2 MiB-aligned so that a huge page can back it (mapped with one chunk
+/// to spare, the spare unmapped again); false when mmap fails.
+bool mapChunk(void** mapping, size_t* mapped, std::byte** start) {
+  void* m = mmap(nullptr, 2 * kHugeChunk, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (m == MAP_FAILED) return false;
+  auto* first = static_cast<std::byte*>(m);
+  auto* aligned = reinterpret_cast<std::byte*>((reinterpret_cast<uintptr_t>(m) + kHugeChunk - 1) &
+                                               ~uintptr_t(kHugeChunk - 1));
+  if (aligned > first) munmap(first, size_t(aligned - first));
+  if (const size_t tail = size_t(first + 2 * kHugeChunk - (aligned + kHugeChunk)); tail > 0)
+    munmap(aligned + kHugeChunk, tail);
+  *mapping = aligned;
+  *mapped = kHugeChunk;
+  *start = aligned;
+  madvise(aligned, kHugeChunk, MADV_HUGEPAGE);  // a hint: without THP it is ordinary memory
+  return true;
+}
+
+/// Faults a chunk's pages in: in one call where the kernel can (Linux 5.14), else one write per
+/// page (on a virtual machine each fault is an exit: 2 MB of 4 KiB faults took ~8 ms here).
+void populate(std::byte* start) {
+#ifdef MADV_POPULATE_WRITE
+  if (madvise(start, kHugeChunk, MADV_POPULATE_WRITE) == 0) return;
+#endif
+  for (size_t off = 0; off < kHugeChunk; off += 4096) start[off] = std::byte{0};
+}
+}  // namespace
+
+size_t NodeArena::prepare(size_t bytes) {
+  static_assert(kHugeChunk == kHugeChunkBytes);
+  const size_t wanted = (std::min(bytes, kMaxPreparedBytes) + kHugeChunk - 1) / kHugeChunk;
+  size_t held = chunkPool().holdAtLeast(wanted);
+  for (; held < wanted; ++held) {
+    void* mapping = nullptr;
+    size_t mapped = 0;
+    std::byte* start = nullptr;
+    if (!mapChunk(&mapping, &mapped, &start)) break;
+    populate(start);
+    chunkPool().add(mapping, mapped, start);
+  }
+  return held * kHugeChunk;
+}
+
 void* NodeArena::allocate(size_t bytes) {
   bytes = (bytes + alignof(LayerNode) - 1) & ~(alignof(LayerNode) - 1);
   if (next_ == nullptr || size_t(end_ - next_) < bytes) {
@@ -117,21 +174,10 @@ void* NodeArena::allocate(size_t bytes) {
     Chunk c;
     std::byte* start = nullptr;
     size_t size = kFirstChunkBytes;
-    if (!chunks_.empty() && chunkPool().take(&c.mapping, &c.mapped, &start)) {
-      size = kHugeChunkBytes;  // a freed arena's chunk, its pages already faulted in
-    } else if (!chunks_.empty()) {
-      // Over-map by one chunk so that a 2 MiB-aligned chunk fits, as a huge page needs.
-      const size_t mapped = 2 * kHugeChunkBytes;
-      void* m = mmap(nullptr, mapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-      if (m != MAP_FAILED) {
-        c.mapping = m;
-        c.mapped = mapped;
-        const uintptr_t aligned =
-            (reinterpret_cast<uintptr_t>(m) + kHugeChunkBytes - 1) & ~(kHugeChunkBytes - 1);
-        start = reinterpret_cast<std::byte*>(aligned);
-        size = kHugeChunkBytes;
-        madvise(start, size, MADV_HUGEPAGE);  // a hint: without THP it is ordinary memory
-      }
+    if (!chunks_.empty() &&
+        (chunkPool().take(&c.mapping, &c.mapped, &start) || mapChunk(&c.mapping, &c.mapped, &start))) {
+      // A freed arena's or a prepared chunk has its pages faulted in already.
+      size = kHugeChunkBytes;
     }
     if (!start) {
       c.mapping = std::malloc(size);
@@ -145,6 +191,7 @@ void* NodeArena::allocate(size_t bytes) {
   }
   void* p = next_;
   next_ += bytes;
+  bytes_used_ += bytes;
   return p;
 }
 

@@ -246,11 +246,67 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame, FrameClock clock) {
   }
   stats.prepare_ms = msSince(t_prepare);
 
+  // ---- node memory for the leaves the frame is expected to create, faulted in before the lock.
+  const auto t_memory = std::chrono::steady_clock::now();
+  auto reportsInto = [&](const std::vector<size_t>& steps) {
+    size_t n = 0;
+    for (const size_t si : steps)
+      for (const auto& part : prepared[si].parts) n += part.size();
+    return n;
+  };
+  {
+    double expected_leaves = 0.0;
+    std::shared_lock lock(mutex_);
+    for (const auto& [key, steps] : by_layer) {
+      const auto it = layers_.find(key);
+      const bool has_leaves = it != layers_.end() && it->second->tree->leafCount() > 0;
+      expected_leaves += double(reportsInto(steps)) * (has_leaves ? new_leaf_share_.load() : 1.0);
+    }
+    lock.unlock();
+    NodeArena::prepare(size_t(expected_leaves * bytes_per_new_leaf_.load()));
+  }
+  stats.memory_ms = msSince(t_memory);
+
   // ---- apply, under the writer lock: readers never see half a frame.
   const auto t_apply = std::chrono::steady_clock::now();
   std::optional<ApplyingFlag> applying(std::in_place, applying_);
   std::unique_lock lock(mutex_);
+  // Before and after, per layer: its leaves and node bytes (what prepare's estimate learns from).
+  struct LayerGrowth {
+    size_t reports = 0, leaves = 0, bytes = 0;
+    bool had_leaves = false;
+  };
+  std::vector<LayerGrowth> growth;
+  for (const auto& [key, steps] : by_layer) {
+    LayerGrowth g;
+    g.reports = reportsInto(steps);
+    if (const auto it = layers_.find(key); it != layers_.end()) {
+      g.leaves = it->second->tree->leafCount();
+      g.bytes = it->second->tree->arenaBytes();
+      g.had_leaves = g.leaves > 0;
+    }
+    growth.push_back(g);
+  }
   stats.layers_touched = applySteps(frame, T_world_ego, by_layer, prepared, params_, layers_);
+  {
+    size_t i = 0, new_leaves = 0, new_bytes = 0, reports_into_leaves = 0, new_in_those = 0;
+    for (const auto& [key, steps] : by_layer) {
+      const LayerTree& tree = *layers_.at(key)->tree;
+      const LayerGrowth& g = growth[i++];
+      const size_t added = tree.leafCount() - std::min(tree.leafCount(), g.leaves);
+      new_leaves += added;
+      new_bytes += tree.arenaBytes() - std::min(tree.arenaBytes(), g.bytes);
+      if (g.had_leaves) {
+        reports_into_leaves += g.reports;
+        new_in_those += added;
+      }
+    }
+    stats.new_leaves = new_leaves;
+    // Learnt from frames large enough to say (a few reports say nothing of the next frame).
+    if (new_leaves >= 1000) bytes_per_new_leaf_.store(double(new_bytes) / double(new_leaves));
+    if (reports_into_leaves >= 1000)
+      new_leaf_share_.store(double(new_in_those) / double(reports_into_leaves));
+  }
   for (const auto& [key, steps] : by_layer) layers_[key]->changed_at = version_ + 1;
   if (moves_present) advancePresentLocked(frame);
   std::vector<std::unique_ptr<Layer>> expired = evictLocked();

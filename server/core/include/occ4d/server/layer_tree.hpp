@@ -33,6 +33,17 @@ class NodeArena {
   NodeArena& operator=(const NodeArena&) = delete;
   ~NodeArena();
   void* allocate(size_t bytes);
+  /// Bytes handed out by allocate so far (nodes and children arrays).
+  size_t bytesUsed() const { return bytes_used_; }
+
+  /// Maps and faults in, ahead of time, 2 MiB chunks for about `bytes` of new nodes into the
+  /// process-wide pool the arenas take their chunks from (at most kMaxPreparedBytes), and keeps
+  /// the pool from unmapping them until the next call. Fusion calls it before it takes the
+  /// map's writer lock: the kernel zeroing fresh huge pages was over a third of the time a frame
+  /// of new voxels held that lock, and every query waited for it (issue 30 D4). Returns the
+  /// bytes the pool now holds ready.
+  static size_t prepare(size_t bytes);
+  static constexpr size_t kMaxPreparedBytes = size_t(1) << 30;
 
  private:
   /// The first chunk is small (a layer of a few reports, as in tests, stays small); the rest are
@@ -51,6 +62,7 @@ class NodeArena {
     std::byte* start = nullptr;  ///< the usable (for mapped chunks: 2 MiB-aligned) bytes
   };
   std::vector<Chunk> chunks_;
+  size_t bytes_used_ = 0;
   std::byte* next_ = nullptr;
   std::byte* end_ = nullptr;
 };
@@ -149,6 +161,8 @@ class LayerTree : public octomap::OccupancyOcTreeBase<LayerNode> {
   /// of a 0.2 m layer (hundreds of thousands of leaves) held fusion's writer back. Leaves made
   /// through OctoMap's own paths (updateNode, reading .ot files) are not counted: numLeaves().
   size_t leafCount() const { return leaf_count_; }
+  /// Bytes of node memory the fast path's arena handed out (NodeArena::bytesUsed).
+  size_t arenaBytes() const { return arena_.bytesUsed(); }
 
   Eigen::Vector3f centerOf(const octomap::OcTreeKey& key) const {
     return {float(keyToCoord(key[0])), float(keyToCoord(key[1])), float(keyToCoord(key[2]))};

@@ -90,6 +90,8 @@ struct FuseStats {
   size_t map_reports = 0;    ///< occupied map-voxel updates (after resampling)
   size_t steps_skipped = 0;  ///< steps older than the history window
   double prepare_ms = 0.0;   ///< resampling and sorting, outside the lock
+  double memory_ms = 0.0;    ///< faulting in node memory for the expected new leaves, outside the lock
+  size_t new_leaves = 0;     ///< leaves the frame created
   double apply_ms = 0.0;     ///< under the writer lock; the frame is visible to queries after it
   double cleanup_ms = 0.0;   ///< freeing the layers that expired, after the lock is released
 };
@@ -169,6 +171,11 @@ class TimeLayeredMap {
   const LayerTree keys_;
   mutable std::shared_mutex mutex_;
   std::atomic<bool> applying_{false};
+  /// What the last frames' applies measured, for sizing the node memory prepared outside the
+  /// writer lock (NodeArena::prepare): the share of reports into a layer with leaves that
+  /// created a leaf, and the node bytes (leaf, inner nodes, children arrays) per new leaf.
+  std::atomic<double> new_leaf_share_{1.0};
+  std::atomic<double> bytes_per_new_leaf_{192.0};  // spread leaves: 167-205 measured
   std::map<int64_t, std::unique_ptr<Layer>> layers_;
   bool has_pose_ = false;
   uint64_t version_ = 0;
