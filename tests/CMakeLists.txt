@@ -6,7 +6,7 @@ include(GoogleTest)
 set(OCC4D_CONCURRENCY_TESTS test_server_daemon test_integration test_isolation test_robustness_frames
                             test_hostile_requests)
 
-# occ4d_add_test(name SOURCES a.cpp ... LIBS lib ... [LABELS l ...] [ROOT_CASES filter]): one
+# occ4d_add_test(name [SERIAL] SOURCES a.cpp ... LIBS lib ... [LABELS l ...] [ROOT_CASES filter]): one
 # GoogleTest executable, its cases discovered into ctest. Labels say what a case needs beyond a
 # normal user on a Debian machine with the setup script's packages, so that a packager or a
 # developer can leave it out (`ctest -LE root`):
@@ -15,8 +15,9 @@ set(OCC4D_CONCURRENCY_TESTS test_server_daemon test_integration test_isolation t
 #          Chromium), installed by tools/setup-debian.sh
 #   data   reads the real sequences in ../shared/data (OCC4D_REAL_DATA_DIR, OCC4D_PANDASET_DATA_DIR)
 # ROOT_CASES: a gtest filter of the cases that alone need root; they get the label `root`.
+# SERIAL: its cases run alone (RUN_SERIAL), for tests that load the whole machine.
 function(occ4d_add_test name)
-  cmake_parse_arguments(T "" "ROOT_CASES" "SOURCES;LIBS;DEFINITIONS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "ROOT_CASES" "SOURCES;LIBS;DEFINITIONS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE GTest::gtest_main GTest::gmock ${T_LIBS})
   target_compile_definitions(${name} PRIVATE ${T_DEFINITIONS})
@@ -27,6 +28,9 @@ function(occ4d_add_test name)
   endif()
   # A list value inside PROPERTIES is escaped, or it would split into more key-value pairs.
   set(_props TIMEOUT 600)
+  if(T_SERIAL)
+    list(APPEND _props RUN_SERIAL TRUE)
+  endif()
   if(_labels)
     string(REPLACE ";" "\\;" _escaped "${_labels}")
     list(APPEND _props LABELS "${_escaped}")

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <cstring>
 #include <sstream>
@@ -59,6 +60,18 @@ constexpr auto kMatchPoll = std::chrono::milliseconds(2);
 constexpr auto kIdleClientWriters = std::chrono::minutes(10);
 }  // namespace
 
+uint64_t maxSampleBytes(const ServerConfig& config) {
+  constexpr uint64_t kMiB = 1024 * 1024;
+  constexpr uint64_t kBoxVoxelBytes = 32;    // Vec3 of doubles, a float, a byte, padding
+  constexpr uint64_t kFlowResultBytes = 96;  // three Vec3s, class, state, probability, padding
+  const RequestLimits& r = config.requests;
+  const uint64_t largest_reply =
+      std::max({uint64_t(r.max_box_voxels) * kBoxVoxelBytes, uint64_t(r.max_points) * kFlowResultBytes,
+                uint64_t(r.max_stream_mb * double(kMiB)) + kMiB});  // + paths and headers of the layers
+  const uint64_t largest = std::max(transport::largestFrameSampleBytes(config.limits), largest_reply);
+  return std::min<uint64_t>(std::max<uint64_t>(2 * largest, 4 * kMiB), 2147483647u);
+}
+
 std::string RequestMeta::clientKey() const {
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(session));
@@ -93,8 +106,8 @@ Status Occ4dServer::start() {
     participant_qos = transport::makeSecureParticipantQos(
         {config_.security_identity_ca, config_.security_identity_certificate, config_.security_private_key,
          config_.security_permissions_ca, config_.security_governance, config_.security_permissions});
-  const StatusOr<dds_entity_t> joined =
-      transport::joinDomain(config_.domain_id, true, participant_qos, transport::ParticipantRole::kServer);
+  const StatusOr<dds_entity_t> joined = transport::joinDomain(
+      config_.domain_id, true, participant_qos, transport::ParticipantRole::kServer, maxSampleBytes(config_));
   if (participant_qos) dds_delete_qos(participant_qos);
   if (!joined.ok()) return joined.status();
   participant_ = *joined;
@@ -240,9 +253,11 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame, std::optional
                                std::chrono::steady_clock::now().time_since_epoch())
                                .count();
   ++stats_.frames_fused;
-  spdlog::debug("fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {:.1f} ms",
-                frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
-                ms);
+  spdlog::debug(
+      "fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {} new leaves, {:.1f} ms ({:.1f} "
+      "preparing node memory, {:.1f} under the writer lock)",
+      frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
+      fs.new_leaves, ms, fs.memory_ms, fs.apply_ms);
   if (fused_observer_) fused_observer_(frame, time.clock);
   return v;
 }

@@ -48,6 +48,14 @@ struct RequestMeta {
   std::string clientKey() const;
 };
 
+/// The largest DDS sample the server lets Cyclone carry, in and out (Internal/MaxSampleSize of
+/// its built-in config): twice the largest of what `config` allows in a frame
+/// (transport::largestFrameSampleBytes) and in a reply (box voxels, a streamed export or render,
+/// flow results), and at least 4 MiB for every other request. Within it a frame over the limits
+/// still gets its verdict with the reason; a sample beyond it is dropped by Cyclone before it is
+/// reassembled, so that no peer can make the server hold more (issue 30 D4).
+uint64_t maxSampleBytes(const ServerConfig& config);
+
 class Occ4dServer {
  public:
   using Job = std::function<void()>;

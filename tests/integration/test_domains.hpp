@@ -122,6 +122,9 @@ inline constexpr int kDashboardAllLayers = 203;  // tests/export/test_dashboard_
 // issue 30 bounds under legal load (tests/robustness/test_session_bounds.cpp): 223-230
 inline constexpr int kNeverReadingSessions = 223;
 inline constexpr int kUnreadStreams = 224;
+// issue 30 D4: the largest legal frames at 1 Hz (tests/robustness/test_large_frames.cpp)
+inline constexpr int kLargestLegalFrames = 219;
+inline constexpr int kBeyondLargestSample = 220;
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -208,7 +211,9 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kClientSecondReply,
                                     kSecurityRos2,
                                     kNeverReadingSessions,
-                                    kUnreadStreams};
+                                    kUnreadStreams,
+                                    kLargestLegalFrames,
+                                    kBeyondLargestSample};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

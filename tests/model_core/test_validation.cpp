@@ -157,7 +157,7 @@ TEST(Validation, MapReportsPerFrameAreBoundedBeforeResampling) {
   for (uint32_t j = 0; j < 1; ++j) {
     f.steps[j].j = j;
     f.steps[j].occupancy.voxels.clear();
-    for (uint32_t i = 0; i < 4'000'000; i += 1)
+    for (uint32_t i = 0; i < uint32_t(defaults.max_voxels_per_step); i += 1)
       f.steps[j].occupancy.voxels.push_back({i, 4, 0.9f, Eigen::Vector3f::Zero()});
   }
   EXPECT_TRUE(validateFrame(f, defaults).ok()) << validateFrame(f, defaults).message;

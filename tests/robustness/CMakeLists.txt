@@ -23,3 +23,12 @@ occ4d_add_test(test_session_bounds
   LIBS occ4d::client occ4d_box_scene occ4d::transport
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
 add_dependencies(test_session_bounds occ4d-server)
+
+# Issue 30 D4: the largest legal frames at the rate a producer may send them.
+# SERIAL: its frames take two cores and ~3 GB; tests beside it would measure that, not themselves.
+occ4d_add_test(test_large_frames SERIAL
+  SOURCES test_large_frames.cpp
+  LIBS occ4d::client occ4d::transport
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_large_frames occ4d-server)
+target_include_directories(test_large_frames PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)

@@ -3,11 +3,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <fstream>
 #include <limits>
 #include <sstream>
 
+#include "occ4d/transport/convert.hpp"
 #include "request_validation.hpp"
+#include "server.hpp"
 
 using namespace occ4d::server;
 
@@ -219,4 +222,31 @@ TEST(RequestValidation, ProtocolDocTableNamesEveryRequestBound) {
        {"occupancy", "box", "flow", "plan", "check", "rollout", "cancel", "export", "render", "client id"})
     EXPECT_NE(readme.str().find("| " + std::string(request) + " |"), std::string::npos)
         << "docs/PROTOCOL.md's request bounds table lacks a row for " << request;
+}
+
+// Issue 30 D4: Cyclone's MaxSampleSize, set from the limits, must let every legal frame and
+// reply through and nothing much larger.
+TEST(MaxSampleBytes, CoversTheLargestLegalFrameAndReplyTwiceAndFollowsTheLimits) {
+  ServerConfig c;
+  const uint64_t frame = occ4d::transport::largestFrameSampleBytes(c.limits);
+  const uint64_t bound = maxSampleBytes(c);
+  // 16 steps of 2 MiB masks and 4 M voxels of 24 bytes.
+  EXPECT_GE(frame, 16ull * (2u << 20) + 4'000'000ull * 24);
+  EXPECT_EQ(bound, 2 * frame) << "the default frame is larger than any default reply";
+  EXPECT_GE(bound, 2ull * c.requests.max_box_voxels * 32);
+  EXPECT_GE(bound, 2ull * uint64_t(c.requests.max_stream_mb * 1024 * 1024));
+  std::printf("default MaxSampleSize: %.1f MB (largest frame %.1f MB)\n", double(bound) / 1e6,
+              double(frame) / 1e6);
+  c.requests.max_stream_mb = 200;  // a larger reply raises it
+  EXPECT_EQ(maxSampleBytes(c), 2 * (200ull * 1024 * 1024 + 1024 * 1024));
+  c.requests.max_stream_mb = 1024;
+  EXPECT_EQ(maxSampleBytes(c), 2147483647ull) << "Cyclone's largest";
+  ServerConfig small;
+  small.limits.max_steps = 1;
+  small.limits.max_grid_cells = 1000;
+  small.limits.max_total_voxels = small.limits.max_voxels_per_step = 10;
+  small.requests.max_box_voxels = 10;
+  small.requests.max_stream_mb = 0.01;
+  small.requests.max_points = 10;
+  EXPECT_EQ(maxSampleBytes(small), 4u << 20) << "the floor, for every other request";
 }

@@ -1,5 +1,6 @@
 #include "occ4d/transport/convert.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -143,6 +144,21 @@ ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* sourc
     f.occupancy.voxels.push_back(toModel(msg.voxels._buffer[i]));
   f.occupancy.observed_mask = copyOf(msg.observed_mask);
   return f;
+}
+
+uint64_t largestFrameSampleBytes(const FrameLimits& limits) {
+  // CDR: a Voxel is uint32 + uint8 + 3 padding + 4 floats = 24 bytes; sequences and strings
+  // carry a 4-byte length (and up to 7 bytes of padding before 8-byte fields).
+  constexpr uint64_t kVoxelBytes = 24;
+  constexpr uint64_t kHeaderBytes =
+      4 + 8 + 8 + 8 + 7 * 8 + 6 * 4 + 3 * 4 + 4 + 64;  // ids, stamps, pose, grid
+  const uint64_t mask_bytes = (uint64_t(std::max<int64_t>(limits.max_grid_cells, 0)) + 7) / 8;
+  const uint64_t steps = std::max<uint64_t>(uint64_t(limits.max_steps), 1);
+  const uint64_t per_step = 4 + 4 + 4 + 4 + mask_bytes + 8;
+  const uint64_t voxels =
+      std::min<uint64_t>(uint64_t(limits.max_total_voxels), uint64_t(limits.max_voxels_per_step) * steps);
+  // An observation is one step's worth: at most max_voxels_per_step voxels and one mask.
+  return kHeaderBytes + limits.max_source_id_bytes + steps * per_step + voxels * kVoxelBytes;
 }
 
 }  // namespace occ4d::transport

@@ -14,13 +14,18 @@
 
 namespace occ4d::transport {
 
-std::string builtinConfigXml(ParticipantRole role) {
+std::string builtinConfigXml(ParticipantRole role, uint64_t max_sample_bytes) {
   // A server takes a participant index (a fixed port pair that others send discovery to); a
   // client takes ephemeral ports and sends its discovery to every index port, so servers find it
   // and answer, but clients never discover each other: discovery grows with clients x servers,
   // not clients^2 (128 client processes that all discovered each other lost millions of UDP
   // packets to full receive buffers and most never matched the server).
   const char* index = role == ParticipantRole::kServer ? "auto" : "none";
+  const std::string max_sample = max_sample_bytes == 0
+                                     ? std::string()
+                                     : "\n    <MaxSampleSize>" +
+                                           std::to_string(std::min<uint64_t>(max_sample_bytes, 2147483647u)) +
+                                           "B</MaxSampleSize>";
   return R"(<CycloneDDS><Domain id="any">
   <General>
     <Interfaces><NetworkInterface name="lo"/></Interfaces>
@@ -39,7 +44,8 @@ std::string builtinConfigXml(ParticipantRole role) {
     <!-- Up to 4 MiB, as far as net.core.rmem_max allows (Debian's default is 208 KiB): with a
          hundred participants on one host the discovery bursts overflow smaller buffers and the
          lost packets wait for retransmission (128 client processes: 6 M UDP receive-buffer drops). -->
-    <SocketReceiveBufferSize min="default" max="4MiB"/>
+    <SocketReceiveBufferSize min="default" max="4MiB"/>)" +
+         max_sample + R"(
   </Internal>
 </Domain></CycloneDDS>)";
 }
@@ -77,10 +83,11 @@ std::string participantLimitAdvice(int domain_id) {
 }
 
 StatusOr<dds_entity_t> joinDomain(int domain_id, bool builtin_config, const dds_qos_t* participant_qos,
-                                  ParticipantRole role) {
+                                  ParticipantRole role, uint64_t max_sample_bytes) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (builtin_config && !(uri && *uri)) {
-    const dds_entity_t domain = dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml(role).c_str());
+    const dds_entity_t domain =
+        dds_create_domain(dds_domainid_t(domain_id), builtinConfigXml(role, max_sample_bytes).c_str());
     // PRECONDITION_NOT_MET: this process already created the domain (server and client in one process).
     if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
       // Cyclone logs its reason but returns only "Error": find the usual one ourselves.

@@ -45,8 +45,13 @@ std::string_view reasonName(RejectReason r);
 /// defaults. docs/PROTOCOL.md "Bad input" lists them (a test checks it against limitsReferenceMarkdown()).
 struct FrameLimits {
   size_t max_steps = 16;
-  size_t max_voxels_per_step = 4'000'000;
-  size_t max_total_voxels = 16'000'000;
+  /// A tenth of the fine grid per step, and 4 M per frame (a five-step fine forecast at 5 %
+  /// occupied is 2.6 M): each new voxel is a leaf built under the map's writer lock that every
+  /// query waits for (~0.1-0.2 s for 4 M here, docs/LIMITATIONS.md), and ~190 bytes of node memory.
+  /// The first defaults (4 M and 16 M) let one legal producer take the server to 5 GB and make a
+  /// one-point query wait 3 s (issue 30 D4).
+  size_t max_voxels_per_step = 1'000'000;
+  size_t max_total_voxels = 4'000'000;
 
   /// nx * ny * nz. The fine Cam4DOcc grid (512 x 512 x 40) has 10,485,760.
   int64_t max_grid_cells = int64_t(1) << 24;
@@ -63,7 +68,7 @@ struct FrameLimits {
   double max_voxel_to_map_ratio = 4.0;
   /// Bound on the map voxel reports one frame turns into, estimated before resampling as
   /// listed voxels x prod over axes of ceil(voxel edge / map_resolution).
-  uint64_t max_map_reports = 16'000'000;
+  uint64_t max_map_reports = 4'000'000;
   /// |position| bound (m) of the pose and of the grid's origin; the server sets the half span of
   /// its octree (32768 map voxels), outside which nothing can be stored.
   double max_abs_position = 1e6;

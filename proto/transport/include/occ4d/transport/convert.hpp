@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "occ4d/model/frame.hpp"
+#include "occ4d/model/validation.hpp"
 #include "occ4d_common.h"
 #include "occ4d_frames.h"
 
@@ -52,5 +53,11 @@ class ObservationFrameSample {
 
 ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg);
 ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* source_id, uint64_t* seq);
+
+/// Serialized (CDR) bytes of the largest forecast or observation frame `limits` let through:
+/// every step at its largest mask, the voxels of the whole frame, the longest source id. The
+/// server sets Cyclone's MaxSampleSize from it (with its largest reply), so that a larger sample
+/// is dropped by Cyclone before it is reassembled instead of held whole and then refused.
+uint64_t largestFrameSampleBytes(const FrameLimits& limits);
 
 }  // namespace occ4d::transport

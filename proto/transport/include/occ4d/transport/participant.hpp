@@ -56,7 +56,9 @@ enum class ParticipantRole { kClient, kServer };
 /// occ4d's built-in Cyclone DDS configuration: loopback only, unicast discovery with room for
 /// many servers on one host (Cyclone's default MaxAutoParticipantIndex admits only ~9),
 /// messages/fragments large enough for multi-megabyte frames, receive buffers up to 4 MiB.
-std::string builtinConfigXml(ParticipantRole role);
+/// max_sample_bytes > 0 sets Internal/MaxSampleSize (capped at Cyclone's 2147483647): Cyclone
+/// drops larger samples, in and out, before reassembling them (0: Cyclone's default, 2 GiB).
+std::string builtinConfigXml(ParticipantRole role, uint64_t max_sample_bytes = 0);
 /// Server participants per domain and host the built-in config admits (indices 0..this).
 inline constexpr int kMaxAutoParticipantIndex = 160;
 /// What to change when every participant index is taken (the 162nd server's error).
@@ -68,9 +70,11 @@ std::string participantLimitAdvice(int domain_id);
 /// process share the server's only if the server joins first).
 /// The participant (a positive entity), or why not.
 /// participant_qos (may be null) is applied to the participant, e.g. makeSecureParticipantQos().
+/// max_sample_bytes: see builtinConfigXml (ignored when CYCLONEDDS_URI is set: that config rules).
 StatusOr<dds_entity_t> joinDomain(int domain_id, bool builtin_config,
                                   const dds_qos_t* participant_qos = nullptr,
-                                  ParticipantRole role = ParticipantRole::kClient);
+                                  ParticipantRole role = ParticipantRole::kClient,
+                                  uint64_t max_sample_bytes = 0);
 
 /// DDS Security files of one participant (PEM certificates and key, S/MIME-signed XML).
 struct SecurityFiles {
