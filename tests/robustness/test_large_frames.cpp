@@ -7,7 +7,7 @@
 // writer lock, which the queries wait for. With the first defaults (4 x 4 M voxels, 384 MB on
 // the wire) the server reached 5 GB and a query waited 2.7-2.9 s; now the frames are a quarter
 // of that, the node memory their new leaves need is faulted in before the lock is taken, and a
-// query waits ~0.1-0.5 s at worst here (the bounds below leave three times that).
+// query waits 0.3-0.6 s at worst here (the bounds below leave more than twice that).
 //
 // A sample beyond every legal frame and reply is dropped by Cyclone before it is reassembled
 // (MaxSampleSize, set from the limits): the server never holds it, and counts the gap it leaves
@@ -31,21 +31,21 @@
 
 using namespace occ4d;
 using namespace std::chrono_literals;
-using occ4d::testing::ChildProcess;
 
 namespace {
 
-/// `steps` steps of `voxels_per_step` occupied voxels each, spread over the whole fine grid by a
-/// stride coprime with its cell count (2^21 x 5), shifted per frame: every voxel a new leaf.
+/// `steps` steps of `voxels_per_step` occupied voxels each, spread over the whole grid by a
+/// stride coprime with its cell count (fine 2^21 x 5, coarse 2^10 x 5^4), shifted per frame:
+/// every voxel a new leaf.
 ForecastFrame spreadFrame(const std::string& source, uint64_t seq, double stamp, size_t steps,
-                          size_t voxels_per_step) {
+                          size_t voxels_per_step, const GridSpec& grid = GridSpec::fine()) {
   ForecastFrame f;
   f.source_id = source;
   f.sequence = seq;
   f.stamp = stamp;
-  f.grid = GridSpec::fine();
+  f.grid = grid;
   const uint64_t cells = uint64_t(f.grid.numVoxels());
-  const uint64_t stride = 2654435761ull % cells;
+  const uint64_t stride = 2654435761ull % cells;  // odd, and not a multiple of 5 for either grid
   for (size_t s = 0; s < steps; ++s) {
     ForecastStep step;
     step.j = uint32_t(s);
@@ -63,18 +63,8 @@ ForecastFrame spreadFrame(const std::string& source, uint64_t seq, double stamp,
   return f;
 }
 
-std::unique_ptr<ChildProcess> startServer(int domain, std::vector<std::string> extra = {}) {
-  std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(domain), "--log-level",
-                                   "warn"};
-  argv.insert(argv.end(), extra.begin(), extra.end());
-  auto p = std::make_unique<ChildProcess>(argv);
-  EXPECT_TRUE(p->waitForOutput("ready", 120s)) << p->output();
-  return p;
-}
-
 client::Options options(int domain) {
-  client::Options o;
-  o.domain_id = domain;
+  client::Options o = hostile::options(domain);
   o.timeout = 60000ms;  // a query that waits long is measured, not failed
   return o;
 }
@@ -90,9 +80,20 @@ double percentile(std::vector<double> v, double q) {
 TEST(LargestLegalFrames, OnePointQueriesWaitLittleAndMemoryStaysBoundedWhileTheyArrive) {
   constexpr int kDomain = occ4d::testing::domains::kLargestLegalFrames;
   const FrameLimits limits;  // the server's defaults (limits.* keys)
-  const size_t per_step = limits.max_voxels_per_step;
-  const size_t steps = std::min(limits.max_steps, limits.max_total_voxels / per_step);
-  auto server = startServer(kDomain);
+  // The two largest: fine frames at the voxel limits (one map voxel each at the default 0.2 m),
+  // and coarse frames at the map-report limit (a 0.512 m voxel counts 27, becomes ~16 leaves).
+  struct Shape {
+    const char* name;
+    GridSpec grid;
+    size_t steps, per_step;
+    int frames;
+  };
+  const size_t fine_steps = std::min(limits.max_steps, limits.max_total_voxels / limits.max_voxels_per_step);
+  const size_t coarse_steps = 7;
+  const Shape shapes[] = {
+      {"fine", GridSpec::fine(), fine_steps, limits.max_voxels_per_step, 4},
+      {"coarse", GridSpec::coarse(), coarse_steps, size_t(limits.max_map_reports / 27 / coarse_steps), 3}};
+  auto server = hostile::startServer(kDomain);
   client::Client monitor(options(kDomain));
   client::FramePublisher publisher(options(kDomain));
   ASSERT_TRUE(publisher.waitForServer(60s));
@@ -109,24 +110,27 @@ TEST(LargestLegalFrames, OnePointQueriesWaitLittleAndMemoryStaysBoundedWhileThey
     }
   });
   long peak_rss_kb = 0;
-  constexpr int kFrames = 4;
-  for (int i = 0; i < kFrames; ++i) {
-    publisher.publish(spreadFrame("largest", uint64_t(i), 1.0 * i, steps, per_step));
-    const auto verdict = publisher.verdict("largest", uint64_t(i), 300s);
-    ASSERT_TRUE(verdict.has_value()) << "no verdict for frame " << i;
-    EXPECT_TRUE(verdict->accepted) << verdict->reason << ": " << verdict->message;
-    peak_rss_kb = std::max(peak_rss_kb, occ4d::testing::rssKb(server->pid()));
+  uint64_t seq = 0;
+  int frames = 0;
+  for (const Shape& shape : shapes) {
+    for (int i = 0; i < shape.frames; ++i, ++seq, ++frames) {
+      publisher.publish(
+          spreadFrame("largest", seq, 1.0 * double(seq), shape.steps, shape.per_step, shape.grid));
+      const auto verdict = publisher.verdict("largest", seq, 300s);
+      ASSERT_TRUE(verdict.has_value()) << "no verdict for " << shape.name << " frame " << seq;
+      EXPECT_TRUE(verdict->accepted) << verdict->reason << ": " << verdict->message;
+      peak_rss_kb = std::max(peak_rss_kb, occ4d::testing::rssKb(server->pid()));
+    }
+    std::printf("%d %s frames of %zu x %zu voxels; %.1f ms to fuse the last\n", shape.frames, shape.name,
+                shape.steps, shape.per_step, monitor.status().fuse_ms_last);
   }
   done = true;
   asker.join();
   const client::ServerStatus status = monitor.status();
   const double p99 = percentile(waits_ms, 0.99), worst = percentile(waits_ms, 1.0);
-  std::printf(
-      "%d frames of %zu x %zu voxels (%.1f ms to fuse the last); %zu one-point queries: p50 %.2f ms, "
-      "p99 %.2f ms, worst %.1f ms; server peak RSS %ld MB\n",
-      kFrames, steps, per_step, status.fuse_ms_last, waits_ms.size(), percentile(waits_ms, 0.5), p99, worst,
-      peak_rss_kb / 1024);
-  EXPECT_EQ(status.frames_fused, uint64_t(kFrames));
+  std::printf("%zu one-point queries: p50 %.2f ms, p99 %.2f ms, worst %.1f ms; server peak RSS %ld MB\n",
+              waits_ms.size(), percentile(waits_ms, 0.5), p99, worst, peak_rss_kb / 1024);
+  EXPECT_EQ(status.frames_fused, uint64_t(frames));
   EXPECT_LT(worst, 1500.0) << "a one-point query waited that long behind a legal frame";
   EXPECT_LT(peak_rss_kb / 1024, 4096) << "MB of server memory for legal frames";
 }
@@ -135,10 +139,10 @@ TEST(LargestLegalFrames, ASampleBeyondEveryLegalOneIsDroppedBeforeTheServerHolds
   constexpr int kDomain = occ4d::testing::domains::kBeyondLargestSample;
   // Small limits make the bound small (about 38 MB: eight steps with their largest masks and
   // 100 000 voxels, doubled), so a 96 MB sample is far beyond it.
-  auto server =
-      startServer(kDomain, {"--set", "limits.max_steps=8", "--set", "limits.max_voxels_per_step=100000",
-                            "--set", "limits.max_total_voxels=100000", "--set",
-                            "requests.max_box_voxels=1000", "--set", "requests.max_stream_mb=1"});
+  auto server = hostile::startServer(
+      kDomain, {"--set", "limits.max_steps=8", "--set", "limits.max_voxels_per_step=100000", "--set",
+                "limits.max_total_voxels=100000", "--set", "requests.max_box_voxels=1000", "--set",
+                "requests.max_stream_mb=1"});
   client::Client client(options(kDomain));
   client::FramePublisher publisher(options(kDomain));
   ASSERT_TRUE(publisher.waitForServer(60s));

@@ -68,7 +68,9 @@ struct FrameLimits {
   double max_voxel_to_map_ratio = 4.0;
   /// Bound on the map voxel reports one frame turns into, estimated before resampling as
   /// listed voxels x prod over axes of ceil(voxel edge / map_resolution).
-  uint64_t max_map_reports = 4'000'000;
+  /// 8 M: a coarse frame's voxel becomes ~16 map voxels at 0.2 m (27 at most, what this counts),
+  /// so a simulated oracle forecast of 7 coarse steps (230-250 k voxels, 6.3-6.8 M) fits.
+  uint64_t max_map_reports = 8'000'000;
   /// |position| bound (m) of the pose and of the grid's origin; the server sets the half span of
   /// its octree (32768 map voxels), outside which nothing can be stored.
   double max_abs_position = 1e6;
