@@ -60,6 +60,10 @@ constexpr auto kMatchPoll = std::chrono::milliseconds(2);
 constexpr auto kIdleClientWriters = std::chrono::minutes(10);
 }  // namespace
 
+namespace {
+constexpr size_t kStartupNodeBytes = size_t(64) << 20;
+}  // namespace
+
 uint64_t maxSampleBytes(const ServerConfig& config) {
   constexpr uint64_t kMiB = 1024 * 1024;
   constexpr uint64_t kBoxVoxelBytes = 32;    // Vec3 of doubles, a float, a byte, padding
@@ -101,6 +105,11 @@ size_t Occ4dServer::addEndpoint(EndpointSpec spec) {
 }
 
 Status Occ4dServer::start() {
+  // The first frame into an empty map creates every leaf it reports: fault in node memory for a
+  // real-sized frame now (a coarse sweep into the 0.2 m map makes ~30 MB of nodes) rather than
+  // while the first frame holds the map's writer lock (issue 29 item 3). Later frames prepare
+  // their own (TimeLayeredMap::fuse).
+  NodeArena::prepare(kStartupNodeBytes);
   dds_qos_t* participant_qos = nullptr;
   if (config_.security_enabled)  // DDS Security: docs/OPERATIONS.md
     participant_qos = transport::makeSecureParticipantQos(
