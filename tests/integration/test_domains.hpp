@@ -122,9 +122,13 @@ inline constexpr int kDashboardAllLayers = 203;  // tests/export/test_dashboard_
 // issue 30 bounds under legal load (tests/robustness/test_session_bounds.cpp): 223-230
 inline constexpr int kNeverReadingSessions = 223;
 inline constexpr int kUnreadStreams = 224;
-// issue 30 D4: the largest legal frames at 1 Hz (tests/robustness/test_large_frames.cpp)
+// issue 30 D4: the largest legal frames (tests/robustness/test_large_frames.cpp)
 inline constexpr int kLargestLegalFrames = 219;
 inline constexpr int kBeyondLargestSample = 220;
+// issue 29: queries and fusion ahead of planning (tests/integration/test_thread_priorities.cpp,
+// tools/bench/suite_plan.cpp's fine frames while 16 clients plan)
+inline constexpr int kThreadPriorities = 225;
+inline constexpr int kBenchFinePlanning = 228;
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -213,7 +217,9 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kNeverReadingSessions,
                                     kUnreadStreams,
                                     kLargestLegalFrames,
-                                    kBeyondLargestSample};
+                                    kBeyondLargestSample,
+                                    kThreadPriorities,
+                                    kBenchFinePlanning};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)

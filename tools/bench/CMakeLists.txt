@@ -2,7 +2,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB OCC4D_BENCH_SUITES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/suite_*.cpp)
 list(SORT OCC4D_BENCH_SUITES)
-add_executable(occ4d-bench main.cpp bench_server.cpp bench_raw_dds.cpp bench_ddsperf.cpp ${OCC4D_BENCH_SUITES})
+add_executable(occ4d-bench main.cpp bench_server.cpp bench_frames.cpp bench_raw_dds.cpp bench_ddsperf.cpp ${OCC4D_BENCH_SUITES})
 # occ4d_transport: the raw DDS ping-pong (bench_raw_dds.cpp) uses occ4d's config, QoS and IDL types;
 # Cyclone's ddsperf (bench_ddsperf.cpp) runs with that config.
 target_link_libraries(occ4d-bench PRIVATE benchmark::benchmark occ4d::model_core occ4d::transport)

@@ -14,6 +14,8 @@
 // cost planner, and the same 16-client service case on a second server with planner=learned.
 // Targets (issue 25): learned plan p50 <= 5 ms, >= 1000 plans/s with 16 clients.
 
+#include <pthread.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -24,9 +26,11 @@
 #include <thread>
 #include <vector>
 
+#include "bench_frames.hpp"
 #include "bench_registry.hpp"
 #include "bench_server.hpp"
 #include "occ4d/client/client.hpp"
+#include "occ4d/client/publisher.hpp"
 #include "occ4d/planner/learned_scorer.hpp"
 #include "occ4d/planner/planner.hpp"
 #include "occ4d/planner/synthetic.hpp"
@@ -38,8 +42,10 @@ constexpr double kTargetP50Ms = 5.0;
 constexpr double kTargetPlansPerS = 200.0;
 constexpr double kTargetLearnedP50Ms = 5.0;
 constexpr double kTargetLearnedPlansPerS = 1000.0;
-constexpr int kDomain = 212;         // listed in tests/integration/test_domains.hpp
-constexpr int kDomainLearned = 214;  // the planner=learned server, listed there too
+constexpr double kTargetQueryLoadedP99Us = 500.0;  // issue 29: no query waits behind planning
+constexpr double kTargetFineLoadedMs = 100.0;      // issue 29: a 10 Hz fine stream keeps up while planning
+constexpr int kDomain = 212;                       // listed in tests/integration/test_domains.hpp
+constexpr int kDomainLearned = 214;                // the planner=learned server, listed there too
 constexpr int kPlanClients = 16;
 constexpr double kLoadSeconds = 6.0;
 BenchServer g_server;          // planner=reference: the cost planner the service case always measured
@@ -220,71 +226,162 @@ std::vector<double> queryLatencies(client::Client& c, const std::atomic<bool>* s
   return us;
 }
 
-/// 16 clients planning back to back on `server` for kLoadSeconds, a 17th timing queries. Replies
-/// whose planner is not `expect_planner` are counted (counter "other_planner").
+/// kPlanClients clients, each with its own DDS participant, planning back to back on `server`
+/// from start() to stop(); replies whose planner is not `expect_planner` are counted.
+class PlanClients {
+ public:
+  PlanClients(const BenchServer& server, std::string expect_planner) : expect_(std::move(expect_planner)) {
+    for (int i = 0; i < kPlanClients; ++i)
+      clients_.push_back(std::make_unique<client::Client>(server.options()));
+    request_.ego.speed = 8.0;
+    request_.top_k = 3;
+    // The first plan builds the server's cost maps for this map version.
+    const std::string first = clients_[0]->plan(request_).planner;
+    if (first != expect_)
+      std::fprintf(stderr, "occ4d-bench: the server's planner is '%s', not '%s'\n", first.c_str(),
+                   expect_.c_str());
+  }
+  ~PlanClients() { stop(); }
+
+  void start() {
+    t0_ = std::chrono::steady_clock::now();
+    for (int i = 0; i < kPlanClients; ++i)
+      threads_.emplace_back([this, i] {
+        pthread_setname_np(pthread_self(), "bench-plan");  // perf sched, top -H
+        client::PlanRequest r = request_;
+        r.ego.speed = 4.0 + double(i % 5) * 2.0;
+        r.command = client::PlanCommand(int8_t(i % 4) - 1);
+        while (!stop_.load()) {
+          const auto s0 = std::chrono::steady_clock::now();
+          try {
+            const client::PlanAnswer a = clients_[size_t(i)]->plan(r);
+            rtt_ms_[size_t(i)].push_back(
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
+            server_ms_[size_t(i)].push_back(a.plan_ms);
+            if (a.planner != expect_) ++other_planner_;
+          } catch (const std::exception&) {
+            ++failures_;
+          }
+        }
+      });
+  }
+
+  /// Joins the clients; plans/s over the time since start().
+  void stop() {
+    if (threads_.empty()) return;
+    stop_ = true;
+    for (auto& t : threads_) t.join();
+    threads_.clear();
+    seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
+
+  void report(benchmark::State& state) const {
+    std::vector<double> all_rtt, all_server;
+    for (int i = 0; i < kPlanClients; ++i) {
+      all_rtt.insert(all_rtt.end(), rtt_ms_[size_t(i)].begin(), rtt_ms_[size_t(i)].end());
+      all_server.insert(all_server.end(), server_ms_[size_t(i)].begin(), server_ms_[size_t(i)].end());
+    }
+    state.counters["plans_per_s"] = double(all_rtt.size()) / seconds_;
+    state.counters["plan_rtt_p50_ms"] = percentile(all_rtt, 0.5);
+    state.counters["plan_rtt_p99_ms"] = percentile(all_rtt, 0.99);
+    state.counters["server_plan_p50_ms"] = percentile(all_server, 0.5);
+    state.counters["failures"] = double(failures_.load());
+    state.counters["other_planner"] = double(other_planner_.load());
+  }
+
+ private:
+  std::string expect_;
+  client::PlanRequest request_;
+  std::vector<std::unique_ptr<client::Client>> clients_;
+  std::vector<std::thread> threads_;
+  std::atomic<bool> stop_{false};
+  std::atomic<size_t> failures_{0}, other_planner_{0};
+  std::vector<std::vector<double>> rtt_ms_{size_t(kPlanClients)}, server_ms_{size_t(kPlanClients)};
+  std::chrono::steady_clock::time_point t0_;
+  double seconds_ = 0.0;
+};
+
+/// 16 clients planning back to back on `server` for kLoadSeconds, a 17th timing queries.
 void planOverDds(benchmark::State& state, const BenchServer& server, const std::string& expect_planner) {
   for (auto _ : state) {
     client::Client query_client(server.options());
     const std::vector<double> idle = queryLatencies(query_client, nullptr, 2000);
-
-    std::vector<std::unique_ptr<client::Client>> planners;
-    for (int i = 0; i < kPlanClients; ++i)
-      planners.push_back(std::make_unique<client::Client>(server.options()));
-    client::PlanRequest request;
-    request.ego.speed = 8.0;
-    request.top_k = 3;
-    // The first plan builds the server's cost maps for this map version.
-    const std::string first_planner = planners[0]->plan(request).planner;
-    if (first_planner != expect_planner)
-      std::fprintf(stderr, "occ4d-bench: the server's planner is '%s', not '%s'\n", first_planner.c_str(),
-                   expect_planner.c_str());
-
+    PlanClients planners(server, expect_planner);
     std::atomic<bool> stop{false};
-    std::atomic<size_t> failures{0}, other_planner{0};
-    std::vector<std::vector<double>> rtt_ms(kPlanClients), server_ms(kPlanClients);
-    std::vector<std::thread> threads;
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int i = 0; i < kPlanClients; ++i)
-      threads.emplace_back([&, i] {
-        client::PlanRequest r = request;
-        r.ego.speed = 4.0 + double(i % 5) * 2.0;
-        r.command = client::PlanCommand(int8_t(i % 4) - 1);
-        while (!stop.load()) {
-          const auto s0 = std::chrono::steady_clock::now();
-          try {
-            const client::PlanAnswer a = planners[size_t(i)]->plan(r);
-            rtt_ms[size_t(i)].push_back(
-                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
-            server_ms[size_t(i)].push_back(a.plan_ms);
-            if (a.planner != expect_planner) ++other_planner;
-          } catch (const std::exception&) {
-            ++failures;
-          }
-        }
-      });
+    planners.start();
     std::vector<double> loaded;
-    std::thread querier([&] { loaded = queryLatencies(query_client, &stop, 0); });
+    std::thread querier([&] {
+      pthread_setname_np(pthread_self(), "bench-query");
+      loaded = queryLatencies(query_client, &stop, 0);
+    });
     std::this_thread::sleep_for(std::chrono::duration<double>(kLoadSeconds));
     stop = true;
-    for (auto& t : threads) t.join();
+    planners.stop();
     querier.join();
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-
-    std::vector<double> all_rtt, all_server;
-    for (int i = 0; i < kPlanClients; ++i) {
-      all_rtt.insert(all_rtt.end(), rtt_ms[size_t(i)].begin(), rtt_ms[size_t(i)].end());
-      all_server.insert(all_server.end(), server_ms[size_t(i)].begin(), server_ms[size_t(i)].end());
-    }
-    state.counters["plans_per_s"] = double(all_rtt.size()) / seconds;
-    state.counters["plan_rtt_p50_ms"] = percentile(all_rtt, 0.5);
-    state.counters["plan_rtt_p99_ms"] = percentile(all_rtt, 0.99);
-    state.counters["server_plan_p50_ms"] = percentile(all_server, 0.5);
+    planners.report(state);
     state.counters["query_idle_p50_us"] = percentile(idle, 0.5);
     state.counters["query_idle_p99_us"] = percentile(idle, 0.99);
     state.counters["query_loaded_p50_us"] = percentile(loaded, 0.5);
     state.counters["query_loaded_p99_us"] = percentile(loaded, 0.99);
-    state.counters["failures"] = double(failures.load());
-    state.counters["other_planner"] = double(other_planner.load());
+  }
+}
+
+// ---- Fusion of fine frames while 16 clients plan (issue 29 item 3): a third occ4d-server (the
+// same settings as the cost planner's) fed 512x512x40 x 5 step frames (~5 % occupied, 2.6 M map
+// reports: fusion.fine_ms's frame) one after another, first quiet, then while the 16 clients
+// plan; the server's own fuse time of each (status fuse_ms_last). Every fused frame is a new map
+// version, so the planners also rebuild their cost maps from the fine layers: the mixed load.
+constexpr int kDomainFusion = 228;  // listed in tests/integration/test_domains.hpp
+// Untimed first, until the map holds its steady-state layers (fusion.fine_ms's 12 warm-up frames).
+constexpr int kWarmFineFrames = 10, kQuietFineFrames = 5, kLoadedFineFrames = 10;
+BenchServer g_fusion_server;
+
+/// Publishes `frame` and waits until the server has fused `fused` frames: its fuse_ms_last, or -1.
+double fuseFrame(client::FramePublisher& pub, client::Client& c, const ForecastFrame& frame, uint64_t fused) {
+  pub.publish(frame);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  for (;;) {
+    const client::ServerStatus s = c.status();
+    if (s.frames_fused >= fused) return s.fuse_ms_last;
+    if (std::chrono::steady_clock::now() > deadline) return -1.0;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+void fineFramesWhilePlanning(benchmark::State& state) {
+  std::vector<ForecastFrame> frames;
+  for (int i = 0; i < 4; ++i) frames.push_back(benchFrame(GridSpec::fine(), 5, 0.05, 11 + uint64_t(i), 0.0));
+  for (auto _ : state) {
+    client::FramePublisher pub(g_fusion_server.options());
+    client::Client c(g_fusion_server.options());
+    uint64_t fused = c.status().frames_fused;
+    int n = 0;
+    auto fuseNext = [&] {
+      ForecastFrame& f = frames[size_t(n) % frames.size()];
+      f.source_id = "bench-fine";
+      f.stamp = 0.5 * double(n + 1);  // after the demo frame (stamp 0): the map's present moves on
+      f.T_world_ego.translation() = Eigen::Vector3d(3.0 * f.stamp, 1.0, 0.0);
+      ++n;
+      return fuseFrame(pub, c, f, ++fused);
+    };
+    std::vector<double> quiet, loaded;
+    for (int i = 0; i < kWarmFineFrames; ++i) fuseNext();
+    for (int i = 0; i < kQuietFineFrames; ++i) quiet.push_back(fuseNext());
+    PlanClients planners(g_fusion_server, "reference");
+    planners.start();
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    for (int i = 0; i < kLoadedFineFrames; ++i) loaded.push_back(fuseNext());
+    planners.stop();
+    if (std::find(quiet.begin(), quiet.end(), -1.0) != quiet.end() ||
+        std::find(loaded.begin(), loaded.end(), -1.0) != loaded.end()) {
+      state.SkipWithError("a fine frame was not fused within 60 s");
+      return;
+    }
+    planners.report(state);
+    state.counters["fine_quiet_p50_ms"] = percentile(quiet, 0.5);
+    state.counters["fine_quiet_p95_ms"] = percentile(quiet, 0.95);
+    state.counters["fine_loaded_p50_ms"] = percentile(loaded, 0.5);
+    state.counters["fine_loaded_p95_ms"] = percentile(loaded, 0.95);
   }
 }
 
@@ -306,6 +403,12 @@ BENCHMARK(planOverDdsCost)
     ->UseRealTime();
 BENCHMARK(planOverDdsLearned)
     ->Name("plan/dds_16_clients_learned")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+
+BENCHMARK(fineFramesWhilePlanning)
+    ->Name("plan/dds_16_clients_fine_frames")
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
@@ -361,6 +464,9 @@ Figures figures(const std::vector<RunResult>& runs) {
   const char* ldds = "plan/dds_16_clients_learned";
   const LearnedFigures l = learnedFigures(runs);
   const double cpu = c("plan/all_1800x6", "cpu_p50_ms"), per_s = c(dds, "plans_per_s");
+  const char* fine = "plan/dds_16_clients_fine_frames";
+  const double quiet95 = c(fine, "fine_quiet_p95_ms"), loaded95 = c(fine, "fine_loaded_p95_ms");
+  const double qidle = c(dds, "query_idle_p99_us"), qload = c(dds, "query_loaded_p99_us");
   return {
       {"p50_ms", cpu},  // CPU time of one thread: "on one core" on a shared machine
       {"wall_p50_ms", c("plan/all_1800x6", "p50_ms")},
@@ -395,6 +501,19 @@ Figures figures(const std::vector<RunResult>& runs) {
       {"learned_other_planner_replies", c(ldds, "other_planner")},
       {"target_learned_p50_5ms_met", double(l.p50_pass), true},
       {"target_learned_1000_per_s_met", double(l.dds_pass), true},
+      // Fine frames fused while 16 clients plan, beside the same server's quiet frames (same run).
+      {"fine_frame_quiet_p50_ms", c(fine, "fine_quiet_p50_ms")},
+      {"fine_frame_quiet_p95_ms", quiet95},
+      {"fine_frame_while_planning_p50_ms", c(fine, "fine_loaded_p50_ms")},
+      {"fine_frame_while_planning_p95_ms", loaded95},
+      {"fine_frame_while_planning_vs_quiet_p95", quiet95 > 0 && loaded95 > 0 ? loaded95 / quiet95 : -1.0},
+      {"fine_frames_plans_per_s", c(fine, "plans_per_s")},
+      {"fine_frames_plan_failures", c(fine, "failures")},
+      {"target_fine_frame_while_planning_100ms_met", double(loaded95 > 0 && loaded95 <= kTargetFineLoadedMs),
+       true},
+      {"query_while_planning_vs_idle_p99", qidle > 0 && qload > 0 ? qload / qidle : -1.0},
+      {"target_query_while_planning_p99_500us_met", double(qload > 0 && qload <= kTargetQueryLoadedP99Us),
+       true},
   };
 }
 
@@ -484,6 +603,15 @@ void summary(const std::vector<RunResult>& runs, bool json) {
         counter(dds, "query_loaded_p50_us"), counter(dds, "query_loaded_p99_us"),
         counter(dds, "query_idle_p50_us"), counter(dds, "query_idle_p99_us"));
   }
+  const char* fine = "plan/dds_16_clients_fine_frames";
+  if (counter(fine, "fine_loaded_p95_ms") >= 0)
+    std::printf(
+        "  fine 512x512x40 x 5 step frames fused by a third server: quiet p50 %.1f ms p95 %.1f ms; while %d "
+        "clients plan (%.0f plans/s) p50 %.1f ms p95 %.1f ms (%.2fx quiet), target <= %.0f ms\n",
+        counter(fine, "fine_quiet_p50_ms"), counter(fine, "fine_quiet_p95_ms"), kPlanClients,
+        counter(fine, "plans_per_s"), counter(fine, "fine_loaded_p50_ms"),
+        counter(fine, "fine_loaded_p95_ms"),
+        counter(fine, "fine_loaded_p95_ms") / counter(fine, "fine_quiet_p95_ms"), kTargetFineLoadedMs);
   const char* ldds = "plan/dds_16_clients_learned";
   if (l.per_s >= 0) {
     std::printf("\nplan service, planner=learned (a second occ4d-server, same settings and clients)\n");
@@ -505,11 +633,14 @@ const SuiteRegistrar kPlanSuite(
      summary,
      [] {
        return g_server.start(kDomain, {"--set", "plan_threads=2", "--set", "planner=reference"}) &&
-              g_learned_server.start(kDomainLearned, {"--set", "plan_threads=2", "--set", "planner=learned"});
+              g_learned_server.start(kDomainLearned,
+                                     {"--set", "plan_threads=2", "--set", "planner=learned"}) &&
+              g_fusion_server.start(kDomainFusion, {"--set", "plan_threads=2", "--set", "planner=reference"});
      },
      [] {
        g_server.stop();
        g_learned_server.stop();
+       g_fusion_server.stop();
      },
      figures});
 
