@@ -2,7 +2,7 @@
 # what occ4d_server_daemon builds on, and what the fuzz targets link (tests/fuzz), so this list
 # exists once.
 add_library(occ4d_server_endpoints STATIC
-  server.cpp frame_inbox.cpp stats.cpp work_queue.cpp request_validation.cpp cancel_book.cpp
+  server.cpp frame_inbox.cpp stats.cpp work_queue.cpp thread_setup.cpp request_validation.cpp cancel_book.cpp
   endpoints_query.cpp query_service.cpp endpoints_plan.cpp plan_service.cpp forecast_runner.cpp)
 target_include_directories(occ4d_server_endpoints PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(occ4d_server_endpoints PUBLIC occ4d::server_core occ4d::server_config occ4d::transport

@@ -13,6 +13,7 @@
 #include "occ4d/transport/reply_status.hpp"
 #include "occ4d_common.h"
 #include "request_validation.hpp"
+#include "thread_setup.hpp"
 
 namespace occ4d::server {
 
@@ -164,12 +165,29 @@ Status Occ4dServer::start() {
   dds_delete_qos(request_qos);
 
   dispatch_guard_ = dds_create_guardcondition(participant_);
-  query_pool_ = std::make_unique<WorkQueue>("query", config_.query_threads);
+  // The threads a query crosses get a short scheduler slice (config query_slice_us): Cyclone's
+  // receive threads (started with the participant), the dispatch thread and the query workers.
+  const int slice_us = config_.query_slice_us;
+  if (slice_us > 0)
+    for (const pid_t tid : threadsNamed("recv"))
+      if (!setThreadSlice(tid, slice_us))
+        spdlog::debug("the scheduler refused a {} us slice for DDS receive thread {}", slice_us, tid);
+  query_pool_ = std::make_unique<WorkQueue>("query", config_.query_threads, 0, slice_us);
   plan_pool_ = std::make_unique<WorkQueue>("plan", config_.plan_threads, config_.plan_nice);
   running_ = true;
-  ingest_thread_ = std::thread([this] { ingestLoop(); });
-  dispatch_thread_ = std::thread([this] { dispatchLoop(); });
-  match_thread_ = std::thread([this] { matchLoop(); });
+  ingest_thread_ = std::thread([this] {
+    nameThisThread("ingest");
+    ingestLoop();
+  });
+  dispatch_thread_ = std::thread([this, slice_us] {
+    nameThisThread("dispatch");
+    if (slice_us > 0) setThreadSlice(0, slice_us);
+    dispatchLoop();
+  });
+  match_thread_ = std::thread([this] {
+    nameThisThread("match");
+    matchLoop();
+  });
   spdlog::info(
       "occ4d-server up on DDS domain {} ({} request endpoints, map resolution {} m, layers every {} s, "
       "planner {})",

@@ -1,16 +1,11 @@
 #include "work_queue.hpp"
 
 #include <spdlog/spdlog.h>
-#include <sys/resource.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
 
 namespace occ4d::server {
 
-WorkQueue::WorkQueue(std::string name, int threads, int nice) : name_(std::move(name)) {
-  for (int i = 0; i < threads; ++i) threads_.emplace_back([this, nice] { run(nice); });
+WorkQueue::WorkQueue(std::string name, int threads, int nice, int slice_us) : name_(std::move(name)) {
+  for (int i = 0; i < threads; ++i) threads_.emplace_back([this, nice, slice_us] { run(nice, slice_us); });
 }
 
 WorkQueue::~WorkQueue() { stop(); }
@@ -49,10 +44,11 @@ size_t WorkQueue::pending() const {
   return jobs_.size();
 }
 
-void WorkQueue::run(int nice) {
-  // On Linux a thread is a task with its own nice value; lowering it needs no privilege.
-  if (nice > 0 && setpriority(PRIO_PROCESS, id_t(gettid()), getpriority(PRIO_PROCESS, 0) + nice) != 0)
-    spdlog::warn("{} worker: cannot lower its priority: {}", name_, std::strerror(errno));
+void WorkQueue::run(int nice, int slice_us) {
+  nameThisThread(name_);
+  lowerThisThread(nice, name_ + " worker");
+  if (slice_us > 0 && !setThreadSlice(0, slice_us))
+    spdlog::debug("{} worker: the scheduler refused a {} us slice", name_, slice_us);
   for (;;) {
     Job job;
     {

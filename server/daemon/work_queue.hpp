@@ -11,6 +11,8 @@
 #include <thread>
 #include <vector>
 
+#include "thread_setup.hpp"
+
 namespace occ4d::server {
 
 /// Requests waiting in a worker pool's queue, and running on its workers now (status replies).
@@ -21,8 +23,9 @@ struct QueueLoad {
 class WorkQueue {
  public:
   using Job = std::function<void()>;
-  /// `nice` > 0 lowers the workers' scheduling priority by that much (Linux: per thread).
-  WorkQueue(std::string name, int threads, int nice = 0);
+  /// The workers are named "occ4d-<name>"; `nice` > 0 lowers their priority by that much,
+  /// `slice_us` > 0 gives them that scheduler slice (Linux: per thread; thread_setup.hpp).
+  WorkQueue(std::string name, int threads, int nice = 0, int slice_us = 0);
   ~WorkQueue();
   WorkQueue(const WorkQueue&) = delete;
   WorkQueue& operator=(const WorkQueue&) = delete;
@@ -42,7 +45,7 @@ class WorkQueue {
   uint64_t failures() const { return failures_.load(); }
 
  private:
-  void run(int nice);
+  void run(int nice, int slice_us);
   std::string name_;
   mutable std::mutex mutex_;
   std::condition_variable cv_;

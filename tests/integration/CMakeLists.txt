@@ -70,3 +70,11 @@ occ4d_add_test(test_failover
   LIBS occ4d::client occ4d::transport occ4d_box_scene
   DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>" OCC4D_PROBE_EXE="$<TARGET_FILE:occ4d-reply-probe>")
 add_dependencies(test_failover occ4d-server occ4d-reply-probe)
+
+# Issue 29: the server's threads are named, the query path's get query_slice_us, the planning
+# workers plan_sched (read from the outside, /proc and sched_getattr).
+occ4d_add_test(test_server_threads
+  SOURCES test_server_threads.cpp
+  LIBS Threads::Threads
+  DEFINITIONS OCC4D_SERVER_EXE="$<TARGET_FILE:occ4d-server>")
+add_dependencies(test_server_threads occ4d-server)

@@ -176,6 +176,10 @@ void addForecastAndPlanKeys(std::vector<ConfigKey>& k) {
   k.push_back(key("plan_nice",
                   "nice increment of the planning workers (0..19): queries get the CPU first when both wait",
                   &ServerConfig::plan_nice));
+  k.push_back(key("query_slice_us",
+                  "scheduler time slice (us) of the threads a query crosses (DDS receive, dispatch, query "
+                  "workers; 0 = the kernel's): short, they preempt planning at once when they wake",
+                  &ServerConfig::query_slice_us));
   k.push_back(key("planner",
                   "planner of plan, check and rollout: " + plannerNameList() +
                       " (learned: ego-speed sampler, candidates ranked by the learned scorer after hard "
@@ -446,6 +450,7 @@ Status ServerConfig::isValid() const {
   if (query_threads < 1 || query_threads > 64) why << "query_threads must be in 1..64; ";
   if (plan_threads < 1 || plan_threads > 64) why << "plan_threads must be in 1..64; ";
   if (plan_nice < 0 || plan_nice > 19) why << "plan_nice must be in 0..19; ";
+  if (query_slice_us < 0 || query_slice_us > 100000) why << "query_slice_us must be in 0..100000; ";
   if (const auto profile = planner::plannerProfileFromName(planner); !profile) {
     why << "planner must be " << plannerNameList() << " (got '" << planner << "'); ";
   } else if (*profile == planner::PlannerProfile::kLearned) {

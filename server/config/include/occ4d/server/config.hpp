@@ -59,6 +59,10 @@ struct ServerConfig {
   /// Nice increment of the planning workers: on a busy machine the scheduler then runs query
   /// workers first, so planning load costs occupancy queries less latency (0 = same priority).
   int plan_nice = 5;
+  /// Scheduler time slice (us) of the threads a query crosses (DDS receive, dispatch, query
+  /// workers); 0 = the kernel's default. Short, a waking query thread preempts a planning
+  /// worker at once instead of waiting for its slice to end (Linux >= 6.12, no privilege).
+  int query_slice_us = 100;
   /// The planner of plan / check / rollout (occ4d::planner::PlannerProfile: a sampler and a
   /// scorer): "learned" (ego-speed sampler, learned scorer), "ego-speed" or "reference" (cost
   /// argmin). The default is the planner library's kDefaultPlannerProfile.
