@@ -72,7 +72,7 @@ occ4d_add_test(test_failover
 add_dependencies(test_failover occ4d-server occ4d-reply-probe)
 
 # Issue 29: the server's threads are named, the query path's get query_slice_us, the planning
-# workers plan_sched (read from the outside, /proc and sched_getattr).
+# workers plan_nice (read from the outside, /proc and sched_getattr).
 occ4d_add_test(test_server_threads
   SOURCES test_server_threads.cpp
   LIBS Threads::Threads
