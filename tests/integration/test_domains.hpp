@@ -125,7 +125,7 @@ inline constexpr int kUnreadStreams = 224;
 // issue 30 D4: the largest legal frames (tests/robustness/test_large_frames.cpp)
 inline constexpr int kLargestLegalFrames = 219;
 inline constexpr int kBeyondLargestSample = 220;
-// issue 29: queries and fusion ahead of planning (tests/integration/test_thread_priorities.cpp,
+// issue 29: queries and fusion ahead of planning (tests/integration/test_server_threads.cpp,
 // tools/bench/suite_plan.cpp's fine frames while 16 clients plan)
 inline constexpr int kThreadPriorities = 225;
 inline constexpr int kBenchFinePlanning = 228;
