@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <initializer_list>
 #include <map>
 #include <string>
 #include <thread>
@@ -89,18 +91,46 @@ bool kernelHasCustomSlices() {
   return ok;
 }
 
-std::multimap<std::string, ThreadInfo> serverThreads(const std::vector<std::string>& settings) {
+using Threads = std::multimap<std::string, ThreadInfo>;
+
+/// A server's threads once `settled` holds for them (each thread names and schedules itself when
+/// it starts, which can be just after "ready"), or as they are after 30 s.
+Threads serverThreads(const std::vector<std::string>& settings,
+                      const std::function<bool(const Threads&)>& settled) {
   std::vector<std::string> argv = {OCC4D_SERVER_EXE, "--domain", std::to_string(kDomain),
                                    "--log-level",    "warn",     "--set",
                                    "plan_threads=2", "--set",    "query_threads=2"};
   for (const std::string& s : settings) argv.insert(argv.end(), {"--set", s});
   ChildProcess server(argv);
   EXPECT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
-  return threadsOf(server.pid());
+  const auto deadline = std::chrono::steady_clock::now() + 30s;
+  Threads threads = threadsOf(server.pid());
+  while (!settled(threads) && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(10ms);
+    threads = threadsOf(server.pid());
+  }
+  return threads;
+}
+
+/// Every worker started and named (two of each pool, as serverThreads configures them).
+bool allStarted(const Threads& t) {
+  return t.count("occ4d-plan") == 2 && t.count("occ4d-query") == 2 && t.count("occ4d-dispatch") == 1 &&
+         t.count("occ4d-ingest") == 1;
+}
+
+/// ... and the threads named `names` have a slice of `ns`.
+bool slicesAre(const Threads& t, std::initializer_list<const char*> names, uint64_t ns) {
+  for (const char* name : names)
+    for (auto [it, end] = t.equal_range(name); it != end; ++it)
+      if (it->second.slice_ns != ns) return false;
+  return true;
 }
 
 TEST(ServerThreads, QueryPathShortSlicesPlanningLowerNice) {
-  const auto threads = serverThreads({"query_slice_us=150", "plan_nice=7"});
+  const bool slices = kernelHasCustomSlices();
+  const auto threads = serverThreads({"query_slice_us=150", "plan_nice=7"}, [&](const Threads& t) {
+    return allStarted(t) && (!slices || slicesAre(t, {"occ4d-query", "occ4d-dispatch", "recvUC"}, 150000));
+  });
   ASSERT_EQ(threads.count("occ4d-plan"), 2u);
   ASSERT_EQ(threads.count("occ4d-query"), 2u);
   ASSERT_EQ(threads.count("occ4d-dispatch"), 1u);
@@ -116,7 +146,7 @@ TEST(ServerThreads, QueryPathShortSlicesPlanningLowerNice) {
       EXPECT_EQ(it->second.policy, SCHED_OTHER) << name;
       EXPECT_EQ(it->second.nice, base_nice) << name;
     }
-  if (!kernelHasCustomSlices()) GTEST_SKIP() << "this kernel has no custom scheduler slices (Linux < 6.12)";
+  if (!slices) GTEST_SKIP() << "this kernel has no custom scheduler slices (Linux < 6.12)";
   for (const char* name : {"occ4d-query", "occ4d-dispatch", "recvUC"})
     for (auto [it, end] = threads.equal_range(name); it != end; ++it)
       EXPECT_EQ(it->second.slice_ns, 150000u) << name;
@@ -129,7 +159,7 @@ TEST(ServerThreads, QueryPathShortSlicesPlanningLowerNice) {
 }
 
 TEST(ServerThreads, KernelSlicesWithQuerySliceZero) {
-  const auto threads = serverThreads({"query_slice_us=0"});
+  const auto threads = serverThreads({"query_slice_us=0"}, allStarted);
   ASSERT_EQ(threads.count("occ4d-query"), 2u);
   const uint64_t kernel_slice = defaultSlice();
   for (const char* name : {"occ4d-query", "occ4d-dispatch", "recvUC"})
