@@ -1,7 +1,9 @@
 #include "bench_frames.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <random>
+#include <thread>
 #include <vector>
 
 namespace occ4d::bench {
@@ -54,6 +56,18 @@ ForecastFrame benchFrame(const GridSpec& grid, uint32_t steps, double fraction, 
     f.steps.push_back(std::move(s));
   }
   return f;
+}
+
+double fuseIntoServer(client::FramePublisher& pub, client::Client& c, const ForecastFrame& frame,
+                      uint64_t fused) {
+  pub.publish(frame);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  for (;;) {
+    const client::ServerStatus s = c.status();
+    if (s.frames_fused >= fused) return s.fuse_ms_last;
+    if (std::chrono::steady_clock::now() > deadline) return -1.0;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
 }
 
 }  // namespace occ4d::bench

@@ -253,19 +253,6 @@ constexpr int kFirstFrameDomain = 139;  // listed in tests/integration/test_doma
 constexpr int kFirstFrameServers = 3;   // fresh processes: the first frame happens once in each
 constexpr int kFramesPerServer = 6;
 
-/// Publishes `frame` and waits until the server has fused `fused` frames; its fuse_ms_last, or
-/// -1 on a timeout.
-double fuseOne(client::FramePublisher& pub, client::Client& c, const ForecastFrame& frame, uint64_t fused) {
-  pub.publish(frame);
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  for (;;) {
-    const client::ServerStatus s = c.status();
-    if (s.frames_fused >= fused) return s.fuse_ms_last;
-    if (std::chrono::steady_clock::now() > deadline) return -1.0;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-}
-
 void BM_FirstFrameIntoFreshServer(benchmark::State& state) {
   const GridSpec grid = GridSpec::coarse();
   constexpr float kMetresPerFrame = 4.0f;
@@ -294,7 +281,7 @@ void BM_FirstFrameIntoFreshServer(benchmark::State& state) {
         f.T_world_ego.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
         f.T_world_ego.translation() =
             double(kMetresPerFrame) * double(i) * Eigen::Vector3d(std::cos(yaw), std::sin(yaw), 0.0);
-        const double ms = fuseOne(pub, c, f, uint64_t(i + 1));
+        const double ms = fuseIntoServer(pub, c, f, uint64_t(i + 1));
         if (ms < 0) {
           std::fprintf(stderr, "occ4d-bench fusion: frame %d was not fused within 60 s\n", i);
           failed = true;

@@ -336,18 +336,6 @@ constexpr int kDomainFusion = 228;  // listed in tests/integration/test_domains.
 constexpr int kWarmFineFrames = 10, kQuietFineFrames = 5, kLoadedFineFrames = 10;
 BenchServer g_fusion_server;
 
-/// Publishes `frame` and waits until the server has fused `fused` frames: its fuse_ms_last, or -1.
-double fuseFrame(client::FramePublisher& pub, client::Client& c, const ForecastFrame& frame, uint64_t fused) {
-  pub.publish(frame);
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  for (;;) {
-    const client::ServerStatus s = c.status();
-    if (s.frames_fused >= fused) return s.fuse_ms_last;
-    if (std::chrono::steady_clock::now() > deadline) return -1.0;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-}
-
 void fineFramesWhilePlanning(benchmark::State& state) {
   std::vector<ForecastFrame> frames;
   for (int i = 0; i < 4; ++i) frames.push_back(benchFrame(GridSpec::fine(), 5, 0.05, 11 + uint64_t(i), 0.0));
@@ -362,7 +350,7 @@ void fineFramesWhilePlanning(benchmark::State& state) {
       f.stamp = 0.5 * double(n + 1);  // after the demo frame (stamp 0): the map's present moves on
       f.T_world_ego.translation() = Eigen::Vector3d(3.0 * f.stamp, 1.0, 0.0);
       ++n;
-      return fuseFrame(pub, c, f, ++fused);
+      return fuseIntoServer(pub, c, f, ++fused);
     };
     std::vector<double> quiet, loaded;
     for (int i = 0; i < kWarmFineFrames; ++i) fuseNext();
