@@ -59,10 +59,7 @@ constexpr auto kStreamSweep = std::chrono::milliseconds(100);
 constexpr auto kMatchPoll = std::chrono::milliseconds(2);
 /// Writers of a client session unused this long are deleted (the process is likely gone).
 constexpr auto kIdleClientWriters = std::chrono::minutes(10);
-}  // namespace
-
-namespace {
-constexpr size_t kStartupNodeBytes = size_t(64) << 20;
+constexpr size_t kStartupNodeBytes = size_t(64) << 20;  // node memory faulted in at start
 }  // namespace
 
 uint64_t maxSampleBytes(const ServerConfig& config) {

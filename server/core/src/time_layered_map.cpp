@@ -248,19 +248,21 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame, FrameClock clock) {
 
   // ---- node memory for the leaves the frame is expected to create, faulted in before the lock.
   const auto t_memory = std::chrono::steady_clock::now();
-  auto reportsInto = [&](const std::vector<size_t>& steps) {
+  std::vector<size_t> layer_reports;  // per layer of by_layer, in its order
+  for (const auto& [key, steps] : by_layer) {
     size_t n = 0;
     for (const size_t si : steps)
       for (const auto& part : prepared[si].parts) n += part.size();
-    return n;
-  };
+    layer_reports.push_back(n);
+  }
   {
     double expected_leaves = 0.0;
+    size_t i = 0;
     std::shared_lock lock(mutex_);
     for (const auto& [key, steps] : by_layer) {
       const auto it = layers_.find(key);
       const bool has_leaves = it != layers_.end() && it->second->tree->leafCount() > 0;
-      expected_leaves += double(reportsInto(steps)) * (has_leaves ? new_leaf_share_.load() : 1.0);
+      expected_leaves += double(layer_reports[i++]) * (has_leaves ? new_leaf_share_.load() : 1.0);
     }
     lock.unlock();
     NodeArena::prepare(size_t(expected_leaves * bytes_per_new_leaf_.load()));
@@ -279,7 +281,7 @@ FuseStats TimeLayeredMap::fuse(const ForecastFrame& frame, FrameClock clock) {
   std::vector<LayerGrowth> growth;
   for (const auto& [key, steps] : by_layer) {
     LayerGrowth g;
-    g.reports = reportsInto(steps);
+    g.reports = layer_reports[growth.size()];
     if (const auto it = layers_.find(key); it != layers_.end()) {
       g.leaves = it->second->tree->leafCount();
       g.bytes = it->second->tree->arenaBytes();
