@@ -146,13 +146,17 @@ TEST(ServerThreads, QueryPathShortSlicesPlanningLowerNice) {
       EXPECT_EQ(it->second.policy, SCHED_OTHER) << name;
       EXPECT_EQ(it->second.nice, base_nice) << name;
     }
-  if (!slices) GTEST_SKIP() << "this kernel has no custom scheduler slices (Linux < 6.12)";
+  const uint64_t kernel_slice = defaultSlice();
+  // A kernel without custom slices (Linux < 6.12) refuses them: the server runs on, every
+  // thread with the kernel's slice.
+  const uint64_t query_slice = slices ? 150000u : kernel_slice;
   for (const char* name : {"occ4d-query", "occ4d-dispatch", "recvUC"})
     for (auto [it, end] = threads.equal_range(name); it != end; ++it)
-      EXPECT_EQ(it->second.slice_ns, 150000u) << name;
+      EXPECT_EQ(it->second.slice_ns, query_slice) << name;
   // Fusion and planning keep the kernel's slice: they run long, and a short one only adds switches.
-  const uint64_t kernel_slice = defaultSlice();
-  ASSERT_NE(kernel_slice, 150000u);
+  if (slices) {
+    ASSERT_NE(kernel_slice, 150000u);
+  }
   for (const char* name : {"occ4d-plan", "occ4d-ingest"})
     for (auto [it, end] = threads.equal_range(name); it != end; ++it)
       EXPECT_EQ(it->second.slice_ns, kernel_slice) << name;
