@@ -53,8 +53,8 @@ fi
 # participants) test the machine's limits, not occ4d's memory safety: plain stage only.
 SAN_TESTS=(test_model_core test_server_core test_server_config test_forecast test_planner test_metrics
            test_server_daemon test_integration test_isolation test_plan_paths test_robustness_frames
-           test_hostile_requests)
-SAN_TARGETS=("${SAN_TESTS[@]}" occ4d-server occ4d)
+           test_hostile_requests test_fuzz_peer)
+SAN_TARGETS=("${SAN_TESTS[@]}" occ4d-server occ4d occ4d_fuzz_peer)
 # Sanitized Cyclone/TBB are not available: their own threads and allocations are not checked.
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1

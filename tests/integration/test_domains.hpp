@@ -129,6 +129,11 @@ inline constexpr int kBeyondLargestSample = 220;
 // tools/bench/suite_plan.cpp's fine frames while 16 clients plan)
 inline constexpr int kThreadPriorities = 225;
 inline constexpr int kBenchFinePlanning = 228;
+// tests/fuzz/test_fuzz_peer.cpp: mutation fuzzing over DDS, and the fuzzer noticing failures.
+inline constexpr int kFuzzPeer = 221;
+inline constexpr int kFuzzPeerReplay = 222;
+inline constexpr int kFuzzPeerCrash = 226;
+inline constexpr int kFuzzPeerHang = 227;
 
 inline constexpr std::array kAll = {kParticipantLimit,
                                     kBadInput,
@@ -219,7 +224,11 @@ inline constexpr std::array kAll = {kParticipantLimit,
                                     kLargestLegalFrames,
                                     kBeyondLargestSample,
                                     kThreadPriorities,
-                                    kBenchFinePlanning};
+                                    kBenchFinePlanning,
+                                    kFuzzPeer,
+                                    kFuzzPeerReplay,
+                                    kFuzzPeerCrash,
+                                    kFuzzPeerHang};
 
 constexpr bool allDistinct() {
   for (std::size_t i = 0; i < kAll.size(); ++i)
