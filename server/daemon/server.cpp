@@ -53,6 +53,14 @@ constexpr size_t kMaxParkedPerSession = 16;
 /// refused (a 64 MB reply crosses loopback in well under a second; a client that takes its
 /// replies acknowledges by then).
 constexpr auto kStreamAckWait = std::chrono::seconds(2);
+/// Why a session's request or reply is refused while its previous streamed reply of `bytes` is
+/// unacknowledged after kStreamAckWait (the same words from streamStalled and admitStream).
+std::string unackedStreamReason(const char* what, size_t bytes) {
+  return std::string(what) + ": this session's previous streamed reply (" + std::to_string(bytes >> 20) +
+         " MB) is still not acknowledged by its reader after " +
+         std::to_string(std::chrono::duration_cast<std::chrono::seconds>(kStreamAckWait).count()) +
+         " s; take your replies (the server keeps at most one unacknowledged streamed reply per session)";
+}
 /// How often the match thread forgets acknowledged streamed replies.
 constexpr auto kStreamSweep = std::chrono::milliseconds(100);
 /// How often parked requests are checked for their reader.
@@ -649,10 +657,7 @@ bool Occ4dServer::streamStalled(size_t endpoint, const RequestMeta& meta) {
     previous_bytes = cw.stream_bytes;
   }
   if (dds_wait_for_acks(previous, 0) == DDS_RETCODE_OK) return false;  // the sweep forgets it
-  const std::string why =
-      "request not run: this session's previous streamed reply (" + std::to_string(previous_bytes >> 20) +
-      " MB) is still not acknowledged by its reader; take your replies (the server keeps at most one "
-      "unacknowledged streamed reply per session)";
+  const std::string why = unackedStreamReason("request not run", previous_bytes);
   if (stats_.unread_streams.fetch_add(1) % 100 == 0)
     spdlog::warn("{} request {} of '{}': {}", endpoints_[endpoint].spec.request_topic, meta.seq,
                  meta.client_id, why);
@@ -690,10 +695,7 @@ bool Occ4dServer::admitStream(size_t endpoint, const RequestMeta& meta, size_t b
         it->second.stream_bytes = 0;
       }
     } else {
-      why = "streamed reply not sent: this session's previous streamed reply (" +
-            std::to_string(previous_bytes >> 20) + " MB) is still not acknowledged by its reader after " +
-            std::to_string(std::chrono::duration_cast<std::chrono::seconds>(kStreamAckWait).count()) +
-            " s; take your replies (the server keeps at most one unacknowledged streamed reply per session)";
+      why = unackedStreamReason("streamed reply not sent", previous_bytes);
     }
   }
   if (why.empty()) {
