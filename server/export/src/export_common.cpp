@@ -17,6 +17,7 @@
 #include <fstream>
 #include <iterator>
 #include <system_error>
+#include <vector>
 
 #include "file_util.hpp"
 #include "occ4d/export/export.hpp"
@@ -59,18 +60,29 @@ std::string randomHex() {
   return hex;
 }
 
-/// Removes every entry of the directory `dirfd` (the writers leave files only), then the
-/// directory `name` below `parentfd`.
-void removePrivateDirectory(int parentfd, int dirfd, const std::string& name) {
-  if (DIR* d = ::fdopendir(::dup(dirfd))) {
+bool removeBelowAtDepth(int dirfd, const char* name, int depth) {
+  if (::unlinkat(dirfd, name, 0) == 0) return true;
+  if (errno != EISDIR && errno != EPERM) return errno == ENOENT;
+  if (depth > 64) return false;
+  const int sub = ::openat(dirfd, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (sub < 0) return false;
+  if (DIR* d = ::fdopendir(sub)) {  // owns `sub` from here
+    std::vector<std::string> names;
     while (const dirent* e = ::readdir(d))
-      if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0)
-        ::unlinkat(dirfd, e->d_name, 0);
+      if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0) names.push_back(e->d_name);
+    bool ok = true;
+    for (const std::string& n : names) ok = removeBelowAtDepth(::dirfd(d), n.c_str(), depth + 1) && ok;
     ::closedir(d);
+    if (!ok) return false;
+  } else {
+    ::close(sub);
+    return false;
   }
-  ::unlinkat(parentfd, name.c_str(), AT_REMOVEDIR);
+  return ::unlinkat(dirfd, name, AT_REMOVEDIR) == 0 || errno == ENOENT;
 }
 }  // namespace
+
+bool removeBelow(int dirfd, const char* name) { return removeBelowAtDepth(dirfd, name, 0); }
 
 Status writeAtomically(const std::string& path, const std::function<Status(const std::string&)>& write) {
   namespace fs = std::filesystem;
@@ -112,7 +124,7 @@ Status writeAtomically(const std::string& path, const std::function<Status(const
   Status result = write(descriptorPath(dirfd) + "/" + file);
   if (result.ok() && ::renameat(dirfd, file.c_str(), parentfd, file.c_str()) != 0)
     result = Status::error("cannot rename onto '" + path + "': " + std::strerror(errno));
-  removePrivateDirectory(parentfd, dirfd, name);
+  removeBelow(parentfd, name.c_str());  // the private directory and what the writer left in it
   ::close(dirfd);
   ::close(parentfd);
   return result;

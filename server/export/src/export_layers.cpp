@@ -90,31 +90,6 @@ Status validateAutoExportOptions(const AutoExportOptions& o) {
   return Status::success();
 }
 
-namespace {
-/// Removes entry `name` of directory `dirfd`, a directory with everything in it, never following
-/// a symlink (a link is removed itself). False with errno set on failure.
-bool removeBelow(int dirfd, const char* name, int depth = 0) {
-  if (::unlinkat(dirfd, name, 0) == 0) return true;
-  if (errno != EISDIR && errno != EPERM) return errno == ENOENT;
-  if (depth > 64) return false;
-  const int sub = ::openat(dirfd, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
-  if (sub < 0) return false;
-  if (DIR* d = ::fdopendir(sub)) {  // owns `sub` from here
-    std::vector<std::string> names;
-    while (const dirent* e = ::readdir(d))
-      if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0) names.push_back(e->d_name);
-    bool ok = true;
-    for (const std::string& n : names) ok = removeBelow(::dirfd(d), n.c_str(), depth + 1) && ok;
-    ::closedir(d);
-    if (!ok) return false;
-  } else {
-    ::close(sub);
-    return false;
-  }
-  return ::unlinkat(dirfd, name, AT_REMOVEDIR) == 0 || errno == ENOENT;
-}
-}  // namespace
-
 StatusOr<int> pruneOldExports(const std::string& export_dir, const std::string& subdir, int keep_last) {
   namespace fs = std::filesystem;
   if (keep_last < 0) return Status::error("keep_last must be >= 0");
@@ -161,7 +136,7 @@ StatusOr<int> pruneOldExports(const std::string& export_dir, const std::string& 
   int removed = 0;
   for (size_t i = 0; i + size_t(keep_last) < entries.size(); ++i) {
     // A planted link is removed, not its target.
-    if (!removeBelow(dirfd, entries[i].c_str()))
+    if (!detail::removeBelow(dirfd, entries[i].c_str()))
       return Status::error("cannot remove '" + (fs::path(*dir) / entries[i]).string() +
                            "': " + std::strerror(errno));
     ++removed;

@@ -25,6 +25,11 @@ std::string descriptorPath(int fd);
 /// -1 and `why` when it is a symlink, not a directory, or cannot be opened.
 int openDirectoryBelow(int dirfd, const std::string& name, bool create, std::string* why);
 
+/// Removes entry `name` of directory `dirfd`: a file, a symlink (the link itself, never what it
+/// points to) or a directory with everything in it, descending through O_NOFOLLOW descriptors.
+/// False with errno set on failure; a missing entry counts as removed.
+bool removeBelow(int dirfd, const char* name);
+
 /// resolveExportPath, optionally accepting an existing directory (for retention clean-up).
 StatusOr<std::string> resolveInside(const std::string& export_dir, const std::string& requested,
                                     bool allow_directory);
