@@ -50,6 +50,8 @@ INSTANTIATE_TEST_SUITE_P(
                 RejectReason::kNonFinite},
         BadCase{"inf_flow", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[0].flow.y() = INFINITY; },
                 RejectReason::kNonFinite},
+        BadCase{"flow_1e30", [](ForecastFrame& f) { f.steps[0].occupancy.voxels[0].flow.x() = 1e30f; },
+                RejectReason::kFlowOutOfRange},
         BadCase{"nan_pose", [](ForecastFrame& f) { f.T_world_ego.translation().x() = double(kNaN); },
                 RejectReason::kNonFinite},
         BadCase{"prob_range", [](ForecastFrame& f) { f.steps[2].occupancy.voxels[0].probability = 1.5f; },
@@ -161,6 +163,18 @@ TEST(Validation, MapReportsPerFrameAreBoundedBeforeResampling) {
       f.steps[j].occupancy.voxels.push_back({i, 4, 0.9f, Eigen::Vector3f::Zero()});
   }
   EXPECT_TRUE(validateFrame(f, defaults).ok()) << validateFrame(f, defaults).message;
+}
+
+TEST(Validation, FlowIsBoundedPerComponentAndTheMessageQuotesIt) {
+  ForecastFrame f = goodFrame();
+  FrameLimits limits;
+  f.steps[0].occupancy.voxels[0].flow = Eigen::Vector3f(100.0f, -100.0f, 0.0f);  // 200 m/s: legal
+  EXPECT_TRUE(validateFrame(f, limits).ok());
+  f.steps[0].occupancy.voxels[0].flow.y() = -100.5f;
+  const Validation v = validateFrame(f, limits);
+  EXPECT_EQ(v.reason, RejectReason::kFlowOutOfRange);
+  EXPECT_NE(v.message.find("-100.5"), std::string::npos) << v.message;
+  EXPECT_EQ(reasonName(v.reason), "flow_out_of_range");
 }
 
 TEST(Validation, NonUnitRotationIsNamedAsAQuaternionNorm) {

@@ -166,6 +166,10 @@ std::vector<Case> corpus() {
       F("flow_inf", "non_finite", [](auto& f) { f.steps[0].voxels[0].flow_x = INFINITY; }),
       F("flow_minus_inf", "non_finite", [](auto& f) { f.steps[2].voxels[1].flow_z = -INFINITY; }),
       F("free_probability_nan", "non_finite", [nan](auto& f) { f.steps[3].free_probability = nan; }),
+      // Finite but absurd flow: fused, it overflowed the render's grouping of moving objects
+      // (UBSan, found by occ4d_fuzz_peer over DDS, issue 30).
+      F("flow_1e30", "flow_out_of_range", [](auto& f) { f.steps[0].voxels[0].flow_x = 1e30f; }),
+      F("flow_minus_101m", "flow_out_of_range", [](auto& f) { f.steps[1].voxels[2].flow_y = -101.0f; }),
       F("probability_1_2", "probability_out_of_range",
         [](auto& f) { f.steps[3].voxels[9].probability = 1.2f; }),
       F("probability_negative", "probability_out_of_range",
@@ -195,6 +199,7 @@ std::vector<Case> corpus() {
       O("observation_voxel_twice", "duplicate_voxel", [](auto& o) { o.voxels.push_back(o.voxels[1]); }),
       O("observation_class_99", "unknown_class", [](auto& o) { o.voxels[0].cls = 99; }),
       O("observation_probability_inf", "non_finite", [](auto& o) { o.voxels[1].probability = INFINITY; }),
+      O("observation_flow_1e30", "flow_out_of_range", [](auto& o) { o.voxels[0].flow_z = 1e30f; }),
       O("observation_free_probability_minus", "probability_out_of_range",
         [](auto& o) { o.free_probability = -1; }),
       O("observation_voxels_over_limit", "oversized",

@@ -56,6 +56,8 @@ std::string_view reasonName(RejectReason r) {
       return "internal_error";
     case RejectReason::kDropped:
       return "dropped";
+    case RejectReason::kFlowOutOfRange:
+      return "flow_out_of_range";
     case RejectReason::kCount:
       break;
   }
@@ -198,7 +200,7 @@ class CellMarks {
 };
 
 Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, const std::string& where,
-                             CellMarks& marks) {
+                             CellMarks& marks, const FrameLimits& limits) {
   const int64_t n = grid.numVoxels();
   if (!std::isfinite(occ.free_probability))
     return Validation::fail(RejectReason::kNonFinite, where + ": free_probability is NaN/Inf");
@@ -238,6 +240,13 @@ Validation validateOccupancy(const OccupancyGrid& occ, const GridSpec& grid, con
     }
     if (!std::isfinite(v.probability) || !v.flow.allFinite()) {
       result = Validation::fail(RejectReason::kNonFinite, at() + "probability or flow is NaN/Inf");
+      break;
+    }
+    if (v.flow.cwiseAbs().maxCoeff() > limits.max_abs_flow) {
+      std::ostringstream m;
+      m << at() << "flow (" << v.flow.x() << ", " << v.flow.y() << ", " << v.flow.z()
+        << ") m has a component past +-" << limits.max_abs_flow << " m (flow is one step's displacement)";
+      result = Validation::fail(RejectReason::kFlowOutOfRange, m.str());
       break;
     }
     if (v.probability < 0.0f || v.probability > 1.0f) {
@@ -333,7 +342,8 @@ Validation validateFrame(const ForecastFrame& frame, const FrameLimits& limits) 
   }
   CellMarks marks(frame.grid.numVoxels());
   for (size_t s = 0; s < frame.steps.size(); ++s)
-    if (auto v = validateOccupancy(frame.steps[s].occupancy, frame.grid, "step " + std::to_string(s), marks);
+    if (auto v = validateOccupancy(frame.steps[s].occupancy, frame.grid, "step " + std::to_string(s), marks,
+                                   limits);
         !v.ok())
       return v;
   return {};
@@ -348,7 +358,7 @@ Validation validateObserved(const ObservedFrame& frame, const FrameLimits& limit
     return Validation::fail(RejectReason::kOversized, m.str());
   }
   CellMarks marks(frame.grid.numVoxels());
-  return validateOccupancy(frame.occupancy, frame.grid, "observation", marks);
+  return validateOccupancy(frame.occupancy, frame.grid, "observation", marks, limits);
 }
 
 std::string limitsReferenceMarkdown() {
@@ -370,6 +380,7 @@ std::string limitsReferenceMarkdown() {
   o << "| quaternion | norm 1 (+-5e-4) | `bad_pose` |\n";
   o << "| stamp, and stamp + f * dt (s) | +-" << d.max_abs_stamp << " | `stamp_out_of_range` |\n";
   o << "| dt (s) | > 0 and <= " << d.max_dt << " | `bad_time_step` |\n";
+  o << "| flow, each component (m per step) | +-" << d.max_abs_flow << " | `flow_out_of_range` |\n";
   o << "| source id (bytes) | " << d.max_source_id_bytes << " | `bad_source_id` |\n";
   return o.str();
 }

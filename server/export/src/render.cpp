@@ -233,15 +233,20 @@ std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& 
   // previous centres are within ~2 m join into one group: its motion is then their voxel-weighted
   // mean motion, still without the offsets.
   constexpr double kTargetCell = 1.0;
+  // The square a point's flow target falls in. Clamped before the cast: flow is bounded at
+  // ingest (limits max_abs_flow), but a cast of a double past long's range is undefined, and
+  // k + 1 below must not overflow either.
+  auto targetKey = [](const LayerPoint& p) {
+    auto cell = [](double v) { return long(std::floor(std::clamp(v / kTargetCell, -1e12, 1e12))); };
+    return Key{cell(p.x + p.flow_x), cell(p.y + p.flow_y)};
+  };
   std::vector<size_t> movable;
   std::map<Key, int> target_group;
   for (size_t i = 0; i < cloud.points.size(); ++i) {
     const LayerPoint& p = cloud.points[i];
     if (p.probability < o.min_probability || !isMovableClass(p.label)) continue;
     movable.push_back(i);
-    target_group.emplace(Key{long(std::floor((p.x + p.flow_x) / kTargetCell)),
-                             long(std::floor((p.y + p.flow_y) / kTargetCell))},
-                         -1);
+    target_group.emplace(targetKey(p), -1);
   }
   // Connected components of the occupied target squares.
   int groups = 0;
@@ -270,8 +275,7 @@ std::vector<FlowArrow> flowArrows(const LayerCloud& cloud, const RenderOptions& 
   std::vector<int> group_of(movable.size());
   for (size_t m = 0; m < movable.size(); ++m) {
     const LayerPoint& p = cloud.points[movable[m]];
-    const int g = target_group.at(
-        {long(std::floor((p.x + p.flow_x) / kTargetCell)), long(std::floor((p.y + p.flow_y) / kTargetCell))});
+    const int g = target_group.at(targetKey(p));
     group_of[m] = g;
     Sum& s = object[size_t(g)];
     s.x += p.x, s.y += p.y, s.tx += p.x + p.flow_x, s.ty += p.y + p.flow_y, ++s.n;

@@ -35,6 +35,8 @@ enum class RejectReason : uint8_t {
   kBadSourceId,       ///< source id longer than FrameLimits::max_source_id_bytes
   kInternalError,     ///< fusing or forecasting it threw (counted; the server goes on)
   kDropped,           ///< lost before the server read it (DDS reader queue full; seen by Cyclone)
+  kFlowOutOfRange,    ///< a flow component past FrameLimits::max_abs_flow (appended: names, not numbers, go
+                      ///< out)
   kCount
 };
 
@@ -78,6 +80,10 @@ struct FrameLimits {
   double max_abs_stamp = 1e10;
   /// Longest step spacing dt (s); with max_steps it bounds how far ahead a forecast reaches.
   double max_dt = 10.0;
+  /// |flow| bound (m) of each component: flow is one step's displacement (0.5 s), and 100 m is
+  /// 200 m/s. A finite 1e30 was fused and then overflowed what reads flow back (the render's
+  /// grouping of moving objects, issue 30's fuzzing over DDS).
+  double max_abs_flow = 100.0;
   /// Source ids longer than this are refused (and never kept or logged whole).
   size_t max_source_id_bytes = 256;
 
