@@ -1,5 +1,6 @@
 #include "server.hpp"
 
+#include <malloc.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -617,27 +618,42 @@ void Occ4dServer::matchLoop() {
 }
 
 void Occ4dServer::sweepStreams() {
-  std::lock_guard lock(writers_mutex_);
+  bool released = false;
+  {
+    std::lock_guard lock(writers_mutex_);
+    released = sweepStreamsLocked();
+  }
+  // The departed session's replies were freed, but malloc keeps freed memory in its arenas:
+  // return it to the system (issue 30 D2: "not freed after it left"). Rare, and outside the lock.
+  if (released) ::malloc_trim(0);
+}
+
+bool Occ4dServer::sweepStreamsLocked() {
+  bool released = false;
   for (auto it = client_writers_.begin(); it != client_writers_.end();) {
     ClientWriters& cw = it->second;
-    if (cw.stream_writer != 0 && dds_wait_for_acks(cw.stream_writer, 0) == DDS_RETCODE_OK) {
-      cw.stream_writer = 0;
-      cw.stream_bytes = 0;
-    }
     dds_publication_matched_status_t st{};
     if (cw.stream_writer != 0 &&
         (dds_get_publication_matched_status(cw.stream_writer, &st) != DDS_RETCODE_OK ||
          st.current_count == 0)) {
       // Its reader left (or the writer is gone) with a streamed reply unacknowledged: the
       // session's writers go now, not after kIdleClientWriters, and what they held with them.
+      // Checked before the acknowledgement: with no reader left, dds_wait_for_acks has nothing
+      // to wait for and succeeds, and this branch was never reached.
       spdlog::info("client '{}' left with a streamed reply of {} MB unacknowledged; its writers are deleted",
                    it->first, cw.stream_bytes >> 20);
       dds_delete(cw.publisher);
       it = client_writers_.erase(it);
+      released = true;
       continue;
+    }
+    if (cw.stream_writer != 0 && dds_wait_for_acks(cw.stream_writer, 0) == DDS_RETCODE_OK) {
+      cw.stream_writer = 0;
+      cw.stream_bytes = 0;
     }
     ++it;
   }
+  return released;
 }
 
 bool Occ4dServer::streamStalled(size_t endpoint, const RequestMeta& meta) {

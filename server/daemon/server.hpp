@@ -189,6 +189,7 @@ class Occ4dServer {
   /// Forgets streamed replies their readers acknowledged since; deletes the writers of a session
   /// whose reader left with one unacknowledged (what they hold goes with them). Match thread.
   void sweepStreams();
+  bool sweepStreamsLocked();  // true when a departed session's writers were deleted
   /// Decodes one request sample and queues its job (dispatch thread).
   void dispatchOne(size_t endpoint, const void* sample, const dds_sample_info_t& info);
   /// The writer of `endpoint` into the sender's partition (created on first use; created early by

@@ -351,7 +351,9 @@ ForecastFrame denseFrame(uint32_t n) {
 // its writers go when its reader does.
 TEST(SessionBounds, StreamedRepliesNobodyTakesAreBoundedAndFreed) {
   constexpr int kStreams = occ4d::testing::domains::kUnreadStreams;
-  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kStreams), "--log-level", "warn"});
+  // Info: the server says when it deletes a departed session's writers (the check below that
+  // tells "freed when it left" from "one reply held until the 10 min idle sweep").
+  ChildProcess server({OCC4D_SERVER_EXE, "--domain", std::to_string(kStreams), "--log-level", "info"});
   ASSERT_TRUE(server.waitForOutput("ready", 120s)) << server.output();
   client::FramePublisher pub(options(kStreams));
   ASSERT_TRUE(pub.waitForServer(20s));
@@ -390,6 +392,10 @@ TEST(SessionBounds, StreamedRepliesNobodyTakesAreBoundedAndFreed) {
   const long rss_held = rssKb(server.pid());
   hostile.leave();
   // Gone: its writers (and what they hold) go with its reader, within the discovery of its leave.
+  // RSS alone cannot show it (one held reply is within malloc's noise): the server's word can.
+  EXPECT_TRUE(server.waitForOutput("client 'never-takes.00000000000000d2' left with a streamed reply", 60s))
+      << "the departed session's writers were not deleted; server output:\n"
+      << server.output();
   long rss_after = rss_held;
   for (auto deadline = std::chrono::steady_clock::now() + 30s; std::chrono::steady_clock::now() < deadline;) {
     rss_after = rssKb(server.pid());
