@@ -117,7 +117,8 @@ TEST(FuzzPeer, ReportsAServerThatStopsAnswering) {
                        std::string("exec ") + OCC4D_SERVER_EXE + " --domain " +
                            std::to_string(domains::kFuzzPeerHang) + " --log-level warn --set export_dir=" +
                            (dir / "exports").string() + " > " + log.string() + " 2>&1"});
-  ChildProcess ready({"/bin/sh", "-c", "exec tail -n +1 -f " + log.string()});
+  // -F: the server's shell may not have created the log yet (plain -f then exits at once).
+  ChildProcess ready({"/bin/sh", "-c", "exec tail -n +1 -F " + log.string() + " 2>/dev/null"});
   ASSERT_TRUE(ready.waitForOutput("ready", 120s)) << ready.output();
   ready.signal(SIGKILL);
   ChildProcess peer(peerArgs(domains::kFuzzPeerHang, dir, {"--seconds", "600", "--probe-timeout-s", "20"}));
