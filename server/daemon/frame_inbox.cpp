@@ -81,6 +81,7 @@ void FrameInbox::push(ddsi_serdata* data) {
   while (frames_ > 0 && (frames_ + 1 > max_frames_ || bytes_ + size > max_bytes_)) dropOldestLocked();
   Entry e;
   e.data = data;
+  e.arrived = std::chrono::steady_clock::now();
   entries_.push_back(std::move(e));
   ++frames_;
   bytes_ += size;

@@ -11,6 +11,7 @@
 #include <dds/dds.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <deque>
 #include <mutex>
@@ -35,6 +36,7 @@ class FrameInbox {
     bool identified = false;
     std::string source;
     uint64_t seq = 0;
+    std::chrono::steady_clock::time_point arrived{};  ///< when the listener took it off the reader
   };
 
   /// At most `max_frames` frames and `max_bytes` serialized bytes wait (one frame always fits).

@@ -1,5 +1,6 @@
 #include "server.hpp"
 
+#include <dds/ddsi/ddsi_serdata.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -279,9 +280,10 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame, std::optional
   ++stats_.frames_fused;
   spdlog::debug(
       "fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {} new leaves, {:.1f} ms ({:.1f} "
-      "preparing node memory, {:.1f} under the writer lock)",
+      "resampling, {:.1f} preparing node memory, {:.1f} under the writer lock, {:.1f} freeing expired "
+      "layers)",
       frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
-      fs.new_leaves, ms, fs.memory_ms, fs.apply_ms);
+      fs.new_leaves, ms, fs.prepare_ms, fs.memory_ms, fs.apply_ms, fs.cleanup_ms);
   if (fused_observer_) fused_observer_(frame, time.clock);
   return v;
 }
@@ -356,10 +358,31 @@ void Occ4dServer::ingestLoop() {
   };
   auto forecast = [this](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, false);
+    using Clock = std::chrono::steady_clock;
+    auto ms = [](Clock::time_point a, Clock::time_point b) {
+      return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    // Where a frame's time goes before and around fusion (debug): written (the writer's source
+    // timestamp) -> taken off the reader -> taken by this thread -> decoded -> converted -> fused.
+    const double since_written_ms = double(dds_time() - e.data->timestamp.v) * 1e-6;
+    const Clock::time_point t_take = Clock::now();
+    Clock::time_point t_decoded{};
     ForecastFrame f;
-    decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc,
-                                           [&](const auto& msg) { f = transport::toModel(msg); });
-    sendAck(f.source_id, f.sequence, false, ingestForecast(f));  // a refusal is counted and logged there
+    decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc, [&](const auto& msg) {
+      t_decoded = Clock::now();
+      f = transport::toModel(msg);
+    });
+    const Clock::time_point t_converted = Clock::now();
+    const Validation v = ingestForecast(f);
+    const Clock::time_point t_ingested = Clock::now();
+    sendAck(f.source_id, f.sequence, false, v);  // a refusal is counted and logged there
+    const Clock::time_point t_acked = Clock::now();
+    spdlog::debug(
+        "frame {} of '{}': taken off its reader {:.1f} ms after it was written, {:.1f} ms in the inbox, "
+        "{:.1f} ms decoding, {:.1f} ms converting, {:.1f} ms validating and fusing, {:.1f} ms acknowledging",
+        f.sequence, printableId(f.source_id), since_written_ms - ms(e.arrived, t_take), ms(e.arrived, t_take),
+        ms(t_take, t_decoded), ms(t_decoded, t_converted), ms(t_converted, t_ingested),
+        ms(t_ingested, t_acked));
   };
   auto observation = [this](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, true);

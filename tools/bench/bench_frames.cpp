@@ -59,8 +59,11 @@ ForecastFrame benchFrame(const GridSpec& grid, uint32_t steps, double fraction, 
 }
 
 double fuseIntoServer(client::FramePublisher& pub, client::Client& c, const ForecastFrame& frame,
-                      uint64_t fused) {
+                      uint64_t fused, double* publish_ms) {
+  const auto t0 = std::chrono::steady_clock::now();
   pub.publish(frame);
+  if (publish_ms)
+    *publish_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   for (;;) {
     const client::ServerStatus s = c.status();

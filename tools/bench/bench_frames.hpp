@@ -13,8 +13,9 @@ namespace occ4d::bench {
 ForecastFrame benchFrame(const GridSpec& grid, uint32_t steps, double fraction, uint64_t seed, double stamp);
 
 /// Publishes `frame` and waits (up to 60 s) until the server has fused `fused` frames in all: the
-/// server's own fuse time of it (status fuse_ms_last), or -1 on a timeout.
+/// server's own fuse time of it (status fuse_ms_last), or -1 on a timeout. `publish_ms`, if
+/// given, gets how long the publish call itself took (conversion, serialization, the write).
 double fuseIntoServer(client::FramePublisher& pub, client::Client& c, const ForecastFrame& frame,
-                      uint64_t fused);
+                      uint64_t fused, double* publish_ms = nullptr);
 
 }  // namespace occ4d::bench

@@ -34,6 +34,8 @@
 #include "occ4d/planner/learned_scorer.hpp"
 #include "occ4d/planner/planner.hpp"
 #include "occ4d/planner/synthetic.hpp"
+#include "occ4d/scene/box_scene.hpp"
+#include "occ4d/server/time_layered_map.hpp"
 
 namespace occ4d::bench {
 namespace {
@@ -344,21 +346,53 @@ void fineFramesWhilePlanning(benchmark::State& state) {
     client::Client c(g_fusion_server.options());
     uint64_t fused = c.status().frames_fused;
     int n = 0;
+    double publish_ms = 0.0;
     auto fuseNext = [&] {
       ForecastFrame& f = frames[size_t(n) % frames.size()];
       f.source_id = "bench-fine";
       f.stamp = 0.5 * double(n + 1);  // after the demo frame (stamp 0): the map's present moves on
       f.T_world_ego.translation() = Eigen::Vector3d(3.0 * f.stamp, 1.0, 0.0);
       ++n;
-      return fuseIntoServer(pub, c, f, ++fused);
+      return fuseIntoServer(pub, c, f, ++fused, &publish_ms);
     };
-    std::vector<double> quiet, loaded;
-    for (int i = 0; i < kWarmFineFrames; ++i) fuseNext();
-    for (int i = 0; i < kQuietFineFrames; ++i) quiet.push_back(fuseNext());
+    std::vector<double> quiet, loaded, quiet_e2e, local_ms, quiet_publish;
+    {
+      // The baseline in the same run: each quiet frame also fused in this process, just before the
+      // server gets it, into a map of the server's default parameters fed the same frames (the
+      // demo frame first), timed like the server times it (the whole fuse call).
+      server::TimeLayeredMap local(server::MapParams{});
+      local.fuse(scene::BoxScene::demo().forecast(0.0, 6, 0.5, GridSpec::coarse(), "bench", 0));
+      auto both = [&](bool timed) {
+        ForecastFrame& f = frames[size_t(n) % frames.size()];
+        f.stamp = 0.5 * double(n + 1);
+        f.T_world_ego.translation() = Eigen::Vector3d(3.0 * f.stamp, 1.0, 0.0);
+        const auto l0 = std::chrono::steady_clock::now();
+        local.fuse(f);
+        const double l_ms =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - l0).count();
+        const auto t0 = std::chrono::steady_clock::now();
+        const double ms = fuseNext();
+        const double e2e =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        if (!timed) return;
+        local_ms.push_back(l_ms);
+        quiet.push_back(ms);
+        quiet_e2e.push_back(ms < 0 ? -1.0 : e2e);
+        quiet_publish.push_back(publish_ms);
+      };
+      for (int i = 0; i < kWarmFineFrames; ++i) both(false);
+      for (int i = 0; i < kQuietFineFrames; ++i) both(true);
+    }
     PlanClients planners(g_fusion_server, "reference");
     planners.start();
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    for (int i = 0; i < kLoadedFineFrames; ++i) loaded.push_back(fuseNext());
+    std::vector<double> loaded_e2e;
+    for (int i = 0; i < kLoadedFineFrames; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      loaded.push_back(fuseNext());
+      loaded_e2e.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
     planners.stop();
     if (std::find(quiet.begin(), quiet.end(), -1.0) != quiet.end() ||
         std::find(loaded.begin(), loaded.end(), -1.0) != loaded.end()) {
@@ -367,9 +401,13 @@ void fineFramesWhilePlanning(benchmark::State& state) {
     }
     planners.report(state);
     state.counters["fine_quiet_p50_ms"] = percentile(quiet, 0.5);
+    state.counters["fine_quiet_in_process_p50_ms"] = percentile(local_ms, 0.5);
+    state.counters["fine_quiet_publish_to_fused_p50_ms"] = percentile(quiet_e2e, 0.5);
+    state.counters["fine_quiet_publish_call_p50_ms"] = percentile(quiet_publish, 0.5);
     state.counters["fine_quiet_p95_ms"] = percentile(quiet, 0.95);
     state.counters["fine_loaded_p50_ms"] = percentile(loaded, 0.5);
     state.counters["fine_loaded_p95_ms"] = percentile(loaded, 0.95);
+    state.counters["fine_loaded_publish_to_fused_p50_ms"] = percentile(loaded_e2e, 0.5);
   }
 }
 
@@ -491,6 +529,15 @@ Figures figures(const std::vector<RunResult>& runs) {
       {"target_learned_1000_per_s_met", double(l.dds_pass), true},
       // Fine frames fused while 16 clients plan, beside the same server's quiet frames (same run).
       {"fine_frame_quiet_p50_ms", c(fine, "fine_quiet_p50_ms")},
+      {"fine_frame_quiet_in_process_p50_ms", c(fine, "fine_quiet_in_process_p50_ms")},
+      {"fine_frame_quiet_vs_in_process_p50",
+       c(fine, "fine_quiet_in_process_p50_ms") > 0
+           ? c(fine, "fine_quiet_p50_ms") / c(fine, "fine_quiet_in_process_p50_ms")
+           : -1.0},
+      // From the publish call to the status showing the frame fused: transport, decoding and fusion.
+      {"fine_frame_quiet_publish_to_fused_p50_ms", c(fine, "fine_quiet_publish_to_fused_p50_ms")},
+      {"fine_frame_quiet_publish_call_p50_ms", c(fine, "fine_quiet_publish_call_p50_ms")},
+      {"fine_frame_while_planning_publish_to_fused_p50_ms", c(fine, "fine_loaded_publish_to_fused_p50_ms")},
       {"fine_frame_quiet_p95_ms", quiet95},
       {"fine_frame_while_planning_p50_ms", c(fine, "fine_loaded_p50_ms")},
       {"fine_frame_while_planning_p95_ms", loaded95},
@@ -600,6 +647,15 @@ void summary(const std::vector<RunResult>& runs, bool json) {
         counter(fine, "plans_per_s"), counter(fine, "fine_loaded_p50_ms"),
         counter(fine, "fine_loaded_p95_ms"),
         counter(fine, "fine_loaded_p95_ms") / counter(fine, "fine_quiet_p95_ms"), kTargetFineLoadedMs);
+  if (counter(fine, "fine_quiet_in_process_p50_ms") > 0)
+    std::printf(
+        "    the same frames fused in this process (same run): p50 %.1f ms (the server's %.2fx); publish "
+        "call to "
+        "fused p50 %.0f ms quiet (the publish call %.0f ms), %.0f ms while planning\n",
+        counter(fine, "fine_quiet_in_process_p50_ms"),
+        counter(fine, "fine_quiet_p50_ms") / counter(fine, "fine_quiet_in_process_p50_ms"),
+        counter(fine, "fine_quiet_publish_to_fused_p50_ms"), counter(fine, "fine_quiet_publish_call_p50_ms"),
+        counter(fine, "fine_loaded_publish_to_fused_p50_ms"));
   const char* ldds = "plan/dds_16_clients_learned";
   if (l.per_s >= 0) {
     std::printf("\nplan service, planner=learned (a second occ4d-server, same settings and clients)\n");
