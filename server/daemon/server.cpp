@@ -356,7 +356,18 @@ void Occ4dServer::ingestLoop() {
       spdlog::error("ingest: a frame could not be handled: {}; going on", e.what());
     }
   };
-  auto forecast = [this](FrameInbox::Entry& e) {
+  // A forecast frame is decoded into one C sample and converted into one ForecastFrame that
+  // live as long as this loop: their sequences and vectors keep their capacity from frame to
+  // frame (Cyclone reuses a sequence buffer that is large enough), so a fine frame's ~60 MB of
+  // voxels are not allocated, page-faulted and unmapped twice over per frame. What is freed (the
+  // serialized sample) is freed after the frame was fused and acknowledged.
+  occ4d_msgs_ForecastFrame sample{};
+  struct FreedAtExit {
+    occ4d_msgs_ForecastFrame* s;
+    ~FreedAtExit() { dds_sample_free(s, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS); }
+  } sample_freed{&sample};
+  ForecastFrame frame;
+  auto forecast = [this, &sample, &frame](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, false);
     using Clock = std::chrono::steady_clock;
     auto ms = [](Clock::time_point a, Clock::time_point b) {
@@ -366,23 +377,35 @@ void Occ4dServer::ingestLoop() {
     // timestamp) -> taken off the reader -> taken by this thread -> decoded -> converted -> fused.
     const double since_written_ms = double(dds_time() - e.data->timestamp.v) * 1e-6;
     const Clock::time_point t_take = Clock::now();
-    Clock::time_point t_decoded{};
-    ForecastFrame f;
-    decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc, [&](const auto& msg) {
-      t_decoded = Clock::now();
-      f = transport::toModel(msg);
-    });
+    struct Unref {
+      ddsi_serdata* d;
+      ~Unref() { ddsi_serdata_unref(d); }
+    } serialized{e.data};
+    if (!ddsi_serdata_to_sample(e.data, &sample, nullptr, nullptr)) {
+      dds_sample_free(&sample, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS);
+      sample = occ4d_msgs_ForecastFrame{};
+      throw std::runtime_error("a frame sample could not be decoded");
+    }
+    const Clock::time_point t_decoded = Clock::now();
+    transport::toModel(sample, &frame);
     const Clock::time_point t_converted = Clock::now();
-    const Validation v = ingestForecast(f);
+    const Validation v = ingestForecast(frame);
     const Clock::time_point t_ingested = Clock::now();
-    sendAck(f.source_id, f.sequence, false, v);  // a refusal is counted and logged there
+    sendAck(frame.source_id, frame.sequence, false, v);  // a refusal is counted and logged there
     const Clock::time_point t_acked = Clock::now();
     spdlog::debug(
         "frame {} of '{}': taken off its reader {:.1f} ms after it was written, {:.1f} ms in the inbox, "
         "{:.1f} ms decoding, {:.1f} ms converting, {:.1f} ms validating and fusing, {:.1f} ms acknowledging",
-        f.sequence, printableId(f.source_id), since_written_ms - ms(e.arrived, t_take), ms(e.arrived, t_take),
-        ms(t_take, t_decoded), ms(t_decoded, t_converted), ms(t_converted, t_ingested),
+        frame.sequence, printableId(frame.source_id), since_written_ms - ms(e.arrived, t_take),
+        ms(e.arrived, t_take), ms(t_take, t_decoded), ms(t_decoded, t_converted), ms(t_converted, t_ingested),
         ms(t_ingested, t_acked));
+    if (!v.ok()) {
+      // A refused frame (perhaps the largest the limits let through, from a hostile peer) leaves
+      // no buffers behind: what is kept is as large as the frames the map accepted.
+      dds_sample_free(&sample, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS);
+      sample = occ4d_msgs_ForecastFrame{};
+      frame = ForecastFrame();
+    }
   };
   auto observation = [this](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, true);

@@ -112,7 +112,13 @@ ObservationFrameSample::ObservationFrameSample(const ObservedFrame& frame, const
 
 ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg) {
   ForecastFrame f;
-  f.source_id = msg.source_id ? msg.source_id : "";
+  toModel(msg, &f);
+  return f;
+}
+
+void toModel(const occ4d_msgs_ForecastFrame& msg, ForecastFrame* into) {
+  ForecastFrame& f = *into;
+  f.source_id.assign(msg.source_id ? msg.source_id : "");
   f.sequence = msg.seq;
   f.stamp = msg.stamp;
   f.dt = msg.dt;
@@ -121,14 +127,19 @@ ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg) {
   f.steps.resize(msg.steps._length);
   for (uint32_t s = 0; s < msg.steps._length; ++s) {
     const occ4d_msgs_ForecastStep& in = msg.steps._buffer[s];
-    f.steps[s].j = in.j;
-    f.steps[s].occupancy.free_probability = in.free_probability;
-    f.steps[s].occupancy.voxels.reserve(in.voxels._length);
-    for (uint32_t i = 0; i < in.voxels._length; ++i)
-      f.steps[s].occupancy.voxels.push_back(toModel(in.voxels._buffer[i]));
-    f.steps[s].occupancy.observed_mask = copyOf(in.observed_mask);
+    ForecastStep& out = f.steps[s];
+    out.j = in.j;
+    out.occupancy.free_probability = in.free_probability;
+    std::vector<VoxelReport>& voxels = out.occupancy.voxels;
+    voxels.resize(in.voxels._length);
+    VoxelReport* to = voxels.data();
+    for (uint32_t i = 0; i < in.voxels._length; ++i) to[i] = toModel(in.voxels._buffer[i]);
+    if (in.observed_mask._length == 0 || in.observed_mask._buffer == nullptr)
+      out.occupancy.observed_mask.clear();
+    else
+      out.occupancy.observed_mask.assign(in.observed_mask._buffer,
+                                         in.observed_mask._buffer + in.observed_mask._length);
   }
-  return f;
 }
 
 ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* source_id, uint64_t* seq) {

@@ -52,6 +52,9 @@ class ObservationFrameSample {
 };
 
 ForecastFrame toModel(const occ4d_msgs_ForecastFrame& msg);
+/// The same into `*into`, whose vectors keep their capacity: a receiver that converts frame after
+/// frame into one ForecastFrame allocates (and page-faults) its voxel arrays once, not per frame.
+void toModel(const occ4d_msgs_ForecastFrame& msg, ForecastFrame* into);
 ObservedFrame toModel(const occ4d_msgs_ObservationFrame& msg, std::string* source_id, uint64_t* seq);
 
 /// Serialized (CDR) bytes of the largest forecast or observation frame `limits` let through:
