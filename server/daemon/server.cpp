@@ -1,5 +1,6 @@
 #include "server.hpp"
 
+#include <dds/ddsi/ddsi_serdata.h>
 #include <malloc.h>
 #include <spdlog/spdlog.h>
 
@@ -288,9 +289,10 @@ Validation Occ4dServer::ingestForecast(const ForecastFrame& frame, std::optional
   ++stats_.frames_fused;
   spdlog::debug(
       "fused frame {} of '{}' at t={:.2f}: {} layers, {} map voxel reports, {} new leaves, {:.1f} ms ({:.1f} "
-      "preparing node memory, {:.1f} under the writer lock)",
+      "resampling, {:.1f} preparing node memory, {:.1f} under the writer lock, {:.1f} freeing expired "
+      "layers)",
       frame.sequence, printableId(frame.source_id), frame.stamp, fs.layers_touched, fs.map_reports,
-      fs.new_leaves, ms, fs.memory_ms, fs.apply_ms);
+      fs.new_leaves, ms, fs.prepare_ms, fs.memory_ms, fs.apply_ms, fs.cleanup_ms);
   if (fused_observer_) fused_observer_(frame, time.clock);
   return v;
 }
@@ -363,12 +365,56 @@ void Occ4dServer::ingestLoop() {
       spdlog::error("ingest: a frame could not be handled: {}; going on", e.what());
     }
   };
-  auto forecast = [this](FrameInbox::Entry& e) {
+  // A forecast frame is decoded into one C sample and converted into one ForecastFrame that
+  // live as long as this loop: their sequences and vectors keep their capacity from frame to
+  // frame (Cyclone reuses a sequence buffer that is large enough), so a fine frame's ~60 MB of
+  // voxels are not allocated, page-faulted and unmapped twice over per frame. What is freed (the
+  // serialized sample) is freed after the frame was fused and acknowledged.
+  occ4d_msgs_ForecastFrame sample{};
+  struct FreedAtExit {
+    occ4d_msgs_ForecastFrame* s;
+    ~FreedAtExit() { dds_sample_free(s, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS); }
+  } sample_freed{&sample};
+  ForecastFrame frame;
+  auto forecast = [this, &sample, &frame](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, false);
-    ForecastFrame f;
-    decodeSample<occ4d_msgs_ForecastFrame>(e.data, &occ4d_msgs_ForecastFrame_desc,
-                                           [&](const auto& msg) { f = transport::toModel(msg); });
-    sendAck(f.source_id, f.sequence, false, ingestForecast(f));  // a refusal is counted and logged there
+    using Clock = std::chrono::steady_clock;
+    auto ms = [](Clock::time_point a, Clock::time_point b) {
+      return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    // Where a frame's time goes before and around fusion (debug): written (the writer's source
+    // timestamp) -> taken off the reader -> taken by this thread -> decoded -> converted -> fused.
+    const double since_written_ms = double(dds_time() - e.data->timestamp.v) * 1e-6;
+    const Clock::time_point t_take = Clock::now();
+    struct Unref {
+      ddsi_serdata* d;
+      ~Unref() { ddsi_serdata_unref(d); }
+    } serialized{e.data};
+    if (!ddsi_serdata_to_sample(e.data, &sample, nullptr, nullptr)) {
+      dds_sample_free(&sample, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS);
+      sample = occ4d_msgs_ForecastFrame{};
+      throw std::runtime_error("a frame sample could not be decoded");
+    }
+    const Clock::time_point t_decoded = Clock::now();
+    transport::toModel(sample, &frame);
+    const Clock::time_point t_converted = Clock::now();
+    const Validation v = ingestForecast(frame);
+    const Clock::time_point t_ingested = Clock::now();
+    sendAck(frame.source_id, frame.sequence, false, v);  // a refusal is counted and logged there
+    const Clock::time_point t_acked = Clock::now();
+    spdlog::debug(
+        "frame {} of '{}': taken off its reader {:.1f} ms after it was written, {:.1f} ms in the inbox, "
+        "{:.1f} ms decoding, {:.1f} ms converting, {:.1f} ms validating and fusing, {:.1f} ms acknowledging",
+        frame.sequence, printableId(frame.source_id), since_written_ms - ms(e.arrived, t_take),
+        ms(e.arrived, t_take), ms(t_take, t_decoded), ms(t_decoded, t_converted), ms(t_converted, t_ingested),
+        ms(t_ingested, t_acked));
+    if (!v.ok()) {
+      // A refused frame (perhaps the largest the limits let through, from a hostile peer) leaves
+      // no buffers behind: what is kept is as large as the frames the map accepted.
+      dds_sample_free(&sample, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS);
+      sample = occ4d_msgs_ForecastFrame{};
+      frame = ForecastFrame();
+    }
   };
   auto observation = [this](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, true);
