@@ -376,7 +376,11 @@ void Occ4dServer::ingestLoop() {
     ~FreedAtExit() { dds_sample_free(s, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS); }
   } sample_freed{&sample};
   ForecastFrame frame;
-  auto forecast = [this, &sample, &frame](FrameInbox::Entry& e) {
+  auto releaseSample = [&sample] {
+    dds_sample_free(&sample, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS);
+    sample = occ4d_msgs_ForecastFrame{};
+  };
+  auto forecast = [this, &sample, &frame, &releaseSample](FrameInbox::Entry& e) {
     if (!e.data) return traceDropped(e, false);
     using Clock = std::chrono::steady_clock;
     auto ms = [](Clock::time_point a, Clock::time_point b) {
@@ -391,8 +395,7 @@ void Occ4dServer::ingestLoop() {
       ~Unref() { ddsi_serdata_unref(d); }
     } serialized{e.data};
     if (!ddsi_serdata_to_sample(e.data, &sample, nullptr, nullptr)) {
-      dds_sample_free(&sample, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS);
-      sample = occ4d_msgs_ForecastFrame{};
+      releaseSample();
       throw std::runtime_error("a frame sample could not be decoded");
     }
     const Clock::time_point t_decoded = Clock::now();
@@ -411,8 +414,7 @@ void Occ4dServer::ingestLoop() {
     if (!v.ok()) {
       // A refused frame (perhaps the largest the limits let through, from a hostile peer) leaves
       // no buffers behind: what is kept is as large as the frames the map accepted.
-      dds_sample_free(&sample, &occ4d_msgs_ForecastFrame_desc, DDS_FREE_CONTENTS);
-      sample = occ4d_msgs_ForecastFrame{};
+      releaseSample();
       frame = ForecastFrame();
     }
   };

@@ -40,6 +40,7 @@
 
 #include "../integration/process.hpp"
 #include "../integration/raw_dds.hpp"
+#include "../integration/unchecked_frames.hpp"
 #include "occ4d/client/client.hpp"
 #include "seed_corpus.hpp"
 
@@ -439,17 +440,9 @@ struct Sent {
 class FuzzPeer {
  public:
   explicit FuzzPeer(const Args& a)
-      : raw_(a.domain, transport::replyPartition(fuzz::kSeedClientId, fuzz::kSeedSession)) {
+      : raw_(a.domain, transport::replyPartition(fuzz::kSeedClientId, fuzz::kSeedSession)),
+        frame_writer_(a.domain) {
     const dds_entity_t p = raw_.participant();
-    dds_qos_t* fq = transport::makeQos(transport::Stream::kFrames);
-    forecast_writer_ = dds_create_writer(
-        p, dds_create_topic(p, &occ4d_msgs_ForecastFrame_desc, transport::kForecastTopic, nullptr, nullptr),
-        fq, nullptr);
-    observation_writer_ = dds_create_writer(p,
-                                            dds_create_topic(p, &occ4d_msgs_ObservationFrame_desc,
-                                                             transport::kObservationTopic, nullptr, nullptr),
-                                            fq, nullptr);
-    dds_delete_qos(fq);
     dds_qos_t* aq = transport::makeQos(transport::Stream::kFrameAcks);
     ack_reader_ = dds_create_reader(
         p, dds_create_topic(p, &occ4d_msgs_FrameAck_desc, transport::kFrameAckTopic, nullptr, nullptr), aq,
@@ -462,10 +455,7 @@ class FuzzPeer {
   }
 
   /// Whether the server's frame readers matched (request writers match on their first send).
-  bool connect(std::chrono::milliseconds timeout) {
-    return testing::waitPublicationMatched(forecast_writer_, timeout) &&
-           testing::waitPublicationMatched(observation_writer_, timeout);
-  }
+  bool connect(std::chrono::milliseconds timeout) { return frame_writer_.waitForServer(timeout); }
 
   /// Decodes `in` as Cyclone's readers would and writes it; false when it is no deliverable sample.
   bool send(fuzz::Seed& in, Mutator& m, bool rewrite) {
@@ -491,9 +481,9 @@ class FuzzPeer {
     in.cdr = fuzz::encode(*in.desc, sample);  // what was sent, exactly: for the corpus and replays
     dds_return_t rc;
     if (in.desc == &occ4d_msgs_ForecastFrame_desc)
-      rc = dds_write(forecast_writer_, sample);
+      rc = frame_writer_.write(*static_cast<const occ4d_msgs_ForecastFrame*>(sample));
     else if (in.desc == &occ4d_msgs_ObservationFrame_desc)
-      rc = dds_write(observation_writer_, sample);
+      rc = frame_writer_.write(*static_cast<const occ4d_msgs_ObservationFrame*>(sample));
     else {
       // The first request of a topic waits for the server's reader to match; later ones do not wait.
       const bool first = matched_.insert(in.topic).second;
@@ -567,10 +557,11 @@ class FuzzPeer {
 
  private:
   static constexpr size_t kRecent = 256;
-  testing::RawPeer raw_;
+  testing::RawPeer raw_;                        // requests and their replies, frame verdicts
+  testing::UncheckedFrameWriter frame_writer_;  // frames, on a participant of its own
   std::set<std::string> matched_;
   std::map<std::string, testing::RawEndpoint> endpoints_;
-  dds_entity_t forecast_writer_ = 0, observation_writer_ = 0, ack_reader_ = 0;
+  dds_entity_t ack_reader_ = 0;
   uint64_t seq_ = 1000, replies_ = 0, acks_ = 0, write_errors_ = 0, frames_ = 0, frames_at_last_wait_ = 0;
   std::vector<fuzz::Seed> novel_;
   double present_ = 1.5;

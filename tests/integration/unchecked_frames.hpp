@@ -52,6 +52,11 @@ class UncheckedFrameWriter {
     const transport::ObservationFrameSample sample(frame, source_id, seq);
     if (dds_write(observations_, sample.sample()) < 0) throw std::runtime_error("dds_write failed");
   }
+  /// A sample as it is (a fuzzer's, bent past what the model can hold); dds_write's result.
+  dds_return_t write(const occ4d_msgs_ForecastFrame& sample) const { return dds_write(forecasts_, &sample); }
+  dds_return_t write(const occ4d_msgs_ObservationFrame& sample) const {
+    return dds_write(observations_, &sample);
+  }
 
  private:
   dds_entity_t participant_ = 0, forecasts_ = 0, observations_ = 0;
